@@ -1,0 +1,2 @@
+//! deburr: adaptive robotic deburring planner.
+pub mod planner;

@@ -1,0 +1,194 @@
+//! PCD reader (PCL's format), DATA ascii and binary. Fields x y z, optional
+//! normal_x normal_y normal_z and rgb (packed float); others skipped. Points
+//! whose x, y and z are all NaN are PCL's "no return" markers in organised
+//! clouds: they are dropped and counted in the notes. Any other non-finite
+//! coordinate is an error.
+
+use super::{check_count, Bin, Raw};
+use crate::planner::cloud::PointCloud;
+use crate::planner::error::{Error, Location, Result};
+use crate::planner::math::{Point3, Vec3};
+use std::path::Path;
+
+struct Field {
+    name: String,
+    size: usize,
+    ty: u8,
+    count: usize,
+    offset: usize,
+}
+
+pub(crate) fn read(path: &Path, bytes: &[u8]) -> Result<Raw> {
+    let mut pos = 0usize;
+    let mut line_no = 0usize;
+    let (mut names, mut sizes, mut types, mut counts) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut points: Option<u64> = None;
+    let (mut width, mut height) = (None::<u64>, None::<u64>);
+    let data;
+    loop {
+        let Some(nl) = bytes[pos..].iter().position(|&b| b == b'\n') else {
+            return Err(Error::parse(path, Location::Line(line_no + 1), "header has no DATA line"));
+        };
+        line_no += 1;
+        let line = std::str::from_utf8(&bytes[pos..pos + nl])
+            .map_err(|_| Error::parse(path, Location::Line(line_no), "header line is not text"))?
+            .trim();
+        pos += nl + 1;
+        let err = |msg: String| Error::parse(path, Location::Line(line_no), msg);
+        let mut tok = line.split_whitespace();
+        let key = tok.next().unwrap_or("");
+        let rest: Vec<&str> = tok.collect();
+        let nums = |v: &[&str]| -> Result<Vec<u64>> {
+            v.iter().map(|t| t.parse::<u64>().map_err(|_| err(format!("`{t}` is not a count")))).collect()
+        };
+        match key {
+            "" => {}
+            k if k.starts_with('#') => {}
+            "VERSION" | "VIEWPOINT" => {}
+            "FIELDS" => names = rest.iter().map(|s| s.to_string()).collect(),
+            "SIZE" => sizes = nums(&rest)?,
+            "TYPE" => types = rest.iter().map(|s| s.bytes().next().unwrap_or(b'?')).collect(),
+            "COUNT" => counts = nums(&rest)?,
+            "WIDTH" => width = nums(&rest)?.first().copied(),
+            "HEIGHT" => height = nums(&rest)?.first().copied(),
+            "POINTS" => points = nums(&rest)?.first().copied(),
+            "DATA" => {
+                data = match rest.first().copied() {
+                    Some("ascii") => false,
+                    Some("binary") => true,
+                    Some("binary_compressed") => return Err(err("DATA binary_compressed is not supported; re-save as binary or ascii".into())),
+                    other => return Err(err(format!("unknown DATA kind {other:?}"))),
+                };
+                break;
+            }
+            other => return Err(err(format!("unknown header keyword `{other}`"))),
+        }
+    }
+    let herr = |msg: String| Error::parse(path, Location::Line(line_no), msg);
+    if counts.is_empty() {
+        counts = vec![1; names.len()];
+    }
+    if names.is_empty() || sizes.len() != names.len() || types.len() != names.len() || counts.len() != names.len() {
+        return Err(herr(format!(
+            "FIELDS ({}), SIZE ({}), TYPE ({}) and COUNT ({}) do not match",
+            names.len(), sizes.len(), types.len(), counts.len()
+        )));
+    }
+    let n = match (points, width, height) {
+        (Some(p), _, _) => p,
+        (None, Some(w), Some(h)) => w.saturating_mul(h),
+        _ => return Err(herr("header has neither POINTS nor WIDTH and HEIGHT".into())),
+    };
+    let mut fields = Vec::new();
+    let mut offset = 0usize;
+    for i in 0..names.len() {
+        let (size, ty, count) = (sizes[i] as usize, types[i], counts[i] as usize);
+        let ok = matches!((ty, size), (b'F', 4) | (b'F', 8) | (b'I' | b'U', 1 | 2 | 4 | 8));
+        if !ok || count == 0 || count > 4096 {
+            return Err(herr(format!("field `{}` has unsupported TYPE {} SIZE {size} COUNT {count}", names[i], ty as char)));
+        }
+        fields.push(Field { name: names[i].clone(), size, ty, count, offset });
+        offset += size * count;
+    }
+    let find = |n: &str| fields.iter().position(|f| f.name == n);
+    let (Some(ix), Some(iy), Some(iz)) = (find("x"), find("y"), find("z")) else {
+        return Err(herr("FIELDS lack x, y or z".into()));
+    };
+    let inrm = [find("normal_x"), find("normal_y"), find("normal_z")];
+    let has_n = inrm.iter().all(Option::is_some);
+    let irgb = find("rgb").or_else(|| find("rgba"));
+    let record = offset;
+    let available = (bytes.len() - pos) as u64;
+    let count = check_count(path, Location::Byte(pos as u64), "points", n, if data { record as u64 } else { 2 }, available)?;
+
+    let mut cloud = PointCloud::default();
+    cloud.points.reserve(count);
+    let mut normals = Vec::with_capacity(if has_n { count } else { 0 });
+    let mut colors = Vec::with_capacity(if irgb.is_some() { count } else { 0 });
+    let mut dropped = 0usize;
+    // One value per field (first element of multi-count fields).
+    let mut vals = vec![0.0f64; fields.len()];
+    let mut push = |vals: &[f64], at: Location, i: usize| -> Result<()> {
+        let p = [vals[ix], vals[iy], vals[iz]];
+        if p.iter().all(|v| v.is_nan()) {
+            dropped += 1;
+            return Ok(());
+        }
+        super::check_finite(path, at, i, p)?;
+        cloud.points.push(Point3::new(p[0], p[1], p[2]));
+        if has_n {
+            let g = |k: Option<usize>| vals[k.unwrap_or(0)];
+            let nv = Vec3::new(g(inrm[0]), g(inrm[1]), g(inrm[2]));
+            normals.push(if nv.iter().all(|c| c.is_finite()) { nv.try_normalize(0.0).unwrap_or_else(Vec3::zeros) } else { Vec3::zeros() });
+        }
+        if let Some(k) = irgb {
+            let bits = (vals[k] as f32).to_bits();
+            colors.push([(bits >> 16) as u8, (bits >> 8) as u8, bits as u8]);
+        }
+        Ok(())
+    };
+    if data {
+        let mut b = Bin::new(path, bytes, pos);
+        for i in 0..count {
+            let at = Location::Byte(b.pos as u64);
+            let rec = b.take(record, "point record")?;
+            for (k, f) in fields.iter().enumerate() {
+                let s = &rec[f.offset..f.offset + f.size];
+                vals[k] = if f.name == "rgb" || f.name == "rgba" {
+                    // Packed colour: keep the bits, as f32.
+                    let mut a = [0u8; 4];
+                    a.copy_from_slice(&s[..4.min(s.len())]);
+                    f32::from_bits(u32::from_le_bytes(a)) as f64
+                } else {
+                    decode(f.ty, s)
+                };
+            }
+            push(&vals, at, i)?;
+        }
+    } else {
+        let text = std::str::from_utf8(&bytes[pos..])
+            .map_err(|e| Error::parse(path, Location::Byte((pos + e.valid_up_to()) as u64), "ascii PCD data is not text"))?;
+        let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
+        for i in 0..count {
+            let Some((li, l)) = lines.next() else {
+                return Err(Error::parse(path, Location::Line(line_no + text.lines().count() + 1), format!("header says {count} points but the data ends after {i}")));
+            };
+            let at = Location::Line(line_no + li + 1);
+            let mut tok = l.split_whitespace();
+            for (k, f) in fields.iter().enumerate() {
+                for c in 0..f.count {
+                    let t = tok.next().ok_or_else(|| Error::parse(path, at, "line has fewer values than FIELDS/COUNT"))?;
+                    let v: f64 = match t.to_ascii_lowercase().as_str() {
+                        "nan" => f64::NAN,
+                        _ => t.parse().map_err(|_| Error::parse(path, at, format!("`{t}` is not a number")))?,
+                    };
+                    if c == 0 {
+                        vals[k] = v;
+                    }
+                }
+            }
+            push(&vals, at, i)?;
+        }
+    }
+    cloud.normals = has_n.then_some(normals);
+    cloud.colors = irgb.map(|_| colors);
+    let mut notes = Vec::new();
+    if dropped > 0 {
+        notes.push(format!("dropped {dropped} invalid (NaN) points"));
+    }
+    Ok(Raw { cloud, triangles: None, notes })
+}
+
+fn decode(ty: u8, s: &[u8]) -> f64 {
+    let mut a8 = [0u8; 8];
+    a8[..s.len()].copy_from_slice(s);
+    match (ty, s.len()) {
+        (b'F', 4) => f32::from_le_bytes([s[0], s[1], s[2], s[3]]) as f64,
+        (b'F', _) => f64::from_le_bytes(a8),
+        (b'I', 1) => s[0] as i8 as f64,
+        (b'I', 2) => i16::from_le_bytes([s[0], s[1]]) as f64,
+        (b'I', 4) => i32::from_le_bytes([s[0], s[1], s[2], s[3]]) as f64,
+        (b'I', _) => i64::from_le_bytes(a8) as f64,
+        (_, _) => u64::from_le_bytes(a8) as f64,
+    }
+}

@@ -1,0 +1,456 @@
+//! PLY reader: ascii, binary little- and big-endian. Reads vertex x,y,z
+//! (float or double), optional nx,ny,nz, red,green,blue and view; faces as
+//! lists of any index type (polygons fan-triangulated). Other elements and
+//! properties are skipped.
+
+use super::{check_count, check_finite, Bin, Raw};
+use crate::planner::cloud::PointCloud;
+use crate::planner::error::{Error, Location, Result};
+use crate::planner::math::{Point3, Vec3};
+use std::path::Path;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Ty {
+    I8,
+    U8,
+    I16,
+    U16,
+    I32,
+    U32,
+    F32,
+    F64,
+}
+
+impl Ty {
+    fn parse(s: &str) -> Option<Ty> {
+        Some(match s {
+            "char" | "int8" => Ty::I8,
+            "uchar" | "uint8" => Ty::U8,
+            "short" | "int16" => Ty::I16,
+            "ushort" | "uint16" => Ty::U16,
+            "int" | "int32" => Ty::I32,
+            "uint" | "uint32" => Ty::U32,
+            "float" | "float32" => Ty::F32,
+            "double" | "float64" => Ty::F64,
+            _ => return None,
+        })
+    }
+    fn size(self) -> usize {
+        match self {
+            Ty::I8 | Ty::U8 => 1,
+            Ty::I16 | Ty::U16 => 2,
+            Ty::I32 | Ty::U32 | Ty::F32 => 4,
+            Ty::F64 => 8,
+        }
+    }
+    fn is_int(self) -> bool {
+        !matches!(self, Ty::F32 | Ty::F64)
+    }
+}
+
+#[derive(Debug, Clone)]
+enum Prop {
+    Scalar(Ty, String),
+    List(Ty, Ty, String),
+}
+
+#[derive(Debug, Clone)]
+struct Element {
+    name: String,
+    count: u64,
+    props: Vec<Prop>,
+}
+
+impl Element {
+    fn min_record_bytes(&self) -> u64 {
+        self.props
+            .iter()
+            .map(|p| match p {
+                Prop::Scalar(t, _) => t.size() as u64,
+                Prop::List(c, _, _) => c.size() as u64,
+            })
+            .sum::<u64>()
+            .max(1)
+    }
+    fn index_of(&self, names: &[&str]) -> Option<usize> {
+        self.props.iter().position(|p| match p {
+            Prop::Scalar(_, n) => names.contains(&n.as_str()),
+            Prop::List(..) => false,
+        })
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Enc {
+    Ascii,
+    Le,
+    Be,
+}
+
+struct Header {
+    enc: Enc,
+    elements: Vec<Element>,
+    body: usize,
+}
+
+fn parse_header(path: &Path, bytes: &[u8]) -> Result<Header> {
+    let perr = |line: usize, msg: String| Error::parse(path, Location::Line(line), msg);
+    if !bytes.starts_with(b"ply") {
+        return Err(perr(1, "not a PLY file (no `ply` magic)".into()));
+    }
+    let mut pos = 0usize;
+    let mut line_no = 0usize;
+    let mut enc = None;
+    let mut elements: Vec<Element> = Vec::new();
+    loop {
+        let Some(nl) = bytes[pos..].iter().position(|&b| b == b'\n') else {
+            return Err(perr(line_no + 1, "header has no `end_header` line".into()));
+        };
+        line_no += 1;
+        let raw = &bytes[pos..pos + nl];
+        pos += nl + 1;
+        let line = std::str::from_utf8(raw)
+            .map_err(|_| perr(line_no, "header line is not text".into()))?
+            .trim_end_matches('\r');
+        let tok: Vec<&str> = line.split_whitespace().collect();
+        match tok.first().copied() {
+            None | Some("ply") | Some("comment") | Some("obj_info") => {}
+            Some("format") => {
+                enc = Some(match tok.get(1).copied() {
+                    Some("ascii") => Enc::Ascii,
+                    Some("binary_little_endian") => Enc::Le,
+                    Some("binary_big_endian") => Enc::Be,
+                    other => return Err(perr(line_no, format!("unknown PLY format {other:?}"))),
+                })
+            }
+            Some("element") => {
+                let (Some(name), Some(count)) = (tok.get(1), tok.get(2)) else {
+                    return Err(perr(line_no, "element line needs a name and a count".into()));
+                };
+                let count: u64 = count
+                    .parse()
+                    .map_err(|_| perr(line_no, format!("element count `{count}` is not a number")))?;
+                elements.push(Element {
+                    name: name.to_string(),
+                    count,
+                    props: Vec::new(),
+                });
+            }
+            Some("property") => {
+                let Some(el) = elements.last_mut() else {
+                    return Err(perr(line_no, "property before any element".into()));
+                };
+                let ty = |s: Option<&&str>| {
+                    s.and_then(|s| Ty::parse(s))
+                        .ok_or_else(|| perr(line_no, format!("unknown property type in `{line}`")))
+                };
+                if tok.get(1) == Some(&"list") {
+                    let (c, i) = (ty(tok.get(2))?, ty(tok.get(3))?);
+                    if !c.is_int() {
+                        return Err(perr(line_no, "list count type must be an integer".into()));
+                    }
+                    let name = tok.get(4).ok_or_else(|| perr(line_no, "list property has no name".into()))?;
+                    el.props.push(Prop::List(c, i, name.to_string()));
+                } else {
+                    let t = ty(tok.get(1))?;
+                    let name = tok.get(2).ok_or_else(|| perr(line_no, "property has no name".into()))?;
+                    el.props.push(Prop::Scalar(t, name.to_string()));
+                }
+            }
+            Some("end_header") => break,
+            Some(other) => return Err(perr(line_no, format!("unknown header keyword `{other}`"))),
+        }
+    }
+    let enc = enc.ok_or_else(|| perr(line_no, "header has no `format` line".into()))?;
+    Ok(Header {
+        enc,
+        elements,
+        body: pos,
+    })
+}
+
+/// Source of property values, ascii or binary.
+trait Values {
+    fn scalar(&mut self, t: Ty) -> Result<f64>;
+    /// Called at the end of each element instance (ascii: one per line).
+    fn end_record(&mut self) -> Result<()>;
+    fn location(&self) -> Location;
+    /// Called before each element instance (ascii: moves to the next line).
+    fn begin_record(&mut self, line_offset: usize) -> Result<()>;
+    fn err(&self, msg: String) -> Error;
+}
+
+struct BinValues<'a> {
+    bin: Bin<'a>,
+    be: bool,
+}
+
+impl Values for BinValues<'_> {
+    fn scalar(&mut self, t: Ty) -> Result<f64> {
+        let b = self.bin.take(t.size(), "property value")?;
+        let be = self.be;
+        macro_rules! rd {
+            ($ty:ty, $n:expr) => {{
+                let mut a = [0u8; $n];
+                a.copy_from_slice(b);
+                (if be { <$ty>::from_be_bytes(a) } else { <$ty>::from_le_bytes(a) }) as f64
+            }};
+        }
+        Ok(match t {
+            Ty::I8 => b[0] as i8 as f64,
+            Ty::U8 => b[0] as f64,
+            Ty::I16 => rd!(i16, 2),
+            Ty::U16 => rd!(u16, 2),
+            Ty::I32 => rd!(i32, 4),
+            Ty::U32 => rd!(u32, 4),
+            Ty::F32 => rd!(f32, 4),
+            Ty::F64 => rd!(f64, 8),
+        })
+    }
+    fn end_record(&mut self) -> Result<()> {
+        Ok(())
+    }
+    fn location(&self) -> Location {
+        Location::Byte(self.bin.pos as u64)
+    }
+    fn begin_record(&mut self, _: usize) -> Result<()> {
+        Ok(())
+    }
+    fn err(&self, msg: String) -> Error {
+        self.bin.err(msg)
+    }
+}
+
+struct AsciiValues<'a> {
+    path: &'a Path,
+    lines: std::iter::Enumerate<std::str::Lines<'a>>,
+    line_no: usize,
+    tokens: std::str::SplitWhitespace<'a>,
+}
+
+impl<'a> AsciiValues<'a> {
+    fn next_line(&mut self) -> Result<()> {
+        loop {
+            let Some((i, l)) = self.lines.next() else {
+                return Err(Error::parse(
+                    self.path,
+                    Location::Line(self.line_no + 1),
+                    "file ends before all elements in the header were read",
+                ));
+            };
+            self.line_no = i;
+            if !l.trim().is_empty() {
+                self.tokens = l.split_whitespace();
+                return Ok(());
+            }
+        }
+    }
+}
+
+impl Values for AsciiValues<'_> {
+    fn scalar(&mut self, t: Ty) -> Result<f64> {
+        let tok = match self.tokens.next() {
+            Some(t) => t,
+            None => {
+                return Err(Error::parse(self.path, self.location(), "line has fewer values than the header's properties"))
+            }
+        };
+        let v: f64 = tok.parse().map_err(|_| {
+            Error::parse(self.path, self.location(), format!("`{tok}` is not a number"))
+        })?;
+        if t.is_int() && v.fract() != 0.0 {
+            return Err(Error::parse(self.path, self.location(), format!("`{tok}` is not an integer")));
+        }
+        Ok(v)
+    }
+    fn end_record(&mut self) -> Result<()> {
+        if self.tokens.next().is_some() {
+            return Err(Error::parse(self.path, self.location(), "line has more values than the header's properties"));
+        }
+        Ok(())
+    }
+    fn location(&self) -> Location {
+        Location::Line(self.line_no + 1)
+    }
+    fn begin_record(&mut self, line_offset: usize) -> Result<()> {
+        self.next_line()?;
+        self.line_no += line_offset;
+        Ok(())
+    }
+    fn err(&self, msg: String) -> Error {
+        Error::parse(self.path, self.location(), msg)
+    }
+}
+
+pub(crate) fn read(path: &Path, bytes: &[u8]) -> Result<Raw> {
+    let h = parse_header(path, bytes)?;
+    let available = (bytes.len() - h.body) as u64;
+    // Ascii needs at least 2 bytes per record (a value and a newline).
+    for el in &h.elements {
+        let min = if h.enc == Enc::Ascii { 2 } else { el.min_record_bytes() };
+        check_count(path, Location::Byte(h.body as u64), &format!("`{}` records", el.name), el.count, min, available)?;
+    }
+    match h.enc {
+        Enc::Ascii => {
+            let text = std::str::from_utf8(&bytes[h.body..]).map_err(|e| {
+                Error::parse(path, Location::Byte((h.body + e.valid_up_to()) as u64), "ascii PLY body is not text")
+            })?;
+            let header_lines = bytes[..h.body].iter().filter(|&&b| b == b'\n').count();
+            let lines = text.lines().enumerate();
+            let mut v = AsciiValues {
+                path,
+                lines,
+                line_no: 0,
+                tokens: "".split_whitespace(),
+            };
+            read_body(path, &h, &mut v, header_lines)
+        }
+        Enc::Le | Enc::Be => {
+            let mut v = BinValues {
+                bin: Bin::new(path, bytes, h.body),
+                be: h.enc == Enc::Be,
+            };
+            read_body(path, &h, &mut v, 0)
+        }
+    }
+}
+
+fn read_body<V: Values>(path: &Path, h: &Header, v: &mut V, line_offset: usize) -> Result<Raw> {
+    let mut cloud = PointCloud::default();
+    let mut triangles: Option<Vec<[u32; 3]>> = None;
+    let mut notes = Vec::new();
+    let mut nverts: Option<usize> = None;
+    for el in &h.elements {
+        let count = el.count as usize;
+        match el.name.as_str() {
+            "vertex" => {
+                let xyz = [el.index_of(&["x"]), el.index_of(&["y"]), el.index_of(&["z"])];
+                let [Some(ix), Some(iy), Some(iz)] = xyz else {
+                    return Err(Error::parse(path, Location::File, "vertex element lacks x, y or z"));
+                };
+                let nrm = [el.index_of(&["nx", "normal_x"]), el.index_of(&["ny", "normal_y"]), el.index_of(&["nz", "normal_z"])];
+                let rgb = [
+                    el.index_of(&["red", "r", "diffuse_red"]),
+                    el.index_of(&["green", "g", "diffuse_green"]),
+                    el.index_of(&["blue", "b", "diffuse_blue"]),
+                ];
+                let iview = el.index_of(&["view"]);
+                let has_n = nrm.iter().all(Option::is_some);
+                let has_c = rgb.iter().all(Option::is_some);
+                cloud.points.reserve(count);
+                let mut normals = Vec::with_capacity(if has_n { count } else { 0 });
+                let mut colors = Vec::with_capacity(if has_c { count } else { 0 });
+                let mut views = Vec::with_capacity(if iview.is_some() { count } else { 0 });
+                let mut vals = vec![0.0f64; el.props.len()];
+                for i in 0..count {
+                    v.begin_record(line_offset)?;
+                    let at = v.location();
+                    for (k, p) in el.props.iter().enumerate() {
+                        vals[k] = match p {
+                            Prop::Scalar(t, _) => v.scalar(*t)?,
+                            Prop::List(c, t, _) => {
+                                skip_list(v, *c, *t)?;
+                                0.0
+                            }
+                        };
+                    }
+                    v.end_record()?;
+                    let p = [vals[ix], vals[iy], vals[iz]];
+                    check_finite(path, at, i, p)?;
+                    cloud.points.push(Point3::new(p[0], p[1], p[2]));
+                    if has_n {
+                        let n = Vec3::new(vals[nrm[0].unwrap_or(0)], vals[nrm[1].unwrap_or(0)], vals[nrm[2].unwrap_or(0)]);
+                        normals.push(n.try_normalize(0.0).unwrap_or_else(Vec3::zeros));
+                    }
+                    if has_c {
+                        let c = |k: Option<usize>| vals[k.unwrap_or(0)].clamp(0.0, 255.0) as u8;
+                        colors.push([c(rgb[0]), c(rgb[1]), c(rgb[2])]);
+                    }
+                    if let Some(k) = iview {
+                        views.push(vals[k].max(0.0) as u32);
+                    }
+                }
+                cloud.normals = has_n.then_some(normals);
+                cloud.colors = has_c.then_some(colors);
+                cloud.views = iview.map(|_| views);
+                nverts = Some(count);
+            }
+            "face" => {
+                let li = el.props.iter().position(|p| matches!(p, Prop::List(_, _, n) if n == "vertex_indices" || n == "vertex_index"));
+                let Some(li) = li else {
+                    return Err(Error::parse(path, Location::File, "face element has no vertex_indices list"));
+                };
+                let Some(nv) = nverts else {
+                    return Err(Error::parse(path, Location::File, "face element comes before the vertex element"));
+                };
+                let mut tris = Vec::with_capacity(count);
+                let mut idx = Vec::new();
+                for f in 0..count {
+                    v.begin_record(line_offset)?;
+                    let at = v.location();
+                    for (k, p) in el.props.iter().enumerate() {
+                        match p {
+                            Prop::Scalar(t, _) => {
+                                v.scalar(*t)?;
+                            }
+                            Prop::List(c, t, _) if k == li => {
+                                let n = v.scalar(*c)?;
+                                if !(0.0..=1024.0).contains(&n) {
+                                    return Err(Error::parse(path, at, format!("face {f} has {n} vertices")));
+                                }
+                                idx.clear();
+                                for _ in 0..n as usize {
+                                    let i = v.scalar(*t)?;
+                                    if !(i >= 0.0 && (i as usize) < nv) {
+                                        return Err(Error::parse(path, at, format!("face {f} indexes vertex {i} but there are {nv} vertices")));
+                                    }
+                                    idx.push(i as u32);
+                                }
+                                for j in 1..idx.len().saturating_sub(1) {
+                                    tris.push([idx[0], idx[j], idx[j + 1]]);
+                                }
+                            }
+                            Prop::List(c, t, _) => skip_list(v, *c, *t)?,
+                        }
+                    }
+                    v.end_record()?;
+                }
+                triangles = Some(tris);
+            }
+            other => {
+                for _ in 0..count {
+                    v.begin_record(line_offset)?;
+                    for p in &el.props {
+                        match p {
+                            Prop::Scalar(t, _) => {
+                                v.scalar(*t)?;
+                            }
+                            Prop::List(c, t, _) => skip_list(v, *c, *t)?,
+                        }
+                    }
+                    v.end_record()?;
+                }
+                if count > 0 {
+                    notes.push(format!("skipped element `{other}` ({count} records)"));
+                }
+            }
+        }
+    }
+    Ok(Raw {
+        cloud,
+        triangles,
+        notes,
+    })
+}
+
+fn skip_list<V: Values>(v: &mut V, c: Ty, t: Ty) -> Result<()> {
+    let n = v.scalar(c)?;
+    if !(0.0..=1e7).contains(&n) {
+        return Err(v.err(format!("list length {n} out of range")));
+    }
+    for _ in 0..n as usize {
+        v.scalar(t)?;
+    }
+    Ok(())
+}
+

@@ -1,0 +1,271 @@
+//! Geometry primitives of the planner: f64 nalgebra types, mm everywhere.
+
+use crate::planner::error::{Error, Result};
+use nalgebra::{Matrix3, Unit};
+use serde::{Deserialize, Serialize};
+
+pub type Point3 = nalgebra::Point3<f64>;
+pub type Vec3 = nalgebra::Vector3<f64>;
+/// A rigid transform. Named by its frames: `world_from_cad`, `T_target_source`.
+pub type Iso3 = nalgebra::Isometry3<f64>;
+
+/// Axis-aligned bounding box.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Aabb {
+    pub min: Point3,
+    pub max: Point3,
+}
+
+impl Aabb {
+    /// The box of a set of points, `None` if empty.
+    pub fn from_points<'a>(points: impl IntoIterator<Item = &'a Point3>) -> Option<Aabb> {
+        let mut it = points.into_iter();
+        let first = *it.next()?;
+        let mut b = Aabb {
+            min: first,
+            max: first,
+        };
+        for p in it {
+            b.grow(p);
+        }
+        Some(b)
+    }
+    pub fn grow(&mut self, p: &Point3) {
+        self.min = self.min.inf(p);
+        self.max = self.max.sup(p);
+    }
+    pub fn extent(&self) -> Vec3 {
+        self.max - self.min
+    }
+    pub fn center(&self) -> Point3 {
+        nalgebra::center(&self.min, &self.max)
+    }
+    pub fn diagonal(&self) -> f64 {
+        self.extent().norm()
+    }
+}
+
+/// A plane `normal · x + offset = 0` with a unit normal.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Plane {
+    pub normal: Unit<Vec3>,
+    pub offset: f64,
+}
+
+impl Plane {
+    pub fn from_point_normal(p: &Point3, n: &Vec3) -> Result<Plane> {
+        let normal = Unit::try_new(*n, 1e-12)
+            .ok_or_else(|| Error::invalid("plane normal has zero length"))?;
+        Ok(Plane {
+            normal,
+            offset: -normal.dot(&p.coords),
+        })
+    }
+    pub fn signed_distance(&self, p: &Point3) -> f64 {
+        self.normal.dot(&p.coords) + self.offset
+    }
+    pub fn project(&self, p: &Point3) -> Point3 {
+        p - self.normal.into_inner() * self.signed_distance(p)
+    }
+    /// A point on the plane (the one closest to the origin).
+    pub fn origin(&self) -> Point3 {
+        Point3::from(-self.normal.into_inner() * self.offset)
+    }
+    pub fn flipped(&self) -> Plane {
+        Plane {
+            normal: -self.normal,
+            offset: -self.offset,
+        }
+    }
+    pub fn transformed(&self, t: &Iso3) -> Plane {
+        let n = t.rotation * self.normal.into_inner();
+        let p = t * self.origin();
+        Plane {
+            normal: Unit::new_normalize(n),
+            offset: -n.dot(&p.coords) / n.norm(),
+        }
+    }
+
+    /// Least-squares plane through points (PCA: the normal is the direction of
+    /// least variance). Errors when there are fewer than 3 points or they are
+    /// (nearly) collinear. Returns the plane and the RMS distance of the points.
+    pub fn fit(points: &[Point3]) -> Result<(Plane, f64)> {
+        if points.len() < 3 {
+            return Err(Error::invalid(format!(
+                "a plane needs at least 3 points, got {}",
+                points.len()
+            )));
+        }
+        let (c, cov) = centroid_and_covariance(points);
+        let eig = cov.symmetric_eigen();
+        let mut idx = [0usize, 1, 2];
+        idx.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
+        let (l0, l1, l2) = (
+            eig.eigenvalues[idx[0]],
+            eig.eigenvalues[idx[1]],
+            eig.eigenvalues[idx[2]],
+        );
+        // Collinear: the middle spread is tiny compared with the largest.
+        if l2 <= 0.0 || l1 < 1e-6 * l2 {
+            return Err(Error::invalid(
+                "points are collinear (or coincide): they do not define a plane",
+            ));
+        }
+        let n = eig.eigenvectors.column(idx[0]).into_owned();
+        let plane = Plane::from_point_normal(&c, &n)?;
+        Ok((plane, l0.max(0.0).sqrt()))
+    }
+}
+
+/// Centroid and (population) covariance of a point set.
+pub fn centroid_and_covariance(points: &[Point3]) -> (Point3, Matrix3<f64>) {
+    let n = points.len().max(1) as f64;
+    let c = points.iter().fold(Vec3::zeros(), |a, p| a + p.coords) / n;
+    let mut cov = Matrix3::zeros();
+    for p in points {
+        let d = p.coords - c;
+        cov += d * d.transpose();
+    }
+    (Point3::from(c), cov / n)
+}
+
+/// Weighted least-squares rigid transform `T` minimising `Σ w_i |T·src_i - dst_i|²`
+/// (Kabsch / Umeyama without scale). Errors on empty or mismatched input.
+pub fn kabsch(src: &[Point3], dst: &[Point3], weights: Option<&[f64]>) -> Result<Iso3> {
+    if src.is_empty() || src.len() != dst.len() {
+        return Err(Error::invalid(format!(
+            "rigid fit needs matching non-empty point lists ({} vs {})",
+            src.len(),
+            dst.len()
+        )));
+    }
+    let w = |i: usize| weights.map_or(1.0, |w| w[i]);
+    let wsum: f64 = (0..src.len()).map(w).sum();
+    if wsum <= 0.0 {
+        return Err(Error::invalid("rigid fit: weights sum to zero"));
+    }
+    let cs = (0..src.len()).fold(Vec3::zeros(), |a, i| a + src[i].coords * w(i)) / wsum;
+    let cd = (0..src.len()).fold(Vec3::zeros(), |a, i| a + dst[i].coords * w(i)) / wsum;
+    let mut h = Matrix3::zeros();
+    for i in 0..src.len() {
+        h += (src[i].coords - cs) * (dst[i].coords - cd).transpose() * w(i);
+    }
+    let svd = h.svd(true, true);
+    let (Some(u), Some(vt)) = (svd.u, svd.v_t) else {
+        return Err(Error::invalid("rigid fit: SVD failed"));
+    };
+    let mut d = Matrix3::identity();
+    if (vt.transpose() * u.transpose()).determinant() < 0.0 {
+        d[(2, 2)] = -1.0;
+    }
+    let r = vt.transpose() * d * u.transpose();
+    let rot = nalgebra::Rotation3::from_matrix_unchecked(r);
+    let rq = nalgebra::UnitQuaternion::from_rotation_matrix(&rot);
+    let t = cd - rq * cs;
+    Ok(Iso3::from_parts(t.into(), rq))
+}
+
+/// Row-major 4x4 of a rigid transform (the form written to JSON and job files).
+pub fn iso_to_rows(t: &Iso3) -> [[f64; 4]; 4] {
+    let m = t.to_homogeneous();
+    let mut rows = [[0.0; 4]; 4];
+    for (r, row) in rows.iter_mut().enumerate() {
+        for (c, v) in row.iter_mut().enumerate() {
+            *v = m[(r, c)];
+        }
+    }
+    rows
+}
+
+/// Parse a row-major 4x4; the rotation block must be orthonormal (within 1e-6)
+/// and the last row `0 0 0 1`.
+pub fn iso_from_rows(rows: &[[f64; 4]; 4]) -> Result<Iso3> {
+    if rows.iter().flatten().any(|v| !v.is_finite()) {
+        return Err(Error::invalid("transform has a non-finite entry"));
+    }
+    let r = Matrix3::from_fn(|i, j| rows[i][j]);
+    let err = (r.transpose() * r - Matrix3::identity()).abs().max();
+    if err > 1e-6 || r.determinant() < 0.0 {
+        return Err(Error::invalid(
+            "transform's 3x3 block is not a rotation (orthonormal, det +1)",
+        ));
+    }
+    if rows[3] != [0.0, 0.0, 0.0, 1.0] {
+        return Err(Error::invalid("transform's last row must be 0 0 0 1"));
+    }
+    let rot = nalgebra::Rotation3::from_matrix(&r);
+    let t = Vec3::new(rows[0][3], rows[1][3], rows[2][3]);
+    Ok(Iso3::from_parts(
+        t.into(),
+        nalgebra::UnitQuaternion::from_rotation_matrix(&rot),
+    ))
+}
+
+/// Two unit vectors orthogonal to `n` and each other (a frame in a plane).
+pub fn plane_basis(n: &Vec3) -> (Vec3, Vec3) {
+    let a = if n.x.abs() < 0.9 { Vec3::x() } else { Vec3::y() };
+    let u = n.cross(&a).normalize();
+    let v = n.cross(&u);
+    (u, v)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn kabsch_recovers_known_transform_both_ways() {
+        let t = Iso3::new(Vec3::new(10.0, -5.0, 3.0), Vec3::new(0.3, -0.2, 1.1));
+        let src: Vec<Point3> = (0..50)
+            .map(|i| {
+                let f = i as f64;
+                Point3::new(f.sin() * 40.0, (f * 0.7).cos() * 30.0, f * 0.5)
+            })
+            .collect();
+        let dst: Vec<Point3> = src.iter().map(|p| t * p).collect();
+        let est = kabsch(&src, &dst, None).unwrap();
+        assert!((est.to_homogeneous() - t.to_homogeneous()).abs().max() < 1e-9);
+        let inv = kabsch(&dst, &src, None).unwrap();
+        assert!((inv.to_homogeneous() - t.inverse().to_homogeneous()).abs().max() < 1e-9);
+        assert!(kabsch(&src[..2], &dst, None).is_err());
+    }
+
+    #[test]
+    fn plane_fit_and_degenerate_cases() {
+        let pts: Vec<Point3> = (0..20)
+            .map(|i| {
+                let (x, y) = ((i % 5) as f64 * 3.0, (i / 5) as f64 * 2.0);
+                Point3::new(x, y, 0.5 * x - 0.25 * y + 7.0)
+            })
+            .collect();
+        let (pl, rms) = Plane::fit(&pts).unwrap();
+        assert!(rms < 1e-9);
+        for p in &pts {
+            assert!(pl.signed_distance(p).abs() < 1e-9);
+        }
+        let line: Vec<Point3> = (0..5).map(|i| Point3::new(i as f64, 2.0 * i as f64, 0.0)).collect();
+        assert!(Plane::fit(&line).is_err());
+        assert!(Plane::fit(&pts[..2]).is_err());
+    }
+
+    #[test]
+    fn rows_round_trip_and_reject_non_rotations() {
+        let t = Iso3::new(Vec3::new(1.0, 2.0, 3.0), Vec3::new(0.1, 0.2, -0.3));
+        let back = iso_from_rows(&iso_to_rows(&t)).unwrap();
+        assert!((back.to_homogeneous() - t.to_homogeneous()).abs().max() < 1e-12);
+        let mut bad = iso_to_rows(&t);
+        bad[0][0] *= 2.0;
+        assert!(iso_from_rows(&bad).is_err());
+        let mut nan = iso_to_rows(&t);
+        nan[1][3] = f64::NAN;
+        assert!(iso_from_rows(&nan).is_err());
+    }
+
+    #[test]
+    fn plane_transform() {
+        let pl = Plane::from_point_normal(&Point3::new(0.0, 0.0, 5.0), &Vec3::z()).unwrap();
+        let t = Iso3::new(Vec3::new(0.0, 0.0, 2.0), Vec3::new(0.0, 0.0, 0.7));
+        let p2 = pl.transformed(&t);
+        assert!(p2.signed_distance(&Point3::new(3.0, 4.0, 7.0)).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,14 @@
+//! The headless planner. Never imports GUI crates (checked by a test).
+
+pub mod cloud;
+pub mod error;
+pub mod io;
+pub mod math;
+pub mod mesh;
+pub mod rng;
+pub mod spatial;
+
+pub use cloud::PointCloud;
+pub use error::{Error, Result};
+pub use math::{Aabb, Iso3, Plane, Point3, Vec3};
+pub use mesh::{Polyline, TriMesh};
