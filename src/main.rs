@@ -1,1 +1,41 @@
-fn main() {}
+use clap::Parser;
+use deburr::cli::{self, Cli, Command};
+use std::process::ExitCode;
+
+fn main() -> ExitCode {
+    let args = Cli::parse();
+    let res = match args.command {
+        Some(Command::Info { files, units, json }) => cli::info(&files, units, json),
+        Some(Command::Synth { part, seed, out, name, noise_mm, stitch_mm, stitch_deg, deform_pct, views, scan_spacing_mm }) => {
+            cli::synth_cmd(part, seed, &out, name, noise_mm, stitch_mm, stitch_deg, deform_pct, views, scan_spacing_mm).map(|_| true)
+        }
+        Some(Command::Plan { job, out }) => {
+            let job = job.unwrap_or_else(cli::demo_job);
+            cli::plan(&job, &out).map(|complete| {
+                if !complete {
+                    eprintln!("planning incomplete: a stage is not implemented yet or failed (see above)");
+                }
+                complete
+            })
+        }
+        None => open_app(args.job.unwrap_or_else(cli::demo_job)),
+    };
+    match res {
+        Ok(true) => ExitCode::SUCCESS,
+        Ok(false) => ExitCode::from(2),
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+#[cfg(feature = "gui")]
+fn open_app(job: std::path::PathBuf) -> anyhow::Result<bool> {
+    deburr::app::run(job).map(|_| true)
+}
+
+#[cfg(not(feature = "gui"))]
+fn open_app(_job: std::path::PathBuf) -> anyhow::Result<bool> {
+    anyhow::bail!("this build has no GUI (built without the `gui` feature); use a subcommand, see --help")
+}

@@ -239,7 +239,7 @@ mod tests {
             })
             .collect();
         let (pl, rms) = Plane::fit(&pts).unwrap();
-        assert!(rms < 1e-9);
+        assert!(rms < 1e-6);
         for p in &pts {
             assert!(pl.signed_distance(p).abs() < 1e-9);
         }

@@ -279,7 +279,7 @@ impl TriMesh {
             // Edge leaving the positive side -> edge entering it, walking the
             // triangle's CCW order, gives CCW loops seen from +normal.
             let (e0, e1) = if pos(cut[0].0) { (cut[0], cut[1]) } else { (cut[1], cut[0]) };
-            next.insert(edge_key(e1.0, e1.1), edge_key(e0.0, e0.1));
+            next.insert(edge_key(e0.0, e0.1), edge_key(e1.0, e1.1));
         }
         let point_on = |(a, b): (u32, u32)| {
             let (da, db) = (side[a as usize], side[b as usize]);
@@ -386,8 +386,8 @@ pub(crate) mod tests {
     #[test]
     fn section_of_cube_is_one_ccw_square_even_through_vertices() {
         let m = cube(4.0);
-        // Through the middle, and exactly through the top vertices' plane z=0.
-        for z in [2.0, 0.0] {
+        // Through the middle, and exactly through the top vertices (z = 4).
+        for z in [2.0, 4.0] {
             let pl = Plane::from_point_normal(&Point3::new(0.0, 0.0, z), &Vec3::z()).unwrap();
             let s = m.section(&pl);
             assert_eq!(s.len(), 1, "z={z}");

@@ -3,10 +3,15 @@
 pub mod cloud;
 pub mod error;
 pub mod io;
+pub mod job;
 pub mod math;
 pub mod mesh;
+pub mod params;
+pub mod pipeline;
 pub mod rng;
 pub mod spatial;
+pub mod synth;
+pub mod tolerance;
 
 pub use cloud::PointCloud;
 pub use error::{Error, Result};

@@ -1,0 +1,156 @@
+//! The job file (`*.deburr.toml`): inputs, frames, picks, tolerances, method,
+//! seed and every stage's parameters. Paths are relative to the job file.
+//! The CLI and the GUI read and write the same file.
+
+use crate::planner::error::{Error, Result};
+use crate::planner::io::Units;
+use crate::planner::math::{iso_from_rows, Iso3, Plane, Point3};
+use crate::planner::params::Params;
+use crate::planner::tolerance::ToleranceSpec;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// Which method plans the path.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// Rigid registration only (baseline).
+    Rigid,
+    /// Unconstrained non-rigid ICP (baseline).
+    Nicp,
+    /// Tolerance-constrained NICP (Zhou 2025).
+    #[default]
+    Tcnicp,
+    /// Tolerance variants matched by GICP (Kuss 2016).
+    Variants,
+    /// Best variant, then TC-NICP on the residual.
+    Hybrid,
+}
+
+/// A file input with its unit.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InputFile {
+    pub path: PathBuf,
+    #[serde(default)]
+    pub units: Units,
+}
+
+/// One scan (view) of the part.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScanInput {
+    pub path: PathBuf,
+    #[serde(default)]
+    pub units: Units,
+    /// Approximate pose of this view in the scanner frame (row-major 4x4,
+    /// translation in mm); identity when the scan is already stitched.
+    #[serde(default = "identity_rows", rename = "T_scan_from_view")]
+    pub t_scan_from_view: [[f64; 4]; 4],
+}
+
+pub fn identity_rows() -> [[f64; 4]; 4] {
+    [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]]
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Job {
+    /// One seed for every random choice of the job.
+    #[serde(default)]
+    pub seed: u64,
+    #[serde(default)]
+    pub method: Method,
+    /// Scanner-to-robot transform from hand-eye calibration (row-major 4x4,
+    /// translation in mm).
+    #[serde(default = "identity_rows", rename = "T_robot_from_scan")]
+    pub t_robot_from_scan: [[f64; 4]; 4],
+    /// Burr-plane feature points clicked on the parting surface, robot frame, mm.
+    pub burr_plane_points: Vec<[f64; 3]>,
+    /// The nominal CAD mesh.
+    pub cad: InputFile,
+    /// The scan(s) of the real part.
+    pub scans: Vec<ScanInput>,
+    pub tolerances: ToleranceSpec,
+    #[serde(default)]
+    pub params: Params,
+}
+
+impl Job {
+    /// Reads and validates a job file. Paths in it are made absolute relative
+    /// to the job file's folder.
+    pub fn load(path: &Path) -> Result<Job> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let mut job: Job = toml::from_str(&text).map_err(|e| Error::Job {
+            path: path.to_path_buf(),
+            msg: e.to_string(),
+        })?;
+        let base = path.parent().unwrap_or(Path::new("."));
+        job.cad.path = base.join(&job.cad.path);
+        for s in &mut job.scans {
+            s.path = base.join(&s.path);
+        }
+        job.validate().map_err(|e| Error::Job {
+            path: path.to_path_buf(),
+            msg: e.to_string(),
+        })?;
+        Ok(job)
+    }
+
+    /// Checks what can be checked without loading the inputs.
+    pub fn validate(&self) -> Result<()> {
+        if !self.cad.path.is_file() {
+            return Err(Error::invalid(format!("CAD file {} does not exist", self.cad.path.display())));
+        }
+        if self.scans.is_empty() {
+            return Err(Error::invalid("no scans given ([[scans]] is empty)"));
+        }
+        for s in &self.scans {
+            if !s.path.is_file() {
+                return Err(Error::invalid(format!("scan file {} does not exist", s.path.display())));
+            }
+            iso_from_rows(&s.t_scan_from_view)
+                .map_err(|e| Error::invalid(format!("scan {}: T_scan_from_view: {e}", s.path.display())))?;
+        }
+        iso_from_rows(&self.t_robot_from_scan).map_err(|e| Error::invalid(format!("T_robot_from_scan: {e}")))?;
+        self.burr_plane()?;
+        self.tolerances.validate(None)?;
+        Ok(())
+    }
+
+    pub fn robot_from_scan(&self) -> Result<Iso3> {
+        iso_from_rows(&self.t_robot_from_scan)
+    }
+
+    pub fn picks(&self) -> Vec<Point3> {
+        self.burr_plane_points.iter().map(|p| Point3::new(p[0], p[1], p[2])).collect()
+    }
+
+    /// The least-squares plane through the clicked points (robot frame). Fewer
+    /// than 3 points, non-finite or collinear points are errors. (The viewer
+    /// issue adds RANSAC and refinement on the scan.)
+    pub fn burr_plane(&self) -> Result<(Plane, f64)> {
+        let p = self.picks();
+        if p.len() < 3 {
+            return Err(Error::invalid(format!(
+                "burr_plane_points: need at least 3 points on the parting surface, got {}",
+                p.len()
+            )));
+        }
+        if p.iter().any(|q| !q.coords.iter().all(|v| v.is_finite())) {
+            return Err(Error::invalid("burr_plane_points: a point has a non-finite coordinate"));
+        }
+        Plane::fit(&p).map_err(|e| Error::invalid(format!("burr_plane_points: {e}")))
+    }
+
+    /// The job as TOML text, with paths as given (write it next to the inputs).
+    pub fn to_toml(&self) -> Result<String> {
+        let body = toml::to_string(self).map_err(|e| Error::invalid(format!("cannot write job: {e}")))?;
+        Ok(format!("# deburr job file: paths are relative to this file; lengths in mm, frames in names.\n{body}"))
+    }
+
+    pub fn save(&self, path: &Path) -> Result<()> {
+        let text = self.to_toml()?;
+        crate::planner::io::write_atomic(path, |w| w.write_all(text.as_bytes()))
+    }
+}

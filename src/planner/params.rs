@@ -1,0 +1,178 @@
+//! Every stage's parameters, with documented defaults and units in the names.
+//! Each is `#[serde(default)]`, so a job file names only what it changes.
+//! Stages that a later issue implements already have their parameters here,
+//! so job files written today stay valid.
+
+use serde::{Deserialize, Serialize};
+
+/// Preprocessing (Zhou 2025 §2.1.1): voxel downsampling, outlier removal, normals.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PrepParams {
+    /// Voxel edge for downsampling to voxel centroids, mm.
+    pub voxel_mm: f64,
+    /// Neighbours for statistical outlier removal.
+    pub outlier_k: usize,
+    /// A point is an outlier when its mean neighbour distance exceeds the
+    /// global mean by this many standard deviations.
+    pub outlier_std: f64,
+    /// Neighbours for PCA normals and covariances.
+    pub normal_k: usize,
+}
+impl Default for PrepParams {
+    fn default() -> Self {
+        PrepParams { voxel_mm: 1.0, outlier_k: 20, outlier_std: 2.0, normal_k: 20 }
+    }
+}
+
+/// Rigid registration: FPFH + RANSAC, then ICP / GICP.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RigidParams {
+    /// Run global registration (FPFH + RANSAC) before the local one.
+    pub global: bool,
+    /// Local method: "icp", "plane" or "gicp".
+    pub method: String,
+    pub max_iterations: usize,
+    /// Correspondences farther than this are rejected, mm.
+    pub max_correspondence_mm: f64,
+    /// FPFH feature radius, mm.
+    pub fpfh_radius_mm: f64,
+}
+impl Default for RigidParams {
+    fn default() -> Self {
+        RigidParams { global: true, method: "gicp".into(), max_iterations: 50, max_correspondence_mm: 5.0, fpfh_radius_mm: 10.0 }
+    }
+}
+
+/// Burr segmentation (Zhou 2025 §2.1.2): `B = w1*|p-q| + w2*(1 - n_p·n_q) > B_thr`
+/// inside a band around the burr growth plane.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SegmentParams {
+    /// Half-width of the band around the burr plane, mm.
+    pub band_half_width_mm: f64,
+    /// Weight of the distance feature, 1/mm.
+    pub w1: f64,
+    /// Weight of the normal feature.
+    pub w2: f64,
+    /// Threshold on `B`.
+    pub b_thr: f64,
+    /// Correspondences farther than this are not used, mm.
+    pub max_correspondence_mm: f64,
+    /// Rounds of segment -> deform.
+    pub rounds: usize,
+}
+impl Default for SegmentParams {
+    fn default() -> Self {
+        SegmentParams { band_half_width_mm: 3.0, w1: 1.0, w2: 2.0, b_thr: 0.8, max_correspondence_mm: 15.0, rounds: 3 }
+    }
+}
+
+/// Non-rigid registration (Zhou 2025 eq. 3-6; Amberg et al. 2007 schedule).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DeformParams {
+    /// Data term weight `alpha`.
+    pub alpha: f64,
+    /// Stiffness `beta` at the start and end of the schedule.
+    pub beta_start: f64,
+    pub beta_end: f64,
+    pub stiffness_steps: usize,
+    /// Stop when the largest displacement change is below this, mm.
+    pub epsilon_mm: f64,
+    /// Spacing of the template nodes sampled on the CAD, mm.
+    pub template_spacing_mm: f64,
+    /// Neighbours in the smoothness graph.
+    pub graph_k: usize,
+}
+impl Default for DeformParams {
+    fn default() -> Self {
+        DeformParams { alpha: 1.0, beta_start: 100.0, beta_end: 1.0, stiffness_steps: 5, epsilon_mm: 0.01, template_spacing_mm: 2.0, graph_k: 8 }
+    }
+}
+
+/// Tool path (Zhou 2025 §2.1.3).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PathParams {
+    /// Spacing of the contact points along the contour, mm.
+    pub spacing_mm: f64,
+    /// Rotary file radius `r`, mm.
+    pub tool_radius_mm: f64,
+    /// Effective contact height `h` of the file, mm.
+    pub contact_height_mm: f64,
+    /// Shift of the contact band's centre from the parting plane, mm.
+    pub axial_offset_mm: f64,
+    /// Largest deviation the spline smoothing may introduce, mm.
+    pub smoothing_max_dev_mm: f64,
+}
+impl Default for PathParams {
+    fn default() -> Self {
+        PathParams { spacing_mm: 1.0, tool_radius_mm: 3.0, contact_height_mm: 6.0, axial_offset_mm: 0.0, smoothing_max_dev_mm: 0.05 }
+    }
+}
+
+/// Burr height by grid dilation layers (Zhou 2025 §2.1.4).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct HeightParams {
+    /// Grid cell size `delta`, mm (the paper's 0.8).
+    pub cell_mm: f64,
+    /// Gaussian smoothing sigma of the occupancy grid, cells.
+    pub smooth_sigma_cells: f64,
+}
+impl Default for HeightParams {
+    fn default() -> Self {
+        HeightParams { cell_mm: 0.8, smooth_sigma_cells: 1.0 }
+    }
+}
+
+/// Feed rate from the measured depth -> max-feed table (Zhou 2025 Table 1).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FeedParams {
+    /// (burr depth mm, max feed mm/s), increasing depth.
+    pub table_mm_mm_s: Vec<[f64; 2]>,
+    /// Multiplier (< 1) applied to the table's feed.
+    pub safety_factor: f64,
+    /// Constant feed of the baseline it is compared with, mm/s.
+    pub constant_feed_mm_s: f64,
+}
+impl Default for FeedParams {
+    fn default() -> Self {
+        FeedParams {
+            table_mm_mm_s: vec![[2.0, 19.5], [4.0, 6.5], [6.0, 5.5], [8.0, 2.5], [10.0, 1.5]],
+            safety_factor: 0.8,
+            constant_feed_mm_s: 1.5,
+        }
+    }
+}
+
+/// RAPID export.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ExportParams {
+    pub module_name: String,
+    pub tool_name: String,
+    pub work_object: String,
+}
+impl Default for ExportParams {
+    fn default() -> Self {
+        ExportParams { module_name: "Deburr".into(), tool_name: "tFile".into(), work_object: "wobj0".into() }
+    }
+}
+
+/// All stages' parameters, as the job file's `[params.*]` tables hold them.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct Params {
+    pub prep: PrepParams,
+    pub rigid: RigidParams,
+    pub segment: SegmentParams,
+    pub deform: DeformParams,
+    pub path: PathParams,
+    pub heights: HeightParams,
+    pub feed: FeedParams,
+    pub export: ExportParams,
+}

@@ -1,0 +1,394 @@
+//! The pipeline: DESIGN.md §2's stages as typed functions
+//! `fn(&Input, &Params, &Progress) -> Result<Output>`, and a [`Pipeline`] that
+//! caches each stage's output under the hash of its inputs and parameters, so
+//! a change re-runs only the stages after it. The CLI and the GUI both drive
+//! this; neither re-implements a step.
+//!
+//! Stages a later issue fills in return [`Error::NotImplemented`].
+
+use crate::planner::cloud::PointCloud;
+use crate::planner::error::{Error, Result};
+use crate::planner::io::{self, Loaded};
+use crate::planner::job::Job;
+use crate::planner::math::{iso_from_rows, Plane, Point3};
+use crate::planner::mesh::TriMesh;
+use crate::planner::params::*;
+use crate::planner::tolerance::ToleranceSpec;
+use serde::Serialize;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+type Sink = Arc<dyn Fn(&str, f64, &str) + Send + Sync>;
+
+/// Progress report and cancel flag handed to every long computation.
+#[derive(Clone, Default)]
+pub struct Progress {
+    cancel: Arc<AtomicBool>,
+    sink: Option<Sink>,
+}
+
+impl Progress {
+    /// Reports nothing, never cancelled (tests, batch use).
+    pub fn none() -> Self {
+        Progress::default()
+    }
+    /// Calls `f(stage, fraction 0..1, message)` on every report.
+    pub fn with_sink(f: impl Fn(&str, f64, &str) + Send + Sync + 'static) -> Self {
+        Progress { cancel: Arc::default(), sink: Some(Arc::new(f)) }
+    }
+    pub fn report(&self, stage: &str, fraction: f64, msg: &str) {
+        if let Some(s) = &self.sink {
+            s(stage, fraction.clamp(0.0, 1.0), msg);
+        }
+    }
+    /// Asks the computation to stop at its next check.
+    pub fn cancel(&self) {
+        self.cancel.store(true, Ordering::Relaxed);
+    }
+    pub fn is_cancelled(&self) -> bool {
+        self.cancel.load(Ordering::Relaxed)
+    }
+    /// `Err(Cancelled)` once cancel was asked for.
+    pub fn check(&self) -> Result<()> {
+        if self.is_cancelled() {
+            Err(Error::Cancelled)
+        } else {
+            Ok(())
+        }
+    }
+}
+
+/// The stages, in data-flow order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Stage {
+    Inputs,
+    Prep,
+    Rigid,
+    Segment,
+    Deform,
+    Path,
+    Heights,
+    Feed,
+    Export,
+}
+
+impl Stage {
+    pub const ALL: [Stage; 9] = [Stage::Inputs, Stage::Prep, Stage::Rigid, Stage::Segment, Stage::Deform, Stage::Path, Stage::Heights, Stage::Feed, Stage::Export];
+    pub fn name(self) -> &'static str {
+        match self {
+            Stage::Inputs => "inputs",
+            Stage::Prep => "prep",
+            Stage::Rigid => "rigid",
+            Stage::Segment => "segment",
+            Stage::Deform => "deform",
+            Stage::Path => "path",
+            Stage::Heights => "heights",
+            Stage::Feed => "feed",
+            Stage::Export => "export",
+        }
+    }
+}
+
+/// What the inputs stage loaded: everything in mm, the scan in the robot frame.
+#[derive(Debug, Clone)]
+pub struct Inputs {
+    /// Nominal CAD, part frame.
+    pub cad: TriMesh,
+    pub cad_file: FileSummary,
+    /// All scans merged in the robot frame (view index per point).
+    pub scan: PointCloud,
+    pub scan_files: Vec<FileSummary>,
+    /// Clicked burr-plane points, robot frame.
+    pub picks: Vec<Point3>,
+    /// Least-squares plane through the picks and the picks' RMS distance to it.
+    pub burr_plane: Plane,
+    pub burr_plane_rms_mm: f64,
+    pub tolerances: ToleranceSpec,
+}
+
+/// How one input file was read.
+#[derive(Debug, Clone, Serialize)]
+pub struct FileSummary {
+    pub path: String,
+    pub format: String,
+    pub units: String,
+    pub units_note: String,
+    pub count: usize,
+    pub notes: Vec<String>,
+}
+
+impl FileSummary {
+    fn of<T>(l: &Loaded<T>, count: usize) -> Self {
+        FileSummary {
+            path: l.path.display().to_string(),
+            format: l.format.name().into(),
+            units: l.units.name().into(),
+            units_note: l.units_note.clone(),
+            count,
+            notes: l.notes.clone(),
+        }
+    }
+}
+
+/// Loads the job's files, converts units, puts every scan in the robot frame
+/// and fits the burr plane to the picks.
+pub fn run_inputs(job: &Job, progress: &Progress) -> Result<Inputs> {
+    progress.report("inputs", 0.0, "loading CAD");
+    let cad = io::load_mesh(&job.cad.path, job.cad.units)?;
+    let bbox = cad.data.aabb();
+    job.tolerances
+        .validate(bbox.as_ref())
+        .map_err(|e| Error::invalid(format!("tolerances vs CAD {}: {e}", job.cad.path.display())))?;
+    let robot_from_scan = job.robot_from_scan()?;
+    let mut scan = PointCloud::default();
+    let mut scan_files = Vec::new();
+    for (k, s) in job.scans.iter().enumerate() {
+        progress.check()?;
+        progress.report("inputs", 0.2 + 0.7 * k as f64 / job.scans.len() as f64, &format!("loading scan {}", s.path.display()));
+        let mut l = io::load_cloud(&s.path, s.units)?;
+        let t = robot_from_scan * iso_from_rows(&s.t_scan_from_view)?;
+        l.data.transform(&t);
+        if l.data.views.is_none() || job.scans.len() > 1 {
+            l.data.views = Some(vec![k as u32; l.data.len()]);
+        }
+        scan_files.push(FileSummary::of(&l, l.data.len()));
+        scan.append(&l.data);
+    }
+    let (burr_plane, rms) = job.burr_plane()?;
+    progress.report("inputs", 1.0, "inputs loaded");
+    Ok(Inputs {
+        cad_file: FileSummary::of(&cad, cad.data.vertices.len()),
+        cad: cad.data,
+        scan,
+        scan_files,
+        picks: job.picks(),
+        burr_plane,
+        burr_plane_rms_mm: rms,
+        tolerances: job.tolerances.clone(),
+    })
+}
+
+macro_rules! pending_stage {
+    ($(#[$m:meta])* $fn:ident, $in:ty, $params:ty, $out:ident, $stage:literal) => {
+        $(#[$m])*
+        #[derive(Debug, Clone)]
+        pub struct $out {}
+        $(#[$m])*
+        pub fn $fn(_input: &$in, _params: &$params, progress: &Progress) -> Result<$out> {
+            progress.check()?;
+            Err(Error::NotImplemented { stage: $stage })
+        }
+    };
+}
+
+pending_stage!(
+    /// Voxel downsampling, outlier removal, normals (issue: preprocessing and rigid registration).
+    run_prep, Inputs, PrepParams, PrepOutput, "prep");
+pending_stage!(
+    /// FPFH + RANSAC, ICP / GICP (issue: preprocessing and rigid registration).
+    run_rigid, PrepOutput, RigidParams, RigidOutput, "rigid");
+pending_stage!(
+    /// Band + B-score burr segmentation (issue: TC-NICP).
+    run_segment, RigidOutput, SegmentParams, SegmentOutput, "segment");
+pending_stage!(
+    /// NICP / TC-NICP / variants (issues: TC-NICP, tolerance variants).
+    run_deform, SegmentOutput, DeformParams, DeformOutput, "deform");
+pending_stage!(
+    /// Plane ∩ CAD contour, adaptation, tool offset, spline (issue: tool path).
+    run_path, DeformOutput, PathParams, PathOutput, "path");
+pending_stage!(
+    /// Burr height by grid dilation layers (issue: tool path).
+    run_heights, PathOutput, HeightParams, HeightOutput, "heights");
+pending_stage!(
+    /// Feed rate from the depth table (issue: tool path).
+    run_feed, HeightOutput, FeedParams, FeedOutput, "feed");
+pending_stage!(
+    /// RAPID / CSV / report (issue: tool path).
+    run_export, FeedOutput, ExportParams, ExportOutput, "export");
+
+/// Stable 64-bit FNV-1a, for cache keys (std's hasher is not stable across runs).
+#[derive(Clone, Copy)]
+pub struct Fnv(u64);
+impl Default for Fnv {
+    fn default() -> Self {
+        Fnv(0xcbf2_9ce4_8422_2325)
+    }
+}
+impl Fnv {
+    pub fn bytes(mut self, b: &[u8]) -> Self {
+        for &x in b {
+            self.0 ^= x as u64;
+            self.0 = self.0.wrapping_mul(0x0100_0000_01b3);
+        }
+        self
+    }
+    pub fn u64(self, v: u64) -> Self {
+        self.bytes(&v.to_le_bytes())
+    }
+    pub fn json<T: Serialize>(self, v: &T) -> Self {
+        self.bytes(serde_json::to_string(v).unwrap_or_default().as_bytes())
+    }
+    pub fn finish(self) -> u64 {
+        self.0
+    }
+}
+
+/// The outcome of one stage in a pipeline run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case", tag = "status")]
+pub enum StageStatus {
+    /// Computed in this run, taking `seconds`.
+    Ran { seconds: f64 },
+    /// Reused from the cache (inputs and parameters unchanged).
+    Cached,
+    /// Not implemented yet (a later issue).
+    NotImplemented,
+    Failed { message: String },
+    /// Not reached because an earlier stage stopped.
+    Skipped,
+}
+
+type Slot<T> = Option<(u64, Arc<T>)>;
+
+/// Runs the stages and caches their outputs by input + parameter hash.
+#[derive(Default)]
+pub struct Pipeline {
+    pub inputs: Slot<Inputs>,
+    pub prep: Slot<PrepOutput>,
+    pub rigid: Slot<RigidOutput>,
+    pub segment: Slot<SegmentOutput>,
+    pub deform: Slot<DeformOutput>,
+    pub path: Slot<PathOutput>,
+    pub heights: Slot<HeightOutput>,
+    pub feed: Slot<FeedOutput>,
+    pub export: Slot<ExportOutput>,
+}
+
+/// One stage: reuse the slot when its key matches, else run and store.
+fn step<I, P: Serialize, O>(
+    slot: &mut Slot<O>,
+    upstream: u64,
+    input: &I,
+    params: &P,
+    progress: &Progress,
+    f: impl Fn(&I, &P, &Progress) -> Result<O>,
+) -> (Option<(u64, Arc<O>)>, StageStatus) {
+    let key = Fnv::default().u64(upstream).json(params).finish();
+    if let Some((k, out)) = slot {
+        if *k == key {
+            return (Some((key, out.clone())), StageStatus::Cached);
+        }
+    }
+    let t0 = std::time::Instant::now();
+    match f(input, params, progress) {
+        Ok(o) => {
+            let o = Arc::new(o);
+            *slot = Some((key, o.clone()));
+            (Some((key, o)), StageStatus::Ran { seconds: t0.elapsed().as_secs_f64() })
+        }
+        Err(e) => {
+            *slot = None;
+            let st = match e {
+                Error::NotImplemented { .. } => StageStatus::NotImplemented,
+                e => StageStatus::Failed { message: e.to_string() },
+            };
+            (None, st)
+        }
+    }
+}
+
+/// Hash of everything the inputs stage reads: the job's input section and
+/// the bytes of every input file.
+pub fn inputs_key(job: &Job) -> Result<u64> {
+    let mut h = Fnv::default()
+        .json(&job.cad)
+        .json(&job.scans)
+        .json(&job.t_robot_from_scan)
+        .json(&job.burr_plane_points)
+        .json(&job.tolerances)
+        .u64(job.seed);
+    for p in std::iter::once(&job.cad.path).chain(job.scans.iter().map(|s| &s.path)) {
+        let bytes = std::fs::read(p).map_err(|e| Error::io(p, e))?;
+        h = h.u64(bytes.len() as u64).bytes(&bytes);
+    }
+    Ok(h.finish())
+}
+
+impl Pipeline {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Runs every stage up to `last`, reusing cached outputs. Returns each
+    /// stage's status; stops at the first stage that fails or is not implemented.
+    pub fn run(&mut self, job: &Job, last: Stage, progress: &Progress) -> Vec<(Stage, StageStatus)> {
+        let mut out = Vec::new();
+        let key = match inputs_key(job) {
+            Ok(k) => k,
+            Err(e) => {
+                out.push((Stage::Inputs, StageStatus::Failed { message: e.to_string() }));
+                return finish(out, last);
+            }
+        };
+        let inputs = match &self.inputs {
+            Some((k, v)) if *k == key => {
+                out.push((Stage::Inputs, StageStatus::Cached));
+                v.clone()
+            }
+            _ => {
+                let t0 = std::time::Instant::now();
+                match run_inputs(job, progress) {
+                    Ok(v) => {
+                        let v = Arc::new(v);
+                        self.inputs = Some((key, v.clone()));
+                        out.push((Stage::Inputs, StageStatus::Ran { seconds: t0.elapsed().as_secs_f64() }));
+                        v
+                    }
+                    Err(e) => {
+                        self.inputs = None;
+                        out.push((Stage::Inputs, StageStatus::Failed { message: e.to_string() }));
+                        return finish(out, last);
+                    }
+                }
+            }
+        };
+        let p = &job.params;
+        macro_rules! chain {
+            ($prev:expr, $slot:ident, $stage:expr, $params:expr, $f:expr) => {{
+                if out.last().map_or(false, |(s, _)| *s >= last) {
+                    return finish(out, last);
+                }
+                let (k0, input) = $prev;
+                let (res, st) = step(&mut self.$slot, k0, &*input, $params, progress, $f);
+                out.push(($stage, st));
+                match res {
+                    Some(r) => r,
+                    None => return finish(out, last),
+                }
+            }};
+        }
+        let prep = chain!((key, inputs), prep, Stage::Prep, &p.prep, run_prep);
+        let rigid = chain!(prep, rigid, Stage::Rigid, &p.rigid, run_rigid);
+        let seg = chain!(rigid, segment, Stage::Segment, &p.segment, run_segment);
+        let def = chain!(seg, deform, Stage::Deform, &(&p.deform, job.method), run_deform_any);
+        let path = chain!(def, path, Stage::Path, &p.path, run_path);
+        let h = chain!(path, heights, Stage::Heights, &p.heights, run_heights);
+        let feed = chain!(h, feed, Stage::Feed, &p.feed, run_feed);
+        let _ = chain!(feed, export, Stage::Export, &p.export, run_export);
+        finish(out, last)
+    }
+}
+
+fn run_deform_any(i: &SegmentOutput, p: &(&DeformParams, crate::planner::job::Method), pr: &Progress) -> Result<DeformOutput> {
+    run_deform(i, p.0, pr)
+}
+
+/// Marks the stages after the last one reached (up to `last`) as skipped.
+fn finish(mut out: Vec<(Stage, StageStatus)>, last: Stage) -> Vec<(Stage, StageStatus)> {
+    let reached = out.len();
+    for s in Stage::ALL.iter().skip(reached).filter(|s| **s <= last) {
+        out.push((*s, StageStatus::Skipped));
+    }
+    out
+}

@@ -1,0 +1,336 @@
+//! The two generated part families, as closed triangle meshes in the part
+//! frame (mm, z up, bottom face on z = 0, flat parting plane z = const).
+//!
+//! Each part is a prism over a star-shaped outline with a height-field top:
+//! the outline is sampled along its arc length, rings scaled toward a centre
+//! point triangulate the top and bottom faces, and the side wall joins them.
+//! So the mesh is watertight by construction, with outward normals.
+
+use crate::planner::error::{Error, Result};
+use crate::planner::math::Point3;
+use crate::planner::mesh::TriMesh;
+use serde::{Deserialize, Serialize};
+
+/// Which generated part.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum PartKind {
+    /// Molded cover, about 150 x 100 x 40 mm: curved top, fillets, a boss, a
+    /// slot and one chamfered corner (so its pose is unique).
+    Cover,
+    /// L-shaped flange: convex and concave corners on the parting contour and
+    /// a V locating notch.
+    Flange,
+}
+
+impl PartKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            PartKind::Cover => "cover",
+            PartKind::Flange => "flange",
+        }
+    }
+}
+
+/// A part family's geometry description.
+pub struct PartShape {
+    /// Closed CCW outline (first point not repeated), star-shaped from `center`.
+    pub outline: Vec<[f64; 2]>,
+    pub center: [f64; 2],
+    /// Height of the top surface at (x, y), given the distance to the outline.
+    pub top: Box<dyn Fn(f64, f64, f64) -> f64 + Send + Sync>,
+    /// Height of the flat parting plane (z), mm.
+    pub parting_z: f64,
+}
+
+fn smoothstep(e0: f64, e1: f64, x: f64) -> f64 {
+    let t = ((x - e0) / (e1 - e0)).clamp(0.0, 1.0);
+    t * t * (3.0 - 2.0 * t)
+}
+
+/// Drop of a quarter-round fillet of radius r at distance d from the edge.
+fn fillet_drop(r: f64, d: f64) -> f64 {
+    if d >= r {
+        0.0
+    } else {
+        let u = r - d;
+        r - (r * r - u * u).max(0.0).sqrt()
+    }
+}
+
+/// Corner treatment of a polygon vertex.
+#[derive(Clone, Copy)]
+enum Corner {
+    Sharp,
+    /// Arc of this radius (convex or concave).
+    Fillet(f64),
+    /// Straight cut this far back along both edges.
+    Chamfer(f64),
+}
+
+/// Outline of a polygon with treated corners, as a dense CCW polyline.
+fn treated_polygon(corners: &[([f64; 2], Corner)]) -> Vec<[f64; 2]> {
+    let n = corners.len();
+    let mut out = Vec::new();
+    for i in 0..n {
+        let p = corners[i].0;
+        let a = corners[(i + n - 1) % n].0;
+        let b = corners[(i + 1) % n].0;
+        let ua = norm2([a[0] - p[0], a[1] - p[1]]);
+        let ub = norm2([b[0] - p[0], b[1] - p[1]]);
+        match corners[i].1 {
+            Corner::Sharp => out.push(p),
+            Corner::Chamfer(c) => {
+                out.push([p[0] + ua[0] * c, p[1] + ua[1] * c]);
+                out.push([p[0] + ub[0] * c, p[1] + ub[1] * c]);
+            }
+            Corner::Fillet(r) => {
+                // Tangent points at distance r / tan(theta/2) from the corner.
+                let cos = (ua[0] * ub[0] + ua[1] * ub[1]).clamp(-1.0, 1.0);
+                let theta = cos.acos();
+                let t = r / (theta / 2.0).tan();
+                let pa = [p[0] + ua[0] * t, p[1] + ua[1] * t];
+                let pb = [p[0] + ub[0] * t, p[1] + ub[1] * t];
+                let bis = norm2([ua[0] + ub[0], ua[1] + ub[1]]);
+                let dc = r / (theta / 2.0).sin();
+                let c = [p[0] + bis[0] * dc, p[1] + bis[1] * dc];
+                let a0 = (pa[1] - c[1]).atan2(pa[0] - c[0]);
+                let mut a1 = (pb[1] - c[1]).atan2(pb[0] - c[0]);
+                // Shortest arc from pa to pb.
+                while a1 - a0 > std::f64::consts::PI {
+                    a1 -= std::f64::consts::TAU;
+                }
+                while a1 - a0 < -std::f64::consts::PI {
+                    a1 += std::f64::consts::TAU;
+                }
+                let steps = 24;
+                for k in 0..=steps {
+                    let ang = a0 + (a1 - a0) * k as f64 / steps as f64;
+                    out.push([c[0] + r * ang.cos(), c[1] + r * ang.sin()]);
+                }
+            }
+        }
+    }
+    out
+}
+
+fn norm2(v: [f64; 2]) -> [f64; 2] {
+    let l = (v[0] * v[0] + v[1] * v[1]).sqrt();
+    [v[0] / l, v[1] / l]
+}
+
+/// Distance from (x, y) to a closed polyline.
+pub fn distance_to_outline(outline: &[[f64; 2]], x: f64, y: f64) -> f64 {
+    let n = outline.len();
+    let mut best = f64::INFINITY;
+    for i in 0..n {
+        let (a, b) = (outline[i], outline[(i + 1) % n]);
+        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+        let l2 = dx * dx + dy * dy;
+        let t = if l2 > 0.0 { (((x - a[0]) * dx + (y - a[1]) * dy) / l2).clamp(0.0, 1.0) } else { 0.0 };
+        let (px, py) = (a[0] + t * dx - x, a[1] + t * dy - y);
+        best = best.min(px * px + py * py);
+    }
+    best.sqrt()
+}
+
+/// Resamples a closed polyline so no segment exceeds `spacing`, keeping
+/// every original vertex (sharp and chamfer corners stay exact).
+fn densify(outline: &[[f64; 2]], spacing: f64) -> Vec<[f64; 2]> {
+    let n = outline.len();
+    let mut out = Vec::new();
+    for i in 0..n {
+        let (a, b) = (outline[i], outline[(i + 1) % n]);
+        let len = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+        if len < 1e-9 {
+            continue;
+        }
+        let k = (len / spacing).ceil().max(1.0) as usize;
+        for j in 0..k {
+            let t = j as f64 / k as f64;
+            out.push([a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t]);
+        }
+    }
+    out
+}
+
+pub fn shape(kind: PartKind) -> PartShape {
+    match kind {
+        PartKind::Cover => {
+            let corners = [
+                ([-75.0, -50.0], Corner::Fillet(12.0)),
+                ([75.0, -50.0], Corner::Chamfer(16.0)),
+                ([75.0, 50.0], Corner::Fillet(12.0)),
+                ([-75.0, 50.0], Corner::Fillet(12.0)),
+            ];
+            let outline = treated_polygon(&corners);
+            PartShape {
+                outline,
+                center: [0.0, 0.0],
+                parting_z: 12.0,
+                top: Box::new(|x, y, d| {
+                    // Curved top (dome), a 5 mm edge fillet, a boss and a slot.
+                    let dome = 40.0 - 6.0 * ((x / 75.0).powi(2) + (y / 50.0).powi(2));
+                    let boss_r = ((x - 38.0).powi(2) + (y - 18.0).powi(2)).sqrt();
+                    let boss = 4.0 * (1.0 - smoothstep(8.0, 9.5, boss_r));
+                    // Capsule slot from (-50,-18) to (-22,-18), half-width 4.
+                    let sx = x.clamp(-50.0, -22.0);
+                    let slot_d = ((x - sx).powi(2) + (y + 18.0).powi(2)).sqrt();
+                    let slot = 4.0 * (1.0 - smoothstep(3.0, 4.5, slot_d));
+                    dome - fillet_drop(5.0, d) + boss - slot
+                }),
+            }
+        }
+        PartKind::Flange => {
+            let corners = [
+                ([0.0, 0.0], Corner::Fillet(6.0)),
+                ([130.0, 0.0], Corner::Fillet(6.0)),
+                ([130.0, 14.0], Corner::Sharp),
+                ([120.0, 20.0], Corner::Sharp),
+                ([130.0, 26.0], Corner::Sharp),
+                ([130.0, 40.0], Corner::Fillet(6.0)),
+                ([40.0, 40.0], Corner::Fillet(5.0)),
+                ([40.0, 90.0], Corner::Fillet(6.0)),
+                ([0.0, 90.0], Corner::Fillet(6.0)),
+            ];
+            let outline = treated_polygon(&corners);
+            PartShape {
+                outline,
+                center: [20.0, 20.0],
+                parting_z: 8.0,
+                top: Box::new(|x, y, d| {
+                    let boss_r = ((x - 95.0).powi(2) + (y - 20.0).powi(2)).sqrt();
+                    let boss = 8.0 * (1.0 - smoothstep(6.0, 7.5, boss_r));
+                    16.0 - fillet_drop(2.0, d) + boss
+                }),
+            }
+        }
+    }
+}
+
+/// Builds the closed mesh of a shape with edges of about `edge_mm`.
+pub fn build_mesh(s: &PartShape, edge_mm: f64) -> Result<TriMesh> {
+    let outline = densify(&s.outline, edge_mm);
+    let m = outline.len();
+    let c = s.center;
+    // Star-shaped check: angles about the centre strictly increase.
+    let mut prev = f64::NEG_INFINITY;
+    let mut turn = 0.0;
+    for (j, p) in outline.iter().enumerate() {
+        let a = (p[1] - c[1]).atan2(p[0] - c[0]);
+        if j > 0 {
+            let mut da = a - prev;
+            while da <= -std::f64::consts::PI {
+                da += std::f64::consts::TAU;
+            }
+            while da > std::f64::consts::PI {
+                da -= std::f64::consts::TAU;
+            }
+            if da <= 0.0 {
+                return Err(Error::invalid(format!("outline is not star-shaped from its centre at sample {j}")));
+            }
+            turn += da;
+        }
+        prev = a;
+    }
+    if turn > std::f64::consts::TAU {
+        return Err(Error::invalid("outline winds more than once"));
+    }
+    let rmax = outline.iter().map(|p| ((p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2)).sqrt()).fold(0.0, f64::max);
+    let rings = ((rmax / edge_mm) * 1.2).ceil().max(4.0) as usize;
+    // Ring parameter: denser toward the outline, where the fillet is.
+    let ring_t = |k: usize| {
+        let u = k as f64 / rings as f64;
+        0.5 * u + 0.5 * (u * std::f64::consts::FRAC_PI_2).sin()
+    };
+    let mut v: Vec<Point3> = Vec::new();
+    let mut tris: Vec<[u32; 3]> = Vec::new();
+    let top_at = |x: f64, y: f64| (s.top)(x, y, distance_to_outline(&s.outline, x, y));
+    // Top: centre vertex, then rings 1..=rings of m vertices each.
+    let top_c = v.len() as u32;
+    v.push(Point3::new(c[0], c[1], top_at(c[0], c[1])));
+    let ring_base = |k: usize| top_c + 1 + ((k - 1) * m) as u32;
+    for k in 1..=rings {
+        let t = ring_t(k);
+        for p in &outline {
+            let (x, y) = (c[0] + t * (p[0] - c[0]), c[1] + t * (p[1] - c[1]));
+            let z = if k == rings { (s.top)(x, y, 0.0) } else { top_at(x, y) };
+            v.push(Point3::new(x, y, z));
+        }
+    }
+    let nxt = |j: usize| (j + 1) % m;
+    for j in 0..m {
+        tris.push([top_c, ring_base(1) + j as u32, ring_base(1) + nxt(j) as u32]);
+    }
+    for k in 1..rings {
+        let (a, b) = (ring_base(k), ring_base(k + 1));
+        for j in 0..m {
+            let (j0, j1) = (j as u32, nxt(j) as u32);
+            tris.push([a + j0, b + j0, b + j1]);
+            tris.push([a + j0, b + j1, a + j1]);
+        }
+    }
+    // Wall: levels from z = 0 up to the top ring (shared).
+    let zmax = (0..m).map(|j| v[(ring_base(rings) + j as u32) as usize].z).fold(0.0, f64::max);
+    let levels = (zmax / edge_mm).ceil().max(2.0) as usize;
+    let wall_base = v.len() as u32;
+    // Level l in 0..levels (level `levels` is the top ring).
+    for l in 0..levels {
+        let f = l as f64 / levels as f64;
+        for (j, p) in outline.iter().enumerate() {
+            let ztop = v[(ring_base(rings) + j as u32) as usize].z;
+            v.push(Point3::new(p[0], p[1], f * ztop));
+        }
+    }
+    let level = |l: usize| if l == levels { ring_base(rings) } else { wall_base + (l * m) as u32 };
+    for l in 0..levels {
+        let (a, b) = (level(l), level(l + 1));
+        for j in 0..m {
+            let (j0, j1) = (j as u32, nxt(j) as u32);
+            tris.push([a + j0, a + j1, b + j1]);
+            tris.push([a + j0, b + j1, b + j0]);
+        }
+    }
+    // Bottom: fan from a centre vertex to wall level 0.
+    let bot_c = v.len() as u32;
+    v.push(Point3::new(c[0], c[1], 0.0));
+    for j in 0..m {
+        tris.push([bot_c, level(0) + nxt(j) as u32, level(0) + j as u32]);
+    }
+    let mesh = TriMesh::new(v, tris);
+    mesh.validate()?;
+    Ok(mesh)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::planner::math::{Plane, Vec3};
+    use std::collections::HashMap;
+
+    #[test]
+    fn parts_are_closed_outward_and_sized() {
+        for (kind, ext) in [(PartKind::Cover, [150.0, 100.0, 40.0]), (PartKind::Flange, [130.0, 90.0, 24.0])] {
+            let s = shape(kind);
+            let m = build_mesh(&s, 2.0).unwrap();
+            // Watertight: every edge used exactly twice, in opposite directions.
+            let mut edges: HashMap<(u32, u32), i32> = HashMap::new();
+            for t in &m.triangles {
+                for k in 0..3 {
+                    *edges.entry((t[k], t[(k + 1) % 3])).or_default() += 1;
+                }
+            }
+            for (&(a, b), &n) in &edges {
+                assert_eq!(n, 1, "{kind:?}: directed edge used {n} times");
+                assert!(edges.contains_key(&(b, a)), "{kind:?}: open edge");
+            }
+            assert!(m.volume() > 0.0, "outward normals");
+            let e = m.aabb().unwrap().extent();
+            assert!((e.x - ext[0]).abs() < 0.5 && (e.y - ext[1]).abs() < 0.5, "{kind:?} extent {e:?}");
+            assert!((e.z - ext[2]).abs() < 0.1 * ext[2], "{kind:?} extent {e:?}");
+            // The parting plane cuts the wall in one loop.
+            let pl = Plane::from_point_normal(&Point3::new(0.0, 0.0, s.parting_z), &Vec3::z()).unwrap();
+            assert_eq!(m.section(&pl).len(), 1);
+        }
+    }
+}
