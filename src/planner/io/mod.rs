@@ -174,7 +174,8 @@ pub struct Loaded<T> {
 }
 
 /// Raw file content before unit conversion: a mesh's vertices or a cloud.
-pub(crate) struct Raw {
+#[derive(Debug)]
+pub struct Raw {
     pub cloud: PointCloud,
     pub triangles: Option<Vec<[u32; 3]>>,
     pub notes: Vec<String>,
@@ -188,8 +189,9 @@ fn read_bytes(path: &Path) -> Result<Vec<u8>> {
     Ok(bytes)
 }
 
-/// Parses bytes already read from `path` in the given format.
-pub(crate) fn parse_raw(path: &Path, bytes: &[u8], format: Format) -> Result<Raw> {
+/// Parses bytes already read from `path` (named in errors) in the given
+/// format, in the file's own units.
+pub fn parse_raw(path: &Path, bytes: &[u8], format: Format) -> Result<Raw> {
     let raw = match format {
         Format::Ply => ply::read(path, bytes)?,
         Format::Stl => stl::read(path, bytes)?,

@@ -75,6 +75,9 @@ pub(crate) fn read(path: &Path, bytes: &[u8]) -> Result<Raw> {
         )));
     }
     let n = match (points, width, height) {
+        (Some(p), Some(w), Some(h)) if w.saturating_mul(h) != p => {
+            return Err(herr(format!("WIDTH x HEIGHT = {w} x {h} does not match POINTS {p}")))
+        }
         (Some(p), _, _) => p,
         (None, Some(w), Some(h)) => w.saturating_mul(h),
         _ => return Err(herr("header has neither POINTS nor WIDTH and HEIGHT".into())),

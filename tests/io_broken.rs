@@ -1,0 +1,216 @@
+//! A corpus of broken files made by mutating good ones: truncated at many
+//! offsets, bytes flipped, header counts inflated. Every reader must answer
+//! with an error naming the file, never panic, never allocate from a count.
+
+mod common;
+use deburr::planner::io::{self, Format, Units};
+use deburr::planner::rng::Rng;
+use deburr::planner::{Point3, PointCloud, TriMesh};
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::path::Path;
+
+fn small_mesh() -> TriMesh {
+    let s = deburr::planner::synth::shapes::shape(deburr::planner::synth::PartKind::Flange);
+    deburr::planner::synth::shapes::build_mesh(&s, 12.0).unwrap()
+}
+
+fn small_cloud() -> PointCloud {
+    let mut c = small_mesh().sample_uniform(200, 3).unwrap();
+    c.colors = Some((0..200).map(|i| [i as u8, 7, 9]).collect());
+    c.views = Some((0..200).map(|i| i % 2).collect());
+    c
+}
+
+/// (name, bytes, format, has counts: every strict truncation must fail)
+fn corpus() -> Vec<(String, Vec<u8>, Format, bool)> {
+    let dir = tempfile::tempdir().unwrap();
+    let mut out = Vec::new();
+    let mesh = small_mesh();
+    let cloud = small_cloud();
+    let mut add = |name: &str, f: Format, counted: bool, write: &dyn Fn(&Path)| {
+        let p = dir.path().join(name);
+        write(&p);
+        out.push((name.to_string(), std::fs::read(&p).unwrap(), f, counted));
+    };
+    add("cloud.ply", Format::Ply, true, &|p| io::write_cloud_ply(p, &cloud).unwrap());
+    add("mesh.ply", Format::Ply, true, &|p| io::write_mesh_ply(p, &mesh).unwrap());
+    add("mesh.stl", Format::Stl, true, &|p| io::write_mesh_stl(p, &mesh).unwrap());
+    add("cloud.csv", Format::Xyz, false, &|p| io::write_cloud_csv(p, &cloud).unwrap());
+    add("cloud.e57", Format::E57, true, &|p| io::write_cloud_e57(p, &cloud).unwrap());
+    // Ascii PLY (mesh) and big-endian binary PLY, written here by hand.
+    let mut a = format!(
+        "ply\nformat ascii 1.0\ncomment x\nelement vertex {}\nproperty float x\nproperty float y\nproperty float z\nelement face {}\nproperty list uchar int vertex_indices\nend_header\n",
+        mesh.vertices.len(),
+        mesh.triangles.len()
+    );
+    for v in &mesh.vertices {
+        a += &format!("{} {} {}\n", v.x, v.y, v.z);
+    }
+    for t in &mesh.triangles {
+        a += &format!("3 {} {} {}\n", t[0], t[1], t[2]);
+    }
+    out.push(("ascii.ply".into(), a.into_bytes(), Format::Ply, true));
+    let mut be = format!("ply\nformat binary_big_endian 1.0\nelement vertex {}\nproperty double x\nproperty double y\nproperty double z\nend_header\n", cloud.len()).into_bytes();
+    for p in &cloud.points {
+        for v in [p.x, p.y, p.z] {
+            be.extend_from_slice(&v.to_be_bytes());
+        }
+    }
+    out.push(("be.ply".into(), be, Format::Ply, true));
+    // Ascii STL with two solids, PCD ascii and binary, OBJ.
+    let mut stl = String::new();
+    for s in 0..2 {
+        stl += &format!("solid part{s}\n");
+        for t in mesh.triangles.iter().skip(s * 10).take(10) {
+            stl += "facet normal 0 0 1\n outer loop\n";
+            for &i in t {
+                let v = mesh.vertices[i as usize];
+                stl += &format!("  vertex {} {} {}\n", v.x, v.y, v.z);
+            }
+            stl += " endloop\nendfacet\n";
+        }
+        stl += &format!("endsolid part{s}\n");
+    }
+    out.push(("ascii.stl".into(), stl.into_bytes(), Format::Stl, false));
+    let mut pcd = format!("# .PCD v0.7\nVERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH {n}\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS {n}\nDATA ascii\n", n = cloud.len());
+    for p in &cloud.points {
+        pcd += &format!("{} {} {}\n", p.x, p.y, p.z);
+    }
+    out.push(("ascii.pcd".into(), pcd.into_bytes(), Format::Pcd, true));
+    let mut pcdb = format!("VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH {n}\nHEIGHT 1\nPOINTS {n}\nDATA binary\n", n = cloud.len()).into_bytes();
+    for p in &cloud.points {
+        for v in [p.x, p.y, p.z] {
+            pcdb.extend_from_slice(&(v as f32).to_le_bytes());
+        }
+    }
+    out.push(("binary.pcd".into(), pcdb, Format::Pcd, true));
+    let mut obj = String::new();
+    for v in &mesh.vertices {
+        obj += &format!("v {} {} {}\n", v.x, v.y, v.z);
+    }
+    for t in &mesh.triangles {
+        obj += &format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1);
+    }
+    out.push(("mesh.obj".into(), obj.into_bytes(), Format::Obj, false));
+    // A real file too: PCL's bunny (ascii PCD with normals).
+    out.push(("bun0.pcd".into(), std::fs::read(common::data("scans/pcl/bun0.pcd")).unwrap(), Format::Pcd, true));
+    out
+}
+
+fn parse(name: &str, bytes: &[u8], f: Format) -> Result<Result<usize, String>, String> {
+    let path = Path::new(name);
+    catch_unwind(AssertUnwindSafe(|| io::parse_raw(path, bytes, f).map(|r| r.cloud.len()).map_err(|e| e.to_string())))
+        .map_err(|_| format!("{name}: PANIC"))
+}
+
+#[test]
+fn good_files_parse() {
+    for (name, bytes, f, _) in corpus() {
+        let n = parse(&name, &bytes, f).unwrap().unwrap_or_else(|e| panic!("{e}"));
+        assert!(n > 0, "{name}");
+    }
+}
+
+#[test]
+fn truncations_are_errors_not_panics() {
+    for (name, bytes, f, counted) in corpus() {
+        let len = bytes.len();
+        let mut cuts: Vec<usize> = (0..len).step_by((len / 150).max(1)).collect();
+        cuts.extend((0..200.min(len)).step_by(3)); // the header, densely
+        cuts.extend([len - 1, len.saturating_sub(2), len.saturating_sub(5)]);
+        for cut in cuts {
+            let r = parse(&name, &bytes[..cut], f).unwrap();
+            if counted && cut + 12 < len {
+                // A text file cut inside its last number can still be whole.
+                let e = r.err().unwrap_or_else(|| panic!("{name} cut at {cut} of {len} parsed"));
+                assert!(e.contains(&name), "error does not name the file: {e}");
+            }
+        }
+        assert!(parse(&name, &[], f).unwrap().is_err(), "{name}: empty input must be an error");
+    }
+}
+
+#[test]
+fn flipped_bytes_never_panic() {
+    let mut rng = Rng::new(99);
+    for (name, bytes, f, _) in corpus() {
+        for _ in 0..150 {
+            let mut b = bytes.clone();
+            for _ in 0..1 + rng.below(4) {
+                let i = rng.below(b.len());
+                b[i] ^= 1 << rng.below(8);
+            }
+            let _ = parse(&name, &b, f).unwrap();
+        }
+    }
+}
+
+#[test]
+fn inflated_counts_are_refused_before_allocating() {
+    let huge = "4000000000";
+    for (name, bytes, f, _) in corpus() {
+        let text = String::from_utf8_lossy(&bytes).into_owned();
+        let mut variants: Vec<Vec<u8>> = Vec::new();
+        for key in ["element vertex ", "element face ", "POINTS ", "WIDTH "] {
+            if let Some(i) = text.find(key) {
+                let start = i + key.len();
+                let end = start + text[start..].find('\n').unwrap();
+                let mut b = bytes[..start].to_vec();
+                b.extend_from_slice(huge.as_bytes());
+                b.extend_from_slice(&bytes[end..]);
+                variants.push(b);
+            }
+        }
+        if name == "mesh.stl" {
+            let mut b = bytes.clone();
+            b[80..84].copy_from_slice(&u32::MAX.to_le_bytes());
+            variants.push(b);
+        }
+        for b in variants {
+            let e = parse(&name, &b, f).unwrap().expect_err(&format!("{name} with an inflated count parsed"));
+            assert!(e.contains(&name), "{e}");
+        }
+    }
+}
+
+#[test]
+fn bad_values_are_named_with_their_place() {
+    let cases: Vec<(&str, &str, Format, &str)> = vec![
+        ("nan.xyz", "1 2 3\n4 nan 6\n", Format::Xyz, "line 2"),
+        ("inf.xyz", "1 2 3\n4 5 inf\n", Format::Xyz, "line 2"),
+        ("ragged.csv", "x,y,z\n1,2,3\n4,5\n", Format::Xyz, "line 3"),
+        ("word.xyz", "1 2 3\n4 five 6\n", Format::Xyz, "line 2"),
+        ("face.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n", Format::Ply, "indexes vertex 7"),
+        ("nan.ply", "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 0 0\n1 nan 0\n", Format::Ply, "line 9"),
+        ("facet.stl", "solid a\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nendloop\nendfacet\nendsolid a\n", Format::Stl, "line 2"),
+        ("obj.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n", Format::Obj, "obj.obj"),
+        ("fields.pcd", "VERSION 0.7\nFIELDS x y\nSIZE 4 4\nTYPE F F\nCOUNT 1 1\nPOINTS 1\nDATA ascii\n1 2\n", Format::Pcd, "x, y or z"),
+        ("blank.xyz", "# only a comment\n", Format::Xyz, "no points"),
+    ];
+    for (name, text, f, expect) in cases {
+        let e = parse(name, text.as_bytes(), f).unwrap().expect_err(name);
+        assert!(e.contains(name) && e.contains(expect), "{name}: `{e}` should mention `{expect}`");
+    }
+    // PCL's NaN "no return" points are dropped, partial NaN is an error.
+    let pcd = "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nPOINTS 3\nDATA ascii\n1 2 3\nnan nan nan\n4 5 6\n";
+    assert_eq!(parse("o.pcd", pcd.as_bytes(), Format::Pcd).unwrap().unwrap(), 2);
+    let bad = pcd.replace("nan nan nan", "nan 1 2");
+    assert!(parse("o.pcd", bad.as_bytes(), Format::Pcd).unwrap().unwrap_err().contains("line 9"));
+}
+
+#[test]
+fn files_on_disk_unknown_missing_and_empty() {
+    let dir = tempfile::tempdir().unwrap();
+    let e = dir.path().join("empty.ply");
+    std::fs::write(&e, b"").unwrap();
+    assert!(io::load_cloud(&e, Units::Mm).unwrap_err().to_string().contains("empty"));
+    let u = dir.path().join("part.step");
+    std::fs::write(&u, b"ISO-10303-21;").unwrap();
+    assert!(io::load_mesh(&u, Units::Mm).unwrap_err().to_string().contains("unknown file format"));
+    let m = dir.path().join("missing.stl");
+    assert!(io::load_mesh(&m, Units::Mm).unwrap_err().to_string().contains("missing.stl"));
+    // A cloud where a mesh is needed.
+    let c = dir.path().join("c.ply");
+    io::write_cloud_ply(&c, &PointCloud::from_points(vec![Point3::origin(); 3])).unwrap();
+    assert!(io::load_mesh(&c, Units::Mm).unwrap_err().to_string().contains("no faces"));
+}

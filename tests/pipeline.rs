@@ -1,0 +1,121 @@
+//! The job file and the pipeline skeleton: validation, caching, determinism,
+//! clear "not implemented yet" for the stages later issues fill in.
+
+use deburr::planner::job::Job;
+use deburr::planner::pipeline::{Pipeline, Progress, Stage, StageStatus};
+use deburr::planner::synth::{self, PartKind, SynthParams};
+use std::path::{Path, PathBuf};
+
+fn make_case(dir: &Path) -> PathBuf {
+    let p = SynthParams { part: PartKind::Cover, seed: 3, scan_spacing_mm: 2.0, ..Default::default() };
+    let c = synth::generate(&p, &Progress::none()).unwrap();
+    synth::write_case(&c, dir, "cover").unwrap();
+    dir.join("cover.deburr.toml")
+}
+
+#[test]
+fn cache_reruns_only_what_changed() {
+    let dir = tempfile::tempdir().unwrap();
+    let job_path = make_case(dir.path());
+    let mut job = Job::load(&job_path).unwrap();
+    let mut pl = Pipeline::new();
+    let r1 = pl.run(&job, Stage::Export, &Progress::none());
+    assert!(matches!(r1[0], (Stage::Inputs, StageStatus::Ran { .. })), "{r1:?}");
+    assert_eq!(r1[1], (Stage::Prep, StageStatus::NotImplemented));
+    assert!(r1[2..].iter().all(|(_, s)| *s == StageStatus::Skipped), "{r1:?}");
+    assert_eq!(r1.len(), Stage::ALL.len());
+    let first = pl.inputs.as_ref().unwrap().1.clone();
+    // Same job: cached. A later stage's parameter: inputs still cached.
+    let r2 = pl.run(&job, Stage::Export, &Progress::none());
+    assert_eq!(r2[0], (Stage::Inputs, StageStatus::Cached));
+    job.params.segment.b_thr = 0.3;
+    job.params.prep.voxel_mm = 0.5;
+    assert_eq!(pl.run(&job, Stage::Export, &Progress::none())[0], (Stage::Inputs, StageStatus::Cached));
+    // Changing what the inputs stage reads re-runs it.
+    job.burr_plane_points[0][2] += 0.5;
+    assert!(matches!(pl.run(&job, Stage::Inputs, &Progress::none())[0].1, StageStatus::Ran { .. }));
+    // Results are identical for the same job.
+    let mut fresh = Pipeline::new();
+    let job2 = Job::load(&job_path).unwrap();
+    fresh.run(&job2, Stage::Inputs, &Progress::none());
+    let again = fresh.inputs.as_ref().unwrap().1.clone();
+    assert_eq!(first.scan.points, again.scan.points);
+    assert_eq!(first.cad, again.cad);
+    assert_eq!(first.burr_plane, again.burr_plane);
+    // A run stopped at `inputs` reports only that stage.
+    assert_eq!(fresh.run(&job2, Stage::Inputs, &Progress::none()).len(), 1);
+}
+
+#[test]
+fn cancel_stops_a_stage() {
+    let dir = tempfile::tempdir().unwrap();
+    let job = Job::load(&make_case(dir.path())).unwrap();
+    let progress = Progress::none();
+    progress.cancel();
+    let r = Pipeline::new().run(&job, Stage::Export, &progress);
+    assert!(matches!(&r[0].1, StageStatus::Failed { message } if message.contains("cancelled")), "{r:?}");
+    let p = SynthParams { scan_spacing_mm: 2.0, ..Default::default() };
+    assert!(synth::generate(&p, &progress).is_err());
+}
+
+#[test]
+fn bad_jobs_give_clear_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let job_path = make_case(dir.path());
+    let text = std::fs::read_to_string(&job_path).unwrap();
+    let write = |name: &str, t: &str| {
+        let p = dir.path().join(name);
+        std::fs::write(&p, t).unwrap();
+        p
+    };
+    let job = Job::load(&job_path).unwrap();
+    let pts = |v: &[[f64; 3]]| {
+        let mut j = job.clone();
+        j.burr_plane_points = v.to_vec();
+        j.burr_plane().unwrap_err().to_string()
+    };
+    assert!(pts(&job.burr_plane_points[..2]).contains("at least 3"));
+    assert!(pts(&[[0.0, 0.0, 0.0], [1.0, 1.0, 1.0], [2.0, 2.0, 2.0], [3.0, 3.0, 3.0]]).contains("collinear"));
+    assert!(pts(&[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, f64::NAN, 0.0]]).contains("non-finite"));
+    let missing = write("missing.deburr.toml", &text.replace("path = \"cad.ply\"", "path = \"nope.ply\""));
+    let e = Job::load(&missing).unwrap_err().to_string();
+    assert!(e.contains("missing.deburr.toml") && e.contains("nope.ply") && e.contains("does not exist"), "{e}");
+    let typo = write("typo.deburr.toml", &text.replace("[params.prep]\n", "[params.prep]\nvoxel_size = 2.0\n"));
+    let e = Job::load(&typo).unwrap_err().to_string();
+    assert!(e.contains("voxel_size"), "{e}");
+    let badtol = write("tol.deburr.toml", &text.replacen("levels = 5", "levels = 1", 1));
+    assert!(Job::load(&badtol).unwrap_err().to_string().contains("levels"));
+    let rot = write("rot.deburr.toml", &text.replacen("T_robot_from_scan = [[1.0,", "T_robot_from_scan = [[2.0,", 1));
+    assert!(Job::load(&rot).unwrap_err().to_string().contains("not a rotation"));
+    // A job written back is read back the same.
+    let back = write("back.deburr.toml", &job.to_toml().unwrap());
+    let reread = Job::load(&back).unwrap();
+    assert_eq!(reread.params, job.params);
+    assert_eq!(reread.tolerances, job.tolerances);
+    assert_eq!(reread.burr_plane_points, job.burr_plane_points);
+}
+
+#[test]
+fn planner_never_imports_gui_crates() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("src/planner");
+    let mut stack = vec![root];
+    let mut n = 0;
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+                continue;
+            }
+            let text = std::fs::read_to_string(&p).unwrap();
+            for bad in ["egui", "eframe", "wgpu", "rfd::"] {
+                for (i, line) in text.lines().enumerate() {
+                    let code = line.split("//").next().unwrap_or("");
+                    assert!(!code.contains(bad), "{}:{}: planner uses `{bad}`", p.display(), i + 1);
+                }
+            }
+            n += 1;
+        }
+    }
+    assert!(n > 10);
+}
