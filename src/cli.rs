@@ -10,7 +10,11 @@ use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 
 #[derive(Parser, Debug)]
-#[command(name = "deburr", version, about = "Adaptive robotic deburring: CAD + scan -> validated ABB RAPID program.\nWith no subcommand, opens the app on the demo part.")]
+#[command(
+    name = "deburr",
+    version,
+    about = "Adaptive robotic deburring: CAD + scan -> validated ABB RAPID program.\nWith no subcommand, opens the app on the demo part."
+)]
 pub struct Cli {
     /// Job file the app opens (default: the bundled demo part).
     #[arg(long, global = true)]
@@ -83,7 +87,10 @@ pub fn demo_job() -> PathBuf {
 
 fn bar_progress() -> (ProgressBar, Progress) {
     let bar = ProgressBar::new(1000);
-    bar.set_style(ProgressStyle::with_template("{spinner} {prefix:>8} [{bar:30}] {msg}").unwrap_or_else(|_| ProgressStyle::default_bar()));
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} {prefix:>8} [{bar:30}] {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
     let b = bar.clone();
     let p = Progress::with_sink(move |stage, f, msg| {
         b.set_prefix(stage.to_string());
@@ -108,12 +115,24 @@ pub fn info(files: &[PathBuf], units: Units, json: bool) -> Result<bool> {
                     if i.triangles > 0 {
                         println!("  triangles {}", i.triangles);
                     }
-                    println!("  normals   {}   colours {}", if i.has_normals { "yes" } else { "no" }, if i.has_colors { "yes" } else { "no" });
+                    println!(
+                        "  normals   {}   colours {}",
+                        if i.has_normals { "yes" } else { "no" },
+                        if i.has_colors { "yes" } else { "no" }
+                    );
                     println!("  units     {} ({})", i.units, i.units_note);
-                    println!("  size      {:.3} x {:.3} x {:.3} mm", i.extent_mm[0], i.extent_mm[1], i.extent_mm[2]);
+                    println!(
+                        "  size      {:.3} x {:.3} x {:.3} mm",
+                        i.extent_mm[0], i.extent_mm[1], i.extent_mm[2]
+                    );
                     println!(
                         "  bbox      [{:.3}, {:.3}, {:.3}] .. [{:.3}, {:.3}, {:.3}] mm",
-                        i.min_mm[0], i.min_mm[1], i.min_mm[2], i.max_mm[0], i.max_mm[1], i.max_mm[2]
+                        i.min_mm[0],
+                        i.min_mm[1],
+                        i.min_mm[2],
+                        i.max_mm[0],
+                        i.max_mm[1],
+                        i.max_mm[2]
                     );
                     if let Some(a) = i.area_mm2 {
                         println!("  area      {a:.1} mm²");
@@ -136,13 +155,35 @@ pub fn info(files: &[PathBuf], units: Units, json: bool) -> Result<bool> {
 }
 
 #[allow(clippy::too_many_arguments)]
-pub fn synth_cmd(part: PartKind, seed: u64, out: &Path, name: Option<String>, noise_mm: f64, stitch_mm: f64, stitch_deg: f64, deform_pct: f64, views: usize, scan_spacing_mm: f64) -> Result<()> {
-    let p = SynthParams { part, seed, noise_mm, stitch_mm, stitch_deg, deform_pct, views, scan_spacing_mm, ..Default::default() };
+pub fn synth_cmd(
+    part: PartKind,
+    seed: u64,
+    out: &Path,
+    name: Option<String>,
+    noise_mm: f64,
+    stitch_mm: f64,
+    stitch_deg: f64,
+    deform_pct: f64,
+    views: usize,
+    scan_spacing_mm: f64,
+) -> Result<()> {
+    let p = SynthParams {
+        part,
+        seed,
+        noise_mm,
+        stitch_mm,
+        stitch_deg,
+        deform_pct,
+        views,
+        scan_spacing_mm,
+        ..Default::default()
+    };
     let (bar, progress) = bar_progress();
     let case = synth::generate(&p, &progress).context("generating the part")?;
     bar.finish_and_clear();
     let name = name.unwrap_or_else(|| part.name().to_string());
-    synth::write_case(&case, out, &name).with_context(|| format!("writing to {}", out.display()))?;
+    synth::write_case(&case, out, &name)
+        .with_context(|| format!("writing to {}", out.display()))?;
     println!(
         "{}: {} CAD triangles, scan of {} points ({} on flash) from {} views, true contour {:.1} mm",
         part.name(),
@@ -194,9 +235,14 @@ pub fn plan(job_path: &Path, out: &Path) -> Result<bool> {
         let text = serde_json::to_string_pretty(&summary)?;
         io::write_atomic(&out.join("inputs.json"), |w| w.write_all(text.as_bytes()))?;
     }
-    let rep: Vec<_> = report.iter().map(|(s, st)| serde_json::json!({"stage": s.name(), "result": st})).collect();
+    let rep: Vec<_> = report
+        .iter()
+        .map(|(s, st)| serde_json::json!({"stage": s.name(), "result": st}))
+        .collect();
     let text = serde_json::to_string_pretty(&rep)?;
-    io::write_atomic(&out.join("plan_report.json"), |w| w.write_all(text.as_bytes()))?;
+    io::write_atomic(&out.join("plan_report.json"), |w| {
+        w.write_all(text.as_bytes())
+    })?;
     println!("wrote {}", out.display());
     Ok(complete)
 }

@@ -22,6 +22,8 @@
 //! - [`planner::job`]: the `*.deburr.toml` job file.
 //! - [`cli`] drives the planner headless; `app` (feature `gui`) is the egui app.
 
+#![cfg_attr(not(test), warn(clippy::unwrap_used, clippy::expect_used))]
+
 pub mod cli;
 pub mod planner;
 

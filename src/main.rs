@@ -6,16 +6,38 @@ fn main() -> ExitCode {
     let args = Cli::parse();
     let res = match args.command {
         Some(Command::Info { files, units, json }) => cli::info(&files, units, json),
-        Some(Command::Synth { part, seed, out, name, noise_mm, stitch_mm, stitch_deg, deform_pct, views, scan_spacing_mm }) => {
-            cli::synth_cmd(part, seed, &out, name, noise_mm, stitch_mm, stitch_deg, deform_pct, views, scan_spacing_mm).map(|_| true)
-        }
+        Some(Command::Synth {
+            part,
+            seed,
+            out,
+            name,
+            noise_mm,
+            stitch_mm,
+            stitch_deg,
+            deform_pct,
+            views,
+            scan_spacing_mm,
+        }) => cli::synth_cmd(
+            part,
+            seed,
+            &out,
+            name,
+            noise_mm,
+            stitch_mm,
+            stitch_deg,
+            deform_pct,
+            views,
+            scan_spacing_mm,
+        )
+        .map(|_| true),
         Some(Command::Plan { job, out }) => {
             let job = job.unwrap_or_else(cli::demo_job);
-            cli::plan(&job, &out).map(|complete| {
+            cli::plan(&job, &out).inspect(|complete| {
                 if !complete {
-                    eprintln!("planning incomplete: a stage is not implemented yet or failed (see above)");
+                    eprintln!(
+                        "planning incomplete: a stage is not implemented yet or failed (see above)"
+                    );
                 }
-                complete
             })
         }
         None => open_app(args.job.unwrap_or_else(cli::demo_job)),
@@ -37,5 +59,7 @@ fn open_app(job: std::path::PathBuf) -> anyhow::Result<bool> {
 
 #[cfg(not(feature = "gui"))]
 fn open_app(_job: std::path::PathBuf) -> anyhow::Result<bool> {
-    anyhow::bail!("this build has no GUI (built without the `gui` feature); use a subcommand, see --help")
+    anyhow::bail!(
+        "this build has no GUI (built without the `gui` feature); use a subcommand, see --help"
+    )
 }

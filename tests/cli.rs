@@ -15,13 +15,20 @@ fn info_prints_sizes_in_mm_for_shared_files() {
         .arg(data.join("scans/stanford_bunny/bun045.ply"))
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v[0]["units"], "in");
     assert!((v[0]["extent_mm"][0].as_f64().unwrap() - 127.0).abs() < 0.5);
     assert_eq!(v[1]["points"], 40097);
     assert_eq!(v[1]["units"], "m");
-    let bad = deburr().args(["info", "/nonexistent/x.ply"]).output().unwrap();
+    let bad = deburr()
+        .args(["info", "/nonexistent/x.ply"])
+        .output()
+        .unwrap();
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("/nonexistent/x.ply"));
 }
@@ -31,24 +38,54 @@ fn synth_then_plan_runs_what_exists() {
     let dir = tempfile::tempdir().unwrap();
     let case = dir.path().join("case");
     let out = deburr()
-        .args(["synth", "--part", "flange", "--seed", "4", "--scan-spacing-mm", "2", "--out"])
+        .args([
+            "synth",
+            "--part",
+            "flange",
+            "--seed",
+            "4",
+            "--scan-spacing-mm",
+            "2",
+            "--out",
+        ])
         .arg(&case)
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let plan_dir = dir.path().join("plan");
-    let out = deburr().arg("plan").arg(case.join("flange.deburr.toml")).arg("--out").arg(&plan_dir).output().unwrap();
+    let out = deburr()
+        .arg("plan")
+        .arg(case.join("flange.deburr.toml"))
+        .arg("--out")
+        .arg(&plan_dir)
+        .output()
+        .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
     // Inputs load; the next stage says plainly that it is not there yet.
     assert!(stdout.contains("inputs  done"), "{stdout}");
     assert!(stdout.contains("prep  not implemented yet"), "{stdout}");
-    assert_eq!(out.status.code(), Some(2), "an incomplete plan must not exit 0");
-    let inputs: serde_json::Value = serde_json::from_slice(&std::fs::read(plan_dir.join("inputs.json")).unwrap()).unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "an incomplete plan must not exit 0"
+    );
+    let inputs: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(plan_dir.join("inputs.json")).unwrap()).unwrap();
     assert!(inputs["scan_points"].as_u64().unwrap() > 10000);
     // A bad job: error naming the file, exit 1, no output folder written.
     let bad = dir.path().join("bad.deburr.toml");
     std::fs::write(&bad, "seed = 1\n").unwrap();
-    let out = deburr().arg("plan").arg(&bad).arg("--out").arg(dir.path().join("never")).output().unwrap();
+    let out = deburr()
+        .arg("plan")
+        .arg(&bad)
+        .arg("--out")
+        .arg(dir.path().join("never"))
+        .output()
+        .unwrap();
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("bad.deburr.toml"));
     assert!(!dir.path().join("never").exists());
@@ -56,19 +93,38 @@ fn synth_then_plan_runs_what_exists() {
 
 #[test]
 fn demo_job_loads() {
-    let demo = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/demo/demo.deburr.toml");
+    let demo =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/demo/demo.deburr.toml");
     let job = deburr::planner::job::Job::load(&demo).unwrap();
-    let inputs = deburr::planner::pipeline::run_inputs(&job, &deburr::planner::pipeline::Progress::none()).unwrap();
-    assert!(inputs.scan.len() >= 200_000, "demo scan has {} points", inputs.scan.len());
+    let inputs =
+        deburr::planner::pipeline::run_inputs(&job, &deburr::planner::pipeline::Progress::none())
+            .unwrap();
+    assert!(
+        inputs.scan.len() >= 200_000,
+        "demo scan has {} points",
+        inputs.scan.len()
+    );
 }
 
 #[test]
 fn bundled_demo_is_exactly_the_generators_output() {
     let dir = tempfile::tempdir().unwrap();
-    let out = deburr().args(["synth", "--part", "cover", "--seed", "1", "--name", "demo", "--out"]).arg(dir.path()).output().unwrap();
+    let out = deburr()
+        .args([
+            "synth", "--part", "cover", "--seed", "1", "--name", "demo", "--out",
+        ])
+        .arg(dir.path())
+        .output()
+        .unwrap();
     assert!(out.status.success());
     let demo = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/demo");
-    for f in ["cad.ply", "scan.ply", "ground_truth.json", "demo.deburr.toml", "tolerances.toml"] {
+    for f in [
+        "cad.ply",
+        "scan.ply",
+        "ground_truth.json",
+        "demo.deburr.toml",
+        "tolerances.toml",
+    ] {
         let a = std::fs::read(demo.join(f)).unwrap();
         let b = std::fs::read(dir.path().join(f)).unwrap();
         assert!(a == b, "assets/demo/{f} is stale: regenerate with `deburr synth --part cover --seed 1 --name demo --out assets/demo`");

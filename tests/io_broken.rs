@@ -32,11 +32,21 @@ fn corpus() -> Vec<(String, Vec<u8>, Format, bool)> {
         write(&p);
         out.push((name.to_string(), std::fs::read(&p).unwrap(), f, counted));
     };
-    add("cloud.ply", Format::Ply, true, &|p| io::write_cloud_ply(p, &cloud).unwrap());
-    add("mesh.ply", Format::Ply, true, &|p| io::write_mesh_ply(p, &mesh).unwrap());
-    add("mesh.stl", Format::Stl, true, &|p| io::write_mesh_stl(p, &mesh).unwrap());
-    add("cloud.csv", Format::Xyz, false, &|p| io::write_cloud_csv(p, &cloud).unwrap());
-    add("cloud.e57", Format::E57, true, &|p| io::write_cloud_e57(p, &cloud).unwrap());
+    add("cloud.ply", Format::Ply, true, &|p| {
+        io::write_cloud_ply(p, &cloud).unwrap()
+    });
+    add("mesh.ply", Format::Ply, true, &|p| {
+        io::write_mesh_ply(p, &mesh).unwrap()
+    });
+    add("mesh.stl", Format::Stl, true, &|p| {
+        io::write_mesh_stl(p, &mesh).unwrap()
+    });
+    add("cloud.csv", Format::Xyz, false, &|p| {
+        io::write_cloud_csv(p, &cloud).unwrap()
+    });
+    add("cloud.e57", Format::E57, true, &|p| {
+        io::write_cloud_e57(p, &cloud).unwrap()
+    });
     // Ascii PLY (mesh) and big-endian binary PLY, written here by hand.
     let mut a = format!(
         "ply\nformat ascii 1.0\ncomment x\nelement vertex {}\nproperty float x\nproperty float y\nproperty float z\nelement face {}\nproperty list uchar int vertex_indices\nend_header\n",
@@ -93,20 +103,31 @@ fn corpus() -> Vec<(String, Vec<u8>, Format, bool)> {
     }
     out.push(("mesh.obj".into(), obj.into_bytes(), Format::Obj, false));
     // A real file too: PCL's bunny (ascii PCD with normals).
-    out.push(("bun0.pcd".into(), std::fs::read(common::data("scans/pcl/bun0.pcd")).unwrap(), Format::Pcd, true));
+    out.push((
+        "bun0.pcd".into(),
+        std::fs::read(common::data("scans/pcl/bun0.pcd")).unwrap(),
+        Format::Pcd,
+        true,
+    ));
     out
 }
 
 fn parse(name: &str, bytes: &[u8], f: Format) -> Result<Result<usize, String>, String> {
     let path = Path::new(name);
-    catch_unwind(AssertUnwindSafe(|| io::parse_raw(path, bytes, f).map(|r| r.cloud.len()).map_err(|e| e.to_string())))
-        .map_err(|_| format!("{name}: PANIC"))
+    catch_unwind(AssertUnwindSafe(|| {
+        io::parse_raw(path, bytes, f)
+            .map(|r| r.cloud.len())
+            .map_err(|e| e.to_string())
+    }))
+    .map_err(|_| format!("{name}: PANIC"))
 }
 
 #[test]
 fn good_files_parse() {
     for (name, bytes, f, _) in corpus() {
-        let n = parse(&name, &bytes, f).unwrap().unwrap_or_else(|e| panic!("{e}"));
+        let n = parse(&name, &bytes, f)
+            .unwrap()
+            .unwrap_or_else(|e| panic!("{e}"));
         assert!(n > 0, "{name}");
     }
 }
@@ -122,11 +143,16 @@ fn truncations_are_errors_not_panics() {
             let r = parse(&name, &bytes[..cut], f).unwrap();
             if counted && cut + 12 < len {
                 // A text file cut inside its last number can still be whole.
-                let e = r.err().unwrap_or_else(|| panic!("{name} cut at {cut} of {len} parsed"));
+                let e = r
+                    .err()
+                    .unwrap_or_else(|| panic!("{name} cut at {cut} of {len} parsed"));
                 assert!(e.contains(&name), "error does not name the file: {e}");
             }
         }
-        assert!(parse(&name, &[], f).unwrap().is_err(), "{name}: empty input must be an error");
+        assert!(
+            parse(&name, &[], f).unwrap().is_err(),
+            "{name}: empty input must be an error"
+        );
     }
 }
 
@@ -167,7 +193,9 @@ fn inflated_counts_are_refused_before_allocating() {
             variants.push(b);
         }
         for b in variants {
-            let e = parse(&name, &b, f).unwrap().expect_err(&format!("{name} with an inflated count parsed"));
+            let e = parse(&name, &b, f)
+                .unwrap()
+                .expect_err(&format!("{name} with an inflated count parsed"));
             assert!(e.contains(&name), "{e}");
         }
     }
@@ -189,13 +217,24 @@ fn bad_values_are_named_with_their_place() {
     ];
     for (name, text, f, expect) in cases {
         let e = parse(name, text.as_bytes(), f).unwrap().expect_err(name);
-        assert!(e.contains(name) && e.contains(expect), "{name}: `{e}` should mention `{expect}`");
+        assert!(
+            e.contains(name) && e.contains(expect),
+            "{name}: `{e}` should mention `{expect}`"
+        );
     }
     // PCL's NaN "no return" points are dropped, partial NaN is an error.
     let pcd = "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nPOINTS 3\nDATA ascii\n1 2 3\nnan nan nan\n4 5 6\n";
-    assert_eq!(parse("o.pcd", pcd.as_bytes(), Format::Pcd).unwrap().unwrap(), 2);
+    assert_eq!(
+        parse("o.pcd", pcd.as_bytes(), Format::Pcd)
+            .unwrap()
+            .unwrap(),
+        2
+    );
     let bad = pcd.replace("nan nan nan", "nan 1 2");
-    assert!(parse("o.pcd", bad.as_bytes(), Format::Pcd).unwrap().unwrap_err().contains("line 9"));
+    assert!(parse("o.pcd", bad.as_bytes(), Format::Pcd)
+        .unwrap()
+        .unwrap_err()
+        .contains("line 9"));
 }
 
 #[test]
@@ -203,14 +242,26 @@ fn files_on_disk_unknown_missing_and_empty() {
     let dir = tempfile::tempdir().unwrap();
     let e = dir.path().join("empty.ply");
     std::fs::write(&e, b"").unwrap();
-    assert!(io::load_cloud(&e, Units::Mm).unwrap_err().to_string().contains("empty"));
+    assert!(io::load_cloud(&e, Units::Mm)
+        .unwrap_err()
+        .to_string()
+        .contains("empty"));
     let u = dir.path().join("part.step");
     std::fs::write(&u, b"ISO-10303-21;").unwrap();
-    assert!(io::load_mesh(&u, Units::Mm).unwrap_err().to_string().contains("unknown file format"));
+    assert!(io::load_mesh(&u, Units::Mm)
+        .unwrap_err()
+        .to_string()
+        .contains("unknown file format"));
     let m = dir.path().join("missing.stl");
-    assert!(io::load_mesh(&m, Units::Mm).unwrap_err().to_string().contains("missing.stl"));
+    assert!(io::load_mesh(&m, Units::Mm)
+        .unwrap_err()
+        .to_string()
+        .contains("missing.stl"));
     // A cloud where a mesh is needed.
     let c = dir.path().join("c.ply");
     io::write_cloud_ply(&c, &PointCloud::from_points(vec![Point3::origin(); 3])).unwrap();
-    assert!(io::load_mesh(&c, Units::Mm).unwrap_err().to_string().contains("no faces"));
+    assert!(io::load_mesh(&c, Units::Mm)
+        .unwrap_err()
+        .to_string()
+        .contains("no faces"));
 }

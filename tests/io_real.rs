@@ -19,19 +19,58 @@ fn close(a: [f64; 3], b: [f64; 3], tol: f64) -> bool {
 fn stl_binary_and_ascii_real_parts() {
     // (file, welded V, F, bbox in file units, units the guess should give)
     let cases = [
-        ("cad/trimesh_featuretype.STL", 1722, 3476, [5.0, 2.5, 1.375], Units::In),
-        ("cad/trimesh_idler_riser.STL", 782, 1572, [2.656, 2.953, 0.625], Units::In),
-        ("cad/trimesh_octagonal_pocket.stl", 1631, 3262, [0.2286, 0.1647, 0.0159], Units::M),
-        ("cad/trimesh_ADIS16480.STL", 3672, 7436, [0.044, 0.014, 0.047], Units::M),
-        ("cad/vtk_42400-IDGH.stl", 5500, 11036, [12.06, 11.45, 5.888], Units::In),
-        ("cad/tless_obj_05_cad.stl", 12806, 25614, [85.5, 48.15, 53.1], Units::Mm),
+        (
+            "cad/trimesh_featuretype.STL",
+            1722,
+            3476,
+            [5.0, 2.5, 1.375],
+            Units::In,
+        ),
+        (
+            "cad/trimesh_idler_riser.STL",
+            782,
+            1572,
+            [2.656, 2.953, 0.625],
+            Units::In,
+        ),
+        (
+            "cad/trimesh_octagonal_pocket.stl",
+            1631,
+            3262,
+            [0.2286, 0.1647, 0.0159],
+            Units::M,
+        ),
+        (
+            "cad/trimesh_ADIS16480.STL",
+            3672,
+            7436,
+            [0.044, 0.014, 0.047],
+            Units::M,
+        ),
+        (
+            "cad/vtk_42400-IDGH.stl",
+            5500,
+            11036,
+            [12.06, 11.45, 5.888],
+            Units::In,
+        ),
+        (
+            "cad/tless_obj_05_cad.stl",
+            12806,
+            25614,
+            [85.5, 48.15, 53.1],
+            Units::Mm,
+        ),
     ];
     for (f, v, t, bb, guess) in cases {
         let m = io::load_mesh(&data(f), Units::Mm).unwrap();
         assert_eq!(m.data.vertices.len(), v, "{f} vertices");
         assert_eq!(m.data.triangles.len(), t, "{f} faces");
         let e = m.data.aabb().unwrap().extent();
-        assert!(close([e.x, e.y, e.z], bb, 0.01 * bb[0].max(bb[1])), "{f} bbox {e:?}");
+        assert!(
+            close([e.x, e.y, e.z], bb, 0.01 * bb[0].max(bb[1])),
+            "{f} bbox {e:?}"
+        );
         let auto = io::load_mesh(&data(f), Units::Auto).unwrap();
         assert_eq!(auto.units, guess, "{f}: {}", auto.units_note);
     }
@@ -53,7 +92,11 @@ fn ply_binary_cad_and_ascii_scans() {
     assert_eq!(s1.data.triangles.len(), 5816);
     let e = s1.data.aabb().unwrap().extent();
     assert!(close([e.x, e.y, e.z], [155.6, 142.9, 85.9], 0.5), "{e:?}");
-    let s2 = io::load_mesh(&data("cad_scan_pairs/weld_shape2/shape2_cad.ply"), Units::Auto).unwrap();
+    let s2 = io::load_mesh(
+        &data("cad_scan_pairs/weld_shape2/shape2_cad.ply"),
+        Units::Auto,
+    )
+    .unwrap();
     assert_eq!(s2.data.triangles.len(), 15892);
     assert_eq!(s2.units, Units::M);
     // Binary PLY mesh (VTK), and the ascii bunny scan with its range_grid element skipped.
@@ -63,7 +106,11 @@ fn ply_binary_cad_and_ascii_scans() {
     let bun = io::load_cloud(&data("scans/stanford_bunny/bun000.ply"), Units::Auto).unwrap();
     assert_eq!(bun.data.len(), 40256);
     assert_eq!(bun.units, Units::M);
-    assert!(close(extent(&bun.data), [155.8, 152.2, 117.4], 0.5), "{:?}", extent(&bun.data));
+    assert!(
+        close(extent(&bun.data), [155.8, 152.2, 117.4], 0.5),
+        "{:?}",
+        extent(&bun.data)
+    );
     assert!(bun.notes.iter().any(|n| n.contains("range_grid")));
     let zip = io::load_mesh(&data("scans/stanford_bunny/bun_zipper.ply"), Units::M).unwrap();
     assert_eq!(zip.data.vertices.len(), 35947);
@@ -83,10 +130,26 @@ fn pcd_ascii_real_scans() {
     let b4 = io::load_cloud(&data("scans/pcl/bun4.pcd"), Units::M).unwrap();
     assert_eq!(b4.data.len(), 361);
     for (f, n, bb) in [
-        ("cad_scan_pairs/weld_shape1/shape1_0deg_filtered_scan.pcd", 3266, [164.2, 154.7, 85.4]),
-        ("cad_scan_pairs/weld_shape1/shape1_90deg_filtered_scan.pcd", 3001, [148.8, 133.3, 83.0]),
-        ("cad_scan_pairs/weld_shape2/shape2_45deg_filtered_scan.pcd", 5212, [511.4, 322.3, 53.1]),
-        ("cad_scan_pairs/weld_shape2/shape2_60deg_filtered_scan.pcd", 4761, [267.3, 338.0, 51.7]),
+        (
+            "cad_scan_pairs/weld_shape1/shape1_0deg_filtered_scan.pcd",
+            3266,
+            [164.2, 154.7, 85.4],
+        ),
+        (
+            "cad_scan_pairs/weld_shape1/shape1_90deg_filtered_scan.pcd",
+            3001,
+            [148.8, 133.3, 83.0],
+        ),
+        (
+            "cad_scan_pairs/weld_shape2/shape2_45deg_filtered_scan.pcd",
+            5212,
+            [511.4, 322.3, 53.1],
+        ),
+        (
+            "cad_scan_pairs/weld_shape2/shape2_60deg_filtered_scan.pcd",
+            4761,
+            [267.3, 338.0, 51.7],
+        ),
     ] {
         let c = io::load_cloud(&data(f), Units::M).unwrap();
         assert_eq!(c.data.len(), n, "{f}");
@@ -108,13 +171,23 @@ fn round_trip_cloud(c: &PointCloud, name: &str, tol: f64) {
     for (a, b) in c.points.iter().zip(&back.points) {
         assert!((a - b).norm() <= tol, "{name}: {a} vs {b}");
     }
-    assert_eq!(back.normals.is_some(), c.normals.is_some() && !name.ends_with(".e57"), "{name}");
-    assert_eq!(back.views, c.views.clone().filter(|_| name.ends_with(".ply")), "{name}");
+    assert_eq!(
+        back.normals.is_some(),
+        c.normals.is_some() && !name.ends_with(".e57"),
+        "{name}"
+    );
+    assert_eq!(
+        back.views,
+        c.views.clone().filter(|_| name.ends_with(".ply")),
+        "{name}"
+    );
 }
 
 #[test]
 fn writers_round_trip() {
-    let bun = io::load_cloud(&data("scans/pcl/bun0.pcd"), Units::M).unwrap().data;
+    let bun = io::load_cloud(&data("scans/pcl/bun0.pcd"), Units::M)
+        .unwrap()
+        .data;
     round_trip_cloud(&bun, "b.ply", 1e-4);
     round_trip_cloud(&bun, "b.csv", 1e-9);
     round_trip_cloud(&bun, "b.e57", 1e-9);
@@ -123,7 +196,9 @@ fn writers_round_trip() {
     with_views.colors = Some(vec![[10, 20, 30]; bun.len()]);
     round_trip_cloud(&with_views, "v.ply", 1e-4);
 
-    let m: TriMesh = io::load_mesh(&data("cad/tless_obj_05_cad.stl"), Units::Mm).unwrap().data;
+    let m: TriMesh = io::load_mesh(&data("cad/tless_obj_05_cad.stl"), Units::Mm)
+        .unwrap()
+        .data;
     let dir = tempfile::tempdir().unwrap();
     let ply = dir.path().join("m.ply");
     io::write_mesh_ply(&ply, &m).unwrap();
@@ -141,14 +216,23 @@ fn writers_round_trip() {
 fn info_on_every_shared_file() {
     let mut n = 0;
     for entry in walk(&common::shared_data()) {
-        let ext = entry.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+        let ext = entry
+            .extension()
+            .and_then(|e| e.to_str())
+            .unwrap_or("")
+            .to_ascii_lowercase();
         if !["ply", "stl", "obj", "pcd"].contains(&ext.as_str()) {
             continue;
         }
         let i = io::info(&entry, Units::Auto).unwrap_or_else(|e| panic!("{e}"));
         let l = i.extent_mm.iter().cloned().fold(0.0, f64::max);
         assert!(i.points > 0, "{}", entry.display());
-        assert!((10.0..2000.0).contains(&l), "{}: largest extent {l} mm ({})", entry.display(), i.units_note);
+        assert!(
+            (10.0..2000.0).contains(&l),
+            "{}: largest extent {l} mm ({})",
+            entry.display(),
+            i.units_note
+        );
         n += 1;
     }
     assert!(n >= 19, "found only {n} data files");

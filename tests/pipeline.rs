@@ -7,7 +7,12 @@ use deburr::planner::synth::{self, PartKind, SynthParams};
 use std::path::{Path, PathBuf};
 
 fn make_case(dir: &Path) -> PathBuf {
-    let p = SynthParams { part: PartKind::Cover, seed: 3, scan_spacing_mm: 2.0, ..Default::default() };
+    let p = SynthParams {
+        part: PartKind::Cover,
+        seed: 3,
+        scan_spacing_mm: 2.0,
+        ..Default::default()
+    };
     let c = synth::generate(&p, &Progress::none()).unwrap();
     synth::write_case(&c, dir, "cover").unwrap();
     dir.join("cover.deburr.toml")
@@ -20,9 +25,15 @@ fn cache_reruns_only_what_changed() {
     let mut job = Job::load(&job_path).unwrap();
     let mut pl = Pipeline::new();
     let r1 = pl.run(&job, Stage::Export, &Progress::none());
-    assert!(matches!(r1[0], (Stage::Inputs, StageStatus::Ran { .. })), "{r1:?}");
+    assert!(
+        matches!(r1[0], (Stage::Inputs, StageStatus::Ran { .. })),
+        "{r1:?}"
+    );
     assert_eq!(r1[1], (Stage::Prep, StageStatus::NotImplemented));
-    assert!(r1[2..].iter().all(|(_, s)| *s == StageStatus::Skipped), "{r1:?}");
+    assert!(
+        r1[2..].iter().all(|(_, s)| *s == StageStatus::Skipped),
+        "{r1:?}"
+    );
     assert_eq!(r1.len(), Stage::ALL.len());
     let first = pl.inputs.as_ref().unwrap().1.clone();
     // Same job: cached. A later stage's parameter: inputs still cached.
@@ -30,10 +41,16 @@ fn cache_reruns_only_what_changed() {
     assert_eq!(r2[0], (Stage::Inputs, StageStatus::Cached));
     job.params.segment.b_thr = 0.3;
     job.params.prep.voxel_mm = 0.5;
-    assert_eq!(pl.run(&job, Stage::Export, &Progress::none())[0], (Stage::Inputs, StageStatus::Cached));
+    assert_eq!(
+        pl.run(&job, Stage::Export, &Progress::none())[0],
+        (Stage::Inputs, StageStatus::Cached)
+    );
     // Changing what the inputs stage reads re-runs it.
     job.burr_plane_points[0][2] += 0.5;
-    assert!(matches!(pl.run(&job, Stage::Inputs, &Progress::none())[0].1, StageStatus::Ran { .. }));
+    assert!(matches!(
+        pl.run(&job, Stage::Inputs, &Progress::none())[0].1,
+        StageStatus::Ran { .. }
+    ));
     // Results are identical for the same job.
     let mut fresh = Pipeline::new();
     let job2 = Job::load(&job_path).unwrap();
@@ -53,8 +70,14 @@ fn cancel_stops_a_stage() {
     let progress = Progress::none();
     progress.cancel();
     let r = Pipeline::new().run(&job, Stage::Export, &progress);
-    assert!(matches!(&r[0].1, StageStatus::Failed { message } if message.contains("cancelled")), "{r:?}");
-    let p = SynthParams { scan_spacing_mm: 2.0, ..Default::default() };
+    assert!(
+        matches!(&r[0].1, StageStatus::Failed { message } if message.contains("cancelled")),
+        "{r:?}"
+    );
+    let p = SynthParams {
+        scan_spacing_mm: 2.0,
+        ..Default::default()
+    };
     assert!(synth::generate(&p, &progress).is_err());
 }
 
@@ -75,18 +98,49 @@ fn bad_jobs_give_clear_errors() {
         j.burr_plane().unwrap_err().to_string()
     };
     assert!(pts(&job.burr_plane_points[..2]).contains("at least 3"));
-    assert!(pts(&[[0.0, 0.0, 0.0], [1.0, 1.0, 1.0], [2.0, 2.0, 2.0], [3.0, 3.0, 3.0]]).contains("collinear"));
+    assert!(pts(&[
+        [0.0, 0.0, 0.0],
+        [1.0, 1.0, 1.0],
+        [2.0, 2.0, 2.0],
+        [3.0, 3.0, 3.0]
+    ])
+    .contains("collinear"));
     assert!(pts(&[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, f64::NAN, 0.0]]).contains("non-finite"));
-    let missing = write("missing.deburr.toml", &text.replace("path = \"cad.ply\"", "path = \"nope.ply\""));
+    let missing = write(
+        "missing.deburr.toml",
+        &text.replace("path = \"cad.ply\"", "path = \"nope.ply\""),
+    );
     let e = Job::load(&missing).unwrap_err().to_string();
-    assert!(e.contains("missing.deburr.toml") && e.contains("nope.ply") && e.contains("does not exist"), "{e}");
-    let typo = write("typo.deburr.toml", &text.replace("[params.prep]\n", "[params.prep]\nvoxel_size = 2.0\n"));
+    assert!(
+        e.contains("missing.deburr.toml") && e.contains("nope.ply") && e.contains("does not exist"),
+        "{e}"
+    );
+    let typo = write(
+        "typo.deburr.toml",
+        &text.replace("[params.prep]\n", "[params.prep]\nvoxel_size = 2.0\n"),
+    );
     let e = Job::load(&typo).unwrap_err().to_string();
     assert!(e.contains("voxel_size"), "{e}");
-    let badtol = write("tol.deburr.toml", &text.replacen("levels = 5", "levels = 1", 1));
-    assert!(Job::load(&badtol).unwrap_err().to_string().contains("levels"));
-    let rot = write("rot.deburr.toml", &text.replacen("T_robot_from_scan = [[1.0,", "T_robot_from_scan = [[2.0,", 1));
-    assert!(Job::load(&rot).unwrap_err().to_string().contains("not a rotation"));
+    let badtol = write(
+        "tol.deburr.toml",
+        &text.replacen("levels = 5", "levels = 1", 1),
+    );
+    assert!(Job::load(&badtol)
+        .unwrap_err()
+        .to_string()
+        .contains("levels"));
+    let rot = write(
+        "rot.deburr.toml",
+        &text.replacen(
+            "T_robot_from_scan = [[1.0,",
+            "T_robot_from_scan = [[2.0,",
+            1,
+        ),
+    );
+    assert!(Job::load(&rot)
+        .unwrap_err()
+        .to_string()
+        .contains("not a rotation"));
     // A job written back is read back the same.
     let back = write("back.deburr.toml", &job.to_toml().unwrap());
     let reread = Job::load(&back).unwrap();
@@ -111,7 +165,12 @@ fn planner_never_imports_gui_crates() {
             for bad in ["egui", "eframe", "wgpu", "rfd::"] {
                 for (i, line) in text.lines().enumerate() {
                     let code = line.split("//").next().unwrap_or("");
-                    assert!(!code.contains(bad), "{}:{}: planner uses `{bad}`", p.display(), i + 1);
+                    assert!(
+                        !code.contains(bad),
+                        "{}:{}: planner uses `{bad}`",
+                        p.display(),
+                        i + 1
+                    );
                 }
             }
             n += 1;

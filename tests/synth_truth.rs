@@ -8,7 +8,12 @@ use parry3d_f64::query::PointQuery;
 
 fn case(part: PartKind, seed: u64) -> SynthCase {
     // A coarser scan keeps the test quick; everything else is the default.
-    let p = SynthParams { part, seed, scan_spacing_mm: 1.0, ..Default::default() };
+    let p = SynthParams {
+        part,
+        seed,
+        scan_spacing_mm: 1.0,
+        ..Default::default()
+    };
     synth::generate(&p, &Progress::none()).unwrap()
 }
 
@@ -20,11 +25,25 @@ fn pt(a: &[f64; 3]) -> Point3 {
 fn output_is_bit_identical_for_a_seed_and_differs_across_seeds() {
     let dirs: Vec<_> = (0..3).map(|_| tempfile::tempdir().unwrap()).collect();
     for (d, seed) in dirs.iter().zip([7, 7, 8]) {
-        let p = SynthParams { part: PartKind::Flange, seed, scan_spacing_mm: 1.5, ..Default::default() };
+        let p = SynthParams {
+            part: PartKind::Flange,
+            seed,
+            scan_spacing_mm: 1.5,
+            ..Default::default()
+        };
         let c = synth::generate(&p, &Progress::none()).unwrap();
         synth::write_case(&c, d.path(), "flange").unwrap();
     }
-    let files = ["cad.ply", "cad.stl", "real.ply", "flash.ply", "scan.ply", "tolerances.toml", "ground_truth.json", "flange.deburr.toml"];
+    let files = [
+        "cad.ply",
+        "cad.stl",
+        "real.ply",
+        "flash.ply",
+        "scan.ply",
+        "tolerances.toml",
+        "ground_truth.json",
+        "flange.deburr.toml",
+    ];
     for f in files {
         let a = std::fs::read(dirs[0].path().join(f)).unwrap();
         let b = std::fs::read(dirs[1].path().join(f)).unwrap();
@@ -41,13 +60,27 @@ fn contour_lies_on_the_real_part_and_in_the_burr_plane() {
         let c = case(part, 11);
         let t = &c.truth;
         let real = c.real.to_parry().unwrap();
-        let plane = Plane::from_point_normal(&pt(&t.burr_plane_point_part), &Vec3::from(t.burr_plane_normal_part)).unwrap();
-        assert!(t.contour_part.len() > 500, "{part:?}: {} contour points", t.contour_part.len());
+        let plane = Plane::from_point_normal(
+            &pt(&t.burr_plane_point_part),
+            &Vec3::from(t.burr_plane_normal_part),
+        )
+        .unwrap();
+        assert!(
+            t.contour_part.len() > 500,
+            "{part:?}: {} contour points",
+            t.contour_part.len()
+        );
         for q in &t.contour_part {
             let q = pt(q);
             let d = (real.project_local_point(&q, false).point - q).norm();
-            assert!(d < 1e-6, "{part:?}: contour point {q} is {d} mm off the real mesh");
-            assert!(plane.signed_distance(&q).abs() < 1e-6, "{part:?}: contour point off the plane");
+            assert!(
+                d < 1e-6,
+                "{part:?}: contour point {q} is {d} mm off the real mesh"
+            );
+            assert!(
+                plane.signed_distance(&q).abs() < 1e-6,
+                "{part:?}: contour point off the plane"
+            );
         }
         // Robot-frame copy is the same contour moved by the true pose.
         let pose = deburr::planner::math::iso_from_rows(&t.t_robot_from_part).unwrap();
@@ -67,23 +100,38 @@ fn contour_lies_on_the_real_part_and_in_the_burr_plane() {
             }
             let _ = centre;
         }
-        assert!(outward as f64 > 0.99 * t.contour_part.len() as f64, "{part:?}: {outward} outward");
+        assert!(
+            outward as f64 > 0.99 * t.contour_part.len() as f64,
+            "{part:?}: {outward} outward"
+        );
     }
 }
 
 #[test]
 fn flash_widths_follow_the_papers_distribution() {
-    for (part, seed) in [(PartKind::Cover, 1), (PartKind::Cover, 2), (PartKind::Flange, 3)] {
+    for (part, seed) in [
+        (PartKind::Cover, 1),
+        (PartKind::Cover, 2),
+        (PartKind::Flange, 3),
+    ] {
         let h = case(part, seed).truth.burr_height_mm;
         let n = h.len() as f64;
         let tall = h.iter().filter(|&&x| x >= 6.0).count() as f64 / n;
         let low = h.iter().filter(|&&x| x <= 2.4).count() as f64 / n;
-        assert!((0.28..=0.40).contains(&tall), "{part:?}/{seed}: tall share {tall}");
+        assert!(
+            (0.28..=0.40).contains(&tall),
+            "{part:?}/{seed}: tall share {tall}"
+        );
         assert!(low >= 0.55, "{part:?}/{seed}: low share {low}");
-        assert!(h.iter().all(|&x| x > 0.0 && x <= 10.4), "{part:?}/{seed}: range");
+        assert!(
+            h.iter().all(|&x| x > 0.0 && x <= 10.4),
+            "{part:?}/{seed}: range"
+        );
         assert!(h.iter().cloned().fold(0.0, f64::max) > 8.5);
         // Smooth: neighbouring points (0.5 mm apart) differ by well under 1 mm.
-        let jump = (0..h.len()).map(|i| (h[(i + 1) % h.len()] - h[i]).abs()).fold(0.0, f64::max);
+        let jump = (0..h.len())
+            .map(|i| (h[(i + 1) % h.len()] - h[i]).abs())
+            .fold(0.0, f64::max);
         assert!(jump < 0.6, "{part:?}/{seed}: jump {jump}");
     }
 }
@@ -108,17 +156,31 @@ fn deformation_is_centred_and_within_the_spec() {
                 }
             }
             let fit = kabsch(&c.real.vertices, &c.nominal.vertices, Some(&w)).unwrap();
-            let moved = c.nominal.vertices.iter().map(|p| (fit * p - p).norm()).fold(0.0, f64::max);
-            assert!(moved < 0.01, "{part:?}/{seed}: best fit moves the part by {moved} mm");
+            let moved = c
+                .nominal
+                .vertices
+                .iter()
+                .map(|p| (fit * p - p).norm())
+                .fold(0.0, f64::max);
+            assert!(
+                moved < 0.01,
+                "{part:?}/{seed}: best fit moves the part by {moved} mm"
+            );
             // A real dimensional change happened (up to 3 %), within the spec.
             let e = c.truth.scale_error_pct;
             assert!(e[0].abs() > 1.0 && e[0].abs() <= 3.0, "{e:?}");
             for (v, dv) in c.nominal.vertices.iter().zip(d) {
                 let ex = c.spec.admissible(v).excess(&Vec3::from(*dv));
-                assert!(ex <= 1e-9, "{part:?}/{seed}: displacement {dv:?} at {v} is {ex} mm outside the spec");
+                assert!(
+                    ex <= 1e-9,
+                    "{part:?}/{seed}: displacement {dv:?} at {v} is {ex} mm outside the spec"
+                );
             }
             let biggest = d.iter().map(|v| Vec3::from(*v).norm()).fold(0.0, f64::max);
-            assert!(biggest > 1.0, "{part:?}/{seed}: largest displacement {biggest} mm");
+            assert!(
+                biggest > 1.0,
+                "{part:?}/{seed}: largest displacement {biggest} mm"
+            );
         }
     }
 }
@@ -126,7 +188,9 @@ fn deformation_is_centred_and_within_the_spec() {
 #[test]
 fn scan_points_are_labelled_by_what_they_hit() {
     let c = case(PartKind::Cover, 4);
-    let pose = deburr::planner::math::iso_from_rows(&c.truth.t_robot_from_part).unwrap().inverse();
+    let pose = deburr::planner::math::iso_from_rows(&c.truth.t_robot_from_part)
+        .unwrap()
+        .inverse();
     let real = c.real.to_parry().unwrap();
     let flash = c.flash.to_parry().unwrap();
     let mut is_flash = vec![false; c.scan.len()];
@@ -144,7 +208,10 @@ fn scan_points_are_labelled_by_what_they_hit() {
             near_ok += 1;
         }
     }
-    assert!(near_ok as f64 > 0.995 * n as f64, "{near_ok} of {n} near their labelled surface");
+    assert!(
+        near_ok as f64 > 0.995 * n as f64,
+        "{near_ok} of {n} near their labelled surface"
+    );
     let views = c.scan.views.as_ref().unwrap();
     for v in 0..5 {
         assert!(views.iter().filter(|&&x| x == v).count() > 1000, "view {v}");
@@ -160,7 +227,13 @@ fn job_file_runs_and_its_picks_give_the_true_plane() {
     let job = Job::load(&dir.path().join("flange.deburr.toml")).unwrap();
     let (plane, rms) = job.burr_plane().unwrap();
     let truth_n = Vec3::from(c.truth.burr_plane_normal_robot);
-    let ang = plane.normal.dot(&truth_n).abs().min(1.0).acos().to_degrees();
+    let ang = plane
+        .normal
+        .dot(&truth_n)
+        .abs()
+        .min(1.0)
+        .acos()
+        .to_degrees();
     assert!(ang < 0.5, "plane from clicks is {ang} deg off");
     assert!(rms < 0.5);
     let inputs = deburr::planner::pipeline::run_inputs(&job, &Progress::none()).unwrap();

@@ -46,7 +46,7 @@ impl DeburrApp {
 
 impl eframe::App for DeburrApp {
     fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
-        egui::CentralPanel::default().show_inside(ui, |ui| {
+        egui::CentralPanel::default().show(ui, |ui| {
             ui.heading("deburr");
             ui.label(format!("Job: {}", self.job_path.display()));
             ui.separator();
@@ -65,7 +65,7 @@ impl eframe::App for DeburrApp {
                 }
                 Load::Done(i) => {
                     ui.label(format!(
-                        "CAD: {} ({} vertices, {} triangles, units {}: {})",
+                        "CAD: {} ({} vertices, {} triangles; units {}, {})",
                         i.cad_file.path,
                         i.cad.vertices.len(),
                         i.cad.triangles.len(),
@@ -95,9 +95,15 @@ impl eframe::App for DeburrApp {
 /// Opens the app window on a job file.
 pub fn run(job_path: PathBuf) -> anyhow::Result<()> {
     let options = eframe::NativeOptions {
-        viewport: egui::ViewportBuilder::default().with_inner_size([1280.0, 800.0]).with_title("deburr"),
+        viewport: egui::ViewportBuilder::default()
+            .with_inner_size([1280.0, 800.0])
+            .with_title("deburr"),
         ..Default::default()
     };
-    eframe::run_native("deburr", options, Box::new(move |cc| Ok(Box::new(DeburrApp::new(cc, job_path)))))
-        .map_err(|e| anyhow::anyhow!("could not open the window: {e}"))
+    eframe::run_native(
+        "deburr",
+        options,
+        Box::new(move |cc| Ok(Box::new(DeburrApp::new(cc, job_path)))),
+    )
+    .map_err(|e| anyhow::anyhow!("could not open the window: {e}"))
 }

@@ -43,8 +43,14 @@ impl PointCloud {
         check("normals", self.normals.as_ref().map(Vec::len))?;
         check("colours", self.colors.as_ref().map(Vec::len))?;
         check("view indices", self.views.as_ref().map(Vec::len))?;
-        if let Some(i) = self.points.iter().position(|p| !p.coords.iter().all(|v| v.is_finite())) {
-            return Err(Error::invalid(format!("point {i} has a non-finite coordinate")));
+        if let Some(i) = self
+            .points
+            .iter()
+            .position(|p| !p.coords.iter().all(|v| v.is_finite()))
+        {
+            return Err(Error::invalid(format!(
+                "point {i} has a non-finite coordinate"
+            )));
         }
         Ok(())
     }
@@ -88,9 +94,18 @@ impl PointCloud {
     pub fn select(&self, idx: &[usize]) -> PointCloud {
         PointCloud {
             points: idx.iter().map(|&i| self.points[i]).collect(),
-            normals: self.normals.as_ref().map(|v| idx.iter().map(|&i| v[i]).collect()),
-            colors: self.colors.as_ref().map(|v| idx.iter().map(|&i| v[i]).collect()),
-            views: self.views.as_ref().map(|v| idx.iter().map(|&i| v[i]).collect()),
+            normals: self
+                .normals
+                .as_ref()
+                .map(|v| idx.iter().map(|&i| v[i]).collect()),
+            colors: self
+                .colors
+                .as_ref()
+                .map(|v| idx.iter().map(|&i| v[i]).collect()),
+            views: self
+                .views
+                .as_ref()
+                .map(|v| idx.iter().map(|&i| v[i]).collect()),
         }
     }
 }
@@ -114,7 +129,10 @@ mod tests {
     fn transform_moves_points_and_rotates_normals() {
         let mut c = PointCloud::from_points(vec![Point3::new(1.0, 0.0, 0.0)]);
         c.normals = Some(vec![Vec3::x()]);
-        let t = Iso3::new(Vec3::new(0.0, 0.0, 1.0), Vec3::new(0.0, 0.0, std::f64::consts::FRAC_PI_2));
+        let t = Iso3::new(
+            Vec3::new(0.0, 0.0, 1.0),
+            Vec3::new(0.0, 0.0, std::f64::consts::FRAC_PI_2),
+        );
         c.transform(&t);
         assert!((c.points[0] - Point3::new(0.0, 1.0, 1.0)).norm() < 1e-12);
         assert!((c.normals.as_ref().unwrap()[0] - Vec3::y()).norm() < 1e-12);

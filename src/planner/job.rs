@@ -50,7 +50,12 @@ pub struct ScanInput {
 }
 
 pub fn identity_rows() -> [[f64; 4]; 4] {
-    [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]]
+    [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+    ]
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -100,19 +105,27 @@ impl Job {
     /// Checks what can be checked without loading the inputs.
     pub fn validate(&self) -> Result<()> {
         if !self.cad.path.is_file() {
-            return Err(Error::invalid(format!("CAD file {} does not exist", self.cad.path.display())));
+            return Err(Error::invalid(format!(
+                "CAD file {} does not exist",
+                self.cad.path.display()
+            )));
         }
         if self.scans.is_empty() {
             return Err(Error::invalid("no scans given ([[scans]] is empty)"));
         }
         for s in &self.scans {
             if !s.path.is_file() {
-                return Err(Error::invalid(format!("scan file {} does not exist", s.path.display())));
+                return Err(Error::invalid(format!(
+                    "scan file {} does not exist",
+                    s.path.display()
+                )));
             }
-            iso_from_rows(&s.t_scan_from_view)
-                .map_err(|e| Error::invalid(format!("scan {}: T_scan_from_view: {e}", s.path.display())))?;
+            iso_from_rows(&s.t_scan_from_view).map_err(|e| {
+                Error::invalid(format!("scan {}: T_scan_from_view: {e}", s.path.display()))
+            })?;
         }
-        iso_from_rows(&self.t_robot_from_scan).map_err(|e| Error::invalid(format!("T_robot_from_scan: {e}")))?;
+        iso_from_rows(&self.t_robot_from_scan)
+            .map_err(|e| Error::invalid(format!("T_robot_from_scan: {e}")))?;
         self.burr_plane()?;
         self.tolerances.validate(None)?;
         Ok(())
@@ -123,7 +136,10 @@ impl Job {
     }
 
     pub fn picks(&self) -> Vec<Point3> {
-        self.burr_plane_points.iter().map(|p| Point3::new(p[0], p[1], p[2])).collect()
+        self.burr_plane_points
+            .iter()
+            .map(|p| Point3::new(p[0], p[1], p[2]))
+            .collect()
     }
 
     /// The least-squares plane through the clicked points (robot frame). Fewer
@@ -138,14 +154,27 @@ impl Job {
             )));
         }
         if p.iter().any(|q| !q.coords.iter().all(|v| v.is_finite())) {
-            return Err(Error::invalid("burr_plane_points: a point has a non-finite coordinate"));
+            return Err(Error::invalid(
+                "burr_plane_points: a point has a non-finite coordinate",
+            ));
         }
-        Plane::fit(&p).map_err(|e| Error::invalid(format!("burr_plane_points: {e}")))
+        let (plane, rms) =
+            Plane::fit(&p).map_err(|e| Error::invalid(format!("burr_plane_points: {e}")))?;
+        // A consistent side: the normal points up in the robot frame.
+        Ok((
+            if plane.normal.z < 0.0 {
+                plane.flipped()
+            } else {
+                plane
+            },
+            rms,
+        ))
     }
 
     /// The job as TOML text, with paths as given (write it next to the inputs).
     pub fn to_toml(&self) -> Result<String> {
-        let body = toml::to_string(self).map_err(|e| Error::invalid(format!("cannot write job: {e}")))?;
+        let body =
+            toml::to_string(self).map_err(|e| Error::invalid(format!("cannot write job: {e}")))?;
         Ok(format!("# deburr job file: paths are relative to this file; lengths in mm, frames in names.\n{body}"))
     }
 

@@ -203,7 +203,11 @@ pub fn iso_from_rows(rows: &[[f64; 4]; 4]) -> Result<Iso3> {
 
 /// Two unit vectors orthogonal to `n` and each other (a frame in a plane).
 pub fn plane_basis(n: &Vec3) -> (Vec3, Vec3) {
-    let a = if n.x.abs() < 0.9 { Vec3::x() } else { Vec3::y() };
+    let a = if n.x.abs() < 0.9 {
+        Vec3::x()
+    } else {
+        Vec3::y()
+    };
     let u = n.cross(&a).normalize();
     let v = n.cross(&u);
     (u, v)
@@ -226,7 +230,12 @@ mod tests {
         let est = kabsch(&src, &dst, None).unwrap();
         assert!((est.to_homogeneous() - t.to_homogeneous()).abs().max() < 1e-9);
         let inv = kabsch(&dst, &src, None).unwrap();
-        assert!((inv.to_homogeneous() - t.inverse().to_homogeneous()).abs().max() < 1e-9);
+        assert!(
+            (inv.to_homogeneous() - t.inverse().to_homogeneous())
+                .abs()
+                .max()
+                < 1e-9
+        );
         assert!(kabsch(&src[..2], &dst, None).is_err());
     }
 
@@ -243,7 +252,9 @@ mod tests {
         for p in &pts {
             assert!(pl.signed_distance(p).abs() < 1e-9);
         }
-        let line: Vec<Point3> = (0..5).map(|i| Point3::new(i as f64, 2.0 * i as f64, 0.0)).collect();
+        let line: Vec<Point3> = (0..5)
+            .map(|i| Point3::new(i as f64, 2.0 * i as f64, 0.0))
+            .collect();
         assert!(Plane::fit(&line).is_err());
         assert!(Plane::fit(&pts[..2]).is_err());
     }

@@ -55,7 +55,11 @@ impl Polyline {
                 j += 1;
             }
             let len = (pts[j + 1] - pts[j]).norm();
-            let t = if len > 0.0 { ((s - acc) / len).clamp(0.0, 1.0) } else { 0.0 };
+            let t = if len > 0.0 {
+                ((s - acc) / len).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
             out.push(pts[j] + (pts[j + 1] - pts[j]) * t);
         }
         Polyline {
@@ -94,8 +98,14 @@ impl TriMesh {
                 t.iter().max().copied().unwrap_or(0)
             )));
         }
-        if let Some(i) = self.vertices.iter().position(|p| !p.coords.iter().all(|v| v.is_finite())) {
-            return Err(Error::invalid(format!("vertex {i} has a non-finite coordinate")));
+        if let Some(i) = self
+            .vertices
+            .iter()
+            .position(|p| !p.coords.iter().all(|v| v.is_finite()))
+        {
+            return Err(Error::invalid(format!(
+                "vertex {i} has a non-finite coordinate"
+            )));
         }
         Ok(())
     }
@@ -171,15 +181,22 @@ impl TriMesh {
     pub fn append(&mut self, other: &TriMesh) {
         let off = self.vertices.len() as u32;
         self.vertices.extend_from_slice(&other.vertices);
-        self.triangles
-            .extend(other.triangles.iter().map(|t| [t[0] + off, t[1] + off, t[2] + off]));
+        self.triangles.extend(
+            other
+                .triangles
+                .iter()
+                .map(|t| [t[0] + off, t[1] + off, t[2] + off]),
+        );
     }
 
     /// Merges vertices that coincide to within 1e-7 of the bounding-box
     /// diagonal (STL triangle soups, whose exporters round corners slightly
     /// differently per facet) and drops triangles that become degenerate.
     pub fn weld(&mut self) {
-        let eps = self.aabb().map_or(1.0, |b| b.diagonal() * 1e-7).max(f64::MIN_POSITIVE);
+        let eps = self
+            .aabb()
+            .map_or(1.0, |b| b.diagonal() * 1e-7)
+            .max(f64::MIN_POSITIVE);
         let mut map: HashMap<[i64; 3], u32> = HashMap::with_capacity(self.vertices.len());
         let mut remap = Vec::with_capacity(self.vertices.len());
         let mut verts = Vec::new();
@@ -196,7 +213,13 @@ impl TriMesh {
         self.triangles = self
             .triangles
             .iter()
-            .map(|t| [remap[t[0] as usize], remap[t[1] as usize], remap[t[2] as usize]])
+            .map(|t| {
+                [
+                    remap[t[0] as usize],
+                    remap[t[1] as usize],
+                    remap[t[2] as usize],
+                ]
+            })
             .filter(|t| t[0] != t[1] && t[1] != t[2] && t[0] != t[2])
             .collect();
     }
@@ -246,7 +269,7 @@ impl TriMesh {
 
     /// Points sampled at a surface density of one per `spacing_mm²`.
     pub fn sample_spacing(&self, spacing_mm: f64, seed: u64) -> Result<PointCloud> {
-        if !(spacing_mm > 0.0) {
+        if spacing_mm.is_nan() || spacing_mm <= 0.0 {
             return Err(Error::invalid("sample spacing must be > 0 mm"));
         }
         let n = (self.area() / (spacing_mm * spacing_mm)).ceil() as usize;
@@ -259,7 +282,11 @@ impl TriMesh {
     /// interior and the result is well defined. Loops come out closed; a
     /// section through an open mesh boundary comes out open.
     pub fn section(&self, plane: &Plane) -> Vec<Polyline> {
-        let side: Vec<f64> = self.vertices.iter().map(|p| plane.signed_distance(p)).collect();
+        let side: Vec<f64> = self
+            .vertices
+            .iter()
+            .map(|p| plane.signed_distance(p))
+            .collect();
         let pos = |i: u32| side[i as usize] >= 0.0;
         let edge_key = |a: u32, b: u32| if a < b { (a, b) } else { (b, a) };
         // Each crossing triangle gives a directed segment between two edges,
@@ -278,7 +305,11 @@ impl TriMesh {
             }
             // Edge leaving the positive side -> edge entering it, walking the
             // triangle's CCW order, gives CCW loops seen from +normal.
-            let (e0, e1) = if pos(cut[0].0) { (cut[0], cut[1]) } else { (cut[1], cut[0]) };
+            let (e0, e1) = if pos(cut[0].0) {
+                (cut[0], cut[1])
+            } else {
+                (cut[1], cut[0])
+            };
             next.insert(edge_key(e0.0, e0.1), edge_key(e1.0, e1.1));
         }
         let point_on = |(a, b): (u32, u32)| {
@@ -318,7 +349,10 @@ impl TriMesh {
                 }
             }
             if pts.len() >= 2 {
-                out.push(Polyline { points: pts, closed });
+                out.push(Polyline {
+                    points: pts,
+                    closed,
+                });
             }
         }
         out
@@ -373,11 +407,17 @@ pub(crate) mod tests {
     fn uniform_sampling_is_area_uniform_and_on_surface() {
         let m = cube(10.0);
         let c = m.sample_uniform(60000, 1).unwrap();
-        let top = c.points.iter().filter(|p| (p.z - 10.0).abs() < 1e-9).count();
+        let top = c
+            .points
+            .iter()
+            .filter(|p| (p.z - 10.0).abs() < 1e-9)
+            .count();
         let frac = top as f64 / c.len() as f64;
         assert!((frac - 1.0 / 6.0).abs() < 0.01, "top share {frac}");
         for (p, n) in c.points.iter().zip(c.normals.as_ref().unwrap()) {
-            let on = [p.x, p.y, p.z].iter().any(|v| v.abs() < 1e-9 || (v - 10.0).abs() < 1e-9);
+            let on = [p.x, p.y, p.z]
+                .iter()
+                .any(|v| v.abs() < 1e-9 || (v - 10.0).abs() < 1e-9);
             assert!(on);
             assert!((n.norm() - 1.0).abs() < 1e-9);
         }

@@ -21,7 +21,12 @@ pub struct PrepParams {
 }
 impl Default for PrepParams {
     fn default() -> Self {
-        PrepParams { voxel_mm: 1.0, outlier_k: 20, outlier_std: 2.0, normal_k: 20 }
+        PrepParams {
+            voxel_mm: 1.0,
+            outlier_k: 20,
+            outlier_std: 2.0,
+            normal_k: 20,
+        }
     }
 }
 
@@ -41,7 +46,13 @@ pub struct RigidParams {
 }
 impl Default for RigidParams {
     fn default() -> Self {
-        RigidParams { global: true, method: "gicp".into(), max_iterations: 50, max_correspondence_mm: 5.0, fpfh_radius_mm: 10.0 }
+        RigidParams {
+            global: true,
+            method: "gicp".into(),
+            max_iterations: 50,
+            max_correspondence_mm: 5.0,
+            fpfh_radius_mm: 10.0,
+        }
     }
 }
 
@@ -65,7 +76,14 @@ pub struct SegmentParams {
 }
 impl Default for SegmentParams {
     fn default() -> Self {
-        SegmentParams { band_half_width_mm: 3.0, w1: 1.0, w2: 2.0, b_thr: 0.8, max_correspondence_mm: 15.0, rounds: 3 }
+        SegmentParams {
+            band_half_width_mm: 3.0,
+            w1: 1.0,
+            w2: 2.0,
+            b_thr: 0.8,
+            max_correspondence_mm: 15.0,
+            rounds: 3,
+        }
     }
 }
 
@@ -88,7 +106,15 @@ pub struct DeformParams {
 }
 impl Default for DeformParams {
     fn default() -> Self {
-        DeformParams { alpha: 1.0, beta_start: 100.0, beta_end: 1.0, stiffness_steps: 5, epsilon_mm: 0.01, template_spacing_mm: 2.0, graph_k: 8 }
+        DeformParams {
+            alpha: 1.0,
+            beta_start: 100.0,
+            beta_end: 1.0,
+            stiffness_steps: 5,
+            epsilon_mm: 0.01,
+            template_spacing_mm: 2.0,
+            graph_k: 8,
+        }
     }
 }
 
@@ -109,7 +135,13 @@ pub struct PathParams {
 }
 impl Default for PathParams {
     fn default() -> Self {
-        PathParams { spacing_mm: 1.0, tool_radius_mm: 3.0, contact_height_mm: 6.0, axial_offset_mm: 0.0, smoothing_max_dev_mm: 0.05 }
+        PathParams {
+            spacing_mm: 1.0,
+            tool_radius_mm: 3.0,
+            contact_height_mm: 6.0,
+            axial_offset_mm: 0.0,
+            smoothing_max_dev_mm: 0.05,
+        }
     }
 }
 
@@ -124,7 +156,10 @@ pub struct HeightParams {
 }
 impl Default for HeightParams {
     fn default() -> Self {
-        HeightParams { cell_mm: 0.8, smooth_sigma_cells: 1.0 }
+        HeightParams {
+            cell_mm: 0.8,
+            smooth_sigma_cells: 1.0,
+        }
     }
 }
 
@@ -159,7 +194,11 @@ pub struct ExportParams {
 }
 impl Default for ExportParams {
     fn default() -> Self {
-        ExportParams { module_name: "Deburr".into(), tool_name: "tFile".into(), work_object: "wobj0".into() }
+        ExportParams {
+            module_name: "Deburr".into(),
+            tool_name: "tFile".into(),
+            work_object: "wobj0".into(),
+        }
     }
 }
 

@@ -34,7 +34,10 @@ impl Progress {
     }
     /// Calls `f(stage, fraction 0..1, message)` on every report.
     pub fn with_sink(f: impl Fn(&str, f64, &str) + Send + Sync + 'static) -> Self {
-        Progress { cancel: Arc::default(), sink: Some(Arc::new(f)) }
+        Progress {
+            cancel: Arc::default(),
+            sink: Some(Arc::new(f)),
+        }
     }
     pub fn report(&self, stage: &str, fraction: f64, msg: &str) {
         if let Some(s) = &self.sink {
@@ -74,7 +77,17 @@ pub enum Stage {
 }
 
 impl Stage {
-    pub const ALL: [Stage; 9] = [Stage::Inputs, Stage::Prep, Stage::Rigid, Stage::Segment, Stage::Deform, Stage::Path, Stage::Heights, Stage::Feed, Stage::Export];
+    pub const ALL: [Stage; 9] = [
+        Stage::Inputs,
+        Stage::Prep,
+        Stage::Rigid,
+        Stage::Segment,
+        Stage::Deform,
+        Stage::Path,
+        Stage::Heights,
+        Stage::Feed,
+        Stage::Export,
+    ];
     pub fn name(self) -> &'static str {
         match self {
             Stage::Inputs => "inputs",
@@ -137,15 +150,19 @@ pub fn run_inputs(job: &Job, progress: &Progress) -> Result<Inputs> {
     progress.report("inputs", 0.0, "loading CAD");
     let cad = io::load_mesh(&job.cad.path, job.cad.units)?;
     let bbox = cad.data.aabb();
-    job.tolerances
-        .validate(bbox.as_ref())
-        .map_err(|e| Error::invalid(format!("tolerances vs CAD {}: {e}", job.cad.path.display())))?;
+    job.tolerances.validate(bbox.as_ref()).map_err(|e| {
+        Error::invalid(format!("tolerances vs CAD {}: {e}", job.cad.path.display()))
+    })?;
     let robot_from_scan = job.robot_from_scan()?;
     let mut scan = PointCloud::default();
     let mut scan_files = Vec::new();
     for (k, s) in job.scans.iter().enumerate() {
         progress.check()?;
-        progress.report("inputs", 0.2 + 0.7 * k as f64 / job.scans.len() as f64, &format!("loading scan {}", s.path.display()));
+        progress.report(
+            "inputs",
+            0.2 + 0.7 * k as f64 / job.scans.len() as f64,
+            &format!("loading scan {}", s.path.display()),
+        );
         let mut l = io::load_cloud(&s.path, s.units)?;
         let t = robot_from_scan * iso_from_rows(&s.t_scan_from_view)?;
         l.data.transform(&t);
@@ -239,12 +256,16 @@ impl Fnv {
 #[serde(rename_all = "snake_case", tag = "status")]
 pub enum StageStatus {
     /// Computed in this run, taking `seconds`.
-    Ran { seconds: f64 },
+    Ran {
+        seconds: f64,
+    },
     /// Reused from the cache (inputs and parameters unchanged).
     Cached,
     /// Not implemented yet (a later issue).
     NotImplemented,
-    Failed { message: String },
+    Failed {
+        message: String,
+    },
     /// Not reached because an earlier stage stopped.
     Skipped,
 }
@@ -285,13 +306,20 @@ fn step<I, P: Serialize, O>(
         Ok(o) => {
             let o = Arc::new(o);
             *slot = Some((key, o.clone()));
-            (Some((key, o)), StageStatus::Ran { seconds: t0.elapsed().as_secs_f64() })
+            (
+                Some((key, o)),
+                StageStatus::Ran {
+                    seconds: t0.elapsed().as_secs_f64(),
+                },
+            )
         }
         Err(e) => {
             *slot = None;
             let st = match e {
                 Error::NotImplemented { .. } => StageStatus::NotImplemented,
-                e => StageStatus::Failed { message: e.to_string() },
+                e => StageStatus::Failed {
+                    message: e.to_string(),
+                },
             };
             (None, st)
         }
@@ -322,12 +350,22 @@ impl Pipeline {
 
     /// Runs every stage up to `last`, reusing cached outputs. Returns each
     /// stage's status; stops at the first stage that fails or is not implemented.
-    pub fn run(&mut self, job: &Job, last: Stage, progress: &Progress) -> Vec<(Stage, StageStatus)> {
+    pub fn run(
+        &mut self,
+        job: &Job,
+        last: Stage,
+        progress: &Progress,
+    ) -> Vec<(Stage, StageStatus)> {
         let mut out = Vec::new();
         let key = match inputs_key(job) {
             Ok(k) => k,
             Err(e) => {
-                out.push((Stage::Inputs, StageStatus::Failed { message: e.to_string() }));
+                out.push((
+                    Stage::Inputs,
+                    StageStatus::Failed {
+                        message: e.to_string(),
+                    },
+                ));
                 return finish(out, last);
             }
         };
@@ -342,12 +380,22 @@ impl Pipeline {
                     Ok(v) => {
                         let v = Arc::new(v);
                         self.inputs = Some((key, v.clone()));
-                        out.push((Stage::Inputs, StageStatus::Ran { seconds: t0.elapsed().as_secs_f64() }));
+                        out.push((
+                            Stage::Inputs,
+                            StageStatus::Ran {
+                                seconds: t0.elapsed().as_secs_f64(),
+                            },
+                        ));
                         v
                     }
                     Err(e) => {
                         self.inputs = None;
-                        out.push((Stage::Inputs, StageStatus::Failed { message: e.to_string() }));
+                        out.push((
+                            Stage::Inputs,
+                            StageStatus::Failed {
+                                message: e.to_string(),
+                            },
+                        ));
                         return finish(out, last);
                     }
                 }
@@ -371,7 +419,13 @@ impl Pipeline {
         let prep = chain!((key, inputs), prep, Stage::Prep, &p.prep, run_prep);
         let rigid = chain!(prep, rigid, Stage::Rigid, &p.rigid, run_rigid);
         let seg = chain!(rigid, segment, Stage::Segment, &p.segment, run_segment);
-        let def = chain!(seg, deform, Stage::Deform, &(&p.deform, job.method), run_deform_any);
+        let def = chain!(
+            seg,
+            deform,
+            Stage::Deform,
+            &(&p.deform, job.method),
+            run_deform_any
+        );
         let path = chain!(def, path, Stage::Path, &p.path, run_path);
         let h = chain!(path, heights, Stage::Heights, &p.heights, run_heights);
         let feed = chain!(h, feed, Stage::Feed, &p.feed, run_feed);
@@ -380,7 +434,11 @@ impl Pipeline {
     }
 }
 
-fn run_deform_any(i: &SegmentOutput, p: &(&DeformParams, crate::planner::job::Method), pr: &Progress) -> Result<DeformOutput> {
+fn run_deform_any(
+    i: &SegmentOutput,
+    p: &(&DeformParams, crate::planner::job::Method),
+    pr: &Progress,
+) -> Result<DeformOutput> {
     run_deform(i, p.0, pr)
 }
 

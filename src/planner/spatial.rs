@@ -79,7 +79,11 @@ mod tests {
     use crate::planner::rng::Rng;
 
     fn brute(points: &[Point3], q: &Point3) -> Vec<(usize, f64)> {
-        let mut v: Vec<(usize, f64)> = points.iter().enumerate().map(|(i, p)| (i, (p - q).norm())).collect();
+        let mut v: Vec<(usize, f64)> = points
+            .iter()
+            .enumerate()
+            .map(|(i, p)| (i, (p - q).norm()))
+            .collect();
         v.sort_by(|a, b| a.1.total_cmp(&b.1));
         v
     }
@@ -89,14 +93,24 @@ mod tests {
         let mut r = Rng::new(11);
         // Clustered data with exact duplicates, as voxel grids and scans give.
         let mut pts: Vec<Point3> = (0..3000)
-            .map(|_| Point3::new(r.range(-50.0, 50.0), r.range(-20.0, 20.0), r.range(0.0, 5.0)))
+            .map(|_| {
+                Point3::new(
+                    r.range(-50.0, 50.0),
+                    r.range(-20.0, 20.0),
+                    r.range(0.0, 5.0),
+                )
+            })
             .collect();
         for i in 0..200 {
             pts.push(pts[i]);
         }
         let tree = KdTree::new(&pts);
         for _ in 0..200 {
-            let q = Point3::new(r.range(-60.0, 60.0), r.range(-25.0, 25.0), r.range(-1.0, 6.0));
+            let q = Point3::new(
+                r.range(-60.0, 60.0),
+                r.range(-25.0, 25.0),
+                r.range(-1.0, 6.0),
+            );
             let b = brute(&pts, &q);
             let n = tree.nearest(&q).unwrap();
             assert!((n.dist - b[0].1).abs() < 1e-9);

@@ -99,7 +99,11 @@ impl Dimension {
     pub fn variant_values(&self) -> Vec<f64> {
         let n = self.levels.max(2);
         (0..n)
-            .map(|i| self.nominal_mm + self.lower_mm + (self.upper_mm - self.lower_mm) / (n - 1) as f64 * i as f64)
+            .map(|i| {
+                self.nominal_mm
+                    + self.lower_mm
+                    + (self.upper_mm - self.lower_mm) / (n - 1) as f64 * i as f64
+            })
             .collect()
     }
 }
@@ -116,13 +120,27 @@ impl ToleranceSpec {
     /// Checks the spec, and, given the part's bounding box, that every extent
     /// lies inside the part.
     pub fn validate(&self, part: Option<&Aabb>) -> Result<()> {
-        let bad = |d: &Dimension, msg: String| Err(Error::invalid(format!("tolerance `{}`: {msg}", d.name)));
+        let bad = |d: &Dimension, msg: String| {
+            Err(Error::invalid(format!("tolerance `{}`: {msg}", d.name)))
+        };
         if !(self.profile_mm.is_finite() && self.profile_mm >= 0.0) {
-            return Err(Error::invalid(format!("profile tolerance must be a finite value >= 0 mm, got {}", self.profile_mm)));
+            return Err(Error::invalid(format!(
+                "profile tolerance must be a finite value >= 0 mm, got {}",
+                self.profile_mm
+            )));
         }
         for (i, d) in self.dimensions.iter().enumerate() {
             let dir = Vec3::from(d.direction);
-            let vals = [d.nominal_mm, d.lower_mm, d.upper_mm, d.extent_mm[0], d.extent_mm[1], dir.x, dir.y, dir.z];
+            let vals = [
+                d.nominal_mm,
+                d.lower_mm,
+                d.upper_mm,
+                d.extent_mm[0],
+                d.extent_mm[1],
+                dir.x,
+                dir.y,
+                dir.z,
+            ];
             if vals.iter().any(|v| !v.is_finite()) {
                 return bad(d, "has a non-finite number".into());
             }
@@ -130,20 +148,35 @@ impl ToleranceSpec {
                 return bad(d, "direction has zero length".into());
             }
             if d.lower_mm > d.upper_mm {
-                return bad(d, format!("lower tolerance {} > upper tolerance {}", d.lower_mm, d.upper_mm));
+                return bad(
+                    d,
+                    format!(
+                        "lower tolerance {} > upper tolerance {}",
+                        d.lower_mm, d.upper_mm
+                    ),
+                );
             }
             if d.levels < 2 {
                 return bad(d, format!("needs at least 2 levels, got {}", d.levels));
             }
-            if !(d.nominal_mm > 0.0) {
+            if d.nominal_mm <= 0.0 {
                 return bad(d, format!("nominal must be > 0 mm, got {}", d.nominal_mm));
             }
             if d.extent_mm[1] <= d.extent_mm[0] {
-                return bad(d, format!("extent [{}, {}] is empty", d.extent_mm[0], d.extent_mm[1]));
+                return bad(
+                    d,
+                    format!("extent [{}, {}] is empty", d.extent_mm[0], d.extent_mm[1]),
+                );
             }
             let len = d.extent_mm[1] - d.extent_mm[0];
             if (len - d.nominal_mm).abs() > 1e-3 * d.nominal_mm.max(1.0) {
-                return bad(d, format!("extent spans {len} mm but the nominal is {} mm", d.nominal_mm));
+                return bad(
+                    d,
+                    format!(
+                        "extent spans {len} mm but the nominal is {} mm",
+                        d.nominal_mm
+                    ),
+                );
             }
             if -d.lower_mm >= d.nominal_mm {
                 return bad(d, "lower tolerance would make the dimension <= 0".into());
@@ -158,7 +191,9 @@ impl ToleranceSpec {
                     )
                     .dot(&a)
                 });
-                let (lo, hi) = corners.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), u| (l.min(u), h.max(u)));
+                let (lo, hi) = corners.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), u| {
+                    (l.min(u), h.max(u))
+                });
                 let slack = 1e-3 * (hi - lo).max(1.0);
                 if d.extent_mm[0] < lo - slack || d.extent_mm[1] > hi + slack {
                     return bad(d, format!("extent [{}, {}] mm lies outside the part, which spans [{lo:.3}, {hi:.3}] mm along it", d.extent_mm[0], d.extent_mm[1]));
@@ -167,7 +202,13 @@ impl ToleranceSpec {
             for e in &self.dimensions[..i] {
                 let c = e.unit_direction().dot(&dir.normalize()).abs();
                 if c > 1e-6 && c < 1.0 - 1e-6 {
-                    return bad(d, format!("direction is neither parallel nor orthogonal to `{}`'s", e.name));
+                    return bad(
+                        d,
+                        format!(
+                            "direction is neither parallel nor orthogonal to `{}`'s",
+                            e.name
+                        ),
+                    );
                 }
             }
         }
@@ -184,7 +225,10 @@ impl ToleranceSpec {
         for d in &self.dimensions {
             let mut a = d.unit_direction();
             let s = d.signed_position(p);
-            let (mut lo, mut hi) = ((d.lower_mm * s).min(d.upper_mm * s), (d.lower_mm * s).max(d.upper_mm * s));
+            let (mut lo, mut hi) = (
+                (d.lower_mm * s).min(d.upper_mm * s),
+                (d.lower_mm * s).max(d.upper_mm * s),
+            );
             if let Some(ax) = axes.iter_mut().find(|ax| ax.0.dot(&a).abs() > 0.5) {
                 if ax.0.dot(&a) < 0.0 {
                     a = -a;
@@ -273,17 +317,32 @@ mod tests {
     fn validation_errors() {
         let mut s = spec();
         s.dimensions[0].lower_mm = 5.0;
-        assert!(s.validate(None).unwrap_err().to_string().contains("lower tolerance"));
+        assert!(s
+            .validate(None)
+            .unwrap_err()
+            .to_string()
+            .contains("lower tolerance"));
         let mut s = spec();
         s.dimensions[1].levels = 1;
         assert!(s.validate(None).is_err());
         let mut s = spec();
         s.dimensions[1].direction = [0.0; 3];
-        assert!(s.validate(None).unwrap_err().to_string().contains("zero length"));
+        assert!(s
+            .validate(None)
+            .unwrap_err()
+            .to_string()
+            .contains("zero length"));
         let mut s = spec();
         s.dimensions[1].direction = [1.0, 1.0, 0.0];
         assert!(s.validate(None).is_err());
-        let part = Aabb { min: Point3::new(-10.0, -50.0, 0.0), max: Point3::new(10.0, 50.0, 5.0) };
-        assert!(spec().validate(Some(&part)).unwrap_err().to_string().contains("outside the part"));
+        let part = Aabb {
+            min: Point3::new(-10.0, -50.0, 0.0),
+            max: Point3::new(10.0, 50.0, 5.0),
+        };
+        assert!(spec()
+            .validate(Some(&part))
+            .unwrap_err()
+            .to_string()
+            .contains("outside the part"));
     }
 }

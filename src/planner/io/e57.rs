@@ -19,7 +19,14 @@ pub(crate) fn read(path: &Path, bytes: &[u8]) -> Result<Raw> {
     let mut invalid = 0usize;
     for (vi, pc) in pcs.iter().enumerate() {
         // Refuse record counts the file cannot hold (each point is >= 1 byte).
-        super::check_count(path, Location::Byte(pc.file_offset), "E57 points", pc.records, 1, bytes.len() as u64)?;
+        super::check_count(
+            path,
+            Location::Byte(pc.file_offset),
+            "E57 points",
+            pc.records,
+            1,
+            bytes.len() as u64,
+        )?;
         let iter = reader.pointcloud_simple(pc).map_err(err)?;
         for p in iter {
             let p = p.map_err(err)?;
@@ -31,7 +38,11 @@ pub(crate) fn read(path: &Path, bytes: &[u8]) -> Result<Raw> {
             cloud.points.push(Point3::new(x, y, z));
             views.push(vi as u32);
             match p.color {
-                Some(c) => colors.push([(c.red * 255.0) as u8, (c.green * 255.0) as u8, (c.blue * 255.0) as u8]),
+                Some(c) => colors.push([
+                    (c.red * 255.0) as u8,
+                    (c.green * 255.0) as u8,
+                    (c.blue * 255.0) as u8,
+                ]),
                 None => all_color = false,
             }
         }
@@ -44,7 +55,13 @@ pub(crate) fn read(path: &Path, bytes: &[u8]) -> Result<Raw> {
     }
     let mut notes = vec![format!("{} point cloud(s) in the file", pcs.len())];
     if invalid > 0 {
-        notes.push(format!("dropped {invalid} points without valid cartesian coordinates"));
+        notes.push(format!(
+            "dropped {invalid} points without valid cartesian coordinates"
+        ));
     }
-    Ok(Raw { cloud, triangles: None, notes })
+    Ok(Raw {
+        cloud,
+        triangles: None,
+        notes,
+    })
 }

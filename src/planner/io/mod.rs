@@ -14,7 +14,9 @@ mod stl;
 mod write;
 mod xyz;
 
-pub use write::{write_atomic, write_cloud_csv, write_cloud_e57, write_cloud_ply, write_mesh_ply, write_mesh_stl};
+pub use write::{
+    write_atomic, write_cloud_csv, write_cloud_e57, write_cloud_ply, write_mesh_ply, write_mesh_stl,
+};
 
 use crate::planner::cloud::PointCloud;
 use crate::planner::error::{Error, Location, Result};
@@ -85,11 +87,20 @@ pub fn guess_units(bbox: Option<&Aabb>) -> (Units, String) {
     let e = b.extent();
     let l = e.x.max(e.y).max(e.z);
     if l < 2.0 {
-        (Units::M, format!("largest extent {l:.4} < 2: guessed metres"))
+        (
+            Units::M,
+            format!("largest extent {l:.4} < 2: guessed metres"),
+        )
     } else if l < 40.0 {
-        (Units::In, format!("largest extent {l:.3} in [2, 40): guessed inches"))
+        (
+            Units::In,
+            format!("largest extent {l:.3} in [2, 40): guessed inches"),
+        )
     } else {
-        (Units::Mm, format!("largest extent {l:.1} >= 40: guessed mm"))
+        (
+            Units::Mm,
+            format!("largest extent {l:.1} >= 40: guessed mm"),
+        )
     }
 }
 
@@ -230,7 +241,8 @@ pub fn load_cloud(path: &Path, units: Units) -> Result<Loaded<PointCloud>> {
             let mesh = TriMesh::new(raw.cloud.points.clone(), tris);
             raw.cloud.normals = Some(mesh.vertex_normals());
         }
-        raw.notes.push("mesh file: loaded its vertices as the cloud".into());
+        raw.notes
+            .push("mesh file: loaded its vertices as the cloud".into());
     }
     Ok(Loaded {
         data: raw.cloud,
@@ -370,7 +382,8 @@ pub(crate) fn check_count(
             ),
         ));
     }
-    usize::try_from(count).map_err(|_| Error::parse(path, at, format!("{what} count {count} too large")))
+    usize::try_from(count)
+        .map_err(|_| Error::parse(path, at, format!("{what} count {count} too large")))
 }
 
 /// Rejects a non-finite coordinate of point `index`.
@@ -381,7 +394,10 @@ pub(crate) fn check_finite(path: &Path, at: Location, index: usize, v: [f64; 3])
         Err(Error::parse(
             path,
             at,
-            format!("point {index} has a non-finite coordinate ({}, {}, {})", v[0], v[1], v[2]),
+            format!(
+                "point {index} has a non-finite coordinate ({}, {}, {})",
+                v[0], v[1], v[2]
+            ),
         ))
     }
 }
@@ -407,8 +423,13 @@ mod tests {
     #[test]
     fn format_by_extension_and_magic() {
         assert_eq!(detect_format(Path::new("a.STL"), b"").unwrap(), Format::Stl);
-        assert_eq!(detect_format(Path::new("a.bin"), b"ply\n").unwrap(), Format::Ply);
-        let e = detect_format(Path::new("a.docx"), b"PK").unwrap_err().to_string();
+        assert_eq!(
+            detect_format(Path::new("a.bin"), b"ply\n").unwrap(),
+            Format::Ply
+        );
+        let e = detect_format(Path::new("a.docx"), b"PK")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("a.docx") && e.contains("unknown"), "{e}");
     }
 }

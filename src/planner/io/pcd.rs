@@ -21,13 +21,18 @@ struct Field {
 pub(crate) fn read(path: &Path, bytes: &[u8]) -> Result<Raw> {
     let mut pos = 0usize;
     let mut line_no = 0usize;
-    let (mut names, mut sizes, mut types, mut counts) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut names, mut sizes, mut types, mut counts) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut points: Option<u64> = None;
     let (mut width, mut height) = (None::<u64>, None::<u64>);
     let data;
     loop {
         let Some(nl) = bytes[pos..].iter().position(|&b| b == b'\n') else {
-            return Err(Error::parse(path, Location::Line(line_no + 1), "header has no DATA line"));
+            return Err(Error::parse(
+                path,
+                Location::Line(line_no + 1),
+                "header has no DATA line",
+            ));
         };
         line_no += 1;
         let line = std::str::from_utf8(&bytes[pos..pos + nl])
@@ -39,7 +44,12 @@ pub(crate) fn read(path: &Path, bytes: &[u8]) -> Result<Raw> {
         let key = tok.next().unwrap_or("");
         let rest: Vec<&str> = tok.collect();
         let nums = |v: &[&str]| -> Result<Vec<u64>> {
-            v.iter().map(|t| t.parse::<u64>().map_err(|_| err(format!("`{t}` is not a count")))).collect()
+            v.iter()
+                .map(|t| {
+                    t.parse::<u64>()
+                        .map_err(|_| err(format!("`{t}` is not a count")))
+                })
+                .collect()
         };
         match key {
             "" => {}
@@ -47,18 +57,27 @@ pub(crate) fn read(path: &Path, bytes: &[u8]) -> Result<Raw> {
             "VERSION" | "VIEWPOINT" => {}
             "FIELDS" => names = rest.iter().map(|s| s.to_string()).collect(),
             "SIZE" => sizes = nums(&rest)?,
-            "TYPE" => types = rest.iter().map(|s| s.bytes().next().unwrap_or(b'?')).collect(),
+            "TYPE" => {
+                types = rest
+                    .iter()
+                    .map(|s| s.bytes().next().unwrap_or(b'?'))
+                    .collect()
+            }
             "COUNT" => counts = nums(&rest)?,
             "WIDTH" => width = nums(&rest)?.first().copied(),
             "HEIGHT" => height = nums(&rest)?.first().copied(),
             "POINTS" => points = nums(&rest)?.first().copied(),
             "DATA" => {
-                data = match rest.first().copied() {
-                    Some("ascii") => false,
-                    Some("binary") => true,
-                    Some("binary_compressed") => return Err(err("DATA binary_compressed is not supported; re-save as binary or ascii".into())),
-                    other => return Err(err(format!("unknown DATA kind {other:?}"))),
-                };
+                data =
+                    match rest.first().copied() {
+                        Some("ascii") => false,
+                        Some("binary") => true,
+                        Some("binary_compressed") => return Err(err(
+                            "DATA binary_compressed is not supported; re-save as binary or ascii"
+                                .into(),
+                        )),
+                        other => return Err(err(format!("unknown DATA kind {other:?}"))),
+                    };
                 break;
             }
             other => return Err(err(format!("unknown header keyword `{other}`"))),
@@ -68,29 +87,54 @@ pub(crate) fn read(path: &Path, bytes: &[u8]) -> Result<Raw> {
     if counts.is_empty() {
         counts = vec![1; names.len()];
     }
-    if names.is_empty() || sizes.len() != names.len() || types.len() != names.len() || counts.len() != names.len() {
+    if names.is_empty()
+        || sizes.len() != names.len()
+        || types.len() != names.len()
+        || counts.len() != names.len()
+    {
         return Err(herr(format!(
             "FIELDS ({}), SIZE ({}), TYPE ({}) and COUNT ({}) do not match",
-            names.len(), sizes.len(), types.len(), counts.len()
+            names.len(),
+            sizes.len(),
+            types.len(),
+            counts.len()
         )));
     }
     let n = match (points, width, height) {
         (Some(p), Some(w), Some(h)) if w.saturating_mul(h) != p => {
-            return Err(herr(format!("WIDTH x HEIGHT = {w} x {h} does not match POINTS {p}")))
+            return Err(herr(format!(
+                "WIDTH x HEIGHT = {w} x {h} does not match POINTS {p}"
+            )))
         }
         (Some(p), _, _) => p,
         (None, Some(w), Some(h)) => w.saturating_mul(h),
-        _ => return Err(herr("header has neither POINTS nor WIDTH and HEIGHT".into())),
+        _ => {
+            return Err(herr(
+                "header has neither POINTS nor WIDTH and HEIGHT".into(),
+            ))
+        }
     };
     let mut fields = Vec::new();
     let mut offset = 0usize;
     for i in 0..names.len() {
         let (size, ty, count) = (sizes[i] as usize, types[i], counts[i] as usize);
-        let ok = matches!((ty, size), (b'F', 4) | (b'F', 8) | (b'I' | b'U', 1 | 2 | 4 | 8));
+        let ok = matches!(
+            (ty, size),
+            (b'F', 4) | (b'F', 8) | (b'I' | b'U', 1 | 2 | 4 | 8)
+        );
         if !ok || count == 0 || count > 4096 {
-            return Err(herr(format!("field `{}` has unsupported TYPE {} SIZE {size} COUNT {count}", names[i], ty as char)));
+            return Err(herr(format!(
+                "field `{}` has unsupported TYPE {} SIZE {size} COUNT {count}",
+                names[i], ty as char
+            )));
         }
-        fields.push(Field { name: names[i].clone(), size, ty, count, offset });
+        fields.push(Field {
+            name: names[i].clone(),
+            size,
+            ty,
+            count,
+            offset,
+        });
         offset += size * count;
     }
     let find = |n: &str| fields.iter().position(|f| f.name == n);
@@ -102,7 +146,14 @@ pub(crate) fn read(path: &Path, bytes: &[u8]) -> Result<Raw> {
     let irgb = find("rgb").or_else(|| find("rgba"));
     let record = offset;
     let available = (bytes.len() - pos) as u64;
-    let count = check_count(path, Location::Byte(pos as u64), "points", n, if data { record as u64 } else { 2 }, available)?;
+    let count = check_count(
+        path,
+        Location::Byte(pos as u64),
+        "points",
+        n,
+        if data { record as u64 } else { 2 },
+        available,
+    )?;
 
     let mut cloud = PointCloud::default();
     cloud.points.reserve(count);
@@ -122,7 +173,11 @@ pub(crate) fn read(path: &Path, bytes: &[u8]) -> Result<Raw> {
         if has_n {
             let g = |k: Option<usize>| vals[k.unwrap_or(0)];
             let nv = Vec3::new(g(inrm[0]), g(inrm[1]), g(inrm[2]));
-            normals.push(if nv.iter().all(|c| c.is_finite()) { nv.try_normalize(0.0).unwrap_or_else(Vec3::zeros) } else { Vec3::zeros() });
+            normals.push(if nv.iter().all(|c| c.is_finite()) {
+                nv.try_normalize(0.0).unwrap_or_else(Vec3::zeros)
+            } else {
+                Vec3::zeros()
+            });
         }
         if let Some(k) = irgb {
             let bits = (vals[k] as f32).to_bits();
@@ -149,21 +204,37 @@ pub(crate) fn read(path: &Path, bytes: &[u8]) -> Result<Raw> {
             push(&vals, at, i)?;
         }
     } else {
-        let text = std::str::from_utf8(&bytes[pos..])
-            .map_err(|e| Error::parse(path, Location::Byte((pos + e.valid_up_to()) as u64), "ascii PCD data is not text"))?;
-        let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
+        let text = std::str::from_utf8(&bytes[pos..]).map_err(|e| {
+            Error::parse(
+                path,
+                Location::Byte((pos + e.valid_up_to()) as u64),
+                "ascii PCD data is not text",
+            )
+        })?;
+        let mut lines = text
+            .lines()
+            .enumerate()
+            .filter(|(_, l)| !l.trim().is_empty());
         for i in 0..count {
             let Some((li, l)) = lines.next() else {
-                return Err(Error::parse(path, Location::Line(line_no + text.lines().count() + 1), format!("header says {count} points but the data ends after {i}")));
+                return Err(Error::parse(
+                    path,
+                    Location::Line(line_no + text.lines().count() + 1),
+                    format!("header says {count} points but the data ends after {i}"),
+                ));
             };
             let at = Location::Line(line_no + li + 1);
             let mut tok = l.split_whitespace();
             for (k, f) in fields.iter().enumerate() {
                 for c in 0..f.count {
-                    let t = tok.next().ok_or_else(|| Error::parse(path, at, "line has fewer values than FIELDS/COUNT"))?;
+                    let t = tok.next().ok_or_else(|| {
+                        Error::parse(path, at, "line has fewer values than FIELDS/COUNT")
+                    })?;
                     let v: f64 = match t.to_ascii_lowercase().as_str() {
                         "nan" => f64::NAN,
-                        _ => t.parse().map_err(|_| Error::parse(path, at, format!("`{t}` is not a number")))?,
+                        _ => t.parse().map_err(|_| {
+                            Error::parse(path, at, format!("`{t}` is not a number"))
+                        })?,
                     };
                     if c == 0 {
                         vals[k] = v;
@@ -179,7 +250,11 @@ pub(crate) fn read(path: &Path, bytes: &[u8]) -> Result<Raw> {
     if dropped > 0 {
         notes.push(format!("dropped {dropped} invalid (NaN) points"));
     }
-    Ok(Raw { cloud, triangles: None, notes })
+    Ok(Raw {
+        cloud,
+        triangles: None,
+        notes,
+    })
 }
 
 fn decode(ty: u8, s: &[u8]) -> f64 {

@@ -125,11 +125,14 @@ fn parse_header(path: &Path, bytes: &[u8]) -> Result<Header> {
             }
             Some("element") => {
                 let (Some(name), Some(count)) = (tok.get(1), tok.get(2)) else {
-                    return Err(perr(line_no, "element line needs a name and a count".into()));
+                    return Err(perr(
+                        line_no,
+                        "element line needs a name and a count".into(),
+                    ));
                 };
-                let count: u64 = count
-                    .parse()
-                    .map_err(|_| perr(line_no, format!("element count `{count}` is not a number")))?;
+                let count: u64 = count.parse().map_err(|_| {
+                    perr(line_no, format!("element count `{count}` is not a number"))
+                })?;
                 elements.push(Element {
                     name: name.to_string(),
                     count,
@@ -149,11 +152,15 @@ fn parse_header(path: &Path, bytes: &[u8]) -> Result<Header> {
                     if !c.is_int() {
                         return Err(perr(line_no, "list count type must be an integer".into()));
                     }
-                    let name = tok.get(4).ok_or_else(|| perr(line_no, "list property has no name".into()))?;
+                    let name = tok
+                        .get(4)
+                        .ok_or_else(|| perr(line_no, "list property has no name".into()))?;
                     el.props.push(Prop::List(c, i, name.to_string()));
                 } else {
                     let t = ty(tok.get(1))?;
-                    let name = tok.get(2).ok_or_else(|| perr(line_no, "property has no name".into()))?;
+                    let name = tok
+                        .get(2)
+                        .ok_or_else(|| perr(line_no, "property has no name".into()))?;
                     el.props.push(Prop::Scalar(t, name.to_string()));
                 }
             }
@@ -193,7 +200,11 @@ impl Values for BinValues<'_> {
             ($ty:ty, $n:expr) => {{
                 let mut a = [0u8; $n];
                 a.copy_from_slice(b);
-                (if be { <$ty>::from_be_bytes(a) } else { <$ty>::from_le_bytes(a) }) as f64
+                (if be {
+                    <$ty>::from_be_bytes(a)
+                } else {
+                    <$ty>::from_le_bytes(a)
+                }) as f64
             }};
         }
         Ok(match t {
@@ -252,20 +263,36 @@ impl Values for AsciiValues<'_> {
         let tok = match self.tokens.next() {
             Some(t) => t,
             None => {
-                return Err(Error::parse(self.path, self.location(), "line has fewer values than the header's properties"))
+                return Err(Error::parse(
+                    self.path,
+                    self.location(),
+                    "line has fewer values than the header's properties",
+                ))
             }
         };
         let v: f64 = tok.parse().map_err(|_| {
-            Error::parse(self.path, self.location(), format!("`{tok}` is not a number"))
+            Error::parse(
+                self.path,
+                self.location(),
+                format!("`{tok}` is not a number"),
+            )
         })?;
         if t.is_int() && v.fract() != 0.0 {
-            return Err(Error::parse(self.path, self.location(), format!("`{tok}` is not an integer")));
+            return Err(Error::parse(
+                self.path,
+                self.location(),
+                format!("`{tok}` is not an integer"),
+            ));
         }
         Ok(v)
     }
     fn end_record(&mut self) -> Result<()> {
         if self.tokens.next().is_some() {
-            return Err(Error::parse(self.path, self.location(), "line has more values than the header's properties"));
+            return Err(Error::parse(
+                self.path,
+                self.location(),
+                "line has more values than the header's properties",
+            ));
         }
         Ok(())
     }
@@ -287,13 +314,28 @@ pub(crate) fn read(path: &Path, bytes: &[u8]) -> Result<Raw> {
     let available = (bytes.len() - h.body) as u64;
     // Ascii needs at least 2 bytes per record (a value and a newline).
     for el in &h.elements {
-        let min = if h.enc == Enc::Ascii { 2 } else { el.min_record_bytes() };
-        check_count(path, Location::Byte(h.body as u64), &format!("`{}` records", el.name), el.count, min, available)?;
+        let min = if h.enc == Enc::Ascii {
+            2
+        } else {
+            el.min_record_bytes()
+        };
+        check_count(
+            path,
+            Location::Byte(h.body as u64),
+            &format!("`{}` records", el.name),
+            el.count,
+            min,
+            available,
+        )?;
     }
     match h.enc {
         Enc::Ascii => {
             let text = std::str::from_utf8(&bytes[h.body..]).map_err(|e| {
-                Error::parse(path, Location::Byte((h.body + e.valid_up_to()) as u64), "ascii PLY body is not text")
+                Error::parse(
+                    path,
+                    Location::Byte((h.body + e.valid_up_to()) as u64),
+                    "ascii PLY body is not text",
+                )
             })?;
             let header_lines = bytes[..h.body].iter().filter(|&&b| b == b'\n').count();
             let lines = text.lines().enumerate();
@@ -324,11 +366,23 @@ fn read_body<V: Values>(path: &Path, h: &Header, v: &mut V, line_offset: usize) 
         let count = el.count as usize;
         match el.name.as_str() {
             "vertex" => {
-                let xyz = [el.index_of(&["x"]), el.index_of(&["y"]), el.index_of(&["z"])];
+                let xyz = [
+                    el.index_of(&["x"]),
+                    el.index_of(&["y"]),
+                    el.index_of(&["z"]),
+                ];
                 let [Some(ix), Some(iy), Some(iz)] = xyz else {
-                    return Err(Error::parse(path, Location::File, "vertex element lacks x, y or z"));
+                    return Err(Error::parse(
+                        path,
+                        Location::File,
+                        "vertex element lacks x, y or z",
+                    ));
                 };
-                let nrm = [el.index_of(&["nx", "normal_x"]), el.index_of(&["ny", "normal_y"]), el.index_of(&["nz", "normal_z"])];
+                let nrm = [
+                    el.index_of(&["nx", "normal_x"]),
+                    el.index_of(&["ny", "normal_y"]),
+                    el.index_of(&["nz", "normal_z"]),
+                ];
                 let rgb = [
                     el.index_of(&["red", "r", "diffuse_red"]),
                     el.index_of(&["green", "g", "diffuse_green"]),
@@ -359,7 +413,11 @@ fn read_body<V: Values>(path: &Path, h: &Header, v: &mut V, line_offset: usize) 
                     check_finite(path, at, i, p)?;
                     cloud.points.push(Point3::new(p[0], p[1], p[2]));
                     if has_n {
-                        let n = Vec3::new(vals[nrm[0].unwrap_or(0)], vals[nrm[1].unwrap_or(0)], vals[nrm[2].unwrap_or(0)]);
+                        let n = Vec3::new(
+                            vals[nrm[0].unwrap_or(0)],
+                            vals[nrm[1].unwrap_or(0)],
+                            vals[nrm[2].unwrap_or(0)],
+                        );
                         normals.push(n.try_normalize(0.0).unwrap_or_else(Vec3::zeros));
                     }
                     if has_c {
@@ -378,10 +436,18 @@ fn read_body<V: Values>(path: &Path, h: &Header, v: &mut V, line_offset: usize) 
             "face" => {
                 let li = el.props.iter().position(|p| matches!(p, Prop::List(_, _, n) if n == "vertex_indices" || n == "vertex_index"));
                 let Some(li) = li else {
-                    return Err(Error::parse(path, Location::File, "face element has no vertex_indices list"));
+                    return Err(Error::parse(
+                        path,
+                        Location::File,
+                        "face element has no vertex_indices list",
+                    ));
                 };
                 let Some(nv) = nverts else {
-                    return Err(Error::parse(path, Location::File, "face element comes before the vertex element"));
+                    return Err(Error::parse(
+                        path,
+                        Location::File,
+                        "face element comes before the vertex element",
+                    ));
                 };
                 let mut tris = Vec::with_capacity(count);
                 let mut idx = Vec::new();
@@ -396,7 +462,11 @@ fn read_body<V: Values>(path: &Path, h: &Header, v: &mut V, line_offset: usize) 
                             Prop::List(c, t, _) if k == li => {
                                 let n = v.scalar(*c)?;
                                 if !(0.0..=1024.0).contains(&n) {
-                                    return Err(Error::parse(path, at, format!("face {f} has {n} vertices")));
+                                    return Err(Error::parse(
+                                        path,
+                                        at,
+                                        format!("face {f} has {n} vertices"),
+                                    ));
                                 }
                                 idx.clear();
                                 for _ in 0..n as usize {
@@ -453,4 +523,3 @@ fn skip_list<V: Values>(v: &mut V, c: Ty, t: Ty) -> Result<()> {
     }
     Ok(())
 }
-

@@ -14,7 +14,9 @@ pub(crate) fn read(path: &Path, bytes: &[u8]) -> Result<Raw> {
         84 + 50 * n == bytes.len() as u64
     };
     let looks_ascii = bytes.starts_with(b"solid")
-        && bytes[..bytes.len().min(1024)].iter().all(|&b| b == b'\n' || b == b'\r' || b == b'\t' || (32..127).contains(&b));
+        && bytes[..bytes.len().min(1024)]
+            .iter()
+            .all(|&b| b == b'\n' || b == b'\r' || b == b'\t' || (32..127).contains(&b));
     let mut mesh = if looks_ascii && !binary_size_matches {
         read_ascii(path, bytes)?
     } else {
@@ -32,7 +34,14 @@ fn read_binary(path: &Path, bytes: &[u8]) -> Result<TriMesh> {
     let mut b = Bin::new(path, bytes, 0);
     b.take(80, "STL header")?;
     let n = u32::from_le_bytes(b.array::<4>("triangle count")?);
-    let count = check_count(path, Location::Byte(80), "triangles", n as u64, 50, b.remaining() as u64)?;
+    let count = check_count(
+        path,
+        Location::Byte(80),
+        "triangles",
+        n as u64,
+        50,
+        b.remaining() as u64,
+    )?;
     // Extra bytes after the triangles are tolerated (some exporters pad);
     // fewer were refused by check_count.
     let mut m = TriMesh::default();
@@ -54,8 +63,13 @@ fn read_binary(path: &Path, bytes: &[u8]) -> Result<TriMesh> {
 }
 
 fn read_ascii(path: &Path, bytes: &[u8]) -> Result<TriMesh> {
-    let text = std::str::from_utf8(bytes)
-        .map_err(|e| Error::parse(path, Location::Byte(e.valid_up_to() as u64), "ascii STL is not text"))?;
+    let text = std::str::from_utf8(bytes).map_err(|e| {
+        Error::parse(
+            path,
+            Location::Byte(e.valid_up_to() as u64),
+            "ascii STL is not text",
+        )
+    })?;
     let mut m = TriMesh::default();
     let mut in_facet = false;
     let mut facet_verts = 0usize;
@@ -83,8 +97,12 @@ fn read_ascii(path: &Path, bytes: &[u8]) -> Result<TriMesh> {
                 }
                 let mut p = [0.0; 3];
                 for c in &mut p {
-                    let t = tok.next().ok_or_else(|| err("vertex needs 3 coordinates".into()))?;
-                    *c = t.parse().map_err(|_| err(format!("`{t}` is not a number")))?;
+                    let t = tok
+                        .next()
+                        .ok_or_else(|| err("vertex needs 3 coordinates".into()))?;
+                    *c = t
+                        .parse()
+                        .map_err(|_| err(format!("`{t}` is not a number")))?;
                 }
                 check_finite(path, Location::Line(ln), m.vertices.len(), p)?;
                 m.vertices.push(Point3::new(p[0], p[1], p[2]));
@@ -95,7 +113,11 @@ fn read_ascii(path: &Path, bytes: &[u8]) -> Result<TriMesh> {
                     return Err(err("`endfacet` without `facet`".into()));
                 }
                 if facet_verts < 3 {
-                    return Err(Error::parse(path, Location::Line(facet_line), format!("facet has {facet_verts} vertices, needs 3")));
+                    return Err(Error::parse(
+                        path,
+                        Location::Line(facet_line),
+                        format!("facet has {facet_verts} vertices, needs 3"),
+                    ));
                 }
                 // Polygons with more than 3 vertices: fan.
                 let base = (m.vertices.len() - facet_verts) as u32;
@@ -108,10 +130,18 @@ fn read_ascii(path: &Path, bytes: &[u8]) -> Result<TriMesh> {
         }
     }
     if in_facet {
-        return Err(Error::parse(path, Location::Line(facet_line), "file ends inside a facet (truncated)"));
+        return Err(Error::parse(
+            path,
+            Location::Line(facet_line),
+            "file ends inside a facet (truncated)",
+        ));
     }
     if solids == 0 {
-        return Err(Error::parse(path, Location::Line(1), "ascii STL has no `solid` line"));
+        return Err(Error::parse(
+            path,
+            Location::Line(1),
+            "ascii STL has no `solid` line",
+        ));
     }
     Ok(m)
 }

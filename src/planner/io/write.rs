@@ -10,9 +10,18 @@ use std::path::Path;
 
 /// Writes through a temporary file in the same folder, renamed into place only
 /// when `f` succeeded.
-pub fn write_atomic(path: &Path, f: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) -> Result<()> {
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+pub fn write_atomic(
+    path: &Path,
+    f: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
+) -> Result<()> {
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
     let res = (|| -> std::io::Result<()> {
         let file = std::fs::File::create(&tmp)?;
@@ -131,7 +140,11 @@ pub fn write_cloud_csv(path: &Path, c: &PointCloud) -> Result<()> {
         }
         for (i, p) in c.points.iter().enumerate() {
             match &c.normals {
-                Some(n) => writeln!(w, "{},{},{},{},{},{}", p.x, p.y, p.z, n[i].x, n[i].y, n[i].z)?,
+                Some(n) => writeln!(
+                    w,
+                    "{},{},{},{},{},{}",
+                    p.x, p.y, p.z, n[i].x, n[i].y, n[i].z
+                )?,
                 None => writeln!(w, "{},{},{}", p.x, p.y, p.z)?,
             }
         }
@@ -142,24 +155,49 @@ pub fn write_cloud_csv(path: &Path, c: &PointCloud) -> Result<()> {
 /// E57 with one point cloud of double cartesian coordinates (mm).
 pub fn write_cloud_e57(path: &Path, c: &PointCloud) -> Result<()> {
     c.validate()?;
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let tmp = dir.join(format!(".{}.tmp{}", path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(), std::process::id()));
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let tmp = dir.join(format!(
+        ".{}.tmp{}",
+        path.file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default(),
+        std::process::id()
+    ));
     let res = (|| -> std::result::Result<(), e57::Error> {
         use e57::{Record, RecordDataType, RecordName, RecordValue};
         let mut w = e57::E57Writer::from_file(&tmp, "deburr-e57")?;
         let proto = vec![
-            Record { name: RecordName::CartesianX, data_type: RecordDataType::F64 },
-            Record { name: RecordName::CartesianY, data_type: RecordDataType::F64 },
-            Record { name: RecordName::CartesianZ, data_type: RecordDataType::F64 },
+            Record {
+                name: RecordName::CartesianX,
+                data_type: RecordDataType::F64,
+            },
+            Record {
+                name: RecordName::CartesianY,
+                data_type: RecordDataType::F64,
+            },
+            Record {
+                name: RecordName::CartesianZ,
+                data_type: RecordDataType::F64,
+            },
         ];
         let mut pw = w.add_pointcloud("deburr-cloud-0", proto)?;
         for p in &c.points {
-            pw.add_point(vec![RecordValue::Double(p.x), RecordValue::Double(p.y), RecordValue::Double(p.z)])?;
+            pw.add_point(vec![
+                RecordValue::Double(p.x),
+                RecordValue::Double(p.y),
+                RecordValue::Double(p.z),
+            ])?;
         }
         pw.finalize()?;
         w.finalize()
     })();
-    match res.map_err(|e| e.to_string()).and_then(|_| std::fs::rename(&tmp, path).map_err(|e| e.to_string())) {
+    match res
+        .map_err(|e| e.to_string())
+        .and_then(|_| std::fs::rename(&tmp, path).map_err(|e| e.to_string()))
+    {
         Ok(()) => Ok(()),
         Err(msg) => {
             let _ = std::fs::remove_file(&tmp);

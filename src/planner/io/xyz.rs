@@ -19,8 +19,13 @@ enum Extra {
 }
 
 pub(crate) fn read(path: &Path, bytes: &[u8]) -> Result<Raw> {
-    let text = std::str::from_utf8(bytes)
-        .map_err(|e| Error::parse(path, Location::Byte(e.valid_up_to() as u64), "text point file is not UTF-8 text (binary data?)"))?;
+    let text = std::str::from_utf8(bytes).map_err(|e| {
+        Error::parse(
+            path,
+            Location::Byte(e.valid_up_to() as u64),
+            "text point file is not UTF-8 text (binary data?)",
+        )
+    })?;
     let split = |l: &str| -> Vec<String> {
         l.split(|c: char| c.is_whitespace() || c == ',' || c == ';')
             .filter(|t| !t.is_empty())
@@ -45,16 +50,25 @@ pub(crate) fn read(path: &Path, bytes: &[u8]) -> Result<Raw> {
         let err = |msg: String| Error::parse(path, Location::Line(ln), msg);
         if first_data && cols.is_none() && tok.iter().any(|t| t.parse::<f64>().is_err()) {
             // A header of column names.
-            let names: Vec<String> = tok.iter().map(|t| t.trim_matches('"').to_ascii_lowercase()).collect();
+            let names: Vec<String> = tok
+                .iter()
+                .map(|t| t.trim_matches('"').to_ascii_lowercase())
+                .collect();
             let f = |opts: &[&str]| names.iter().position(|n| opts.contains(&n.as_str()));
             let (Some(x), Some(y), Some(z)) = (f(&["x", "//x"]), f(&["y"]), f(&["z"])) else {
                 return Err(err(format!("header `{l}` has no x, y, z columns")));
             };
             cols = Some([x, y, z]);
-            if let (Some(a), Some(b), Some(c)) = (f(&["nx", "normal_x"]), f(&["ny", "normal_y"]), f(&["nz", "normal_z"])) {
+            if let (Some(a), Some(b), Some(c)) = (
+                f(&["nx", "normal_x"]),
+                f(&["ny", "normal_y"]),
+                f(&["nz", "normal_z"]),
+            ) {
                 extra_cols = Some([a, b, c]);
                 extra = Extra::Normals;
-            } else if let (Some(a), Some(b), Some(c)) = (f(&["r", "red"]), f(&["g", "green"]), f(&["b", "blue"])) {
+            } else if let (Some(a), Some(b), Some(c)) =
+                (f(&["r", "red"]), f(&["g", "green"]), f(&["b", "blue"]))
+            {
                 extra_cols = Some([a, b, c]);
                 extra = Extra::Colors;
             }
@@ -63,13 +77,19 @@ pub(crate) fn read(path: &Path, bytes: &[u8]) -> Result<Raw> {
         }
         let vals: Vec<f64> = tok
             .iter()
-            .map(|t| t.parse::<f64>().map_err(|_| err(format!("`{t}` is not a number"))))
+            .map(|t| {
+                t.parse::<f64>()
+                    .map_err(|_| err(format!("`{t}` is not a number")))
+            })
             .collect::<Result<_>>()?;
         if first_data {
             first_data = false;
             if cols.is_none() {
                 if vals.len() < 3 {
-                    return Err(err(format!("a point needs 3 coordinates, line has {}", vals.len())));
+                    return Err(err(format!(
+                        "a point needs 3 coordinates, line has {}",
+                        vals.len()
+                    )));
                 }
                 cols = Some([0, 1, 2]);
                 ncols = vals.len();
@@ -78,7 +98,10 @@ pub(crate) fn read(path: &Path, bytes: &[u8]) -> Result<Raw> {
                     let v = Vec3::new(vals[3], vals[4], vals[5]);
                     if (v.norm() - 1.0).abs() < 0.05 {
                         extra = Extra::Normals;
-                    } else if vals[3..6].iter().all(|c| c.fract() == 0.0 && (0.0..=255.0).contains(c)) {
+                    } else if vals[3..6]
+                        .iter()
+                        .all(|c| c.fract() == 0.0 && (0.0..=255.0).contains(c))
+                    {
                         extra = Extra::Colors;
                     } else {
                         extra_cols = None;
@@ -87,7 +110,10 @@ pub(crate) fn read(path: &Path, bytes: &[u8]) -> Result<Raw> {
             }
         }
         if vals.len() != ncols {
-            return Err(err(format!("line has {} values, earlier lines have {ncols}", vals.len())));
+            return Err(err(format!(
+                "line has {} values, earlier lines have {ncols}",
+                vals.len()
+            )));
         }
         let c = cols.unwrap_or([0, 1, 2]);
         let p = [vals[c[0]], vals[c[1]], vals[c[2]]];
@@ -97,7 +123,11 @@ pub(crate) fn read(path: &Path, bytes: &[u8]) -> Result<Raw> {
             let v = Vec3::new(vals[e[0]], vals[e[1]], vals[e[2]]);
             match extra {
                 Extra::Normals => normals.push(v.try_normalize(0.0).unwrap_or_else(Vec3::zeros)),
-                Extra::Colors => colors.push([v.x.clamp(0.0, 255.0) as u8, v.y.clamp(0.0, 255.0) as u8, v.z.clamp(0.0, 255.0) as u8]),
+                Extra::Colors => colors.push([
+                    v.x.clamp(0.0, 255.0) as u8,
+                    v.y.clamp(0.0, 255.0) as u8,
+                    v.z.clamp(0.0, 255.0) as u8,
+                ]),
                 Extra::None => {}
             }
         }
@@ -108,5 +138,9 @@ pub(crate) fn read(path: &Path, bytes: &[u8]) -> Result<Raw> {
     if extra == Extra::Colors {
         cloud.colors = Some(colors);
     }
-    Ok(Raw { cloud, triangles: None, notes: Vec::new() })
+    Ok(Raw {
+        cloud,
+        triangles: None,
+        notes: Vec::new(),
+    })
 }

@@ -138,15 +138,28 @@ fn v3(v: &Vec3) -> [f64; 3] {
 /// The spec of a generated part: length, width and height at ±3 % with the
 /// part's end faces as datums, and a 0.5 mm profile tolerance.
 pub fn part_spec(nominal: &TriMesh) -> Result<ToleranceSpec> {
-    let b = nominal.aabb().ok_or_else(|| Error::invalid("empty nominal mesh"))?;
+    let b = nominal
+        .aabb()
+        .ok_or_else(|| Error::invalid("empty nominal mesh"))?;
     let dim = |name: &str, axis: usize, levels: usize| {
         let (lo, hi) = (b.min[axis], b.max[axis]);
         let w = hi - lo;
         let mut dir = [0.0; 3];
         dir[axis] = 1.0;
-        Dimension { name: name.into(), direction: dir, extent_mm: [lo, hi], nominal_mm: w, lower_mm: -0.03 * w, upper_mm: 0.03 * w, levels }
+        Dimension {
+            name: name.into(),
+            direction: dir,
+            extent_mm: [lo, hi],
+            nominal_mm: w,
+            lower_mm: -0.03 * w,
+            upper_mm: 0.03 * w,
+            levels,
+        }
     };
-    let spec = ToleranceSpec { dimensions: vec![dim("length", 0, 5), dim("width", 1, 5), dim("height", 2, 3)], profile_mm: 0.5 };
+    let spec = ToleranceSpec {
+        dimensions: vec![dim("length", 0, 5), dim("width", 1, 5), dim("height", 2, 3)],
+        profile_mm: 0.5,
+    };
     spec.validate(Some(&b))?;
     Ok(spec)
 }
@@ -181,7 +194,11 @@ impl Deformation {
 fn vertex_areas(m: &TriMesh) -> Vec<f64> {
     let mut a = vec![0.0; m.vertices.len()];
     for t in &m.triangles {
-        let [p, q, r] = [m.vertices[t[0] as usize], m.vertices[t[1] as usize], m.vertices[t[2] as usize]];
+        let [p, q, r] = [
+            m.vertices[t[0] as usize],
+            m.vertices[t[1] as usize],
+            m.vertices[t[2] as usize],
+        ];
         let area = 0.5 * (q - p).cross(&(r - p)).norm();
         for &v in t {
             a[v as usize] += area / 3.0;
@@ -204,8 +221,10 @@ fn flash_profile(s: &[f64], total: f64, p: &SynthParams, rng: &mut Rng) -> Vec<f
     s.iter()
         .map(|&si| {
             let u = si / total;
-            let low = 1.3 + 0.6 * (TAU * 3.0 * u + ph[0]).sin() + 0.35 * (TAU * 7.0 * u + ph[1]).sin();
-            let tall = 8.2 + 1.4 * (TAU * 5.0 * u + ph[2]).sin() + 0.7 * (TAU * 11.0 * u + ph[3]).sin();
+            let low =
+                1.3 + 0.6 * (TAU * 3.0 * u + ph[0]).sin() + 0.35 * (TAU * 7.0 * u + ph[1]).sin();
+            let tall =
+                8.2 + 1.4 * (TAU * 5.0 * u + ph[2]).sin() + 0.7 * (TAU * 11.0 * u + ph[3]).sin();
             let ds = (si - s0).rem_euclid(total);
             let win = if ds <= lt {
                 1.0
@@ -226,7 +245,13 @@ fn flash_profile(s: &[f64], total: f64, p: &SynthParams, rng: &mut Rng) -> Vec<f
 fn orient_contour(mut pts: Vec<Point3>, n: &Vec3) -> (Vec<Point3>, Vec<Vec3>) {
     let m = pts.len();
     let c = pts.iter().fold(Vec3::zeros(), |a, p| a + p.coords) / m as f64;
-    let area: f64 = (0..m).map(|i| (pts[i].coords - c).cross(&(pts[(i + 1) % m].coords - c)).dot(n)).sum();
+    let area: f64 = (0..m)
+        .map(|i| {
+            (pts[i].coords - c)
+                .cross(&(pts[(i + 1) % m].coords - c))
+                .dot(n)
+        })
+        .sum();
     if area < 0.0 {
         pts.reverse();
     }
@@ -251,7 +276,13 @@ fn orient_contour(mut pts: Vec<Point3>, n: &Vec3) -> (Vec<Point3>, Vec<Vec3>) {
 
 /// A closed fin along the contour: from just inside the wall out to the
 /// flash reach, `thickness` across the plane.
-fn flash_mesh(contour: &[Point3], normals: &[Vec3], reach: &[f64], plane_n: &Vec3, thickness: f64) -> TriMesh {
+fn flash_mesh(
+    contour: &[Point3],
+    normals: &[Vec3],
+    reach: &[f64],
+    plane_n: &Vec3,
+    thickness: f64,
+) -> TriMesh {
     let m = contour.len();
     let half = plane_n * (0.5 * thickness);
     let mut v = Vec::with_capacity(4 * m);
@@ -274,11 +305,19 @@ fn flash_mesh(contour: &[Point3], normals: &[Vec3], reach: &[f64], plane_n: &Vec
 
 /// Generates a case in memory.
 pub fn generate(p: &SynthParams, progress: &Progress) -> Result<SynthCase> {
-    if !(p.edge_mm > 0.1 && p.scan_spacing_mm > 0.05 && p.views >= 1 && p.noise_mm >= 0.0 && p.stitch_mm >= 0.0 && p.stitch_deg >= 0.0) {
+    if !(p.edge_mm > 0.1
+        && p.scan_spacing_mm > 0.05
+        && p.views >= 1
+        && p.noise_mm >= 0.0
+        && p.stitch_mm >= 0.0
+        && p.stitch_deg >= 0.0)
+    {
         return Err(Error::invalid("synth: edge_mm > 0.1, scan_spacing_mm > 0.05, views >= 1 and non-negative noise/stitch are required"));
     }
     if !(0.0..=1.0).contains(&p.tall_share) || p.clicks < 3 {
-        return Err(Error::invalid("synth: tall_share must be in [0, 1] and clicks >= 3"));
+        return Err(Error::invalid(
+            "synth: tall_share must be in [0, 1] and clicks >= 3",
+        ));
     }
     // One stream per part family, so cover and flange of one seed differ.
     let mut rng = Rng::substream(p.seed, p.part as u64 + 1);
@@ -305,11 +344,30 @@ pub fn generate(p: &SynthParams, progress: &Progress) -> Result<SynthCase> {
     // (centring can push a few far corners just outside).
     let mut gain = 1.0;
     let (def, unfit, real, displacement, max_excess) = loop {
-        let def = Deformation { center: bb.center(), half: bb.extent() * 0.5, e: e * gain, taper, warp: p.warp_mm * gain, phase };
-        let deformed: Vec<Point3> = nominal.vertices.iter().map(|v| v + def.displacement(v)).collect();
+        let def = Deformation {
+            center: bb.center(),
+            half: bb.extent() * 0.5,
+            e: e * gain,
+            taper,
+            warp: p.warp_mm * gain,
+            phase,
+        };
+        let deformed: Vec<Point3> = nominal
+            .vertices
+            .iter()
+            .map(|v| v + def.displacement(v))
+            .collect();
         let unfit = kabsch(&nominal.vertices, &deformed, Some(&w))?.inverse();
-        let real = TriMesh::new(deformed.iter().map(|q| unfit * q).collect(), nominal.triangles.clone());
-        let displacement: Vec<Vec3> = real.vertices.iter().zip(&nominal.vertices).map(|(r, n)| r - n).collect();
+        let real = TriMesh::new(
+            deformed.iter().map(|q| unfit * q).collect(),
+            nominal.triangles.clone(),
+        );
+        let displacement: Vec<Vec3> = real
+            .vertices
+            .iter()
+            .zip(&nominal.vertices)
+            .map(|(r, n)| r - n)
+            .collect();
         let max_excess = nominal
             .vertices
             .iter()
@@ -328,9 +386,13 @@ pub fn generate(p: &SynthParams, progress: &Progress) -> Result<SynthCase> {
     // The burr plane: least squares through the nominal parting line as the
     // deformation moved it.
     progress.report("synth", 0.15, "parting contour and flash");
-    let nominal_plane = Plane::from_point_normal(&Point3::new(0.0, 0.0, shape.parting_z), &Vec3::z())?;
+    let nominal_plane =
+        Plane::from_point_normal(&Point3::new(0.0, 0.0, shape.parting_z), &Vec3::z())?;
     let nominal_line = nominal.section(&nominal_plane);
-    let moved: Vec<Point3> = nominal_line.iter().flat_map(|l| l.points.iter().map(real_of)).collect();
+    let moved: Vec<Point3> = nominal_line
+        .iter()
+        .flat_map(|l| l.points.iter().map(real_of))
+        .collect();
     let (mut plane, _) = Plane::fit(&moved)?;
     if plane.normal.z < 0.0 {
         plane = plane.flipped();
@@ -341,7 +403,11 @@ pub fn generate(p: &SynthParams, progress: &Progress) -> Result<SynthCase> {
         .filter(|s| s.closed)
         .max_by(|a, b| a.length().total_cmp(&b.length()))
         .ok_or_else(|| Error::invalid("burr plane does not cut the real part in a closed loop"))?;
-    let contour = Polyline { points: outer.points, closed: true }.resample(0.5);
+    let contour = Polyline {
+        points: outer.points,
+        closed: true,
+    }
+    .resample(0.5);
     let pn = plane.normal.into_inner();
     let (contour, normals) = orient_contour(contour.points, &pn);
     let m = contour.len();
@@ -357,8 +423,17 @@ pub fn generate(p: &SynthParams, progress: &Progress) -> Result<SynthCase> {
     // Pose in the robot cell: on a table in front of the robot, any yaw, a
     // slight tilt from the fixture.
     let t_robot_from_part = Iso3::from_parts(
-        Vec3::new(rng.range(650.0, 850.0), rng.range(-150.0, 150.0), rng.range(100.0, 250.0)).into(),
-        UnitQuaternion::from_euler_angles(rng.range(-0.03, 0.03), rng.range(-0.03, 0.03), rng.range(-std::f64::consts::PI, std::f64::consts::PI)),
+        Vec3::new(
+            rng.range(650.0, 850.0),
+            rng.range(-150.0, 150.0),
+            rng.range(100.0, 250.0),
+        )
+        .into(),
+        UnitQuaternion::from_euler_angles(
+            rng.range(-0.03, 0.03),
+            rng.range(-0.03, 0.03),
+            rng.range(-std::f64::consts::PI, std::f64::consts::PI),
+        ),
     );
 
     // The scan.
@@ -404,13 +479,28 @@ pub fn generate(p: &SynthParams, progress: &Progress) -> Result<SynthCase> {
         method: Method::Tcnicp,
         t_robot_from_scan: identity_rows(),
         burr_plane_points: picks,
-        cad: InputFile { path: "cad.ply".into(), units: Units::Mm },
-        scans: vec![ScanInput { path: "scan.ply".into(), units: Units::Mm, t_scan_from_view: identity_rows() }],
+        cad: InputFile {
+            path: "cad.ply".into(),
+            units: Units::Mm,
+        },
+        scans: vec![ScanInput {
+            path: "scan.ply".into(),
+            units: Units::Mm,
+            t_scan_from_view: identity_rows(),
+        }],
         tolerances: spec.clone(),
         params: Params::default(),
     };
     progress.report("synth", 1.0, "done");
-    Ok(SynthCase { nominal, spec, real, flash, scan, truth, job })
+    Ok(SynthCase {
+        nominal,
+        spec,
+        real,
+        flash,
+        scan,
+        truth,
+        job,
+    })
 }
 
 /// Ray-casts each view against the real part and its flash.
@@ -431,24 +521,37 @@ fn scan(
     let step = p.scan_spacing_mm / dist;
     let half_angle = (radius / dist).asin();
     let npx = (half_angle / step).ceil() as i64;
-    let mut cloud = PointCloud { views: Some(Vec::new()), ..Default::default() };
+    let mut cloud = PointCloud {
+        views: Some(Vec::new()),
+        ..Default::default()
+    };
     let mut flash_idx = Vec::new();
     let mut stitch = Vec::new();
     let mut rng = Rng::substream(p.seed, 0x5CA7);
     let az0 = rng.range(0.0, std::f64::consts::TAU);
     for view in 0..p.views {
         progress.check()?;
-        progress.report("synth", 0.2 + 0.75 * view as f64 / p.views as f64, &format!("scanning view {} of {}", view + 1, p.views));
+        progress.report(
+            "synth",
+            0.2 + 0.75 * view as f64 / p.views as f64,
+            &format!("scanning view {} of {}", view + 1, p.views),
+        );
         let top = view + 1 == p.views && p.views > 1;
         let (el, az) = if top {
             (85f64.to_radians(), az0)
         } else {
             let n = (p.views - usize::from(p.views > 1)).max(1);
-            (rng.range(50.0, 62.0).to_radians(), az0 + std::f64::consts::TAU * view as f64 / n as f64 + rng.range(-0.15, 0.15))
+            (
+                rng.range(50.0, 62.0).to_radians(),
+                az0 + std::f64::consts::TAU * view as f64 / n as f64 + rng.range(-0.15, 0.15),
+            )
         };
         let cam = center + Vec3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin()) * dist;
         let f = (center - cam).normalize();
-        let r = f.cross(&Vec3::z()).try_normalize(1e-9).unwrap_or_else(Vec3::x);
+        let r = f
+            .cross(&Vec3::z())
+            .try_normalize(1e-9)
+            .unwrap_or_else(Vec3::x);
         let u = r.cross(&f);
         let rows: Vec<Vec<(Point3, bool)>> = (-npx..=npx)
             .into_par_iter()
@@ -481,7 +584,10 @@ fn scan(
         let rot = UnitQuaternion::from_axis_angle(&axis, p.stitch_deg.to_radians());
         let tdir = Vec3::new(rng.normal(), rng.normal(), rng.normal()).normalize();
         let c_robot = t_robot_from_part * center;
-        let err = Iso3::from_parts((c_robot.coords - rot * c_robot.coords + tdir * p.stitch_mm).into(), rot);
+        let err = Iso3::from_parts(
+            (c_robot.coords - rot * c_robot.coords + tdir * p.stitch_mm).into(),
+            rot,
+        );
         let t = err * t_robot_from_part;
         for (q, fl) in rows.into_iter().flatten() {
             if fl {
@@ -507,8 +613,12 @@ pub fn write_case(case: &SynthCase, dir: &Path, name: &str) -> Result<()> {
     io::write_mesh_ply(&dir.join("flash.ply"), &case.flash)?;
     io::write_cloud_ply(&dir.join("scan.ply"), &case.scan)?;
     let spec = toml::to_string(&case.spec).map_err(|e| Error::invalid(e.to_string()))?;
-    io::write_atomic(&dir.join("tolerances.toml"), |w| w.write_all(spec.as_bytes()))?;
+    io::write_atomic(&dir.join("tolerances.toml"), |w| {
+        w.write_all(spec.as_bytes())
+    })?;
     let gt = serde_json::to_string(&case.truth).map_err(|e| Error::invalid(e.to_string()))?;
-    io::write_atomic(&dir.join("ground_truth.json"), |w| w.write_all(gt.as_bytes()))?;
+    io::write_atomic(&dir.join("ground_truth.json"), |w| {
+        w.write_all(gt.as_bytes())
+    })?;
     case.job.save(&dir.join(format!("{name}.deburr.toml")))
 }

@@ -127,7 +127,11 @@ pub fn distance_to_outline(outline: &[[f64; 2]], x: f64, y: f64) -> f64 {
         let (a, b) = (outline[i], outline[(i + 1) % n]);
         let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
         let l2 = dx * dx + dy * dy;
-        let t = if l2 > 0.0 { (((x - a[0]) * dx + (y - a[1]) * dy) / l2).clamp(0.0, 1.0) } else { 0.0 };
+        let t = if l2 > 0.0 {
+            (((x - a[0]) * dx + (y - a[1]) * dy) / l2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
         let (px, py) = (a[0] + t * dx - x, a[1] + t * dy - y);
         best = best.min(px * px + py * py);
     }
@@ -227,7 +231,9 @@ pub fn build_mesh(s: &PartShape, edge_mm: f64) -> Result<TriMesh> {
                 da -= std::f64::consts::TAU;
             }
             if da <= 0.0 {
-                return Err(Error::invalid(format!("outline is not star-shaped from its centre at sample {j}")));
+                return Err(Error::invalid(format!(
+                    "outline is not star-shaped from its centre at sample {j}"
+                )));
             }
             turn += da;
         }
@@ -236,7 +242,10 @@ pub fn build_mesh(s: &PartShape, edge_mm: f64) -> Result<TriMesh> {
     if turn > std::f64::consts::TAU {
         return Err(Error::invalid("outline winds more than once"));
     }
-    let rmax = outline.iter().map(|p| ((p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2)).sqrt()).fold(0.0, f64::max);
+    let rmax = outline
+        .iter()
+        .map(|p| ((p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2)).sqrt())
+        .fold(0.0, f64::max);
     let rings = ((rmax / edge_mm) * 1.2).ceil().max(4.0) as usize;
     // Ring parameter: denser toward the outline, where the fillet is.
     let ring_t = |k: usize| {
@@ -254,7 +263,11 @@ pub fn build_mesh(s: &PartShape, edge_mm: f64) -> Result<TriMesh> {
         let t = ring_t(k);
         for p in &outline {
             let (x, y) = (c[0] + t * (p[0] - c[0]), c[1] + t * (p[1] - c[1]));
-            let z = if k == rings { (s.top)(x, y, 0.0) } else { top_at(x, y) };
+            let z = if k == rings {
+                (s.top)(x, y, 0.0)
+            } else {
+                top_at(x, y)
+            };
             v.push(Point3::new(x, y, z));
         }
     }
@@ -271,7 +284,9 @@ pub fn build_mesh(s: &PartShape, edge_mm: f64) -> Result<TriMesh> {
         }
     }
     // Wall: levels from z = 0 up to the top ring (shared).
-    let zmax = (0..m).map(|j| v[(ring_base(rings) + j as u32) as usize].z).fold(0.0, f64::max);
+    let zmax = (0..m)
+        .map(|j| v[(ring_base(rings) + j as u32) as usize].z)
+        .fold(0.0, f64::max);
     let levels = (zmax / edge_mm).ceil().max(2.0) as usize;
     let wall_base = v.len() as u32;
     // Level l in 0..levels (level `levels` is the top ring).
@@ -282,7 +297,13 @@ pub fn build_mesh(s: &PartShape, edge_mm: f64) -> Result<TriMesh> {
             v.push(Point3::new(p[0], p[1], f * ztop));
         }
     }
-    let level = |l: usize| if l == levels { ring_base(rings) } else { wall_base + (l * m) as u32 };
+    let level = |l: usize| {
+        if l == levels {
+            ring_base(rings)
+        } else {
+            wall_base + (l * m) as u32
+        }
+    };
     for l in 0..levels {
         let (a, b) = (level(l), level(l + 1));
         for j in 0..m {
@@ -310,7 +331,10 @@ mod tests {
 
     #[test]
     fn parts_are_closed_outward_and_sized() {
-        for (kind, ext) in [(PartKind::Cover, [150.0, 100.0, 40.0]), (PartKind::Flange, [130.0, 90.0, 24.0])] {
+        for (kind, ext) in [
+            (PartKind::Cover, [150.0, 100.0, 40.0]),
+            (PartKind::Flange, [130.0, 90.0, 24.0]),
+        ] {
             let s = shape(kind);
             let m = build_mesh(&s, 2.0).unwrap();
             // Watertight: every edge used exactly twice, in opposite directions.
@@ -326,10 +350,14 @@ mod tests {
             }
             assert!(m.volume() > 0.0, "outward normals");
             let e = m.aabb().unwrap().extent();
-            assert!((e.x - ext[0]).abs() < 0.5 && (e.y - ext[1]).abs() < 0.5, "{kind:?} extent {e:?}");
+            assert!(
+                (e.x - ext[0]).abs() < 0.5 && (e.y - ext[1]).abs() < 0.5,
+                "{kind:?} extent {e:?}"
+            );
             assert!((e.z - ext[2]).abs() < 0.1 * ext[2], "{kind:?} extent {e:?}");
             // The parting plane cuts the wall in one loop.
-            let pl = Plane::from_point_normal(&Point3::new(0.0, 0.0, s.parting_z), &Vec3::z()).unwrap();
+            let pl =
+                Plane::from_point_normal(&Point3::new(0.0, 0.0, s.parting_z), &Vec3::z()).unwrap();
             assert_eq!(m.section(&pl).len(), 1);
         }
     }
