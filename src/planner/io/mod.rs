@@ -77,8 +77,8 @@ impl std::fmt::Display for Units {
 }
 
 /// Guesses a file's unit from the largest extent of its bounding box, for
-/// parts of the size a deburring cell handles (about 2 mm to 2 m):
-/// below 2 it is metres, below 40 inches, otherwise mm. Returns the unit and
+/// parts of the size a deburring cell handles (about 25 mm to 1 m): below 1
+/// it is metres, below 40 inches, otherwise mm. Returns the unit and
 /// the reason, to be shown to the user.
 pub fn guess_units(bbox: Option<&Aabb>) -> (Units, String) {
     let Some(b) = bbox else {

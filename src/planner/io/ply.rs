@@ -523,3 +523,62 @@ fn skip_list<V: Values>(v: &mut V, c: Ty, t: Ty) -> Result<()> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The same vertices and faces in ascii, little- and big-endian with
+    /// mixed types (double/float coordinates, uchar/ushort/int lists).
+    #[test]
+    fn encodings_and_types_agree() {
+        let verts = [[1.5f64, -2.25, 3.0], [4.0, 5.5, -6.75], [0.125, 8.0, 9.5], [10.0, 11.0, 12.0]];
+        let faces: [&[u32]; 2] = [&[0, 1, 2], &[0, 2, 3, 1]];
+        let head = |fmt: &str, xt: &str, ct: &str, it: &str| {
+            format!(
+                "ply\nformat {fmt} 1.0\ncomment test\nelement vertex 4\nproperty {xt} x\nproperty {xt} y\nproperty {xt} z\nproperty uchar red\nproperty uchar green\nproperty uchar blue\nelement face 2\nproperty list {ct} {it} vertex_indices\nelement extra 1\nproperty list uchar float junk\nend_header\n"
+            )
+        };
+        let mut ascii = head("ascii", "double", "uchar", "int");
+        for v in &verts {
+            ascii += &format!("{} {} {} 10 20 30\n", v[0], v[1], v[2]);
+        }
+        for f in faces {
+            ascii += &format!("{} {}\n", f.len(), f.iter().map(|i| i.to_string()).collect::<Vec<_>>().join(" "));
+        }
+        ascii += "2 0.5 0.25\n";
+        let bin = |be: bool| {
+            let mut b = head(if be { "binary_big_endian" } else { "binary_little_endian" }, "float", "ushort", "uint").into_bytes();
+            for v in &verts {
+                for c in v {
+                    let x = *c as f32;
+                    b.extend_from_slice(&if be { x.to_be_bytes() } else { x.to_le_bytes() });
+                }
+                b.extend_from_slice(&[10, 20, 30]);
+            }
+            for f in faces {
+                let n = f.len() as u16;
+                b.extend_from_slice(&if be { n.to_be_bytes() } else { n.to_le_bytes() });
+                for &i in f {
+                    b.extend_from_slice(&if be { i.to_be_bytes() } else { i.to_le_bytes() });
+                }
+            }
+            b.push(2);
+            for x in [0.5f32, 0.25] {
+                b.extend_from_slice(&if be { x.to_be_bytes() } else { x.to_le_bytes() });
+            }
+            b
+        };
+        let p = Path::new("t.ply");
+        let results = [read(p, ascii.as_bytes()).unwrap(), read(p, &bin(false)).unwrap(), read(p, &bin(true)).unwrap()];
+        for r in &results {
+            assert_eq!(r.cloud.len(), 4);
+            for (a, v) in r.cloud.points.iter().zip(&verts) {
+                assert_eq!([a.x, a.y, a.z], *v);
+            }
+            assert_eq!(r.cloud.colors.as_ref().unwrap()[2], [10, 20, 30]);
+            assert_eq!(r.triangles.as_ref().unwrap(), &vec![[0, 1, 2], [0, 2, 3], [0, 3, 1]]);
+            assert!(r.notes.iter().any(|n| n.contains("extra")));
+        }
+    }
+}
