@@ -67,7 +67,8 @@ fn synth_then_plan_runs_what_exists() {
     let stdout = String::from_utf8_lossy(&out.stdout);
     // Inputs load; the next stage says plainly that it is not there yet.
     assert!(stdout.contains("inputs  done"), "{stdout}");
-    assert!(stdout.contains("prep  not implemented yet"), "{stdout}");
+    assert!(stdout.contains("rigid  done"), "{stdout}");
+    assert!(stdout.contains("segment  not implemented yet"), "{stdout}");
     assert_eq!(
         out.status.code(),
         Some(2),

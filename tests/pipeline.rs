@@ -29,22 +29,52 @@ fn cache_reruns_only_what_changed() {
         matches!(r1[0], (Stage::Inputs, StageStatus::Ran { .. })),
         "{r1:?}"
     );
-    assert_eq!(r1[1], (Stage::Prep, StageStatus::NotImplemented));
     assert!(
-        r1[2..].iter().all(|(_, s)| *s == StageStatus::Skipped),
+        matches!(r1[1], (Stage::Prep, StageStatus::Ran { .. })),
+        "{r1:?}"
+    );
+    assert!(
+        matches!(r1[2], (Stage::Rigid, StageStatus::Ran { .. })),
+        "{r1:?}"
+    );
+    assert_eq!(r1[3], (Stage::Segment, StageStatus::NotImplemented));
+    assert!(
+        r1[4..].iter().all(|(_, s)| *s == StageStatus::Skipped),
         "{r1:?}"
     );
     assert_eq!(r1.len(), Stage::ALL.len());
+    // The located part is near where the generator put it (a coarse 2 mm
+    // scan with flash and 3 % deformation: a sanity check, not the accuracy
+    // targets, which tests/register.rs holds).
+    let truth: deburr::planner::synth::GroundTruth =
+        serde_json::from_slice(&std::fs::read(dir.path().join("ground_truth.json")).unwrap())
+            .unwrap();
+    let truth = deburr::planner::math::iso_from_rows(&truth.t_robot_from_part).unwrap();
+    let located = pl.rigid.as_ref().unwrap().1.t_robot_from_part;
+    let e = truth.inverse() * located;
+    assert!(
+        e.rotation.angle().to_degrees() < 1.0 && e.translation.vector.norm() < 3.0,
+        "rigid stage is {} deg / {} mm off",
+        e.rotation.angle().to_degrees(),
+        e.translation.vector.norm()
+    );
     let first = pl.inputs.as_ref().unwrap().1.clone();
-    // Same job: cached. A later stage's parameter: inputs still cached.
+    // Same job: everything cached.
     let r2 = pl.run(&job, Stage::Export, &Progress::none());
     assert_eq!(r2[0], (Stage::Inputs, StageStatus::Cached));
-    job.params.segment.b_thr = 0.3;
-    job.params.prep.voxel_mm = 0.5;
-    assert_eq!(
-        pl.run(&job, Stage::Export, &Progress::none())[0],
-        (Stage::Inputs, StageStatus::Cached)
+    assert_eq!(r2[2], (Stage::Rigid, StageStatus::Cached));
+    // A rigid parameter re-runs rigid, not prep.
+    job.params.rigid.tukey_mm = 3.0;
+    let r3 = pl.run(&job, Stage::Export, &Progress::none());
+    assert_eq!(r3[1], (Stage::Prep, StageStatus::Cached));
+    assert!(
+        matches!(r3[2], (Stage::Rigid, StageStatus::Ran { .. })),
+        "{r3:?}"
     );
+    // A later stage's parameter re-runs neither.
+    job.params.segment.b_thr = 0.3;
+    let r4 = pl.run(&job, Stage::Export, &Progress::none());
+    assert_eq!(r4[2], (Stage::Rigid, StageStatus::Cached));
     // Changing what the inputs stage reads re-runs it.
     job.burr_plane_points[0][2] += 0.5;
     assert!(matches!(
@@ -54,11 +84,18 @@ fn cache_reruns_only_what_changed() {
     // Results are identical for the same job.
     let mut fresh = Pipeline::new();
     let job2 = Job::load(&job_path).unwrap();
-    fresh.run(&job2, Stage::Inputs, &Progress::none());
+    fresh.run(&job2, Stage::Rigid, &Progress::none());
     let again = fresh.inputs.as_ref().unwrap().1.clone();
     assert_eq!(first.scan.points, again.scan.points);
     assert_eq!(first.cad, again.cad);
     assert_eq!(first.burr_plane, again.burr_plane);
+    let mut third = Pipeline::new();
+    third.run(&job2, Stage::Rigid, &Progress::none());
+    assert_eq!(
+        fresh.rigid.as_ref().unwrap().1.t_robot_from_part,
+        third.rigid.as_ref().unwrap().1.t_robot_from_part,
+        "same job, same pose"
+    );
     // A run stopped at `inputs` reports only that stage.
     assert_eq!(fresh.run(&job2, Stage::Inputs, &Progress::none()).len(), 1);
 }

@@ -8,6 +8,8 @@ pub mod math;
 pub mod mesh;
 pub mod params;
 pub mod pipeline;
+pub mod prep;
+pub mod register;
 pub mod rng;
 pub mod spatial;
 pub mod synth;

@@ -5,19 +5,27 @@
 
 use serde::{Deserialize, Serialize};
 
-/// Preprocessing (Zhou 2025 §2.1.1): voxel downsampling, outlier removal, normals.
+/// Preprocessing (Zhou 2025 §2.1.1): multi-view stitching, voxel
+/// downsampling, outlier removal, normals; and the CAD's reference cloud.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PrepParams {
     /// Voxel edge for downsampling to voxel centroids, mm.
     pub voxel_mm: f64,
-    /// Neighbours for statistical outlier removal.
+    /// Neighbours for statistical outlier removal (0 turns it off).
     pub outlier_k: usize,
     /// A point is an outlier when its mean neighbour distance exceeds the
     /// global mean by this many standard deviations.
     pub outlier_std: f64,
     /// Neighbours for PCA normals and covariances.
     pub normal_k: usize,
+    /// Refine the views' poses against each other (sequential ICP) when the
+    /// scan has several views.
+    pub stitch: bool,
+    /// Correspondence limit of the stitching ICP, mm.
+    pub stitch_max_correspondence_mm: f64,
+    /// Spacing of the reference cloud sampled on the CAD, mm.
+    pub cad_spacing_mm: f64,
 }
 impl Default for PrepParams {
     fn default() -> Self {
@@ -26,23 +34,44 @@ impl Default for PrepParams {
             outlier_k: 20,
             outlier_std: 2.0,
             normal_k: 20,
+            stitch: true,
+            stitch_max_correspondence_mm: 2.0,
+            cad_spacing_mm: 0.5,
         }
     }
 }
 
-/// Rigid registration: FPFH + RANSAC, then ICP / GICP.
+/// Rigid registration of the scan to the CAD: FPFH + RANSAC, then ICP /
+/// GICP with a robust kernel (flash is an outlier for the rigid fit).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RigidParams {
-    /// Run global registration (FPFH + RANSAC) before the local one.
+    /// Run global registration (FPFH + RANSAC) before the local one; without
+    /// it the local method starts from the centroids' alignment.
     pub global: bool,
     /// Local method: "icp", "plane" or "gicp".
     pub method: String,
     pub max_iterations: usize,
-    /// Correspondences farther than this are rejected, mm.
+    /// Correspondence limit of the local registration, mm. It must exceed
+    /// the deformation the tolerances allow (a tighter limit fits one end of
+    /// a part that is 3 % long and drops the other).
     pub max_correspondence_mm: f64,
+    /// A second local pass at this tighter limit, mm (0: none).
+    pub fine_correspondence_mm: f64,
+    /// Tukey kernel scale, mm (0: no kernel): flash beyond it gets no weight.
+    pub tukey_mm: f64,
+    /// Share of correspondences kept (trimmed ICP), in (0, 1].
+    pub trim_fraction: f64,
+    /// Reject scan/CAD pairs whose normals differ by more than this, degrees
+    /// (0: off).
+    pub max_normal_angle_deg: f64,
+    /// Voxel of the clouds global registration works on, mm.
+    pub global_voxel_mm: f64,
     /// FPFH feature radius, mm.
     pub fpfh_radius_mm: f64,
+    /// RANSAC inlier distance, mm.
+    pub ransac_distance_mm: f64,
+    pub ransac_max_iterations: usize,
 }
 impl Default for RigidParams {
     fn default() -> Self {
@@ -50,8 +79,15 @@ impl Default for RigidParams {
             global: true,
             method: "gicp".into(),
             max_iterations: 50,
-            max_correspondence_mm: 5.0,
-            fpfh_radius_mm: 10.0,
+            max_correspondence_mm: 6.0,
+            fine_correspondence_mm: 0.0,
+            tukey_mm: 4.0,
+            trim_fraction: 1.0,
+            max_normal_angle_deg: 45.0,
+            global_voxel_mm: 3.0,
+            fpfh_radius_mm: 15.0,
+            ransac_distance_mm: 4.5,
+            ransac_max_iterations: 100_000,
         }
     }
 }

@@ -199,12 +199,23 @@ macro_rules! pending_stage {
     };
 }
 
-pending_stage!(
-    /// Voxel downsampling, outlier removal, normals (issue: preprocessing and rigid registration).
-    run_prep, Inputs, PrepParams, PrepOutput, "prep");
-pending_stage!(
-    /// FPFH + RANSAC, ICP / GICP (issue: preprocessing and rigid registration).
-    run_rigid, PrepOutput, RigidParams, RigidOutput, "rigid");
+pub use crate::planner::prep::PrepOutput;
+pub use crate::planner::register::rigid::RigidOutput;
+
+/// Stitching, voxel downsampling, outlier removal, normals; the CAD's
+/// reference cloud (`prep::run`).
+pub fn run_prep(i: &Inputs, p: &(PrepParams, u64), progress: &Progress) -> Result<PrepOutput> {
+    crate::planner::prep::run(&i.scan, &i.cad, &p.0, p.1, progress)
+}
+
+/// FPFH + RANSAC, then robust ICP / GICP (`register::rigid::run`).
+pub fn run_rigid(
+    i: &PrepOutput,
+    p: &(RigidParams, f64, u64),
+    progress: &Progress,
+) -> Result<RigidOutput> {
+    crate::planner::register::rigid::run(&i.scan, &i.cad, p.1, &p.0, p.2, progress)
+}
 pending_stage!(
     /// Band + B-score burr segmentation (issue: TC-NICP).
     run_segment, RigidOutput, SegmentParams, SegmentOutput, "segment");
@@ -416,8 +427,20 @@ impl Pipeline {
                 }
             }};
         }
-        let prep = chain!((key, inputs), prep, Stage::Prep, &p.prep, run_prep);
-        let rigid = chain!(prep, rigid, Stage::Rigid, &p.rigid, run_rigid);
+        let prep = chain!(
+            (key, inputs),
+            prep,
+            Stage::Prep,
+            &(p.prep.clone(), job.seed),
+            run_prep
+        );
+        let rigid = chain!(
+            prep,
+            rigid,
+            Stage::Rigid,
+            &(p.rigid.clone(), p.prep.voxel_mm, job.seed),
+            run_rigid
+        );
         let seg = chain!(rigid, segment, Stage::Segment, &p.segment, run_segment);
         let def = chain!(
             seg,

@@ -532,7 +532,12 @@ mod tests {
     /// mixed types (double/float coordinates, uchar/ushort/int lists).
     #[test]
     fn encodings_and_types_agree() {
-        let verts = [[1.5f64, -2.25, 3.0], [4.0, 5.5, -6.75], [0.125, 8.0, 9.5], [10.0, 11.0, 12.0]];
+        let verts = [
+            [1.5f64, -2.25, 3.0],
+            [4.0, 5.5, -6.75],
+            [0.125, 8.0, 9.5],
+            [10.0, 11.0, 12.0],
+        ];
         let faces: [&[u32]; 2] = [&[0, 1, 2], &[0, 2, 3, 1]];
         let head = |fmt: &str, xt: &str, ct: &str, it: &str| {
             format!(
@@ -544,11 +549,28 @@ mod tests {
             ascii += &format!("{} {} {} 10 20 30\n", v[0], v[1], v[2]);
         }
         for f in faces {
-            ascii += &format!("{} {}\n", f.len(), f.iter().map(|i| i.to_string()).collect::<Vec<_>>().join(" "));
+            ascii += &format!(
+                "{} {}\n",
+                f.len(),
+                f.iter()
+                    .map(|i| i.to_string())
+                    .collect::<Vec<_>>()
+                    .join(" ")
+            );
         }
         ascii += "2 0.5 0.25\n";
         let bin = |be: bool| {
-            let mut b = head(if be { "binary_big_endian" } else { "binary_little_endian" }, "float", "ushort", "uint").into_bytes();
+            let mut b = head(
+                if be {
+                    "binary_big_endian"
+                } else {
+                    "binary_little_endian"
+                },
+                "float",
+                "ushort",
+                "uint",
+            )
+            .into_bytes();
             for v in &verts {
                 for c in v {
                     let x = *c as f32;
@@ -570,14 +592,21 @@ mod tests {
             b
         };
         let p = Path::new("t.ply");
-        let results = [read(p, ascii.as_bytes()).unwrap(), read(p, &bin(false)).unwrap(), read(p, &bin(true)).unwrap()];
+        let results = [
+            read(p, ascii.as_bytes()).unwrap(),
+            read(p, &bin(false)).unwrap(),
+            read(p, &bin(true)).unwrap(),
+        ];
         for r in &results {
             assert_eq!(r.cloud.len(), 4);
             for (a, v) in r.cloud.points.iter().zip(&verts) {
                 assert_eq!([a.x, a.y, a.z], *v);
             }
             assert_eq!(r.cloud.colors.as_ref().unwrap()[2], [10, 20, 30]);
-            assert_eq!(r.triangles.as_ref().unwrap(), &vec![[0, 1, 2], [0, 2, 3], [0, 3, 1]]);
+            assert_eq!(
+                r.triangles.as_ref().unwrap(),
+                &vec![[0, 1, 2], [0, 2, 3], [0, 3, 1]]
+            );
             assert!(r.notes.iter().any(|n| n.contains("extra")));
         }
     }

@@ -53,6 +53,8 @@ pub struct SynthParams {
     /// Share of the contour with tall flash (6 to 10.4 mm).
     pub tall_share: f64,
     pub flash_thickness_mm: f64,
+    /// Generate flash at all (off: a clean part, for registration tests).
+    pub flash: bool,
     /// Error of each clicked burr-plane point, mm (sigma).
     pub click_error_mm: f64,
     pub clicks: usize,
@@ -73,6 +75,7 @@ impl Default for SynthParams {
             scan_spacing_mm: 0.5,
             tall_share: 1.0 / 3.0,
             flash_thickness_mm: 2.0,
+            flash: true,
             click_error_mm: 0.2,
             clicks: 5,
         }
@@ -562,7 +565,11 @@ fn scan(
                     let dir = (f + r * (i as f64 * step) + u * (j as f64 * step)).normalize();
                     let ray = Ray::new(cam, dir);
                     let hp = part_q.cast_local_ray_and_get_normal(&ray, 2.0 * dist, true);
-                    let hf = flash_q.cast_local_ray_and_get_normal(&ray, 2.0 * dist, true);
+                    let hf = if p.flash {
+                        flash_q.cast_local_ray_and_get_normal(&ray, 2.0 * dist, true)
+                    } else {
+                        None
+                    };
                     let (hit, is_flash) = match (hp, hf) {
                         (Some(a), Some(b)) if b.time_of_impact < a.time_of_impact => (b, true),
                         (Some(a), _) => (a, false),

@@ -1,0 +1,549 @@
+//! Preprocessing (Zhou 2025 §2.1.1): voxel-grid downsampling to voxel
+//! centroids, statistical outlier removal, and per-point normals and
+//! covariances from the k nearest neighbours (PCA), oriented consistently.
+//! All parallel with rayon and deterministic (output order does not depend on
+//! the thread count).
+
+use crate::planner::cloud::PointCloud;
+use crate::planner::error::{Error, Result};
+use crate::planner::math::{Point3, Vec3};
+use crate::planner::spatial::KdTree;
+use nalgebra::Matrix3;
+use rayon::prelude::*;
+
+/// Voxel-grid downsampling: one point per occupied voxel of edge `voxel_mm`,
+/// at the centroid of the voxel's points (normals averaged and renormalised,
+/// colours averaged, the view of the voxel's first point kept). The output is
+/// ordered by voxel.
+pub fn voxel_downsample(cloud: &PointCloud, voxel_mm: f64) -> Result<PointCloud> {
+    if voxel_mm.is_nan() || voxel_mm <= 0.0 {
+        return Err(Error::invalid(format!(
+            "voxel size must be > 0 mm, got {voxel_mm}"
+        )));
+    }
+    let Some(bb) = cloud.aabb() else {
+        return Ok(PointCloud::default());
+    };
+    let inv = 1.0 / voxel_mm;
+    let ext = bb.extent() * inv;
+    if ext.max() >= (1u64 << 21) as f64 {
+        return Err(Error::invalid(format!(
+            "voxel {voxel_mm} mm is too small for a cloud {:.0} mm across (over 2 million voxels per axis)",
+            bb.extent().max()
+        )));
+    }
+    let key = |p: &Point3| {
+        let q = (p - bb.min) * inv;
+        ((q.x as u64) << 42) | ((q.y as u64) << 21) | (q.z as u64)
+    };
+    let mut keyed: Vec<(u64, u32)> = cloud
+        .points
+        .par_iter()
+        .enumerate()
+        .map(|(i, p)| (key(p), i as u32))
+        .collect();
+    keyed.par_sort_unstable();
+    // Runs of equal keys.
+    let mut starts: Vec<usize> = Vec::with_capacity(keyed.len() / 4 + 1);
+    for i in 0..keyed.len() {
+        if i == 0 || keyed[i].0 != keyed[i - 1].0 {
+            starts.push(i);
+        }
+    }
+    starts.push(keyed.len());
+    let runs: Vec<(usize, usize)> = starts.windows(2).map(|w| (w[0], w[1])).collect();
+    let points: Vec<Point3> = runs
+        .par_iter()
+        .map(|&(a, b)| {
+            let s = keyed[a..b].iter().fold(Vec3::zeros(), |acc, &(_, i)| {
+                acc + cloud.points[i as usize].coords
+            });
+            Point3::from(s / (b - a) as f64)
+        })
+        .collect();
+    let normals = cloud.normals.as_ref().map(|ns| {
+        runs.par_iter()
+            .map(|&(a, b)| {
+                let first = ns[keyed[a].1 as usize];
+                let s = keyed[a..b].iter().fold(Vec3::zeros(), |acc, &(_, i)| {
+                    let n = ns[i as usize];
+                    acc + if n.dot(&first) < 0.0 { -n } else { n }
+                });
+                s.try_normalize(1e-12).unwrap_or(first)
+            })
+            .collect()
+    });
+    let colors = cloud.colors.as_ref().map(|cs| {
+        runs.par_iter()
+            .map(|&(a, b)| {
+                let mut s = [0u32; 3];
+                for &(_, i) in &keyed[a..b] {
+                    for k in 0..3 {
+                        s[k] += cs[i as usize][k] as u32;
+                    }
+                }
+                let n = (b - a) as u32;
+                [(s[0] / n) as u8, (s[1] / n) as u8, (s[2] / n) as u8]
+            })
+            .collect()
+    });
+    let views = cloud
+        .views
+        .as_ref()
+        .map(|vs| runs.iter().map(|&(a, _)| vs[keyed[a].1 as usize]).collect());
+    Ok(PointCloud {
+        points,
+        normals,
+        colors,
+        views,
+    })
+}
+
+/// Statistical outlier removal: a point is an outlier when the mean distance
+/// to its `k` nearest neighbours exceeds the global mean of that distance by
+/// more than `std_ratio` standard deviations. Returns the indices kept.
+pub fn statistical_outliers(cloud: &PointCloud, k: usize, std_ratio: f64) -> Result<Vec<usize>> {
+    if k == 0 || cloud.len() <= k {
+        return Err(Error::invalid(format!(
+            "outlier removal needs more than k = {k} points, the cloud has {}",
+            cloud.len()
+        )));
+    }
+    let tree = KdTree::new(&cloud.points);
+    let mean_d: Vec<f64> = cloud
+        .points
+        .par_iter()
+        .map(|p| {
+            let nn = tree.knn(p, k + 1);
+            nn.iter().skip(1).map(|n| n.dist).sum::<f64>() / k as f64
+        })
+        .collect();
+    let n = mean_d.len() as f64;
+    let mu = mean_d.iter().sum::<f64>() / n;
+    let sd = (mean_d.iter().map(|d| (d - mu).powi(2)).sum::<f64>() / n).sqrt();
+    let thr = mu + std_ratio * sd;
+    Ok((0..cloud.len()).filter(|&i| mean_d[i] <= thr).collect())
+}
+
+/// Local surface frame of each point from the PCA of its neighbourhood.
+#[derive(Debug, Clone)]
+pub struct LocalFrames {
+    /// Unit normals (direction of least variance).
+    pub normals: Vec<Vec3>,
+    /// Neighbourhood covariances, regularised for GICP (Segal et al. 2009):
+    /// eigenvalues replaced by (1e-3, 1, 1) in the PCA frame, i.e. a plane.
+    pub covariances: Vec<Matrix3<f64>>,
+    /// Surface variation λ0 / (λ0 + λ1 + λ2) (0 on a plane, 1/3 isotropic).
+    pub curvature: Vec<f64>,
+    /// Distance from the point to its neighbours' centroid over their RMS
+    /// spread: near 0 inside a surface, large at the rim of a scan where the
+    /// neighbourhood is one-sided (and the normal biased).
+    pub rim_score: Vec<f64>,
+    /// Points whose neighbourhood was degenerate (too few, collinear).
+    pub degenerate: usize,
+}
+
+/// How to orient normals consistently.
+#[derive(Debug, Clone, Copy)]
+pub enum Orientation {
+    /// Toward a sensor position (scans).
+    Toward(Point3),
+    /// Away from a centre point (closed parts: outward).
+    AwayFrom(Point3),
+}
+
+/// Symmetric 3x3 eigen-decomposition, eigenvalues ascending.
+fn sym_eigen(c: &Matrix3<f64>) -> ([f64; 3], Matrix3<f64>) {
+    let e = c.symmetric_eigen();
+    let mut idx = [0usize, 1, 2];
+    idx.sort_by(|&a, &b| e.eigenvalues[a].total_cmp(&e.eigenvalues[b]));
+    let vals = [
+        e.eigenvalues[idx[0]],
+        e.eigenvalues[idx[1]],
+        e.eigenvalues[idx[2]],
+    ];
+    let vecs = Matrix3::from_columns(&[
+        e.eigenvectors.column(idx[0]).into_owned(),
+        e.eigenvectors.column(idx[1]).into_owned(),
+        e.eigenvectors.column(idx[2]).into_owned(),
+    ]);
+    (vals, vecs)
+}
+
+/// Normals, covariances and curvature from the `k` nearest neighbours of
+/// every point (`tree` indexes `points`), oriented by `orient`.
+pub fn local_frames(
+    points: &[Point3],
+    tree: &KdTree,
+    k: usize,
+    orient: Orientation,
+) -> Result<LocalFrames> {
+    if k < 3 {
+        return Err(Error::invalid(format!(
+            "normals need k >= 3 neighbours, got {k}"
+        )));
+    }
+    if points.len() < 3 {
+        return Err(Error::invalid(format!(
+            "normals need at least 3 points, the cloud has {}",
+            points.len()
+        )));
+    }
+    let res: Vec<(Vec3, Matrix3<f64>, f64, bool, f64)> = points
+        .par_iter()
+        .map(|p| {
+            let nn = tree.knn(p, k);
+            let n = nn.len() as f64;
+            let mut mean = Vec3::zeros();
+            for q in &nn {
+                mean += points[q.index].coords;
+            }
+            mean /= n;
+            let mut c = Matrix3::zeros();
+            for q in &nn {
+                let d = points[q.index].coords - mean;
+                c += d * d.transpose();
+            }
+            c /= n;
+            let (vals, vecs) = sym_eigen(&c);
+            let sum = vals[0] + vals[1] + vals[2];
+            let degenerate = sum.is_nan()
+                || sum <= 0.0
+                || vals[1] < 1e-6 * vals[2]
+                || !vals.iter().all(|v| v.is_finite());
+            let mut normal: Vec3 = vecs.column(0).into_owned();
+            let dir = match orient {
+                Orientation::Toward(s) => s - p,
+                Orientation::AwayFrom(c) => p - c,
+            };
+            if normal.dot(&dir) < 0.0 {
+                normal = -normal;
+            }
+            let reg = vecs * Matrix3::from_diagonal(&Vec3::new(1e-3, 1.0, 1.0)) * vecs.transpose();
+            let curv = if sum > 0.0 {
+                vals[0].max(0.0) / sum
+            } else {
+                0.0
+            };
+            let rim = if sum > 0.0 {
+                (p.coords - mean).norm() / sum.sqrt()
+            } else {
+                0.0
+            };
+            if degenerate {
+                (Vec3::zeros(), Matrix3::identity(), 0.0, true, rim)
+            } else {
+                (normal, reg, curv, false, rim)
+            }
+        })
+        .collect();
+    let degenerate = res.iter().filter(|r| r.3).count();
+    if degenerate == points.len() {
+        return Err(Error::invalid(
+            "every neighbourhood is degenerate (all points collinear or coincident): no normals",
+        ));
+    }
+    Ok(LocalFrames {
+        normals: res.iter().map(|r| r.0).collect(),
+        covariances: res.iter().map(|r| r.1).collect(),
+        curvature: res.iter().map(|r| r.2).collect(),
+        rim_score: res.iter().map(|r| r.4).collect(),
+        degenerate,
+    })
+}
+
+/// A preprocessed cloud, ready for registration.
+#[derive(Debug, Clone)]
+pub struct Prepared {
+    pub cloud: PointCloud,
+    pub frames: LocalFrames,
+    /// Points in, after voxel downsampling, after outlier removal.
+    pub counts: [usize; 3],
+}
+
+/// Voxel downsampling, outlier removal, normals and covariances.
+pub fn prepare(
+    cloud: &PointCloud,
+    voxel_mm: f64,
+    outlier_k: usize,
+    outlier_std: f64,
+    normal_k: usize,
+    orient: Orientation,
+) -> Result<Prepared> {
+    let down = voxel_downsample(cloud, voxel_mm)?;
+    let n_down = down.len();
+    let kept = if outlier_k > 0 && down.len() > outlier_k {
+        statistical_outliers(&down, outlier_k, outlier_std)?
+    } else {
+        (0..down.len()).collect()
+    };
+    let mut c = down.select(&kept);
+    let tree = KdTree::new(&c.points);
+    let frames = local_frames(&c.points, &tree, normal_k, orient)?;
+    c.normals = Some(frames.normals.clone());
+    Ok(Prepared {
+        counts: [cloud.len(), n_down, c.len()],
+        cloud: c,
+        frames,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::planner::rng::Rng;
+
+    #[test]
+    fn voxel_centroids_match_brute_force() {
+        let mut r = Rng::new(5);
+        let pts: Vec<Point3> = (0..5000)
+            .map(|_| Point3::new(r.range(0.0, 10.0), r.range(0.0, 10.0), r.range(0.0, 3.0)))
+            .collect();
+        let c = PointCloud::from_points(pts.clone());
+        let d = voxel_downsample(&c, 1.0).unwrap();
+        let mut map = std::collections::BTreeMap::<(i64, i64, i64), (Vec3, usize)>::new();
+        let b = c.aabb().unwrap();
+        for p in &pts {
+            let q = p - b.min;
+            let e = map
+                .entry((q.x.floor() as i64, q.y.floor() as i64, q.z.floor() as i64))
+                .or_insert((Vec3::zeros(), 0));
+            e.0 += p.coords;
+            e.1 += 1;
+        }
+        assert_eq!(d.len(), map.len());
+        let tree = KdTree::new(&d.points);
+        for (s, n) in map.values() {
+            let want = Point3::from(s / *n as f64);
+            assert!(tree.nearest(&want).unwrap().dist < 1e-9);
+        }
+        assert!(voxel_downsample(&c, 0.0).is_err());
+    }
+
+    #[test]
+    fn plane_normals_and_outliers() {
+        let mut r = Rng::new(6);
+        let mut pts: Vec<Point3> = (0..4000)
+            .map(|_| Point3::new(r.range(0.0, 50.0), r.range(0.0, 50.0), 0.01 * r.normal()))
+            .collect();
+        pts.push(Point3::new(25.0, 25.0, 30.0));
+        pts.push(Point3::new(-40.0, 10.0, 5.0));
+        let c = PointCloud::from_points(pts);
+        let kept = statistical_outliers(&c, 10, 2.0).unwrap();
+        assert!(!kept.contains(&4000) && !kept.contains(&4001));
+        assert!(kept.len() > 3900);
+        let c = c.select(&kept);
+        let tree = KdTree::new(&c.points);
+        let f = local_frames(
+            &c.points,
+            &tree,
+            20,
+            Orientation::Toward(Point3::new(25.0, 25.0, 100.0)),
+        )
+        .unwrap();
+        for n in &f.normals {
+            assert!(n.z > 0.99, "normal {n}");
+        }
+        // Collinear points: degenerate, reported as an error.
+        let line: Vec<Point3> = (0..50).map(|i| Point3::new(i as f64, 0.0, 0.0)).collect();
+        let t = KdTree::new(&line);
+        assert!(local_frames(&line, &t, 10, Orientation::AwayFrom(Point3::origin())).is_err());
+    }
+}
+
+/// Rim score above which a point is at the rim of a scan (see [`LocalFrames::rim_score`]).
+pub const RIM: f64 = 0.5;
+
+/// How one view moved when stitched to the views before it.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ViewResidual {
+    pub view: u32,
+    pub points: usize,
+    /// Correction applied to the view's approximate pose (robot frame).
+    #[serde(rename = "T_correction")]
+    pub correction: crate::planner::math::Iso3,
+    pub fitness: f64,
+    pub rmse_mm: f64,
+    pub converged: bool,
+}
+
+/// The prep stage's output: the scan (robot frame) and the CAD's reference
+/// cloud (part frame), both with normals and covariances.
+#[derive(Debug, Clone)]
+pub struct PrepOutput {
+    pub scan: Prepared,
+    pub cad: Prepared,
+    pub views: Vec<ViewResidual>,
+}
+
+/// A reference cloud on a mesh: area-uniform samples at `spacing_mm` with the
+/// faces' outward normals and plane covariances (exact, no PCA needed).
+pub fn mesh_reference(
+    mesh: &crate::planner::mesh::TriMesh,
+    spacing_mm: f64,
+    seed: u64,
+) -> Result<Prepared> {
+    let c = mesh.sample_spacing(spacing_mm, seed)?;
+    let normals = c.normals.clone().unwrap_or_default();
+    let covariances = normals
+        .iter()
+        .map(|n| Matrix3::identity() - n * n.transpose() * (1.0 - 1e-3))
+        .collect();
+    let n = c.len();
+    Ok(Prepared {
+        counts: [n, n, n],
+        frames: LocalFrames {
+            normals,
+            covariances,
+            curvature: vec![0.0; n],
+            rim_score: vec![0.0; n],
+            degenerate: 0,
+        },
+        cloud: c,
+    })
+}
+
+/// Splits a cloud by view index (views in increasing order).
+fn split_views(c: &PointCloud) -> Vec<(u32, Vec<usize>)> {
+    let Some(v) = &c.views else {
+        return vec![(0, (0..c.len()).collect())];
+    };
+    let mut map = std::collections::BTreeMap::<u32, Vec<usize>>::new();
+    for (i, &k) in v.iter().enumerate() {
+        map.entry(k).or_default().push(i);
+    }
+    map.into_iter().collect()
+}
+
+/// The prep stage: stitch the views (sequential point-to-plane ICP of each
+/// view onto those before it), then voxel, outliers, normals; and sample the
+/// CAD's reference cloud.
+pub fn run(
+    scan: &PointCloud,
+    cad: &crate::planner::mesh::TriMesh,
+    p: &crate::planner::params::PrepParams,
+    seed: u64,
+    progress: &crate::planner::pipeline::Progress,
+) -> Result<PrepOutput> {
+    use crate::planner::register::{align, Cost, Kernel, LocalParams, Source, Target};
+    if scan.len() < 10 {
+        return Err(Error::invalid(format!(
+            "the scan has {} points; registration needs far more",
+            scan.len()
+        )));
+    }
+    let centre = scan
+        .aabb()
+        .map(|b| b.center())
+        .unwrap_or_else(Point3::origin);
+    let orient = Orientation::AwayFrom(centre);
+    let views = split_views(scan);
+    let mut stitched = scan.clone();
+    let mut report = Vec::new();
+    if p.stitch && views.len() > 1 {
+        let mut done: Vec<Point3> = Vec::new();
+        for (k, (view, idx)) in views.iter().enumerate() {
+            progress.check()?;
+            progress.report(
+                "prep",
+                0.6 * k as f64 / views.len() as f64,
+                &format!("stitching view {view}"),
+            );
+            let part = voxel_downsample(&scan.select(idx), p.voxel_mm)?;
+            if k == 0 || part.len() < 10 {
+                done.extend_from_slice(&part.points);
+                report.push(ViewResidual {
+                    view: *view,
+                    points: idx.len(),
+                    correction: crate::planner::math::Iso3::identity(),
+                    fitness: 1.0,
+                    rmse_mm: 0.0,
+                    converged: true,
+                });
+                continue;
+            }
+            // Target: the views stitched so far, without their rims, whose
+            // one-sided neighbourhoods give biased normals.
+            let union = voxel_downsample(&PointCloud::from_points(done.clone()), p.voxel_mm)?;
+            let utree = KdTree::new(&union.points);
+            let uframes = local_frames(&union.points, &utree, p.normal_k, orient)?;
+            let keep: Vec<usize> = (0..union.len())
+                .filter(|&i| uframes.rim_score[i] < RIM)
+                .collect();
+            let target_down = union.select(&keep);
+            let frames_normals: Vec<Vec3> = keep.iter().map(|&i| uframes.normals[i]).collect();
+            let tree = KdTree::new(&target_down.points);
+            let stree = KdTree::new(&part.points);
+            let sframes = local_frames(&part.points, &stree, p.normal_k, orient)?;
+            let target = Target {
+                points: &target_down.points,
+                tree: &tree,
+                normals: Some(&frames_normals),
+                covariances: None,
+            };
+            let source = Source {
+                points: &part.points,
+                normals: Some(&sframes.normals),
+                covariances: None,
+            };
+            let lp = LocalParams {
+                cost: Cost::Plane,
+                kernel: Kernel::Tukey {
+                    c: p.stitch_max_correspondence_mm,
+                },
+                max_correspondence_mm: p.stitch_max_correspondence_mm,
+                max_iterations: 30,
+                max_normal_angle_deg: 30.0,
+                ..Default::default()
+            };
+            let r = align(
+                &source,
+                &target,
+                &crate::planner::math::Iso3::identity(),
+                &lp,
+                progress,
+            )?;
+            // Only accept a correction the overlap supports.
+            let t = if r.fitness > 0.2 {
+                r.t_target_source
+            } else {
+                crate::planner::math::Iso3::identity()
+            };
+            for &i in idx {
+                stitched.points[i] = t * scan.points[i];
+            }
+            if let Some(ns) = stitched.normals.as_mut() {
+                for &i in idx {
+                    ns[i] = t.rotation * ns[i];
+                }
+            }
+            done.extend(part.points.iter().map(|q| t * q));
+            report.push(ViewResidual {
+                view: *view,
+                points: idx.len(),
+                correction: t,
+                fitness: r.fitness,
+                rmse_mm: r.inlier_rmse_mm,
+                converged: r.converged,
+            });
+        }
+    }
+    progress.report("prep", 0.7, "voxel grid, outliers, normals");
+    let prepared = prepare(
+        &stitched,
+        p.voxel_mm,
+        p.outlier_k,
+        p.outlier_std,
+        p.normal_k,
+        orient,
+    )?;
+    progress.check()?;
+    progress.report("prep", 0.9, "CAD reference cloud");
+    let cad_ref = mesh_reference(cad, p.cad_spacing_mm, seed)?;
+    progress.report("prep", 1.0, "done");
+    Ok(PrepOutput {
+        scan: prepared,
+        cad: cad_ref,
+        views: report,
+    })
+}

@@ -1,0 +1,346 @@
+//! Global registration: FPFH descriptors (Rusu et al. 2009) and RANSAC over
+//! feature correspondences with a mutual filter, edge-length and distance
+//! checks and an early exit once the best hypothesis is confident. Seeded, so
+//! the same job gives the same pose.
+
+use crate::planner::error::{Error, Result};
+use crate::planner::math::{kabsch, Iso3, Point3, Vec3};
+use crate::planner::pipeline::Progress;
+use crate::planner::rng::Rng;
+use crate::planner::spatial::KdTree;
+use kiddo::{ImmutableKdTree, SquaredEuclidean};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+pub const FPFH_BINS: usize = 33;
+pub type Fpfh = [f32; FPFH_BINS];
+
+/// FPFH of every point (`tree` indexes `points`; unit `normals`) from the
+/// neighbours within `radius_mm`, capped at `max_nn` nearest.
+pub fn fpfh(
+    points: &[Point3],
+    normals: &[Vec3],
+    tree: &KdTree,
+    radius_mm: f64,
+    max_nn: usize,
+) -> Result<Vec<Fpfh>> {
+    if points.len() != normals.len() || points.len() < 4 {
+        return Err(Error::invalid(format!(
+            "FPFH needs >= 4 points with normals, got {} points / {} normals",
+            points.len(),
+            normals.len()
+        )));
+    }
+    if radius_mm.is_nan() || radius_mm <= 0.0 || max_nn < 3 {
+        return Err(Error::invalid("FPFH radius must be > 0 mm and max_nn >= 3"));
+    }
+    let neigh: Vec<Vec<(u32, f32)>> = points
+        .par_iter()
+        .map(|p| {
+            let mut nn = tree.radius(p, radius_mm);
+            nn.truncate(max_nn + 1);
+            nn.into_iter()
+                .filter(|n| n.dist > 0.0)
+                .map(|n| (n.index as u32, n.dist as f32))
+                .collect()
+        })
+        .collect();
+    let spfh: Vec<Fpfh> = (0..points.len())
+        .into_par_iter()
+        .map(|i| {
+            let mut h = [0f32; FPFH_BINS];
+            let nb = &neigh[i];
+            if nb.is_empty() {
+                return h;
+            }
+            let inc = 100.0 / nb.len() as f32;
+            for &(j, _) in nb {
+                let (a, f, t) = pair_features(
+                    &points[i],
+                    &normals[i],
+                    &points[j as usize],
+                    &normals[j as usize],
+                );
+                let bin = |v: f64, lo: f64, hi: f64| {
+                    (((v - lo) / (hi - lo) * 11.0).floor() as i64).clamp(0, 10) as usize
+                };
+                h[bin(a, -1.0, 1.0)] += inc;
+                h[11 + bin(f, -1.0, 1.0)] += inc;
+                h[22 + bin(t, -std::f64::consts::PI, std::f64::consts::PI)] += inc;
+            }
+            h
+        })
+        .collect();
+    Ok((0..points.len())
+        .into_par_iter()
+        .map(|i| {
+            let mut f = [0f32; FPFH_BINS];
+            let mut sum = [0f32; 3];
+            for &(j, d) in &neigh[i] {
+                for k in 0..FPFH_BINS {
+                    let v = spfh[j as usize][k] / d;
+                    sum[k / 11] += v;
+                    f[k] += v;
+                }
+            }
+            for k in 0..FPFH_BINS {
+                if sum[k / 11] > 0.0 {
+                    f[k] *= 100.0 / sum[k / 11];
+                }
+                f[k] += spfh[i][k];
+            }
+            f
+        })
+        .collect())
+}
+
+/// The Darboux-frame angles (alpha, phi, theta) of a point pair.
+fn pair_features(p1: &Point3, n1: &Vec3, p2: &Point3, n2: &Vec3) -> (f64, f64, f64) {
+    let mut dp = p2 - p1;
+    let d = dp.norm();
+    if d == 0.0 {
+        return (0.0, 0.0, 0.0);
+    }
+    dp /= d;
+    // Source is the point whose normal makes the smaller angle with the line.
+    let (ns, nt, dp) = if n1.dot(&dp).abs() >= n2.dot(&dp).abs() {
+        (n1, n2, dp)
+    } else {
+        (n2, n1, -dp)
+    };
+    let u = *ns;
+    let v = u.cross(&dp);
+    let vn = v.norm();
+    if vn < 1e-12 {
+        return (0.0, u.dot(&dp), 0.0);
+    }
+    let v = v / vn;
+    let w = u.cross(&v);
+    let alpha = v.dot(nt);
+    let phi = u.dot(&dp);
+    let theta = w.dot(nt).atan2(u.dot(nt));
+    (alpha, phi, theta)
+}
+
+/// RANSAC parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RansacParams {
+    /// A correspondence is an inlier when closer than this after the
+    /// hypothesis, mm.
+    pub distance_mm: f64,
+    /// Edge-length check: sampled edges must agree to this ratio.
+    pub edge_ratio: f64,
+    pub max_iterations: usize,
+    /// Stop when this confident that a better hypothesis is not left.
+    pub confidence: f64,
+    /// Keep only mutual nearest neighbours in feature space (when at least
+    /// 30 remain).
+    pub mutual: bool,
+    pub seed: u64,
+}
+
+impl Default for RansacParams {
+    fn default() -> Self {
+        RansacParams {
+            distance_mm: 3.0,
+            edge_ratio: 0.9,
+            max_iterations: 100_000,
+            confidence: 0.999,
+            mutual: true,
+            seed: 0,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GlobalResult {
+    #[serde(rename = "T_target_source")]
+    pub t_target_source: Iso3,
+    /// Feature correspondences used, and how many agree with the pose.
+    pub correspondences: usize,
+    pub inliers: usize,
+    pub iterations: usize,
+    /// Share of source points within `distance_mm` of the target at the pose.
+    pub fitness: f64,
+    /// The best distinct hypotheses, best first (the first is the pose),
+    /// with their fitness: local registration may try several.
+    pub candidates: Vec<(Iso3, f64)>,
+}
+
+/// Feature correspondences source -> target (nearest FPFH), mutual-filtered.
+pub fn feature_correspondences(fs: &[Fpfh], ft: &[Fpfh], mutual: bool) -> Vec<(u32, u32)> {
+    let tt: ImmutableKdTree<f32, FPFH_BINS> = ImmutableKdTree::new_from_slice(ft);
+    let fwd: Vec<u32> = fs
+        .par_iter()
+        .map(|f| tt.nearest_one::<SquaredEuclidean>(f).item as u32)
+        .collect();
+    let all: Vec<(u32, u32)> = fwd
+        .iter()
+        .enumerate()
+        .map(|(i, &j)| (i as u32, j))
+        .collect();
+    if !mutual {
+        return all;
+    }
+    let ts: ImmutableKdTree<f32, FPFH_BINS> = ImmutableKdTree::new_from_slice(fs);
+    let mutual_set: Vec<(u32, u32)> = all
+        .par_iter()
+        .filter(|&&(i, j)| ts.nearest_one::<SquaredEuclidean>(&ft[j as usize]).item as u32 == i)
+        .copied()
+        .collect();
+    if mutual_set.len() >= 30 {
+        mutual_set
+    } else {
+        all
+    }
+}
+
+/// RANSAC over feature correspondences. Hypotheses are drawn in batches,
+/// each from its own seeded stream, and scored in parallel: deterministic.
+pub fn ransac(
+    src: &[Point3],
+    dst: &[Point3],
+    corr: &[(u32, u32)],
+    target_tree: &KdTree,
+    p: &RansacParams,
+    progress: &Progress,
+) -> Result<GlobalResult> {
+    if corr.len() < 3 {
+        return Err(Error::invalid(format!("global registration found {} feature correspondences; needs at least 3 (do the clouds overlap? are the normals sane?)", corr.len())));
+    }
+    let d2 = p.distance_mm * p.distance_mm;
+    let count_inliers = |t: &Iso3| {
+        corr.iter()
+            .filter(|&&(i, j)| (t * src[i as usize] - dst[j as usize]).norm_squared() < d2)
+            .count()
+    };
+    let batch = 256;
+    // The best hypotheses by correspondence inliers; the winner among them is
+    // chosen by how much of the whole source cloud lands on the target
+    // (feature inlier counts alone are noisy on coarse scans).
+    const KEEP: usize = 32;
+    let mut top: Vec<(usize, Iso3)> = Vec::new();
+    let mut best: Option<(usize, Iso3)> = None;
+    let mut needed = p.max_iterations;
+    let mut done = 0;
+    while done < needed.min(p.max_iterations) {
+        progress.check()?;
+        let base = done;
+        let results: Vec<Option<(usize, Iso3)>> = (0..batch)
+            .into_par_iter()
+            .map(|k| {
+                let mut rng = Rng::substream(p.seed, (base + k) as u64);
+                let s: [usize; 3] = [
+                    rng.below(corr.len()),
+                    rng.below(corr.len()),
+                    rng.below(corr.len()),
+                ];
+                if s[0] == s[1] || s[1] == s[2] || s[0] == s[2] {
+                    return None;
+                }
+                let a: Vec<Point3> = s.iter().map(|&k| src[corr[k].0 as usize]).collect();
+                let b: Vec<Point3> = s.iter().map(|&k| dst[corr[k].1 as usize]).collect();
+                for (x, y) in [(0, 1), (1, 2), (0, 2)] {
+                    let (la, lb) = ((a[x] - a[y]).norm(), (b[x] - b[y]).norm());
+                    if la < p.edge_ratio * lb || lb < p.edge_ratio * la || la < p.distance_mm {
+                        return None;
+                    }
+                }
+                let t = kabsch(&a, &b, None).ok()?;
+                // Distance check on the sample before scoring the whole set.
+                if a.iter()
+                    .zip(&b)
+                    .any(|(x, y)| (t * x - y).norm_squared() > d2)
+                {
+                    return None;
+                }
+                Some((count_inliers(&t), t))
+            })
+            .collect();
+        for r in results.into_iter().flatten() {
+            if best.as_ref().is_none_or(|b| r.0 > b.0) {
+                best = Some(r);
+            }
+            if top.len() < KEEP || r.0 > top[top.len() - 1].0 {
+                let at = top.partition_point(|t| t.0 >= r.0);
+                top.insert(at, r);
+                top.truncate(KEEP);
+            }
+        }
+        done += batch;
+        if let Some((n, _)) = best {
+            let w = n as f64 / corr.len() as f64;
+            let w3 = w * w * w;
+            if w3 > 0.0 {
+                let k = ((1.0 - p.confidence).ln() / (1.0 - w3).ln()).ceil();
+                needed = if k.is_finite() {
+                    (k as usize).max(batch)
+                } else {
+                    p.max_iterations
+                };
+            }
+        }
+        progress.report(
+            "global",
+            done as f64 / needed.min(p.max_iterations) as f64,
+            "RANSAC",
+        );
+    }
+    if best.is_none() {
+        return Err(Error::invalid("global registration found no consistent hypothesis (clouds do not overlap, or features do not match)"));
+    }
+    let refit = |t0: &Iso3| {
+        let inl: Vec<(u32, u32)> = corr
+            .iter()
+            .filter(|&&(i, j)| (t0 * src[i as usize] - dst[j as usize]).norm_squared() < d2)
+            .copied()
+            .collect();
+        let a: Vec<Point3> = inl.iter().map(|c| src[c.0 as usize]).collect();
+        let b: Vec<Point3> = inl.iter().map(|c| dst[c.1 as usize]).collect();
+        let t = kabsch(&a, &b, None).unwrap_or(*t0);
+        if count_inliers(&t) >= inl.len() {
+            t
+        } else {
+            *t0
+        }
+    };
+    let cloud_fit = |t: &Iso3| {
+        src.par_iter()
+            .filter(|q| {
+                target_tree
+                    .nearest(&(t * **q))
+                    .is_some_and(|n| n.dist < p.distance_mm)
+            })
+            .count()
+    };
+    let scored: Vec<(usize, Iso3)> = top
+        .iter()
+        .map(|(_, t0)| {
+            let t = refit(t0);
+            (cloud_fit(&t), t)
+        })
+        .collect();
+    let mut scored = scored;
+    scored.sort_by_key(|s| std::cmp::Reverse(s.0));
+    // Distinct candidates: drop those within 2 degrees and 2 distance units of a better one.
+    let mut candidates: Vec<(Iso3, f64)> = Vec::new();
+    for (f, t) in &scored {
+        if candidates.iter().all(|(c, _)| {
+            let e = c.inverse() * t;
+            e.rotation.angle() > 2f64.to_radians()
+                || e.translation.vector.norm() > 2.0 * p.distance_mm
+        }) {
+            candidates.push((*t, *f as f64 / src.len() as f64));
+        }
+    }
+    let (fit, t) = scored[0];
+    let inliers = count_inliers(&t);
+    Ok(GlobalResult {
+        t_target_source: t,
+        correspondences: corr.len(),
+        inliers,
+        iterations: done,
+        fitness: fit as f64 / src.len() as f64,
+        candidates,
+    })
+}
