@@ -30,6 +30,29 @@ fn main() -> ExitCode {
             scan_spacing_mm,
         )
         .map(|_| true),
+        Some(Command::Bench { what }) => cli::bench_cmd(&what).map(|_| true),
+        Some(Command::Register {
+            source,
+            target,
+            units,
+            method,
+            global,
+            voxel_mm,
+            init,
+            seed,
+            json,
+        }) => cli::register_cmd(
+            &source,
+            &target,
+            units,
+            &method,
+            global,
+            voxel_mm,
+            init.as_deref(),
+            seed,
+            json.as_deref(),
+        )
+        .map(|_| true),
         Some(Command::Plan { job, out }) => {
             let job = job.unwrap_or_else(cli::demo_job);
             cli::plan(&job, &out).inspect(|complete| {

@@ -131,3 +131,50 @@ fn bundled_demo_is_exactly_the_generators_output() {
         assert!(a == b, "assets/demo/{f} is stale: regenerate with `deburr synth --part cover --seed 1 --name demo --out assets/demo`");
     }
 }
+
+#[test]
+fn register_writes_the_transform_in_input_units() {
+    let data = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/data/scans/stanford_bunny");
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("reg.json");
+    let out = deburr()
+        .args([
+            "register", "--units", "m", "--global", "--method", "plane", "--source",
+        ])
+        .arg(data.join("bun045.ply"))
+        .arg("--target")
+        .arg(data.join("bun000.ply"))
+        .arg("--json")
+        .arg(&json)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains("T_target_source (m)") && stdout.contains("global"),
+        "{stdout}"
+    );
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    assert_eq!(v["units"], "m");
+    // Translation in metres: the bunny scans are a few cm apart, not mm.
+    let tx = v["T_target_source"][0][3].as_f64().unwrap();
+    assert!(tx.abs() < 0.2, "translation {tx} should be in metres");
+    assert!(v["fitness"].as_f64().unwrap() > 0.5);
+    let bad = deburr()
+        .args([
+            "register",
+            "--source",
+            "/nope/a.ply",
+            "--target",
+            "/nope/b.ply",
+        ])
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("/nope/a.ply"));
+}

@@ -1,13 +1,20 @@
 //! k-d tree over 3D points (kiddo's immutable tree), returning indices into
-//! the point slice it was built from and Euclidean distances in mm.
+//! the point slice it was built from and exact Euclidean distances in mm.
+//! The tree itself stores f32 coordinates relative to the points' centre
+//! (half the memory, faster queries); distances are recomputed in f64, and
+//! radius queries are widened by the f32 error and then filtered exactly.
 
-use crate::planner::math::Point3;
-use kiddo::{ImmutableKdTree, SquaredEuclidean};
+use crate::planner::math::{Point3, Vec3};
+use kiddo::SquaredEuclidean;
+
+/// Leaf buckets of 8: nearest-neighbour queries (ICP) scan less per leaf.
+type Tree = kiddo::immutable::float::kdtree::ImmutableKdTree<f32, u32, 3, 8>;
 use std::num::NonZero;
 
 pub struct KdTree {
-    tree: Option<ImmutableKdTree<f64, 3>>,
-    len: usize,
+    tree: Option<Tree>,
+    points: Vec<Point3>,
+    origin: Vec3,
 }
 
 /// A neighbour: index into the indexed points, and distance (mm).
@@ -19,40 +26,57 @@ pub struct Neighbour {
 
 impl KdTree {
     pub fn new(points: &[Point3]) -> Self {
-        let coords: Vec<[f64; 3]> = points.iter().map(|p| [p.x, p.y, p.z]).collect();
+        let origin = crate::planner::math::Aabb::from_points(points)
+            .map_or(Vec3::zeros(), |b| b.center().coords);
+        let coords: Vec<[f32; 3]> = points
+            .iter()
+            .map(|p| {
+                let d = p.coords - origin;
+                [d.x as f32, d.y as f32, d.z as f32]
+            })
+            .collect();
         KdTree {
-            tree: (!coords.is_empty()).then(|| ImmutableKdTree::new_from_slice(&coords)),
-            len: coords.len(),
+            tree: (!coords.is_empty()).then(|| Tree::new_from_slice(&coords)),
+            points: points.to_vec(),
+            origin,
         }
     }
     pub fn len(&self) -> usize {
-        self.len
+        self.points.len()
     }
     pub fn is_empty(&self) -> bool {
-        self.len == 0
+        self.points.is_empty()
+    }
+    fn q(&self, q: &Point3) -> [f32; 3] {
+        let d = q.coords - self.origin;
+        [d.x as f32, d.y as f32, d.z as f32]
+    }
+    fn exact(&self, q: &Point3, index: u32) -> Neighbour {
+        let index = index as usize;
+        Neighbour {
+            index,
+            dist: (self.points[index] - q).norm(),
+        }
     }
 
     pub fn nearest(&self, q: &Point3) -> Option<Neighbour> {
         let t = self.tree.as_ref()?;
-        let n = t.nearest_one::<SquaredEuclidean>(&[q.x, q.y, q.z]);
-        Some(Neighbour {
-            index: n.item as usize,
-            dist: n.distance.sqrt(),
-        })
+        Some(self.exact(q, t.nearest_one::<SquaredEuclidean>(&self.q(q)).item))
     }
 
     /// The `k` nearest, closest first (fewer if the tree has fewer points).
     pub fn knn(&self, q: &Point3, k: usize) -> Vec<Neighbour> {
-        let (Some(t), Some(k)) = (self.tree.as_ref(), NonZero::new(k.min(self.len))) else {
+        let (Some(t), Some(k)) = (self.tree.as_ref(), NonZero::new(k.min(self.points.len())))
+        else {
             return Vec::new();
         };
-        t.nearest_n::<SquaredEuclidean>(&[q.x, q.y, q.z], k)
+        let mut v: Vec<Neighbour> = t
+            .nearest_n::<SquaredEuclidean>(&self.q(q), k)
             .into_iter()
-            .map(|n| Neighbour {
-                index: n.item as usize,
-                dist: n.distance.sqrt(),
-            })
-            .collect()
+            .map(|n| self.exact(q, n.item))
+            .collect();
+        v.sort_by(|a, b| a.dist.total_cmp(&b.dist).then(a.index.cmp(&b.index)));
+        v
     }
 
     /// All points within `radius` (inclusive), closest first.
@@ -60,13 +84,13 @@ impl KdTree {
         let Some(t) = self.tree.as_ref() else {
             return Vec::new();
         };
+        let scale = (q.coords - self.origin).norm() + radius;
+        let r = radius + 1e-6 * scale + 1e-9;
         let mut v: Vec<Neighbour> = t
-            .within_unsorted::<SquaredEuclidean>(&[q.x, q.y, q.z], radius * radius)
+            .within_unsorted::<SquaredEuclidean>(&self.q(q), (r * r) as f32)
             .into_iter()
-            .map(|n| Neighbour {
-                index: n.item as usize,
-                dist: n.distance.sqrt(),
-            })
+            .map(|n| self.exact(q, n.item))
+            .filter(|n| n.dist <= radius)
             .collect();
         v.sort_by(|a, b| a.dist.total_cmp(&b.dist).then(a.index.cmp(&b.index)));
         v

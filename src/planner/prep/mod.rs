@@ -170,6 +170,44 @@ fn sym_eigen(c: &Matrix3<f64>) -> ([f64; 3], Matrix3<f64>) {
     (vals, vecs)
 }
 
+/// Eigenvalues (ascending) of a symmetric 3x3 (trigonometric closed form)
+/// and the unit eigenvector of the smallest, from the cross products of the
+/// rows of `C - λ0 I`. Falls back to the iterative solver when the smallest
+/// eigenvalue is (nearly) repeated and the closed form is ill-conditioned.
+fn smallest_eigen(c: &Matrix3<f64>) -> ([f64; 3], Vec3) {
+    let p1 = c[(0, 1)].powi(2) + c[(0, 2)].powi(2) + c[(1, 2)].powi(2);
+    let q = (c[(0, 0)] + c[(1, 1)] + c[(2, 2)]) / 3.0;
+    let p2 = (c[(0, 0)] - q).powi(2) + (c[(1, 1)] - q).powi(2) + (c[(2, 2)] - q).powi(2) + 2.0 * p1;
+    let p = (p2 / 6.0).sqrt();
+    if p <= 1e-300 {
+        return ([q; 3], Vec3::z());
+    }
+    let b = (c - Matrix3::identity() * q) / p;
+    let r = (b.determinant() / 2.0).clamp(-1.0, 1.0);
+    let phi = r.acos() / 3.0;
+    let l2 = q + 2.0 * p * phi.cos();
+    let l0 = q + 2.0 * p * (phi + 2.0 * std::f64::consts::FRAC_PI_3).cos();
+    let l1 = 3.0 * q - l0 - l2;
+    let m = c - Matrix3::identity() * l0;
+    let (r0, r1, r2) = (
+        m.row(0).transpose(),
+        m.row(1).transpose(),
+        m.row(2).transpose(),
+    );
+    let cands = [r0.cross(&r1), r0.cross(&r2), r1.cross(&r2)];
+    let best = cands
+        .iter()
+        .max_by(|a, b| a.norm_squared().total_cmp(&b.norm_squared()))
+        .copied()
+        .unwrap_or_else(Vec3::z);
+    let scale = (l2 - l0).abs().max(1e-300);
+    if best.norm() < 1e-6 * scale * scale || (l1 - l0) < 1e-6 * scale {
+        let (vals, vecs) = sym_eigen(c);
+        return (vals, vecs.column(0).into_owned());
+    }
+    ([l0, l1, l2], best.normalize())
+}
+
 /// Normals, covariances and curvature from the `k` nearest neighbours of
 /// every point (`tree` indexes `points`), oriented by `orient`.
 pub fn local_frames(
@@ -205,13 +243,13 @@ pub fn local_frames(
                 c += d * d.transpose();
             }
             c /= n;
-            let (vals, vecs) = sym_eigen(&c);
+            let (vals, n0) = smallest_eigen(&c);
             let sum = vals[0] + vals[1] + vals[2];
             let degenerate = sum.is_nan()
                 || sum <= 0.0
                 || vals[1] < 1e-6 * vals[2]
                 || !vals.iter().all(|v| v.is_finite());
-            let mut normal: Vec3 = vecs.column(0).into_owned();
+            let mut normal = n0;
             let dir = match orient {
                 Orientation::Toward(s) => s - p,
                 Orientation::AwayFrom(c) => p - c,
@@ -219,7 +257,9 @@ pub fn local_frames(
             if normal.dot(&dir) < 0.0 {
                 normal = -normal;
             }
-            let reg = vecs * Matrix3::from_diagonal(&Vec3::new(1e-3, 1.0, 1.0)) * vecs.transpose();
+            // GICP's plane regularisation (small_gicp): eigenvalues (1e-3, 1, 1)
+            // in the PCA frame, i.e. I - (1 - 1e-3) n n^T.
+            let reg = Matrix3::identity() - normal * normal.transpose() * (1.0 - 1e-3);
             let curv = if sum > 0.0 {
                 vals[0].max(0.0) / sum
             } else {
@@ -318,6 +358,32 @@ mod tests {
             assert!(tree.nearest(&want).unwrap().dist < 1e-9);
         }
         assert!(voxel_downsample(&c, 0.0).is_err());
+    }
+
+    #[test]
+    fn closed_form_eigen_matches_iterative() {
+        let mut r = Rng::new(9);
+        for _ in 0..500 {
+            let a = Matrix3::from_fn(|_, _| r.range(-1.0, 1.0));
+            let mut c = a * a.transpose();
+            if r.uniform() < 0.3 {
+                // Flat neighbourhoods, as on a surface.
+                let n = Vec3::new(r.normal(), r.normal(), r.normal()).normalize();
+                c = Matrix3::identity() - n * n.transpose() * 0.999;
+            }
+            let (v1, n1) = smallest_eigen(&c);
+            let (v2, e2) = sym_eigen(&c);
+            for k in 0..3 {
+                assert!(
+                    (v1[k] - v2[k]).abs() < 1e-6 * v2[2].max(1.0),
+                    "{v1:?} vs {v2:?}"
+                );
+            }
+            let n2: Vec3 = e2.column(0).into_owned();
+            if v2[1] - v2[0] > 1e-6 * v2[2] {
+                assert!(n1.dot(&n2).abs() > 1.0 - 1e-9, "{n1} vs {n2}");
+            }
+        }
     }
 
     #[test]

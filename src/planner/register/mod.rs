@@ -94,7 +94,8 @@ pub struct LocalParams {
     pub max_correspondence_mm: f64,
     pub max_iterations: usize,
     /// Converged when fitness and RMSE change by less than this (relative)
-    /// between iterations, or the step is below 1e-6 rad and 1e-5 mm.
+    /// between iterations, or the step is below 1e-6 rad and 1e-5 mm. A
+    /// negative value runs all `max_iterations` (for benchmarks).
     pub relative_tolerance: f64,
     /// Reject correspondences whose normals differ by more than this angle
     /// (needs source and target normals); 0 turns the check off. Partial
@@ -374,7 +375,7 @@ pub fn align(
             (fitness - f0).abs() <= p.relative_tolerance * f0.max(1e-12)
                 && (rmse - r0).abs() <= p.relative_tolerance * r0.max(1e-12)
         });
-        if small_step || stalled {
+        if p.relative_tolerance >= 0.0 && (small_step || stalled) {
             converged = true;
             break;
         }
