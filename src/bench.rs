@@ -197,6 +197,7 @@ pub fn register(data: &Path, reps: usize, scans: &[String]) -> Result<Vec<Row>> 
                 confidence: 0.999,
                 mutual: true,
                 seed: k as u64,
+                ..Default::default()
             };
             global::ransac(
                 &d2.points,

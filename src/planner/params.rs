@@ -72,6 +72,13 @@ pub struct RigidParams {
     /// RANSAC inlier distance, mm.
     pub ransac_distance_mm: f64,
     pub ransac_max_iterations: usize,
+    /// Scales at which global registration runs (multiplying the voxel,
+    /// FPFH radius and RANSAC distance); local registration starts from the
+    /// best candidates of every scale and keeps the best fit.
+    pub global_scales: Vec<f64>,
+    /// RANSAC runs per scale, each with its own seed (job seed + k): more
+    /// candidates for the local stage on near-symmetric parts.
+    pub ransac_restarts: usize,
 }
 impl Default for RigidParams {
     fn default() -> Self {
@@ -88,6 +95,8 @@ impl Default for RigidParams {
             fpfh_radius_mm: 15.0,
             ransac_distance_mm: 4.5,
             ransac_max_iterations: 100_000,
+            global_scales: vec![1.0],
+            ransac_restarts: 1,
         }
     }
 }

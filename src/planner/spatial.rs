@@ -1,18 +1,35 @@
-//! k-d tree over 3D points (kiddo's immutable tree), returning indices into
-//! the point slice it was built from and exact Euclidean distances in mm.
-//! The tree itself stores f32 coordinates relative to the points' centre
-//! (half the memory, faster queries); distances are recomputed in f64, and
-//! radius queries are widened by the f32 error and then filtered exactly.
+//! k-d tree over 3D points, returning indices into the point slice it was
+//! built from and exact Euclidean distances in mm.
+//!
+//! Written here rather than wrapping kiddo (DESIGN.md §5 names kiddo): with
+//! kiddo 5's immutable tree, nearest-neighbour queries were ~70 % of an ICP
+//! iteration (about 1 µs each on the peer benchmark's 73k-point target). This
+//! tree keeps f32 coordinates relative to the points' centre, reordered so
+//! each leaf (at most 8 points) is contiguous, and searches without
+//! recursion; distances are recomputed in f64 from the original points.
 
 use crate::planner::math::{Point3, Vec3};
-use kiddo::SquaredEuclidean;
 
-/// Leaf buckets of 8: nearest-neighbour queries (ICP) scan less per leaf.
-type Tree = kiddo::immutable::float::kdtree::ImmutableKdTree<f32, u32, 3, 8>;
-use std::num::NonZero;
+const LEAF: usize = 8;
+
+#[derive(Clone, Copy)]
+struct Node {
+    /// Split axis (0..3), or 3 for a leaf.
+    axis: u8,
+    split: f32,
+    /// Inner node: index of the left child (right = left + 1).
+    /// Leaf: start of its range in `order` / `coords`.
+    a: u32,
+    /// Leaf: end of its range.
+    b: u32,
+}
 
 pub struct KdTree {
-    tree: Option<Tree>,
+    nodes: Vec<Node>,
+    /// Leaf-ordered coordinates relative to `origin`.
+    coords: Vec<[f32; 3]>,
+    /// Leaf order -> original index.
+    order: Vec<u32>,
     points: Vec<Point3>,
     origin: Vec3,
 }
@@ -24,23 +41,93 @@ pub struct Neighbour {
     pub dist: f64,
 }
 
+#[inline]
+fn d2(a: &[f32; 3], b: &[f32; 3]) -> f32 {
+    let (x, y, z) = (a[0] - b[0], a[1] - b[1], a[2] - b[2]);
+    x * x + y * y + z * z
+}
+
 impl KdTree {
     pub fn new(points: &[Point3]) -> Self {
         let origin = crate::planner::math::Aabb::from_points(points)
             .map_or(Vec3::zeros(), |b| b.center().coords);
-        let coords: Vec<[f32; 3]> = points
+        let rel: Vec<[f32; 3]> = points
             .iter()
             .map(|p| {
                 let d = p.coords - origin;
                 [d.x as f32, d.y as f32, d.z as f32]
             })
             .collect();
+        let mut order: Vec<u32> = (0..points.len() as u32).collect();
+        let mut nodes = Vec::with_capacity(2 * points.len() / LEAF + 2);
+        if !points.is_empty() {
+            nodes.push(Node {
+                axis: 3,
+                split: 0.0,
+                a: 0,
+                b: 0,
+            });
+            // (node, start, end) to build.
+            let mut stack = vec![(0usize, 0usize, points.len())];
+            while let Some((ni, s, e)) = stack.pop() {
+                if e - s <= LEAF {
+                    nodes[ni] = Node {
+                        axis: 3,
+                        split: 0.0,
+                        a: s as u32,
+                        b: e as u32,
+                    };
+                    continue;
+                }
+                let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
+                for &i in &order[s..e] {
+                    let c = rel[i as usize];
+                    for k in 0..3 {
+                        lo[k] = lo[k].min(c[k]);
+                        hi[k] = hi[k].max(c[k]);
+                    }
+                }
+                let axis = (0..3)
+                    .max_by(|&x, &y| (hi[x] - lo[x]).total_cmp(&(hi[y] - lo[y])))
+                    .unwrap_or(0);
+                let mid = (s + e) / 2;
+                order[s..e].select_nth_unstable_by(mid - s, |&x, &y| {
+                    rel[x as usize][axis].total_cmp(&rel[y as usize][axis])
+                });
+                let split = rel[order[mid] as usize][axis];
+                let left = nodes.len();
+                nodes.push(Node {
+                    axis: 3,
+                    split: 0.0,
+                    a: 0,
+                    b: 0,
+                });
+                nodes.push(Node {
+                    axis: 3,
+                    split: 0.0,
+                    a: 0,
+                    b: 0,
+                });
+                nodes[ni] = Node {
+                    axis: axis as u8,
+                    split,
+                    a: left as u32,
+                    b: 0,
+                };
+                stack.push((left, s, mid));
+                stack.push((left + 1, mid, e));
+            }
+        }
+        let coords = order.iter().map(|&i| rel[i as usize]).collect();
         KdTree {
-            tree: (!coords.is_empty()).then(|| Tree::new_from_slice(&coords)),
+            nodes,
+            coords,
+            order,
             points: points.to_vec(),
             origin,
         }
     }
+
     pub fn len(&self) -> usize {
         self.points.len()
     }
@@ -51,29 +138,118 @@ impl KdTree {
         let d = q.coords - self.origin;
         [d.x as f32, d.y as f32, d.z as f32]
     }
-    fn exact(&self, q: &Point3, index: u32) -> Neighbour {
-        let index = index as usize;
+    fn exact(&self, q: &Point3, slot: usize) -> Neighbour {
+        let index = self.order[slot] as usize;
         Neighbour {
             index,
             dist: (self.points[index] - q).norm(),
         }
     }
 
+    /// Visits leaves nearest-first, pruning subtrees farther than `bound()`
+    /// (squared, f32); `leaf(start, end)` scans a leaf's slots.
+    #[inline]
+    fn search(
+        &self,
+        q: &[f32; 3],
+        mut bound: impl FnMut() -> f32,
+        mut leaf: impl FnMut(usize, usize),
+    ) {
+        if self.nodes.is_empty() {
+            return;
+        }
+        let mut stack: [(u32, f32); 64] = [(0, 0.0); 64];
+        let mut sp = 1usize;
+        stack[0] = (0, 0.0);
+        while sp > 0 {
+            sp -= 1;
+            let (ni, md) = stack[sp];
+            if md > bound() {
+                continue;
+            }
+            let mut n = self.nodes[ni as usize];
+            let mut cur = ni;
+            loop {
+                if n.axis == 3 {
+                    leaf(n.a as usize, n.b as usize);
+                    break;
+                }
+                let diff = q[n.axis as usize] - n.split;
+                let (near, far) = if diff < 0.0 {
+                    (n.a, n.a + 1)
+                } else {
+                    (n.a + 1, n.a)
+                };
+                let fd = diff * diff;
+                if sp < stack.len() {
+                    stack[sp] = (far, fd.max(md));
+                    sp += 1;
+                }
+                cur = near;
+                n = self.nodes[cur as usize];
+            }
+            let _ = cur;
+        }
+    }
+
     pub fn nearest(&self, q: &Point3) -> Option<Neighbour> {
-        let t = self.tree.as_ref()?;
-        Some(self.exact(q, t.nearest_one::<SquaredEuclidean>(&self.q(q)).item))
+        if self.nodes.is_empty() {
+            return None;
+        }
+        let qq = self.q(q);
+        let best = std::cell::Cell::new((f32::INFINITY, 0usize));
+        self.search(
+            &qq,
+            || best.get().0,
+            |s, e| {
+                let mut b = best.get();
+                for k in s..e {
+                    let d = d2(&self.coords[k], &qq);
+                    if d < b.0 {
+                        b = (d, k);
+                    }
+                }
+                best.set(b);
+            },
+        );
+        Some(self.exact(q, best.get().1))
     }
 
     /// The `k` nearest, closest first (fewer if the tree has fewer points).
     pub fn knn(&self, q: &Point3, k: usize) -> Vec<Neighbour> {
-        let (Some(t), Some(k)) = (self.tree.as_ref(), NonZero::new(k.min(self.points.len())))
-        else {
+        let k = k.min(self.points.len());
+        if k == 0 {
             return Vec::new();
-        };
-        let mut v: Vec<Neighbour> = t
-            .nearest_n::<SquaredEuclidean>(&self.q(q), k)
+        }
+        let qq = self.q(q);
+        // Sorted ascending (squared distance, slot), at most k long.
+        let best = std::cell::RefCell::new(Vec::<(f32, usize)>::with_capacity(k + 1));
+        self.search(
+            &qq,
+            || {
+                let b = best.borrow();
+                if b.len() < k {
+                    f32::INFINITY
+                } else {
+                    b[k - 1].0
+                }
+            },
+            |s, e| {
+                let mut b = best.borrow_mut();
+                for slot in s..e {
+                    let d = d2(&self.coords[slot], &qq);
+                    if b.len() < k || d < b[b.len() - 1].0 {
+                        let at = b.partition_point(|x| x.0 <= d);
+                        b.insert(at, (d, slot));
+                        b.truncate(k);
+                    }
+                }
+            },
+        );
+        let mut v: Vec<Neighbour> = best
+            .into_inner()
             .into_iter()
-            .map(|n| self.exact(q, n.item))
+            .map(|(_, s)| self.exact(q, s))
             .collect();
         v.sort_by(|a, b| a.dist.total_cmp(&b.dist).then(a.index.cmp(&b.index)));
         v
@@ -81,15 +257,31 @@ impl KdTree {
 
     /// All points within `radius` (inclusive), closest first.
     pub fn radius(&self, q: &Point3, radius: f64) -> Vec<Neighbour> {
-        let Some(t) = self.tree.as_ref() else {
+        if self.nodes.is_empty() || radius.is_nan() || radius < 0.0 {
             return Vec::new();
-        };
+        }
+        let qq = self.q(q);
+        // Widened by the f32 rounding, then filtered exactly.
         let scale = (q.coords - self.origin).norm() + radius;
         let r = radius + 1e-6 * scale + 1e-9;
-        let mut v: Vec<Neighbour> = t
-            .within_unsorted::<SquaredEuclidean>(&self.q(q), (r * r) as f32)
+        let r2 = (r * r) as f32;
+        let found = std::cell::RefCell::new(Vec::new());
+        self.search(
+            &qq,
+            || r2,
+            |s, e| {
+                let mut f = found.borrow_mut();
+                for slot in s..e {
+                    if d2(&self.coords[slot], &qq) <= r2 {
+                        f.push(slot);
+                    }
+                }
+            },
+        );
+        let mut v: Vec<Neighbour> = found
+            .into_inner()
             .into_iter()
-            .map(|n| self.exact(q, n.item))
+            .map(|s| self.exact(q, s))
             .filter(|n| n.dist <= radius)
             .collect();
         v.sort_by(|a, b| a.dist.total_cmp(&b.dist).then(a.index.cmp(&b.index)));

@@ -131,6 +131,9 @@ pub struct RansacParams {
     /// Edge-length check: sampled edges must agree to this ratio.
     pub edge_ratio: f64,
     pub max_iterations: usize,
+    /// Hypotheses drawn before the confidence exit may stop the search: on
+    /// near-symmetric parts a wrong pose can look confident early.
+    pub min_iterations: usize,
     /// Stop when this confident that a better hypothesis is not left.
     pub confidence: f64,
     /// Keep only mutual nearest neighbours in feature space (when at least
@@ -145,6 +148,7 @@ impl Default for RansacParams {
             distance_mm: 3.0,
             edge_ratio: 0.9,
             max_iterations: 100_000,
+            min_iterations: 0,
             confidence: 0.999,
             mutual: true,
             seed: 0,
@@ -223,7 +227,7 @@ pub fn ransac(
     let mut best: Option<(usize, Iso3)> = None;
     let mut needed = p.max_iterations;
     let mut done = 0;
-    while done < needed.min(p.max_iterations) {
+    while done < needed.max(p.min_iterations).min(p.max_iterations) {
         progress.check()?;
         let base = done;
         let results: Vec<Option<(usize, Iso3)>> = (0..batch)

@@ -103,16 +103,35 @@ pub fn run(
             seed,
             ..Default::default()
         };
-        let g = global_register(
-            scan,
-            cad,
-            p.global_voxel_mm,
-            p.fpfh_radius_mm,
-            &rp,
-            progress,
-        )?;
+        // One global registration per scale (voxel, radius and inlier
+        // distance multiplied); candidates of all scales are tried locally.
+        let scales = if p.global_scales.is_empty() {
+            vec![1.0]
+        } else {
+            p.global_scales.clone()
+        };
+        let mut best: Option<GlobalResult> = None;
+        let mut inits: Vec<Iso3> = Vec::new();
+        for s in &scales {
+            let rps = RansacParams {
+                distance_mm: rp.distance_mm * s,
+                ..rp.clone()
+            };
+            let g = global_register(
+                scan,
+                cad,
+                p.global_voxel_mm * s,
+                p.fpfh_radius_mm * s,
+                &rps,
+                progress,
+            )?;
+            inits.extend(g.candidates.iter().take(CANDIDATES).map(|c| c.0));
+            if best.as_ref().is_none_or(|b| g.fitness > b.fitness) {
+                best = Some(g);
+            }
+        }
         timings.push(("global".to_string(), t0.elapsed().as_secs_f64()));
-        let inits: Vec<Iso3> = g.candidates.iter().take(CANDIDATES).map(|c| c.0).collect();
+        let g = best.ok_or_else(|| Error::invalid("no global registration scale given"))?;
         (Some(g), inits)
     } else {
         let c = |pts: &[Point3]| {
