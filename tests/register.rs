@@ -166,7 +166,9 @@ fn global_then_local_from_any_start() {
         let truth = deburr::planner::math::iso_from_rows(&c.truth.t_robot_from_part).unwrap();
         let pr = prep_case(&c);
         let mut rng = Rng::new(seed);
-        for k in 0..4 {
+        // 20 random starting poses for the cover, 6 for the flange.
+        let starts = if part == PartKind::Cover { 20 } else { 6 };
+        for k in 0..starts {
             // Any orientation: move the scan by a random rigid motion.
             let m = Iso3::from_parts(
                 Vec3::new(
@@ -439,4 +441,76 @@ fn within_of_surface(mesh: &deburr::planner::TriMesh, points: &[Point3], t: &Iso
         })
         .count();
     n as f64 / points.len() as f64
+}
+
+#[test]
+fn bad_input_gives_errors_or_unconverged_results_never_nan() {
+    let mesh = deburr::planner::synth::shapes::build_mesh(
+        &deburr::planner::synth::shapes::shape(PartKind::Flange),
+        4.0,
+    )
+    .unwrap();
+    let finite = |t: &Iso3| t.to_homogeneous().iter().all(|v| v.is_finite());
+    let pp = PrepParams {
+        stitch: false,
+        ..Default::default()
+    };
+    // Too few points.
+    let few = deburr::planner::PointCloud::from_points(
+        (0..5).map(|i| Point3::new(i as f64, 0.0, 0.0)).collect(),
+    );
+    let e = prep::run(&few, &mesh, &pp, 1, &Progress::none())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("5 points"), "{e}");
+    // All collinear: no normals, a clear error.
+    let line = deburr::planner::PointCloud::from_points(
+        (0..500)
+            .map(|i| Point3::new(i as f64 * 0.3, 0.0, 0.0))
+            .collect(),
+    );
+    let e = prep::run(&line, &mesh, &pp, 1, &Progress::none())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("collinear"), "{e}");
+    // All coplanar (a flat patch): registers or not, but finite.
+    let mut rng = Rng::new(3);
+    let flat = deburr::planner::PointCloud::from_points(
+        (0..3000)
+            .map(|_| Point3::new(rng.range(0.0, 60.0), rng.range(0.0, 40.0), 16.0))
+            .collect(),
+    );
+    let pr = prep::run(&flat, &mesh, &pp, 1, &Progress::none()).unwrap();
+    match rigid::run(
+        &pr.scan,
+        &pr.cad,
+        1.0,
+        &RigidParams::default(),
+        1,
+        &Progress::none(),
+    ) {
+        Ok(out) => assert!(finite(&out.t_robot_from_part)),
+        Err(e) => assert!(!e.to_string().is_empty()),
+    }
+    // A scan of something else (the bunny) against the flange: an error or a
+    // low fitness, and a finite transform.
+    let bunny = io::load_cloud(&common::data("scans/stanford_bunny/bun000.ply"), Units::M)
+        .unwrap()
+        .data;
+    let pr = prep::run(&bunny, &mesh, &pp, 1, &Progress::none()).unwrap();
+    match rigid::run(
+        &pr.scan,
+        &pr.cad,
+        1.0,
+        &RigidParams::default(),
+        1,
+        &Progress::none(),
+    ) {
+        Ok(out) => {
+            assert!(finite(&out.t_robot_from_part));
+            let r = out.result().unwrap();
+            assert!(r.fitness < 0.6, "bunny onto flange: fitness {}", r.fitness);
+        }
+        Err(e) => assert!(!e.to_string().is_empty()),
+    }
 }
