@@ -186,10 +186,18 @@ pub fn feature_correspondences(fs: &[Fpfh], ft: &[Fpfh], mutual: bool) -> Vec<(u
     if !mutual {
         return all;
     }
+    // Reverse matches only for the targets that were matched (each once).
     let ts: ImmutableKdTree<f32, FPFH_BINS> = ImmutableKdTree::new_from_slice(fs);
-    let mutual_set: Vec<(u32, u32)> = all
+    let mut targets: Vec<u32> = fwd.clone();
+    targets.sort_unstable();
+    targets.dedup();
+    let back: Vec<u32> = targets
         .par_iter()
-        .filter(|&&(i, j)| ts.nearest_one::<SquaredEuclidean>(&ft[j as usize]).item as u32 == i)
+        .map(|&j| ts.nearest_one::<SquaredEuclidean>(&ft[j as usize]).item as u32)
+        .collect();
+    let mutual_set: Vec<(u32, u32)> = all
+        .iter()
+        .filter(|&&(i, j)| targets.binary_search(&j).is_ok_and(|k| back[k] == i))
         .copied()
         .collect();
     if mutual_set.len() >= 30 {
@@ -230,6 +238,9 @@ pub fn ransac(
     while done < needed.max(p.min_iterations).min(p.max_iterations) {
         progress.check()?;
         let base = done;
+        let best_rate = best
+            .as_ref()
+            .map_or(0.0, |b: &(usize, Iso3)| b.0 as f64 / corr.len() as f64);
         let results: Vec<Option<(usize, Iso3)>> = (0..batch)
             .into_par_iter()
             .map(|k| {
@@ -256,6 +267,18 @@ pub fn ransac(
                     .zip(&b)
                     .any(|(x, y)| (t * x - y).norm_squared() > d2)
                 {
+                    return None;
+                }
+                // Preemptive check on a fixed spread of 64 correspondences:
+                // a hypothesis that scores under a third of the best's rate
+                // there is dropped without the full count.
+                let probe = (0..64)
+                    .filter(|&m| {
+                        let (i, j) = corr[m * corr.len() / 64];
+                        (t * src[i as usize] - dst[j as usize]).norm_squared() < d2
+                    })
+                    .count();
+                if corr.len() >= 640 && (probe as f64) < best_rate * 64.0 / 3.0 {
                     return None;
                 }
                 Some((count_inliers(&t), t))
