@@ -146,49 +146,36 @@ impl KdTree {
         }
     }
 
-    /// Visits leaves nearest-first, pruning subtrees farther than `bound()`
-    /// (squared, f32); `leaf(start, end)` scans a leaf's slots.
+    /// Visits leaves nearest-first, pruning subtrees farther than
+    /// `v.bound()` (squared, f32).
     #[inline]
-    fn search(
-        &self,
-        q: &[f32; 3],
-        mut bound: impl FnMut() -> f32,
-        mut leaf: impl FnMut(usize, usize),
-    ) {
+    fn search<V: Visit>(&self, q: &[f32; 3], v: &mut V) {
         if self.nodes.is_empty() {
             return;
         }
         let mut stack: [(u32, f32); 64] = [(0, 0.0); 64];
         let mut sp = 1usize;
-        stack[0] = (0, 0.0);
         while sp > 0 {
             sp -= 1;
             let (ni, md) = stack[sp];
-            if md > bound() {
+            if md > v.bound() {
                 continue;
             }
             let mut n = self.nodes[ni as usize];
-            let mut cur = ni;
-            loop {
-                if n.axis == 3 {
-                    leaf(n.a as usize, n.b as usize);
-                    break;
-                }
+            while n.axis != 3 {
                 let diff = q[n.axis as usize] - n.split;
                 let (near, far) = if diff < 0.0 {
                     (n.a, n.a + 1)
                 } else {
                     (n.a + 1, n.a)
                 };
-                let fd = diff * diff;
                 if sp < stack.len() {
-                    stack[sp] = (far, fd.max(md));
+                    stack[sp] = (far, (diff * diff).max(md));
                     sp += 1;
                 }
-                cur = near;
-                n = self.nodes[cur as usize];
+                n = self.nodes[near as usize];
             }
-            let _ = cur;
+            v.leaf(&self.coords, q, n.a as usize, n.b as usize);
         }
     }
 
@@ -197,22 +184,12 @@ impl KdTree {
             return None;
         }
         let qq = self.q(q);
-        let best = std::cell::Cell::new((f32::INFINITY, 0usize));
-        self.search(
-            &qq,
-            || best.get().0,
-            |s, e| {
-                let mut b = best.get();
-                for k in s..e {
-                    let d = d2(&self.coords[k], &qq);
-                    if d < b.0 {
-                        b = (d, k);
-                    }
-                }
-                best.set(b);
-            },
-        );
-        Some(self.exact(q, best.get().1))
+        let mut v = Nearest {
+            d: f32::INFINITY,
+            slot: 0,
+        };
+        self.search(&qq, &mut v);
+        Some(self.exact(q, v.slot))
     }
 
     /// The `k` nearest, closest first (fewer if the tree has fewer points).
@@ -222,37 +199,17 @@ impl KdTree {
             return Vec::new();
         }
         let qq = self.q(q);
-        // Sorted ascending (squared distance, slot), at most k long.
-        let best = std::cell::RefCell::new(Vec::<(f32, usize)>::with_capacity(k + 1));
-        self.search(
-            &qq,
-            || {
-                let b = best.borrow();
-                if b.len() < k {
-                    f32::INFINITY
-                } else {
-                    b[k - 1].0
-                }
-            },
-            |s, e| {
-                let mut b = best.borrow_mut();
-                for slot in s..e {
-                    let d = d2(&self.coords[slot], &qq);
-                    if b.len() < k || d < b[b.len() - 1].0 {
-                        let at = b.partition_point(|x| x.0 <= d);
-                        b.insert(at, (d, slot));
-                        b.truncate(k);
-                    }
-                }
-            },
-        );
-        let mut v: Vec<Neighbour> = best
-            .into_inner()
-            .into_iter()
-            .map(|(_, s)| self.exact(q, s))
-            .collect();
-        v.sort_by(|a, b| a.dist.total_cmp(&b.dist).then(a.index.cmp(&b.index)));
-        v
+        let mut v = Knn {
+            k,
+            best: Vec::with_capacity(k + 1),
+        };
+        self.search(&qq, &mut v);
+        let mut out: Vec<Neighbour> = v.best.into_iter().map(|(_, s)| self.exact(q, s)).collect();
+        // f32 order is already right but for near-ties; settle them exactly.
+        if out.windows(2).any(|w| w[0].dist > w[1].dist) {
+            out.sort_by(|a, b| a.dist.total_cmp(&b.dist).then(a.index.cmp(&b.index)));
+        }
+        out
     }
 
     /// All points within `radius` (inclusive), closest first.
@@ -264,28 +221,93 @@ impl KdTree {
         // Widened by the f32 rounding, then filtered exactly.
         let scale = (q.coords - self.origin).norm() + radius;
         let r = radius + 1e-6 * scale + 1e-9;
-        let r2 = (r * r) as f32;
-        let found = std::cell::RefCell::new(Vec::new());
-        self.search(
-            &qq,
-            || r2,
-            |s, e| {
-                let mut f = found.borrow_mut();
-                for slot in s..e {
-                    if d2(&self.coords[slot], &qq) <= r2 {
-                        f.push(slot);
-                    }
-                }
-            },
-        );
-        let mut v: Vec<Neighbour> = found
-            .into_inner()
+        let mut v = Within {
+            r2: (r * r) as f32,
+            found: Vec::new(),
+        };
+        self.search(&qq, &mut v);
+        let mut out: Vec<Neighbour> = v
+            .found
             .into_iter()
             .map(|s| self.exact(q, s))
             .filter(|n| n.dist <= radius)
             .collect();
-        v.sort_by(|a, b| a.dist.total_cmp(&b.dist).then(a.index.cmp(&b.index)));
-        v
+        out.sort_by(|a, b| a.dist.total_cmp(&b.dist).then(a.index.cmp(&b.index)));
+        out
+    }
+}
+
+/// What a search collects from the leaves it visits.
+trait Visit {
+    /// Squared distance beyond which nothing is wanted.
+    fn bound(&self) -> f32;
+    fn leaf(&mut self, coords: &[[f32; 3]], q: &[f32; 3], start: usize, end: usize);
+}
+
+struct Nearest {
+    d: f32,
+    slot: usize,
+}
+impl Visit for Nearest {
+    #[inline]
+    fn bound(&self) -> f32 {
+        self.d
+    }
+    #[inline]
+    fn leaf(&mut self, coords: &[[f32; 3]], q: &[f32; 3], s: usize, e: usize) {
+        for (k, c) in coords[s..e].iter().enumerate() {
+            let d = d2(c, q);
+            if d < self.d {
+                self.d = d;
+                self.slot = s + k;
+            }
+        }
+    }
+}
+
+struct Knn {
+    k: usize,
+    /// Ascending (squared distance, slot), at most k long.
+    best: Vec<(f32, usize)>,
+}
+impl Visit for Knn {
+    #[inline]
+    fn bound(&self) -> f32 {
+        if self.best.len() < self.k {
+            f32::INFINITY
+        } else {
+            self.best[self.k - 1].0
+        }
+    }
+    #[inline]
+    fn leaf(&mut self, coords: &[[f32; 3]], q: &[f32; 3], s: usize, e: usize) {
+        for (k, c) in coords[s..e].iter().enumerate() {
+            let d = d2(c, q);
+            if self.best.len() < self.k || d < self.best[self.best.len() - 1].0 {
+                let at = self.best.partition_point(|x| x.0 <= d);
+                self.best.insert(at, (d, s + k));
+                self.best.truncate(self.k);
+            }
+        }
+    }
+}
+
+struct Within {
+    r2: f32,
+    found: Vec<usize>,
+}
+impl Visit for Within {
+    #[inline]
+    fn bound(&self) -> f32 {
+        self.r2
+    }
+    #[inline]
+    fn leaf(&mut self, coords: &[[f32; 3]], q: &[f32; 3], s: usize, e: usize) {
+        for (k, c) in coords[s..e].iter().enumerate() {
+            if d2(c, q) <= self.r2 {
+                self.found.push(s + k);
+            }
+        }
     }
 }
 
