@@ -307,7 +307,7 @@ fn real_cad_and_lidar_pairs() {
             max_correspondence_mm: 10.0,
             tukey_mm: 6.0,
             method: "plane".into(),
-            global_scales: vec![1.0, 1.6],
+            global_scales: vec![1.0, 1.6, 2.5],
             ransac_restarts: 2,
             fine_correspondence_mm: 5.0,
             ..Default::default()
@@ -316,11 +316,9 @@ fn real_cad_and_lidar_pairs() {
         let t = out.t_robot_from_part.inverse();
         let within = within_of_surface(&mesh, &cloud.points, &t, 5.0);
         eprintln!("{scan}: {:.1} % within 5 mm", within * 100.0);
-        // Issue 3's target is 90 % for every pair; shape2 at 60 degrees
-        // (a near-symmetric T-bar) reaches 89.8 % today: its global
-        // registration picks a pose mirrored along the bar. Held at 85 %
-        // until that is fixed, so a regression still fails.
-        let need = if scan.contains("60deg") { 0.85 } else { 0.90 };
+        // Sparse, noisy lidar of near-symmetric welded parts: global
+        // registration at three scales, two RANSAC seeds each.
+        let need = 0.90;
         assert!(
             within >= need,
             "{scan}: only {:.1} % of scan points within 5 mm",
