@@ -212,6 +212,39 @@ impl KdTree {
         out
     }
 
+    /// The `k` nearest as (squared f32 distance, slot) into `buf` (reused
+    /// between calls: no allocation per query); [`KdTree::slot_point`] and
+    /// [`KdTree::slot_index`] read a slot. For hot loops such as normals.
+    pub fn knn_slots(&self, q: &Point3, k: usize, buf: &mut Vec<(f32, usize)>) {
+        buf.clear();
+        let k = k.min(self.points.len());
+        if k == 0 {
+            return;
+        }
+        let qq = self.q(q);
+        let mut v = Knn {
+            k,
+            best: std::mem::take(buf),
+        };
+        self.search(&qq, &mut v);
+        *buf = v.best;
+    }
+
+    /// The point stored in a slot, relative to [`KdTree::origin`] (f32).
+    pub fn slot_point(&self, slot: usize) -> [f32; 3] {
+        self.coords[slot]
+    }
+
+    /// The original index of a slot.
+    pub fn slot_index(&self, slot: usize) -> usize {
+        self.order[slot] as usize
+    }
+
+    /// The centre the f32 coordinates are relative to.
+    pub fn origin(&self) -> Vec3 {
+        self.origin
+    }
+
     /// All points within `radius` (inclusive), closest first.
     pub fn radius(&self, q: &Point3, radius: f64) -> Vec<Neighbour> {
         if self.nodes.is_empty() || radius.is_nan() || radius < 0.0 {

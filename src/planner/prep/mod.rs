@@ -227,55 +227,62 @@ pub fn local_frames(
             points.len()
         )));
     }
+    let origin = tree.origin();
     let res: Vec<(Vec3, Matrix3<f64>, f64, bool, f64)> = points
         .par_iter()
-        .map(|p| {
-            let nn = tree.knn(p, k);
-            let n = nn.len() as f64;
-            let mut mean = Vec3::zeros();
-            for q in &nn {
-                mean += points[q.index].coords;
-            }
-            mean /= n;
-            let mut c = Matrix3::zeros();
-            for q in &nn {
-                let d = points[q.index].coords - mean;
-                c += d * d.transpose();
-            }
-            c /= n;
-            let (vals, n0) = smallest_eigen(&c);
-            let sum = vals[0] + vals[1] + vals[2];
-            let degenerate = sum.is_nan()
-                || sum <= 0.0
-                || vals[1] < 1e-6 * vals[2]
-                || !vals.iter().all(|v| v.is_finite());
-            let mut normal = n0;
-            let dir = match orient {
-                Orientation::Toward(s) => s - p,
-                Orientation::AwayFrom(c) => p - c,
-            };
-            if normal.dot(&dir) < 0.0 {
-                normal = -normal;
-            }
-            // GICP's plane regularisation (small_gicp): eigenvalues (1e-3, 1, 1)
-            // in the PCA frame, i.e. I - (1 - 1e-3) n n^T.
-            let reg = Matrix3::identity() - normal * normal.transpose() * (1.0 - 1e-3);
-            let curv = if sum > 0.0 {
-                vals[0].max(0.0) / sum
-            } else {
-                0.0
-            };
-            let rim = if sum > 0.0 {
-                (p.coords - mean).norm() / sum.sqrt()
-            } else {
-                0.0
-            };
-            if degenerate {
-                (Vec3::zeros(), Matrix3::identity(), 0.0, true, rim)
-            } else {
-                (normal, reg, curv, false, rim)
-            }
-        })
+        .map_init(
+            || Vec::with_capacity(k + 1),
+            |buf, p| {
+                // One pass: mean and covariance from sums of offsets from
+                // the query point (small numbers, no cancellation).
+                tree.knn_slots(p, k, buf);
+                let n = buf.len().max(1) as f64;
+                let q = p.coords - origin;
+                let mut s1 = Vec3::zeros();
+                let mut s2 = Matrix3::zeros();
+                for &(_, slot) in buf.iter() {
+                    let c = tree.slot_point(slot);
+                    let d = Vec3::new(c[0] as f64 - q.x, c[1] as f64 - q.y, c[2] as f64 - q.z);
+                    s1 += d;
+                    s2 += d * d.transpose();
+                }
+                let mean_off = s1 / n;
+                let c = s2 / n - mean_off * mean_off.transpose();
+                let mean = p.coords + mean_off;
+                let (vals, n0) = smallest_eigen(&c);
+                let sum = vals[0] + vals[1] + vals[2];
+                let degenerate = sum.is_nan()
+                    || sum <= 0.0
+                    || vals[1] < 1e-6 * vals[2]
+                    || !vals.iter().all(|v| v.is_finite());
+                let mut normal = n0;
+                let dir = match orient {
+                    Orientation::Toward(s) => s - p,
+                    Orientation::AwayFrom(c) => p - c,
+                };
+                if normal.dot(&dir) < 0.0 {
+                    normal = -normal;
+                }
+                // GICP's plane regularisation (small_gicp): eigenvalues (1e-3, 1, 1)
+                // in the PCA frame, i.e. I - (1 - 1e-3) n n^T.
+                let reg = Matrix3::identity() - normal * normal.transpose() * (1.0 - 1e-3);
+                let curv = if sum > 0.0 {
+                    vals[0].max(0.0) / sum
+                } else {
+                    0.0
+                };
+                let rim = if sum > 0.0 {
+                    (p.coords - mean).norm() / sum.sqrt()
+                } else {
+                    0.0
+                };
+                if degenerate {
+                    (Vec3::zeros(), Matrix3::identity(), 0.0, true, rim)
+                } else {
+                    (normal, reg, curv, false, rim)
+                }
+            },
+        )
         .collect();
     let degenerate = res.iter().filter(|r| r.3).count();
     if degenerate == points.len() {
