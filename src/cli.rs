@@ -284,6 +284,42 @@ pub fn plan(job_path: &Path, out: &Path) -> Result<bool> {
         let text = serde_json::to_string_pretty(&summary)?;
         io::write_atomic(&out.join("inputs.json"), |w| w.write_all(text.as_bytes()))?;
     }
+    if let Some((_, prep)) = &pipeline.prep {
+        let v = serde_json::json!({
+            "scan_points_in_voxel_kept": prep.scan.counts,
+            "cad_reference_points": prep.cad.cloud.len(),
+            "degenerate_normals": prep.scan.frames.degenerate,
+            "views": prep.views,
+        });
+        let text = serde_json::to_string_pretty(&v)?;
+        io::write_atomic(&out.join("prep.json"), |w| w.write_all(text.as_bytes()))?;
+    }
+    if let Some((_, rigid)) = &pipeline.rigid {
+        let last = rigid.result();
+        let v = serde_json::json!({
+            "T_robot_from_part": crate::planner::math::iso_to_rows(&rigid.t_robot_from_part),
+            "fitness": last.map(|r| r.fitness),
+            "inlier_rmse_mm": last.map(|r| r.inlier_rmse_mm),
+            "converged": last.map(|r| r.converged),
+            "iterations": last.map(|r| r.iterations),
+            "global": rigid.global.as_ref().map(|g| serde_json::json!({
+                "correspondences": g.correspondences,
+                "inliers": g.inliers,
+                "iterations": g.iterations,
+                "fitness": g.fitness,
+            })),
+            "history": last.map(|r| &r.history),
+            "timings_s": rigid.timings,
+        });
+        let text = serde_json::to_string_pretty(&v)?;
+        io::write_atomic(&out.join("rigid.json"), |w| w.write_all(text.as_bytes()))?;
+        if let Some(r) = last {
+            println!(
+                "located the part: fitness {:.3}, inlier RMSE {:.3} mm, {} iterations",
+                r.fitness, r.inlier_rmse_mm, r.iterations
+            );
+        }
+    }
     let rep: Vec<_> = report
         .iter()
         .map(|(s, st)| serde_json::json!({"stage": s.name(), "result": st}))

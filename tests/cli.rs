@@ -77,6 +77,10 @@ fn synth_then_plan_runs_what_exists() {
     let inputs: serde_json::Value =
         serde_json::from_slice(&std::fs::read(plan_dir.join("inputs.json")).unwrap()).unwrap();
     assert!(inputs["scan_points"].as_u64().unwrap() > 10000);
+    let rigid: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(plan_dir.join("rigid.json")).unwrap()).unwrap();
+    assert!(rigid["fitness"].as_f64().unwrap() > 0.8, "{rigid}");
+    assert!(plan_dir.join("prep.json").is_file());
     // A bad job: error naming the file, exit 1, no output folder written.
     let bad = dir.path().join("bad.deburr.toml");
     std::fs::write(&bad, "seed = 1\n").unwrap();

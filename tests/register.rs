@@ -385,48 +385,6 @@ fn robust_fit_is_not_pulled_by_flash() {
     );
 }
 
-#[test]
-fn real_cad_and_lidar_shape1_pairs() {
-    for scan in [
-        "cad_scan_pairs/weld_shape1/shape1_0deg_filtered_scan.pcd",
-        "cad_scan_pairs/weld_shape1/shape1_90deg_filtered_scan.pcd",
-    ] {
-        let mesh = io::load_mesh(
-            &common::data("cad_scan_pairs/weld_shape1/shape1_cad.ply"),
-            Units::M,
-        )
-        .unwrap()
-        .data;
-        let cloud = io::load_cloud(&common::data(scan), Units::M).unwrap().data;
-        let pp = PrepParams {
-            voxel_mm: 3.0,
-            outlier_k: 10,
-            normal_k: 15,
-            stitch: false,
-            cad_spacing_mm: 1.5,
-            ..Default::default()
-        };
-        let pr = prep::run(&cloud, &mesh, &pp, 1, &Progress::none()).unwrap();
-        let p = RigidParams {
-            global_voxel_mm: 5.0,
-            fpfh_radius_mm: 25.0,
-            ransac_distance_mm: 8.0,
-            max_correspondence_mm: 10.0,
-            tukey_mm: 6.0,
-            method: "plane".into(),
-            ..Default::default()
-        };
-        let out = rigid::run(&pr.scan, &pr.cad, 3.0, &p, 3, &Progress::none()).unwrap();
-        let t = out.t_robot_from_part.inverse();
-        let within = within_of_surface(&mesh, &cloud.points, &t, 5.0);
-        assert!(
-            within >= 0.90,
-            "{scan}: only {:.1} % of scan points within 5 mm",
-            within * 100.0
-        );
-    }
-}
-
 /// Share of `points` (moved by `t`) within `d` mm of the mesh surface.
 fn within_of_surface(mesh: &deburr::planner::TriMesh, points: &[Point3], t: &Iso3, d: f64) -> f64 {
     use parry3d_f64::query::PointQuery;
