@@ -8,12 +8,8 @@ use crate::planner::mesh::TriMesh;
 use std::io::Write;
 use std::path::Path;
 
-/// Writes through a temporary file in the same folder, renamed into place only
-/// when `f` succeeded.
-pub fn write_atomic(
-    path: &Path,
-    f: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
-) -> Result<()> {
+/// The temporary file a write goes through: hidden, beside `path`.
+fn temp_path(path: &Path) -> std::path::PathBuf {
     let dir = path
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
@@ -22,7 +18,16 @@ pub fn write_atomic(
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
+    dir.join(format!(".{name}.tmp{}", std::process::id()))
+}
+
+/// Writes through a temporary file in the same folder, renamed into place only
+/// when `f` succeeded.
+pub fn write_atomic(
+    path: &Path,
+    f: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
+) -> Result<()> {
+    let tmp = temp_path(path);
     let res = (|| -> std::io::Result<()> {
         let file = std::fs::File::create(&tmp)?;
         let mut w = std::io::BufWriter::new(file);
@@ -155,17 +160,7 @@ pub fn write_cloud_csv(path: &Path, c: &PointCloud) -> Result<()> {
 /// E57 with one point cloud of double cartesian coordinates (mm).
 pub fn write_cloud_e57(path: &Path, c: &PointCloud) -> Result<()> {
     c.validate()?;
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let tmp = dir.join(format!(
-        ".{}.tmp{}",
-        path.file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default(),
-        std::process::id()
-    ));
+    let tmp = temp_path(path);
     let res = (|| -> std::result::Result<(), e57::Error> {
         use e57::{Record, RecordDataType, RecordName, RecordValue};
         let mut w = e57::E57Writer::from_file(&tmp, "deburr-e57")?;

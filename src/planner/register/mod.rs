@@ -228,15 +228,18 @@ fn normal_equations(
             for &(si, ti, _) in chunk {
                 let q = t * src.points[si as usize];
                 let d = q - target.points[ti as usize];
-                // d(q)/d(twist) = [-[q]x, I]
-                let sq = -skew(&q.coords);
+                // d(q)/d(twist) = [-[q]x, I] (used by the point costs)
+                let point_jacobian = || {
+                    let mut j = nalgebra::Matrix3x6::zeros();
+                    j.fixed_view_mut::<3, 3>(0, 0).copy_from(&-skew(&q.coords));
+                    j.fixed_view_mut::<3, 3>(0, 3)
+                        .copy_from(&Matrix3::identity());
+                    j
+                };
                 match p.cost {
                     Cost::Icp => {
                         let w = p.kernel.weight(d.norm());
-                        let mut j = nalgebra::Matrix3x6::zeros();
-                        j.fixed_view_mut::<3, 3>(0, 0).copy_from(&sq);
-                        j.fixed_view_mut::<3, 3>(0, 3)
-                            .copy_from(&Matrix3::identity());
+                        let j = point_jacobian();
                         h += j.transpose() * j * w;
                         b += j.transpose() * d * w;
                     }
@@ -267,10 +270,7 @@ fn normal_equations(
                         // The kernel acts on the Euclidean residual (mm) for
                         // every cost, so one scale fits all methods.
                         let w = p.kernel.weight(d.norm());
-                        let mut j = nalgebra::Matrix3x6::zeros();
-                        j.fixed_view_mut::<3, 3>(0, 0).copy_from(&sq);
-                        j.fixed_view_mut::<3, 3>(0, 3)
-                            .copy_from(&Matrix3::identity());
+                        let j = point_jacobian();
                         let jw = j.transpose() * wm;
                         h += jw * j * w;
                         b += jw * d * w;
