@@ -194,7 +194,16 @@ fn writers_round_trip() {
     let mut with_views = bun.clone();
     with_views.views = Some((0..bun.len() as u32).map(|i| i % 3).collect());
     with_views.colors = Some(vec![[10, 20, 30]; bun.len()]);
+    with_views.viewpoints = vec![
+        (0, deburr::planner::math::Point3::new(1.5, -2.25, 400.0)),
+        (2, deburr::planner::math::Point3::new(-300.0, 0.125, 250.5)),
+    ];
     round_trip_cloud(&with_views, "v.ply", 1e-4);
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("v.ply");
+    io::write_cloud_ply(&p, &with_views).unwrap();
+    let back = io::load_cloud(&p, Units::Mm).unwrap().data;
+    assert_eq!(back.viewpoints, with_views.viewpoints);
 
     let m: TriMesh = io::load_mesh(&data("cad/tless_obj_05_cad.stl"), Units::Mm)
         .unwrap()
@@ -253,4 +262,36 @@ fn walk(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
     }
     out.sort();
     out
+}
+
+#[test]
+fn sensor_viewpoints_from_pcd_and_ply_headers() {
+    let dir = tempfile::tempdir().unwrap();
+    let pcd = |vp: &str| {
+        format!("# .PCD v0.7\nVERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 3\nHEIGHT 1\nVIEWPOINT {vp}\nPOINTS 3\nDATA ascii\n0 0 0\n1 0 0\n0 1 0\n")
+    };
+    let p = dir.path().join("a.pcd");
+    std::fs::write(&p, pcd("0.5 -1 2 1 0 0 0")).unwrap();
+    let c = io::load_cloud(&p, Units::M).unwrap().data;
+    // Metres: the viewpoint is scaled with the points.
+    assert_eq!(c.viewpoints.len(), 1);
+    assert!(
+        (c.viewpoints[0].1 - deburr::planner::math::Point3::new(500.0, -1000.0, 2000.0)).norm()
+            < 1e-9
+    );
+    assert_eq!(c.point_viewpoints().unwrap().len(), 3);
+    // PCL's default says nothing about the sensor.
+    std::fs::write(&p, pcd("0 0 0 1 0 0 0")).unwrap();
+    assert!(io::load_cloud(&p, Units::M)
+        .unwrap()
+        .data
+        .viewpoints
+        .is_empty());
+    std::fs::write(&p, pcd("0 0 nan 1 0 0 0")).unwrap();
+    let e = io::load_cloud(&p, Units::M).unwrap_err().to_string();
+    assert!(e.contains("a.pcd") && e.contains("VIEWPOINT"), "{e}");
+    let ply = dir.path().join("b.ply");
+    std::fs::write(&ply, "ply\nformat ascii 1.0\ncomment viewpoint 0 1 2\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 0 0\n").unwrap();
+    let e = io::load_cloud(&ply, Units::Mm).unwrap_err().to_string();
+    assert!(e.contains("b.ply") && e.contains("viewpoint"), "{e}");
 }

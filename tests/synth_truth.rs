@@ -240,3 +240,47 @@ fn job_file_runs_and_its_picks_give_the_true_plane() {
     assert_eq!(inputs.scan.len(), c.scan.len());
     assert_eq!(inputs.cad.triangles.len(), c.nominal.triangles.len());
 }
+
+/// Normals face the sensor that saw each point (the generator records each
+/// view's camera), where "outward from the centre" gets concave regions and
+/// inner walls wrong; both checked against the true surface normal.
+#[test]
+fn scan_normals_face_their_sensors() {
+    use deburr::planner::prep::{prepare, Orientation};
+    use parry3d_f64::shape::Shape;
+    let c = case(PartKind::Cover, 4);
+    assert_eq!(c.scan.viewpoints.len(), 5);
+    let pose = deburr::planner::math::iso_from_rows(&c.truth.t_robot_from_part)
+        .unwrap()
+        .inverse();
+    let real = c.real.to_parry().unwrap();
+    let centre = c.scan.aabb().unwrap().center();
+    let agree = |cloud: &deburr::planner::cloud::PointCloud| {
+        let prep = prepare(cloud, 1.0, 0, 2.0, 20, Orientation::AwayFrom(centre)).unwrap();
+        let (mut ok, mut n) = (0usize, 0usize);
+        for (p, nrm) in prep.cloud.points.iter().zip(&prep.frames.normals) {
+            let q = pose * p;
+            let (proj, feat) = real.project_local_point_and_get_feature(&q);
+            if (proj.point - q).norm() > 0.3 {
+                continue; // flash
+            }
+            let Some(tn) = real.feature_normal_at_point(feat, &proj.point) else {
+                continue;
+            };
+            let d = (pose.rotation * nrm).dot(&tn);
+            // Only clear-cut cases: edges and fillets have no single normal.
+            if d.abs() > 0.7 {
+                n += 1;
+                ok += usize::from(d > 0.0);
+            }
+        }
+        ok as f64 / n as f64
+    };
+    let with_sensors = agree(&c.scan);
+    let mut blind = c.scan.clone();
+    blind.viewpoints.clear();
+    let without = agree(&blind);
+    eprintln!("normals agreeing with the true outward normal: toward sensors {with_sensors:.5}, away from centre {without:.5}");
+    assert!(with_sensors > 0.999, "{with_sensors}");
+    assert!(with_sensors > without, "{with_sensors} vs {without}");
+}

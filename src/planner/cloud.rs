@@ -12,6 +12,9 @@ pub struct PointCloud {
     pub colors: Option<Vec<[u8; 3]>>,
     /// Which view (scan) each point came from, for stitched scans.
     pub views: Option<Vec<u32>>,
+    /// Sensor positions by view index (same frame as the points), where
+    /// known: normals of a scan are oriented toward its sensor.
+    pub viewpoints: Vec<(u32, Point3)>,
 }
 
 impl PointCloud {
@@ -43,6 +46,15 @@ impl PointCloud {
         check("normals", self.normals.as_ref().map(Vec::len))?;
         check("colours", self.colors.as_ref().map(Vec::len))?;
         check("view indices", self.views.as_ref().map(Vec::len))?;
+        if let Some((v, _)) = self
+            .viewpoints
+            .iter()
+            .find(|(_, p)| !p.coords.iter().all(|x| x.is_finite()))
+        {
+            return Err(Error::invalid(format!(
+                "the viewpoint of view {v} has a non-finite coordinate"
+            )));
+        }
         if let Some(i) = self
             .points
             .iter()
@@ -65,12 +77,47 @@ impl PointCloud {
                 *n = t.rotation * *n;
             }
         }
+        for (_, v) in &mut self.viewpoints {
+            *v = t * *v;
+        }
+    }
+
+    /// The sensor position of every point (its view's viewpoint; a cloud
+    /// without view indices is one view, 0), or `None` unless every point's
+    /// view has one.
+    pub fn point_viewpoints(&self) -> Option<Vec<Point3>> {
+        if self.viewpoints.is_empty() {
+            return None;
+        }
+        let of = |v: u32| self.viewpoints.iter().find(|x| x.0 == v).map(|x| x.1);
+        match &self.views {
+            None => of(0).map(|p| vec![p; self.len()]),
+            Some(vs) => {
+                let mut cache: Vec<(u32, Point3)> = Vec::new();
+                let mut out = Vec::with_capacity(vs.len());
+                for &v in vs {
+                    let p = match cache.iter().find(|c| c.0 == v) {
+                        Some(c) => c.1,
+                        None => {
+                            let p = of(v)?;
+                            cache.push((v, p));
+                            p
+                        }
+                    };
+                    out.push(p);
+                }
+                Some(out)
+            }
+        }
     }
 
     /// Scales positions (unit conversion); normals are unchanged.
     pub fn scale(&mut self, s: f64) {
         for p in &mut self.points {
             p.coords *= s;
+        }
+        for (_, v) in &mut self.viewpoints {
+            v.coords *= s;
         }
     }
 
@@ -87,6 +134,7 @@ impl PointCloud {
         join(&mut self.normals, &other.normals, was_empty);
         join(&mut self.colors, &other.colors, was_empty);
         join(&mut self.views, &other.views, was_empty);
+        self.viewpoints.extend_from_slice(&other.viewpoints);
         self.points.extend_from_slice(&other.points);
     }
 
@@ -106,6 +154,7 @@ impl PointCloud {
                 .views
                 .as_ref()
                 .map(|v| idx.iter().map(|&i| v[i]).collect()),
+            viewpoints: self.viewpoints.clone(),
         }
     }
 }

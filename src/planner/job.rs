@@ -47,6 +47,12 @@ pub struct ScanInput {
     /// translation in mm); identity when the scan is already stitched.
     #[serde(default = "identity_rows", rename = "T_scan_from_view")]
     pub t_scan_from_view: [[f64; 4]; 4],
+    /// Where the sensor was for this file (view frame, mm): normals are
+    /// oriented toward it. Overrides a viewpoint stored in the file (PCD
+    /// `VIEWPOINT`, deburr's PLY `comment viewpoint`); without either,
+    /// normals point away from the scan's centre.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub viewpoint_mm: Option<[f64; 3]>,
 }
 
 pub fn identity_rows() -> [[f64; 4]; 4] {
@@ -123,6 +129,14 @@ impl Job {
             iso_from_rows(&s.t_scan_from_view).map_err(|e| {
                 Error::invalid(format!("scan {}: T_scan_from_view: {e}", s.path.display()))
             })?;
+            if s.viewpoint_mm
+                .is_some_and(|v| !v.iter().all(|x| x.is_finite()))
+            {
+                return Err(Error::invalid(format!(
+                    "scan {}: viewpoint_mm must be three finite numbers",
+                    s.path.display()
+                )));
+            }
         }
         iso_from_rows(&self.t_robot_from_scan)
             .map_err(|e| Error::invalid(format!("T_robot_from_scan: {e}")))?;

@@ -164,11 +164,27 @@ pub fn run_inputs(job: &Job, progress: &Progress) -> Result<Inputs> {
             &format!("loading scan {}", s.path.display()),
         );
         let mut l = io::load_cloud(&s.path, s.units)?;
+        if let Some(v) = s.viewpoint_mm {
+            l.data.viewpoints = vec![(0, Point3::from(v))];
+            l.data.views = None;
+        }
         let t = robot_from_scan * iso_from_rows(&s.t_scan_from_view)?;
         l.data.transform(&t);
-        if l.data.views.is_none() || job.scans.len() > 1 {
-            l.data.views = Some(vec![k as u32; l.data.len()]);
+        // View indices unique across files: a file's own views follow the
+        // views of the files before it.
+        let offset = scan
+            .views
+            .as_ref()
+            .and_then(|v| v.iter().max())
+            .map_or(0, |m| m + 1);
+        let offset = if k == 0 { 0 } else { offset };
+        if l.data.views.is_none() {
+            l.data.views = Some(vec![0; l.data.len()]);
         }
+        if let Some(vs) = l.data.views.as_mut() {
+            vs.iter_mut().for_each(|v| *v += offset);
+        }
+        l.data.viewpoints.iter_mut().for_each(|(v, _)| *v += offset);
         scan_files.push(FileSummary::of(&l, l.data.len()));
         scan.append(&l.data);
     }

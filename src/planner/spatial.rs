@@ -153,26 +153,34 @@ impl KdTree {
         if self.nodes.is_empty() {
             return;
         }
-        let mut stack: [(u32, f32); 64] = [(0, 0.0); 64];
+        // Each entry: node, squared distance from q to the node's cell (a
+        // lower bound, kept exact per axis as in nanoflann: the far child
+        // replaces that axis's offset by the distance to the split plane).
+        let mut stack: [(u32, f32, [f32; 3]); 64] = [(0, 0.0, [0.0; 3]); 64];
         let mut sp = 1usize;
         while sp > 0 {
             sp -= 1;
-            let (ni, md) = stack[sp];
+            let (ni, md, off) = stack[sp];
             if md > v.bound() {
                 continue;
             }
             let mut n = self.nodes[ni as usize];
             while n.axis != 3 {
-                let diff = q[n.axis as usize] - n.split;
+                let ax = n.axis as usize;
+                let diff = q[ax] - n.split;
                 let (near, far) = if diff < 0.0 {
                     (n.a, n.a + 1)
                 } else {
                     (n.a + 1, n.a)
                 };
-                if sp < stack.len() {
-                    stack[sp] = (far, (diff * diff).max(md));
+                let far_md = md - off[ax] * off[ax] + diff * diff;
+                if sp < stack.len() && far_md <= v.bound() {
+                    let mut far_off = off;
+                    far_off[ax] = diff.abs();
+                    stack[sp] = (far, far_md, far_off);
                     sp += 1;
                 }
+                // The near child keeps the parent's bound.
                 n = self.nodes[near as usize];
             }
             v.leaf(&self.coords, q, n.a as usize, n.b as usize);
@@ -201,6 +209,7 @@ impl KdTree {
         let qq = self.q(q);
         let mut v = Knn {
             k,
+            cap: f32::INFINITY,
             best: Vec::with_capacity(k + 1),
         };
         self.search(&qq, &mut v);
@@ -216,6 +225,14 @@ impl KdTree {
     /// between calls: no allocation per query); [`KdTree::slot_point`] and
     /// [`KdTree::slot_index`] read a slot. For hot loops such as normals.
     pub fn knn_slots(&self, q: &Point3, k: usize, buf: &mut Vec<(f32, usize)>) {
+        self.knn_slots_within(q, k, f32::INFINITY, buf);
+    }
+
+    /// [`KdTree::knn_slots`] given an upper bound on the squared distance
+    /// of the k-th neighbour (from a nearby query: `r_k(q) <= r_k(p) +
+    /// |p - q|`), which prunes from the first leaf on. A bound that is too
+    /// small returns fewer than k; the caller then asks again without one.
+    pub fn knn_slots_within(&self, q: &Point3, k: usize, bound: f32, buf: &mut Vec<(f32, usize)>) {
         buf.clear();
         let k = k.min(self.points.len());
         if k == 0 {
@@ -224,6 +241,7 @@ impl KdTree {
         let qq = self.q(q);
         let mut v = Knn {
             k,
+            cap: bound,
             best: std::mem::take(buf),
         };
         self.search(&qq, &mut v);
@@ -300,6 +318,8 @@ impl Visit for Nearest {
 
 struct Knn {
     k: usize,
+    /// Nothing farther than this (squared) is wanted.
+    cap: f32,
     /// Ascending (squared distance, slot), at most k long.
     best: Vec<(f32, usize)>,
 }
@@ -307,19 +327,35 @@ impl Visit for Knn {
     #[inline]
     fn bound(&self) -> f32 {
         if self.best.len() < self.k {
-            f32::INFINITY
+            self.cap
         } else {
             self.best[self.k - 1].0
         }
     }
     #[inline]
     fn leaf(&mut self, coords: &[[f32; 3]], q: &[f32; 3], s: usize, e: usize) {
-        for (k, c) in coords[s..e].iter().enumerate() {
-            let d = d2(c, q);
-            if self.best.len() < self.k || d < self.best[self.best.len() - 1].0 {
-                let at = self.best.partition_point(|x| x.0 <= d);
-                self.best.insert(at, (d, s + k));
-                self.best.truncate(self.k);
+        let mut ds = [f32::INFINITY; LEAF];
+        for (d, c) in ds.iter_mut().zip(&coords[s..e]) {
+            *d = d2(c, q);
+        }
+        for (k, &d) in ds[..e - s].iter().enumerate() {
+            let len = self.best.len();
+            if len < self.k {
+                if d > self.cap {
+                    continue;
+                }
+                self.best.push((d, s + k));
+            } else if d < self.best[len - 1].0 {
+                self.best[len - 1] = (d, s + k);
+            } else {
+                continue;
+            }
+            // Insertion from the back (k is small): ties keep arrival order.
+            let b = &mut self.best[..];
+            let mut i = b.len() - 1;
+            while i > 0 && b[i - 1].0 > d {
+                b.swap(i - 1, i);
+                i -= 1;
             }
         }
     }
@@ -395,6 +431,42 @@ mod tests {
             assert_eq!(rad.len(), expect);
             assert!(rad.windows(2).all(|w| w[0].dist <= w[1].dist));
         }
+    }
+
+    #[test]
+    fn bounded_knn_from_a_neighbouring_query_is_exact() {
+        let mut r = Rng::new(5);
+        let pts: Vec<Point3> = (0..4000)
+            .map(|_| {
+                Point3::new(
+                    r.range(-30.0, 30.0),
+                    r.range(-30.0, 30.0),
+                    r.range(0.0, 0.5),
+                )
+            })
+            .collect();
+        let tree = KdTree::new(&pts);
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        let mut prev: Option<(Point3, f32)> = None;
+        let mut bounded = 0;
+        for p in &pts {
+            tree.knn_slots(p, 20, &mut a);
+            let bound = prev.map_or(f32::INFINITY, |(pp, r2)| {
+                let x = (r2.sqrt() + (p - pp).norm() as f32) * 1.0001 + 1e-6;
+                x * x
+            });
+            tree.knn_slots_within(p, 20, bound, &mut b);
+            assert_eq!(b.len(), 20, "the bound from a neighbour always holds 20");
+            bounded += usize::from(bound.is_finite());
+            let da: Vec<f32> = a.iter().map(|x| x.0).collect();
+            let db: Vec<f32> = b.iter().map(|x| x.0).collect();
+            assert_eq!(da, db);
+            prev = Some((*p, a[19].0));
+        }
+        assert_eq!(bounded, pts.len() - 1);
+        // A bound that is too tight returns fewer, never wrong ones.
+        tree.knn_slots_within(&pts[0], 20, 1e-6, &mut b);
+        assert!(b.len() < 20 && b.iter().all(|x| x.0 <= 1e-6));
     }
 
     #[test]

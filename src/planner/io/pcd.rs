@@ -25,6 +25,7 @@ pub(crate) fn read(path: &Path, bytes: &[u8]) -> Result<Raw> {
         (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut points: Option<u64> = None;
     let (mut width, mut height) = (None::<u64>, None::<u64>);
+    let mut viewpoint = None;
     let data;
     loop {
         let Some(nl) = bytes[pos..].iter().position(|&b| b == b'\n') else {
@@ -54,7 +55,18 @@ pub(crate) fn read(path: &Path, bytes: &[u8]) -> Result<Raw> {
         match key {
             "" => {}
             k if k.starts_with('#') => {}
-            "VERSION" | "VIEWPOINT" => {}
+            "VERSION" => {}
+            "VIEWPOINT" => {
+                let v: Vec<f64> = rest.iter().filter_map(|t| t.parse().ok()).collect();
+                if v.len() != 7 || !v.iter().all(|x| x.is_finite()) {
+                    return Err(err("VIEWPOINT needs 7 numbers: tx ty tz qw qx qy qz".into()));
+                }
+                // PCL writes `0 0 0 1 0 0 0` when it knows nothing: only a
+                // stated sensor position orients normals.
+                if v[..3] != [0.0, 0.0, 0.0] {
+                    viewpoint = Some(Point3::new(v[0], v[1], v[2]));
+                }
+            }
             "FIELDS" => names = rest.iter().map(|s| s.to_string()).collect(),
             "SIZE" => sizes = nums(&rest)?,
             "TYPE" => {
@@ -246,6 +258,7 @@ pub(crate) fn read(path: &Path, bytes: &[u8]) -> Result<Raw> {
     }
     cloud.normals = has_n.then_some(normals);
     cloud.colors = irgb.map(|_| colors);
+    cloud.viewpoints = viewpoint.map(|p| (0, p)).into_iter().collect();
     let mut notes = Vec::new();
     if dropped > 0 {
         notes.push(format!("dropped {dropped} invalid (NaN) points"));

@@ -91,6 +91,8 @@ struct Header {
     enc: Enc,
     elements: Vec<Element>,
     body: usize,
+    /// `comment viewpoint <view> <x> <y> <z>` lines (deburr's own).
+    viewpoints: Vec<(u32, Point3)>,
 }
 
 fn parse_header(path: &Path, bytes: &[u8]) -> Result<Header> {
@@ -102,6 +104,7 @@ fn parse_header(path: &Path, bytes: &[u8]) -> Result<Header> {
     let mut line_no = 0usize;
     let mut enc = None;
     let mut elements: Vec<Element> = Vec::new();
+    let mut viewpoints = Vec::new();
     loop {
         let Some(nl) = bytes[pos..].iter().position(|&b| b == b'\n') else {
             return Err(perr(line_no + 1, "header has no `end_header` line".into()));
@@ -114,6 +117,18 @@ fn parse_header(path: &Path, bytes: &[u8]) -> Result<Header> {
             .trim_end_matches('\r');
         let tok: Vec<&str> = line.split_whitespace().collect();
         match tok.first().copied() {
+            Some("comment") if tok.get(1) == Some(&"viewpoint") => {
+                let nums: Vec<f64> = tok[2..].iter().filter_map(|t| t.parse().ok()).collect();
+                if tok.len() != 6
+                    || nums.len() != 4
+                    || !nums.iter().all(|v| v.is_finite())
+                    || nums[0] < 0.0
+                    || nums[0].fract() != 0.0
+                {
+                    return Err(perr(line_no, format!("`{line}`: a viewpoint comment is `comment viewpoint <view> <x> <y> <z>`")));
+                }
+                viewpoints.push((nums[0] as u32, Point3::new(nums[1], nums[2], nums[3])));
+            }
             None | Some("ply") | Some("comment") | Some("obj_info") => {}
             Some("format") => {
                 enc = Some(match tok.get(1).copied() {
@@ -173,6 +188,7 @@ fn parse_header(path: &Path, bytes: &[u8]) -> Result<Header> {
         enc,
         elements,
         body: pos,
+        viewpoints,
     })
 }
 
@@ -431,6 +447,7 @@ fn read_body<V: Values>(path: &Path, h: &Header, v: &mut V, line_offset: usize) 
                 cloud.normals = has_n.then_some(normals);
                 cloud.colors = has_c.then_some(colors);
                 cloud.views = iview.map(|_| views);
+                cloud.viewpoints = h.viewpoints.clone();
                 nverts = Some(count);
             }
             "face" => {

@@ -61,6 +61,13 @@ pub fn write_cloud_ply(path: &Path, c: &PointCloud) -> Result<()> {
         if c.views.is_some() {
             h += "property int view\n";
         }
+        // Sensor positions, read back by our PLY reader (other readers
+        // skip comments).
+        let mut vps = String::new();
+        for (v, p) in &c.viewpoints {
+            vps += &format!("comment viewpoint {v} {} {} {}\n", p.x, p.y, p.z);
+        }
+        h = h.replacen("element vertex", &format!("{vps}element vertex"), 1);
         h += "end_header\n";
         w.write_all(h.as_bytes())?;
         for i in 0..c.len() {

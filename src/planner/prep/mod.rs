@@ -96,6 +96,7 @@ pub fn voxel_downsample(cloud: &PointCloud, voxel_mm: f64) -> Result<PointCloud>
         normals,
         colors,
         views,
+        viewpoints: cloud.viewpoints.clone(),
     })
 }
 
@@ -145,9 +146,12 @@ pub struct LocalFrames {
 
 /// How to orient normals consistently.
 #[derive(Debug, Clone, Copy)]
-pub enum Orientation {
+pub enum Orientation<'a> {
     /// Toward a sensor position (scans).
     Toward(Point3),
+    /// Toward each point's own sensor position (one per point: stitched
+    /// views).
+    TowardEach(&'a [Point3]),
     /// Away from a centre point (closed parts: outward).
     AwayFrom(Point3),
 }
@@ -214,8 +218,17 @@ pub fn local_frames(
     points: &[Point3],
     tree: &KdTree,
     k: usize,
-    orient: Orientation,
+    orient: Orientation<'_>,
 ) -> Result<LocalFrames> {
+    if let Orientation::TowardEach(s) = orient {
+        if s.len() != points.len() {
+            return Err(Error::invalid(format!(
+                "{} sensor positions for {} points",
+                s.len(),
+                points.len()
+            )));
+        }
+    }
     if k < 3 {
         return Err(Error::invalid(format!(
             "normals need k >= 3 neighbours, got {k}"
@@ -228,14 +241,28 @@ pub fn local_frames(
         )));
     }
     let origin = tree.origin();
-    let res: Vec<(Vec3, Matrix3<f64>, f64, bool, f64)> = points
+    let kk = k.min(points.len());
+    type Frame = (Vec3, (Matrix3<f64>, (f64, f64)));
+    type Frames = (Vec<Vec3>, (Vec<Matrix3<f64>>, (Vec<f64>, Vec<f64>)));
+    let (normals, (covariances, (curvature, rim_score))): Frames = points
         .par_iter()
+        .enumerate()
         .map_init(
-            || Vec::with_capacity(k + 1),
-            |buf, p| {
+            || (Vec::with_capacity(k + 1), None::<(Point3, f32)>),
+            |(buf, prev), (i, p)| -> Frame {
+                // The previous query's k-th distance plus the step bounds
+                // this one's (points come in spatially coherent order).
+                let bound = prev.map_or(f32::INFINITY, |(pp, r2): (Point3, f32)| {
+                    let r = (r2.sqrt() + (p - pp).norm() as f32) * 1.0001 + 1e-6;
+                    r * r
+                });
+                tree.knn_slots_within(p, k, bound, buf);
+                if buf.len() < kk {
+                    tree.knn_slots(p, k, buf);
+                }
+                *prev = buf.last().map(|&(d, _)| (*p, d));
                 // One pass: mean and covariance from sums of offsets from
                 // the query point (small numbers, no cancellation).
-                tree.knn_slots(p, k, buf);
                 let n = buf.len().max(1) as f64;
                 let q = p.coords - origin;
                 let mut s1 = Vec3::zeros();
@@ -258,6 +285,7 @@ pub fn local_frames(
                 let mut normal = n0;
                 let dir = match orient {
                     Orientation::Toward(s) => s - p,
+                    Orientation::TowardEach(s) => s[i] - p,
                     Orientation::AwayFrom(c) => p - c,
                 };
                 if normal.dot(&dir) < 0.0 {
@@ -277,24 +305,24 @@ pub fn local_frames(
                     0.0
                 };
                 if degenerate {
-                    (Vec3::zeros(), Matrix3::identity(), 0.0, true, rim)
+                    (Vec3::zeros(), (Matrix3::identity(), (0.0, rim)))
                 } else {
-                    (normal, reg, curv, false, rim)
+                    (normal, (reg, (curv, rim)))
                 }
             },
         )
-        .collect();
-    let degenerate = res.iter().filter(|r| r.3).count();
+        .unzip();
+    let degenerate = normals.iter().filter(|n| n.norm_squared() == 0.0).count();
     if degenerate == points.len() {
         return Err(Error::invalid(
             "every neighbourhood is degenerate (all points collinear or coincident): no normals",
         ));
     }
     Ok(LocalFrames {
-        normals: res.iter().map(|r| r.0).collect(),
-        covariances: res.iter().map(|r| r.1).collect(),
-        curvature: res.iter().map(|r| r.2).collect(),
-        rim_score: res.iter().map(|r| r.4).collect(),
+        normals,
+        covariances,
+        curvature,
+        rim_score,
         degenerate,
     })
 }
@@ -315,7 +343,7 @@ pub fn prepare(
     outlier_k: usize,
     outlier_std: f64,
     normal_k: usize,
-    orient: Orientation,
+    orient: Orientation<'_>,
 ) -> Result<Prepared> {
     let down = voxel_downsample(cloud, voxel_mm)?;
     let n_down = down.len();
@@ -326,6 +354,9 @@ pub fn prepare(
     };
     let mut c = down.select(&kept);
     let tree = KdTree::new(&c.points);
+    // Toward the sensors where every view's is known, else `orient`.
+    let sensors = c.point_viewpoints();
+    let orient = sensors.as_deref().map_or(orient, Orientation::TowardEach);
     let frames = local_frames(&c.points, &tree, normal_k, orient)?;
     c.normals = Some(frames.normals.clone());
     Ok(Prepared {
@@ -588,6 +619,11 @@ pub fn run(
             if let Some(ns) = stitched.normals.as_mut() {
                 for &i in idx {
                     ns[i] = t.rotation * ns[i];
+                }
+            }
+            for (v, s) in stitched.viewpoints.iter_mut() {
+                if v == view {
+                    *s = t * *s;
                 }
             }
             done.extend(part.points.iter().map(|q| t * q));

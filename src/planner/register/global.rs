@@ -8,7 +8,6 @@ use crate::planner::math::{kabsch, Iso3, Point3, Vec3};
 use crate::planner::pipeline::Progress;
 use crate::planner::rng::Rng;
 use crate::planner::spatial::KdTree;
-use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -71,23 +70,27 @@ pub fn fpfh(
             h
         })
         .collect();
+    // Each non-empty SPFH sums to 100 per angle (its 11 bins), so the
+    // per-angle normaliser is 100 * sum of the weights 1/d of the
+    // neighbours that have one.
     Ok((0..points.len())
         .into_par_iter()
         .map(|i| {
             let mut f = [0f32; FPFH_BINS];
-            let mut sum = [0f32; 3];
+            let mut wsum = 0f32;
             for &(j, d) in &neigh[i] {
-                for k in 0..FPFH_BINS {
-                    let v = spfh[j as usize][k] / d;
-                    sum[k / 11] += v;
-                    f[k] += v;
+                if neigh[j as usize].is_empty() {
+                    continue;
+                }
+                let w = 1.0 / d;
+                wsum += w;
+                for (fk, sk) in f.iter_mut().zip(&spfh[j as usize]) {
+                    *fk += sk * w;
                 }
             }
-            for k in 0..FPFH_BINS {
-                if sum[k / 11] > 0.0 {
-                    f[k] *= 100.0 / sum[k / 11];
-                }
-                f[k] += spfh[i][k];
+            let scale = if wsum > 0.0 { 1.0 / wsum } else { 0.0 };
+            for (fk, sk) in f.iter_mut().zip(&spfh[i]) {
+                *fk = *fk * scale + sk;
             }
             f
         })
@@ -172,12 +175,18 @@ pub struct GlobalResult {
 }
 
 /// Feature correspondences source -> target (nearest FPFH), mutual-filtered.
+///
+/// Exact nearest neighbours in the 33-D feature space by blocks of a matrix
+/// product (`|a - b|^2 = |a|^2 + |b|^2 - 2 a.b`, f32 GEMM): a k-d tree gains
+/// little in 33 dimensions, and one pass over the pairs gives both the
+/// forward (row) and the reverse (column) nearest neighbour for the mutual
+/// filter. (f32 rounding can only swap neighbours whose distances tie to
+/// ~1e-6 relative.)
 pub fn feature_correspondences(fs: &[Fpfh], ft: &[Fpfh], mutual: bool) -> Vec<(u32, u32)> {
-    let tt: ImmutableKdTree<f32, FPFH_BINS> = ImmutableKdTree::new_from_slice(ft);
-    let fwd: Vec<u32> = fs
-        .par_iter()
-        .map(|f| tt.nearest_one::<SquaredEuclidean>(f).item as u32)
-        .collect();
+    if fs.is_empty() || ft.is_empty() {
+        return Vec::new();
+    }
+    let (fwd, back) = nearest_features(fs, ft);
     let all: Vec<(u32, u32)> = fwd
         .iter()
         .enumerate()
@@ -186,18 +195,9 @@ pub fn feature_correspondences(fs: &[Fpfh], ft: &[Fpfh], mutual: bool) -> Vec<(u
     if !mutual {
         return all;
     }
-    // Reverse matches only for the targets that were matched (each once).
-    let ts: ImmutableKdTree<f32, FPFH_BINS> = ImmutableKdTree::new_from_slice(fs);
-    let mut targets: Vec<u32> = fwd.clone();
-    targets.sort_unstable();
-    targets.dedup();
-    let back: Vec<u32> = targets
-        .par_iter()
-        .map(|&j| ts.nearest_one::<SquaredEuclidean>(&ft[j as usize]).item as u32)
-        .collect();
     let mutual_set: Vec<(u32, u32)> = all
         .iter()
-        .filter(|&&(i, j)| targets.binary_search(&j).is_ok_and(|k| back[k] == i))
+        .filter(|&&(i, j)| back[j as usize] == i)
         .copied()
         .collect();
     if mutual_set.len() >= 30 {
@@ -205,6 +205,87 @@ pub fn feature_correspondences(fs: &[Fpfh], ft: &[Fpfh], mutual: bool) -> Vec<(u
     } else {
         all
     }
+}
+
+/// For every source feature its nearest target, and for every target its
+/// nearest source (ties: the lower index).
+fn nearest_features(fs: &[Fpfh], ft: &[Fpfh]) -> (Vec<u32>, Vec<u32>) {
+    use nalgebra::DMatrix;
+    const ROWS: usize = 256;
+    const COLS: usize = 2048;
+    let norm = |f: &Fpfh| f.iter().map(|x| x * x).sum::<f32>();
+    // Augmented so the product is the squared distance itself:
+    // [s, |s|^2, 1] . [-2t, 1, |t|^2].
+    const D: usize = FPFH_BINS + 2;
+    let tm = DMatrix::<f32>::from_fn(D, ft.len(), |r, c| match r {
+        r if r < FPFH_BINS => -2.0 * ft[c][r],
+        r if r == FPFH_BINS => 1.0,
+        _ => norm(&ft[c]),
+    });
+    type Block = (Vec<u32>, Vec<(f32, u32)>);
+    let blocks: Vec<Block> = fs
+        .par_chunks(ROWS)
+        .enumerate()
+        .map(|(b, chunk)| {
+            let sm = DMatrix::<f32>::from_fn(chunk.len(), D, |r, c| match c {
+                c if c < FPFH_BINS => chunk[r][c],
+                c if c == FPFH_BINS => norm(&chunk[r]),
+                _ => 1.0,
+            });
+            let nr = chunk.len();
+            let mut rmin = vec![f32::INFINITY; nr];
+            let mut rarg = vec![0u32; nr];
+            let mut cols = vec![(f32::INFINITY, 0u32); ft.len()];
+            let mut c0 = 0;
+            while c0 < ft.len() {
+                let nc = COLS.min(ft.len() - c0);
+                let dot = &sm * tm.columns(c0, nc);
+                for (c, col) in dot.as_slice().chunks_exact(nr).enumerate() {
+                    let j = c0 + c;
+                    // Row minima, branch-free (vectorises).
+                    for ((m, a), &d) in rmin.iter_mut().zip(rarg.iter_mut()).zip(col) {
+                        let better = d < *m;
+                        *m = if better { d } else { *m };
+                        *a = if better { j as u32 } else { *a };
+                    }
+                    // Column minimum: lane-wise minimum first, the index
+                    // only when it improves (rare).
+                    let mut lanes = [f32::INFINITY; 8];
+                    let mut it = col.chunks_exact(8);
+                    for ch in &mut it {
+                        for (l, &d) in lanes.iter_mut().zip(ch) {
+                            *l = if d < *l { d } else { *l };
+                        }
+                    }
+                    let mut m = lanes
+                        .iter()
+                        .fold(f32::INFINITY, |a, &b| if b < a { b } else { a });
+                    for &d in it.remainder() {
+                        m = if d < m { d } else { m };
+                    }
+                    let cb = &mut cols[j];
+                    if m < cb.0 {
+                        if let Some(r) = col.iter().position(|&d| d == m) {
+                            *cb = (m, (b * ROWS + r) as u32);
+                        }
+                    }
+                }
+                c0 += nc;
+            }
+            (rarg, cols)
+        })
+        .collect();
+    let mut fwd: Vec<u32> = Vec::with_capacity(fs.len());
+    let mut cols = vec![(f32::INFINITY, 0u32); ft.len()];
+    for (rows, bc) in &blocks {
+        fwd.extend(rows);
+        for (acc, c) in cols.iter_mut().zip(bc) {
+            if c.0 < acc.0 {
+                *acc = *c;
+            }
+        }
+    }
+    (fwd, cols.into_iter().map(|c| c.1).collect())
 }
 
 /// RANSAC over feature correspondences. Hypotheses are drawn in batches,
@@ -370,4 +451,53 @@ pub fn ransac(
         fitness: fit as f64 / src.len() as f64,
         candidates,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn feature_matching_is_the_exact_nearest_neighbour() {
+        let mut r = Rng::new(3);
+        // Sizes that leave partial row and column blocks.
+        let feat = |r: &mut Rng| {
+            let mut f = [0f32; FPFH_BINS];
+            for x in f.iter_mut() {
+                *x = r.range(0.0, 60.0) as f32;
+            }
+            f
+        };
+        let fs: Vec<Fpfh> = (0..700).map(|_| feat(&mut r)).collect();
+        let mut ft: Vec<Fpfh> = (0..2300).map(|_| feat(&mut r)).collect();
+        // Some exact matches, so the mutual filter has work to do.
+        for i in 0..100 {
+            ft[i * 7] = fs[i * 3];
+        }
+        let brute = |q: &Fpfh, set: &[Fpfh]| {
+            let d = |a: &Fpfh, b: &Fpfh| -> f64 {
+                a.iter()
+                    .zip(b)
+                    .map(|(x, y)| (*x as f64 - *y as f64).powi(2))
+                    .sum()
+            };
+            (0..set.len())
+                .min_by(|&a, &b| d(q, &set[a]).total_cmp(&d(q, &set[b])))
+                .unwrap_or(0) as u32
+        };
+        let (fwd, back) = nearest_features(&fs, &ft);
+        for (i, q) in fs.iter().enumerate() {
+            assert_eq!(fwd[i], brute(q, &ft), "source {i}");
+        }
+        for (j, q) in ft.iter().enumerate() {
+            assert_eq!(back[j], brute(q, &fs), "target {j}");
+        }
+        let m = feature_correspondences(&fs, &ft, true);
+        assert!(m.len() >= 100);
+        for i in 0..100u32 {
+            assert!(m.contains(&(i * 3, i * 7)));
+        }
+        assert!(m.iter().all(|&(i, j)| back[j as usize] == i));
+        assert!(feature_correspondences(&[], &ft, true).is_empty());
+    }
 }

@@ -490,6 +490,7 @@ pub fn generate(p: &SynthParams, progress: &Progress) -> Result<SynthCase> {
             path: "scan.ply".into(),
             units: Units::Mm,
             t_scan_from_view: identity_rows(),
+            viewpoint_mm: None,
         }],
         tolerances: spec.clone(),
         params: Params::default(),
@@ -596,6 +597,7 @@ fn scan(
             rot,
         );
         let t = err * t_robot_from_part;
+        cloud.viewpoints.push((view as u32, t * cam));
         for (q, fl) in rows.into_iter().flatten() {
             if fl {
                 flash_idx.push(cloud.points.len());
