@@ -58,7 +58,12 @@ pub struct RigidParams {
     pub max_correspondence_mm: f64,
     /// A second local pass at this tighter limit, mm (0: none).
     pub fine_correspondence_mm: f64,
-    /// Tukey kernel scale, mm (0: no kernel): flash beyond it gets no weight.
+    /// Tukey kernel scale, mm (0: no kernel): residuals beyond it get no
+    /// weight. Wide enough that the deformation a 3 % tolerance allows (2-3
+    /// mm at the ends of a 150 mm part) keeps most of its weight: at 4 mm the
+    /// GICP pose of generated covers was 0.02-0.6 mm worse than at 8 mm (seeds
+    /// 41-44). Flash fin tops are removed by the normal check, tall fin tips
+    /// by the correspondence limit.
     pub tukey_mm: f64,
     /// Share of correspondences kept (trimmed ICP), in (0, 1].
     pub trim_fraction: f64,
@@ -88,7 +93,7 @@ impl Default for RigidParams {
             max_iterations: 50,
             max_correspondence_mm: 6.0,
             fine_correspondence_mm: 0.0,
-            tukey_mm: 4.0,
+            tukey_mm: 8.0,
             trim_fraction: 1.0,
             max_normal_angle_deg: 45.0,
             global_voxel_mm: 3.0,
