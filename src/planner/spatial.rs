@@ -59,7 +59,11 @@ impl KdTree {
             })
             .collect();
         let mut order: Vec<u32> = (0..points.len() as u32).collect();
-        let mut nodes = Vec::with_capacity(2 * points.len() / LEAF + 2);
+        // The tree's shape depends only on the point count (median splits):
+        // lay out the nodes first, then choose the splits, subtrees in
+        // parallel.
+        let mut nodes: Vec<Node> = Vec::with_capacity(2 * points.len() / LEAF + 2);
+        let mut ranges: Vec<(usize, usize)> = Vec::with_capacity(nodes.capacity());
         if !points.is_empty() {
             nodes.push(Node {
                 axis: 3,
@@ -67,9 +71,10 @@ impl KdTree {
                 a: 0,
                 b: 0,
             });
-            // (node, start, end) to build.
-            let mut stack = vec![(0usize, 0usize, points.len())];
-            while let Some((ni, s, e)) = stack.pop() {
+            ranges.push((0, points.len()));
+            let mut stack = vec![0usize];
+            while let Some(ni) = stack.pop() {
+                let (s, e) = ranges[ni];
                 if e - s <= LEAF {
                     nodes[ni] = Node {
                         axis: 3,
@@ -79,43 +84,31 @@ impl KdTree {
                     };
                     continue;
                 }
-                let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
-                for &i in &order[s..e] {
-                    let c = rel[i as usize];
-                    for k in 0..3 {
-                        lo[k] = lo[k].min(c[k]);
-                        hi[k] = hi[k].max(c[k]);
-                    }
-                }
-                let axis = (0..3)
-                    .max_by(|&x, &y| (hi[x] - lo[x]).total_cmp(&(hi[y] - lo[y])))
-                    .unwrap_or(0);
                 let mid = (s + e) / 2;
-                order[s..e].select_nth_unstable_by(mid - s, |&x, &y| {
-                    rel[x as usize][axis].total_cmp(&rel[y as usize][axis])
-                });
-                let split = rel[order[mid] as usize][axis];
                 let left = nodes.len();
-                nodes.push(Node {
-                    axis: 3,
-                    split: 0.0,
-                    a: 0,
-                    b: 0,
-                });
-                nodes.push(Node {
-                    axis: 3,
-                    split: 0.0,
-                    a: 0,
-                    b: 0,
-                });
+                for r in [(s, mid), (mid, e)] {
+                    nodes.push(Node {
+                        axis: 3,
+                        split: 0.0,
+                        a: 0,
+                        b: 0,
+                    });
+                    ranges.push(r);
+                }
                 nodes[ni] = Node {
-                    axis: axis as u8,
-                    split,
+                    axis: 0,
+                    split: 0.0,
                     a: left as u32,
                     b: 0,
                 };
-                stack.push((left, s, mid));
-                stack.push((left + 1, mid, e));
+                stack.push(left);
+                stack.push(left + 1);
+            }
+            let mut splits = Vec::new();
+            choose_splits(&nodes, 0, &mut order, &rel, &mut splits);
+            for (ni, axis, split) in splits {
+                nodes[ni].axis = axis;
+                nodes[ni].split = split;
             }
         }
         let coords = order.iter().map(|&i| rel[i as usize]).collect();
@@ -285,6 +278,50 @@ impl KdTree {
             .collect();
         out.sort_by(|a, b| a.dist.total_cmp(&b.dist).then(a.index.cmp(&b.index)));
         out
+    }
+}
+
+/// Splits of the inner nodes under `ni`, whose points are `order`: the widest axis of the points' box, at the
+/// median. Subtrees of over 16k points are split in parallel.
+fn choose_splits(
+    nodes: &[Node],
+    ni: usize,
+    order: &mut [u32],
+    rel: &[[f32; 3]],
+    out: &mut Vec<(usize, u8, f32)>,
+) {
+    let n = nodes[ni];
+    if n.axis == 3 {
+        return;
+    }
+    let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
+    for &i in order.iter() {
+        let c = rel[i as usize];
+        for k in 0..3 {
+            lo[k] = lo[k].min(c[k]);
+            hi[k] = hi[k].max(c[k]);
+        }
+    }
+    let axis = (0..3)
+        .max_by(|&x, &y| (hi[x] - lo[x]).total_cmp(&(hi[y] - lo[y])))
+        .unwrap_or(0);
+    let half = order.len() / 2;
+    order.select_nth_unstable_by(half, |&x, &y| {
+        rel[x as usize][axis].total_cmp(&rel[y as usize][axis])
+    });
+    out.push((ni, axis as u8, rel[order[half] as usize][axis]));
+    let (l, r) = order.split_at_mut(half);
+    let left = n.a as usize;
+    if l.len() + r.len() > 16_384 {
+        let mut right_out = Vec::new();
+        rayon::join(
+            || choose_splits(nodes, left, l, rel, out),
+            || choose_splits(nodes, left + 1, r, rel, &mut right_out),
+        );
+        out.extend(right_out);
+    } else {
+        choose_splits(nodes, left, l, rel, out);
+        choose_splits(nodes, left + 1, r, rel, out);
     }
 }
 
@@ -467,6 +504,33 @@ mod tests {
         // A bound that is too tight returns fewer, never wrong ones.
         tree.knn_slots_within(&pts[0], 20, 1e-6, &mut b);
         assert!(b.len() < 20 && b.iter().all(|x| x.0 <= 1e-6));
+    }
+
+    #[test]
+    fn large_trees_built_in_parallel_match_brute_force() {
+        let mut r = Rng::new(12);
+        let pts: Vec<Point3> = (0..50_000)
+            .map(|_| {
+                Point3::new(
+                    r.range(-100.0, 100.0),
+                    r.range(-60.0, 60.0),
+                    r.range(0.0, 30.0),
+                )
+            })
+            .collect();
+        let tree = KdTree::new(&pts);
+        for _ in 0..100 {
+            let q = Point3::new(
+                r.range(-110.0, 110.0),
+                r.range(-70.0, 70.0),
+                r.range(-5.0, 35.0),
+            );
+            let b = brute(&pts, &q);
+            let k = tree.knn(&q, 20);
+            for (a, e) in k.iter().zip(&b) {
+                assert!((a.dist - e.1).abs() < 1e-9);
+            }
+        }
     }
 
     #[test]

@@ -247,6 +247,7 @@ pub fn local_frames(
     let (normals, (covariances, (curvature, rim_score))): Frames = points
         .par_iter()
         .enumerate()
+        .with_min_len(1024)
         .map_init(
             || (Vec::with_capacity(k + 1), None::<(Point3, f32)>),
             |(buf, prev), (i, p)| -> Frame {
