@@ -20,7 +20,8 @@
 //!   admissible displacement set.
 //! - [`planner::synth`]: generated parts with exact ground truth.
 //! - [`planner::job`]: the `*.deburr.toml` job file.
-//! - [`cli`] drives the planner headless; `app` (feature `gui`) is the egui app.
+//! - [`cli`] drives the planner headless; `app` (feature `gui`) is the egui app
+//!   and `render` (feature `gui`) its wgpu renderers, camera and layer model.
 
 #![cfg_attr(not(test), warn(clippy::unwrap_used, clippy::expect_used))]
 
@@ -30,3 +31,5 @@ pub mod planner;
 
 #[cfg(feature = "gui")]
 pub mod app;
+#[cfg(feature = "gui")]
+pub mod render;

@@ -382,18 +382,18 @@ impl Visit for Knn {
                     continue;
                 }
                 self.best.push((d, s + k));
-            } else if d < self.best[len - 1].0 {
-                self.best[len - 1] = (d, s + k);
-            } else {
+            } else if d >= self.best[len - 1].0 {
                 continue;
             }
-            // Insertion from the back (k is small): ties keep arrival order.
+            // Insertion from the back (k is small), shifting the worse ones
+            // up one (the last drops out when full); ties keep arrival order.
             let b = &mut self.best[..];
             let mut i = b.len() - 1;
             while i > 0 && b[i - 1].0 > d {
-                b.swap(i - 1, i);
+                b[i] = b[i - 1];
                 i -= 1;
             }
+            b[i] = (d, s + k);
         }
     }
 }

@@ -1,0 +1,288 @@
+//! The layer model: what each pipeline stage can show, independent of how it
+//! is drawn. A stage fills [`Layer`]s (geometry + colour modes + legend);
+//! the renderer draws any layer, so later stages add layers without touching
+//! it. Geometry is f32, converted from the planner's f64 in `app::scene`.
+
+use super::colormap::Colormap;
+use std::sync::Arc;
+
+/// What a layer draws.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Geometry {
+    /// Round splats.
+    Points { positions: Vec<[f32; 3]> },
+    /// Triangles (expanded: three vertices each) with vertex normals.
+    Mesh {
+        positions: Vec<[f32; 3]>,
+        normals: Vec<[f32; 3]>,
+    },
+    /// Segments with a width in pixels (polylines, arrows, axes).
+    Lines {
+        segments: Vec<[[f32; 3]; 2]>,
+        width_px: f32,
+    },
+}
+
+impl Geometry {
+    /// Number of colourable elements (points, vertices, segments).
+    pub fn len(&self) -> usize {
+        match self {
+            Geometry::Points { positions } | Geometry::Mesh { positions, .. } => positions.len(),
+            Geometry::Lines { segments, .. } => segments.len(),
+        }
+    }
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// Positions to pick from or to frame (segment end points for lines).
+    pub fn positions(&self) -> Vec<[f32; 3]> {
+        match self {
+            Geometry::Points { positions } | Geometry::Mesh { positions, .. } => positions.clone(),
+            Geometry::Lines { segments, .. } => segments.iter().flatten().copied().collect(),
+        }
+    }
+}
+
+/// Where a colour comes from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Colours {
+    /// One colour (8-bit sRGB).
+    Uniform([u8; 3]),
+    /// One colour per element (RGB of a scan, categories).
+    PerElement(Vec<[u8; 3]>),
+    /// A value per element through a colour map; NaN = no value (grey).
+    Scalar {
+        values: Vec<f32>,
+        range: [f32; 2],
+        map: Colormap,
+    },
+}
+
+/// What a legend shows for a colour mode.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Legend {
+    None,
+    /// A colour bar from `range[0]` to `range[1]` in `unit`.
+    Bar {
+        map: Colormap,
+        range: [f32; 2],
+        unit: String,
+    },
+    /// Swatches with labels.
+    Categories(Vec<([u8; 3], String)>),
+}
+
+/// One way to colour a layer, e.g. "height" or "distance to CAD".
+#[derive(Debug, Clone, PartialEq)]
+pub struct ColourMode {
+    pub name: String,
+    pub colours: Colours,
+    pub legend: Legend,
+    /// The value the hover read-out shows per element, with its unit.
+    pub readout: Option<(Arc<Vec<f32>>, String)>,
+}
+
+impl ColourMode {
+    pub fn uniform(name: &str, rgb: [u8; 3]) -> Self {
+        ColourMode {
+            name: name.into(),
+            colours: Colours::Uniform(rgb),
+            legend: Legend::None,
+            readout: None,
+        }
+    }
+
+    /// A scalar mode; the range is the 2nd..98th percentile of the finite
+    /// values (robust to a few outliers), or `range` when given.
+    pub fn scalar(
+        name: &str,
+        values: Vec<f32>,
+        unit: &str,
+        map: Colormap,
+        range: Option<[f32; 2]>,
+    ) -> Self {
+        let range = range.unwrap_or_else(|| robust_range(&values));
+        let shared = Arc::new(values.clone());
+        ColourMode {
+            name: name.into(),
+            colours: Colours::Scalar { values, range, map },
+            legend: Legend::Bar {
+                map,
+                range,
+                unit: unit.into(),
+            },
+            readout: Some((shared, unit.into())),
+        }
+    }
+
+    /// Per-element categories (e.g. view index) with a palette and labels.
+    pub fn categories(name: &str, index: &[u32], labels: &[String]) -> Self {
+        let colours = index
+            .iter()
+            .map(|&i| super::colormap::categorical(i as usize))
+            .collect();
+        let legend = labels
+            .iter()
+            .enumerate()
+            .map(|(i, l)| (super::colormap::categorical(i), l.clone()))
+            .collect();
+        ColourMode {
+            name: name.into(),
+            colours: Colours::PerElement(colours),
+            legend: Legend::Categories(legend),
+            readout: Some((
+                Arc::new(index.iter().map(|&i| i as f32).collect()),
+                String::new(),
+            )),
+        }
+    }
+
+    /// The sRGB colour of element `i` as drawn (CPU mirror of the shaders).
+    pub fn colour_of(&self, i: usize) -> [u8; 3] {
+        match &self.colours {
+            Colours::Uniform(c) => *c,
+            Colours::PerElement(v) => v.get(i).copied().unwrap_or([0, 0, 0]),
+            Colours::Scalar { values, range, map } => match values.get(i) {
+                Some(v) if v.is_finite() => {
+                    let span = range[1] - range[0];
+                    let t = if span.abs() > 1e-30 {
+                        (v - range[0]) / span
+                    } else {
+                        0.5
+                    };
+                    map.eval_u8(t)
+                }
+                _ => [140, 140, 140],
+            },
+        }
+    }
+}
+
+/// 2nd and 98th percentile of the finite values ([0, 1] when there are none).
+pub fn robust_range(values: &[f32]) -> [f32; 2] {
+    let mut v: Vec<f32> = values.iter().copied().filter(|x| x.is_finite()).collect();
+    if v.is_empty() {
+        return [0.0, 1.0];
+    }
+    v.sort_by(f32::total_cmp);
+    let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
+    let (lo, hi) = (at(0.02), at(0.98));
+    if hi > lo {
+        [lo, hi]
+    } else {
+        [lo - 0.5, lo + 0.5]
+    }
+}
+
+/// A drawable layer.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Layer {
+    /// Stable key (e.g. "scan", "cad.placed"): GPU buffers are cached by it.
+    pub key: String,
+    pub name: String,
+    pub geometry: Arc<Geometry>,
+    pub modes: Vec<ColourMode>,
+    pub active_mode: usize,
+    pub visible: bool,
+    /// 0..1; below 1 a mesh is drawn translucent (after the opaque layers).
+    pub opacity: f32,
+    pub wireframe: bool,
+    /// Placement in the world (row-major would be the planner's; this is
+    /// glam's column-major).
+    pub model: glam::Mat4,
+    /// Whether clicks pick from this layer.
+    pub pickable: bool,
+    /// Bumped whenever geometry or colours change (GPU re-upload).
+    pub version: u64,
+}
+
+impl Layer {
+    pub fn new(key: &str, name: &str, geometry: Geometry, modes: Vec<ColourMode>) -> Self {
+        Layer {
+            key: key.into(),
+            name: name.into(),
+            geometry: Arc::new(geometry),
+            modes,
+            active_mode: 0,
+            visible: true,
+            opacity: 1.0,
+            wireframe: false,
+            model: glam::Mat4::IDENTITY,
+            pickable: false,
+            version: 0,
+        }
+    }
+    pub fn mode(&self) -> Option<&ColourMode> {
+        self.modes.get(self.active_mode)
+    }
+    /// World-space bounding sphere (centre, radius) of the placed geometry.
+    pub fn bounds(&self) -> Option<(glam::Vec3, f32)> {
+        let pts = self.geometry.positions();
+        if pts.is_empty() {
+            return None;
+        }
+        let mut lo = glam::Vec3::splat(f32::INFINITY);
+        let mut hi = glam::Vec3::splat(f32::NEG_INFINITY);
+        for p in &pts {
+            let w = self.model.transform_point3(glam::Vec3::from(*p));
+            lo = lo.min(w);
+            hi = hi.max(w);
+        }
+        Some(((lo + hi) * 0.5, (hi - lo).length() * 0.5))
+    }
+}
+
+/// The union of the visible layers' bounds.
+pub fn scene_bounds(layers: &[Layer]) -> Option<(glam::Vec3, f32)> {
+    let mut lo = glam::Vec3::splat(f32::INFINITY);
+    let mut hi = glam::Vec3::splat(f32::NEG_INFINITY);
+    let mut any = false;
+    for l in layers.iter().filter(|l| l.visible) {
+        if let Some((c, r)) = l.bounds() {
+            lo = lo.min(c - glam::Vec3::splat(r));
+            hi = hi.max(c + glam::Vec3::splat(r));
+            any = true;
+        }
+    }
+    any.then(|| ((lo + hi) * 0.5, (hi - lo).length() * 0.5 / 3f32.sqrt()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scalar_modes_have_a_legend_with_range_and_unit() {
+        let v: Vec<f32> = (0..1000)
+            .map(|i| i as f32 * 0.01)
+            .chain([f32::NAN, 1e6])
+            .collect();
+        let m = ColourMode::scalar("height", v, "mm", Colormap::Viridis, None);
+        let Legend::Bar { range, unit, .. } = &m.legend else {
+            panic!("no bar");
+        };
+        assert_eq!(unit, "mm");
+        // The outlier does not stretch the range.
+        assert!(
+            range[0] < 0.3 && range[1] > 9.5 && range[1] < 10.1,
+            "{range:?}"
+        );
+        assert_eq!(m.colour_of(1000), [140, 140, 140], "NaN is grey");
+        assert_eq!(m.colour_of(0), Colormap::Viridis.eval_u8(0.0));
+    }
+
+    #[test]
+    fn bounds_follow_the_placement() {
+        let mut l = Layer::new(
+            "p",
+            "p",
+            Geometry::Points {
+                positions: vec![[0.0, 0.0, 0.0], [2.0, 0.0, 0.0]],
+            },
+            vec![ColourMode::uniform("grey", [128, 128, 128])],
+        );
+        l.model = glam::Mat4::from_translation(glam::Vec3::new(10.0, 0.0, 0.0));
+        let (c, r) = l.bounds().unwrap();
+        assert!((c - glam::Vec3::new(11.0, 0.0, 0.0)).length() < 1e-6 && (r - 1.0).abs() < 1e-6);
+    }
+}

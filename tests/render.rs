@@ -1,0 +1,209 @@
+//! Headless wgpu rendering (software adapters such as lavapipe work): the
+//! pixels at the projected positions of known points carry the colours the
+//! layers give them, depth testing hides what is behind, and the GPU colour
+//! maps agree with their CPU mirror. A blank or wrong frame fails.
+//!
+//! Needs a Vulkan/GL driver: on Debian `apt install mesa-vulkan-drivers
+//! libvulkan1` (the CI script does). `DEBURR_SKIP_GPU_TESTS=1` skips them
+//! where no driver can be installed.
+#![cfg(feature = "gui")]
+
+use deburr::render::camera::Camera;
+use deburr::render::colormap::Colormap;
+use deburr::render::gpu::{self, Draw, FrameUniform, SceneRenderer, BACKGROUND};
+use deburr::render::layers::{ColourMode, Geometry, Layer};
+use glam::{Vec2, Vec3};
+
+fn device() -> Option<(eframe::wgpu::Device, eframe::wgpu::Queue)> {
+    match gpu::headless_device() {
+        Ok((d, q, name)) => {
+            eprintln!("adapter: {name}");
+            Some((d, q))
+        }
+        Err(e) if std::env::var("DEBURR_SKIP_GPU_TESTS").is_ok_and(|v| v == "1") => {
+            eprintln!("skipped: {e}");
+            None
+        }
+        Err(e) => panic!("{e} (set DEBURR_SKIP_GPU_TESTS=1 to skip the GPU tests)"),
+    }
+}
+
+const W: u32 = 320;
+const H: u32 = 240;
+
+fn render(layers: &[Layer], cam: &Camera, point_px: f32) -> Option<Vec<u8>> {
+    let (device, queue) = device()?;
+    let mut r = SceneRenderer::new(&device, None);
+    r.sync(&device, layers);
+    let frame = FrameUniform::new(cam, [W, H], point_px);
+    let draws: Vec<Draw> = layers.iter().filter(|l| l.visible).map(Draw::of).collect();
+    let mut enc = device.create_command_encoder(&Default::default());
+    r.render(&device, &queue, &mut enc, [W, H], &frame, &draws);
+    queue.submit([enc.finish()]);
+    Some(gpu::read_back(&device, &queue, r.color_texture().unwrap()).unwrap())
+}
+
+fn px(img: &[u8], p: Vec2) -> [u8; 3] {
+    let (x, y) = (p.x.floor() as usize, p.y.floor() as usize);
+    let i = (y * W as usize + x) * 4;
+    [img[i], img[i + 1], img[i + 2]]
+}
+
+fn close(a: [u8; 3], b: [u8; 3], tol: i32) -> bool {
+    a.iter()
+        .zip(&b)
+        .all(|(x, y)| (*x as i32 - *y as i32).abs() <= tol)
+}
+
+fn camera() -> Camera {
+    let mut cam = Camera::default();
+    cam.fit(Vec3::new(700.0, -100.0, 100.0), 60.0);
+    cam
+}
+
+#[test]
+fn points_mesh_and_lines_land_where_they_project_with_their_colours() {
+    let cam = camera();
+    let size = Vec2::new(W as f32, H as f32);
+    let c = Vec3::new(700.0, -100.0, 100.0);
+    let pts: Vec<Vec3> = (0..5)
+        .map(|i| c + Vec3::new(-40.0 + 20.0 * i as f32, 0.0, 30.0))
+        .collect();
+    let rgb: Vec<[u8; 3]> = vec![
+        [250, 20, 20],
+        [20, 250, 20],
+        [20, 20, 250],
+        [250, 250, 20],
+        [250, 20, 250],
+    ];
+    let mut scan = Layer::new(
+        "scan",
+        "scan",
+        Geometry::Points {
+            positions: pts.iter().map(|p| p.to_array()).collect(),
+        },
+        vec![ColourMode {
+            name: "rgb".into(),
+            colours: deburr::render::layers::Colours::PerElement(rgb.clone()),
+            legend: deburr::render::layers::Legend::None,
+            readout: None,
+        }],
+    );
+    scan.version = 1;
+    // A big quad at the centre's height, facing up, in uniform orange.
+    let q = 50.0;
+    let corners = [
+        c + Vec3::new(-q, -q, 0.0),
+        c + Vec3::new(q, -q, 0.0),
+        c + Vec3::new(q, q, 0.0),
+        c + Vec3::new(-q, q, 0.0),
+    ];
+    let tri = [0, 1, 2, 0, 2, 3];
+    let quad = Layer::new(
+        "quad",
+        "quad",
+        Geometry::Mesh {
+            positions: tri.iter().map(|&i| corners[i].to_array()).collect(),
+            normals: vec![[0.0, 0.0, 1.0]; 6],
+        },
+        vec![ColourMode::uniform("orange", [230, 140, 30])],
+    );
+    // A point under the quad (hidden) and a thick line above it.
+    let hidden = c + Vec3::new(10.0, 10.0, -20.0);
+    let under = Layer::new(
+        "under",
+        "under",
+        Geometry::Points {
+            positions: vec![hidden.to_array()],
+        },
+        vec![ColourMode::uniform("white", [255, 255, 255])],
+    );
+    let la = c + Vec3::new(-30.0, 25.0, 15.0);
+    let lb = c + Vec3::new(30.0, 25.0, 15.0);
+    let line = Layer::new(
+        "line",
+        "line",
+        Geometry::Lines {
+            segments: vec![[la.to_array(), lb.to_array()]],
+            width_px: 6.0,
+        },
+        vec![ColourMode::uniform("cyan", [20, 220, 230])],
+    );
+    let Some(img) = render(&[quad, under, scan, line], &cam, 9.0) else {
+        return;
+    };
+    for (p, want) in pts.iter().zip(&rgb) {
+        let (s, _) = cam.project(*p, size).unwrap();
+        let got = px(&img, s);
+        assert!(close(got, *want, 2), "point at {s}: {got:?} vs {want:?}");
+    }
+    // The quad is lit by a headlight: its colour scaled by 0.3 + 0.7 |n.l|.
+    let (s, _) = cam.project(c + Vec3::new(-25.0, -30.0, 0.0), size).unwrap();
+    let got = px(&img, s);
+    assert!(
+        got[0] > got[1] && got[1] > got[2] && got[0] > 100,
+        "quad {got:?}"
+    );
+    let (s, _) = cam.project(hidden, size).unwrap();
+    let got = px(&img, s);
+    assert!(
+        !close(got, [255, 255, 255], 40),
+        "hidden point drawn: {got:?}"
+    );
+    let (s, _) = cam.project((la + lb) * 0.5, size).unwrap();
+    assert!(
+        close(px(&img, s), [20, 220, 230], 2),
+        "line {:?}",
+        px(&img, s)
+    );
+    // A corner far from everything is background.
+    assert!(close(px(&img, Vec2::new(2.0, 2.0)), BACKGROUND, 1));
+}
+
+#[test]
+fn gpu_colour_maps_agree_with_the_cpu_mirror() {
+    let cam = {
+        let mut c = Camera::default();
+        c.fit(Vec3::ZERO, 110.0);
+        c.preset(deburr::render::camera::ViewPreset::Top);
+        c
+    };
+    let size = Vec2::new(W as f32, H as f32);
+    for map in [Colormap::Viridis, Colormap::Turbo] {
+        let n = 17;
+        let pts: Vec<[f32; 3]> = (0..n)
+            .map(|i| [-96.0 + 12.0 * i as f32, 0.0, 0.0])
+            .collect();
+        // Values 10..30 mm over the range 10..30: t = i / 16 (some between stops).
+        let values: Vec<f32> = (0..n).map(|i| 10.0 + 20.0 * i as f32 / 16.0).collect();
+        let layer = Layer::new(
+            "ramp",
+            "ramp",
+            Geometry::Points {
+                positions: pts.clone(),
+            },
+            vec![ColourMode::scalar(
+                "v",
+                values,
+                "mm",
+                map,
+                Some([10.0, 30.0]),
+            )],
+        );
+        let Some(img) = render(std::slice::from_ref(&layer), &cam, 7.0) else {
+            return;
+        };
+        for (i, p) in pts.iter().enumerate() {
+            let (s, _) = cam.project(Vec3::from(*p), size).unwrap();
+            let want = map.eval_u8(i as f32 / 16.0);
+            let got = px(&img, s);
+            assert!(
+                close(got, want, 2),
+                "{} t={}: GPU {got:?} vs CPU {want:?}",
+                map.name(),
+                i as f32 / 16.0
+            );
+            assert_eq!(layer.modes[0].colour_of(i), want);
+        }
+    }
+}
