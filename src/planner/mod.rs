@@ -1,5 +1,6 @@
 //! The headless planner. Never imports GUI crates (checked by a test).
 
+pub mod burr;
 pub mod cloud;
 pub mod error;
 pub mod io;
