@@ -17,7 +17,7 @@ struct Layer {
     // (0 uniform tint, 1 per-vertex rgba, 2 value through the map), w: map (1 viridis, 2 turbo).
     range: vec4<f32>,
     // x: 1 = wireframe overlay (meshes), y: 1 = lit (meshes), z: line width in
-    // pixels (lines), w: unused.
+    // pixels (lines), w: point size factor (points; 0 = 1).
     flags: vec4<f32>,
 };
 

@@ -25,7 +25,8 @@ fn vs(v: PointIn) -> PointOut {
     var corners = CORNERS;
     let uv = corners[v.corner % 6u];
     let clip = frame.view_proj * layer.model * vec4<f32>(v.position, 1.0);
-    let half_px = 0.5 * frame.viewport.z;
+    // The frame's point size, times the layer's factor (flags.w, 0 = 1).
+    let half_px = 0.5 * frame.viewport.z * select(1.0, layer.flags.w, layer.flags.w > 0.0);
     let ndc_offset = uv * half_px * 2.0 / frame.viewport.xy;
     out.clip = vec4<f32>(clip.xy + ndc_offset * clip.w, clip.z, clip.w);
     out.colour = layer_colour(v.rgba, v.value);

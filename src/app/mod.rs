@@ -1,94 +1,384 @@
-//! The desktop app. For now a window that loads the job in the background and
-//! shows what it loaded; the 3D viewer issue replaces the central panel.
+//! The desktop app: a 3D viewport over the layer model, a side panel with
+//! the layers, their colour modes and legends, the camera, and the
+//! burr-plane picks. The job is loaded and run up to the rigid registration
+//! in a background thread; each stage's result adds layers as it arrives.
 
+pub mod scene;
+pub mod viewport;
+
+use crate::planner::burr::plane::{fit_burr_plane, BurrPlaneFit, PlaneFitParams};
 use crate::planner::job::Job;
-use crate::planner::pipeline::{run_inputs, Inputs, Progress};
+use crate::planner::math::Point3;
+use crate::planner::pipeline::{Inputs, Pipeline, Progress, Stage, StageStatus};
+use crate::planner::spatial::KdTree;
+use crate::render::layers::{Layer, Legend};
 use eframe::egui;
 use std::path::PathBuf;
-use std::sync::{Arc, Mutex};
+use std::sync::mpsc::{channel, Receiver};
+use std::sync::Arc;
+use viewport::Viewport;
 
-enum Load {
-    Running(String),
-    Done(Box<Inputs>),
+/// What the background job reports.
+enum Msg {
+    Progress(String),
+    Inputs(Arc<Inputs>),
+    Rigid {
+        t_robot_from_part: crate::planner::math::Iso3,
+        fitness: f64,
+        rmse_mm: f64,
+        deviation: Vec<f32>,
+    },
+    Status(Vec<(Stage, StageStatus)>),
     Failed(String),
 }
 
 pub struct DeburrApp {
     job_path: PathBuf,
-    state: Arc<Mutex<Load>>,
+    rx: Receiver<Msg>,
+    status: String,
+    stages: Vec<(Stage, StageStatus)>,
+    inputs: Option<Arc<Inputs>>,
+    scan_tree: Option<Arc<KdTree>>,
+    pub layers: Vec<Layer>,
+    pub viewport: Viewport,
+    pub picks: Vec<Point3>,
+    plane: Option<Result<BurrPlaneFit, String>>,
+    registration: Option<(f64, f64)>,
+    error: Option<String>,
 }
 
 impl DeburrApp {
-    fn new(cc: &eframe::CreationContext<'_>, job_path: PathBuf) -> Self {
-        let state = Arc::new(Mutex::new(Load::Running("starting".into())));
-        let (st, ctx, path) = (state.clone(), cc.egui_ctx.clone(), job_path.clone());
+    pub fn new(cc: &eframe::CreationContext<'_>, job_path: PathBuf) -> Self {
+        if let Some(rs) = cc.wgpu_render_state.as_ref() {
+            let r = crate::render::gpu::SceneRenderer::new(&rs.device, Some(rs.target_format));
+            rs.renderer.write().callback_resources.insert(r);
+        }
+        let (tx, rx) = channel();
+        let (ctx, path) = (cc.egui_ctx.clone(), job_path.clone());
         std::thread::spawn(move || {
-            let st2 = st.clone();
-            let ctx2 = ctx.clone();
+            let send = |m: Msg| {
+                let _ = tx.send(m);
+                ctx.request_repaint();
+            };
+            let t2 = tx.clone();
+            let c2 = ctx.clone();
             let progress = Progress::with_sink(move |stage, f, msg| {
-                if let Ok(mut s) = st2.lock() {
-                    *s = Load::Running(format!("{stage}: {msg} ({:.0} %)", f * 100.0));
-                }
-                ctx2.request_repaint();
+                let _ = t2.send(Msg::Progress(format!(
+                    "{stage}: {msg} ({:.0} %)",
+                    f * 100.0
+                )));
+                c2.request_repaint();
             });
-            let res = Job::load(&path).and_then(|job| run_inputs(&job, &progress));
-            if let Ok(mut s) = st.lock() {
-                *s = match res {
-                    Ok(i) => Load::Done(Box::new(i)),
-                    Err(e) => Load::Failed(e.to_string()),
-                };
+            let job = match Job::load(&path) {
+                Ok(j) => j,
+                Err(e) => return send(Msg::Failed(e.to_string())),
+            };
+            let mut pipe = Pipeline::default();
+            let st = pipe.run(&job, Stage::Inputs, &progress);
+            let Some((_, inputs)) = pipe.inputs.clone() else {
+                return send(Msg::Status(st));
+            };
+            send(Msg::Inputs(inputs.clone()));
+            let st = pipe.run(&job, Stage::Rigid, &progress);
+            if let Some((_, rigid)) = pipe.rigid.clone() {
+                let _ = tx.send(Msg::Progress("deviation map".into()));
+                let dev = scene::deviation_to_cad(&inputs, &rigid.t_robot_from_part, 10.0);
+                let (fitness, rmse_mm) = rigid
+                    .result()
+                    .map_or((0.0, 0.0), |r| (r.fitness, r.inlier_rmse_mm));
+                send(Msg::Rigid {
+                    t_robot_from_part: rigid.t_robot_from_part,
+                    fitness,
+                    rmse_mm,
+                    deviation: dev,
+                });
             }
-            ctx.request_repaint();
+            send(Msg::Status(st));
         });
-        DeburrApp { job_path, state }
+        DeburrApp {
+            job_path,
+            rx,
+            status: "loading".into(),
+            stages: Vec::new(),
+            inputs: None,
+            scan_tree: None,
+            layers: Vec::new(),
+            viewport: Viewport::default(),
+            picks: Vec::new(),
+            plane: None,
+            registration: None,
+            error: None,
+        }
+    }
+
+    fn layer_mut(&mut self, key: &str) -> Option<&mut Layer> {
+        self.layers.iter_mut().find(|l| l.key == key)
+    }
+
+    fn set_layer(&mut self, mut l: Layer) {
+        if let Some(old) = self.layers.iter_mut().find(|x| x.key == l.key) {
+            l.version = old.version + 1;
+            l.visible = old.visible;
+            *old = l;
+        } else {
+            self.layers.push(l);
+        }
+    }
+
+    fn poll(&mut self) {
+        while let Ok(m) = self.rx.try_recv() {
+            match m {
+                Msg::Progress(s) => self.status = s,
+                Msg::Inputs(i) => {
+                    self.picks = i.picks.clone();
+                    self.scan_tree = Some(Arc::new(KdTree::new(&i.scan.points)));
+                    self.set_layer(scene::scan_layer(&i));
+                    self.set_layer(scene::cad_nominal_layer(&i));
+                    self.inputs = Some(i);
+                    self.refit_plane();
+                    self.viewport.fit(&self.layers);
+                    self.status = "inputs loaded; registering".into();
+                }
+                Msg::Rigid {
+                    t_robot_from_part,
+                    fitness,
+                    rmse_mm,
+                    deviation,
+                } => {
+                    if let Some(i) = self.inputs.clone() {
+                        self.set_layer(scene::cad_placed_layer(&i, &t_robot_from_part));
+                        if let Some(scan) = self.layer_mut("scan") {
+                            scene::add_deviation_mode(scan, deviation);
+                        }
+                    }
+                    self.registration = Some((fitness, rmse_mm));
+                }
+                Msg::Status(st) => {
+                    self.status = match st
+                        .iter()
+                        .find(|s| matches!(s.1, StageStatus::Failed { .. }))
+                    {
+                        Some((stage, StageStatus::Failed { message })) => {
+                            format!("{stage:?} failed: {message}")
+                        }
+                        _ => "ready".into(),
+                    };
+                    self.stages = st;
+                }
+                Msg::Failed(e) => {
+                    self.status = "failed".into();
+                    self.error = Some(e);
+                }
+            }
+        }
+    }
+
+    /// Refits the burr plane from the picks and rebuilds its layers.
+    pub fn refit_plane(&mut self) {
+        let picks_layer = scene::picks_layer(&self.picks);
+        self.set_layer(picks_layer);
+        let Some(i) = self.inputs.clone() else {
+            return;
+        };
+        let scan = self.scan_tree.as_ref().map(|t| (&i.scan.points[..], &**t));
+        let fit = fit_burr_plane(&self.picks, scan, &PlaneFitParams::default());
+        self.layers
+            .retain(|l| l.key != "burr.plane" && l.key != "burr.normal");
+        if let Ok(f) = &fit {
+            let bb = i.scan.aabb();
+            let (c, half) = bb.map_or((Point3::origin(), 100.0), |b| {
+                (b.center(), 0.6 * b.extent().max())
+            });
+            for l in scene::plane_layers(f, c, half) {
+                self.set_layer(l);
+            }
+        }
+        self.plane = Some(fit.map_err(|e| e.to_string()));
+    }
+
+    fn side_panel(&mut self, ui: &mut egui::Ui) {
+        ui.heading("deburr");
+        ui.label(egui::RichText::new(self.job_path.display().to_string()).small());
+        ui.horizontal_wrapped(|ui| {
+            if !matches!(self.status.as_str(), "ready" | "failed") {
+                ui.spinner();
+            }
+            ui.label(&self.status);
+        });
+        if let Some(e) = &self.error {
+            ui.colored_label(egui::Color32::from_rgb(230, 90, 90), e);
+        }
+        if let Some((fit, rmse)) = self.registration {
+            ui.label(format!(
+                "Registration: fitness {:.1} %, inlier RMSE {rmse:.3} mm",
+                fit * 100.0
+            ));
+        }
+        ui.separator();
+        ui.strong("Layers");
+        let mut changed = false;
+        for l in &mut self.layers {
+            ui.horizontal(|ui| {
+                ui.checkbox(&mut l.visible, &l.name);
+            });
+            if l.visible && l.modes.len() > 1 {
+                let before = l.active_mode;
+                egui::ComboBox::from_id_salt(format!("mode {}", l.key))
+                    .selected_text(l.modes[l.active_mode].name.clone())
+                    .show_ui(ui, |ui| {
+                        for (k, m) in l.modes.iter().enumerate() {
+                            ui.selectable_value(&mut l.active_mode, k, &m.name);
+                        }
+                    });
+                changed |= before != l.active_mode;
+            }
+            if l.visible && matches!(&*l.geometry, crate::render::Geometry::Mesh { .. }) {
+                ui.horizontal(|ui| {
+                    ui.add(egui::Slider::new(&mut l.opacity, 0.05..=1.0).text("opacity"));
+                    ui.checkbox(&mut l.wireframe, "wire");
+                });
+            }
+            if l.visible {
+                if let Some(m) = l.mode() {
+                    legend(ui, &m.legend);
+                }
+            }
+        }
+        let _ = changed;
+        ui.separator();
+        ui.strong("View");
+        self.viewport.controls(ui, &self.layers);
+        ui.separator();
+        ui.strong("Burr growth plane");
+        ui.label("Ctrl+click the scan to add a pick; drag a marker to move it.");
+        let mut remove = None;
+        for (k, p) in self.picks.iter().enumerate() {
+            ui.horizontal(|ui| {
+                let res = match &self.plane {
+                    Some(Ok(f)) => format!(
+                        "  {:+.2} mm",
+                        f.pick_residuals_mm.get(k).copied().unwrap_or(0.0)
+                    ),
+                    _ => String::new(),
+                };
+                ui.label(format!(
+                    "{}: ({:.1}, {:.1}, {:.1}){res}",
+                    k + 1,
+                    p.x,
+                    p.y,
+                    p.z
+                ));
+                if ui
+                    .small_button("delete")
+                    .on_hover_text("delete this pick")
+                    .clicked()
+                {
+                    remove = Some(k);
+                }
+            });
+        }
+        if let Some(k) = remove {
+            self.picks.remove(k);
+            self.refit_plane();
+        }
+        match &self.plane {
+            Some(Ok(f)) => {
+                let n = f.plane.normal;
+                ui.label(format!(
+                    "normal ({:.4}, {:.4}, {:.4}), RMS {:.3} mm over {} picks + {} scan points",
+                    n.x,
+                    n.y,
+                    n.z,
+                    f.rms_mm,
+                    f.pick_inliers.iter().filter(|&&b| b).count(),
+                    f.scan_points
+                ));
+            }
+            Some(Err(e)) => {
+                ui.colored_label(egui::Color32::from_rgb(240, 170, 60), e);
+            }
+            None => {}
+        }
+    }
+}
+
+/// A legend: a colour bar with its range and unit, or swatches.
+fn legend(ui: &mut egui::Ui, l: &Legend) {
+    match l {
+        Legend::None => {}
+        Legend::Bar { map, range, unit } => {
+            let (rect, _) = ui.allocate_exact_size(
+                egui::vec2(ui.available_width().min(220.0), 12.0),
+                egui::Sense::hover(),
+            );
+            let n = 48;
+            for k in 0..n {
+                let t = (k as f32 + 0.5) / n as f32;
+                let c = map.eval_u8(t);
+                let x0 = rect.left() + rect.width() * k as f32 / n as f32;
+                let x1 = rect.left() + rect.width() * (k + 1) as f32 / n as f32;
+                ui.painter().rect_filled(
+                    egui::Rect::from_x_y_ranges(x0..=x1, rect.y_range()),
+                    0.0,
+                    egui::Color32::from_rgb(c[0], c[1], c[2]),
+                );
+            }
+            ui.horizontal(|ui| {
+                ui.label(egui::RichText::new(format!("{:.2} {unit}", range[0])).small());
+                ui.label(
+                    egui::RichText::new(format!("… {:.2} {unit} ({})", range[1], map.name()))
+                        .small(),
+                );
+            });
+        }
+        Legend::Categories(c) => {
+            ui.horizontal_wrapped(|ui| {
+                for (rgb, label) in c {
+                    let (r, _) =
+                        ui.allocate_exact_size(egui::vec2(10.0, 10.0), egui::Sense::hover());
+                    ui.painter().rect_filled(
+                        r,
+                        2.0,
+                        egui::Color32::from_rgb(rgb[0], rgb[1], rgb[2]),
+                    );
+                    ui.label(egui::RichText::new(label).small());
+                }
+            });
+        }
     }
 }
 
 impl eframe::App for DeburrApp {
-    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+    fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
+        self.poll();
+        egui::Panel::left("side")
+            .default_size(330.0)
+            .show(ui, |ui| {
+                egui::ScrollArea::vertical().show(ui, |ui| self.side_panel(ui));
+            });
         egui::CentralPanel::default().show(ui, |ui| {
-            ui.heading("deburr");
-            ui.label(format!("Job: {}", self.job_path.display()));
-            ui.separator();
-            let Ok(state) = self.state.lock() else {
-                return;
-            };
-            match &*state {
-                Load::Running(msg) => {
-                    ui.horizontal(|ui| {
-                        ui.spinner();
-                        ui.label(msg);
-                    });
-                }
-                Load::Failed(msg) => {
-                    ui.colored_label(egui::Color32::from_rgb(220, 80, 80), format!("Could not load the job: {msg}"));
-                }
-                Load::Done(i) => {
-                    ui.label(format!(
-                        "CAD: {} ({} vertices, {} triangles; units {}, {})",
-                        i.cad_file.path,
-                        i.cad.vertices.len(),
-                        i.cad.triangles.len(),
-                        i.cad_file.units,
-                        i.cad_file.units_note
-                    ));
-                    for s in &i.scan_files {
-                        ui.label(format!("Scan: {} ({} points, units {})", s.path, s.count, s.units));
-                    }
-                    let n = i.burr_plane.normal;
-                    ui.label(format!(
-                        "Burr plane from {} picks: normal ({:.3}, {:.3}, {:.3}), pick RMS {:.3} mm",
-                        i.picks.len(),
-                        n.x,
-                        n.y,
-                        n.z,
-                        i.burr_plane_rms_mm
-                    ));
-                    ui.separator();
-                    ui.label("The 3D viewer comes with the viewer issue; `deburr plan` runs the planner headless.");
-                }
+            let ev = self.viewport.show(ui, frame, &self.layers);
+            if let Some(e) = ev {
+                self.handle(e);
             }
         });
+    }
+}
+
+impl DeburrApp {
+    fn handle(&mut self, e: viewport::Event) {
+        match e {
+            viewport::Event::AddPick(p) => {
+                self.picks.push(p);
+                self.refit_plane();
+            }
+            viewport::Event::MovePick(k, p) => {
+                if let Some(q) = self.picks.get_mut(k) {
+                    *q = p;
+                    self.refit_plane();
+                }
+            }
+        }
     }
 }
 

@@ -46,7 +46,7 @@ pub struct LayerUniform {
     pub tint: [f32; 4],
     /// Low, high, colour source (0 tint, 1 per element, 2 value), map.
     pub range: [f32; 4],
-    /// Wireframe, lit, line width (px), unused.
+    /// Wireframe, lit, line width (px), point size factor.
     pub flags: [f32; 4],
 }
 

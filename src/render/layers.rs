@@ -187,6 +187,8 @@ pub struct Layer {
     /// 0..1; below 1 a mesh is drawn translucent (after the opaque layers).
     pub opacity: f32,
     pub wireframe: bool,
+    /// Point layers: splat size relative to the view's point size.
+    pub point_scale: f32,
     /// Placement in the world (row-major would be the planner's; this is
     /// glam's column-major).
     pub model: glam::Mat4,
@@ -207,6 +209,7 @@ impl Layer {
             visible: true,
             opacity: 1.0,
             wireframe: false,
+            point_scale: 1.0,
             model: glam::Mat4::IDENTITY,
             pickable: false,
             version: 0,

@@ -1,0 +1,196 @@
+//! Layers from the pipeline's results: the one place planner f64 becomes
+//! render f32. Each stage adds what it can show.
+
+use crate::planner::burr::plane::BurrPlaneFit;
+use crate::planner::math::{Iso3, Point3};
+use crate::planner::mesh::TriMesh;
+use crate::planner::pipeline::Inputs;
+use crate::render::colormap::Colormap;
+use crate::render::layers::{ColourMode, Colours, Geometry, Layer, Legend};
+use rayon::prelude::*;
+
+pub fn f3(p: &Point3) -> [f32; 3] {
+    [p.x as f32, p.y as f32, p.z as f32]
+}
+
+pub fn mat4(t: &Iso3) -> glam::Mat4 {
+    let m = t.to_homogeneous();
+    glam::Mat4::from_cols_array(&std::array::from_fn(|i| m[(i % 4, i / 4)] as f32))
+}
+
+/// The scan: RGB when the file has colours, height, view index.
+pub fn scan_layer(i: &Inputs) -> Layer {
+    let s = &i.scan;
+    let positions: Vec<[f32; 3]> = s.points.iter().map(f3).collect();
+    let mut modes = Vec::new();
+    if let Some(c) = &s.colors {
+        modes.push(ColourMode {
+            name: "RGB".into(),
+            colours: Colours::PerElement(c.clone()),
+            legend: Legend::None,
+            readout: None,
+        });
+    }
+    let z: Vec<f32> = positions.iter().map(|p| p[2]).collect();
+    modes.push(ColourMode::scalar(
+        "height (Z)",
+        z,
+        "mm",
+        Colormap::Viridis,
+        None,
+    ));
+    if let Some(v) = &s.views {
+        let mut ids: Vec<u32> = v.clone();
+        ids.sort_unstable();
+        ids.dedup();
+        let dense: Vec<u32> = v
+            .iter()
+            .map(|x| ids.binary_search(x).unwrap_or(0) as u32)
+            .collect();
+        let labels: Vec<String> = ids.iter().map(|i| format!("view {i}")).collect();
+        modes.push(ColourMode::categories("view", &dense, &labels));
+    }
+    let mut l = Layer::new("scan", "Scan", Geometry::Points { positions }, modes);
+    l.pickable = true;
+    l
+}
+
+/// A mesh as expanded triangles with face normals.
+pub fn mesh_geometry(m: &TriMesh) -> Geometry {
+    let fn_ = m.face_normals();
+    let mut positions = Vec::with_capacity(m.triangles.len() * 3);
+    let mut normals = Vec::with_capacity(m.triangles.len() * 3);
+    for (t, n) in m.triangles.iter().zip(&fn_) {
+        for &v in t {
+            positions.push(f3(&m.vertices[v as usize]));
+            normals.push([n.x as f32, n.y as f32, n.z as f32]);
+        }
+    }
+    Geometry::Mesh { positions, normals }
+}
+
+pub fn cad_nominal_layer(i: &Inputs) -> Layer {
+    let mut l = Layer::new(
+        "cad.nominal",
+        "CAD, nominal (part frame)",
+        mesh_geometry(&i.cad),
+        vec![ColourMode::uniform("grey", [170, 175, 185])],
+    );
+    l.visible = false;
+    l
+}
+
+/// The CAD placed by registration, translucent over the scan.
+pub fn cad_placed_layer(i: &Inputs, t_robot_from_part: &Iso3) -> Layer {
+    let mut l = Layer::new(
+        "cad.placed",
+        "CAD, placed by registration",
+        mesh_geometry(&i.cad),
+        vec![ColourMode::uniform("blue-grey", [120, 150, 200])],
+    );
+    l.model = mat4(t_robot_from_part);
+    l.opacity = 0.45;
+    l
+}
+
+/// Signed distance of every scan point to the placed CAD (outside +), mm;
+/// NaN beyond `max_mm` (not part of the CAD's surface).
+pub fn deviation_to_cad(i: &Inputs, t_robot_from_part: &Iso3, max_mm: f64) -> Vec<f32> {
+    use parry3d_f64::query::PointQuery;
+    let Ok(mesh) = i.cad.to_parry() else {
+        return vec![f32::NAN; i.scan.len()];
+    };
+    let inv = t_robot_from_part.inverse();
+    i.scan
+        .points
+        .par_iter()
+        .map(|p| {
+            let q = inv * p;
+            let pr = mesh.project_local_point(&q, true);
+            let d = (pr.point - q).norm();
+            if d > max_mm {
+                f32::NAN
+            } else if pr.is_inside {
+                -d as f32
+            } else {
+                d as f32
+            }
+        })
+        .collect()
+}
+
+/// Adds the deviation mode to the scan layer (replacing an older one).
+pub fn add_deviation_mode(scan: &mut Layer, dev: Vec<f32>) {
+    let name = "distance to registered CAD";
+    scan.modes.retain(|m| m.name != name);
+    let r = crate::render::layers::robust_range(&dev);
+    let m = r[0].abs().max(r[1].abs()).max(0.1);
+    scan.modes.push(ColourMode::scalar(
+        name,
+        dev,
+        "mm",
+        Colormap::Turbo,
+        Some([-m, m]),
+    ));
+    scan.active_mode = scan.modes.len() - 1;
+    scan.version += 1;
+}
+
+/// Pick markers (drawn large) and the burr plane with its normal.
+pub fn picks_layer(picks: &[Point3]) -> Layer {
+    let mut l = Layer::new(
+        "picks",
+        "Burr-plane picks",
+        Geometry::Points {
+            positions: picks.iter().map(f3).collect(),
+        },
+        vec![ColourMode::uniform("yellow", [250, 215, 40])],
+    );
+    l.point_scale = 3.0;
+    l
+}
+
+/// The fitted plane as a translucent square over the scan's extent, and
+/// its normal as an arrow.
+pub fn plane_layers(fit: &BurrPlaneFit, centre: Point3, half_mm: f64) -> [Layer; 2] {
+    let pl = &fit.plane;
+    let c = pl.project(&centre);
+    let n = pl.normal.into_inner();
+    let (u, v) = crate::planner::math::plane_basis(&n);
+    let corner = |a: f64, b: f64| f3(&(c + u * a * half_mm + v * b * half_mm));
+    let q = [
+        corner(-1.0, -1.0),
+        corner(1.0, -1.0),
+        corner(1.0, 1.0),
+        corner(-1.0, 1.0),
+    ];
+    let nf = [n.x as f32, n.y as f32, n.z as f32];
+    let mut plane = Layer::new(
+        "burr.plane",
+        "Burr growth plane",
+        Geometry::Mesh {
+            positions: [0, 1, 2, 0, 2, 3].iter().map(|&i| q[i]).collect(),
+            normals: vec![nf; 6],
+        },
+        vec![ColourMode::uniform("magenta", [220, 80, 200])],
+    );
+    plane.opacity = 0.3;
+    let len = half_mm * 0.4;
+    let tip = c + n * len;
+    let (a, b) = (u * len * 0.12, n * len * 0.2);
+    let segs = vec![
+        [f3(&c), f3(&tip)],
+        [f3(&tip), f3(&(tip - b + a))],
+        [f3(&tip), f3(&(tip - b - a))],
+    ];
+    let arrow = Layer::new(
+        "burr.normal",
+        "Burr plane normal",
+        Geometry::Lines {
+            segments: segs,
+            width_px: 3.0,
+        },
+        vec![ColourMode::uniform("magenta", [240, 110, 220])],
+    );
+    [plane, arrow]
+}

@@ -1,0 +1,290 @@
+//! The 3D viewport widget: camera input (CloudCompare/MeshLab conventions),
+//! the wgpu paint callback, pick markers, the hover read-out and an axes
+//! gizmo.
+
+use crate::planner::math::Point3;
+use crate::render::camera::{Camera, ViewPreset};
+use crate::render::gpu::{Draw, FrameUniform, SceneRenderer, ViewCallback};
+use crate::render::layers::{scene_bounds, Layer};
+use crate::render::pick::pick_point;
+use eframe::egui;
+use glam::{Vec2, Vec3};
+
+/// What the viewport asks the app to do.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Event {
+    AddPick(Point3),
+    MovePick(usize, Point3),
+}
+
+pub struct Viewport {
+    pub camera: Camera,
+    /// Splat size, px.
+    pub point_px: f32,
+    /// Hover read-out: coordinates and the active layer's value.
+    pub hover: Option<String>,
+    drag_pick: Option<usize>,
+    /// Pointer position and layer state the read-out was made for.
+    last_hover: Option<(egui::Pos2, Vec<(u64, usize)>)>,
+    fitted: bool,
+    /// The last frame's size in points (for tests and picking).
+    pub size: Vec2,
+    pub rect: egui::Rect,
+}
+
+impl Default for Viewport {
+    fn default() -> Self {
+        Viewport {
+            camera: Camera::default(),
+            point_px: 3.0,
+            hover: None,
+            drag_pick: None,
+            last_hover: None,
+            fitted: false,
+            size: Vec2::new(1.0, 1.0),
+            rect: egui::Rect::NOTHING,
+        }
+    }
+}
+
+/// The scan point under a cursor position (points, relative to the view).
+pub fn pick_scan(
+    layers: &[Layer],
+    cam: &Camera,
+    size: Vec2,
+    at: Vec2,
+    radius_px: f32,
+) -> Option<(usize, Vec3)> {
+    let l = layers.iter().find(|l| l.pickable && l.visible)?;
+    let positions = match &*l.geometry {
+        crate::render::Geometry::Points { positions } => positions,
+        _ => return None,
+    };
+    pick_point(positions, &l.model, cam, size, at, radius_px).map(|p| (p.index, p.world))
+}
+
+fn to_point(v: Vec3) -> Point3 {
+    Point3::new(v.x as f64, v.y as f64, v.z as f64)
+}
+
+impl Viewport {
+    pub fn fit(&mut self, layers: &[Layer]) {
+        if let Some((c, r)) = scene_bounds(layers) {
+            self.camera.fit(c, r);
+            self.fitted = true;
+        }
+    }
+
+    pub fn controls(&mut self, ui: &mut egui::Ui, layers: &[Layer]) {
+        ui.horizontal_wrapped(|ui| {
+            if ui
+                .button("Fit")
+                .on_hover_text("frame all visible layers")
+                .clicked()
+            {
+                self.fit(layers);
+            }
+            for (label, v) in [
+                ("Top", ViewPreset::Top),
+                ("Front", ViewPreset::Front),
+                ("Side", ViewPreset::Side),
+                ("Iso", ViewPreset::Iso),
+            ] {
+                if ui.button(label).clicked() {
+                    self.camera.preset(v);
+                }
+            }
+            ui.checkbox(&mut self.camera.orthographic, "orthographic");
+        });
+        ui.add(egui::Slider::new(&mut self.point_px, 1.0..=12.0).text("point size (px)"));
+        ui.label(
+            egui::RichText::new("left-drag orbit · right/middle-drag pan · wheel zoom at cursor · double-click sets the pivot")
+                .small(),
+        );
+    }
+
+    /// Draws the view and handles its input.
+    pub fn show(
+        &mut self,
+        ui: &mut egui::Ui,
+        frame: &eframe::Frame,
+        layers: &[Layer],
+    ) -> Option<Event> {
+        let (rect, resp) =
+            ui.allocate_exact_size(ui.available_size(), egui::Sense::click_and_drag());
+        self.rect = rect;
+        let size = Vec2::new(rect.width().max(1.0), rect.height().max(1.0));
+        self.size = size;
+        if !self.fitted && !layers.is_empty() {
+            self.fit(layers);
+        }
+        let local = |p: egui::Pos2| Vec2::new(p.x - rect.left(), p.y - rect.top());
+        let mut event = None;
+        let markers: Vec<(usize, Vec2)> = layers
+            .iter()
+            .find(|l| l.key == "picks" && l.visible)
+            .map(|l| {
+                l.geometry
+                    .positions()
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(k, p)| {
+                        self.camera
+                            .project(Vec3::from(*p), size)
+                            .map(|(s, _)| (k, s))
+                    })
+                    .collect()
+            })
+            .unwrap_or_default();
+        // Input.
+        if resp.drag_started_by(egui::PointerButton::Primary) {
+            if let Some(pos) = resp.interact_pointer_pos() {
+                let at = local(pos);
+                self.drag_pick = markers
+                    .iter()
+                    .filter(|(_, s)| (*s - at).length() < 10.0)
+                    .min_by(|a, b| (a.1 - at).length().total_cmp(&(b.1 - at).length()))
+                    .map(|m| m.0);
+            }
+        }
+        if resp.dragged_by(egui::PointerButton::Primary) && self.drag_pick.is_none() {
+            let d = resp.drag_delta();
+            self.camera.orbit(Vec2::new(d.x, d.y));
+        }
+        if resp.dragged_by(egui::PointerButton::Secondary)
+            || resp.dragged_by(egui::PointerButton::Middle)
+        {
+            let d = resp.drag_delta();
+            self.camera.pan(Vec2::new(d.x, d.y), size.y);
+        }
+        if resp.drag_stopped() {
+            if let (Some(k), Some(pos)) = (self.drag_pick.take(), resp.interact_pointer_pos()) {
+                if let Some((_, w)) = pick_scan(layers, &self.camera, size, local(pos), 8.0) {
+                    event = Some(Event::MovePick(k, to_point(w)));
+                }
+            }
+        }
+        if resp.hovered() {
+            let scroll = ui.input(|i| i.smooth_scroll_delta.y);
+            if scroll != 0.0 {
+                if let Some(pos) = resp.hover_pos() {
+                    self.camera.zoom_at(scroll / 50.0, local(pos), size);
+                }
+            }
+        }
+        if resp.double_clicked() {
+            if let Some(pos) = resp.interact_pointer_pos() {
+                if let Some((_, w)) = pick_scan(layers, &self.camera, size, local(pos), 8.0) {
+                    self.camera.pivot = w;
+                }
+            }
+        } else if resp.clicked() && ui.input(|i| i.modifiers.command || i.modifiers.ctrl) {
+            if let Some(pos) = resp.interact_pointer_pos() {
+                if let Some((_, w)) = pick_scan(layers, &self.camera, size, local(pos), 8.0) {
+                    event = Some(Event::AddPick(to_point(w)));
+                }
+            }
+        }
+        // Hover read-out (only when the pointer moved).
+        let hover = resp.hover_pos();
+        let state: Vec<(u64, usize)> = layers.iter().map(|l| (l.version, l.active_mode)).collect();
+        let key = hover.map(|h| (h, state));
+        if key != self.last_hover {
+            self.last_hover = key;
+            self.hover = hover.and_then(|pos| {
+                let l = layers.iter().find(|l| l.pickable && l.visible)?;
+                let (i, w) = pick_scan(layers, &self.camera, size, local(pos), 6.0)?;
+                let mut s = format!("{}: ({:.2}, {:.2}, {:.2}) mm", l.name, w.x, w.y, w.z);
+                if let Some(m) = l.mode() {
+                    if let Some((vals, unit)) = &m.readout {
+                        if let Some(v) = vals.get(i) {
+                            s += &format!("\n{}: {v:.3} {unit}", m.name);
+                        }
+                    }
+                }
+                Some(s)
+            });
+        }
+        // Draw: GPU data first (only what changed is uploaded), then the callback.
+        let ppp = ui.ctx().pixels_per_point();
+        let px = [(size.x * ppp).round() as u32, (size.y * ppp).round() as u32];
+        if let Some(rs) = frame.wgpu_render_state() {
+            if let Some(r) = rs
+                .renderer
+                .write()
+                .callback_resources
+                .get_mut::<SceneRenderer>()
+            {
+                r.sync(&rs.device, layers);
+            }
+            let draws: Vec<Draw> = layers.iter().filter(|l| l.visible).map(Draw::of).collect();
+            let cb = ViewCallback {
+                size: px,
+                frame: FrameUniform::new(&self.camera, px, self.point_px * ppp),
+                draws,
+            };
+            ui.painter()
+                .add(eframe::egui_wgpu::Callback::new_paint_callback(rect, cb));
+        } else {
+            ui.painter().text(
+                rect.center(),
+                egui::Align2::CENTER_CENTER,
+                "no wgpu renderer: the 3D view needs eframe's wgpu backend",
+                egui::FontId::proportional(16.0),
+                egui::Color32::LIGHT_RED,
+            );
+        }
+        let painter = ui.painter_at(rect);
+        for (k, s) in &markers {
+            let p = rect.min + egui::vec2(s.x, s.y);
+            let col = if self.drag_pick == Some(*k) {
+                egui::Color32::WHITE
+            } else {
+                egui::Color32::from_rgb(250, 215, 40)
+            };
+            painter.circle_stroke(p, 7.0, egui::Stroke::new(2.0, col));
+            painter.text(
+                p + egui::vec2(9.0, -9.0),
+                egui::Align2::LEFT_BOTTOM,
+                format!("{}", k + 1),
+                egui::FontId::proportional(15.0),
+                col,
+            );
+        }
+        self.gizmo(&painter, rect);
+        if resp.hovered() {
+            if let Some(h) = &self.hover {
+                painter.text(
+                    rect.left_bottom() + egui::vec2(8.0, -8.0),
+                    egui::Align2::LEFT_BOTTOM,
+                    h,
+                    egui::FontId::monospace(13.0),
+                    egui::Color32::from_gray(230),
+                );
+            }
+        }
+        event
+    }
+
+    /// X (red), Y (green), Z (blue) in the top-right corner, turned with the view.
+    fn gizmo(&self, painter: &egui::Painter, rect: egui::Rect) {
+        let c = rect.right_top() + egui::vec2(-48.0, 48.0);
+        let view = self.camera.view();
+        for (axis, col, name) in [
+            (Vec3::X, egui::Color32::from_rgb(230, 70, 70), "X"),
+            (Vec3::Y, egui::Color32::from_rgb(80, 200, 90), "Y"),
+            (Vec3::Z, egui::Color32::from_rgb(80, 130, 240), "Z"),
+        ] {
+            let d = view.transform_vector3(axis);
+            let end = c + egui::vec2(d.x, -d.y) * 32.0;
+            painter.line_segment([c, end], egui::Stroke::new(2.5, col));
+            painter.text(
+                end,
+                egui::Align2::CENTER_CENTER,
+                name,
+                egui::FontId::proportional(13.0),
+                col,
+            );
+        }
+    }
+}
