@@ -121,6 +121,21 @@ pub enum BenchWhat {
         #[arg(long)]
         json: Option<PathBuf>,
     },
+    /// Frame time of the 3D view (points splatted, headless wgpu; software
+    /// adapters such as lavapipe work).
+    #[cfg(feature = "gui")]
+    Render {
+        /// Point counts to draw.
+        #[arg(long, value_delimiter = ',', default_value = "1000000,5000000")]
+        points: Vec<usize>,
+        /// Frame size, px.
+        #[arg(long, default_value_t = 1280)]
+        width: u32,
+        #[arg(long, default_value_t = 800)]
+        height: u32,
+        #[arg(long, default_value_t = 10)]
+        frames: usize,
+    },
 }
 
 /// The bundled demo job: `assets/demo/demo.deburr.toml` under the current
@@ -529,5 +544,12 @@ pub fn bench_cmd(what: &BenchWhat) -> Result<()> {
             }
             Ok(())
         }
+        #[cfg(feature = "gui")]
+        BenchWhat::Render {
+            points,
+            width,
+            height,
+            frames,
+        } => crate::bench::render(points, [*width, *height], *frames),
     }
 }

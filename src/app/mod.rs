@@ -249,7 +249,7 @@ impl DeburrApp {
         ui.strong("View");
         self.viewport.controls(ui, &self.layers);
         ui.separator();
-        ui.strong("Burr growth plane");
+        ui.strong("Picks for the burr growth plane");
         ui.label("Ctrl+click the scan to add a pick; drag a marker to move it.");
         let mut remove = None;
         for (k, p) in self.picks.iter().enumerate() {

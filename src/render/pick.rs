@@ -17,9 +17,10 @@ pub struct PointPick {
     pub depth: f32,
 }
 
-/// The point (of `positions`, placed by `model`) that projects within
-/// `radius_px` of `cursor` and is nearest the camera; ties by screen
-/// distance, then index.
+/// The visible point under the cursor: of the points (of `positions`,
+/// placed by `model`) that project within `radius_px` of `cursor`, those
+/// not hidden (no other point in their 2 px cell more than 1 mm plus 8 px'
+/// width in front), and of these the one nearest the cursor; ties by index.
 pub fn pick_point(
     positions: &[[f32; 3]],
     model: &Mat4,
@@ -29,25 +30,57 @@ pub fn pick_point(
     radius_px: f32,
 ) -> Option<PointPick> {
     let vp = camera.view_proj(size) * *model;
-    positions
+    let (o, dir) = camera.ray(cursor, size);
+    let cands: Vec<(PointPick, f32)> = positions
         .par_iter()
         .enumerate()
         .filter_map(|(i, p)| {
             let (s, depth) = project_with(&vp, Vec3::from(*p), size)?;
             let d = (s - cursor).length();
-            (d <= radius_px && (0.0..=1.0).contains(&depth)).then(|| PointPick {
-                index: i,
-                world: model.transform_point3(Vec3::from(*p)),
-                px: d,
-                depth,
-            })
+            if d > radius_px || !(0.0..=1.0).contains(&depth) {
+                return None;
+            }
+            let world = model.transform_point3(Vec3::from(*p));
+            Some((
+                PointPick {
+                    index: i,
+                    world,
+                    px: d,
+                    depth,
+                },
+                (world - o).dot(dir),
+            ))
         })
-        .min_by(|a, b| {
-            a.depth
-                .total_cmp(&b.depth)
-                .then(a.px.total_cmp(&b.px))
-                .then(a.index.cmp(&b.index))
+        .collect();
+    if cands.is_empty() {
+        return None;
+    }
+    // A small depth buffer over the pick disc (2 px cells): a candidate is
+    // visible when nothing in its cell is clearly in front of it.
+    let cell = |p: &PointPick| {
+        let v = camera.project(p.world, size).map_or(Vec2::ZERO, |s| s.0) - cursor;
+        ((v.x / 2.0).floor() as i32, (v.y / 2.0).floor() as i32)
+    };
+    let mut front: std::collections::HashMap<(i32, i32), f32> = std::collections::HashMap::new();
+    for c in &cands {
+        let e = front.entry(cell(&c.0)).or_insert(f32::INFINITY);
+        *e = e.min(c.1);
+    }
+    let per_px_at = |t: f32| {
+        if camera.orthographic {
+            camera.units_per_px(size.y)
+        } else {
+            camera.units_per_px(size.y) * (t.max(0.0) / camera.distance.max(1e-6))
+        }
+    };
+    cands
+        .into_iter()
+        .filter(|c| {
+            let t0 = front.get(&cell(&c.0)).copied().unwrap_or(c.1);
+            c.1 <= t0 + 1.0 + 8.0 * per_px_at(t0)
         })
+        .map(|c| c.0)
+        .min_by(|a, b| a.px.total_cmp(&b.px).then(a.index.cmp(&b.index)))
 }
 
 /// Where the ray through `cursor` first hits `mesh` (placed by

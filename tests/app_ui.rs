@@ -1,0 +1,117 @@
+//! The app in egui_kittest's headless harness with the wgpu renderer
+//! (software adapter): it loads a generated job, layers toggle from their
+//! checkboxes, and a Ctrl+click at the projected position of a known scan
+//! point adds that point as a burr-plane pick and refits the plane.
+#![cfg(feature = "gui")]
+
+use deburr::app::DeburrApp;
+use deburr::planner::pipeline::Progress;
+use deburr::planner::synth::{self, PartKind, SynthParams};
+use eframe::egui;
+use egui_kittest::kittest::Queryable;
+use egui_kittest::Harness;
+use glam::Vec3;
+
+#[test]
+fn app_toggles_layers_and_picks_a_scan_point() {
+    if deburr::render::gpu::headless_device().is_err() {
+        assert!(
+            std::env::var("DEBURR_SKIP_GPU_TESTS").is_ok_and(|v| v == "1"),
+            "no wgpu adapter: apt install mesa-vulkan-drivers libvulkan1, or set DEBURR_SKIP_GPU_TESTS=1"
+        );
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let p = SynthParams {
+        part: PartKind::Cover,
+        seed: 7,
+        scan_spacing_mm: 1.5,
+        ..Default::default()
+    };
+    let case = synth::generate(&p, &Progress::none()).unwrap();
+    synth::write_case(&case, dir.path(), "ui").unwrap();
+    let job = dir.path().join("ui.deburr.toml");
+    let mut h = Harness::builder()
+        .with_size([1100.0, 720.0])
+        .wgpu()
+        .build_eframe(|cc| DeburrApp::new(cc, job.clone()));
+    // Wait for the inputs (the scan layer) to arrive from the background job.
+    let t0 = std::time::Instant::now();
+    while !h.state().layers.iter().any(|l| l.key == "scan") {
+        assert!(t0.elapsed().as_secs() < 300, "the job did not load");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+        h.step();
+    }
+    h.run_steps(3);
+    let n_picks = h.state().picks.len();
+    assert_eq!(n_picks, case.job.burr_plane_points.len());
+
+    // Toggle the scan off and on by its checkbox.
+    let visible = |h: &Harness<DeburrApp>, key: &str| {
+        h.state()
+            .layers
+            .iter()
+            .find(|l| l.key == key)
+            .map(|l| l.visible)
+    };
+    assert_eq!(visible(&h, "scan"), Some(true));
+    h.get_by_label("Scan").click();
+    h.run_steps(2);
+    assert_eq!(visible(&h, "scan"), Some(false));
+    h.get_by_label("Scan").click();
+    h.run_steps(2);
+    assert_eq!(visible(&h, "scan"), Some(true));
+    h.get_by_label("Burr growth plane").click();
+    h.run_steps(2);
+    assert_eq!(visible(&h, "burr.plane"), Some(false));
+
+    // The highest scan point (on the dome, nothing in front of it).
+    let top = case
+        .scan
+        .points
+        .iter()
+        .max_by(|a, b| a.z.total_cmp(&b.z))
+        .copied()
+        .unwrap();
+    let (cam, rect, size) = {
+        let v = &h.state().viewport;
+        (v.camera, v.rect, v.size)
+    };
+    let (s, _) = cam
+        .project(Vec3::new(top.x as f32, top.y as f32, top.z as f32), size)
+        .expect("the top point is in view");
+    let pos = rect.min + egui::vec2(s.x, s.y);
+    let ctrl = egui::Modifiers {
+        ctrl: true,
+        command: true,
+        ..Default::default()
+    };
+    h.hover_at(pos);
+    h.step();
+    for pressed in [true, false] {
+        h.event_modifiers(
+            egui::Event::PointerButton {
+                pos,
+                button: egui::PointerButton::Primary,
+                pressed,
+                modifiers: ctrl,
+            },
+            ctrl,
+        );
+        h.step();
+    }
+    h.run_steps(2);
+    let app = h.state();
+    assert_eq!(app.picks.len(), n_picks + 1, "the click added a pick");
+    let got = app.picks[n_picks];
+    // The visible point nearest the cursor: the top point itself (f32 on
+    // the GPU side, so to 1e-3 mm).
+    assert!((got - top).norm() < 1e-3, "picked {got} for {top}");
+    assert!(
+        case.scan.points.iter().any(|q| (q - got).norm() < 1e-4),
+        "the pick is a scan point"
+    );
+    // The picks layer shows it.
+    let picks = app.layers.iter().find(|l| l.key == "picks").unwrap();
+    assert_eq!(picks.geometry.len(), n_picks + 1);
+}
