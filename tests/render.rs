@@ -207,3 +207,50 @@ fn gpu_colour_maps_agree_with_the_cpu_mirror() {
         }
     }
 }
+
+#[test]
+fn grid_cells_in_a_plane_take_their_values_colours() {
+    use deburr::render::layers::{grid_cells, Colours, Legend};
+    let mut cam = Camera::default();
+    cam.fit(Vec3::new(0.0, 0.0, 10.0), 20.0);
+    cam.preset(deburr::render::camera::ViewPreset::Top);
+    let size = Vec2::new(W as f32, H as f32);
+    let cells = [(-3, -1), (0, 0), (2, 1)];
+    let cell = 4.0;
+    let geo = grid_cells(Vec3::new(0.0, 0.0, 10.0), Vec3::X, Vec3::Y, cell, &cells);
+    let values: Vec<f32> = [0.0f32, 0.5, 1.0].iter().flat_map(|v| [*v; 6]).collect();
+    let layer = Layer::new(
+        "cells",
+        "cells",
+        geo,
+        vec![ColourMode {
+            name: "burr layer".into(),
+            colours: Colours::Scalar {
+                values,
+                range: [0.0, 1.0],
+                map: Colormap::Turbo,
+            },
+            legend: Legend::None,
+            readout: None,
+        }],
+    );
+    let Some(img) = render(&[layer], &cam, 3.0) else {
+        return;
+    };
+    for (k, (i, j)) in cells.iter().enumerate() {
+        let c = Vec3::new((*i as f32 + 0.5) * cell, (*j as f32 + 0.5) * cell, 10.0);
+        let (s, _) = cam.project(c, size).unwrap();
+        let want = Colormap::Turbo.eval_u8(k as f32 * 0.5);
+        // Seen head-on the headlight gives full brightness.
+        assert!(
+            close(px(&img, s), want, 3),
+            "cell {k}: {:?} vs {want:?}",
+            px(&img, s)
+        );
+    }
+    // An empty cell of the grid is background.
+    let (s, _) = cam
+        .project(Vec3::new(-1.5 * cell, 1.5 * cell, 10.0), size)
+        .unwrap();
+    assert!(close(px(&img, s), BACKGROUND, 1));
+}

@@ -22,6 +22,8 @@ use viewport::Viewport;
 enum Msg {
     Progress(String),
     Inputs(Arc<Inputs>),
+    /// The prepared scan's points and normals (robot frame), voxel size.
+    Prep(Vec<Point3>, Vec<crate::planner::math::Vec3>, f64),
     Rigid {
         t_robot_from_part: crate::planner::math::Iso3,
         fitness: f64,
@@ -79,6 +81,16 @@ impl DeburrApp {
                 return send(Msg::Status(st));
             };
             send(Msg::Inputs(inputs.clone()));
+            let st = pipe.run(&job, Stage::Prep, &progress);
+            if let Some((_, prep)) = pipe.prep.clone() {
+                send(Msg::Prep(
+                    prep.scan.cloud.points.clone(),
+                    prep.scan.frames.normals.clone(),
+                    job.params.prep.voxel_mm,
+                ));
+            } else {
+                return send(Msg::Status(st));
+            }
             let st = pipe.run(&job, Stage::Rigid, &progress);
             if let Some((_, rigid)) = pipe.rigid.clone() {
                 let _ = tx.send(Msg::Progress("deviation map".into()));
@@ -138,6 +150,9 @@ impl DeburrApp {
                     self.refit_plane();
                     self.viewport.fit(&self.layers);
                     self.status = "inputs loaded; registering".into();
+                }
+                Msg::Prep(points, normals, voxel_mm) => {
+                    self.set_layer(scene::normals_layer(&points, &normals, voxel_mm));
                 }
                 Msg::Rigid {
                     t_robot_from_part,

@@ -194,3 +194,30 @@ pub fn plane_layers(fit: &BurrPlaneFit, centre: Point3, half_mm: f64) -> [Layer;
     );
     [plane, arrow]
 }
+
+/// The prepared scan's normals as arrows (3 mm), thinned with the zoom.
+pub fn normals_layer(
+    points: &[Point3],
+    normals: &[crate::planner::math::Vec3],
+    voxel_mm: f64,
+) -> Layer {
+    let starts: Vec<[f32; 3]> = points.iter().map(f3).collect();
+    let vecs: Vec<[f32; 3]> = normals
+        .iter()
+        .map(|n| [n.x as f32 * 3.0, n.y as f32 * 3.0, n.z as f32 * 3.0])
+        .collect();
+    let (g, _) = crate::render::layers::arrows(&starts, &vecs, 1.0, 1);
+    let mut l = Layer::new(
+        "scan.normals",
+        "Scan normals (prepared)",
+        g,
+        vec![ColourMode::uniform("cyan", [80, 210, 230])],
+    );
+    l.subsample = Some(crate::render::layers::Subsample {
+        per_item: 3,
+        spacing_mm: voxel_mm as f32,
+        min_px: 10.0,
+    });
+    l.visible = false;
+    l
+}

@@ -217,7 +217,11 @@ impl Viewport {
             {
                 r.sync(&rs.device, layers);
             }
-            let draws: Vec<Draw> = layers.iter().filter(|l| l.visible).map(Draw::of).collect();
+            let draws: Vec<Draw> = layers
+                .iter()
+                .filter(|l| l.visible)
+                .map(|l| Draw::for_view(l, &self.camera, size))
+                .collect();
             let cb = ViewCallback {
                 size: px,
                 frame: FrameUniform::new(&self.camera, px, self.point_px * ppp),

@@ -100,6 +100,8 @@ pub struct Draw {
     pub key: String,
     pub uniform: LayerUniform,
     pub translucent: bool,
+    /// Draw only this many elements (a subsampled glyph layer).
+    pub count: Option<u32>,
 }
 
 impl Draw {
@@ -108,7 +110,24 @@ impl Draw {
             key: layer.key.clone(),
             uniform: LayerUniform::of(layer),
             translucent: layer.opacity < 0.999,
+            count: None,
         }
+    }
+
+    /// As [`Draw::of`], thinning a subsampled layer for this view: pixels
+    /// per mm at the layer's centre.
+    pub fn for_view(layer: &Layer, camera: &Camera, size: glam::Vec2) -> Self {
+        let mut d = Draw::of(layer);
+        if let (Some(s), Some((c, _))) = (layer.subsample, layer.bounds()) {
+            let t = if camera.orthographic {
+                camera.distance
+            } else {
+                (c - camera.eye()).dot(-camera.back()).max(1e-3)
+            };
+            let per_px = camera.units_per_px(size.y) * t / camera.distance.max(1e-6);
+            d.count = Some(s.count(layer.geometry.len() as u32, 1.0 / per_px.max(1e-9)));
+        }
+        d
     }
 }
 
@@ -641,7 +660,8 @@ impl SceneRenderer {
                 let Some(g) = self.layers.get(&d.key) else {
                     continue;
                 };
-                if g.count == 0 {
+                let count = d.count.map_or(g.count, |c| c.min(g.count));
+                if count == 0 {
                     continue;
                 }
                 let pipeline = match (g.kind, translucent) {
@@ -655,8 +675,8 @@ impl SceneRenderer {
                 pass.set_vertex_buffer(0, g.geometry.slice(..));
                 pass.set_vertex_buffer(1, g.attrs.slice(..));
                 match g.kind {
-                    Kind::Mesh => pass.draw(0..g.count, 0..1),
-                    Kind::Points | Kind::Lines => pass.draw(0..6, 0..g.count),
+                    Kind::Mesh => pass.draw(0..count, 0..1),
+                    Kind::Points | Kind::Lines => pass.draw(0..6, 0..count),
                 }
             }
         }

@@ -194,6 +194,8 @@ pub struct Layer {
     pub model: glam::Mat4,
     /// Whether clicks pick from this layer.
     pub pickable: bool,
+    /// Dense glyphs (arrows) thinned with the zoom: see [`Subsample`].
+    pub subsample: Option<Subsample>,
     /// Bumped whenever geometry or colours change (GPU re-upload).
     pub version: u64,
 }
@@ -212,6 +214,7 @@ impl Layer {
             point_scale: 1.0,
             model: glam::Mat4::IDENTITY,
             pickable: false,
+            subsample: None,
             version: 0,
         }
     }
@@ -233,6 +236,102 @@ impl Layer {
         }
         Some(((lo + hi) * 0.5, (hi - lo).length() * 0.5))
     }
+}
+
+/// How a layer of many glyphs thins out when zoomed out: its elements come
+/// in a shuffled order (any prefix is an even subsample), `per_item`
+/// elements per glyph, glyphs `spacing_mm` apart at full density; a frame
+/// draws the prefix that keeps them about `min_px` apart on screen.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Subsample {
+    pub per_item: u32,
+    pub spacing_mm: f32,
+    pub min_px: f32,
+}
+
+impl Subsample {
+    /// Elements to draw of `total` when one mm is `px_per_mm` pixels.
+    pub fn count(&self, total: u32, px_per_mm: f32) -> u32 {
+        let items = total / self.per_item.max(1);
+        let spacing_px = self.spacing_mm * px_per_mm;
+        let keep = if spacing_px >= self.min_px || self.min_px <= 0.0 {
+            1.0
+        } else {
+            (spacing_px / self.min_px).powi(2)
+        };
+        let n = ((items as f32 * keep).ceil() as u32).clamp(items.min(1), items);
+        n * self.per_item.max(1)
+    }
+}
+
+/// Arrows from `starts` along `vectors` (world units), three segments each
+/// (shaft and two head strokes), in a shuffled order for [`Subsample`].
+/// Returns the geometry and, per segment, the arrow it belongs to (to lay
+/// out per-arrow colours the same way).
+pub fn arrows(
+    starts: &[[f32; 3]],
+    vectors: &[[f32; 3]],
+    width_px: f32,
+    seed: u64,
+) -> (Geometry, Vec<usize>) {
+    let n = starts.len().min(vectors.len());
+    // Deterministic shuffle (SplitMix64 keys).
+    let mut keyed: Vec<(u64, usize)> = (0..n)
+        .map(|i| {
+            let mut z = seed ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            (z ^ (z >> 31), i)
+        })
+        .collect();
+    keyed.sort_unstable();
+    let mut segments = Vec::with_capacity(3 * n);
+    let mut owner = Vec::with_capacity(3 * n);
+    for &(_, i) in &keyed {
+        let a = glam::Vec3::from(starts[i]);
+        let v = glam::Vec3::from(vectors[i]);
+        let len = v.length();
+        if len <= 0.0 || !len.is_finite() {
+            continue;
+        }
+        let tip = a + v;
+        let d = v / len;
+        let side = d.any_orthonormal_vector() * len * 0.12;
+        let back = d * len * 0.25;
+        for seg in [[a, tip], [tip, tip - back + side], [tip, tip - back - side]] {
+            segments.push([seg[0].to_array(), seg[1].to_array()]);
+            owner.push(i);
+        }
+    }
+    (Geometry::Lines { segments, width_px }, owner)
+}
+
+/// Flat square cells of a grid in a plane (origin, in-plane unit axes `u`,
+/// `v`, cell size), as a mesh: two triangles per cell, six vertices, cell
+/// `k`'s vertices at `6k..6k+6` (for per-cell colours, repeat each 6 times).
+pub fn grid_cells(
+    origin: glam::Vec3,
+    u: glam::Vec3,
+    v: glam::Vec3,
+    cell_mm: f32,
+    cells: &[(i32, i32)],
+) -> Geometry {
+    let n = u.cross(v).normalize_or(glam::Vec3::Z).to_array();
+    let mut positions = Vec::with_capacity(cells.len() * 6);
+    for &(i, j) in cells {
+        let p = |a: f32, b: f32| (origin + u * (a * cell_mm) + v * (b * cell_mm)).to_array();
+        let (a0, b0, a1, b1) = (i as f32, j as f32, i as f32 + 1.0, j as f32 + 1.0);
+        positions.extend_from_slice(&[
+            p(a0, b0),
+            p(a1, b0),
+            p(a1, b1),
+            p(a0, b0),
+            p(a1, b1),
+            p(a0, b1),
+        ]);
+    }
+    let normals = vec![n; positions.len()];
+    Geometry::Mesh { positions, normals }
 }
 
 /// The union of the visible layers' bounds.
@@ -272,6 +371,52 @@ mod tests {
         );
         assert_eq!(m.colour_of(1000), [140, 140, 140], "NaN is grey");
         assert_eq!(m.colour_of(0), Colormap::Viridis.eval_u8(0.0));
+    }
+
+    #[test]
+    fn arrows_thin_out_with_zoom_and_any_prefix_is_spread_out() {
+        let starts: Vec<[f32; 3]> = (0..10_000)
+            .map(|i| [(i % 100) as f32, (i / 100) as f32, 0.0])
+            .collect();
+        let vecs = vec![[0.0, 0.0, 2.0]; starts.len()];
+        let (g, owner) = arrows(&starts, &vecs, 1.0, 7);
+        assert_eq!(g.len(), 30_000);
+        assert_eq!(owner.len(), 30_000);
+        let s = Subsample {
+            per_item: 3,
+            spacing_mm: 1.0,
+            min_px: 12.0,
+        };
+        // Close up (20 px per mm): everything; far (1 px per mm): 1/144.
+        assert_eq!(s.count(30_000, 20.0), 30_000);
+        let far = s.count(30_000, 1.0);
+        assert_eq!(far, 3 * (10_000f32 / 144.0).ceil() as u32);
+        // The first arrows cover the grid: every quadrant has some.
+        let first: Vec<usize> = owner.iter().step_by(3).take(70).copied().collect();
+        for (qx, qy) in [(0, 0), (0, 1), (1, 0), (1, 1)] {
+            assert!(first
+                .iter()
+                .any(|&i| (i % 100) / 50 == qx && (i / 100) / 50 == qy));
+        }
+    }
+
+    #[test]
+    fn grid_cells_are_squares_in_the_plane() {
+        let g = grid_cells(
+            glam::Vec3::new(0.0, 0.0, 5.0),
+            glam::Vec3::X,
+            glam::Vec3::Y,
+            0.8,
+            &[(0, 0), (2, -1)],
+        );
+        let Geometry::Mesh { positions, normals } = g else {
+            panic!("not a mesh");
+        };
+        assert_eq!(positions.len(), 12);
+        assert!(
+            positions.iter().all(|p| p[2] == 5.0) && normals.iter().all(|n| *n == [0.0, 0.0, 1.0])
+        );
+        assert!((positions[7][0] - 2.4).abs() < 1e-6 && (positions[7][1] + 0.8).abs() < 1e-6);
     }
 
     #[test]
