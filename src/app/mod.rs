@@ -146,6 +146,17 @@ impl DeburrApp {
                     self.scan_tree = Some(Arc::new(KdTree::new(&i.scan.points)));
                     self.set_layer(scene::scan_layer(&i));
                     self.set_layer(scene::cad_nominal_layer(&i));
+                    if let Ok(m) = i.cad.to_parry() {
+                        let m = Arc::new(m);
+                        self.viewport.meshes = vec![
+                            (
+                                "cad.nominal".into(),
+                                m.clone(),
+                                nalgebra::Isometry3::identity(),
+                            ),
+                            ("cad.placed".into(), m, nalgebra::Isometry3::identity()),
+                        ];
+                    }
                     self.inputs = Some(i);
                     self.refit_plane();
                     self.viewport.fit(&self.layers);
@@ -162,6 +173,14 @@ impl DeburrApp {
                 } => {
                     if let Some(i) = self.inputs.clone() {
                         self.set_layer(scene::cad_placed_layer(&i, &t_robot_from_part));
+                        for m in self
+                            .viewport
+                            .meshes
+                            .iter_mut()
+                            .filter(|m| m.0 == "cad.placed")
+                        {
+                            m.2 = t_robot_from_part;
+                        }
                         if let Some(scan) = self.layer_mut("scan") {
                             scene::add_deviation_mode(scan, deviation);
                         }

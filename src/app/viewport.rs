@@ -30,6 +30,13 @@ pub struct Viewport {
     /// The last frame's size in points (for tests and picking).
     pub size: Vec2,
     pub rect: egui::Rect,
+    /// Meshes the cursor can hit (parry ray casts), by layer key, with
+    /// their placement.
+    pub meshes: Vec<(
+        String,
+        std::sync::Arc<parry3d_f64::shape::TriMesh>,
+        nalgebra::Isometry3<f64>,
+    )>,
 }
 
 impl Default for Viewport {
@@ -43,6 +50,7 @@ impl Default for Viewport {
             fitted: false,
             size: Vec2::new(1.0, 1.0),
             rect: egui::Rect::NOTHING,
+            meshes: Vec::new(),
         }
     }
 }
@@ -61,6 +69,31 @@ pub fn pick_scan(
         _ => return None,
     };
     pick_point(positions, &l.model, cam, size, at, radius_px).map(|p| (p.index, p.world))
+}
+
+/// The nearest hit of the cursor's ray on a visible mesh layer: (layer
+/// name, world point).
+pub fn pick_meshes(
+    meshes: &[(
+        String,
+        std::sync::Arc<parry3d_f64::shape::TriMesh>,
+        nalgebra::Isometry3<f64>,
+    )],
+    layers: &[Layer],
+    cam: &Camera,
+    size: Vec2,
+    at: Vec2,
+) -> Option<(String, Vec3)> {
+    let eye = cam.eye();
+    meshes
+        .iter()
+        .filter_map(|(key, m, iso)| {
+            let l = layers.iter().find(|l| &l.key == key && l.visible)?;
+            let h = crate::render::pick::pick_mesh(m, iso, cam, size, at)?;
+            let w = Vec3::new(h[0] as f32, h[1] as f32, h[2] as f32);
+            Some((l.name.clone(), w))
+        })
+        .min_by(|a, b| (a.1 - eye).length().total_cmp(&(b.1 - eye).length()))
 }
 
 fn to_point(v: Vec3) -> Point3 {
@@ -174,7 +207,12 @@ impl Viewport {
         }
         if resp.double_clicked() {
             if let Some(pos) = resp.interact_pointer_pos() {
-                if let Some((_, w)) = pick_scan(layers, &self.camera, size, local(pos), 8.0) {
+                let at = local(pos);
+                if let Some((_, w)) = pick_scan(layers, &self.camera, size, at, 8.0) {
+                    self.camera.pivot = w;
+                } else if let Some((_, w)) =
+                    pick_meshes(&self.meshes, layers, &self.camera, size, at)
+                {
                     self.camera.pivot = w;
                 }
             }
@@ -192,8 +230,17 @@ impl Viewport {
         if key != self.last_hover {
             self.last_hover = key;
             self.hover = hover.and_then(|pos| {
-                let l = layers.iter().find(|l| l.pickable && l.visible)?;
-                let (i, w) = pick_scan(layers, &self.camera, size, local(pos), 6.0)?;
+                let point = layers
+                    .iter()
+                    .find(|l| l.pickable && l.visible)
+                    .and_then(|l| {
+                        pick_scan(layers, &self.camera, size, local(pos), 6.0).map(|p| (l, p))
+                    });
+                let Some((l, (i, w))) = point else {
+                    let (name, w) =
+                        pick_meshes(&self.meshes, layers, &self.camera, size, local(pos))?;
+                    return Some(format!("{name}: ({:.2}, {:.2}, {:.2}) mm", w.x, w.y, w.z));
+                };
                 let mut s = format!("{}: ({:.2}, {:.2}, {:.2}) mm", l.name, w.x, w.y, w.z);
                 if let Some(m) = l.mode() {
                     if let Some((vals, unit)) = &m.readout {
@@ -290,5 +337,47 @@ impl Viewport {
                 col,
             );
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::render::layers::{ColourMode, Geometry};
+
+    #[test]
+    fn mesh_layers_are_hit_only_when_visible_and_placed() {
+        use parry3d_f64::math::Point;
+        let v = vec![
+            Point::new(-10.0, -10.0, 0.0),
+            Point::new(10.0, -10.0, 0.0),
+            Point::new(10.0, 10.0, 0.0),
+            Point::new(-10.0, 10.0, 0.0),
+        ];
+        let m = std::sync::Arc::new(
+            parry3d_f64::shape::TriMesh::new(v, vec![[0, 1, 2], [0, 2, 3]]).unwrap(),
+        );
+        let iso = nalgebra::Isometry3::translation(100.0, 0.0, 5.0);
+        let mut layer = Layer::new(
+            "cad.placed",
+            "CAD",
+            Geometry::Mesh {
+                positions: vec![[0.0; 3]; 3],
+                normals: vec![[0.0, 0.0, 1.0]; 3],
+            },
+            vec![ColourMode::uniform("grey", [128; 3])],
+        );
+        let mut cam = Camera::default();
+        cam.fit(Vec3::new(100.0, 0.0, 5.0), 20.0);
+        cam.preset(ViewPreset::Top);
+        let size = Vec2::new(400.0, 300.0);
+        let target = Vec3::new(103.0, -2.0, 5.0);
+        let (at, _) = cam.project(target, size).unwrap();
+        let meshes = vec![("cad.placed".to_string(), m, iso)];
+        let (name, w) = pick_meshes(&meshes, std::slice::from_ref(&layer), &cam, size, at).unwrap();
+        assert_eq!(name, "CAD");
+        assert!((w - target).length() < 1e-2, "{w}");
+        layer.visible = false;
+        assert!(pick_meshes(&meshes, &[layer], &cam, size, at).is_none());
     }
 }
