@@ -114,4 +114,46 @@ fn app_toggles_layers_and_picks_a_scan_point() {
     // The picks layer shows it.
     let picks = app.layers.iter().find(|l| l.key == "picks").unwrap();
     assert_eq!(picks.geometry.len(), n_picks + 1);
+
+    // Drag its marker onto another visible scan point: the highest one 25 mm
+    // or more toward -X.
+    let other = case
+        .scan
+        .points
+        .iter()
+        .filter(|q| q.x < top.x - 25.0)
+        .max_by(|a, b| a.z.total_cmp(&b.z))
+        .copied()
+        .unwrap();
+    let (s2, _) = cam
+        .project(
+            Vec3::new(other.x as f32, other.y as f32, other.z as f32),
+            size,
+        )
+        .unwrap();
+    let to = rect.min + egui::vec2(s2.x, s2.y);
+    h.drag_at(pos);
+    h.step();
+    h.hover_at(pos + egui::vec2(3.0, 0.0));
+    h.step();
+    h.hover_at(pos + (to - pos) * 0.5);
+    h.step();
+    h.hover_at(to);
+    h.step();
+    h.drop_at(to);
+    h.run_steps(3);
+    let moved = h.state().picks[n_picks];
+    assert!(
+        (moved - other).norm() < 1e-3,
+        "dragged to {moved}, wanted {other}"
+    );
+    assert!(
+        h.state().viewport.camera == cam,
+        "dragging a marker does not orbit"
+    );
+
+    // Delete it from the panel.
+    h.get_all_by_label("delete").last().unwrap().click();
+    h.run_steps(2);
+    assert_eq!(h.state().picks.len(), n_picks);
 }

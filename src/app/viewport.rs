@@ -171,7 +171,9 @@ impl Viewport {
             .unwrap_or_default();
         // Input.
         if resp.drag_started_by(egui::PointerButton::Primary) {
-            if let Some(pos) = resp.interact_pointer_pos() {
+            // Where the button went down (a drag starts some pixels later).
+            let origin = ui.input(|i| i.pointer.press_origin());
+            if let Some(pos) = origin.or_else(|| resp.interact_pointer_pos()) {
                 let at = local(pos);
                 self.drag_pick = markers
                     .iter()
@@ -191,7 +193,10 @@ impl Viewport {
             self.camera.pan(Vec2::new(d.x, d.y), size.y);
         }
         if resp.drag_stopped() {
-            if let (Some(k), Some(pos)) = (self.drag_pick.take(), resp.interact_pointer_pos()) {
+            let at = resp
+                .interact_pointer_pos()
+                .or_else(|| ui.input(|i| i.pointer.latest_pos()));
+            if let (Some(k), Some(pos)) = (self.drag_pick.take(), at) {
                 if let Some((_, w)) = pick_scan(layers, &self.camera, size, local(pos), 8.0) {
                     event = Some(Event::MovePick(k, to_point(w)));
                 }
