@@ -444,6 +444,16 @@ fn bad_input_gives_errors_or_unconverged_results_never_nan() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("collinear"), "{e}");
+    let rigid_default = |pr: &PrepOutput| {
+        rigid::run(
+            &pr.scan,
+            &pr.cad,
+            1.0,
+            &RigidParams::default(),
+            1,
+            &Progress::none(),
+        )
+    };
     // All coplanar (a flat patch): registers or not, but finite.
     let mut rng = Rng::new(3);
     let flat = deburr::planner::PointCloud::from_points(
@@ -452,14 +462,7 @@ fn bad_input_gives_errors_or_unconverged_results_never_nan() {
             .collect(),
     );
     let pr = prep::run(&flat, &mesh, &pp, 1, &Progress::none()).unwrap();
-    match rigid::run(
-        &pr.scan,
-        &pr.cad,
-        1.0,
-        &RigidParams::default(),
-        1,
-        &Progress::none(),
-    ) {
+    match rigid_default(&pr) {
         Ok(out) => assert!(finite(&out.t_robot_from_part)),
         Err(e) => assert!(!e.to_string().is_empty()),
     }
@@ -469,14 +472,7 @@ fn bad_input_gives_errors_or_unconverged_results_never_nan() {
         .unwrap()
         .data;
     let pr = prep::run(&bunny, &mesh, &pp, 1, &Progress::none()).unwrap();
-    match rigid::run(
-        &pr.scan,
-        &pr.cad,
-        1.0,
-        &RigidParams::default(),
-        1,
-        &Progress::none(),
-    ) {
+    match rigid_default(&pr) {
         Ok(out) => {
             assert!(finite(&out.t_robot_from_part));
             let r = out.result().unwrap();

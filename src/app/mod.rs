@@ -250,13 +250,11 @@ impl DeburrApp {
         }
         ui.separator();
         ui.strong("Layers");
-        let mut changed = false;
         for l in &mut self.layers {
             ui.horizontal(|ui| {
                 ui.checkbox(&mut l.visible, &l.name);
             });
             if l.visible && l.modes.len() > 1 {
-                let before = l.active_mode;
                 egui::ComboBox::from_id_salt(format!("mode {}", l.key))
                     .selected_text(l.modes[l.active_mode].name.clone())
                     .show_ui(ui, |ui| {
@@ -264,7 +262,6 @@ impl DeburrApp {
                             ui.selectable_value(&mut l.active_mode, k, &m.name);
                         }
                     });
-                changed |= before != l.active_mode;
             }
             if l.visible && matches!(&*l.geometry, crate::render::Geometry::Mesh { .. }) {
                 ui.horizontal(|ui| {
@@ -278,7 +275,6 @@ impl DeburrApp {
                 }
             }
         }
-        let _ = changed;
         ui.separator();
         ui.strong("View");
         self.viewport.controls(ui, &self.layers);

@@ -55,20 +55,21 @@ impl Default for Viewport {
     }
 }
 
-/// The scan point under a cursor position (points, relative to the view).
-pub fn pick_scan(
-    layers: &[Layer],
+/// The scan point under a cursor position (points, relative to the view):
+/// the pickable layer, the point's index in it, its world position.
+pub fn pick_scan<'a>(
+    layers: &'a [Layer],
     cam: &Camera,
     size: Vec2,
     at: Vec2,
     radius_px: f32,
-) -> Option<(usize, Vec3)> {
+) -> Option<(&'a Layer, usize, Vec3)> {
     let l = layers.iter().find(|l| l.pickable && l.visible)?;
     let positions = match &*l.geometry {
         crate::render::Geometry::Points { positions } => positions,
         _ => return None,
     };
-    pick_point(positions, &l.model, cam, size, at, radius_px).map(|p| (p.index, p.world))
+    pick_point(positions, &l.model, cam, size, at, radius_px).map(|p| (l, p.index, p.world))
 }
 
 /// The nearest hit of the cursor's ray on a visible mesh layer: (layer
@@ -197,7 +198,7 @@ impl Viewport {
                 .interact_pointer_pos()
                 .or_else(|| ui.input(|i| i.pointer.latest_pos()));
             if let (Some(k), Some(pos)) = (self.drag_pick.take(), at) {
-                if let Some((_, w)) = pick_scan(layers, &self.camera, size, local(pos), 8.0) {
+                if let Some((_, _, w)) = pick_scan(layers, &self.camera, size, local(pos), 8.0) {
                     event = Some(Event::MovePick(k, to_point(w)));
                 }
             }
@@ -213,7 +214,7 @@ impl Viewport {
         if resp.double_clicked() {
             if let Some(pos) = resp.interact_pointer_pos() {
                 let at = local(pos);
-                if let Some((_, w)) = pick_scan(layers, &self.camera, size, at, 8.0) {
+                if let Some((_, _, w)) = pick_scan(layers, &self.camera, size, at, 8.0) {
                     self.camera.pivot = w;
                 } else if let Some((_, w)) =
                     pick_meshes(&self.meshes, layers, &self.camera, size, at)
@@ -223,7 +224,7 @@ impl Viewport {
             }
         } else if resp.clicked() && ui.input(|i| i.modifiers.command || i.modifiers.ctrl) {
             if let Some(pos) = resp.interact_pointer_pos() {
-                if let Some((_, w)) = pick_scan(layers, &self.camera, size, local(pos), 8.0) {
+                if let Some((_, _, w)) = pick_scan(layers, &self.camera, size, local(pos), 8.0) {
                     event = Some(Event::AddPick(to_point(w)));
                 }
             }
@@ -235,13 +236,7 @@ impl Viewport {
         if key != self.last_hover {
             self.last_hover = key;
             self.hover = hover.and_then(|pos| {
-                let point = layers
-                    .iter()
-                    .find(|l| l.pickable && l.visible)
-                    .and_then(|l| {
-                        pick_scan(layers, &self.camera, size, local(pos), 6.0).map(|p| (l, p))
-                    });
-                let Some((l, (i, w))) = point else {
+                let Some((l, i, w)) = pick_scan(layers, &self.camera, size, local(pos), 6.0) else {
                     let (name, w) =
                         pick_meshes(&self.meshes, layers, &self.camera, size, local(pos))?;
                     return Some(format!("{name}: ({:.2}, {:.2}, {:.2}) mm", w.x, w.y, w.z));

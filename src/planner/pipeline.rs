@@ -177,7 +177,6 @@ pub fn run_inputs(job: &Job, progress: &Progress) -> Result<Inputs> {
             .as_ref()
             .and_then(|v| v.iter().max())
             .map_or(0, |m| m + 1);
-        let offset = if k == 0 { 0 } else { offset };
         if l.data.views.is_none() {
             l.data.views = Some(vec![0; l.data.len()]);
         }

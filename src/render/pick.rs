@@ -31,7 +31,8 @@ pub fn pick_point(
 ) -> Option<PointPick> {
     let vp = camera.view_proj(size) * *model;
     let (o, dir) = camera.ray(cursor, size);
-    let cands: Vec<(PointPick, f32)> = positions
+    // (pick, distance along the ray, 2 px cell of the screen offset).
+    let cands: Vec<(PointPick, f32, (i32, i32))> = positions
         .par_iter()
         .enumerate()
         .filter_map(|(i, p)| {
@@ -49,6 +50,10 @@ pub fn pick_point(
                     depth,
                 },
                 (world - o).dot(dir),
+                (
+                    ((s.x - cursor.x) / 2.0).floor() as i32,
+                    ((s.y - cursor.y) / 2.0).floor() as i32,
+                ),
             ))
         })
         .collect();
@@ -57,13 +62,9 @@ pub fn pick_point(
     }
     // A small depth buffer over the pick disc (2 px cells): a candidate is
     // visible when nothing in its cell is clearly in front of it.
-    let cell = |p: &PointPick| {
-        let v = camera.project(p.world, size).map_or(Vec2::ZERO, |s| s.0) - cursor;
-        ((v.x / 2.0).floor() as i32, (v.y / 2.0).floor() as i32)
-    };
     let mut front: std::collections::HashMap<(i32, i32), f32> = std::collections::HashMap::new();
     for c in &cands {
-        let e = front.entry(cell(&c.0)).or_insert(f32::INFINITY);
+        let e = front.entry(c.2).or_insert(f32::INFINITY);
         *e = e.min(c.1);
     }
     let per_px_at = |t: f32| {
@@ -76,7 +77,7 @@ pub fn pick_point(
     cands
         .into_iter()
         .filter(|c| {
-            let t0 = front.get(&cell(&c.0)).copied().unwrap_or(c.1);
+            let t0 = front.get(&c.2).copied().unwrap_or(c.1);
             c.1 <= t0 + 1.0 + 8.0 * per_px_at(t0)
         })
         .map(|c| c.0)

@@ -135,12 +135,13 @@ pub fn fit_burr_plane(
         .iter()
         .map(|q| pl.signed_distance(q).abs() <= tol)
         .collect();
-    let mut used: Vec<Point3> = picks
+    let inlier_picks: Vec<Point3> = picks
         .iter()
         .zip(&inliers)
         .filter(|(_, &i)| i)
         .map(|(q, _)| *q)
         .collect();
+    let mut used = inlier_picks.clone();
     let mut plane = if used.len() > 3 {
         Plane::fit(&used).map(|f| f.0).unwrap_or(pl)
     } else {
@@ -152,10 +153,7 @@ pub fn fit_burr_plane(
     if let (Some((pts, tree)), true) = (scan, p.refine_radius_mm > 0.0) {
         for _ in 0..2 {
             let mut near: Vec<usize> = Vec::new();
-            for (q, &inl) in picks.iter().zip(&inliers) {
-                if !inl {
-                    continue;
-                }
+            for q in &inlier_picks {
                 for nb in tree.radius(q, p.refine_radius_mm) {
                     if plane.signed_distance(&pts[nb.index]).abs() <= p.refine_distance_mm {
                         near.push(nb.index);
@@ -167,12 +165,7 @@ pub fn fit_burr_plane(
             if near.len() < 10 {
                 break;
             }
-            let mut all: Vec<Point3> = picks
-                .iter()
-                .zip(&inliers)
-                .filter(|(_, &i)| i)
-                .map(|(q, _)| *q)
-                .collect();
+            let mut all = inlier_picks.clone();
             all.extend(near.iter().map(|&i| pts[i]));
             match Plane::fit(&all) {
                 Ok((f, _)) => {
