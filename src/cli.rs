@@ -121,6 +121,18 @@ pub enum BenchWhat {
         #[arg(long)]
         json: Option<PathBuf>,
     },
+    /// Plain NICP and TC-NICP: on peers.py's template_5k case (when its data
+    /// is there) and on a generated cover.
+    Deform {
+        /// Folder of make_data.py's output (default: $BENCH_DATA, else deburr-bench in the temp folder).
+        #[arg(long)]
+        data: Option<PathBuf>,
+        #[arg(long, default_value_t = 5)]
+        reps: usize,
+        /// Write the rows as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
     /// Frame time of the 3D view (points splatted, headless wgpu; software
     /// adapters such as lavapipe work).
     #[cfg(feature = "gui")]
@@ -538,6 +550,25 @@ pub fn bench_cmd(what: &BenchWhat) -> Result<()> {
                 .or_else(|| std::env::var_os("BENCH_DATA").map(PathBuf::from))
                 .unwrap_or_else(|| std::env::temp_dir().join("deburr-bench"));
             let rows = crate::bench::register(&dir, *reps, scans)?;
+            if let Some(j) = json {
+                let text = serde_json::to_string_pretty(&rows)?;
+                io::write_atomic(j, |w| w.write_all(text.as_bytes()))?;
+            }
+            Ok(())
+        }
+        BenchWhat::Deform { data, reps, json } => {
+            let dir = data
+                .clone()
+                .or_else(|| std::env::var_os("BENCH_DATA").map(PathBuf::from))
+                .unwrap_or_else(|| std::env::temp_dir().join("deburr-bench"));
+            let have = dir.join("template_5k.ply").is_file();
+            if !have {
+                println!(
+                    "# {} has no template_5k.ply (run ../shared/bench/make_data.py): generated cover only",
+                    dir.display()
+                );
+            }
+            let rows = crate::bench::deform(have.then_some(dir.as_path()), *reps)?;
             if let Some(j) = json {
                 let text = serde_json::to_string_pretty(&rows)?;
                 io::write_atomic(j, |w| w.write_all(text.as_bytes()))?;

@@ -37,9 +37,17 @@ fn cache_reruns_only_what_changed() {
         matches!(r1[2], (Stage::Rigid, StageStatus::Ran { .. })),
         "{r1:?}"
     );
-    assert_eq!(r1[3], (Stage::Segment, StageStatus::NotImplemented));
     assert!(
-        r1[4..].iter().all(|(_, s)| *s == StageStatus::Skipped),
+        matches!(r1[3], (Stage::Segment, StageStatus::Ran { .. })),
+        "{r1:?}"
+    );
+    assert!(
+        matches!(r1[4], (Stage::Deform, StageStatus::Ran { .. })),
+        "{r1:?}"
+    );
+    assert_eq!(r1[5], (Stage::Path, StageStatus::NotImplemented));
+    assert!(
+        r1[6..].iter().all(|(_, s)| *s == StageStatus::Skipped),
         "{r1:?}"
     );
     assert_eq!(r1.len(), Stage::ALL.len());
@@ -75,6 +83,21 @@ fn cache_reruns_only_what_changed() {
     job.params.segment.b_thr = 0.3;
     let r4 = pl.run(&job, Stage::Export, &Progress::none());
     assert_eq!(r4[2], (Stage::Rigid, StageStatus::Cached));
+    assert!(
+        matches!(r4[3], (Stage::Segment, StageStatus::Ran { .. })),
+        "{r4:?}"
+    );
+    // The method re-runs deform only.
+    job.method = deburr::planner::job::Method::Nicp;
+    let r5 = pl.run(&job, Stage::Export, &Progress::none());
+    assert_eq!(r5[3], (Stage::Segment, StageStatus::Cached));
+    assert!(
+        matches!(r5[4], (Stage::Deform, StageStatus::Ran { .. })),
+        "{r5:?}"
+    );
+    job.method = deburr::planner::job::Method::Variants;
+    let r6 = pl.run(&job, Stage::Export, &Progress::none());
+    assert_eq!(r6[4], (Stage::Deform, StageStatus::NotImplemented), "{r6:?}");
     // Changing what the inputs stage reads re-runs it.
     job.burr_plane_points[0][2] += 0.5;
     assert!(matches!(

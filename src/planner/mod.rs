@@ -2,7 +2,9 @@
 
 pub mod burr;
 pub mod cloud;
+pub mod deform;
 pub mod error;
+pub mod eval;
 pub mod io;
 pub mod job;
 pub mod math;

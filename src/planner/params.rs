@@ -106,8 +106,12 @@ impl Default for RigidParams {
     }
 }
 
-/// Burr segmentation (Zhou 2025 §2.1.2): `B = w1*|p-q| + w2*(1 - n_p·n_q) > B_thr`
-/// inside a band around the burr growth plane.
+/// Burr segmentation (Zhou 2025 §2.1.2): `B = w1*f_dist + w2*f_normal > B_thr`
+/// inside a band around the burr growth plane, where `f_dist = |p - q|` and
+/// `f_normal = 1 - n_p·n_q` against the closest point `q` of the (deformed)
+/// CAD. Normals are oriented (scan normals toward the sensor, CAD outward)
+/// when every scan point's sensor position is known; otherwise
+/// `f_normal = 1 - |n_p·n_q|`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SegmentParams {
@@ -119,10 +123,14 @@ pub struct SegmentParams {
     pub w2: f64,
     /// Threshold on `B`.
     pub b_thr: f64,
-    /// Correspondences farther than this are not used, mm.
+    /// Band points with no CAD point this close are left out (not burr), mm.
     pub max_correspondence_mm: f64,
-    /// Rounds of segment -> deform.
+    /// Rounds of segment -> deform: the first against the nominal CAD, each
+    /// later one against the template TC-NICP deformed to the scan's
+    /// non-burr points of the round before.
     pub rounds: usize,
+    /// Neighbours for the scan normals in the band (full resolution).
+    pub normal_k: usize,
 }
 impl Default for SegmentParams {
     fn default() -> Self {
@@ -133,37 +141,65 @@ impl Default for SegmentParams {
             b_thr: 0.8,
             max_correspondence_mm: 15.0,
             rounds: 3,
+            normal_k: 10,
         }
     }
 }
 
-/// Non-rigid registration (Zhou 2025 eq. 3-6; Amberg et al. 2007 schedule).
+/// Non-rigid registration of the CAD template to the scan's non-burr points
+/// (Zhou 2025 eq. 3-6; Amberg et al. 2007's stiff-to-soft schedule): see
+/// [`crate::planner::deform`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct DeformParams {
+    /// Spacing of the template nodes sampled on the CAD, mm.
+    pub template_spacing_mm: f64,
+    /// Neighbours of each node in the smoothness graph.
+    pub graph_k: usize,
     /// Data term weight `alpha`.
     pub alpha: f64,
-    /// Stiffness `beta` at the start and end of the schedule.
+    /// Stiffness `beta` (per graph edge) at the start and the end of the
+    /// schedule, falling geometrically over `stiffness_steps`.
     pub beta_start: f64,
     pub beta_end: f64,
     pub stiffness_steps: usize,
-    /// Stop when the largest displacement change is below this, mm.
+    /// A stiffness step ends when the RMS node move of a round is below this, mm.
     pub epsilon_mm: f64,
-    /// Spacing of the template nodes sampled on the CAD, mm.
-    pub template_spacing_mm: f64,
-    /// Neighbours in the smoothness graph.
-    pub graph_k: usize,
+    /// At most this many correspondence/solve rounds per stiffness step.
+    pub max_iterations: usize,
+    /// Share `mu` of point-to-point in the data norm `(1-mu) n nᵀ + mu I`
+    /// (the rest is point-to-plane along the scan normal).
+    pub point_to_point: f64,
+    /// Correspondences farther than this are rejected, mm (it must exceed
+    /// the largest deformation the tolerances allow).
+    pub max_correspondence_mm: f64,
+    /// Correspondences whose normals differ by more than this are rejected, degrees.
+    pub max_normal_angle_deg: f64,
+    /// Correspondences whose closest point lies more than this to the side
+    /// of the node (along the surface) are rejected, mm: the node is beyond
+    /// the edge of the scanned area (occluded or out of view), and a pull
+    /// toward the data's rim would drag it along the surface.
+    pub max_tangential_mm: f64,
+    /// Nodes the displacement field `V(x)` interpolates (inverse distance
+    /// weighting) and fits its gradient over.
+    pub field_k: usize,
 }
 impl Default for DeformParams {
     fn default() -> Self {
         DeformParams {
-            alpha: 1.0,
-            beta_start: 100.0,
-            beta_end: 1.0,
-            stiffness_steps: 5,
-            epsilon_mm: 0.01,
-            template_spacing_mm: 2.0,
+            template_spacing_mm: 3.0,
             graph_k: 8,
+            alpha: 1.0,
+            beta_start: 20.0,
+            beta_end: 0.5,
+            stiffness_steps: 4,
+            epsilon_mm: 0.005,
+            max_iterations: 15,
+            point_to_point: 0.1,
+            max_correspondence_mm: 5.0,
+            max_normal_angle_deg: 45.0,
+            max_tangential_mm: 1.5,
+            field_k: 8,
         }
     }
 }

@@ -231,12 +231,28 @@ pub fn run_rigid(
 ) -> Result<RigidOutput> {
     crate::planner::register::rigid::run(&i.scan, &i.cad, p.1, &p.0, p.2, progress)
 }
-pending_stage!(
-    /// Band + B-score burr segmentation (issue: TC-NICP).
-    run_segment, RigidOutput, SegmentParams, SegmentOutput, "segment");
-pending_stage!(
-    /// NICP / TC-NICP / variants (issues: TC-NICP, tolerance variants).
-    run_deform, SegmentOutput, DeformParams, DeformOutput, "deform");
+pub use crate::planner::burr::{Located, SegmentOutput};
+pub use crate::planner::deform::stage::DeformOutput;
+
+/// Band + B-score burr segmentation alternating with TC-NICP
+/// (`burr::run`). Params: segment, deform, the prep voxel (mm), the seed.
+pub fn run_segment(
+    l: &Located,
+    p: &(SegmentParams, DeformParams, f64, u64),
+    progress: &Progress,
+) -> Result<SegmentOutput> {
+    crate::planner::burr::run(l, &p.0, &p.1, p.2, p.3, progress)
+}
+
+/// Rigid / NICP / TC-NICP deformation of the template to the non-burr
+/// points (`deform::stage::run`); the variant methods come with their issue.
+pub fn run_deform(
+    s: &Arc<SegmentOutput>,
+    p: &(DeformParams, crate::planner::job::Method),
+    progress: &Progress,
+) -> Result<DeformOutput> {
+    crate::planner::deform::stage::run(s, &p.0, p.1, progress)
+}
 pending_stage!(
     /// Plane ∩ CAD contour, adaptation, tool offset, spline (issue: tool path).
     run_path, DeformOutput, PathParams, PathOutput, "path");
@@ -443,12 +459,13 @@ impl Pipeline {
             }};
         }
         let prep = chain!(
-            (key, inputs),
+            (key, inputs.clone()),
             prep,
             Stage::Prep,
             &(p.prep.clone(), job.seed),
             run_prep
         );
+        let prep_out = prep.1.clone();
         let rigid = chain!(
             prep,
             rigid,
@@ -456,13 +473,29 @@ impl Pipeline {
             &(p.rigid.clone(), p.prep.voxel_mm, job.seed),
             run_rigid
         );
-        let seg = chain!(rigid, segment, Stage::Segment, &p.segment, run_segment);
+        let located = Arc::new(Located {
+            inputs: inputs.clone(),
+            prep: prep_out,
+            rigid: rigid.1.clone(),
+        });
+        let seg = chain!(
+            (rigid.0, located),
+            segment,
+            Stage::Segment,
+            &(
+                p.segment.clone(),
+                p.deform.clone(),
+                p.prep.voxel_mm,
+                job.seed
+            ),
+            run_segment
+        );
         let def = chain!(
-            seg,
+            (seg.0, Arc::new(seg.1)),
             deform,
             Stage::Deform,
-            &(&p.deform, job.method),
-            run_deform_any
+            &(p.deform.clone(), job.method),
+            run_deform
         );
         let path = chain!(def, path, Stage::Path, &p.path, run_path);
         let h = chain!(path, heights, Stage::Heights, &p.heights, run_heights);
@@ -470,14 +503,6 @@ impl Pipeline {
         let _ = chain!(feed, export, Stage::Export, &p.export, run_export);
         finish(out, last)
     }
-}
-
-fn run_deform_any(
-    i: &SegmentOutput,
-    p: &(&DeformParams, crate::planner::job::Method),
-    pr: &Progress,
-) -> Result<DeformOutput> {
-    run_deform(i, p.0, pr)
 }
 
 /// Marks the stages after the last one reached (up to `last`) as skipped.

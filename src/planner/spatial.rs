@@ -193,6 +193,28 @@ impl KdTree {
         Some(self.exact(q, v.slot))
     }
 
+    /// The nearest point no farther than `max_dist` (mm), if any. Much
+    /// faster than [`KdTree::nearest`] for queries far from every point
+    /// (the centre of a ring of points has many leaves at similar distance).
+    pub fn nearest_within(&self, q: &Point3, max_dist: f64) -> Option<Neighbour> {
+        if self.nodes.is_empty() || max_dist.is_nan() || max_dist < 0.0 {
+            return None;
+        }
+        let qq = self.q(q);
+        // Widened by the f32 rounding, then checked exactly.
+        let scale = (q.coords - self.origin).norm() + max_dist;
+        let r = max_dist + 1e-6 * scale + 1e-9;
+        let mut v = Nearest {
+            d: (r * r) as f32,
+            slot: usize::MAX,
+        };
+        self.search(&qq, &mut v);
+        if v.slot == usize::MAX {
+            return None;
+        }
+        Some(self.exact(q, v.slot)).filter(|n| n.dist <= max_dist)
+    }
+
     /// The `k` nearest, closest first (fewer if the tree has fewer points).
     pub fn knn(&self, q: &Point3, k: usize) -> Vec<Neighbour> {
         let k = k.min(self.points.len());
@@ -458,6 +480,12 @@ mod tests {
             let b = brute(&pts, &q);
             let n = tree.nearest(&q).unwrap();
             assert!((n.dist - b[0].1).abs() < 1e-9);
+            for lim in [0.5, 2.0] {
+                match tree.nearest_within(&q, lim) {
+                    Some(w) => assert!((w.dist - b[0].1).abs() < 1e-9 && w.dist <= lim),
+                    None => assert!(b[0].1 > lim),
+                }
+            }
             let k = tree.knn(&q, 10);
             assert_eq!(k.len(), 10);
             for (a, e) in k.iter().zip(&b) {

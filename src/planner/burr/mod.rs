@@ -1,3 +1,355 @@
-//! Burr growth plane and (later) burr segmentation (Zhou 2025 §2.1.1-2.1.2).
+//! Burr growth plane and burr segmentation (Zhou 2025 §2.1.1-2.1.2), and the
+//! segment stage: segmentation and TC-NICP deformation alternate, so wall
+//! points that the part's dimensional error puts millimetres from the
+//! *nominal* CAD are judged against the deformed template instead.
 
 pub mod plane;
+pub mod segment;
+
+use crate::planner::cloud::PointCloud;
+use crate::planner::deform::{self, Deformation, Field, Template};
+use crate::planner::error::{Error, Result};
+use crate::planner::math::{Iso3, Plane, Point3, Vec3};
+use crate::planner::mesh::TriMesh;
+use crate::planner::params::{DeformParams, SegmentParams};
+use crate::planner::pipeline::{Inputs, Progress};
+use crate::planner::prep::PrepOutput;
+use crate::planner::register::rigid::RigidOutput;
+use crate::planner::spatial::KdTree;
+use plane::{fit_burr_plane, BurrPlaneFit, PlaneFitParams};
+use segment::BurrFeatures;
+use serde::Serialize;
+use std::sync::Arc;
+
+/// What the stages after the rigid one start from.
+#[derive(Clone)]
+pub struct Located {
+    pub inputs: Arc<Inputs>,
+    pub prep: Arc<PrepOutput>,
+    pub rigid: Arc<RigidOutput>,
+}
+
+/// The scan in the part frame at full resolution, and what segmentation and
+/// deformation share (built once per segment run).
+pub struct PartScan {
+    pub located: Located,
+    pub t_part_from_robot: Iso3,
+    /// The whole scan, stitched by the prep stage's view corrections, in
+    /// the part (CAD) frame; indices as in the inputs.
+    pub scan: PointCloud,
+    pub tree: KdTree,
+    /// Each point's sensor position (part frame), where every view's is known.
+    pub sensors: Option<Vec<Point3>>,
+    /// The burr plane (part frame): RANSAC on the picks, refined on the scan.
+    pub plane: BurrPlaneFit,
+    /// The prepared (voxel) scan in the part frame, with normals: the data
+    /// the template is deformed to (less its burr points).
+    pub prepared: Vec<Point3>,
+    pub prepared_normals: Vec<Vec3>,
+    pub template: Template,
+}
+
+impl PartScan {
+    pub fn plane_robot(&self) -> Plane {
+        self.plane
+            .plane
+            .transformed(&self.t_part_from_robot.inverse())
+    }
+}
+
+/// One round of segmentation.
+#[derive(Debug, Clone, Serialize)]
+pub struct SegmentRound {
+    /// What the band points were compared with: "nominal" or "tcnicp".
+    pub against: String,
+    pub band_points: usize,
+    pub burr_points: usize,
+    /// Band points whose label changed from the round before.
+    pub changed: usize,
+}
+
+/// The segment stage's output.
+pub struct SegmentOutput {
+    pub part: Arc<PartScan>,
+    /// The final round's features and criterion.
+    pub features: BurrFeatures,
+    pub score: Vec<f64>,
+    /// Per band point.
+    pub burr: Vec<bool>,
+    /// Scan indices of the burr points, ascending.
+    pub burr_indices: Vec<usize>,
+    pub rounds: Vec<SegmentRound>,
+    /// The template deformation the final round compared with (none when
+    /// there was one round).
+    pub template_deformation: Option<Arc<Deformation>>,
+    /// The non-burr prepared points (part frame) the template deforms to.
+    pub data_points: Vec<Point3>,
+    pub data_normals: Vec<Vec3>,
+    pub warnings: Vec<String>,
+    pub seconds: f64,
+}
+
+/// The whole scan stitched (the prep stage's per-view corrections applied)
+/// and moved into the part frame.
+fn stitched_part_scan(l: &Located, t_part_from_robot: &Iso3) -> PointCloud {
+    let mut c = l.inputs.scan.clone();
+    if let Some(views) = c.views.clone() {
+        for r in &l.prep.views {
+            if r.correction == Iso3::identity() {
+                continue;
+            }
+            for (i, v) in views.iter().enumerate() {
+                if *v == r.view {
+                    c.points[i] = r.correction * c.points[i];
+                }
+            }
+            if let Some(ns) = c.normals.as_mut() {
+                for (i, v) in views.iter().enumerate() {
+                    if *v == r.view {
+                        ns[i] = r.correction.rotation * ns[i];
+                    }
+                }
+            }
+            for (v, s) in c.viewpoints.iter_mut() {
+                if *v == r.view {
+                    *s = r.correction * *s;
+                }
+            }
+        }
+    }
+    c.transform(t_part_from_robot);
+    c
+}
+
+/// Builds the shared part-frame data.
+pub fn part_scan(l: &Located, dp: &DeformParams, seed: u64) -> Result<PartScan> {
+    let t_part_from_robot = l.rigid.t_robot_from_part.inverse();
+    let scan = stitched_part_scan(l, &t_part_from_robot);
+    let tree = KdTree::new(&scan.points);
+    let sensors = scan.point_viewpoints();
+    let picks: Vec<Point3> = l
+        .inputs
+        .picks
+        .iter()
+        .map(|p| t_part_from_robot * p)
+        .collect();
+    let up = t_part_from_robot.rotation * Vec3::z();
+    let plane = fit_burr_plane(
+        &picks,
+        Some((&scan.points, &tree)),
+        &PlaneFitParams {
+            up: [up.x, up.y, up.z],
+            ..Default::default()
+        },
+    )?;
+    let prepared: Vec<Point3> = l
+        .prep
+        .scan
+        .cloud
+        .points
+        .iter()
+        .map(|p| t_part_from_robot * p)
+        .collect();
+    let prepared_normals: Vec<Vec3> = l
+        .prep
+        .scan
+        .frames
+        .normals
+        .iter()
+        .map(|n| t_part_from_robot.rotation * n)
+        .collect();
+    let template = Template::from_mesh(&l.inputs.cad, dp.template_spacing_mm, dp.graph_k, seed)?;
+    Ok(PartScan {
+        located: l.clone(),
+        t_part_from_robot,
+        scan,
+        tree,
+        sensors,
+        plane,
+        prepared,
+        prepared_normals,
+        template,
+    })
+}
+
+/// The prepared points farther than `radius_mm` from every burr point, with
+/// their normals (degenerate normals dropped).
+fn non_burr_data(ps: &PartScan, burr: &[usize], radius_mm: f64) -> (Vec<Point3>, Vec<Vec3>) {
+    let bp: Vec<Point3> = burr.iter().map(|&i| ps.scan.points[i]).collect();
+    let bt = KdTree::new(&bp);
+    use rayon::prelude::*;
+    let keep: Vec<bool> = ps
+        .prepared
+        .par_iter()
+        .zip(&ps.prepared_normals)
+        .map(|(p, n)| n.norm_squared() > 0.0 && bt.nearest_within(p, radius_mm).is_none())
+        .collect();
+    let mut pts = Vec::new();
+    let mut nrm = Vec::new();
+    for (i, k) in keep.iter().enumerate() {
+        if *k {
+            pts.push(ps.prepared[i]);
+            nrm.push(ps.prepared_normals[i]);
+        }
+    }
+    (pts, nrm)
+}
+
+/// TC-NICP of the template onto `data` (the constrained method, which the
+/// segmentation rounds use whatever the job's method).
+pub fn deform_to(
+    ps: &PartScan,
+    points: &[Point3],
+    normals: &[Vec3],
+    dp: &DeformParams,
+    bounded: bool,
+    progress: &Progress,
+) -> Result<Deformation> {
+    let tree = KdTree::new(points);
+    let target = deform::Target {
+        points,
+        normals,
+        tree: &tree,
+    };
+    let spec = &ps.located.inputs.tolerances;
+    deform::register(
+        &ps.template,
+        &target,
+        dp,
+        bounded.then_some(spec),
+        None,
+        progress,
+    )
+}
+
+/// The segment stage: band, features against the nominal CAD, burr mask;
+/// then `rounds - 1` times: TC-NICP of the template to the non-burr points
+/// and segmentation again against the deformed CAD. The non-burr points are
+/// the prepared (voxel) scan points farther than `exclude_mm` (the prep
+/// voxel) from every burr point.
+pub fn run(
+    l: &Located,
+    sp: &SegmentParams,
+    dp: &DeformParams,
+    exclude_mm: f64,
+    seed: u64,
+    progress: &Progress,
+) -> Result<SegmentOutput> {
+    let t0 = std::time::Instant::now();
+    let vals = [
+        sp.band_half_width_mm,
+        sp.w1,
+        sp.w2,
+        sp.b_thr,
+        sp.max_correspondence_mm,
+    ];
+    if vals.iter().any(|v| !v.is_finite())
+        || sp.band_half_width_mm <= 0.0
+        || sp.max_correspondence_mm <= 0.0
+    {
+        return Err(Error::invalid(
+            "segment: band half-width and correspondence limit must be > 0 mm, and w1, w2, B_thr finite",
+        ));
+    }
+    progress.report("segment", 0.0, "scan in the part frame, burr plane");
+    let ps = Arc::new(part_scan(l, dp, seed)?);
+    let mut warnings = Vec::new();
+    let pl = &ps.plane.plane;
+    let band = segment::band(&ps.scan.points, pl, sp.band_half_width_mm);
+    if band.is_empty() {
+        let nearest = ps
+            .scan
+            .points
+            .iter()
+            .map(|p| pl.signed_distance(p).abs())
+            .fold(f64::INFINITY, f64::min);
+        warnings.push(format!(
+            "no scan points within ±{} mm of the burr plane (the nearest is {nearest:.1} mm from it): no burr found; check the picked points",
+            sp.band_half_width_mm
+        ));
+    }
+    let centre = ps.scan.aabb().map_or_else(Point3::origin, |b| b.center());
+    let normals = segment::band_normals(
+        &ps.scan.points,
+        &ps.tree,
+        &band,
+        sp.normal_k.max(3),
+        ps.sensors.as_deref(),
+        centre,
+    )?;
+    let oriented = ps.sensors.is_some();
+    let cad = &l.inputs.cad;
+    let mut mesh: TriMesh = cad.clone();
+    let mut rounds = Vec::new();
+    let mut template_deformation: Option<Arc<Deformation>> = None;
+    let mut prev: Option<Vec<bool>> = None;
+    let rounds_n = sp.rounds.max(1);
+    let mut out = None;
+    for r in 0..rounds_n {
+        progress.check()?;
+        progress.report(
+            "segment",
+            r as f64 / rounds_n as f64,
+            &format!("segmentation round {} of {rounds_n}", r + 1),
+        );
+        let q = mesh.to_parry()?;
+        let f = segment::features(
+            &ps.scan.points,
+            &band,
+            &normals,
+            &mesh,
+            &q,
+            sp.max_correspondence_mm,
+            oriented,
+        );
+        let mask = f.mask(sp.w1, sp.w2, sp.b_thr);
+        let burr_indices: Vec<usize> = band
+            .iter()
+            .zip(&mask)
+            .filter(|(_, m)| **m)
+            .map(|(&i, _)| i as usize)
+            .collect();
+        rounds.push(SegmentRound {
+            against: if r == 0 { "nominal" } else { "tcnicp" }.into(),
+            band_points: band.len(),
+            burr_points: burr_indices.len(),
+            changed: prev
+                .as_ref()
+                .map_or(0, |p| p.iter().zip(&mask).filter(|(a, b)| a != b).count()),
+        });
+        let (dpts, dnrm) = non_burr_data(&ps, &burr_indices, exclude_mm);
+        if r + 1 == rounds_n {
+            out = Some((f, mask, burr_indices, dpts, dnrm));
+            break;
+        }
+        let d = deform_to(&ps, &dpts, &dnrm, dp, true, progress)?;
+        let field = Field::new(&ps.template.nodes, &d.displacement, dp.field_k)?;
+        mesh = field.deform_mesh(cad);
+        template_deformation = Some(Arc::new(d));
+        prev = Some(mask);
+    }
+    let Some((features, burr, burr_indices, data_points, data_normals)) = out else {
+        return Err(Error::invalid("segment: no round ran"));
+    };
+    if burr_indices.is_empty() && !band.is_empty() {
+        warnings.push(format!(
+            "no burr found: no band point has B > {} (the feed falls back to the table's top speed)",
+            sp.b_thr
+        ));
+    }
+    let score = features.score(sp.w1, sp.w2);
+    progress.report("segment", 1.0, "done");
+    Ok(SegmentOutput {
+        part: ps,
+        features,
+        score,
+        burr,
+        burr_indices,
+        rounds,
+        template_deformation,
+        data_points,
+        data_normals,
+        warnings,
+        seconds: t0.elapsed().as_secs_f64(),
+    })
+}

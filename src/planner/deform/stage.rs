@@ -1,0 +1,162 @@
+//! The deform stage: the template deformed to the final segmentation's
+//! non-burr points by plain NICP and by TC-NICP (both kept, so the viewer
+//! can switch), the rigid baseline (no displacement), and the job's method
+//! selected for the stages after it.
+
+use super::{Deformation, Field};
+use crate::planner::burr::{deform_to, SegmentOutput};
+use crate::planner::error::{Error, Result};
+use crate::planner::job::Method;
+use crate::planner::math::Point3;
+use crate::planner::mesh::TriMesh;
+use crate::planner::params::DeformParams;
+use crate::planner::pipeline::Progress;
+use parry3d_f64::query::PointQuery;
+use rayon::prelude::*;
+use serde::Serialize;
+use std::sync::Arc;
+
+/// How well one method's model fits the scan.
+#[derive(Debug, Clone, Serialize)]
+pub struct MethodFit {
+    pub method: String,
+    /// RMS distance of the non-burr scan points to the deformed CAD (Zhou
+    /// 2025 Table 2's point-cloud RMSE), over points within `limit_mm`, mm.
+    pub pointcloud_rmse_mm: f64,
+    /// Share of the non-burr points within `limit_mm` of the model.
+    pub within_limit: f64,
+    pub limit_mm: f64,
+}
+
+/// One method's result.
+pub struct MethodResult {
+    pub method: Method,
+    pub deformation: Arc<Deformation>,
+    pub field: Arc<Field>,
+    /// The CAD with every vertex moved by the field (part frame).
+    pub mesh: Arc<TriMesh>,
+    pub fit: MethodFit,
+}
+
+pub struct DeformOutput {
+    pub segment: Arc<SegmentOutput>,
+    /// Rigid, NICP, TC-NICP, in that order.
+    pub methods: Vec<MethodResult>,
+    /// The job's method: what the path stage uses.
+    pub selected: Method,
+    pub warnings: Vec<String>,
+}
+
+impl DeformOutput {
+    pub fn get(&self, m: Method) -> Option<&MethodResult> {
+        self.methods.iter().find(|r| r.method == m)
+    }
+    pub fn chosen(&self) -> Option<&MethodResult> {
+        self.get(self.selected)
+    }
+}
+
+/// RMS distance of `points` to `mesh`, over those within `limit_mm`.
+pub fn pointcloud_rmse(points: &[Point3], mesh: &TriMesh, limit_mm: f64) -> Result<(f64, f64)> {
+    let q = mesh.to_parry()?;
+    let d: Vec<Option<f64>> = points
+        .par_iter()
+        .with_min_len(512)
+        .map(|p| {
+            q.project_local_point_with_max_dist(p, false, limit_mm)
+                .map(|pr| (pr.point - p).norm())
+        })
+        .collect();
+    let within: Vec<f64> = d.into_iter().flatten().collect();
+    if within.is_empty() {
+        return Ok((f64::NAN, 0.0));
+    }
+    let rmse = (within.iter().map(|x| x * x).sum::<f64>() / within.len() as f64).sqrt();
+    Ok((rmse, within.len() as f64 / points.len().max(1) as f64))
+}
+
+fn name(m: Method) -> &'static str {
+    match m {
+        Method::Rigid => "rigid",
+        Method::Nicp => "nicp",
+        Method::Tcnicp => "tcnicp",
+        Method::Variants => "variants",
+        Method::Hybrid => "hybrid",
+    }
+}
+
+/// The deform stage.
+pub fn run(
+    seg: &Arc<SegmentOutput>,
+    p: &DeformParams,
+    method: Method,
+    progress: &Progress,
+) -> Result<DeformOutput> {
+    if matches!(method, Method::Variants | Method::Hybrid) {
+        return Err(Error::NotImplemented {
+            stage: "deform (tolerance variants)",
+        });
+    }
+    let ps = &seg.part;
+    let cad = &ps.located.inputs.cad;
+    let mut warnings = Vec::new();
+    let spec = &ps.located.inputs.tolerances;
+    if spec.dimensions.is_empty() && spec.profile_mm == 0.0 {
+        warnings.push(
+            "the tolerance spec allows no deformation (no dimensions, profile 0 mm): TC-NICP equals the rigid result".into(),
+        );
+    }
+    let limit = p.max_correspondence_mm.max(1.0) * 2.0;
+    let mut methods = Vec::new();
+    for (k, m) in [Method::Rigid, Method::Nicp, Method::Tcnicp]
+        .into_iter()
+        .enumerate()
+    {
+        progress.check()?;
+        progress.report("deform", k as f64 / 3.0, name(m));
+        let d = match m {
+            Method::Rigid => Deformation::zero(&ps.template),
+            _ => deform_to(
+                ps,
+                &seg.data_points,
+                &seg.data_normals,
+                p,
+                m == Method::Tcnicp,
+                progress,
+            )?,
+        };
+        let field = Field::new(&ps.template.nodes, &d.displacement, p.field_k)?;
+        let mesh = if m == Method::Rigid {
+            cad.clone()
+        } else {
+            field.deform_mesh(cad)
+        };
+        let (rmse, within) = pointcloud_rmse(&seg.data_points, &mesh, limit)?;
+        methods.push(MethodResult {
+            method: m,
+            deformation: Arc::new(d),
+            field: Arc::new(field),
+            mesh: Arc::new(mesh),
+            fit: MethodFit {
+                method: name(m).into(),
+                pointcloud_rmse_mm: rmse,
+                within_limit: within,
+                limit_mm: limit,
+            },
+        });
+    }
+    progress.report("deform", 1.0, "done");
+    Ok(DeformOutput {
+        segment: seg.clone(),
+        methods,
+        selected: method,
+        warnings,
+    })
+}
+
+/// The displacement of a vertex of the CAD as a method estimates it, in the
+/// robot frame: where the method puts the (real) vertex.
+pub fn placed_vertex(out: &DeformOutput, m: &MethodResult, v: &Point3) -> Point3 {
+    let t = out.segment.part.t_part_from_robot.inverse();
+    t * (v + m.field.at(v))
+}
