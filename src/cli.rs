@@ -347,6 +347,12 @@ pub fn plan(job_path: &Path, out: &Path) -> Result<bool> {
             );
         }
     }
+    if let Some((_, seg)) = &pipeline.segment {
+        write_segment(out, seg)?;
+    }
+    if let Some((_, d)) = &pipeline.deform {
+        write_deform(out, d)?;
+    }
     let rep: Vec<_> = report
         .iter()
         .map(|(s, st)| serde_json::json!({"stage": s.name(), "result": st}))
@@ -357,6 +363,126 @@ pub fn plan(job_path: &Path, out: &Path) -> Result<bool> {
     })?;
     println!("wrote {}", out.display());
     Ok(complete)
+}
+
+/// `burr_points.ply` (robot frame), `burr_score.csv` (every band point)
+/// and `segment.json`.
+fn write_segment(out: &Path, seg: &crate::planner::pipeline::SegmentOutput) -> Result<()> {
+    let ps = &seg.part;
+    let t = ps.t_part_from_robot.inverse();
+    let mut burr = ps.scan.select(&seg.burr_indices);
+    burr.transform(&t);
+    burr.normals = None;
+    io::write_cloud_ply(&out.join("burr_points.ply"), &burr)?;
+    let f = &seg.features;
+    io::write_atomic(&out.join("burr_score.csv"), |w| {
+        writeln!(w, "index,x_mm,y_mm,z_mm,f_dist_mm,f_normal,B,burr")?;
+        for (k, &i) in f.band.iter().enumerate() {
+            let p = t * ps.scan.points[i as usize];
+            let fd = if f.matched[k] {
+                format!("{:.4}", f.f_dist[k])
+            } else {
+                String::new()
+            };
+            writeln!(
+                w,
+                "{i},{:.4},{:.4},{:.4},{fd},{:.5},{:.5},{}",
+                p.x,
+                p.y,
+                p.z,
+                f.f_normal[k],
+                seg.score[k],
+                u8::from(seg.burr[k])
+            )?;
+        }
+        Ok(())
+    })?;
+    let pl = ps.plane_robot();
+    let v = serde_json::json!({
+        "burr_points": seg.burr_indices.len(),
+        "band_points": f.band.len(),
+        "normal_feature": if f.oriented { "oriented: 1 - n_p·n_q" } else { "unoriented: 1 - |n_p·n_q|" },
+        "burr_plane_normal_robot": [pl.normal.x, pl.normal.y, pl.normal.z],
+        "burr_plane_offset_mm": pl.offset,
+        "burr_plane_rms_mm": ps.plane.rms_mm,
+        "rounds": seg.rounds,
+        "warnings": seg.warnings,
+        "seconds": seg.seconds,
+    });
+    let text = serde_json::to_string_pretty(&v)?;
+    io::write_atomic(&out.join("segment.json"), |w| w.write_all(text.as_bytes()))?;
+    for w in &seg.warnings {
+        println!("segment: {w}");
+    }
+    println!(
+        "burr: {} of {} band points",
+        seg.burr_indices.len(),
+        f.band.len()
+    );
+    Ok(())
+}
+
+/// `displacement.csv` (the job's method, part frame) and `deform.json`
+/// (every method's report and fit).
+fn write_deform(out: &Path, d: &crate::planner::pipeline::DeformOutput) -> Result<()> {
+    let ps = &d.segment.part;
+    if let Some(m) = d.chosen() {
+        let def = &m.deformation;
+        io::write_atomic(&out.join("displacement.csv"), |w| {
+            writeln!(w, "x_mm,y_mm,z_mm,vx_mm,vy_mm,vz_mm,projected")?;
+            for (i, x) in ps.template.nodes.iter().enumerate() {
+                let v = def.displacement[i];
+                writeln!(
+                    w,
+                    "{:.4},{:.4},{:.4},{:.5},{:.5},{:.5},{}",
+                    x.x,
+                    x.y,
+                    x.z,
+                    v.x,
+                    v.y,
+                    v.z,
+                    u8::from(def.at_bound[i])
+                )?;
+            }
+            Ok(())
+        })?;
+    }
+    let methods: Vec<_> = d
+        .methods
+        .iter()
+        .map(|m| {
+            serde_json::json!({
+                "fit": m.fit,
+                "report": m.deformation.report,
+                "history": m.deformation.history,
+            })
+        })
+        .collect();
+    let v = serde_json::json!({
+        "frame": "displacement.csv: template nodes and displacements in the part (CAD) frame, mm",
+        "selected": d.chosen().map(|m| m.fit.method.clone()),
+        "methods": methods,
+        "warnings": d.warnings,
+    });
+    let text = serde_json::to_string_pretty(&v)?;
+    io::write_atomic(&out.join("deform.json"), |w| w.write_all(text.as_bytes()))?;
+    for w in &d.warnings {
+        println!("deform: {w}");
+    }
+    for m in &d.methods {
+        let r = &m.deformation.report;
+        println!(
+            "{:>7}: point-cloud RMSE {:.3} mm, |v| max {:.2} mm mean {:.2} mm, {} nodes at their bound, {} iterations, {:.2} s",
+            m.fit.method,
+            m.fit.pointcloud_rmse_mm,
+            r.max_displacement_mm,
+            r.mean_displacement_mm,
+            r.projected_nodes,
+            r.iterations,
+            r.seconds
+        );
+    }
+    Ok(())
 }
 
 /// Parses 16 numbers (a row-major 4x4, any separators, JSON arrays too).

@@ -68,7 +68,9 @@ fn synth_then_plan_runs_what_exists() {
     // Inputs load; the next stage says plainly that it is not there yet.
     assert!(stdout.contains("inputs  done"), "{stdout}");
     assert!(stdout.contains("rigid  done"), "{stdout}");
-    assert!(stdout.contains("segment  not implemented yet"), "{stdout}");
+    assert!(stdout.contains("segment  done"), "{stdout}");
+    assert!(stdout.contains("deform  done"), "{stdout}");
+    assert!(stdout.contains("path  not implemented yet"), "{stdout}");
     assert_eq!(
         out.status.code(),
         Some(2),
@@ -81,6 +83,36 @@ fn synth_then_plan_runs_what_exists() {
         serde_json::from_slice(&std::fs::read(plan_dir.join("rigid.json")).unwrap()).unwrap();
     assert!(rigid["fitness"].as_f64().unwrap() > 0.8, "{rigid}");
     assert!(plan_dir.join("prep.json").is_file());
+    // Segmentation: the B score of every band point, the burr points as a
+    // cloud, and the counts agree.
+    let seg: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(plan_dir.join("segment.json")).unwrap()).unwrap();
+    let burr = seg["burr_points"].as_u64().unwrap() as usize;
+    assert!(burr > 100, "{seg}");
+    let csv = std::fs::read_to_string(plan_dir.join("burr_score.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(
+        lines.next(),
+        Some("index,x_mm,y_mm,z_mm,f_dist_mm,f_normal,B,burr")
+    );
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), seg["band_points"].as_u64().unwrap() as usize);
+    assert!(rows.iter().all(|r| r.len() == 8));
+    assert_eq!(rows.iter().filter(|r| r[7] == "1").count(), burr);
+    let cloud = deburr::planner::io::load_cloud(
+        &plan_dir.join("burr_points.ply"),
+        deburr::planner::io::Units::Mm,
+    )
+    .unwrap();
+    assert_eq!(cloud.data.len(), burr);
+    // Displacements of the template nodes (TC-NICP, the job's method).
+    let disp = std::fs::read_to_string(plan_dir.join("displacement.csv")).unwrap();
+    assert!(disp.starts_with("x_mm,y_mm,z_mm,vx_mm,vy_mm,vz_mm,projected\n"));
+    let def: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(plan_dir.join("deform.json")).unwrap()).unwrap();
+    assert_eq!(def["selected"], "tcnicp");
+    let nodes = def["methods"][2]["report"]["nodes"].as_u64().unwrap() as usize;
+    assert_eq!(disp.lines().count(), nodes + 1);
     // A bad job: error naming the file, exit 1, no output folder written.
     let bad = dir.path().join("bad.deburr.toml");
     std::fs::write(&bad, "seed = 1\n").unwrap();

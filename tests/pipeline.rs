@@ -97,7 +97,11 @@ fn cache_reruns_only_what_changed() {
     );
     job.method = deburr::planner::job::Method::Variants;
     let r6 = pl.run(&job, Stage::Export, &Progress::none());
-    assert_eq!(r6[4], (Stage::Deform, StageStatus::NotImplemented), "{r6:?}");
+    assert_eq!(
+        r6[4],
+        (Stage::Deform, StageStatus::NotImplemented),
+        "{r6:?}"
+    );
     // Changing what the inputs stage reads re-runs it.
     job.burr_plane_points[0][2] += 0.5;
     assert!(matches!(

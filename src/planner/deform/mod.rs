@@ -211,6 +211,10 @@ pub struct DeformReport {
 #[derive(Debug, Clone)]
 pub struct Deformation {
     pub displacement: Vec<Vec3>,
+    /// TC-NICP: the rigid motion (part frame) about which the admissible
+    /// sets hold: node `i` is admissible when
+    /// `datum⁻¹ (x_i + v_i) - x_i` lies in its set. Identity otherwise.
+    pub datum: crate::planner::math::Iso3,
     /// Node at its bound after the last projection.
     pub at_bound: Vec<bool>,
     pub report: DeformReport,
@@ -222,6 +226,7 @@ impl Deformation {
     pub fn zero(t: &Template) -> Self {
         Deformation {
             displacement: vec![Vec3::zeros(); t.len()],
+            datum: crate::planner::math::Iso3::identity(),
             at_bound: vec![false; t.len()],
             report: DeformReport {
                 method: "rigid".into(),
@@ -484,6 +489,7 @@ pub fn register(
     };
     Ok(Deformation {
         displacement: v,
+        datum: correction,
         at_bound,
         report,
         history,

@@ -103,7 +103,7 @@ pub fn run(
     let spec = &ps.located.inputs.tolerances;
     if spec.dimensions.is_empty() && spec.profile_mm == 0.0 {
         warnings.push(
-            "the tolerance spec allows no deformation (no dimensions, profile 0 mm): TC-NICP equals the rigid result".into(),
+            "the tolerance spec allows no deformation (no dimensions, profile 0 mm): TC-NICP can only refine the rigid pose".into(),
         );
     }
     let limit = p.max_correspondence_mm.max(1.0) * 2.0;

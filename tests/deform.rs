@@ -1,0 +1,230 @@
+//! Burr segmentation and (TC-)NICP on generated parts, against the
+//! generator's ground truth (flash points, true displacements).
+
+use deburr::planner::deform::stage::DeformOutput;
+use deburr::planner::eval;
+use deburr::planner::job::{Job, Method};
+use deburr::planner::pipeline::{Pipeline, Progress, Stage, StageStatus};
+use deburr::planner::synth::{self, GroundTruth, PartKind, SynthParams};
+use std::sync::Arc;
+
+struct Case {
+    truth: GroundTruth,
+    job: Job,
+    _dir: tempfile::TempDir,
+}
+
+fn case(p: SynthParams) -> Case {
+    let c = synth::generate(&p, &Progress::none()).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    synth::write_case(&c, dir.path(), "case").unwrap();
+    let job = Job::load(&dir.path().join("case.deburr.toml")).unwrap();
+    Case {
+        truth: c.truth,
+        job,
+        _dir: dir,
+    }
+}
+
+fn run(job: &Job) -> Arc<DeformOutput> {
+    let mut pl = Pipeline::new();
+    let r = pl.run(job, Stage::Deform, &Progress::none());
+    assert!(
+        r.iter()
+            .take(5)
+            .all(|(_, s)| matches!(s, StageStatus::Ran { .. })),
+        "{r:?}"
+    );
+    pl.deform.unwrap().1
+}
+
+fn seg_scores(d: &DeformOutput, truth: &GroundTruth) -> eval::Segmentation {
+    let s = eval::segmentation(&d.segment.burr_indices, truth);
+    eprintln!(
+        "{:?} noise {} mm: precision {:.4}, recall {:.4} ({} burr points, {} flash points); rounds {:?}",
+        truth.params.part,
+        truth.params.noise_mm,
+        s.precision,
+        s.recall,
+        s.predicted,
+        s.actual,
+        d.segment.rounds
+    );
+    s
+}
+
+/// Every TC-NICP node inside its admissible set (about the datum frame).
+fn assert_admissible(d: &DeformOutput) {
+    let tc = d.get(Method::Tcnicp).unwrap();
+    let t = &d.segment.part.template;
+    let spec = &d.segment.part.located.inputs.tolerances;
+    let def = &tc.deformation;
+    let worst = t
+        .nodes
+        .iter()
+        .zip(&def.displacement)
+        .map(|(x, v)| {
+            let local = def.datum.inverse_transform_point(&(x + v)) - x;
+            spec.admissible(x).excess(&local)
+        })
+        .fold(0.0, f64::max);
+    assert!(
+        worst < 1e-6,
+        "a node is {worst} mm outside its admissible set"
+    );
+}
+
+fn displacement_errors(d: &DeformOutput, truth: &GroundTruth) -> [f64; 3] {
+    let e = |m| {
+        eval::displacement_error(d, d.get(m).unwrap(), truth)
+            .unwrap()
+            .0
+    };
+    let out = [e(Method::Rigid), e(Method::Nicp), e(Method::Tcnicp)];
+    for m in &d.methods {
+        eprintln!(
+            "  {}: point-cloud RMSE {:.3} mm, {} of {} nodes projected, |v| max {:.2} mean {:.2} mm, {} iterations, {:.2} s",
+            m.fit.method,
+            m.fit.pointcloud_rmse_mm,
+            m.deformation.report.projected_nodes,
+            m.deformation.report.nodes,
+            m.deformation.report.max_displacement_mm,
+            m.deformation.report.mean_displacement_mm,
+            m.deformation.report.iterations,
+            m.deformation.report.seconds
+        );
+    }
+    eprintln!(
+        "  displacement RMSE over the CAD vertices (robot frame): rigid {:.3}, NICP {:.3}, TC-NICP {:.3} mm",
+        out[0], out[1], out[2]
+    );
+    out
+}
+
+#[test]
+fn cover_at_default_noise_segments_and_deforms() {
+    let c = case(SynthParams {
+        part: PartKind::Cover,
+        seed: 1,
+        ..Default::default()
+    });
+    let d = run(&c.job);
+    let s = seg_scores(&d, &c.truth);
+    assert!(s.precision >= 0.95 && s.recall >= 0.95, "{s:?}");
+    // Three rounds, and the later ones against the deformed template fix
+    // what the nominal got wrong.
+    assert_eq!(d.segment.rounds.len(), 3);
+    assert!(d.segment.rounds[1].changed > 0);
+    let [rigid, nicp, tc] = displacement_errors(&d, &c.truth);
+    assert!(tc < 0.4 * rigid, "TC-NICP {tc} mm vs rigid {rigid} mm");
+    assert!(nicp < 0.4 * rigid);
+    assert_admissible(&d);
+    // The point-cloud fit improves on the rigid one.
+    let pc = |m| d.get(m).unwrap().fit.pointcloud_rmse_mm;
+    assert!(pc(Method::Tcnicp) < 0.5 * pc(Method::Rigid));
+    // The chosen method's mesh follows the job (TC-NICP by default).
+    assert_eq!(d.selected, Method::Tcnicp);
+}
+
+#[test]
+fn flange_at_default_noise_segments() {
+    let c = case(SynthParams {
+        part: PartKind::Flange,
+        seed: 2,
+        ..Default::default()
+    });
+    let d = run(&c.job);
+    let s = seg_scores(&d, &c.truth);
+    assert!(s.precision >= 0.95 && s.recall >= 0.95, "{s:?}");
+    let [rigid, _, tc] = displacement_errors(&d, &c.truth);
+    assert!(tc < 0.5 * rigid, "TC-NICP {tc} mm vs rigid {rigid} mm");
+}
+
+#[test]
+fn segmentation_holds_at_sigma_0_1() {
+    for (part, seed) in [(PartKind::Cover, 3), (PartKind::Flange, 4)] {
+        let c = case(SynthParams {
+            part,
+            seed,
+            noise_mm: 0.1,
+            ..Default::default()
+        });
+        let d = run(&c.job);
+        let s = seg_scores(&d, &c.truth);
+        assert!(s.precision >= 0.9 && s.recall >= 0.9, "{part:?}: {s:?}");
+    }
+}
+
+/// Views misplaced by 2 mm (the prep stage's stitching refinement off, as
+/// when the views overlap too little to refine): beyond the 0.5 mm profile
+/// tolerance in places. TC-NICP's projection is active and its nodes stay
+/// admissible; plain NICP follows the stitching error further.
+#[test]
+fn stitching_error_beyond_the_tolerances_activates_the_projection() {
+    let c = case(SynthParams {
+        part: PartKind::Cover,
+        seed: 1,
+        stitch_mm: 2.0,
+        ..Default::default()
+    });
+    let mut job = c.job.clone();
+    job.params.prep.stitch = false;
+    let d = run(&job);
+    let tc = d.get(Method::Tcnicp).unwrap();
+    assert!(
+        tc.deformation.report.projected_nodes > 50,
+        "{} nodes projected",
+        tc.deformation.report.projected_nodes
+    );
+    assert_admissible(&d);
+    let [rigid, nicp, tcn] = displacement_errors(&d, &c.truth);
+    assert!(tcn < nicp, "TC-NICP {tcn} mm vs NICP {nicp} mm");
+    assert!(tcn < rigid);
+    let s = seg_scores(&d, &c.truth);
+    assert!(s.precision >= 0.9 && s.recall >= 0.9, "{s:?}");
+}
+
+#[test]
+fn a_plane_off_the_part_or_an_empty_spec_is_reported_not_fatal() {
+    let c = case(SynthParams {
+        part: PartKind::Flange,
+        seed: 5,
+        scan_spacing_mm: 1.0,
+        ..Default::default()
+    });
+    // The picks 200 mm above the part: no band points, no burr, a message;
+    // the deformation still runs on every point.
+    let mut job = c.job.clone();
+    for p in &mut job.burr_plane_points {
+        p[2] += 200.0;
+    }
+    let d = run(&job);
+    assert!(d.segment.burr_indices.is_empty());
+    assert!(
+        d.segment
+            .warnings
+            .iter()
+            .any(|w| w.contains("no scan points within")),
+        "{:?}",
+        d.segment.warnings
+    );
+    assert!(d.get(Method::Tcnicp).is_some());
+    // A spec that allows nothing: TC-NICP keeps the template rigid.
+    let mut job = c.job.clone();
+    job.tolerances.dimensions.clear();
+    job.tolerances.profile_mm = 0.0;
+    let d = run(&job);
+    assert!(d
+        .warnings
+        .iter()
+        .any(|w| w.contains("allows no deformation")));
+    let tc = &d.get(Method::Tcnicp).unwrap().deformation;
+    let t = &d.segment.part.template;
+    let worst = t
+        .nodes
+        .iter()
+        .zip(&tc.displacement)
+        .map(|(x, v)| (tc.datum * x - (x + v)).norm())
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-9, "a node moved {worst} mm off the rigid motion");
+}
