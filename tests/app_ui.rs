@@ -156,4 +156,48 @@ fn app_toggles_layers_and_picks_a_scan_point() {
     h.get_all_by_label("delete").last().unwrap().click();
     h.run_steps(2);
     assert_eq!(h.state().picks.len(), n_picks);
+
+    // Segmentation and deformation arrive: the scan gets its burr modes,
+    // the deformed CADs their layers, and the radio switches between them.
+    let t0 = std::time::Instant::now();
+    while !h
+        .state()
+        .layers
+        .iter()
+        .any(|l| l.key == "deform.tcnicp.mesh")
+    {
+        assert!(
+            t0.elapsed().as_secs() < 600,
+            "the deformation did not arrive"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(100));
+        h.step();
+    }
+    h.run_steps(3);
+    {
+        let app = h.state();
+        let scan = app.layers.iter().find(|l| l.key == "scan").unwrap();
+        let mask = scan.modes.iter().find(|m| m.name == "burr mask").unwrap();
+        let values = &mask.readout.as_ref().unwrap().0;
+        let burr = values.iter().filter(|&&v| v == 2.0).count();
+        assert!(burr > 100, "{burr} burr points");
+        assert_eq!(scan.mode().unwrap().name, "burr mask");
+        assert!(
+            app.segment_summary[0].starts_with(&format!("Burr: {burr} of ")),
+            "{:?}",
+            app.segment_summary
+        );
+        assert!(scan.modes.iter().any(|m| m.name == "burr criterion B"));
+    }
+    assert_eq!(visible(&h, "deform.tcnicp.mesh"), Some(true));
+    assert_eq!(visible(&h, "deform.nicp.mesh"), Some(false));
+    h.get_by_label("NICP").click();
+    h.run_steps(2);
+    assert_eq!(visible(&h, "deform.nicp.mesh"), Some(true));
+    assert_eq!(visible(&h, "deform.tcnicp.mesh"), Some(false));
+    assert_eq!(visible(&h, "deform.tcnicp.bound"), Some(false));
+    h.get_by_label("TC-NICP").click();
+    h.run_steps(2);
+    assert_eq!(visible(&h, "deform.tcnicp.mesh"), Some(true));
+    assert_eq!(visible(&h, "deform.nicp.mesh"), Some(false));
 }

@@ -7,7 +7,7 @@ pub mod scene;
 pub mod viewport;
 
 use crate::planner::burr::plane::{fit_burr_plane, BurrPlaneFit, PlaneFitParams};
-use crate::planner::job::Job;
+use crate::planner::job::{Job, Method};
 use crate::planner::math::Point3;
 use crate::planner::pipeline::{Inputs, Pipeline, Progress, Stage, StageStatus};
 use crate::planner::spatial::KdTree;
@@ -30,6 +30,16 @@ enum Msg {
         rmse_mm: f64,
         deviation: Vec<f32>,
     },
+    /// Per scan point: B (NaN outside the band) and the label; B_thr.
+    Segment {
+        b: Vec<f32>,
+        label: Vec<u32>,
+        b_thr: f64,
+        burr: usize,
+        warnings: Vec<String>,
+    },
+    /// The deformed CADs' layers (NICP, TC-NICP) and a summary line each.
+    Deform(Vec<Layer>, Vec<String>),
     Status(Vec<(Stage, StageStatus)>),
     Failed(String),
 }
@@ -46,6 +56,11 @@ pub struct DeburrApp {
     pub picks: Vec<Point3>,
     plane: Option<Result<BurrPlaneFit, String>>,
     registration: Option<(f64, f64)>,
+    /// Segmentation and deformation summaries for the panel.
+    pub segment_summary: Vec<String>,
+    pub deform_summary: Vec<String>,
+    /// Which deformation the viewport shows.
+    pub show_method: Method,
     error: Option<String>,
 }
 
@@ -104,6 +119,54 @@ impl DeburrApp {
                     rmse_mm,
                     deviation: dev,
                 });
+            } else {
+                return send(Msg::Status(st));
+            }
+            let st = pipe.run(&job, Stage::Segment, &progress);
+            let Some((_, seg)) = pipe.segment.clone() else {
+                return send(Msg::Status(st));
+            };
+            let (b, label) = scene::burr_values(&seg);
+            send(Msg::Segment {
+                b,
+                label,
+                b_thr: job.params.segment.b_thr,
+                burr: seg.burr_indices.len(),
+                warnings: seg.warnings.clone(),
+            });
+            let st = pipe.run(&job, Stage::Deform, &progress);
+            if let Some((_, d)) = pipe.deform.clone() {
+                let ps = &d.segment.part;
+                let t = ps.t_part_from_robot.inverse();
+                let mut layers = Vec::new();
+                let mut lines = Vec::new();
+                for (m, key, label) in [
+                    (Method::Nicp, "deform.nicp", "NICP"),
+                    (Method::Tcnicp, "deform.tcnicp", "TC-NICP"),
+                ] {
+                    if let Some(r) = d.get(m) {
+                        let mut ls = scene::deformed_layers(
+                            key,
+                            label,
+                            r,
+                            &inputs.cad,
+                            &ps.template.nodes,
+                            job.params.deform.template_spacing_mm,
+                            &t,
+                        );
+                        if m == Method::Nicp {
+                            ls.iter_mut().for_each(|l| l.visible = false);
+                        }
+                        layers.extend(ls);
+                        let rep = &r.deformation.report;
+                        lines.push(format!(
+                            "{label}: point-cloud RMSE {:.3} mm, |v| max {:.2} mm, {} of {} nodes at their bound",
+                            r.fit.pointcloud_rmse_mm, rep.max_displacement_mm, rep.projected_nodes, rep.nodes
+                        ));
+                    }
+                }
+                lines.extend(d.warnings.iter().cloned());
+                send(Msg::Deform(layers, lines));
             }
             send(Msg::Status(st));
         });
@@ -119,6 +182,9 @@ impl DeburrApp {
             picks: Vec::new(),
             plane: None,
             registration: None,
+            segment_summary: Vec::new(),
+            deform_summary: Vec::new(),
+            show_method: Method::Tcnicp,
             error: None,
         }
     }
@@ -187,6 +253,26 @@ impl DeburrApp {
                     }
                     self.registration = Some((fitness, rmse_mm));
                 }
+                Msg::Segment {
+                    b,
+                    label,
+                    b_thr,
+                    burr,
+                    warnings,
+                } => {
+                    let band = label.iter().filter(|&&l| l > 0).count();
+                    if let Some(scan) = self.layer_mut("scan") {
+                        scene::add_burr_modes(scan, b, &label, b_thr);
+                    }
+                    self.segment_summary = vec![format!("Burr: {burr} of {band} band points")];
+                    self.segment_summary.extend(warnings);
+                }
+                Msg::Deform(layers, lines) => {
+                    for l in layers {
+                        self.set_layer(l);
+                    }
+                    self.deform_summary = lines;
+                }
                 Msg::Status(st) => {
                     self.status = match st
                         .iter()
@@ -203,6 +289,23 @@ impl DeburrApp {
                     self.status = "failed".into();
                     self.error = Some(e);
                 }
+            }
+        }
+    }
+
+    /// Shows one method's deformation layers and hides the other's (each
+    /// layer's checkbox still toggles it alone).
+    pub fn show_deformation(&mut self, m: Method) {
+        self.show_method = m;
+        let (on, off) = match m {
+            Method::Nicp => ("deform.nicp.", "deform.tcnicp."),
+            _ => ("deform.tcnicp.", "deform.nicp."),
+        };
+        for l in &mut self.layers {
+            if l.key.starts_with(off) {
+                l.visible = false;
+            } else if l.key.starts_with(on) && !l.key.ends_with(".arrows") {
+                l.visible = true;
             }
         }
     }
@@ -247,6 +350,20 @@ impl DeburrApp {
                 "Registration: fitness {:.1} %, inlier RMSE {rmse:.3} mm",
                 fit * 100.0
             ));
+        }
+        for l in self.segment_summary.iter().chain(&self.deform_summary) {
+            ui.label(l);
+        }
+        if !self.deform_summary.is_empty() {
+            ui.horizontal(|ui| {
+                ui.label("Deformation shown:");
+                let before = self.show_method;
+                ui.radio_value(&mut self.show_method, Method::Nicp, "NICP");
+                ui.radio_value(&mut self.show_method, Method::Tcnicp, "TC-NICP");
+                if self.show_method != before {
+                    self.show_deformation(self.show_method);
+                }
+            });
         }
         ui.separator();
         ui.strong("Layers");

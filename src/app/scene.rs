@@ -221,3 +221,136 @@ pub fn normals_layer(
     l.visible = false;
     l
 }
+
+/// Per scan point: the burr criterion `B` (NaN outside the band or
+/// unmatched) and the label (0 outside the band, 1 surface, 2 burr).
+pub fn burr_values(seg: &crate::planner::pipeline::SegmentOutput) -> (Vec<f32>, Vec<u32>) {
+    let n = seg.part.scan.len();
+    let mut b = vec![f32::NAN; n];
+    let mut label = vec![0u32; n];
+    let f = &seg.features;
+    for (k, &i) in f.band.iter().enumerate() {
+        let i = i as usize;
+        if f.matched[k] {
+            b[i] = seg.score[k] as f32;
+        }
+        label[i] = if seg.burr[k] { 2 } else { 1 };
+    }
+    (b, label)
+}
+
+/// Adds (or replaces) the scan's burr modes: `B` and the mask.
+pub fn add_burr_modes(scan: &mut Layer, b: Vec<f32>, label: &[u32], b_thr: f64) {
+    let names = ["burr criterion B", "burr mask"];
+    scan.modes.retain(|m| !names.contains(&m.name.as_str()));
+    let hi = crate::render::layers::robust_range(&b)[1].max(2.0 * b_thr as f32);
+    scan.modes.push(ColourMode::scalar(
+        names[0],
+        b,
+        "",
+        Colormap::Turbo,
+        Some([0.0, hi]),
+    ));
+    scan.modes.push(ColourMode::categories(
+        names[1],
+        label,
+        &[
+            "outside the band".to_string(),
+            "surface".to_string(),
+            format!("burr (B above {b_thr})"),
+        ],
+    ));
+    scan.active_mode = scan.modes.len() - 1;
+    scan.version += 1;
+}
+
+/// Displacement arrows are drawn this many times their length.
+pub const ARROW_SCALE: f32 = 5.0;
+
+/// One method's deformed CAD (placed by the registration), coloured by
+/// |V| at each vertex; its displacement arrows (drawn [`ARROW_SCALE`] times
+/// their length) and the nodes at their bound.
+pub fn deformed_layers(
+    key: &str,
+    label: &str,
+    m: &crate::planner::deform::stage::MethodResult,
+    nominal: &TriMesh,
+    nodes: &[Point3],
+    spacing_mm: f64,
+    t_robot_from_part: &Iso3,
+) -> Vec<Layer> {
+    let scale = ARROW_SCALE;
+    let mesh = &m.mesh;
+    let g = mesh_geometry(mesh);
+    let d = &m.deformation;
+    // |V| at each vertex: the displaced vertex minus the nominal one.
+    let per_vertex: Vec<f32> = mesh
+        .vertices
+        .iter()
+        .zip(&nominal.vertices)
+        .map(|(a, b)| (a - b).norm() as f32)
+        .collect();
+    let vmag: Vec<f32> = mesh
+        .triangles
+        .iter()
+        .flat_map(|t| t.iter().map(|&v| per_vertex[v as usize]))
+        .collect();
+    let mut surf = Layer::new(
+        &format!("{key}.mesh"),
+        &format!("CAD deformed by {label}"),
+        g,
+        vec![
+            ColourMode::scalar("|V|", vmag, "mm", Colormap::Viridis, None),
+            ColourMode::uniform("grey", [170, 175, 185]),
+        ],
+    );
+    surf.model = mat4(t_robot_from_part);
+    surf.opacity = 0.8;
+    let starts: Vec<[f32; 3]> = nodes.iter().map(f3).collect();
+    let vecs: Vec<[f32; 3]> = d
+        .displacement
+        .iter()
+        .map(|v| [v.x as f32 * scale, v.y as f32 * scale, v.z as f32 * scale])
+        .collect();
+    let (ag, owner) = crate::render::layers::arrows(&starts, &vecs, 1.5, 2);
+    let amag: Vec<f32> = owner
+        .iter()
+        .map(|&i| d.displacement[i].norm() as f32)
+        .collect();
+    let mut arrows = Layer::new(
+        &format!("{key}.arrows"),
+        &format!("{label} displacements (x{scale})"),
+        ag,
+        vec![ColourMode::scalar(
+            "|v|",
+            amag,
+            "mm",
+            Colormap::Viridis,
+            None,
+        )],
+    );
+    arrows.model = mat4(t_robot_from_part);
+    arrows.visible = false;
+    arrows.subsample = Some(crate::render::layers::Subsample {
+        per_item: 3,
+        spacing_mm: spacing_mm as f32,
+        min_px: 14.0,
+    });
+    let bound: Vec<[f32; 3]> = nodes
+        .iter()
+        .zip(&d.displacement)
+        .zip(&d.at_bound)
+        .filter(|(_, b)| **b)
+        .map(|((x, v), _)| f3(&(x + v)))
+        .collect();
+    let n_bound = bound.len();
+    let mut at_bound = Layer::new(
+        &format!("{key}.bound"),
+        &format!("{label} nodes at their bound ({n_bound})"),
+        Geometry::Points { positions: bound },
+        vec![ColourMode::uniform("red", [235, 60, 50])],
+    );
+    at_bound.model = mat4(t_robot_from_part);
+    at_bound.point_scale = 2.5;
+    vec![surf, arrows, at_bound]
+}
