@@ -516,6 +516,41 @@ pub fn deform(data: Option<&Path>, reps: usize) -> Result<Vec<Row>> {
             })),
         });
     }
+    // The same template against a denser target: the non-burr scan at
+    // 0.75 mm voxels (about 50k points), normals from 20 neighbours.
+    let burr: std::collections::HashSet<usize> = seg.burr_indices.iter().copied().collect();
+    let keep: Vec<usize> = (0..ps.scan.len()).filter(|i| !burr.contains(i)).collect();
+    let dense = voxel_downsample(&ps.scan.select(&keep), 0.75)?;
+    let dtree = KdTree::new(&dense.points);
+    let centre = dense.aabb().map_or_else(Point3::origin, |b| b.center());
+    let dn = local_frames(&dense.points, &dtree, 20, Orientation::AwayFrom(centre))?.normals;
+    let (pts, nrm): (Vec<Point3>, Vec<Vec3>) = dense
+        .points
+        .iter()
+        .zip(&dn)
+        .filter(|(_, n)| n.norm_squared() > 0.0)
+        .map(|(p, n)| (*p, *n))
+        .unzip();
+    let (med, min, max, outs) = timed(reps, |_| {
+        crate::planner::burr::deform_to(ps, &pts, &nrm, &job.params.deform, true, &Progress::none())
+    });
+    let r = outs.into_iter().last().context("no run")??;
+    add(Row {
+        step: "TC-NICP (default schedule)".into(),
+        lib: "deburr".into(),
+        input: "cover template -> 50k".into(),
+        n_in: ps.template.len(),
+        n_out: Some(pts.len()),
+        median_s: med,
+        min_s: min,
+        max_s: max,
+        reps,
+        accuracy: Some(serde_json::json!({
+            "iterations": r.report.iterations,
+            "projected_nodes": r.report.projected_nodes,
+            "max_displacement_mm": r.report.max_displacement_mm,
+        })),
+    });
     Ok(rows)
 }
 

@@ -18,6 +18,10 @@
 //!   `units` option and writes PLY, STL, CSV and E57 atomically.
 //! - [`planner::tolerance`]: the drawing's tolerance spec and each point's
 //!   admissible displacement set.
+//! - [`planner::burr`]: the burr plane from the picks and the segment stage
+//!   (band, B criterion, rounds against the deformed template);
+//!   [`planner::deform`]: NICP / TC-NICP and the displacement field `V(x)`;
+//!   [`planner::eval`]: scores against a generated part's ground truth.
 //! - [`planner::synth`]: generated parts with exact ground truth.
 //! - [`planner::job`]: the `*.deburr.toml` job file.
 //! - [`cli`] drives the planner headless; `app` (feature `gui`) is the egui app
