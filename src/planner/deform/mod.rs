@@ -682,11 +682,15 @@ mod tests {
         // Measured 0.075 mm: the membrane term resists the stretch a little.
         assert!(rms < 0.1, "NICP x-displacement RMS error {rms} mm");
         assert_eq!(free.report.projected_nodes, 0);
-        // TC-NICP with a 0.4 mm uniform tau: every node within 0.4 mm, and
-        // the end nodes at their bound.
+        // TC-NICP with a 0.4 mm uniform tau: every node within 0.4 mm of
+        // the best-fit rigid motion (nearly the identity: the stretch is
+        // symmetric), and the end nodes at their bound.
         let spec = ToleranceSpec::uniform(0.4);
         let tc = register(&t, &target, &p, Some(&spec), None, &Progress::none()).unwrap();
-        assert!(tc.displacement.iter().all(|v| v.norm() <= 0.4 + 1e-9));
+        assert!(tc.datum.translation.vector.norm() < 0.05 && tc.datum.rotation.angle() < 1e-3);
+        assert!(t.nodes.iter().zip(&tc.displacement).all(|(x, v)| {
+            (tc.datum.inverse_transform_point(&(x + v)) - x).norm() <= 0.4 + 1e-9
+        }));
         assert!(tc.report.projected_nodes > 0);
         let end = t
             .nodes
