@@ -17,6 +17,7 @@ pub mod rng;
 pub mod spatial;
 pub mod synth;
 pub mod tolerance;
+pub mod variants;
 
 pub use cloud::PointCloud;
 pub use error::{Error, Result};

@@ -296,6 +296,7 @@ pub struct Params {
     pub rigid: RigidParams,
     pub segment: SegmentParams,
     pub deform: DeformParams,
+    pub variants: crate::planner::variants::VariantParams,
     pub path: PathParams,
     pub heights: HeightParams,
     pub feed: FeedParams,

@@ -245,13 +245,20 @@ pub fn run_segment(
 }
 
 /// Rigid / NICP / TC-NICP deformation of the template to the non-burr
-/// points (`deform::stage::run`); the variant methods come with their issue.
+/// points, and the tolerance variants and the hybrid when the job's method
+/// is one of those (`deform::stage::run`). Params: deform, variants, the
+/// method, the seed.
 pub fn run_deform(
     s: &Arc<SegmentOutput>,
-    p: &(DeformParams, crate::planner::job::Method),
+    p: &(
+        DeformParams,
+        crate::planner::variants::VariantParams,
+        crate::planner::job::Method,
+        u64,
+    ),
     progress: &Progress,
 ) -> Result<DeformOutput> {
-    crate::planner::deform::stage::run(s, &p.0, p.1, progress)
+    crate::planner::deform::stage::run(s, &p.0, &p.1, p.2, p.3, progress)
 }
 pending_stage!(
     /// Plane ∩ CAD contour, adaptation, tool offset, spline (issue: tool path).
@@ -494,7 +501,7 @@ impl Pipeline {
             (seg.0, Arc::new(seg.1)),
             deform,
             Stage::Deform,
-            &(p.deform.clone(), job.method),
+            &(p.deform.clone(), p.variants.clone(), job.method, job.seed),
             run_deform
         );
         let path = chain!(def, path, Stage::Path, &p.path, run_path);

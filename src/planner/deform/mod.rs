@@ -312,6 +312,18 @@ fn solve(
     max_iter
 }
 
+/// The admissible sets TC-NICP keeps the nodes in.
+#[derive(Clone, Copy)]
+pub struct Bounds<'a> {
+    /// The drawing's spec: every node's displacement stays in its set.
+    pub spec: &'a ToleranceSpec,
+    /// Hybrid: a tighter spec for what is left after a base displacement per
+    /// node (the chosen tolerance variant's stretch): the node's
+    /// displacement is `base + r` with `r` in the residual's set (and the
+    /// whole still in the drawing's set).
+    pub residual: Option<(&'a ToleranceSpec, &'a [Vec3])>,
+}
+
 /// The non-rigid registration. `bounds`: `Some(spec)` for TC-NICP (every
 /// node's displacement kept in its admissible set), `None` for plain NICP.
 /// `init` warm-starts the displacements.
@@ -320,6 +332,22 @@ pub fn register(
     target: &Target,
     p: &NicpParams,
     bounds: Option<&ToleranceSpec>,
+    init: Option<&[Vec3]>,
+    progress: &Progress,
+) -> Result<Deformation> {
+    let b = bounds.map(|spec| Bounds {
+        spec,
+        residual: None,
+    });
+    register_with(template, target, p, b, init, progress)
+}
+
+/// [`register`] with general bounds (the hybrid method's residual ones).
+pub fn register_with(
+    template: &Template,
+    target: &Target,
+    p: &NicpParams,
+    bounds: Option<Bounds>,
     init: Option<&[Vec3]>,
     progress: &Progress,
 ) -> Result<Deformation> {
@@ -350,8 +378,28 @@ pub fn register(
             "deform: stiffness_steps and max_iterations must be >= 1",
         ));
     }
-    let admissible: Option<Vec<Admissible>> =
-        bounds.map(|s| template.nodes.iter().map(|x| s.admissible(x)).collect());
+    let admissible: Option<Vec<Admissible>> = bounds.map(|b| {
+        template
+            .nodes
+            .iter()
+            .map(|x| b.spec.admissible(x))
+            .collect()
+    });
+    let residual: Option<(Vec<Admissible>, &[Vec3])> =
+        bounds.and_then(|b| b.residual).map(|(s, base)| {
+            (
+                template.nodes.iter().map(|x| s.admissible(x)).collect(),
+                base,
+            )
+        });
+    if let Some((_, base)) = &residual {
+        if base.len() != n {
+            return Err(Error::invalid(format!(
+                "hybrid bounds: {} base displacements for {n} nodes",
+                base.len()
+            )));
+        }
+    }
     let mut v: Vec<Vec3> = match init {
         Some(i) if i.len() == n => i.to_vec(),
         _ => vec![Vec3::zeros(); n],
@@ -433,7 +481,12 @@ pub fn register(
                 for i in 0..n {
                     let x = template.nodes[i];
                     let d = t.inverse_transform_point(&y[i]) - x;
-                    let q = adm[i].project(&d);
+                    let q = match &residual {
+                        Some((res, base)) => {
+                            adm[i].project(&(base[i] + res[i].project(&(d - base[i]))))
+                        }
+                        None => adm[i].project(&d),
+                    };
                     at_bound[i] = (q - d).norm() > 1e-9;
                     if at_bound[i] {
                         projected += 1;
@@ -474,7 +527,14 @@ pub fn register(
     }
     let norms: Vec<f64> = v.iter().map(|x| x.norm()).collect();
     let report = DeformReport {
-        method: if bounds.is_some() { "tcnicp" } else { "nicp" }.into(),
+        method: match bounds {
+            Some(Bounds {
+                residual: Some(_), ..
+            }) => "hybrid",
+            Some(_) => "tcnicp",
+            None => "nicp",
+        }
+        .into(),
         nodes: n,
         edges: template.edges(),
         iterations: history.len(),

@@ -11,6 +11,7 @@ use crate::planner::math::Point3;
 use crate::planner::mesh::TriMesh;
 use crate::planner::params::DeformParams;
 use crate::planner::pipeline::Progress;
+use crate::planner::variants::VariantParams;
 use parry3d_f64::query::PointQuery;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -40,8 +41,11 @@ pub struct MethodResult {
 
 pub struct DeformOutput {
     pub segment: Arc<SegmentOutput>,
-    /// Rigid, NICP, TC-NICP, in that order.
+    /// Rigid, NICP, TC-NICP, in that order; then variants and hybrid when
+    /// the job's method is one of those.
     pub methods: Vec<MethodResult>,
+    /// The tolerance variants' ranking (variant and hybrid methods).
+    pub variants: Option<crate::planner::variants::VariantOutput>,
     /// The job's method: what the path stage uses.
     pub selected: Method,
     pub warnings: Vec<String>,
@@ -89,14 +93,11 @@ fn name(m: Method) -> &'static str {
 pub fn run(
     seg: &Arc<SegmentOutput>,
     p: &DeformParams,
+    vp: &VariantParams,
     method: Method,
+    seed: u64,
     progress: &Progress,
 ) -> Result<DeformOutput> {
-    if matches!(method, Method::Variants | Method::Hybrid) {
-        return Err(Error::NotImplemented {
-            stage: "deform (tolerance variants)",
-        });
-    }
     let ps = &seg.part;
     let cad = &ps.located.inputs.cad;
     let mut warnings = Vec::new();
@@ -145,10 +146,106 @@ pub fn run(
             },
         });
     }
+    let mut variants = None;
+    if matches!(method, Method::Variants | Method::Hybrid) {
+        let v = crate::planner::variants::run(
+            cad,
+            &ps.plane.plane,
+            spec,
+            (&seg.data_points, &seg.data_normals),
+            vp,
+            seed,
+            progress,
+        )?;
+        let best = v
+            .best()
+            .ok_or_else(|| Error::invalid("variants: no variant was matched"))?;
+        // The chosen variant, placed as GICP put it: x -> T⁻¹ variant(x).
+        let t_inv = best.t_variant_scan.inverse();
+        let model = |x: &Point3| t_inv * best.variant.apply(x);
+        let nodes = &ps.template.nodes;
+        let disp: Vec<crate::planner::math::Vec3> = nodes.iter().map(|x| model(x) - x).collect();
+        let mut d = Deformation::zero(&ps.template);
+        d.displacement = disp.clone();
+        d.report.method = "variants".into();
+        d.report.max_displacement_mm = disp.iter().map(|v| v.norm()).fold(0.0, f64::max);
+        d.report.mean_displacement_mm =
+            disp.iter().map(|v| v.norm()).sum::<f64>() / disp.len().max(1) as f64;
+        d.report.seconds = v.seconds;
+        let field = Field::new(nodes, &disp, p.field_k)?;
+        let mesh = TriMesh::new(
+            cad.vertices.iter().map(model).collect(),
+            cad.triangles.clone(),
+        );
+        let (rmse, within) = pointcloud_rmse(&seg.data_points, &mesh, limit)?;
+        methods.push(MethodResult {
+            method: Method::Variants,
+            deformation: Arc::new(d),
+            field: Arc::new(field),
+            mesh: Arc::new(mesh),
+            fit: MethodFit {
+                method: "variants".into(),
+                pointcloud_rmse_mm: rmse,
+                within_limit: within,
+                limit_mm: limit,
+            },
+        });
+        if method == Method::Hybrid {
+            progress.report("deform", 0.9, "hybrid: TC-NICP from the best variant");
+            // What is left after the variant: each varied dimension within
+            // half a level step of the chosen level, the profile as drawn.
+            let mut residual = spec.clone();
+            for dim in &mut residual.dimensions {
+                if best.variant.levels.iter().any(|l| l.0 == dim.name) {
+                    let h = (dim.upper_mm - dim.lower_mm) / (dim.levels.max(2) - 1) as f64;
+                    dim.lower_mm = -0.5 * h;
+                    dim.upper_mm = 0.5 * h;
+                }
+            }
+            // The base is the variant's stretch alone (its pose is the
+            // rigid part the projection refits).
+            let base: Vec<crate::planner::math::Vec3> =
+                nodes.iter().map(|x| best.variant.apply(x) - x).collect();
+            let tree = crate::planner::spatial::KdTree::new(&seg.data_points);
+            let target = super::Target {
+                points: &seg.data_points,
+                normals: &seg.data_normals,
+                tree: &tree,
+            };
+            let h = super::register_with(
+                &ps.template,
+                &target,
+                p,
+                Some(super::Bounds {
+                    spec,
+                    residual: Some((&residual, &base)),
+                }),
+                Some(&disp),
+                progress,
+            )?;
+            let field = Field::new(nodes, &h.displacement, p.field_k)?;
+            let mesh = field.deform_mesh(cad);
+            let (rmse, within) = pointcloud_rmse(&seg.data_points, &mesh, limit)?;
+            methods.push(MethodResult {
+                method: Method::Hybrid,
+                deformation: Arc::new(h),
+                field: Arc::new(field),
+                mesh: Arc::new(mesh),
+                fit: MethodFit {
+                    method: "hybrid".into(),
+                    pointcloud_rmse_mm: rmse,
+                    within_limit: within,
+                    limit_mm: limit,
+                },
+            });
+        }
+        variants = Some(v);
+    }
     progress.report("deform", 1.0, "done");
     Ok(DeformOutput {
         segment: seg.clone(),
         methods,
+        variants,
         selected: method,
         warnings,
     })
