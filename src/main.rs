@@ -53,6 +53,9 @@ fn main() -> ExitCode {
             json.as_deref(),
         )
         .map(|_| true),
+        Some(Command::Variants { job, json }) => {
+            cli::variants_cmd(&job.unwrap_or_else(cli::demo_job), json.as_deref())
+        }
         Some(Command::Plan { job, out }) => {
             let job = job.unwrap_or_else(cli::demo_job);
             cli::plan(&job, &out).inspect(|complete| {

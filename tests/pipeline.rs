@@ -95,13 +95,16 @@ fn cache_reruns_only_what_changed() {
         matches!(r5[4], (Stage::Deform, StageStatus::Ran { .. })),
         "{r5:?}"
     );
-    job.method = deburr::planner::job::Method::Variants;
+    job.method = deburr::planner::job::Method::Hybrid;
     let r6 = pl.run(&job, Stage::Export, &Progress::none());
-    assert_eq!(
-        r6[4],
-        (Stage::Deform, StageStatus::NotImplemented),
+    assert_eq!(r6[3], (Stage::Segment, StageStatus::Cached));
+    assert!(
+        matches!(r6[4], (Stage::Deform, StageStatus::Ran { .. })),
         "{r6:?}"
     );
+    let d = pl.deform.as_ref().unwrap().1.clone();
+    assert!(d.variants.is_some());
+    assert_eq!(d.chosen().unwrap().fit.method, "hybrid");
     // Changing what the inputs stage reads re-runs it.
     job.burr_plane_points[0][2] += 0.5;
     assert!(matches!(
