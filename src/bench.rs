@@ -560,3 +560,91 @@ fn tempfile_dir() -> Result<std::path::PathBuf> {
     std::fs::create_dir_all(&d).with_context(|| format!("creating {}", d.display()))?;
     Ok(d)
 }
+
+/// `deburr bench variants`: the variant method's run time against the number
+/// of variants, on a generated cover's non-burr scan points at 0.75 mm
+/// voxels (about 50k points).
+pub fn variants(reps: usize) -> Result<Vec<Row>> {
+    use crate::planner::variants;
+    let mut rows = Vec::new();
+    let case = crate::planner::synth::generate(&Default::default(), &Progress::none())?;
+    let dir = tempfile_dir()?;
+    crate::planner::synth::write_case(&case, &dir, "cover")?;
+    let job = crate::planner::job::Job::load(&dir.join("cover.deburr.toml"))?;
+    let mut pl = crate::planner::pipeline::Pipeline::new();
+    pl.run(
+        &job,
+        crate::planner::pipeline::Stage::Segment,
+        &Progress::none(),
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+    let (_, seg) = pl
+        .segment
+        .clone()
+        .context("the generated cover did not segment")?;
+    let ps = &seg.part;
+    let burr: std::collections::HashSet<usize> = seg.burr_indices.iter().copied().collect();
+    let keep: Vec<usize> = (0..ps.scan.len()).filter(|i| !burr.contains(i)).collect();
+    let dense = voxel_downsample(&ps.scan.select(&keep), 0.75)?;
+    let dtree = KdTree::new(&dense.points);
+    let centre = dense.aabb().map_or_else(Point3::origin, |b| b.center());
+    let dn = local_frames(&dense.points, &dtree, 20, Orientation::AwayFrom(centre))?.normals;
+    let (pts, nrm): (Vec<Point3>, Vec<Vec3>) = dense
+        .points
+        .iter()
+        .zip(&dn)
+        .filter(|(_, n)| n.norm_squared() > 0.0)
+        .map(|(p, n)| (*p, *n))
+        .unzip();
+    println!(
+        "{:<34} {:<10} {:<22} {:>8} {:>8} {:>9} {:>2}  per variant",
+        "step", "lib", "input", "variants", "points", "median_s", "n"
+    );
+    let cad = &ps.located.inputs.cad;
+    let configs: [(&[&str], Option<usize>); 4] = [
+        (&["length"], None),
+        (&["length", "width"], None),
+        (&["length", "width", "height"], Some(3)),
+        (&["length", "width", "height"], None),
+    ];
+    for (dims, levels) in configs {
+        let mut spec = job.tolerances.clone();
+        if let Some(l) = levels {
+            spec.dimensions.iter_mut().for_each(|d| d.levels = l);
+        }
+        let vp = variants::VariantParams {
+            dimensions: dims.iter().map(|s| s.to_string()).collect(),
+            ..job.params.variants.clone()
+        };
+        let (med, min, max, outs) = timed(reps, |_| {
+            variants::run(
+                cad,
+                &ps.plane.plane,
+                &spec,
+                (&pts, &nrm),
+                &vp,
+                job.seed,
+                &Progress::none(),
+            )
+        });
+        let r = outs.into_iter().last().context("no run")??;
+        let row = Row {
+            step: format!("variants: {}", dims.join(" x ")),
+            lib: "deburr".into(),
+            input: "cover -> 50k".into(),
+            n_in: r.count,
+            n_out: Some(pts.len()),
+            median_s: med,
+            min_s: min,
+            max_s: max,
+            reps,
+            accuracy: Some(serde_json::json!({
+                "s_per_variant": med / r.count.max(1) as f64,
+                "chosen": r.best().map(|b| b.variant.label()),
+            })),
+        };
+        print_row(&row);
+        rows.push(row);
+    }
+    Ok(rows)
+}

@@ -141,6 +141,15 @@ pub enum BenchWhat {
         #[arg(long)]
         json: Option<PathBuf>,
     },
+    /// The variant method's time against the number of variants (5 to 75)
+    /// on a generated cover.
+    Variants {
+        #[arg(long, default_value_t = 3)]
+        reps: usize,
+        /// Write the rows as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
     /// Frame time of the 3D view (points splatted, headless wgpu; software
     /// adapters such as lavapipe work).
     #[cfg(feature = "gui")]
@@ -797,6 +806,14 @@ pub fn bench_cmd(what: &BenchWhat) -> Result<()> {
                 );
             }
             let rows = crate::bench::deform(have.then_some(dir.as_path()), *reps)?;
+            if let Some(j) = json {
+                let text = serde_json::to_string_pretty(&rows)?;
+                io::write_atomic(j, |w| w.write_all(text.as_bytes()))?;
+            }
+            Ok(())
+        }
+        BenchWhat::Variants { reps, json } => {
+            let rows = crate::bench::variants(*reps)?;
             if let Some(j) = json {
                 let text = serde_json::to_string_pretty(&rows)?;
                 io::write_atomic(j, |w| w.write_all(text.as_bytes()))?;
