@@ -28,7 +28,9 @@ fn app_toggles_layers_and_picks_a_scan_point() {
         scan_spacing_mm: 1.5,
         ..Default::default()
     };
-    let case = synth::generate(&p, &Progress::none()).unwrap();
+    let mut case = synth::generate(&p, &Progress::none()).unwrap();
+    // The variant method, so the panel lists the tolerance variants too.
+    case.job.method = deburr::planner::job::Method::Variants;
     synth::write_case(&case, dir.path(), "ui").unwrap();
     let job = dir.path().join("ui.deburr.toml");
     let mut h = Harness::builder()
@@ -200,4 +202,56 @@ fn app_toggles_layers_and_picks_a_scan_point() {
     h.run_steps(2);
     assert_eq!(visible(&h, "deform.tcnicp.mesh"), Some(true));
     assert_eq!(visible(&h, "deform.nicp.mesh"), Some(false));
+
+    // The variants: listed best first, the chosen one shown; selecting the
+    // second shows it and its deviation map arrives.
+    let t0 = std::time::Instant::now();
+    while h.state().variants.is_none() {
+        assert!(t0.elapsed().as_secs() < 300, "the variants did not arrive");
+        std::thread::sleep(std::time::Duration::from_millis(100));
+        h.step();
+    }
+    h.run_steps(2);
+    assert_eq!(h.state().selected_variant, Some(0));
+    assert_eq!(visible(&h, "variant.view"), Some(true));
+    let second = {
+        let v = h.state().variants.clone().unwrap();
+        assert!(v.ranking.len() >= 2);
+        assert!(v.ranking[0].score_mm <= v.ranking[1].score_mm);
+        format!(
+            "2. {}   {:.3} mm",
+            v.ranking[1].variant.label(),
+            v.ranking[1].score_mm
+        )
+    };
+    h.get_by_label(&second).click();
+    h.run_steps(2);
+    assert_eq!(h.state().selected_variant, Some(1));
+    let name = |h: &Harness<DeburrApp>| {
+        h.state()
+            .layers
+            .iter()
+            .find(|l| l.key == "variant.view")
+            .map(|l| l.name.clone())
+            .unwrap()
+    };
+    assert!(name(&h).starts_with("Variant 2: "), "{}", name(&h));
+    let t0 = std::time::Instant::now();
+    loop {
+        let has = h
+            .state()
+            .layers
+            .iter()
+            .find(|l| l.key == "scan")
+            .is_some_and(|l| l.modes.iter().any(|m| m.name == "distance to variant 2"));
+        if has {
+            break;
+        }
+        assert!(
+            t0.elapsed().as_secs() < 120,
+            "the deviation map did not arrive"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(50));
+        h.step();
+    }
 }

@@ -40,6 +40,10 @@ enum Msg {
     },
     /// The deformed CADs' layers (NICP, TC-NICP) and a summary line each.
     Deform(Vec<Layer>, Vec<String>),
+    /// The tolerance variants' ranking (variant and hybrid methods).
+    Variants(Arc<crate::planner::variants::VariantOutput>),
+    /// The scan's distance to the variant of this rank (1-based).
+    VariantDeviation(usize, Vec<f32>),
     Status(Vec<(Stage, StageStatus)>),
     Failed(String),
 }
@@ -61,6 +65,12 @@ pub struct DeburrApp {
     pub deform_summary: Vec<String>,
     /// Which deformation the viewport shows.
     pub show_method: Method,
+    /// The tolerance variants, ranked, and the one shown (0-based rank).
+    pub variants: Option<Arc<crate::planner::variants::VariantOutput>>,
+    pub selected_variant: Option<usize>,
+    t_robot_from_part: Option<crate::planner::math::Iso3>,
+    tx: std::sync::mpsc::Sender<Msg>,
+    ctx: egui::Context,
     error: Option<String>,
 }
 
@@ -71,6 +81,7 @@ impl DeburrApp {
             rs.renderer.write().callback_resources.insert(r);
         }
         let (tx, rx) = channel();
+        let app_tx = tx.clone();
         let (ctx, path) = (cc.egui_ctx.clone(), job_path.clone());
         std::thread::spawn(move || {
             let send = |m: Msg| {
@@ -167,6 +178,9 @@ impl DeburrApp {
                 }
                 lines.extend(d.warnings.iter().cloned());
                 send(Msg::Deform(layers, lines));
+                if let Some(v) = &d.variants {
+                    send(Msg::Variants(Arc::new(v.clone())));
+                }
             }
             send(Msg::Status(st));
         });
@@ -185,6 +199,11 @@ impl DeburrApp {
             segment_summary: Vec::new(),
             deform_summary: Vec::new(),
             show_method: Method::Tcnicp,
+            variants: None,
+            selected_variant: None,
+            t_robot_from_part: None,
+            tx: app_tx,
+            ctx: cc.egui_ctx.clone(),
             error: None,
         }
     }
@@ -252,6 +271,7 @@ impl DeburrApp {
                         }
                     }
                     self.registration = Some((fitness, rmse_mm));
+                    self.t_robot_from_part = Some(t_robot_from_part);
                 }
                 Msg::Segment {
                     b,
@@ -272,6 +292,20 @@ impl DeburrApp {
                         self.set_layer(l);
                     }
                     self.deform_summary = lines;
+                }
+                Msg::Variants(v) => {
+                    self.variants = Some(v);
+                    self.select_variant(0);
+                }
+                Msg::VariantDeviation(rank, dev) => {
+                    if let Some(scan) = self.layer_mut("scan") {
+                        scene::add_distance_mode(
+                            scan,
+                            &format!("distance to variant {rank}"),
+                            dev,
+                            |n| n.starts_with("distance to variant"),
+                        );
+                    }
                 }
                 Msg::Status(st) => {
                     self.status = match st
@@ -308,6 +342,33 @@ impl DeburrApp {
                 l.visible = true;
             }
         }
+    }
+
+    /// Shows the variant of rank `k` (0-based) over the scan and starts its
+    /// deviation map in the background.
+    pub fn select_variant(&mut self, k: usize) {
+        let (Some(v), Some(i), Some(t)) = (
+            self.variants.clone(),
+            self.inputs.clone(),
+            self.t_robot_from_part,
+        ) else {
+            return;
+        };
+        let Some(s) = v.ranking.get(k) else {
+            return;
+        };
+        self.selected_variant = Some(k);
+        let mesh = scene::variant_mesh(&i.cad, s);
+        self.set_layer(scene::variant_layer(&mesh, k + 1, &s.variant.label(), &t));
+        if let Some(l) = self.layer_mut("variant.view") {
+            l.visible = true;
+        }
+        let (tx, ctx) = (self.tx.clone(), self.ctx.clone());
+        std::thread::spawn(move || {
+            let dev = scene::deviation_to_mesh(&mesh, &i.scan.points, &t, 10.0);
+            let _ = tx.send(Msg::VariantDeviation(k + 1, dev));
+            ctx.request_repaint();
+        });
     }
 
     /// Refits the burr plane from the picks and rebuilds its layers.
@@ -364,6 +425,58 @@ impl DeburrApp {
                     self.show_deformation(self.show_method);
                 }
             });
+        }
+        if let Some(v) = self.variants.clone() {
+            ui.separator();
+            ui.strong("Tolerance variants");
+            for i in &v.influence {
+                ui.label(
+                    egui::RichText::new(format!(
+                        "{}: moves the contour {:.2} mm{}",
+                        i.dimension,
+                        i.contour_shift_mm,
+                        if i.varied { ", varied" } else { "" }
+                    ))
+                    .small(),
+                );
+            }
+            ui.label("score: truncated RMS point-to-plane distance (lower is better)");
+            let mut pick = None;
+            egui::ScrollArea::vertical()
+                .id_salt("variants")
+                .max_height(180.0)
+                .show(ui, |ui| {
+                    for (k, s) in v.ranking.iter().enumerate() {
+                        let text = format!(
+                            "{}. {}   {:.3} mm",
+                            k + 1,
+                            s.variant.label(),
+                            s.score_mm
+                        );
+                        let rich = if k == 0 {
+                            egui::RichText::new(format!("{text}  (chosen)"))
+                                .strong()
+                                .color(egui::Color32::from_rgb(120, 210, 120))
+                        } else {
+                            egui::RichText::new(text).weak()
+                        };
+                        if ui
+                            .selectable_label(self.selected_variant == Some(k), rich)
+                            .on_hover_text(format!(
+                                "mean {:.3} mm, RMS {:.3} mm, {:.1} % within the reporting distance",
+                                s.mean_mm,
+                                s.rms_mm,
+                                100.0 * s.within
+                            ))
+                            .clicked()
+                        {
+                            pick = Some(k);
+                        }
+                    }
+                });
+            if let Some(k) = pick {
+                self.select_variant(k);
+            }
         }
         ui.separator();
         ui.strong("Layers");

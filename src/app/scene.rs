@@ -96,13 +96,23 @@ pub fn cad_placed_layer(i: &Inputs, t_robot_from_part: &Iso3) -> Layer {
 /// Signed distance of every scan point to the placed CAD (outside +), mm;
 /// NaN beyond `max_mm` (not part of the CAD's surface).
 pub fn deviation_to_cad(i: &Inputs, t_robot_from_part: &Iso3, max_mm: f64) -> Vec<f32> {
+    deviation_to_mesh(&i.cad, &i.scan.points, t_robot_from_part, max_mm)
+}
+
+/// Signed distance of `points` (robot frame) to `mesh` (part frame) placed
+/// by `t_robot_from_part` (outside +), mm; NaN beyond `max_mm`.
+pub fn deviation_to_mesh(
+    mesh: &TriMesh,
+    points: &[Point3],
+    t_robot_from_part: &Iso3,
+    max_mm: f64,
+) -> Vec<f32> {
     use parry3d_f64::query::PointQuery;
-    let Ok(mesh) = i.cad.to_parry() else {
-        return vec![f32::NAN; i.scan.len()];
+    let Ok(mesh) = mesh.to_parry() else {
+        return vec![f32::NAN; points.len()];
     };
     let inv = t_robot_from_part.inverse();
-    i.scan
-        .points
+    points
         .par_iter()
         .map(|p| {
             let q = inv * p;
@@ -121,8 +131,12 @@ pub fn deviation_to_cad(i: &Inputs, t_robot_from_part: &Iso3, max_mm: f64) -> Ve
 
 /// Adds the deviation mode to the scan layer (replacing an older one).
 pub fn add_deviation_mode(scan: &mut Layer, dev: Vec<f32>) {
-    let name = "distance to registered CAD";
-    scan.modes.retain(|m| m.name != name);
+    add_distance_mode(scan, "distance to registered CAD", dev, |_| false);
+}
+
+/// Adds a signed-distance mode called `name` (removing modes `drop` names).
+pub fn add_distance_mode(scan: &mut Layer, name: &str, dev: Vec<f32>, drop: impl Fn(&str) -> bool) {
+    scan.modes.retain(|m| m.name != name && !drop(&m.name));
     let r = crate::render::layers::robust_range(&dev);
     let m = r[0].abs().max(r[1].abs()).max(0.1);
     scan.modes.push(ColourMode::scalar(
@@ -353,4 +367,30 @@ pub fn deformed_layers(
     at_bound.model = mat4(t_robot_from_part);
     at_bound.point_scale = 2.5;
     vec![surf, arrows, at_bound]
+}
+
+/// A tolerance variant's mesh (part frame) placed as its GICP match put it:
+/// `x -> T⁻¹ variant(x)`.
+pub fn variant_mesh(cad: &TriMesh, s: &crate::planner::variants::VariantScore) -> TriMesh {
+    let t = s.t_variant_scan.inverse();
+    TriMesh::new(
+        cad.vertices
+            .iter()
+            .map(|x| t * s.variant.apply(x))
+            .collect(),
+        cad.triangles.clone(),
+    )
+}
+
+/// The layer of one variant, over the scan.
+pub fn variant_layer(mesh: &TriMesh, rank: usize, label: &str, t_robot_from_part: &Iso3) -> Layer {
+    let mut l = Layer::new(
+        "variant.view",
+        &format!("Variant {rank}: {label}"),
+        mesh_geometry(mesh),
+        vec![ColourMode::uniform("amber", [230, 170, 70])],
+    );
+    l.model = mat4(t_robot_from_part);
+    l.opacity = 0.5;
+    l
 }
