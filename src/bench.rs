@@ -471,21 +471,7 @@ pub fn deform(data: Option<&Path>, reps: usize) -> Result<Vec<Row>> {
         }
     }
     // A generated cover: segment it, then time the deformation alone.
-    let case = crate::planner::synth::generate(&Default::default(), &Progress::none())?;
-    let dir = tempfile_dir()?;
-    crate::planner::synth::write_case(&case, &dir, "cover")?;
-    let job = crate::planner::job::Job::load(&dir.join("cover.deburr.toml"))?;
-    let mut pl = crate::planner::pipeline::Pipeline::new();
-    pl.run(
-        &job,
-        crate::planner::pipeline::Stage::Segment,
-        &Progress::none(),
-    );
-    let _ = std::fs::remove_dir_all(&dir);
-    let (_, seg) = pl
-        .segment
-        .clone()
-        .context("the generated cover did not segment")?;
+    let (job, seg) = segmented_cover()?;
     let ps = &seg.part;
     for (label, bounded) in [("NICP", false), ("TC-NICP", true)] {
         let (med, min, max, outs) = timed(reps, |_| {
@@ -518,19 +504,7 @@ pub fn deform(data: Option<&Path>, reps: usize) -> Result<Vec<Row>> {
     }
     // The same template against a denser target: the non-burr scan at
     // 0.75 mm voxels (about 50k points), normals from 20 neighbours.
-    let burr: std::collections::HashSet<usize> = seg.burr_indices.iter().copied().collect();
-    let keep: Vec<usize> = (0..ps.scan.len()).filter(|i| !burr.contains(i)).collect();
-    let dense = voxel_downsample(&ps.scan.select(&keep), 0.75)?;
-    let dtree = KdTree::new(&dense.points);
-    let centre = dense.aabb().map_or_else(Point3::origin, |b| b.center());
-    let dn = local_frames(&dense.points, &dtree, 20, Orientation::AwayFrom(centre))?.normals;
-    let (pts, nrm): (Vec<Point3>, Vec<Vec3>) = dense
-        .points
-        .iter()
-        .zip(&dn)
-        .filter(|(_, n)| n.norm_squared() > 0.0)
-        .map(|(p, n)| (*p, *n))
-        .unzip();
+    let (pts, nrm) = dense_non_burr(&seg)?;
     let (med, min, max, outs) = timed(reps, |_| {
         crate::planner::burr::deform_to(ps, &pts, &nrm, &job.params.deform, true, &Progress::none())
     });
@@ -567,35 +541,9 @@ fn tempfile_dir() -> Result<std::path::PathBuf> {
 pub fn variants(reps: usize) -> Result<Vec<Row>> {
     use crate::planner::variants;
     let mut rows = Vec::new();
-    let case = crate::planner::synth::generate(&Default::default(), &Progress::none())?;
-    let dir = tempfile_dir()?;
-    crate::planner::synth::write_case(&case, &dir, "cover")?;
-    let job = crate::planner::job::Job::load(&dir.join("cover.deburr.toml"))?;
-    let mut pl = crate::planner::pipeline::Pipeline::new();
-    pl.run(
-        &job,
-        crate::planner::pipeline::Stage::Segment,
-        &Progress::none(),
-    );
-    let _ = std::fs::remove_dir_all(&dir);
-    let (_, seg) = pl
-        .segment
-        .clone()
-        .context("the generated cover did not segment")?;
+    let (job, seg) = segmented_cover()?;
     let ps = &seg.part;
-    let burr: std::collections::HashSet<usize> = seg.burr_indices.iter().copied().collect();
-    let keep: Vec<usize> = (0..ps.scan.len()).filter(|i| !burr.contains(i)).collect();
-    let dense = voxel_downsample(&ps.scan.select(&keep), 0.75)?;
-    let dtree = KdTree::new(&dense.points);
-    let centre = dense.aabb().map_or_else(Point3::origin, |b| b.center());
-    let dn = local_frames(&dense.points, &dtree, 20, Orientation::AwayFrom(centre))?.normals;
-    let (pts, nrm): (Vec<Point3>, Vec<Vec3>) = dense
-        .points
-        .iter()
-        .zip(&dn)
-        .filter(|(_, n)| n.norm_squared() > 0.0)
-        .map(|(p, n)| (*p, *n))
-        .unzip();
+    let (pts, nrm) = dense_non_burr(&seg)?;
     println!(
         "{:<34} {:<10} {:<22} {:>8} {:>8} {:>9} {:>2}  per variant",
         "step", "lib", "input", "variants", "points", "median_s", "n"
@@ -647,4 +595,48 @@ pub fn variants(reps: usize) -> Result<Vec<Row>> {
         rows.push(row);
     }
     Ok(rows)
+}
+
+/// The default generated cover, run up to segmentation.
+fn segmented_cover() -> Result<(
+    crate::planner::job::Job,
+    std::sync::Arc<crate::planner::pipeline::SegmentOutput>,
+)> {
+    let case = crate::planner::synth::generate(&Default::default(), &Progress::none())?;
+    let dir = tempfile_dir()?;
+    crate::planner::synth::write_case(&case, &dir, "cover")?;
+    let job = crate::planner::job::Job::load(&dir.join("cover.deburr.toml"))?;
+    let mut pl = crate::planner::pipeline::Pipeline::new();
+    pl.run(
+        &job,
+        crate::planner::pipeline::Stage::Segment,
+        &Progress::none(),
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+    let (_, seg) = pl
+        .segment
+        .clone()
+        .context("the generated cover did not segment")?;
+    Ok((job, seg))
+}
+
+/// The non-burr scan at 0.75 mm voxels (about 50k points on the cover),
+/// normals from 20 neighbours.
+fn dense_non_burr(
+    seg: &crate::planner::pipeline::SegmentOutput,
+) -> Result<(Vec<Point3>, Vec<Vec3>)> {
+    let ps = &seg.part;
+    let burr: std::collections::HashSet<usize> = seg.burr_indices.iter().copied().collect();
+    let keep: Vec<usize> = (0..ps.scan.len()).filter(|i| !burr.contains(i)).collect();
+    let dense = voxel_downsample(&ps.scan.select(&keep), 0.75)?;
+    let dtree = KdTree::new(&dense.points);
+    let centre = dense.aabb().map_or_else(Point3::origin, |b| b.center());
+    let dn = local_frames(&dense.points, &dtree, 20, Orientation::AwayFrom(centre))?.normals;
+    Ok(dense
+        .points
+        .iter()
+        .zip(&dn)
+        .filter(|(_, n)| n.norm_squared() > 0.0)
+        .map(|(p, n)| (*p, *n))
+        .unzip())
 }
