@@ -374,6 +374,11 @@ pub fn plan(job_path: &Path, out: &Path) -> Result<bool> {
             io::write_atomic(&out.join("variants.json"), |w| w.write_all(text.as_bytes()))?;
         }
     }
+    if let Some((_, e)) = &pipeline.export {
+        if !write_export(out, e)? {
+            complete = false;
+        }
+    }
     let rep: Vec<_> = report
         .iter()
         .map(|(s, st)| serde_json::json!({"stage": s.name(), "result": st}))
@@ -384,6 +389,67 @@ pub fn plan(job_path: &Path, out: &Path) -> Result<bool> {
     })?;
     println!("wrote {}", out.display());
     Ok(complete)
+}
+
+/// Writes the program, trajectory.csv and report.json when the gate
+/// passed; else prints its findings, writes export_gate.json and removes a
+/// program left from an earlier run (so DIR never holds a program that does
+/// not match this plan). Returns whether the program was written.
+fn write_export(out: &Path, e: &crate::planner::export::ExportOutput) -> Result<bool> {
+    use crate::planner::export::{self, rapid};
+    let gate_json = out.join("export_gate.json");
+    if !e.gate.passed {
+        eprintln!("{}", e.gate.describe(20));
+        let text = serde_json::to_string_pretty(&e.gate)?;
+        io::write_atomic(&gate_json, |w| w.write_all(text.as_bytes()))?;
+        let mut removed = Vec::new();
+        if let Ok(rd) = std::fs::read_dir(out) {
+            for f in rd.flatten() {
+                let name = f.file_name().to_string_lossy().to_string();
+                if name.starts_with("program") && name.ends_with(".mod") {
+                    std::fs::remove_file(f.path())
+                        .with_context(|| format!("removing the stale {}", f.path().display()))?;
+                    removed.push(name);
+                }
+            }
+        }
+        if !removed.is_empty() {
+            eprintln!("removed the earlier run's {}", removed.join(", "));
+        }
+        println!("no program written: see {}", gate_json.display());
+        return Ok(false);
+    }
+    let modules = rapid::render(e, &rapid::today_utc())?;
+    for m in &modules {
+        io::write_atomic(&out.join(&m.file_name), |w| w.write_all(m.text.as_bytes()))?;
+    }
+    let csv = export::trajectory_csv(e);
+    io::write_atomic(&out.join("trajectory.csv"), |w| w.write_all(csv.as_bytes()))?;
+    let text = serde_json::to_string_pretty(&export::report_json(e))?;
+    io::write_atomic(&out.join("report.json"), |w| w.write_all(text.as_bytes()))?;
+    if gate_json.exists() {
+        let _ = std::fs::remove_file(&gate_json);
+    }
+    let s = &e.feed.summary;
+    let h = &e.feed.heights;
+    println!(
+        "program: {} targets along {:.1} mm, burr height max {:.2} mm mean {:.2} mm",
+        e.gate.targets, h.path.length_mm, h.max_height_mm, h.mean_height_mm
+    );
+    println!(
+        "cycle time {:.1} s adaptive vs {:.1} s at a constant {:.2} mm/s: {:.1} % less",
+        e.program_cycle_time_s, s.constant_cycle_time_s, s.constant_feed_mm_s, s.saving_pct
+    );
+    println!(
+        "wrote {}",
+        modules
+            .iter()
+            .map(|m| m.file_name.as_str())
+            .chain(["trajectory.csv", "report.json"])
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    Ok(true)
 }
 
 /// `deburr variants`: the influence of each dimension, the number of

@@ -254,4 +254,26 @@ fn app_toggles_layers_and_picks_a_scan_point() {
         std::thread::sleep(std::time::Duration::from_millis(50));
         h.step();
     }
+
+    // The plan arrives: the contact contour and TCP path by feed rate or
+    // burr height, the burr grid, and the cycle time in the panel.
+    let t0 = std::time::Instant::now();
+    while h.state().path_summary.is_empty() {
+        assert!(t0.elapsed().as_secs() < 300, "the path did not arrive");
+        std::thread::sleep(std::time::Duration::from_millis(100));
+        h.step();
+    }
+    h.run_steps(2);
+    let app = h.state();
+    for key in ["path.contact", "path.tcp", "path.axes", "heights.grid"] {
+        assert!(app.layers.iter().any(|l| l.key == key), "no {key} layer");
+    }
+    let contact = app.layers.iter().find(|l| l.key == "path.contact").unwrap();
+    let names: Vec<&str> = contact.modes.iter().map(|m| m.name.as_str()).collect();
+    assert_eq!(names, ["feed rate", "burr height"]);
+    assert!(
+        app.path_summary.iter().any(|l| l.contains("% less")),
+        "{:?}",
+        app.path_summary
+    );
 }

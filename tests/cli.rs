@@ -65,16 +65,31 @@ fn synth_then_plan_runs_what_exists() {
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
-    // Inputs load; the next stage says plainly that it is not there yet.
-    assert!(stdout.contains("inputs  done"), "{stdout}");
-    assert!(stdout.contains("rigid  done"), "{stdout}");
-    assert!(stdout.contains("segment  done"), "{stdout}");
-    assert!(stdout.contains("deform  done"), "{stdout}");
-    assert!(stdout.contains("path  not implemented yet"), "{stdout}");
-    assert_eq!(
-        out.status.code(),
-        Some(2),
-        "an incomplete plan must not exit 0"
+    for st in [
+        "inputs", "rigid", "segment", "deform", "path", "heights", "feed", "export",
+    ] {
+        assert!(stdout.contains(&format!("{st}  done")), "{stdout}");
+    }
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("% less"), "{stdout}");
+    let program = std::fs::read_to_string(plan_dir.join("program.mod")).unwrap();
+    assert!(program.starts_with("MODULE Deburr\n") && program.ends_with("ENDMODULE\n"));
+    let traj = std::fs::read_to_string(plan_dir.join("trajectory.csv")).unwrap();
+    assert!(traj.starts_with(
+        "s_mm,x,y,z,nx,ny,nz,tcp_x,tcp_y,tcp_z,qw,qx,qy,qz,burr_height_mm,feed_mm_s,"
+    ));
+    let targets = traj.lines().count() - 1;
+    assert_eq!(program.matches("CONST robtarget p0").count(), targets);
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(plan_dir.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["targets"].as_u64(), Some(targets as u64));
+    assert!(
+        report["feed"]["saving_pct"].as_f64().unwrap() > 0.0,
+        "{report}"
     );
     let inputs: serde_json::Value =
         serde_json::from_slice(&std::fs::read(plan_dir.join("inputs.json")).unwrap()).unwrap();
@@ -113,6 +128,40 @@ fn synth_then_plan_runs_what_exists() {
     assert_eq!(def["selected"], "tcnicp");
     let nodes = def["methods"][2]["report"]["nodes"].as_u64().unwrap() as usize;
     assert_eq!(disp.lines().count(), nodes + 1);
+    // A plan the export gate refuses: the findings named, exit 2, the
+    // earlier program removed, nothing half-written.
+    let job_text = std::fs::read_to_string(case.join("flange.deburr.toml")).unwrap();
+    assert!(job_text.contains("max_step_mm = 5.0"));
+    let strict = case.join("strict.deburr.toml");
+    std::fs::write(
+        &strict,
+        job_text.replace("max_step_mm = 5.0", "max_step_mm = 0.2"),
+    )
+    .unwrap();
+    let out = deburr()
+        .arg("plan")
+        .arg(&strict)
+        .arg("--out")
+        .arg(&plan_dir)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("export gate refused") && stderr.contains("step"),
+        "{stderr}"
+    );
+    assert!(!plan_dir.join("program.mod").exists());
+    let gate: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(plan_dir.join("export_gate.json")).unwrap()).unwrap();
+    assert_eq!(gate["passed"], false);
+    assert_eq!(gate["findings"][0]["check"], "step");
+    let leftovers: Vec<_> = std::fs::read_dir(&plan_dir)
+        .unwrap()
+        .flatten()
+        .filter(|f| f.file_name().to_string_lossy().contains(".tmp"))
+        .collect();
+    assert!(leftovers.is_empty());
     // A bad job: error naming the file, exit 1, no output folder written.
     let bad = dir.path().join("bad.deburr.toml");
     std::fs::write(&bad, "seed = 1\n").unwrap();

@@ -1,5 +1,5 @@
-//! The job file and the pipeline skeleton: validation, caching, determinism,
-//! clear "not implemented yet" for the stages later issues fill in.
+//! The job file and the pipeline: validation, caching (a change re-runs
+//! only the stages after it), determinism, cancel.
 
 use deburr::planner::job::Job;
 use deburr::planner::pipeline::{Pipeline, Progress, Stage, StageStatus};
@@ -45,11 +45,13 @@ fn cache_reruns_only_what_changed() {
         matches!(r1[4], (Stage::Deform, StageStatus::Ran { .. })),
         "{r1:?}"
     );
-    assert_eq!(r1[5], (Stage::Path, StageStatus::NotImplemented));
     assert!(
-        r1[6..].iter().all(|(_, s)| *s == StageStatus::Skipped),
+        r1[5..]
+            .iter()
+            .all(|(_, s)| matches!(s, StageStatus::Ran { .. })),
         "{r1:?}"
     );
+    assert!(pl.export.as_ref().unwrap().1.gate.passed);
     assert_eq!(r1.len(), Stage::ALL.len());
     // The located part is near where the generator put it (a coarse 2 mm
     // scan with flash and 3 % deformation: a sanity check, not the accuracy
@@ -86,6 +88,26 @@ fn cache_reruns_only_what_changed() {
     assert!(
         matches!(r4[3], (Stage::Segment, StageStatus::Ran { .. })),
         "{r4:?}"
+    );
+    // A feed parameter re-runs feed and export; a height parameter heights too.
+    job.params.feed.safety_factor = 0.6;
+    let r = pl.run(&job, Stage::Export, &Progress::none());
+    assert_eq!(r[5], (Stage::Path, StageStatus::Cached));
+    assert_eq!(r[6], (Stage::Heights, StageStatus::Cached));
+    assert!(
+        matches!(r[7], (Stage::Feed, StageStatus::Ran { .. })),
+        "{r:?}"
+    );
+    assert!(
+        matches!(r[8], (Stage::Export, StageStatus::Ran { .. })),
+        "{r:?}"
+    );
+    job.params.heights.cell_mm = 0.5;
+    let r = pl.run(&job, Stage::Export, &Progress::none());
+    assert_eq!(r[5], (Stage::Path, StageStatus::Cached));
+    assert!(
+        matches!(r[6], (Stage::Heights, StageStatus::Ran { .. })),
+        "{r:?}"
     );
     // The method re-runs deform only.
     job.method = deburr::planner::job::Method::Nicp;

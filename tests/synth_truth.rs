@@ -114,7 +114,8 @@ fn flash_widths_follow_the_papers_distribution() {
         (PartKind::Cover, 2),
         (PartKind::Flange, 3),
     ] {
-        let h = case(part, seed).truth.burr_height_mm;
+        let t = case(part, seed).truth;
+        let h = t.burr_height_mm.clone();
         let n = h.len() as f64;
         let tall = h.iter().filter(|&&x| x >= 6.0).count() as f64 / n;
         let low = h.iter().filter(|&&x| x <= 2.4).count() as f64 / n;
@@ -133,6 +134,14 @@ fn flash_widths_follow_the_papers_distribution() {
             .map(|i| (h[(i + 1) % h.len()] - h[i]).abs())
             .fold(0.0, f64::max);
         assert!(jump < 0.6, "{part:?}/{seed}: jump {jump}");
+        // Fins overlap along a normal only where the outline is concave:
+        // never on the cover, at the flange's notch and inner corner.
+        let ambiguous = t.burr_height_ambiguous.iter().filter(|a| **a).count();
+        if part == PartKind::Cover {
+            assert_eq!(ambiguous, 0, "the cover's outline is convex");
+        } else {
+            assert!(ambiguous > 0 && ambiguous < h.len() / 5, "{ambiguous}");
+        }
     }
 }
 

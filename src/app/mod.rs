@@ -1,7 +1,7 @@
 //! The desktop app: a 3D viewport over the layer model, a side panel with
 //! the layers, their colour modes and legends, the camera, and the
-//! burr-plane picks. The job is loaded and run up to the rigid registration
-//! in a background thread; each stage's result adds layers as it arrives.
+//! burr-plane picks. The job is loaded and run through every stage in a
+//! background thread; each stage's result adds layers as it arrives.
 
 pub mod scene;
 pub mod viewport;
@@ -44,6 +44,8 @@ enum Msg {
     Variants(Arc<crate::planner::variants::VariantOutput>),
     /// The scan's distance to the variant of this rank (1-based).
     VariantDeviation(usize, Vec<f32>),
+    /// The path, feed and burr-grid layers and the plan's summary lines.
+    Path(Vec<Layer>, Vec<String>),
     Status(Vec<(Stage, StageStatus)>),
     Failed(String),
 }
@@ -63,6 +65,7 @@ pub struct DeburrApp {
     /// Segmentation and deformation summaries for the panel.
     pub segment_summary: Vec<String>,
     pub deform_summary: Vec<String>,
+    pub path_summary: Vec<String>,
     /// Which deformation the viewport shows.
     pub show_method: Method,
     /// The tolerance variants, ranked, and the one shown (0-based rank).
@@ -181,6 +184,12 @@ impl DeburrApp {
                 if let Some(v) = &d.variants {
                     send(Msg::Variants(Arc::new(v.clone())));
                 }
+            } else {
+                return send(Msg::Status(st));
+            }
+            let st = pipe.run(&job, Stage::Export, &progress);
+            if let Some((_, e)) = pipe.export.clone() {
+                send(Msg::Path(scene::path_layers(&e), scene::path_summary(&e)));
             }
             send(Msg::Status(st));
         });
@@ -198,6 +207,7 @@ impl DeburrApp {
             registration: None,
             segment_summary: Vec::new(),
             deform_summary: Vec::new(),
+            path_summary: Vec::new(),
             show_method: Method::Tcnicp,
             variants: None,
             selected_variant: None,
@@ -292,6 +302,12 @@ impl DeburrApp {
                         self.set_layer(l);
                     }
                     self.deform_summary = lines;
+                }
+                Msg::Path(layers, lines) => {
+                    for l in layers {
+                        self.set_layer(l);
+                    }
+                    self.path_summary = lines;
                 }
                 Msg::Variants(v) => {
                     self.variants = Some(v);
@@ -425,6 +441,13 @@ impl DeburrApp {
                     self.show_deformation(self.show_method);
                 }
             });
+        }
+        if !self.path_summary.is_empty() {
+            ui.separator();
+            ui.strong("Tool path and feed");
+            for l in &self.path_summary {
+                ui.label(l);
+            }
         }
         if let Some(v) = self.variants.clone() {
             ui.separator();

@@ -394,3 +394,139 @@ pub fn variant_layer(mesh: &TriMesh, rank: usize, label: &str, t_robot_from_part
     l.opacity = 0.5;
     l
 }
+
+/// The planned path: the contact contour and the TCP path, each coloured by
+/// feed rate or burr height; the tool axes; the burr grid cells in the
+/// plane coloured by dilation layer. All placed by the located pose.
+pub fn path_layers(e: &crate::planner::export::ExportOutput) -> Vec<Layer> {
+    let f = &e.feed;
+    let h = &f.heights;
+    let path = &h.path;
+    let model = mat4(&path.t_robot_from_part);
+    let n = path.contact.len();
+    let segs = if path.closed { n } else { n.saturating_sub(1) };
+    let polyline = |pts: &[Point3]| -> Vec<[[f32; 3]; 2]> {
+        (0..segs)
+            .map(|i| [f3(&pts[i]), f3(&pts[(i + 1) % n])])
+            .collect()
+    };
+    let feed: Vec<f32> = (0..segs).map(|i| f.feed_mm_s[i] as f32).collect();
+    let height: Vec<f32> = (0..segs).map(|i| h.height_mm[i] as f32).collect();
+    let fmax = f.feed_mm_s.iter().copied().fold(0.0, f64::max) as f32;
+    let hmax = (h.max_height_mm as f32).max(h.grid.cell_mm as f32);
+    let modes = || {
+        vec![
+            ColourMode::scalar(
+                "feed rate",
+                feed.clone(),
+                "mm/s",
+                Colormap::Turbo,
+                Some([0.0, fmax.max(1.0)]),
+            ),
+            ColourMode::scalar(
+                "burr height",
+                height.clone(),
+                "mm",
+                Colormap::Viridis,
+                Some([0.0, hmax]),
+            ),
+        ]
+    };
+    let mut contact = Layer::new(
+        "path.contact",
+        "Contact contour",
+        Geometry::Lines {
+            segments: polyline(&path.contact),
+            width_px: 3.0,
+        },
+        modes(),
+    );
+    contact.model = model;
+    let mut tcp = Layer::new(
+        "path.tcp",
+        "Tool centre point path",
+        Geometry::Lines {
+            segments: polyline(&path.tcp),
+            width_px: 2.0,
+        },
+        modes(),
+    );
+    tcp.model = model;
+    // Tool axes every ~10 mm: 15 mm from the tip toward the spindle.
+    let a = path.axis();
+    let every = ((10.0 / path.params.spacing_mm).round() as usize).max(1);
+    let axes: Vec<[[f32; 3]; 2]> = (0..n)
+        .step_by(every)
+        .map(|i| [f3(&path.tcp[i]), f3(&(path.tcp[i] + a * 15.0))])
+        .collect();
+    let mut axes_l = Layer::new(
+        "path.axes",
+        "Tool axes",
+        Geometry::Lines {
+            segments: axes,
+            width_px: 1.5,
+        },
+        vec![ColourMode::uniform("white", [235, 235, 235])],
+    );
+    axes_l.model = model;
+    axes_l.visible = false;
+    let g = &h.grid;
+    let cells: Vec<usize> = (0..g.burr.len()).filter(|&k| g.burr[k]).collect();
+    let ij: Vec<(i32, i32)> = cells
+        .iter()
+        .map(|&k| ((k % g.nx) as i32, (k / g.nx) as i32))
+        .collect();
+    let o = g.origin + g.u * g.u0 + g.v * g.v0;
+    let geom = crate::render::layers::grid_cells(
+        glam::Vec3::from(f3(&o)),
+        glam::Vec3::new(g.u.x as f32, g.u.y as f32, g.u.z as f32),
+        glam::Vec3::new(g.v.x as f32, g.v.y as f32, g.v.z as f32),
+        g.cell_mm as f32,
+        &ij,
+    );
+    let layer_of: Vec<f32> = cells
+        .iter()
+        .flat_map(|&k| std::iter::repeat_n(g.layer[k].max(0) as f32, 6))
+        .collect();
+    let lmax = layer_of.iter().copied().fold(1.0, f32::max);
+    let mut grid = Layer::new(
+        "heights.grid",
+        &format!("Burr grid ({} cells of {:.2} mm)", cells.len(), g.cell_mm),
+        geom,
+        vec![ColourMode::scalar(
+            "dilation layer",
+            layer_of,
+            "layer",
+            Colormap::Viridis,
+            Some([0.0, lmax]),
+        )],
+    );
+    grid.model = model;
+    grid.opacity = 0.7;
+    grid.visible = false;
+    vec![contact, tcp, axes_l, grid]
+}
+
+/// The plan's summary lines for the panel.
+pub fn path_summary(e: &crate::planner::export::ExportOutput) -> Vec<String> {
+    let f = &e.feed;
+    let h = &f.heights;
+    let s = &f.summary;
+    let mut v = vec![
+        format!(
+            "Path: {} targets along {:.1} mm; burr height max {:.2} mm, mean {:.2} mm",
+            e.gate.targets, h.path.length_mm, h.max_height_mm, h.mean_height_mm
+        ),
+        format!(
+            "Cycle time {:.1} s adaptive vs {:.1} s at {:.2} mm/s constant: {:.1} % less",
+            s.cycle_time_s, s.constant_cycle_time_s, s.constant_feed_mm_s, s.saving_pct
+        ),
+        if e.gate.passed {
+            "Export gate: every target passed".to_string()
+        } else {
+            format!("Export gate: {} finding(s)", e.gate.findings.len())
+        },
+    ];
+    v.extend(h.path.warnings.iter().chain(&h.warnings).cloned());
+    v
+}

@@ -287,12 +287,40 @@ impl TriMesh {
             .iter()
             .map(|p| plane.signed_distance(p))
             .collect();
-        let pos = |i: u32| side[i as usize] >= 0.0;
+        self.section_chains(&side, true)
+            .into_iter()
+            .filter_map(|c| {
+                let points: Vec<Point3> = c.crossings.iter().map(|x| x.on(self)).collect();
+                (points.len() >= 2).then_some(Polyline {
+                    points,
+                    closed: c.closed,
+                })
+            })
+            .collect()
+    }
+
+    /// The section as chains of edge crossings, from each vertex's signed
+    /// distance `side` to the plane. Vertices with `side == 0` count as lying
+    /// on the positive side when `zero_positive`, else on the negative side
+    /// (the two symbolic perturbations: a plane that contains faces cuts
+    /// just below or just above them). Every chain keeps, for each crossing,
+    /// the edge, the parameter along it and the triangles on either side,
+    /// so a mesh of the same topology (a deformed copy) gives the matching
+    /// points.
+    pub fn section_chains(&self, side: &[f64], zero_positive: bool) -> Vec<SectionChain> {
+        let pos = |i: u32| {
+            let d = side[i as usize];
+            if zero_positive {
+                d >= 0.0
+            } else {
+                d > 0.0
+            }
+        };
         let edge_key = |a: u32, b: u32| if a < b { (a, b) } else { (b, a) };
         // Each crossing triangle gives a directed segment between two edges,
         // oriented so loops run counter-clockwise about the plane normal.
-        let mut next: HashMap<(u32, u32), (u32, u32)> = HashMap::new();
-        for t in &self.triangles {
+        let mut next: HashMap<(u32, u32), ((u32, u32), u32)> = HashMap::new();
+        for (ti, t) in self.triangles.iter().enumerate() {
             let mut cut = Vec::with_capacity(2);
             for k in 0..3 {
                 let (a, b) = (t[k], t[(k + 1) % 3]);
@@ -310,18 +338,23 @@ impl TriMesh {
             } else {
                 (cut[1], cut[0])
             };
-            next.insert(edge_key(e0.0, e0.1), edge_key(e1.0, e1.1));
+            next.insert(edge_key(e0.0, e0.1), (edge_key(e1.0, e1.1), ti as u32));
         }
-        let point_on = |(a, b): (u32, u32)| {
+        let crossing = |(a, b): (u32, u32), before: Option<u32>, after: Option<u32>| {
             let (da, db) = (side[a as usize], side[b as usize]);
-            let t = da / (da - db);
-            let (pa, pb) = (self.vertices[a as usize], self.vertices[b as usize]);
-            pa + (pb - pa) * t
+            let t = if da == db { 0.0 } else { da / (da - db) };
+            Crossing {
+                a,
+                b,
+                t: t.clamp(0.0, 1.0),
+                before,
+                after,
+            }
         };
         let mut starts: Vec<(u32, u32)> = next.keys().copied().collect();
         starts.sort_unstable();
         // Open chains start at edges that nothing points to.
-        let pointed: std::collections::HashSet<(u32, u32)> = next.values().copied().collect();
+        let pointed: std::collections::HashSet<(u32, u32)> = next.values().map(|v| v.0).collect();
         starts.sort_by_key(|k| pointed.contains(k));
         let mut used = std::collections::HashSet::new();
         let mut out = Vec::new();
@@ -329,34 +362,73 @@ impl TriMesh {
             if used.contains(&s) {
                 continue;
             }
-            let mut pts = Vec::new();
+            let mut xs: Vec<Crossing> = Vec::new();
             let mut cur = s;
             let mut closed = false;
+            let mut before = None;
             loop {
                 used.insert(cur);
-                pts.push(point_on(cur));
-                match next.get(&cur) {
-                    Some(&n) if n == s => {
+                let step = next.get(&cur).copied();
+                xs.push(crossing(cur, before, step.map(|v| v.1)));
+                match step {
+                    Some((n, _)) if n == s => {
                         closed = true;
                         break;
                     }
-                    Some(&n) if !used.contains(&n) => cur = n,
-                    Some(&n) => {
-                        pts.push(point_on(n));
+                    Some((n, t)) if !used.contains(&n) => {
+                        before = Some(t);
+                        cur = n;
+                    }
+                    Some((n, t)) => {
+                        xs.push(crossing(n, Some(t), None));
                         break;
                     }
                     None => break,
                 }
             }
-            if pts.len() >= 2 {
-                out.push(Polyline {
-                    points: pts,
-                    closed,
-                });
+            if closed {
+                // The first crossing is also entered from the last triangle.
+                let last = xs.last().and_then(|x| x.after);
+                if let Some(f) = xs.first_mut() {
+                    f.before = last;
+                }
             }
+            out.push(SectionChain {
+                crossings: xs,
+                closed,
+            });
         }
         out
     }
+}
+
+/// Where a plane section crosses a mesh edge: the point `a + t (b - a)`,
+/// between the triangle the chain comes from and the one it goes to.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Crossing {
+    pub a: u32,
+    pub b: u32,
+    pub t: f64,
+    pub before: Option<u32>,
+    pub after: Option<u32>,
+}
+
+impl Crossing {
+    /// The crossing's point on `mesh` (this mesh or one of the same topology).
+    pub fn on(&self, mesh: &TriMesh) -> Point3 {
+        let (pa, pb) = (
+            mesh.vertices[self.a as usize],
+            mesh.vertices[self.b as usize],
+        );
+        pa + (pb - pa) * self.t
+    }
+}
+
+/// One connected piece of a plane section.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SectionChain {
+    pub crossings: Vec<Crossing>,
+    pub closed: bool,
 }
 
 #[cfg(test)]

@@ -231,59 +231,121 @@ impl Default for PathParams {
     }
 }
 
-/// Burr height by grid dilation layers (Zhou 2025 §2.1.4).
+/// Burr height by grid dilation layers (Zhou 2025 §2.1.4): see
+/// [`crate::planner::heights`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct HeightParams {
-    /// Grid cell size `delta`, mm (the paper's 0.8).
+    /// Grid cell size `delta`, mm (the paper's 0.8); layer `k` is height `k*delta`.
     pub cell_mm: f64,
+    /// Half-width of the morphological closing's square element, mm (fills
+    /// the gaps between scan points; rounded to whole cells).
+    pub closing_mm: f64,
     /// Gaussian smoothing sigma of the occupancy grid, cells.
     pub smooth_sigma_cells: f64,
+    /// Largest burr height considered (the grid reaches this far out), mm.
+    pub max_height_mm: f64,
 }
 impl Default for HeightParams {
     fn default() -> Self {
         HeightParams {
             cell_mm: 0.8,
+            closing_mm: 1.0,
             smooth_sigma_cells: 1.0,
+            max_height_mm: 20.0,
         }
     }
 }
 
-/// Feed rate from the measured depth -> max-feed table (Zhou 2025 Table 1).
+/// Feed rate from the measured depth -> max-feed table (Zhou 2025 Table 1):
+/// see [`crate::planner::feed`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct FeedParams {
-    /// (burr depth mm, max feed mm/s), increasing depth.
+    /// (burr depth mm, max feed mm/s), increasing depth; linear in between,
+    /// held beyond the ends.
     pub table_mm_mm_s: Vec<[f64; 2]>,
-    /// Multiplier (< 1) applied to the table's feed.
+    /// Safety factor `alpha` in (0, 1] applied to the table's feed.
     pub safety_factor: f64,
-    /// Constant feed of the baseline it is compared with, mm/s.
-    pub constant_feed_mm_s: f64,
+    /// The feed is clamped to [min, max], mm/s.
+    pub min_feed_mm_s: f64,
+    pub max_feed_mm_s: f64,
+    /// Largest change of feed along the path: `|d(v²)/ds| <= 2 a`, mm/s².
+    pub accel_mm_s2: f64,
+    /// Feed of the conventional program compared with, mm/s; unset: the
+    /// table's feed for the largest burr on the part, times `alpha`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub constant_feed_mm_s: Option<f64>,
 }
 impl Default for FeedParams {
     fn default() -> Self {
         FeedParams {
             table_mm_mm_s: vec![[2.0, 19.5], [4.0, 6.5], [6.0, 5.5], [8.0, 2.5], [10.0, 1.5]],
             safety_factor: 0.8,
-            constant_feed_mm_s: 1.5,
+            min_feed_mm_s: 0.5,
+            max_feed_mm_s: 20.0,
+            accel_mm_s2: 20.0,
+            constant_feed_mm_s: None,
         }
     }
 }
 
-/// RAPID export.
+/// RAPID export and its gate: see [`crate::planner::export`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ExportParams {
+    /// Module, tool and work object names (RAPID identifiers, <= 32 chars).
     pub module_name: String,
     pub tool_name: String,
     pub work_object: String,
+    /// Tool centre point along the flange's z axis, mm, and the tool's
+    /// mass (kg) with its centre of gravity halfway along.
+    pub tool_length_mm: f64,
+    pub tool_mass_kg: f64,
+    /// Approach and retract points this far above the first and last
+    /// points along the tool axis, mm, reached at this speed, mm/s.
+    pub approach_mm: f64,
+    pub approach_speed_mm_s: f64,
+    /// Zone of the path moves (`fine` or `z0`, `z1`, ...).
+    pub zone: String,
+    /// Spindle digital output (empty: none), set before the path with a
+    /// wait for the spindle to ramp up, s.
+    pub spindle_signal: String,
+    pub spindle_ramp_s: f64,
+    /// Compliance pressure analog output (empty: none) and its value.
+    pub pressure_signal: String,
+    pub pressure_value: f64,
+    /// Gate: largest TCP step between neighbouring targets, mm.
+    pub max_step_mm: f64,
+    /// Gate: check every contact point against the admissible set of its
+    /// nominal point, with this slack, mm.
+    pub check_admissible: bool,
+    pub admissible_slack_mm: f64,
+    /// At most this many moves per routine and lines per module (larger
+    /// paths are split across routines and modules).
+    pub moves_per_routine: usize,
+    pub max_module_lines: usize,
 }
 impl Default for ExportParams {
     fn default() -> Self {
         ExportParams {
             module_name: "Deburr".into(),
             tool_name: "tFile".into(),
-            work_object: "wobj0".into(),
+            work_object: "wobjPart".into(),
+            tool_length_mm: 150.0,
+            tool_mass_kg: 1.0,
+            approach_mm: 20.0,
+            approach_speed_mm_s: 50.0,
+            zone: "z0".into(),
+            spindle_signal: String::new(),
+            spindle_ramp_s: 2.0,
+            pressure_signal: String::new(),
+            pressure_value: 0.0,
+            max_step_mm: 5.0,
+            check_admissible: true,
+            admissible_slack_mm: 0.05,
+            moves_per_routine: 400,
+            max_module_lines: 5000,
         }
     }
 }

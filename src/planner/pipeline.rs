@@ -3,8 +3,6 @@
 //! caches each stage's output under the hash of its inputs and parameters, so
 //! a change re-runs only the stages after it. The CLI and the GUI both drive
 //! this; neither re-implements a step.
-//!
-//! Stages a later issue fills in return [`Error::NotImplemented`].
 
 use crate::planner::cloud::PointCloud;
 use crate::planner::error::{Error, Result};
@@ -201,19 +199,6 @@ pub fn run_inputs(job: &Job, progress: &Progress) -> Result<Inputs> {
     })
 }
 
-macro_rules! pending_stage {
-    ($(#[$m:meta])* $fn:ident, $in:ty, $params:ty, $out:ident, $stage:literal) => {
-        $(#[$m])*
-        #[derive(Debug, Clone)]
-        pub struct $out {}
-        $(#[$m])*
-        pub fn $fn(_input: &$in, _params: &$params, progress: &Progress) -> Result<$out> {
-            progress.check()?;
-            Err(Error::NotImplemented { stage: $stage })
-        }
-    };
-}
-
 pub use crate::planner::prep::PrepOutput;
 pub use crate::planner::register::rigid::RigidOutput;
 
@@ -260,18 +245,36 @@ pub fn run_deform(
 ) -> Result<DeformOutput> {
     crate::planner::deform::stage::run(s, &p.0, &p.1, p.2, p.3, progress)
 }
-pending_stage!(
-    /// Plane ∩ CAD contour, adaptation, tool offset, spline (issue: tool path).
-    run_path, DeformOutput, PathParams, PathOutput, "path");
-pending_stage!(
-    /// Burr height by grid dilation layers (issue: tool path).
-    run_heights, PathOutput, HeightParams, HeightOutput, "heights");
-pending_stage!(
-    /// Feed rate from the depth table (issue: tool path).
-    run_feed, HeightOutput, FeedParams, FeedOutput, "feed");
-pending_stage!(
-    /// RAPID / CSV / report (issue: tool path).
-    run_export, FeedOutput, ExportParams, ExportOutput, "export");
+pub use crate::planner::export::ExportOutput;
+pub use crate::planner::feed::FeedOutput;
+pub use crate::planner::heights::HeightOutput;
+pub use crate::planner::path::PathOutput;
+
+/// Plane ∩ adapted CAD contour, tool offset, spline (`path::run`).
+pub fn run_path(d: &Arc<DeformOutput>, p: &PathParams, progress: &Progress) -> Result<PathOutput> {
+    crate::planner::path::run(d, p, progress)
+}
+/// Burr height by grid dilation layers (`heights::run`).
+pub fn run_heights(
+    path: &Arc<PathOutput>,
+    p: &HeightParams,
+    progress: &Progress,
+) -> Result<HeightOutput> {
+    crate::planner::heights::run(path, p, progress)
+}
+/// Feed rate from the depth table, acceleration-limited (`feed::run`).
+pub fn run_feed(h: &Arc<HeightOutput>, p: &FeedParams, progress: &Progress) -> Result<FeedOutput> {
+    crate::planner::feed::run(h, p, progress)
+}
+/// The export gate and the program's feeds (`export::run`); the feed
+/// parameters come along for the gate's range check.
+pub fn run_export(
+    f: &Arc<FeedOutput>,
+    p: &(ExportParams, FeedParams),
+    progress: &Progress,
+) -> Result<ExportOutput> {
+    crate::planner::export::run(f, p, progress)
+}
 
 /// Stable 64-bit FNV-1a, for cache keys (std's hasher is not stable across runs).
 #[derive(Clone, Copy)]
@@ -504,10 +507,28 @@ impl Pipeline {
             &(p.deform.clone(), p.variants.clone(), job.method, job.seed),
             run_deform
         );
-        let path = chain!(def, path, Stage::Path, &p.path, run_path);
-        let h = chain!(path, heights, Stage::Heights, &p.heights, run_heights);
-        let feed = chain!(h, feed, Stage::Feed, &p.feed, run_feed);
-        let _ = chain!(feed, export, Stage::Export, &p.export, run_export);
+        let path = chain!(
+            (def.0, Arc::new(def.1)),
+            path,
+            Stage::Path,
+            &p.path,
+            run_path
+        );
+        let h = chain!(
+            (path.0, Arc::new(path.1)),
+            heights,
+            Stage::Heights,
+            &p.heights,
+            run_heights
+        );
+        let feed = chain!((h.0, Arc::new(h.1)), feed, Stage::Feed, &p.feed, run_feed);
+        let _ = chain!(
+            (feed.0, Arc::new(feed.1)),
+            export,
+            Stage::Export,
+            &(p.export.clone(), p.feed.clone()),
+            run_export
+        );
         finish(out, last)
     }
 }

@@ -102,8 +102,16 @@ pub struct GroundTruth {
     pub contour_robot: Vec<[f64; 3]>,
     /// Outward in-plane normal of the wall at each contour point (part frame).
     pub contour_normal_part: Vec<[f64; 3]>,
-    /// How far the flash reaches outward from each contour point, in the plane, mm.
+    /// How far the flash reaches outward from each contour point, in the
+    /// plane, mm: the reach of the fin grown at that point.
     pub burr_height_mm: Vec<f64>,
+    /// Where the fins of other contour points overlap this point's normal
+    /// (a notch, a concave corner): walking out along the normal, the flash
+    /// goes on past the point's own reach, or the normal meets the part
+    /// within it, along the normal or along it turned 10° either way. There
+    /// the burr height along the normal is not the point's own fin's, and
+    /// evaluations leave the point out.
+    pub burr_height_ambiguous: Vec<bool>,
     /// Indices of the scan points that lie on flash (sorted).
     pub flash_point_indices: Vec<usize>,
     pub scan_points: usize,
@@ -275,6 +283,96 @@ fn orient_contour(mut pts: Vec<Point3>, n: &Vec3) -> (Vec<Point3>, Vec<Vec3>) {
         })
         .collect();
     (pts, normals)
+}
+
+/// The burr height a measurement along each contour point's outward normal
+/// can see: walking out along the normal in the plane, how far the flash
+/// (the union of every point's fin, not only its own) continues before the
+/// first gap, or before the normal meets the part again (across a notch).
+/// Where fins do not overlap (a convex outline) this is the reach itself.
+fn visible_height(
+    contour: &[Point3],
+    normals: &[Vec3],
+    reach: &[f64],
+    n: &Vec3,
+    max_mm: f64,
+) -> Vec<f64> {
+    let (u, v) = crate::planner::math::plane_basis(n);
+    let to = |p: &Vec3| (p.dot(&u), p.dot(&v));
+    let uv: Vec<(f64, f64)> = contour.iter().map(|p| to(&p.coords)).collect();
+    let nn: Vec<(f64, f64)> = normals.iter().map(to).collect();
+    let m = uv.len();
+    // Each fin piece as a quad (inner, outer, next outer, next inner).
+    let quads: Vec<[(f64, f64); 4]> = (0..m)
+        .map(|i| {
+            let j = (i + 1) % m;
+            let at = |k: usize, r: f64| (uv[k].0 + nn[k].0 * r, uv[k].1 + nn[k].1 * r);
+            [at(i, -0.5), at(i, reach[i]), at(j, reach[j]), at(j, -0.5)]
+        })
+        .collect();
+    let cell = 2.0;
+    let key = |p: (f64, f64)| ((p.0 / cell).floor() as i64, (p.1 / cell).floor() as i64);
+    let mut hash: std::collections::HashMap<(i64, i64), Vec<usize>> = Default::default();
+    for (qi, q) in quads.iter().enumerate() {
+        let (lo, hi) = q.iter().fold(
+            ((f64::MAX, f64::MAX), (f64::MIN, f64::MIN)),
+            |(lo, hi), p| {
+                (
+                    (lo.0.min(p.0), lo.1.min(p.1)),
+                    (hi.0.max(p.0), hi.1.max(p.1)),
+                )
+            },
+        );
+        let (k0, k1) = (key(lo), key(hi));
+        for a in k0.0..=k1.0 {
+            for b in k0.1..=k1.1 {
+                hash.entry((a, b)).or_default().push(qi);
+            }
+        }
+    }
+    let inside = |q: &[(f64, f64); 4], p: (f64, f64)| {
+        let mut c = false;
+        for k in 0..4 {
+            let (a, b) = (q[k], q[(k + 1) % 4]);
+            if (a.1 > p.1) != (b.1 > p.1) && p.0 < a.0 + (p.1 - a.1) * (b.0 - a.0) / (b.1 - a.1) {
+                c = !c;
+            }
+        }
+        c
+    };
+    let in_flash = |p: (f64, f64)| {
+        hash.get(&key(p))
+            .is_some_and(|l| l.iter().any(|&qi| inside(&quads[qi], p)))
+    };
+    (0..m)
+        .map(|i| {
+            let (o, d) = (uv[i], nn[i]);
+            // Where the normal meets the contour again.
+            let mut free = max_mm;
+            for k in 0..m {
+                let (a, b) = (uv[k], uv[(k + 1) % m]);
+                let e = (b.0 - a.0, b.1 - a.1);
+                let den = d.0 * e.1 - d.1 * e.0;
+                if den.abs() < 1e-12 {
+                    continue;
+                }
+                let w = (a.0 - o.0, a.1 - o.1);
+                let t = (w.0 * e.1 - w.1 * e.0) / den;
+                let s = (w.0 * d.1 - w.1 * d.0) / den;
+                if t > 0.05 && (0.0..=1.0).contains(&s) {
+                    free = free.min(t);
+                }
+            }
+            let step = 0.02;
+            let mut t = reach[i].min(free);
+            // The point's own fin covers it out to its reach; beyond, other
+            // fins may carry the flash on.
+            while t + step <= free && in_flash((o.0 + d.0 * (t + step), o.1 + d.1 * (t + step))) {
+                t += step;
+            }
+            t
+        })
+        .collect()
 }
 
 /// A closed fin along the contour: from just inside the wall out to the
@@ -469,6 +567,24 @@ pub fn generate(p: &SynthParams, progress: &Progress) -> Result<SynthCase> {
         contour_part: contour.iter().map(p3).collect(),
         contour_robot: contour.iter().map(|c| p3(&(t_robot_from_part * c))).collect(),
         contour_normal_part: normals.iter().map(v3).collect(),
+        burr_height_ambiguous: {
+            // Along the normal and along it turned 10° either way (a
+            // measured normal is never exact, least at a sharp corner).
+            let turned = |deg: f64| -> Vec<Vec3> {
+                let r = nalgebra::Rotation3::from_axis_angle(
+                    &Unit::new_normalize(pn),
+                    deg.to_radians(),
+                );
+                normals.iter().map(|n| r * n).collect()
+            };
+            let vis: Vec<Vec<f64>> = [-10.0, 0.0, 10.0]
+                .iter()
+                .map(|&d| visible_height(&contour, &turned(d), &reach, &pn, 25.0))
+                .collect();
+            (0..m)
+                .map(|i| vis.iter().any(|v| (v[i] - reach[i]).abs() > 0.05))
+                .collect()
+        },
         burr_height_mm: reach,
         flash_point_indices: flash_idx,
         scan_points: scan.len(),
