@@ -112,6 +112,40 @@ pub enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Every method (rigid, nicp, tcnicp, variants, hybrid) through the
+    /// whole pipeline on generated parts, against their ground truth.
+    Eval {
+        /// cover, flange or all.
+        #[arg(long, default_value = "all")]
+        part: String,
+        /// Seeds per part (1, 2, ...; see --first-seed).
+        #[arg(long, default_value_t = 10)]
+        seeds: u64,
+        #[arg(long, default_value_t = 1)]
+        first_seed: u64,
+        /// Scanner noise sigma, mm.
+        #[arg(long, default_value_t = 0.05)]
+        noise_mm: f64,
+        /// Per-view stitching error, mm (rotation scaled along).
+        #[arg(long, default_value_t = 0.1)]
+        stitch_mm: f64,
+        /// Turn the prep stage's stitching refinement off (the stitching
+        /// error stays in the data).
+        #[arg(long)]
+        no_stitch_refine: bool,
+        /// Largest dimensional error of the real parts, %.
+        #[arg(long, default_value_t = 3.0)]
+        deform_pct: f64,
+        /// Scan point spacing, mm (coarser is faster).
+        #[arg(long, default_value_t = 0.5)]
+        scan_spacing_mm: f64,
+        /// Also sweep noise, stitching, deformation and burr size on the
+        /// cover, with this many seeds per value (0: no sweeps).
+        #[arg(long, default_value_t = 1)]
+        sweep_seeds: u64,
+        #[arg(long)]
+        out: PathBuf,
+    },
 }
 
 #[derive(Subcommand, Debug)]
@@ -894,4 +928,104 @@ pub fn bench_cmd(what: &BenchWhat) -> Result<()> {
             frames,
         } => crate::bench::render(points, [*width, *height], *frames),
     }
+}
+
+/// `deburr eval`: the table on stdout, `eval.json` and `report.html` in `out`.
+#[allow(clippy::too_many_arguments)]
+pub fn eval_cmd(
+    part: &str,
+    seeds: u64,
+    first_seed: u64,
+    cond: crate::planner::evaluate::Condition,
+    sweep_seeds: u64,
+    out: &Path,
+) -> Result<bool> {
+    use crate::planner::evaluate;
+    let parts: Vec<PartKind> = match part {
+        "cover" => vec![PartKind::Cover],
+        "flange" => vec![PartKind::Flange],
+        "all" => vec![PartKind::Cover, PartKind::Flange],
+        other => anyhow::bail!("--part must be cover, flange or all, not `{other}`"),
+    };
+    if seeds == 0 {
+        anyhow::bail!("--seeds must be at least 1");
+    }
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let t0 = std::time::Instant::now();
+    let mut cases = Vec::new();
+    let mut failures = Vec::new();
+    let progress = Progress::none();
+    let total = parts.len() as u64 * seeds;
+    for (k, p) in parts.iter().enumerate() {
+        for s in 0..seeds {
+            let seed = first_seed + s;
+            let n = k as u64 * seeds + s + 1;
+            eprintln!("[{n}/{total}] {} seed {seed}", p.name());
+            match evaluate::run_case(*p, seed, &cond, &progress) {
+                Ok(c) => {
+                    let tc = c.get("tcnicp").map_or(f64::NAN, |m| m.trajectory_rmse_mm);
+                    let rg = c.get("rigid").map_or(f64::NAN, |m| m.trajectory_rmse_mm);
+                    eprintln!("        trajectory RMSE: TC-NICP {tc:.3} mm, rigid {rg:.3} mm");
+                    cases.push(c);
+                }
+                Err(e) => {
+                    eprintln!("        FAILED: {e}");
+                    failures.push(format!("{} seed {seed}: {e}", p.name()));
+                }
+            }
+        }
+    }
+    let sweeps = if sweep_seeds > 0 {
+        let seeds: Vec<u64> = (first_seed..first_seed + sweep_seeds).collect();
+        evaluate::sweeps(PartKind::Cover, &seeds, &cond, &progress, &|m| {
+            eprintln!("{m}")
+        })?
+    } else {
+        Vec::new()
+    };
+    let table = evaluate::table(&cases);
+    let mut by_part = serde_json::Map::new();
+    for p in &parts {
+        let cs: Vec<_> = cases
+            .iter()
+            .filter(|c| c.part == p.name())
+            .cloned()
+            .collect();
+        by_part.insert(p.name().into(), evaluate::summary(&cs));
+    }
+    let json = serde_json::json!({
+        "condition": cond,
+        "seeds": (first_seed..first_seed + seeds).collect::<Vec<_>>(),
+        "summary": evaluate::summary(&cases),
+        "by_part": by_part,
+        "cases": cases,
+        "sweeps": sweeps,
+        "failures": failures,
+        "seconds": t0.elapsed().as_secs_f64(),
+    });
+    let text = serde_json::to_string_pretty(&json)?;
+    io::write_atomic(&out.join("eval.json"), |w| w.write_all(text.as_bytes()))?;
+    let title =
+        format!(
+        "deburr evaluation: {} x {seeds} seeds, noise {} mm, stitching {} mm{}, deformation {} %",
+        part,
+        cond.noise_mm,
+        cond.stitch_mm,
+        if cond.stitch_refine { "" } else { " (not refined)" },
+        cond.deform_pct
+    );
+    let html = evaluate::report::html(&title, &table, &cases, &sweeps);
+    io::write_atomic(&out.join("report.html"), |w| w.write_all(html.as_bytes()))?;
+    println!("{title}: {} cases", cases.len());
+    print!("{table}");
+    for f in &failures {
+        println!("failed: {f}");
+    }
+    println!(
+        "wrote {} and {} ({:.0} s)",
+        out.join("eval.json").display(),
+        out.join("report.html").display(),
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(failures.is_empty() && !cases.is_empty())
 }

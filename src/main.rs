@@ -66,6 +66,28 @@ fn main() -> ExitCode {
                 }
             })
         }
+        Some(Command::Eval {
+            part,
+            seeds,
+            first_seed,
+            noise_mm,
+            stitch_mm,
+            no_stitch_refine,
+            deform_pct,
+            scan_spacing_mm,
+            sweep_seeds,
+            out,
+        }) => {
+            let cond = deburr::planner::evaluate::Condition {
+                noise_mm,
+                stitch_mm,
+                deform_pct,
+                scan_spacing_mm,
+                stitch_refine: !no_stitch_refine,
+                ..Default::default()
+            };
+            cli::eval_cmd(&part, seeds, first_seed, cond, sweep_seeds, &out)
+        }
         None => open_app(args.job.unwrap_or_else(cli::demo_job)),
     };
     match res {

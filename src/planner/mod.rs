@@ -5,6 +5,7 @@ pub mod cloud;
 pub mod deform;
 pub mod error;
 pub mod eval;
+pub mod evaluate;
 pub mod export;
 pub mod feed;
 pub mod heights;

@@ -71,6 +71,10 @@ pub struct SegmentRound {
 /// The segment stage's output.
 pub struct SegmentOutput {
     pub part: Arc<PartScan>,
+    /// The burr plane the path uses (part frame): the fitted plane turned
+    /// parallel to the flash's flat faces (see [`refine_plane_on_flash`]).
+    pub plane: Plane,
+    pub plane_refinement: PlaneRefinement,
     /// The final round's features and criterion.
     pub features: BurrFeatures,
     pub score: Vec<f64>,
@@ -87,6 +91,102 @@ pub struct SegmentOutput {
     pub data_normals: Vec<Vec3>,
     pub warnings: Vec<String>,
     pub seconds: f64,
+}
+
+/// What the flash did to the burr plane.
+#[derive(Debug, Clone, Serialize)]
+pub struct PlaneRefinement {
+    pub applied: bool,
+    /// Flash points on faces parallel to the plane that the fit used.
+    pub flash_points: usize,
+    /// Angle between the fitted and the refined normal, degrees.
+    pub tilt_change_deg: f64,
+    /// RMS distance of those points to their plane, mm.
+    pub rms_mm: f64,
+    pub note: String,
+}
+
+/// Flash grows in the mould's parting gap, so its flat faces are parallel
+/// to the parting plane. Five clicks fix the plane's height well but its
+/// tilt poorly (0.2 mm of click error over 100 mm is a tenth of a degree,
+/// and the scan near the clicks adds little: the flash covers the wall
+/// there). The burr points whose normals lie within 15° of the plane's
+/// normal (the flash's top faces, thousands of points over the whole
+/// contour) give the tilt: a least-squares plane, refitted once without its
+/// 3-sigma outliers. The refined plane has that normal and passes through
+/// the fitted plane at the picks' centroid. Fewer than 200 such points, or
+/// ones that span less than half the picks' extent, leave the plane as
+/// fitted.
+pub fn refine_plane_on_flash(
+    fitted: &Plane,
+    picks: &[Point3],
+    flash: &[(Point3, Vec3)],
+) -> (Plane, PlaneRefinement) {
+    let n0 = fitted.normal.into_inner();
+    let cos = 15f64.to_radians().cos();
+    let pts: Vec<Point3> = flash
+        .iter()
+        .filter(|(_, n)| n.dot(&n0).abs() >= cos)
+        .map(|(p, _)| *p)
+        .collect();
+    let keep = |note: &str, k: usize| {
+        (
+            *fitted,
+            PlaneRefinement {
+                applied: false,
+                flash_points: k,
+                tilt_change_deg: 0.0,
+                rms_mm: f64::NAN,
+                note: note.into(),
+            },
+        )
+    };
+    if pts.len() < 200 || picks.len() < 3 {
+        return keep(
+            "too few flash points on faces parallel to the plane",
+            pts.len(),
+        );
+    }
+    let spread = |v: &[Point3]| {
+        crate::planner::math::Aabb::from_points(v.iter()).map_or(0.0, |b| b.diagonal())
+    };
+    if spread(&pts) < 0.5 * spread(picks) {
+        return keep(
+            "the flash's flat faces span too little of the part",
+            pts.len(),
+        );
+    }
+    let Ok((mut pl, mut rms)) = Plane::fit(&pts) else {
+        return keep("the flash points do not define a plane", pts.len());
+    };
+    let inliers: Vec<Point3> = pts
+        .iter()
+        .filter(|p| pl.signed_distance(p).abs() <= 3.0 * rms.max(1e-6))
+        .copied()
+        .collect();
+    if let Ok((p2, r2)) = Plane::fit(&inliers) {
+        pl = p2;
+        rms = r2;
+    }
+    let mut n = pl.normal.into_inner();
+    if n.dot(&n0) < 0.0 {
+        n = -n;
+    }
+    let c = picks.iter().fold(Vec3::zeros(), |a, p| a + p.coords) / picks.len() as f64;
+    let at = fitted.project(&Point3::from(c));
+    let Ok(refined) = Plane::from_point_normal(&at, &n) else {
+        return keep("degenerate normal", pts.len());
+    };
+    (
+        refined,
+        PlaneRefinement {
+            applied: true,
+            flash_points: inliers.len(),
+            tilt_change_deg: n.angle(&n0).to_degrees(),
+            rms_mm: rms,
+            note: String::new(),
+        },
+    )
 }
 
 /// The whole scan stitched (the prep stage's per-view corrections applied)
@@ -338,9 +438,25 @@ pub fn run(
         ));
     }
     let score = features.score(sp.w1, sp.w2);
+    let picks: Vec<Point3> = l
+        .inputs
+        .picks
+        .iter()
+        .map(|q| ps.t_part_from_robot * q)
+        .collect();
+    let flash: Vec<(Point3, Vec3)> = band
+        .iter()
+        .zip(&burr)
+        .zip(&normals)
+        .filter(|((_, &b), _)| b)
+        .map(|((&i, _), n)| (ps.scan.points[i as usize], *n))
+        .collect();
+    let (plane, plane_refinement) = refine_plane_on_flash(&ps.plane.plane, &picks, &flash);
     progress.report("segment", 1.0, "done");
     Ok(SegmentOutput {
         part: ps,
+        plane,
+        plane_refinement,
         features,
         score,
         burr,

@@ -30,6 +30,7 @@ pub struct MethodFit {
 }
 
 /// One method's result.
+#[derive(Clone)]
 pub struct MethodResult {
     pub method: Method,
     pub deformation: Arc<Deformation>,
@@ -57,6 +58,17 @@ impl DeformOutput {
     }
     pub fn chosen(&self) -> Option<&MethodResult> {
         self.get(self.selected)
+    }
+    /// The same results with another method selected for the stages after
+    /// (the evaluation plans every method from one deform run).
+    pub fn with_selected(&self, m: Method) -> DeformOutput {
+        DeformOutput {
+            segment: self.segment.clone(),
+            methods: self.methods.clone(),
+            variants: self.variants.clone(),
+            selected: m,
+            warnings: self.warnings.clone(),
+        }
     }
 }
 

@@ -2,7 +2,8 @@
 //! growth plane cuts the adapted CAD, the tool centre point path of a
 //! cylindrical rotary file along it, smoothed, with orientations.
 //!
-//! 1. **Contour.** The plane (part frame, fitted to the picks and the scan)
+//! 1. **Contour.** The plane (part frame, fitted to the picks and the scan,
+//!    turned parallel to the flash's flat faces)
 //!    cuts the method's adapted mesh (the nominal CAD with every vertex moved
 //!    by the method's displacement field; the same topology), chained into
 //!    loops ([`TriMesh::section_chains`]). Every crossing keeps its edge and
@@ -294,7 +295,7 @@ pub fn run(d: &Arc<DeformOutput>, p: &PathParams, progress: &Progress) -> Result
     })?;
     let ps = &d.segment.part;
     let cad = &ps.located.inputs.cad;
-    let plane = ps.plane.plane;
+    let plane = d.segment.plane;
     let a = plane.normal.into_inner();
     let mut warnings = Vec::new();
     let chains = section(&m.mesh, cad, &plane);

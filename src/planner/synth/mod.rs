@@ -105,12 +105,12 @@ pub struct GroundTruth {
     /// How far the flash reaches outward from each contour point, in the
     /// plane, mm: the reach of the fin grown at that point.
     pub burr_height_mm: Vec<f64>,
-    /// Where the fins of other contour points overlap this point's normal
-    /// (a notch, a concave corner): walking out along the normal, the flash
-    /// goes on past the point's own reach, or the normal meets the part
-    /// within it, along the normal or along it turned 10° either way. There
-    /// the burr height along the normal is not the point's own fin's, and
-    /// evaluations leave the point out.
+    /// Where the fins of other stretches of the contour overlap this point's
+    /// normal (a notch, a concave corner): walking out along the normal (or
+    /// along it turned 10° either way) to the reach and 2 mm beyond, the ray
+    /// meets the part again or enters the fin of a point more than 3 mm
+    /// away along the contour. There the burr height along the normal is not
+    /// the point's own fin's, and evaluations leave the point out.
     pub burr_height_ambiguous: Vec<bool>,
     /// Indices of the scan points that lie on flash (sorted).
     pub flash_point_indices: Vec<usize>,
@@ -285,23 +285,25 @@ fn orient_contour(mut pts: Vec<Point3>, n: &Vec3) -> (Vec<Point3>, Vec<Vec3>) {
     (pts, normals)
 }
 
-/// The burr height a measurement along each contour point's outward normal
-/// can see: walking out along the normal in the plane, how far the flash
-/// (the union of every point's fin, not only its own) continues before the
-/// first gap, or before the normal meets the part again (across a notch).
-/// Where fins do not overlap (a convex outline) this is the reach itself.
-fn visible_height(
+/// Whether each contour point's burr height is ambiguous: walking out along
+/// its normal (and along it turned 10° either way: a measured normal is
+/// never exact) as far as its reach and 2 mm beyond, the ray meets the part
+/// again or enters the fin of a contour point more than 3 mm away along the
+/// contour (a notch, a concave corner: the flash there is another stretch's
+/// and the height along this normal is not this point's).
+fn ambiguous_heights(
     contour: &[Point3],
     normals: &[Vec3],
     reach: &[f64],
+    s: &[f64],
+    total: f64,
     n: &Vec3,
-    max_mm: f64,
-) -> Vec<f64> {
+) -> Vec<bool> {
     let (u, v) = crate::planner::math::plane_basis(n);
     let to = |p: &Vec3| (p.dot(&u), p.dot(&v));
     let uv: Vec<(f64, f64)> = contour.iter().map(|p| to(&p.coords)).collect();
-    let nn: Vec<(f64, f64)> = normals.iter().map(to).collect();
     let m = uv.len();
+    let nn: Vec<(f64, f64)> = normals.iter().map(to).collect();
     // Each fin piece as a quad (inner, outer, next outer, next inner).
     let quads: Vec<[(f64, f64); 4]> = (0..m)
         .map(|i| {
@@ -340,37 +342,43 @@ fn visible_height(
         }
         c
     };
-    let in_flash = |p: (f64, f64)| {
-        hash.get(&key(p))
-            .is_some_and(|l| l.iter().any(|&qi| inside(&quads[qi], p)))
+    let arc = |i: usize, k: usize| {
+        let d = (s[i] - s[k]).abs();
+        d.min(total - d)
     };
     (0..m)
         .map(|i| {
-            let (o, d) = (uv[i], nn[i]);
-            // Where the normal meets the contour again.
-            let mut free = max_mm;
-            for k in 0..m {
-                let (a, b) = (uv[k], uv[(k + 1) % m]);
-                let e = (b.0 - a.0, b.1 - a.1);
-                let den = d.0 * e.1 - d.1 * e.0;
-                if den.abs() < 1e-12 {
-                    continue;
+            let o = uv[i];
+            [-10f64, 0.0, 10.0].iter().any(|deg| {
+                let (c, sn) = (deg.to_radians().cos(), deg.to_radians().sin());
+                let d = (nn[i].0 * c - nn[i].1 * sn, nn[i].0 * sn + nn[i].1 * c);
+                // The part again within the walk?
+                let walk = reach[i] + 2.0;
+                for k in 0..m {
+                    let (a, b) = (uv[k], uv[(k + 1) % m]);
+                    let e = (b.0 - a.0, b.1 - a.1);
+                    let den = d.0 * e.1 - d.1 * e.0;
+                    if den.abs() < 1e-12 {
+                        continue;
+                    }
+                    let w = (a.0 - o.0, a.1 - o.1);
+                    let t = (w.0 * e.1 - w.1 * e.0) / den;
+                    let sk = (w.0 * d.1 - w.1 * d.0) / den;
+                    if t > 0.05 && t < walk && (0.0..=1.0).contains(&sk) {
+                        return true;
+                    }
                 }
-                let w = (a.0 - o.0, a.1 - o.1);
-                let t = (w.0 * e.1 - w.1 * e.0) / den;
-                let s = (w.0 * d.1 - w.1 * d.0) / den;
-                if t > 0.05 && (0.0..=1.0).contains(&s) {
-                    free = free.min(t);
-                }
-            }
-            let step = 0.02;
-            let mut t = reach[i].min(free);
-            // The point's own fin covers it out to its reach; beyond, other
-            // fins may carry the flash on.
-            while t + step <= free && in_flash((o.0 + d.0 * (t + step), o.1 + d.1 * (t + step))) {
-                t += step;
-            }
-            t
+                let steps = (walk / 0.1).ceil() as usize;
+                (1..=steps).any(|j| {
+                    let t = j as f64 * 0.1;
+                    let p = (o.0 + d.0 * t, o.1 + d.1 * t);
+                    hash.get(&key(p)).is_some_and(|l| {
+                        l.iter().any(|&qi| {
+                            arc(i, qi).min(arc(i, (qi + 1) % m)) > 3.0 && inside(&quads[qi], p)
+                        })
+                    })
+                })
+            })
         })
         .collect()
 }
@@ -567,24 +575,7 @@ pub fn generate(p: &SynthParams, progress: &Progress) -> Result<SynthCase> {
         contour_part: contour.iter().map(p3).collect(),
         contour_robot: contour.iter().map(|c| p3(&(t_robot_from_part * c))).collect(),
         contour_normal_part: normals.iter().map(v3).collect(),
-        burr_height_ambiguous: {
-            // Along the normal and along it turned 10° either way (a
-            // measured normal is never exact, least at a sharp corner).
-            let turned = |deg: f64| -> Vec<Vec3> {
-                let r = nalgebra::Rotation3::from_axis_angle(
-                    &Unit::new_normalize(pn),
-                    deg.to_radians(),
-                );
-                normals.iter().map(|n| r * n).collect()
-            };
-            let vis: Vec<Vec<f64>> = [-10.0, 0.0, 10.0]
-                .iter()
-                .map(|&d| visible_height(&contour, &turned(d), &reach, &pn, 25.0))
-                .collect();
-            (0..m)
-                .map(|i| vis.iter().any(|v| (v[i] - reach[i]).abs() > 0.05))
-                .collect()
-        },
+        burr_height_ambiguous: ambiguous_heights(&contour, &normals, &reach, &s, acc, &pn),
         burr_height_mm: reach,
         flash_point_indices: flash_idx,
         scan_points: scan.len(),
