@@ -1017,6 +1017,14 @@ pub fn eval_cmd(
     let html = evaluate::report::html(&title, &table, &cases, &sweeps);
     io::write_atomic(&out.join("report.html"), |w| w.write_all(html.as_bytes()))?;
     println!("{title}: {} cases", cases.len());
+    if parts.len() > 1 {
+        for p in &parts {
+            let cs: Vec<_> = cases.iter().filter(|c| c.part == p.name()).cloned().collect();
+            println!("\n{} ({} seeds):", p.name(), cs.len());
+            print!("{}", evaluate::table(&cs));
+        }
+        println!("\nall parts:");
+    }
     print!("{table}");
     for f in &failures {
         println!("failed: {f}");

@@ -263,3 +263,69 @@ fn register_writes_the_transform_in_input_units() {
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("/nope/a.ply"));
 }
+
+/// `deburr eval` smoke run (2 seeds, coarse scans, no sweeps) and the
+/// ordering claims on its fixed seeds: TC-NICP's trajectory is better than
+/// the rigid method's, every TC-NICP contact point is inside its admissible
+/// set and the contour is covered.
+#[test]
+fn eval_smoke_run_and_ordering_on_fixed_seeds() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = deburr()
+        .args([
+            "eval",
+            "--part",
+            "cover",
+            "--seeds",
+            "2",
+            "--sweep-seeds",
+            "0",
+            "--scan-spacing-mm",
+            "1",
+            "--out",
+        ])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("| trajectory RMSE, mm"), "{stdout}");
+    for m in ["rigid", "nicp", "tcnicp", "variants", "hybrid"] {
+        assert!(stdout.contains(m), "{stdout}");
+    }
+    let v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("eval.json")).unwrap()).unwrap();
+    let cases = v["cases"].as_array().unwrap();
+    assert_eq!(cases.len(), 2);
+    for c in cases {
+        let get = |m: &str, k: &str| {
+            c["methods"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|x| x["method"] == m)
+                .unwrap()[k]
+                .as_f64()
+                .unwrap()
+        };
+        let (tc, rigid) = (
+            get("tcnicp", "trajectory_rmse_mm"),
+            get("rigid", "trajectory_rmse_mm"),
+        );
+        assert!(
+            tc < 0.5 * rigid,
+            "seed {}: TC-NICP {tc} vs rigid {rigid}",
+            c["seed"]
+        );
+        assert!(get("tcnicp", "max_admissible_excess_mm") <= 0.05);
+        assert!(get("tcnicp", "coverage") >= 0.95);
+        assert!(get("tcnicp", "cycle_time_saving_pct") > 50.0);
+    }
+    assert!(v["summary"]["tcnicp"]["trajectory_rmse_mm"]["mean"].is_number());
+    let html = std::fs::read_to_string(dir.path().join("report.html")).unwrap();
+    assert!(html.contains("<svg") && html.contains("Fig. 9"));
+}

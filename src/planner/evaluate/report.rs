@@ -27,7 +27,7 @@ fn esc(s: &str) -> String {
 
 /// A line plot of several series (x, y); NaN points break a line.
 pub fn lines_svg(title: &str, xl: &str, yl: &str, series: &[Series]) -> String {
-    let (w, h, ml, mr, mt, mb) = (640.0, 300.0, 60.0, 130.0, 30.0, 45.0);
+    let (w, h, ml, mr, mt, mb) = (660.0, 300.0, 80.0, 130.0, 30.0, 45.0);
     let pts = series
         .iter()
         .flat_map(|s| s.2.iter())
@@ -74,7 +74,7 @@ pub fn lines_svg(title: &str, xl: &str, yl: &str, series: &[Series]) -> String {
     }
     let _ = write!(
         s,
-        "<text x='{}' y='{}' text-anchor='middle'>{}</text><text x='14' y='{}' transform='rotate(-90 14 {})' text-anchor='middle'>{}</text>",
+        "<text x='{}' y='{}' text-anchor='middle'>{}</text><text x='16' y='{}' transform='rotate(-90 16 {})' text-anchor='middle'>{}</text>",
         (ml + w - mr) / 2.0,
         h - 8.0,
         esc(xl),
