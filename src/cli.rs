@@ -1019,7 +1019,11 @@ pub fn eval_cmd(
     println!("{title}: {} cases", cases.len());
     if parts.len() > 1 {
         for p in &parts {
-            let cs: Vec<_> = cases.iter().filter(|c| c.part == p.name()).cloned().collect();
+            let cs: Vec<_> = cases
+                .iter()
+                .filter(|c| c.part == p.name())
+                .cloned()
+                .collect();
             println!("\n{} ({} seeds):", p.name(), cs.len());
             print!("{}", evaluate::table(&cs));
         }
