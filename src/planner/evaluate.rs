@@ -28,15 +28,7 @@ pub const METHODS: [Method; 5] = [
     Method::Hybrid,
 ];
 
-pub fn method_name(m: Method) -> &'static str {
-    match m {
-        Method::Rigid => "rigid",
-        Method::Nicp => "nicp",
-        Method::Tcnicp => "tcnicp",
-        Method::Variants => "variants",
-        Method::Hybrid => "hybrid",
-    }
-}
+pub use crate::planner::deform::stage::name as method_name;
 
 /// One method on one case.
 #[derive(Debug, Clone, Serialize)]

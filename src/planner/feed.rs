@@ -158,15 +158,7 @@ pub fn run(h: &Arc<HeightOutput>, p: &FeedParams, progress: &Progress) -> Result
     let path = &h.path;
     let n = path.contact.len();
     let closed = path.closed;
-    let ds: Vec<f64> = (0..n)
-        .map(|i| {
-            if closed || i + 1 < n {
-                (path.tcp[(i + 1) % n] - path.tcp[i]).norm()
-            } else {
-                0.0
-            }
-        })
-        .collect();
+    let ds = path.segment_lengths();
     let clamp = |f: f64| f.clamp(p.min_feed_mm_s, p.max_feed_mm_s);
     let table_feed_mm_s: Vec<f64> = h
         .height_mm

@@ -91,7 +91,8 @@ pub fn pointcloud_rmse(points: &[Point3], mesh: &TriMesh, limit_mm: f64) -> Resu
     Ok((rmse, within.len() as f64 / points.len().max(1) as f64))
 }
 
-fn name(m: Method) -> &'static str {
+/// The method's name as job files and reports write it.
+pub fn name(m: Method) -> &'static str {
     match m {
         Method::Rigid => "rigid",
         Method::Nicp => "nicp",

@@ -291,16 +291,7 @@ pub fn run(
         .map(|v| ((v * 10.0 + 1e-9).floor() / 10.0).max(0.1))
         .collect();
     let path = &f.heights.path;
-    let n = path.tcp.len();
-    let ds: Vec<f64> = (0..n)
-        .map(|i| {
-            if path.closed || i + 1 < n {
-                (path.tcp[(i + 1) % n] - path.tcp[i]).norm()
-            } else {
-                0.0
-            }
-        })
-        .collect();
+    let ds = path.segment_lengths();
     let program_cycle_time_s =
         crate::planner::feed::cycle_time(&program_feed_mm_s, &ds, path.closed);
     progress.report("export", 1.0, "done");

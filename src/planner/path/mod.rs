@@ -99,6 +99,20 @@ impl PathOutput {
     pub fn contact_robot(&self, i: usize) -> Point3 {
         self.t_robot_from_part * self.contact[i]
     }
+    /// Length of the TCP path from each target to the next, mm (for a loop
+    /// the last one closes it; for an open path the last is 0).
+    pub fn segment_lengths(&self) -> Vec<f64> {
+        let n = self.tcp.len();
+        (0..n)
+            .map(|i| {
+                if self.closed || i + 1 < n {
+                    (self.tcp[(i + 1) % n] - self.tcp[i]).norm()
+                } else {
+                    0.0
+                }
+            })
+            .collect()
+    }
     /// The tool's axis, pointing from the tip toward the spindle.
     pub fn axis(&self) -> Vec3 {
         self.plane.normal.into_inner()
@@ -255,6 +269,51 @@ fn resample(c: &Chain, spacing_mm: f64) -> (Vec<Point3>, Vec<Vec3>) {
     (px, pn)
 }
 
+/// The deburring path among the section's pieces: the closed loop of
+/// largest area (counter-clockwise about `a`), or the longest open piece
+/// when nothing closes (then `true`); and the other pieces.
+fn pick_path(chains: Vec<Chain>, a: &Vec3) -> Result<(Chain, Vec<SectionLoop>, bool)> {
+    let area = |c: &Chain| {
+        if c.closed {
+            signed_area(&c.adapted, a).abs()
+        } else {
+            0.0
+        }
+    };
+    let open_only = !chains.iter().any(|c| c.closed);
+    let rank = |c: &Chain| {
+        if open_only {
+            polyline_length(&c.adapted, false)
+        } else {
+            area(c)
+        }
+    };
+    let best = (0..chains.len())
+        .max_by(|&i, &j| rank(&chains[i]).total_cmp(&rank(&chains[j])))
+        .ok_or_else(|| Error::invalid("the plane does not cut the mesh"))?;
+    let others = chains
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| *i != best)
+        .map(|(_, c)| SectionLoop {
+            closed: c.closed,
+            length_mm: polyline_length(&c.adapted, c.closed),
+            area_mm2: area(c),
+            points: c.adapted.clone(),
+        })
+        .collect();
+    let mut chain = chains
+        .into_iter()
+        .nth(best)
+        .ok_or_else(|| Error::invalid("no section loop"))?;
+    if chain.closed && signed_area(&chain.adapted, a) < 0.0 {
+        chain.adapted.reverse();
+        chain.nominal.reverse();
+        chain.normal.reverse();
+    }
+    Ok((chain, others, open_only))
+}
+
 /// Checks the path parameters before any work.
 pub fn validate(p: &PathParams) -> Result<()> {
     let bad = |m: &str| Err(Error::invalid(format!("path parameters: {m}")));
@@ -304,47 +363,11 @@ pub fn run(d: &Arc<DeformOutput>, p: &PathParams, progress: &Progress) -> Result
             "path: the burr plane does not cut the adapted CAD (check the picked points: they must lie on the parting line)",
         ));
     }
-    let area = |c: &Chain| {
-        if c.closed {
-            signed_area(&c.adapted, &a).abs()
-        } else {
-            0.0
-        }
-    };
-    let best = if chains.iter().any(|c| c.closed) {
-        (0..chains.len())
-            .max_by(|&i, &j| area(&chains[i]).total_cmp(&area(&chains[j])))
-            .unwrap_or(0)
-    } else {
+    let (chain, others, open_only) = pick_path(chains, &a)?;
+    if open_only {
         warnings.push(
             "the burr plane cuts the CAD in open pieces only (is the mesh closed?): the longest is the path".into(),
         );
-        (0..chains.len())
-            .max_by(|&i, &j| {
-                polyline_length(&chains[i].adapted, false)
-                    .total_cmp(&polyline_length(&chains[j].adapted, false))
-            })
-            .unwrap_or(0)
-    };
-    let others = chains
-        .iter()
-        .enumerate()
-        .filter(|(i, _)| *i != best)
-        .map(|(_, c)| SectionLoop {
-            closed: c.closed,
-            length_mm: polyline_length(&c.adapted, c.closed),
-            area_mm2: area(c),
-            points: c.adapted.clone(),
-        })
-        .collect();
-    let mut chain = chains
-        .into_iter()
-        .nth(best)
-        .ok_or_else(|| Error::invalid("path: no section loop"))?;
-    if chain.closed && signed_area(&chain.adapted, &a) < 0.0 {
-        chain.adapted.reverse();
-        chain.nominal.reverse();
-        chain.normal.reverse();
     }
     let closed = chain.closed;
     let (nominal, nominal_n) = resample(&chain, p.spacing_mm);
@@ -502,40 +525,7 @@ pub fn contour(mesh: &TriMesh, plane: &Plane, spacing_mm: f64) -> Result<Contour
     if chains.is_empty() {
         return Err(Error::invalid("the plane does not cut the mesh"));
     }
-    let area = |c: &Chain| {
-        if c.closed {
-            signed_area(&c.adapted, &a).abs()
-        } else {
-            polyline_length(&c.adapted, false) * 1e-9
-        }
-    };
-    let best = (0..chains.len())
-        .max_by(|&i, &j| area(&chains[i]).total_cmp(&area(&chains[j])))
-        .unwrap_or(0);
-    let others = chains
-        .iter()
-        .enumerate()
-        .filter(|(i, _)| *i != best)
-        .map(|(_, c)| SectionLoop {
-            closed: c.closed,
-            length_mm: polyline_length(&c.adapted, c.closed),
-            area_mm2: if c.closed {
-                signed_area(&c.adapted, &a).abs()
-            } else {
-                0.0
-            },
-            points: c.adapted.clone(),
-        })
-        .collect();
-    let mut c = chains
-        .into_iter()
-        .nth(best)
-        .ok_or_else(|| Error::invalid("no section loop"))?;
-    if c.closed && signed_area(&c.adapted, &a) < 0.0 {
-        c.adapted.reverse();
-        c.nominal.reverse();
-        c.normal.reverse();
-    }
+    let (c, others, _) = pick_path(chains, &a)?;
     let (pts, nn) = resample(&c, spacing_mm);
     let nn = nn
         .iter()
