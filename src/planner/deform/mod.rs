@@ -211,9 +211,11 @@ pub struct DeformReport {
 #[derive(Debug, Clone)]
 pub struct Deformation {
     pub displacement: Vec<Vec3>,
-    /// TC-NICP: the rigid motion (part frame) about which the admissible
-    /// sets hold: node `i` is admissible when
-    /// `datum⁻¹ (x_i + v_i) - x_i` lies in its set. Identity otherwise.
+    /// The rigid motion (part frame) about which the admissible sets hold:
+    /// node `i` is admissible when `datum⁻¹ (x_i + v_i) - x_i` lies in its
+    /// set. TC-NICP and the hybrid: the best fit of the deformed nodes; the
+    /// variants: the chosen variant's placement; identity otherwise (the
+    /// export gate then fits one).
     pub datum: crate::planner::math::Iso3,
     /// Node at its bound after the last projection.
     pub at_bound: Vec<bool>,

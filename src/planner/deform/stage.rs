@@ -181,6 +181,10 @@ pub fn run(
         let mut d = Deformation::zero(&ps.template);
         d.displacement = disp.clone();
         d.report.method = "variants".into();
+        // The variant's displacement about its own placement is its stretch,
+        // which the tolerances allow by construction: that placement is the
+        // datum the admissible sets hold about.
+        d.datum = t_inv;
         d.report.max_displacement_mm = disp.iter().map(|v| v.norm()).fold(0.0, f64::max);
         d.report.mean_displacement_mm =
             disp.iter().map(|v| v.norm()).sum::<f64>() / disp.len().max(1) as f64;
