@@ -464,16 +464,9 @@ fn write_export(out: &Path, e: &crate::planner::export::ExportOutput) -> Result<
     if gate_json.exists() {
         let _ = std::fs::remove_file(&gate_json);
     }
-    let s = &e.feed.summary;
-    let h = &e.feed.heights;
-    println!(
-        "program: {} targets along {:.1} mm, burr height max {:.2} mm mean {:.2} mm",
-        e.gate.targets, h.path.length_mm, h.max_height_mm, h.mean_height_mm
-    );
-    println!(
-        "cycle time {:.1} s adaptive vs {:.1} s at a constant {:.2} mm/s: {:.1} % less",
-        e.program_cycle_time_s, s.constant_cycle_time_s, s.constant_feed_mm_s, s.saving_pct
-    );
+    for l in export::summary_lines(e) {
+        println!("{l}");
+    }
     println!(
         "wrote {}",
         modules
@@ -984,14 +977,20 @@ pub fn eval_cmd(
         Vec::new()
     };
     let table = evaluate::table(&cases);
+    let per_part: Vec<(&str, Vec<evaluate::CaseResult>)> = parts
+        .iter()
+        .map(|p| {
+            let cs = cases
+                .iter()
+                .filter(|c| c.part == p.name())
+                .cloned()
+                .collect();
+            (p.name(), cs)
+        })
+        .collect();
     let mut by_part = serde_json::Map::new();
-    for p in &parts {
-        let cs: Vec<_> = cases
-            .iter()
-            .filter(|c| c.part == p.name())
-            .cloned()
-            .collect();
-        by_part.insert(p.name().into(), evaluate::summary(&cs));
+    for (name, cs) in &per_part {
+        by_part.insert((*name).into(), evaluate::summary(cs));
     }
     let json = serde_json::json!({
         "condition": cond,
@@ -1018,14 +1017,9 @@ pub fn eval_cmd(
     io::write_atomic(&out.join("report.html"), |w| w.write_all(html.as_bytes()))?;
     println!("{title}: {} cases", cases.len());
     if parts.len() > 1 {
-        for p in &parts {
-            let cs: Vec<_> = cases
-                .iter()
-                .filter(|c| c.part == p.name())
-                .cloned()
-                .collect();
-            println!("\n{} ({} seeds):", p.name(), cs.len());
-            print!("{}", evaluate::table(&cs));
+        for (name, cs) in &per_part {
+            println!("\n{name} ({} seeds):", cs.len());
+            print!("{}", evaluate::table(cs));
         }
         println!("\nall parts:");
     }

@@ -43,7 +43,8 @@ enum Msg {
     /// The tolerance variants' ranking (variant and hybrid methods).
     Variants(Arc<crate::planner::variants::VariantOutput>),
     /// The scan's distance to the variant of this rank (1-based).
-    VariantDeviation(usize, Vec<f32>),
+    /// ... and whether to show it (the operator picked that variant).
+    VariantDeviation(usize, Vec<f32>, bool),
     /// The path, feed and burr-grid layers and the plan's summary lines.
     Path(Vec<Layer>, Vec<String>),
     Status(Vec<(Stage, StageStatus)>),
@@ -189,7 +190,10 @@ impl DeburrApp {
             }
             let st = pipe.run(&job, Stage::Export, &progress);
             if let Some((_, e)) = pipe.export.clone() {
-                send(Msg::Path(scene::path_layers(&e), scene::path_summary(&e)));
+                send(Msg::Path(
+                    scene::path_layers(&e),
+                    crate::planner::export::summary_lines(&e),
+                ));
             }
             send(Msg::Status(st));
         });
@@ -311,15 +315,17 @@ impl DeburrApp {
                 }
                 Msg::Variants(v) => {
                     self.variants = Some(v);
-                    self.select_variant(0);
+                    // The chosen one is shown; the scan keeps its colouring.
+                    self.show_variant(0, false);
                 }
-                Msg::VariantDeviation(rank, dev) => {
+                Msg::VariantDeviation(rank, dev, activate) => {
                     if let Some(scan) = self.layer_mut("scan") {
                         scene::add_distance_mode(
                             scan,
                             &format!("distance to variant {rank}"),
                             dev,
                             |n| n.starts_with("distance to variant"),
+                            activate,
                         );
                     }
                 }
@@ -360,9 +366,16 @@ impl DeburrApp {
         }
     }
 
-    /// Shows the variant of rank `k` (0-based) over the scan and starts its
-    /// deviation map in the background.
+    /// The operator selects the variant of rank `k` (0-based): it is shown
+    /// over the scan, and the scan is coloured by its distance to it.
     pub fn select_variant(&mut self, k: usize) {
+        self.show_variant(k, true);
+    }
+
+    /// Shows the variant of rank `k` over the scan and computes the scan's
+    /// distance to it in the background (made the active colouring when
+    /// `colour_scan`).
+    fn show_variant(&mut self, k: usize, colour_scan: bool) {
         let (Some(v), Some(i), Some(t)) = (
             self.variants.clone(),
             self.inputs.clone(),
@@ -382,7 +395,7 @@ impl DeburrApp {
         let (tx, ctx) = (self.tx.clone(), self.ctx.clone());
         std::thread::spawn(move || {
             let dev = scene::deviation_to_mesh(&mesh, &i.scan.points, &t, 10.0);
-            let _ = tx.send(Msg::VariantDeviation(k + 1, dev));
+            let _ = tx.send(Msg::VariantDeviation(k + 1, dev, colour_scan));
             ctx.request_repaint();
         });
     }

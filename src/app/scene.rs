@@ -131,11 +131,19 @@ pub fn deviation_to_mesh(
 
 /// Adds the deviation mode to the scan layer (replacing an older one).
 pub fn add_deviation_mode(scan: &mut Layer, dev: Vec<f32>) {
-    add_distance_mode(scan, "distance to registered CAD", dev, |_| false);
+    add_distance_mode(scan, "distance to registered CAD", dev, |_| false, true);
 }
 
-/// Adds a signed-distance mode called `name` (removing modes `drop` names).
-pub fn add_distance_mode(scan: &mut Layer, name: &str, dev: Vec<f32>, drop: impl Fn(&str) -> bool) {
+/// Adds a signed-distance mode called `name` (removing modes `drop` names);
+/// it becomes the active mode when `activate`, else the active one stays.
+pub fn add_distance_mode(
+    scan: &mut Layer,
+    name: &str,
+    dev: Vec<f32>,
+    drop: impl Fn(&str) -> bool,
+    activate: bool,
+) {
+    let active = scan.mode().map(|m| m.name.clone());
     scan.modes.retain(|m| m.name != name && !drop(&m.name));
     let r = crate::render::layers::robust_range(&dev);
     let m = r[0].abs().max(r[1].abs()).max(0.1);
@@ -146,7 +154,14 @@ pub fn add_distance_mode(scan: &mut Layer, name: &str, dev: Vec<f32>, drop: impl
         Colormap::Turbo,
         Some([-m, m]),
     ));
-    scan.active_mode = scan.modes.len() - 1;
+    scan.active_mode = match active {
+        Some(a) if !activate => scan
+            .modes
+            .iter()
+            .position(|m| m.name == a)
+            .unwrap_or(scan.modes.len() - 1),
+        _ => scan.modes.len() - 1,
+    };
     scan.version += 1;
 }
 
@@ -505,28 +520,4 @@ pub fn path_layers(e: &crate::planner::export::ExportOutput) -> Vec<Layer> {
     grid.opacity = 0.7;
     grid.visible = false;
     vec![contact, tcp, axes_l, grid]
-}
-
-/// The plan's summary lines for the panel.
-pub fn path_summary(e: &crate::planner::export::ExportOutput) -> Vec<String> {
-    let f = &e.feed;
-    let h = &f.heights;
-    let s = &f.summary;
-    let mut v = vec![
-        format!(
-            "Path: {} targets along {:.1} mm; burr height max {:.2} mm, mean {:.2} mm",
-            e.gate.targets, h.path.length_mm, h.max_height_mm, h.mean_height_mm
-        ),
-        format!(
-            "Cycle time {:.1} s adaptive vs {:.1} s at {:.2} mm/s constant: {:.1} % less",
-            s.cycle_time_s, s.constant_cycle_time_s, s.constant_feed_mm_s, s.saving_pct
-        ),
-        if e.gate.passed {
-            "Export gate: every target passed".to_string()
-        } else {
-            format!("Export gate: {} finding(s)", e.gate.findings.len())
-        },
-    ];
-    v.extend(h.path.warnings.iter().chain(&h.warnings).cloned());
-    v
 }

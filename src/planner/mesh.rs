@@ -42,31 +42,45 @@ impl Polyline {
         if self.closed {
             pts.push(self.points[0]);
         }
-        let total: f64 = pts.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
-        let segs = ((total / spacing_mm).ceil() as usize).max(1);
-        let step = total / segs as f64;
-        let count = if self.closed { segs } else { segs + 1 };
-        let mut out = Vec::with_capacity(count);
-        let (mut j, mut acc) = (0usize, 0.0);
-        for k in 0..count {
-            let s = k as f64 * step;
-            while j + 2 < pts.len() && acc + (pts[j + 1] - pts[j]).norm() < s {
-                acc += (pts[j + 1] - pts[j]).norm();
-                j += 1;
-            }
-            let len = (pts[j + 1] - pts[j]).norm();
-            let t = if len > 0.0 {
-                ((s - acc) / len).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
-            out.push(pts[j] + (pts[j + 1] - pts[j]) * t);
-        }
         Polyline {
-            points: out,
+            points: arc_length_stations(&pts, self.closed, spacing_mm)
+                .into_iter()
+                .map(|(j, t)| pts[j] + (pts[j + 1] - pts[j]) * t)
+                .collect(),
             closed: self.closed,
         }
     }
+}
+
+/// Stations at (nearly) equal arc-length spacing, at most `spacing_mm`
+/// apart, along the polyline `pts` (for a closed one, with its first point
+/// repeated at the end): each as (segment `j`, parameter `t` along
+/// `pts[j] -> pts[j + 1]`), so paired data can be interpolated alike.
+pub fn arc_length_stations(pts: &[Point3], closed: bool, spacing_mm: f64) -> Vec<(usize, f64)> {
+    if pts.len() < 2 {
+        return Vec::new();
+    }
+    let total: f64 = pts.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+    let segs = ((total / spacing_mm).ceil() as usize).max(1);
+    let step = total / segs as f64;
+    let count = if closed { segs } else { segs + 1 };
+    let mut out = Vec::with_capacity(count);
+    let (mut j, mut acc) = (0usize, 0.0);
+    for k in 0..count {
+        let s = k as f64 * step;
+        while j + 2 < pts.len() && acc + (pts[j + 1] - pts[j]).norm() < s {
+            acc += (pts[j + 1] - pts[j]).norm();
+            j += 1;
+        }
+        let len = (pts[j + 1] - pts[j]).norm();
+        let t = if len > 0.0 {
+            ((s - acc) / len).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        out.push((j, t));
+    }
+    out
 }
 
 impl TriMesh {

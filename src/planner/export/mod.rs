@@ -305,6 +305,31 @@ pub fn run(
     })
 }
 
+/// The plan in a few lines (terminal, app panel): targets, burr height,
+/// the program's cycle time against constant feed, the gate, warnings.
+pub fn summary_lines(e: &ExportOutput) -> Vec<String> {
+    let f = &e.feed;
+    let h = &f.heights;
+    let s = &f.summary;
+    let mut v = vec![
+        format!(
+            "Path: {} targets along {:.1} mm; burr height max {:.2} mm, mean {:.2} mm",
+            e.gate.targets, h.path.length_mm, h.max_height_mm, h.mean_height_mm
+        ),
+        format!(
+            "Cycle time {:.1} s adaptive vs {:.1} s at {:.2} mm/s constant: {:.1} % less",
+            e.program_cycle_time_s, s.constant_cycle_time_s, s.constant_feed_mm_s, s.saving_pct
+        ),
+        if e.gate.passed {
+            "Export gate: every target passed".to_string()
+        } else {
+            format!("Export gate: {} finding(s)", e.gate.findings.len())
+        },
+    ];
+    v.extend(h.path.warnings.iter().chain(&h.warnings).cloned());
+    v
+}
+
 /// `trajectory.csv`: one row per target, part frame, and the contact point
 /// in the robot frame.
 pub fn trajectory_csv(e: &ExportOutput) -> String {

@@ -243,25 +243,10 @@ fn resample(c: &Chain, spacing_mm: f64) -> (Vec<Point3>, Vec<Vec3>) {
         x.push(x[0]);
         nn.push(nn[0]);
     }
-    let total: f64 = a.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
-    let segs = ((total / spacing_mm).ceil() as usize).max(1);
-    let step = total / segs as f64;
-    let count = if c.closed { segs } else { segs + 1 };
-    let (mut j, mut acc) = (0usize, 0.0);
-    let mut px = Vec::with_capacity(count);
-    let mut pn = Vec::with_capacity(count);
-    for k in 0..count {
-        let s = k as f64 * step;
-        while j + 2 < a.len() && acc + (a[j + 1] - a[j]).norm() < s {
-            acc += (a[j + 1] - a[j]).norm();
-            j += 1;
-        }
-        let len = (a[j + 1] - a[j]).norm();
-        let t = if len > 0.0 {
-            ((s - acc) / len).clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
+    let stations = crate::planner::mesh::arc_length_stations(&a, c.closed, spacing_mm);
+    let mut px = Vec::with_capacity(stations.len());
+    let mut pn = Vec::with_capacity(stations.len());
+    for (j, t) in stations {
         px.push(x[j] + (x[j + 1] - x[j]) * t);
         let n = nn[j] * (1.0 - t) + nn[j + 1] * t;
         pn.push(n.try_normalize(1e-12).unwrap_or(nn[j]));
