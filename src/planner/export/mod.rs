@@ -80,6 +80,19 @@ pub struct ExportOutput {
     pub seconds: f64,
 }
 
+impl ExportOutput {
+    /// The program's cycle time against constant feed, % saved (the
+    /// program's feeds are the plan's rounded down to 0.1 mm/s).
+    pub fn program_saving_pct(&self) -> f64 {
+        let tc = self.feed.summary.constant_cycle_time_s;
+        if tc > 0.0 {
+            100.0 * (tc - self.program_cycle_time_s) / tc
+        } else {
+            0.0
+        }
+    }
+}
+
 /// A RAPID identifier: a letter, then letters, digits or `_`, at most 32.
 pub fn check_identifier(what: &str, s: &str) -> Result<()> {
     let ok = !s.is_empty()
@@ -318,7 +331,10 @@ pub fn summary_lines(e: &ExportOutput) -> Vec<String> {
         ),
         format!(
             "Cycle time {:.1} s adaptive vs {:.1} s at {:.2} mm/s constant: {:.1} % less",
-            e.program_cycle_time_s, s.constant_cycle_time_s, s.constant_feed_mm_s, s.saving_pct
+            e.program_cycle_time_s,
+            s.constant_cycle_time_s,
+            s.constant_feed_mm_s,
+            e.program_saving_pct()
         ),
         if e.gate.passed {
             "Export gate: every target passed".to_string()

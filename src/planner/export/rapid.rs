@@ -129,7 +129,10 @@ fn header(e: &ExportOutput, date: &str) -> Vec<String> {
     let s = &f.summary;
     l.push(format!(
         "predicted cycle time: {:.1} s (constant feed {:.2} mm/s: {:.1} s; saving {:.1} %)",
-        e.program_cycle_time_s, s.constant_feed_mm_s, s.constant_cycle_time_s, s.saving_pct
+        e.program_cycle_time_s,
+        s.constant_feed_mm_s,
+        s.constant_cycle_time_s,
+        e.program_saving_pct()
     ));
     l.push("frames: wobj user frame = located part in the robot base frame; targets in the part (CAD) frame, mm".into());
     l
