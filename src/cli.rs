@@ -184,6 +184,21 @@ pub enum BenchWhat {
         #[arg(long)]
         json: Option<PathBuf>,
     },
+    /// The app's edit-to-result latency on a job (default: the demo): after
+    /// a change of B_thr, w1, w2, the safety factor or the feed table, the
+    /// time to recolour the burr mask (from the last features) and to
+    /// re-run the pipeline's downstream stages from its cache.
+    #[cfg(feature = "gui")]
+    Workflow {
+        #[arg(long, default_value_t = 3)]
+        reps: usize,
+        /// Job file (default: the bundled demo part).
+        #[arg(long = "on")]
+        on: Option<PathBuf>,
+        /// Write the rows as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
     /// Frame time of the 3D view (points splatted, headless wgpu; software
     /// adapters such as lavapipe work).
     #[cfg(feature = "gui")]
@@ -431,51 +446,24 @@ pub fn plan(job_path: &Path, out: &Path) -> Result<bool> {
 /// not match this plan). Returns whether the program was written.
 fn write_export(out: &Path, e: &crate::planner::export::ExportOutput) -> Result<bool> {
     use crate::planner::export::{self, rapid};
-    let gate_json = out.join("export_gate.json");
     if !e.gate.passed {
         eprintln!("{}", e.gate.describe(20));
-        let text = serde_json::to_string_pretty(&e.gate)?;
-        io::write_atomic(&gate_json, |w| w.write_all(text.as_bytes()))?;
-        let mut removed = Vec::new();
-        if let Ok(rd) = std::fs::read_dir(out) {
-            for f in rd.flatten() {
-                let name = f.file_name().to_string_lossy().to_string();
-                if name.starts_with("program") && name.ends_with(".mod") {
-                    std::fs::remove_file(f.path())
-                        .with_context(|| format!("removing the stale {}", f.path().display()))?;
-                    removed.push(name);
-                }
-            }
-        }
-        if !removed.is_empty() {
-            eprintln!("removed the earlier run's {}", removed.join(", "));
-        }
-        println!("no program written: see {}", gate_json.display());
+    }
+    let w = export::write_outputs(out, e, &rapid::today_utc())?;
+    if !w.removed.is_empty() {
+        eprintln!("removed the earlier run's {}", w.removed.join(", "));
+    }
+    if !w.program {
+        println!(
+            "no program written: see {}",
+            out.join("export_gate.json").display()
+        );
         return Ok(false);
-    }
-    let modules = rapid::render(e, &rapid::today_utc())?;
-    for m in &modules {
-        io::write_atomic(&out.join(&m.file_name), |w| w.write_all(m.text.as_bytes()))?;
-    }
-    let csv = export::trajectory_csv(e);
-    io::write_atomic(&out.join("trajectory.csv"), |w| w.write_all(csv.as_bytes()))?;
-    let text = serde_json::to_string_pretty(&export::report_json(e))?;
-    io::write_atomic(&out.join("report.json"), |w| w.write_all(text.as_bytes()))?;
-    if gate_json.exists() {
-        let _ = std::fs::remove_file(&gate_json);
     }
     for l in export::summary_lines(e) {
         println!("{l}");
     }
-    println!(
-        "wrote {}",
-        modules
-            .iter()
-            .map(|m| m.file_name.as_str())
-            .chain(["trajectory.csv", "report.json"])
-            .collect::<Vec<_>>()
-            .join(", ")
-    );
+    println!("wrote {}", w.files.join(", "));
     Ok(true)
 }
 
@@ -907,6 +895,16 @@ pub fn bench_cmd(what: &BenchWhat) -> Result<()> {
         }
         BenchWhat::Variants { reps, json } => {
             let rows = crate::bench::variants(*reps)?;
+            if let Some(j) = json {
+                let text = serde_json::to_string_pretty(&rows)?;
+                io::write_atomic(j, |w| w.write_all(text.as_bytes()))?;
+            }
+            Ok(())
+        }
+        #[cfg(feature = "gui")]
+        BenchWhat::Workflow { reps, on, json } => {
+            let job = on.clone().unwrap_or_else(demo_job);
+            let rows = crate::bench::workflow(&job, *reps)?;
             if let Some(j) = json {
                 let text = serde_json::to_string_pretty(&rows)?;
                 io::write_atomic(j, |w| w.write_all(text.as_bytes()))?;

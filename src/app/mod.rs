@@ -1,225 +1,459 @@
-//! The desktop app: a 3D viewport over the layer model, a side panel with
-//! the layers, their colour modes and legends, the camera, and the
-//! burr-plane picks. The job is loaded and run through every stage in a
-//! background thread; each stage's result adds layers as it arrives.
+//! The desktop app: a 3D viewport over the layer model; a side panel with
+//! the pipeline (each stage's status and parameters), the layers, their
+//! colour modes and legends, the camera and the burr-plane picks; plots
+//! under the view; dialogs to export the program, save the job, compare the
+//! methods and align views by hand. The job runs in a background thread
+//! ([`worker`]) that keeps the pipeline's cache: an edit re-runs only the
+//! stages after it, and the view keeps the last good result until the new
+//! one arrives.
 
+pub mod commands;
+mod dialogs;
+mod panel;
+pub mod params_ui;
+mod plots;
 pub mod scene;
 pub mod viewport;
+pub mod worker;
 
 use crate::planner::burr::plane::{fit_burr_plane, BurrPlaneFit, PlaneFitParams};
 use crate::planner::job::{Job, Method};
-use crate::planner::math::Point3;
-use crate::planner::pipeline::{Inputs, Pipeline, Progress, Stage, StageStatus};
+use crate::planner::math::{Iso3, Point3};
+use crate::planner::pipeline::{
+    first_changed_stage, DeformOutput, ExportOutput, Inputs, Progress, SegmentOutput, Stage,
+    StageStatus,
+};
 use crate::planner::spatial::KdTree;
-use crate::render::layers::{Layer, Legend};
+use crate::render::layers::Layer;
+use commands::Command;
 use eframe::egui;
-use std::path::PathBuf;
-use std::sync::mpsc::{channel, Receiver};
+use std::path::{Path, PathBuf};
+use std::sync::mpsc::{channel, Receiver, Sender};
 use std::sync::Arc;
+use std::time::Instant;
 use viewport::Viewport;
+use worker::{Msg, Request};
 
-/// What the background job reports.
-enum Msg {
-    Progress(String),
-    Inputs(Arc<Inputs>),
-    /// The prepared scan's points and normals (robot frame), voxel size.
-    Prep(Vec<Point3>, Vec<crate::planner::math::Vec3>, f64),
-    Rigid {
-        t_robot_from_part: crate::planner::math::Iso3,
-        fitness: f64,
-        rmse_mm: f64,
-        deviation: Vec<f32>,
-    },
-    /// Per scan point: B (NaN outside the band) and the label; B_thr.
-    Segment {
-        b: Vec<f32>,
-        label: Vec<u32>,
-        b_thr: f64,
-        burr: usize,
-        warnings: Vec<String>,
-    },
-    /// The deformed CADs' layers (NICP, TC-NICP) and a summary line each.
-    Deform(Vec<Layer>, Vec<String>),
-    /// The tolerance variants' ranking (variant and hybrid methods).
-    Variants(Arc<crate::planner::variants::VariantOutput>),
-    /// The scan's distance to the variant of this rank (1-based).
-    /// ... and whether to show it (the operator picked that variant).
-    VariantDeviation(usize, Vec<f32>, bool),
-    /// The path, feed and burr-grid layers and the plan's summary lines.
-    Path(Vec<Layer>, Vec<String>),
-    Status(Vec<(Stage, StageStatus)>),
+/// A stage's state as the pipeline panel shows it.
+#[derive(Debug, Clone, PartialEq)]
+pub enum StageState {
+    /// Not run yet in this session.
+    Waiting,
+    /// Its result is older than the job's parameters (a re-run is coming).
+    Stale,
+    /// Running: fraction and message of its last progress report.
+    Running(f64, String),
+    /// Up to date: computed in `seconds`, or reused from the cache.
+    Ran(f64),
+    Cached,
     Failed(String),
+    /// Not reached (an earlier stage failed).
+    Skipped,
+}
+
+/// Settings kept between runs (in the config folder as JSON).
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
+pub struct UiSettings {
+    pub recent: Vec<PathBuf>,
+    pub export_dir: String,
+    pub show_plots: bool,
+    pub point_px: f32,
+}
+
+/// Where the app keeps [`UiSettings`]: `$XDG_CONFIG_HOME/deburr` or
+/// `~/.config/deburr`.
+pub fn default_config_dir() -> Option<PathBuf> {
+    std::env::var_os("XDG_CONFIG_HOME")
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".config")))
+        .map(|d| d.join("deburr"))
+}
+
+/// The operator's manual alignment of two views (scan files): pairs of
+/// corresponding points picked on each.
+#[derive(Debug, Clone, Default)]
+pub struct Alignment {
+    /// Scan file indices: the fixed one and the one moved onto it.
+    pub fixed: usize,
+    pub moving: usize,
+    pub fixed_points: Vec<Point3>,
+    pub moving_points: Vec<Point3>,
+    pub message: Option<String>,
 }
 
 pub struct DeburrApp {
-    job_path: PathBuf,
+    pub job_path: PathBuf,
+    /// The job as edited (what the next run uses); `None` when it did not load.
+    pub job: Option<Job>,
+    /// The job of the newest request.
+    sent_job: Option<Job>,
+    undo: Vec<Job>,
+    redo: Vec<Job>,
+    /// When the last undo entry was pushed (a slider drag is one entry).
+    last_undo_push: Option<Instant>,
+    /// The job as last saved (the title shows a `*` when it differs).
+    saved_job: Option<Job>,
     rx: Receiver<Msg>,
-    status: String,
-    stages: Vec<(Stage, StageStatus)>,
-    inputs: Option<Arc<Inputs>>,
+    tx: Sender<Msg>,
+    req_tx: Sender<Request>,
+    generation: u64,
+    progress: Option<Progress>,
+    pub running: bool,
+    pub status: String,
+    pub stages: Vec<(Stage, StageState)>,
+    pub inputs: Option<Arc<Inputs>>,
     scan_tree: Option<Arc<KdTree>>,
     pub layers: Vec<Layer>,
     pub viewport: Viewport,
     pub picks: Vec<Point3>,
-    plane: Option<Result<BurrPlaneFit, String>>,
+    pub plane: Option<Result<BurrPlaneFit, String>>,
     registration: Option<(f64, f64)>,
+    pub rigid_history: Vec<(f64, f64)>,
     /// Segmentation and deformation summaries for the panel.
     pub segment_summary: Vec<String>,
     pub deform_summary: Vec<String>,
     pub path_summary: Vec<String>,
+    pub segment: Option<Arc<SegmentOutput>>,
+    pub deform: Option<Arc<DeformOutput>>,
+    /// The newest plan (path, heights, feed, gate).
+    pub export: Option<Arc<ExportOutput>>,
     /// Which deformation the viewport shows.
     pub show_method: Method,
     /// The tolerance variants, ranked, and the one shown (0-based rank).
     pub variants: Option<Arc<crate::planner::variants::VariantOutput>>,
     pub selected_variant: Option<usize>,
-    t_robot_from_part: Option<crate::planner::math::Iso3>,
-    tx: std::sync::mpsc::Sender<Msg>,
+    t_robot_from_part: Option<Iso3>,
     ctx: egui::Context,
-    error: Option<String>,
+    pub error: Option<String>,
+    /// Ground truth beside the job (generated parts), for the error plot.
+    pub truth: Option<Arc<crate::planner::synth::GroundTruth>>,
+    pub trajectory_errors: Option<Vec<f64>>,
+    /// A place along the path highlighted from a plot (target index).
+    pub highlight: Option<usize>,
+    pub settings: UiSettings,
+    config_dir: Option<PathBuf>,
+    // Dialogs.
+    pub show_export: bool,
+    pub export_message: Option<Result<String, String>>,
+    pub show_save_as: bool,
+    pub save_as_path: String,
+    pub show_open: bool,
+    pub open_path: String,
+    pub show_compare: bool,
+    pub comparison: Option<Vec<worker::MethodRow>>,
+    pub comparing: bool,
+    pub align: Option<Alignment>,
+    title: String,
 }
 
 impl DeburrApp {
+    /// The app on a job file, with settings in the default config folder.
     pub fn new(cc: &eframe::CreationContext<'_>, job_path: PathBuf) -> Self {
+        Self::with_config(cc, job_path, default_config_dir())
+    }
+
+    /// The app with its settings kept in `config_dir` (none: not kept).
+    pub fn with_config(
+        cc: &eframe::CreationContext<'_>,
+        job_path: PathBuf,
+        config_dir: Option<PathBuf>,
+    ) -> Self {
         if let Some(rs) = cc.wgpu_render_state.as_ref() {
             let r = crate::render::gpu::SceneRenderer::new(&rs.device, Some(rs.target_format));
             rs.renderer.write().callback_resources.insert(r);
         }
         let (tx, rx) = channel();
-        let app_tx = tx.clone();
-        let (ctx, path) = (cc.egui_ctx.clone(), job_path.clone());
-        std::thread::spawn(move || {
-            let send = |m: Msg| {
-                let _ = tx.send(m);
-                ctx.request_repaint();
-            };
-            let t2 = tx.clone();
-            let c2 = ctx.clone();
-            let progress = Progress::with_sink(move |stage, f, msg| {
-                let _ = t2.send(Msg::Progress(format!(
-                    "{stage}: {msg} ({:.0} %)",
-                    f * 100.0
-                )));
-                c2.request_repaint();
+        let req_tx = worker::spawn(tx.clone(), cc.egui_ctx.clone());
+        let settings: UiSettings = config_dir
+            .as_ref()
+            .and_then(|d| std::fs::read_to_string(d.join("ui.json")).ok())
+            .and_then(|t| serde_json::from_str(&t).ok())
+            .unwrap_or(UiSettings {
+                show_plots: true,
+                ..Default::default()
             });
-            let job = match Job::load(&path) {
-                Ok(j) => j,
-                Err(e) => return send(Msg::Failed(e.to_string())),
-            };
-            let mut pipe = Pipeline::default();
-            let st = pipe.run(&job, Stage::Inputs, &progress);
-            let Some((_, inputs)) = pipe.inputs.clone() else {
-                return send(Msg::Status(st));
-            };
-            send(Msg::Inputs(inputs.clone()));
-            let st = pipe.run(&job, Stage::Prep, &progress);
-            if let Some((_, prep)) = pipe.prep.clone() {
-                send(Msg::Prep(
-                    prep.scan.cloud.points.clone(),
-                    prep.scan.frames.normals.clone(),
-                    job.params.prep.voxel_mm,
-                ));
-            } else {
-                return send(Msg::Status(st));
-            }
-            let st = pipe.run(&job, Stage::Rigid, &progress);
-            if let Some((_, rigid)) = pipe.rigid.clone() {
-                let _ = tx.send(Msg::Progress("deviation map".into()));
-                let dev = scene::deviation_to_cad(&inputs, &rigid.t_robot_from_part, 10.0);
-                let (fitness, rmse_mm) = rigid
-                    .result()
-                    .map_or((0.0, 0.0), |r| (r.fitness, r.inlier_rmse_mm));
-                send(Msg::Rigid {
-                    t_robot_from_part: rigid.t_robot_from_part,
-                    fitness,
-                    rmse_mm,
-                    deviation: dev,
-                });
-            } else {
-                return send(Msg::Status(st));
-            }
-            let st = pipe.run(&job, Stage::Segment, &progress);
-            let Some((_, seg)) = pipe.segment.clone() else {
-                return send(Msg::Status(st));
-            };
-            let (b, label) = scene::burr_values(&seg);
-            send(Msg::Segment {
-                b,
-                label,
-                b_thr: job.params.segment.b_thr,
-                burr: seg.burr_indices.len(),
-                warnings: seg.warnings.clone(),
-            });
-            let st = pipe.run(&job, Stage::Deform, &progress);
-            if let Some((_, d)) = pipe.deform.clone() {
-                let ps = &d.segment.part;
-                let t = ps.t_part_from_robot.inverse();
-                let mut layers = Vec::new();
-                let mut lines = Vec::new();
-                for (m, key, label) in [
-                    (Method::Nicp, "deform.nicp", "NICP"),
-                    (Method::Tcnicp, "deform.tcnicp", "TC-NICP"),
-                ] {
-                    if let Some(r) = d.get(m) {
-                        let mut ls = scene::deformed_layers(
-                            key,
-                            label,
-                            r,
-                            &inputs.cad,
-                            &ps.template.nodes,
-                            job.params.deform.template_spacing_mm,
-                            &t,
-                        );
-                        if m == Method::Nicp {
-                            ls.iter_mut().for_each(|l| l.visible = false);
-                        }
-                        layers.extend(ls);
-                        let rep = &r.deformation.report;
-                        lines.push(format!(
-                            "{label}: point-cloud RMSE {:.3} mm, |v| max {:.2} mm, {} of {} nodes at their bound",
-                            r.fit.pointcloud_rmse_mm, rep.max_displacement_mm, rep.projected_nodes, rep.nodes
-                        ));
-                    }
-                }
-                lines.extend(d.warnings.iter().cloned());
-                send(Msg::Deform(layers, lines));
-                if let Some(v) = &d.variants {
-                    send(Msg::Variants(Arc::new(v.clone())));
-                }
-            } else {
-                return send(Msg::Status(st));
-            }
-            let st = pipe.run(&job, Stage::Export, &progress);
-            if let Some((_, e)) = pipe.export.clone() {
-                send(Msg::Path(
-                    scene::path_layers(&e),
-                    crate::planner::export::summary_lines(&e),
-                ));
-            }
-            send(Msg::Status(st));
-        });
-        DeburrApp {
-            job_path,
+        let mut viewport = Viewport::default();
+        if settings.point_px > 0.0 {
+            viewport.point_px = settings.point_px;
+        }
+        let mut app = DeburrApp {
+            job_path: job_path.clone(),
+            job: None,
+            sent_job: None,
+            undo: Vec::new(),
+            redo: Vec::new(),
+            last_undo_push: None,
+            saved_job: None,
             rx,
+            tx,
+            req_tx,
+            generation: 0,
+            progress: None,
+            running: false,
             status: "loading".into(),
-            stages: Vec::new(),
+            stages: Stage::ALL
+                .iter()
+                .map(|s| (*s, StageState::Waiting))
+                .collect(),
             inputs: None,
             scan_tree: None,
             layers: Vec::new(),
-            viewport: Viewport::default(),
+            viewport,
             picks: Vec::new(),
             plane: None,
             registration: None,
+            rigid_history: Vec::new(),
             segment_summary: Vec::new(),
             deform_summary: Vec::new(),
             path_summary: Vec::new(),
+            segment: None,
+            deform: None,
+            export: None,
             show_method: Method::Tcnicp,
             variants: None,
             selected_variant: None,
             t_robot_from_part: None,
-            tx: app_tx,
             ctx: cc.egui_ctx.clone(),
             error: None,
+            truth: None,
+            trajectory_errors: None,
+            highlight: None,
+            settings,
+            config_dir,
+            show_export: false,
+            export_message: None,
+            show_save_as: false,
+            save_as_path: String::new(),
+            show_open: false,
+            open_path: String::new(),
+            show_compare: false,
+            comparison: None,
+            comparing: false,
+            align: None,
+            title: String::new(),
+        };
+        app.open_job(&job_path);
+        app
+    }
+
+    /// Loads a job file and runs it. On a bad file the current job stays
+    /// and the error is shown.
+    pub fn open_job(&mut self, path: &Path) {
+        match Job::load(path) {
+            Ok(job) => {
+                self.job_path = path.to_path_buf();
+                self.error = None;
+                self.undo.clear();
+                self.redo.clear();
+                self.picks = job.picks();
+                self.truth = load_truth(path).map(Arc::new);
+                self.trajectory_errors = None;
+                self.comparison = None;
+                self.saved_job = Some(job.clone());
+                self.job = Some(job);
+                self.sent_job = None;
+                self.remember_recent(path);
+                self.submit();
+            }
+            Err(e) => {
+                self.error = Some(e.to_string());
+                self.status = "failed".into();
+            }
         }
+    }
+
+    fn remember_recent(&mut self, path: &Path) {
+        let p = path.canonicalize().unwrap_or_else(|_| path.to_path_buf());
+        self.settings.recent.retain(|r| r != &p);
+        self.settings.recent.insert(0, p);
+        self.settings.recent.truncate(8);
+        self.save_settings();
+    }
+
+    fn save_settings(&mut self) {
+        self.settings.point_px = self.viewport.point_px;
+        if let Some(d) = &self.config_dir {
+            if let Ok(text) = serde_json::to_string_pretty(&self.settings) {
+                let _ = std::fs::create_dir_all(d);
+                let _ = crate::planner::io::write_atomic(&d.join("ui.json"), |w| {
+                    w.write_all(text.as_bytes())
+                });
+            }
+        }
+    }
+
+    /// Sends the edited job to the background run (cancelling the running
+    /// one) and marks the stages it changes stale.
+    pub fn submit(&mut self) {
+        let Some(job) = self.job.clone() else {
+            return;
+        };
+        let first = match &self.sent_job {
+            Some(old) => first_changed_stage(old, &job),
+            None => Some(Stage::Inputs),
+        };
+        let Some(first) = first else {
+            return;
+        };
+        if let Some(p) = self.progress.take() {
+            p.cancel();
+        }
+        for (s, st) in &mut self.stages {
+            if *s >= first && !matches!(st, StageState::Waiting) {
+                *st = StageState::Stale;
+            }
+        }
+        if first == Stage::Segment {
+            self.preview_burr_mask(&job);
+        }
+        self.generation += 1;
+        let progress = worker::progress_for(&self.tx, &self.ctx);
+        self.progress = Some(progress.clone());
+        self.running = true;
+        let _ = self.req_tx.send(Request {
+            job: job.clone(),
+            progress,
+            generation: self.generation,
+            compare: false,
+        });
+        self.sent_job = Some(job);
+    }
+
+    /// Stops the background run; the view keeps what it has.
+    pub fn cancel(&mut self) {
+        if let Some(p) = self.progress.take() {
+            p.cancel();
+            self.status = "cancelled".into();
+        }
+    }
+
+    /// Plans with every method in the background (for the comparison).
+    pub fn compare_methods(&mut self) {
+        let Some(job) = self.job.clone() else {
+            return;
+        };
+        self.submit();
+        self.generation += 1;
+        let progress = worker::progress_for(&self.tx, &self.ctx);
+        self.progress = Some(progress.clone());
+        self.running = true;
+        self.comparing = true;
+        self.show_compare = true;
+        let _ = self.req_tx.send(Request {
+            job: job.clone(),
+            progress,
+            generation: self.generation,
+            compare: true,
+        });
+        self.sent_job = Some(job);
+    }
+
+    /// Records the job before an edit for undo (one entry per slider drag),
+    /// then re-runs.
+    fn edited(&mut self, before: Job) {
+        let dragging = self.ctx.input(|i| i.pointer.any_down());
+        let recent = self
+            .last_undo_push
+            .is_some_and(|t| t.elapsed().as_secs_f64() < 0.8);
+        if !(dragging && recent) {
+            self.undo.push(before);
+            self.undo.truncate(200);
+            self.last_undo_push = Some(Instant::now());
+        }
+        self.redo.clear();
+        self.submit();
+    }
+
+    /// Replaces the job's picks by the app's (after a click, drag or delete).
+    fn picks_changed(&mut self) {
+        let before = self.job.clone();
+        if let Some(j) = &mut self.job {
+            j.burr_plane_points = self.picks.iter().map(|p| [p.x, p.y, p.z]).collect();
+        }
+        self.refit_plane();
+        if let Some(b) = before {
+            self.last_undo_push = None;
+            self.edited(b);
+        }
+    }
+
+    pub fn undo(&mut self) {
+        if let (Some(prev), Some(cur)) = (self.undo.pop(), self.job.clone()) {
+            self.redo.push(cur);
+            self.restore(prev);
+        }
+    }
+
+    pub fn redo(&mut self) {
+        if let (Some(next), Some(cur)) = (self.redo.pop(), self.job.clone()) {
+            self.undo.push(cur);
+            self.restore(next);
+        }
+    }
+
+    fn restore(&mut self, job: Job) {
+        self.picks = job.picks();
+        self.job = Some(job);
+        self.refit_plane();
+        self.last_undo_push = None;
+        self.submit();
+    }
+
+    pub fn can_undo(&self) -> bool {
+        !self.undo.is_empty()
+    }
+    pub fn can_redo(&self) -> bool {
+        !self.redo.is_empty()
+    }
+
+    /// Writes the job to `path` (input paths relative to it) and makes it
+    /// the app's job file.
+    pub fn save_job_as(&mut self, path: &Path) -> Result<(), String> {
+        let Some(job) = &self.job else {
+            return Err("no job loaded".into());
+        };
+        job.save_as(path).map_err(|e| e.to_string())?;
+        self.job_path = path.to_path_buf();
+        self.saved_job = self.job.clone();
+        self.remember_recent(path);
+        Ok(())
+    }
+
+    pub fn is_modified(&self) -> bool {
+        self.job != self.saved_job
+    }
+
+    /// Recolours the burr mask at once from the last segmentation's
+    /// features when only `B_thr`, `w1` or `w2` changed (the full re-run
+    /// follows in the background).
+    fn preview_burr_mask(&mut self, job: &Job) {
+        let Some(seg) = self.segment.clone() else {
+            return;
+        };
+        let Some(old) = &self.sent_job else {
+            return;
+        };
+        let (a, mut b) = (&old.params.segment, job.params.segment.clone());
+        b.w1 = a.w1;
+        b.w2 = a.w2;
+        b.b_thr = a.b_thr;
+        if &b != a
+            || old.params.deform != job.params.deform
+            || old.burr_plane_points != job.burr_plane_points
+        {
+            return;
+        }
+        let p = &job.params.segment;
+        let (values, label, burr) = scene::burr_preview(&seg, p.w1, p.w2, p.b_thr);
+        let band = seg.features.band.len();
+        if let Some(scan) = self.layer_mut("scan") {
+            scene::add_burr_modes(scan, values, &label, p.b_thr);
+        }
+        self.segment_summary = vec![format!(
+            "Burr: {burr} of {band} band points (preview at B_thr {:.2}; re-running)",
+            p.b_thr
+        )];
     }
 
     fn layer_mut(&mut self, key: &str) -> Option<&mut Layer> {
@@ -236,115 +470,178 @@ impl DeburrApp {
         }
     }
 
+    fn set_stage(&mut self, stage: Stage, st: StageState) {
+        if let Some(s) = self.stages.iter_mut().find(|s| s.0 == stage) {
+            s.1 = st;
+        }
+    }
+
     fn poll(&mut self) {
         while let Ok(m) = self.rx.try_recv() {
-            match m {
-                Msg::Progress(s) => self.status = s,
-                Msg::Inputs(i) => {
-                    self.picks = i.picks.clone();
-                    self.scan_tree = Some(Arc::new(KdTree::new(&i.scan.points)));
-                    self.set_layer(scene::scan_layer(&i));
-                    self.set_layer(scene::cad_nominal_layer(&i));
-                    if let Ok(m) = i.cad.to_parry() {
-                        let m = Arc::new(m);
-                        self.viewport.meshes = vec![
-                            (
-                                "cad.nominal".into(),
-                                m.clone(),
-                                nalgebra::Isometry3::identity(),
-                            ),
-                            ("cad.placed".into(), m, nalgebra::Isometry3::identity()),
-                        ];
-                    }
-                    self.inputs = Some(i);
-                    self.refit_plane();
-                    self.viewport.fit(&self.layers);
-                    self.status = "inputs loaded; registering".into();
+            self.handle_msg(m);
+        }
+    }
+
+    fn handle_msg(&mut self, m: Msg) {
+        match m {
+            Msg::Progress(stage, f, msg) => {
+                self.status = format!("{stage}: {msg} ({:.0} %)", f * 100.0);
+                if let Some(st) = Stage::ALL.iter().find(|s| s.name() == stage) {
+                    self.set_stage(*st, StageState::Running(f, msg));
                 }
-                Msg::Prep(points, normals, voxel_mm) => {
-                    self.set_layer(scene::normals_layer(&points, &normals, voxel_mm));
+            }
+            Msg::Running(g, stage) => {
+                if g == self.generation {
+                    self.set_stage(stage, StageState::Running(0.0, String::new()));
                 }
-                Msg::Rigid {
-                    t_robot_from_part,
-                    fitness,
-                    rmse_mm,
-                    deviation,
-                } => {
-                    if let Some(i) = self.inputs.clone() {
-                        self.set_layer(scene::cad_placed_layer(&i, &t_robot_from_part));
-                        for m in self
-                            .viewport
-                            .meshes
-                            .iter_mut()
-                            .filter(|m| m.0 == "cad.placed")
-                        {
-                            m.2 = t_robot_from_part;
-                        }
-                        if let Some(scan) = self.layer_mut("scan") {
-                            scene::add_deviation_mode(scan, deviation);
-                        }
-                    }
-                    self.registration = Some((fitness, rmse_mm));
-                    self.t_robot_from_part = Some(t_robot_from_part);
+            }
+            Msg::Status(g, st) => {
+                if g != self.generation {
+                    return;
                 }
-                Msg::Segment {
-                    b,
-                    label,
-                    b_thr,
-                    burr,
-                    warnings,
-                } => {
-                    let band = label.iter().filter(|&&l| l > 0).count();
-                    if let Some(scan) = self.layer_mut("scan") {
-                        scene::add_burr_modes(scan, b, &label, b_thr);
-                    }
-                    self.segment_summary = vec![format!("Burr: {burr} of {band} band points")];
-                    self.segment_summary.extend(warnings);
-                }
-                Msg::Deform(layers, lines) => {
-                    for l in layers {
-                        self.set_layer(l);
-                    }
-                    self.deform_summary = lines;
-                }
-                Msg::Path(layers, lines) => {
-                    for l in layers {
-                        self.set_layer(l);
-                    }
-                    self.path_summary = lines;
-                }
-                Msg::Variants(v) => {
-                    self.variants = Some(v);
-                    // The chosen one is shown; the scan keeps its colouring.
-                    self.show_variant(0, false);
-                }
-                Msg::VariantDeviation(rank, dev, activate) => {
-                    if let Some(scan) = self.layer_mut("scan") {
-                        scene::add_distance_mode(
-                            scan,
-                            &format!("distance to variant {rank}"),
-                            dev,
-                            |n| n.starts_with("distance to variant"),
-                            activate,
-                        );
+                for (stage, s) in st {
+                    let v = match s {
+                        StageStatus::Ran { seconds } => StageState::Ran(seconds),
+                        StageStatus::Cached => StageState::Cached,
+                        StageStatus::NotImplemented => StageState::Failed("not implemented".into()),
+                        StageStatus::Failed { message } => StageState::Failed(message),
+                        StageStatus::Skipped => StageState::Skipped,
+                    };
+                    // A cached stage keeps the time it took when it ran.
+                    let keep = matches!(
+                        (&v, self.stages.iter().find(|x| x.0 == stage).map(|x| &x.1)),
+                        (StageState::Cached, Some(StageState::Ran(_)))
+                    );
+                    if !keep {
+                        self.set_stage(stage, v);
                     }
                 }
-                Msg::Status(st) => {
-                    self.status = match st
+            }
+            Msg::Done(g) => {
+                if g == self.generation {
+                    self.running = false;
+                    self.comparing = false;
+                    self.progress = None;
+                    self.status = match self
+                        .stages
                         .iter()
-                        .find(|s| matches!(s.1, StageStatus::Failed { .. }))
+                        .find(|s| matches!(s.1, StageState::Failed(_)))
                     {
-                        Some((stage, StageStatus::Failed { message })) => {
-                            format!("{stage:?} failed: {message}")
+                        Some((stage, StageState::Failed(m))) => {
+                            format!("{} failed: {m}", stage.name())
                         }
                         _ => "ready".into(),
                     };
-                    self.stages = st;
                 }
-                Msg::Failed(e) => {
-                    self.status = "failed".into();
-                    self.error = Some(e);
+            }
+            Msg::Inputs(i) => {
+                self.scan_tree = Some(Arc::new(KdTree::new(&i.scan.points)));
+                let first = self.inputs.is_none();
+                self.set_layer(scene::scan_layer(&i));
+                self.set_layer(scene::cad_nominal_layer(&i));
+                if let Ok(m) = i.cad.to_parry() {
+                    let m = Arc::new(m);
+                    let placed = self.t_robot_from_part.unwrap_or_else(Iso3::identity);
+                    self.viewport.meshes = vec![
+                        ("cad.nominal".into(), m.clone(), Iso3::identity()),
+                        ("cad.placed".into(), m, placed),
+                    ];
                 }
+                self.inputs = Some(i);
+                self.refit_plane();
+                if first {
+                    self.viewport.fit(&self.layers);
+                }
+            }
+            Msg::Prep(points, normals, voxel_mm) => {
+                self.set_layer(scene::normals_layer(&points, &normals, voxel_mm));
+            }
+            Msg::Rigid {
+                t_robot_from_part,
+                fitness,
+                rmse_mm,
+                deviation,
+                history,
+            } => {
+                if let Some(i) = self.inputs.clone() {
+                    self.set_layer(scene::cad_placed_layer(&i, &t_robot_from_part));
+                    for m in self
+                        .viewport
+                        .meshes
+                        .iter_mut()
+                        .filter(|m| m.0 == "cad.placed")
+                    {
+                        m.2 = t_robot_from_part;
+                    }
+                    if let Some(scan) = self.layer_mut("scan") {
+                        scene::add_deviation_mode(scan, deviation);
+                    }
+                }
+                self.registration = Some((fitness, rmse_mm));
+                self.rigid_history = history;
+                self.t_robot_from_part = Some(t_robot_from_part);
+            }
+            Msg::Segment { seg, b, label } => {
+                let band = label.iter().filter(|&&l| l > 0).count();
+                let b_thr = seg_b_thr(self.sent_job.as_ref());
+                if let Some(scan) = self.layer_mut("scan") {
+                    scene::add_burr_modes(scan, b, &label, b_thr);
+                }
+                self.segment_summary = vec![format!(
+                    "Burr: {} of {band} band points",
+                    seg.burr_indices.len()
+                )];
+                self.segment_summary.extend(seg.warnings.iter().cloned());
+                self.segment = Some(seg);
+            }
+            Msg::Deform(d, layers, lines) => {
+                for l in layers {
+                    self.set_layer(l);
+                }
+                self.deform_summary = lines;
+                self.deform = Some(d);
+            }
+            Msg::Variants(v) => {
+                self.variants = v;
+                if self.variants.is_some() {
+                    // The chosen one is shown; the scan keeps its colouring.
+                    self.show_variant(0, false);
+                } else {
+                    self.selected_variant = None;
+                    self.layers.retain(|l| l.key != "variant.view");
+                }
+            }
+            Msg::VariantDeviation(rank, dev, activate) => {
+                if let Some(scan) = self.layer_mut("scan") {
+                    scene::add_distance_mode(
+                        scan,
+                        &format!("distance to variant {rank}"),
+                        dev,
+                        |n| n.starts_with("distance to variant"),
+                        activate,
+                    );
+                }
+            }
+            Msg::Path(e, layers, lines) => {
+                for l in layers {
+                    self.set_layer(l);
+                }
+                self.path_summary = lines;
+                self.trajectory_errors = self.truth.as_ref().map(|t| {
+                    crate::planner::eval::trajectory_error(&e.feed.heights.path, t).errors
+                });
+                if self.highlight.is_some_and(|h| h >= e.feed.feed_mm_s.len()) {
+                    self.highlight = None;
+                }
+                self.export = Some(e);
+                self.update_highlight();
+            }
+            Msg::Compare(rows, layers) => {
+                self.layers.retain(|l| !l.key.starts_with("compare."));
+                for l in layers {
+                    self.set_layer(l);
+                }
+                self.comparison = Some(rows);
             }
         }
     }
@@ -423,258 +720,189 @@ impl DeburrApp {
         self.plane = Some(fit.map_err(|e| e.to_string()));
     }
 
-    fn side_panel(&mut self, ui: &mut egui::Ui) {
-        ui.heading("deburr");
-        ui.label(egui::RichText::new(self.job_path.display().to_string()).small());
-        ui.horizontal_wrapped(|ui| {
-            if !matches!(self.status.as_str(), "ready" | "failed") {
-                ui.spinner();
+    /// Marks target `i` of the plan in 3D (from a plot click).
+    pub fn set_highlight(&mut self, i: Option<usize>) {
+        self.highlight = i;
+        self.update_highlight();
+    }
+
+    fn update_highlight(&mut self) {
+        self.layers.retain(|l| l.key != "highlight");
+        if let (Some(i), Some(e)) = (self.highlight, &self.export) {
+            let path = &e.feed.heights.path;
+            if i < path.contact.len() {
+                let p = path.contact_robot(i);
+                self.set_layer(scene::highlight_layer(&p));
             }
-            ui.label(&self.status);
-        });
-        if let Some(e) = &self.error {
-            ui.colored_label(egui::Color32::from_rgb(230, 90, 90), e);
         }
-        if let Some((fit, rmse)) = self.registration {
-            ui.label(format!(
-                "Registration: fitness {:.1} %, inlier RMSE {rmse:.3} mm",
-                fit * 100.0
-            ));
-        }
-        for l in self.segment_summary.iter().chain(&self.deform_summary) {
-            ui.label(l);
-        }
-        if !self.deform_summary.is_empty() {
-            ui.horizontal(|ui| {
-                ui.label("Deformation shown:");
-                let before = self.show_method;
-                ui.radio_value(&mut self.show_method, Method::Nicp, "NICP");
-                ui.radio_value(&mut self.show_method, Method::Tcnicp, "TC-NICP");
-                if self.show_method != before {
-                    self.show_deformation(self.show_method);
+    }
+
+    fn run_command(&mut self, c: Command) {
+        match c {
+            Command::OpenJob => {
+                if let Some(p) = dialogs::pick_file("Open job", &["toml"], false) {
+                    self.open_job(&p);
+                } else {
+                    self.open_path = self.job_path.display().to_string();
+                    self.show_open = true;
                 }
-            });
-        }
-        if !self.path_summary.is_empty() {
-            ui.separator();
-            ui.strong("Tool path and feed");
-            for l in &self.path_summary {
-                ui.label(l);
+            }
+            Command::SaveJob => {
+                let p = self.job_path.clone();
+                if let Err(e) = self.save_job_as(&p) {
+                    self.error = Some(e);
+                } else {
+                    self.status = format!("saved {}", p.display());
+                }
+            }
+            Command::SaveJobAs => {
+                self.save_as_path = self.job_path.display().to_string();
+                self.show_save_as = true;
+            }
+            Command::Undo => self.undo(),
+            Command::Redo => self.redo(),
+            Command::Cancel => self.cancel(),
+            Command::Export => {
+                if self.settings.export_dir.is_empty() {
+                    self.settings.export_dir = self
+                        .job_path
+                        .parent()
+                        .map(|d| d.join("plan").display().to_string())
+                        .unwrap_or_default();
+                }
+                self.export_message = None;
+                self.show_export = true;
+            }
+            Command::Compare => self.compare_methods(),
+            Command::FitView => self.viewport.fit(&self.layers),
+            Command::TogglePlots => {
+                self.settings.show_plots = !self.settings.show_plots;
+                self.save_settings();
+            }
+            Command::AlignViews => {
+                let n = self.job.as_ref().map_or(0, |j| j.scans.len());
+                self.align = Some(Alignment {
+                    fixed: 0,
+                    moving: usize::from(n > 1),
+                    ..Default::default()
+                });
             }
         }
-        if let Some(v) = self.variants.clone() {
-            ui.separator();
-            ui.strong("Tolerance variants");
-            for i in &v.influence {
-                ui.label(
-                    egui::RichText::new(format!(
-                        "{}: moves the contour {:.2} mm{}",
-                        i.dimension,
-                        i.contour_shift_mm,
-                        if i.varied { ", varied" } else { "" }
-                    ))
-                    .small(),
-                );
+    }
+
+    /// Which scan file a point of the loaded scan came from.
+    fn scan_file_of(&self, p: &Point3) -> Option<usize> {
+        let (i, tree) = (self.inputs.as_ref()?, self.scan_tree.as_ref()?);
+        let idx = tree.nearest(p)?.index;
+        let mut start = 0;
+        for (k, f) in i.scan_files.iter().enumerate() {
+            if idx < start + f.count {
+                return Some(k);
             }
-            ui.label("score: truncated RMS point-to-plane distance (lower is better)");
-            let mut pick = None;
-            egui::ScrollArea::vertical()
-                .id_salt("variants")
-                .max_height(180.0)
-                .show(ui, |ui| {
-                    for (k, s) in v.ranking.iter().enumerate() {
-                        let text = format!(
-                            "{}. {}   {:.3} mm",
-                            k + 1,
-                            s.variant.label(),
-                            s.score_mm
-                        );
-                        let rich = if k == 0 {
-                            egui::RichText::new(format!("{text}  (chosen)"))
-                                .strong()
-                                .color(egui::Color32::from_rgb(120, 210, 120))
+            start += f.count;
+        }
+        None
+    }
+
+    fn handle(&mut self, e: viewport::Event) {
+        match e {
+            viewport::Event::AddPick(p) => {
+                if self.align.is_some() {
+                    let file = self.scan_file_of(&p);
+                    if let Some(a) = &mut self.align {
+                        a.message = None;
+                        if file == Some(a.fixed) {
+                            a.fixed_points.push(p);
+                        } else if file == Some(a.moving) {
+                            a.moving_points.push(p);
                         } else {
-                            egui::RichText::new(text).weak()
-                        };
-                        if ui
-                            .selectable_label(self.selected_variant == Some(k), rich)
-                            .on_hover_text(format!(
-                                "mean {:.3} mm, RMS {:.3} mm, {:.1} % within the reporting distance",
-                                s.mean_mm,
-                                s.rms_mm,
-                                100.0 * s.within
-                            ))
-                            .clicked()
-                        {
-                            pick = Some(k);
+                            a.message = Some(format!(
+                                "that point is on scan file {}, neither of the two chosen",
+                                file.map_or("?".into(), |f| (f + 1).to_string())
+                            ));
                         }
                     }
-                });
-            if let Some(k) = pick {
-                self.select_variant(k);
+                    return;
+                }
+                self.picks.push(p);
+                self.picks_changed();
             }
-        }
-        ui.separator();
-        ui.strong("Layers");
-        for l in &mut self.layers {
-            ui.horizontal(|ui| {
-                ui.checkbox(&mut l.visible, &l.name);
-            });
-            if l.visible && l.modes.len() > 1 {
-                egui::ComboBox::from_id_salt(format!("mode {}", l.key))
-                    .selected_text(l.modes[l.active_mode].name.clone())
-                    .show_ui(ui, |ui| {
-                        for (k, m) in l.modes.iter().enumerate() {
-                            ui.selectable_value(&mut l.active_mode, k, &m.name);
-                        }
-                    });
-            }
-            if l.visible && matches!(&*l.geometry, crate::render::Geometry::Mesh { .. }) {
-                ui.horizontal(|ui| {
-                    ui.add(egui::Slider::new(&mut l.opacity, 0.05..=1.0).text("opacity"));
-                    ui.checkbox(&mut l.wireframe, "wire");
-                });
-            }
-            if l.visible {
-                if let Some(m) = l.mode() {
-                    legend(ui, &m.legend);
+            viewport::Event::MovePick(k, p) => {
+                if let Some(q) = self.picks.get_mut(k) {
+                    *q = p;
+                    self.picks_changed();
                 }
             }
-        }
-        ui.separator();
-        ui.strong("View");
-        self.viewport.controls(ui, &self.layers);
-        ui.separator();
-        ui.strong("Picks for the burr growth plane");
-        ui.label("Ctrl+click the scan to add a pick; drag a marker to move it.");
-        let mut remove = None;
-        for (k, p) in self.picks.iter().enumerate() {
-            ui.horizontal(|ui| {
-                let res = match &self.plane {
-                    Some(Ok(f)) => format!(
-                        "  {:+.2} mm",
-                        f.pick_residuals_mm.get(k).copied().unwrap_or(0.0)
-                    ),
-                    _ => String::new(),
-                };
-                ui.label(format!(
-                    "{}: ({:.1}, {:.1}, {:.1}){res}",
-                    k + 1,
-                    p.x,
-                    p.y,
-                    p.z
-                ));
-                if ui
-                    .small_button("delete")
-                    .on_hover_text("delete this pick")
-                    .clicked()
-                {
-                    remove = Some(k);
-                }
-            });
-        }
-        if let Some(k) = remove {
-            self.picks.remove(k);
-            self.refit_plane();
-        }
-        match &self.plane {
-            Some(Ok(f)) => {
-                let n = f.plane.normal;
-                ui.label(format!(
-                    "normal ({:.4}, {:.4}, {:.4}), RMS {:.3} mm over {} picks + {} scan points",
-                    n.x,
-                    n.y,
-                    n.z,
-                    f.rms_mm,
-                    f.pick_inliers.iter().filter(|&&b| b).count(),
-                    f.scan_points
-                ));
-            }
-            Some(Err(e)) => {
-                ui.colored_label(egui::Color32::from_rgb(240, 170, 60), e);
-            }
-            None => {}
         }
     }
 }
 
-/// A legend: a colour bar with its range and unit, or swatches.
-fn legend(ui: &mut egui::Ui, l: &Legend) {
-    match l {
-        Legend::None => {}
-        Legend::Bar { map, range, unit } => {
-            let (rect, _) = ui.allocate_exact_size(
-                egui::vec2(ui.available_width().min(220.0), 12.0),
-                egui::Sense::hover(),
-            );
-            let n = 48;
-            for k in 0..n {
-                let t = (k as f32 + 0.5) / n as f32;
-                let c = map.eval_u8(t);
-                let x0 = rect.left() + rect.width() * k as f32 / n as f32;
-                let x1 = rect.left() + rect.width() * (k + 1) as f32 / n as f32;
-                ui.painter().rect_filled(
-                    egui::Rect::from_x_y_ranges(x0..=x1, rect.y_range()),
-                    0.0,
-                    egui::Color32::from_rgb(c[0], c[1], c[2]),
-                );
-            }
-            ui.horizontal(|ui| {
-                ui.label(egui::RichText::new(format!("{:.2} {unit}", range[0])).small());
-                ui.label(
-                    egui::RichText::new(format!("… {:.2} {unit} ({})", range[1], map.name()))
-                        .small(),
-                );
-            });
-        }
-        Legend::Categories(c) => {
-            ui.horizontal_wrapped(|ui| {
-                for (rgb, label) in c {
-                    let (r, _) =
-                        ui.allocate_exact_size(egui::vec2(10.0, 10.0), egui::Sense::hover());
-                    ui.painter().rect_filled(
-                        r,
-                        2.0,
-                        egui::Color32::from_rgb(rgb[0], rgb[1], rgb[2]),
-                    );
-                    ui.label(egui::RichText::new(label).small());
-                }
-            });
-        }
-    }
+fn seg_b_thr(job: Option<&Job>) -> f64 {
+    job.map_or(0.0, |j| j.params.segment.b_thr)
+}
+
+/// `ground_truth.json` beside a generated job, if there is one.
+fn load_truth(job_path: &Path) -> Option<crate::planner::synth::GroundTruth> {
+    let p = job_path.parent()?.join("ground_truth.json");
+    serde_json::from_slice(&std::fs::read(p).ok()?).ok()
 }
 
 impl eframe::App for DeburrApp {
     fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
         self.poll();
+        for c in commands::pressed(ui.ctx()) {
+            self.run_command(c);
+        }
+        let before = self.job.clone();
+        egui::Panel::top("menu").show(ui, |ui| self.menu_bar(ui));
+        egui::Panel::right("pipeline")
+            .default_size(340.0)
+            .show(ui, |ui| {
+                egui::ScrollArea::vertical()
+                    .id_salt("pipeline scroll")
+                    .show(ui, |ui| self.pipeline_panel(ui));
+            });
         egui::Panel::left("side")
             .default_size(330.0)
             .show(ui, |ui| {
                 egui::ScrollArea::vertical().show(ui, |ui| self.side_panel(ui));
             });
+        if self.settings.show_plots && self.export.is_some() {
+            egui::Panel::bottom("plots")
+                .resizable(true)
+                .default_size(250.0)
+                .show(ui, |ui| self.plots(ui));
+        }
         egui::CentralPanel::default().show(ui, |ui| {
             let ev = self.viewport.show(ui, frame, &self.layers);
             if let Some(e) = ev {
                 self.handle(e);
             }
         });
+        self.dialogs(ui.ctx());
+        if let Some(b) = before {
+            if self.job.as_ref() != Some(&b) && !self.job_replaced(&b) {
+                self.edited(b);
+            }
+        }
+        let title = format!(
+            "deburr — {}{}",
+            self.job_path.display(),
+            if self.is_modified() { " *" } else { "" }
+        );
+        if title != self.title {
+            ui.ctx()
+                .send_viewport_cmd(egui::ViewportCommand::Title(title.clone()));
+            self.title = title;
+        }
     }
 }
 
 impl DeburrApp {
-    fn handle(&mut self, e: viewport::Event) {
-        match e {
-            viewport::Event::AddPick(p) => {
-                self.picks.push(p);
-                self.refit_plane();
-            }
-            viewport::Event::MovePick(k, p) => {
-                if let Some(q) = self.picks.get_mut(k) {
-                    *q = p;
-                    self.refit_plane();
-                }
-            }
-        }
+    /// Whether the job was replaced wholesale this frame (opened, undone):
+    /// those manage their own history.
+    fn job_replaced(&self, before: &Job) -> bool {
+        self.sent_job.as_ref() == self.job.as_ref() && self.sent_job.as_ref() != Some(before)
     }
 }
 

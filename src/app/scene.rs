@@ -521,3 +521,70 @@ pub fn path_layers(e: &crate::planner::export::ExportOutput) -> Vec<Layer> {
     grid.visible = false;
     vec![contact, tcp, axes_l, grid]
 }
+
+/// The burr mask for other weights or threshold, from a segmentation's
+/// features (no new correspondences): per scan point `B` (NaN outside the
+/// band or unmatched) and the label, and the burr count. What the panel
+/// shows at once while the full re-run follows.
+pub fn burr_preview(
+    seg: &crate::planner::pipeline::SegmentOutput,
+    w1: f64,
+    w2: f64,
+    b_thr: f64,
+) -> (Vec<f32>, Vec<u32>, usize) {
+    let n = seg.part.scan.len();
+    let f = &seg.features;
+    let score = f.score(w1, w2);
+    let mut b = vec![f32::NAN; n];
+    let mut label = vec![0u32; n];
+    let mut burr = 0;
+    for (k, &i) in f.band.iter().enumerate() {
+        let i = i as usize;
+        let is_burr = f.matched[k] && score[k] > b_thr;
+        if f.matched[k] {
+            b[i] = score[k] as f32;
+        }
+        label[i] = if is_burr { 2 } else { 1 };
+        burr += usize::from(is_burr);
+    }
+    (b, label, burr)
+}
+
+/// A marker at a place along the path (robot frame), from a plot click.
+pub fn highlight_layer(p: &Point3) -> Layer {
+    let mut l = Layer::new(
+        "highlight",
+        "Selected place on the path",
+        Geometry::Points {
+            positions: vec![f3(p)],
+        },
+        vec![ColourMode::uniform("magenta", [255, 60, 220])],
+    );
+    l.point_scale = 5.0;
+    l
+}
+
+/// One method's planned contact path (robot frame) in its colour, for the
+/// comparison.
+pub fn compare_layer(
+    m: crate::planner::job::Method,
+    pts: &[Point3],
+    closed: bool,
+    rgb: [u8; 3],
+) -> Layer {
+    let n = pts.len();
+    let segs = if closed { n } else { n.saturating_sub(1) };
+    let segments = (0..segs)
+        .map(|i| [f3(&pts[i]), f3(&pts[(i + 1) % n])])
+        .collect();
+    let name = crate::planner::evaluate::method_name(m);
+    Layer::new(
+        &format!("compare.{name}"),
+        &format!("Path by {name}"),
+        Geometry::Lines {
+            segments,
+            width_px: 2.0,
+        },
+        vec![ColourMode::uniform(name, rgb)],
+    )
+}

@@ -109,6 +109,12 @@ impl Viewport {
         }
     }
 
+    /// Centres the view on `p` (robot frame, mm) at `distance_mm`.
+    pub fn look_at(&mut self, p: &Point3, distance_mm: f32) {
+        self.camera.pivot = Vec3::new(p.x as f32, p.y as f32, p.z as f32);
+        self.camera.distance = distance_mm.max(1.0);
+    }
+
     pub fn controls(&mut self, ui: &mut egui::Ui, layers: &[Layer]) {
         ui.horizontal_wrapped(|ui| {
             if ui

@@ -31,7 +31,7 @@ impl PointCloud {
         self.points.is_empty()
     }
     pub fn aabb(&self) -> Option<Aabb> {
-        Aabb::from_points(&self.points)
+        Aabb::of_slice(&self.points)
     }
 
     /// Checks the attribute lengths and that every coordinate is finite.

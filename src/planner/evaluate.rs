@@ -18,7 +18,6 @@ use crate::planner::job::{Job, Method};
 use crate::planner::pipeline::{Pipeline, Progress, Stage, StageStatus};
 use crate::planner::synth::{self, PartKind, SynthParams};
 use serde::Serialize;
-use std::sync::Arc;
 
 pub const METHODS: [Method; 5] = [
     Method::Rigid,
@@ -191,11 +190,8 @@ pub fn run_case(
     for m in METHODS {
         progress.check()?;
         let Some(mr) = d.get(m) else { continue };
-        let dm = Arc::new(d.with_selected(m));
-        let path = Arc::new(crate::planner::path::run(&dm, &p.path, progress)?);
-        let h = Arc::new(crate::planner::heights::run(&path, &p.heights, progress)?);
-        let f = Arc::new(crate::planner::feed::run(&h, &p.feed, progress)?);
-        let e = crate::planner::export::run(&f, &(p.export.clone(), p.feed.clone()), progress)?;
+        let e = crate::planner::pipeline::plan_method(&d, m, p, progress)?;
+        let (f, h, path) = (&e.feed, &e.feed.heights, &e.feed.heights.path);
         let te = eval::trajectory_error(&path, truth);
         let (hr, ht) = eval::burr_height_error(&h, truth);
         let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len().max(1) as f64).sqrt();

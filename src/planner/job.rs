@@ -196,4 +196,73 @@ impl Job {
         let text = self.to_toml()?;
         crate::planner::io::write_atomic(path, |w| w.write_all(text.as_bytes()))
     }
+
+    /// Writes the job to `path` with its input paths relative to the new
+    /// file's folder (where they can be: else absolute), so that
+    /// [`Job::load`] of that file finds the same inputs. The app's "Save
+    /// job" writes through this; `deburr plan` runs the file unchanged.
+    pub fn save_as(&self, path: &Path) -> Result<()> {
+        let dir = path.parent().unwrap_or(Path::new("."));
+        let dir = absolute(dir);
+        let mut j = self.clone();
+        j.cad.path = relative_to(&absolute(&j.cad.path), &dir);
+        for s in &mut j.scans {
+            s.path = relative_to(&absolute(&s.path), &dir);
+        }
+        j.save(path)
+    }
+}
+
+/// `p` made absolute against the working folder, `.` and `..` folded.
+fn absolute(p: &Path) -> PathBuf {
+    let p = if p.is_absolute() {
+        p.to_path_buf()
+    } else {
+        std::env::current_dir().unwrap_or_default().join(p)
+    };
+    let mut out = PathBuf::new();
+    for c in p.components() {
+        match c {
+            std::path::Component::CurDir => {}
+            std::path::Component::ParentDir => {
+                out.pop();
+            }
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+/// `p` relative to folder `base` (both absolute and folded); `p` itself when
+/// they share no root.
+fn relative_to(p: &Path, base: &Path) -> PathBuf {
+    let (pc, bc): (Vec<_>, Vec<_>) = (p.components().collect(), base.components().collect());
+    let common = pc.iter().zip(&bc).take_while(|(a, b)| a == b).count();
+    if common == 0 {
+        return p.to_path_buf();
+    }
+    let mut out = PathBuf::new();
+    for _ in common..bc.len() {
+        out.push("..");
+    }
+    for c in &pc[common..] {
+        out.push(c);
+    }
+    out
+}
+
+#[cfg(test)]
+mod save_tests {
+    use super::*;
+
+    #[test]
+    fn relative_paths() {
+        let r = |p: &str, b: &str| relative_to(Path::new(p), Path::new(b));
+        assert_eq!(r("/a/b/cad.ply", "/a/b"), PathBuf::from("cad.ply"));
+        assert_eq!(
+            r("/a/b/cad.ply", "/a/c/d"),
+            PathBuf::from("../../b/cad.ply")
+        );
+        assert_eq!(absolute(Path::new("/a/./b/../c")), PathBuf::from("/a/c"));
+    }
 }

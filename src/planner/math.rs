@@ -31,8 +31,26 @@ impl Aabb {
         Some(b)
     }
     pub fn grow(&mut self, p: &Point3) {
-        self.min = self.min.inf(p);
-        self.max = self.max.sup(p);
+        for k in 0..3 {
+            self.min[k] = self.min[k].min(p[k]);
+            self.max[k] = self.max[k].max(p[k]);
+        }
+    }
+
+    /// [`Aabb::from_points`] of a slice, in parallel chunks for large ones.
+    pub fn of_slice(points: &[Point3]) -> Option<Aabb> {
+        use rayon::prelude::*;
+        if points.len() < 65_536 {
+            return Aabb::from_points(points);
+        }
+        points
+            .par_chunks(32_768)
+            .filter_map(Aabb::from_points)
+            .reduce_with(|mut a, b| {
+                a.grow(&b.min);
+                a.grow(&b.max);
+                a
+            })
     }
     pub fn extent(&self) -> Vec3 {
         self.max - self.min

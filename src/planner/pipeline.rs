@@ -336,6 +336,7 @@ pub struct Pipeline {
     pub heights: Slot<HeightOutput>,
     pub feed: Slot<FeedOutput>,
     pub export: Slot<ExportOutput>,
+    files: FileHashes,
 }
 
 /// One stage: reuse the slot when its key matches, else run and store.
@@ -378,19 +379,51 @@ fn step<I, P: Serialize, O>(
     }
 }
 
-/// Hash of everything the inputs stage reads: the job's input section and
-/// the bytes of every input file.
+/// Hash of everything the inputs stage reads from the files: the job's
+/// input section and the bytes of every input file. The burr-plane picks are
+/// not in it: a new pick re-runs the segmentation and what follows, not the
+/// loading, stitching and registration (see [`Pipeline::run`]).
 pub fn inputs_key(job: &Job) -> Result<u64> {
+    inputs_key_cached(job, &mut FileHashes::default())
+}
+
+/// Content hashes of input files, reused while a file's length and
+/// modification time are unchanged (the app re-runs the pipeline on every
+/// parameter edit; re-reading megabytes of scan each time would cost more
+/// than the downstream stages).
+#[derive(Default)]
+pub struct FileHashes(
+    std::collections::HashMap<std::path::PathBuf, (u64, Option<std::time::SystemTime>, u64)>,
+);
+
+impl FileHashes {
+    fn hash(&mut self, p: &std::path::Path) -> Result<u64> {
+        let meta = std::fs::metadata(p).map_err(|e| Error::io(p, e))?;
+        let (len, mtime) = (meta.len(), meta.modified().ok());
+        if let Some(&(l, m, h)) = self.0.get(p) {
+            if l == len && m == mtime && mtime.is_some() {
+                return Ok(h);
+            }
+        }
+        let bytes = std::fs::read(p).map_err(|e| Error::io(p, e))?;
+        let h = Fnv::default()
+            .u64(bytes.len() as u64)
+            .bytes(&bytes)
+            .finish();
+        self.0.insert(p.to_path_buf(), (len, mtime, h));
+        Ok(h)
+    }
+}
+
+fn inputs_key_cached(job: &Job, files: &mut FileHashes) -> Result<u64> {
     let mut h = Fnv::default()
         .json(&job.cad)
         .json(&job.scans)
         .json(&job.t_robot_from_scan)
-        .json(&job.burr_plane_points)
         .json(&job.tolerances)
         .u64(job.seed);
     for p in std::iter::once(&job.cad.path).chain(job.scans.iter().map(|s| &s.path)) {
-        let bytes = std::fs::read(p).map_err(|e| Error::io(p, e))?;
-        h = h.u64(bytes.len() as u64).bytes(&bytes);
+        h = h.u64(files.hash(p)?);
     }
     Ok(h.finish())
 }
@@ -409,7 +442,7 @@ impl Pipeline {
         progress: &Progress,
     ) -> Vec<(Stage, StageStatus)> {
         let mut out = Vec::new();
-        let key = match inputs_key(job) {
+        let key = match inputs_key_cached(job, &mut self.files) {
             Ok(k) => k,
             Err(e) => {
                 out.push((
@@ -450,6 +483,32 @@ impl Pipeline {
                         ));
                         return finish(out, last);
                     }
+                }
+            }
+        };
+        // The picks and their plane come from the job, not the files.
+        let inputs = if inputs.picks == job.picks() {
+            inputs
+        } else {
+            match job.burr_plane() {
+                Ok((plane, rms)) => {
+                    let mut i = (*inputs).clone();
+                    i.picks = job.picks();
+                    i.burr_plane = plane;
+                    i.burr_plane_rms_mm = rms;
+                    let i = Arc::new(i);
+                    self.inputs = Some((key, i.clone()));
+                    i
+                }
+                Err(e) => {
+                    out.pop();
+                    out.push((
+                        Stage::Inputs,
+                        StageStatus::Failed {
+                            message: e.to_string(),
+                        },
+                    ));
+                    return finish(out, last);
                 }
             }
         };
@@ -496,9 +555,14 @@ impl Pipeline {
                 p.segment.clone(),
                 p.deform.clone(),
                 p.prep.voxel_mm,
-                job.seed
+                job.seed,
+                &job.burr_plane_points
             ),
-            run_segment
+            |l: &Located,
+             p: &(SegmentParams, DeformParams, f64, u64, &Vec<[f64; 3]>),
+             pr: &Progress| {
+                run_segment(l, &(p.0.clone(), p.1.clone(), p.2, p.3), pr)
+            }
         );
         let def = chain!(
             (seg.0, Arc::new(seg.1)),
@@ -540,4 +604,69 @@ fn finish(mut out: Vec<(Stage, StageStatus)>, last: Stage) -> Vec<(Stage, StageS
         out.push((*s, StageStatus::Skipped));
     }
     out
+}
+
+/// The first stage whose result a change from `old` to `new` invalidates
+/// (`None` when nothing the pipeline reads changed): the app marks that
+/// stage and the ones after it stale until the re-run reaches them.
+pub fn first_changed_stage(old: &Job, new: &Job) -> Option<Stage> {
+    let (a, b) = (&old.params, &new.params);
+    if old.cad != new.cad
+        || old.scans != new.scans
+        || old.t_robot_from_scan != new.t_robot_from_scan
+        || old.tolerances != new.tolerances
+        || old.seed != new.seed
+    {
+        Some(Stage::Inputs)
+    } else if a.prep != b.prep {
+        Some(Stage::Prep)
+    } else if a.rigid != b.rigid {
+        Some(Stage::Rigid)
+    } else if a.segment != b.segment
+        || a.deform != b.deform
+        || old.burr_plane_points != new.burr_plane_points
+    {
+        // The segmentation alternates with TC-NICP: it reads the deform
+        // parameters too.
+        Some(Stage::Segment)
+    } else if a.variants != b.variants || old.method != new.method {
+        Some(Stage::Deform)
+    } else if a.path != b.path {
+        Some(Stage::Path)
+    } else if a.heights != b.heights {
+        Some(Stage::Heights)
+    } else if a.feed != b.feed {
+        Some(Stage::Feed)
+    } else if a.export != b.export {
+        Some(Stage::Export)
+    } else {
+        None
+    }
+}
+
+/// Path → heights → feed → export for method `m` of a deform result (which
+/// must hold that method's result: all five when it ran as `hybrid`). The
+/// evaluation and the app's method comparison plan every method from one
+/// deform run through this; the plan is the same `deburr plan` makes with
+/// that method.
+pub fn plan_method(
+    d: &DeformOutput,
+    m: crate::planner::job::Method,
+    p: &Params,
+    progress: &Progress,
+) -> Result<Arc<ExportOutput>> {
+    if d.get(m).is_none() {
+        return Err(Error::invalid(format!(
+            "no {m:?} result in this deformation (run the deform stage with the hybrid method for all five)"
+        )));
+    }
+    let dm = Arc::new(d.with_selected(m));
+    let path = Arc::new(run_path(&dm, &p.path, progress)?);
+    let h = Arc::new(run_heights(&path, &p.heights, progress)?);
+    let f = Arc::new(run_feed(&h, &p.feed, progress)?);
+    Ok(Arc::new(run_export(
+        &f,
+        &(p.export.clone(), p.feed.clone()),
+        progress,
+    )?))
 }

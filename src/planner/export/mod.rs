@@ -414,6 +414,73 @@ pub fn report_json(e: &ExportOutput) -> serde_json::Value {
     })
 }
 
+fn pretty<T: Serialize>(v: &T) -> Result<String> {
+    serde_json::to_string_pretty(v).map_err(|e| Error::invalid(format!("cannot write JSON: {e}")))
+}
+
+/// What [`write_outputs`] wrote into a folder.
+#[derive(Debug, Clone)]
+pub struct Written {
+    /// Whether the gate passed (and the program was written).
+    pub program: bool,
+    /// File names written, in order.
+    pub files: Vec<String>,
+    /// Program files of an earlier run removed because the gate refused
+    /// this plan (a folder never holds a program that does not match it).
+    pub removed: Vec<String>,
+}
+
+/// Writes the plan's files into `dir` (each atomically): when the gate
+/// passed, the RAPID module(s), `trajectory.csv` and `report.json` (and an
+/// earlier `export_gate.json` is removed); when it refused, only
+/// `export_gate.json` with its findings, and any `program*.mod` left from an
+/// earlier run is removed. The CLI's `plan` and the app's export dialog
+/// both write through this.
+pub fn write_outputs(dir: &std::path::Path, e: &ExportOutput, date: &str) -> Result<Written> {
+    use crate::planner::io::write_atomic;
+    std::fs::create_dir_all(dir).map_err(|err| Error::io(dir, err))?;
+    let gate_json = dir.join("export_gate.json");
+    if !e.gate.passed {
+        let text = pretty(&e.gate)?;
+        write_atomic(&gate_json, |w| w.write_all(text.as_bytes()))?;
+        let mut removed = Vec::new();
+        if let Ok(rd) = std::fs::read_dir(dir) {
+            for f in rd.flatten() {
+                let name = f.file_name().to_string_lossy().to_string();
+                if name.starts_with("program") && name.ends_with(".mod") {
+                    std::fs::remove_file(f.path()).map_err(|err| Error::io(&f.path(), err))?;
+                    removed.push(name);
+                }
+            }
+        }
+        removed.sort();
+        return Ok(Written {
+            program: false,
+            files: vec!["export_gate.json".into()],
+            removed,
+        });
+    }
+    let modules = rapid::render(e, date)?;
+    let mut files = Vec::new();
+    for m in &modules {
+        write_atomic(&dir.join(&m.file_name), |w| w.write_all(m.text.as_bytes()))?;
+        files.push(m.file_name.clone());
+    }
+    let csv = trajectory_csv(e);
+    write_atomic(&dir.join("trajectory.csv"), |w| w.write_all(csv.as_bytes()))?;
+    let text = pretty(&report_json(e))?;
+    write_atomic(&dir.join("report.json"), |w| w.write_all(text.as_bytes()))?;
+    files.extend(["trajectory.csv".to_string(), "report.json".to_string()]);
+    if gate_json.exists() {
+        let _ = std::fs::remove_file(&gate_json);
+    }
+    Ok(Written {
+        program: true,
+        files,
+        removed: Vec::new(),
+    })
+}
+
 /// A unit quaternion as RAPID orders it: q1 = w, then x, y, z.
 pub fn rapid_quat(q: &UnitQuaternion<f64>) -> [f64; 4] {
     [q.w, q.i, q.j, q.k]

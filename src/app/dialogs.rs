@@ -1,0 +1,474 @@
+//! The app's windows: export (RAPID preview, the gate's findings, write
+//! the files), open / save the job, the method comparison, and the manual
+//! alignment of two views.
+
+use super::worker::METHOD_COLOURS;
+use super::DeburrApp;
+use crate::planner::math::{iso_from_rows, iso_to_rows, kabsch, Point3};
+use eframe::egui;
+use std::path::{Path, PathBuf};
+
+/// A native file dialog (XDG desktop portal); `None` when cancelled or
+/// when the desktop has no portal (the windows also take a typed path).
+pub fn pick_file(title: &str, ext: &[&str], save: bool) -> Option<PathBuf> {
+    if std::env::var_os("DEBURR_NO_NATIVE_DIALOGS").is_some() {
+        return None;
+    }
+    let d = rfd::FileDialog::new()
+        .set_title(title)
+        .add_filter("deburr job", ext);
+    if save {
+        d.save_file()
+    } else {
+        d.pick_file()
+    }
+}
+
+fn pick_folder(title: &str) -> Option<PathBuf> {
+    if std::env::var_os("DEBURR_NO_NATIVE_DIALOGS").is_some() {
+        return None;
+    }
+    rfd::FileDialog::new().set_title(title).pick_folder()
+}
+
+impl DeburrApp {
+    pub(super) fn dialogs(&mut self, ctx: &egui::Context) {
+        self.export_window(ctx);
+        self.save_as_window(ctx);
+        self.open_window(ctx);
+        self.compare_window(ctx);
+        self.align_window(ctx);
+    }
+
+    /// Writes the plan's files into `dir` (as `deburr plan` does).
+    pub fn export_to(&mut self, dir: &Path) -> Result<String, String> {
+        let Some(e) = self.export.clone() else {
+            return Err("no plan yet".into());
+        };
+        let w = crate::planner::export::write_outputs(
+            dir,
+            &e,
+            &crate::planner::export::rapid::today_utc(),
+        )
+        .map_err(|e| e.to_string())?;
+        let mut msg = if w.program {
+            format!("wrote {} in {}", w.files.join(", "), dir.display())
+        } else {
+            format!(
+                "the gate refused the plan: no program written; findings in {}",
+                dir.join("export_gate.json").display()
+            )
+        };
+        if !w.removed.is_empty() {
+            msg.push_str(&format!(" (removed the earlier {})", w.removed.join(", ")));
+        }
+        if w.program {
+            Ok(msg)
+        } else {
+            Err(msg)
+        }
+    }
+
+    fn export_window(&mut self, ctx: &egui::Context) {
+        if !self.show_export {
+            return;
+        }
+        let mut open = true;
+        let mut jump = None;
+        egui::Window::new("Export program")
+            .open(&mut open)
+            .default_size([640.0, 560.0])
+            .show(ctx, |ui| {
+                let Some(e) = self.export.clone() else {
+                    ui.label("No plan yet: the pipeline has not reached the export stage.");
+                    return;
+                };
+                for l in crate::planner::export::summary_lines(&e) {
+                    ui.label(l);
+                }
+                ui.separator();
+                if e.gate.passed {
+                    ui.colored_label(
+                        egui::Color32::from_rgb(120, 210, 120),
+                        format!("Export gate: every one of {} targets passed", e.gate.targets),
+                    );
+                } else {
+                    ui.colored_label(
+                        egui::Color32::from_rgb(230, 90, 90),
+                        format!(
+                            "Export gate refused the plan: {} finding(s) (click one to see it in 3D)",
+                            e.gate.findings.len()
+                        ),
+                    );
+                    egui::ScrollArea::vertical()
+                        .id_salt("findings")
+                        .max_height(140.0)
+                        .show(ui, |ui| {
+                            for f in &e.gate.findings {
+                                let t = format!(
+                                    "target {} (s = {:.1} mm): {}: {}",
+                                    f.index + 1,
+                                    f.s_mm,
+                                    f.check,
+                                    f.message
+                                );
+                                if ui.link(t).clicked() {
+                                    jump = Some(f.index);
+                                }
+                            }
+                        });
+                }
+                ui.separator();
+                ui.horizontal(|ui| {
+                    ui.label("Folder");
+                    ui.add(
+                        egui::TextEdit::singleline(&mut self.settings.export_dir)
+                            .desired_width(360.0)
+                            .id_salt("export dir"),
+                    )
+                    .on_hover_text("program.mod (and program_N.mod), trajectory.csv and report.json are written here");
+                    if ui.button("Browse…").clicked() {
+                        if let Some(d) = pick_folder("Export folder") {
+                            self.settings.export_dir = d.display().to_string();
+                        }
+                    }
+                });
+                if ui
+                    .add_enabled(!self.settings.export_dir.trim().is_empty(), egui::Button::new("Write files"))
+                    .on_hover_text("write the RAPID module(s), trajectory.csv and report.json (each file atomically)")
+                    .clicked()
+                {
+                    let dir = PathBuf::from(self.settings.export_dir.trim());
+                    self.export_message = Some(self.export_to(&dir));
+                    self.save_settings();
+                }
+                match &self.export_message {
+                    Some(Ok(m)) => {
+                        ui.colored_label(egui::Color32::from_rgb(120, 210, 120), m);
+                    }
+                    Some(Err(m)) => {
+                        ui.colored_label(egui::Color32::from_rgb(230, 90, 90), m);
+                    }
+                    None => {}
+                }
+                ui.separator();
+                ui.strong("RAPID preview");
+                match crate::planner::export::rapid::render(
+                    &e,
+                    &crate::planner::export::rapid::today_utc(),
+                ) {
+                    Ok(modules) => {
+                        egui::ScrollArea::vertical()
+                            .id_salt("rapid preview")
+                            .max_height(300.0)
+                            .show(ui, |ui| {
+                                for m in &modules {
+                                    ui.label(egui::RichText::new(&m.file_name).strong());
+                                    // The first 400 lines of each module.
+                                    let text: String = m
+                                        .text
+                                        .lines()
+                                        .take(400)
+                                        .collect::<Vec<_>>()
+                                        .join("\n");
+                                    ui.label(egui::RichText::new(text).monospace().small());
+                                }
+                            });
+                    }
+                    Err(err) => {
+                        ui.colored_label(egui::Color32::from_rgb(230, 90, 90), err.to_string());
+                    }
+                }
+            });
+        if !open {
+            self.show_export = false;
+        }
+        if let Some(i) = jump {
+            self.set_highlight(Some(i));
+            if let Some(e) = &self.export {
+                let p = e.feed.heights.path.contact_robot(i);
+                self.viewport.look_at(&p, 30.0);
+            }
+        }
+    }
+
+    fn save_as_window(&mut self, ctx: &egui::Context) {
+        if !self.show_save_as {
+            return;
+        }
+        let mut open = true;
+        let mut done = false;
+        egui::Window::new("Save job as")
+            .open(&mut open)
+            .show(ctx, |ui| {
+                ui.horizontal(|ui| {
+                    ui.label("File");
+                    ui.add(
+                        egui::TextEdit::singleline(&mut self.save_as_path)
+                            .desired_width(360.0)
+                            .id_salt("save as path"),
+                    );
+                    if ui.button("Browse…").clicked() {
+                        if let Some(p) = pick_file("Save job as", &["toml"], true) {
+                            self.save_as_path = p.display().to_string();
+                        }
+                    }
+                });
+                if ui.button("Save").clicked() {
+                    let p = PathBuf::from(self.save_as_path.trim());
+                    match self.save_job_as(&p) {
+                        Ok(()) => {
+                            self.status = format!("saved {}", p.display());
+                            done = true;
+                        }
+                        Err(e) => self.error = Some(format!("saving {}: {e}", p.display())),
+                    }
+                }
+            });
+        if !open || done {
+            self.show_save_as = false;
+        }
+    }
+
+    fn open_window(&mut self, ctx: &egui::Context) {
+        if !self.show_open {
+            return;
+        }
+        let mut open = true;
+        let mut go = None;
+        egui::Window::new("Open job")
+            .open(&mut open)
+            .show(ctx, |ui| {
+                ui.horizontal(|ui| {
+                    ui.label("File");
+                    ui.add(
+                        egui::TextEdit::singleline(&mut self.open_path)
+                            .desired_width(360.0)
+                            .id_salt("open path"),
+                    );
+                });
+                if ui.button("Open").clicked() {
+                    go = Some(PathBuf::from(self.open_path.trim()));
+                }
+            });
+        if let Some(p) = go {
+            self.open_job(&p);
+            open = self.error.is_some();
+        }
+        if !open {
+            self.show_open = false;
+        }
+    }
+
+    fn compare_window(&mut self, ctx: &egui::Context) {
+        if !self.show_compare {
+            return;
+        }
+        let mut open = true;
+        egui::Window::new("Method comparison")
+            .open(&mut open)
+            .default_width(620.0)
+            .show(ctx, |ui| {
+                if self.comparing {
+                    ui.horizontal(|ui| {
+                        ui.spinner();
+                        ui.label(&self.status);
+                    });
+                }
+                let Some(rows) = &self.comparison else {
+                    ui.label("Planning with every method…");
+                    return;
+                };
+                let truth = rows.iter().any(|r| r.trajectory.is_some());
+                egui::Grid::new("compare grid").striped(true).show(ui, |ui| {
+                    for h in ["method", "gate", "point-cloud RMSE", "path length", "cycle time", "saving"] {
+                        ui.strong(h);
+                    }
+                    if truth {
+                        for h in ["trajectory RMSE", "max", "coverage"] {
+                            ui.strong(h);
+                        }
+                    }
+                    ui.end_row();
+                    for r in rows {
+                        let rgb = METHOD_COLOURS
+                            .iter()
+                            .find(|c| c.0 == r.method)
+                            .map_or([200; 3], |c| c.1);
+                        ui.colored_label(
+                            egui::Color32::from_rgb(rgb[0], rgb[1], rgb[2]),
+                            crate::planner::evaluate::method_name(r.method),
+                        );
+                        if let Some(e) = &r.error {
+                            ui.label(format!("failed: {e}"));
+                            ui.end_row();
+                            continue;
+                        }
+                        ui.label(if r.gate_passed { "passed" } else { "refused" });
+                        ui.label(format!("{:.3} mm", r.pointcloud_rmse_mm));
+                        ui.label(format!("{:.1} mm", r.length_mm));
+                        ui.label(format!("{:.1} s", r.cycle_time_s));
+                        ui.label(format!("{:.1} %", r.saving_pct));
+                        if let Some((rmse, max, cov)) = r.trajectory {
+                            ui.label(format!("{rmse:.3} mm"));
+                            ui.label(format!("{max:.3} mm"));
+                            ui.label(format!("{:.1} %", cov * 100.0));
+                        }
+                        ui.end_row();
+                    }
+                });
+                if truth {
+                    ui.label(
+                        egui::RichText::new("trajectory: planned contact points (robot frame) against the true contour of this generated part (ground_truth.json)")
+                            .small(),
+                    );
+                }
+                ui.label(egui::RichText::new("Each method's path is a layer (\"Path by …\") in its colour.").small());
+            });
+        if !open {
+            self.show_compare = false;
+        }
+    }
+
+    fn align_window(&mut self, ctx: &egui::Context) {
+        let Some(mut a) = self.align.take() else {
+            return;
+        };
+        let files: Vec<String> = self
+            .inputs
+            .as_ref()
+            .map(|i| i.scan_files.iter().map(|f| f.path.clone()).collect())
+            .unwrap_or_default();
+        let mut open = true;
+        let mut apply = false;
+        egui::Window::new("Align views manually")
+            .open(&mut open)
+            .default_width(480.0)
+            .show(ctx, |ui| {
+                ui.label("Ctrl+click corresponding points: on the fixed view and on the moving one, in the same order (3 or more pairs). Apply moves the moving file's T_scan_from_view; stitching then starts from there.");
+                if files.len() < 2 {
+                    ui.colored_label(
+                        egui::Color32::from_rgb(240, 170, 60),
+                        "the job has one scan file: manual alignment needs two (one per view)",
+                    );
+                }
+                for (label, sel) in [("fixed", &mut a.fixed), ("moving", &mut a.moving)] {
+                    egui::ComboBox::from_label(label)
+                        .selected_text(files.get(*sel).cloned().unwrap_or_default())
+                        .show_ui(ui, |ui| {
+                            for (k, f) in files.iter().enumerate() {
+                                ui.selectable_value(sel, k, f);
+                            }
+                        });
+                }
+                ui.label(format!(
+                    "{} point(s) on the fixed view, {} on the moving one",
+                    a.fixed_points.len(),
+                    a.moving_points.len()
+                ));
+                match align_pairs(&a.moving_points, &a.fixed_points) {
+                    Ok((_, rms)) => {
+                        ui.label(format!("fit RMS {rms:.3} mm over {} pairs", a.fixed_points.len()));
+                    }
+                    Err(e) => {
+                        ui.colored_label(egui::Color32::from_rgb(240, 170, 60), e);
+                    }
+                }
+                if let Some(m) = &a.message {
+                    ui.colored_label(egui::Color32::from_rgb(240, 170, 60), m);
+                }
+                ui.horizontal(|ui| {
+                    if ui.button("Clear").clicked() {
+                        a.fixed_points.clear();
+                        a.moving_points.clear();
+                    }
+                    if ui
+                        .add_enabled(a.fixed != a.moving, egui::Button::new("Apply"))
+                        .clicked()
+                    {
+                        apply = true;
+                    }
+                });
+            });
+        if apply {
+            match self.apply_alignment(&a) {
+                Ok(()) => return,
+                Err(e) => a.message = Some(e),
+            }
+        }
+        if open {
+            self.align = Some(a);
+        }
+    }
+
+    /// Moves the moving scan file by the rigid fit of its picked points to
+    /// the fixed file's (robot frame), written into its `T_scan_from_view`.
+    pub fn apply_alignment(&mut self, a: &super::Alignment) -> Result<(), String> {
+        let (m, _) = align_pairs(&a.moving_points, &a.fixed_points)?;
+        let Some(job) = self.job.as_mut() else {
+            return Err("no job loaded".into());
+        };
+        let before = job.clone();
+        let s = job
+            .scans
+            .get_mut(a.moving)
+            .ok_or_else(|| format!("no scan file {}", a.moving + 1))?;
+        let r_rs = iso_from_rows(&before.t_robot_from_scan).map_err(|e| e.to_string())?;
+        let t_sv = iso_from_rows(&s.t_scan_from_view).map_err(|e| e.to_string())?;
+        // robot = R_rs · T_sv · x; moved: M · R_rs · T_sv · x = R_rs · T_sv' · x.
+        s.t_scan_from_view = iso_to_rows(&(r_rs.inverse() * m * r_rs * t_sv));
+        self.last_undo_push = None;
+        self.edited(before);
+        Ok(())
+    }
+}
+
+/// The rigid transform taking `moving` onto `fixed` (pairs in order) and
+/// its RMS residual, mm: at least 3 pairs, not collinear.
+pub fn align_pairs(
+    moving: &[Point3],
+    fixed: &[Point3],
+) -> Result<(crate::planner::math::Iso3, f64), String> {
+    let n = moving.len().min(fixed.len());
+    if n < 3 {
+        return Err(format!("need 3 or more pairs, have {n}"));
+    }
+    if moving.len() != fixed.len() {
+        return Err(format!(
+            "{} point(s) on the fixed view but {} on the moving one: pick them in pairs",
+            fixed.len(),
+            moving.len()
+        ));
+    }
+    let spread = |p: &[Point3]| {
+        let c = p
+            .iter()
+            .fold(nalgebra::Vector3::zeros(), |s, q| s + q.coords)
+            / p.len() as f64;
+        let mut cov = nalgebra::Matrix3::zeros();
+        for q in p {
+            let d = q.coords - c;
+            cov += d * d.transpose();
+        }
+        let mut e: Vec<f64> = cov.symmetric_eigenvalues().iter().copied().collect();
+        e.sort_by(|a, b| b.total_cmp(a));
+        e
+    };
+    for (p, what) in [(moving, "moving"), (fixed, "fixed")] {
+        let e = spread(p);
+        if e[1] <= 1e-6 * e[0].max(1e-12) {
+            return Err(format!(
+                "the points on the {what} view are (nearly) collinear: pick them spread out"
+            ));
+        }
+    }
+    let t = kabsch(moving, fixed, None).map_err(|e| e.to_string())?;
+    let rms = (moving
+        .iter()
+        .zip(fixed)
+        .map(|(m, f)| (t * m - f).norm_squared())
+        .sum::<f64>()
+        / n as f64)
+        .sqrt();
+    Ok((t, rms))
+}

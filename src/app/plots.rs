@@ -1,0 +1,176 @@
+//! Plots under the 3D view (egui_plot): burr height and feed rate along the
+//! path (Zhou 2025 Fig. 7f), the variant ranking, the registration's
+//! convergence, and the trajectory error against ground truth where the job
+//! has it. Clicking the path plots marks that place in 3D.
+
+use super::DeburrApp;
+use eframe::egui;
+use egui_plot::{Bar, BarChart, Legend, Line, Plot, PlotPoints, VLine};
+
+/// Which plot the bottom panel shows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum PlotTab {
+    #[default]
+    Path,
+    Variants,
+    Convergence,
+    Error,
+}
+
+impl DeburrApp {
+    pub(super) fn plots(&mut self, ui: &mut egui::Ui) {
+        let tab_id = egui::Id::unique("plot tab");
+        let mut tab: PlotTab = ui.data(|d| d.get_temp(tab_id)).unwrap_or_default();
+        ui.horizontal(|ui| {
+            ui.selectable_value(
+                &mut tab,
+                PlotTab::Path,
+                "Burr height and feed along the path",
+            );
+            if self.variants.is_some() {
+                ui.selectable_value(&mut tab, PlotTab::Variants, "Variant ranking");
+            }
+            ui.selectable_value(&mut tab, PlotTab::Convergence, "Registration convergence");
+            if self.trajectory_errors.is_some() {
+                ui.selectable_value(&mut tab, PlotTab::Error, "Trajectory error");
+            }
+        });
+        ui.data_mut(|d| d.insert_temp(tab_id, tab));
+        match tab {
+            PlotTab::Path => self.path_plots(ui),
+            PlotTab::Variants => self.variant_plot(ui),
+            PlotTab::Convergence => self.convergence_plot(ui),
+            PlotTab::Error => self.error_plot(ui),
+        }
+    }
+
+    fn path_plots(&mut self, ui: &mut egui::Ui) {
+        let Some(e) = self.export.clone() else {
+            return;
+        };
+        let path = &e.feed.heights.path;
+        let s = &path.s_mm;
+        let series =
+            |v: &[f64]| -> PlotPoints<'static> { s.iter().zip(v).map(|(x, y)| [*x, *y]).collect() };
+        let link = egui::Id::unique("path plots");
+        let h = ((ui.available_height() - 10.0) / 2.0).max(60.0);
+        let marker = self.highlight.and_then(|i| s.get(i).copied());
+        let mut clicked = None;
+        for (k, (name, unit, values)) in [
+            ("burr height", "mm", &e.feed.heights.height_mm),
+            ("feed rate", "mm/s", &e.feed.feed_mm_s),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let r = Plot::new(("path plot", k))
+                .height(h)
+                .link_axis(link, [true, false])
+                .link_cursor(link, [true, false])
+                .x_axis_label(if k == 1 {
+                    "arc length along the path, mm"
+                } else {
+                    ""
+                })
+                .y_axis_label(format!("{name}, {unit}"))
+                .allow_scroll(false)
+                .show(ui, |p| {
+                    p.line(Line::new(name, series(values)));
+                    if let Some(x) = marker {
+                        p.vline(VLine::new("selected", x));
+                    }
+                });
+            if r.response.clicked() {
+                if let Some(pos) = r.response.interact_pointer_pos() {
+                    clicked = Some(r.transform.value_from_position(pos).x);
+                }
+            }
+        }
+        if let Some(x) = clicked {
+            let i = s
+                .iter()
+                .enumerate()
+                .min_by(|a, b| (a.1 - x).abs().total_cmp(&(b.1 - x).abs()))
+                .map(|(i, _)| i);
+            self.set_highlight(i);
+        }
+    }
+
+    fn variant_plot(&mut self, ui: &mut egui::Ui) {
+        let Some(v) = self.variants.clone() else {
+            return;
+        };
+        let bars: Vec<Bar> = v
+            .ranking
+            .iter()
+            .enumerate()
+            .map(|(k, s)| Bar::new((k + 1) as f64, s.score_mm).name(s.variant.label()))
+            .collect();
+        let r = Plot::new("variants plot")
+            .x_axis_label("rank (1 = chosen)")
+            .y_axis_label("score, mm")
+            .allow_scroll(false)
+            .show(ui, |p| p.bar_chart(BarChart::new("score", bars).width(0.7)));
+        if r.response.clicked() {
+            if let Some(pos) = r.response.interact_pointer_pos() {
+                let x = r.transform.value_from_position(pos).x.round();
+                if x >= 1.0 && (x as usize) <= v.ranking.len() {
+                    self.select_variant(x as usize - 1);
+                }
+            }
+        }
+    }
+
+    fn convergence_plot(&self, ui: &mut egui::Ui) {
+        let h = &self.rigid_history;
+        if h.is_empty() {
+            ui.label("No registration history yet.");
+            return;
+        }
+        Plot::new("convergence plot")
+            .legend(Legend::default())
+            .x_axis_label("iteration of the final local fit")
+            .y_axis_label("inlier RMSE, mm / fitness")
+            .allow_scroll(false)
+            .show(ui, |p| {
+                let rmse: PlotPoints = h
+                    .iter()
+                    .enumerate()
+                    .map(|(i, x)| [i as f64 + 1.0, x.1])
+                    .collect();
+                let fit: PlotPoints = h
+                    .iter()
+                    .enumerate()
+                    .map(|(i, x)| [i as f64 + 1.0, x.0])
+                    .collect();
+                p.line(Line::new("inlier RMSE (mm)", rmse));
+                p.line(Line::new("fitness (share of inliers)", fit));
+            });
+    }
+
+    fn error_plot(&self, ui: &mut egui::Ui) {
+        let Some(err) = &self.trajectory_errors else {
+            return;
+        };
+        let max = err.iter().copied().fold(0.0, f64::max).max(1e-3);
+        let bins = 30;
+        let w = max / bins as f64;
+        let mut counts = vec![0usize; bins];
+        for e in err {
+            counts[((e / w) as usize).min(bins - 1)] += 1;
+        }
+        let rmse = (err.iter().map(|e| e * e).sum::<f64>() / err.len().max(1) as f64).sqrt();
+        let bars: Vec<Bar> = counts
+            .iter()
+            .enumerate()
+            .map(|(k, &c)| Bar::new((k as f64 + 0.5) * w, c as f64).width(w * 0.9))
+            .collect();
+        Plot::new("error plot")
+            .x_axis_label(format!(
+                "distance of the planned contact point to the true contour, mm (RMSE {rmse:.3} mm)"
+            ))
+            .y_axis_label("targets")
+            .allow_scroll(false)
+            .show(ui, |p| p.bar_chart(BarChart::new("trajectory error", bars)));
+    }
+}

@@ -1,0 +1,382 @@
+//! The background job: one thread owns the [`Pipeline`] (its cache), takes
+//! the newest job the app sends, runs it stage by stage and reports each
+//! stage's status and, for every stage whose result changed, the layers and
+//! summaries the app shows. A newer request cancels the running one (its
+//! [`Progress`] flag); stages already cached are not recomputed, so an edit
+//! of a late stage's parameter re-runs only that stage and the ones after.
+
+use super::scene;
+use crate::planner::job::{Job, Method};
+use crate::planner::math::{Iso3, Point3, Vec3};
+use crate::planner::pipeline::{
+    DeformOutput, ExportOutput, Inputs, Pipeline, Progress, SegmentOutput, Stage, StageStatus,
+};
+use crate::render::layers::Layer;
+use eframe::egui;
+use std::sync::mpsc::{channel, Receiver, Sender};
+use std::sync::Arc;
+
+/// A job to run, tagged so the app can tell which edit a report answers.
+pub struct Request {
+    pub job: Job,
+    pub progress: Progress,
+    pub generation: u64,
+    /// After the run, plan with every method for the comparison.
+    pub compare: bool,
+}
+
+/// One method's plan in the comparison table.
+#[derive(Debug, Clone)]
+pub struct MethodRow {
+    pub method: Method,
+    pub gate_passed: bool,
+    pub pointcloud_rmse_mm: f64,
+    pub length_mm: f64,
+    pub cycle_time_s: f64,
+    pub saving_pct: f64,
+    /// Against ground truth, when the job has it: RMSE, max (mm), coverage.
+    pub trajectory: Option<(f64, f64, f64)>,
+    pub error: Option<String>,
+}
+
+/// What the background job reports.
+pub enum Msg {
+    /// Stage name, fraction 0..1, message.
+    Progress(String, f64, String),
+    /// A run started on this stage.
+    Running(u64, Stage),
+    /// Every stage's status after a run reached (or stopped at) a stage.
+    Status(u64, Vec<(Stage, StageStatus)>),
+    /// The run of this generation is over (whatever its outcome).
+    Done(u64),
+    Inputs(Arc<Inputs>),
+    /// The prepared scan's points and normals (robot frame), voxel size.
+    Prep(Vec<Point3>, Vec<Vec3>, f64),
+    Rigid {
+        t_robot_from_part: Iso3,
+        fitness: f64,
+        rmse_mm: f64,
+        deviation: Vec<f32>,
+        /// Per iteration of the final local fit: (fitness, inlier RMSE mm).
+        history: Vec<(f64, f64)>,
+    },
+    /// The segmentation, and per scan point B (NaN outside the band) and
+    /// the label.
+    Segment {
+        seg: Arc<SegmentOutput>,
+        b: Vec<f32>,
+        label: Vec<u32>,
+    },
+    /// The deformed CADs' layers (NICP, TC-NICP) and a summary line each.
+    Deform(Arc<DeformOutput>, Vec<Layer>, Vec<String>),
+    /// The tolerance variants' ranking (variant and hybrid methods), or
+    /// none (another method).
+    Variants(Option<Arc<crate::planner::variants::VariantOutput>>),
+    /// The scan's distance to the variant of this rank (1-based), and
+    /// whether to show it (the operator picked that variant).
+    VariantDeviation(usize, Vec<f32>, bool),
+    /// The plan: path, feed and burr-grid layers and its summary lines.
+    Path(Arc<ExportOutput>, Vec<Layer>, Vec<String>),
+    /// Every method's plan and its contact path layer.
+    Compare(Vec<MethodRow>, Vec<Layer>),
+}
+
+/// Starts the worker thread; returns where to send requests.
+pub fn spawn(tx: Sender<Msg>, ctx: egui::Context) -> Sender<Request> {
+    let (req_tx, req_rx) = channel::<Request>();
+    std::thread::Builder::new()
+        .name("deburr pipeline".into())
+        .spawn(move || worker(req_rx, tx, ctx))
+        .expect("spawning the pipeline thread");
+    req_tx
+}
+
+/// A progress sink that forwards to the app (and repaints it), with its
+/// own cancel flag.
+pub fn progress_for(tx: &Sender<Msg>, ctx: &egui::Context) -> Progress {
+    let (tx, ctx) = (tx.clone(), ctx.clone());
+    Progress::with_sink(move |stage, f, msg| {
+        let _ = tx.send(Msg::Progress(stage.to_string(), f, msg.to_string()));
+        ctx.request_repaint();
+    })
+}
+
+fn worker(rx: Receiver<Request>, tx: Sender<Msg>, ctx: egui::Context) {
+    let mut pipe = Pipeline::default();
+    // The cache key of each stage's result the app last received.
+    let mut sent: [Option<u64>; 9] = [None; 9];
+    while let Ok(mut req) = rx.recv() {
+        // Only the newest request matters.
+        while let Ok(r) = rx.try_recv() {
+            req = r;
+        }
+        let send = |m: Msg| {
+            let _ = tx.send(m);
+            ctx.request_repaint();
+        };
+        let done = run(&mut pipe, &req, &mut sent, &send);
+        if done && req.compare && !req.progress.is_cancelled() {
+            compare(&pipe, &req, &send);
+        }
+        send(Msg::Done(req.generation));
+    }
+}
+
+fn key_of(pipe: &Pipeline, s: Stage) -> Option<u64> {
+    match s {
+        Stage::Inputs => pipe.inputs.as_ref().map(|x| x.0),
+        Stage::Prep => pipe.prep.as_ref().map(|x| x.0),
+        Stage::Rigid => pipe.rigid.as_ref().map(|x| x.0),
+        Stage::Segment => pipe.segment.as_ref().map(|x| x.0),
+        Stage::Deform => pipe.deform.as_ref().map(|x| x.0),
+        Stage::Path => pipe.path.as_ref().map(|x| x.0),
+        Stage::Heights => pipe.heights.as_ref().map(|x| x.0),
+        Stage::Feed => pipe.feed.as_ref().map(|x| x.0),
+        Stage::Export => pipe.export.as_ref().map(|x| x.0),
+    }
+}
+
+/// Runs `req` stage by stage, reporting as it goes; true when every stage
+/// is up to date.
+fn run(
+    pipe: &mut Pipeline,
+    req: &Request,
+    sent: &mut [Option<u64>; 9],
+    send: &dyn Fn(Msg),
+) -> bool {
+    let (job, progress, g) = (&req.job, &req.progress, req.generation);
+    for (k, &stage) in Stage::ALL.iter().enumerate() {
+        if progress.is_cancelled() {
+            return false;
+        }
+        send(Msg::Running(g, stage));
+        let st = pipe.run(job, stage, progress);
+        let ok = st.last().is_some_and(|(s, r)| {
+            *s == stage && matches!(r, StageStatus::Ran { .. } | StageStatus::Cached)
+        });
+        send(Msg::Status(g, st));
+        if !ok {
+            return false;
+        }
+        let key = key_of(pipe, stage);
+        if key == sent[k] {
+            continue;
+        }
+        sent[k] = key;
+        // Later stages' results are new too once this one changed.
+        sent.iter_mut().skip(k + 1).for_each(|s| *s = None);
+        report(pipe, job, stage, send);
+    }
+    true
+}
+
+/// Colours of the methods' paths in the comparison.
+pub const METHOD_COLOURS: [(Method, [u8; 3]); 5] = [
+    (Method::Rigid, [230, 80, 80]),
+    (Method::Nicp, [240, 170, 50]),
+    (Method::Tcnicp, [80, 200, 120]),
+    (Method::Variants, [90, 150, 240]),
+    (Method::Hybrid, [200, 110, 230]),
+];
+
+/// Plans with every method from one deform run (as `hybrid`, which makes
+/// all five) on the cached segmentation, without touching the pipeline's
+/// cache of the job's own method.
+fn compare(pipe: &Pipeline, req: &Request, send: &dyn Fn(Msg)) {
+    let (job, progress) = (&req.job, &req.progress);
+    let Some((_, seg)) = &pipe.segment else {
+        return;
+    };
+    let p = &job.params;
+    progress.report("compare", 0.0, "deforming with every method");
+    let d = match &pipe.deform {
+        Some((_, d)) if job.method == Method::Hybrid => d.clone(),
+        _ => match crate::planner::pipeline::run_deform(
+            seg,
+            &(
+                p.deform.clone(),
+                p.variants.clone(),
+                Method::Hybrid,
+                job.seed,
+            ),
+            progress,
+        ) {
+            Ok(d) => Arc::new(d),
+            Err(e) => {
+                send(Msg::Compare(
+                    vec![MethodRow {
+                        method: Method::Hybrid,
+                        gate_passed: false,
+                        pointcloud_rmse_mm: f64::NAN,
+                        length_mm: 0.0,
+                        cycle_time_s: 0.0,
+                        saving_pct: 0.0,
+                        trajectory: None,
+                        error: Some(e.to_string()),
+                    }],
+                    Vec::new(),
+                ));
+                return;
+            }
+        },
+    };
+    let truth = job
+        .cad
+        .path
+        .parent()
+        .map(|d| d.join("ground_truth.json"))
+        .and_then(|f| std::fs::read(f).ok())
+        .and_then(|b| serde_json::from_slice::<crate::planner::synth::GroundTruth>(&b).ok());
+    let mut rows = Vec::new();
+    let mut layers = Vec::new();
+    for (k, (m, rgb)) in METHOD_COLOURS.iter().enumerate() {
+        if progress.is_cancelled() {
+            return;
+        }
+        progress.report(
+            "compare",
+            0.2 + 0.8 * k as f64 / 5.0,
+            &format!("planning {m:?}"),
+        );
+        let Some(mr) = d.get(*m) else { continue };
+        match crate::planner::pipeline::plan_method(&d, *m, p, progress) {
+            Ok(e) => {
+                let path = &e.feed.heights.path;
+                let s = &e.feed.summary;
+                rows.push(MethodRow {
+                    method: *m,
+                    gate_passed: e.gate.passed,
+                    pointcloud_rmse_mm: mr.fit.pointcloud_rmse_mm,
+                    length_mm: path.length_mm,
+                    cycle_time_s: s.cycle_time_s,
+                    saving_pct: s.saving_pct,
+                    trajectory: truth.as_ref().map(|t| {
+                        let te = crate::planner::eval::trajectory_error(path, t);
+                        (te.rmse_mm, te.max_mm, te.coverage)
+                    }),
+                    error: None,
+                });
+                let pts: Vec<Point3> = (0..path.contact.len())
+                    .map(|i| path.contact_robot(i))
+                    .collect();
+                layers.push(scene::compare_layer(*m, &pts, path.closed, *rgb));
+            }
+            Err(e) => rows.push(MethodRow {
+                method: *m,
+                gate_passed: false,
+                pointcloud_rmse_mm: mr.fit.pointcloud_rmse_mm,
+                length_mm: 0.0,
+                cycle_time_s: 0.0,
+                saving_pct: 0.0,
+                trajectory: None,
+                error: Some(e.to_string()),
+            }),
+        }
+    }
+    progress.report("compare", 1.0, "done");
+    send(Msg::Compare(rows, layers));
+}
+
+/// Sends what the app shows of one stage's (new) result.
+fn report(pipe: &Pipeline, job: &Job, stage: Stage, send: &dyn Fn(Msg)) {
+    let Some((_, inputs)) = pipe.inputs.clone() else {
+        return;
+    };
+    match stage {
+        Stage::Inputs => send(Msg::Inputs(inputs)),
+        Stage::Prep => {
+            if let Some((_, prep)) = &pipe.prep {
+                send(Msg::Prep(
+                    prep.scan.cloud.points.clone(),
+                    prep.scan.frames.normals.clone(),
+                    job.params.prep.voxel_mm,
+                ));
+            }
+        }
+        Stage::Rigid => {
+            if let Some((_, rigid)) = &pipe.rigid {
+                send(Msg::Progress("view".into(), 1.0, "deviation map".into()));
+                let dev = scene::deviation_to_cad(&inputs, &rigid.t_robot_from_part, 10.0);
+                let r = rigid.result();
+                let (fitness, rmse_mm) = r.map_or((0.0, 0.0), |r| (r.fitness, r.inlier_rmse_mm));
+                let history = r.map_or_else(Vec::new, |r| {
+                    r.history
+                        .iter()
+                        .map(|h| (h.fitness, h.inlier_rmse_mm))
+                        .collect()
+                });
+                send(Msg::Rigid {
+                    t_robot_from_part: rigid.t_robot_from_part,
+                    fitness,
+                    rmse_mm,
+                    deviation: dev,
+                    history,
+                });
+            }
+        }
+        Stage::Segment => {
+            if let Some((_, seg)) = &pipe.segment {
+                let (b, label) = scene::burr_values(seg);
+                send(Msg::Segment {
+                    seg: seg.clone(),
+                    b,
+                    label,
+                });
+            }
+        }
+        Stage::Deform => {
+            if let Some((_, d)) = &pipe.deform {
+                let (layers, lines) = deform_layers(d, &inputs, job);
+                send(Msg::Deform(d.clone(), layers, lines));
+                send(Msg::Variants(
+                    d.variants.as_ref().map(|v| Arc::new(v.clone())),
+                ));
+            }
+        }
+        Stage::Path | Stage::Heights | Stage::Feed => {}
+        Stage::Export => {
+            if let Some((_, e)) = &pipe.export {
+                send(Msg::Path(
+                    e.clone(),
+                    scene::path_layers(e),
+                    crate::planner::export::summary_lines(e),
+                ));
+            }
+        }
+    }
+}
+
+/// The NICP and TC-NICP layers and a summary line each.
+fn deform_layers(d: &DeformOutput, inputs: &Inputs, job: &Job) -> (Vec<Layer>, Vec<String>) {
+    let ps = &d.segment.part;
+    let t = ps.t_part_from_robot.inverse();
+    let mut layers = Vec::new();
+    let mut lines = Vec::new();
+    for (m, key, label) in [
+        (Method::Nicp, "deform.nicp", "NICP"),
+        (Method::Tcnicp, "deform.tcnicp", "TC-NICP"),
+    ] {
+        if let Some(r) = d.get(m) {
+            let mut ls = scene::deformed_layers(
+                key,
+                label,
+                r,
+                &inputs.cad,
+                &ps.template.nodes,
+                job.params.deform.template_spacing_mm,
+                &t,
+            );
+            if m == Method::Nicp {
+                ls.iter_mut().for_each(|l| l.visible = false);
+            }
+            layers.extend(ls);
+            let rep = &r.deformation.report;
+            lines.push(format!(
+                "{label}: point-cloud RMSE {:.3} mm, |v| max {:.2} mm, {} of {} nodes at their bound",
+                r.fit.pointcloud_rmse_mm, rep.max_displacement_mm, rep.projected_nodes, rep.nodes
+            ));
+        }
+    }
+    lines.extend(d.warnings.iter().cloned());
+    (layers, lines)
+}
