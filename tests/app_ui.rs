@@ -34,13 +34,23 @@ fn app_toggles_layers_and_picks_a_scan_point() {
     synth::write_case(&case, dir.path(), "ui").unwrap();
     let job = dir.path().join("ui.deburr.toml");
     let mut h = Harness::builder()
-        .with_size([1100.0, 720.0])
+        .with_size([1300.0, 1000.0])
         .wgpu()
-        .build_eframe(|cc| DeburrApp::new(cc, job.clone()));
+        .build_eframe(|cc| DeburrApp::with_config(cc, job.clone(), None));
+    // No plot panel: it would take space from the view when the plan
+    // arrives, moving the projection under the simulated drag.
+    h.state_mut().settings.show_plots = false;
     // Wait for the inputs (the scan layer) to arrive from the background job.
     let t0 = std::time::Instant::now();
     while !h.state().layers.iter().any(|l| l.key == "scan") {
         assert!(t0.elapsed().as_secs() < 300, "the job did not load");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+        h.step();
+    }
+    // Let the first run finish: its results change the panels' layout.
+    let t0 = std::time::Instant::now();
+    while h.state().running || h.state().export.is_none() {
+        assert!(t0.elapsed().as_secs() < 600, "the first run did not finish");
         std::thread::sleep(std::time::Duration::from_millis(50));
         h.step();
     }
@@ -117,9 +127,26 @@ fn app_toggles_layers_and_picks_a_scan_point() {
     let picks = app.layers.iter().find(|l| l.key == "picks").unwrap();
     assert_eq!(picks.geometry.len(), n_picks + 1);
 
-    // Drag its marker onto another visible scan point: the highest one 25 mm
-    // or more toward -X.
-    let other = case
+    // The pick re-runs the job; let it settle (the panels' scroll bars
+    // come and go with their contents), then take the view's geometry anew.
+    let t0 = std::time::Instant::now();
+    while h.state().running {
+        assert!(t0.elapsed().as_secs() < 600, "the re-run did not finish");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+        h.step();
+    }
+    h.run_steps(3);
+    let (cam, rect, size) = {
+        let v = &h.state().viewport;
+        (v.camera, v.rect, v.size)
+    };
+    let (s, _) = cam
+        .project(Vec3::new(top.x as f32, top.y as f32, top.z as f32), size)
+        .expect("the top point is in view");
+    let pos = rect.min + egui::vec2(s.x, s.y);
+    // Drag its marker onto another visible scan point: the one the cursor
+    // picks at the projection of the highest point 25 mm or more toward -X.
+    let aim = case
         .scan
         .points
         .iter()
@@ -128,12 +155,16 @@ fn app_toggles_layers_and_picks_a_scan_point() {
         .copied()
         .unwrap();
     let (s2, _) = cam
-        .project(
-            Vec3::new(other.x as f32, other.y as f32, other.z as f32),
-            size,
-        )
+        .project(Vec3::new(aim.x as f32, aim.y as f32, aim.z as f32), size)
         .unwrap();
     let to = rect.min + egui::vec2(s2.x, s2.y);
+    let other = {
+        let a = h.state();
+        let (_, _, w) = deburr::app::viewport::pick_scan(&a.layers, &cam, size, s2, 8.0)
+            .expect("a scan point there");
+        deburr::planner::math::Point3::new(w.x as f64, w.y as f64, w.z as f64)
+    };
+    assert!((other - top).norm() > 20.0);
     h.drag_at(pos);
     h.step();
     h.hover_at(pos + egui::vec2(3.0, 0.0));
@@ -154,7 +185,9 @@ fn app_toggles_layers_and_picks_a_scan_point() {
         "dragging a marker does not orbit"
     );
 
-    // Delete it from the panel.
+    // Delete it from the panel (scrolled into view first).
+    h.get_all_by_label("delete").last().unwrap().scroll_to_me();
+    h.run_steps(3);
     h.get_all_by_label("delete").last().unwrap().click();
     h.run_steps(2);
     assert_eq!(h.state().picks.len(), n_picks);
@@ -191,8 +224,18 @@ fn app_toggles_layers_and_picks_a_scan_point() {
         );
         assert!(scan.modes.iter().any(|m| m.name == "burr criterion B"));
     }
+    // (After the re-run the pick's deletion started.)
+    let t0 = std::time::Instant::now();
+    while h.state().running {
+        assert!(t0.elapsed().as_secs() < 600, "the re-run did not finish");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+        h.step();
+    }
+    h.run_steps(3);
     assert_eq!(visible(&h, "deform.tcnicp.mesh"), Some(true));
     assert_eq!(visible(&h, "deform.nicp.mesh"), Some(false));
+    h.get_by_label("NICP").scroll_to_me();
+    h.run_steps(3);
     h.get_by_label("NICP").click();
     h.run_steps(2);
     assert_eq!(visible(&h, "deform.nicp.mesh"), Some(true));
@@ -224,6 +267,8 @@ fn app_toggles_layers_and_picks_a_scan_point() {
             v.ranking[1].score_mm
         )
     };
+    h.get_by_label(&second).scroll_to_me();
+    h.run_steps(3);
     h.get_by_label(&second).click();
     h.run_steps(2);
     assert_eq!(h.state().selected_variant, Some(1));

@@ -2,7 +2,7 @@
 //! only the stages after it), determinism, cancel.
 
 use deburr::planner::job::Job;
-use deburr::planner::pipeline::{Pipeline, Progress, Stage, StageStatus};
+use deburr::planner::pipeline::{first_changed_stage, Pipeline, Progress, Stage, StageStatus};
 use deburr::planner::synth::{self, PartKind, SynthParams};
 use std::path::{Path, PathBuf};
 
@@ -127,8 +127,34 @@ fn cache_reruns_only_what_changed() {
     let d = pl.deform.as_ref().unwrap().1.clone();
     assert!(d.variants.is_some());
     assert_eq!(d.chosen().unwrap().fit.method, "hybrid");
-    // Changing what the inputs stage reads re-runs it.
+    // A pick re-runs the segmentation and what follows, not the loading,
+    // stitching or registration (the app's picks are part of the job).
+    let before = job.clone();
     job.burr_plane_points[0][2] += 0.5;
+    assert_eq!(first_changed_stage(&before, &job), Some(Stage::Segment));
+    let r7 = pl.run(&job, Stage::Export, &Progress::none());
+    assert_eq!(r7[0], (Stage::Inputs, StageStatus::Cached));
+    assert_eq!(r7[2], (Stage::Rigid, StageStatus::Cached));
+    assert!(
+        matches!(r7[3], (Stage::Segment, StageStatus::Ran { .. })),
+        "{r7:?}"
+    );
+    let i = pl.inputs.as_ref().unwrap().1.clone();
+    assert_eq!(i.picks, job.picks());
+    assert_eq!(i.burr_plane, job.burr_plane().unwrap().0);
+    // Which stage an edit invalidates, as the app marks them stale.
+    let mut e = job.clone();
+    assert_eq!(first_changed_stage(&job, &e), None);
+    e.params.feed.safety_factor = 0.5;
+    assert_eq!(first_changed_stage(&job, &e), Some(Stage::Feed));
+    e.params.deform.alpha = 2.0;
+    assert_eq!(first_changed_stage(&job, &e), Some(Stage::Segment));
+    e.params.prep.voxel_mm = 2.0;
+    assert_eq!(first_changed_stage(&job, &e), Some(Stage::Prep));
+    e.seed += 1;
+    assert_eq!(first_changed_stage(&job, &e), Some(Stage::Inputs));
+    // Changing what the inputs stage reads re-runs it.
+    job.t_robot_from_scan[0][3] += 0.5;
     assert!(matches!(
         pl.run(&job, Stage::Inputs, &Progress::none())[0].1,
         StageStatus::Ran { .. }
@@ -266,4 +292,36 @@ fn planner_never_imports_gui_crates() {
         }
     }
     assert!(n > 10);
+}
+
+#[test]
+fn job_saved_elsewhere_loads_the_same_inputs() {
+    let dir = tempfile::tempdir().unwrap();
+    let job_path = make_case(dir.path());
+    let mut job = Job::load(&job_path).unwrap();
+    job.params.segment.b_thr = 1.25;
+    job.burr_plane_points.pop();
+    for target in [
+        dir.path().join("a").join("b").join("moved.deburr.toml"),
+        dir.path().join("same.deburr.toml"),
+    ] {
+        std::fs::create_dir_all(target.parent().unwrap()).unwrap();
+        job.save_as(&target).unwrap();
+        let text = std::fs::read_to_string(&target).unwrap();
+        assert!(
+            !text.contains(dir.path().to_str().unwrap()),
+            "paths are relative:\n{text}"
+        );
+        let back = Job::load(&target).unwrap();
+        assert_eq!(back.params, job.params);
+        assert_eq!(back.burr_plane_points, job.burr_plane_points);
+        assert_eq!(
+            back.cad.path.canonicalize().unwrap(),
+            job.cad.path.canonicalize().unwrap()
+        );
+        assert_eq!(
+            back.scans[0].path.canonicalize().unwrap(),
+            job.scans[0].path.canonicalize().unwrap()
+        );
+    }
 }

@@ -4,7 +4,7 @@
 
 use super::worker::METHOD_COLOURS;
 use super::DeburrApp;
-use crate::planner::math::{iso_from_rows, iso_to_rows, kabsch, Point3};
+use crate::planner::math::{iso_from_rows, iso_to_rows, rigid_from_pairs as align_pairs};
 use eframe::egui;
 use std::path::{Path, PathBuf};
 
@@ -120,12 +120,13 @@ impl DeburrApp {
                 }
                 ui.separator();
                 ui.horizontal(|ui| {
-                    ui.label("Folder");
+                    let l = ui.label("Folder");
                     ui.add(
                         egui::TextEdit::singleline(&mut self.settings.export_dir)
                             .desired_width(360.0)
                             .id_salt("export dir"),
                     )
+                    .labelled_by(l.id)
                     .on_hover_text("program.mod (and program_N.mod), trajectory.csv and report.json are written here");
                     if ui.button("Browse…").clicked() {
                         if let Some(d) = pick_folder("Export folder") {
@@ -202,12 +203,13 @@ impl DeburrApp {
             .open(&mut open)
             .show(ctx, |ui| {
                 ui.horizontal(|ui| {
-                    ui.label("File");
+                    let l = ui.label("Job file");
                     ui.add(
                         egui::TextEdit::singleline(&mut self.save_as_path)
                             .desired_width(360.0)
                             .id_salt("save as path"),
-                    );
+                    )
+                    .labelled_by(l.id);
                     if ui.button("Browse…").clicked() {
                         if let Some(p) = pick_file("Save job as", &["toml"], true) {
                             self.save_as_path = p.display().to_string();
@@ -240,12 +242,13 @@ impl DeburrApp {
             .open(&mut open)
             .show(ctx, |ui| {
                 ui.horizontal(|ui| {
-                    ui.label("File");
+                    let l = ui.label("Job file to open");
                     ui.add(
                         egui::TextEdit::singleline(&mut self.open_path)
                             .desired_width(360.0)
                             .id_salt("open path"),
-                    );
+                    )
+                    .labelled_by(l.id);
                 });
                 if ui.button("Open").clicked() {
                     go = Some(PathBuf::from(self.open_path.trim()));
@@ -421,54 +424,4 @@ impl DeburrApp {
         self.edited(before);
         Ok(())
     }
-}
-
-/// The rigid transform taking `moving` onto `fixed` (pairs in order) and
-/// its RMS residual, mm: at least 3 pairs, not collinear.
-pub fn align_pairs(
-    moving: &[Point3],
-    fixed: &[Point3],
-) -> Result<(crate::planner::math::Iso3, f64), String> {
-    let n = moving.len().min(fixed.len());
-    if n < 3 {
-        return Err(format!("need 3 or more pairs, have {n}"));
-    }
-    if moving.len() != fixed.len() {
-        return Err(format!(
-            "{} point(s) on the fixed view but {} on the moving one: pick them in pairs",
-            fixed.len(),
-            moving.len()
-        ));
-    }
-    let spread = |p: &[Point3]| {
-        let c = p
-            .iter()
-            .fold(nalgebra::Vector3::zeros(), |s, q| s + q.coords)
-            / p.len() as f64;
-        let mut cov = nalgebra::Matrix3::zeros();
-        for q in p {
-            let d = q.coords - c;
-            cov += d * d.transpose();
-        }
-        let mut e: Vec<f64> = cov.symmetric_eigenvalues().iter().copied().collect();
-        e.sort_by(|a, b| b.total_cmp(a));
-        e
-    };
-    for (p, what) in [(moving, "moving"), (fixed, "fixed")] {
-        let e = spread(p);
-        if e[1] <= 1e-6 * e[0].max(1e-12) {
-            return Err(format!(
-                "the points on the {what} view are (nearly) collinear: pick them spread out"
-            ));
-        }
-    }
-    let t = kabsch(moving, fixed, None).map_err(|e| e.to_string())?;
-    let rms = (moving
-        .iter()
-        .zip(fixed)
-        .map(|(m, f)| (t * m - f).norm_squared())
-        .sum::<f64>()
-        / n as f64)
-        .sqrt();
-    Ok((t, rms))
 }

@@ -100,6 +100,7 @@ pub struct DeburrApp {
     generation: u64,
     progress: Option<Progress>,
     pub running: bool,
+    running_stage: Option<Stage>,
     pub status: String,
     pub stages: Vec<(Stage, StageState)>,
     pub inputs: Option<Arc<Inputs>>,
@@ -191,6 +192,7 @@ impl DeburrApp {
             generation: 0,
             progress: None,
             running: false,
+            running_stage: None,
             status: "loading".into(),
             stages: Stage::ALL
                 .iter()
@@ -486,12 +488,15 @@ impl DeburrApp {
         match m {
             Msg::Progress(stage, f, msg) => {
                 self.status = format!("{stage}: {msg} ({:.0} %)", f * 100.0);
-                if let Some(st) = Stage::ALL.iter().find(|s| s.name() == stage) {
-                    self.set_stage(*st, StageState::Running(f, msg));
+                // Progress belongs to the stage the run is in (the
+                // segmentation reports its TC-NICP rounds as "deform").
+                if let Some(st) = self.running_stage {
+                    self.set_stage(st, StageState::Running(f, format!("{stage}: {msg}")));
                 }
             }
             Msg::Running(g, stage) => {
                 if g == self.generation {
+                    self.running_stage = Some(stage);
                     self.set_stage(stage, StageState::Running(0.0, String::new()));
                 }
             }
@@ -499,6 +504,7 @@ impl DeburrApp {
                 if g != self.generation {
                     return;
                 }
+                self.running_stage = None;
                 for (stage, s) in st {
                     let v = match s {
                         StageStatus::Ran { seconds } => StageState::Ran(seconds),
@@ -522,6 +528,13 @@ impl DeburrApp {
                     self.running = false;
                     self.comparing = false;
                     self.progress = None;
+                    self.running_stage = None;
+                    // A cancelled stage is out of date.
+                    for (_, st) in &mut self.stages {
+                        if matches!(st, StageState::Running(..)) {
+                            *st = StageState::Stale;
+                        }
+                    }
                     self.status = match self
                         .stages
                         .iter()
@@ -855,18 +868,18 @@ impl eframe::App for DeburrApp {
         }
         let before = self.job.clone();
         egui::Panel::top("menu").show(ui, |ui| self.menu_bar(ui));
+        // A fixed width: the stages' texts change as they run, and the view
+        // beside them must not move under the cursor.
         egui::Panel::right("pipeline")
-            .default_size(340.0)
+            .exact_size(350.0)
             .show(ui, |ui| {
                 egui::ScrollArea::vertical()
                     .id_salt("pipeline scroll")
                     .show(ui, |ui| self.pipeline_panel(ui));
             });
-        egui::Panel::left("side")
-            .default_size(330.0)
-            .show(ui, |ui| {
-                egui::ScrollArea::vertical().show(ui, |ui| self.side_panel(ui));
-            });
+        egui::Panel::left("side").exact_size(330.0).show(ui, |ui| {
+            egui::ScrollArea::vertical().show(ui, |ui| self.side_panel(ui));
+        });
         if self.settings.show_plots && self.export.is_some() {
             egui::Panel::bottom("plots")
                 .resizable(true)

@@ -32,13 +32,7 @@ pub fn state_text(st: &StageState) -> (String, egui::Color32) {
     match st {
         StageState::Waiting => ("waiting".into(), egui::Color32::GRAY),
         StageState::Stale => ("stale".into(), WARN),
-        StageState::Running(f, m) => {
-            if m.is_empty() {
-                ("running".into(), WARN)
-            } else {
-                (format!("running {:.0} %: {m}", f * 100.0), WARN)
-            }
-        }
+        StageState::Running(f, _) => (format!("running {:.0} %", f * 100.0), WARN),
         StageState::Ran(s) => (format!("up to date ({s:.2} s)"), OK),
         StageState::Cached => ("up to date (cached)".into(), OK),
         StageState::Failed(m) => (format!("failed: {m}"), BAD),
@@ -130,7 +124,8 @@ impl DeburrApp {
     pub(super) fn side_panel(&mut self, ui: &mut egui::Ui) {
         ui.heading("deburr");
         ui.label(egui::RichText::new(self.job_path.display().to_string()).small());
-        ui.horizontal_wrapped(|ui| {
+        // One line whatever the status says (the panels below keep their place).
+        ui.horizontal(|ui| {
             if self.running {
                 ui.spinner();
                 if ui
@@ -141,7 +136,8 @@ impl DeburrApp {
                     self.cancel();
                 }
             }
-            ui.label(&self.status);
+            ui.add(egui::Label::new(&self.status).truncate())
+                .on_hover_text(&self.status);
         });
         if let Some(e) = &self.error {
             ui.colored_label(BAD, e);
@@ -177,8 +173,9 @@ impl DeburrApp {
             .id_salt(("stage", stage.name()))
             .default_open(open_by_default)
             .show(ui, |ui| {
-                if let StageState::Running(f, _) = st {
-                    ui.add(egui::ProgressBar::new(f as f32).show_percentage());
+                if let StageState::Running(f, m) = &st {
+                    ui.add(egui::ProgressBar::new(*f as f32).show_percentage());
+                    ui.label(egui::RichText::new(m).small());
                 }
                 self.stage_results(ui, stage);
                 let Some(job) = self.job.as_mut() else {

@@ -229,7 +229,7 @@ pub fn segment(ui: &mut egui::Ui, p: &mut SegmentParams) -> bool {
         "Band points with no CAD point this close are left out (not burr).",
     );
     c |= int(ui, &mut p.rounds, "rounds", 1..=6,
-        "Rounds of segment → deform: the first against the nominal CAD, each later one against the TC-NICP template of the round before.");
+        "Rounds of segment, then deform: the first against the nominal CAD, each later one against the TC-NICP template of the round before.");
     c |= int(
         ui,
         &mut p.normal_k,
@@ -288,7 +288,7 @@ pub fn deform(ui: &mut egui::Ui, p: &mut DeformParams) -> bool {
         "μ point-to-point",
         "",
         0.0..=1.0,
-        "Share μ of point-to-point in the data norm (1−μ) n nᵀ + μ I; the rest is point-to-plane.",
+        "Share μ of point-to-point in the data norm (1−μ)·n·n^T + μ·I; the rest is point-to-plane.",
     );
     c |= num(ui, &mut p.max_correspondence_mm, "correspondence limit", "mm", 0.5..=20.0,
         "Correspondences farther than this are rejected (must exceed the largest deformation the tolerances allow).");

@@ -57,8 +57,8 @@ impl DeburrApp {
         let marker = self.highlight.and_then(|i| s.get(i).copied());
         let mut clicked = None;
         for (k, (name, unit, values)) in [
-            ("burr height", "mm", &e.feed.heights.height_mm),
-            ("feed rate", "mm/s", &e.feed.feed_mm_s),
+            ("height", "mm", &e.feed.heights.height_mm),
+            ("feed", "mm/s", &e.feed.feed_mm_s),
         ]
         .into_iter()
         .enumerate()

@@ -298,3 +298,86 @@ mod tests {
         assert!(p2.signed_distance(&Point3::new(3.0, 4.0, 7.0)).abs() < 1e-12);
     }
 }
+
+/// The rigid transform taking `moving` onto `fixed` (pairs in order, as an
+/// operator picks corresponding points in two views) and its RMS residual,
+/// mm: at least 3 pairs, not collinear; the message says what is wrong.
+pub fn rigid_from_pairs(
+    moving: &[Point3],
+    fixed: &[Point3],
+) -> std::result::Result<(Iso3, f64), String> {
+    let n = moving.len().min(fixed.len());
+    if n < 3 {
+        return Err(format!("need 3 or more pairs, have {n}"));
+    }
+    if moving.len() != fixed.len() {
+        return Err(format!(
+            "{} point(s) on the fixed view but {} on the moving one: pick them in pairs",
+            fixed.len(),
+            moving.len()
+        ));
+    }
+    let spread = |p: &[Point3]| {
+        let c = p
+            .iter()
+            .fold(nalgebra::Vector3::zeros(), |s, q| s + q.coords)
+            / p.len() as f64;
+        let mut cov = nalgebra::Matrix3::zeros();
+        for q in p {
+            let d = q.coords - c;
+            cov += d * d.transpose();
+        }
+        let mut e: Vec<f64> = cov.symmetric_eigenvalues().iter().copied().collect();
+        e.sort_by(|a, b| b.total_cmp(a));
+        e
+    };
+    for (p, what) in [(moving, "moving"), (fixed, "fixed")] {
+        let e = spread(p);
+        if e[1] <= 1e-6 * e[0].max(1e-12) {
+            return Err(format!(
+                "the points on the {what} view are (nearly) collinear: pick them spread out"
+            ));
+        }
+    }
+    let t = kabsch(moving, fixed, None).map_err(|e| e.to_string())?;
+    let rms = (moving
+        .iter()
+        .zip(fixed)
+        .map(|(m, f)| (t * m - f).norm_squared())
+        .sum::<f64>()
+        / n as f64)
+        .sqrt();
+    Ok((t, rms))
+}
+
+#[cfg(test)]
+mod pair_tests {
+    use super::*;
+
+    #[test]
+    fn rigid_from_picked_pairs() {
+        let t = Iso3::new(Vec3::new(5.0, -3.0, 2.0), Vec3::new(0.1, -0.2, 0.3));
+        let moving = [
+            Point3::new(0.0, 0.0, 0.0),
+            Point3::new(100.0, 0.0, 0.0),
+            Point3::new(0.0, 60.0, 0.0),
+            Point3::new(30.0, 20.0, 40.0),
+        ];
+        let fixed: Vec<Point3> = moving.iter().map(|p| t * p).collect();
+        let (got, rms) = rigid_from_pairs(&moving, &fixed).unwrap();
+        assert!(rms < 1e-9);
+        for p in &moving {
+            assert!((got * p - t * p).norm() < 1e-9);
+        }
+        assert!(rigid_from_pairs(&moving[..2], &fixed[..2])
+            .unwrap_err()
+            .contains("3 or more"));
+        assert!(rigid_from_pairs(&moving, &fixed[..3])
+            .unwrap_err()
+            .contains("in pairs"));
+        let line: Vec<Point3> = (0..4).map(|k| Point3::new(k as f64, 0.0, 0.0)).collect();
+        assert!(rigid_from_pairs(&line, &fixed)
+            .unwrap_err()
+            .contains("collinear"));
+    }
+}

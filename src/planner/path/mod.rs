@@ -330,7 +330,7 @@ pub fn validate(p: &PathParams) -> Result<()> {
 pub fn run(d: &Arc<DeformOutput>, p: &PathParams, progress: &Progress) -> Result<PathOutput> {
     validate(p)?;
     let t0 = std::time::Instant::now();
-    progress.report("path", 0.0, "plane ∩ adapted CAD");
+    progress.report("path", 0.0, "cutting the adapted CAD with the plane");
     let m = d.chosen().ok_or_else(|| {
         Error::invalid(format!(
             "path: the deform stage has no result for the job's method {:?}",
