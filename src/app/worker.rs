@@ -84,10 +84,7 @@ pub enum Msg {
 /// Starts the worker thread; returns where to send requests.
 pub fn spawn(tx: Sender<Msg>, ctx: egui::Context) -> Sender<Request> {
     let (req_tx, req_rx) = channel::<Request>();
-    std::thread::Builder::new()
-        .name("deburr pipeline".into())
-        .spawn(move || worker(req_rx, tx, ctx))
-        .expect("spawning the pipeline thread");
+    std::thread::spawn(move || worker(req_rx, tx, ctx));
     req_tx
 }
 

@@ -192,8 +192,8 @@ pub fn run_case(
         let Some(mr) = d.get(m) else { continue };
         let e = crate::planner::pipeline::plan_method(&d, m, p, progress)?;
         let (f, h, path) = (&e.feed, &e.feed.heights, &e.feed.heights.path);
-        let te = eval::trajectory_error(&path, truth);
-        let (hr, ht) = eval::burr_height_error(&h, truth);
+        let te = eval::trajectory_error(path, truth);
+        let (hr, ht) = eval::burr_height_error(h, truth);
         let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len().max(1) as f64).sqrt();
         let s = &f.summary;
         methods.push(MethodMetrics {

@@ -448,7 +448,7 @@ pub fn write_outputs(dir: &std::path::Path, e: &ExportOutput, date: &str) -> Res
             for f in rd.flatten() {
                 let name = f.file_name().to_string_lossy().to_string();
                 if name.starts_with("program") && name.ends_with(".mod") {
-                    std::fs::remove_file(f.path()).map_err(|err| Error::io(&f.path(), err))?;
+                    std::fs::remove_file(f.path()).map_err(|err| Error::io(f.path(), err))?;
                     removed.push(name);
                 }
             }
