@@ -868,10 +868,8 @@ impl eframe::App for DeburrApp {
         }
         let before = self.job.clone();
         egui::Panel::top("menu").show(ui, |ui| self.menu_bar(ui));
-        // A fixed width: the stages' texts change as they run, and the view
-        // beside them must not move under the cursor.
         egui::Panel::right("pipeline")
-            .exact_size(350.0)
+            .default_size(350.0)
             .show(ui, |ui| {
                 egui::ScrollArea::vertical()
                     .id_salt("pipeline scroll")
