@@ -121,44 +121,52 @@ pub fn run(
         );
     }
     let limit = p.max_correspondence_mm.max(1.0) * 2.0;
-    let mut methods = Vec::new();
-    for (k, m) in [Method::Rigid, Method::Nicp, Method::Tcnicp]
-        .into_iter()
-        .enumerate()
-    {
-        progress.check()?;
-        progress.report("deform", k as f64 / 3.0, name(m));
-        let d = match m {
-            Method::Rigid => Deformation::zero(&ps.template),
-            _ => deform_to(
-                ps,
-                &seg.data_points,
-                &seg.data_normals,
-                p,
-                m == Method::Tcnicp,
-                progress,
-            )?,
-        };
-        let field = Field::new(&ps.template.nodes, &d.displacement, p.field_k)?;
-        let mesh = if m == Method::Rigid {
-            cad.clone()
-        } else {
-            field.deform_mesh(cad)
-        };
-        let (rmse, within) = pointcloud_rmse(&seg.data_points, &mesh, limit)?;
-        methods.push(MethodResult {
-            method: m,
-            deformation: Arc::new(d),
-            field: Arc::new(field),
-            mesh: Arc::new(mesh),
-            fit: MethodFit {
-                method: name(m).into(),
-                pointcloud_rmse_mm: rmse,
-                within_limit: within,
-                limit_mm: limit,
-            },
-        });
-    }
+    progress.check()?;
+    progress.report("deform", 0.0, "NICP and TC-NICP");
+    // The two fits are independent (and each deterministic): side by side,
+    // since each is partly sequential (the solver's small systems).
+    let fit = |bounded: bool| {
+        deform_to(
+            ps,
+            &seg.data_points,
+            &seg.data_normals,
+            p,
+            bounded,
+            progress,
+        )
+    };
+    let (nicp, tcnicp) = rayon::join(|| fit(false), || fit(true));
+    let fits = vec![
+        (Method::Rigid, Deformation::zero(&ps.template)),
+        (Method::Nicp, nicp?),
+        (Method::Tcnicp, tcnicp?),
+    ];
+    progress.report("deform", 0.7, "deformed meshes and their fit");
+    // Each method's field, mesh and point-cloud RMSE, in parallel, in order.
+    let mut methods = fits
+        .into_par_iter()
+        .map(|(m, d)| -> Result<MethodResult> {
+            let field = Field::new(&ps.template.nodes, &d.displacement, p.field_k)?;
+            let mesh = if m == Method::Rigid {
+                cad.clone()
+            } else {
+                field.deform_mesh(cad)
+            };
+            let (rmse, within) = pointcloud_rmse(&seg.data_points, &mesh, limit)?;
+            Ok(MethodResult {
+                method: m,
+                deformation: Arc::new(d),
+                field: Arc::new(field),
+                mesh: Arc::new(mesh),
+                fit: MethodFit {
+                    method: name(m).into(),
+                    pointcloud_rmse_mm: rmse,
+                    within_limit: within,
+                    limit_mm: limit,
+                },
+            })
+        })
+        .collect::<Result<Vec<_>>>()?;
     let mut variants = None;
     if matches!(method, Method::Variants | Method::Hybrid) {
         let v = crate::planner::variants::run(
