@@ -12,6 +12,17 @@ use egui_kittest::kittest::Queryable;
 use egui_kittest::Harness;
 use glam::Vec3;
 
+/// Steps the harness until the background re-run is over.
+fn settle(h: &mut Harness<DeburrApp>) {
+    let t0 = std::time::Instant::now();
+    while h.state().running {
+        assert!(t0.elapsed().as_secs() < 600, "the re-run did not finish");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+        h.step();
+    }
+    h.run_steps(3);
+}
+
 #[test]
 fn app_toggles_layers_and_picks_a_scan_point() {
     if deburr::render::gpu::headless_device().is_err() {
@@ -129,13 +140,7 @@ fn app_toggles_layers_and_picks_a_scan_point() {
 
     // The pick re-runs the job; let it settle (the panels' scroll bars
     // come and go with their contents), then take the view's geometry anew.
-    let t0 = std::time::Instant::now();
-    while h.state().running {
-        assert!(t0.elapsed().as_secs() < 600, "the re-run did not finish");
-        std::thread::sleep(std::time::Duration::from_millis(50));
-        h.step();
-    }
-    h.run_steps(3);
+    settle(&mut h);
     let (cam, rect, size) = {
         let v = &h.state().viewport;
         (v.camera, v.rect, v.size)
@@ -225,13 +230,7 @@ fn app_toggles_layers_and_picks_a_scan_point() {
         assert!(scan.modes.iter().any(|m| m.name == "burr criterion B"));
     }
     // (After the re-run the pick's deletion started.)
-    let t0 = std::time::Instant::now();
-    while h.state().running {
-        assert!(t0.elapsed().as_secs() < 600, "the re-run did not finish");
-        std::thread::sleep(std::time::Duration::from_millis(50));
-        h.step();
-    }
-    h.run_steps(3);
+    settle(&mut h);
     assert_eq!(visible(&h, "deform.tcnicp.mesh"), Some(true));
     assert_eq!(visible(&h, "deform.nicp.mesh"), Some(false));
     h.get_by_label("NICP").scroll_to_me();

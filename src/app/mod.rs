@@ -298,9 +298,6 @@ impl DeburrApp {
         let Some(first) = first else {
             return;
         };
-        if let Some(p) = self.progress.take() {
-            p.cancel();
-        }
         for (s, st) in &mut self.stages {
             if *s >= first && !matches!(st, StageState::Waiting) {
                 *st = StageState::Stale;
@@ -308,6 +305,14 @@ impl DeburrApp {
         }
         if first == Stage::Segment {
             self.preview_burr_mask(&job);
+        }
+        self.send(job, false);
+    }
+
+    /// Cancels the running request and sends `job` as the newest one.
+    fn send(&mut self, job: Job, compare: bool) {
+        if let Some(p) = self.progress.take() {
+            p.cancel();
         }
         self.generation += 1;
         let progress = worker::progress_for(&self.tx, &self.ctx);
@@ -317,7 +322,7 @@ impl DeburrApp {
             job: job.clone(),
             progress,
             generation: self.generation,
-            compare: false,
+            compare,
         });
         self.sent_job = Some(job);
     }
@@ -335,20 +340,12 @@ impl DeburrApp {
         let Some(job) = self.job.clone() else {
             return;
         };
+        // Stale marks and the mask preview as for any edit, then one
+        // request that plans and compares.
         self.submit();
-        self.generation += 1;
-        let progress = worker::progress_for(&self.tx, &self.ctx);
-        self.progress = Some(progress.clone());
-        self.running = true;
         self.comparing = true;
         self.show_compare = true;
-        let _ = self.req_tx.send(Request {
-            job: job.clone(),
-            progress,
-            generation: self.generation,
-            compare: true,
-        });
-        self.sent_job = Some(job);
+        self.send(job, true);
     }
 
     /// Records the job before an edit for undo (one entry per slider drag),
@@ -854,9 +851,9 @@ fn seg_b_thr(job: Option<&Job>) -> f64 {
     job.map_or(0.0, |j| j.params.segment.b_thr)
 }
 
-/// `ground_truth.json` beside a generated job, if there is one.
-fn load_truth(job_path: &Path) -> Option<crate::planner::synth::GroundTruth> {
-    let p = job_path.parent()?.join("ground_truth.json");
+/// `ground_truth.json` beside a generated job (or its CAD), if there is one.
+pub(crate) fn load_truth(file_beside: &Path) -> Option<crate::planner::synth::GroundTruth> {
+    let p = file_beside.parent()?.join("ground_truth.json");
     serde_json::from_slice(&std::fs::read(p).ok()?).ok()
 }
 

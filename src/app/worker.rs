@@ -217,13 +217,7 @@ fn compare(pipe: &Pipeline, req: &Request, send: &dyn Fn(Msg)) {
             }
         },
     };
-    let truth = job
-        .cad
-        .path
-        .parent()
-        .map(|d| d.join("ground_truth.json"))
-        .and_then(|f| std::fs::read(f).ok())
-        .and_then(|b| serde_json::from_slice::<crate::planner::synth::GroundTruth>(&b).ok());
+    let truth = super::load_truth(&job.cad.path);
     let mut rows = Vec::new();
     let mut layers = Vec::new();
     for (k, (m, rgb)) in METHOD_COLOURS.iter().enumerate() {
