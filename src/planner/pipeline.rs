@@ -331,6 +331,10 @@ pub struct Pipeline {
     pub prep: Slot<PrepOutput>,
     pub rigid: Slot<RigidOutput>,
     pub segment: Slot<SegmentOutput>,
+    /// What the segment stage reads that the burr criterion does not change
+    /// (`burr::SegmentBase`): kept so that a `w1` / `w2` / `B_thr` edit
+    /// re-runs only the segmentation rounds.
+    pub segment_base: Slot<crate::planner::burr::SegmentBase>,
     pub deform: Slot<DeformOutput>,
     pub path: Slot<PathOutput>,
     pub heights: Slot<HeightOutput>,
@@ -346,7 +350,7 @@ fn step<I, P: Serialize, O>(
     input: &I,
     params: &P,
     progress: &Progress,
-    f: impl Fn(&I, &P, &Progress) -> Result<O>,
+    f: impl FnOnce(&I, &P, &Progress) -> Result<O>,
 ) -> (Option<(u64, Arc<O>)>, StageStatus) {
     let key = Fnv::default().u64(upstream).json(params).finish();
     if let Some((k, out)) = slot {
@@ -547,6 +551,14 @@ impl Pipeline {
             prep: prep_out,
             rigid: rigid.1.clone(),
         });
+        let base_slot = &mut self.segment_base;
+        let base_key = Fnv::default()
+            .u64(rigid.0)
+            .json(&crate::planner::burr::base_key(
+                &p.segment, &p.deform, job.seed,
+            ))
+            .json(&job.burr_plane_points)
+            .finish();
         let seg = chain!(
             (rigid.0, located),
             segment,
@@ -561,7 +573,17 @@ impl Pipeline {
             |l: &Located,
              p: &(SegmentParams, DeformParams, f64, u64, &Vec<[f64; 3]>),
              pr: &Progress| {
-                run_segment(l, &(p.0.clone(), p.1.clone(), p.2, p.3), pr)
+                let t0 = std::time::Instant::now();
+                let base = match base_slot {
+                    Some((k, b)) if *k == base_key => b.clone(),
+                    _ => {
+                        *base_slot = None;
+                        let b = Arc::new(crate::planner::burr::base(l, &p.0, &p.1, p.3, pr)?);
+                        *base_slot = Some((base_key, b.clone()));
+                        b
+                    }
+                };
+                crate::planner::burr::run_from(&base, &p.0, &p.1, p.2, pr, t0)
             }
         );
         let def = chain!(

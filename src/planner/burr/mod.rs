@@ -47,6 +47,8 @@ pub struct PartScan {
     pub prepared: Vec<Point3>,
     pub prepared_normals: Vec<Vec3>,
     pub template: Template,
+    /// The nominal CAD indexed for closest-point queries.
+    pub cad_query: parry3d_f64::shape::TriMesh,
 }
 
 impl PartScan {
@@ -259,6 +261,7 @@ pub fn part_scan(l: &Located, dp: &DeformParams, seed: u64) -> Result<PartScan> 
         .map(|n| t_part_from_robot.rotation * n)
         .collect();
     let template = Template::from_mesh(&l.inputs.cad, dp.template_spacing_mm, dp.graph_k, seed)?;
+    let cad_query = l.inputs.cad.to_parry()?;
     Ok(PartScan {
         located: l.clone(),
         t_part_from_robot,
@@ -269,6 +272,7 @@ pub fn part_scan(l: &Located, dp: &DeformParams, seed: u64) -> Result<PartScan> 
         prepared,
         prepared_normals,
         template,
+        cad_query,
     })
 }
 
@@ -322,20 +326,36 @@ pub fn deform_to(
     )
 }
 
-/// The segment stage: band, features against the nominal CAD, burr mask;
-/// then `rounds - 1` times: TC-NICP of the template to the non-burr points
-/// and segmentation again against the deformed CAD. The non-burr points are
-/// the prepared (voxel) scan points farther than `exclude_mm` (the prep
-/// voxel) from every burr point.
-pub fn run(
-    l: &Located,
-    sp: &SegmentParams,
-    dp: &DeformParams,
-    exclude_mm: f64,
-    seed: u64,
-    progress: &Progress,
-) -> Result<SegmentOutput> {
-    let t0 = std::time::Instant::now();
+/// What the segmentation's first round reads that does not depend on the
+/// burr criterion (`w1`, `w2`, `B_thr`) or on the rounds: the scan in the
+/// part frame with the fitted burr plane and the template, the band, its
+/// normals and its features against the nominal CAD. The pipeline keeps it
+/// between runs (see [`base_key`]), so an edit of the criterion re-runs only
+/// the rounds.
+pub struct SegmentBase {
+    pub part: Arc<PartScan>,
+    pub band: Vec<u32>,
+    pub normals: Vec<Vec3>,
+    /// The band's features against the nominal CAD (round 1).
+    pub nominal: BurrFeatures,
+    pub oriented: bool,
+    pub warnings: Vec<String>,
+}
+
+/// The parameters [`base`] reads besides the located scan (whose pipeline
+/// key covers the inputs, prep and rigid stages) and the picks.
+pub fn base_key(sp: &SegmentParams, dp: &DeformParams, seed: u64) -> impl Serialize {
+    (
+        sp.band_half_width_mm,
+        sp.normal_k,
+        sp.max_correspondence_mm,
+        dp.template_spacing_mm,
+        dp.graph_k,
+        seed,
+    )
+}
+
+fn check_params(sp: &SegmentParams) -> Result<()> {
     let vals = [
         sp.band_half_width_mm,
         sp.w1,
@@ -351,6 +371,19 @@ pub fn run(
             "segment: band half-width and correspondence limit must be > 0 mm, and w1, w2, B_thr finite",
         ));
     }
+    Ok(())
+}
+
+/// The scan in the part frame, the burr plane, the band, its normals and its
+/// features against the nominal CAD.
+pub fn base(
+    l: &Located,
+    sp: &SegmentParams,
+    dp: &DeformParams,
+    seed: u64,
+    progress: &Progress,
+) -> Result<SegmentBase> {
+    check_params(sp)?;
     progress.report("segment", 0.0, "scan in the part frame, burr plane");
     let ps = Arc::new(part_scan(l, dp, seed)?);
     let mut warnings = Vec::new();
@@ -368,6 +401,7 @@ pub fn run(
             sp.band_half_width_mm
         ));
     }
+    progress.check()?;
     let centre = ps.scan.aabb().map_or_else(Point3::origin, |b| b.center());
     let normals = segment::band_normals(
         &ps.scan.points,
@@ -379,7 +413,63 @@ pub fn run(
     )?;
     let oriented = ps.sensors.is_some();
     let cad = &l.inputs.cad;
-    let mut mesh: TriMesh = cad.clone();
+    let nominal = segment::features(
+        &ps.scan.points,
+        &band,
+        &normals,
+        cad,
+        pl,
+        sp.band_half_width_mm,
+        sp.max_correspondence_mm,
+        oriented,
+    )?;
+    Ok(SegmentBase {
+        part: ps,
+        band,
+        normals,
+        nominal,
+        oriented,
+        warnings,
+    })
+}
+
+/// The segment stage: band, features against the nominal CAD, burr mask;
+/// then `rounds - 1` times: TC-NICP of the template to the non-burr points
+/// and segmentation again against the deformed CAD. The non-burr points are
+/// the prepared (voxel) scan points farther than `exclude_mm` (the prep
+/// voxel) from every burr point.
+pub fn run(
+    l: &Located,
+    sp: &SegmentParams,
+    dp: &DeformParams,
+    exclude_mm: f64,
+    seed: u64,
+    progress: &Progress,
+) -> Result<SegmentOutput> {
+    let t0 = std::time::Instant::now();
+    let b = base(l, sp, dp, seed, progress)?;
+    run_from(&b, sp, dp, exclude_mm, progress, t0)
+}
+
+/// The segment stage's rounds on a [`base`] made with the same `sp`'s band,
+/// normal and correspondence parameters and `dp`'s template ones; `t0` is
+/// when the stage started (for its reported time).
+pub fn run_from(
+    b: &SegmentBase,
+    sp: &SegmentParams,
+    dp: &DeformParams,
+    exclude_mm: f64,
+    progress: &Progress,
+    t0: std::time::Instant,
+) -> Result<SegmentOutput> {
+    check_params(sp)?;
+    let ps = b.part.clone();
+    let l = &ps.located;
+    let mut warnings = b.warnings.clone();
+    let band = &b.band;
+    let normals = &b.normals;
+    let cad = &l.inputs.cad;
+    let mut mesh: Option<TriMesh> = None;
     let mut rounds = Vec::new();
     let mut template_deformation: Option<Arc<Deformation>> = None;
     let mut prev: Option<Vec<bool>> = None;
@@ -392,16 +482,19 @@ pub fn run(
             r as f64 / rounds_n as f64,
             &format!("segmentation round {} of {rounds_n}", r + 1),
         );
-        let q = mesh.to_parry()?;
-        let f = segment::features(
-            &ps.scan.points,
-            &band,
-            &normals,
-            &mesh,
-            &q,
-            sp.max_correspondence_mm,
-            oriented,
-        );
+        let f = match &mesh {
+            None => b.nominal.clone(),
+            Some(m) => segment::features(
+                &ps.scan.points,
+                band,
+                normals,
+                m,
+                &ps.plane.plane,
+                sp.band_half_width_mm,
+                sp.max_correspondence_mm,
+                b.oriented,
+            )?,
+        };
         let mask = f.mask(sp.w1, sp.w2, sp.b_thr);
         let burr_indices: Vec<usize> = band
             .iter()
@@ -424,7 +517,7 @@ pub fn run(
         }
         let d = deform_to(&ps, &dpts, &dnrm, dp, true, progress)?;
         let field = Field::new(&ps.template.nodes, &d.displacement, dp.field_k)?;
-        mesh = field.deform_mesh(cad);
+        mesh = Some(field.deform_mesh(cad));
         template_deformation = Some(Arc::new(d));
         prev = Some(mask);
     }
@@ -447,7 +540,7 @@ pub fn run(
     let flash: Vec<(Point3, Vec3)> = band
         .iter()
         .zip(&burr)
-        .zip(&normals)
+        .zip(normals)
         .filter(|((_, &b), _)| b)
         .map(|((&i, _), n)| (ps.scan.points[i as usize], *n))
         .collect();

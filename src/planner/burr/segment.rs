@@ -82,18 +82,52 @@ pub fn band_normals(
     Ok(local_frames(&q, tree, k, orient)?.normals)
 }
 
-/// Features of the band points against `cad` (its closest point and that
-/// face's normal). `cad_query` is `cad` indexed for queries.
+/// Features of the band points against `cad` (its closest point within
+/// `max_correspondence_mm` and that face's normal). The band points lie
+/// within `half_width_mm` of `plane`, so only the faces that reach into the
+/// band widened by the correspondence limit can hold such a closest point:
+/// the query index is built over those alone (a tenth of a part's faces,
+/// and the index build is most of the cost of a round).
+#[allow(clippy::too_many_arguments)]
 pub fn features(
     points: &[Point3],
     band: &[u32],
     normals: &[Vec3],
     cad: &TriMesh,
-    cad_query: &parry3d_f64::shape::TriMesh,
+    plane: &Plane,
+    half_width_mm: f64,
     max_correspondence_mm: f64,
     oriented: bool,
-) -> BurrFeatures {
-    let face_normals = cad.face_normals();
+) -> Result<BurrFeatures> {
+    let reach = half_width_mm + max_correspondence_mm;
+    let dist: Vec<f64> = cad
+        .vertices
+        .par_iter()
+        .map(|v| plane.signed_distance(v))
+        .collect();
+    let faces: Vec<u32> = (0..cad.triangles.len() as u32)
+        .filter(|&f| {
+            let t = cad.triangles[f as usize];
+            let d = t.map(|v| dist.get(v as usize).copied().unwrap_or(f64::NAN));
+            let (lo, hi) = (d[0].min(d[1]).min(d[2]), d[0].max(d[1]).max(d[2]));
+            lo <= reach && hi >= -reach
+        })
+        .collect();
+    if band.is_empty() || faces.is_empty() {
+        return Ok(BurrFeatures {
+            band: band.to_vec(),
+            f_dist: vec![f64::INFINITY; band.len()],
+            f_normal: vec![0.0; band.len()],
+            matched: vec![false; band.len()],
+            oriented,
+        });
+    }
+    let near = TriMesh::new(
+        cad.vertices.clone(),
+        faces.iter().map(|&f| cad.triangles[f as usize]).collect(),
+    );
+    let cad_query = near.to_parry()?;
+    let face_normals = near.face_normals();
     let per: Vec<(f64, f64, bool)> = band
         .par_iter()
         .zip(normals)
@@ -125,11 +159,11 @@ pub fn features(
             }
         })
         .collect();
-    BurrFeatures {
+    Ok(BurrFeatures {
         band: band.to_vec(),
         f_dist: per.iter().map(|x| x.0).collect(),
         f_normal: per.iter().map(|x| x.1).collect(),
         matched: per.iter().map(|x| x.2).collect(),
         oriented,
-    }
+    })
 }

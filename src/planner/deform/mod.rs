@@ -242,13 +242,37 @@ impl Deformation {
     }
 }
 
+/// A node's data term `D_i = a n nᵀ + m I` (point-to-plane weight `a`
+/// along the correspondence's normal `n`, point-to-point weight `m`; both 0
+/// for a node without a correspondence), kept as its three parts: the
+/// solver reads a few thousand of these per product, and 40 bytes a node
+/// instead of two 3x3 matrices keeps the system in cache.
+#[derive(Clone, Copy, Default)]
+struct DataTerm {
+    n: Vec3,
+    a: f64,
+    m: f64,
+}
+
+impl DataTerm {
+    fn apply(&self, x: &Vec3) -> Vec3 {
+        self.n * (self.a * self.n.dot(x)) + x * self.m
+    }
+}
+
 /// Block-Jacobi preconditioned conjugate gradient on
 /// `A v = D v + beta * L v + eps v`, warm-started from `v`.
 /// Returns the iterations used.
+///
+/// Serial on purpose: a system of a few thousand nodes is memory-bound and
+/// small enough that waking worker threads for each product costs more than
+/// it saves (and the deform stage runs its two fits side by side). The
+/// block preconditioner `(D_i + s I)⁻¹`, `s = beta deg_i + eps`, is applied in
+/// closed form (Sherman-Morrison) rather than stored.
 #[allow(clippy::too_many_arguments)]
 fn solve(
     t: &Template,
-    d: &[Matrix3<f64>],
+    d: &[DataTerm],
     rhs: &[Vec3],
     beta: f64,
     eps: f64,
@@ -257,56 +281,56 @@ fn solve(
     max_iter: usize,
 ) -> usize {
     let n = t.len();
-    let apply = |x: &[Vec3], out: &mut [Vec3]| {
-        out.par_iter_mut()
-            .enumerate()
-            .with_min_len(512)
-            .for_each(|(i, o)| {
-                let nb = t.neighbours(i);
-                let mut lap = x[i] * nb.len() as f64;
-                for &j in nb {
-                    lap -= x[j as usize];
-                }
-                *o = d[i] * x[i] + lap * beta + x[i] * eps;
-            });
+    // (A x)_i.
+    let a_row = |x: &[Vec3], i: usize| -> Vec3 {
+        let nb = t.neighbours(i);
+        let mut lap = x[i] * nb.len() as f64;
+        for &j in nb {
+            lap -= x[j as usize];
+        }
+        d[i].apply(&x[i]) + lap * beta + x[i] * eps
     };
-    let pre: Vec<Matrix3<f64>> = (0..n)
-        .map(|i| {
-            let m = d[i] + Matrix3::identity() * (beta * t.neighbours(i).len() as f64 + eps);
-            m.try_inverse().unwrap_or_else(Matrix3::identity)
-        })
-        .collect();
-    let dot = |a: &[Vec3], b: &[Vec3]| -> f64 { a.iter().zip(b).map(|(x, y)| x.dot(y)).sum() };
-    let mut r = vec![Vec3::zeros(); n];
-    apply(v, &mut r);
-    for i in 0..n {
-        r[i] = rhs[i] - r[i];
-    }
-    let bnorm = dot(rhs, rhs).sqrt().max(1e-30);
-    let mut z: Vec<Vec3> = (0..n).map(|i| pre[i] * r[i]).collect();
+    // (D_i + s I)⁻¹ r = (r - c n (n·r)) / (m + s), c = a / (m + s + a |n|²).
+    let pre = |i: usize, r: &Vec3| -> Vec3 {
+        let di = &d[i];
+        let s = di.m + beta * t.neighbours(i).len() as f64 + eps;
+        if s <= 0.0 {
+            return *r;
+        }
+        let c = di.a / (s + di.a * di.n.norm_squared());
+        (r - di.n * (c * di.n.dot(r))) / s
+    };
+    let mut r: Vec<Vec3> = (0..n).map(|i| rhs[i] - a_row(v, i)).collect();
+    let bnorm = rhs.iter().map(|x| x.dot(x)).sum::<f64>().sqrt().max(1e-30);
+    let mut z: Vec<Vec3> = (0..n).map(|i| pre(i, &r[i])).collect();
     let mut p = z.clone();
-    let mut rz = dot(&r, &z);
+    let mut rz: f64 = r.iter().zip(&z).map(|(x, y)| x.dot(y)).sum();
+    let mut rr: f64 = r.iter().map(|x| x.dot(x)).sum();
     let mut ap = vec![Vec3::zeros(); n];
     for it in 0..max_iter {
-        if dot(&r, &r).sqrt() <= tol * bnorm {
+        if rr.sqrt() <= tol * bnorm {
             return it;
         }
-        apply(&p, &mut ap);
-        let pap = dot(&p, &ap);
+        let mut pap = 0.0;
+        for i in 0..n {
+            ap[i] = a_row(&p, i);
+            pap += p[i].dot(&ap[i]);
+        }
         if pap.is_nan() || pap <= 0.0 {
             return it;
         }
         let a = rz / pap;
+        let (mut rz1, mut rr1) = (0.0, 0.0);
         for i in 0..n {
             v[i] += p[i] * a;
             r[i] -= ap[i] * a;
+            z[i] = pre(i, &r[i]);
+            rz1 += r[i].dot(&z[i]);
+            rr1 += r[i].dot(&r[i]);
         }
-        for i in 0..n {
-            z[i] = pre[i] * r[i];
-        }
-        let rz1 = dot(&r, &z);
         let b = rz1 / rz.max(1e-300);
         rz = rz1;
+        rr = rr1;
         for i in 0..n {
             p[i] = z[i] + p[i] * b;
         }
@@ -425,7 +449,7 @@ pub fn register_with(
         for _ in 0..p.max_iterations {
             progress.check()?;
             // Correspondences of the deformed nodes.
-            let corr: Vec<Option<(Matrix3<f64>, Vec3, f64)>> = (0..n)
+            let corr: Vec<Option<(DataTerm, Vec3, f64)>> = (0..n)
                 .into_par_iter()
                 .with_min_len(256)
                 .map(|i| {
@@ -444,13 +468,16 @@ pub fn register_with(
                     if (off - nc * nc.dot(&off)).norm() > p.max_tangential_mm {
                         return None;
                     }
-                    let dm =
-                        (nc * nc.transpose() * (1.0 - mu) + Matrix3::identity() * mu) * p.alpha;
+                    let dm = DataTerm {
+                        n: nc,
+                        a: p.alpha * (1.0 - mu),
+                        m: p.alpha * mu,
+                    };
                     let r = nc.dot(&(c - y));
-                    Some((dm, dm * (c - template.nodes[i]), r * r))
+                    Some((dm, dm.apply(&(c - template.nodes[i])), r * r))
                 })
                 .collect();
-            let mut d = vec![Matrix3::zeros(); n];
+            let mut d = vec![DataTerm::default(); n];
             let mut rhs = vec![Vec3::zeros(); n];
             let (mut k, mut sq) = (0usize, 0.0);
             for (i, c) in corr.into_iter().enumerate() {

@@ -74,7 +74,15 @@ impl DeformOutput {
 
 /// RMS distance of `points` to `mesh`, over those within `limit_mm`.
 pub fn pointcloud_rmse(points: &[Point3], mesh: &TriMesh, limit_mm: f64) -> Result<(f64, f64)> {
-    let q = mesh.to_parry()?;
+    Ok(pointcloud_rmse_to(points, &mesh.to_parry()?, limit_mm))
+}
+
+/// [`pointcloud_rmse`] against a mesh already indexed for queries.
+pub fn pointcloud_rmse_to(
+    points: &[Point3],
+    q: &parry3d_f64::shape::TriMesh,
+    limit_mm: f64,
+) -> (f64, f64) {
     let d: Vec<Option<f64>> = points
         .par_iter()
         .with_min_len(512)
@@ -85,10 +93,10 @@ pub fn pointcloud_rmse(points: &[Point3], mesh: &TriMesh, limit_mm: f64) -> Resu
         .collect();
     let within: Vec<f64> = d.into_iter().flatten().collect();
     if within.is_empty() {
-        return Ok((f64::NAN, 0.0));
+        return (f64::NAN, 0.0);
     }
     let rmse = (within.iter().map(|x| x * x).sum::<f64>() / within.len() as f64).sqrt();
-    Ok((rmse, within.len() as f64 / points.len().max(1) as f64))
+    (rmse, within.len() as f64 / points.len().max(1) as f64)
 }
 
 /// The method's name as job files and reports write it.
@@ -147,12 +155,15 @@ pub fn run(
         .into_par_iter()
         .map(|(m, d)| -> Result<MethodResult> {
             let field = Field::new(&ps.template.nodes, &d.displacement, p.field_k)?;
-            let mesh = if m == Method::Rigid {
-                cad.clone()
+            // The rigid baseline's model is the CAD, indexed once per part scan.
+            let (mesh, (rmse, within)) = if m == Method::Rigid {
+                let fit = pointcloud_rmse_to(&seg.data_points, &ps.cad_query, limit);
+                (cad.clone(), fit)
             } else {
-                field.deform_mesh(cad)
+                let mesh = field.deform_mesh(cad);
+                let fit = pointcloud_rmse(&seg.data_points, &mesh, limit)?;
+                (mesh, fit)
             };
-            let (rmse, within) = pointcloud_rmse(&seg.data_points, &mesh, limit)?;
             Ok(MethodResult {
                 method: m,
                 deformation: Arc::new(d),
