@@ -304,18 +304,38 @@ pub struct WorkflowRow {
 #[cfg(feature = "gui")]
 pub fn workflow(job_path: &Path, reps: usize) -> Result<Vec<WorkflowRow>> {
     use crate::app::scene;
+    use crate::app::worker::{self, Msg, Request};
     use crate::planner::job::Job;
-    use crate::planner::pipeline::{Pipeline, Stage, StageStatus};
+    use crate::planner::pipeline::{Pipeline, StageStatus};
     let job = Job::load(job_path)?;
     let mut pipe = Pipeline::new();
+    let mut sent: worker::Sent = [None; 9];
+    // What the app's worker does for an edit: every stage in turn, and the
+    // layers and summaries of each whose result changed.
+    let failed = std::cell::RefCell::new(None);
+    let sink = |m: Msg| {
+        if let Msg::Status(_, st) = &m {
+            if let Some((s, StageStatus::Failed { message })) = st
+                .iter()
+                .find(|s| matches!(s.1, StageStatus::Failed { .. }))
+            {
+                *failed.borrow_mut() = Some(format!("{} failed: {message}", s.name()));
+            }
+        }
+        std::hint::black_box(&m);
+    };
+    let request = |j: &Job| Request {
+        job: j.clone(),
+        progress: Progress::none(),
+        generation: 0,
+        compare: false,
+    };
     let t0 = Instant::now();
-    let st = pipe.run(&job, Stage::Export, &Progress::none());
-    if let Some((s, StageStatus::Failed { message })) = st
-        .iter()
-        .find(|s| matches!(s.1, StageStatus::Failed { .. }))
-    {
-        anyhow::bail!("{} failed on {}: {message}", s.name(), job_path.display());
+    let ok = worker::run(&mut pipe, &request(&job), &mut sent, &sink);
+    if let Some(m) = failed.borrow_mut().take() {
+        anyhow::bail!("{m} on {}", job_path.display());
     }
+    anyhow::ensure!(ok, "the run on {} stopped early", job_path.display());
     let inputs = pipe
         .inputs
         .as_ref()
@@ -401,22 +421,23 @@ pub fn workflow(job_path: &Path, reps: usize) -> Result<Vec<WorkflowRow>> {
                 scene::add_burr_modes(&mut scan, b, &label, p.b_thr);
                 t_rec.push(t.elapsed().as_secs_f64());
             }
+            let statuses = std::cell::RefCell::new(Vec::new());
             let t = Instant::now();
-            let st = pipe.run(&j, Stage::Export, &Progress::none());
-            let e = pipe
-                .export
-                .as_ref()
-                .map(|x| x.1.clone())
-                .context("no plan")?;
-            let layers = scene::path_layers(&e);
-            let lines = crate::planner::export::summary_lines(&e);
+            let ok = worker::run(&mut pipe, &request(&j), &mut sent, &|m: Msg| {
+                if let Msg::Status(_, st) = &m {
+                    statuses.borrow_mut().extend(
+                        st.iter()
+                            .filter(|s| matches!(s.1, StageStatus::Ran { .. }))
+                            .map(|s| s.0.name().to_string()),
+                    );
+                }
+                std::hint::black_box(&m);
+            });
             t_down.push(t.elapsed().as_secs_f64());
-            std::hint::black_box((layers.len(), lines.len()));
-            ran = st
-                .iter()
-                .filter(|s| matches!(s.1, StageStatus::Ran { .. }))
-                .map(|s| s.0.name().to_string())
-                .collect();
+            anyhow::ensure!(ok, "the run after '{name}' stopped early");
+            let mut st = statuses.into_inner();
+            st.dedup();
+            ran = st;
         }
         if recolour {
             add("recolour", vec![], &mut t_rec);

@@ -166,8 +166,14 @@ impl DeburrApp {
     fn stage_section(&mut self, ui: &mut egui::Ui, k: usize) {
         let (stage, st) = self.stages[k].clone();
         let (text, colour) = state_text(&st);
+        // A header does not wrap: a long failure message there would widen
+        // the panel (and move the 3D view under the cursor); it goes below.
+        let short = match &st {
+            StageState::Failed(_) => "failed".to_string(),
+            _ => text,
+        };
         let header =
-            egui::RichText::new(format!("{}  —  {text}", stage_title(stage))).color(colour);
+            egui::RichText::new(format!("{}  —  {short}", stage_title(stage))).color(colour);
         let open_by_default = matches!(stage, Stage::Segment | Stage::Deform | Stage::Feed);
         egui::CollapsingHeader::new(header)
             .id_salt(("stage", stage.name()))
@@ -224,6 +230,9 @@ impl DeburrApp {
                     }
                 }
             });
+        if let StageState::Failed(m) = &st {
+            ui.add(egui::Label::new(egui::RichText::new(m).color(BAD).small()).wrap());
+        }
     }
 
     /// What a stage produced, above its parameters.

@@ -273,7 +273,7 @@ pub fn deform(ui: &mut egui::Ui, p: &mut DeformParams) -> bool {
         &mut p.stiffness_steps,
         "stiffness steps",
         1..=10,
-        "Steps of the schedule (β falls geometrically).",
+        "Steps of the schedule (β falls geometrically). The later segmentation rounds, and the deform stage while no node is at its bound, continue from the fit before at β end only.",
     );
     c |= int(
         ui,

@@ -100,8 +100,7 @@ pub fn progress_for(tx: &Sender<Msg>, ctx: &egui::Context) -> Progress {
 
 fn worker(rx: Receiver<Request>, tx: Sender<Msg>, ctx: egui::Context) {
     let mut pipe = Pipeline::default();
-    // The cache key of each stage's result the app last received.
-    let mut sent: [Option<u64>; 9] = [None; 9];
+    let mut sent: Sent = [None; 9];
     while let Ok(mut req) = rx.recv() {
         // Only the newest request matters.
         while let Ok(r) = rx.try_recv() {
@@ -133,14 +132,14 @@ fn key_of(pipe: &Pipeline, s: Stage) -> Option<u64> {
     }
 }
 
-/// Runs `req` stage by stage, reporting as it goes; true when every stage
-/// is up to date.
-fn run(
-    pipe: &mut Pipeline,
-    req: &Request,
-    sent: &mut [Option<u64>; 9],
-    send: &dyn Fn(Msg),
-) -> bool {
+/// The cache key of each stage's result the app last received.
+pub type Sent = [Option<u64>; 9];
+
+/// Runs `req` stage by stage, reporting as it goes (for each stage whose
+/// result is not the one last sent, its layers and summaries); true when
+/// every stage is up to date. The worker thread's loop, and what
+/// `deburr bench workflow` times.
+pub fn run(pipe: &mut Pipeline, req: &Request, sent: &mut Sent, send: &dyn Fn(Msg)) -> bool {
     let (job, progress, g) = (&req.job, &req.progress, req.generation);
     for (k, &stage) in Stage::ALL.iter().enumerate() {
         if progress.is_cancelled() {

@@ -88,6 +88,10 @@ pub struct SegmentOutput {
     /// The template deformation the final round compared with (none when
     /// there was one round).
     pub template_deformation: Option<Arc<Deformation>>,
+    /// Some node reached its admissible set's bound in some iteration of
+    /// the rounds' TC-NICP fits. When none did, those fits were plain NICP
+    /// fits too (the projection moved nothing).
+    pub projection_acted: bool,
     /// The non-burr prepared points (part frame) the template deforms to.
     pub data_points: Vec<Point3>,
     pub data_normals: Vec<Vec3>,
@@ -433,9 +437,45 @@ pub fn base(
     })
 }
 
+/// TC-NICP (`bounded`) or plain NICP of the template onto `points`,
+/// continued from `init` (a fit to nearly the same points) at the
+/// schedule's final stiffness only: the stiff steps exist to bring a cold
+/// start near the right minimum, which a warm start already is.
+pub fn refine_to(
+    ps: &PartScan,
+    points: &[Point3],
+    normals: &[Vec3],
+    dp: &DeformParams,
+    bounded: bool,
+    init: &[Vec3],
+    progress: &Progress,
+) -> Result<Deformation> {
+    let tree = KdTree::new(points);
+    let target = deform::Target {
+        points,
+        normals,
+        tree: &tree,
+    };
+    let p = DeformParams {
+        beta_start: dp.beta_end,
+        stiffness_steps: 1,
+        ..dp.clone()
+    };
+    deform::register(
+        &ps.template,
+        &target,
+        &p,
+        bounded.then_some(&ps.located.inputs.tolerances),
+        Some(init),
+        progress,
+    )
+}
+
 /// The segment stage: band, features against the nominal CAD, burr mask;
 /// then `rounds - 1` times: TC-NICP of the template to the non-burr points
-/// and segmentation again against the deformed CAD. The non-burr points are
+/// (the first from the nominal through the whole stiffness schedule, the
+/// later ones continued from the round before, [`refine_to`]) and
+/// segmentation again against the deformed CAD. The non-burr points are
 /// the prepared (voxel) scan points farther than `exclude_mm` (the prep
 /// voxel) from every burr point.
 pub fn run(
@@ -472,6 +512,7 @@ pub fn run_from(
     let mut mesh: Option<TriMesh> = None;
     let mut rounds = Vec::new();
     let mut template_deformation: Option<Arc<Deformation>> = None;
+    let mut projected = false;
     let mut prev: Option<Vec<bool>> = None;
     let rounds_n = sp.rounds.max(1);
     let mut out = None;
@@ -515,7 +556,13 @@ pub fn run_from(
             out = Some((f, mask, burr_indices, dpts, dnrm));
             break;
         }
-        let d = deform_to(&ps, &dpts, &dnrm, dp, true, progress)?;
+        // Round 2 on: the points differ from the round before's by the
+        // band points whose label changed, so the fit continues from there.
+        let d = match &template_deformation {
+            None => deform_to(&ps, &dpts, &dnrm, dp, true, progress)?,
+            Some(prev) => refine_to(&ps, &dpts, &dnrm, dp, true, &prev.displacement, progress)?,
+        };
+        projected |= d.history.iter().any(|h| h.projected > 0);
         let field = Field::new(&ps.template.nodes, &d.displacement, dp.field_k)?;
         mesh = Some(field.deform_mesh(cad));
         template_deformation = Some(Arc::new(d));
@@ -556,6 +603,7 @@ pub fn run_from(
         burr_indices,
         rounds,
         template_deformation,
+        projection_acted: projected,
         data_points,
         data_normals,
         warnings,

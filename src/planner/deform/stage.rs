@@ -132,7 +132,7 @@ pub fn run(
     progress.check()?;
     progress.report("deform", 0.0, "NICP and TC-NICP");
     // The two fits are independent (and each deterministic): side by side,
-    // since each is partly sequential (the solver's small systems).
+    // since each is mostly sequential (the solver's small systems).
     let fit = |bounded: bool| {
         deform_to(
             ps,
@@ -143,41 +143,80 @@ pub fn run(
             progress,
         )
     };
-    let (nicp, tcnicp) = rayon::join(|| fit(false), || fit(true));
-    let fits = vec![
-        (Method::Rigid, Deformation::zero(&ps.template)),
-        (Method::Nicp, nicp?),
-        (Method::Tcnicp, tcnicp?),
-    ];
-    progress.report("deform", 0.7, "deformed meshes and their fit");
-    // Each method's field, mesh and point-cloud RMSE, in parallel, in order.
-    let mut methods = fits
-        .into_par_iter()
-        .map(|(m, d)| -> Result<MethodResult> {
-            let field = Field::new(&ps.template.nodes, &d.displacement, p.field_k)?;
-            // The rigid baseline's model is the CAD, indexed once per part scan.
-            let (mesh, (rmse, within)) = if m == Method::Rigid {
-                let fit = pointcloud_rmse_to(&seg.data_points, &ps.cad_query, limit);
-                (cad.clone(), fit)
+    // Where the rounds' fits never met a bound, they were plain NICP fits
+    // as well, to nearly the same points (the last round's differ by the
+    // band points whose label it changed): both methods continue from the
+    // last one at the final stiffness (the 20 parts of `deburr eval`: mean
+    // trajectory RMSE within 0.001 mm of the whole schedule's), TC-NICP only
+    // while it stays clear of its bounds. Where the projection acts, a
+    // continuation stops in a worse minimum than the whole schedule from the
+    // nominal (views misplaced by 2 mm: 1.10 against 1.04 mm displacement
+    // error), so both start from the nominal.
+    let warm = seg
+        .template_deformation
+        .as_ref()
+        .filter(|_| !seg.projection_acted);
+    let refine = |bounded: bool, prev: &Deformation| {
+        crate::planner::burr::refine_to(
+            ps,
+            &seg.data_points,
+            &seg.data_normals,
+            p,
+            bounded,
+            &prev.displacement,
+            progress,
+        )
+    };
+    let nicp = || match warm {
+        Some(prev) => refine(false, prev),
+        None => fit(false),
+    };
+    let tc = || match warm {
+        Some(prev) => {
+            let d = refine(true, prev)?;
+            if d.history.iter().all(|h| h.projected == 0) {
+                Ok(d)
             } else {
-                let mesh = field.deform_mesh(cad);
-                let fit = pointcloud_rmse(&seg.data_points, &mesh, limit)?;
-                (mesh, fit)
-            };
-            Ok(MethodResult {
-                method: m,
-                deformation: Arc::new(d),
-                field: Arc::new(field),
-                mesh: Arc::new(mesh),
-                fit: MethodFit {
-                    method: name(m).into(),
-                    pointcloud_rmse_mm: rmse,
-                    within_limit: within,
-                    limit_mm: limit,
-                },
-            })
+                fit(true)
+            }
+        }
+        None => fit(true),
+    };
+    // Each method's field, mesh and point-cloud RMSE.
+    let finish = |m: Method, d: Deformation| -> Result<MethodResult> {
+        let field = Field::new(&ps.template.nodes, &d.displacement, p.field_k)?;
+        // The rigid baseline's model is the CAD, indexed once per part scan.
+        let (mesh, (rmse, within)) = if m == Method::Rigid {
+            let fit = pointcloud_rmse_to(&seg.data_points, &ps.cad_query, limit);
+            (cad.clone(), fit)
+        } else {
+            let mesh = field.deform_mesh(cad);
+            let fit = pointcloud_rmse(&seg.data_points, &mesh, limit)?;
+            (mesh, fit)
+        };
+        Ok(MethodResult {
+            method: m,
+            deformation: Arc::new(d),
+            field: Arc::new(field),
+            mesh: Arc::new(mesh),
+            fit: MethodFit {
+                method: name(m).into(),
+                pointcloud_rmse_mm: rmse,
+                within_limit: within,
+                limit_mm: limit,
+            },
         })
-        .collect::<Result<Vec<_>>>()?;
+    };
+    // Side by side, the rigid baseline's fit after TC-NICP's.
+    let (nicp, (tcnicp, rigid)) = rayon::join(
+        || finish(Method::Nicp, nicp()?),
+        || {
+            let t = tc().and_then(|d| finish(Method::Tcnicp, d));
+            (t, finish(Method::Rigid, Deformation::zero(&ps.template)))
+        },
+    );
+    progress.report("deform", 0.9, "deformed meshes and their fit");
+    let mut methods = vec![rigid?, nicp?, tcnicp?];
     let mut variants = None;
     if matches!(method, Method::Variants | Method::Hybrid) {
         let v = crate::planner::variants::run(
