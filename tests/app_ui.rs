@@ -4,6 +4,10 @@
 //! point adds that point as a burr-plane pick and refits the plane.
 #![cfg(feature = "gui")]
 
+#[path = "common/app.rs"]
+mod app;
+use app::wait;
+
 use deburr::app::DeburrApp;
 use deburr::planner::pipeline::Progress;
 use deburr::planner::synth::{self, PartKind, SynthParams};
@@ -12,24 +16,9 @@ use egui_kittest::kittest::Queryable;
 use egui_kittest::Harness;
 use glam::Vec3;
 
-/// Steps the harness until the background re-run is over.
-fn settle(h: &mut Harness<DeburrApp>) {
-    let t0 = std::time::Instant::now();
-    while h.state().running {
-        assert!(t0.elapsed().as_secs() < 600, "the re-run did not finish");
-        std::thread::sleep(std::time::Duration::from_millis(50));
-        h.step();
-    }
-    h.run_steps(3);
-}
-
 #[test]
 fn app_toggles_layers_and_picks_a_scan_point() {
-    if deburr::render::gpu::headless_device().is_err() {
-        assert!(
-            std::env::var("DEBURR_SKIP_GPU_TESTS").is_ok_and(|v| v == "1"),
-            "no wgpu adapter: apt install mesa-vulkan-drivers libvulkan1, or set DEBURR_SKIP_GPU_TESTS=1"
-        );
+    if !app::gpu_available() {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
@@ -140,7 +129,7 @@ fn app_toggles_layers_and_picks_a_scan_point() {
 
     // The pick re-runs the job; let it settle (the panels' scroll bars
     // come and go with their contents), then take the view's geometry anew.
-    settle(&mut h);
+    wait(&mut h, "the re-run", 600, |a| !a.running);
     let (cam, rect, size) = {
         let v = &h.state().viewport;
         (v.camera, v.rect, v.size)
@@ -230,7 +219,7 @@ fn app_toggles_layers_and_picks_a_scan_point() {
         assert!(scan.modes.iter().any(|m| m.name == "burr criterion B"));
     }
     // (After the re-run the pick's deletion started.)
-    settle(&mut h);
+    wait(&mut h, "the re-run", 600, |a| !a.running);
     assert_eq!(visible(&h, "deform.tcnicp.mesh"), Some(true));
     assert_eq!(visible(&h, "deform.nicp.mesh"), Some(false));
     h.get_by_label("NICP").scroll_to_me();

@@ -7,6 +7,10 @@
 //! `deburr plan` on that file (compared number by number).
 #![cfg(feature = "gui")]
 
+#[path = "common/app.rs"]
+mod app;
+use app::wait;
+
 use deburr::app::{DeburrApp, StageState};
 use deburr::planner::pipeline::Progress;
 use deburr::planner::synth::{self, PartKind, SynthParams};
@@ -16,23 +20,6 @@ use egui_kittest::kittest::Queryable;
 use egui_kittest::Harness;
 use glam::Vec3;
 use std::path::Path;
-use std::time::{Duration, Instant};
-
-/// Steps the harness until `done` holds (the background job reports
-/// through a channel the app polls every frame).
-fn wait(h: &mut Harness<DeburrApp>, what: &str, secs: u64, done: impl Fn(&DeburrApp) -> bool) {
-    let t0 = Instant::now();
-    while !done(h.state()) {
-        assert!(
-            t0.elapsed().as_secs() < secs,
-            "{what} did not happen within {secs} s; status: {}",
-            h.state().status
-        );
-        std::thread::sleep(Duration::from_millis(50));
-        h.step();
-    }
-    h.run_steps(2);
-}
 
 fn idle(a: &DeburrApp) -> bool {
     !a.running && a.export.is_some()
@@ -79,11 +66,7 @@ fn rapidcheck(f: &Path) {
 
 #[test]
 fn operator_workflow_tune_pick_export_save_reload() {
-    if deburr::render::gpu::headless_device().is_err() {
-        assert!(
-            std::env::var("DEBURR_SKIP_GPU_TESTS").is_ok_and(|v| v == "1"),
-            "no wgpu adapter: apt install mesa-vulkan-drivers libvulkan1, or set DEBURR_SKIP_GPU_TESTS=1"
-        );
+    if !app::gpu_available() {
         return;
     }
     let dir = tempfile::tempdir().unwrap();

@@ -303,8 +303,9 @@ fn non_burr_data(ps: &PartScan, burr: &[usize], radius_mm: f64) -> (Vec<Point3>,
     (pts, nrm)
 }
 
-/// TC-NICP of the template onto `data` (the constrained method, which the
-/// segmentation rounds use whatever the job's method).
+/// TC-NICP (`bounded`) or plain NICP of the template onto `points` (the
+/// segmentation rounds use TC-NICP whatever the job's method), from the
+/// nominal through the whole stiffness schedule.
 pub fn deform_to(
     ps: &PartScan,
     points: &[Point3],
@@ -319,13 +320,39 @@ pub fn deform_to(
         normals,
         tree: &tree,
     };
-    let spec = &ps.located.inputs.tolerances;
+    fit(ps, &target, dp, bounded, None, progress)
+}
+
+/// [`deform_to`] onto an indexed target; with `init` (a fit to nearly the
+/// same points) continued from there at the schedule's final stiffness
+/// only: the stiff steps exist to bring a cold start near the right
+/// minimum, which a warm start already is.
+pub fn fit(
+    ps: &PartScan,
+    target: &deform::Target,
+    dp: &DeformParams,
+    bounded: bool,
+    init: Option<&[Vec3]>,
+    progress: &Progress,
+) -> Result<Deformation> {
+    let warm;
+    let p = match init {
+        Some(_) => {
+            warm = DeformParams {
+                beta_start: dp.beta_end,
+                stiffness_steps: 1,
+                ..dp.clone()
+            };
+            &warm
+        }
+        None => dp,
+    };
     deform::register(
         &ps.template,
-        &target,
-        dp,
-        bounded.then_some(spec),
-        None,
+        target,
+        p,
+        bounded.then_some(&ps.located.inputs.tolerances),
+        init,
         progress,
     )
 }
@@ -437,44 +464,10 @@ pub fn base(
     })
 }
 
-/// TC-NICP (`bounded`) or plain NICP of the template onto `points`,
-/// continued from `init` (a fit to nearly the same points) at the
-/// schedule's final stiffness only: the stiff steps exist to bring a cold
-/// start near the right minimum, which a warm start already is.
-pub fn refine_to(
-    ps: &PartScan,
-    points: &[Point3],
-    normals: &[Vec3],
-    dp: &DeformParams,
-    bounded: bool,
-    init: &[Vec3],
-    progress: &Progress,
-) -> Result<Deformation> {
-    let tree = KdTree::new(points);
-    let target = deform::Target {
-        points,
-        normals,
-        tree: &tree,
-    };
-    let p = DeformParams {
-        beta_start: dp.beta_end,
-        stiffness_steps: 1,
-        ..dp.clone()
-    };
-    deform::register(
-        &ps.template,
-        &target,
-        &p,
-        bounded.then_some(&ps.located.inputs.tolerances),
-        Some(init),
-        progress,
-    )
-}
-
 /// The segment stage: band, features against the nominal CAD, burr mask;
 /// then `rounds - 1` times: TC-NICP of the template to the non-burr points
 /// (the first from the nominal through the whole stiffness schedule, the
-/// later ones continued from the round before, [`refine_to`]) and
+/// later ones continued from the round before, [`fit`]) and
 /// segmentation again against the deformed CAD. The non-burr points are
 /// the prepared (voxel) scan points farther than `exclude_mm` (the prep
 /// voxel) from every burr point.
@@ -558,10 +551,14 @@ pub fn run_from(
         }
         // Round 2 on: the points differ from the round before's by the
         // band points whose label changed, so the fit continues from there.
-        let d = match &template_deformation {
-            None => deform_to(&ps, &dpts, &dnrm, dp, true, progress)?,
-            Some(prev) => refine_to(&ps, &dpts, &dnrm, dp, true, &prev.displacement, progress)?,
+        let tree = KdTree::new(&dpts);
+        let target = deform::Target {
+            points: &dpts,
+            normals: &dnrm,
+            tree: &tree,
         };
+        let init = template_deformation.as_ref().map(|d| &d.displacement[..]);
+        let d = fit(&ps, &target, dp, true, init, progress)?;
         projected |= d.history.iter().any(|h| h.projected > 0);
         let field = Field::new(&ps.template.nodes, &d.displacement, dp.field_k)?;
         mesh = Some(field.deform_mesh(cad));

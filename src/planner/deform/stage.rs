@@ -4,7 +4,7 @@
 //! selected for the stages after it.
 
 use super::{Deformation, Field};
-use crate::planner::burr::{deform_to, SegmentOutput};
+use crate::planner::burr::SegmentOutput;
 use crate::planner::error::{Error, Result};
 use crate::planner::job::Method;
 use crate::planner::math::Point3;
@@ -131,17 +131,12 @@ pub fn run(
     let limit = p.max_correspondence_mm.max(1.0) * 2.0;
     progress.check()?;
     progress.report("deform", 0.0, "NICP and TC-NICP");
-    // The two fits are independent (and each deterministic): side by side,
-    // since each is mostly sequential (the solver's small systems).
-    let fit = |bounded: bool| {
-        deform_to(
-            ps,
-            &seg.data_points,
-            &seg.data_normals,
-            p,
-            bounded,
-            progress,
-        )
+    // One index over the data for every fit of this stage.
+    let tree = crate::planner::spatial::KdTree::new(&seg.data_points);
+    let target = super::Target {
+        points: &seg.data_points,
+        normals: &seg.data_normals,
+        tree: &tree,
     };
     // Where the rounds' fits never met a bound, they were plain NICP fits
     // as well, to nearly the same points (the last round's differ by the
@@ -155,32 +150,18 @@ pub fn run(
     let warm = seg
         .template_deformation
         .as_ref()
-        .filter(|_| !seg.projection_acted);
-    let refine = |bounded: bool, prev: &Deformation| {
-        crate::planner::burr::refine_to(
-            ps,
-            &seg.data_points,
-            &seg.data_normals,
-            p,
-            bounded,
-            &prev.displacement,
-            progress,
-        )
+        .filter(|_| !seg.projection_acted)
+        .map(|d| &d.displacement[..]);
+    let fit = |bounded: bool, init: Option<&[crate::planner::math::Vec3]>| {
+        crate::planner::burr::fit(ps, &target, p, bounded, init, progress)
     };
-    let nicp = || match warm {
-        Some(prev) => refine(false, prev),
-        None => fit(false),
-    };
-    let tc = || match warm {
-        Some(prev) => {
-            let d = refine(true, prev)?;
-            if d.history.iter().all(|h| h.projected == 0) {
-                Ok(d)
-            } else {
-                fit(true)
-            }
+    let tc = || {
+        let d = fit(true, warm)?;
+        if warm.is_some() && d.history.iter().any(|h| h.projected > 0) {
+            fit(true, None)
+        } else {
+            Ok(d)
         }
-        None => fit(true),
     };
     // Each method's field, mesh and point-cloud RMSE.
     let finish = |m: Method, d: Deformation| -> Result<MethodResult> {
@@ -207,9 +188,11 @@ pub fn run(
             },
         })
     };
-    // Side by side, the rigid baseline's fit after TC-NICP's.
+    // The two fits are independent (and each deterministic): side by side,
+    // since each is mostly sequential (the solver's small systems); the
+    // rigid baseline's fit after TC-NICP's.
     let (nicp, (tcnicp, rigid)) = rayon::join(
-        || finish(Method::Nicp, nicp()?),
+        || finish(Method::Nicp, fit(false, warm)?),
         || {
             let t = tc().and_then(|d| finish(Method::Tcnicp, d));
             (t, finish(Method::Rigid, Deformation::zero(&ps.template)))
@@ -281,12 +264,6 @@ pub fn run(
             // rigid part the projection refits).
             let base: Vec<crate::planner::math::Vec3> =
                 nodes.iter().map(|x| best.variant.apply(x) - x).collect();
-            let tree = crate::planner::spatial::KdTree::new(&seg.data_points);
-            let target = super::Target {
-                points: &seg.data_points,
-                normals: &seg.data_normals,
-                tree: &tree,
-            };
             let h = super::register_with(
                 &ps.template,
                 &target,

@@ -1,0 +1,34 @@
+//! Helpers for the app's egui_kittest tests (GUI builds only).
+use deburr::app::DeburrApp;
+use egui_kittest::Harness;
+use std::time::{Duration, Instant};
+
+/// Whether a wgpu adapter is there; without one the test may only be
+/// skipped on purpose (`DEBURR_SKIP_GPU_TESTS=1`), else it fails saying
+/// what to install.
+pub fn gpu_available() -> bool {
+    if deburr::render::gpu::headless_device().is_ok() {
+        return true;
+    }
+    assert!(
+        std::env::var("DEBURR_SKIP_GPU_TESTS").is_ok_and(|v| v == "1"),
+        "no wgpu adapter: apt install mesa-vulkan-drivers libvulkan1, or set DEBURR_SKIP_GPU_TESTS=1"
+    );
+    false
+}
+
+/// Steps the harness until `done` holds (the background job reports
+/// through a channel the app polls every frame), then a few frames more.
+pub fn wait(h: &mut Harness<DeburrApp>, what: &str, secs: u64, done: impl Fn(&DeburrApp) -> bool) {
+    let t0 = Instant::now();
+    while !done(h.state()) {
+        assert!(
+            t0.elapsed().as_secs() < secs,
+            "{what} did not happen within {secs} s; status: {}",
+            h.state().status
+        );
+        std::thread::sleep(Duration::from_millis(50));
+        h.step();
+    }
+    h.run_steps(3);
+}
