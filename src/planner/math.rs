@@ -40,12 +40,40 @@ impl Aabb {
     /// [`Aabb::from_points`] of a slice, in parallel chunks for large ones.
     pub fn of_slice(points: &[Point3]) -> Option<Aabb> {
         use rayon::prelude::*;
+        // Four independent running boxes per chunk, so the compares pipeline
+        // (a single min/max chain is latency bound).
+        fn of_chunk(ps: &[Point3]) -> Option<Aabb> {
+            let first = *ps.first()?;
+            let mut lo = [[first.x, first.y, first.z]; 4];
+            let mut hi = lo;
+            let mut quads = ps.chunks_exact(4);
+            for q in &mut quads {
+                for j in 0..4 {
+                    let p = &q[j];
+                    lo[j][0] = if p.x < lo[j][0] { p.x } else { lo[j][0] };
+                    lo[j][1] = if p.y < lo[j][1] { p.y } else { lo[j][1] };
+                    lo[j][2] = if p.z < lo[j][2] { p.z } else { lo[j][2] };
+                    hi[j][0] = if p.x > hi[j][0] { p.x } else { hi[j][0] };
+                    hi[j][1] = if p.y > hi[j][1] { p.y } else { hi[j][1] };
+                    hi[j][2] = if p.z > hi[j][2] { p.z } else { hi[j][2] };
+                }
+            }
+            let mut b = Aabb::from_points(quads.remainder()).unwrap_or(Aabb {
+                min: first,
+                max: first,
+            });
+            for j in 0..4 {
+                b.grow(&Point3::from(lo[j]));
+                b.grow(&Point3::from(hi[j]));
+            }
+            Some(b)
+        }
         if points.len() < 65_536 {
-            return Aabb::from_points(points);
+            return of_chunk(points);
         }
         points
             .par_chunks(32_768)
-            .filter_map(Aabb::from_points)
+            .filter_map(of_chunk)
             .reduce_with(|mut a, b| {
                 a.grow(&b.min);
                 a.grow(&b.max);

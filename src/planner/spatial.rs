@@ -280,26 +280,44 @@ impl KdTree {
 
     /// All points within `radius` (inclusive), closest first.
     pub fn radius(&self, q: &Point3, radius: f64) -> Vec<Neighbour> {
+        let mut out = Vec::new();
+        self.radius_into(q, radius, &mut Vec::new(), &mut out);
+        out
+    }
+
+    /// [`KdTree::radius`] into `out`, with `scratch` for the candidates:
+    /// both reused between calls, so a loop of queries does not allocate.
+    pub fn radius_into(
+        &self,
+        q: &Point3,
+        radius: f64,
+        scratch: &mut Vec<usize>,
+        out: &mut Vec<Neighbour>,
+    ) {
+        out.clear();
         if self.nodes.is_empty() || radius.is_nan() || radius < 0.0 {
-            return Vec::new();
+            return;
         }
         let qq = self.q(q);
         // Widened by the f32 rounding, then filtered exactly.
         let scale = (q.coords - self.origin).norm() + radius;
         let r = radius + 1e-6 * scale + 1e-9;
+        scratch.clear();
         let mut v = Within {
             r2: (r * r) as f32,
-            found: Vec::new(),
+            found: std::mem::take(scratch),
         };
         self.search(&qq, &mut v);
-        let mut out: Vec<Neighbour> = v
-            .found
-            .into_iter()
-            .map(|s| self.exact(q, s))
-            .filter(|n| n.dist <= radius)
-            .collect();
-        out.sort_by(|a, b| a.dist.total_cmp(&b.dist).then(a.index.cmp(&b.index)));
-        out
+        out.extend(
+            v.found
+                .iter()
+                .map(|&s| self.exact(q, s))
+                .filter(|n| n.dist <= radius),
+        );
+        *scratch = v.found;
+        // A total order (indices are distinct), so an unstable sort gives
+        // the one result.
+        out.sort_unstable_by(|a, b| a.dist.total_cmp(&b.dist).then(a.index.cmp(&b.index)));
     }
 }
 

@@ -35,14 +35,17 @@ pub fn fpfh(
     }
     let neigh: Vec<Vec<(u32, f32)>> = points
         .par_iter()
-        .map(|p| {
-            let mut nn = tree.radius(p, radius_mm);
-            nn.truncate(max_nn + 1);
-            nn.into_iter()
-                .filter(|n| n.dist > 0.0)
-                .map(|n| (n.index as u32, n.dist as f32))
-                .collect()
-        })
+        .map_init(
+            || (Vec::new(), Vec::new()),
+            |(scratch, nn), p| {
+                tree.radius_into(p, radius_mm, scratch, nn);
+                nn.truncate(max_nn + 1);
+                nn.iter()
+                    .filter(|n| n.dist > 0.0)
+                    .map(|n| (n.index as u32, n.dist as f32))
+                    .collect()
+            },
+        )
         .collect();
     let spfh: Vec<Fpfh> = (0..points.len())
         .into_par_iter()
