@@ -197,22 +197,29 @@ impl KdTree {
     /// faster than [`KdTree::nearest`] for queries far from every point
     /// (the centre of a ring of points has many leaves at similar distance).
     pub fn nearest_within(&self, q: &Point3, max_dist: f64) -> Option<Neighbour> {
-        if self.nodes.is_empty() || max_dist.is_nan() || max_dist < 0.0 {
+        self.nearest_capped(q, max_dist)
+            .filter(|n| n.dist <= max_dist)
+    }
+
+    /// [`KdTree::nearest`] when the nearest is known to lie within `cap`
+    /// (mm; say, a point found there before): the same point, found with the
+    /// search bounded by `cap` from the start. `None` when nothing is within
+    /// `cap` (up to f32 rounding; the result's exact distance may exceed
+    /// `cap` by that rounding).
+    pub fn nearest_capped(&self, q: &Point3, cap: f64) -> Option<Neighbour> {
+        if self.nodes.is_empty() || cap.is_nan() || cap < 0.0 {
             return None;
         }
         let qq = self.q(q);
-        // Widened by the f32 rounding, then checked exactly.
-        let scale = (q.coords - self.origin).norm() + max_dist;
-        let r = max_dist + 1e-6 * scale + 1e-9;
+        // Widened by the f32 rounding.
+        let scale = (q.coords - self.origin).norm() + cap;
+        let r = cap + 1e-6 * scale + 1e-9;
         let mut v = Nearest {
             d: (r * r) as f32,
             slot: usize::MAX,
         };
         self.search(&qq, &mut v);
-        if v.slot == usize::MAX {
-            return None;
-        }
-        Some(self.exact(q, v.slot)).filter(|n| n.dist <= max_dist)
+        (v.slot != usize::MAX).then(|| self.exact(q, v.slot))
     }
 
     /// The `k` nearest, closest first (fewer if the tree has fewer points).
@@ -504,6 +511,13 @@ mod tests {
                     None => assert!(b[0].1 > lim),
                 }
             }
+            // Capped by the distance to some point (as ICP caps by the last
+            // correspondence): the very point the unbounded search finds.
+            let other = &pts[r.below(pts.len())];
+            let c = tree.nearest_capped(&q, (other - q).norm()).unwrap();
+            assert_eq!(c.index, n.index);
+            let c = tree.nearest_capped(&q, n.dist).unwrap();
+            assert_eq!(c.index, n.index);
             let k = tree.knn(&q, 10);
             assert_eq!(k.len(), 10);
             for (a, e) in k.iter().zip(&b) {

@@ -546,7 +546,11 @@ mod tests {
                 .or_insert((Vec3::zeros(), Vec3::zeros(), [0; 3], 0, i));
             e.0 += p.coords;
             let first = normals[e.4];
-            e.1 += if normals[i].dot(&first) < 0.0 { -normals[i] } else { normals[i] };
+            e.1 += if normals[i].dot(&first) < 0.0 {
+                -normals[i]
+            } else {
+                normals[i]
+            };
             for k in 0..3 {
                 e.2[k] += colors[i][k] as u32;
             }
@@ -559,12 +563,18 @@ mod tests {
             assert!((d.points[j] - Point3::from(s / *n as f64)).norm() < 1e-12);
             assert!((dn[j] - ns.normalize()).norm() < 1e-12);
             let n = *n as u32;
-            assert_eq!(dc[j], [(cs[0] / n) as u8, (cs[1] / n) as u8, (cs[2] / n) as u8]);
+            assert_eq!(
+                dc[j],
+                [(cs[0] / n) as u8, (cs[1] / n) as u8, (cs[2] / n) as u8]
+            );
             assert_eq!(dv[j], views[*first]);
         }
         assert!(voxel_downsample(&c, 0.0).is_err());
         assert!(voxel_downsample(&c, f64::NAN).is_err());
-        assert_eq!(voxel_downsample(&PointCloud::default(), 1.0).unwrap().len(), 0);
+        assert_eq!(
+            voxel_downsample(&PointCloud::default(), 1.0).unwrap().len(),
+            0
+        );
     }
 
     #[test]

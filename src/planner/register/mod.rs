@@ -180,6 +180,7 @@ fn correspond(
     target: &Target,
     max_d: f64,
     max_angle_deg: f64,
+    hints: &mut [u32],
 ) -> Vec<(u32, u32, f64)> {
     let normals = match (source.normals, target.normals) {
         (Some(a), Some(b)) if max_angle_deg > 0.0 => Some((a, b, max_angle_deg.to_radians().cos())),
@@ -188,10 +189,19 @@ fn correspond(
     source
         .points
         .par_iter()
+        .zip(hints)
         .enumerate()
-        .filter_map(|(i, p)| {
+        .filter_map(|(i, (p, hint))| {
             let q = t * p;
-            let n = target.tree.nearest(&q)?;
+            // The nearest is no farther than the last one found for this
+            // point (the pose moved a little): bound the search by it.
+            let cap = match *hint {
+                NO_HINT => max_d,
+                h => max_d.min((target.points[h as usize] - q).norm()),
+            };
+            let n = target.tree.nearest_capped(&q, cap);
+            *hint = n.as_ref().map_or(NO_HINT, |n| n.index as u32);
+            let n = n?;
             if n.dist > max_d {
                 return None;
             }
@@ -209,6 +219,9 @@ fn correspond(
         })
         .collect()
 }
+
+/// No correspondence yet (see [`correspond`]'s hints).
+const NO_HINT: u32 = u32::MAX;
 
 /// Accumulates the Gauss–Newton system over fixed chunks so the sum (and so
 /// the result) does not depend on the thread count.
@@ -319,6 +332,7 @@ pub fn align(
     let n = source.points.len() as f64;
     let mut last: Option<(f64, f64)> = None;
     let mut iterations = 0;
+    let mut hints = vec![NO_HINT; source.points.len()];
     for it in 0..p.max_iterations {
         progress.check()?;
         let mut corr = correspond(
@@ -327,6 +341,7 @@ pub fn align(
             target,
             p.max_correspondence_mm,
             p.max_normal_angle_deg,
+            &mut hints,
         );
         if corr.len() < 3 {
             break;
@@ -388,6 +403,7 @@ pub fn align(
         target,
         p.max_correspondence_mm,
         p.max_normal_angle_deg,
+        &mut hints,
     );
     let fitness = corr.len() as f64 / n;
     let rmse = if corr.is_empty() {
