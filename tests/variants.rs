@@ -74,10 +74,16 @@ fn right(levels: &[(String, usize, f64)]) -> bool {
 
 #[test]
 fn the_chosen_variant_brackets_the_true_dimensions() {
-    // Seeds 21-40 of the cover: one dimension (length) and two (length,
-    // width; the default choice: height barely moves the contour).
-    let lists: [&[&str]; 2] = [&["length"], &["length", "width"]];
-    let mut ok = [0usize; 2];
+    // Seeds 21-40 of the cover: one dimension (length), two (length,
+    // width; the default choice: height barely moves the contour) and three
+    // (length, width, height: 5 x 5 x 3 variants; the scan does not see the
+    // bottom, so height shows only through the top's relief).
+    let lists: [&[&str]; 3] = [
+        &["length"],
+        &["length", "width"],
+        &["length", "width", "height"],
+    ];
+    let mut ok = [0usize; 3];
     for seed in 21..41 {
         let r = chosen_vs_truth(PartKind::Cover, seed, &lists);
         for (k, l) in r.iter().enumerate() {
