@@ -103,8 +103,8 @@ pub fn voxel_downsample(cloud: &PointCloud, voxel_mm: f64) -> Result<PointCloud>
                     a.normal += if n.dot(&first) < 0.0 { -n } else { n };
                 }
                 if let Some(cs) = colors_in {
-                    for k in 0..3 {
-                        a.color[k] += cs[i as usize][k] as u32;
+                    for (sum, &c) in a.color.iter_mut().zip(&cs[i as usize]) {
+                        *sum += c as u32;
                     }
                 }
             }
@@ -551,8 +551,8 @@ mod tests {
             } else {
                 normals[i]
             };
-            for k in 0..3 {
-                e.2[k] += colors[i][k] as u32;
+            for (sum, &c) in e.2.iter_mut().zip(&colors[i]) {
+                *sum += c as u32;
             }
             e.3 += 1;
         }
