@@ -199,44 +199,34 @@ impl VoxelTable {
         }
     }
 
-    fn slot_of(&self, key: u64) -> usize {
-        (key.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> (64 - self.bits)) as usize
+    /// The slot holding `key`, or the empty one where it would go.
+    fn find(&self, key: u64) -> usize {
+        let mask = self.slots.len() - 1;
+        let mut s = (key.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> (64 - self.bits)) as usize;
+        while self.slots[s].0 != key && self.slots[s].0 != Self::EMPTY {
+            s = (s + 1) & mask;
+        }
+        s
     }
 
     /// The index stored for `key`, or `value` after storing it.
     fn get_or_insert(&mut self, key: u64, value: u32) -> u32 {
-        let mask = self.slots.len() - 1;
-        let mut s = self.slot_of(key);
-        loop {
-            let (k, v) = self.slots[s];
-            if k == key {
-                return v;
-            }
-            if k == Self::EMPTY {
-                break;
-            }
-            s = (s + 1) & mask;
+        let s = self.find(key);
+        if self.slots[s].0 == key {
+            return self.slots[s].1;
         }
         self.slots[s] = (key, value);
         self.len += 1;
         if 2 * self.len > self.slots.len() {
-            self.grow();
+            let old = std::mem::take(&mut self.slots);
+            self.bits += 1;
+            self.slots = vec![(Self::EMPTY, 0); 1 << self.bits];
+            for (k, v) in old.into_iter().filter(|&(k, _)| k != Self::EMPTY) {
+                let s = self.find(k);
+                self.slots[s] = (k, v);
+            }
         }
         value
-    }
-
-    fn grow(&mut self) {
-        let old = std::mem::take(&mut self.slots);
-        self.bits += 1;
-        self.slots = vec![(Self::EMPTY, 0); 1 << self.bits];
-        let mask = self.slots.len() - 1;
-        for (k, v) in old.into_iter().filter(|&(k, _)| k != Self::EMPTY) {
-            let mut s = self.slot_of(k);
-            while self.slots[s].0 != Self::EMPTY {
-                s = (s + 1) & mask;
-            }
-            self.slots[s] = (k, v);
-        }
     }
 }
 
