@@ -116,8 +116,8 @@ pub fn register(data: &Path, reps: usize, scans: &[String]) -> Result<Vec<Row>> 
     let t2 = voxel_downsample(&cad, 2.0)?;
     let t1_tree = KdTree::new(&t1.points);
     let t2_tree = KdTree::new(&t2.points);
-    let t1_frames = local_frames(&t1.points, &t1_tree, 20, Orientation::AwayFrom(centre))?;
-    let t2_frames = local_frames(&t2.points, &t2_tree, 20, Orientation::AwayFrom(centre))?;
+    let t1_frames = local_frames(&t1.points, 20, Orientation::AwayFrom(centre))?;
+    let t2_frames = local_frames(&t2.points, 20, Orientation::AwayFrom(centre))?;
     let t2_fpfh = global::fpfh(&t2.points, &t2_frames.normals, &t2_tree, 10.0, 100)?;
     println!(
         "# target cad_cloud: {} pts -> voxel1: {}, voxel2: {}",
@@ -150,8 +150,7 @@ pub fn register(data: &Path, reps: usize, scans: &[String]) -> Result<Vec<Row>> 
         let d2 = voxel_downsample(&raw, 2.0)?;
         let sc = d1.aabb().map(|b| b.center()).unwrap_or_else(Point3::origin);
         let (med, min, max, _) = timed(reps, |_| {
-            let tree = KdTree::new(&d1.points);
-            local_frames(&d1.points, &tree, 20, Orientation::AwayFrom(sc))
+            local_frames(&d1.points, 20, Orientation::AwayFrom(sc))
                 .map(|f| f.normals.len())
                 .unwrap_or(0)
         });
@@ -167,10 +166,9 @@ pub fn register(data: &Path, reps: usize, scans: &[String]) -> Result<Vec<Row>> 
             reps,
             accuracy: None,
         });
-        let d1_tree = KdTree::new(&d1.points);
-        let d1_frames = local_frames(&d1.points, &d1_tree, 20, Orientation::AwayFrom(sc))?;
+        let d1_frames = local_frames(&d1.points, 20, Orientation::AwayFrom(sc))?;
         let d2_tree = KdTree::new(&d2.points);
-        let d2_frames = local_frames(&d2.points, &d2_tree, 20, Orientation::AwayFrom(sc))?;
+        let d2_frames = local_frames(&d2.points, 20, Orientation::AwayFrom(sc))?;
         let (med, min, max, outs) = timed(reps, |_| {
             global::fpfh(&d2.points, &d2_frames.normals, &d2_tree, 10.0, 100).unwrap_or_default()
         });
@@ -576,7 +574,7 @@ pub fn deform(data: Option<&Path>, reps: usize) -> Result<Vec<Row>> {
         let d = voxel_downsample(&scan, 2.0)?;
         let tree = KdTree::new(&d.points);
         let centre = tm.aabb().map_or_else(Point3::origin, |b| b.center());
-        let nrm = local_frames(&d.points, &tree, 20, Orientation::AwayFrom(centre))?.normals;
+        let nrm = local_frames(&d.points, 20, Orientation::AwayFrom(centre))?.normals;
         let target = deform::Target {
             points: &d.points,
             normals: &nrm,
@@ -796,9 +794,8 @@ fn dense_non_burr(
     let burr: std::collections::HashSet<usize> = seg.burr_indices.iter().copied().collect();
     let keep: Vec<usize> = (0..ps.scan.len()).filter(|i| !burr.contains(i)).collect();
     let dense = voxel_downsample(&ps.scan.select(&keep), 0.75)?;
-    let dtree = KdTree::new(&dense.points);
     let centre = dense.aabb().map_or_else(Point3::origin, |b| b.center());
-    let dn = local_frames(&dense.points, &dtree, 20, Orientation::AwayFrom(centre))?.normals;
+    let dn = local_frames(&dense.points, 20, Orientation::AwayFrom(centre))?.normals;
     Ok(dense
         .points
         .iter()

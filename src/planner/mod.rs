@@ -11,6 +11,7 @@ pub mod feed;
 pub mod heights;
 pub mod io;
 pub mod job;
+pub mod knn_grid;
 pub mod math;
 pub mod mesh;
 pub mod params;

@@ -5,7 +5,7 @@
 use crate::planner::error::Result;
 use crate::planner::math::{Plane, Point3, Vec3};
 use crate::planner::mesh::TriMesh;
-use crate::planner::prep::{local_frames, Orientation};
+use crate::planner::prep::{local_frames_in, Orientation};
 use crate::planner::spatial::KdTree;
 use parry3d_f64::query::PointQueryWithLocation;
 use rayon::prelude::*;
@@ -79,7 +79,7 @@ pub fn band_normals(
         Some(s) => Orientation::TowardEach(s),
         None => Orientation::AwayFrom(centre),
     };
-    Ok(local_frames(&q, tree, k, orient)?.normals)
+    Ok(local_frames_in(&q, tree, k, orient)?.normals)
 }
 
 /// Features of the band points against `cad` (its closest point within

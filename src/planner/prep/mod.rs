@@ -6,6 +6,7 @@
 
 use crate::planner::cloud::PointCloud;
 use crate::planner::error::{Error, Result};
+use crate::planner::knn_grid::KnnGrid;
 use crate::planner::math::{Point3, Vec3};
 use crate::planner::spatial::KdTree;
 use nalgebra::Matrix3;
@@ -240,15 +241,32 @@ pub fn statistical_outliers(cloud: &PointCloud, k: usize, std_ratio: f64) -> Res
             cloud.len()
         )));
     }
-    let tree = KdTree::new(&cloud.points);
-    let mean_d: Vec<f64> = cloud
-        .points
-        .par_iter()
-        .map(|p| {
-            let nn = tree.knn(p, k + 1);
-            nn.iter().skip(1).map(|n| n.dist).sum::<f64>() / k as f64
-        })
-        .collect();
+    let pts = &cloud.points;
+    let grid = KnnGrid::new(pts, k + 1).ok_or_else(|| {
+        Error::invalid(
+            "outlier removal needs finite coordinates: the cloud has a NaN or infinite point",
+        )
+    })?;
+    let by_slot: Vec<f64> = grid.map_knn(k + 1, |s, nb| {
+        let p = &pts[grid.slot_index(s)];
+        // Exact distances, in order (the f32 order but for near-ties), the
+        // first being the point itself.
+        let mut d: Vec<(f64, usize)> = nb
+            .iter()
+            .map(|&(_, slot)| {
+                let i = grid.slot_index(slot as usize);
+                ((pts[i] - p).norm(), i)
+            })
+            .collect();
+        if d.windows(2).any(|w| w[0].0 > w[1].0) {
+            d.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        }
+        d.iter().skip(1).map(|x| x.0).sum::<f64>() / k as f64
+    });
+    let mut mean_d = vec![0.0; pts.len()];
+    for (s, v) in by_slot.into_iter().enumerate() {
+        mean_d[grid.slot_index(s)] = v;
+    }
     let n = mean_d.len() as f64;
     let mu = mean_d.iter().sum::<f64>() / n;
     let sd = (mean_d.iter().map(|d| (d - mu).powi(2)).sum::<f64>() / n).sqrt();
@@ -342,14 +360,16 @@ fn smallest_eigen(c: &Matrix3<f64>) -> ([f64; 3], Vec3) {
     ([l0, l1, l2], best.normalize())
 }
 
-/// Normals, covariances and curvature from the `k` nearest neighbours of
-/// every point (`tree` indexes `points`), oriented by `orient`.
-pub fn local_frames(
-    points: &[Point3],
-    tree: &KdTree,
-    k: usize,
-    orient: Orientation<'_>,
-) -> Result<LocalFrames> {
+/// One point's normal, covariance, curvature and rim score.
+#[derive(Clone, Copy)]
+struct Frame {
+    normal: Vec3,
+    cov: Matrix3<f64>,
+    curv: f64,
+    rim: f64,
+}
+
+fn check_frames_input(points: &[Point3], k: usize, orient: &Orientation<'_>) -> Result<()> {
     if let Orientation::TowardEach(s) = orient {
         if s.len() != points.len() {
             return Err(Error::invalid(format!(
@@ -370,81 +390,98 @@ pub fn local_frames(
             points.len()
         )));
     }
-    let origin = tree.origin();
-    let kk = k.min(points.len());
-    type Frame = (Vec3, (Matrix3<f64>, (f64, f64)));
-    type Frames = (Vec<Vec3>, (Vec<Matrix3<f64>>, (Vec<f64>, Vec<f64>)));
-    let (normals, (covariances, (curvature, rim_score))): Frames = points
-        .par_iter()
-        .enumerate()
-        .with_min_len(1024)
-        .map_init(
-            || (Vec::with_capacity(k + 1), None::<(Point3, f32)>),
-            |(buf, prev), (i, p)| -> Frame {
-                // The previous query's k-th distance plus the step bounds
-                // this one's (points come in spatially coherent order).
-                let bound = prev.map_or(f32::INFINITY, |(pp, r2): (Point3, f32)| {
-                    let r = (r2.sqrt() + (p - pp).norm() as f32) * 1.0001 + 1e-6;
-                    r * r
-                });
-                tree.knn_slots_within(p, k, bound, buf);
-                if buf.len() < kk {
-                    tree.knn_slots(p, k, buf);
-                }
-                *prev = buf.last().map(|&(d, _)| (*p, d));
-                // One pass: mean and covariance from sums of offsets from
-                // the query point (small numbers, no cancellation).
-                let n = buf.len().max(1) as f64;
-                let q = p.coords - origin;
-                let mut s1 = Vec3::zeros();
-                let mut s2 = Matrix3::zeros();
-                for &(_, slot) in buf.iter() {
-                    let c = tree.slot_point(slot);
-                    let d = Vec3::new(c[0] as f64 - q.x, c[1] as f64 - q.y, c[2] as f64 - q.z);
-                    s1 += d;
-                    s2 += d * d.transpose();
-                }
-                let mean_off = s1 / n;
-                let c = s2 / n - mean_off * mean_off.transpose();
-                let mean = p.coords + mean_off;
-                let (vals, n0) = smallest_eigen(&c);
-                let sum = vals[0] + vals[1] + vals[2];
-                let degenerate = sum.is_nan()
-                    || sum <= 0.0
-                    || vals[1] < 1e-6 * vals[2]
-                    || !vals.iter().all(|v| v.is_finite());
-                let mut normal = n0;
-                let dir = match orient {
-                    Orientation::Toward(s) => s - p,
-                    Orientation::TowardEach(s) => s[i] - p,
-                    Orientation::AwayFrom(c) => p - c,
-                };
-                if normal.dot(&dir) < 0.0 {
-                    normal = -normal;
-                }
-                // GICP's plane regularisation (small_gicp): eigenvalues (1e-3, 1, 1)
-                // in the PCA frame, i.e. I - (1 - 1e-3) n n^T.
-                let reg = Matrix3::identity() - normal * normal.transpose() * (1.0 - 1e-3);
-                let curv = if sum > 0.0 {
-                    vals[0].max(0.0) / sum
-                } else {
-                    0.0
-                };
-                let rim = if sum > 0.0 {
-                    (p.coords - mean).norm() / sum.sqrt()
-                } else {
-                    0.0
-                };
-                if degenerate {
-                    (Vec3::zeros(), (Matrix3::identity(), (0.0, rim)))
-                } else {
-                    (normal, (reg, (curv, rim)))
-                }
-            },
-        )
+    Ok(())
+}
+
+/// The frame of point `i` (`p`) from its neighbours' coordinates relative
+/// to `origin` (f32, closest first).
+fn frame_of(
+    i: usize,
+    p: &Point3,
+    origin: Vec3,
+    neighbours: impl Iterator<Item = [f32; 3]>,
+    orient: &Orientation<'_>,
+) -> Frame {
+    // One pass: mean and covariance from sums of offsets from the query
+    // point (small numbers, no cancellation).
+    let q = p.coords - origin;
+    let mut s1 = [0.0f64; 3];
+    // xx, xy, xz, yy, yz, zz: the products are symmetric, so the upper
+    // triangle mirrored is the full sum exactly.
+    let mut s2 = [0.0f64; 6];
+    let mut count = 0usize;
+    for c in neighbours {
+        let d = [c[0] as f64 - q.x, c[1] as f64 - q.y, c[2] as f64 - q.z];
+        for a in 0..3 {
+            s1[a] += d[a];
+        }
+        s2[0] += d[0] * d[0];
+        s2[1] += d[0] * d[1];
+        s2[2] += d[0] * d[2];
+        s2[3] += d[1] * d[1];
+        s2[4] += d[1] * d[2];
+        s2[5] += d[2] * d[2];
+        count += 1;
+    }
+    let n = count.max(1) as f64;
+    let s2 = Matrix3::new(
+        s2[0], s2[1], s2[2], s2[1], s2[3], s2[4], s2[2], s2[4], s2[5],
+    );
+    let mean_off = Vec3::new(s1[0], s1[1], s1[2]) / n;
+    let c = s2 / n - mean_off * mean_off.transpose();
+    let mean = p.coords + mean_off;
+    let (vals, n0) = smallest_eigen(&c);
+    let sum = vals[0] + vals[1] + vals[2];
+    let degenerate = sum.is_nan()
+        || sum <= 0.0
+        || vals[1] < 1e-6 * vals[2]
+        || !vals.iter().all(|v| v.is_finite());
+    let mut normal = n0;
+    let dir = match orient {
+        Orientation::Toward(s) => s - p,
+        Orientation::TowardEach(s) => s[i] - p,
+        Orientation::AwayFrom(c) => p - c,
+    };
+    if normal.dot(&dir) < 0.0 {
+        normal = -normal;
+    }
+    let rim = if sum > 0.0 {
+        (p.coords - mean).norm() / sum.sqrt()
+    } else {
+        0.0
+    };
+    if degenerate {
+        return Frame {
+            normal: Vec3::zeros(),
+            cov: Matrix3::identity(),
+            curv: 0.0,
+            rim,
+        };
+    }
+    // GICP's plane regularisation (small_gicp): eigenvalues (1e-3, 1, 1) in
+    // the PCA frame, i.e. I - (1 - 1e-3) n n^T.
+    Frame {
+        normal,
+        cov: Matrix3::identity() - normal * normal.transpose() * (1.0 - 1e-3),
+        curv: vals[0].max(0.0) / sum,
+        rim,
+    }
+}
+
+/// The frames, in point order, as [`LocalFrames`]; an error when every
+/// one is degenerate.
+fn gather_frames(n: usize, frame: impl Fn(usize) -> Frame + Sync) -> Result<LocalFrames> {
+    type Parts = (Vec<Vec3>, (Vec<Matrix3<f64>>, (Vec<f64>, Vec<f64>)));
+    let (normals, (covariances, (curvature, rim_score))): Parts = (0..n)
+        .into_par_iter()
+        .with_min_len(4096)
+        .map(|i| {
+            let f = frame(i);
+            (f.normal, (f.cov, (f.curv, f.rim)))
+        })
         .unzip();
     let degenerate = normals.iter().filter(|n| n.norm_squared() == 0.0).count();
-    if degenerate == points.len() {
+    if degenerate == n {
         return Err(Error::invalid(
             "every neighbourhood is degenerate (all points collinear or coincident): no normals",
         ));
@@ -456,6 +493,67 @@ pub fn local_frames(
         rim_score,
         degenerate,
     })
+}
+
+/// Normals, covariances and curvature of every point from its `k` nearest
+/// neighbours in the same cloud (itself included), oriented by `orient`.
+/// The neighbours come from a [`KnnGrid`], which for all-points k-NN is
+/// about twice as fast as k-d tree queries.
+pub fn local_frames(points: &[Point3], k: usize, orient: Orientation<'_>) -> Result<LocalFrames> {
+    check_frames_input(points, k, &orient)?;
+    let grid = KnnGrid::new(points, k).ok_or_else(|| {
+        Error::invalid("normals need finite coordinates: the cloud has a NaN or infinite point")
+    })?;
+    let origin = grid.origin();
+    // In the grid's order (neighbouring queries in turn), then put back.
+    let by_slot: Vec<Frame> = grid.map_knn(k, |s, nb| {
+        let i = grid.slot_index(s);
+        let nbs = nb.iter().map(|&(_, slot)| grid.slot_point(slot as usize));
+        frame_of(i, &points[i], origin, nbs, &orient)
+    });
+    let mut slot_of = vec![0u32; points.len()];
+    for (s, slot) in (0..points.len()).zip(0u32..) {
+        slot_of[grid.slot_index(s)] = slot;
+    }
+    gather_frames(points.len(), |i| by_slot[slot_of[i] as usize])
+}
+
+/// [`local_frames`] of `queries` from their `k` nearest among the points
+/// `tree` indexes (which need not be the queries: the burr band's normals
+/// come from the whole scan).
+pub fn local_frames_in(
+    queries: &[Point3],
+    tree: &KdTree,
+    k: usize,
+    orient: Orientation<'_>,
+) -> Result<LocalFrames> {
+    check_frames_input(queries, k, &orient)?;
+    let origin = tree.origin();
+    let kk = k.min(tree.len());
+    let frames: Vec<Frame> = queries
+        .par_iter()
+        .enumerate()
+        .with_min_len(1024)
+        .map_init(
+            || (Vec::with_capacity(k + 1), None::<(Point3, f32)>),
+            |(buf, prev), (i, p)| {
+                // The previous query's k-th distance plus the step bounds
+                // this one's (points come in spatially coherent order).
+                let bound = prev.map_or(f32::INFINITY, |(pp, r2): (Point3, f32)| {
+                    let r = (r2.sqrt() + (p - pp).norm() as f32) * 1.0001 + 1e-6;
+                    r * r
+                });
+                tree.knn_slots_within(p, k, bound, buf);
+                if buf.len() < kk {
+                    tree.knn_slots(p, k, buf);
+                }
+                *prev = buf.last().map(|&(d, _)| (*p, d));
+                let nbs = buf.iter().map(|&(_, slot)| tree.slot_point(slot));
+                frame_of(i, p, origin, nbs, &orient)
+            },
+        )
+        .collect();
+    gather_frames(queries.len(), |i| frames[i])
 }
 
 /// A preprocessed cloud, ready for registration.
@@ -484,11 +582,10 @@ pub fn prepare(
         (0..down.len()).collect()
     };
     let mut c = down.select(&kept);
-    let tree = KdTree::new(&c.points);
     // Toward the sensors where every view's is known, else `orient`.
     let sensors = c.point_viewpoints();
     let orient = sensors.as_deref().map_or(orient, Orientation::TowardEach);
-    let frames = local_frames(&c.points, &tree, normal_k, orient)?;
+    let frames = local_frames(&c.points, normal_k, orient)?;
     c.normals = Some(frames.normals.clone());
     Ok(Prepared {
         counts: [cloud.len(), n_down, c.len()],
@@ -606,21 +703,28 @@ mod tests {
         assert!(!kept.contains(&4000) && !kept.contains(&4001));
         assert!(kept.len() > 3900);
         let c = c.select(&kept);
-        let tree = KdTree::new(&c.points);
-        let f = local_frames(
-            &c.points,
-            &tree,
-            20,
-            Orientation::Toward(Point3::new(25.0, 25.0, 100.0)),
-        )
-        .unwrap();
+        let sensor = Orientation::Toward(Point3::new(25.0, 25.0, 100.0));
+        let f = local_frames(&c.points, 20, sensor).unwrap();
         for n in &f.normals {
             assert!(n.z > 0.99, "normal {n}");
         }
+        // The grid's neighbours are the tree's: the same frames.
+        let tree = KdTree::new(&c.points);
+        let g = local_frames_in(&c.points, &tree, 20, sensor).unwrap();
+        assert_eq!(f.normals, g.normals);
+        assert_eq!(f.covariances, g.covariances);
+        assert_eq!(f.curvature, g.curvature);
+        assert_eq!(f.rim_score, g.rim_score);
         // Collinear points: degenerate, reported as an error.
         let line: Vec<Point3> = (0..50).map(|i| Point3::new(i as f64, 0.0, 0.0)).collect();
         let t = KdTree::new(&line);
-        assert!(local_frames(&line, &t, 10, Orientation::AwayFrom(Point3::origin())).is_err());
+        let away = Orientation::AwayFrom(Point3::origin());
+        assert!(local_frames(&line, 10, away).is_err());
+        assert!(local_frames_in(&line, &t, 10, away).is_err());
+        let mut bad = c.points.clone();
+        bad[7].x = f64::NAN;
+        let e = local_frames(&bad, 20, sensor).unwrap_err().to_string();
+        assert!(e.contains("NaN"), "{e}");
     }
 }
 
@@ -738,16 +842,14 @@ pub fn run(
             // Target: the views stitched so far, without their rims, whose
             // one-sided neighbourhoods give biased normals.
             let union = voxel_downsample(&PointCloud::from_points(done.clone()), p.voxel_mm)?;
-            let utree = KdTree::new(&union.points);
-            let uframes = local_frames(&union.points, &utree, p.normal_k, orient)?;
+            let uframes = local_frames(&union.points, p.normal_k, orient)?;
             let keep: Vec<usize> = (0..union.len())
                 .filter(|&i| uframes.rim_score[i] < RIM)
                 .collect();
             let target_down = union.select(&keep);
             let frames_normals: Vec<Vec3> = keep.iter().map(|&i| uframes.normals[i]).collect();
             let tree = KdTree::new(&target_down.points);
-            let stree = KdTree::new(&part.points);
-            let sframes = local_frames(&part.points, &stree, p.normal_k, orient)?;
+            let sframes = local_frames(&part.points, p.normal_k, orient)?;
             let target = Target {
                 points: &target_down.points,
                 tree: &tree,

@@ -443,20 +443,13 @@ mod tests {
     fn every_cost_recovers_a_known_transform() {
         let (tp, _) = part_cloud(1);
         let tree = KdTree::new(&tp);
-        let tf = local_frames(
-            &tp,
-            &tree,
-            15,
-            Orientation::AwayFrom(Point3::new(0.0, 0.0, 15.0)),
-        )
-        .unwrap();
+        let tf = local_frames(&tp, 15, Orientation::AwayFrom(Point3::new(0.0, 0.0, 15.0))).unwrap();
         // Point-to-point gets the same samples (it slides on resampled
         // surfaces); plane and GICP get other samples of the same part.
         let (sp, _) = part_cloud(2);
         let truth = Iso3::new(Vec3::new(3.0, -2.0, 1.5), Vec3::new(0.02, -0.03, 0.05));
         let moved: Vec<Point3> = sp.iter().map(|p| truth.inverse() * p).collect();
-        let stree = KdTree::new(&moved);
-        let sf = local_frames(&moved, &stree, 15, Orientation::AwayFrom(Point3::origin())).unwrap();
+        let sf = local_frames(&moved, 15, Orientation::AwayFrom(Point3::origin())).unwrap();
         let target = Target {
             points: &tp,
             tree: &tree,

@@ -1,0 +1,386 @@
+//! Exact k nearest neighbours of every point of a cloud, from a uniform
+//! grid: the all-points k-NN that normals, covariances and outlier removal
+//! need, without a tree.
+//!
+//! Points are sorted by cell (x fastest), so a row of cells along x is one
+//! contiguous slice. A query searches the cube of half-width `R` around
+//! itself, row by row, keeping what lies within `R`; when that holds at
+//! least k points the k nearest are among them (every point within `R` is in
+//! the cube), otherwise `R` doubles and it searches again. `R` starts from
+//! the previous query's k-th distance plus the step between them (the k-th
+//! distance is 1-Lipschitz), so a search rarely repeats. Cells are about the
+//! typical k-th distance (sampled), so a cube spans two or three cells a
+//! side. Coordinates are f32 relative to the
+//! points' box centre, as in [`crate::planner::spatial::KdTree`], so the
+//! squared distances (and their order) are the tree's.
+
+use crate::planner::math::{Aabb, Point3, Vec3};
+use rayon::prelude::*;
+
+pub struct KnnGrid {
+    origin: Vec3,
+    /// Grid corner, relative to `origin`.
+    lo: [f32; 3],
+    cell: f32,
+    inv: f32,
+    dims: [usize; 3],
+    /// Slot range of each cell: `start[c]..start[c + 1]`.
+    start: Vec<u32>,
+    /// Slot-ordered coordinates relative to `origin`.
+    coords: Vec<[f32; 3]>,
+    /// Slot -> original index.
+    order: Vec<u32>,
+}
+
+#[inline]
+fn d2(a: &[f32; 3], b: &[f32; 3]) -> f32 {
+    let (x, y, z) = (a[0] - b[0], a[1] - b[1], a[2] - b[2]);
+    x * x + y * y + z * z
+}
+
+/// The most cells a grid may have, for `n` points.
+fn max_cells(n: usize) -> usize {
+    16 * n + 4096
+}
+
+impl KnnGrid {
+    /// A grid sized for `k`-NN queries on `points` (k >= 1). `None` when
+    /// there are no points or a coordinate is not finite.
+    pub fn new(points: &[Point3], k: usize) -> Option<Self> {
+        let b = Aabb::from_points(points)?;
+        // (min/max skip NaN, so check every point.)
+        if !points
+            .par_iter()
+            .all(|p| p.coords.iter().all(|c| c.is_finite()))
+        {
+            return None;
+        }
+        let origin = b.center().coords;
+        let rel: Vec<[f32; 3]> = points
+            .par_iter()
+            .with_min_len(8192)
+            .map(|p| {
+                let d = p.coords - origin;
+                [d.x as f32, d.y as f32, d.z as f32]
+            })
+            .collect();
+        let ext = b.max - b.min;
+        let (ext, n) = ([ext.x as f32, ext.y as f32, ext.z as f32], points.len());
+        let big = ext[0].max(ext[1]).max(ext[2]);
+        // First guess: the spacing of points filling the box's volume (at
+        // least the spacing of a surface's), then the sampled k-th distance.
+        let vol = ext.iter().map(|e| e.max(big * 1e-3)).product::<f32>();
+        let guess = (vol / n as f32).cbrt().max(big * 1e-4);
+        let mut g = Self::with_cell(origin, &b, &rel, guess);
+        let rk = g.typical_kth(k);
+        if rk > 0.0 && rk.is_finite() {
+            let want = rk;
+            if !(0.6..=1.6).contains(&(want / g.cell)) {
+                g = Self::with_cell(origin, &b, &rel, want);
+            }
+        }
+        Some(g)
+    }
+
+    fn with_cell(origin: Vec3, b: &Aabb, rel: &[[f32; 3]], cell: f32) -> Self {
+        let lo = {
+            let d = b.min.coords - origin;
+            [d.x as f32, d.y as f32, d.z as f32]
+        };
+        let ext = b.max - b.min;
+        let ext = [ext.x as f32, ext.y as f32, ext.z as f32];
+        let mut cell = if cell > 0.0 && cell.is_finite() {
+            cell
+        } else {
+            1.0
+        };
+        let dims_for = |c: f32| ext.map(|e| ((e / c).floor() as usize + 1).max(1));
+        let mut dims = dims_for(cell);
+        while dims.iter().product::<usize>() > max_cells(rel.len()) {
+            let over = dims.iter().product::<usize>() as f32 / max_cells(rel.len()) as f32;
+            cell *= over.cbrt().max(1.01);
+            dims = dims_for(cell);
+        }
+        let inv = 1.0 / cell;
+        let ncells = dims[0] * dims[1] * dims[2];
+        let key = |c: &[f32; 3]| {
+            let i = |a: usize| (((c[a] - lo[a]) * inv) as usize).min(dims[a] - 1);
+            (i(2) * dims[1] + i(1)) * dims[0] + i(0)
+        };
+        let keys: Vec<u32> = rel
+            .par_iter()
+            .with_min_len(8192)
+            .map(|c| key(c) as u32)
+            .collect();
+        // Counting sort by cell; within a cell, original order.
+        let mut start = vec![0u32; ncells + 1];
+        for &k in &keys {
+            start[k as usize + 1] += 1;
+        }
+        for c in 0..ncells {
+            start[c + 1] += start[c];
+        }
+        let mut next = start.clone();
+        let mut order = vec![0u32; rel.len()];
+        for (i, &k) in keys.iter().enumerate() {
+            let s = &mut next[k as usize];
+            order[*s as usize] = i as u32;
+            *s += 1;
+        }
+        let coords = order.iter().map(|&i| rel[i as usize]).collect();
+        KnnGrid {
+            origin,
+            lo,
+            cell,
+            inv,
+            dims,
+            start,
+            coords,
+            order,
+        }
+    }
+
+    /// The median k-th neighbour distance of a sample of the points.
+    fn typical_kth(&self, k: usize) -> f32 {
+        let n = self.coords.len();
+        let k = k.clamp(1, n);
+        let samples = 64.min(n);
+        let mut buf = Vec::with_capacity(k + 1);
+        let mut r: Vec<f32> = (0..samples)
+            .map(|j| {
+                let slot = j * n / samples;
+                self.search(&self.coords[slot], k, self.cell, &mut buf);
+                buf.last().map_or(0.0, |x| x.0.sqrt())
+            })
+            .collect();
+        r.sort_unstable_by(f32::total_cmp);
+        r[r.len() / 2]
+    }
+
+    pub fn len(&self) -> usize {
+        self.coords.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.coords.is_empty()
+    }
+    /// The centre the f32 coordinates are relative to (the points' box
+    /// centre, as the k-d tree's).
+    pub fn origin(&self) -> Vec3 {
+        self.origin
+    }
+    /// The point stored in a slot, relative to [`KnnGrid::origin`].
+    pub fn slot_point(&self, slot: usize) -> [f32; 3] {
+        self.coords[slot]
+    }
+    /// The original index of a slot.
+    pub fn slot_index(&self, slot: usize) -> usize {
+        self.order[slot] as usize
+    }
+
+    fn cell_of(&self, v: f32, a: usize) -> usize {
+        // Saturating casts: below the grid is cell 0.
+        (((v - self.lo[a]) * self.inv) as usize).min(self.dims[a] - 1)
+    }
+
+    /// The `k` nearest of `q` (relative coordinates) as ascending (squared
+    /// distance, slot), ties by slot, searching from half-width `r`.
+    fn search(&self, q: &[f32; 3], k: usize, r: f32, best: &mut Vec<(f32, u32)>) {
+        let mut keys = Vec::new();
+        self.search_keys(q, k, &[r], &mut keys, best);
+    }
+
+    /// [`KnnGrid::search`] trying the radii `tries` in turn (then doubling
+    /// the last), `keys` the scratch buffer.
+    fn search_keys(
+        &self,
+        q: &[f32; 3],
+        k: usize,
+        tries: &[f32],
+        keys: &mut Vec<u64>,
+        best: &mut Vec<(f32, u32)>,
+    ) {
+        let k = k.min(self.coords.len());
+        best.clear();
+        if k == 0 {
+            return;
+        }
+        let [nx, ny, nz] = self.dims;
+        let mut r = tries
+            .first()
+            .copied()
+            .unwrap_or(self.cell)
+            .max(self.cell * 1e-3);
+        let mut t = 0;
+        loop {
+            let r2 = r * r;
+            // Widened a little so that f32 rounding cannot drop a cell.
+            let w = r * 1.0001 + self.cell * 1e-4;
+            let lo = [0, 1, 2].map(|a| self.cell_of(q[a] - w, a));
+            let hi = [0, 1, 2].map(|a| self.cell_of(q[a] + w, a));
+            let whole = lo == [0; 3] && hi == [nx - 1, ny - 1, nz - 1];
+            // Every slot of the cube lies between its first and last row.
+            let first = self.start[(lo[2] * ny + lo[1]) * nx + lo[0]] as usize;
+            let last = self.start[(hi[2] * ny + hi[1]) * nx + hi[0] + 1] as usize;
+            if keys.len() < last - first {
+                keys.resize(last - first, 0);
+            }
+            let mut m = 0;
+            for iz in lo[2]..=hi[2] {
+                for iy in lo[1]..=hi[1] {
+                    let row = (iz * ny + iy) * nx;
+                    let a = self.start[row + lo[0]] as usize;
+                    let b = self.start[row + hi[0] + 1] as usize;
+                    for (j, c) in self.coords[a..b].iter().enumerate() {
+                        let d = d2(c, q);
+                        // Non-negative f32 order as their bits: one u64
+                        // sorts by distance, then slot.
+                        keys[m] = (u64::from(d.to_bits()) << 32) | (a + j) as u64;
+                        m += usize::from(d <= r2);
+                    }
+                }
+            }
+            // (An infinite radius takes every point: finite coordinates
+            // make that at least k, but never loop on it.)
+            if m >= k || r2 == f32::INFINITY {
+                let k = k.min(m);
+                let found = &mut keys[..m];
+                if m > k && k > 0 {
+                    found.select_nth_unstable(k - 1);
+                }
+                let found = &mut found[..k];
+                found.sort_unstable();
+                best.extend(
+                    found
+                        .iter()
+                        .map(|&x| (f32::from_bits((x >> 32) as u32), x as u32)),
+                );
+                return;
+            }
+            // With every cell searched only the radius limits: lift it.
+            t += 1;
+            r = if whole {
+                f32::INFINITY
+            } else {
+                tries.get(t).copied().unwrap_or(r * 2.0).max(r)
+            };
+        }
+    }
+
+    /// For every point, in slot order, its `k` nearest (itself included) as
+    /// ascending (squared f32 distance, slot), handed to `f` with the slot;
+    /// the results come back in slot order. Parallel over runs of slots.
+    pub fn map_knn<T, F>(&self, k: usize, f: F) -> Vec<T>
+    where
+        T: Send,
+        F: Fn(usize, &[(f32, u32)]) -> T + Sync,
+    {
+        let kk = k.min(self.coords.len());
+        (0..self.coords.len())
+            .into_par_iter()
+            .with_min_len(1024)
+            .map_init(
+                || {
+                    (
+                        Vec::with_capacity(kk + 1),
+                        Vec::new(),
+                        None::<([f32; 3], f32)>,
+                    )
+                },
+                |(buf, keys, prev), s| {
+                    let q = &self.coords[s];
+                    let fresh = self.cell * 2.0;
+                    // The previous query's k-th distance plus the step bounds
+                    // this one's; a little over the previous k-th distance
+                    // is tried first, as it nearly always suffices.
+                    let tries = match *prev {
+                        Some((p, r2)) => {
+                            let step = d2(&p, q).sqrt();
+                            let rk = r2.sqrt();
+                            if step <= 2.0 * rk + self.cell {
+                                [rk * 1.08 + step * 0.25, (rk + step) * 1.0001 + 1e-6]
+                            } else {
+                                [rk.max(fresh); 2]
+                            }
+                        }
+                        None => [fresh; 2],
+                    };
+                    self.search_keys(q, kk, &tries, keys, buf);
+                    *prev = buf.last().map(|&(d, _)| (*q, d));
+                    f(s, buf)
+                },
+            )
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::planner::rng::Rng;
+
+    fn check(pts: &[Point3], k: usize) {
+        let g = KnnGrid::new(pts, k).unwrap();
+        let kk = k.min(pts.len());
+        let got = g.map_knn(k, |s, nb| (g.slot_index(s), nb.to_vec()));
+        assert_eq!(got.len(), pts.len());
+        let mut seen = vec![false; pts.len()];
+        for (i, nb) in got {
+            assert!(!seen[i]);
+            seen[i] = true;
+            assert_eq!(nb.len(), kk);
+            let q = pts[i];
+            let mut all: Vec<f64> = pts.iter().map(|p| (p - q).norm()).collect();
+            all.sort_by(f64::total_cmp);
+            for (j, &(d, s)) in nb.iter().enumerate() {
+                let exact = (pts[g.slot_index(s as usize)] - q).norm();
+                assert!((exact - (d as f64).sqrt()).abs() < 1e-3);
+                assert!((exact - all[j]).abs() < 1e-3, "{j}: {exact} vs {}", all[j]);
+            }
+            assert!(nb.windows(2).all(|w| w[0].0 <= w[1].0));
+        }
+    }
+
+    #[test]
+    fn matches_brute_force_on_surfaces_volumes_and_clusters() {
+        let mut r = Rng::new(3);
+        // A thin slab (as a scanned surface), with duplicates.
+        let mut slab: Vec<Point3> = (0..3000)
+            .map(|_| {
+                Point3::new(
+                    r.range(-50.0, 50.0),
+                    r.range(-20.0, 20.0),
+                    r.range(0.0, 0.3),
+                )
+            })
+            .collect();
+        for i in 0..100 {
+            slab.push(slab[i]);
+        }
+        check(&slab, 20);
+        // A filled box.
+        let vol: Vec<Point3> = (0..2000)
+            .map(|_| Point3::new(r.range(0.0, 10.0), r.range(0.0, 10.0), r.range(0.0, 10.0)))
+            .collect();
+        check(&vol, 8);
+        // Two far clusters, one smaller than k, and a lone outlier.
+        let mut cl: Vec<Point3> = (0..500)
+            .map(|_| Point3::new(r.range(0.0, 1.0), r.range(0.0, 1.0), 0.0))
+            .collect();
+        cl.extend((0..7).map(|_| Point3::new(r.range(900.0, 901.0), 0.0, 0.0)));
+        cl.push(Point3::new(0.0, 0.0, 5000.0));
+        check(&cl, 10);
+        // Fewer points than k; all coincident; collinear.
+        check(&slab[..5], 20);
+        check(&vec![Point3::new(1.0, 2.0, 3.0); 30], 5);
+        let line: Vec<Point3> = (0..200)
+            .map(|i| Point3::new(i as f64 * 0.1, 0.0, 0.0))
+            .collect();
+        check(&line, 6);
+    }
+
+    #[test]
+    fn empty_or_non_finite_clouds_give_no_grid() {
+        assert!(KnnGrid::new(&[], 5).is_none());
+        assert!(KnnGrid::new(&[Point3::new(f64::NAN, 0.0, 0.0)], 5).is_none());
+    }
+}
