@@ -172,6 +172,10 @@ impl KnnGrid {
     pub fn slot_point(&self, slot: usize) -> [f32; 3] {
         self.coords[slot]
     }
+    /// The cell edge (mm).
+    pub fn cell(&self) -> f32 {
+        self.cell
+    }
     /// The original index of a slot.
     pub fn slot_index(&self, slot: usize) -> usize {
         self.order[slot] as usize
@@ -264,6 +268,42 @@ impl KnnGrid {
                 tries.get(t).copied().unwrap_or(r * 2.0).max(r)
             };
         }
+    }
+
+    /// The original index of the nearest point to `q` no farther than `cap`
+    /// (mm), as [`crate::planner::spatial::KdTree::nearest_capped`] finds
+    /// it: the same f32 squared distances and bound, so the same point (but
+    /// for exact f32 ties). `None` when nothing is within `cap`.
+    pub fn nearest_capped(&self, q: &Point3, cap: f64) -> Option<usize> {
+        if cap.is_nan() || cap < 0.0 {
+            return None;
+        }
+        let d = q.coords - self.origin;
+        let qq = [d.x as f32, d.y as f32, d.z as f32];
+        // Widened by the f32 rounding, as the tree does.
+        let scale = d.norm() + cap;
+        let r = cap + 1e-6 * scale + 1e-9;
+        let mut best = (r * r) as f32;
+        let mut slot = usize::MAX;
+        let [nx, ny, _] = self.dims;
+        let w = (r as f32) * 1.0001 + self.cell * 1e-4;
+        let lo = [0, 1, 2].map(|a| self.cell_of(qq[a] - w, a));
+        let hi = [0, 1, 2].map(|a| self.cell_of(qq[a] + w, a));
+        for iz in lo[2]..=hi[2] {
+            for iy in lo[1]..=hi[1] {
+                let row = (iz * ny + iy) * nx;
+                let a = self.start[row + lo[0]] as usize;
+                let b = self.start[row + hi[0] + 1] as usize;
+                for (j, c) in self.coords[a..b].iter().enumerate() {
+                    let dd = d2(c, &qq);
+                    if dd < best {
+                        best = dd;
+                        slot = a + j;
+                    }
+                }
+            }
+        }
+        (slot != usize::MAX).then(|| self.order[slot] as usize)
     }
 
     /// For every point, in slot order, its `k` nearest (itself included) as
@@ -376,6 +416,41 @@ mod tests {
             .map(|i| Point3::new(i as f64 * 0.1, 0.0, 0.0))
             .collect();
         check(&line, 6);
+    }
+
+    #[test]
+    fn capped_nearest_is_the_trees() {
+        use crate::planner::spatial::KdTree;
+        let mut r = Rng::new(8);
+        let pts: Vec<Point3> = (0..5000)
+            .map(|_| {
+                Point3::new(
+                    r.range(-40.0, 40.0),
+                    r.range(-25.0, 25.0),
+                    r.range(0.0, 1.0),
+                )
+            })
+            .collect();
+        let g = KnnGrid::new(&pts, 16).unwrap();
+        let tree = KdTree::new(&pts);
+        let mut found = 0;
+        for _ in 0..3000 {
+            // Inside, beside and far outside the cloud; caps from 0 to
+            // beyond the cloud.
+            let q = Point3::new(
+                r.range(-60.0, 60.0),
+                r.range(-40.0, 40.0),
+                r.range(-10.0, 10.0),
+            );
+            let cap = [0.0, 0.3, 1.0, 3.0, 500.0][r.below(5)];
+            let a = g.nearest_capped(&q, cap);
+            let b = tree.nearest_capped(&q, cap).map(|n| n.index);
+            assert_eq!(a, b, "query {q:?} cap {cap}");
+            found += usize::from(a.is_some());
+        }
+        assert!(found > 500, "{found}");
+        assert!(g.nearest_capped(&pts[0], f64::NAN).is_none());
+        assert_eq!(g.nearest_capped(&pts[9], 0.0), Some(9));
     }
 
     #[test]

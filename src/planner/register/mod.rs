@@ -10,9 +10,10 @@ pub mod global;
 pub mod rigid;
 
 use crate::planner::error::{Error, Result};
+use crate::planner::knn_grid::KnnGrid;
 use crate::planner::math::{Iso3, Point3, Vec3};
 use crate::planner::pipeline::Progress;
-use crate::planner::spatial::KdTree;
+use crate::planner::spatial::{KdTree, Neighbour};
 use nalgebra::{Matrix3, Matrix6, Translation3, UnitQuaternion, Vector6};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -181,6 +182,7 @@ fn correspond(
     max_d: f64,
     max_angle_deg: f64,
     hints: &mut [u32],
+    grid: Option<&KnnGrid>,
 ) -> Vec<(u32, u32, f64)> {
     let normals = match (source.normals, target.normals) {
         (Some(a), Some(b)) if max_angle_deg > 0.0 => Some((a, b, max_angle_deg.to_radians().cos())),
@@ -199,7 +201,17 @@ fn correspond(
                 NO_HINT => max_d,
                 h => max_d.min((target.points[h as usize] - q).norm()),
             };
-            let n = target.tree.nearest_capped(&q, cap);
+            // The grid where the search cube is a few cells across (nearly
+            // always after the first iteration), else the tree.
+            let n = match grid {
+                Some(g) if cap <= GRID_CELLS * g.cell() as f64 => {
+                    g.nearest_capped(&q, cap).map(|i| Neighbour {
+                        index: i,
+                        dist: (target.points[i] - q).norm(),
+                    })
+                }
+                _ => target.tree.nearest_capped(&q, cap),
+            };
             *hint = n.as_ref().map_or(NO_HINT, |n| n.index as u32);
             let n = n?;
             if n.dist > max_d {
@@ -219,6 +231,10 @@ fn correspond(
         })
         .collect()
 }
+
+/// Searches whose bound reaches farther than this many grid cells use the
+/// tree (the grid's cube would hold too many rows).
+const GRID_CELLS: f64 = 3.0;
 
 /// No correspondence yet (see [`correspond`]'s hints).
 const NO_HINT: u32 = u32::MAX;
@@ -333,6 +349,11 @@ pub fn align(
     let mut last: Option<(f64, f64)> = None;
     let mut iterations = 0;
     let mut hints = vec![NO_HINT; source.points.len()];
+    // For the correspondences: the nearest within a few mm of where it
+    // was, found from a uniform grid about twice as fast as from the tree
+    // (the same point: see [`KnnGrid::nearest_capped`]). Cells of about the
+    // 16th-neighbour distance.
+    let grid = KnnGrid::new(target.points, 16);
     for it in 0..p.max_iterations {
         progress.check()?;
         let mut corr = correspond(
@@ -342,6 +363,7 @@ pub fn align(
             p.max_correspondence_mm,
             p.max_normal_angle_deg,
             &mut hints,
+            grid.as_ref(),
         );
         if corr.len() < 3 {
             break;
@@ -404,6 +426,7 @@ pub fn align(
         p.max_correspondence_mm,
         p.max_normal_angle_deg,
         &mut hints,
+        grid.as_ref(),
     );
     let fitness = corr.len() as f64 / n;
     let rmse = if corr.is_empty() {
