@@ -45,7 +45,8 @@ fn max_cells(n: usize) -> usize {
 
 impl KnnGrid {
     /// A grid sized for `k`-NN queries on `points` (k >= 1). `None` when
-    /// there are no points or a coordinate is not finite.
+    /// there are no points or a coordinate is not finite (NaN, infinite, or
+    /// the cloud spans more than f32's range, about 1e38 mm).
     pub fn new(points: &[Point3], k: usize) -> Option<Self> {
         let b = Aabb::from_points(points)?;
         // (min/max skip NaN, so check every point.)
@@ -67,6 +68,10 @@ impl KnnGrid {
         let ext = b.max - b.min;
         let (ext, n) = ([ext.x as f32, ext.y as f32, ext.z as f32], points.len());
         let big = ext[0].max(ext[1]).max(ext[2]);
+        if !big.is_finite() {
+            // Beyond f32's range (about 1e38 mm): no grid.
+            return None;
+        }
         // First guess: the spacing of points filling the box's volume (at
         // least the spacing of a surface's), then the sampled k-th distance.
         let vol = ext.iter().map(|e| e.max(big * 1e-3)).product::<f32>();
@@ -89,8 +94,11 @@ impl KnnGrid {
         };
         let ext = b.max - b.min;
         let ext = [ext.x as f32, ext.y as f32, ext.z as f32];
+        // At most 10^4 cells along the longest side before the cap on the
+        // count (so their product cannot overflow).
+        let big = ext[0].max(ext[1]).max(ext[2]);
         let mut cell = if cell > 0.0 && cell.is_finite() {
-            cell
+            cell.max(big * 1e-4)
         } else {
             1.0
         };
@@ -416,6 +424,12 @@ mod tests {
             .map(|i| Point3::new(i as f64 * 0.1, 0.0, 0.0))
             .collect();
         check(&line, 6);
+        // Nearly coincident points in a wide cloud: the cells stay few.
+        let mut tiny: Vec<Point3> = (0..300)
+            .map(|i| Point3::new(1e-9 * i as f64, 0.0, 0.0))
+            .collect();
+        tiny.push(Point3::new(1e4, 1e4, 1e4));
+        check(&tiny, 20);
     }
 
     #[test]
@@ -457,5 +471,10 @@ mod tests {
     fn empty_or_non_finite_clouds_give_no_grid() {
         assert!(KnnGrid::new(&[], 5).is_none());
         assert!(KnnGrid::new(&[Point3::new(f64::NAN, 0.0, 0.0)], 5).is_none());
+        let mut pts = vec![Point3::new(1.0, 2.0, 3.0); 10];
+        pts[4].y = f64::NAN;
+        assert!(KnnGrid::new(&pts, 5).is_none());
+        pts[4].y = 1e300;
+        assert!(KnnGrid::new(&pts, 5).is_none());
     }
 }

@@ -244,7 +244,7 @@ pub fn statistical_outliers(cloud: &PointCloud, k: usize, std_ratio: f64) -> Res
     let pts = &cloud.points;
     let grid = KnnGrid::new(pts, k + 1).ok_or_else(|| {
         Error::invalid(
-            "outlier removal needs finite coordinates: the cloud has a NaN or infinite point",
+            "outlier removal needs finite coordinates: the cloud has a NaN or infinite point, or spans more than 1e38 mm",
         )
     })?;
     let by_slot: Vec<f64> = grid.map_knn(k + 1, |s, nb| {
@@ -502,7 +502,9 @@ fn gather_frames(n: usize, frame: impl Fn(usize) -> Frame + Sync) -> Result<Loca
 pub fn local_frames(points: &[Point3], k: usize, orient: Orientation<'_>) -> Result<LocalFrames> {
     check_frames_input(points, k, &orient)?;
     let grid = KnnGrid::new(points, k).ok_or_else(|| {
-        Error::invalid("normals need finite coordinates: the cloud has a NaN or infinite point")
+        Error::invalid(
+            "normals need finite coordinates: the cloud has a NaN or infinite point, or spans more than 1e38 mm",
+        )
     })?;
     let origin = grid.origin();
     // In the grid's order (neighbouring queries in turn), then put back.
