@@ -38,6 +38,27 @@ fn d2(a: &[f32; 3], b: &[f32; 3]) -> f32 {
     x * x + y * y + z * z
 }
 
+/// A stable counting sort of `keys` (each below `buckets`): the start of
+/// each bucket's run (`buckets + 1` entries) and the indices in key order,
+/// in input order within a bucket.
+pub(crate) fn counting_sort(keys: &[u32], buckets: usize) -> (Vec<u32>, Vec<u32>) {
+    let mut start = vec![0u32; buckets + 1];
+    for &k in keys {
+        start[k as usize + 1] += 1;
+    }
+    for c in 0..buckets {
+        start[c + 1] += start[c];
+    }
+    let mut next = start.clone();
+    let mut order = vec![0u32; keys.len()];
+    for (i, &k) in keys.iter().enumerate() {
+        let s = &mut next[k as usize];
+        order[*s as usize] = i as u32;
+        *s += 1;
+    }
+    (start, order)
+}
+
 /// The most cells a grid may have, for `n` points.
 fn max_cells(n: usize) -> usize {
     16 * n + 4096
@@ -120,21 +141,7 @@ impl KnnGrid {
             .with_min_len(8192)
             .map(|c| key(c) as u32)
             .collect();
-        // Counting sort by cell; within a cell, original order.
-        let mut start = vec![0u32; ncells + 1];
-        for &k in &keys {
-            start[k as usize + 1] += 1;
-        }
-        for c in 0..ncells {
-            start[c + 1] += start[c];
-        }
-        let mut next = start.clone();
-        let mut order = vec![0u32; rel.len()];
-        for (i, &k) in keys.iter().enumerate() {
-            let s = &mut next[k as usize];
-            order[*s as usize] = i as u32;
-            *s += 1;
-        }
+        let (start, order) = counting_sort(&keys, ncells);
         let coords = order.iter().map(|&i| rel[i as usize]).collect();
         KnnGrid {
             origin,
@@ -194,6 +201,31 @@ impl KnnGrid {
         (((v - self.lo[a]) * self.inv) as usize).min(self.dims[a] - 1)
     }
 
+    /// The first and last cell along each axis of the cube of half-width
+    /// `r` around `q` (widened a little so that f32 rounding cannot drop a
+    /// cell).
+    fn cube(&self, q: &[f32; 3], r: f32) -> ([usize; 3], [usize; 3]) {
+        let w = r * 1.0001 + self.cell * 1e-4;
+        let lo = [0, 1, 2].map(|a| self.cell_of(q[a] - w, a));
+        let hi = [0, 1, 2].map(|a| self.cell_of(q[a] + w, a));
+        (lo, hi)
+    }
+
+    /// The slot range of each row of cells (along x) of a cube.
+    fn rows(
+        &self,
+        lo: [usize; 3],
+        hi: [usize; 3],
+    ) -> impl Iterator<Item = std::ops::Range<usize>> + '_ {
+        let [nx, ny, _] = self.dims;
+        (lo[2]..=hi[2]).flat_map(move |iz| {
+            (lo[1]..=hi[1]).map(move |iy| {
+                let row = (iz * ny + iy) * nx;
+                self.start[row + lo[0]] as usize..self.start[row + hi[0] + 1] as usize
+            })
+        })
+    }
+
     /// The `k` nearest of `q` (relative coordinates) as ascending (squared
     /// distance, slot), ties by slot, searching from half-width `r`.
     fn search(&self, q: &[f32; 3], k: usize, r: f32, best: &mut Vec<(f32, u32)>) {
@@ -226,9 +258,7 @@ impl KnnGrid {
         loop {
             let r2 = r * r;
             // Widened a little so that f32 rounding cannot drop a cell.
-            let w = r * 1.0001 + self.cell * 1e-4;
-            let lo = [0, 1, 2].map(|a| self.cell_of(q[a] - w, a));
-            let hi = [0, 1, 2].map(|a| self.cell_of(q[a] + w, a));
+            let (lo, hi) = self.cube(q, r);
             let whole = lo == [0; 3] && hi == [nx - 1, ny - 1, nz - 1];
             // Every slot of the cube lies between its first and last row.
             let first = self.start[(lo[2] * ny + lo[1]) * nx + lo[0]] as usize;
@@ -237,18 +267,14 @@ impl KnnGrid {
                 keys.resize(last - first, 0);
             }
             let mut m = 0;
-            for iz in lo[2]..=hi[2] {
-                for iy in lo[1]..=hi[1] {
-                    let row = (iz * ny + iy) * nx;
-                    let a = self.start[row + lo[0]] as usize;
-                    let b = self.start[row + hi[0] + 1] as usize;
-                    for (j, c) in self.coords[a..b].iter().enumerate() {
-                        let d = d2(c, q);
-                        // Non-negative f32 order as their bits: one u64
-                        // sorts by distance, then slot.
-                        keys[m] = (u64::from(d.to_bits()) << 32) | (a + j) as u64;
-                        m += usize::from(d <= r2);
-                    }
+            for rows in self.rows(lo, hi) {
+                let a = rows.start;
+                for (j, c) in self.coords[rows].iter().enumerate() {
+                    let d = d2(c, q);
+                    // Non-negative f32 order as their bits: one u64 sorts
+                    // by distance, then slot.
+                    keys[m] = (u64::from(d.to_bits()) << 32) | (a + j) as u64;
+                    m += usize::from(d <= r2);
                 }
             }
             // (An infinite radius takes every point: finite coordinates
@@ -293,21 +319,14 @@ impl KnnGrid {
         let r = cap + 1e-6 * scale + 1e-9;
         let mut best = (r * r) as f32;
         let mut slot = usize::MAX;
-        let [nx, ny, _] = self.dims;
-        let w = (r as f32) * 1.0001 + self.cell * 1e-4;
-        let lo = [0, 1, 2].map(|a| self.cell_of(qq[a] - w, a));
-        let hi = [0, 1, 2].map(|a| self.cell_of(qq[a] + w, a));
-        for iz in lo[2]..=hi[2] {
-            for iy in lo[1]..=hi[1] {
-                let row = (iz * ny + iy) * nx;
-                let a = self.start[row + lo[0]] as usize;
-                let b = self.start[row + hi[0] + 1] as usize;
-                for (j, c) in self.coords[a..b].iter().enumerate() {
-                    let dd = d2(c, &qq);
-                    if dd < best {
-                        best = dd;
-                        slot = a + j;
-                    }
+        let (lo, hi) = self.cube(&qq, r as f32);
+        for rows in self.rows(lo, hi) {
+            let a = rows.start;
+            for (j, c) in self.coords[rows].iter().enumerate() {
+                let dd = d2(c, &qq);
+                if dd < best {
+                    best = dd;
+                    slot = a + j;
                 }
             }
         }
@@ -388,27 +407,24 @@ mod tests {
         }
     }
 
+    /// `n` uniform points in x, y within ±half, z in [0, half_z).
+    fn box_points(r: &mut Rng, n: usize, [hx, hy, hz]: [f64; 3]) -> Vec<Point3> {
+        (0..n)
+            .map(|_| Point3::new(r.range(-hx, hx), r.range(-hy, hy), r.range(0.0, hz)))
+            .collect()
+    }
+
     #[test]
     fn matches_brute_force_on_surfaces_volumes_and_clusters() {
         let mut r = Rng::new(3);
         // A thin slab (as a scanned surface), with duplicates.
-        let mut slab: Vec<Point3> = (0..3000)
-            .map(|_| {
-                Point3::new(
-                    r.range(-50.0, 50.0),
-                    r.range(-20.0, 20.0),
-                    r.range(0.0, 0.3),
-                )
-            })
-            .collect();
+        let mut slab = box_points(&mut r, 3000, [50.0, 20.0, 0.3]);
         for i in 0..100 {
             slab.push(slab[i]);
         }
         check(&slab, 20);
         // A filled box.
-        let vol: Vec<Point3> = (0..2000)
-            .map(|_| Point3::new(r.range(0.0, 10.0), r.range(0.0, 10.0), r.range(0.0, 10.0)))
-            .collect();
+        let vol = box_points(&mut r, 2000, [10.0, 10.0, 10.0]);
         check(&vol, 8);
         // Two far clusters, one smaller than k, and a lone outlier.
         let mut cl: Vec<Point3> = (0..500)
@@ -436,15 +452,7 @@ mod tests {
     fn capped_nearest_is_the_trees() {
         use crate::planner::spatial::KdTree;
         let mut r = Rng::new(8);
-        let pts: Vec<Point3> = (0..5000)
-            .map(|_| {
-                Point3::new(
-                    r.range(-40.0, 40.0),
-                    r.range(-25.0, 25.0),
-                    r.range(0.0, 1.0),
-                )
-            })
-            .collect();
+        let pts = box_points(&mut r, 5000, [40.0, 25.0, 1.0]);
         let g = KnnGrid::new(&pts, 16).unwrap();
         let tree = KdTree::new(&pts);
         let mut found = 0;

@@ -6,7 +6,7 @@
 
 use crate::planner::cloud::PointCloud;
 use crate::planner::error::{Error, Result};
-use crate::planner::knn_grid::KnnGrid;
+use crate::planner::knn_grid::{counting_sort, KnnGrid};
 use crate::planner::math::{Point3, Vec3};
 use crate::planner::spatial::KdTree;
 use nalgebra::Matrix3;
@@ -56,21 +56,8 @@ pub fn voxel_downsample(cloud: &PointCloud, voxel_mm: f64) -> Result<PointCloud>
         .par_chunks(VOXEL_CHUNK)
         .enumerate()
         .map(|(c, ch)| {
-            let slab: Vec<u16> = ch.iter().map(|p| slab_of(p) as u16).collect();
-            let mut starts = vec![0u32; n_slabs + 1];
-            for &s in &slab {
-                starts[s as usize + 1] += 1;
-            }
-            for s in 0..n_slabs {
-                starts[s + 1] += starts[s];
-            }
-            let mut next = starts.clone();
-            let mut order = vec![0u32; ch.len()];
-            for (j, &s) in slab.iter().enumerate() {
-                let at = &mut next[s as usize];
-                order[*at as usize] = j as u32;
-                *at += 1;
-            }
+            let slab: Vec<u32> = ch.iter().map(|p| slab_of(p) as u32).collect();
+            let (starts, order) = counting_sort(&slab, n_slabs);
             let base = (c * VOXEL_CHUNK) as u32;
             let points = order.iter().map(|&j| (ch[j as usize], base + j)).collect();
             SlabPart { points, starts }
