@@ -232,6 +232,7 @@ pub fn register(data: &Path, reps: usize, scans: &[String]) -> Result<Vec<Row>> 
         let target = Target {
             points: &t1.points,
             tree: &t1_tree,
+            grid: None,
             normals: Some(&t1_frames.normals),
             covariances: Some(&t1_frames.covariances),
         };

@@ -802,6 +802,7 @@ pub fn register_cmd(
     let target_s = Target {
         points: &pt.cloud.points,
         tree: &tree,
+        grid: None,
         normals: Some(&pt.frames.normals),
         covariances: Some(&pt.frames.covariances),
     };

@@ -86,6 +86,7 @@ fn local_methods_converge_from_20_starts_forward_and_inverse() {
     let cad_t = Target {
         points: &pr.cad.cloud.points,
         tree: &cad_tree,
+        grid: None,
         normals: Some(&pr.cad.frames.normals),
         covariances: Some(&pr.cad.frames.covariances),
     };
@@ -118,6 +119,7 @@ fn local_methods_converge_from_20_starts_forward_and_inverse() {
     let scan_t = Target {
         points: &pr.scan.cloud.points,
         tree: &scan_tree,
+        grid: None,
         normals: Some(&pr.scan.frames.normals),
         covariances: Some(&pr.scan.frames.covariances),
     };

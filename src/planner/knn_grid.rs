@@ -15,6 +15,7 @@
 //! squared distances (and their order) are the tree's.
 
 use crate::planner::math::{Aabb, Point3, Vec3};
+use crate::planner::spatial::widened;
 use rayon::prelude::*;
 
 pub struct KnnGrid {
@@ -314,9 +315,7 @@ impl KnnGrid {
         }
         let d = q.coords - self.origin;
         let qq = [d.x as f32, d.y as f32, d.z as f32];
-        // Widened by the f32 rounding, as the tree does.
-        let scale = d.norm() + cap;
-        let r = cap + 1e-6 * scale + 1e-9;
+        let r = widened(d, cap);
         let mut best = (r * r) as f32;
         let mut slot = usize::MAX;
         let (lo, hi) = self.cube(&qq, r as f32);
@@ -333,16 +332,17 @@ impl KnnGrid {
         (slot != usize::MAX).then(|| self.order[slot] as usize)
     }
 
-    /// For every point, in slot order, its `k` nearest (itself included) as
-    /// ascending (squared f32 distance, slot), handed to `f` with the slot;
-    /// the results come back in slot order. Parallel over runs of slots.
+    /// For every point its `k` nearest (itself included) as ascending
+    /// (squared f32 distance, slot), handed to `f` with the point's original
+    /// index; the results come back in point order. The queries run in slot
+    /// order (neighbouring queries in turn), in parallel over runs of slots.
     pub fn map_knn<T, F>(&self, k: usize, f: F) -> Vec<T>
     where
-        T: Send,
+        T: Send + Sync + Clone,
         F: Fn(usize, &[(f32, u32)]) -> T + Sync,
     {
         let kk = k.min(self.coords.len());
-        (0..self.coords.len())
+        let by_slot: Vec<T> = (0..self.coords.len())
             .into_par_iter()
             .with_min_len(1024)
             .map_init(
@@ -373,9 +373,17 @@ impl KnnGrid {
                     };
                     self.search_keys(q, kk, &tries, keys, buf);
                     *prev = buf.last().map(|&(d, _)| (*q, d));
-                    f(s, buf)
+                    f(self.order[s] as usize, buf)
                 },
             )
+            .collect();
+        let mut slot_of = vec![0u32; self.order.len()];
+        for (slot, &i) in (0u32..).zip(&self.order) {
+            slot_of[i as usize] = slot;
+        }
+        slot_of
+            .par_iter()
+            .map(|&s| by_slot[s as usize].clone())
             .collect()
     }
 }
@@ -388,12 +396,11 @@ mod tests {
     fn check(pts: &[Point3], k: usize) {
         let g = KnnGrid::new(pts, k).unwrap();
         let kk = k.min(pts.len());
-        let got = g.map_knn(k, |s, nb| (g.slot_index(s), nb.to_vec()));
+        let got = g.map_knn(k, |i, nb| (i, nb.to_vec()));
         assert_eq!(got.len(), pts.len());
-        let mut seen = vec![false; pts.len()];
-        for (i, nb) in got {
-            assert!(!seen[i]);
-            seen[i] = true;
+        for (at, (i, nb)) in got.into_iter().enumerate() {
+            // Back in point order, each point once.
+            assert_eq!(at, i);
             assert_eq!(nb.len(), kk);
             let q = pts[i];
             let mut all: Vec<f64> = pts.iter().map(|p| (p - q).norm()).collect();

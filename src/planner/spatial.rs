@@ -41,6 +41,13 @@ pub struct Neighbour {
     pub dist: f64,
 }
 
+/// A search radius `r` (mm) around a query at `offset` from the f32
+/// coordinates' origin, widened by their rounding so that no point within
+/// `r` is lost.
+pub(crate) fn widened(offset: Vec3, r: f64) -> f64 {
+    r + 1e-6 * (offset.norm() + r) + 1e-9
+}
+
 #[inline]
 fn d2(a: &[f32; 3], b: &[f32; 3]) -> f32 {
     let (x, y, z) = (a[0] - b[0], a[1] - b[1], a[2] - b[2]);
@@ -211,9 +218,7 @@ impl KdTree {
             return None;
         }
         let qq = self.q(q);
-        // Widened by the f32 rounding.
-        let scale = (q.coords - self.origin).norm() + cap;
-        let r = cap + 1e-6 * scale + 1e-9;
+        let r = widened(q.coords - self.origin, cap);
         let mut v = Nearest {
             d: (r * r) as f32,
             slot: usize::MAX,
@@ -306,9 +311,8 @@ impl KdTree {
             return;
         }
         let qq = self.q(q);
-        // Widened by the f32 rounding, then filtered exactly.
-        let scale = (q.coords - self.origin).norm() + radius;
-        let r = radius + 1e-6 * scale + 1e-9;
+        // Filtered exactly below.
+        let r = widened(q.coords - self.origin, radius);
         scratch.clear();
         let mut v = Within {
             r2: (r * r) as f32,

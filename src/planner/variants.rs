@@ -370,6 +370,7 @@ pub fn run(
             let target = Target {
                 points: &pts,
                 tree: &tree,
+                grid: None,
                 normals: Some(&nrm),
                 covariances: Some(&cov),
             };

@@ -234,15 +234,15 @@ pub fn statistical_outliers(cloud: &PointCloud, k: usize, std_ratio: f64) -> Res
             "outlier removal needs finite coordinates: the cloud has a NaN or infinite point, or spans more than 1e38 mm",
         )
     })?;
-    let by_slot: Vec<f64> = grid.map_knn(k + 1, |s, nb| {
-        let p = &pts[grid.slot_index(s)];
+    let mean_d: Vec<f64> = grid.map_knn(k + 1, |i, nb| {
+        let p = &pts[i];
         // Exact distances, in order (the f32 order but for near-ties), the
         // first being the point itself.
         let mut d: Vec<(f64, usize)> = nb
             .iter()
             .map(|&(_, slot)| {
-                let i = grid.slot_index(slot as usize);
-                ((pts[i] - p).norm(), i)
+                let j = grid.slot_index(slot as usize);
+                ((pts[j] - p).norm(), j)
             })
             .collect();
         if d.windows(2).any(|w| w[0].0 > w[1].0) {
@@ -250,10 +250,6 @@ pub fn statistical_outliers(cloud: &PointCloud, k: usize, std_ratio: f64) -> Res
         }
         d.iter().skip(1).map(|x| x.0).sum::<f64>() / k as f64
     });
-    let mut mean_d = vec![0.0; pts.len()];
-    for (s, v) in by_slot.into_iter().enumerate() {
-        mean_d[grid.slot_index(s)] = v;
-    }
     let n = mean_d.len() as f64;
     let mu = mean_d.iter().sum::<f64>() / n;
     let sd = (mean_d.iter().map(|d| (d - mu).powi(2)).sum::<f64>() / n).sqrt();
@@ -457,18 +453,15 @@ fn frame_of(
 
 /// The frames, in point order, as [`LocalFrames`]; an error when every
 /// one is degenerate.
-fn gather_frames(n: usize, frame: impl Fn(usize) -> Frame + Sync) -> Result<LocalFrames> {
+fn gather_frames(frames: Vec<Frame>) -> Result<LocalFrames> {
     type Parts = (Vec<Vec3>, (Vec<Matrix3<f64>>, (Vec<f64>, Vec<f64>)));
-    let (normals, (covariances, (curvature, rim_score))): Parts = (0..n)
-        .into_par_iter()
+    let (normals, (covariances, (curvature, rim_score))): Parts = frames
+        .par_iter()
         .with_min_len(4096)
-        .map(|i| {
-            let f = frame(i);
-            (f.normal, (f.cov, (f.curv, f.rim)))
-        })
+        .map(|f| (f.normal, (f.cov, (f.curv, f.rim))))
         .unzip();
     let degenerate = normals.iter().filter(|n| n.norm_squared() == 0.0).count();
-    if degenerate == n {
+    if degenerate == frames.len() {
         return Err(Error::invalid(
             "every neighbourhood is degenerate (all points collinear or coincident): no normals",
         ));
@@ -494,17 +487,11 @@ pub fn local_frames(points: &[Point3], k: usize, orient: Orientation<'_>) -> Res
         )
     })?;
     let origin = grid.origin();
-    // In the grid's order (neighbouring queries in turn), then put back.
-    let by_slot: Vec<Frame> = grid.map_knn(k, |s, nb| {
-        let i = grid.slot_index(s);
+    let frames = grid.map_knn(k, |i, nb| {
         let nbs = nb.iter().map(|&(_, slot)| grid.slot_point(slot as usize));
         frame_of(i, &points[i], origin, nbs, &orient)
     });
-    let mut slot_of = vec![0u32; points.len()];
-    for (s, slot) in (0..points.len()).zip(0u32..) {
-        slot_of[grid.slot_index(s)] = slot;
-    }
-    gather_frames(points.len(), |i| by_slot[slot_of[i] as usize])
+    gather_frames(frames)
 }
 
 /// [`local_frames`] of `queries` from their `k` nearest among the points
@@ -542,7 +529,7 @@ pub fn local_frames_in(
             },
         )
         .collect();
-    gather_frames(queries.len(), |i| frames[i])
+    gather_frames(frames)
 }
 
 /// A preprocessed cloud, ready for registration.
@@ -842,6 +829,7 @@ pub fn run(
             let target = Target {
                 points: &target_down.points,
                 tree: &tree,
+                grid: None,
                 normals: Some(&frames_normals),
                 covariances: None,
             };

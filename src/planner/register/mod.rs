@@ -150,6 +150,11 @@ pub struct RegistrationResult {
 pub struct Target<'a> {
     pub points: &'a [Point3],
     pub tree: &'a KdTree,
+    /// A [`KnnGrid`] of `points` for the correspondence search, where the
+    /// caller aligns to this target several times and builds it once
+    /// (`KnnGrid::new(points, TARGET_GRID_K)`); `None`: [`align`] builds
+    /// its own.
+    pub grid: Option<&'a KnnGrid>,
     pub normals: Option<&'a [Vec3]>,
     pub covariances: Option<&'a [Matrix3<f64>]>,
 }
@@ -231,6 +236,9 @@ fn correspond(
         })
         .collect()
 }
+
+/// The k whose typical k-th neighbour distance sizes a target's grid cells.
+pub const TARGET_GRID_K: usize = 16;
 
 /// Searches whose bound reaches farther than this many grid cells use the
 /// tree (the grid's cube would hold too many rows).
@@ -351,9 +359,12 @@ pub fn align(
     let mut hints = vec![NO_HINT; source.points.len()];
     // For the correspondences: the nearest within a few mm of where it
     // was, found from a uniform grid about twice as fast as from the tree
-    // (the same point: see [`KnnGrid::nearest_capped`]). Cells of about the
-    // 16th-neighbour distance.
-    let grid = KnnGrid::new(target.points, 16);
+    // (the same point: see [`KnnGrid::nearest_capped`]).
+    let own = match target.grid {
+        Some(_) => None,
+        None => KnnGrid::new(target.points, TARGET_GRID_K),
+    };
+    let grid = target.grid.or(own.as_ref());
     for it in 0..p.max_iterations {
         progress.check()?;
         let mut corr = correspond(
@@ -363,7 +374,7 @@ pub fn align(
             p.max_correspondence_mm,
             p.max_normal_angle_deg,
             &mut hints,
-            grid.as_ref(),
+            grid,
         );
         if corr.len() < 3 {
             break;
@@ -426,7 +437,7 @@ pub fn align(
         p.max_correspondence_mm,
         p.max_normal_angle_deg,
         &mut hints,
-        grid.as_ref(),
+        grid,
     );
     let fitness = corr.len() as f64 / n;
     let rmse = if corr.is_empty() {
@@ -476,6 +487,7 @@ mod tests {
         let target = Target {
             points: &tp,
             tree: &tree,
+            grid: None,
             normals: Some(&tf.normals),
             covariances: Some(&tf.covariances),
         };
@@ -519,6 +531,7 @@ mod tests {
         let t = Target {
             points: &pts,
             tree: &tree,
+            grid: None,
             normals: None,
             covariances: None,
         };
@@ -547,6 +560,7 @@ mod tests {
         let t = Target {
             points: &b,
             tree: &tb,
+            grid: None,
             normals: None,
             covariances: None,
         };
@@ -573,6 +587,7 @@ mod tests {
         let t = Target {
             points: &line,
             tree: &tl,
+            grid: None,
             normals: None,
             covariances: None,
         };

@@ -5,8 +5,9 @@
 //! CAD counterpart, does not pull the fit.
 
 use super::global::{self, GlobalResult, RansacParams};
-use super::{align, Cost, Kernel, LocalParams, RegistrationResult, Source, Target};
+use super::{align, Cost, Kernel, LocalParams, RegistrationResult, Source, Target, TARGET_GRID_K};
 use crate::planner::error::{Error, Result};
+use crate::planner::knn_grid::KnnGrid;
 use crate::planner::math::{Iso3, Point3, Vec3};
 use crate::planner::params::RigidParams;
 use crate::planner::pipeline::Progress;
@@ -147,9 +148,12 @@ pub fn run(
     };
     let t1 = std::time::Instant::now();
     let tree = KdTree::new(&cad.cloud.points);
+    // One grid for every candidate and pass.
+    let grid = KnnGrid::new(&cad.cloud.points, TARGET_GRID_K);
     let target = Target {
         points: &cad.cloud.points,
         tree: &tree,
+        grid: grid.as_ref(),
         normals: Some(&cad.frames.normals),
         covariances: Some(&cad.frames.covariances),
     };
