@@ -673,6 +673,9 @@ fn write_deform(out: &Path, d: &crate::planner::pipeline::DeformOutput) -> Resul
             r.iterations,
             r.seconds
         );
+        if let Some(vp) = &r.view_placement {
+            println!("{:>7}: {}", m.fit.method, vp.summary());
+        }
     }
     Ok(())
 }

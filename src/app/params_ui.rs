@@ -296,6 +296,8 @@ pub fn deform(ui: &mut egui::Ui, p: &mut DeformParams) -> bool {
         "Correspondences whose closest point lies farther than this to the side of the node are rejected (the node is beyond the scanned area).");
     c |= int(ui, &mut p.field_k, "field k", 1..=32,
         "Nodes the displacement field V(x) interpolates by inverse distance weighting (Zhou 2025 eq. 7).");
+    c |= flag(ui, &mut p.place_views, "place the views (TC-NICP)",
+        "TC-NICP and the hybrid first place each view of a multi-view scan on the tolerance model (the nominal stretched within the dimensions' bands, one strain per dimension for all views), then deform to the views so placed: a view's stitching error is a rigid motion that no admissible shape explains. Plain NICP always deforms to the scan as stitched.");
     c
 }
 

@@ -365,6 +365,9 @@ fn deform_layers(d: &DeformOutput, inputs: &Inputs, job: &Job) -> (Vec<Layer>, V
                 "{label}: point-cloud RMSE {:.3} mm, |v| max {:.2} mm, {} of {} nodes at their bound",
                 r.fit.pointcloud_rmse_mm, rep.max_displacement_mm, rep.projected_nodes, rep.nodes
             ));
+            if let Some(vp) = &rep.view_placement {
+                lines.push(format!("{label}: {}", vp.summary()));
+            }
         }
     }
     lines.extend(d.warnings.iter().cloned());

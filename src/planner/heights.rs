@@ -287,8 +287,18 @@ pub fn run(path: &Arc<PathOutput>, p: &HeightParams, progress: &Progress) -> Res
     progress.check()?;
     progress.report("heights", 0.4, "occupancy, closing, smoothing");
     let mut used = 0;
+    // Where the method deformed to the views placed on the tolerance model,
+    // the burr points are placed with their views.
+    let placement = path
+        .deform
+        .get(path.method)
+        .and_then(|m| m.deformation.report.view_placement.as_ref())
+        .zip(ps.scan.views.as_ref());
     for &i in &seg.burr_indices {
-        let q = ps.scan.points[i];
+        let q = match placement {
+            Some((fit, views)) => fit.correction(views[i]) * ps.scan.points[i],
+            None => ps.scan.points[i],
+        };
         if let Some(c) = grid.cell_of(to_uv(&q)) {
             if grid.layer[c] >= 0 {
                 grid.raw[c] = true;

@@ -211,6 +211,33 @@ pub fn kabsch(src: &[Point3], dst: &[Point3], weights: Option<&[f64]>) -> Result
     Ok(Iso3::from_parts(t.into(), rq))
 }
 
+/// Weighted mean of rigid motions: the normalised quaternion mean of their
+/// rotations (signs aligned with the first) and the mean of where they take
+/// `centre`. `None` when there is nothing to average.
+pub fn mean_motion(motions: &[(Iso3, f64)], centre: &Point3) -> Option<Iso3> {
+    let q0 = motions.first()?.0.rotation.into_inner();
+    let mut qs = nalgebra::Quaternion::new(0.0, 0.0, 0.0, 0.0);
+    let mut at = Vec3::zeros();
+    let mut wsum = 0.0;
+    for (t, w) in motions {
+        let mut q = t.rotation.into_inner();
+        if q.coords.dot(&q0.coords) < 0.0 {
+            q = -q;
+        }
+        qs += q * *w;
+        at += (t * centre).coords * *w;
+        wsum += *w;
+    }
+    if !(wsum > 0.0 && qs.norm() > 0.0) {
+        return None;
+    }
+    let rot = nalgebra::UnitQuaternion::from_quaternion(qs);
+    Some(Iso3::from_parts(
+        (at / wsum - rot * centre.coords).into(),
+        rot,
+    ))
+}
+
 /// Row-major 4x4 of a rigid transform (the form written to JSON and job files).
 pub fn iso_to_rows(t: &Iso3) -> [[f64; 4]; 4] {
     let m = t.to_homogeneous();

@@ -183,6 +183,13 @@ pub struct DeformParams {
     /// Nodes the displacement field `V(x)` interpolates (inverse distance
     /// weighting) and fits its gradient over.
     pub field_k: usize,
+    /// TC-NICP and the hybrid: first place each view of a multi-view scan
+    /// on the tolerance model (the nominal stretched within the
+    /// dimensions' bands, one strain per dimension shared by every view),
+    /// and deform to the views so placed: a view's stitching error is a
+    /// rigid motion no admissible shape explains. See
+    /// [`crate::planner::deform::views`].
+    pub place_views: bool,
 }
 impl Default for DeformParams {
     fn default() -> Self {
@@ -200,6 +207,7 @@ impl Default for DeformParams {
             max_normal_angle_deg: 45.0,
             max_tangential_mm: 1.5,
             field_k: 8,
+            place_views: true,
         }
     }
 }

@@ -46,6 +46,8 @@ pub struct PartScan {
     /// the template is deformed to (less its burr points).
     pub prepared: Vec<Point3>,
     pub prepared_normals: Vec<Vec3>,
+    /// Which view each prepared point came from, where the scan has views.
+    pub prepared_views: Option<Vec<u32>>,
     pub template: Template,
     /// The nominal CAD indexed for closest-point queries.
     pub cad_query: parry3d_f64::shape::TriMesh,
@@ -95,6 +97,8 @@ pub struct SegmentOutput {
     /// The non-burr prepared points (part frame) the template deforms to.
     pub data_points: Vec<Point3>,
     pub data_normals: Vec<Vec3>,
+    /// Their views, where the scan has views (TC-NICP's view corrections).
+    pub data_views: Option<Vec<u32>>,
     pub warnings: Vec<String>,
     pub seconds: f64,
 }
@@ -264,6 +268,7 @@ pub fn part_scan(l: &Located, dp: &DeformParams, seed: u64) -> Result<PartScan> 
         .iter()
         .map(|n| t_part_from_robot.rotation * n)
         .collect();
+    let prepared_views = l.prep.scan.cloud.views.clone();
     let template = Template::from_mesh(&l.inputs.cad, dp.template_spacing_mm, dp.graph_k, seed)?;
     let cad_query = l.inputs.cad.to_parry()?;
     Ok(PartScan {
@@ -275,6 +280,7 @@ pub fn part_scan(l: &Located, dp: &DeformParams, seed: u64) -> Result<PartScan> 
         plane,
         prepared,
         prepared_normals,
+        prepared_views,
         template,
         cad_query,
     })
@@ -282,7 +288,13 @@ pub fn part_scan(l: &Located, dp: &DeformParams, seed: u64) -> Result<PartScan> 
 
 /// The prepared points farther than `radius_mm` from every burr point, with
 /// their normals (degenerate normals dropped).
-fn non_burr_data(ps: &PartScan, burr: &[usize], radius_mm: f64) -> (Vec<Point3>, Vec<Vec3>) {
+/// The prepared points farther than `radius_mm` from every burr point, their
+/// normals and their indices in the prepared scan.
+fn non_burr_data(
+    ps: &PartScan,
+    burr: &[usize],
+    radius_mm: f64,
+) -> (Vec<Point3>, Vec<Vec3>, Vec<usize>) {
     let bp: Vec<Point3> = burr.iter().map(|&i| ps.scan.points[i]).collect();
     let bt = KdTree::new(&bp);
     use rayon::prelude::*;
@@ -294,13 +306,15 @@ fn non_burr_data(ps: &PartScan, burr: &[usize], radius_mm: f64) -> (Vec<Point3>,
         .collect();
     let mut pts = Vec::new();
     let mut nrm = Vec::new();
+    let mut idx = Vec::new();
     for (i, k) in keep.iter().enumerate() {
         if *k {
             pts.push(ps.prepared[i]);
             nrm.push(ps.prepared_normals[i]);
+            idx.push(i);
         }
     }
-    (pts, nrm)
+    (pts, nrm, idx)
 }
 
 /// TC-NICP (`bounded`) or plain NICP of the template onto `points` (the
@@ -544,9 +558,9 @@ pub fn run_from(
                 .as_ref()
                 .map_or(0, |p| p.iter().zip(&mask).filter(|(a, b)| a != b).count()),
         });
-        let (dpts, dnrm) = non_burr_data(&ps, &burr_indices, exclude_mm);
+        let (dpts, dnrm, didx) = non_burr_data(&ps, &burr_indices, exclude_mm);
         if r + 1 == rounds_n {
-            out = Some((f, mask, burr_indices, dpts, dnrm));
+            out = Some((f, mask, burr_indices, dpts, dnrm, didx));
             break;
         }
         // Round 2 on: the points differ from the round before's by the
@@ -565,7 +579,7 @@ pub fn run_from(
         template_deformation = Some(Arc::new(d));
         prev = Some(mask);
     }
-    let Some((features, burr, burr_indices, data_points, data_normals)) = out else {
+    let Some((features, burr, burr_indices, data_points, data_normals, data_index)) = out else {
         return Err(Error::invalid("segment: no round ran"));
     };
     if burr_indices.is_empty() && !band.is_empty() {
@@ -589,6 +603,10 @@ pub fn run_from(
         .map(|((&i, _), n)| (ps.scan.points[i as usize], *n))
         .collect();
     let (plane, plane_refinement) = refine_plane_on_flash(&ps.plane.plane, &picks, &flash);
+    let data_views = ps
+        .prepared_views
+        .as_ref()
+        .map(|v| data_index.iter().map(|&i| v[i]).collect());
     progress.report("segment", 1.0, "done");
     Ok(SegmentOutput {
         part: ps,
@@ -603,6 +621,7 @@ pub fn run_from(
         projection_acted: projected,
         data_points,
         data_normals,
+        data_views,
         warnings,
         seconds: t0.elapsed().as_secs_f64(),
     })

@@ -36,6 +36,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 pub mod stage;
+pub mod views;
 
 pub use crate::planner::params::DeformParams as NicpParams;
 
@@ -204,6 +205,9 @@ pub struct DeformReport {
     /// rotation, degrees, and translation, mm.
     pub rigid_correction_deg: f64,
     pub rigid_correction_mm: f64,
+    /// TC-NICP and the hybrid: the views' placement on the tolerance model
+    /// the data was corrected by (see [`views`]), where it was.
+    pub view_placement: Option<views::ViewFit>,
     pub seconds: f64,
 }
 
@@ -574,6 +578,7 @@ pub fn register_with(
         correspondences: last_corr,
         rigid_correction_deg: correction.rotation.angle().to_degrees(),
         rigid_correction_mm: correction.translation.vector.norm(),
+        view_placement: None,
         seconds: t0.elapsed().as_secs_f64(),
     };
     Ok(Deformation {

@@ -138,6 +138,25 @@ pub fn run(
         normals: &seg.data_normals,
         tree: &tree,
     };
+    // TC-NICP and the hybrid deform to the views placed on the tolerance
+    // model (plain NICP, the baseline, to the scan as it is).
+    let placed = place_views(seg, p, &mut warnings, progress)?;
+    let placed_tree = placed
+        .as_ref()
+        .map(|(pts, _, _)| crate::planner::spatial::KdTree::new(pts));
+    let tc_target = match (&placed, &placed_tree) {
+        (Some((pts, nrm, _)), Some(tree)) => super::Target {
+            points: pts,
+            normals: nrm,
+            tree,
+        },
+        _ => super::Target {
+            points: &seg.data_points,
+            normals: &seg.data_normals,
+            tree: &tree,
+        },
+    };
+    let view_fit = placed.as_ref().map(|(_, _, f)| f.clone());
     // Where the rounds' fits never met a bound, they were plain NICP fits
     // as well, to nearly the same points (the last round's differ by the
     // band points whose label it changed): both methods continue from the
@@ -152,16 +171,18 @@ pub fn run(
         .as_ref()
         .filter(|_| !seg.projection_acted)
         .map(|d| &d.displacement[..]);
-    let fit = |bounded: bool, init: Option<&[crate::planner::math::Vec3]>| {
-        crate::planner::burr::fit(ps, &target, p, bounded, init, progress)
+    let fit = |t: &super::Target, bounded: bool, init: Option<&[crate::planner::math::Vec3]>| {
+        crate::planner::burr::fit(ps, t, p, bounded, init, progress)
     };
     let tc = || {
-        let d = fit(true, warm)?;
-        if warm.is_some() && d.history.iter().any(|h| h.projected > 0) {
-            fit(true, None)
+        let d = fit(&tc_target, true, warm)?;
+        let mut d = if warm.is_some() && d.history.iter().any(|h| h.projected > 0) {
+            fit(&tc_target, true, None)?
         } else {
-            Ok(d)
-        }
+            d
+        };
+        d.report.view_placement = view_fit.clone();
+        Ok::<_, Error>(d)
     };
     // Each method's field, mesh and point-cloud RMSE.
     let finish = |m: Method, d: Deformation| -> Result<MethodResult> {
@@ -192,7 +213,7 @@ pub fn run(
     // since each is mostly sequential (the solver's small systems); the
     // rigid baseline's fit after TC-NICP's.
     let (nicp, (tcnicp, rigid)) = rayon::join(
-        || finish(Method::Nicp, fit(false, warm)?),
+        || finish(Method::Nicp, fit(&target, false, warm)?),
         || {
             let t = tc().and_then(|d| finish(Method::Tcnicp, d));
             (t, finish(Method::Rigid, Deformation::zero(&ps.template)))
@@ -264,9 +285,9 @@ pub fn run(
             // rigid part the projection refits).
             let base: Vec<crate::planner::math::Vec3> =
                 nodes.iter().map(|x| best.variant.apply(x) - x).collect();
-            let h = super::register_with(
+            let mut h = super::register_with(
                 &ps.template,
-                &target,
+                &tc_target,
                 p,
                 Some(super::Bounds {
                     spec,
@@ -275,6 +296,7 @@ pub fn run(
                 Some(&disp),
                 progress,
             )?;
+            h.report.view_placement = view_fit.clone();
             let field = Field::new(nodes, &h.displacement, p.field_k)?;
             let mesh = field.deform_mesh(cad);
             let (rmse, within) = pointcloud_rmse(&seg.data_points, &mesh, limit)?;
@@ -301,6 +323,68 @@ pub fn run(
         selected: method,
         warnings,
     })
+}
+
+/// The views of the segment's non-burr data placed on the tolerance model
+/// (points, normals, the fit), when `place_views` is on and the data has
+/// two or more views of 50 points or more. A fit that fails is a warning,
+/// and the data stays as it is.
+#[allow(clippy::type_complexity)]
+fn place_views(
+    seg: &SegmentOutput,
+    p: &DeformParams,
+    warnings: &mut Vec<String>,
+    progress: &Progress,
+) -> Result<
+    Option<(
+        Vec<Point3>,
+        Vec<crate::planner::math::Vec3>,
+        super::views::ViewFit,
+    )>,
+> {
+    let Some(views) = seg.data_views.as_deref().filter(|_| p.place_views) else {
+        return Ok(None);
+    };
+    let mut count = std::collections::BTreeMap::<u32, usize>::new();
+    for v in views {
+        *count.entry(*v).or_default() += 1;
+    }
+    if count
+        .values()
+        .filter(|&&n| n >= super::views::MIN_VIEW_POINTS)
+        .count()
+        < 2
+    {
+        return Ok(None);
+    }
+    progress.report("deform", 0.02, "placing the views on the tolerance model");
+    let ps = &seg.part;
+    let cad = &ps.located.prep.cad;
+    let fit = match super::views::place_views(
+        (&cad.cloud.points, &cad.frames.normals),
+        &ps.located.inputs.tolerances,
+        &seg.data_points,
+        &seg.data_normals,
+        views,
+        progress,
+    ) {
+        Ok(f) => f,
+        Err(e) if !matches!(e, Error::Cancelled) => {
+            warnings.push(format!(
+                "TC-NICP: the views could not be placed on the tolerance model ({e}); deforming to the scan as stitched"
+            ));
+            return Ok(None);
+        }
+        Err(e) => return Err(e),
+    };
+    let mut pts = seg.data_points.clone();
+    let mut nrm = seg.data_normals.clone();
+    for (i, v) in views.iter().enumerate() {
+        let t = fit.correction(*v);
+        pts[i] = t * seg.data_points[i];
+        nrm[i] = t.rotation * seg.data_normals[i];
+    }
+    Ok(Some((pts, nrm, fit)))
 }
 
 /// The displacement of a vertex of the CAD as a method estimates it, in the

@@ -892,24 +892,11 @@ pub fn run(
     // corrections' weighted mean (rotation by the normalised quaternion
     // mean, translation at the scan's centre).
     if report.len() > 1 {
-        let w: Vec<f64> = report.iter().map(|r| r.points as f64).collect();
-        let wsum: f64 = w.iter().sum();
-        let q0 = report[0].correction.rotation.into_inner();
-        let mut qs = nalgebra::Quaternion::new(0.0, 0.0, 0.0, 0.0);
-        let mut at = Vec3::zeros();
-        for (r, wk) in report.iter().zip(&w) {
-            let mut q = r.correction.rotation.into_inner();
-            if q.coords.dot(&q0.coords) < 0.0 {
-                q = -q;
-            }
-            qs += q * *wk;
-            at += (r.correction * centre).coords * *wk;
-        }
-        if wsum > 0.0 && qs.norm() > 0.0 {
-            let rot = nalgebra::UnitQuaternion::from_quaternion(qs);
-            let at = at / wsum;
-            let mean =
-                crate::planner::math::Iso3::from_parts((at - rot * centre.coords).into(), rot);
+        let motions: Vec<_> = report
+            .iter()
+            .map(|r| (r.correction, r.points as f64))
+            .collect();
+        if let Some(mean) = crate::planner::math::mean_motion(&motions, &centre) {
             let inv = mean.inverse();
             for q in stitched.points.iter_mut() {
                 *q = inv * *q;
