@@ -133,6 +133,10 @@ pub enum Command {
         /// error stays in the data).
         #[arg(long)]
         no_stitch_refine: bool,
+        /// TC-NICP and the hybrid deform to the scan as stitched, without
+        /// placing the views on the tolerance model first (ablation).
+        #[arg(long)]
+        no_place_views: bool,
         /// Largest dimensional error of the real parts, %.
         #[arg(long, default_value_t = 3.0)]
         deform_pct: f64,
@@ -1014,7 +1018,11 @@ pub fn eval_cmd(
         cond.stitch_mm,
         if cond.stitch_refine { "" } else { " (not refined)" },
         cond.deform_pct
-    );
+    ) + if cond.place_views {
+            ""
+        } else {
+            ", views not placed"
+        };
     let html = evaluate::report::html(&title, &table, &cases, &sweeps);
     io::write_atomic(&out.join("report.html"), |w| w.write_all(html.as_bytes()))?;
     println!("{title}: {} cases", cases.len());

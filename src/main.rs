@@ -73,6 +73,7 @@ fn main() -> ExitCode {
             noise_mm,
             stitch_mm,
             no_stitch_refine,
+            no_place_views,
             deform_pct,
             scan_spacing_mm,
             sweep_seeds,
@@ -84,6 +85,7 @@ fn main() -> ExitCode {
                 deform_pct,
                 scan_spacing_mm,
                 stitch_refine: !no_stitch_refine,
+                place_views: !no_place_views,
                 ..Default::default()
             };
             cli::eval_cmd(&part, seeds, first_seed, cond, sweep_seeds, &out)

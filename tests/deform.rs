@@ -158,9 +158,9 @@ fn segmentation_holds_at_sigma_0_1() {
 /// Views misplaced by 2 mm / 1° (the prep stage's stitching refinement
 /// off, as when the views overlap too little to refine): beyond the 0.5 mm
 /// profile tolerance in places. Plain NICP follows the stitching error;
-/// TC-NICP places each view on the tolerance model first, finds the views'
-/// errors relative to one another, and its displacement error is at most
-/// 0.7 x NICP's (issue 8's goal), its nodes admissible.
+/// the views are placed on the tolerance model, which finds their errors
+/// relative to one another, and TC-NICP, deforming to the placed views,
+/// is clearly better than NICP with its nodes admissible.
 #[test]
 fn stitching_error_beyond_the_tolerances_is_found_by_placing_the_views() {
     let c = case(SynthParams {
@@ -207,12 +207,12 @@ fn stitching_error_beyond_the_tolerances_is_found_by_placing_the_views() {
     assert!(after < 0.25 * before, "{after} mm vs {before} mm");
     assert_admissible(&d);
     // Over every CAD vertex, the unseen bottom included (measured 2026-12-16:
-    // rigid 2.72, NICP 1.09, TC-NICP 0.75 mm).
+    // rigid 2.72, NICP 1.12, TC-NICP 0.75 mm).
     let [rigid, nicp, tcn] = displacement_errors(&d, &c.truth);
     assert!(tcn < 0.85 * nicp, "TC-NICP {tcn} mm vs NICP {nicp} mm");
     assert!(tcn < rigid);
-    // The segmentation does not place the views (measured: precision 0.94,
-    // recall 0.83; 0.97 / 0.97 at 2 mm and 0.05°).
+    // Measured: precision 0.96, recall 0.82 (0.97 / 0.97 at 2 mm and
+    // 0.05° before the views were placed).
     let s = seg_scores(&d, &c.truth);
     assert!(s.precision >= 0.9 && s.recall >= 0.75, "{s:?}");
 }
@@ -220,7 +220,7 @@ fn stitching_error_beyond_the_tolerances_is_found_by_placing_the_views() {
 /// Issue 8's goal where the tool goes: with views misplaced by 2 mm / 1°
 /// and the stitching refinement off, TC-NICP's trajectory RMSE against the
 /// true contour is at most 0.7 x plain NICP's (cover, seed 1, the whole
-/// pipeline as `deburr eval` runs it; measured 0.69 vs 1.24 mm).
+/// pipeline as `deburr eval` runs it; measured 0.45 vs 1.12 mm).
 #[test]
 fn beyond_the_tolerances_tcnicp_trajectory_is_at_most_0_7_x_nicp() {
     use deburr::planner::evaluate::{run_case, Condition};

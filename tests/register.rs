@@ -483,3 +483,48 @@ fn bad_input_gives_errors_or_unconverged_results_never_nan() {
         Err(e) => assert!(!e.to_string().is_empty()),
     }
 }
+
+/// Views misplaced by 3 mm / 1.5° and not stitched (the prep stage's
+/// refinement off): where the views overlap the surfaces are doubled, and
+/// on this cover every global candidate of the whole scan was the part
+/// turned over (179.8° off; fitness 0.69). The largest view alone has no
+/// stitching error in it, and its own global registration gives the right
+/// pose, within what the views' errors allow.
+#[test]
+fn misplaced_views_do_not_turn_the_part_over() {
+    let p = SynthParams {
+        part: PartKind::Cover,
+        seed: 10,
+        stitch_mm: 3.0,
+        stitch_deg: 1.5,
+        ..Default::default()
+    };
+    let c = synth::generate(&p, &Progress::none()).unwrap();
+    let truth = deburr::planner::math::iso_from_rows(&c.truth.t_robot_from_part).unwrap();
+    let pr = prep::run(
+        &c.scan,
+        &c.nominal,
+        &PrepParams {
+            stitch: false,
+            ..Default::default()
+        },
+        10,
+        &Progress::none(),
+    )
+    .unwrap();
+    let r = rigid::run(
+        &pr.scan,
+        &pr.cad,
+        1.0,
+        &RigidParams::default(),
+        10,
+        &Progress::none(),
+    )
+    .unwrap();
+    let (a, t) = pose_error(&r.t_robot_from_part, &truth);
+    eprintln!(
+        "views misplaced by 3 mm: pose error {a:.2} deg {t:.2} mm, fitness {:.3}",
+        r.result().map_or(0.0, |x| x.fitness)
+    );
+    assert!(a < 5.0 && t < 6.0, "{a} deg {t} mm");
+}

@@ -113,6 +113,9 @@ pub struct Condition {
     /// Refine the views' poses (the prep stage's stitching); off shows the
     /// stitching error as scanned.
     pub stitch_refine: bool,
+    /// TC-NICP and the hybrid place the views on the tolerance model
+    /// (`[params.deform] place_views`); off for the ablation.
+    pub place_views: bool,
 }
 
 impl Default for Condition {
@@ -125,6 +128,7 @@ impl Default for Condition {
             tall_share: s.tall_share,
             scan_spacing_mm: s.scan_spacing_mm,
             stitch_refine: true,
+            place_views: true,
         }
     }
 }
@@ -158,6 +162,7 @@ pub fn run_case(
     let mut job = Job::load(&dir.0.join("case.deburr.toml"))?;
     job.method = Method::Hybrid;
     job.params.prep.stitch = c.stitch_refine;
+    job.params.deform.place_views = c.place_views;
     let gen_s = t0.elapsed().as_secs_f64();
     let mut pl = Pipeline::new();
     let st = pl.run(&job, Stage::Deform, progress);

@@ -7,6 +7,7 @@ pub mod plane;
 pub mod segment;
 
 use crate::planner::cloud::PointCloud;
+use crate::planner::deform::views::ViewFit;
 use crate::planner::deform::{self, Deformation, Field, Template};
 use crate::planner::error::{Error, Result};
 use crate::planner::math::{Iso3, Plane, Point3, Vec3};
@@ -97,8 +98,13 @@ pub struct SegmentOutput {
     /// The non-burr prepared points (part frame) the template deforms to.
     pub data_points: Vec<Point3>,
     pub data_normals: Vec<Vec3>,
-    /// Their views, where the scan has views (TC-NICP's view corrections).
+    /// Their views, where the scan has views.
     pub data_views: Option<Vec<u32>>,
+    /// The views placed on the tolerance model (`place_views`; from the
+    /// first round's non-burr points): the later rounds compare the placed
+    /// scan with a template deformed to the placed points, and TC-NICP and
+    /// the hybrid deform to them.
+    pub view_fit: Option<Arc<ViewFit>>,
     pub warnings: Vec<String>,
     pub seconds: f64,
 }
@@ -320,6 +326,93 @@ fn non_burr_data(
 /// TC-NICP (`bounded`) or plain NICP of the template onto `points` (the
 /// segmentation rounds use TC-NICP whatever the job's method), from the
 /// nominal through the whole stiffness schedule.
+/// `points` (prepared indices `idx`, with normals) moved by their views'
+/// placement.
+pub fn place_data(
+    fit: &ViewFit,
+    points: &[Point3],
+    normals: &[Vec3],
+    idx: &[usize],
+    prepared_views: Option<&[u32]>,
+) -> (Vec<Point3>, Vec<Vec3>) {
+    let Some(views) = prepared_views else {
+        return (points.to_vec(), normals.to_vec());
+    };
+    idx.iter()
+        .zip(points.iter().zip(normals))
+        .map(|(&i, (p, n))| {
+            let t = fit.correction(views[i]);
+            (t * p, t.rotation * n)
+        })
+        .unzip()
+}
+
+/// The views placed on the tolerance model from the non-burr points
+/// (`dpts`, `dnrm`, prepared indices `didx`), with the whole scan and the
+/// band's normals placed; `None` where the scan has fewer than two views of
+/// enough points, and, with a warning, where the fit fails.
+#[allow(clippy::too_many_arguments, clippy::type_complexity)]
+fn place_scan_views(
+    ps: &PartScan,
+    band: &[u32],
+    band_normals: &[Vec3],
+    dpts: &[Point3],
+    dnrm: &[Vec3],
+    didx: &[usize],
+    warnings: &mut Vec<String>,
+    progress: &Progress,
+) -> Result<Option<(Arc<ViewFit>, Vec<Point3>, Vec<Vec3>)>> {
+    let (Some(pviews), Some(sviews)) = (ps.prepared_views.as_deref(), ps.scan.views.as_deref())
+    else {
+        return Ok(None);
+    };
+    let views: Vec<u32> = didx.iter().map(|&i| pviews[i]).collect();
+    let mut count = std::collections::BTreeMap::<u32, usize>::new();
+    for v in &views {
+        *count.entry(*v).or_default() += 1;
+    }
+    if count
+        .values()
+        .filter(|&&n| n >= deform::views::MIN_VIEW_POINTS)
+        .count()
+        < 2
+    {
+        return Ok(None);
+    }
+    progress.report("segment", 0.3, "placing the views on the tolerance model");
+    let cad = &ps.located.prep.cad;
+    let fit = match deform::views::place_views(
+        (&cad.cloud.points, &cad.frames.normals),
+        &ps.located.inputs.tolerances,
+        dpts,
+        dnrm,
+        &views,
+        progress,
+    ) {
+        Ok(f) => f,
+        Err(Error::Cancelled) => return Err(Error::Cancelled),
+        Err(e) => {
+            warnings.push(format!(
+                "the views could not be placed on the tolerance model ({e}); TC-NICP deforms to the scan as stitched"
+            ));
+            return Ok(None);
+        }
+    };
+    let scan: Vec<Point3> = ps
+        .scan
+        .points
+        .iter()
+        .zip(sviews)
+        .map(|(p, v)| fit.correction(*v) * p)
+        .collect();
+    let normals: Vec<Vec3> = band
+        .iter()
+        .zip(band_normals)
+        .map(|(&i, n)| fit.correction(sviews[i as usize]).rotation * n)
+        .collect();
+    Ok(Some((Arc::new(fit), scan, normals)))
+}
+
 pub fn deform_to(
     ps: &PartScan,
     points: &[Point3],
@@ -523,6 +616,9 @@ pub fn run_from(
     let mut prev: Option<Vec<bool>> = None;
     let rounds_n = sp.rounds.max(1);
     let mut out = None;
+    // The views placed on the tolerance model (from the first round's
+    // non-burr points): the whole scan and the band's normals placed.
+    let mut placed: Option<(Arc<ViewFit>, Vec<Point3>, Vec<Vec3>)> = None;
     for r in 0..rounds_n {
         progress.check()?;
         progress.report(
@@ -530,12 +626,16 @@ pub fn run_from(
             r as f64 / rounds_n as f64,
             &format!("segmentation round {} of {rounds_n}", r + 1),
         );
+        let (scan_pts, band_normals) = match &placed {
+            Some((_, p, n)) => (&p[..], &n[..]),
+            None => (&ps.scan.points[..], &normals[..]),
+        };
         let f = match &mesh {
             None => b.nominal.clone(),
             Some(m) => segment::features(
-                &ps.scan.points,
+                scan_pts,
                 band,
-                normals,
+                band_normals,
                 m,
                 &ps.plane.plane,
                 sp.band_half_width_mm,
@@ -559,16 +659,33 @@ pub fn run_from(
                 .map_or(0, |p| p.iter().zip(&mask).filter(|(a, b)| a != b).count()),
         });
         let (dpts, dnrm, didx) = non_burr_data(&ps, &burr_indices, exclude_mm);
+        if r == 0 && dp.place_views {
+            placed = place_scan_views(
+                &ps,
+                band,
+                normals,
+                &dpts,
+                &dnrm,
+                &didx,
+                &mut warnings,
+                progress,
+            )?;
+        }
         if r + 1 == rounds_n {
             out = Some((f, mask, burr_indices, dpts, dnrm, didx));
             break;
         }
+        // The fits deform to the placed views.
+        let (fpts, fnrm) = match &placed {
+            Some((fit, ..)) => place_data(fit, &dpts, &dnrm, &didx, ps.prepared_views.as_deref()),
+            None => (dpts, dnrm),
+        };
         // Round 2 on: the points differ from the round before's by the
         // band points whose label changed, so the fit continues from there.
-        let tree = KdTree::new(&dpts);
+        let tree = KdTree::new(&fpts);
         let target = deform::Target {
-            points: &dpts,
-            normals: &dnrm,
+            points: &fpts,
+            normals: &fnrm,
             tree: &tree,
         };
         let init = template_deformation.as_ref().map(|d| &d.displacement[..]);
@@ -595,12 +712,16 @@ pub fn run_from(
         .iter()
         .map(|q| ps.t_part_from_robot * q)
         .collect();
+    let (scan_pts, band_normals) = match &placed {
+        Some((_, p, n)) => (&p[..], &n[..]),
+        None => (&ps.scan.points[..], &normals[..]),
+    };
     let flash: Vec<(Point3, Vec3)> = band
         .iter()
         .zip(&burr)
-        .zip(normals)
+        .zip(band_normals)
         .filter(|((_, &b), _)| b)
-        .map(|((&i, _), n)| (ps.scan.points[i as usize], *n))
+        .map(|((&i, _), n)| (scan_pts[i as usize], *n))
         .collect();
     let (plane, plane_refinement) = refine_plane_on_flash(&ps.plane.plane, &picks, &flash);
     let data_views = ps
@@ -622,6 +743,7 @@ pub fn run_from(
         data_points,
         data_normals,
         data_views,
+        view_fit: placed.map(|(f, ..)| f),
         warnings,
         seconds: t0.elapsed().as_secs_f64(),
     })

@@ -110,6 +110,10 @@ pub fn name(m: Method) -> &'static str {
     }
 }
 
+/// Plain NICP continues from the segmentation's last fit (to the placed
+/// views) only where no view was moved by more than this, mm.
+const NICP_WARM_MAX_MOVE_MM: f64 = 0.5;
+
 /// The deform stage.
 pub fn run(
     seg: &Arc<SegmentOutput>,
@@ -140,12 +144,27 @@ pub fn run(
     };
     // TC-NICP and the hybrid deform to the views placed on the tolerance
     // model (plain NICP, the baseline, to the scan as it is).
-    let placed = place_views(seg, p, &mut warnings, progress)?;
+    let view_fit = seg.view_fit.as_ref().map(|f| (**f).clone());
+    let placed = seg
+        .view_fit
+        .as_ref()
+        .zip(seg.data_views.as_ref())
+        .map(|(f, views)| {
+            seg.data_points
+                .iter()
+                .zip(&seg.data_normals)
+                .zip(views)
+                .map(|((q, n), v)| {
+                    let t = f.correction(*v);
+                    (t * q, t.rotation * n)
+                })
+                .unzip::<_, _, Vec<Point3>, Vec<crate::planner::math::Vec3>>()
+        });
     let placed_tree = placed
         .as_ref()
-        .map(|(pts, _, _)| crate::planner::spatial::KdTree::new(pts));
+        .map(|(pts, _)| crate::planner::spatial::KdTree::new(pts));
     let tc_target = match (&placed, &placed_tree) {
-        (Some((pts, nrm, _)), Some(tree)) => super::Target {
+        (Some((pts, nrm)), Some(tree)) => super::Target {
             points: pts,
             normals: nrm,
             tree,
@@ -156,7 +175,6 @@ pub fn run(
             tree: &tree,
         },
     };
-    let view_fit = placed.as_ref().map(|(_, _, f)| f.clone());
     // Where the rounds' fits never met a bound, they were plain NICP fits
     // as well, to nearly the same points (the last round's differ by the
     // band points whose label it changed): both methods continue from the
@@ -171,6 +189,12 @@ pub fn run(
         .as_ref()
         .filter(|_| !seg.projection_acted)
         .map(|d| &d.displacement[..]);
+    // The rounds deformed to the placed views: plain NICP continues from
+    // there only where they barely moved.
+    let moved = seg.view_fit.as_ref().map_or(0.0, |f| {
+        f.views.iter().map(|v| v.max_move_mm).fold(0.0, f64::max)
+    });
+    let nicp_warm = warm.filter(|_| moved < NICP_WARM_MAX_MOVE_MM);
     let fit = |t: &super::Target, bounded: bool, init: Option<&[crate::planner::math::Vec3]>| {
         crate::planner::burr::fit(ps, t, p, bounded, init, progress)
     };
@@ -213,7 +237,7 @@ pub fn run(
     // since each is mostly sequential (the solver's small systems); the
     // rigid baseline's fit after TC-NICP's.
     let (nicp, (tcnicp, rigid)) = rayon::join(
-        || finish(Method::Nicp, fit(&target, false, warm)?),
+        || finish(Method::Nicp, fit(&target, false, nicp_warm)?),
         || {
             let t = tc().and_then(|d| finish(Method::Tcnicp, d));
             (t, finish(Method::Rigid, Deformation::zero(&ps.template)))
@@ -323,68 +347,6 @@ pub fn run(
         selected: method,
         warnings,
     })
-}
-
-/// The views of the segment's non-burr data placed on the tolerance model
-/// (points, normals, the fit), when `place_views` is on and the data has
-/// two or more views of 50 points or more. A fit that fails is a warning,
-/// and the data stays as it is.
-#[allow(clippy::type_complexity)]
-fn place_views(
-    seg: &SegmentOutput,
-    p: &DeformParams,
-    warnings: &mut Vec<String>,
-    progress: &Progress,
-) -> Result<
-    Option<(
-        Vec<Point3>,
-        Vec<crate::planner::math::Vec3>,
-        super::views::ViewFit,
-    )>,
-> {
-    let Some(views) = seg.data_views.as_deref().filter(|_| p.place_views) else {
-        return Ok(None);
-    };
-    let mut count = std::collections::BTreeMap::<u32, usize>::new();
-    for v in views {
-        *count.entry(*v).or_default() += 1;
-    }
-    if count
-        .values()
-        .filter(|&&n| n >= super::views::MIN_VIEW_POINTS)
-        .count()
-        < 2
-    {
-        return Ok(None);
-    }
-    progress.report("deform", 0.02, "placing the views on the tolerance model");
-    let ps = &seg.part;
-    let cad = &ps.located.prep.cad;
-    let fit = match super::views::place_views(
-        (&cad.cloud.points, &cad.frames.normals),
-        &ps.located.inputs.tolerances,
-        &seg.data_points,
-        &seg.data_normals,
-        views,
-        progress,
-    ) {
-        Ok(f) => f,
-        Err(e) if !matches!(e, Error::Cancelled) => {
-            warnings.push(format!(
-                "TC-NICP: the views could not be placed on the tolerance model ({e}); deforming to the scan as stitched"
-            ));
-            return Ok(None);
-        }
-        Err(e) => return Err(e),
-    };
-    let mut pts = seg.data_points.clone();
-    let mut nrm = seg.data_normals.clone();
-    for (i, v) in views.iter().enumerate() {
-        let t = fit.correction(*v);
-        pts[i] = t * seg.data_points[i];
-        nrm[i] = t.rotation * seg.data_normals[i];
-    }
-    Ok(Some((pts, nrm, fit)))
 }
 
 /// The displacement of a vertex of the CAD as a method estimates it, in the

@@ -17,6 +17,42 @@ use serde::Serialize;
 
 /// Global candidates the local registration starts from.
 const CANDIDATES: usize = 4;
+/// Below this fitness of the best local fit, a multi-view scan's largest
+/// view is registered globally on its own as well (generated covers: 0.92-0.94
+/// with the views stitched, 0.69-0.85 with views misplaced by 2-3 mm).
+const VIEW_FALLBACK_FITNESS: f64 = 0.9;
+
+/// The largest view of a multi-view scan, with its normals, when it has at
+/// least 1000 points and the scan more than one view.
+fn largest_view(scan: &Prepared) -> Option<Prepared> {
+    let views = scan.cloud.views.as_ref()?;
+    let mut count = std::collections::BTreeMap::<u32, usize>::new();
+    for v in views {
+        *count.entry(*v).or_default() += 1;
+    }
+    if count.len() < 2 {
+        return None;
+    }
+    let (&view, &n) = count
+        .iter()
+        .max_by_key(|(v, n)| (**n, std::cmp::Reverse(**v)))?;
+    if n < 1000 {
+        return None;
+    }
+    let idx: Vec<usize> = (0..views.len()).filter(|&i| views[i] == view).collect();
+    let normals: Vec<Vec3> = idx.iter().map(|&i| scan.frames.normals[i]).collect();
+    Some(Prepared {
+        cloud: scan.cloud.select(&idx),
+        frames: crate::planner::prep::LocalFrames {
+            normals,
+            covariances: Vec::new(),
+            curvature: Vec::new(),
+            rim_score: Vec::new(),
+            degenerate: 0,
+        },
+        counts: [n, n, n],
+    })
+}
 
 #[derive(Debug, Clone, Serialize)]
 pub struct RigidOutput {
@@ -194,19 +230,52 @@ pub fn run(
     }
     // From each global candidate; the best final fit wins (fitness, then RMSE).
     let mut best: Option<Vec<RegistrationResult>> = None;
-    for init in &inits {
-        let passes = align_schedule(&source, &target, init, &schedule, progress)?;
-        let score = |v: &[RegistrationResult]| {
-            v.last()
-                .map_or((0.0, f64::INFINITY), |r| (r.fitness, r.inlier_rmse_mm))
-        };
-        let better = best.as_ref().is_none_or(|b| {
-            let (f0, r0) = score(b);
-            let (f1, r1) = score(&passes);
-            f1 > f0 + 0.01 || (f1 > f0 - 0.01 && r1 < r0)
-        });
-        if better {
-            best = Some(passes);
+    let score = |v: &[RegistrationResult]| {
+        v.last()
+            .map_or((0.0, f64::INFINITY), |r| (r.fitness, r.inlier_rmse_mm))
+    };
+    let try_from = |inits: &[Iso3], best: &mut Option<Vec<RegistrationResult>>| -> Result<()> {
+        for init in inits {
+            let passes = align_schedule(&source, &target, init, &schedule, progress)?;
+            let better = best.as_ref().is_none_or(|b| {
+                let (f0, r0) = score(b);
+                let (f1, r1) = score(&passes);
+                f1 > f0 + 0.01 || (f1 > f0 - 0.01 && r1 < r0)
+            });
+            if better {
+                *best = Some(passes);
+            }
+        }
+        Ok(())
+    };
+    try_from(&inits, &mut best)?;
+    // Views stitched with errors of millimetres double the surfaces where
+    // they overlap, and the whole scan's features there match nothing: the
+    // global candidates can all be wrong (a cover turned over). One view
+    // alone has no stitching error in it, so where the best fit is poor the
+    // largest view's own global registration adds its candidates.
+    let poor = best
+        .as_ref()
+        .is_none_or(|b| score(b).0 < VIEW_FALLBACK_FITNESS);
+    if p.global && poor {
+        if let Some(view) = largest_view(scan) {
+            progress.report("rigid", 0.5, "global registration of the largest view");
+            let rp = RansacParams {
+                distance_mm: p.ransac_distance_mm,
+                max_iterations: p.ransac_max_iterations,
+                seed,
+                ..Default::default()
+            };
+            let g = global_register(
+                &view,
+                cad,
+                p.global_voxel_mm,
+                p.fpfh_radius_mm,
+                &rp,
+                progress,
+            )?;
+            let more: Vec<Iso3> = g.candidates.iter().take(CANDIDATES).map(|c| c.0).collect();
+            try_from(&more, &mut best)?;
         }
     }
     let passes = best.unwrap_or_default();
