@@ -326,27 +326,6 @@ fn non_burr_data(
 /// TC-NICP (`bounded`) or plain NICP of the template onto `points` (the
 /// segmentation rounds use TC-NICP whatever the job's method), from the
 /// nominal through the whole stiffness schedule.
-/// `points` (prepared indices `idx`, with normals) moved by their views'
-/// placement.
-pub fn place_data(
-    fit: &ViewFit,
-    points: &[Point3],
-    normals: &[Vec3],
-    idx: &[usize],
-    prepared_views: Option<&[u32]>,
-) -> (Vec<Point3>, Vec<Vec3>) {
-    let Some(views) = prepared_views else {
-        return (points.to_vec(), normals.to_vec());
-    };
-    idx.iter()
-        .zip(points.iter().zip(normals))
-        .map(|(&i, (p, n))| {
-            let t = fit.correction(views[i]);
-            (t * p, t.rotation * n)
-        })
-        .unzip()
-}
-
 /// The views placed on the tolerance model from the non-burr points
 /// (`dpts`, `dnrm`, prepared indices `didx`), with the whole scan and the
 /// band's normals placed; `None` where the scan has fewer than two views of
@@ -676,9 +655,9 @@ pub fn run_from(
             break;
         }
         // The fits deform to the placed views.
-        let (fpts, fnrm) = match &placed {
-            Some((fit, ..)) => place_data(fit, &dpts, &dnrm, &didx, ps.prepared_views.as_deref()),
-            None => (dpts, dnrm),
+        let (fpts, fnrm) = match (&placed, ps.prepared_views.as_deref()) {
+            (Some((fit, ..)), Some(pv)) => fit.place(&dpts, &dnrm, didx.iter().map(|&i| pv[i])),
+            _ => (dpts, dnrm),
         };
         // Round 2 on: the points differ from the round before's by the
         // band points whose label changed, so the fit continues from there.

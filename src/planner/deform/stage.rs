@@ -149,17 +149,7 @@ pub fn run(
         .view_fit
         .as_ref()
         .zip(seg.data_views.as_ref())
-        .map(|(f, views)| {
-            seg.data_points
-                .iter()
-                .zip(&seg.data_normals)
-                .zip(views)
-                .map(|((q, n), v)| {
-                    let t = f.correction(*v);
-                    (t * q, t.rotation * n)
-                })
-                .unzip::<_, _, Vec<Point3>, Vec<crate::planner::math::Vec3>>()
-        });
+        .map(|(f, views)| f.place(&seg.data_points, &seg.data_normals, views.iter().copied()));
     let placed_tree = placed
         .as_ref()
         .map(|(pts, _)| crate::planner::spatial::KdTree::new(pts));

@@ -66,6 +66,24 @@ pub struct ViewFit {
 }
 
 impl ViewFit {
+    /// Points and normals moved by their views' corrections (`views[i]` the
+    /// view of point `i`).
+    pub fn place(
+        &self,
+        points: &[Point3],
+        normals: &[Vec3],
+        views: impl Iterator<Item = u32>,
+    ) -> (Vec<Point3>, Vec<Vec3>) {
+        points
+            .iter()
+            .zip(normals)
+            .zip(views)
+            .map(|((q, n), v)| {
+                let t = self.correction(v);
+                (t * q, t.rotation * n)
+            })
+            .unzip()
+    }
     /// One line for the app and the CLI: how far the views were moved.
     pub fn summary(&self) -> String {
         let worst = self.views.iter().map(|v| v.max_move_mm).fold(0.0, f64::max);
