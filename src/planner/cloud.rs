@@ -138,6 +138,15 @@ impl PointCloud {
         self.points.extend_from_slice(&other.points);
     }
 
+    /// The indices of each view's points, views in increasing order (one
+    /// group, view 0, when the cloud has no view labels).
+    pub fn view_groups(&self) -> Vec<(u32, Vec<usize>)> {
+        match &self.views {
+            Some(v) => view_groups(v),
+            None => vec![(0, (0..self.len()).collect())],
+        }
+    }
+
     /// The points with the given indices (attributes kept).
     pub fn select(&self, idx: &[usize]) -> PointCloud {
         PointCloud {
@@ -157,6 +166,16 @@ impl PointCloud {
             viewpoints: self.viewpoints.clone(),
         }
     }
+}
+
+/// The indices of each view's points (`views[i]` the view of point `i`),
+/// views in increasing order.
+pub fn view_groups(views: &[u32]) -> Vec<(u32, Vec<usize>)> {
+    let mut map = std::collections::BTreeMap::<u32, Vec<usize>>::new();
+    for (i, &k) in views.iter().enumerate() {
+        map.entry(k).or_default().push(i);
+    }
+    map.into_iter().collect()
 }
 
 #[cfg(test)]

@@ -292,10 +292,9 @@ pub fn part_scan(l: &Located, dp: &DeformParams, seed: u64) -> Result<PartScan> 
     })
 }
 
-/// The prepared points farther than `radius_mm` from every burr point, with
-/// their normals (degenerate normals dropped).
 /// The prepared points farther than `radius_mm` from every burr point, their
-/// normals and their indices in the prepared scan.
+/// normals and their indices in the prepared scan (degenerate normals
+/// dropped).
 fn non_burr_data(
     ps: &PartScan,
     burr: &[usize],
@@ -323,9 +322,6 @@ fn non_burr_data(
     (pts, nrm, idx)
 }
 
-/// TC-NICP (`bounded`) or plain NICP of the template onto `points` (the
-/// segmentation rounds use TC-NICP whatever the job's method), from the
-/// nominal through the whole stiffness schedule.
 /// The views placed on the tolerance model from the non-burr points
 /// (`dpts`, `dnrm`, prepared indices `didx`), with the whole scan and the
 /// band's normals placed; `None` where the scan has fewer than two views of
@@ -346,16 +342,7 @@ fn place_scan_views(
         return Ok(None);
     };
     let views: Vec<u32> = didx.iter().map(|&i| pviews[i]).collect();
-    let mut count = std::collections::BTreeMap::<u32, usize>::new();
-    for v in &views {
-        *count.entry(*v).or_default() += 1;
-    }
-    if count
-        .values()
-        .filter(|&&n| n >= deform::views::MIN_VIEW_POINTS)
-        .count()
-        < 2
-    {
+    if !deform::views::placeable(&views) {
         return Ok(None);
     }
     progress.report("segment", 0.3, "placing the views on the tolerance model");
@@ -392,6 +379,23 @@ fn place_scan_views(
     Ok(Some((Arc::new(fit), scan, normals)))
 }
 
+/// The placed scan and band normals where the views were placed, else the
+/// scan's own.
+#[allow(clippy::type_complexity)]
+fn placed_or<'a>(
+    placed: &'a Option<(Arc<ViewFit>, Vec<Point3>, Vec<Vec3>)>,
+    scan: &'a [Point3],
+    band_normals: &'a [Vec3],
+) -> (&'a [Point3], &'a [Vec3]) {
+    match placed {
+        Some((_, p, n)) => (p, n),
+        None => (scan, band_normals),
+    }
+}
+
+/// TC-NICP (`bounded`) or plain NICP of the template onto `points` (the
+/// segmentation rounds use TC-NICP whatever the job's method), from the
+/// nominal through the whole stiffness schedule.
 pub fn deform_to(
     ps: &PartScan,
     points: &[Point3],
@@ -605,10 +609,7 @@ pub fn run_from(
             r as f64 / rounds_n as f64,
             &format!("segmentation round {} of {rounds_n}", r + 1),
         );
-        let (scan_pts, band_normals) = match &placed {
-            Some((_, p, n)) => (&p[..], &n[..]),
-            None => (&ps.scan.points[..], &normals[..]),
-        };
+        let (scan_pts, band_normals) = placed_or(&placed, &ps.scan.points, normals);
         let f = match &mesh {
             None => b.nominal.clone(),
             Some(m) => segment::features(
@@ -691,10 +692,7 @@ pub fn run_from(
         .iter()
         .map(|q| ps.t_part_from_robot * q)
         .collect();
-    let (scan_pts, band_normals) = match &placed {
-        Some((_, p, n)) => (&p[..], &n[..]),
-        None => (&ps.scan.points[..], &normals[..]),
-    };
+    let (scan_pts, band_normals) = placed_or(&placed, &ps.scan.points, normals);
     let flash: Vec<(Point3, Vec3)> = band
         .iter()
         .zip(&burr)

@@ -27,10 +27,19 @@ use crate::planner::tolerance::ToleranceSpec;
 use nalgebra::{DMatrix, DVector, Translation3, UnitQuaternion};
 use rayon::prelude::*;
 use serde::Serialize;
-use std::collections::BTreeMap;
 
 /// Views with fewer points than this keep their placement.
 pub const MIN_VIEW_POINTS: usize = 50;
+/// Whether [`place_views`] has views to place: two or more of
+/// [`MIN_VIEW_POINTS`] or more (`views[i]` the view of point `i`).
+pub fn placeable(views: &[u32]) -> bool {
+    crate::planner::cloud::view_groups(views)
+        .iter()
+        .filter(|(_, idx)| idx.len() >= MIN_VIEW_POINTS)
+        .count()
+        >= 2
+}
+
 /// At most this many points of each view enter the fit (evenly strided).
 const MAX_POINTS_PER_VIEW: usize = 6000;
 /// Gauss-Newton iterations, at most.
@@ -145,24 +154,22 @@ pub fn place_views(
             views.len()
         )));
     }
-    let mut by_view = BTreeMap::<u32, Vec<usize>>::new();
-    for (i, v) in views.iter().enumerate() {
-        by_view.entry(*v).or_default().push(i);
-    }
-    // The views that take part, each strided to at most MAX_POINTS_PER_VIEW.
-    let fitted: Vec<(u32, Vec<usize>)> = by_view
+    let groups = crate::planner::cloud::view_groups(views);
+    // The views that take part (all their points, and at most
+    // MAX_POINTS_PER_VIEW of them, evenly strided, for the fit).
+    let fitted: Vec<(u32, &[usize], Vec<usize>)> = groups
         .iter()
         .filter(|(_, idx)| idx.len() >= MIN_VIEW_POINTS)
         .map(|(v, idx)| {
             let step = idx.len().div_ceil(MAX_POINTS_PER_VIEW);
-            (*v, idx.iter().step_by(step).copied().collect())
+            (*v, &idx[..], idx.iter().step_by(step).copied().collect())
         })
         .collect();
     if fitted.len() < 2 {
         return Err(Error::invalid(format!(
             "view placement needs two or more views of {MIN_VIEW_POINTS} points or more ({} of {} views have them)",
             fitted.len(),
-            by_view.len()
+            groups.len()
         )));
     }
     let dims: Vec<(String, Vec3, f64, f64, f64)> = spec
@@ -217,7 +224,7 @@ pub fn place_views(
         let mut h = DMatrix::<f64>::zeros(np, np);
         let mut g = DVector::<f64>::zeros(np);
         inliers = 0;
-        for (vi, (_, idx)) in fitted.iter().enumerate() {
+        for (vi, (_, _, idx)) in fitted.iter().enumerate() {
             let pose = poses[vi];
             // Per point: the Jacobian row (pose part, strain part) and the residual.
             type Row = (nalgebra::Vector6<f64>, Vec<f64>, f64, f64);
@@ -314,7 +321,7 @@ pub fn place_views(
     let motions: Vec<(Iso3, f64)> = poses
         .iter()
         .zip(&fitted)
-        .map(|(t, (_, idx))| (*t, idx.len() as f64))
+        .map(|(t, (_, _, idx))| (*t, idx.len() as f64))
         .collect();
     let inv = crate::planner::math::mean_motion(&motions, &centre)
         .map_or_else(Iso3::identity, |m| m.inverse());
@@ -322,9 +329,9 @@ pub fn place_views(
         .iter()
         .zip(&poses)
         .zip(&residuals)
-        .map(|(((v, idx), t), (sq, n))| {
+        .map(|(((v, all, idx), t), (sq, n))| {
             let corr = inv * t;
-            let max_move_mm = by_view[v]
+            let max_move_mm = all
                 .iter()
                 .map(|&i| (corr * points[i] - points[i]).norm())
                 .fold(0.0, f64::max);
@@ -347,7 +354,7 @@ pub fn place_views(
             .collect(),
         iterations,
         inliers,
-        used: fitted.iter().map(|(_, i)| i.len()).sum(),
+        used: fitted.iter().map(|(_, _, i)| i.len()).sum(),
     })
 }
 

@@ -756,18 +756,6 @@ pub fn mesh_reference(
     })
 }
 
-/// Splits a cloud by view index (views in increasing order).
-fn split_views(c: &PointCloud) -> Vec<(u32, Vec<usize>)> {
-    let Some(v) = &c.views else {
-        return vec![(0, (0..c.len()).collect())];
-    };
-    let mut map = std::collections::BTreeMap::<u32, Vec<usize>>::new();
-    for (i, &k) in v.iter().enumerate() {
-        map.entry(k).or_default().push(i);
-    }
-    map.into_iter().collect()
-}
-
 /// The prep stage: stitch the views (sequential point-to-plane ICP of each
 /// view onto those before it), then voxel, outliers, normals; and sample the
 /// CAD's reference cloud.
@@ -790,7 +778,7 @@ pub fn run(
         .map(|b| b.center())
         .unwrap_or_else(Point3::origin);
     let orient = Orientation::AwayFrom(centre);
-    let views = split_views(scan);
+    let views = scan.view_groups();
     let mut stitched = scan.clone();
     let mut report = Vec::new();
     if p.stitch && views.len() > 1 {

@@ -25,21 +25,18 @@ const VIEW_FALLBACK_FITNESS: f64 = 0.9;
 /// The largest view of a multi-view scan, with its normals, when it has at
 /// least 1000 points and the scan more than one view.
 fn largest_view(scan: &Prepared) -> Option<Prepared> {
-    let views = scan.cloud.views.as_ref()?;
-    let mut count = std::collections::BTreeMap::<u32, usize>::new();
-    for v in views {
-        *count.entry(*v).or_default() += 1;
-    }
-    if count.len() < 2 {
+    let groups = scan.cloud.view_groups();
+    if groups.len() < 2 {
         return None;
     }
-    let (&view, &n) = count
-        .iter()
-        .max_by_key(|(v, n)| (**n, std::cmp::Reverse(**v)))?;
+    // The largest (the lowest view index among equals).
+    let (_, idx) = groups
+        .into_iter()
+        .max_by_key(|(v, idx)| (idx.len(), std::cmp::Reverse(*v)))?;
+    let n = idx.len();
     if n < 1000 {
         return None;
     }
-    let idx: Vec<usize> = (0..views.len()).filter(|&i| views[i] == view).collect();
     let normals: Vec<Vec3> = idx.iter().map(|&i| scan.frames.normals[i]).collect();
     Some(Prepared {
         cloud: scan.cloud.select(&idx),
@@ -133,13 +130,13 @@ pub fn run(
     let cost: Cost = p.method.parse().map_err(Error::invalid)?;
     let mut timings = Vec::new();
     let t0 = std::time::Instant::now();
+    let rp = RansacParams {
+        distance_mm: p.ransac_distance_mm,
+        max_iterations: p.ransac_max_iterations,
+        seed,
+        ..Default::default()
+    };
     let (global, inits) = if p.global {
-        let rp = RansacParams {
-            distance_mm: p.ransac_distance_mm,
-            max_iterations: p.ransac_max_iterations,
-            seed,
-            ..Default::default()
-        };
         // One global registration per scale (voxel, radius and inlier
         // distance multiplied); candidates of all scales are tried locally.
         let scales = if p.global_scales.is_empty() {
@@ -260,12 +257,6 @@ pub fn run(
     if p.global && poor {
         if let Some(view) = largest_view(scan) {
             progress.report("rigid", 0.5, "global registration of the largest view");
-            let rp = RansacParams {
-                distance_mm: p.ransac_distance_mm,
-                max_iterations: p.ransac_max_iterations,
-                seed,
-                ..Default::default()
-            };
             let g = global_register(
                 &view,
                 cad,
