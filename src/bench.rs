@@ -3,13 +3,15 @@
 //! prints, so the two tables compare line by line. Each step: one warm-up
 //! call, then the median of `reps` calls.
 
+use crate::planner::algorithms::global::{self, RansacParams};
+use crate::planner::algorithms::registration::{align, Kernel, LocalParams, Source, Target};
+use crate::planner::core::progress::Progress;
+use crate::planner::geometry::math::{iso_from_rows, Iso3, Point3, Vec3};
+use crate::planner::geometry::normals::{local_frames, Orientation};
+use crate::planner::geometry::spatial::KdTree;
+use crate::planner::geometry::voxel::voxel_downsample;
 use crate::planner::io::{self, Units};
-use crate::planner::math::{iso_from_rows, Iso3, Point3, Vec3};
-use crate::planner::pipeline::Progress;
-use crate::planner::prep::{local_frames, voxel_downsample, Orientation};
-use crate::planner::register::global::{self, RansacParams};
-use crate::planner::register::{align, Cost, Kernel, LocalParams, Source, Target};
-use crate::planner::spatial::KdTree;
+use crate::planner::model::params::Cost;
 use anyhow::{Context, Result};
 use serde::Serialize;
 use std::path::Path;
@@ -205,7 +207,7 @@ pub fn register(data: &Path, reps: usize, scans: &[String]) -> Result<Vec<Row>> 
                 &p,
                 &Progress::none(),
             )
-            .map(|r| r.t_target_source)
+            .map(|r| r.t_target_from_source)
             .ok()
         });
         let errs: Vec<(f64, f64)> = outs
@@ -259,7 +261,7 @@ pub fn register(data: &Path, reps: usize, scans: &[String]) -> Result<Vec<Row>> 
                 align(&source, &target, &t_init, &lp, &Progress::none()).ok()
             });
             let acc = outs.last().and_then(|r| r.as_ref()).map(|r| {
-                let (a, t) = pose_err(&r.t_target_source, &t_gt);
+                let (a, t) = pose_err(&r.t_target_from_source, &t_gt);
                 serde_json::json!({"rot_err_deg": a, "trans_err_mm": t, "fitness": r.fitness, "inlier_rmse_mm": r.inlier_rmse_mm, "iterations": r.iterations})
             });
             add(Row {
@@ -304,7 +306,7 @@ pub struct WorkflowRow {
 pub fn workflow(job_path: &Path, reps: usize) -> Result<Vec<WorkflowRow>> {
     use crate::app::scene;
     use crate::app::worker::{self, Msg, Request};
-    use crate::planner::job::Job;
+    use crate::planner::model::job::Job;
     use crate::planner::pipeline::{Pipeline, StageStatus};
     let job = Job::load(job_path)?;
     let mut pipe = Pipeline::new();
@@ -464,7 +466,7 @@ pub fn render(counts: &[usize], size: [u32; 2], frames: usize) -> Result<()> {
         "points", "upload_s", "frame_ms", "min_ms", "max_ms"
     );
     for &n in counts {
-        let mut rng = crate::planner::rng::Rng::new(n as u64);
+        let mut rng = crate::planner::core::rng::Rng::new(n as u64);
         let positions: Vec<[f32; 3]> = (0..n)
             .map(|_| {
                 let (x, y) = (rng.range(-100.0, 100.0), rng.range(-60.0, 60.0));
@@ -536,9 +538,9 @@ pub fn render(counts: &[usize], size: [u32; 2], frames: usize) -> Result<()> {
 /// `nricp_amberg` fills there; and on a generated cover (a ~5k-node template
 /// against its ~50k non-burr prepared scan points).
 pub fn deform(data: Option<&Path>, reps: usize) -> Result<Vec<Row>> {
-    use crate::planner::deform::{self, Template};
-    use crate::planner::params::DeformParams;
-    use crate::planner::tolerance::{Dimension, ToleranceSpec};
+    use crate::planner::algorithms::nicp::{self, Template};
+    use crate::planner::model::params::DeformParams;
+    use crate::planner::model::tolerance::{Dimension, ToleranceSpec};
     let mut rows = Vec::new();
     let mut add = |r: Row| {
         print_row(&r);
@@ -576,7 +578,7 @@ pub fn deform(data: Option<&Path>, reps: usize) -> Result<Vec<Row>> {
         let tree = KdTree::new(&d.points);
         let centre = tm.aabb().map_or_else(Point3::origin, |b| b.center());
         let nrm = local_frames(&d.points, 20, Orientation::AwayFrom(centre))?.normals;
-        let target = deform::Target {
+        let target = nicp::Target {
             points: &d.points,
             normals: &nrm,
             tree: &tree,
@@ -606,7 +608,7 @@ pub fn deform(data: Option<&Path>, reps: usize) -> Result<Vec<Row>> {
             / ideal.len() as f64;
         for (label, bounds) in [("NICP", None), ("TC-NICP", Some(&spec))] {
             let (med, min, max, outs) = timed(reps, |_| {
-                deform::register(&t, &target, &dp, bounds, None, &Progress::none())
+                nicp::register(&t, &target, &dp, bounds, None, &Progress::none())
             });
             let r = outs.into_iter().last().context("no run")??;
             let errs: Vec<f64> = tm
@@ -641,7 +643,7 @@ pub fn deform(data: Option<&Path>, reps: usize) -> Result<Vec<Row>> {
     let ps = &seg.part;
     for (label, bounded) in [("NICP", false), ("TC-NICP", true)] {
         let (med, min, max, outs) = timed(reps, |_| {
-            crate::planner::burr::deform_to(
+            crate::planner::stages::segment::deform_to(
                 ps,
                 &seg.data_points,
                 &seg.data_normals,
@@ -672,7 +674,14 @@ pub fn deform(data: Option<&Path>, reps: usize) -> Result<Vec<Row>> {
     // 0.75 mm voxels (about 50k points), normals from 20 neighbours.
     let (pts, nrm) = dense_non_burr(&seg)?;
     let (med, min, max, outs) = timed(reps, |_| {
-        crate::planner::burr::deform_to(ps, &pts, &nrm, &job.params.deform, true, &Progress::none())
+        crate::planner::stages::segment::deform_to(
+            ps,
+            &pts,
+            &nrm,
+            &job.params.deform,
+            true,
+            &Progress::none(),
+        )
     });
     let r = outs.into_iter().last().context("no run")??;
     add(Row {
@@ -705,7 +714,7 @@ fn tempfile_dir() -> Result<std::path::PathBuf> {
 /// of variants, on a generated cover's non-burr scan points at 0.75 mm
 /// voxels (about 50k points).
 pub fn variants(reps: usize) -> Result<Vec<Row>> {
-    use crate::planner::variants;
+    use crate::planner::algorithms::variants;
     let mut rows = Vec::new();
     let (job, seg) = segmented_cover()?;
     let ps = &seg.part;
@@ -726,7 +735,7 @@ pub fn variants(reps: usize) -> Result<Vec<Row>> {
         if let Some(l) = levels {
             spec.dimensions.iter_mut().for_each(|d| d.levels = l);
         }
-        let vp = variants::VariantParams {
+        let vp = crate::planner::model::params::VariantParams {
             dimensions: dims.iter().map(|s| s.to_string()).collect(),
             ..job.params.variants.clone()
         };
@@ -765,17 +774,17 @@ pub fn variants(reps: usize) -> Result<Vec<Row>> {
 
 /// The default generated cover, run up to segmentation.
 fn segmented_cover() -> Result<(
-    crate::planner::job::Job,
+    crate::planner::model::job::Job,
     std::sync::Arc<crate::planner::pipeline::SegmentOutput>,
 )> {
     let case = crate::planner::synth::generate(&Default::default(), &Progress::none())?;
     let dir = tempfile_dir()?;
     crate::planner::synth::write_case(&case, &dir, "cover")?;
-    let job = crate::planner::job::Job::load(&dir.join("cover.deburr.toml"))?;
+    let job = crate::planner::model::job::Job::load(&dir.join("cover.deburr.toml"))?;
     let mut pl = crate::planner::pipeline::Pipeline::new();
     pl.run(
         &job,
-        crate::planner::pipeline::Stage::Segment,
+        crate::planner::core::progress::Stage::Segment,
         &Progress::none(),
     );
     let _ = std::fs::remove_dir_all(&dir);

@@ -60,9 +60,7 @@ fn main() -> ExitCode {
             let job = job.unwrap_or_else(cli::demo_job);
             cli::plan(&job, &out).inspect(|complete| {
                 if !complete {
-                    eprintln!(
-                        "planning incomplete: a stage is not implemented yet or failed (see above)"
-                    );
+                    eprintln!("planning incomplete: a stage failed (see above)");
                 }
             })
         }
@@ -79,7 +77,7 @@ fn main() -> ExitCode {
             sweep_seeds,
             out,
         }) => {
-            let cond = deburr::planner::evaluate::Condition {
+            let cond = deburr::planner::eval::cases::Condition {
                 noise_mm,
                 stitch_mm,
                 deform_pct,

@@ -9,7 +9,7 @@ mod app;
 use app::wait;
 
 use deburr::app::DeburrApp;
-use deburr::planner::pipeline::Progress;
+use deburr::planner::core::progress::Progress;
 use deburr::planner::synth::{self, PartKind, SynthParams};
 use eframe::egui;
 use egui_kittest::kittest::Queryable;
@@ -30,7 +30,7 @@ fn app_toggles_layers_and_picks_a_scan_point() {
     };
     let mut case = synth::generate(&p, &Progress::none()).unwrap();
     // The variant method, so the panel lists the tolerance variants too.
-    case.job.method = deburr::planner::job::Method::Variants;
+    case.job.method = deburr::planner::model::method::Method::Variants;
     synth::write_case(&case, dir.path(), "ui").unwrap();
     let job = dir.path().join("ui.deburr.toml");
     let mut h = Harness::builder()
@@ -156,7 +156,7 @@ fn app_toggles_layers_and_picks_a_scan_point() {
         let a = h.state();
         let (_, _, w) = deburr::app::viewport::pick_scan(&a.layers, &cam, size, s2, 8.0)
             .expect("a scan point there");
-        deburr::planner::math::Point3::new(w.x as f64, w.y as f64, w.z as f64)
+        deburr::planner::geometry::math::Point3::new(w.x as f64, w.y as f64, w.z as f64)
     };
     assert!((other - top).norm() > 20.0);
     h.drag_at(pos);

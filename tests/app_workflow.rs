@@ -12,7 +12,7 @@ mod app;
 use app::wait;
 
 use deburr::app::{DeburrApp, StageState};
-use deburr::planner::pipeline::Progress;
+use deburr::planner::core::progress::Progress;
 use deburr::planner::synth::{self, PartKind, SynthParams};
 use eframe::egui;
 use eframe::egui::accesskit::Role;
@@ -125,7 +125,7 @@ fn operator_workflow_tune_pick_export_save_reload() {
         assert!(a.segment_summary[0].starts_with(&format!("Burr: {burr2} of ")));
         // Prep and registration came from the cache.
         let st = |s| a.stages.iter().find(|x| x.0 == s).unwrap().1.clone();
-        use deburr::planner::pipeline::Stage;
+        use deburr::planner::core::progress::Stage;
         assert!(matches!(st(Stage::Segment), StageState::Ran(_)));
         assert!(a.can_undo());
     }
@@ -157,9 +157,9 @@ fn operator_workflow_tune_pick_export_save_reload() {
         command: true,
         ..Default::default()
     };
-    let n = deburr::planner::math::Vec3::from(case.truth.burr_plane_normal_robot);
-    let o = deburr::planner::math::Point3::from(case.truth.burr_plane_point_robot);
-    let on_plane: Vec<deburr::planner::math::Point3> = case
+    let n = deburr::planner::geometry::math::Vec3::from(case.truth.burr_plane_normal_robot);
+    let o = deburr::planner::geometry::math::Point3::from(case.truth.burr_plane_point_robot);
+    let on_plane: Vec<deburr::planner::geometry::math::Point3> = case
         .scan
         .points
         .iter()
@@ -167,7 +167,7 @@ fn operator_workflow_tune_pick_export_save_reload() {
         .copied()
         .collect();
     // Those the cursor would pick as themselves in the current view.
-    let visible: Vec<deburr::planner::math::Point3> = {
+    let visible: Vec<deburr::planner::geometry::math::Point3> = {
         let a = h.state();
         let v = &a.viewport;
         let step = (on_plane.len() / 300).max(1);
@@ -188,7 +188,7 @@ fn operator_workflow_tune_pick_export_save_reload() {
             .copied()
             .collect()
     };
-    let by = |f: &dyn Fn(&deburr::planner::math::Point3) -> f64| {
+    let by = |f: &dyn Fn(&deburr::planner::geometry::math::Point3) -> f64| {
         *visible.iter().max_by(|a, b| f(a).total_cmp(&f(b))).unwrap()
     };
     let targets = [by(&|p| p.x), by(&|p| -p.x), by(&|p| p.y + 0.1 * p.x)];
@@ -313,7 +313,8 @@ fn operator_workflow_tune_pick_export_save_reload() {
     assert!(text.contains("path = \"../cad.ply\""), "{text}");
     h.state_mut().open_job(&saved);
     wait(&mut h, "the plan of the reloaded job", 600, idle);
-    let app_csv = deburr::planner::export::trajectory_csv(h.state().export.as_ref().unwrap());
+    let app_csv =
+        deburr::planner::stages::export::trajectory_csv(h.state().export.as_ref().unwrap());
 
     // deburr plan on the saved file: the same plan, number by number.
     let plan_dir = dir.path().join("cli_plan");

@@ -181,10 +181,12 @@ fn synth_then_plan_runs_what_exists() {
 fn demo_job_loads() {
     let demo =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/demo/demo.deburr.toml");
-    let job = deburr::planner::job::Job::load(&demo).unwrap();
-    let inputs =
-        deburr::planner::pipeline::run_inputs(&job, &deburr::planner::pipeline::Progress::none())
-            .unwrap();
+    let job = deburr::planner::model::job::Job::load(&demo).unwrap();
+    let inputs = deburr::planner::stages::inputs::run_inputs(
+        &job,
+        &deburr::planner::core::progress::Progress::none(),
+    )
+    .unwrap();
     assert!(
         inputs.scan.len() >= 200_000,
         "demo scan has {} points",
@@ -241,13 +243,13 @@ fn register_writes_the_transform_in_input_units() {
     );
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(
-        stdout.contains("T_target_source (m)") && stdout.contains("global"),
+        stdout.contains("T_target_from_source (m)") && stdout.contains("global"),
         "{stdout}"
     );
     let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
     assert_eq!(v["units"], "m");
     // Translation in metres: the bunny scans are a few cm apart, not mm.
-    let tx = v["T_target_source"][0][3].as_f64().unwrap();
+    let tx = v["T_target_from_source"][0][3].as_f64().unwrap();
     assert!(tx.abs() < 0.2, "translation {tx} should be in metres");
     assert!(v["fitness"].as_f64().unwrap() > 0.5);
     let bad = deburr()

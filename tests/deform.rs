@@ -1,10 +1,12 @@
 //! Burr segmentation and (TC-)NICP on generated parts, against the
 //! generator's ground truth (flash points, true displacements).
 
-use deburr::planner::deform::stage::DeformOutput;
-use deburr::planner::eval;
-use deburr::planner::job::{Job, Method};
-use deburr::planner::pipeline::{Pipeline, Progress, Stage, StageStatus};
+use deburr::planner::core::progress::{Progress, Stage};
+use deburr::planner::eval::metrics;
+use deburr::planner::model::job::Job;
+use deburr::planner::model::method::Method;
+use deburr::planner::pipeline::{Pipeline, StageStatus};
+use deburr::planner::stages::deform::DeformOutput;
 use deburr::planner::synth::{self, GroundTruth, PartKind, SynthParams};
 use std::sync::Arc;
 
@@ -38,8 +40,8 @@ fn run(job: &Job) -> Arc<DeformOutput> {
     pl.deform.unwrap().1
 }
 
-fn seg_scores(d: &DeformOutput, truth: &GroundTruth) -> eval::Segmentation {
-    let s = eval::segmentation(&d.segment.burr_indices, truth);
+fn seg_scores(d: &DeformOutput, truth: &GroundTruth) -> metrics::Segmentation {
+    let s = metrics::segmentation(&d.segment.burr_indices, truth);
     eprintln!(
         "{:?} noise {} mm: precision {:.4}, recall {:.4} ({} burr points, {} flash points); rounds {:?}",
         truth.params.part,
@@ -76,7 +78,7 @@ fn assert_admissible(d: &DeformOutput) {
 
 fn displacement_errors(d: &DeformOutput, truth: &GroundTruth) -> [f64; 3] {
     let e = |m| {
-        eval::displacement_error(d, d.get(m).unwrap(), truth)
+        metrics::displacement_error(d, d.get(m).unwrap(), truth)
             .unwrap()
             .0
     };
@@ -186,15 +188,15 @@ fn stitching_error_beyond_the_tolerances_is_found_by_placing_the_views() {
     // stitching error); placed, C_v L⁻¹ E_v T should be one motion for
     // every view. Measured on the CAD's vertices.
     let l = d.segment.part.located.rigid.t_robot_from_part;
-    let t = deburr::planner::math::iso_from_rows(&c.truth.t_robot_from_part).unwrap();
+    let t = deburr::planner::geometry::math::iso_from_rows(&c.truth.t_robot_from_part).unwrap();
     let errs: Vec<_> = c
         .truth
         .view_stitch_error
         .iter()
-        .map(|e| l.inverse() * deburr::planner::math::iso_from_rows(e).unwrap() * t)
+        .map(|e| l.inverse() * deburr::planner::geometry::math::iso_from_rows(e).unwrap() * t)
         .collect();
     let cad = &d.segment.part.located.inputs.cad;
-    let spread = |m: &dyn Fn(usize) -> deburr::planner::math::Iso3| {
+    let spread = |m: &dyn Fn(usize) -> deburr::planner::geometry::math::Iso3| {
         (1..errs.len())
             .flat_map(|v| cad.vertices.iter().map(move |x| (v, x)))
             .map(|(v, x)| (m(v) * x - m(0) * x).norm())
@@ -223,7 +225,7 @@ fn stitching_error_beyond_the_tolerances_is_found_by_placing_the_views() {
 /// pipeline as `deburr eval` runs it; measured 0.45 vs 1.12 mm).
 #[test]
 fn beyond_the_tolerances_tcnicp_trajectory_is_at_most_0_7_x_nicp() {
-    use deburr::planner::evaluate::{run_case, Condition};
+    use deburr::planner::eval::cases::{run_case, Condition};
     let c = Condition {
         stitch_mm: 2.0,
         stitch_refine: false,

@@ -3,8 +3,8 @@
 //! with an error naming the file, never panic, never allocate from a count.
 
 mod common;
+use deburr::planner::core::rng::Rng;
 use deburr::planner::io::{self, Format, Units};
-use deburr::planner::rng::Rng;
 use deburr::planner::{Point3, PointCloud, TriMesh};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;

@@ -195,8 +195,14 @@ fn writers_round_trip() {
     with_views.views = Some((0..bun.len() as u32).map(|i| i % 3).collect());
     with_views.colors = Some(vec![[10, 20, 30]; bun.len()]);
     with_views.viewpoints = vec![
-        (0, deburr::planner::math::Point3::new(1.5, -2.25, 400.0)),
-        (2, deburr::planner::math::Point3::new(-300.0, 0.125, 250.5)),
+        (
+            0,
+            deburr::planner::geometry::math::Point3::new(1.5, -2.25, 400.0),
+        ),
+        (
+            2,
+            deburr::planner::geometry::math::Point3::new(-300.0, 0.125, 250.5),
+        ),
     ];
     round_trip_cloud(&with_views, "v.ply", 1e-4);
     let dir = tempfile::tempdir().unwrap();
@@ -276,7 +282,8 @@ fn sensor_viewpoints_from_pcd_and_ply_headers() {
     // Metres: the viewpoint is scaled with the points.
     assert_eq!(c.viewpoints.len(), 1);
     assert!(
-        (c.viewpoints[0].1 - deburr::planner::math::Point3::new(500.0, -1000.0, 2000.0)).norm()
+        (c.viewpoints[0].1 - deburr::planner::geometry::math::Point3::new(500.0, -1000.0, 2000.0))
+            .norm()
             < 1e-9
     );
     assert_eq!(c.point_viewpoints().unwrap().len(), 3);

@@ -2,11 +2,12 @@
 //! generator's ground truth; the program checked by `rapidchecker` (a RAPID
 //! grammar checker, `pip install rapidchecker`) and read back.
 
-use deburr::planner::export::rapid::{self, ModuleText, Program};
-use deburr::planner::job::Job;
-use deburr::planner::math::{Iso3, Point3, Vec3};
-use deburr::planner::params::ExportParams;
-use deburr::planner::pipeline::{Pipeline, Progress, Stage, StageStatus};
+use deburr::planner::core::progress::{Progress, Stage};
+use deburr::planner::geometry::math::{Iso3, Point3, Vec3};
+use deburr::planner::model::job::Job;
+use deburr::planner::model::params::ExportParams;
+use deburr::planner::pipeline::{Pipeline, StageStatus};
+use deburr::planner::stages::export::rapid::{self, ModuleText, Program};
 use deburr::planner::synth::{self, GroundTruth, PartKind, SynthParams};
 use nalgebra::{Quaternion, UnitQuaternion};
 use std::path::{Path, PathBuf};

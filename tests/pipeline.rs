@@ -1,8 +1,9 @@
 //! The job file and the pipeline: validation, caching (a change re-runs
 //! only the stages after it), determinism, cancel.
 
-use deburr::planner::job::Job;
-use deburr::planner::pipeline::{first_changed_stage, Pipeline, Progress, Stage, StageStatus};
+use deburr::planner::core::progress::{Progress, Stage};
+use deburr::planner::model::job::Job;
+use deburr::planner::pipeline::{first_changed_stage, Pipeline, StageStatus};
 use deburr::planner::synth::{self, PartKind, SynthParams};
 use std::path::{Path, PathBuf};
 
@@ -59,7 +60,7 @@ fn cache_reruns_only_what_changed() {
     let truth: deburr::planner::synth::GroundTruth =
         serde_json::from_slice(&std::fs::read(dir.path().join("ground_truth.json")).unwrap())
             .unwrap();
-    let truth = deburr::planner::math::iso_from_rows(&truth.t_robot_from_part).unwrap();
+    let truth = deburr::planner::geometry::math::iso_from_rows(&truth.t_robot_from_part).unwrap();
     let located = pl.rigid.as_ref().unwrap().1.t_robot_from_part;
     let e = truth.inverse() * located;
     assert!(
@@ -110,14 +111,14 @@ fn cache_reruns_only_what_changed() {
         "{r:?}"
     );
     // The method re-runs deform only.
-    job.method = deburr::planner::job::Method::Nicp;
+    job.method = deburr::planner::model::method::Method::Nicp;
     let r5 = pl.run(&job, Stage::Export, &Progress::none());
     assert_eq!(r5[3], (Stage::Segment, StageStatus::Cached));
     assert!(
         matches!(r5[4], (Stage::Deform, StageStatus::Ran { .. })),
         "{r5:?}"
     );
-    job.method = deburr::planner::job::Method::Hybrid;
+    job.method = deburr::planner::model::method::Method::Hybrid;
     let r6 = pl.run(&job, Stage::Export, &Progress::none());
     assert_eq!(r6[3], (Stage::Segment, StageStatus::Cached));
     assert!(

@@ -3,15 +3,17 @@
 //! robust fit's resistance to flash.
 
 mod common;
+use deburr::planner::algorithms::registration::{Kernel, LocalParams, Source, Target};
+use deburr::planner::core::progress::Progress;
+use deburr::planner::core::rng::Rng;
+use deburr::planner::geometry::math::{Iso3, Point3, Vec3};
+use deburr::planner::geometry::normals::Orientation;
+use deburr::planner::geometry::spatial::KdTree;
 use deburr::planner::io::{self, Units};
-use deburr::planner::math::{Iso3, Point3, Vec3};
-use deburr::planner::params::{PrepParams, RigidParams};
-use deburr::planner::pipeline::Progress;
-use deburr::planner::prep::{self, Orientation, PrepOutput};
-use deburr::planner::register::rigid::{self, align_schedule};
-use deburr::planner::register::{Cost, Kernel, LocalParams, Source, Target};
-use deburr::planner::rng::Rng;
-use deburr::planner::spatial::KdTree;
+use deburr::planner::model::params::Cost;
+use deburr::planner::model::params::{PrepParams, RigidParams};
+use deburr::planner::stages::prep::{self, PrepOutput};
+use deburr::planner::stages::rigid::{self, align_schedule};
 use deburr::planner::synth::{self, PartKind, SynthCase, SynthParams};
 use nalgebra::UnitQuaternion;
 
@@ -79,7 +81,7 @@ fn schedule(cost: Cost) -> Vec<LocalParams> {
 #[test]
 fn local_methods_converge_from_20_starts_forward_and_inverse() {
     let c = clean_case(PartKind::Cover, 21);
-    let truth = deburr::planner::math::iso_from_rows(&c.truth.t_robot_from_part).unwrap();
+    let truth = deburr::planner::geometry::math::iso_from_rows(&c.truth.t_robot_from_part).unwrap();
     let pr = prep_case(&c);
     let cad_tree = KdTree::new(&pr.cad.cloud.points);
     let scan_tree = KdTree::new(&pr.scan.cloud.points);
@@ -103,7 +105,7 @@ fn local_methods_converge_from_20_starts_forward_and_inverse() {
             let start = (truth * random_offset(&mut rng, 10.0, 20.0)).inverse();
             let r = align_schedule(&scan_s, &cad_t, &start, &schedule(cost), &Progress::none())
                 .unwrap();
-            let (a, t) = pose_error(&r.last().unwrap().t_target_source.inverse(), &truth);
+            let (a, t) = pose_error(&r.last().unwrap().t_target_from_source.inverse(), &truth);
             worst = (worst.0.max(a), worst.1.max(t));
             assert!(
                 a < 0.02 && t < 0.02,
@@ -152,7 +154,7 @@ fn local_methods_converge_from_20_starts_forward_and_inverse() {
             let start = truth * random_offset(&mut rng, 10.0, 20.0);
             let r = align_schedule(&cad_s, &scan_t, &start, &schedule(cost), &Progress::none())
                 .unwrap();
-            let (a, t) = pose_error(&r.last().unwrap().t_target_source, &truth);
+            let (a, t) = pose_error(&r.last().unwrap().t_target_from_source, &truth);
             assert!(
                 a < 0.02 && t < 0.02,
                 "inverse {cost:?}: {a:.4} deg, {t:.4} mm"
@@ -165,7 +167,8 @@ fn local_methods_converge_from_20_starts_forward_and_inverse() {
 fn global_then_local_from_any_start() {
     for (part, seed) in [(PartKind::Cover, 31), (PartKind::Flange, 32)] {
         let c = clean_case(part, seed);
-        let truth = deburr::planner::math::iso_from_rows(&c.truth.t_robot_from_part).unwrap();
+        let truth =
+            deburr::planner::geometry::math::iso_from_rows(&c.truth.t_robot_from_part).unwrap();
         let pr = prep_case(&c);
         let mut rng = Rng::new(seed);
         // 20 random starting poses for the cover, 6 for the flange.
@@ -235,7 +238,7 @@ fn stanford_bunny_45_onto_0() {
         load("scans/stanford_bunny/bun045.ply"),
         load("scans/stanford_bunny/bun000.ply"),
     );
-    let ps = prep::prepare(
+    let ps = deburr::planner::algorithms::prepared::prepare(
         &s,
         1.0,
         20,
@@ -244,7 +247,7 @@ fn stanford_bunny_45_onto_0() {
         Orientation::Toward(Point3::new(0.0, 0.0, 1000.0)),
     )
     .unwrap();
-    let pt = prep::prepare(
+    let pt = deburr::planner::algorithms::prepared::prepare(
         &t,
         1.0,
         20,
@@ -308,7 +311,7 @@ fn real_cad_and_lidar_pairs() {
             ransac_distance_mm: 8.0,
             max_correspondence_mm: 10.0,
             tukey_mm: 6.0,
-            method: "plane".into(),
+            method: deburr::planner::model::params::Cost::Plane,
             global_scales: vec![1.0, 1.6, 2.5],
             ransac_restarts: 2,
             fine_correspondence_mm: 5.0,
@@ -346,7 +349,7 @@ fn robust_fit_is_not_pulled_by_flash() {
         ..Default::default()
     };
     let c = synth::generate(&p, &Progress::none()).unwrap();
-    let truth = deburr::planner::math::iso_from_rows(&c.truth.t_robot_from_part).unwrap();
+    let truth = deburr::planner::geometry::math::iso_from_rows(&c.truth.t_robot_from_part).unwrap();
     let pr = prep_case(&c);
     let mut is_flash = vec![false; c.scan.len()];
     for &i in &c.truth.flash_point_indices {
@@ -366,16 +369,16 @@ fn robust_fit_is_not_pulled_by_flash() {
             .unwrap()
             .t_robot_from_part
     };
-    let plain_of = |method: &str| RigidParams {
-        method: method.into(),
+    let plain_of = |method: Cost| RigidParams {
+        method,
         tukey_mm: 0.0,
         max_normal_angle_deg: 0.0,
         max_correspondence_mm: 15.0,
         ..Default::default()
     };
-    for method in ["plane", "icp"] {
+    for method in [Cost::Plane, Cost::Icp] {
         let robust_p = RigidParams {
-            method: method.into(),
+            method,
             ..Default::default()
         };
         let plain_p = plain_of(method);
@@ -500,7 +503,7 @@ fn misplaced_views_do_not_turn_the_part_over() {
         ..Default::default()
     };
     let c = synth::generate(&p, &Progress::none()).unwrap();
-    let truth = deburr::planner::math::iso_from_rows(&c.truth.t_robot_from_part).unwrap();
+    let truth = deburr::planner::geometry::math::iso_from_rows(&c.truth.t_robot_from_part).unwrap();
     let pr = prep::run(
         &c.scan,
         &c.nominal,

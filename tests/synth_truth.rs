@@ -1,8 +1,8 @@
 //! The generator's ground truth, checked independently of how it was made.
 
-use deburr::planner::job::Job;
-use deburr::planner::math::{kabsch, Plane, Point3, Vec3};
-use deburr::planner::pipeline::Progress;
+use deburr::planner::core::progress::Progress;
+use deburr::planner::geometry::math::{kabsch, Plane, Point3, Vec3};
+use deburr::planner::model::job::Job;
 use deburr::planner::synth::{self, PartKind, SynthCase, SynthParams};
 use parry3d_f64::query::PointQuery;
 
@@ -83,7 +83,7 @@ fn contour_lies_on_the_real_part_and_in_the_burr_plane() {
             );
         }
         // Robot-frame copy is the same contour moved by the true pose.
-        let pose = deburr::planner::math::iso_from_rows(&t.t_robot_from_part).unwrap();
+        let pose = deburr::planner::geometry::math::iso_from_rows(&t.t_robot_from_part).unwrap();
         for (a, b) in t.contour_part.iter().zip(&t.contour_robot) {
             assert!((pose * pt(a) - pt(b)).norm() < 1e-9);
         }
@@ -197,7 +197,7 @@ fn deformation_is_centred_and_within_the_spec() {
 #[test]
 fn scan_points_are_labelled_by_what_they_hit() {
     let c = case(PartKind::Cover, 4);
-    let pose = deburr::planner::math::iso_from_rows(&c.truth.t_robot_from_part)
+    let pose = deburr::planner::geometry::math::iso_from_rows(&c.truth.t_robot_from_part)
         .unwrap()
         .inverse();
     let real = c.real.to_parry().unwrap();
@@ -245,7 +245,7 @@ fn job_file_runs_and_its_picks_give_the_true_plane() {
         .to_degrees();
     assert!(ang < 0.5, "plane from clicks is {ang} deg off");
     assert!(rms < 0.5);
-    let inputs = deburr::planner::pipeline::run_inputs(&job, &Progress::none()).unwrap();
+    let inputs = deburr::planner::stages::inputs::run_inputs(&job, &Progress::none()).unwrap();
     assert_eq!(inputs.scan.len(), c.scan.len());
     assert_eq!(inputs.cad.triangles.len(), c.nominal.triangles.len());
 }
@@ -255,16 +255,17 @@ fn job_file_runs_and_its_picks_give_the_true_plane() {
 /// inner walls wrong; both checked against the true surface normal.
 #[test]
 fn scan_normals_face_their_sensors() {
-    use deburr::planner::prep::{prepare, Orientation};
+    use deburr::planner::algorithms::prepared::prepare;
+    use deburr::planner::geometry::normals::Orientation;
     use parry3d_f64::shape::Shape;
     let c = case(PartKind::Cover, 4);
     assert_eq!(c.scan.viewpoints.len(), 5);
-    let pose = deburr::planner::math::iso_from_rows(&c.truth.t_robot_from_part)
+    let pose = deburr::planner::geometry::math::iso_from_rows(&c.truth.t_robot_from_part)
         .unwrap()
         .inverse();
     let real = c.real.to_parry().unwrap();
     let centre = c.scan.aabb().unwrap().center();
-    let agree = |cloud: &deburr::planner::cloud::PointCloud| {
+    let agree = |cloud: &deburr::planner::geometry::cloud::PointCloud| {
         let prep = prepare(cloud, 1.0, 0, 2.0, 20, Orientation::AwayFrom(centre)).unwrap();
         let (mut ok, mut n) = (0usize, 0usize);
         for (p, nrm) in prep.cloud.points.iter().zip(&prep.frames.normals) {

@@ -3,10 +3,13 @@
 //! from the variant stretch: the chosen level must be one of the two levels
 //! around the true dimension (the real part's extent along the dimension).
 
-use deburr::planner::job::{Job, Method};
-use deburr::planner::pipeline::{Pipeline, Progress, Stage, StageStatus};
+use deburr::planner::model::job::Job;
+
+use deburr::planner::algorithms::variants;
+use deburr::planner::core::progress::{Progress, Stage};
+use deburr::planner::model::method::Method;
+use deburr::planner::pipeline::{Pipeline, StageStatus};
 use deburr::planner::synth::{self, PartKind, SynthParams};
-use deburr::planner::variants;
 
 /// Runs the variant method on a generated part once per list of dimensions
 /// (the pipeline re-runs only the deform stage); returns, per list and per
@@ -97,12 +100,12 @@ fn the_chosen_variant_brackets_the_true_dimensions() {
 
 #[test]
 fn bad_variant_specs_fail_before_any_work() {
-    let mut spec = deburr::planner::tolerance::ToleranceSpec::uniform(0.5);
+    let mut spec = deburr::planner::model::tolerance::ToleranceSpec::uniform(0.5);
     assert!(variants::enumerate(&[], 10)
         .unwrap_err()
         .to_string()
         .contains("no dimension"));
-    let d = deburr::planner::tolerance::Dimension {
+    let d = deburr::planner::model::tolerance::Dimension {
         name: "length".into(),
         direction: [1.0, 0.0, 0.0],
         extent_mm: [-50.0, 50.0],
@@ -120,7 +123,7 @@ fn bad_variant_specs_fail_before_any_work() {
         "{e}"
     );
     // A dimension the params name but the spec lacks.
-    let cad = deburr::planner::mesh::TriMesh::new(
+    let cad = deburr::planner::geometry::mesh::TriMesh::new(
         vec![
             deburr::planner::Point3::new(0.0, 0.0, 0.0),
             deburr::planner::Point3::new(1.0, 0.0, 0.0),
@@ -133,7 +136,7 @@ fn bad_variant_specs_fail_before_any_work() {
         &deburr::planner::Vec3::z(),
     )
     .unwrap();
-    let p = variants::VariantParams {
+    let p = deburr::planner::model::params::VariantParams {
         dimensions: vec!["widht".into()],
         ..Default::default()
     };

@@ -4,7 +4,7 @@
 
 use super::worker::METHOD_COLOURS;
 use super::DeburrApp;
-use crate::planner::math::{iso_from_rows, iso_to_rows, rigid_from_pairs as align_pairs};
+use crate::planner::geometry::math::{iso_from_rows, iso_to_rows, rigid_from_pairs as align_pairs};
 use eframe::egui;
 use std::path::{Path, PathBuf};
 
@@ -45,10 +45,10 @@ impl DeburrApp {
         let Some(e) = self.export.clone() else {
             return Err("no plan yet".into());
         };
-        let w = crate::planner::export::write_outputs(
+        let w = crate::planner::stages::export::write_outputs(
             dir,
             &e,
-            &crate::planner::export::rapid::today_utc(),
+            &crate::planner::stages::export::rapid::today_utc(),
         )
         .map_err(|e| e.to_string())?;
         let mut msg = if w.program {
@@ -83,7 +83,7 @@ impl DeburrApp {
                     ui.label("No plan yet: the pipeline has not reached the export stage.");
                     return;
                 };
-                for l in crate::planner::export::summary_lines(&e) {
+                for l in crate::planner::stages::export::summary_lines(&e) {
                     ui.label(l);
                 }
                 ui.separator();
@@ -154,9 +154,9 @@ impl DeburrApp {
                 }
                 ui.separator();
                 ui.strong("RAPID preview");
-                match crate::planner::export::rapid::render(
+                match crate::planner::stages::export::rapid::render(
                     &e,
-                    &crate::planner::export::rapid::today_utc(),
+                    &crate::planner::stages::export::rapid::today_utc(),
                 ) {
                     Ok(modules) => {
                         egui::ScrollArea::vertical()
@@ -300,7 +300,7 @@ impl DeburrApp {
                             .map_or([200; 3], |c| c.1);
                         ui.colored_label(
                             egui::Color32::from_rgb(rgb[0], rgb[1], rgb[2]),
-                            crate::planner::evaluate::method_name(r.method),
+                            r.method.name(),
                         );
                         if let Some(e) = &r.error {
                             ui.label(format!("failed: {e}"));

@@ -16,14 +16,16 @@ pub mod scene;
 pub mod viewport;
 pub mod worker;
 
-use crate::planner::burr::plane::{fit_burr_plane, BurrPlaneFit, PlaneFitParams};
-use crate::planner::job::{Job, Method};
-use crate::planner::math::{Iso3, Point3};
+use crate::planner::algorithms::burr_plane::{fit_burr_plane, BurrPlaneFit, PlaneFitParams};
+use crate::planner::core::progress::{Progress, Stage};
+use crate::planner::geometry::math::{Iso3, Point3};
+use crate::planner::geometry::spatial::KdTree;
+use crate::planner::model::job::Job;
+use crate::planner::model::method::Method;
 use crate::planner::pipeline::{
-    first_changed_stage, DeformOutput, ExportOutput, Inputs, Progress, SegmentOutput, Stage,
-    StageStatus,
+    first_changed_stage, DeformOutput, ExportOutput, SegmentOutput, StageStatus,
 };
-use crate::planner::spatial::KdTree;
+use crate::planner::stages::inputs::Inputs;
 use crate::render::layers::Layer;
 use commands::Command;
 use eframe::egui;
@@ -122,7 +124,7 @@ pub struct DeburrApp {
     /// Which deformation the viewport shows.
     pub show_method: Method,
     /// The tolerance variants, ranked, and the one shown (0-based rank).
-    pub variants: Option<Arc<crate::planner::variants::VariantOutput>>,
+    pub variants: Option<Arc<crate::planner::algorithms::variants::VariantOutput>>,
     pub selected_variant: Option<usize>,
     t_robot_from_part: Option<Iso3>,
     ctx: egui::Context,
@@ -506,7 +508,6 @@ impl DeburrApp {
                     let v = match s {
                         StageStatus::Ran { seconds } => StageState::Ran(seconds),
                         StageStatus::Cached => StageState::Cached,
-                        StageStatus::NotImplemented => StageState::Failed("not implemented".into()),
                         StageStatus::Failed { message } => StageState::Failed(message),
                         StageStatus::Skipped => StageState::Skipped,
                     };
@@ -638,7 +639,7 @@ impl DeburrApp {
                 }
                 self.path_summary = lines;
                 self.trajectory_errors = self.truth.as_ref().map(|t| {
-                    crate::planner::eval::trajectory_error(&e.feed.heights.path, t).errors
+                    crate::planner::eval::metrics::trajectory_error(&e.feed.heights.path, t).errors
                 });
                 if self.highlight.is_some_and(|h| h >= e.feed.feed_mm_s.len()) {
                     self.highlight = None;

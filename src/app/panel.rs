@@ -3,8 +3,8 @@
 
 use super::commands::{self, Command};
 use super::{params_ui, DeburrApp, StageState};
-use crate::planner::job::Method;
-use crate::planner::pipeline::Stage;
+use crate::planner::core::progress::Stage;
+use crate::planner::model::method::Method;
 use crate::render::layers::Legend;
 use eframe::egui;
 

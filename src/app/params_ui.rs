@@ -4,9 +4,9 @@
 //! whether the operator changed something (the app then re-runs from that
 //! stage).
 
-use crate::planner::job::Method;
-use crate::planner::params::*;
-use crate::planner::variants::VariantParams;
+use crate::planner::model::method::Method;
+use crate::planner::model::params::*;
+use crate::planner::model::params::{Cost, VariantParams};
 use eframe::egui;
 use std::ops::RangeInclusive;
 
@@ -123,16 +123,16 @@ pub fn rigid(ui: &mut egui::Ui, p: &mut RigidParams) -> bool {
         "Global registration before the local one (Zhou 2025 §2.1.1: FPFH features, RANSAC on their correspondences); without it the local method starts from the centroids' alignment.");
     ui.horizontal(|ui| {
         for (m, label, tip) in [
-            ("icp", "ICP", "point-to-point ICP (Besl & McKay)"),
-            ("plane", "point-to-plane", "point-to-plane ICP"),
+            (Cost::Icp, "ICP", "point-to-point ICP (Besl & McKay)"),
+            (Cost::Plane, "point-to-plane", "point-to-plane ICP"),
             (
-                "gicp",
+                Cost::Gicp,
                 "GICP",
                 "generalized ICP (Segal et al. 2009, as Kuss et al. 2016 use)",
             ),
         ] {
             if ui.radio(p.method == m, label).on_hover_text(tip).clicked() && p.method != m {
-                p.method = m.to_string();
+                p.method = m;
                 c = true;
             }
         }

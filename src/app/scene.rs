@@ -1,10 +1,10 @@
 //! Layers from the pipeline's results: the one place planner f64 becomes
 //! render f32. Each stage adds what it can show.
 
-use crate::planner::burr::plane::BurrPlaneFit;
-use crate::planner::math::{Iso3, Point3};
-use crate::planner::mesh::TriMesh;
-use crate::planner::pipeline::Inputs;
+use crate::planner::algorithms::burr_plane::BurrPlaneFit;
+use crate::planner::geometry::math::{Iso3, Point3};
+use crate::planner::geometry::mesh::TriMesh;
+use crate::planner::stages::inputs::Inputs;
 use crate::render::colormap::Colormap;
 use crate::render::layers::{ColourMode, Colours, Geometry, Layer, Legend};
 use rayon::prelude::*;
@@ -185,7 +185,7 @@ pub fn plane_layers(fit: &BurrPlaneFit, centre: Point3, half_mm: f64) -> [Layer;
     let pl = &fit.plane;
     let c = pl.project(&centre);
     let n = pl.normal.into_inner();
-    let (u, v) = crate::planner::math::plane_basis(&n);
+    let (u, v) = crate::planner::geometry::math::plane_basis(&n);
     let corner = |a: f64, b: f64| f3(&(c + u * a * half_mm + v * b * half_mm));
     let q = [
         corner(-1.0, -1.0),
@@ -227,7 +227,7 @@ pub fn plane_layers(fit: &BurrPlaneFit, centre: Point3, half_mm: f64) -> [Layer;
 /// The prepared scan's normals as arrows (3 mm), thinned with the zoom.
 pub fn normals_layer(
     points: &[Point3],
-    normals: &[crate::planner::math::Vec3],
+    normals: &[crate::planner::geometry::math::Vec3],
     voxel_mm: f64,
 ) -> Layer {
     let starts: Vec<[f32; 3]> = points.iter().map(f3).collect();
@@ -302,7 +302,7 @@ pub const ARROW_SCALE: f32 = 5.0;
 pub fn deformed_layers(
     key: &str,
     label: &str,
-    m: &crate::planner::deform::stage::MethodResult,
+    m: &crate::planner::stages::deform::MethodResult,
     nominal: &TriMesh,
     nodes: &[Point3],
     spacing_mm: f64,
@@ -386,7 +386,10 @@ pub fn deformed_layers(
 
 /// A tolerance variant's mesh (part frame) placed as its GICP match put it:
 /// `x -> T⁻¹ variant(x)`.
-pub fn variant_mesh(cad: &TriMesh, s: &crate::planner::variants::VariantScore) -> TriMesh {
+pub fn variant_mesh(
+    cad: &TriMesh,
+    s: &crate::planner::algorithms::variants::VariantScore,
+) -> TriMesh {
     let t = s.t_variant_scan.inverse();
     TriMesh::new(
         cad.vertices
@@ -413,7 +416,7 @@ pub fn variant_layer(mesh: &TriMesh, rank: usize, label: &str, t_robot_from_part
 /// The planned path: the contact contour and the TCP path, each coloured by
 /// feed rate or burr height; the tool axes; the burr grid cells in the
 /// plane coloured by dilation layer. All placed by the located pose.
-pub fn path_layers(e: &crate::planner::export::ExportOutput) -> Vec<Layer> {
+pub fn path_layers(e: &crate::planner::stages::export::ExportOutput) -> Vec<Layer> {
     let f = &e.feed;
     let h = &f.heights;
     let path = &h.path;
@@ -567,7 +570,7 @@ pub fn highlight_layer(p: &Point3) -> Layer {
 /// One method's planned contact path (robot frame) in its colour, for the
 /// comparison.
 pub fn compare_layer(
-    m: crate::planner::job::Method,
+    m: crate::planner::model::method::Method,
     pts: &[Point3],
     closed: bool,
     rgb: [u8; 3],
@@ -577,7 +580,7 @@ pub fn compare_layer(
     let segments = (0..segs)
         .map(|i| [f3(&pts[i]), f3(&pts[(i + 1) % n])])
         .collect();
-    let name = crate::planner::evaluate::method_name(m);
+    let name = m.name();
     Layer::new(
         &format!("compare.{name}"),
         &format!("Path by {name}"),

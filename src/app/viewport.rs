@@ -2,7 +2,7 @@
 //! the wgpu paint callback, pick markers, the hover read-out and an axes
 //! gizmo.
 
-use crate::planner::math::Point3;
+use crate::planner::geometry::math::Point3;
 use crate::render::camera::{Camera, ViewPreset};
 use crate::render::gpu::{Draw, FrameUniform, SceneRenderer, ViewCallback};
 use crate::render::layers::{scene_bounds, Layer};

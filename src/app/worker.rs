@@ -6,11 +6,12 @@
 //! of a late stage's parameter re-runs only that stage and the ones after.
 
 use super::scene;
-use crate::planner::job::{Job, Method};
-use crate::planner::math::{Iso3, Point3, Vec3};
-use crate::planner::pipeline::{
-    DeformOutput, ExportOutput, Inputs, Pipeline, Progress, SegmentOutput, Stage, StageStatus,
-};
+use crate::planner::core::progress::{Progress, Stage};
+use crate::planner::geometry::math::{Iso3, Point3, Vec3};
+use crate::planner::model::job::Job;
+use crate::planner::model::method::Method;
+use crate::planner::pipeline::{DeformOutput, ExportOutput, Pipeline, SegmentOutput, StageStatus};
+use crate::planner::stages::inputs::Inputs;
 use crate::render::layers::Layer;
 use eframe::egui;
 use std::sync::mpsc::{channel, Receiver, Sender};
@@ -71,7 +72,7 @@ pub enum Msg {
     Deform(Arc<DeformOutput>, Vec<Layer>, Vec<String>),
     /// The tolerance variants' ranking (variant and hybrid methods), or
     /// none (another method).
-    Variants(Option<Arc<crate::planner::variants::VariantOutput>>),
+    Variants(Option<Arc<crate::planner::algorithms::variants::VariantOutput>>),
     /// The scan's distance to the variant of this rank (1-based), and
     /// whether to show it (the operator picked that variant).
     VariantDeviation(usize, Vec<f32>, bool),
@@ -241,7 +242,7 @@ fn compare(pipe: &Pipeline, req: &Request, send: &dyn Fn(Msg)) {
                     cycle_time_s: s.cycle_time_s,
                     saving_pct: s.saving_pct,
                     trajectory: truth.as_ref().map(|t| {
-                        let te = crate::planner::eval::trajectory_error(path, t);
+                        let te = crate::planner::eval::metrics::trajectory_error(path, t);
                         (te.rmse_mm, te.max_mm, te.coverage)
                     }),
                     error: None,
@@ -329,7 +330,7 @@ fn report(pipe: &Pipeline, job: &Job, stage: Stage, send: &dyn Fn(Msg)) {
                 send(Msg::Path(
                     e.clone(),
                     scene::path_layers(e),
-                    crate::planner::export::summary_lines(e),
+                    crate::planner::stages::export::summary_lines(e),
                 ));
             }
         }

@@ -1,31 +1,17 @@
-//! The headless planner. Never imports GUI crates (checked by a test).
+//! The headless planner. Never imports GUI crates. Layers, each importing only
+//! those below it (ARCHITECTURE.md; checked by `tests/layers.rs`):
+//!
+//! core ← geometry ← io, model ← algorithms ← stages ← pipeline ← eval, synth
 
-pub mod burr;
-pub mod cloud;
-pub mod deform;
-pub mod error;
+pub mod algorithms;
+pub mod core;
 pub mod eval;
-pub mod evaluate;
-pub mod export;
-pub mod feed;
-pub mod heights;
+pub mod geometry;
 pub mod io;
-pub mod job;
-pub mod knn_grid;
-pub mod math;
-pub mod mesh;
-pub mod params;
-pub mod path;
+pub mod model;
 pub mod pipeline;
-pub mod prep;
-pub mod register;
-pub mod rng;
-pub mod spatial;
+pub mod stages;
 pub mod synth;
-pub mod tolerance;
-pub mod variants;
 
-pub use cloud::PointCloud;
-pub use error::{Error, Result};
-pub use math::{Aabb, Iso3, Plane, Point3, Vec3};
-pub use mesh::{Polyline, TriMesh};
+pub use self::core::{Error, Progress, Result, Stage};
+pub use geometry::{Aabb, Iso3, Plane, Point3, PointCloud, Polyline, TriMesh, Vec3};

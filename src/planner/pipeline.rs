@@ -1,211 +1,24 @@
-//! The pipeline: DESIGN.md §2's stages as typed functions
+//! The pipeline: the stages (ARCHITECTURE.md, "Data flow") as typed functions
 //! `fn(&Input, &Params, &Progress) -> Result<Output>`, and a [`Pipeline`] that
 //! caches each stage's output under the hash of its inputs and parameters, so
 //! a change re-runs only the stages after it. The CLI and the GUI both drive
 //! this; neither re-implements a step.
 
-use crate::planner::cloud::PointCloud;
-use crate::planner::error::{Error, Result};
-use crate::planner::io::{self, Loaded};
-use crate::planner::job::Job;
-use crate::planner::math::{iso_from_rows, Plane, Point3};
-use crate::planner::mesh::TriMesh;
-use crate::planner::params::*;
-use crate::planner::tolerance::ToleranceSpec;
+use crate::planner::core::error::{Error, Result};
+use crate::planner::core::{Fnv, Progress, Stage};
+use crate::planner::model::job::Job;
+use crate::planner::model::params::*;
+use crate::planner::stages::inputs::{run_inputs, Inputs};
 use serde::Serialize;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
-type Sink = Arc<dyn Fn(&str, f64, &str) + Send + Sync>;
-
-/// Progress report and cancel flag handed to every long computation.
-#[derive(Clone, Default)]
-pub struct Progress {
-    cancel: Arc<AtomicBool>,
-    sink: Option<Sink>,
-}
-
-impl Progress {
-    /// Reports nothing, never cancelled (tests, batch use).
-    pub fn none() -> Self {
-        Progress::default()
-    }
-    /// Calls `f(stage, fraction 0..1, message)` on every report.
-    pub fn with_sink(f: impl Fn(&str, f64, &str) + Send + Sync + 'static) -> Self {
-        Progress {
-            cancel: Arc::default(),
-            sink: Some(Arc::new(f)),
-        }
-    }
-    pub fn report(&self, stage: &str, fraction: f64, msg: &str) {
-        if let Some(s) = &self.sink {
-            s(stage, fraction.clamp(0.0, 1.0), msg);
-        }
-    }
-    /// Asks the computation to stop at its next check.
-    pub fn cancel(&self) {
-        self.cancel.store(true, Ordering::Relaxed);
-    }
-    pub fn is_cancelled(&self) -> bool {
-        self.cancel.load(Ordering::Relaxed)
-    }
-    /// `Err(Cancelled)` once cancel was asked for.
-    pub fn check(&self) -> Result<()> {
-        if self.is_cancelled() {
-            Err(Error::Cancelled)
-        } else {
-            Ok(())
-        }
-    }
-}
-
-/// The stages, in data-flow order.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Stage {
-    Inputs,
-    Prep,
-    Rigid,
-    Segment,
-    Deform,
-    Path,
-    Heights,
-    Feed,
-    Export,
-}
-
-impl Stage {
-    pub const ALL: [Stage; 9] = [
-        Stage::Inputs,
-        Stage::Prep,
-        Stage::Rigid,
-        Stage::Segment,
-        Stage::Deform,
-        Stage::Path,
-        Stage::Heights,
-        Stage::Feed,
-        Stage::Export,
-    ];
-    pub fn name(self) -> &'static str {
-        match self {
-            Stage::Inputs => "inputs",
-            Stage::Prep => "prep",
-            Stage::Rigid => "rigid",
-            Stage::Segment => "segment",
-            Stage::Deform => "deform",
-            Stage::Path => "path",
-            Stage::Heights => "heights",
-            Stage::Feed => "feed",
-            Stage::Export => "export",
-        }
-    }
-}
-
-/// What the inputs stage loaded: everything in mm, the scan in the robot frame.
-#[derive(Debug, Clone)]
-pub struct Inputs {
-    /// Nominal CAD, part frame.
-    pub cad: TriMesh,
-    pub cad_file: FileSummary,
-    /// All scans merged in the robot frame (view index per point).
-    pub scan: PointCloud,
-    pub scan_files: Vec<FileSummary>,
-    /// Clicked burr-plane points, robot frame.
-    pub picks: Vec<Point3>,
-    /// Least-squares plane through the picks and the picks' RMS distance to it.
-    pub burr_plane: Plane,
-    pub burr_plane_rms_mm: f64,
-    pub tolerances: ToleranceSpec,
-}
-
-/// How one input file was read.
-#[derive(Debug, Clone, Serialize)]
-pub struct FileSummary {
-    pub path: String,
-    pub format: String,
-    pub units: String,
-    pub units_note: String,
-    pub count: usize,
-    pub notes: Vec<String>,
-}
-
-impl FileSummary {
-    fn of<T>(l: &Loaded<T>, count: usize) -> Self {
-        FileSummary {
-            path: l.path.display().to_string(),
-            format: l.format.name().into(),
-            units: l.units.name().into(),
-            units_note: l.units_note.clone(),
-            count,
-            notes: l.notes.clone(),
-        }
-    }
-}
-
-/// Loads the job's files, converts units, puts every scan in the robot frame
-/// and fits the burr plane to the picks.
-pub fn run_inputs(job: &Job, progress: &Progress) -> Result<Inputs> {
-    progress.report("inputs", 0.0, "loading CAD");
-    let cad = io::load_mesh(&job.cad.path, job.cad.units)?;
-    let bbox = cad.data.aabb();
-    job.tolerances.validate(bbox.as_ref()).map_err(|e| {
-        Error::invalid(format!("tolerances vs CAD {}: {e}", job.cad.path.display()))
-    })?;
-    let robot_from_scan = job.robot_from_scan()?;
-    let mut scan = PointCloud::default();
-    let mut scan_files = Vec::new();
-    for (k, s) in job.scans.iter().enumerate() {
-        progress.check()?;
-        progress.report(
-            "inputs",
-            0.2 + 0.7 * k as f64 / job.scans.len() as f64,
-            &format!("loading scan {}", s.path.display()),
-        );
-        let mut l = io::load_cloud(&s.path, s.units)?;
-        if let Some(v) = s.viewpoint_mm {
-            l.data.viewpoints = vec![(0, Point3::from(v))];
-            l.data.views = None;
-        }
-        let t = robot_from_scan * iso_from_rows(&s.t_scan_from_view)?;
-        l.data.transform(&t);
-        // View indices unique across files: a file's own views follow the
-        // views of the files before it.
-        let offset = scan
-            .views
-            .as_ref()
-            .and_then(|v| v.iter().max())
-            .map_or(0, |m| m + 1);
-        if l.data.views.is_none() {
-            l.data.views = Some(vec![0; l.data.len()]);
-        }
-        if let Some(vs) = l.data.views.as_mut() {
-            vs.iter_mut().for_each(|v| *v += offset);
-        }
-        l.data.viewpoints.iter_mut().for_each(|(v, _)| *v += offset);
-        scan_files.push(FileSummary::of(&l, l.data.len()));
-        scan.append(&l.data);
-    }
-    let (burr_plane, rms) = job.burr_plane()?;
-    progress.report("inputs", 1.0, "inputs loaded");
-    Ok(Inputs {
-        cad_file: FileSummary::of(&cad, cad.data.vertices.len()),
-        cad: cad.data,
-        scan,
-        scan_files,
-        picks: job.picks(),
-        burr_plane,
-        burr_plane_rms_mm: rms,
-        tolerances: job.tolerances.clone(),
-    })
-}
-
-pub use crate::planner::prep::PrepOutput;
-pub use crate::planner::register::rigid::RigidOutput;
+pub use crate::planner::stages::prep::PrepOutput;
+pub use crate::planner::stages::rigid::RigidOutput;
 
 /// Stitching, voxel downsampling, outlier removal, normals; the CAD's
 /// reference cloud (`prep::run`).
 pub fn run_prep(i: &Inputs, p: &(PrepParams, u64), progress: &Progress) -> Result<PrepOutput> {
-    crate::planner::prep::run(&i.scan, &i.cad, &p.0, p.1, progress)
+    crate::planner::stages::prep::run(&i.scan, &i.cad, &p.0, p.1, progress)
 }
 
 /// FPFH + RANSAC, then robust ICP / GICP (`register::rigid::run`).
@@ -214,10 +27,10 @@ pub fn run_rigid(
     p: &(RigidParams, f64, u64),
     progress: &Progress,
 ) -> Result<RigidOutput> {
-    crate::planner::register::rigid::run(&i.scan, &i.cad, p.1, &p.0, p.2, progress)
+    crate::planner::stages::rigid::run(&i.scan, &i.cad, p.1, &p.0, p.2, progress)
 }
-pub use crate::planner::burr::{Located, SegmentOutput};
-pub use crate::planner::deform::stage::DeformOutput;
+pub use crate::planner::stages::deform::DeformOutput;
+pub use crate::planner::stages::segment::{Located, SegmentOutput};
 
 /// Band + B-score burr segmentation alternating with TC-NICP
 /// (`burr::run`). Params: segment, deform, the prep voxel (mm), the seed.
@@ -226,7 +39,7 @@ pub fn run_segment(
     p: &(SegmentParams, DeformParams, f64, u64),
     progress: &Progress,
 ) -> Result<SegmentOutput> {
-    crate::planner::burr::run(l, &p.0, &p.1, p.2, p.3, progress)
+    crate::planner::stages::segment::run(l, &p.0, &p.1, p.2, p.3, progress)
 }
 
 /// Rigid / NICP / TC-NICP deformation of the template to the non-burr
@@ -237,22 +50,22 @@ pub fn run_deform(
     s: &Arc<SegmentOutput>,
     p: &(
         DeformParams,
-        crate::planner::variants::VariantParams,
-        crate::planner::job::Method,
+        crate::planner::model::params::VariantParams,
+        crate::planner::model::method::Method,
         u64,
     ),
     progress: &Progress,
 ) -> Result<DeformOutput> {
-    crate::planner::deform::stage::run(s, &p.0, &p.1, p.2, p.3, progress)
+    crate::planner::stages::deform::run(s, &p.0, &p.1, p.2, p.3, progress)
 }
-pub use crate::planner::export::ExportOutput;
-pub use crate::planner::feed::FeedOutput;
-pub use crate::planner::heights::HeightOutput;
-pub use crate::planner::path::PathOutput;
+pub use crate::planner::stages::export::ExportOutput;
+pub use crate::planner::stages::feed::FeedOutput;
+pub use crate::planner::stages::heights::HeightOutput;
+pub use crate::planner::stages::path::PathOutput;
 
 /// Plane ∩ adapted CAD contour, tool offset, spline (`path::run`).
 pub fn run_path(d: &Arc<DeformOutput>, p: &PathParams, progress: &Progress) -> Result<PathOutput> {
-    crate::planner::path::run(d, p, progress)
+    crate::planner::stages::path::run(d, p, progress)
 }
 /// Burr height by grid dilation layers (`heights::run`).
 pub fn run_heights(
@@ -260,11 +73,11 @@ pub fn run_heights(
     p: &HeightParams,
     progress: &Progress,
 ) -> Result<HeightOutput> {
-    crate::planner::heights::run(path, p, progress)
+    crate::planner::stages::heights::run(path, p, progress)
 }
 /// Feed rate from the depth table, acceleration-limited (`feed::run`).
 pub fn run_feed(h: &Arc<HeightOutput>, p: &FeedParams, progress: &Progress) -> Result<FeedOutput> {
-    crate::planner::feed::run(h, p, progress)
+    crate::planner::stages::feed::run(h, p, progress)
 }
 /// The export gate and the program's feeds (`export::run`); the feed
 /// parameters come along for the gate's range check.
@@ -273,34 +86,7 @@ pub fn run_export(
     p: &(ExportParams, FeedParams),
     progress: &Progress,
 ) -> Result<ExportOutput> {
-    crate::planner::export::run(f, p, progress)
-}
-
-/// Stable 64-bit FNV-1a, for cache keys (std's hasher is not stable across runs).
-#[derive(Clone, Copy)]
-pub struct Fnv(u64);
-impl Default for Fnv {
-    fn default() -> Self {
-        Fnv(0xcbf2_9ce4_8422_2325)
-    }
-}
-impl Fnv {
-    pub fn bytes(mut self, b: &[u8]) -> Self {
-        for &x in b {
-            self.0 ^= x as u64;
-            self.0 = self.0.wrapping_mul(0x0100_0000_01b3);
-        }
-        self
-    }
-    pub fn u64(self, v: u64) -> Self {
-        self.bytes(&v.to_le_bytes())
-    }
-    pub fn json<T: Serialize>(self, v: &T) -> Self {
-        self.bytes(serde_json::to_string(v).unwrap_or_default().as_bytes())
-    }
-    pub fn finish(self) -> u64 {
-        self.0
-    }
+    crate::planner::stages::export::run(f, p, progress)
 }
 
 /// The outcome of one stage in a pipeline run.
@@ -313,8 +99,6 @@ pub enum StageStatus {
     },
     /// Reused from the cache (inputs and parameters unchanged).
     Cached,
-    /// Not implemented yet (a later issue).
-    NotImplemented,
     Failed {
         message: String,
     },
@@ -334,7 +118,7 @@ pub struct Pipeline {
     /// What the segment stage reads that the burr criterion does not change
     /// (`burr::SegmentBase`): kept so that a `w1` / `w2` / `B_thr` edit
     /// re-runs only the segmentation rounds.
-    pub segment_base: Slot<crate::planner::burr::SegmentBase>,
+    pub segment_base: Slot<crate::planner::stages::segment::SegmentBase>,
     pub deform: Slot<DeformOutput>,
     pub path: Slot<PathOutput>,
     pub heights: Slot<HeightOutput>,
@@ -352,7 +136,14 @@ fn step<I, P: Serialize, O>(
     progress: &Progress,
     f: impl FnOnce(&I, &P, &Progress) -> Result<O>,
 ) -> (Option<(u64, Arc<O>)>, StageStatus) {
-    let key = Fnv::default().u64(upstream).json(params).finish();
+    let key = match Fnv::default().u64(upstream).json(params) {
+        Ok(h) => h.finish(),
+        Err(e) => {
+            *slot = None;
+            let message = e.to_string();
+            return (None, StageStatus::Failed { message });
+        }
+    };
     if let Some((k, out)) = slot {
         if *k == key {
             return (Some((key, out.clone())), StageStatus::Cached);
@@ -372,13 +163,12 @@ fn step<I, P: Serialize, O>(
         }
         Err(e) => {
             *slot = None;
-            let st = match e {
-                Error::NotImplemented { .. } => StageStatus::NotImplemented,
-                e => StageStatus::Failed {
+            (
+                None,
+                StageStatus::Failed {
                     message: e.to_string(),
                 },
-            };
-            (None, st)
+            )
         }
     }
 }
@@ -421,10 +211,10 @@ impl FileHashes {
 
 fn inputs_key_cached(job: &Job, files: &mut FileHashes) -> Result<u64> {
     let mut h = Fnv::default()
-        .json(&job.cad)
-        .json(&job.scans)
-        .json(&job.t_robot_from_scan)
-        .json(&job.tolerances)
+        .json(&job.cad)?
+        .json(&job.scans)?
+        .json(&job.t_robot_from_scan)?
+        .json(&job.tolerances)?
         .u64(job.seed);
     for p in std::iter::once(&job.cad.path).chain(job.scans.iter().map(|s| &s.path)) {
         h = h.u64(files.hash(p)?);
@@ -438,7 +228,7 @@ impl Pipeline {
     }
 
     /// Runs every stage up to `last`, reusing cached outputs. Returns each
-    /// stage's status; stops at the first stage that fails or is not implemented.
+    /// stage's status; stops at the first stage that fails.
     pub fn run(
         &mut self,
         job: &Job,
@@ -554,11 +344,11 @@ impl Pipeline {
         let base_slot = &mut self.segment_base;
         let base_key = Fnv::default()
             .u64(rigid.0)
-            .json(&crate::planner::burr::base_key(
+            .json(&crate::planner::stages::segment::base_key(
                 &p.segment, &p.deform, job.seed,
             ))
-            .json(&job.burr_plane_points)
-            .finish();
+            .and_then(|h| h.json(&job.burr_plane_points))
+            .map(Fnv::finish);
         let seg = chain!(
             (rigid.0, located),
             segment,
@@ -574,16 +364,19 @@ impl Pipeline {
              p: &(SegmentParams, DeformParams, f64, u64, &Vec<[f64; 3]>),
              pr: &Progress| {
                 let t0 = std::time::Instant::now();
+                let base_key = base_key?;
                 let base = match base_slot {
                     Some((k, b)) if *k == base_key => b.clone(),
                     _ => {
                         *base_slot = None;
-                        let b = Arc::new(crate::planner::burr::base(l, &p.0, &p.1, p.3, pr)?);
+                        let b = Arc::new(crate::planner::stages::segment::base(
+                            l, &p.0, &p.1, p.3, pr,
+                        )?);
                         *base_slot = Some((base_key, b.clone()));
                         b
                     }
                 };
-                crate::planner::burr::run_from(&base, &p.0, &p.1, p.2, pr, t0)
+                crate::planner::stages::segment::run_from(&base, &p.0, &p.1, p.2, pr, t0)
             }
         );
         let def = chain!(
@@ -673,7 +466,7 @@ pub fn first_changed_stage(old: &Job, new: &Job) -> Option<Stage> {
 /// that method.
 pub fn plan_method(
     d: &DeformOutput,
-    m: crate::planner::job::Method,
+    m: crate::planner::model::method::Method,
     p: &Params,
     progress: &Progress,
 ) -> Result<Arc<ExportOutput>> {

@@ -3,9 +3,9 @@
 //! pose applied, merged into one cloud with a view index per point cloud.
 
 use super::Raw;
-use crate::planner::cloud::PointCloud;
-use crate::planner::error::{Error, Location, Result};
-use crate::planner::math::Point3;
+use crate::planner::core::error::{Error, Location, Result};
+use crate::planner::geometry::cloud::PointCloud;
+use crate::planner::geometry::math::Point3;
 use std::path::Path;
 
 pub(crate) fn read(path: &Path, bytes: &[u8]) -> Result<Raw> {

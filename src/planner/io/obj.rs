@@ -2,9 +2,9 @@
 //! ignored). All models in the file are merged into one mesh.
 
 use super::Raw;
-use crate::planner::cloud::PointCloud;
-use crate::planner::error::{Error, Location, Result};
-use crate::planner::math::Point3;
+use crate::planner::core::error::{Error, Location, Result};
+use crate::planner::geometry::cloud::PointCloud;
+use crate::planner::geometry::math::Point3;
 use std::path::Path;
 
 pub(crate) fn read(path: &Path, bytes: &[u8]) -> Result<Raw> {

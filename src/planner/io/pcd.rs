@@ -5,9 +5,9 @@
 //! coordinate is an error.
 
 use super::{check_count, Bin, Raw};
-use crate::planner::cloud::PointCloud;
-use crate::planner::error::{Error, Location, Result};
-use crate::planner::math::{Point3, Vec3};
+use crate::planner::core::error::{Error, Location, Result};
+use crate::planner::geometry::cloud::PointCloud;
+use crate::planner::geometry::math::{Point3, Vec3};
 use std::path::Path;
 
 struct Field {

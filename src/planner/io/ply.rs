@@ -4,9 +4,9 @@
 //! properties are skipped.
 
 use super::{check_count, check_finite, Bin, Raw};
-use crate::planner::cloud::PointCloud;
-use crate::planner::error::{Error, Location, Result};
-use crate::planner::math::{Point3, Vec3};
+use crate::planner::core::error::{Error, Location, Result};
+use crate::planner::geometry::cloud::PointCloud;
+use crate::planner::geometry::math::{Point3, Vec3};
 use std::path::Path;
 
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -2,10 +2,10 @@
 //! The triangle soup is welded on exact coordinates.
 
 use super::{check_count, check_finite, Bin, Raw};
-use crate::planner::cloud::PointCloud;
-use crate::planner::error::{Error, Location, Result};
-use crate::planner::math::Point3;
-use crate::planner::mesh::TriMesh;
+use crate::planner::core::error::{Error, Location, Result};
+use crate::planner::geometry::cloud::PointCloud;
+use crate::planner::geometry::math::Point3;
+use crate::planner::geometry::mesh::TriMesh;
 use std::path::Path;
 
 pub(crate) fn read(path: &Path, bytes: &[u8]) -> Result<Raw> {

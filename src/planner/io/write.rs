@@ -2,9 +2,9 @@
 //! goes through [`write_atomic`], so a failure never leaves a half-written
 //! file behind.
 
-use crate::planner::cloud::PointCloud;
-use crate::planner::error::{Error, Result};
-use crate::planner::mesh::TriMesh;
+use crate::planner::core::error::{Error, Result};
+use crate::planner::geometry::cloud::PointCloud;
+use crate::planner::geometry::mesh::TriMesh;
 use std::io::Write;
 use std::path::Path;
 

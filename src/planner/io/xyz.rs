@@ -6,9 +6,9 @@
 //! the first line, as colours when they are integers 0–255.
 
 use super::Raw;
-use crate::planner::cloud::PointCloud;
-use crate::planner::error::{Error, Location, Result};
-use crate::planner::math::{Point3, Vec3};
+use crate::planner::core::error::{Error, Location, Result};
+use crate::planner::geometry::cloud::PointCloud;
+use crate::planner::geometry::math::{Point3, Vec3};
 use std::path::Path;
 
 #[derive(Clone, Copy, PartialEq)]

@@ -6,9 +6,9 @@
 //! point triangulate the top and bottom faces, and the side wall joins them.
 //! So the mesh is watertight by construction, with outward normals.
 
-use crate::planner::error::{Error, Result};
-use crate::planner::math::Point3;
-use crate::planner::mesh::TriMesh;
+use crate::planner::core::error::{Error, Result};
+use crate::planner::geometry::math::Point3;
+use crate::planner::geometry::mesh::TriMesh;
 use serde::{Deserialize, Serialize};
 
 /// Which generated part.
@@ -326,7 +326,7 @@ pub fn build_mesh(s: &PartShape, edge_mm: f64) -> Result<TriMesh> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::planner::math::{Plane, Vec3};
+    use crate::planner::geometry::math::{Plane, Vec3};
     use std::collections::HashMap;
 
     #[test]

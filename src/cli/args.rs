@@ -1,0 +1,217 @@
+//! The command line: `deburr` and its subcommands (clap).
+
+use crate::planner::io::Units;
+use crate::planner::synth::PartKind;
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "deburr",
+    version,
+    about = "Adaptive robotic deburring: CAD + scan -> validated ABB RAPID program.\nWith no subcommand, opens the app on the demo part."
+)]
+pub struct Cli {
+    /// Job file the app opens (default: the bundled demo part).
+    #[arg(long, global = true)]
+    pub job: Option<PathBuf>,
+    #[command(subcommand)]
+    pub command: Option<Command>,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Format, counts, bounding box (mm) and units of mesh / point-cloud files.
+    Info {
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+        /// Units of the files: mm, m, in or auto (guess from the size).
+        #[arg(long, default_value = "auto")]
+        units: Units,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Generate a synthetic workpiece with ground truth and a ready job file.
+    Synth {
+        #[arg(long, value_enum, default_value = "cover")]
+        part: PartKind,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        #[arg(long)]
+        out: PathBuf,
+        /// Job file name: OUT/NAME.deburr.toml (default: the part's name).
+        #[arg(long)]
+        name: Option<String>,
+        /// Scanner noise sigma, mm.
+        #[arg(long, default_value_t = 0.05)]
+        noise_mm: f64,
+        /// Per-view stitching error, mm.
+        #[arg(long, default_value_t = 0.1)]
+        stitch_mm: f64,
+        /// Per-view stitching error, degrees.
+        #[arg(long, default_value_t = 0.05)]
+        stitch_deg: f64,
+        /// Largest dimensional error of the real part, %.
+        #[arg(long, default_value_t = 3.0)]
+        deform_pct: f64,
+        /// Number of scanner viewpoints.
+        #[arg(long, default_value_t = 5)]
+        views: usize,
+        /// Scan point spacing on the part, mm.
+        #[arg(long, default_value_t = 0.5)]
+        scan_spacing_mm: f64,
+    },
+    /// Benchmarks against the peers in ../shared/bench (run make_data.py first).
+    Bench {
+        #[command(subcommand)]
+        what: BenchWhat,
+    },
+    /// Register one cloud onto another and print T_target_from_source.
+    Register {
+        #[arg(long)]
+        source: PathBuf,
+        #[arg(long)]
+        target: PathBuf,
+        /// Units of both files: mm, m, in or auto.
+        #[arg(long, default_value = "auto")]
+        units: Units,
+        /// Local method: icp, plane or gicp.
+        #[arg(long, default_value = "gicp")]
+        method: String,
+        /// Run FPFH + RANSAC global registration first.
+        #[arg(long)]
+        global: bool,
+        /// Voxel for downsampling both clouds, in the files' units converted to mm.
+        #[arg(long, default_value_t = 1.0)]
+        voxel_mm: f64,
+        /// Initial T_target_from_source: a file with a row-major 4x4 (16 numbers, units of the inputs).
+        #[arg(long)]
+        init: Option<PathBuf>,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Write the result as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
+    /// Rank the job's tolerance variants (Kuss 2016) against its scan: the
+    /// pipeline up to segmentation, then each variant matched by GICP.
+    Variants {
+        job: Option<PathBuf>,
+        /// Write the influence report and the ranking as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
+    /// Run the planner on a job file (default: the demo part) and write its results.
+    Plan {
+        job: Option<PathBuf>,
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Every method (rigid, nicp, tcnicp, variants, hybrid) through the
+    /// whole pipeline on generated parts, against their ground truth.
+    Eval {
+        /// cover, flange or all.
+        #[arg(long, default_value = "all")]
+        part: String,
+        /// Seeds per part (1, 2, ...; see --first-seed).
+        #[arg(long, default_value_t = 10)]
+        seeds: u64,
+        #[arg(long, default_value_t = 1)]
+        first_seed: u64,
+        /// Scanner noise sigma, mm.
+        #[arg(long, default_value_t = 0.05)]
+        noise_mm: f64,
+        /// Per-view stitching error, mm (rotation scaled along).
+        #[arg(long, default_value_t = 0.1)]
+        stitch_mm: f64,
+        /// Turn the prep stage's stitching refinement off (the stitching
+        /// error stays in the data).
+        #[arg(long)]
+        no_stitch_refine: bool,
+        /// TC-NICP and the hybrid deform to the scan as stitched, without
+        /// placing the views on the tolerance model first (ablation).
+        #[arg(long)]
+        no_place_views: bool,
+        /// Largest dimensional error of the real parts, %.
+        #[arg(long, default_value_t = 3.0)]
+        deform_pct: f64,
+        /// Scan point spacing, mm (coarser is faster).
+        #[arg(long, default_value_t = 0.5)]
+        scan_spacing_mm: f64,
+        /// Also sweep noise, stitching, deformation and burr size on the
+        /// cover, with this many seeds per value (0: no sweeps).
+        #[arg(long, default_value_t = 1)]
+        sweep_seeds: u64,
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
+#[derive(Subcommand, Debug)]
+pub enum BenchWhat {
+    /// Voxel, normals, FPFH, RANSAC, point-to-plane ICP and GICP on the peer data.
+    Register {
+        /// Folder of make_data.py's output (default: $BENCH_DATA, else deburr-bench in the temp folder).
+        #[arg(long)]
+        data: Option<PathBuf>,
+        #[arg(long, default_value_t = 5)]
+        reps: usize,
+        #[arg(long, value_delimiter = ',', default_value = "scan_100k,scan_1M")]
+        scans: Vec<String>,
+        /// Write the rows as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
+    /// Plain NICP and TC-NICP: on peers.py's template_5k case (when its data
+    /// is there) and on a generated cover.
+    Deform {
+        /// Folder of make_data.py's output (default: $BENCH_DATA, else deburr-bench in the temp folder).
+        #[arg(long)]
+        data: Option<PathBuf>,
+        #[arg(long, default_value_t = 5)]
+        reps: usize,
+        /// Write the rows as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
+    /// The variant method's time against the number of variants (5 to 75)
+    /// on a generated cover.
+    Variants {
+        #[arg(long, default_value_t = 3)]
+        reps: usize,
+        /// Write the rows as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
+    /// The app's edit-to-result latency on a job (default: the demo): after
+    /// a change of B_thr, w1, w2, the safety factor or the feed table, the
+    /// time to recolour the burr mask (from the last features) and to
+    /// re-run the pipeline's downstream stages from its cache.
+    #[cfg(feature = "gui")]
+    Workflow {
+        #[arg(long, default_value_t = 3)]
+        reps: usize,
+        /// Job file (default: the bundled demo part).
+        #[arg(long = "on")]
+        on: Option<PathBuf>,
+        /// Write the rows as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
+    /// Frame time of the 3D view (points splatted, headless wgpu; software
+    /// adapters such as lavapipe work).
+    #[cfg(feature = "gui")]
+    Render {
+        /// Point counts to draw.
+        #[arg(long, value_delimiter = ',', default_value = "1000000,5000000")]
+        points: Vec<usize>,
+        /// Frame size, px.
+        #[arg(long, default_value_t = 1280)]
+        width: u32,
+        #[arg(long, default_value_t = 800)]
+        height: u32,
+        #[arg(long, default_value_t = 10)]
+        frames: usize,
+    },
+}

@@ -1,0 +1,124 @@
+//! `deburr eval`: every method on generated parts against ground truth.
+
+use crate::planner::core::progress::Progress;
+use crate::planner::io;
+use crate::planner::synth::PartKind;
+use anyhow::{Context, Result};
+use std::path::Path;
+
+/// `deburr eval`: the table on stdout, `eval.json` and `report.html` in `out`.
+#[allow(clippy::too_many_arguments)]
+pub fn eval_cmd(
+    part: &str,
+    seeds: u64,
+    first_seed: u64,
+    cond: crate::planner::eval::cases::Condition,
+    sweep_seeds: u64,
+    out: &Path,
+) -> Result<bool> {
+    use crate::planner::eval::cases;
+    let parts: Vec<PartKind> = match part {
+        "cover" => vec![PartKind::Cover],
+        "flange" => vec![PartKind::Flange],
+        "all" => vec![PartKind::Cover, PartKind::Flange],
+        other => anyhow::bail!("--part must be cover, flange or all, not `{other}`"),
+    };
+    if seeds == 0 {
+        anyhow::bail!("--seeds must be at least 1");
+    }
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let t0 = std::time::Instant::now();
+    let mut cases = Vec::new();
+    let mut failures = Vec::new();
+    let progress = Progress::none();
+    let total = parts.len() as u64 * seeds;
+    for (k, p) in parts.iter().enumerate() {
+        for s in 0..seeds {
+            let seed = first_seed + s;
+            let n = k as u64 * seeds + s + 1;
+            eprintln!("[{n}/{total}] {} seed {seed}", p.name());
+            match cases::run_case(*p, seed, &cond, &progress) {
+                Ok(c) => {
+                    let tc = c.get("tcnicp").map_or(f64::NAN, |m| m.trajectory_rmse_mm);
+                    let rg = c.get("rigid").map_or(f64::NAN, |m| m.trajectory_rmse_mm);
+                    eprintln!("        trajectory RMSE: TC-NICP {tc:.3} mm, rigid {rg:.3} mm");
+                    cases.push(c);
+                }
+                Err(e) => {
+                    eprintln!("        FAILED: {e}");
+                    failures.push(format!("{} seed {seed}: {e}", p.name()));
+                }
+            }
+        }
+    }
+    let sweeps = if sweep_seeds > 0 {
+        let seeds: Vec<u64> = (first_seed..first_seed + sweep_seeds).collect();
+        cases::sweeps(PartKind::Cover, &seeds, &cond, &progress, &|m| {
+            eprintln!("{m}")
+        })?
+    } else {
+        Vec::new()
+    };
+    let table = cases::table(&cases);
+    let per_part: Vec<(&str, Vec<cases::CaseResult>)> = parts
+        .iter()
+        .map(|p| {
+            let cs = cases
+                .iter()
+                .filter(|c| c.part == p.name())
+                .cloned()
+                .collect();
+            (p.name(), cs)
+        })
+        .collect();
+    let mut by_part = serde_json::Map::new();
+    for (name, cs) in &per_part {
+        by_part.insert((*name).into(), cases::summary(cs));
+    }
+    let json = serde_json::json!({
+        "condition": cond,
+        "seeds": (first_seed..first_seed + seeds).collect::<Vec<_>>(),
+        "summary": cases::summary(&cases),
+        "by_part": by_part,
+        "cases": cases,
+        "sweeps": sweeps,
+        "failures": failures,
+        "seconds": t0.elapsed().as_secs_f64(),
+    });
+    let text = serde_json::to_string_pretty(&json)?;
+    io::write_atomic(&out.join("eval.json"), |w| w.write_all(text.as_bytes()))?;
+    let title =
+        format!(
+        "deburr evaluation: {} x {seeds} seeds, noise {} mm, stitching {} mm{}, deformation {} %",
+        part,
+        cond.noise_mm,
+        cond.stitch_mm,
+        if cond.stitch_refine { "" } else { " (not refined)" },
+        cond.deform_pct
+    ) + if cond.place_views {
+            ""
+        } else {
+            ", views not placed"
+        };
+    let html = crate::planner::eval::report::html(&title, &table, &cases, &sweeps);
+    io::write_atomic(&out.join("report.html"), |w| w.write_all(html.as_bytes()))?;
+    println!("{title}: {} cases", cases.len());
+    if parts.len() > 1 {
+        for (name, cs) in &per_part {
+            println!("\n{name} ({} seeds):", cs.len());
+            print!("{}", cases::table(cs));
+        }
+        println!("\nall parts:");
+    }
+    print!("{table}");
+    for f in &failures {
+        println!("failed: {f}");
+    }
+    println!(
+        "wrote {} and {} ({:.0} s)",
+        out.join("eval.json").display(),
+        out.join("report.html").display(),
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(failures.is_empty() && !cases.is_empty())
+}

@@ -1,0 +1,194 @@
+//! `deburr register`: one cloud registered onto another.
+
+use crate::planner::core::progress::Progress;
+use crate::planner::io::{self, Units};
+use anyhow::{Context, Result};
+use std::path::Path;
+
+/// Parses 16 numbers (a row-major 4x4, any separators, JSON arrays too).
+fn read_matrix(path: &Path) -> Result<[[f64; 4]; 4]> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let nums: Vec<f64> = text
+        .split(|c: char| {
+            !(c.is_ascii_digit() || c == '.' || c == '-' || c == '+' || c == 'e' || c == 'E')
+        })
+        .filter(|t| !t.is_empty())
+        .map(|t| {
+            t.parse::<f64>()
+                .with_context(|| format!("{}: `{t}` is not a number", path.display()))
+        })
+        .collect::<Result<_>>()?;
+    if nums.len() != 16 {
+        anyhow::bail!(
+            "{}: expected 16 numbers (a 4x4), found {}",
+            path.display(),
+            nums.len()
+        );
+    }
+    let mut m = [[0.0; 4]; 4];
+    for (i, v) in nums.iter().enumerate() {
+        m[i / 4][i % 4] = *v;
+    }
+    Ok(m)
+}
+
+#[allow(clippy::too_many_arguments)]
+pub fn register_cmd(
+    source: &Path,
+    target: &Path,
+    units: Units,
+    method: &str,
+    global: bool,
+    voxel_mm: f64,
+    init: Option<&Path>,
+    seed: u64,
+    json: Option<&Path>,
+) -> Result<()> {
+    use crate::planner::algorithms::prepared::{mesh_reference, prepare};
+    use crate::planner::algorithms::registration::{Kernel, LocalParams, Source, Target};
+    use crate::planner::geometry::math::{iso_from_rows, iso_to_rows, Iso3};
+    use crate::planner::geometry::normals::Orientation;
+    use crate::planner::geometry::spatial::KdTree;
+    use crate::planner::model::params::Cost;
+    use crate::planner::stages::rigid;
+    let cost: Cost = method.parse().map_err(anyhow::Error::msg)?;
+    let mut timings: Vec<(String, f64)> = Vec::new();
+    let t0 = std::time::Instant::now();
+    let src = io::load_cloud(source, units)?;
+    // Both files in one unit: the source's (given or guessed).
+    let units = src.units;
+    let scale = units.to_mm().unwrap_or(1.0);
+    let tgt_mesh = io::load_mesh(target, units).ok();
+    let tgt_cloud = match &tgt_mesh {
+        Some(_) => None,
+        None => Some(io::load_cloud(target, units)?),
+    };
+    timings.push(("load".into(), t0.elapsed().as_secs_f64()));
+    eprintln!(
+        "source {}: {} points ({})",
+        source.display(),
+        src.data.len(),
+        src.units_note
+    );
+    let t1 = std::time::Instant::now();
+    let centre = |c: &crate::planner::PointCloud| {
+        c.aabb()
+            .map(|b| b.center())
+            .unwrap_or_else(crate::planner::Point3::origin)
+    };
+    let ps = prepare(
+        &src.data,
+        voxel_mm,
+        20,
+        2.0,
+        20,
+        Orientation::AwayFrom(centre(&src.data)),
+    )?;
+    let pt = match (&tgt_mesh, &tgt_cloud) {
+        (Some(m), _) => mesh_reference(&m.data, voxel_mm * 0.5, seed)?,
+        (None, Some(c)) => prepare(
+            &c.data,
+            voxel_mm,
+            20,
+            2.0,
+            20,
+            Orientation::AwayFrom(centre(&c.data)),
+        )?,
+        (None, None) => anyhow::bail!("no target"),
+    };
+    timings.push(("prep".into(), t1.elapsed().as_secs_f64()));
+    let mut init_t = match init {
+        Some(p) => {
+            let mut m = read_matrix(p)?;
+            for row in m.iter_mut().take(3) {
+                row[3] *= scale;
+            }
+            iso_from_rows(&m).with_context(|| format!("{}", p.display()))?
+        }
+        None => Iso3::identity(),
+    };
+    let mut global_json = serde_json::Value::Null;
+    if global {
+        let t2 = std::time::Instant::now();
+        let rp = crate::planner::algorithms::global::RansacParams {
+            distance_mm: 4.5 * voxel_mm.max(1.0),
+            seed,
+            ..Default::default()
+        };
+        let g = rigid::global_register(
+            &ps,
+            &pt,
+            3.0 * voxel_mm,
+            15.0 * voxel_mm,
+            &rp,
+            &Progress::none(),
+        )?;
+        timings.push(("global".into(), t2.elapsed().as_secs_f64()));
+        init_t = g.t_target_from_source;
+        global_json = serde_json::json!({"correspondences": g.correspondences, "inliers": g.inliers, "iterations": g.iterations, "fitness": g.fitness});
+    }
+    let t3 = std::time::Instant::now();
+    let tree = KdTree::new(&pt.cloud.points);
+    let target_s = Target {
+        points: &pt.cloud.points,
+        tree: &tree,
+        grid: None,
+        normals: Some(&pt.frames.normals),
+        covariances: Some(&pt.frames.covariances),
+    };
+    let source_s = Source {
+        points: &ps.cloud.points,
+        normals: Some(&ps.frames.normals),
+        covariances: Some(&ps.frames.covariances),
+    };
+    let lp = LocalParams {
+        cost,
+        kernel: Kernel::Tukey { c: 5.0 * voxel_mm },
+        max_correspondence_mm: 5.0 * voxel_mm,
+        max_iterations: 60,
+        ..Default::default()
+    };
+    let r = crate::planner::algorithms::registration::align(
+        &source_s,
+        &target_s,
+        &init_t,
+        &lp,
+        &Progress::none(),
+    )?;
+    timings.push(("local".into(), t3.elapsed().as_secs_f64()));
+    let mut rows = iso_to_rows(&r.t_target_from_source);
+    for row in rows.iter_mut().take(3) {
+        row[3] /= scale;
+    }
+    println!("T_target_from_source ({units}):");
+    for row in &rows {
+        println!(
+            "  {:>12.6} {:>12.6} {:>12.6} {:>12.6}",
+            row[0], row[1], row[2], row[3]
+        );
+    }
+    println!(
+        "converged {}  iterations {}  fitness {:.4}  inlier RMSE {:.4} mm",
+        r.converged, r.iterations, r.fitness, r.inlier_rmse_mm
+    );
+    for (k, s) in &timings {
+        println!("  {k:<7} {s:.3} s");
+    }
+    if let Some(j) = json {
+        let v = serde_json::json!({
+            "T_target_from_source": rows,
+            "units": units.name(),
+            "converged": r.converged,
+            "iterations": r.iterations,
+            "fitness": r.fitness,
+            "inlier_rmse_mm": r.inlier_rmse_mm,
+            "global": global_json,
+            "history": r.history,
+            "timings_s": timings,
+        });
+        let text = serde_json::to_string_pretty(&v)?;
+        io::write_atomic(j, |w| w.write_all(text.as_bytes()))?;
+    }
+    Ok(())
+}

@@ -1,0 +1,796 @@
+//! Non-rigid registration of the CAD template to the scan (Zhou, Sun, Luo
+//! 2025 §2.2, eq. 3-6; the stiffness schedule of Amberg et al. 2007), with and
+//! without the tolerance constraint, and the displacement field `V(x)` the
+//! later stages read.
+//!
+//! Each template node `x_i` (sampled uniformly on the CAD) gets a
+//! displacement `v_i`. For a stiffness `beta` the energy
+//!
+//! `E = alpha * sum_i |x_i + v_i - c_i|²_D + beta * sum_(i,j) |v_i - v_j|²`
+//!
+//! is minimised by alternating correspondences `c_i` (the closest scan point,
+//! rejected by distance and normal angle) with a sparse symmetric
+//! positive-definite solve (conjugate gradient, block-Jacobi preconditioned,
+//! warm-started). The data norm `D = (1-mu) n nᵀ + mu I` is mostly
+//! point-to-plane (`n` the scan normal), so the template may slide along flat
+//! faces, where a point-to-point pull toward the closest point would only add
+//! noise; `mu` keeps a little point-to-point for stability. `beta` falls
+//! geometrically from `beta_start` to `beta_end` (stiff to soft).
+//!
+//! **TC-NICP**: Zhou's penalty `gamma * sum H(|v_i| - tau)` is not
+//! differentiable and cannot enter the linear solve. As in the paper, it is
+//! realised by projecting each `v_i` into its admissible set after every
+//! solve; the set comes from the tolerance spec
+//! ([`crate::planner::model::tolerance::ToleranceSpec::admissible`]), of which the
+//! paper's `v_i = tau * v_i / |v_i|` is the uniform-`tau` case. **NICP** is
+//! the same solver without the projection.
+
+use crate::planner::core::error::{Error, Result};
+use crate::planner::core::progress::Progress;
+use crate::planner::geometry::math::{Point3, Vec3};
+use crate::planner::geometry::mesh::TriMesh;
+use crate::planner::geometry::spatial::KdTree;
+use crate::planner::model::tolerance::{Admissible, ToleranceSpec};
+use nalgebra::Matrix3;
+use rayon::prelude::*;
+use serde::Serialize;
+
+pub use crate::planner::model::params::DeformParams as NicpParams;
+
+/// The template: nodes sampled on the CAD with the faces' normals, and the
+/// smoothness graph (symmetric k nearest neighbours).
+#[derive(Debug, Clone)]
+pub struct Template {
+    pub nodes: Vec<Point3>,
+    pub normals: Vec<Vec3>,
+    /// Adjacency in CSR form: the neighbours of node `i` are
+    /// `adj[start[i]..start[i + 1]]`.
+    start: Vec<u32>,
+    adj: Vec<u32>,
+}
+
+impl Template {
+    /// Nodes about `spacing_mm` apart on `mesh`: a dense area-uniform sample
+    /// thinned to the sample nearest each voxel's centroid, so the nodes lie
+    /// on the surface and are evenly spread. `graph_k` neighbours each.
+    pub fn from_mesh(mesh: &TriMesh, spacing_mm: f64, graph_k: usize, seed: u64) -> Result<Self> {
+        if !(spacing_mm.is_finite() && spacing_mm > 0.0) {
+            return Err(Error::invalid(format!(
+                "template spacing must be > 0 mm, got {spacing_mm}"
+            )));
+        }
+        if graph_k < 2 {
+            return Err(Error::invalid(format!(
+                "the smoothness graph needs at least 2 neighbours per node, got {graph_k}"
+            )));
+        }
+        let dense = mesh.sample_spacing(spacing_mm / 3.0, seed)?;
+        let dn = dense
+            .normals_of("the template's dense CAD samples")?
+            .to_vec();
+        let b = dense
+            .aabb()
+            .ok_or_else(|| Error::invalid("the CAD mesh has no surface to sample"))?;
+        let key = |p: &Point3| {
+            let q = (p - b.min) / spacing_mm;
+            (q.x.floor() as i64, q.y.floor() as i64, q.z.floor() as i64)
+        };
+        let mut cells = std::collections::BTreeMap::<(i64, i64, i64), (Vec3, Vec<u32>)>::new();
+        for (i, p) in dense.points.iter().enumerate() {
+            let e = cells.entry(key(p)).or_insert((Vec3::zeros(), Vec::new()));
+            e.0 += p.coords;
+            e.1.push(i as u32);
+        }
+        let mut nodes = Vec::with_capacity(cells.len());
+        let mut normals = Vec::with_capacity(cells.len());
+        for (sum, idx) in cells.values() {
+            let c = sum / idx.len() as f64;
+            let best = idx
+                .iter()
+                .min_by(|&&a, &&b| {
+                    (dense.points[a as usize].coords - c)
+                        .norm_squared()
+                        .total_cmp(&(dense.points[b as usize].coords - c).norm_squared())
+                })
+                .copied()
+                .unwrap_or(0) as usize;
+            nodes.push(dense.points[best]);
+            normals.push(dn.get(best).copied().unwrap_or_else(Vec3::z));
+        }
+        Template::new(nodes, normals, graph_k)
+    }
+
+    /// A template from given nodes; the graph joins each node to its
+    /// `graph_k` nearest (made symmetric).
+    pub fn new(nodes: Vec<Point3>, normals: Vec<Vec3>, graph_k: usize) -> Result<Self> {
+        if nodes.len() < 4 || normals.len() != nodes.len() {
+            return Err(Error::invalid(format!(
+                "a template needs at least 4 nodes with one normal each, got {} nodes and {} normals",
+                nodes.len(),
+                normals.len()
+            )));
+        }
+        let tree = KdTree::new(&nodes);
+        let lists: Vec<Vec<u32>> = nodes
+            .par_iter()
+            .enumerate()
+            .map(|(i, p)| {
+                tree.knn(p, graph_k + 1)
+                    .into_iter()
+                    .filter(|n| n.index != i)
+                    .take(graph_k)
+                    .map(|n| n.index as u32)
+                    .collect()
+            })
+            .collect();
+        let mut sym: Vec<Vec<u32>> = vec![Vec::new(); nodes.len()];
+        for (i, l) in lists.iter().enumerate() {
+            for &j in l {
+                sym[i].push(j);
+                sym[j as usize].push(i as u32);
+            }
+        }
+        let mut start = Vec::with_capacity(nodes.len() + 1);
+        let mut adj = Vec::new();
+        start.push(0u32);
+        for mut l in sym {
+            l.sort_unstable();
+            l.dedup();
+            adj.extend_from_slice(&l);
+            start.push(adj.len() as u32);
+        }
+        Ok(Template {
+            nodes,
+            normals,
+            start,
+            adj,
+        })
+    }
+
+    pub fn len(&self) -> usize {
+        self.nodes.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.nodes.is_empty()
+    }
+    pub fn neighbours(&self, i: usize) -> &[u32] {
+        &self.adj[self.start[i] as usize..self.start[i + 1] as usize]
+    }
+    /// Number of graph edges.
+    pub fn edges(&self) -> usize {
+        self.adj.len() / 2
+    }
+}
+
+/// What the scan offers as correspondences: points and normals in the part
+/// frame, and a tree over the points.
+pub struct Target<'a> {
+    pub points: &'a [Point3],
+    pub normals: &'a [Vec3],
+    pub tree: &'a KdTree,
+}
+
+/// One correspondence/solve round.
+#[derive(Debug, Clone, Serialize)]
+pub struct DeformIter {
+    pub beta: f64,
+    pub correspondences: usize,
+    /// RMS point-to-plane residual of the accepted correspondences before the solve, mm.
+    pub residual_rms_mm: f64,
+    /// Largest and RMS node move in this round, mm.
+    pub max_change_mm: f64,
+    pub rms_change_mm: f64,
+    pub cg_iterations: usize,
+    pub projected: usize,
+}
+
+/// Summary of a non-rigid registration.
+#[derive(Debug, Clone, Serialize, Default)]
+pub struct DeformReport {
+    pub method: String,
+    pub nodes: usize,
+    pub edges: usize,
+    pub iterations: usize,
+    pub converged: bool,
+    /// Nodes whose displacement was projected onto their admissible set in
+    /// the last round (at their bound).
+    pub projected_nodes: usize,
+    pub max_displacement_mm: f64,
+    pub mean_displacement_mm: f64,
+    /// Correspondences in the last round.
+    pub correspondences: usize,
+    /// TC-NICP: the rigid motion of the deformed template about which the
+    /// admissible sets were applied (the located pose's correction):
+    /// rotation, degrees, and translation, mm.
+    pub rigid_correction_deg: f64,
+    pub rigid_correction_mm: f64,
+    /// TC-NICP and the hybrid: the views' placement on the tolerance model
+    /// the data was corrected by (see [`views`]), where it was.
+    pub view_placement: Option<crate::planner::algorithms::views::ViewFit>,
+    pub seconds: f64,
+}
+
+/// A solved deformation of a template.
+#[derive(Debug, Clone)]
+pub struct Deformation {
+    pub displacement: Vec<Vec3>,
+    /// The rigid motion (part frame) about which the admissible sets hold:
+    /// node `i` is admissible when `datum⁻¹ (x_i + v_i) - x_i` lies in its
+    /// set. TC-NICP and the hybrid: the best fit of the deformed nodes; the
+    /// variants: the chosen variant's placement; identity otherwise (the
+    /// export gate then fits one).
+    pub datum: crate::planner::geometry::math::Iso3,
+    /// Node at its bound after the last projection.
+    pub at_bound: Vec<bool>,
+    pub report: DeformReport,
+    pub history: Vec<DeformIter>,
+}
+
+impl Deformation {
+    /// No displacement at all (the rigid baseline).
+    pub fn zero(t: &Template) -> Self {
+        Deformation {
+            displacement: vec![Vec3::zeros(); t.len()],
+            datum: crate::planner::geometry::math::Iso3::identity(),
+            at_bound: vec![false; t.len()],
+            report: DeformReport {
+                method: "rigid".into(),
+                nodes: t.len(),
+                edges: t.edges(),
+                converged: true,
+                ..Default::default()
+            },
+            history: Vec::new(),
+        }
+    }
+}
+
+/// A node's data term `D_i = a n nᵀ + m I` (point-to-plane weight `a`
+/// along the correspondence's normal `n`, point-to-point weight `m`; both 0
+/// for a node without a correspondence), kept as its three parts: the
+/// solver reads a few thousand of these per product, and 40 bytes a node
+/// instead of two 3x3 matrices keeps the system in cache.
+#[derive(Clone, Copy, Default)]
+struct DataTerm {
+    n: Vec3,
+    a: f64,
+    m: f64,
+}
+
+impl DataTerm {
+    fn apply(&self, x: &Vec3) -> Vec3 {
+        self.n * (self.a * self.n.dot(x)) + x * self.m
+    }
+}
+
+/// Block-Jacobi preconditioned conjugate gradient on
+/// `A v = D v + beta * L v + eps v`, warm-started from `v`.
+/// Returns the iterations used.
+///
+/// Serial on purpose: a system of a few thousand nodes is memory-bound and
+/// small enough that waking worker threads for each product costs more than
+/// it saves (and the deform stage runs its two fits side by side). The
+/// block preconditioner `(D_i + s I)⁻¹`, `s = beta deg_i + eps`, is applied in
+/// closed form (Sherman-Morrison) rather than stored.
+#[allow(clippy::too_many_arguments)]
+fn solve(
+    t: &Template,
+    d: &[DataTerm],
+    rhs: &[Vec3],
+    beta: f64,
+    eps: f64,
+    v: &mut [Vec3],
+    tol: f64,
+    max_iter: usize,
+) -> usize {
+    let n = t.len();
+    // (A x)_i.
+    let a_row = |x: &[Vec3], i: usize| -> Vec3 {
+        let nb = t.neighbours(i);
+        let mut lap = x[i] * nb.len() as f64;
+        for &j in nb {
+            lap -= x[j as usize];
+        }
+        d[i].apply(&x[i]) + lap * beta + x[i] * eps
+    };
+    // (D_i + s I)⁻¹ r = (r - c n (n·r)) / (m + s), c = a / (m + s + a |n|²).
+    let pre = |i: usize, r: &Vec3| -> Vec3 {
+        let di = &d[i];
+        let s = di.m + beta * t.neighbours(i).len() as f64 + eps;
+        if s <= 0.0 {
+            return *r;
+        }
+        let c = di.a / (s + di.a * di.n.norm_squared());
+        (r - di.n * (c * di.n.dot(r))) / s
+    };
+    let mut r: Vec<Vec3> = (0..n).map(|i| rhs[i] - a_row(v, i)).collect();
+    let bnorm = rhs.iter().map(|x| x.dot(x)).sum::<f64>().sqrt().max(1e-30);
+    let mut z: Vec<Vec3> = (0..n).map(|i| pre(i, &r[i])).collect();
+    let mut p = z.clone();
+    let mut rz: f64 = r.iter().zip(&z).map(|(x, y)| x.dot(y)).sum();
+    let mut rr: f64 = r.iter().map(|x| x.dot(x)).sum();
+    let mut ap = vec![Vec3::zeros(); n];
+    for it in 0..max_iter {
+        if rr.sqrt() <= tol * bnorm {
+            return it;
+        }
+        let mut pap = 0.0;
+        for i in 0..n {
+            ap[i] = a_row(&p, i);
+            pap += p[i].dot(&ap[i]);
+        }
+        if pap.is_nan() || pap <= 0.0 {
+            return it;
+        }
+        let a = rz / pap;
+        let (mut rz1, mut rr1) = (0.0, 0.0);
+        for i in 0..n {
+            v[i] += p[i] * a;
+            r[i] -= ap[i] * a;
+            z[i] = pre(i, &r[i]);
+            rz1 += r[i].dot(&z[i]);
+            rr1 += r[i].dot(&r[i]);
+        }
+        let b = rz1 / rz.max(1e-300);
+        rz = rz1;
+        rr = rr1;
+        for i in 0..n {
+            p[i] = z[i] + p[i] * b;
+        }
+    }
+    max_iter
+}
+
+/// The admissible sets TC-NICP keeps the nodes in.
+#[derive(Clone, Copy)]
+pub struct Bounds<'a> {
+    /// The drawing's spec: every node's displacement stays in its set.
+    pub spec: &'a ToleranceSpec,
+    /// Hybrid: a tighter spec for what is left after a base displacement per
+    /// node (the chosen tolerance variant's stretch): the node's
+    /// displacement is `base + r` with `r` in the residual's set (and the
+    /// whole still in the drawing's set).
+    pub residual: Option<(&'a ToleranceSpec, &'a [Vec3])>,
+}
+
+/// The non-rigid registration. `bounds`: `Some(spec)` for TC-NICP (every
+/// node's displacement kept in its admissible set), `None` for plain NICP.
+/// `init` warm-starts the displacements.
+pub fn register(
+    template: &Template,
+    target: &Target,
+    p: &NicpParams,
+    bounds: Option<&ToleranceSpec>,
+    init: Option<&[Vec3]>,
+    progress: &Progress,
+) -> Result<Deformation> {
+    let b = bounds.map(|spec| Bounds {
+        spec,
+        residual: None,
+    });
+    register_with(template, target, p, b, init, progress)
+}
+
+/// [`register`] with general bounds (the hybrid method's residual ones).
+pub fn register_with(
+    template: &Template,
+    target: &Target,
+    p: &NicpParams,
+    bounds: Option<Bounds>,
+    init: Option<&[Vec3]>,
+    progress: &Progress,
+) -> Result<Deformation> {
+    let t0 = std::time::Instant::now();
+    let n = template.len();
+    if target.points.is_empty() || target.normals.len() != target.points.len() {
+        return Err(Error::invalid(format!(
+            "non-rigid registration needs scan points with normals, got {} points and {} normals",
+            target.points.len(),
+            target.normals.len()
+        )));
+    }
+    let vals = [
+        p.alpha,
+        p.beta_start,
+        p.beta_end,
+        p.epsilon_mm,
+        p.max_correspondence_mm,
+        p.point_to_point,
+    ];
+    if vals.iter().any(|v| !v.is_finite() || *v < 0.0) || p.alpha <= 0.0 {
+        return Err(Error::invalid(
+            "deform: alpha must be > 0 and beta, epsilon, the correspondence limit and mu finite and >= 0",
+        ));
+    }
+    if p.stiffness_steps == 0 || p.max_iterations == 0 {
+        return Err(Error::invalid(
+            "deform: stiffness_steps and max_iterations must be >= 1",
+        ));
+    }
+    let admissible: Option<Vec<Admissible>> = bounds.map(|b| {
+        template
+            .nodes
+            .iter()
+            .map(|x| b.spec.admissible(x))
+            .collect()
+    });
+    let residual: Option<(Vec<Admissible>, &[Vec3])> =
+        bounds.and_then(|b| b.residual).map(|(s, base)| {
+            (
+                template.nodes.iter().map(|x| s.admissible(x)).collect(),
+                base,
+            )
+        });
+    if let Some((_, base)) = &residual {
+        if base.len() != n {
+            return Err(Error::invalid(format!(
+                "hybrid bounds: {} base displacements for {n} nodes",
+                base.len()
+            )));
+        }
+    }
+    let mut v: Vec<Vec3> = match init {
+        Some(i) if i.len() == n => i.to_vec(),
+        _ => vec![Vec3::zeros(); n],
+    };
+    let cos_max = p.max_normal_angle_deg.to_radians().cos();
+    let mu = p.point_to_point.clamp(0.0, 1.0);
+    let eps = 1e-6 * p.alpha;
+    let steps = p.stiffness_steps;
+    let mut history = Vec::new();
+    let mut at_bound = vec![false; n];
+    let mut converged = false;
+    let mut last_corr = 0;
+    let mut correction = crate::planner::geometry::math::Iso3::identity();
+    for s in 0..steps {
+        let beta = if steps == 1 {
+            p.beta_end
+        } else {
+            p.beta_start * (p.beta_end / p.beta_start).powf(s as f64 / (steps - 1) as f64)
+        };
+        converged = false;
+        for _ in 0..p.max_iterations {
+            progress.check()?;
+            // Correspondences of the deformed nodes.
+            let corr: Vec<Option<(DataTerm, Vec3, f64)>> = (0..n)
+                .into_par_iter()
+                .with_min_len(256)
+                .map(|i| {
+                    let y = template.nodes[i] + v[i];
+                    let nb = target.tree.nearest_within(&y, p.max_correspondence_mm)?;
+                    let c = target.points[nb.index];
+                    let nc = target.normals[nb.index];
+                    if nc.dot(&template.normals[i]) < cos_max {
+                        return None;
+                    }
+                    // A closest point off to the side, not under the node:
+                    // the node lies beyond the edge of the scanned area
+                    // (occluded, or out of view), where it would be dragged
+                    // toward the data's rim.
+                    let off = c - y;
+                    if (off - nc * nc.dot(&off)).norm() > p.max_tangential_mm {
+                        return None;
+                    }
+                    let dm = DataTerm {
+                        n: nc,
+                        a: p.alpha * (1.0 - mu),
+                        m: p.alpha * mu,
+                    };
+                    let r = nc.dot(&(c - y));
+                    Some((dm, dm.apply(&(c - template.nodes[i])), r * r))
+                })
+                .collect();
+            let mut d = vec![DataTerm::default(); n];
+            let mut rhs = vec![Vec3::zeros(); n];
+            let (mut k, mut sq) = (0usize, 0.0);
+            for (i, c) in corr.into_iter().enumerate() {
+                if let Some((dm, b, r2)) = c {
+                    d[i] = dm;
+                    rhs[i] = b;
+                    k += 1;
+                    sq += r2;
+                }
+            }
+            last_corr = k;
+            if k == 0 {
+                return Err(Error::invalid(format!(
+                    "non-rigid registration: no template node has a scan point within {} mm and {}° (is the part located?)",
+                    p.max_correspondence_mm, p.max_normal_angle_deg
+                )));
+            }
+            let before = v.clone();
+            let cg = solve(template, &d, &rhs, beta, eps, &mut v, 1e-3, 400);
+            let mut projected = 0;
+            if let Some(adm) = &admissible {
+                // The tolerances bound the part's shape about its best-fit
+                // placement (the datum frame), not the located pose, which
+                // carries the rigid registration's error: fit the rigid
+                // motion T of the deformed nodes, project what is left in
+                // T's frame, and move back.
+                let y: Vec<Point3> = (0..n).map(|i| template.nodes[i] + v[i]).collect();
+                let t = crate::planner::geometry::math::kabsch(&template.nodes, &y, None)?;
+                correction = t;
+                for i in 0..n {
+                    let x = template.nodes[i];
+                    let d = t.inverse_transform_point(&y[i]) - x;
+                    let q = match &residual {
+                        Some((res, base)) => {
+                            adm[i].project(&(base[i] + res[i].project(&(d - base[i]))))
+                        }
+                        None => adm[i].project(&d),
+                    };
+                    at_bound[i] = (q - d).norm() > 1e-9;
+                    if at_bound[i] {
+                        projected += 1;
+                    }
+                    v[i] = t * (x + q) - x;
+                }
+            }
+            let (change, change_sq) = v
+                .iter()
+                .zip(&before)
+                .map(|(a, b)| (a - b).norm())
+                .fold((0.0, 0.0), |(m, s), c| (f64::max(m, c), s + c * c));
+            let change_rms = (change_sq / n as f64).sqrt();
+            history.push(DeformIter {
+                beta,
+                correspondences: k,
+                residual_rms_mm: (sq / k as f64).sqrt(),
+                max_change_mm: change,
+                rms_change_mm: change_rms,
+                cg_iterations: cg,
+                projected,
+            });
+            progress.report(
+                "deform",
+                (s as f64 + 0.5) / steps as f64,
+                &format!("stiffness {beta:.3}: moved {change:.4} mm"),
+            );
+            if change_rms < p.epsilon_mm {
+                converged = true;
+                break;
+            }
+        }
+    }
+    if v.iter().any(|x| !x.iter().all(|c| c.is_finite())) {
+        return Err(Error::invalid(
+            "non-rigid registration diverged (non-finite displacement)",
+        ));
+    }
+    let norms: Vec<f64> = v.iter().map(|x| x.norm()).collect();
+    let report = DeformReport {
+        method: match bounds {
+            Some(Bounds {
+                residual: Some(_), ..
+            }) => "hybrid",
+            Some(_) => "tcnicp",
+            None => "nicp",
+        }
+        .into(),
+        nodes: n,
+        edges: template.edges(),
+        iterations: history.len(),
+        converged,
+        projected_nodes: at_bound.iter().filter(|b| **b).count(),
+        max_displacement_mm: norms.iter().copied().fold(0.0, f64::max),
+        mean_displacement_mm: norms.iter().sum::<f64>() / n.max(1) as f64,
+        correspondences: last_corr,
+        rigid_correction_deg: correction.rotation.angle().to_degrees(),
+        rigid_correction_mm: correction.translation.vector.norm(),
+        view_placement: None,
+        seconds: t0.elapsed().as_secs_f64(),
+    };
+    Ok(Deformation {
+        displacement: v,
+        datum: correction,
+        at_bound,
+        report,
+        history,
+    })
+}
+
+/// The displacement field `V(x)` for any point (Zhou 2025 §2.1.3): inverse
+/// distance weighting of the `k` nearest nodes, `w_i = (1/d_i) / sum_j (1/d_j)`,
+/// and its gradient `J = dV/dx` by a weighted least-squares affine fit over the
+/// same nodes (`V(p_i) ≈ V̄ + J (p_i - p̄)`, exact for a linear field), so
+/// normals map as `n' ∝ (I + J)^-T n`.
+pub struct Field {
+    nodes: Vec<Point3>,
+    displacement: Vec<Vec3>,
+    tree: KdTree,
+    k: usize,
+}
+
+impl Field {
+    pub fn new(nodes: &[Point3], displacement: &[Vec3], k: usize) -> Result<Self> {
+        if nodes.is_empty() || nodes.len() != displacement.len() {
+            return Err(Error::invalid(format!(
+                "a displacement field needs nodes with one displacement each, got {} and {}",
+                nodes.len(),
+                displacement.len()
+            )));
+        }
+        Ok(Field {
+            nodes: nodes.to_vec(),
+            displacement: displacement.to_vec(),
+            tree: KdTree::new(nodes),
+            k: k.max(1),
+        })
+    }
+
+    /// `V(x)` by inverse-distance weighting.
+    pub fn at(&self, x: &Point3) -> Vec3 {
+        let nb = self.tree.knn(x, self.k);
+        if let Some(f) = nb.first() {
+            if f.dist < 1e-9 {
+                return self.displacement[f.index];
+            }
+        }
+        let (mut s, mut w) = (Vec3::zeros(), 0.0);
+        for n in &nb {
+            let wi = 1.0 / n.dist;
+            s += self.displacement[n.index] * wi;
+            w += wi;
+        }
+        if w > 0.0 {
+            s / w
+        } else {
+            Vec3::zeros()
+        }
+    }
+
+    /// `V(x)` and `J = dV/dx`. Directions the nodes do not span (across a
+    /// flat face) get no gradient.
+    pub fn with_gradient(&self, x: &Point3) -> (Vec3, Matrix3<f64>) {
+        let v = self.at(x);
+        let nb = self.tree.knn(x, self.k.max(4));
+        let ws: Vec<f64> = nb.iter().map(|n| 1.0 / n.dist.max(1e-6)).collect();
+        let wsum: f64 = ws.iter().sum();
+        if wsum <= 0.0 {
+            return (v, Matrix3::zeros());
+        }
+        let (mut pbar, mut vbar) = (Vec3::zeros(), Vec3::zeros());
+        for (n, w) in nb.iter().zip(&ws) {
+            pbar += self.nodes[n.index].coords * *w;
+            vbar += self.displacement[n.index] * *w;
+        }
+        pbar /= wsum;
+        vbar /= wsum;
+        let (mut m, mut c) = (Matrix3::zeros(), Matrix3::zeros());
+        for (n, w) in nb.iter().zip(&ws) {
+            let dp = self.nodes[n.index].coords - pbar;
+            let dv = self.displacement[n.index] - vbar;
+            m += dp * dp.transpose() * *w;
+            c += dv * dp.transpose() * *w;
+        }
+        // Pseudo-inverse of M over the directions the nodes span.
+        let e = m.symmetric_eigen();
+        let top = e.eigenvalues.iter().copied().fold(0.0, f64::max);
+        let mut pinv = Matrix3::zeros();
+        for k in 0..3 {
+            let l = e.eigenvalues[k];
+            if l > 1e-6 * top && l > 0.0 {
+                let u = e.eigenvectors.column(k);
+                pinv += u * u.transpose() / l;
+            }
+        }
+        (v, c * pinv)
+    }
+
+    /// A normal carried by the field: `n' ∝ (I + J)^-T n`.
+    pub fn normal(&self, x: &Point3, n: &Vec3) -> Vec3 {
+        let (_, j) = self.with_gradient(x);
+        let f = Matrix3::identity() + j;
+        match f.try_inverse() {
+            Some(inv) => (inv.transpose() * n).try_normalize(1e-12).unwrap_or(*n),
+            None => *n,
+        }
+    }
+
+    /// The mesh with every vertex moved by the field.
+    pub fn deform_mesh(&self, mesh: &TriMesh) -> TriMesh {
+        let vertices: Vec<Point3> = mesh.vertices.par_iter().map(|p| p + self.at(p)).collect();
+        TriMesh::new(vertices, mesh.triangles.clone())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::planner::core::rng::Rng;
+
+    /// A box surface sampled densely, as a "scan" of a stretched box.
+    fn box_points(half: Vec3, spacing: f64) -> (Vec<Point3>, Vec<Vec3>) {
+        let c = scaled_cube(half).sample_spacing(spacing, 3).unwrap();
+        (c.points, c.normals.unwrap())
+    }
+
+    fn scaled_cube(half: Vec3) -> TriMesh {
+        let mut mesh = crate::planner::geometry::mesh::tests::cube(1.0);
+        for v in &mut mesh.vertices {
+            v.coords -= Vec3::repeat(0.5);
+            v.x *= 2.0 * half.x;
+            v.y *= 2.0 * half.y;
+            v.z *= 2.0 * half.z;
+        }
+        mesh
+    }
+
+    #[test]
+    fn field_reproduces_nodes_and_linear_gradients() {
+        let mut r = Rng::new(2);
+        let a = Matrix3::new(0.01, 0.002, 0.0, -0.003, 0.02, 0.001, 0.0, 0.004, -0.01);
+        let b = Vec3::new(0.3, -0.2, 0.1);
+        let nodes: Vec<Point3> = (0..2000)
+            .map(|_| {
+                Point3::new(
+                    r.range(-50.0, 50.0),
+                    r.range(-50.0, 50.0),
+                    r.range(-20.0, 20.0),
+                )
+            })
+            .collect();
+        let disp: Vec<Vec3> = nodes.iter().map(|p| a * p.coords + b).collect();
+        let f = Field::new(&nodes, &disp, 8).unwrap();
+        assert!((f.at(&nodes[17]) - disp[17]).norm() < 1e-12);
+        let x = Point3::new(3.0, -4.0, 2.0);
+        let (v, j) = f.with_gradient(&x);
+        assert!((v - (a * x.coords + b)).norm() < 0.05, "{v}");
+        assert!((j - a).norm() < 1e-9, "{j}");
+        // Normals: a pure stretch along x tilts a slanted normal toward -x.
+        let s = Matrix3::from_diagonal(&Vec3::new(0.1, 0.0, 0.0));
+        let disp: Vec<Vec3> = nodes.iter().map(|p| s * p.coords).collect();
+        let f = Field::new(&nodes, &disp, 8).unwrap();
+        let n = Vec3::new(1.0, 0.0, 1.0).normalize();
+        let m = f.normal(&x, &n);
+        let want = Vec3::new(1.0 / 1.1, 0.0, 1.0).normalize();
+        assert!((m - want).norm() < 1e-9, "{m} vs {want}");
+    }
+
+    #[test]
+    fn nicp_recovers_a_stretch_and_tc_bounds_it() {
+        // Template: a 100 x 60 x 40 box; scan: the box 2 % longer in x.
+        let half = Vec3::new(50.0, 30.0, 20.0);
+        let nominal = scaled_cube(half);
+        let t = Template::from_mesh(&nominal, 4.0, 8, 1).unwrap();
+        let stretched = Vec3::new(51.0, 30.0, 20.0);
+        let (pts, nrm) = box_points(stretched, 1.0);
+        let tree = KdTree::new(&pts);
+        let target = Target {
+            points: &pts,
+            normals: &nrm,
+            tree: &tree,
+        };
+        let p = NicpParams::default();
+        let free = register(&t, &target, &p, None, None, &Progress::none()).unwrap();
+        let truth = |x: &Point3| Vec3::new(x.x * 0.02, 0.0, 0.0);
+        // Along the stretch the end faces must move by ±1 mm.
+        let err: Vec<f64> = t
+            .nodes
+            .iter()
+            .zip(&free.displacement)
+            .map(|(x, v)| (v.x - truth(x).x).abs())
+            .collect();
+        let rms = (err.iter().map(|e| e * e).sum::<f64>() / err.len() as f64).sqrt();
+        // Measured 0.075 mm: the membrane term resists the stretch a little.
+        assert!(rms < 0.1, "NICP x-displacement RMS error {rms} mm");
+        assert_eq!(free.report.projected_nodes, 0);
+        // TC-NICP with a 0.4 mm uniform tau: every node within 0.4 mm of
+        // the best-fit rigid motion (nearly the identity: the stretch is
+        // symmetric), and the end nodes at their bound.
+        let spec = ToleranceSpec::uniform(0.4);
+        let tc = register(&t, &target, &p, Some(&spec), None, &Progress::none()).unwrap();
+        assert!(tc.datum.translation.vector.norm() < 0.05 && tc.datum.rotation.angle() < 1e-3);
+        assert!(t.nodes.iter().zip(&tc.displacement).all(|(x, v)| {
+            (tc.datum.inverse_transform_point(&(x + v)) - x).norm() <= 0.4 + 1e-9
+        }));
+        assert!(tc.report.projected_nodes > 0);
+        let end = t
+            .nodes
+            .iter()
+            .position(|x| (x.x - 50.0).abs() < 1e-6 && x.y.abs() < 20.0 && x.z.abs() < 10.0)
+            .unwrap();
+        assert!(tc.at_bound[end], "an end node is at its bound");
+        assert!((tc.displacement[end].x - 0.4).abs() < 0.05);
+    }
+}

@@ -1,0 +1,588 @@
+//! Rigid registration, built from parts as in small_gicp: correspondence
+//! search ([`KdTree`]), rejection (distance limit, trimming) and robust kernel
+//! ([`Kernel`]), per-point cost ([`Cost`]: point-to-point, point-to-plane,
+//! generalized ICP after Segal et al. 2009, which Kuss et al. 2016 use), a
+//! Gauss–Newton solver on SE(3) and a termination rule. Every method returns
+//! one [`RegistrationResult`]. Global registration (FPFH + RANSAC) is in
+//! [`global`].
+
+use crate::planner::core::error::{Error, Result};
+use crate::planner::core::progress::Progress;
+use crate::planner::geometry::knn_grid::KnnGrid;
+use crate::planner::geometry::math::{Iso3, Point3, Vec3};
+use crate::planner::geometry::spatial::{KdTree, Neighbour};
+use crate::planner::model::params::Cost;
+use nalgebra::{Matrix3, Matrix6, Translation3, UnitQuaternion, Vector6};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// Robust kernel on the residual `e` in mm (the point distance; for
+/// point-to-plane the distance along the normal).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase", tag = "kind")]
+pub enum Kernel {
+    None,
+    /// Weight 1 up to `delta`, then `delta / e`.
+    Huber {
+        delta: f64,
+    },
+    /// Weight `(1 - (e/c)²)²` up to `c`, then 0.
+    Tukey {
+        c: f64,
+    },
+}
+
+impl Kernel {
+    fn weight(&self, e: f64) -> f64 {
+        match *self {
+            Kernel::None => 1.0,
+            Kernel::Huber { delta } => {
+                if e <= delta {
+                    1.0
+                } else {
+                    delta / e
+                }
+            }
+            Kernel::Tukey { c } => {
+                if e >= c {
+                    0.0
+                } else {
+                    let t = 1.0 - (e / c).powi(2);
+                    t * t
+                }
+            }
+        }
+    }
+}
+
+/// Parameters of local registration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LocalParams {
+    pub cost: Cost,
+    pub kernel: Kernel,
+    /// Keep only this share of the correspondences with the smallest
+    /// distances (trimmed ICP); 1 keeps all.
+    pub trim_fraction: f64,
+    /// Correspondences farther than this are rejected, mm.
+    pub max_correspondence_mm: f64,
+    pub max_iterations: usize,
+    /// Converged when fitness and RMSE change by less than this (relative)
+    /// between iterations, or the step is below 1e-6 rad and 1e-5 mm. A
+    /// negative value runs all `max_iterations` (for benchmarks).
+    pub relative_tolerance: f64,
+    /// Reject correspondences whose normals differ by more than this angle
+    /// (needs source and target normals); 0 turns the check off. Partial
+    /// overlaps need it: without it, points on a wall one side does not see
+    /// pair with the nearest top-face points and bias the pose.
+    pub max_normal_angle_deg: f64,
+}
+
+impl Default for LocalParams {
+    fn default() -> Self {
+        LocalParams {
+            cost: Cost::Gicp,
+            kernel: Kernel::None,
+            trim_fraction: 1.0,
+            max_correspondence_mm: 5.0,
+            max_iterations: 50,
+            relative_tolerance: 1e-6,
+            max_normal_angle_deg: 0.0,
+        }
+    }
+}
+
+/// One iteration, for the viewer's convergence plot.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct IterStat {
+    pub iteration: usize,
+    pub fitness: f64,
+    pub inlier_rmse_mm: f64,
+    pub correspondences: usize,
+    pub step_rot_deg: f64,
+    pub step_trans_mm: f64,
+}
+
+/// The outcome of any registration method.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RegistrationResult {
+    /// Maps source points into the target frame.
+    #[serde(rename = "T_target_from_source")]
+    pub t_target_from_source: Iso3,
+    pub converged: bool,
+    pub iterations: usize,
+    /// Share of source points with a correspondence within the limit.
+    pub fitness: f64,
+    /// RMS distance of those correspondences, mm.
+    pub inlier_rmse_mm: f64,
+    pub history: Vec<IterStat>,
+}
+
+/// A point set to register against: points, their k-d tree, and the
+/// normals / covariances the cost needs.
+pub struct Target<'a> {
+    pub points: &'a [Point3],
+    pub tree: &'a KdTree,
+    /// A [`KnnGrid`] of `points` for the correspondence search, where the
+    /// caller aligns to this target several times and builds it once
+    /// (`KnnGrid::new(points, TARGET_GRID_K)`); `None`: [`align`] builds
+    /// its own.
+    pub grid: Option<&'a KnnGrid>,
+    pub normals: Option<&'a [Vec3]>,
+    pub covariances: Option<&'a [Matrix3<f64>]>,
+}
+
+/// The moving point set.
+pub struct Source<'a> {
+    pub points: &'a [Point3],
+    pub normals: Option<&'a [Vec3]>,
+    pub covariances: Option<&'a [Matrix3<f64>]>,
+}
+
+fn skew(v: &Vec3) -> Matrix3<f64> {
+    Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
+}
+
+/// exp of a twist `[ω, v]` as a rigid transform (first-order coupling is
+/// enough for Gauss–Newton steps).
+fn exp_se3(d: &Vector6<f64>) -> Iso3 {
+    let w = Vec3::new(d[0], d[1], d[2]);
+    let v = Vec3::new(d[3], d[4], d[5]);
+    Iso3::from_parts(Translation3::from(v), UnitQuaternion::from_scaled_axis(w))
+}
+
+/// Correspondences of the transformed source: (source index, target index,
+/// distance), in source order.
+fn correspond(
+    source: &Source,
+    t: &Iso3,
+    target: &Target,
+    max_d: f64,
+    max_angle_deg: f64,
+    hints: &mut [u32],
+    grid: Option<&KnnGrid>,
+) -> Vec<(u32, u32, f64)> {
+    let normals = match (source.normals, target.normals) {
+        (Some(a), Some(b)) if max_angle_deg > 0.0 => Some((a, b, max_angle_deg.to_radians().cos())),
+        _ => None,
+    };
+    source
+        .points
+        .par_iter()
+        .zip(hints)
+        .enumerate()
+        .filter_map(|(i, (p, hint))| {
+            let q = t * p;
+            // The nearest is no farther than the last one found for this
+            // point (the pose moved a little): bound the search by it.
+            let cap = match *hint {
+                NO_HINT => max_d,
+                h => max_d.min((target.points[h as usize] - q).norm()),
+            };
+            // The grid where the search cube is a few cells across (nearly
+            // always after the first iteration), else the tree.
+            let n = match grid {
+                Some(g) if cap <= GRID_CELLS * g.cell() as f64 => {
+                    g.nearest_capped(&q, cap).map(|i| Neighbour {
+                        index: i,
+                        dist: (target.points[i] - q).norm(),
+                    })
+                }
+                _ => target.tree.nearest_capped(&q, cap),
+            };
+            *hint = n.as_ref().map_or(NO_HINT, |n| n.index as u32);
+            let n = n?;
+            if n.dist > max_d {
+                return None;
+            }
+            if let Some((ns, nt, cos)) = normals {
+                let (a, b) = (t.rotation * ns[i], nt[n.index]);
+                // Zero normals (degenerate neighbourhoods) never pass.
+                if a.dot(&b).abs() < cos * a.norm() * b.norm()
+                    || a == Vec3::zeros()
+                    || b == Vec3::zeros()
+                {
+                    return None;
+                }
+            }
+            Some((i as u32, n.index as u32, n.dist))
+        })
+        .collect()
+}
+
+/// The k whose typical k-th neighbour distance sizes a target's grid cells.
+pub const TARGET_GRID_K: usize = 16;
+
+/// Searches whose bound reaches farther than this many grid cells use the
+/// tree (the grid's cube would hold too many rows).
+const GRID_CELLS: f64 = 3.0;
+
+/// No correspondence yet (see [`correspond`]'s hints).
+const NO_HINT: u32 = u32::MAX;
+
+/// Accumulates the Gauss–Newton system over fixed chunks so the sum (and so
+/// the result) does not depend on the thread count.
+fn normal_equations(
+    src: &Source,
+    target: &Target,
+    t: &Iso3,
+    corr: &[(u32, u32, f64)],
+    p: &LocalParams,
+) -> (Matrix6<f64>, Vector6<f64>) {
+    let r = t.rotation.to_rotation_matrix().into_inner();
+    let parts: Vec<(Matrix6<f64>, Vector6<f64>)> = corr
+        .par_chunks(2048)
+        .map(|chunk| {
+            let mut h = Matrix6::zeros();
+            let mut b = Vector6::zeros();
+            for &(si, ti, _) in chunk {
+                let q = t * src.points[si as usize];
+                let d = q - target.points[ti as usize];
+                // d(q)/d(twist) = [-[q]x, I] (used by the point costs)
+                let point_jacobian = || {
+                    let mut j = nalgebra::Matrix3x6::zeros();
+                    j.fixed_view_mut::<3, 3>(0, 0).copy_from(&-skew(&q.coords));
+                    j.fixed_view_mut::<3, 3>(0, 3)
+                        .copy_from(&Matrix3::identity());
+                    j
+                };
+                match p.cost {
+                    Cost::Icp => {
+                        let w = p.kernel.weight(d.norm());
+                        let j = point_jacobian();
+                        h += j.transpose() * j * w;
+                        b += j.transpose() * d * w;
+                    }
+                    Cost::Plane => {
+                        let n = target.normals.map_or(Vec3::zeros(), |ns| ns[ti as usize]);
+                        let e = n.dot(&d);
+                        let w = p.kernel.weight(e.abs());
+                        let jr = Vector6::new(
+                            q.y * n.z - q.z * n.y,
+                            q.z * n.x - q.x * n.z,
+                            q.x * n.y - q.y * n.x,
+                            n.x,
+                            n.y,
+                            n.z,
+                        );
+                        h += jr * jr.transpose() * w;
+                        b += jr * (e * w);
+                    }
+                    Cost::Gicp => {
+                        let ct = target
+                            .covariances
+                            .map_or(Matrix3::identity(), |c| c[ti as usize]);
+                        let cs = src
+                            .covariances
+                            .map_or(Matrix3::identity(), |c| c[si as usize]);
+                        let m = ct + r * cs * r.transpose();
+                        let wm = m.try_inverse().unwrap_or_else(Matrix3::identity);
+                        // The kernel acts on the Euclidean residual (mm) for
+                        // every cost, so one scale fits all methods.
+                        let w = p.kernel.weight(d.norm());
+                        let j = point_jacobian();
+                        let jw = j.transpose() * wm;
+                        h += jw * j * w;
+                        b += jw * d * w;
+                    }
+                }
+            }
+            (h, b)
+        })
+        .collect();
+    parts
+        .into_iter()
+        .fold((Matrix6::zeros(), Vector6::zeros()), |(h, b), (h2, b2)| {
+            (h + h2, b + b2)
+        })
+}
+
+/// Local registration of `source` onto `target` from `init`.
+pub fn align(
+    source: &Source,
+    target: &Target,
+    init: &Iso3,
+    p: &LocalParams,
+    progress: &Progress,
+) -> Result<RegistrationResult> {
+    if source.points.len() < 3 || target.points.len() < 3 {
+        return Err(Error::invalid(format!(
+            "registration needs at least 3 points on each side (source {}, target {})",
+            source.points.len(),
+            target.points.len()
+        )));
+    }
+    if p.cost == Cost::Plane && target.normals.is_none() {
+        return Err(Error::invalid("point-to-plane ICP needs target normals"));
+    }
+    if p.cost == Cost::Gicp && (target.covariances.is_none() || source.covariances.is_none()) {
+        return Err(Error::invalid("GICP needs source and target covariances"));
+    }
+    if !(p.max_correspondence_mm > 0.0 && p.trim_fraction > 0.0 && p.trim_fraction <= 1.0) {
+        return Err(Error::invalid(
+            "max_correspondence_mm must be > 0 and trim_fraction in (0, 1]",
+        ));
+    }
+    let mut t = *init;
+    let mut history = Vec::new();
+    let mut converged = false;
+    let n = source.points.len() as f64;
+    let mut last: Option<(f64, f64)> = None;
+    let mut iterations = 0;
+    let mut hints = vec![NO_HINT; source.points.len()];
+    // For the correspondences: the nearest within a few mm of where it
+    // was, found from a uniform grid about twice as fast as from the tree
+    // (the same point: see [`KnnGrid::nearest_capped`]).
+    let own = match target.grid {
+        Some(_) => None,
+        None => KnnGrid::new(target.points, TARGET_GRID_K),
+    };
+    let grid = target.grid.or(own.as_ref());
+    for it in 0..p.max_iterations {
+        progress.check()?;
+        let mut corr = correspond(
+            source,
+            &t,
+            target,
+            p.max_correspondence_mm,
+            p.max_normal_angle_deg,
+            &mut hints,
+            grid,
+        );
+        if corr.len() < 3 {
+            break;
+        }
+        let fitness = corr.len() as f64 / n;
+        let rmse = (corr.iter().map(|c| c.2 * c.2).sum::<f64>() / corr.len() as f64).sqrt();
+        if p.trim_fraction < 1.0 {
+            corr.sort_by(|a, b| a.2.total_cmp(&b.2).then(a.0.cmp(&b.0)));
+            corr.truncate(((corr.len() as f64 * p.trim_fraction).ceil() as usize).max(3));
+            corr.sort_by_key(|c| c.0);
+        }
+        let (h, b) = normal_equations(source, target, &t, &corr, p);
+        let Some(delta) = h.cholesky().map(|c| -c.solve(&b)) else {
+            history.push(IterStat {
+                iteration: it,
+                fitness,
+                inlier_rmse_mm: rmse,
+                correspondences: corr.len(),
+                step_rot_deg: 0.0,
+                step_trans_mm: 0.0,
+            });
+            break; // degenerate geometry: the system is singular
+        };
+        if !delta.iter().all(|v| v.is_finite()) {
+            break;
+        }
+        t = exp_se3(&delta) * t;
+        iterations = it + 1;
+        let rot = Vec3::new(delta[0], delta[1], delta[2]).norm();
+        let tr = Vec3::new(delta[3], delta[4], delta[5]).norm();
+        history.push(IterStat {
+            iteration: it,
+            fitness,
+            inlier_rmse_mm: rmse,
+            correspondences: corr.len(),
+            step_rot_deg: rot.to_degrees(),
+            step_trans_mm: tr,
+        });
+        progress.report(
+            "register",
+            it as f64 / p.max_iterations as f64,
+            &format!("iteration {it}: rmse {rmse:.4} mm"),
+        );
+        let small_step = rot < 1e-6 && tr < 1e-5;
+        let stalled = last.is_some_and(|(f0, r0)| {
+            (fitness - f0).abs() <= p.relative_tolerance * f0.max(1e-12)
+                && (rmse - r0).abs() <= p.relative_tolerance * r0.max(1e-12)
+        });
+        if p.relative_tolerance >= 0.0 && (small_step || stalled) {
+            converged = true;
+            break;
+        }
+        last = Some((fitness, rmse));
+    }
+    // Final scores at the final pose.
+    let corr = correspond(
+        source,
+        &t,
+        target,
+        p.max_correspondence_mm,
+        p.max_normal_angle_deg,
+        &mut hints,
+        grid,
+    );
+    let fitness = corr.len() as f64 / n;
+    let rmse = if corr.is_empty() {
+        0.0
+    } else {
+        (corr.iter().map(|c| c.2 * c.2).sum::<f64>() / corr.len() as f64).sqrt()
+    };
+    if !t.to_homogeneous().iter().all(|v| v.is_finite()) {
+        return Err(Error::invalid(
+            "registration diverged (non-finite transform)",
+        ));
+    }
+    Ok(RegistrationResult {
+        t_target_from_source: t,
+        converged,
+        iterations,
+        fitness,
+        inlier_rmse_mm: rmse,
+        history,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::planner::geometry::mesh::TriMesh;
+    use crate::planner::geometry::normals::{local_frames, Orientation};
+    use crate::planner::synth::shapes;
+
+    fn part_cloud(seed: u64) -> (Vec<Point3>, Vec<Vec3>) {
+        let m: TriMesh = shapes::build_mesh(&shapes::shape(shapes::PartKind::Cover), 3.0).unwrap();
+        let c = m.sample_uniform(8000, seed).unwrap();
+        (c.points, c.normals.unwrap())
+    }
+
+    #[test]
+    fn every_cost_recovers_a_known_transform() {
+        let (tp, _) = part_cloud(1);
+        let tree = KdTree::new(&tp);
+        let tf = local_frames(&tp, 15, Orientation::AwayFrom(Point3::new(0.0, 0.0, 15.0))).unwrap();
+        // Point-to-point gets the same samples (it slides on resampled
+        // surfaces); plane and GICP get other samples of the same part.
+        let (sp, _) = part_cloud(2);
+        let truth = Iso3::new(Vec3::new(3.0, -2.0, 1.5), Vec3::new(0.02, -0.03, 0.05));
+        let moved: Vec<Point3> = sp.iter().map(|p| truth.inverse() * p).collect();
+        let sf = local_frames(&moved, 15, Orientation::AwayFrom(Point3::origin())).unwrap();
+        let target = Target {
+            points: &tp,
+            tree: &tree,
+            grid: None,
+            normals: Some(&tf.normals),
+            covariances: Some(&tf.covariances),
+        };
+        let same: Vec<Point3> = tp.iter().map(|p| truth.inverse() * p).collect();
+        for cost in [Cost::Icp, Cost::Plane, Cost::Gicp] {
+            let pts = if cost == Cost::Icp { &same } else { &moved };
+            let source = Source {
+                points: pts,
+                normals: None,
+                covariances: Some(&sf.covariances),
+            };
+            let p = LocalParams {
+                cost,
+                max_correspondence_mm: 10.0,
+                max_iterations: 60,
+                ..Default::default()
+            };
+            let r = align(&source, &target, &Iso3::identity(), &p, &Progress::none()).unwrap();
+            let err = r.t_target_from_source * truth.inverse();
+            let ang = err.rotation.angle().to_degrees();
+            let tr = err.translation.vector.norm();
+            assert!(
+                ang < 0.05 && tr < 0.1,
+                "{cost:?}: {ang} deg {tr} mm, {} it",
+                r.iterations
+            );
+            assert!(
+                r.fitness > 0.95 && r.inlier_rmse_mm < 1.5,
+                "{cost:?}: fitness {} rmse {}",
+                r.fitness,
+                r.inlier_rmse_mm
+            );
+            assert!(!r.history.is_empty());
+        }
+    }
+
+    #[test]
+    fn degenerate_input_is_an_error_or_unconverged_never_nan() {
+        let pts = vec![Point3::origin(), Point3::new(1.0, 0.0, 0.0)];
+        let tree = KdTree::new(&pts);
+        let t = Target {
+            points: &pts,
+            tree: &tree,
+            grid: None,
+            normals: None,
+            covariances: None,
+        };
+        let s = Source {
+            points: &pts,
+            normals: None,
+            covariances: None,
+        };
+        assert!(align(
+            &s,
+            &t,
+            &Iso3::identity(),
+            &LocalParams {
+                cost: Cost::Icp,
+                ..Default::default()
+            },
+            &Progress::none()
+        )
+        .is_err());
+        // Far apart clouds: no correspondences, not converged, fitness 0.
+        let a: Vec<Point3> = (0..100)
+            .map(|i| Point3::new(i as f64, (i % 7) as f64, (i % 3) as f64))
+            .collect();
+        let b: Vec<Point3> = a.iter().map(|p| p + Vec3::new(1000.0, 0.0, 0.0)).collect();
+        let tb = KdTree::new(&b);
+        let t = Target {
+            points: &b,
+            tree: &tb,
+            grid: None,
+            normals: None,
+            covariances: None,
+        };
+        let s = Source {
+            points: &a,
+            normals: None,
+            covariances: None,
+        };
+        let r = align(
+            &s,
+            &t,
+            &Iso3::identity(),
+            &LocalParams {
+                cost: Cost::Icp,
+                ..Default::default()
+            },
+            &Progress::none(),
+        )
+        .unwrap();
+        assert!(!r.converged && r.fitness == 0.0);
+        // Collinear: the system is singular; the result is finite.
+        let line: Vec<Point3> = (0..100).map(|i| Point3::new(i as f64, 0.0, 0.0)).collect();
+        let tl = KdTree::new(&line);
+        let t = Target {
+            points: &line,
+            tree: &tl,
+            grid: None,
+            normals: None,
+            covariances: None,
+        };
+        let s = Source {
+            points: &line,
+            normals: None,
+            covariances: None,
+        };
+        let r = align(
+            &s,
+            &t,
+            &Iso3::identity(),
+            &LocalParams {
+                cost: Cost::Icp,
+                ..Default::default()
+            },
+            &Progress::none(),
+        )
+        .unwrap();
+        assert!(r
+            .t_target_from_source
+            .to_homogeneous()
+            .iter()
+            .all(|v| v.is_finite()));
+    }
+}

@@ -1,0 +1,76 @@
+//! The planner's one error type. Every error that comes from a file names the
+//! file and, where it can, the line or byte offset of the problem.
+
+use std::fmt;
+use std::path::PathBuf;
+
+/// Where in a file a problem was found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Location {
+    /// 1-based line number in a text file.
+    Line(usize),
+    /// 0-based byte offset in a binary file.
+    Byte(u64),
+    /// The file as a whole (e.g. it is empty).
+    File,
+}
+
+impl fmt::Display for Location {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Location::Line(n) => write!(f, "line {n}"),
+            Location::Byte(n) => write!(f, "byte {n}"),
+            Location::File => write!(f, "file"),
+        }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    #[error("{}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// A file whose content is malformed, truncated or inconsistent.
+    #[error("{}: {at}: {msg}", path.display())]
+    Parse {
+        path: PathBuf,
+        at: Location,
+        msg: String,
+    },
+    /// A file whose format is not known from its extension or content.
+    #[error("{}: unknown file format ({msg})", path.display())]
+    UnknownFormat { path: PathBuf, msg: String },
+    /// Input that is well-formed but unusable (degenerate picks, bad tolerances, ...).
+    #[error("{0}")]
+    Invalid(String),
+    /// A job file that is malformed or refers to something missing.
+    #[error("job {}: {msg}", path.display())]
+    Job { path: PathBuf, msg: String },
+    /// The user (or the GUI) asked a long computation to stop.
+    #[error("cancelled")]
+    Cancelled,
+}
+
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+impl Error {
+    pub fn parse(path: impl Into<PathBuf>, at: Location, msg: impl Into<String>) -> Self {
+        Error::Parse {
+            path: path.into(),
+            at,
+            msg: msg.into(),
+        }
+    }
+    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Error::Io {
+            path: path.into(),
+            source,
+        }
+    }
+    pub fn invalid(msg: impl Into<String>) -> Self {
+        Error::Invalid(msg.into())
+    }
+}

@@ -1,0 +1,482 @@
+//! `deburr eval`: every method through the whole pipeline on generated
+//! parts, against their ground truth (the papers compare methods on one
+//! physical part each; here many seeds and conditions, with exact truth).
+//!
+//! Each case is generated, written to a temporary folder and planned as
+//! `deburr plan` would: one pipeline run to the deform stage with the
+//! `hybrid` method (which computes the rigid, NICP, TC-NICP, variant and
+//! hybrid results), then the path, heights, feed and export stages once per
+//! method. Measures per method: point-cloud RMSE (Zhou 2025 Table 2),
+//! trajectory RMSE / max / coverage in the robot frame, burr-height RMSE,
+//! cycle times and saving, the export gate's admissibility, run times.
+
+use crate::planner::core::error::{Error, Result};
+use crate::planner::core::progress::{Progress, Stage};
+use crate::planner::eval::metrics;
+use crate::planner::model::job::Job;
+use crate::planner::model::method::Method;
+use crate::planner::pipeline::{Pipeline, StageStatus};
+use crate::planner::synth::{self, PartKind, SynthParams};
+use serde::Serialize;
+
+/// One method on one case.
+#[derive(Debug, Clone, Serialize)]
+pub struct MethodMetrics {
+    pub method: String,
+    pub trajectory_rmse_mm: f64,
+    pub trajectory_max_mm: f64,
+    /// Out-of-plane and in-plane parts of the trajectory error (RMS), mm.
+    pub trajectory_out_of_plane_rmse_mm: f64,
+    pub trajectory_in_plane_rmse_mm: f64,
+    pub coverage: f64,
+    pub pointcloud_rmse_mm: f64,
+    pub burr_height_rmse_mm: f64,
+    pub cycle_time_s: f64,
+    pub constant_cycle_time_s: f64,
+    pub cycle_time_saving_pct: f64,
+    /// The export gate's verdict and the largest excess of a contact
+    /// point's displacement over its admissible set, mm.
+    pub gate_passed: bool,
+    pub max_admissible_excess_mm: f64,
+    pub targets: usize,
+    /// Seconds: the method's own deformation (0 for rigid) and the path,
+    /// heights, feed and export stages.
+    pub deform_s: f64,
+    pub path_s: f64,
+    pub heights_s: f64,
+    pub feed_s: f64,
+    pub export_s: f64,
+    /// Per planned point: trajectory error, burr height and its truth
+    /// (NaN where undefined), feed; for the report's plots.
+    #[serde(skip)]
+    pub errors: Vec<f64>,
+    #[serde(skip)]
+    pub in_plane_mm: Vec<f64>,
+    #[serde(skip)]
+    pub s_mm: Vec<f64>,
+    #[serde(skip)]
+    pub height_mm: Vec<f64>,
+    #[serde(skip)]
+    pub height_truth_mm: Vec<f64>,
+    #[serde(skip)]
+    pub feed_mm_s: Vec<f64>,
+    /// The planned contour in the true plane's frame (u, v), mm.
+    #[serde(skip)]
+    pub contour_uv: Vec<(f64, f64)>,
+}
+
+/// One generated case.
+#[derive(Debug, Clone, Serialize)]
+pub struct CaseResult {
+    pub part: String,
+    pub seed: u64,
+    pub noise_mm: f64,
+    pub stitch_mm: f64,
+    pub deform_pct: f64,
+    pub tall_share: f64,
+    pub methods: Vec<MethodMetrics>,
+    /// Seconds of the shared stages (generation, inputs, prep, rigid,
+    /// segment, deform with every method).
+    pub stage_seconds: Vec<(String, f64)>,
+    /// Burr segmentation against the truth.
+    pub segmentation: metrics::Segmentation,
+    /// The true contour in the true plane's frame, for the report.
+    #[serde(skip)]
+    pub true_contour_uv: Vec<(f64, f64)>,
+}
+
+impl CaseResult {
+    pub fn get(&self, m: &str) -> Option<&MethodMetrics> {
+        self.methods.iter().find(|x| x.method == m)
+    }
+}
+
+/// What a case is made of, beyond the generator's defaults.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Condition {
+    pub noise_mm: f64,
+    pub stitch_mm: f64,
+    pub deform_pct: f64,
+    pub tall_share: f64,
+    /// Scan point spacing, mm (coarser for quick runs).
+    pub scan_spacing_mm: f64,
+    /// Refine the views' poses (the prep stage's stitching); off shows the
+    /// stitching error as scanned.
+    pub stitch_refine: bool,
+    /// TC-NICP and the hybrid place the views on the tolerance model
+    /// (`[params.deform] place_views`); off for the ablation.
+    pub place_views: bool,
+}
+
+impl Default for Condition {
+    fn default() -> Self {
+        let s = SynthParams::default();
+        Condition {
+            noise_mm: s.noise_mm,
+            stitch_mm: s.stitch_mm,
+            deform_pct: s.deform_pct,
+            tall_share: s.tall_share,
+            scan_spacing_mm: s.scan_spacing_mm,
+            stitch_refine: true,
+            place_views: true,
+        }
+    }
+}
+
+/// Generates and plans one case with every method.
+pub fn run_case(
+    part: PartKind,
+    seed: u64,
+    c: &Condition,
+    progress: &Progress,
+) -> Result<CaseResult> {
+    let t0 = std::time::Instant::now();
+    let sp = SynthParams {
+        part,
+        seed,
+        noise_mm: c.noise_mm,
+        stitch_mm: c.stitch_mm,
+        stitch_deg: if c.stitch_mm > 0.0 {
+            SynthParams::default().stitch_deg * c.stitch_mm / SynthParams::default().stitch_mm
+        } else {
+            0.0
+        },
+        deform_pct: c.deform_pct,
+        tall_share: c.tall_share,
+        scan_spacing_mm: c.scan_spacing_mm,
+        ..SynthParams::default()
+    };
+    let case = synth::generate(&sp, progress)?;
+    let dir = tempdir()?;
+    synth::write_case(&case, &dir.0, "case")?;
+    let mut job = Job::load(&dir.0.join("case.deburr.toml"))?;
+    job.method = Method::Hybrid;
+    job.params.prep.stitch = c.stitch_refine;
+    job.params.deform.place_views = c.place_views;
+    let gen_s = t0.elapsed().as_secs_f64();
+    let mut pl = Pipeline::new();
+    let st = pl.run(&job, Stage::Deform, progress);
+    let mut stage_seconds = vec![("generate".to_string(), gen_s)];
+    for (s, r) in &st {
+        match r {
+            StageStatus::Ran { seconds } => stage_seconds.push((s.name().into(), *seconds)),
+            StageStatus::Failed { message } => {
+                return Err(Error::invalid(format!(
+                    "{} seed {seed}: {} failed: {message}",
+                    part.name(),
+                    s.name()
+                )))
+            }
+            _ => {}
+        }
+    }
+    let d = pl
+        .deform
+        .as_ref()
+        .map(|x| x.1.clone())
+        .ok_or_else(|| Error::invalid("eval: the deform stage gave nothing"))?;
+    let truth = &case.truth;
+    let p = &job.params;
+    let plane_n = nalgebra::Vector3::from(truth.burr_plane_normal_robot);
+    let plane_o = crate::planner::geometry::math::Point3::from(truth.burr_plane_point_robot);
+    let (u, v) = crate::planner::geometry::math::plane_basis(&plane_n);
+    let uv =
+        |q: &crate::planner::geometry::math::Point3| ((q - plane_o).dot(&u), (q - plane_o).dot(&v));
+    let mut methods = Vec::new();
+    for m in Method::ALL {
+        progress.check()?;
+        let Some(mr) = d.get(m) else { continue };
+        let e = crate::planner::pipeline::plan_method(&d, m, p, progress)?;
+        let (f, h, path) = (&e.feed, &e.feed.heights, &e.feed.heights.path);
+        let te = metrics::trajectory_error(path, truth);
+        let (hr, ht) = metrics::burr_height_error(h, truth);
+        let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len().max(1) as f64).sqrt();
+        let s = &f.summary;
+        methods.push(MethodMetrics {
+            method: m.name().into(),
+            trajectory_rmse_mm: te.rmse_mm,
+            trajectory_max_mm: te.max_mm,
+            trajectory_out_of_plane_rmse_mm: rms(&te.out_of_plane_mm),
+            trajectory_in_plane_rmse_mm: rms(&te.in_plane_mm),
+            coverage: te.coverage,
+            pointcloud_rmse_mm: mr.fit.pointcloud_rmse_mm,
+            burr_height_rmse_mm: hr,
+            cycle_time_s: s.cycle_time_s,
+            constant_cycle_time_s: s.constant_cycle_time_s,
+            cycle_time_saving_pct: s.saving_pct,
+            gate_passed: e.gate.passed,
+            max_admissible_excess_mm: e.gate.max_admissible_excess_mm,
+            targets: path.contact.len(),
+            deform_s: mr.deformation.report.seconds,
+            path_s: path.seconds,
+            heights_s: h.seconds,
+            feed_s: s.seconds,
+            export_s: e.seconds,
+            errors: te.errors,
+            in_plane_mm: te.in_plane_mm,
+            s_mm: path.s_mm.clone(),
+            height_mm: h.height_mm.clone(),
+            height_truth_mm: ht,
+            feed_mm_s: f.feed_mm_s.clone(),
+            contour_uv: (0..path.contact.len())
+                .map(|i| uv(&path.contact_robot(i)))
+                .collect(),
+        });
+    }
+    let seg = metrics::segmentation(&d.segment.burr_indices, truth);
+    Ok(CaseResult {
+        part: part.name().into(),
+        seed,
+        noise_mm: c.noise_mm,
+        stitch_mm: c.stitch_mm,
+        deform_pct: c.deform_pct,
+        tall_share: c.tall_share,
+        methods,
+        stage_seconds,
+        segmentation: seg,
+        true_contour_uv: truth
+            .contour_robot
+            .iter()
+            .map(|q| {
+                uv(&crate::planner::geometry::math::Point3::new(
+                    q[0], q[1], q[2],
+                ))
+            })
+            .collect(),
+    })
+}
+
+/// A temporary folder removed on drop (the planner has no tempfile crate).
+struct TempDir(std::path::PathBuf);
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+fn tempdir() -> Result<TempDir> {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static N: AtomicU64 = AtomicU64::new(0);
+    let p = std::env::temp_dir().join(format!(
+        "deburr-eval-{}-{}",
+        std::process::id(),
+        N.fetch_add(1, Ordering::Relaxed)
+    ));
+    std::fs::create_dir_all(&p).map_err(|e| Error::io(&p, e))?;
+    Ok(TempDir(p))
+}
+
+/// Mean and sample standard deviation.
+pub fn mean_std(v: &[f64]) -> (f64, f64) {
+    let v: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
+    if v.is_empty() {
+        return (f64::NAN, f64::NAN);
+    }
+    let m = v.iter().sum::<f64>() / v.len() as f64;
+    let s = if v.len() > 1 {
+        (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt()
+    } else {
+        0.0
+    };
+    (m, s)
+}
+
+/// The metrics the summary table shows: (key, label, unit, getter).
+pub type Getter = fn(&MethodMetrics) -> f64;
+pub const ROWS: [(&str, &str, Getter); 8] = [
+    ("trajectory_rmse_mm", "trajectory RMSE, mm", |m| {
+        m.trajectory_rmse_mm
+    }),
+    ("trajectory_max_mm", "trajectory max, mm", |m| {
+        m.trajectory_max_mm
+    }),
+    ("coverage", "contour covered within 0.5 mm, %", |m| {
+        100.0 * m.coverage
+    }),
+    ("pointcloud_rmse_mm", "point-cloud RMSE, mm", |m| {
+        m.pointcloud_rmse_mm
+    }),
+    ("burr_height_rmse_mm", "burr height RMSE, mm", |m| {
+        m.burr_height_rmse_mm
+    }),
+    ("cycle_time_s", "cycle time (adaptive), s", |m| {
+        m.cycle_time_s
+    }),
+    ("cycle_time_saving_pct", "saving vs constant feed, %", |m| {
+        m.cycle_time_saving_pct
+    }),
+    (
+        "max_admissible_excess_mm",
+        "max excess over tolerance, mm",
+        |m| m.max_admissible_excess_mm,
+    ),
+];
+
+/// Mean ± std of every row for every method over `cases`.
+pub fn summary(cases: &[CaseResult]) -> serde_json::Value {
+    let mut out = serde_json::Map::new();
+    for m in Method::ALL {
+        let name = m.name();
+        let mut o = serde_json::Map::new();
+        for (key, _, get) in ROWS {
+            let v: Vec<f64> = cases.iter().filter_map(|c| c.get(name)).map(get).collect();
+            let (mean, std) = mean_std(&v);
+            o.insert(
+                key.into(),
+                serde_json::json!({"mean": mean, "std": std, "n": v.len()}),
+            );
+        }
+        let passed = cases
+            .iter()
+            .filter_map(|c| c.get(name))
+            .filter(|x| x.gate_passed)
+            .count();
+        o.insert("gate_passed_cases".into(), passed.into());
+        out.insert(name.into(), serde_json::Value::Object(o));
+    }
+    serde_json::Value::Object(out)
+}
+
+/// The table in the shape of Zhou 2025 Table 2: a row per measure, a
+/// column per method, mean ± std over the cases.
+pub fn table(cases: &[CaseResult]) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::new();
+    let _ = write!(s, "| {:<34} |", "measure");
+    for m in Method::ALL {
+        let _ = write!(s, " {:>15} |", m.name());
+    }
+    s.push('\n');
+    let _ = write!(s, "|{}|", "-".repeat(36));
+    for _ in Method::ALL {
+        let _ = write!(s, "{}|", "-".repeat(17));
+    }
+    s.push('\n');
+    for (_, label, get) in ROWS {
+        let _ = write!(s, "| {label:<34} |");
+        for m in Method::ALL {
+            let v: Vec<f64> = cases
+                .iter()
+                .filter_map(|c| c.get(m.name()))
+                .map(get)
+                .collect();
+            let (mean, std) = mean_std(&v);
+            let cell = if mean.is_nan() {
+                "–".to_string()
+            } else if mean.abs() >= 10.0 {
+                format!("{mean:.1} ± {std:.1}")
+            } else {
+                format!("{mean:.3} ± {std:.3}")
+            };
+            let _ = write!(s, " {cell:>15} |");
+        }
+        s.push('\n');
+    }
+    let _ = write!(s, "| {:<34} |", "export gate passed");
+    for m in Method::ALL {
+        let c: Vec<bool> = cases
+            .iter()
+            .filter_map(|c| c.get(m.name()))
+            .map(|x| x.gate_passed)
+            .collect();
+        let cell = format!("{} of {}", c.iter().filter(|b| **b).count(), c.len());
+        let _ = write!(s, " {cell:>15} |");
+    }
+    s.push('\n');
+    s
+}
+
+/// A sweep: one condition varied, trajectory RMSE of each method per value.
+#[derive(Debug, Clone, Serialize)]
+pub struct Sweep {
+    pub name: String,
+    pub unit: String,
+    pub values: Vec<f64>,
+    /// method -> mean trajectory RMSE per value (NaN where a case failed).
+    pub rmse_mm: Vec<(String, Vec<f64>)>,
+    pub failures: Vec<String>,
+}
+
+/// Runs the sweeps on `part` with `seeds` seeds per value.
+pub fn sweeps(
+    part: PartKind,
+    seeds: &[u64],
+    base: &Condition,
+    progress: &Progress,
+    on_case: &dyn Fn(&str),
+) -> Result<Vec<Sweep>> {
+    type Def = (
+        &'static str,
+        &'static str,
+        Vec<f64>,
+        fn(&mut Condition, f64),
+    );
+    let defs: Vec<Def> = vec![
+        (
+            "scan noise",
+            "mm",
+            vec![0.02, 0.05, 0.1, 0.2, 0.3],
+            |c, v| c.noise_mm = v,
+        ),
+        (
+            "stitching error (refinement off)",
+            "mm",
+            vec![0.0, 0.5, 1.0, 2.0, 3.0],
+            |c, v| {
+                c.stitch_mm = v;
+                c.stitch_refine = false;
+            },
+        ),
+        (
+            "deformation",
+            "%",
+            vec![0.0, 1.0, 2.0, 3.0, 4.0, 5.0],
+            |c, v| c.deform_pct = v,
+        ),
+        (
+            "share of tall burr",
+            "",
+            vec![0.0, 1.0 / 3.0, 2.0 / 3.0],
+            |c, v| c.tall_share = v,
+        ),
+    ];
+    let mut out = Vec::new();
+    for (name, unit, values, set) in defs {
+        let mut per: Vec<Vec<f64>> = vec![Vec::new(); Method::ALL.len()];
+        let mut failures = Vec::new();
+        for &v in &values {
+            let mut c = *base;
+            set(&mut c, v);
+            let mut acc: Vec<Vec<f64>> = vec![Vec::new(); Method::ALL.len()];
+            for &seed in seeds {
+                progress.check()?;
+                on_case(&format!("sweep {name} = {v:.2}, seed {seed}"));
+                match run_case(part, seed, &c, progress) {
+                    Ok(r) => {
+                        for (k, m) in Method::ALL.iter().enumerate() {
+                            if let Some(x) = r.get(m.name()) {
+                                acc[k].push(x.trajectory_rmse_mm);
+                            }
+                        }
+                    }
+                    Err(Error::Cancelled) => return Err(Error::Cancelled),
+                    Err(e) => failures.push(format!("{name} = {v}: seed {seed}: {e}")),
+                }
+            }
+            for k in 0..Method::ALL.len() {
+                per[k].push(mean_std(&acc[k]).0);
+            }
+        }
+        out.push(Sweep {
+            name: name.into(),
+            unit: unit.into(),
+            values,
+            rmse_mm: Method::ALL
+                .iter()
+                .zip(per)
+                .map(|(m, v)| (m.name().to_string(), v))
+                .collect(),
+            failures,
+        });
+    }
+    Ok(out)
+}

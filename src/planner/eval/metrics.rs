@@ -1,0 +1,190 @@
+//! Scores against a generated case's ground truth: segmentation,
+//! displacement, trajectory and burr height (`deburr eval` is built on
+//! these, in [`crate::planner::eval::cases`]).
+
+use crate::planner::core::error::Result;
+use crate::planner::geometry::math::{iso_from_rows, Iso3, Point3, Vec3};
+use crate::planner::geometry::spatial::KdTree;
+use crate::planner::stages::deform::{DeformOutput, MethodResult};
+use crate::planner::stages::heights::HeightOutput;
+use crate::planner::stages::path::PathOutput;
+use crate::planner::synth::GroundTruth;
+use serde::Serialize;
+
+/// Precision and recall of a burr segmentation against the generator's
+/// flash points.
+#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
+pub struct Segmentation {
+    pub true_positives: usize,
+    pub predicted: usize,
+    pub actual: usize,
+    pub precision: f64,
+    pub recall: f64,
+}
+
+/// `burr` and the truth's flash indices are scan indices (ascending or not).
+pub fn segmentation(burr: &[usize], truth: &GroundTruth) -> Segmentation {
+    let mut is_flash = vec![
+        false;
+        truth
+            .scan_points
+            .max(1 + burr.iter().copied().max().unwrap_or(0))
+    ];
+    for &i in &truth.flash_point_indices {
+        if i < is_flash.len() {
+            is_flash[i] = true;
+        }
+    }
+    let tp = burr.iter().filter(|&&i| is_flash[i]).count();
+    let ratio = |a: usize, b: usize| if b == 0 { 1.0 } else { a as f64 / b as f64 };
+    Segmentation {
+        true_positives: tp,
+        predicted: burr.len(),
+        actual: truth.flash_point_indices.len(),
+        precision: ratio(tp, burr.len()),
+        recall: ratio(tp, truth.flash_point_indices.len()),
+    }
+}
+
+/// Displacement error of a method over the nominal CAD's vertices, in the
+/// robot frame, where it matters: `|T_est (x + V(x)) - T_true (x + d_true)|`
+/// per vertex `x` (the located pose and the displacement together; for the
+/// rigid method `V = 0`). Returns (RMS, max), mm.
+pub fn displacement_error(
+    out: &DeformOutput,
+    m: &MethodResult,
+    truth: &GroundTruth,
+) -> Result<(f64, f64)> {
+    let t_true = iso_from_rows(&truth.t_robot_from_part)?;
+    let part = &out.segment.part;
+    let t_est = part.t_part_from_robot.inverse();
+    let cad = &part.located.inputs.cad;
+    let mut sq = 0.0;
+    let mut max: f64 = 0.0;
+    for (x, d) in cad.vertices.iter().zip(&truth.displacement_mm) {
+        let real = t_true * (x + Vec3::from(*d));
+        let est = t_est * (x + m.field.at(x));
+        let e = (real - est).norm();
+        sq += e * e;
+        max = max.max(e);
+    }
+    Ok(((sq / cad.vertices.len().max(1) as f64).sqrt(), max))
+}
+
+/// Distance of `p` to the closed polyline `c` (vertices `c`, with a k-d
+/// tree over them), mm.
+fn to_closed_polyline(p: &Point3, c: &[Point3], tree: &KdTree) -> f64 {
+    let n = c.len();
+    let Some(nb) = tree.nearest(p) else {
+        return f64::INFINITY;
+    };
+    let i = nb.index;
+    let mut best = nb.dist;
+    for j in [(i + n - 1) % n, i] {
+        let (a, b) = (c[j], c[(j + 1) % n]);
+        let ab = b - a;
+        let l2 = ab.norm_squared();
+        if l2 > 0.0 {
+            let t = ((p - a).dot(&ab) / l2).clamp(0.0, 1.0);
+            best = best.min((a + ab * t - p).norm());
+        }
+    }
+    best
+}
+
+/// How a planned path matches the true contact contour, in the robot frame
+/// (where the tool actually goes: each planned contact point with the
+/// located pose applied, against the true contour placed by the true pose).
+#[derive(Debug, Clone, Serialize)]
+pub struct TrajectoryError {
+    pub rmse_mm: f64,
+    pub max_mm: f64,
+    /// Share of the true contour's points within `coverage_mm` of the
+    /// planned contour (a plan that skips part of the edge scores low).
+    pub coverage: f64,
+    pub coverage_mm: f64,
+    /// Per planned point, mm.
+    #[serde(skip)]
+    pub errors: Vec<f64>,
+    /// Per planned point: the error's component along the true plane's
+    /// normal, and along the true outward wall normal (signed, mm).
+    #[serde(skip)]
+    pub out_of_plane_mm: Vec<f64>,
+    #[serde(skip)]
+    pub in_plane_mm: Vec<f64>,
+}
+
+pub fn trajectory_error(path: &PathOutput, truth: &GroundTruth) -> TrajectoryError {
+    let true_pts: Vec<Point3> = truth
+        .contour_robot
+        .iter()
+        .map(|p| Point3::new(p[0], p[1], p[2]))
+        .collect();
+    let tree = KdTree::new(&true_pts);
+    let n_r = Vec3::from(truth.burr_plane_normal_robot);
+    let o_r = Point3::from(truth.burr_plane_point_robot);
+    let t_true = iso_from_rows(&truth.t_robot_from_part).unwrap_or_else(|_| Iso3::identity());
+    let planned: Vec<Point3> = (0..path.contact.len())
+        .map(|i| path.contact_robot(i))
+        .collect();
+    let errors: Vec<f64> = planned
+        .iter()
+        .map(|p| to_closed_polyline(p, &true_pts, &tree))
+        .collect();
+    let (mut out_of_plane_mm, mut in_plane_mm) = (Vec::new(), Vec::new());
+    for p in &planned {
+        let off = (p - o_r).dot(&n_r);
+        out_of_plane_mm.push(off);
+        let q = p - n_r * off;
+        let i = tree.nearest(&q).map_or(0, |nb| nb.index);
+        let nn = t_true.rotation * Vec3::from(truth.contour_normal_part[i]);
+        in_plane_mm.push((q - true_pts[i]).dot(&nn));
+    }
+    let ptree = KdTree::new(&planned);
+    let coverage_mm = 0.5;
+    let covered = true_pts
+        .iter()
+        .filter(|p| to_closed_polyline(p, &planned, &ptree) <= coverage_mm)
+        .count();
+    let n = errors.len().max(1) as f64;
+    TrajectoryError {
+        rmse_mm: (errors.iter().map(|e| e * e).sum::<f64>() / n).sqrt(),
+        max_mm: errors.iter().copied().fold(0.0, f64::max),
+        coverage: covered as f64 / true_pts.len().max(1) as f64,
+        coverage_mm,
+        errors,
+        out_of_plane_mm,
+        in_plane_mm,
+    }
+}
+
+/// Burr-height RMSE along the path against the truth, over the points
+/// whose truth is defined (see [`GroundTruth::burr_height_ambiguous`]);
+/// with the truth at each planned point (NaN where ambiguous).
+pub fn burr_height_error(h: &HeightOutput, truth: &GroundTruth) -> (f64, Vec<f64>) {
+    let contour: Vec<Point3> = truth
+        .contour_part
+        .iter()
+        .map(|p| Point3::new(p[0], p[1], p[2]))
+        .collect();
+    let tree = KdTree::new(&contour);
+    let mut sq = (0.0, 0usize);
+    let truth_at: Vec<f64> = h
+        .path
+        .contact
+        .iter()
+        .zip(&h.height_mm)
+        .map(|(c, est)| {
+            let i = tree.nearest(c).map_or(0, |nb| nb.index);
+            if truth.burr_height_ambiguous.get(i).copied().unwrap_or(true) {
+                f64::NAN
+            } else {
+                let t = truth.burr_height_mm[i];
+                sq.0 += (est - t).powi(2);
+                sq.1 += 1;
+                t
+            }
+        })
+        .collect();
+    ((sq.0 / sq.1.max(1) as f64).sqrt(), truth_at)
+}

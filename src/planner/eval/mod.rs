@@ -1,0 +1,6 @@
+//! Evaluation against a generated part's ground truth: the metrics, the
+//! `deburr eval` cases and sweeps, and their HTML report.
+
+pub mod cases;
+pub mod metrics;
+pub mod report;

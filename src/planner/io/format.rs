@@ -1,0 +1,88 @@
+//! File formats, told by extension and magic bytes.
+
+use crate::planner::core::error::{Error, Result};
+use std::path::Path;
+
+/// File formats deburr reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Format {
+    Ply,
+    Stl,
+    Obj,
+    Pcd,
+    /// Text: XYZ, CSV, ASC, TXT (x y z [nx ny nz]).
+    Xyz,
+    E57,
+}
+
+impl Format {
+    pub fn name(self) -> &'static str {
+        match self {
+            Format::Ply => "PLY",
+            Format::Stl => "STL",
+            Format::Obj => "OBJ",
+            Format::Pcd => "PCD",
+            Format::Xyz => "XYZ/CSV text",
+            Format::E57 => "E57",
+        }
+    }
+    /// Whether the format carries triangles.
+    pub fn is_mesh_format(self) -> bool {
+        matches!(self, Format::Ply | Format::Stl | Format::Obj)
+    }
+}
+
+/// Picks the format from the extension, else from the first bytes.
+pub fn detect_format(path: &Path, head: &[u8]) -> Result<Format> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(|e| e.to_ascii_lowercase())
+        .unwrap_or_default();
+    let by_ext = match ext.as_str() {
+        "ply" => Some(Format::Ply),
+        "stl" => Some(Format::Stl),
+        "obj" => Some(Format::Obj),
+        "pcd" => Some(Format::Pcd),
+        "xyz" | "csv" | "asc" | "txt" | "pts" => Some(Format::Xyz),
+        "e57" => Some(Format::E57),
+        _ => None,
+    };
+    if let Some(f) = by_ext {
+        return Ok(f);
+    }
+    if head.starts_with(b"ply") {
+        Ok(Format::Ply)
+    } else if head.starts_with(b"ASTM-E57") {
+        Ok(Format::E57)
+    } else if head.starts_with(b"# .PCD") || head.starts_with(b"VERSION") {
+        Ok(Format::Pcd)
+    } else if head.starts_with(b"solid") {
+        Ok(Format::Stl)
+    } else {
+        Err(Error::UnknownFormat {
+            path: path.to_path_buf(),
+            msg: format!(
+                "extension `{ext}` is not one of ply, stl, obj, pcd, xyz, csv, asc, txt, e57"
+            ),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn format_by_extension_and_magic() {
+        assert_eq!(detect_format(Path::new("a.STL"), b"").unwrap(), Format::Stl);
+        assert_eq!(
+            detect_format(Path::new("a.bin"), b"ply\n").unwrap(),
+            Format::Ply
+        );
+        let e = detect_format(Path::new("a.docx"), b"PK")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("a.docx") && e.contains("unknown"), "{e}");
+    }
+}

@@ -1,0 +1,164 @@
+//! Loading a mesh or a cloud from a file: read, parse, convert to mm.
+
+use super::{detect_format, e57, guess_units, obj, pcd, ply, stl, xyz, Format, Units};
+use crate::planner::core::error::{Error, Location, Result};
+use crate::planner::geometry::cloud::PointCloud;
+use crate::planner::geometry::mesh::TriMesh;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+
+/// What a file held, in the planner's mm, and how it was read.
+#[derive(Debug, Clone)]
+pub struct Loaded<T> {
+    pub data: T,
+    pub path: PathBuf,
+    pub format: Format,
+    /// The unit the file was read in (never `Auto`).
+    pub units: Units,
+    /// How the unit was chosen: given, or guessed and why.
+    pub units_note: String,
+    /// Anything else the user should know (dropped invalid points, ...).
+    pub notes: Vec<String>,
+}
+
+/// Raw file content before unit conversion: a mesh's vertices or a cloud.
+#[derive(Debug)]
+pub struct Raw {
+    pub cloud: PointCloud,
+    pub triangles: Option<Vec<[u32; 3]>>,
+    pub notes: Vec<String>,
+}
+
+fn read_bytes(path: &Path) -> Result<Vec<u8>> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    if bytes.is_empty() {
+        return Err(Error::parse(path, Location::File, "file is empty"));
+    }
+    Ok(bytes)
+}
+
+/// Parses bytes already read from `path` (named in errors) in the given
+/// format, in the file's own units.
+pub fn parse_raw(path: &Path, bytes: &[u8], format: Format) -> Result<Raw> {
+    let raw = match format {
+        Format::Ply => ply::read(path, bytes)?,
+        Format::Stl => stl::read(path, bytes)?,
+        Format::Obj => obj::read(path, bytes)?,
+        Format::Pcd => pcd::read(path, bytes)?,
+        Format::Xyz => xyz::read(path, bytes)?,
+        Format::E57 => e57::read(path, bytes)?,
+    };
+    if raw.cloud.is_empty() {
+        return Err(Error::parse(path, Location::File, "file holds no points"));
+    }
+    Ok(raw)
+}
+
+fn load_raw(path: &Path, units: Units) -> Result<(Raw, Format, Units, String)> {
+    let bytes = read_bytes(path)?;
+    let format = detect_format(path, &bytes[..bytes.len().min(64)])?;
+    let mut raw = parse_raw(path, &bytes, format)?;
+    let (units, note) = match units.to_mm() {
+        Some(_) => (units, format!("{units} as given")),
+        None => guess_units(raw.cloud.aabb().as_ref()),
+    };
+    let s = units.to_mm().unwrap_or(1.0);
+    if s != 1.0 {
+        raw.cloud.scale(s);
+    }
+    Ok((raw, format, units, note))
+}
+
+/// Loads a point cloud. A mesh file loads as its vertices (scanners export
+/// meshes too), with vertex normals from its faces when it has no normals.
+pub fn load_cloud(path: &Path, units: Units) -> Result<Loaded<PointCloud>> {
+    let (mut raw, format, units, units_note) = load_raw(path, units)?;
+    if let Some(tris) = raw.triangles.take() {
+        if raw.cloud.normals.is_none() && !tris.is_empty() {
+            let mesh = TriMesh::new(raw.cloud.points.clone(), tris);
+            raw.cloud.normals = Some(mesh.vertex_normals());
+        }
+        raw.notes
+            .push("mesh file: loaded its vertices as the cloud".into());
+    }
+    Ok(Loaded {
+        data: raw.cloud,
+        path: path.to_path_buf(),
+        format,
+        units,
+        units_note,
+        notes: raw.notes,
+    })
+}
+
+/// Loads a triangle mesh (PLY with faces, STL, OBJ).
+pub fn load_mesh(path: &Path, units: Units) -> Result<Loaded<TriMesh>> {
+    let (raw, format, units, units_note) = load_raw(path, units)?;
+    let Some(triangles) = raw.triangles.filter(|t| !t.is_empty()) else {
+        return Err(Error::parse(
+            path,
+            Location::File,
+            format!("{} file has no faces: a mesh is needed here", format.name()),
+        ));
+    };
+    let mesh = TriMesh::new(raw.cloud.points, triangles);
+    mesh.validate()
+        .map_err(|e| Error::parse(path, Location::File, e.to_string()))?;
+    Ok(Loaded {
+        data: mesh,
+        path: path.to_path_buf(),
+        format,
+        units,
+        units_note,
+        notes: raw.notes,
+    })
+}
+
+/// A one-file summary for `deburr info`.
+#[derive(Debug, Clone, Serialize)]
+pub struct FileInfo {
+    pub path: PathBuf,
+    pub format: String,
+    pub points: usize,
+    pub triangles: usize,
+    pub has_normals: bool,
+    pub has_colors: bool,
+    pub units: String,
+    pub units_note: String,
+    /// Bounding box extent in mm.
+    pub extent_mm: [f64; 3],
+    pub min_mm: [f64; 3],
+    pub max_mm: [f64; 3],
+    /// Surface area (mm²) for meshes.
+    pub area_mm2: Option<f64>,
+    pub notes: Vec<String>,
+}
+
+pub fn info(path: &Path, units: Units) -> Result<FileInfo> {
+    let (raw, format, units, units_note) = load_raw(path, units)?;
+    let b = raw.cloud.aabb();
+    let (min, max) = b.map_or(([0.0; 3], [0.0; 3]), |b| {
+        ([b.min.x, b.min.y, b.min.z], [b.max.x, b.max.y, b.max.z])
+    });
+    let tris = raw.triangles.as_ref().map_or(0, Vec::len);
+    let area = raw
+        .triangles
+        .as_ref()
+        .filter(|t| !t.is_empty())
+        .map(|t| TriMesh::new(raw.cloud.points.clone(), t.clone()).area());
+    Ok(FileInfo {
+        path: path.to_path_buf(),
+        format: format.name().into(),
+        points: raw.cloud.len(),
+        triangles: tris,
+        has_normals: raw.cloud.normals.is_some(),
+        has_colors: raw.cloud.colors.is_some(),
+        units: units.name().into(),
+        units_note,
+        extent_mm: [max[0] - min[0], max[1] - min[1], max[2] - min[2]],
+        min_mm: min,
+        max_mm: max,
+        area_mm2: area,
+        notes: raw.notes,
+    })
+}

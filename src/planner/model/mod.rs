@@ -1,0 +1,13 @@
+//! What a job says: the drawing's tolerance spec, the planning methods, every
+//! stage's parameters and the `*.deburr.toml` job file. Imports core,
+//! geometry and io.
+
+pub mod job;
+pub mod method;
+pub mod params;
+pub mod tolerance;
+
+pub use job::Job;
+pub use method::Method;
+pub use params::Params;
+pub use tolerance::ToleranceSpec;

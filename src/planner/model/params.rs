@@ -1,0 +1,460 @@
+//! Every stage's parameters, with documented defaults and units in the names.
+//! Each is `#[serde(default)]`, so a job file names only what it changes.
+//! Stages that a later issue implements already have their parameters here,
+//! so job files written today stay valid.
+
+use serde::{Deserialize, Serialize};
+
+/// Preprocessing (Zhou 2025 §2.1.1): multi-view stitching, voxel
+/// downsampling, outlier removal, normals; and the CAD's reference cloud.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PrepParams {
+    /// Voxel edge for downsampling to voxel centroids, mm.
+    pub voxel_mm: f64,
+    /// Neighbours for statistical outlier removal (0 turns it off).
+    pub outlier_k: usize,
+    /// A point is an outlier when its mean neighbour distance exceeds the
+    /// global mean by this many standard deviations.
+    pub outlier_std: f64,
+    /// Neighbours for PCA normals and covariances.
+    pub normal_k: usize,
+    /// Refine the views' poses against each other (sequential ICP) when the
+    /// scan has several views.
+    pub stitch: bool,
+    /// Correspondence limit of the stitching ICP, mm.
+    pub stitch_max_correspondence_mm: f64,
+    /// Spacing of the reference cloud sampled on the CAD, mm.
+    pub cad_spacing_mm: f64,
+}
+impl Default for PrepParams {
+    fn default() -> Self {
+        PrepParams {
+            voxel_mm: 1.0,
+            outlier_k: 20,
+            outlier_std: 2.0,
+            normal_k: 20,
+            stitch: true,
+            stitch_max_correspondence_mm: 2.0,
+            cad_spacing_mm: 0.5,
+        }
+    }
+}
+
+/// The per-point cost of a local rigid registration (the rigid stage's
+/// `method`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Cost {
+    /// `|T p - q|²` (Besl & McKay 1992).
+    #[serde(alias = "point")]
+    Icp,
+    /// `(n_q · (T p - q))²` (Chen & Medioni 1992).
+    Plane,
+    /// `d^T (C_q + R C_p R^T)^-1 d`, `d = T p - q` (Segal et al. 2009).
+    Gicp,
+}
+
+impl Cost {
+    /// The name job files and the CLI use.
+    pub fn name(self) -> &'static str {
+        match self {
+            Cost::Icp => "icp",
+            Cost::Plane => "plane",
+            Cost::Gicp => "gicp",
+        }
+    }
+}
+
+impl std::fmt::Display for Cost {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Cost {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "icp" | "point" => Ok(Cost::Icp),
+            "plane" => Ok(Cost::Plane),
+            "gicp" => Ok(Cost::Gicp),
+            _ => Err(format!(
+                "unknown registration method `{s}` (icp, plane or gicp)"
+            )),
+        }
+    }
+}
+
+/// Rigid registration of the scan to the CAD: FPFH + RANSAC, then ICP /
+/// GICP with a robust kernel (flash is an outlier for the rigid fit).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RigidParams {
+    /// Run global registration (FPFH + RANSAC) before the local one; without
+    /// it the local method starts from the centroids' alignment.
+    pub global: bool,
+    /// Local method: "icp", "plane" or "gicp".
+    pub method: Cost,
+    pub max_iterations: usize,
+    /// Correspondence limit of the local registration, mm. It must exceed
+    /// the deformation the tolerances allow (a tighter limit fits one end of
+    /// a part that is 3 % long and drops the other).
+    pub max_correspondence_mm: f64,
+    /// A second local pass at this tighter limit, mm (0: none).
+    pub fine_correspondence_mm: f64,
+    /// Tukey kernel scale, mm (0: no kernel): residuals beyond it get no
+    /// weight. Wide enough that the deformation a 3 % tolerance allows (2-3
+    /// mm at the ends of a 150 mm part) keeps most of its weight: at 4 mm the
+    /// GICP pose of generated covers was 0.02-0.6 mm worse than at 8 mm (seeds
+    /// 41-44). Flash fin tops are removed by the normal check, tall fin tips
+    /// by the correspondence limit.
+    pub tukey_mm: f64,
+    /// Share of correspondences kept (trimmed ICP), in (0, 1].
+    pub trim_fraction: f64,
+    /// Reject scan/CAD pairs whose normals differ by more than this, degrees
+    /// (0: off).
+    pub max_normal_angle_deg: f64,
+    /// Voxel of the clouds global registration works on, mm.
+    pub global_voxel_mm: f64,
+    /// FPFH feature radius, mm.
+    pub fpfh_radius_mm: f64,
+    /// RANSAC inlier distance, mm.
+    pub ransac_distance_mm: f64,
+    pub ransac_max_iterations: usize,
+    /// Scales at which global registration runs (multiplying the voxel,
+    /// FPFH radius and RANSAC distance); local registration starts from the
+    /// best candidates of every scale and keeps the best fit.
+    pub global_scales: Vec<f64>,
+    /// RANSAC runs per scale, each with its own seed (job seed + k): more
+    /// candidates for the local stage on near-symmetric parts.
+    pub ransac_restarts: usize,
+}
+impl Default for RigidParams {
+    fn default() -> Self {
+        RigidParams {
+            global: true,
+            method: Cost::Gicp,
+            max_iterations: 50,
+            max_correspondence_mm: 6.0,
+            fine_correspondence_mm: 0.0,
+            tukey_mm: 8.0,
+            trim_fraction: 1.0,
+            max_normal_angle_deg: 45.0,
+            global_voxel_mm: 3.0,
+            fpfh_radius_mm: 15.0,
+            ransac_distance_mm: 4.5,
+            ransac_max_iterations: 100_000,
+            global_scales: vec![1.0],
+            ransac_restarts: 1,
+        }
+    }
+}
+
+/// Burr segmentation (Zhou 2025 §2.1.2): `B = w1*f_dist + w2*f_normal > B_thr`
+/// inside a band around the burr growth plane, where `f_dist = |p - q|` and
+/// `f_normal = 1 - n_p·n_q` against the closest point `q` of the (deformed)
+/// CAD. Normals are oriented (scan normals toward the sensor, CAD outward)
+/// when every scan point's sensor position is known; otherwise
+/// `f_normal = 1 - |n_p·n_q|`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SegmentParams {
+    /// Half-width of the band around the burr plane, mm.
+    pub band_half_width_mm: f64,
+    /// Weight of the distance feature, 1/mm.
+    pub w1: f64,
+    /// Weight of the normal feature.
+    pub w2: f64,
+    /// Threshold on `B`.
+    pub b_thr: f64,
+    /// Band points with no CAD point this close are left out (not burr), mm.
+    pub max_correspondence_mm: f64,
+    /// Rounds of segment -> deform: the first against the nominal CAD, each
+    /// later one against the template TC-NICP deformed to the scan's
+    /// non-burr points of the round before.
+    pub rounds: usize,
+    /// Neighbours for the scan normals in the band (full resolution).
+    pub normal_k: usize,
+}
+impl Default for SegmentParams {
+    fn default() -> Self {
+        SegmentParams {
+            band_half_width_mm: 3.0,
+            w1: 1.0,
+            w2: 2.0,
+            b_thr: 0.8,
+            max_correspondence_mm: 15.0,
+            rounds: 3,
+            normal_k: 10,
+        }
+    }
+}
+
+/// Non-rigid registration of the CAD template to the scan's non-burr points
+/// (Zhou 2025 eq. 3-6; Amberg et al. 2007's stiff-to-soft schedule): see
+/// [`crate::planner::algorithms::nicp`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DeformParams {
+    /// Spacing of the template nodes sampled on the CAD, mm.
+    pub template_spacing_mm: f64,
+    /// Neighbours of each node in the smoothness graph.
+    pub graph_k: usize,
+    /// Data term weight `alpha`.
+    pub alpha: f64,
+    /// Stiffness `beta` (per graph edge) at the start and the end of the
+    /// schedule, falling geometrically over `stiffness_steps`.
+    pub beta_start: f64,
+    pub beta_end: f64,
+    pub stiffness_steps: usize,
+    /// A stiffness step ends when the RMS node move of a round is below this, mm.
+    pub epsilon_mm: f64,
+    /// At most this many correspondence/solve rounds per stiffness step.
+    pub max_iterations: usize,
+    /// Share `mu` of point-to-point in the data norm `(1-mu) n nᵀ + mu I`
+    /// (the rest is point-to-plane along the scan normal).
+    pub point_to_point: f64,
+    /// Correspondences farther than this are rejected, mm (it must exceed
+    /// the largest deformation the tolerances allow).
+    pub max_correspondence_mm: f64,
+    /// Correspondences whose normals differ by more than this are rejected, degrees.
+    pub max_normal_angle_deg: f64,
+    /// Correspondences whose closest point lies more than this to the side
+    /// of the node (along the surface) are rejected, mm: the node is beyond
+    /// the edge of the scanned area (occluded or out of view), and a pull
+    /// toward the data's rim would drag it along the surface.
+    pub max_tangential_mm: f64,
+    /// Nodes the displacement field `V(x)` interpolates (inverse distance
+    /// weighting) and fits its gradient over.
+    pub field_k: usize,
+    /// TC-NICP and the hybrid: first place each view of a multi-view scan
+    /// on the tolerance model (the nominal stretched within the
+    /// dimensions' bands, one strain per dimension shared by every view),
+    /// and deform to the views so placed: a view's stitching error is a
+    /// rigid motion no admissible shape explains. See
+    /// [`crate::planner::algorithms::views`].
+    pub place_views: bool,
+}
+impl Default for DeformParams {
+    fn default() -> Self {
+        DeformParams {
+            template_spacing_mm: 3.0,
+            graph_k: 8,
+            alpha: 1.0,
+            beta_start: 20.0,
+            beta_end: 0.5,
+            stiffness_steps: 4,
+            epsilon_mm: 0.005,
+            max_iterations: 15,
+            point_to_point: 0.1,
+            max_correspondence_mm: 5.0,
+            max_normal_angle_deg: 45.0,
+            max_tangential_mm: 1.5,
+            field_k: 8,
+            place_views: true,
+        }
+    }
+}
+
+/// Tool path (Zhou 2025 §2.1.3).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PathParams {
+    /// Spacing of the contact points along the contour, mm.
+    pub spacing_mm: f64,
+    /// Rotary file radius `r`, mm.
+    pub tool_radius_mm: f64,
+    /// Effective contact height `h` of the file, mm.
+    pub contact_height_mm: f64,
+    /// Shift of the contact band's centre from the parting plane, mm.
+    pub axial_offset_mm: f64,
+    /// Largest deviation the spline smoothing may introduce, mm.
+    pub smoothing_max_dev_mm: f64,
+}
+impl Default for PathParams {
+    fn default() -> Self {
+        PathParams {
+            spacing_mm: 1.0,
+            tool_radius_mm: 3.0,
+            contact_height_mm: 6.0,
+            axial_offset_mm: 0.0,
+            smoothing_max_dev_mm: 0.05,
+        }
+    }
+}
+
+/// Burr height by grid dilation layers (Zhou 2025 §2.1.4): see
+/// [`crate::planner::stages::heights`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct HeightParams {
+    /// Grid cell size `delta`, mm (the paper's 0.8); layer `k` is height `k*delta`.
+    pub cell_mm: f64,
+    /// Half-width of the morphological closing's square element, mm (fills
+    /// the gaps between scan points; rounded to whole cells).
+    pub closing_mm: f64,
+    /// Gaussian smoothing sigma of the occupancy grid, cells.
+    pub smooth_sigma_cells: f64,
+    /// Largest burr height considered (the grid reaches this far out), mm.
+    pub max_height_mm: f64,
+}
+impl Default for HeightParams {
+    fn default() -> Self {
+        HeightParams {
+            cell_mm: 0.8,
+            closing_mm: 1.0,
+            smooth_sigma_cells: 1.0,
+            max_height_mm: 20.0,
+        }
+    }
+}
+
+/// Feed rate from the measured depth -> max-feed table (Zhou 2025 Table 1):
+/// see [`crate::planner::stages::feed`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FeedParams {
+    /// (burr depth mm, max feed mm/s), increasing depth; linear in between,
+    /// held beyond the ends.
+    pub table_mm_mm_s: Vec<[f64; 2]>,
+    /// Safety factor `alpha` in (0, 1] applied to the table's feed.
+    pub safety_factor: f64,
+    /// The feed is clamped to [min, max], mm/s.
+    pub min_feed_mm_s: f64,
+    pub max_feed_mm_s: f64,
+    /// Largest change of feed along the path: `|d(v²)/ds| <= 2 a`, mm/s².
+    pub accel_mm_s2: f64,
+    /// Feed of the conventional program compared with, mm/s; unset: the
+    /// table's feed for the largest burr on the part, times `alpha`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub constant_feed_mm_s: Option<f64>,
+}
+impl Default for FeedParams {
+    fn default() -> Self {
+        FeedParams {
+            table_mm_mm_s: vec![[2.0, 19.5], [4.0, 6.5], [6.0, 5.5], [8.0, 2.5], [10.0, 1.5]],
+            safety_factor: 0.8,
+            min_feed_mm_s: 0.5,
+            max_feed_mm_s: 20.0,
+            accel_mm_s2: 20.0,
+            constant_feed_mm_s: None,
+        }
+    }
+}
+
+/// RAPID export and its gate: see [`crate::planner::stages::export`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ExportParams {
+    /// Module, tool and work object names (RAPID identifiers, <= 32 chars).
+    pub module_name: String,
+    pub tool_name: String,
+    pub work_object: String,
+    /// Tool centre point along the flange's z axis, mm, and the tool's
+    /// mass (kg) with its centre of gravity halfway along.
+    pub tool_length_mm: f64,
+    pub tool_mass_kg: f64,
+    /// Approach and retract points this far above the first and last
+    /// points along the tool axis, mm, reached at this speed, mm/s.
+    pub approach_mm: f64,
+    pub approach_speed_mm_s: f64,
+    /// Zone of the path moves (`fine` or `z0`, `z1`, ...).
+    pub zone: String,
+    /// Spindle digital output (empty: none), set before the path with a
+    /// wait for the spindle to ramp up, s.
+    pub spindle_signal: String,
+    pub spindle_ramp_s: f64,
+    /// Compliance pressure analog output (empty: none) and its value.
+    pub pressure_signal: String,
+    pub pressure_value: f64,
+    /// Gate: largest TCP step between neighbouring targets, mm.
+    pub max_step_mm: f64,
+    /// Gate: check every contact point against the admissible set of its
+    /// nominal point, with this slack, mm.
+    pub check_admissible: bool,
+    pub admissible_slack_mm: f64,
+    /// At most this many moves per routine and lines per module (larger
+    /// paths are split across routines and modules).
+    pub moves_per_routine: usize,
+    pub max_module_lines: usize,
+}
+impl Default for ExportParams {
+    fn default() -> Self {
+        ExportParams {
+            module_name: "Deburr".into(),
+            tool_name: "tFile".into(),
+            work_object: "wobjPart".into(),
+            tool_length_mm: 150.0,
+            tool_mass_kg: 1.0,
+            approach_mm: 20.0,
+            approach_speed_mm_s: 50.0,
+            zone: "z0".into(),
+            spindle_signal: String::new(),
+            spindle_ramp_s: 2.0,
+            pressure_signal: String::new(),
+            pressure_value: 0.0,
+            max_step_mm: 5.0,
+            check_admissible: true,
+            admissible_slack_mm: 0.05,
+            moves_per_routine: 400,
+            max_module_lines: 5000,
+        }
+    }
+}
+
+/// Parameters of the variant method.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct VariantParams {
+    /// Dimensions to vary, by name; empty: those whose tolerance band moves
+    /// the contact contour by more than `influence_threshold_mm`.
+    pub dimensions: Vec<String>,
+    /// See `dimensions`, mm.
+    pub influence_threshold_mm: f64,
+    /// The most variants a run may make (the grid of all level combinations).
+    pub max_variants: usize,
+    /// Spacing of the reference cloud sampled on each variant, mm (the
+    /// prepared scan's voxel).
+    pub reference_spacing_mm: f64,
+    /// GICP of each variant to the scan, on at most this many of the scan
+    /// points (evenly strided; the score uses all of them).
+    pub match_points: usize,
+    pub max_iterations: usize,
+    pub max_correspondence_mm: f64,
+    /// Distances are truncated here in the score, mm.
+    pub score_truncation_mm: f64,
+    /// Share of scan points within this distance is reported, mm.
+    pub within_mm: f64,
+}
+
+impl Default for VariantParams {
+    fn default() -> Self {
+        VariantParams {
+            dimensions: Vec::new(),
+            influence_threshold_mm: 0.2,
+            max_variants: 125,
+            reference_spacing_mm: 1.0,
+            match_points: 8000,
+            max_iterations: 30,
+            max_correspondence_mm: 3.0,
+            score_truncation_mm: 1.0,
+            within_mm: 0.3,
+        }
+    }
+}
+
+/// All stages' parameters, as the job file's `[params.*]` tables hold them.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct Params {
+    pub prep: PrepParams,
+    pub rigid: RigidParams,
+    pub segment: SegmentParams,
+    pub deform: DeformParams,
+    pub variants: VariantParams,
+    pub path: PathParams,
+    pub heights: HeightParams,
+    pub feed: FeedParams,
+    pub export: ExportParams,
+}

@@ -1,0 +1,440 @@
+//! ABB RAPID text for an IRC5 controller.
+//!
+//! One module (more when the path is long): a header comment (sources,
+//! parameters, date, method, tolerances, predicted cycle time); `tooldata`
+//! of the file (TCP at the tip, `tool_length_mm` along the flange's z); a
+//! `wobjdata` whose user frame is the located part's pose in the robot base
+//! frame (taken as the controller's world frame: no positioner), so every
+//! `robtarget` is in the part frame and relocalising a new part changes only
+//! the work object; positions in mm with 3 decimals, unit quaternions
+//! (q1 = w) with 8, external axes `9E9`; one `speeddata` per feed (each
+//! move names the speed of its target: the planned feed rounded down to
+//! 0.1 mm/s); approach and retract moves `approach_mm` above the first and
+//! last targets along the tool axis; `ConfL \Off` for the path; optional
+//! spindle (`SetDO` + `WaitTime` for the ramp) and compliance pressure
+//! (`SetAO`) signals. Identifiers are at most 32 characters, lines at most
+//! 250; the moves are split into routines of `moves_per_routine` and the
+//! routines across modules of at most `max_module_lines` lines.
+
+use super::{rapid_quat, ExportOutput};
+use crate::planner::core::error::{Error, Result};
+use crate::planner::geometry::math::{Iso3, Point3, Vec3};
+use crate::planner::model::params::ExportParams;
+use nalgebra::UnitQuaternion;
+use std::fmt::Write as _;
+
+/// One module file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModuleText {
+    pub file_name: String,
+    pub module_name: String,
+    pub text: String,
+}
+
+fn pose(p: &Point3, q: &UnitQuaternion<f64>) -> String {
+    let q = rapid_quat(q);
+    format!(
+        "[[{:.3}, {:.3}, {:.3}], [{:.8}, {:.8}, {:.8}, {:.8}]]",
+        p.x, p.y, p.z, q[0], q[1], q[2], q[3]
+    )
+}
+
+fn robtarget(p: &Point3, q: &UnitQuaternion<f64>) -> String {
+    let q = rapid_quat(q);
+    format!(
+        "[[{:.3}, {:.3}, {:.3}], [{:.8}, {:.8}, {:.8}, {:.8}], [0, 0, 0, 0], [9E9, 9E9, 9E9, 9E9, 9E9, 9E9]]",
+        p.x, p.y, p.z, q[0], q[1], q[2], q[3]
+    )
+}
+
+/// The speeddata name of a feed in tenths of mm/s.
+fn speed_name(tenths: u32) -> String {
+    format!("vF{tenths:04}")
+}
+
+fn tenths(v: f64) -> u32 {
+    (v * 10.0 + 1e-6).floor().max(1.0) as u32
+}
+
+/// A comment line, cut to keep lines within 250 characters.
+fn comment(out: &mut String, indent: &str, text: &str) {
+    let mut t: String = text.chars().filter(|c| *c != '\n' && *c != '\r').collect();
+    let room = 240 - indent.len();
+    if t.chars().count() > room {
+        t = t.chars().take(room - 3).collect::<String>() + "...";
+    }
+    let _ = writeln!(out, "{indent}! {}", t.trim_end());
+}
+
+/// The header lines (without the comment marks).
+fn header(e: &ExportOutput, date: &str) -> Vec<String> {
+    let f = &e.feed;
+    let h = &f.heights;
+    let path = &h.path;
+    let inputs = &path.deform.segment.part.located.inputs;
+    let mut l = vec![
+        format!(
+            "deburr {}: adaptive deburring program",
+            env!("CARGO_PKG_VERSION")
+        ),
+        format!("generated: {date}"),
+        format!("method: {}", format!("{:?}", path.method).to_lowercase()),
+        format!("CAD: {} ({})", inputs.cad_file.path, inputs.cad_file.units),
+    ];
+    for s in &inputs.scan_files {
+        l.push(format!(
+            "scan: {} ({}, {} points)",
+            s.path, s.units, s.count
+        ));
+    }
+    let t = &inputs.tolerances;
+    for d in &t.dimensions {
+        l.push(format!(
+            "tolerance {}: {:.3} mm {:+.3}/{:+.3} mm, {} levels",
+            d.name, d.nominal_mm, d.lower_mm, d.upper_mm, d.levels
+        ));
+    }
+    l.push(format!("profile tolerance: {:.3} mm", t.profile_mm));
+    let pp = &path.params;
+    l.push(format!(
+        "tool: rotary file radius {:.2} mm, contact height {:.2} mm, axial offset {:.2} mm; tooldata TCP {:.1} mm along flange z",
+        pp.tool_radius_mm, pp.contact_height_mm, pp.axial_offset_mm, e.params.tool_length_mm
+    ));
+    l.push(format!(
+        "path: {} targets at {:.2} mm, contour {:.1} mm, {}; TCP smoothing max {:.3} mm",
+        path.tcp.len(),
+        pp.spacing_mm,
+        path.length_mm,
+        if path.closed { "closed loop" } else { "open" },
+        path.smoothing.max_dev_mm
+    ));
+    l.push(format!(
+        "burr height: grid {:.2} mm, max {:.2} mm, mean {:.2} mm",
+        h.params.cell_mm, h.max_height_mm, h.mean_height_mm
+    ));
+    let fp = &f.params;
+    let table: Vec<String> = fp
+        .table_mm_mm_s
+        .iter()
+        .map(|e| format!("{}->{}", e[0], e[1]))
+        .collect();
+    l.push(format!(
+        "feed: table depth mm->mm/s {}, safety factor {}, clamp [{}, {}] mm/s, accel {} mm/s2",
+        table.join(" "),
+        fp.safety_factor,
+        fp.min_feed_mm_s,
+        fp.max_feed_mm_s,
+        fp.accel_mm_s2
+    ));
+    let s = &f.summary;
+    l.push(format!(
+        "predicted cycle time: {:.1} s (constant feed {:.2} mm/s: {:.1} s; saving {:.1} %)",
+        e.program_cycle_time_s,
+        s.constant_feed_mm_s,
+        s.constant_cycle_time_s,
+        e.program_saving_pct()
+    ));
+    l.push("frames: wobj user frame = located part in the robot base frame; targets in the part (CAD) frame, mm".into());
+    l
+}
+
+/// What the RAPID text is made from: a checked plan, decoupled from the
+/// pipeline's outputs (tests build one by hand).
+#[derive(Debug, Clone)]
+pub struct Program {
+    /// Header comment lines (without the `!`).
+    pub header: Vec<String>,
+    pub params: ExportParams,
+    /// The work object's user frame: the part in the robot base frame.
+    pub wobj: Iso3,
+    /// The tool axis (tip -> spindle), part frame: approach and retract go
+    /// along it.
+    pub axis: Vec3,
+    pub closed: bool,
+    /// Tool centre point and tool frame of each target, part frame.
+    pub targets: Vec<(Point3, UnitQuaternion<f64>)>,
+    /// Feed of each target, mm/s (rounded down to 0.1 mm/s in the text).
+    pub feed_mm_s: Vec<f64>,
+}
+
+impl Program {
+    /// The program of a plan; refuses one the gate did not pass. `date`
+    /// goes into the header (the caller's clock, so tests can fix it).
+    pub fn from_export(e: &ExportOutput, date: &str) -> Result<Program> {
+        if !e.gate.passed {
+            return Err(Error::invalid(e.gate.describe(20)));
+        }
+        let path = &e.feed.heights.path;
+        Ok(Program {
+            header: header(e, date),
+            params: e.params.clone(),
+            wobj: path.t_robot_from_part,
+            axis: path.axis(),
+            closed: path.closed,
+            targets: path
+                .tcp
+                .iter()
+                .copied()
+                .zip(path.orientation.iter().copied())
+                .collect(),
+            feed_mm_s: e.program_feed_mm_s.clone(),
+        })
+    }
+}
+
+/// The modules of a plan the gate passed (see [`Program::from_export`]).
+pub fn render(e: &ExportOutput, date: &str) -> Result<Vec<ModuleText>> {
+    render_program(&Program::from_export(e, date)?)
+}
+
+/// The program's modules.
+pub fn render_program(prog: &Program) -> Result<Vec<ModuleText>> {
+    let p = &prog.params;
+    let n = prog.targets.len();
+    if n < 2 || prog.feed_mm_s.len() != n {
+        return Err(Error::invalid(format!(
+            "export: a program needs at least 2 targets with one feed each, got {n} and {}",
+            prog.feed_mm_s.len()
+        )));
+    }
+    if n > 99_999 {
+        return Err(Error::invalid(format!(
+            "export: {n} targets; RAPID target names allow at most 99999 (use a larger spacing)"
+        )));
+    }
+    let wobj = format!("\\WObj:={}", p.work_object);
+    let names: Vec<String> = (0..n).map(|i| format!("p{:05}", i + 1)).collect();
+    let speeds: Vec<u32> = prog.feed_mm_s.iter().map(|&v| tenths(v)).collect();
+    let mut distinct = speeds.clone();
+    distinct.sort_unstable();
+    distinct.dedup();
+    let a = prog.axis;
+    let q0 = prog.targets[0].1;
+    let approach = prog.targets[0].0 + a * p.approach_mm;
+    let retract_from = if prog.closed {
+        prog.targets[0].0
+    } else {
+        prog.targets[n - 1].0
+    };
+    let retract = retract_from + a * p.approach_mm;
+
+    // Routines of at most `moves_per_routine` moves.
+    let chunks: Vec<(usize, usize)> = (0..n)
+        .step_by(p.moves_per_routine)
+        .map(|s| (s, (s + p.moves_per_routine).min(n)))
+        .collect();
+    let routine_lines = |c: &(usize, usize)| 2 * (c.1 - c.0) + 4;
+    // Module 1's fixed part: header, data, main; the others a few lines.
+    let hdr = &prog.header;
+    let fixed1 = hdr.len() + 8 + distinct.len() + 20 + chunks.len();
+    let fixed_k = 6;
+    let mut modules: Vec<Vec<usize>> = vec![Vec::new()];
+    let mut lines = fixed1;
+    for (k, c) in chunks.iter().enumerate() {
+        let need = routine_lines(c);
+        let fixed = if modules.len() == 1 { fixed1 } else { fixed_k };
+        if need + fixed > p.max_module_lines {
+            return Err(Error::invalid(format!(
+                "export: a routine of {} moves does not fit a module of {} lines (lower moves_per_routine)",
+                c.1 - c.0,
+                p.max_module_lines
+            )));
+        }
+        let last = modules.len() - 1;
+        if lines + need > p.max_module_lines && !modules[last].is_empty() {
+            modules.push(Vec::new());
+            lines = fixed_k;
+        }
+        let last = modules.len() - 1;
+        modules[last].push(k);
+        lines += need;
+    }
+    let module_name = |m: usize| {
+        if m == 0 {
+            p.module_name.clone()
+        } else {
+            format!("{}{}", p.module_name, m + 1)
+        }
+    };
+    let file_name = |m: usize| {
+        if m == 0 {
+            "program.mod".to_string()
+        } else {
+            format!("program_{}.mod", m + 1)
+        }
+    };
+    let routine = |k: usize| format!("Path{}", k + 1);
+    let mut out = Vec::new();
+    for (mi, routines) in modules.iter().enumerate() {
+        let mut s = String::new();
+        let _ = writeln!(s, "MODULE {}", module_name(mi));
+        if mi == 0 {
+            for h in hdr {
+                comment(&mut s, "  ", h);
+            }
+            let l = p.tool_length_mm;
+            let _ = writeln!(
+                s,
+                "  PERS tooldata {} := [TRUE, [[0.000, 0.000, {l:.3}], [1, 0, 0, 0]], [{:.3}, [0.000, 0.000, {:.3}], [1, 0, 0, 0], 0, 0, 0]];",
+                p.tool_name,
+                p.tool_mass_kg,
+                0.5 * l
+            );
+            let t = prog.wobj;
+            let _ = writeln!(
+                s,
+                "  PERS wobjdata {} := [FALSE, TRUE, \"\", {}, [[0, 0, 0], [1, 0, 0, 0]]];",
+                p.work_object,
+                pose(&Point3::from(t.translation.vector), &t.rotation)
+            );
+            let _ = writeln!(
+                s,
+                "  CONST speeddata vApproach := [{:.1}, 500, 5000, 1000];",
+                p.approach_speed_mm_s
+            );
+            for &v in &distinct {
+                let _ = writeln!(
+                    s,
+                    "  CONST speeddata {} := [{}.{}, 500, 5000, 1000];",
+                    speed_name(v),
+                    v / 10,
+                    v % 10
+                );
+            }
+            let _ = writeln!(
+                s,
+                "  CONST robtarget pApproach := {};",
+                robtarget(&approach, &q0)
+            );
+            let _ = writeln!(
+                s,
+                "  CONST robtarget pRetract := {};",
+                robtarget(&retract, &q0)
+            );
+        } else {
+            comment(
+                &mut s,
+                "  ",
+                &format!(
+                    "deburr: targets and moves, part {} of {}",
+                    mi + 1,
+                    modules.len()
+                ),
+            );
+        }
+        for &k in routines {
+            let (a0, b0) = chunks[k];
+            for (name, t) in names[a0..b0].iter().zip(&prog.targets[a0..b0]) {
+                let _ = writeln!(s, "  CONST robtarget {name} := {};", robtarget(&t.0, &t.1));
+            }
+        }
+        if mi == 0 {
+            let _ = writeln!(s);
+            let _ = writeln!(s, "  PROC main()");
+            let _ = writeln!(s, "    ConfL \\Off;");
+            let _ = writeln!(
+                s,
+                "    MoveL pApproach, vApproach, fine, {} {wobj};",
+                p.tool_name
+            );
+            if !p.spindle_signal.is_empty() {
+                let _ = writeln!(s, "    SetDO {}, 1;", p.spindle_signal);
+                let _ = writeln!(s, "    WaitTime {:.2};", p.spindle_ramp_s);
+            }
+            if !p.pressure_signal.is_empty() {
+                let _ = writeln!(
+                    s,
+                    "    SetAO {}, {:.4};",
+                    p.pressure_signal, p.pressure_value
+                );
+            }
+            for k in 0..chunks.len() {
+                let _ = writeln!(s, "    {};", routine(k));
+            }
+            if prog.closed {
+                let _ = writeln!(
+                    s,
+                    "    MoveL {}, {}, fine, {} {wobj};",
+                    names[0],
+                    speed_name(speeds[n - 1].min(speeds[0])),
+                    p.tool_name
+                );
+            }
+            let _ = writeln!(
+                s,
+                "    MoveL pRetract, vApproach, fine, {} {wobj};",
+                p.tool_name
+            );
+            if !p.pressure_signal.is_empty() {
+                let _ = writeln!(s, "    SetAO {}, 0;", p.pressure_signal);
+            }
+            if !p.spindle_signal.is_empty() {
+                let _ = writeln!(s, "    SetDO {}, 0;", p.spindle_signal);
+            }
+            let _ = writeln!(s, "    ConfL \\On;");
+            let _ = writeln!(s, "  ENDPROC");
+        }
+        for &k in routines {
+            let (a0, b0) = chunks[k];
+            let _ = writeln!(s);
+            let _ = writeln!(s, "  PROC {}()", routine(k));
+            for i in a0..b0 {
+                let zone = if i + 1 == n && !prog.closed {
+                    "fine"
+                } else {
+                    p.zone.as_str()
+                };
+                let _ = writeln!(
+                    s,
+                    "    MoveL {}, {}, {zone}, {} {wobj};",
+                    names[i],
+                    speed_name(speeds[i]),
+                    p.tool_name
+                );
+            }
+            let _ = writeln!(s, "  ENDPROC");
+        }
+        let _ = writeln!(s, "ENDMODULE");
+        let count = s.lines().count();
+        if count > p.max_module_lines {
+            return Err(Error::invalid(format!(
+                "export: module {} came out at {count} lines, over the limit of {}",
+                module_name(mi),
+                p.max_module_lines
+            )));
+        }
+        if let Some(l) = s.lines().find(|l| l.len() > 250) {
+            return Err(Error::invalid(format!(
+                "export: a line of {} characters (limit 250): {}...",
+                l.len(),
+                &l[..60.min(l.len())]
+            )));
+        }
+        out.push(ModuleText {
+            file_name: file_name(mi),
+            module_name: module_name(mi),
+            text: s,
+        });
+    }
+    Ok(out)
+}
+
+/// Today's date (UTC) as `YYYY-MM-DD`, from the system clock.
+pub fn today_utc() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs() as i64)
+        .unwrap_or(0);
+    let days = secs.div_euclid(86_400);
+    // Civil from days (Howard Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let y = yoe + era * 400;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    format!("{:04}-{:02}-{:02}", if m <= 2 { y + 1 } else { y }, m, d)
+}

@@ -1,0 +1,110 @@
+//! The inputs stage: the job's files loaded in mm, every scan in the robot
+//! frame, the burr plane fitted to the picks.
+
+use crate::planner::core::error::{Error, Result};
+use crate::planner::core::progress::Progress;
+use crate::planner::geometry::cloud::PointCloud;
+use crate::planner::geometry::math::{iso_from_rows, Plane, Point3};
+use crate::planner::geometry::mesh::TriMesh;
+use crate::planner::io::{self, Loaded};
+use crate::planner::model::job::Job;
+use crate::planner::model::tolerance::ToleranceSpec;
+use serde::Serialize;
+
+/// What the inputs stage loaded: everything in mm, the scan in the robot frame.
+#[derive(Debug, Clone)]
+pub struct Inputs {
+    /// Nominal CAD, part frame.
+    pub cad: TriMesh,
+    pub cad_file: FileSummary,
+    /// All scans merged in the robot frame (view index per point).
+    pub scan: PointCloud,
+    pub scan_files: Vec<FileSummary>,
+    /// Clicked burr-plane points, robot frame.
+    pub picks: Vec<Point3>,
+    /// Least-squares plane through the picks and the picks' RMS distance to it.
+    pub burr_plane: Plane,
+    pub burr_plane_rms_mm: f64,
+    pub tolerances: ToleranceSpec,
+}
+
+/// How one input file was read.
+#[derive(Debug, Clone, Serialize)]
+pub struct FileSummary {
+    pub path: String,
+    pub format: String,
+    pub units: String,
+    pub units_note: String,
+    pub count: usize,
+    pub notes: Vec<String>,
+}
+
+impl FileSummary {
+    fn of<T>(l: &Loaded<T>, count: usize) -> Self {
+        FileSummary {
+            path: l.path.display().to_string(),
+            format: l.format.name().into(),
+            units: l.units.name().into(),
+            units_note: l.units_note.clone(),
+            count,
+            notes: l.notes.clone(),
+        }
+    }
+}
+
+/// Loads the job's files, converts units, puts every scan in the robot frame
+/// and fits the burr plane to the picks.
+pub fn run_inputs(job: &Job, progress: &Progress) -> Result<Inputs> {
+    progress.report("inputs", 0.0, "loading CAD");
+    let cad = io::load_mesh(&job.cad.path, job.cad.units)?;
+    let bbox = cad.data.aabb();
+    job.tolerances.validate(bbox.as_ref()).map_err(|e| {
+        Error::invalid(format!("tolerances vs CAD {}: {e}", job.cad.path.display()))
+    })?;
+    let robot_from_scan = job.robot_from_scan()?;
+    let mut scan = PointCloud::default();
+    let mut scan_files = Vec::new();
+    for (k, s) in job.scans.iter().enumerate() {
+        progress.check()?;
+        progress.report(
+            "inputs",
+            0.2 + 0.7 * k as f64 / job.scans.len() as f64,
+            &format!("loading scan {}", s.path.display()),
+        );
+        let mut l = io::load_cloud(&s.path, s.units)?;
+        if let Some(v) = s.viewpoint_mm {
+            l.data.viewpoints = vec![(0, Point3::from(v))];
+            l.data.views = None;
+        }
+        let t = robot_from_scan * iso_from_rows(&s.t_scan_from_view)?;
+        l.data.transform(&t);
+        // View indices unique across files: a file's own views follow the
+        // views of the files before it.
+        let offset = scan
+            .views
+            .as_ref()
+            .and_then(|v| v.iter().max())
+            .map_or(0, |m| m + 1);
+        if l.data.views.is_none() {
+            l.data.views = Some(vec![0; l.data.len()]);
+        }
+        if let Some(vs) = l.data.views.as_mut() {
+            vs.iter_mut().for_each(|v| *v += offset);
+        }
+        l.data.viewpoints.iter_mut().for_each(|(v, _)| *v += offset);
+        scan_files.push(FileSummary::of(&l, l.data.len()));
+        scan.append(&l.data);
+    }
+    let (burr_plane, rms) = job.burr_plane()?;
+    progress.report("inputs", 1.0, "inputs loaded");
+    Ok(Inputs {
+        cad_file: FileSummary::of(&cad, cad.data.vertices.len()),
+        cad: cad.data,
+        scan,
+        scan_files,
+        picks: job.picks(),
+        burr_plane,
+        burr_plane_rms_mm: rms,
+        tolerances: job.tolerances.clone(),
+    })
+}

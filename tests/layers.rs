@@ -1,0 +1,466 @@
+//! The house's layers (ARCHITECTURE.md): each folder of the crate imports only
+//! the folders its row below allows, the stages import only the stages
+//! before them, and no planner module is part of an import cycle. The check
+//! reads the sources as text: every `crate::planner::…`, `deburr::planner::…`
+//! and `crate::{app, render, cli, bench}` path outside comments, and
+//! `super::super` (which could climb out of a folder). Unit-test modules
+//! (`#[cfg(test)] mod tests`) may use fixtures from above (a generated
+//! part) and are left out.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+
+/// Which units a unit may import. A unit is a planner folder
+/// (`planner/geometry`), a planner file at the top (`planner/pipeline`), or a
+/// crate-level module (`cli`, `app`, `render`, `bench`).
+const ALLOWED: &[(&str, &[&str])] = &[
+    ("planner/core", &[]),
+    ("planner/geometry", &["planner/core"]),
+    ("planner/io", &["planner/core", "planner/geometry"]),
+    (
+        "planner/model",
+        &["planner/core", "planner/geometry", "planner/io"],
+    ),
+    (
+        "planner/algorithms",
+        &[
+            "planner/core",
+            "planner/geometry",
+            "planner/io",
+            "planner/model",
+        ],
+    ),
+    (
+        "planner/stages",
+        &[
+            "planner/core",
+            "planner/geometry",
+            "planner/io",
+            "planner/model",
+            "planner/algorithms",
+        ],
+    ),
+    (
+        "planner/pipeline",
+        &[
+            "planner/core",
+            "planner/geometry",
+            "planner/io",
+            "planner/model",
+            "planner/algorithms",
+            "planner/stages",
+        ],
+    ),
+    (
+        "planner/synth",
+        &[
+            "planner/core",
+            "planner/geometry",
+            "planner/io",
+            "planner/model",
+            "planner/algorithms",
+        ],
+    ),
+    (
+        "planner/eval",
+        &[
+            "planner/core",
+            "planner/geometry",
+            "planner/io",
+            "planner/model",
+            "planner/algorithms",
+            "planner/stages",
+            "planner/pipeline",
+            "planner/synth",
+        ],
+    ),
+    ("planner", PLANNER_ALL),
+    ("cli", &[PLANNER_ALL_SEP, "bench"]),
+    ("render", &[PLANNER_ALL_SEP]),
+    ("app", &[PLANNER_ALL_SEP, "render"]),
+    ("bench", &[PLANNER_ALL_SEP, "app", "render"]),
+    ("main", &[PLANNER_ALL_SEP, "cli", "app"]),
+    ("lib", &[]),
+];
+
+/// Every planner unit (what `planner/mod.rs` declares and re-exports).
+const PLANNER_ALL: &[&str] = &[
+    "planner/core",
+    "planner/geometry",
+    "planner/io",
+    "planner/model",
+    "planner/algorithms",
+    "planner/stages",
+    "planner/pipeline",
+    "planner/synth",
+    "planner/eval",
+];
+/// Stands for "any planner unit" in the rows of the crate-level modules.
+const PLANNER_ALL_SEP: &str = "planner/*";
+
+/// The stages in data-flow order: a stage imports only those before it.
+const STAGE_ORDER: &[&str] = &[
+    "inputs", "prep", "rigid", "segment", "deform", "path", "heights", "feed", "export",
+];
+
+fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
+    for e in std::fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.is_dir() {
+            rust_files(&p, out);
+        } else if p.extension().is_some_and(|x| x == "rs") {
+            out.push(p);
+        }
+    }
+}
+
+/// The unit of a source file (its path below `src`, `/`-separated).
+fn unit_of(rel: &str) -> String {
+    let parts: Vec<&str> = rel.trim_end_matches(".rs").split('/').collect();
+    match parts.as_slice() {
+        ["planner", "mod"] => "planner".into(),
+        ["planner", top, ..] => format!("planner/{top}"),
+        [top, ..] => top.to_string(),
+        [] => String::new(),
+    }
+}
+
+/// The module a source file defines, as a path (`planner::stages::rigid`).
+fn module_of(rel: &str) -> String {
+    let p = rel.trim_end_matches(".rs").trim_end_matches("/mod");
+    p.replace('/', "::")
+}
+
+/// The code of a file without comments and without its unit-test module.
+fn code_of(text: &str) -> String {
+    let mut out = String::new();
+    let mut lines = text.lines().peekable();
+    while let Some(line) = lines.next() {
+        if line.trim() == "#[cfg(test)]"
+            && lines
+                .peek()
+                .is_some_and(|n| n.trim_start().starts_with("mod tests"))
+        {
+            break;
+        }
+        out.push_str(line.split("//").next().unwrap_or(""));
+        out.push('\n');
+    }
+    out
+}
+
+/// Every `root::planner::a::b…` path in `code` (root `crate` or `deburr`),
+/// as its segments after `planner`; brace groups are expanded one level
+/// (`planner::{a::X, b}` gives `a::X` and `b`).
+fn planner_paths(code: &str) -> Vec<Vec<String>> {
+    let mut out = Vec::new();
+    for root in ["crate::planner::", "deburr::planner::"] {
+        let mut rest = code;
+        while let Some(i) = rest.find(root) {
+            let before = rest[..i].chars().last();
+            rest = &rest[i + root.len()..];
+            if before.is_some_and(|c| c.is_alphanumeric() || c == '_') {
+                continue;
+            }
+            if let Some(group) = rest.strip_prefix('{') {
+                let end = group.find('}').unwrap_or(group.len());
+                for item in group[..end].split(',') {
+                    out.push(segments(item.trim()));
+                }
+            } else {
+                out.push(segments(rest));
+            }
+        }
+    }
+    out.retain(|s| !s.is_empty());
+    out
+}
+
+fn segments(s: &str) -> Vec<String> {
+    let mut segs = Vec::new();
+    let mut rest = s;
+    loop {
+        let n = rest
+            .find(|c: char| !(c.is_alphanumeric() || c == '_'))
+            .unwrap_or(rest.len());
+        if n == 0 {
+            break;
+        }
+        segs.push(rest[..n].to_string());
+        match rest[n..].strip_prefix("::") {
+            Some(r) => rest = r,
+            None => break,
+        }
+    }
+    segs
+}
+
+/// The unit a planner path lands in (`["stages", "rigid", …]` is
+/// `planner/stages`; a root re-export such as `Point3` is `planner`).
+fn unit_of_path(segs: &[String]) -> String {
+    let first = segs[0].as_str();
+    let is_module = first.chars().next().is_some_and(|c| c.is_lowercase());
+    if is_module && segs.len() > 1 || PLANNER_ALL.contains(&format!("planner/{first}").as_str()) {
+        format!("planner/{first}")
+    } else {
+        "planner".into()
+    }
+}
+
+struct Source {
+    rel: String,
+    unit: String,
+    module: String,
+    code: String,
+}
+
+fn sources() -> Vec<Source> {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let mut files = Vec::new();
+    rust_files(&src, &mut files);
+    files.sort();
+    files
+        .iter()
+        .map(|p| {
+            let rel = p
+                .strip_prefix(&src)
+                .unwrap()
+                .to_string_lossy()
+                .replace('\\', "/");
+            let text = std::fs::read_to_string(p).unwrap();
+            Source {
+                unit: unit_of(&rel),
+                module: module_of(&rel),
+                code: code_of(&text),
+                rel,
+            }
+        })
+        .collect()
+}
+
+/// Every import that its unit's row does not allow, as `file: message`.
+fn violations(files: &[Source]) -> Vec<String> {
+    let allowed: BTreeMap<&str, &[&str]> = ALLOWED.iter().copied().collect();
+    let mut bad = Vec::new();
+    for f in files {
+        let Some(row) = allowed.get(f.unit.as_str()) else {
+            bad.push(format!(
+                "{}: unit `{}` has no row in ALLOWED",
+                f.rel, f.unit
+            ));
+            continue;
+        };
+        let ok = |to: &str| {
+            to == f.unit
+                || row.contains(&to)
+                || (to.starts_with("planner") && row.contains(&PLANNER_ALL_SEP))
+        };
+        for segs in planner_paths(&f.code) {
+            let to = unit_of_path(&segs);
+            if !ok(&to) {
+                bad.push(format!(
+                    "{}: `{}` imports `planner::{}` ({to}), which its layer may not",
+                    f.rel,
+                    f.unit,
+                    segs.join("::")
+                ));
+            }
+            // A stage imports only the stages before it.
+            if f.unit == "planner/stages" && segs[0] == "stages" && segs.len() > 1 {
+                let me = f.module.split("::").nth(2).unwrap_or("");
+                let (a, b) = (
+                    STAGE_ORDER.iter().position(|s| *s == me),
+                    STAGE_ORDER.iter().position(|s| *s == segs[1]),
+                );
+                if let (Some(a), Some(b)) = (a, b) {
+                    if b >= a && me != segs[1] {
+                        bad.push(format!(
+                            "{}: stage `{me}` imports stage `{}`, which comes after it",
+                            f.rel, segs[1]
+                        ));
+                    }
+                }
+            }
+        }
+        for top in ["app", "render", "cli", "bench"] {
+            let pat = format!("crate::{top}");
+            let mut rest = f.code.as_str();
+            while let Some(i) = rest.find(&pat) {
+                let after = rest[i + pat.len()..].chars().next();
+                rest = &rest[i + pat.len()..];
+                if after.is_some_and(|c| c.is_alphanumeric() || c == '_') {
+                    continue;
+                }
+                if f.unit != top && !ok(top) {
+                    bad.push(format!("{}: `{}` imports `{top}`", f.rel, f.unit));
+                }
+            }
+        }
+        if f.code.contains("super::super") {
+            bad.push(format!(
+                "{}: `super::super` climbs out of its folder; name the path from `crate`",
+                f.rel
+            ));
+        }
+    }
+    bad
+}
+
+/// The planner modules on an import cycle (file level, tests left out), as
+/// one cycle's path, or `None`.
+fn cycle(files: &[Source]) -> Option<Vec<String>> {
+    let modules: BTreeSet<String> = files
+        .iter()
+        .filter(|f| f.unit.starts_with("planner"))
+        .map(|f| f.module.clone())
+        .collect();
+    let mut edges: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
+    for f in files.iter().filter(|f| f.unit.starts_with("planner")) {
+        let e = edges.entry(f.module.clone()).or_default();
+        for segs in planner_paths(&f.code) {
+            // The longest prefix of the path that is a module.
+            let mut target = None;
+            for n in (1..=segs.len()).rev() {
+                let m = format!("planner::{}", segs[..n].join("::"));
+                if modules.contains(&m) {
+                    target = Some(m);
+                    break;
+                }
+            }
+            // A folder's mod.rs only declares and re-exports: an import
+            // through it is not an edge to the folder's every file.
+            if let Some(t) = target.filter(|t| *t != f.module && !is_folder(files, t)) {
+                e.insert(t);
+            }
+        }
+    }
+    // Depth-first search with colours.
+    fn dfs(
+        m: &str,
+        edges: &BTreeMap<String, BTreeSet<String>>,
+        state: &mut BTreeMap<String, u8>,
+        stack: &mut Vec<String>,
+    ) -> Option<Vec<String>> {
+        state.insert(m.to_string(), 1);
+        stack.push(m.to_string());
+        for n in edges.get(m).into_iter().flatten() {
+            match state.get(n.as_str()).copied().unwrap_or(0) {
+                1 => {
+                    let i = stack.iter().position(|s| s == n).unwrap_or(0);
+                    let mut c = stack[i..].to_vec();
+                    c.push(n.clone());
+                    return Some(c);
+                }
+                0 => {
+                    if let Some(c) = dfs(n, edges, state, stack) {
+                        return Some(c);
+                    }
+                }
+                _ => {}
+            }
+        }
+        stack.pop();
+        state.insert(m.to_string(), 2);
+        None
+    }
+    let mut state = BTreeMap::new();
+    for m in edges.keys() {
+        if state.get(m.as_str()).copied().unwrap_or(0) == 0 {
+            if let Some(c) = dfs(m, &edges, &mut state, &mut Vec::new()) {
+                return Some(c);
+            }
+        }
+    }
+    None
+}
+
+/// Whether module `m` is a folder (has a `mod.rs`).
+fn is_folder(files: &[Source], m: &str) -> bool {
+    files
+        .iter()
+        .any(|f| f.module == m && f.rel.ends_with("mod.rs"))
+}
+
+#[test]
+fn every_folder_imports_only_the_layers_below() {
+    let files = sources();
+    assert!(files.len() > 50, "{} files", files.len());
+    let bad = violations(&files);
+    assert!(
+        bad.is_empty(),
+        "{} upward imports:\n{}",
+        bad.len(),
+        bad.join("\n")
+    );
+}
+
+#[test]
+fn no_import_cycle_among_planner_modules() {
+    let files = sources();
+    if let Some(c) = cycle(&files) {
+        panic!("import cycle: {}", c.join(" -> "));
+    }
+}
+
+#[test]
+fn planner_mod_rs_files_only_declare() {
+    // A planner folder's mod.rs holds its doc, `mod` lines and re-exports
+    // only.
+    let files = sources();
+    let folders: Vec<&Source> = files
+        .iter()
+        .filter(|f| f.unit.starts_with("planner") && f.rel.ends_with("mod.rs"))
+        .collect();
+    assert!(folders.len() >= 8, "{} planner folders", folders.len());
+    for f in folders {
+        for stmt in f.code.split(';').map(str::trim).filter(|s| !s.is_empty()) {
+            let ok = [
+                "pub mod ",
+                "mod ",
+                "pub use ",
+                "pub(crate) use ",
+                "#[cfg",
+                "#![",
+            ]
+            .iter()
+            .any(|p| stmt.starts_with(p));
+            assert!(ok, "{}: `{stmt}` (mod.rs holds declarations only)", f.rel);
+        }
+    }
+}
+
+#[test]
+fn the_check_sees_an_upward_import() {
+    // A geometry file that imports a stage, a stage that imports a later
+    // stage, and two modules that import each other: all three found.
+    let file = |rel: &str, code: &str| Source {
+        unit: unit_of(rel),
+        module: module_of(rel),
+        code: code_of(code),
+        rel: rel.into(),
+    };
+    let files = vec![
+        file(
+            "planner/geometry/cloud.rs",
+            "use crate::planner::stages::rigid::RigidOutput;\n",
+        ),
+        file(
+            "planner/stages/rigid.rs",
+            "use crate::planner::stages::path::PathOutput;\n",
+        ),
+        file(
+            "planner/stages/path.rs",
+            "use crate::planner::{core::Progress, stages::rigid::RigidOutput};\n",
+        ),
+        file(
+            "planner/core/rng.rs",
+            "// crate::planner::stages in a comment is fine\n#[cfg(test)]\nmod tests {\n use crate::planner::synth::x;\n}\n",
+        ),
+    ];
+    let bad = violations(&files);
+    assert_eq!(bad.len(), 2, "{bad:#?}");
+    assert!(bad[0].contains("geometry") && bad[0].contains("stages::rigid"));
+    assert!(bad[1].contains("stage `rigid` imports stage `path`"));
+    let c = cycle(&files).expect("rigid <-> path is a cycle");
+    assert!(c.contains(&"planner::stages::rigid".to_string()), "{c:?}");
+}
