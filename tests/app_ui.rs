@@ -39,28 +39,29 @@ fn app_toggles_layers_and_picks_a_scan_point() {
         .build_eframe(|cc| DeburrApp::with_config(cc, job.clone(), None));
     // No plot panel: it would take space from the view when the plan
     // arrives, moving the projection under the simulated drag.
-    h.state_mut().settings.show_plots = false;
+    h.state_mut().view.settings.show_plots = false;
     // Wait for the inputs (the scan layer) to arrive from the background job.
     let t0 = std::time::Instant::now();
-    while !h.state().layers.iter().any(|l| l.key == "scan") {
+    while !h.state().view.layers.iter().any(|l| l.key == "scan") {
         assert!(t0.elapsed().as_secs() < 300, "the job did not load");
         std::thread::sleep(std::time::Duration::from_millis(50));
         h.step();
     }
     // Let the first run finish: its results change the panels' layout.
     let t0 = std::time::Instant::now();
-    while h.state().running || h.state().export.is_none() {
+    while h.state().run.running || h.state().results.plan.is_none() {
         assert!(t0.elapsed().as_secs() < 600, "the first run did not finish");
         std::thread::sleep(std::time::Duration::from_millis(50));
         h.step();
     }
     h.run_steps(3);
-    let n_picks = h.state().picks.len();
+    let n_picks = h.state().doc.picks.len();
     assert_eq!(n_picks, case.job.burr_plane_points.len());
 
     // Toggle the scan off and on by its checkbox.
     let visible = |h: &Harness<DeburrApp>, key: &str| {
         h.state()
+            .view
             .layers
             .iter()
             .find(|l| l.key == key)
@@ -86,7 +87,7 @@ fn app_toggles_layers_and_picks_a_scan_point() {
         .copied()
         .unwrap();
     let (cam, rect, size) = {
-        let v = &h.state().viewport;
+        let v = &h.state().view.viewport;
         (v.camera, v.rect, v.size)
     };
     let (s, _) = cam
@@ -114,8 +115,8 @@ fn app_toggles_layers_and_picks_a_scan_point() {
     }
     h.run_steps(2);
     let app = h.state();
-    assert_eq!(app.picks.len(), n_picks + 1, "the click added a pick");
-    let got = app.picks[n_picks];
+    assert_eq!(app.doc.picks.len(), n_picks + 1, "the click added a pick");
+    let got = app.doc.picks[n_picks];
     // The visible point nearest the cursor: the top point itself (f32 on
     // the GPU side, so to 1e-3 mm).
     assert!((got - top).norm() < 1e-3, "picked {got} for {top}");
@@ -124,14 +125,14 @@ fn app_toggles_layers_and_picks_a_scan_point() {
         "the pick is a scan point"
     );
     // The picks layer shows it.
-    let picks = app.layers.iter().find(|l| l.key == "picks").unwrap();
+    let picks = app.view.layers.iter().find(|l| l.key == "picks").unwrap();
     assert_eq!(picks.geometry.len(), n_picks + 1);
 
     // The pick re-runs the job; let it settle (the panels' scroll bars
     // come and go with their contents), then take the view's geometry anew.
-    wait(&mut h, "the re-run", 600, |a| !a.running);
+    wait(&mut h, "the re-run", 600, |a| !a.run.running);
     let (cam, rect, size) = {
-        let v = &h.state().viewport;
+        let v = &h.state().view.viewport;
         (v.camera, v.rect, v.size)
     };
     let (s, _) = cam
@@ -154,7 +155,7 @@ fn app_toggles_layers_and_picks_a_scan_point() {
     let to = rect.min + egui::vec2(s2.x, s2.y);
     let other = {
         let a = h.state();
-        let (_, _, w) = deburr::app::viewport::pick_scan(&a.layers, &cam, size, s2, 8.0)
+        let (_, _, w) = deburr::app::viewport::pick_scan(&a.view.layers, &cam, size, s2, 8.0)
             .expect("a scan point there");
         deburr::planner::geometry::math::Point3::new(w.x as f64, w.y as f64, w.z as f64)
     };
@@ -169,13 +170,13 @@ fn app_toggles_layers_and_picks_a_scan_point() {
     h.step();
     h.drop_at(to);
     h.run_steps(3);
-    let moved = h.state().picks[n_picks];
+    let moved = h.state().doc.picks[n_picks];
     assert!(
         (moved - other).norm() < 1e-3,
         "dragged to {moved}, wanted {other}"
     );
     assert!(
-        h.state().viewport.camera == cam,
+        h.state().view.viewport.camera == cam,
         "dragging a marker does not orbit"
     );
 
@@ -184,13 +185,14 @@ fn app_toggles_layers_and_picks_a_scan_point() {
     h.run_steps(3);
     h.get_all_by_label("delete").last().unwrap().click();
     h.run_steps(2);
-    assert_eq!(h.state().picks.len(), n_picks);
+    assert_eq!(h.state().doc.picks.len(), n_picks);
 
     // Segmentation and deformation arrive: the scan gets its burr modes,
     // the deformed CADs their layers, and the radio switches between them.
     let t0 = std::time::Instant::now();
     while !h
         .state()
+        .view
         .layers
         .iter()
         .any(|l| l.key == "deform.tcnicp.mesh")
@@ -205,21 +207,21 @@ fn app_toggles_layers_and_picks_a_scan_point() {
     h.run_steps(3);
     {
         let app = h.state();
-        let scan = app.layers.iter().find(|l| l.key == "scan").unwrap();
+        let scan = app.view.layers.iter().find(|l| l.key == "scan").unwrap();
         let mask = scan.modes.iter().find(|m| m.name == "burr mask").unwrap();
         let values = &mask.readout.as_ref().unwrap().0;
         let burr = values.iter().filter(|&&v| v == 2.0).count();
         assert!(burr > 100, "{burr} burr points");
         assert_eq!(scan.mode().unwrap().name, "burr mask");
         assert!(
-            app.segment_summary[0].starts_with(&format!("Burr: {burr} of ")),
+            app.results.segment_summary[0].starts_with(&format!("Burr: {burr} of ")),
             "{:?}",
-            app.segment_summary
+            app.results.segment_summary
         );
         assert!(scan.modes.iter().any(|m| m.name == "burr criterion B"));
     }
     // (After the re-run the pick's deletion started.)
-    wait(&mut h, "the re-run", 600, |a| !a.running);
+    wait(&mut h, "the re-run", 600, |a| !a.run.running);
     assert_eq!(visible(&h, "deform.tcnicp.mesh"), Some(true));
     assert_eq!(visible(&h, "deform.nicp.mesh"), Some(false));
     h.get_by_label("NICP").scroll_to_me();
@@ -237,16 +239,16 @@ fn app_toggles_layers_and_picks_a_scan_point() {
     // The variants: listed best first, the chosen one shown; selecting the
     // second shows it and its deviation map arrives.
     let t0 = std::time::Instant::now();
-    while h.state().variants.is_none() {
+    while h.state().results.variants.is_none() {
         assert!(t0.elapsed().as_secs() < 300, "the variants did not arrive");
         std::thread::sleep(std::time::Duration::from_millis(100));
         h.step();
     }
     h.run_steps(2);
-    assert_eq!(h.state().selected_variant, Some(0));
+    assert_eq!(h.state().view.selected_variant, Some(0));
     assert_eq!(visible(&h, "variant.view"), Some(true));
     let second = {
-        let v = h.state().variants.clone().unwrap();
+        let v = h.state().results.variants.clone().unwrap();
         assert!(v.ranking.len() >= 2);
         assert!(v.ranking[0].score_mm <= v.ranking[1].score_mm);
         format!(
@@ -259,9 +261,10 @@ fn app_toggles_layers_and_picks_a_scan_point() {
     h.run_steps(3);
     h.get_by_label(&second).click();
     h.run_steps(2);
-    assert_eq!(h.state().selected_variant, Some(1));
+    assert_eq!(h.state().view.selected_variant, Some(1));
     let name = |h: &Harness<DeburrApp>| {
         h.state()
+            .view
             .layers
             .iter()
             .find(|l| l.key == "variant.view")
@@ -273,6 +276,7 @@ fn app_toggles_layers_and_picks_a_scan_point() {
     loop {
         let has = h
             .state()
+            .view
             .layers
             .iter()
             .find(|l| l.key == "scan")
@@ -291,7 +295,7 @@ fn app_toggles_layers_and_picks_a_scan_point() {
     // The plan arrives: the contact contour and TCP path by feed rate or
     // burr height, the burr grid, and the cycle time in the panel.
     let t0 = std::time::Instant::now();
-    while h.state().path_summary.is_empty() {
+    while h.state().results.path_summary.is_empty() {
         assert!(t0.elapsed().as_secs() < 300, "the path did not arrive");
         std::thread::sleep(std::time::Duration::from_millis(100));
         h.step();
@@ -299,14 +303,25 @@ fn app_toggles_layers_and_picks_a_scan_point() {
     h.run_steps(2);
     let app = h.state();
     for key in ["path.contact", "path.tcp", "path.axes", "heights.grid"] {
-        assert!(app.layers.iter().any(|l| l.key == key), "no {key} layer");
+        assert!(
+            app.view.layers.iter().any(|l| l.key == key),
+            "no {key} layer"
+        );
     }
-    let contact = app.layers.iter().find(|l| l.key == "path.contact").unwrap();
+    let contact = app
+        .view
+        .layers
+        .iter()
+        .find(|l| l.key == "path.contact")
+        .unwrap();
     let names: Vec<&str> = contact.modes.iter().map(|m| m.name.as_str()).collect();
     assert_eq!(names, ["feed rate", "burr height"]);
     assert!(
-        app.path_summary.iter().any(|l| l.contains("% less")),
+        app.results
+            .path_summary
+            .iter()
+            .any(|l| l.contains("% less")),
         "{:?}",
-        app.path_summary
+        app.results.path_summary
     );
 }

@@ -22,11 +22,11 @@ use glam::Vec3;
 use std::path::Path;
 
 fn idle(a: &DeburrApp) -> bool {
-    !a.running && a.export.is_some()
+    !a.run.running && a.results.plan.is_some()
 }
 
 fn burr_in_mask(a: &DeburrApp) -> usize {
-    let scan = a.layers.iter().find(|l| l.key == "scan").unwrap();
+    let scan = a.view.layers.iter().find(|l| l.key == "scan").unwrap();
     let mask = scan.modes.iter().find(|m| m.name == "burr mask").unwrap();
     mask.readout
         .as_ref()
@@ -88,7 +88,7 @@ fn operator_workflow_tune_pick_export_save_reload() {
     wait(&mut h, "the first plan", 600, idle);
     {
         let a = h.state();
-        for (s, st) in &a.stages {
+        for (s, st) in &a.run.stages {
             assert!(
                 matches!(st, StageState::Ran(_) | StageState::Cached),
                 "{s:?}: {st:?}"
@@ -98,33 +98,33 @@ fn operator_workflow_tune_pick_export_save_reload() {
 
     // B_thr: the mask recolours in the same frame; the re-run follows.
     let burr0 = burr_in_mask(h.state());
-    let b_thr0 = h.state().job.as_ref().unwrap().params.segment.b_thr;
+    let b_thr0 = h.state().doc.job.as_ref().unwrap().params.segment.b_thr;
     h.get_by_role_and_label(Role::Slider, "B_thr")
         .set_value_accesskit(b_thr0 + 0.6);
     h.run_steps(1);
     {
         let a = h.state();
-        assert!((a.job.as_ref().unwrap().params.segment.b_thr - (b_thr0 + 0.6)).abs() < 1e-9);
+        assert!((a.doc.job.as_ref().unwrap().params.segment.b_thr - (b_thr0 + 0.6)).abs() < 1e-9);
         let burr1 = burr_in_mask(a);
         assert!(
             burr1 < burr0,
             "a higher B_thr marks fewer burr points: {burr0} -> {burr1}"
         );
         assert!(
-            a.segment_summary[0].contains("preview"),
+            a.results.segment_summary[0].contains("preview"),
             "{:?}",
-            a.segment_summary
+            a.results.segment_summary
         );
-        assert!(a.running, "the re-run started");
+        assert!(a.run.running, "the re-run started");
     }
     wait(&mut h, "the re-run after B_thr", 600, idle);
     {
         let a = h.state();
         let burr2 = burr_in_mask(a);
         assert!(burr2 < burr0, "{burr0} -> {burr2} after the re-run");
-        assert!(a.segment_summary[0].starts_with(&format!("Burr: {burr2} of ")));
+        assert!(a.results.segment_summary[0].starts_with(&format!("Burr: {burr2} of ")));
         // Prep and registration came from the cache.
-        let st = |s| a.stages.iter().find(|x| x.0 == s).unwrap().1.clone();
+        let st = |s| a.run.stages.iter().find(|x| x.0 == s).unwrap().1.clone();
         use deburr::planner::core::progress::Stage;
         assert!(matches!(st(Stage::Segment), StageState::Ran(_)));
         assert!(a.can_undo());
@@ -133,17 +133,19 @@ fn operator_workflow_tune_pick_export_save_reload() {
     // Undo and redo the B_thr edit from the toolbar.
     h.get_by_label("Undo").click();
     h.run_steps(2);
-    assert!((h.state().job.as_ref().unwrap().params.segment.b_thr - b_thr0).abs() < 1e-9);
+    assert!((h.state().doc.job.as_ref().unwrap().params.segment.b_thr - b_thr0).abs() < 1e-9);
     h.get_by_label("Redo").click();
     h.run_steps(2);
-    assert!((h.state().job.as_ref().unwrap().params.segment.b_thr - (b_thr0 + 0.6)).abs() < 1e-9);
+    assert!(
+        (h.state().doc.job.as_ref().unwrap().params.segment.b_thr - (b_thr0 + 0.6)).abs() < 1e-9
+    );
     wait(&mut h, "the re-run after redo", 600, idle);
 
     // Three picks by Ctrl+click, seen from the top, on flash that lies in
     // the parting plane with nothing above it: the plane is refitted.
-    let original = h.state().job.as_ref().unwrap().picks();
+    let original = h.state().doc.job.as_ref().unwrap().picks();
     for _ in 0..3 * original.len() {
-        if h.state().picks.is_empty() {
+        if h.state().doc.picks.is_empty() {
             break;
         }
         h.get_all_by_label("delete").next().unwrap().scroll_to_me();
@@ -151,7 +153,7 @@ fn operator_workflow_tune_pick_export_save_reload() {
         h.get_all_by_label("delete").next().unwrap().click();
         h.run_steps(2);
     }
-    assert!(h.state().picks.is_empty());
+    assert!(h.state().doc.picks.is_empty());
     let ctrl = egui::Modifiers {
         ctrl: true,
         command: true,
@@ -169,7 +171,7 @@ fn operator_workflow_tune_pick_export_save_reload() {
     // Those the cursor would pick as themselves in the current view.
     let visible: Vec<deburr::planner::geometry::math::Point3> = {
         let a = h.state();
-        let v = &a.viewport;
+        let v = &a.view.viewport;
         let step = (on_plane.len() / 300).max(1);
         on_plane
             .iter()
@@ -181,9 +183,10 @@ fn operator_workflow_tune_pick_export_save_reload() {
                 else {
                     return false;
                 };
-                deburr::app::viewport::pick_scan(&a.layers, &v.camera, v.size, s, 8.0).is_some_and(
-                    |(_, _, w)| (w - Vec3::new(q.x as f32, q.y as f32, q.z as f32)).length() < 0.01,
-                )
+                deburr::app::viewport::pick_scan(&a.view.layers, &v.camera, v.size, s, 8.0)
+                    .is_some_and(|(_, _, w)| {
+                        (w - Vec3::new(q.x as f32, q.y as f32, q.z as f32)).length() < 0.01
+                    })
             })
             .copied()
             .collect()
@@ -194,7 +197,7 @@ fn operator_workflow_tune_pick_export_save_reload() {
     let targets = [by(&|p| p.x), by(&|p| -p.x), by(&|p| p.y + 0.1 * p.x)];
     for q in targets.iter() {
         let (cam, rect, size) = {
-            let v = &h.state().viewport;
+            let v = &h.state().view.viewport;
             (v.camera, v.rect, v.size)
         };
         let (s, _) = cam
@@ -219,16 +222,17 @@ fn operator_workflow_tune_pick_export_save_reload() {
     h.run_steps(2);
     {
         let a = h.state();
-        assert_eq!(a.picks.len(), 3, "three clicks, three picks");
-        assert_eq!(a.job.as_ref().unwrap().burr_plane_points.len(), 3);
+        assert_eq!(a.doc.picks.len(), 3, "three clicks, three picks");
+        assert_eq!(a.doc.job.as_ref().unwrap().burr_plane_points.len(), 3);
         let fit = a
+            .doc
             .plane
             .as_ref()
             .unwrap()
             .as_ref()
             .expect("the plane is fitted");
         let angle = fit.plane.normal.dot(&n).abs().min(1.0).acos().to_degrees();
-        for (k, q) in a.picks.iter().enumerate() {
+        for (k, q) in a.doc.picks.iter().enumerate() {
             eprintln!(
                 "pick {k}: {q} (aimed at {}), {:.3} mm off the true plane",
                 targets[k],
@@ -243,13 +247,13 @@ fn operator_workflow_tune_pick_export_save_reload() {
     wait(&mut h, "the re-run after the picks", 600, idle);
 
     // The safety factor: the cycle time follows.
-    let cycle = |a: &DeburrApp| a.export.as_ref().unwrap().program_cycle_time_s;
+    let cycle = |a: &DeburrApp| a.results.plan.as_ref().unwrap().export.program_cycle_time_s;
     let c0 = cycle(h.state());
     h.get_by_role_and_label(Role::Slider, "safety factor α")
         .set_value_accesskit(0.5);
     h.run_steps(1);
     wait(&mut h, "the feed re-run", 120, |a| {
-        idle(a) && a.export.as_ref().unwrap().feed.params.safety_factor == 0.5
+        idle(a) && a.results.plan.as_ref().unwrap().feed.params.safety_factor == 0.5
     });
     let c1 = cycle(h.state());
     assert!(
@@ -258,18 +262,19 @@ fn operator_workflow_tune_pick_export_save_reload() {
     );
     assert!(
         h.state()
+            .results
             .path_summary
             .iter()
             .any(|l| l.contains(&format!("{c1:.1} s"))),
         "{:?}",
-        h.state().path_summary
+        h.state().results.path_summary
     );
 
     // Export from the dialog (Ctrl+E), into a folder typed in its field.
     let out = dir.path().join("app_export");
     h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::E);
     h.run_steps(2);
-    assert!(h.state().show_export);
+    assert!(h.state().view.show_export);
     let field = h.get_by_role_and_label(Role::TextInput, "Folder");
     field.focus();
     h.run_steps(1);
@@ -280,9 +285,9 @@ fn operator_workflow_tune_pick_export_save_reload() {
     h.get_by_label("Write files").click();
     h.run_steps(2);
     assert!(
-        matches!(h.state().export_message, Some(Ok(_))),
+        matches!(h.state().view.export_message, Some(Ok(_))),
         "{:?}",
-        h.state().export_message
+        h.state().view.export_message
     );
     let program = out.join("program.mod");
     assert!(program.is_file());
@@ -299,7 +304,7 @@ fn operator_workflow_tune_pick_export_save_reload() {
         egui::Key::S,
     );
     h.run_steps(2);
-    assert!(h.state().show_save_as);
+    assert!(h.state().view.show_save_as);
     h.get_by_role_and_label(Role::TextInput, "Job file").focus();
     h.run_steps(1);
     h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::A);
@@ -308,13 +313,12 @@ fn operator_workflow_tune_pick_export_save_reload() {
     h.run_steps(1);
     h.get_by_label("Save").click();
     h.run_steps(2);
-    assert!(saved.is_file(), "{:?}", h.state().error);
+    assert!(saved.is_file(), "{:?}", h.state().view.error);
     let text = std::fs::read_to_string(&saved).unwrap();
     assert!(text.contains("path = \"../cad.ply\""), "{text}");
     h.state_mut().open_job(&saved);
     wait(&mut h, "the plan of the reloaded job", 600, idle);
-    let app_csv =
-        deburr::planner::stages::export::trajectory_csv(h.state().export.as_ref().unwrap());
+    let app_csv = h.state().results.plan.as_ref().unwrap().trajectory_csv();
 
     // deburr plan on the saved file: the same plan, number by number.
     let plan_dir = dir.path().join("cli_plan");

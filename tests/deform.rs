@@ -7,6 +7,9 @@ use deburr::planner::model::job::Job;
 use deburr::planner::model::method::Method;
 use deburr::planner::pipeline::{Pipeline, StageStatus};
 use deburr::planner::stages::deform::DeformOutput;
+use deburr::planner::stages::inputs::Inputs;
+use deburr::planner::stages::rigid::RigidOutput;
+use deburr::planner::stages::segment::SegmentOutput;
 use deburr::planner::synth::{self, GroundTruth, PartKind, SynthParams};
 use std::sync::Arc;
 
@@ -28,7 +31,22 @@ fn case(p: SynthParams) -> Case {
     }
 }
 
-fn run(job: &Job) -> Arc<DeformOutput> {
+/// The outputs the tests read, up to the deformation.
+struct Run {
+    inputs: Arc<Inputs>,
+    rigid: Arc<RigidOutput>,
+    segment: Arc<SegmentOutput>,
+    deform: Arc<DeformOutput>,
+}
+
+impl std::ops::Deref for Run {
+    type Target = DeformOutput;
+    fn deref(&self) -> &DeformOutput {
+        &self.deform
+    }
+}
+
+fn run(job: &Job) -> Run {
     let mut pl = Pipeline::new();
     let r = pl.run(job, Stage::Deform, &Progress::none());
     assert!(
@@ -37,10 +55,15 @@ fn run(job: &Job) -> Arc<DeformOutput> {
             .all(|(_, s)| matches!(s, StageStatus::Ran { .. })),
         "{r:?}"
     );
-    pl.deform.unwrap().1
+    Run {
+        inputs: pl.inputs().unwrap().clone(),
+        rigid: pl.rigid().unwrap().clone(),
+        segment: pl.segment().unwrap().clone(),
+        deform: pl.deform().unwrap().clone(),
+    }
 }
 
-fn seg_scores(d: &DeformOutput, truth: &GroundTruth) -> metrics::Segmentation {
+fn seg_scores(d: &Run, truth: &GroundTruth) -> metrics::Segmentation {
     let s = metrics::segmentation(&d.segment.burr_indices, truth);
     eprintln!(
         "{:?} noise {} mm: precision {:.4}, recall {:.4} ({} burr points, {} flash points); rounds {:?}",
@@ -56,10 +79,10 @@ fn seg_scores(d: &DeformOutput, truth: &GroundTruth) -> metrics::Segmentation {
 }
 
 /// Every TC-NICP node inside its admissible set (about the datum frame).
-fn assert_admissible(d: &DeformOutput) {
+fn assert_admissible(d: &Run) {
     let tc = d.get(Method::Tcnicp).unwrap();
     let t = &d.segment.part.template;
-    let spec = &d.segment.part.located.inputs.tolerances;
+    let spec = &d.inputs.tolerances;
     let def = &tc.deformation;
     let worst = t
         .nodes
@@ -76,9 +99,9 @@ fn assert_admissible(d: &DeformOutput) {
     );
 }
 
-fn displacement_errors(d: &DeformOutput, truth: &GroundTruth) -> [f64; 3] {
+fn displacement_errors(d: &Run, truth: &GroundTruth) -> [f64; 3] {
     let e = |m| {
-        metrics::displacement_error(d, d.get(m).unwrap(), truth)
+        metrics::displacement_error(&d.inputs.cad, &d.segment, d.get(m).unwrap(), truth)
             .unwrap()
             .0
     };
@@ -187,7 +210,7 @@ fn stitching_error_beyond_the_tolerances_is_found_by_placing_the_views() {
     // data is L⁻¹ E_v T x (L the located pose, T the true one, E_v the
     // stitching error); placed, C_v L⁻¹ E_v T should be one motion for
     // every view. Measured on the CAD's vertices.
-    let l = d.segment.part.located.rigid.t_robot_from_part;
+    let l = d.rigid.t_robot_from_part;
     let t = deburr::planner::geometry::math::iso_from_rows(&c.truth.t_robot_from_part).unwrap();
     let errs: Vec<_> = c
         .truth
@@ -195,7 +218,7 @@ fn stitching_error_beyond_the_tolerances_is_found_by_placing_the_views() {
         .iter()
         .map(|e| l.inverse() * deburr::planner::geometry::math::iso_from_rows(e).unwrap() * t)
         .collect();
-    let cad = &d.segment.part.located.inputs.cad;
+    let cad = &d.inputs.cad;
     let spread = |m: &dyn Fn(usize) -> deburr::planner::geometry::math::Iso3| {
         (1..errs.len())
             .flat_map(|v| cad.vertices.iter().map(move |x| (v, x)))

@@ -137,10 +137,11 @@ fn pts(v: &[[f64; 3]]) -> Vec<Point3> {
 /// Burr-height RMSE against the truth, over the contour points where the
 /// truth is defined (fins of other points do not overlap the normal).
 fn height_rmse(pl: &Pipeline, truth: &GroundTruth) -> f64 {
-    let h = &pl.heights.as_ref().unwrap().1;
+    let h = pl.heights().unwrap();
+    let path = pl.path().unwrap();
     let contour = pts(&truth.contour_part);
     let mut sq = Vec::new();
-    for (c, est) in h.path.contact.iter().zip(&h.height_mm) {
+    for (c, est) in path.contact.iter().zip(&h.height_mm) {
         let (_, i) = to_polyline(c, &contour);
         if !truth.burr_height_ambiguous[i] {
             sq.push((est - truth.burr_height_mm[i]).powi(2));
@@ -166,10 +167,11 @@ fn plan_and_check(name: &str, job: &mut Job, truth: &GroundTruth, tmp: &Path) ->
         r.iter().all(|(_, s)| matches!(s, StageStatus::Ran { .. })),
         "{name}: {r:?}"
     );
-    let e = pl.export.as_ref().unwrap().1.clone();
+    let plan = pl.plan().unwrap();
+    let e = &plan.export;
     assert!(e.gate.passed, "{name}: {}", e.gate.describe(10));
-    let f = &e.feed;
-    let path = &f.heights.path;
+    let f = &plan.feed;
+    let path = &plan.path;
     let n = path.tcp.len();
 
     // The planned contact contour, in the robot frame, against the true one.
@@ -218,7 +220,7 @@ fn plan_and_check(name: &str, job: &mut Job, truth: &GroundTruth, tmp: &Path) ->
     );
 
     // The program: limits, read back through the work object.
-    let modules = rapid::render(&e, "2026-01-01").unwrap();
+    let modules = rapid::render(&plan.export_input(), e, "2026-01-01").unwrap();
     check_limits(&modules, &e.params);
     let (wobj, targets) = read_back(&modules, &e.params.work_object);
     assert_eq!(targets.len(), n);

@@ -52,7 +52,7 @@ fn cache_reruns_only_what_changed() {
             .all(|(_, s)| matches!(s, StageStatus::Ran { .. })),
         "{r1:?}"
     );
-    assert!(pl.export.as_ref().unwrap().1.gate.passed);
+    assert!(pl.export().unwrap().gate.passed);
     assert_eq!(r1.len(), Stage::ALL.len());
     // The located part is near where the generator put it (a coarse 2 mm
     // scan with flash and 3 % deformation: a sanity check, not the accuracy
@@ -61,7 +61,7 @@ fn cache_reruns_only_what_changed() {
         serde_json::from_slice(&std::fs::read(dir.path().join("ground_truth.json")).unwrap())
             .unwrap();
     let truth = deburr::planner::geometry::math::iso_from_rows(&truth.t_robot_from_part).unwrap();
-    let located = pl.rigid.as_ref().unwrap().1.t_robot_from_part;
+    let located = pl.rigid().unwrap().t_robot_from_part;
     let e = truth.inverse() * located;
     assert!(
         e.rotation.angle().to_degrees() < 1.0 && e.translation.vector.norm() < 3.0,
@@ -69,7 +69,7 @@ fn cache_reruns_only_what_changed() {
         e.rotation.angle().to_degrees(),
         e.translation.vector.norm()
     );
-    let first = pl.inputs.as_ref().unwrap().1.clone();
+    let first = pl.inputs().unwrap().clone();
     // Same job: everything cached.
     let r2 = pl.run(&job, Stage::Export, &Progress::none());
     assert_eq!(r2[0], (Stage::Inputs, StageStatus::Cached));
@@ -125,7 +125,7 @@ fn cache_reruns_only_what_changed() {
         matches!(r6[4], (Stage::Deform, StageStatus::Ran { .. })),
         "{r6:?}"
     );
-    let d = pl.deform.as_ref().unwrap().1.clone();
+    let d = pl.deform().unwrap().clone();
     assert!(d.variants.is_some());
     assert_eq!(d.chosen().unwrap().fit.method, "hybrid");
     // A pick re-runs the segmentation and what follows, not the loading,
@@ -140,7 +140,7 @@ fn cache_reruns_only_what_changed() {
         matches!(r7[3], (Stage::Segment, StageStatus::Ran { .. })),
         "{r7:?}"
     );
-    let i = pl.inputs.as_ref().unwrap().1.clone();
+    let i = pl.inputs().unwrap().clone();
     assert_eq!(i.picks, job.picks());
     assert_eq!(i.burr_plane, job.burr_plane().unwrap().0);
     // Which stage an edit invalidates, as the app marks them stale.
@@ -164,15 +164,15 @@ fn cache_reruns_only_what_changed() {
     let mut fresh = Pipeline::new();
     let job2 = Job::load(&job_path).unwrap();
     fresh.run(&job2, Stage::Rigid, &Progress::none());
-    let again = fresh.inputs.as_ref().unwrap().1.clone();
+    let again = fresh.inputs().unwrap().clone();
     assert_eq!(first.scan.points, again.scan.points);
     assert_eq!(first.cad, again.cad);
     assert_eq!(first.burr_plane, again.burr_plane);
     let mut third = Pipeline::new();
     third.run(&job2, Stage::Rigid, &Progress::none());
     assert_eq!(
-        fresh.rigid.as_ref().unwrap().1.t_robot_from_part,
-        third.rigid.as_ref().unwrap().1.t_robot_from_part,
+        fresh.rigid().unwrap().t_robot_from_part,
+        third.rigid().unwrap().t_robot_from_part,
         "same job, same pose"
     );
     // A run stopped at `inputs` reports only that stage.

@@ -39,7 +39,7 @@ fn chosen_vs_truth(
             matches!(r[4].1, StageStatus::Ran { .. }),
             "seed {seed}: {r:?}"
         );
-        let d = pl.deform.clone().unwrap().1;
+        let d = pl.deform().unwrap().clone();
         let v = d.variants.as_ref().unwrap();
         let best = v.best().unwrap();
         assert!(d.get(Method::Variants).is_some());

@@ -42,15 +42,12 @@ impl DeburrApp {
 
     /// Writes the plan's files into `dir` (as `deburr plan` does).
     pub fn export_to(&mut self, dir: &Path) -> Result<String, String> {
-        let Some(e) = self.export.clone() else {
+        let Some(plan) = self.results.plan.clone() else {
             return Err("no plan yet".into());
         };
-        let w = crate::planner::stages::export::write_outputs(
-            dir,
-            &e,
-            &crate::planner::stages::export::rapid::today_utc(),
-        )
-        .map_err(|e| e.to_string())?;
+        let w = plan
+            .write_outputs(dir, &crate::planner::stages::export::rapid::today_utc())
+            .map_err(|e| e.to_string())?;
         let mut msg = if w.program {
             format!("wrote {} in {}", w.files.join(", "), dir.display())
         } else {
@@ -70,7 +67,7 @@ impl DeburrApp {
     }
 
     fn export_window(&mut self, ctx: &egui::Context) {
-        if !self.show_export {
+        if !self.view.show_export {
             return;
         }
         let mut open = true;
@@ -79,11 +76,12 @@ impl DeburrApp {
             .open(&mut open)
             .default_size([640.0, 560.0])
             .show(ctx, |ui| {
-                let Some(e) = self.export.clone() else {
+                let Some(plan) = self.results.plan.clone() else {
                     ui.label("No plan yet: the pipeline has not reached the export stage.");
                     return;
                 };
-                for l in crate::planner::stages::export::summary_lines(&e) {
+                let e = &plan.export;
+                for l in plan.summary_lines() {
                     ui.label(l);
                 }
                 ui.separator();
@@ -122,7 +120,7 @@ impl DeburrApp {
                 ui.horizontal(|ui| {
                     let l = ui.label("Folder");
                     ui.add(
-                        egui::TextEdit::singleline(&mut self.settings.export_dir)
+                        egui::TextEdit::singleline(&mut self.view.settings.export_dir)
                             .desired_width(360.0)
                             .id_salt("export dir"),
                     )
@@ -130,20 +128,20 @@ impl DeburrApp {
                     .on_hover_text("program.mod (and program_N.mod), trajectory.csv and report.json are written here");
                     if ui.button("Browse…").clicked() {
                         if let Some(d) = pick_folder("Export folder") {
-                            self.settings.export_dir = d.display().to_string();
+                            self.view.settings.export_dir = d.display().to_string();
                         }
                     }
                 });
                 if ui
-                    .add_enabled(!self.settings.export_dir.trim().is_empty(), egui::Button::new("Write files"))
+                    .add_enabled(!self.view.settings.export_dir.trim().is_empty(), egui::Button::new("Write files"))
                     .on_hover_text("write the RAPID module(s), trajectory.csv and report.json (each file atomically)")
                     .clicked()
                 {
-                    let dir = PathBuf::from(self.settings.export_dir.trim());
-                    self.export_message = Some(self.export_to(&dir));
+                    let dir = PathBuf::from(self.view.settings.export_dir.trim());
+                    self.view.export_message = Some(self.export_to(&dir));
                     self.save_settings();
                 }
-                match &self.export_message {
+                match &self.view.export_message {
                     Some(Ok(m)) => {
                         ui.colored_label(egui::Color32::from_rgb(120, 210, 120), m);
                     }
@@ -155,7 +153,8 @@ impl DeburrApp {
                 ui.separator();
                 ui.strong("RAPID preview");
                 match crate::planner::stages::export::rapid::render(
-                    &e,
+                    &plan.export_input(),
+                    e,
                     &crate::planner::stages::export::rapid::today_utc(),
                 ) {
                     Ok(modules) => {
@@ -182,19 +181,19 @@ impl DeburrApp {
                 }
             });
         if !open {
-            self.show_export = false;
+            self.view.show_export = false;
         }
         if let Some(i) = jump {
             self.set_highlight(Some(i));
-            if let Some(e) = &self.export {
-                let p = e.feed.heights.path.contact_robot(i);
-                self.viewport.look_at(&p, 30.0);
+            if let Some(plan) = &self.results.plan {
+                let p = plan.path.contact_robot(i);
+                self.view.viewport.look_at(&p, 30.0);
             }
         }
     }
 
     fn save_as_window(&mut self, ctx: &egui::Context) {
-        if !self.show_save_as {
+        if !self.view.show_save_as {
             return;
         }
         let mut open = true;
@@ -205,35 +204,35 @@ impl DeburrApp {
                 ui.horizontal(|ui| {
                     let l = ui.label("Job file");
                     ui.add(
-                        egui::TextEdit::singleline(&mut self.save_as_path)
+                        egui::TextEdit::singleline(&mut self.view.save_as_path)
                             .desired_width(360.0)
                             .id_salt("save as path"),
                     )
                     .labelled_by(l.id);
                     if ui.button("Browse…").clicked() {
                         if let Some(p) = pick_file("Save job as", &["toml"], true) {
-                            self.save_as_path = p.display().to_string();
+                            self.view.save_as_path = p.display().to_string();
                         }
                     }
                 });
                 if ui.button("Save").clicked() {
-                    let p = PathBuf::from(self.save_as_path.trim());
+                    let p = PathBuf::from(self.view.save_as_path.trim());
                     match self.save_job_as(&p) {
                         Ok(()) => {
-                            self.status = format!("saved {}", p.display());
+                            self.run.status = format!("saved {}", p.display());
                             done = true;
                         }
-                        Err(e) => self.error = Some(format!("saving {}: {e}", p.display())),
+                        Err(e) => self.view.error = Some(format!("saving {}: {e}", p.display())),
                     }
                 }
             });
         if !open || done {
-            self.show_save_as = false;
+            self.view.show_save_as = false;
         }
     }
 
     fn open_window(&mut self, ctx: &egui::Context) {
-        if !self.show_open {
+        if !self.view.show_open {
             return;
         }
         let mut open = true;
@@ -244,27 +243,27 @@ impl DeburrApp {
                 ui.horizontal(|ui| {
                     let l = ui.label("Job file to open");
                     ui.add(
-                        egui::TextEdit::singleline(&mut self.open_path)
+                        egui::TextEdit::singleline(&mut self.view.open_path)
                             .desired_width(360.0)
                             .id_salt("open path"),
                     )
                     .labelled_by(l.id);
                 });
                 if ui.button("Open").clicked() {
-                    go = Some(PathBuf::from(self.open_path.trim()));
+                    go = Some(PathBuf::from(self.view.open_path.trim()));
                 }
             });
         if let Some(p) = go {
             self.open_job(&p);
-            open = self.error.is_some();
+            open = self.view.error.is_some();
         }
         if !open {
-            self.show_open = false;
+            self.view.show_open = false;
         }
     }
 
     fn compare_window(&mut self, ctx: &egui::Context) {
-        if !self.show_compare {
+        if !self.view.show_compare {
             return;
         }
         let mut open = true;
@@ -272,13 +271,13 @@ impl DeburrApp {
             .open(&mut open)
             .default_width(620.0)
             .show(ctx, |ui| {
-                if self.comparing {
+                if self.run.comparing {
                     ui.horizontal(|ui| {
                         ui.spinner();
-                        ui.label(&self.status);
+                        ui.label(&self.run.status);
                     });
                 }
-                let Some(rows) = &self.comparison else {
+                let Some(rows) = &self.results.comparison else {
                     ui.label("Planning with every method…");
                     return;
                 };
@@ -329,15 +328,16 @@ impl DeburrApp {
                 ui.label(egui::RichText::new("Each method's path is a layer (\"Path by …\") in its colour.").small());
             });
         if !open {
-            self.show_compare = false;
+            self.view.show_compare = false;
         }
     }
 
     fn align_window(&mut self, ctx: &egui::Context) {
-        let Some(mut a) = self.align.take() else {
+        let Some(mut a) = self.view.align.take() else {
             return;
         };
         let files: Vec<String> = self
+            .results
             .inputs
             .as_ref()
             .map(|i| i.scan_files.iter().map(|f| f.path.clone()).collect())
@@ -400,7 +400,7 @@ impl DeburrApp {
             }
         }
         if open {
-            self.align = Some(a);
+            self.view.align = Some(a);
         }
     }
 
@@ -408,7 +408,7 @@ impl DeburrApp {
     /// the fixed file's (robot frame), written into its `T_scan_from_view`.
     pub fn apply_alignment(&mut self, a: &super::Alignment) -> Result<(), String> {
         let (m, _) = align_pairs(&a.moving_points, &a.fixed_points)?;
-        let Some(job) = self.job.as_mut() else {
+        let Some(job) = self.doc.job.as_mut() else {
             return Err("no job loaded".into());
         };
         let before = job.clone();
@@ -420,7 +420,7 @@ impl DeburrApp {
         let t_sv = iso_from_rows(&s.t_scan_from_view).map_err(|e| e.to_string())?;
         // robot = R_rs · T_sv · x; moved: M · R_rs · T_sv · x = R_rs · T_sv' · x.
         s.t_scan_from_view = iso_to_rows(&(r_rs.inverse() * m * r_rs * t_sv));
-        self.last_undo_push = None;
+        self.doc.last_undo_push = None;
         self.edited(before);
         Ok(())
     }

@@ -9,23 +9,25 @@
 
 pub mod commands;
 mod dialogs;
+mod messages;
 mod panel;
 pub mod params_ui;
 mod plots;
 pub mod scene;
+pub mod state;
 pub mod viewport;
 pub mod worker;
 
-use crate::planner::algorithms::burr_plane::{fit_burr_plane, BurrPlaneFit, PlaneFitParams};
+use crate::planner::algorithms::burr_plane::{fit_burr_plane, PlaneFitParams};
 use crate::planner::core::progress::{Progress, Stage};
 use crate::planner::geometry::math::{Iso3, Point3};
 use crate::planner::geometry::spatial::KdTree;
 use crate::planner::model::job::Job;
 use crate::planner::model::method::Method;
-use crate::planner::pipeline::{
-    first_changed_stage, DeformOutput, ExportOutput, SegmentOutput, StageStatus,
-};
+use crate::planner::pipeline::{first_changed_stage, Plan, StageStatus};
+use crate::planner::stages::deform::DeformOutput;
 use crate::planner::stages::inputs::Inputs;
+use crate::planner::stages::segment::SegmentOutput;
 use crate::render::layers::Layer;
 use commands::Command;
 use eframe::egui;
@@ -85,69 +87,10 @@ pub struct Alignment {
 }
 
 pub struct DeburrApp {
-    pub job_path: PathBuf,
-    /// The job as edited (what the next run uses); `None` when it did not load.
-    pub job: Option<Job>,
-    /// The job of the newest request.
-    sent_job: Option<Job>,
-    undo: Vec<Job>,
-    redo: Vec<Job>,
-    /// When the last undo entry was pushed (a slider drag is one entry).
-    last_undo_push: Option<Instant>,
-    /// The job as last saved (the title shows a `*` when it differs).
-    saved_job: Option<Job>,
-    rx: Receiver<Msg>,
-    tx: Sender<Msg>,
-    req_tx: Sender<Request>,
-    generation: u64,
-    progress: Option<Progress>,
-    pub running: bool,
-    running_stage: Option<Stage>,
-    pub status: String,
-    pub stages: Vec<(Stage, StageState)>,
-    pub inputs: Option<Arc<Inputs>>,
-    scan_tree: Option<Arc<KdTree>>,
-    pub layers: Vec<Layer>,
-    pub viewport: Viewport,
-    pub picks: Vec<Point3>,
-    pub plane: Option<Result<BurrPlaneFit, String>>,
-    registration: Option<(f64, f64)>,
-    pub rigid_history: Vec<(f64, f64)>,
-    /// Segmentation and deformation summaries for the panel.
-    pub segment_summary: Vec<String>,
-    pub deform_summary: Vec<String>,
-    pub path_summary: Vec<String>,
-    pub segment: Option<Arc<SegmentOutput>>,
-    pub deform: Option<Arc<DeformOutput>>,
-    /// The newest plan (path, heights, feed, gate).
-    pub export: Option<Arc<ExportOutput>>,
-    /// Which deformation the viewport shows.
-    pub show_method: Method,
-    /// The tolerance variants, ranked, and the one shown (0-based rank).
-    pub variants: Option<Arc<crate::planner::algorithms::variants::VariantOutput>>,
-    pub selected_variant: Option<usize>,
-    t_robot_from_part: Option<Iso3>,
-    ctx: egui::Context,
-    pub error: Option<String>,
-    /// Ground truth beside the job (generated parts), for the error plot.
-    pub truth: Option<Arc<crate::planner::synth::GroundTruth>>,
-    pub trajectory_errors: Option<Vec<f64>>,
-    /// A place along the path highlighted from a plot (target index).
-    pub highlight: Option<usize>,
-    pub settings: UiSettings,
-    config_dir: Option<PathBuf>,
-    // Dialogs.
-    pub show_export: bool,
-    pub export_message: Option<Result<String, String>>,
-    pub show_save_as: bool,
-    pub save_as_path: String,
-    pub show_open: bool,
-    pub open_path: String,
-    pub show_compare: bool,
-    pub comparison: Option<Vec<worker::MethodRow>>,
-    pub comparing: bool,
-    pub align: Option<Alignment>,
-    title: String,
+    pub doc: state::Document,
+    pub run: state::RunState,
+    pub results: state::Results,
+    pub view: state::ViewState,
 }
 
 impl DeburrApp {
@@ -181,61 +124,69 @@ impl DeburrApp {
             viewport.point_px = settings.point_px;
         }
         let mut app = DeburrApp {
-            job_path: job_path.clone(),
-            job: None,
-            sent_job: None,
-            undo: Vec::new(),
-            redo: Vec::new(),
-            last_undo_push: None,
-            saved_job: None,
-            rx,
-            tx,
-            req_tx,
-            generation: 0,
-            progress: None,
-            running: false,
-            running_stage: None,
-            status: "loading".into(),
-            stages: Stage::ALL
-                .iter()
-                .map(|s| (*s, StageState::Waiting))
-                .collect(),
-            inputs: None,
-            scan_tree: None,
-            layers: Vec::new(),
-            viewport,
-            picks: Vec::new(),
-            plane: None,
-            registration: None,
-            rigid_history: Vec::new(),
-            segment_summary: Vec::new(),
-            deform_summary: Vec::new(),
-            path_summary: Vec::new(),
-            segment: None,
-            deform: None,
-            export: None,
-            show_method: Method::Tcnicp,
-            variants: None,
-            selected_variant: None,
-            t_robot_from_part: None,
-            ctx: cc.egui_ctx.clone(),
-            error: None,
-            truth: None,
-            trajectory_errors: None,
-            highlight: None,
-            settings,
-            config_dir,
-            show_export: false,
-            export_message: None,
-            show_save_as: false,
-            save_as_path: String::new(),
-            show_open: false,
-            open_path: String::new(),
-            show_compare: false,
-            comparison: None,
-            comparing: false,
-            align: None,
-            title: String::new(),
+            doc: state::Document {
+                job_path: job_path.clone(),
+                job: None,
+                undo: Vec::new(),
+                redo: Vec::new(),
+                last_undo_push: None,
+                saved_job: None,
+                picks: Vec::new(),
+                plane: None,
+            },
+            run: state::RunState {
+                sent_job: None,
+                generation: 0,
+                progress: None,
+                running: false,
+                running_stage: None,
+                status: "loading".into(),
+                stages: Stage::ALL
+                    .iter()
+                    .map(|s| (*s, StageState::Waiting))
+                    .collect(),
+                comparing: false,
+                rx,
+                tx,
+                req_tx,
+            },
+            results: state::Results {
+                inputs: None,
+                scan_tree: None,
+                registration: None,
+                rigid_history: Vec::new(),
+                segment_summary: Vec::new(),
+                deform_summary: Vec::new(),
+                path_summary: Vec::new(),
+                segment: None,
+                deform: None,
+                plan: None,
+                variants: None,
+                t_robot_from_part: None,
+                truth: None,
+                trajectory_errors: None,
+                comparison: None,
+            },
+            view: state::ViewState {
+                layers: Vec::new(),
+                viewport,
+                show_method: Method::Tcnicp,
+                selected_variant: None,
+                ctx: cc.egui_ctx.clone(),
+                error: None,
+                highlight: None,
+                settings,
+                config_dir,
+                show_export: false,
+                export_message: None,
+                show_save_as: false,
+                save_as_path: String::new(),
+                show_open: false,
+                open_path: String::new(),
+                show_compare: false,
+                align: None,
+                title: String::new(),
+            },
         };
         app.open_job(&job_path);
         app
@@ -246,39 +197,39 @@ impl DeburrApp {
     pub fn open_job(&mut self, path: &Path) {
         match Job::load(path) {
             Ok(job) => {
-                self.job_path = path.to_path_buf();
-                self.error = None;
-                self.undo.clear();
-                self.redo.clear();
-                self.picks = job.picks();
-                self.truth = load_truth(path).map(Arc::new);
-                self.trajectory_errors = None;
-                self.comparison = None;
-                self.saved_job = Some(job.clone());
-                self.job = Some(job);
-                self.sent_job = None;
+                self.doc.job_path = path.to_path_buf();
+                self.view.error = None;
+                self.doc.undo.clear();
+                self.doc.redo.clear();
+                self.doc.picks = job.picks();
+                self.results.truth = load_truth(path).map(Arc::new);
+                self.results.trajectory_errors = None;
+                self.results.comparison = None;
+                self.doc.saved_job = Some(job.clone());
+                self.doc.job = Some(job);
+                self.run.sent_job = None;
                 self.remember_recent(path);
                 self.submit();
             }
             Err(e) => {
-                self.error = Some(e.to_string());
-                self.status = "failed".into();
+                self.view.error = Some(e.to_string());
+                self.run.status = "failed".into();
             }
         }
     }
 
     fn remember_recent(&mut self, path: &Path) {
         let p = path.canonicalize().unwrap_or_else(|_| path.to_path_buf());
-        self.settings.recent.retain(|r| r != &p);
-        self.settings.recent.insert(0, p);
-        self.settings.recent.truncate(8);
+        self.view.settings.recent.retain(|r| r != &p);
+        self.view.settings.recent.insert(0, p);
+        self.view.settings.recent.truncate(8);
         self.save_settings();
     }
 
     fn save_settings(&mut self) {
-        self.settings.point_px = self.viewport.point_px;
-        if let Some(d) = &self.config_dir {
-            if let Ok(text) = serde_json::to_string_pretty(&self.settings) {
+        self.view.settings.point_px = self.view.viewport.point_px;
+        if let Some(d) = &self.view.config_dir {
+            if let Ok(text) = serde_json::to_string_pretty(&self.view.settings) {
                 let _ = std::fs::create_dir_all(d);
                 let _ = crate::planner::io::write_atomic(&d.join("ui.json"), |w| {
                     w.write_all(text.as_bytes())
@@ -290,17 +241,17 @@ impl DeburrApp {
     /// Sends the edited job to the background run (cancelling the running
     /// one) and marks the stages it changes stale.
     pub fn submit(&mut self) {
-        let Some(job) = self.job.clone() else {
+        let Some(job) = self.doc.job.clone() else {
             return;
         };
-        let first = match &self.sent_job {
+        let first = match &self.run.sent_job {
             Some(old) => first_changed_stage(old, &job),
             None => Some(Stage::Inputs),
         };
         let Some(first) = first else {
             return;
         };
-        for (s, st) in &mut self.stages {
+        for (s, st) in &mut self.run.stages {
             if *s >= first && !matches!(st, StageState::Waiting) {
                 *st = StageState::Stale;
             }
@@ -313,126 +264,127 @@ impl DeburrApp {
 
     /// Cancels the running request and sends `job` as the newest one.
     fn send(&mut self, job: Job, compare: bool) {
-        if let Some(p) = self.progress.take() {
+        if let Some(p) = self.run.progress.take() {
             p.cancel();
         }
-        self.generation += 1;
-        let progress = worker::progress_for(&self.tx, &self.ctx);
-        self.progress = Some(progress.clone());
-        self.running = true;
-        let _ = self.req_tx.send(Request {
+        self.run.generation += 1;
+        let progress = worker::progress_for(&self.run.tx, &self.view.ctx);
+        self.run.progress = Some(progress.clone());
+        self.run.running = true;
+        let _ = self.run.req_tx.send(Request {
             job: job.clone(),
             progress,
-            generation: self.generation,
+            generation: self.run.generation,
             compare,
         });
-        self.sent_job = Some(job);
+        self.run.sent_job = Some(job);
     }
 
     /// Stops the background run; the view keeps what it has.
     pub fn cancel(&mut self) {
-        if let Some(p) = self.progress.take() {
+        if let Some(p) = self.run.progress.take() {
             p.cancel();
-            self.status = "cancelled".into();
+            self.run.status = "cancelled".into();
         }
     }
 
     /// Plans with every method in the background (for the comparison).
     pub fn compare_methods(&mut self) {
-        let Some(job) = self.job.clone() else {
+        let Some(job) = self.doc.job.clone() else {
             return;
         };
         // Stale marks and the mask preview as for any edit, then one
         // request that plans and compares.
         self.submit();
-        self.comparing = true;
-        self.show_compare = true;
+        self.run.comparing = true;
+        self.view.show_compare = true;
         self.send(job, true);
     }
 
     /// Records the job before an edit for undo (one entry per slider drag),
     /// then re-runs.
     fn edited(&mut self, before: Job) {
-        let dragging = self.ctx.input(|i| i.pointer.any_down());
+        let dragging = self.view.ctx.input(|i| i.pointer.any_down());
         let recent = self
+            .doc
             .last_undo_push
             .is_some_and(|t| t.elapsed().as_secs_f64() < 0.8);
         if !(dragging && recent) {
-            self.undo.push(before);
-            self.undo.truncate(200);
-            self.last_undo_push = Some(Instant::now());
+            self.doc.undo.push(before);
+            self.doc.undo.truncate(200);
+            self.doc.last_undo_push = Some(Instant::now());
         }
-        self.redo.clear();
+        self.doc.redo.clear();
         self.submit();
     }
 
     /// Replaces the job's picks by the app's (after a click, drag or delete).
     fn picks_changed(&mut self) {
-        let before = self.job.clone();
-        if let Some(j) = &mut self.job {
-            j.burr_plane_points = self.picks.iter().map(|p| [p.x, p.y, p.z]).collect();
+        let before = self.doc.job.clone();
+        if let Some(j) = &mut self.doc.job {
+            j.burr_plane_points = self.doc.picks.iter().map(|p| [p.x, p.y, p.z]).collect();
         }
         self.refit_plane();
         if let Some(b) = before {
-            self.last_undo_push = None;
+            self.doc.last_undo_push = None;
             self.edited(b);
         }
     }
 
     pub fn undo(&mut self) {
-        if let (Some(prev), Some(cur)) = (self.undo.pop(), self.job.clone()) {
-            self.redo.push(cur);
+        if let (Some(prev), Some(cur)) = (self.doc.undo.pop(), self.doc.job.clone()) {
+            self.doc.redo.push(cur);
             self.restore(prev);
         }
     }
 
     pub fn redo(&mut self) {
-        if let (Some(next), Some(cur)) = (self.redo.pop(), self.job.clone()) {
-            self.undo.push(cur);
+        if let (Some(next), Some(cur)) = (self.doc.redo.pop(), self.doc.job.clone()) {
+            self.doc.undo.push(cur);
             self.restore(next);
         }
     }
 
     fn restore(&mut self, job: Job) {
-        self.picks = job.picks();
-        self.job = Some(job);
+        self.doc.picks = job.picks();
+        self.doc.job = Some(job);
         self.refit_plane();
-        self.last_undo_push = None;
+        self.doc.last_undo_push = None;
         self.submit();
     }
 
     pub fn can_undo(&self) -> bool {
-        !self.undo.is_empty()
+        !self.doc.undo.is_empty()
     }
     pub fn can_redo(&self) -> bool {
-        !self.redo.is_empty()
+        !self.doc.redo.is_empty()
     }
 
     /// Writes the job to `path` (input paths relative to it) and makes it
     /// the app's job file.
     pub fn save_job_as(&mut self, path: &Path) -> Result<(), String> {
-        let Some(job) = &self.job else {
+        let Some(job) = &self.doc.job else {
             return Err("no job loaded".into());
         };
         job.save_as(path).map_err(|e| e.to_string())?;
-        self.job_path = path.to_path_buf();
-        self.saved_job = self.job.clone();
+        self.doc.job_path = path.to_path_buf();
+        self.doc.saved_job = self.doc.job.clone();
         self.remember_recent(path);
         Ok(())
     }
 
     pub fn is_modified(&self) -> bool {
-        self.job != self.saved_job
+        self.doc.job != self.doc.saved_job
     }
 
     /// Recolours the burr mask at once from the last segmentation's
     /// features when only `B_thr`, `w1` or `w2` changed (the full re-run
     /// follows in the background).
     fn preview_burr_mask(&mut self, job: &Job) {
-        let Some(seg) = self.segment.clone() else {
+        let Some(seg) = self.results.segment.clone() else {
             return;
         };
-        let Some(old) = &self.sent_job else {
+        let Some(old) = &self.run.sent_job else {
             return;
         };
         let (a, mut b) = (&old.params.segment, job.params.segment.clone());
@@ -451,221 +403,75 @@ impl DeburrApp {
         if let Some(scan) = self.layer_mut("scan") {
             scene::add_burr_modes(scan, values, &label, p.b_thr);
         }
-        self.segment_summary = vec![format!(
+        self.results.segment_summary = vec![format!(
             "Burr: {burr} of {band} band points (preview at B_thr {:.2}; re-running)",
             p.b_thr
         )];
     }
 
     fn layer_mut(&mut self, key: &str) -> Option<&mut Layer> {
-        self.layers.iter_mut().find(|l| l.key == key)
+        self.view.layers.iter_mut().find(|l| l.key == key)
     }
 
     fn set_layer(&mut self, mut l: Layer) {
-        if let Some(old) = self.layers.iter_mut().find(|x| x.key == l.key) {
+        if let Some(old) = self.view.layers.iter_mut().find(|x| x.key == l.key) {
             l.version = old.version + 1;
             l.visible = old.visible;
             *old = l;
         } else {
-            self.layers.push(l);
+            self.view.layers.push(l);
         }
     }
 
     fn set_stage(&mut self, stage: Stage, st: StageState) {
-        if let Some(s) = self.stages.iter_mut().find(|s| s.0 == stage) {
+        if let Some(s) = self.run.stages.iter_mut().find(|s| s.0 == stage) {
             s.1 = st;
         }
     }
 
     fn poll(&mut self) {
-        while let Ok(m) = self.rx.try_recv() {
+        while let Ok(m) = self.run.rx.try_recv() {
             self.handle_msg(m);
         }
     }
 
+    /// One message of the worker, each kind handled by its own method
+    /// (`messages.rs`).
     fn handle_msg(&mut self, m: Msg) {
         match m {
-            Msg::Progress(stage, f, msg) => {
-                self.status = format!("{stage}: {msg} ({:.0} %)", f * 100.0);
-                // Progress belongs to the stage the run is in (the
-                // segmentation reports its TC-NICP rounds as "deform").
-                if let Some(st) = self.running_stage {
-                    self.set_stage(st, StageState::Running(f, format!("{stage}: {msg}")));
-                }
-            }
-            Msg::Running(g, stage) => {
-                if g == self.generation {
-                    self.running_stage = Some(stage);
-                    self.set_stage(stage, StageState::Running(0.0, String::new()));
-                }
-            }
-            Msg::Status(g, st) => {
-                if g != self.generation {
-                    return;
-                }
-                self.running_stage = None;
-                for (stage, s) in st {
-                    let v = match s {
-                        StageStatus::Ran { seconds } => StageState::Ran(seconds),
-                        StageStatus::Cached => StageState::Cached,
-                        StageStatus::Failed { message } => StageState::Failed(message),
-                        StageStatus::Skipped => StageState::Skipped,
-                    };
-                    // A cached stage keeps the time it took when it ran.
-                    let keep = matches!(
-                        (&v, self.stages.iter().find(|x| x.0 == stage).map(|x| &x.1)),
-                        (StageState::Cached, Some(StageState::Ran(_)))
-                    );
-                    if !keep {
-                        self.set_stage(stage, v);
-                    }
-                }
-            }
-            Msg::Done(g) => {
-                if g == self.generation {
-                    self.running = false;
-                    self.comparing = false;
-                    self.progress = None;
-                    self.running_stage = None;
-                    // A cancelled stage is out of date.
-                    for (_, st) in &mut self.stages {
-                        if matches!(st, StageState::Running(..)) {
-                            *st = StageState::Stale;
-                        }
-                    }
-                    self.status = match self
-                        .stages
-                        .iter()
-                        .find(|s| matches!(s.1, StageState::Failed(_)))
-                    {
-                        Some((stage, StageState::Failed(m))) => {
-                            format!("{} failed: {m}", stage.name())
-                        }
-                        _ => "ready".into(),
-                    };
-                }
-            }
-            Msg::Inputs(i) => {
-                self.scan_tree = Some(Arc::new(KdTree::new(&i.scan.points)));
-                let first = self.inputs.is_none();
-                self.set_layer(scene::scan_layer(&i));
-                self.set_layer(scene::cad_nominal_layer(&i));
-                if let Ok(m) = i.cad.to_parry() {
-                    let m = Arc::new(m);
-                    let placed = self.t_robot_from_part.unwrap_or_else(Iso3::identity);
-                    self.viewport.meshes = vec![
-                        ("cad.nominal".into(), m.clone(), Iso3::identity()),
-                        ("cad.placed".into(), m, placed),
-                    ];
-                }
-                self.inputs = Some(i);
-                self.refit_plane();
-                if first {
-                    self.viewport.fit(&self.layers);
-                }
-            }
-            Msg::Prep(points, normals, voxel_mm) => {
-                self.set_layer(scene::normals_layer(&points, &normals, voxel_mm));
-            }
+            Msg::Progress(stage, f, msg) => self.on_progress(stage, f, msg),
+            Msg::Running(g, stage) => self.on_running(g, stage),
+            Msg::Status(g, st) => self.on_status(g, st),
+            Msg::Done(g) => self.on_done(g),
+            Msg::Inputs(i) => self.on_inputs(i),
+            Msg::Prep(points, normals, voxel_mm) => self.on_prep(points, normals, voxel_mm),
             Msg::Rigid {
                 t_robot_from_part,
                 fitness,
                 rmse_mm,
                 deviation,
                 history,
-            } => {
-                if let Some(i) = self.inputs.clone() {
-                    self.set_layer(scene::cad_placed_layer(&i, &t_robot_from_part));
-                    for m in self
-                        .viewport
-                        .meshes
-                        .iter_mut()
-                        .filter(|m| m.0 == "cad.placed")
-                    {
-                        m.2 = t_robot_from_part;
-                    }
-                    if let Some(scan) = self.layer_mut("scan") {
-                        scene::add_deviation_mode(scan, deviation);
-                    }
-                }
-                self.registration = Some((fitness, rmse_mm));
-                self.rigid_history = history;
-                self.t_robot_from_part = Some(t_robot_from_part);
-            }
-            Msg::Segment { seg, b, label } => {
-                let band = label.iter().filter(|&&l| l > 0).count();
-                let b_thr = seg_b_thr(self.sent_job.as_ref());
-                if let Some(scan) = self.layer_mut("scan") {
-                    scene::add_burr_modes(scan, b, &label, b_thr);
-                }
-                self.segment_summary = vec![format!(
-                    "Burr: {} of {band} band points",
-                    seg.burr_indices.len()
-                )];
-                self.segment_summary.extend(seg.warnings.iter().cloned());
-                self.segment = Some(seg);
-            }
-            Msg::Deform(d, layers, lines) => {
-                for l in layers {
-                    self.set_layer(l);
-                }
-                self.deform_summary = lines;
-                self.deform = Some(d);
-            }
-            Msg::Variants(v) => {
-                self.variants = v;
-                if self.variants.is_some() {
-                    // The chosen one is shown; the scan keeps its colouring.
-                    self.show_variant(0, false);
-                } else {
-                    self.selected_variant = None;
-                    self.layers.retain(|l| l.key != "variant.view");
-                }
-            }
+            } => self.on_rigid(t_robot_from_part, fitness, rmse_mm, deviation, history),
+            Msg::Segment { seg, b, label } => self.on_segment(seg, b, label),
+            Msg::Deform(d, layers, lines) => self.on_deform(d, layers, lines),
+            Msg::Variants(v) => self.on_variants(v),
             Msg::VariantDeviation(rank, dev, activate) => {
-                if let Some(scan) = self.layer_mut("scan") {
-                    scene::add_distance_mode(
-                        scan,
-                        &format!("distance to variant {rank}"),
-                        dev,
-                        |n| n.starts_with("distance to variant"),
-                        activate,
-                    );
-                }
+                self.on_variant_deviation(rank, dev, activate)
             }
-            Msg::Path(e, layers, lines) => {
-                for l in layers {
-                    self.set_layer(l);
-                }
-                self.path_summary = lines;
-                self.trajectory_errors = self.truth.as_ref().map(|t| {
-                    crate::planner::eval::metrics::trajectory_error(&e.feed.heights.path, t).errors
-                });
-                if self.highlight.is_some_and(|h| h >= e.feed.feed_mm_s.len()) {
-                    self.highlight = None;
-                }
-                self.export = Some(e);
-                self.update_highlight();
-            }
-            Msg::Compare(rows, layers) => {
-                self.layers.retain(|l| !l.key.starts_with("compare."));
-                for l in layers {
-                    self.set_layer(l);
-                }
-                self.comparison = Some(rows);
-            }
+            Msg::Path(plan, layers, lines) => self.on_path(*plan, layers, lines),
+            Msg::Compare(rows, layers) => self.on_compare(rows, layers),
         }
     }
 
     /// Shows one method's deformation layers and hides the other's (each
     /// layer's checkbox still toggles it alone).
     pub fn show_deformation(&mut self, m: Method) {
-        self.show_method = m;
+        self.view.show_method = m;
         let (on, off) = match m {
             Method::Nicp => ("deform.nicp.", "deform.tcnicp."),
             _ => ("deform.tcnicp.", "deform.nicp."),
         };
-        for l in &mut self.layers {
+        for l in &mut self.view.layers {
             if l.key.starts_with(off) {
                 l.visible = false;
             } else if l.key.starts_with(on) && !l.key.ends_with(".arrows") {
@@ -685,22 +491,22 @@ impl DeburrApp {
     /// `colour_scan`).
     fn show_variant(&mut self, k: usize, colour_scan: bool) {
         let (Some(v), Some(i), Some(t)) = (
-            self.variants.clone(),
-            self.inputs.clone(),
-            self.t_robot_from_part,
+            self.results.variants.clone(),
+            self.results.inputs.clone(),
+            self.results.t_robot_from_part,
         ) else {
             return;
         };
         let Some(s) = v.ranking.get(k) else {
             return;
         };
-        self.selected_variant = Some(k);
+        self.view.selected_variant = Some(k);
         let mesh = scene::variant_mesh(&i.cad, s);
         self.set_layer(scene::variant_layer(&mesh, k + 1, &s.variant.label(), &t));
         if let Some(l) = self.layer_mut("variant.view") {
             l.visible = true;
         }
-        let (tx, ctx) = (self.tx.clone(), self.ctx.clone());
+        let (tx, ctx) = (self.run.tx.clone(), self.view.ctx.clone());
         std::thread::spawn(move || {
             let dev = scene::deviation_to_mesh(&mesh, &i.scan.points, &t, 10.0);
             let _ = tx.send(Msg::VariantDeviation(k + 1, dev, colour_scan));
@@ -710,14 +516,19 @@ impl DeburrApp {
 
     /// Refits the burr plane from the picks and rebuilds its layers.
     pub fn refit_plane(&mut self) {
-        let picks_layer = scene::picks_layer(&self.picks);
+        let picks_layer = scene::picks_layer(&self.doc.picks);
         self.set_layer(picks_layer);
-        let Some(i) = self.inputs.clone() else {
+        let Some(i) = self.results.inputs.clone() else {
             return;
         };
-        let scan = self.scan_tree.as_ref().map(|t| (&i.scan.points[..], &**t));
-        let fit = fit_burr_plane(&self.picks, scan, &PlaneFitParams::default());
-        self.layers
+        let scan = self
+            .results
+            .scan_tree
+            .as_ref()
+            .map(|t| (&i.scan.points[..], &**t));
+        let fit = fit_burr_plane(&self.doc.picks, scan, &PlaneFitParams::default());
+        self.view
+            .layers
             .retain(|l| l.key != "burr.plane" && l.key != "burr.normal");
         if let Ok(f) = &fit {
             let bb = i.scan.aabb();
@@ -728,19 +539,19 @@ impl DeburrApp {
                 self.set_layer(l);
             }
         }
-        self.plane = Some(fit.map_err(|e| e.to_string()));
+        self.doc.plane = Some(fit.map_err(|e| e.to_string()));
     }
 
     /// Marks target `i` of the plan in 3D (from a plot click).
     pub fn set_highlight(&mut self, i: Option<usize>) {
-        self.highlight = i;
+        self.view.highlight = i;
         self.update_highlight();
     }
 
     fn update_highlight(&mut self) {
-        self.layers.retain(|l| l.key != "highlight");
-        if let (Some(i), Some(e)) = (self.highlight, &self.export) {
-            let path = &e.feed.heights.path;
+        self.view.layers.retain(|l| l.key != "highlight");
+        if let (Some(i), Some(plan)) = (self.view.highlight, &self.results.plan) {
+            let path = &plan.path;
             if i < path.contact.len() {
                 let p = path.contact_robot(i);
                 self.set_layer(scene::highlight_layer(&p));
@@ -754,45 +565,46 @@ impl DeburrApp {
                 if let Some(p) = dialogs::pick_file("Open job", &["toml"], false) {
                     self.open_job(&p);
                 } else {
-                    self.open_path = self.job_path.display().to_string();
-                    self.show_open = true;
+                    self.view.open_path = self.doc.job_path.display().to_string();
+                    self.view.show_open = true;
                 }
             }
             Command::SaveJob => {
-                let p = self.job_path.clone();
+                let p = self.doc.job_path.clone();
                 if let Err(e) = self.save_job_as(&p) {
-                    self.error = Some(e);
+                    self.view.error = Some(e);
                 } else {
-                    self.status = format!("saved {}", p.display());
+                    self.run.status = format!("saved {}", p.display());
                 }
             }
             Command::SaveJobAs => {
-                self.save_as_path = self.job_path.display().to_string();
-                self.show_save_as = true;
+                self.view.save_as_path = self.doc.job_path.display().to_string();
+                self.view.show_save_as = true;
             }
             Command::Undo => self.undo(),
             Command::Redo => self.redo(),
             Command::Cancel => self.cancel(),
             Command::Export => {
-                if self.settings.export_dir.is_empty() {
-                    self.settings.export_dir = self
+                if self.view.settings.export_dir.is_empty() {
+                    self.view.settings.export_dir = self
+                        .doc
                         .job_path
                         .parent()
                         .map(|d| d.join("plan").display().to_string())
                         .unwrap_or_default();
                 }
-                self.export_message = None;
-                self.show_export = true;
+                self.view.export_message = None;
+                self.view.show_export = true;
             }
             Command::Compare => self.compare_methods(),
-            Command::FitView => self.viewport.fit(&self.layers),
+            Command::FitView => self.view.viewport.fit(&self.view.layers),
             Command::TogglePlots => {
-                self.settings.show_plots = !self.settings.show_plots;
+                self.view.settings.show_plots = !self.view.settings.show_plots;
                 self.save_settings();
             }
             Command::AlignViews => {
-                let n = self.job.as_ref().map_or(0, |j| j.scans.len());
-                self.align = Some(Alignment {
+                let n = self.doc.job.as_ref().map_or(0, |j| j.scans.len());
+                self.view.align = Some(Alignment {
                     fixed: 0,
                     moving: usize::from(n > 1),
                     ..Default::default()
@@ -803,7 +615,10 @@ impl DeburrApp {
 
     /// Which scan file a point of the loaded scan came from.
     fn scan_file_of(&self, p: &Point3) -> Option<usize> {
-        let (i, tree) = (self.inputs.as_ref()?, self.scan_tree.as_ref()?);
+        let (i, tree) = (
+            self.results.inputs.as_ref()?,
+            self.results.scan_tree.as_ref()?,
+        );
         let idx = tree.nearest(p)?.index;
         let mut start = 0;
         for (k, f) in i.scan_files.iter().enumerate() {
@@ -818,9 +633,9 @@ impl DeburrApp {
     fn handle(&mut self, e: viewport::Event) {
         match e {
             viewport::Event::AddPick(p) => {
-                if self.align.is_some() {
+                if self.view.align.is_some() {
                     let file = self.scan_file_of(&p);
-                    if let Some(a) = &mut self.align {
+                    if let Some(a) = &mut self.view.align {
                         a.message = None;
                         if file == Some(a.fixed) {
                             a.fixed_points.push(p);
@@ -835,11 +650,11 @@ impl DeburrApp {
                     }
                     return;
                 }
-                self.picks.push(p);
+                self.doc.picks.push(p);
                 self.picks_changed();
             }
             viewport::Event::MovePick(k, p) => {
-                if let Some(q) = self.picks.get_mut(k) {
+                if let Some(q) = self.doc.picks.get_mut(k) {
                     *q = p;
                     self.picks_changed();
                 }
@@ -864,7 +679,7 @@ impl eframe::App for DeburrApp {
         for c in commands::pressed(ui.ctx()) {
             self.run_command(c);
         }
-        let before = self.job.clone();
+        let before = self.doc.job.clone();
         egui::Panel::top("menu").show(ui, |ui| self.menu_bar(ui));
         egui::Panel::right("pipeline")
             .default_size(350.0)
@@ -876,33 +691,33 @@ impl eframe::App for DeburrApp {
         egui::Panel::left("side").exact_size(330.0).show(ui, |ui| {
             egui::ScrollArea::vertical().show(ui, |ui| self.side_panel(ui));
         });
-        if self.settings.show_plots && self.export.is_some() {
+        if self.view.settings.show_plots && self.results.plan.is_some() {
             egui::Panel::bottom("plots")
                 .resizable(true)
                 .default_size(250.0)
                 .show(ui, |ui| self.plots(ui));
         }
         egui::CentralPanel::default().show(ui, |ui| {
-            let ev = self.viewport.show(ui, frame, &self.layers);
+            let ev = self.view.viewport.show(ui, frame, &self.view.layers);
             if let Some(e) = ev {
                 self.handle(e);
             }
         });
         self.dialogs(ui.ctx());
         if let Some(b) = before {
-            if self.job.as_ref() != Some(&b) && !self.job_replaced(&b) {
+            if self.doc.job.as_ref() != Some(&b) && !self.job_replaced(&b) {
                 self.edited(b);
             }
         }
         let title = format!(
             "deburr — {}{}",
-            self.job_path.display(),
+            self.doc.job_path.display(),
             if self.is_modified() { " *" } else { "" }
         );
-        if title != self.title {
+        if title != self.view.title {
             ui.ctx()
                 .send_viewport_cmd(egui::ViewportCommand::Title(title.clone()));
-            self.title = title;
+            self.view.title = title;
         }
     }
 }
@@ -911,7 +726,8 @@ impl DeburrApp {
     /// Whether the job was replaced wholesale this frame (opened, undone):
     /// those manage their own history.
     fn job_replaced(&self, before: &Job) -> bool {
-        self.sent_job.as_ref() == self.job.as_ref() && self.sent_job.as_ref() != Some(before)
+        self.run.sent_job.as_ref() == self.doc.job.as_ref()
+            && self.run.sent_job.as_ref() != Some(before)
     }
 }
 

@@ -46,15 +46,15 @@ impl DeburrApp {
         egui::MenuBar::new().ui(ui, |ui| {
             ui.menu_button("File", |ui| {
                 for c in [Command::OpenJob, Command::SaveJob, Command::SaveJobAs] {
-                    if commands::menu_item(ui, c, c == Command::OpenJob || self.job.is_some()) {
+                    if commands::menu_item(ui, c, c == Command::OpenJob || self.doc.job.is_some()) {
                         run = Some(c);
                     }
                 }
                 ui.menu_button("Recent", |ui| {
-                    if self.settings.recent.is_empty() {
+                    if self.view.settings.recent.is_empty() {
                         ui.label("(none yet)");
                     }
-                    for p in self.settings.recent.clone() {
+                    for p in self.view.settings.recent.clone() {
                         if ui.button(p.display().to_string()).clicked() {
                             self.open_job(&p);
                             ui.close();
@@ -62,7 +62,7 @@ impl DeburrApp {
                     }
                 });
                 ui.separator();
-                if commands::menu_item(ui, Command::Export, self.export.is_some()) {
+                if commands::menu_item(ui, Command::Export, self.results.plan.is_some()) {
                     run = Some(Command::Export);
                 }
             });
@@ -75,13 +75,13 @@ impl DeburrApp {
                 }
             });
             ui.menu_button("Run", |ui| {
-                if commands::menu_item(ui, Command::Cancel, self.running) {
+                if commands::menu_item(ui, Command::Cancel, self.run.running) {
                     run = Some(Command::Cancel);
                 }
-                if commands::menu_item(ui, Command::Compare, self.segment.is_some()) {
+                if commands::menu_item(ui, Command::Compare, self.results.segment.is_some()) {
                     run = Some(Command::Compare);
                 }
-                if commands::menu_item(ui, Command::AlignViews, self.inputs.is_some()) {
+                if commands::menu_item(ui, Command::AlignViews, self.results.inputs.is_some()) {
                     run = Some(Command::AlignViews);
                 }
             });
@@ -109,7 +109,7 @@ impl DeburrApp {
                 }
             }
             if ui
-                .add_enabled(self.export.is_some(), egui::Button::new("Export…"))
+                .add_enabled(self.results.plan.is_some(), egui::Button::new("Export…"))
                 .on_hover_text(commands::tooltip(ui.ctx(), Command::Export))
                 .clicked()
             {
@@ -123,10 +123,10 @@ impl DeburrApp {
 
     pub(super) fn side_panel(&mut self, ui: &mut egui::Ui) {
         ui.heading("deburr");
-        ui.label(egui::RichText::new(self.job_path.display().to_string()).small());
+        ui.label(egui::RichText::new(self.doc.job_path.display().to_string()).small());
         // One line whatever the status says (the panels below keep their place).
         ui.horizontal(|ui| {
-            if self.running {
+            if self.run.running {
                 ui.spinner();
                 if ui
                     .small_button("Cancel")
@@ -136,17 +136,17 @@ impl DeburrApp {
                     self.cancel();
                 }
             }
-            ui.add(egui::Label::new(&self.status).truncate())
-                .on_hover_text(&self.status);
+            ui.add(egui::Label::new(&self.run.status).truncate())
+                .on_hover_text(&self.run.status);
         });
-        if let Some(e) = &self.error {
+        if let Some(e) = &self.view.error {
             ui.colored_label(BAD, e);
         }
         ui.separator();
         self.layers_section(ui);
         ui.separator();
         ui.strong("View");
-        self.viewport.controls(ui, &self.layers);
+        self.view.viewport.controls(ui, &self.view.layers);
         ui.separator();
         self.picks_section(ui);
     }
@@ -158,13 +158,13 @@ impl DeburrApp {
             egui::RichText::new("An edit re-runs only the stages after it; the view keeps the last result until the new one arrives.")
                 .small(),
         );
-        for k in 0..self.stages.len() {
+        for k in 0..self.run.stages.len() {
             self.stage_section(ui, k);
         }
     }
 
     fn stage_section(&mut self, ui: &mut egui::Ui, k: usize) {
-        let (stage, st) = self.stages[k].clone();
+        let (stage, st) = self.run.stages[k].clone();
         let (text, colour) = state_text(&st);
         // A header does not wrap: a long failure message there would widen
         // the panel (and move the 3D view under the cursor); it goes below.
@@ -184,7 +184,7 @@ impl DeburrApp {
                     ui.label(egui::RichText::new(m).small());
                 }
                 self.stage_results(ui, stage);
-                let Some(job) = self.job.as_mut() else {
+                let Some(job) = self.doc.job.as_mut() else {
                     return;
                 };
                 let p = &mut job.params;
@@ -239,7 +239,7 @@ impl DeburrApp {
     fn stage_results(&mut self, ui: &mut egui::Ui, stage: Stage) {
         match stage {
             Stage::Inputs => {
-                if let Some(i) = &self.inputs {
+                if let Some(i) = &self.results.inputs {
                     ui.label(format!(
                         "CAD: {} ({}, {} vertices, {})",
                         i.cad_file.path, i.cad_file.format, i.cad_file.count, i.cad_file.units
@@ -253,7 +253,7 @@ impl DeburrApp {
                 }
             }
             Stage::Rigid => {
-                if let Some((fit, rmse)) = self.registration {
+                if let Some((fit, rmse)) = self.results.registration {
                     ui.label(format!(
                         "Registration: fitness {:.1} %, inlier RMSE {rmse:.3} mm",
                         fit * 100.0
@@ -261,22 +261,22 @@ impl DeburrApp {
                 }
             }
             Stage::Segment => {
-                for l in &self.segment_summary {
+                for l in &self.results.segment_summary {
                     ui.label(l);
                 }
             }
             Stage::Deform => {
-                for l in &self.deform_summary {
+                for l in &self.results.deform_summary {
                     ui.label(l);
                 }
-                if !self.deform_summary.is_empty() {
+                if !self.results.deform_summary.is_empty() {
                     ui.horizontal(|ui| {
                         ui.label("Deformation shown:");
-                        let before = self.show_method;
-                        ui.radio_value(&mut self.show_method, Method::Nicp, "NICP");
-                        ui.radio_value(&mut self.show_method, Method::Tcnicp, "TC-NICP");
-                        if self.show_method != before {
-                            self.show_deformation(self.show_method);
+                        let before = self.view.show_method;
+                        ui.radio_value(&mut self.view.show_method, Method::Nicp, "NICP");
+                        ui.radio_value(&mut self.view.show_method, Method::Tcnicp, "TC-NICP");
+                        if self.view.show_method != before {
+                            self.show_deformation(self.view.show_method);
                         }
                     });
                 }
@@ -284,13 +284,13 @@ impl DeburrApp {
             }
             Stage::Feed | Stage::Export => {
                 if stage == Stage::Feed {
-                    for l in &self.path_summary {
+                    for l in &self.results.path_summary {
                         ui.label(l);
                     }
                 }
                 if stage == Stage::Export {
-                    if let Some(e) = &self.export {
-                        let g = &e.gate;
+                    if let Some(plan) = &self.results.plan {
+                        let g = &plan.export.gate;
                         if g.passed {
                             ui.colored_label(
                                 OK,
@@ -310,7 +310,7 @@ impl DeburrApp {
     }
 
     fn variants_list(&mut self, ui: &mut egui::Ui) {
-        let Some(v) = self.variants.clone() else {
+        let Some(v) = self.results.variants.clone() else {
             return;
         };
         ui.separator();
@@ -342,7 +342,7 @@ impl DeburrApp {
                         egui::RichText::new(text).weak()
                     };
                     if ui
-                        .selectable_label(self.selected_variant == Some(k), rich)
+                        .selectable_label(self.view.selected_variant == Some(k), rich)
                         .on_hover_text(format!(
                             "mean {:.3} mm, RMS {:.3} mm, {:.1} % within the reporting distance",
                             s.mean_mm,
@@ -362,7 +362,7 @@ impl DeburrApp {
 
     fn layers_section(&mut self, ui: &mut egui::Ui) {
         ui.strong("Layers");
-        for l in &mut self.layers {
+        for l in &mut self.view.layers {
             ui.horizontal(|ui| {
                 ui.checkbox(&mut l.visible, &l.name);
             });
@@ -393,9 +393,9 @@ impl DeburrApp {
         ui.strong("Picks for the burr growth plane");
         ui.label("Ctrl+click the scan to add a pick; drag a marker to move it.");
         let mut remove = None;
-        for (k, p) in self.picks.iter().enumerate() {
+        for (k, p) in self.doc.picks.iter().enumerate() {
             ui.horizontal(|ui| {
-                let res = match &self.plane {
+                let res = match &self.doc.plane {
                     Some(Ok(f)) => format!(
                         "  {:+.2} mm",
                         f.pick_residuals_mm.get(k).copied().unwrap_or(0.0)
@@ -419,10 +419,10 @@ impl DeburrApp {
             });
         }
         if let Some(k) = remove {
-            self.picks.remove(k);
+            self.doc.picks.remove(k);
             self.picks_changed();
         }
-        match &self.plane {
+        match &self.doc.plane {
             Some(Ok(f)) => {
                 let n = f.plane.normal;
                 ui.label(format!(

@@ -27,11 +27,11 @@ impl DeburrApp {
                 PlotTab::Path,
                 "Burr height and feed along the path",
             );
-            if self.variants.is_some() {
+            if self.results.variants.is_some() {
                 ui.selectable_value(&mut tab, PlotTab::Variants, "Variant ranking");
             }
             ui.selectable_value(&mut tab, PlotTab::Convergence, "Registration convergence");
-            if self.trajectory_errors.is_some() {
+            if self.results.trajectory_errors.is_some() {
                 ui.selectable_value(&mut tab, PlotTab::Error, "Trajectory error");
             }
         });
@@ -45,20 +45,20 @@ impl DeburrApp {
     }
 
     fn path_plots(&mut self, ui: &mut egui::Ui) {
-        let Some(e) = self.export.clone() else {
+        let Some(plan) = self.results.plan.clone() else {
             return;
         };
-        let path = &e.feed.heights.path;
+        let path = &plan.path;
         let s = &path.s_mm;
         let series =
             |v: &[f64]| -> PlotPoints<'static> { s.iter().zip(v).map(|(x, y)| [*x, *y]).collect() };
         let link = egui::Id::unique("path plots");
         let h = ((ui.available_height() - 10.0) / 2.0).max(60.0);
-        let marker = self.highlight.and_then(|i| s.get(i).copied());
+        let marker = self.view.highlight.and_then(|i| s.get(i).copied());
         let mut clicked = None;
         for (k, (name, unit, values)) in [
-            ("height", "mm", &e.feed.heights.height_mm),
-            ("feed", "mm/s", &e.feed.feed_mm_s),
+            ("height", "mm", &plan.heights.height_mm),
+            ("feed", "mm/s", &plan.feed.feed_mm_s),
         ]
         .into_iter()
         .enumerate()
@@ -97,7 +97,7 @@ impl DeburrApp {
     }
 
     fn variant_plot(&mut self, ui: &mut egui::Ui) {
-        let Some(v) = self.variants.clone() else {
+        let Some(v) = self.results.variants.clone() else {
             return;
         };
         let bars: Vec<Bar> = v
@@ -122,7 +122,7 @@ impl DeburrApp {
     }
 
     fn convergence_plot(&self, ui: &mut egui::Ui) {
-        let h = &self.rigid_history;
+        let h = &self.results.rigid_history;
         if h.is_empty() {
             ui.label("No registration history yet.");
             return;
@@ -149,7 +149,7 @@ impl DeburrApp {
     }
 
     fn error_plot(&self, ui: &mut egui::Ui) {
-        let Some(err) = &self.trajectory_errors else {
+        let Some(err) = &self.results.trajectory_errors else {
             return;
         };
         let max = err.iter().copied().fold(0.0, f64::max).max(1e-3);

@@ -253,7 +253,7 @@ pub fn normals_layer(
 
 /// Per scan point: the burr criterion `B` (NaN outside the band or
 /// unmatched) and the label (0 outside the band, 1 surface, 2 burr).
-pub fn burr_values(seg: &crate::planner::pipeline::SegmentOutput) -> (Vec<f32>, Vec<u32>) {
+pub fn burr_values(seg: &crate::planner::stages::segment::SegmentOutput) -> (Vec<f32>, Vec<u32>) {
     let n = seg.part.scan.len();
     let mut b = vec![f32::NAN; n];
     let mut label = vec![0u32; n];
@@ -416,10 +416,8 @@ pub fn variant_layer(mesh: &TriMesh, rank: usize, label: &str, t_robot_from_part
 /// The planned path: the contact contour and the TCP path, each coloured by
 /// feed rate or burr height; the tool axes; the burr grid cells in the
 /// plane coloured by dilation layer. All placed by the located pose.
-pub fn path_layers(e: &crate::planner::stages::export::ExportOutput) -> Vec<Layer> {
-    let f = &e.feed;
-    let h = &f.heights;
-    let path = &h.path;
+pub fn path_layers(plan: &crate::planner::pipeline::Plan) -> Vec<Layer> {
+    let (f, h, path) = (&*plan.feed, &*plan.heights, &*plan.path);
     let model = mat4(&path.t_robot_from_part);
     let n = path.contact.len();
     let segs = if path.closed { n } else { n.saturating_sub(1) };
@@ -530,7 +528,7 @@ pub fn path_layers(e: &crate::planner::stages::export::ExportOutput) -> Vec<Laye
 /// band or unmatched) and the label, and the burr count. What the panel
 /// shows at once while the full re-run follows.
 pub fn burr_preview(
-    seg: &crate::planner::pipeline::SegmentOutput,
+    seg: &crate::planner::stages::segment::SegmentOutput,
     w1: f64,
     w2: f64,
     b_thr: f64,

@@ -6,12 +6,14 @@
 //! of a late stage's parameter re-runs only that stage and the ones after.
 
 use super::scene;
-use crate::planner::core::progress::{Progress, Stage};
+use crate::planner::core::progress::{Progress, Stage, Task};
 use crate::planner::geometry::math::{Iso3, Point3, Vec3};
 use crate::planner::model::job::Job;
 use crate::planner::model::method::Method;
-use crate::planner::pipeline::{DeformOutput, ExportOutput, Pipeline, SegmentOutput, StageStatus};
+use crate::planner::pipeline::{Pipeline, Plan, StageStatus};
+use crate::planner::stages::deform::{DeformInput, DeformOutput};
 use crate::planner::stages::inputs::Inputs;
+use crate::planner::stages::segment::SegmentOutput;
 use crate::render::layers::Layer;
 use eframe::egui;
 use std::sync::mpsc::{channel, Receiver, Sender};
@@ -42,8 +44,8 @@ pub struct MethodRow {
 
 /// What the background job reports.
 pub enum Msg {
-    /// Stage name, fraction 0..1, message.
-    Progress(String, f64, String),
+    /// What is running, fraction 0..1, message.
+    Progress(Task, f64, String),
     /// A run started on this stage.
     Running(u64, Stage),
     /// Every stage's status after a run reached (or stopped at) a stage.
@@ -77,7 +79,7 @@ pub enum Msg {
     /// whether to show it (the operator picked that variant).
     VariantDeviation(usize, Vec<f32>, bool),
     /// The plan: path, feed and burr-grid layers and its summary lines.
-    Path(Arc<ExportOutput>, Vec<Layer>, Vec<String>),
+    Path(Box<Plan>, Vec<Layer>, Vec<String>),
     /// Every method's plan and its contact path layer.
     Compare(Vec<MethodRow>, Vec<Layer>),
 }
@@ -94,7 +96,7 @@ pub fn spawn(tx: Sender<Msg>, ctx: egui::Context) -> Sender<Request> {
 pub fn progress_for(tx: &Sender<Msg>, ctx: &egui::Context) -> Progress {
     let (tx, ctx) = (tx.clone(), ctx.clone());
     Progress::with_sink(move |stage, f, msg| {
-        let _ = tx.send(Msg::Progress(stage.to_string(), f, msg.to_string()));
+        let _ = tx.send(Msg::Progress(stage, f, msg.to_string()));
         ctx.request_repaint();
     })
 }
@@ -116,20 +118,6 @@ fn worker(rx: Receiver<Request>, tx: Sender<Msg>, ctx: egui::Context) {
             compare(&pipe, &req, &send);
         }
         send(Msg::Done(req.generation));
-    }
-}
-
-fn key_of(pipe: &Pipeline, s: Stage) -> Option<u64> {
-    match s {
-        Stage::Inputs => pipe.inputs.as_ref().map(|x| x.0),
-        Stage::Prep => pipe.prep.as_ref().map(|x| x.0),
-        Stage::Rigid => pipe.rigid.as_ref().map(|x| x.0),
-        Stage::Segment => pipe.segment.as_ref().map(|x| x.0),
-        Stage::Deform => pipe.deform.as_ref().map(|x| x.0),
-        Stage::Path => pipe.path.as_ref().map(|x| x.0),
-        Stage::Heights => pipe.heights.as_ref().map(|x| x.0),
-        Stage::Feed => pipe.feed.as_ref().map(|x| x.0),
-        Stage::Export => pipe.export.as_ref().map(|x| x.0),
     }
 }
 
@@ -155,7 +143,7 @@ pub fn run(pipe: &mut Pipeline, req: &Request, sent: &mut Sent, send: &dyn Fn(Ms
         if !ok {
             return false;
         }
-        let key = key_of(pipe, stage);
+        let key = pipe.key(stage);
         if key == sent[k] {
             continue;
         }
@@ -181,21 +169,22 @@ pub const METHOD_COLOURS: [(Method, [u8; 3]); 5] = [
 /// cache of the job's own method.
 fn compare(pipe: &Pipeline, req: &Request, send: &dyn Fn(Msg)) {
     let (job, progress) = (&req.job, &req.progress);
-    let Some((_, seg)) = &pipe.segment else {
+    let (Some(inputs), Some(seg)) = (pipe.inputs(), pipe.segment()) else {
         return;
     };
     let p = &job.params;
-    progress.report("compare", 0.0, "deforming with every method");
-    let d = match &pipe.deform {
-        Some((_, d)) if job.method == Method::Hybrid => d.clone(),
-        _ => match crate::planner::pipeline::run_deform(
-            seg,
-            &(
-                p.deform.clone(),
-                p.variants.clone(),
-                Method::Hybrid,
-                job.seed,
-            ),
+    progress.report(Task::Compare, 0.0, "deforming with every method");
+    let d = match pipe.deform() {
+        Some(d) if job.method == Method::Hybrid => d.clone(),
+        _ => match crate::planner::stages::deform::run(
+            &DeformInput {
+                inputs,
+                segment: seg,
+            },
+            &p.deform,
+            &p.variants,
+            Method::Hybrid,
+            job.seed,
             progress,
         ) {
             Ok(d) => Arc::new(d),
@@ -225,18 +214,18 @@ fn compare(pipe: &Pipeline, req: &Request, send: &dyn Fn(Msg)) {
             return;
         }
         progress.report(
-            "compare",
+            Task::Compare,
             0.2 + 0.8 * k as f64 / 5.0,
             &format!("planning {m:?}"),
         );
         let Some(mr) = d.get(*m) else { continue };
-        match crate::planner::pipeline::plan_method(&d, *m, p, progress) {
-            Ok(e) => {
-                let path = &e.feed.heights.path;
-                let s = &e.feed.summary;
+        match crate::planner::pipeline::plan_method(inputs, seg, &d, *m, p, progress) {
+            Ok(plan) => {
+                let path = &plan.path;
+                let s = &plan.feed.summary;
                 rows.push(MethodRow {
                     method: *m,
-                    gate_passed: e.gate.passed,
+                    gate_passed: plan.export.gate.passed,
                     pointcloud_rmse_mm: mr.fit.pointcloud_rmse_mm,
                     length_mm: path.length_mm,
                     cycle_time_s: s.cycle_time_s,
@@ -264,19 +253,19 @@ fn compare(pipe: &Pipeline, req: &Request, send: &dyn Fn(Msg)) {
             }),
         }
     }
-    progress.report("compare", 1.0, "done");
+    progress.report(Task::Compare, 1.0, "done");
     send(Msg::Compare(rows, layers));
 }
 
 /// Sends what the app shows of one stage's (new) result.
 fn report(pipe: &Pipeline, job: &Job, stage: Stage, send: &dyn Fn(Msg)) {
-    let Some((_, inputs)) = pipe.inputs.clone() else {
+    let Some(inputs) = pipe.inputs().cloned() else {
         return;
     };
     match stage {
         Stage::Inputs => send(Msg::Inputs(inputs)),
         Stage::Prep => {
-            if let Some((_, prep)) = &pipe.prep {
+            if let Some(prep) = pipe.prep() {
                 send(Msg::Prep(
                     prep.scan.cloud.points.clone(),
                     prep.scan.frames.normals.clone(),
@@ -285,8 +274,8 @@ fn report(pipe: &Pipeline, job: &Job, stage: Stage, send: &dyn Fn(Msg)) {
             }
         }
         Stage::Rigid => {
-            if let Some((_, rigid)) = &pipe.rigid {
-                send(Msg::Progress("view".into(), 1.0, "deviation map".into()));
+            if let Some(rigid) = pipe.rigid() {
+                send(Msg::Progress(Task::View, 1.0, "deviation map".into()));
                 let dev = scene::deviation_to_cad(&inputs, &rigid.t_robot_from_part, 10.0);
                 let r = rigid.result();
                 let (fitness, rmse_mm) = r.map_or((0.0, 0.0), |r| (r.fitness, r.inlier_rmse_mm));
@@ -306,7 +295,7 @@ fn report(pipe: &Pipeline, job: &Job, stage: Stage, send: &dyn Fn(Msg)) {
             }
         }
         Stage::Segment => {
-            if let Some((_, seg)) = &pipe.segment {
+            if let Some(seg) = pipe.segment() {
                 let (b, label) = scene::burr_values(seg);
                 send(Msg::Segment {
                     seg: seg.clone(),
@@ -316,8 +305,8 @@ fn report(pipe: &Pipeline, job: &Job, stage: Stage, send: &dyn Fn(Msg)) {
             }
         }
         Stage::Deform => {
-            if let Some((_, d)) = &pipe.deform {
-                let (layers, lines) = deform_layers(d, &inputs, job);
+            if let (Some(seg), Some(d)) = (pipe.segment(), pipe.deform()) {
+                let (layers, lines) = deform_layers(seg, d, &inputs, job);
                 send(Msg::Deform(d.clone(), layers, lines));
                 send(Msg::Variants(
                     d.variants.as_ref().map(|v| Arc::new(v.clone())),
@@ -326,20 +315,23 @@ fn report(pipe: &Pipeline, job: &Job, stage: Stage, send: &dyn Fn(Msg)) {
         }
         Stage::Path | Stage::Heights | Stage::Feed => {}
         Stage::Export => {
-            if let Some((_, e)) = &pipe.export {
-                send(Msg::Path(
-                    e.clone(),
-                    scene::path_layers(e),
-                    crate::planner::stages::export::summary_lines(e),
-                ));
+            if let Some(plan) = pipe.plan() {
+                let layers = scene::path_layers(&plan);
+                let lines = plan.summary_lines();
+                send(Msg::Path(Box::new(plan), layers, lines));
             }
         }
     }
 }
 
 /// The NICP and TC-NICP layers and a summary line each.
-fn deform_layers(d: &DeformOutput, inputs: &Inputs, job: &Job) -> (Vec<Layer>, Vec<String>) {
-    let ps = &d.segment.part;
+fn deform_layers(
+    seg: &SegmentOutput,
+    d: &DeformOutput,
+    inputs: &Inputs,
+    job: &Job,
+) -> (Vec<Layer>, Vec<String>) {
+    let ps = &seg.part;
     let t = ps.t_part_from_robot.inverse();
     let mut layers = Vec::new();
     let mut lines = Vec::new();

@@ -23,7 +23,7 @@ pub(super) fn bar_progress() -> (ProgressBar, Progress) {
     );
     let b = bar.clone();
     let p = Progress::with_sink(move |stage, f, msg| {
-        b.set_prefix(stage.to_string());
+        b.set_prefix(stage.name());
         b.set_position((f * 1000.0) as u64);
         b.set_message(msg.to_string());
     });

@@ -29,7 +29,7 @@ pub fn plan(job_path: &Path, out: &Path) -> Result<bool> {
         };
         println!("{:>8}  {line}", stage.name());
     }
-    if let Some((_, inputs)) = &pipeline.inputs {
+    if let Some(inputs) = pipeline.inputs() {
         let n = inputs.burr_plane.normal;
         let summary = serde_json::json!({
             "cad": inputs.cad_file,
@@ -42,7 +42,7 @@ pub fn plan(job_path: &Path, out: &Path) -> Result<bool> {
         let text = serde_json::to_string_pretty(&summary)?;
         io::write_atomic(&out.join("inputs.json"), |w| w.write_all(text.as_bytes()))?;
     }
-    if let Some((_, prep)) = &pipeline.prep {
+    if let Some(prep) = pipeline.prep() {
         let v = serde_json::json!({
             "scan_points_in_voxel_kept": prep.scan.counts,
             "cad_reference_points": prep.cad.cloud.len(),
@@ -52,7 +52,7 @@ pub fn plan(job_path: &Path, out: &Path) -> Result<bool> {
         let text = serde_json::to_string_pretty(&v)?;
         io::write_atomic(&out.join("prep.json"), |w| w.write_all(text.as_bytes()))?;
     }
-    if let Some((_, rigid)) = &pipeline.rigid {
+    if let Some(rigid) = pipeline.rigid() {
         let last = rigid.result();
         let v = serde_json::json!({
             "T_robot_from_part": crate::planner::geometry::math::iso_to_rows(&rigid.t_robot_from_part),
@@ -78,18 +78,18 @@ pub fn plan(job_path: &Path, out: &Path) -> Result<bool> {
             );
         }
     }
-    if let Some((_, seg)) = &pipeline.segment {
+    if let Some(seg) = pipeline.segment() {
         write_segment(out, seg)?;
     }
-    if let Some((_, d)) = &pipeline.deform {
-        write_deform(out, d)?;
+    if let (Some(seg), Some(d)) = (pipeline.segment(), pipeline.deform()) {
+        write_deform(out, seg, d)?;
         if let Some(v) = &d.variants {
             let text = serde_json::to_string_pretty(v)?;
             io::write_atomic(&out.join("variants.json"), |w| w.write_all(text.as_bytes()))?;
         }
     }
-    if let Some((_, e)) = &pipeline.export {
-        if !write_export(out, e)? {
+    if let Some(plan) = pipeline.plan() {
+        if !write_export(out, &plan)? {
             complete = false;
         }
     }
@@ -109,12 +109,13 @@ pub fn plan(job_path: &Path, out: &Path) -> Result<bool> {
 /// passed; else prints its findings, writes export_gate.json and removes a
 /// program left from an earlier run (so DIR never holds a program that does
 /// not match this plan). Returns whether the program was written.
-fn write_export(out: &Path, e: &crate::planner::stages::export::ExportOutput) -> Result<bool> {
-    use crate::planner::stages::export::{self, rapid};
+fn write_export(out: &Path, plan: &crate::planner::pipeline::Plan) -> Result<bool> {
+    use crate::planner::stages::export::rapid;
+    let e = &plan.export;
     if !e.gate.passed {
         eprintln!("{}", e.gate.describe(20));
     }
-    let w = export::write_outputs(out, e, &rapid::today_utc())?;
+    let w = plan.write_outputs(out, &rapid::today_utc())?;
     if !w.removed.is_empty() {
         eprintln!("removed the earlier run's {}", w.removed.join(", "));
     }
@@ -125,7 +126,7 @@ fn write_export(out: &Path, e: &crate::planner::stages::export::ExportOutput) ->
         );
         return Ok(false);
     }
-    for l in export::summary_lines(e) {
+    for l in plan.summary_lines() {
         println!("{l}");
     }
     println!("wrote {}", w.files.join(", "));
@@ -134,7 +135,7 @@ fn write_export(out: &Path, e: &crate::planner::stages::export::ExportOutput) ->
 
 /// `burr_points.ply` (robot frame), `burr_score.csv` (every band point)
 /// and `segment.json`.
-fn write_segment(out: &Path, seg: &crate::planner::pipeline::SegmentOutput) -> Result<()> {
+fn write_segment(out: &Path, seg: &crate::planner::stages::segment::SegmentOutput) -> Result<()> {
     let ps = &seg.part;
     let t = ps.t_part_from_robot.inverse();
     let mut burr = ps.scan.select(&seg.burr_indices);
@@ -191,8 +192,12 @@ fn write_segment(out: &Path, seg: &crate::planner::pipeline::SegmentOutput) -> R
 
 /// `displacement.csv` (the job's method, part frame) and `deform.json`
 /// (every method's report and fit).
-fn write_deform(out: &Path, d: &crate::planner::pipeline::DeformOutput) -> Result<()> {
-    let ps = &d.segment.part;
+fn write_deform(
+    out: &Path,
+    seg: &crate::planner::stages::segment::SegmentOutput,
+    d: &crate::planner::stages::deform::DeformOutput,
+) -> Result<()> {
+    let ps = &seg.part;
     if let Some(m) = d.chosen() {
         let def = &m.deformation;
         io::write_atomic(&out.join("displacement.csv"), |w| {

@@ -17,7 +17,7 @@ pub fn variants_cmd(job_path: &Path, json: Option<&Path>) -> Result<bool> {
     let (bar, progress) = bar_progress();
     let report = pipeline.run(&job, Stage::Segment, &progress);
     bar.finish_and_clear();
-    let Some((_, seg)) = pipeline.segment.clone() else {
+    let (Some(inputs), Some(seg)) = (pipeline.inputs(), pipeline.segment()) else {
         for (stage, st) in &report {
             if let StageStatus::Failed { message } = st {
                 anyhow::bail!("{} stage failed: {message}", stage.name());
@@ -26,7 +26,7 @@ pub fn variants_cmd(job_path: &Path, json: Option<&Path>) -> Result<bool> {
         anyhow::bail!("the pipeline did not reach segmentation");
     };
     let ps = &seg.part;
-    let cad = &ps.located.inputs.cad;
+    let cad = &inputs.cad;
     let spec = &job.tolerances;
     let vp = &job.params.variants;
     let (inf, dims) = variants::choose_dimensions(cad, &ps.plane.plane, spec, vp)?;

@@ -1,93 +1,25 @@
-//! The pipeline: the stages (ARCHITECTURE.md, "Data flow") as typed functions
-//! `fn(&Input, &Params, &Progress) -> Result<Output>`, and a [`Pipeline`] that
-//! caches each stage's output under the hash of its inputs and parameters, so
-//! a change re-runs only the stages after it. The CLI and the GUI both drive
-//! this; neither re-implements a step.
+//! The pipeline: runs the stages (ARCHITECTURE.md, "Data flow") and keeps
+//! each one's output in a slot indexed by [`Stage`], under a key made of the
+//! keys of the outputs the stage reads and of the parameters it is given, so
+//! an edit re-runs only the stages that read what changed. The CLI, the app's
+//! worker and the evaluation all run jobs through [`Pipeline::run`].
 
 use crate::planner::core::error::{Error, Result};
 use crate::planner::core::{Fnv, Progress, Stage};
 use crate::planner::model::job::Job;
-use crate::planner::model::params::*;
+use crate::planner::model::method::Method;
+use crate::planner::model::params::Params;
+use crate::planner::stages::deform::{self, DeformInput, DeformOutput};
+use crate::planner::stages::export::{self, ExportInput, ExportOutput, Written};
+use crate::planner::stages::feed::{self, FeedInput, FeedOutput};
+use crate::planner::stages::heights::{self, HeightInput, HeightOutput};
 use crate::planner::stages::inputs::{run_inputs, Inputs};
+use crate::planner::stages::path::{self, PathInput, PathOutput};
+use crate::planner::stages::prep::{self, PrepOutput};
+use crate::planner::stages::rigid::{self, RigidOutput};
+use crate::planner::stages::segment::{self, BaseParams, Located, SegmentBase, SegmentOutput};
 use serde::Serialize;
 use std::sync::Arc;
-
-pub use crate::planner::stages::prep::PrepOutput;
-pub use crate::planner::stages::rigid::RigidOutput;
-
-/// Stitching, voxel downsampling, outlier removal, normals; the CAD's
-/// reference cloud (`prep::run`).
-pub fn run_prep(i: &Inputs, p: &(PrepParams, u64), progress: &Progress) -> Result<PrepOutput> {
-    crate::planner::stages::prep::run(&i.scan, &i.cad, &p.0, p.1, progress)
-}
-
-/// FPFH + RANSAC, then robust ICP / GICP (`register::rigid::run`).
-pub fn run_rigid(
-    i: &PrepOutput,
-    p: &(RigidParams, f64, u64),
-    progress: &Progress,
-) -> Result<RigidOutput> {
-    crate::planner::stages::rigid::run(&i.scan, &i.cad, p.1, &p.0, p.2, progress)
-}
-pub use crate::planner::stages::deform::DeformOutput;
-pub use crate::planner::stages::segment::{Located, SegmentOutput};
-
-/// Band + B-score burr segmentation alternating with TC-NICP
-/// (`burr::run`). Params: segment, deform, the prep voxel (mm), the seed.
-pub fn run_segment(
-    l: &Located,
-    p: &(SegmentParams, DeformParams, f64, u64),
-    progress: &Progress,
-) -> Result<SegmentOutput> {
-    crate::planner::stages::segment::run(l, &p.0, &p.1, p.2, p.3, progress)
-}
-
-/// Rigid / NICP / TC-NICP deformation of the template to the non-burr
-/// points, and the tolerance variants and the hybrid when the job's method
-/// is one of those (`deform::stage::run`). Params: deform, variants, the
-/// method, the seed.
-pub fn run_deform(
-    s: &Arc<SegmentOutput>,
-    p: &(
-        DeformParams,
-        crate::planner::model::params::VariantParams,
-        crate::planner::model::method::Method,
-        u64,
-    ),
-    progress: &Progress,
-) -> Result<DeformOutput> {
-    crate::planner::stages::deform::run(s, &p.0, &p.1, p.2, p.3, progress)
-}
-pub use crate::planner::stages::export::ExportOutput;
-pub use crate::planner::stages::feed::FeedOutput;
-pub use crate::planner::stages::heights::HeightOutput;
-pub use crate::planner::stages::path::PathOutput;
-
-/// Plane ∩ adapted CAD contour, tool offset, spline (`path::run`).
-pub fn run_path(d: &Arc<DeformOutput>, p: &PathParams, progress: &Progress) -> Result<PathOutput> {
-    crate::planner::stages::path::run(d, p, progress)
-}
-/// Burr height by grid dilation layers (`heights::run`).
-pub fn run_heights(
-    path: &Arc<PathOutput>,
-    p: &HeightParams,
-    progress: &Progress,
-) -> Result<HeightOutput> {
-    crate::planner::stages::heights::run(path, p, progress)
-}
-/// Feed rate from the depth table, acceleration-limited (`feed::run`).
-pub fn run_feed(h: &Arc<HeightOutput>, p: &FeedParams, progress: &Progress) -> Result<FeedOutput> {
-    crate::planner::stages::feed::run(h, p, progress)
-}
-/// The export gate and the program's feeds (`export::run`); the feed
-/// parameters come along for the gate's range check.
-pub fn run_export(
-    f: &Arc<FeedOutput>,
-    p: &(ExportParams, FeedParams),
-    progress: &Progress,
-) -> Result<ExportOutput> {
-    crate::planner::stages::export::run(f, p, progress)
-}
 
 /// The outcome of one stage in a pipeline run.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -97,7 +29,7 @@ pub enum StageStatus {
     Ran {
         seconds: f64,
     },
-    /// Reused from the cache (inputs and parameters unchanged).
+    /// Reused from the cache (what it reads unchanged).
     Cached,
     Failed {
         message: String,
@@ -106,71 +38,153 @@ pub enum StageStatus {
     Skipped,
 }
 
-type Slot<T> = Option<(u64, Arc<T>)>;
+/// One stage's output, as the pipeline keeps it.
+#[derive(Clone)]
+pub enum Output {
+    Inputs(Arc<Inputs>),
+    Prep(Arc<PrepOutput>),
+    Rigid(Arc<RigidOutput>),
+    Segment(Arc<SegmentOutput>),
+    Deform(Arc<DeformOutput>),
+    Path(Arc<PathOutput>),
+    Heights(Arc<HeightOutput>),
+    Feed(Arc<FeedOutput>),
+    Export(Arc<ExportOutput>),
+}
 
-/// Runs the stages and caches their outputs by input + parameter hash.
+/// A stage's output type: which stage makes it and its [`Output`] variant.
+pub trait StageOutput: Sized {
+    const STAGE: Stage;
+    fn wrap(o: Arc<Self>) -> Output;
+    fn unwrap(o: &Output) -> Option<&Arc<Self>>;
+}
+
+macro_rules! stage_output {
+    ($($ty:ty => $variant:ident),* $(,)?) => {$(
+        impl StageOutput for $ty {
+            const STAGE: Stage = Stage::$variant;
+            fn wrap(o: Arc<Self>) -> Output {
+                Output::$variant(o)
+            }
+            fn unwrap(o: &Output) -> Option<&Arc<Self>> {
+                match o {
+                    Output::$variant(x) => Some(x),
+                    _ => None,
+                }
+            }
+        }
+    )*};
+}
+
+stage_output!(
+    Inputs => Inputs,
+    PrepOutput => Prep,
+    RigidOutput => Rigid,
+    SegmentOutput => Segment,
+    DeformOutput => Deform,
+    PathOutput => Path,
+    HeightOutput => Heights,
+    FeedOutput => Feed,
+    ExportOutput => Export,
+);
+
+type Slot = Option<(u64, Output)>;
+
+/// Runs the stages and keeps each output under its key.
 #[derive(Default)]
 pub struct Pipeline {
-    pub inputs: Slot<Inputs>,
-    pub prep: Slot<PrepOutput>,
-    pub rigid: Slot<RigidOutput>,
-    pub segment: Slot<SegmentOutput>,
+    slots: [Slot; Stage::ALL.len()],
     /// What the segment stage reads that the burr criterion does not change
-    /// (`burr::SegmentBase`): kept so that a `w1` / `w2` / `B_thr` edit
-    /// re-runs only the segmentation rounds.
-    pub segment_base: Slot<crate::planner::stages::segment::SegmentBase>,
-    pub deform: Slot<DeformOutput>,
-    pub path: Slot<PathOutput>,
-    pub heights: Slot<HeightOutput>,
-    pub feed: Slot<FeedOutput>,
-    pub export: Slot<ExportOutput>,
+    /// ([`SegmentBase`], keyed by the located scan, the picks and
+    /// [`BaseParams`]): a `w1` / `w2` / `B_thr` edit re-runs only the
+    /// segmentation rounds.
+    segment_base: Option<(u64, Arc<SegmentBase>)>,
     files: FileHashes,
 }
 
-/// One stage: reuse the slot when its key matches, else run and store.
-fn step<I, P: Serialize, O>(
-    slot: &mut Slot<O>,
-    upstream: u64,
-    input: &I,
-    params: &P,
-    progress: &Progress,
-    f: impl FnOnce(&I, &P, &Progress) -> Result<O>,
-) -> (Option<(u64, Arc<O>)>, StageStatus) {
-    let key = match Fnv::default().u64(upstream).json(params) {
-        Ok(h) => h.finish(),
-        Err(e) => {
-            *slot = None;
-            let message = e.to_string();
-            return (None, StageStatus::Failed { message });
+/// A plan: the outputs a program is made from, shared.
+#[derive(Clone)]
+pub struct Plan {
+    pub inputs: Arc<Inputs>,
+    pub segment: Arc<SegmentOutput>,
+    pub deform: Arc<DeformOutput>,
+    pub path: Arc<PathOutput>,
+    pub heights: Arc<HeightOutput>,
+    pub feed: Arc<FeedOutput>,
+    pub export: Arc<ExportOutput>,
+}
+
+impl Plan {
+    /// What the export stage and the program writers read.
+    pub fn export_input(&self) -> ExportInput<'_> {
+        ExportInput {
+            inputs: &self.inputs,
+            segment: &self.segment,
+            deform: &self.deform,
+            path: &self.path,
+            heights: &self.heights,
+            feed: &self.feed,
         }
+    }
+    /// The plan in a few lines (terminal, app panel).
+    pub fn summary_lines(&self) -> Vec<String> {
+        export::summary_lines(&self.export_input(), &self.export)
+    }
+    /// `trajectory.csv`.
+    pub fn trajectory_csv(&self) -> String {
+        export::trajectory_csv(&self.export_input(), &self.export)
+    }
+    /// `report.json`.
+    pub fn report_json(&self) -> serde_json::Value {
+        export::report_json(&self.export_input(), &self.export)
+    }
+    /// The program, `trajectory.csv` and `report.json` (or only the gate's
+    /// findings) in `dir` ([`export::write_outputs`]).
+    pub fn write_outputs(&self, dir: &std::path::Path, date: &str) -> Result<Written> {
+        export::write_outputs(dir, &self.export_input(), &self.export, date)
+    }
+}
+
+/// One stage: reuse the slot when its key matches, else run `f` and store.
+fn step<O: StageOutput>(
+    slot: &mut Slot,
+    key: Result<u64>,
+    out: &mut Vec<(Stage, StageStatus)>,
+    f: impl FnOnce() -> Result<O>,
+) -> Option<(u64, Arc<O>)> {
+    let failed = |slot: &mut Slot, out: &mut Vec<_>, e: Error| {
+        *slot = None;
+        let message = e.to_string();
+        out.push((O::STAGE, StageStatus::Failed { message }));
+        None
     };
-    if let Some((k, out)) = slot {
-        if *k == key {
-            return (Some((key, out.clone())), StageStatus::Cached);
+    let key = match key {
+        Ok(k) => k,
+        Err(e) => return failed(slot, out, e),
+    };
+    if let Some((k, o)) = slot.as_ref() {
+        if let Some(o) = O::unwrap(o).filter(|_| *k == key) {
+            out.push((O::STAGE, StageStatus::Cached));
+            return Some((key, o.clone()));
         }
     }
     let t0 = std::time::Instant::now();
-    match f(input, params, progress) {
+    match f() {
         Ok(o) => {
             let o = Arc::new(o);
-            *slot = Some((key, o.clone()));
-            (
-                Some((key, o)),
-                StageStatus::Ran {
-                    seconds: t0.elapsed().as_secs_f64(),
-                },
-            )
+            *slot = Some((key, O::wrap(o.clone())));
+            let seconds = t0.elapsed().as_secs_f64();
+            out.push((O::STAGE, StageStatus::Ran { seconds }));
+            Some((key, o))
         }
-        Err(e) => {
-            *slot = None;
-            (
-                None,
-                StageStatus::Failed {
-                    message: e.to_string(),
-                },
-            )
-        }
+        Err(e) => failed(slot, out, e),
     }
+}
+
+/// The key of a stage: the keys of the outputs it reads and its parameters.
+fn key_of<P: Serialize>(upstream: &[u64], params: &P) -> Result<u64> {
+    let h = upstream.iter().fold(Fnv::default(), |h, k| h.u64(*k));
+    Ok(h.json(params)?.finish())
 }
 
 /// Hash of everything the inputs stage reads from the files: the job's
@@ -227,8 +241,93 @@ impl Pipeline {
         Self::default()
     }
 
-    /// Runs every stage up to `last`, reusing cached outputs. Returns each
-    /// stage's status; stops at the first stage that fails.
+    /// The key of `stage`'s kept output, if any.
+    pub fn key(&self, stage: Stage) -> Option<u64> {
+        self.slots[stage.index()].as_ref().map(|(k, _)| *k)
+    }
+
+    /// The kept output of the stage that makes `O`.
+    pub fn get<O: StageOutput>(&self) -> Option<&Arc<O>> {
+        self.slots[O::STAGE.index()]
+            .as_ref()
+            .and_then(|(_, o)| O::unwrap(o))
+    }
+    pub fn inputs(&self) -> Option<&Arc<Inputs>> {
+        self.get()
+    }
+    pub fn prep(&self) -> Option<&Arc<PrepOutput>> {
+        self.get()
+    }
+    pub fn rigid(&self) -> Option<&Arc<RigidOutput>> {
+        self.get()
+    }
+    pub fn segment(&self) -> Option<&Arc<SegmentOutput>> {
+        self.get()
+    }
+    pub fn deform(&self) -> Option<&Arc<DeformOutput>> {
+        self.get()
+    }
+    pub fn path(&self) -> Option<&Arc<PathOutput>> {
+        self.get()
+    }
+    pub fn heights(&self) -> Option<&Arc<HeightOutput>> {
+        self.get()
+    }
+    pub fn feed(&self) -> Option<&Arc<FeedOutput>> {
+        self.get()
+    }
+    pub fn export(&self) -> Option<&Arc<ExportOutput>> {
+        self.get()
+    }
+
+    /// The plan of the last run that reached the export stage.
+    pub fn plan(&self) -> Option<Plan> {
+        Some(Plan {
+            inputs: self.inputs()?.clone(),
+            segment: self.segment()?.clone(),
+            deform: self.deform()?.clone(),
+            path: self.path()?.clone(),
+            heights: self.heights()?.clone(),
+            feed: self.feed()?.clone(),
+            export: self.export()?.clone(),
+        })
+    }
+
+    /// The inputs stage, with the job's picks and their plane (which are not
+    /// in its key: they come from the job, not the files).
+    fn run_inputs(
+        &mut self,
+        job: &Job,
+        progress: &Progress,
+        out: &mut Vec<(Stage, StageStatus)>,
+    ) -> Option<(u64, Arc<Inputs>)> {
+        let key = inputs_key_cached(job, &mut self.files);
+        let slot = &mut self.slots[Stage::Inputs.index()];
+        let (key, inputs) = step(slot, key, out, || run_inputs(job, progress))?;
+        if inputs.picks == job.picks() {
+            return Some((key, inputs));
+        }
+        match job.burr_plane() {
+            Ok((plane, rms)) => {
+                let mut i = (*inputs).clone();
+                i.picks = job.picks();
+                i.burr_plane = plane;
+                i.burr_plane_rms_mm = rms;
+                let i = Arc::new(i);
+                *slot = Some((key, Output::Inputs(i.clone())));
+                Some((key, i))
+            }
+            Err(e) => {
+                out.pop();
+                let message = e.to_string();
+                out.push((Stage::Inputs, StageStatus::Failed { message }));
+                None
+            }
+        }
+    }
+
+    /// Runs every stage up to `last` that is stale, reusing the rest.
+    /// Returns each stage's status; stops at the first stage that fails.
     pub fn run(
         &mut self,
         job: &Job,
@@ -236,178 +335,124 @@ impl Pipeline {
         progress: &Progress,
     ) -> Vec<(Stage, StageStatus)> {
         let mut out = Vec::new();
-        let key = match inputs_key_cached(job, &mut self.files) {
-            Ok(k) => k,
-            Err(e) => {
-                out.push((
-                    Stage::Inputs,
-                    StageStatus::Failed {
-                        message: e.to_string(),
-                    },
-                ));
-                return finish(out, last);
-            }
-        };
-        let inputs = match &self.inputs {
-            Some((k, v)) if *k == key => {
-                out.push((Stage::Inputs, StageStatus::Cached));
-                v.clone()
-            }
-            _ => {
-                let t0 = std::time::Instant::now();
-                match run_inputs(job, progress) {
-                    Ok(v) => {
-                        let v = Arc::new(v);
-                        self.inputs = Some((key, v.clone()));
-                        out.push((
-                            Stage::Inputs,
-                            StageStatus::Ran {
-                                seconds: t0.elapsed().as_secs_f64(),
-                            },
-                        ));
-                        v
-                    }
-                    Err(e) => {
-                        self.inputs = None;
-                        out.push((
-                            Stage::Inputs,
-                            StageStatus::Failed {
-                                message: e.to_string(),
-                            },
-                        ));
-                        return finish(out, last);
-                    }
-                }
-            }
-        };
-        // The picks and their plane come from the job, not the files.
-        let inputs = if inputs.picks == job.picks() {
-            inputs
-        } else {
-            match job.burr_plane() {
-                Ok((plane, rms)) => {
-                    let mut i = (*inputs).clone();
-                    i.picks = job.picks();
-                    i.burr_plane = plane;
-                    i.burr_plane_rms_mm = rms;
-                    let i = Arc::new(i);
-                    self.inputs = Some((key, i.clone()));
-                    i
-                }
-                Err(e) => {
-                    out.pop();
-                    out.push((
-                        Stage::Inputs,
-                        StageStatus::Failed {
-                            message: e.to_string(),
-                        },
-                    ));
-                    return finish(out, last);
-                }
-            }
-        };
         let p = &job.params;
-        macro_rules! chain {
-            ($prev:expr, $slot:ident, $stage:expr, $params:expr, $f:expr) => {{
-                if out.last().map_or(false, |(s, _)| *s >= last) {
+        let seed = job.seed;
+        macro_rules! stage {
+            ($stage:ident, $key:expr, $f:expr) => {{
+                if out.last().is_some_and(|(s, _)| *s >= last) {
                     return finish(out, last);
                 }
-                let (k0, input) = $prev;
-                let (res, st) = step(&mut self.$slot, k0, &*input, $params, progress, $f);
-                out.push(($stage, st));
-                match res {
+                let slot = &mut self.slots[Stage::$stage.index()];
+                match step(slot, $key, &mut out, $f) {
                     Some(r) => r,
                     None => return finish(out, last),
                 }
             }};
         }
-        let prep = chain!(
-            (key, inputs.clone()),
-            prep,
-            Stage::Prep,
-            &(p.prep.clone(), job.seed),
-            run_prep
-        );
-        let prep_out = prep.1.clone();
-        let rigid = chain!(
-            prep,
-            rigid,
-            Stage::Rigid,
-            &(p.rigid.clone(), p.prep.voxel_mm, job.seed),
-            run_rigid
-        );
-        let located = Arc::new(Located {
-            inputs: inputs.clone(),
-            prep: prep_out,
-            rigid: rigid.1.clone(),
+        let Some((k_in, inputs)) = self.run_inputs(job, progress, &mut out) else {
+            return finish(out, last);
+        };
+        let (k_prep, prep) = stage!(Prep, key_of(&[k_in], &(&p.prep, seed)), || {
+            prep::run(&inputs.scan, &inputs.cad, &p.prep, seed, progress)
         });
-        let base_slot = &mut self.segment_base;
-        let base_key = Fnv::default()
-            .u64(rigid.0)
-            .json(&crate::planner::stages::segment::base_key(
-                &p.segment, &p.deform, job.seed,
-            ))
-            .and_then(|h| h.json(&job.burr_plane_points))
-            .map(Fnv::finish);
-        let seg = chain!(
-            (rigid.0, located),
-            segment,
-            Stage::Segment,
-            &(
-                p.segment.clone(),
-                p.deform.clone(),
+        let (k_rigid, rigid) = stage!(
+            Rigid,
+            key_of(&[k_prep], &(&p.rigid, p.prep.voxel_mm, seed)),
+            || rigid::run(
+                &prep.scan,
+                &prep.cad,
                 p.prep.voxel_mm,
-                job.seed,
-                &job.burr_plane_points
+                &p.rigid,
+                seed,
+                progress
+            )
+        );
+        let located = Located {
+            inputs: &inputs,
+            prep: &prep,
+            rigid: &rigid,
+        };
+        let located_key = [k_in, k_prep, k_rigid];
+        let picks = &job.burr_plane_points;
+        let base_params = BaseParams::of(&p.segment, &p.deform, seed);
+        let base_key = key_of(&located_key, &(picks, &base_params));
+        let base_slot = &mut self.segment_base;
+        let (k_seg, seg) = stage!(
+            Segment,
+            key_of(
+                &located_key,
+                &(picks, &p.segment, &p.deform, p.prep.voxel_mm, seed)
             ),
-            |l: &Located,
-             p: &(SegmentParams, DeformParams, f64, u64, &Vec<[f64; 3]>),
-             pr: &Progress| {
+            || {
                 let t0 = std::time::Instant::now();
                 let base_key = base_key?;
                 let base = match base_slot {
                     Some((k, b)) if *k == base_key => b.clone(),
                     _ => {
                         *base_slot = None;
-                        let b = Arc::new(crate::planner::stages::segment::base(
-                            l, &p.0, &p.1, p.3, pr,
-                        )?);
+                        let b = Arc::new(segment::base(&located, &base_params, progress)?);
                         *base_slot = Some((base_key, b.clone()));
                         b
                     }
                 };
-                crate::planner::stages::segment::run_from(&base, &p.0, &p.1, p.2, pr, t0)
+                let exclude_mm = p.prep.voxel_mm;
+                segment::run_from(
+                    &located, &base, &p.segment, &p.deform, exclude_mm, progress, t0,
+                )
             }
         );
-        let def = chain!(
-            (seg.0, Arc::new(seg.1)),
-            deform,
-            Stage::Deform,
-            &(p.deform.clone(), p.variants.clone(), job.method, job.seed),
-            run_deform
+        let (k_def, def) = stage!(
+            Deform,
+            key_of(&[k_in, k_seg], &(&p.deform, &p.variants, job.method, seed)),
+            || {
+                let input = DeformInput {
+                    inputs: &inputs,
+                    segment: &seg,
+                };
+                deform::run(&input, &p.deform, &p.variants, job.method, seed, progress)
+            }
         );
-        let path = chain!(
-            (def.0, Arc::new(def.1)),
-            path,
-            Stage::Path,
-            &p.path,
-            run_path
+        let (k_path, path) = stage!(Path, key_of(&[k_in, k_seg, k_def], &p.path), || {
+            let input = PathInput {
+                inputs: &inputs,
+                segment: &seg,
+                deform: &def,
+            };
+            path::run(&input, &p.path, progress)
+        });
+        let (k_h, h) = stage!(Heights, key_of(&[k_seg, k_def, k_path], &p.heights), || {
+            let input = HeightInput {
+                segment: &seg,
+                deform: &def,
+                path: &path,
+            };
+            heights::run(&input, &p.heights, progress)
+        });
+        let (k_feed, f) = stage!(Feed, key_of(&[k_path, k_h], &p.feed), || {
+            feed::run(
+                &FeedInput {
+                    path: &path,
+                    heights: &h,
+                },
+                &p.feed,
+                progress,
+            )
+        });
+        let export_key = key_of(
+            &[k_in, k_seg, k_def, k_path, k_h, k_feed],
+            &(&p.export, &p.feed),
         );
-        let h = chain!(
-            (path.0, Arc::new(path.1)),
-            heights,
-            Stage::Heights,
-            &p.heights,
-            run_heights
-        );
-        let feed = chain!((h.0, Arc::new(h.1)), feed, Stage::Feed, &p.feed, run_feed);
-        let _ = chain!(
-            (feed.0, Arc::new(feed.1)),
-            export,
-            Stage::Export,
-            &(p.export.clone(), p.feed.clone()),
-            run_export
-        );
+        let _ = stage!(Export, export_key, || {
+            let input = ExportInput {
+                inputs: &inputs,
+                segment: &seg,
+                deform: &def,
+                path: &path,
+                heights: &h,
+                feed: &f,
+            };
+            export::run(&input, &(p.export.clone(), p.feed.clone()), progress)
+        });
         finish(out, last)
     }
 }
@@ -465,23 +510,56 @@ pub fn first_changed_stage(old: &Job, new: &Job) -> Option<Stage> {
 /// deform run through this; the plan is the same `deburr plan` makes with
 /// that method.
 pub fn plan_method(
+    inputs: &Arc<Inputs>,
+    segment: &Arc<SegmentOutput>,
     d: &DeformOutput,
-    m: crate::planner::model::method::Method,
+    m: Method,
     p: &Params,
     progress: &Progress,
-) -> Result<Arc<ExportOutput>> {
+) -> Result<Plan> {
     if d.get(m).is_none() {
         return Err(Error::invalid(format!(
             "no {m:?} result in this deformation (run the deform stage with the hybrid method for all five)"
         )));
     }
-    let dm = Arc::new(d.with_selected(m));
-    let path = Arc::new(run_path(&dm, &p.path, progress)?);
-    let h = Arc::new(run_heights(&path, &p.heights, progress)?);
-    let f = Arc::new(run_feed(&h, &p.feed, progress)?);
-    Ok(Arc::new(run_export(
-        &f,
+    let deform = Arc::new(d.with_selected(m));
+    let path_in = PathInput {
+        inputs,
+        segment,
+        deform: &deform,
+    };
+    let path = Arc::new(path::run(&path_in, &p.path, progress)?);
+    let h_in = HeightInput {
+        segment,
+        deform: &deform,
+        path: &path,
+    };
+    let heights = Arc::new(heights::run(&h_in, &p.heights, progress)?);
+    let f_in = FeedInput {
+        path: &path,
+        heights: &heights,
+    };
+    let feed = Arc::new(feed::run(&f_in, &p.feed, progress)?);
+    let e_in = ExportInput {
+        inputs,
+        segment,
+        deform: &deform,
+        path: &path,
+        heights: &heights,
+        feed: &feed,
+    };
+    let export = Arc::new(export::run(
+        &e_in,
         &(p.export.clone(), p.feed.clone()),
         progress,
-    )?))
+    )?);
+    Ok(Plan {
+        inputs: inputs.clone(),
+        segment: segment.clone(),
+        deform,
+        path,
+        heights,
+        feed,
+        export,
+    })
 }

@@ -25,7 +25,7 @@ pub fn wait(h: &mut Harness<DeburrApp>, what: &str, secs: u64, done: impl Fn(&De
         assert!(
             t0.elapsed().as_secs() < secs,
             "{what} did not happen within {secs} s; status: {}",
-            h.state().status
+            h.state().run.status
         );
         std::thread::sleep(Duration::from_millis(50));
         h.step();

@@ -4,7 +4,7 @@
 //! the same job gives the same pose.
 
 use crate::planner::core::error::{Error, Result};
-use crate::planner::core::progress::Progress;
+use crate::planner::core::progress::{Progress, Task};
 use crate::planner::core::rng::Rng;
 use crate::planner::geometry::math::{kabsch, Iso3, Point3, Vec3};
 use crate::planner::geometry::spatial::KdTree;
@@ -392,7 +392,7 @@ pub fn ransac(
             }
         }
         progress.report(
-            "global",
+            Task::Global,
             done as f64 / needed.min(p.max_iterations) as f64,
             "RANSAC",
         );

@@ -26,7 +26,7 @@
 //! the same solver without the projection.
 
 use crate::planner::core::error::{Error, Result};
-use crate::planner::core::progress::Progress;
+use crate::planner::core::progress::{Progress, Stage};
 use crate::planner::geometry::math::{Point3, Vec3};
 use crate::planner::geometry::mesh::TriMesh;
 use crate::planner::geometry::spatial::KdTree;
@@ -35,7 +35,7 @@ use nalgebra::Matrix3;
 use rayon::prelude::*;
 use serde::Serialize;
 
-pub use crate::planner::model::params::DeformParams as NicpParams;
+use crate::planner::model::params::DeformParams;
 
 /// The template: nodes sampled on the CAD with the faces' normals, and the
 /// smoothness graph (symmetric k nearest neighbours).
@@ -341,6 +341,53 @@ fn solve(
     max_iter
 }
 
+/// TC-NICP (with `bounds`, the tolerance spec) or plain NICP of the
+/// template onto `points`, from the nominal through the whole stiffness
+/// schedule.
+pub fn deform_to(
+    template: &Template,
+    points: &[Point3],
+    normals: &[Vec3],
+    dp: &DeformParams,
+    bounds: Option<&ToleranceSpec>,
+    progress: &Progress,
+) -> Result<Deformation> {
+    let tree = KdTree::new(points);
+    let target = Target {
+        points,
+        normals,
+        tree: &tree,
+    };
+    fit(template, &target, dp, bounds, None, progress)
+}
+
+/// [`deform_to`] onto an indexed target; with `init` (a fit to nearly the
+/// same points) continued from there at the schedule's final stiffness
+/// only: the stiff steps exist to bring a cold start near the right
+/// minimum, which a warm start already is.
+pub fn fit(
+    template: &Template,
+    target: &Target,
+    dp: &DeformParams,
+    bounds: Option<&ToleranceSpec>,
+    init: Option<&[Vec3]>,
+    progress: &Progress,
+) -> Result<Deformation> {
+    let warm;
+    let p = match init {
+        Some(_) => {
+            warm = DeformParams {
+                beta_start: dp.beta_end,
+                stiffness_steps: 1,
+                ..dp.clone()
+            };
+            &warm
+        }
+        None => dp,
+    };
+    register(template, target, p, bounds, init, progress)
+}
+
 /// The admissible sets TC-NICP keeps the nodes in.
 #[derive(Clone, Copy)]
 pub struct Bounds<'a> {
@@ -359,7 +406,7 @@ pub struct Bounds<'a> {
 pub fn register(
     template: &Template,
     target: &Target,
-    p: &NicpParams,
+    p: &DeformParams,
     bounds: Option<&ToleranceSpec>,
     init: Option<&[Vec3]>,
     progress: &Progress,
@@ -375,7 +422,7 @@ pub fn register(
 pub fn register_with(
     template: &Template,
     target: &Target,
-    p: &NicpParams,
+    p: &DeformParams,
     bounds: Option<Bounds>,
     init: Option<&[Vec3]>,
     progress: &Progress,
@@ -542,7 +589,7 @@ pub fn register_with(
                 projected,
             });
             progress.report(
-                "deform",
+                Stage::Deform,
                 (s as f64 + 0.5) / steps as f64,
                 &format!("stiffness {beta:.3}: moved {change:.4} mm"),
             );
@@ -761,7 +808,7 @@ mod tests {
             normals: &nrm,
             tree: &tree,
         };
-        let p = NicpParams::default();
+        let p = DeformParams::default();
         let free = register(&t, &target, &p, None, None, &Progress::none()).unwrap();
         let truth = |x: &Point3| Vec3::new(x.x * 0.02, 0.0, 0.0);
         // Along the stretch the end faces must move by ±1 mm.

@@ -13,7 +13,7 @@
 use crate::planner::algorithms::registration::{align, Kernel, LocalParams, Source, Target};
 
 use crate::planner::core::error::{Error, Result};
-use crate::planner::core::progress::Progress;
+use crate::planner::core::progress::{Progress, Task};
 use crate::planner::geometry::math::{Iso3, Plane, Point3, Vec3};
 use crate::planner::geometry::mesh::TriMesh;
 use crate::planner::geometry::spatial::KdTree;
@@ -287,7 +287,7 @@ pub fn run(
     let (inf, dims) = choose_dimensions(cad, plane, spec, p)?;
     let variants = enumerate(&dims, p.max_variants.max(1))?;
     progress.report(
-        "variants",
+        Task::Variants,
         0.05,
         &format!(
             "{} variants of {}",
@@ -356,7 +356,7 @@ pub fn run(
                 .sum();
             let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
             progress.report(
-                "variants",
+                Task::Variants,
                 n as f64 / count(&dims) as f64,
                 &format!("matched {n} variants"),
             );

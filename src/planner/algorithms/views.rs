@@ -20,7 +20,7 @@
 //! apart from the views (the located pose already holds the best estimate).
 
 use crate::planner::core::error::{Error, Result};
-use crate::planner::core::progress::Progress;
+use crate::planner::core::progress::{Progress, Stage};
 use crate::planner::geometry::math::{Iso3, Point3, Vec3};
 use crate::planner::geometry::spatial::KdTree;
 use crate::planner::model::tolerance::ToleranceSpec;
@@ -307,7 +307,7 @@ pub fn place_views(
             k[d] = s;
         }
         progress.report(
-            "deform",
+            Stage::Deform,
             0.5,
             &format!("placing the views on the tolerance model: iteration {iterations}"),
         );

@@ -9,5 +9,5 @@ pub mod rng;
 
 pub use error::{Error, Result};
 pub use hash::Fnv;
-pub use progress::{Progress, Stage};
+pub use progress::{Progress, Stage, Task};
 pub use rng::Rng;

@@ -6,7 +6,7 @@ use serde::Serialize;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
-type Sink = Arc<dyn Fn(&str, f64, &str) + Send + Sync>;
+type Sink = Arc<dyn Fn(Task, f64, &str) + Send + Sync>;
 
 /// Progress report and cancel flag handed to every long computation.
 #[derive(Clone, Default)]
@@ -20,16 +20,16 @@ impl Progress {
     pub fn none() -> Self {
         Progress::default()
     }
-    /// Calls `f(stage, fraction 0..1, message)` on every report.
-    pub fn with_sink(f: impl Fn(&str, f64, &str) + Send + Sync + 'static) -> Self {
+    /// Calls `f(task, fraction 0..1, message)` on every report.
+    pub fn with_sink(f: impl Fn(Task, f64, &str) + Send + Sync + 'static) -> Self {
         Progress {
             cancel: Arc::default(),
             sink: Some(Arc::new(f)),
         }
     }
-    pub fn report(&self, stage: &str, fraction: f64, msg: &str) {
+    pub fn report(&self, task: impl Into<Task>, fraction: f64, msg: &str) {
         if let Some(s) = &self.sink {
-            s(stage, fraction.clamp(0.0, 1.0), msg);
+            s(task.into(), fraction.clamp(0.0, 1.0), msg);
         }
     }
     /// Asks the computation to stop at its next check.
@@ -76,6 +76,10 @@ impl Stage {
         Stage::Feed,
         Stage::Export,
     ];
+    /// The stage's place in the data flow (0 for the inputs).
+    pub fn index(self) -> usize {
+        self as usize
+    }
     pub fn name(self) -> &'static str {
         match self {
             Stage::Inputs => "inputs",
@@ -88,5 +92,49 @@ impl Stage {
             Stage::Feed => "feed",
             Stage::Export => "export",
         }
+    }
+}
+
+/// What a progress report is about: a stage, or work beside the stages.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Task {
+    Stage(Stage),
+    /// Global registration (FPFH + RANSAC).
+    Global,
+    /// A local registration on its own (`deburr register`).
+    Register,
+    /// Tolerance variants matched to the scan.
+    Variants,
+    /// Generating a part with its ground truth.
+    Synth,
+    /// Planning with every method (the app's comparison).
+    Compare,
+    /// The viewer's own work (the deviation map).
+    View,
+}
+
+impl Task {
+    pub fn name(self) -> &'static str {
+        match self {
+            Task::Stage(s) => s.name(),
+            Task::Global => "global",
+            Task::Register => "register",
+            Task::Variants => "variants",
+            Task::Synth => "synth",
+            Task::Compare => "compare",
+            Task::View => "view",
+        }
+    }
+}
+
+impl From<Stage> for Task {
+    fn from(s: Stage) -> Self {
+        Task::Stage(s)
+    }
+}
+
+impl std::fmt::Display for Task {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
     }
 }

@@ -170,11 +170,9 @@ pub fn run_case(
             _ => {}
         }
     }
-    let d = pl
-        .deform
-        .as_ref()
-        .map(|x| x.1.clone())
-        .ok_or_else(|| Error::invalid("eval: the deform stage gave nothing"))?;
+    let (Some(inputs), Some(segment), Some(d)) = (pl.inputs(), pl.segment(), pl.deform()) else {
+        return Err(Error::invalid("eval: the deform stage gave nothing"));
+    };
     let truth = &case.truth;
     let p = &job.params;
     let plane_n = nalgebra::Vector3::from(truth.burr_plane_normal_robot);
@@ -186,10 +184,10 @@ pub fn run_case(
     for m in Method::ALL {
         progress.check()?;
         let Some(mr) = d.get(m) else { continue };
-        let e = crate::planner::pipeline::plan_method(&d, m, p, progress)?;
-        let (f, h, path) = (&e.feed, &e.feed.heights, &e.feed.heights.path);
+        let plan = crate::planner::pipeline::plan_method(inputs, segment, d, m, p, progress)?;
+        let (e, f, h, path) = (&plan.export, &plan.feed, &plan.heights, &plan.path);
         let te = metrics::trajectory_error(path, truth);
-        let (hr, ht) = metrics::burr_height_error(h, truth);
+        let (hr, ht) = metrics::burr_height_error(path, h, truth);
         let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len().max(1) as f64).sqrt();
         let s = &f.summary;
         methods.push(MethodMetrics {
@@ -223,7 +221,7 @@ pub fn run_case(
                 .collect(),
         });
     }
-    let seg = metrics::segmentation(&d.segment.burr_indices, truth);
+    let seg = metrics::segmentation(&segment.burr_indices, truth);
     Ok(CaseResult {
         part: part.name().into(),
         seed,

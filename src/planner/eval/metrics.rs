@@ -4,10 +4,12 @@
 
 use crate::planner::core::error::Result;
 use crate::planner::geometry::math::{iso_from_rows, Iso3, Point3, Vec3};
+use crate::planner::geometry::mesh::TriMesh;
 use crate::planner::geometry::spatial::KdTree;
-use crate::planner::stages::deform::{DeformOutput, MethodResult};
+use crate::planner::stages::deform::MethodResult;
 use crate::planner::stages::heights::HeightOutput;
 use crate::planner::stages::path::PathOutput;
+use crate::planner::stages::segment::SegmentOutput;
 use crate::planner::synth::GroundTruth;
 use serde::Serialize;
 
@@ -51,14 +53,13 @@ pub fn segmentation(burr: &[usize], truth: &GroundTruth) -> Segmentation {
 /// per vertex `x` (the located pose and the displacement together; for the
 /// rigid method `V = 0`). Returns (RMS, max), mm.
 pub fn displacement_error(
-    out: &DeformOutput,
+    cad: &TriMesh,
+    segment: &SegmentOutput,
     m: &MethodResult,
     truth: &GroundTruth,
 ) -> Result<(f64, f64)> {
     let t_true = iso_from_rows(&truth.t_robot_from_part)?;
-    let part = &out.segment.part;
-    let t_est = part.t_part_from_robot.inverse();
-    let cad = &part.located.inputs.cad;
+    let t_est = segment.part.t_part_from_robot.inverse();
     let mut sq = 0.0;
     let mut max: f64 = 0.0;
     for (x, d) in cad.vertices.iter().zip(&truth.displacement_mm) {
@@ -161,7 +162,11 @@ pub fn trajectory_error(path: &PathOutput, truth: &GroundTruth) -> TrajectoryErr
 /// Burr-height RMSE along the path against the truth, over the points
 /// whose truth is defined (see [`GroundTruth::burr_height_ambiguous`]);
 /// with the truth at each planned point (NaN where ambiguous).
-pub fn burr_height_error(h: &HeightOutput, truth: &GroundTruth) -> (f64, Vec<f64>) {
+pub fn burr_height_error(
+    path: &PathOutput,
+    h: &HeightOutput,
+    truth: &GroundTruth,
+) -> (f64, Vec<f64>) {
     let contour: Vec<Point3> = truth
         .contour_part
         .iter()
@@ -169,8 +174,7 @@ pub fn burr_height_error(h: &HeightOutput, truth: &GroundTruth) -> (f64, Vec<f64
         .collect();
     let tree = KdTree::new(&contour);
     let mut sq = (0.0, 0usize);
-    let truth_at: Vec<f64> = h
-        .path
+    let truth_at: Vec<f64> = path
         .contact
         .iter()
         .zip(&h.height_mm)

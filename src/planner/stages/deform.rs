@@ -3,14 +3,19 @@
 //! can switch), the rigid baseline (no displacement), and the job's method
 //! selected for the stages after it.
 
-use crate::planner::algorithms::nicp::{Deformation, Field};
+use crate::planner::algorithms::nicp::{Deformation, Field, Target};
+use crate::planner::algorithms::variants::VariantOutput;
+use crate::planner::algorithms::views::ViewFit;
 use crate::planner::core::error::{Error, Result};
-use crate::planner::core::progress::Progress;
-use crate::planner::geometry::math::Point3;
+use crate::planner::core::progress::{Progress, Stage};
+use crate::planner::geometry::math::{Point3, Vec3};
 use crate::planner::geometry::mesh::TriMesh;
+use crate::planner::geometry::spatial::KdTree;
 use crate::planner::model::method::Method;
 use crate::planner::model::params::DeformParams;
 use crate::planner::model::params::VariantParams;
+use crate::planner::model::tolerance::ToleranceSpec;
+use crate::planner::stages::inputs::Inputs;
 use crate::planner::stages::segment::SegmentOutput;
 use parry3d_f64::query::PointQuery;
 use rayon::prelude::*;
@@ -40,13 +45,13 @@ pub struct MethodResult {
     pub fit: MethodFit,
 }
 
+/// The deform stage's output: every method's deformation of the template.
 pub struct DeformOutput {
-    pub segment: Arc<SegmentOutput>,
     /// Rigid, NICP, TC-NICP, in that order; then variants and hybrid when
     /// the job's method is one of those.
     pub methods: Vec<MethodResult>,
     /// The tolerance variants' ranking (variant and hybrid methods).
-    pub variants: Option<crate::planner::algorithms::variants::VariantOutput>,
+    pub variants: Option<VariantOutput>,
     /// The job's method: what the path stage uses.
     pub selected: Method,
     pub warnings: Vec<String>,
@@ -63,7 +68,6 @@ impl DeformOutput {
     /// (the evaluation plans every method from one deform run).
     pub fn with_selected(&self, m: Method) -> DeformOutput {
         DeformOutput {
-            segment: self.segment.clone(),
             methods: self.methods.clone(),
             variants: self.variants.clone(),
             selected: m,
@@ -103,30 +107,103 @@ pub fn pointcloud_rmse_to(
 /// views) only where no view was moved by more than this, mm.
 const NICP_WARM_MAX_MOVE_MM: f64 = 0.5;
 
+/// What the deform stage reads: the CAD and the tolerances, and the
+/// segmentation (its part-frame scan, template and non-burr points).
+#[derive(Clone, Copy)]
+pub struct DeformInput<'a> {
+    pub inputs: &'a Inputs,
+    pub segment: &'a SegmentOutput,
+}
+
+/// What every fit of the stage shares.
+struct Fits<'a> {
+    seg: &'a SegmentOutput,
+    cad: &'a TriMesh,
+    spec: &'a ToleranceSpec,
+    p: &'a DeformParams,
+    /// Point-cloud RMSE over the data points within this, mm.
+    limit: f64,
+    progress: &'a Progress,
+}
+
+impl Fits<'_> {
+    /// NICP (`bounded` false) or TC-NICP of the template to `t`, from
+    /// `init` where given.
+    fn fit(&self, t: &Target, bounded: bool, init: Option<&[Vec3]>) -> Result<Deformation> {
+        let tpl = &self.seg.part.template;
+        let bounds = bounded.then_some(self.spec);
+        crate::planner::algorithms::nicp::fit(tpl, t, self.p, bounds, init, self.progress)
+    }
+
+    /// A method's field, mesh and point-cloud RMSE.
+    fn finish(&self, m: Method, d: Deformation) -> Result<MethodResult> {
+        let ps = &self.seg.part;
+        let field = Field::new(&ps.template.nodes, &d.displacement, self.p.field_k)?;
+        // The rigid baseline's model is the CAD, indexed once per part scan.
+        let (mesh, (rmse, within)) = if m == Method::Rigid {
+            let fit = pointcloud_rmse_to(&self.seg.data_points, &ps.cad_query, self.limit);
+            (self.cad.clone(), fit)
+        } else {
+            let mesh = field.deform_mesh(self.cad);
+            let fit = pointcloud_rmse(&self.seg.data_points, &mesh, self.limit)?;
+            (mesh, fit)
+        };
+        Ok(self.result(m, d, field, mesh, (rmse, within)))
+    }
+
+    fn result(
+        &self,
+        m: Method,
+        d: Deformation,
+        field: Field,
+        mesh: TriMesh,
+        (rmse, within): (f64, f64),
+    ) -> MethodResult {
+        MethodResult {
+            method: m,
+            deformation: Arc::new(d),
+            field: Arc::new(field),
+            mesh: Arc::new(mesh),
+            fit: MethodFit {
+                method: m.name().into(),
+                pointcloud_rmse_mm: rmse,
+                within_limit: within,
+                limit_mm: self.limit,
+            },
+        }
+    }
+}
+
 /// The deform stage.
 pub fn run(
-    seg: &Arc<SegmentOutput>,
+    input: &DeformInput,
     p: &DeformParams,
     vp: &VariantParams,
     method: Method,
     seed: u64,
     progress: &Progress,
 ) -> Result<DeformOutput> {
-    let ps = &seg.part;
-    let cad = &ps.located.inputs.cad;
+    let seg = input.segment;
     let mut warnings = Vec::new();
-    let spec = &ps.located.inputs.tolerances;
+    let spec = &input.inputs.tolerances;
     if spec.dimensions.is_empty() && spec.profile_mm == 0.0 {
         warnings.push(
             "the tolerance spec allows no deformation (no dimensions, profile 0 mm): TC-NICP can only refine the rigid pose".into(),
         );
     }
-    let limit = p.max_correspondence_mm.max(1.0) * 2.0;
+    let fits = Fits {
+        seg,
+        cad: &input.inputs.cad,
+        spec,
+        p,
+        limit: p.max_correspondence_mm.max(1.0) * 2.0,
+        progress,
+    };
     progress.check()?;
-    progress.report("deform", 0.0, "NICP and TC-NICP");
+    progress.report(Stage::Deform, 0.0, "NICP and TC-NICP");
     // One index over the data for every fit of this stage.
-    let tree = crate::planner::geometry::spatial::KdTree::new(&seg.data_points);
-    let target = crate::planner::algorithms::nicp::Target {
+    let tree = KdTree::new(&seg.data_points);
+    let target = Target {
         points: &seg.data_points,
         normals: &seg.data_normals,
         tree: &tree,
@@ -139,21 +216,51 @@ pub fn run(
         .as_ref()
         .zip(seg.data_views.as_ref())
         .map(|(f, views)| f.place(&seg.data_points, &seg.data_normals, views.iter().copied()));
-    let placed_tree = placed
-        .as_ref()
-        .map(|(pts, _)| crate::planner::geometry::spatial::KdTree::new(pts));
+    let placed_tree = placed.as_ref().map(|(pts, _)| KdTree::new(pts));
     let tc_target = match (&placed, &placed_tree) {
-        (Some((pts, nrm)), Some(tree)) => crate::planner::algorithms::nicp::Target {
+        (Some((pts, nrm)), Some(tree)) => Target {
             points: pts,
             normals: nrm,
             tree,
         },
-        _ => crate::planner::algorithms::nicp::Target {
+        _ => Target {
             points: &seg.data_points,
             normals: &seg.data_normals,
             tree: &tree,
         },
     };
+    let mut methods = rigid_nicp_tcnicp(&fits, &target, &tc_target, &view_fit)?;
+    let mut variants = None;
+    if matches!(method, Method::Variants | Method::Hybrid) {
+        let (v, more) = variants_and_hybrid(
+            &fits,
+            &tc_target,
+            &view_fit,
+            method == Method::Hybrid,
+            vp,
+            seed,
+        )?;
+        methods.extend(more);
+        variants = Some(v);
+    }
+    progress.report(Stage::Deform, 1.0, "done");
+    Ok(DeformOutput {
+        methods,
+        variants,
+        selected: method,
+        warnings,
+    })
+}
+
+/// The rigid baseline, plain NICP (to `target`) and TC-NICP (to
+/// `tc_target`, the placed views where there are), in that order.
+fn rigid_nicp_tcnicp(
+    fits: &Fits,
+    target: &Target,
+    tc_target: &Target,
+    view_fit: &Option<ViewFit>,
+) -> Result<Vec<MethodResult>> {
+    let seg = fits.seg;
     // Where the rounds' fits never met a bound, they were plain NICP fits
     // as well, to nearly the same points (the last round's differ by the
     // band points whose label it changed): both methods continue from the
@@ -174,166 +281,108 @@ pub fn run(
         f.views.iter().map(|v| v.max_move_mm).fold(0.0, f64::max)
     });
     let nicp_warm = warm.filter(|_| moved < NICP_WARM_MAX_MOVE_MM);
-    let fit = |t: &crate::planner::algorithms::nicp::Target,
-               bounded: bool,
-               init: Option<&[crate::planner::geometry::math::Vec3]>| {
-        crate::planner::stages::segment::fit(ps, t, p, bounded, init, progress)
-    };
     let tc = || {
-        let d = fit(&tc_target, true, warm)?;
+        let d = fits.fit(tc_target, true, warm)?;
         let mut d = if warm.is_some() && d.history.iter().any(|h| h.projected > 0) {
-            fit(&tc_target, true, None)?
+            fits.fit(tc_target, true, None)?
         } else {
             d
         };
         d.report.view_placement = view_fit.clone();
         Ok::<_, Error>(d)
     };
-    // Each method's field, mesh and point-cloud RMSE.
-    let finish = |m: Method, d: Deformation| -> Result<MethodResult> {
-        let field = Field::new(&ps.template.nodes, &d.displacement, p.field_k)?;
-        // The rigid baseline's model is the CAD, indexed once per part scan.
-        let (mesh, (rmse, within)) = if m == Method::Rigid {
-            let fit = pointcloud_rmse_to(&seg.data_points, &ps.cad_query, limit);
-            (cad.clone(), fit)
-        } else {
-            let mesh = field.deform_mesh(cad);
-            let fit = pointcloud_rmse(&seg.data_points, &mesh, limit)?;
-            (mesh, fit)
-        };
-        Ok(MethodResult {
-            method: m,
-            deformation: Arc::new(d),
-            field: Arc::new(field),
-            mesh: Arc::new(mesh),
-            fit: MethodFit {
-                method: m.name().into(),
-                pointcloud_rmse_mm: rmse,
-                within_limit: within,
-                limit_mm: limit,
-            },
-        })
-    };
     // The two fits are independent (and each deterministic): side by side,
     // since each is mostly sequential (the solver's small systems); the
     // rigid baseline's fit after TC-NICP's.
     let (nicp, (tcnicp, rigid)) = rayon::join(
-        || finish(Method::Nicp, fit(&target, false, nicp_warm)?),
+        || fits.finish(Method::Nicp, fits.fit(target, false, nicp_warm)?),
         || {
-            let t = tc().and_then(|d| finish(Method::Tcnicp, d));
-            (t, finish(Method::Rigid, Deformation::zero(&ps.template)))
+            let t = tc().and_then(|d| fits.finish(Method::Tcnicp, d));
+            let zero = Deformation::zero(&seg.part.template);
+            (t, fits.finish(Method::Rigid, zero))
         },
     );
-    progress.report("deform", 0.9, "deformed meshes and their fit");
-    let mut methods = vec![rigid?, nicp?, tcnicp?];
-    let mut variants = None;
-    if matches!(method, Method::Variants | Method::Hybrid) {
-        let v = crate::planner::algorithms::variants::run(
-            cad,
-            &ps.plane.plane,
-            spec,
-            (&seg.data_points, &seg.data_normals),
-            vp,
-            seed,
-            progress,
-        )?;
-        let best = v
-            .best()
-            .ok_or_else(|| Error::invalid("variants: no variant was matched"))?;
-        // The chosen variant, placed as GICP put it: x -> T⁻¹ variant(x).
-        let t_inv = best.t_variant_scan.inverse();
-        let model = |x: &Point3| t_inv * best.variant.apply(x);
-        let nodes = &ps.template.nodes;
-        let disp: Vec<crate::planner::geometry::math::Vec3> =
-            nodes.iter().map(|x| model(x) - x).collect();
-        let mut d = Deformation::zero(&ps.template);
-        d.displacement = disp.clone();
-        d.report.method = "variants".into();
-        // The variant's displacement about its own placement is its stretch,
-        // which the tolerances allow by construction: that placement is the
-        // datum the admissible sets hold about.
-        d.datum = t_inv;
-        d.report.max_displacement_mm = disp.iter().map(|v| v.norm()).fold(0.0, f64::max);
-        d.report.mean_displacement_mm =
-            disp.iter().map(|v| v.norm()).sum::<f64>() / disp.len().max(1) as f64;
-        d.report.seconds = v.seconds;
-        let field = Field::new(nodes, &disp, p.field_k)?;
-        let mesh = TriMesh::new(
-            cad.vertices.iter().map(model).collect(),
-            cad.triangles.clone(),
-        );
-        let (rmse, within) = pointcloud_rmse(&seg.data_points, &mesh, limit)?;
-        methods.push(MethodResult {
-            method: Method::Variants,
-            deformation: Arc::new(d),
-            field: Arc::new(field),
-            mesh: Arc::new(mesh),
-            fit: MethodFit {
-                method: "variants".into(),
-                pointcloud_rmse_mm: rmse,
-                within_limit: within,
-                limit_mm: limit,
-            },
-        });
-        if method == Method::Hybrid {
-            progress.report("deform", 0.9, "hybrid: TC-NICP from the best variant");
-            // What is left after the variant: each varied dimension within
-            // half a level step of the chosen level, the profile as drawn.
-            let mut residual = spec.clone();
-            for dim in &mut residual.dimensions {
-                if best.variant.levels.iter().any(|l| l.0 == dim.name) {
-                    let h = (dim.upper_mm - dim.lower_mm) / (dim.levels.max(2) - 1) as f64;
-                    dim.lower_mm = -0.5 * h;
-                    dim.upper_mm = 0.5 * h;
-                }
-            }
-            // The base is the variant's stretch alone (its pose is the
-            // rigid part the projection refits).
-            let base: Vec<crate::planner::geometry::math::Vec3> =
-                nodes.iter().map(|x| best.variant.apply(x) - x).collect();
-            let mut h = crate::planner::algorithms::nicp::register_with(
-                &ps.template,
-                &tc_target,
-                p,
-                Some(crate::planner::algorithms::nicp::Bounds {
-                    spec,
-                    residual: Some((&residual, &base)),
-                }),
-                Some(&disp),
-                progress,
-            )?;
-            h.report.view_placement = view_fit.clone();
-            let field = Field::new(nodes, &h.displacement, p.field_k)?;
-            let mesh = field.deform_mesh(cad);
-            let (rmse, within) = pointcloud_rmse(&seg.data_points, &mesh, limit)?;
-            methods.push(MethodResult {
-                method: Method::Hybrid,
-                deformation: Arc::new(h),
-                field: Arc::new(field),
-                mesh: Arc::new(mesh),
-                fit: MethodFit {
-                    method: "hybrid".into(),
-                    pointcloud_rmse_mm: rmse,
-                    within_limit: within,
-                    limit_mm: limit,
-                },
-            });
-        }
-        variants = Some(v);
-    }
-    progress.report("deform", 1.0, "done");
-    Ok(DeformOutput {
-        segment: seg.clone(),
-        methods,
-        variants,
-        selected: method,
-        warnings,
-    })
+    fits.progress
+        .report(Stage::Deform, 0.9, "deformed meshes and their fit");
+    Ok(vec![rigid?, nicp?, tcnicp?])
 }
 
-/// The displacement of a vertex of the CAD as a method estimates it, in the
-/// robot frame: where the method puts the (real) vertex.
-pub fn placed_vertex(out: &DeformOutput, m: &MethodResult, v: &Point3) -> Point3 {
-    let t = out.segment.part.t_part_from_robot.inverse();
-    t * (v + m.field.at(v))
+/// The tolerance variants matched to the non-burr points and the best one
+/// as a method; with `hybrid`, TC-NICP from the best variant too.
+fn variants_and_hybrid(
+    fits: &Fits,
+    tc_target: &Target,
+    view_fit: &Option<ViewFit>,
+    hybrid: bool,
+    vp: &VariantParams,
+    seed: u64,
+) -> Result<(VariantOutput, Vec<MethodResult>)> {
+    let (seg, cad, spec, p) = (fits.seg, fits.cad, fits.spec, fits.p);
+    let ps = &seg.part;
+    let progress = fits.progress;
+    let v = crate::planner::algorithms::variants::run(
+        cad,
+        &ps.plane.plane,
+        spec,
+        (&seg.data_points, &seg.data_normals),
+        vp,
+        seed,
+        progress,
+    )?;
+    let best = v
+        .best()
+        .ok_or_else(|| Error::invalid("variants: no variant was matched"))?;
+    // The chosen variant, placed as GICP put it: x -> T⁻¹ variant(x).
+    let t_inv = best.t_variant_scan.inverse();
+    let model = |x: &Point3| t_inv * best.variant.apply(x);
+    let nodes = &ps.template.nodes;
+    let disp: Vec<Vec3> = nodes.iter().map(|x| model(x) - x).collect();
+    let mut d = Deformation::zero(&ps.template);
+    d.displacement = disp.clone();
+    d.report.method = "variants".into();
+    // The variant's displacement about its own placement is its stretch,
+    // which the tolerances allow by construction: that placement is the
+    // datum the admissible sets hold about.
+    d.datum = t_inv;
+    d.report.max_displacement_mm = disp.iter().map(|v| v.norm()).fold(0.0, f64::max);
+    d.report.mean_displacement_mm =
+        disp.iter().map(|v| v.norm()).sum::<f64>() / disp.len().max(1) as f64;
+    d.report.seconds = v.seconds;
+    let field = Field::new(nodes, &disp, p.field_k)?;
+    let mesh = TriMesh::new(
+        cad.vertices.iter().map(model).collect(),
+        cad.triangles.clone(),
+    );
+    let fit = pointcloud_rmse(&seg.data_points, &mesh, fits.limit)?;
+    let mut methods = vec![fits.result(Method::Variants, d, field, mesh, fit)];
+    if hybrid {
+        progress.report(Stage::Deform, 0.9, "hybrid: TC-NICP from the best variant");
+        // What is left after the variant: each varied dimension within
+        // half a level step of the chosen level, the profile as drawn.
+        let mut residual = spec.clone();
+        for dim in &mut residual.dimensions {
+            if best.variant.levels.iter().any(|l| l.0 == dim.name) {
+                let h = (dim.upper_mm - dim.lower_mm) / (dim.levels.max(2) - 1) as f64;
+                dim.lower_mm = -0.5 * h;
+                dim.upper_mm = 0.5 * h;
+            }
+        }
+        // The base is the variant's stretch alone (its pose is the
+        // rigid part the projection refits).
+        let base: Vec<Vec3> = nodes.iter().map(|x| best.variant.apply(x) - x).collect();
+        let mut h = crate::planner::algorithms::nicp::register_with(
+            &ps.template,
+            tc_target,
+            p,
+            Some(crate::planner::algorithms::nicp::Bounds {
+                spec,
+                residual: Some((&residual, &base)),
+            }),
+            Some(&disp),
+            progress,
+        )?;
+        h.report.view_placement = view_fit.clone();
+        methods.push(fits.finish(Method::Hybrid, h)?);
+    }
+    Ok((v, methods))
 }

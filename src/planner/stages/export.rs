@@ -7,14 +7,18 @@
 pub mod rapid;
 
 use crate::planner::core::error::{Error, Result};
-use crate::planner::core::progress::Progress;
+use crate::planner::core::progress::{Progress, Stage};
 use crate::planner::geometry::math::{kabsch, Iso3, Point3};
 use crate::planner::model::params::{ExportParams, FeedParams};
+use crate::planner::stages::deform::DeformOutput;
 use crate::planner::stages::feed::FeedOutput;
+use crate::planner::stages::heights::HeightOutput;
+use crate::planner::stages::inputs::Inputs;
+use crate::planner::stages::path::PathOutput;
+use crate::planner::stages::segment::SegmentOutput;
 use nalgebra::UnitQuaternion;
 use serde::Serialize;
 use std::fmt::Write as _;
-use std::sync::Arc;
 
 /// One thing the gate found wrong.
 #[derive(Debug, Clone, Serialize, PartialEq)]
@@ -70,27 +74,16 @@ impl Gate {
 
 /// The export stage's output: the checked plan, ready to render.
 pub struct ExportOutput {
-    pub feed: Arc<FeedOutput>,
     pub gate: Gate,
     pub params: ExportParams,
     /// Feeds as the program states them (rounded down to 0.1 mm/s), and
     /// the cycle time they give.
     pub program_feed_mm_s: Vec<f64>,
     pub program_cycle_time_s: f64,
-    pub seconds: f64,
-}
-
-impl ExportOutput {
     /// The program's cycle time against constant feed, % saved (the
     /// program's feeds are the plan's rounded down to 0.1 mm/s).
-    pub fn program_saving_pct(&self) -> f64 {
-        let tc = self.feed.summary.constant_cycle_time_s;
-        if tc > 0.0 {
-            100.0 * (tc - self.program_cycle_time_s) / tc
-        } else {
-            0.0
-        }
-    }
+    pub program_saving_pct: f64,
+    pub seconds: f64,
 }
 
 /// A RAPID identifier: a letter, then letters, digits or `_`, at most 32.
@@ -166,16 +159,15 @@ pub fn validate(p: &ExportParams) -> Result<()> {
 /// The datum about which the method's displacements are bounded: TC-NICP
 /// and the hybrid keep theirs; for the others, the rigid motion that best
 /// fits the template nodes to where the method put them.
-fn datum(f: &FeedOutput) -> Result<Iso3> {
-    let path = &f.heights.path;
-    let d = &path.deform;
+fn datum(i: &ExportInput) -> Result<Iso3> {
+    let d = i.deform;
     let m = d
         .chosen()
         .ok_or_else(|| Error::invalid("export: no method result"))?;
     if m.deformation.datum != Iso3::identity() {
         return Ok(m.deformation.datum);
     }
-    let nodes = &d.segment.part.template.nodes;
+    let nodes = &i.segment.part.template.nodes;
     let moved: Vec<Point3> = nodes
         .iter()
         .zip(&m.deformation.displacement)
@@ -185,9 +177,9 @@ fn datum(f: &FeedOutput) -> Result<Iso3> {
 }
 
 /// Checks every target of the plan.
-pub fn gate(f: &FeedOutput, p: &ExportParams, fp: &FeedParams) -> Result<Gate> {
-    let path = &f.heights.path;
-    let spec = &path.deform.segment.part.located.inputs.tolerances;
+pub fn gate(input: &ExportInput, p: &ExportParams, fp: &FeedParams) -> Result<Gate> {
+    let (f, path) = (input.feed, input.path);
+    let spec = &input.inputs.tolerances;
     let n = path.tcp.len();
     let mut findings = Vec::new();
     let mut push = |i: usize, check: &str, message: String, at: &Point3| {
@@ -202,7 +194,7 @@ pub fn gate(f: &FeedOutput, p: &ExportParams, fp: &FeedParams) -> Result<Gate> {
     let table_max = fp.table_mm_mm_s.iter().map(|e| e[1]).fold(0.0, f64::max) * fp.safety_factor;
     let hi = fp.max_feed_mm_s.min(table_max) + 1e-9;
     let lo = fp.min_feed_mm_s - 1e-9;
-    let datum = datum(f)?;
+    let datum = datum(input)?;
     let (mut max_excess, mut max_step) = (0.0f64, 0.0f64);
     for i in 0..n {
         let (c, t, q) = (&path.contact[i], &path.tcp[i], &path.orientation[i]);
@@ -286,55 +278,76 @@ pub fn gate(f: &FeedOutput, p: &ExportParams, fp: &FeedParams) -> Result<Gate> {
     })
 }
 
+/// What the export stage reads: every output a program is made from (the
+/// sources and tolerances, the template, the method's deformation, the
+/// path, the burr heights and the feed).
+#[derive(Clone, Copy)]
+pub struct ExportInput<'a> {
+    pub inputs: &'a Inputs,
+    pub segment: &'a SegmentOutput,
+    pub deform: &'a DeformOutput,
+    pub path: &'a PathOutput,
+    pub heights: &'a HeightOutput,
+    pub feed: &'a FeedOutput,
+}
+
 /// The export stage: checks the plan and fixes the program's feeds. The
 /// feed parameters are passed for the gate's range check.
 pub fn run(
-    f: &Arc<FeedOutput>,
+    input: &ExportInput,
     p: &(ExportParams, FeedParams),
     progress: &Progress,
 ) -> Result<ExportOutput> {
     let (p, fp) = p;
     validate(p)?;
     let t0 = std::time::Instant::now();
-    progress.report("export", 0.0, "checking every target");
-    let g = gate(f, p, fp)?;
+    progress.report(Stage::Export, 0.0, "checking every target");
+    let g = gate(input, p, fp)?;
+    let f = input.feed;
     let program_feed_mm_s: Vec<f64> = f
         .feed_mm_s
         .iter()
         .map(|v| ((v * 10.0 + 1e-9).floor() / 10.0).max(0.1))
         .collect();
-    let path = &f.heights.path;
+    let path = input.path;
     let ds = path.segment_lengths();
     let program_cycle_time_s =
         crate::planner::stages::feed::cycle_time(&program_feed_mm_s, &ds, path.closed);
-    progress.report("export", 1.0, "done");
+    // The program's saving against the constant feed (its feeds are the
+    // plan's rounded down).
+    let tc = f.summary.constant_cycle_time_s;
+    let program_saving_pct = if tc > 0.0 {
+        100.0 * (tc - program_cycle_time_s) / tc
+    } else {
+        0.0
+    };
+    progress.report(Stage::Export, 1.0, "done");
     Ok(ExportOutput {
-        feed: f.clone(),
         gate: g,
         params: p.clone(),
         program_feed_mm_s,
         program_cycle_time_s,
+        program_saving_pct,
         seconds: t0.elapsed().as_secs_f64(),
     })
 }
 
 /// The plan in a few lines (terminal, app panel): targets, burr height,
 /// the program's cycle time against constant feed, the gate, warnings.
-pub fn summary_lines(e: &ExportOutput) -> Vec<String> {
-    let f = &e.feed;
-    let h = &f.heights;
+pub fn summary_lines(i: &ExportInput, e: &ExportOutput) -> Vec<String> {
+    let (f, h, path) = (i.feed, i.heights, i.path);
     let s = &f.summary;
     let mut v = vec![
         format!(
             "Path: {} targets along {:.1} mm; burr height max {:.2} mm, mean {:.2} mm",
-            e.gate.targets, h.path.length_mm, h.max_height_mm, h.mean_height_mm
+            e.gate.targets, path.length_mm, h.max_height_mm, h.mean_height_mm
         ),
         format!(
             "Cycle time {:.1} s adaptive vs {:.1} s at {:.2} mm/s constant: {:.1} % less",
             e.program_cycle_time_s,
             s.constant_cycle_time_s,
             s.constant_feed_mm_s,
-            e.program_saving_pct()
+            e.program_saving_pct
         ),
         if e.gate.passed {
             "Export gate: every target passed".to_string()
@@ -342,15 +355,14 @@ pub fn summary_lines(e: &ExportOutput) -> Vec<String> {
             format!("Export gate: {} finding(s)", e.gate.findings.len())
         },
     ];
-    v.extend(h.path.warnings.iter().chain(&h.warnings).cloned());
+    v.extend(path.warnings.iter().chain(&h.warnings).cloned());
     v
 }
 
 /// `trajectory.csv`: one row per target, part frame, and the contact point
 /// in the robot frame.
-pub fn trajectory_csv(e: &ExportOutput) -> String {
-    let f = &e.feed;
-    let path = &f.heights.path;
+pub fn trajectory_csv(input: &ExportInput, e: &ExportOutput) -> String {
+    let (f, path, h) = (input.feed, input.path, input.heights);
     let mut s = String::from(
         "s_mm,x,y,z,nx,ny,nz,tcp_x,tcp_y,tcp_z,qw,qx,qy,qz,burr_height_mm,feed_mm_s,program_feed_mm_s,robot_x,robot_y,robot_z\n",
     );
@@ -366,18 +378,15 @@ pub fn trajectory_csv(e: &ExportOutput) -> String {
             s,
             "{:.4},{:.4},{:.4},{:.4},{:.6},{:.6},{:.6},{:.4},{:.4},{:.4},{:.8},{:.8},{:.8},{:.8},{:.3},{:.4},{:.1},{:.4},{:.4},{:.4}",
             path.s_mm[i], c.x, c.y, c.z, n.x, n.y, n.z, t.x, t.y, t.z, q.w, q.i, q.j, q.k,
-            f.heights.height_mm[i], f.feed_mm_s[i], e.program_feed_mm_s[i], r.x, r.y, r.z
+            h.height_mm[i], f.feed_mm_s[i], e.program_feed_mm_s[i], r.x, r.y, r.z
         );
     }
     s
 }
 
 /// `report.json`: the plan's summary.
-pub fn report_json(e: &ExportOutput) -> serde_json::Value {
-    let f = &e.feed;
-    let h = &f.heights;
-    let path = &h.path;
-    let d = &path.deform;
+pub fn report_json(i: &ExportInput, e: &ExportOutput) -> serde_json::Value {
+    let (f, h, path, d) = (i.feed, i.heights, i.path, i.deform);
     let fit = d.chosen().map(|m| &m.fit);
     serde_json::json!({
         "method": format!("{:?}", path.method).to_lowercase(),
@@ -387,8 +396,8 @@ pub fn report_json(e: &ExportOutput) -> serde_json::Value {
         "other_section_loops": path.others,
         "smoothing": path.smoothing,
         "sources": {
-            "cad": path.deform.segment.part.located.inputs.cad_file.path,
-            "scans": path.deform.segment.part.located.inputs.scan_files.iter().map(|f| &f.path).collect::<Vec<_>>(),
+            "cad": i.inputs.cad_file.path,
+            "scans": i.inputs.scan_files.iter().map(|f| &f.path).collect::<Vec<_>>(),
         },
         "tool": path.params,
         "heights_params": h.params,
@@ -436,7 +445,12 @@ pub struct Written {
 /// `export_gate.json` with its findings, and any `program*.mod` left from an
 /// earlier run is removed. The CLI's `plan` and the app's export dialog
 /// both write through this.
-pub fn write_outputs(dir: &std::path::Path, e: &ExportOutput, date: &str) -> Result<Written> {
+pub fn write_outputs(
+    dir: &std::path::Path,
+    i: &ExportInput,
+    e: &ExportOutput,
+    date: &str,
+) -> Result<Written> {
     use crate::planner::io::write_atomic;
     std::fs::create_dir_all(dir).map_err(|err| Error::io(dir, err))?;
     let gate_json = dir.join("export_gate.json");
@@ -460,15 +474,15 @@ pub fn write_outputs(dir: &std::path::Path, e: &ExportOutput, date: &str) -> Res
             removed,
         });
     }
-    let modules = rapid::render(e, date)?;
+    let modules = rapid::render(i, e, date)?;
     let mut files = Vec::new();
     for m in &modules {
         write_atomic(&dir.join(&m.file_name), |w| w.write_all(m.text.as_bytes()))?;
         files.push(m.file_name.clone());
     }
-    let csv = trajectory_csv(e);
+    let csv = trajectory_csv(i, e);
     write_atomic(&dir.join("trajectory.csv"), |w| w.write_all(csv.as_bytes()))?;
-    let text = pretty(&report_json(e))?;
+    let text = pretty(&report_json(i, e))?;
     write_atomic(&dir.join("report.json"), |w| w.write_all(text.as_bytes()))?;
     files.extend(["trajectory.csv".to_string(), "report.json".to_string()]);
     if gate_json.exists() {

@@ -14,15 +14,14 @@
 //! job's `constant_feed_mm_s`).
 
 use crate::planner::core::error::{Error, Result};
-use crate::planner::core::progress::Progress;
+use crate::planner::core::progress::{Progress, Stage};
 use crate::planner::model::params::FeedParams;
 use crate::planner::stages::heights::HeightOutput;
+use crate::planner::stages::path::PathOutput;
 use serde::Serialize;
-use std::sync::Arc;
 
 /// The feed stage's output.
 pub struct FeedOutput {
-    pub heights: Arc<HeightOutput>,
     pub params: FeedParams,
     /// Table feed times alpha, clamped, before the acceleration limit, mm/s.
     pub table_feed_mm_s: Vec<f64>,
@@ -150,12 +149,21 @@ pub fn cycle_time(v: &[f64], ds: &[f64], closed: bool) -> f64 {
         .sum()
 }
 
+/// What the feed stage reads: the path's spacing and the burr heights
+/// along it.
+#[derive(Clone, Copy)]
+pub struct FeedInput<'a> {
+    pub path: &'a PathOutput,
+    pub heights: &'a HeightOutput,
+}
+
 /// The feed stage.
-pub fn run(h: &Arc<HeightOutput>, p: &FeedParams, progress: &Progress) -> Result<FeedOutput> {
+pub fn run(input: &FeedInput, p: &FeedParams, progress: &Progress) -> Result<FeedOutput> {
+    let h = input.heights;
     validate(p)?;
     let t0 = std::time::Instant::now();
-    progress.report("feed", 0.0, "feed from burr height");
-    let path = &h.path;
+    progress.report(Stage::Feed, 0.0, "feed from burr height");
+    let path = input.path;
     let n = path.contact.len();
     let closed = path.closed;
     let ds = path.segment_lengths();
@@ -185,9 +193,8 @@ pub fn run(h: &Arc<HeightOutput>, p: &FeedParams, progress: &Progress) -> Result
         accel_limited_points: limited,
         seconds: t0.elapsed().as_secs_f64(),
     };
-    progress.report("feed", 1.0, "done");
+    progress.report(Stage::Feed, 1.0, "done");
     Ok(FeedOutput {
-        heights: h.clone(),
         params: p.clone(),
         table_feed_mm_s,
         feed_mm_s: feed,

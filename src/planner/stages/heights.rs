@@ -20,11 +20,12 @@
 //! again, so they would cap the height at half the notch's width.
 
 use crate::planner::core::error::{Error, Result};
-use crate::planner::core::progress::Progress;
+use crate::planner::core::progress::{Progress, Stage};
 use crate::planner::geometry::math::{plane_basis, Point3, Vec3};
 use crate::planner::model::params::HeightParams;
+use crate::planner::stages::deform::DeformOutput;
 use crate::planner::stages::path::PathOutput;
-use std::sync::Arc;
+use crate::planner::stages::segment::SegmentOutput;
 
 /// The burr grid in the plane: cell `(i, j)` has its centre at
 /// `origin + (u0 + (i + ½) cell) u + (v0 + (j + ½) cell) v`.
@@ -71,7 +72,6 @@ impl BurrGrid {
 
 /// The heights stage's output.
 pub struct HeightOutput {
-    pub path: Arc<PathOutput>,
     pub params: HeightParams,
     pub grid: BurrGrid,
     /// Burr height at each path point, mm.
@@ -167,24 +167,76 @@ fn gaussian(g: &[bool], nx: usize, ny: usize, sigma: f64) -> Vec<f64> {
     f
 }
 
+/// What the heights stage reads: the burr points (segmentation), the views'
+/// placement of the path's method (deformation) and the path.
+#[derive(Clone, Copy)]
+pub struct HeightInput<'a> {
+    pub segment: &'a SegmentOutput,
+    pub deform: &'a DeformOutput,
+    pub path: &'a PathOutput,
+}
+
 /// The heights stage.
-pub fn run(path: &Arc<PathOutput>, p: &HeightParams, progress: &Progress) -> Result<HeightOutput> {
+pub fn run(input: &HeightInput, p: &HeightParams, progress: &Progress) -> Result<HeightOutput> {
+    let path = input.path;
     validate(p)?;
     let t0 = std::time::Instant::now();
-    progress.report("heights", 0.0, "burr grid");
-    let seg = &path.deform.segment;
-    let ps = &seg.part;
+    progress.report(Stage::Heights, 0.0, "burr grid");
+    let seg = input.segment;
     let a = path.axis();
     let (u, v) = plane_basis(&a);
     let origin = path.plane.origin();
-    let delta = p.cell_mm;
     let to_uv = |q: &Point3| {
         let d = q - origin;
         (d.dot(&u), d.dot(&v))
     };
     let contour: Vec<(f64, f64)> = path.contact.iter().map(to_uv).collect();
+    let mut grid = grid_around(&contour, origin, u, v, p)?;
+    signed_layers(&mut grid, &contour, path.closed, p.max_height_mm);
+    progress.check()?;
+    progress.report(Stage::Heights, 0.4, "occupancy, closing, smoothing");
+    let used = occupancy(&mut grid, input);
+    let smooth = close_and_smooth(&mut grid, p);
+    progress.check()?;
+    progress.report(Stage::Heights, 0.8, "layers along the path");
+    let height_mm = walk_layers(&grid, &smooth, path, p.max_height_mm);
+    let mut warnings = Vec::new();
+    if seg.burr_indices.is_empty() {
+        warnings.push("no burr points: every burr height is 0".into());
+    }
+    let max_height_mm = height_mm.iter().copied().fold(0.0, f64::max);
+    if max_height_mm >= p.max_height_mm - p.cell_mm {
+        warnings.push(format!(
+            "burr reaches the largest height considered ({} mm): raise max_height_mm",
+            p.max_height_mm
+        ));
+    }
+    let mean_height_mm = height_mm.iter().sum::<f64>() / height_mm.len().max(1) as f64;
+    progress.report(Stage::Heights, 1.0, "done");
+    Ok(HeightOutput {
+        params: p.clone(),
+        grid,
+        height_mm,
+        burr_points: used,
+        max_height_mm,
+        mean_height_mm,
+        warnings,
+        seconds: t0.elapsed().as_secs_f64(),
+    })
+}
+
+/// The grid's bounds: the contour's box (plane coordinates) with a margin of
+/// the largest height considered and three cells; every cell empty.
+fn grid_around(
+    contour: &[(f64, f64)],
+    origin: Point3,
+    u: Vec3,
+    v: Vec3,
+    p: &HeightParams,
+) -> Result<BurrGrid> {
+    let delta = p.cell_mm;
     let (mut lo, mut hi) = ((f64::MAX, f64::MAX), (f64::MIN, f64::MIN));
-    for c in &contour {
+    for c in contour {
         lo = (lo.0.min(c.0), lo.1.min(c.1));
         hi = (hi.0.max(c.0), hi.1.max(c.1));
     }
@@ -197,7 +249,7 @@ pub fn run(path: &Arc<PathOutput>, p: &HeightParams, progress: &Progress) -> Res
             "heights: a {nx} x {ny} grid at cell_mm = {delta} is too large; use larger cells"
         )));
     }
-    let mut grid = BurrGrid {
+    Ok(BurrGrid {
         origin,
         u,
         v,
@@ -209,11 +261,16 @@ pub fn run(path: &Arc<PathOutput>, p: &HeightParams, progress: &Progress) -> Res
         burr: vec![false; nx * ny],
         raw: vec![false; nx * ny],
         layer: vec![-1; nx * ny],
-    };
-    // Layers: distance of each cell centre to the contour, signed by the
-    // side (outward normal of the nearest segment or its end's pseudo-normal).
+    })
+}
+
+/// Each cell's dilation layer: the distance of its centre to the contour,
+/// signed by the side (the outward normal of the nearest segment or its
+/// end's pseudo-normal); 0 on or inside, -1 beyond `max_height_mm`.
+fn signed_layers(grid: &mut BurrGrid, contour: &[(f64, f64)], closed: bool, max_height_mm: f64) {
+    let (nx, ny, delta, u0, v0) = (grid.nx, grid.ny, grid.cell_mm, grid.u0, grid.v0);
     let m = contour.len();
-    let segs = if path.closed { m } else { m - 1 };
+    let segs = if closed { m } else { m - 1 };
     let seg_n: Vec<(f64, f64)> = (0..segs)
         .map(|i| {
             let (a0, b0) = (contour[i], contour[(i + 1) % m]);
@@ -225,7 +282,7 @@ pub fn run(path: &Arc<PathOutput>, p: &HeightParams, progress: &Progress) -> Res
     let vert_n: Vec<(f64, f64)> = (0..m)
         .map(|i| {
             let prev = if i == 0 {
-                if path.closed {
+                if closed {
                     Some(segs - 1)
                 } else {
                     None
@@ -243,7 +300,7 @@ pub fn run(path: &Arc<PathOutput>, p: &HeightParams, progress: &Progress) -> Res
         .collect();
     let mut dist = vec![f64::INFINITY; nx * ny];
     let mut sign = vec![0.0f64; nx * ny];
-    let reach = p.max_height_mm + delta;
+    let reach = max_height_mm + delta;
     for k in 0..segs {
         let (a0, b0) = (contour[k], contour[(k + 1) % m]);
         let i0 = (((a0.0.min(b0.0) - reach - u0) / delta).floor().max(0.0)) as usize;
@@ -276,7 +333,7 @@ pub fn run(path: &Arc<PathOutput>, p: &HeightParams, progress: &Progress) -> Res
     }
     for idx in 0..nx * ny {
         let d = dist[idx];
-        grid.layer[idx] = if d > p.max_height_mm {
+        grid.layer[idx] = if d > max_height_mm {
             -1
         } else if sign[idx] <= 0.0 || d == 0.0 {
             0
@@ -284,39 +341,50 @@ pub fn run(path: &Arc<PathOutput>, p: &HeightParams, progress: &Progress) -> Res
             (d / delta).ceil().max(1.0) as i32
         };
     }
-    progress.check()?;
-    progress.report("heights", 0.4, "occupancy, closing, smoothing");
-    let mut used = 0;
-    // Where the method deformed to the views placed on the tolerance model,
-    // the burr points are placed with their views.
-    let placement = path
+}
+
+/// Marks the cells a burr point falls in (inside the layers considered);
+/// returns how many burr points did. Where the method deformed to the views
+/// placed on the tolerance model, the burr points are placed with their
+/// views.
+fn occupancy(grid: &mut BurrGrid, input: &HeightInput) -> usize {
+    let (seg, path) = (input.segment, input.path);
+    let ps = &seg.part;
+    let placement = input
         .deform
         .get(path.method)
         .and_then(|m| m.deformation.report.view_placement.as_ref())
         .zip(ps.scan.views.as_ref());
+    let mut used = 0;
     for &i in &seg.burr_indices {
         let q = match placement {
             Some((fit, views)) => fit.correction(views[i]) * ps.scan.points[i],
             None => ps.scan.points[i],
         };
-        if let Some(c) = grid.cell_of(to_uv(&q)) {
+        if let Some(c) = grid.cell_of(grid.to_uv(&q)) {
             if grid.layer[c] >= 0 {
                 grid.raw[c] = true;
                 used += 1;
             }
         }
     }
-    // The part itself (on or inside the contour) is solid: closing the
-    // union of burr and part also bridges the gap scanners leave where the
-    // flash meets the wall (that corner is rarely seen); the burr is what
-    // the closed, smoothed union holds outside the contour.
+    used
+}
+
+/// The part itself (on or inside the contour) is solid: closing the union
+/// of burr and part also bridges the gap scanners leave where the flash
+/// meets the wall (that corner is rarely seen); the burr is what the
+/// closed, smoothed union holds outside the contour. Sets the grid's burr
+/// cells; returns the smoothed union (0..1 per cell).
+fn close_and_smooth(grid: &mut BurrGrid, p: &HeightParams) -> Vec<f64> {
+    let (nx, ny) = (grid.nx, grid.ny);
     let solid: Vec<bool> = grid
         .raw
         .iter()
         .zip(&grid.layer)
         .map(|(&b, &l)| b || l == 0)
         .collect();
-    let r = (p.closing_mm / delta).round() as usize;
+    let r = (p.closing_mm / grid.cell_mm).round() as usize;
     let closed_g = if r > 0 {
         let d = morph(&solid, nx, ny, r, true, true);
         let d = morph(&d, nx, ny, r, true, false);
@@ -331,16 +399,19 @@ pub fn run(path: &Arc<PathOutput>, p: &HeightParams, progress: &Progress) -> Res
         .zip(&grid.layer)
         .map(|(&f, &l)| f >= 0.5 && l > 0)
         .collect();
-    progress.check()?;
-    progress.report("heights", 0.8, "layers along the path");
-    // Layer k of a point counts when the burr reaches its outer edge,
-    // `k delta` out along the point's own normal (burr height `h_k = k
-    // delta`), read on the smoothed union of burr and part (bilinear
-    // between cell centres). Binning points into cells moves the burr's
-    // outline out by half a cell on average; reading at the outer edge
-    // rather than the middle of the band takes that half cell back.
+    smooth
+}
+
+/// The burr height at each contact point. Layer k of a point counts when
+/// the burr reaches its outer edge, `k delta` out along the point's own
+/// normal (burr height `h_k = k delta`), read on the smoothed union of burr
+/// and part (bilinear between cell centres). Binning points into cells moves
+/// the burr's outline out by half a cell on average; reading at the outer
+/// edge rather than the middle of the band takes that half cell back.
+fn walk_layers(grid: &BurrGrid, smooth: &[f64], path: &PathOutput, max_height_mm: f64) -> Vec<f64> {
+    let (nx, ny, delta, u0, v0) = (grid.nx, grid.ny, grid.cell_mm, grid.u0, grid.v0);
     let value = |q: &Point3| -> Option<f64> {
-        let (uu, vv) = to_uv(q);
+        let (uu, vv) = grid.to_uv(q);
         let x = (uu - u0) / delta - 0.5;
         let y = (vv - v0) / delta - 0.5;
         let (i, j) = (x.floor(), y.floor());
@@ -357,16 +428,15 @@ pub fn run(path: &Arc<PathOutput>, p: &HeightParams, progress: &Progress) -> Res
                 + at(i + 1, j + 1) * fx * fy,
         )
     };
-    let layers = (p.max_height_mm / delta).floor() as usize;
-    let height_mm: Vec<f64> = path
-        .contact
+    let layers = (max_height_mm / delta).floor() as usize;
+    path.contact
         .iter()
         .zip(&path.normal)
         .map(|(c, nn)| {
             let mut count = 0;
             for k in 1..=layers {
                 let q = c + nn * (k as f64 * delta);
-                let Some(idx) = grid.cell_of(to_uv(&q)) else {
+                let Some(idx) = grid.cell_of(grid.to_uv(&q)) else {
                     break;
                 };
                 let l = grid.layer[idx];
@@ -381,31 +451,7 @@ pub fn run(path: &Arc<PathOutput>, p: &HeightParams, progress: &Progress) -> Res
             }
             count as f64 * delta
         })
-        .collect();
-    let mut warnings = Vec::new();
-    if seg.burr_indices.is_empty() {
-        warnings.push("no burr points: every burr height is 0".into());
-    }
-    let max_height_mm = height_mm.iter().copied().fold(0.0, f64::max);
-    if max_height_mm >= p.max_height_mm - delta {
-        warnings.push(format!(
-            "burr reaches the largest height considered ({} mm): raise max_height_mm",
-            p.max_height_mm
-        ));
-    }
-    let mean_height_mm = height_mm.iter().sum::<f64>() / height_mm.len().max(1) as f64;
-    progress.report("heights", 1.0, "done");
-    Ok(HeightOutput {
-        path: path.clone(),
-        params: p.clone(),
-        grid,
-        height_mm,
-        burr_points: used,
-        max_height_mm,
-        mean_height_mm,
-        warnings,
-        seconds: t0.elapsed().as_secs_f64(),
-    })
+        .collect()
 }
 
 #[cfg(test)]

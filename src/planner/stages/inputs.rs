@@ -2,7 +2,7 @@
 //! frame, the burr plane fitted to the picks.
 
 use crate::planner::core::error::{Error, Result};
-use crate::planner::core::progress::Progress;
+use crate::planner::core::progress::{Progress, Stage};
 use crate::planner::geometry::cloud::PointCloud;
 use crate::planner::geometry::math::{iso_from_rows, Plane, Point3};
 use crate::planner::geometry::mesh::TriMesh;
@@ -55,7 +55,7 @@ impl FileSummary {
 /// Loads the job's files, converts units, puts every scan in the robot frame
 /// and fits the burr plane to the picks.
 pub fn run_inputs(job: &Job, progress: &Progress) -> Result<Inputs> {
-    progress.report("inputs", 0.0, "loading CAD");
+    progress.report(Stage::Inputs, 0.0, "loading CAD");
     let cad = io::load_mesh(&job.cad.path, job.cad.units)?;
     let bbox = cad.data.aabb();
     job.tolerances.validate(bbox.as_ref()).map_err(|e| {
@@ -67,7 +67,7 @@ pub fn run_inputs(job: &Job, progress: &Progress) -> Result<Inputs> {
     for (k, s) in job.scans.iter().enumerate() {
         progress.check()?;
         progress.report(
-            "inputs",
+            Stage::Inputs,
             0.2 + 0.7 * k as f64 / job.scans.len() as f64,
             &format!("loading scan {}", s.path.display()),
         );
@@ -96,7 +96,7 @@ pub fn run_inputs(job: &Job, progress: &Progress) -> Result<Inputs> {
         scan.append(&l.data);
     }
     let (burr_plane, rms) = job.burr_plane()?;
-    progress.report("inputs", 1.0, "inputs loaded");
+    progress.report(Stage::Inputs, 1.0, "inputs loaded");
     Ok(Inputs {
         cad_file: FileSummary::of(&cad, cad.data.vertices.len()),
         cad: cad.data,

@@ -27,16 +27,18 @@
 //!    the part's side) and a fixed x in the plane: the rotation about the
 //!    tool axis is constant along the path, and so is the orientation.
 
+use crate::planner::algorithms::nicp::Field;
 use crate::planner::core::error::{Error, Result};
-use crate::planner::core::progress::Progress;
+use crate::planner::core::progress::{Progress, Stage};
 use crate::planner::geometry::math::{plane_basis, Iso3, Plane, Point3, Vec3};
 use crate::planner::geometry::mesh::{SectionChain, TriMesh};
 use crate::planner::model::method::Method;
 use crate::planner::model::params::PathParams;
 use crate::planner::stages::deform::DeformOutput;
+use crate::planner::stages::inputs::Inputs;
+use crate::planner::stages::segment::SegmentOutput;
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion};
 use serde::Serialize;
-use std::sync::Arc;
 
 /// A closed or open section loop, in the plane (part frame).
 #[derive(Debug, Clone, Serialize)]
@@ -59,7 +61,6 @@ pub struct SmoothingReport {
 
 /// The path stage's output. Everything in the part frame unless named.
 pub struct PathOutput {
-    pub deform: Arc<DeformOutput>,
     pub params: PathParams,
     pub method: Method,
     /// The burr plane, its normal toward the tool.
@@ -324,20 +325,31 @@ pub fn validate(p: &PathParams) -> Result<()> {
     Ok(())
 }
 
+/// What the path stage reads: the nominal CAD, the segmentation (the burr
+/// plane, the located part) and the deformation (the job's method's field
+/// and adapted mesh).
+#[derive(Clone, Copy)]
+pub struct PathInput<'a> {
+    pub inputs: &'a Inputs,
+    pub segment: &'a SegmentOutput,
+    pub deform: &'a DeformOutput,
+}
+
 /// The path stage.
-pub fn run(d: &Arc<DeformOutput>, p: &PathParams, progress: &Progress) -> Result<PathOutput> {
+pub fn run(input: &PathInput, p: &PathParams, progress: &Progress) -> Result<PathOutput> {
+    let d = input.deform;
     validate(p)?;
     let t0 = std::time::Instant::now();
-    progress.report("path", 0.0, "cutting the adapted CAD with the plane");
+    progress.report(Stage::Path, 0.0, "cutting the adapted CAD with the plane");
     let m = d.chosen().ok_or_else(|| {
         Error::invalid(format!(
             "path: the deform stage has no result for the job's method {:?}",
             d.selected
         ))
     })?;
-    let ps = &d.segment.part;
-    let cad = &ps.located.inputs.cad;
-    let plane = d.segment.plane;
+    let ps = &input.segment.part;
+    let cad = &input.inputs.cad;
+    let plane = input.segment.plane;
     let a = plane.normal.into_inner();
     let mut warnings = Vec::new();
     let chains = section(&m.mesh, cad, &plane);
@@ -362,12 +374,75 @@ pub fn run(d: &Arc<DeformOutput>, p: &PathParams, progress: &Progress) -> Result
         )));
     }
     progress.check()?;
-    progress.report("path", 0.4, "adapting the contour");
-    let field = &m.field;
+    progress.report(Stage::Path, 0.4, "adapting the contour");
+    let (displacement, contact, carried) = adapt(&m.field, &plane, &nominal, &nominal_n);
+    let normal = outward_normals(&contact, carried, closed, &a, p.spacing_mm, &mut warnings);
+    let mut s_mm = Vec::with_capacity(n);
+    let mut acc = 0.0;
+    for i in 0..n {
+        if i > 0 {
+            acc += (contact[i] - contact[i - 1]).norm();
+        }
+        s_mm.push(acc);
+    }
+    let length_mm = polyline_length(&contact, closed);
+    progress.check()?;
+    progress.report(Stage::Path, 0.7, "tool centre points and smoothing");
+    let lift = p.axial_offset_mm - 0.5 * p.contact_height_mm;
+    let tcp_raw: Vec<Point3> = contact
+        .iter()
+        .zip(&normal)
+        .map(|(c, nn)| c + nn * p.tool_radius_mm + a * lift)
+        .collect();
+    let sm = crate::planner::algorithms::spline::smooth_bounded(
+        &tcp_raw,
+        closed,
+        p.smoothing_max_dev_mm,
+    );
+    let orientation = tool_orientations(&a, n);
+    progress.report(Stage::Path, 1.0, "done");
+    Ok(PathOutput {
+        params: p.clone(),
+        method: m.method,
+        plane,
+        t_robot_from_part: ps.t_part_from_robot.inverse(),
+        closed,
+        s_mm,
+        nominal,
+        nominal_normal: nominal_n,
+        contact,
+        normal,
+        displacement,
+        tcp_raw,
+        tcp: sm.points,
+        orientation,
+        smoothing: SmoothingReport {
+            lambda: sm.lambda,
+            max_dev_mm: sm.max_dev_mm,
+            rms_dev_mm: sm.rms_dev_mm,
+        },
+        others,
+        length_mm,
+        warnings,
+        seconds: t0.elapsed().as_secs_f64(),
+    })
+}
+
+/// The nominal contour moved by the field: each point's displacement
+/// `V(x)`, the adapted contact point (projected onto the plane) and the wall
+/// normal carried by the field's gradient (in the plane, not normalised).
+fn adapt(
+    field: &Field,
+    plane: &Plane,
+    nominal: &[Point3],
+    nominal_n: &[Vec3],
+) -> (Vec<Vec3>, Vec<Point3>, Vec<Vec3>) {
+    let a = plane.normal.into_inner();
+    let n = nominal.len();
     let mut displacement = Vec::with_capacity(n);
     let mut contact = Vec::with_capacity(n);
     let mut carried = Vec::with_capacity(n);
-    for (x, nx) in nominal.iter().zip(&nominal_n) {
+    for (x, nx) in nominal.iter().zip(nominal_n) {
         let (v, j) = field.with_gradient(x);
         displacement.push(v);
         contact.push(plane.project(&(x + v)));
@@ -378,6 +453,23 @@ pub fn run(d: &Arc<DeformOutput>, p: &PathParams, progress: &Progress) -> Result
             .unwrap_or(*nx);
         carried.push(nn - a * a.dot(&nn));
     }
+    (displacement, contact, carried)
+}
+
+/// Outward in-plane normals of the adapted loop: the carried wall normals,
+/// oriented by the loop's geometric normals (flipped where the faces point
+/// inward), averaged over about 1 mm, and replaced by the geometric normal
+/// where they disagree by more than 60°.
+fn outward_normals(
+    contact: &[Point3],
+    mut carried: Vec<Vec3>,
+    closed: bool,
+    a: &Vec3,
+    spacing_mm: f64,
+    warnings: &mut Vec<String>,
+) -> Vec<Vec3> {
+    let a = *a;
+    let n = contact.len();
     // Geometric outward normals of the adapted loop, to orient and check.
     let geo: Vec<Vec3> = (0..n)
         .map(|i| {
@@ -402,7 +494,7 @@ pub fn run(d: &Arc<DeformOutput>, p: &PathParams, progress: &Progress) -> Result
         carried.iter_mut().for_each(|c| *c = -*c);
         warnings.push("the CAD's faces point inward along the contour: normals flipped".into());
     }
-    let w = ((1.0 / p.spacing_mm).round() as usize).max(1);
+    let w = ((1.0 / spacing_mm).round() as usize).max(1);
     let mut normal = Vec::with_capacity(n);
     let mut replaced = 0;
     for (i, g) in geo.iter().enumerate() {
@@ -430,29 +522,13 @@ pub fn run(d: &Arc<DeformOutput>, p: &PathParams, progress: &Progress) -> Result
             "{replaced} contour points had a wall normal more than 60° off the contour's: the contour's used"
         ));
     }
-    let mut s_mm = Vec::with_capacity(n);
-    let mut acc = 0.0;
-    for i in 0..n {
-        if i > 0 {
-            acc += (contact[i] - contact[i - 1]).norm();
-        }
-        s_mm.push(acc);
-    }
-    let length_mm = polyline_length(&contact, closed);
-    progress.check()?;
-    progress.report("path", 0.7, "tool centre points and smoothing");
-    let lift = p.axial_offset_mm - 0.5 * p.contact_height_mm;
-    let tcp_raw: Vec<Point3> = contact
-        .iter()
-        .zip(&normal)
-        .map(|(c, nn)| c + nn * p.tool_radius_mm + a * lift)
-        .collect();
-    let sm = crate::planner::algorithms::spline::smooth_bounded(
-        &tcp_raw,
-        closed,
-        p.smoothing_max_dev_mm,
-    );
-    // Tool frame: z into the part's side (-a), x fixed in the plane.
+    normal
+}
+
+/// The tool frame at every target: z into the part's side (-a), x fixed in
+/// the plane; quaternions without sign flips between neighbours.
+fn tool_orientations(a: &Vec3, n: usize) -> Vec<UnitQuaternion<f64>> {
+    let a = *a;
     let (u, _) = plane_basis(&a);
     let z = -a;
     let x = u;
@@ -470,33 +546,7 @@ pub fn run(d: &Arc<DeformOutput>, p: &PathParams, progress: &Progress) -> Result
         }
         orientation.push(q);
     }
-    progress.report("path", 1.0, "done");
-    Ok(PathOutput {
-        deform: d.clone(),
-        params: p.clone(),
-        method: m.method,
-        plane,
-        t_robot_from_part: ps.t_part_from_robot.inverse(),
-        closed,
-        s_mm,
-        nominal,
-        nominal_normal: nominal_n,
-        contact,
-        normal,
-        displacement,
-        tcp_raw,
-        tcp: sm.points,
-        orientation,
-        smoothing: SmoothingReport {
-            lambda: sm.lambda,
-            max_dev_mm: sm.max_dev_mm,
-            rms_dev_mm: sm.rms_dev_mm,
-        },
-        others,
-        length_mm,
-        warnings,
-        seconds: t0.elapsed().as_secs_f64(),
-    })
+    orientation
 }
 
 /// A contour: points, outward in-plane normals, closed, the other loops.

@@ -6,6 +6,7 @@
 
 use crate::planner::algorithms::prepared::{mesh_reference, prepare, Prepared};
 use crate::planner::core::error::{Error, Result};
+use crate::planner::core::progress::Stage;
 use crate::planner::geometry::cloud::PointCloud;
 use crate::planner::geometry::math::{Point3, Vec3};
 use crate::planner::geometry::normals::{local_frames, Orientation, RIM};
@@ -44,8 +45,6 @@ pub fn run(
     seed: u64,
     progress: &crate::planner::core::progress::Progress,
 ) -> Result<PrepOutput> {
-    use crate::planner::algorithms::registration::{align, Kernel, LocalParams, Source, Target};
-    use crate::planner::model::params::Cost;
     if scan.len() < 10 {
         return Err(Error::invalid(format!(
             "the scan has {} points; registration needs far more",
@@ -57,6 +56,42 @@ pub fn run(
         .map(|b| b.center())
         .unwrap_or_else(Point3::origin);
     let orient = Orientation::AwayFrom(centre);
+    let (mut stitched, mut report) = if p.stitch {
+        stitch_views(scan, p, orient, progress)?
+    } else {
+        (scan.clone(), Vec::new())
+    };
+    centre_on_views(&mut stitched, &mut report, &centre);
+    progress.report(Stage::Prep, 0.7, "voxel grid, outliers, normals");
+    let prepared = prepare(
+        &stitched,
+        p.voxel_mm,
+        p.outlier_k,
+        p.outlier_std,
+        p.normal_k,
+        orient,
+    )?;
+    progress.check()?;
+    progress.report(Stage::Prep, 0.9, "CAD reference cloud");
+    let cad_ref = mesh_reference(cad, p.cad_spacing_mm, seed)?;
+    progress.report(Stage::Prep, 1.0, "done");
+    Ok(PrepOutput {
+        scan: prepared,
+        cad: cad_ref,
+        views: report,
+    })
+}
+
+/// Sequential point-to-plane ICP of each view onto the views before it
+/// (without their rims): the stitched scan and each view's correction.
+fn stitch_views(
+    scan: &PointCloud,
+    p: &crate::planner::model::params::PrepParams,
+    orient: Orientation<'_>,
+    progress: &crate::planner::core::progress::Progress,
+) -> Result<(PointCloud, Vec<ViewResidual>)> {
+    use crate::planner::algorithms::registration::{align, Kernel, LocalParams, Source, Target};
+    use crate::planner::model::params::Cost;
     let views = scan.view_groups();
     let mut stitched = scan.clone();
     let mut report = Vec::new();
@@ -65,7 +100,7 @@ pub fn run(
         for (k, (view, idx)) in views.iter().enumerate() {
             progress.check()?;
             progress.report(
-                "prep",
+                Stage::Prep,
                 0.6 * k as f64 / views.len() as f64,
                 &format!("stitching view {view}"),
             );
@@ -152,18 +187,22 @@ pub fn run(
             });
         }
     }
-    // Every view carries its own placement error and the sequential pass
-    // put them all in the first view's frame, error included. The views'
-    // mean placement is the better estimate of where the part is (the
-    // errors average out): move the stitched scan by the inverse of the
-    // corrections' weighted mean (rotation by the normalised quaternion
-    // mean, translation at the scan's centre).
+    Ok((stitched, report))
+}
+
+/// Every view carries its own placement error and the sequential pass put
+/// them all in the first view's frame, error included. The views' mean
+/// placement is the better estimate of where the part is (the errors
+/// average out): moves the stitched scan by the inverse of the corrections'
+/// weighted mean (rotation by the normalised quaternion mean, translation at
+/// the scan's centre).
+fn centre_on_views(stitched: &mut PointCloud, report: &mut [ViewResidual], centre: &Point3) {
     if report.len() > 1 {
         let motions: Vec<_> = report
             .iter()
             .map(|r| (r.correction, r.points as f64))
             .collect();
-        if let Some(mean) = crate::planner::geometry::math::mean_motion(&motions, &centre) {
+        if let Some(mean) = crate::planner::geometry::math::mean_motion(&motions, centre) {
             let inv = mean.inverse();
             for q in stitched.points.iter_mut() {
                 *q = inv * *q;
@@ -181,22 +220,4 @@ pub fn run(
             }
         }
     }
-    progress.report("prep", 0.7, "voxel grid, outliers, normals");
-    let prepared = prepare(
-        &stitched,
-        p.voxel_mm,
-        p.outlier_k,
-        p.outlier_std,
-        p.normal_k,
-        orient,
-    )?;
-    progress.check()?;
-    progress.report("prep", 0.9, "CAD reference cloud");
-    let cad_ref = mesh_reference(cad, p.cad_spacing_mm, seed)?;
-    progress.report("prep", 1.0, "done");
-    Ok(PrepOutput {
-        scan: prepared,
-        cad: cad_ref,
-        views: report,
-    })
 }

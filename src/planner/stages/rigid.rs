@@ -7,10 +7,10 @@
 use crate::planner::algorithms::global::{self, GlobalResult, RansacParams};
 use crate::planner::algorithms::prepared::Prepared;
 use crate::planner::algorithms::registration::{
-    align, Kernel, LocalParams, RegistrationResult, Source, Target, TARGET_GRID_K,
+    align, better_score, Kernel, LocalParams, RegistrationResult, Source, Target, TARGET_GRID_K,
 };
 use crate::planner::core::error::{Error, Result};
-use crate::planner::core::progress::Progress;
+use crate::planner::core::progress::{Progress, Stage, Task};
 use crate::planner::geometry::knn_grid::KnnGrid;
 use crate::planner::geometry::math::{Iso3, Point3, Vec3};
 use crate::planner::geometry::spatial::KdTree;
@@ -94,7 +94,7 @@ pub fn global_register(
         t.normals_of("the downsampled CAD reference")?.to_vec(),
     );
     let (stree, ttree) = (KdTree::new(&s.points), KdTree::new(&t.points));
-    progress.report("global", 0.05, "FPFH");
+    progress.report(Task::Global, 0.05, "FPFH");
     let fs = global::fpfh(&s.points, &sn, &stree, radius_mm, 100)?;
     let ft = global::fpfh(&t.points, &tn, &ttree, radius_mm, 100)?;
     progress.check()?;
@@ -130,7 +130,6 @@ pub fn run(
     seed: u64,
     progress: &Progress,
 ) -> Result<RigidOutput> {
-    let cost = p.method;
     let mut timings = Vec::new();
     let t0 = std::time::Instant::now();
     let rp = RansacParams {
@@ -140,47 +139,11 @@ pub fn run(
         ..Default::default()
     };
     let (global, inits) = if p.global {
-        // One global registration per scale (voxel, radius and inlier
-        // distance multiplied); candidates of all scales are tried locally.
-        let scales = if p.global_scales.is_empty() {
-            vec![1.0]
-        } else {
-            p.global_scales.clone()
-        };
-        let mut best: Option<GlobalResult> = None;
-        let mut inits: Vec<Iso3> = Vec::new();
-        for s in &scales {
-            let rps = RansacParams {
-                distance_mm: rp.distance_mm * s,
-                ..rp.clone()
-            };
-            let g = global_register(
-                scan,
-                cad,
-                p.global_voxel_mm * s,
-                p.fpfh_radius_mm * s,
-                &rps,
-                progress,
-            )?;
-            inits.extend(g.candidates.iter().take(CANDIDATES).map(|c| c.0));
-            if best.as_ref().is_none_or(|b| g.fitness > b.fitness) {
-                best = Some(g);
-            }
-        }
+        let (g, inits) = global_candidates(scan, cad, p, &rp, progress)?;
         timings.push(("global".to_string(), t0.elapsed().as_secs_f64()));
-        let g = best.ok_or_else(|| Error::invalid("no global registration scale given"))?;
         (Some(g), inits)
     } else {
-        let c = |pts: &[Point3]| {
-            pts.iter().fold(Vec3::zeros(), |a, q| a + q.coords) / pts.len().max(1) as f64
-        };
-        (
-            None,
-            vec![Iso3::from_parts(
-                nalgebra::Translation3::from(c(&cad.cloud.points) - c(&scan.cloud.points)),
-                nalgebra::UnitQuaternion::identity(),
-            )],
-        )
+        (None, vec![centroid_alignment(scan, cad)])
     };
     let t1 = std::time::Instant::now();
     let tree = KdTree::new(&cad.cloud.points);
@@ -198,13 +161,118 @@ pub fn run(
         normals: Some(&scan.frames.normals),
         covariances: Some(&scan.frames.covariances),
     };
+    let schedule = local_schedule(p, voxel_mm);
+    // From each global candidate; the best final fit wins (fitness, then RMSE).
+    let mut best: Option<Vec<RegistrationResult>> = None;
+    let score = RegistrationResult::score;
+    let try_from = |inits: &[Iso3], best: &mut Option<Vec<RegistrationResult>>| -> Result<()> {
+        for init in inits {
+            let passes = align_schedule(&source, &target, init, &schedule, progress)?;
+            let better = best
+                .as_ref()
+                .is_none_or(|b| better_score(score(&passes), score(b)));
+            if better {
+                *best = Some(passes);
+            }
+        }
+        Ok(())
+    };
+    try_from(&inits, &mut best)?;
+    // Views stitched with errors of millimetres double the surfaces where
+    // they overlap, and the whole scan's features there match nothing: the
+    // global candidates can all be wrong (a cover turned over). One view
+    // alone has no stitching error in it, so where the best fit is poor the
+    // largest view's own global registration adds its candidates.
+    let poor = best
+        .as_ref()
+        .is_none_or(|b| score(b).0 < VIEW_FALLBACK_FITNESS);
+    if p.global && poor {
+        if let Some(view) = largest_view(scan) {
+            progress.report(Stage::Rigid, 0.5, "global registration of the largest view");
+            let g = global_register(
+                &view,
+                cad,
+                p.global_voxel_mm,
+                p.fpfh_radius_mm,
+                &rp,
+                progress,
+            )?;
+            let more: Vec<Iso3> = g.candidates.iter().take(CANDIDATES).map(|c| c.0).collect();
+            try_from(&more, &mut best)?;
+        }
+    }
+    let passes = best.unwrap_or_default();
+    timings.push(("local".to_string(), t1.elapsed().as_secs_f64()));
+    let t_part_from_robot = passes.last().map_or(inits[0], |r| r.t_target_from_source);
+    Ok(RigidOutput {
+        global,
+        passes,
+        t_robot_from_part: t_part_from_robot.inverse(),
+        timings,
+    })
+}
+
+/// One global registration per scale (voxel, radius and inlier distance
+/// multiplied): the best scale's result and the candidates of all scales,
+/// which are all tried locally.
+fn global_candidates(
+    scan: &Prepared,
+    cad: &Prepared,
+    p: &RigidParams,
+    rp: &RansacParams,
+    progress: &Progress,
+) -> Result<(GlobalResult, Vec<Iso3>)> {
+    let scales = if p.global_scales.is_empty() {
+        vec![1.0]
+    } else {
+        p.global_scales.clone()
+    };
+    let mut best: Option<GlobalResult> = None;
+    let mut inits: Vec<Iso3> = Vec::new();
+    for s in &scales {
+        let rps = RansacParams {
+            distance_mm: rp.distance_mm * s,
+            ..rp.clone()
+        };
+        let g = global_register(
+            scan,
+            cad,
+            p.global_voxel_mm * s,
+            p.fpfh_radius_mm * s,
+            &rps,
+            progress,
+        )?;
+        inits.extend(g.candidates.iter().take(CANDIDATES).map(|c| c.0));
+        if best.as_ref().is_none_or(|b| g.fitness > b.fitness) {
+            best = Some(g);
+        }
+    }
+    let g = best.ok_or_else(|| Error::invalid("no global registration scale given"))?;
+    Ok((g, inits))
+}
+
+/// Without global registration the local one starts from the centroids'
+/// alignment.
+fn centroid_alignment(scan: &Prepared, cad: &Prepared) -> Iso3 {
+    let c = |pts: &[Point3]| {
+        pts.iter().fold(Vec3::zeros(), |a, q| a + q.coords) / pts.len().max(1) as f64
+    };
+    Iso3::from_parts(
+        nalgebra::Translation3::from(c(&cad.cloud.points) - c(&scan.cloud.points)),
+        nalgebra::UnitQuaternion::identity(),
+    )
+}
+
+/// The local passes: the coarse one, and a tighter one where
+/// `fine_correspondence_mm` asks (at least 1.5 voxels).
+fn local_schedule(p: &RigidParams, voxel_mm: f64) -> Vec<LocalParams> {
     let kernel = if p.tukey_mm > 0.0 {
         Kernel::Tukey { c: p.tukey_mm }
     } else {
         Kernel::None
     };
     let coarse = LocalParams {
-        cost,
+        cost: p.method,
         kernel,
         trim_fraction: p.trim_fraction,
         max_correspondence_mm: p.max_correspondence_mm,
@@ -228,57 +296,5 @@ pub fn run(
             ..coarse
         });
     }
-    // From each global candidate; the best final fit wins (fitness, then RMSE).
-    let mut best: Option<Vec<RegistrationResult>> = None;
-    let score = |v: &[RegistrationResult]| {
-        v.last()
-            .map_or((0.0, f64::INFINITY), |r| (r.fitness, r.inlier_rmse_mm))
-    };
-    let try_from = |inits: &[Iso3], best: &mut Option<Vec<RegistrationResult>>| -> Result<()> {
-        for init in inits {
-            let passes = align_schedule(&source, &target, init, &schedule, progress)?;
-            let better = best.as_ref().is_none_or(|b| {
-                let (f0, r0) = score(b);
-                let (f1, r1) = score(&passes);
-                f1 > f0 + 0.01 || (f1 > f0 - 0.01 && r1 < r0)
-            });
-            if better {
-                *best = Some(passes);
-            }
-        }
-        Ok(())
-    };
-    try_from(&inits, &mut best)?;
-    // Views stitched with errors of millimetres double the surfaces where
-    // they overlap, and the whole scan's features there match nothing: the
-    // global candidates can all be wrong (a cover turned over). One view
-    // alone has no stitching error in it, so where the best fit is poor the
-    // largest view's own global registration adds its candidates.
-    let poor = best
-        .as_ref()
-        .is_none_or(|b| score(b).0 < VIEW_FALLBACK_FITNESS);
-    if p.global && poor {
-        if let Some(view) = largest_view(scan) {
-            progress.report("rigid", 0.5, "global registration of the largest view");
-            let g = global_register(
-                &view,
-                cad,
-                p.global_voxel_mm,
-                p.fpfh_radius_mm,
-                &rp,
-                progress,
-            )?;
-            let more: Vec<Iso3> = g.candidates.iter().take(CANDIDATES).map(|c| c.0).collect();
-            try_from(&more, &mut best)?;
-        }
-    }
-    let passes = best.unwrap_or_default();
-    timings.push(("local".to_string(), t1.elapsed().as_secs_f64()));
-    let t_part_from_robot = passes.last().map_or(inits[0], |r| r.t_target_from_source);
-    Ok(RigidOutput {
-        global,
-        passes,
-        t_robot_from_part: t_part_from_robot.inverse(),
-        timings,
-    })
+    schedule
 }

@@ -8,7 +8,7 @@ use crate::planner::algorithms::burr_plane::{fit_burr_plane, BurrPlaneFit, Plane
 use crate::planner::algorithms::nicp::{self, Deformation, Field, Template};
 use crate::planner::algorithms::views::ViewFit;
 use crate::planner::core::error::{Error, Result};
-use crate::planner::core::progress::Progress;
+use crate::planner::core::progress::{Progress, Stage};
 use crate::planner::geometry::cloud::PointCloud;
 use crate::planner::geometry::math::{Iso3, Plane, Point3, Vec3};
 use crate::planner::geometry::mesh::TriMesh;
@@ -20,18 +20,18 @@ use crate::planner::stages::rigid::RigidOutput;
 use serde::Serialize;
 use std::sync::Arc;
 
-/// What the stages after the rigid one start from.
-#[derive(Clone)]
-pub struct Located {
-    pub inputs: Arc<Inputs>,
-    pub prep: Arc<PrepOutput>,
-    pub rigid: Arc<RigidOutput>,
+/// What the stages after the rigid one start from: the outputs of the
+/// stages before, borrowed.
+#[derive(Clone, Copy)]
+pub struct Located<'a> {
+    pub inputs: &'a Inputs,
+    pub prep: &'a PrepOutput,
+    pub rigid: &'a RigidOutput,
 }
 
 /// The scan in the part frame at full resolution, and what segmentation and
 /// deformation share (built once per segment run).
 pub struct PartScan {
-    pub located: Located,
     pub t_part_from_robot: Iso3,
     /// The whole scan, stitched by the prep stage's view corrections, in
     /// the part (CAD) frame; indices as in the inputs.
@@ -236,7 +236,12 @@ fn stitched_part_scan(l: &Located, t_part_from_robot: &Iso3) -> PointCloud {
 }
 
 /// Builds the shared part-frame data.
-pub fn part_scan(l: &Located, dp: &DeformParams, seed: u64) -> Result<PartScan> {
+pub fn part_scan(
+    l: &Located,
+    template_spacing_mm: f64,
+    graph_k: usize,
+    seed: u64,
+) -> Result<PartScan> {
     let t_part_from_robot = l.rigid.t_robot_from_part.inverse();
     let scan = stitched_part_scan(l, &t_part_from_robot);
     let tree = KdTree::new(&scan.points);
@@ -273,10 +278,9 @@ pub fn part_scan(l: &Located, dp: &DeformParams, seed: u64) -> Result<PartScan> 
         .map(|n| t_part_from_robot.rotation * n)
         .collect();
     let prepared_views = l.prep.scan.cloud.views.clone();
-    let template = Template::from_mesh(&l.inputs.cad, dp.template_spacing_mm, dp.graph_k, seed)?;
+    let template = Template::from_mesh(&l.inputs.cad, template_spacing_mm, graph_k, seed)?;
     let cad_query = l.inputs.cad.to_parry()?;
     Ok(PartScan {
-        located: l.clone(),
         t_part_from_robot,
         scan,
         tree,
@@ -326,6 +330,7 @@ fn non_burr_data(
 /// enough points, and, with a warning, where the fit fails.
 #[allow(clippy::too_many_arguments, clippy::type_complexity)]
 fn place_scan_views(
+    l: &Located,
     ps: &PartScan,
     band: &[u32],
     band_normals: &[Vec3],
@@ -343,11 +348,15 @@ fn place_scan_views(
     if !crate::planner::algorithms::views::placeable(&views) {
         return Ok(None);
     }
-    progress.report("segment", 0.3, "placing the views on the tolerance model");
-    let cad = &ps.located.prep.cad;
+    progress.report(
+        Stage::Segment,
+        0.3,
+        "placing the views on the tolerance model",
+    );
+    let cad = &l.prep.cad;
     let fit = match crate::planner::algorithms::views::place_views(
         (&cad.cloud.points, &cad.frames.normals),
-        &ps.located.inputs.tolerances,
+        &l.inputs.tolerances,
         dpts,
         dnrm,
         &views,
@@ -391,60 +400,6 @@ fn placed_or<'a>(
     }
 }
 
-/// TC-NICP (`bounded`) or plain NICP of the template onto `points` (the
-/// segmentation rounds use TC-NICP whatever the job's method), from the
-/// nominal through the whole stiffness schedule.
-pub fn deform_to(
-    ps: &PartScan,
-    points: &[Point3],
-    normals: &[Vec3],
-    dp: &DeformParams,
-    bounded: bool,
-    progress: &Progress,
-) -> Result<Deformation> {
-    let tree = KdTree::new(points);
-    let target = nicp::Target {
-        points,
-        normals,
-        tree: &tree,
-    };
-    fit(ps, &target, dp, bounded, None, progress)
-}
-
-/// [`deform_to`] onto an indexed target; with `init` (a fit to nearly the
-/// same points) continued from there at the schedule's final stiffness
-/// only: the stiff steps exist to bring a cold start near the right
-/// minimum, which a warm start already is.
-pub fn fit(
-    ps: &PartScan,
-    target: &nicp::Target,
-    dp: &DeformParams,
-    bounded: bool,
-    init: Option<&[Vec3]>,
-    progress: &Progress,
-) -> Result<Deformation> {
-    let warm;
-    let p = match init {
-        Some(_) => {
-            warm = DeformParams {
-                beta_start: dp.beta_end,
-                stiffness_steps: 1,
-                ..dp.clone()
-            };
-            &warm
-        }
-        None => dp,
-    };
-    nicp::register(
-        &ps.template,
-        target,
-        p,
-        bounded.then_some(&ps.located.inputs.tolerances),
-        init,
-        progress,
-    )
-}
-
 /// What the segmentation's first round reads that does not depend on the
 /// burr criterion (`w1`, `w2`, `B_thr`) or on the rounds: the scan in the
 /// part frame with the fitted burr plane and the template, the band, its
@@ -461,17 +416,30 @@ pub struct SegmentBase {
     pub warnings: Vec<String>,
 }
 
-/// The parameters [`base`] reads besides the located scan (whose pipeline
-/// key covers the inputs, prep and rigid stages) and the picks.
-pub fn base_key(sp: &SegmentParams, dp: &DeformParams, seed: u64) -> impl Serialize {
-    (
-        sp.band_half_width_mm,
-        sp.normal_k,
-        sp.max_correspondence_mm,
-        dp.template_spacing_mm,
-        dp.graph_k,
-        seed,
-    )
+/// Everything [`base`] reads of the job's parameters (it is given nothing
+/// else, so the pipeline's key of this struct is exactly what it depends on,
+/// besides the located scan and the picks).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct BaseParams {
+    pub band_half_width_mm: f64,
+    pub normal_k: usize,
+    pub max_correspondence_mm: f64,
+    pub template_spacing_mm: f64,
+    pub graph_k: usize,
+    pub seed: u64,
+}
+
+impl BaseParams {
+    pub fn of(sp: &SegmentParams, dp: &DeformParams, seed: u64) -> Self {
+        BaseParams {
+            band_half_width_mm: sp.band_half_width_mm,
+            normal_k: sp.normal_k,
+            max_correspondence_mm: sp.max_correspondence_mm,
+            template_spacing_mm: dp.template_spacing_mm,
+            graph_k: dp.graph_k,
+            seed,
+        }
+    }
 }
 
 fn check_params(sp: &SegmentParams) -> Result<()> {
@@ -495,16 +463,18 @@ fn check_params(sp: &SegmentParams) -> Result<()> {
 
 /// The scan in the part frame, the burr plane, the band, its normals and its
 /// features against the nominal CAD.
-pub fn base(
-    l: &Located,
-    sp: &SegmentParams,
-    dp: &DeformParams,
-    seed: u64,
-    progress: &Progress,
-) -> Result<SegmentBase> {
-    check_params(sp)?;
-    progress.report("segment", 0.0, "scan in the part frame, burr plane");
-    let ps = Arc::new(part_scan(l, dp, seed)?);
+pub fn base(l: &Located, sp: &BaseParams, progress: &Progress) -> Result<SegmentBase> {
+    if !(sp.band_half_width_mm.is_finite()
+        && sp.band_half_width_mm > 0.0
+        && sp.max_correspondence_mm.is_finite()
+        && sp.max_correspondence_mm > 0.0)
+    {
+        return Err(Error::invalid(
+            "segment: band half-width and correspondence limit must be > 0 mm, and w1, w2, B_thr finite",
+        ));
+    }
+    progress.report(Stage::Segment, 0.0, "scan in the part frame, burr plane");
+    let ps = Arc::new(part_scan(l, sp.template_spacing_mm, sp.graph_k, sp.seed)?);
     let mut warnings = Vec::new();
     let pl = &ps.plane.plane;
     let band = burr_features::band(&ps.scan.points, pl, sp.band_half_width_mm);
@@ -568,14 +538,16 @@ pub fn run(
     progress: &Progress,
 ) -> Result<SegmentOutput> {
     let t0 = std::time::Instant::now();
-    let b = base(l, sp, dp, seed, progress)?;
-    run_from(&b, sp, dp, exclude_mm, progress, t0)
+    check_params(sp)?;
+    let b = base(l, &BaseParams::of(sp, dp, seed), progress)?;
+    run_from(l, &b, sp, dp, exclude_mm, progress, t0)
 }
 
 /// The segment stage's rounds on a [`base`] made with the same `sp`'s band,
 /// normal and correspondence parameters and `dp`'s template ones; `t0` is
 /// when the stage started (for its reported time).
 pub fn run_from(
+    l: &Located,
     b: &SegmentBase,
     sp: &SegmentParams,
     dp: &DeformParams,
@@ -585,11 +557,9 @@ pub fn run_from(
 ) -> Result<SegmentOutput> {
     check_params(sp)?;
     let ps = b.part.clone();
-    let l = &ps.located;
     let mut warnings = b.warnings.clone();
     let band = &b.band;
     let normals = &b.normals;
-    let cad = &l.inputs.cad;
     let mut mesh: Option<TriMesh> = None;
     let mut rounds = Vec::new();
     let mut template_deformation: Option<Arc<Deformation>> = None;
@@ -603,7 +573,7 @@ pub fn run_from(
     for r in 0..rounds_n {
         progress.check()?;
         progress.report(
-            "segment",
+            Stage::Segment,
             r as f64 / rounds_n as f64,
             &format!("segmentation round {} of {rounds_n}", r + 1),
         );
@@ -639,6 +609,7 @@ pub fn run_from(
         let (dpts, dnrm, didx) = non_burr_data(&ps, &burr_indices, exclude_mm);
         if r == 0 && dp.place_views {
             placed = place_scan_views(
+                l,
                 &ps,
                 band,
                 normals,
@@ -653,24 +624,11 @@ pub fn run_from(
             out = Some((f, mask, burr_indices, dpts, dnrm, didx));
             break;
         }
-        // The fits deform to the placed views.
-        let (fpts, fnrm) = match (&placed, ps.prepared_views.as_deref()) {
-            (Some((fit, ..)), Some(pv)) => fit.place(&dpts, &dnrm, didx.iter().map(|&i| pv[i])),
-            _ => (dpts, dnrm),
-        };
-        // Round 2 on: the points differ from the round before's by the
-        // band points whose label changed, so the fit continues from there.
-        let tree = KdTree::new(&fpts);
-        let target = nicp::Target {
-            points: &fpts,
-            normals: &fnrm,
-            tree: &tree,
-        };
+        let data = (dpts, dnrm, didx);
         let init = template_deformation.as_ref().map(|d| &d.displacement[..]);
-        let d = fit(&ps, &target, dp, true, init, progress)?;
+        let (d, m) = round_fit(l, &ps, data, &placed, init, dp, progress)?;
         projected |= d.history.iter().any(|h| h.projected > 0);
-        let field = Field::new(&ps.template.nodes, &d.displacement, dp.field_k)?;
-        mesh = Some(field.deform_mesh(cad));
+        mesh = Some(m);
         template_deformation = Some(Arc::new(d));
         prev = Some(mask);
     }
@@ -684,26 +642,13 @@ pub fn run_from(
         ));
     }
     let score = features.score(sp.w1, sp.w2);
-    let picks: Vec<Point3> = l
-        .inputs
-        .picks
-        .iter()
-        .map(|q| ps.t_part_from_robot * q)
-        .collect();
     let (scan_pts, band_normals) = placed_or(&placed, &ps.scan.points, normals);
-    let flash: Vec<(Point3, Vec3)> = band
-        .iter()
-        .zip(&burr)
-        .zip(band_normals)
-        .filter(|((_, &b), _)| b)
-        .map(|((&i, _), n)| (scan_pts[i as usize], *n))
-        .collect();
-    let (plane, plane_refinement) = refine_plane_on_flash(&ps.plane.plane, &picks, &flash);
+    let (plane, plane_refinement) = plane_on_flash(l, &ps, band, &burr, scan_pts, band_normals);
     let data_views = ps
         .prepared_views
         .as_ref()
         .map(|v| data_index.iter().map(|&i| v[i]).collect());
-    progress.report("segment", 1.0, "done");
+    progress.report(Stage::Segment, 1.0, "done");
     Ok(SegmentOutput {
         part: ps,
         plane,
@@ -722,4 +667,65 @@ pub fn run_from(
         warnings,
         seconds: t0.elapsed().as_secs_f64(),
     })
+}
+
+/// One round's TC-NICP of the template to the non-burr data (`points,
+/// normals, prepared indices`; placed with their views where the views
+/// were placed), continued from `init`: the deformation and the deformed CAD
+/// the next round compares with. From round 2 on the points differ from
+/// the round before's by the band points whose label changed, so the fit
+/// continues from there.
+#[allow(clippy::type_complexity)]
+fn round_fit(
+    l: &Located,
+    ps: &PartScan,
+    (dpts, dnrm, didx): (Vec<Point3>, Vec<Vec3>, Vec<usize>),
+    placed: &Option<(Arc<ViewFit>, Vec<Point3>, Vec<Vec3>)>,
+    init: Option<&[Vec3]>,
+    dp: &DeformParams,
+    progress: &Progress,
+) -> Result<(Deformation, TriMesh)> {
+    // The fits deform to the placed views.
+    let (fpts, fnrm) = match (placed, ps.prepared_views.as_deref()) {
+        (Some((fit, ..)), Some(pv)) => fit.place(&dpts, &dnrm, didx.iter().map(|&i| pv[i])),
+        _ => (dpts, dnrm),
+    };
+    let tree = KdTree::new(&fpts);
+    let target = nicp::Target {
+        points: &fpts,
+        normals: &fnrm,
+        tree: &tree,
+    };
+    let spec = Some(&l.inputs.tolerances);
+    let d = nicp::fit(&ps.template, &target, dp, spec, init, progress)?;
+    let field = Field::new(&ps.template.nodes, &d.displacement, dp.field_k)?;
+    let mesh = field.deform_mesh(&l.inputs.cad);
+    Ok((d, mesh))
+}
+
+/// The burr plane turned parallel to the flash's flat faces
+/// ([`refine_plane_on_flash`]), from the picks and the band points labelled
+/// burr (`scan_pts`, `band_normals`: placed where the views were).
+fn plane_on_flash(
+    l: &Located,
+    ps: &PartScan,
+    band: &[u32],
+    burr: &[bool],
+    scan_pts: &[Point3],
+    band_normals: &[Vec3],
+) -> (Plane, PlaneRefinement) {
+    let picks: Vec<Point3> = l
+        .inputs
+        .picks
+        .iter()
+        .map(|q| ps.t_part_from_robot * q)
+        .collect();
+    let flash: Vec<(Point3, Vec3)> = band
+        .iter()
+        .zip(burr)
+        .zip(band_normals)
+        .filter(|((_, &b), _)| b)
+        .map(|((&i, _), n)| (scan_pts[i as usize], *n))
+        .collect();
+    refine_plane_on_flash(&ps.plane.plane, &picks, &flash)
 }

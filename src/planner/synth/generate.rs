@@ -3,7 +3,7 @@
 
 use super::shapes::{self, PartKind};
 use crate::planner::core::error::{Error, Result};
-use crate::planner::core::progress::Progress;
+use crate::planner::core::progress::{Progress, Task};
 use crate::planner::core::rng::Rng;
 use crate::planner::geometry::cloud::PointCloud;
 use crate::planner::geometry::math::{iso_to_rows, kabsch, Iso3, Plane, Point3, Vec3};
@@ -420,7 +420,7 @@ pub fn generate(p: &SynthParams, progress: &Progress) -> Result<SynthCase> {
     }
     // One stream per part family, so cover and flange of one seed differ.
     let mut rng = Rng::substream(p.seed, p.part as u64 + 1);
-    progress.report("synth", 0.0, "building the nominal CAD");
+    progress.report(Task::Synth, 0.0, "building the nominal CAD");
     let shape = shapes::shape(p.part);
     let nominal = shapes::build_mesh(&shape, p.edge_mm)?;
     let spec = part_spec(&nominal)?;
@@ -484,7 +484,7 @@ pub fn generate(p: &SynthParams, progress: &Progress) -> Result<SynthCase> {
 
     // The burr plane: least squares through the nominal parting line as the
     // deformation moved it.
-    progress.report("synth", 0.15, "parting contour and flash");
+    progress.report(Task::Synth, 0.15, "parting contour and flash");
     let nominal_plane =
         Plane::from_point_normal(&Point3::new(0.0, 0.0, shape.parting_z), &Vec3::z())?;
     let nominal_line = nominal.section(&nominal_plane);
@@ -592,7 +592,7 @@ pub fn generate(p: &SynthParams, progress: &Progress) -> Result<SynthCase> {
         tolerances: spec.clone(),
         params: Params::default(),
     };
-    progress.report("synth", 1.0, "done");
+    progress.report(Task::Synth, 1.0, "done");
     Ok(SynthCase {
         nominal,
         spec,
@@ -633,7 +633,7 @@ fn scan(
     for view in 0..p.views {
         progress.check()?;
         progress.report(
-            "synth",
+            Task::Synth,
             0.2 + 0.75 * view as f64 / p.views as f64,
             &format!("scanning view {} of {}", view + 1, p.views),
         );

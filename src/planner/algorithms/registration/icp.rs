@@ -6,54 +6,18 @@
 //! one [`RegistrationResult`]. Global registration (FPFH + RANSAC) is in
 //! [`global`].
 
+use super::correspond::{correspond, NO_HINT, TARGET_GRID_K};
+use super::cost::{exp_se3, normal_equations};
+use super::{IterStat, Kernel, RegistrationResult};
+
 use crate::planner::core::error::{Error, Result};
-use crate::planner::core::progress::Progress;
+use crate::planner::core::progress::{Progress, Task};
 use crate::planner::geometry::knn_grid::KnnGrid;
 use crate::planner::geometry::math::{Iso3, Point3, Vec3};
-use crate::planner::geometry::spatial::{KdTree, Neighbour};
+use crate::planner::geometry::spatial::KdTree;
 use crate::planner::model::params::Cost;
-use nalgebra::{Matrix3, Matrix6, Translation3, UnitQuaternion, Vector6};
-use rayon::prelude::*;
+use nalgebra::Matrix3;
 use serde::{Deserialize, Serialize};
-
-/// Robust kernel on the residual `e` in mm (the point distance; for
-/// point-to-plane the distance along the normal).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase", tag = "kind")]
-pub enum Kernel {
-    None,
-    /// Weight 1 up to `delta`, then `delta / e`.
-    Huber {
-        delta: f64,
-    },
-    /// Weight `(1 - (e/c)²)²` up to `c`, then 0.
-    Tukey {
-        c: f64,
-    },
-}
-
-impl Kernel {
-    fn weight(&self, e: f64) -> f64 {
-        match *self {
-            Kernel::None => 1.0,
-            Kernel::Huber { delta } => {
-                if e <= delta {
-                    1.0
-                } else {
-                    delta / e
-                }
-            }
-            Kernel::Tukey { c } => {
-                if e >= c {
-                    0.0
-                } else {
-                    let t = 1.0 - (e / c).powi(2);
-                    t * t
-                }
-            }
-        }
-    }
-}
 
 /// Parameters of local registration.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -91,32 +55,6 @@ impl Default for LocalParams {
     }
 }
 
-/// One iteration, for the viewer's convergence plot.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct IterStat {
-    pub iteration: usize,
-    pub fitness: f64,
-    pub inlier_rmse_mm: f64,
-    pub correspondences: usize,
-    pub step_rot_deg: f64,
-    pub step_trans_mm: f64,
-}
-
-/// The outcome of any registration method.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RegistrationResult {
-    /// Maps source points into the target frame.
-    #[serde(rename = "T_target_from_source")]
-    pub t_target_from_source: Iso3,
-    pub converged: bool,
-    pub iterations: usize,
-    /// Share of source points with a correspondence within the limit.
-    pub fitness: f64,
-    /// RMS distance of those correspondences, mm.
-    pub inlier_rmse_mm: f64,
-    pub history: Vec<IterStat>,
-}
-
 /// A point set to register against: points, their k-d tree, and the
 /// normals / covariances the cost needs.
 pub struct Target<'a> {
@@ -136,164 +74,6 @@ pub struct Source<'a> {
     pub points: &'a [Point3],
     pub normals: Option<&'a [Vec3]>,
     pub covariances: Option<&'a [Matrix3<f64>]>,
-}
-
-fn skew(v: &Vec3) -> Matrix3<f64> {
-    Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
-}
-
-/// exp of a twist `[ω, v]` as a rigid transform (first-order coupling is
-/// enough for Gauss–Newton steps).
-fn exp_se3(d: &Vector6<f64>) -> Iso3 {
-    let w = Vec3::new(d[0], d[1], d[2]);
-    let v = Vec3::new(d[3], d[4], d[5]);
-    Iso3::from_parts(Translation3::from(v), UnitQuaternion::from_scaled_axis(w))
-}
-
-/// Correspondences of the transformed source: (source index, target index,
-/// distance), in source order.
-fn correspond(
-    source: &Source,
-    t: &Iso3,
-    target: &Target,
-    max_d: f64,
-    max_angle_deg: f64,
-    hints: &mut [u32],
-    grid: Option<&KnnGrid>,
-) -> Vec<(u32, u32, f64)> {
-    let normals = match (source.normals, target.normals) {
-        (Some(a), Some(b)) if max_angle_deg > 0.0 => Some((a, b, max_angle_deg.to_radians().cos())),
-        _ => None,
-    };
-    source
-        .points
-        .par_iter()
-        .zip(hints)
-        .enumerate()
-        .filter_map(|(i, (p, hint))| {
-            let q = t * p;
-            // The nearest is no farther than the last one found for this
-            // point (the pose moved a little): bound the search by it.
-            let cap = match *hint {
-                NO_HINT => max_d,
-                h => max_d.min((target.points[h as usize] - q).norm()),
-            };
-            // The grid where the search cube is a few cells across (nearly
-            // always after the first iteration), else the tree.
-            let n = match grid {
-                Some(g) if cap <= GRID_CELLS * g.cell() as f64 => {
-                    g.nearest_capped(&q, cap).map(|i| Neighbour {
-                        index: i,
-                        dist: (target.points[i] - q).norm(),
-                    })
-                }
-                _ => target.tree.nearest_capped(&q, cap),
-            };
-            *hint = n.as_ref().map_or(NO_HINT, |n| n.index as u32);
-            let n = n?;
-            if n.dist > max_d {
-                return None;
-            }
-            if let Some((ns, nt, cos)) = normals {
-                let (a, b) = (t.rotation * ns[i], nt[n.index]);
-                // Zero normals (degenerate neighbourhoods) never pass.
-                if a.dot(&b).abs() < cos * a.norm() * b.norm()
-                    || a == Vec3::zeros()
-                    || b == Vec3::zeros()
-                {
-                    return None;
-                }
-            }
-            Some((i as u32, n.index as u32, n.dist))
-        })
-        .collect()
-}
-
-/// The k whose typical k-th neighbour distance sizes a target's grid cells.
-pub const TARGET_GRID_K: usize = 16;
-
-/// Searches whose bound reaches farther than this many grid cells use the
-/// tree (the grid's cube would hold too many rows).
-const GRID_CELLS: f64 = 3.0;
-
-/// No correspondence yet (see [`correspond`]'s hints).
-const NO_HINT: u32 = u32::MAX;
-
-/// Accumulates the Gauss–Newton system over fixed chunks so the sum (and so
-/// the result) does not depend on the thread count.
-fn normal_equations(
-    src: &Source,
-    target: &Target,
-    t: &Iso3,
-    corr: &[(u32, u32, f64)],
-    p: &LocalParams,
-) -> (Matrix6<f64>, Vector6<f64>) {
-    let r = t.rotation.to_rotation_matrix().into_inner();
-    let parts: Vec<(Matrix6<f64>, Vector6<f64>)> = corr
-        .par_chunks(2048)
-        .map(|chunk| {
-            let mut h = Matrix6::zeros();
-            let mut b = Vector6::zeros();
-            for &(si, ti, _) in chunk {
-                let q = t * src.points[si as usize];
-                let d = q - target.points[ti as usize];
-                // d(q)/d(twist) = [-[q]x, I] (used by the point costs)
-                let point_jacobian = || {
-                    let mut j = nalgebra::Matrix3x6::zeros();
-                    j.fixed_view_mut::<3, 3>(0, 0).copy_from(&-skew(&q.coords));
-                    j.fixed_view_mut::<3, 3>(0, 3)
-                        .copy_from(&Matrix3::identity());
-                    j
-                };
-                match p.cost {
-                    Cost::Icp => {
-                        let w = p.kernel.weight(d.norm());
-                        let j = point_jacobian();
-                        h += j.transpose() * j * w;
-                        b += j.transpose() * d * w;
-                    }
-                    Cost::Plane => {
-                        let n = target.normals.map_or(Vec3::zeros(), |ns| ns[ti as usize]);
-                        let e = n.dot(&d);
-                        let w = p.kernel.weight(e.abs());
-                        let jr = Vector6::new(
-                            q.y * n.z - q.z * n.y,
-                            q.z * n.x - q.x * n.z,
-                            q.x * n.y - q.y * n.x,
-                            n.x,
-                            n.y,
-                            n.z,
-                        );
-                        h += jr * jr.transpose() * w;
-                        b += jr * (e * w);
-                    }
-                    Cost::Gicp => {
-                        let ct = target
-                            .covariances
-                            .map_or(Matrix3::identity(), |c| c[ti as usize]);
-                        let cs = src
-                            .covariances
-                            .map_or(Matrix3::identity(), |c| c[si as usize]);
-                        let m = ct + r * cs * r.transpose();
-                        let wm = m.try_inverse().unwrap_or_else(Matrix3::identity);
-                        // The kernel acts on the Euclidean residual (mm) for
-                        // every cost, so one scale fits all methods.
-                        let w = p.kernel.weight(d.norm());
-                        let j = point_jacobian();
-                        let jw = j.transpose() * wm;
-                        h += jw * j * w;
-                        b += jw * d * w;
-                    }
-                }
-            }
-            (h, b)
-        })
-        .collect();
-    parts
-        .into_iter()
-        .fold((Matrix6::zeros(), Vector6::zeros()), |(h, b), (h2, b2)| {
-            (h + h2, b + b2)
-        })
 }
 
 /// Local registration of `source` onto `target` from `init`.
@@ -386,7 +166,7 @@ pub fn align(
             step_trans_mm: tr,
         });
         progress.report(
-            "register",
+            Task::Register,
             it as f64 / p.max_iterations as f64,
             &format!("iteration {it}: rmse {rmse:.4} mm"),
         );

@@ -16,7 +16,7 @@
 //! 250; the moves are split into routines of `moves_per_routine` and the
 //! routines across modules of at most `max_module_lines` lines.
 
-use super::{rapid_quat, ExportOutput};
+use super::{rapid_quat, ExportInput, ExportOutput};
 use crate::planner::core::error::{Error, Result};
 use crate::planner::geometry::math::{Iso3, Point3, Vec3};
 use crate::planner::model::params::ExportParams;
@@ -67,11 +67,8 @@ fn comment(out: &mut String, indent: &str, text: &str) {
 }
 
 /// The header lines (without the comment marks).
-fn header(e: &ExportOutput, date: &str) -> Vec<String> {
-    let f = &e.feed;
-    let h = &f.heights;
-    let path = &h.path;
-    let inputs = &path.deform.segment.part.located.inputs;
+fn header(i: &ExportInput, e: &ExportOutput, date: &str) -> Vec<String> {
+    let (f, h, path, inputs) = (i.feed, i.heights, i.path, i.inputs);
     let mut l = vec![
         format!(
             "deburr {}: adaptive deburring program",
@@ -129,10 +126,7 @@ fn header(e: &ExportOutput, date: &str) -> Vec<String> {
     let s = &f.summary;
     l.push(format!(
         "predicted cycle time: {:.1} s (constant feed {:.2} mm/s: {:.1} s; saving {:.1} %)",
-        e.program_cycle_time_s,
-        s.constant_feed_mm_s,
-        s.constant_cycle_time_s,
-        e.program_saving_pct()
+        e.program_cycle_time_s, s.constant_feed_mm_s, s.constant_cycle_time_s, e.program_saving_pct
     ));
     l.push("frames: wobj user frame = located part in the robot base frame; targets in the part (CAD) frame, mm".into());
     l
@@ -160,13 +154,13 @@ pub struct Program {
 impl Program {
     /// The program of a plan; refuses one the gate did not pass. `date`
     /// goes into the header (the caller's clock, so tests can fix it).
-    pub fn from_export(e: &ExportOutput, date: &str) -> Result<Program> {
+    pub fn from_export(i: &ExportInput, e: &ExportOutput, date: &str) -> Result<Program> {
         if !e.gate.passed {
             return Err(Error::invalid(e.gate.describe(20)));
         }
-        let path = &e.feed.heights.path;
+        let path = i.path;
         Ok(Program {
-            header: header(e, date),
+            header: header(i, e, date),
             params: e.params.clone(),
             wobj: path.t_robot_from_part,
             axis: path.axis(),
@@ -183,8 +177,24 @@ impl Program {
 }
 
 /// The modules of a plan the gate passed (see [`Program::from_export`]).
-pub fn render(e: &ExportOutput, date: &str) -> Result<Vec<ModuleText>> {
-    render_program(&Program::from_export(e, date)?)
+pub fn render(i: &ExportInput, e: &ExportOutput, date: &str) -> Result<Vec<ModuleText>> {
+    render_program(&Program::from_export(i, e, date)?)
+}
+
+/// The program's modules.
+/// What the modules of one program share.
+struct Layout<'a> {
+    prog: &'a Program,
+    /// `\\WObj:=` and the work object's name.
+    wobj: String,
+    /// Each target's name and speed (tenths of mm/s), the distinct speeds.
+    names: Vec<String>,
+    speeds: Vec<u32>,
+    distinct: Vec<u32>,
+    /// The routines' target ranges.
+    chunks: Vec<(usize, usize)>,
+    approach: Point3,
+    retract: Point3,
 }
 
 /// The program's modules.
@@ -202,53 +212,32 @@ pub fn render_program(prog: &Program) -> Result<Vec<ModuleText>> {
             "export: {n} targets; RAPID target names allow at most 99999 (use a larger spacing)"
         )));
     }
-    let wobj = format!("\\WObj:={}", p.work_object);
-    let names: Vec<String> = (0..n).map(|i| format!("p{:05}", i + 1)).collect();
     let speeds: Vec<u32> = prog.feed_mm_s.iter().map(|&v| tenths(v)).collect();
     let mut distinct = speeds.clone();
     distinct.sort_unstable();
     distinct.dedup();
     let a = prog.axis;
-    let q0 = prog.targets[0].1;
-    let approach = prog.targets[0].0 + a * p.approach_mm;
     let retract_from = if prog.closed {
         prog.targets[0].0
     } else {
         prog.targets[n - 1].0
     };
-    let retract = retract_from + a * p.approach_mm;
-
     // Routines of at most `moves_per_routine` moves.
     let chunks: Vec<(usize, usize)> = (0..n)
         .step_by(p.moves_per_routine)
         .map(|s| (s, (s + p.moves_per_routine).min(n)))
         .collect();
-    let routine_lines = |c: &(usize, usize)| 2 * (c.1 - c.0) + 4;
-    // Module 1's fixed part: header, data, main; the others a few lines.
-    let hdr = &prog.header;
-    let fixed1 = hdr.len() + 8 + distinct.len() + 20 + chunks.len();
-    let fixed_k = 6;
-    let mut modules: Vec<Vec<usize>> = vec![Vec::new()];
-    let mut lines = fixed1;
-    for (k, c) in chunks.iter().enumerate() {
-        let need = routine_lines(c);
-        let fixed = if modules.len() == 1 { fixed1 } else { fixed_k };
-        if need + fixed > p.max_module_lines {
-            return Err(Error::invalid(format!(
-                "export: a routine of {} moves does not fit a module of {} lines (lower moves_per_routine)",
-                c.1 - c.0,
-                p.max_module_lines
-            )));
-        }
-        let last = modules.len() - 1;
-        if lines + need > p.max_module_lines && !modules[last].is_empty() {
-            modules.push(Vec::new());
-            lines = fixed_k;
-        }
-        let last = modules.len() - 1;
-        modules[last].push(k);
-        lines += need;
-    }
+    let l = Layout {
+        prog,
+        wobj: format!("\\WObj:={}", p.work_object),
+        names: (0..n).map(|i| format!("p{:05}", i + 1)).collect(),
+        approach: prog.targets[0].0 + a * p.approach_mm,
+        retract: retract_from + a * p.approach_mm,
+        speeds,
+        distinct,
+        chunks,
+    };
+    let modules = pack_routines(&l)?;
     let module_name = |m: usize| {
         if m == 0 {
             p.module_name.clone()
@@ -263,54 +252,12 @@ pub fn render_program(prog: &Program) -> Result<Vec<ModuleText>> {
             format!("program_{}.mod", m + 1)
         }
     };
-    let routine = |k: usize| format!("Path{}", k + 1);
     let mut out = Vec::new();
     for (mi, routines) in modules.iter().enumerate() {
         let mut s = String::new();
         let _ = writeln!(s, "MODULE {}", module_name(mi));
         if mi == 0 {
-            for h in hdr {
-                comment(&mut s, "  ", h);
-            }
-            let l = p.tool_length_mm;
-            let _ = writeln!(
-                s,
-                "  PERS tooldata {} := [TRUE, [[0.000, 0.000, {l:.3}], [1, 0, 0, 0]], [{:.3}, [0.000, 0.000, {:.3}], [1, 0, 0, 0], 0, 0, 0]];",
-                p.tool_name,
-                p.tool_mass_kg,
-                0.5 * l
-            );
-            let t = prog.wobj;
-            let _ = writeln!(
-                s,
-                "  PERS wobjdata {} := [FALSE, TRUE, \"\", {}, [[0, 0, 0], [1, 0, 0, 0]]];",
-                p.work_object,
-                pose(&Point3::from(t.translation.vector), &t.rotation)
-            );
-            let _ = writeln!(
-                s,
-                "  CONST speeddata vApproach := [{:.1}, 500, 5000, 1000];",
-                p.approach_speed_mm_s
-            );
-            for &v in &distinct {
-                let _ = writeln!(
-                    s,
-                    "  CONST speeddata {} := [{}.{}, 500, 5000, 1000];",
-                    speed_name(v),
-                    v / 10,
-                    v % 10
-                );
-            }
-            let _ = writeln!(
-                s,
-                "  CONST robtarget pApproach := {};",
-                robtarget(&approach, &q0)
-            );
-            let _ = writeln!(
-                s,
-                "  CONST robtarget pRetract := {};",
-                robtarget(&retract, &q0)
-            );
+            write_data(&mut s, &l);
         } else {
             comment(
                 &mut s,
@@ -323,76 +270,16 @@ pub fn render_program(prog: &Program) -> Result<Vec<ModuleText>> {
             );
         }
         for &k in routines {
-            let (a0, b0) = chunks[k];
-            for (name, t) in names[a0..b0].iter().zip(&prog.targets[a0..b0]) {
+            let (a0, b0) = l.chunks[k];
+            for (name, t) in l.names[a0..b0].iter().zip(&prog.targets[a0..b0]) {
                 let _ = writeln!(s, "  CONST robtarget {name} := {};", robtarget(&t.0, &t.1));
             }
         }
         if mi == 0 {
-            let _ = writeln!(s);
-            let _ = writeln!(s, "  PROC main()");
-            let _ = writeln!(s, "    ConfL \\Off;");
-            let _ = writeln!(
-                s,
-                "    MoveL pApproach, vApproach, fine, {} {wobj};",
-                p.tool_name
-            );
-            if !p.spindle_signal.is_empty() {
-                let _ = writeln!(s, "    SetDO {}, 1;", p.spindle_signal);
-                let _ = writeln!(s, "    WaitTime {:.2};", p.spindle_ramp_s);
-            }
-            if !p.pressure_signal.is_empty() {
-                let _ = writeln!(
-                    s,
-                    "    SetAO {}, {:.4};",
-                    p.pressure_signal, p.pressure_value
-                );
-            }
-            for k in 0..chunks.len() {
-                let _ = writeln!(s, "    {};", routine(k));
-            }
-            if prog.closed {
-                let _ = writeln!(
-                    s,
-                    "    MoveL {}, {}, fine, {} {wobj};",
-                    names[0],
-                    speed_name(speeds[n - 1].min(speeds[0])),
-                    p.tool_name
-                );
-            }
-            let _ = writeln!(
-                s,
-                "    MoveL pRetract, vApproach, fine, {} {wobj};",
-                p.tool_name
-            );
-            if !p.pressure_signal.is_empty() {
-                let _ = writeln!(s, "    SetAO {}, 0;", p.pressure_signal);
-            }
-            if !p.spindle_signal.is_empty() {
-                let _ = writeln!(s, "    SetDO {}, 0;", p.spindle_signal);
-            }
-            let _ = writeln!(s, "    ConfL \\On;");
-            let _ = writeln!(s, "  ENDPROC");
+            write_main(&mut s, &l);
         }
         for &k in routines {
-            let (a0, b0) = chunks[k];
-            let _ = writeln!(s);
-            let _ = writeln!(s, "  PROC {}()", routine(k));
-            for i in a0..b0 {
-                let zone = if i + 1 == n && !prog.closed {
-                    "fine"
-                } else {
-                    p.zone.as_str()
-                };
-                let _ = writeln!(
-                    s,
-                    "    MoveL {}, {}, {zone}, {} {wobj};",
-                    names[i],
-                    speed_name(speeds[i]),
-                    p.tool_name
-                );
-            }
-            let _ = writeln!(s, "  ENDPROC");
+            write_routine(&mut s, &l, k);
         }
         let _ = writeln!(s, "ENDMODULE");
         let count = s.lines().count();
@@ -417,6 +304,166 @@ pub fn render_program(prog: &Program) -> Result<Vec<ModuleText>> {
         });
     }
     Ok(out)
+}
+
+fn routine_name(k: usize) -> String {
+    format!("Path{}", k + 1)
+}
+
+/// The routines of each module: as many as fit `max_module_lines` (module
+/// 1 also holds the header, the data and `main`).
+fn pack_routines(l: &Layout) -> Result<Vec<Vec<usize>>> {
+    let (p, chunks) = (&l.prog.params, &l.chunks);
+    let routine_lines = |c: &(usize, usize)| 2 * (c.1 - c.0) + 4;
+    // Module 1's fixed part: header, data, main; the others a few lines.
+    let fixed1 = l.prog.header.len() + 8 + l.distinct.len() + 20 + chunks.len();
+    let fixed_k = 6;
+    let mut modules: Vec<Vec<usize>> = vec![Vec::new()];
+    let mut lines = fixed1;
+    for (k, c) in chunks.iter().enumerate() {
+        let need = routine_lines(c);
+        let fixed = if modules.len() == 1 { fixed1 } else { fixed_k };
+        if need + fixed > p.max_module_lines {
+            return Err(Error::invalid(format!(
+                "export: a routine of {} moves does not fit a module of {} lines (lower moves_per_routine)",
+                c.1 - c.0,
+                p.max_module_lines
+            )));
+        }
+        let last = modules.len() - 1;
+        if lines + need > p.max_module_lines && !modules[last].is_empty() {
+            modules.push(Vec::new());
+            lines = fixed_k;
+        }
+        let last = modules.len() - 1;
+        modules[last].push(k);
+        lines += need;
+    }
+    Ok(modules)
+}
+
+/// Module 1's header comment, tool, work object, speeds, approach and
+/// retract targets.
+fn write_data(s: &mut String, l: &Layout) {
+    let (prog, p) = (l.prog, &l.prog.params);
+    let q0 = prog.targets[0].1;
+    for h in &prog.header {
+        comment(s, "  ", h);
+    }
+    let tl = p.tool_length_mm;
+    let _ = writeln!(
+        s,
+        "  PERS tooldata {} := [TRUE, [[0.000, 0.000, {tl:.3}], [1, 0, 0, 0]], [{:.3}, [0.000, 0.000, {:.3}], [1, 0, 0, 0], 0, 0, 0]];",
+        p.tool_name,
+        p.tool_mass_kg,
+        0.5 * tl
+    );
+    let t = prog.wobj;
+    let _ = writeln!(
+        s,
+        "  PERS wobjdata {} := [FALSE, TRUE, \"\", {}, [[0, 0, 0], [1, 0, 0, 0]]];",
+        p.work_object,
+        pose(&Point3::from(t.translation.vector), &t.rotation)
+    );
+    let _ = writeln!(
+        s,
+        "  CONST speeddata vApproach := [{:.1}, 500, 5000, 1000];",
+        p.approach_speed_mm_s
+    );
+    for &v in &l.distinct {
+        let _ = writeln!(
+            s,
+            "  CONST speeddata {} := [{}.{}, 500, 5000, 1000];",
+            speed_name(v),
+            v / 10,
+            v % 10
+        );
+    }
+    let _ = writeln!(
+        s,
+        "  CONST robtarget pApproach := {};",
+        robtarget(&l.approach, &q0)
+    );
+    let _ = writeln!(
+        s,
+        "  CONST robtarget pRetract := {};",
+        robtarget(&l.retract, &q0)
+    );
+}
+
+/// `main`: approach, spindle and pressure on, the routines, back to the
+/// start on a closed path, retract, off.
+fn write_main(s: &mut String, l: &Layout) {
+    let (prog, p, wobj) = (l.prog, &l.prog.params, &l.wobj);
+    let (names, speeds, n) = (&l.names, &l.speeds, l.names.len());
+    let _ = writeln!(s);
+    let _ = writeln!(s, "  PROC main()");
+    let _ = writeln!(s, "    ConfL \\Off;");
+    let _ = writeln!(
+        s,
+        "    MoveL pApproach, vApproach, fine, {} {wobj};",
+        p.tool_name
+    );
+    if !p.spindle_signal.is_empty() {
+        let _ = writeln!(s, "    SetDO {}, 1;", p.spindle_signal);
+        let _ = writeln!(s, "    WaitTime {:.2};", p.spindle_ramp_s);
+    }
+    if !p.pressure_signal.is_empty() {
+        let _ = writeln!(
+            s,
+            "    SetAO {}, {:.4};",
+            p.pressure_signal, p.pressure_value
+        );
+    }
+    for k in 0..l.chunks.len() {
+        let _ = writeln!(s, "    {};", routine_name(k));
+    }
+    if prog.closed {
+        let _ = writeln!(
+            s,
+            "    MoveL {}, {}, fine, {} {wobj};",
+            names[0],
+            speed_name(speeds[n - 1].min(speeds[0])),
+            p.tool_name
+        );
+    }
+    let _ = writeln!(
+        s,
+        "    MoveL pRetract, vApproach, fine, {} {wobj};",
+        p.tool_name
+    );
+    if !p.pressure_signal.is_empty() {
+        let _ = writeln!(s, "    SetAO {}, 0;", p.pressure_signal);
+    }
+    if !p.spindle_signal.is_empty() {
+        let _ = writeln!(s, "    SetDO {}, 0;", p.spindle_signal);
+    }
+    let _ = writeln!(s, "    ConfL \\On;");
+    let _ = writeln!(s, "  ENDPROC");
+}
+
+/// One routine: a linear move to each of its targets at its feed.
+fn write_routine(s: &mut String, l: &Layout, k: usize) {
+    let (prog, p, wobj) = (l.prog, &l.prog.params, &l.wobj);
+    let n = l.names.len();
+    let (a0, b0) = l.chunks[k];
+    let _ = writeln!(s);
+    let _ = writeln!(s, "  PROC {}()", routine_name(k));
+    for i in a0..b0 {
+        let zone = if i + 1 == n && !prog.closed {
+            "fine"
+        } else {
+            p.zone.as_str()
+        };
+        let _ = writeln!(
+            s,
+            "    MoveL {}, {}, {zone}, {} {wobj};",
+            l.names[i],
+            speed_name(l.speeds[i]),
+            p.tool_name
+        );
+    }
+    let _ = writeln!(s, "  ENDPROC");
 }
 
 /// Today's date (UTC) as `YYYY-MM-DD`, from the system clock.

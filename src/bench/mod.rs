@@ -1,0 +1,20 @@
+//! `deburr bench`: one file per benchmark. Each step: one warm-up call, then
+//! the median of `reps` calls.
+
+mod common;
+mod deform;
+mod register;
+#[cfg(feature = "gui")]
+mod render;
+mod variants;
+#[cfg(feature = "gui")]
+mod workflow;
+
+pub use common::Row;
+pub use deform::deform;
+pub use register::register;
+#[cfg(feature = "gui")]
+pub use render::render;
+pub use variants::variants;
+#[cfg(feature = "gui")]
+pub use workflow::{workflow, WorkflowRow};
