@@ -56,6 +56,70 @@ pub fn fit_burr_plane(
     p: &PlaneFitParams,
 ) -> Result<BurrPlaneFit> {
     let n = picks.len();
+    let extent = check_picks(picks)?;
+    let up = Vec3::from(p.up)
+        .try_normalize(1e-12)
+        .unwrap_or_else(Vec3::z);
+    // RANSAC: every triple (the picks are few), most inliers, then the
+    // smallest squared residual.
+    let tol = p.pick_distance_mm.max(1e-9);
+    let best = best_triple(picks, extent, tol);
+    let Some((k, _, pl)) = best else {
+        return Err(Error::invalid(
+            "the picked points are (nearly) collinear: they do not define a plane; pick points spread around the part's parting line",
+        ));
+    };
+    if n > 3 && 2 * k <= n {
+        return Err(Error::invalid(format!(
+            "the picked points do not lie on one plane: at best {k} of {n} are within {tol} mm of a plane; remove stray picks or pick on the parting line only"
+        )));
+    }
+    let inliers: Vec<bool> = picks
+        .iter()
+        .map(|q| pl.signed_distance(q).abs() <= tol)
+        .collect();
+    let inlier_picks: Vec<Point3> = picks
+        .iter()
+        .zip(&inliers)
+        .filter(|(_, &i)| i)
+        .map(|(q, _)| *q)
+        .collect();
+    let mut used = inlier_picks.clone();
+    let mut plane = if used.len() > 3 {
+        Plane::fit(&used).map(|f| f.0).unwrap_or(pl)
+    } else {
+        pl
+    };
+    // Refinement on the scan near the picks (twice: the second pass with
+    // the refined plane).
+    let mut scan_points = 0;
+    if let (Some(scan), true) = (scan, p.refine_radius_mm > 0.0) {
+        if let Some((f, near, all)) = refine_on_scan(plane, &inlier_picks, scan, p) {
+            (plane, scan_points, used) = (f, near, all);
+        }
+    }
+    if plane.normal.dot(&up) < 0.0 {
+        plane = plane.flipped();
+    }
+    let rms_mm = (used
+        .iter()
+        .map(|q| plane.signed_distance(q).powi(2))
+        .sum::<f64>()
+        / used.len().max(1) as f64)
+        .sqrt();
+    Ok(BurrPlaneFit {
+        pick_residuals_mm: picks.iter().map(|q| plane.signed_distance(q)).collect(),
+        pick_inliers: inliers,
+        rms_mm,
+        scan_points,
+        plane,
+    })
+}
+
+/// At least 3 finite picks that do not coincide; returns their largest
+/// distance apart.
+fn check_picks(picks: &[Point3]) -> Result<f64> {
+    let n = picks.len();
     if n < 3 {
         return Err(Error::invalid(format!(
             "the burr plane needs at least 3 picked points on the parting line, there {} {n}",
@@ -80,12 +144,14 @@ pub fn fit_burr_plane(
             "the picked points coincide: pick points spread along the parting line",
         ));
     }
-    let up = Vec3::from(p.up)
-        .try_normalize(1e-12)
-        .unwrap_or_else(Vec3::z);
-    // RANSAC: every triple (the picks are few), most inliers, then the
-    // smallest squared residual.
-    let tol = p.pick_distance_mm.max(1e-9);
+    Ok(extent)
+}
+
+/// RANSAC over every triple of picks (they are few; at most 20 000
+/// triples): the plane with the most picks within `tol`, then the
+/// smallest squared residual (inliers, squared residual sum, plane).
+fn best_triple(picks: &[Point3], extent: f64, tol: f64) -> Option<(usize, f64, Plane)> {
+    let n = picks.len();
     let mut best: Option<(usize, f64, Plane)> = None;
     let max_triples = 20_000usize;
     let mut tried = 0;
@@ -121,78 +187,46 @@ pub fn fit_burr_plane(
             }
         }
     }
-    let Some((k, _, pl)) = best else {
-        return Err(Error::invalid(
-            "the picked points are (nearly) collinear: they do not define a plane; pick points spread around the part's parting line",
-        ));
-    };
-    if n > 3 && 2 * k <= n {
-        return Err(Error::invalid(format!(
-            "the picked points do not lie on one plane: at best {k} of {n} are within {tol} mm of a plane; remove stray picks or pick on the parting line only"
-        )));
-    }
-    let inliers: Vec<bool> = picks
-        .iter()
-        .map(|q| pl.signed_distance(q).abs() <= tol)
-        .collect();
-    let inlier_picks: Vec<Point3> = picks
-        .iter()
-        .zip(&inliers)
-        .filter(|(_, &i)| i)
-        .map(|(q, _)| *q)
-        .collect();
-    let mut used = inlier_picks.clone();
-    let mut plane = if used.len() > 3 {
-        Plane::fit(&used).map(|f| f.0).unwrap_or(pl)
-    } else {
-        pl
-    };
-    // Refinement on the scan near the picks (twice: the second pass with
-    // the refined plane).
-    let mut scan_points = 0;
-    if let (Some((pts, tree)), true) = (scan, p.refine_radius_mm > 0.0) {
-        for _ in 0..2 {
-            let mut near: Vec<usize> = Vec::new();
-            for q in &inlier_picks {
-                for nb in tree.radius(q, p.refine_radius_mm) {
-                    if plane.signed_distance(&pts[nb.index]).abs() <= p.refine_distance_mm {
-                        near.push(nb.index);
-                    }
+    best
+}
+
+/// The plane refitted to the picks and the scan points near them (within
+/// `refine_radius_mm` of a pick and `refine_distance_mm` of the plane),
+/// twice, the second pass with the refined plane: the plane, how many scan
+/// points it used and every point of the fit; `None` where the first pass
+/// finds fewer than 10 points or the fit fails.
+fn refine_on_scan(
+    mut plane: Plane,
+    inlier_picks: &[Point3],
+    (pts, tree): (&[Point3], &KdTree),
+    p: &PlaneFitParams,
+) -> Option<(Plane, usize, Vec<Point3>)> {
+    let mut out = None;
+    for _ in 0..2 {
+        let mut near: Vec<usize> = Vec::new();
+        for q in inlier_picks {
+            for nb in tree.radius(q, p.refine_radius_mm) {
+                if plane.signed_distance(&pts[nb.index]).abs() <= p.refine_distance_mm {
+                    near.push(nb.index);
                 }
-            }
-            near.sort_unstable();
-            near.dedup();
-            if near.len() < 10 {
-                break;
-            }
-            let mut all = inlier_picks.clone();
-            all.extend(near.iter().map(|&i| pts[i]));
-            match Plane::fit(&all) {
-                Ok((f, _)) => {
-                    plane = f;
-                    scan_points = near.len();
-                    used = all;
-                }
-                Err(_) => break,
             }
         }
+        near.sort_unstable();
+        near.dedup();
+        if near.len() < 10 {
+            break;
+        }
+        let mut all = inlier_picks.to_vec();
+        all.extend(near.iter().map(|&i| pts[i]));
+        match Plane::fit(&all) {
+            Ok((f, _)) => {
+                plane = f;
+                out = Some((f, near.len(), all));
+            }
+            Err(_) => break,
+        }
     }
-    if plane.normal.dot(&up) < 0.0 {
-        plane = plane.flipped();
-    }
-    let rms_mm = (used
-        .iter()
-        .map(|q| plane.signed_distance(q).powi(2))
-        .sum::<f64>()
-        / used.len().max(1) as f64)
-        .sqrt();
-    Ok(BurrPlaneFit {
-        pick_residuals_mm: picks.iter().map(|q| plane.signed_distance(q)).collect(),
-        pick_inliers: inliers,
-        rms_mm,
-        scan_points,
-        plane,
-    })
+    out
 }
 
 #[cfg(test)]

@@ -304,11 +304,11 @@ pub fn ransac(
     if corr.len() < 3 {
         return Err(Error::invalid(format!("global registration found {} feature correspondences; needs at least 3 (do the clouds overlap? are the normals sane?)", corr.len())));
     }
-    let d2 = p.distance_mm * p.distance_mm;
-    let count_inliers = |t: &Iso3| {
-        corr.iter()
-            .filter(|&&(i, j)| (t * src[i as usize] - dst[j as usize]).norm_squared() < d2)
-            .count()
+    let pairs = Pairs {
+        src,
+        dst,
+        corr,
+        d2: p.distance_mm * p.distance_mm,
     };
     let batch = 256;
     // The best hypotheses by correspondence inliers; the winner among them is
@@ -327,46 +327,7 @@ pub fn ransac(
             .map_or(0.0, |b: &(usize, Iso3)| b.0 as f64 / corr.len() as f64);
         let results: Vec<Option<(usize, Iso3)>> = (0..batch)
             .into_par_iter()
-            .map(|k| {
-                let mut rng = Rng::substream(p.seed, (base + k) as u64);
-                let s: [usize; 3] = [
-                    rng.below(corr.len()),
-                    rng.below(corr.len()),
-                    rng.below(corr.len()),
-                ];
-                if s[0] == s[1] || s[1] == s[2] || s[0] == s[2] {
-                    return None;
-                }
-                let a: Vec<Point3> = s.iter().map(|&k| src[corr[k].0 as usize]).collect();
-                let b: Vec<Point3> = s.iter().map(|&k| dst[corr[k].1 as usize]).collect();
-                for (x, y) in [(0, 1), (1, 2), (0, 2)] {
-                    let (la, lb) = ((a[x] - a[y]).norm(), (b[x] - b[y]).norm());
-                    if la < p.edge_ratio * lb || lb < p.edge_ratio * la || la < p.distance_mm {
-                        return None;
-                    }
-                }
-                let t = kabsch(&a, &b, None).ok()?;
-                // Distance check on the sample before scoring the whole set.
-                if a.iter()
-                    .zip(&b)
-                    .any(|(x, y)| (t * x - y).norm_squared() > d2)
-                {
-                    return None;
-                }
-                // Preemptive check on a fixed spread of 64 correspondences:
-                // a hypothesis that scores under a third of the best's rate
-                // there is dropped without the full count.
-                let probe = (0..64)
-                    .filter(|&m| {
-                        let (i, j) = corr[m * corr.len() / 64];
-                        (t * src[i as usize] - dst[j as usize]).norm_squared() < d2
-                    })
-                    .count();
-                if corr.len() >= 640 && (probe as f64) < best_rate * 64.0 / 3.0 {
-                    return None;
-                }
-                Some((count_inliers(&t), t))
-            })
+            .map(|k| pairs.hypothesis(p, (base + k) as u64, best_rate))
             .collect();
         for r in results.into_iter().flatten() {
             if best.as_ref().is_none_or(|b| r.0 > b.0) {
@@ -400,52 +361,10 @@ pub fn ransac(
     if best.is_none() {
         return Err(Error::invalid("global registration found no consistent hypothesis (clouds do not overlap, or features do not match)"));
     }
-    let refit = |t0: &Iso3| {
-        let inl: Vec<(u32, u32)> = corr
-            .iter()
-            .filter(|&&(i, j)| (t0 * src[i as usize] - dst[j as usize]).norm_squared() < d2)
-            .copied()
-            .collect();
-        let a: Vec<Point3> = inl.iter().map(|c| src[c.0 as usize]).collect();
-        let b: Vec<Point3> = inl.iter().map(|c| dst[c.1 as usize]).collect();
-        let t = kabsch(&a, &b, None).unwrap_or(*t0);
-        if count_inliers(&t) >= inl.len() {
-            t
-        } else {
-            *t0
-        }
-    };
-    let cloud_fit = |t: &Iso3| {
-        src.par_iter()
-            .filter(|q| {
-                target_tree
-                    .nearest(&(t * **q))
-                    .is_some_and(|n| n.dist < p.distance_mm)
-            })
-            .count()
-    };
-    let scored: Vec<(usize, Iso3)> = top
-        .iter()
-        .map(|(_, t0)| {
-            let t = refit(t0);
-            (cloud_fit(&t), t)
-        })
-        .collect();
-    let mut scored = scored;
-    scored.sort_by_key(|s| std::cmp::Reverse(s.0));
-    // Distinct candidates: drop those within 2 degrees and 2 distance units of a better one.
-    let mut candidates: Vec<(Iso3, f64)> = Vec::new();
-    for (f, t) in &scored {
-        if candidates.iter().all(|(c, _)| {
-            let e = c.inverse() * t;
-            e.rotation.angle() > 2f64.to_radians()
-                || e.translation.vector.norm() > 2.0 * p.distance_mm
-        }) {
-            candidates.push((*t, *f as f64 / src.len() as f64));
-        }
-    }
+    let scored = pairs.rescored(&top, target_tree, p.distance_mm);
+    let candidates = distinct(&scored, p.distance_mm, src.len());
     let (fit, t) = scored[0];
-    let inliers = count_inliers(&t);
+    let inliers = pairs.inliers(&t);
     Ok(GlobalResult {
         t_target_from_source: t,
         correspondences: corr.len(),
@@ -454,6 +373,135 @@ pub fn ransac(
         fitness: fit as f64 / src.len() as f64,
         candidates,
     })
+}
+
+/// The feature correspondences (source index, target index) between two
+/// clouds and the squared inlier distance.
+struct Pairs<'a> {
+    src: &'a [Point3],
+    dst: &'a [Point3],
+    corr: &'a [(u32, u32)],
+    d2: f64,
+}
+
+impl Pairs<'_> {
+    /// Correspondences within the inlier distance under `t`.
+    fn inliers(&self, t: &Iso3) -> usize {
+        let (src, dst, d2) = (self.src, self.dst, self.d2);
+        self.corr
+            .iter()
+            .filter(|&&(i, j)| (t * src[i as usize] - dst[j as usize]).norm_squared() < d2)
+            .count()
+    }
+
+    /// Hypothesis `k` of the seed's stream: three correspondences with
+    /// similar edges, their rigid fit if it holds on the sample and on a
+    /// preemptive probe, and its inlier count.
+    fn hypothesis(&self, p: &RansacParams, k: u64, best_rate: f64) -> Option<(usize, Iso3)> {
+        let (src, dst, corr, d2) = (self.src, self.dst, self.corr, self.d2);
+        let mut rng = Rng::substream(p.seed, k);
+        let s: [usize; 3] = [
+            rng.below(corr.len()),
+            rng.below(corr.len()),
+            rng.below(corr.len()),
+        ];
+        if s[0] == s[1] || s[1] == s[2] || s[0] == s[2] {
+            return None;
+        }
+        let a: Vec<Point3> = s.iter().map(|&k| src[corr[k].0 as usize]).collect();
+        let b: Vec<Point3> = s.iter().map(|&k| dst[corr[k].1 as usize]).collect();
+        for (x, y) in [(0, 1), (1, 2), (0, 2)] {
+            let (la, lb) = ((a[x] - a[y]).norm(), (b[x] - b[y]).norm());
+            if la < p.edge_ratio * lb || lb < p.edge_ratio * la || la < p.distance_mm {
+                return None;
+            }
+        }
+        let t = kabsch(&a, &b, None).ok()?;
+        // Distance check on the sample before scoring the whole set.
+        if a.iter()
+            .zip(&b)
+            .any(|(x, y)| (t * x - y).norm_squared() > d2)
+        {
+            return None;
+        }
+        // Preemptive check on a fixed spread of 64 correspondences: a
+        // hypothesis that scores under a third of the best's rate there is
+        // dropped without the full count.
+        let probe = (0..64)
+            .filter(|&m| {
+                let (i, j) = corr[m * corr.len() / 64];
+                (t * src[i as usize] - dst[j as usize]).norm_squared() < d2
+            })
+            .count();
+        if corr.len() >= 640 && (probe as f64) < best_rate * 64.0 / 3.0 {
+            return None;
+        }
+        Some((self.inliers(&t), t))
+    }
+
+    /// `t0` refitted to its inliers (kept where the refit has fewer).
+    fn refit(&self, t0: &Iso3) -> Iso3 {
+        let (src, dst, d2) = (self.src, self.dst, self.d2);
+        let inl: Vec<(u32, u32)> = self
+            .corr
+            .iter()
+            .filter(|&&(i, j)| (t0 * src[i as usize] - dst[j as usize]).norm_squared() < d2)
+            .copied()
+            .collect();
+        let a: Vec<Point3> = inl.iter().map(|c| src[c.0 as usize]).collect();
+        let b: Vec<Point3> = inl.iter().map(|c| dst[c.1 as usize]).collect();
+        let t = kabsch(&a, &b, None).unwrap_or(*t0);
+        if self.inliers(&t) >= inl.len() {
+            t
+        } else {
+            *t0
+        }
+    }
+
+    /// The kept hypotheses refitted and scored by how many source points
+    /// land within `distance_mm` of the target, best first.
+    fn rescored(
+        &self,
+        top: &[(usize, Iso3)],
+        target_tree: &KdTree,
+        distance_mm: f64,
+    ) -> Vec<(usize, Iso3)> {
+        let cloud_fit = |t: &Iso3| {
+            self.src
+                .par_iter()
+                .filter(|q| {
+                    target_tree
+                        .nearest(&(t * **q))
+                        .is_some_and(|n| n.dist < distance_mm)
+                })
+                .count()
+        };
+        let mut scored: Vec<(usize, Iso3)> = top
+            .iter()
+            .map(|(_, t0)| {
+                let t = self.refit(t0);
+                (cloud_fit(&t), t)
+            })
+            .collect();
+        scored.sort_by_key(|s| std::cmp::Reverse(s.0));
+        scored
+    }
+}
+
+/// Distinct candidates with their fitness: those within 2 degrees and 2
+/// inlier distances of a better one dropped.
+fn distinct(scored: &[(usize, Iso3)], distance_mm: f64, n_src: usize) -> Vec<(Iso3, f64)> {
+    let mut candidates: Vec<(Iso3, f64)> = Vec::new();
+    for (f, t) in scored {
+        if candidates.iter().all(|(c, _)| {
+            let e = c.inverse() * t;
+            e.rotation.angle() > 2f64.to_radians()
+                || e.translation.vector.norm() > 2.0 * distance_mm
+        }) {
+            candidates.push((*t, *f as f64 / n_src as f64));
+        }
+    }
+    candidates
 }
 
 #[cfg(test)]

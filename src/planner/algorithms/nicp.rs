@@ -429,31 +429,7 @@ pub fn register_with(
 ) -> Result<Deformation> {
     let t0 = std::time::Instant::now();
     let n = template.len();
-    if target.points.is_empty() || target.normals.len() != target.points.len() {
-        return Err(Error::invalid(format!(
-            "non-rigid registration needs scan points with normals, got {} points and {} normals",
-            target.points.len(),
-            target.normals.len()
-        )));
-    }
-    let vals = [
-        p.alpha,
-        p.beta_start,
-        p.beta_end,
-        p.epsilon_mm,
-        p.max_correspondence_mm,
-        p.point_to_point,
-    ];
-    if vals.iter().any(|v| !v.is_finite() || *v < 0.0) || p.alpha <= 0.0 {
-        return Err(Error::invalid(
-            "deform: alpha must be > 0 and beta, epsilon, the correspondence limit and mu finite and >= 0",
-        ));
-    }
-    if p.stiffness_steps == 0 || p.max_iterations == 0 {
-        return Err(Error::invalid(
-            "deform: stiffness_steps and max_iterations must be >= 1",
-        ));
-    }
+    check_fit(target, p)?;
     let admissible: Option<Vec<Admissible>> = bounds.map(|b| {
         template
             .nodes
@@ -480,8 +456,6 @@ pub fn register_with(
         Some(i) if i.len() == n => i.to_vec(),
         _ => vec![Vec3::zeros(); n],
     };
-    let cos_max = p.max_normal_angle_deg.to_radians().cos();
-    let mu = p.point_to_point.clamp(0.0, 1.0);
     let eps = 1e-6 * p.alpha;
     let steps = p.stiffness_steps;
     let mut history = Vec::new();
@@ -498,46 +472,7 @@ pub fn register_with(
         converged = false;
         for _ in 0..p.max_iterations {
             progress.check()?;
-            // Correspondences of the deformed nodes.
-            let corr: Vec<Option<(DataTerm, Vec3, f64)>> = (0..n)
-                .into_par_iter()
-                .with_min_len(256)
-                .map(|i| {
-                    let y = template.nodes[i] + v[i];
-                    let nb = target.tree.nearest_within(&y, p.max_correspondence_mm)?;
-                    let c = target.points[nb.index];
-                    let nc = target.normals[nb.index];
-                    if nc.dot(&template.normals[i]) < cos_max {
-                        return None;
-                    }
-                    // A closest point off to the side, not under the node:
-                    // the node lies beyond the edge of the scanned area
-                    // (occluded, or out of view), where it would be dragged
-                    // toward the data's rim.
-                    let off = c - y;
-                    if (off - nc * nc.dot(&off)).norm() > p.max_tangential_mm {
-                        return None;
-                    }
-                    let dm = DataTerm {
-                        n: nc,
-                        a: p.alpha * (1.0 - mu),
-                        m: p.alpha * mu,
-                    };
-                    let r = nc.dot(&(c - y));
-                    Some((dm, dm.apply(&(c - template.nodes[i])), r * r))
-                })
-                .collect();
-            let mut d = vec![DataTerm::default(); n];
-            let mut rhs = vec![Vec3::zeros(); n];
-            let (mut k, mut sq) = (0usize, 0.0);
-            for (i, c) in corr.into_iter().enumerate() {
-                if let Some((dm, b, r2)) = c {
-                    d[i] = dm;
-                    rhs[i] = b;
-                    k += 1;
-                    sq += r2;
-                }
-            }
+            let (d, rhs, k, sq) = data_terms(template, target, &v, p);
             last_corr = k;
             if k == 0 {
                 return Err(Error::invalid(format!(
@@ -549,29 +484,8 @@ pub fn register_with(
             let cg = solve(template, &d, &rhs, beta, eps, &mut v, 1e-3, 400);
             let mut projected = 0;
             if let Some(adm) = &admissible {
-                // The tolerances bound the part's shape about its best-fit
-                // placement (the datum frame), not the located pose, which
-                // carries the rigid registration's error: fit the rigid
-                // motion T of the deformed nodes, project what is left in
-                // T's frame, and move back.
-                let y: Vec<Point3> = (0..n).map(|i| template.nodes[i] + v[i]).collect();
-                let t = crate::planner::geometry::math::kabsch(&template.nodes, &y, None)?;
-                correction = t;
-                for i in 0..n {
-                    let x = template.nodes[i];
-                    let d = t.inverse_transform_point(&y[i]) - x;
-                    let q = match &residual {
-                        Some((res, base)) => {
-                            adm[i].project(&(base[i] + res[i].project(&(d - base[i]))))
-                        }
-                        None => adm[i].project(&d),
-                    };
-                    at_bound[i] = (q - d).norm() > 1e-9;
-                    if at_bound[i] {
-                        projected += 1;
-                    }
-                    v[i] = t * (x + q) - x;
-                }
+                let res = residual.as_ref().map(|(r, b)| (&r[..], *b));
+                (correction, projected) = project(template, &mut v, adm, res, &mut at_bound)?;
             }
             let (change, change_sq) = v
                 .iter()
@@ -634,6 +548,123 @@ pub fn register_with(
         report,
         history,
     })
+}
+
+/// The fit's input and parameters checked.
+fn check_fit(target: &Target, p: &DeformParams) -> Result<()> {
+    if target.points.is_empty() || target.normals.len() != target.points.len() {
+        return Err(Error::invalid(format!(
+            "non-rigid registration needs scan points with normals, got {} points and {} normals",
+            target.points.len(),
+            target.normals.len()
+        )));
+    }
+    let vals = [
+        p.alpha,
+        p.beta_start,
+        p.beta_end,
+        p.epsilon_mm,
+        p.max_correspondence_mm,
+        p.point_to_point,
+    ];
+    if vals.iter().any(|v| !v.is_finite() || *v < 0.0) || p.alpha <= 0.0 {
+        return Err(Error::invalid(
+            "deform: alpha must be > 0 and beta, epsilon, the correspondence limit and mu finite and >= 0",
+        ));
+    }
+    if p.stiffness_steps == 0 || p.max_iterations == 0 {
+        return Err(Error::invalid(
+            "deform: stiffness_steps and max_iterations must be >= 1",
+        ));
+    }
+    Ok(())
+}
+
+/// Each deformed node's data term from its closest scan point (none where
+/// there is none within the limit, the normals disagree, or the point lies
+/// off to the side), the right-hand side, how many nodes have one and their
+/// squared point-to-plane residuals' sum.
+fn data_terms(
+    template: &Template,
+    target: &Target,
+    v: &[Vec3],
+    p: &DeformParams,
+) -> (Vec<DataTerm>, Vec<Vec3>, usize, f64) {
+    let n = template.len();
+    let cos_max = p.max_normal_angle_deg.to_radians().cos();
+    let mu = p.point_to_point.clamp(0.0, 1.0);
+    let corr: Vec<Option<(DataTerm, Vec3, f64)>> = (0..n)
+        .into_par_iter()
+        .with_min_len(256)
+        .map(|i| {
+            let y = template.nodes[i] + v[i];
+            let nb = target.tree.nearest_within(&y, p.max_correspondence_mm)?;
+            let c = target.points[nb.index];
+            let nc = target.normals[nb.index];
+            if nc.dot(&template.normals[i]) < cos_max {
+                return None;
+            }
+            // A closest point off to the side, not under the node: the node
+            // lies beyond the edge of the scanned area (occluded, or out of
+            // view), where it would be dragged toward the data's rim.
+            let off = c - y;
+            if (off - nc * nc.dot(&off)).norm() > p.max_tangential_mm {
+                return None;
+            }
+            let dm = DataTerm {
+                n: nc,
+                a: p.alpha * (1.0 - mu),
+                m: p.alpha * mu,
+            };
+            let r = nc.dot(&(c - y));
+            Some((dm, dm.apply(&(c - template.nodes[i])), r * r))
+        })
+        .collect();
+    let mut d = vec![DataTerm::default(); n];
+    let mut rhs = vec![Vec3::zeros(); n];
+    let (mut k, mut sq) = (0usize, 0.0);
+    for (i, c) in corr.into_iter().enumerate() {
+        if let Some((dm, b, r2)) = c {
+            d[i] = dm;
+            rhs[i] = b;
+            k += 1;
+            sq += r2;
+        }
+    }
+    (d, rhs, k, sq)
+}
+
+/// The tolerances bound the part's shape about its best-fit placement (the
+/// datum frame), not the located pose, which carries the rigid
+/// registration's error: fits the rigid motion T of the deformed nodes,
+/// projects what is left in T's frame onto each node's admissible set (for
+/// the hybrid: the residual set about `base`, inside the whole set), and
+/// moves back. Returns T and how many nodes the projection moved.
+fn project(
+    template: &Template,
+    v: &mut [Vec3],
+    adm: &[Admissible],
+    residual: Option<(&[Admissible], &[Vec3])>,
+    at_bound: &mut [bool],
+) -> Result<(crate::planner::geometry::math::Iso3, usize)> {
+    let n = template.len();
+    let y: Vec<Point3> = (0..n).map(|i| template.nodes[i] + v[i]).collect();
+    let t = crate::planner::geometry::math::kabsch(&template.nodes, &y, None)?;
+    let mut projected = 0;
+    for i in 0..n {
+        let x = template.nodes[i];
+        let d = t.inverse_transform_point(&y[i]) - x;
+        let q = match residual {
+            Some((res, base)) => adm[i].project(&(base[i] + res[i].project(&(d - base[i])))),
+            None => adm[i].project(&d),
+        };
+        at_bound[i] = (q - d).norm() > 1e-9;
+        if at_bound[i] {
+            projected += 1;
+        }
+        v[i] = t * (x + q) - x;
+    }
+    Ok((t, projected))
 }
 
 /// The displacement field `V(x)` for any point (Zhou 2025 §2.1.3): inverse

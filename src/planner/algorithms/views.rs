@@ -155,9 +155,75 @@ pub fn place_views(
         )));
     }
     let groups = crate::planner::geometry::cloud::view_groups(views);
-    // The views that take part (all their points, and at most
-    // MAX_POINTS_PER_VIEW of them, evenly strided, for the fit).
-    let fitted: Vec<(u32, &[usize], Vec<usize>)> = groups
+    let fitted = fitted_views(&groups)?;
+    let model = Strains::of(spec);
+    let (nd, nv) = (model.dims.len(), fitted.len());
+    let np = 6 * nv + nd;
+    // Nearest neighbours are searched in the nominal: a point q of the
+    // stretched model's space maps back by the inverse stretch (the
+    // dimensions are orthogonal, so the stretch is one affine map).
+    let tree = KdTree::new(rp);
+    let mut poses = vec![Iso3::identity(); nv];
+    let mut k = vec![0.0; nd];
+    let mut iterations = 0;
+    let mut inliers = 0;
+    let mut residuals = vec![(0.0, 0usize); nv];
+    for it in 0..MAX_ITERATIONS {
+        progress.check()?;
+        iterations = it + 1;
+        // Wide at first (views may be several mm off), then tight.
+        let c = if it < 5 { 6.0 } else { 2.5 };
+        let mut h = DMatrix::<f64>::zeros(np, np);
+        let mut g = DVector::<f64>::zeros(np);
+        inliers = 0;
+        for (vi, (_, _, idx)) in fitted.iter().enumerate() {
+            let rows = model.rows(&poses[vi], &k, (points, normals), idx, (rp, rn), &tree, c);
+            residuals[vi] = accumulate(&mut h, &mut g, &rows, 6 * vi, 6 * nv);
+            inliers += rows.len();
+        }
+        // A little damping keeps directions no data constrains (a strain no
+        // view sees, a rotation about a symmetric face) where they are.
+        let trace = (0..np).map(|i| h[(i, i)]).sum::<f64>() / np as f64;
+        for i in 0..np {
+            h[(i, i)] += 1e-6 * trace.max(1e-12);
+        }
+        let Some(step) = h.cholesky().map(|ch| ch.solve(&(-g))) else {
+            return Err(Error::invalid(
+                "view placement: the views' fit is singular (too few correspondences with the CAD)",
+            ));
+        };
+        let largest = model.apply(&step, &mut poses, &mut k);
+        progress.report(
+            Stage::Deform,
+            0.5,
+            &format!("placing the views on the tolerance model: iteration {iterations}"),
+        );
+        if it >= 5 && largest < 1e-4 {
+            break;
+        }
+    }
+    Ok(ViewFit {
+        views: relative_to_mean(points, &fitted, &poses, &residuals),
+        strains: model
+            .dims
+            .iter()
+            .zip(&k)
+            .map(|((n, ..), s)| (n.clone(), *s))
+            .collect(),
+        iterations,
+        inliers,
+        used: fitted.iter().map(|(_, _, i)| i.len()).sum(),
+    })
+}
+
+/// A view in the fit: its label, all its points, and at most
+/// `MAX_POINTS_PER_VIEW` of them, evenly strided, for the fit.
+type FittedView<'a> = (u32, &'a [usize], Vec<usize>);
+
+/// The views that take part (`MIN_VIEW_POINTS` points or more); an error
+/// where fewer than two do.
+fn fitted_views(groups: &[(u32, Vec<usize>)]) -> Result<Vec<FittedView<'_>>> {
+    let fitted: Vec<FittedView> = groups
         .iter()
         .filter(|(_, idx)| idx.len() >= MIN_VIEW_POINTS)
         .map(|(v, idx)| {
@@ -172,126 +238,110 @@ pub fn place_views(
             groups.len()
         )));
     }
-    let dims: Vec<(String, Vec3, f64, f64, f64)> = spec
-        .dimensions
-        .iter()
-        .map(|d| {
-            (
-                d.name.clone(),
-                d.unit_direction(),
-                d.center_mm(),
-                d.lower_mm / d.nominal_mm,
-                d.upper_mm / d.nominal_mm,
-            )
-        })
-        .collect();
-    let nd = dims.len();
-    let nv = fitted.len();
-    let np = 6 * nv + nd;
-    // Nearest neighbours are searched in the nominal: a point q of the
-    // stretched model's space maps back by the inverse stretch (the
-    // dimensions are orthogonal, so the stretch is one affine map).
-    let tree = KdTree::new(rp);
-    let mut poses = vec![Iso3::identity(); nv];
-    let mut k = vec![0.0; nd];
-    let stretch = |k: &[f64], x: &Point3| -> Point3 {
-        dims.iter().zip(k).fold(*x, |q, ((_, a, c, _, _), s)| {
+    Ok(fitted)
+}
+
+/// One point's row: the Jacobian's pose part (ω, t) and strain part, the
+/// residual and its weight.
+type Row = (nalgebra::Vector6<f64>, Vec<f64>, f64, f64);
+
+/// The nominal stretched along each toleranced dimension about its
+/// extent's centre: per dimension its name, unit direction, centre and
+/// strain band (lower, upper).
+struct Strains {
+    dims: Vec<(String, Vec3, f64, f64, f64)>,
+}
+
+impl Strains {
+    fn of(spec: &ToleranceSpec) -> Self {
+        let dims = spec
+            .dimensions
+            .iter()
+            .map(|d| {
+                (
+                    d.name.clone(),
+                    d.unit_direction(),
+                    d.center_mm(),
+                    d.lower_mm / d.nominal_mm,
+                    d.upper_mm / d.nominal_mm,
+                )
+            })
+            .collect();
+        Strains { dims }
+    }
+
+    fn stretch(&self, k: &[f64], x: &Point3) -> Point3 {
+        self.dims.iter().zip(k).fold(*x, |q, ((_, a, c, _, _), s)| {
             q + a * (s * (a.dot(&x.coords) - c))
         })
-    };
-    let unstretch = |k: &[f64], q: &Point3| -> Point3 {
-        dims.iter().zip(k).fold(*q, |p, ((_, a, c, _, _), s)| {
+    }
+
+    fn unstretch(&self, k: &[f64], q: &Point3) -> Point3 {
+        self.dims.iter().zip(k).fold(*q, |p, ((_, a, c, _, _), s)| {
             let u = a.dot(&q.coords);
             // u' = u + s (u - c)  =>  u = (u' + s c) / (1 + s).
             p + a * ((u + s * c) / (1.0 + s) - u)
         })
-    };
-    let stretch_normal = |k: &[f64], n: &Vec3| -> Vec3 {
-        let m = dims.iter().zip(k).fold(*n, |m, ((_, a, _, _, _), s)| {
+    }
+
+    fn stretch_normal(&self, k: &[f64], n: &Vec3) -> Vec3 {
+        let m = self.dims.iter().zip(k).fold(*n, |m, ((_, a, _, _, _), s)| {
             m - a * (s / (1.0 + s) * a.dot(&m))
         });
         m.try_normalize(1e-12).unwrap_or(*n)
-    };
-    let cos_max = 45f64.to_radians().cos();
-    let mut iterations = 0;
-    let mut inliers = 0;
-    let mut residuals = vec![(0.0, 0usize); nv];
-    for it in 0..MAX_ITERATIONS {
-        progress.check()?;
-        iterations = it + 1;
-        // Wide at first (views may be several mm off), then tight.
-        let c = if it < 5 { 6.0 } else { 2.5 };
-        let mut h = DMatrix::<f64>::zeros(np, np);
-        let mut g = DVector::<f64>::zeros(np);
-        inliers = 0;
-        for (vi, (_, _, idx)) in fitted.iter().enumerate() {
-            let pose = poses[vi];
-            // Per point: the Jacobian row (pose part, strain part) and the residual.
-            type Row = (nalgebra::Vector6<f64>, Vec<f64>, f64, f64);
-            let rows: Vec<Row> = idx
-                .par_iter()
-                .with_min_len(256)
-                .filter_map(|&i| {
-                    let q = pose * points[i];
-                    let nq = pose.rotation * normals[i];
-                    let nb = tree.nearest_within(&unstretch(&k, &q), c)?;
-                    let x = rp[nb.index];
-                    let m = stretch(&k, &x);
-                    let n = stretch_normal(&k, &rn[nb.index]);
-                    if n.dot(&nq) < cos_max {
-                        return None;
-                    }
-                    let r = n.dot(&(q - m));
-                    let w = tukey(r.abs(), c);
-                    if w <= 0.0 {
-                        return None;
-                    }
-                    // d r / d (omega, t) of q' = exp(xi) q: (q x n, n).
-                    let qn = q.coords.cross(&n);
-                    let jp = nalgebra::Vector6::new(qn.x, qn.y, qn.z, n.x, n.y, n.z);
-                    // d r / d s_d = -n . a_d (a_d . x - c_d).
-                    let js: Vec<f64> = dims
-                        .iter()
-                        .map(|(_, a, cd, _, _)| -n.dot(a) * (a.dot(&x.coords) - cd))
-                        .collect();
-                    Some((jp, js, r, w))
-                })
-                .collect();
-            let o = 6 * vi;
-            let mut sq = 0.0;
-            for (jp, js, r, w) in &rows {
-                for a in 0..6 {
-                    g[o + a] += w * jp[a] * r;
-                    for b in 0..6 {
-                        h[(o + a, o + b)] += w * jp[a] * jp[b];
-                    }
-                    for (d, s) in js.iter().enumerate() {
-                        h[(o + a, 6 * nv + d)] += w * jp[a] * s;
-                        h[(6 * nv + d, o + a)] += w * jp[a] * s;
-                    }
+    }
+
+    /// The point-to-plane rows of one view's points `idx` (moved by `pose`)
+    /// against the stretched nominal, Tukey-weighted at `c` mm; normals more
+    /// than 45° apart reject a pair.
+    #[allow(clippy::too_many_arguments)]
+    fn rows(
+        &self,
+        pose: &Iso3,
+        k: &[f64],
+        (points, normals): (&[Point3], &[Vec3]),
+        idx: &[usize],
+        (rp, rn): (&[Point3], &[Vec3]),
+        tree: &KdTree,
+        c: f64,
+    ) -> Vec<Row> {
+        let cos_max = 45f64.to_radians().cos();
+        idx.par_iter()
+            .with_min_len(256)
+            .filter_map(|&i| {
+                let q = pose * points[i];
+                let nq = pose.rotation * normals[i];
+                let nb = tree.nearest_within(&self.unstretch(k, &q), c)?;
+                let x = rp[nb.index];
+                let m = self.stretch(k, &x);
+                let n = self.stretch_normal(k, &rn[nb.index]);
+                if n.dot(&nq) < cos_max {
+                    return None;
                 }
-                for (d, s) in js.iter().enumerate() {
-                    g[6 * nv + d] += w * s * r;
-                    for (e, t) in js.iter().enumerate() {
-                        h[(6 * nv + d, 6 * nv + e)] += w * s * t;
-                    }
+                let r = n.dot(&(q - m));
+                let w = tukey(r.abs(), c);
+                if w <= 0.0 {
+                    return None;
                 }
-                sq += r * r;
-            }
-            inliers += rows.len();
-            residuals[vi] = (sq, rows.len());
-        }
-        // A little damping keeps directions no data constrains (a strain no
-        // view sees, a rotation about a symmetric face) where they are.
-        let trace = (0..np).map(|i| h[(i, i)]).sum::<f64>() / np as f64;
-        for i in 0..np {
-            h[(i, i)] += 1e-6 * trace.max(1e-12);
-        }
-        let Some(step) = h.cholesky().map(|ch| ch.solve(&(-g))) else {
-            return Err(Error::invalid(
-                "view placement: the views' fit is singular (too few correspondences with the CAD)",
-            ));
-        };
+                // d r / d (omega, t) of q' = exp(xi) q: (q x n, n).
+                let qn = q.coords.cross(&n);
+                let jp = nalgebra::Vector6::new(qn.x, qn.y, qn.z, n.x, n.y, n.z);
+                // d r / d s_d = -n . a_d (a_d . x - c_d).
+                let js: Vec<f64> = self
+                    .dims
+                    .iter()
+                    .map(|(_, a, cd, _, _)| -n.dot(a) * (a.dot(&x.coords) - cd))
+                    .collect();
+                Some((jp, js, r, w))
+            })
+            .collect()
+    }
+
+    /// Applies a Gauss–Newton step to the views' poses and the strains
+    /// (each kept inside its band); returns the step's size (mm, with
+    /// rotations at 100 mm and strains times 100).
+    fn apply(&self, step: &DVector<f64>, poses: &mut [Iso3], k: &mut [f64]) -> f64 {
+        let nv = poses.len();
         let mut largest: f64 = 0.0;
         for (vi, pose) in poses.iter_mut().enumerate() {
             let o = 6 * vi;
@@ -301,34 +351,69 @@ pub fn place_views(
             *pose = d * *pose;
             largest = largest.max(t.norm() + w.norm() * 100.0);
         }
-        for (d, (_, _, _, lo, hi)) in dims.iter().enumerate() {
+        for (d, (_, _, _, lo, hi)) in self.dims.iter().enumerate() {
             let s = (k[d] + step[6 * nv + d]).clamp(*lo, *hi);
             largest = largest.max((s - k[d]).abs() * 100.0);
             k[d] = s;
         }
-        progress.report(
-            Stage::Deform,
-            0.5,
-            &format!("placing the views on the tolerance model: iteration {iterations}"),
-        );
-        if it >= 5 && largest < 1e-4 {
-            break;
-        }
+        largest
     }
-    // Relative to the views' mean placement.
+}
+
+/// Adds one view's rows to the normal equations (its pose block at `o`,
+/// the strains at `os`); returns the view's squared residual sum and row
+/// count.
+fn accumulate(
+    h: &mut DMatrix<f64>,
+    g: &mut DVector<f64>,
+    rows: &[Row],
+    o: usize,
+    os: usize,
+) -> (f64, usize) {
+    let mut sq = 0.0;
+    for (jp, js, r, w) in rows {
+        for a in 0..6 {
+            g[o + a] += w * jp[a] * r;
+            for b in 0..6 {
+                h[(o + a, o + b)] += w * jp[a] * jp[b];
+            }
+            for (d, s) in js.iter().enumerate() {
+                h[(o + a, os + d)] += w * jp[a] * s;
+                h[(os + d, o + a)] += w * jp[a] * s;
+            }
+        }
+        for (d, s) in js.iter().enumerate() {
+            g[os + d] += w * s * r;
+            for (e, t) in js.iter().enumerate() {
+                h[(os + d, os + e)] += w * s * t;
+            }
+        }
+        sq += r * r;
+    }
+    (sq, rows.len())
+}
+
+/// Each view's correction relative to the views' mean placement (a motion
+/// every view shares cannot be seen in the scan).
+fn relative_to_mean(
+    points: &[Point3],
+    fitted: &[FittedView],
+    poses: &[Iso3],
+    residuals: &[(f64, usize)],
+) -> Vec<ViewCorrection> {
     let centre = crate::planner::geometry::math::Aabb::of_slice(points)
         .map_or_else(Point3::origin, |b| b.center());
     let motions: Vec<(Iso3, f64)> = poses
         .iter()
-        .zip(&fitted)
+        .zip(fitted)
         .map(|(t, (_, _, idx))| (*t, idx.len() as f64))
         .collect();
     let inv = crate::planner::geometry::math::mean_motion(&motions, &centre)
         .map_or_else(Iso3::identity, |m| m.inverse());
-    let views_out = fitted
+    fitted
         .iter()
-        .zip(&poses)
-        .zip(&residuals)
+        .zip(poses)
+        .zip(residuals)
         .map(|(((v, all, idx), t), (sq, n))| {
             let corr = inv * t;
             let max_move_mm = all
@@ -344,18 +429,7 @@ pub fn place_views(
                 residual_rms_mm: (sq / (*n).max(1) as f64).sqrt(),
             }
         })
-        .collect();
-    Ok(ViewFit {
-        views: views_out,
-        strains: dims
-            .iter()
-            .zip(&k)
-            .map(|((n, ..), s)| (n.clone(), *s))
-            .collect(),
-        iterations,
-        inliers,
-        used: fitted.iter().map(|(_, _, i)| i.len()).sum(),
-    })
+        .collect()
 }
 
 #[cfg(test)]

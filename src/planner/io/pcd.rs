@@ -18,7 +18,84 @@ struct Field {
     offset: usize,
 }
 
+/// What a PCD header says: the fields, the point count, the sensor
+/// position, binary or ascii data, and where the data starts (byte, and the
+/// header's last line).
+struct Header {
+    fields: Vec<Field>,
+    n: u64,
+    viewpoint: Option<Point3>,
+    binary: bool,
+    pos: usize,
+    line_no: usize,
+}
+
 pub(crate) fn read(path: &Path, bytes: &[u8]) -> Result<Raw> {
+    let Header {
+        fields,
+        n,
+        viewpoint,
+        binary,
+        pos,
+        line_no,
+    } = header(path, bytes)?;
+    let herr = |msg: String| Error::parse(path, Location::Line(line_no), msg);
+    let find = |n: &str| fields.iter().position(|f| f.name == n);
+    let (Some(ix), Some(iy), Some(iz)) = (find("x"), find("y"), find("z")) else {
+        return Err(herr("FIELDS lack x, y or z".into()));
+    };
+    let inrm = [find("normal_x"), find("normal_y"), find("normal_z")];
+    let has_n = inrm.iter().all(Option::is_some);
+    let irgb = find("rgb").or_else(|| find("rgba"));
+    let record: usize = fields.iter().map(|f| f.size * f.count).sum();
+    let available = (bytes.len() - pos) as u64;
+    let count = check_count(
+        path,
+        Location::Byte(pos as u64),
+        "points",
+        n,
+        if binary { record as u64 } else { 2 },
+        available,
+    )?;
+    let mut c = Collector {
+        path,
+        xyz: [ix, iy, iz],
+        normals_at: has_n.then_some(inrm),
+        rgb_at: irgb,
+        cloud: PointCloud::default(),
+        normals: Vec::with_capacity(if has_n { count } else { 0 }),
+        colors: Vec::with_capacity(if irgb.is_some() { count } else { 0 }),
+        dropped: 0,
+    };
+    c.cloud.points.reserve(count);
+    if binary {
+        read_binary(&mut c, bytes, pos, &fields, record, count)?;
+    } else {
+        read_ascii(&mut c, bytes, pos, line_no, &fields, count)?;
+    }
+    let Collector {
+        mut cloud,
+        normals,
+        colors,
+        dropped,
+        ..
+    } = c;
+    cloud.normals = has_n.then_some(normals);
+    cloud.colors = irgb.map(|_| colors);
+    cloud.viewpoints = viewpoint.map(|p| (0, p)).into_iter().collect();
+    let mut notes = Vec::new();
+    if dropped > 0 {
+        notes.push(format!("dropped {dropped} invalid (NaN) points"));
+    }
+    Ok(Raw {
+        cloud,
+        triangles: None,
+        notes,
+    })
+}
+
+/// Reads and checks the header, up to and including its DATA line.
+fn header(path: &Path, bytes: &[u8]) -> Result<Header> {
     let mut pos = 0usize;
     let mut line_no = 0usize;
     let (mut names, mut sizes, mut types, mut counts) =
@@ -26,7 +103,7 @@ pub(crate) fn read(path: &Path, bytes: &[u8]) -> Result<Raw> {
     let mut points: Option<u64> = None;
     let (mut width, mut height) = (None::<u64>, None::<u64>);
     let mut viewpoint = None;
-    let data;
+    let binary;
     loop {
         let Some(nl) = bytes[pos..].iter().position(|&b| b == b'\n') else {
             return Err(Error::parse(
@@ -80,7 +157,7 @@ pub(crate) fn read(path: &Path, bytes: &[u8]) -> Result<Raw> {
             "HEIGHT" => height = nums(&rest)?.first().copied(),
             "POINTS" => points = nums(&rest)?.first().copied(),
             "DATA" => {
-                data =
+                binary =
                     match rest.first().copied() {
                         Some("ascii") => false,
                         Some("binary") => true,
@@ -126,6 +203,26 @@ pub(crate) fn read(path: &Path, bytes: &[u8]) -> Result<Raw> {
             ))
         }
     };
+    let fields = layout(&names, &sizes, &types, &counts, &herr)?;
+    Ok(Header {
+        fields,
+        n,
+        viewpoint,
+        binary,
+        pos,
+        line_no,
+    })
+}
+
+/// The fields, their types and sizes checked against the supported ones,
+/// with each field's offset in a binary record.
+fn layout(
+    names: &[String],
+    sizes: &[u64],
+    types: &[u8],
+    counts: &[u64],
+    herr: &dyn Fn(String) -> Error,
+) -> Result<Vec<Field>> {
     let mut fields = Vec::new();
     let mut offset = 0usize;
     for i in 0..names.len() {
@@ -149,125 +246,135 @@ pub(crate) fn read(path: &Path, bytes: &[u8]) -> Result<Raw> {
         });
         offset += size * count;
     }
-    let find = |n: &str| fields.iter().position(|f| f.name == n);
-    let (Some(ix), Some(iy), Some(iz)) = (find("x"), find("y"), find("z")) else {
-        return Err(herr("FIELDS lack x, y or z".into()));
-    };
-    let inrm = [find("normal_x"), find("normal_y"), find("normal_z")];
-    let has_n = inrm.iter().all(Option::is_some);
-    let irgb = find("rgb").or_else(|| find("rgba"));
-    let record = offset;
-    let available = (bytes.len() - pos) as u64;
-    let count = check_count(
-        path,
-        Location::Byte(pos as u64),
-        "points",
-        n,
-        if data { record as u64 } else { 2 },
-        available,
-    )?;
+    Ok(fields)
+}
 
-    let mut cloud = PointCloud::default();
-    cloud.points.reserve(count);
-    let mut normals = Vec::with_capacity(if has_n { count } else { 0 });
-    let mut colors = Vec::with_capacity(if irgb.is_some() { count } else { 0 });
-    let mut dropped = 0usize;
-    // One value per field (first element of multi-count fields).
-    let mut vals = vec![0.0f64; fields.len()];
-    let mut push = |vals: &[f64], at: Location, i: usize| -> Result<()> {
+/// The points as they are read: x, y, z (dropping PCL's all-NaN "no return"
+/// points), normals and packed colours where the fields have them.
+struct Collector<'a> {
+    path: &'a Path,
+    xyz: [usize; 3],
+    normals_at: Option<[Option<usize>; 3]>,
+    rgb_at: Option<usize>,
+    cloud: PointCloud,
+    normals: Vec<Vec3>,
+    colors: Vec<[u8; 3]>,
+    dropped: usize,
+}
+
+impl Collector<'_> {
+    /// One point from one value per field (the first element of
+    /// multi-count fields).
+    fn push(&mut self, vals: &[f64], at: Location, i: usize) -> Result<()> {
+        let [ix, iy, iz] = self.xyz;
         let p = [vals[ix], vals[iy], vals[iz]];
         if p.iter().all(|v| v.is_nan()) {
-            dropped += 1;
+            self.dropped += 1;
             return Ok(());
         }
-        super::check_finite(path, at, i, p)?;
-        cloud.points.push(Point3::new(p[0], p[1], p[2]));
-        if has_n {
+        super::check_finite(self.path, at, i, p)?;
+        self.cloud.points.push(Point3::new(p[0], p[1], p[2]));
+        if let Some(inrm) = self.normals_at {
             let g = |k: Option<usize>| vals[k.unwrap_or(0)];
             let nv = Vec3::new(g(inrm[0]), g(inrm[1]), g(inrm[2]));
-            normals.push(if nv.iter().all(|c| c.is_finite()) {
+            self.normals.push(if nv.iter().all(|c| c.is_finite()) {
                 nv.try_normalize(0.0).unwrap_or_else(Vec3::zeros)
             } else {
                 Vec3::zeros()
             });
         }
-        if let Some(k) = irgb {
+        if let Some(k) = self.rgb_at {
             let bits = (vals[k] as f32).to_bits();
-            colors.push([(bits >> 16) as u8, (bits >> 8) as u8, bits as u8]);
+            self.colors
+                .push([(bits >> 16) as u8, (bits >> 8) as u8, bits as u8]);
         }
         Ok(())
-    };
-    if data {
-        let mut b = Bin::new(path, bytes, pos);
-        for i in 0..count {
-            let at = Location::Byte(b.pos as u64);
-            let rec = b.take(record, "point record")?;
-            for (k, f) in fields.iter().enumerate() {
-                let s = &rec[f.offset..f.offset + f.size];
-                vals[k] = if f.name == "rgb" || f.name == "rgba" {
-                    // Packed colour: keep the bits, as f32.
-                    let mut a = [0u8; 4];
-                    a.copy_from_slice(&s[..4.min(s.len())]);
-                    f32::from_bits(u32::from_le_bytes(a)) as f64
-                } else {
-                    decode(f.ty, s)
-                };
-            }
-            push(&vals, at, i)?;
-        }
-    } else {
-        let text = std::str::from_utf8(&bytes[pos..]).map_err(|e| {
-            Error::parse(
-                path,
-                Location::Byte((pos + e.valid_up_to()) as u64),
-                "ascii PCD data is not text",
-            )
-        })?;
-        let mut lines = text
-            .lines()
-            .enumerate()
-            .filter(|(_, l)| !l.trim().is_empty());
-        for i in 0..count {
-            let Some((li, l)) = lines.next() else {
-                return Err(Error::parse(
-                    path,
-                    Location::Line(line_no + text.lines().count() + 1),
-                    format!("header says {count} points but the data ends after {i}"),
-                ));
+    }
+}
+
+/// DATA binary: `count` records of `record` bytes from `pos`.
+fn read_binary(
+    c: &mut Collector,
+    bytes: &[u8],
+    pos: usize,
+    fields: &[Field],
+    record: usize,
+    count: usize,
+) -> Result<()> {
+    let path = c.path;
+    let mut vals = vec![0.0f64; fields.len()];
+    let mut b = Bin::new(path, bytes, pos);
+    for i in 0..count {
+        let at = Location::Byte(b.pos as u64);
+        let rec = b.take(record, "point record")?;
+        for (k, f) in fields.iter().enumerate() {
+            let s = &rec[f.offset..f.offset + f.size];
+            vals[k] = if f.name == "rgb" || f.name == "rgba" {
+                // Packed colour: keep the bits, as f32.
+                let mut a = [0u8; 4];
+                a.copy_from_slice(&s[..4.min(s.len())]);
+                f32::from_bits(u32::from_le_bytes(a)) as f64
+            } else {
+                decode(f.ty, s)
             };
-            let at = Location::Line(line_no + li + 1);
-            let mut tok = l.split_whitespace();
-            for (k, f) in fields.iter().enumerate() {
-                for c in 0..f.count {
-                    let t = tok.next().ok_or_else(|| {
-                        Error::parse(path, at, "line has fewer values than FIELDS/COUNT")
-                    })?;
-                    let v: f64 = match t.to_ascii_lowercase().as_str() {
-                        "nan" => f64::NAN,
-                        _ => t.parse().map_err(|_| {
-                            Error::parse(path, at, format!("`{t}` is not a number"))
-                        })?,
-                    };
-                    if c == 0 {
-                        vals[k] = v;
-                    }
+        }
+        c.push(&vals, at, i)?;
+    }
+    Ok(())
+}
+
+/// DATA ascii: `count` non-empty lines from `pos` (the header ended on line
+/// `line_no`).
+fn read_ascii(
+    c: &mut Collector,
+    bytes: &[u8],
+    pos: usize,
+    line_no: usize,
+    fields: &[Field],
+    count: usize,
+) -> Result<()> {
+    let path = c.path;
+    let mut vals = vec![0.0f64; fields.len()];
+    let text = std::str::from_utf8(&bytes[pos..]).map_err(|e| {
+        Error::parse(
+            path,
+            Location::Byte((pos + e.valid_up_to()) as u64),
+            "ascii PCD data is not text",
+        )
+    })?;
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty());
+    for i in 0..count {
+        let Some((li, l)) = lines.next() else {
+            return Err(Error::parse(
+                path,
+                Location::Line(line_no + text.lines().count() + 1),
+                format!("header says {count} points but the data ends after {i}"),
+            ));
+        };
+        let at = Location::Line(line_no + li + 1);
+        let mut tok = l.split_whitespace();
+        for (k, f) in fields.iter().enumerate() {
+            for e in 0..f.count {
+                let t = tok.next().ok_or_else(|| {
+                    Error::parse(path, at, "line has fewer values than FIELDS/COUNT")
+                })?;
+                let v: f64 = match t.to_ascii_lowercase().as_str() {
+                    "nan" => f64::NAN,
+                    _ => t
+                        .parse()
+                        .map_err(|_| Error::parse(path, at, format!("`{t}` is not a number")))?,
+                };
+                if e == 0 {
+                    vals[k] = v;
                 }
             }
-            push(&vals, at, i)?;
         }
+        c.push(&vals, at, i)?;
     }
-    cloud.normals = has_n.then_some(normals);
-    cloud.colors = irgb.map(|_| colors);
-    cloud.viewpoints = viewpoint.map(|p| (0, p)).into_iter().collect();
-    let mut notes = Vec::new();
-    if dropped > 0 {
-        notes.push(format!("dropped {dropped} invalid (NaN) points"));
-    }
-    Ok(Raw {
-        cloud,
-        triangles: None,
-        notes,
-    })
+    Ok(())
 }
 
 fn decode(ty: u8, s: &[u8]) -> f64 {

@@ -382,141 +382,12 @@ fn read_body<V: Values>(path: &Path, h: &Header, v: &mut V, line_offset: usize) 
         let count = el.count as usize;
         match el.name.as_str() {
             "vertex" => {
-                let xyz = [
-                    el.index_of(&["x"]),
-                    el.index_of(&["y"]),
-                    el.index_of(&["z"]),
-                ];
-                let [Some(ix), Some(iy), Some(iz)] = xyz else {
-                    return Err(Error::parse(
-                        path,
-                        Location::File,
-                        "vertex element lacks x, y or z",
-                    ));
-                };
-                let nrm = [
-                    el.index_of(&["nx", "normal_x"]),
-                    el.index_of(&["ny", "normal_y"]),
-                    el.index_of(&["nz", "normal_z"]),
-                ];
-                let rgb = [
-                    el.index_of(&["red", "r", "diffuse_red"]),
-                    el.index_of(&["green", "g", "diffuse_green"]),
-                    el.index_of(&["blue", "b", "diffuse_blue"]),
-                ];
-                let iview = el.index_of(&["view"]);
-                let has_n = nrm.iter().all(Option::is_some);
-                let has_c = rgb.iter().all(Option::is_some);
-                cloud.points.reserve(count);
-                let mut normals = Vec::with_capacity(if has_n { count } else { 0 });
-                let mut colors = Vec::with_capacity(if has_c { count } else { 0 });
-                let mut views = Vec::with_capacity(if iview.is_some() { count } else { 0 });
-                let mut vals = vec![0.0f64; el.props.len()];
-                for i in 0..count {
-                    v.begin_record(line_offset)?;
-                    let at = v.location();
-                    for (k, p) in el.props.iter().enumerate() {
-                        vals[k] = match p {
-                            Prop::Scalar(t, _) => v.scalar(*t)?,
-                            Prop::List(c, t, _) => {
-                                skip_list(v, *c, *t)?;
-                                0.0
-                            }
-                        };
-                    }
-                    v.end_record()?;
-                    let p = [vals[ix], vals[iy], vals[iz]];
-                    check_finite(path, at, i, p)?;
-                    cloud.points.push(Point3::new(p[0], p[1], p[2]));
-                    if has_n {
-                        let n = Vec3::new(
-                            vals[nrm[0].unwrap_or(0)],
-                            vals[nrm[1].unwrap_or(0)],
-                            vals[nrm[2].unwrap_or(0)],
-                        );
-                        normals.push(n.try_normalize(0.0).unwrap_or_else(Vec3::zeros));
-                    }
-                    if has_c {
-                        let c = |k: Option<usize>| vals[k.unwrap_or(0)].clamp(0.0, 255.0) as u8;
-                        colors.push([c(rgb[0]), c(rgb[1]), c(rgb[2])]);
-                    }
-                    if let Some(k) = iview {
-                        views.push(vals[k].max(0.0) as u32);
-                    }
-                }
-                cloud.normals = has_n.then_some(normals);
-                cloud.colors = has_c.then_some(colors);
-                cloud.views = iview.map(|_| views);
-                cloud.viewpoints = h.viewpoints.clone();
+                cloud = read_vertices(path, h, el, v, line_offset)?;
                 nverts = Some(count);
             }
-            "face" => {
-                let li = el.props.iter().position(|p| matches!(p, Prop::List(_, _, n) if n == "vertex_indices" || n == "vertex_index"));
-                let Some(li) = li else {
-                    return Err(Error::parse(
-                        path,
-                        Location::File,
-                        "face element has no vertex_indices list",
-                    ));
-                };
-                let Some(nv) = nverts else {
-                    return Err(Error::parse(
-                        path,
-                        Location::File,
-                        "face element comes before the vertex element",
-                    ));
-                };
-                let mut tris = Vec::with_capacity(count);
-                let mut idx = Vec::new();
-                for f in 0..count {
-                    v.begin_record(line_offset)?;
-                    let at = v.location();
-                    for (k, p) in el.props.iter().enumerate() {
-                        match p {
-                            Prop::Scalar(t, _) => {
-                                v.scalar(*t)?;
-                            }
-                            Prop::List(c, t, _) if k == li => {
-                                let n = v.scalar(*c)?;
-                                if !(0.0..=1024.0).contains(&n) {
-                                    return Err(Error::parse(
-                                        path,
-                                        at,
-                                        format!("face {f} has {n} vertices"),
-                                    ));
-                                }
-                                idx.clear();
-                                for _ in 0..n as usize {
-                                    let i = v.scalar(*t)?;
-                                    if !(i >= 0.0 && (i as usize) < nv) {
-                                        return Err(Error::parse(path, at, format!("face {f} indexes vertex {i} but there are {nv} vertices")));
-                                    }
-                                    idx.push(i as u32);
-                                }
-                                for j in 1..idx.len().saturating_sub(1) {
-                                    tris.push([idx[0], idx[j], idx[j + 1]]);
-                                }
-                            }
-                            Prop::List(c, t, _) => skip_list(v, *c, *t)?,
-                        }
-                    }
-                    v.end_record()?;
-                }
-                triangles = Some(tris);
-            }
+            "face" => triangles = Some(read_faces(path, el, nverts, v, line_offset)?),
             other => {
-                for _ in 0..count {
-                    v.begin_record(line_offset)?;
-                    for p in &el.props {
-                        match p {
-                            Prop::Scalar(t, _) => {
-                                v.scalar(*t)?;
-                            }
-                            Prop::List(c, t, _) => skip_list(v, *c, *t)?,
-                        }
-                    }
-                    v.end_record()?;
-                }
+                skip_element(el, v, line_offset)?;
                 if count > 0 {
                     notes.push(format!("skipped element `{other}` ({count} records)"));
                 }
@@ -528,6 +399,170 @@ fn read_body<V: Values>(path: &Path, h: &Header, v: &mut V, line_offset: usize) 
         triangles,
         notes,
     })
+}
+
+/// The vertex element: x, y, z, and normals, colours and the view index
+/// where it has them.
+fn read_vertices<V: Values>(
+    path: &Path,
+    h: &Header,
+    el: &Element,
+    v: &mut V,
+    line_offset: usize,
+) -> Result<PointCloud> {
+    let count = el.count as usize;
+    let mut cloud = PointCloud::default();
+    let xyz = [
+        el.index_of(&["x"]),
+        el.index_of(&["y"]),
+        el.index_of(&["z"]),
+    ];
+    let [Some(ix), Some(iy), Some(iz)] = xyz else {
+        return Err(Error::parse(
+            path,
+            Location::File,
+            "vertex element lacks x, y or z",
+        ));
+    };
+    let nrm = [
+        el.index_of(&["nx", "normal_x"]),
+        el.index_of(&["ny", "normal_y"]),
+        el.index_of(&["nz", "normal_z"]),
+    ];
+    let rgb = [
+        el.index_of(&["red", "r", "diffuse_red"]),
+        el.index_of(&["green", "g", "diffuse_green"]),
+        el.index_of(&["blue", "b", "diffuse_blue"]),
+    ];
+    let iview = el.index_of(&["view"]);
+    let has_n = nrm.iter().all(Option::is_some);
+    let has_c = rgb.iter().all(Option::is_some);
+    cloud.points.reserve(count);
+    let mut normals = Vec::with_capacity(if has_n { count } else { 0 });
+    let mut colors = Vec::with_capacity(if has_c { count } else { 0 });
+    let mut views = Vec::with_capacity(if iview.is_some() { count } else { 0 });
+    let mut vals = vec![0.0f64; el.props.len()];
+    for i in 0..count {
+        v.begin_record(line_offset)?;
+        let at = v.location();
+        for (k, p) in el.props.iter().enumerate() {
+            vals[k] = match p {
+                Prop::Scalar(t, _) => v.scalar(*t)?,
+                Prop::List(c, t, _) => {
+                    skip_list(v, *c, *t)?;
+                    0.0
+                }
+            };
+        }
+        v.end_record()?;
+        let p = [vals[ix], vals[iy], vals[iz]];
+        check_finite(path, at, i, p)?;
+        cloud.points.push(Point3::new(p[0], p[1], p[2]));
+        if has_n {
+            let n = Vec3::new(
+                vals[nrm[0].unwrap_or(0)],
+                vals[nrm[1].unwrap_or(0)],
+                vals[nrm[2].unwrap_or(0)],
+            );
+            normals.push(n.try_normalize(0.0).unwrap_or_else(Vec3::zeros));
+        }
+        if has_c {
+            let c = |k: Option<usize>| vals[k.unwrap_or(0)].clamp(0.0, 255.0) as u8;
+            colors.push([c(rgb[0]), c(rgb[1]), c(rgb[2])]);
+        }
+        if let Some(k) = iview {
+            views.push(vals[k].max(0.0) as u32);
+        }
+    }
+    cloud.normals = has_n.then_some(normals);
+    cloud.colors = has_c.then_some(colors);
+    cloud.views = iview.map(|_| views);
+    cloud.viewpoints = h.viewpoints.clone();
+    Ok(cloud)
+}
+
+/// The face element's triangles (polygons fanned), every index checked
+/// against the `nverts` vertices read before it.
+fn read_faces<V: Values>(
+    path: &Path,
+    el: &Element,
+    nverts: Option<usize>,
+    v: &mut V,
+    line_offset: usize,
+) -> Result<Vec<[u32; 3]>> {
+    let count = el.count as usize;
+    let li = el.props.iter().position(
+        |p| matches!(p, Prop::List(_, _, n) if n == "vertex_indices" || n == "vertex_index"),
+    );
+    let Some(li) = li else {
+        return Err(Error::parse(
+            path,
+            Location::File,
+            "face element has no vertex_indices list",
+        ));
+    };
+    let Some(nv) = nverts else {
+        return Err(Error::parse(
+            path,
+            Location::File,
+            "face element comes before the vertex element",
+        ));
+    };
+    let mut tris = Vec::with_capacity(count);
+    let mut idx = Vec::new();
+    for f in 0..count {
+        v.begin_record(line_offset)?;
+        let at = v.location();
+        for (k, p) in el.props.iter().enumerate() {
+            match p {
+                Prop::Scalar(t, _) => {
+                    v.scalar(*t)?;
+                }
+                Prop::List(c, t, _) if k == li => {
+                    let n = v.scalar(*c)?;
+                    if !(0.0..=1024.0).contains(&n) {
+                        return Err(Error::parse(path, at, format!("face {f} has {n} vertices")));
+                    }
+                    idx.clear();
+                    for _ in 0..n as usize {
+                        let i = v.scalar(*t)?;
+                        if !(i >= 0.0 && (i as usize) < nv) {
+                            return Err(Error::parse(
+                                path,
+                                at,
+                                format!("face {f} indexes vertex {i} but there are {nv} vertices"),
+                            ));
+                        }
+                        idx.push(i as u32);
+                    }
+                    for j in 1..idx.len().saturating_sub(1) {
+                        tris.push([idx[0], idx[j], idx[j + 1]]);
+                    }
+                }
+                Prop::List(c, t, _) => skip_list(v, *c, *t)?,
+            }
+        }
+        v.end_record()?;
+    }
+    Ok(tris)
+}
+
+/// Reads past an element deburr does not use.
+fn skip_element<V: Values>(el: &Element, v: &mut V, line_offset: usize) -> Result<()> {
+    let count = el.count as usize;
+    for _ in 0..count {
+        v.begin_record(line_offset)?;
+        for p in &el.props {
+            match p {
+                Prop::Scalar(t, _) => {
+                    v.scalar(*t)?;
+                }
+                Prop::List(c, t, _) => skip_list(v, *c, *t)?,
+            }
+        }
+        v.end_record()?;
+    }
+    Ok(())
 }
 
 fn skip_list<V: Values>(v: &mut V, c: Ty, t: Ty) -> Result<()> {

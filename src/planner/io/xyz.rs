@@ -50,29 +50,10 @@ pub(crate) fn read(path: &Path, bytes: &[u8]) -> Result<Raw> {
         let err = |msg: String| Error::parse(path, Location::Line(ln), msg);
         if first_data && cols.is_none() && tok.iter().any(|t| t.parse::<f64>().is_err()) {
             // A header of column names.
-            let names: Vec<String> = tok
-                .iter()
-                .map(|t| t.trim_matches('"').to_ascii_lowercase())
-                .collect();
-            let f = |opts: &[&str]| names.iter().position(|n| opts.contains(&n.as_str()));
-            let (Some(x), Some(y), Some(z)) = (f(&["x", "//x"]), f(&["y"]), f(&["z"])) else {
+            let Some((xyz, e, kind, n)) = named_columns(&tok) else {
                 return Err(err(format!("header `{l}` has no x, y, z columns")));
             };
-            cols = Some([x, y, z]);
-            if let (Some(a), Some(b), Some(c)) = (
-                f(&["nx", "normal_x"]),
-                f(&["ny", "normal_y"]),
-                f(&["nz", "normal_z"]),
-            ) {
-                extra_cols = Some([a, b, c]);
-                extra = Extra::Normals;
-            } else if let (Some(a), Some(b), Some(c)) =
-                (f(&["r", "red"]), f(&["g", "green"]), f(&["b", "blue"]))
-            {
-                extra_cols = Some([a, b, c]);
-                extra = Extra::Colors;
-            }
-            ncols = names.len();
+            (cols, extra_cols, extra, ncols) = (Some(xyz), e, kind, n);
             continue;
         }
         let vals: Vec<f64> = tok
@@ -93,20 +74,7 @@ pub(crate) fn read(path: &Path, bytes: &[u8]) -> Result<Raw> {
                 }
                 cols = Some([0, 1, 2]);
                 ncols = vals.len();
-                if vals.len() >= 6 {
-                    extra_cols = Some([3, 4, 5]);
-                    let v = Vec3::new(vals[3], vals[4], vals[5]);
-                    if (v.norm() - 1.0).abs() < 0.05 {
-                        extra = Extra::Normals;
-                    } else if vals[3..6]
-                        .iter()
-                        .all(|c| c.fract() == 0.0 && (0.0..=255.0).contains(c))
-                    {
-                        extra = Extra::Colors;
-                    } else {
-                        extra_cols = None;
-                    }
-                }
+                (extra_cols, extra) = guess_extra(&vals);
             }
         }
         if vals.len() != ncols {
@@ -143,4 +111,51 @@ pub(crate) fn read(path: &Path, bytes: &[u8]) -> Result<Raw> {
         triangles: None,
         notes: Vec::new(),
     })
+}
+
+/// A header's columns: x, y, z, the normals' or colours' columns where it
+/// names them, and how many columns there are; `None` without x, y, z.
+#[allow(clippy::type_complexity)]
+fn named_columns(tok: &[String]) -> Option<([usize; 3], Option<[usize; 3]>, Extra, usize)> {
+    let names: Vec<String> = tok
+        .iter()
+        .map(|t| t.trim_matches('"').to_ascii_lowercase())
+        .collect();
+    let f = |opts: &[&str]| names.iter().position(|n| opts.contains(&n.as_str()));
+    let (Some(x), Some(y), Some(z)) = (f(&["x", "//x"]), f(&["y"]), f(&["z"])) else {
+        return None;
+    };
+    let (extra_cols, extra) = if let (Some(a), Some(b), Some(c)) = (
+        f(&["nx", "normal_x"]),
+        f(&["ny", "normal_y"]),
+        f(&["nz", "normal_z"]),
+    ) {
+        (Some([a, b, c]), Extra::Normals)
+    } else if let (Some(a), Some(b), Some(c)) =
+        (f(&["r", "red"]), f(&["g", "green"]), f(&["b", "blue"]))
+    {
+        (Some([a, b, c]), Extra::Colors)
+    } else {
+        (None, Extra::None)
+    };
+    Some(([x, y, z], extra_cols, extra, names.len()))
+}
+
+/// Without a header, columns 4-6 of the first point are its normal where
+/// they have unit length, its colour where they are integers 0-255.
+fn guess_extra(vals: &[f64]) -> (Option<[usize; 3]>, Extra) {
+    if vals.len() < 6 {
+        return (None, Extra::None);
+    }
+    let v = Vec3::new(vals[3], vals[4], vals[5]);
+    if (v.norm() - 1.0).abs() < 0.05 {
+        (Some([3, 4, 5]), Extra::Normals)
+    } else if vals[3..6]
+        .iter()
+        .all(|c| c.fract() == 0.0 && (0.0..=255.0).contains(c))
+    {
+        (Some([3, 4, 5]), Extra::Colors)
+    } else {
+        (None, Extra::None)
+    }
 }

@@ -76,3 +76,13 @@ pub(super) const GRID_CELLS: f64 = 3.0;
 
 /// No correspondence yet (see [`correspond`]'s hints).
 pub(super) const NO_HINT: u32 = u32::MAX;
+
+/// Trimming: keeps the closest `fraction` of the correspondences (at least
+/// 3), in source order again.
+pub(super) fn trim(corr: &mut Vec<(u32, u32, f64)>, fraction: f64) {
+    if fraction < 1.0 {
+        corr.sort_by(|a, b| a.2.total_cmp(&b.2).then(a.0.cmp(&b.0)));
+        corr.truncate(((corr.len() as f64 * fraction).ceil() as usize).max(3));
+        corr.sort_by_key(|c| c.0);
+    }
+}

@@ -6,7 +6,7 @@
 //! one [`RegistrationResult`]. Global registration (FPFH + RANSAC) is in
 //! [`global`].
 
-use super::correspond::{correspond, NO_HINT, TARGET_GRID_K};
+use super::correspond::{correspond, trim, NO_HINT, TARGET_GRID_K};
 use super::cost::{exp_se3, normal_equations};
 use super::{IterStat, Kernel, RegistrationResult};
 
@@ -84,24 +84,7 @@ pub fn align(
     p: &LocalParams,
     progress: &Progress,
 ) -> Result<RegistrationResult> {
-    if source.points.len() < 3 || target.points.len() < 3 {
-        return Err(Error::invalid(format!(
-            "registration needs at least 3 points on each side (source {}, target {})",
-            source.points.len(),
-            target.points.len()
-        )));
-    }
-    if p.cost == Cost::Plane && target.normals.is_none() {
-        return Err(Error::invalid("point-to-plane ICP needs target normals"));
-    }
-    if p.cost == Cost::Gicp && (target.covariances.is_none() || source.covariances.is_none()) {
-        return Err(Error::invalid("GICP needs source and target covariances"));
-    }
-    if !(p.max_correspondence_mm > 0.0 && p.trim_fraction > 0.0 && p.trim_fraction <= 1.0) {
-        return Err(Error::invalid(
-            "max_correspondence_mm must be > 0 and trim_fraction in (0, 1]",
-        ));
-    }
+    check(source, target, p)?;
     let mut t = *init;
     let mut history = Vec::new();
     let mut converged = false;
@@ -133,11 +116,7 @@ pub fn align(
         }
         let fitness = corr.len() as f64 / n;
         let rmse = (corr.iter().map(|c| c.2 * c.2).sum::<f64>() / corr.len() as f64).sqrt();
-        if p.trim_fraction < 1.0 {
-            corr.sort_by(|a, b| a.2.total_cmp(&b.2).then(a.0.cmp(&b.0)));
-            corr.truncate(((corr.len() as f64 * p.trim_fraction).ceil() as usize).max(3));
-            corr.sort_by_key(|c| c.0);
-        }
+        trim(&mut corr, p.trim_fraction);
         let (h, b) = normal_equations(source, target, &t, &corr, p);
         let Some(delta) = h.cholesky().map(|c| -c.solve(&b)) else {
             history.push(IterStat {
@@ -170,12 +149,7 @@ pub fn align(
             it as f64 / p.max_iterations as f64,
             &format!("iteration {it}: rmse {rmse:.4} mm"),
         );
-        let small_step = rot < 1e-6 && tr < 1e-5;
-        let stalled = last.is_some_and(|(f0, r0)| {
-            (fitness - f0).abs() <= p.relative_tolerance * f0.max(1e-12)
-                && (rmse - r0).abs() <= p.relative_tolerance * r0.max(1e-12)
-        });
-        if p.relative_tolerance >= 0.0 && (small_step || stalled) {
+        if has_converged((rot, tr), last, (fitness, rmse), p.relative_tolerance) {
             converged = true;
             break;
         }
@@ -210,6 +184,46 @@ pub fn align(
         inlier_rmse_mm: rmse,
         history,
     })
+}
+
+/// The inputs and parameters of [`align`] checked.
+fn check(source: &Source, target: &Target, p: &LocalParams) -> Result<()> {
+    if source.points.len() < 3 || target.points.len() < 3 {
+        return Err(Error::invalid(format!(
+            "registration needs at least 3 points on each side (source {}, target {})",
+            source.points.len(),
+            target.points.len()
+        )));
+    }
+    if p.cost == Cost::Plane && target.normals.is_none() {
+        return Err(Error::invalid("point-to-plane ICP needs target normals"));
+    }
+    if p.cost == Cost::Gicp && (target.covariances.is_none() || source.covariances.is_none()) {
+        return Err(Error::invalid("GICP needs source and target covariances"));
+    }
+    if !(p.max_correspondence_mm > 0.0 && p.trim_fraction > 0.0 && p.trim_fraction <= 1.0) {
+        return Err(Error::invalid(
+            "max_correspondence_mm must be > 0 and trim_fraction in (0, 1]",
+        ));
+    }
+    Ok(())
+}
+
+/// The termination rule: a step under 1e-6 rad and 1e-5 mm, or fitness and
+/// inlier RMSE both unchanged (relative to `tolerance`) since the last
+/// iteration; a negative tolerance runs every iteration.
+fn has_converged(
+    (rot, tr): (f64, f64),
+    last: Option<(f64, f64)>,
+    (fitness, rmse): (f64, f64),
+    tolerance: f64,
+) -> bool {
+    let small_step = rot < 1e-6 && tr < 1e-5;
+    let stalled = last.is_some_and(|(f0, r0)| {
+        (fitness - f0).abs() <= tolerance * f0.max(1e-12)
+            && (rmse - r0).abs() <= tolerance * r0.max(1e-12)
+    });
+    tolerance >= 0.0 && (small_step || stalled)
 }
 
 #[cfg(test)]
