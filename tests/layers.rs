@@ -10,81 +10,8 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
-/// Which units a unit may import. A unit is a planner folder
-/// (`planner/geometry`), a planner file at the top (`planner/pipeline`), or a
-/// crate-level module (`cli`, `app`, `render`, `bench`).
-const ALLOWED: &[(&str, &[&str])] = &[
-    ("planner/core", &[]),
-    ("planner/geometry", &["planner/core"]),
-    ("planner/io", &["planner/core", "planner/geometry"]),
-    (
-        "planner/model",
-        &["planner/core", "planner/geometry", "planner/io"],
-    ),
-    (
-        "planner/algorithms",
-        &[
-            "planner/core",
-            "planner/geometry",
-            "planner/io",
-            "planner/model",
-        ],
-    ),
-    (
-        "planner/stages",
-        &[
-            "planner/core",
-            "planner/geometry",
-            "planner/io",
-            "planner/model",
-            "planner/algorithms",
-        ],
-    ),
-    (
-        "planner/pipeline",
-        &[
-            "planner/core",
-            "planner/geometry",
-            "planner/io",
-            "planner/model",
-            "planner/algorithms",
-            "planner/stages",
-        ],
-    ),
-    (
-        "planner/synth",
-        &[
-            "planner/core",
-            "planner/geometry",
-            "planner/io",
-            "planner/model",
-            "planner/algorithms",
-        ],
-    ),
-    (
-        "planner/eval",
-        &[
-            "planner/core",
-            "planner/geometry",
-            "planner/io",
-            "planner/model",
-            "planner/algorithms",
-            "planner/stages",
-            "planner/pipeline",
-            "planner/synth",
-        ],
-    ),
-    ("planner", PLANNER_ALL),
-    ("cli", &[PLANNER_ALL_SEP, "bench"]),
-    ("render", &[PLANNER_ALL_SEP]),
-    ("app", &[PLANNER_ALL_SEP, "render"]),
-    ("bench", &[PLANNER_ALL_SEP, "app", "render"]),
-    ("main", &[PLANNER_ALL_SEP, "cli", "app"]),
-    ("lib", &[]),
-];
-
-/// Every planner unit (what `planner/mod.rs` declares and re-exports).
-const PLANNER_ALL: &[&str] = &[
+/// The planner's layers, bottom up: each may import the layers before it.
+const LAYERS: &[&str] = &[
     "planner/core",
     "planner/geometry",
     "planner/io",
@@ -92,11 +19,43 @@ const PLANNER_ALL: &[&str] = &[
     "planner/algorithms",
     "planner/stages",
     "planner/pipeline",
-    "planner/synth",
     "planner/eval",
 ];
+/// `synth` imports the layers up to this one (it writes parts and jobs; it
+/// does not run the pipeline); `eval`, above it, may import it.
+const SYNTH_ABOVE: &str = "planner/algorithms";
 /// Stands for "any planner unit" in the rows of the crate-level modules.
 const PLANNER_ALL_SEP: &str = "planner/*";
+
+/// Which units a unit may import. A unit is a planner folder
+/// (`planner/geometry`), a planner file at the top (`planner/pipeline`), or a
+/// crate-level module (`cli`, `app`, `render`, `bench`).
+fn allowed() -> BTreeMap<&'static str, Vec<&'static str>> {
+    let mut rows = BTreeMap::new();
+    for (i, unit) in LAYERS.iter().enumerate() {
+        rows.insert(*unit, LAYERS[..i].to_vec());
+    }
+    let synth_top = LAYERS.iter().position(|u| *u == SYNTH_ABOVE).unwrap_or(0);
+    rows.insert("planner/synth", LAYERS[..=synth_top].to_vec());
+    if let Some(eval) = rows.get_mut("planner/eval") {
+        eval.push("planner/synth");
+    }
+    rows.insert("planner", planner_units());
+    rows.insert("cli", vec![PLANNER_ALL_SEP, "bench"]);
+    rows.insert("render", vec![PLANNER_ALL_SEP]);
+    rows.insert("app", vec![PLANNER_ALL_SEP, "render"]);
+    rows.insert("bench", vec![PLANNER_ALL_SEP, "app", "render"]);
+    rows.insert("main", vec![PLANNER_ALL_SEP, "cli", "app"]);
+    rows.insert("lib", vec![]);
+    rows
+}
+
+/// Every planner unit (what `planner/mod.rs` declares and re-exports).
+fn planner_units() -> Vec<&'static str> {
+    let mut all = LAYERS.to_vec();
+    all.push("planner/synth");
+    all
+}
 
 /// The stages in data-flow order: a stage imports only those before it.
 const STAGE_ORDER: &[&str] = &[
@@ -200,7 +159,8 @@ fn segments(s: &str) -> Vec<String> {
 fn unit_of_path(segs: &[String]) -> String {
     let first = segs[0].as_str();
     let is_module = first.chars().next().is_some_and(|c| c.is_lowercase());
-    if is_module && segs.len() > 1 || PLANNER_ALL.contains(&format!("planner/{first}").as_str()) {
+    if is_module && segs.len() > 1 || planner_units().contains(&format!("planner/{first}").as_str())
+    {
         format!("planner/{first}")
     } else {
         "planner".into()
@@ -240,12 +200,12 @@ fn sources() -> Vec<Source> {
 
 /// Every import that its unit's row does not allow, as `file: message`.
 fn violations(files: &[Source]) -> Vec<String> {
-    let allowed: BTreeMap<&str, &[&str]> = ALLOWED.iter().copied().collect();
+    let allowed = allowed();
     let mut bad = Vec::new();
     for f in files {
         let Some(row) = allowed.get(f.unit.as_str()) else {
             bad.push(format!(
-                "{}: unit `{}` has no row in ALLOWED",
+                "{}: unit `{}` has no row in allowed()",
                 f.rel, f.unit
             ));
             continue;

@@ -187,14 +187,6 @@ fn key_of<P: Serialize>(upstream: &[u64], params: &P) -> Result<u64> {
     Ok(h.json(params)?.finish())
 }
 
-/// Hash of everything the inputs stage reads from the files: the job's
-/// input section and the bytes of every input file. The burr-plane picks are
-/// not in it: a new pick re-runs the segmentation and what follows, not the
-/// loading, stitching and registration (see [`Pipeline::run`]).
-pub fn inputs_key(job: &Job) -> Result<u64> {
-    inputs_key_cached(job, &mut FileHashes::default())
-}
-
 /// Content hashes of input files, reused while a file's length and
 /// modification time are unchanged (the app re-runs the pipeline on every
 /// parameter edit; re-reading megabytes of scan each time would cost more
@@ -223,6 +215,10 @@ impl FileHashes {
     }
 }
 
+/// Hash of everything the inputs stage reads from the files: the job's
+/// input section and the bytes of every input file. The burr-plane picks are
+/// not in it: a new pick re-runs the segmentation and what follows, not the
+/// loading, stitching and registration (see [`Pipeline::run`]).
 fn inputs_key_cached(job: &Job, files: &mut FileHashes) -> Result<u64> {
     let mut h = Fnv::default()
         .json(&job.cad)?

@@ -50,8 +50,7 @@ pub struct BurrGrid {
 
 impl BurrGrid {
     pub fn to_uv(&self, p: &Point3) -> (f64, f64) {
-        let d = p - self.origin;
-        (d.dot(&self.u), d.dot(&self.v))
+        plane_uv(&self.origin, &self.u, &self.v, p)
     }
     pub fn cell_of(&self, uv: (f64, f64)) -> Option<usize> {
         let i = ((uv.0 - self.u0) / self.cell_mm).floor();
@@ -186,11 +185,11 @@ pub fn run(input: &HeightInput, p: &HeightParams, progress: &Progress) -> Result
     let a = path.axis();
     let (u, v) = plane_basis(&a);
     let origin = path.plane.origin();
-    let to_uv = |q: &Point3| {
-        let d = q - origin;
-        (d.dot(&u), d.dot(&v))
-    };
-    let contour: Vec<(f64, f64)> = path.contact.iter().map(to_uv).collect();
+    let contour: Vec<(f64, f64)> = path
+        .contact
+        .iter()
+        .map(|q| plane_uv(&origin, &u, &v, q))
+        .collect();
     let mut grid = grid_around(&contour, origin, u, v, p)?;
     signed_layers(&mut grid, &contour, path.closed, p.max_height_mm);
     progress.check()?;
@@ -223,6 +222,12 @@ pub fn run(input: &HeightInput, p: &HeightParams, progress: &Progress) -> Result
         warnings,
         seconds: t0.elapsed().as_secs_f64(),
     })
+}
+
+/// Coordinates of `q` in the plane through `origin` spanned by `u`, `v`.
+fn plane_uv(origin: &Point3, u: &Vec3, v: &Vec3, q: &Point3) -> (f64, f64) {
+    let d = q - origin;
+    (d.dot(u), d.dot(v))
 }
 
 /// The grid's bounds: the contour's box (plane coordinates) with a margin of

@@ -95,7 +95,7 @@ fn stitch_views(
     let views = scan.view_groups();
     let mut stitched = scan.clone();
     let mut report = Vec::new();
-    if p.stitch && views.len() > 1 {
+    if views.len() > 1 {
         let mut done: Vec<Point3> = Vec::new();
         for (k, (view, idx)) in views.iter().enumerate() {
             progress.check()?;

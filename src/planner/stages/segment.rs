@@ -442,21 +442,20 @@ impl BaseParams {
     }
 }
 
+const BAD_PARAMS: &str =
+    "segment: band half-width and correspondence limit must be > 0 mm, and w1, w2, B_thr finite";
+
+/// Band half-width and correspondence limit finite and > 0 mm.
+fn band_ok(band_half_width_mm: f64, max_correspondence_mm: f64) -> bool {
+    [band_half_width_mm, max_correspondence_mm]
+        .iter()
+        .all(|v| v.is_finite() && *v > 0.0)
+}
+
 fn check_params(sp: &SegmentParams) -> Result<()> {
-    let vals = [
-        sp.band_half_width_mm,
-        sp.w1,
-        sp.w2,
-        sp.b_thr,
-        sp.max_correspondence_mm,
-    ];
-    if vals.iter().any(|v| !v.is_finite())
-        || sp.band_half_width_mm <= 0.0
-        || sp.max_correspondence_mm <= 0.0
-    {
-        return Err(Error::invalid(
-            "segment: band half-width and correspondence limit must be > 0 mm, and w1, w2, B_thr finite",
-        ));
+    let criterion_ok = [sp.w1, sp.w2, sp.b_thr].iter().all(|v| v.is_finite());
+    if !criterion_ok || !band_ok(sp.band_half_width_mm, sp.max_correspondence_mm) {
+        return Err(Error::invalid(BAD_PARAMS));
     }
     Ok(())
 }
@@ -464,14 +463,8 @@ fn check_params(sp: &SegmentParams) -> Result<()> {
 /// The scan in the part frame, the burr plane, the band, its normals and its
 /// features against the nominal CAD.
 pub fn base(l: &Located, sp: &BaseParams, progress: &Progress) -> Result<SegmentBase> {
-    if !(sp.band_half_width_mm.is_finite()
-        && sp.band_half_width_mm > 0.0
-        && sp.max_correspondence_mm.is_finite()
-        && sp.max_correspondence_mm > 0.0)
-    {
-        return Err(Error::invalid(
-            "segment: band half-width and correspondence limit must be > 0 mm, and w1, w2, B_thr finite",
-        ));
+    if !band_ok(sp.band_half_width_mm, sp.max_correspondence_mm) {
+        return Err(Error::invalid(BAD_PARAMS));
     }
     progress.report(Stage::Segment, 0.0, "scan in the part frame, burr plane");
     let ps = Arc::new(part_scan(l, sp.template_spacing_mm, sp.graph_k, sp.seed)?);
