@@ -80,105 +80,15 @@ impl DeburrApp {
                     ui.label("No plan yet: the pipeline has not reached the export stage.");
                     return;
                 };
-                let e = &plan.export;
                 for l in plan.summary_lines() {
                     ui.label(l);
                 }
                 ui.separator();
-                if e.gate.passed {
-                    ui.colored_label(
-                        egui::Color32::from_rgb(120, 210, 120),
-                        format!("Export gate: every one of {} targets passed", e.gate.targets),
-                    );
-                } else {
-                    ui.colored_label(
-                        egui::Color32::from_rgb(230, 90, 90),
-                        format!(
-                            "Export gate refused the plan: {} finding(s) (click one to see it in 3D)",
-                            e.gate.findings.len()
-                        ),
-                    );
-                    egui::ScrollArea::vertical()
-                        .id_salt("findings")
-                        .max_height(140.0)
-                        .show(ui, |ui| {
-                            for f in &e.gate.findings {
-                                let t = format!(
-                                    "target {} (s = {:.1} mm): {}: {}",
-                                    f.index + 1,
-                                    f.s_mm,
-                                    f.check,
-                                    f.message
-                                );
-                                if ui.link(t).clicked() {
-                                    jump = Some(f.index);
-                                }
-                            }
-                        });
-                }
+                jump = gate_section(ui, &plan.export.gate);
                 ui.separator();
-                ui.horizontal(|ui| {
-                    let l = ui.label("Folder");
-                    ui.add(
-                        egui::TextEdit::singleline(&mut self.view.settings.export_dir)
-                            .desired_width(360.0)
-                            .id_salt("export dir"),
-                    )
-                    .labelled_by(l.id)
-                    .on_hover_text("program.mod (and program_N.mod), trajectory.csv and report.json are written here");
-                    if ui.button("Browse…").clicked() {
-                        if let Some(d) = pick_folder("Export folder") {
-                            self.view.settings.export_dir = d.display().to_string();
-                        }
-                    }
-                });
-                if ui
-                    .add_enabled(!self.view.settings.export_dir.trim().is_empty(), egui::Button::new("Write files"))
-                    .on_hover_text("write the RAPID module(s), trajectory.csv and report.json (each file atomically)")
-                    .clicked()
-                {
-                    let dir = PathBuf::from(self.view.settings.export_dir.trim());
-                    self.view.export_message = Some(self.export_to(&dir));
-                    self.save_settings();
-                }
-                match &self.view.export_message {
-                    Some(Ok(m)) => {
-                        ui.colored_label(egui::Color32::from_rgb(120, 210, 120), m);
-                    }
-                    Some(Err(m)) => {
-                        ui.colored_label(egui::Color32::from_rgb(230, 90, 90), m);
-                    }
-                    None => {}
-                }
+                self.export_folder(ui);
                 ui.separator();
-                ui.strong("RAPID preview");
-                match crate::planner::stages::export::rapid::render(
-                    &plan.export_input(),
-                    e,
-                    &crate::planner::stages::export::rapid::today_utc(),
-                ) {
-                    Ok(modules) => {
-                        egui::ScrollArea::vertical()
-                            .id_salt("rapid preview")
-                            .max_height(300.0)
-                            .show(ui, |ui| {
-                                for m in &modules {
-                                    ui.label(egui::RichText::new(&m.file_name).strong());
-                                    // The first 400 lines of each module.
-                                    let text: String = m
-                                        .text
-                                        .lines()
-                                        .take(400)
-                                        .collect::<Vec<_>>()
-                                        .join("\n");
-                                    ui.label(egui::RichText::new(text).monospace().small());
-                                }
-                            });
-                    }
-                    Err(err) => {
-                        ui.colored_label(egui::Color32::from_rgb(230, 90, 90), err.to_string());
-                    }
-                }
+                rapid_preview(ui, &plan);
             });
         if !open {
             self.view.show_export = false;
@@ -189,6 +99,50 @@ impl DeburrApp {
                 let p = plan.path.contact_robot(i);
                 self.view.viewport.look_at(&p, 30.0);
             }
+        }
+    }
+
+    /// The export folder, "Write files" and what the last write said.
+    fn export_folder(&mut self, ui: &mut egui::Ui) {
+        ui.horizontal(|ui| {
+            let l = ui.label("Folder");
+            ui.add(
+                egui::TextEdit::singleline(&mut self.view.settings.export_dir)
+                    .desired_width(360.0)
+                    .id_salt("export dir"),
+            )
+            .labelled_by(l.id)
+            .on_hover_text(
+                "program.mod (and program_N.mod), trajectory.csv and report.json are written here",
+            );
+            if ui.button("Browse…").clicked() {
+                if let Some(d) = pick_folder("Export folder") {
+                    self.view.settings.export_dir = d.display().to_string();
+                }
+            }
+        });
+        if ui
+            .add_enabled(
+                !self.view.settings.export_dir.trim().is_empty(),
+                egui::Button::new("Write files"),
+            )
+            .on_hover_text(
+                "write the RAPID module(s), trajectory.csv and report.json (each file atomically)",
+            )
+            .clicked()
+        {
+            let dir = PathBuf::from(self.view.settings.export_dir.trim());
+            self.view.export_message = Some(self.export_to(&dir));
+            self.view.save_settings();
+        }
+        match &self.view.export_message {
+            Some(Ok(m)) => {
+                ui.colored_label(egui::Color32::from_rgb(120, 210, 120), m);
+            }
+            Some(Err(m)) => {
+                ui.colored_label(egui::Color32::from_rgb(230, 90, 90), m);
+            }
+            None => {}
         }
     }
 
@@ -423,5 +377,66 @@ impl DeburrApp {
         self.doc.last_undo_push = None;
         self.edited(before);
         Ok(())
+    }
+}
+
+/// The export gate's verdict; with findings, one link per finding. Returns
+/// the target of the finding clicked.
+fn gate_section(ui: &mut egui::Ui, gate: &crate::planner::stages::export::Gate) -> Option<usize> {
+    if gate.passed {
+        ui.colored_label(
+            egui::Color32::from_rgb(120, 210, 120),
+            format!("Export gate: every one of {} targets passed", gate.targets),
+        );
+        return None;
+    }
+    ui.colored_label(
+        egui::Color32::from_rgb(230, 90, 90),
+        format!(
+            "Export gate refused the plan: {} finding(s) (click one to see it in 3D)",
+            gate.findings.len()
+        ),
+    );
+    let mut jump = None;
+    egui::ScrollArea::vertical()
+        .id_salt("findings")
+        .max_height(140.0)
+        .show(ui, |ui| {
+            for f in &gate.findings {
+                let t = format!(
+                    "target {} (s = {:.1} mm): {}: {}",
+                    f.index + 1,
+                    f.s_mm,
+                    f.check,
+                    f.message
+                );
+                if ui.link(t).clicked() {
+                    jump = Some(f.index);
+                }
+            }
+        });
+    jump
+}
+
+/// The RAPID module(s) the plan would write, the first 400 lines of each.
+fn rapid_preview(ui: &mut egui::Ui, plan: &crate::planner::pipeline::Plan) {
+    use crate::planner::stages::export::rapid;
+    ui.strong("RAPID preview");
+    match rapid::render(&plan.export_input(), &plan.export, &rapid::today_utc()) {
+        Ok(modules) => {
+            egui::ScrollArea::vertical()
+                .id_salt("rapid preview")
+                .max_height(300.0)
+                .show(ui, |ui| {
+                    for m in &modules {
+                        ui.label(egui::RichText::new(&m.file_name).strong());
+                        let text: String = m.text.lines().take(400).collect::<Vec<_>>().join("\n");
+                        ui.label(egui::RichText::new(text).monospace().small());
+                    }
+                });
+        }
+        Err(err) => {
+            ui.colored_label(egui::Color32::from_rgb(230, 90, 90), err.to_string());
+        }
     }
 }

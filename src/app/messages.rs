@@ -12,14 +12,16 @@ impl DeburrApp {
         // Progress belongs to the stage the run is in (the
         // segmentation reports its TC-NICP rounds as "deform").
         if let Some(st) = self.run.running_stage {
-            self.set_stage(st, StageState::Running(f, format!("{stage}: {msg}")));
+            self.run
+                .set_stage(st, StageState::Running(f, format!("{stage}: {msg}")));
         }
     }
 
     pub(super) fn on_running(&mut self, g: u64, stage: Stage) {
         if g == self.run.generation {
             self.run.running_stage = Some(stage);
-            self.set_stage(stage, StageState::Running(0.0, String::new()));
+            self.run
+                .set_stage(stage, StageState::Running(0.0, String::new()));
         }
     }
 
@@ -44,7 +46,7 @@ impl DeburrApp {
                 (StageState::Cached, Some(StageState::Ran(_)))
             );
             if !keep {
-                self.set_stage(stage, v);
+                self.run.set_stage(stage, v);
             }
         }
     }
@@ -78,8 +80,8 @@ impl DeburrApp {
     pub(super) fn on_inputs(&mut self, i: Arc<Inputs>) {
         self.results.scan_tree = Some(Arc::new(KdTree::new(&i.scan.points)));
         let first = self.results.inputs.is_none();
-        self.set_layer(scene::scan_layer(&i));
-        self.set_layer(scene::cad_nominal_layer(&i));
+        self.view.set_layer(scene::scan_layer(&i));
+        self.view.set_layer(scene::cad_nominal_layer(&i));
         if let Ok(m) = i.cad.to_parry() {
             let m = Arc::new(m);
             let placed = self
@@ -99,7 +101,8 @@ impl DeburrApp {
     }
 
     pub(super) fn on_prep(&mut self, points: Vec<Point3>, normals: Vec<Vec3>, voxel_mm: f64) {
-        self.set_layer(scene::normals_layer(&points, &normals, voxel_mm));
+        self.view
+            .set_layer(scene::normals_layer(&points, &normals, voxel_mm));
     }
 
     pub(super) fn on_rigid(
@@ -111,7 +114,8 @@ impl DeburrApp {
         history: Vec<(f64, f64)>,
     ) {
         if let Some(i) = self.results.inputs.clone() {
-            self.set_layer(scene::cad_placed_layer(&i, &t_robot_from_part));
+            self.view
+                .set_layer(scene::cad_placed_layer(&i, &t_robot_from_part));
             for m in self
                 .view
                 .viewport
@@ -121,7 +125,7 @@ impl DeburrApp {
             {
                 m.2 = t_robot_from_part;
             }
-            if let Some(scan) = self.layer_mut("scan") {
+            if let Some(scan) = self.view.layer_mut("scan") {
                 scene::add_deviation_mode(scan, deviation);
             }
         }
@@ -133,7 +137,7 @@ impl DeburrApp {
     pub(super) fn on_segment(&mut self, seg: Arc<SegmentOutput>, b: Vec<f32>, label: Vec<u32>) {
         let band = label.iter().filter(|&&l| l > 0).count();
         let b_thr = seg_b_thr(self.run.sent_job.as_ref());
-        if let Some(scan) = self.layer_mut("scan") {
+        if let Some(scan) = self.view.layer_mut("scan") {
             scene::add_burr_modes(scan, b, &label, b_thr);
         }
         self.results.segment_summary = vec![format!(
@@ -153,7 +157,7 @@ impl DeburrApp {
         lines: Vec<String>,
     ) {
         for l in layers {
-            self.set_layer(l);
+            self.view.set_layer(l);
         }
         self.results.deform_summary = lines;
         self.results.deform = Some(d);
@@ -171,7 +175,7 @@ impl DeburrApp {
     }
 
     pub(super) fn on_variant_deviation(&mut self, rank: usize, dev: Vec<f32>, activate: bool) {
-        if let Some(scan) = self.layer_mut("scan") {
+        if let Some(scan) = self.view.layer_mut("scan") {
             scene::add_distance_mode(
                 scan,
                 &format!("distance to variant {rank}"),
@@ -184,7 +188,7 @@ impl DeburrApp {
 
     pub(super) fn on_path(&mut self, plan: Plan, layers: Vec<Layer>, lines: Vec<String>) {
         for l in layers {
-            self.set_layer(l);
+            self.view.set_layer(l);
         }
         self.results.path_summary = lines;
         self.results.trajectory_errors = self
@@ -206,7 +210,7 @@ impl DeburrApp {
     pub(super) fn on_compare(&mut self, rows: Vec<MethodRow>, layers: Vec<Layer>) {
         self.view.layers.retain(|l| !l.key.starts_with("compare."));
         for l in layers {
-            self.set_layer(l);
+            self.view.set_layer(l);
         }
         self.results.comparison = Some(rows);
     }

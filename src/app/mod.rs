@@ -197,43 +197,18 @@ impl DeburrApp {
     pub fn open_job(&mut self, path: &Path) {
         match Job::load(path) {
             Ok(job) => {
-                self.doc.job_path = path.to_path_buf();
+                self.doc.opened(path, job);
                 self.view.error = None;
-                self.doc.undo.clear();
-                self.doc.redo.clear();
-                self.doc.picks = job.picks();
                 self.results.truth = load_truth(path).map(Arc::new);
                 self.results.trajectory_errors = None;
                 self.results.comparison = None;
-                self.doc.saved_job = Some(job.clone());
-                self.doc.job = Some(job);
                 self.run.sent_job = None;
-                self.remember_recent(path);
+                self.view.remember_recent(path);
                 self.submit();
             }
             Err(e) => {
                 self.view.error = Some(e.to_string());
                 self.run.status = "failed".into();
-            }
-        }
-    }
-
-    fn remember_recent(&mut self, path: &Path) {
-        let p = path.canonicalize().unwrap_or_else(|_| path.to_path_buf());
-        self.view.settings.recent.retain(|r| r != &p);
-        self.view.settings.recent.insert(0, p);
-        self.view.settings.recent.truncate(8);
-        self.save_settings();
-    }
-
-    fn save_settings(&mut self) {
-        self.view.settings.point_px = self.view.viewport.point_px;
-        if let Some(d) = &self.view.config_dir {
-            if let Ok(text) = serde_json::to_string_pretty(&self.view.settings) {
-                let _ = std::fs::create_dir_all(d);
-                let _ = crate::planner::io::write_atomic(&d.join("ui.json"), |w| {
-                    w.write_all(text.as_bytes())
-                });
             }
         }
     }
@@ -251,11 +226,7 @@ impl DeburrApp {
         let Some(first) = first else {
             return;
         };
-        for (s, st) in &mut self.run.stages {
-            if *s >= first && !matches!(st, StageState::Waiting) {
-                *st = StageState::Stale;
-            }
-        }
+        self.run.mark_stale(first);
         if first == Stage::Segment {
             self.preview_burr_mask(&job);
         }
@@ -264,28 +235,12 @@ impl DeburrApp {
 
     /// Cancels the running request and sends `job` as the newest one.
     fn send(&mut self, job: Job, compare: bool) {
-        if let Some(p) = self.run.progress.take() {
-            p.cancel();
-        }
-        self.run.generation += 1;
-        let progress = worker::progress_for(&self.run.tx, &self.view.ctx);
-        self.run.progress = Some(progress.clone());
-        self.run.running = true;
-        let _ = self.run.req_tx.send(Request {
-            job: job.clone(),
-            progress,
-            generation: self.run.generation,
-            compare,
-        });
-        self.run.sent_job = Some(job);
+        self.run.send(job, compare, &self.view.ctx);
     }
 
     /// Stops the background run; the view keeps what it has.
     pub fn cancel(&mut self) {
-        if let Some(p) = self.run.progress.take() {
-            p.cancel();
-            self.run.status = "cancelled".into();
-        }
+        self.run.cancel();
     }
 
     /// Plans with every method in the background (for the comparison).
@@ -305,16 +260,7 @@ impl DeburrApp {
     /// then re-runs.
     fn edited(&mut self, before: Job) {
         let dragging = self.view.ctx.input(|i| i.pointer.any_down());
-        let recent = self
-            .doc
-            .last_undo_push
-            .is_some_and(|t| t.elapsed().as_secs_f64() < 0.8);
-        if !(dragging && recent) {
-            self.doc.undo.push(before);
-            self.doc.undo.truncate(200);
-            self.doc.last_undo_push = Some(Instant::now());
-        }
-        self.doc.redo.clear();
+        self.doc.record(before, dragging);
         self.submit();
     }
 
@@ -332,32 +278,28 @@ impl DeburrApp {
     }
 
     pub fn undo(&mut self) {
-        if let (Some(prev), Some(cur)) = (self.doc.undo.pop(), self.doc.job.clone()) {
-            self.doc.redo.push(cur);
-            self.restore(prev);
+        if let Some(job) = self.doc.undo() {
+            self.restore(job);
         }
     }
 
     pub fn redo(&mut self) {
-        if let (Some(next), Some(cur)) = (self.doc.redo.pop(), self.doc.job.clone()) {
-            self.doc.undo.push(cur);
-            self.restore(next);
+        if let Some(job) = self.doc.redo() {
+            self.restore(job);
         }
     }
 
     fn restore(&mut self, job: Job) {
-        self.doc.picks = job.picks();
-        self.doc.job = Some(job);
+        self.doc.restore(job);
         self.refit_plane();
-        self.doc.last_undo_push = None;
         self.submit();
     }
 
     pub fn can_undo(&self) -> bool {
-        !self.doc.undo.is_empty()
+        self.doc.can_undo()
     }
     pub fn can_redo(&self) -> bool {
-        !self.doc.redo.is_empty()
+        self.doc.can_redo()
     }
 
     /// Writes the job to `path` (input paths relative to it) and makes it
@@ -369,12 +311,12 @@ impl DeburrApp {
         job.save_as(path).map_err(|e| e.to_string())?;
         self.doc.job_path = path.to_path_buf();
         self.doc.saved_job = self.doc.job.clone();
-        self.remember_recent(path);
+        self.view.remember_recent(path);
         Ok(())
     }
 
     pub fn is_modified(&self) -> bool {
-        self.doc.job != self.doc.saved_job
+        self.doc.is_modified()
     }
 
     /// Recolours the burr mask at once from the last segmentation's
@@ -400,33 +342,13 @@ impl DeburrApp {
         let p = &job.params.segment;
         let (values, label, burr) = scene::burr_preview(&seg, p.w1, p.w2, p.b_thr);
         let band = seg.features.band.len();
-        if let Some(scan) = self.layer_mut("scan") {
+        if let Some(scan) = self.view.layer_mut("scan") {
             scene::add_burr_modes(scan, values, &label, p.b_thr);
         }
         self.results.segment_summary = vec![format!(
             "Burr: {burr} of {band} band points (preview at B_thr {:.2}; re-running)",
             p.b_thr
         )];
-    }
-
-    fn layer_mut(&mut self, key: &str) -> Option<&mut Layer> {
-        self.view.layers.iter_mut().find(|l| l.key == key)
-    }
-
-    fn set_layer(&mut self, mut l: Layer) {
-        if let Some(old) = self.view.layers.iter_mut().find(|x| x.key == l.key) {
-            l.version = old.version + 1;
-            l.visible = old.visible;
-            *old = l;
-        } else {
-            self.view.layers.push(l);
-        }
-    }
-
-    fn set_stage(&mut self, stage: Stage, st: StageState) {
-        if let Some(s) = self.run.stages.iter_mut().find(|s| s.0 == stage) {
-            s.1 = st;
-        }
     }
 
     fn poll(&mut self) {
@@ -502,8 +424,9 @@ impl DeburrApp {
         };
         self.view.selected_variant = Some(k);
         let mesh = scene::variant_mesh(&i.cad, s);
-        self.set_layer(scene::variant_layer(&mesh, k + 1, &s.variant.label(), &t));
-        if let Some(l) = self.layer_mut("variant.view") {
+        self.view
+            .set_layer(scene::variant_layer(&mesh, k + 1, &s.variant.label(), &t));
+        if let Some(l) = self.view.layer_mut("variant.view") {
             l.visible = true;
         }
         let (tx, ctx) = (self.run.tx.clone(), self.view.ctx.clone());
@@ -517,7 +440,7 @@ impl DeburrApp {
     /// Refits the burr plane from the picks and rebuilds its layers.
     pub fn refit_plane(&mut self) {
         let picks_layer = scene::picks_layer(&self.doc.picks);
-        self.set_layer(picks_layer);
+        self.view.set_layer(picks_layer);
         let Some(i) = self.results.inputs.clone() else {
             return;
         };
@@ -536,7 +459,7 @@ impl DeburrApp {
                 (b.center(), 0.6 * b.extent().max())
             });
             for l in scene::plane_layers(f, c, half) {
-                self.set_layer(l);
+                self.view.set_layer(l);
             }
         }
         self.doc.plane = Some(fit.map_err(|e| e.to_string()));
@@ -554,7 +477,7 @@ impl DeburrApp {
             let path = &plan.path;
             if i < path.contact.len() {
                 let p = path.contact_robot(i);
-                self.set_layer(scene::highlight_layer(&p));
+                self.view.set_layer(scene::highlight_layer(&p));
             }
         }
     }
@@ -600,7 +523,7 @@ impl DeburrApp {
             Command::FitView => self.view.viewport.fit(&self.view.layers),
             Command::TogglePlots => {
                 self.view.settings.show_plots = !self.view.settings.show_plots;
-                self.save_settings();
+                self.view.save_settings();
             }
             Command::AlignViews => {
                 let n = self.doc.job.as_ref().map_or(0, |j| j.scans.len());

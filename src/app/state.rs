@@ -84,3 +84,151 @@ pub struct ViewState {
     pub align: Option<Alignment>,
     pub(super) title: String,
 }
+
+impl Document {
+    /// A job just loaded from `path`: no history, saved as it is.
+    pub(super) fn opened(&mut self, path: &Path, job: Job) {
+        self.job_path = path.to_path_buf();
+        self.undo.clear();
+        self.redo.clear();
+        self.picks = job.picks();
+        self.saved_job = Some(job.clone());
+        self.job = Some(job);
+    }
+
+    /// Records `before` for undo (one entry per slider drag: while the
+    /// pointer is `dragging`, edits within 0.8 s join the last entry);
+    /// an edit clears redo.
+    pub(super) fn record(&mut self, before: Job, dragging: bool) {
+        let recent = self
+            .last_undo_push
+            .is_some_and(|t| t.elapsed().as_secs_f64() < 0.8);
+        if !(dragging && recent) {
+            self.undo.push(before);
+            self.undo.truncate(200);
+            self.last_undo_push = Some(Instant::now());
+        }
+        self.redo.clear();
+    }
+
+    /// Steps back: the job to restore, the current one kept for redo.
+    pub(super) fn undo(&mut self) -> Option<Job> {
+        let cur = self.job.clone()?;
+        let prev = self.undo.pop()?;
+        self.redo.push(cur);
+        Some(prev)
+    }
+
+    /// Steps forward again after [`Document::undo`].
+    pub(super) fn redo(&mut self) -> Option<Job> {
+        let cur = self.job.clone()?;
+        let next = self.redo.pop()?;
+        self.undo.push(cur);
+        Some(next)
+    }
+
+    /// Makes `job` the edited one (from undo or redo), picks included.
+    pub(super) fn restore(&mut self, job: Job) {
+        self.picks = job.picks();
+        self.job = Some(job);
+        self.last_undo_push = None;
+    }
+
+    pub fn can_undo(&self) -> bool {
+        !self.undo.is_empty()
+    }
+
+    pub fn can_redo(&self) -> bool {
+        !self.redo.is_empty()
+    }
+
+    /// The job differs from the one last saved.
+    pub fn is_modified(&self) -> bool {
+        self.job != self.saved_job
+    }
+}
+
+impl RunState {
+    /// Cancels the running request and sends `job` as the newest one.
+    pub(super) fn send(&mut self, job: Job, compare: bool, ctx: &egui::Context) {
+        if let Some(p) = self.progress.take() {
+            p.cancel();
+        }
+        self.generation += 1;
+        let progress = worker::progress_for(&self.tx, ctx);
+        self.progress = Some(progress.clone());
+        self.running = true;
+        let _ = self.req_tx.send(Request {
+            job: job.clone(),
+            progress,
+            generation: self.generation,
+            compare,
+        });
+        self.sent_job = Some(job);
+    }
+
+    /// Stops the background run.
+    pub(super) fn cancel(&mut self) {
+        if let Some(p) = self.progress.take() {
+            p.cancel();
+            self.status = "cancelled".into();
+        }
+    }
+
+    /// Marks `first` and the stages after it stale (those not waiting).
+    pub(super) fn mark_stale(&mut self, first: Stage) {
+        for (s, st) in &mut self.stages {
+            if *s >= first && !matches!(st, StageState::Waiting) {
+                *st = StageState::Stale;
+            }
+        }
+    }
+
+    pub(super) fn set_stage(&mut self, stage: Stage, st: StageState) {
+        if let Some(s) = self.stages.iter_mut().find(|s| s.0 == stage) {
+            s.1 = st;
+        }
+    }
+}
+
+impl ViewState {
+    pub(super) fn layer_mut(&mut self, key: &str) -> Option<&mut Layer> {
+        self.layers.iter_mut().find(|l| l.key == key)
+    }
+
+    /// Replaces the layer of the same key (a new version, visibility kept)
+    /// or adds it at the end.
+    pub(super) fn set_layer(&mut self, mut l: Layer) {
+        if let Some(old) = self.layers.iter_mut().find(|x| x.key == l.key) {
+            l.version = old.version + 1;
+            l.visible = old.visible;
+            *old = l;
+        } else {
+            self.layers.push(l);
+        }
+    }
+
+    /// Writes the UI settings (point size included) to `ui.json` in the
+    /// config folder, atomically; a settings write that fails is not an
+    /// error the operator has to act on.
+    pub(super) fn save_settings(&mut self) {
+        self.settings.point_px = self.viewport.point_px;
+        if let Some(d) = &self.config_dir {
+            if let Ok(text) = serde_json::to_string_pretty(&self.settings) {
+                let _ = std::fs::create_dir_all(d);
+                let _ = crate::planner::io::write_atomic(&d.join("ui.json"), |w| {
+                    w.write_all(text.as_bytes())
+                });
+            }
+        }
+    }
+
+    /// Puts `path` first in the recent jobs (at most 8).
+    pub(super) fn remember_recent(&mut self, path: &Path) {
+        let p = path.canonicalize().unwrap_or_else(|_| path.to_path_buf());
+        self.settings.recent.retain(|r| r != &p);
+        self.settings.recent.insert(0, p);
+        self.settings.recent.truncate(8);
+        self.save_settings();
+    }
+}

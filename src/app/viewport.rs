@@ -153,14 +153,26 @@ impl Viewport {
         let (rect, resp) =
             ui.allocate_exact_size(ui.available_size(), egui::Sense::click_and_drag());
         self.rect = rect;
-        let size = Vec2::new(rect.width().max(1.0), rect.height().max(1.0));
-        self.size = size;
+        self.size = Vec2::new(rect.width().max(1.0), rect.height().max(1.0));
         if !self.fitted && !layers.is_empty() {
             self.fit(layers);
         }
-        let local = |p: egui::Pos2| Vec2::new(p.x - rect.left(), p.y - rect.top());
-        let mut event = None;
-        let markers: Vec<(usize, Vec2)> = layers
+        let markers = self.pick_markers(layers);
+        let event = self.handle_input(ui, &resp, layers, &markers);
+        self.update_hover(layers, resp.hover_pos());
+        self.paint_scene(ui, frame, layers);
+        self.paint_overlays(ui, &resp, &markers);
+        event
+    }
+
+    /// View position of a screen position.
+    fn local(&self, p: egui::Pos2) -> Vec2 {
+        Vec2::new(p.x - self.rect.left(), p.y - self.rect.top())
+    }
+
+    /// The burr-plane picks on screen (index, view position), when shown.
+    fn pick_markers(&self, layers: &[Layer]) -> Vec<(usize, Vec2)> {
+        layers
             .iter()
             .find(|l| l.key == "picks" && l.visible)
             .map(|l| {
@@ -170,18 +182,29 @@ impl Viewport {
                     .enumerate()
                     .filter_map(|(k, p)| {
                         self.camera
-                            .project(Vec3::from(*p), size)
+                            .project(Vec3::from(*p), self.size)
                             .map(|(s, _)| (k, s))
                     })
                     .collect()
             })
-            .unwrap_or_default();
-        // Input.
+            .unwrap_or_default()
+    }
+
+    /// Orbit, pan, zoom, pivot; dragging a pick moves it, Ctrl-click adds one.
+    fn handle_input(
+        &mut self,
+        ui: &egui::Ui,
+        resp: &egui::Response,
+        layers: &[Layer],
+        markers: &[(usize, Vec2)],
+    ) -> Option<Event> {
+        let size = self.size;
+        let mut event = None;
         if resp.drag_started_by(egui::PointerButton::Primary) {
             // Where the button went down (a drag starts some pixels later).
             let origin = ui.input(|i| i.pointer.press_origin());
             if let Some(pos) = origin.or_else(|| resp.interact_pointer_pos()) {
-                let at = local(pos);
+                let at = self.local(pos);
                 self.drag_pick = markers
                     .iter()
                     .filter(|(_, s)| (*s - at).length() < 10.0)
@@ -204,7 +227,8 @@ impl Viewport {
                 .interact_pointer_pos()
                 .or_else(|| ui.input(|i| i.pointer.latest_pos()));
             if let (Some(k), Some(pos)) = (self.drag_pick.take(), at) {
-                if let Some((_, _, w)) = pick_scan(layers, &self.camera, size, local(pos), 8.0) {
+                if let Some((_, _, w)) = pick_scan(layers, &self.camera, size, self.local(pos), 8.0)
+                {
                     event = Some(Event::MovePick(k, to_point(w)));
                 }
             }
@@ -213,13 +237,14 @@ impl Viewport {
             let scroll = ui.input(|i| i.smooth_scroll_delta.y);
             if scroll != 0.0 {
                 if let Some(pos) = resp.hover_pos() {
-                    self.camera.zoom_at(scroll / 50.0, local(pos), size);
+                    let at = self.local(pos);
+                    self.camera.zoom_at(scroll / 50.0, at, size);
                 }
             }
         }
         if resp.double_clicked() {
             if let Some(pos) = resp.interact_pointer_pos() {
-                let at = local(pos);
+                let at = self.local(pos);
                 if let Some((_, _, w)) = pick_scan(layers, &self.camera, size, at, 8.0) {
                     self.camera.pivot = w;
                 } else if let Some((_, w)) =
@@ -230,59 +255,50 @@ impl Viewport {
             }
         } else if resp.clicked() && ui.input(|i| i.modifiers.command || i.modifiers.ctrl) {
             if let Some(pos) = resp.interact_pointer_pos() {
-                if let Some((_, _, w)) = pick_scan(layers, &self.camera, size, local(pos), 8.0) {
+                if let Some((_, _, w)) = pick_scan(layers, &self.camera, size, self.local(pos), 8.0)
+                {
                     event = Some(Event::AddPick(to_point(w)));
                 }
             }
         }
-        // Hover read-out (only when the pointer moved).
-        let hover = resp.hover_pos();
+        event
+    }
+
+    /// The hover read-out: what is under the pointer (only recomputed when
+    /// the pointer moved or a layer changed).
+    fn update_hover(&mut self, layers: &[Layer], hover: Option<egui::Pos2>) {
         let state: Vec<(u64, usize)> = layers.iter().map(|l| (l.version, l.active_mode)).collect();
         let key = hover.map(|h| (h, state));
-        if key != self.last_hover {
-            self.last_hover = key;
-            self.hover = hover.and_then(|pos| {
-                let Some((l, i, w)) = pick_scan(layers, &self.camera, size, local(pos), 6.0) else {
-                    let (name, w) =
-                        pick_meshes(&self.meshes, layers, &self.camera, size, local(pos))?;
-                    return Some(format!("{name}: ({:.2}, {:.2}, {:.2}) mm", w.x, w.y, w.z));
-                };
-                let mut s = format!("{}: ({:.2}, {:.2}, {:.2}) mm", l.name, w.x, w.y, w.z);
-                if let Some(m) = l.mode() {
-                    if let Some((vals, unit)) = &m.readout {
-                        if let Some(v) = vals.get(i) {
-                            s += &format!("\n{}: {v:.3} {unit}", m.name);
-                        }
+        if key == self.last_hover {
+            return;
+        }
+        self.last_hover = key;
+        let size = self.size;
+        self.hover = hover.and_then(|pos| {
+            let at = self.local(pos);
+            let Some((l, i, w)) = pick_scan(layers, &self.camera, size, at, 6.0) else {
+                let (name, w) = pick_meshes(&self.meshes, layers, &self.camera, size, at)?;
+                return Some(format!("{name}: ({:.2}, {:.2}, {:.2}) mm", w.x, w.y, w.z));
+            };
+            let mut s = format!("{}: ({:.2}, {:.2}, {:.2}) mm", l.name, w.x, w.y, w.z);
+            if let Some(m) = l.mode() {
+                if let Some((vals, unit)) = &m.readout {
+                    if let Some(v) = vals.get(i) {
+                        s += &format!("\n{}: {v:.3} {unit}", m.name);
                     }
                 }
-                Some(s)
-            });
-        }
-        // Draw: GPU data first (only what changed is uploaded), then the callback.
+            }
+            Some(s)
+        });
+    }
+
+    /// The 3D scene: GPU data first (only what changed is uploaded), then the
+    /// paint callback.
+    fn paint_scene(&self, ui: &egui::Ui, frame: &eframe::Frame, layers: &[Layer]) {
+        let (rect, size) = (self.rect, self.size);
         let ppp = ui.ctx().pixels_per_point();
         let px = [(size.x * ppp).round() as u32, (size.y * ppp).round() as u32];
-        if let Some(rs) = frame.wgpu_render_state() {
-            if let Some(r) = rs
-                .renderer
-                .write()
-                .callback_resources
-                .get_mut::<SceneRenderer>()
-            {
-                r.sync(&rs.device, layers);
-            }
-            let draws: Vec<Draw> = layers
-                .iter()
-                .filter(|l| l.visible)
-                .map(|l| Draw::for_view(l, &self.camera, size))
-                .collect();
-            let cb = ViewCallback {
-                size: px,
-                frame: FrameUniform::new(&self.camera, px, self.point_px * ppp),
-                draws,
-            };
-            ui.painter()
-                .add(eframe::egui_wgpu::Callback::new_paint_callback(rect, cb));
-        } else {
+        let Some(rs) = frame.wgpu_render_state() else {
             ui.painter().text(
                 rect.center(),
                 egui::Align2::CENTER_CENTER,
@@ -290,9 +306,35 @@ impl Viewport {
                 egui::FontId::proportional(16.0),
                 egui::Color32::LIGHT_RED,
             );
+            return;
+        };
+        if let Some(r) = rs
+            .renderer
+            .write()
+            .callback_resources
+            .get_mut::<SceneRenderer>()
+        {
+            r.sync(&rs.device, layers);
         }
+        let draws: Vec<Draw> = layers
+            .iter()
+            .filter(|l| l.visible)
+            .map(|l| Draw::for_view(l, &self.camera, size))
+            .collect();
+        let cb = ViewCallback {
+            size: px,
+            frame: FrameUniform::new(&self.camera, px, self.point_px * ppp),
+            draws,
+        };
+        ui.painter()
+            .add(eframe::egui_wgpu::Callback::new_paint_callback(rect, cb));
+    }
+
+    /// Pick markers, the axis gizmo and the hover read-out over the scene.
+    fn paint_overlays(&self, ui: &egui::Ui, resp: &egui::Response, markers: &[(usize, Vec2)]) {
+        let rect = self.rect;
         let painter = ui.painter_at(rect);
-        for (k, s) in &markers {
+        for (k, s) in markers {
             let p = rect.min + egui::vec2(s.x, s.y);
             let col = if self.drag_pick == Some(*k) {
                 egui::Color32::WHITE
@@ -320,7 +362,6 @@ impl Viewport {
                 );
             }
         }
-        event
     }
 
     /// X (red), Y (green), Z (blue) in the top-right corner, turned with the view.

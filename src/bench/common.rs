@@ -22,7 +22,17 @@ pub struct Row {
     pub accuracy: Option<serde_json::Value>,
 }
 
-pub(super) fn timed<T>(reps: usize, mut f: impl FnMut(usize) -> T) -> (f64, f64, f64, Vec<T>) {
+/// Median, fastest and slowest of `reps` timed calls.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Timing {
+    pub median_s: f64,
+    pub min_s: f64,
+    pub max_s: f64,
+    pub reps: usize,
+}
+
+/// One warm-up call, then `reps` timed calls: their timing and outputs.
+pub(super) fn timed<T>(reps: usize, mut f: impl FnMut(usize) -> T) -> (Timing, Vec<T>) {
     let _ = f(usize::MAX); // warm-up
     let mut times = Vec::new();
     let mut outs = Vec::new();
@@ -33,7 +43,56 @@ pub(super) fn timed<T>(reps: usize, mut f: impl FnMut(usize) -> T) -> (f64, f64,
     }
     let mut s = times.clone();
     s.sort_by(f64::total_cmp);
-    (s[s.len() / 2], s[0], s[s.len() - 1], outs)
+    let timing = Timing {
+        median_s: s[s.len() / 2],
+        min_s: s[0],
+        max_s: s[s.len() - 1],
+        reps,
+    };
+    (timing, outs)
+}
+
+impl Row {
+    /// A row of deburr's own timing.
+    pub(super) fn deburr(
+        step: impl Into<String>,
+        input: impl Into<String>,
+        (n_in, n_out): (usize, Option<usize>),
+        t: &Timing,
+        accuracy: Option<serde_json::Value>,
+    ) -> Row {
+        Row {
+            step: step.into(),
+            lib: "deburr".into(),
+            input: input.into(),
+            n_in,
+            n_out,
+            median_s: t.median_s,
+            min_s: t.min_s,
+            max_s: t.max_s,
+            reps: t.reps,
+            accuracy,
+        }
+    }
+}
+
+/// The table's header, in peers.py's columns.
+pub(super) fn print_header() {
+    println!(
+        "{:<34} {:<10} {:<22} {:>8} {:>8} {:>9} {:>2}  accuracy",
+        "step", "lib", "input", "n_in", "n_out", "median_s", "n"
+    );
+}
+
+/// `ground_truth.json` of make_data.py's folder.
+pub(super) fn read_truth(data: &std::path::Path) -> Result<serde_json::Value> {
+    let bytes = std::fs::read(data.join("ground_truth.json")).with_context(|| {
+        format!(
+            "reading {}/ground_truth.json (run ../shared/bench/make_data.py first)",
+            data.display()
+        )
+    })?;
+    serde_json::from_slice(&bytes).with_context(|| format!("{}/ground_truth.json", data.display()))
 }
 
 pub(super) fn print_row(r: &Row) {

@@ -33,7 +33,7 @@ pub fn variants(reps: usize) -> Result<Vec<Row>> {
             dimensions: dims.iter().map(|s| s.to_string()).collect(),
             ..job.params.variants.clone()
         };
-        let (med, min, max, outs) = timed(reps, |_| {
+        let (tm, outs) = timed(reps, |_| {
             variants::run(
                 cad,
                 &ps.plane.plane,
@@ -45,21 +45,16 @@ pub fn variants(reps: usize) -> Result<Vec<Row>> {
             )
         });
         let r = outs.into_iter().last().context("no run")??;
-        let row = Row {
-            step: format!("variants: {}", dims.join(" x ")),
-            lib: "deburr".into(),
-            input: "cover -> 50k".into(),
-            n_in: r.count,
-            n_out: Some(pts.len()),
-            median_s: med,
-            min_s: min,
-            max_s: max,
-            reps,
-            accuracy: Some(serde_json::json!({
-                "s_per_variant": med / r.count.max(1) as f64,
+        let row = Row::deburr(
+            format!("variants: {}", dims.join(" x ")),
+            "cover -> 50k",
+            (r.count, Some(pts.len())),
+            &tm,
+            Some(serde_json::json!({
+                "s_per_variant": tm.median_s / r.count.max(1) as f64,
                 "chosen": r.best().map(|b| b.variant.label()),
             })),
-        };
+        );
         print_row(&row);
         rows.push(row);
     }

@@ -33,6 +33,121 @@ fn read_matrix(path: &Path) -> Result<[[f64; 4]; 4]> {
     Ok(m)
 }
 
+use crate::planner::algorithms::prepared::{mesh_reference, prepare, Prepared};
+use crate::planner::algorithms::registration::{
+    self as reg, Kernel, LocalParams, RegistrationResult, Source, Target,
+};
+use crate::planner::geometry::math::{iso_from_rows, iso_to_rows, Iso3};
+use crate::planner::geometry::normals::Orientation;
+use crate::planner::geometry::spatial::KdTree;
+use crate::planner::model::params::Cost;
+use crate::planner::stages::rigid;
+use crate::planner::{Point3, PointCloud};
+
+/// A cloud voxelised with normals and covariances, oriented away from its
+/// box's centre.
+fn prepare_cloud(c: &PointCloud, voxel_mm: f64) -> Result<Prepared> {
+    let centre = c.aabb().map(|b| b.center()).unwrap_or_else(Point3::origin);
+    Ok(prepare(
+        c,
+        voxel_mm,
+        20,
+        2.0,
+        20,
+        Orientation::AwayFrom(centre),
+    )?)
+}
+
+/// The target file: a mesh when it reads as one, else a cloud.
+enum TargetFile {
+    Mesh(crate::planner::TriMesh),
+    Cloud(PointCloud),
+}
+
+fn load_target(target: &Path, units: Units) -> Result<TargetFile> {
+    match io::load_mesh(target, units) {
+        Ok(m) => Ok(TargetFile::Mesh(m.data)),
+        Err(_) => Ok(TargetFile::Cloud(io::load_cloud(target, units)?.data)),
+    }
+}
+
+/// The target prepared: a mesh sampled at half the voxel, a cloud like the
+/// source.
+fn prepare_target(t: &TargetFile, voxel_mm: f64, seed: u64) -> Result<Prepared> {
+    match t {
+        TargetFile::Mesh(m) => Ok(mesh_reference(m, voxel_mm * 0.5, seed)?),
+        TargetFile::Cloud(c) => prepare_cloud(c, voxel_mm),
+    }
+}
+
+/// `--init`: a 4x4 in the source's units, its translation scaled to mm.
+fn initial_pose(init: Option<&Path>, scale: f64) -> Result<Iso3> {
+    let Some(p) = init else {
+        return Ok(Iso3::identity());
+    };
+    let mut m = read_matrix(p)?;
+    for row in m.iter_mut().take(3) {
+        row[3] *= scale;
+    }
+    iso_from_rows(&m).with_context(|| format!("{}", p.display()))
+}
+
+/// FPFH + RANSAC at radii from the voxel: the pose and its summary.
+fn global_pose(
+    ps: &Prepared,
+    pt: &Prepared,
+    voxel_mm: f64,
+    seed: u64,
+) -> Result<(Iso3, serde_json::Value)> {
+    let rp = crate::planner::algorithms::global::RansacParams {
+        distance_mm: 4.5 * voxel_mm.max(1.0),
+        seed,
+        ..Default::default()
+    };
+    let g = rigid::global_register(
+        ps,
+        pt,
+        3.0 * voxel_mm,
+        15.0 * voxel_mm,
+        &rp,
+        &Progress::none(),
+    )?;
+    let summary = serde_json::json!({"correspondences": g.correspondences, "inliers": g.inliers, "iterations": g.iterations, "fitness": g.fitness});
+    Ok((g.t_target_from_source, summary))
+}
+
+/// The local registration with `cost`, a Tukey kernel and a gate of five
+/// voxels.
+fn local_pose(
+    ps: &Prepared,
+    pt: &Prepared,
+    init: &Iso3,
+    cost: Cost,
+    voxel_mm: f64,
+) -> Result<RegistrationResult> {
+    let tree = KdTree::new(&pt.cloud.points);
+    let target = Target {
+        points: &pt.cloud.points,
+        tree: &tree,
+        grid: None,
+        normals: Some(&pt.frames.normals),
+        covariances: Some(&pt.frames.covariances),
+    };
+    let source = Source {
+        points: &ps.cloud.points,
+        normals: Some(&ps.frames.normals),
+        covariances: Some(&ps.frames.covariances),
+    };
+    let lp = LocalParams {
+        cost,
+        kernel: Kernel::Tukey { c: 5.0 * voxel_mm },
+        max_correspondence_mm: 5.0 * voxel_mm,
+        max_iterations: 60,
+        ..Default::default()
+    };
+    Ok(reg::align(&source, &target, init, &lp, &Progress::none())?)
+}
+
 #[allow(clippy::too_many_arguments)]
 pub fn register_cmd(
     source: &Path,
@@ -45,118 +160,35 @@ pub fn register_cmd(
     seed: u64,
     json: Option<&Path>,
 ) -> Result<()> {
-    use crate::planner::algorithms::prepared::{mesh_reference, prepare};
-    use crate::planner::algorithms::registration::{Kernel, LocalParams, Source, Target};
-    use crate::planner::geometry::math::{iso_from_rows, iso_to_rows, Iso3};
-    use crate::planner::geometry::normals::Orientation;
-    use crate::planner::geometry::spatial::KdTree;
-    use crate::planner::model::params::Cost;
-    use crate::planner::stages::rigid;
     let cost: Cost = method.parse().map_err(anyhow::Error::msg)?;
     let mut timings: Vec<(String, f64)> = Vec::new();
-    let t0 = std::time::Instant::now();
+    let t = std::time::Instant::now();
     let src = io::load_cloud(source, units)?;
     // Both files in one unit: the source's (given or guessed).
     let units = src.units;
     let scale = units.to_mm().unwrap_or(1.0);
-    let tgt_mesh = io::load_mesh(target, units).ok();
-    let tgt_cloud = match &tgt_mesh {
-        Some(_) => None,
-        None => Some(io::load_cloud(target, units)?),
-    };
-    timings.push(("load".into(), t0.elapsed().as_secs_f64()));
     eprintln!(
         "source {}: {} points ({})",
         source.display(),
         src.data.len(),
         src.units_note
     );
-    let t1 = std::time::Instant::now();
-    let centre = |c: &crate::planner::PointCloud| {
-        c.aabb()
-            .map(|b| b.center())
-            .unwrap_or_else(crate::planner::Point3::origin)
-    };
-    let ps = prepare(
-        &src.data,
-        voxel_mm,
-        20,
-        2.0,
-        20,
-        Orientation::AwayFrom(centre(&src.data)),
-    )?;
-    let pt = match (&tgt_mesh, &tgt_cloud) {
-        (Some(m), _) => mesh_reference(&m.data, voxel_mm * 0.5, seed)?,
-        (None, Some(c)) => prepare(
-            &c.data,
-            voxel_mm,
-            20,
-            2.0,
-            20,
-            Orientation::AwayFrom(centre(&c.data)),
-        )?,
-        (None, None) => anyhow::bail!("no target"),
-    };
-    timings.push(("prep".into(), t1.elapsed().as_secs_f64()));
-    let mut init_t = match init {
-        Some(p) => {
-            let mut m = read_matrix(p)?;
-            for row in m.iter_mut().take(3) {
-                row[3] *= scale;
-            }
-            iso_from_rows(&m).with_context(|| format!("{}", p.display()))?
-        }
-        None => Iso3::identity(),
-    };
+    let tgt = load_target(target, units)?;
+    timings.push(("load".into(), t.elapsed().as_secs_f64()));
+    let t = std::time::Instant::now();
+    let ps = prepare_cloud(&src.data, voxel_mm)?;
+    let pt = prepare_target(&tgt, voxel_mm, seed)?;
+    timings.push(("prep".into(), t.elapsed().as_secs_f64()));
+    let mut init_t = initial_pose(init, scale)?;
     let mut global_json = serde_json::Value::Null;
     if global {
-        let t2 = std::time::Instant::now();
-        let rp = crate::planner::algorithms::global::RansacParams {
-            distance_mm: 4.5 * voxel_mm.max(1.0),
-            seed,
-            ..Default::default()
-        };
-        let g = rigid::global_register(
-            &ps,
-            &pt,
-            3.0 * voxel_mm,
-            15.0 * voxel_mm,
-            &rp,
-            &Progress::none(),
-        )?;
-        timings.push(("global".into(), t2.elapsed().as_secs_f64()));
-        init_t = g.t_target_from_source;
-        global_json = serde_json::json!({"correspondences": g.correspondences, "inliers": g.inliers, "iterations": g.iterations, "fitness": g.fitness});
+        let t = std::time::Instant::now();
+        (init_t, global_json) = global_pose(&ps, &pt, voxel_mm, seed)?;
+        timings.push(("global".into(), t.elapsed().as_secs_f64()));
     }
-    let t3 = std::time::Instant::now();
-    let tree = KdTree::new(&pt.cloud.points);
-    let target_s = Target {
-        points: &pt.cloud.points,
-        tree: &tree,
-        grid: None,
-        normals: Some(&pt.frames.normals),
-        covariances: Some(&pt.frames.covariances),
-    };
-    let source_s = Source {
-        points: &ps.cloud.points,
-        normals: Some(&ps.frames.normals),
-        covariances: Some(&ps.frames.covariances),
-    };
-    let lp = LocalParams {
-        cost,
-        kernel: Kernel::Tukey { c: 5.0 * voxel_mm },
-        max_correspondence_mm: 5.0 * voxel_mm,
-        max_iterations: 60,
-        ..Default::default()
-    };
-    let r = crate::planner::algorithms::registration::align(
-        &source_s,
-        &target_s,
-        &init_t,
-        &lp,
-        &Progress::none(),
-    )?;
-    timings.push(("local".into(), t3.elapsed().as_secs_f64()));
+    let t = std::time::Instant::now();
+    let r = local_pose(&ps, &pt, &init_t, cost, voxel_mm)?;
+    timings.push(("local".into(), t.elapsed().as_secs_f64()));
     let mut rows = iso_to_rows(&r.t_target_from_source);
     for row in rows.iter_mut().take(3) {
         row[3] /= scale;

@@ -369,33 +369,20 @@ impl Pipeline {
             rigid: &rigid,
         };
         let located_key = [k_in, k_prep, k_rigid];
-        let picks = &job.burr_plane_points;
-        let base_params = BaseParams::of(&p.segment, &p.deform, seed);
-        let base_key = key_of(&located_key, &(picks, &base_params));
         let base_slot = &mut self.segment_base;
         let (k_seg, seg) = stage!(
             Segment,
             key_of(
                 &located_key,
-                &(picks, &p.segment, &p.deform, p.prep.voxel_mm, seed)
-            ),
-            || {
-                let t0 = std::time::Instant::now();
-                let base_key = base_key?;
-                let base = match base_slot {
-                    Some((k, b)) if *k == base_key => b.clone(),
-                    _ => {
-                        *base_slot = None;
-                        let b = Arc::new(segment::base(&located, &base_params, progress)?);
-                        *base_slot = Some((base_key, b.clone()));
-                        b
-                    }
-                };
-                let exclude_mm = p.prep.voxel_mm;
-                segment::run_from(
-                    &located, &base, &p.segment, &p.deform, exclude_mm, progress, t0,
+                &(
+                    &job.burr_plane_points,
+                    &p.segment,
+                    &p.deform,
+                    p.prep.voxel_mm,
+                    seed
                 )
-            }
+            ),
+            || segment_cached(base_slot, &located, &located_key, job, progress)
         );
         let (k_def, def) = stage!(
             Deform,
@@ -451,6 +438,35 @@ impl Pipeline {
         });
         finish(out, last)
     }
+}
+
+/// The segment stage, reusing its base (band, features, correspondences)
+/// when only the labelling's parameters changed. The base's key is derived
+/// from [`BaseParams`], exactly what the base reads.
+fn segment_cached(
+    base_slot: &mut Option<(u64, Arc<SegmentBase>)>,
+    located: &Located,
+    located_key: &[u64],
+    job: &Job,
+    progress: &Progress,
+) -> Result<SegmentOutput> {
+    let t0 = std::time::Instant::now();
+    let p = &job.params;
+    let base_params = BaseParams::of(&p.segment, &p.deform, job.seed);
+    let base_key = key_of(located_key, &(&job.burr_plane_points, &base_params))?;
+    let base = match base_slot {
+        Some((k, b)) if *k == base_key => b.clone(),
+        _ => {
+            *base_slot = None;
+            let b = Arc::new(segment::base(located, &base_params, progress)?);
+            *base_slot = Some((base_key, b.clone()));
+            b
+        }
+    };
+    let exclude_mm = p.prep.voxel_mm;
+    segment::run_from(
+        located, &base, &p.segment, &p.deform, exclude_mm, progress, t0,
+    )
 }
 
 /// Marks the stages after the last one reached (up to `last`) as skipped.

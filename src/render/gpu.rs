@@ -272,6 +272,152 @@ fn attr_layout(first_location: u32) -> [wgpu::VertexAttribute; 2] {
     a
 }
 
+/// One scene pipeline: shader `name` (entry points `vs` and `fs`), depth
+/// tested, alpha blended into the colour target.
+fn scene_pipeline(
+    device: &wgpu::Device,
+    layout: &wgpu::PipelineLayout,
+    name: &str,
+    buffers: &[Option<wgpu::VertexBufferLayout<'_>>],
+    depth_write: bool,
+) -> wgpu::RenderPipeline {
+    let m = module(device, name);
+    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some(name),
+        layout: Some(layout),
+        vertex: wgpu::VertexState {
+            module: &m,
+            entry_point: Some("vs"),
+            compilation_options: Default::default(),
+            buffers,
+        },
+        primitive: wgpu::PrimitiveState {
+            topology: wgpu::PrimitiveTopology::TriangleList,
+            cull_mode: None,
+            ..Default::default()
+        },
+        depth_stencil: Some(wgpu::DepthStencilState {
+            format: DEPTH_FORMAT,
+            depth_write_enabled: Some(depth_write),
+            depth_compare: Some(wgpu::CompareFunction::LessEqual),
+            stencil: Default::default(),
+            bias: Default::default(),
+        }),
+        multisample: Default::default(),
+        fragment: Some(wgpu::FragmentState {
+            module: &m,
+            entry_point: Some("fs"),
+            compilation_options: Default::default(),
+            targets: &[Some(wgpu::ColorTargetState {
+                format: COLOR_FORMAT,
+                blend: Some(wgpu::BlendState::ALPHA_BLENDING),
+                write_mask: wgpu::ColorWrites::ALL,
+            })],
+        }),
+        multiview_mask: None,
+        cache: None,
+    })
+}
+
+/// A geometry buffer (`stride` bytes) and the per-item attribute buffer
+/// (8 bytes: value and colour) beside it.
+fn two_buffers<'a>(
+    stride: u64,
+    step_mode: wgpu::VertexStepMode,
+    geo: &'a [wgpu::VertexAttribute],
+    attr: &'a [wgpu::VertexAttribute],
+) -> [Option<wgpu::VertexBufferLayout<'a>>; 2] {
+    [
+        Some(wgpu::VertexBufferLayout {
+            array_stride: stride,
+            step_mode,
+            attributes: geo,
+        }),
+        Some(wgpu::VertexBufferLayout {
+            array_stride: 8,
+            step_mode,
+            attributes: attr,
+        }),
+    ]
+}
+
+fn pos3(loc: u32, offset: u64) -> wgpu::VertexAttribute {
+    wgpu::VertexAttribute {
+        format: wgpu::VertexFormat::Float32x3,
+        offset,
+        shader_location: loc,
+    }
+}
+
+impl Blit {
+    /// The pipeline that copies the scene texture into egui's pass
+    /// (format `fmt`; converted to linear when that is sRGB).
+    fn new(device: &wgpu::Device, fmt: wgpu::TextureFormat) -> Self {
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("deburr blit"),
+            entries: &[
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                        view_dimension: wgpu::TextureViewDimension::D2,
+                        multisampled: false,
+                    },
+                    count: None,
+                },
+                wgpu::BindGroupLayoutEntry {
+                    binding: 1,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                    count: None,
+                },
+            ],
+        });
+        let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("deburr blit"),
+            bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
+        let m = module(device, "blit");
+        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("deburr blit"),
+            layout: Some(&pl),
+            vertex: wgpu::VertexState {
+                module: &m,
+                entry_point: Some("vs"),
+                compilation_options: Default::default(),
+                buffers: &[],
+            },
+            primitive: Default::default(),
+            depth_stencil: None,
+            multisample: Default::default(),
+            fragment: Some(wgpu::FragmentState {
+                module: &m,
+                entry_point: Some(if fmt.is_srgb() { "fs_linear" } else { "fs" }),
+                compilation_options: Default::default(),
+                targets: &[Some(wgpu::ColorTargetState {
+                    format: fmt,
+                    blend: None,
+                    write_mask: wgpu::ColorWrites::ALL,
+                })],
+            }),
+            multiview_mask: None,
+            cache: None,
+        });
+        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some("deburr blit"),
+            ..Default::default()
+        });
+        Blit {
+            pipeline,
+            layout,
+            sampler,
+            bind: None,
+        }
+    }
+}
+
 impl SceneRenderer {
     /// Builds the pipelines; `egui_target` (the format of egui's render
     /// pass) adds the blit into it.
@@ -297,182 +443,23 @@ impl SceneRenderer {
                 resource: frame_buf.as_entire_binding(),
             }],
         });
-        let blend = Some(wgpu::BlendState::ALPHA_BLENDING);
-        let pipeline = |name: &str,
-                        buffers: &[Option<wgpu::VertexBufferLayout<'_>>],
-                        depth_write: bool,
-                        cull: Option<wgpu::Face>| {
-            let m = module(device, name);
-            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                label: Some(name),
-                layout: Some(&layout),
-                vertex: wgpu::VertexState {
-                    module: &m,
-                    entry_point: Some("vs"),
-                    compilation_options: Default::default(),
-                    buffers,
-                },
-                primitive: wgpu::PrimitiveState {
-                    topology: wgpu::PrimitiveTopology::TriangleList,
-                    cull_mode: cull,
-                    ..Default::default()
-                },
-                depth_stencil: Some(wgpu::DepthStencilState {
-                    format: DEPTH_FORMAT,
-                    depth_write_enabled: Some(depth_write),
-                    depth_compare: Some(wgpu::CompareFunction::LessEqual),
-                    stencil: Default::default(),
-                    bias: Default::default(),
-                }),
-                multisample: Default::default(),
-                fragment: Some(wgpu::FragmentState {
-                    module: &m,
-                    entry_point: Some("fs"),
-                    compilation_options: Default::default(),
-                    targets: &[Some(wgpu::ColorTargetState {
-                        format: COLOR_FORMAT,
-                        blend,
-                        write_mask: wgpu::ColorWrites::ALL,
-                    })],
-                }),
-                multiview_mask: None,
-                cache: None,
-            })
-        };
-        let pos3 = |loc: u32, offset: u64| wgpu::VertexAttribute {
-            format: wgpu::VertexFormat::Float32x3,
-            offset,
-            shader_location: loc,
-        };
-        let point_geo = [pos3(0, 0)];
-        let point_attr = attr_layout(1);
-        let points = pipeline(
-            "points",
-            &[
-                Some(wgpu::VertexBufferLayout {
-                    array_stride: 12,
-                    step_mode: wgpu::VertexStepMode::Instance,
-                    attributes: &point_geo,
-                }),
-                Some(wgpu::VertexBufferLayout {
-                    array_stride: 8,
-                    step_mode: wgpu::VertexStepMode::Instance,
-                    attributes: &point_attr,
-                }),
-            ],
-            true,
-            None,
-        );
-        let mesh_geo = [pos3(0, 0), pos3(1, 12)];
-        let mesh_attr = attr_layout(2);
-        let mesh_buffers = [
-            Some(wgpu::VertexBufferLayout {
-                array_stride: 24,
-                step_mode: wgpu::VertexStepMode::Vertex,
-                attributes: &mesh_geo,
-            }),
-            Some(wgpu::VertexBufferLayout {
-                array_stride: 8,
-                step_mode: wgpu::VertexStepMode::Vertex,
-                attributes: &mesh_attr,
-            }),
-        ];
-        let mesh_opaque = pipeline("mesh", &mesh_buffers, true, None);
-        let mesh_translucent = pipeline("mesh", &mesh_buffers, false, None);
-        let line_geo = [pos3(0, 0), pos3(1, 12)];
-        let line_attr = attr_layout(2);
-        let lines = pipeline(
-            "lines",
-            &[
-                Some(wgpu::VertexBufferLayout {
-                    array_stride: 24,
-                    step_mode: wgpu::VertexStepMode::Instance,
-                    attributes: &line_geo,
-                }),
-                Some(wgpu::VertexBufferLayout {
-                    array_stride: 8,
-                    step_mode: wgpu::VertexStepMode::Instance,
-                    attributes: &line_attr,
-                }),
-            ],
-            true,
-            None,
-        );
-        let blit = egui_target.map(|fmt| {
-            let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-                label: Some("deburr blit"),
-                entries: &[
-                    wgpu::BindGroupLayoutEntry {
-                        binding: 0,
-                        visibility: wgpu::ShaderStages::FRAGMENT,
-                        ty: wgpu::BindingType::Texture {
-                            sample_type: wgpu::TextureSampleType::Float { filterable: true },
-                            view_dimension: wgpu::TextureViewDimension::D2,
-                            multisampled: false,
-                        },
-                        count: None,
-                    },
-                    wgpu::BindGroupLayoutEntry {
-                        binding: 1,
-                        visibility: wgpu::ShaderStages::FRAGMENT,
-                        ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
-                        count: None,
-                    },
-                ],
-            });
-            let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-                label: Some("deburr blit"),
-                bind_group_layouts: &[Some(&layout)],
-                immediate_size: 0,
-            });
-            let m = module(device, "blit");
-            let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                label: Some("deburr blit"),
-                layout: Some(&pl),
-                vertex: wgpu::VertexState {
-                    module: &m,
-                    entry_point: Some("vs"),
-                    compilation_options: Default::default(),
-                    buffers: &[],
-                },
-                primitive: Default::default(),
-                depth_stencil: None,
-                multisample: Default::default(),
-                fragment: Some(wgpu::FragmentState {
-                    module: &m,
-                    entry_point: Some(if fmt.is_srgb() { "fs_linear" } else { "fs" }),
-                    compilation_options: Default::default(),
-                    targets: &[Some(wgpu::ColorTargetState {
-                        format: fmt,
-                        blend: None,
-                        write_mask: wgpu::ColorWrites::ALL,
-                    })],
-                }),
-                multiview_mask: None,
-                cache: None,
-            });
-            let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
-                label: Some("deburr blit"),
-                ..Default::default()
-            });
-            Blit {
-                pipeline,
-                layout,
-                sampler,
-                bind: None,
-            }
-        });
+        use wgpu::VertexStepMode::{Instance, Vertex};
+        let (point_geo, point_attr) = ([pos3(0, 0)], attr_layout(1));
+        let point_buffers = two_buffers(12, Instance, &point_geo, &point_attr);
+        let (edge_geo, edge_attr) = ([pos3(0, 0), pos3(1, 12)], attr_layout(2));
+        let mesh_buffers = two_buffers(24, Vertex, &edge_geo, &edge_attr);
+        let line_buffers = two_buffers(24, Instance, &edge_geo, &edge_attr);
         SceneRenderer {
             layer_layout,
             frame_buf,
             frame_bind,
-            points,
-            mesh_opaque,
-            mesh_translucent,
-            lines,
+            points: scene_pipeline(device, &layout, "points", &point_buffers, true),
+            mesh_opaque: scene_pipeline(device, &layout, "mesh", &mesh_buffers, true),
+            mesh_translucent: scene_pipeline(device, &layout, "mesh", &mesh_buffers, false),
+            lines: scene_pipeline(device, &layout, "lines", &line_buffers, true),
             layers: HashMap::new(),
             target: None,
-            blit,
+            blit: egui_target.map(|fmt| Blit::new(device, fmt)),
         }
     }
 

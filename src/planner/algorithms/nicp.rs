@@ -418,6 +418,97 @@ pub fn register(
     register_with(template, target, p, b, init, progress)
 }
 
+/// Every node's admissible set, and for the hybrid its residual set and the
+/// base displacements the residual is measured from.
+struct NodeBounds<'a> {
+    admissible: Option<Vec<Admissible>>,
+    residual: Option<(Vec<Admissible>, &'a [Vec3])>,
+}
+
+impl<'a> NodeBounds<'a> {
+    fn new(template: &Template, bounds: Option<Bounds<'a>>) -> Result<Self> {
+        let n = template.len();
+        let sets = |spec: &ToleranceSpec| -> Vec<Admissible> {
+            template.nodes.iter().map(|x| spec.admissible(x)).collect()
+        };
+        let admissible = bounds.map(|b| sets(b.spec));
+        let residual = bounds
+            .and_then(|b| b.residual)
+            .map(|(s, base)| (sets(s), base));
+        if let Some((_, base)) = &residual {
+            if base.len() != n {
+                return Err(Error::invalid(format!(
+                    "hybrid bounds: {} base displacements for {n} nodes",
+                    base.len()
+                )));
+            }
+        }
+        Ok(NodeBounds {
+            admissible,
+            residual,
+        })
+    }
+}
+
+/// The stiffness of step `s`: geometric from `beta_start` to `beta_end`.
+fn stiffness(p: &DeformParams, s: usize) -> f64 {
+    let steps = p.stiffness_steps;
+    if steps == 1 {
+        p.beta_end
+    } else {
+        p.beta_start * (p.beta_end / p.beta_start).powf(s as f64 / (steps - 1) as f64)
+    }
+}
+
+/// The state the iterations carry.
+struct Solve {
+    v: Vec<Vec3>,
+    at_bound: Vec<bool>,
+    correction: crate::planner::geometry::math::Iso3,
+}
+
+/// One iteration at stiffness `beta`: correspondences, the linear solve,
+/// the projection onto the bounds.
+fn iterate(
+    template: &Template,
+    target: &Target,
+    p: &DeformParams,
+    beta: f64,
+    nb: &NodeBounds,
+    st: &mut Solve,
+) -> Result<DeformIter> {
+    let n = template.len();
+    let eps = 1e-6 * p.alpha;
+    let (d, rhs, k, sq) = data_terms(template, target, &st.v, p);
+    if k == 0 {
+        return Err(Error::invalid(format!(
+            "non-rigid registration: no template node has a scan point within {} mm and {}° (is the part located?)",
+            p.max_correspondence_mm, p.max_normal_angle_deg
+        )));
+    }
+    let before = st.v.clone();
+    let cg = solve(template, &d, &rhs, beta, eps, &mut st.v, 1e-3, 400);
+    let mut projected = 0;
+    if let Some(adm) = &nb.admissible {
+        let res = nb.residual.as_ref().map(|(r, b)| (&r[..], *b));
+        (st.correction, projected) = project(template, &mut st.v, adm, res, &mut st.at_bound)?;
+    }
+    let (change, change_sq) =
+        st.v.iter()
+            .zip(&before)
+            .map(|(a, b)| (a - b).norm())
+            .fold((0.0, 0.0), |(m, s), c| (f64::max(m, c), s + c * c));
+    Ok(DeformIter {
+        beta,
+        correspondences: k,
+        residual_rms_mm: (sq / k as f64).sqrt(),
+        max_change_mm: change,
+        rms_change_mm: (change_sq / n as f64).sqrt(),
+        cg_iterations: cg,
+        projected,
+    })
+}
+
 /// [`register`] with general bounds (the hybrid method's residual ones).
 pub fn register_with(
     template: &Template,
@@ -430,89 +521,42 @@ pub fn register_with(
     let t0 = std::time::Instant::now();
     let n = template.len();
     check_fit(target, p)?;
-    let admissible: Option<Vec<Admissible>> = bounds.map(|b| {
-        template
-            .nodes
-            .iter()
-            .map(|x| b.spec.admissible(x))
-            .collect()
-    });
-    let residual: Option<(Vec<Admissible>, &[Vec3])> =
-        bounds.and_then(|b| b.residual).map(|(s, base)| {
-            (
-                template.nodes.iter().map(|x| s.admissible(x)).collect(),
-                base,
-            )
-        });
-    if let Some((_, base)) = &residual {
-        if base.len() != n {
-            return Err(Error::invalid(format!(
-                "hybrid bounds: {} base displacements for {n} nodes",
-                base.len()
-            )));
-        }
-    }
-    let mut v: Vec<Vec3> = match init {
-        Some(i) if i.len() == n => i.to_vec(),
-        _ => vec![Vec3::zeros(); n],
+    let nb = NodeBounds::new(template, bounds)?;
+    let mut st = Solve {
+        v: match init {
+            Some(i) if i.len() == n => i.to_vec(),
+            _ => vec![Vec3::zeros(); n],
+        },
+        at_bound: vec![false; n],
+        correction: crate::planner::geometry::math::Iso3::identity(),
     };
-    let eps = 1e-6 * p.alpha;
     let steps = p.stiffness_steps;
-    let mut history = Vec::new();
-    let mut at_bound = vec![false; n];
+    let mut history: Vec<DeformIter> = Vec::new();
     let mut converged = false;
-    let mut last_corr = 0;
-    let mut correction = crate::planner::geometry::math::Iso3::identity();
     for s in 0..steps {
-        let beta = if steps == 1 {
-            p.beta_end
-        } else {
-            p.beta_start * (p.beta_end / p.beta_start).powf(s as f64 / (steps - 1) as f64)
-        };
+        let beta = stiffness(p, s);
         converged = false;
         for _ in 0..p.max_iterations {
             progress.check()?;
-            let (d, rhs, k, sq) = data_terms(template, target, &v, p);
-            last_corr = k;
-            if k == 0 {
-                return Err(Error::invalid(format!(
-                    "non-rigid registration: no template node has a scan point within {} mm and {}° (is the part located?)",
-                    p.max_correspondence_mm, p.max_normal_angle_deg
-                )));
-            }
-            let before = v.clone();
-            let cg = solve(template, &d, &rhs, beta, eps, &mut v, 1e-3, 400);
-            let mut projected = 0;
-            if let Some(adm) = &admissible {
-                let res = residual.as_ref().map(|(r, b)| (&r[..], *b));
-                (correction, projected) = project(template, &mut v, adm, res, &mut at_bound)?;
-            }
-            let (change, change_sq) = v
-                .iter()
-                .zip(&before)
-                .map(|(a, b)| (a - b).norm())
-                .fold((0.0, 0.0), |(m, s), c| (f64::max(m, c), s + c * c));
-            let change_rms = (change_sq / n as f64).sqrt();
-            history.push(DeformIter {
-                beta,
-                correspondences: k,
-                residual_rms_mm: (sq / k as f64).sqrt(),
-                max_change_mm: change,
-                rms_change_mm: change_rms,
-                cg_iterations: cg,
-                projected,
-            });
+            let it = iterate(template, target, p, beta, &nb, &mut st)?;
             progress.report(
                 Stage::Deform,
                 (s as f64 + 0.5) / steps as f64,
-                &format!("stiffness {beta:.3}: moved {change:.4} mm"),
+                &format!("stiffness {beta:.3}: moved {:.4} mm", it.max_change_mm),
             );
-            if change_rms < p.epsilon_mm {
+            let done = it.rms_change_mm < p.epsilon_mm;
+            history.push(it);
+            if done {
                 converged = true;
                 break;
             }
         }
     }
+    let Solve {
+        v,
+        at_bound,
+        correction,
+    } = st;
     if v.iter().any(|x| !x.iter().all(|c| c.is_finite())) {
         return Err(Error::invalid(
             "non-rigid registration diverged (non-finite displacement)",
@@ -535,7 +579,7 @@ pub fn register_with(
         projected_nodes: at_bound.iter().filter(|b| **b).count(),
         max_displacement_mm: norms.iter().copied().fold(0.0, f64::max),
         mean_displacement_mm: norms.iter().sum::<f64>() / n.max(1) as f64,
-        correspondences: last_corr,
+        correspondences: history.last().map_or(0, |h| h.correspondences),
         rigid_correction_deg: correction.rotation.angle().to_degrees(),
         rigid_correction_mm: correction.translation.vector.norm(),
         view_placement: None,

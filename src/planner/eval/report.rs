@@ -4,7 +4,7 @@
 //! the outline), burr height and feed along the path (Fig. 7f), and the
 //! sweeps.
 
-use super::cases::{CaseResult, Sweep};
+use super::cases::{CaseResult, MethodMetrics, Sweep};
 use crate::planner::model::method::Method;
 use std::fmt::Write as _;
 
@@ -146,20 +146,8 @@ pub fn histogram_svg(title: &str, xl: &str, series: &[(String, Vec<f64>)], bins:
     lines_svg(title, xl, "share of path points, %", &lines)
 }
 
-/// The whole report.
-pub fn html(title: &str, table: &str, cases: &[CaseResult], sweeps: &[Sweep]) -> String {
-    let mut s = format!(
-        "<!DOCTYPE html><html><head><meta charset='utf-8'><title>{t}</title>\
-         <style>body{{font-family:sans-serif;max-width:1000px;margin:2em auto}}pre{{font-size:12px}}</style></head><body><h1>{t}</h1>",
-        t = esc(title)
-    );
-    let _ = write!(
-        s,
-        "<p>{} cases; every method through the whole pipeline; errors in the robot frame against the generator's truth.</p><pre>{}</pre>",
-        cases.len(),
-        esc(table)
-    );
-    // Fig. 9: trajectory error histograms, pooled over the cases.
+/// Fig. 9: trajectory error histograms, pooled over the cases.
+fn error_histograms(cases: &[CaseResult]) -> String {
     let series: Vec<(String, Vec<f64>)> = Method::ALL
         .iter()
         .map(|m| {
@@ -174,130 +162,139 @@ pub fn html(title: &str, table: &str, cases: &[CaseResult], sweeps: &[Sweep]) ->
             )
         })
         .collect();
-    s.push_str("<h2>Trajectory error (Zhou 2025 Fig. 9)</h2>");
+    let mut s = String::from("<h2>Trajectory error (Zhou 2025 Fig. 9)</h2>");
     s.push_str(&histogram_svg(
         "distance of planned contact points to the true contour",
         "error, mm",
         &series,
         30,
     ));
-    if let Some(c) = cases.first() {
-        let _ = write!(
-            s,
-            "<h2>Planned against true contour: {} seed {} (Fig. 8)</h2>",
-            esc(&c.part),
-            c.seed
-        );
-        let mut outline = vec![(
-            "truth".to_string(),
-            "#000000".to_string(),
-            c.true_contour_uv
-                .iter()
-                .chain(c.true_contour_uv.first())
-                .copied()
-                .collect::<Vec<_>>(),
-        )];
-        for m in &c.methods {
-            outline.push((
-                m.method.clone(),
-                colour(&m.method).into(),
-                m.contour_uv.clone(),
-            ));
-        }
-        s.push_str(&lines_svg(
-            "contours in the burr plane (u, v)",
-            "u, mm",
-            "v, mm",
-            &outline,
-        ));
-        let along: Vec<Series> = c
-            .methods
+    s
+}
+
+/// One series of values along a method's path.
+fn along(name: &str, colour: &str, s_mm: &[f64], values: &[f64]) -> Series {
+    (
+        name.to_string(),
+        colour.to_string(),
+        s_mm.iter().copied().zip(values.iter().copied()).collect(),
+    )
+}
+
+/// Fig. 8: every method's contour against the truth, and the in-plane error
+/// along it, for one case.
+fn case_contours(c: &CaseResult) -> String {
+    let mut s = format!(
+        "<h2>Planned against true contour: {} seed {} (Fig. 8)</h2>",
+        esc(&c.part),
+        c.seed
+    );
+    let mut outline = vec![(
+        "truth".to_string(),
+        "#000000".to_string(),
+        c.true_contour_uv
             .iter()
-            .map(|m| {
-                (
-                    m.method.clone(),
-                    colour(&m.method).into(),
-                    m.s_mm
-                        .iter()
-                        .copied()
-                        .zip(m.in_plane_mm.iter().copied())
-                        .collect(),
-                )
-            })
-            .collect();
-        s.push_str(&lines_svg(
-            "in-plane error along the contour (+ outward)",
-            "arc length, mm",
-            "error, mm",
-            &along,
+            .chain(c.true_contour_uv.first())
+            .copied()
+            .collect::<Vec<_>>(),
+    )];
+    for m in &c.methods {
+        outline.push((
+            m.method.clone(),
+            colour(&m.method).into(),
+            m.contour_uv.clone(),
         ));
+    }
+    s.push_str(&lines_svg(
+        "contours in the burr plane (u, v)",
+        "u, mm",
+        "v, mm",
+        &outline,
+    ));
+    let errors: Vec<Series> = c
+        .methods
+        .iter()
+        .map(|m| along(&m.method, colour(&m.method), &m.s_mm, &m.in_plane_mm))
+        .collect();
+    s.push_str(&lines_svg(
+        "in-plane error along the contour (+ outward)",
+        "arc length, mm",
+        "error, mm",
+        &errors,
+    ));
+    s
+}
+
+/// Fig. 7f: TC-NICP's burr height against the truth, and its feed, along
+/// the path.
+fn height_and_feed(t: &MethodMetrics) -> String {
+    let mut s = String::from("<h2>Burr height and feed along the path, TC-NICP (Fig. 7f)</h2>");
+    let h = vec![
+        along("measured", "#1f77b4", &t.s_mm, &t.height_mm),
+        along("truth", "#000000", &t.s_mm, &t.height_truth_mm),
+    ];
+    s.push_str(&lines_svg("burr height", "arc length, mm", "mm", &h));
+    let f = vec![along("feed", "#d62728", &t.s_mm, &t.feed_mm_s)];
+    s.push_str(&lines_svg("feed rate", "arc length, mm", "mm/s", &f));
+    s
+}
+
+/// One sweep: each method's trajectory RMSE against the swept value, and
+/// the runs that failed.
+fn sweep_section(sw: &Sweep) -> String {
+    let series: Vec<Series> = sw
+        .rmse_mm
+        .iter()
+        .map(|(m, v)| {
+            (
+                m.clone(),
+                colour(m).into(),
+                sw.values.iter().copied().zip(v.iter().copied()).collect(),
+            )
+        })
+        .collect();
+    let xl = if sw.unit.is_empty() {
+        sw.name.clone()
+    } else {
+        format!("{}, {}", sw.name, sw.unit)
+    };
+    let mut s = lines_svg(
+        &format!("trajectory RMSE vs {}", sw.name),
+        &xl,
+        "RMSE, mm",
+        &series,
+    );
+    for f in &sw.failures {
+        let _ = write!(s, "<p>failed: {}</p>", esc(f));
+    }
+    s
+}
+
+/// The whole report.
+pub fn html(title: &str, table: &str, cases: &[CaseResult], sweeps: &[Sweep]) -> String {
+    let mut s = format!(
+        "<!DOCTYPE html><html><head><meta charset='utf-8'><title>{t}</title>\
+         <style>body{{font-family:sans-serif;max-width:1000px;margin:2em auto}}pre{{font-size:12px}}</style></head><body><h1>{t}</h1>",
+        t = esc(title)
+    );
+    let _ = write!(
+        s,
+        "<p>{} cases; every method through the whole pipeline; errors in the robot frame against the generator's truth.</p><pre>{}</pre>",
+        cases.len(),
+        esc(table)
+    );
+    s.push_str(&error_histograms(cases));
+    if let Some(c) = cases.first() {
+        s.push_str(&case_contours(c));
         if let Some(t) = c.get("tcnicp") {
-            let _ = write!(
-                s,
-                "<h2>Burr height and feed along the path, TC-NICP (Fig. 7f)</h2>"
-            );
-            let h = vec![
-                (
-                    "measured".to_string(),
-                    "#1f77b4".to_string(),
-                    t.s_mm
-                        .iter()
-                        .copied()
-                        .zip(t.height_mm.iter().copied())
-                        .collect(),
-                ),
-                (
-                    "truth".to_string(),
-                    "#000000".to_string(),
-                    t.s_mm
-                        .iter()
-                        .copied()
-                        .zip(t.height_truth_mm.iter().copied())
-                        .collect(),
-                ),
-            ];
-            s.push_str(&lines_svg("burr height", "arc length, mm", "mm", &h));
-            let f = vec![(
-                "feed".to_string(),
-                "#d62728".to_string(),
-                t.s_mm
-                    .iter()
-                    .copied()
-                    .zip(t.feed_mm_s.iter().copied())
-                    .collect(),
-            )];
-            s.push_str(&lines_svg("feed rate", "arc length, mm", "mm/s", &f));
+            s.push_str(&height_and_feed(t));
         }
     }
     if !sweeps.is_empty() {
         s.push_str("<h2>Sweeps: trajectory RMSE of each method</h2>");
     }
     for sw in sweeps {
-        let series: Vec<Series> = sw
-            .rmse_mm
-            .iter()
-            .map(|(m, v)| {
-                (
-                    m.clone(),
-                    colour(m).into(),
-                    sw.values.iter().copied().zip(v.iter().copied()).collect(),
-                )
-            })
-            .collect();
-        let xl = if sw.unit.is_empty() {
-            sw.name.clone()
-        } else {
-            format!("{}, {}", sw.name, sw.unit)
-        };
-        s.push_str(&lines_svg(
-            &format!("trajectory RMSE vs {}", sw.name),
-            &xl,
-            "RMSE, mm",
-            &series,
-        ));
-        for f in &sw.failures {
-            let _ = write!(s, "<p>failed: {}</p>", esc(f));
-        }
+        s.push_str(&sweep_section(sw));
     }
     s.push_str("</body></html>\n");
     s

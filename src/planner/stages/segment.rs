@@ -536,6 +536,41 @@ pub fn run(
     run_from(l, &b, sp, dp, exclude_mm, progress, t0)
 }
 
+/// One round's labelling: the burr features of the band against the
+/// nominal (round 1, from the base) or the deformed CAD of the round before,
+/// the burr mask (`B > B_thr`) and the burr points' prepared indices.
+fn label(
+    b: &SegmentBase,
+    placed: &Option<(Arc<ViewFit>, Vec<Point3>, Vec<Vec3>)>,
+    mesh: Option<&TriMesh>,
+    sp: &SegmentParams,
+) -> Result<(BurrFeatures, Vec<bool>, Vec<usize>)> {
+    let ps = &b.part;
+    let (scan_pts, band_normals) = placed_or(placed, &ps.scan.points, &b.normals);
+    let f = match mesh {
+        None => b.nominal.clone(),
+        Some(m) => burr_features::features(
+            scan_pts,
+            &b.band,
+            band_normals,
+            m,
+            &ps.plane.plane,
+            sp.band_half_width_mm,
+            sp.max_correspondence_mm,
+            b.oriented,
+        )?,
+    };
+    let mask = f.mask(sp.w1, sp.w2, sp.b_thr);
+    let burr_indices: Vec<usize> = b
+        .band
+        .iter()
+        .zip(&mask)
+        .filter(|(_, m)| **m)
+        .map(|(&i, _)| i as usize)
+        .collect();
+    Ok((f, mask, burr_indices))
+}
+
 /// The segment stage's rounds on a [`base`] made with the same `sp`'s band,
 /// normal and correspondence parameters and `dp`'s template ones; `t0` is
 /// when the stage started (for its reported time).
@@ -570,27 +605,7 @@ pub fn run_from(
             r as f64 / rounds_n as f64,
             &format!("segmentation round {} of {rounds_n}", r + 1),
         );
-        let (scan_pts, band_normals) = placed_or(&placed, &ps.scan.points, normals);
-        let f = match &mesh {
-            None => b.nominal.clone(),
-            Some(m) => burr_features::features(
-                scan_pts,
-                band,
-                band_normals,
-                m,
-                &ps.plane.plane,
-                sp.band_half_width_mm,
-                sp.max_correspondence_mm,
-                b.oriented,
-            )?,
-        };
-        let mask = f.mask(sp.w1, sp.w2, sp.b_thr);
-        let burr_indices: Vec<usize> = band
-            .iter()
-            .zip(&mask)
-            .filter(|(_, m)| **m)
-            .map(|(&i, _)| i as usize)
-            .collect();
+        let (f, mask, burr_indices) = label(b, &placed, mesh.as_ref(), sp)?;
         rounds.push(SegmentRound {
             against: if r == 0 { "nominal" } else { "tcnicp" }.into(),
             band_points: band.len(),

@@ -402,8 +402,8 @@ fn flash_mesh(
     TriMesh::new(v, t)
 }
 
-/// Generates a case in memory.
-pub fn generate(p: &SynthParams, progress: &Progress) -> Result<SynthCase> {
+/// Refuses parameters the generator cannot honour.
+fn check_params(p: &SynthParams) -> Result<()> {
     if !(p.edge_mm > 0.1
         && p.scan_spacing_mm > 0.05
         && p.views >= 1
@@ -418,31 +418,51 @@ pub fn generate(p: &SynthParams, progress: &Progress) -> Result<SynthCase> {
             "synth: tall_share must be in [0, 1] and clicks >= 3",
         ));
     }
-    // One stream per part family, so cover and flange of one seed differ.
-    let mut rng = Rng::substream(p.seed, p.part as u64 + 1);
-    progress.report(Task::Synth, 0.0, "building the nominal CAD");
-    let shape = shapes::shape(p.part);
-    let nominal = shapes::build_mesh(&shape, p.edge_mm)?;
-    let spec = part_spec(&nominal)?;
-    let bb = nominal.aabb().ok_or_else(|| Error::invalid("empty mesh"))?;
+    Ok(())
+}
 
-    // The real part.
+/// The real part: the nominal deformed and centred.
+struct RealPart {
+    def: Deformation,
+    /// Removes the deformation's rigid best fit (applied after it).
+    unfit: Iso3,
+    mesh: TriMesh,
+    /// Real minus nominal, per vertex.
+    displacement: Vec<Vec3>,
+    max_excess: f64,
+}
+
+impl RealPart {
+    /// Where a nominal point lies on the real part.
+    fn of(&self, q: &Point3) -> Point3 {
+        self.unfit * (q + self.def.displacement(q))
+    }
+}
+
+/// Deforms the nominal by a random scale error, taper and warp, then
+/// centres it: removes the area-weighted rigid best fit of the deformed part
+/// to the nominal. When the requested error is within the spec's ±3 %,
+/// shrinks the deformation until every point is admissible (centring can
+/// push a few far corners just outside).
+fn real_part(
+    nominal: &TriMesh,
+    spec: &ToleranceSpec,
+    bb: &crate::planner::geometry::math::Aabb,
+    p: &SynthParams,
+    rng: &mut Rng,
+) -> Result<RealPart> {
     let dmax = p.deform_pct / 100.0;
     let sign = |r: &mut Rng| if r.uniform() < 0.5 { -1.0 } else { 1.0 };
     let e = Vec3::new(
-        sign(&mut rng) * dmax * rng.range(0.55, 0.85),
-        sign(&mut rng) * dmax * rng.range(0.55, 0.85),
+        sign(rng) * dmax * rng.range(0.55, 0.85),
+        sign(rng) * dmax * rng.range(0.55, 0.85),
         dmax * rng.range(-0.8, 0.8),
     );
     let taper = rng.range(-0.25, 0.25);
     let phase = rng.range(0.0, std::f64::consts::TAU);
-    let w = vertex_areas(&nominal);
-    // Centre the deformation: remove the area-weighted rigid best fit of the
-    // deformed part to the nominal. When the requested error is within the
-    // spec's ±3 %, shrink the deformation until every point is admissible
-    // (centring can push a few far corners just outside).
+    let w = vertex_areas(nominal);
     let mut gain = 1.0;
-    let (def, unfit, real, displacement, max_excess) = loop {
+    loop {
         let def = Deformation {
             center: bb.center(),
             half: bb.extent() * 0.5,
@@ -457,11 +477,11 @@ pub fn generate(p: &SynthParams, progress: &Progress) -> Result<SynthCase> {
             .map(|v| v + def.displacement(v))
             .collect();
         let unfit = kabsch(&nominal.vertices, &deformed, Some(&w))?.inverse();
-        let real = TriMesh::new(
+        let mesh = TriMesh::new(
             deformed.iter().map(|q| unfit * q).collect(),
             nominal.triangles.clone(),
         );
-        let displacement: Vec<Vec3> = real
+        let displacement: Vec<Vec3> = mesh
             .vertices
             .iter()
             .zip(&nominal.vertices)
@@ -474,54 +494,74 @@ pub fn generate(p: &SynthParams, progress: &Progress) -> Result<SynthCase> {
             .map(|(v, d)| spec.admissible(v).excess(d))
             .fold(0.0, f64::max);
         if max_excess <= 0.0 || p.deform_pct > 3.0 || gain < 0.3 {
-            break (def, unfit, real, displacement, max_excess);
+            return Ok(RealPart {
+                def,
+                unfit,
+                mesh,
+                displacement,
+                max_excess,
+            });
         }
         gain *= 0.95;
-    };
-    let e = def.e;
-    let real_of = |q: &Point3| unfit * (q + def.displacement(q));
-    progress.check()?;
+    }
+}
 
-    // The burr plane: least squares through the nominal parting line as the
-    // deformation moved it.
-    progress.report(Task::Synth, 0.15, "parting contour and flash");
-    let nominal_plane =
-        Plane::from_point_normal(&Point3::new(0.0, 0.0, shape.parting_z), &Vec3::z())?;
-    let nominal_line = nominal.section(&nominal_plane);
-    let moved: Vec<Point3> = nominal_line
+/// The real parting line: plane, resampled outer loop, its outward
+/// normals, arc length of each point and the loop's length.
+struct Parting {
+    plane: Plane,
+    contour: Vec<Point3>,
+    normals: Vec<Vec3>,
+    s: Vec<f64>,
+    length: f64,
+}
+
+/// The burr plane: least squares through the nominal parting line as the
+/// deformation moved it; its outer closed section of the real part.
+fn parting(nominal: &TriMesh, parting_z: f64, real: &RealPart) -> Result<Parting> {
+    let nominal_plane = Plane::from_point_normal(&Point3::new(0.0, 0.0, parting_z), &Vec3::z())?;
+    let moved: Vec<Point3> = nominal
+        .section(&nominal_plane)
         .iter()
-        .flat_map(|l| l.points.iter().map(real_of))
+        .flat_map(|l| l.points.iter().map(|q| real.of(q)))
         .collect();
     let (mut plane, _) = Plane::fit(&moved)?;
     if plane.normal.z < 0.0 {
         plane = plane.flipped();
     }
-    let sections = real.section(&plane);
-    let outer = sections
+    let outer = real
+        .mesh
+        .section(&plane)
         .into_iter()
         .filter(|s| s.closed)
         .max_by(|a, b| a.length().total_cmp(&b.length()))
         .ok_or_else(|| Error::invalid("burr plane does not cut the real part in a closed loop"))?;
-    let contour = Polyline {
+    let resampled = Polyline {
         points: outer.points,
         closed: true,
     }
     .resample(0.5);
-    let pn = plane.normal.into_inner();
-    let (contour, normals) = orient_contour(contour.points, &pn);
+    let (contour, normals) = orient_contour(resampled.points, &plane.normal.into_inner());
     let m = contour.len();
     let mut s = Vec::with_capacity(m);
-    let mut acc = 0.0;
+    let mut length = 0.0;
     for i in 0..m {
-        s.push(acc);
-        acc += (contour[(i + 1) % m] - contour[i]).norm();
+        s.push(length);
+        length += (contour[(i + 1) % m] - contour[i]).norm();
     }
-    let reach = flash_profile(&s, acc, p, &mut rng);
-    let flash = flash_mesh(&contour, &normals, &reach, &pn, p.flash_thickness_mm);
+    Ok(Parting {
+        plane,
+        contour,
+        normals,
+        s,
+        length,
+    })
+}
 
-    // Pose in the robot cell: on a table in front of the robot, any yaw, a
-    // slight tilt from the fixture.
-    let t_robot_from_part = Iso3::from_parts(
+/// Pose in the robot cell: on a table in front of the robot, any yaw, a
+/// slight tilt from the fixture.
+fn cell_pose(rng: &mut Rng) -> Iso3 {
+    Iso3::from_parts(
         Vec3::new(
             rng.range(650.0, 850.0),
             rng.range(-150.0, 150.0),
@@ -533,48 +573,33 @@ pub fn generate(p: &SynthParams, progress: &Progress) -> Result<SynthCase> {
             rng.range(-0.03, 0.03),
             rng.range(-std::f64::consts::PI, std::f64::consts::PI),
         ),
-    );
+    )
+}
 
-    // The scan.
-    progress.check()?;
-    let (scan, flash_idx, stitch) = scan(&real, &flash, &bb, p, &t_robot_from_part, progress)?;
-    if scan.is_empty() {
-        return Err(Error::invalid("synthetic scan saw no points"));
-    }
-
-    // Clicks on the real parting line, robot frame.
+/// Clicks on the real parting line, evenly spaced from a random start,
+/// robot frame.
+fn clicks(
+    contour: &[Point3],
+    t_robot_from_part: &Iso3,
+    p: &SynthParams,
+    rng: &mut Rng,
+) -> Vec<[f64; 3]> {
+    let m = contour.len();
     let start = rng.below(m);
-    let picks: Vec<[f64; 3]> = (0..p.clicks)
+    (0..p.clicks)
         .map(|k| {
             let i = (start + k * m / p.clicks) % m;
             let q = t_robot_from_part * contour[i];
             let e = Vec3::new(rng.normal(), rng.normal(), rng.normal()) * p.click_error_mm;
             p3(&(q + e))
         })
-        .collect();
+        .collect()
+}
 
-    let rows = iso_to_rows(&t_robot_from_part);
-    let truth = GroundTruth {
-        frames: "part = nominal CAD frame (cad.ply, mm); robot = robot base frame, in which scan.ply is given (mm); T_robot_from_part maps part to robot. Displacements are centred: their area-weighted rigid best fit is the identity.".into(),
-        params: p.clone(),
-        t_robot_from_part: rows,
-        burr_plane_normal_part: v3(&pn),
-        burr_plane_point_part: p3(&plane.project(&contour[0])),
-        burr_plane_normal_robot: v3(&(t_robot_from_part.rotation * pn)),
-        burr_plane_point_robot: p3(&(t_robot_from_part * plane.project(&contour[0]))),
-        contour_part: contour.iter().map(p3).collect(),
-        contour_robot: contour.iter().map(|c| p3(&(t_robot_from_part * c))).collect(),
-        contour_normal_part: normals.iter().map(v3).collect(),
-        burr_height_ambiguous: ambiguous_heights(&contour, &normals, &reach, &s, acc, &pn),
-        burr_height_mm: reach,
-        flash_point_indices: flash_idx,
-        scan_points: scan.len(),
-        view_stitch_error: stitch.iter().map(iso_to_rows).collect(),
-        displacement_mm: displacement.iter().map(v3).collect(),
-        scale_error_pct: [e.x * 100.0, e.y * 100.0, e.z * 100.0],
-        max_excess_over_spec_mm: max_excess,
-    };
-    let job = Job {
+/// The job a user would write for the case: the files, the picks, the spec,
+/// every parameter at its default.
+fn case_job(p: &SynthParams, picks: Vec<[f64; 3]>, spec: &ToleranceSpec) -> Job {
+    Job {
         seed: p.seed,
         method: Method::Tcnicp,
         t_robot_from_scan: identity_rows(),
@@ -591,12 +616,69 @@ pub fn generate(p: &SynthParams, progress: &Progress) -> Result<SynthCase> {
         }],
         tolerances: spec.clone(),
         params: Params::default(),
+    }
+}
+
+/// Generates a case in memory.
+pub fn generate(p: &SynthParams, progress: &Progress) -> Result<SynthCase> {
+    check_params(p)?;
+    // One stream per part family, so cover and flange of one seed differ.
+    let mut rng = Rng::substream(p.seed, p.part as u64 + 1);
+    progress.report(Task::Synth, 0.0, "building the nominal CAD");
+    let shape = shapes::shape(p.part);
+    let nominal = shapes::build_mesh(&shape, p.edge_mm)?;
+    let spec = part_spec(&nominal)?;
+    let bb = nominal.aabb().ok_or_else(|| Error::invalid("empty mesh"))?;
+    let real = real_part(&nominal, &spec, &bb, p, &mut rng)?;
+    progress.check()?;
+
+    progress.report(Task::Synth, 0.15, "parting contour and flash");
+    let Parting {
+        plane,
+        contour,
+        normals,
+        s,
+        length,
+    } = parting(&nominal, shape.parting_z, &real)?;
+    let pn = plane.normal.into_inner();
+    let reach = flash_profile(&s, length, p, &mut rng);
+    let flash = flash_mesh(&contour, &normals, &reach, &pn, p.flash_thickness_mm);
+    let t_robot_from_part = cell_pose(&mut rng);
+
+    progress.check()?;
+    let (scan, flash_idx, stitch) = scan(&real.mesh, &flash, &bb, p, &t_robot_from_part, progress)?;
+    if scan.is_empty() {
+        return Err(Error::invalid("synthetic scan saw no points"));
+    }
+    let picks = clicks(&contour, &t_robot_from_part, p, &mut rng);
+
+    let e = real.def.e;
+    let truth = GroundTruth {
+        frames: "part = nominal CAD frame (cad.ply, mm); robot = robot base frame, in which scan.ply is given (mm); T_robot_from_part maps part to robot. Displacements are centred: their area-weighted rigid best fit is the identity.".into(),
+        params: p.clone(),
+        t_robot_from_part: iso_to_rows(&t_robot_from_part),
+        burr_plane_normal_part: v3(&pn),
+        burr_plane_point_part: p3(&plane.project(&contour[0])),
+        burr_plane_normal_robot: v3(&(t_robot_from_part.rotation * pn)),
+        burr_plane_point_robot: p3(&(t_robot_from_part * plane.project(&contour[0]))),
+        contour_part: contour.iter().map(p3).collect(),
+        contour_robot: contour.iter().map(|c| p3(&(t_robot_from_part * c))).collect(),
+        contour_normal_part: normals.iter().map(v3).collect(),
+        burr_height_ambiguous: ambiguous_heights(&contour, &normals, &reach, &s, length, &pn),
+        burr_height_mm: reach,
+        flash_point_indices: flash_idx,
+        scan_points: scan.len(),
+        view_stitch_error: stitch.iter().map(iso_to_rows).collect(),
+        displacement_mm: real.displacement.iter().map(v3).collect(),
+        scale_error_pct: [e.x * 100.0, e.y * 100.0, e.z * 100.0],
+        max_excess_over_spec_mm: real.max_excess,
     };
+    let job = case_job(p, picks, &spec);
     progress.report(Task::Synth, 1.0, "done");
     Ok(SynthCase {
         nominal,
         spec,
-        real,
+        real: real.mesh,
         flash,
         scan,
         truth,
