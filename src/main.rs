@@ -56,13 +56,18 @@ fn main() -> ExitCode {
         Some(Command::Variants { job, json }) => {
             cli::variants_cmd(&job.unwrap_or_else(cli::demo_job), json.as_deref())
         }
-        Some(Command::Plan { job, out }) => {
+        Some(Command::Plan { job, out, force }) => {
             let job = job.unwrap_or_else(cli::demo_job);
-            cli::plan(&job, &out).inspect(|complete| {
-                if !complete {
+            match cli::plan(&job, &out, force) {
+                Ok(cli::PlanOutcome::Written) => Ok(true),
+                Ok(cli::PlanOutcome::Failed) => {
                     eprintln!("planning incomplete: a stage failed (see above)");
+                    Ok(false)
                 }
-            })
+                Ok(cli::PlanOutcome::Refused) => return ExitCode::from(3),
+                Ok(cli::PlanOutcome::Forced) => return ExitCode::from(4),
+                Err(e) => Err(e),
+            }
         }
         Some(Command::Eval {
             part,

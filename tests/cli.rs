@@ -82,7 +82,9 @@ fn synth_then_plan_runs_what_exists() {
     assert!(traj.starts_with(
         "s_mm,x,y,z,nx,ny,nz,tcp_x,tcp_y,tcp_z,qw,qx,qy,qz,burr_height_mm,feed_mm_s,"
     ));
-    let targets = traj.lines().count() - 1;
+    // The header, one row per target, and the run id last.
+    assert!(traj.lines().last().unwrap().starts_with("# run "), "{traj}");
+    let targets = traj.lines().filter(|l| !l.starts_with('#')).count() - 1;
     assert_eq!(program.matches("CONST robtarget p0").count(), targets);
     let report: serde_json::Value =
         serde_json::from_slice(&std::fs::read(plan_dir.join("report.json")).unwrap()).unwrap();
@@ -110,7 +112,11 @@ fn synth_then_plan_runs_what_exists() {
         lines.next(),
         Some("index,x_mm,y_mm,z_mm,f_dist_mm,f_normal,B,burr")
     );
-    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    let rows: Vec<Vec<&str>> = lines
+        .filter(|l| !l.starts_with('#'))
+        .map(|l| l.split(',').collect())
+        .collect();
+    assert!(csv.lines().last().unwrap().starts_with("# run "));
     assert_eq!(rows.len(), seg["band_points"].as_u64().unwrap() as usize);
     assert!(rows.iter().all(|r| r.len() == 8));
     assert_eq!(rows.iter().filter(|r| r[7] == "1").count(), burr);
@@ -127,9 +133,16 @@ fn synth_then_plan_runs_what_exists() {
         serde_json::from_slice(&std::fs::read(plan_dir.join("deform.json")).unwrap()).unwrap();
     assert_eq!(def["selected"], "tcnicp");
     let nodes = def["methods"][2]["report"]["nodes"].as_u64().unwrap() as usize;
-    assert_eq!(disp.lines().count(), nodes + 1);
-    // A plan the export gate refuses: the findings named, exit 2, the
-    // earlier program removed, nothing half-written.
+    assert_eq!(
+        disp.lines().filter(|l| !l.starts_with('#')).count(),
+        nodes + 1
+    );
+    assert!(disp.lines().last().unwrap().starts_with("# run "));
+    // A plan the export gate refuses: the findings named, exit 3, the
+    // earlier run's set replaced by this run's report alone (no program of
+    // another run beside it), nothing half-written.
+    let first_run: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(plan_dir.join("run.json")).unwrap()).unwrap();
     let job_text = std::fs::read_to_string(case.join("flange.deburr.toml")).unwrap();
     assert!(job_text.contains("max_step_mm = 5.0"));
     let strict = case.join("strict.deburr.toml");
@@ -145,23 +158,62 @@ fn synth_then_plan_runs_what_exists() {
         .arg(&plan_dir)
         .output()
         .unwrap();
-    assert_eq!(out.status.code(), Some(2));
+    assert_eq!(out.status.code(), Some(3));
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(
         stderr.contains("export gate refused") && stderr.contains("step"),
         "{stderr}"
     );
     assert!(!plan_dir.join("program.mod").exists());
-    let gate: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(plan_dir.join("export_gate.json")).unwrap()).unwrap();
-    assert_eq!(gate["passed"], false);
-    assert_eq!(gate["findings"][0]["check"], "step");
-    let leftovers: Vec<_> = std::fs::read_dir(&plan_dir)
+    assert!(!plan_dir.join("trajectory.csv").exists());
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(plan_dir.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["passed"], false);
+    assert_eq!(report["gate"]["findings"][0]["check"], "step");
+    let run: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(plan_dir.join("run.json")).unwrap()).unwrap();
+    assert_ne!(run["run_id"], first_run["run_id"]);
+    assert_eq!(report["run_id"], run["run_id"]);
+    let beside: Vec<String> = std::fs::read_dir(plan_dir.parent().unwrap())
         .unwrap()
         .flatten()
-        .filter(|f| f.file_name().to_string_lossy().contains(".tmp"))
+        .map(|f| f.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains("deburr-stage") || n.contains(".tmp"))
         .collect();
-    assert!(leftovers.is_empty());
+    assert!(beside.is_empty(), "{beside:?}");
+    // --force writes the program, every failure at its top, exit 4.
+    let out = deburr()
+        .arg("plan")
+        .arg(&strict)
+        .arg("--out")
+        .arg(&plan_dir)
+        .arg("--force")
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(4));
+    let program = std::fs::read_to_string(plan_dir.join("program.mod")).unwrap();
+    let head: String = program.lines().take(6).collect::<Vec<_>>().join("\n");
+    assert!(
+        head.contains("FORCED") && head.contains("FAILED target"),
+        "{head}"
+    );
+    // An output folder holding other files is refused before any work.
+    let mine = dir.path().join("mine");
+    std::fs::create_dir(&mine).unwrap();
+    std::fs::write(mine.join("notes.txt"), "keep").unwrap();
+    let out = deburr()
+        .arg("plan")
+        .arg(&strict)
+        .arg("--out")
+        .arg(&mine)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("did not write"));
+    assert_eq!(
+        std::fs::read_to_string(mine.join("notes.txt")).unwrap(),
+        "keep"
+    );
     // A bad job: error naming the file, exit 1, no output folder written.
     let bad = dir.path().join("bad.deburr.toml");
     std::fs::write(&bad, "seed = 1\n").unwrap();

@@ -189,7 +189,13 @@ fn plan_and_check(name: &str, job: &mut Job, truth: &GroundTruth, tmp: &Path) ->
         let d = path.tcp_raw[i] - path.contact[i];
         assert!((d.dot(&path.normal[i]) - path.params.tool_radius_mm).abs() < 1e-9);
         assert!((d.dot(&a) + 0.5 * path.params.contact_height_mm).abs() < 1e-9);
-        assert!((path.tcp[i] - path.tcp_raw[i]).norm() <= path.params.smoothing_max_dev_mm + 1e-9);
+        // Smoothing, then moved back out to the radius or clear of the
+        // adapted CAD above the plane (each by its reported largest move).
+        let moved = path.pushed_out.1 + path.body_clearance.1;
+        assert!(
+            (path.tcp[i] - path.tcp_raw[i]).norm()
+                <= path.params.smoothing_max_dev_mm + moved + 1e-9
+        );
     }
 
     // Burr height, at the default cell and at a fine one.

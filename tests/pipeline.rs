@@ -52,7 +52,16 @@ fn cache_reruns_only_what_changed() {
             .all(|(_, s)| matches!(s, StageStatus::Ran { .. })),
         "{r1:?}"
     );
-    assert!(pl.export().unwrap().gate.passed);
+    // A 2 mm scan does not show the wall beside every contact point (the
+    // flash hides it near the plane): the gate refuses for that, and for
+    // nothing else.
+    let gate = &pl.export().unwrap().gate;
+    let failed: Vec<&str> = gate.failed_checks().map(|c| c.id.as_str()).collect();
+    assert!(
+        gate.findings.is_empty() && failed == ["path.on_scanned_wall"],
+        "{}",
+        gate.describe(10)
+    );
     assert_eq!(r1.len(), Stage::ALL.len());
     // The located part is near where the generator put it (a coarse 2 mm
     // scan with flash and 3 % deformation: a sanity check, not the accuracy

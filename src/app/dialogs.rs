@@ -40,29 +40,43 @@ impl DeburrApp {
         self.align_window(ctx);
     }
 
-    /// Writes the plan's files into `dir` (as `deburr plan` does).
+    /// Writes the plan's files into `dir` as one run (as `deburr plan`
+    /// does): refused plans write only report.json, with every reason.
     pub fn export_to(&mut self, dir: &Path) -> Result<String, String> {
         let Some(plan) = self.results.plan.clone() else {
             return Err("no plan yet".into());
         };
+        use crate::planner::io::{run_id, RunFolder};
+        let id = run_id(&self.doc.job_path.display().to_string());
+        let progress = crate::planner::core::Progress::none();
+        let mut folder = RunFolder::begin(dir, &id, &progress).map_err(|e| e.to_string())?;
         let w = plan
-            .write_outputs(dir, &crate::planner::stages::export::rapid::today_utc())
-            .map_err(|e| e.to_string())?;
-        let mut msg = if w.program {
-            format!("wrote {} in {}", w.files.join(", "), dir.display())
-        } else {
-            format!(
-                "the gate refused the plan: no program written; findings in {}",
-                dir.join("export_gate.json").display()
+            .write_outputs(
+                &mut folder,
+                &crate::planner::stages::export::rapid::today_utc(),
+                false,
             )
-        };
-        if !w.removed.is_empty() {
-            msg.push_str(&format!(" (removed the earlier {})", w.removed.join(", ")));
-        }
+            .map_err(|e| e.to_string())?;
+        folder
+            .commit(serde_json::json!({"passed": w.program, "written_by_app": true}))
+            .map_err(|e| e.to_string())?;
         if w.program {
-            Ok(msg)
+            Ok(format!(
+                "wrote {} in {} (run {id})",
+                w.files.join(", "),
+                dir.display()
+            ))
         } else {
-            Err(msg)
+            let g = &plan.export.gate;
+            let mut why: Vec<String> = g.failed_checks().map(|c| c.id.clone()).collect();
+            if !g.findings.is_empty() {
+                why.push(format!("{} target finding(s)", g.findings.len()));
+            }
+            Err(format!(
+                "the gate refused the plan ({}): no program written; the reasons are in {}",
+                why.join(", "),
+                dir.join("report.json").display()
+            ))
         }
     }
 
@@ -380,28 +394,52 @@ impl DeburrApp {
     }
 }
 
-/// The export gate's verdict; with findings, one link per finding. Returns
-/// the target of the finding clicked.
+/// The export gate's verdict, every plan check (green, amber, red) and
+/// one link per finding. Returns the target of the check or finding clicked.
 fn gate_section(ui: &mut egui::Ui, gate: &crate::planner::stages::export::Gate) -> Option<usize> {
+    use crate::planner::stages::export::Verdict;
+    let (green, amber, red) = (
+        egui::Color32::from_rgb(120, 210, 120),
+        egui::Color32::from_rgb(235, 180, 60),
+        egui::Color32::from_rgb(230, 90, 90),
+    );
     if gate.passed {
         ui.colored_label(
-            egui::Color32::from_rgb(120, 210, 120),
-            format!("Export gate: every one of {} targets passed", gate.targets),
+            green,
+            format!(
+                "Export gate: every one of {} targets and all {} plan checks passed",
+                gate.targets,
+                gate.checks.len()
+            ),
         );
-        return None;
+    } else {
+        ui.colored_label(
+            red,
+            format!(
+                "Export gate refused the plan: {} failed check(s), {} finding(s); no program is written (click one to see it in 3D)",
+                gate.failed_checks().count(),
+                gate.findings.len()
+            ),
+        );
     }
-    ui.colored_label(
-        egui::Color32::from_rgb(230, 90, 90),
-        format!(
-            "Export gate refused the plan: {} finding(s) (click one to see it in 3D)",
-            gate.findings.len()
-        ),
-    );
     let mut jump = None;
     egui::ScrollArea::vertical()
         .id_salt("findings")
-        .max_height(140.0)
+        .max_height(180.0)
         .show(ui, |ui| {
+            for c in &gate.checks {
+                let col = match c.verdict {
+                    Verdict::Pass => green,
+                    Verdict::Marginal => amber,
+                    Verdict::Fail => red,
+                };
+                let text = egui::RichText::new(c.line()).color(col).small();
+                if c.targets.is_empty() {
+                    ui.label(text);
+                } else if ui.link(text).clicked() {
+                    jump = c.targets.first().copied();
+                }
+            }
             for f in &gate.findings {
                 let t = format!(
                     "target {} (s = {:.1} mm): {}: {}",

@@ -169,7 +169,8 @@ pub const METHOD_COLOURS: [(Method, [u8; 3]); 5] = [
 /// cache of the job's own method.
 fn compare(pipe: &Pipeline, req: &Request, send: &dyn Fn(Msg)) {
     let (job, progress) = (&req.job, &req.progress);
-    let (Some(inputs), Some(seg)) = (pipe.inputs(), pipe.segment()) else {
+    let (Some(inputs), Some(rigid), Some(seg)) = (pipe.inputs(), pipe.rigid(), pipe.segment())
+    else {
         return;
     };
     let p = &job.params;
@@ -219,7 +220,7 @@ fn compare(pipe: &Pipeline, req: &Request, send: &dyn Fn(Msg)) {
             &format!("planning {m:?}"),
         );
         let Some(mr) = d.get(*m) else { continue };
-        match crate::planner::pipeline::plan_method(inputs, seg, &d, *m, p, progress) {
+        match crate::planner::pipeline::plan_method(inputs, rigid, seg, &d, *m, p, progress) {
             Ok(plan) => {
                 let path = &plan.path;
                 let s = &plan.feed.summary;

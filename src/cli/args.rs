@@ -102,11 +102,21 @@ pub enum Command {
         #[arg(long)]
         json: Option<PathBuf>,
     },
-    /// Run the planner on a job file (default: the demo part) and write its results.
+    /// Run the planner on a job file (default: the demo part) and write its
+    /// results. The program is written only when every plan check passes;
+    /// otherwise report.json says why and the exit status is 3.
     Plan {
+        /// The job file (TOML: CAD, scans, picks, tolerances, parameters).
         job: Option<PathBuf>,
+        /// The output folder: the run's whole set (program.mod,
+        /// trajectory.csv, report.json and each stage's files) replaces what
+        /// an earlier run left there. A folder holding other files is refused.
         #[arg(long)]
         out: PathBuf,
+        /// Write the program even when the gate refuses the plan, each
+        /// failed check as a comment at its top (exit status 4).
+        #[arg(long)]
+        force: bool,
     },
     /// Every method (rigid, nicp, tcnicp, variants, hybrid) through the
     /// whole pipeline on generated parts, against their ground truth.

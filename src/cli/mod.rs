@@ -16,7 +16,7 @@ pub use bench::bench_cmd;
 pub use common::demo_job;
 pub use eval::eval_cmd;
 pub use info::info;
-pub use plan::plan;
+pub use plan::{plan, PlanOutcome};
 pub use register::register_cmd;
 pub use synth::synth_cmd;
 pub use variants::variants_cmd;

@@ -8,14 +8,44 @@ use crate::planner::pipeline::{Pipeline, StageStatus};
 use anyhow::{Context, Result};
 use std::path::Path;
 
-/// Runs the pipeline; returns whether every stage completed.
-pub fn plan(job_path: &Path, out: &Path) -> Result<bool> {
+/// How a plan ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PlanOutcome {
+    /// Every stage ran and the gate passed: the program was written.
+    Written,
+    /// The gate refused the plan and `--force` wrote it anyway.
+    Forced,
+    /// The gate refused the plan: report.json says why, no program.
+    Refused,
+    /// A stage failed: what ran is written, no program.
+    Failed,
+}
+
+/// Runs the pipeline and writes the run's whole output set into `out` as
+/// one ([`io::RunFolder`]). Ctrl-C cancels the run and leaves the folder as
+/// it was.
+pub fn plan(job_path: &Path, out: &Path, force: bool) -> Result<PlanOutcome> {
     let job = Job::load(job_path)?;
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    // Before any work: a bad output folder is named at once.
+    io::check_output_folder(out)?;
     let mut pipeline = Pipeline::new();
     let (bar, progress) = bar_progress();
+    let stop = progress.clone();
+    // A second Ctrl-C ends the process at once (the next run removes what
+    // it leaves); the first cancels the run.
+    let _ = ctrlc::set_handler(move || {
+        if stop.is_cancelled() {
+            std::process::exit(130);
+        }
+        stop.cancel();
+    });
     let report = pipeline.run(&job, Stage::Export, &progress);
     bar.finish_and_clear();
+    progress
+        .check()
+        .context("interrupted: the output folder is unchanged")?;
+    let run_id = io::run_id(&format!("{}", job_path.display()));
+    let mut folder = io::RunFolder::begin(out, &run_id, &progress)?;
     let mut complete = true;
     for (stage, st) in &report {
         let line = match st {
@@ -29,6 +59,35 @@ pub fn plan(job_path: &Path, out: &Path) -> Result<bool> {
         };
         println!("{:>8}  {line}", stage.name());
     }
+    write_stage_files(&mut folder, &pipeline)?;
+    let mut outcome = if complete {
+        PlanOutcome::Written
+    } else {
+        PlanOutcome::Failed
+    };
+    if let Some(plan) = pipeline.plan() {
+        outcome = write_export(&mut folder, &plan, force)?;
+    }
+    let rep: Vec<_> = report
+        .iter()
+        .map(|(s, st)| serde_json::json!({"stage": s.name(), "result": st}))
+        .collect();
+    folder.write_json("plan_report.json", &serde_json::json!({ "stages": rep }))?;
+    let passed = outcome == PlanOutcome::Written;
+    folder
+        .commit(serde_json::json!({
+            "job": job_path.display().to_string(),
+            "passed": passed,
+            "forced": outcome == PlanOutcome::Forced,
+            "outcome": format!("{outcome:?}").to_lowercase(),
+        }))
+        .context("interrupted: the output folder is unchanged")?;
+    println!("wrote {} (run {run_id})", out.display());
+    Ok(outcome)
+}
+
+/// Every stage's own files: inputs, prep, rigid, segment, deform.
+fn write_stage_files(folder: &mut io::RunFolder, pipeline: &Pipeline) -> Result<()> {
     if let Some(inputs) = pipeline.inputs() {
         let n = inputs.burr_plane.normal;
         let summary = serde_json::json!({
@@ -39,8 +98,7 @@ pub fn plan(job_path: &Path, out: &Path) -> Result<bool> {
             "burr_plane_offset_mm": inputs.burr_plane.offset,
             "burr_plane_pick_rms_mm": inputs.burr_plane_rms_mm,
         });
-        let text = serde_json::to_string_pretty(&summary)?;
-        io::write_atomic(&out.join("inputs.json"), |w| w.write_all(text.as_bytes()))?;
+        folder.write_json("inputs.json", &summary)?;
     }
     if let Some(prep) = pipeline.prep() {
         let v = serde_json::json!({
@@ -49,8 +107,7 @@ pub fn plan(job_path: &Path, out: &Path) -> Result<bool> {
             "degenerate_normals": prep.scan.frames.degenerate,
             "views": prep.views,
         });
-        let text = serde_json::to_string_pretty(&v)?;
-        io::write_atomic(&out.join("prep.json"), |w| w.write_all(text.as_bytes()))?;
+        folder.write_json("prep.json", &v)?;
     }
     if let Some(rigid) = pipeline.rigid() {
         let last = rigid.result();
@@ -69,8 +126,7 @@ pub fn plan(job_path: &Path, out: &Path) -> Result<bool> {
             "history": last.map(|r| &r.history),
             "timings_s": rigid.timings,
         });
-        let text = serde_json::to_string_pretty(&v)?;
-        io::write_atomic(&out.join("rigid.json"), |w| w.write_all(text.as_bytes()))?;
+        folder.write_json("rigid.json", &v)?;
         if let Some(r) = last {
             println!(
                 "located the part: fitness {:.3}, inlier RMSE {:.3} mm, {} iterations",
@@ -79,71 +135,63 @@ pub fn plan(job_path: &Path, out: &Path) -> Result<bool> {
         }
     }
     if let Some(seg) = pipeline.segment() {
-        write_segment(out, seg)?;
+        write_segment(folder, seg)?;
     }
     if let (Some(seg), Some(d)) = (pipeline.segment(), pipeline.deform()) {
-        write_deform(out, seg, d)?;
+        write_deform(folder, seg, d)?;
         if let Some(v) = &d.variants {
-            let text = serde_json::to_string_pretty(v)?;
-            io::write_atomic(&out.join("variants.json"), |w| w.write_all(text.as_bytes()))?;
+            folder.write_json("variants.json", &serde_json::to_value(v)?)?;
         }
     }
-    if let Some(plan) = pipeline.plan() {
-        if !write_export(out, &plan)? {
-            complete = false;
-        }
-    }
-    let rep: Vec<_> = report
-        .iter()
-        .map(|(s, st)| serde_json::json!({"stage": s.name(), "result": st}))
-        .collect();
-    let text = serde_json::to_string_pretty(&rep)?;
-    io::write_atomic(&out.join("plan_report.json"), |w| {
-        w.write_all(text.as_bytes())
-    })?;
-    println!("wrote {}", out.display());
-    Ok(complete)
+    Ok(())
 }
 
-/// Writes the program, trajectory.csv and report.json when the gate
-/// passed; else prints its findings, writes export_gate.json and removes a
-/// program left from an earlier run (so DIR never holds a program that does
-/// not match this plan). Returns whether the program was written.
-fn write_export(out: &Path, plan: &crate::planner::pipeline::Plan) -> Result<bool> {
+/// The program, trajectory.csv and report.json when the gate passed (or
+/// `force`); else only report.json, with every reason printed.
+fn write_export(
+    folder: &mut io::RunFolder,
+    plan: &crate::planner::pipeline::Plan,
+    force: bool,
+) -> Result<PlanOutcome> {
     use crate::planner::stages::export::rapid;
     let e = &plan.export;
-    if !e.gate.passed {
-        eprintln!("{}", e.gate.describe(20));
-    }
-    let w = plan.write_outputs(out, &rapid::today_utc())?;
-    if !w.removed.is_empty() {
-        eprintln!("removed the earlier run's {}", w.removed.join(", "));
-    }
-    if !w.program {
-        println!(
-            "no program written: see {}",
-            out.join("export_gate.json").display()
-        );
-        return Ok(false);
-    }
     for l in plan.summary_lines() {
         println!("{l}");
     }
+    if !e.gate.passed {
+        eprintln!("{}", e.gate.describe(20));
+    }
+    let w = plan.write_outputs(folder, &rapid::today_utc(), force)?;
+    if !w.program {
+        eprintln!(
+            "no program written: the reasons are in {} (deburr plan --force writes the program anyway, the failures as comments at its top)",
+            folder.dir().join("report.json").display()
+        );
+        return Ok(PlanOutcome::Refused);
+    }
     println!("wrote {}", w.files.join(", "));
-    Ok(true)
+    if w.forced {
+        eprintln!("FORCED: the program was written although the gate refused the plan");
+        return Ok(PlanOutcome::Forced);
+    }
+    Ok(PlanOutcome::Written)
 }
 
 /// `burr_points.ply` (robot frame), `burr_score.csv` (every band point)
 /// and `segment.json`.
-fn write_segment(out: &Path, seg: &crate::planner::stages::segment::SegmentOutput) -> Result<()> {
+fn write_segment(
+    folder: &mut io::RunFolder,
+    seg: &crate::planner::stages::segment::SegmentOutput,
+) -> Result<()> {
     let ps = &seg.part;
     let t = ps.t_part_from_robot.inverse();
     let mut burr = ps.scan.select(&seg.burr_indices);
     burr.transform(&t);
     burr.normals = None;
-    io::write_cloud_ply(&out.join("burr_points.ply"), &burr)?;
+    let note = format!("run {}", folder.run_id());
+    io::write_cloud_ply_noted(&folder.path("burr_points.ply")?, &burr, &note)?;
     let f = &seg.features;
-    io::write_atomic(&out.join("burr_score.csv"), |w| {
+    io::write_atomic(&folder.path("burr_score.csv")?, |w| {
         writeln!(w, "index,x_mm,y_mm,z_mm,f_dist_mm,f_normal,B,burr")?;
         for (k, &i) in f.band.iter().enumerate() {
             let p = t * ps.scan.points[i as usize];
@@ -163,7 +211,7 @@ fn write_segment(out: &Path, seg: &crate::planner::stages::segment::SegmentOutpu
                 u8::from(seg.burr[k])
             )?;
         }
-        Ok(())
+        writeln!(w, "# {note}")
     })?;
     let pl = ps.plane_robot();
     let v = serde_json::json!({
@@ -177,8 +225,7 @@ fn write_segment(out: &Path, seg: &crate::planner::stages::segment::SegmentOutpu
         "warnings": seg.warnings,
         "seconds": seg.seconds,
     });
-    let text = serde_json::to_string_pretty(&v)?;
-    io::write_atomic(&out.join("segment.json"), |w| w.write_all(text.as_bytes()))?;
+    folder.write_json("segment.json", &v)?;
     for w in &seg.warnings {
         println!("segment: {w}");
     }
@@ -193,14 +240,15 @@ fn write_segment(out: &Path, seg: &crate::planner::stages::segment::SegmentOutpu
 /// `displacement.csv` (the job's method, part frame) and `deform.json`
 /// (every method's report and fit).
 fn write_deform(
-    out: &Path,
+    folder: &mut io::RunFolder,
     seg: &crate::planner::stages::segment::SegmentOutput,
     d: &crate::planner::stages::deform::DeformOutput,
 ) -> Result<()> {
     let ps = &seg.part;
+    let note = format!("run {}", folder.run_id());
     if let Some(m) = d.chosen() {
         let def = &m.deformation;
-        io::write_atomic(&out.join("displacement.csv"), |w| {
+        io::write_atomic(&folder.path("displacement.csv")?, |w| {
             writeln!(w, "x_mm,y_mm,z_mm,vx_mm,vy_mm,vz_mm,projected")?;
             for (i, x) in ps.template.nodes.iter().enumerate() {
                 let v = def.displacement[i];
@@ -216,7 +264,7 @@ fn write_deform(
                     u8::from(def.at_bound[i])
                 )?;
             }
-            Ok(())
+            writeln!(w, "# {note}")
         })?;
     }
     let methods: Vec<_> = d
@@ -236,8 +284,7 @@ fn write_deform(
         "methods": methods,
         "warnings": d.warnings,
     });
-    let text = serde_json::to_string_pretty(&v)?;
-    io::write_atomic(&out.join("deform.json"), |w| w.write_all(text.as_bytes()))?;
+    folder.write_json("deform.json", &v)?;
     for w in &d.warnings {
         println!("deform: {w}");
     }

@@ -106,6 +106,7 @@ pub struct Pipeline {
 #[derive(Clone)]
 pub struct Plan {
     pub inputs: Arc<Inputs>,
+    pub rigid: Arc<RigidOutput>,
     pub segment: Arc<SegmentOutput>,
     pub deform: Arc<DeformOutput>,
     pub path: Arc<PathOutput>,
@@ -119,6 +120,7 @@ impl Plan {
     pub fn export_input(&self) -> ExportInput<'_> {
         ExportInput {
             inputs: &self.inputs,
+            rigid: &self.rigid,
             segment: &self.segment,
             deform: &self.deform,
             path: &self.path,
@@ -138,10 +140,16 @@ impl Plan {
     pub fn report_json(&self) -> serde_json::Value {
         export::report_json(&self.export_input(), &self.export)
     }
-    /// The program, `trajectory.csv` and `report.json` (or only the gate's
-    /// findings) in `dir` ([`export::write_outputs`]).
-    pub fn write_outputs(&self, dir: &std::path::Path, date: &str) -> Result<Written> {
-        export::write_outputs(dir, &self.export_input(), &self.export, date)
+    /// The program, `trajectory.csv` and `report.json` (or only the
+    /// report, with every reason, when the gate refused and not `force`)
+    /// into the run folder ([`export::write_outputs`]).
+    pub fn write_outputs(
+        &self,
+        folder: &mut crate::planner::io::RunFolder,
+        date: &str,
+        force: bool,
+    ) -> Result<Written> {
+        export::write_outputs(folder, &self.export_input(), &self.export, date, force)
     }
 }
 
@@ -280,6 +288,7 @@ impl Pipeline {
     pub fn plan(&self) -> Option<Plan> {
         Some(Plan {
             inputs: self.inputs()?.clone(),
+            rigid: self.rigid()?.clone(),
             segment: self.segment()?.clone(),
             deform: self.deform()?.clone(),
             path: self.path()?.clone(),
@@ -422,19 +431,20 @@ impl Pipeline {
             )
         });
         let export_key = key_of(
-            &[k_in, k_seg, k_def, k_path, k_h, k_feed],
-            &(&p.export, &p.feed),
+            &[k_in, k_rigid, k_seg, k_def, k_path, k_h, k_feed],
+            &stage_params(p),
         );
         let _ = stage!(Export, export_key, || {
             let input = ExportInput {
                 inputs: &inputs,
+                rigid: &rigid,
                 segment: &seg,
                 deform: &def,
                 path: &path,
                 heights: &h,
                 feed: &f,
             };
-            export::run(&input, &(p.export.clone(), p.feed.clone()), progress)
+            export::run(&input, &stage_params(p), progress)
         });
         finish(out, last)
     }
@@ -467,6 +477,15 @@ fn segment_cached(
     segment::run_from(
         located, &base, &p.segment, &p.deform, exclude_mm, progress, t0,
     )
+}
+
+/// The export stage's parameters from the job's.
+fn stage_params(p: &Params) -> export::ExportStageParams {
+    export::ExportStageParams {
+        export: p.export.clone(),
+        feed: p.feed.clone(),
+        checks: p.checks.clone(),
+    }
 }
 
 /// Marks the stages after the last one reached (up to `last`) as skipped.
@@ -509,7 +528,7 @@ pub fn first_changed_stage(old: &Job, new: &Job) -> Option<Stage> {
         Some(Stage::Heights)
     } else if a.feed != b.feed {
         Some(Stage::Feed)
-    } else if a.export != b.export {
+    } else if a.export != b.export || a.checks != b.checks {
         Some(Stage::Export)
     } else {
         None
@@ -523,6 +542,7 @@ pub fn first_changed_stage(old: &Job, new: &Job) -> Option<Stage> {
 /// that method.
 pub fn plan_method(
     inputs: &Arc<Inputs>,
+    rigid: &Arc<RigidOutput>,
     segment: &Arc<SegmentOutput>,
     d: &DeformOutput,
     m: Method,
@@ -554,19 +574,17 @@ pub fn plan_method(
     let feed = Arc::new(feed::run(&f_in, &p.feed, progress)?);
     let e_in = ExportInput {
         inputs,
+        rigid,
         segment,
         deform: &deform,
         path: &path,
         heights: &heights,
         feed: &feed,
     };
-    let export = Arc::new(export::run(
-        &e_in,
-        &(p.export.clone(), p.feed.clone()),
-        progress,
-    )?);
+    let export = Arc::new(export::run(&e_in, &stage_params(p), progress)?);
     Ok(Plan {
         inputs: inputs.clone(),
+        rigid: rigid.clone(),
         segment: segment.clone(),
         deform,
         path,

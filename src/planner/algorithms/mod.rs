@@ -6,8 +6,10 @@
 
 pub mod burr_features;
 pub mod burr_plane;
+pub mod clearance;
 pub mod global;
 pub mod nicp;
+pub mod offset;
 pub mod prepared;
 pub mod registration;
 pub mod spline;

@@ -6,6 +6,7 @@ pub mod error;
 pub mod hash;
 pub mod progress;
 pub mod rng;
+pub mod time;
 
 pub use error::{Error, Result};
 pub use hash::Fnv;

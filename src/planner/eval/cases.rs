@@ -28,6 +28,8 @@ pub struct MethodMetrics {
     /// Out-of-plane and in-plane parts of the trajectory error (RMS), mm.
     pub trajectory_out_of_plane_rmse_mm: f64,
     pub trajectory_in_plane_rmse_mm: f64,
+    /// Mean signed in-plane error (+ outward of the true contour), mm.
+    pub trajectory_in_plane_mean_mm: f64,
     pub coverage: f64,
     pub pointcloud_rmse_mm: f64,
     pub burr_height_rmse_mm: f64,
@@ -39,6 +41,10 @@ pub struct MethodMetrics {
     pub gate_passed: bool,
     pub max_admissible_excess_mm: f64,
     pub targets: usize,
+    /// The tool against the real part.
+    pub tool: metrics::ToolFit,
+    /// The export gate's plan checks (value, limit, verdict).
+    pub checks: Vec<crate::planner::stages::export::Check>,
     /// Seconds: the method's own deformation (0 for rigid) and the path,
     /// heights, feed and export stages.
     pub deform_s: f64,
@@ -170,7 +176,9 @@ pub fn run_case(
             _ => {}
         }
     }
-    let (Some(inputs), Some(segment), Some(d)) = (pl.inputs(), pl.segment(), pl.deform()) else {
+    let (Some(inputs), Some(rigid), Some(segment), Some(d)) =
+        (pl.inputs(), pl.rigid(), pl.segment(), pl.deform())
+    else {
         return Err(Error::invalid("eval: the deform stage gave nothing"));
     };
     let truth = &case.truth;
@@ -184,7 +192,8 @@ pub fn run_case(
     for m in Method::ALL {
         progress.check()?;
         let Some(mr) = d.get(m) else { continue };
-        let plan = crate::planner::pipeline::plan_method(inputs, segment, d, m, p, progress)?;
+        let plan =
+            crate::planner::pipeline::plan_method(inputs, rigid, segment, d, m, p, progress)?;
         let (e, f, h, path) = (&plan.export, &plan.feed, &plan.heights, &plan.path);
         let te = metrics::trajectory_error(path, truth);
         let (hr, ht) = metrics::burr_height_error(path, h, truth);
@@ -196,6 +205,8 @@ pub fn run_case(
             trajectory_max_mm: te.max_mm,
             trajectory_out_of_plane_rmse_mm: rms(&te.out_of_plane_mm),
             trajectory_in_plane_rmse_mm: rms(&te.in_plane_mm),
+            trajectory_in_plane_mean_mm: te.in_plane_mm.iter().sum::<f64>()
+                / te.in_plane_mm.len().max(1) as f64,
             coverage: te.coverage,
             pointcloud_rmse_mm: mr.fit.pointcloud_rmse_mm,
             burr_height_rmse_mm: hr,
@@ -205,6 +216,8 @@ pub fn run_case(
             gate_passed: e.gate.passed,
             max_admissible_excess_mm: e.gate.max_admissible_excess_mm,
             targets: path.contact.len(),
+            tool: metrics::tool_against_real(path, truth, &case.real, e.params.tool_length_mm),
+            checks: e.gate.checks.clone(),
             deform_s: mr.deformation.report.seconds,
             path_s: path.seconds,
             heights_s: h.seconds,
@@ -280,13 +293,18 @@ pub fn mean_std(v: &[f64]) -> (f64, f64) {
 
 /// The metrics the summary table shows: (key, label, unit, getter).
 pub type Getter = fn(&MethodMetrics) -> f64;
-pub const ROWS: [(&str, &str, Getter); 8] = [
+pub const ROWS: [(&str, &str, Getter); 13] = [
     ("trajectory_rmse_mm", "trajectory RMSE, mm", |m| {
         m.trajectory_rmse_mm
     }),
     ("trajectory_max_mm", "trajectory max, mm", |m| {
         m.trajectory_max_mm
     }),
+    (
+        "trajectory_in_plane_mean_mm",
+        "in-plane error, mean (+ out), mm",
+        |m| m.trajectory_in_plane_mean_mm,
+    ),
     ("coverage", "contour covered within 0.5 mm, %", |m| {
         100.0 * m.coverage
     }),
@@ -306,6 +324,24 @@ pub const ROWS: [(&str, &str, Getter); 8] = [
         "max_admissible_excess_mm",
         "max excess over tolerance, mm",
         |m| m.max_admissible_excess_mm,
+    ),
+    ("tcp_crossings", "TCP path self-crossings", |m| {
+        m.tool.tcp_crossings as f64
+    }),
+    (
+        "max_penetration_mm",
+        "tool into the real part, max, mm",
+        |m| m.tool.max_penetration_mm,
+    ),
+    (
+        "median_overlap_mm",
+        "tool overlap with the wall, median, mm",
+        |m| m.tool.median_overlap_mm,
+    ),
+    (
+        "uncut_length_mm",
+        "contour the tool cannot reach, mm",
+        |m| m.tool.uncut_length_mm,
     ),
 ];
 

@@ -192,3 +192,68 @@ pub fn burr_height_error(
         .collect();
     ((sq.0 / sq.1.max(1) as f64).sqrt(), truth_at)
 }
+
+/// What the tool does to the real part (the generator's `real` mesh, flash
+/// not included): the TCP path and the file's body against it.
+#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
+pub struct ToolFit {
+    /// Proper self-crossings of the TCP path seen along the tool axis.
+    pub tcp_crossings: usize,
+    /// The deepest any target's tool body (radius, `tool_length_mm`) enters
+    /// the real part, mm, and how many targets enter it more than 0.5 mm.
+    pub max_penetration_mm: f64,
+    pub targets_over_half_mm: usize,
+    /// Median over the targets of the tool's overlap with the real wall
+    /// along its contact band (radius minus the axis's distance to the
+    /// wall; negative: a gap), mm.
+    pub median_overlap_mm: f64,
+    /// Contour length the tool cannot reach (the path's unreachable
+    /// spans), mm.
+    pub uncut_length_mm: f64,
+}
+
+/// The plan's tool against the real part.
+pub fn tool_against_real(
+    path: &PathOutput,
+    truth: &GroundTruth,
+    real: &TriMesh,
+    tool_length_mm: f64,
+) -> ToolFit {
+    use crate::planner::algorithms::clearance::{self, Cylinder};
+    let t_true = iso_from_rows(&truth.t_robot_from_part).unwrap_or_else(|_| Iso3::identity());
+    // Plan's part frame -> robot -> the real part's frame.
+    let t = t_true.inverse() * path.t_robot_from_part;
+    let tcp: Vec<Point3> = path.tcp.iter().map(|q| t * q).collect();
+    let axis = t.rotation * path.axis();
+    let p = &path.params;
+    let tool = Cylinder {
+        radius_mm: p.tool_radius_mm,
+        length_mm: tool_length_mm,
+    };
+    let range = clearance::body_heights(&tcp, &axis, tool_length_mm, 0.0);
+    let samples =
+        clearance::sample_near_path(real, &tcp, &axis, p.tool_radius_mm + 3.0, range, 0.5);
+    let (depth, _) = clearance::penetration(&samples, &tcp, &axis, tool, p.spacing_mm, &|_| 0.0);
+    let tree = KdTree::new(&samples);
+    let steps = (p.contact_height_mm / 0.25).ceil().max(1.0) as usize;
+    let mut overlap: Vec<f64> = tcp
+        .iter()
+        .map(|q| {
+            let nearest = (0..=steps)
+                .filter_map(|k| {
+                    let h = p.contact_height_mm * k as f64 / steps as f64;
+                    tree.nearest(&(q + axis * h)).map(|nb| nb.dist)
+                })
+                .fold(f64::INFINITY, f64::min);
+            p.tool_radius_mm - nearest
+        })
+        .collect();
+    overlap.sort_by(f64::total_cmp);
+    ToolFit {
+        tcp_crossings: clearance::self_crossings(&tcp, path.closed, &axis),
+        max_penetration_mm: depth.iter().copied().fold(0.0, f64::max),
+        targets_over_half_mm: depth.iter().filter(|d| **d > 0.5).count(),
+        median_overlap_mm: overlap.get(overlap.len() / 2).copied().unwrap_or(f64::NAN),
+        uncut_length_mm: path.unreachable.iter().map(|u| u.length_mm).sum(),
+    }
+}

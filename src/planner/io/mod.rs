@@ -8,6 +8,7 @@
 
 mod bin;
 mod e57;
+mod folder;
 mod format;
 mod load;
 mod obj;
@@ -19,9 +20,11 @@ mod write;
 mod xyz;
 
 pub(crate) use bin::{check_count, check_finite, Bin};
+pub use folder::{check_output_folder, run_id, RunFolder, MANIFEST};
 pub use format::{detect_format, Format};
 pub use load::{info, load_cloud, load_mesh, parse_raw, FileInfo, Loaded, Raw};
 pub use units::{guess_units, Units};
 pub use write::{
-    write_atomic, write_cloud_csv, write_cloud_e57, write_cloud_ply, write_mesh_ply, write_mesh_stl,
+    write_atomic, write_cloud_csv, write_cloud_e57, write_cloud_ply, write_cloud_ply_noted,
+    write_mesh_ply, write_mesh_stl,
 };

@@ -46,10 +46,25 @@ pub fn write_atomic(
 /// Binary little-endian PLY: float x,y,z, then nx,ny,nz, red,green,blue and
 /// an int `view` when the cloud has them.
 pub fn write_cloud_ply(path: &Path, c: &PointCloud) -> Result<()> {
+    write_cloud_ply_noted(path, c, "")
+}
+
+/// [`write_cloud_ply`] with one more header comment line (e.g. a run id;
+/// empty: none).
+pub fn write_cloud_ply_noted(path: &Path, c: &PointCloud, note: &str) -> Result<()> {
     c.validate()?;
+    let note: String = note
+        .chars()
+        .filter(|ch| *ch != '\n' && *ch != '\r')
+        .collect();
     write_atomic(path, |w| {
+        let extra = if note.is_empty() {
+            String::new()
+        } else {
+            format!("comment {note}\n")
+        };
         let mut h = format!(
-            "ply\nformat binary_little_endian 1.0\ncomment deburr point cloud, mm\nelement vertex {}\nproperty float x\nproperty float y\nproperty float z\n",
+            "ply\nformat binary_little_endian 1.0\ncomment deburr point cloud, mm\n{extra}element vertex {}\nproperty float x\nproperty float y\nproperty float z\n",
             c.len()
         );
         if c.normals.is_some() {

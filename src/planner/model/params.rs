@@ -444,6 +444,129 @@ impl Default for VariantParams {
     }
 }
 
+/// Thresholds of the plan checks the export gate applies before anything
+/// is written (`[params.checks]`). Each check's value, threshold and
+/// verdict go to report.json, the CLI summary and the app; a failed check
+/// refuses the plan (`deburr plan --force` writes it anyway, the failures
+/// as comments at the program's top).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CheckParams {
+    /// Localisation: the final registration's fitness (share of prepared
+    /// scan points with a CAD correspondence) at least this.
+    pub min_fitness: f64,
+    /// ... its inlier RMSE at most this, mm.
+    pub max_inlier_rmse_mm: f64,
+    /// ... and it converged (false: a registration that stopped at its
+    /// iteration limit is a warning, the other checks judge the pose).
+    pub require_converged: bool,
+    /// Localisation: share of the CAD's scan-facing surface (template
+    /// nodes whose normal faces a sensor, or robot +Z without sensors) with
+    /// a scan point within what the tolerances allow there plus
+    /// `coverage_slack_mm`, at least this.
+    pub min_coverage: f64,
+    pub coverage_slack_mm: f64,
+    /// Burr plane: RMS of the picks about their plane at most this, mm.
+    pub max_pick_rms_mm: f64,
+    /// Burr plane: share of the band's points labelled burr at least this
+    /// (a plane off the parting line cuts no flash).
+    pub min_burr_share: f64,
+    /// Burr plane: the contact contour is closed and its length within this
+    /// share of the nominal CAD's section by the same plane.
+    pub max_section_length_change: f64,
+    /// Path: every contact point within what the tolerances allow at its
+    /// nominal point plus this of the nominal section (and the section
+    /// within as much of the contour: no chord across the part), mm.
+    pub section_slack_mm: f64,
+    /// Path: every contact point within this, across the tool axis, of a
+    /// non-burr scan point within 8 mm of it along the axis (the part's
+    /// wall above or below the flash), mm. A sparse scan (1.5-2 mm) may not
+    /// show the wall there: it is refused, or this raised knowingly.
+    pub max_contact_to_scan_mm: f64,
+    /// Tool: the file's body (radius, `tool_length_mm`) at any target or on
+    /// the approach and retract enters the adapted CAD at most this, mm.
+    pub max_tool_into_cad_mm: f64,
+    /// Tool: ... enters the scanned part at most this, mm, measured at each
+    /// target's fifth-deepest non-burr point (stray points and a fringe of
+    /// unlabelled flash are not the part). The scan carries noise and the
+    /// contact error, so this is looser.
+    pub max_tool_into_scan_mm: f64,
+    /// Deformation (TC-NICP): share of template nodes at their tolerance
+    /// bound at most this.
+    pub max_share_at_bound: f64,
+    /// Absolute limits: the fastest feed, mm/s; the tool length, the
+    /// approach distance and the work object's distance from the robot
+    /// base, mm.
+    pub max_feed_mm_s: f64,
+    pub max_tool_length_mm: f64,
+    pub max_approach_mm: f64,
+    pub max_workobject_distance_mm: f64,
+}
+
+impl Default for CheckParams {
+    fn default() -> Self {
+        CheckParams {
+            min_fitness: 0.6,
+            max_inlier_rmse_mm: 1.5,
+            require_converged: false,
+            min_coverage: 0.6,
+            coverage_slack_mm: 2.0,
+            max_pick_rms_mm: 1.0,
+            min_burr_share: 0.05,
+            max_section_length_change: 0.1,
+            section_slack_mm: 1.0,
+            max_contact_to_scan_mm: 2.0,
+            max_tool_into_cad_mm: 0.05,
+            max_tool_into_scan_mm: 1.0,
+            max_share_at_bound: 0.1,
+            max_feed_mm_s: 100.0,
+            max_tool_length_mm: 500.0,
+            max_approach_mm: 200.0,
+            max_workobject_distance_mm: 3000.0,
+        }
+    }
+}
+
+impl CheckParams {
+    /// Every threshold finite and in range.
+    pub fn validate(&self) -> std::result::Result<(), String> {
+        let shares = [
+            ("min_fitness", self.min_fitness),
+            ("min_coverage", self.min_coverage),
+            ("min_burr_share", self.min_burr_share),
+            ("max_section_length_change", self.max_section_length_change),
+            ("max_share_at_bound", self.max_share_at_bound),
+        ];
+        for (n, v) in shares {
+            if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
+                return Err(format!("checks: {n} must be in [0, 1] (is {v})"));
+            }
+        }
+        let mm = [
+            ("max_inlier_rmse_mm", self.max_inlier_rmse_mm),
+            ("coverage_slack_mm", self.coverage_slack_mm),
+            ("max_pick_rms_mm", self.max_pick_rms_mm),
+            ("section_slack_mm", self.section_slack_mm),
+            ("max_contact_to_scan_mm", self.max_contact_to_scan_mm),
+            ("max_tool_into_cad_mm", self.max_tool_into_cad_mm),
+            ("max_tool_into_scan_mm", self.max_tool_into_scan_mm),
+            ("max_feed_mm_s", self.max_feed_mm_s),
+            ("max_tool_length_mm", self.max_tool_length_mm),
+            ("max_approach_mm", self.max_approach_mm),
+            (
+                "max_workobject_distance_mm",
+                self.max_workobject_distance_mm,
+            ),
+        ];
+        for (n, v) in mm {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!("checks: {n} must be a finite value >= 0 (is {v})"));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// All stages' parameters, as the job file's `[params.*]` tables hold them.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(default, deny_unknown_fields)]
@@ -457,4 +580,5 @@ pub struct Params {
     pub heights: HeightParams,
     pub feed: FeedParams,
     pub export: ExportParams,
+    pub checks: CheckParams,
 }

@@ -76,6 +76,17 @@ impl Admissible {
         (d - self.project(d)).norm()
     }
 
+    /// The largest displacement the set admits, mm (its box's far corner
+    /// plus the profile).
+    pub fn reach_mm(&self) -> f64 {
+        self.axes
+            .iter()
+            .map(|(_, lo, hi)| lo.abs().max(hi.abs()).powi(2))
+            .sum::<f64>()
+            .sqrt()
+            + self.profile_mm
+    }
+
     pub fn contains(&self, d: &Vec3, tol_mm: f64) -> bool {
         self.excess(d) <= tol_mm
     }

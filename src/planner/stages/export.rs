@@ -4,18 +4,21 @@
 //! temporary name and is renamed ([`crate::planner::io::write_atomic`]), and
 //! nothing is written when the gate refuses the plan.
 
+pub mod checks;
 pub mod rapid;
 
 use crate::planner::core::error::{Error, Result};
 use crate::planner::core::progress::{Progress, Stage};
 use crate::planner::geometry::math::{kabsch, Iso3, Point3};
-use crate::planner::model::params::{ExportParams, FeedParams};
+use crate::planner::model::params::{CheckParams, ExportParams, FeedParams};
 use crate::planner::stages::deform::DeformOutput;
 use crate::planner::stages::feed::FeedOutput;
 use crate::planner::stages::heights::HeightOutput;
 use crate::planner::stages::inputs::Inputs;
 use crate::planner::stages::path::PathOutput;
+use crate::planner::stages::rigid::RigidOutput;
 use crate::planner::stages::segment::SegmentOutput;
+pub use checks::{Check, Verdict};
 use nalgebra::UnitQuaternion;
 use serde::Serialize;
 use std::fmt::Write as _;
@@ -42,16 +45,30 @@ pub struct Gate {
     /// Largest excess of a contact point over its admissible set, mm.
     pub max_admissible_excess_mm: f64,
     pub max_step_mm: f64,
+    /// The plan checks ([`checks`]); one failed refuses the plan.
+    pub checks: Vec<Check>,
+    /// Where the gate was told not to look (`check_admissible = false`).
+    pub disabled: Vec<String>,
 }
 
 impl Gate {
+    /// The checks that failed.
+    pub fn failed_checks(&self) -> impl Iterator<Item = &Check> {
+        self.checks.iter().filter(|c| c.failed())
+    }
+
     /// The findings as lines for a terminal or a dialog (at most `limit`).
     pub fn describe(&self, limit: usize) -> String {
+        let failed: Vec<&Check> = self.failed_checks().collect();
         let mut s = format!(
-            "the export gate refused the plan: {} finding(s) over {} targets",
+            "the export gate refused the plan: {} failed check(s), {} finding(s) over {} targets",
+            failed.len(),
             self.findings.len(),
             self.targets
         );
+        for c in &failed {
+            let _ = write!(s, "\n  {}", c.line());
+        }
         for f in self.findings.iter().take(limit) {
             let _ = write!(
                 s,
@@ -176,8 +193,13 @@ fn datum(i: &ExportInput) -> Result<Iso3> {
     kabsch(nodes, &moved, None)
 }
 
-/// Checks every target of the plan.
-pub fn gate(input: &ExportInput, p: &ExportParams, fp: &FeedParams) -> Result<Gate> {
+/// Checks every target of the plan, then the plan ([`checks`]).
+pub fn gate(
+    input: &ExportInput,
+    p: &ExportParams,
+    fp: &FeedParams,
+    cp: &CheckParams,
+) -> Result<Gate> {
     let (f, path) = (input.feed, input.path);
     let spec = &input.inputs.tolerances;
     let n = path.tcp.len();
@@ -269,12 +291,19 @@ pub fn gate(input: &ExportInput, p: &ExportParams, fp: &FeedParams) -> Result<Ga
             }
         }
     }
+    let checks = checks::evaluate(input, p, cp)?;
+    let mut disabled = Vec::new();
+    if !p.check_admissible {
+        disabled.push("admissible (check_admissible = false): contact points are not checked against the tolerances".into());
+    }
     Ok(Gate {
-        passed: findings.is_empty(),
+        passed: findings.is_empty() && !checks.iter().any(|c| c.failed()),
         targets: n,
         findings,
         max_admissible_excess_mm: max_excess,
         max_step_mm: max_step,
+        checks,
+        disabled,
     })
 }
 
@@ -284,6 +313,7 @@ pub fn gate(input: &ExportInput, p: &ExportParams, fp: &FeedParams) -> Result<Ga
 #[derive(Clone, Copy)]
 pub struct ExportInput<'a> {
     pub inputs: &'a Inputs,
+    pub rigid: &'a RigidOutput,
     pub segment: &'a SegmentOutput,
     pub deform: &'a DeformOutput,
     pub path: &'a PathOutput,
@@ -291,18 +321,27 @@ pub struct ExportInput<'a> {
     pub feed: &'a FeedOutput,
 }
 
-/// The export stage: checks the plan and fixes the program's feeds. The
-/// feed parameters are passed for the gate's range check.
+/// What the export stage reads of the job's parameters: its own, the
+/// feed's (for the gate's range check) and the checks' thresholds.
+#[derive(Debug, Clone, Serialize)]
+pub struct ExportStageParams {
+    pub export: ExportParams,
+    pub feed: FeedParams,
+    pub checks: CheckParams,
+}
+
+/// The export stage: checks the plan and fixes the program's feeds.
 pub fn run(
     input: &ExportInput,
-    p: &(ExportParams, FeedParams),
+    sp: &ExportStageParams,
     progress: &Progress,
 ) -> Result<ExportOutput> {
-    let (p, fp) = p;
+    let (p, fp) = (&sp.export, &sp.feed);
     validate(p)?;
+    sp.checks.validate().map_err(Error::invalid)?;
     let t0 = std::time::Instant::now();
-    progress.report(Stage::Export, 0.0, "checking every target");
-    let g = gate(input, p, fp)?;
+    progress.report(Stage::Export, 0.0, "checking every target and the plan");
+    let g = gate(input, p, fp, &sp.checks)?;
     let f = input.feed;
     let program_feed_mm_s: Vec<f64> = f
         .feed_mm_s
@@ -350,11 +389,27 @@ pub fn summary_lines(i: &ExportInput, e: &ExportOutput) -> Vec<String> {
             e.program_saving_pct
         ),
         if e.gate.passed {
-            "Export gate: every target passed".to_string()
+            format!(
+                "Export gate: every target and all {} plan checks passed",
+                e.gate.checks.len()
+            )
         } else {
-            format!("Export gate: {} finding(s)", e.gate.findings.len())
+            format!(
+                "Export gate REFUSED the plan: {} failed check(s), {} finding(s)",
+                e.gate.failed_checks().count(),
+                e.gate.findings.len()
+            )
         },
     ];
+    for c in e.gate.checks.iter().filter(|c| c.verdict != Verdict::Pass) {
+        v.push(c.line());
+    }
+    for u in &path.unreachable {
+        v.push(format!(
+            "Tool cannot reach s = {:.1}..{:.1} mm ({:.1} mm of contour, {:.1} mm wide, up to {:.2} mm of flash and wall left)",
+            u.from_s_mm, u.to_s_mm, u.length_mm, u.width_mm, u.uncut_depth_mm
+        ));
+    }
     v.extend(path.warnings.iter().chain(&h.warnings).cloned());
     v
 }
@@ -410,7 +465,10 @@ pub fn report_json(i: &ExportInput, e: &ExportOutput) -> serde_json::Value {
         },
         "feed": f.summary,
         "program_cycle_time_s": e.program_cycle_time_s,
+        "passed": e.gate.passed,
         "gate": e.gate,
+        "unreachable_spans": path.unreachable,
+        "wall_limited_heights": h.wall_limited.iter().filter(|w| **w).count(),
         "fit": fit,
         "warnings": path.warnings.iter().chain(&h.warnings).collect::<Vec<_>>(),
         "T_robot_from_part": crate::planner::geometry::math::iso_to_rows(&path.t_robot_from_part),
@@ -423,75 +481,69 @@ pub fn report_json(i: &ExportInput, e: &ExportOutput) -> serde_json::Value {
     })
 }
 
-fn pretty<T: Serialize>(v: &T) -> Result<String> {
-    serde_json::to_string_pretty(v).map_err(|e| Error::invalid(format!("cannot write JSON: {e}")))
-}
-
 /// What [`write_outputs`] wrote into a folder.
 #[derive(Debug, Clone)]
 pub struct Written {
-    /// Whether the gate passed (and the program was written).
+    /// Whether the program was written (the gate passed, or `force`).
     pub program: bool,
+    /// Whether it was written although the gate refused the plan.
+    pub forced: bool,
     /// File names written, in order.
     pub files: Vec<String>,
-    /// Program files of an earlier run removed because the gate refused
-    /// this plan (a folder never holds a program that does not match it).
-    pub removed: Vec<String>,
 }
 
-/// Writes the plan's files into `dir` (each atomically): when the gate
-/// passed, the RAPID module(s), `trajectory.csv` and `report.json` (and an
-/// earlier `export_gate.json` is removed); when it refused, only
-/// `export_gate.json` with its findings, and any `program*.mod` left from an
-/// earlier run is removed. The CLI's `plan` and the app's export dialog
-/// both write through this.
+/// `text` with `! run: ID` after its `MODULE` line.
+fn with_run_id(text: &str, run_id: &str) -> String {
+    let mut out = String::with_capacity(text.len() + 64);
+    let mut done = false;
+    for l in text.split_inclusive('\n') {
+        out.push_str(l);
+        if !done && l.starts_with("MODULE ") {
+            out.push_str(&format!("  ! run: {run_id}\n"));
+            done = true;
+        }
+    }
+    out
+}
+
+/// Writes the plan's files into the run folder (swapped in by its
+/// [`RunFolder::commit`](crate::planner::io::RunFolder::commit)): when the
+/// gate passed (or `force`), the RAPID module(s), `trajectory.csv` and
+/// `report.json`; when it refused, only `report.json` with every reason.
+/// Every file carries the run id. The CLI's `plan` and the app's export
+/// dialog both write through this.
 pub fn write_outputs(
-    dir: &std::path::Path,
+    folder: &mut crate::planner::io::RunFolder,
     i: &ExportInput,
     e: &ExportOutput,
     date: &str,
+    force: bool,
 ) -> Result<Written> {
-    use crate::planner::io::write_atomic;
-    std::fs::create_dir_all(dir).map_err(|err| Error::io(dir, err))?;
-    let gate_json = dir.join("export_gate.json");
-    if !e.gate.passed {
-        let text = pretty(&e.gate)?;
-        write_atomic(&gate_json, |w| w.write_all(text.as_bytes()))?;
-        let mut removed = Vec::new();
-        if let Ok(rd) = std::fs::read_dir(dir) {
-            for f in rd.flatten() {
-                let name = f.file_name().to_string_lossy().to_string();
-                if name.starts_with("program") && name.ends_with(".mod") {
-                    std::fs::remove_file(f.path()).map_err(|err| Error::io(f.path(), err))?;
-                    removed.push(name);
-                }
-            }
-        }
-        removed.sort();
-        return Ok(Written {
-            program: false,
-            files: vec!["export_gate.json".into()],
-            removed,
-        });
-    }
-    let modules = rapid::render(i, e, date)?;
+    let mut report = report_json(i, e);
+    report["forced"] = (force && !e.gate.passed).into();
+    let write_program = e.gate.passed || force;
     let mut files = Vec::new();
-    for m in &modules {
-        write_atomic(&dir.join(&m.file_name), |w| w.write_all(m.text.as_bytes()))?;
-        files.push(m.file_name.clone());
+    if write_program {
+        let id = folder.run_id().to_string();
+        let modules = if e.gate.passed {
+            rapid::render(i, e, date)?
+        } else {
+            rapid::render_forced(i, e, date)?
+        };
+        for m in modules {
+            folder.write(&m.file_name, with_run_id(&m.text, &id).as_bytes())?;
+            files.push(m.file_name.clone());
+        }
+        let csv = trajectory_csv(i, e) + &format!("# run {id}\n");
+        folder.write("trajectory.csv", csv.as_bytes())?;
+        files.push("trajectory.csv".to_string());
     }
-    let csv = trajectory_csv(i, e);
-    write_atomic(&dir.join("trajectory.csv"), |w| w.write_all(csv.as_bytes()))?;
-    let text = pretty(&report_json(i, e))?;
-    write_atomic(&dir.join("report.json"), |w| w.write_all(text.as_bytes()))?;
-    files.extend(["trajectory.csv".to_string(), "report.json".to_string()]);
-    if gate_json.exists() {
-        let _ = std::fs::remove_file(&gate_json);
-    }
+    folder.write_json("report.json", &report)?;
+    files.push("report.json".to_string());
     Ok(Written {
-        program: true,
+        program: write_program,
+        forced: write_program && !e.gate.passed,
         files,
-        removed: Vec::new(),
     })
 }
 

@@ -169,7 +169,7 @@ pub fn run(input: &FeedInput, p: &FeedParams, progress: &Progress) -> Result<Fee
     let ds = path.segment_lengths();
     let clamp = |f: f64| f.clamp(p.min_feed_mm_s, p.max_feed_mm_s);
     let table_feed_mm_s: Vec<f64> = h
-        .height_mm
+        .feed_depth_mm
         .iter()
         .map(|&d| clamp(p.safety_factor * table_feed(&p.table_mm_mm_s, d)))
         .collect();
@@ -177,9 +177,10 @@ pub fn run(input: &FeedInput, p: &FeedParams, progress: &Progress) -> Result<Fee
     let limited = accel_limit(&mut feed, &ds, p.accel_mm_s2, closed);
     let t = cycle_time(&feed, &ds, closed);
     let length: f64 = ds.iter().sum();
-    let constant = p
-        .constant_feed_mm_s
-        .unwrap_or_else(|| clamp(p.safety_factor * table_feed(&p.table_mm_mm_s, h.max_height_mm)));
+    let constant = p.constant_feed_mm_s.unwrap_or_else(|| {
+        let deepest = h.feed_depth_mm.iter().copied().fold(0.0, f64::max);
+        clamp(p.safety_factor * table_feed(&p.table_mm_mm_s, deepest))
+    });
     let tc = length / constant;
     let summary = FeedSummary {
         path_length_mm: length,

@@ -75,6 +75,14 @@ pub struct HeightOutput {
     pub grid: BurrGrid,
     /// Burr height at each path point, mm.
     pub height_mm: Vec<f64>,
+    /// Where the layer walk, still in flash, met the part's own wall across a
+    /// notch or came nearer another stretch of the contour: the height there
+    /// is how far the flash is this wall's alone,
+    /// not a measured burr height.
+    pub wall_limited: Vec<bool>,
+    /// The depth the feed is chosen for at each target: the height, or
+    /// `max_height_mm` where it is wall-limited (the slow side), mm.
+    pub feed_depth_mm: Vec<f64>,
     /// Burr points projected (those within `max_height_mm` of the contour).
     pub burr_points: usize,
     pub max_height_mm: f64,
@@ -185,8 +193,10 @@ pub fn run(input: &HeightInput, p: &HeightParams, progress: &Progress) -> Result
     let a = path.axis();
     let (u, v) = plane_basis(&a);
     let origin = path.plane.origin();
+    // The whole contour, also where the tool bridges it: the layers are
+    // distances to the part.
     let contour: Vec<(f64, f64)> = path
-        .contact
+        .contour
         .iter()
         .map(|q| plane_uv(&origin, &u, &v, q))
         .collect();
@@ -198,12 +208,24 @@ pub fn run(input: &HeightInput, p: &HeightParams, progress: &Progress) -> Result
     let smooth = close_and_smooth(&mut grid, p);
     progress.check()?;
     progress.report(Stage::Heights, 0.8, "layers along the path");
-    let height_mm = walk_layers(&grid, &smooth, path, p.max_height_mm);
+    let (height_mm, wall_limited) = walk_layers(&grid, &smooth, path, p.max_height_mm);
     let mut warnings = Vec::new();
     if seg.burr_indices.is_empty() {
         warnings.push("no burr points: every burr height is 0".into());
     }
-    let max_height_mm = height_mm.iter().copied().fold(0.0, f64::max);
+    let limited = wall_limited.iter().filter(|w| **w).count();
+    if limited > 0 {
+        warnings.push(format!(
+            "{limited} target(s) where the flash runs into another wall's (a notch, a concave corner): their height is not measured there, and the feed is the table's slowest"
+        ));
+    }
+    // The largest measured height (wall-limited ones are not measurements).
+    let max_height_mm = height_mm
+        .iter()
+        .zip(&wall_limited)
+        .filter(|(_, w)| !**w)
+        .map(|(h, _)| *h)
+        .fold(0.0, f64::max);
     if max_height_mm >= p.max_height_mm - p.cell_mm {
         warnings.push(format!(
             "burr reaches the largest height considered ({} mm): raise max_height_mm",
@@ -215,7 +237,13 @@ pub fn run(input: &HeightInput, p: &HeightParams, progress: &Progress) -> Result
     Ok(HeightOutput {
         params: p.clone(),
         grid,
+        feed_depth_mm: height_mm
+            .iter()
+            .zip(&wall_limited)
+            .map(|(h, w)| if *w { p.max_height_mm } else { *h })
+            .collect(),
         height_mm,
+        wall_limited,
         burr_points: used,
         max_height_mm,
         mean_height_mm,
@@ -413,7 +441,12 @@ fn close_and_smooth(grid: &mut BurrGrid, p: &HeightParams) -> Vec<f64> {
 /// and part (bilinear between cell centres). Binning points into cells moves
 /// the burr's outline out by half a cell on average; reading at the outer
 /// edge rather than the middle of the band takes that half cell back.
-fn walk_layers(grid: &BurrGrid, smooth: &[f64], path: &PathOutput, max_height_mm: f64) -> Vec<f64> {
+fn walk_layers(
+    grid: &BurrGrid,
+    smooth: &[f64],
+    path: &PathOutput,
+    max_height_mm: f64,
+) -> (Vec<f64>, Vec<bool>) {
     let (nx, ny, delta, u0, v0) = (grid.nx, grid.ny, grid.cell_mm, grid.u0, grid.v0);
     let value = |q: &Point3| -> Option<f64> {
         let (uu, vv) = grid.to_uv(q);
@@ -439,24 +472,29 @@ fn walk_layers(grid: &BurrGrid, smooth: &[f64], path: &PathOutput, max_height_mm
         .zip(&path.normal)
         .map(|(c, nn)| {
             let mut count = 0;
+            let mut wall = false;
             for k in 1..=layers {
                 let q = c + nn * (k as f64 * delta);
                 let Some(idx) = grid.cell_of(grid.to_uv(&q)) else {
                     break;
                 };
                 let l = grid.layer[idx];
-                if l < 0 || (l == 0 && k > 1) {
-                    // Beyond the grid, or into the part again (across a notch).
+                // Into the part again across a notch, or nearer another
+                // stretch of the contour than this point (a concave corner,
+                // the far wall of a notch): the flash there may have grown
+                // from that wall. Two cells of slack for the discretisation.
+                if (l == 0 && k > 1) || (l > 0 && (l as usize) + 2 < k) {
+                    wall = true;
                     break;
                 }
-                if value(&q).is_none_or(|f| f < 0.5) {
+                if l < 0 || value(&q).is_none_or(|f| f < 0.5) {
                     break;
                 }
                 count = k;
             }
-            count as f64 * delta
+            (count as f64 * delta, wall && count > 0)
         })
-        .collect()
+        .unzip()
 }
 
 #[cfg(test)]

@@ -28,6 +28,7 @@
 //!    tool axis is constant along the path, and so is the orientation.
 
 use crate::planner::algorithms::nicp::Field;
+use crate::planner::algorithms::offset::{self, P2};
 use crate::planner::core::error::{Error, Result};
 use crate::planner::core::progress::{Progress, Stage};
 use crate::planner::geometry::math::{plane_basis, Iso3, Plane, Point3, Vec3};
@@ -59,6 +60,25 @@ pub struct SmoothingReport {
     pub rms_dev_mm: f64,
 }
 
+/// A stretch of the contour the tool cannot reach: a notch or concave
+/// corner tighter than the file, which the TCP path bridges.
+#[derive(Debug, Clone, Serialize)]
+pub struct UnreachableSpan {
+    /// Arc length along the contact contour where it starts and ends, mm.
+    pub from_s_mm: f64,
+    pub to_s_mm: f64,
+    /// Contour length the tool does not touch, mm.
+    pub length_mm: f64,
+    /// Distance between the two wall points the tool touches as it
+    /// bridges the span, mm.
+    pub width_mm: f64,
+    /// How far the deepest contour point of the span lies from the tool's
+    /// reach: flash and wall up to this deep stay, mm.
+    pub uncut_depth_mm: f64,
+    /// Targets of the raw offset taken out.
+    pub targets_removed: usize,
+}
+
 /// The path stage's output. Everything in the part frame unless named.
 pub struct PathOutput {
     pub params: PathParams,
@@ -88,6 +108,21 @@ pub struct PathOutput {
     pub smoothing: SmoothingReport,
     /// The other section loops (holes, islands, open pieces).
     pub others: Vec<SectionLoop>,
+    /// The whole adapted contact contour (every point, also where the tool
+    /// cannot reach) and the arc length of each point, mm.
+    pub contour: Vec<Point3>,
+    pub contour_s_mm: Vec<f64>,
+    /// Where the tool bridges the contour.
+    pub unreachable: Vec<UnreachableSpan>,
+    /// Targets moved back out to the tool radius after smoothing (how many,
+    /// largest move, mm).
+    pub pushed_out: (usize, f64),
+    /// Targets stepped out so the tool body clears the adapted CAD above
+    /// the plane (how many, largest step, mm).
+    pub body_clearance: (usize, f64),
+    /// The nominal CAD's section by the same plane: its outer loop, as the
+    /// path stage picks it (for the plan checks).
+    pub nominal_loop: Option<SectionLoop>,
     pub length_mm: f64,
     pub warnings: Vec<String>,
     pub seconds: f64,
@@ -389,6 +424,52 @@ pub fn run(input: &PathInput, p: &PathParams, progress: &Progress) -> Result<Pat
     progress.check()?;
     progress.report(Stage::Path, 0.7, "tool centre points and smoothing");
     let lift = p.axial_offset_mm - 0.5 * p.contact_height_mm;
+    let frame = PlaneFrame::new(&plane);
+    let contour2: Vec<P2> = contact.iter().map(|c| frame.uv(c)).collect();
+    let raw2: Vec<P2> = contact
+        .iter()
+        .zip(&normal)
+        .map(|(c, nn)| frame.uv(&(c + nn * p.tool_radius_mm)))
+        .collect();
+    let keep = offset::remove_loops(&raw2, closed);
+    let grid = offset::SegmentGrid::new(&contour2, closed, p.tool_radius_mm.max(p.spacing_mm));
+    let unreachable = unreachable_spans(&keep, &contour2, &raw2, &s_mm, closed, p);
+    if keep.iter().filter(|k| **k).count() < 3 {
+        return Err(Error::invalid(format!(
+            "path: a {} mm tool reaches fewer than 3 points of the contour",
+            p.tool_radius_mm
+        )));
+    }
+    let full_contour = contact.clone();
+    let contour_s_mm = s_mm.clone();
+    let pick = |v: &[Point3]| -> Vec<Point3> {
+        v.iter()
+            .zip(&keep)
+            .filter(|(_, k)| **k)
+            .map(|(x, _)| *x)
+            .collect()
+    };
+    let pick_v = |v: &[Vec3]| -> Vec<Vec3> {
+        v.iter()
+            .zip(&keep)
+            .filter(|(_, k)| **k)
+            .map(|(x, _)| *x)
+            .collect()
+    };
+    let (nominal, nominal_n, contact, normal, displacement) = (
+        pick(&nominal),
+        pick_v(&nominal_n),
+        pick(&contact),
+        pick_v(&normal),
+        pick_v(&displacement),
+    );
+    let s_mm: Vec<f64> = s_mm
+        .iter()
+        .zip(&keep)
+        .filter(|(_, k)| **k)
+        .map(|(s, _)| *s)
+        .collect();
+    let n = contact.len();
     let tcp_raw: Vec<Point3> = contact
         .iter()
         .zip(&normal)
@@ -399,6 +480,45 @@ pub fn run(input: &PathInput, p: &PathParams, progress: &Progress) -> Result<Pat
         closed,
         p.smoothing_max_dev_mm,
     );
+    // Smoothing (and normal averaging at convex corners) may bring a point
+    // closer than the radius to the contour: back out to the radius.
+    let mut tcp2: Vec<P2> = sm.points.iter().map(|q| frame.uv(q)).collect();
+    let pushed_out = offset::push_out(&mut tcp2, &grid, p.tool_radius_mm);
+    let mut tcp: Vec<Point3> = sm
+        .points
+        .iter()
+        .zip(&tcp2)
+        .map(|(q, uv)| frame.at(*uv, plane.signed_distance(q)))
+        .collect();
+    // The whole body, not only the section: where the adapted wall leans
+    // out above the plane, the tool steps out until its cylinder clears it.
+    progress.report(Stage::Path, 0.85, "clearing the tool body");
+    let body_clearance = clear_body(&m.mesh, &mut tcp, &normal, &a, p);
+    if !unreachable.is_empty() {
+        let worst = unreachable
+            .iter()
+            .map(|u| u.uncut_depth_mm)
+            .fold(0.0, f64::max);
+        warnings.push(format!(
+            "the {:.1} mm tool cannot reach {} span(s) of the contour ({:.1} mm in all, up to {:.2} mm deep): it bridges them",
+            p.tool_radius_mm,
+            unreachable.len(),
+            unreachable.iter().map(|u| u.length_mm).sum::<f64>(),
+            worst
+        ));
+    }
+    let nominal_loop = contour(cad, &plane, p.spacing_mm)
+        .ok()
+        .map(|(pts, _, closed, _)| SectionLoop {
+            closed,
+            length_mm: polyline_length(&pts, closed),
+            area_mm2: if closed {
+                signed_area(&pts, &a).abs()
+            } else {
+                0.0
+            },
+            points: pts,
+        });
     let orientation = tool_orientations(&a, n);
     progress.report(Stage::Path, 1.0, "done");
     Ok(PathOutput {
@@ -414,7 +534,7 @@ pub fn run(input: &PathInput, p: &PathParams, progress: &Progress) -> Result<Pat
         normal,
         displacement,
         tcp_raw,
-        tcp: sm.points,
+        tcp,
         orientation,
         smoothing: SmoothingReport {
             lambda: sm.lambda,
@@ -422,10 +542,157 @@ pub fn run(input: &PathInput, p: &PathParams, progress: &Progress) -> Result<Pat
             rms_dev_mm: sm.rms_dev_mm,
         },
         others,
+        contour: full_contour,
+        contour_s_mm,
+        unreachable,
+        pushed_out,
+        body_clearance,
+        nominal_loop,
         length_mm,
         warnings,
         seconds: t0.elapsed().as_secs_f64(),
     })
+}
+
+/// Clearance the tool body keeps from the adapted CAD, mm (the export
+/// gate allows 0.05 by default).
+const BODY_TOLERANCE_MM: f64 = 0.02;
+
+/// Steps each TCP out along its normal until the file's cylinder, from the
+/// tip up through the part's whole height, clears the adapted mesh.
+fn clear_body(
+    mesh: &TriMesh,
+    tcp: &mut [Point3],
+    normal: &[Vec3],
+    a: &Vec3,
+    p: &PathParams,
+) -> (usize, f64) {
+    use crate::planner::algorithms::clearance;
+    let top = mesh
+        .vertices
+        .iter()
+        .map(|v| a.dot(&v.coords))
+        .fold(f64::NEG_INFINITY, f64::max);
+    let low = tcp
+        .iter()
+        .map(|q| a.dot(&q.coords))
+        .fold(f64::INFINITY, f64::min);
+    let samples =
+        clearance::sample_near_path(mesh, tcp, a, p.tool_radius_mm + 2.0, (low, top), 0.4);
+    clearance::push_clear(
+        &samples,
+        tcp,
+        normal,
+        a,
+        p.tool_radius_mm,
+        p.spacing_mm,
+        BODY_TOLERANCE_MM,
+    )
+}
+
+/// Plane coordinates: (u, v) about the plane's origin, and back.
+struct PlaneFrame {
+    origin: Point3,
+    u: Vec3,
+    v: Vec3,
+    n: Vec3,
+}
+
+impl PlaneFrame {
+    fn new(plane: &Plane) -> Self {
+        let n = plane.normal.into_inner();
+        let (u, v) = plane_basis(&n);
+        PlaneFrame {
+            origin: plane.origin(),
+            u,
+            v,
+            n,
+        }
+    }
+    fn uv(&self, q: &Point3) -> P2 {
+        let d = q - self.origin;
+        [d.dot(&self.u), d.dot(&self.v)]
+    }
+    /// The point at plane coordinates `uv`, `h` along the normal.
+    fn at(&self, uv: P2, h: f64) -> Point3 {
+        self.origin + self.u * uv[0] + self.v * uv[1] + self.n * h
+    }
+}
+
+/// The runs of targets the loop removal took out, as spans of the contour:
+/// where, how long, how wide the tool bridges, how deep the wall it does not
+/// reach lies.
+fn unreachable_spans(
+    keep: &[bool],
+    contour: &[P2],
+    raw: &[P2],
+    s_mm: &[f64],
+    closed: bool,
+    p: &PathParams,
+) -> Vec<UnreachableSpan> {
+    let n = keep.len();
+    let Some(first_kept) = keep.iter().position(|k| *k) else {
+        return Vec::new();
+    };
+    // The kept TCP points as a polyline, to measure how far the removed
+    // contour points are from the tool's reach.
+    let kept: Vec<P2> = raw
+        .iter()
+        .zip(keep)
+        .filter(|(_, k)| **k)
+        .map(|(q, _)| *q)
+        .collect();
+    let tool = offset::SegmentGrid::new(&kept, closed, 4.0 * p.tool_radius_mm);
+    let total = s_mm.last().copied().unwrap_or(0.0)
+        + if closed && n > 1 {
+            let (a, b) = (contour[n - 1], contour[0]);
+            ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
+        } else {
+            0.0
+        };
+    let mut spans = Vec::new();
+    let mut k = 0;
+    while k < n {
+        // Walk from the first kept point, so a run never wraps around the
+        // start of the walk.
+        let i = (first_kept + k) % n;
+        if keep[i] || (!closed && i < first_kept) {
+            k += 1;
+            continue;
+        }
+        let start = i;
+        let mut len = 0;
+        while len < n && !keep[(start + len) % n] {
+            len += 1;
+        }
+        let end = (start + len - 1) % n;
+        let before = (start + n - 1) % n;
+        let after = (end + 1) % n;
+        let far = 20.0 * p.tool_radius_mm + 50.0;
+        let uncut = (0..len)
+            .map(|j| {
+                let c = contour[(start + j) % n];
+                let d = offset::distance(&tool, c, far);
+                (d - p.tool_radius_mm).max(0.0)
+            })
+            .fold(0.0, f64::max);
+        let (ca, cb) = (contour[before], contour[after]);
+        let length = if end >= start {
+            s_mm[end] - s_mm[start]
+        } else {
+            total - s_mm[start] + s_mm[end]
+        };
+        spans.push(UnreachableSpan {
+            from_s_mm: s_mm[start],
+            to_s_mm: s_mm[end],
+            length_mm: length + p.spacing_mm,
+            width_mm: ((ca[0] - cb[0]).powi(2) + (ca[1] - cb[1]).powi(2)).sqrt(),
+            uncut_depth_mm: uncut,
+            targets_removed: len,
+        });
+        k += len;
+    }
+    spans
 }
 
 /// The nominal contour moved by the field: each point's displacement

@@ -129,6 +129,51 @@ fn header(i: &ExportInput, e: &ExportOutput, date: &str) -> Vec<String> {
         e.program_cycle_time_s, s.constant_feed_mm_s, s.constant_cycle_time_s, e.program_saving_pct
     ));
     l.push("frames: wobj user frame = located part in the robot base frame; targets in the part (CAD) frame, mm".into());
+    let g = &e.gate;
+    let ep = &e.params;
+    l.push(format!(
+        "gate: max step {} mm; contact points against the tolerances: {}; {} plan checks, {} failed",
+        ep.max_step_mm,
+        if ep.check_admissible {
+            format!("on (slack {} mm)", ep.admissible_slack_mm)
+        } else {
+            "OFF".to_string()
+        },
+        g.checks.len(),
+        g.failed_checks().count()
+    ));
+    for c in &g.checks {
+        l.push(format!("  check {}", c.line()));
+    }
+    for d in &g.disabled {
+        l.push(format!("gate DISABLED: {d}"));
+    }
+    for u in &path.unreachable {
+        l.push(format!(
+            "tool cannot reach s = {:.1}..{:.1} mm ({:.1} mm, {:.1} mm wide, up to {:.2} mm left): bridged",
+            u.from_s_mm, u.to_s_mm, u.length_mm, u.width_mm, u.uncut_depth_mm
+        ));
+    }
+    if !g.passed {
+        let mut front = vec![
+            "WARNING: FORCED. The export gate REFUSED this plan; it was written with --force."
+                .to_string(),
+        ];
+        for c in g.failed_checks() {
+            front.push(format!("FAILED {}", c.line()));
+        }
+        for f in g.findings.iter().take(50) {
+            front.push(format!(
+                "FAILED target {} (s = {:.1} mm): {}: {}",
+                f.index + 1,
+                f.s_mm,
+                f.check,
+                f.message
+            ));
+        }
+        front.extend(l);
+        return front;
+    }
     l
 }
 
@@ -152,10 +197,16 @@ pub struct Program {
 }
 
 impl Program {
-    /// The program of a plan; refuses one the gate did not pass. `date`
-    /// goes into the header (the caller's clock, so tests can fix it).
-    pub fn from_export(i: &ExportInput, e: &ExportOutput, date: &str) -> Result<Program> {
-        if !e.gate.passed {
+    /// The program of a plan; refuses one the gate did not pass unless
+    /// `force` (its header then starts with every failure). `date` goes
+    /// into the header (the caller's clock, so tests can fix it).
+    pub fn from_export(
+        i: &ExportInput,
+        e: &ExportOutput,
+        date: &str,
+        force: bool,
+    ) -> Result<Program> {
+        if !e.gate.passed && !force {
             return Err(Error::invalid(e.gate.describe(20)));
         }
         let path = i.path;
@@ -178,7 +229,13 @@ impl Program {
 
 /// The modules of a plan the gate passed (see [`Program::from_export`]).
 pub fn render(i: &ExportInput, e: &ExportOutput, date: &str) -> Result<Vec<ModuleText>> {
-    render_program(&Program::from_export(i, e, date)?)
+    render_program(&Program::from_export(i, e, date, false)?)
+}
+
+/// The modules of a plan whether the gate passed or not (`deburr plan
+/// --force`): a refused plan's header starts with every failure.
+pub fn render_forced(i: &ExportInput, e: &ExportOutput, date: &str) -> Result<Vec<ModuleText>> {
+    render_program(&Program::from_export(i, e, date, true)?)
 }
 
 /// The program's modules.
@@ -468,20 +525,5 @@ fn write_routine(s: &mut String, l: &Layout, k: usize) {
 
 /// Today's date (UTC) as `YYYY-MM-DD`, from the system clock.
 pub fn today_utc() -> String {
-    let secs = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_secs() as i64)
-        .unwrap_or(0);
-    let days = secs.div_euclid(86_400);
-    // Civil from days (Howard Hinnant's algorithm).
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z - era * 146_097;
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let y = yoe + era * 400;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = doy - (153 * mp + 2) / 5 + 1;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 };
-    format!("{:04}-{:02}-{:02}", if m <= 2 { y + 1 } else { y }, m, d)
+    crate::planner::core::time::today_utc()
 }

@@ -1,0 +1,315 @@
+//! How far the tool's body enters a part: the file is a cylinder of radius
+//! `r` from its tip (the TCP) along its axis for `length` mm. A point
+//! inside the cylinder at target `i` enters it by the shortest way out:
+//! `min(r - ρ, h, length - h)` (ρ its distance from the axis, `h` its height
+//! above the tip along the axis). A part is given as points (a scan) or as a
+//! mesh sampled densely near the path ([`sample_near_path`]): a flat wall
+//! sampled at spacing `s` is under-measured by at most `s² / (8 r)`.
+
+use crate::planner::geometry::math::{Point3, Vec3};
+use crate::planner::geometry::mesh::TriMesh;
+use crate::planner::geometry::spatial::KdTree;
+use rayon::prelude::*;
+
+/// The tool body.
+#[derive(Debug, Clone, Copy)]
+pub struct Cylinder {
+    pub radius_mm: f64,
+    pub length_mm: f64,
+}
+
+/// The TCPs projected along the axis (the tree's points), for radial
+/// queries.
+struct Footprints {
+    tree: KdTree,
+    axis: Vec3,
+}
+
+impl Footprints {
+    fn new(tcp: &[Point3], axis: &Vec3) -> Self {
+        let flat: Vec<Point3> = tcp.iter().map(|t| t - axis * axis.dot(&t.coords)).collect();
+        Footprints {
+            tree: KdTree::new(&flat),
+            axis: *axis,
+        }
+    }
+}
+
+/// Every (target, depth) of a point of `points` inside a target's tool
+/// body (`extra_length`: per target, how much longer the swept body is).
+/// The depth is the shortest way out, or with `radial` the way out across
+/// the axis alone (how far the tool must step aside).
+fn hits(
+    points: &[Point3],
+    tcp: &[Point3],
+    axis: &Vec3,
+    tool: Cylinder,
+    spacing_mm: f64,
+    extra_length: &(dyn Fn(usize) -> f64 + Sync),
+    radial: bool,
+) -> Vec<(usize, f64)> {
+    let fp = Footprints::new(tcp, axis);
+    let a = fp.axis;
+    let k = ((2.0 * tool.radius_mm / spacing_mm.max(1e-3)).ceil() as usize + 4).min(64);
+    let r = tool.radius_mm;
+    points
+        .par_iter()
+        .flat_map_iter(|p| {
+            let flat = p - a * a.dot(&p.coords);
+            fp.tree
+                .knn(&flat, k)
+                .into_iter()
+                .filter(|nb| nb.dist < r)
+                .filter_map(|nb| {
+                    let i = nb.index;
+                    let h = (p - tcp[i]).dot(&a);
+                    let len = tool.length_mm + extra_length(i);
+                    let across = r - nb.dist;
+                    let d = if radial {
+                        across
+                    } else {
+                        across.min(h).min(len - h)
+                    };
+                    (h > 0.0 && h < len).then_some((i, d))
+                })
+                .collect::<Vec<_>>()
+        })
+        .collect()
+}
+
+/// For every target, how deep the deepest of `points` lies inside the tool
+/// (0 where none does), mm; and the number of points inside each.
+/// `extra_length`: per target, how much longer the swept body is there (the
+/// approach and retract moves run along the axis, so they sweep a longer
+/// cylinder at the first and last targets).
+pub fn penetration(
+    points: &[Point3],
+    tcp: &[Point3],
+    axis: &Vec3,
+    tool: Cylinder,
+    spacing_mm: f64,
+    extra_length: &(dyn Fn(usize) -> f64 + Sync),
+) -> (Vec<f64>, Vec<usize>) {
+    let n = tcp.len();
+    let mut depth = vec![0.0f64; n];
+    let mut count = vec![0usize; n];
+    if n == 0 {
+        return (depth, count);
+    }
+    for (i, d) in hits(points, tcp, axis, tool, spacing_mm, extra_length, false) {
+        depth[i] = depth[i].max(d);
+        count[i] += 1;
+    }
+    (depth, count)
+}
+
+/// Like [`penetration`], but each target's depth is that of its `k`-th
+/// deepest point (0 where fewer than `k` points are inside): single stray
+/// points (noise, an unlabelled fringe of flash, which the tool is meant to
+/// cut) do not count, a wall the tool cuts into does.
+pub fn penetration_kth(
+    points: &[Point3],
+    tcp: &[Point3],
+    axis: &Vec3,
+    tool: Cylinder,
+    spacing_mm: f64,
+    extra_length: &(dyn Fn(usize) -> f64 + Sync),
+    k: usize,
+) -> Vec<f64> {
+    let n = tcp.len();
+    if n == 0 || k == 0 {
+        return vec![0.0; n];
+    }
+    // The k deepest per target, kept sorted (deepest first).
+    let mut top: Vec<Vec<f64>> = vec![Vec::new(); n];
+    for (i, d) in hits(points, tcp, axis, tool, spacing_mm, extra_length, false) {
+        let t = &mut top[i];
+        let at = t.partition_point(|x| *x >= d);
+        if at < k {
+            t.insert(at, d);
+            t.truncate(k);
+        }
+    }
+    top.iter()
+        .map(|t| if t.len() >= k { t[k - 1] } else { 0.0 })
+        .collect()
+}
+
+/// Moves each tip out along its `outward` direction (across the axis)
+/// until no point of `points` lies inside its cylinder (of `radius`,
+/// reaching from the tip up the axis without end) by more than `tol_mm`,
+/// measured across the axis. A few rounds (a move off one wall can meet
+/// another). Returns how many tips moved and the largest move, mm.
+pub fn push_clear(
+    points: &[Point3],
+    tcp: &mut [Point3],
+    outward: &[Vec3],
+    axis: &Vec3,
+    radius: f64,
+    spacing_mm: f64,
+    tol_mm: f64,
+) -> (usize, f64) {
+    let n = tcp.len();
+    let mut total = vec![0.0f64; n];
+    for _ in 0..4 {
+        let body = Cylinder {
+            radius_mm: radius,
+            length_mm: f64::INFINITY,
+        };
+        let hits = hits(points, tcp, axis, body, spacing_mm, &|_| 0.0, true);
+        let mut over = vec![0.0f64; n];
+        for (i, d) in hits {
+            over[i] = over[i].max(d);
+        }
+        let mut any = false;
+        for i in 0..n {
+            if over[i] > tol_mm {
+                // A little past the overlap: the point is then clear by
+                // half the tolerance.
+                let step = over[i] + 0.5 * tol_mm;
+                tcp[i] += outward[i] * step;
+                total[i] += step;
+                any = true;
+            }
+        }
+        if !any {
+            break;
+        }
+    }
+    let moved = total.iter().filter(|t| **t > 0.0).count();
+    (moved, total.iter().copied().fold(0.0, f64::max))
+}
+
+/// Points on the triangles of `mesh` that come within `reach` of the TCPs'
+/// footprints (measured across the axis) and overlap the heights `h_range`
+/// along it (absolute, `axis · p`), at about `spacing_mm`.
+pub fn sample_near_path(
+    mesh: &TriMesh,
+    tcp: &[Point3],
+    axis: &Vec3,
+    reach: f64,
+    h_range: (f64, f64),
+    spacing_mm: f64,
+) -> Vec<Point3> {
+    if tcp.is_empty() {
+        return Vec::new();
+    }
+    let fp = Footprints::new(tcp, axis);
+    let a = fp.axis;
+    let s = spacing_mm.max(0.02);
+    let near = |c: &Point3, rad: f64| {
+        let flat = c - a * a.dot(&c.coords);
+        fp.tree
+            .nearest(&flat)
+            .is_some_and(|nb| nb.dist < reach + rad)
+    };
+    mesh.triangles
+        .par_iter()
+        .flat_map_iter(|t| {
+            let mut out = Vec::new();
+            let tri = t.map(|v| mesh.vertices[v as usize]);
+            let h = tri.map(|q| a.dot(&q.coords));
+            let (lo, hi) = (h[0].min(h[1]).min(h[2]), h[0].max(h[1]).max(h[2]));
+            if hi >= h_range.0 && lo <= h_range.1 {
+                sample_triangle(tri, s, &near, &mut out, 0);
+            }
+            out
+        })
+        .collect()
+}
+
+/// Samples triangle `t` at about `s` where it is `near` the path: large
+/// triangles are split in four and the pieces far from the path dropped.
+fn sample_triangle(
+    t: [Point3; 3],
+    s: f64,
+    near: &dyn Fn(&Point3, f64) -> bool,
+    out: &mut Vec<Point3>,
+    depth: usize,
+) {
+    let [p0, p1, p2] = t;
+    let c = Point3::from((p0.coords + p1.coords + p2.coords) / 3.0);
+    let rad = (p0 - c).norm().max((p1 - c).norm()).max((p2 - c).norm());
+    if !near(&c, rad) {
+        return;
+    }
+    let longest = (p1 - p0).norm().max((p2 - p1).norm()).max((p0 - p2).norm());
+    if longest > 16.0 * s && depth < 24 {
+        let (m01, m12, m20) = (
+            Point3::from((p0.coords + p1.coords) / 2.0),
+            Point3::from((p1.coords + p2.coords) / 2.0),
+            Point3::from((p2.coords + p0.coords) / 2.0),
+        );
+        for q in [
+            [p0, m01, m20],
+            [m01, p1, m12],
+            [m20, m12, p2],
+            [m01, m12, m20],
+        ] {
+            sample_triangle(q, s, near, out, depth + 1);
+        }
+        return;
+    }
+    // Barycentric grid at about `s` along the longest edge.
+    let m = ((longest / s).ceil() as usize).max(1);
+    for i in 0..=m {
+        for j in 0..=(m - i) {
+            let (u, v) = (i as f64 / m as f64, j as f64 / m as f64);
+            out.push(p0 + (p1 - p0) * u + (p2 - p0) * v);
+        }
+    }
+}
+
+/// The heights along `axis` (absolute) a tool body of `length` reaches
+/// from the tips `tcp` (plus `extra` above).
+pub fn body_heights(tcp: &[Point3], axis: &Vec3, length: f64, extra: f64) -> (f64, f64) {
+    let h: Vec<f64> = tcp.iter().map(|q| axis.dot(&q.coords)).collect();
+    let lo = h.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = h.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    (lo, hi + length + extra)
+}
+
+/// Proper self-crossings of a polyline seen along `axis` (its projection
+/// onto the plane across the axis): how many segment pairs cross.
+pub fn self_crossings(pts: &[Point3], closed: bool, axis: &Vec3) -> usize {
+    let (u, v) = crate::planner::geometry::math::plane_basis(axis);
+    let p2: Vec<[f64; 2]> = pts
+        .iter()
+        .map(|p| [p.coords.dot(&u), p.coords.dot(&v)])
+        .collect();
+    super::offset::crossings(&p2, closed)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_tool_against_a_wall_enters_by_its_overlap() {
+        // A wall x = 0 (points at x = 0, y in [-5, 5], z in [0, 10]); the
+        // tool's axis +z, tip at (2.5, 0, 1), radius 3: 0.5 mm into the wall.
+        let mut wall = Vec::new();
+        for j in -50..=50 {
+            for k in 0..=100 {
+                wall.push(Point3::new(0.0, j as f64 * 0.1, k as f64 * 0.1));
+            }
+        }
+        let tool = Cylinder {
+            radius_mm: 3.0,
+            length_mm: 20.0,
+        };
+        let tcp = [Point3::new(2.5, 0.0, 1.0), Point3::new(3.2, 0.0, 1.0)];
+        let (d, c) = penetration(&wall, &tcp, &Vec3::z(), tool, 1.0, &|_| 0.0);
+        assert!((d[0] - 0.5).abs() < 1e-3, "{d:?}");
+        assert!(c[0] > 0);
+        assert_eq!(d[1], 0.0);
+        // Below the tip: nothing enters from under the flat end.
+        let tcp = [Point3::new(2.5, 0.0, 11.0)];
+        let (d, _) = penetration(&wall, &tcp, &Vec3::z(), tool, 1.0, &|_| 0.0);
+        assert_eq!(d[0], 0.0);
+        // A longer swept body (an approach from above) reaches it.
+        let tcp = [Point3::new(2.5, 0.0, -25.0)];
+        let (d, _) = penetration(&wall, &tcp, &Vec3::z(), tool, 1.0, &|_| 10.0);
+        assert!((d[0] - 0.5).abs() < 1e-3, "{d:?}");
+    }
+}
