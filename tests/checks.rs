@@ -115,6 +115,13 @@ fn limits_and_a_far_off_burr_plane_are_refused() {
     let mut j = job.clone();
     j.params.export.approach_mm = 1e6;
     assert!(failed_checks(&mut pl, &j).contains(&"limits.approach".to_string()));
+    // The scan (and the picks) 100 m away: the work object is out of reach.
+    let mut j = job.clone();
+    j.t_robot_from_scan[0][3] += 100_000.0;
+    for p in &mut j.burr_plane_points {
+        p[0] += 100_000.0;
+    }
+    assert!(failed_checks(&mut pl, &j).contains(&"limits.work_object".to_string()));
     // Picks 5 mm off the parting line, along the plane's normal.
     let n = Vec3::from(truth.burr_plane_normal_robot);
     let mut j = job.clone();
@@ -124,6 +131,32 @@ fn limits_and_a_far_off_burr_plane_are_refused() {
     }
     let f = failed_checks(&mut pl, &j);
     assert!(!f.is_empty(), "picks 5 mm off passed");
+    // Picks on a side wall: two points of a straight stretch of the true
+    // contour, lifted 3 to 9 mm along the plane's normal, span the wall's
+    // vertical plane.
+    let pts: Vec<Point3> = truth
+        .contour_robot
+        .iter()
+        .map(|p| Point3::from(*p))
+        .collect();
+    let (pa, pb) = (pts[0], pts[6]);
+    let mut j = job.clone();
+    j.burr_plane_points = [
+        (pa, 3.0),
+        (pb, 3.0),
+        (pa, 9.0),
+        (pb, 9.0),
+        (pa + (pb - pa) * 0.5, 6.0),
+    ]
+    .iter()
+    .map(|(p, h)| {
+        let q = p + n * *h;
+        [q.x, q.y, q.z]
+    })
+    .collect();
+    let f = failed_checks(&mut pl, &j);
+    assert!(!f.is_empty(), "picks on a side wall passed");
+    eprintln!("side wall: {f:?}");
     // B_thr far too high: flash stays in the data the part is fitted to.
     let mut j = job.clone();
     j.params.segment.b_thr = 3.5;
