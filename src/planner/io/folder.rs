@@ -114,7 +114,8 @@ pub fn check_output_folder(dir: &Path) -> Result<()> {
     let mut foreign: Vec<String> = rd
         .flatten()
         .map(|e| e.file_name().to_string_lossy().into_owned())
-        .filter(|n| !is_deburr_name(n) && !n.starts_with('.'))
+        // Hidden entries too (a `.git`): the swap would delete them.
+        .filter(|n| !is_deburr_name(n))
         .collect();
     foreign.sort();
     if !foreign.is_empty() {
