@@ -225,6 +225,15 @@ fn first_crossing(pts: &[P2], idx: &[usize], closed: bool) -> Option<(usize, usi
     found
 }
 
+/// The entries of `v` whose `keep` is true, in order.
+pub fn kept<T: Copy>(v: &[T], keep: &[bool]) -> Vec<T> {
+    v.iter()
+        .zip(keep)
+        .filter(|(_, k)| **k)
+        .map(|(x, _)| *x)
+        .collect()
+}
+
 /// How many pairs of segments of the polyline properly cross.
 pub fn crossings(pts: &[P2], closed: bool) -> usize {
     let m = pts.len();
@@ -366,12 +375,7 @@ mod tests {
         let (c, n) = notched(8.0, 4.0, 0.25);
         let raw = raw_offset(&c, &n, r);
         let keep = remove_loops(&raw, true);
-        let kept: Vec<P2> = raw
-            .iter()
-            .zip(&keep)
-            .filter(|(_, k)| **k)
-            .map(|(p, _)| *p)
-            .collect();
+        let kept = kept(&raw, &keep);
         assert!(kept.len() < raw.len());
         // Nothing kept is inside the notch's walls by more than the
         // sampling allows, and the kept path no longer crosses itself.
@@ -406,12 +410,7 @@ mod tests {
         // As the path stage does: the loops out, then every point back to
         // the radius (smoothing would have moved some in).
         let grid = SegmentGrid::new(&c, true, r);
-        let mut kept: Vec<P2> = raw
-            .iter()
-            .zip(&keep)
-            .filter(|(_, k)| **k)
-            .map(|(p, _)| *p)
-            .collect();
+        let mut kept = kept(&raw, &keep);
         for p in kept.iter_mut().step_by(7) {
             p[1] -= 0.3;
         }

@@ -440,35 +440,16 @@ pub fn run(input: &PathInput, p: &PathParams, progress: &Progress) -> Result<Pat
             p.tool_radius_mm
         )));
     }
-    let full_contour = contact.clone();
-    let contour_s_mm = s_mm.clone();
-    let pick = |v: &[Point3]| -> Vec<Point3> {
-        v.iter()
-            .zip(&keep)
-            .filter(|(_, k)| **k)
-            .map(|(x, _)| *x)
-            .collect()
-    };
-    let pick_v = |v: &[Vec3]| -> Vec<Vec3> {
-        v.iter()
-            .zip(&keep)
-            .filter(|(_, k)| **k)
-            .map(|(x, _)| *x)
-            .collect()
-    };
-    let (nominal, nominal_n, contact, normal, displacement) = (
-        pick(&nominal),
-        pick_v(&nominal_n),
-        pick(&contact),
-        pick_v(&normal),
-        pick_v(&displacement),
+    let full_contour = contact;
+    let contour_s_mm = s_mm;
+    let (nominal, nominal_n, contact, normal, displacement, s_mm) = (
+        offset::kept(&nominal, &keep),
+        offset::kept(&nominal_n, &keep),
+        offset::kept(&full_contour, &keep),
+        offset::kept(&normal, &keep),
+        offset::kept(&displacement, &keep),
+        offset::kept(&contour_s_mm, &keep),
     );
-    let s_mm: Vec<f64> = s_mm
-        .iter()
-        .zip(&keep)
-        .filter(|(_, k)| **k)
-        .map(|(s, _)| *s)
-        .collect();
     let n = contact.len();
     let tcp_raw: Vec<Point3> = contact
         .iter()
@@ -636,12 +617,7 @@ fn unreachable_spans(
     };
     // The kept TCP points as a polyline, to measure how far the removed
     // contour points are from the tool's reach.
-    let kept: Vec<P2> = raw
-        .iter()
-        .zip(keep)
-        .filter(|(_, k)| **k)
-        .map(|(q, _)| *q)
-        .collect();
+    let kept = offset::kept(raw, keep);
     let tool = offset::SegmentGrid::new(&kept, closed, 4.0 * p.tool_radius_mm);
     let total = s_mm.last().copied().unwrap_or(0.0)
         + if closed && n > 1 {
