@@ -163,12 +163,28 @@ fn limits_and_a_far_off_burr_plane_are_refused() {
     let f = failed_checks(&mut pl, &j);
     assert!(!f.is_empty(), "B_thr 3.5 passed");
     eprintln!("B_thr 3.5: {f:?}");
+    // The plane 0.05 mm below the flange's top face, parallel to it (7.95
+    // mm above the parting line): the section of the deformed CAD there
+    // is made of the face's wobble, not a wall. Refused by more than the
+    // missing flash: the section or the path on the part.
+    let mut j = job.clone();
+    for p in &mut j.burr_plane_points {
+        let q = Point3::from(*p) + n * 7.95;
+        *p = [q.x, q.y, q.z];
+    }
+    let f = failed_checks(&mut pl, &j);
+    eprintln!("plane 0.05 mm from a parallel face: {f:?}");
+    assert!(
+        f.iter()
+            .any(|c| c.starts_with("burr_plane.section") || c.starts_with("path.")),
+        "plane 0.05 mm from a parallel face: {f:?}"
+    );
 }
 
 #[test]
 fn another_object_and_a_turned_over_part_are_refused() {
     let dir = tempfile::tempdir().unwrap();
-    let (job, _, _) = flange3(dir.path());
+    let (job, truth, _) = flange3(dir.path());
     // The cover's CAD against the flange's scan: another object.
     let other = tempfile::tempdir().unwrap();
     let (_, cover_job) = case(PartKind::Cover, 3, other.path());
@@ -205,7 +221,145 @@ fn another_object_and_a_turned_over_part_are_refused() {
         *p = [q.x, q.y, q.z];
     }
     j.params.rigid.global = false;
-    let f = failed_checks(&mut Pipeline::new(), &j);
-    assert!(!f.is_empty(), "a turned-over scan passed");
-    eprintln!("turned over: {f:?}");
+    let mut pl = Pipeline::new();
+    let f = failed_checks(&mut pl, &j);
+    // Local registration alone locates it upside down; the turned-over pose
+    // is scored, explains far more of the scan and replaces it. Either the
+    // plan is refused, or it stands on the true pose and says so.
+    let margin = pose_margin(&pl);
+    eprintln!("turned over: {f:?}, {margin:?}");
+    if f.is_empty() {
+        let t_true =
+            deburr::planner::geometry::math::iso_from_rows(&truth.t_robot_from_part).unwrap();
+        let t = pl.plan().unwrap().rigid.t_robot_from_part;
+        let err = (flip * t_true).inverse() * t;
+        assert!(
+            err.translation.vector.norm() < 1.0 && err.rotation.angle().to_degrees() < 1.0,
+            "turned over: passed on a pose {:.2} mm, {:.2}° off",
+            err.translation.vector.norm(),
+            err.rotation.angle().to_degrees()
+        );
+        assert_eq!(margin.0, "marginal", "{margin:?}");
+        assert!(margin.1.contains("replaced"), "{margin:?}");
+    }
+}
+
+/// The pose-margin check's verdict and detail.
+fn pose_margin(pl: &Pipeline) -> (String, String) {
+    let g = &pl.export().unwrap().gate;
+    let c = g
+        .checks
+        .iter()
+        .find(|c| c.id == "localisation.pose_margin")
+        .unwrap();
+    (
+        format!("{:?}", c.verdict).to_lowercase(),
+        format!("{:.3}: {}", c.value, c.detail),
+    )
+}
+
+/// A disc with three bosses 120° apart, one wider than its twins by
+/// `wider_mm`, scanned turned 120° and located locally (the CAD's bosses
+/// sit on the wrong ones): the failed checks, the pose-margin check and the
+/// located pose's error (mm, degrees).
+fn trefoil_turned(wider_mm: f64) -> (Vec<String>, (String, String), (f64, f64)) {
+    use deburr::planner::geometry::cloud::PointCloud;
+    use deburr::planner::geometry::math::Iso3;
+    use deburr::planner::synth::shapes::{build_mesh, PartShape};
+    let dir = tempfile::tempdir().unwrap();
+    let (_, job_path) = case(PartKind::Flange, 3, dir.path());
+    let job = Job::load(&job_path).unwrap();
+    let n = 180;
+    let outline: Vec<[f64; 2]> = (0..n)
+        .map(|k| {
+            let a = std::f64::consts::TAU * k as f64 / n as f64;
+            [45.0 * a.cos(), 45.0 * a.sin()]
+        })
+        .collect();
+    let bosses: Vec<([f64; 2], f64)> = [(90.0f64, 7.0 + wider_mm), (210.0, 7.0), (330.0, 7.0)]
+        .iter()
+        .map(|(deg, r)| {
+            let a = deg.to_radians();
+            ([25.0 * a.cos(), 25.0 * a.sin()], *r)
+        })
+        .collect();
+    let shape = PartShape {
+        outline,
+        center: [0.0, 0.0],
+        parting_z: 6.0,
+        top: Box::new(move |x, y, _d| {
+            let boss: f64 = bosses
+                .iter()
+                .map(|(c, r)| {
+                    let d = ((x - c[0]).powi(2) + (y - c[1]).powi(2)).sqrt();
+                    let t = ((d - r) / 1.5).clamp(0.0, 1.0);
+                    6.0 * (1.0 - t * t * (3.0 - 2.0 * t))
+                })
+                .sum();
+            14.0 + boss
+        }),
+    };
+    let cad = build_mesh(&shape, 2.0).unwrap();
+    let cad_path = dir.path().join("trefoil.stl");
+    io::write_mesh_stl(&cad_path, &cad).unwrap();
+    // The scanner and robot frames are one (the synth job's identity).
+    let turn = Iso3::rotation(Vec3::z() * 120f64.to_radians());
+    let scan = PointCloud::from_points(
+        cad.sample_spacing(0.8, 7)
+            .unwrap()
+            .points
+            .iter()
+            .map(|p| turn * p)
+            .collect(),
+    );
+    let scan_path = dir.path().join("trefoil_scan.ply");
+    io::write_cloud_ply(&scan_path, &scan).unwrap();
+    let mut j = job.clone();
+    j.cad.path = cad_path;
+    j.scans.truncate(1);
+    j.scans[0].path = scan_path;
+    j.scans[0].viewpoint_mm = None;
+    j.tolerances = synth::part_spec(&cad).unwrap();
+    j.burr_plane_points = (0..5)
+        .map(|k| {
+            let a = std::f64::consts::TAU * k as f64 / 5.0;
+            [45.0 * a.cos(), 45.0 * a.sin(), 6.0]
+        })
+        .collect();
+    j.params.rigid.global = false;
+    let mut pl = Pipeline::new();
+    let f = failed_checks(&mut pl, &j);
+    let err = turn.inverse() * pl.rigid().unwrap().t_robot_from_part;
+    (
+        f,
+        pose_margin(&pl),
+        (
+            err.translation.vector.norm(),
+            err.rotation.angle().to_degrees(),
+        ),
+    )
+}
+
+/// A near-symmetric part located 120° off: a boss 1.5 mm wider than its
+/// twins is too little to tell the poses apart, and the plan is refused;
+/// 3 mm wider, the true pose explains clearly more of the scan and
+/// replaces the located one, and the check says so. (The scan has no
+/// flash: `burr_plane.flash` fails too.)
+#[test]
+fn a_near_symmetric_mix_up_is_refused_or_corrected() {
+    let (f, margin, err) = trefoil_turned(1.5);
+    eprintln!("near-symmetric, 1.5 mm: {f:?}, {margin:?}, {err:?}");
+    assert!(
+        f.iter().any(|c| c == "localisation.pose_margin"),
+        "{f:?}, {margin:?}"
+    );
+    let (f, margin, err) = trefoil_turned(3.0);
+    eprintln!("near-symmetric, 3 mm: {f:?}, {margin:?}, {err:?}");
+    assert!(
+        !f.iter().any(|c| c == "localisation.pose_margin"),
+        "{f:?}, {margin:?}"
+    );
+    assert_eq!(margin.0, "marginal", "{margin:?}");
+    assert!(margin.1.contains("replaced"), "{margin:?}");
+    assert!(err.0 < 1.0 && err.1 < 1.0, "pose {err:?} off");
 }

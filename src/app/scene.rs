@@ -520,7 +520,119 @@ pub fn path_layers(plan: &crate::planner::pipeline::Plan) -> Vec<Layer> {
     grid.model = model;
     grid.opacity = 0.7;
     grid.visible = false;
-    vec![contact, tcp, axes_l, grid]
+    let mut out = vec![contact, tcp, axes_l, grid];
+    out.extend(check_layers(plan));
+    out
+}
+
+/// Red for a failed check, amber for a marginal one (the export dialog's
+/// colours), orange for the spans the tool bridges.
+const FAILED_RGB: [u8; 3] = [235, 60, 50];
+const MARGINAL_RGB: [u8; 3] = [240, 170, 30];
+const BRIDGED_RGB: [u8; 3] = [255, 120, 0];
+
+/// Where the plan checks point: the targets a failed (red) or marginal
+/// (amber) check or a gate finding names, at their tool centre points;
+/// and the contour
+/// spans the tool bridges (orange), each along the contact contour.
+pub fn check_layers(plan: &crate::planner::pipeline::Plan) -> Vec<Layer> {
+    use crate::planner::stages::export::checks::Verdict;
+    let path = &*plan.path;
+    let model = mat4(&path.t_robot_from_part);
+    let mut out = Vec::new();
+    // Each target once, failed before marginal.
+    let mut mark: Vec<Option<bool>> = vec![None; path.tcp.len()];
+    for c in &plan.export.gate.checks {
+        let failed = match c.verdict {
+            Verdict::Fail => true,
+            Verdict::Marginal => false,
+            Verdict::Pass => continue,
+        };
+        for &t in &c.targets {
+            if let Some(m) = mark.get_mut(t) {
+                *m = Some(m.unwrap_or(false) || failed);
+            }
+        }
+    }
+    // The gate's per-target findings refuse the plan as a failed check does.
+    for f in &plan.export.gate.findings {
+        if let Some(m) = mark.get_mut(f.index) {
+            *m = Some(true);
+        }
+    }
+    let (positions, colours): (Vec<[f32; 3]>, Vec<[u8; 3]>) = mark
+        .iter()
+        .enumerate()
+        .filter_map(|(t, m)| {
+            m.map(|failed| {
+                let rgb = if failed { FAILED_RGB } else { MARGINAL_RGB };
+                (f3(&path.tcp[t]), rgb)
+            })
+        })
+        .unzip();
+    if !positions.is_empty() {
+        let failed = colours.iter().filter(|c| **c == FAILED_RGB).count();
+        let mut l = Layer::new(
+            "checks.targets",
+            &format!(
+                "Targets the checks name ({failed} failed, {} marginal)",
+                positions.len() - failed
+            ),
+            Geometry::Points { positions },
+            vec![ColourMode {
+                name: "verdict".into(),
+                colours: crate::render::layers::Colours::PerElement(colours),
+                legend: crate::render::layers::Legend::Categories(vec![
+                    (FAILED_RGB, "failed check".into()),
+                    (MARGINAL_RGB, "marginal check".into()),
+                ]),
+                readout: None,
+            }],
+        );
+        l.model = model;
+        l.point_scale = 3.0;
+        out.push(l);
+    }
+    let c = &path.contour;
+    let s = &path.contour_s_mm;
+    let mut segments = Vec::new();
+    for span in &path.unreachable {
+        let inside = |k: usize| {
+            let x = s[k];
+            if span.from_s_mm <= span.to_s_mm {
+                (span.from_s_mm..=span.to_s_mm).contains(&x)
+            } else {
+                // A span across the contour's start.
+                x >= span.from_s_mm || x <= span.to_s_mm
+            }
+        };
+        let n = c.len().min(s.len());
+        let last = if path.closed { n } else { n.saturating_sub(1) };
+        for k in 0..last {
+            let k1 = (k + 1) % n;
+            if inside(k) && inside(k1) {
+                segments.push([f3(&c[k]), f3(&c[k1])]);
+            }
+        }
+    }
+    if !segments.is_empty() {
+        let mut l = Layer::new(
+            "checks.bridged",
+            &format!(
+                "Contour the tool bridges ({} span(s), {:.1} mm)",
+                path.unreachable.len(),
+                path.unreachable.iter().map(|u| u.length_mm).sum::<f64>()
+            ),
+            Geometry::Lines {
+                segments,
+                width_px: 5.0,
+            },
+            vec![ColourMode::uniform("orange", BRIDGED_RGB)],
+        );
+        l.model = model;
+        out.push(l);
+    }
+    out
 }
 
 /// The burr mask for other weights or threshold, from a segmentation's

@@ -466,6 +466,13 @@ pub struct CheckParams {
     /// `coverage_slack_mm`, at least this.
     pub min_coverage: f64,
     pub coverage_slack_mm: f64,
+    /// Localisation: the located pose explains at least this share more of
+    /// the scan (a CAD point within 3 voxels, at least 1.5 mm, its normal
+    /// within 30°) than the best pose it could be confused with: the CAD
+    /// turned over, or turned 90°, 120°, 180°, 240° or 270° about any of its
+    /// principal axes, each registered locally. Turns that leave the CAD on
+    /// itself (symmetries, which plan the same) are not counted.
+    pub min_pose_margin: f64,
     /// Burr plane: RMS of the picks about their plane at most this, mm.
     pub max_pick_rms_mm: f64,
     /// Burr plane: share of the band's points labelled burr at least this
@@ -511,6 +518,7 @@ impl Default for CheckParams {
             require_converged: false,
             min_coverage: 0.6,
             coverage_slack_mm: 2.0,
+            min_pose_margin: 0.02,
             max_pick_rms_mm: 1.0,
             min_burr_share: 0.05,
             max_section_length_change: 0.1,
@@ -533,6 +541,7 @@ impl CheckParams {
         let shares = [
             ("min_fitness", self.min_fitness),
             ("min_coverage", self.min_coverage),
+            ("min_pose_margin", self.min_pose_margin),
             ("min_burr_share", self.min_burr_share),
             ("max_section_length_change", self.max_section_length_change),
             ("max_share_at_bound", self.max_share_at_bound),

@@ -64,7 +64,49 @@ pub struct RigidOutput {
     pub t_robot_from_part: Iso3,
     /// Seconds per step: (name, s).
     pub timings: Vec<(String, f64)>,
+    /// The poses the part could be taken for (turned over, near-symmetric
+    /// copies), each refined and scored like the located one.
+    pub alternatives: Vec<AlternativePose>,
+    /// The located pose's fitness on the same footing as the alternatives',
+    /// and its margin over the best distinct one (`None`: no distinct
+    /// alternative, the CAD is symmetric under every turn tried).
+    pub pose_fitness: f64,
+    pub pose_margin: Option<f64>,
+    /// The alternative that replaced the registration's own result, when
+    /// one fitted better.
+    pub switched_to: Option<String>,
 }
+
+/// A pose the part could be confused with: the located CAD turned by
+/// `angle_deg` about one of its principal axes through its centroid, then
+/// registered locally.
+#[derive(Debug, Clone, Serialize)]
+pub struct AlternativePose {
+    pub label: String,
+    pub fitness: f64,
+    pub inlier_rmse_mm: f64,
+    /// Share of the CAD's points the turn moves off the CAD (farther than
+    /// two voxels): near 0, the turn is a symmetry of the CAD and the two
+    /// poses plan the same.
+    pub moved_share: f64,
+    #[serde(skip)]
+    pub pose: Iso3,
+}
+
+/// An alternative moves at least this share of the CAD's points farther
+/// than [`MOVED_VOXELS`] voxels from the CAD to count as a distinct pose
+/// (a symmetry of the CAD moves none: its samples land within a voxel of
+/// others).
+pub const DISTINCT_SHARE: f64 = 0.001;
+const MOVED_VOXELS: f64 = 1.25;
+/// The alternatives are scored on at most this many scan points.
+const ALTERNATIVE_POINTS: usize = 2500;
+/// How many of the distinct alternatives (the best-fitting as turned) are
+/// registered locally before scoring.
+const REFINED_ALTERNATIVES: usize = 3;
+/// An alternative explaining this much more of the scan than the located
+/// pose is tried in its place.
+const SWITCH_MARGIN: f64 = 0.02;
 
 impl RigidOutput {
     /// The final local pass.
@@ -201,15 +243,229 @@ pub fn run(
             try_from(&more, &mut best)?;
         }
     }
-    let passes = best.unwrap_or_default();
+    let mut passes = best.unwrap_or_default();
     timings.push(("local".to_string(), t1.elapsed().as_secs_f64()));
+    let t2 = std::time::Instant::now();
+    progress.report(
+        Stage::Rigid,
+        0.8,
+        "scoring the turned-over and near-symmetric poses",
+    );
+    let located = passes.last().map_or(inits[0], |r| r.t_target_from_source);
+    let alt = alternatives(
+        scan,
+        cad,
+        &target,
+        &schedule[0],
+        &located,
+        voxel_mm,
+        progress,
+    )?;
+    // An alternative that explains clearly more of the scan is the part's
+    // pose: refined on the whole scan, it replaces the registration's own
+    // where it still explains more.
+    let mut switched_to = None;
+    let mut pose_fitness = alt.located_fitness;
+    let best_alt = alt
+        .alternatives
+        .iter()
+        .filter(|a| a.moved_share >= DISTINCT_SHARE)
+        .max_by(|a, b| a.fitness.total_cmp(&b.fitness));
+    if let Some(a) = best_alt.filter(|a| a.fitness > alt.located_fitness + SWITCH_MARGIN) {
+        let refined = align_schedule(&source, &target, &a.pose, &schedule, progress)?;
+        if let Some(last) = refined.last() {
+            let s = alt
+                .scorer
+                .explained(&target, &cad.frames.normals, &last.t_target_from_source);
+            if s > alt.located_fitness {
+                switched_to = Some(a.label.clone());
+                pose_fitness = s;
+                passes = refined;
+            }
+        }
+    }
+    timings.push(("alternatives".to_string(), t2.elapsed().as_secs_f64()));
     let t_part_from_robot = passes.last().map_or(inits[0], |r| r.t_target_from_source);
+    let mut others = alt
+        .alternatives
+        .iter()
+        .filter(|a| a.moved_share >= DISTINCT_SHARE && Some(&a.label) != switched_to.as_ref())
+        .map(|a| a.fitness)
+        .fold(f64::NEG_INFINITY, f64::max);
+    if switched_to.is_some() {
+        others = others.max(alt.located_fitness);
+    }
     Ok(RigidOutput {
         global,
         passes,
         t_robot_from_part: t_part_from_robot.inverse(),
         timings,
+        pose_margin: others.is_finite().then_some(pose_fitness - others),
+        pose_fitness,
+        alternatives: alt.alternatives,
+        switched_to,
     })
+}
+
+/// The alternatives and the located pose's score on their footing.
+struct Alternatives {
+    located_fitness: f64,
+    alternatives: Vec<AlternativePose>,
+    scorer: Scorer,
+}
+
+/// Scores a pose by the share of a scan subsample it explains.
+struct Scorer {
+    points: Vec<Point3>,
+    normals: Vec<Vec3>,
+    cap_mm: f64,
+    cos: f64,
+}
+
+impl Scorer {
+    /// Share of the points with a CAD point within `cap_mm` at `pose` whose
+    /// normal agrees (where the CAD has normals).
+    fn explained(&self, target: &Target, cad_normals: &[Vec3], pose: &Iso3) -> f64 {
+        let hit = self
+            .points
+            .iter()
+            .zip(&self.normals)
+            .filter(|(p, n)| {
+                target
+                    .tree
+                    .nearest_within(&(pose * **p), self.cap_mm)
+                    .is_some_and(|nb| {
+                        cad_normals
+                            .get(nb.index)
+                            .is_none_or(|m| (pose.rotation * **n).dot(m).abs() >= self.cos)
+                    })
+            })
+            .count();
+        hit as f64 / self.points.len().max(1) as f64
+    }
+}
+
+/// A scan point is explained by a pose when a CAD point lies within this
+/// many voxels of it (at least [`EXPLAINED_MIN_MM`]) ...
+const EXPLAINED_VOXELS: f64 = 3.0;
+const EXPLAINED_MIN_MM: f64 = 1.5;
+/// ... with its normal within this angle of the scan point's (either
+/// sign: scan normals need not be oriented).
+const EXPLAINED_ANGLE_DEG: f64 = 30.0;
+
+/// Turns the located CAD by 90°, 120°, 180°, 240° and 270° about each of
+/// its principal axes (through its centroid), registers the distinct turns
+/// that fit best as turned locally (the coarse pass, on a subsample of the
+/// scan) and scores each, and the located pose refined the same way, by the
+/// share of the subsample it explains (a CAD point near with its normal
+/// agreeing: stricter than the registration's fitness, which a turned-over
+/// pose of a flat part nearly matches). A turn that moves almost none of
+/// the CAD off itself is a symmetry: kept, marked by its small
+/// `moved_share`.
+fn alternatives(
+    scan: &Prepared,
+    cad: &Prepared,
+    target: &Target,
+    coarse: &LocalParams,
+    located: &Iso3,
+    voxel_mm: f64,
+    progress: &Progress,
+) -> Result<Alternatives> {
+    let n = scan.cloud.len();
+    let stride = n.div_ceil(ALTERNATIVE_POINTS).max(1);
+    let idx: Vec<usize> = (0..n).step_by(stride).collect();
+    let pts: Vec<Point3> = idx.iter().map(|&i| scan.cloud.points[i]).collect();
+    let nrm: Vec<Vec3> = idx.iter().map(|&i| scan.frames.normals[i]).collect();
+    let cov: Vec<nalgebra::Matrix3<f64>> = if scan.frames.covariances.len() == n {
+        idx.iter().map(|&i| scan.frames.covariances[i]).collect()
+    } else {
+        Vec::new()
+    };
+    let source = Source {
+        points: &pts,
+        normals: Some(&nrm),
+        covariances: (!cov.is_empty()).then_some(&cov[..]),
+    };
+    let lp = LocalParams {
+        max_iterations: coarse.max_iterations.min(15),
+        ..coarse.clone()
+    };
+    let scorer = Scorer {
+        points: pts.clone(),
+        normals: nrm.clone(),
+        cap_mm: (EXPLAINED_VOXELS * voxel_mm).max(EXPLAINED_MIN_MM),
+        cos: EXPLAINED_ANGLE_DEG.to_radians().cos(),
+    };
+    let explained = |pose: &Iso3| scorer.explained(target, &cad.frames.normals, pose);
+    let refined = align(&source, target, located, &lp, progress)?;
+    let located_fitness = explained(&refined.t_target_from_source).max(explained(located));
+    let (c, axes) = principal_axes(&cad.cloud.points);
+    let mut out = Vec::new();
+    let sample_stride = cad.cloud.len().div_ceil(6000).max(1);
+    for (k, axis) in axes.iter().enumerate() {
+        for deg in [90.0f64, 120.0, 180.0, 240.0, 270.0] {
+            progress.check()?;
+            let r = Iso3::from_parts(
+                nalgebra::Translation3::from(c.coords),
+                nalgebra::UnitQuaternion::from_axis_angle(axis, deg.to_radians()),
+            ) * Iso3::from_parts(
+                nalgebra::Translation3::from(-c.coords),
+                nalgebra::UnitQuaternion::identity(),
+            );
+            let (mut moved, mut all) = (0usize, 0usize);
+            for p in cad.cloud.points.iter().step_by(sample_stride) {
+                all += 1;
+                if target
+                    .tree
+                    .nearest_within(&(r * p), MOVED_VOXELS * voxel_mm)
+                    .is_none()
+                {
+                    moved += 1;
+                }
+            }
+            // The located scan turned about the CAD's centroid (the turns
+            // come in inverse pairs, so turning the CAD instead is the same set).
+            let init = r.inverse() * located;
+            out.push(AlternativePose {
+                label: format!("{deg:.0}° about principal axis {}", k + 1),
+                fitness: explained(&init),
+                inlier_rmse_mm: f64::NAN,
+                moved_share: moved as f64 / all.max(1) as f64,
+                pose: init,
+            });
+        }
+    }
+    // The distinct ones that fit best as turned are registered and scored
+    // like the located pose.
+    let mut order: Vec<usize> = (0..out.len())
+        .filter(|&i| out[i].moved_share >= DISTINCT_SHARE)
+        .collect();
+    order.sort_by(|&a, &b| out[b].fitness.total_cmp(&out[a].fitness));
+    for &i in order.iter().take(REFINED_ALTERNATIVES) {
+        progress.check()?;
+        let res = align(&source, target, &out[i].pose, &lp, progress)?;
+        out[i].fitness = out[i].fitness.max(explained(&res.t_target_from_source));
+        out[i].inlier_rmse_mm = res.inlier_rmse_mm;
+        out[i].pose = res.t_target_from_source;
+    }
+    Ok(Alternatives {
+        located_fitness,
+        alternatives: out,
+        scorer,
+    })
+}
+
+/// Centroid and principal axes (unit, largest spread first) of `points`.
+fn principal_axes(points: &[Point3]) -> (Point3, [nalgebra::Unit<Vec3>; 3]) {
+    let (c, cov) = crate::planner::geometry::math::centroid_and_covariance(points);
+    let eig = cov.symmetric_eigen();
+    let mut order = [0usize, 1, 2];
+    order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
+    let axis = |i: usize| {
+        nalgebra::Unit::try_new(eig.eigenvectors.column(order[i]).into_owned(), 1e-12)
+            .unwrap_or_else(|| nalgebra::Unit::new_normalize(Vec3::new(0.0, 0.0, 1.0)))
+    };
+    (c, [axis(0), axis(1), axis(2)])
 }
 
 /// One global registration per scale (voxel, radius and inlier distance

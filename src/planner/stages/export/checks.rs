@@ -11,6 +11,7 @@ use crate::planner::core::error::Result;
 use crate::planner::geometry::math::{plane_basis, Point3, Vec3};
 use crate::planner::geometry::spatial::KdTree;
 use crate::planner::model::params::{CheckParams, ExportParams};
+use crate::planner::stages::rigid::DISTINCT_SHARE;
 use serde::Serialize;
 
 /// A check's verdict.
@@ -183,7 +184,52 @@ fn localisation(i: &ExportInput, cp: &CheckParams) -> Vec<Check> {
     }
     out.push(c);
     out.push(coverage(i, cp));
+    out.push(pose_margin(i, cp));
     out
+}
+
+/// The located pose against the best distinct alternative.
+fn pose_margin(i: &ExportInput, cp: &CheckParams) -> Check {
+    let rg = i.rigid;
+    let best = rg
+        .alternatives
+        .iter()
+        .filter(|a| Some(&a.label) != rg.switched_to.as_ref())
+        .filter(|a| a.moved_share >= DISTINCT_SHARE)
+        .max_by(|a, b| a.fitness.total_cmp(&b.fitness));
+    // No distinct alternative: the CAD is symmetric under every turn tried,
+    // and every such pose plans the same.
+    let margin = rg.pose_margin.unwrap_or(1.0);
+    let mut c = Check::new(
+        "localisation.pose_margin",
+        "how much more of the scan the pose explains than the best turned-over or near-symmetric pose",
+        margin,
+        ">=",
+        cp.min_pose_margin,
+        "",
+    );
+    let mut detail = String::new();
+    if let Some(s) = &rg.switched_to {
+        detail = format!(
+            "the registration's own pose was replaced by one that explains more of the scan ({s} from it); "
+        );
+        if c.verdict == Verdict::Pass {
+            c.verdict = Verdict::Marginal;
+        }
+    }
+    match best {
+        Some(b) => {
+            detail += &format!(
+                "the pose explains {:.3} of the scan, the best other pose ({}) {:.3}",
+                rg.pose_fitness, b.label, b.fitness
+            );
+            if c.failed() {
+                detail += ": the pose is ambiguous (a near-symmetric part, or turned over); check the part's orientation";
+            }
+        }
+        None => detail += "every turn tried leaves the CAD on itself: its poses plan the same",
+    }
+    c.detail(detail)
 }
 
 /// Share of the CAD's scan-facing surface that has scan points near it.
