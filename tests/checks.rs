@@ -66,12 +66,9 @@ fn the_flange_default_passes_and_the_tool_never_cuts_into_the_real_part() {
             "seed {seed}: the tool enters the real part {:.3} mm",
             fit.max_penetration_mm
         );
-        // Issue 21 asks for a median overlap of at most 0; the contact
-        // contour's in-plane bias reaches -0.08 mm on seed 2 (the tool
-        // then presses 0.087 mm in), so this holds the 0.1 mm measured
-        // today until the contour is refined on the scanned wall.
+        // The tool follows the wall and does not press into it.
         assert!(
-            fit.median_overlap_mm <= 0.1,
+            fit.median_overlap_mm <= 0.0,
             "seed {seed}: the tool presses {:.3} mm into the wall (median)",
             fit.median_overlap_mm
         );

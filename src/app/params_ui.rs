@@ -388,6 +388,14 @@ pub fn path(ui: &mut egui::Ui, p: &mut PathParams) -> bool {
         0.0..=0.5,
         "Largest deviation the cubic smoothing spline may introduce (Zhou 2025 §2.1.3).",
     );
+    c |= num(
+        ui,
+        &mut p.wall_refine_max_mm,
+        "wall refinement max",
+        "mm",
+        0.0..=2.0,
+        "The contact contour moves out to the wall the scan shows above and below the flash, at most this far (0: off).",
+    );
     c
 }
 

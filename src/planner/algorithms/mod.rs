@@ -15,3 +15,4 @@ pub mod registration;
 pub mod spline;
 pub mod variants;
 pub mod views;
+pub mod wall;

@@ -394,6 +394,8 @@ pub fn table(cases: &[CaseResult]) -> String {
                 .map(get)
                 .collect();
             let (mean, std) = mean_std(&v);
+            // -0.000 reads as a value below zero: print it as 0.
+            let mean = if mean == 0.0 { 0.0 } else { mean };
             let cell = if mean.is_nan() {
                 "–".to_string()
             } else if mean.abs() >= 10.0 {

@@ -271,6 +271,12 @@ pub struct PathParams {
     pub axial_offset_mm: f64,
     /// Largest deviation the spline smoothing may introduce, mm.
     pub smoothing_max_dev_mm: f64,
+    /// The contact contour is refined on the scanned wall (the wall seen
+    /// above and below the flash, [`crate::planner::algorithms::wall`]):
+    /// each point moves at most this along its normal, mm; 0: off. A
+    /// residual of the adapted CAD, not a registration error: larger gaps
+    /// are left for the checks to see.
+    pub wall_refine_max_mm: f64,
 }
 impl Default for PathParams {
     fn default() -> Self {
@@ -280,6 +286,7 @@ impl Default for PathParams {
             contact_height_mm: 6.0,
             axial_offset_mm: 0.0,
             smoothing_max_dev_mm: 0.05,
+            wall_refine_max_mm: 0.5,
         }
     }
 }

@@ -404,6 +404,9 @@ pub fn summary_lines(i: &ExportInput, e: &ExportOutput) -> Vec<String> {
     for c in e.gate.checks.iter().filter(|c| c.verdict != Verdict::Pass) {
         v.push(c.line());
     }
+    if path.params.wall_refine_max_mm > 0.0 {
+        v.push(wall_line(&path.wall));
+    }
     for u in &path.unreachable {
         v.push(format!(
             "Tool cannot reach s = {:.1}..{:.1} mm ({:.1} mm of contour, {:.1} mm wide, up to {:.2} mm of flash and wall left)",
@@ -412,6 +415,14 @@ pub fn summary_lines(i: &ExportInput, e: &ExportOutput) -> Vec<String> {
     }
     v.extend(path.warnings.iter().chain(&h.warnings).cloned());
     v
+}
+
+/// What the contact contour's refinement on the scanned wall did, in words.
+pub fn wall_line(w: &crate::planner::algorithms::wall::WallRefinement) -> String {
+    format!(
+        "Contact contour refined on the scanned wall: {} of {} points see the wall beside the flash; moved out by {:.3} mm (median), {:.3} mm at most ({} at the bound)",
+        w.measured, w.of, w.median_mm, w.max_abs_mm, w.bounded
+    )
 }
 
 /// `trajectory.csv`: one row per target, part frame, and the contact point
@@ -468,6 +479,7 @@ pub fn report_json(i: &ExportInput, e: &ExportOutput) -> serde_json::Value {
         "passed": e.gate.passed,
         "gate": e.gate,
         "unreachable_spans": path.unreachable,
+        "wall_refinement": path.wall,
         "wall_limited_heights": h.wall_limited.iter().filter(|w| **w).count(),
         "fit": fit,
         "warnings": path.warnings.iter().chain(&h.warnings).collect::<Vec<_>>(),

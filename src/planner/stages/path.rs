@@ -29,10 +29,12 @@
 
 use crate::planner::algorithms::nicp::Field;
 use crate::planner::algorithms::offset::{self, P2};
+use crate::planner::algorithms::wall::{self, WallRefinement};
 use crate::planner::core::error::{Error, Result};
 use crate::planner::core::progress::{Progress, Stage};
 use crate::planner::geometry::math::{plane_basis, Iso3, Plane, Point3, Vec3};
 use crate::planner::geometry::mesh::{SectionChain, TriMesh};
+use crate::planner::geometry::spatial::KdTree;
 use crate::planner::model::method::Method;
 use crate::planner::model::params::PathParams;
 use crate::planner::stages::deform::DeformOutput;
@@ -114,6 +116,8 @@ pub struct PathOutput {
     pub contour_s_mm: Vec<f64>,
     /// Where the tool bridges the contour.
     pub unreachable: Vec<UnreachableSpan>,
+    /// The contact contour's refinement on the scanned wall.
+    pub wall: WallRefinement,
     /// Targets moved back out to the tool radius after smoothing (how many,
     /// largest move, mm).
     pub pushed_out: (usize, f64),
@@ -342,6 +346,7 @@ pub fn validate(p: &PathParams) -> Result<()> {
         p.contact_height_mm,
         p.axial_offset_mm,
         p.smoothing_max_dev_mm,
+        p.wall_refine_max_mm,
     ]
     .iter()
     .all(|v| v.is_finite());
@@ -354,8 +359,8 @@ pub fn validate(p: &PathParams) -> Result<()> {
     if p.tool_radius_mm <= 0.0 || p.contact_height_mm <= 0.0 {
         return bad("tool_radius_mm and contact_height_mm must be > 0");
     }
-    if p.smoothing_max_dev_mm < 0.0 {
-        return bad("smoothing_max_dev_mm must be >= 0");
+    if p.smoothing_max_dev_mm < 0.0 || p.wall_refine_max_mm < 0.0 {
+        return bad("smoothing_max_dev_mm and wall_refine_max_mm must be >= 0");
     }
     Ok(())
 }
@@ -368,6 +373,34 @@ pub struct PathInput<'a> {
     pub inputs: &'a Inputs,
     pub segment: &'a SegmentOutput,
     pub deform: &'a DeformOutput,
+}
+
+/// The contact contour refined on the scanned wall beside the flash.
+fn refine_on_wall(
+    seg: &SegmentOutput,
+    contact: &mut [Point3],
+    normal: &[Vec3],
+    a: &Vec3,
+    closed: bool,
+    p: &PathParams,
+) -> WallRefinement {
+    if p.wall_refine_max_mm <= 0.0 || seg.data_points.is_empty() {
+        return WallRefinement {
+            of: contact.len(),
+            ..Default::default()
+        };
+    }
+    // The prepared points the template was fitted to are the burr-free ones.
+    let data = KdTree::new(&seg.data_points);
+    let ps = &seg.part;
+    let free: Vec<bool> = ps
+        .prepared
+        .iter()
+        .map(|q| data.nearest(q).is_some_and(|nb| nb.dist < 1e-9))
+        .collect();
+    let (pts, nrm) = wall::wall_points(&ps.prepared, &ps.prepared_normals, &free, a);
+    let off = wall::offsets(&pts, &nrm, contact, normal, a, p.wall_refine_max_mm);
+    wall::refine(contact, normal, &off, closed, p.wall_refine_max_mm)
 }
 
 /// The path stage.
@@ -410,8 +443,15 @@ pub fn run(input: &PathInput, p: &PathParams, progress: &Progress) -> Result<Pat
     }
     progress.check()?;
     progress.report(Stage::Path, 0.4, "adapting the contour");
-    let (displacement, contact, carried) = adapt(&m.field, &plane, &nominal, &nominal_n);
+    let (displacement, mut contact, carried) = adapt(&m.field, &plane, &nominal, &nominal_n);
     let normal = outward_normals(&contact, carried, closed, &a, p.spacing_mm, &mut warnings);
+    let wall = refine_on_wall(input.segment, &mut contact, &normal, &a, closed, p);
+    if wall.of > 0 && wall.measured * 2 < wall.of && p.wall_refine_max_mm > 0.0 {
+        warnings.push(format!(
+            "the scan shows the wall beside only {} of {} contact points: the rest follow the adapted CAD alone",
+            wall.measured, wall.of
+        ));
+    }
     let mut s_mm = Vec::with_capacity(n);
     let mut acc = 0.0;
     for i in 0..n {
@@ -527,6 +567,7 @@ pub fn run(input: &PathInput, p: &PathParams, progress: &Progress) -> Result<Pat
         contour_s_mm,
         unreachable,
         pushed_out,
+        wall,
         body_clearance,
         nominal_loop,
         length_mm,

@@ -105,6 +105,14 @@ fn header(i: &ExportInput, e: &ExportOutput, date: &str) -> Vec<String> {
         if path.closed { "closed loop" } else { "open" },
         path.smoothing.max_dev_mm
     ));
+    if pp.wall_refine_max_mm > 0.0 {
+        l.push(format!(
+            "contact: refined on the scanned wall, at most {:.2} mm out; {} of {} points measured, median {:.3} mm",
+            pp.wall_refine_max_mm, path.wall.measured, path.wall.of, path.wall.median_mm
+        ));
+    } else {
+        l.push("contact: not refined on the scanned wall (wall_refine_max_mm = 0)".into());
+    }
     l.push(format!(
         "burr height: grid {:.2} mm, max {:.2} mm, mean {:.2} mm",
         h.params.cell_mm, h.max_height_mm, h.mean_height_mm

@@ -1,0 +1,209 @@
+//! The contact contour refined on the scanned wall. The adapted CAD's
+//! section is the model's guess of where the real wall meets the parting
+//! plane; the flash hides the wall right there, but the scan shows it just
+//! above and below. Each contact point is moved along its in-plane normal
+//! to the wall seen beside it: the median offset of the wall points
+//! (non-burr scan points whose normal lies across the tool axis) in a
+//! window above the flash and one below, averaged where both have points,
+//! then median-filtered along the contour and bounded.
+
+use crate::planner::geometry::math::{Point3, Vec3};
+use crate::planner::geometry::spatial::KdTree;
+use serde::Serialize;
+
+/// Wall points are taken this far from the plane along the axis, mm: from
+/// the inner height (clear of the flash's root) to the outer one.
+const INNER_MM: f64 = 1.5;
+const OUTER_MM: f64 = 6.0;
+/// ... within this of the contact point along the contour, mm.
+const ALONG_MM: f64 = 2.0;
+/// A window needs this many points to give a median.
+const MIN_POINTS: usize = 5;
+/// A point is on a wall when its normal is within this of perpendicular
+/// to the axis (|n·a| below it).
+const WALL_COS: f64 = 0.3;
+/// ... and its normal within about 37° of the contact's outward normal.
+const FACING_COS: f64 = 0.8;
+/// Neighbours searched per contact point.
+const K: usize = 300;
+/// The offsets are median-filtered over this many targets each side.
+const FILTER_HALF: usize = 5;
+
+/// What the refinement did.
+#[derive(Debug, Clone, Copy, Default, Serialize, PartialEq)]
+pub struct WallRefinement {
+    /// Contact points with the wall seen beside them, of all.
+    pub measured: usize,
+    pub of: usize,
+    /// Median and largest move out along the normal, mm.
+    pub median_mm: f64,
+    pub max_abs_mm: f64,
+    /// Moves cut to the bound.
+    pub bounded: usize,
+}
+
+/// The wall points and their normals: scan points not labelled burr whose
+/// normal lies across `axis`.
+pub fn wall_points(
+    points: &[Point3],
+    normals: &[Vec3],
+    burr_free: &[bool],
+    axis: &Vec3,
+) -> (Vec<Point3>, Vec<Vec3>) {
+    points
+        .iter()
+        .zip(normals)
+        .zip(burr_free)
+        .filter(|((_, n), free)| **free && n.dot(axis).abs() < WALL_COS)
+        .map(|((p, n), _)| (*p, *n))
+        .unzip()
+}
+
+/// The wall's offset from each contact point along its outward normal,
+/// where the wall is seen within `max_mm + 1.5` mm of it: only wall points
+/// facing the way the contact's normal does count (the other wall of a
+/// notch, the next wall round a corner do not).
+pub fn offsets(
+    wall: &[Point3],
+    wall_normals: &[Vec3],
+    contact: &[Point3],
+    normal: &[Vec3],
+    axis: &Vec3,
+    max_mm: f64,
+) -> Vec<Option<f64>> {
+    if wall.is_empty() {
+        return vec![None; contact.len()];
+    }
+    let tree = KdTree::new(wall);
+    let across = max_mm + 1.5;
+    contact
+        .iter()
+        .zip(normal)
+        .map(|(c, n)| {
+            let t = axis.cross(n);
+            let (mut up, mut down) = (Vec::new(), Vec::new());
+            for nb in tree.knn(c, K) {
+                let v = wall[nb.index] - c;
+                let (h, along, off) = (v.dot(axis), v.dot(&t), v.dot(n));
+                let facing = wall_normals
+                    .get(nb.index)
+                    .is_none_or(|m| m.dot(n) >= FACING_COS);
+                if !facing || along.abs() > ALONG_MM || off.abs() > across {
+                    continue;
+                }
+                if (INNER_MM..=OUTER_MM).contains(&h) {
+                    up.push(off);
+                } else if (-OUTER_MM..=-INNER_MM).contains(&h) {
+                    down.push(off);
+                }
+            }
+            match (median(&mut up), median(&mut down)) {
+                (Some(a), Some(b)) => Some(0.5 * (a + b)),
+                (a, b) => a.or(b),
+            }
+        })
+        .collect()
+}
+
+fn median(v: &mut [f64]) -> Option<f64> {
+    if v.len() < MIN_POINTS {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    Some(v[v.len() / 2])
+}
+
+/// Moves each contact point out by its median-filtered offset (neighbours
+/// along the contour, `closed` wrapping), bounded to `max_mm`; points
+/// without an offset in their window stay. Only outward: where the scanned
+/// wall lies inside the adapted CAD the tool would follow it into the
+/// model, which the plan checks refuse, so the model stays the inner bound
+/// and the scan only ever moves the tool away from the part.
+pub fn refine(
+    contact: &mut [Point3],
+    normal: &[Vec3],
+    offsets: &[Option<f64>],
+    closed: bool,
+    max_mm: f64,
+) -> WallRefinement {
+    let n = contact.len();
+    let mut out = WallRefinement {
+        of: n,
+        measured: offsets.iter().filter(|o| o.is_some()).count(),
+        ..Default::default()
+    };
+    let mut moves = Vec::new();
+    for k in 0..n {
+        let mut win: Vec<f64> = (0..=2 * FILTER_HALF)
+            .filter_map(|j| {
+                let i = k as isize + j as isize - FILTER_HALF as isize;
+                let i = if closed {
+                    i.rem_euclid(n as isize) as usize
+                } else if (0..n as isize).contains(&i) {
+                    i as usize
+                } else {
+                    return None;
+                };
+                offsets[i]
+            })
+            .collect();
+        let Some(d) = median(&mut win) else {
+            continue;
+        };
+        let m = d.clamp(0.0, max_mm);
+        out.bounded += usize::from(m != d);
+        contact[k] += normal[k] * m;
+        moves.push(m);
+    }
+    out.max_abs_mm = moves.iter().map(|m| m.abs()).fold(0.0, f64::max);
+    out.median_mm = median(&mut moves).unwrap_or(0.0);
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A vertical wall x = 10.2 around a contact line at x = 10 (normal
+    /// +x, axis +z): every contact point moves 0.2 mm out; flash points at
+    /// the plane and a wall-less stretch change nothing.
+    #[test]
+    fn contact_points_move_to_the_wall_beside_the_flash() {
+        let axis = Vec3::z();
+        let mut wall = Vec::new();
+        for i in 0..60 {
+            for j in -12..=12 {
+                let z = j as f64 * 0.5;
+                if z.abs() < 1.0 || i > 45 {
+                    continue;
+                }
+                wall.push(Point3::new(10.2, i as f64 * 0.5, z));
+            }
+        }
+        // Flash at the plane (would pull outward) is not in the windows.
+        for i in 0..60 {
+            wall.push(Point3::new(11.0, i as f64 * 0.5, 0.2));
+        }
+        let mut contact: Vec<Point3> = (0..30).map(|i| Point3::new(10.0, i as f64, 0.0)).collect();
+        let normal = vec![Vec3::x(); 30];
+        let wn = vec![Vec3::x(); wall.len()];
+        let off = offsets(&wall, &wn, &contact, &normal, &axis, 0.5);
+        assert!(
+            off[..20]
+                .iter()
+                .all(|o| o.is_some_and(|d| (d - 0.2).abs() < 1e-9)),
+            "{off:?}"
+        );
+        assert!(off[26..].iter().all(|o| o.is_none()), "{off:?}");
+        let r = refine(&mut contact, &normal, &off, false, 0.5);
+        assert!((contact[5].x - 10.2).abs() < 1e-9);
+        assert!((contact[29].x - 10.0).abs() < 1e-9, "no wall there: stays");
+        assert_eq!(r.bounded, 0);
+        assert!((r.median_mm - 0.2).abs() < 1e-9);
+        // Bounded.
+        let mut c2: Vec<Point3> = (0..30).map(|i| Point3::new(10.0, i as f64, 0.0)).collect();
+        let r = refine(&mut c2, &normal, &off, false, 0.1);
+        assert!((c2[5].x - 10.1).abs() < 1e-9);
+        assert!(r.bounded > 0);
+    }
+}
