@@ -590,7 +590,7 @@ pub fn check_layers(plan: &crate::planner::pipeline::Plan) -> Vec<Layer> {
             }],
         );
         l.model = model;
-        l.point_scale = 3.0;
+        l.point_scale = 4.0;
         out.push(l);
     }
     let c = &path.contour;

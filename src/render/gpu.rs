@@ -80,7 +80,7 @@ impl LayerUniform {
                 f32::from(u8::from(layer.wireframe)),
                 f32::from(u8::from(lit)),
                 width,
-                0.0,
+                layer.point_scale,
             ],
         }
     }
