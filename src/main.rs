@@ -6,30 +6,7 @@ fn main() -> ExitCode {
     let args = Cli::parse();
     let res = match args.command {
         Some(Command::Info { files, units, json }) => cli::info(&files, units, json),
-        Some(Command::Synth {
-            part,
-            seed,
-            out,
-            name,
-            noise_mm,
-            stitch_mm,
-            stitch_deg,
-            deform_pct,
-            views,
-            scan_spacing_mm,
-        }) => cli::synth_cmd(
-            part,
-            seed,
-            &out,
-            name,
-            noise_mm,
-            stitch_mm,
-            stitch_deg,
-            deform_pct,
-            views,
-            scan_spacing_mm,
-        )
-        .map(|_| true),
+        Some(Command::Synth(a)) => cli::synth_cmd(&a).map(|_| true),
         Some(Command::Bench { what }) => cli::bench_cmd(&what).map(|_| true),
         Some(Command::Register {
             source,

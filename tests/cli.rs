@@ -383,3 +383,85 @@ fn eval_smoke_run_and_ordering_on_fixed_seeds() {
     let html = std::fs::read_to_string(dir.path().join("report.html")).unwrap();
     assert!(html.contains("<svg") && html.contains("Fig. 9"));
 }
+
+/// `deburr synth --cad`: a real CAD file in inches to a case and a job
+/// `deburr plan` runs; without its plane, or with a bad one, a clear error.
+#[test]
+fn synth_from_a_cad_file_and_its_errors() {
+    let data = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data");
+    let cad = data.join("cad/trimesh_idler_riser.STL");
+    let dir = tempfile::tempdir().unwrap();
+    let case = dir.path().join("case");
+    let no_plane = deburr()
+        .args(["synth", "--cad"])
+        .arg(&cad)
+        .arg("--out")
+        .arg(&case)
+        .output()
+        .unwrap();
+    assert!(!no_plane.status.success());
+    assert!(String::from_utf8_lossy(&no_plane.stderr).contains("--plane-point"));
+    let bad = deburr()
+        .args([
+            "synth",
+            "--plane-normal",
+            "0,0,x",
+            "--plane-point",
+            "0,0,0",
+            "--cad",
+        ])
+        .arg(&cad)
+        .arg("--out")
+        .arg(&case)
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("X,Y,Z"));
+    let info = deburr()
+        .args(["info", "--json"])
+        .arg(&cad)
+        .output()
+        .unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&info.stdout).unwrap();
+    // Mid-height of the plate (z from 0 to 15.9 mm).
+    let z = 0.5 * (v[0]["min_mm"][2].as_f64().unwrap() + v[0]["max_mm"][2].as_f64().unwrap());
+    let ok = deburr()
+        .args([
+            "synth",
+            "--units",
+            "in",
+            "--merged",
+            "--plane-normal",
+            "0,0,1",
+        ])
+        .arg("--plane-point")
+        .arg(format!("0,0,{z}"))
+        .arg("--cad")
+        .arg(&cad)
+        .arg("--out")
+        .arg(&case)
+        .output()
+        .unwrap();
+    assert!(
+        ok.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+    let job = case.join("trimesh_idler_riser.deburr.toml");
+    assert!(job.exists());
+    let plan = deburr()
+        .arg("plan")
+        .arg(&job)
+        .arg("--out")
+        .arg(dir.path().join("out"))
+        .output()
+        .unwrap();
+    // Passed (0) or refused with its reasons (3): never a failed stage.
+    let code = plan.status.code();
+    assert!(
+        code == Some(0) || code == Some(3),
+        "{code:?}: {}",
+        String::from_utf8_lossy(&plan.stderr)
+    );
+    assert!(dir.path().join("out/report.json").exists());
+}

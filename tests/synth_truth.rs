@@ -21,6 +21,36 @@ fn pt(a: &[f64; 3]) -> Point3 {
     Point3::new(a[0], a[1], a[2])
 }
 
+/// The truth's contour has more than `min_points` points, each on the real
+/// mesh and in the truth's burr plane; that plane.
+fn contour_on_real_part_in_plane(c: &SynthCase, min_points: usize, label: &str) -> Plane {
+    let t = &c.truth;
+    let real = c.real.to_parry().unwrap();
+    let plane = Plane::from_point_normal(
+        &pt(&t.burr_plane_point_part),
+        &Vec3::from(t.burr_plane_normal_part),
+    )
+    .unwrap();
+    assert!(
+        t.contour_part.len() > min_points,
+        "{label}: {} contour points",
+        t.contour_part.len()
+    );
+    for q in &t.contour_part {
+        let q = pt(q);
+        let d = (real.project_local_point(&q, false).point - q).norm();
+        assert!(
+            d < 1e-6,
+            "{label}: contour point {q} is {d} mm off the real mesh"
+        );
+        assert!(
+            plane.signed_distance(&q).abs() < 1e-6,
+            "{label}: contour point off the plane"
+        );
+    }
+    plane
+}
+
 #[test]
 fn output_is_bit_identical_for_a_seed_and_differs_across_seeds() {
     let dirs: Vec<_> = (0..3).map(|_| tempfile::tempdir().unwrap()).collect();
@@ -60,28 +90,7 @@ fn contour_lies_on_the_real_part_and_in_the_burr_plane() {
         let c = case(part, 11);
         let t = &c.truth;
         let real = c.real.to_parry().unwrap();
-        let plane = Plane::from_point_normal(
-            &pt(&t.burr_plane_point_part),
-            &Vec3::from(t.burr_plane_normal_part),
-        )
-        .unwrap();
-        assert!(
-            t.contour_part.len() > 500,
-            "{part:?}: {} contour points",
-            t.contour_part.len()
-        );
-        for q in &t.contour_part {
-            let q = pt(q);
-            let d = (real.project_local_point(&q, false).point - q).norm();
-            assert!(
-                d < 1e-6,
-                "{part:?}: contour point {q} is {d} mm off the real mesh"
-            );
-            assert!(
-                plane.signed_distance(&q).abs() < 1e-6,
-                "{part:?}: contour point off the plane"
-            );
-        }
+        let plane = contour_on_real_part_in_plane(&c, 500, &format!("{part:?}"));
         // Robot-frame copy is the same contour moved by the true pose.
         let pose = deburr::planner::geometry::math::iso_from_rows(&t.t_robot_from_part).unwrap();
         for (a, b) in t.contour_part.iter().zip(&t.contour_robot) {
@@ -293,4 +302,57 @@ fn scan_normals_face_their_sensors() {
     eprintln!("normals agreeing with the true outward normal: toward sensors {with_sensors:.5}, away from centre {without:.5}");
     assert!(with_sensors > 0.999, "{with_sensors}");
     assert!(with_sensors > without, "{with_sensors} vs {without}");
+}
+
+/// A real CAD file (T-LESS object 5, 85 x 48 x 53 mm, cut at z = 0, its
+/// mid-height) generates a case as a family does: long triangles split,
+/// the truth contour on the real part and in the burr plane, flash seen;
+/// `merged` writes the scan without views.
+#[test]
+fn a_real_cad_file_generates_a_case_with_its_truth() {
+    let cad = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/data/cad/tless_obj_05_cad.stl");
+    let p = SynthParams {
+        seed: 2,
+        scan_spacing_mm: 1.0,
+        cad: Some(synth::CadPart {
+            path: cad.clone(),
+            units: deburr::planner::io::Units::Mm,
+            plane_point_mm: [0.0, 0.0, 0.0],
+            plane_normal: [0.0, 0.0, 1.0],
+            tolerances: None,
+        }),
+        merged: true,
+        ..Default::default()
+    };
+    let c = synth::generate(&p, &Progress::none()).unwrap();
+    // Split to at most max(1.5 mm, diagonal / 200).
+    let diag = c.nominal.aabb().unwrap().diagonal();
+    let limit = 1.5f64.max(diag / 200.0) + 1e-9;
+    for t in &c.nominal.triangles {
+        for k in 0..3 {
+            let d = c.nominal.vertices[t[k] as usize] - c.nominal.vertices[t[(k + 1) % 3] as usize];
+            assert!(d.norm() <= limit, "edge {} mm", d.norm());
+        }
+    }
+    assert_eq!(c.real.vertices.len(), c.nominal.vertices.len());
+    let t = &c.truth;
+    let plane = contour_on_real_part_in_plane(&c, 300, "T-LESS 5");
+    assert!(
+        plane.normal.z > 0.99,
+        "the plane keeps the given normal's side"
+    );
+    assert!(!t.flash_point_indices.is_empty());
+    assert!(c.scan.views.is_none() && c.scan.viewpoints.is_empty());
+    assert_eq!(c.truth.params.cad.as_ref().unwrap().path, cad);
+    // A plane that misses the part is an error that says so.
+    let mut q = p.clone();
+    if let Some(cp) = q.cad.as_mut() {
+        cp.plane_point_mm = [0.0, 0.0, 500.0];
+    }
+    let e = synth::generate(&q, &Progress::none())
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("parting plane"), "{e}");
 }

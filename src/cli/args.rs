@@ -2,7 +2,7 @@
 
 use crate::planner::io::Units;
 use crate::planner::synth::PartKind;
-use clap::{Parser, Subcommand};
+use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 
 #[derive(Parser, Debug)]
@@ -32,36 +32,10 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Generate a synthetic workpiece with ground truth and a ready job file.
-    Synth {
-        #[arg(long, value_enum, default_value = "cover")]
-        part: PartKind,
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-        #[arg(long)]
-        out: PathBuf,
-        /// Job file name: OUT/NAME.deburr.toml (default: the part's name).
-        #[arg(long)]
-        name: Option<String>,
-        /// Scanner noise sigma, mm.
-        #[arg(long, default_value_t = 0.05)]
-        noise_mm: f64,
-        /// Per-view stitching error, mm.
-        #[arg(long, default_value_t = 0.1)]
-        stitch_mm: f64,
-        /// Per-view stitching error, degrees.
-        #[arg(long, default_value_t = 0.05)]
-        stitch_deg: f64,
-        /// Largest dimensional error of the real part, %.
-        #[arg(long, default_value_t = 3.0)]
-        deform_pct: f64,
-        /// Number of scanner viewpoints.
-        #[arg(long, default_value_t = 5)]
-        views: usize,
-        /// Scan point spacing on the part, mm.
-        #[arg(long, default_value_t = 0.5)]
-        scan_spacing_mm: f64,
-    },
+    /// Generate a synthetic workpiece with ground truth and a ready job file:
+    /// one of the two families, or any closed CAD mesh (--cad with its
+    /// parting plane).
+    Synth(SynthArgs),
     /// Benchmarks against the peers in ../shared/bench (run make_data.py first).
     Bench {
         #[command(subcommand)]
@@ -224,4 +198,69 @@ pub enum BenchWhat {
         #[arg(long, default_value_t = 10)]
         frames: usize,
     },
+}
+
+/// `deburr synth`'s options.
+#[derive(Args, Debug)]
+pub struct SynthArgs {
+    #[arg(long, value_enum, default_value = "cover")]
+    pub part: PartKind,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Job file name: OUT/NAME.deburr.toml (default: the part's or CAD file's name).
+    #[arg(long)]
+    pub name: Option<String>,
+    /// Generate from this closed CAD mesh (STL, PLY, OBJ) instead of a family;
+    /// needs --plane-point and --plane-normal.
+    #[arg(long)]
+    pub cad: Option<PathBuf>,
+    /// Units of the CAD file: mm, m, in or auto (guess from the size).
+    #[arg(long, default_value = "auto")]
+    pub units: Units,
+    /// A point on the parting plane, mm in the CAD's frame: X,Y,Z.
+    #[arg(long, value_parser = parse_triple, allow_hyphen_values = true)]
+    pub plane_point: Option<[f64; 3]>,
+    /// The parting plane's normal (the mould's opening direction): X,Y,Z.
+    #[arg(long, value_parser = parse_triple, allow_hyphen_values = true)]
+    pub plane_normal: Option<[f64; 3]>,
+    /// The drawing's tolerances (a tolerances TOML, as a job's [tolerances]);
+    /// default ±3 % on the bounding box's dimensions, 0.5 mm profile.
+    #[arg(long)]
+    pub tolerances: Option<PathBuf>,
+    /// Write the scan as one stitched file: no view index, no viewpoints.
+    #[arg(long)]
+    pub merged: bool,
+    /// Scanner noise sigma, mm.
+    #[arg(long, default_value_t = 0.05)]
+    pub noise_mm: f64,
+    /// Per-view stitching error, mm.
+    #[arg(long, default_value_t = 0.1)]
+    pub stitch_mm: f64,
+    /// Per-view stitching error, degrees.
+    #[arg(long, default_value_t = 0.05)]
+    pub stitch_deg: f64,
+    /// Largest dimensional error of the real part, %.
+    #[arg(long, default_value_t = 3.0)]
+    pub deform_pct: f64,
+    /// Number of scanner viewpoints.
+    #[arg(long, default_value_t = 5)]
+    pub views: usize,
+    /// Scan point spacing on the part, mm.
+    #[arg(long, default_value_t = 0.5)]
+    pub scan_spacing_mm: f64,
+}
+
+/// `X,Y,Z` as three finite numbers.
+fn parse_triple(s: &str) -> Result<[f64; 3], String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|t| t.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|e| format!("expected X,Y,Z (three numbers): {e}"))?;
+    match v[..] {
+        [x, y, z] if v.iter().all(|c| c.is_finite()) => Ok([x, y, z]),
+        _ => Err(format!("expected X,Y,Z (three finite numbers), got {s:?}")),
+    }
 }

@@ -11,7 +11,7 @@ mod register;
 mod synth;
 mod variants;
 
-pub use args::{BenchWhat, Cli, Command};
+pub use args::{BenchWhat, Cli, Command, SynthArgs};
 pub use bench::bench_cmd;
 pub use common::demo_job;
 pub use eval::eval_cmd;

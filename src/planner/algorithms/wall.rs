@@ -35,10 +35,12 @@ pub struct WallRefinement {
     /// Contact points with the wall seen beside them, of all.
     pub measured: usize,
     pub of: usize,
-    /// Median and largest move out along the normal, mm.
+    /// Points moved out (the wall lies outside the adapted CAD there), and
+    /// the median and largest move of those, mm.
+    pub moved: usize,
     pub median_mm: f64,
     pub max_abs_mm: f64,
-    /// Moves cut to the bound.
+    /// Moves cut to the bound (the wall lies farther out than it).
     pub bounded: usize,
 }
 
@@ -151,10 +153,13 @@ pub fn refine(
             continue;
         };
         let m = d.clamp(0.0, max_mm);
-        out.bounded += usize::from(m != d);
-        contact[k] += normal[k] * m;
-        moves.push(m);
+        out.bounded += usize::from(d > max_mm);
+        if m > 0.0 {
+            contact[k] += normal[k] * m;
+            moves.push(m);
+        }
     }
+    out.moved = moves.len();
     out.max_abs_mm = moves.iter().map(|m| m.abs()).fold(0.0, f64::max);
     out.median_mm = median(&mut moves).unwrap_or(0.0);
     out

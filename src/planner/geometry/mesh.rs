@@ -238,6 +238,83 @@ impl TriMesh {
             .collect();
     }
 
+    /// Splits every edge longer than `max_edge` at its midpoint, round after
+    /// round, until none is (or the mesh would pass `max_triangles`): a
+    /// triangle with one long edge becomes two, with two three, with three
+    /// four. The split is decided per edge, so neighbours stay conforming.
+    /// CAD exports triangulate flat faces with a few long slivers; a
+    /// deformation sampled at the vertices cannot bend those.
+    pub fn refine_edges(&mut self, max_edge: f64, max_triangles: usize) -> Result<()> {
+        if !(max_edge.is_finite() && max_edge > 0.0) {
+            return Err(Error::invalid(format!(
+                "mesh refinement: the edge limit must be > 0 (is {max_edge})"
+            )));
+        }
+        for _ in 0..32 {
+            let mut mid: HashMap<(u32, u32), u32> = HashMap::new();
+            let key = |a: u32, b: u32| (a.min(b), a.max(b));
+            for t in &self.triangles {
+                for k in 0..3 {
+                    let (a, b) = (t[k], t[(k + 1) % 3]);
+                    let (pa, pb) = (self.vertices[a as usize], self.vertices[b as usize]);
+                    if (pb - pa).norm() > max_edge && !mid.contains_key(&key(a, b)) {
+                        self.vertices.push(nalgebra::center(&pa, &pb));
+                        mid.insert(key(a, b), (self.vertices.len() - 1) as u32);
+                    }
+                }
+            }
+            if mid.is_empty() {
+                return Ok(());
+            }
+            let mut out = Vec::with_capacity(self.triangles.len() * 2);
+            for t in &self.triangles {
+                let m: [Option<u32>; 3] =
+                    std::array::from_fn(|k| mid.get(&key(t[k], t[(k + 1) % 3])).copied());
+                match m.iter().filter(|x| x.is_some()).count() {
+                    0 => out.push(*t),
+                    1 => {
+                        // Edge k (t[k], t[k+1]) split at m.
+                        let k = m.iter().position(|x| x.is_some()).unwrap_or(0);
+                        let (a, b, c) = (t[k], t[(k + 1) % 3], t[(k + 2) % 3]);
+                        let x = m[k].unwrap_or(a);
+                        out.push([a, x, c]);
+                        out.push([x, b, c]);
+                    }
+                    2 => {
+                        // The unsplit edge k: (a, b); split b-c at y, c-a at z.
+                        let k = m.iter().position(|x| x.is_none()).unwrap_or(0);
+                        let (a, b, c) = (t[k], t[(k + 1) % 3], t[(k + 2) % 3]);
+                        let y = m[(k + 1) % 3].unwrap_or(b);
+                        let z = m[(k + 2) % 3].unwrap_or(c);
+                        out.push([z, y, c]);
+                        // The quad a, b, y, z by its shorter diagonal.
+                        let d_ay = (self.vertices[a as usize] - self.vertices[y as usize]).norm();
+                        let d_bz = (self.vertices[b as usize] - self.vertices[z as usize]).norm();
+                        if d_ay <= d_bz {
+                            out.push([a, b, y]);
+                            out.push([a, y, z]);
+                        } else {
+                            out.push([a, b, z]);
+                            out.push([b, y, z]);
+                        }
+                    }
+                    _ => {
+                        let (a, b, c) = (t[0], t[1], t[2]);
+                        let (x, y, z) = (m[0].unwrap_or(a), m[1].unwrap_or(b), m[2].unwrap_or(c));
+                        out.extend([[a, x, z], [x, b, y], [z, y, c], [x, y, z]]);
+                    }
+                }
+            }
+            if out.len() > max_triangles {
+                return Err(Error::invalid(format!(
+                    "mesh refinement: splitting edges to {max_edge} mm would take the mesh past {max_triangles} triangles; use a longer edge"
+                )));
+            }
+            self.triangles = out;
+        }
+        Ok(())
+    }
+
     /// The parry3d mesh, for ray casts and closest-point queries.
     pub fn to_parry(&self) -> Result<parry3d_f64::shape::TriMesh> {
         self.validate()?;
@@ -570,5 +647,29 @@ pub(crate) mod tests {
         assert!(m.validate().is_err());
         assert!(m.to_parry().is_err());
         assert!(TriMesh::default().validate().is_err());
+    }
+
+    #[test]
+    fn refined_edges_are_short_and_the_mesh_stays_closed() {
+        let mut m = cube(10.0);
+        let (a0, v0) = (m.area(), m.volume());
+        m.refine_edges(3.0, 100_000).unwrap();
+        for t in &m.triangles {
+            for k in 0..3 {
+                let d = m.vertices[t[k] as usize] - m.vertices[t[(k + 1) % 3] as usize];
+                assert!(d.norm() <= 3.0 + 1e-9, "edge {}", d.norm());
+            }
+        }
+        assert!((m.area() - a0).abs() < 1e-6 && (m.volume() - v0).abs() < 1e-6);
+        // Closed and conforming: every directed edge has its reverse.
+        let mut edges = std::collections::HashSet::new();
+        for t in &m.triangles {
+            for k in 0..3 {
+                edges.insert((t[k], t[(k + 1) % 3]));
+            }
+        }
+        assert!(edges.iter().all(|(a, b)| edges.contains(&(*b, *a))));
+        assert!(m.refine_edges(0.01, 1000).is_err());
+        assert!(m.refine_edges(f64::NAN, 1000).is_err());
     }
 }

@@ -420,8 +420,8 @@ pub fn summary_lines(i: &ExportInput, e: &ExportOutput) -> Vec<String> {
 /// What the contact contour's refinement on the scanned wall did, in words.
 pub fn wall_line(w: &crate::planner::algorithms::wall::WallRefinement) -> String {
     format!(
-        "Contact contour refined on the scanned wall: {} of {} points see the wall beside the flash; moved out by {:.3} mm (median), {:.3} mm at most ({} at the bound)",
-        w.measured, w.of, w.median_mm, w.max_abs_mm, w.bounded
+        "Contact contour refined on the scanned wall: {} of {} points see the wall beside the flash; {} moved out to it, by {:.3} mm (median), {:.3} mm at most ({} held at the bound)",
+        w.measured, w.of, w.moved, w.median_mm, w.max_abs_mm, w.bounded
     )
 }
 

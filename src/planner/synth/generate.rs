@@ -48,6 +48,29 @@ pub struct SynthParams {
     /// Error of each clicked burr-plane point, mm (sigma).
     pub click_error_mm: f64,
     pub clicks: usize,
+    /// Generate from this CAD file instead of the family (`part` then only
+    /// names the case's defaults).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cad: Option<CadPart>,
+    /// The scan as one stitched file, as most scanner software exports it:
+    /// no view index, no viewpoints.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub merged: bool,
+}
+
+/// A CAD file to generate from: its units, where a mould would split it
+/// (a point and the normal of the parting plane, in the file's frame, mm)
+/// and, optionally, the drawing's tolerances (a tolerances TOML; without
+/// it ±3 % on the bounding box's three dimensions and 0.5 mm profile).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CadPart {
+    pub path: std::path::PathBuf,
+    #[serde(default)]
+    pub units: Units,
+    pub plane_point_mm: [f64; 3],
+    pub plane_normal: [f64; 3],
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tolerances: Option<std::path::PathBuf>,
 }
 
 impl Default for SynthParams {
@@ -68,6 +91,8 @@ impl Default for SynthParams {
             flash: true,
             click_error_mm: 0.2,
             clicks: 5,
+            cad: None,
+            merged: false,
         }
     }
 }
@@ -518,15 +543,19 @@ struct Parting {
 
 /// The burr plane: least squares through the nominal parting line as the
 /// deformation moved it; its outer closed section of the real part.
-fn parting(nominal: &TriMesh, parting_z: f64, real: &RealPart) -> Result<Parting> {
-    let nominal_plane = Plane::from_point_normal(&Point3::new(0.0, 0.0, parting_z), &Vec3::z())?;
+fn parting(nominal: &TriMesh, nominal_plane: &Plane, real: &RealPart) -> Result<Parting> {
     let moved: Vec<Point3> = nominal
-        .section(&nominal_plane)
+        .section(nominal_plane)
         .iter()
         .flat_map(|l| l.points.iter().map(|q| real.of(q)))
         .collect();
+    if moved.len() < 3 {
+        return Err(Error::invalid(
+            "the parting plane does not cut the CAD: give a point inside the part and the mould's opening direction",
+        ));
+    }
     let (mut plane, _) = Plane::fit(&moved)?;
-    if plane.normal.z < 0.0 {
+    if plane.normal.dot(&nominal_plane.normal) < 0.0 {
         plane = plane.flipped();
     }
     let outer = real
@@ -625,9 +654,7 @@ pub fn generate(p: &SynthParams, progress: &Progress) -> Result<SynthCase> {
     // One stream per part family, so cover and flange of one seed differ.
     let mut rng = Rng::substream(p.seed, p.part as u64 + 1);
     progress.report(Task::Synth, 0.0, "building the nominal CAD");
-    let shape = shapes::shape(p.part);
-    let nominal = shapes::build_mesh(&shape, p.edge_mm)?;
-    let spec = part_spec(&nominal)?;
+    let (nominal, nominal_plane, spec) = nominal_part(p)?;
     let bb = nominal.aabb().ok_or_else(|| Error::invalid("empty mesh"))?;
     let real = real_part(&nominal, &spec, &bb, p, &mut rng)?;
     progress.check()?;
@@ -639,16 +666,29 @@ pub fn generate(p: &SynthParams, progress: &Progress) -> Result<SynthCase> {
         normals,
         s,
         length,
-    } = parting(&nominal, shape.parting_z, &real)?;
+    } = parting(&nominal, &nominal_plane, &real)?;
     let pn = plane.normal.into_inner();
     let reach = flash_profile(&s, length, p, &mut rng);
     let flash = flash_mesh(&contour, &normals, &reach, &pn, p.flash_thickness_mm);
     let t_robot_from_part = cell_pose(&mut rng);
 
     progress.check()?;
-    let (scan, flash_idx, stitch) = scan(&real.mesh, &flash, &bb, p, &t_robot_from_part, progress)?;
+    let up = nominal_plane.normal.into_inner();
+    let (mut scan, flash_idx, stitch) = scan(
+        &real.mesh,
+        &flash,
+        &bb,
+        &up,
+        p,
+        &t_robot_from_part,
+        progress,
+    )?;
     if scan.is_empty() {
         return Err(Error::invalid("synthetic scan saw no points"));
+    }
+    if p.merged {
+        scan.views = None;
+        scan.viewpoints.clear();
     }
     let picks = clicks(&contour, &t_robot_from_part, p, &mut rng);
 
@@ -686,12 +726,48 @@ pub fn generate(p: &SynthParams, progress: &Progress) -> Result<SynthCase> {
     })
 }
 
-/// Ray-casts each view against the real part and its flash.
+/// The nominal CAD, its parting plane and tolerances: the family's shape,
+/// or the CAD file with its long triangles split to `edge_mm` (at least a
+/// 200th of its diagonal) so the deformation can bend its faces.
+fn nominal_part(p: &SynthParams) -> Result<(TriMesh, Plane, ToleranceSpec)> {
+    let Some(c) = &p.cad else {
+        let shape = shapes::shape(p.part);
+        let nominal = shapes::build_mesh(&shape, p.edge_mm)?;
+        let plane = Plane::from_point_normal(&Point3::new(0.0, 0.0, shape.parting_z), &Vec3::z())?;
+        let spec = part_spec(&nominal)?;
+        return Ok((nominal, plane, spec));
+    };
+    let mut mesh = io::load_mesh(&c.path, c.units)?.data;
+    mesh.weld();
+    mesh.validate()?;
+    let diag = mesh.aabb().map_or(1.0, |b| b.diagonal());
+    mesh.refine_edges(p.edge_mm.max(diag / 200.0), 3_000_000)
+        .map_err(|e| Error::invalid(format!("{}: {e}", c.path.display())))?;
+    let normal = Vec3::from(c.plane_normal);
+    let plane = Plane::from_point_normal(&Point3::from(c.plane_point_mm), &normal)
+        .map_err(|e| Error::invalid(format!("{}: the parting plane: {e}", c.path.display())))?;
+    let spec = match &c.tolerances {
+        Some(t) => {
+            let text = std::fs::read_to_string(t).map_err(|e| Error::io(t, e))?;
+            let spec: ToleranceSpec = toml::from_str(&text)
+                .map_err(|e| Error::invalid(format!("{}: {e}", t.display())))?;
+            spec.validate(mesh.aabb().as_ref())?;
+            spec
+        }
+        None => part_spec(&mesh)?,
+    };
+    Ok((mesh, plane, spec))
+}
+
+/// Ray-casts each view against the real part and its flash: views from
+/// 50-62° above the parting plane all round its normal `up`, the last
+/// from nearly straight above.
 #[allow(clippy::type_complexity)]
 fn scan(
     real: &TriMesh,
     flash: &TriMesh,
     bb: &crate::planner::geometry::math::Aabb,
+    up: &Vec3,
     p: &SynthParams,
     t_robot_from_part: &Iso3,
     progress: &Progress,
@@ -712,6 +788,12 @@ fn scan(
     let mut stitch = Vec::new();
     let mut rng = Rng::substream(p.seed, 0x5CA7);
     let az0 = rng.range(0.0, std::f64::consts::TAU);
+    // The orbit's in-plane axes: x and y about z, as the families have.
+    let (e1, e2) = if *up == Vec3::z() {
+        (Vec3::x(), Vec3::y())
+    } else {
+        crate::planner::geometry::math::plane_basis(up)
+    };
     for view in 0..p.views {
         progress.check()?;
         progress.report(
@@ -729,12 +811,10 @@ fn scan(
                 az0 + std::f64::consts::TAU * view as f64 / n as f64 + rng.range(-0.15, 0.15),
             )
         };
-        let cam = center + Vec3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin()) * dist;
+        let cam = center
+            + (e1 * (el.cos() * az.cos()) + e2 * (el.cos() * az.sin()) + up * el.sin()) * dist;
         let f = (center - cam).normalize();
-        let r = f
-            .cross(&Vec3::z())
-            .try_normalize(1e-9)
-            .unwrap_or_else(Vec3::x);
+        let r = f.cross(up).try_normalize(1e-9).unwrap_or_else(Vec3::x);
         let u = r.cross(&f);
         let rows: Vec<Vec<(Point3, bool)>> = (-npx..=npx)
             .into_par_iter()

@@ -12,5 +12,5 @@
 mod generate;
 pub mod shapes;
 
-pub use generate::{generate, part_spec, write_case, GroundTruth, SynthCase, SynthParams};
+pub use generate::{generate, part_spec, write_case, CadPart, GroundTruth, SynthCase, SynthParams};
 pub use shapes::PartKind;

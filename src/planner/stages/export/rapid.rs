@@ -107,8 +107,8 @@ fn header(i: &ExportInput, e: &ExportOutput, date: &str) -> Vec<String> {
     ));
     if pp.wall_refine_max_mm > 0.0 {
         l.push(format!(
-            "contact: refined on the scanned wall, at most {:.2} mm out; {} of {} points measured, median {:.3} mm",
-            pp.wall_refine_max_mm, path.wall.measured, path.wall.of, path.wall.median_mm
+            "contact: refined on the scanned wall, at most {:.2} mm out; {} of {} points see the wall, {} moved out (median {:.3} mm)",
+            pp.wall_refine_max_mm, path.wall.measured, path.wall.of, path.wall.moved, path.wall.median_mm
         ));
     } else {
         l.push("contact: not refined on the scanned wall (wall_refine_max_mm = 0)".into());
