@@ -48,6 +48,8 @@ fn main() -> ExitCode {
         }
         Some(Command::Eval {
             part,
+            corpus,
+            merged,
             seeds,
             first_seed,
             noise_mm,
@@ -66,9 +68,19 @@ fn main() -> ExitCode {
                 scan_spacing_mm,
                 stitch_refine: !no_stitch_refine,
                 place_views: !no_place_views,
+                merged,
                 ..Default::default()
             };
-            cli::eval_cmd(&part, seeds, first_seed, cond, sweep_seeds, &out)
+            let sweep_seeds = if corpus.is_some() { 0 } else { sweep_seeds };
+            cli::eval_cmd(
+                &part,
+                corpus.as_deref(),
+                seeds,
+                first_seed,
+                cond,
+                sweep_seeds,
+                &out,
+            )
         }
         None => open_app(args.job.unwrap_or_else(cli::demo_job)),
     };

@@ -248,13 +248,19 @@ fn stitching_error_beyond_the_tolerances_is_found_by_placing_the_views() {
 /// pipeline as `deburr eval` runs it; measured 0.45 vs 1.12 mm).
 #[test]
 fn beyond_the_tolerances_tcnicp_trajectory_is_at_most_0_7_x_nicp() {
-    use deburr::planner::eval::cases::{run_case, Condition};
+    use deburr::planner::eval::cases::{run_case, CaseSource, Condition};
     let c = Condition {
         stitch_mm: 2.0,
         stitch_refine: false,
         ..Default::default()
     };
-    let r = run_case(PartKind::Cover, 1, &c, &Progress::none()).unwrap();
+    let r = run_case(
+        &CaseSource::family(PartKind::Cover),
+        1,
+        &c,
+        &Progress::none(),
+    )
+    .unwrap();
     let rmse = |m: &str| r.get(m).unwrap().trajectory_rmse_mm;
     let (tc, nicp) = (rmse("tcnicp"), rmse("nicp"));
     eprintln!("trajectory RMSE: TC-NICP {tc:.3} mm, NICP {nicp:.3} mm");

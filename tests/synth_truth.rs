@@ -326,9 +326,9 @@ fn a_real_cad_file_generates_a_case_with_its_truth() {
         ..Default::default()
     };
     let c = synth::generate(&p, &Progress::none()).unwrap();
-    // Split to at most max(1.5 mm, diagonal / 200).
+    // Split to at most max(1.5 mm, diagonal / 40) (it fits the budget).
     let diag = c.nominal.aabb().unwrap().diagonal();
-    let limit = 1.5f64.max(diag / 200.0) + 1e-9;
+    let limit = 1.5f64.max(diag / 40.0) + 1e-9;
     for t in &c.nominal.triangles {
         for k in 0..3 {
             let d = c.nominal.vertices[t[k] as usize] - c.nominal.vertices[t[(k + 1) % 3] as usize];

@@ -98,6 +98,13 @@ pub enum Command {
         /// cover, flange or all.
         #[arg(long, default_value = "all")]
         part: String,
+        /// Run the parts of this corpus file instead (`corpus/corpus.toml`:
+        /// real CAD files with their parting planes); no sweeps.
+        #[arg(long)]
+        corpus: Option<PathBuf>,
+        /// The scans as one file each, without view index or viewpoints.
+        #[arg(long)]
+        merged: bool,
         /// Seeds per part (1, 2, ...; see --first-seed).
         #[arg(long, default_value_t = 10)]
         seeds: u64,

@@ -10,18 +10,23 @@ use std::path::Path;
 #[allow(clippy::too_many_arguments)]
 pub fn eval_cmd(
     part: &str,
+    corpus: Option<&Path>,
     seeds: u64,
     first_seed: u64,
     cond: crate::planner::eval::cases::Condition,
     sweep_seeds: u64,
     out: &Path,
 ) -> Result<bool> {
-    use crate::planner::eval::cases;
-    let parts: Vec<PartKind> = match part {
-        "cover" => vec![PartKind::Cover],
-        "flange" => vec![PartKind::Flange],
-        "all" => vec![PartKind::Cover, PartKind::Flange],
-        other => anyhow::bail!("--part must be cover, flange or all, not `{other}`"),
+    use crate::planner::eval::{cases, corpus as corpus_file};
+    let parts: Vec<(cases::CaseSource, String)> = match (corpus, part) {
+        (Some(f), _) => corpus_file::load(f)?,
+        (None, "cover") => vec![(cases::CaseSource::family(PartKind::Cover), String::new())],
+        (None, "flange") => vec![(cases::CaseSource::family(PartKind::Flange), String::new())],
+        (None, "all") => vec![
+            (cases::CaseSource::family(PartKind::Cover), String::new()),
+            (cases::CaseSource::family(PartKind::Flange), String::new()),
+        ],
+        (None, other) => anyhow::bail!("--part must be cover, flange or all, not `{other}`"),
     };
     if seeds == 0 {
         anyhow::bail!("--seeds must be at least 1");
@@ -32,12 +37,12 @@ pub fn eval_cmd(
     let mut failures = Vec::new();
     let progress = Progress::none();
     let total = parts.len() as u64 * seeds;
-    for (k, p) in parts.iter().enumerate() {
+    for (k, (p, _)) in parts.iter().enumerate() {
         for s in 0..seeds {
             let seed = first_seed + s;
             let n = k as u64 * seeds + s + 1;
-            eprintln!("[{n}/{total}] {} seed {seed}", p.name());
-            match cases::run_case(*p, seed, &cond, &progress) {
+            eprintln!("[{n}/{total}] {} seed {seed}", p.name);
+            match cases::run_case(p, seed, &cond, &progress) {
                 Ok(c) => {
                     let tc = c.get("tcnicp").map_or(f64::NAN, |m| m.trajectory_rmse_mm);
                     let rg = c.get("rigid").map_or(f64::NAN, |m| m.trajectory_rmse_mm);
@@ -46,7 +51,7 @@ pub fn eval_cmd(
                 }
                 Err(e) => {
                     eprintln!("        FAILED: {e}");
-                    failures.push(format!("{} seed {seed}: {e}", p.name()));
+                    failures.push(format!("{} seed {seed}: {e}", p.name));
                 }
             }
         }
@@ -62,15 +67,12 @@ pub fn eval_cmd(
     let table = cases::table(&cases);
     let per_part: Vec<(&str, Vec<cases::CaseResult>)> = parts
         .iter()
-        .map(|p| {
-            let cs = cases
-                .iter()
-                .filter(|c| c.part == p.name())
-                .cloned()
-                .collect();
-            (p.name(), cs)
+        .map(|(p, _)| {
+            let cs = cases.iter().filter(|c| c.part == p.name).cloned().collect();
+            (p.name.as_str(), cs)
         })
         .collect();
+    let corpus_table = corpus.map(|_| corpus_file::table(&parts, &cases, &failures));
     let mut by_part = serde_json::Map::new();
     for (name, cs) in &per_part {
         by_part.insert((*name).into(), cases::summary(cs));
@@ -83,6 +85,12 @@ pub fn eval_cmd(
         "cases": cases,
         "sweeps": sweeps,
         "failures": failures,
+        "corpus": corpus.map(|_| parts.iter().map(|(p, why)| serde_json::json!({
+            "name": p.name,
+            "cad": p.cad.as_ref().map(|c| c.path.display().to_string()),
+            "why": why,
+        })).collect::<Vec<_>>()),
+        "corpus_table": corpus_table,
         "seconds": t0.elapsed().as_secs_f64(),
     });
     let text = serde_json::to_string_pretty(&json)?;
@@ -111,6 +119,10 @@ pub fn eval_cmd(
         println!("\nall parts:");
     }
     print!("{table}");
+    if let Some(t) = &corpus_table {
+        println!("\ncorpus, one row per part:");
+        print!("{t}");
+    }
     for f in &failures {
         println!("failed: {f}");
     }

@@ -219,7 +219,8 @@ pub fn sample_near_path(
 }
 
 /// Samples triangle `t` at about `s` where it is `near` the path: large
-/// triangles are split in four and the pieces far from the path dropped.
+/// triangles are split (in four, slivers in two) and the pieces far from
+/// the path dropped.
 fn sample_triangle(
     t: [Point3; 3],
     s: f64,
@@ -233,8 +234,24 @@ fn sample_triangle(
     if !near(&c, rad) {
         return;
     }
-    let longest = (p1 - p0).norm().max((p2 - p1).norm()).max((p0 - p2).norm());
-    if longest > 16.0 * s && depth < 24 {
+    let e = [(p1 - p0).norm(), (p2 - p1).norm(), (p0 - p2).norm()];
+    let longest = e[0].max(e[1]).max(e[2]);
+    // A sliver (CAD exports fan them over flat faces): its height across
+    // the longest edge is under a quarter of that edge. Split in four, it
+    // would multiply into millions of slivers; it is bisected across its
+    // longest edge instead and sampled in rows along it.
+    let k = (0..3).max_by(|&i, &j| e[i].total_cmp(&e[j])).unwrap_or(0);
+    let (b0, b1, apex) = (t[k], t[(k + 1) % 3], t[(k + 2) % 3]);
+    let area2 = (b1 - b0).cross(&(apex - b0)).norm();
+    let height = area2 / longest.max(1e-12);
+    let sliver = 4.0 * height < longest;
+    if longest > 16.0 * s && depth < 48 {
+        if sliver {
+            let m = Point3::from((b0.coords + b1.coords) / 2.0);
+            sample_triangle([b0, m, apex], s, near, out, depth + 1);
+            sample_triangle([m, b1, apex], s, near, out, depth + 1);
+            return;
+        }
         let (m01, m12, m20) = (
             Point3::from((p0.coords + p1.coords) / 2.0),
             Point3::from((p1.coords + p2.coords) / 2.0),
@@ -247,6 +264,20 @@ fn sample_triangle(
             [m01, m12, m20],
         ] {
             sample_triangle(q, s, near, out, depth + 1);
+        }
+        return;
+    }
+    if sliver {
+        // Rows from the longest edge to the apex, `s` apart both ways.
+        let n1 = ((longest / s).ceil() as usize).max(1);
+        let n2 = ((height / s).ceil() as usize).max(1);
+        for j in 0..=n2 {
+            let v = j as f64 / n2 as f64;
+            for i in 0..=n1 {
+                let u = i as f64 / n1 as f64;
+                let base = b0 + (b1 - b0) * u;
+                out.push(base + (apex - base) * v);
+            }
         }
         return;
     }

@@ -80,6 +80,10 @@ pub struct CaseResult {
     pub stitch_mm: f64,
     pub deform_pct: f64,
     pub tall_share: f64,
+    /// The located pose against the truth: translation (mm) and rotation
+    /// (degrees) of the difference.
+    pub pose_error_mm: f64,
+    pub pose_error_deg: f64,
     pub methods: Vec<MethodMetrics>,
     /// Seconds of the shared stages (generation, inputs, prep, rigid,
     /// segment, deform with every method).
@@ -112,6 +116,8 @@ pub struct Condition {
     /// TC-NICP and the hybrid place the views on the tolerance model
     /// (`[params.deform] place_views`); off for the ablation.
     pub place_views: bool,
+    /// The scan as one file without views (most scanners' export).
+    pub merged: bool,
 }
 
 impl Default for Condition {
@@ -125,20 +131,41 @@ impl Default for Condition {
             scan_spacing_mm: s.scan_spacing_mm,
             stitch_refine: true,
             place_views: true,
+            merged: false,
+        }
+    }
+}
+
+/// What a case is generated from: a family, or a CAD file of the corpus.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CaseSource {
+    pub name: String,
+    pub part: PartKind,
+    pub cad: Option<synth::CadPart>,
+}
+
+impl CaseSource {
+    pub fn family(part: PartKind) -> Self {
+        CaseSource {
+            name: part.name().into(),
+            part,
+            cad: None,
         }
     }
 }
 
 /// Generates and plans one case with every method.
 pub fn run_case(
-    part: PartKind,
+    src: &CaseSource,
     seed: u64,
     c: &Condition,
     progress: &Progress,
 ) -> Result<CaseResult> {
     let t0 = std::time::Instant::now();
     let sp = SynthParams {
-        part,
+        part: src.part,
+        cad: src.cad.clone(),
+        merged: c.merged,
         seed,
         noise_mm: c.noise_mm,
         stitch_mm: c.stitch_mm,
@@ -169,7 +196,7 @@ pub fn run_case(
             StageStatus::Failed { message } => {
                 return Err(Error::invalid(format!(
                     "{} seed {seed}: {} failed: {message}",
-                    part.name(),
+                    src.name,
                     s.name()
                 )))
             }
@@ -235,8 +262,12 @@ pub fn run_case(
         });
     }
     let seg = metrics::segmentation(&segment.burr_indices, truth);
+    let t_true = crate::planner::geometry::math::iso_from_rows(&truth.t_robot_from_part)?;
+    let pose_err = t_true.inverse() * rigid.t_robot_from_part;
     Ok(CaseResult {
-        part: part.name().into(),
+        part: src.name.clone(),
+        pose_error_mm: pose_err.translation.vector.norm(),
+        pose_error_deg: pose_err.rotation.angle().to_degrees(),
         seed,
         noise_mm: c.noise_mm,
         stitch_mm: c.stitch_mm,
@@ -486,7 +517,7 @@ pub fn sweeps(
             for &seed in seeds {
                 progress.check()?;
                 on_case(&format!("sweep {name} = {v:.2}, seed {seed}"));
-                match run_case(part, seed, &c, progress) {
+                match run_case(&CaseSource::family(part), seed, &c, progress) {
                     Ok(r) => {
                         for (k, m) in Method::ALL.iter().enumerate() {
                             if let Some(x) = r.get(m.name()) {

@@ -2,5 +2,6 @@
 //! `deburr eval` cases and sweeps, and their HTML report.
 
 pub mod cases;
+pub mod corpus;
 pub mod metrics;
 pub mod report;

@@ -726,9 +726,15 @@ pub fn generate(p: &SynthParams, progress: &Progress) -> Result<SynthCase> {
     })
 }
 
+/// Most triangles a CAD file's nominal is refined to.
+const REFINE_BUDGET: usize = 300_000;
+
 /// The nominal CAD, its parting plane and tolerances: the family's shape,
 /// or the CAD file with its long triangles split to `edge_mm` (at least a
-/// 200th of its diagonal) so the deformation can bend its faces.
+/// 40th of its diagonal; doubled until it fits [`REFINE_BUDGET`]) so the
+/// deformation can bend its faces: the deformation is smooth (a bow of
+/// 0.2 mm over the part), so within a triangle of a 40th of the diagonal
+/// the linear interpolation errs by under 0.01 mm.
 fn nominal_part(p: &SynthParams) -> Result<(TriMesh, Plane, ToleranceSpec)> {
     let Some(c) = &p.cad else {
         let shape = shapes::shape(p.part);
@@ -741,8 +747,17 @@ fn nominal_part(p: &SynthParams) -> Result<(TriMesh, Plane, ToleranceSpec)> {
     mesh.weld();
     mesh.validate()?;
     let diag = mesh.aabb().map_or(1.0, |b| b.diagonal());
-    mesh.refine_edges(p.edge_mm.max(diag / 200.0), 3_000_000)
-        .map_err(|e| Error::invalid(format!("{}: {e}", c.path.display())))?;
+    // CAD exports fan long slivers: where splitting them to the edge would
+    // pass the budget, the edge doubles.
+    let mut edge = p.edge_mm.max(diag / 40.0);
+    mesh = loop {
+        let mut m = mesh.clone();
+        match m.refine_edges(edge, REFINE_BUDGET) {
+            Ok(()) => break m,
+            Err(_) if edge < diag / 8.0 => edge *= 2.0,
+            Err(e) => return Err(Error::invalid(format!("{}: {e}", c.path.display()))),
+        }
+    };
     let normal = Vec3::from(c.plane_normal);
     let plane = Plane::from_point_normal(&Point3::from(c.plane_point_mm), &normal)
         .map_err(|e| Error::invalid(format!("{}: the parting plane: {e}", c.path.display())))?;

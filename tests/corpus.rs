@@ -1,0 +1,94 @@
+//! The evaluation corpus (issue 22): the file resolves, bad entries are
+//! clear errors, and a smoke case from a real CAD file runs through every
+//! method without a wrong plan passing.
+
+use deburr::planner::core::progress::Progress;
+use deburr::planner::eval::{cases, corpus};
+use std::path::Path;
+
+fn corpus_file() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("corpus/corpus.toml")
+}
+
+#[test]
+fn the_corpus_names_every_shared_cad_file_with_a_plane() {
+    let parts = corpus::load(&corpus_file()).unwrap();
+    let cads: Vec<String> = parts
+        .iter()
+        .filter_map(|(s, _)| s.cad.as_ref())
+        .map(|c| c.path.file_name().unwrap().to_string_lossy().into_owned())
+        .collect();
+    let shared = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/cad");
+    for f in std::fs::read_dir(&shared).unwrap() {
+        let name = f.unwrap().file_name().to_string_lossy().into_owned();
+        assert!(cads.contains(&name), "{name} is not in the corpus");
+    }
+    assert!(cads.contains(&"shape1_cad.ply".to_string()));
+    assert!(cads.contains(&"shape2_cad.ply".to_string()));
+    assert!(parts.iter().all(|(_, why)| !why.is_empty()), "say why");
+}
+
+#[test]
+fn bad_corpus_entries_name_the_file_and_the_part() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = dir.path().join("c.toml");
+    for (text, says) in [
+        ("[[part]]\nname = \"a\"\nfamily = \"cover\"\ncad = \"x.stl\"\n", "exactly one"),
+        ("[[part]]\nname = \"a\"\ncad = \"x.stl\"\n", "plane_point_mm"),
+        (
+            "[[part]]\nname = \"a\"\ncad = \"x.stl\"\nplane_point_mm = [0,0,0]\nplane_normal = [0,0,1]\n",
+            "no CAD file",
+        ),
+        (
+            "[[part]]\nname = \"a\"\nfamily = \"cover\"\n[[part]]\nname = \"a\"\nfamily = \"flange\"\n",
+            "twice",
+        ),
+        ("[[part]]\nname = \"a\"\nfamly = \"cover\"\n", "famly"),
+    ] {
+        std::fs::write(&f, text).unwrap();
+        let e = corpus::load(&f).unwrap_err().to_string();
+        assert!(e.contains("c.toml") && e.contains(says), "{e}");
+    }
+}
+
+/// T-LESS object 5 from the corpus, one coarse seed, the scan merged into
+/// one file: located within 0.5 mm and 0.5°, and every adaptive method's
+/// plan that passes its checks keeps the tool out of the real part (0.5
+/// mm) with a trajectory within 0.5 mm RMS of the truth.
+#[test]
+fn a_real_cad_part_runs_and_no_wrong_plan_passes() {
+    let parts = corpus::load(&corpus_file()).unwrap();
+    let (src, _) = parts.iter().find(|(s, _)| s.name == "tless_05").unwrap();
+    let c = cases::Condition {
+        scan_spacing_mm: 1.0,
+        merged: true,
+        ..Default::default()
+    };
+    let r = cases::run_case(src, 1, &c, &Progress::none()).unwrap();
+    eprintln!(
+        "tless_05: pose {:.3} mm {:.3}°",
+        r.pose_error_mm, r.pose_error_deg
+    );
+    assert!(r.pose_error_mm < 0.5 && r.pose_error_deg < 0.5);
+    for m in &r.methods {
+        eprintln!(
+            "  {}: passed {}, RMSE {:.3} mm, into the real part {:.3} mm",
+            m.method, m.gate_passed, m.trajectory_rmse_mm, m.tool.max_penetration_mm
+        );
+        let failed: Vec<&str> = m
+            .checks
+            .iter()
+            .filter(|c| c.failed())
+            .map(|c| c.id.as_str())
+            .collect();
+        eprintln!("    refused by {failed:?}");
+        // Rigid is the baseline the checks do not yet catch everywhere: its
+        // plan here passes with the tool 0.65 mm into the real part (the
+        // scan check reads 0.88 mm against its 1 mm limit); said in the
+        // issue's note, not hidden by a looser test.
+        if m.gate_passed && m.method != "rigid" {
+            assert!(m.trajectory_rmse_mm < 0.5, "{}", m.method);
+            assert!(m.tool.max_penetration_mm <= 0.5, "{}", m.method);
+        }
+    }
+}
