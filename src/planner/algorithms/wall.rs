@@ -44,20 +44,14 @@ pub struct WallRefinement {
     pub bounded: usize,
 }
 
-/// The wall points and their normals: scan points not labelled burr whose
-/// normal lies across `axis`.
-pub fn wall_points(
-    points: &[Point3],
-    normals: &[Vec3],
-    burr_free: &[bool],
-    axis: &Vec3,
-) -> (Vec<Point3>, Vec<Vec3>) {
+/// The wall points and their normals: of the scan points not labelled
+/// burr, those whose normal lies across `axis`.
+pub fn wall_points(points: &[Point3], normals: &[Vec3], axis: &Vec3) -> (Vec<Point3>, Vec<Vec3>) {
     points
         .iter()
         .zip(normals)
-        .zip(burr_free)
-        .filter(|((_, n), free)| **free && n.dot(axis).abs() < WALL_COS)
-        .map(|((p, n), _)| (*p, *n))
+        .filter(|(_, n)| n.dot(axis).abs() < WALL_COS)
+        .map(|(p, n)| (*p, *n))
         .unzip()
 }
 

@@ -34,7 +34,6 @@ use crate::planner::core::error::{Error, Result};
 use crate::planner::core::progress::{Progress, Stage};
 use crate::planner::geometry::math::{plane_basis, Iso3, Plane, Point3, Vec3};
 use crate::planner::geometry::mesh::{SectionChain, TriMesh};
-use crate::planner::geometry::spatial::KdTree;
 use crate::planner::model::method::Method;
 use crate::planner::model::params::PathParams;
 use crate::planner::stages::deform::DeformOutput;
@@ -390,15 +389,8 @@ fn refine_on_wall(
             ..Default::default()
         };
     }
-    // The prepared points the template was fitted to are the burr-free ones.
-    let data = KdTree::new(&seg.data_points);
-    let ps = &seg.part;
-    let free: Vec<bool> = ps
-        .prepared
-        .iter()
-        .map(|q| data.nearest(q).is_some_and(|nb| nb.dist < 1e-9))
-        .collect();
-    let (pts, nrm) = wall::wall_points(&ps.prepared, &ps.prepared_normals, &free, a);
+    // The burr-free prepared points the template was fitted to.
+    let (pts, nrm) = wall::wall_points(&seg.data_points, &seg.data_normals, a);
     let off = wall::offsets(&pts, &nrm, contact, normal, a, p.wall_refine_max_mm);
     wall::refine(contact, normal, &off, closed, p.wall_refine_max_mm)
 }

@@ -97,7 +97,7 @@ pub struct AlternativePose {
 /// than [`MOVED_VOXELS`] voxels from the CAD to count as a distinct pose
 /// (a symmetry of the CAD moves none: its samples land within a voxel of
 /// others).
-pub const DISTINCT_SHARE: f64 = 0.001;
+const DISTINCT_SHARE: f64 = 0.001;
 const MOVED_VOXELS: f64 = 1.25;
 /// The alternatives are scored on at most this many scan points.
 const ALTERNATIVE_POINTS: usize = 2500;
@@ -108,7 +108,31 @@ const REFINED_ALTERNATIVES: usize = 3;
 /// pose is tried in its place.
 const SWITCH_MARGIN: f64 = 0.02;
 
+impl AlternativePose {
+    /// Moves enough of the CAD off itself to plan differently.
+    pub fn distinct(&self) -> bool {
+        self.moved_share >= DISTINCT_SHARE
+    }
+}
+
+/// The distinct alternatives other than the one the pose switched to.
+fn others<'a>(
+    alternatives: &'a [AlternativePose],
+    switched_to: Option<&'a String>,
+) -> impl Iterator<Item = &'a AlternativePose> {
+    alternatives
+        .iter()
+        .filter(move |a| a.distinct() && Some(&a.label) != switched_to)
+}
+
 impl RigidOutput {
+    /// The best-scoring pose other than the located one's own (the
+    /// alternatives' runner-up; the located pose itself when switched).
+    pub fn runner_up(&self) -> Option<&AlternativePose> {
+        others(&self.alternatives, self.switched_to.as_ref())
+            .max_by(|a, b| a.fitness.total_cmp(&b.fitness))
+    }
+
     /// The final local pass.
     pub fn result(&self) -> Option<&RegistrationResult> {
         self.passes.last()
@@ -269,7 +293,7 @@ pub fn run(
     let best_alt = alt
         .alternatives
         .iter()
-        .filter(|a| a.moved_share >= DISTINCT_SHARE)
+        .filter(|a| a.distinct())
         .max_by(|a, b| a.fitness.total_cmp(&b.fitness));
     if let Some(a) = best_alt.filter(|a| a.fitness > alt.located_fitness + SWITCH_MARGIN) {
         let refined = align_schedule(&source, &target, &a.pose, &schedule, progress)?;
@@ -286,21 +310,18 @@ pub fn run(
     }
     timings.push(("alternatives".to_string(), t2.elapsed().as_secs_f64()));
     let t_part_from_robot = passes.last().map_or(inits[0], |r| r.t_target_from_source);
-    let mut others = alt
-        .alternatives
-        .iter()
-        .filter(|a| a.moved_share >= DISTINCT_SHARE && Some(&a.label) != switched_to.as_ref())
+    let mut best_other = others(&alt.alternatives, switched_to.as_ref())
         .map(|a| a.fitness)
         .fold(f64::NEG_INFINITY, f64::max);
     if switched_to.is_some() {
-        others = others.max(alt.located_fitness);
+        best_other = best_other.max(alt.located_fitness);
     }
     Ok(RigidOutput {
         global,
         passes,
         t_robot_from_part: t_part_from_robot.inverse(),
         timings,
-        pose_margin: others.is_finite().then_some(pose_fitness - others),
+        pose_margin: best_other.is_finite().then_some(pose_fitness - best_other),
         pose_fitness,
         alternatives: alt.alternatives,
         switched_to,
@@ -374,27 +395,25 @@ fn alternatives(
     let n = scan.cloud.len();
     let stride = n.div_ceil(ALTERNATIVE_POINTS).max(1);
     let idx: Vec<usize> = (0..n).step_by(stride).collect();
-    let pts: Vec<Point3> = idx.iter().map(|&i| scan.cloud.points[i]).collect();
-    let nrm: Vec<Vec3> = idx.iter().map(|&i| scan.frames.normals[i]).collect();
+    let scorer = Scorer {
+        points: idx.iter().map(|&i| scan.cloud.points[i]).collect(),
+        normals: idx.iter().map(|&i| scan.frames.normals[i]).collect(),
+        cap_mm: (EXPLAINED_VOXELS * voxel_mm).max(EXPLAINED_MIN_MM),
+        cos: EXPLAINED_ANGLE_DEG.to_radians().cos(),
+    };
     let cov: Vec<nalgebra::Matrix3<f64>> = if scan.frames.covariances.len() == n {
         idx.iter().map(|&i| scan.frames.covariances[i]).collect()
     } else {
         Vec::new()
     };
     let source = Source {
-        points: &pts,
-        normals: Some(&nrm),
+        points: &scorer.points,
+        normals: Some(&scorer.normals),
         covariances: (!cov.is_empty()).then_some(&cov[..]),
     };
     let lp = LocalParams {
         max_iterations: coarse.max_iterations.min(15),
         ..coarse.clone()
-    };
-    let scorer = Scorer {
-        points: pts.clone(),
-        normals: nrm.clone(),
-        cap_mm: (EXPLAINED_VOXELS * voxel_mm).max(EXPLAINED_MIN_MM),
-        cos: EXPLAINED_ANGLE_DEG.to_radians().cos(),
     };
     let explained = |pose: &Iso3| scorer.explained(target, &cad.frames.normals, pose);
     let refined = align(&source, target, located, &lp, progress)?;
@@ -437,9 +456,7 @@ fn alternatives(
     }
     // The distinct ones that fit best as turned are registered and scored
     // like the located pose.
-    let mut order: Vec<usize> = (0..out.len())
-        .filter(|&i| out[i].moved_share >= DISTINCT_SHARE)
-        .collect();
+    let mut order: Vec<usize> = (0..out.len()).filter(|&i| out[i].distinct()).collect();
     order.sort_by(|&a, &b| out[b].fitness.total_cmp(&out[a].fitness));
     for &i in order.iter().take(REFINED_ALTERNATIVES) {
         progress.check()?;

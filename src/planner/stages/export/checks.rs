@@ -11,7 +11,6 @@ use crate::planner::core::error::Result;
 use crate::planner::geometry::math::{plane_basis, Point3, Vec3};
 use crate::planner::geometry::spatial::KdTree;
 use crate::planner::model::params::{CheckParams, ExportParams};
-use crate::planner::stages::rigid::DISTINCT_SHARE;
 use serde::Serialize;
 
 /// A check's verdict.
@@ -191,12 +190,7 @@ fn localisation(i: &ExportInput, cp: &CheckParams) -> Vec<Check> {
 /// The located pose against the best distinct alternative.
 fn pose_margin(i: &ExportInput, cp: &CheckParams) -> Check {
     let rg = i.rigid;
-    let best = rg
-        .alternatives
-        .iter()
-        .filter(|a| Some(&a.label) != rg.switched_to.as_ref())
-        .filter(|a| a.moved_share >= DISTINCT_SHARE)
-        .max_by(|a, b| a.fitness.total_cmp(&b.fitness));
+    let best = rg.runner_up();
     // No distinct alternative: the CAD is symmetric under every turn tried,
     // and every such pose plans the same.
     let margin = rg.pose_margin.unwrap_or(1.0);
