@@ -281,6 +281,8 @@ fn trefoil_turned(wider_mm: f64) -> (Vec<String>, (String, String), (f64, f64)) 
         })
         .collect();
     let shape = PartShape {
+        mirrored: false,
+        hole: None,
         outline,
         center: [0.0, 0.0],
         parting_z: 6.0,

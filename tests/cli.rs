@@ -465,3 +465,56 @@ fn synth_from_a_cad_file_and_its_errors() {
     );
     assert!(dir.path().join("out/report.json").exists());
 }
+
+/// Issue 22: the four real lidar scans (sparse, about 3 mm between points,
+/// 1.1-1.2 mm scatter) registered onto their CAD by `deburr register
+/// --global` at its defaults: the voxel follows the scan's measured
+/// spacing, the RANSAC hypotheses and the principal-axes alignments are
+/// each refined coarse to fine, and at least 90 % of each scan lands within
+/// 5 mm of the CAD (measured here: 98.4-99.4 %).
+#[test]
+fn register_real_lidar_scans_at_defaults() {
+    let d = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/cad_scan_pairs");
+    let dir = tempfile::tempdir().unwrap();
+    for (cad, scan) in [
+        (
+            "weld_shape1/shape1_cad.ply",
+            "weld_shape1/shape1_0deg_filtered_scan.pcd",
+        ),
+        (
+            "weld_shape1/shape1_cad.ply",
+            "weld_shape1/shape1_90deg_filtered_scan.pcd",
+        ),
+        (
+            "weld_shape2/shape2_cad.ply",
+            "weld_shape2/shape2_45deg_filtered_scan.pcd",
+        ),
+        (
+            "weld_shape2/shape2_cad.ply",
+            "weld_shape2/shape2_60deg_filtered_scan.pcd",
+        ),
+    ] {
+        let json = dir.path().join("reg.json");
+        let out = deburr()
+            .args(["register", "--units", "m", "--global", "--source"])
+            .arg(d.join(scan))
+            .arg("--target")
+            .arg(d.join(cad))
+            .arg("--json")
+            .arg(&json)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{scan}: {stderr}");
+        assert!(stderr.contains("point spacing"), "{scan}: {stderr}");
+        let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+        let within = v["share_within_5mm"].as_f64().unwrap();
+        let voxel = v["voxel_mm"].as_f64().unwrap();
+        eprintln!(
+            "{scan}: voxel {voxel:.2} mm, {:.1} % within 5 mm",
+            within * 100.0
+        );
+        assert!((2.0..4.0).contains(&voxel), "{scan}: voxel {voxel} mm");
+        assert!(within >= 0.9, "{scan}: {:.1} % within 5 mm", within * 100.0);
+    }
+}

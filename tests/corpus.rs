@@ -92,3 +92,59 @@ fn a_real_cad_part_runs_and_no_wrong_plan_passes() {
         }
     }
 }
+
+/// The corpus's own shapes that test what the planner was not built around
+/// (one coarse seed, merged scans, defaults): the featureless extrusion
+/// parted at mid-height, the ledge face 0.05 mm above the plane, the cross
+/// with its concave corners and narrow notch. Each is located within
+/// 0.5 mm and 0.5° or refused as ambiguous; no adaptive plan passes with its
+/// trajectory off the truth or the tool in the real part; where TC-NICP is
+/// located right its trajectory follows the true contour (no chord).
+#[test]
+fn own_shapes_are_located_or_refused_and_no_wrong_plan_passes() {
+    let parts = corpus::load(&corpus_file()).unwrap();
+    let c = cases::Condition {
+        scan_spacing_mm: 1.0,
+        merged: true,
+        ..Default::default()
+    };
+    for name in ["extrusion", "ledge", "cross"] {
+        let (src, _) = parts.iter().find(|(s, _)| s.name == name).unwrap();
+        let r = cases::run_case(src, 1, &c, &Progress::none()).unwrap();
+        let located = r.pose_error_mm < 0.5 && r.pose_error_deg < 0.5;
+        eprintln!(
+            "{name}: pose {:.3} mm {:.3}°",
+            r.pose_error_mm, r.pose_error_deg
+        );
+        for m in &r.methods {
+            let failed: Vec<&str> = m
+                .checks
+                .iter()
+                .filter(|c| c.failed())
+                .map(|c| c.id.as_str())
+                .collect();
+            eprintln!(
+                "  {}: passed {}, RMSE {:.3} mm, covered {:.1} %, into the real part {:.3} mm, refused by {failed:?}",
+                m.method,
+                m.gate_passed,
+                m.trajectory_rmse_mm,
+                100.0 * m.coverage,
+                m.tool.max_penetration_mm
+            );
+            if !located {
+                assert!(
+                    failed.contains(&"localisation.pose_margin") || !m.gate_passed,
+                    "{name} {}: a wrong pose passed",
+                    m.method
+                );
+            }
+            if m.gate_passed && m.method != "rigid" {
+                assert!(m.trajectory_rmse_mm < 0.5, "{name} {}", m.method);
+                assert!(m.tool.max_penetration_mm <= 0.5, "{name} {}", m.method);
+            }
+            if located && m.method == "tcnicp" {
+                assert!(m.trajectory_rmse_mm < 0.5, "{name}: TC-NICP chords");
+            }
+        }
+    }
+}

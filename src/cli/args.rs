@@ -56,9 +56,10 @@ pub enum Command {
         /// Run FPFH + RANSAC global registration first.
         #[arg(long)]
         global: bool,
-        /// Voxel for downsampling both clouds, in the files' units converted to mm.
-        #[arg(long, default_value_t = 1.0)]
-        voxel_mm: f64,
+        /// Voxel for downsampling both clouds, mm (default: the source's
+        /// median point spacing, at least 1 mm).
+        #[arg(long)]
+        voxel_mm: Option<f64>,
         /// Initial T_target_from_source: a file with a row-major 4x4 (16 numbers, units of the inputs).
         #[arg(long)]
         init: Option<PathBuf>,

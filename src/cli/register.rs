@@ -33,13 +33,14 @@ fn read_matrix(path: &Path) -> Result<[[f64; 4]; 4]> {
     Ok(m)
 }
 
+use crate::planner::algorithms::global::principal_alignments;
 use crate::planner::algorithms::prepared::{mesh_reference, prepare, Prepared};
 use crate::planner::algorithms::registration::{
     self as reg, Kernel, LocalParams, RegistrationResult, Source, Target,
 };
 use crate::planner::geometry::math::{iso_from_rows, iso_to_rows, Iso3};
 use crate::planner::geometry::normals::Orientation;
-use crate::planner::geometry::spatial::KdTree;
+use crate::planner::geometry::spatial::{sampling, KdTree};
 use crate::planner::model::params::Cost;
 use crate::planner::stages::rigid;
 use crate::planner::{Point3, PointCloud};
@@ -92,13 +93,15 @@ fn initial_pose(init: Option<&Path>, scale: f64) -> Result<Iso3> {
     iso_from_rows(&m).with_context(|| format!("{}", p.display()))
 }
 
-/// FPFH + RANSAC at radii from the voxel: the pose and its summary.
-fn global_pose(
+/// FPFH + RANSAC at radii from the voxel (the tutorial's ratios: features
+/// on a 3-voxel grid, a 15-voxel radius, inliers within 4.5 voxels): the
+/// best distinct hypotheses and the summary.
+fn global_poses(
     ps: &Prepared,
     pt: &Prepared,
     voxel_mm: f64,
     seed: u64,
-) -> Result<(Iso3, serde_json::Value)> {
+) -> Result<(Vec<Iso3>, serde_json::Value)> {
     let rp = crate::planner::algorithms::global::RansacParams {
         distance_mm: 4.5 * voxel_mm.max(1.0),
         seed,
@@ -112,12 +115,25 @@ fn global_pose(
         &rp,
         &Progress::none(),
     )?;
-    let summary = serde_json::json!({"correspondences": g.correspondences, "inliers": g.inliers, "iterations": g.iterations, "fitness": g.fitness});
-    Ok((g.t_target_from_source, summary))
+    let summary = serde_json::json!({"correspondences": g.correspondences, "inliers": g.inliers, "iterations": g.iterations, "fitness": g.fitness, "candidates": g.candidates.len()});
+    let mut poses: Vec<Iso3> = g
+        .candidates
+        .iter()
+        .take(GLOBAL_HYPOTHESES)
+        .map(|c| c.0)
+        .collect();
+    if poses.is_empty() {
+        poses.push(g.t_target_from_source);
+    }
+    Ok((poses, summary))
 }
 
-/// The local registration with `cost`, a Tukey kernel and a gate of five
-/// voxels.
+/// RANSAC hypotheses each refined locally; the best refined one wins.
+const GLOBAL_HYPOTHESES: usize = 4;
+
+/// The local registration with `cost` and a Tukey kernel, coarse to fine:
+/// a gate of five voxels, then of 1.5 (the coarse pass pulls a rough pose
+/// in, the fine one fits the surface without the far points' bias).
 fn local_pose(
     ps: &Prepared,
     pt: &Prepared,
@@ -138,14 +154,51 @@ fn local_pose(
         normals: Some(&ps.frames.normals),
         covariances: Some(&ps.frames.covariances),
     };
-    let lp = LocalParams {
-        cost,
-        kernel: Kernel::Tukey { c: 5.0 * voxel_mm },
-        max_correspondence_mm: 5.0 * voxel_mm,
-        max_iterations: 60,
-        ..Default::default()
+    let mut pose = *init;
+    let mut last = None;
+    for gate in [5.0, 1.5] {
+        let lp = LocalParams {
+            cost,
+            kernel: Kernel::Tukey { c: gate * voxel_mm },
+            max_correspondence_mm: gate * voxel_mm,
+            max_iterations: 60,
+            ..Default::default()
+        };
+        let r = reg::align(&source, &target, &pose, &lp, &Progress::none())?;
+        pose = r.t_target_from_source;
+        last = Some(r);
+    }
+    last.ok_or_else(|| anyhow::anyhow!("no local pass"))
+}
+
+/// The distance at which a registered source point counts as on the target
+/// (issue 22's measure for the real scans), mm.
+const WITHIN_MM: f64 = 5.0;
+
+/// Share of `source`'s points that `pose` puts within `mm` of the target
+/// (a mesh: its surface, sampled every 0.25 mm; a cloud: its points).
+fn share_within(
+    source: &PointCloud,
+    target: &TargetFile,
+    pose: &Iso3,
+    mm: f64,
+    seed: u64,
+) -> Result<f64> {
+    let sampled;
+    let pts = match target {
+        TargetFile::Mesh(m) => {
+            sampled = m.sample_spacing(0.25, seed)?;
+            &sampled.points
+        }
+        TargetFile::Cloud(c) => &c.points,
     };
-    Ok(reg::align(&source, &target, init, &lp, &Progress::none())?)
+    let tree = KdTree::new(pts);
+    let hit = source
+        .points
+        .iter()
+        .filter(|p| tree.nearest_within(&(pose * **p), mm).is_some())
+        .count();
+    Ok(hit as f64 / source.len().max(1) as f64)
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -155,7 +208,7 @@ pub fn register_cmd(
     units: Units,
     method: &str,
     global: bool,
-    voxel_mm: f64,
+    voxel_mm: Option<f64>,
     init: Option<&Path>,
     seed: u64,
     json: Option<&Path>,
@@ -175,19 +228,53 @@ pub fn register_cmd(
     );
     let tgt = load_target(target, units)?;
     timings.push(("load".into(), t.elapsed().as_secs_f64()));
+    // The voxel from the source's point spacing unless given: a sparse
+    // lidar scan (3 mm between points) on a 1 mm voxel has too few
+    // neighbours for its normals and features.
+    let sampling = sampling(&src.data.points);
+    if let Some(s) = sampling {
+        eprintln!(
+            "source sampling: {:.2} mm point spacing, {:.2} mm scatter off the surface",
+            s.spacing_mm, s.noise_mm
+        );
+    }
+    let voxel_mm = match voxel_mm {
+        Some(v) => v,
+        None => {
+            let v = sampling.map_or(1.0, |s| s.spacing_mm.max(1.0));
+            eprintln!(
+                "voxel {v:.2} mm: the source's point spacing, at least 1 mm (--voxel-mm overrides)"
+            );
+            v
+        }
+    };
+    if !(voxel_mm.is_finite() && voxel_mm > 0.0) {
+        anyhow::bail!("--voxel-mm must be a positive number of mm (is {voxel_mm})");
+    }
     let t = std::time::Instant::now();
     let ps = prepare_cloud(&src.data, voxel_mm)?;
     let pt = prepare_target(&tgt, voxel_mm, seed)?;
     timings.push(("prep".into(), t.elapsed().as_secs_f64()));
-    let mut init_t = initial_pose(init, scale)?;
+    let mut inits = vec![initial_pose(init, scale)?];
     let mut global_json = serde_json::Value::Null;
     if global {
         let t = std::time::Instant::now();
-        (init_t, global_json) = global_pose(&ps, &pt, voxel_mm, seed)?;
+        (inits, global_json) = global_poses(&ps, &pt, voxel_mm, seed)?;
+        inits.extend(principal_alignments(&ps.cloud.points, &pt.cloud.points));
         timings.push(("global".into(), t.elapsed().as_secs_f64()));
     }
     let t = std::time::Instant::now();
-    let r = local_pose(&ps, &pt, &init_t, cost, voxel_mm)?;
+    // Each hypothesis refined; the best fit (fitness, then RMSE) wins.
+    let mut best: Option<RegistrationResult> = None;
+    for init_t in &inits {
+        let r = local_pose(&ps, &pt, init_t, cost, voxel_mm)?;
+        if best.as_ref().is_none_or(|b| {
+            reg::better_score((r.fitness, r.inlier_rmse_mm), (b.fitness, b.inlier_rmse_mm))
+        }) {
+            best = Some(r);
+        }
+    }
+    let r = best.ok_or_else(|| anyhow::anyhow!("no pose to refine"))?;
     timings.push(("local".into(), t.elapsed().as_secs_f64()));
     let mut rows = iso_to_rows(&r.t_target_from_source);
     for row in rows.iter_mut().take(3) {
@@ -204,6 +291,11 @@ pub fn register_cmd(
         "converged {}  iterations {}  fitness {:.4}  inlier RMSE {:.4} mm",
         r.converged, r.iterations, r.fitness, r.inlier_rmse_mm
     );
+    let within = share_within(&src.data, &tgt, &r.t_target_from_source, WITHIN_MM, seed)?;
+    println!(
+        "{:.1} % of the source's points lie within {WITHIN_MM} mm of the target",
+        within * 100.0
+    );
     for (k, s) in &timings {
         println!("  {k:<7} {s:.3} s");
     }
@@ -215,6 +307,8 @@ pub fn register_cmd(
             "iterations": r.iterations,
             "fitness": r.fitness,
             "inlier_rmse_mm": r.inlier_rmse_mm,
+            "share_within_5mm": within,
+            "voxel_mm": voxel_mm,
             "global": global_json,
             "history": r.history,
             "timings_s": timings,

@@ -504,6 +504,55 @@ fn distinct(scored: &[(usize, Iso3)], distance_mm: f64, n_src: usize) -> Vec<(Is
     candidates
 }
 
+/// Hypotheses that need no features: the source's principal axes (through
+/// its centroid) turned onto the target's, with every sign choice that
+/// keeps a rotation (4), and, where two spreads are within 15 % of each
+/// other (their axes are not told apart), the same with those two axes
+/// swapped. A part of flat faces and fillets has no distinctive FPFH, but
+/// its extent orders its axes. Each maps source to target.
+pub fn principal_alignments(source: &[Point3], target: &[Point3]) -> Vec<Iso3> {
+    if source.len() < 3 || target.len() < 3 {
+        return Vec::new();
+    }
+    let frame = |pts: &[Point3]| {
+        let (c, cov) = crate::planner::geometry::math::centroid_and_covariance(pts);
+        let eig = cov.symmetric_eigen();
+        let mut order = [0usize, 1, 2];
+        order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
+        let vals = order.map(|k| eig.eigenvalues[k].max(0.0));
+        let axes = order.map(|k| eig.eigenvectors.column(k).into_owned());
+        (c, vals, axes)
+    };
+    let (cs, vs, axs) = frame(source);
+    let (ct, _, axt) = frame(target);
+    let close = |a: f64, b: f64| a > 0.0 && b / a > 0.85;
+    let mut perms = vec![[0usize, 1, 2]];
+    if close(vs[0], vs[1]) {
+        perms.push([1, 0, 2]);
+    }
+    if close(vs[1], vs[2]) {
+        perms.push([0, 2, 1]);
+    }
+    let mut out = Vec::new();
+    for perm in perms {
+        let s = nalgebra::Matrix3::from_columns(&[axs[perm[0]], axs[perm[1]], axs[perm[2]]]);
+        let t = nalgebra::Matrix3::from_columns(&axt);
+        for (a, b) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
+            let mut d = nalgebra::Matrix3::from_diagonal(&Vec3::new(a, b, 1.0));
+            let r = t * d * s.transpose();
+            if r.determinant() < 0.0 {
+                d[(2, 2)] = -1.0;
+            }
+            let r = t * d * s.transpose();
+            let rot = nalgebra::Rotation3::from_matrix_unchecked(r);
+            let q = nalgebra::UnitQuaternion::from_rotation_matrix(&rot);
+            let tr = ct.coords - q * cs.coords;
+            out.push(Iso3::from_parts(tr.into(), q));
+        }
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

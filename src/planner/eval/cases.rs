@@ -33,6 +33,11 @@ pub struct MethodMetrics {
     pub coverage: f64,
     pub pointcloud_rmse_mm: f64,
     pub burr_height_rmse_mm: f64,
+    /// The largest under-estimate of the burr height (truth − estimate)
+    /// over the unambiguous targets whose feed follows their estimate (not
+    /// flagged as running into another wall: those are fed at the table's
+    /// slowest), mm; the dangerous side (the feed goes up).
+    pub burr_height_under_max_mm: f64,
     pub cycle_time_s: f64,
     pub constant_cycle_time_s: f64,
     pub cycle_time_saving_pct: f64,
@@ -224,6 +229,13 @@ pub fn run_case(
         let (e, f, h, path) = (&plan.export, &plan.feed, &plan.heights, &plan.path);
         let te = metrics::trajectory_error(path, truth);
         let (hr, ht) = metrics::burr_height_error(path, h, truth);
+        let under = ht
+            .iter()
+            .zip(&h.height_mm)
+            .zip(&h.wall_limited)
+            .filter(|((t, _), w)| t.is_finite() && !**w)
+            .map(|((t, e), _)| t - e)
+            .fold(0.0, f64::max);
         let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len().max(1) as f64).sqrt();
         let s = &f.summary;
         methods.push(MethodMetrics {
@@ -237,6 +249,7 @@ pub fn run_case(
             coverage: te.coverage,
             pointcloud_rmse_mm: mr.fit.pointcloud_rmse_mm,
             burr_height_rmse_mm: hr,
+            burr_height_under_max_mm: under,
             cycle_time_s: s.cycle_time_s,
             constant_cycle_time_s: s.constant_cycle_time_s,
             cycle_time_saving_pct: s.saving_pct,
@@ -324,7 +337,7 @@ pub fn mean_std(v: &[f64]) -> (f64, f64) {
 
 /// The metrics the summary table shows: (key, label, unit, getter).
 pub type Getter = fn(&MethodMetrics) -> f64;
-pub const ROWS: [(&str, &str, Getter); 13] = [
+pub const ROWS: [(&str, &str, Getter); 14] = [
     ("trajectory_rmse_mm", "trajectory RMSE, mm", |m| {
         m.trajectory_rmse_mm
     }),
@@ -345,6 +358,11 @@ pub const ROWS: [(&str, &str, Getter); 13] = [
     ("burr_height_rmse_mm", "burr height RMSE, mm", |m| {
         m.burr_height_rmse_mm
     }),
+    (
+        "burr_height_under_max_mm",
+        "burr height under-estimate, max, mm",
+        |m| m.burr_height_under_max_mm,
+    ),
     ("cycle_time_s", "cycle time (adaptive), s", |m| {
         m.cycle_time_s
     }),

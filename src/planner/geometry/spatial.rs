@@ -468,6 +468,56 @@ impl Visit for Within {
     }
 }
 
+/// A cloud's sampling, measured on an even subsample of at most 4000
+/// points: how far apart its points are and how far they scatter off the
+/// surface, mm.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Sampling {
+    /// The spacing of a square grid of the same density: the median
+    /// distance to the 8th nearest neighbour times sqrt(pi/8) (a scan's
+    /// lines, dense along and sparse across, count by area, not by their
+    /// nearest neighbour).
+    pub spacing_mm: f64,
+    /// The median RMS distance of 16 neighbours from their own best-fit
+    /// plane (the scatter of a flat patch; edges and curvature add to it).
+    pub noise_mm: f64,
+}
+
+/// The sampling of `points` (`None` under 17 points).
+pub fn sampling(points: &[Point3]) -> Option<Sampling> {
+    const K: usize = 17;
+    if points.len() < K {
+        return None;
+    }
+    let tree = KdTree::new(points);
+    let stride = points.len().div_ceil(4000).max(1);
+    let mut d8 = Vec::new();
+    let mut noise = Vec::new();
+    for p in points.iter().step_by(stride) {
+        let nb = tree.knn(p, K);
+        if nb.len() < K {
+            continue;
+        }
+        d8.push(nb[8].dist);
+        let q: Vec<Point3> = nb.iter().map(|n| points[n.index]).collect();
+        let (_, cov) = crate::planner::geometry::math::centroid_and_covariance(&q);
+        let ev = cov.symmetric_eigenvalues();
+        noise.push(ev.min().max(0.0).sqrt());
+    }
+    let median = |v: &mut Vec<f64>| {
+        let mid = v.len() / 2;
+        let (_, m, _) = v.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
+        *m
+    };
+    if d8.is_empty() {
+        return None;
+    }
+    Some(Sampling {
+        spacing_mm: median(&mut d8) * (std::f64::consts::PI / 8.0).sqrt(),
+        noise_mm: median(&mut noise),
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

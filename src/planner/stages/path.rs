@@ -3,21 +3,26 @@
 //! cylindrical rotary file along it, smoothed, with orientations.
 //!
 //! 1. **Contour.** The plane (part frame, fitted to the picks and the scan,
-//!    turned parallel to the flash's flat faces)
-//!    cuts the method's adapted mesh (the nominal CAD with every vertex moved
-//!    by the method's displacement field; the same topology), chained into
-//!    loops ([`TriMesh::section_chains`]). Every crossing keeps its edge and
-//!    parameter, so it also names the *nominal* point `x` it came from. The
-//!    loop of largest area is the deburring path; the others (holes) are
-//!    listed. A plane that contains CAD faces (a flange face, a rim) is cut
-//!    just above and just below them and the larger outer loop kept: the
-//!    outer boundary of the coplanar region. The loop runs counter-clockwise
-//!    about the plane normal and is resampled at `spacing_mm`.
-//! 2. **Adaptation.** Each contact point is `x' = x + V(x)` (projected onto
-//!    the plane, a second-order correction), and its normal is the wall's
-//!    nominal normal carried by the field's gradient, `n' ∝ (I + J)^-T n`,
-//!    projected into the plane, normalised and averaged over ±1 mm of
-//!    contour (the CAD's facets would otherwise make it jump).
+//!    turned parallel to the flash's flat faces) cuts the *nominal* CAD
+//!    (Zhou 2025 §2.1.3), chained into loops ([`TriMesh::section_chains`]).
+//!    Cutting the adapted mesh instead lets the deformation change the
+//!    section's topology: where a face parallel to the plane lies within the
+//!    displacement of it, the adapted face crosses the plane and the section
+//!    chords across the part (issue 22). The loop of largest area is the
+//!    deburring path; the others (holes) are listed. A plane that contains
+//!    CAD faces (a flange face, a rim) is cut just above and just below them
+//!    and the larger outer loop kept: the outer boundary of the coplanar
+//!    region. The loop runs counter-clockwise about the plane normal and is
+//!    resampled at `spacing_mm`.
+//! 2. **Adaptation.** Each nominal contour point `x` slides along its wall
+//!    (across the section, in the wall's tangent plane) to the point `x*`
+//!    whose image `x* + V(x*)` lies on the plane (two Newton steps, at most
+//!    `3 mm`; on a vertical wall `x* = x - V_a`), and the contact point is
+//!    `x' = x* + V(x*)`, projected onto the plane. That is the adapted mesh's
+//!    section point on the same wall, without its topology. Its normal is
+//!    the wall's nominal normal carried by the field's gradient,
+//!    `n' ∝ (I + J)^-T n`, projected into the plane, normalised and averaged
+//!    over ±1 mm of contour (the CAD's facets would otherwise make it jump).
 //! 3. **Tool.** The file's axis is the plane normal (the tool comes from the
 //!    side the normal points to: robot +Z); the tool centre point (the tip)
 //!    is `x_c = x' + r n' + (offset - h/2) a`, so the contact band of height
@@ -218,9 +223,61 @@ fn chains_of(
         .collect()
 }
 
+/// A face parallel to the plane (within 2°) that lies within this much of
+/// it is taken as on it: the plane is fitted to the scan and the part is
+/// off its nominal dimensions, so which side of a face this close the
+/// real parting plane lies is not known (issue 22: a ledge face 0.05 mm
+/// above the plane, cut on the wrong side, gave the raised block's outline
+/// 6 mm inside the flash), mm.
+const COPLANAR_BAND_MM: f64 = 0.5;
+
+/// The largest closed loop's area of a section, mm².
+fn outer_area(cs: &[Chain], n: &Vec3) -> f64 {
+    cs.iter()
+        .filter(|c| c.closed)
+        .map(|c| signed_area(&c.adapted, n).abs())
+        .fold(0.0, f64::max)
+}
+
 /// Every piece of the section of `adapted` (same topology as `nominal`) by
-/// `plane`, with the coplanar-face rule of the module docs.
+/// `plane`, with the coplanar-face rule of the module docs, widened to the
+/// faces within [`COPLANAR_BAND_MM`] of the plane: where one lies that close,
+/// the section just beyond the band on either side is cut too and the one
+/// with the largest outer loop kept (its points then lie up to the band off
+/// the plane; the adaptation slides them along the wall onto it).
 fn section(adapted: &TriMesh, nominal: &TriMesh, plane: &Plane) -> Vec<Chain> {
+    let exact = section_at(adapted, nominal, plane);
+    let n = plane.normal.into_inner();
+    let face_n = adapted.face_normals();
+    let cos = 2f64.to_radians().cos();
+    let near_face = adapted.triangles.iter().zip(&face_n).any(|(t, fnrm)| {
+        fnrm.dot(&n).abs() >= cos
+            && t.iter().all(|&v| {
+                plane.signed_distance(&adapted.vertices[v as usize]).abs() <= COPLANAR_BAND_MM
+            })
+    });
+    if !near_face {
+        return exact;
+    }
+    let mut best = exact;
+    let mut best_area = outer_area(&best, &n);
+    for side in [-1.0, 1.0] {
+        let origin = plane.project(&Point3::origin()) + n * (side * 1.01 * COPLANAR_BAND_MM);
+        let Ok(shifted) = Plane::from_point_normal(&origin, &n) else {
+            continue;
+        };
+        let cs = section_at(adapted, nominal, &shifted);
+        let area = outer_area(&cs, &n);
+        if area > best_area {
+            best = cs;
+            best_area = area;
+        }
+    }
+    best
+}
+
+/// [`section`] at exactly `plane`.
+fn section_at(adapted: &TriMesh, nominal: &TriMesh, plane: &Plane) -> Vec<Chain> {
     let scale = adapted.aabb().map_or(1.0, |b| b.diagonal().max(1.0));
     let eps = 1e-9 * scale;
     let side: Vec<f64> = adapted
@@ -256,13 +313,7 @@ fn section(adapted: &TriMesh, nominal: &TriMesh, plane: &Plane) -> Vec<Chain> {
         adapted.section_chains(&side, false),
     );
     let n = plane.normal.into_inner();
-    let outer = |cs: &[Chain]| {
-        cs.iter()
-            .filter(|c| c.closed)
-            .map(|c| signed_area(&c.adapted, &n).abs())
-            .fold(0.0, f64::max)
-    };
-    if outer(&above) > outer(&below) {
+    if outer_area(&above, &n) > outer_area(&below, &n) {
         above
     } else {
         below
@@ -400,7 +451,7 @@ pub fn run(input: &PathInput, p: &PathParams, progress: &Progress) -> Result<Pat
     let d = input.deform;
     validate(p)?;
     let t0 = std::time::Instant::now();
-    progress.report(Stage::Path, 0.0, "cutting the adapted CAD with the plane");
+    progress.report(Stage::Path, 0.0, "cutting the nominal CAD with the plane");
     let m = d.chosen().ok_or_else(|| {
         Error::invalid(format!(
             "path: the deform stage has no result for the job's method {:?}",
@@ -412,10 +463,10 @@ pub fn run(input: &PathInput, p: &PathParams, progress: &Progress) -> Result<Pat
     let plane = input.segment.plane;
     let a = plane.normal.into_inner();
     let mut warnings = Vec::new();
-    let chains = section(&m.mesh, cad, &plane);
+    let chains = section(cad, cad, &plane);
     if chains.is_empty() {
         return Err(Error::invalid(
-            "path: the burr plane does not cut the adapted CAD (check the picked points: they must lie on the parting line)",
+            "path: the burr plane does not cut the CAD (check the picked points: they must lie on the parting line)",
         ));
     }
     let (chain, others, open_only) = pick_path(chains, &a)?;
@@ -435,7 +486,8 @@ pub fn run(input: &PathInput, p: &PathParams, progress: &Progress) -> Result<Pat
     }
     progress.check()?;
     progress.report(Stage::Path, 0.4, "adapting the contour");
-    let (displacement, mut contact, carried) = adapt(&m.field, &plane, &nominal, &nominal_n);
+    let (nominal, displacement, mut contact, carried) =
+        adapt(&m.field, &plane, &nominal, &nominal_n, closed);
     let normal = outward_normals(&contact, carried, closed, &a, p.spacing_mm, &mut warnings);
     let wall = refine_on_wall(input.segment, &mut contact, &normal, &a, closed, p);
     if wall.of > 0 && wall.measured * 2 < wall.of && p.wall_refine_max_mm > 0.0 {
@@ -704,22 +756,55 @@ fn unreachable_spans(
     spans
 }
 
-/// The nominal contour moved by the field: each point's displacement
-/// `V(x)`, the adapted contact point (projected onto the plane) and the wall
-/// normal carried by the field's gradient (in the plane, not normalised).
+/// Largest slide along the wall to the plane (module docs, step 2), mm.
+const MAX_WALL_SLIDE_MM: f64 = 3.0;
+
+/// The nominal contour moved by the field (module docs, step 2): the nominal
+/// point `x*` each contact point comes from (slid along its wall), its
+/// displacement `V(x*)`, the adapted contact point (on the plane) and the
+/// wall normal carried by the field's gradient (in the plane, not
+/// normalised). `nominal_n` are the walls' 3D face normals.
 fn adapt(
     field: &Field,
     plane: &Plane,
     nominal: &[Point3],
     nominal_n: &[Vec3],
-) -> (Vec<Vec3>, Vec<Point3>, Vec<Vec3>) {
+    closed: bool,
+) -> (Vec<Point3>, Vec<Vec3>, Vec<Point3>, Vec<Vec3>) {
     let a = plane.normal.into_inner();
     let n = nominal.len();
+    let mut from = Vec::with_capacity(n);
     let mut displacement = Vec::with_capacity(n);
     let mut contact = Vec::with_capacity(n);
     let mut carried = Vec::with_capacity(n);
-    for (x, nx) in nominal.iter().zip(nominal_n) {
-        let (v, j) = field.with_gradient(x);
+    for (i, (x0, nx)) in nominal.iter().zip(nominal_n).enumerate() {
+        let (ip, inx) = if closed {
+            ((i + n - 1) % n, (i + 1) % n)
+        } else {
+            (i.saturating_sub(1), (i + 1).min(n - 1))
+        };
+        // Up the wall: in the face's plane, across the section.
+        let tangent = nominal[inx] - nominal[ip];
+        let up = nx
+            .cross(&tangent)
+            .try_normalize(1e-12)
+            .map(|u| if u.dot(&a) < 0.0 { -u } else { u });
+        let mut x = *x0;
+        let (mut v, mut j) = field.with_gradient(&x);
+        if let Some(up) = up.filter(|u| u.dot(&a) > 0.1) {
+            for _ in 0..2 {
+                let off = plane.signed_distance(&(x + v));
+                let rate = a.dot(&(up + j * up));
+                if off.abs() < 1e-9 || rate < 0.1 {
+                    break;
+                }
+                let s =
+                    ((x - x0).dot(&up) - off / rate).clamp(-MAX_WALL_SLIDE_MM, MAX_WALL_SLIDE_MM);
+                x = x0 + up * s;
+                (v, j) = field.with_gradient(&x);
+            }
+        }
+        from.push(x);
         displacement.push(v);
         contact.push(plane.project(&(x + v)));
         let f = Matrix3::identity() + j;
@@ -729,7 +814,7 @@ fn adapt(
             .unwrap_or(*nx);
         carried.push(nn - a * a.dot(&nn));
     }
-    (displacement, contact, carried)
+    (from, displacement, contact, carried)
 }
 
 /// Outward in-plane normals of the adapted loop: the carried wall normals,
@@ -889,6 +974,24 @@ mod tests {
             let inside = q.x > 0.0 && q.x < 40.0 && q.y > 0.0 && q.y < 20.0;
             assert!(!inside, "{p} {n}");
         }
+    }
+
+    #[test]
+    fn plane_beside_a_parallel_face_takes_the_outer_boundary() {
+        // The plate's top face 0.05 mm and 0.4 mm beside the plane, either
+        // side: the outer boundary (the plate, 50 x 30), never the box's
+        // outline (40 x 20) on the wrong side of a face that close (issue 22).
+        let m = flange(40.0, 20.0, 10.0, 5.0, 3.0);
+        for dz in [0.05, -0.05, 0.4, -0.4] {
+            let pl = Plane::from_point_normal(&Point3::new(0.0, 0.0, dz), &Vec3::z()).unwrap();
+            let (pts, _, closed, _) = contour(&m, &pl, 1.0).unwrap();
+            assert!(closed);
+            assert!((polyline_length(&pts, true) - 160.0).abs() < 1e-6, "{dz}");
+        }
+        // Beyond the band the section is what the plane cuts.
+        let pl = Plane::from_point_normal(&Point3::new(0.0, 0.0, 0.8), &Vec3::z()).unwrap();
+        let (pts, _, _, _) = contour(&m, &pl, 1.0).unwrap();
+        assert!((polyline_length(&pts, true) - 120.0).abs() < 1e-6);
     }
 
     #[test]

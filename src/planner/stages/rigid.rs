@@ -244,6 +244,60 @@ pub fn run(
         Ok(())
     };
     try_from(&inits, &mut best)?;
+    // Hypotheses that need no features (issue 22: a part of flat faces and
+    // fillets, located turned over from its FPFH): the principal axes
+    // aligned, with their flips, each pulled in by a short coarse pass; the
+    // best of them is refined like the global candidates.
+    if p.global {
+        let quick = LocalParams {
+            max_iterations: schedule[0].max_iterations.min(15),
+            ..schedule[0].clone()
+        };
+        // On an even subsample, as the alternatives are scored.
+        let n = scan.cloud.len();
+        let idx: Vec<usize> = (0..n)
+            .step_by(n.div_ceil(ALTERNATIVE_POINTS).max(1))
+            .collect();
+        let pick = |v: &[Vec3]| idx.iter().map(|&i| v[i]).collect::<Vec<_>>();
+        let sub_points: Vec<Point3> = idx.iter().map(|&i| scan.cloud.points[i]).collect();
+        let sub_normals = pick(&scan.frames.normals);
+        let sub_cov: Vec<nalgebra::Matrix3<f64>> = if scan.frames.covariances.len() == n {
+            idx.iter().map(|&i| scan.frames.covariances[i]).collect()
+        } else {
+            Vec::new()
+        };
+        let sub = Source {
+            points: &sub_points,
+            normals: Some(&sub_normals),
+            covariances: (!sub_cov.is_empty()).then_some(&sub_cov[..]),
+        };
+        let mut screened: Option<RegistrationResult> = None;
+        for init in global::principal_alignments(&scan.cloud.points, &cad.cloud.points) {
+            progress.check()?;
+            let r = align(&sub, &target, &init, &quick, progress)?;
+            let better = screened.as_ref().is_none_or(|b| {
+                better_score((r.fitness, r.inlier_rmse_mm), (b.fitness, b.inlier_rmse_mm))
+            });
+            if better {
+                screened = Some(r);
+            }
+        }
+        // Refined only where it is another pose than the best so far.
+        let current = best
+            .as_ref()
+            .and_then(|b| b.last())
+            .map(|r| r.t_target_from_source);
+        if let Some(r) = screened {
+            let other = current.is_none_or(|c| {
+                let d = c.inverse() * r.t_target_from_source;
+                d.rotation.angle().to_degrees() > 5.0
+                    || d.translation.vector.norm() > 5.0 * voxel_mm
+            });
+            if other {
+                try_from(&[r.t_target_from_source], &mut best)?;
+            }
+        }
+    }
     // Views stitched with errors of millimetres double the surfaces where
     // they overlap, and the whole scan's features there match nothing: the
     // global candidates can all be wrong (a cover turned over). One view

@@ -8,6 +8,7 @@ use crate::planner::core::rng::Rng;
 use crate::planner::geometry::cloud::PointCloud;
 use crate::planner::geometry::math::{iso_to_rows, kabsch, Iso3, Plane, Point3, Vec3};
 use crate::planner::geometry::mesh::{Polyline, TriMesh};
+use crate::planner::geometry::spatial::KdTree;
 use crate::planner::io::{self, Units};
 use crate::planner::model::job::{identity_rows, InputFile, Job, ScanInput};
 use crate::planner::model::method::Method;
@@ -369,19 +370,8 @@ fn ambiguous_heights(
                 let d = (nn[i].0 * c - nn[i].1 * sn, nn[i].0 * sn + nn[i].1 * c);
                 // The part again within the walk?
                 let walk = reach[i] + 2.0;
-                for k in 0..m {
-                    let (a, b) = (uv[k], uv[(k + 1) % m]);
-                    let e = (b.0 - a.0, b.1 - a.1);
-                    let den = d.0 * e.1 - d.1 * e.0;
-                    if den.abs() < 1e-12 {
-                        continue;
-                    }
-                    let w = (a.0 - o.0, a.1 - o.1);
-                    let t = (w.0 * e.1 - w.1 * e.0) / den;
-                    let sk = (w.0 * d.1 - w.1 * d.0) / den;
-                    if t > 0.05 && t < walk && (0.0..=1.0).contains(&sk) {
-                        return true;
-                    }
+                if ray_to_contour(&uv, o, d) < walk {
+                    return true;
                 }
                 let steps = (walk / 0.1).ceil() as usize;
                 (1..=steps).any(|j| {
@@ -396,6 +386,41 @@ fn ambiguous_heights(
             })
         })
         .collect()
+}
+
+/// How far the ray from `o` along `d` runs before it meets the closed
+/// polyline `uv` again (beyond 0.05 mm: not its own segment), or infinity.
+fn ray_to_contour(uv: &[(f64, f64)], o: (f64, f64), d: (f64, f64)) -> f64 {
+    let m = uv.len();
+    let mut best = f64::INFINITY;
+    for k in 0..m {
+        let (a, b) = (uv[k], uv[(k + 1) % m]);
+        let e = (b.0 - a.0, b.1 - a.1);
+        let den = d.0 * e.1 - d.1 * e.0;
+        if den.abs() < 1e-12 {
+            continue;
+        }
+        let w = (a.0 - o.0, a.1 - o.1);
+        let t = (w.0 * e.1 - w.1 * e.0) / den;
+        let sk = (w.0 * d.1 - w.1 * d.0) / den;
+        if t > 0.05 && (0.0..=1.0).contains(&sk) {
+            best = best.min(t);
+        }
+    }
+    best
+}
+
+/// Limits each point's flash reach to the free distance along its outward
+/// normal: the flash fills the parting gap only as far as the part's own
+/// wall across a notch or concave corner (the mould is closed there).
+fn limit_to_free_distance(contour: &[Point3], normals: &[Vec3], reach: &mut [f64], n: &Vec3) {
+    let (u, v) = crate::planner::geometry::math::plane_basis(n);
+    let to = |p: &Vec3| (p.dot(&u), p.dot(&v));
+    let uv: Vec<(f64, f64)> = contour.iter().map(|p| to(&p.coords)).collect();
+    for ((o, nn), r) in uv.iter().zip(normals).zip(reach.iter_mut()) {
+        let free = ray_to_contour(&uv, *o, to(nn));
+        *r = r.min(free);
+    }
 }
 
 /// A closed fin along the contour: from just inside the wall out to the
@@ -558,18 +583,49 @@ fn parting(nominal: &TriMesh, nominal_plane: &Plane, real: &RealPart) -> Result<
     if plane.normal.dot(&nominal_plane.normal) < 0.0 {
         plane = plane.flipped();
     }
-    let outer = real
+    // The parting line: the real part cut by the plane, where that cut is
+    // the nominal parting line carried by the deformation. Where it is not
+    // (a face parallel to the plane within the deformation's bow of it
+    // crosses the plane, and the cut chords across the part), the carried
+    // line itself, projected onto the plane.
+    let carried = nominal
+        .section(nominal_plane)
+        .into_iter()
+        .filter(|s| s.closed)
+        .max_by(|a, b| a.length().total_cmp(&b.length()))
+        .map(|l| {
+            Polyline {
+                points: l
+                    .points
+                    .iter()
+                    .map(|q| plane.project(&real.of(q)))
+                    .collect(),
+                closed: true,
+            }
+            .resample(0.5)
+        })
+        .ok_or_else(|| Error::invalid("the parting plane does not cut the CAD in a closed loop"))?;
+    let cut = real
         .mesh
         .section(&plane)
         .into_iter()
         .filter(|s| s.closed)
         .max_by(|a, b| a.length().total_cmp(&b.length()))
-        .ok_or_else(|| Error::invalid("burr plane does not cut the real part in a closed loop"))?;
-    let resampled = Polyline {
-        points: outer.points,
-        closed: true,
-    }
-    .resample(0.5);
+        .map(|l| l.resample(0.5));
+    let follows = |cut: &Polyline| {
+        let tree = KdTree::new(&cut.points);
+        let off = |a: &[Point3], t: &KdTree| {
+            a.iter()
+                .map(|p| t.nearest(p).map_or(f64::INFINITY, |nb| nb.dist))
+                .fold(0.0, f64::max)
+        };
+        let back = KdTree::new(&carried.points);
+        off(&carried.points, &tree).max(off(&cut.points, &back)) <= 1.0
+    };
+    let resampled = match cut {
+        Some(c) if follows(&c) => c,
+        _ => carried,
+    };
     let (contour, normals) = orient_contour(resampled.points, &plane.normal.into_inner());
     let m = contour.len();
     let mut s = Vec::with_capacity(m);
@@ -668,7 +724,8 @@ pub fn generate(p: &SynthParams, progress: &Progress) -> Result<SynthCase> {
         length,
     } = parting(&nominal, &nominal_plane, &real)?;
     let pn = plane.normal.into_inner();
-    let reach = flash_profile(&s, length, p, &mut rng);
+    let mut reach = flash_profile(&s, length, p, &mut rng);
+    limit_to_free_distance(&contour, &normals, &mut reach, &pn);
     let flash = flash_mesh(&contour, &normals, &reach, &pn, p.flash_thickness_mm);
     let t_robot_from_part = cell_pose(&mut rng);
 

@@ -1,10 +1,17 @@
-//! The two generated part families, as closed triangle meshes in the part
-//! frame (mm, z up, bottom face on z = 0, flat parting plane z = const).
+//! The generated parts, as closed triangle meshes in the part frame (mm, z
+//! up, bottom face on z = 0, flat parting plane z = const): the two families
+//! the planner was built around (cover, flange) and five shapes that test
+//! what it was not built around (issue 22): a featureless extrusion parted at
+//! mid-height, a near-symmetric part, a plane beside a parallel face, a
+//! narrow notch with concave corners, and a through-hole.
 //!
 //! Each part is a prism over a star-shaped outline with a height-field top:
 //! the outline is sampled along its arc length, rings scaled toward a centre
 //! point triangulate the top and bottom faces, and the side wall joins them.
-//! So the mesh is watertight by construction, with outward normals.
+//! A hole replaces the centre by a scaled copy of the outline with a wall of
+//! its own; a mirrored part is the prism joined to its mirror image at
+//! z = 0 (fillets top and bottom), then lifted onto z = 0. So the mesh is
+//! watertight by construction, with outward normals.
 
 use crate::planner::core::error::{Error, Result};
 use crate::planner::geometry::math::Point3;
@@ -21,6 +28,22 @@ pub enum PartKind {
     /// L-shaped flange: convex and concave corners on the parting contour and
     /// a V locating notch.
     Flange,
+    /// Extruded profile, 120 x 60 x 30 mm: flat faces, 3 mm fillets top and
+    /// bottom, rounded corners (one 16 mm, three 6 mm: the only cue to its
+    /// pose), parted at mid-height.
+    Extrusion,
+    /// Three-lobed disc, about 100 mm across: three-fold rotational and
+    /// mirror symmetry, broken only by a small boss (5 mm radius, 3 mm high)
+    /// off every mirror axis.
+    Trilobe,
+    /// Plate with a 10 mm ledge round a raised block: the parting plane lies
+    /// 0.05 mm below the ledge face, which is parallel to it.
+    Ledge,
+    /// Cross of four 40 mm arms: four concave corners (two sharp, two 3 mm
+    /// fillets) and a narrow V notch (6 mm mouth, 12 mm deep) in one arm.
+    Cross,
+    /// Plate with an off-centre through-hole across the parting plane.
+    Holed,
 }
 
 impl PartKind {
@@ -28,6 +51,11 @@ impl PartKind {
         match self {
             PartKind::Cover => "cover",
             PartKind::Flange => "flange",
+            PartKind::Extrusion => "extrusion",
+            PartKind::Trilobe => "trilobe",
+            PartKind::Ledge => "ledge",
+            PartKind::Cross => "cross",
+            PartKind::Holed => "holed",
         }
     }
 }
@@ -41,6 +69,31 @@ pub struct PartShape {
     pub top: Box<dyn Fn(f64, f64, f64) -> f64 + Send + Sync>,
     /// Height of the flat parting plane (z), mm.
     pub parting_z: f64,
+    /// Joined to its mirror image at z = 0 and lifted by the top's height:
+    /// the part is twice as tall, symmetric about its mid-height.
+    pub mirrored: bool,
+    /// A through-hole: the outline scaled by this factor (0..1) about the
+    /// centre.
+    pub hole: Option<f64>,
+}
+
+impl PartShape {
+    /// A plain prism (no mirror, no hole).
+    pub fn prism(
+        outline: Vec<[f64; 2]>,
+        center: [f64; 2],
+        top: Box<dyn Fn(f64, f64, f64) -> f64 + Send + Sync>,
+        parting_z: f64,
+    ) -> Self {
+        PartShape {
+            outline,
+            center,
+            top,
+            parting_z,
+            mirrored: false,
+            hole: None,
+        }
+    }
 }
 
 fn smoothstep(e0: f64, e1: f64, x: f64) -> f64 {
@@ -172,6 +225,8 @@ pub fn shape(kind: PartKind) -> PartShape {
                 outline,
                 center: [0.0, 0.0],
                 parting_z: 12.0,
+                mirrored: false,
+                hole: None,
                 top: Box::new(|x, y, d| {
                     // Curved top (dome), a 5 mm edge fillet, a boss and a slot.
                     let dome = 40.0 - 6.0 * ((x / 75.0).powi(2) + (y / 50.0).powi(2));
@@ -202,11 +257,116 @@ pub fn shape(kind: PartKind) -> PartShape {
                 outline,
                 center: [20.0, 20.0],
                 parting_z: 8.0,
+                mirrored: false,
+                hole: None,
                 top: Box::new(|x, y, d| {
                     let boss_r = ((x - 95.0).powi(2) + (y - 20.0).powi(2)).sqrt();
                     let boss = 8.0 * (1.0 - smoothstep(6.0, 7.5, boss_r));
                     16.0 - fillet_drop(2.0, d) + boss
                 }),
+            }
+        }
+        PartKind::Extrusion => {
+            let corners = [
+                ([-60.0, -30.0], Corner::Fillet(6.0)),
+                ([60.0, -30.0], Corner::Fillet(6.0)),
+                ([60.0, 30.0], Corner::Fillet(16.0)),
+                ([-60.0, 30.0], Corner::Fillet(6.0)),
+            ];
+            PartShape {
+                outline: treated_polygon(&corners),
+                center: [0.0, 0.0],
+                parting_z: 15.0,
+                mirrored: true,
+                hole: None,
+                top: Box::new(|_, _, d| 15.0 - fillet_drop(3.0, d)),
+            }
+        }
+        PartKind::Trilobe => {
+            let outline = (0..360)
+                .map(|k| {
+                    let t = (k as f64).to_radians();
+                    let lobe = 0.5 + 0.5 * (3.0 * t).cos();
+                    let r = 38.0 + 12.0 * lobe * lobe;
+                    [r * t.cos(), r * t.sin()]
+                })
+                .collect();
+            // The boss at 20 degrees: on no mirror axis (multiples of 60).
+            let (bx, by) = (
+                25.0 * 20f64.to_radians().cos(),
+                25.0 * 20f64.to_radians().sin(),
+            );
+            PartShape {
+                outline,
+                center: [0.0, 0.0],
+                parting_z: 5.0,
+                mirrored: false,
+                hole: None,
+                top: Box::new(move |x, y, d| {
+                    let boss_r = ((x - bx).powi(2) + (y - by).powi(2)).sqrt();
+                    14.0 - fillet_drop(2.0, d) + 3.0 * (1.0 - smoothstep(4.5, 5.5, boss_r))
+                }),
+            }
+        }
+        PartKind::Ledge => {
+            let corners = [
+                ([-55.0, -40.0], Corner::Fillet(5.0)),
+                ([55.0, -40.0], Corner::Fillet(5.0)),
+                ([55.0, 40.0], Corner::Fillet(5.0)),
+                ([-55.0, 40.0], Corner::Chamfer(10.0)),
+            ];
+            PartShape {
+                outline: treated_polygon(&corners),
+                center: [0.0, 0.0],
+                parting_z: 9.95,
+                mirrored: false,
+                hole: None,
+                // The ledge face is exactly z = 10 within 12 mm of the edge.
+                top: Box::new(|_, _, d| 10.0 + 14.0 * smoothstep(12.0, 14.0, d)),
+            }
+        }
+        PartKind::Cross => {
+            let corners = [
+                ([20.0, -20.0], Corner::Sharp),
+                ([60.0, -20.0], Corner::Fillet(4.0)),
+                ([60.0, -3.0], Corner::Sharp),
+                ([48.0, 0.0], Corner::Sharp),
+                ([60.0, 3.0], Corner::Sharp),
+                ([60.0, 20.0], Corner::Fillet(4.0)),
+                ([20.0, 20.0], Corner::Fillet(3.0)),
+                ([20.0, 60.0], Corner::Fillet(4.0)),
+                ([-20.0, 60.0], Corner::Fillet(4.0)),
+                ([-20.0, 20.0], Corner::Sharp),
+                ([-60.0, 20.0], Corner::Fillet(4.0)),
+                ([-60.0, -20.0], Corner::Fillet(4.0)),
+                ([-20.0, -20.0], Corner::Fillet(3.0)),
+                ([-20.0, -60.0], Corner::Fillet(4.0)),
+                ([20.0, -60.0], Corner::Fillet(4.0)),
+            ];
+            PartShape {
+                outline: treated_polygon(&corners),
+                center: [0.0, 0.0],
+                parting_z: 6.0,
+                mirrored: false,
+                hole: None,
+                top: Box::new(|_, _, d| 18.0 - fillet_drop(2.0, d)),
+            }
+        }
+        PartKind::Holed => {
+            let corners = [
+                ([-50.0, -35.0], Corner::Fillet(8.0)),
+                ([50.0, -35.0], Corner::Fillet(8.0)),
+                ([50.0, 35.0], Corner::Fillet(8.0)),
+                ([-50.0, 35.0], Corner::Fillet(8.0)),
+            ];
+            PartShape {
+                outline: treated_polygon(&corners),
+                // Off the outline's centre: the hole breaks the symmetry.
+                center: [15.0, 8.0],
+                parting_z: 4.0,
+                mirrored: false,
+                hole: Some(0.3),
+                top: Box::new(|_, _, d| 12.0 - fillet_drop(1.5, d)),
             }
         }
     }
@@ -246,23 +406,62 @@ pub fn build_mesh(s: &PartShape, edge_mm: f64) -> Result<TriMesh> {
         .iter()
         .map(|p| ((p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2)).sqrt())
         .fold(0.0, f64::max);
-    let rings = ((rmax / edge_mm) * 1.2).ceil().max(4.0) as usize;
+    let t_hole = match s.hole {
+        Some(h) if h > 0.0 && h < 0.9 => h,
+        Some(h) => {
+            return Err(Error::invalid(format!(
+                "hole scale {h} must be in (0, 0.9)"
+            )))
+        }
+        None => 0.0,
+    };
+    let rings = (((1.0 - t_hole) * rmax / edge_mm) * 1.2).ceil().max(4.0) as usize;
     // Ring parameter: denser toward the outline, where the fillet is.
     let ring_t = |k: usize| {
         let u = k as f64 / rings as f64;
-        0.5 * u + 0.5 * (u * std::f64::consts::FRAC_PI_2).sin()
+        t_hole + (1.0 - t_hole) * (0.5 * u + 0.5 * (u * std::f64::consts::FRAC_PI_2).sin())
+    };
+    let ring_xy = |k: usize, p: &[f64; 2]| {
+        let t = ring_t(k);
+        (c[0] + t * (p[0] - c[0]), c[1] + t * (p[1] - c[1]))
     };
     let mut v: Vec<Point3> = Vec::new();
     let mut tris: Vec<[u32; 3]> = Vec::new();
     let top_at = |x: f64, y: f64| (s.top)(x, y, distance_to_outline(&s.outline, x, y));
-    // Top: centre vertex, then rings 1..=rings of m vertices each.
+    let nxt = |j: usize| (j + 1) % m;
+    // Joins ring `a` to ring `b` (m vertices each), quads split in two.
+    let band = |tris: &mut Vec<[u32; 3]>, a: u32, b: u32, flip: bool| {
+        for j in 0..m {
+            let (j0, j1) = (j as u32, nxt(j) as u32);
+            if flip {
+                tris.push([a + j0, a + j1, b + j1]);
+                tris.push([a + j0, b + j1, b + j0]);
+            } else {
+                tris.push([a + j0, b + j0, b + j1]);
+                tris.push([a + j0, b + j1, a + j1]);
+            }
+        }
+    };
+    // Top: a centre vertex (or the hole's rim, ring 0), then rings 1..=rings.
     let top_c = v.len() as u32;
-    v.push(Point3::new(c[0], c[1], top_at(c[0], c[1])));
-    let ring_base = |k: usize| top_c + 1 + ((k - 1) * m) as u32;
-    for k in 1..=rings {
-        let t = ring_t(k);
+    if s.hole.is_some() {
         for p in &outline {
-            let (x, y) = (c[0] + t * (p[0] - c[0]), c[1] + t * (p[1] - c[1]));
+            let (x, y) = ring_xy(0, p);
+            v.push(Point3::new(x, y, top_at(x, y)));
+        }
+    } else {
+        v.push(Point3::new(c[0], c[1], top_at(c[0], c[1])));
+    }
+    let ring_base = |k: usize| {
+        if s.hole.is_some() {
+            top_c + (k * m) as u32
+        } else {
+            top_c + 1 + ((k - 1) * m) as u32
+        }
+    };
+    for k in 1..=rings {
+        for p in &outline {
+            let (x, y) = ring_xy(k, p);
             let z = if k == rings {
                 (s.top)(x, y, 0.0)
             } else {
@@ -271,54 +470,85 @@ pub fn build_mesh(s: &PartShape, edge_mm: f64) -> Result<TriMesh> {
             v.push(Point3::new(x, y, z));
         }
     }
-    let nxt = |j: usize| (j + 1) % m;
-    for j in 0..m {
-        tris.push([top_c, ring_base(1) + j as u32, ring_base(1) + nxt(j) as u32]);
-    }
-    for k in 1..rings {
-        let (a, b) = (ring_base(k), ring_base(k + 1));
+    if s.hole.is_none() {
         for j in 0..m {
-            let (j0, j1) = (j as u32, nxt(j) as u32);
-            tris.push([a + j0, b + j0, b + j1]);
-            tris.push([a + j0, b + j1, a + j1]);
+            tris.push([top_c, ring_base(1) + j as u32, ring_base(1) + nxt(j) as u32]);
         }
     }
-    // Wall: levels from z = 0 up to the top ring (shared).
-    let zmax = (0..m)
-        .map(|j| v[(ring_base(rings) + j as u32) as usize].z)
-        .fold(0.0, f64::max);
-    let levels = (zmax / edge_mm).ceil().max(2.0) as usize;
-    let wall_base = v.len() as u32;
-    // Level l in 0..levels (level `levels` is the top ring).
-    for l in 0..levels {
-        let f = l as f64 / levels as f64;
-        for (j, p) in outline.iter().enumerate() {
-            let ztop = v[(ring_base(rings) + j as u32) as usize].z;
-            v.push(Point3::new(p[0], p[1], f * ztop));
-        }
+    for k in (if s.hole.is_some() { 0 } else { 1 })..rings {
+        band(&mut tris, ring_base(k), ring_base(k + 1), false);
     }
-    let level = |l: usize| {
-        if l == levels {
-            ring_base(rings)
-        } else {
-            wall_base + (l * m) as u32
+    // A wall from z = 0 up to the ring `top_ring` (shared), outward or
+    // (for the hole) inward; returns the base of its level 0.
+    let wall = |v: &mut Vec<Point3>, tris: &mut Vec<[u32; 3]>, top_ring: u32, inward: bool| {
+        let zmax = (0..m)
+            .map(|j| v[(top_ring + j as u32) as usize].z)
+            .fold(0.0, f64::max);
+        let levels = (zmax / edge_mm).ceil().max(2.0) as usize;
+        let base = v.len() as u32;
+        for l in 0..levels {
+            let f = l as f64 / levels as f64;
+            for j in 0..m {
+                let q = v[(top_ring + j as u32) as usize];
+                v.push(Point3::new(q.x, q.y, f * q.z));
+            }
         }
+        let level = |l: usize| {
+            if l == levels {
+                top_ring
+            } else {
+                base + (l * m) as u32
+            }
+        };
+        for l in 0..levels {
+            band(tris, level(l), level(l + 1), !inward);
+        }
+        base
     };
-    for l in 0..levels {
-        let (a, b) = (level(l), level(l + 1));
-        for j in 0..m {
-            let (j0, j1) = (j as u32, nxt(j) as u32);
-            tris.push([a + j0, a + j1, b + j1]);
-            tris.push([a + j0, b + j1, b + j0]);
+    let outer0 = wall(&mut v, &mut tris, ring_base(rings), false);
+    let inner0 = s.hole.map(|_| wall(&mut v, &mut tris, ring_base(0), true));
+    let mesh = if s.mirrored {
+        // The mirror image below z = 0, its faces turned; the two walls'
+        // level 0 coincide and are welded.
+        let lower = TriMesh::new(
+            v.iter().map(|p| Point3::new(p.x, p.y, -p.z)).collect(),
+            tris.iter().map(|t| [t[0], t[2], t[1]]).collect(),
+        );
+        let mut mesh = TriMesh::new(v, tris);
+        let lift = mesh.aabb().map_or(0.0, |b| b.max.z);
+        mesh.append(&lower);
+        mesh.weld();
+        mesh.transform(&crate::planner::geometry::math::Iso3::translation(
+            0.0, 0.0, lift,
+        ));
+        mesh
+    } else {
+        // Bottom: a fan from a centre vertex to the wall's level 0, or
+        // (with a hole) rings between the hole's wall and the outer wall.
+        match inner0 {
+            None => {
+                let bot_c = v.len() as u32;
+                v.push(Point3::new(c[0], c[1], 0.0));
+                for j in 0..m {
+                    tris.push([bot_c, outer0 + nxt(j) as u32, outer0 + j as u32]);
+                }
+            }
+            Some(inner0) => {
+                let mut prev = inner0;
+                for k in 1..rings {
+                    let base = v.len() as u32;
+                    for p in &outline {
+                        let (x, y) = ring_xy(k, p);
+                        v.push(Point3::new(x, y, 0.0));
+                    }
+                    band(&mut tris, prev, base, true);
+                    prev = base;
+                }
+                band(&mut tris, prev, outer0, true);
+            }
         }
-    }
-    // Bottom: fan from a centre vertex to wall level 0.
-    let bot_c = v.len() as u32;
-    v.push(Point3::new(c[0], c[1], 0.0));
-    for j in 0..m {
-        tris.push([bot_c, level(0) + nxt(j) as u32, level(0) + j as u32]);
-    }
-    let mesh = TriMesh::new(v, tris);
+        TriMesh::new(v, tris)
+    };
     mesh.validate()?;
     Ok(mesh)
 }
@@ -331,9 +561,14 @@ mod tests {
 
     #[test]
     fn parts_are_closed_outward_and_sized() {
-        for (kind, ext) in [
-            (PartKind::Cover, [150.0, 100.0, 40.0]),
-            (PartKind::Flange, [130.0, 90.0, 24.0]),
+        for (kind, ext, loops) in [
+            (PartKind::Cover, [150.0, 100.0, 40.0], 1),
+            (PartKind::Flange, [130.0, 90.0, 24.0], 1),
+            (PartKind::Extrusion, [120.0, 60.0, 30.0], 1),
+            (PartKind::Trilobe, [88.0, 91.05, 17.0], 1),
+            (PartKind::Ledge, [110.0, 80.0, 24.0], 1),
+            (PartKind::Cross, [120.0, 120.0, 18.0], 1),
+            (PartKind::Holed, [100.0, 70.0, 12.0], 2),
         ] {
             let s = shape(kind);
             let m = build_mesh(&s, 2.0).unwrap();
@@ -358,7 +593,7 @@ mod tests {
             // The parting plane cuts the wall in one loop.
             let pl =
                 Plane::from_point_normal(&Point3::new(0.0, 0.0, s.parting_z), &Vec3::z()).unwrap();
-            assert_eq!(m.section(&pl).len(), 1);
+            assert_eq!(m.section(&pl).len(), loops, "{kind:?}");
         }
     }
 }

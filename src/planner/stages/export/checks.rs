@@ -377,12 +377,34 @@ fn path_on_part(i: &ExportInput, cp: &CheckParams) -> Vec<Check> {
             }
         }
         let mut missed = 0usize;
+        // The whole contour (the bridged spans too) and each point's arc
+        // length: a section point whose nearest contour point lies in a
+        // span the tool bridges is contour it does not follow, by design
+        // (the span is reported).
+        let full: Vec<P2> = path.contour.iter().map(uv).collect();
+        let in_bridged = |q: &P2| {
+            let nearest = full
+                .iter()
+                .enumerate()
+                .map(|(k, f)| (k, (f[0] - q[0]).powi(2) + (f[1] - q[1]).powi(2)))
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .map(|(k, _)| k);
+            nearest
+                .and_then(|k| path.contour_s_mm.get(k))
+                .is_some_and(|s| {
+                    path.unreachable.iter().any(|u| {
+                        if u.from_s_mm <= u.to_s_mm {
+                            (u.from_s_mm..=u.to_s_mm).contains(s)
+                        } else {
+                            *s >= u.from_s_mm || *s <= u.to_s_mm
+                        }
+                    })
+                })
+        };
         for (q, p3) in nom.iter().zip(&nl.points) {
             let bound = spec.admissible(p3).reach_mm() + cp.section_slack_mm;
-            // The tool's bridged spans are not contour it follows.
             let d = offset::distance(&g_con, *q, far);
-            let bridged = path.unreachable.iter().any(|s| s.width_mm + bound > d);
-            if d > bound && !bridged {
+            if d > bound && !in_bridged(q) {
                 worst = worst.max(d - bound);
                 missed += 1;
             }
