@@ -193,7 +193,18 @@ pub fn run_case(
     job.params.deform.place_views = c.place_views;
     let gen_s = t0.elapsed().as_secs_f64();
     let mut pl = Pipeline::new();
-    let st = pl.run(&job, Stage::Deform, progress);
+    let mut st = pl.run(&job, Stage::Deform, progress);
+    // A part whose tolerances vary no dimension the contour feels has no
+    // variants: the other methods are still scored (variants and hybrid
+    // are then missing from the case).
+    let no_variants = st.iter().any(|(s, r)| {
+        *s == Stage::Deform
+            && matches!(r, StageStatus::Failed { message } if message.starts_with("variants:"))
+    });
+    if no_variants {
+        job.method = Method::Tcnicp;
+        st = pl.run(&job, Stage::Deform, progress);
+    }
     let mut stage_seconds = vec![("generate".to_string(), gen_s)];
     for (s, r) in &st {
         match r {
