@@ -473,12 +473,17 @@ pub struct CheckParams {
     /// `coverage_slack_mm`, at least this.
     pub min_coverage: f64,
     pub coverage_slack_mm: f64,
-    /// Localisation: the located pose explains at least this share more of
-    /// the scan (a CAD point within 3 voxels, at least 1.5 mm, its normal
-    /// within 30°) than the best pose it could be confused with: the CAD
+    /// Localisation against the poses it could be confused with (the CAD
     /// turned over, or turned 90°, 120°, 180°, 240° or 270° about any of its
-    /// principal axes, each registered locally. Turns that leave the CAD on
-    /// itself (symmetries, which plan the same) are not counted.
+    /// principal axes, each registered locally; turns that leave the CAD on
+    /// itself, symmetries that plan the same, are not counted). A scan point
+    /// is explained by a pose when a CAD point lies within 3 voxels (at
+    /// least 1.5 mm) with its normal within 30°. Of the points the pose and
+    /// its strongest rival dispute (one explains, the other not), the pose
+    /// explains at least `min_pose_share`, and at least `min_pose_margin`
+    /// of all the points (on a subsample of up to 20,000) more than the
+    /// rival.
+    pub min_pose_share: f64,
     pub min_pose_margin: f64,
     /// Burr plane: RMS of the picks about their plane at most this, mm.
     pub max_pick_rms_mm: f64,
@@ -525,7 +530,8 @@ impl Default for CheckParams {
             require_converged: false,
             min_coverage: 0.6,
             coverage_slack_mm: 2.0,
-            min_pose_margin: 0.02,
+            min_pose_share: 0.75,
+            min_pose_margin: 0.005,
             max_pick_rms_mm: 1.0,
             min_burr_share: 0.05,
             max_section_length_change: 0.1,
@@ -548,6 +554,7 @@ impl CheckParams {
         let shares = [
             ("min_fitness", self.min_fitness),
             ("min_coverage", self.min_coverage),
+            ("min_pose_share", self.min_pose_share),
             ("min_pose_margin", self.min_pose_margin),
             ("min_burr_share", self.min_burr_share),
             ("max_section_length_change", self.max_section_length_change),

@@ -72,6 +72,9 @@ pub struct RigidOutput {
     /// alternative, the CAD is symmetric under every turn tried).
     pub pose_fitness: f64,
     pub pose_margin: Option<f64>,
+    /// The scan's points disputed between the pose and its strongest rival
+    /// (`None`: no distinct alternative).
+    pub pose_evidence: Option<PoseEvidence>,
     /// The alternative that replaced the registration's own result, when
     /// one fitted better.
     pub switched_to: Option<String>,
@@ -104,9 +107,6 @@ const ALTERNATIVE_POINTS: usize = 2500;
 /// How many of the distinct alternatives (the best-fitting as turned) are
 /// registered locally before scoring.
 const REFINED_ALTERNATIVES: usize = 3;
-/// An alternative explaining this much more of the scan than the located
-/// pose is tried in its place.
-const SWITCH_MARGIN: f64 = 0.02;
 
 impl AlternativePose {
     /// Moves enough of the CAD off itself to plan differently.
@@ -339,9 +339,17 @@ pub fn run(
         voxel_mm,
         progress,
     )?;
-    // An alternative that explains clearly more of the scan is the part's
-    // pose: refined on the whole scan, it replaces the registration's own
-    // where it still explains more.
+    // The pose against its rivals, point by point on a denser subsample:
+    // the scan points one pose explains and the other does not. Both
+    // explain the surface the CAD shares with its turned copy; what decides
+    // is the disputed rest (a notch, a boss, a chamfer), not the share of
+    // the whole scan, which the flash and the shared surface dilute.
+    let dense = Scorer::new(scan, EVIDENCE_POINTS, voxel_mm);
+    let evidence_of = |pose: &Iso3, rival: &Iso3, label: &str| {
+        dense.evidence(&target, &cad.frames.normals, pose, rival, label)
+    };
+    // An alternative that the scan clearly prefers is the part's pose:
+    // refined on the whole scan, it replaces the registration's own.
     let mut switched_to = None;
     let mut pose_fitness = alt.located_fitness;
     let best_alt = alt
@@ -349,15 +357,14 @@ pub fn run(
         .iter()
         .filter(|a| a.distinct())
         .max_by(|a, b| a.fitness.total_cmp(&b.fitness));
-    if let Some(a) = best_alt.filter(|a| a.fitness > alt.located_fitness + SWITCH_MARGIN) {
+    if let Some(a) = best_alt.filter(|a| a.fitness > alt.located_fitness) {
         let refined = align_schedule(&source, &target, &a.pose, &schedule, progress)?;
         if let Some(last) = refined.last() {
-            let s = alt
-                .scorer
-                .explained(&target, &cad.frames.normals, &last.t_target_from_source);
-            if s > alt.located_fitness {
+            let t = last.t_target_from_source;
+            let e = evidence_of(&t, &located, "the registration's own pose");
+            if e.decides(SWITCH_SHARE, SWITCH_NET) {
                 switched_to = Some(a.label.clone());
-                pose_fitness = s;
+                pose_fitness = alt.scorer.explained(&target, &cad.frames.normals, &t);
                 passes = refined;
             }
         }
@@ -370,6 +377,23 @@ pub fn run(
     if switched_to.is_some() {
         best_other = best_other.max(alt.located_fitness);
     }
+    // The weakest evidence against the refined rivals (and, when switched,
+    // the registration's own pose).
+    let mut rivals: Vec<(String, Iso3)> = others(&alt.alternatives, switched_to.as_ref())
+        .filter(|a| a.inlier_rmse_mm.is_finite())
+        .map(|a| (a.label.clone(), a.pose))
+        .collect();
+    if switched_to.is_some() {
+        rivals.push(("the registration's own pose".into(), located));
+    }
+    let pose_evidence = rivals
+        .iter()
+        .map(|(label, r)| evidence_of(&t_part_from_robot, r, label))
+        .min_by(|a, b| {
+            a.share()
+                .total_cmp(&b.share())
+                .then(a.net().total_cmp(&b.net()))
+        });
     Ok(RigidOutput {
         global,
         passes,
@@ -377,9 +401,53 @@ pub fn run(
         timings,
         pose_margin: best_other.is_finite().then_some(pose_fitness - best_other),
         pose_fitness,
+        pose_evidence,
         alternatives: alt.alternatives,
         switched_to,
     })
+}
+
+/// The scan points the pose and its rival are compared on (at most).
+const EVIDENCE_POINTS: usize = 20_000;
+/// An alternative replaces the located pose when it explains at least this
+/// share of the points the two dispute, and this share of the whole
+/// subsample more than the located pose (the plan checks' defaults).
+const SWITCH_SHARE: f64 = 0.75;
+const SWITCH_NET: f64 = 0.005;
+
+/// What the scan says between the pose and its strongest rival: of the
+/// subsample's points, those the pose explains and the rival does not, and
+/// the reverse.
+#[derive(Debug, Clone, Serialize)]
+pub struct PoseEvidence {
+    pub rival: String,
+    pub points: usize,
+    pub pose_only: usize,
+    pub rival_only: usize,
+}
+
+impl PoseEvidence {
+    /// Share of the disputed points the pose explains (0.5 when none is
+    /// disputed: nothing tells the two apart).
+    pub fn share(&self) -> f64 {
+        let d = self.pose_only + self.rival_only;
+        if d == 0 {
+            0.5
+        } else {
+            self.pose_only as f64 / d as f64
+        }
+    }
+
+    /// How much more of the subsample the pose explains than the rival.
+    pub fn net(&self) -> f64 {
+        (self.pose_only as f64 - self.rival_only as f64) / self.points.max(1) as f64
+    }
+
+    /// The scan prefers the pose by at least `share` of the disputed points
+    /// and `net` of all.
+    pub fn decides(&self, share: f64, net: f64) -> bool {
+        self.share() >= share && self.net() >= net
+    }
 }
 
 /// The alternatives and the located pose's score on their footing.
@@ -398,23 +466,65 @@ struct Scorer {
 }
 
 impl Scorer {
+    /// An even subsample of at most `count` of the scan's points.
+    fn new(scan: &Prepared, count: usize, voxel_mm: f64) -> Self {
+        let n = scan.cloud.len();
+        let stride = n.div_ceil(count).max(1);
+        let idx: Vec<usize> = (0..n).step_by(stride).collect();
+        Scorer {
+            points: idx.iter().map(|&i| scan.cloud.points[i]).collect(),
+            normals: idx.iter().map(|&i| scan.frames.normals[i]).collect(),
+            cap_mm: (EXPLAINED_VOXELS * voxel_mm).max(EXPLAINED_MIN_MM),
+            cos: EXPLAINED_ANGLE_DEG.to_radians().cos(),
+        }
+    }
+
+    /// Whether point `k` is explained at `pose`.
+    fn hit(&self, target: &Target, cad_normals: &[Vec3], pose: &Iso3, k: usize) -> bool {
+        let (p, n) = (&self.points[k], &self.normals[k]);
+        target
+            .tree
+            .nearest_within(&(pose * p), self.cap_mm)
+            .is_some_and(|nb| {
+                cad_normals
+                    .get(nb.index)
+                    .is_none_or(|m| (pose.rotation * n).dot(m).abs() >= self.cos)
+            })
+    }
+
+    /// The points explained at `pose` and not at `rival`, and the reverse.
+    fn evidence(
+        &self,
+        target: &Target,
+        cad_normals: &[Vec3],
+        pose: &Iso3,
+        rival: &Iso3,
+        label: &str,
+    ) -> PoseEvidence {
+        let (mut pose_only, mut rival_only) = (0, 0);
+        for k in 0..self.points.len() {
+            match (
+                self.hit(target, cad_normals, pose, k),
+                self.hit(target, cad_normals, rival, k),
+            ) {
+                (true, false) => pose_only += 1,
+                (false, true) => rival_only += 1,
+                _ => {}
+            }
+        }
+        PoseEvidence {
+            rival: label.to_string(),
+            points: self.points.len(),
+            pose_only,
+            rival_only,
+        }
+    }
+
     /// Share of the points with a CAD point within `cap_mm` at `pose` whose
     /// normal agrees (where the CAD has normals).
     fn explained(&self, target: &Target, cad_normals: &[Vec3], pose: &Iso3) -> f64 {
-        let hit = self
-            .points
-            .iter()
-            .zip(&self.normals)
-            .filter(|(p, n)| {
-                target
-                    .tree
-                    .nearest_within(&(pose * **p), self.cap_mm)
-                    .is_some_and(|nb| {
-                        cad_normals
-                            .get(nb.index)
-                            .is_none_or(|m| (pose.rotation * **n).dot(m).abs() >= self.cos)
-                    })
-            })
+        let hit = (0..self.points.len())
+            .filter(|&k| self.hit(target, cad_normals, pose, k))
             .count();
         hit as f64 / self.points.len().max(1) as f64
     }
@@ -449,12 +559,7 @@ fn alternatives(
     let n = scan.cloud.len();
     let stride = n.div_ceil(ALTERNATIVE_POINTS).max(1);
     let idx: Vec<usize> = (0..n).step_by(stride).collect();
-    let scorer = Scorer {
-        points: idx.iter().map(|&i| scan.cloud.points[i]).collect(),
-        normals: idx.iter().map(|&i| scan.frames.normals[i]).collect(),
-        cap_mm: (EXPLAINED_VOXELS * voxel_mm).max(EXPLAINED_MIN_MM),
-        cos: EXPLAINED_ANGLE_DEG.to_radians().cos(),
-    };
+    let scorer = Scorer::new(scan, ALTERNATIVE_POINTS, voxel_mm);
     let cov: Vec<nalgebra::Matrix3<f64>> = if scan.frames.covariances.len() == n {
         idx.iter().map(|&i| scan.frames.covariances[i]).collect()
     } else {

@@ -187,41 +187,52 @@ fn localisation(i: &ExportInput, cp: &CheckParams) -> Vec<Check> {
     out
 }
 
-/// The located pose against the best distinct alternative.
+/// The located pose against its strongest rival (the best distinct
+/// alternatives, refined): the share of the scan points the two dispute
+/// that the pose explains, with at least `min_pose_margin` of all the
+/// points more than the rival's.
 fn pose_margin(i: &ExportInput, cp: &CheckParams) -> Check {
     let rg = i.rigid;
-    let best = rg.runner_up();
     // No distinct alternative: the CAD is symmetric under every turn tried,
     // and every such pose plans the same.
-    let margin = rg.pose_margin.unwrap_or(1.0);
+    let share = rg.pose_evidence.as_ref().map_or(1.0, |e| e.share());
     let mut c = Check::new(
         "localisation.pose_margin",
-        "how much more of the scan the pose explains than the best turned-over or near-symmetric pose",
-        margin,
+        "share of the scan points disputed between the pose and its strongest turned-over or near-symmetric rival that the pose explains",
+        share,
         ">=",
-        cp.min_pose_margin,
+        cp.min_pose_share,
         "",
     );
     let mut detail = String::new();
     if let Some(s) = &rg.switched_to {
         detail = format!(
-            "the registration's own pose was replaced by one that explains more of the scan ({s} from it); "
+            "the registration's own pose was replaced by one the scan prefers ({s} from it); "
         );
-        if c.verdict == Verdict::Pass {
-            c.verdict = Verdict::Marginal;
-        }
     }
-    match best {
-        Some(b) => {
+    match &rg.pose_evidence {
+        Some(e) => {
+            let thin = e.net() < cp.min_pose_margin;
+            if thin && !c.failed() {
+                c.verdict = Verdict::Fail;
+            }
             detail += &format!(
-                "the pose explains {:.3} of the scan, the best other pose ({}) {:.3}",
-                rg.pose_fitness, b.label, b.fitness
+                "of {} scan points, {} are explained by the pose and not by {}, {} the other way ({:.1} % of the points more for the pose; at least {:.1} % needed)",
+                e.points,
+                e.pose_only,
+                e.rival,
+                e.rival_only,
+                100.0 * e.net(),
+                100.0 * cp.min_pose_margin
             );
             if c.failed() {
                 detail += ": the pose is ambiguous (a near-symmetric part, or turned over); check the part's orientation";
             }
         }
         None => detail += "every turn tried leaves the CAD on itself: its poses plan the same",
+    }
+    if rg.switched_to.is_some() && c.verdict == Verdict::Pass {
+        c.verdict = Verdict::Marginal;
     }
     c.detail(detail)
 }
