@@ -332,6 +332,58 @@ fn real_cad_and_lidar_pairs() {
     }
 }
 
+/// The pipeline's own prep and rigid stages at their defaults on the four
+/// real lidar scans (issue 22): the prep stage measures the scan's spacing
+/// (about 2.9 mm), takes it as the voxel and the rigid stage's lengths
+/// grow by the same factor; no hand tuning. At least 90 % of each scan
+/// lands within 5 mm of the CAD.
+#[test]
+fn real_lidar_pairs_at_the_pipeline_defaults() {
+    for (cad, scan) in [
+        (
+            "cad_scan_pairs/weld_shape1/shape1_cad.ply",
+            "cad_scan_pairs/weld_shape1/shape1_0deg_filtered_scan.pcd",
+        ),
+        (
+            "cad_scan_pairs/weld_shape1/shape1_cad.ply",
+            "cad_scan_pairs/weld_shape1/shape1_90deg_filtered_scan.pcd",
+        ),
+        (
+            "cad_scan_pairs/weld_shape2/shape2_cad.ply",
+            "cad_scan_pairs/weld_shape2/shape2_45deg_filtered_scan.pcd",
+        ),
+        (
+            "cad_scan_pairs/weld_shape2/shape2_cad.ply",
+            "cad_scan_pairs/weld_shape2/shape2_60deg_filtered_scan.pcd",
+        ),
+    ] {
+        let mesh = io::load_mesh(&common::data(cad), Units::M).unwrap().data;
+        let cloud = io::load_cloud(&common::data(scan), Units::M).unwrap().data;
+        let pp = PrepParams::default();
+        let pr = prep::run(&cloud, &mesh, &pp, 1, &Progress::none()).unwrap();
+        let s = pr.sampling.unwrap();
+        let p = RigidParams::default().scaled(pr.scale(pp.voxel_mm));
+        let out = rigid::run(&pr.scan, &pr.cad, pr.voxel_mm, &p, 3, &Progress::none()).unwrap();
+        let t = out.t_robot_from_part.inverse();
+        let within = within_of_surface(&mesh, &cloud.points, &t, 5.0);
+        eprintln!(
+            "{scan}: spacing {:.2} mm, voxel {:.2} mm, {:.1} % within 5 mm, switched {:?}, evidence {:?}, fitness {:?}",
+            s.spacing_mm,
+            pr.voxel_mm,
+            within * 100.0,
+            out.switched_to,
+            out.pose_evidence,
+            out.passes.iter().map(|r| (r.fitness, r.inlier_rmse_mm)).collect::<Vec<_>>()
+        );
+        assert!(pr.voxel_mm > 2.0, "{scan}: voxel {} mm", pr.voxel_mm);
+        assert!(
+            within >= 0.90,
+            "{scan}: only {:.1} % of scan points within 5 mm",
+            within * 100.0
+        );
+    }
+}
+
 /// Flash is an outlier for the rigid fit. Plain least squares (no kernel,
 /// no normal check, a 15 mm gate) is pulled by the fins; the robust fit
 /// (Tukey kernel, normal check) is not, for point-to-plane and

@@ -270,7 +270,7 @@ fn report(pipe: &Pipeline, job: &Job, stage: Stage, send: &dyn Fn(Msg)) {
                 send(Msg::Prep(
                     prep.scan.cloud.points.clone(),
                     prep.scan.frames.normals.clone(),
-                    job.params.prep.voxel_mm,
+                    prep.voxel_mm,
                 ));
             }
         }

@@ -106,8 +106,23 @@ fn write_stage_files(folder: &mut io::RunFolder, pipeline: &Pipeline) -> Result<
             "cad_reference_points": prep.cad.cloud.len(),
             "degenerate_normals": prep.scan.frames.degenerate,
             "views": prep.views,
+            "sampling": prep.sampling,
+            "voxel_mm": prep.voxel_mm,
         });
         folder.write_json("prep.json", &v)?;
+        if let Some(s) = prep.sampling {
+            println!(
+                "scan sampling: {:.2} mm point spacing, {:.2} mm scatter; voxel {:.2} mm{}",
+                s.spacing_mm,
+                s.noise_mm,
+                prep.voxel_mm,
+                if prep.voxel_mm == s.spacing_mm {
+                    " (the scan's spacing: the rigid stage's lengths scaled to it; prep.auto_scale = false keeps the job's)"
+                } else {
+                    ""
+                }
+            );
+        }
     }
     if let Some(rigid) = pipeline.rigid() {
         let last = rigid.result();

@@ -360,14 +360,17 @@ impl Pipeline {
         let (k_prep, prep) = stage!(Prep, key_of(&[k_in], &(&p.prep, seed)), || {
             prep::run(&inputs.scan, &inputs.cad, &p.prep, seed, progress)
         });
+        // The rigid stage's lengths follow the scan's sampling (prep's
+        // voxel over the job's; 1 for a dense scan).
+        let rigid_params = p.rigid.scaled(prep.scale(p.prep.voxel_mm));
         let (k_rigid, rigid) = stage!(
             Rigid,
-            key_of(&[k_prep], &(&p.rigid, p.prep.voxel_mm, seed)),
+            key_of(&[k_prep], &(&rigid_params, prep.voxel_mm, seed)),
             || rigid::run(
                 &prep.scan,
                 &prep.cad,
-                p.prep.voxel_mm,
-                &p.rigid,
+                prep.voxel_mm,
+                &rigid_params,
                 seed,
                 progress
             )
@@ -387,7 +390,7 @@ impl Pipeline {
                     &job.burr_plane_points,
                     &p.segment,
                     &p.deform,
-                    p.prep.voxel_mm,
+                    prep.voxel_mm,
                     seed
                 )
             ),
@@ -473,7 +476,7 @@ fn segment_cached(
             b
         }
     };
-    let exclude_mm = p.prep.voxel_mm;
+    let exclude_mm = located.prep.voxel_mm;
     segment::run_from(
         located, &base, &p.segment, &p.deform, exclude_mm, progress, t0,
     )

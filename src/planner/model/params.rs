@@ -26,6 +26,13 @@ pub struct PrepParams {
     pub stitch_max_correspondence_mm: f64,
     /// Spacing of the reference cloud sampled on the CAD, mm.
     pub cad_spacing_mm: f64,
+    /// Fit the scales to the scan: the prep stage measures the scan's point
+    /// spacing and the voxel becomes at least that spacing; the rigid
+    /// stage's lengths (feature voxel and radius, RANSAC inlier distance,
+    /// correspondence gates, kernel) grow by the same factor. A dense scan
+    /// (spacing under `voxel_mm`) keeps every value as given; `false` takes
+    /// them as given always.
+    pub auto_scale: bool,
 }
 impl Default for PrepParams {
     fn default() -> Self {
@@ -37,6 +44,7 @@ impl Default for PrepParams {
             stitch: true,
             stitch_max_correspondence_mm: 2.0,
             cad_spacing_mm: 0.5,
+            auto_scale: true,
         }
     }
 }
@@ -147,6 +155,22 @@ impl Default for RigidParams {
             ransac_max_iterations: 100_000,
             global_scales: vec![1.0],
             ransac_restarts: 1,
+        }
+    }
+}
+
+impl RigidParams {
+    /// Every length multiplied by `f` (the prep stage's scale factor: the
+    /// scan is `f` times sparser than the parameters assume).
+    pub fn scaled(&self, f: f64) -> RigidParams {
+        RigidParams {
+            max_correspondence_mm: self.max_correspondence_mm * f,
+            fine_correspondence_mm: self.fine_correspondence_mm * f,
+            tukey_mm: self.tukey_mm * f,
+            global_voxel_mm: self.global_voxel_mm * f,
+            fpfh_radius_mm: self.fpfh_radius_mm * f,
+            ransac_distance_mm: self.ransac_distance_mm * f,
+            ..self.clone()
         }
     }
 }

@@ -10,7 +10,7 @@ use crate::planner::core::progress::Stage;
 use crate::planner::geometry::cloud::PointCloud;
 use crate::planner::geometry::math::{Point3, Vec3};
 use crate::planner::geometry::normals::{local_frames, Orientation, RIM};
-use crate::planner::geometry::spatial::KdTree;
+use crate::planner::geometry::spatial::{sampling, KdTree, Sampling};
 use crate::planner::geometry::voxel::voxel_downsample;
 
 /// How one view moved when stitched to the views before it.
@@ -33,6 +33,19 @@ pub struct PrepOutput {
     pub scan: Prepared,
     pub cad: Prepared,
     pub views: Vec<ViewResidual>,
+    /// The stitched scan's measured sampling (before the voxel grid).
+    pub sampling: Option<Sampling>,
+    /// The voxel used, mm: the job's, or the scan's spacing where that is
+    /// coarser and `auto_scale` is on.
+    pub voxel_mm: f64,
+}
+
+impl PrepOutput {
+    /// How much sparser the scan is than the job's parameters assume (1 for
+    /// a dense scan): the factor the rigid stage's lengths grow by.
+    pub fn scale(&self, job_voxel_mm: f64) -> f64 {
+        (self.voxel_mm / job_voxel_mm).max(1.0)
+    }
 }
 
 /// The prep stage: stitch the views (sequential point-to-plane ICP of each
@@ -63,9 +76,14 @@ pub fn run(
     };
     centre_on_views(&mut stitched, &mut report, &centre);
     progress.report(Stage::Prep, 0.7, "voxel grid, outliers, normals");
+    let sampling = sampling(&stitched.points);
+    let voxel_mm = match sampling {
+        Some(s) if p.auto_scale && s.spacing_mm > p.voxel_mm => s.spacing_mm,
+        _ => p.voxel_mm,
+    };
     let prepared = prepare(
         &stitched,
-        p.voxel_mm,
+        voxel_mm,
         p.outlier_k,
         p.outlier_std,
         p.normal_k,
@@ -79,6 +97,8 @@ pub fn run(
         scan: prepared,
         cad: cad_ref,
         views: report,
+        sampling,
+        voxel_mm,
     })
 }
 

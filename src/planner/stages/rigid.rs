@@ -348,8 +348,10 @@ pub fn run(
     let evidence_of = |pose: &Iso3, rival: &Iso3, label: &str| {
         dense.evidence(&target, &cad.frames.normals, pose, rival, label)
     };
-    // An alternative that the scan clearly prefers is the part's pose:
-    // refined on the whole scan, it replaces the registration's own.
+    // An alternative that the scan prefers (it explains more of the
+    // disputed points) is the part's pose: refined on the whole scan, it
+    // replaces the registration's own. Whether the scan prefers the pose
+    // clearly enough to plan on is the plan checks' question.
     let mut switched_to = None;
     let mut pose_fitness = alt.located_fitness;
     let best_alt = alt
@@ -362,7 +364,7 @@ pub fn run(
         if let Some(last) = refined.last() {
             let t = last.t_target_from_source;
             let e = evidence_of(&t, &located, "the registration's own pose");
-            if e.decides(SWITCH_SHARE, SWITCH_NET) {
+            if e.pose_only > e.rival_only {
                 switched_to = Some(a.label.clone());
                 pose_fitness = alt.scorer.explained(&target, &cad.frames.normals, &t);
                 passes = refined;
@@ -409,11 +411,6 @@ pub fn run(
 
 /// The scan points the pose and its rival are compared on (at most).
 const EVIDENCE_POINTS: usize = 20_000;
-/// An alternative replaces the located pose when it explains at least this
-/// share of the points the two dispute, and this share of the whole
-/// subsample more than the located pose (the plan checks' defaults).
-const SWITCH_SHARE: f64 = 0.75;
-const SWITCH_NET: f64 = 0.005;
 
 /// What the scan says between the pose and its strongest rival: of the
 /// subsample's points, those the pose explains and the rival does not, and
@@ -441,12 +438,6 @@ impl PoseEvidence {
     /// How much more of the subsample the pose explains than the rival.
     pub fn net(&self) -> f64 {
         (self.pose_only as f64 - self.rival_only as f64) / self.points.max(1) as f64
-    }
-
-    /// The scan prefers the pose by at least `share` of the disputed points
-    /// and `net` of all.
-    pub fn decides(&self, share: f64, net: f64) -> bool {
-        self.share() >= share && self.net() >= net
     }
 }
 
