@@ -593,6 +593,28 @@ pub fn check_layers(plan: &crate::planner::pipeline::Plan) -> Vec<Layer> {
         l.point_scale = 4.0;
         out.push(l);
     }
+    // The pose the part could be confused with, where the check doubts the
+    // located one: the CAD there, beside the located CAD.
+    let doubted = plan
+        .export
+        .gate
+        .checks
+        .iter()
+        .any(|c| c.id == "localisation.pose_margin" && c.verdict != Verdict::Pass);
+    if let Some(e) = plan.rigid.pose_evidence.as_ref().filter(|_| doubted) {
+        let mut l = Layer::new(
+            "checks.rival_pose",
+            &format!(
+                "CAD at the pose it could be confused with: {} ({} scan points for it, {} for the located pose)",
+                e.rival, e.rival_only, e.pose_only
+            ),
+            mesh_geometry(&plan.inputs.cad),
+            vec![ColourMode::uniform("red", FAILED_RGB)],
+        );
+        l.model = mat4(&e.rival_pose.inverse());
+        l.opacity = 0.45;
+        out.push(l);
+    }
     let c = &path.contour;
     let s = &path.contour_s_mm;
     let mut segments = Vec::new();

@@ -161,11 +161,19 @@ impl Default for RigidParams {
 
 impl RigidParams {
     /// Every length multiplied by `f` (the prep stage's scale factor: the
-    /// scan is `f` times sparser than the parameters assume).
+    /// scan is `f` times sparser than the parameters assume). A sparse scan
+    /// (`f > 1`) also gets the fine pass when none is set (a gate of 1.5
+    /// voxels after the coarse one): its coarse gate, grown by `f`, admits
+    /// too many wrong correspondences to end on.
     pub fn scaled(&self, f: f64) -> RigidParams {
+        let fine = if f > 1.0 && self.fine_correspondence_mm <= 0.0 {
+            1.5 * f
+        } else {
+            self.fine_correspondence_mm * f
+        };
         RigidParams {
             max_correspondence_mm: self.max_correspondence_mm * f,
-            fine_correspondence_mm: self.fine_correspondence_mm * f,
+            fine_correspondence_mm: fine,
             tukey_mm: self.tukey_mm * f,
             global_voxel_mm: self.global_voxel_mm * f,
             fpfh_radius_mm: self.fpfh_radius_mm * f,

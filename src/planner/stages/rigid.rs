@@ -348,10 +348,11 @@ pub fn run(
     let evidence_of = |pose: &Iso3, rival: &Iso3, label: &str| {
         dense.evidence(&target, &cad.frames.normals, pose, rival, label)
     };
-    // An alternative that the scan prefers (it explains more of the
-    // disputed points) is the part's pose: refined on the whole scan, it
-    // replaces the registration's own. Whether the scan prefers the pose
-    // clearly enough to plan on is the plan checks' question.
+    // An alternative that the scan clearly prefers is the part's pose:
+    // refined on the whole scan, it replaces the registration's own. A
+    // slight preference does not switch (on ADIS 16480 a wrong turn won
+    // 107 to 54 disputed points; on a lidar scan a right one 189 to 104):
+    // the plan checks refuse such a pose as ambiguous.
     let mut switched_to = None;
     let mut pose_fitness = alt.located_fitness;
     let best_alt = alt
@@ -364,7 +365,7 @@ pub fn run(
         if let Some(last) = refined.last() {
             let t = last.t_target_from_source;
             let e = evidence_of(&t, &located, "the registration's own pose");
-            if e.pose_only > e.rival_only {
+            if e.share() >= SWITCH_SHARE && e.net() >= SWITCH_NET {
                 switched_to = Some(a.label.clone());
                 pose_fitness = alt.scorer.explained(&target, &cad.frames.normals, &t);
                 passes = refined;
@@ -411,6 +412,11 @@ pub fn run(
 
 /// The scan points the pose and its rival are compared on (at most).
 const EVIDENCE_POINTS: usize = 20_000;
+/// An alternative replaces the located pose when it explains at least this
+/// share of the points the two dispute, and this share of the whole
+/// subsample more than the located pose (the plan checks' defaults).
+const SWITCH_SHARE: f64 = 0.75;
+const SWITCH_NET: f64 = 0.005;
 
 /// What the scan says between the pose and its strongest rival: of the
 /// subsample's points, those the pose explains and the rival does not, and
@@ -421,6 +427,10 @@ pub struct PoseEvidence {
     pub points: usize,
     pub pose_only: usize,
     pub rival_only: usize,
+    /// The rival pose (scan -> CAD, as `RegistrationResult`), for the app
+    /// to show beside the located one.
+    #[serde(skip)]
+    pub rival_pose: Iso3,
 }
 
 impl PoseEvidence {
@@ -508,6 +518,7 @@ impl Scorer {
             points: self.points.len(),
             pose_only,
             rival_only,
+            rival_pose: *rival,
         }
     }
 

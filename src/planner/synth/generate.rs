@@ -412,14 +412,36 @@ fn ray_to_contour(uv: &[(f64, f64)], o: (f64, f64), d: (f64, f64)) -> f64 {
 
 /// Limits each point's flash reach to the free distance along its outward
 /// normal: the flash fills the parting gap only as far as the part's own
-/// wall across a notch or concave corner (the mould is closed there).
+/// wall across a notch or concave corner (the mould is closed there). The
+/// limit tapers at 45° along the contour (a reach never exceeds a
+/// neighbour's by more than the distance between them), so the fin narrows
+/// into a corner instead of stepping.
 fn limit_to_free_distance(contour: &[Point3], normals: &[Vec3], reach: &mut [f64], n: &Vec3) {
     let (u, v) = crate::planner::geometry::math::plane_basis(n);
     let to = |p: &Vec3| (p.dot(&u), p.dot(&v));
     let uv: Vec<(f64, f64)> = contour.iter().map(|p| to(&p.coords)).collect();
-    for ((o, nn), r) in uv.iter().zip(normals).zip(reach.iter_mut()) {
-        let free = ray_to_contour(&uv, *o, to(nn));
-        *r = r.min(free);
+    let m = uv.len();
+    let mut limit: Vec<f64> = uv
+        .iter()
+        .zip(normals)
+        .map(|(o, nn)| ray_to_contour(&uv, *o, to(nn)))
+        .collect();
+    if m > 1 {
+        let step = |i: usize, j: usize| (contour[i] - contour[j]).norm();
+        // Forward and backward round the closed contour, twice for the wrap.
+        for _ in 0..2 {
+            for i in 0..m {
+                let p = (i + m - 1) % m;
+                limit[i] = limit[i].min(limit[p] + step(i, p));
+            }
+            for i in (0..m).rev() {
+                let q = (i + 1) % m;
+                limit[i] = limit[i].min(limit[q] + step(i, q));
+            }
+        }
+    }
+    for (r, l) in reach.iter_mut().zip(&limit) {
+        *r = r.min(*l);
     }
 }
 
