@@ -6,6 +6,15 @@ use deburr::planner::core::progress::Progress;
 use deburr::planner::eval::{cases, corpus};
 use std::path::Path;
 
+/// The ids of the checks that refused a method's plan.
+fn failed_checks(m: &cases::MethodMetrics) -> Vec<&str> {
+    m.checks
+        .iter()
+        .filter(|c| c.failed())
+        .map(|c| c.id.as_str())
+        .collect()
+}
+
 fn corpus_file() -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("corpus/corpus.toml")
 }
@@ -75,12 +84,7 @@ fn a_real_cad_part_runs_and_no_wrong_plan_passes() {
             "  {}: passed {}, RMSE {:.3} mm, into the real part {:.3} mm",
             m.method, m.gate_passed, m.trajectory_rmse_mm, m.tool.max_penetration_mm
         );
-        let failed: Vec<&str> = m
-            .checks
-            .iter()
-            .filter(|c| c.failed())
-            .map(|c| c.id.as_str())
-            .collect();
+        let failed = failed_checks(m);
         eprintln!("    refused by {failed:?}");
         // Rigid is the baseline the checks do not yet catch everywhere: its
         // plan here passes with the tool 0.65 mm into the real part (the
@@ -117,12 +121,7 @@ fn own_shapes_are_located_or_refused_and_no_wrong_plan_passes() {
             r.pose_error_mm, r.pose_error_deg
         );
         for m in &r.methods {
-            let failed: Vec<&str> = m
-                .checks
-                .iter()
-                .filter(|c| c.failed())
-                .map(|c| c.id.as_str())
-                .collect();
+            let failed = failed_checks(m);
             eprintln!(
                 "  {}: passed {}, RMSE {:.3} mm, covered {:.1} %, into the real part {:.3} mm, refused by {failed:?}",
                 m.method,

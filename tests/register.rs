@@ -273,26 +273,29 @@ fn stanford_bunny_45_onto_0() {
     assert!(a < 0.5 && tr < 1.0, "bunny: {a} deg, {tr} mm");
 }
 
+/// The four real lidar scans and their CAD (shared data, metres).
+const LIDAR_PAIRS: [(&str, &str); 4] = [
+    (
+        "cad_scan_pairs/weld_shape1/shape1_cad.ply",
+        "cad_scan_pairs/weld_shape1/shape1_0deg_filtered_scan.pcd",
+    ),
+    (
+        "cad_scan_pairs/weld_shape1/shape1_cad.ply",
+        "cad_scan_pairs/weld_shape1/shape1_90deg_filtered_scan.pcd",
+    ),
+    (
+        "cad_scan_pairs/weld_shape2/shape2_cad.ply",
+        "cad_scan_pairs/weld_shape2/shape2_45deg_filtered_scan.pcd",
+    ),
+    (
+        "cad_scan_pairs/weld_shape2/shape2_cad.ply",
+        "cad_scan_pairs/weld_shape2/shape2_60deg_filtered_scan.pcd",
+    ),
+];
+
 #[test]
 fn real_cad_and_lidar_pairs() {
-    for (cad, scan) in [
-        (
-            "cad_scan_pairs/weld_shape1/shape1_cad.ply",
-            "cad_scan_pairs/weld_shape1/shape1_0deg_filtered_scan.pcd",
-        ),
-        (
-            "cad_scan_pairs/weld_shape1/shape1_cad.ply",
-            "cad_scan_pairs/weld_shape1/shape1_90deg_filtered_scan.pcd",
-        ),
-        (
-            "cad_scan_pairs/weld_shape2/shape2_cad.ply",
-            "cad_scan_pairs/weld_shape2/shape2_45deg_filtered_scan.pcd",
-        ),
-        (
-            "cad_scan_pairs/weld_shape2/shape2_cad.ply",
-            "cad_scan_pairs/weld_shape2/shape2_60deg_filtered_scan.pcd",
-        ),
-    ] {
+    for (cad, scan) in LIDAR_PAIRS {
         let mesh = io::load_mesh(&common::data(cad), Units::M).unwrap().data;
         let cloud = io::load_cloud(&common::data(scan), Units::M).unwrap().data;
         let pp = PrepParams {
@@ -339,24 +342,7 @@ fn real_cad_and_lidar_pairs() {
 /// lands within 5 mm of the CAD.
 #[test]
 fn real_lidar_pairs_at_the_pipeline_defaults() {
-    for (cad, scan) in [
-        (
-            "cad_scan_pairs/weld_shape1/shape1_cad.ply",
-            "cad_scan_pairs/weld_shape1/shape1_0deg_filtered_scan.pcd",
-        ),
-        (
-            "cad_scan_pairs/weld_shape1/shape1_cad.ply",
-            "cad_scan_pairs/weld_shape1/shape1_90deg_filtered_scan.pcd",
-        ),
-        (
-            "cad_scan_pairs/weld_shape2/shape2_cad.ply",
-            "cad_scan_pairs/weld_shape2/shape2_45deg_filtered_scan.pcd",
-        ),
-        (
-            "cad_scan_pairs/weld_shape2/shape2_cad.ply",
-            "cad_scan_pairs/weld_shape2/shape2_60deg_filtered_scan.pcd",
-        ),
-    ] {
+    for (cad, scan) in LIDAR_PAIRS {
         let mesh = io::load_mesh(&common::data(cad), Units::M).unwrap().data;
         let cloud = io::load_cloud(&common::data(scan), Units::M).unwrap().data;
         let pp = PrepParams::default();

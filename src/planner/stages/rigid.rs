@@ -248,29 +248,14 @@ pub fn run(
     // fillets, located turned over from its FPFH): the principal axes
     // aligned, with their flips, each pulled in by a short coarse pass; the
     // best of them is refined like the global candidates.
+    let scorer = Scorer::new(scan, ALTERNATIVE_POINTS, voxel_mm);
     if p.global {
         let quick = LocalParams {
             max_iterations: schedule[0].max_iterations.min(15),
             ..schedule[0].clone()
         };
-        // On an even subsample, as the alternatives are scored.
-        let n = scan.cloud.len();
-        let idx: Vec<usize> = (0..n)
-            .step_by(n.div_ceil(ALTERNATIVE_POINTS).max(1))
-            .collect();
-        let pick = |v: &[Vec3]| idx.iter().map(|&i| v[i]).collect::<Vec<_>>();
-        let sub_points: Vec<Point3> = idx.iter().map(|&i| scan.cloud.points[i]).collect();
-        let sub_normals = pick(&scan.frames.normals);
-        let sub_cov: Vec<nalgebra::Matrix3<f64>> = if scan.frames.covariances.len() == n {
-            idx.iter().map(|&i| scan.frames.covariances[i]).collect()
-        } else {
-            Vec::new()
-        };
-        let sub = Source {
-            points: &sub_points,
-            normals: Some(&sub_normals),
-            covariances: (!sub_cov.is_empty()).then_some(&sub_cov[..]),
-        };
+        // On the subsample the alternatives are scored on.
+        let sub = scorer.source();
         let mut screened: Option<RegistrationResult> = None;
         for init in global::principal_alignments(&scan.cloud.points, &cad.cloud.points) {
             progress.check()?;
@@ -331,11 +316,11 @@ pub fn run(
     );
     let located = passes.last().map_or(inits[0], |r| r.t_target_from_source);
     let alt = alternatives(
-        scan,
         cad,
         &target,
         &schedule[0],
         &located,
+        scorer,
         voxel_mm,
         progress,
     )?;
@@ -462,6 +447,8 @@ struct Alternatives {
 struct Scorer {
     points: Vec<Point3>,
     normals: Vec<Vec3>,
+    /// The points' covariances, where the scan has them (GICP).
+    covariances: Vec<nalgebra::Matrix3<f64>>,
     cap_mm: f64,
     cos: f64,
 }
@@ -472,11 +459,26 @@ impl Scorer {
         let n = scan.cloud.len();
         let stride = n.div_ceil(count).max(1);
         let idx: Vec<usize> = (0..n).step_by(stride).collect();
+        let covariances = if scan.frames.covariances.len() == n {
+            idx.iter().map(|&i| scan.frames.covariances[i]).collect()
+        } else {
+            Vec::new()
+        };
         Scorer {
             points: idx.iter().map(|&i| scan.cloud.points[i]).collect(),
             normals: idx.iter().map(|&i| scan.frames.normals[i]).collect(),
+            covariances,
             cap_mm: (EXPLAINED_VOXELS * voxel_mm).max(EXPLAINED_MIN_MM),
             cos: EXPLAINED_ANGLE_DEG.to_radians().cos(),
+        }
+    }
+
+    /// The subsample as a registration source.
+    fn source(&self) -> Source<'_> {
+        Source {
+            points: &self.points,
+            normals: Some(&self.normals),
+            covariances: (!self.covariances.is_empty()).then_some(&self.covariances[..]),
         }
     }
 
@@ -550,28 +552,15 @@ const EXPLAINED_ANGLE_DEG: f64 = 30.0;
 /// the CAD off itself is a symmetry: kept, marked by its small
 /// `moved_share`.
 fn alternatives(
-    scan: &Prepared,
     cad: &Prepared,
     target: &Target,
     coarse: &LocalParams,
     located: &Iso3,
+    scorer: Scorer,
     voxel_mm: f64,
     progress: &Progress,
 ) -> Result<Alternatives> {
-    let n = scan.cloud.len();
-    let stride = n.div_ceil(ALTERNATIVE_POINTS).max(1);
-    let idx: Vec<usize> = (0..n).step_by(stride).collect();
-    let scorer = Scorer::new(scan, ALTERNATIVE_POINTS, voxel_mm);
-    let cov: Vec<nalgebra::Matrix3<f64>> = if scan.frames.covariances.len() == n {
-        idx.iter().map(|&i| scan.frames.covariances[i]).collect()
-    } else {
-        Vec::new()
-    };
-    let source = Source {
-        points: &scorer.points,
-        normals: Some(&scorer.normals),
-        covariances: (!cov.is_empty()).then_some(&cov[..]),
-    };
+    let source = scorer.source();
     let lp = LocalParams {
         max_iterations: coarse.max_iterations.min(15),
         ..coarse.clone()
