@@ -179,6 +179,32 @@ fn app_toggles_layers_and_picks_a_scan_point() {
         h.state().view.viewport.camera == cam,
         "dragging a marker does not orbit"
     );
+    // Orbiting draws a level of detail within the budget, and the whole
+    // cloud once the camera stops (a step is 0.25 s of the harness's time).
+    h.state_mut().view.viewport.lod_points = 500;
+    h.run_steps(2);
+    let all = h.state().view.viewport.drawn_points;
+    assert!(all > 5000 && !h.state().view.viewport.drew_lod, "{all}");
+    let empty = rect.min + egui::vec2(8.0, 8.0);
+    h.drag_at(empty);
+    h.step();
+    for k in 1..4 {
+        h.hover_at(empty + egui::vec2(12.0 * k as f32, 0.0));
+        h.step();
+    }
+    let v = &h.state().view.viewport;
+    assert!(v.drew_lod && v.camera != cam, "the drag orbits");
+    assert!(
+        v.drawn_points <= 520,
+        "{} points while moving",
+        v.drawn_points
+    );
+    h.drop_at(empty + egui::vec2(36.0, 0.0));
+    h.run_steps(2);
+    let v = &h.state().view.viewport;
+    assert!(!v.drew_lod && v.drawn_points == all);
+    h.state_mut().view.viewport.camera = cam;
+    h.run_steps(2);
 
     // Delete it from the panel (scrolled into view first).
     h.get_all_by_label("delete").last().unwrap().scroll_to_me();

@@ -254,3 +254,141 @@ fn grid_cells_in_a_plane_take_their_values_colours() {
         .unwrap();
     assert!(close(px(&img, s), BACKGROUND, 1));
 }
+
+/// A dense plate of points, one colour, filling the middle of the view.
+fn plate(n_side: usize) -> Layer {
+    let positions: Vec<[f32; 3]> = (0..n_side * n_side)
+        .map(|k| {
+            let (i, j) = (k % n_side, k / n_side);
+            let t = |i: usize| -40.0 + 80.0 * i as f32 / (n_side - 1) as f32;
+            [700.0 + t(i), -100.0 + t(j), 100.0]
+        })
+        .collect();
+    Layer::new(
+        "plate",
+        "plate",
+        Geometry::Points { positions },
+        vec![ColourMode::uniform("tint", [250, 30, 30])],
+    )
+}
+
+fn covered(img: &[u8]) -> usize {
+    img.chunks(4)
+        .filter(|p| !close([p[0], p[1], p[2]], BACKGROUND, 8))
+        .count()
+}
+
+#[test]
+fn an_unchanged_frame_reuses_its_image_and_any_change_draws_again() {
+    let Some((device, queue)) = device() else {
+        return;
+    };
+    let mut layer = plate(60);
+    let mut r = SceneRenderer::new(&device, None);
+    let mut cam = camera();
+    cam.preset(deburr::render::camera::ViewPreset::Top);
+    let frame = |r: &mut SceneRenderer, cam: &Camera, layer: &Layer, size: [u32; 2]| {
+        r.sync(&device, std::slice::from_ref(layer));
+        let f = FrameUniform::new(cam, size, 4.0);
+        let mut enc = device.create_command_encoder(&Default::default());
+        let drew = r.render(&device, &queue, &mut enc, size, &f, &[Draw::of(layer)]);
+        queue.submit([enc.finish()]);
+        (
+            drew,
+            gpu::read_back(&device, &queue, r.color_texture().unwrap()).unwrap(),
+        )
+    };
+    let (drew, first) = frame(&mut r, &cam, &layer, [W, H]);
+    assert!(drew && covered(&first) > 1000);
+    // Nothing changed: nothing drawn, the same image.
+    let (drew, again) = frame(&mut r, &cam, &layer, [W, H]);
+    assert!(!drew);
+    assert_eq!(first, again);
+    assert_eq!(
+        r.frames,
+        gpu::FrameCounts {
+            drawn: 1,
+            reused: 1
+        }
+    );
+    // The camera, the data, a colour and the size each draw again.
+    cam.orbit(Vec2::new(40.0, 0.0));
+    assert!(frame(&mut r, &cam, &layer, [W, H]).0);
+    layer.version += 1;
+    assert!(frame(&mut r, &cam, &layer, [W, H]).0);
+    layer.opacity = 0.5;
+    assert!(frame(&mut r, &cam, &layer, [W, H]).0);
+    assert!(frame(&mut r, &cam, &layer, [W / 2, H]).0);
+    assert!(!frame(&mut r, &cam, &layer, [W / 2, H]).0);
+    assert_eq!(
+        r.frames,
+        gpu::FrameCounts {
+            drawn: 5,
+            reused: 2
+        }
+    );
+}
+
+#[test]
+fn a_moving_camera_draws_an_even_subsample_within_its_budget() {
+    // Every prefix of the upload order is spread over the whole cloud.
+    let n = 100_000;
+    let order = gpu::lod_order(n);
+    let mut seen = order.clone();
+    seen.sort_unstable();
+    assert!(seen.iter().enumerate().all(|(i, &k)| k as usize == i));
+    let prefix = n / 20;
+    let mut deciles = [0usize; 10];
+    for &k in &order[..prefix] {
+        deciles[k as usize * 10 / n] += 1;
+    }
+    for d in deciles {
+        assert!(
+            (d as f64 - prefix as f64 / 10.0).abs() < 0.15 * prefix as f64 / 10.0,
+            "{deciles:?}"
+        );
+    }
+    // The budget shared in proportion; meshes and small scenes whole.
+    let big = plate(400);
+    let small = plate(100);
+    let mesh = Layer::new(
+        "mesh",
+        "mesh",
+        Geometry::Mesh {
+            positions: vec![[0.0; 3]; 3],
+            normals: vec![[0.0, 0.0, 1.0]; 3],
+        },
+        vec![ColourMode::uniform("grey", [128; 3])],
+    );
+    let layers = [&big, &small, &mesh];
+    let totals: Vec<u32> = layers.iter().map(|l| l.geometry.len() as u32).collect();
+    let mut draws: Vec<Draw> = layers.iter().map(|l| Draw::of(l)).collect();
+    gpu::level_of_detail(&mut draws, &totals, 17_000);
+    assert_eq!(draws[0].count, Some(16_000));
+    assert_eq!(draws[1].count, Some(1_000));
+    assert_eq!(draws[2].count, None);
+    let mut whole: Vec<Draw> = layers.iter().map(|l| Draw::of(l)).collect();
+    gpu::level_of_detail(&mut whole, &totals, 200_000);
+    assert!(whole.iter().all(|d| d.count.is_none()));
+    // Drawn: a tenth of the plate still covers the same area of the view.
+    let Some((device, queue)) = device() else {
+        return;
+    };
+    let mut cam = camera();
+    cam.preset(deburr::render::camera::ViewPreset::Top);
+    let mut r = SceneRenderer::new(&device, None);
+    r.sync(&device, std::slice::from_ref(&big));
+    let f = FrameUniform::new(&cam, [W, H], 3.0);
+    let mut img = |draws: &[Draw]| {
+        let mut enc = device.create_command_encoder(&Default::default());
+        r.render(&device, &queue, &mut enc, [W, H], &f, draws);
+        queue.submit([enc.finish()]);
+        gpu::read_back(&device, &queue, r.color_texture().unwrap()).unwrap()
+    };
+    let all = covered(&img(&[Draw::of(&big)]));
+    let mut lod = vec![Draw::of(&big)];
+    gpu::level_of_detail(&mut lod, &[big.geometry.len() as u32], 16_000);
+    let part = covered(&img(&lod));
+    assert!(all > 5000, "{all}");
+    assert!(part as f64 > 0.8 * all as f64, "{part} of {all}");
+}

@@ -4,7 +4,7 @@
 
 use crate::planner::geometry::math::Point3;
 use crate::render::camera::{Camera, ViewPreset};
-use crate::render::gpu::{Draw, FrameUniform, SceneRenderer, ViewCallback};
+use crate::render::gpu::{level_of_detail, Draw, FrameUniform, SceneRenderer, ViewCallback};
 use crate::render::layers::{scene_bounds, Layer};
 use crate::render::pick::pick_point;
 use eframe::egui;
@@ -37,7 +37,22 @@ pub struct Viewport {
         std::sync::Arc<parry3d_f64::shape::TriMesh>,
         nalgebra::Isometry3<f64>,
     )>,
+    /// Points drawn while the camera moves (an even subsample of the point
+    /// layers; 0: always all of them). The whole cloud is drawn once the
+    /// camera has been still for [`SETTLE_S`].
+    pub lod_points: u32,
+    /// The last frame's camera (view-projection and eye) and until when
+    /// (egui time, s) the camera counts as moving.
+    last_view: Option<FrameUniform>,
+    moving_until: f64,
+    /// Whether the last frame drew the level of detail (the camera moving).
+    pub drew_lod: bool,
+    /// Points of the point layers the last frame drew.
+    pub drawn_points: u64,
 }
+
+/// How long the camera must be still before the whole cloud is drawn, s.
+pub const SETTLE_S: f64 = 0.25;
 
 impl Default for Viewport {
     fn default() -> Self {
@@ -51,6 +66,11 @@ impl Default for Viewport {
             size: Vec2::new(1.0, 1.0),
             rect: egui::Rect::NOTHING,
             meshes: Vec::new(),
+            lod_points: crate::render::gpu::LOD_POINTS,
+            last_view: None,
+            moving_until: f64::NEG_INFINITY,
+            drew_lod: false,
+            drawn_points: 0,
         }
     }
 }
@@ -137,6 +157,14 @@ impl Viewport {
             ui.checkbox(&mut self.camera.orthographic, "orthographic");
         });
         ui.add(egui::Slider::new(&mut self.point_px, 1.0..=12.0).text("point size (px)"));
+        ui.add(
+            egui::Slider::new(&mut self.lod_points, 0..=2_000_000)
+                .logarithmic(true)
+                .text("points while moving"),
+        )
+        .on_hover_text(
+            "while the camera moves, an even subsample of this many points is drawn (the whole cloud once it stops); 0 draws every point always",
+        );
         ui.label(
             egui::RichText::new("left-drag orbit · right/middle-drag pan · wheel zoom at cursor · double-click sets the pivot")
                 .small(),
@@ -294,7 +322,7 @@ impl Viewport {
 
     /// The 3D scene: GPU data first (only what changed is uploaded), then the
     /// paint callback.
-    fn paint_scene(&self, ui: &egui::Ui, frame: &eframe::Frame, layers: &[Layer]) {
+    fn paint_scene(&mut self, ui: &egui::Ui, frame: &eframe::Frame, layers: &[Layer]) {
         let (rect, size) = (self.rect, self.size);
         let ppp = ui.ctx().pixels_per_point();
         let px = [(size.x * ppp).round() as u32, (size.y * ppp).round() as u32];
@@ -316,18 +344,49 @@ impl Viewport {
         {
             r.sync(&rs.device, layers);
         }
-        let draws: Vec<Draw> = layers
+        let visible: Vec<&Layer> = layers.iter().filter(|l| l.visible).collect();
+        let mut draws: Vec<Draw> = visible
             .iter()
-            .filter(|l| l.visible)
             .map(|l| Draw::for_view(l, &self.camera, size))
             .collect();
+        let frame_u = FrameUniform::new(&self.camera, px, self.point_px * ppp);
+        let now = ui.input(|i| i.time);
+        if self.camera_moved(&frame_u) {
+            self.moving_until = now + SETTLE_S;
+        }
+        self.drew_lod = now < self.moving_until;
+        if self.drew_lod {
+            let totals: Vec<u32> = visible.iter().map(|l| l.geometry.len() as u32).collect();
+            level_of_detail(&mut draws, &totals, self.lod_points);
+            // The whole cloud once the camera has settled.
+            ui.ctx()
+                .request_repaint_after(std::time::Duration::from_secs_f64(
+                    (self.moving_until - now).max(0.0) + 0.01,
+                ));
+        }
+        self.drawn_points = draws
+            .iter()
+            .zip(&visible)
+            .filter(|(d, _)| d.points)
+            .map(|(d, l)| u64::from(d.count.unwrap_or(l.geometry.len() as u32)))
+            .sum();
         let cb = ViewCallback {
             size: px,
-            frame: FrameUniform::new(&self.camera, px, self.point_px * ppp),
+            frame: frame_u,
             draws,
         };
         ui.painter()
             .add(eframe::egui_wgpu::Callback::new_paint_callback(rect, cb));
+    }
+
+    /// Whether the camera differs from the last frame's (and remembers
+    /// this one's); the first frame and a resize do not count as moving.
+    fn camera_moved(&mut self, f: &FrameUniform) -> bool {
+        let moved = self.last_view.is_some_and(|l| {
+            l.viewport[..2] == f.viewport[..2] && (l.view_proj != f.view_proj || l.eye != f.eye)
+        });
+        self.last_view = Some(*f);
+        moved
     }
 
     /// Pick markers, the axis gizmo and the hover read-out over the scene.

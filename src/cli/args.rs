@@ -196,7 +196,7 @@ pub enum BenchWhat {
     #[cfg(feature = "gui")]
     Render {
         /// Point counts to draw.
-        #[arg(long, value_delimiter = ',', default_value = "1000000,5000000")]
+        #[arg(long, value_delimiter = ',', default_value = "315000,1000000,5000000")]
         points: Vec<usize>,
         /// Frame size, px.
         #[arg(long, default_value_t = 1280)]
@@ -205,6 +205,9 @@ pub enum BenchWhat {
         height: u32,
         #[arg(long, default_value_t = 10)]
         frames: usize,
+        /// Point budget of a moving camera's frame (the app's default).
+        #[arg(long, default_value_t = crate::render::gpu::LOD_POINTS)]
+        lod_points: u32,
     },
 }
 

@@ -67,6 +67,7 @@ pub fn bench_cmd(what: &BenchWhat) -> Result<()> {
             width,
             height,
             frames,
-        } => crate::bench::render(points, [*width, *height], *frames),
+            lod_points,
+        } => crate::bench::render(points, [*width, *height], *frames, *lod_points),
     }
 }

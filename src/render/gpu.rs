@@ -2,7 +2,14 @@
 //! offscreen colour + depth target (own depth buffer, usable headless), and
 //! a blit that copies the result into egui's render pass. Pipelines are
 //! built once; data is uploaded when a layer's version or colour mode
-//! changes; a frame writes only uniforms.
+//! changes; a frame writes only uniforms, and a frame whose inputs (target
+//! size, camera, draws, uploaded data) equal the last one's draws nothing:
+//! the offscreen image is reused and only blitted (UI-only frames).
+//!
+//! Point layers are uploaded in a shuffled order ([`lod_order`]), so that
+//! any prefix of a layer is an even subsample of it: while the camera
+//! moves, the view draws a prefix within a point budget (a level of detail,
+//! as Potree and CloudCompare do) and the whole cloud once it stops.
 
 use super::camera::Camera;
 use super::layers::{Colours, Geometry, Layer};
@@ -14,6 +21,9 @@ use wgpu::util::DeviceExt;
 /// output sRGB values; blending happens in that space).
 pub const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+/// The point budget of a frame while the camera moves (the view's level of
+/// detail; `deburr bench render` measures it).
+pub const LOD_POINTS: u32 = 150_000;
 /// Background of the 3D view (sRGB).
 pub const BACKGROUND: [u8; 3] = [38, 41, 46];
 
@@ -100,8 +110,11 @@ pub struct Draw {
     pub key: String,
     pub uniform: LayerUniform,
     pub translucent: bool,
-    /// Draw only this many elements (a subsampled glyph layer).
+    /// Draw only this many elements (a subsampled glyph layer, or a point
+    /// layer's level of detail).
     pub count: Option<u32>,
+    /// The layer is a point cloud (its prefixes are even subsamples).
+    pub points: bool,
 }
 
 impl Draw {
@@ -111,6 +124,7 @@ impl Draw {
             uniform: LayerUniform::of(layer),
             translucent: layer.opacity < 0.999,
             count: None,
+            points: matches!(&*layer.geometry, Geometry::Points { .. }),
         }
     }
 
@@ -129,6 +143,42 @@ impl Draw {
         }
         d
     }
+}
+
+/// The level of detail of a moving camera: the point layers of `draws`
+/// (with `totals` elements each, the layers' sizes) thinned to about
+/// `budget` points in all, each in proportion (an even subsample: the
+/// prefix of its shuffled upload); other layers and a scene within the
+/// budget are drawn whole. `budget == 0` turns it off.
+pub fn level_of_detail(draws: &mut [Draw], totals: &[u32], budget: u32) {
+    let all: u64 = draws
+        .iter()
+        .zip(totals)
+        .filter(|(d, _)| d.points)
+        .map(|(d, &n)| u64::from(d.count.map_or(n, |c| c.min(n))))
+        .sum();
+    if budget == 0 || all <= u64::from(budget) {
+        return;
+    }
+    let keep = budget as f64 / all as f64;
+    for (d, &n) in draws.iter_mut().zip(totals) {
+        if d.points {
+            let c = d.count.map_or(n, |c| c.min(n));
+            d.count = Some(((c as f64 * keep).ceil() as u32).clamp(c.min(1), c));
+        }
+    }
+}
+
+/// The order point layers are uploaded in: a fixed shuffle of `0..n` (a
+/// Fisher-Yates shuffle of a seeded generator), so that every prefix is an
+/// even subsample of the cloud.
+pub fn lod_order(n: usize) -> Vec<u32> {
+    let mut order: Vec<u32> = (0..n as u32).collect();
+    let mut rng = crate::planner::core::rng::Rng::new(0x5EED_0F1A);
+    for i in (1..n).rev() {
+        order.swap(i, rng.below(i + 1));
+    }
+    order
 }
 
 /// WGSL sources, assembled: the colour maps and shared uniforms first.
@@ -227,6 +277,29 @@ pub struct SceneRenderer {
     layers: HashMap<String, GpuLayer>,
     target: Option<Target>,
     blit: Option<Blit>,
+    /// Bumped whenever a layer is uploaded or dropped.
+    generation: u64,
+    /// What the image in the target was drawn from.
+    last: Option<FrameKey>,
+    /// Frames drawn and frames whose image was reused.
+    pub frames: FrameCounts,
+}
+
+/// A frame's inputs: equal inputs draw the same image.
+#[derive(Debug, Clone, PartialEq)]
+struct FrameKey {
+    size: [u32; 2],
+    frame: FrameUniform,
+    draws: Vec<Draw>,
+    generation: u64,
+}
+
+/// How many frames [`SceneRenderer::render`] drew and how many reused the
+/// last image (nothing in the scene, the camera or the view's size changed).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct FrameCounts {
+    pub drawn: u64,
+    pub reused: u64,
 }
 
 fn uniform_layout(device: &wgpu::Device, label: &str) -> wgpu::BindGroupLayout {
@@ -460,22 +533,37 @@ impl SceneRenderer {
             layers: HashMap::new(),
             target: None,
             blit: egui_target.map(|fmt| Blit::new(device, fmt)),
+            generation: 0,
+            last: None,
+            frames: FrameCounts::default(),
         }
     }
 
     /// Uploads what changed: new layers, a new version or colour mode;
     /// drops GPU copies of layers that are gone.
     pub fn sync(&mut self, device: &wgpu::Device, layers: &[Layer]) {
+        let before = self.layers.len();
         self.layers
             .retain(|k, _| layers.iter().any(|l| &l.key == k));
+        if self.layers.len() != before {
+            self.generation += 1;
+        }
         for l in layers {
             let want = (l.version, l.active_mode);
             if self.layers.get(&l.key).is_some_and(|g| g.made_from == want) {
                 continue;
             }
+            self.generation += 1;
+            let mut a = attrs(l);
             let (kind, geo): (Kind, Vec<u8>) = match &*l.geometry {
                 Geometry::Points { positions } => {
-                    (Kind::Points, bytemuck::cast_slice(positions).to_vec())
+                    // Shuffled: every prefix is an even subsample (the
+                    // level of detail of a moving camera).
+                    let order = lod_order(positions.len());
+                    let shuffled: Vec<[f32; 3]> =
+                        order.iter().map(|&i| positions[i as usize]).collect();
+                    a = order.iter().map(|&i| a[i as usize]).collect();
+                    (Kind::Points, bytemuck::cast_slice(&shuffled).to_vec())
                 }
                 Geometry::Mesh { positions, normals } => {
                     let mut v = Vec::with_capacity(positions.len() * 24);
@@ -502,7 +590,6 @@ impl SceneRenderer {
                 contents: &pad(geo, 24),
                 usage: wgpu::BufferUsages::VERTEX,
             });
-            let a = attrs(l);
             let attrs = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
                 label: Some(&l.key),
                 contents: &pad(bytemuck::cast_slice(&a).to_vec(), 8),
@@ -593,6 +680,8 @@ impl SceneRenderer {
 
     /// Draws the layers into the offscreen target (resized to `size`):
     /// opaque layers first, translucent meshes last without depth writes.
+    /// Returns false, drawing nothing, where the target already holds this
+    /// frame (same size, camera, draws and uploaded data as the last one).
     pub fn render(
         &mut self,
         device: &wgpu::Device,
@@ -601,8 +690,23 @@ impl SceneRenderer {
         size: [u32; 2],
         frame: &FrameUniform,
         draws: &[Draw],
-    ) {
+    ) -> bool {
         self.ensure_target(device, size);
+        let Some(t) = self.target.as_ref() else {
+            return false;
+        };
+        let key = FrameKey {
+            size: t.size,
+            frame: *frame,
+            draws: draws.to_vec(),
+            generation: self.generation,
+        };
+        if self.last.as_ref() == Some(&key) {
+            self.frames.reused += 1;
+            return false;
+        }
+        self.last = Some(key);
+        self.frames.drawn += 1;
         queue.write_buffer(&self.frame_buf, 0, bytemuck::bytes_of(frame));
         for d in draws {
             if let Some(g) = self.layers.get(&d.key) {
@@ -610,7 +714,7 @@ impl SceneRenderer {
             }
         }
         let Some(t) = self.target.as_ref() else {
-            return;
+            return false;
         };
         let bg = BACKGROUND.map(|c| c as f64 / 255.0);
         let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
@@ -667,6 +771,7 @@ impl SceneRenderer {
                 }
             }
         }
+        true
     }
 
     /// Copies the offscreen view into egui's pass (its viewport is the
@@ -682,6 +787,31 @@ impl SceneRenderer {
             pass.set_bind_group(0, bind, &[]);
             pass.draw(0..3, 0..1);
         }
+    }
+
+    /// The blit into a pass of its own on `view` (a texture of the format
+    /// given to [`SceneRenderer::new`]): what a UI-only frame costs the view
+    /// (benchmarks, tests).
+    pub fn blit_into(&self, encoder: &mut wgpu::CommandEncoder, view: &wgpu::TextureView) {
+        let mut pass = encoder
+            .begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("deburr blit"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: None,
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            })
+            .forget_lifetime();
+        self.blit(&mut pass);
     }
 
     /// The offscreen colour texture (for read-back in tests and benchmarks).
