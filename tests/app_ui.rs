@@ -351,3 +351,121 @@ fn app_toggles_layers_and_picks_a_scan_point() {
         app.results.path_summary
     );
 }
+
+/// The state rules of a job (issue 23): a re-run keeps each layer's
+/// visibility, place and colour mode, also for layers it drops and brings
+/// back; opening another job resets the export folder, the camera fit and
+/// the temporary layers, and nothing of the first job's run reaches it.
+#[test]
+fn state_belongs_to_the_job_and_survives_reruns() {
+    if !app::gpu_available() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let mut jobs = Vec::new();
+    for (part, seed, name) in [(PartKind::Cover, 3, "a"), (PartKind::Flange, 4, "b")] {
+        let p = SynthParams {
+            part,
+            seed,
+            scan_spacing_mm: 1.5,
+            ..Default::default()
+        };
+        let case = synth::generate(&p, &Progress::none()).unwrap();
+        let d = dir.path().join(name);
+        synth::write_case(&case, &d, name).unwrap();
+        jobs.push(d.join(format!("{name}.deburr.toml")));
+    }
+    let mut h = Harness::builder()
+        .with_size([1300.0, 1000.0])
+        .wgpu()
+        .build_eframe(|cc| DeburrApp::with_config(cc, jobs[0].clone(), None));
+    let planned = |a: &DeburrApp| !a.run.running && a.results.plan.is_some();
+    wait(&mut h, "the first job's plan", 600, planned);
+    let keys = |h: &Harness<DeburrApp>| -> Vec<String> {
+        h.state()
+            .view
+            .layers
+            .iter()
+            .map(|l| l.key.clone())
+            .collect()
+    };
+    // Hide the burr plane; refitting it (a pick edit does) drops and adds
+    // its layers again: still hidden, still in its place.
+    let before = keys(&h);
+    let at = before.iter().position(|k| k == "burr.plane").unwrap();
+    h.state_mut().view.layers[at].visible = false;
+    h.state_mut().refit_plane();
+    h.run_steps(2);
+    assert_eq!(keys(&h), before, "the layers keep their order");
+    assert!(!h.state().view.layers[at].visible, "hidden stays hidden");
+    // A colour mode chosen on the scan survives a re-run of the segmentation.
+    let scan = before.iter().position(|k| k == "scan").unwrap();
+    let modes = h.state().view.layers[scan].modes.len();
+    assert!(modes > 1);
+    let chosen = (h.state().view.layers[scan].active_mode + 1) % modes;
+    h.state_mut().view.layers[scan].active_mode = chosen;
+    let start = |h: &Harness<DeburrApp>| {
+        let p = &h.state().results.plan.as_ref().unwrap().path;
+        (p.contact_robot(0), p.contact.len())
+    };
+    let (first, n) = start(&h);
+    if let Some(j) = h.state_mut().doc.job.as_mut() {
+        j.params.segment.b_thr *= 1.05;
+    }
+    h.state_mut().submit();
+    wait(&mut h, "the re-run", 600, planned);
+    assert_eq!(h.state().view.layers[scan].active_mode, chosen);
+    // The path starts where it did (nearest the first pick).
+    let (again, m) = start(&h);
+    assert!(
+        (again - first).norm() < 0.5,
+        "target 0 moved from {first} to {again} ({n} and {m} targets)"
+    );
+    assert!(!h.state().view.layers[at].visible);
+    // A place chosen in a plot, and the export folder of this job.
+    h.state_mut().set_highlight(Some(3));
+    h.state_mut()
+        .run_command(deburr::app::commands::Command::Export);
+    h.run_steps(2);
+    let first_dir = h.state().view.export_dir.clone();
+    assert!(first_dir.contains("plan"), "{first_dir}");
+    assert!(keys(&h).iter().any(|k| k == "highlight"));
+    let cam_a = h.state().view.viewport.camera;
+
+    // Another job: nothing of the first.
+    h.state_mut().open_job(&jobs[1]);
+    h.run_steps(1);
+    assert!(h.state().view.export_dir.is_empty());
+    assert!(!h.state().view.show_export);
+    assert!(h.state().view.highlight.is_none());
+    wait(&mut h, "the second job's plan", 600, planned);
+    let ks = keys(&h);
+    assert!(!ks.iter().any(|k| k == "highlight"), "{ks:?}");
+    let b = h.state();
+    assert!(b
+        .view
+        .layers
+        .iter()
+        .any(|l| l.key == "burr.plane" && l.visible));
+    assert_eq!(b.doc.job_path, jobs[1]);
+    let inputs = b.results.inputs.as_ref().unwrap();
+    assert_eq!(
+        inputs.scan.points.len(),
+        b.view
+            .layers
+            .iter()
+            .find(|l| l.key == "scan")
+            .unwrap()
+            .geometry
+            .len(),
+        "the scan shown is the second job's"
+    );
+    // The camera was fitted to the second part (another pivot).
+    assert!(b.view.viewport.camera.pivot.distance(cam_a.pivot) > 1.0);
+    h.state_mut()
+        .run_command(deburr::app::commands::Command::Export);
+    h.run_steps(1);
+    let second_dir = h.state().view.export_dir.clone();
+    assert_ne!(first_dir, second_dir);
+    assert!(second_dir.contains(&format!("{}b", std::path::MAIN_SEPARATOR)));
+}

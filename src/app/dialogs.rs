@@ -121,7 +121,7 @@ impl DeburrApp {
         ui.horizontal(|ui| {
             let l = ui.label("Folder");
             ui.add(
-                egui::TextEdit::singleline(&mut self.view.settings.export_dir)
+                egui::TextEdit::singleline(&mut self.view.export_dir)
                     .desired_width(360.0)
                     .id_salt("export dir"),
             )
@@ -131,13 +131,13 @@ impl DeburrApp {
             );
             if ui.button("Browse…").clicked() {
                 if let Some(d) = pick_folder("Export folder") {
-                    self.view.settings.export_dir = d.display().to_string();
+                    self.view.export_dir = d.display().to_string();
                 }
             }
         });
         if ui
             .add_enabled(
-                !self.view.settings.export_dir.trim().is_empty(),
+                !self.view.export_dir.trim().is_empty(),
                 egui::Button::new("Write files"),
             )
             .on_hover_text(
@@ -145,7 +145,7 @@ impl DeburrApp {
             )
             .clicked()
         {
-            let dir = PathBuf::from(self.view.settings.export_dir.trim());
+            let dir = PathBuf::from(self.view.export_dir.trim());
             self.view.export_message = Some(self.export_to(&dir));
             self.view.save_settings();
         }
@@ -208,16 +208,20 @@ impl DeburrApp {
         egui::Window::new("Open job")
             .open(&mut open)
             .show(ctx, |ui| {
+                let mut enter = false;
                 ui.horizontal(|ui| {
                     let l = ui.label("Job file to open");
-                    ui.add(
-                        egui::TextEdit::singleline(&mut self.view.open_path)
-                            .desired_width(360.0)
-                            .id_salt("open path"),
-                    )
-                    .labelled_by(l.id);
+                    let r = ui
+                        .add(
+                            egui::TextEdit::singleline(&mut self.view.open_path)
+                                .desired_width(360.0)
+                                .id_salt("open path"),
+                        )
+                        .labelled_by(l.id);
+                    // Enter in the field opens, as the button does.
+                    enter = r.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter));
                 });
-                if ui.button("Open").clicked() {
+                if ui.button("Open").clicked() || enter {
                     go = Some(PathBuf::from(self.view.open_path.trim()));
                 }
             });

@@ -170,7 +170,7 @@ impl DeburrApp {
             self.show_variant(0, false);
         } else {
             self.view.selected_variant = None;
-            self.view.layers.retain(|l| l.key != "variant.view");
+            self.view.remove_layers(|l| l.key == "variant.view");
         }
     }
 
@@ -208,7 +208,7 @@ impl DeburrApp {
     }
 
     pub(super) fn on_compare(&mut self, rows: Vec<MethodRow>, layers: Vec<Layer>) {
-        self.view.layers.retain(|l| !l.key.starts_with("compare."));
+        self.view.remove_layers(|l| l.key.starts_with("compare."));
         for l in layers {
             self.view.set_layer(l);
         }

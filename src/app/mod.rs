@@ -60,7 +60,6 @@ pub enum StageState {
 #[serde(default)]
 pub struct UiSettings {
     pub recent: Vec<PathBuf>,
-    pub export_dir: String,
     pub show_plots: bool,
     pub point_px: f32,
 }
@@ -149,24 +148,9 @@ impl DeburrApp {
                 rx,
                 tx,
                 req_tx,
+                job_epoch: 0,
             },
-            results: state::Results {
-                inputs: None,
-                scan_tree: None,
-                registration: None,
-                rigid_history: Vec::new(),
-                segment_summary: Vec::new(),
-                deform_summary: Vec::new(),
-                path_summary: Vec::new(),
-                segment: None,
-                deform: None,
-                plan: None,
-                variants: None,
-                t_robot_from_part: None,
-                truth: None,
-                trajectory_errors: None,
-                comparison: None,
-            },
+            results: state::Results::default(),
             view: state::ViewState {
                 layers: Vec::new(),
                 viewport,
@@ -186,6 +170,8 @@ impl DeburrApp {
                 show_compare: false,
                 align: None,
                 title: String::new(),
+                known: Vec::new(),
+                export_dir: String::new(),
             },
         };
         app.open_job(&job_path);
@@ -199,9 +185,19 @@ impl DeburrApp {
             Ok(job) => {
                 self.doc.opened(path, job);
                 self.view.error = None;
+                // Nothing of the job open before carries over: its results,
+                // layers, camera fit, export folder, and its reports still
+                // on their way (another epoch).
+                self.run.cancel();
+                self.run.job_epoch += 1;
+                self.run.running_stage = None;
+                self.run.comparing = false;
+                for s in &mut self.run.stages {
+                    s.1 = StageState::Waiting;
+                }
+                self.results = state::Results::default();
+                self.view.reset_for_job();
                 self.results.truth = load_truth(path).map(Arc::new);
-                self.results.trajectory_errors = None;
-                self.results.comparison = None;
                 self.run.sent_job = None;
                 self.view.remember_recent(path);
                 self.submit();
@@ -352,8 +348,11 @@ impl DeburrApp {
     }
 
     fn poll(&mut self) {
-        while let Ok(m) = self.run.rx.try_recv() {
-            self.handle_msg(m);
+        while let Ok((epoch, m)) = self.run.rx.try_recv() {
+            // A report of the job open before this one.
+            if epoch == self.run.job_epoch {
+                self.handle_msg(m);
+            }
         }
     }
 
@@ -429,10 +428,14 @@ impl DeburrApp {
         if let Some(l) = self.view.layer_mut("variant.view") {
             l.visible = true;
         }
-        let (tx, ctx) = (self.run.tx.clone(), self.view.ctx.clone());
+        let (tx, ctx, epoch) = (
+            self.run.tx.clone(),
+            self.view.ctx.clone(),
+            self.run.job_epoch,
+        );
         std::thread::spawn(move || {
             let dev = scene::deviation_to_mesh(&mesh, &i.scan.points, &t, 10.0);
-            let _ = tx.send(Msg::VariantDeviation(k + 1, dev, colour_scan));
+            let _ = tx.send((epoch, Msg::VariantDeviation(k + 1, dev, colour_scan)));
             ctx.request_repaint();
         });
     }
@@ -451,8 +454,7 @@ impl DeburrApp {
             .map(|t| (&i.scan.points[..], &**t));
         let fit = fit_burr_plane(&self.doc.picks, scan, &PlaneFitParams::default());
         self.view
-            .layers
-            .retain(|l| l.key != "burr.plane" && l.key != "burr.normal");
+            .remove_layers(|l| l.key == "burr.plane" || l.key == "burr.normal");
         if let Ok(f) = &fit {
             let bb = i.scan.aabb();
             let (c, half) = bb.map_or((Point3::origin(), 100.0), |b| {
@@ -472,7 +474,7 @@ impl DeburrApp {
     }
 
     fn update_highlight(&mut self) {
-        self.view.layers.retain(|l| l.key != "highlight");
+        self.view.remove_layers(|l| l.key == "highlight");
         if let (Some(i), Some(plan)) = (self.view.highlight, &self.results.plan) {
             let path = &plan.path;
             if i < path.contact.len() {
@@ -482,7 +484,8 @@ impl DeburrApp {
         }
     }
 
-    fn run_command(&mut self, c: Command) {
+    /// Runs a command of the menus, buttons and shortcuts.
+    pub fn run_command(&mut self, c: Command) {
         match c {
             Command::OpenJob => {
                 if let Some(p) = dialogs::pick_file("Open job", &["toml"], false) {
@@ -508,8 +511,8 @@ impl DeburrApp {
             Command::Redo => self.redo(),
             Command::Cancel => self.cancel(),
             Command::Export => {
-                if self.view.settings.export_dir.is_empty() {
-                    self.view.settings.export_dir = self
+                if self.view.export_dir.is_empty() {
+                    self.view.export_dir = self
                         .doc
                         .job_path
                         .parent()

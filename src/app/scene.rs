@@ -269,8 +269,15 @@ pub fn burr_values(seg: &crate::planner::stages::segment::SegmentOutput) -> (Vec
 }
 
 /// Adds (or replaces) the scan's burr modes: `B` and the mask.
+/// The burr modes on the scan layer (replacing older ones): the mask is
+/// made the active mode when they first arrive; on a re-run the mode the
+/// operator was looking at stays.
 pub fn add_burr_modes(scan: &mut Layer, b: Vec<f32>, label: &[u32], b_thr: f64) {
     let names = ["burr criterion B", "burr mask"];
+    let rerun = names
+        .iter()
+        .all(|n| scan.modes.iter().any(|m| m.name == *n));
+    let was = scan.mode().map(|m| m.name.clone());
     scan.modes.retain(|m| !names.contains(&m.name.as_str()));
     let hi = crate::render::layers::robust_range(&b)[1].max(2.0 * b_thr as f32);
     scan.modes.push(ColourMode::scalar(
@@ -289,7 +296,10 @@ pub fn add_burr_modes(scan: &mut Layer, b: Vec<f32>, label: &[u32], b_thr: f64) 
             format!("burr (B above {b_thr})"),
         ],
     ));
-    scan.active_mode = scan.modes.len() - 1;
+    scan.active_mode = was
+        .filter(|_| rerun)
+        .and_then(|w| scan.modes.iter().position(|m| m.name == w))
+        .unwrap_or(scan.modes.len() - 1);
     scan.version += 1;
 }
 

@@ -23,10 +23,12 @@ pub struct Document {
 /// The background run: the channels to the worker, which request is the
 /// newest, its progress, each stage's state, the job last sent.
 pub struct RunState {
-    pub(super) rx: Receiver<Msg>,
-    pub(super) tx: Sender<Msg>,
+    pub(super) rx: Receiver<(u64, Msg)>,
+    pub(super) tx: worker::MsgSender,
     pub(super) req_tx: Sender<Request>,
     pub(super) generation: u64,
+    /// Bumped when a job opens: see [`Request::job_epoch`].
+    pub(super) job_epoch: u64,
     pub(super) progress: Option<Progress>,
     pub running: bool,
     pub(super) running_stage: Option<Stage>,
@@ -38,6 +40,7 @@ pub struct RunState {
 }
 
 /// What the runs produced, as the panels and the viewport show it.
+#[derive(Default)]
 pub struct Results {
     pub inputs: Option<Arc<Inputs>>,
     pub(super) scan_tree: Option<Arc<KdTree>>,
@@ -83,6 +86,34 @@ pub struct ViewState {
     pub show_compare: bool,
     pub align: Option<Alignment>,
     pub(super) title: String,
+    /// Every layer key this job has shown, in list order, with its
+    /// visibility and colour mode when last seen: a layer that a re-run
+    /// drops and brings back (the burr plane, the highlight) returns where
+    /// it was, as it was. Reset when another job opens.
+    pub(super) known: Vec<KnownLayer>,
+    /// The export folder of this job (empty: `plan/` beside the job file).
+    pub export_dir: String,
+}
+
+/// What the view remembers of a layer: see [`ViewState::known`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct KnownLayer {
+    pub key: String,
+    pub visible: bool,
+    /// The active colour mode's name, and all the modes' names.
+    pub mode: Option<String>,
+    pub modes: Vec<String>,
+}
+
+impl KnownLayer {
+    fn of(l: &Layer) -> Self {
+        KnownLayer {
+            key: l.key.clone(),
+            visible: l.visible,
+            mode: l.mode().map(|m| m.name.clone()),
+            modes: l.modes.iter().map(|m| m.name.clone()).collect(),
+        }
+    }
 }
 
 impl Document {
@@ -155,13 +186,14 @@ impl RunState {
             p.cancel();
         }
         self.generation += 1;
-        let progress = worker::progress_for(&self.tx, ctx);
+        let progress = worker::progress_for(&self.tx, self.job_epoch, ctx);
         self.progress = Some(progress.clone());
         self.running = true;
         let _ = self.req_tx.send(Request {
             job: job.clone(),
             progress,
             generation: self.generation,
+            job_epoch: self.job_epoch,
             compare,
         });
         self.sent_job = Some(job);
@@ -196,16 +228,83 @@ impl ViewState {
         self.layers.iter_mut().find(|l| l.key == key)
     }
 
-    /// Replaces the layer of the same key (a new version, visibility kept)
-    /// or adds it at the end.
+    /// Replaces the layer of the same key (a new version) or adds it: where
+    /// this job showed the key before, with the visibility it had and at
+    /// its place in the list; a new key at the end. The colour mode chosen
+    /// is kept where the new layer has the same modes (a re-run); new modes
+    /// (a stage's first result) keep the one the layer comes with.
     pub(super) fn set_layer(&mut self, mut l: Layer) {
+        self.remember();
+        let known = self.known.iter().position(|k| k.key == l.key);
+        if let Some(k) = known.map(|i| &self.known[i]) {
+            l.visible = k.visible;
+            let names: Vec<&str> = l.modes.iter().map(|m| m.name.as_str()).collect();
+            if names == k.modes.iter().map(String::as_str).collect::<Vec<_>>() {
+                if let Some(i) = k
+                    .mode
+                    .as_ref()
+                    .and_then(|m| names.iter().position(|n| n == m))
+                {
+                    l.active_mode = i;
+                }
+            }
+        }
         if let Some(old) = self.layers.iter_mut().find(|x| x.key == l.key) {
             l.version = old.version + 1;
-            l.visible = old.visible;
             *old = l;
+        } else if let Some(i) = known {
+            // After the last present layer known before it.
+            let at = self.known[..i]
+                .iter()
+                .rev()
+                .find_map(|k| self.layers.iter().position(|x| x.key == k.key))
+                .map_or(0, |p| p + 1);
+            self.layers.insert(at, l);
         } else {
             self.layers.push(l);
         }
+        self.remember();
+    }
+
+    /// Records the present layers' state in [`ViewState::known`] (a key
+    /// seen for the first time after the known one before it in the list).
+    pub(super) fn remember(&mut self) {
+        let mut prev: Option<usize> = None;
+        for l in &self.layers {
+            match self.known.iter().position(|k| k.key == l.key) {
+                Some(i) => {
+                    self.known[i] = KnownLayer::of(l);
+                    prev = Some(i);
+                }
+                None => {
+                    let at = prev.map_or(self.known.len(), |p| p + 1);
+                    self.known.insert(at, KnownLayer::of(l));
+                    prev = Some(at);
+                }
+            }
+        }
+    }
+
+    /// Drops the layers of `keep == false`, remembering how they were.
+    pub(super) fn remove_layers(&mut self, drop: impl Fn(&Layer) -> bool) {
+        self.remember();
+        self.layers.retain(|l| !drop(l));
+    }
+
+    /// Another job opened: its layers, camera fit, export folder, picks'
+    /// highlight and dialogs start afresh.
+    pub(super) fn reset_for_job(&mut self) {
+        self.layers.clear();
+        self.known.clear();
+        self.viewport.reset_fit();
+        self.viewport.meshes.clear();
+        self.highlight = None;
+        self.selected_variant = None;
+        self.export_dir.clear();
+        self.export_message = None;
+        self.show_export = false;
+        self.show_compare = false;
+        self.align = None;
     }
 
     /// Writes the UI settings (point size included) to `ui.json` in the

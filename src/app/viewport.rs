@@ -129,6 +129,14 @@ impl Viewport {
         }
     }
 
+    /// Fits the camera again to the next frame's layers (another job).
+    pub fn reset_fit(&mut self) {
+        self.fitted = false;
+        self.hover = None;
+        self.last_hover = None;
+        self.drag_pick = None;
+    }
+
     /// Centres the view on `p` (robot frame, mm) at `distance_mm`.
     pub fn look_at(&mut self, p: &Point3, distance_mm: f32) {
         self.camera.pivot = Vec3::new(p.x as f32, p.y as f32, p.z as f32);

@@ -24,9 +24,15 @@ pub struct Request {
     pub job: Job,
     pub progress: Progress,
     pub generation: u64,
+    /// Which opened job it belongs to: reports of another job's run that
+    /// arrive after a new job opened are dropped.
+    pub job_epoch: u64,
     /// After the run, plan with every method for the comparison.
     pub compare: bool,
 }
+
+/// Where the worker's reports go, each tagged with its job's epoch.
+pub type MsgSender = Sender<(u64, Msg)>;
 
 /// One method's plan in the comparison table.
 #[derive(Debug, Clone)]
@@ -85,7 +91,7 @@ pub enum Msg {
 }
 
 /// Starts the worker thread; returns where to send requests.
-pub fn spawn(tx: Sender<Msg>, ctx: egui::Context) -> Sender<Request> {
+pub fn spawn(tx: MsgSender, ctx: egui::Context) -> Sender<Request> {
     let (req_tx, req_rx) = channel::<Request>();
     std::thread::spawn(move || worker(req_rx, tx, ctx));
     req_tx
@@ -93,24 +99,31 @@ pub fn spawn(tx: Sender<Msg>, ctx: egui::Context) -> Sender<Request> {
 
 /// A progress sink that forwards to the app (and repaints it), with its
 /// own cancel flag.
-pub fn progress_for(tx: &Sender<Msg>, ctx: &egui::Context) -> Progress {
+pub fn progress_for(tx: &MsgSender, epoch: u64, ctx: &egui::Context) -> Progress {
     let (tx, ctx) = (tx.clone(), ctx.clone());
     Progress::with_sink(move |stage, f, msg| {
-        let _ = tx.send(Msg::Progress(stage, f, msg.to_string()));
+        let _ = tx.send((epoch, Msg::Progress(stage, f, msg.to_string())));
         ctx.request_repaint();
     })
 }
 
-fn worker(rx: Receiver<Request>, tx: Sender<Msg>, ctx: egui::Context) {
+fn worker(rx: Receiver<Request>, tx: MsgSender, ctx: egui::Context) {
     let mut pipe = Pipeline::default();
     let mut sent: Sent = [None; 9];
+    let mut epoch = None;
     while let Ok(mut req) = rx.recv() {
         // Only the newest request matters.
         while let Ok(r) = rx.try_recv() {
             req = r;
         }
+        // A job opened (the same file again too): the app shows nothing of
+        // the one before, so every stage's result goes to it anew.
+        if epoch != Some(req.job_epoch) {
+            sent = [None; 9];
+            epoch = Some(req.job_epoch);
+        }
         let send = |m: Msg| {
-            let _ = tx.send(m);
+            let _ = tx.send((req.job_epoch, m));
             ctx.request_repaint();
         };
         let done = run(&mut pipe, &req, &mut sent, &send);

@@ -83,6 +83,7 @@ impl Worker {
             job: job.clone(),
             progress: Progress::none(),
             generation: 0,
+            job_epoch: 0,
             compare: false,
         };
         let ok = worker::run(&mut self.pipe, &request, &mut self.sent, &|m: Msg| {

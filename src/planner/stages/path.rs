@@ -12,8 +12,11 @@
 //!    deburring path; the others (holes) are listed. A plane that contains
 //!    CAD faces (a flange face, a rim) is cut just above and just below them
 //!    and the larger outer loop kept: the outer boundary of the coplanar
-//!    region. The loop runs counter-clockwise about the plane normal and is
-//!    resampled at `spacing_mm`.
+//!    region. The loop runs counter-clockwise about the plane normal and
+//!    starts at its point nearest the first burr-plane pick (so an edit of
+//!    a later stage's parameter, which may turn the plane slightly, keeps
+//!    target 0 in place: plans compare target for target; reorder the picks
+//!    to start elsewhere); it is resampled at `spacing_mm` from there.
 //! 2. **Adaptation.** Each nominal contour point `x` slides along its wall
 //!    (across the section, in the wall's tangent plane) to the point `x*`
 //!    whose image `x* + V(x*)` lies on the plane (two Newton steps, at most
@@ -322,6 +325,49 @@ fn section_at(adapted: &TriMesh, nominal: &TriMesh, plane: &Plane) -> Vec<Chain>
 
 /// Arc-length resampling of a chain at (nearly) `spacing_mm`, interpolating
 /// the nominal points and normals with the same parameter.
+/// A closed chain started at its point nearest `q` (on the adapted
+/// polyline; the nominal points and normals interpolated alike).
+fn start_near(c: Chain, q: &Point3) -> Chain {
+    let n = c.adapted.len();
+    if !c.closed || n < 3 {
+        return c;
+    }
+    let (mut best, mut at, mut tt) = (f64::INFINITY, 0, 0.0);
+    for j in 0..n {
+        let (a, b) = (c.adapted[j], c.adapted[(j + 1) % n]);
+        let ab = b - a;
+        let t = ((q - a).dot(&ab) / ab.norm_squared().max(1e-18)).clamp(0.0, 1.0);
+        let d = (a + ab * t - q).norm_squared();
+        if d < best {
+            (best, at, tt) = (d, j, t);
+        }
+    }
+    let lerp3 = |v: &[Point3]| v[at] + (v[(at + 1) % n] - v[at]) * tt;
+    let nn = (c.normal[at] * (1.0 - tt) + c.normal[(at + 1) % n] * tt)
+        .try_normalize(1e-12)
+        .unwrap_or(c.normal[at]);
+    // The foot point first, then the vertices after it round to its segment's start.
+    let order: Vec<usize> = (1..=n).map(|k| (at + k) % n).collect();
+    let skip = usize::from(tt >= 1.0 - 1e-9);
+    let mut adapted = vec![lerp3(&c.adapted)];
+    let mut nominal = vec![lerp3(&c.nominal)];
+    let mut normal = vec![nn];
+    for &k in &order[skip..] {
+        if tt <= 1e-9 && k == at {
+            continue;
+        }
+        adapted.push(c.adapted[k]);
+        nominal.push(c.nominal[k]);
+        normal.push(c.normal[k]);
+    }
+    Chain {
+        closed: true,
+        adapted,
+        nominal,
+        normal,
+    }
+}
+
 fn resample(c: &Chain, spacing_mm: f64) -> (Vec<Point3>, Vec<Vec3>) {
     let mut a = c.adapted.clone();
     let mut x = c.nominal.clone();
@@ -476,6 +522,10 @@ pub fn run(input: &PathInput, p: &PathParams, progress: &Progress) -> Result<Pat
         );
     }
     let closed = chain.closed;
+    let chain = match input.inputs.picks.first() {
+        Some(p0) if closed => start_near(chain, &(ps.t_part_from_robot * p0)),
+        _ => chain,
+    };
     let (nominal, nominal_n) = resample(&chain, p.spacing_mm);
     let n = nominal.len();
     if n < 3 {
@@ -935,6 +985,51 @@ pub fn contour(mesh: &TriMesh, plane: &Plane, spacing_mm: f64) -> Result<Contour
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_closed_loop_starts_nearest_the_first_pick_whatever_its_first_vertex() {
+        let square = [(0.0, 0.0), (40.0, 0.0), (40.0, 30.0), (0.0, 30.0)];
+        let q = Point3::new(17.0, -2.0, 0.3);
+        let mut firsts = Vec::new();
+        for shift in 0..4 {
+            let pts: Vec<Point3> = (0..4)
+                .map(|k| {
+                    let (x, y) = square[(k + shift) % 4];
+                    Point3::new(x, y, 0.0)
+                })
+                .collect();
+            let c = Chain {
+                closed: true,
+                adapted: pts.clone(),
+                nominal: pts.iter().map(|p| p + Vec3::new(0.0, 0.0, 1.0)).collect(),
+                normal: vec![Vec3::z(); 4],
+            };
+            let s = start_near(c, &q);
+            assert_eq!(s.adapted.len(), 5, "the foot point added");
+            assert!((s.adapted[0] - Point3::new(17.0, 0.0, 0.0)).norm() < 1e-12);
+            assert!((s.nominal[0] - Point3::new(17.0, 0.0, 1.0)).norm() < 1e-12);
+            // Still the same loop, same direction.
+            assert_eq!(s.adapted[1], Point3::new(40.0, 0.0, 0.0));
+            let (stations, _) = resample(&s, 1.0);
+            firsts.push(stations[..3].to_vec());
+        }
+        assert!(firsts.windows(2).all(|w| w[0] == w[1]));
+        // At a vertex: no doubled point.
+        let pts: Vec<Point3> = square
+            .iter()
+            .map(|(x, y)| Point3::new(*x, *y, 0.0))
+            .collect();
+        let c = Chain {
+            closed: true,
+            adapted: pts.clone(),
+            nominal: pts,
+            normal: vec![Vec3::z(); 4],
+        };
+        let s = start_near(c, &Point3::new(41.0, 31.0, 0.0));
+        assert_eq!(s.adapted.len(), 4);
+        assert_eq!(s.adapted[0], Point3::new(40.0, 30.0, 0.0));
+        assert_eq!(s.adapted[1], Point3::new(0.0, 30.0, 0.0));
+    }
 
     /// A box `[0,w]x[0,d]x[0,h]` standing on a wider plate
     /// `[-f,w+f]x[-f,d+f]x[-t,0]`, closed, outward faces: a flange.
