@@ -82,7 +82,10 @@ fn main() -> ExitCode {
                 &out,
             )
         }
-        None => open_app(args.job.unwrap_or_else(cli::demo_job)),
+        None => {
+            let files: Vec<std::path::PathBuf> = args.cad.into_iter().chain(args.scan).collect();
+            open_app(args.job.unwrap_or_else(cli::demo_job), files)
+        }
     };
     match res {
         Ok(true) => ExitCode::SUCCESS,
@@ -95,12 +98,12 @@ fn main() -> ExitCode {
 }
 
 #[cfg(feature = "gui")]
-fn open_app(job: std::path::PathBuf) -> anyhow::Result<bool> {
-    deburr::app::run(job).map(|_| true)
+fn open_app(job: std::path::PathBuf, files: Vec<std::path::PathBuf>) -> anyhow::Result<bool> {
+    deburr::app::run(job, files).map(|_| true)
 }
 
 #[cfg(not(feature = "gui"))]
-fn open_app(_job: std::path::PathBuf) -> anyhow::Result<bool> {
+fn open_app(_job: std::path::PathBuf, _files: Vec<std::path::PathBuf>) -> anyhow::Result<bool> {
     anyhow::bail!(
         "this build has no GUI (built without the `gui` feature); use a subcommand, see --help"
     )

@@ -364,3 +364,130 @@ fn operator_workflow_tune_pick_export_save_reload() {
     let ui = std::fs::read_to_string(config.path().join("ui.json")).unwrap();
     assert!(ui.contains("tuned.deburr.toml"), "{ui}");
 }
+
+/// A new user's first job (issue 23): a CAD mesh and a scan file dropped on
+/// the window fill the New job form (units guessed and shown, a tolerance
+/// table from the CAD's size, the job file beside the CAD); the drawing's
+/// tolerances come from a file, "Create job" writes the job and opens it;
+/// without picks the segment stage says what is missing; picks on the
+/// parting line give a plan, exported and passing the RAPID grammar check,
+/// and the job saved from the app plans with `deburr plan` unchanged.
+#[test]
+fn a_new_job_from_a_cad_and_a_scan_file_to_an_exported_program() {
+    if !app::gpu_available() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    // The default scan (0.5 mm): on a 1.5 mm one the wall check refuses
+    // this part (the scan shows its wall beside the flash nowhere).
+    let p = SynthParams {
+        part: PartKind::Cover,
+        seed: 11,
+        ..Default::default()
+    };
+    let case = synth::generate(&p, &Progress::none()).unwrap();
+    let data = dir.path().join("from_the_scanner");
+    synth::write_case(&case, &data, "generated").unwrap();
+    // Only what a user has: the mesh, the scan, the drawing's tolerances.
+    let mine = dir.path().join("my part");
+    std::fs::create_dir_all(&mine).unwrap();
+    for f in ["cad.stl", "scan.ply", "tolerances.toml"] {
+        std::fs::copy(data.join(f), mine.join(f)).unwrap();
+    }
+    let mut h = Harness::builder()
+        .with_size([1400.0, 1000.0])
+        .wgpu()
+        .build_eframe(|cc| DeburrApp::with_config(cc, data.join("generated.deburr.toml"), None));
+    wait(&mut h, "the first job", 600, idle);
+    h.state_mut()
+        .open_files(&[mine.join("scan.ply"), mine.join("cad.stl")]);
+    h.run_steps(2);
+    {
+        let f = h.state().view.new_job.as_ref().expect("the New job window");
+        assert!(f.cad.ends_with("cad.stl"), "the mesh is the CAD: {}", f.cad);
+        assert_eq!(f.scan_paths().len(), 1);
+        assert!(f.scan_paths()[0].ends_with("scan.ply"));
+        let info = f.cad_info.as_ref().unwrap().as_ref().unwrap();
+        assert!(
+            info.units_note.contains("guessed mm"),
+            "{}",
+            info.units_note
+        );
+        assert_eq!(f.tolerances.dimensions.len(), 3);
+        assert!(f.job_path.ends_with("cad.deburr.toml"), "{}", f.job_path);
+    }
+    // The units guess is on screen.
+    assert!(h.query_all_by_label_contains("guessed mm").next().is_some());
+    // The drawing's tolerances from their file, typed into its field.
+    h.get_by_role_and_label(Role::TextInput, "Tolerances file")
+        .focus();
+    h.run_steps(1);
+    h.get_by_role_and_label(Role::TextInput, "Tolerances file")
+        .type_text(mine.join("tolerances.toml").to_str().unwrap());
+    h.run_steps(1);
+    h.get_all_by_label("Load").last().unwrap().click();
+    h.run_steps(2);
+    assert_eq!(
+        h.state().view.new_job.as_ref().unwrap().tolerances,
+        case.spec,
+        "{:?}",
+        h.state().view.new_job.as_ref().unwrap().message
+    );
+    h.get_by_label("Create job").click();
+    h.run_steps(2);
+    let job_path = mine.join("cad.deburr.toml");
+    assert!(
+        job_path.is_file(),
+        "{:?}",
+        h.state()
+            .view
+            .new_job
+            .as_ref()
+            .and_then(|f| f.message.clone())
+    );
+    assert!(h.state().view.new_job.is_none(), "the window closes");
+    assert_eq!(h.state().doc.job_path, job_path);
+    // No picks yet: the files load and show, the segment stage says why it waits.
+    wait(&mut h, "the new job's inputs", 600, |a| {
+        !a.run.running && a.results.inputs.is_some()
+    });
+    assert!(h.state().view.layers.iter().any(|l| l.key == "scan"));
+    let seg = h
+        .state()
+        .run
+        .stages
+        .iter()
+        .find(|s| s.0 == deburr::planner::core::progress::Stage::Segment)
+        .map(|s| s.1.clone());
+    assert!(
+        matches!(&seg, Some(StageState::Failed(m)) if m.contains("at least 3")),
+        "{seg:?}"
+    );
+    // The picks, as Ctrl+clicks on the scan send them.
+    for q in &case.job.burr_plane_points {
+        let q = deburr::planner::geometry::math::Point3::new(q[0], q[1], q[2]);
+        h.state_mut()
+            .handle(deburr::app::viewport::Event::AddPick(q));
+    }
+    wait(&mut h, "the plan", 600, |a| {
+        idle(a) && a.results.plan.is_some()
+    });
+    let plan = h.state().results.plan.clone().unwrap();
+    assert!(plan.export.gate.passed, "{}", plan.export.gate.describe(10));
+    let out = dir.path().join("export");
+    let msg = h.state_mut().export_to(&out);
+    assert!(msg.is_ok(), "{msg:?}");
+    rapidcheck(&out.join("program.mod"));
+    // Saved, the job is what the CLI plans.
+    h.state_mut()
+        .run_command(deburr::app::commands::Command::SaveJob);
+    h.run_steps(1);
+    let saved = deburr::planner::model::job::Job::load(&job_path).unwrap();
+    assert_eq!(
+        saved.burr_plane_points.len(),
+        case.job.burr_plane_points.len()
+    );
+    let cli_out = dir.path().join("cli");
+    let outcome = deburr::cli::plan(&job_path, &cli_out, false).unwrap();
+    assert_eq!(outcome, deburr::cli::PlanOutcome::Written);
+}

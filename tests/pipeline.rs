@@ -151,7 +151,7 @@ fn cache_reruns_only_what_changed() {
     );
     let i = pl.inputs().unwrap().clone();
     assert_eq!(i.picks, job.picks());
-    assert_eq!(i.burr_plane, job.burr_plane().unwrap().0);
+    assert_eq!(i.burr_plane, Some(job.burr_plane().unwrap().0));
     // Which stage an edit invalidates, as the app marks them stale.
     let mut e = job.clone();
     assert_eq!(first_changed_stage(&job, &e), None);
@@ -231,6 +231,25 @@ fn bad_jobs_give_clear_errors() {
     ])
     .contains("collinear"));
     assert!(pts(&[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, f64::NAN, 0.0]]).contains("non-finite"));
+    // A job still being set up (no picks yet) loads; planning it says what
+    // is missing before any work, and writes nothing.
+    let mut unpicked = job.clone();
+    unpicked.burr_plane_points.clear();
+    let unpicked_path = dir.path().join("unpicked.deburr.toml");
+    unpicked.save_as(&unpicked_path).unwrap();
+    assert!(Job::load(&unpicked_path)
+        .unwrap()
+        .burr_plane_points
+        .is_empty());
+    let out = dir.path().join("unpicked_out");
+    let e = deburr::cli::plan(&unpicked_path, &out, false)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("unpicked.deburr.toml") && e.contains("at least 3") && e.contains("Ctrl-click"),
+        "{e}"
+    );
+    assert!(!out.exists());
     let missing = write(
         "missing.deburr.toml",
         &text.replace("path = \"cad.ply\"", "path = \"nope.ply\""),

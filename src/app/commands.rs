@@ -6,6 +6,7 @@ use eframe::egui::{self, Key, KeyboardShortcut, Modifiers};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Command {
+    NewJob,
     OpenJob,
     SaveJob,
     SaveJobAs,
@@ -40,10 +41,16 @@ const CMD_SHIFT: Modifiers = Modifiers {
 
 pub const COMMANDS: &[CommandInfo] = &[
     CommandInfo {
+        command: Command::NewJob,
+        label: "New job…",
+        shortcut: sc(Modifiers::COMMAND, Key::N),
+        tip: "a new job from your CAD mesh and scan files (or drop them on the window)",
+    },
+    CommandInfo {
         command: Command::OpenJob,
         label: "Open job…",
         shortcut: sc(Modifiers::COMMAND, Key::O),
-        tip: "open a job file (*.deburr.toml)",
+        tip: "open a job file (*.deburr.toml); a mesh or scan file starts a new job with it",
     },
     CommandInfo {
         command: Command::SaveJob,

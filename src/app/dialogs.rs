@@ -36,6 +36,7 @@ impl DeburrApp {
         self.export_window(ctx);
         self.save_as_window(ctx);
         self.open_window(ctx);
+        self.new_job_window(ctx);
         self.compare_window(ctx);
         self.align_window(ctx);
     }
@@ -226,11 +227,51 @@ impl DeburrApp {
                 }
             });
         if let Some(p) = go {
-            self.open_job(&p);
-            open = self.view.error.is_some();
+            if p.to_string_lossy().to_ascii_lowercase().ends_with(".toml") {
+                self.open_job(&p);
+                open = self.view.error.is_some();
+            } else {
+                // A mesh or a scan: a new job with it.
+                self.open_path(&p);
+                open = false;
+            }
         }
         if !open {
             self.view.show_open = false;
+        }
+    }
+
+    /// File → New: the form; "Create job" writes the job file and opens it.
+    fn new_job_window(&mut self, ctx: &egui::Context) {
+        let Some(mut form) = self.view.new_job.take() else {
+            return;
+        };
+        let mut open = true;
+        let mut create = false;
+        egui::Window::new("New job")
+            .open(&mut open)
+            .default_width(640.0)
+            .show(ctx, |ui| {
+                ui.label("Your CAD mesh and scan file(s) (or drop them on the window); the picks on the parting line come after, Ctrl+click on the scan.");
+                create = form.ui(ui);
+            });
+        if create {
+            match form.create() {
+                Ok(path) => {
+                    self.open_job(&path);
+                    if self.view.error.is_none() {
+                        self.run.status = format!(
+                            "new job {}: Ctrl+click at least 3 points on the parting line",
+                            path.display()
+                        );
+                        return;
+                    }
+                }
+                Err(e) => form.message = Some(e),
+            }
+        }
+        if open {
+            self.view.new_job = Some(form);
         }
     }
 

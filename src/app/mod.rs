@@ -10,6 +10,7 @@
 pub mod commands;
 mod dialogs;
 mod messages;
+pub mod new_job;
 mod panel;
 pub mod params_ui;
 mod plots;
@@ -172,6 +173,7 @@ impl DeburrApp {
                 title: String::new(),
                 known: Vec::new(),
                 export_dir: String::new(),
+                new_job: None,
             },
         };
         app.open_job(&job_path);
@@ -205,6 +207,31 @@ impl DeburrApp {
             Err(e) => {
                 self.view.error = Some(e.to_string());
                 self.run.status = "failed".into();
+            }
+        }
+    }
+
+    /// Opens what `path` holds: a job file, or a mesh or scan, which
+    /// starts a new job with it (the New job window, filled in). Errors
+    /// name the file.
+    pub fn open_path(&mut self, path: &Path) {
+        self.open_files(&[path.to_path_buf()]);
+    }
+
+    /// Files opened or dropped on the window: a job file opens; meshes and
+    /// scans go into the New job window (a mesh as the CAD, clouds as scans).
+    pub fn open_files(&mut self, files: &[PathBuf]) {
+        let (jobs, data): (Vec<&PathBuf>, Vec<&PathBuf>) = files
+            .iter()
+            .partition(|p| p.to_string_lossy().to_ascii_lowercase().ends_with(".toml"));
+        if let Some(j) = jobs.first() {
+            self.open_job(j);
+        }
+        if !data.is_empty() {
+            let data: Vec<PathBuf> = data.into_iter().cloned().collect();
+            match self.view.new_job.as_mut() {
+                Some(f) => f.add_files(&data),
+                None => self.view.new_job = Some(new_job::NewJobForm::with_files(&data)),
             }
         }
     }
@@ -487,9 +514,14 @@ impl DeburrApp {
     /// Runs a command of the menus, buttons and shortcuts.
     pub fn run_command(&mut self, c: Command) {
         match c {
+            Command::NewJob => {
+                if self.view.new_job.is_none() {
+                    self.view.new_job = Some(new_job::NewJobForm::default());
+                }
+            }
             Command::OpenJob => {
                 if let Some(p) = dialogs::pick_file("Open job", &["toml"], false) {
-                    self.open_job(&p);
+                    self.open_path(&p);
                 } else {
                     self.view.open_path = self.doc.job_path.display().to_string();
                     self.view.show_open = true;
@@ -556,7 +588,8 @@ impl DeburrApp {
         None
     }
 
-    fn handle(&mut self, e: viewport::Event) {
+    /// What the viewport asked for (a pick added or moved).
+    pub fn handle(&mut self, e: viewport::Event) {
         match e {
             viewport::Event::AddPick(p) => {
                 if self.view.align.is_some() {
@@ -604,6 +637,16 @@ impl eframe::App for DeburrApp {
         self.poll();
         for c in commands::pressed(ui.ctx()) {
             self.run_command(c);
+        }
+        let dropped: Vec<PathBuf> = ui.ctx().input(|i| {
+            i.raw
+                .dropped_files
+                .iter()
+                .map(|f| f.path().to_path_buf())
+                .collect()
+        });
+        if !dropped.is_empty() {
+            self.open_files(&dropped);
         }
         let before = self.doc.job.clone();
         egui::Panel::top("menu").show(ui, |ui| self.menu_bar(ui));
@@ -657,8 +700,9 @@ impl DeburrApp {
     }
 }
 
-/// Opens the app window on a job file.
-pub fn run(job_path: PathBuf) -> anyhow::Result<()> {
+/// Opens the app window on a job file; `files` (a CAD mesh and scans) start
+/// a new job with them (the New job window, filled in).
+pub fn run(job_path: PathBuf, files: Vec<PathBuf>) -> anyhow::Result<()> {
     let options = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default()
             .with_inner_size([1280.0, 800.0])
@@ -668,7 +712,13 @@ pub fn run(job_path: PathBuf) -> anyhow::Result<()> {
     eframe::run_native(
         "deburr",
         options,
-        Box::new(move |cc| Ok(Box::new(DeburrApp::new(cc, job_path)))),
+        Box::new(move |cc| {
+            let mut app = DeburrApp::new(cc, job_path);
+            if !files.is_empty() {
+                app.open_files(&files);
+            }
+            Ok(Box::new(app))
+        }),
     )
     .map_err(|e| anyhow::anyhow!("could not open the window: {e}"))
 }

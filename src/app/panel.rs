@@ -45,8 +45,14 @@ impl DeburrApp {
         let mut run = None;
         egui::MenuBar::new().ui(ui, |ui| {
             ui.menu_button("File", |ui| {
-                for c in [Command::OpenJob, Command::SaveJob, Command::SaveJobAs] {
-                    if commands::menu_item(ui, c, c == Command::OpenJob || self.doc.job.is_some()) {
+                for c in [
+                    Command::NewJob,
+                    Command::OpenJob,
+                    Command::SaveJob,
+                    Command::SaveJobAs,
+                ] {
+                    let always = matches!(c, Command::NewJob | Command::OpenJob);
+                    if commands::menu_item(ui, c, always || self.doc.job.is_some()) {
                         run = Some(c);
                     }
                 }

@@ -93,6 +93,8 @@ pub struct ViewState {
     pub(super) known: Vec<KnownLayer>,
     /// The export folder of this job (empty: `plan/` beside the job file).
     pub export_dir: String,
+    /// The New job window's form, while it is open.
+    pub new_job: Option<super::new_job::NewJobForm>,
 }
 
 /// What the view remembers of a layer: see [`ViewState::known`].

@@ -9,12 +9,19 @@ use std::path::PathBuf;
 #[command(
     name = "deburr",
     version,
-    about = "Adaptive robotic deburring: CAD + scan -> validated ABB RAPID program.\nWith no subcommand, opens the app on the demo part."
+    about = "Adaptive robotic deburring: CAD + scan -> validated ABB RAPID program.\nWith no subcommand, opens the app on the demo part (or, with --cad and --scan, a new job on your files)."
 )]
 pub struct Cli {
     /// Job file the app opens (default: the bundled demo part).
     #[arg(long, global = true)]
     pub job: Option<PathBuf>,
+    /// Start a new job in the app on this CAD mesh (STL, PLY, OBJ): the New
+    /// job window opens filled in (units, transform, tolerances to check).
+    #[arg(long)]
+    pub cad: Option<PathBuf>,
+    /// The scan file(s) of the new job (with --cad).
+    #[arg(long, num_args = 1..)]
+    pub scan: Vec<PathBuf>,
     #[command(subcommand)]
     pub command: Option<Command>,
 }

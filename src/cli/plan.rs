@@ -26,6 +26,15 @@ pub enum PlanOutcome {
 /// it was.
 pub fn plan(job_path: &Path, out: &Path, force: bool) -> Result<PlanOutcome> {
     let job = Job::load(job_path)?;
+    // A job still being set up: say so before any work.
+    if job.burr_plane_points.len() < 3 {
+        anyhow::bail!(
+            "{}: burr_plane_points has {} point(s); planning needs at least 3 on the parting line: Ctrl-click them on the scan in the app (deburr --job {})",
+            job_path.display(),
+            job.burr_plane_points.len(),
+            job_path.display()
+        );
+    }
     // Before any work: a bad output folder is named at once.
     io::check_output_folder(out)?;
     let mut pipeline = Pipeline::new();
@@ -89,13 +98,16 @@ pub fn plan(job_path: &Path, out: &Path, force: bool) -> Result<PlanOutcome> {
 /// Every stage's own files: inputs, prep, rigid, segment, deform.
 fn write_stage_files(folder: &mut io::RunFolder, pipeline: &Pipeline) -> Result<()> {
     if let Some(inputs) = pipeline.inputs() {
-        let n = inputs.burr_plane.normal;
+        let n = inputs
+            .burr_plane
+            .as_ref()
+            .map(|p| [p.normal.x, p.normal.y, p.normal.z]);
         let summary = serde_json::json!({
             "cad": inputs.cad_file,
             "scans": inputs.scan_files,
             "scan_points": inputs.scan.len(),
-            "burr_plane_normal_robot": [n.x, n.y, n.z],
-            "burr_plane_offset_mm": inputs.burr_plane.offset,
+            "burr_plane_normal_robot": n,
+            "burr_plane_offset_mm": inputs.burr_plane.as_ref().map(|p| p.offset),
             "burr_plane_pick_rms_mm": inputs.burr_plane_rms_mm,
         });
         folder.write_json("inputs.json", &summary)?;

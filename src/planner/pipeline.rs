@@ -312,7 +312,7 @@ impl Pipeline {
         if inputs.picks == job.picks() {
             return Some((key, inputs));
         }
-        match job.burr_plane() {
+        match crate::planner::stages::inputs::picked_plane(job) {
             Ok((plane, rms)) => {
                 let mut i = (*inputs).clone();
                 i.picks = job.picks();

@@ -122,7 +122,7 @@ fn check_picks(picks: &[Point3]) -> Result<f64> {
     let n = picks.len();
     if n < 3 {
         return Err(Error::invalid(format!(
-            "the burr plane needs at least 3 picked points on the parting line, there {} {n}",
+            "the burr plane needs at least 3 picked points on the parting line, there {} {n} (Ctrl+click them on the scan in the app; burr_plane_points in the job file)",
             if n == 1 { "is" } else { "are" }
         )));
     }

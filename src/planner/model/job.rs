@@ -124,9 +124,43 @@ impl Job {
         }
         iso_from_rows(&self.t_robot_from_scan)
             .map_err(|e| Error::invalid(format!("T_robot_from_scan: {e}")))?;
-        self.burr_plane()?;
+        // Fewer than 3 picks is a job still being set up (a new job in the
+        // app): it loads, and planning it says what is missing.
+        if self.burr_plane_points.len() >= 3 {
+            self.burr_plane()?;
+        } else if self
+            .burr_plane_points
+            .iter()
+            .flatten()
+            .any(|v| !v.is_finite())
+        {
+            return Err(Error::invalid(
+                "burr_plane_points: a point has a non-finite coordinate",
+            ));
+        }
         self.tolerances.validate(None)?;
         Ok(())
+    }
+
+    /// A new job on these files: the scanner frame taken as the robot's
+    /// (identity) unless given, no picks yet, every parameter at its
+    /// default (what the app's File → New writes).
+    pub fn from_files(
+        cad: InputFile,
+        scans: Vec<ScanInput>,
+        t_robot_from_scan: [[f64; 4]; 4],
+        tolerances: ToleranceSpec,
+    ) -> Job {
+        Job {
+            seed: 0,
+            method: Method::default(),
+            t_robot_from_scan,
+            burr_plane_points: Vec::new(),
+            cad,
+            scans,
+            tolerances,
+            params: Params::default(),
+        }
     }
 
     pub fn robot_from_scan(&self) -> Result<Iso3> {

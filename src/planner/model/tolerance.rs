@@ -119,7 +119,77 @@ impl Dimension {
     }
 }
 
+/// The general tolerance of a linear dimension of `nominal_mm`, ± mm: ISO
+/// 2768-1, tolerance class m (medium), table 1 (0.5-3 mm ±0.1, to 6 ±0.1,
+/// to 30 ±0.2, to 120 ±0.3, to 400 ±0.5, to 1000 ±0.8, to 2000 ±1.2, to
+/// 4000 ±2; beyond, ±3 here).
+pub fn iso2768_m(nominal_mm: f64) -> f64 {
+    const TABLE: [(f64, f64); 8] = [
+        (3.0, 0.1),
+        (6.0, 0.1),
+        (30.0, 0.2),
+        (120.0, 0.3),
+        (400.0, 0.5),
+        (1000.0, 0.8),
+        (2000.0, 1.2),
+        (4000.0, 2.0),
+    ];
+    TABLE
+        .iter()
+        .find(|(upto, _)| nominal_mm <= *upto)
+        .map_or(3.0, |t| t.1)
+}
+
 impl ToleranceSpec {
+    /// Where the drawing gives no other: the part's length, width and
+    /// height (its bounding box along x, y, z, part frame) at the general
+    /// tolerances of ISO 2768-1 class m ([`iso2768_m`]), 5 / 5 / 3 variant
+    /// levels, and a 0.5 mm profile tolerance. A new job starts with it,
+    /// for the operator to replace by the drawing's.
+    pub fn general(part: &Aabb) -> Self {
+        let e = part.extent();
+        let dim = |name: &str, axis: usize, levels: usize| {
+            let mut d = [0.0; 3];
+            d[axis] = 1.0;
+            let w = e[axis];
+            let t = iso2768_m(w);
+            Dimension {
+                name: name.into(),
+                direction: d,
+                extent_mm: [part.min[axis], part.max[axis]],
+                nominal_mm: w,
+                lower_mm: -t,
+                upper_mm: t,
+                levels,
+            }
+        };
+        ToleranceSpec {
+            dimensions: (0..3)
+                .filter(|&k| e[k] > 0.5)
+                .map(|k| {
+                    dim(
+                        ["length", "width", "height"][k],
+                        k,
+                        if k < 2 { 5 } else { 3 },
+                    )
+                })
+                .collect(),
+            profile_mm: 0.5,
+        }
+    }
+
+    /// Reads a tolerances file (TOML, as a job's `[tolerances]`: what
+    /// `deburr synth` writes as tolerances.toml) and checks it, against the
+    /// part's bounding box where given; errors name the file.
+    pub fn load(path: &std::path::Path, part: Option<&Aabb>) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let spec: ToleranceSpec = toml::from_str(&text)
+            .map_err(|e| Error::invalid(format!("{}: {e}", path.display())))?;
+        spec.validate(part)
+            .map_err(|e| Error::invalid(format!("{}: {e}", path.display())))?;
+        Ok(spec)
+    }
+
     /// A spec of a profile tolerance alone: Zhou 2025's uniform `tau`.
     pub fn uniform(tau_mm: f64) -> Self {
         ToleranceSpec {
@@ -260,6 +330,32 @@ impl ToleranceSpec {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn general_tolerances_follow_iso_2768_m() {
+        assert_eq!(iso2768_m(2.0), 0.1);
+        assert_eq!(iso2768_m(30.0), 0.2);
+        assert_eq!(iso2768_m(30.1), 0.3);
+        assert_eq!(iso2768_m(150.0), 0.5);
+        assert_eq!(iso2768_m(999.0), 0.8);
+        let b = Aabb {
+            min: Point3::new(-75.0, -50.0, 0.0),
+            max: Point3::new(75.0, 50.0, 40.0),
+        };
+        let s = ToleranceSpec::general(&b);
+        s.validate(Some(&b)).unwrap();
+        let got: Vec<(f64, f64, f64)> = s
+            .dimensions
+            .iter()
+            .map(|d| (d.nominal_mm, d.lower_mm, d.upper_mm))
+            .collect();
+        assert_eq!(
+            got,
+            vec![(150.0, -0.5, 0.5), (100.0, -0.3, 0.3), (40.0, -0.3, 0.3)]
+        );
+        assert_eq!(s.profile_mm, 0.5);
+    }
+
     use super::*;
 
     fn spec() -> ToleranceSpec {

@@ -22,8 +22,10 @@ pub struct Inputs {
     pub scan_files: Vec<FileSummary>,
     /// Clicked burr-plane points, robot frame.
     pub picks: Vec<Point3>,
-    /// Least-squares plane through the picks and the picks' RMS distance to it.
-    pub burr_plane: Plane,
+    /// Least-squares plane through the picks and the picks' RMS distance to
+    /// it; none (RMS NaN) while fewer than 3 are picked (a new job: the
+    /// files load and show, the segment stage says what is missing).
+    pub burr_plane: Option<Plane>,
     pub burr_plane_rms_mm: f64,
     pub tolerances: ToleranceSpec,
 }
@@ -95,7 +97,7 @@ pub fn run_inputs(job: &Job, progress: &Progress) -> Result<Inputs> {
         scan_files.push(FileSummary::of(&l, l.data.len()));
         scan.append(&l.data);
     }
-    let (burr_plane, rms) = job.burr_plane()?;
+    let (burr_plane, rms) = picked_plane(job)?;
     progress.report(Stage::Inputs, 1.0, "inputs loaded");
     Ok(Inputs {
         cad_file: FileSummary::of(&cad, cad.data.vertices.len()),
@@ -107,4 +109,14 @@ pub fn run_inputs(job: &Job, progress: &Progress) -> Result<Inputs> {
         burr_plane_rms_mm: rms,
         tolerances: job.tolerances.clone(),
     })
+}
+
+/// The job's burr plane where it has 3 picks or more (an error where they
+/// do not make a plane); none while fewer are picked.
+pub fn picked_plane(job: &Job) -> Result<(Option<Plane>, f64)> {
+    if job.burr_plane_points.len() < 3 {
+        return Ok((None, f64::NAN));
+    }
+    let (p, rms) = job.burr_plane()?;
+    Ok((Some(p), rms))
 }

@@ -841,13 +841,7 @@ fn nominal_part(p: &SynthParams) -> Result<(TriMesh, Plane, ToleranceSpec)> {
     let plane = Plane::from_point_normal(&Point3::from(c.plane_point_mm), &normal)
         .map_err(|e| Error::invalid(format!("{}: the parting plane: {e}", c.path.display())))?;
     let spec = match &c.tolerances {
-        Some(t) => {
-            let text = std::fs::read_to_string(t).map_err(|e| Error::io(t, e))?;
-            let spec: ToleranceSpec = toml::from_str(&text)
-                .map_err(|e| Error::invalid(format!("{}: {e}", t.display())))?;
-            spec.validate(mesh.aabb().as_ref())?;
-            spec
-        }
+        Some(t) => ToleranceSpec::load(t, mesh.aabb().as_ref())?,
         None => part_spec(&mesh)?,
     };
     Ok((mesh, plane, spec))

@@ -1,0 +1,523 @@
+//! A new job from the operator's own files (File → New, files dropped on the
+//! window, a mesh or scan given to File → Open, `deburr --cad FILE --scan
+//! FILE...`): the CAD and the scans with their units (the guess shown and
+//! changeable), the scanner-to-robot transform typed or read from a file,
+//! the drawing's tolerances in a table (or from a tolerances file), saved as
+//! a job file the CLI runs unchanged. The burr-plane picks are then clicked
+//! in the view (Ctrl+click on the scan).
+
+use crate::planner::geometry::math::{iso_from_rows, Aabb, Point3};
+use crate::planner::io::{self, FileInfo, Units};
+use crate::planner::model::job::{identity_rows, InputFile, Job, ScanInput};
+use crate::planner::model::tolerance::ToleranceSpec;
+use eframe::egui;
+use std::path::{Path, PathBuf};
+
+/// What a file given to the app holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FileKind {
+    Job,
+    /// Triangles: the CAD.
+    Mesh,
+    /// Points only: a scan.
+    Cloud,
+}
+
+/// A job file by its extension; otherwise a mesh where the file has
+/// triangles, a cloud where it has points only (read to tell: a PLY can be
+/// either). Errors name the file.
+pub fn classify(path: &Path) -> Result<FileKind, String> {
+    let name = path.to_string_lossy().to_ascii_lowercase();
+    if name.ends_with(".toml") {
+        return Ok(FileKind::Job);
+    }
+    let i = io::info(path, Units::Auto).map_err(|e| e.to_string())?;
+    Ok(if i.triangles > 0 {
+        FileKind::Mesh
+    } else {
+        FileKind::Cloud
+    })
+}
+
+/// The New job form.
+#[derive(Debug, Clone)]
+pub struct NewJobForm {
+    pub cad: String,
+    pub cad_units: Units,
+    /// The CAD as read (auto units), for the guess and the tolerance table.
+    pub cad_info: Option<Result<FileInfo, String>>,
+    /// One scan file per line.
+    pub scans: String,
+    pub scan_units: Units,
+    pub scan_info: Vec<(String, Result<FileInfo, String>)>,
+    /// The scanner-to-robot transform: 16 numbers, row-major (12: the top
+    /// three rows); empty is the identity (scans already in the robot frame).
+    pub transform: String,
+    /// A file holding those numbers (text, CSV, or a TOML/JSON with only
+    /// that matrix); read into `transform` by "Load".
+    pub transform_file: String,
+    pub tolerances: ToleranceSpec,
+    /// The table was filled from this CAD at these units (refilled when
+    /// either changes).
+    tolerances_for: Option<(String, Units)>,
+    pub tolerances_file: String,
+    /// Where the job file goes (default: beside the CAD).
+    pub job_path: String,
+    pub overwrite: bool,
+    pub message: Option<String>,
+}
+
+impl Default for NewJobForm {
+    fn default() -> Self {
+        NewJobForm {
+            cad: String::new(),
+            cad_units: Units::Auto,
+            cad_info: None,
+            scans: String::new(),
+            scan_units: Units::Auto,
+            scan_info: Vec::new(),
+            transform: String::new(),
+            transform_file: String::new(),
+            tolerances: ToleranceSpec::uniform(0.5),
+            tolerances_for: None,
+            tolerances_file: String::new(),
+            job_path: String::new(),
+            overwrite: false,
+            message: None,
+        }
+    }
+}
+
+/// The numbers in `text` (separated by anything that is not part of one).
+fn numbers(text: &str) -> Result<Vec<f64>, String> {
+    text.split(|c: char| !(c.is_ascii_digit() || "+-.eE".contains(c)))
+        .filter(|t| !t.is_empty() && t.chars().any(|c| c.is_ascii_digit()))
+        .map(|t| {
+            t.parse::<f64>()
+                .map_err(|_| format!("`{t}` is not a number"))
+        })
+        .collect()
+}
+
+/// A 4x4 rigid transform from 16 numbers, row-major, or 12 (the last row
+/// `0 0 0 1` implied); empty text is the identity.
+pub fn parse_transform(text: &str) -> Result<[[f64; 4]; 4], String> {
+    let v = numbers(text)?;
+    if v.is_empty() {
+        return Ok(identity_rows());
+    }
+    if v.len() != 16 && v.len() != 12 {
+        return Err(format!(
+            "the scanner-to-robot transform needs 16 numbers (a 4x4 matrix, row-major) or 12 (its top three rows), got {}",
+            v.len()
+        ));
+    }
+    let mut m = identity_rows();
+    for (k, x) in v.iter().enumerate() {
+        m[k / 4][k % 4] = *x;
+    }
+    iso_from_rows(&m).map_err(|e| format!("the scanner-to-robot transform: {e}"))?;
+    Ok(m)
+}
+
+impl NewJobForm {
+    /// A form with these files filled in (meshes as the CAD, the first
+    /// one; clouds as scans); files that cannot be read are named in the
+    /// message.
+    pub fn with_files(files: &[PathBuf]) -> Self {
+        let mut f = NewJobForm::default();
+        f.add_files(files);
+        f
+    }
+
+    /// Adds dropped or opened files: a mesh becomes the CAD, a cloud a scan.
+    pub fn add_files(&mut self, files: &[PathBuf]) {
+        let mut problems = Vec::new();
+        for p in files {
+            match classify(p) {
+                Ok(FileKind::Mesh) if self.cad.trim().is_empty() => {
+                    self.cad = p.display().to_string();
+                }
+                Ok(FileKind::Mesh) | Ok(FileKind::Cloud) => {
+                    if !self.scans.trim().is_empty() {
+                        self.scans.push('\n');
+                    }
+                    self.scans.push_str(&p.display().to_string());
+                }
+                Ok(FileKind::Job) => problems.push(format!(
+                    "{}: a job file (open it with File > Open)",
+                    p.display()
+                )),
+                Err(e) => problems.push(e),
+            }
+        }
+        self.refresh();
+        self.message = (!problems.is_empty()).then(|| problems.join("\n"));
+    }
+
+    /// Reads the CAD and the scans again where their paths changed: units
+    /// guesses, sizes, the tolerance table for a new CAD, the job path.
+    pub fn refresh(&mut self) {
+        let cad = self.cad.trim().to_string();
+        if cad.is_empty() {
+            self.cad_info = None;
+        } else if self.tolerances_for != Some((cad.clone(), self.cad_units)) {
+            let info = io::info(Path::new(&cad), Units::Auto).map_err(|e| e.to_string());
+            if let Ok(i) = &info {
+                self.tolerances = ToleranceSpec::general(&bbox(i, self.cad_factor(i)));
+                if self.job_path.trim().is_empty() {
+                    let p = Path::new(&cad);
+                    let stem = p.file_stem().map_or("part".into(), |s| s.to_string_lossy());
+                    self.job_path = p
+                        .with_file_name(format!("{stem}.deburr.toml"))
+                        .display()
+                        .to_string();
+                }
+            }
+            self.cad_info = Some(info);
+            self.tolerances_for = Some((cad, self.cad_units));
+        }
+        let paths = self.scan_paths();
+        if paths.len() != self.scan_info.len()
+            || paths.iter().zip(&self.scan_info).any(|(p, (q, _))| p != q)
+        {
+            self.scan_info = paths
+                .into_iter()
+                .map(|p| {
+                    let i = io::info(Path::new(&p), Units::Auto).map_err(|e| e.to_string());
+                    (p, i)
+                })
+                .collect();
+        }
+    }
+
+    /// mm per CAD unit: the chosen one, or the guess.
+    fn cad_factor(&self, i: &FileInfo) -> f64 {
+        let guessed = i
+            .units
+            .parse::<Units>()
+            .ok()
+            .and_then(Units::to_mm)
+            .unwrap_or(1.0);
+        // `info` read the file in its guess; the extent is in mm by that guess.
+        match self.cad_units.to_mm() {
+            Some(f) => f / guessed,
+            None => 1.0,
+        }
+    }
+
+    pub fn scan_paths(&self) -> Vec<String> {
+        self.scans
+            .lines()
+            .map(str::trim)
+            .filter(|l| !l.is_empty())
+            .map(String::from)
+            .collect()
+    }
+
+    /// Reads `transform_file` into the transform field.
+    pub fn load_transform_file(&mut self) -> Result<(), String> {
+        let p = self.transform_file.trim();
+        if p.is_empty() {
+            return Err("type the transform file's path first".into());
+        }
+        let text = std::fs::read_to_string(p).map_err(|e| format!("{p}: {e}"))?;
+        parse_transform(&text).map_err(|e| format!("{p}: {e}"))?;
+        self.transform = text;
+        Ok(())
+    }
+
+    /// Reads `tolerances_file` into the table.
+    pub fn load_tolerances_file(&mut self) -> Result<(), String> {
+        if self.tolerances_file.trim().is_empty() {
+            return Err("type the tolerances file's path first".into());
+        }
+        let p = PathBuf::from(self.tolerances_file.trim());
+        self.tolerances = ToleranceSpec::load(&p, None).map_err(|e| e.to_string())?;
+        Ok(())
+    }
+
+    /// The job and where to save it, or what is missing or wrong (naming
+    /// the file).
+    pub fn build(&self) -> Result<(Job, PathBuf), String> {
+        let cad = self.cad.trim();
+        if cad.is_empty() {
+            return Err("give the CAD file (STL, PLY or OBJ mesh)".into());
+        }
+        match classify(Path::new(cad))? {
+            FileKind::Mesh => {}
+            FileKind::Cloud => {
+                return Err(format!(
+                    "{cad}: has no triangles: the CAD must be a mesh (is it a scan?)"
+                ))
+            }
+            FileKind::Job => return Err(format!("{cad}: a job file, not a CAD mesh")),
+        }
+        let scans = self.scan_paths();
+        if scans.is_empty() {
+            return Err("give at least one scan file".into());
+        }
+        for s in &scans {
+            io::info(Path::new(s), self.scan_units).map_err(|e| e.to_string())?;
+        }
+        let t = parse_transform(&self.transform)?;
+        self.tolerances.validate(None).map_err(|e| e.to_string())?;
+        let job_path = PathBuf::from(self.job_path.trim());
+        if self.job_path.trim().is_empty() {
+            return Err("give the job file to write (…/NAME.deburr.toml)".into());
+        }
+        if job_path.is_dir() {
+            return Err(format!(
+                "{}: is a folder; give a file name",
+                job_path.display()
+            ));
+        }
+        if job_path.exists() && !self.overwrite {
+            return Err(format!(
+                "{} exists: tick \"overwrite\" to replace it",
+                job_path.display()
+            ));
+        }
+        let job = Job::from_files(
+            InputFile {
+                path: PathBuf::from(cad),
+                units: self.cad_units,
+            },
+            scans
+                .iter()
+                .map(|s| ScanInput {
+                    path: PathBuf::from(s),
+                    units: self.scan_units,
+                    t_scan_from_view: identity_rows(),
+                    viewpoint_mm: None,
+                })
+                .collect(),
+            t,
+            self.tolerances.clone(),
+        );
+        job.validate().map_err(|e| e.to_string())?;
+        Ok((job, job_path))
+    }
+
+    /// Builds the job and writes it (paths relative to the job file).
+    pub fn create(&self) -> Result<PathBuf, String> {
+        let (job, path) = self.build()?;
+        job.save_as(&path).map_err(|e| e.to_string())?;
+        Ok(path)
+    }
+
+    /// The form's widgets; true when "Create" was pressed.
+    pub fn ui(&mut self, ui: &mut egui::Ui) -> bool {
+        let mut changed = false;
+        egui::Grid::new("new job files")
+            .num_columns(2)
+            .spacing([8.0, 6.0])
+            .show(ui, |ui| {
+                let l = ui.label("CAD mesh");
+                changed |= ui
+                    .add(
+                        egui::TextEdit::singleline(&mut self.cad)
+                            .desired_width(420.0)
+                            .hint_text("/path/to/part.stl")
+                            .id_salt("new cad"),
+                    )
+                    .labelled_by(l.id)
+                    .lost_focus();
+                ui.end_row();
+                ui.label("");
+                ui.horizontal(|ui| {
+                    changed |= units_combo(ui, "cad units", &mut self.cad_units);
+                    match &self.cad_info {
+                        Some(Ok(i)) => {
+                            ui.label(format!(
+                                "{} · {} triangles · {:.1} x {:.1} x {:.1} mm · {}",
+                                i.format,
+                                i.triangles,
+                                i.extent_mm[0],
+                                i.extent_mm[1],
+                                i.extent_mm[2],
+                                i.units_note
+                            ));
+                        }
+                        Some(Err(e)) => {
+                            ui.colored_label(egui::Color32::LIGHT_RED, e);
+                        }
+                        None => {}
+                    }
+                });
+                ui.end_row();
+                let l = ui.label("Scan file(s)\none per line");
+                changed |= ui
+                    .add(
+                        egui::TextEdit::multiline(&mut self.scans)
+                            .desired_width(420.0)
+                            .desired_rows(2)
+                            .hint_text("/path/to/scan.ply")
+                            .id_salt("new scans"),
+                    )
+                    .labelled_by(l.id)
+                    .lost_focus();
+                ui.end_row();
+                ui.label("");
+                ui.vertical(|ui| {
+                    units_combo(ui, "scan units", &mut self.scan_units);
+                    for (p, i) in &self.scan_info {
+                        match i {
+                            Ok(i) => ui.label(format!(
+                                "{}: {} points · {}",
+                                Path::new(p)
+                                    .file_name()
+                                    .map_or(p.clone(), |n| n.to_string_lossy().into()),
+                                i.points,
+                                i.units_note
+                            )),
+                            Err(e) => ui.colored_label(egui::Color32::LIGHT_RED, e),
+                        };
+                    }
+                });
+                ui.end_row();
+                let l = ui.label("Scanner to robot\n4x4, row-major, mm");
+                ui.vertical(|ui| {
+                    ui.add(
+                        egui::TextEdit::multiline(&mut self.transform)
+                            .desired_width(420.0)
+                            .desired_rows(4)
+                            .code_editor()
+                            .hint_text("empty: identity (the scan is in the robot frame)")
+                            .id_salt("new transform"),
+                    )
+                    .labelled_by(l.id);
+                    ui.horizontal(|ui| {
+                        let l = ui.label("Transform file");
+                        ui.add(
+                            egui::TextEdit::singleline(&mut self.transform_file)
+                                .desired_width(300.0)
+                                .hint_text("a file with the 16 numbers")
+                                .id_salt("new transform file"),
+                        )
+                        .labelled_by(l.id);
+                        if ui.button("Load").clicked() {
+                            self.message = self.load_transform_file().err();
+                        }
+                    });
+                    if let Err(e) = parse_transform(&self.transform) {
+                        ui.colored_label(egui::Color32::LIGHT_RED, e);
+                    }
+                });
+                ui.end_row();
+            });
+        ui.separator();
+        ui.label(
+            egui::RichText::new(
+                "Tolerances (the drawing's; defaults: ISO 2768-m on the bounding box)",
+            )
+            .strong(),
+        );
+        tolerance_table(ui, &mut self.tolerances);
+        ui.horizontal(|ui| {
+            let l = ui.label("Tolerances file");
+            ui.add(
+                egui::TextEdit::singleline(&mut self.tolerances_file)
+                    .desired_width(300.0)
+                    .hint_text("TOML, as a job's [tolerances]")
+                    .id_salt("new tolerances file"),
+            )
+            .labelled_by(l.id);
+            if ui.button("Load").clicked() {
+                self.message = self.load_tolerances_file().err();
+            }
+        });
+        ui.separator();
+        let mut create = false;
+        ui.horizontal(|ui| {
+            let l = ui.label("Job file");
+            let r = ui
+                .add(
+                    egui::TextEdit::singleline(&mut self.job_path)
+                        .desired_width(360.0)
+                        .id_salt("new job path"),
+                )
+                .labelled_by(l.id);
+            create |= r.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter));
+            ui.checkbox(&mut self.overwrite, "overwrite");
+        });
+        create |= ui
+            .button("Create job")
+            .on_hover_text("write the job file and open it; then Ctrl+click at least 3 points on the parting line")
+            .clicked();
+        if let Some(m) = &self.message {
+            ui.colored_label(egui::Color32::LIGHT_RED, m);
+        }
+        if changed {
+            self.refresh();
+        }
+        create
+    }
+}
+
+/// The CAD's bounding box in mm at the chosen unit.
+fn bbox(i: &FileInfo, factor: f64) -> Aabb {
+    let p = |v: [f64; 3]| Point3::new(v[0] * factor, v[1] * factor, v[2] * factor);
+    Aabb {
+        min: p(i.min_mm),
+        max: p(i.max_mm),
+    }
+}
+
+/// The units of a file (auto: guessed from its size); true when changed.
+fn units_combo(ui: &mut egui::Ui, id: &str, u: &mut Units) -> bool {
+    let before = *u;
+    egui::ComboBox::from_id_salt(id)
+        .selected_text(format!("units: {}", u.name()))
+        .show_ui(ui, |ui| {
+            for v in [Units::Auto, Units::Mm, Units::M, Units::In] {
+                ui.selectable_value(u, v, v.name());
+            }
+        });
+    *u != before
+}
+
+/// The tolerance spec as an editable table (mm).
+pub fn tolerance_table(ui: &mut egui::Ui, t: &mut ToleranceSpec) {
+    egui::Grid::new("tolerance table")
+        .striped(true)
+        .num_columns(5)
+        .show(ui, |ui| {
+            for h in [
+                "dimension",
+                "nominal, mm",
+                "lower, mm",
+                "upper, mm",
+                "variant levels",
+            ] {
+                ui.label(egui::RichText::new(h).small());
+            }
+            ui.end_row();
+            for d in &mut t.dimensions {
+                ui.label(&d.name);
+                ui.label(format!("{:.3}", d.nominal_mm));
+                ui.add(
+                    egui::DragValue::new(&mut d.lower_mm)
+                        .speed(0.01)
+                        .max_decimals(3),
+                );
+                ui.add(
+                    egui::DragValue::new(&mut d.upper_mm)
+                        .speed(0.01)
+                        .max_decimals(3),
+                );
+                ui.add(egui::DragValue::new(&mut d.levels).range(2..=15));
+                ui.end_row();
+            }
+            ui.label("profile");
+            ui.label("");
+            ui.label("");
+            ui.add(
+                egui::DragValue::new(&mut t.profile_mm)
+                    .speed(0.01)
+                    .range(0.0..=50.0)
+                    .max_decimals(3),
+            );
+            ui.end_row();
+        });
+}
