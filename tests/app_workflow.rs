@@ -474,6 +474,25 @@ fn a_new_job_from_a_cad_and_a_scan_file_to_an_exported_program() {
     });
     let plan = h.state().results.plan.clone().unwrap();
     assert!(plan.export.gate.passed, "{}", plan.export.gate.describe(10));
+    // One cycle time everywhere: the panel's summary, the comparison's row
+    // for the job's method and the program are the same figure.
+    let (cycle, _) = plan.cycle_time();
+    assert!(h
+        .state()
+        .results
+        .path_summary
+        .iter()
+        .any(|l| l.contains(&format!("Cycle time {cycle:.1} s"))));
+    h.state_mut().compare_methods();
+    wait(&mut h, "the comparison", 600, |a| {
+        idle(a) && a.results.comparison.is_some()
+    });
+    let rows = h.state().results.comparison.clone().unwrap();
+    let row = rows
+        .iter()
+        .find(|r| r.method == deburr::planner::model::method::Method::Tcnicp)
+        .unwrap();
+    assert_eq!(row.cycle_time_s, cycle);
     let out = dir.path().join("export");
     let msg = h.state_mut().export_to(&out);
     assert!(msg.is_ok(), "{msg:?}");

@@ -236,14 +236,14 @@ fn compare(pipe: &Pipeline, req: &Request, send: &dyn Fn(Msg)) {
         match crate::planner::pipeline::plan_method(inputs, rigid, seg, &d, *m, p, progress) {
             Ok(plan) => {
                 let path = &plan.path;
-                let s = &plan.feed.summary;
+                let (cycle_time_s, saving_pct) = plan.cycle_time();
                 rows.push(MethodRow {
                     method: *m,
                     gate_passed: plan.export.gate.passed,
                     pointcloud_rmse_mm: mr.fit.pointcloud_rmse_mm,
                     length_mm: path.length_mm,
-                    cycle_time_s: s.cycle_time_s,
-                    saving_pct: s.saving_pct,
+                    cycle_time_s,
+                    saving_pct,
                     trajectory: truth.as_ref().map(|t| {
                         let te = crate::planner::eval::metrics::trajectory_error(path, t);
                         (te.rmse_mm, te.max_mm, te.coverage)

@@ -116,6 +116,17 @@ pub struct Plan {
 }
 
 impl Plan {
+    /// The cycle time and the saving against the constant feed, s and %: the
+    /// program's (its feeds as written, rounded down to 0.1 mm/s), the one
+    /// figure the app's panels, the comparison, the report and the program
+    /// header show.
+    pub fn cycle_time(&self) -> (f64, f64) {
+        (
+            self.export.program_cycle_time_s,
+            self.export.program_saving_pct,
+        )
+    }
+
     /// What the export stage and the program writers read.
     pub fn export_input(&self) -> ExportInput<'_> {
         ExportInput {
