@@ -30,7 +30,10 @@ fn info_prints_sizes_in_mm_for_shared_files() {
         .output()
         .unwrap();
     assert!(!bad.status.success());
-    assert!(String::from_utf8_lossy(&bad.stderr).contains("/nonexistent/x.ply"));
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(err.contains("/nonexistent/x.ply"));
+    // The system's reason once, not repeated by the error chain.
+    assert_eq!(err.matches("No such file or directory").count(), 1, "{err}");
 }
 
 #[test]

@@ -27,12 +27,11 @@ impl fmt::Display for Location {
 
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    #[error("{}: {source}", path.display())]
-    Io {
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
+    /// The operating system's error is in the message, not chained as a
+    /// source: `{:#}` printed it twice ("No such file or directory (os error
+    /// 2): No such file or directory (os error 2)").
+    #[error("{}: {err}", path.display())]
+    Io { path: PathBuf, err: std::io::Error },
     /// A file whose content is malformed, truncated or inconsistent.
     #[error("{}: {at}: {msg}", path.display())]
     Parse {
@@ -67,7 +66,7 @@ impl Error {
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         Error::Io {
             path: path.into(),
-            source,
+            err: source,
         }
     }
     pub fn invalid(msg: impl Into<String>) -> Self {
