@@ -25,14 +25,15 @@ struct Layer {
 @group(1) @binding(0) var<uniform> layer: Layer;
 
 // The colour of a vertex: tint, its rgba, or its value through the map.
-// Values that are NaN (no data) are grey.
+// Points without a value (uploaded as -3e38: NO_VALUE in gpu.rs; a NaN
+// test is not reliable in WGSL) are grey.
 fn layer_colour(rgba: vec4<f32>, value: f32) -> vec4<f32> {
     let src = u32(layer.range.z + 0.5);
     if (src == 1u) {
         return vec4<f32>(rgba.rgb, rgba.a * layer.tint.a);
     }
     if (src == 2u) {
-        if (value != value) {
+        if (value < -1.0e38) {
             return vec4<f32>(0.55, 0.55, 0.55, layer.tint.a);
         }
         let span = layer.range.y - layer.range.x;

@@ -392,3 +392,55 @@ fn a_moving_camera_draws_an_even_subsample_within_its_budget() {
     assert!(all > 5000, "{all}");
     assert!(part as f64 > 0.8 * all as f64, "{part} of {all}");
 }
+
+#[test]
+fn points_without_a_value_are_grey_not_the_bottom_of_the_map() {
+    let mut cam = Camera::default();
+    cam.fit(Vec3::ZERO, 60.0);
+    cam.preset(deburr::render::camera::ViewPreset::Top);
+    let size = Vec2::new(W as f32, H as f32);
+    let pts = vec![[-20.0, 0.0, 0.0], [20.0, 0.0, 0.0]];
+    let mode = ColourMode::scalar(
+        "B",
+        vec![0.0, f32::NAN],
+        "",
+        Colormap::Turbo,
+        Some([0.0, 1.0]),
+    );
+    assert_eq!(mode.colour_of(1), [140, 140, 140]);
+    let layer = Layer::new(
+        "b",
+        "b",
+        Geometry::Points {
+            positions: pts.clone(),
+        },
+        vec![mode.clone()],
+    );
+    let Some(img) = render(&[layer], &cam, 9.0) else {
+        return;
+    };
+    let at = |p: [f32; 3]| px(&img, cam.project(Vec3::from(p), size).unwrap().0);
+    assert!(close(at(pts[0]), Colormap::Turbo.eval_u8(0.0), 2));
+    assert!(close(at(pts[1]), [140, 140, 140], 2), "{:?}", at(pts[1]));
+}
+
+#[test]
+fn the_hover_read_out_names_categories_and_points_without_a_value() {
+    let mask = ColourMode::categories(
+        "burr mask",
+        &[0, 1, 2],
+        &[
+            "outside the band".to_string(),
+            "surface".to_string(),
+            "burr (B above 0.8)".to_string(),
+        ],
+    );
+    assert_eq!(mask.readout_text(0).as_deref(), Some("outside the band"));
+    assert_eq!(mask.readout_text(2).as_deref(), Some("burr (B above 0.8)"));
+    let b = ColourMode::scalar("B", vec![0.25, f32::NAN], "", Colormap::Turbo, None);
+    assert_eq!(b.readout_text(0).as_deref(), Some("0.250"));
+    assert_eq!(b.readout_text(1).as_deref(), Some("no value here"));
+    let d = ColourMode::scalar("distance", vec![1.5], "mm", Colormap::Turbo, None);
+    assert_eq!(d.readout_text(0).as_deref(), Some("1.500 mm"));
+    assert_eq!(d.readout_text(7), None);
+}

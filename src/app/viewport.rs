@@ -318,10 +318,8 @@ impl Viewport {
             };
             let mut s = format!("{}: ({:.2}, {:.2}, {:.2}) mm", l.name, w.x, w.y, w.z);
             if let Some(m) = l.mode() {
-                if let Some((vals, unit)) = &m.readout {
-                    if let Some(v) = vals.get(i) {
-                        s += &format!("\n{}: {v:.3} {unit}", m.name);
-                    }
+                if let Some(t) = m.readout_text(i) {
+                    s += &format!("\n{}: {t}", m.name);
                 }
             }
             Some(s)

@@ -14,7 +14,7 @@ pub use common::Row;
 pub use deform::deform;
 pub use register::register;
 #[cfg(feature = "gui")]
-pub use render::render;
+pub use render::{render, LOD_POINTS};
 pub use variants::variants;
 #[cfg(feature = "gui")]
 pub use workflow::{workflow, WorkflowRow};

@@ -3,6 +3,11 @@
 use anyhow::Result;
 use std::time::Instant;
 
+/// The app's point budget of a moving camera's frame (the default of
+/// `--lod-points`).
+#[cfg(feature = "gui")]
+pub const LOD_POINTS: u32 = crate::render::gpu::LOD_POINTS;
+
 /// `deburr bench render`: the 3D view's frame times with `n` points (a
 /// noisy dome, coloured by height through a colour map, 3 px splats), one
 /// upload, then `frames` frames of each kind, each submitted and waited

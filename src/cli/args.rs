@@ -213,7 +213,7 @@ pub enum BenchWhat {
         #[arg(long, default_value_t = 10)]
         frames: usize,
         /// Point budget of a moving camera's frame (the app's default).
-        #[arg(long, default_value_t = crate::render::gpu::LOD_POINTS)]
+        #[arg(long, default_value_t = crate::bench::LOD_POINTS)]
         lod_points: u32,
     },
 }

@@ -24,6 +24,11 @@ pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 /// The point budget of a frame while the camera moves (the view's level of
 /// detail; `deburr bench render` measures it).
 pub const LOD_POINTS: u32 = 150_000;
+/// The value a point without one (NaN, infinite) is uploaded with, drawn
+/// grey: WGSL compilers may assume no NaN, so `v != v` is not a test there
+/// (on llvmpipe a NaN came out as the bottom of the map). Keep in sync:
+/// `layer_colour` in shaders/common.wgsl.
+pub const NO_VALUE: f32 = -3.0e38;
 /// Background of the 3D view (sRGB).
 pub const BACKGROUND: [u8; 3] = [38, 41, 46];
 
@@ -225,7 +230,11 @@ fn attrs(layer: &Layer) -> Vec<Attr> {
             .collect(),
         Some(Colours::Scalar { values, .. }) => (0..n)
             .map(|i| Attr {
-                value: values.get(i).copied().unwrap_or(f32::NAN),
+                value: values
+                    .get(i)
+                    .copied()
+                    .filter(|v| v.is_finite())
+                    .unwrap_or(NO_VALUE),
                 rgba: [255; 4],
             })
             .collect(),

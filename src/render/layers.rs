@@ -138,6 +138,24 @@ impl ColourMode {
     }
 
     /// The sRGB colour of element `i` as drawn (CPU mirror of the shaders).
+    /// What the hover read-out says of element `i`: a category's name, a
+    /// value with its unit, or that the element has none (outside the burr
+    /// band, say); `None` where the mode has no read-out.
+    pub fn readout_text(&self, i: usize) -> Option<String> {
+        let (vals, unit) = self.readout.as_ref()?;
+        let v = *vals.get(i)?;
+        if let Legend::Categories(c) = &self.legend {
+            return Some(match c.get(v as usize) {
+                Some((_, name)) if v >= 0.0 => name.clone(),
+                _ => format!("category {v}"),
+            });
+        }
+        if !v.is_finite() {
+            return Some("no value here".into());
+        }
+        Some(format!("{v:.3} {unit}").trim_end().to_string())
+    }
+
     pub fn colour_of(&self, i: usize) -> [u8; 3] {
         match &self.colours {
             Colours::Uniform(c) => *c,
