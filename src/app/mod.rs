@@ -663,7 +663,8 @@ impl eframe::App for DeburrApp {
         if self.view.settings.show_plots && self.results.plan.is_some() {
             egui::Panel::bottom("plots")
                 .resizable(true)
-                .default_size(250.0)
+                .default_size(280.0)
+                .min_size(200.0)
                 .show(ui, |ui| self.plots(ui));
         }
         egui::CentralPanel::default().show(ui, |ui| {

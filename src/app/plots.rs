@@ -53,39 +53,37 @@ impl DeburrApp {
         let series =
             |v: &[f64]| -> PlotPoints<'static> { s.iter().zip(v).map(|(x, y)| [*x, *y]).collect() };
         let link = egui::Id::unique("path plots");
-        let h = ((ui.available_height() - 10.0) / 2.0).max(60.0);
+        // Side by side, each the strip's full height (at least 200 px at
+        // the default strip), each with its own y axis title.
+        let h = (ui.available_height() - 4.0).max(120.0);
         let marker = self.view.highlight.and_then(|i| s.get(i).copied());
         let mut clicked = None;
-        for (k, (name, unit, values)) in [
-            ("height", "mm", &plan.heights.height_mm),
+        let plots = [
+            ("burr height", "mm", &plan.heights.height_mm),
             ("feed", "mm/s", &plan.feed.feed_mm_s),
-        ]
-        .into_iter()
-        .enumerate()
-        {
-            let r = Plot::new(("path plot", k))
-                .height(h)
-                .link_axis(link, [true, false])
-                .link_cursor(link, [true, false])
-                .x_axis_label(if k == 1 {
-                    "arc length along the path, mm"
-                } else {
-                    ""
-                })
-                .y_axis_label(format!("{name}, {unit}"))
-                .allow_scroll(false)
-                .show(ui, |p| {
-                    p.line(Line::new(name, series(values)));
-                    if let Some(x) = marker {
-                        p.vline(VLine::new("selected", x));
+        ];
+        ui.columns(2, |cols| {
+            for (k, (name, unit, values)) in plots.into_iter().enumerate() {
+                let r = Plot::new(("path plot", k))
+                    .height(h)
+                    .link_axis(link, [true, false])
+                    .link_cursor(link, [true, false])
+                    .x_axis_label("arc length along the path, mm")
+                    .y_axis_label(format!("{name}, {unit}"))
+                    .allow_scroll(false)
+                    .show(&mut cols[k], |p| {
+                        p.line(Line::new(name, series(values)));
+                        if let Some(x) = marker {
+                            p.vline(VLine::new("selected", x));
+                        }
+                    });
+                if r.response.clicked() {
+                    if let Some(pos) = r.response.interact_pointer_pos() {
+                        clicked = Some(r.transform.value_from_position(pos).x);
                     }
-                });
-            if r.response.clicked() {
-                if let Some(pos) = r.response.interact_pointer_pos() {
-                    clicked = Some(r.transform.value_from_position(pos).x);
                 }
             }
-        }
+        });
         if let Some(x) = clicked {
             let i = s
                 .iter()

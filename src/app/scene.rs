@@ -438,7 +438,10 @@ pub fn path_layers(plan: &crate::planner::pipeline::Plan) -> Vec<Layer> {
     };
     let feed: Vec<f32> = (0..segs).map(|i| f.feed_mm_s[i] as f32).collect();
     let height: Vec<f32> = (0..segs).map(|i| h.height_mm[i] as f32).collect();
+    // The feed's legend spans the feeds planned (not from 0).
     let fmax = f.feed_mm_s.iter().copied().fold(0.0, f64::max) as f32;
+    let fmin = f.feed_mm_s.iter().copied().fold(f64::INFINITY, f64::min) as f32;
+    let fmin = if fmin.is_finite() { fmin } else { 0.0 };
     let hmax = (h.max_height_mm as f32).max(h.grid.cell_mm as f32);
     let modes = || {
         vec![
@@ -447,7 +450,7 @@ pub fn path_layers(plan: &crate::planner::pipeline::Plan) -> Vec<Layer> {
                 feed.clone(),
                 "mm/s",
                 Colormap::Turbo,
-                Some([0.0, fmax.max(1.0)]),
+                Some([fmin, fmax.max(fmin + 0.1)]),
             ),
             ColourMode::scalar(
                 "burr height",

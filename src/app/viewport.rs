@@ -5,7 +5,7 @@
 use crate::planner::geometry::math::Point3;
 use crate::render::camera::{Camera, ViewPreset};
 use crate::render::gpu::{level_of_detail, Draw, FrameUniform, SceneRenderer, ViewCallback};
-use crate::render::layers::{scene_bounds, Layer};
+use crate::render::layers::{scene_bounds, Layer, Legend};
 use crate::render::pick::pick_point;
 use eframe::egui;
 use glam::{Vec2, Vec3};
@@ -197,7 +197,7 @@ impl Viewport {
         let event = self.handle_input(ui, &resp, layers, &markers);
         self.update_hover(layers, resp.hover_pos());
         self.paint_scene(ui, frame, layers);
-        self.paint_overlays(ui, &resp, &markers);
+        self.paint_overlays(ui, &resp, &markers, layers);
         event
     }
 
@@ -396,9 +396,36 @@ impl Viewport {
     }
 
     /// Pick markers, the axis gizmo and the hover read-out over the scene.
-    fn paint_overlays(&self, ui: &egui::Ui, resp: &egui::Response, markers: &[(usize, Vec2)]) {
+    fn paint_overlays(
+        &self,
+        ui: &egui::Ui,
+        resp: &egui::Response,
+        markers: &[(usize, Vec2)],
+        layers: &[Layer],
+    ) {
         let rect = self.rect;
         let painter = ui.painter_at(rect);
+        // The place chosen in a plot, on top of everything (a point inside
+        // the flash would be hidden by the scan).
+        if let Some(l) = layers.iter().find(|l| l.key == "highlight" && l.visible) {
+            for p in l.geometry.positions() {
+                if let Some((s, _)) = self.camera.project(Vec3::from(p), self.size) {
+                    let c = rect.min + egui::vec2(s.x, s.y);
+                    let col = egui::Color32::from_rgb(255, 60, 220);
+                    painter.circle_stroke(c, 10.0, egui::Stroke::new(2.5, col));
+                    for d in [egui::vec2(1.0, 0.0), egui::vec2(0.0, 1.0)] {
+                        painter
+                            .line_segment([c + d * 5.0, c + d * 16.0], egui::Stroke::new(2.0, col));
+                        painter
+                            .line_segment([c - d * 5.0, c - d * 16.0], egui::Stroke::new(2.0, col));
+                    }
+                }
+            }
+        }
+        if let Some((l, legend)) = view_legend(layers) {
+            colour_bar(&painter, rect, &l, legend);
+        }
+        self.scale_bar(&painter, rect);
         for (k, s) in markers {
             let p = rect.min + egui::vec2(s.x, s.y);
             let col = if self.drag_pick == Some(*k) {
@@ -429,6 +456,42 @@ impl Viewport {
         }
     }
 
+    /// A bar of a round length (1, 2 or 5 x 10^k mm) about 120 px long at the
+    /// pivot's depth, bottom right.
+    fn scale_bar(&self, painter: &egui::Painter, rect: egui::Rect) {
+        let per_px = self.camera.units_per_px(self.size.y);
+        if !(per_px.is_finite() && per_px > 0.0) {
+            return;
+        }
+        let mm = nice_length(120.0 * per_px);
+        let px = mm / per_px;
+        let right = rect.right_bottom() + egui::vec2(-16.0, -14.0);
+        let left = right - egui::vec2(px, 0.0);
+        let col = egui::Color32::from_gray(225);
+        let st = egui::Stroke::new(2.0, col);
+        painter.line_segment([left, right], st);
+        for x in [left, right] {
+            painter.line_segment([x - egui::vec2(0.0, 5.0), x + egui::vec2(0.0, 1.0)], st);
+        }
+        let label = if mm >= 1.0 {
+            format!("{mm:.0} mm")
+        } else {
+            format!("{mm} mm")
+        };
+        let depth = if self.camera.orthographic {
+            ""
+        } else {
+            " at the pivot"
+        };
+        painter.text(
+            (left + right.to_vec2()) * 0.5 - egui::vec2(0.0, 7.0),
+            egui::Align2::CENTER_BOTTOM,
+            format!("{label}{depth}"),
+            egui::FontId::proportional(13.0),
+            col,
+        );
+    }
+
     /// X (red), Y (green), Z (blue) in the top-right corner, turned with the view.
     fn gizmo(&self, painter: &egui::Painter, rect: egui::Rect) {
         let c = rect.right_top() + egui::vec2(-48.0, 48.0);
@@ -452,8 +515,176 @@ impl Viewport {
     }
 }
 
+/// 1, 2 or 5 x 10^k: the largest not above `x` (x > 0).
+pub fn nice_length(x: f32) -> f32 {
+    let e = 10f32.powf(x.log10().floor());
+    [5.0, 2.0, 1.0]
+        .into_iter()
+        .map(|m| m * e)
+        .find(|v| *v <= x * 1.0001)
+        .unwrap_or(e)
+}
+
+/// Round tick values over `[lo, hi]`: about `n` of them, steps of 1, 2 or 5
+/// x 10^k.
+pub fn ticks(lo: f32, hi: f32, n: usize) -> Vec<f32> {
+    if !(lo.is_finite() && hi.is_finite()) || hi <= lo {
+        return vec![lo];
+    }
+    let raw = (hi - lo) / n.max(1) as f32;
+    let e = 10f32.powf(raw.log10().floor());
+    let step = [1.0, 2.0, 5.0, 10.0]
+        .into_iter()
+        .map(|m| m * e)
+        .find(|s| *s >= raw * 0.999)
+        .unwrap_or(10.0 * e);
+    let first = (lo / step).ceil() as i64;
+    let last = (hi / step + 1e-3).floor() as i64;
+    (first..=last).map(|k| k as f32 * step).collect()
+}
+
+/// The legend the view shows: the scan's active mode where the scan is
+/// visible and coloured by something, else the first visible layer's with
+/// a legend. Returns the title (layer, mode) and the legend.
+pub fn view_legend(layers: &[Layer]) -> Option<(String, &Legend)> {
+    let with =
+        |l: &&Layer| l.visible && l.mode().is_some_and(|m| !matches!(m.legend, Legend::None));
+    let l = layers
+        .iter()
+        .filter(with)
+        .find(|l| l.pickable)
+        .or_else(|| layers.iter().find(with))?;
+    let m = l.mode()?;
+    Some((format!("{}: {}", l.name, m.name), &m.legend))
+}
+
+/// The colour bar (ticks, unit) or the category swatches, in the view's
+/// right edge under the axes.
+fn colour_bar(painter: &egui::Painter, rect: egui::Rect, title: &str, legend: &Legend) {
+    let font = egui::FontId::proportional(13.0);
+    let text = egui::Color32::from_gray(230);
+    let bg = egui::Color32::from_rgba_unmultiplied(20, 22, 26, 200);
+    match legend {
+        Legend::None => {}
+        Legend::Bar { map, range, unit } => {
+            let title = if unit.is_empty() {
+                title.to_string()
+            } else {
+                format!("{title}, {unit}")
+            };
+            let galley = painter.layout_no_wrap(title, font.clone(), text);
+            let h = (rect.height() * 0.4).clamp(80.0, 260.0);
+            let right = rect.right() - 14.0;
+            let top = rect.top() + 108.0;
+            let bar = egui::Rect::from_min_size(
+                egui::pos2(right - 58.0, top + galley.size().y + 8.0),
+                egui::vec2(16.0, h),
+            );
+            let left = (right - galley.size().x).min(bar.left()) - 8.0;
+            painter.rect_filled(
+                egui::Rect::from_min_max(
+                    egui::pos2(left, top - 6.0),
+                    egui::pos2(right + 8.0, bar.bottom() + 10.0),
+                ),
+                4.0,
+                bg,
+            );
+            painter.galley(egui::pos2(right - galley.size().x, top), galley, text);
+            let n = 64;
+            for k in 0..n {
+                let t = (k as f32 + 0.5) / n as f32;
+                let c = map.eval_u8(t);
+                // High values on top.
+                let y1 = bar.bottom() - bar.height() * k as f32 / n as f32;
+                let y0 = bar.bottom() - bar.height() * (k + 1) as f32 / n as f32;
+                painter.rect_filled(
+                    egui::Rect::from_x_y_ranges(bar.x_range(), y0..=y1),
+                    0.0,
+                    egui::Color32::from_rgb(c[0], c[1], c[2]),
+                );
+            }
+            let span = range[1] - range[0];
+            for v in ticks(range[0], range[1], 5) {
+                let t = if span.abs() > 1e-30 {
+                    (v - range[0]) / span
+                } else {
+                    0.5
+                };
+                let y = bar.bottom() - bar.height() * t;
+                painter.line_segment(
+                    [egui::pos2(bar.right(), y), egui::pos2(bar.right() + 5.0, y)],
+                    egui::Stroke::new(1.5, text),
+                );
+                let label = if span.abs() >= 10.0 {
+                    format!("{v:.0}")
+                } else if span.abs() >= 1.0 {
+                    format!("{v:.1}")
+                } else {
+                    format!("{v:.2}")
+                };
+                painter.text(
+                    egui::pos2(bar.right() + 8.0, y),
+                    egui::Align2::LEFT_CENTER,
+                    label,
+                    font.clone(),
+                    text,
+                );
+            }
+        }
+        Legend::Categories(c) => {
+            let top = rect.right_top() + egui::vec2(-16.0, 110.0);
+            let rows = c.len() as f32 + 1.0;
+            let w = 220.0;
+            painter.rect_filled(
+                egui::Rect::from_min_size(
+                    top - egui::vec2(w, 4.0),
+                    egui::vec2(w + 8.0, 20.0 * rows + 8.0),
+                ),
+                4.0,
+                bg,
+            );
+            painter.text(
+                top - egui::vec2(w - 6.0, 0.0),
+                egui::Align2::LEFT_TOP,
+                title,
+                font.clone(),
+                text,
+            );
+            for (k, (col, name)) in c.iter().enumerate() {
+                let y = top.y + 20.0 * (k as f32 + 1.0);
+                let sw = egui::Rect::from_min_size(
+                    egui::pos2(top.x - w + 6.0, y + 2.0),
+                    egui::vec2(14.0, 14.0),
+                );
+                painter.rect_filled(sw, 2.0, egui::Color32::from_rgb(col[0], col[1], col[2]));
+                painter.text(
+                    egui::pos2(sw.right() + 6.0, y),
+                    egui::Align2::LEFT_TOP,
+                    name,
+                    font.clone(),
+                    text,
+                );
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn scale_bar_lengths_and_colour_bar_ticks_are_round() {
+        assert_eq!(nice_length(137.0), 100.0);
+        assert_eq!(nice_length(23.0), 20.0);
+        assert_eq!(nice_length(0.7), 0.5);
+        assert_eq!(nice_length(5.0), 5.0);
+        assert_eq!(ticks(1.5, 19.5, 5), vec![5.0, 10.0, 15.0]);
+        assert_eq!(ticks(0.0, 10.4, 5), vec![0.0, 5.0, 10.0]);
+        assert_eq!(ticks(0.0, 10.0, 5), vec![0.0, 2.0, 4.0, 6.0, 8.0, 10.0]);
+        let t = ticks(0.0, 1.0, 5);
+        assert_eq!(t.len(), 6);
+        assert!((t[3] - 0.6).abs() < 1e-6);
+    }
+
     use super::*;
     use crate::render::layers::{ColourMode, Geometry};
 
