@@ -389,6 +389,11 @@ fn state_belongs_to_the_job_and_survives_reruns() {
             .map(|l| l.key.clone())
             .collect()
     };
+    // The reference grid in the part's base plane is there, hidden, placed
+    // with the CAD (10 mm lines over the 150 x 100 mm cover and a spacing more).
+    let grid = h.state().view.layers.iter().find(|l| l.key == "grid.base").unwrap();
+    assert!(!grid.visible && grid.name.contains("10 mm"), "{}", grid.name);
+    assert_eq!(grid.geometry.len(), 19 + 13, "x -90..90, y -60..60 every 10 mm");
     // Hide the burr plane; refitting it (a pick edit does) drops and adds
     // its layers again: still hidden, still in its place.
     let before = keys(&h);

@@ -116,6 +116,9 @@ impl DeburrApp {
         if let Some(i) = self.results.inputs.clone() {
             self.view
                 .set_layer(scene::cad_placed_layer(&i, &t_robot_from_part));
+            if let Some(g) = scene::base_grid_layer(&i, &t_robot_from_part) {
+                self.view.set_layer(g);
+            }
             for m in self
                 .view
                 .viewport

@@ -93,6 +93,47 @@ pub fn cad_placed_layer(i: &Inputs, t_robot_from_part: &Iso3) -> Layer {
     l
 }
 
+/// A reference grid in the part's base plane (the CAD's lowest z, part
+/// frame), placed with the CAD: lines every 1, 2 or 5 x 10^k mm (about ten
+/// across the part) over its footprint and one spacing more. Hidden at first.
+pub fn base_grid_layer(i: &Inputs, t_robot_from_part: &Iso3) -> Option<Layer> {
+    let b = i.cad.aabb()?;
+    let e = b.extent();
+    let step = crate::app::viewport::nice_length((e.x.max(e.y) / 10.0).max(1e-3) as f32) as f64;
+    let lo = ((b.min.x / step).floor() - 1.0, (b.min.y / step).floor() - 1.0);
+    let hi = ((b.max.x / step).ceil() + 1.0, (b.max.y / step).ceil() + 1.0);
+    let z = b.min.z;
+    let mut segments = Vec::new();
+    let mut x = lo.0;
+    while x <= hi.0 + 1e-9 {
+        segments.push([
+            f3(&Point3::new(x * step, lo.1 * step, z)),
+            f3(&Point3::new(x * step, hi.1 * step, z)),
+        ]);
+        x += 1.0;
+    }
+    let mut y = lo.1;
+    while y <= hi.1 + 1e-9 {
+        segments.push([
+            f3(&Point3::new(lo.0 * step, y * step, z)),
+            f3(&Point3::new(hi.0 * step, y * step, z)),
+        ]);
+        y += 1.0;
+    }
+    let mut l = Layer::new(
+        "grid.base",
+        &format!("Grid in the part's base plane ({step} mm)"),
+        Geometry::Lines {
+            segments,
+            width_px: 1.0,
+        },
+        vec![ColourMode::uniform("grey", [150, 155, 165])],
+    );
+    l.model = mat4(t_robot_from_part);
+    l.visible = false;
+    Some(l)
+}
+
 /// Signed distance of every scan point to the placed CAD (outside +), mm;
 /// NaN beyond `max_mm` (not part of the CAD's surface).
 pub fn deviation_to_cad(i: &Inputs, t_robot_from_part: &Iso3, max_mm: f64) -> Vec<f32> {
