@@ -391,9 +391,23 @@ fn state_belongs_to_the_job_and_survives_reruns() {
     };
     // The reference grid in the part's base plane is there, hidden, placed
     // with the CAD (10 mm lines over the 150 x 100 mm cover and a spacing more).
-    let grid = h.state().view.layers.iter().find(|l| l.key == "grid.base").unwrap();
-    assert!(!grid.visible && grid.name.contains("10 mm"), "{}", grid.name);
-    assert_eq!(grid.geometry.len(), 19 + 13, "x -90..90, y -60..60 every 10 mm");
+    let grid = h
+        .state()
+        .view
+        .layers
+        .iter()
+        .find(|l| l.key == "grid.base")
+        .unwrap();
+    assert!(
+        !grid.visible && grid.name.contains("10 mm"),
+        "{}",
+        grid.name
+    );
+    assert_eq!(
+        grid.geometry.len(),
+        19 + 13,
+        "x -90..90, y -60..60 every 10 mm"
+    );
     // Hide the burr plane; refitting it (a pick edit does) drops and adds
     // its layers again: still hidden, still in its place.
     let before = keys(&h);
@@ -473,4 +487,55 @@ fn state_belongs_to_the_job_and_survives_reruns() {
     let second_dir = h.state().view.export_dir.clone();
     assert_ne!(first_dir, second_dir);
     assert!(second_dir.contains(&format!("{}b", std::path::MAIN_SEPARATOR)));
+}
+
+/// Bad files given to the app (issue 23): a broken job file opens an error
+/// dialog naming it (the job open stays), dismissed with OK; a file that is
+/// neither a mesh nor a scan is named in the New job window.
+#[test]
+fn bad_files_are_named_in_dialogs() {
+    if !app::gpu_available() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let p = SynthParams {
+        part: PartKind::Cover,
+        seed: 2,
+        scan_spacing_mm: 1.5,
+        ..Default::default()
+    };
+    let case = synth::generate(&p, &Progress::none()).unwrap();
+    synth::write_case(&case, dir.path(), "ok").unwrap();
+    let job = dir.path().join("ok.deburr.toml");
+    let mut h = Harness::builder()
+        .with_size([1300.0, 1000.0])
+        .wgpu()
+        .build_eframe(|cc| DeburrApp::with_config(cc, job.clone(), None));
+    h.run_steps(2);
+    let broken = dir.path().join("broken.deburr.toml");
+    std::fs::write(&broken, "seed = [").unwrap();
+    h.state_mut().open_path(&broken);
+    h.run_steps(2);
+    let e = h.state().view.error.clone().expect("an error");
+    assert!(e.contains("broken.deburr.toml"), "{e}");
+    assert!(h.query_by_label("Error").is_some(), "the dialog");
+    assert_eq!(h.state().doc.job_path, job, "the open job stays");
+    h.get_by_label("OK").click();
+    h.run_steps(2);
+    assert!(h.state().view.error.is_none());
+    assert!(h.query_by_label("Error").is_none());
+    // Garbage named like a scan.
+    let junk = dir.path().join("junk.ply");
+    std::fs::write(&junk, b"this is not a point cloud\n").unwrap();
+    h.state_mut().open_path(&junk);
+    h.run_steps(2);
+    let m = h
+        .state()
+        .view
+        .new_job
+        .as_ref()
+        .and_then(|f| f.message.clone())
+        .expect("the New job window says why");
+    assert!(m.contains("junk.ply"), "{m}");
+    assert!(h.query_all_by_label_contains("junk.ply").next().is_some());
 }

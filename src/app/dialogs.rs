@@ -37,6 +37,7 @@ impl DeburrApp {
         self.save_as_window(ctx);
         self.open_window(ctx);
         self.new_job_window(ctx);
+        self.error_window(ctx);
         self.compare_window(ctx);
         self.align_window(ctx);
     }
@@ -238,6 +239,30 @@ impl DeburrApp {
         }
         if !open {
             self.view.show_open = false;
+        }
+    }
+
+    /// An error (a file that could not be opened, read or written: the
+    /// message names it) as a dialog until dismissed.
+    fn error_window(&mut self, ctx: &egui::Context) {
+        let Some(e) = self.view.error.clone() else {
+            return;
+        };
+        let mut ok = false;
+        egui::Window::new("Error")
+            .collapsible(false)
+            .resizable(false)
+            .anchor(egui::Align2::CENTER_CENTER, egui::vec2(0.0, 0.0))
+            .show(ctx, |ui| {
+                ui.set_max_width(520.0);
+                ui.colored_label(egui::Color32::from_rgb(240, 120, 110), &e);
+                ok = ui.button("OK").clicked()
+                    || ui.input(|i| {
+                        i.key_pressed(egui::Key::Enter) || i.key_pressed(egui::Key::Escape)
+                    });
+            });
+        if ok {
+            self.view.error = None;
         }
     }
 

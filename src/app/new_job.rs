@@ -521,3 +521,28 @@ pub fn tolerance_table(ui: &mut egui::Ui, t: &mut ToleranceSpec) {
             ui.end_row();
         });
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_transform_is_typed_as_16_or_12_numbers_or_left_empty() {
+        assert_eq!(parse_transform("").unwrap(), identity_rows());
+        let t = parse_transform("[[1, 0, 0, 10], [0, 1, 0, -2.5], [0, 0, 1, 3e2], [0, 0, 0, 1]]")
+            .unwrap();
+        assert_eq!(t[0][3], 10.0);
+        assert_eq!(t[1][3], -2.5);
+        assert_eq!(t[2][3], 300.0);
+        let t12 = parse_transform("0 -1 0 5\n1 0 0 6\n0 0 1 7").unwrap();
+        assert_eq!(t12[3], [0.0, 0.0, 0.0, 1.0]);
+        assert_eq!(t12[0][1], -1.0);
+        let e = parse_transform("1 0 0 0 1 0").unwrap_err();
+        assert!(e.contains("16 numbers") && e.contains("got 6"), "{e}");
+        // A scaled matrix is not a rigid transform.
+        assert!(parse_transform("2 0 0 0 0 2 0 0 0 0 2 0 0 0 0 1").is_err());
+        // A TOML holding only the matrix reads too.
+        let toml = "T_robot_from_scan = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 12.5], [0.0, 0.0, 0.0, 1.0]]";
+        assert_eq!(parse_transform(toml).unwrap()[2][3], 12.5);
+    }
+}

@@ -145,9 +145,6 @@ impl DeburrApp {
             ui.add(egui::Label::new(&self.run.status).truncate())
                 .on_hover_text(&self.run.status);
         });
-        if let Some(e) = &self.view.error {
-            ui.colored_label(BAD, e);
-        }
         ui.separator();
         self.layers_section(ui);
         ui.separator();

@@ -100,7 +100,10 @@ pub fn base_grid_layer(i: &Inputs, t_robot_from_part: &Iso3) -> Option<Layer> {
     let b = i.cad.aabb()?;
     let e = b.extent();
     let step = crate::app::viewport::nice_length((e.x.max(e.y) / 10.0).max(1e-3) as f32) as f64;
-    let lo = ((b.min.x / step).floor() - 1.0, (b.min.y / step).floor() - 1.0);
+    let lo = (
+        (b.min.x / step).floor() - 1.0,
+        (b.min.y / step).floor() - 1.0,
+    );
     let hi = ((b.max.x / step).ceil() + 1.0, (b.max.y / step).ceil() + 1.0);
     let z = b.min.z;
     let mut segments = Vec::new();
