@@ -447,6 +447,11 @@ fn state_belongs_to_the_job_and_survives_reruns() {
         .run_command(deburr::app::commands::Command::Export);
     h.run_steps(2);
     let first_dir = h.state().view.export_dir.clone();
+    // Saved with the job: its view (the hidden plane, the scan's colour
+    // mode) comes back when the saved job is opened again.
+    let saved = dir.path().join("a").join("again.deburr.toml");
+    h.state_mut().save_job_as(&saved).unwrap();
+    assert!(deburr::app::state::view_file(&saved).is_file());
     assert!(first_dir.contains("plan"), "{first_dir}");
     assert!(keys(&h).iter().any(|k| k == "highlight"));
     let cam_a = h.state().view.viewport.camera;
@@ -487,6 +492,20 @@ fn state_belongs_to_the_job_and_survives_reruns() {
     let second_dir = h.state().view.export_dir.clone();
     assert_ne!(first_dir, second_dir);
     assert!(second_dir.contains(&format!("{}b", std::path::MAIN_SEPARATOR)));
+    // The first job again, from its saved file: as it was left.
+    h.state_mut().open_job(&saved);
+    wait(&mut h, "the saved job's plan", 600, planned);
+    let again = h.state();
+    let layer = |k: &str| again.view.layers.iter().find(|l| l.key == k).unwrap();
+    assert!(!layer("burr.plane").visible, "hidden as saved");
+    assert_eq!(
+        layer("scan").active_mode,
+        chosen,
+        "the scan's mode as saved"
+    );
+    let order: Vec<&str> = again.view.layers.iter().map(|l| l.key.as_str()).collect();
+    let pos = |k: &str| order.iter().position(|x| *x == k).unwrap();
+    assert!(pos("scan") < pos("burr.plane") && pos("burr.plane") < pos("cad.placed"));
 }
 
 /// Bad files given to the app (issue 23): a broken job file opens an error

@@ -140,9 +140,11 @@ impl DeburrApp {
     pub(super) fn on_segment(&mut self, seg: Arc<SegmentOutput>, b: Vec<f32>, label: Vec<u32>) {
         let band = label.iter().filter(|&&l| l > 0).count();
         let b_thr = seg_b_thr(self.run.sent_job.as_ref());
+        let prefer = self.view.saved_mode("scan");
         if let Some(scan) = self.view.layer_mut("scan") {
-            scene::add_burr_modes(scan, b, &label, b_thr);
+            scene::add_burr_modes(scan, b, &label, b_thr, prefer.as_deref());
         }
+        self.view.remember();
         self.results.segment_summary = vec![format!(
             "Burr: {} of {band} band points",
             seg.burr_indices.len()

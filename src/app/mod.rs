@@ -199,6 +199,7 @@ impl DeburrApp {
                 }
                 self.results = state::Results::default();
                 self.view.reset_for_job();
+                self.view.load_view(path);
                 self.results.truth = load_truth(path).map(Arc::new);
                 self.run.sent_job = None;
                 self.view.remember_recent(path);
@@ -332,6 +333,7 @@ impl DeburrApp {
             return Err("no job loaded".into());
         };
         job.save_as(path).map_err(|e| e.to_string())?;
+        self.view.save_view(path)?;
         self.doc.job_path = path.to_path_buf();
         self.doc.saved_job = self.doc.job.clone();
         self.view.remember_recent(path);
@@ -366,7 +368,7 @@ impl DeburrApp {
         let (values, label, burr) = scene::burr_preview(&seg, p.w1, p.w2, p.b_thr);
         let band = seg.features.band.len();
         if let Some(scan) = self.view.layer_mut("scan") {
-            scene::add_burr_modes(scan, values, &label, p.b_thr);
+            scene::add_burr_modes(scan, values, &label, p.b_thr, None);
         }
         self.results.segment_summary = vec![format!(
             "Burr: {burr} of {band} band points (preview at B_thr {:.2}; re-running)",

@@ -316,7 +316,13 @@ pub fn burr_values(seg: &crate::planner::stages::segment::SegmentOutput) -> (Vec
 /// The burr modes on the scan layer (replacing older ones): the mask is
 /// made the active mode when they first arrive; on a re-run the mode the
 /// operator was looking at stays.
-pub fn add_burr_modes(scan: &mut Layer, b: Vec<f32>, label: &[u32], b_thr: f64) {
+pub fn add_burr_modes(
+    scan: &mut Layer,
+    b: Vec<f32>,
+    label: &[u32],
+    b_thr: f64,
+    prefer: Option<&str>,
+) {
     let names = ["burr criterion B", "burr mask"];
     let rerun = names
         .iter()
@@ -340,8 +346,10 @@ pub fn add_burr_modes(scan: &mut Layer, b: Vec<f32>, label: &[u32], b_thr: f64) 
             format!("burr (B above {b_thr})"),
         ],
     ));
-    scan.active_mode = was
-        .filter(|_| rerun)
+    // The job's saved view first, then (on a re-run) the mode shown.
+    scan.active_mode = prefer
+        .map(String::from)
+        .or(was.filter(|_| rerun))
         .and_then(|w| scan.modes.iter().position(|m| m.name == w))
         .unwrap_or(scan.modes.len() - 1);
     scan.version += 1;

@@ -97,14 +97,26 @@ pub struct ViewState {
     pub new_job: Option<super::new_job::NewJobForm>,
 }
 
-/// What the view remembers of a layer: see [`ViewState::known`].
-#[derive(Debug, Clone, PartialEq)]
+/// What the view remembers of a layer: see [`ViewState::known`]. Saved
+/// with the job as `NAME.deburr.toml.view.json` (list order = layer order).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct KnownLayer {
     pub key: String,
     pub visible: bool,
     /// The active colour mode's name, and all the modes' names.
     pub mode: Option<String>,
     pub modes: Vec<String>,
+    /// Read from the job's saved view: its mode applies by name the first
+    /// time the layer arrives (its modes may differ from the saved ones).
+    #[serde(skip)]
+    pub saved: bool,
+}
+
+/// Where the view of the job at `job` is saved.
+pub fn view_file(job: &Path) -> PathBuf {
+    let mut s = job.as_os_str().to_owned();
+    s.push(".view.json");
+    PathBuf::from(s)
 }
 
 impl KnownLayer {
@@ -114,6 +126,7 @@ impl KnownLayer {
             visible: l.visible,
             mode: l.mode().map(|m| m.name.clone()),
             modes: l.modes.iter().map(|m| m.name.clone()).collect(),
+            saved: false,
         }
     }
 }
@@ -241,7 +254,7 @@ impl ViewState {
         if let Some(k) = known.map(|i| &self.known[i]) {
             l.visible = k.visible;
             let names: Vec<&str> = l.modes.iter().map(|m| m.name.as_str()).collect();
-            if names == k.modes.iter().map(String::as_str).collect::<Vec<_>>() {
+            if k.saved || names == k.modes.iter().map(String::as_str).collect::<Vec<_>>() {
                 if let Some(i) = k
                     .mode
                     .as_ref()
@@ -275,7 +288,18 @@ impl ViewState {
         for l in &self.layers {
             match self.known.iter().position(|k| k.key == l.key) {
                 Some(i) => {
-                    self.known[i] = KnownLayer::of(l);
+                    let k = &self.known[i];
+                    // A saved view's mode waits for its modes to arrive (the
+                    // burr modes come with the segmentation).
+                    let waiting =
+                        k.saved && !k.modes.iter().all(|m| l.modes.iter().any(|x| &x.name == m));
+                    let mut now = KnownLayer::of(l);
+                    if waiting {
+                        now.mode = k.mode.clone();
+                        now.modes = k.modes.clone();
+                        now.saved = true;
+                    }
+                    self.known[i] = now;
                     prev = Some(i);
                 }
                 None => {
@@ -284,6 +308,37 @@ impl ViewState {
                     prev = Some(at);
                 }
             }
+        }
+    }
+
+    /// The colour mode a saved view chose for `key`, while it waits for the
+    /// layer's modes to arrive.
+    pub(super) fn saved_mode(&self, key: &str) -> Option<String> {
+        self.known
+            .iter()
+            .find(|k| k.key == key && k.saved)
+            .and_then(|k| k.mode.clone())
+    }
+
+    /// Writes the view (each layer's visibility, place and colour mode) next
+    /// to the job file.
+    pub(super) fn save_view(&mut self, job: &Path) -> Result<(), String> {
+        self.remember();
+        let text = serde_json::to_string_pretty(&self.known).map_err(|e| e.to_string())?;
+        let p = view_file(job);
+        crate::planner::io::write_atomic(&p, |w| w.write_all(text.as_bytes()))
+            .map_err(|e| e.to_string())
+    }
+
+    /// Reads the job's saved view, if there is one (a bad one is ignored:
+    /// the view is a convenience, not part of the plan).
+    pub(super) fn load_view(&mut self, job: &Path) {
+        let Ok(text) = std::fs::read_to_string(view_file(job)) else {
+            return;
+        };
+        if let Ok(mut k) = serde_json::from_str::<Vec<KnownLayer>>(&text) {
+            k.iter_mut().for_each(|x| x.saved = true);
+            self.known = k;
         }
     }
 

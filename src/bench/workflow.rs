@@ -173,7 +173,7 @@ pub fn workflow(job_path: &Path, reps: usize) -> Result<Vec<WorkflowRow>> {
                 let p = &j.params.segment;
                 let t = Instant::now();
                 let (b, label, _) = scene::burr_preview(&seg, p.w1, p.w2, p.b_thr);
-                scene::add_burr_modes(&mut scan, b, &label, p.b_thr);
+                scene::add_burr_modes(&mut scan, b, &label, p.b_thr, None);
                 t_rec.push(t.elapsed().as_secs_f64());
             }
             let t = Instant::now();
