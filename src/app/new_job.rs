@@ -387,19 +387,14 @@ impl NewJobForm {
                             .id_salt("new transform"),
                     )
                     .labelled_by(l.id);
-                    ui.horizontal(|ui| {
-                        let l = ui.label("Transform file");
-                        ui.add(
-                            egui::TextEdit::singleline(&mut self.transform_file)
-                                .desired_width(300.0)
-                                .hint_text("a file with the 16 numbers")
-                                .id_salt("new transform file"),
-                        )
-                        .labelled_by(l.id);
-                        if ui.button("Load").clicked() {
-                            self.message = self.load_transform_file().err();
-                        }
-                    });
+                    if file_field(
+                        ui,
+                        "Transform file",
+                        &mut self.transform_file,
+                        "a file with the 16 numbers",
+                    ) {
+                        self.message = self.load_transform_file().err();
+                    }
                     if let Err(e) = parse_transform(&self.transform) {
                         ui.colored_label(egui::Color32::LIGHT_RED, e);
                     }
@@ -414,19 +409,14 @@ impl NewJobForm {
             .strong(),
         );
         tolerance_table(ui, &mut self.tolerances);
-        ui.horizontal(|ui| {
-            let l = ui.label("Tolerances file");
-            ui.add(
-                egui::TextEdit::singleline(&mut self.tolerances_file)
-                    .desired_width(300.0)
-                    .hint_text("TOML, as a job's [tolerances]")
-                    .id_salt("new tolerances file"),
-            )
-            .labelled_by(l.id);
-            if ui.button("Load").clicked() {
-                self.message = self.load_tolerances_file().err();
-            }
-        });
+        if file_field(
+            ui,
+            "Tolerances file",
+            &mut self.tolerances_file,
+            "TOML, as a job's [tolerances]",
+        ) {
+            self.message = self.load_tolerances_file().err();
+        }
         ui.separator();
         let mut create = false;
         ui.horizontal(|ui| {
@@ -453,6 +443,22 @@ impl NewJobForm {
         }
         create
     }
+}
+
+/// A labelled path field with its "Load" button; true when pressed.
+fn file_field(ui: &mut egui::Ui, label: &str, path: &mut String, hint: &str) -> bool {
+    ui.horizontal(|ui| {
+        let l = ui.label(label);
+        ui.add(
+            egui::TextEdit::singleline(path)
+                .desired_width(300.0)
+                .hint_text(hint)
+                .id_salt(label),
+        )
+        .labelled_by(l.id);
+        ui.button("Load").clicked()
+    })
+    .inner
 }
 
 /// The CAD's bounding box in mm at the chosen unit.

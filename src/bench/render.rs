@@ -39,20 +39,13 @@ pub fn render(counts: &[usize], size: [u32; 2], frames: usize, lod_points: u32) 
         "{:>10} {:>10} {:>12} {:>10} {:>10} {:>10} {:>12}",
         "points", "upload_s", "full_ms", "min_ms", "max_ms", "ui_ms", "moving_ms"
     );
-    let screen = device.create_texture(&wgpu::TextureDescriptor {
-        label: Some("bench screen"),
-        size: wgpu::Extent3d {
-            width: size[0],
-            height: size[1],
-            depth_or_array_layers: 1,
-        },
-        mip_level_count: 1,
-        sample_count: 1,
-        dimension: wgpu::TextureDimension::D2,
-        format: gpu::COLOR_FORMAT,
-        usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
-        view_formats: &[],
-    });
+    let screen = gpu::texture_2d(
+        &device,
+        "bench screen",
+        size,
+        gpu::COLOR_FORMAT,
+        wgpu::TextureUsages::RENDER_ATTACHMENT,
+    );
     let screen_view = screen.create_view(&Default::default());
     for &n in counts {
         let mut rng = crate::planner::core::rng::Rng::new(n as u64);

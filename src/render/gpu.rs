@@ -186,6 +186,30 @@ pub fn lod_order(n: usize) -> Vec<u32> {
     order
 }
 
+/// A 2D texture of `size` px, one mip level, one sample.
+pub fn texture_2d(
+    device: &wgpu::Device,
+    label: &str,
+    size: [u32; 2],
+    format: wgpu::TextureFormat,
+    usage: wgpu::TextureUsages,
+) -> wgpu::Texture {
+    device.create_texture(&wgpu::TextureDescriptor {
+        label: Some(label),
+        size: wgpu::Extent3d {
+            width: size[0],
+            height: size[1],
+            depth_or_array_layers: 1,
+        },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format,
+        usage,
+        view_formats: &[],
+    })
+}
+
 /// WGSL sources, assembled: the colour maps and shared uniforms first.
 pub fn shader_source(name: &str) -> Option<String> {
     const COLORMAP: &str = include_str!("../../shaders/colormap.wgsl");
@@ -638,22 +662,7 @@ impl SceneRenderer {
         if self.target.as_ref().is_some_and(|t| t.size == size) {
             return;
         }
-        let tex = |format, usage| {
-            device.create_texture(&wgpu::TextureDescriptor {
-                label: Some("deburr view"),
-                size: wgpu::Extent3d {
-                    width: size[0],
-                    height: size[1],
-                    depth_or_array_layers: 1,
-                },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format,
-                usage,
-                view_formats: &[],
-            })
-        };
+        let tex = |format, usage| texture_2d(device, "deburr view", size, format, usage);
         let color = tex(
             COLOR_FORMAT,
             wgpu::TextureUsages::RENDER_ATTACHMENT
