@@ -1,10 +1,11 @@
 //! What a job says: the drawing's tolerance spec, the planning methods, every
-//! stage's parameters and the `*.deburr.toml` job file. Imports core,
+//! stage's parameters, the robot arms' kinematic data and the `*.deburr.toml` job file. Imports core,
 //! geometry and io.
 
 pub mod job;
 pub mod method;
 pub mod params;
+pub mod robot;
 pub mod tolerance;
 
 pub use job::Job;
