@@ -265,3 +265,81 @@ fn files_on_disk_unknown_missing_and_empty() {
         .to_string()
         .contains("no faces"));
 }
+
+/// Every PCD field size and type (issue 25): a binary or ascii PCD with an
+/// extra field and an `rgb` field of each TYPE and SIZE reads or is refused
+/// with a message naming the field, never panics (a SIZE 1 or 2 `rgb`
+/// panicked the binary reader).
+#[test]
+fn every_pcd_field_size_and_type_reads_or_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut refused = 0;
+    for data in ["binary", "ascii"] {
+        for name in ["rgb", "intensity"] {
+            for ty in ['F', 'I', 'U'] {
+                for size in [1usize, 2, 4, 8] {
+                    let n = 3;
+                    let header = format!(
+                        "VERSION .7\nFIELDS x y z {name}\nSIZE 4 4 4 {size}\nTYPE F F F {ty}\nCOUNT 1 1 1 1\nWIDTH {n}\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS {n}\nDATA {data}\n"
+                    );
+                    let mut bytes = header.into_bytes();
+                    for k in 0..n {
+                        if data == "binary" {
+                            for v in [k as f32, 1.0, 2.0] {
+                                bytes.extend_from_slice(&v.to_le_bytes());
+                            }
+                            bytes.extend(std::iter::repeat_n(0x41u8, size));
+                        } else {
+                            bytes.extend_from_slice(format!("{k} 1 2 7\n").as_bytes());
+                        }
+                    }
+                    let p = dir.path().join(format!("{data}_{name}_{ty}{size}.pcd"));
+                    std::fs::write(&p, &bytes).unwrap();
+                    match deburr::planner::io::load_cloud(&p, deburr::planner::io::Units::Mm) {
+                        Ok(c) => assert_eq!(c.data.len(), n, "{}", p.display()),
+                        Err(e) => {
+                            let m = e.to_string();
+                            assert!(
+                                m.contains(name) && m.contains(&format!("{}", p.display())),
+                                "{m}"
+                            );
+                            refused += 1;
+                        }
+                    }
+                }
+            }
+        }
+    }
+    // The unsupported ones: F of 1 or 2 bytes, and rgb not of 4 bytes.
+    assert!(refused > 0);
+}
+
+/// Special files (issue 25): a FIFO (which blocked the reader forever) and
+/// an endless device (read up to 2 GB) are refused at once, naming the file.
+#[cfg(unix)]
+#[test]
+fn fifos_and_devices_are_refused_not_read() {
+    let dir = tempfile::tempdir().unwrap();
+    let fifo = dir.path().join("scan.ply");
+    let made = std::process::Command::new("mkfifo").arg(&fifo).status();
+    let mut files = vec![std::path::PathBuf::from("/dev/zero")];
+    if made.is_ok_and(|s| s.success()) {
+        files.push(fifo);
+    }
+    for f in files {
+        let (tx, rx) = std::sync::mpsc::channel();
+        let g = f.clone();
+        std::thread::spawn(move || {
+            let r = deburr::planner::io::load_cloud(&g, deburr::planner::io::Units::Mm).map(|_| ());
+            let _ = tx.send(r.map_err(|e| e.to_string()));
+        });
+        let r = rx
+            .recv_timeout(std::time::Duration::from_secs(20))
+            .unwrap_or_else(|_| panic!("{} hung the reader", f.display()));
+        let e = r.expect_err("a special file is not read");
+        assert!(
+            e.contains(&f.display().to_string()) && e.contains("not a regular file"),
+            "{e}"
+        );
+    }
+}

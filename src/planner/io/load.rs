@@ -30,6 +30,23 @@ pub struct Raw {
 }
 
 fn read_bytes(path: &Path) -> Result<Vec<u8>> {
+    // A FIFO blocks forever and a device (the zero device) never ends:
+    // only regular files (through links) are read.
+    let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
+    if meta.is_dir() {
+        return Err(Error::parse(
+            path,
+            Location::File,
+            "is a folder, not a file",
+        ));
+    }
+    if !meta.is_file() {
+        return Err(Error::parse(
+            path,
+            Location::File,
+            "is not a regular file (a FIFO, a device or a socket): give a mesh or point-cloud file",
+        ));
+    }
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     if bytes.is_empty() {
         return Err(Error::parse(path, Location::File, "file is empty"));

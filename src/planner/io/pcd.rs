@@ -237,6 +237,14 @@ fn layout(
                 names[i], ty as char
             )));
         }
+        // A packed colour is read by its 4 bytes (a SIZE 1 or 2 `rgb`
+        // panicked the binary reader).
+        if (names[i] == "rgb" || names[i] == "rgba") && size != 4 {
+            return Err(herr(format!(
+                "field `{}` has SIZE {size}: a packed colour is 4 bytes (TYPE F or U, SIZE 4)",
+                names[i]
+            )));
+        }
         fields.push(Field {
             name: names[i].clone(),
             size,
