@@ -33,10 +33,7 @@ fn app_toggles_layers_and_picks_a_scan_point() {
     case.job.method = deburr::planner::model::method::Method::Variants;
     synth::write_case(&case, dir.path(), "ui").unwrap();
     let job = dir.path().join("ui.deburr.toml");
-    let mut h = Harness::builder()
-        .with_size([1300.0, 1000.0])
-        .wgpu()
-        .build_eframe(|cc| DeburrApp::with_config(cc, job.clone(), None));
+    let mut h = app::app_on(job.clone(), [1300.0, 1000.0], None);
     // No plot panel: it would take space from the view when the plan
     // arrives, moving the projection under the simulated drag.
     h.state_mut().view.settings.show_plots = false;
@@ -375,10 +372,7 @@ fn state_belongs_to_the_job_and_survives_reruns() {
         synth::write_case(&case, &d, name).unwrap();
         jobs.push(d.join(format!("{name}.deburr.toml")));
     }
-    let mut h = Harness::builder()
-        .with_size([1300.0, 1000.0])
-        .wgpu()
-        .build_eframe(|cc| DeburrApp::with_config(cc, jobs[0].clone(), None));
+    let mut h = app::app_on(jobs[0].clone(), [1300.0, 1000.0], None);
     let planned = |a: &DeburrApp| !a.run.running && a.results.plan.is_some();
     wait(&mut h, "the first job's plan", 600, planned);
     let keys = |h: &Harness<DeburrApp>| -> Vec<String> {
@@ -526,10 +520,7 @@ fn bad_files_are_named_in_dialogs() {
     let case = synth::generate(&p, &Progress::none()).unwrap();
     synth::write_case(&case, dir.path(), "ok").unwrap();
     let job = dir.path().join("ok.deburr.toml");
-    let mut h = Harness::builder()
-        .with_size([1300.0, 1000.0])
-        .wgpu()
-        .build_eframe(|cc| DeburrApp::with_config(cc, job.clone(), None));
+    let mut h = app::app_on(job.clone(), [1300.0, 1000.0], None);
     h.run_steps(2);
     let broken = dir.path().join("broken.deburr.toml");
     std::fs::write(&broken, "seed = [").unwrap();

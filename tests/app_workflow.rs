@@ -17,7 +17,6 @@ use deburr::planner::synth::{self, PartKind, SynthParams};
 use eframe::egui;
 use eframe::egui::accesskit::Role;
 use egui_kittest::kittest::Queryable;
-use egui_kittest::Harness;
 use glam::Vec3;
 use std::path::Path;
 
@@ -94,10 +93,7 @@ fn operator_workflow_tune_pick_export_save_reload() {
     )
     .unwrap();
     let cfg = Some(config.path().to_path_buf());
-    let mut h = Harness::builder()
-        .with_size([1400.0, 900.0])
-        .wgpu()
-        .build_eframe(|cc| DeburrApp::with_config(cc, job.clone(), cfg.clone()));
+    let mut h = app::app_on(job.clone(), [1400.0, 900.0], cfg.clone());
     wait(&mut h, "the first plan", 600, idle);
     {
         let a = h.state();
@@ -394,10 +390,7 @@ fn a_new_job_from_a_cad_and_a_scan_file_to_an_exported_program() {
     for f in ["cad.stl", "scan.ply", "tolerances.toml"] {
         std::fs::copy(data.join(f), mine.join(f)).unwrap();
     }
-    let mut h = Harness::builder()
-        .with_size([1400.0, 1000.0])
-        .wgpu()
-        .build_eframe(|cc| DeburrApp::with_config(cc, data.join("generated.deburr.toml"), None));
+    let mut h = app::app_on(data.join("generated.deburr.toml"), [1400.0, 1000.0], None);
     wait(&mut h, "the first job", 600, idle);
     h.state_mut()
         .open_files(&[mine.join("scan.ply"), mine.join("cad.stl")]);

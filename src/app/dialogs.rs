@@ -228,7 +228,7 @@ impl DeburrApp {
                 }
             });
         if let Some(p) = go {
-            if p.to_string_lossy().to_ascii_lowercase().ends_with(".toml") {
+            if super::new_job::is_job_file(&p) {
                 self.open_job(&p);
                 open = self.view.error.is_some();
             } else {

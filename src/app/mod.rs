@@ -222,9 +222,8 @@ impl DeburrApp {
     /// Files opened or dropped on the window: a job file opens; meshes and
     /// scans go into the New job window (a mesh as the CAD, clouds as scans).
     pub fn open_files(&mut self, files: &[PathBuf]) {
-        let (jobs, data): (Vec<&PathBuf>, Vec<&PathBuf>) = files
-            .iter()
-            .partition(|p| p.to_string_lossy().to_ascii_lowercase().ends_with(".toml"));
+        let (jobs, data): (Vec<&PathBuf>, Vec<&PathBuf>) =
+            files.iter().partition(|p| new_job::is_job_file(p));
         if let Some(j) = jobs.first() {
             self.open_job(j);
         }

@@ -23,12 +23,18 @@ pub enum FileKind {
     Cloud,
 }
 
+/// Whether `path` names a job file (`*.toml`, any case).
+pub fn is_job_file(path: &Path) -> bool {
+    path.to_string_lossy()
+        .to_ascii_lowercase()
+        .ends_with(".toml")
+}
+
 /// A job file by its extension; otherwise a mesh where the file has
 /// triangles, a cloud where it has points only (read to tell: a PLY can be
 /// either). Errors name the file.
 pub fn classify(path: &Path) -> Result<FileKind, String> {
-    let name = path.to_string_lossy().to_ascii_lowercase();
-    if name.ends_with(".toml") {
+    if is_job_file(path) {
         return Ok(FileKind::Job);
     }
     let i = io::info(path, Units::Auto).map_err(|e| e.to_string())?;

@@ -32,3 +32,16 @@ pub fn wait(h: &mut Harness<DeburrApp>, what: &str, secs: u64, done: impl Fn(&De
     }
     h.run_steps(3);
 }
+
+/// The app on `job` in the harness with the wgpu renderer, its window
+/// `size` points, settings kept in `config_dir` (none: not kept).
+pub fn app_on(
+    job: std::path::PathBuf,
+    size: [f32; 2],
+    config_dir: Option<std::path::PathBuf>,
+) -> Harness<'static, DeburrApp> {
+    Harness::builder()
+        .with_size(size)
+        .wgpu()
+        .build_eframe(move |cc| DeburrApp::with_config(cc, job.clone(), config_dir.clone()))
+}
