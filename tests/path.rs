@@ -2,11 +2,14 @@
 //! generator's ground truth; the program checked by `rapidchecker` (a RAPID
 //! grammar checker, `pip install rapidchecker`) and read back.
 
+use deburr::planner::algorithms::kinematics;
 use deburr::planner::core::progress::{Progress, Stage};
 use deburr::planner::geometry::math::{Iso3, Point3, Vec3};
 use deburr::planner::model::job::Job;
 use deburr::planner::model::params::ExportParams;
+use deburr::planner::model::robot::RobotCell;
 use deburr::planner::pipeline::{Pipeline, StageStatus};
+use deburr::planner::stages::export::cell::ProgramFrame;
 use deburr::planner::stages::export::rapid::{self, ModuleText, Program};
 use deburr::planner::synth::{self, GroundTruth, PartKind, SynthParams};
 use nalgebra::{Quaternion, UnitQuaternion};
@@ -239,9 +242,13 @@ fn plan_and_check(name: &str, job: &mut Job, truth: &GroundTruth, tmp: &Path) ->
             (want - got).norm()
         );
     }
+    check_arm(name, &plan);
     let dir = tmp.join(name);
     std::fs::create_dir_all(&dir).unwrap();
     let children = rapidcheck(&modules, &dir);
+    // Moved out of reach: refused at the first target no configuration
+    // reaches (found here from the inverse kinematics directly).
+    out_of_reach_is_refused(name, &mut pl, job);
 
     job.params.heights.cell_mm = 0.25;
     let r = pl.run(job, Stage::Heights, &Progress::none());
@@ -257,6 +264,132 @@ fn plan_and_check(name: &str, job: &mut Job, truth: &GroundTruth, tmp: &Path) ->
         modules,
         children,
     }
+}
+
+/// The arm takes every target in one configuration: one `cfx`, joints
+/// continuous (no step over 5° between neighbours), FK of each target's
+/// joints is its flange pose, the confdata in the program are the joints'.
+fn check_arm(name: &str, plan: &deburr::planner::pipeline::Plan) {
+    let (e, path) = (&plan.export, &plan.path);
+    let c = &e.cell;
+    assert!(c.checked && c.failure.is_none(), "{name}: {:?}", c.failure);
+    let n = path.tcp.len();
+    assert_eq!(c.target_joints.len(), n);
+    let arm = RobotCell::default().model.data();
+    let cfx = c.target_conf[0][3];
+    let order = &c.frame.order;
+    let mut worst = 0.0f64;
+    for k in 0..n {
+        let i = order[k];
+        assert_eq!(
+            c.target_conf[i][3], cfx,
+            "{name}: target {i} changes configuration"
+        );
+        assert_eq!(
+            c.target_conf[i],
+            kinematics::robconf(&arm, &c.target_joints[i])
+        );
+        let t = path.t_robot_from_part
+            * Iso3::from_parts(path.tcp[i].coords.into(), path.orientation[i])
+            * Iso3::translation(0.0, 0.0, -e.params.tool_length_mm);
+        let fk = kinematics::forward(&arm, &c.target_joints[i]);
+        assert!(
+            (fk.translation.vector - t.translation.vector).norm() < 1e-6
+                && fk.rotation.angle_to(&t.rotation) < 1e-9,
+            "{name}: FK of target {i}'s joints is not its pose"
+        );
+        assert!(kinematics::within_limits(&arm, &c.target_joints[i]));
+        if k > 0 {
+            let prev = &c.target_joints[order[k - 1]];
+            let step = (0..6)
+                .map(|a| (c.target_joints[i][a] - prev[a]).abs().to_degrees())
+                .fold(0.0, f64::max);
+            worst = worst.max(step);
+        }
+    }
+    assert!(
+        worst < 5.0,
+        "{name}: a joint turns {worst:.2}° between neighbours"
+    );
+    println!(
+        "{name}: cfx {cfx}, largest joint step {worst:.3}°, |A5| >= {:.1}°, program {:.1} s (path {:.1} s)",
+        c.min_wrist_deg, c.cycle_time_s, c.path_time_s
+    );
+}
+
+fn out_of_reach_is_refused(name: &str, pl: &mut Pipeline, job: &mut Job) {
+    let keep = job.robot.clone();
+    // The base 1.55 m from the start target, on the side away from the
+    // part: the start is in reach, the far side is not.
+    let (start, centre, t_rp) = {
+        let plan = pl.plan().unwrap();
+        let path = &plan.path;
+        let i = plan.export.cell.frame.order[0];
+        let c = path.tcp.iter().fold(Vec3::zeros(), |a, p| a + p.coords) / path.tcp.len() as f64;
+        (path.tcp[i], Point3::from(c), path.t_robot_from_part)
+    };
+    let (sw, cw) = (t_rp * start, t_rp * centre);
+    let mut u = cw - sw;
+    u.z = 0.0;
+    let b = sw - u.normalize() * 1550.0;
+    job.robot.t_world_from_base[0][3] = b.x;
+    job.robot.t_world_from_base[1][3] = b.y;
+    let r = pl.run(job, Stage::Export, &Progress::none());
+    assert_eq!(r[7], (Stage::Feed, StageStatus::Cached), "{name}: {r:?}");
+    let plan = pl.plan().unwrap();
+    let (e, path) = (&plan.export, &plan.path);
+    let cell = &job.robot;
+    let arm = cell.model.data();
+    let base = Iso3::translation(b.x, b.y, 0.0);
+    // The first target (program order) none of whose IK solutions is
+    // within the limits and clear of the singularities.
+    let takes = |j: &kinematics::Joints| {
+        let d = kinematics::singularity_distances(&arm, j);
+        [0, 1, 2, 4].iter().all(|&k| {
+            let (lo, hi) = arm.limits_deg[k];
+            (lo..=hi).contains(&j[k].to_degrees())
+        }) && d.wrist_deg >= cell.min_wrist_deg
+            && d.elbow_deg >= cell.min_elbow_deg
+            && d.shoulder_mm >= cell.min_shoulder_mm
+    };
+    let first = e.cell.frame.order.iter().copied().find(|&i| {
+        let t = base.inverse()
+            * path.t_robot_from_part
+            * Iso3::from_parts(path.tcp[i].coords.into(), path.orientation[i])
+            * Iso3::translation(0.0, 0.0, -e.params.tool_length_mm);
+        !kinematics::inverse(&arm, &t).iter().any(takes)
+    });
+    let first = first.unwrap_or_else(|| panic!("{name}: 1.55 m away still reaches every target"));
+    assert!(
+        first != e.cell.frame.order[0],
+        "{name}: the start is out of reach"
+    );
+    assert!(!e.gate.passed, "{name}: out of reach, yet passed");
+    let f = e.cell.failure.as_ref().unwrap();
+    assert_eq!(
+        f.target,
+        Some(first),
+        "{name}: refused at {}, not target {}",
+        f.line(),
+        first + 1
+    );
+    assert!(e
+        .gate
+        .describe(5)
+        .contains(&format!("target {} (s =", first + 1)));
+    assert!(e.cell.faulty_targets.contains(&first));
+    assert!(
+        e.gate
+            .failed_checks()
+            .any(|c| c.id == "robot.configuration"),
+        "{name}"
+    );
+    assert!(rapid::render(&plan.export_input(), e, "2026-01-01").is_err());
+    println!(
+        "{name}: base 1.55 m from the start: refused at {}",
+        f.line()
+    );
+    job.robot = keep;
 }
 
 fn polyline_len(c: &[Point3]) -> f64 {
@@ -311,22 +444,44 @@ fn small_program() -> Program {
         (10.0, 10.0),
         (0.0, 10.0),
     ];
+    let params = ExportParams {
+        spindle_signal: "doSpindle".into(),
+        pressure_signal: "aoForce".into(),
+        pressure_value: 0.35,
+        ..ExportParams::default()
+    };
+    let targets: Vec<(Point3, UnitQuaternion<f64>)> = square
+        .iter()
+        .map(|&(x, y)| (Point3::new(x, y, -3.0), q))
+        .collect();
+    program_around(params, targets, vec![15.6, 15.6, 4.0, 1.2, 1.25, 8.0])
+}
+
+/// A closed program on `targets` (outward: away from their centre; the
+/// fin 1 mm high except 0.5 mm at the last target, where it starts).
+fn program_around(
+    params: ExportParams,
+    targets: Vec<(Point3, UnitQuaternion<f64>)>,
+    feed_mm_s: Vec<f64>,
+) -> Program {
+    let n = targets.len();
+    let tcp: Vec<Point3> = targets.iter().map(|t| t.0).collect();
+    let q: Vec<UnitQuaternion<f64>> = targets.iter().map(|t| t.1).collect();
+    let c = tcp.iter().fold(Vec3::zeros(), |a, p| a + p.coords) / n as f64;
+    let out: Vec<Vec3> = tcp.iter().map(|p| p.coords - c).collect();
+    let mut h = vec![1.0; n];
+    h[n - 1] = 0.5;
+    let frame = ProgramFrame::new(&tcp, &q, &out, &h, &Vec3::z(), true, &params);
     Program {
         header: vec!["deburr test program".into(), "generated: 2026-01-01".into()],
-        params: ExportParams {
-            spindle_signal: "doSpindle".into(),
-            pressure_signal: "aoForce".into(),
-            pressure_value: 0.35,
-            ..ExportParams::default()
-        },
+        params,
         wobj: Iso3::new(Vec3::new(700.0, -50.0, 200.0), Vec3::new(0.0, 0.0, 0.5)),
-        axis: Vec3::z(),
         closed: true,
-        targets: square
-            .iter()
-            .map(|&(x, y)| (Point3::new(x, y, -3.0), q))
-            .collect(),
-        feed_mm_s: vec![15.6, 15.6, 4.0, 1.2, 1.25, 8.0],
+        targets,
+        feed_mm_s,
+        frame,
+        home_deg: [0.0, 0.0, 0.0, 0.0, 30.0, 0.0],
+        conf: Some((vec![[-1, 0, 1, 0]; n], [[-1, 0, 0, 0]; 6])),
     }
 }
 
@@ -350,6 +505,7 @@ fn long_paths_split_across_routines_and_modules() {
         })
         .collect();
     p.feed_mm_s = (0..300).map(|i| 2.0 + (i % 7) as f64).collect();
+    p = program_around(p.params, p.targets, p.feed_mm_s);
     p.params.moves_per_routine = 50;
     p.params.max_module_lines = 250;
     let m = rapid::render_program(&p).unwrap();

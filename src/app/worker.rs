@@ -233,7 +233,7 @@ fn compare(pipe: &Pipeline, req: &Request, send: &dyn Fn(Msg)) {
             &format!("planning {m:?}"),
         );
         let Some(mr) = d.get(*m) else { continue };
-        match crate::planner::pipeline::plan_method(inputs, rigid, seg, &d, *m, p, progress) {
+        match crate::planner::pipeline::plan_method(inputs, rigid, seg, &d, *m, job, progress) {
             Ok(plan) => {
                 let path = &plan.path;
                 let (cycle_time_s, saving_pct) = plan.cycle_time();

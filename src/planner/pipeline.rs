@@ -9,6 +9,7 @@ use crate::planner::core::{Fnv, Progress, Stage};
 use crate::planner::model::job::Job;
 use crate::planner::model::method::Method;
 use crate::planner::model::params::Params;
+use crate::planner::model::robot::RobotCell;
 use crate::planner::stages::deform::{self, DeformInput, DeformOutput};
 use crate::planner::stages::export::{self, ExportInput, ExportOutput, Written};
 use crate::planner::stages::feed::{self, FeedInput, FeedOutput};
@@ -446,7 +447,7 @@ impl Pipeline {
         });
         let export_key = key_of(
             &[k_in, k_rigid, k_seg, k_def, k_path, k_h, k_feed],
-            &stage_params(p),
+            &stage_params(p, &job.robot),
         );
         let _ = stage!(Export, export_key, || {
             let input = ExportInput {
@@ -458,7 +459,7 @@ impl Pipeline {
                 heights: &h,
                 feed: &f,
             };
-            export::run(&input, &stage_params(p), progress)
+            export::run(&input, &stage_params(p, &job.robot), progress)
         });
         finish(out, last)
     }
@@ -494,11 +495,12 @@ fn segment_cached(
 }
 
 /// The export stage's parameters from the job's.
-fn stage_params(p: &Params) -> export::ExportStageParams {
+fn stage_params(p: &Params, robot: &RobotCell) -> export::ExportStageParams {
     export::ExportStageParams {
         export: p.export.clone(),
         feed: p.feed.clone(),
         checks: p.checks.clone(),
+        robot: robot.clone(),
     }
 }
 
@@ -542,7 +544,7 @@ pub fn first_changed_stage(old: &Job, new: &Job) -> Option<Stage> {
         Some(Stage::Heights)
     } else if a.feed != b.feed {
         Some(Stage::Feed)
-    } else if a.export != b.export || a.checks != b.checks {
+    } else if a.export != b.export || a.checks != b.checks || old.robot != new.robot {
         Some(Stage::Export)
     } else {
         None
@@ -560,9 +562,10 @@ pub fn plan_method(
     segment: &Arc<SegmentOutput>,
     d: &DeformOutput,
     m: Method,
-    p: &Params,
+    job: &Job,
     progress: &Progress,
 ) -> Result<Plan> {
+    let (p, robot) = (&job.params, &job.robot);
     if d.get(m).is_none() {
         return Err(Error::invalid(format!(
             "no {m:?} result in this deformation (run the deform stage with the hybrid method for all five)"
@@ -595,7 +598,7 @@ pub fn plan_method(
         heights: &heights,
         feed: &feed,
     };
-    let export = Arc::new(export::run(&e_in, &stage_params(p), progress)?);
+    let export = Arc::new(export::run(&e_in, &stage_params(p, robot), progress)?);
     Ok(Plan {
         inputs: inputs.clone(),
         rigid: rigid.clone(),

@@ -90,13 +90,24 @@ pub fn wrist_centre(arm: &ArmData, j: &Joints) -> Point3 {
 /// reach), controller convention, each angle in (-π, π]. Exact ties (a
 /// wrist or shoulder singularity) give repeated or arbitrary-split angles.
 pub fn inverse(arm: &ArmData, t: &Iso3) -> Vec<Joints> {
+    inverse_branches(arm, t).into_iter().flatten().collect()
+}
+
+/// The eight solutions of `t` by branch, each in its fixed slot (`None`
+/// where that branch cannot reach the pose): slot `2·a + w` with `a` 0
+/// shoulder front / elbow up, 1 front / down, 2 back / up, 3 back / down,
+/// and `w` 0 or 1 the two wrist solutions (A5 of one sign, then the
+/// other). A branch followed along a path stays the same configuration
+/// until it meets a singularity.
+pub fn inverse_branches(arm: &ArmData, t: &Iso3) -> [Option<Joints>; 8] {
+    let mut out = [None; 8];
     let r = t.rotation.to_rotation_matrix().into_inner();
     let u = Point3::from(t.translation.vector);
     let c = u - r * Vec3::z() * arm.c4;
     let (a1, a2, b, c1, c2, c3) = (arm.a1, arm.a2, arm.b, arm.c1, arm.c2, arm.c3);
     let rho2 = c.x * c.x + c.y * c.y - b * b;
-    if rho2 < 0.0 {
-        return Vec::new();
+    if rho2 < 0.0 || !rho2.is_finite() {
+        return out;
     }
     let nx1 = rho2.sqrt() - a1;
     let dz = c.z - c1;
@@ -110,8 +121,10 @@ pub fn inverse(arm: &ArmData, t: &Iso3) -> Vec<Joints> {
     let off = b.atan2(nx1 + a1);
     let th1 = [base - off, base + off - std::f64::consts::PI];
     // Shoulder front (s1) and back (s2), each elbow up / down.
-    let mut arms: Vec<[f64; 3]> = Vec::new();
-    for (front, s, s_2) in [(true, s1, s1_2), (false, s2, s2_2)] {
+    for (side, (front, s, s_2)) in [(true, s1, s1_2), (false, s2, s2_2)]
+        .into_iter()
+        .enumerate()
+    {
         if s < 1e-12 {
             continue;
         }
@@ -126,33 +139,64 @@ pub fn inverse(arm: &ArmData, t: &Iso3) -> Vec<Joints> {
         } else {
             (th1[1], -(nx1 + 2.0 * a1).atan2(dz))
         };
-        arms.push([t1, phi - g2, g3 - psi]);
-        arms.push([t1, phi + g2, -g3 - psi]);
-    }
-    let mut out = Vec::with_capacity(8);
-    for [q1, q2, q3] in arms {
-        let (q2, q3) = refine_arm(arm, q1, q2, q3, &c);
-        let r0c = rz(q1) * ry(q2 + q3);
-        let w = r0c.transpose() * r;
-        // w = Rz(q4) Ry(q5) Rz(q6).
-        let s5 = w[(0, 2)].hypot(w[(1, 2)]);
-        let q5 = s5.atan2(w[(2, 2)]);
-        let (q4, q6) = if s5 > 1e-12 {
-            (w[(1, 2)].atan2(w[(0, 2)]), w[(2, 1)].atan2(-w[(2, 0)]))
-        } else {
-            // Wrist singular: only q4 + q6 (or q4 - q6) is fixed; split it all to q4.
-            let sum = w[(1, 0)].atan2(w[(0, 0)]);
-            (if w[(2, 2)] > 0.0 { sum } else { -sum }, 0.0)
-        };
-        let pi = std::f64::consts::PI;
-        for q in [
-            [q1, q2, q3, q4, q5, q6],
-            [q1, q2, q3, q4 + pi, -q5, q6 + pi],
-        ] {
-            out.push(controller(arm, &q));
+        let elbows = [[t1, phi - g2, g3 - psi], [t1, phi + g2, -g3 - psi]];
+        for (e, [q1, q2, q3]) in elbows.into_iter().enumerate() {
+            let (q2, q3) = refine_arm(arm, q1, q2, q3, &c);
+            let r0c = rz(q1) * ry(q2 + q3);
+            let w = r0c.transpose() * r;
+            // w = Rz(q4) Ry(q5) Rz(q6).
+            let s5 = w[(0, 2)].hypot(w[(1, 2)]);
+            let q5 = s5.atan2(w[(2, 2)]);
+            let (q4, q6) = if s5 > 1e-12 {
+                (w[(1, 2)].atan2(w[(0, 2)]), w[(2, 1)].atan2(-w[(2, 0)]))
+            } else {
+                // Wrist singular: only q4 + q6 (or q4 - q6) is fixed; split it all to q4.
+                let sum = w[(1, 0)].atan2(w[(0, 0)]);
+                (if w[(2, 2)] > 0.0 { sum } else { -sum }, 0.0)
+            };
+            let pi = std::f64::consts::PI;
+            let slot = 2 * (2 * side + e);
+            out[slot] = Some(controller(arm, &[q1, q2, q3, q4, q5, q6]));
+            out[slot + 1] = Some(controller(arm, &[q1, q2, q3, q4 + pi, -q5, q6 + pi]));
         }
     }
     out
+}
+
+/// The quadrant of an angle as ABB's `confdata` counts it: 0 for [0°,
+/// 90°), 1 for [90°, 180°), -1 for [-90°, 0°), and so on.
+pub fn quadrant(a_rad: f64) -> i32 {
+    // A hair of tolerance so 90° computed as 89.99999999999 stays in 0.
+    ((a_rad.to_degrees() + 1e-9) / 90.0).floor() as i32
+}
+
+/// The `confdata` of joints `j` (controller convention, radians), as
+/// ABB's RAPID reference defines it for a serial six-axis arm (the
+/// technical reference manual "RAPID Instructions, Functions and Data
+/// types", data type `confdata`; its table restated in CEAD-group's
+/// `py-opw-kinematics`, `AXIS_CONFIGURATION.md`): `cf1`, `cf4`, `cf6` the
+/// quadrants of axes 1, 4 and 6; `cfx` 0..7 = 4 · (wrist centre behind
+/// axis 1) + 2 · (wrist centre behind the lower arm) + (axis 5 negative).
+/// "In front of axis 1": the wrist centre on the side the arm points to
+/// at A1 (in the arm's plane); "in front of the lower arm": on the
+/// forward side of the line through axes 2 and 3 (both in front at the
+/// zero position).
+pub fn robconf(arm: &ArmData, j: &Joints) -> [i32; 4] {
+    let q = opw(arm, j);
+    let (c, _) = arm_frame(arm, &q);
+    let (s1, c1) = q[0].sin_cos();
+    // The wrist centre in the arm's plane: x forward along A1, z up from
+    // the shoulder height.
+    let x = c.x * c1 + c.y * s1;
+    let z = c.z - arm.c1;
+    let behind_axis1 = x < 0.0;
+    // The lower arm from axis 2 (a1, 0) along (sin q2, cos q2).
+    let (s2, c2) = q[1].sin_cos();
+    let side = c2 * (x - arm.a1) - s2 * z;
+    let behind_lower = side < 0.0;
+    let a5_negative = j[4] < 0.0;
+    let cfx = 4 * behind_axis1 as i32 + 2 * behind_lower as i32 + a5_negative as i32;
+    [quadrant(j[0]), quadrant(j[3]), quadrant(j[5]), cfx]
 }
 
 /// Two damped Gauss-Newton steps of A2 and A3 onto the wrist centre `c` (in
@@ -334,5 +378,53 @@ mod tests {
         // Out of reach: no solution.
         let far = Iso3::translation(3000.0, 0.0, 500.0);
         assert!(inverse(&arm, &far).is_empty());
+    }
+
+    #[test]
+    fn robconf_of_hand_computed_cases() {
+        // RAPID's confdata (ABB, "RAPID Instructions, Functions and Data
+        // types", confdata; the table as restated in CEAD-group's
+        // py-opw-kinematics AXIS_CONFIGURATION.md): cf1, cf4, cf6 the
+        // quadrants floor(angle / 90°) of axes 1, 4, 6; cfx = 4·(wrist
+        // centre behind axis 1) + 2·(behind the lower arm) + (A5 < 0).
+        let arm = RobotModel::Irb2600_12_165.data();
+        let deg = |j: [f64; 6]| j.map(f64::to_radians);
+        // The calibration position: all in front, A5 = 0 counts positive.
+        assert_eq!(robconf(&arm, &[0.0; 6]), [0, 0, 0, 0]);
+        // A1 100° is quadrant 1, A4 190° quadrant 2, A6 -200° quadrant -3;
+        // arm as at zero (wrist centre 945 mm ahead), A5 negative: cfx 1.
+        assert_eq!(
+            robconf(&arm, &deg([100.0, 0.0, 0.0, 190.0, -30.0, -200.0])),
+            [1, 2, -3, 1]
+        );
+        // A3 -150°: the forearm turned up and back over the shoulder. In the
+        // OPW frame q3 = -60°, the wrist centre at x = 150 + 803·sin(-60° -
+        // 8.23°) = -596 mm: behind axis 1, and behind the (upright) lower
+        // arm at x = 150 mm. A1 -45° is quadrant -1. cfx = 4 + 2 = 6.
+        assert_eq!(
+            robconf(&arm, &deg([-45.0, 0.0, -150.0, 0.0, 30.0, 0.0])),
+            [-1, 0, 0, 6]
+        );
+        // A2 60° (leaning forward), A3 -150°: the wrist centre at x = 150 +
+        // 700·sin 60° + 803·sin(-8.23°) = 641 mm (in front of axis 1),
+        // z = 700·cos 60° + 803·cos(-8.23°) = 1145 mm above the shoulder;
+        // across the lower arm's line (sin 60°, cos 60°) from (150, 0):
+        // 0.5·491 - 0.866·1145 < 0, behind it. cfx 2; with A5 < 0, 3.
+        assert_eq!(
+            robconf(&arm, &deg([0.0, 60.0, -150.0, 0.0, 30.0, 0.0])),
+            [0, 0, 0, 2]
+        );
+        assert_eq!(
+            robconf(&arm, &deg([0.0, 60.0, -150.0, -10.0, -30.0, 95.0])),
+            [0, -1, 1, 3]
+        );
+        // The eight solutions of a pose are the eight configurations, each
+        // in its slot: cfx = slot with shoulder back = 4, elbow bit 2.
+        let t = forward(&arm, &deg([20.0, -10.0, 30.0, 45.0, -60.0, 90.0]));
+        let b = inverse_branches(&arm, &t);
+        let cfx: Vec<i32> = b.iter().map(|j| robconf(&arm, &j.unwrap())[3]).collect();
+        let mut sorted = cfx.clone();
+        sorted.sort_unstable();
+        assert_eq!(sorted, (0..8).collect::<Vec<i32>>(), "{cfx:?}");
     }
 }

@@ -13,6 +13,7 @@ pub mod kinematics;
 pub mod nicp;
 pub mod offset;
 pub mod prepared;
+pub mod reach;
 pub mod registration;
 pub mod spline;
 pub mod variants;

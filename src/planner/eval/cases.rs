@@ -225,7 +225,6 @@ pub fn run_case(
         return Err(Error::invalid("eval: the deform stage gave nothing"));
     };
     let truth = &case.truth;
-    let p = &job.params;
     let plane_n = nalgebra::Vector3::from(truth.burr_plane_normal_robot);
     let plane_o = crate::planner::geometry::math::Point3::from(truth.burr_plane_point_robot);
     let (u, v) = crate::planner::geometry::math::plane_basis(&plane_n);
@@ -236,7 +235,7 @@ pub fn run_case(
         progress.check()?;
         let Some(mr) = d.get(m) else { continue };
         let plan =
-            crate::planner::pipeline::plan_method(inputs, rigid, segment, d, m, p, progress)?;
+            crate::planner::pipeline::plan_method(inputs, rigid, segment, d, m, &job, progress)?;
         let (e, f, h, path) = (&plan.export, &plan.feed, &plan.heights, &plan.path);
         let te = metrics::trajectory_error(path, truth);
         let (hr, ht) = metrics::burr_height_error(path, h, truth);

@@ -7,6 +7,7 @@ use crate::planner::geometry::math::{iso_from_rows, Iso3, Plane, Point3};
 use crate::planner::io::Units;
 use crate::planner::model::method::Method;
 use crate::planner::model::params::Params;
+use crate::planner::model::robot::RobotCell;
 use crate::planner::model::tolerance::ToleranceSpec;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -67,6 +68,9 @@ pub struct Job {
     /// The scan(s) of the real part.
     pub scans: Vec<ScanInput>,
     pub tolerances: ToleranceSpec,
+    /// The arm, its base and home ([`RobotCell`]).
+    #[serde(default)]
+    pub robot: RobotCell,
     #[serde(default)]
     pub params: Params,
 }
@@ -159,6 +163,7 @@ impl Job {
             cad,
             scans,
             tolerances,
+            robot: RobotCell::default(),
             params: Params::default(),
         }
     }

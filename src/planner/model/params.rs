@@ -417,6 +417,21 @@ pub struct ExportParams {
     /// paths are split across routines and modules).
     pub moves_per_routine: usize,
     pub max_module_lines: usize,
+    /// The lead-in starts this far outside the fin's tip at the path's
+    /// start (and the lead-out ends there), in the burr plane, mm.
+    pub lead_clear_mm: f64,
+    /// The safe point the program moves to (joint move) before the
+    /// approach and after the retract: this far above the approach
+    /// point along the tool axis, mm.
+    pub safe_height_mm: f64,
+    /// Speed of the joint moves (home, safe point), mm/s.
+    pub travel_speed_mm_s: f64,
+    /// `SingArea \Wrist` (the controller may turn the tool slightly to
+    /// pass near a wrist singularity) rather than `SingArea \Off`.
+    pub sing_area_wrist: bool,
+    /// `AccSet acc, ramp`: acceleration and its ramp, % of the arm's.
+    pub acc_pct: f64,
+    pub acc_ramp_pct: f64,
 }
 impl Default for ExportParams {
     fn default() -> Self {
@@ -438,6 +453,12 @@ impl Default for ExportParams {
             admissible_slack_mm: 0.05,
             moves_per_routine: 400,
             max_module_lines: 5000,
+            lead_clear_mm: 5.0,
+            safe_height_mm: 100.0,
+            travel_speed_mm_s: 250.0,
+            sing_area_wrist: true,
+            acc_pct: 50.0,
+            acc_ramp_pct: 50.0,
         }
     }
 }

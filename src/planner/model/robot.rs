@@ -106,3 +106,101 @@ impl RobotModel {
         }
     }
 }
+
+/// The robot cell as the job describes it (`[robot]`): which arm, where
+/// its base stands in the robot world frame (the frame the scans are
+/// calibrated to and the work object is given in), its home joints, and
+/// what the planner refuses. The tool is the export's `tooldata`
+/// (`params.export.tool_length_mm`, `tool_mass_kg`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RobotCell {
+    pub model: RobotModel,
+    /// The arm's base in the robot world frame (row-major 4x4, mm).
+    #[serde(rename = "T_world_from_base")]
+    pub t_world_from_base: [[f64; 4]; 4],
+    /// The home position the program starts and ends at, degrees.
+    pub home_deg: [f64; 6],
+    /// Check reach, limits, singularities and configuration (a failure
+    /// refuses the plan); off: the program carries `[0, 0, 0, 0]` and
+    /// `ConfL \Off`, and its header says so.
+    pub check: bool,
+    /// Refuse a pose with |A5| under this (the wrist singularity), degrees.
+    pub min_wrist_deg: f64,
+    /// Refuse a pose with the elbow this close to stretched or folded,
+    /// degrees.
+    pub min_elbow_deg: f64,
+    /// Refuse a pose with the wrist centre this close to axis 1, mm.
+    pub min_shoulder_mm: f64,
+    /// A joint turning more than this between poses 5 mm apart (or
+    /// closer) is a flip, degrees.
+    pub max_joint_step_deg: f64,
+    /// Joint acceleration for the cycle-time estimate, degrees/s² (not
+    /// published for these arms: an assumption, scaled by `AccSet`).
+    pub joint_accel_deg_s2: f64,
+    /// TCP acceleration of the approach and retract moves, mm/s² (scaled
+    /// by `AccSet`).
+    pub tcp_accel_mm_s2: f64,
+}
+
+impl Default for RobotCell {
+    fn default() -> Self {
+        RobotCell {
+            model: RobotModel::default(),
+            t_world_from_base: [
+                [1.0, 0.0, 0.0, 0.0],
+                [0.0, 1.0, 0.0, 0.0],
+                [0.0, 0.0, 1.0, 0.0],
+                [0.0, 0.0, 0.0, 1.0],
+            ],
+            home_deg: [0.0, 0.0, 0.0, 0.0, 30.0, 0.0],
+            check: true,
+            min_wrist_deg: 5.0,
+            min_elbow_deg: 5.0,
+            min_shoulder_mm: 50.0,
+            max_joint_step_deg: 30.0,
+            joint_accel_deg_s2: 300.0,
+            tcp_accel_mm_s2: 1000.0,
+        }
+    }
+}
+
+impl RobotCell {
+    /// Checks the cell's numbers (the home against the arm's limits).
+    pub fn validate(&self) -> std::result::Result<(), String> {
+        let arm = self.model.data();
+        crate::planner::geometry::math::iso_from_rows(&self.t_world_from_base)
+            .map_err(|e| format!("robot: T_world_from_base: {e}"))?;
+        for (i, (h, (lo, hi))) in self.home_deg.iter().zip(&arm.limits_deg).enumerate() {
+            if !(h.is_finite() && (*lo..=*hi).contains(h)) {
+                return Err(format!(
+                    "robot: home_deg A{} = {h}° is outside the {}'s limits {lo}..{hi}°",
+                    i + 1,
+                    arm.name
+                ));
+            }
+        }
+        for (w, v, hi) in [
+            ("min_wrist_deg", self.min_wrist_deg, 90.0),
+            ("min_elbow_deg", self.min_elbow_deg, 90.0),
+            ("min_shoulder_mm", self.min_shoulder_mm, 1000.0),
+            ("max_joint_step_deg", self.max_joint_step_deg, 180.0),
+        ] {
+            if !(v.is_finite() && (0.0..=hi).contains(&v)) {
+                return Err(format!("robot: {w} = {v} must be within 0..{hi}"));
+            }
+        }
+        for (w, v) in [
+            ("joint_accel_deg_s2", self.joint_accel_deg_s2),
+            ("tcp_accel_mm_s2", self.tcp_accel_mm_s2),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!("robot: {w} = {v} must be > 0"));
+            }
+        }
+        if self.max_joint_step_deg <= 0.0 {
+            return Err("robot: max_joint_step_deg must be > 0".into());
+        }
+        Ok(())
+    }
+}

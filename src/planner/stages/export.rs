@@ -4,6 +4,7 @@
 //! temporary name and is renamed ([`crate::planner::io::write_atomic`]), and
 //! nothing is written when the gate refuses the plan.
 
+pub mod cell;
 pub mod checks;
 pub mod rapid;
 
@@ -11,6 +12,7 @@ use crate::planner::core::error::{Error, Result};
 use crate::planner::core::progress::{Progress, Stage};
 use crate::planner::geometry::math::{kabsch, Iso3, Point3};
 use crate::planner::model::params::{CheckParams, ExportParams, FeedParams};
+use crate::planner::model::robot::RobotCell;
 use crate::planner::stages::deform::DeformOutput;
 use crate::planner::stages::feed::FeedOutput;
 use crate::planner::stages::heights::HeightOutput;
@@ -100,6 +102,9 @@ pub struct ExportOutput {
     /// The program's cycle time against constant feed, % saved (the
     /// program's feeds are the plan's rounded down to 0.1 mm/s).
     pub program_saving_pct: f64,
+    /// The arm: the program's frame, each target's joints and `confdata`,
+    /// the whole program's predicted time.
+    pub cell: cell::CellOutput,
     pub seconds: f64,
 }
 
@@ -146,6 +151,24 @@ pub fn validate(p: &ExportParams) -> Result<()> {
         if !(v.is_finite() && v > 0.0) {
             return Err(Error::invalid(format!(
                 "export parameters: {w} must be > 0"
+            )));
+        }
+    }
+    for (w, v) in [
+        ("travel_speed_mm_s", p.travel_speed_mm_s),
+        ("safe_height_mm", p.safe_height_mm),
+        ("lead_clear_mm", p.lead_clear_mm),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(Error::invalid(format!(
+                "export parameters: {w} must be > 0"
+            )));
+        }
+    }
+    for (w, v) in [("acc_pct", p.acc_pct), ("acc_ramp_pct", p.acc_ramp_pct)] {
+        if !(v.is_finite() && (1.0..=100.0).contains(&v)) {
+            return Err(Error::invalid(format!(
+                "export parameters: {w} = {v} must be within 1..100 % (AccSet)"
             )));
         }
     }
@@ -328,6 +351,7 @@ pub struct ExportStageParams {
     pub export: ExportParams,
     pub feed: FeedParams,
     pub checks: CheckParams,
+    pub robot: RobotCell,
 }
 
 /// The export stage: checks the plan and fixes the program's feeds.
@@ -339,9 +363,10 @@ pub fn run(
     let (p, fp) = (&sp.export, &sp.feed);
     validate(p)?;
     sp.checks.validate().map_err(Error::invalid)?;
+    sp.robot.validate().map_err(Error::invalid)?;
     let t0 = std::time::Instant::now();
     progress.report(Stage::Export, 0.0, "checking every target and the plan");
-    let g = gate(input, p, fp, &sp.checks)?;
+    let mut g = gate(input, p, fp, &sp.checks)?;
     let f = input.feed;
     let program_feed_mm_s: Vec<f64> = f
         .feed_mm_s
@@ -360,6 +385,18 @@ pub fn run(
     } else {
         0.0
     };
+    progress.report(Stage::Export, 0.6, "the arm: reach and configuration");
+    let c = cell::run(input, p, fp, &sp.robot, &program_feed_mm_s)?;
+    match cell::check(&c, &sp.robot) {
+        Some(ch) => {
+            g.passed &= !ch.failed();
+            g.checks.push(ch);
+        }
+        None => g.disabled.push(format!(
+            "robot (robot.check = false): reach, joint limits, singularities and configuration of the {} are not checked; the program moves with ConfL \\Off and confdata [0, 0, 0, 0]",
+            c.arm
+        )),
+    }
     progress.report(Stage::Export, 1.0, "done");
     Ok(ExportOutput {
         gate: g,
@@ -367,6 +404,7 @@ pub fn run(
         program_feed_mm_s,
         program_cycle_time_s,
         program_saving_pct,
+        cell: c,
         seconds: t0.elapsed().as_secs_f64(),
     })
 }
@@ -430,8 +468,9 @@ pub fn wall_line(w: &crate::planner::algorithms::wall::WallRefinement) -> String
 pub fn trajectory_csv(input: &ExportInput, e: &ExportOutput) -> String {
     let (f, path, h) = (input.feed, input.path, input.heights);
     let mut s = String::from(
-        "s_mm,x,y,z,nx,ny,nz,tcp_x,tcp_y,tcp_z,qw,qx,qy,qz,burr_height_mm,feed_mm_s,program_feed_mm_s,robot_x,robot_y,robot_z\n",
+        "s_mm,x,y,z,nx,ny,nz,tcp_x,tcp_y,tcp_z,qw,qx,qy,qz,burr_height_mm,feed_mm_s,program_feed_mm_s,robot_x,robot_y,robot_z,a1_deg,a2_deg,a3_deg,a4_deg,a5_deg,a6_deg,cf1,cf4,cf6,cfx\n",
     );
+    let cell = &e.cell;
     for i in 0..path.tcp.len() {
         let (c, n, t, q) = (
             &path.contact[i],
@@ -446,6 +485,18 @@ pub fn trajectory_csv(input: &ExportInput, e: &ExportOutput) -> String {
             path.s_mm[i], c.x, c.y, c.z, n.x, n.y, n.z, t.x, t.y, t.z, q.w, q.i, q.j, q.k,
             h.height_mm[i], f.feed_mm_s[i], e.program_feed_mm_s[i], r.x, r.y, r.z
         );
+        // The joints (empty when the arm was not checked or refused the plan).
+        s.pop();
+        match cell.target_joints.get(i) {
+            Some(j) => {
+                for a in j {
+                    let _ = write!(s, ",{:.4}", a.to_degrees());
+                }
+            }
+            None => s.push_str(",,,,,,"),
+        }
+        let cf = cell.target_conf[i];
+        let _ = writeln!(s, ",{},{},{},{}", cf[0], cf[1], cf[2], cf[3]);
     }
     s
 }
@@ -476,6 +527,7 @@ pub fn report_json(i: &ExportInput, e: &ExportOutput) -> serde_json::Value {
         },
         "feed": f.summary,
         "program_cycle_time_s": e.program_cycle_time_s,
+        "robot": e.cell,
         "passed": e.gate.passed,
         "gate": e.gate,
         "unreachable_spans": path.unreachable,

@@ -722,6 +722,7 @@ fn case_job(p: &SynthParams, picks: Vec<[f64; 3]>, spec: &ToleranceSpec) -> Job 
             viewpoint_mm: None,
         }],
         tolerances: spec.clone(),
+        robot: Default::default(),
         params: Params::default(),
     }
 }

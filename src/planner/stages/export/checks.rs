@@ -43,7 +43,14 @@ pub struct Check {
 }
 
 impl Check {
-    fn new(id: &str, what: &str, value: f64, rule: &str, limit: f64, unit: &str) -> Check {
+    pub(crate) fn new(
+        id: &str,
+        what: &str,
+        value: f64,
+        rule: &str,
+        limit: f64,
+        unit: &str,
+    ) -> Check {
         let ok = if rule == ">=" {
             value >= limit
         } else {
@@ -74,12 +81,12 @@ impl Check {
         }
     }
 
-    fn detail(mut self, d: impl Into<String>) -> Check {
+    pub(crate) fn detail(mut self, d: impl Into<String>) -> Check {
         self.detail = d.into();
         self
     }
 
-    fn targets(mut self, t: impl IntoIterator<Item = usize>) -> Check {
+    pub(crate) fn targets(mut self, t: impl IntoIterator<Item = usize>) -> Check {
         self.targets = t.into_iter().take(200).collect();
         self
     }

@@ -1,24 +1,33 @@
 //! ABB RAPID text for an IRC5 controller.
 //!
 //! One module (more when the path is long): a header comment (sources,
-//! parameters, date, method, tolerances, predicted cycle time); `tooldata`
-//! of the file (TCP at the tip, `tool_length_mm` along the flange's z); a
-//! `wobjdata` whose user frame is the located part's pose in the robot base
-//! frame (taken as the controller's world frame: no positioner), so every
-//! `robtarget` is in the part frame and relocalising a new part changes only
-//! the work object; positions in mm with 3 decimals, unit quaternions
-//! (q1 = w) with 8, external axes `9E9`; one `speeddata` per feed (each
-//! move names the speed of its target: the planned feed rounded down to
-//! 0.1 mm/s); approach and retract moves `approach_mm` above the first and
-//! last targets along the tool axis; `ConfL \Off` for the path; optional
-//! spindle (`SetDO` + `WaitTime` for the ramp) and compliance pressure
-//! (`SetAO`) signals. Identifiers are at most 32 characters, lines at most
-//! 250; the moves are split into routines of `moves_per_routine` and the
-//! routines across modules of at most `max_module_lines` lines.
+//! parameters, date, method, tolerances, the arm and its configuration,
+//! predicted times); `tooldata` of the file (TCP at the tip,
+//! `tool_length_mm` along the flange's z); a `wobjdata` whose user frame is
+//! the located part's pose in the robot world frame (the frame the scans
+//! are calibrated to; the arm's base stands in it at the job's
+//! `robot.T_world_from_base`), so every `robtarget` is in the part frame
+//! and relocalising a new part changes only the work object; positions in
+//! mm with 3 decimals, unit quaternions (q1 = w) with 8, the `confdata` of
+//! the configuration chosen for the whole program ([`super::cell`]),
+//! external axes `9E9`; one `speeddata` per feed (each move names the speed
+//! of its target: the planned feed rounded down to 0.1 mm/s).
+//!
+//! `main`: `ConfJ`/`ConfL \On` (`\Off` only when the job turns the check
+//! off), `SingArea`, `AccSet`; `MoveAbsJ` home, a joint move to the safe
+//! point above the part, spindle on (`SetDO` + `WaitTime` for the ramp, or
+//! a loud comment when no signal is configured) and compliance pressure
+//! (`SetAO`); down to the approach point, the lead-in in the burr plane from
+//! outside the fin to the lowest-burr target, the path, the lead-out and
+//! the retract the same way, off, the safe point, home. Identifiers are at
+//! most 32 characters, lines at most 250; the moves are split into
+//! routines of `moves_per_routine` and the routines across modules of at
+//! most `max_module_lines` lines.
 
+use super::cell::{ProgramFrame, STATIONS};
 use super::{rapid_quat, ExportInput, ExportOutput};
 use crate::planner::core::error::{Error, Result};
-use crate::planner::geometry::math::{Iso3, Point3, Vec3};
+use crate::planner::geometry::math::{Iso3, Point3};
 use crate::planner::model::params::ExportParams;
 use nalgebra::UnitQuaternion;
 use std::fmt::Write as _;
@@ -39,11 +48,11 @@ fn pose(p: &Point3, q: &UnitQuaternion<f64>) -> String {
     )
 }
 
-fn robtarget(p: &Point3, q: &UnitQuaternion<f64>) -> String {
+fn robtarget(p: &Point3, q: &UnitQuaternion<f64>, c: &[i32; 4]) -> String {
     let q = rapid_quat(q);
     format!(
-        "[[{:.3}, {:.3}, {:.3}], [{:.8}, {:.8}, {:.8}, {:.8}], [0, 0, 0, 0], [9E9, 9E9, 9E9, 9E9, 9E9, 9E9]]",
-        p.x, p.y, p.z, q[0], q[1], q[2], q[3]
+        "[[{:.3}, {:.3}, {:.3}], [{:.8}, {:.8}, {:.8}, {:.8}], [{}, {}, {}, {}], [9E9, 9E9, 9E9, 9E9, 9E9, 9E9]]",
+        p.x, p.y, p.z, q[0], q[1], q[2], q[3], c[0], c[1], c[2], c[3]
     )
 }
 
@@ -133,9 +142,10 @@ fn header(i: &ExportInput, e: &ExportOutput, date: &str) -> Vec<String> {
     ));
     let s = &f.summary;
     l.push(format!(
-        "predicted cycle time: {:.1} s (constant feed {:.2} mm/s: {:.1} s; saving {:.1} %)",
+        "predicted cycle time: {:.1} s along the path (constant feed {:.2} mm/s: {:.1} s; saving {:.1} %)",
         e.program_cycle_time_s, s.constant_feed_mm_s, s.constant_cycle_time_s, e.program_saving_pct
     ));
+    l.extend(cell_lines(e));
     l.push("frames: wobj user frame = located part in the robot base frame; targets in the part (CAD) frame, mm".into());
     let g = &e.gate;
     let ep = &e.params;
@@ -185,6 +195,42 @@ fn header(i: &ExportInput, e: &ExportOutput, date: &str) -> Vec<String> {
     l
 }
 
+/// The header's lines on the arm: model, base, home, configuration,
+/// program time, spindle.
+fn cell_lines(e: &ExportOutput) -> Vec<String> {
+    let c = &e.cell;
+    let p = &e.params;
+    let h = c.home_deg;
+    let mut l = vec![format!(
+        "robot: {}; home [{:.1}, {:.1}, {:.1}, {:.1}, {:.1}, {:.1}] deg",
+        c.arm, h[0], h[1], h[2], h[3], h[4], h[5]
+    )];
+    if c.checked {
+        match &c.failure {
+            None => l.push(format!(
+                "configuration: cfx {} along the whole program, no flip; |A5| >= {:.1} deg, elbow >= {:.1} deg, joint limits >= {:.1} deg away; ConfL \\On",
+                c.cfx.unwrap_or(0), c.min_wrist_deg, c.min_elbow_deg, c.min_limit_margin_deg
+            )),
+            Some(f) => l.push(format!("configuration REFUSED at {}", f.line())),
+        }
+    } else {
+        l.push("WARNING: reach and configuration NOT checked (robot.check = false): confdata [0, 0, 0, 0], ConfL \\Off".into());
+    }
+    l.push(format!(
+        "predicted program time: {:.1} s (path {:.1} s, home/safe point/approach/lead-in/lead-out/retract{} {:.1} s; AccSet {}, {})",
+        c.cycle_time_s,
+        c.path_time_s,
+        if p.spindle_signal.is_empty() { "" } else { "/spindle ramp" },
+        c.frame_time_s,
+        p.acc_pct,
+        p.acc_ramp_pct
+    ));
+    if p.spindle_signal.is_empty() {
+        l.push("WARNING: NO SPINDLE SIGNAL configured (params.export.spindle_signal): this program never switches the spindle; start it by hand before running".into());
+    }
+    l
+}
+
 /// What the RAPID text is made from: a checked plan, decoupled from the
 /// pipeline's outputs (tests build one by hand).
 #[derive(Debug, Clone)]
@@ -194,15 +240,22 @@ pub struct Program {
     pub params: ExportParams,
     /// The work object's user frame: the part in the robot base frame.
     pub wobj: Iso3,
-    /// The tool axis (tip -> spindle), part frame: approach and retract go
-    /// along it.
-    pub axis: Vec3,
     pub closed: bool,
     /// Tool centre point and tool frame of each target, part frame.
     pub targets: Vec<(Point3, UnitQuaternion<f64>)>,
     /// Feed of each target, mm/s (rounded down to 0.1 mm/s in the text).
     pub feed_mm_s: Vec<f64>,
+    /// Home, the frame points and the order the moves visit the targets.
+    pub frame: ProgramFrame,
+    pub home_deg: [f64; 6],
+    /// Each target's and frame point's `confdata` (`ConfJ \On`, `ConfL
+    /// \On`); `None`: not checked, `[0, 0, 0, 0]` and `\Off`.
+    pub conf: Option<Confdata>,
 }
+
+/// Each target's `confdata` (path index) and each frame point's
+/// ([`STATIONS`]).
+pub type Confdata = (Vec<[i32; 4]>, [[i32; 4]; 6]);
 
 impl Program {
     /// The program of a plan; refuses one the gate did not pass unless
@@ -218,11 +271,14 @@ impl Program {
             return Err(Error::invalid(e.gate.describe(20)));
         }
         let path = i.path;
+        let c = &e.cell;
         Ok(Program {
             header: header(i, e, date),
             params: e.params.clone(),
             wobj: path.t_robot_from_part,
-            axis: path.axis(),
+            frame: c.frame.clone(),
+            home_deg: c.home_deg,
+            conf: c.checked.then(|| (c.target_conf.clone(), c.station_conf)),
             closed: path.closed,
             targets: path
                 .tcp
@@ -256,10 +312,8 @@ struct Layout<'a> {
     names: Vec<String>,
     speeds: Vec<u32>,
     distinct: Vec<u32>,
-    /// The routines' target ranges.
+    /// The routines' ranges of moves (positions in `frame.order`).
     chunks: Vec<(usize, usize)>,
-    approach: Point3,
-    retract: Point3,
 }
 
 /// The program's modules.
@@ -281,12 +335,13 @@ pub fn render_program(prog: &Program) -> Result<Vec<ModuleText>> {
     let mut distinct = speeds.clone();
     distinct.sort_unstable();
     distinct.dedup();
-    let a = prog.axis;
-    let retract_from = if prog.closed {
-        prog.targets[0].0
-    } else {
-        prog.targets[n - 1].0
-    };
+    if prog.frame.order.len() != n || prog.conf.as_ref().is_some_and(|c| c.0.len() != n) {
+        return Err(Error::invalid(format!(
+            "export: the program's frame orders {} targets, its confdata {}, for {n} targets",
+            prog.frame.order.len(),
+            prog.conf.as_ref().map_or(n, |c| c.0.len())
+        )));
+    }
     // Routines of at most `moves_per_routine` moves.
     let chunks: Vec<(usize, usize)> = (0..n)
         .step_by(p.moves_per_routine)
@@ -296,8 +351,6 @@ pub fn render_program(prog: &Program) -> Result<Vec<ModuleText>> {
         prog,
         wobj: format!("\\WObj:={}", p.work_object),
         names: (0..n).map(|i| format!("p{:05}", i + 1)).collect(),
-        approach: prog.targets[0].0 + a * p.approach_mm,
-        retract: retract_from + a * p.approach_mm,
         speeds,
         distinct,
         chunks,
@@ -336,8 +389,14 @@ pub fn render_program(prog: &Program) -> Result<Vec<ModuleText>> {
         }
         for &k in routines {
             let (a0, b0) = l.chunks[k];
-            for (name, t) in l.names[a0..b0].iter().zip(&prog.targets[a0..b0]) {
-                let _ = writeln!(s, "  CONST robtarget {name} := {};", robtarget(&t.0, &t.1));
+            for &i in &prog.frame.order[a0..b0] {
+                let t = &prog.targets[i];
+                let _ = writeln!(
+                    s,
+                    "  CONST robtarget {} := {};",
+                    l.names[i],
+                    robtarget(&t.0, &t.1, &l.conf(i))
+                );
             }
         }
         if mi == 0 {
@@ -381,7 +440,7 @@ fn pack_routines(l: &Layout) -> Result<Vec<Vec<usize>>> {
     let (p, chunks) = (&l.prog.params, &l.chunks);
     let routine_lines = |c: &(usize, usize)| 2 * (c.1 - c.0) + 4;
     // Module 1's fixed part: header, data, main; the others a few lines.
-    let fixed1 = l.prog.header.len() + 8 + l.distinct.len() + 20 + chunks.len();
+    let fixed1 = l.prog.header.len() + 16 + l.distinct.len() + 30 + chunks.len();
     let fixed_k = 6;
     let mut modules: Vec<Vec<usize>> = vec![Vec::new()];
     let mut lines = fixed1;
@@ -407,11 +466,20 @@ fn pack_routines(l: &Layout) -> Result<Vec<Vec<usize>>> {
     Ok(modules)
 }
 
-/// Module 1's header comment, tool, work object, speeds, approach and
-/// retract targets.
+impl Layout<'_> {
+    /// Target `i`'s confdata (zeros when not checked).
+    fn conf(&self, i: usize) -> [i32; 4] {
+        self.prog.conf.as_ref().map_or([0; 4], |c| c.0[i])
+    }
+    fn station_conf(&self, k: usize) -> [i32; 4] {
+        self.prog.conf.as_ref().map_or([0; 4], |c| c.1[k])
+    }
+}
+
+/// Module 1's header comment, tool, work object, home, speeds and the
+/// frame's targets.
 fn write_data(s: &mut String, l: &Layout) {
     let (prog, p) = (l.prog, &l.prog.params);
-    let q0 = prog.targets[0].1;
     for h in &prog.header {
         comment(s, "  ", h);
     }
@@ -430,6 +498,17 @@ fn write_data(s: &mut String, l: &Layout) {
         p.work_object,
         pose(&Point3::from(t.translation.vector), &t.rotation)
     );
+    let h = prog.home_deg;
+    let _ = writeln!(
+        s,
+        "  CONST jointtarget jHome := [[{:.3}, {:.3}, {:.3}, {:.3}, {:.3}, {:.3}], [9E9, 9E9, 9E9, 9E9, 9E9, 9E9]];",
+        h[0], h[1], h[2], h[3], h[4], h[5]
+    );
+    let _ = writeln!(
+        s,
+        "  CONST speeddata vTravel := [{:.1}, 200, 5000, 1000];",
+        p.travel_speed_mm_s
+    );
     let _ = writeln!(
         s,
         "  CONST speeddata vApproach := [{:.1}, 500, 5000, 1000];",
@@ -444,32 +523,45 @@ fn write_data(s: &mut String, l: &Layout) {
             v % 10
         );
     }
-    let _ = writeln!(
-        s,
-        "  CONST robtarget pApproach := {};",
-        robtarget(&l.approach, &q0)
-    );
-    let _ = writeln!(
-        s,
-        "  CONST robtarget pRetract := {};",
-        robtarget(&l.retract, &q0)
-    );
+    let q0 = prog.frame.orientation;
+    for (k, name) in STATIONS.iter().enumerate() {
+        let _ = writeln!(
+            s,
+            "  CONST robtarget {name} := {};",
+            robtarget(&prog.frame.stations[k], &q0, &l.station_conf(k))
+        );
+    }
 }
 
-/// `main`: approach, spindle and pressure on, the routines, back to the
-/// start on a closed path, retract, off.
+/// `main`: home, the safe point, spindle and pressure on, the approach
+/// and the lead-in, the routines, back to the start on a closed path, the
+/// lead-out and the retract, off, the safe point, home.
 fn write_main(s: &mut String, l: &Layout) {
     let (prog, p, wobj) = (l.prog, &l.prog.params, &l.wobj);
-    let (names, speeds, n) = (&l.names, &l.speeds, l.names.len());
+    let (names, speeds) = (&l.names, &l.speeds);
+    let order = &prog.frame.order;
+    let (first, last) = (order[0], order[order.len() - 1]);
+    let tool = &p.tool_name;
+    let conf = if prog.conf.is_some() { "On" } else { "Off" };
     let _ = writeln!(s);
     let _ = writeln!(s, "  PROC main()");
-    let _ = writeln!(s, "    ConfL \\Off;");
+    let _ = writeln!(s, "    ConfJ \\{conf};");
+    let _ = writeln!(s, "    ConfL \\{conf};");
     let _ = writeln!(
         s,
-        "    MoveL pApproach, vApproach, fine, {} {wobj};",
-        p.tool_name
+        "    SingArea \\{};",
+        if p.sing_area_wrist { "Wrist" } else { "Off" }
     );
-    if !p.spindle_signal.is_empty() {
+    let _ = writeln!(s, "    AccSet {:.0}, {:.0};", p.acc_pct, p.acc_ramp_pct);
+    let _ = writeln!(s, "    MoveAbsJ jHome\\NoEOffs, vTravel, fine, {tool};");
+    let _ = writeln!(s, "    MoveJ pSafe, vTravel, z10, {tool} {wobj};");
+    if p.spindle_signal.is_empty() {
+        comment(
+            s,
+            "    ",
+            "WARNING: no spindle signal configured (params.export.spindle_signal): the spindle is never switched",
+        );
+    } else {
         let _ = writeln!(s, "    SetDO {}, 1;", p.spindle_signal);
         let _ = writeln!(s, "    WaitTime {:.2};", p.spindle_ramp_s);
     }
@@ -480,42 +572,50 @@ fn write_main(s: &mut String, l: &Layout) {
             p.pressure_signal, p.pressure_value
         );
     }
+    let _ = writeln!(s, "    MoveL pApproach, vTravel, z1, {tool} {wobj};");
+    let _ = writeln!(s, "    MoveL pLeadIn, vApproach, fine, {tool} {wobj};");
     for k in 0..l.chunks.len() {
         let _ = writeln!(s, "    {};", routine_name(k));
     }
-    if prog.closed {
+    let end = if prog.closed {
         let _ = writeln!(
             s,
-            "    MoveL {}, {}, fine, {} {wobj};",
-            names[0],
-            speed_name(speeds[n - 1].min(speeds[0])),
-            p.tool_name
+            "    MoveL {}, {}, fine, {tool} {wobj};",
+            names[first],
+            speed_name(speeds[last].min(speeds[first])),
         );
-    }
+        first
+    } else {
+        last
+    };
     let _ = writeln!(
         s,
-        "    MoveL pRetract, vApproach, fine, {} {wobj};",
-        p.tool_name
+        "    MoveL pLeadOut, {}, fine, {tool} {wobj};",
+        speed_name(speeds[end])
     );
+    let _ = writeln!(s, "    MoveL pRetract, vApproach, z1, {tool} {wobj};");
     if !p.pressure_signal.is_empty() {
         let _ = writeln!(s, "    SetAO {}, 0;", p.pressure_signal);
     }
     if !p.spindle_signal.is_empty() {
         let _ = writeln!(s, "    SetDO {}, 0;", p.spindle_signal);
     }
-    let _ = writeln!(s, "    ConfL \\On;");
+    let _ = writeln!(s, "    MoveJ pSafeOut, vTravel, z10, {tool} {wobj};");
+    let _ = writeln!(s, "    MoveAbsJ jHome\\NoEOffs, vTravel, fine, {tool};");
     let _ = writeln!(s, "  ENDPROC");
 }
 
-/// One routine: a linear move to each of its targets at its feed.
+/// One routine: a linear move to each of its targets at its feed, in the
+/// program's order.
 fn write_routine(s: &mut String, l: &Layout, k: usize) {
     let (prog, p, wobj) = (l.prog, &l.prog.params, &l.wobj);
     let n = l.names.len();
     let (a0, b0) = l.chunks[k];
     let _ = writeln!(s);
     let _ = writeln!(s, "  PROC {}()", routine_name(k));
-    for i in a0..b0 {
-        let zone = if i + 1 == n && !prog.closed {
+    for pos in a0..b0 {
+        let i = prog.frame.order[pos];
+        let zone = if pos + 1 == n && !prog.closed {
             "fine"
         } else {
             p.zone.as_str()
