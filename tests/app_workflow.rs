@@ -279,6 +279,39 @@ fn operator_workflow_tune_pick_export_save_reload() {
         h.state().results.path_summary
     );
 
+    // The arm: drawn at the program's first move; its joint plots; playback
+    // moves it along the program, the selected target with it.
+    let arm_at = |a: &DeburrApp| -> Option<[f32; 3]> {
+        a.view
+            .layers
+            .iter()
+            .find(|l| l.key == "robot.arm")
+            .and_then(|l| l.geometry.positions().last().copied())
+    };
+    let first = arm_at(h.state()).expect("the arm is drawn with the plan");
+    {
+        let c = &h.state().results.plan.as_ref().unwrap().export.cell;
+        assert!(c.failure.is_none() && !c.target_joints.is_empty());
+    }
+    h.get_by_label("Joints along the path").click();
+    h.run_steps(2);
+    h.get_by_label("Play").click_accesskit();
+    h.run_steps(30);
+    {
+        let a = h.state();
+        let pb = &a.view.playback;
+        assert!(pb.playing && pb.pos > 0, "playback did not move: {pb:?}");
+        let order = &a.results.plan.as_ref().unwrap().export.cell.frame.order;
+        assert_eq!(a.view.highlight, Some(order[pb.pos]));
+        let now = arm_at(a).unwrap();
+        assert!(now != first, "the arm did not move");
+    }
+    h.get_by_label("Pause").click_accesskit();
+    h.run_steps(2);
+    let paused = h.state().view.playback.clone();
+    h.run_steps(5);
+    assert!(!paused.playing && h.state().view.playback.pos == paused.pos);
+
     // Export from the dialog (Ctrl+E), into a folder typed in its field.
     let out = dir.path().join("app_export");
     h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::E);

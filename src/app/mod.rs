@@ -14,6 +14,7 @@ pub mod new_job;
 mod panel;
 pub mod params_ui;
 mod plots;
+mod robot;
 pub mod scene;
 pub mod state;
 pub mod viewport;
@@ -173,6 +174,7 @@ impl DeburrApp {
                 title: String::new(),
                 known: Vec::new(),
                 export_dir: String::new(),
+                playback: state::Playback::default(),
                 new_job: None,
             },
         };
@@ -509,7 +511,12 @@ impl DeburrApp {
                 let p = path.contact_robot(i);
                 self.view.set_layer(scene::highlight_layer(&p));
             }
+            // Playback follows a target picked elsewhere (a plot click).
+            if let Some(k) = plan.export.cell.frame.order.iter().position(|&t| t == i) {
+                self.view.playback.pos = k;
+            }
         }
+        self.update_arm();
     }
 
     /// Runs a command of the menus, buttons and shortcuts.
@@ -636,6 +643,7 @@ pub(crate) fn load_truth(file_beside: &Path) -> Option<crate::planner::synth::Gr
 impl eframe::App for DeburrApp {
     fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
         self.poll();
+        self.tick_playback(ui.ctx());
         for c in commands::pressed(ui.ctx()) {
             self.run_command(c);
         }

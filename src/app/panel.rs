@@ -8,9 +8,9 @@ use crate::planner::model::method::Method;
 use crate::render::layers::Legend;
 use eframe::egui;
 
-const OK: egui::Color32 = egui::Color32::from_rgb(120, 210, 120);
-const WARN: egui::Color32 = egui::Color32::from_rgb(240, 170, 60);
-const BAD: egui::Color32 = egui::Color32::from_rgb(230, 90, 90);
+pub(super) const OK: egui::Color32 = egui::Color32::from_rgb(120, 210, 120);
+pub(super) const WARN: egui::Color32 = egui::Color32::from_rgb(240, 170, 60);
+pub(super) const BAD: egui::Color32 = egui::Color32::from_rgb(230, 90, 90);
 
 /// What a stage is called in the panel.
 pub fn stage_title(s: Stage) -> &'static str {
@@ -152,6 +152,8 @@ impl DeburrApp {
         self.view.viewport.controls(ui, &self.view.layers);
         ui.separator();
         self.picks_section(ui);
+        ui.separator();
+        self.robot_section(ui);
     }
 
     /// The pipeline: each stage's status, results and parameters.
@@ -230,6 +232,9 @@ impl DeburrApp {
                     }
                     Stage::Export => {
                         params_ui::export(ui, &mut p.export);
+                        egui::CollapsingHeader::new("robot")
+                            .id_salt("robot params")
+                            .show(ui, |ui| params_ui::robot(ui, &mut job.robot));
                     }
                 }
             });

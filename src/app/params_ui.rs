@@ -556,3 +556,46 @@ pub fn export(ui: &mut egui::Ui, p: &mut ExportParams) -> bool {
     );
     c
 }
+
+/// The robot cell: the arm, where its base stands, home, the checks.
+pub fn robot(ui: &mut egui::Ui, r: &mut crate::planner::model::robot::RobotCell) -> bool {
+    use crate::planner::model::robot::RobotModel;
+    let mut c = false;
+    ui.horizontal_wrapped(|ui| {
+        for m in RobotModel::ALL {
+            c |= ui
+                .radio_value(&mut r.model, m, m.data().name)
+                .on_hover_text("the arm's kinematics, limits and speeds (public data, cited in model/robot.rs)")
+                .changed();
+        }
+    });
+    for (k, axis) in ["x", "y", "z"].iter().enumerate() {
+        c |= num(
+            ui,
+            &mut r.t_world_from_base[k][3],
+            &format!("base {axis}"),
+            "mm",
+            -3000.0..=3000.0,
+            "Where the arm's base stands in the robot world frame (the frame the scans are calibrated to).",
+        );
+    }
+    c |= flag(ui, &mut r.check, "check reach and configuration",
+        "Refuse a plan the arm cannot follow in one configuration: out of reach, past a joint limit, near a singularity, a flip. Off: confdata [0, 0, 0, 0] and ConfL \\Off.");
+    c |= num(
+        ui,
+        &mut r.min_wrist_deg,
+        "min |A5|",
+        "°",
+        0.0..=45.0,
+        "Refuse poses this close to the wrist singularity (A5 = 0).",
+    );
+    c |= num(
+        ui,
+        &mut r.min_elbow_deg,
+        "min elbow",
+        "°",
+        0.0..=45.0,
+        "Refuse poses with the elbow this close to stretched or folded.",
+    );
+    c
+}

@@ -5,13 +5,14 @@
 
 use super::DeburrApp;
 use eframe::egui;
-use egui_plot::{Bar, BarChart, Legend, Line, Plot, PlotPoints, VLine};
+use egui_plot::{Bar, BarChart, HLine, Legend, Line, Plot, PlotPoints, VLine};
 
 /// Which plot the bottom panel shows.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum PlotTab {
     #[default]
     Path,
+    Joints,
     Variants,
     Convergence,
     Error,
@@ -27,6 +28,14 @@ impl DeburrApp {
                 PlotTab::Path,
                 "Burr height and feed along the path",
             );
+            let has_joints = self
+                .results
+                .plan
+                .as_ref()
+                .is_some_and(|p| !p.export.cell.target_joints.is_empty());
+            if has_joints {
+                ui.selectable_value(&mut tab, PlotTab::Joints, "Joints along the path");
+            }
             if self.results.variants.is_some() {
                 ui.selectable_value(&mut tab, PlotTab::Variants, "Variant ranking");
             }
@@ -38,6 +47,7 @@ impl DeburrApp {
         ui.data_mut(|d| d.insert_temp(tab_id, tab));
         match tab {
             PlotTab::Path => self.path_plots(ui),
+            PlotTab::Joints => self.joint_plots(ui),
             PlotTab::Variants => self.variant_plot(ui),
             PlotTab::Convergence => self.convergence_plot(ui),
             PlotTab::Error => self.error_plot(ui),
@@ -84,6 +94,75 @@ impl DeburrApp {
                 }
             }
         });
+        if let Some(x) = clicked {
+            let i = s
+                .iter()
+                .enumerate()
+                .min_by(|a, b| (a.1 - x).abs().total_cmp(&(b.1 - x).abs()))
+                .map(|(i, _)| i);
+            self.set_highlight(i);
+        }
+    }
+
+    /// The six joints along the path (arc length), each with its limits
+    /// where they are near (within the curve's own span of it), the
+    /// selected target marked; a click selects a target.
+    fn joint_plots(&mut self, ui: &mut egui::Ui) {
+        let Some(plan) = self.results.plan.clone() else {
+            return;
+        };
+        let c = &plan.export.cell;
+        if c.target_joints.is_empty() {
+            ui.label("No joints: the arm was not checked or refused the plan.");
+            return;
+        }
+        let s = &plan.path.s_mm;
+        let limits = c.robot.model.data().limits_deg;
+        let link = egui::Id::unique("joint plots");
+        let h = ((ui.available_height() - 8.0) / 2.0).max(90.0);
+        let marker = self.view.highlight.and_then(|i| s.get(i).copied());
+        let mut clicked = None;
+        for row in 0..2 {
+            ui.columns(3, |cols| {
+                for (col, ui) in cols.iter_mut().enumerate() {
+                    let k = 3 * row + col;
+                    let v: Vec<f64> = c.target_joints.iter().map(|j| j[k].to_degrees()).collect();
+                    let (lo, hi) = limits[k];
+                    let (min, max) = v
+                        .iter()
+                        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+                            (a.min(*x), b.max(*x))
+                        });
+                    let span = (max - min).max(20.0);
+                    let r = Plot::new(("joint plot", k))
+                        .height(h)
+                        .link_axis(link, [true, false])
+                        .link_cursor(link, [true, false])
+                        .y_axis_label(format!("A{}, ° ({lo}..{hi})", k + 1))
+                        .allow_scroll(false)
+                        .show(ui, |p| {
+                            let pts: PlotPoints = s.iter().zip(&v).map(|(x, y)| [*x, *y]).collect();
+                            p.line(Line::new(format!("A{}", k + 1), pts));
+                            for l in [lo, hi] {
+                                if l >= min - span && l <= max + span {
+                                    p.hline(
+                                        HLine::new("limit", l)
+                                            .color(egui::Color32::from_rgb(230, 90, 90)),
+                                    );
+                                }
+                            }
+                            if let Some(x) = marker {
+                                p.vline(VLine::new("selected", x));
+                            }
+                        });
+                    if r.response.clicked() {
+                        if let Some(pos) = r.response.interact_pointer_pos() {
+                            clicked = Some(r.transform.value_from_position(pos).x);
+                        }
+                    }
+                }
+            });
+        }
         if let Some(x) = clicked {
             let i = s
                 .iter()

@@ -788,3 +788,85 @@ pub fn compare_layer(
         vec![ColourMode::uniform(name, rgb)],
     )
 }
+
+/// A box from `a` to `b`, `half` wide each side: 12 flat-shaded triangles.
+fn push_box(a: &Point3, b: &Point3, half: f64, pos: &mut Vec<[f32; 3]>, nor: &mut Vec<[f32; 3]>) {
+    use crate::planner::geometry::math::Vec3;
+    let d = b - a;
+    if d.norm() < 1e-9 {
+        return;
+    }
+    let d = d.normalize();
+    let (u, v) = crate::planner::geometry::math::plane_basis(&d);
+    let (u, v) = (u * half, v * half);
+    let c = |p: &Point3, su: f64, sv: f64| p + u * su + v * sv;
+    let corners = [
+        c(a, -1.0, -1.0),
+        c(a, 1.0, -1.0),
+        c(a, 1.0, 1.0),
+        c(a, -1.0, 1.0),
+        c(b, -1.0, -1.0),
+        c(b, 1.0, -1.0),
+        c(b, 1.0, 1.0),
+        c(b, -1.0, 1.0),
+    ];
+    let faces: [([usize; 4], Vec3); 6] = [
+        ([0, 3, 2, 1], -d),
+        ([4, 5, 6, 7], d),
+        ([0, 1, 5, 4], -v.normalize()),
+        ([2, 3, 7, 6], v.normalize()),
+        ([1, 2, 6, 5], u.normalize()),
+        ([3, 0, 4, 7], -u.normalize()),
+    ];
+    for (q, n) in faces {
+        for t in [[q[0], q[1], q[2]], [q[0], q[2], q[3]]] {
+            for k in t {
+                pos.push(f3(&corners[k]));
+                nor.push([n.x as f32, n.y as f32, n.z as f32]);
+            }
+        }
+    }
+}
+
+/// The arm at joints `j` (its base where the job puts it), its links as
+/// boxes between the joints, the flange and the tool to its tip; red when
+/// the pose is one the plan is refused for.
+pub fn arm_layer(
+    cell: &crate::planner::model::robot::RobotCell,
+    j: &crate::planner::algorithms::kinematics::Joints,
+    tool_length_mm: f64,
+    refused: bool,
+) -> Layer {
+    use crate::planner::algorithms::kinematics::{forward, link_points};
+    let arm = cell.model.data();
+    let p = link_points(&arm, j);
+    let tip = forward(&arm, j) * Point3::new(0.0, 0.0, tool_length_mm);
+    // Widths in proportion to the arm (the IRB 2600's upper arm 700 mm).
+    let s = arm.c2 / 700.0;
+    let (mut pos, mut nor) = (Vec::new(), Vec::new());
+    let base_top = Point3::new(0.0, 0.0, arm.c1 * 0.45);
+    push_box(&p[0], &base_top, 160.0 * s, &mut pos, &mut nor);
+    push_box(&base_top, &p[1], 110.0 * s, &mut pos, &mut nor);
+    for (k, half) in [(1, 90.0), (2, 70.0), (3, 60.0), (4, 50.0), (5, 35.0)] {
+        push_box(&p[k], &p[k + 1], half * s, &mut pos, &mut nor);
+    }
+    push_box(&p[6], &tip, 18.0, &mut pos, &mut nor);
+    let rgb = if refused { FAILED_RGB } else { [215, 215, 220] };
+    let mut l = Layer::new(
+        "robot.arm",
+        &format!("Robot: {}", arm.name),
+        Geometry::Mesh {
+            positions: pos,
+            normals: nor,
+        },
+        vec![ColourMode::uniform(
+            if refused { "refused" } else { "grey" },
+            rgb,
+        )],
+    );
+    let base = crate::planner::geometry::math::iso_from_rows(&cell.t_world_from_base)
+        .unwrap_or_else(|_| Iso3::identity());
+    l.model = mat4(&base);
+    l.pickable = false;
+    l
+}

@@ -95,6 +95,33 @@ pub struct ViewState {
     pub export_dir: String,
     /// The New job window's form, while it is open.
     pub new_job: Option<super::new_job::NewJobForm>,
+    /// The arm's playback along the program.
+    pub playback: Playback,
+}
+
+/// Playback of the arm along the program: the move it is at (position in
+/// the program's order), playing or not, how much faster than the
+/// program's own time.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Playback {
+    pub pos: usize,
+    pub playing: bool,
+    pub speed: f32,
+    pub show_arm: bool,
+    /// Time left over from the last frame's step, s of program time.
+    pub(super) carry_s: f64,
+}
+
+impl Default for Playback {
+    fn default() -> Self {
+        Playback {
+            pos: 0,
+            playing: false,
+            speed: 10.0,
+            show_arm: true,
+            carry_s: 0.0,
+        }
+    }
 }
 
 /// What the view remembers of a layer: see [`ViewState::known`]. Saved
@@ -356,6 +383,7 @@ impl ViewState {
         self.viewport.reset_fit();
         self.viewport.meshes.clear();
         self.highlight = None;
+        self.playback = Playback::default();
         self.selected_variant = None;
         self.export_dir.clear();
         self.export_message = None;

@@ -81,6 +81,23 @@ pub fn forward(arm: &ArmData, j: &Joints) -> Iso3 {
     )
 }
 
+/// The arm's joint points for joints `j`, base frame (the viewer draws
+/// the links between them): the base, axis 1 at the shoulder's height,
+/// axis 2 (the shoulder), axis 3 (the elbow), the forearm's offset, the
+/// wrist centre and the flange.
+pub fn link_points(arm: &ArmData, j: &Joints) -> [Point3; 7] {
+    let q = opw(arm, j);
+    let r1 = rz(q[0]);
+    let up = Point3::new(0.0, 0.0, arm.c1);
+    let shoulder = up + r1 * Vec3::new(arm.a1, arm.b, 0.0);
+    let elbow = shoulder + r1 * Vec3::new(arm.c2 * q[1].sin(), 0.0, arm.c2 * q[1].cos());
+    let (c, r0c) = arm_frame(arm, &q);
+    let offset = elbow + r0c * Vec3::new(arm.a2, 0.0, 0.0);
+    let r = r0c * rz(q[3]) * ry(q[4]) * rz(q[5]);
+    let flange = c + r * Vec3::z() * arm.c4;
+    [Point3::origin(), up, shoulder, elbow, offset, c, flange]
+}
+
 /// The wrist centre of joints `j` (for the singularity distances).
 pub fn wrist_centre(arm: &ArmData, j: &Joints) -> Point3 {
     arm_frame(arm, &opw(arm, j)).0
@@ -378,6 +395,19 @@ mod tests {
         // Out of reach: no solution.
         let far = Iso3::translation(3000.0, 0.0, 500.0);
         assert!(inverse(&arm, &far).is_empty());
+    }
+
+    #[test]
+    fn the_links_join_up_to_the_flange() {
+        let arm = RobotModel::Irb4600_60_205.data();
+        let j: Joints = [30.0, 20.0, -40.0, 60.0, 45.0, -30.0].map(|d: f64| d.to_radians());
+        let p = link_points(&arm, &j);
+        assert!((p[5] - wrist_centre(&arm, &j)).norm() < 1e-9);
+        assert!((p[6].coords - forward(&arm, &j).translation.vector).norm() < 1e-9);
+        // The link lengths are the arm's.
+        assert!(((p[3] - p[2]).norm() - arm.c2).abs() < 1e-9);
+        assert!(((p[4] - p[3]).norm() - arm.a2.abs()).abs() < 1e-9);
+        assert!(((p[5] - p[4]).norm() - arm.c3).abs() < 1e-9);
     }
 
     #[test]

@@ -108,6 +108,8 @@ impl ProgramFrame {
 #[derive(Debug, Clone, Serialize)]
 pub struct CellOutput {
     pub arm: String,
+    /// The cell it was planned for (the viewer draws the arm from it).
+    pub robot: RobotCell,
     pub frame: ProgramFrame,
     /// Whether reach and configuration were checked (`robot.check`).
     pub checked: bool,
@@ -277,6 +279,7 @@ pub fn run(
     let home_deg = cell.home_deg;
     let mut out = CellOutput {
         arm: arm.name.to_string(),
+        robot: cell.clone(),
         frame,
         checked: cell.check,
         home_deg,
