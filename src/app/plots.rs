@@ -18,6 +18,22 @@ pub enum PlotTab {
     Error,
 }
 
+/// Where along the x axis a plot was clicked.
+fn clicked_x(r: &egui_plot::PlotResponse<()>) -> Option<f64> {
+    let pos = r.response.interact_pointer_pos()?;
+    r.response
+        .clicked()
+        .then(|| r.transform.value_from_position(pos).x)
+}
+
+/// The target whose arc length is nearest `x`.
+fn nearest(s: &[f64], x: f64) -> Option<usize> {
+    s.iter()
+        .enumerate()
+        .min_by(|a, b| (a.1 - x).abs().total_cmp(&(b.1 - x).abs()))
+        .map(|(i, _)| i)
+}
+
 impl DeburrApp {
     pub(super) fn plots(&mut self, ui: &mut egui::Ui) {
         let tab_id = egui::Id::unique("plot tab");
@@ -87,20 +103,11 @@ impl DeburrApp {
                             p.vline(VLine::new("selected", x));
                         }
                     });
-                if r.response.clicked() {
-                    if let Some(pos) = r.response.interact_pointer_pos() {
-                        clicked = Some(r.transform.value_from_position(pos).x);
-                    }
-                }
+                clicked = clicked.or(clicked_x(&r));
             }
         });
         if let Some(x) = clicked {
-            let i = s
-                .iter()
-                .enumerate()
-                .min_by(|a, b| (a.1 - x).abs().total_cmp(&(b.1 - x).abs()))
-                .map(|(i, _)| i);
-            self.set_highlight(i);
+            self.set_highlight(nearest(s, x));
         }
     }
 
@@ -155,21 +162,12 @@ impl DeburrApp {
                                 p.vline(VLine::new("selected", x));
                             }
                         });
-                    if r.response.clicked() {
-                        if let Some(pos) = r.response.interact_pointer_pos() {
-                            clicked = Some(r.transform.value_from_position(pos).x);
-                        }
-                    }
+                    clicked = clicked.or(clicked_x(&r));
                 }
             });
         }
         if let Some(x) = clicked {
-            let i = s
-                .iter()
-                .enumerate()
-                .min_by(|a, b| (a.1 - x).abs().total_cmp(&(b.1 - x).abs()))
-                .map(|(i, _)| i);
-            self.set_highlight(i);
+            self.set_highlight(nearest(s, x));
         }
     }
 
