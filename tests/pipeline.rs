@@ -354,3 +354,147 @@ fn job_saved_elsewhere_loads_the_same_inputs() {
         );
     }
 }
+
+/// Issue 25's cases, each a clear error (or a result) before any work:
+/// runaway size parameters, a million picks, an unwritable output folder,
+/// scans in the wrong unit, a far outlier, PLY content named `.stl`, a
+/// byte-order mark, a point that overflows once converted to mm.
+#[test]
+fn mistakes_are_named_before_the_work() {
+    use deburr::planner::io::{self, Units};
+    let dir = tempfile::tempdir().unwrap();
+    let job_path = make_case(dir.path());
+    let job = Job::load(&job_path).unwrap();
+    let mut pl = Pipeline::new();
+    // cad_spacing_mm = 0.001 asked for 1 TB and aborted; template 0.01 for 96 GB.
+    for (edit, stage, name) in [
+        (
+            (|j: &mut Job| j.params.prep.cad_spacing_mm = 0.001) as fn(&mut Job),
+            Stage::Prep,
+            "cad_spacing_mm",
+        ),
+        (
+            |j: &mut Job| j.params.deform.template_spacing_mm = 0.01,
+            Stage::Segment,
+            "template_spacing_mm",
+        ),
+    ] {
+        let mut j = job.clone();
+        edit(&mut j);
+        let t0 = std::time::Instant::now();
+        let r = pl.run(&j, Stage::Export, &Progress::none());
+        let failed = r
+            .iter()
+            .find(|(_, s)| matches!(s, StageStatus::Failed { .. }));
+        let Some((s, StageStatus::Failed { message })) = failed else {
+            panic!("{name}: {r:?}");
+        };
+        assert_eq!(*s, stage);
+        assert!(
+            message.contains(name) && message.contains("use at least"),
+            "{message}"
+        );
+        println!(
+            "{name}: refused in {:.2} s: {message}",
+            t0.elapsed().as_secs_f64()
+        );
+    }
+    // 10^6 picks ran for minutes: refused when the job loads.
+    let mut j = job.clone();
+    j.burr_plane_points = vec![[0.0, 0.0, 0.0]; 1_000_000];
+    let t0 = std::time::Instant::now();
+    let e = j.validate().unwrap_err().to_string();
+    assert!(
+        e.contains("1000000 picks") && t0.elapsed().as_secs_f64() < 5.0,
+        "{e}"
+    );
+    // An output folder under a file, or in a folder that cannot be written.
+    let file = dir.path().join("a_file");
+    std::fs::write(&file, "x").unwrap();
+    let e = deburr::cli::plan(&job_path, &file.join("out"), false)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("is not a folder"), "{e}");
+    let ro = dir.path().join("ro");
+    std::fs::create_dir(&ro).unwrap();
+    let mut perm = std::fs::metadata(&ro).unwrap().permissions();
+    std::os::unix::fs::PermissionsExt::set_mode(&mut perm, 0o555);
+    std::fs::set_permissions(&ro, perm).unwrap();
+    // (root writes anywhere: the probe only fails for other users.)
+    if std::fs::write(ro.join("probe"), "x").is_err() {
+        let e = deburr::cli::plan(&job_path, &ro.join("out"), false)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("cannot write"), "{e}");
+    }
+    // The scan in metres declared mm, and in mm declared metres.
+    let scan = io::load_cloud(&job.scans[0].path, Units::Mm).unwrap().data;
+    for (scale, declared, fix) in [(0.001, "mm", "units = \"m\""), (1.0, "m", "units = \"mm\"")] {
+        let mut c = scan.clone();
+        c.scale(scale);
+        let p = dir.path().join(format!("scan_{declared}.ply"));
+        io::write_cloud_ply(&p, &c).unwrap();
+        let mut j = job.clone();
+        j.scans[0].path = p;
+        j.scans[0].units = declared.parse().unwrap();
+        let r = Pipeline::new().run(&j, Stage::Prep, &Progress::none());
+        let StageStatus::Failed { message } = &r[0].1 else {
+            panic!("{declared}: {r:?}");
+        };
+        assert!(message.contains(fix), "{message}");
+    }
+    // One outlier at 1e30: left out and named; the plan goes on.
+    let mut c = scan.clone();
+    c.points[7].x = 1e30;
+    let p = dir.path().join("outlier.ply");
+    io::write_cloud_ply(&p, &c).unwrap();
+    let mut j = job.clone();
+    j.scans[0].path = p;
+    let mut pl2 = Pipeline::new();
+    let r = pl2.run(&j, Stage::Rigid, &Progress::none());
+    assert!(
+        r.iter()
+            .all(|(_, s)| !matches!(s, StageStatus::Failed { .. })),
+        "{r:?}"
+    );
+    let notes = &pl2.inputs().unwrap().scan_files[0].notes;
+    assert!(
+        notes
+            .iter()
+            .any(|n| n.contains("1 point(s)") && n.contains("outliers")),
+        "{notes:?}"
+    );
+    // PLY content named .stl is read as a PLY, and says so.
+    let stl_named = dir.path().join("really_ply.stl");
+    std::fs::copy(&job.cad.path, &stl_named).unwrap();
+    let m = io::load_mesh(&stl_named, Units::Mm).unwrap();
+    assert!(
+        m.notes.iter().any(|n| n.contains("content is PLY")),
+        "{:?}",
+        m.notes
+    );
+    // A byte-order mark before a CSV and an ascii STL.
+    let csv = dir.path().join("bom.csv");
+    std::fs::write(&csv, b"\xEF\xBB\xBFx,y,z\n0,0,0\n100,0,0\n0,100,0\n").unwrap();
+    let l = io::load_cloud(&csv, Units::Mm).unwrap();
+    assert_eq!(l.data.len(), 3);
+    assert!(l.notes.iter().any(|n| n.contains("byte-order mark")));
+    let stl = dir.path().join("bom.stl");
+    std::fs::write(
+        &stl,
+        b"\xEF\xBB\xBFsolid t\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 100 0 0\nvertex 0 100 0\nendloop\nendfacet\nendsolid t\n",
+    )
+    .unwrap();
+    assert_eq!(
+        io::load_mesh(&stl, Units::Mm).unwrap().data.triangles.len(),
+        1
+    );
+    // Finite in the file, infinite in mm.
+    let big = dir.path().join("big.csv");
+    std::fs::write(&big, "0 0 0\n1 0 0\n1e306 0 0\n").unwrap();
+    let e = io::load_cloud(&big, Units::M).unwrap_err().to_string();
+    assert!(
+        e.contains("big.csv") && e.contains("not finite once converted"),
+        "{e}"
+    );
+}

@@ -6,6 +6,7 @@
 
 use crate::planner::core::error::{Error, Result};
 use crate::planner::core::{Fnv, Progress, Stage};
+use crate::planner::model::budget;
 use crate::planner::model::job::Job;
 use crate::planner::model::method::Method;
 use crate::planner::model::params::Params;
@@ -369,6 +370,22 @@ impl Pipeline {
         let Some((k_in, inputs)) = self.run_inputs(job, progress, &mut out) else {
             return finish(out, last);
         };
+        // Every size parameter against the machine, before any stage works.
+        if last > Stage::Inputs {
+            if let Err((stage, message)) =
+                budget::check(p, &budget_figures(&inputs), budget::memory_budget())
+                    .or_else(|(s, m)| if s <= last { Err((s, m)) } else { Ok(()) })
+            {
+                for s in Stage::ALL
+                    .iter()
+                    .filter(|s| **s > Stage::Inputs && **s < stage)
+                {
+                    out.push((*s, StageStatus::Skipped));
+                }
+                out.push((stage, StageStatus::Failed { message }));
+                return finish(out, last);
+            }
+        }
         let (k_prep, prep) = stage!(Prep, key_of(&[k_in], &(&p.prep, seed)), || {
             prep::run(&inputs.scan, &inputs.cad, &p.prep, seed, progress)
         });
@@ -492,6 +509,20 @@ fn segment_cached(
     segment::run_from(
         located, &base, &p.segment, &p.deform, exclude_mm, progress, t0,
     )
+}
+
+/// What the parameter budget is estimated from.
+fn budget_figures(i: &Inputs) -> budget::Figures {
+    let e = i.cad.aabb().map_or([0.0; 3], |b| {
+        let x = b.extent();
+        [x.x, x.y, x.z]
+    });
+    budget::Figures {
+        cad_area_mm2: i.cad.area(),
+        cad_extent_mm: e,
+        cad_vertices: i.cad.vertices.len(),
+        scan_points: i.scan.len(),
+    }
 }
 
 /// The export stage's parameters from the job's.

@@ -91,7 +91,12 @@ fn remove_stale_stages(dir: &Path) {
 pub fn check_output_folder(dir: &Path) -> Result<()> {
     let meta = match std::fs::symlink_metadata(dir) {
         Ok(m) => m,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+        Err(e)
+            if matches!(
+                e.kind(),
+                std::io::ErrorKind::NotFound | std::io::ErrorKind::NotADirectory
+            ) =>
+        {
             let (parent, _) = stage_prefix(dir);
             if parent.exists() && !parent.is_dir() {
                 return Err(Error::invalid(format!(
@@ -100,7 +105,7 @@ pub fn check_output_folder(dir: &Path) -> Result<()> {
                     parent.display()
                 )));
             }
-            return Ok(());
+            return check_writable(dir);
         }
         Err(e) => return Err(Error::io(dir, e)),
     };
@@ -118,16 +123,48 @@ pub fn check_output_folder(dir: &Path) -> Result<()> {
         .filter(|n| !is_deburr_name(n))
         .collect();
     foreign.sort();
-    if !foreign.is_empty() {
-        let shown: Vec<&str> = foreign.iter().take(5).map(|s| s.as_str()).collect();
-        return Err(Error::invalid(format!(
-            "output folder {} holds files deburr did not write ({}{}): a run replaces its whole output folder, so give a new or empty folder",
-            dir.display(),
-            shown.join(", "),
-            if foreign.len() > 5 { ", ..." } else { "" }
-        )));
+    if foreign.is_empty() {
+        return check_writable(dir);
     }
-    Ok(())
+    let shown: Vec<&str> = foreign.iter().take(5).map(|s| s.as_str()).collect();
+    Err(Error::invalid(format!(
+        "output folder {} holds files deburr did not write ({}{}): a run replaces its whole output folder, so give a new or empty folder",
+        dir.display(),
+        shown.join(", "),
+        if foreign.len() > 5 { ", ..." } else { "" }
+    )))
+}
+
+/// Whether the run can write where it stages its files (beside `dir`, in
+/// its nearest existing ancestor): a probe file made and removed there, so
+/// an unwritable place is found before any work, not after the whole run.
+fn check_writable(dir: &Path) -> Result<()> {
+    let (mut parent, name) = stage_prefix(dir);
+    while !parent.exists() {
+        match parent.parent().filter(|p| !p.as_os_str().is_empty()) {
+            Some(p) => parent = p.to_path_buf(),
+            None => parent = PathBuf::from("."),
+        }
+        if parent == Path::new(".") {
+            break;
+        }
+    }
+    let probe = parent.join(format!("{name}probe-{}", std::process::id()));
+    match std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&probe)
+    {
+        Ok(_) => {
+            let _ = std::fs::remove_file(&probe);
+            Ok(())
+        }
+        Err(e) => Err(Error::invalid(format!(
+            "output folder {}: cannot write in {} ({e})",
+            dir.display(),
+            parent.display()
+        ))),
+    }
 }
 
 /// A run id: UTC time and a hash of what identifies the run.

@@ -32,6 +32,42 @@ impl Format {
     }
 }
 
+/// The format the first bytes say unambiguously, whatever the file's
+/// name: a PLY, PCD or E57 header (not `solid`: binary STL headers often
+/// start with it too).
+pub fn sniff(head: &[u8]) -> Option<Format> {
+    if head.starts_with(b"ply\n") || head.starts_with(b"ply\r\n") {
+        Some(Format::Ply)
+    } else if head.starts_with(b"ASTM-E57") {
+        Some(Format::E57)
+    } else if head.starts_with(b"# .PCD") || head.starts_with(b"VERSION 0.") {
+        Some(Format::Pcd)
+    } else {
+        None
+    }
+}
+
+/// The format of a file: what its first bytes say where they are
+/// unambiguous ([`sniff`]), else its extension, else any other magic; and
+/// a note when the content and the name disagree.
+pub fn detect_format_noted(path: &Path, head: &[u8]) -> Result<(Format, Option<String>)> {
+    let named = detect_format(path, b"");
+    match (sniff(head), named) {
+        (Some(f), Ok(n)) if f != n => Ok((
+            f,
+            Some(format!(
+                "the content is {} although the file is named as {}: read as {}",
+                f.name(),
+                n.name(),
+                f.name()
+            )),
+        )),
+        (Some(f), _) => Ok((f, None)),
+        (None, Ok(n)) => Ok((n, None)),
+        (None, Err(_)) => detect_format(path, head).map(|f| (f, None)),
+    }
+}
+
 /// Picks the format from the extension, else from the first bytes.
 pub fn detect_format(path: &Path, head: &[u8]) -> Result<Format> {
     let ext = path

@@ -1,6 +1,6 @@
 //! Loading a mesh or a cloud from a file: read, parse, convert to mm.
 
-use super::{detect_format, e57, guess_units, obj, pcd, ply, stl, xyz, Format, Units};
+use super::{detect_format_noted, e57, guess_units, obj, pcd, ply, stl, xyz, Format, Units};
 use crate::planner::core::error::{Error, Location, Result};
 use crate::planner::geometry::cloud::PointCloud;
 use crate::planner::geometry::mesh::TriMesh;
@@ -71,10 +71,37 @@ pub fn parse_raw(path: &Path, bytes: &[u8], format: Format) -> Result<Raw> {
     Ok(raw)
 }
 
+/// A UTF-8 byte-order mark (text editors on Windows write one).
+const BOM: &[u8] = b"\xEF\xBB\xBF";
+
+/// The bytes to parse and the format: a byte-order mark before a text
+/// file's content is skipped (a binary STL's free 80-byte header is left
+/// alone), and the content's own header wins over the file's name.
+fn content(path: &Path, bytes: &[u8]) -> Result<(usize, Format, Vec<String>)> {
+    let mut notes = Vec::new();
+    let bom = bytes.starts_with(BOM);
+    let rest = if bom { &bytes[3..] } else { bytes };
+    let (format, note) = detect_format_noted(path, &rest[..rest.len().min(64)])?;
+    notes.extend(note);
+    let text = match format {
+        Format::Stl => rest.starts_with(b"solid"),
+        Format::E57 => false,
+        _ => true,
+    };
+    let skip = if bom && text {
+        notes.push("a UTF-8 byte-order mark before the content was skipped".into());
+        3
+    } else {
+        0
+    };
+    Ok((skip, format, notes))
+}
+
 fn load_raw(path: &Path, units: Units) -> Result<(Raw, Format, Units, String)> {
     let bytes = read_bytes(path)?;
-    let format = detect_format(path, &bytes[..bytes.len().min(64)])?;
-    let mut raw = parse_raw(path, &bytes, format)?;
+    let (skip, format, notes) = content(path, &bytes)?;
+    let mut raw = parse_raw(path, &bytes[skip..], format)?;
+    raw.notes.splice(0..0, notes);
     let (units, note) = match units.to_mm() {
         Some(_) => (units, format!("{units} as given")),
         None => guess_units(raw.cloud.aabb().as_ref()),
@@ -82,6 +109,21 @@ fn load_raw(path: &Path, units: Units) -> Result<(Raw, Format, Units, String)> {
     let s = units.to_mm().unwrap_or(1.0);
     if s != 1.0 {
         raw.cloud.scale(s);
+        // A finite coordinate can overflow in mm (1e306 m).
+        if let Some(i) = raw
+            .cloud
+            .points
+            .iter()
+            .position(|p| !p.iter().all(|c| c.is_finite()))
+        {
+            return Err(Error::parse(
+                path,
+                Location::File,
+                format!(
+                    "point {i} is not finite once converted from {units} to mm (x {s}): is the unit right?"
+                ),
+            ));
+        }
     }
     Ok((raw, format, units, note))
 }

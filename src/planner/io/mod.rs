@@ -21,9 +21,9 @@ mod xyz;
 
 pub(crate) use bin::{check_count, check_finite, Bin};
 pub use folder::{check_output_folder, run_id, RunFolder, MANIFEST};
-pub use format::{detect_format, Format};
+pub use format::{detect_format, detect_format_noted, sniff, Format};
 pub use load::{info, load_cloud, load_mesh, parse_raw, FileInfo, Loaded, Raw};
-pub use units::{guess_units, Units};
+pub use units::{bulk_box, bulk_size, guess_units, scale_mismatch, Units};
 pub use write::{
     write_atomic, write_cloud_csv, write_cloud_e57, write_cloud_ply, write_cloud_ply_noted,
     write_mesh_ply, write_mesh_stl,

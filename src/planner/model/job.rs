@@ -75,6 +75,9 @@ pub struct Job {
     pub params: Params,
 }
 
+/// The most burr-plane picks a job may hold.
+pub const MAX_PICKS: usize = 1000;
+
 impl Job {
     /// Reads and validates a job file. Paths in it are made absolute relative
     /// to the job file's folder.
@@ -128,6 +131,13 @@ impl Job {
         }
         iso_from_rows(&self.t_robot_from_scan)
             .map_err(|e| Error::invalid(format!("T_robot_from_scan: {e}")))?;
+        // Picks are clicks: a few to a few dozen (10^6 took minutes to fit).
+        if self.burr_plane_points.len() > MAX_PICKS {
+            return Err(Error::invalid(format!(
+                "burr_plane_points: {} picks; the burr plane is fitted to clicks on the parting surface, at most {MAX_PICKS} (5-20 spread round the part are plenty)",
+                self.burr_plane_points.len()
+            )));
+        }
         // Fewer than 3 picks is a job still being set up (a new job in the
         // app): it loads, and planning it says what is missing.
         if self.burr_plane_points.len() >= 3 {

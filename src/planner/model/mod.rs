@@ -2,6 +2,7 @@
 //! stage's parameters, the robot arms' kinematic data and the `*.deburr.toml` job file. Imports core,
 //! geometry and io.
 
+pub mod budget;
 pub mod job;
 pub mod method;
 pub mod params;

@@ -74,6 +74,14 @@ pub fn run_inputs(job: &Job, progress: &Progress) -> Result<Inputs> {
             &format!("loading scan {}", s.path.display()),
         );
         let mut l = io::load_cloud(&s.path, s.units)?;
+        drop_far_points(&mut l);
+        if let Some(m) = io::scale_mismatch(
+            io::bulk_size(&cad.data.vertices),
+            io::bulk_size(&l.data.points),
+            l.units,
+        ) {
+            return Err(Error::invalid(format!("scan {}: {m}", s.path.display())));
+        }
         if let Some(v) = s.viewpoint_mm {
             l.data.viewpoints = vec![(0, Point3::from(v))];
             l.data.views = None;
@@ -109,6 +117,36 @@ pub fn run_inputs(job: &Job, progress: &Progress) -> Result<Inputs> {
         burr_plane_rms_mm: rms,
         tolerances: job.tolerances.clone(),
     })
+}
+
+/// Leaves out the points far from the bulk of the scan (more than 10
+/// times the bulk's size beyond it: a stray return at 1e30 would set every
+/// scale after it), with a note naming how many and the farthest.
+fn drop_far_points(l: &mut io::Loaded<PointCloud>) {
+    let Some((lo, hi)) = io::bulk_box(&l.data.points) else {
+        return;
+    };
+    let size = io::bulk_size(&l.data.points).max(1.0);
+    let margin = 10.0 * size;
+    let far = |p: &Point3| (0..3).any(|a| p[a] < lo[a] - margin || p[a] > hi[a] + margin);
+    let keep: Vec<usize> = (0..l.data.len())
+        .filter(|&i| !far(&l.data.points[i]))
+        .collect();
+    let n = l.data.len() - keep.len();
+    if n == 0 {
+        return;
+    }
+    let worst = l
+        .data
+        .points
+        .iter()
+        .filter(|p| far(p))
+        .map(|p| p.coords.norm())
+        .fold(0.0, f64::max);
+    l.data = l.data.select(&keep);
+    l.notes.push(format!(
+        "{n} point(s) more than {margin:.0} mm beyond the bulk of the scan ({size:.0} mm across) left out as outliers (the farthest {worst:.3e} mm from the origin)"
+    ));
 }
 
 /// The job's burr plane where it has 3 picks or more (an error where they
