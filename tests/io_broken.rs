@@ -343,3 +343,204 @@ fn fifos_and_devices_are_refused_not_read() {
         );
     }
 }
+
+/// The real files the mutation fuzzer starts from (the smaller shared
+/// ones, each format) and the formats to read them as.
+fn fuzz_seeds() -> Vec<(String, Vec<u8>, Format)> {
+    let mut seeds: Vec<(String, Vec<u8>, Format)> =
+        corpus().into_iter().map(|(n, b, f, _)| (n, b, f)).collect();
+    for (rel, f) in [
+        ("cad_scan_pairs/weld_shape1/shape1_cad.ply", Format::Ply),
+        (
+            "cad_scan_pairs/weld_shape2/shape2_45deg_filtered_scan.pcd",
+            Format::Pcd,
+        ),
+        ("scans/pcl/bun4.pcd", Format::Pcd),
+        ("cad/trimesh_fandisk.obj", Format::Obj),
+        ("cad/trimesh_featuretype.STL", Format::Stl),
+        ("cad/trimesh_octagonal_pocket.stl", Format::Stl),
+    ] {
+        let mut b = std::fs::read(common::data(rel)).unwrap();
+        // Large seeds cut to their first 200 kB (headers and the first
+        // records are where the readers decide).
+        b.truncate(200_000);
+        seeds.push((rel.to_string(), b, f));
+    }
+    seeds
+}
+
+/// One mutation of `b`: flip bits, set interesting bytes, delete, repeat
+/// or insert a chunk, truncate, splice another seed in, or (in text)
+/// replace a number by an awkward one.
+fn mutate(b: &mut Vec<u8>, other: &[u8], rng: &mut Rng) {
+    const NUMBERS: [&str; 8] = [
+        "1e308",
+        "-1",
+        "nan",
+        "inf",
+        "99999999999",
+        "0",
+        "-2147483649",
+        "1e-320",
+    ];
+    const BYTES: [u8; 8] = [0, 0xff, 0x7f, 0x80, b'\n', b' ', b'-', b'9'];
+    if b.is_empty() {
+        b.push(BYTES[rng.below(BYTES.len())]);
+        return;
+    }
+    let n = b.len();
+    match rng.below(8) {
+        0 => {
+            let i = rng.below(n);
+            b[i] ^= 1 << rng.below(8);
+        }
+        1 => {
+            let i = rng.below(n);
+            b[i] = BYTES[rng.below(BYTES.len())];
+        }
+        2 => {
+            let i = rng.below(n);
+            let l = (1 + rng.below(64)).min(n - i);
+            b.drain(i..i + l);
+        }
+        3 => {
+            let i = rng.below(n);
+            let l = (1 + rng.below(64)).min(n - i);
+            let chunk: Vec<u8> = b[i..i + l].to_vec();
+            let at = rng.below(n);
+            b.splice(at..at, chunk);
+        }
+        4 => b.truncate(rng.below(n)),
+        5 if !other.is_empty() => {
+            let i = rng.below(other.len());
+            let l = (1 + rng.below(256)).min(other.len() - i);
+            let at = rng.below(n);
+            b.splice(at..at, other[i..i + l].iter().copied());
+        }
+        _ => {
+            // A number token (digits) replaced, where there is one.
+            let start = rng.below(n);
+            if let Some(i) = (start..n).find(|&i| b[i].is_ascii_digit()) {
+                let j = (i..n)
+                    .find(|&j| !b[j].is_ascii_digit() && b[j] != b'.')
+                    .unwrap_or(n);
+                let t = NUMBERS[rng.below(NUMBERS.len())].as_bytes().to_vec();
+                b.splice(i..j, t);
+            }
+        }
+    }
+}
+
+/// Seeded mutation fuzzing of every reader and of the job parser, for a
+/// time budget (`DEBURR_FUZZ_SECS`, default 20 s: CI's share; run it for
+/// an hour by hand with `DEBURR_FUZZ_SECS=3600 cargo test --release --test
+/// io_broken fuzz -- --nocapture`). A panic writes the input to
+/// `target/fuzz-crashes/` and fails; a fixed crash's input goes to
+/// `tests/fuzz_regressions/`, replayed first on every run.
+#[test]
+fn fuzz_readers_and_the_job_parser() {
+    let secs: f64 = std::env::var("DEBURR_FUZZ_SECS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(20.0);
+    let seed: u64 = std::env::var("DEBURR_FUZZ_SEED")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(25);
+    let regressions = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fuzz_regressions");
+    // Replay: files named `FORMAT-anything` (ply, stl, obj, pcd, xyz, e57, job).
+    if let Ok(rd) = std::fs::read_dir(&regressions) {
+        for e in rd.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if name.ends_with(".md") {
+                continue;
+            }
+            let b = std::fs::read(e.path()).unwrap();
+            let f = match name.split('-').next().unwrap_or("") {
+                "ply" => Some(Format::Ply),
+                "stl" => Some(Format::Stl),
+                "obj" => Some(Format::Obj),
+                "pcd" => Some(Format::Pcd),
+                "xyz" => Some(Format::Xyz),
+                "e57" => Some(Format::E57),
+                _ => None,
+            };
+            match f {
+                Some(f) => {
+                    let _ = parse(&name, &b, f).unwrap();
+                }
+                None => assert!(parse_job(&b).is_ok(), "{name}: PANIC in the job parser"),
+            }
+        }
+    }
+    let seeds = fuzz_seeds();
+    let job_text =
+        std::fs::read(Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/demo/demo.deburr.toml"))
+            .unwrap();
+    let mut rng = Rng::new(seed);
+    let t0 = std::time::Instant::now();
+    let (mut runs, mut errors) = (0usize, 0usize);
+    let crash_dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/fuzz-crashes");
+    let crash = |tag: &str, b: &[u8], runs: usize| -> String {
+        std::fs::create_dir_all(&crash_dir).unwrap();
+        let p = crash_dir.join(format!("{tag}-{seed}-{runs}"));
+        std::fs::write(&p, b).unwrap();
+        p.display().to_string()
+    };
+    while t0.elapsed().as_secs_f64() < secs {
+        // One in eight inputs is a job file.
+        if rng.below(8) == 0 {
+            let mut b = job_text.clone();
+            for _ in 0..1 + rng.below(4) {
+                mutate(&mut b, &job_text, &mut rng);
+            }
+            if parse_job(&b).is_err() {
+                panic!("job parser panicked: input in {}", crash("job", &b, runs));
+            }
+        } else {
+            let k = rng.below(seeds.len());
+            let (name, bytes, f) = &seeds[k];
+            let other = &seeds[rng.below(seeds.len())].1;
+            let mut b = bytes.clone();
+            for _ in 0..1 + rng.below(6) {
+                mutate(&mut b, other, &mut rng);
+            }
+            match parse(name, &b, *f) {
+                Ok(Ok(_)) => {}
+                Ok(Err(e)) => {
+                    errors += 1;
+                    assert!(!e.is_empty());
+                }
+                Err(_) => {
+                    let tag = f.name().to_ascii_lowercase().replace("xyz/csv text", "xyz");
+                    panic!(
+                        "{name}: reader panicked: input in {}",
+                        crash(&tag, &b, runs)
+                    );
+                }
+            }
+        }
+        runs += 1;
+    }
+    println!(
+        "fuzz: {runs} inputs in {:.0} s (seed {seed}), {errors} named errors, 0 panics",
+        t0.elapsed().as_secs_f64()
+    );
+    assert!(runs > 100, "only {runs} inputs in {secs} s");
+}
+
+/// The job parser and its checks on raw bytes: Ok whatever the verdict,
+/// Err only on a panic.
+fn parse_job(b: &[u8]) -> Result<(), ()> {
+    catch_unwind(AssertUnwindSafe(|| {
+        let Ok(text) = std::str::from_utf8(b) else {
+            return;
+        };
+        if let Ok(job) = toml::from_str::<deburr::planner::model::job::Job>(text) {
+            let _ = job.validate();
+            let _ = job.burr_plane();
+            let _ = job.robot.validate();
+        }
+    }))
+    .map_err(|_| ())
+}
