@@ -217,65 +217,11 @@ pub fn run(
     let t_world_from_base = iso_from_rows(&cell.t_world_from_base)?;
     let base_from_world = t_world_from_base.inverse();
     let seq = frame.sequence(path.closed);
-    let at = |e: &Result<usize, usize>| -> (Point3, UnitQuaternion<f64>) {
-        match e {
-            Ok(k) => (path.tcp[*k], path.orientation[*k]),
-            Err(k) => (frame.stations[*k], frame.orientation),
-        }
-    };
-    // The chain: every move's end, and poses in between every 5 mm.
-    let mut poses: Vec<Iso3> = Vec::new();
-    let mut label: Vec<Option<usize>> = Vec::new(); // index into seq
-    for (k, e) in seq.iter().enumerate() {
-        let (p1, q1) = at(e);
-        if k > 0 {
-            let (p0, q0) = at(&seq[k - 1]);
-            let steps = ((p1 - p0).norm() / CHECK_STEP_MM).ceil() as usize;
-            for s in 1..steps {
-                let t = s as f64 / steps as f64;
-                let q = q0.slerp(&q1, t);
-                poses.push(world_pose(path.t_robot_from_part, p0 + (p1 - p0) * t, q));
-                label.push(None);
-            }
-        }
-        poses.push(world_pose(path.t_robot_from_part, p1, q1));
-        label.push(Some(k));
-    }
+    let (poses, label) = chain(path, &frame, &seq);
     let flange: Vec<Iso3> = poses
         .iter()
         .map(|t| reach::flange_in_base(&base_from_world, t, p.tool_length_mm))
         .collect();
-    let describe = |chain_index: usize| -> CellFailure {
-        // The move whose end (or way) it is.
-        let k = label[chain_index..]
-            .iter()
-            .flatten()
-            .next()
-            .copied()
-            .unwrap_or(seq.len() - 1);
-        let between = label[chain_index].is_none();
-        match seq[k] {
-            Ok(t) => CellFailure {
-                target: Some(t),
-                at: format!(
-                    "{}target {} (s = {:.1} mm)",
-                    if between { "on the way to " } else { "" },
-                    t + 1,
-                    path.s_mm.get(t).copied().unwrap_or(0.0)
-                ),
-                fault: ReachFault::Unreachable,
-            },
-            Err(s) => CellFailure {
-                target: None,
-                at: format!(
-                    "{}{}",
-                    if between { "on the way to " } else { "" },
-                    STATIONS[s]
-                ),
-                fault: ReachFault::Unreachable,
-            },
-        }
-    };
     let home_deg = cell.home_deg;
     let mut out = CellOutput {
         arm: arm.name.to_string(),
@@ -315,45 +261,12 @@ pub fn run(
     let jp: Option<JointPath> = match r.path {
         Ok(jp) => Some(jp),
         Err(f) => {
-            let mut c = describe(f.index);
-            c.fault = f.fault;
-            out.failure = Some(c);
+            out.failure = Some(failure_at(path, &seq, &label, f.index, f.fault));
             None
         }
     };
     if let Some(jp) = &jp {
-        let mut tj = vec![[0.0; 6]; n];
-        let mut sj = vec![[0.0; 6]; 6];
-        for (ci, l) in label.iter().enumerate() {
-            if let Some(k) = l {
-                match seq[*k] {
-                    Ok(t) => {
-                        tj[t] = jp.joints[ci];
-                        out.target_conf[t] = jp.conf[ci];
-                    }
-                    Err(s) => {
-                        sj[s] = jp.joints[ci];
-                        out.station_conf[s] = jp.conf[ci];
-                    }
-                }
-            }
-        }
-        // A closed loop's first target is visited twice: the first visit's joints.
-        if path.closed {
-            let first = label
-                .iter()
-                .position(|l| l.is_some_and(|k| seq[k] == Ok(frame_first(&out.frame))));
-            if let Some(ci) = first {
-                tj[frame_first(&out.frame)] = jp.joints[ci];
-            }
-        }
-        out.target_joints = tj;
-        out.station_joints = sj;
-        out.cfx = jp.conf.first().map(|c| c[3]);
-        out.min_wrist_deg = jp.min_wrist_deg;
-        out.min_elbow_deg = jp.min_elbow_deg;
-        out.min_shoulder_mm = jp.min_shoulder_mm;
-        out.min_limit_margin_deg = jp.min_limit_margin_deg;
+        take_joints(&mut out, jp, &label, &seq, path.closed);
         // The path's moves at least as long as the joints' speeds allow.
         out.path_time_s += joint_speed_excess(
             &arm.max_speed_deg_s,
@@ -373,6 +286,122 @@ pub fn run(
         out.faulty_targets.clear();
     }
     Ok(out)
+}
+
+/// The chain of TCP poses (robot world frame) the program goes through:
+/// every move's end, and poses every 5 mm between; each labelled with its
+/// place in `seq` (none for the poses between).
+fn chain(
+    path: &crate::planner::stages::path::PathOutput,
+    frame: &ProgramFrame,
+    seq: &[Result<usize, usize>],
+) -> (Vec<Iso3>, Vec<Option<usize>>) {
+    let at = |e: &Result<usize, usize>| -> (Point3, UnitQuaternion<f64>) {
+        match e {
+            Ok(k) => (path.tcp[*k], path.orientation[*k]),
+            Err(k) => (frame.stations[*k], frame.orientation),
+        }
+    };
+    let mut poses: Vec<Iso3> = Vec::new();
+    let mut label: Vec<Option<usize>> = Vec::new();
+    for (k, e) in seq.iter().enumerate() {
+        let (p1, q1) = at(e);
+        if k > 0 {
+            let (p0, q0) = at(&seq[k - 1]);
+            let steps = ((p1 - p0).norm() / CHECK_STEP_MM).ceil() as usize;
+            for s in 1..steps {
+                let t = s as f64 / steps as f64;
+                let q = q0.slerp(&q1, t);
+                poses.push(world_pose(path.t_robot_from_part, p0 + (p1 - p0) * t, q));
+                label.push(None);
+            }
+        }
+        poses.push(world_pose(path.t_robot_from_part, p1, q1));
+        label.push(Some(k));
+    }
+    (poses, label)
+}
+
+/// The refused pose `chain_index` named: the target (index, arc length) or
+/// frame point whose move it ends, or lies on the way to.
+fn failure_at(
+    path: &crate::planner::stages::path::PathOutput,
+    seq: &[Result<usize, usize>],
+    label: &[Option<usize>],
+    chain_index: usize,
+    fault: ReachFault,
+) -> CellFailure {
+    let k = label[chain_index..]
+        .iter()
+        .flatten()
+        .next()
+        .copied()
+        .unwrap_or(seq.len() - 1);
+    let way = if label[chain_index].is_none() {
+        "on the way to "
+    } else {
+        ""
+    };
+    match seq[k] {
+        Ok(t) => CellFailure {
+            target: Some(t),
+            at: format!(
+                "{way}target {} (s = {:.1} mm)",
+                t + 1,
+                path.s_mm.get(t).copied().unwrap_or(0.0)
+            ),
+            fault,
+        },
+        Err(s) => CellFailure {
+            target: None,
+            at: format!("{way}{}", STATIONS[s]),
+            fault,
+        },
+    }
+}
+
+/// The joints, `confdata` and margins of the configuration found, into
+/// each target (path index) and frame point.
+fn take_joints(
+    out: &mut CellOutput,
+    jp: &JointPath,
+    label: &[Option<usize>],
+    seq: &[Result<usize, usize>],
+    closed: bool,
+) {
+    let n = out.target_conf.len();
+    let mut tj = vec![[0.0; 6]; n];
+    let mut sj = vec![[0.0; 6]; 6];
+    for (ci, l) in label.iter().enumerate() {
+        if let Some(k) = l {
+            match seq[*k] {
+                Ok(t) => {
+                    tj[t] = jp.joints[ci];
+                    out.target_conf[t] = jp.conf[ci];
+                }
+                Err(s) => {
+                    sj[s] = jp.joints[ci];
+                    out.station_conf[s] = jp.conf[ci];
+                }
+            }
+        }
+    }
+    // A closed loop's first target is visited twice: the first visit's joints.
+    if closed {
+        let first = label
+            .iter()
+            .position(|l| l.is_some_and(|k| seq[k] == Ok(frame_first(&out.frame))));
+        if let Some(ci) = first {
+            tj[frame_first(&out.frame)] = jp.joints[ci];
+        }
+    }
+    out.target_joints = tj;
+    out.station_joints = sj;
+    out.cfx = jp.conf.first().map(|c| c[3]);
+    out.min_wrist_deg = jp.min_wrist_deg;
+    out.min_elbow_deg = jp.min_elbow_deg;
+    out.min_shoulder_mm = jp.min_shoulder_mm;
+    out.min_limit_margin_deg = jp.min_limit_margin_deg;
 }
 
 fn frame_first(f: &ProgramFrame) -> usize {
