@@ -544,3 +544,101 @@ fn parse_job(b: &[u8]) -> Result<(), ()> {
     }))
     .map_err(|_| ())
 }
+
+/// Writes a large binary PLY scan for the streaming measurements (by
+/// hand: `DEBURR_BIG_PLY=/tmp/big.ply DEBURR_BIG_POINTS=100000000 cargo
+/// test --test io_broken write_a_large_scan -- --ignored`): the demo's
+/// scan repeated with every copy's points jittered by up to ±0.05 mm, its
+/// views and viewpoints kept.
+#[test]
+#[ignore]
+fn write_a_large_scan() {
+    use std::io::Write;
+    let out = std::env::var("DEBURR_BIG_PLY").expect("DEBURR_BIG_PLY=path");
+    let n: u64 = std::env::var("DEBURR_BIG_POINTS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(20_000_000);
+    let demo = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/demo/scan.ply");
+    let scan = io::load_cloud(&demo, Units::Mm).unwrap().data;
+    let views = scan.views.clone().unwrap();
+    let mut w = std::io::BufWriter::with_capacity(1 << 24, std::fs::File::create(&out).unwrap());
+    let mut head =
+        String::from("ply\nformat binary_little_endian 1.0\ncomment deburr point cloud, mm\n");
+    for (v, p) in &scan.viewpoints {
+        head += &format!("comment viewpoint {v} {} {} {}\n", p.x, p.y, p.z);
+    }
+    head += &format!("element vertex {n}\nproperty float x\nproperty float y\nproperty float z\nproperty int view\nend_header\n");
+    w.write_all(head.as_bytes()).unwrap();
+    let mut rng = Rng::new(7);
+    let m = scan.len() as u64;
+    for i in 0..n {
+        let k = (i % m) as usize;
+        let p = scan.points[k];
+        let j = if i < m { 0.0 } else { 0.05 };
+        for c in [p.x, p.y, p.z] {
+            let v = (c + rng.range(-j, j)) as f32;
+            w.write_all(&v.to_le_bytes()).unwrap();
+        }
+        w.write_all(&(views[k] as i32).to_le_bytes()).unwrap();
+    }
+    w.flush().unwrap();
+    println!("wrote {n} points to {out}");
+}
+
+/// A scan streamed in chunks into the 0.2 mm grid is the centroids of its
+/// points per cell, exactly as grouping the whole file gives them; a
+/// truncated one is named; a small one is read whole.
+#[test]
+fn a_streamed_scan_is_the_centroids_of_its_cells() {
+    use deburr::planner::core::progress::Progress;
+    use std::collections::BTreeMap;
+    let dir = tempfile::tempdir().unwrap();
+    let mut c = small_mesh().sample_uniform(30_000, 5).unwrap();
+    c.views = Some((0..c.len() as u32).map(|i| i % 3).collect());
+    let p = dir.path().join("scan.ply");
+    io::write_cloud_ply(&p, &c).unwrap();
+    let whole = io::load_cloud(&p, Units::Mm).unwrap().data;
+    let none = io::load_cloud_streamed(&p, Units::Mm, 1_000_000, &Progress::none()).unwrap();
+    assert!(none.is_none(), "a small scan is read whole");
+    let s = io::load_cloud_streamed(&p, Units::Mm, 1000, &Progress::none())
+        .unwrap()
+        .expect("streamed");
+    assert!(
+        s.notes[0].contains("streamed: 30000 points"),
+        "{:?}",
+        s.notes
+    );
+    // The same grouping by hand over the whole file.
+    let v = io::STREAM_VOXEL_MM;
+    let mut cells: BTreeMap<[i64; 3], ([f64; 3], usize, u32)> = BTreeMap::new();
+    for (k, q) in whole.points.iter().enumerate() {
+        let key = [q.x, q.y, q.z].map(|c| (c / v).floor() as i64);
+        let e = cells
+            .entry(key)
+            .or_insert(([0.0; 3], 0, whole.views.as_ref().unwrap()[k]));
+        for a in 0..3 {
+            e.0[a] += q[a];
+        }
+        e.1 += 1;
+    }
+    assert_eq!(s.data.len(), cells.len());
+    for ((_, (sum, n, view)), (p, sv)) in cells
+        .iter()
+        .zip(s.data.points.iter().zip(s.data.views.as_ref().unwrap()))
+    {
+        for a in 0..3 {
+            assert!((sum[a] / *n as f64 - p[a]).abs() < 1e-9);
+        }
+        assert_eq!(view, sv);
+    }
+    assert!(s.data.normals.is_some() == whole.normals.is_some());
+    // Truncated: named with the bytes the header promises.
+    let bytes = std::fs::read(&p).unwrap();
+    let t = dir.path().join("cut.ply");
+    std::fs::write(&t, &bytes[..bytes.len() - 100]).unwrap();
+    let e = io::load_cloud_streamed(&t, Units::Mm, 1000, &Progress::none())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("cut.ply") && e.contains("truncated"), "{e}");
+}

@@ -112,6 +112,13 @@ fn write_stage_files(folder: &mut io::RunFolder, pipeline: &Pipeline) -> Result<
         });
         folder.write_json("inputs.json", &summary)?;
     }
+    if let Some(i) = pipeline.inputs() {
+        for f in std::iter::once(&i.cad_file).chain(&i.scan_files) {
+            for n in &f.notes {
+                println!("{}: {n}", f.path);
+            }
+        }
+    }
     if let Some(prep) = pipeline.prep() {
         let v = serde_json::json!({
             "scan_points_in_voxel_kept": prep.scan.counts,

@@ -226,11 +226,18 @@ impl FileHashes {
                 return Ok(h);
             }
         }
-        let bytes = std::fs::read(p).map_err(|e| Error::io(p, e))?;
-        let h = Fnv::default()
-            .u64(bytes.len() as u64)
-            .bytes(&bytes)
-            .finish();
+        // In blocks: a scan larger than memory is hashed in bounded memory.
+        let mut f = std::fs::File::open(p).map_err(|e| Error::io(p, e))?;
+        let mut buf = vec![0u8; 1 << 23];
+        let mut hasher = Fnv::default().u64(len);
+        loop {
+            let n = std::io::Read::read(&mut f, &mut buf).map_err(|e| Error::io(p, e))?;
+            if n == 0 {
+                break;
+            }
+            hasher = hasher.bytes(&buf[..n]);
+        }
+        let h = hasher.finish();
         self.0.insert(p.to_path_buf(), (len, mtime, h));
         Ok(h)
     }

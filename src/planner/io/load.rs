@@ -30,8 +30,18 @@ pub struct Raw {
 }
 
 fn read_bytes(path: &Path) -> Result<Vec<u8>> {
-    // A FIFO blocks forever and a device (the zero device) never ends:
-    // only regular files (through links) are read.
+    regular_file_len(path)?;
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    if bytes.is_empty() {
+        return Err(Error::parse(path, Location::File, "file is empty"));
+    }
+    Ok(bytes)
+}
+
+/// The length of a regular file, refusing anything else. A FIFO blocks
+/// forever and a device (the zero device) never ends: only regular files
+/// (through links) are read.
+pub(crate) fn regular_file_len(path: &Path) -> Result<u64> {
     let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
     if meta.is_dir() {
         return Err(Error::parse(
@@ -47,11 +57,10 @@ fn read_bytes(path: &Path) -> Result<Vec<u8>> {
             "is not a regular file (a FIFO, a device or a socket): give a mesh or point-cloud file",
         ));
     }
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    if bytes.is_empty() {
+    if meta.len() == 0 {
         return Err(Error::parse(path, Location::File, "file is empty"));
     }
-    Ok(bytes)
+    Ok(meta.len())
 }
 
 /// Parses bytes already read from `path` (named in errors) in the given

@@ -192,6 +192,108 @@ fn parse_header(path: &Path, bytes: &[u8]) -> Result<Header> {
     })
 }
 
+/// One scalar value of type `t` at the start of `b` (`b` long enough).
+fn value(t: Ty, b: &[u8], be: bool) -> f64 {
+    macro_rules! rd {
+        ($ty:ty, $n:expr) => {{
+            let mut a = [0u8; $n];
+            a.copy_from_slice(&b[..$n]);
+            (if be {
+                <$ty>::from_be_bytes(a)
+            } else {
+                <$ty>::from_le_bytes(a)
+            }) as f64
+        }};
+    }
+    match t {
+        Ty::I8 => b[0] as i8 as f64,
+        Ty::U8 => b[0] as f64,
+        Ty::I16 => rd!(i16, 2),
+        Ty::U16 => rd!(u16, 2),
+        Ty::I32 => rd!(i32, 4),
+        Ty::U32 => rd!(u32, 4),
+        Ty::F32 => rd!(f32, 4),
+        Ty::F64 => rd!(f64, 8),
+    }
+}
+
+/// A binary PLY whose first element is its vertices, of fixed-size
+/// records (scalar properties only): what a chunked reader needs. Other
+/// elements may follow (they are not read).
+#[derive(Debug, Clone)]
+pub(crate) struct VertexLayout {
+    pub count: u64,
+    /// Byte offset of the first record, and each record's size.
+    pub body: u64,
+    pub record: usize,
+    be: bool,
+    xyz: [(usize, Ty); 3],
+    normal: Option<[(usize, Ty); 3]>,
+    view: Option<(usize, Ty)>,
+    pub viewpoints: Vec<(u32, Point3)>,
+}
+
+impl VertexLayout {
+    /// A record's point, normal and view.
+    pub fn decode(&self, r: &[u8]) -> ([f64; 3], Option<[f64; 3]>, Option<u32>) {
+        let v = |(o, t): (usize, Ty)| value(t, &r[o..], self.be);
+        let p = self.xyz.map(v);
+        let n = self.normal.map(|n| n.map(v));
+        let view = self.view.map(|x| v(x).max(0.0) as u32);
+        (p, n, view)
+    }
+}
+
+/// The vertex layout of a binary PLY from its first bytes (which must hold
+/// the header); `None` for ascii, or vertices with list properties or not
+/// first.
+pub(crate) fn vertex_layout(path: &Path, head: &[u8]) -> Result<Option<VertexLayout>> {
+    let h = parse_header(path, head)?;
+    if h.enc == Enc::Ascii {
+        return Ok(None);
+    }
+    let Some(el) = h.elements.first().filter(|e| e.name == "vertex") else {
+        return Ok(None);
+    };
+    let mut offs = Vec::with_capacity(el.props.len());
+    let mut o = 0usize;
+    for p in &el.props {
+        match p {
+            Prop::Scalar(t, _) => {
+                offs.push((o, *t));
+                o += t.size();
+            }
+            Prop::List(..) => return Ok(None),
+        }
+    }
+    let at = |names: &[&str]| el.index_of(names).map(|i| offs[i]);
+    let (Some(x), Some(y), Some(z)) = (at(&["x"]), at(&["y"]), at(&["z"])) else {
+        return Err(Error::parse(
+            path,
+            Location::File,
+            "vertex element lacks x, y or z",
+        ));
+    };
+    let normal = match (
+        at(&["nx", "normal_x"]),
+        at(&["ny", "normal_y"]),
+        at(&["nz", "normal_z"]),
+    ) {
+        (Some(a), Some(b), Some(c)) => Some([a, b, c]),
+        _ => None,
+    };
+    Ok(Some(VertexLayout {
+        count: el.count,
+        body: h.body as u64,
+        record: o,
+        be: h.enc == Enc::Be,
+        xyz: [x, y, z],
+        normal,
+        view: at(&["view"]),
+        viewpoints: h.viewpoints,
+    }))
+}
+
 /// Source of property values, ascii or binary.
 trait Values {
     fn scalar(&mut self, t: Ty) -> Result<f64>;

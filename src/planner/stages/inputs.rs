@@ -73,7 +73,12 @@ pub fn run_inputs(job: &Job, progress: &Progress) -> Result<Inputs> {
             0.2 + 0.7 * k as f64 / job.scans.len() as f64,
             &format!("loading scan {}", s.path.display()),
         );
-        let mut l = io::load_cloud(&s.path, s.units)?;
+        // A scan too large to hold is streamed into a fine voxel grid.
+        let mut l =
+            match io::load_cloud_streamed(&s.path, s.units, io::STREAM_ABOVE_POINTS, progress)? {
+                Some(l) => l,
+                None => io::load_cloud(&s.path, s.units)?,
+            };
         drop_far_points(&mut l);
         if let Some(m) = io::scale_mismatch(
             io::bulk_size(&cad.data.vertices),
