@@ -313,28 +313,7 @@ struct BinValues<'a> {
 impl Values for BinValues<'_> {
     fn scalar(&mut self, t: Ty) -> Result<f64> {
         let b = self.bin.take(t.size(), "property value")?;
-        let be = self.be;
-        macro_rules! rd {
-            ($ty:ty, $n:expr) => {{
-                let mut a = [0u8; $n];
-                a.copy_from_slice(b);
-                (if be {
-                    <$ty>::from_be_bytes(a)
-                } else {
-                    <$ty>::from_le_bytes(a)
-                }) as f64
-            }};
-        }
-        Ok(match t {
-            Ty::I8 => b[0] as i8 as f64,
-            Ty::U8 => b[0] as f64,
-            Ty::I16 => rd!(i16, 2),
-            Ty::U16 => rd!(u16, 2),
-            Ty::I32 => rd!(i32, 4),
-            Ty::U32 => rd!(u32, 4),
-            Ty::F32 => rd!(f32, 4),
-            Ty::F64 => rd!(f64, 8),
-        })
+        Ok(value(t, b, self.be))
     }
     fn end_record(&mut self) -> Result<()> {
         Ok(())
