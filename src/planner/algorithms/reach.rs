@@ -9,7 +9,7 @@
 //! with the widest margins.
 
 use crate::planner::algorithms::kinematics::{
-    inverse_branches, robconf, singularity_distances, wrap, Joints,
+    inverse_branches, robconf, singularity_distances, wrap, Joints, SingularityDistances,
 };
 use crate::planner::geometry::math::Iso3;
 use crate::planner::model::robot::{ArmData, RobotCell};
@@ -123,18 +123,8 @@ fn follow(
             }
         }
         let d = singularity_distances(arm, &j);
-        for (what, v, lim) in [
-            ("wrist", d.wrist_deg, cell.min_wrist_deg),
-            ("elbow", d.elbow_deg, cell.min_elbow_deg),
-            ("shoulder", d.shoulder_mm, cell.min_shoulder_mm),
-        ] {
-            if v < lim {
-                return fail(ReachFault::Singular {
-                    what: what.into(),
-                    value: v,
-                    limit: lim,
-                });
-            }
+        if let Some(f) = singular(cell, &d) {
+            return fail(f);
         }
         mw = mw.min(d.wrist_deg);
         me = me.min(d.elbow_deg);
@@ -213,6 +203,22 @@ fn follow(
     })
 }
 
+/// The first singularity the distances `d` are within the cell's limit of.
+fn singular(cell: &RobotCell, d: &SingularityDistances) -> Option<ReachFault> {
+    [
+        ("wrist", d.wrist_deg, cell.min_wrist_deg),
+        ("elbow", d.elbow_deg, cell.min_elbow_deg),
+        ("shoulder", d.shoulder_mm, cell.min_shoulder_mm),
+    ]
+    .into_iter()
+    .find(|(_, v, l)| v < l)
+    .map(|(w, v, l)| ReachFault::Singular {
+        what: w.into(),
+        value: v,
+        limit: l,
+    })
+}
+
 /// What one pose allows by itself: the first fault every configuration
 /// has there (none when one configuration takes it).
 fn pose_fault(arm: &ArmData, cell: &RobotCell, s: &[Option<Joints>; 8]) -> Option<ReachFault> {
@@ -233,19 +239,7 @@ fn pose_fault(arm: &ArmData, cell: &RobotCell, s: &[Option<Joints>; 8]) -> Optio
                 hi,
             })
         });
-        let d = singularity_distances(arm, j);
-        let sing = [
-            ("wrist", d.wrist_deg, cell.min_wrist_deg),
-            ("elbow", d.elbow_deg, cell.min_elbow_deg),
-            ("shoulder", d.shoulder_mm, cell.min_shoulder_mm),
-        ]
-        .into_iter()
-        .find(|(_, v, l)| v < l)
-        .map(|(w, v, l)| ReachFault::Singular {
-            what: w.into(),
-            value: v,
-            limit: l,
-        });
+        let sing = singular(cell, &singularity_distances(arm, j));
         match lim.or(sing) {
             None => return None,
             Some(f) => {

@@ -234,6 +234,9 @@ pub(crate) struct VertexLayout {
 }
 
 impl VertexLayout {
+    pub fn has_normals(&self) -> bool {
+        self.normal.is_some()
+    }
     /// A record's point, normal and view.
     pub fn decode(&self, r: &[u8]) -> ([f64; 3], Option<[f64; 3]>, Option<u32>) {
         let v = |(o, t): (usize, Ty)| value(t, &r[o..], self.be);

@@ -154,7 +154,7 @@ pub fn load_cloud_streamed(
     let mut keys: Vec<[i64; 3]> = cells.keys().copied().collect();
     keys.sort_unstable();
     let mut cloud = PointCloud::default();
-    let has_n = layout_has_normals(&layout);
+    let has_n = layout.has_normals();
     let mut normals = Vec::with_capacity(if has_n { keys.len() } else { 0 });
     let mut views = Vec::with_capacity(keys.len());
     for k in &keys {
@@ -192,8 +192,4 @@ pub fn load_cloud_streamed(
             layout.count
         )],
     }))
-}
-
-fn layout_has_normals(l: &super::ply::VertexLayout) -> bool {
-    l.decode(&vec![0u8; l.record]).1.is_some()
 }
