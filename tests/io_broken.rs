@@ -529,6 +529,48 @@ fn fuzz_readers_and_the_job_parser() {
     assert!(runs > 100, "only {runs} inputs in {secs} s");
 }
 
+/// Writes the fuzz seeds as the cargo-fuzz targets take them (by hand,
+/// `fuzz/run.sh` does it: `DEBURR_FUZZ_SEED_DIR=DIR cargo test --test
+/// io_broken write_fuzz_seeds -- --ignored`): `DIR/<target>/<name>`, one
+/// folder per reader, `load` (the seeds of every format behind a unit
+/// byte), `stream` (the binary PLYs) and `job` (the demo's job as written
+/// and with every parameter spelled out).
+#[test]
+#[ignore]
+fn write_fuzz_seeds() {
+    let dir = std::path::PathBuf::from(
+        std::env::var("DEBURR_FUZZ_SEED_DIR").expect("DEBURR_FUZZ_SEED_DIR=folder"),
+    );
+    let put = |target: &str, name: &str, b: &[u8]| {
+        let d = dir.join(target);
+        std::fs::create_dir_all(&d).unwrap();
+        std::fs::write(d.join(name.replace('/', "_")), b).unwrap();
+    };
+    for (i, (name, b, f)) in fuzz_seeds().into_iter().enumerate() {
+        let target = match f {
+            Format::Ply => "ply",
+            Format::Stl => "stl",
+            Format::Obj => "obj",
+            Format::Pcd => "pcd",
+            Format::Xyz => "xyz",
+            Format::E57 => "e57",
+        };
+        put(target, &name, &b);
+        let mut l = vec![i as u8];
+        l.extend_from_slice(&b);
+        put("load", &name, &l);
+        if f == Format::Ply && !b.starts_with(b"ply\nformat ascii") {
+            put("stream", &name, &b);
+        }
+    }
+    let demo = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/demo/demo.deburr.toml");
+    let text = std::fs::read(&demo).unwrap();
+    put("job", "demo.deburr.toml", &text);
+    let job: deburr::planner::model::job::Job =
+        toml::from_str(std::str::from_utf8(&text).unwrap()).unwrap();
+    put("job", "full.deburr.toml", job.to_toml().unwrap().as_bytes());
+}
+
 /// The job parser and its checks on raw bytes: Ok whatever the verdict,
 /// Err only on a panic.
 fn parse_job(b: &[u8]) -> Result<(), ()> {

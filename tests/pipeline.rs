@@ -399,6 +399,50 @@ fn mistakes_are_named_before_the_work() {
             t0.elapsed().as_secs_f64()
         );
     }
+    // A value out of its range (NaN, a zero count, 10^12 RANSAC
+    // hypotheses that would run for hours) is refused at its stage before
+    // any stage works, and by the CLI before any file is read.
+    for (edit, stage, text) in [
+        (
+            (|j: &mut Job| j.params.prep.voxel_mm = f64::NAN) as fn(&mut Job),
+            Stage::Prep,
+            "params.prep.voxel_mm = NaN",
+        ),
+        (
+            |j: &mut Job| j.params.rigid.ransac_max_iterations = 1_000_000_000_000,
+            Stage::Rigid,
+            "params.rigid.ransac_max_iterations = 1000000000000",
+        ),
+        (
+            |j: &mut Job| j.params.feed.safety_factor = 0.0,
+            Stage::Feed,
+            "safety_factor",
+        ),
+    ] {
+        let mut j = job.clone();
+        edit(&mut j);
+        let r = pl.run(&j, Stage::Export, &Progress::none());
+        let ran: Vec<_> = r
+            .iter()
+            .filter(|(s, st)| *s > Stage::Inputs && matches!(st, StageStatus::Ran { .. }))
+            .collect();
+        assert!(ran.is_empty(), "{text}: {r:?}");
+        let Some((s, StageStatus::Failed { message })) = r
+            .iter()
+            .find(|(_, s)| matches!(s, StageStatus::Failed { .. }))
+        else {
+            panic!("{text}: {r:?}");
+        };
+        assert_eq!(*s, stage);
+        assert!(message.contains(text), "{message}");
+        let path = dir.path().join("bad_param.deburr.toml");
+        j.save_as(&path).unwrap();
+        let e = deburr::cli::plan(&path, &dir.path().join("bad_out"), false)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(text) && e.contains("bad_param"), "{e}");
+        assert!(!dir.path().join("bad_out").exists());
+    }
     // 10^6 picks ran for minutes: refused when the job loads.
     let mut j = job.clone();
     j.burr_plane_points = vec![[0.0, 0.0, 0.0]; 1_000_000];

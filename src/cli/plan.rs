@@ -4,7 +4,7 @@ use super::common::*;
 use crate::planner::core::progress::Stage;
 use crate::planner::io;
 use crate::planner::model::job::Job;
-use crate::planner::pipeline::{Pipeline, StageStatus};
+use crate::planner::pipeline::{check_params, Pipeline, StageStatus};
 use anyhow::{Context, Result};
 use std::path::Path;
 
@@ -35,7 +35,11 @@ pub fn plan(job_path: &Path, out: &Path, force: bool) -> Result<PlanOutcome> {
             job_path.display()
         );
     }
-    // Before any work: a bad output folder is named at once.
+    // Before any work: a parameter out of range and a bad output folder
+    // are named at once.
+    if let Err((stage, m)) = check_params(&job) {
+        anyhow::bail!("{}: {m} (stage {})", job_path.display(), stage.name());
+    }
     io::check_output_folder(out)?;
     let mut pipeline = Pipeline::new();
     let (bar, progress) = bar_progress();

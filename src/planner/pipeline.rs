@@ -6,11 +6,11 @@
 
 use crate::planner::core::error::{Error, Result};
 use crate::planner::core::{Fnv, Progress, Stage};
-use crate::planner::model::budget;
 use crate::planner::model::job::Job;
 use crate::planner::model::method::Method;
 use crate::planner::model::params::Params;
 use crate::planner::model::robot::RobotCell;
+use crate::planner::model::{budget, ranges};
 use crate::planner::stages::deform::{self, DeformInput, DeformOutput};
 use crate::planner::stages::export::{self, ExportInput, ExportOutput, Written};
 use crate::planner::stages::feed::{self, FeedInput, FeedOutput};
@@ -377,11 +377,12 @@ impl Pipeline {
         let Some((k_in, inputs)) = self.run_inputs(job, progress, &mut out) else {
             return finish(out, last);
         };
-        // Every size parameter against the machine, before any stage works.
+        // Every parameter's range, and every size parameter against the
+        // machine, before any stage works.
         if last > Stage::Inputs {
-            if let Err((stage, message)) =
-                budget::check(p, &budget_figures(&inputs), budget::memory_budget())
-                    .or_else(|(s, m)| if s <= last { Err((s, m)) } else { Ok(()) })
+            if let Err((stage, message)) = check_params(job)
+                .and_then(|()| budget::check(p, &budget_figures(&inputs), budget::memory_budget()))
+                .or_else(|(s, m)| if s <= last { Err((s, m)) } else { Ok(()) })
             {
                 for s in Stage::ALL
                     .iter()
@@ -519,6 +520,26 @@ fn segment_cached(
 }
 
 /// What the parameter budget is estimated from.
+/// Every parameter of the job against its range, before any file is
+/// read: the first one out of range, with its stage and a message naming
+/// its key, its value and the range. The CLI calls it as the job loads;
+/// [`Pipeline::run`] calls it first on every run (every app edit).
+pub fn check_params(job: &Job) -> std::result::Result<(), (Stage, String)> {
+    let p = &job.params;
+    ranges::check(p)?;
+    let at = |stage: Stage| move |e: Error| (stage, e.to_string());
+    path::validate(&p.path).map_err(at(Stage::Path))?;
+    heights::validate(&p.heights).map_err(at(Stage::Heights))?;
+    feed::validate(&p.feed).map_err(at(Stage::Feed))?;
+    export::validate(&p.export).map_err(at(Stage::Export))?;
+    p.checks
+        .validate()
+        .map_err(|m| (Stage::Export, format!("params.{m}")))?;
+    job.robot
+        .validate()
+        .map_err(|m| (Stage::Export, format!("robot: {m}")))
+}
+
 fn budget_figures(i: &Inputs) -> budget::Figures {
     let e = i.cad.aabb().map_or([0.0; 3], |b| {
         let x = b.extent();

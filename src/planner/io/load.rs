@@ -107,8 +107,13 @@ fn content(path: &Path, bytes: &[u8]) -> Result<(usize, Format, Vec<String>)> {
 }
 
 fn load_raw(path: &Path, units: Units) -> Result<(Raw, Format, Units, String)> {
-    let bytes = read_bytes(path)?;
-    let (skip, format, notes) = content(path, &bytes)?;
+    raw_from_bytes(path, &read_bytes(path)?, units)
+}
+
+/// A file's bytes (already read from `path`, named in errors) parsed as
+/// their content says, in mm: what every load does after reading.
+fn raw_from_bytes(path: &Path, bytes: &[u8], units: Units) -> Result<(Raw, Format, Units, String)> {
+    let (skip, format, notes) = content(path, bytes)?;
     let mut raw = parse_raw(path, &bytes[skip..], format)?;
     raw.notes.splice(0..0, notes);
     let (units, note) = match units.to_mm() {
@@ -140,7 +145,12 @@ fn load_raw(path: &Path, units: Units) -> Result<(Raw, Format, Units, String)> {
 /// Loads a point cloud. A mesh file loads as its vertices (scanners export
 /// meshes too), with vertex normals from its faces when it has no normals.
 pub fn load_cloud(path: &Path, units: Units) -> Result<Loaded<PointCloud>> {
-    let (mut raw, format, units, units_note) = load_raw(path, units)?;
+    cloud_from_bytes(path, &read_bytes(path)?, units)
+}
+
+/// [`load_cloud`] on bytes already read from `path` (the fuzzers' way in).
+pub fn cloud_from_bytes(path: &Path, bytes: &[u8], units: Units) -> Result<Loaded<PointCloud>> {
+    let (mut raw, format, units, units_note) = raw_from_bytes(path, bytes, units)?;
     if let Some(tris) = raw.triangles.take() {
         if raw.cloud.normals.is_none() && !tris.is_empty() {
             let mesh = TriMesh::new(raw.cloud.points.clone(), tris);
@@ -161,7 +171,12 @@ pub fn load_cloud(path: &Path, units: Units) -> Result<Loaded<PointCloud>> {
 
 /// Loads a triangle mesh (PLY with faces, STL, OBJ).
 pub fn load_mesh(path: &Path, units: Units) -> Result<Loaded<TriMesh>> {
-    let (raw, format, units, units_note) = load_raw(path, units)?;
+    mesh_from_bytes(path, &read_bytes(path)?, units)
+}
+
+/// [`load_mesh`] on bytes already read from `path` (the fuzzers' way in).
+pub fn mesh_from_bytes(path: &Path, bytes: &[u8], units: Units) -> Result<Loaded<TriMesh>> {
+    let (raw, format, units, units_note) = raw_from_bytes(path, bytes, units)?;
     let Some(triangles) = raw.triangles.filter(|t| !t.is_empty()) else {
         return Err(Error::parse(
             path,

@@ -23,8 +23,13 @@ mod xyz;
 pub(crate) use bin::{check_count, check_finite, Bin};
 pub use folder::{check_output_folder, run_id, RunFolder, MANIFEST};
 pub use format::{detect_format, detect_format_noted, sniff, Format};
-pub use load::{info, load_cloud, load_mesh, parse_raw, FileInfo, Loaded, Raw};
-pub use stream::{load_cloud_streamed, MAX_CELLS, STREAM_ABOVE_POINTS, STREAM_VOXEL_MM};
+pub use load::{
+    cloud_from_bytes, info, load_cloud, load_mesh, mesh_from_bytes, parse_raw, FileInfo, Loaded,
+    Raw,
+};
+pub use stream::{
+    load_cloud_streamed, stream_cloud_from, MAX_CELLS, STREAM_ABOVE_POINTS, STREAM_VOXEL_MM,
+};
 pub use units::{bulk_box, bulk_size, guess_units, scale_mismatch, Units};
 pub use write::{
     write_atomic, write_cloud_csv, write_cloud_e57, write_cloud_ply, write_cloud_ply_noted,

@@ -47,7 +47,20 @@ pub fn load_cloud_streamed(
     progress: &Progress,
 ) -> Result<Option<Loaded<PointCloud>>> {
     let len = regular_file_len(path)?;
-    let mut f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    stream_cloud_from(path, f, len, units, above, progress)
+}
+
+/// [`load_cloud_streamed`] on a reader of `len` bytes (a file, or bytes in
+/// memory for the fuzzers); `path` names it in errors.
+pub fn stream_cloud_from<R: Read + Seek>(
+    path: &Path,
+    mut f: R,
+    len: u64,
+    units: Units,
+    above: u64,
+    progress: &Progress,
+) -> Result<Option<Loaded<PointCloud>>> {
     let mut head = vec![0u8; HEAD_BYTES.min(len as usize)];
     f.read_exact(&mut head).map_err(|e| Error::io(path, e))?;
     if super::sniff(&head) != Some(Format::Ply) {
@@ -60,7 +73,11 @@ pub fn load_cloud_streamed(
         Err(_) if head.len() == HEAD_BYTES => return Ok(None),
         Err(e) => return Err(e),
     };
-    let need = layout.body + layout.count * layout.record as u64;
+    // Saturating: a header's count times its record can pass u64.
+    let need = layout
+        .count
+        .saturating_mul(layout.record as u64)
+        .saturating_add(layout.body);
     if len < need {
         return Err(Error::parse(
             path,
@@ -74,7 +91,7 @@ pub fn load_cloud_streamed(
     f.seek(SeekFrom::Start(layout.body))
         .map_err(|e| Error::io(path, e))?;
     let mut reader = std::io::BufReader::with_capacity(1 << 22, f);
-    let mut buf = vec![0u8; CHUNK_POINTS * layout.record];
+    let mut buf = vec![0u8; CHUNK_POINTS.min(layout.count as usize) * layout.record];
     let mut cells: HashMap<[i64; 3], Cell> = HashMap::new();
     let (mut scale, mut units_out, mut note) = (units.to_mm(), units, String::new());
     let mut done = 0u64;

@@ -6,6 +6,7 @@ pub mod budget;
 pub mod job;
 pub mod method;
 pub mod params;
+pub mod ranges;
 pub mod robot;
 pub mod tolerance;
 
