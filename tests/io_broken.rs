@@ -533,7 +533,7 @@ fn fuzz_readers_and_the_job_parser() {
 /// `fuzz/run.sh` does it: `DEBURR_FUZZ_SEED_DIR=DIR cargo test --test
 /// io_broken write_fuzz_seeds -- --ignored`): `DIR/<target>/<name>`, one
 /// folder per reader, `load` (the seeds of every format behind a unit
-/// byte), `stream` (the binary PLYs) and `job` (the demo's job as written
+/// byte), `stream` (the binary PLYs and PCDs) and `job` (the demo's job as written
 /// and with every parameter spelled out).
 #[test]
 #[ignore]
@@ -559,7 +559,12 @@ fn write_fuzz_seeds() {
         let mut l = vec![i as u8];
         l.extend_from_slice(&b);
         put("load", &name, &l);
-        if f == Format::Ply && !b.starts_with(b"ply\nformat ascii") {
+        let binary = match f {
+            Format::Ply => !b.starts_with(b"ply\nformat ascii"),
+            Format::Pcd => b.windows(12).any(|w| w == b"DATA binary\n"),
+            _ => false,
+        };
+        if binary {
             put("stream", &name, &b);
         }
     }
@@ -587,7 +592,8 @@ fn parse_job(b: &[u8]) -> Result<(), ()> {
     .map_err(|_| ())
 }
 
-/// Writes a large binary PLY scan for the streaming measurements (by
+/// Writes a large binary PLY (or PCD, for a path ending in .pcd) scan for
+/// the streaming measurements (by
 /// hand: `DEBURR_BIG_PLY=/tmp/big.ply DEBURR_BIG_POINTS=100000000 cargo
 /// test --test io_broken write_a_large_scan -- --ignored`): the demo's
 /// scan repeated with every copy's points jittered by up to ±0.05 mm, its
@@ -605,12 +611,17 @@ fn write_a_large_scan() {
     let scan = io::load_cloud(&demo, Units::Mm).unwrap().data;
     let views = scan.views.clone().unwrap();
     let mut w = std::io::BufWriter::with_capacity(1 << 24, std::fs::File::create(&out).unwrap());
-    let mut head =
-        String::from("ply\nformat binary_little_endian 1.0\ncomment deburr point cloud, mm\n");
-    for (v, p) in &scan.viewpoints {
-        head += &format!("comment viewpoint {v} {} {} {}\n", p.x, p.y, p.z);
-    }
-    head += &format!("element vertex {n}\nproperty float x\nproperty float y\nproperty float z\nproperty int view\nend_header\n");
+    // A path ending in .pcd gets a binary PCD (x y z and an int view field).
+    let head = if out.ends_with(".pcd") {
+        format!("# .PCD v0.7\nVERSION 0.7\nFIELDS x y z view\nSIZE 4 4 4 4\nTYPE F F F I\nCOUNT 1 1 1 1\nWIDTH {n}\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS {n}\nDATA binary\n")
+    } else {
+        let mut head =
+            String::from("ply\nformat binary_little_endian 1.0\ncomment deburr point cloud, mm\n");
+        for (v, p) in &scan.viewpoints {
+            head += &format!("comment viewpoint {v} {} {} {}\n", p.x, p.y, p.z);
+        }
+        head + &format!("element vertex {n}\nproperty float x\nproperty float y\nproperty float z\nproperty int view\nend_header\n")
+    };
     w.write_all(head.as_bytes()).unwrap();
     let mut rng = Rng::new(7);
     let m = scan.len() as u64;
@@ -633,32 +644,71 @@ fn write_a_large_scan() {
 /// truncated one is named; a small one is read whole.
 #[test]
 fn a_streamed_scan_is_the_centroids_of_its_cells() {
-    use deburr::planner::core::progress::Progress;
-    use std::collections::BTreeMap;
     let dir = tempfile::tempdir().unwrap();
     let mut c = small_mesh().sample_uniform(30_000, 5).unwrap();
     c.views = Some((0..c.len() as u32).map(|i| i % 3).collect());
     let p = dir.path().join("scan.ply");
     io::write_cloud_ply(&p, &c).unwrap();
-    let whole = io::load_cloud(&p, Units::Mm).unwrap().data;
-    let none = io::load_cloud_streamed(&p, Units::Mm, 1_000_000, &Progress::none()).unwrap();
+    check_streamed(&p, 30_000, 0);
+    // A binary PCD with normals, an rgb field, a two-element field and
+    // 500 of PCL's all-NaN "no return" points among them.
+    let mut b = format!(
+        "# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\nFIELDS x y z rgb normal_x normal_y normal_z extra\nSIZE 4 4 4 4 4 4 4 2\nTYPE F F F U F F F I\nCOUNT 1 1 1 1 1 1 1 2\nWIDTH {n}\nHEIGHT 1\nVIEWPOINT 1 2 3 1 0 0 0\nPOINTS {n}\nDATA binary\n",
+        n = c.len() + 500
+    )
+    .into_bytes();
+    let normals = c.normals.clone().unwrap();
+    for (k, q) in c.points.iter().enumerate() {
+        if k % 60 == 0 {
+            for _ in 0..3 {
+                b.extend_from_slice(&f32::NAN.to_le_bytes());
+            }
+            b.extend_from_slice(&[0; 4 + 12 + 4]);
+        }
+        for v in [q.x, q.y, q.z] {
+            b.extend_from_slice(&(v as f32).to_le_bytes());
+        }
+        b.extend_from_slice(&0x00ff8040u32.to_le_bytes());
+        for v in normals[k].iter() {
+            b.extend_from_slice(&(*v as f32).to_le_bytes());
+        }
+        b.extend_from_slice(&[7, 0, 9, 0]);
+    }
+    let p = dir.path().join("scan.pcd");
+    std::fs::write(&p, &b).unwrap();
+    check_streamed(&p, 30_000, 500);
+}
+
+/// A file of `n` points and `nan` no-return points, streamed, against the
+/// same grouping by hand over the whole file; `info` streamed against the
+/// whole file's; a truncated copy named.
+fn check_streamed(p: &Path, n: usize, nan: usize) {
+    use deburr::planner::core::progress::Progress;
+    use std::collections::BTreeMap;
+    let whole = io::load_cloud(p, Units::Mm).unwrap().data;
+    assert_eq!(whole.len(), n);
+    let none = io::load_cloud_streamed(p, Units::Mm, 1_000_000, &Progress::none()).unwrap();
     assert!(none.is_none(), "a small scan is read whole");
-    let s = io::load_cloud_streamed(&p, Units::Mm, 1000, &Progress::none())
+    let s = io::load_cloud_streamed(p, Units::Mm, 1000, &Progress::none())
         .unwrap()
         .expect("streamed");
     assert!(
-        s.notes[0].contains("streamed: 30000 points"),
+        s.notes[0].contains(&format!("streamed: {} points", n + nan)),
         "{:?}",
         s.notes
     );
-    // The same grouping by hand over the whole file.
+    if nan > 0 {
+        assert!(s
+            .notes
+            .iter()
+            .any(|m| m.contains(&format!("dropped {nan}"))));
+    }
     let v = io::STREAM_VOXEL_MM;
+    let views = whole.views.clone().unwrap_or_else(|| vec![0; n]);
     let mut cells: BTreeMap<[i64; 3], ([f64; 3], usize, u32)> = BTreeMap::new();
     for (k, q) in whole.points.iter().enumerate() {
         let key = [q.x, q.y, q.z].map(|c| (c / v).floor() as i64);
-        let e = cells
-            .entry(key)
-            .or_insert(([0.0; 3], 0, whole.views.as_ref().unwrap()[k]));
+        let e = cells.entry(key).or_insert(([0.0; 3], 0, views[k]));
         for a in 0..3 {
             e.0[a] += q[a];
         }
@@ -675,12 +725,20 @@ fn a_streamed_scan_is_the_centroids_of_its_cells() {
         assert_eq!(view, sv);
     }
     assert!(s.data.normals.is_some() == whole.normals.is_some());
+    assert_eq!(s.data.viewpoints, whole.viewpoints);
+    // info: read in chunks, the same counts and box as read whole.
+    let wi = io::info(p, Units::Mm).unwrap();
+    let si = io::info_streamed(p, Units::Mm, 1000)
+        .unwrap()
+        .expect("streamed");
+    assert_eq!((si.points, si.has_normals), (wi.points, wi.has_normals));
+    assert_eq!((si.min_mm, si.max_mm), (wi.min_mm, wi.max_mm));
     // Truncated: named with the bytes the header promises.
-    let bytes = std::fs::read(&p).unwrap();
-    let t = dir.path().join("cut.ply");
+    let bytes = std::fs::read(p).unwrap();
+    let t = p.with_file_name(format!("cut.{}", p.extension().unwrap().to_string_lossy()));
     std::fs::write(&t, &bytes[..bytes.len() - 100]).unwrap();
     let e = io::load_cloud_streamed(&t, Units::Mm, 1000, &Progress::none())
         .unwrap_err()
         .to_string();
-    assert!(e.contains("cut.ply") && e.contains("truncated"), "{e}");
+    assert!(e.contains("cut.") && e.contains("truncated"), "{e}");
 }

@@ -217,7 +217,12 @@ pub struct FileInfo {
     pub notes: Vec<String>,
 }
 
+/// What a file holds; a binary PLY or PCD scan of more than
+/// [`super::STREAM_ABOVE_POINTS`] points is read in chunks, never whole.
 pub fn info(path: &Path, units: Units) -> Result<FileInfo> {
+    if let Some(i) = super::stream::info_streamed(path, units, super::STREAM_ABOVE_POINTS)? {
+        return Ok(i);
+    }
     let (raw, format, units, units_note) = load_raw(path, units)?;
     let b = raw.cloud.aabb();
     let (min, max) = b.map_or(([0.0; 3], [0.0; 3]), |b| {

@@ -28,7 +28,8 @@ pub use load::{
     Raw,
 };
 pub use stream::{
-    load_cloud_streamed, stream_cloud_from, MAX_CELLS, STREAM_ABOVE_POINTS, STREAM_VOXEL_MM,
+    info_streamed, load_cloud_streamed, stream_cloud_from, MAX_CELLS, STREAM_ABOVE_POINTS,
+    STREAM_VOXEL_MM,
 };
 pub use units::{bulk_box, bulk_size, guess_units, scale_mismatch, Units};
 pub use write::{

@@ -2,7 +2,8 @@
 //! normal_x normal_y normal_z and rgb (packed float); others skipped. Points
 //! whose x, y and z are all NaN are PCL's "no return" markers in organised
 //! clouds: they are dropped and counted in the notes. Any other non-finite
-//! coordinate is an error.
+//! coordinate is an error. A binary PCD too large to hold is streamed
+//! through [`record_layout`] (`io/stream.rs`).
 
 use super::{check_count, Bin, Raw};
 use crate::planner::core::error::{Error, Location, Result};
@@ -92,6 +93,69 @@ pub(crate) fn read(path: &Path, bytes: &[u8]) -> Result<Raw> {
         triangles: None,
         notes,
     })
+}
+
+/// Where a binary PCD's values lie, for the streamed reader: the record
+/// count and size, the body's offset, and each wanted field's offset,
+/// TYPE and SIZE (the first element of a multi-count field).
+pub(crate) struct RecordLayout {
+    pub count: u64,
+    pub body: u64,
+    pub record: usize,
+    xyz: [(usize, u8, usize); 3],
+    normal: Option<[(usize, u8, usize); 3]>,
+    pub viewpoint: Option<Point3>,
+}
+
+impl RecordLayout {
+    pub fn has_normals(&self) -> bool {
+        self.normal.is_some()
+    }
+
+    /// One record's point and normal (`None` where a normal is not
+    /// finite, as the whole reader zeroes it).
+    pub fn decode(&self, r: &[u8]) -> ([f64; 3], Option<[f64; 3]>) {
+        let v = |(o, ty, size): (usize, u8, usize)| decode(ty, &r[o..o + size]);
+        let n = self
+            .normal
+            .map(|n| n.map(v))
+            .filter(|n| n.iter().all(|c| c.is_finite()));
+        (self.xyz.map(v), n)
+    }
+}
+
+/// The record layout of a binary PCD whose header lies in `head`; `None`
+/// for ascii data (read whole).
+pub(crate) fn record_layout(path: &Path, head: &[u8]) -> Result<Option<RecordLayout>> {
+    let h = header(path, head)?;
+    if !h.binary {
+        return Ok(None);
+    }
+    let find = |n: &str| {
+        h.fields
+            .iter()
+            .find(|f| f.name == n)
+            .map(|f| (f.offset, f.ty, f.size))
+    };
+    let (Some(x), Some(y), Some(z)) = (find("x"), find("y"), find("z")) else {
+        return Err(Error::parse(
+            path,
+            Location::Line(h.line_no),
+            "FIELDS lack x, y or z",
+        ));
+    };
+    let normal = match (find("normal_x"), find("normal_y"), find("normal_z")) {
+        (Some(a), Some(b), Some(c)) => Some([a, b, c]),
+        _ => None,
+    };
+    Ok(Some(RecordLayout {
+        count: h.n,
+        body: h.pos as u64,
+        record: h.fields.iter().map(|f| f.size * f.count).sum(),
+        xyz: [x, y, z],
+        normal,
+        viewpoint: h.viewpoint,
+    }))
 }
 
 /// Reads and checks the header, up to and including its DATA line.
