@@ -140,6 +140,9 @@ pub fn iso2768_m(nominal_mm: f64) -> f64 {
         .map_or(3.0, |t| t.1)
 }
 
+/// At most this many toleranced dimensions in a spec.
+pub const MAX_DIMENSIONS: usize = 100;
+
 impl ToleranceSpec {
     /// Where the drawing gives no other: the part's length, width and
     /// height (its bounding box along x, y, z, part frame) at the general
@@ -208,6 +211,14 @@ impl ToleranceSpec {
             return Err(Error::invalid(format!(
                 "profile tolerance must be a finite value >= 0 mm, got {}",
                 self.profile_mm
+            )));
+        }
+        // Each dimension is weighed against the whole CAD (its influence on
+        // the contact contour): a drawing's few dozen, not a generated list.
+        if self.dimensions.len() > MAX_DIMENSIONS {
+            return Err(Error::invalid(format!(
+                "tolerances: {} dimensions; at most {MAX_DIMENSIONS} (the dimensions the drawing tolerances that can move the parting line)",
+                self.dimensions.len()
             )));
         }
         for (i, d) in self.dimensions.iter().enumerate() {
@@ -382,6 +393,18 @@ mod tests {
             ],
             profile_mm: 0.5,
         }
+    }
+
+    #[test]
+    fn a_generated_list_of_dimensions_is_refused() {
+        let mut s = spec();
+        let d = s.dimensions[0].clone();
+        s.dimensions = vec![d; MAX_DIMENSIONS + 1];
+        let e = s.validate(None).unwrap_err().to_string();
+        assert!(
+            e.contains("101 dimensions") && e.contains("at most 100"),
+            "{e}"
+        );
     }
 
     #[test]
