@@ -122,6 +122,40 @@ fn parse(name: &str, bytes: &[u8], f: Format) -> Result<Result<usize, String>, S
     .map_err(|_| format!("{name}: PANIC"))
 }
 
+/// What the cargo-fuzz `load` target does with an input (its first byte
+/// picks the unit and the name): Err only on a panic.
+fn parse_loaded(data: &[u8]) -> Result<(), String> {
+    catch_unwind(AssertUnwindSafe(|| {
+        let (units, name) = match data.first().copied().unwrap_or(0) % 4 {
+            0 => (Units::Auto, "fuzz.xyz"),
+            1 => (Units::M, "fuzz.stl"),
+            2 => (Units::In, "fuzz.ply"),
+            _ => (Units::Mm, "fuzz.pcd"),
+        };
+        let rest = data.get(1..).unwrap_or(&[]);
+        let _ = io::cloud_from_bytes(Path::new(name), rest, units);
+        let _ = io::mesh_from_bytes(Path::new(name), rest, units);
+    }))
+    .map_err(|_| "PANIC in the whole load".to_string())
+}
+
+/// The streamed reader on bytes in memory, made to stream whatever it can:
+/// Err only on a panic.
+fn parse_streamed(name: &str, bytes: &[u8]) -> Result<(), String> {
+    use deburr::planner::core::progress::Progress;
+    catch_unwind(AssertUnwindSafe(|| {
+        let _ = io::stream_cloud_from(
+            Path::new(name),
+            std::io::Cursor::new(bytes),
+            bytes.len() as u64,
+            Units::Auto,
+            0,
+            &Progress::none(),
+        );
+    }))
+    .map_err(|_| format!("{name}: PANIC in the streamed reader"))
+}
+
 #[test]
 fn good_files_parse() {
     for (name, bytes, f, _) in corpus() {
@@ -448,7 +482,8 @@ fn fuzz_readers_and_the_job_parser() {
         .and_then(|s| s.parse().ok())
         .unwrap_or(25);
     let regressions = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fuzz_regressions");
-    // Replay: files named `FORMAT-anything` (ply, stl, obj, pcd, xyz, e57, job).
+    // Replay: files named `TARGET-anything` (ply, stl, obj, pcd, xyz, e57,
+    // stream, load, job: the cargo-fuzz targets' names).
     if let Ok(rd) = std::fs::read_dir(&regressions) {
         for e in rd.flatten() {
             let name = e.file_name().to_string_lossy().into_owned();
@@ -465,11 +500,13 @@ fn fuzz_readers_and_the_job_parser() {
                 "e57" => Some(Format::E57),
                 _ => None,
             };
-            match f {
-                Some(f) => {
+            match (f, name.split('-').next().unwrap_or("")) {
+                (Some(f), _) => {
                     let _ = parse(&name, &b, f).unwrap();
                 }
-                None => assert!(parse_job(&b).is_ok(), "{name}: PANIC in the job parser"),
+                (None, "stream") => parse_streamed(&name, &b).unwrap(),
+                (None, "load") => parse_loaded(&b).unwrap(),
+                _ => assert!(parse_job(&b).is_ok(), "{name}: PANIC in the job parser"),
             }
         }
     }
@@ -504,6 +541,12 @@ fn fuzz_readers_and_the_job_parser() {
             let mut b = bytes.clone();
             for _ in 0..1 + rng.below(6) {
                 mutate(&mut b, other, &mut rng);
+            }
+            if matches!(f, Format::Ply | Format::Pcd) && parse_streamed(name, &b).is_err() {
+                panic!(
+                    "{name}: streamed reader panicked: input in {}",
+                    crash("stream", &b, runs)
+                );
             }
             match parse(name, &b, *f) {
                 Ok(Ok(_)) => {}
