@@ -519,11 +519,11 @@ fn segment_cached(
     )
 }
 
-/// What the parameter budget is estimated from.
-/// Every parameter of the job against its range, before any file is
-/// read: the first one out of range, with its stage and a message naming
-/// its key, its value and the range. The CLI calls it as the job loads;
-/// [`Pipeline::run`] calls it first on every run (every app edit).
+/// Every parameter of the job against its range: the first one out of
+/// range, with its stage and a message naming its key, its value and the
+/// range. The CLI calls it as the job loads, before any file is read;
+/// [`Pipeline::run`] on every run (every app edit), after the inputs and
+/// before any stage works.
 pub fn check_params(job: &Job) -> std::result::Result<(), (Stage, String)> {
     let p = &job.params;
     ranges::check(p)?;
@@ -540,6 +540,7 @@ pub fn check_params(job: &Job) -> std::result::Result<(), (Stage, String)> {
         .map_err(|m| (Stage::Export, format!("robot: {m}")))
 }
 
+/// What the parameter budget is estimated from.
 fn budget_figures(i: &Inputs) -> budget::Figures {
     let e = i.cad.aabb().map_or([0.0; 3], |b| {
         let x = b.extent();
