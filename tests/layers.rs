@@ -17,6 +17,7 @@ const LAYERS: &[&str] = &[
     "planner/io",
     "planner/model",
     "planner/algorithms",
+    "planner/program",
     "planner/stages",
     "planner/pipeline",
     "planner/eval",

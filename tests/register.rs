@@ -3,6 +3,7 @@
 //! robust fit's resistance to flash.
 
 mod common;
+use deburr::planner::algorithms::localise::local::align_schedule;
 use deburr::planner::algorithms::registration::{Kernel, LocalParams, Source, Target};
 use deburr::planner::core::progress::Progress;
 use deburr::planner::core::rng::Rng;
@@ -13,7 +14,7 @@ use deburr::planner::io::{self, Units};
 use deburr::planner::model::params::Cost;
 use deburr::planner::model::params::{PrepParams, RigidParams};
 use deburr::planner::stages::prep::{self, PrepOutput};
-use deburr::planner::stages::rigid::{self, align_schedule};
+use deburr::planner::stages::rigid;
 use deburr::planner::synth::{self, PartKind, SynthCase, SynthParams};
 use nalgebra::UnitQuaternion;
 

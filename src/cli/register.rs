@@ -34,6 +34,7 @@ fn read_matrix(path: &Path) -> Result<[[f64; 4]; 4]> {
 }
 
 use crate::planner::algorithms::global::principal_alignments;
+use crate::planner::algorithms::localise::candidates;
 use crate::planner::algorithms::prepared::{mesh_reference, prepare, Prepared};
 use crate::planner::algorithms::registration::{
     self as reg, Kernel, LocalParams, RegistrationResult, Source, Target,
@@ -42,7 +43,6 @@ use crate::planner::geometry::math::{iso_from_rows, iso_to_rows, Iso3};
 use crate::planner::geometry::normals::Orientation;
 use crate::planner::geometry::spatial::{sampling, KdTree};
 use crate::planner::model::params::Cost;
-use crate::planner::stages::rigid;
 use crate::planner::{Point3, PointCloud};
 
 /// A cloud voxelised with normals and covariances, oriented away from its
@@ -107,7 +107,7 @@ fn global_poses(
         seed,
         ..Default::default()
     };
-    let g = rigid::global_register(
+    let g = candidates::global_register(
         ps,
         pt,
         3.0 * voxel_mm,

@@ -1,7 +1,7 @@
 //! The headless planner. Never imports GUI crates. Layers, each importing only
 //! those below it (ARCHITECTURE.md; checked by `tests/layers.rs`):
 //!
-//! core ← geometry ← io, model ← algorithms ← stages ← pipeline ← eval, synth
+//! core ← geometry ← io, model ← algorithms ← program ← stages ← pipeline ← eval, synth
 
 pub mod algorithms;
 pub mod core;
@@ -10,6 +10,7 @@ pub mod geometry;
 pub mod io;
 pub mod model;
 pub mod pipeline;
+pub mod program;
 pub mod stages;
 pub mod synth;
 

@@ -311,6 +311,84 @@ pub fn self_crossings(pts: &[Point3], closed: bool, axis: &Vec3) -> usize {
     super::offset::crossings(&p2, closed)
 }
 
+/// How densely a mesh is sampled near a path to measure the tool body
+/// against it: footprints within the tool radius plus `reach_mm`, at
+/// `spacing_mm`.
+#[derive(Debug, Clone, Copy)]
+pub struct MeshSampling {
+    pub reach_mm: f64,
+    pub spacing_mm: f64,
+}
+
+/// The planner's own measure (the path stage's body clearance and the plan
+/// checks against the adapted CAD).
+pub const PLAN_SAMPLING: MeshSampling = MeshSampling {
+    reach_mm: 2.0,
+    spacing_mm: 0.4,
+};
+
+/// The evaluation's measure against the real part: a wider reach (the plan
+/// may lie farther off the real part than off its own adapted CAD).
+pub const TRUTH_SAMPLING: MeshSampling = MeshSampling {
+    reach_mm: 3.0,
+    spacing_mm: 0.5,
+};
+
+/// [`sample_near_path`] with a [`MeshSampling`] for a tool of `radius_mm`.
+pub fn sample_for_tool(
+    mesh: &TriMesh,
+    tcp: &[Point3],
+    axis: &Vec3,
+    radius_mm: f64,
+    h_range: (f64, f64),
+    s: MeshSampling,
+) -> Vec<Point3> {
+    sample_near_path(
+        mesh,
+        tcp,
+        axis,
+        radius_mm + s.reach_mm,
+        h_range,
+        s.spacing_mm,
+    )
+}
+
+/// Clearance the tool body keeps from the adapted CAD, mm (the export
+/// gate allows 0.05 by default).
+const BODY_TOLERANCE_MM: f64 = 0.02;
+
+/// Steps each TCP out along its normal until the file's cylinder (radius
+/// `radius_mm`), from the tip up through the part's whole height, clears the
+/// mesh. Returns how many moved and the largest step, mm.
+pub fn clear_body(
+    mesh: &TriMesh,
+    tcp: &mut [Point3],
+    normal: &[Vec3],
+    a: &Vec3,
+    radius_mm: f64,
+    spacing_mm: f64,
+) -> (usize, f64) {
+    let top = mesh
+        .vertices
+        .iter()
+        .map(|v| a.dot(&v.coords))
+        .fold(f64::NEG_INFINITY, f64::max);
+    let low = tcp
+        .iter()
+        .map(|q| a.dot(&q.coords))
+        .fold(f64::INFINITY, f64::min);
+    let samples = sample_for_tool(mesh, tcp, a, radius_mm, (low, top), PLAN_SAMPLING);
+    push_clear(
+        &samples,
+        tcp,
+        normal,
+        a,
+        radius_mm,
+        spacing_mm,
+        BODY_TOLERANCE_MM,
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

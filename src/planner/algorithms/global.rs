@@ -515,13 +515,8 @@ pub fn principal_alignments(source: &[Point3], target: &[Point3]) -> Vec<Iso3> {
         return Vec::new();
     }
     let frame = |pts: &[Point3]| {
-        let (c, cov) = crate::planner::geometry::math::centroid_and_covariance(pts);
-        let eig = cov.symmetric_eigen();
-        let mut order = [0usize, 1, 2];
-        order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
-        let vals = order.map(|k| eig.eigenvalues[k].max(0.0));
-        let axes = order.map(|k| eig.eigenvectors.column(k).into_owned());
-        (c, vals, axes)
+        let (c, vals, axes) = crate::planner::geometry::math::principal_frame(pts);
+        (c, vals.map(|v| v.max(0.0)), axes)
     };
     let (cs, vs, axs) = frame(source);
     let (ct, _, axt) = frame(target);

@@ -6,7 +6,9 @@
 //! takes the loops out (the tool bridges the notch), and [`push_out`]
 //! moves any remaining point that is closer than `r` to the contour back to
 //! `r` (the outside of a convex corner after normal averaging, or after
-//! smoothing).
+//! smoothing). [`PlaneFrame`] maps the plane to (u, v) and back.
+
+use crate::planner::geometry::math::{plane_basis, Plane, Point3, Vec3};
 
 /// A 2-D point in the plane's (u, v) coordinates, mm.
 pub type P2 = [f64; 2];
@@ -326,6 +328,35 @@ pub fn push_out(pts: &mut [P2], grid: &SegmentGrid, r: f64) -> (usize, f64) {
 pub fn distance(grid: &SegmentGrid, p: P2, radius: f64) -> f64 {
     grid.nearest_within(p, radius, |_| false)
         .map_or(f64::INFINITY, |(_, _, d)| d)
+}
+
+/// Plane coordinates: (u, v) about the plane's origin, and back.
+pub struct PlaneFrame {
+    origin: Point3,
+    u: Vec3,
+    v: Vec3,
+    n: Vec3,
+}
+
+impl PlaneFrame {
+    pub fn new(plane: &Plane) -> Self {
+        let n = plane.normal.into_inner();
+        let (u, v) = plane_basis(&n);
+        PlaneFrame {
+            origin: plane.origin(),
+            u,
+            v,
+            n,
+        }
+    }
+    pub fn uv(&self, q: &Point3) -> P2 {
+        let d = q - self.origin;
+        [d.dot(&self.u), d.dot(&self.v)]
+    }
+    /// The point at plane coordinates `uv`, `h` along the normal.
+    pub fn at(&self, uv: P2, h: f64) -> Point3 {
+        self.origin + self.u * uv[0] + self.v * uv[1] + self.n * h
+    }
 }
 
 #[cfg(test)]

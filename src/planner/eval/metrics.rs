@@ -231,8 +231,14 @@ pub fn tool_against_real(
         length_mm: tool_length_mm,
     };
     let range = clearance::body_heights(&tcp, &axis, tool_length_mm, 0.0);
-    let samples =
-        clearance::sample_near_path(real, &tcp, &axis, p.tool_radius_mm + 3.0, range, 0.5);
+    let samples = clearance::sample_for_tool(
+        real,
+        &tcp,
+        &axis,
+        p.tool_radius_mm,
+        range,
+        clearance::TRUTH_SAMPLING,
+    );
     let (depth, _) = clearance::penetration(&samples, &tcp, &axis, tool, p.spacing_mm, &|_| 0.0);
     let tree = KdTree::new(&samples);
     let steps = (p.contact_height_mm / 0.25).ceil().max(1.0) as usize;

@@ -175,6 +175,20 @@ pub fn centroid_and_covariance(points: &[Point3]) -> (Point3, Matrix3<f64>) {
     (Point3::from(c), cov / n)
 }
 
+/// The principal axes of a point set: its centroid, the covariance's
+/// eigenvalues (the spreads, largest first) and their eigenvectors, in the
+/// same order. The one rule the rigid stage's near-symmetric turns and the
+/// principal-axes hypotheses both use.
+pub fn principal_frame(points: &[Point3]) -> (Point3, [f64; 3], [Vec3; 3]) {
+    let (c, cov) = centroid_and_covariance(points);
+    let eig = cov.symmetric_eigen();
+    let mut order = [0usize, 1, 2];
+    order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
+    let vals = order.map(|k| eig.eigenvalues[k]);
+    let axes = order.map(|k| eig.eigenvectors.column(k).into_owned());
+    (c, vals, axes)
+}
+
 /// Weighted least-squares rigid transform `T` minimising `Σ w_i |T·src_i - dst_i|²`
 /// (Kabsch / Umeyama without scale). Errors on empty or mismatched input.
 pub fn kabsch(src: &[Point3], dst: &[Point3], weights: Option<&[f64]>) -> Result<Iso3> {

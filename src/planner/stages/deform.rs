@@ -3,6 +3,7 @@
 //! can switch), the rigid baseline (no displacement), and the job's method
 //! selected for the stages after it.
 
+use crate::planner::algorithms::mesh_fit::{pointcloud_rmse, pointcloud_rmse_to};
 use crate::planner::algorithms::nicp::{Deformation, Field, Target};
 use crate::planner::algorithms::variants::VariantOutput;
 use crate::planner::algorithms::views::ViewFit;
@@ -17,8 +18,6 @@ use crate::planner::model::params::VariantParams;
 use crate::planner::model::tolerance::ToleranceSpec;
 use crate::planner::stages::inputs::Inputs;
 use crate::planner::stages::segment::SegmentOutput;
-use parry3d_f64::query::PointQuery;
-use rayon::prelude::*;
 use serde::Serialize;
 use std::sync::Arc;
 
@@ -74,33 +73,6 @@ impl DeformOutput {
             warnings: self.warnings.clone(),
         }
     }
-}
-
-/// RMS distance of `points` to `mesh`, over those within `limit_mm`.
-pub fn pointcloud_rmse(points: &[Point3], mesh: &TriMesh, limit_mm: f64) -> Result<(f64, f64)> {
-    Ok(pointcloud_rmse_to(points, &mesh.to_parry()?, limit_mm))
-}
-
-/// [`pointcloud_rmse`] against a mesh already indexed for queries.
-pub fn pointcloud_rmse_to(
-    points: &[Point3],
-    q: &parry3d_f64::shape::TriMesh,
-    limit_mm: f64,
-) -> (f64, f64) {
-    let d: Vec<Option<f64>> = points
-        .par_iter()
-        .with_min_len(512)
-        .map(|p| {
-            q.project_local_point_with_max_dist(p, false, limit_mm)
-                .map(|pr| (pr.point - p).norm())
-        })
-        .collect();
-    let within: Vec<f64> = d.into_iter().flatten().collect();
-    if within.is_empty() {
-        return (f64::NAN, 0.0);
-    }
-    let rmse = (within.iter().map(|x| x * x).sum::<f64>() / within.len() as f64).sqrt();
-    (rmse, within.len() as f64 / points.len().max(1) as f64)
 }
 
 /// Plain NICP continues from the segmentation's last fit (to the placed

@@ -1,0 +1,124 @@
+//! The local registration's schedule (a coarse pass and a tighter one) and
+//! the best fit over several starts.
+
+use crate::planner::algorithms::registration::{
+    align, better_score, Kernel, LocalParams, RegistrationResult, Source, Target,
+};
+use crate::planner::core::error::Result;
+use crate::planner::core::progress::Progress;
+use crate::planner::geometry::math::Iso3;
+use crate::planner::model::params::RigidParams;
+
+/// Local registration through a schedule of passes (each starting where the
+/// last ended).
+pub fn align_schedule(
+    source: &Source,
+    target: &Target,
+    init: &Iso3,
+    passes: &[LocalParams],
+    progress: &Progress,
+) -> Result<Vec<RegistrationResult>> {
+    let mut t = *init;
+    let mut out = Vec::new();
+    for p in passes {
+        let r = align(source, target, &t, p, progress)?;
+        t = r.t_target_from_source;
+        out.push(r);
+    }
+    Ok(out)
+}
+
+/// The local passes: the coarse one, and a tighter one where
+/// `fine_correspondence_mm` asks (at least 1.5 voxels).
+pub fn local_schedule(p: &RigidParams, voxel_mm: f64) -> Vec<LocalParams> {
+    let kernel = if p.tukey_mm > 0.0 {
+        Kernel::Tukey { c: p.tukey_mm }
+    } else {
+        Kernel::None
+    };
+    let coarse = LocalParams {
+        cost: p.method,
+        kernel,
+        trim_fraction: p.trim_fraction,
+        max_correspondence_mm: p.max_correspondence_mm,
+        max_iterations: p.max_iterations,
+        relative_tolerance: 1e-6,
+        max_normal_angle_deg: p.max_normal_angle_deg,
+    };
+    let mut schedule = vec![coarse.clone()];
+    if p.fine_correspondence_mm > 0.0 {
+        let d = p.fine_correspondence_mm.max(1.5 * voxel_mm);
+        let kernel = if p.tukey_mm > 0.0 {
+            Kernel::Tukey {
+                c: p.tukey_mm.min(d),
+            }
+        } else {
+            Kernel::None
+        };
+        schedule.push(LocalParams {
+            max_correspondence_mm: d,
+            kernel,
+            ..coarse
+        });
+    }
+    schedule
+}
+
+/// The best final fit of the schedule over every start tried so far
+/// (fitness, then RMSE: [`better_score`]).
+pub struct BestFit<'a> {
+    source: &'a Source<'a>,
+    target: &'a Target<'a>,
+    schedule: &'a [LocalParams],
+    progress: &'a Progress,
+    pub passes: Option<Vec<RegistrationResult>>,
+}
+
+impl<'a> BestFit<'a> {
+    pub fn new(
+        source: &'a Source<'a>,
+        target: &'a Target<'a>,
+        schedule: &'a [LocalParams],
+        progress: &'a Progress,
+    ) -> Self {
+        BestFit {
+            source,
+            target,
+            schedule,
+            progress,
+            passes: None,
+        }
+    }
+
+    /// Runs the schedule from each of `inits`, keeping the best.
+    pub fn try_from(&mut self, inits: &[Iso3]) -> Result<()> {
+        let score = RegistrationResult::score;
+        for init in inits {
+            let passes =
+                align_schedule(self.source, self.target, init, self.schedule, self.progress)?;
+            let better = self
+                .passes
+                .as_ref()
+                .is_none_or(|b| better_score(score(&passes), score(b)));
+            if better {
+                self.passes = Some(passes);
+            }
+        }
+        Ok(())
+    }
+
+    /// The best pose so far.
+    pub fn pose(&self) -> Option<Iso3> {
+        self.passes
+            .as_ref()
+            .and_then(|b| b.last())
+            .map(|r| r.t_target_from_source)
+    }
+
+    /// Whether the best fit is below `fitness` (or there is none).
+    pub fn poorer_than(&self, fitness: f64) -> bool {
+        self.passes
+            .as_ref()
+            .is_none_or(|b| RegistrationResult::score(b).0 < fitness)
+    }
+}

@@ -1,0 +1,11 @@
+//! Localisation, in parts the rigid stage lists and runs: where the local
+//! registration starts ([`candidates`]), its schedule and the best fit over
+//! the starts ([`local`]), how well a pose explains the scan ([`score`]),
+//! the poses the part could be confused with ([`alternatives`]) and the
+//! decision between the pose and its rivals ([`decide`]).
+
+pub mod alternatives;
+pub mod candidates;
+pub mod decide;
+pub mod local;
+pub mod score;

@@ -1,0 +1,500 @@
+//! The section of a CAD mesh by the burr plane and its loops (Zhou 2025
+//! §2.1.3): the plane cuts the *nominal* CAD, chained into loops
+//! ([`TriMesh::section_chains`]); a plane that contains CAD faces, or lies
+//! within [`COPLANAR_BAND_MM`] of faces parallel to it, is cut just beyond
+//! them and the larger outer loop kept (the outer boundary of the coplanar
+//! region). The loop of largest area is the deburring path, counter-clockwise
+//! about the plane normal, started at a given point and resampled by arc
+//! length; the other pieces are listed.
+
+use crate::planner::core::error::{Error, Result};
+use crate::planner::geometry::math::{Plane, Point3, Vec3};
+use crate::planner::geometry::mesh::{SectionChain, TriMesh};
+use serde::Serialize;
+
+/// A closed or open section loop, in the plane (part frame).
+#[derive(Debug, Clone, Serialize)]
+pub struct SectionLoop {
+    pub closed: bool,
+    pub length_mm: f64,
+    /// Enclosed area about the plane normal, mm² (0 when open).
+    pub area_mm2: f64,
+    #[serde(skip)]
+    pub points: Vec<Point3>,
+}
+
+/// Signed area of a loop about `n` (positive when counter-clockwise).
+pub fn signed_area(points: &[Point3], n: &Vec3) -> f64 {
+    let m = points.len();
+    if m < 3 {
+        return 0.0;
+    }
+    let c = points.iter().fold(Vec3::zeros(), |a, p| a + p.coords) / m as f64;
+    0.5 * (0..m)
+        .map(|i| {
+            (points[i].coords - c)
+                .cross(&(points[(i + 1) % m].coords - c))
+                .dot(n)
+        })
+        .sum::<f64>()
+}
+
+pub fn polyline_length(points: &[Point3], closed: bool) -> f64 {
+    let open: f64 = points.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+    match (closed, points.first(), points.last()) {
+        (true, Some(a), Some(b)) => open + (a - b).norm(),
+        _ => open,
+    }
+}
+
+/// One chain of crossings as (adapted point, nominal point, nominal normal).
+pub struct Chain {
+    pub closed: bool,
+    pub adapted: Vec<Point3>,
+    pub nominal: Vec<Point3>,
+    pub normal: Vec<Vec3>,
+}
+
+fn chains_of(
+    adapted: &TriMesh,
+    nominal: &TriMesh,
+    face_n: &[Vec3],
+    cs: Vec<SectionChain>,
+) -> Vec<Chain> {
+    cs.into_iter()
+        .filter(|c| c.crossings.len() >= 2)
+        .map(|c| {
+            let normal = c
+                .crossings
+                .iter()
+                .map(|x| {
+                    let s = [x.before, x.after]
+                        .iter()
+                        .flatten()
+                        .fold(Vec3::zeros(), |a, t| a + face_n[*t as usize]);
+                    s.try_normalize(1e-12).unwrap_or_else(Vec3::zeros)
+                })
+                .collect();
+            Chain {
+                closed: c.closed,
+                adapted: c.crossings.iter().map(|x| x.on(adapted)).collect(),
+                nominal: c.crossings.iter().map(|x| x.on(nominal)).collect(),
+                normal,
+            }
+        })
+        .collect()
+}
+
+/// A face parallel to the plane (within 2°) that lies within this much of
+/// it is taken as on it: the plane is fitted to the scan and the part is
+/// off its nominal dimensions, so which side of a face this close the
+/// real parting plane lies is not known (issue 22: a ledge face 0.05 mm
+/// above the plane, cut on the wrong side, gave the raised block's outline
+/// 6 mm inside the flash), mm.
+pub const COPLANAR_BAND_MM: f64 = 0.5;
+
+/// The largest closed loop's area of a section, mm².
+fn outer_area(cs: &[Chain], n: &Vec3) -> f64 {
+    cs.iter()
+        .filter(|c| c.closed)
+        .map(|c| signed_area(&c.adapted, n).abs())
+        .fold(0.0, f64::max)
+}
+
+/// Every piece of the section of `adapted` (same topology as `nominal`) by
+/// `plane`, with the coplanar-face rule of the module docs, widened to the
+/// faces within [`COPLANAR_BAND_MM`] of the plane: where one lies that close,
+/// the section just beyond the band on either side is cut too and the one
+/// with the largest outer loop kept (its points then lie up to the band off
+/// the plane; the adaptation slides them along the wall onto it).
+pub fn section(adapted: &TriMesh, nominal: &TriMesh, plane: &Plane) -> Vec<Chain> {
+    let exact = section_at(adapted, nominal, plane);
+    let n = plane.normal.into_inner();
+    let face_n = adapted.face_normals();
+    let cos = 2f64.to_radians().cos();
+    let near_face = adapted.triangles.iter().zip(&face_n).any(|(t, fnrm)| {
+        fnrm.dot(&n).abs() >= cos
+            && t.iter().all(|&v| {
+                plane.signed_distance(&adapted.vertices[v as usize]).abs() <= COPLANAR_BAND_MM
+            })
+    });
+    if !near_face {
+        return exact;
+    }
+    let mut best = exact;
+    let mut best_area = outer_area(&best, &n);
+    for side in [-1.0, 1.0] {
+        let origin = plane.project(&Point3::origin()) + n * (side * 1.01 * COPLANAR_BAND_MM);
+        let Ok(shifted) = Plane::from_point_normal(&origin, &n) else {
+            continue;
+        };
+        let cs = section_at(adapted, nominal, &shifted);
+        let area = outer_area(&cs, &n);
+        if area > best_area {
+            best = cs;
+            best_area = area;
+        }
+    }
+    best
+}
+
+/// [`section`] at exactly `plane`.
+fn section_at(adapted: &TriMesh, nominal: &TriMesh, plane: &Plane) -> Vec<Chain> {
+    let scale = adapted.aabb().map_or(1.0, |b| b.diagonal().max(1.0));
+    let eps = 1e-9 * scale;
+    let side: Vec<f64> = adapted
+        .vertices
+        .iter()
+        .map(|p| {
+            let d = plane.signed_distance(p);
+            if d.abs() <= eps {
+                0.0
+            } else {
+                d
+            }
+        })
+        .collect();
+    let face_n = nominal.face_normals();
+    let below = chains_of(
+        adapted,
+        nominal,
+        &face_n,
+        adapted.section_chains(&side, true),
+    );
+    let coplanar = adapted
+        .triangles
+        .iter()
+        .any(|t| t.iter().all(|&v| side[v as usize] == 0.0));
+    if !coplanar {
+        return below;
+    }
+    let above = chains_of(
+        adapted,
+        nominal,
+        &face_n,
+        adapted.section_chains(&side, false),
+    );
+    let n = plane.normal.into_inner();
+    if outer_area(&above, &n) > outer_area(&below, &n) {
+        above
+    } else {
+        below
+    }
+}
+
+/// Arc-length resampling of a chain at (nearly) `spacing_mm`, interpolating
+/// the nominal points and normals with the same parameter.
+/// A closed chain started at its point nearest `q` (on the adapted
+/// polyline; the nominal points and normals interpolated alike).
+pub fn start_near(c: Chain, q: &Point3) -> Chain {
+    let n = c.adapted.len();
+    if !c.closed || n < 3 {
+        return c;
+    }
+    let (mut best, mut at, mut tt) = (f64::INFINITY, 0, 0.0);
+    for j in 0..n {
+        let (a, b) = (c.adapted[j], c.adapted[(j + 1) % n]);
+        let ab = b - a;
+        let t = ((q - a).dot(&ab) / ab.norm_squared().max(1e-18)).clamp(0.0, 1.0);
+        let d = (a + ab * t - q).norm_squared();
+        if d < best {
+            (best, at, tt) = (d, j, t);
+        }
+    }
+    let lerp3 = |v: &[Point3]| v[at] + (v[(at + 1) % n] - v[at]) * tt;
+    let nn = (c.normal[at] * (1.0 - tt) + c.normal[(at + 1) % n] * tt)
+        .try_normalize(1e-12)
+        .unwrap_or(c.normal[at]);
+    // The foot point first, then the vertices after it round to its segment's start.
+    let order: Vec<usize> = (1..=n).map(|k| (at + k) % n).collect();
+    let skip = usize::from(tt >= 1.0 - 1e-9);
+    let mut adapted = vec![lerp3(&c.adapted)];
+    let mut nominal = vec![lerp3(&c.nominal)];
+    let mut normal = vec![nn];
+    for &k in &order[skip..] {
+        if tt <= 1e-9 && k == at {
+            continue;
+        }
+        adapted.push(c.adapted[k]);
+        nominal.push(c.nominal[k]);
+        normal.push(c.normal[k]);
+    }
+    Chain {
+        closed: true,
+        adapted,
+        nominal,
+        normal,
+    }
+}
+
+pub fn resample(c: &Chain, spacing_mm: f64) -> (Vec<Point3>, Vec<Vec3>) {
+    let mut a = c.adapted.clone();
+    let mut x = c.nominal.clone();
+    let mut nn = c.normal.clone();
+    if c.closed {
+        a.push(a[0]);
+        x.push(x[0]);
+        nn.push(nn[0]);
+    }
+    let stations = crate::planner::geometry::mesh::arc_length_stations(&a, c.closed, spacing_mm);
+    let mut px = Vec::with_capacity(stations.len());
+    let mut pn = Vec::with_capacity(stations.len());
+    for (j, t) in stations {
+        px.push(x[j] + (x[j + 1] - x[j]) * t);
+        let n = nn[j] * (1.0 - t) + nn[j + 1] * t;
+        pn.push(n.try_normalize(1e-12).unwrap_or(nn[j]));
+    }
+    (px, pn)
+}
+
+/// The deburring path among the section's pieces: the closed loop of
+/// largest area (counter-clockwise about `a`), or the longest open piece
+/// when nothing closes (then `true`); and the other pieces.
+pub fn pick_path(chains: Vec<Chain>, a: &Vec3) -> Result<(Chain, Vec<SectionLoop>, bool)> {
+    let area = |c: &Chain| {
+        if c.closed {
+            signed_area(&c.adapted, a).abs()
+        } else {
+            0.0
+        }
+    };
+    let open_only = !chains.iter().any(|c| c.closed);
+    let rank = |c: &Chain| {
+        if open_only {
+            polyline_length(&c.adapted, false)
+        } else {
+            area(c)
+        }
+    };
+    let best = (0..chains.len())
+        .max_by(|&i, &j| rank(&chains[i]).total_cmp(&rank(&chains[j])))
+        .ok_or_else(|| Error::invalid("the plane does not cut the mesh"))?;
+    let others = chains
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| *i != best)
+        .map(|(_, c)| SectionLoop {
+            closed: c.closed,
+            length_mm: polyline_length(&c.adapted, c.closed),
+            area_mm2: area(c),
+            points: c.adapted.clone(),
+        })
+        .collect();
+    let mut chain = chains
+        .into_iter()
+        .nth(best)
+        .ok_or_else(|| Error::invalid("no section loop"))?;
+    if chain.closed && signed_area(&chain.adapted, a) < 0.0 {
+        chain.adapted.reverse();
+        chain.nominal.reverse();
+        chain.normal.reverse();
+    }
+    Ok((chain, others, open_only))
+}
+
+/// A contour: points, outward in-plane normals, closed, the other loops.
+pub type Contour = (Vec<Point3>, Vec<Vec3>, bool, Vec<SectionLoop>);
+
+/// The contact contour of `mesh` (no adaptation) by `plane`: the outer
+/// loop's points, counter-clockwise about the plane normal, resampled, with
+/// their outward wall normals in the plane; and the other loops. The same
+/// rules as the stage (coplanar faces, largest loop).
+pub fn contour(mesh: &TriMesh, plane: &Plane, spacing_mm: f64) -> Result<Contour> {
+    let a = plane.normal.into_inner();
+    let chains = section(mesh, mesh, plane);
+    if chains.is_empty() {
+        return Err(Error::invalid("the plane does not cut the mesh"));
+    }
+    let (c, others, _) = pick_path(chains, &a)?;
+    let (pts, nn) = resample(&c, spacing_mm);
+    let nn = nn
+        .iter()
+        .map(|v| (v - a * a.dot(v)).try_normalize(1e-12).unwrap_or(*v))
+        .collect();
+    Ok((pts, nn, c.closed, others))
+}
+
+/// The nominal contour the path follows: the plane's section of the
+/// nominal CAD, its outer loop started at `start` (the first pick, part
+/// frame) and resampled; the other loops.
+pub struct NominalCut {
+    pub nominal: Vec<Point3>,
+    pub nominal_n: Vec<Vec3>,
+    pub closed: bool,
+    pub others: Vec<SectionLoop>,
+}
+
+pub fn cut_nominal(
+    cad: &TriMesh,
+    plane: &Plane,
+    start: Option<Point3>,
+    spacing_mm: f64,
+    warnings: &mut Vec<String>,
+) -> Result<NominalCut> {
+    let a = plane.normal.into_inner();
+    let chains = section(cad, cad, plane);
+    if chains.is_empty() {
+        return Err(Error::invalid(
+            "path: the burr plane does not cut the CAD (check the picked points: they must lie on the parting line)",
+        ));
+    }
+    let (chain, others, open_only) = pick_path(chains, &a)?;
+    if open_only {
+        warnings.push(
+            "the burr plane cuts the CAD in open pieces only (is the mesh closed?): the longest is the path".into(),
+        );
+    }
+    let closed = chain.closed;
+    let chain = match start {
+        Some(q) if closed => start_near(chain, &q),
+        _ => chain,
+    };
+    let (nominal, nominal_n) = resample(&chain, spacing_mm);
+    let n = nominal.len();
+    if n < 3 {
+        return Err(Error::invalid(format!(
+            "path: the contact contour has {n} points at {} mm spacing: too short to plan",
+            spacing_mm
+        )));
+    }
+    Ok(NominalCut {
+        nominal,
+        nominal_n,
+        closed,
+        others,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_closed_loop_starts_nearest_the_first_pick_whatever_its_first_vertex() {
+        let square = [(0.0, 0.0), (40.0, 0.0), (40.0, 30.0), (0.0, 30.0)];
+        let q = Point3::new(17.0, -2.0, 0.3);
+        let mut firsts = Vec::new();
+        for shift in 0..4 {
+            let pts: Vec<Point3> = (0..4)
+                .map(|k| {
+                    let (x, y) = square[(k + shift) % 4];
+                    Point3::new(x, y, 0.0)
+                })
+                .collect();
+            let c = Chain {
+                closed: true,
+                adapted: pts.clone(),
+                nominal: pts.iter().map(|p| p + Vec3::new(0.0, 0.0, 1.0)).collect(),
+                normal: vec![Vec3::z(); 4],
+            };
+            let s = start_near(c, &q);
+            assert_eq!(s.adapted.len(), 5, "the foot point added");
+            assert!((s.adapted[0] - Point3::new(17.0, 0.0, 0.0)).norm() < 1e-12);
+            assert!((s.nominal[0] - Point3::new(17.0, 0.0, 1.0)).norm() < 1e-12);
+            // Still the same loop, same direction.
+            assert_eq!(s.adapted[1], Point3::new(40.0, 0.0, 0.0));
+            let (stations, _) = resample(&s, 1.0);
+            firsts.push(stations[..3].to_vec());
+        }
+        assert!(firsts.windows(2).all(|w| w[0] == w[1]));
+        // At a vertex: no doubled point.
+        let pts: Vec<Point3> = square
+            .iter()
+            .map(|(x, y)| Point3::new(*x, *y, 0.0))
+            .collect();
+        let c = Chain {
+            closed: true,
+            adapted: pts.clone(),
+            nominal: pts,
+            normal: vec![Vec3::z(); 4],
+        };
+        let s = start_near(c, &Point3::new(41.0, 31.0, 0.0));
+        assert_eq!(s.adapted.len(), 4);
+        assert_eq!(s.adapted[0], Point3::new(40.0, 30.0, 0.0));
+        assert_eq!(s.adapted[1], Point3::new(0.0, 30.0, 0.0));
+    }
+
+    /// A box `[0,w]x[0,d]x[0,h]` standing on a wider plate
+    /// `[-f,w+f]x[-f,d+f]x[-t,0]`, closed, outward faces: a flange.
+    fn flange(w: f64, d: f64, h: f64, f: f64, t: f64) -> TriMesh {
+        let mut m = TriMesh::default();
+        let boxm = |lo: Point3, hi: Point3| {
+            let mut c = crate::planner::geometry::mesh::tests::cube(1.0);
+            for v in &mut c.vertices {
+                *v = Point3::new(
+                    lo.x + v.x * (hi.x - lo.x),
+                    lo.y + v.y * (hi.y - lo.y),
+                    lo.z + v.z * (hi.z - lo.z),
+                );
+            }
+            c
+        };
+        m.append(&boxm(Point3::new(0.0, 0.0, 0.0), Point3::new(w, d, h)));
+        m.append(&boxm(
+            Point3::new(-f, -f, -t),
+            Point3::new(w + f, d + f, 0.0),
+        ));
+        m
+    }
+
+    #[test]
+    fn contour_of_a_box_is_its_outline_ccw_with_outward_normals() {
+        let m = flange(40.0, 20.0, 10.0, 5.0, 3.0);
+        let pl = Plane::from_point_normal(&Point3::new(0.0, 0.0, 5.0), &Vec3::z()).unwrap();
+        let (pts, nn, closed, others) = contour(&m, &pl, 1.0).unwrap();
+        assert!(closed && others.is_empty());
+        assert!((polyline_length(&pts, true) - 120.0).abs() < 1e-6);
+        assert!(signed_area(&pts, &Vec3::z()) > 799.0);
+        for (p, n) in pts.iter().zip(&nn) {
+            assert!((p.z - 5.0).abs() < 1e-9);
+            // Outward: the point moved along its normal leaves the box.
+            let q = p + n * 0.5;
+            let inside = q.x > 0.0 && q.x < 40.0 && q.y > 0.0 && q.y < 20.0;
+            assert!(!inside, "{p} {n}");
+        }
+    }
+
+    #[test]
+    fn plane_beside_a_parallel_face_takes_the_outer_boundary() {
+        // The plate's top face 0.05 mm and 0.4 mm beside the plane, either
+        // side: the outer boundary (the plate, 50 x 30), never the box's
+        // outline (40 x 20) on the wrong side of a face that close (issue 22).
+        let m = flange(40.0, 20.0, 10.0, 5.0, 3.0);
+        for dz in [0.05, -0.05, 0.4, -0.4] {
+            let pl = Plane::from_point_normal(&Point3::new(0.0, 0.0, dz), &Vec3::z()).unwrap();
+            let (pts, _, closed, _) = contour(&m, &pl, 1.0).unwrap();
+            assert!(closed);
+            assert!((polyline_length(&pts, true) - 160.0).abs() < 1e-6, "{dz}");
+        }
+        // Beyond the band the section is what the plane cuts.
+        let pl = Plane::from_point_normal(&Point3::new(0.0, 0.0, 0.8), &Vec3::z()).unwrap();
+        let (pts, _, _, _) = contour(&m, &pl, 1.0).unwrap();
+        assert!((polyline_length(&pts, true) - 120.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn plane_on_a_flange_face_takes_the_outer_boundary() {
+        // The flange top is exactly at z = 0, with the box on it: the
+        // coplanar region is the ring between the box and the plate's edge.
+        let m = flange(40.0, 20.0, 10.0, 5.0, 3.0);
+        for n in [Vec3::z(), -Vec3::z()] {
+            let pl = Plane::from_point_normal(&Point3::origin(), &n).unwrap();
+            let (pts, _, closed, _) = contour(&m, &pl, 1.0).unwrap();
+            assert!(closed);
+            // The plate's outline: 50 x 30.
+            assert!((polyline_length(&pts, true) - 160.0).abs() < 1e-6, "{n}");
+            assert!(pts.iter().all(|p| p.z.abs() < 1e-9));
+        }
+    }
+
+    #[test]
+    fn vertices_on_the_plane_still_give_one_closed_loop() {
+        let m = flange(40.0, 20.0, 10.0, 5.0, 3.0);
+        // The box's top face vertices lie at z = 10; cut through z = 10 - 0
+        // exactly hits the top face (coplanar): the outline of the top.
+        let pl = Plane::from_point_normal(&Point3::new(0.0, 0.0, 10.0), &Vec3::z()).unwrap();
+        let (pts, _, closed, _) = contour(&m, &pl, 2.0).unwrap();
+        assert!(closed);
+        assert!((polyline_length(&pts, true) - 120.0).abs() < 1e-6);
+    }
+}

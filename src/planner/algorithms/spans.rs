@@ -1,0 +1,98 @@
+//! The stretches of the contact contour a tool of the file's radius cannot
+//! reach (a notch or concave corner tighter than the file): the targets the
+//! offset's loop removal took out, as spans of the contour, and how wide the
+//! tool bridges each and how deep the wall it leaves lies.
+
+use crate::planner::algorithms::offset::{self, P2};
+use crate::planner::model::params::PathParams;
+use serde::Serialize;
+
+/// A stretch of the contour the tool cannot reach: a notch or concave
+/// corner tighter than the file, which the TCP path bridges.
+#[derive(Debug, Clone, Serialize)]
+pub struct UnreachableSpan {
+    /// Arc length along the contact contour where it starts and ends, mm.
+    pub from_s_mm: f64,
+    pub to_s_mm: f64,
+    /// Contour length the tool does not touch, mm.
+    pub length_mm: f64,
+    /// Distance between the two wall points the tool touches as it
+    /// bridges the span, mm.
+    pub width_mm: f64,
+    /// How far the deepest contour point of the span lies from the tool's
+    /// reach: flash and wall up to this deep stay, mm.
+    pub uncut_depth_mm: f64,
+    /// Targets of the raw offset taken out.
+    pub targets_removed: usize,
+}
+
+/// The runs of targets the loop removal took out, as spans of the contour:
+/// where, how long, how wide the tool bridges, how deep the wall it does not
+/// reach lies.
+pub fn unreachable_spans(
+    keep: &[bool],
+    contour: &[P2],
+    raw: &[P2],
+    s_mm: &[f64],
+    closed: bool,
+    p: &PathParams,
+) -> Vec<UnreachableSpan> {
+    let n = keep.len();
+    let Some(first_kept) = keep.iter().position(|k| *k) else {
+        return Vec::new();
+    };
+    // The kept TCP points as a polyline, to measure how far the removed
+    // contour points are from the tool's reach.
+    let kept = offset::kept(raw, keep);
+    let tool = offset::SegmentGrid::new(&kept, closed, 4.0 * p.tool_radius_mm);
+    let total = s_mm.last().copied().unwrap_or(0.0)
+        + if closed && n > 1 {
+            let (a, b) = (contour[n - 1], contour[0]);
+            ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
+        } else {
+            0.0
+        };
+    let mut spans = Vec::new();
+    let mut k = 0;
+    while k < n {
+        // Walk from the first kept point, so a run never wraps around the
+        // start of the walk.
+        let i = (first_kept + k) % n;
+        if keep[i] || (!closed && i < first_kept) {
+            k += 1;
+            continue;
+        }
+        let start = i;
+        let mut len = 0;
+        while len < n && !keep[(start + len) % n] {
+            len += 1;
+        }
+        let end = (start + len - 1) % n;
+        let before = (start + n - 1) % n;
+        let after = (end + 1) % n;
+        let far = 20.0 * p.tool_radius_mm + 50.0;
+        let uncut = (0..len)
+            .map(|j| {
+                let c = contour[(start + j) % n];
+                let d = offset::distance(&tool, c, far);
+                (d - p.tool_radius_mm).max(0.0)
+            })
+            .fold(0.0, f64::max);
+        let (ca, cb) = (contour[before], contour[after]);
+        let length = if end >= start {
+            s_mm[end] - s_mm[start]
+        } else {
+            total - s_mm[start] + s_mm[end]
+        };
+        spans.push(UnreachableSpan {
+            from_s_mm: s_mm[start],
+            to_s_mm: s_mm[end],
+            length_mm: length + p.spacing_mm,
+            width_mm: ((ca[0] - cb[0]).powi(2) + (ca[1] - cb[1]).powi(2)).sqrt(),
+            uncut_depth_mm: uncut,
+            targets_removed: len,
+        });
+        k += len;
+    }
+    spans
+}

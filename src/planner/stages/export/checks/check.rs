@@ -1,0 +1,105 @@
+//! A check's value, its threshold, its verdict: pass, marginal (passed with
+//! less than 10 % of the threshold to spare) or fail, with the targets it
+//! concerns.
+
+use serde::Serialize;
+
+/// A check's verdict.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Verdict {
+    Pass,
+    /// Passed, with less than 10 % of the threshold to spare.
+    Marginal,
+    Fail,
+}
+
+/// One check of the plan.
+#[derive(Debug, Clone, Serialize)]
+pub struct Check {
+    /// `group.name`, e.g. `localisation.fitness`.
+    pub id: String,
+    /// What it checks, in words.
+    pub what: String,
+    pub value: f64,
+    /// `>=` or `<=`: how `value` must compare with `limit`.
+    pub rule: String,
+    pub limit: f64,
+    pub unit: String,
+    pub verdict: Verdict,
+    /// Why, where, what to do.
+    pub detail: String,
+    /// Targets (0-based, path order) it concerns, at most 200.
+    pub targets: Vec<usize>,
+}
+
+impl Check {
+    pub(crate) fn new(
+        id: &str,
+        what: &str,
+        value: f64,
+        rule: &str,
+        limit: f64,
+        unit: &str,
+    ) -> Check {
+        let ok = if rule == ">=" {
+            value >= limit
+        } else {
+            value <= limit
+        };
+        let spare = if rule == ">=" {
+            value - limit
+        } else {
+            limit - value
+        };
+        let verdict = if !value.is_finite() || !ok {
+            Verdict::Fail
+        } else if spare < 0.1 * limit.abs() {
+            Verdict::Marginal
+        } else {
+            Verdict::Pass
+        };
+        Check {
+            id: id.into(),
+            what: what.into(),
+            value,
+            rule: rule.into(),
+            limit,
+            unit: unit.into(),
+            verdict,
+            detail: String::new(),
+            targets: Vec::new(),
+        }
+    }
+
+    pub(crate) fn detail(mut self, d: impl Into<String>) -> Check {
+        self.detail = d.into();
+        self
+    }
+
+    pub(crate) fn targets(mut self, t: impl IntoIterator<Item = usize>) -> Check {
+        self.targets = t.into_iter().take(200).collect();
+        self
+    }
+
+    pub fn failed(&self) -> bool {
+        self.verdict == Verdict::Fail
+    }
+
+    /// One line: verdict, what, value against the limit, detail.
+    pub fn line(&self) -> String {
+        let v = match self.verdict {
+            Verdict::Pass => "pass",
+            Verdict::Marginal => "MARGINAL",
+            Verdict::Fail => "FAIL",
+        };
+        let mut s = format!(
+            "[{v}] {}: {} {:.3} {} (must be {} {:.3} {})",
+            self.id, self.what, self.value, self.unit, self.rule, self.limit, self.unit
+        );
+        if !self.detail.is_empty() {
+            s += &format!(": {}", self.detail);
+        }
+        s
+    }
+}

@@ -1,0 +1,183 @@
+//! The localisation checks: the registration's fitness, RMSE and
+//! convergence, the share of the nominal contour the scan covers, and the
+//! pose's margin over its turned-over and near-symmetric rivals.
+
+use crate::planner::geometry::math::{Point3, Vec3};
+use crate::planner::model::params::CheckParams;
+use crate::planner::stages::export::checks::check::{Check, Verdict};
+use crate::planner::stages::export::ExportInput;
+
+pub fn localisation(i: &ExportInput, cp: &CheckParams) -> Vec<Check> {
+    let mut out = Vec::new();
+    let Some(r) = i.rigid.result() else {
+        out.push(
+            Check::new(
+                "localisation.fitness",
+                "registration fitness",
+                f64::NAN,
+                ">=",
+                cp.min_fitness,
+                "",
+            )
+            .detail("the rigid stage has no registration result"),
+        );
+        return out;
+    };
+    out.push(
+        Check::new(
+            "localisation.fitness",
+            "share of scan points the located CAD explains",
+            r.fitness,
+            ">=",
+            cp.min_fitness,
+            "",
+        )
+        .detail(if r.fitness < cp.min_fitness {
+            "the CAD explains too little of the scan: another object, a wrong pose (turned over, a near-symmetric copy) or too few points; check the scan and the pose"
+        } else {
+            ""
+        }),
+    );
+    out.push(Check::new(
+        "localisation.rmse",
+        "inlier RMSE of the located CAD",
+        r.inlier_rmse_mm,
+        "<=",
+        cp.max_inlier_rmse_mm,
+        "mm",
+    ));
+    let mut c = Check::new(
+        "localisation.converged",
+        "registration converged",
+        if r.converged { 1.0 } else { 0.0 },
+        ">=",
+        1.0,
+        "",
+    );
+    c.verdict = match (r.converged, cp.require_converged) {
+        (true, _) => Verdict::Pass,
+        (false, true) => Verdict::Fail,
+        // Not converged but within its iterations: a warning, the other
+        // localisation checks judge the pose.
+        (false, false) => Verdict::Marginal,
+    };
+    if !r.converged {
+        c.detail = format!(
+            "stopped after {} iterations without converging",
+            r.iterations
+        );
+    }
+    out.push(c);
+    out.push(coverage(i, cp));
+    out.push(pose_margin(i, cp));
+    out
+}
+
+/// The located pose against its strongest rival (the best distinct
+/// alternatives, refined): the share of the scan points the two dispute
+/// that the pose explains, with at least `min_pose_margin` of all the
+/// points more than the rival's.
+fn pose_margin(i: &ExportInput, cp: &CheckParams) -> Check {
+    let rg = i.rigid;
+    // No distinct alternative: the CAD is symmetric under every turn tried,
+    // and every such pose plans the same.
+    let share = rg.pose_evidence.as_ref().map_or(1.0, |e| e.share());
+    let mut c = Check::new(
+        "localisation.pose_margin",
+        "share of the scan points disputed between the pose and its strongest turned-over or near-symmetric rival that the pose explains",
+        share,
+        ">=",
+        cp.min_pose_share,
+        "",
+    );
+    let mut detail = String::new();
+    if let Some(s) = &rg.switched_to {
+        detail = format!(
+            "the registration's own pose was replaced by one the scan prefers ({s} from it); "
+        );
+    }
+    match &rg.pose_evidence {
+        Some(e) => {
+            let thin = e.net() < cp.min_pose_margin;
+            if thin && !c.failed() {
+                c.verdict = Verdict::Fail;
+            }
+            detail += &format!(
+                "of {} scan points, {} are explained by the pose and not by {}, {} the other way ({:.1} % of the points more for the pose; at least {:.1} % needed)",
+                e.points,
+                e.pose_only,
+                e.rival,
+                e.rival_only,
+                100.0 * e.net(),
+                100.0 * cp.min_pose_margin
+            );
+            if c.failed() {
+                detail += ": the pose is ambiguous (a near-symmetric part, or turned over); check the part's orientation";
+            }
+        }
+        None => detail += "every turn tried leaves the CAD on itself: its poses plan the same",
+    }
+    if rg.switched_to.is_some() && c.verdict == Verdict::Pass {
+        c.verdict = Verdict::Marginal;
+    }
+    c.detail(detail)
+}
+
+/// Share of the CAD's scan-facing surface that has scan points near it.
+fn coverage(i: &ExportInput, cp: &CheckParams) -> Check {
+    let ps = &i.segment.part;
+    let spec = &i.inputs.tolerances;
+    // Sensors (part frame), one per distinct position; else robot +Z.
+    let mut sensors: Vec<Point3> = Vec::new();
+    if let Some(s) = &ps.sensors {
+        for p in s {
+            if !sensors.iter().any(|q| (q - p).norm() < 1.0) {
+                sensors.push(*p);
+                if sensors.len() > 64 {
+                    break;
+                }
+            }
+        }
+    }
+    let up = ps.t_part_from_robot.rotation * Vec3::z();
+    let t = &ps.template;
+    let (mut facing, mut near) = (0usize, 0usize);
+    for (x, n) in t.nodes.iter().zip(&t.normals) {
+        let faces = if sensors.is_empty() {
+            n.dot(&up) > 0.3
+        } else {
+            sensors.iter().any(|s| {
+                let d = s - x;
+                d.norm() > 1e-9 && n.dot(&d) / d.norm() > 0.3
+            })
+        };
+        if !faces {
+            continue;
+        }
+        facing += 1;
+        let reach = spec.admissible(x).reach_mm() + cp.coverage_slack_mm;
+        if ps.tree.nearest_within(x, reach).is_some() {
+            near += 1;
+        }
+    }
+    let share = if facing == 0 {
+        0.0
+    } else {
+        near as f64 / facing as f64
+    };
+    let c = Check::new(
+        "localisation.coverage",
+        "share of the CAD's scan-facing surface with scan points near it",
+        share,
+        ">=",
+        cp.min_coverage,
+        "",
+    );
+    if c.failed() {
+        c.detail(format!(
+            "{near} of {facing} scan-facing template nodes have a scan point within what the tolerances allow: the scan is of another object, too sparse, or the part is located wrong"
+        ))
+    } else {
+        c
+    }
+}

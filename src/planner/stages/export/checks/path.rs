@@ -1,0 +1,148 @@
+//! The path on the part: the contact contour against the nominal section
+//! (both ways, within what the tolerances allow) and against the scanned
+//! wall beside the flash.
+
+use crate::planner::algorithms::offset::{self, P2};
+use crate::planner::geometry::math::{plane_basis, Point3};
+use crate::planner::geometry::spatial::KdTree;
+use crate::planner::model::params::CheckParams;
+use crate::planner::stages::export::checks::check::{Check, Verdict};
+use crate::planner::stages::export::ExportInput;
+
+pub fn path_on_part(i: &ExportInput, cp: &CheckParams) -> Vec<Check> {
+    let mut out: Vec<Check> = follows_section(i, cp).into_iter().collect();
+    out.extend(on_scanned_wall(i, cp));
+    out
+}
+
+/// Contact points against the nominal section, both ways (none without a
+/// nominal section of at least 3 points).
+fn follows_section(i: &ExportInput, cp: &CheckParams) -> Option<Check> {
+    let path = i.path;
+    let spec = &i.inputs.tolerances;
+    let nl = path.nominal_loop.as_ref().filter(|l| l.points.len() >= 3)?;
+    let a = path.axis();
+    let (u, v) = plane_basis(&a);
+    let uv = |p: &Point3| -> P2 { [p.coords.dot(&u), p.coords.dot(&v)] };
+    let nom: Vec<P2> = nl.points.iter().map(uv).collect();
+    let con: Vec<P2> = path.contact.iter().map(uv).collect();
+    let far = 50.0;
+    let g_nom = offset::SegmentGrid::new(&nom, nl.closed, 2.0);
+    let g_con = offset::SegmentGrid::new(&con, path.closed, 2.0);
+    let mut worst = f64::NEG_INFINITY;
+    let mut bad = Vec::new();
+    for (k, c) in con.iter().enumerate() {
+        let bound = spec.admissible(&path.nominal[k]).reach_mm() + cp.section_slack_mm;
+        let d = offset::distance(&g_nom, *c, far);
+        worst = worst.max(d - bound);
+        if d > bound {
+            bad.push(k);
+        }
+    }
+    let mut missed = 0usize;
+    // The whole contour (the bridged spans too) and each point's arc
+    // length: a section point whose nearest contour point lies in a
+    // span the tool bridges is contour it does not follow, by design
+    // (the span is reported).
+    let full: Vec<P2> = path.contour.iter().map(uv).collect();
+    let in_bridged = |q: &P2| {
+        let nearest = full
+            .iter()
+            .enumerate()
+            .map(|(k, f)| (k, (f[0] - q[0]).powi(2) + (f[1] - q[1]).powi(2)))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(k, _)| k);
+        nearest
+            .and_then(|k| path.contour_s_mm.get(k))
+            .is_some_and(|s| {
+                path.unreachable.iter().any(|u| {
+                    if u.from_s_mm <= u.to_s_mm {
+                        (u.from_s_mm..=u.to_s_mm).contains(s)
+                    } else {
+                        *s >= u.from_s_mm || *s <= u.to_s_mm
+                    }
+                })
+            })
+    };
+    for (q, p3) in nom.iter().zip(&nl.points) {
+        let bound = spec.admissible(p3).reach_mm() + cp.section_slack_mm;
+        let d = offset::distance(&g_con, *q, far);
+        if d > bound && !in_bridged(q) {
+            worst = worst.max(d - bound);
+            missed += 1;
+        }
+    }
+    let c = Check::new(
+        "path.follows_section",
+        "largest distance between the contour and the nominal section beyond what the tolerances allow",
+        worst,
+        "<=",
+        0.0,
+        "mm",
+    );
+    let c = if c.failed() {
+        c.detail(format!(
+            "{} contact point(s) off the nominal section and {missed} section point(s) far from the contour: the path chords across the part or skips part of it",
+            bad.len()
+        ))
+        .targets(bad)
+    } else {
+        c
+    };
+    // A zero limit cannot be "marginal".
+    let mut c = c;
+    if c.verdict == Verdict::Marginal {
+        c.verdict = Verdict::Pass;
+    }
+    Some(c)
+}
+
+/// Contact points on the wall of the scanned part: the nearest non-burr
+/// points above and below the flash (within a slab along the axis),
+/// measured across the axis (none without scan points).
+fn on_scanned_wall(i: &ExportInput, cp: &CheckParams) -> Option<Check> {
+    let path = i.path;
+    let seg = i.segment;
+    if seg.data_points.is_empty() {
+        return None;
+    }
+    let tree = KdTree::new(&seg.data_points);
+    let a = path.axis();
+    let slab = 8.0;
+    let limit = cp.max_contact_to_scan_mm;
+    let cap = limit + slab + 10.0;
+    let d: Vec<f64> = path
+        .contact
+        .iter()
+        .map(|c| {
+            tree.knn(c, 96)
+                .into_iter()
+                .filter(|nb| nb.dist < cap)
+                .filter_map(|nb| {
+                    let v = seg.data_points[nb.index] - c;
+                    let h = v.dot(&a);
+                    (h.abs() <= slab).then(|| (v - a * h).norm())
+                })
+                .fold(cap, f64::min)
+        })
+        .collect();
+    let worst = d.iter().copied().fold(0.0, f64::max);
+    let bad: Vec<usize> = (0..d.len()).filter(|&k| d[k] > limit).collect();
+    let c = Check::new(
+        "path.on_scanned_wall",
+        "largest distance across the tool axis from a contact point to the scanned wall",
+        worst,
+        "<=",
+        limit,
+        "mm",
+    );
+    Some(if c.failed() {
+        c.detail(format!(
+            "{} contact point(s) have no scan point of the part's wall beside them (within {slab} mm along the axis): the path is off the part, or the scan does not show the wall there (too sparse, hidden by the flash)",
+            bad.len()
+        ))
+        .targets(bad)
+    } else {
+        c
+    })
+}
