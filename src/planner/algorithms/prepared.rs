@@ -1,10 +1,13 @@
 //! A cloud prepared for registration: downsampled, outliers removed, with
 //! local frames; and the CAD's reference cloud sampled on its faces.
 
+use crate::planner::algorithms::registration::{Source, Target};
 use crate::planner::core::error::Result;
 use crate::planner::geometry::cloud::PointCloud;
+use crate::planner::geometry::knn_grid::KnnGrid;
 use crate::planner::geometry::normals::{local_frames, LocalFrames, Orientation};
 use crate::planner::geometry::outliers::statistical_outliers;
+use crate::planner::geometry::spatial::KdTree;
 use crate::planner::geometry::voxel::voxel_downsample;
 use nalgebra::Matrix3;
 
@@ -15,6 +18,29 @@ pub struct Prepared {
     pub frames: LocalFrames,
     /// Points in, after voxel downsampling, after outlier removal.
     pub counts: [usize; 3],
+}
+
+impl Prepared {
+    /// The cloud as a registration target with its normals and covariances
+    /// (`tree` and `grid` built on its points).
+    pub fn as_target<'a>(&'a self, tree: &'a KdTree, grid: Option<&'a KnnGrid>) -> Target<'a> {
+        Target {
+            points: &self.cloud.points,
+            tree,
+            grid,
+            normals: Some(&self.frames.normals),
+            covariances: Some(&self.frames.covariances),
+        }
+    }
+
+    /// The cloud as a registration source with its normals and covariances.
+    pub fn as_source(&self) -> Source<'_> {
+        Source {
+            points: &self.cloud.points,
+            normals: Some(&self.frames.normals),
+            covariances: Some(&self.frames.covariances),
+        }
+    }
 }
 
 /// Voxel downsampling, outlier removal, normals and covariances.

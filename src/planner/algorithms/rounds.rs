@@ -16,6 +16,7 @@ use crate::planner::geometry::mesh::TriMesh;
 use crate::planner::geometry::spatial::KdTree;
 use crate::planner::model::params::{DeformParams, SegmentParams};
 use crate::planner::model::tolerance::ToleranceSpec;
+use serde::Serialize;
 use std::sync::Arc;
 
 /// The views' placement and the scan and band normals it moves.
@@ -183,4 +184,41 @@ pub fn label(
         .map(|(&i, _)| i as usize)
         .collect();
     Ok((f, mask, burr_indices))
+}
+
+/// One round of segmentation.
+#[derive(Debug, Clone, Serialize)]
+pub struct SegmentRound {
+    /// What the band points were compared with: "nominal" or "tcnicp".
+    pub against: String,
+    pub band_points: usize,
+    pub burr_points: usize,
+    /// Band points whose label changed from the round before.
+    pub changed: usize,
+}
+
+/// Everything [`base`] reads of the job's parameters (it is given nothing
+/// else, so the pipeline's key of this struct is exactly what it depends on,
+/// besides the located scan and the picks).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct BaseParams {
+    pub band_half_width_mm: f64,
+    pub normal_k: usize,
+    pub max_correspondence_mm: f64,
+    pub template_spacing_mm: f64,
+    pub graph_k: usize,
+    pub seed: u64,
+}
+
+impl BaseParams {
+    pub fn of(sp: &SegmentParams, dp: &DeformParams, seed: u64) -> Self {
+        BaseParams {
+            band_half_width_mm: sp.band_half_width_mm,
+            normal_k: sp.normal_k,
+            max_correspondence_mm: sp.max_correspondence_mm,
+            template_spacing_mm: dp.template_spacing_mm,
+            graph_k: dp.graph_k,
+            seed,
+        }
+    }
 }

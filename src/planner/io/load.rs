@@ -1,25 +1,11 @@
 //! Loading a mesh or a cloud from a file: read, parse, convert to mm.
 
+use super::file::{regular_file_len, FileInfo, Loaded};
 use super::{detect_format_noted, e57, guess_units, obj, pcd, ply, stl, xyz, Format, Units};
 use crate::planner::core::error::{Error, Location, Result};
 use crate::planner::geometry::cloud::PointCloud;
 use crate::planner::geometry::mesh::TriMesh;
-use serde::Serialize;
-use std::path::{Path, PathBuf};
-
-/// What a file held, in the planner's mm, and how it was read.
-#[derive(Debug, Clone)]
-pub struct Loaded<T> {
-    pub data: T,
-    pub path: PathBuf,
-    pub format: Format,
-    /// The unit the file was read in (never `Auto`).
-    pub units: Units,
-    /// How the unit was chosen: given, or guessed and why.
-    pub units_note: String,
-    /// Anything else the user should know (dropped invalid points, ...).
-    pub notes: Vec<String>,
-}
+use std::path::Path;
 
 /// Raw file content before unit conversion: a mesh's vertices or a cloud.
 #[derive(Debug)]
@@ -36,31 +22,6 @@ fn read_bytes(path: &Path) -> Result<Vec<u8>> {
         return Err(Error::parse(path, Location::File, "file is empty"));
     }
     Ok(bytes)
-}
-
-/// The length of a regular file, refusing anything else. A FIFO blocks
-/// forever and a device (the zero device) never ends: only regular files
-/// (through links) are read.
-pub(crate) fn regular_file_len(path: &Path) -> Result<u64> {
-    let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
-    if meta.is_dir() {
-        return Err(Error::parse(
-            path,
-            Location::File,
-            "is a folder, not a file",
-        ));
-    }
-    if !meta.is_file() {
-        return Err(Error::parse(
-            path,
-            Location::File,
-            "is not a regular file (a FIFO, a device or a socket): give a mesh or point-cloud file",
-        ));
-    }
-    if meta.len() == 0 {
-        return Err(Error::parse(path, Location::File, "file is empty"));
-    }
-    Ok(meta.len())
 }
 
 /// Parses bytes already read from `path` (named in errors) in the given
@@ -195,26 +156,6 @@ pub fn mesh_from_bytes(path: &Path, bytes: &[u8], units: Units) -> Result<Loaded
         units_note,
         notes: raw.notes,
     })
-}
-
-/// A one-file summary for `deburr info`.
-#[derive(Debug, Clone, Serialize)]
-pub struct FileInfo {
-    pub path: PathBuf,
-    pub format: String,
-    pub points: usize,
-    pub triangles: usize,
-    pub has_normals: bool,
-    pub has_colors: bool,
-    pub units: String,
-    pub units_note: String,
-    /// Bounding box extent in mm.
-    pub extent_mm: [f64; 3],
-    pub min_mm: [f64; 3],
-    pub max_mm: [f64; 3],
-    /// Surface area (mm²) for meshes.
-    pub area_mm2: Option<f64>,
-    pub notes: Vec<String>,
 }
 
 /// What a file holds; a binary PLY or PCD scan of more than

@@ -10,7 +10,7 @@
 //! as the whole PCD reader does. Ascii files and compressed PCD are read
 //! whole.
 
-use super::load::{regular_file_len, FileInfo, Loaded};
+use super::file::{regular_file_len, FileInfo, Loaded};
 use super::pcd::{record_layout, RecordLayout};
 use super::ply::{vertex_layout, VertexLayout};
 use super::{guess_units, Format, Units};

@@ -63,7 +63,7 @@ pub struct ExportInput<'a> {
 
 /// What the export stage reads of the job's parameters: its own, the
 /// feed's (for the gate's range check) and the checks' thresholds.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ExportStageParams {
     pub export: ExportParams,
     pub feed: FeedParams,

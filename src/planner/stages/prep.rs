@@ -110,8 +110,6 @@ fn stitch_views(
     orient: Orientation<'_>,
     progress: &crate::planner::core::progress::Progress,
 ) -> Result<(PointCloud, Vec<ViewResidual>)> {
-    use crate::planner::algorithms::registration::{align, Kernel, LocalParams, Source, Target};
-    use crate::planner::model::params::Cost;
     let views = scan.view_groups();
     let mut stitched = scan.clone();
     let mut report = Vec::new();
@@ -137,52 +135,7 @@ fn stitch_views(
                 });
                 continue;
             }
-            // Target: the views stitched so far, without their rims, whose
-            // one-sided neighbourhoods give biased normals.
-            let union = voxel_downsample(&PointCloud::from_points(done.clone()), p.voxel_mm)?;
-            let uframes = local_frames(&union.points, p.normal_k, orient)?;
-            let keep: Vec<usize> = (0..union.len())
-                .filter(|&i| uframes.rim_score[i] < RIM)
-                .collect();
-            let target_down = union.select(&keep);
-            let frames_normals: Vec<Vec3> = keep.iter().map(|&i| uframes.normals[i]).collect();
-            let tree = KdTree::new(&target_down.points);
-            let sframes = local_frames(&part.points, p.normal_k, orient)?;
-            let target = Target {
-                points: &target_down.points,
-                tree: &tree,
-                grid: None,
-                normals: Some(&frames_normals),
-                covariances: None,
-            };
-            let source = Source {
-                points: &part.points,
-                normals: Some(&sframes.normals),
-                covariances: None,
-            };
-            let lp = LocalParams {
-                cost: Cost::Plane,
-                kernel: Kernel::Tukey {
-                    c: p.stitch_max_correspondence_mm,
-                },
-                max_correspondence_mm: p.stitch_max_correspondence_mm,
-                max_iterations: 30,
-                max_normal_angle_deg: 30.0,
-                ..Default::default()
-            };
-            let r = align(
-                &source,
-                &target,
-                &crate::planner::geometry::math::Iso3::identity(),
-                &lp,
-                progress,
-            )?;
-            // Only accept a correction the overlap supports.
-            let t = if r.fitness > 0.2 {
-                r.t_target_from_source
-            } else {
-                crate::planner::geometry::math::Iso3::identity()
-            };
+            let (t, r) = register_view(&part, &done, p, orient, progress)?;
             for &i in idx {
                 stitched.points[i] = t * scan.points[i];
             }
@@ -208,6 +161,70 @@ fn stitch_views(
         }
     }
     Ok((stitched, report))
+}
+
+/// One view (`part`, voxelled) registered point-to-plane onto the views
+/// stitched so far (`done`): the correction, the identity where the overlap
+/// does not support one (fitness 0.2 or less), and the registration.
+fn register_view(
+    part: &PointCloud,
+    done: &[Point3],
+    p: &crate::planner::model::params::PrepParams,
+    orient: Orientation<'_>,
+    progress: &crate::planner::core::progress::Progress,
+) -> Result<(
+    crate::planner::geometry::math::Iso3,
+    crate::planner::algorithms::registration::RegistrationResult,
+)> {
+    use crate::planner::algorithms::registration::{align, Kernel, LocalParams, Source, Target};
+    use crate::planner::model::params::Cost;
+    // Target: the views stitched so far, without their rims, whose
+    // one-sided neighbourhoods give biased normals.
+    let union = voxel_downsample(&PointCloud::from_points(done.to_vec()), p.voxel_mm)?;
+    let uframes = local_frames(&union.points, p.normal_k, orient)?;
+    let keep: Vec<usize> = (0..union.len())
+        .filter(|&i| uframes.rim_score[i] < RIM)
+        .collect();
+    let target_down = union.select(&keep);
+    let frames_normals: Vec<Vec3> = keep.iter().map(|&i| uframes.normals[i]).collect();
+    let tree = KdTree::new(&target_down.points);
+    let sframes = local_frames(&part.points, p.normal_k, orient)?;
+    let target = Target {
+        points: &target_down.points,
+        tree: &tree,
+        grid: None,
+        normals: Some(&frames_normals),
+        covariances: None,
+    };
+    let source = Source {
+        points: &part.points,
+        normals: Some(&sframes.normals),
+        covariances: None,
+    };
+    let lp = LocalParams {
+        cost: Cost::Plane,
+        kernel: Kernel::Tukey {
+            c: p.stitch_max_correspondence_mm,
+        },
+        max_correspondence_mm: p.stitch_max_correspondence_mm,
+        max_iterations: 30,
+        max_normal_angle_deg: 30.0,
+        ..Default::default()
+    };
+    let r = align(
+        &source,
+        &target,
+        &crate::planner::geometry::math::Iso3::identity(),
+        &lp,
+        progress,
+    )?;
+    // Only accept a correction the overlap supports.
+    let t = if r.fitness > 0.2 {
+        r.t_target_from_source
+    } else {
+        crate::planner::geometry::math::Iso3::identity()
+    };
+    Ok((t, r))
 }
 
 /// Every view carries its own placement error and the sequential pass put

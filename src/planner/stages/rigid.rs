@@ -13,7 +13,9 @@ use crate::planner::algorithms::localise::decide::{self, EVIDENCE_POINTS};
 use crate::planner::algorithms::localise::local::{self, BestFit};
 use crate::planner::algorithms::localise::score::Scorer;
 use crate::planner::algorithms::prepared::Prepared;
-use crate::planner::algorithms::registration::{RegistrationResult, Source, Target, TARGET_GRID_K};
+use crate::planner::algorithms::registration::{
+    LocalParams, RegistrationResult, Target, TARGET_GRID_K,
+};
 use crate::planner::core::error::Result;
 use crate::planner::core::progress::{Progress, Stage};
 use crate::planner::geometry::knn_grid::KnnGrid;
@@ -93,44 +95,22 @@ pub fn run(
     let tree = KdTree::new(&cad.cloud.points);
     // One grid for every candidate and pass.
     let grid = KnnGrid::new(&cad.cloud.points, TARGET_GRID_K);
-    let target = Target {
-        points: &cad.cloud.points,
-        tree: &tree,
-        grid: grid.as_ref(),
-        normals: Some(&cad.frames.normals),
-        covariances: Some(&cad.frames.covariances),
-    };
-    let source = Source {
-        points: &scan.cloud.points,
-        normals: Some(&scan.frames.normals),
-        covariances: Some(&scan.frames.covariances),
-    };
+    let (target, source) = (cad.as_target(&tree, grid.as_ref()), scan.as_source());
     let schedule = local::local_schedule(p, voxel_mm);
     // From each candidate; the best final fit wins (fitness, then RMSE).
     let mut best = BestFit::new(&source, &target, &schedule, progress);
     best.try_from(&inits)?;
     let scorer = Scorer::new(scan, ALTERNATIVE_POINTS, voxel_mm);
     if p.global {
-        // Hypotheses that need no features (issue 22: a part of flat faces
-        // and fillets, located turned over from its FPFH), screened on the
-        // subsample the alternatives are scored on.
-        let sub = scorer.source();
-        let axes = candidates::principal_axes_candidate(
+        let starts = Starts {
             scan,
             cad,
-            &sub,
-            &target,
-            &schedule[0],
-            best.pose(),
+            p,
+            rp: &rp,
             voxel_mm,
             progress,
-        )?;
-        best.try_from(axes.as_slice())?;
-        // Where the best fit is poor, the largest view's own candidates.
-        if best.poorer_than(VIEW_FALLBACK_FITNESS) {
-            let more = candidates::largest_view_candidates(scan, cad, p, &rp, progress)?;
-            best.try_from(&more)?;
-        }
+        };
+        starts.more(&mut best, &scorer, &target, &schedule[0])?;
     }
     let passes = best.passes.unwrap_or_default();
     timings.push(("local".to_string(), t1.elapsed().as_secs_f64()));
@@ -177,4 +157,48 @@ pub fn run(
         alternatives: alt.alternatives,
         switched_to: d.switched_to,
     })
+}
+
+/// What the starts of the local registration are made from.
+struct Starts<'a> {
+    scan: &'a Prepared,
+    cad: &'a Prepared,
+    p: &'a RigidParams,
+    rp: &'a RansacParams,
+    voxel_mm: f64,
+    progress: &'a Progress,
+}
+
+impl Starts<'_> {
+    /// The starts beyond the global candidates, each refined into `best`:
+    /// hypotheses that need no features (issue 22: a part of flat faces and
+    /// fillets, located turned over from its FPFH), screened on the
+    /// subsample the alternatives are scored on (`scorer`); and where the
+    /// best fit is poor, the largest view's own candidates.
+    fn more(
+        &self,
+        best: &mut BestFit,
+        scorer: &Scorer,
+        target: &Target,
+        coarse: &LocalParams,
+    ) -> Result<()> {
+        let (scan, cad, progress) = (self.scan, self.cad, self.progress);
+        let sub = scorer.source();
+        let axes = candidates::principal_axes_candidate(
+            scan,
+            cad,
+            &sub,
+            target,
+            coarse,
+            best.pose(),
+            self.voxel_mm,
+            progress,
+        )?;
+        best.try_from(axes.as_slice())?;
+        if best.poorer_than(VIEW_FALLBACK_FITNESS) {
+            let more = candidates::largest_view_candidates(scan, cad, self.p, self.rp, progress)?;
+            best.try_from(&more)?;
+        }
+        Ok(())
+    }
 }

@@ -20,12 +20,11 @@ use crate::planner::model::params::{DeformParams, SegmentParams};
 use crate::planner::stages::inputs::Inputs;
 use crate::planner::stages::prep::PrepOutput;
 use crate::planner::stages::rigid::RigidOutput;
-use serde::Serialize;
 use std::sync::Arc;
 
 pub use crate::planner::algorithms::flash_plane::PlaneRefinement;
 pub use crate::planner::algorithms::part_scan::PartScan;
-pub use crate::planner::algorithms::rounds::SegmentBase;
+pub use crate::planner::algorithms::rounds::{BaseParams, SegmentBase, SegmentRound};
 
 /// What the stages after the rigid one start from: the outputs of the
 /// stages before, borrowed.
@@ -34,17 +33,6 @@ pub struct Located<'a> {
     pub inputs: &'a Inputs,
     pub prep: &'a PrepOutput,
     pub rigid: &'a RigidOutput,
-}
-
-/// One round of segmentation.
-#[derive(Debug, Clone, Serialize)]
-pub struct SegmentRound {
-    /// What the band points were compared with: "nominal" or "tcnicp".
-    pub against: String,
-    pub band_points: usize,
-    pub burr_points: usize,
-    /// Band points whose label changed from the round before.
-    pub changed: usize,
 }
 
 /// The segment stage's output.
@@ -81,32 +69,6 @@ pub struct SegmentOutput {
     pub view_fit: Option<Arc<ViewFit>>,
     pub warnings: Vec<String>,
     pub seconds: f64,
-}
-
-/// Everything [`base`] reads of the job's parameters (it is given nothing
-/// else, so the pipeline's key of this struct is exactly what it depends on,
-/// besides the located scan and the picks).
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct BaseParams {
-    pub band_half_width_mm: f64,
-    pub normal_k: usize,
-    pub max_correspondence_mm: f64,
-    pub template_spacing_mm: f64,
-    pub graph_k: usize,
-    pub seed: u64,
-}
-
-impl BaseParams {
-    pub fn of(sp: &SegmentParams, dp: &DeformParams, seed: u64) -> Self {
-        BaseParams {
-            band_half_width_mm: sp.band_half_width_mm,
-            normal_k: sp.normal_k,
-            max_correspondence_mm: sp.max_correspondence_mm,
-            template_spacing_mm: dp.template_spacing_mm,
-            graph_k: dp.graph_k,
-            seed,
-        }
-    }
 }
 
 const BAD_PARAMS: &str =
@@ -235,17 +197,44 @@ pub fn run_from(
     t0: std::time::Instant,
 ) -> Result<SegmentOutput> {
     check_params(sp)?;
-    let ps = b.part.clone();
+    let r = run_rounds(l, b, sp, dp, exclude_mm, progress)?;
+    output(l, b, sp, r, progress, t0)
+}
+
+/// What the rounds leave: every round's counts, the last TC-NICP fit of the
+/// template, whether its projection acted, the views' placement, the
+/// warnings, and the final round's features, mask, burr indices and
+/// non-burr data (points, normals, prepared indices).
+struct Rounds {
+    rounds: Vec<SegmentRound>,
+    template_deformation: Option<Arc<Deformation>>,
+    projected: bool,
+    placed: Option<PlacedScan>,
+    warnings: Vec<String>,
+    features: BurrFeatures,
+    burr: Vec<bool>,
+    burr_indices: Vec<usize>,
+    data: (Vec<Point3>, Vec<Vec3>, Vec<usize>),
+}
+
+/// The rounds: label, then (but in the last) TC-NICP of the template to the
+/// non-burr points; the views placed after the first round's labelling.
+fn run_rounds(
+    l: &Located,
+    b: &SegmentBase,
+    sp: &SegmentParams,
+    dp: &DeformParams,
+    exclude_mm: f64,
+    progress: &Progress,
+) -> Result<Rounds> {
+    let ps = &b.part;
     let mut warnings = b.warnings.clone();
-    let band = &b.band;
-    let normals = &b.normals;
     let mut mesh: Option<TriMesh> = None;
     let mut rounds = Vec::new();
     let mut template_deformation: Option<Arc<Deformation>> = None;
     let mut projected = false;
     let mut prev: Option<Vec<bool>> = None;
     let rounds_n = sp.rounds.max(1);
-    let mut out = None;
     // The views placed on the tolerance model (from the first round's
     // non-burr points): the whole scan and the band's normals placed.
     let mut placed: Option<PlacedScan> = None;
@@ -259,61 +248,92 @@ pub fn run_from(
         let (f, mask, burr_indices) = label(b, placed.as_ref(), mesh.as_ref(), sp)?;
         rounds.push(SegmentRound {
             against: if r == 0 { "nominal" } else { "tcnicp" }.into(),
-            band_points: band.len(),
+            band_points: b.band.len(),
             burr_points: burr_indices.len(),
             changed: prev
                 .as_ref()
                 .map_or(0, |p| p.iter().zip(&mask).filter(|(a, b)| a != b).count()),
         });
-        let (dpts, dnrm, didx) = non_burr_data(&ps, &burr_indices, exclude_mm);
+        let data = non_burr_data(ps, &burr_indices, exclude_mm);
         if r == 0 && dp.place_views {
-            let cad = &l.prep.cad;
-            placed = rounds::place_scan_views(
-                (&cad.cloud.points, &cad.frames.normals),
-                &l.inputs.tolerances,
-                &ps,
-                band,
-                normals,
-                &dpts,
-                &dnrm,
-                &didx,
-                &mut warnings,
-                progress,
-            )?;
+            placed = place_views(l, b, &data, &mut warnings, progress)?;
         }
         if r + 1 == rounds_n {
-            out = Some((f, mask, burr_indices, dpts, dnrm, didx));
-            break;
+            return Ok(Rounds {
+                rounds,
+                template_deformation,
+                projected,
+                placed,
+                warnings,
+                features: f,
+                burr: mask,
+                burr_indices,
+                data,
+            });
         }
-        let data = (dpts, dnrm, didx);
         let init = template_deformation.as_ref().map(|d| &d.displacement[..]);
-        let (d, m) = rounds::round_fit(
-            &l.inputs.cad,
-            &l.inputs.tolerances,
-            &ps,
-            data,
-            placed.as_ref(),
-            init,
-            dp,
-            progress,
-        )?;
+        let (cad, spec) = (&l.inputs.cad, &l.inputs.tolerances);
+        let (d, m) = rounds::round_fit(cad, spec, ps, data, placed.as_ref(), init, dp, progress)?;
         projected |= d.history.iter().any(|h| h.projected > 0);
         mesh = Some(m);
         template_deformation = Some(Arc::new(d));
         prev = Some(mask);
     }
-    let Some((features, burr, burr_indices, data_points, data_normals, data_index)) = out else {
-        return Err(Error::invalid("segment: no round ran"));
-    };
-    if burr_indices.is_empty() && !band.is_empty() {
+    Err(Error::invalid("segment: no round ran"))
+}
+
+/// The views placed on the tolerance model from the non-burr `data`.
+fn place_views(
+    l: &Located,
+    b: &SegmentBase,
+    (dpts, dnrm, didx): &(Vec<Point3>, Vec<Vec3>, Vec<usize>),
+    warnings: &mut Vec<String>,
+    progress: &Progress,
+) -> Result<Option<PlacedScan>> {
+    let cad = &l.prep.cad;
+    rounds::place_scan_views(
+        (&cad.cloud.points, &cad.frames.normals),
+        &l.inputs.tolerances,
+        &b.part,
+        &b.band,
+        &b.normals,
+        dpts,
+        dnrm,
+        didx,
+        warnings,
+        progress,
+    )
+}
+
+/// The stage's output from its rounds: the score, the plane refined on the
+/// flash, the data's views.
+fn output(
+    l: &Located,
+    b: &SegmentBase,
+    sp: &SegmentParams,
+    r: Rounds,
+    progress: &Progress,
+    t0: std::time::Instant,
+) -> Result<SegmentOutput> {
+    let (ps, band) = (b.part.clone(), &b.band);
+    let mut warnings = r.warnings;
+    if r.burr_indices.is_empty() && !band.is_empty() {
         warnings.push(format!(
             "no burr found: no band point has B > {} (the feed falls back to the table's top speed)",
             sp.b_thr
         ));
     }
-    let score = features.score(sp.w1, sp.w2);
-    let (scan_pts, band_normals) = placed_or(placed.as_ref(), &ps.scan.points, normals);
-    let (plane, plane_refinement) = plane_on_flash(l, &ps, band, &burr, scan_pts, band_normals);
+    let score = r.features.score(sp.w1, sp.w2);
+    let (scan_pts, band_normals) = placed_or(r.placed.as_ref(), &ps.scan.points, &b.normals);
+    let picks: Vec<Point3> = l
+        .inputs
+        .picks
+        .iter()
+        .map(|q| ps.t_part_from_robot * q)
+        .collect();
+    let flash = flash_points(band, &r.burr, scan_pts, band_normals);
+    let (plane, plane_refinement) = refine_plane_on_flash(&ps.plane.plane, &picks, &flash);
+    let (data_points, data_normals, data_index) = r.data;
     let data_views = ps
         .prepared_views
         .as_ref()
@@ -323,39 +343,18 @@ pub fn run_from(
         part: ps,
         plane,
         plane_refinement,
-        features,
+        features: r.features,
         score,
-        burr,
-        burr_indices,
-        rounds,
-        template_deformation,
-        projection_acted: projected,
+        burr: r.burr,
+        burr_indices: r.burr_indices,
+        rounds: r.rounds,
+        template_deformation: r.template_deformation,
+        projection_acted: r.projected,
         data_points,
         data_normals,
         data_views,
-        view_fit: placed.map(|p| p.fit),
+        view_fit: r.placed.map(|p| p.fit),
         warnings,
         seconds: t0.elapsed().as_secs_f64(),
     })
-}
-
-/// The burr plane turned parallel to the flash's flat faces
-/// ([`refine_plane_on_flash`]), from the picks and the band points labelled
-/// burr (`scan_pts`, `band_normals`: placed where the views were).
-fn plane_on_flash(
-    l: &Located,
-    ps: &PartScan,
-    band: &[u32],
-    burr: &[bool],
-    scan_pts: &[Point3],
-    band_normals: &[Vec3],
-) -> (Plane, PlaneRefinement) {
-    let picks: Vec<Point3> = l
-        .inputs
-        .picks
-        .iter()
-        .map(|q| ps.t_part_from_robot * q)
-        .collect();
-    let flash = flash_points(band, burr, scan_pts, band_normals);
-    refine_plane_on_flash(&ps.plane.plane, &picks, &flash)
 }

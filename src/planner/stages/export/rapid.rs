@@ -80,6 +80,14 @@ fn header(i: &ExportInput, e: &ExportOutput, date: &str) -> Vec<String> {
     ));
     l.extend(cell_lines(e));
     l.push("frames: wobj user frame = located part in the robot base frame; targets in the part (CAD) frame, mm".into());
+    gate_lines(i, e, l)
+}
+
+/// The header's lines on the gate (appended to `l`): its settings, every
+/// check, what it was told not to look at, the spans the tool bridges; a
+/// refused plan written with `--force` starts with every failure.
+fn gate_lines(i: &ExportInput, e: &ExportOutput, mut l: Vec<String>) -> Vec<String> {
+    let path = i.path;
     let g = &e.gate;
     let ep = &e.params;
     l.push(format!(
