@@ -734,20 +734,18 @@ pub fn burr_preview(
 ) -> (Vec<f32>, Vec<u32>, usize) {
     let n = seg.part.scan.len();
     let f = &seg.features;
-    let score = f.score(w1, w2);
+    // The segmentation's own rule (`BurrFeatures::mask`), not a copy of it.
+    let (score, mask) = (f.score(w1, w2), f.mask(w1, w2, b_thr));
     let mut b = vec![f32::NAN; n];
     let mut label = vec![0u32; n];
-    let mut burr = 0;
     for (k, &i) in f.band.iter().enumerate() {
         let i = i as usize;
-        let is_burr = f.matched[k] && score[k] > b_thr;
         if f.matched[k] {
             b[i] = score[k] as f32;
         }
-        label[i] = if is_burr { 2 } else { 1 };
-        burr += usize::from(is_burr);
+        label[i] = if mask[k] { 2 } else { 1 };
     }
-    (b, label, burr)
+    (b, label, mask.iter().filter(|m| **m).count())
 }
 
 /// A marker at a place along the path (robot frame), from a plot click.

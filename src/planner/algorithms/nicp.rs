@@ -28,139 +28,15 @@
 use crate::planner::core::error::{Error, Result};
 use crate::planner::core::progress::{Progress, Stage};
 use crate::planner::geometry::math::{Point3, Vec3};
-use crate::planner::geometry::mesh::TriMesh;
 use crate::planner::geometry::spatial::KdTree;
 use crate::planner::model::tolerance::{Admissible, ToleranceSpec};
-use nalgebra::Matrix3;
 use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::planner::model::params::DeformParams;
 
-/// The template: nodes sampled on the CAD with the faces' normals, and the
-/// smoothness graph (symmetric k nearest neighbours).
-#[derive(Debug, Clone)]
-pub struct Template {
-    pub nodes: Vec<Point3>,
-    pub normals: Vec<Vec3>,
-    /// Adjacency in CSR form: the neighbours of node `i` are
-    /// `adj[start[i]..start[i + 1]]`.
-    start: Vec<u32>,
-    adj: Vec<u32>,
-}
-
-impl Template {
-    /// Nodes about `spacing_mm` apart on `mesh`: a dense area-uniform sample
-    /// thinned to the sample nearest each voxel's centroid, so the nodes lie
-    /// on the surface and are evenly spread. `graph_k` neighbours each.
-    pub fn from_mesh(mesh: &TriMesh, spacing_mm: f64, graph_k: usize, seed: u64) -> Result<Self> {
-        if !(spacing_mm.is_finite() && spacing_mm > 0.0) {
-            return Err(Error::invalid(format!(
-                "template spacing must be > 0 mm, got {spacing_mm}"
-            )));
-        }
-        if graph_k < 2 {
-            return Err(Error::invalid(format!(
-                "the smoothness graph needs at least 2 neighbours per node, got {graph_k}"
-            )));
-        }
-        let dense = mesh.sample_spacing(spacing_mm / 3.0, seed)?;
-        let dn = dense
-            .normals_of("the template's dense CAD samples")?
-            .to_vec();
-        let b = dense
-            .aabb()
-            .ok_or_else(|| Error::invalid("the CAD mesh has no surface to sample"))?;
-        let key = |p: &Point3| {
-            let q = (p - b.min) / spacing_mm;
-            (q.x.floor() as i64, q.y.floor() as i64, q.z.floor() as i64)
-        };
-        let mut cells = std::collections::BTreeMap::<(i64, i64, i64), (Vec3, Vec<u32>)>::new();
-        for (i, p) in dense.points.iter().enumerate() {
-            let e = cells.entry(key(p)).or_insert((Vec3::zeros(), Vec::new()));
-            e.0 += p.coords;
-            e.1.push(i as u32);
-        }
-        let mut nodes = Vec::with_capacity(cells.len());
-        let mut normals = Vec::with_capacity(cells.len());
-        for (sum, idx) in cells.values() {
-            let c = sum / idx.len() as f64;
-            let best = idx
-                .iter()
-                .min_by(|&&a, &&b| {
-                    (dense.points[a as usize].coords - c)
-                        .norm_squared()
-                        .total_cmp(&(dense.points[b as usize].coords - c).norm_squared())
-                })
-                .copied()
-                .unwrap_or(0) as usize;
-            nodes.push(dense.points[best]);
-            normals.push(dn.get(best).copied().unwrap_or_else(Vec3::z));
-        }
-        Template::new(nodes, normals, graph_k)
-    }
-
-    /// A template from given nodes; the graph joins each node to its
-    /// `graph_k` nearest (made symmetric).
-    pub fn new(nodes: Vec<Point3>, normals: Vec<Vec3>, graph_k: usize) -> Result<Self> {
-        if nodes.len() < 4 || normals.len() != nodes.len() {
-            return Err(Error::invalid(format!(
-                "a template needs at least 4 nodes with one normal each, got {} nodes and {} normals",
-                nodes.len(),
-                normals.len()
-            )));
-        }
-        let tree = KdTree::new(&nodes);
-        let lists: Vec<Vec<u32>> = nodes
-            .par_iter()
-            .enumerate()
-            .map(|(i, p)| {
-                tree.knn(p, graph_k + 1)
-                    .into_iter()
-                    .filter(|n| n.index != i)
-                    .take(graph_k)
-                    .map(|n| n.index as u32)
-                    .collect()
-            })
-            .collect();
-        let mut sym: Vec<Vec<u32>> = vec![Vec::new(); nodes.len()];
-        for (i, l) in lists.iter().enumerate() {
-            for &j in l {
-                sym[i].push(j);
-                sym[j as usize].push(i as u32);
-            }
-        }
-        let mut start = Vec::with_capacity(nodes.len() + 1);
-        let mut adj = Vec::new();
-        start.push(0u32);
-        for mut l in sym {
-            l.sort_unstable();
-            l.dedup();
-            adj.extend_from_slice(&l);
-            start.push(adj.len() as u32);
-        }
-        Ok(Template {
-            nodes,
-            normals,
-            start,
-            adj,
-        })
-    }
-
-    pub fn len(&self) -> usize {
-        self.nodes.len()
-    }
-    pub fn is_empty(&self) -> bool {
-        self.nodes.is_empty()
-    }
-    pub fn neighbours(&self, i: usize) -> &[u32] {
-        &self.adj[self.start[i] as usize..self.start[i + 1] as usize]
-    }
-    /// Number of graph edges.
-    pub fn edges(&self) -> usize {
-        self.adj.len() / 2
-    }
-}
+pub use crate::planner::algorithms::field::Field;
+pub use crate::planner::algorithms::template::Template;
 
 /// What the scan offers as correspondences: points and normals in the part
 /// frame, and a tree over the points.
@@ -711,115 +587,12 @@ fn project(
     Ok((t, projected))
 }
 
-/// The displacement field `V(x)` for any point (Zhou 2025 §2.1.3): inverse
-/// distance weighting of the `k` nearest nodes, `w_i = (1/d_i) / sum_j (1/d_j)`,
-/// and its gradient `J = dV/dx` by a weighted least-squares affine fit over the
-/// same nodes (`V(p_i) ≈ V̄ + J (p_i - p̄)`, exact for a linear field), so
-/// normals map as `n' ∝ (I + J)^-T n`.
-pub struct Field {
-    nodes: Vec<Point3>,
-    displacement: Vec<Vec3>,
-    tree: KdTree,
-    k: usize,
-}
-
-impl Field {
-    pub fn new(nodes: &[Point3], displacement: &[Vec3], k: usize) -> Result<Self> {
-        if nodes.is_empty() || nodes.len() != displacement.len() {
-            return Err(Error::invalid(format!(
-                "a displacement field needs nodes with one displacement each, got {} and {}",
-                nodes.len(),
-                displacement.len()
-            )));
-        }
-        Ok(Field {
-            nodes: nodes.to_vec(),
-            displacement: displacement.to_vec(),
-            tree: KdTree::new(nodes),
-            k: k.max(1),
-        })
-    }
-
-    /// `V(x)` by inverse-distance weighting.
-    pub fn at(&self, x: &Point3) -> Vec3 {
-        let nb = self.tree.knn(x, self.k);
-        if let Some(f) = nb.first() {
-            if f.dist < 1e-9 {
-                return self.displacement[f.index];
-            }
-        }
-        let (mut s, mut w) = (Vec3::zeros(), 0.0);
-        for n in &nb {
-            let wi = 1.0 / n.dist;
-            s += self.displacement[n.index] * wi;
-            w += wi;
-        }
-        if w > 0.0 {
-            s / w
-        } else {
-            Vec3::zeros()
-        }
-    }
-
-    /// `V(x)` and `J = dV/dx`. Directions the nodes do not span (across a
-    /// flat face) get no gradient.
-    pub fn with_gradient(&self, x: &Point3) -> (Vec3, Matrix3<f64>) {
-        let v = self.at(x);
-        let nb = self.tree.knn(x, self.k.max(4));
-        let ws: Vec<f64> = nb.iter().map(|n| 1.0 / n.dist.max(1e-6)).collect();
-        let wsum: f64 = ws.iter().sum();
-        if wsum <= 0.0 {
-            return (v, Matrix3::zeros());
-        }
-        let (mut pbar, mut vbar) = (Vec3::zeros(), Vec3::zeros());
-        for (n, w) in nb.iter().zip(&ws) {
-            pbar += self.nodes[n.index].coords * *w;
-            vbar += self.displacement[n.index] * *w;
-        }
-        pbar /= wsum;
-        vbar /= wsum;
-        let (mut m, mut c) = (Matrix3::zeros(), Matrix3::zeros());
-        for (n, w) in nb.iter().zip(&ws) {
-            let dp = self.nodes[n.index].coords - pbar;
-            let dv = self.displacement[n.index] - vbar;
-            m += dp * dp.transpose() * *w;
-            c += dv * dp.transpose() * *w;
-        }
-        // Pseudo-inverse of M over the directions the nodes span.
-        let e = m.symmetric_eigen();
-        let top = e.eigenvalues.iter().copied().fold(0.0, f64::max);
-        let mut pinv = Matrix3::zeros();
-        for k in 0..3 {
-            let l = e.eigenvalues[k];
-            if l > 1e-6 * top && l > 0.0 {
-                let u = e.eigenvectors.column(k);
-                pinv += u * u.transpose() / l;
-            }
-        }
-        (v, c * pinv)
-    }
-
-    /// A normal carried by the field: `n' ∝ (I + J)^-T n`.
-    pub fn normal(&self, x: &Point3, n: &Vec3) -> Vec3 {
-        let (_, j) = self.with_gradient(x);
-        let f = Matrix3::identity() + j;
-        match f.try_inverse() {
-            Some(inv) => (inv.transpose() * n).try_normalize(1e-12).unwrap_or(*n),
-            None => *n,
-        }
-    }
-
-    /// The mesh with every vertex moved by the field.
-    pub fn deform_mesh(&self, mesh: &TriMesh) -> TriMesh {
-        let vertices: Vec<Point3> = mesh.vertices.par_iter().map(|p| p + self.at(p)).collect();
-        TriMesh::new(vertices, mesh.triangles.clone())
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::planner::core::rng::Rng;
+    use crate::planner::geometry::mesh::TriMesh;
+    use nalgebra::Matrix3;
 
     /// A box surface sampled densely, as a "scan" of a stretched box.
     fn box_points(half: Vec3, spacing: f64) -> (Vec<Point3>, Vec<Vec3>) {

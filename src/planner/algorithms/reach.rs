@@ -133,45 +133,7 @@ fn follow(
     }
     // A4, A6: the whole turns that put the run within the limits, nearest home.
     for k in [3, 5] {
-        let (lo, hi) = arm.limits_deg[k];
-        let (min, max) = joints
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), j| {
-                (a.min(j[k].to_degrees()), b.max(j[k].to_degrees()))
-            });
-        let home = cell.home_deg[k];
-        let best = (-2..=2)
-            .map(|t| 360.0 * t as f64)
-            .filter(|sh| min + sh >= lo - 1e-9 && max + sh <= hi + 1e-9)
-            .min_by(|a, b| {
-                let da = (joints[0][k].to_degrees() + a - home).abs();
-                let db = (joints[0][k].to_degrees() + b - home).abs();
-                da.total_cmp(&db)
-            });
-        match best {
-            Some(sh) => {
-                for j in &mut joints {
-                    j[k] += sh.to_radians();
-                }
-            }
-            None => {
-                // The first pose past the limits when the run starts nearest 0.
-                let sh = -360.0 * ((joints[0][k].to_degrees() / 360.0).round());
-                let i = joints
-                    .iter()
-                    .position(|j| !(lo..=hi).contains(&(j[k].to_degrees() + sh)))
-                    .unwrap_or(0);
-                return Err(ReachFailure {
-                    index: i,
-                    fault: ReachFault::JointLimit {
-                        axis: k + 1,
-                        deg: joints[i][k].to_degrees() + sh,
-                        lo,
-                        hi,
-                    },
-                });
-            }
-        }
+        turn_into_limits(arm, cell, &mut joints, k)?;
     }
     let mut margin = f64::INFINITY;
     for (i, j) in joints.iter().enumerate() {
@@ -201,6 +163,57 @@ fn follow(
         min_shoulder_mm: ms,
         min_limit_margin_deg: margin,
     })
+}
+
+/// Axis `k` (A4 or A6, continuous) of the run turned by whole turns into
+/// the joint's limits, the turn that starts nearest home; the first pose
+/// past the limits when no turn fits.
+fn turn_into_limits(
+    arm: &ArmData,
+    cell: &RobotCell,
+    joints: &mut [Joints],
+    k: usize,
+) -> Result<(), ReachFailure> {
+    let (lo, hi) = arm.limits_deg[k];
+    let (min, max) = joints
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), j| {
+            (a.min(j[k].to_degrees()), b.max(j[k].to_degrees()))
+        });
+    let home = cell.home_deg[k];
+    let best = (-2..=2)
+        .map(|t| 360.0 * t as f64)
+        .filter(|sh| min + sh >= lo - 1e-9 && max + sh <= hi + 1e-9)
+        .min_by(|a, b| {
+            let da = (joints[0][k].to_degrees() + a - home).abs();
+            let db = (joints[0][k].to_degrees() + b - home).abs();
+            da.total_cmp(&db)
+        });
+    match best {
+        Some(sh) => {
+            for j in joints.iter_mut() {
+                j[k] += sh.to_radians();
+            }
+        }
+        None => {
+            // The first pose past the limits when the run starts nearest 0.
+            let sh = -360.0 * ((joints[0][k].to_degrees() / 360.0).round());
+            let i = joints
+                .iter()
+                .position(|j| !(lo..=hi).contains(&(j[k].to_degrees() + sh)))
+                .unwrap_or(0);
+            return Err(ReachFailure {
+                index: i,
+                fault: ReachFault::JointLimit {
+                    axis: k + 1,
+                    deg: joints[i][k].to_degrees() + sh,
+                    lo,
+                    hi,
+                },
+            });
+        }
+    }
+    Ok(())
 }
 
 /// The first singularity the distances `d` are within the cell's limit of.

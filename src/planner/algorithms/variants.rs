@@ -321,55 +321,27 @@ pub fn run(
         max_normal_angle_deg: 45.0,
         ..Default::default()
     };
+    let matcher = Matcher {
+        reference: &reference.points,
+        normals: &rn,
+        source,
+        lp,
+        scan,
+        p,
+    };
     let done = std::sync::atomic::AtomicUsize::new(0);
-    let trunc = p.score_truncation_mm.max(1e-6);
     let mut scores: Vec<VariantScore> = variants
         .into_par_iter()
         .map(|v| -> Result<VariantScore> {
             progress.check()?;
-            let pts: Vec<Point3> = reference.points.iter().map(|q| v.apply(q)).collect();
-            let nrm: Vec<Vec3> = rn.iter().map(|n| v.normal(n)).collect();
-            let cov: Vec<Matrix3<f64>> = nrm.iter().map(plane_cov).collect();
-            let tree = KdTree::new(&pts);
-            let target = Target {
-                points: &pts,
-                tree: &tree,
-                grid: None,
-                normals: Some(&nrm),
-                covariances: Some(&cov),
-            };
-            let r = align(&source, &target, &Iso3::identity(), &lp, &Progress::none())?;
-            let t = r.t_target_from_source;
-            let d: Vec<Option<f64>> = scan
-                .iter()
-                .map(|s| {
-                    let q = t * s;
-                    tree.nearest_within(&q, p.max_correspondence_mm)
-                        .map(|nb| nrm[nb.index].dot(&(q - pts[nb.index])).abs())
-                })
-                .collect();
-            let inl: Vec<f64> = d.iter().flatten().copied().collect();
-            let k = inl.len().max(1) as f64;
-            let trunc_sq: f64 = d
-                .iter()
-                .map(|x| x.map_or(trunc * trunc, |e| e.min(trunc).powi(2)))
-                .sum();
+            let s = matcher.score(v)?;
             let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
             progress.report(
                 Task::Variants,
                 n as f64 / count(&dims) as f64,
                 &format!("matched {n} variants"),
             );
-            Ok(VariantScore {
-                t_variant_scan: t,
-                iterations: r.iterations,
-                mean_mm: inl.iter().sum::<f64>() / k,
-                rms_mm: (inl.iter().map(|e| e * e).sum::<f64>() / k).sqrt(),
-                within: inl.iter().filter(|e| **e <= p.within_mm).count() as f64
-                    / scan.len() as f64,
-                score_mm: (trunc_sq / scan.len() as f64).sqrt(),
-                variant: v,
-            })
+            Ok(s)
         })
         .collect::<Result<Vec<_>>>()?;
     scores.sort_by(|a, b| a.score_mm.total_cmp(&b.score_mm));
@@ -379,6 +351,69 @@ pub fn run(
         ranking: scores,
         seconds: t0.elapsed().as_secs_f64(),
     })
+}
+
+/// What every variant is matched with: the CAD's reference cloud and its
+/// normals, the scan's subsample as the GICP source, the registration's
+/// parameters, the whole scan it is scored on.
+struct Matcher<'a> {
+    reference: &'a [Point3],
+    normals: &'a [Vec3],
+    source: Source<'a>,
+    lp: LocalParams,
+    scan: &'a [Point3],
+    p: &'a VariantParams,
+}
+
+impl Matcher<'_> {
+    /// Variant `v` registered to the scan (GICP from the identity) and
+    /// scored: the scan points' plane distances to it, truncated.
+    fn score(&self, v: Variant) -> Result<VariantScore> {
+        let (scan, p) = (self.scan, self.p);
+        let trunc = p.score_truncation_mm.max(1e-6);
+        let pts: Vec<Point3> = self.reference.iter().map(|q| v.apply(q)).collect();
+        let nrm: Vec<Vec3> = self.normals.iter().map(|n| v.normal(n)).collect();
+        let cov: Vec<Matrix3<f64>> = nrm.iter().map(plane_cov).collect();
+        let tree = KdTree::new(&pts);
+        let target = Target {
+            points: &pts,
+            tree: &tree,
+            grid: None,
+            normals: Some(&nrm),
+            covariances: Some(&cov),
+        };
+        let r = align(
+            &self.source,
+            &target,
+            &Iso3::identity(),
+            &self.lp,
+            &Progress::none(),
+        )?;
+        let t = r.t_target_from_source;
+        let d: Vec<Option<f64>> = scan
+            .iter()
+            .map(|s| {
+                let q = t * s;
+                tree.nearest_within(&q, p.max_correspondence_mm)
+                    .map(|nb| nrm[nb.index].dot(&(q - pts[nb.index])).abs())
+            })
+            .collect();
+        let inl: Vec<f64> = d.iter().flatten().copied().collect();
+        let k = inl.len().max(1) as f64;
+        let trunc_sq: f64 = d
+            .iter()
+            .map(|x| x.map_or(trunc * trunc, |e| e.min(trunc).powi(2)))
+            .sum();
+        Ok(VariantScore {
+            t_variant_scan: t,
+            iterations: r.iterations,
+            mean_mm: inl.iter().sum::<f64>() / k,
+            rms_mm: (inl.iter().map(|e| e * e).sum::<f64>() / k).sqrt(),
+            within: inl.iter().filter(|e| **e <= p.within_mm).count() as f64 / scan.len() as f64,
+            score_mm: (trunc_sq / scan.len() as f64).sqrt(),
+            variant: v,
+        })
+    }
 }
 
 #[cfg(test)]

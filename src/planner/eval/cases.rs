@@ -15,7 +15,8 @@ use crate::planner::core::progress::{Progress, Stage};
 use crate::planner::eval::metrics;
 use crate::planner::model::job::Job;
 use crate::planner::model::method::Method;
-use crate::planner::pipeline::{Pipeline, StageStatus};
+use crate::planner::pipeline::{Pipeline, Plan, StageStatus};
+use crate::planner::stages::deform::MethodResult;
 use crate::planner::synth::{self, PartKind, SynthParams};
 use serde::Serialize;
 
@@ -167,23 +168,7 @@ pub fn run_case(
     progress: &Progress,
 ) -> Result<CaseResult> {
     let t0 = std::time::Instant::now();
-    let sp = SynthParams {
-        part: src.part,
-        cad: src.cad.clone(),
-        merged: c.merged,
-        seed,
-        noise_mm: c.noise_mm,
-        stitch_mm: c.stitch_mm,
-        stitch_deg: if c.stitch_mm > 0.0 {
-            SynthParams::default().stitch_deg * c.stitch_mm / SynthParams::default().stitch_mm
-        } else {
-            0.0
-        },
-        deform_pct: c.deform_pct,
-        tall_share: c.tall_share,
-        scan_spacing_mm: c.scan_spacing_mm,
-        ..SynthParams::default()
-    };
+    let sp = synth_params(src, seed, c);
     let case = synth::generate(&sp, progress)?;
     let dir = tempdir()?;
     synth::write_case(&case, &dir.0, "case")?;
@@ -236,53 +221,7 @@ pub fn run_case(
         let Some(mr) = d.get(m) else { continue };
         let plan =
             crate::planner::pipeline::plan_method(inputs, rigid, segment, d, m, &job, progress)?;
-        let (e, f, h, path) = (&plan.export, &plan.feed, &plan.heights, &plan.path);
-        let te = metrics::trajectory_error(path, truth);
-        let (hr, ht) = metrics::burr_height_error(path, h, truth);
-        let under = ht
-            .iter()
-            .zip(&h.height_mm)
-            .zip(&h.wall_limited)
-            .filter(|((t, _), w)| t.is_finite() && !**w)
-            .map(|((t, e), _)| t - e)
-            .fold(0.0, f64::max);
-        let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len().max(1) as f64).sqrt();
-        let s = &f.summary;
-        methods.push(MethodMetrics {
-            method: m.name().into(),
-            trajectory_rmse_mm: te.rmse_mm,
-            trajectory_max_mm: te.max_mm,
-            trajectory_out_of_plane_rmse_mm: rms(&te.out_of_plane_mm),
-            trajectory_in_plane_rmse_mm: rms(&te.in_plane_mm),
-            trajectory_in_plane_mean_mm: te.in_plane_mm.iter().sum::<f64>()
-                / te.in_plane_mm.len().max(1) as f64,
-            coverage: te.coverage,
-            pointcloud_rmse_mm: mr.fit.pointcloud_rmse_mm,
-            burr_height_rmse_mm: hr,
-            burr_height_under_max_mm: under,
-            cycle_time_s: s.cycle_time_s,
-            constant_cycle_time_s: s.constant_cycle_time_s,
-            cycle_time_saving_pct: s.saving_pct,
-            gate_passed: e.gate.passed,
-            max_admissible_excess_mm: e.gate.max_admissible_excess_mm,
-            targets: path.contact.len(),
-            tool: metrics::tool_against_real(path, truth, &case.real, e.params.tool_length_mm),
-            checks: e.gate.checks.clone(),
-            deform_s: mr.deformation.report.seconds,
-            path_s: path.seconds,
-            heights_s: h.seconds,
-            feed_s: s.seconds,
-            export_s: e.seconds,
-            errors: te.errors,
-            in_plane_mm: te.in_plane_mm,
-            s_mm: path.s_mm.clone(),
-            height_mm: h.height_mm.clone(),
-            height_truth_mm: ht,
-            feed_mm_s: f.feed_mm_s.clone(),
-            contour_uv: (0..path.contact.len())
-                .map(|i| uv(&path.contact_robot(i)))
-                .collect(),
-        });
+        methods.push(method_metrics(m, mr, &plan, &case, &uv));
     }
     let seg = metrics::segmentation(&segment.burr_indices, truth);
     let t_true = crate::planner::geometry::math::iso_from_rows(&truth.t_robot_from_part)?;
@@ -309,6 +248,87 @@ pub fn run_case(
             })
             .collect(),
     })
+}
+
+/// The generator's parameters of a case: the part and the condition's scan
+/// (the stitching rotation scaled with its translation).
+fn synth_params(src: &CaseSource, seed: u64, c: &Condition) -> SynthParams {
+    SynthParams {
+        part: src.part,
+        cad: src.cad.clone(),
+        merged: c.merged,
+        seed,
+        noise_mm: c.noise_mm,
+        stitch_mm: c.stitch_mm,
+        stitch_deg: if c.stitch_mm > 0.0 {
+            SynthParams::default().stitch_deg * c.stitch_mm / SynthParams::default().stitch_mm
+        } else {
+            0.0
+        },
+        deform_pct: c.deform_pct,
+        tall_share: c.tall_share,
+        scan_spacing_mm: c.scan_spacing_mm,
+        ..SynthParams::default()
+    }
+}
+
+/// One method's scores against the truth: the plan's trajectory, burr
+/// heights, feed, gate and tool against the real part.
+fn method_metrics(
+    m: Method,
+    mr: &MethodResult,
+    plan: &Plan,
+    case: &synth::SynthCase,
+    uv: &dyn Fn(&crate::planner::geometry::math::Point3) -> (f64, f64),
+) -> MethodMetrics {
+    let truth = &case.truth;
+    let (e, f, h, path) = (&plan.export, &plan.feed, &plan.heights, &plan.path);
+    let te = metrics::trajectory_error(path, truth);
+    let (hr, ht) = metrics::burr_height_error(path, h, truth);
+    let under = ht
+        .iter()
+        .zip(&h.height_mm)
+        .zip(&h.wall_limited)
+        .filter(|((t, _), w)| t.is_finite() && !**w)
+        .map(|((t, e), _)| t - e)
+        .fold(0.0, f64::max);
+    let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len().max(1) as f64).sqrt();
+    let s = &f.summary;
+    MethodMetrics {
+        method: m.name().into(),
+        trajectory_rmse_mm: te.rmse_mm,
+        trajectory_max_mm: te.max_mm,
+        trajectory_out_of_plane_rmse_mm: rms(&te.out_of_plane_mm),
+        trajectory_in_plane_rmse_mm: rms(&te.in_plane_mm),
+        trajectory_in_plane_mean_mm: te.in_plane_mm.iter().sum::<f64>()
+            / te.in_plane_mm.len().max(1) as f64,
+        coverage: te.coverage,
+        pointcloud_rmse_mm: mr.fit.pointcloud_rmse_mm,
+        burr_height_rmse_mm: hr,
+        burr_height_under_max_mm: under,
+        cycle_time_s: s.cycle_time_s,
+        constant_cycle_time_s: s.constant_cycle_time_s,
+        cycle_time_saving_pct: s.saving_pct,
+        gate_passed: e.gate.passed,
+        max_admissible_excess_mm: e.gate.max_admissible_excess_mm,
+        targets: path.contact.len(),
+        tool: metrics::tool_against_real(path, truth, &case.real, e.params.tool_length_mm),
+        checks: e.gate.checks.clone(),
+        deform_s: mr.deformation.report.seconds,
+        path_s: path.seconds,
+        heights_s: h.seconds,
+        feed_s: s.seconds,
+        export_s: e.seconds,
+        errors: te.errors,
+        in_plane_mm: te.in_plane_mm,
+        s_mm: path.s_mm.clone(),
+        height_mm: h.height_mm.clone(),
+        height_truth_mm: ht,
+        feed_mm_s: f.feed_mm_s.clone(),
+        contour_uv: (0..path.contact.len())
+            .map(|i| uv(&path.contact_robot(i)))
+            .collect(),
+    }
 }
 
 /// A temporary folder removed on drop (the planner has no tempfile crate).

@@ -96,6 +96,14 @@ pub fn voxel_downsample(cloud: &PointCloud, voxel_mm: f64) -> Result<PointCloud>
             acc
         })
         .collect();
+    Ok(cloud_of(&slabs, cloud))
+}
+
+/// The voxels' cloud: each voxel's centroid, mean normal (signed like its
+/// first point's), mean colour, and its first point's view.
+fn cloud_of(slabs: &[Vec<VoxelSum>], cloud: &PointCloud) -> PointCloud {
+    let normals_in = cloud.normals.as_deref();
+    let colors_in = cloud.colors.as_deref();
     let voxels: Vec<&VoxelSum> = slabs.iter().flatten().collect();
     let points = voxels
         .iter()
@@ -123,13 +131,13 @@ pub fn voxel_downsample(cloud: &PointCloud, voxel_mm: f64) -> Result<PointCloud>
         .views
         .as_ref()
         .map(|vs| voxels.iter().map(|a| vs[a.first as usize]).collect());
-    Ok(PointCloud {
+    PointCloud {
         points,
         normals,
         colors,
         views,
         viewpoints: cloud.viewpoints.clone(),
-    })
+    }
 }
 
 /// Points per chunk in [`voxel_downsample`]'s split (the chunk and its sorted

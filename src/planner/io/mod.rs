@@ -15,6 +15,7 @@ mod load;
 mod obj;
 mod pcd;
 mod ply;
+mod ply_header;
 mod stl;
 mod stream;
 mod units;

@@ -160,6 +160,78 @@ pub(crate) fn record_layout(path: &Path, head: &[u8]) -> Result<Option<RecordLay
 
 /// Reads and checks the header, up to and including its DATA line.
 fn header(path: &Path, bytes: &[u8]) -> Result<Header> {
+    let HeaderKeys {
+        names,
+        sizes,
+        types,
+        mut counts,
+        points,
+        width,
+        height,
+        viewpoint,
+        binary,
+        pos,
+        line_no,
+    } = header_keys(path, bytes)?;
+    let herr = |msg: String| Error::parse(path, Location::Line(line_no), msg);
+    if counts.is_empty() {
+        counts = vec![1; names.len()];
+    }
+    if names.is_empty()
+        || sizes.len() != names.len()
+        || types.len() != names.len()
+        || counts.len() != names.len()
+    {
+        return Err(herr(format!(
+            "FIELDS ({}), SIZE ({}), TYPE ({}) and COUNT ({}) do not match",
+            names.len(),
+            sizes.len(),
+            types.len(),
+            counts.len()
+        )));
+    }
+    let n = match (points, width, height) {
+        (Some(p), Some(w), Some(h)) if w.saturating_mul(h) != p => {
+            return Err(herr(format!(
+                "WIDTH x HEIGHT = {w} x {h} does not match POINTS {p}"
+            )))
+        }
+        (Some(p), _, _) => p,
+        (None, Some(w), Some(h)) => w.saturating_mul(h),
+        _ => {
+            return Err(herr(
+                "header has neither POINTS nor WIDTH and HEIGHT".into(),
+            ))
+        }
+    };
+    let fields = layout(&names, &sizes, &types, &counts, &herr)?;
+    Ok(Header {
+        fields,
+        n,
+        viewpoint,
+        binary,
+        pos,
+        line_no,
+    })
+}
+
+/// The header's keyword lines as read, up to its DATA line (where the data
+/// starts: byte `pos`, after line `line_no`).
+struct HeaderKeys {
+    names: Vec<String>,
+    sizes: Vec<u64>,
+    types: Vec<u8>,
+    counts: Vec<u64>,
+    points: Option<u64>,
+    width: Option<u64>,
+    height: Option<u64>,
+    viewpoint: Option<Point3>,
+    binary: bool,
+    pos: usize,
+    line_no: usize,
+}
+
+fn header_keys(path: &Path, bytes: &[u8]) -> Result<HeaderKeys> {
     let mut pos = 0usize;
     let mut line_no = 0usize;
     let (mut names, mut sizes, mut types, mut counts) =
@@ -236,41 +308,14 @@ fn header(path: &Path, bytes: &[u8]) -> Result<Header> {
             other => return Err(err(format!("unknown header keyword `{other}`"))),
         }
     }
-    let herr = |msg: String| Error::parse(path, Location::Line(line_no), msg);
-    if counts.is_empty() {
-        counts = vec![1; names.len()];
-    }
-    if names.is_empty()
-        || sizes.len() != names.len()
-        || types.len() != names.len()
-        || counts.len() != names.len()
-    {
-        return Err(herr(format!(
-            "FIELDS ({}), SIZE ({}), TYPE ({}) and COUNT ({}) do not match",
-            names.len(),
-            sizes.len(),
-            types.len(),
-            counts.len()
-        )));
-    }
-    let n = match (points, width, height) {
-        (Some(p), Some(w), Some(h)) if w.saturating_mul(h) != p => {
-            return Err(herr(format!(
-                "WIDTH x HEIGHT = {w} x {h} does not match POINTS {p}"
-            )))
-        }
-        (Some(p), _, _) => p,
-        (None, Some(w), Some(h)) => w.saturating_mul(h),
-        _ => {
-            return Err(herr(
-                "header has neither POINTS nor WIDTH and HEIGHT".into(),
-            ))
-        }
-    };
-    let fields = layout(&names, &sizes, &types, &counts, &herr)?;
-    Ok(Header {
-        fields,
-        n,
+    Ok(HeaderKeys {
+        names,
+        sizes,
+        types,
+        counts,
+        points,
+        width,
+        height,
         viewpoint,
         binary,
         pos,

@@ -143,6 +143,79 @@ pub fn iso2768_m(nominal_mm: f64) -> f64 {
 /// At most this many toleranced dimensions in a spec.
 pub const MAX_DIMENSIONS: usize = 100;
 
+impl Dimension {
+    /// This dimension on its own: finite numbers, a direction, lower <=
+    /// upper, at least 2 levels, a positive nominal its extent spans, within
+    /// the part's box along it (`part`); what is wrong, in words.
+    fn check(&self, part: Option<&Aabb>) -> std::result::Result<(), String> {
+        let d = self;
+        let dir = Vec3::from(d.direction);
+        let vals = [
+            d.nominal_mm,
+            d.lower_mm,
+            d.upper_mm,
+            d.extent_mm[0],
+            d.extent_mm[1],
+            dir.x,
+            dir.y,
+            dir.z,
+        ];
+        if vals.iter().any(|v| !v.is_finite()) {
+            return Err("has a non-finite number".into());
+        }
+        if dir.norm() < 1e-9 {
+            return Err("direction has zero length".into());
+        }
+        if d.lower_mm > d.upper_mm {
+            return Err(format!(
+                "lower tolerance {} > upper tolerance {}",
+                d.lower_mm, d.upper_mm
+            ));
+        }
+        if d.levels < 2 {
+            return Err(format!("needs at least 2 levels, got {}", d.levels));
+        }
+        if d.nominal_mm <= 0.0 {
+            return Err(format!("nominal must be > 0 mm, got {}", d.nominal_mm));
+        }
+        if d.extent_mm[1] <= d.extent_mm[0] {
+            return Err(format!(
+                "extent [{}, {}] is empty",
+                d.extent_mm[0], d.extent_mm[1]
+            ));
+        }
+        let len = d.extent_mm[1] - d.extent_mm[0];
+        if (len - d.nominal_mm).abs() > 1e-3 * d.nominal_mm.max(1.0) {
+            return Err(format!(
+                "extent spans {len} mm but the nominal is {} mm",
+                d.nominal_mm
+            ));
+        }
+        if -d.lower_mm >= d.nominal_mm {
+            return Err("lower tolerance would make the dimension <= 0".into());
+        }
+        if let Some(b) = part {
+            let a = dir.normalize();
+            let corners = (0..8).map(|k| {
+                Vec3::new(
+                    if k & 1 == 1 { b.max.x } else { b.min.x },
+                    if k & 2 == 2 { b.max.y } else { b.min.y },
+                    if k & 4 == 4 { b.max.z } else { b.min.z },
+                )
+                .dot(&a)
+            });
+            let (lo, hi) = corners.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), u| {
+                (l.min(u), h.max(u))
+            });
+            let slack = 1e-3 * (hi - lo).max(1.0);
+            if d.extent_mm[0] < lo - slack || d.extent_mm[1] > hi + slack {
+                return Err(format!("extent [{}, {}] mm lies outside the part, which spans [{lo:.3}, {hi:.3}] mm along it", d.extent_mm[0], d.extent_mm[1]));
+            }
+        }
+        Ok(())
+    }
+}
+
 impl ToleranceSpec {
     /// Where the drawing gives no other: the part's length, width and
     /// height (its bounding box along x, y, z, part frame) at the general
@@ -222,75 +295,10 @@ impl ToleranceSpec {
             )));
         }
         for (i, d) in self.dimensions.iter().enumerate() {
+            if let Err(m) = d.check(part) {
+                return bad(d, m);
+            }
             let dir = Vec3::from(d.direction);
-            let vals = [
-                d.nominal_mm,
-                d.lower_mm,
-                d.upper_mm,
-                d.extent_mm[0],
-                d.extent_mm[1],
-                dir.x,
-                dir.y,
-                dir.z,
-            ];
-            if vals.iter().any(|v| !v.is_finite()) {
-                return bad(d, "has a non-finite number".into());
-            }
-            if dir.norm() < 1e-9 {
-                return bad(d, "direction has zero length".into());
-            }
-            if d.lower_mm > d.upper_mm {
-                return bad(
-                    d,
-                    format!(
-                        "lower tolerance {} > upper tolerance {}",
-                        d.lower_mm, d.upper_mm
-                    ),
-                );
-            }
-            if d.levels < 2 {
-                return bad(d, format!("needs at least 2 levels, got {}", d.levels));
-            }
-            if d.nominal_mm <= 0.0 {
-                return bad(d, format!("nominal must be > 0 mm, got {}", d.nominal_mm));
-            }
-            if d.extent_mm[1] <= d.extent_mm[0] {
-                return bad(
-                    d,
-                    format!("extent [{}, {}] is empty", d.extent_mm[0], d.extent_mm[1]),
-                );
-            }
-            let len = d.extent_mm[1] - d.extent_mm[0];
-            if (len - d.nominal_mm).abs() > 1e-3 * d.nominal_mm.max(1.0) {
-                return bad(
-                    d,
-                    format!(
-                        "extent spans {len} mm but the nominal is {} mm",
-                        d.nominal_mm
-                    ),
-                );
-            }
-            if -d.lower_mm >= d.nominal_mm {
-                return bad(d, "lower tolerance would make the dimension <= 0".into());
-            }
-            if let Some(b) = part {
-                let a = dir.normalize();
-                let corners = (0..8).map(|k| {
-                    Vec3::new(
-                        if k & 1 == 1 { b.max.x } else { b.min.x },
-                        if k & 2 == 2 { b.max.y } else { b.min.y },
-                        if k & 4 == 4 { b.max.z } else { b.min.z },
-                    )
-                    .dot(&a)
-                });
-                let (lo, hi) = corners.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), u| {
-                    (l.min(u), h.max(u))
-                });
-                let slack = 1e-3 * (hi - lo).max(1.0);
-                if d.extent_mm[0] < lo - slack || d.extent_mm[1] > hi + slack {
-                    return bad(d, format!("extent [{}, {}] mm lies outside the part, which spans [{lo:.3}, {hi:.3}] mm along it", d.extent_mm[0], d.extent_mm[1]));
-                }
-            }
             for e in &self.dimensions[..i] {
                 let c = e.unit_direction().dot(&dir.normalize()).abs();
                 if c > 1e-6 && c < 1.0 - 1e-6 {

@@ -157,78 +157,74 @@ pub fn render_program(prog: &Program) -> Result<Vec<ModuleText>> {
         chunks,
     };
     let modules = pack_routines(&l)?;
-    let module_name = |m: usize| {
-        if m == 0 {
-            p.module_name.clone()
-        } else {
-            format!("{}{}", p.module_name, m + 1)
-        }
-    };
-    let file_name = |m: usize| {
-        if m == 0 {
-            "program.mod".to_string()
-        } else {
-            format!("program_{}.mod", m + 1)
-        }
-    };
     let mut out = Vec::new();
     for (mi, routines) in modules.iter().enumerate() {
-        let mut s = String::new();
-        let _ = writeln!(s, "MODULE {}", module_name(mi));
-        if mi == 0 {
-            write_data(&mut s, &l);
-        } else {
-            comment(
-                &mut s,
-                "  ",
-                &format!(
-                    "deburr: targets and moves, part {} of {}",
-                    mi + 1,
-                    modules.len()
-                ),
-            );
-        }
-        for &k in routines {
-            let (a0, b0) = l.chunks[k];
-            for &i in &prog.frame.order[a0..b0] {
-                let t = &prog.targets[i];
-                let _ = writeln!(
-                    s,
-                    "  CONST robtarget {} := {};",
-                    l.names[i],
-                    robtarget(&t.0, &t.1, &l.conf(i))
-                );
-            }
-        }
-        if mi == 0 {
-            write_main(&mut s, &l);
-        }
-        for &k in routines {
-            write_routine(&mut s, &l, k);
-        }
-        let _ = writeln!(s, "ENDMODULE");
-        let count = s.lines().count();
-        if count > p.max_module_lines {
-            return Err(Error::invalid(format!(
-                "export: module {} came out at {count} lines, over the limit of {}",
-                module_name(mi),
-                p.max_module_lines
-            )));
-        }
-        if let Some(l) = s.lines().find(|l| l.len() > 250) {
-            return Err(Error::invalid(format!(
-                "export: a line of {} characters (limit 250): {}...",
-                l.len(),
-                &l[..60.min(l.len())]
-            )));
-        }
-        out.push(ModuleText {
-            file_name: file_name(mi),
-            module_name: module_name(mi),
-            text: s,
-        });
+        out.push(module_text(&l, mi, modules.len(), routines)?);
     }
     Ok(out)
+}
+
+/// Module `mi` of `count`: the data (the first module), the targets of its
+/// routines, `main` (the first) and its routines; refused over the module's
+/// line limit or with a line over 250 characters.
+fn module_text(l: &Layout, mi: usize, count: usize, routines: &[usize]) -> Result<ModuleText> {
+    let (prog, p) = (l.prog, &l.prog.params);
+    let module_name = if mi == 0 {
+        p.module_name.clone()
+    } else {
+        format!("{}{}", p.module_name, mi + 1)
+    };
+    let file_name = if mi == 0 {
+        "program.mod".to_string()
+    } else {
+        format!("program_{}.mod", mi + 1)
+    };
+    let mut s = String::new();
+    let _ = writeln!(s, "MODULE {module_name}");
+    if mi == 0 {
+        write_data(&mut s, l);
+    } else {
+        let what = format!("deburr: targets and moves, part {} of {count}", mi + 1);
+        comment(&mut s, "  ", &what);
+    }
+    for &k in routines {
+        let (a0, b0) = l.chunks[k];
+        for &i in &prog.frame.order[a0..b0] {
+            let t = &prog.targets[i];
+            let _ = writeln!(
+                s,
+                "  CONST robtarget {} := {};",
+                l.names[i],
+                robtarget(&t.0, &t.1, &l.conf(i))
+            );
+        }
+    }
+    if mi == 0 {
+        write_main(&mut s, l);
+    }
+    for &k in routines {
+        write_routine(&mut s, l, k);
+    }
+    let _ = writeln!(s, "ENDMODULE");
+    let lines = s.lines().count();
+    if lines > p.max_module_lines {
+        return Err(Error::invalid(format!(
+            "export: module {module_name} came out at {lines} lines, over the limit of {}",
+            p.max_module_lines
+        )));
+    }
+    if let Some(l) = s.lines().find(|l| l.len() > 250) {
+        return Err(Error::invalid(format!(
+            "export: a line of {} characters (limit 250): {}...",
+            l.len(),
+            &l[..60.min(l.len())]
+        )));
+    }
+    Ok(ModuleText {
+        file_name,
+        module_name,
+        text: s,
+    })
 }
 
 fn routine_name(k: usize) -> String {

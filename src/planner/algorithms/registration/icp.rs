@@ -155,22 +155,7 @@ pub fn align(
         }
         last = Some((fitness, rmse));
     }
-    // Final scores at the final pose.
-    let corr = correspond(
-        source,
-        &t,
-        target,
-        p.max_correspondence_mm,
-        p.max_normal_angle_deg,
-        &mut hints,
-        grid,
-    );
-    let fitness = corr.len() as f64 / n;
-    let rmse = if corr.is_empty() {
-        0.0
-    } else {
-        (corr.iter().map(|c| c.2 * c.2).sum::<f64>() / corr.len() as f64).sqrt()
-    };
+    let (fitness, rmse) = final_scores(source, &t, target, p, &mut hints, grid);
     if !t.to_homogeneous().iter().all(|v| v.is_finite()) {
         return Err(Error::invalid(
             "registration diverged (non-finite transform)",
@@ -184,6 +169,34 @@ pub fn align(
         inlier_rmse_mm: rmse,
         history,
     })
+}
+
+/// Fitness and inlier RMSE at the final pose `t` (0 RMSE without
+/// correspondences).
+fn final_scores(
+    source: &Source,
+    t: &Iso3,
+    target: &Target,
+    p: &LocalParams,
+    hints: &mut [u32],
+    grid: Option<&KnnGrid>,
+) -> (f64, f64) {
+    let corr = correspond(
+        source,
+        t,
+        target,
+        p.max_correspondence_mm,
+        p.max_normal_angle_deg,
+        hints,
+        grid,
+    );
+    let fitness = corr.len() as f64 / source.points.len() as f64;
+    let rmse = if corr.is_empty() {
+        0.0
+    } else {
+        (corr.iter().map(|c| c.2 * c.2).sum::<f64>() / corr.len() as f64).sqrt()
+    };
+    (fitness, rmse)
 }
 
 /// The inputs and parameters of [`align`] checked.
