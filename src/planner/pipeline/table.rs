@@ -370,7 +370,8 @@ mod tests {
     #[test]
     fn every_edit_changes_the_key_of_the_first_row_that_reads_it_and_none_before() {
         let base = job();
-        let edits: Vec<(Stage, Box<dyn Fn(&mut Job)>)> = vec![
+        type Edit = Box<dyn Fn(&mut Job)>;
+        let edits: Vec<(Stage, Edit)> = vec![
             (Stage::Inputs, Box::new(|j| j.seed += 1)),
             (
                 Stage::Inputs,
@@ -427,7 +428,7 @@ mod tests {
         // is refused with both stages named, whatever the slots hold.
         let slots: [Slot; Stage::ALL.len()] = Default::default();
         let outs = Outputs::for_stage(&slots, PathRow::STAGE, PathRow::READS);
-        let e = outs.get::<RigidOutput>().err().expect("refused");
+        let e = outs.get::<RigidOutput>().expect_err("refused");
         assert!(e.to_string().contains("Path stage reads the Rigid"), "{e}");
         // A listed one that is missing is an error too, not a panic.
         assert!(outs.get::<PathOutput>().is_err());
