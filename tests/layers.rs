@@ -530,10 +530,6 @@ const OVER_LIMIT: &[(&str, usize)] = &[
     ("bench/render.rs::render", 114),
     ("cli/eval.rs::eval_cmd", 126),
     ("cli/register.rs::register_cmd", 116),
-    ("planner/synth/generate.rs", 829),
-    ("planner/synth/generate.rs::scan", 107),
-    ("planner/synth/shapes.rs::build_mesh", 179),
-    ("planner/synth/shapes.rs::shape", 160),
     ("render/gpu.rs", 841),
 ];
 

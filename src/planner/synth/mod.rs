@@ -9,8 +9,12 @@
 //! Zhou 2025 Fig. 7); a multi-view scan by ray casting with noise and
 //! per-view stitching error, in the robot frame; the ground truth; a job file.
 
+mod flash;
 mod generate;
+mod params;
+mod scanner;
 pub mod shapes;
 
-pub use generate::{generate, part_spec, write_case, CadPart, GroundTruth, SynthCase, SynthParams};
+pub use generate::{generate, part_spec, write_case, GroundTruth, SynthCase};
+pub use params::{CadPart, SynthParams};
 pub use shapes::PartKind;

@@ -213,171 +213,189 @@ fn densify(outline: &[[f64; 2]], spacing: f64) -> Vec<[f64; 2]> {
 
 pub fn shape(kind: PartKind) -> PartShape {
     match kind {
-        PartKind::Cover => {
-            let corners = [
-                ([-75.0, -50.0], Corner::Fillet(12.0)),
-                ([75.0, -50.0], Corner::Chamfer(16.0)),
-                ([75.0, 50.0], Corner::Fillet(12.0)),
-                ([-75.0, 50.0], Corner::Fillet(12.0)),
-            ];
-            let outline = treated_polygon(&corners);
-            PartShape {
-                outline,
-                center: [0.0, 0.0],
-                parting_z: 12.0,
-                mirrored: false,
-                hole: None,
-                top: Box::new(|x, y, d| {
-                    // Curved top (dome), a 5 mm edge fillet, a boss and a slot.
-                    let dome = 40.0 - 6.0 * ((x / 75.0).powi(2) + (y / 50.0).powi(2));
-                    let boss_r = ((x - 38.0).powi(2) + (y - 18.0).powi(2)).sqrt();
-                    let boss = 4.0 * (1.0 - smoothstep(8.0, 9.5, boss_r));
-                    // Capsule slot from (-50,-18) to (-22,-18), half-width 4.
-                    let sx = x.clamp(-50.0, -22.0);
-                    let slot_d = ((x - sx).powi(2) + (y + 18.0).powi(2)).sqrt();
-                    let slot = 4.0 * (1.0 - smoothstep(3.0, 4.5, slot_d));
-                    dome - fillet_drop(5.0, d) + boss - slot
-                }),
-            }
-        }
-        PartKind::Flange => {
-            let corners = [
-                ([0.0, 0.0], Corner::Fillet(6.0)),
-                ([130.0, 0.0], Corner::Fillet(6.0)),
-                ([130.0, 14.0], Corner::Sharp),
-                ([120.0, 20.0], Corner::Sharp),
-                ([130.0, 26.0], Corner::Sharp),
-                ([130.0, 40.0], Corner::Fillet(6.0)),
-                ([40.0, 40.0], Corner::Fillet(5.0)),
-                ([40.0, 90.0], Corner::Fillet(6.0)),
-                ([0.0, 90.0], Corner::Fillet(6.0)),
-            ];
-            let outline = treated_polygon(&corners);
-            PartShape {
-                outline,
-                center: [20.0, 20.0],
-                parting_z: 8.0,
-                mirrored: false,
-                hole: None,
-                top: Box::new(|x, y, d| {
-                    let boss_r = ((x - 95.0).powi(2) + (y - 20.0).powi(2)).sqrt();
-                    let boss = 8.0 * (1.0 - smoothstep(6.0, 7.5, boss_r));
-                    16.0 - fillet_drop(2.0, d) + boss
-                }),
-            }
-        }
-        PartKind::Extrusion => {
-            let corners = [
-                ([-60.0, -30.0], Corner::Fillet(6.0)),
-                ([60.0, -30.0], Corner::Fillet(6.0)),
-                ([60.0, 30.0], Corner::Fillet(16.0)),
-                ([-60.0, 30.0], Corner::Fillet(6.0)),
-            ];
-            PartShape {
-                outline: treated_polygon(&corners),
-                center: [0.0, 0.0],
-                parting_z: 15.0,
-                mirrored: true,
-                hole: None,
-                top: Box::new(|_, _, d| 15.0 - fillet_drop(3.0, d)),
-            }
-        }
-        PartKind::Trilobe => {
-            let outline = (0..360)
-                .map(|k| {
-                    let t = (k as f64).to_radians();
-                    let lobe = 0.5 + 0.5 * (3.0 * t).cos();
-                    let r = 38.0 + 12.0 * lobe * lobe;
-                    [r * t.cos(), r * t.sin()]
-                })
-                .collect();
-            // The boss at 20 degrees: on no mirror axis (multiples of 60).
-            let (bx, by) = (
-                25.0 * 20f64.to_radians().cos(),
-                25.0 * 20f64.to_radians().sin(),
-            );
-            PartShape {
-                outline,
-                center: [0.0, 0.0],
-                parting_z: 5.0,
-                mirrored: false,
-                hole: None,
-                top: Box::new(move |x, y, d| {
-                    let boss_r = ((x - bx).powi(2) + (y - by).powi(2)).sqrt();
-                    14.0 - fillet_drop(2.0, d) + 3.0 * (1.0 - smoothstep(4.5, 5.5, boss_r))
-                }),
-            }
-        }
-        PartKind::Ledge => {
-            let corners = [
-                ([-55.0, -40.0], Corner::Fillet(5.0)),
-                ([55.0, -40.0], Corner::Fillet(5.0)),
-                ([55.0, 40.0], Corner::Fillet(5.0)),
-                ([-55.0, 40.0], Corner::Chamfer(10.0)),
-            ];
-            PartShape {
-                outline: treated_polygon(&corners),
-                center: [0.0, 0.0],
-                parting_z: 9.95,
-                mirrored: false,
-                hole: None,
-                // The ledge face is exactly z = 10 within 12 mm of the edge.
-                top: Box::new(|_, _, d| 10.0 + 14.0 * smoothstep(12.0, 14.0, d)),
-            }
-        }
-        PartKind::Cross => {
-            let corners = [
-                ([20.0, -20.0], Corner::Sharp),
-                ([60.0, -20.0], Corner::Fillet(4.0)),
-                ([60.0, -3.0], Corner::Sharp),
-                ([48.0, 0.0], Corner::Sharp),
-                ([60.0, 3.0], Corner::Sharp),
-                ([60.0, 20.0], Corner::Fillet(4.0)),
-                ([20.0, 20.0], Corner::Fillet(3.0)),
-                ([20.0, 60.0], Corner::Fillet(4.0)),
-                ([-20.0, 60.0], Corner::Fillet(4.0)),
-                ([-20.0, 20.0], Corner::Sharp),
-                ([-60.0, 20.0], Corner::Fillet(4.0)),
-                ([-60.0, -20.0], Corner::Fillet(4.0)),
-                ([-20.0, -20.0], Corner::Fillet(3.0)),
-                ([-20.0, -60.0], Corner::Fillet(4.0)),
-                ([20.0, -60.0], Corner::Fillet(4.0)),
-            ];
-            PartShape {
-                outline: treated_polygon(&corners),
-                center: [0.0, 0.0],
-                parting_z: 6.0,
-                mirrored: false,
-                hole: None,
-                top: Box::new(|_, _, d| 18.0 - fillet_drop(2.0, d)),
-            }
-        }
-        PartKind::Holed => {
-            let corners = [
-                ([-50.0, -35.0], Corner::Fillet(8.0)),
-                ([50.0, -35.0], Corner::Fillet(8.0)),
-                ([50.0, 35.0], Corner::Fillet(8.0)),
-                ([-50.0, 35.0], Corner::Fillet(8.0)),
-            ];
-            PartShape {
-                outline: treated_polygon(&corners),
-                // Off the outline's centre: the hole breaks the symmetry.
-                center: [15.0, 8.0],
-                parting_z: 4.0,
-                mirrored: false,
-                hole: Some(0.3),
-                top: Box::new(|_, _, d| 12.0 - fillet_drop(1.5, d)),
-            }
-        }
+        PartKind::Cover => cover(),
+        PartKind::Flange => flange(),
+        PartKind::Extrusion => extrusion(),
+        PartKind::Trilobe => trilobe(),
+        PartKind::Ledge => ledge(),
+        PartKind::Cross => cross(),
+        PartKind::Holed => holed(),
     }
 }
 
-/// Builds the closed mesh of a shape with edges of about `edge_mm`.
-pub fn build_mesh(s: &PartShape, edge_mm: f64) -> Result<TriMesh> {
-    let outline = densify(&s.outline, edge_mm);
-    let m = outline.len();
-    let c = s.center;
-    // Star-shaped check: angles about the centre strictly increase.
+/// The cover.
+fn cover() -> PartShape {
+    let corners = [
+        ([-75.0, -50.0], Corner::Fillet(12.0)),
+        ([75.0, -50.0], Corner::Chamfer(16.0)),
+        ([75.0, 50.0], Corner::Fillet(12.0)),
+        ([-75.0, 50.0], Corner::Fillet(12.0)),
+    ];
+    let outline = treated_polygon(&corners);
+    PartShape {
+        outline,
+        center: [0.0, 0.0],
+        parting_z: 12.0,
+        mirrored: false,
+        hole: None,
+        top: Box::new(|x, y, d| {
+            // Curved top (dome), a 5 mm edge fillet, a boss and a slot.
+            let dome = 40.0 - 6.0 * ((x / 75.0).powi(2) + (y / 50.0).powi(2));
+            let boss_r = ((x - 38.0).powi(2) + (y - 18.0).powi(2)).sqrt();
+            let boss = 4.0 * (1.0 - smoothstep(8.0, 9.5, boss_r));
+            // Capsule slot from (-50,-18) to (-22,-18), half-width 4.
+            let sx = x.clamp(-50.0, -22.0);
+            let slot_d = ((x - sx).powi(2) + (y + 18.0).powi(2)).sqrt();
+            let slot = 4.0 * (1.0 - smoothstep(3.0, 4.5, slot_d));
+            dome - fillet_drop(5.0, d) + boss - slot
+        }),
+    }
+}
+
+/// The flange.
+fn flange() -> PartShape {
+    let corners = [
+        ([0.0, 0.0], Corner::Fillet(6.0)),
+        ([130.0, 0.0], Corner::Fillet(6.0)),
+        ([130.0, 14.0], Corner::Sharp),
+        ([120.0, 20.0], Corner::Sharp),
+        ([130.0, 26.0], Corner::Sharp),
+        ([130.0, 40.0], Corner::Fillet(6.0)),
+        ([40.0, 40.0], Corner::Fillet(5.0)),
+        ([40.0, 90.0], Corner::Fillet(6.0)),
+        ([0.0, 90.0], Corner::Fillet(6.0)),
+    ];
+    let outline = treated_polygon(&corners);
+    PartShape {
+        outline,
+        center: [20.0, 20.0],
+        parting_z: 8.0,
+        mirrored: false,
+        hole: None,
+        top: Box::new(|x, y, d| {
+            let boss_r = ((x - 95.0).powi(2) + (y - 20.0).powi(2)).sqrt();
+            let boss = 8.0 * (1.0 - smoothstep(6.0, 7.5, boss_r));
+            16.0 - fillet_drop(2.0, d) + boss
+        }),
+    }
+}
+
+/// The extrusion.
+fn extrusion() -> PartShape {
+    let corners = [
+        ([-60.0, -30.0], Corner::Fillet(6.0)),
+        ([60.0, -30.0], Corner::Fillet(6.0)),
+        ([60.0, 30.0], Corner::Fillet(16.0)),
+        ([-60.0, 30.0], Corner::Fillet(6.0)),
+    ];
+    PartShape {
+        outline: treated_polygon(&corners),
+        center: [0.0, 0.0],
+        parting_z: 15.0,
+        mirrored: true,
+        hole: None,
+        top: Box::new(|_, _, d| 15.0 - fillet_drop(3.0, d)),
+    }
+}
+
+/// The trilobe.
+fn trilobe() -> PartShape {
+    let outline = (0..360)
+        .map(|k| {
+            let t = (k as f64).to_radians();
+            let lobe = 0.5 + 0.5 * (3.0 * t).cos();
+            let r = 38.0 + 12.0 * lobe * lobe;
+            [r * t.cos(), r * t.sin()]
+        })
+        .collect();
+    // The boss at 20 degrees: on no mirror axis (multiples of 60).
+    let (bx, by) = (
+        25.0 * 20f64.to_radians().cos(),
+        25.0 * 20f64.to_radians().sin(),
+    );
+    PartShape {
+        outline,
+        center: [0.0, 0.0],
+        parting_z: 5.0,
+        mirrored: false,
+        hole: None,
+        top: Box::new(move |x, y, d| {
+            let boss_r = ((x - bx).powi(2) + (y - by).powi(2)).sqrt();
+            14.0 - fillet_drop(2.0, d) + 3.0 * (1.0 - smoothstep(4.5, 5.5, boss_r))
+        }),
+    }
+}
+
+/// The ledge.
+fn ledge() -> PartShape {
+    let corners = [
+        ([-55.0, -40.0], Corner::Fillet(5.0)),
+        ([55.0, -40.0], Corner::Fillet(5.0)),
+        ([55.0, 40.0], Corner::Fillet(5.0)),
+        ([-55.0, 40.0], Corner::Chamfer(10.0)),
+    ];
+    PartShape {
+        outline: treated_polygon(&corners),
+        center: [0.0, 0.0],
+        parting_z: 9.95,
+        mirrored: false,
+        hole: None,
+        // The ledge face is exactly z = 10 within 12 mm of the edge.
+        top: Box::new(|_, _, d| 10.0 + 14.0 * smoothstep(12.0, 14.0, d)),
+    }
+}
+
+/// The cross.
+fn cross() -> PartShape {
+    let corners = [
+        ([20.0, -20.0], Corner::Sharp),
+        ([60.0, -20.0], Corner::Fillet(4.0)),
+        ([60.0, -3.0], Corner::Sharp),
+        ([48.0, 0.0], Corner::Sharp),
+        ([60.0, 3.0], Corner::Sharp),
+        ([60.0, 20.0], Corner::Fillet(4.0)),
+        ([20.0, 20.0], Corner::Fillet(3.0)),
+        ([20.0, 60.0], Corner::Fillet(4.0)),
+        ([-20.0, 60.0], Corner::Fillet(4.0)),
+        ([-20.0, 20.0], Corner::Sharp),
+        ([-60.0, 20.0], Corner::Fillet(4.0)),
+        ([-60.0, -20.0], Corner::Fillet(4.0)),
+        ([-20.0, -20.0], Corner::Fillet(3.0)),
+        ([-20.0, -60.0], Corner::Fillet(4.0)),
+        ([20.0, -60.0], Corner::Fillet(4.0)),
+    ];
+    PartShape {
+        outline: treated_polygon(&corners),
+        center: [0.0, 0.0],
+        parting_z: 6.0,
+        mirrored: false,
+        hole: None,
+        top: Box::new(|_, _, d| 18.0 - fillet_drop(2.0, d)),
+    }
+}
+
+/// The holed.
+fn holed() -> PartShape {
+    let corners = [
+        ([-50.0, -35.0], Corner::Fillet(8.0)),
+        ([50.0, -35.0], Corner::Fillet(8.0)),
+        ([50.0, 35.0], Corner::Fillet(8.0)),
+        ([-50.0, 35.0], Corner::Fillet(8.0)),
+    ];
+    PartShape {
+        outline: treated_polygon(&corners),
+        // Off the outline's centre: the hole breaks the symmetry.
+        center: [15.0, 8.0],
+        parting_z: 4.0,
+        mirrored: false,
+        hole: Some(0.3),
+        top: Box::new(|_, _, d| 12.0 - fillet_drop(1.5, d)),
+    }
+}
+
+/// Star-shaped check: angles about the centre `c` strictly increase along
+/// the outline, once round.
+fn check_star(outline: &[[f64; 2]], c: [f64; 2]) -> Result<()> {
     let mut prev = f64::NEG_INFINITY;
     let mut turn = 0.0;
     for (j, p) in outline.iter().enumerate() {
@@ -402,19 +420,98 @@ pub fn build_mesh(s: &PartShape, edge_mm: f64) -> Result<TriMesh> {
     if turn > std::f64::consts::TAU {
         return Err(Error::invalid("outline winds more than once"));
     }
+    Ok(())
+}
+
+/// The hole's scale of the outline (0 without a hole), in (0, 0.9).
+fn hole_scale(hole: Option<f64>) -> Result<f64> {
+    match hole {
+        Some(h) if h > 0.0 && h < 0.9 => Ok(h),
+        Some(h) => Err(Error::invalid(format!(
+            "hole scale {h} must be in (0, 0.9)"
+        ))),
+        None => Ok(0.0),
+    }
+}
+
+/// Joins ring `a` to ring `b` (`m` vertices each), quads split in two.
+fn band(tris: &mut Vec<[u32; 3]>, m: usize, a: u32, b: u32, flip: bool) {
+    for j in 0..m {
+        let (j0, j1) = (j as u32, ((j + 1) % m) as u32);
+        if flip {
+            tris.push([a + j0, a + j1, b + j1]);
+            tris.push([a + j0, b + j1, b + j0]);
+        } else {
+            tris.push([a + j0, b + j0, b + j1]);
+            tris.push([a + j0, b + j1, a + j1]);
+        }
+    }
+}
+
+/// A wall from z = 0 up to the ring `top_ring` (shared, `m` vertices),
+/// outward or (for the hole) inward, in levels about `edge_mm` apart;
+/// returns the base of its level 0.
+fn wall(
+    v: &mut Vec<Point3>,
+    tris: &mut Vec<[u32; 3]>,
+    m: usize,
+    edge_mm: f64,
+    top_ring: u32,
+    inward: bool,
+) -> u32 {
+    let zmax = (0..m)
+        .map(|j| v[(top_ring + j as u32) as usize].z)
+        .fold(0.0, f64::max);
+    let levels = (zmax / edge_mm).ceil().max(2.0) as usize;
+    let base = v.len() as u32;
+    for l in 0..levels {
+        let f = l as f64 / levels as f64;
+        for j in 0..m {
+            let q = v[(top_ring + j as u32) as usize];
+            v.push(Point3::new(q.x, q.y, f * q.z));
+        }
+    }
+    let level = |l: usize| {
+        if l == levels {
+            top_ring
+        } else {
+            base + (l * m) as u32
+        }
+    };
+    for l in 0..levels {
+        band(tris, m, level(l), level(l + 1), !inward);
+    }
+    base
+}
+
+/// The mesh `v`, `tris` and its mirror image below z = 0, its faces turned;
+/// the two walls' level 0 coincide and are welded; lifted onto z = 0.
+fn mirrored(v: Vec<Point3>, tris: Vec<[u32; 3]>) -> TriMesh {
+    let lower = TriMesh::new(
+        v.iter().map(|p| Point3::new(p.x, p.y, -p.z)).collect(),
+        tris.iter().map(|t| [t[0], t[2], t[1]]).collect(),
+    );
+    let mut mesh = TriMesh::new(v, tris);
+    let lift = mesh.aabb().map_or(0.0, |b| b.max.z);
+    mesh.append(&lower);
+    mesh.weld();
+    mesh.transform(&crate::planner::geometry::math::Iso3::translation(
+        0.0, 0.0, lift,
+    ));
+    mesh
+}
+
+/// Builds the closed mesh of a shape with edges of about `edge_mm`.
+pub fn build_mesh(s: &PartShape, edge_mm: f64) -> Result<TriMesh> {
+    let outline = densify(&s.outline, edge_mm);
+    let m = outline.len();
+    let c = s.center;
+    check_star(&outline, c)?;
     let rmax = outline
         .iter()
         .map(|p| ((p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2)).sqrt())
         .fold(0.0, f64::max);
-    let t_hole = match s.hole {
-        Some(h) if h > 0.0 && h < 0.9 => h,
-        Some(h) => {
-            return Err(Error::invalid(format!(
-                "hole scale {h} must be in (0, 0.9)"
-            )))
-        }
-        None => 0.0,
-    };
+    let t_hole = hole_scale(s.hole)?;
     let rings = (((1.0 - t_hole) * rmax / edge_mm) * 1.2).ceil().max(4.0) as usize;
     // Ring parameter: denser toward the outline, where the fillet is.
     let ring_t = |k: usize| {
@@ -429,19 +526,7 @@ pub fn build_mesh(s: &PartShape, edge_mm: f64) -> Result<TriMesh> {
     let mut tris: Vec<[u32; 3]> = Vec::new();
     let top_at = |x: f64, y: f64| (s.top)(x, y, distance_to_outline(&s.outline, x, y));
     let nxt = |j: usize| (j + 1) % m;
-    // Joins ring `a` to ring `b` (m vertices each), quads split in two.
-    let band = |tris: &mut Vec<[u32; 3]>, a: u32, b: u32, flip: bool| {
-        for j in 0..m {
-            let (j0, j1) = (j as u32, nxt(j) as u32);
-            if flip {
-                tris.push([a + j0, a + j1, b + j1]);
-                tris.push([a + j0, b + j1, b + j0]);
-            } else {
-                tris.push([a + j0, b + j0, b + j1]);
-                tris.push([a + j0, b + j1, a + j1]);
-            }
-        }
-    };
+    let band = |tris: &mut Vec<[u32; 3]>, a: u32, b: u32, flip: bool| band(tris, m, a, b, flip);
     // Top: a centre vertex (or the hole's rim, ring 0), then rings 1..=rings.
     let top_c = v.len() as u32;
     if s.hole.is_some() {
@@ -478,50 +563,12 @@ pub fn build_mesh(s: &PartShape, edge_mm: f64) -> Result<TriMesh> {
     for k in (if s.hole.is_some() { 0 } else { 1 })..rings {
         band(&mut tris, ring_base(k), ring_base(k + 1), false);
     }
-    // A wall from z = 0 up to the ring `top_ring` (shared), outward or
-    // (for the hole) inward; returns the base of its level 0.
-    let wall = |v: &mut Vec<Point3>, tris: &mut Vec<[u32; 3]>, top_ring: u32, inward: bool| {
-        let zmax = (0..m)
-            .map(|j| v[(top_ring + j as u32) as usize].z)
-            .fold(0.0, f64::max);
-        let levels = (zmax / edge_mm).ceil().max(2.0) as usize;
-        let base = v.len() as u32;
-        for l in 0..levels {
-            let f = l as f64 / levels as f64;
-            for j in 0..m {
-                let q = v[(top_ring + j as u32) as usize];
-                v.push(Point3::new(q.x, q.y, f * q.z));
-            }
-        }
-        let level = |l: usize| {
-            if l == levels {
-                top_ring
-            } else {
-                base + (l * m) as u32
-            }
-        };
-        for l in 0..levels {
-            band(tris, level(l), level(l + 1), !inward);
-        }
-        base
-    };
-    let outer0 = wall(&mut v, &mut tris, ring_base(rings), false);
-    let inner0 = s.hole.map(|_| wall(&mut v, &mut tris, ring_base(0), true));
+    let outer0 = wall(&mut v, &mut tris, m, edge_mm, ring_base(rings), false);
+    let inner0 = s
+        .hole
+        .map(|_| wall(&mut v, &mut tris, m, edge_mm, ring_base(0), true));
     let mesh = if s.mirrored {
-        // The mirror image below z = 0, its faces turned; the two walls'
-        // level 0 coincide and are welded.
-        let lower = TriMesh::new(
-            v.iter().map(|p| Point3::new(p.x, p.y, -p.z)).collect(),
-            tris.iter().map(|t| [t[0], t[2], t[1]]).collect(),
-        );
-        let mut mesh = TriMesh::new(v, tris);
-        let lift = mesh.aabb().map_or(0.0, |b| b.max.z);
-        mesh.append(&lower);
-        mesh.weld();
-        mesh.transform(&crate::planner::geometry::math::Iso3::translation(
-            0.0, 0.0, lift,
-        ));
-        mesh
+        mirrored(v, tris)
     } else {
         // Bottom: a fan from a centre vertex to the wall's level 0, or
         // (with a hole) rings between the hole's wall and the outer wall.
