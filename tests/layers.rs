@@ -527,9 +527,6 @@ const OVER_LIMIT: &[(&str, usize)] = &[
     ("app/scene.rs::check_layers", 121),
     ("app/scene.rs::path_layers", 111),
     ("app/viewport.rs::colour_bar", 108),
-    ("bench/render.rs::render", 114),
-    ("cli/eval.rs::eval_cmd", 126),
-    ("cli/register.rs::register_cmd", 116),
     ("render/gpu.rs", 841),
 ];
 

@@ -1,6 +1,8 @@
 //! `deburr eval`: every method on generated parts against ground truth.
 
 use crate::planner::core::progress::Progress;
+use crate::planner::eval::cases::{self, CaseResult, CaseSource, Condition};
+use crate::planner::eval::corpus as corpus_file;
 use crate::planner::io;
 use crate::planner::synth::PartKind;
 use anyhow::{Context, Result};
@@ -13,49 +15,18 @@ pub fn eval_cmd(
     corpus: Option<&Path>,
     seeds: u64,
     first_seed: u64,
-    cond: crate::planner::eval::cases::Condition,
+    cond: Condition,
     sweep_seeds: u64,
     out: &Path,
 ) -> Result<bool> {
-    use crate::planner::eval::{cases, corpus as corpus_file};
-    let parts: Vec<(cases::CaseSource, String)> = match (corpus, part) {
-        (Some(f), _) => corpus_file::load(f)?,
-        (None, "cover") => vec![(cases::CaseSource::family(PartKind::Cover), String::new())],
-        (None, "flange") => vec![(cases::CaseSource::family(PartKind::Flange), String::new())],
-        (None, "all") => vec![
-            (cases::CaseSource::family(PartKind::Cover), String::new()),
-            (cases::CaseSource::family(PartKind::Flange), String::new()),
-        ],
-        (None, other) => anyhow::bail!("--part must be cover, flange or all, not `{other}`"),
-    };
+    let parts = case_sources(part, corpus)?;
     if seeds == 0 {
         anyhow::bail!("--seeds must be at least 1");
     }
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let t0 = std::time::Instant::now();
-    let mut cases = Vec::new();
-    let mut failures = Vec::new();
     let progress = Progress::none();
-    let total = parts.len() as u64 * seeds;
-    for (k, (p, _)) in parts.iter().enumerate() {
-        for s in 0..seeds {
-            let seed = first_seed + s;
-            let n = k as u64 * seeds + s + 1;
-            eprintln!("[{n}/{total}] {} seed {seed}", p.name);
-            match cases::run_case(p, seed, &cond, &progress) {
-                Ok(c) => {
-                    let tc = c.get("tcnicp").map_or(f64::NAN, |m| m.trajectory_rmse_mm);
-                    let rg = c.get("rigid").map_or(f64::NAN, |m| m.trajectory_rmse_mm);
-                    eprintln!("        trajectory RMSE: TC-NICP {tc:.3} mm, rigid {rg:.3} mm");
-                    cases.push(c);
-                }
-                Err(e) => {
-                    eprintln!("        FAILED: {e}");
-                    failures.push(format!("{} seed {seed}: {e}", p.name));
-                }
-            }
-        }
-    }
+    let (cases, failures) = run_cases(&parts, first_seed, seeds, &cond, &progress);
     let sweeps = if sweep_seeds > 0 {
         let seeds: Vec<u64> = (first_seed..first_seed + sweep_seeds).collect();
         cases::sweeps(PartKind::Cover, &seeds, &cond, &progress, &|m| {
@@ -65,7 +36,7 @@ pub fn eval_cmd(
         Vec::new()
     };
     let table = cases::table(&cases);
-    let per_part: Vec<(&str, Vec<cases::CaseResult>)> = parts
+    let per_part: Vec<(&str, Vec<CaseResult>)> = parts
         .iter()
         .map(|(p, _)| {
             let cs = cases.iter().filter(|c| c.part == p.name).cloned().collect();
@@ -95,19 +66,7 @@ pub fn eval_cmd(
     });
     let text = serde_json::to_string_pretty(&json)?;
     io::write_atomic(&out.join("eval.json"), |w| w.write_all(text.as_bytes()))?;
-    let title =
-        format!(
-        "deburr evaluation: {} x {seeds} seeds, noise {} mm, stitching {} mm{}, deformation {} %",
-        part,
-        cond.noise_mm,
-        cond.stitch_mm,
-        if cond.stitch_refine { "" } else { " (not refined)" },
-        cond.deform_pct
-    ) + if cond.place_views {
-            ""
-        } else {
-            ", views not placed"
-        };
+    let title = title(part, seeds, &cond);
     let html = crate::planner::eval::report::html(&title, &table, &cases, &sweeps);
     io::write_atomic(&out.join("report.html"), |w| w.write_all(html.as_bytes()))?;
     println!("{title}: {} cases", cases.len());
@@ -133,4 +92,73 @@ pub fn eval_cmd(
         t0.elapsed().as_secs_f64()
     );
     Ok(failures.is_empty() && !cases.is_empty())
+}
+
+/// The parts a run evaluates: the corpus file's, or the generated families
+/// `--part` names; each with why it is in the corpus.
+fn case_sources(part: &str, corpus: Option<&Path>) -> Result<Vec<(CaseSource, String)>> {
+    Ok(match (corpus, part) {
+        (Some(f), _) => corpus_file::load(f)?,
+        (None, "cover") => vec![(CaseSource::family(PartKind::Cover), String::new())],
+        (None, "flange") => vec![(CaseSource::family(PartKind::Flange), String::new())],
+        (None, "all") => vec![
+            (CaseSource::family(PartKind::Cover), String::new()),
+            (CaseSource::family(PartKind::Flange), String::new()),
+        ],
+        (None, other) => anyhow::bail!("--part must be cover, flange or all, not `{other}`"),
+    })
+}
+
+/// Every part at every seed, with progress on stderr: the cases that ran
+/// and what failed.
+fn run_cases(
+    parts: &[(CaseSource, String)],
+    first_seed: u64,
+    seeds: u64,
+    cond: &Condition,
+    progress: &Progress,
+) -> (Vec<CaseResult>, Vec<String>) {
+    let mut cases = Vec::new();
+    let mut failures = Vec::new();
+    let total = parts.len() as u64 * seeds;
+    for (k, (p, _)) in parts.iter().enumerate() {
+        for s in 0..seeds {
+            let seed = first_seed + s;
+            let n = k as u64 * seeds + s + 1;
+            eprintln!("[{n}/{total}] {} seed {seed}", p.name);
+            match cases::run_case(p, seed, cond, progress) {
+                Ok(c) => {
+                    let tc = c.get("tcnicp").map_or(f64::NAN, |m| m.trajectory_rmse_mm);
+                    let rg = c.get("rigid").map_or(f64::NAN, |m| m.trajectory_rmse_mm);
+                    eprintln!("        trajectory RMSE: TC-NICP {tc:.3} mm, rigid {rg:.3} mm");
+                    cases.push(c);
+                }
+                Err(e) => {
+                    eprintln!("        FAILED: {e}");
+                    failures.push(format!("{} seed {seed}: {e}", p.name));
+                }
+            }
+        }
+    }
+    (cases, failures)
+}
+
+/// The report's title: the parts, seeds and condition.
+fn title(part: &str, seeds: u64, cond: &Condition) -> String {
+    format!(
+        "deburr evaluation: {} x {seeds} seeds, noise {} mm, stitching {} mm{}, deformation {} %",
+        part,
+        cond.noise_mm,
+        cond.stitch_mm,
+        if cond.stitch_refine {
+            ""
+        } else {
+            " (not refined)"
+        },
+        cond.deform_pct
+    ) + if cond.place_views {
+        ""
+    } else {
+        ", views not placed"
+    }
 }

@@ -228,29 +228,7 @@ pub fn register_cmd(
     );
     let tgt = load_target(target, units)?;
     timings.push(("load".into(), t.elapsed().as_secs_f64()));
-    // The voxel from the source's point spacing unless given: a sparse
-    // lidar scan (3 mm between points) on a 1 mm voxel has too few
-    // neighbours for its normals and features.
-    let sampling = sampling(&src.data.points);
-    if let Some(s) = sampling {
-        eprintln!(
-            "source sampling: {:.2} mm point spacing, {:.2} mm scatter off the surface",
-            s.spacing_mm, s.noise_mm
-        );
-    }
-    let voxel_mm = match voxel_mm {
-        Some(v) => v,
-        None => {
-            let v = sampling.map_or(1.0, |s| s.spacing_mm.max(1.0));
-            eprintln!(
-                "voxel {v:.2} mm: the source's point spacing, at least 1 mm (--voxel-mm overrides)"
-            );
-            v
-        }
-    };
-    if !(voxel_mm.is_finite() && voxel_mm > 0.0) {
-        anyhow::bail!("--voxel-mm must be a positive number of mm (is {voxel_mm})");
-    }
+    let voxel_mm = voxel_of(&src.data.points, voxel_mm)?;
     let t = std::time::Instant::now();
     let ps = prepare_cloud(&src.data, voxel_mm)?;
     let pt = prepare_target(&tgt, voxel_mm, seed)?;
@@ -276,21 +254,7 @@ pub fn register_cmd(
     }
     let r = best.ok_or_else(|| anyhow::anyhow!("no pose to refine"))?;
     timings.push(("local".into(), t.elapsed().as_secs_f64()));
-    let mut rows = iso_to_rows(&r.t_target_from_source);
-    for row in rows.iter_mut().take(3) {
-        row[3] /= scale;
-    }
-    println!("T_target_from_source ({units}):");
-    for row in &rows {
-        println!(
-            "  {:>12.6} {:>12.6} {:>12.6} {:>12.6}",
-            row[0], row[1], row[2], row[3]
-        );
-    }
-    println!(
-        "converged {}  iterations {}  fitness {:.4}  inlier RMSE {:.4} mm",
-        r.converged, r.iterations, r.fitness, r.inlier_rmse_mm
-    );
+    let rows = print_pose(&r, units, scale);
     let within = share_within(&src.data, &tgt, &r.t_target_from_source, WITHIN_MM, seed)?;
     println!(
         "{:.1} % of the source's points lie within {WITHIN_MM} mm of the target",
@@ -317,4 +281,51 @@ pub fn register_cmd(
         io::write_atomic(j, |w| w.write_all(text.as_bytes()))?;
     }
     Ok(())
+}
+
+/// The voxel: the given one, else from the source's point spacing (a
+/// sparse lidar scan, 3 mm between points, on a 1 mm voxel has too few
+/// neighbours for its normals and features), at least 1 mm.
+fn voxel_of(points: &[Point3], given: Option<f64>) -> Result<f64> {
+    let sampling = sampling(points);
+    if let Some(s) = sampling {
+        eprintln!(
+            "source sampling: {:.2} mm point spacing, {:.2} mm scatter off the surface",
+            s.spacing_mm, s.noise_mm
+        );
+    }
+    let voxel_mm = match given {
+        Some(v) => v,
+        None => {
+            let v = sampling.map_or(1.0, |s| s.spacing_mm.max(1.0));
+            eprintln!(
+                "voxel {v:.2} mm: the source's point spacing, at least 1 mm (--voxel-mm overrides)"
+            );
+            v
+        }
+    };
+    if !(voxel_mm.is_finite() && voxel_mm > 0.0) {
+        anyhow::bail!("--voxel-mm must be a positive number of mm (is {voxel_mm})");
+    }
+    Ok(voxel_mm)
+}
+
+/// Prints the pose in the files' unit and the fit; returns its rows.
+fn print_pose(r: &RegistrationResult, units: Units, scale: f64) -> [[f64; 4]; 4] {
+    let mut rows = iso_to_rows(&r.t_target_from_source);
+    for row in rows.iter_mut().take(3) {
+        row[3] /= scale;
+    }
+    println!("T_target_from_source ({units}):");
+    for row in &rows {
+        println!(
+            "  {:>12.6} {:>12.6} {:>12.6} {:>12.6}",
+            row[0], row[1], row[2], row[3]
+        );
+    }
+    println!(
+        "converged {}  iterations {}  fitness {:.4}  inlier RMSE {:.4} mm",
+        r.converged, r.iterations, r.fitness, r.inlier_rmse_mm
+    );
+    rows
 }
