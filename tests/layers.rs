@@ -521,13 +521,11 @@ const FUNCTION_LINES: usize = 100;
 /// list is empty), each with the size it may not exceed. An entry that is
 /// no longer over its limit fails the test too: take it off.
 const OVER_LIMIT: &[(&str, usize)] = &[
-    ("app/mod.rs", 625),
     ("app/new_job.rs::ui", 136),
     ("app/scene.rs", 778),
     ("app/scene.rs::check_layers", 121),
     ("app/scene.rs::path_layers", 111),
     ("app/viewport.rs::colour_bar", 108),
-    ("render/gpu.rs", 841),
 ];
 
 /// `text` with every comment, string and character literal blanked out

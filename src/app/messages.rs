@@ -1,10 +1,21 @@
 //! The worker's messages, one method each: what the app keeps of a report.
 
+use super::deburr_app::*;
+use super::scene;
+use super::state::StageState;
 use super::worker::MethodRow;
-use super::*;
 use crate::planner::algorithms::variants::VariantOutput;
+use crate::planner::core::progress::Stage;
 use crate::planner::core::progress::Task;
+use crate::planner::geometry::math::Iso3;
 use crate::planner::geometry::math::{Point3, Vec3};
+use crate::planner::geometry::spatial::KdTree;
+use crate::planner::pipeline::{Plan, StageStatus};
+use crate::planner::stages::deform::DeformOutput;
+use crate::planner::stages::inputs::Inputs;
+use crate::planner::stages::segment::SegmentOutput;
+use crate::render::layers::Layer;
+use std::sync::Arc;
 
 impl DeburrApp {
     pub(super) fn on_progress(&mut self, stage: Task, f: f64, msg: String) {

@@ -1,8 +1,25 @@
 //! The app's state, kept apart: the document (the job and its history),
 //! the run, the results and the view.
 
-use super::*;
+use super::viewport::Viewport;
+use super::worker;
+use super::worker::{Msg, Request};
 use crate::planner::algorithms::burr_plane::BurrPlaneFit;
+use crate::planner::core::progress::{Progress, Stage};
+use crate::planner::geometry::math::{Iso3, Point3};
+use crate::planner::geometry::spatial::KdTree;
+use crate::planner::model::job::Job;
+use crate::planner::model::method::Method;
+use crate::planner::pipeline::Plan;
+use crate::planner::stages::deform::DeformOutput;
+use crate::planner::stages::inputs::Inputs;
+use crate::planner::stages::segment::SegmentOutput;
+use crate::render::layers::Layer;
+use eframe::egui;
+use std::path::{Path, PathBuf};
+use std::sync::mpsc::{Receiver, Sender};
+use std::sync::Arc;
+use std::time::Instant;
 
 /// The job being edited: its file, the edited and the saved versions,
 /// undo and redo, and the burr-plane picks with their fitted plane.
@@ -415,4 +432,51 @@ impl ViewState {
         self.settings.recent.truncate(8);
         self.save_settings();
     }
+}
+
+/// A stage's state as the pipeline panel shows it.
+#[derive(Debug, Clone, PartialEq)]
+pub enum StageState {
+    /// Not run yet in this session.
+    Waiting,
+    /// Its result is older than the job's parameters (a re-run is coming).
+    Stale,
+    /// Running: fraction and message of its last progress report.
+    Running(f64, String),
+    /// Up to date: computed in `seconds`, or reused from the cache.
+    Ran(f64),
+    Cached,
+    Failed(String),
+    /// Not reached (an earlier stage failed).
+    Skipped,
+}
+
+/// Settings kept between runs (in the config folder as JSON).
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
+pub struct UiSettings {
+    pub recent: Vec<PathBuf>,
+    pub show_plots: bool,
+    pub point_px: f32,
+}
+
+/// Where the app keeps [`UiSettings`]: `$XDG_CONFIG_HOME/deburr` or
+/// `~/.config/deburr`.
+pub fn default_config_dir() -> Option<PathBuf> {
+    std::env::var_os("XDG_CONFIG_HOME")
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".config")))
+        .map(|d| d.join("deburr"))
+}
+
+/// The operator's manual alignment of two views (scan files): pairs of
+/// corresponding points picked on each.
+#[derive(Debug, Clone, Default)]
+pub struct Alignment {
+    /// Scan file indices: the fixed one and the one moved onto it.
+    pub fixed: usize,
+    pub moving: usize,
+    pub fixed_points: Vec<Point3>,
+    pub moving_points: Vec<Point3>,
+    pub message: Option<String>,
 }

@@ -220,7 +220,7 @@ fn compare(pipe: &Pipeline, req: &Request, send: &dyn Fn(Msg)) {
             }
         },
     };
-    let truth = super::load_truth(&job.cad.path);
+    let truth = load_truth(&job.cad.path);
     let mut rows = Vec::new();
     let mut layers = Vec::new();
     for (k, (m, rgb)) in METHOD_COLOURS.iter().enumerate() {
@@ -379,4 +379,12 @@ fn deform_layers(
     }
     lines.extend(d.warnings.iter().cloned());
     (layers, lines)
+}
+
+/// `ground_truth.json` beside a generated job (or its CAD), if there is one.
+pub(crate) fn load_truth(
+    file_beside: &std::path::Path,
+) -> Option<crate::planner::synth::GroundTruth> {
+    let p = file_beside.parent()?.join("ground_truth.json");
+    serde_json::from_slice(&std::fs::read(p).ok()?).ok()
 }

@@ -11,11 +11,16 @@
 //! moves, the view draws a prefix within a point budget (a level of detail,
 //! as Potree and CloudCompare do) and the whole cloud once it stops.
 
-use super::camera::Camera;
 use super::layers::{Colours, Geometry, Layer};
 use eframe::egui_wgpu::wgpu;
 use std::collections::HashMap;
 use wgpu::util::DeviceExt;
+
+use super::blit::Blit;
+pub use super::draw::{level_of_detail, lod_order, Draw, FrameUniform, Kind, LayerUniform};
+pub use super::headless::{headless_device, read_back};
+use super::shaders::module;
+pub use super::shaders::{shader_source, SHADERS};
 
 /// The offscreen colour format: it holds sRGB-encoded colours (the shaders
 /// output sRGB values; blending happens in that space).
@@ -31,160 +36,6 @@ pub const LOD_POINTS: u32 = 150_000;
 pub const NO_VALUE: f32 = -3.0e38;
 /// Background of the 3D view (sRGB).
 pub const BACKGROUND: [u8; 3] = [38, 41, 46];
-
-/// Keep in sync: `Frame` in shaders/common.wgsl.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
-pub struct FrameUniform {
-    pub view_proj: [[f32; 4]; 4],
-    pub eye: [f32; 4],
-    /// Width, height (px), point size (px), line width scale.
-    pub viewport: [f32; 4],
-}
-
-impl FrameUniform {
-    pub fn new(camera: &Camera, size: [u32; 2], point_px: f32) -> Self {
-        let s = glam::Vec2::new(size[0].max(1) as f32, size[1].max(1) as f32);
-        FrameUniform {
-            view_proj: camera.view_proj(s).to_cols_array_2d(),
-            eye: camera.eye_uniform().to_array(),
-            viewport: [s.x, s.y, point_px, 1.0],
-        }
-    }
-}
-
-/// Keep in sync: `Layer` in shaders/common.wgsl.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
-pub struct LayerUniform {
-    pub model: [[f32; 4]; 4],
-    pub tint: [f32; 4],
-    /// Low, high, colour source (0 tint, 1 per element, 2 value), map.
-    pub range: [f32; 4],
-    /// Wireframe, lit, line width (px), point size factor.
-    pub flags: [f32; 4],
-}
-
-impl LayerUniform {
-    pub fn of(layer: &Layer) -> Self {
-        let mode = layer.mode();
-        let (tint, range) = match mode.map(|m| &m.colours) {
-            Some(Colours::Uniform(c)) => (*c, [0.0, 1.0, 0.0, 0.0]),
-            Some(Colours::PerElement(_)) => ([255; 3], [0.0, 1.0, 1.0, 0.0]),
-            Some(Colours::Scalar { range, map, .. }) => (
-                [255; 3],
-                [range[0], range[1], 2.0, map.shader_index() as f32],
-            ),
-            None => ([200; 3], [0.0, 1.0, 0.0, 0.0]),
-        };
-        let width = match &*layer.geometry {
-            Geometry::Lines { width_px, .. } => *width_px,
-            _ => 1.0,
-        };
-        let lit = matches!(&*layer.geometry, Geometry::Mesh { .. });
-        LayerUniform {
-            model: layer.model.to_cols_array_2d(),
-            tint: [
-                tint[0] as f32 / 255.0,
-                tint[1] as f32 / 255.0,
-                tint[2] as f32 / 255.0,
-                layer.opacity.clamp(0.0, 1.0),
-            ],
-            range,
-            flags: [
-                f32::from(u8::from(layer.wireframe)),
-                f32::from(u8::from(lit)),
-                width,
-                layer.point_scale,
-            ],
-        }
-    }
-}
-
-/// Which renderer draws a layer.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Kind {
-    Points,
-    Mesh,
-    Lines,
-}
-
-/// One layer's draw in a frame (uniforms only).
-#[derive(Debug, Clone, PartialEq)]
-pub struct Draw {
-    pub key: String,
-    pub uniform: LayerUniform,
-    pub translucent: bool,
-    /// Draw only this many elements (a subsampled glyph layer, or a point
-    /// layer's level of detail).
-    pub count: Option<u32>,
-    /// The layer is a point cloud (its prefixes are even subsamples).
-    pub points: bool,
-}
-
-impl Draw {
-    pub fn of(layer: &Layer) -> Self {
-        Draw {
-            key: layer.key.clone(),
-            uniform: LayerUniform::of(layer),
-            translucent: layer.opacity < 0.999,
-            count: None,
-            points: matches!(&*layer.geometry, Geometry::Points { .. }),
-        }
-    }
-
-    /// As [`Draw::of`], thinning a subsampled layer for this view: pixels
-    /// per mm at the layer's centre.
-    pub fn for_view(layer: &Layer, camera: &Camera, size: glam::Vec2) -> Self {
-        let mut d = Draw::of(layer);
-        if let (Some(s), Some((c, _))) = (layer.subsample, layer.bounds()) {
-            let t = if camera.orthographic {
-                camera.distance
-            } else {
-                (c - camera.eye()).dot(-camera.back()).max(1e-3)
-            };
-            let per_px = camera.units_per_px(size.y) * t / camera.distance.max(1e-6);
-            d.count = Some(s.count(layer.geometry.len() as u32, 1.0 / per_px.max(1e-9)));
-        }
-        d
-    }
-}
-
-/// The level of detail of a moving camera: the point layers of `draws`
-/// (with `totals` elements each, the layers' sizes) thinned to about
-/// `budget` points in all, each in proportion (an even subsample: the
-/// prefix of its shuffled upload); other layers and a scene within the
-/// budget are drawn whole. `budget == 0` turns it off.
-pub fn level_of_detail(draws: &mut [Draw], totals: &[u32], budget: u32) {
-    let all: u64 = draws
-        .iter()
-        .zip(totals)
-        .filter(|(d, _)| d.points)
-        .map(|(d, &n)| u64::from(d.count.map_or(n, |c| c.min(n))))
-        .sum();
-    if budget == 0 || all <= u64::from(budget) {
-        return;
-    }
-    let keep = budget as f64 / all as f64;
-    for (d, &n) in draws.iter_mut().zip(totals) {
-        if d.points {
-            let c = d.count.map_or(n, |c| c.min(n));
-            d.count = Some(((c as f64 * keep).ceil() as u32).clamp(c.min(1), c));
-        }
-    }
-}
-
-/// The order point layers are uploaded in: a fixed shuffle of `0..n` (a
-/// Fisher-Yates shuffle of a seeded generator), so that every prefix is an
-/// even subsample of the cloud.
-pub fn lod_order(n: usize) -> Vec<u32> {
-    let mut order: Vec<u32> = (0..n as u32).collect();
-    let mut rng = crate::planner::core::rng::Rng::new(0x5EED_0F1A);
-    for i in (1..n).rev() {
-        order.swap(i, rng.below(i + 1));
-    }
-    order
-}
 
 /// A 2D texture of `size` px, one mip level, one sample.
 pub fn texture_2d(
@@ -209,28 +60,6 @@ pub fn texture_2d(
         view_formats: &[],
     })
 }
-
-/// WGSL sources, assembled: the colour maps and shared uniforms first.
-pub fn shader_source(name: &str) -> Option<String> {
-    const COLORMAP: &str = include_str!("../../shaders/colormap.wgsl");
-    const COMMON: &str = include_str!("../../shaders/common.wgsl");
-    let body = match name {
-        "points" => include_str!("../../shaders/points.wgsl"),
-        "mesh" => include_str!("../../shaders/mesh.wgsl"),
-        "lines" => include_str!("../../shaders/lines.wgsl"),
-        "blit" => {
-            return Some(format!(
-                "{COLORMAP}\n{}",
-                include_str!("../../shaders/blit.wgsl")
-            ))
-        }
-        _ => return None,
-    };
-    Some(format!("{COLORMAP}\n{COMMON}\n{body}"))
-}
-
-/// Every renderer's shader, by name.
-pub const SHADERS: [&str; 4] = ["points", "mesh", "lines", "blit"];
 
 /// Per-element colour attributes: value (f32) and sRGB rgba (u8 x 4).
 #[repr(C)]
@@ -290,13 +119,6 @@ struct Target {
     depth_view: wgpu::TextureView,
 }
 
-struct Blit {
-    pipeline: wgpu::RenderPipeline,
-    layout: wgpu::BindGroupLayout,
-    sampler: wgpu::Sampler,
-    bind: Option<wgpu::BindGroup>,
-}
-
 /// The renderers and the GPU copies of the layers. Lives in egui-wgpu's
 /// `callback_resources` in the app, or on its own headless.
 pub struct SceneRenderer {
@@ -348,13 +170,6 @@ fn uniform_layout(device: &wgpu::Device, label: &str) -> wgpu::BindGroupLayout {
             },
             count: None,
         }],
-    })
-}
-
-fn module(device: &wgpu::Device, name: &str) -> wgpu::ShaderModule {
-    device.create_shader_module(wgpu::ShaderModuleDescriptor {
-        label: Some(name),
-        source: wgpu::ShaderSource::Wgsl(shader_source(name).unwrap_or_default().into()),
     })
 }
 
@@ -452,75 +267,6 @@ fn pos3(loc: u32, offset: u64) -> wgpu::VertexAttribute {
         format: wgpu::VertexFormat::Float32x3,
         offset,
         shader_location: loc,
-    }
-}
-
-impl Blit {
-    /// The pipeline that copies the scene texture into egui's pass
-    /// (format `fmt`; converted to linear when that is sRGB).
-    fn new(device: &wgpu::Device, fmt: wgpu::TextureFormat) -> Self {
-        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("deburr blit"),
-            entries: &[
-                wgpu::BindGroupLayoutEntry {
-                    binding: 0,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Texture {
-                        sample_type: wgpu::TextureSampleType::Float { filterable: true },
-                        view_dimension: wgpu::TextureViewDimension::D2,
-                        multisampled: false,
-                    },
-                    count: None,
-                },
-                wgpu::BindGroupLayoutEntry {
-                    binding: 1,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
-                    count: None,
-                },
-            ],
-        });
-        let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("deburr blit"),
-            bind_group_layouts: &[Some(&layout)],
-            immediate_size: 0,
-        });
-        let m = module(device, "blit");
-        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("deburr blit"),
-            layout: Some(&pl),
-            vertex: wgpu::VertexState {
-                module: &m,
-                entry_point: Some("vs"),
-                compilation_options: Default::default(),
-                buffers: &[],
-            },
-            primitive: Default::default(),
-            depth_stencil: None,
-            multisample: Default::default(),
-            fragment: Some(wgpu::FragmentState {
-                module: &m,
-                entry_point: Some(if fmt.is_srgb() { "fs_linear" } else { "fs" }),
-                compilation_options: Default::default(),
-                targets: &[Some(wgpu::ColorTargetState {
-                    format: fmt,
-                    blend: None,
-                    write_mask: wgpu::ColorWrites::ALL,
-                })],
-            }),
-            multiview_mask: None,
-            cache: None,
-        });
-        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
-            label: Some("deburr blit"),
-            ..Default::default()
-        });
-        Blit {
-            pipeline,
-            layout,
-            sampler,
-            bind: None,
-        }
     }
 }
 
@@ -876,95 +622,4 @@ impl eframe::egui_wgpu::CallbackTrait for ViewCallback {
             s.blit(pass);
         }
     }
-}
-
-/// A device for rendering without a window (tests, benchmarks): any
-/// adapter, software ones (lavapipe, llvmpipe) included.
-pub fn headless_device() -> Result<(wgpu::Device, wgpu::Queue, String), String> {
-    let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle());
-    let adapter = pollster_block(instance.request_adapter(&wgpu::RequestAdapterOptions {
-        power_preference: wgpu::PowerPreference::LowPower,
-        ..Default::default()
-    }))
-    .map_err(|e| {
-        format!("no wgpu adapter ({e}); on Debian: apt install mesa-vulkan-drivers libvulkan1")
-    })?;
-    let info = adapter.get_info();
-    let (device, queue) = pollster_block(adapter.request_device(&wgpu::DeviceDescriptor {
-        label: Some("deburr headless"),
-        ..Default::default()
-    }))
-    .map_err(|e| format!("wgpu device: {e}"))?;
-    Ok((device, queue, format!("{} ({:?})", info.name, info.backend)))
-}
-
-/// Blocks on a future (wgpu's requests resolve at once on native).
-fn pollster_block<F: std::future::Future>(f: F) -> F::Output {
-    use std::task::{Context, Poll, Waker};
-    let mut cx = Context::from_waker(Waker::noop());
-    let mut f = std::pin::pin!(f);
-    loop {
-        if let Poll::Ready(v) = f.as_mut().poll(&mut cx) {
-            return v;
-        }
-        std::thread::yield_now();
-    }
-}
-
-/// Reads an RGBA8 texture back (tests, benchmarks).
-pub fn read_back(
-    device: &wgpu::Device,
-    queue: &wgpu::Queue,
-    tex: &wgpu::Texture,
-) -> Result<Vec<u8>, String> {
-    let (w, h) = (tex.width(), tex.height());
-    let row = (w * 4).div_ceil(256) * 256;
-    let buf = device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("deburr read-back"),
-        size: (row * h) as u64,
-        usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-        mapped_at_creation: false,
-    });
-    let mut enc = device.create_command_encoder(&Default::default());
-    enc.copy_texture_to_buffer(
-        wgpu::TexelCopyTextureInfo {
-            texture: tex,
-            mip_level: 0,
-            origin: wgpu::Origin3d::ZERO,
-            aspect: wgpu::TextureAspect::All,
-        },
-        wgpu::TexelCopyBufferInfo {
-            buffer: &buf,
-            layout: wgpu::TexelCopyBufferLayout {
-                offset: 0,
-                bytes_per_row: Some(row),
-                rows_per_image: Some(h),
-            },
-        },
-        tex.size(),
-    );
-    queue.submit([enc.finish()]);
-    let slice = buf.slice(..);
-    let (tx, rx) = std::sync::mpsc::channel();
-    slice.map_async(wgpu::MapMode::Read, move |r| {
-        let _ = tx.send(r);
-    });
-    device
-        .poll(wgpu::PollType::Wait {
-            submission_index: None,
-            timeout: None,
-        })
-        .map_err(|e| format!("wgpu poll: {e}"))?;
-    rx.recv()
-        .map_err(|e| e.to_string())?
-        .map_err(|e| format!("map: {e}"))?;
-    let data = slice
-        .get_mapped_range()
-        .map_err(|e| format!("map range: {e:?}"))?;
-    let mut out = Vec::with_capacity((w * h * 4) as usize);
-    for y in 0..h {
-        let s = (y * row) as usize;
-        out.extend_from_slice(&data[s..s + (w * 4) as usize]);
-    }
-    Ok(out)
 }

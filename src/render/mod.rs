@@ -2,11 +2,15 @@
 //! f32 (glam) lives here; the planner's f64 is converted once, in
 //! `app::scene`. One WGSL file per renderer in `shaders/`.
 
+mod blit;
 pub mod camera;
 pub mod colormap;
+pub mod draw;
 pub mod gpu;
+pub mod headless;
 pub mod layers;
 pub mod pick;
+mod shaders;
 
 pub use camera::{Camera, ViewPreset};
 pub use colormap::Colormap;
