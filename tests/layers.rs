@@ -221,25 +221,13 @@ struct Source {
 }
 
 fn sources() -> Vec<Source> {
-    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
-    let mut files = Vec::new();
-    rust_files(&src, &mut files);
-    files.sort();
-    files
-        .iter()
-        .map(|p| {
-            let rel = p
-                .strip_prefix(&src)
-                .unwrap()
-                .to_string_lossy()
-                .replace('\\', "/");
-            let text = std::fs::read_to_string(p).unwrap();
-            Source {
-                unit: unit_of(&rel),
-                module: module_of(&rel),
-                code: code_of(&text),
-                rel,
-            }
+    source_texts()
+        .into_iter()
+        .map(|(rel, text)| Source {
+            unit: unit_of(&rel),
+            module: module_of(&rel),
+            code: code_of(&text),
+            rel,
         })
         .collect()
 }
