@@ -505,16 +505,11 @@ const STAGE_FILE_LINES: usize = 300;
 const FILE_LINES: usize = 600;
 const FUNCTION_LINES: usize = 100;
 
-/// Files and functions still over their limit (issue 35 is open until this
-/// list is empty), each with the size it may not exceed. An entry that is
-/// no longer over its limit fails the test too: take it off.
-const OVER_LIMIT: &[(&str, usize)] = &[
-    ("app/new_job.rs::ui", 136),
-    ("app/scene.rs", 778),
-    ("app/scene.rs::check_layers", 121),
-    ("app/scene.rs::path_layers", 111),
-    ("app/viewport.rs::colour_bar", 108),
-];
+/// Files and functions allowed over their limit for now, each with the
+/// size it may not exceed (empty since issue 35: a new entry needs a
+/// reason in its commit). An entry that is no longer over its limit fails
+/// the test too: take it off.
+const OVER_LIMIT: &[(&str, usize)] = &[];
 
 /// `text` with every comment, string and character literal blanked out
 /// (their characters replaced by `x`, quotes and newlines kept), so braces

@@ -5,7 +5,7 @@ use super::commands::{self, Command};
 use super::state::{self, default_config_dir, Alignment, StageState, UiSettings};
 use super::viewport::{self, Viewport};
 use super::worker::{self, Msg};
-use super::{dialogs, new_job, scene};
+use super::{dialogs, new_job, plan_layers, scene};
 use crate::planner::algorithms::burr_plane::{fit_burr_plane, PlaneFitParams};
 use crate::planner::core::progress::Stage;
 use crate::planner::geometry::math::Point3;
@@ -439,7 +439,7 @@ impl DeburrApp {
             let path = &plan.path;
             if i < path.contact.len() {
                 let p = path.contact_robot(i);
-                self.view.set_layer(scene::highlight_layer(&p));
+                self.view.set_layer(plan_layers::highlight_layer(&p));
             }
             // Playback follows a target picked elsewhere (a plot click).
             if let Some(k) = plan.export.cell.frame.order.iter().position(|&t| t == i) {

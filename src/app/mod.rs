@@ -10,10 +10,12 @@
 pub mod commands;
 mod deburr_app;
 mod dialogs;
+mod legend;
 mod messages;
 pub mod new_job;
 mod panel;
 pub mod params_ui;
+mod plan_layers;
 mod plots;
 mod robot;
 pub mod scene;

@@ -312,8 +312,9 @@ impl NewJobForm {
         Ok(path)
     }
 
-    /// The form's widgets; true when "Create" was pressed.
-    pub fn ui(&mut self, ui: &mut egui::Ui) -> bool {
+    /// The input files (CAD, scans, the scanner-to-robot transform) with
+    /// what each holds; true when a path or its units changed.
+    fn files_grid(&mut self, ui: &mut egui::Ui) -> bool {
         let mut changed = false;
         egui::Grid::new("new job files")
             .num_columns(2)
@@ -407,6 +408,12 @@ impl NewJobForm {
                 });
                 ui.end_row();
             });
+        changed
+    }
+
+    /// The form's widgets; true when "Create" was pressed.
+    pub fn ui(&mut self, ui: &mut egui::Ui) -> bool {
+        let changed = self.files_grid(ui);
         ui.separator();
         ui.label(
             egui::RichText::new(

@@ -4,7 +4,7 @@
 //! planner chose or why it refused, the playback controls, the joints.
 
 use super::panel::{BAD, OK, WARN};
-use super::{scene, DeburrApp};
+use super::{plan_layers, DeburrApp};
 use eframe::egui;
 
 impl DeburrApp {
@@ -25,7 +25,7 @@ impl DeburrApp {
             .highlight
             .filter(|&i| i < c.target_joints.len())
             .unwrap_or(order[pos]);
-        let l = scene::arm_layer(
+        let l = plan_layers::arm_layer(
             &c.robot,
             &c.target_joints[i],
             plan.export.params.tool_length_mm,

@@ -5,7 +5,7 @@
 //! [`Progress`] flag); stages already cached are not recomputed, so an edit
 //! of a late stage's parameter re-runs only that stage and the ones after.
 
-use super::scene;
+use super::{plan_layers, scene};
 use crate::planner::core::progress::{Progress, Stage, Task};
 use crate::planner::geometry::math::{Iso3, Point3, Vec3};
 use crate::planner::model::job::Job;
@@ -253,7 +253,7 @@ fn compare(pipe: &Pipeline, req: &Request, send: &dyn Fn(Msg)) {
                 let pts: Vec<Point3> = (0..path.contact.len())
                     .map(|i| path.contact_robot(i))
                     .collect();
-                layers.push(scene::compare_layer(*m, &pts, path.closed, *rgb));
+                layers.push(plan_layers::compare_layer(*m, &pts, path.closed, *rgb));
             }
             Err(e) => rows.push(MethodRow {
                 method: *m,
@@ -330,7 +330,7 @@ fn report(pipe: &Pipeline, job: &Job, stage: Stage, send: &dyn Fn(Msg)) {
         Stage::Path | Stage::Heights | Stage::Feed => {}
         Stage::Export => {
             if let Some(plan) = pipe.plan() {
-                let layers = scene::path_layers(&plan);
+                let layers = plan_layers::path_layers(&plan);
                 let lines = plan.summary_lines();
                 send(Msg::Path(Box::new(plan), layers, lines));
             }

@@ -26,6 +26,18 @@ pub struct UnreachableSpan {
     pub targets_removed: usize,
 }
 
+impl UnreachableSpan {
+    /// Whether arc length `s_mm` of the contour lies in the span (a span
+    /// may run across the contour's start: `from_s_mm > to_s_mm`).
+    pub fn contains(&self, s_mm: f64) -> bool {
+        if self.from_s_mm <= self.to_s_mm {
+            (self.from_s_mm..=self.to_s_mm).contains(&s_mm)
+        } else {
+            s_mm >= self.from_s_mm || s_mm <= self.to_s_mm
+        }
+    }
+}
+
 /// The runs of targets the loop removal took out, as spans of the contour:
 /// where, how long, how wide the tool bridges, how deep the wall it does not
 /// reach lies.

@@ -54,15 +54,7 @@ fn follows_section(i: &ExportInput, cp: &CheckParams) -> Option<Check> {
             .map(|(k, _)| k);
         nearest
             .and_then(|k| path.contour_s_mm.get(k))
-            .is_some_and(|s| {
-                path.unreachable.iter().any(|u| {
-                    if u.from_s_mm <= u.to_s_mm {
-                        (u.from_s_mm..=u.to_s_mm).contains(s)
-                    } else {
-                        *s >= u.from_s_mm || *s <= u.to_s_mm
-                    }
-                })
-            })
+            .is_some_and(|s| path.unreachable.iter().any(|u| u.contains(*s)))
     };
     for (q, p3) in nom.iter().zip(&nl.points) {
         let bound = spec.admissible(p3).reach_mm() + cp.section_slack_mm;
