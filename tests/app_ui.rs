@@ -440,7 +440,7 @@ fn state_belongs_to_the_job_and_survives_reruns() {
     h.state_mut()
         .run_command(deburr::app::commands::Command::Export);
     h.run_steps(2);
-    let first_dir = h.state().view.export_dir.clone();
+    let first_dir = h.state().panels.export.dir.clone();
     // Saved with the job: its view (the hidden plane, the scan's colour
     // mode) comes back when the saved job is opened again.
     let saved = dir.path().join("a").join("again.deburr.toml");
@@ -453,8 +453,8 @@ fn state_belongs_to_the_job_and_survives_reruns() {
     // Another job: nothing of the first.
     h.state_mut().open_job(&jobs[1]);
     h.run_steps(1);
-    assert!(h.state().view.export_dir.is_empty());
-    assert!(!h.state().view.show_export);
+    assert!(h.state().panels.export.dir.is_empty());
+    assert!(!h.state().panels.export.open);
     assert!(h.state().view.highlight.is_none());
     wait(&mut h, "the second job's plan", 600, planned);
     let ks = keys(&h);
@@ -483,7 +483,7 @@ fn state_belongs_to_the_job_and_survives_reruns() {
     h.state_mut()
         .run_command(deburr::app::commands::Command::Export);
     h.run_steps(1);
-    let second_dir = h.state().view.export_dir.clone();
+    let second_dir = h.state().panels.export.dir.clone();
     assert_ne!(first_dir, second_dir);
     assert!(second_dir.contains(&format!("{}b", std::path::MAIN_SEPARATOR)));
     // The first job again, from its saved file: as it was left.
@@ -541,7 +541,7 @@ fn bad_files_are_named_in_dialogs() {
     h.run_steps(2);
     let m = h
         .state()
-        .view
+        .panels
         .new_job
         .as_ref()
         .and_then(|f| f.message.clone())

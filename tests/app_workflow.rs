@@ -299,7 +299,7 @@ fn operator_workflow_tune_pick_export_save_reload() {
     h.run_steps(30);
     {
         let a = h.state();
-        let pb = &a.view.playback;
+        let pb = &a.panels.robot.playback;
         assert!(pb.playing && pb.pos > 0, "playback did not move: {pb:?}");
         let order = &a.results.plan.as_ref().unwrap().export.cell.frame.order;
         assert_eq!(a.view.highlight, Some(order[pb.pos]));
@@ -308,15 +308,15 @@ fn operator_workflow_tune_pick_export_save_reload() {
     }
     h.get_by_label("Pause").click_accesskit();
     h.run_steps(2);
-    let paused = h.state().view.playback.clone();
+    let paused = h.state().panels.robot.playback.clone();
     h.run_steps(5);
-    assert!(!paused.playing && h.state().view.playback.pos == paused.pos);
+    assert!(!paused.playing && h.state().panels.robot.playback.pos == paused.pos);
 
     // Export from the dialog (Ctrl+E), into a folder typed in its field.
     let out = dir.path().join("app_export");
     h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::E);
     h.run_steps(2);
-    assert!(h.state().view.show_export);
+    assert!(h.state().panels.export.open);
     let field = h.get_by_role_and_label(Role::TextInput, "Folder");
     field.focus();
     h.run_steps(1);
@@ -327,9 +327,9 @@ fn operator_workflow_tune_pick_export_save_reload() {
     h.get_by_label("Write files").click();
     h.run_steps(2);
     assert!(
-        matches!(h.state().view.export_message, Some(Ok(_))),
+        matches!(h.state().panels.export.message, Some(Ok(_))),
         "{:?}",
-        h.state().view.export_message
+        h.state().panels.export.message
     );
     let program = out.join("program.mod");
     assert!(program.is_file());
@@ -346,7 +346,7 @@ fn operator_workflow_tune_pick_export_save_reload() {
         egui::Key::S,
     );
     h.run_steps(2);
-    assert!(h.state().view.show_save_as);
+    assert!(h.state().panels.save_as.0.open);
     h.get_by_role_and_label(Role::TextInput, "Job file").focus();
     h.run_steps(1);
     h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::A);
@@ -429,7 +429,12 @@ fn a_new_job_from_a_cad_and_a_scan_file_to_an_exported_program() {
         .open_files(&[mine.join("scan.ply"), mine.join("cad.stl")]);
     h.run_steps(2);
     {
-        let f = h.state().view.new_job.as_ref().expect("the New job window");
+        let f = h
+            .state()
+            .panels
+            .new_job
+            .as_ref()
+            .expect("the New job window");
         assert!(f.cad.ends_with("cad.stl"), "the mesh is the CAD: {}", f.cad);
         assert_eq!(f.scan_paths().len(), 1);
         assert!(f.scan_paths()[0].ends_with("scan.ply"));
@@ -454,10 +459,10 @@ fn a_new_job_from_a_cad_and_a_scan_file_to_an_exported_program() {
     h.get_all_by_label("Load").last().unwrap().click();
     h.run_steps(2);
     assert_eq!(
-        h.state().view.new_job.as_ref().unwrap().tolerances,
+        h.state().panels.new_job.as_ref().unwrap().tolerances,
         case.spec,
         "{:?}",
-        h.state().view.new_job.as_ref().unwrap().message
+        h.state().panels.new_job.as_ref().unwrap().message
     );
     h.get_by_label("Create job").click();
     h.run_steps(2);
@@ -466,12 +471,12 @@ fn a_new_job_from_a_cad_and_a_scan_file_to_an_exported_program() {
         job_path.is_file(),
         "{:?}",
         h.state()
-            .view
+            .panels
             .new_job
             .as_ref()
             .and_then(|f| f.message.clone())
     );
-    assert!(h.state().view.new_job.is_none(), "the window closes");
+    assert!(h.state().panels.new_job.is_none(), "the window closes");
     assert_eq!(h.state().doc.job_path, job_path);
     // No picks yet: the files load and show, the segment stage says why it waits.
     wait(&mut h, "the new job's inputs", 600, |a| {

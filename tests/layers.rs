@@ -99,60 +99,16 @@ fn code_of(text: &str) -> String {
     out
 }
 
-/// Every `root::planner::a::b…` path in `code` (root `crate` or `deburr`),
-/// as its segments after `planner`; brace groups are expanded one level
-/// (`planner::{a::X, b}` gives `a::X` and `b`).
-fn planner_paths(code: &str) -> Vec<Vec<String>> {
-    let mut out = Vec::new();
-    for root in ["crate::planner::", "deburr::planner::"] {
-        let mut rest = code;
-        while let Some(i) = rest.find(root) {
-            let before = rest[..i].chars().last();
-            rest = &rest[i + root.len()..];
-            if before.is_some_and(|c| c.is_alphanumeric() || c == '_') {
-                continue;
-            }
-            out.extend(paths_at(rest));
-        }
-    }
-    out.retain(|s| !s.is_empty());
-    out
-}
-
-/// Every `super::…` path in `code` of module `module` (`planner::io::load`),
-/// resolved from the crate root: `super::stream::x` in `planner::io::load`
-/// is `planner::io::stream::x`. Returned like [`planner_paths`], the
-/// segments after `planner`, for the paths that land in the planner.
-fn super_paths(code: &str, module: &str) -> Vec<Vec<String>> {
-    let parent: Vec<&str> = {
-        let mut m: Vec<&str> = module.split("::").collect();
-        m.pop();
-        m
-    };
-    let mut out = Vec::new();
-    let mut rest = code;
-    while let Some(i) = rest.find("super::") {
-        let before = rest[..i].chars().last();
-        rest = &rest[i + "super::".len()..];
-        if before.is_some_and(|c| c.is_alphanumeric() || c == '_' || c == ':') {
-            continue;
-        }
-        for tail in paths_at(rest).into_iter().filter(|s| !s.is_empty()) {
-            let mut full: Vec<String> = parent.iter().map(|s| s.to_string()).collect();
-            full.extend(tail);
-            if full.first().is_some_and(|s| s == "planner") && full.len() > 1 {
-                out.push(full[1..].to_vec());
-            }
-        }
-    }
-    out
-}
-
-/// Every planner path a file names: from the crate root and through `super::`.
+/// Every planner path a file names, from the crate root (`crate::` or
+/// `deburr::`) or through `super::` (resolved: `super::stream::x` in
+/// `planner::io::load` is `planner::io::stream::x`), as its segments after
+/// `planner`; brace groups are expanded one level.
 fn all_paths(f: &Source) -> Vec<Vec<String>> {
-    let mut v = planner_paths(&f.code);
-    v.extend(super_paths(&f.code, &f.module));
-    v
+    paths_under(f, "planner")
+        .into_iter()
+        .map(|p| p[1..].to_vec())
+        .filter(|p| !p.is_empty())
+        .collect()
 }
 
 /// The path (its segments) that `rest` starts with; a brace group is
@@ -292,21 +248,113 @@ fn violations(files: &[Source]) -> Vec<String> {
 /// The planner modules on an import cycle (file level, tests left out), as
 /// one cycle's path, or `None`.
 fn cycle(files: &[Source]) -> Option<Vec<String>> {
+    cycle_in(files, "planner")
+}
+
+/// Every path a file names that lands under module `top` (`planner`,
+/// `app`), from the crate root or through `super::`, as its full segments.
+fn paths_under(f: &Source, top: &str) -> Vec<Vec<String>> {
+    let mut out = Vec::new();
+    for root in [format!("crate::{top}::"), format!("deburr::{top}::")] {
+        let mut rest = f.code.as_str();
+        while let Some(i) = rest.find(&root) {
+            let before = rest[..i].chars().last();
+            rest = &rest[i + root.len()..];
+            if before.is_some_and(|c| c.is_alphanumeric() || c == '_') {
+                continue;
+            }
+            for tail in paths_at(rest).into_iter().filter(|s| !s.is_empty()) {
+                let mut full = vec![top.to_string()];
+                full.extend(tail);
+                out.push(full);
+            }
+        }
+    }
+    let mut parent: Vec<&str> = f.module.split("::").collect();
+    parent.pop();
+    let mut rest = f.code.as_str();
+    while let Some(i) = rest.find("super::") {
+        let before = rest[..i].chars().last();
+        rest = &rest[i + "super::".len()..];
+        if before.is_some_and(|c| c.is_alphanumeric() || c == '_' || c == ':') {
+            continue;
+        }
+        for tail in paths_at(rest).into_iter().filter(|s| !s.is_empty()) {
+            let mut full: Vec<String> = parent.iter().map(|s| s.to_string()).collect();
+            full.extend(tail);
+            if full.first().is_some_and(|s| s == top) && full.len() > 1 {
+                out.push(full);
+            }
+        }
+    }
+    out
+}
+
+/// What a folder's `mod.rs` re-exports: `folder::Name` -> the module it
+/// comes from (`pub use deburr_app::{run, DeburrApp}` in `app` maps
+/// `app::DeburrApp` to `app::deburr_app`).
+fn reexports(files: &[Source]) -> BTreeMap<String, String> {
+    let mut out = BTreeMap::new();
+    for f in files.iter().filter(|f| f.rel.ends_with("mod.rs")) {
+        for stmt in f.code.split(';').map(str::trim) {
+            let Some(rest) = stmt
+                .strip_prefix("pub use ")
+                .or_else(|| stmt.strip_prefix("pub(crate) use "))
+            else {
+                continue;
+            };
+            let head = segments(rest);
+            let Some(module) = head.first() else {
+                continue;
+            };
+            let after = &rest[rest.find("::").map_or(rest.len(), |i| i + 2)..];
+            let names = paths_at(
+                after.trim_start_matches(|c: char| c.is_alphanumeric() || c == '_' || c == ':'),
+            );
+            let names: Vec<String> = if after.contains('{') {
+                names
+                    .into_iter()
+                    .filter_map(|n| n.last().cloned())
+                    .collect()
+            } else {
+                head.last().cloned().into_iter().collect()
+            };
+            for n in names {
+                out.insert(
+                    format!("{}::{n}", f.module),
+                    format!("{}::{module}", f.module),
+                );
+            }
+        }
+    }
+    out
+}
+
+/// The modules under `top` on an import cycle (file level, tests left
+/// out), as one cycle's path, or `None`. An import through a folder's
+/// `mod.rs` re-export is an edge to the file the name comes from.
+fn cycle_in(files: &[Source], top: &str) -> Option<Vec<String>> {
+    let under = |m: &str| m == top || m.starts_with(&format!("{top}::"));
     let modules: BTreeSet<String> = files
         .iter()
-        .filter(|f| f.unit.starts_with("planner"))
+        .filter(|f| under(&f.module))
         .map(|f| f.module.clone())
         .collect();
+    let reexports = reexports(files);
     let mut edges: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
-    for f in files.iter().filter(|f| f.unit.starts_with("planner")) {
+    for f in files.iter().filter(|f| under(&f.module)) {
         let e = edges.entry(f.module.clone()).or_default();
-        for segs in all_paths(f) {
+        for segs in paths_under(f, top) {
             // The longest prefix of the path that is a module.
             let mut target = None;
             for n in (1..=segs.len()).rev() {
-                let m = format!("planner::{}", segs[..n].join("::"));
+                let m = segs[..n].join("::");
                 if modules.contains(&m) {
-                    target = Some(m);
+                    // A name a folder re-exports: the file it comes from.
+                    let through = segs
+                        .get(n)
+                        .and_then(|name| reexports.get(&format!("{m}::{name}")));
+                    target = Some(through.cloned().unwrap_or(m));
                     break;
                 }
             }
@@ -382,6 +430,66 @@ fn no_import_cycle_among_planner_modules() {
     let files = sources();
     if let Some(c) = cycle(&files) {
         panic!("import cycle: {}", c.join(" -> "));
+    }
+}
+
+#[test]
+fn no_import_cycle_among_app_files() {
+    // No file under `app/` imports from a file that imports it (the
+    // components import the state and the actions, never `DeburrApp`'s
+    // file; the routing files extend `DeburrApp` and nothing imports them).
+    let files = sources();
+    assert!(files.iter().filter(|f| f.unit == "app").count() > 15);
+    if let Some(c) = cycle_in(&files, "app") {
+        panic!("import cycle: {}", c.join(" -> "));
+    }
+}
+
+#[test]
+fn the_check_sees_an_app_cycle_through_a_reexport() {
+    // A panel that imports `DeburrApp` through `app/mod.rs`'s re-export,
+    // and the app's file that imports the panel: a cycle.
+    let file = |rel: &str, code: &str| Source {
+        unit: unit_of(rel),
+        module: module_of(rel),
+        code: code_of(code),
+        rel: rel.into(),
+    };
+    let files = vec![
+        file(
+            "app/mod.rs",
+            "mod deburr_app;\nmod panel;\npub use deburr_app::{run, DeburrApp};\n",
+        ),
+        file("app/deburr_app.rs", "use super::panel::Panel;\n"),
+        file("app/panel.rs", "use super::DeburrApp;\n"),
+    ];
+    let c = cycle_in(&files, "app").expect("panel <-> deburr_app is a cycle");
+    assert!(c.contains(&"app::panel".to_string()), "{c:?}");
+    assert!(c.contains(&"app::deburr_app".to_string()), "{c:?}");
+    // Without the panel's import there is none.
+    let fixed = vec![
+        file(
+            "app/mod.rs",
+            "mod deburr_app;\nmod panel;\npub use deburr_app::{run, DeburrApp};\n",
+        ),
+        file("app/deburr_app.rs", "use super::panel::Panel;\n"),
+        file("app/panel.rs", "use super::state::Shared;\n"),
+    ];
+    assert!(cycle_in(&fixed, "app").is_none());
+}
+
+#[test]
+fn app_mod_rs_only_declares() {
+    let files = sources();
+    let f = files
+        .iter()
+        .find(|f| f.rel == "app/mod.rs")
+        .expect("app/mod.rs");
+    for stmt in f.code.split(';').map(str::trim).filter(|s| !s.is_empty()) {
+        let ok = ["pub mod ", "mod ", "pub use "]
+            .iter()
+            .any(|p| stmt.starts_with(p));
+        assert!(ok, "{}: `{stmt}` (mod.rs holds declarations only)", f.rel);
     }
 }
 

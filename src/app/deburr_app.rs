@@ -1,11 +1,13 @@
 //! The app itself: its four parts of state (`state`), the routing of edits,
 //! commands and worker messages, and the frame (`eframe::App::ui`).
 
-use super::commands::{self, Command};
-use super::state::{self, default_config_dir, Alignment, StageState, UiSettings};
-use super::viewport::{self, Viewport};
+use super::action::{Action, Shared};
+use super::commands;
+use super::panels::Panels;
+use super::state::{self, default_config_dir, StageState, UiSettings};
+use super::viewport::Viewport;
 use super::worker::{self, Msg};
-use super::{dialogs, new_job, plan_layers, scene};
+use super::{plan_layers, scene};
 use crate::planner::algorithms::burr_plane::{fit_burr_plane, PlaneFitParams};
 use crate::planner::core::progress::Stage;
 use crate::planner::geometry::math::Point3;
@@ -13,15 +15,19 @@ use crate::planner::model::job::Job;
 use crate::planner::model::method::Method;
 use crate::planner::pipeline::first_changed_stage;
 use eframe::egui;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::mpsc::channel;
-use std::sync::Arc;
 
+/// The app: the document, the run, the results, the view, and the
+/// components that draw them ([`Panels`]); it routes what the components
+/// ask for (`routing.rs`) and what the worker reports (`messages.rs`).
 pub struct DeburrApp {
     pub doc: state::Document,
     pub run: state::RunState,
     pub results: state::Results,
     pub view: state::ViewState,
+    pub panels: Panels,
+    pub(super) ctx: egui::Context,
 }
 
 impl DeburrApp {
@@ -88,84 +94,18 @@ impl DeburrApp {
                 viewport,
                 show_method: Method::Tcnicp,
                 selected_variant: None,
-                ctx: cc.egui_ctx.clone(),
                 error: None,
                 highlight: None,
                 settings,
                 config_dir,
-                show_export: false,
-                export_message: None,
-                show_save_as: false,
-                save_as_path: String::new(),
-                show_open: false,
-                open_path: String::new(),
-                show_compare: false,
-                align: None,
                 title: String::new(),
                 known: Vec::new(),
-                export_dir: String::new(),
-                playback: state::Playback::default(),
-                new_job: None,
             },
+            panels: Panels::default(),
+            ctx: cc.egui_ctx.clone(),
         };
         app.open_job(&job_path);
         app
-    }
-
-    /// Loads a job file and runs it. On a bad file the current job stays
-    /// and the error is shown.
-    pub fn open_job(&mut self, path: &Path) {
-        match Job::load(path) {
-            Ok(job) => {
-                self.doc.opened(path, job);
-                self.view.error = None;
-                // Nothing of the job open before carries over: its results,
-                // layers, camera fit, export folder, and its reports still
-                // on their way (another epoch).
-                self.run.cancel();
-                self.run.job_epoch += 1;
-                self.run.running_stage = None;
-                self.run.comparing = false;
-                for s in &mut self.run.stages {
-                    s.1 = StageState::Waiting;
-                }
-                self.results = state::Results::default();
-                self.view.reset_for_job();
-                self.view.load_view(path);
-                self.results.truth = worker::load_truth(path).map(Arc::new);
-                self.run.sent_job = None;
-                self.view.remember_recent(path);
-                self.submit();
-            }
-            Err(e) => {
-                self.view.error = Some(e.to_string());
-                self.run.status = "failed".into();
-            }
-        }
-    }
-
-    /// Opens what `path` holds: a job file, or a mesh or scan, which
-    /// starts a new job with it (the New job window, filled in). Errors
-    /// name the file.
-    pub fn open_path(&mut self, path: &Path) {
-        self.open_files(&[path.to_path_buf()]);
-    }
-
-    /// Files opened or dropped on the window: a job file opens; meshes and
-    /// scans go into the New job window (a mesh as the CAD, clouds as scans).
-    pub fn open_files(&mut self, files: &[PathBuf]) {
-        let (jobs, data): (Vec<&PathBuf>, Vec<&PathBuf>) =
-            files.iter().partition(|p| new_job::is_job_file(p));
-        if let Some(j) = jobs.first() {
-            self.open_job(j);
-        }
-        if !data.is_empty() {
-            let data: Vec<PathBuf> = data.into_iter().cloned().collect();
-            match self.view.new_job.as_mut() {
-                Some(f) => f.add_files(&data),
-                None => self.view.new_job = Some(new_job::NewJobForm::with_files(&data)),
-            }
-        }
     }
 
     /// Sends the edited job to the background run (cancelling the running
@@ -190,7 +130,7 @@ impl DeburrApp {
 
     /// Cancels the running request and sends `job` as the newest one.
     pub(super) fn send(&mut self, job: Job, compare: bool) {
-        self.run.send(job, compare, &self.view.ctx);
+        self.run.send(job, compare, &self.ctx);
     }
 
     /// Stops the background run; the view keeps what it has.
@@ -207,14 +147,14 @@ impl DeburrApp {
         // request that plans and compares.
         self.submit();
         self.run.comparing = true;
-        self.view.show_compare = true;
+        self.panels.compare.open = true;
         self.send(job, true);
     }
 
     /// Records the job before an edit for undo (one entry per slider drag),
     /// then re-runs.
     pub(super) fn edited(&mut self, before: Job) {
-        let dragging = self.view.ctx.input(|i| i.pointer.any_down());
+        let dragging = self.ctx.input(|i| i.pointer.any_down());
         self.doc.record(before, dragging);
         self.submit();
     }
@@ -255,20 +195,6 @@ impl DeburrApp {
     }
     pub fn can_redo(&self) -> bool {
         self.doc.can_redo()
-    }
-
-    /// Writes the job to `path` (input paths relative to it) and makes it
-    /// the app's job file.
-    pub fn save_job_as(&mut self, path: &Path) -> Result<(), String> {
-        let Some(job) = &self.doc.job else {
-            return Err("no job loaded".into());
-        };
-        job.save_as(path).map_err(|e| e.to_string())?;
-        self.view.save_view(path)?;
-        self.doc.job_path = path.to_path_buf();
-        self.doc.saved_job = self.doc.job.clone();
-        self.view.remember_recent(path);
-        Ok(())
     }
 
     pub fn is_modified(&self) -> bool {
@@ -388,11 +314,7 @@ impl DeburrApp {
         if let Some(l) = self.view.layer_mut("variant.view") {
             l.visible = true;
         }
-        let (tx, ctx, epoch) = (
-            self.run.tx.clone(),
-            self.view.ctx.clone(),
-            self.run.job_epoch,
-        );
+        let (tx, ctx, epoch) = (self.run.tx.clone(), self.ctx.clone(), self.run.job_epoch);
         std::thread::spawn(move || {
             let dev = scene::deviation_to_mesh(&mesh, &i.scan.points, &t, 10.0);
             let _ = tx.send((epoch, Msg::VariantDeviation(k + 1, dev, colour_scan)));
@@ -443,120 +365,10 @@ impl DeburrApp {
             }
             // Playback follows a target picked elsewhere (a plot click).
             if let Some(k) = plan.export.cell.frame.order.iter().position(|&t| t == i) {
-                self.view.playback.pos = k;
+                self.panels.robot.playback.pos = k;
             }
         }
         self.update_arm();
-    }
-
-    /// Runs a command of the menus, buttons and shortcuts.
-    pub fn run_command(&mut self, c: Command) {
-        match c {
-            Command::NewJob => {
-                if self.view.new_job.is_none() {
-                    self.view.new_job = Some(new_job::NewJobForm::default());
-                }
-            }
-            Command::OpenJob => {
-                if let Some(p) = dialogs::pick_file("Open job", &["toml"], false) {
-                    self.open_path(&p);
-                } else {
-                    self.view.open_path = self.doc.job_path.display().to_string();
-                    self.view.show_open = true;
-                }
-            }
-            Command::SaveJob => {
-                let p = self.doc.job_path.clone();
-                if let Err(e) = self.save_job_as(&p) {
-                    self.view.error = Some(e);
-                } else {
-                    self.run.status = format!("saved {}", p.display());
-                }
-            }
-            Command::SaveJobAs => {
-                self.view.save_as_path = self.doc.job_path.display().to_string();
-                self.view.show_save_as = true;
-            }
-            Command::Undo => self.undo(),
-            Command::Redo => self.redo(),
-            Command::Cancel => self.cancel(),
-            Command::Export => {
-                if self.view.export_dir.is_empty() {
-                    self.view.export_dir = self
-                        .doc
-                        .job_path
-                        .parent()
-                        .map(|d| d.join("plan").display().to_string())
-                        .unwrap_or_default();
-                }
-                self.view.export_message = None;
-                self.view.show_export = true;
-            }
-            Command::Compare => self.compare_methods(),
-            Command::FitView => self.view.viewport.fit(&self.view.layers),
-            Command::TogglePlots => {
-                self.view.settings.show_plots = !self.view.settings.show_plots;
-                self.view.save_settings();
-            }
-            Command::AlignViews => {
-                let n = self.doc.job.as_ref().map_or(0, |j| j.scans.len());
-                self.view.align = Some(Alignment {
-                    fixed: 0,
-                    moving: usize::from(n > 1),
-                    ..Default::default()
-                });
-            }
-        }
-    }
-
-    /// Which scan file a point of the loaded scan came from.
-    pub(super) fn scan_file_of(&self, p: &Point3) -> Option<usize> {
-        let (i, tree) = (
-            self.results.inputs.as_ref()?,
-            self.results.scan_tree.as_ref()?,
-        );
-        let idx = tree.nearest(p)?.index;
-        let mut start = 0;
-        for (k, f) in i.scan_files.iter().enumerate() {
-            if idx < start + f.count {
-                return Some(k);
-            }
-            start += f.count;
-        }
-        None
-    }
-
-    /// What the viewport asked for (a pick added or moved).
-    pub fn handle(&mut self, e: viewport::Event) {
-        match e {
-            viewport::Event::AddPick(p) => {
-                if self.view.align.is_some() {
-                    let file = self.scan_file_of(&p);
-                    if let Some(a) = &mut self.view.align {
-                        a.message = None;
-                        if file == Some(a.fixed) {
-                            a.fixed_points.push(p);
-                        } else if file == Some(a.moving) {
-                            a.moving_points.push(p);
-                        } else {
-                            a.message = Some(format!(
-                                "that point is on scan file {}, neither of the two chosen",
-                                file.map_or("?".into(), |f| (f + 1).to_string())
-                            ));
-                        }
-                    }
-                    return;
-                }
-                self.doc.picks.push(p);
-                self.picks_changed();
-            }
-            viewport::Event::MovePick(k, p) => {
-                if let Some(q) = self.doc.picks.get_mut(k) {
-                    *q = p;
-                    self.picks_changed();
-                }
-            }
-        }
     }
 }
 
@@ -564,13 +376,59 @@ pub(super) fn seg_b_thr(job: Option<&Job>) -> f64 {
     job.map_or(0.0, |j| j.params.segment.b_thr)
 }
 
+/// What the components read while they draw: the app's document, run,
+/// results and view, borrowed apart from its components.
+macro_rules! shared {
+    ($app:expr) => {
+        Shared {
+            doc: &$app.doc,
+            run: &$app.run,
+            results: &$app.results,
+            view: &$app.view,
+        }
+    };
+}
+
+impl DeburrApp {
+    /// The arm layer at the highlighted target (else the playback's).
+    pub(super) fn update_arm(&mut self) {
+        self.view.remove_layers(|l| l.key == "robot.arm");
+        let arm = self
+            .results
+            .plan
+            .as_ref()
+            .and_then(|plan| self.panels.robot.arm_layer(plan, self.view.highlight));
+        if let Some(l) = arm {
+            self.view.set_layer(l);
+        }
+    }
+
+    /// The side panel: the status and the layers, the view's controls,
+    /// the picks and the robot.
+    fn side_panel(&mut self, ui: &mut egui::Ui) -> Vec<Action> {
+        let mut out = self.panels.side.top(ui, &shared!(self));
+        ui.separator();
+        ui.strong("View");
+        self.view.viewport.controls(ui, &self.view.layers);
+        ui.separator();
+        let s = shared!(self);
+        out.extend(self.panels.side.picks(ui, &s));
+        ui.separator();
+        out.extend(self.panels.robot.ui(ui, &s));
+        out
+    }
+}
+
 impl eframe::App for DeburrApp {
     fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
         self.poll();
-        self.tick_playback(ui.ctx());
-        for c in commands::pressed(ui.ctx()) {
-            self.run_command(c);
+        if let Some(i) = self.panels.robot.tick(ui.ctx(), self.results.plan.as_ref()) {
+            self.set_highlight(Some(i));
         }
+        let mut actions: Vec<Action> = commands::pressed(ui.ctx())
+            .into_iter()
+            .map(Action::Command)
+            .collect();
         let dropped: Vec<PathBuf> = ui.ctx().input(|i| {
             i.raw
                 .dropped_files
@@ -581,24 +439,29 @@ impl eframe::App for DeburrApp {
         if !dropped.is_empty() {
             self.open_files(&dropped);
         }
-        let before = self.doc.job.clone();
-        egui::Panel::top("menu").show(ui, |ui| self.menu_bar(ui));
+        egui::Panel::top("menu").show(ui, |ui| {
+            actions.extend(self.panels.menu.ui(ui, &shared!(self)));
+        });
         egui::Panel::right("pipeline")
             .default_size(350.0)
             .show(ui, |ui| {
                 egui::ScrollArea::vertical()
                     .id_salt("pipeline scroll")
-                    .show(ui, |ui| self.pipeline_panel(ui));
+                    .show(ui, |ui| {
+                        actions.extend(self.panels.pipeline.ui(ui, &shared!(self)));
+                    });
             });
         egui::Panel::left("side").exact_size(330.0).show(ui, |ui| {
-            egui::ScrollArea::vertical().show(ui, |ui| self.side_panel(ui));
+            egui::ScrollArea::vertical().show(ui, |ui| actions.extend(self.side_panel(ui)));
         });
         if self.view.settings.show_plots && self.results.plan.is_some() {
             egui::Panel::bottom("plots")
                 .resizable(true)
                 .default_size(280.0)
                 .min_size(200.0)
-                .show(ui, |ui| self.plots(ui));
+                .show(ui, |ui| {
+                    actions.extend(self.panels.plots.ui(ui, &shared!(self)));
+                });
         }
         egui::CentralPanel::default().show(ui, |ui| {
             let ev = self.view.viewport.show(ui, frame, &self.view.layers);
@@ -606,11 +469,9 @@ impl eframe::App for DeburrApp {
                 self.handle(e);
             }
         });
-        self.dialogs(ui.ctx());
-        if let Some(b) = before {
-            if self.doc.job.as_ref() != Some(&b) && !self.job_replaced(&b) {
-                self.edited(b);
-            }
+        actions.extend(self.panels.windows(ui.ctx(), &shared!(self)));
+        for a in actions {
+            self.apply(a);
         }
         let title = format!(
             "deburr — {}{}",
@@ -622,15 +483,6 @@ impl eframe::App for DeburrApp {
                 .send_viewport_cmd(egui::ViewportCommand::Title(title.clone()));
             self.view.title = title;
         }
-    }
-}
-
-impl DeburrApp {
-    /// Whether the job was replaced wholesale this frame (opened, undone):
-    /// those manage their own history.
-    pub(super) fn job_replaced(&self, before: &Job) -> bool {
-        self.run.sent_job.as_ref() == self.doc.job.as_ref()
-            && self.run.sent_job.as_ref() != Some(before)
     }
 }
 

@@ -6,20 +6,34 @@
 //! ([`worker`]) that keeps the pipeline's cache: an edit re-runs only the
 //! stages after it, and the view keeps the last good result until the new
 //! one arrives.
+//!
+//! Each panel and window is a component that owns its state, draws itself
+//! from [`action::Shared`] and returns [`action::Action`]s; `DeburrApp`
+//! keeps the document, the run and the results and routes the actions.
 
+pub mod action;
+mod align_dialog;
 pub mod commands;
+mod compare_window;
 mod deburr_app;
-mod dialogs;
+mod export_dialog;
+mod job_dialogs;
+mod job_files;
 mod legend;
+mod menu;
 mod messages;
 pub mod new_job;
-mod panel;
+pub mod panels;
 pub mod params_ui;
+mod pipeline_panel;
 mod plan_layers;
-mod plots;
+pub mod plots;
 mod robot;
+mod routing;
 pub mod scene;
+mod side_panel;
 pub mod state;
+mod style;
 pub mod viewport;
 pub mod worker;
 

@@ -3,58 +3,63 @@
 //! time, and its section in the side panel: the configuration the
 //! planner chose or why it refused, the playback controls, the joints.
 
-use super::panel::{BAD, OK, WARN};
-use super::{plan_layers, DeburrApp};
+use super::action::{Action, Shared};
+use super::plan_layers;
+use super::state::Playback;
+use super::style::{BAD, OK, WARN};
+use crate::planner::pipeline::Plan;
+use crate::render::layers::Layer;
 use eframe::egui;
 
-impl DeburrApp {
-    /// The arm layer at the highlighted target (else the playback's).
-    pub(super) fn update_arm(&mut self) {
-        self.view.remove_layers(|l| l.key == "robot.arm");
-        let Some(plan) = &self.results.plan else {
-            return;
-        };
+/// The robot section and the playback it owns.
+#[derive(Default)]
+pub struct RobotPanel {
+    pub playback: Playback,
+}
+
+impl RobotPanel {
+    /// The arm's layer at the highlighted target (else the playback's);
+    /// `None` where the arm is hidden or the plan has no joints.
+    pub fn arm_layer(&self, plan: &Plan, highlight: Option<usize>) -> Option<Layer> {
         let c = &plan.export.cell;
         let order = &c.frame.order;
-        if !self.view.playback.show_arm || c.target_joints.is_empty() || order.is_empty() {
-            return;
+        if !self.playback.show_arm || c.target_joints.is_empty() || order.is_empty() {
+            return None;
         }
-        let pos = self.view.playback.pos.min(order.len() - 1);
-        let i = self
-            .view
-            .highlight
+        let pos = self.playback.pos.min(order.len() - 1);
+        let i = highlight
             .filter(|&i| i < c.target_joints.len())
             .unwrap_or(order[pos]);
-        let l = plan_layers::arm_layer(
+        Some(plan_layers::arm_layer(
             &c.robot,
             &c.target_joints[i],
             plan.export.params.tool_length_mm,
             false,
-        );
-        self.view.set_layer(l);
+        ))
     }
 
     /// One frame of playback: the program's time moves on by the frame's
-    /// time times the speed; the arm goes to the target it has reached.
-    pub(super) fn tick_playback(&mut self, ctx: &egui::Context) {
-        if !self.view.playback.playing {
-            return;
+    /// time times the speed; returns the target the arm has reached
+    /// (`None`: not playing).
+    pub fn tick(&mut self, ctx: &egui::Context, plan: Option<&Plan>) -> Option<usize> {
+        if !self.playback.playing {
+            return None;
         }
-        let Some(plan) = self.results.plan.clone() else {
-            self.view.playback.playing = false;
-            return;
+        let Some(plan) = plan else {
+            self.playback.playing = false;
+            return None;
         };
         let c = &plan.export.cell;
         let order = &c.frame.order;
         let n = order.len();
         if n < 2 || c.target_joints.is_empty() {
-            self.view.playback.playing = false;
-            return;
+            self.playback.playing = false;
+            return None;
         }
         let dt = ctx.input(|i| i.stable_dt).clamp(0.0, 0.1) as f64;
         let ds = plan.path.segment_lengths();
         let feed = &plan.export.program_feed_mm_s;
-        let pb = &mut self.view.playback;
+        let pb = &mut self.playback;
         pb.pos = pb.pos.min(n - 1);
         pb.carry_s += dt * pb.speed as f64;
         for _ in 0..n {
@@ -66,17 +71,16 @@ impl DeburrApp {
             pb.carry_s -= step;
             pb.pos = (pb.pos + 1) % n;
         }
-        self.view.highlight = Some(order[pb.pos]);
-        self.update_highlight();
         ctx.request_repaint();
+        Some(order[pb.pos])
     }
 
     /// The side panel's robot section.
-    pub(super) fn robot_section(&mut self, ui: &mut egui::Ui) {
+    pub fn ui(&mut self, ui: &mut egui::Ui, s: &Shared) -> Vec<Action> {
         ui.strong("Robot");
-        let Some(plan) = self.results.plan.clone() else {
+        let Some(plan) = &s.results.plan else {
             ui.label("The arm appears once a plan is made.");
-            return;
+            return Vec::new();
         };
         let c = &plan.export.cell;
         ui.label(format!(
@@ -116,11 +120,11 @@ impl DeburrApp {
         }
         let order = &c.frame.order;
         if c.target_joints.is_empty() || order.is_empty() {
-            return;
+            return Vec::new();
         }
         let n = order.len();
-        let before = self.view.playback.clone();
-        let pb = &mut self.view.playback;
+        let before = self.playback.clone();
+        let pb = &mut self.playback;
         pb.pos = pb.pos.min(n - 1);
         ui.horizontal(|ui| {
             let label = if pb.playing { "Pause" } else { "Play" };
@@ -139,7 +143,6 @@ impl DeburrApp {
                 .text("× program time"),
         );
         ui.checkbox(&mut pb.show_arm, "Show the arm");
-        let pos_changed = pb.pos != before.pos;
         let i = order[pb.pos];
         let j = c.target_joints[i];
         ui.label(format!(
@@ -157,10 +160,12 @@ impl DeburrApp {
             )
             .small(),
         );
-        if pos_changed {
-            self.set_highlight(Some(i));
-        } else if self.view.playback.show_arm != before.show_arm {
-            self.update_arm();
+        if pb.pos != before.pos {
+            vec![Action::Highlight(Some(i))]
+        } else if pb.show_arm != before.show_arm {
+            vec![Action::UpdateArm]
+        } else {
+            Vec::new()
         }
     }
 }

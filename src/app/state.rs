@@ -80,40 +80,25 @@ pub struct Results {
     pub comparison: Option<Vec<worker::MethodRow>>,
 }
 
-/// The view and the dialogs: layers, viewport, what is shown and
-/// highlighted, the settings and each dialog's state.
+/// The view: the layers and the viewport, what is shown and highlighted,
+/// the error on show, and the settings with the folder they are kept in.
 pub struct ViewState {
     pub layers: Vec<Layer>,
     pub viewport: Viewport,
     /// Which deformation the viewport shows.
     pub show_method: Method,
     pub selected_variant: Option<usize>,
-    pub(super) ctx: egui::Context,
     pub error: Option<String>,
     /// A place along the path highlighted from a plot (target index).
     pub highlight: Option<usize>,
     pub settings: UiSettings,
     pub(super) config_dir: Option<PathBuf>,
-    pub show_export: bool,
-    pub export_message: Option<Result<String, String>>,
-    pub show_save_as: bool,
-    pub save_as_path: String,
-    pub show_open: bool,
-    pub open_path: String,
-    pub show_compare: bool,
-    pub align: Option<Alignment>,
     pub(super) title: String,
     /// Every layer key this job has shown, in list order, with its
     /// visibility and colour mode when last seen: a layer that a re-run
     /// drops and brings back (the burr plane, the highlight) returns where
     /// it was, as it was. Reset when another job opens.
     pub(super) known: Vec<KnownLayer>,
-    /// The export folder of this job (empty: `plan/` beside the job file).
-    pub export_dir: String,
-    /// The New job window's form, while it is open.
-    pub new_job: Option<super::new_job::NewJobForm>,
-    /// The arm's playback along the program.
-    pub playback: Playback,
 }
 
 /// Playback of the arm along the program: the move it is at (position in
@@ -126,7 +111,7 @@ pub struct Playback {
     pub speed: f32,
     pub show_arm: bool,
     /// Time left over from the last frame's step, s of program time.
-    pub(super) carry_s: f64,
+    pub carry_s: f64,
 }
 
 impl Default for Playback {
@@ -392,21 +377,15 @@ impl ViewState {
         self.layers.retain(|l| !drop(l));
     }
 
-    /// Another job opened: its layers, camera fit, export folder, picks'
-    /// highlight and dialogs start afresh.
+    /// Another job opened: its layers, camera fit, highlight and chosen
+    /// variant start afresh.
     pub(super) fn reset_for_job(&mut self) {
         self.layers.clear();
         self.known.clear();
         self.viewport.reset_fit();
         self.viewport.meshes.clear();
         self.highlight = None;
-        self.playback = Playback::default();
         self.selected_variant = None;
-        self.export_dir.clear();
-        self.export_message = None;
-        self.show_export = false;
-        self.show_compare = false;
-        self.align = None;
     }
 
     /// Writes the UI settings (point size included) to `ui.json` in the
@@ -471,7 +450,7 @@ pub fn default_config_dir() -> Option<PathBuf> {
 
 /// The operator's manual alignment of two views (scan files): pairs of
 /// corresponding points picked on each.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct Alignment {
     /// Scan file indices: the fixed one and the one moved onto it.
     pub fixed: usize,

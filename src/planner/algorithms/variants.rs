@@ -93,7 +93,12 @@ pub struct Influence {
     pub varied: bool,
 }
 
-/// The longest closed section of `mesh` by `plane`, resampled.
+/// The longest section loop of `mesh` by `plane`, resampled: the rule
+/// the variants' influence has always used. The path's rule
+/// (`section::contour`: coplanar faces handled, the loop of largest area)
+/// differs on parts with several loops; moving the influence onto it
+/// changes the variants' outputs, so it waits for a change allowed to
+/// change them (issue 35 kept every output byte-identical).
 fn contour(mesh: &TriMesh, plane: &Plane, spacing: f64) -> Vec<Point3> {
     mesh.section(plane)
         .into_iter()

@@ -1,12 +1,21 @@
-//! What a file held and how it was read ([`Loaded`]), a one-file summary
+//! A file's raw content ([`Raw`]), what it held and how it was read ([`Loaded`]), a one-file summary
 //! ([`FileInfo`]), and the check that a path is a regular file before any
 //! byte of it is read. The whole-file reader ([`super::load`]) and the
 //! streamed one ([`super::stream`]) both build on these.
 
 use super::{Format, Units};
 use crate::planner::core::error::{Error, Location, Result};
+use crate::planner::geometry::cloud::PointCloud;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
+
+/// Raw file content before unit conversion: a mesh's vertices or a cloud.
+#[derive(Debug)]
+pub struct Raw {
+    pub cloud: PointCloud,
+    pub triangles: Option<Vec<[u32; 3]>>,
+    pub notes: Vec<String>,
+}
 
 /// What a file held, in the planner's mm, and how it was read.
 #[derive(Debug, Clone)]

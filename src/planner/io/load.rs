@@ -1,19 +1,11 @@
 //! Loading a mesh or a cloud from a file: read, parse, convert to mm.
 
-use super::file::{regular_file_len, FileInfo, Loaded};
+use super::file::{regular_file_len, FileInfo, Loaded, Raw};
 use super::{detect_format_noted, e57, guess_units, obj, pcd, ply, stl, xyz, Format, Units};
 use crate::planner::core::error::{Error, Location, Result};
 use crate::planner::geometry::cloud::PointCloud;
 use crate::planner::geometry::mesh::TriMesh;
 use std::path::Path;
-
-/// Raw file content before unit conversion: a mesh's vertices or a cloud.
-#[derive(Debug)]
-pub struct Raw {
-    pub cloud: PointCloud,
-    pub triangles: Option<Vec<[u32; 3]>>,
-    pub notes: Vec<String>,
-}
 
 fn read_bytes(path: &Path) -> Result<Vec<u8>> {
     regular_file_len(path)?;

@@ -23,10 +23,10 @@ mod write;
 mod xyz;
 
 pub(crate) use bin::{check_count, check_finite, Bin};
-pub use file::{FileInfo, Loaded};
+pub use file::{FileInfo, Loaded, Raw};
 pub use folder::{check_output_folder, run_id, RunFolder, MANIFEST};
 pub use format::{detect_format, detect_format_noted, sniff, Format};
-pub use load::{cloud_from_bytes, info, load_cloud, load_mesh, mesh_from_bytes, parse_raw, Raw};
+pub use load::{cloud_from_bytes, info, load_cloud, load_mesh, mesh_from_bytes, parse_raw};
 pub use stream::{
     info_streamed, load_cloud_streamed, stream_cloud_from, MAX_CELLS, STREAM_ABOVE_POINTS,
     STREAM_VOXEL_MM,

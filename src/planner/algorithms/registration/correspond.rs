@@ -2,7 +2,7 @@
 //! transformed source point within the distance limit, searched on a grid
 //! of the target or its k-d tree.
 
-use super::{Source, Target};
+use super::clouds::{Source, Target};
 use crate::planner::geometry::knn_grid::KnnGrid;
 use crate::planner::geometry::math::{Iso3, Vec3};
 use crate::planner::geometry::spatial::Neighbour;

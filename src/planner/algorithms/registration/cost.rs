@@ -1,6 +1,7 @@
 //! The per-point costs' normal equations and the Gauss–Newton step on SE(3).
 
-use super::{LocalParams, Source, Target};
+use super::clouds::{Source, Target};
+use super::local_params::LocalParams;
 use crate::planner::geometry::math::{Iso3, Vec3};
 use crate::planner::model::params::Cost;
 use nalgebra::{Matrix3, Matrix6, Translation3, UnitQuaternion, Vector6};

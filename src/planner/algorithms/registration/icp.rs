@@ -6,75 +6,17 @@
 //! one [`RegistrationResult`]. Global registration (FPFH + RANSAC) is in
 //! [`global`].
 
+use super::clouds::{Source, Target};
 use super::correspond::{correspond, trim, NO_HINT, TARGET_GRID_K};
 use super::cost::{exp_se3, normal_equations};
-use super::{IterStat, Kernel, RegistrationResult};
+use super::local_params::LocalParams;
+use super::{IterStat, RegistrationResult};
 
 use crate::planner::core::error::{Error, Result};
 use crate::planner::core::progress::{Progress, Task};
 use crate::planner::geometry::knn_grid::KnnGrid;
-use crate::planner::geometry::math::{Iso3, Point3, Vec3};
-use crate::planner::geometry::spatial::KdTree;
+use crate::planner::geometry::math::{Iso3, Vec3};
 use crate::planner::model::params::Cost;
-use nalgebra::Matrix3;
-use serde::{Deserialize, Serialize};
-
-/// Parameters of local registration.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct LocalParams {
-    pub cost: Cost,
-    pub kernel: Kernel,
-    /// Keep only this share of the correspondences with the smallest
-    /// distances (trimmed ICP); 1 keeps all.
-    pub trim_fraction: f64,
-    /// Correspondences farther than this are rejected, mm.
-    pub max_correspondence_mm: f64,
-    pub max_iterations: usize,
-    /// Converged when fitness and RMSE change by less than this (relative)
-    /// between iterations, or the step is below 1e-6 rad and 1e-5 mm. A
-    /// negative value runs all `max_iterations` (for benchmarks).
-    pub relative_tolerance: f64,
-    /// Reject correspondences whose normals differ by more than this angle
-    /// (needs source and target normals); 0 turns the check off. Partial
-    /// overlaps need it: without it, points on a wall one side does not see
-    /// pair with the nearest top-face points and bias the pose.
-    pub max_normal_angle_deg: f64,
-}
-
-impl Default for LocalParams {
-    fn default() -> Self {
-        LocalParams {
-            cost: Cost::Gicp,
-            kernel: Kernel::None,
-            trim_fraction: 1.0,
-            max_correspondence_mm: 5.0,
-            max_iterations: 50,
-            relative_tolerance: 1e-6,
-            max_normal_angle_deg: 0.0,
-        }
-    }
-}
-
-/// A point set to register against: points, their k-d tree, and the
-/// normals / covariances the cost needs.
-pub struct Target<'a> {
-    pub points: &'a [Point3],
-    pub tree: &'a KdTree,
-    /// A [`KnnGrid`] of `points` for the correspondence search, where the
-    /// caller aligns to this target several times and builds it once
-    /// (`KnnGrid::new(points, TARGET_GRID_K)`); `None`: [`align`] builds
-    /// its own.
-    pub grid: Option<&'a KnnGrid>,
-    pub normals: Option<&'a [Vec3]>,
-    pub covariances: Option<&'a [Matrix3<f64>]>,
-}
-
-/// The moving point set.
-pub struct Source<'a> {
-    pub points: &'a [Point3],
-    pub normals: Option<&'a [Vec3]>,
-    pub covariances: Option<&'a [Matrix3<f64>]>,
-}
 
 /// Local registration of `source` onto `target` from `init`.
 pub fn align(
@@ -242,8 +184,11 @@ fn has_converged(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::planner::algorithms::registration::Kernel;
+    use crate::planner::geometry::math::Point3;
     use crate::planner::geometry::mesh::TriMesh;
     use crate::planner::geometry::normals::{local_frames, Orientation};
+    use crate::planner::geometry::spatial::KdTree;
     use crate::planner::synth::shapes;
 
     fn part_cloud(seed: u64) -> (Vec<Point3>, Vec<Vec3>) {

@@ -1,0 +1,169 @@
+//! The job's windows: Open, Save as, New job, and the error dialog.
+
+use super::action::{Action, Shared};
+use super::new_job::NewJobForm;
+use super::style::ERROR_TEXT;
+use eframe::egui;
+use std::path::PathBuf;
+
+/// A native file dialog (XDG desktop portal); `None` when cancelled or
+/// when the desktop has no portal (the windows also take a typed path).
+pub fn pick_file(title: &str, ext: &[&str], save: bool) -> Option<PathBuf> {
+    if std::env::var_os("DEBURR_NO_NATIVE_DIALOGS").is_some() {
+        return None;
+    }
+    let d = rfd::FileDialog::new()
+        .set_title(title)
+        .add_filter("deburr job", ext);
+    if save {
+        d.save_file()
+    } else {
+        d.pick_file()
+    }
+}
+
+/// A window with one path field: open or not, and the path typed.
+#[derive(Default)]
+pub struct PathDialog {
+    pub open: bool,
+    pub path: String,
+}
+
+impl PathDialog {
+    pub fn show(&mut self, path: &std::path::Path) {
+        self.path = path.display().to_string();
+        self.open = true;
+    }
+}
+
+/// File → Save as: the job file to write.
+#[derive(Default)]
+pub struct SaveAsDialog(pub PathDialog);
+
+impl SaveAsDialog {
+    pub fn ui(&mut self, ctx: &egui::Context) -> Vec<Action> {
+        let d = &mut self.0;
+        let mut out = Vec::new();
+        if !d.open {
+            return out;
+        }
+        let mut open = true;
+        egui::Window::new("Save job as")
+            .open(&mut open)
+            .show(ctx, |ui| {
+                ui.horizontal(|ui| {
+                    let l = ui.label("Job file");
+                    ui.add(
+                        egui::TextEdit::singleline(&mut d.path)
+                            .desired_width(360.0)
+                            .id_salt("save as path"),
+                    )
+                    .labelled_by(l.id);
+                    if ui.button("Browse…").clicked() {
+                        if let Some(p) = pick_file("Save job as", &["toml"], true) {
+                            d.path = p.display().to_string();
+                        }
+                    }
+                });
+                if ui.button("Save").clicked() {
+                    out.push(Action::SaveAs(PathBuf::from(d.path.trim())));
+                }
+            });
+        if !open {
+            d.open = false;
+        }
+        out
+    }
+}
+
+/// File → Open (without a native dialog): the file to open.
+#[derive(Default)]
+pub struct OpenDialog(pub PathDialog);
+
+impl OpenDialog {
+    pub fn ui(&mut self, ctx: &egui::Context) -> Vec<Action> {
+        let d = &mut self.0;
+        let mut out = Vec::new();
+        if !d.open {
+            return out;
+        }
+        let mut open = true;
+        egui::Window::new("Open job")
+            .open(&mut open)
+            .show(ctx, |ui| {
+                let mut enter = false;
+                ui.horizontal(|ui| {
+                    let l = ui.label("Job file to open");
+                    let r = ui
+                        .add(
+                            egui::TextEdit::singleline(&mut d.path)
+                                .desired_width(360.0)
+                                .id_salt("open path"),
+                        )
+                        .labelled_by(l.id);
+                    // Enter in the field opens, as the button does.
+                    enter = r.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter));
+                });
+                if ui.button("Open").clicked() || enter {
+                    out.push(Action::OpenPath(PathBuf::from(d.path.trim())));
+                }
+            });
+        if !open {
+            d.open = false;
+        }
+        out
+    }
+}
+
+/// An error (a file that could not be opened, read or written: the
+/// message names it) as a dialog until dismissed.
+pub fn error_window(ctx: &egui::Context, s: &Shared) -> Vec<Action> {
+    let Some(e) = &s.view.error else {
+        return Vec::new();
+    };
+    let mut ok = false;
+    egui::Window::new("Error")
+        .collapsible(false)
+        .resizable(false)
+        .anchor(egui::Align2::CENTER_CENTER, egui::vec2(0.0, 0.0))
+        .show(ctx, |ui| {
+            ui.set_max_width(520.0);
+            ui.colored_label(ERROR_TEXT, e);
+            ok = ui.button("OK").clicked()
+                || ui
+                    .input(|i| i.key_pressed(egui::Key::Enter) || i.key_pressed(egui::Key::Escape));
+        });
+    if ok {
+        vec![Action::DismissError]
+    } else {
+        Vec::new()
+    }
+}
+
+/// File → New: the form; "Create job" writes the job file, and the app
+/// opens it (the form closes once it has).
+pub fn new_job_window(ctx: &egui::Context, form: &mut Option<NewJobForm>) -> Vec<Action> {
+    let Some(f) = form.as_mut() else {
+        return Vec::new();
+    };
+    let mut open = true;
+    let mut create = false;
+    egui::Window::new("New job")
+        .open(&mut open)
+        .default_width(640.0)
+        .show(ctx, |ui| {
+            ui.label("Your CAD mesh and scan file(s) (or drop them on the window); the picks on the parting line come after, Ctrl+click on the scan.");
+            create = f.ui(ui);
+        });
+    let mut out = Vec::new();
+    if create {
+        match f.create() {
+            Ok(path) => out.push(Action::OpenNewJob(path)),
+            Err(e) => f.message = Some(e),
+        }
+    }
+    if !open {
+        *form = None;
+    }
+    out
+}
