@@ -184,7 +184,6 @@ fn has_converged(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::planner::algorithms::registration::Kernel;
     use crate::planner::geometry::math::Point3;
     use crate::planner::geometry::mesh::TriMesh;
     use crate::planner::geometry::normals::{local_frames, Orientation};
