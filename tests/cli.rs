@@ -85,9 +85,22 @@ fn synth_then_plan_runs_what_exists() {
     assert!(traj.starts_with(
         "s_mm,x,y,z,nx,ny,nz,tcp_x,tcp_y,tcp_z,qw,qx,qy,qz,burr_height_mm,feed_mm_s,"
     ));
-    // The header, one row per target, and the run id last.
-    assert!(traj.lines().last().unwrap().starts_with("# run "), "{traj}");
-    let targets = traj.lines().filter(|l| !l.starts_with('#')).count() - 1;
+    // Plain CSV: the header and one row per target, no comment line; the
+    // manifest binds the file to its run by size and SHA-256.
+    assert!(!traj.lines().any(|l| l.starts_with('#')), "{traj}");
+    let targets = traj.lines().count() - 1;
+    let manifest: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(plan_dir.join("run.json")).unwrap()).unwrap();
+    let entry = manifest["files"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|f| f["name"] == "trajectory.csv")
+        .expect("trajectory.csv in run.json")
+        .clone();
+    let (bytes, sha) = deburr::planner::io::sha256_file(&plan_dir.join("trajectory.csv")).unwrap();
+    assert_eq!(entry["bytes"].as_u64(), Some(bytes));
+    assert_eq!(entry["sha256"].as_str(), Some(sha.as_str()));
     assert_eq!(program.matches("CONST robtarget p0").count(), targets);
     let report: serde_json::Value =
         serde_json::from_slice(&std::fs::read(plan_dir.join("report.json")).unwrap()).unwrap();
@@ -115,11 +128,7 @@ fn synth_then_plan_runs_what_exists() {
         lines.next(),
         Some("index,x_mm,y_mm,z_mm,f_dist_mm,f_normal,B,burr")
     );
-    let rows: Vec<Vec<&str>> = lines
-        .filter(|l| !l.starts_with('#'))
-        .map(|l| l.split(',').collect())
-        .collect();
-    assert!(csv.lines().last().unwrap().starts_with("# run "));
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     assert_eq!(rows.len(), seg["band_points"].as_u64().unwrap() as usize);
     assert!(rows.iter().all(|r| r.len() == 8));
     assert_eq!(rows.iter().filter(|r| r[7] == "1").count(), burr);
@@ -136,11 +145,13 @@ fn synth_then_plan_runs_what_exists() {
         serde_json::from_slice(&std::fs::read(plan_dir.join("deform.json")).unwrap()).unwrap();
     assert_eq!(def["selected"], "tcnicp");
     let nodes = def["methods"][2]["report"]["nodes"].as_u64().unwrap() as usize;
-    assert_eq!(
-        disp.lines().filter(|l| !l.starts_with('#')).count(),
-        nodes + 1
-    );
-    assert!(disp.lines().last().unwrap().starts_with("# run "));
+    assert_eq!(disp.lines().count(), nodes + 1);
+    assert!(!disp.lines().any(|l| l.starts_with('#')));
+    read_in_python(&[
+        (plan_dir.join("trajectory.csv"), targets),
+        (plan_dir.join("burr_score.csv"), rows.len()),
+        (plan_dir.join("displacement.csv"), nodes),
+    ]);
     // A plan the export gate refuses: the findings named, exit 3, the
     // earlier run's set replaced by this run's report alone (no program of
     // another run beside it), nothing half-written.
@@ -200,10 +211,11 @@ fn synth_then_plan_runs_what_exists() {
         head.contains("FORCED") && head.contains("FAILED target"),
         "{head}"
     );
-    // An output folder holding other files is refused before any work.
+    // An output folder holding a file of the user's where deburr would
+    // write one is refused before any work, and the file kept.
     let mine = dir.path().join("mine");
     std::fs::create_dir(&mine).unwrap();
-    std::fs::write(mine.join("notes.txt"), "keep").unwrap();
+    std::fs::write(mine.join("program.mod"), "keep").unwrap();
     let out = deburr()
         .arg("plan")
         .arg(&strict)
@@ -214,7 +226,7 @@ fn synth_then_plan_runs_what_exists() {
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("did not write"));
     assert_eq!(
-        std::fs::read_to_string(mine.join("notes.txt")).unwrap(),
+        std::fs::read_to_string(mine.join("program.mod")).unwrap(),
         "keep"
     );
     // A bad job: error naming the file, exit 1, no output folder written.
@@ -230,6 +242,38 @@ fn synth_then_plan_runs_what_exists() {
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("bad.deburr.toml"));
     assert!(!dir.path().join("never").exists());
+}
+
+/// Reads each CSV with Python's `csv` module and `pandas.read_csv` (no
+/// options): one header, `rows` data rows, and every column numeric (the
+/// robot columns may be empty where the arm was not checked: NaN).
+fn read_in_python(files: &[(std::path::PathBuf, usize)]) {
+    let script = r#"
+import csv, sys
+import pandas as pd
+for path, rows in zip(sys.argv[1::2], sys.argv[2::2]):
+    rows = int(rows)
+    with open(path, newline="") as f:
+        r = list(csv.reader(f))
+    assert len(r) == rows + 1, (path, len(r), rows)
+    assert all(len(x) == len(r[0]) for x in r), path
+    d = pd.read_csv(path)
+    assert len(d) == rows, (path, len(d), rows)
+    bad = [c for c in d.columns if not pd.api.types.is_numeric_dtype(d[c])]
+    assert not bad, (path, bad)
+print("ok")
+"#;
+    let mut cmd = std::process::Command::new("python3");
+    cmd.arg("-c").arg(script);
+    for (p, n) in files {
+        cmd.arg(p).arg(n.to_string());
+    }
+    let out = cmd.output().expect("python3 (CI installs it with pandas)");
+    assert!(
+        out.status.success() && String::from_utf8_lossy(&out.stdout).contains("ok"),
+        "the CSVs do not read in Python's csv and pandas: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
 
 #[test]

@@ -249,7 +249,7 @@ fn write_segment(
                 u8::from(seg.burr[k])
             )?;
         }
-        writeln!(w, "# {note}")
+        Ok(())
     })?;
     let pl = ps.plane_robot();
     let v = serde_json::json!({
@@ -283,7 +283,6 @@ fn write_deform(
     d: &crate::planner::stages::deform::DeformOutput,
 ) -> Result<()> {
     let ps = &seg.part;
-    let note = format!("run {}", folder.run_id());
     if let Some(m) = d.chosen() {
         let def = &m.deformation;
         io::write_atomic(&folder.path("displacement.csv")?, |w| {
@@ -302,7 +301,7 @@ fn write_deform(
                     u8::from(def.at_bound[i])
                 )?;
             }
-            writeln!(w, "# {note}")
+            Ok(())
         })?;
     }
     let methods: Vec<_> = d

@@ -271,11 +271,31 @@ pub fn iso_from_rows(rows: &[[f64; 4]; 4]) -> Result<Iso3> {
         return Err(Error::invalid("transform has a non-finite entry"));
     }
     let r = Matrix3::from_fn(|i, j| rows[i][j]);
-    let err = (r.transpose() * r - Matrix3::identity()).abs().max();
-    if err > 1e-6 || r.determinant() < 0.0 {
-        return Err(Error::invalid(
-            "transform's 3x3 block is not a rotation (orthonormal, det +1)",
-        ));
+    let err = rotation_error(rows);
+    let det = r.determinant();
+    if det < 0.0 {
+        return Err(Error::invalid(format!(
+            "transform's 3x3 block is a reflection (determinant {det:.3}), not a rotation: one axis is mirrored (a sign flipped in a column)"
+        )));
+    }
+    if err > ROTATION_TOLERANCE {
+        let nearest = nalgebra::Rotation3::from_matrix(&r).into_inner();
+        let (mut at, mut worst) = ((0, 0), -1.0);
+        for i in 0..3 {
+            for j in 0..3 {
+                let d = (r[(i, j)] - nearest[(i, j)]).abs();
+                if d > worst {
+                    (at, worst) = ((i, j), d);
+                }
+            }
+        }
+        return Err(Error::invalid(format!(
+            "transform's 3x3 block is not a rotation: RᵀR differs from the identity by {err:.1e} (up to {ROTATION_TOLERANCE:.0e} is taken and re-orthonormalised); row {}, column {} ({}) looks wrong, the nearest rotation has {:.6} there",
+            at.0 + 1,
+            at.1 + 1,
+            r[at],
+            nearest[at]
+        )));
     }
     if rows[3] != [0.0, 0.0, 0.0, 1.0] {
         return Err(Error::invalid("transform's last row must be 0 0 0 1"));
@@ -286,6 +306,30 @@ pub fn iso_from_rows(rows: &[[f64; 4]; 4]) -> Result<Iso3> {
         t.into(),
         nalgebra::UnitQuaternion::from_rotation_matrix(&rot),
     ))
+}
+
+/// How far a transform's 3x3 block is from a rotation whose error is
+/// taken and re-orthonormalised: 5 decimals (1e-5) pass, a wrong element
+/// does not.
+pub const ROTATION_TOLERANCE: f64 = 1e-3;
+
+/// Below this a transform is a rotation as written (no note).
+pub const ROTATION_EXACT: f64 = 1e-6;
+
+/// The largest entry of `RᵀR - I` of a transform's 3x3 block.
+pub fn rotation_error(rows: &[[f64; 4]; 4]) -> f64 {
+    let r = Matrix3::from_fn(|i, j| rows[i][j]);
+    (r.transpose() * r - Matrix3::identity()).abs().max()
+}
+
+/// A note for a transform taken after re-orthonormalising (`None`: exact).
+pub fn rotation_note(name: &str, rows: &[[f64; 4]; 4]) -> Option<String> {
+    let e = rotation_error(rows);
+    (e.is_finite() && e > ROTATION_EXACT && e <= ROTATION_TOLERANCE).then(|| {
+        format!(
+            "{name}: its 3x3 block is a rotation to {e:.1e} (rounded entries?); re-orthonormalised"
+        )
+    })
 }
 
 /// Two unit vectors orthogonal to `n` and each other (a frame in a plane).
@@ -357,6 +401,44 @@ mod tests {
         let mut nan = iso_to_rows(&t);
         nan[1][3] = f64::NAN;
         assert!(iso_from_rows(&nan).is_err());
+    }
+
+    #[test]
+    fn a_matrix_written_to_5_decimals_is_taken_and_a_wrong_element_named() {
+        // Before: 5 decimals (error ~1e-5) were refused as "not a rotation"
+        // with neither the error's size nor the element.
+        let t = Iso3::new(Vec3::new(10.0, 20.0, 30.0), Vec3::new(0.4, -0.7, 1.3));
+        let mut rows = iso_to_rows(&t);
+        for r in rows.iter_mut().take(3) {
+            for v in r.iter_mut().take(3) {
+                *v = (*v * 1e5).round() / 1e5;
+            }
+        }
+        let e = rotation_error(&rows);
+        assert!(e > ROTATION_EXACT && e < ROTATION_TOLERANCE, "{e}");
+        let back = iso_from_rows(&rows).unwrap();
+        assert!((back.to_homogeneous() - t.to_homogeneous()).abs().max() < 1e-4);
+        assert!(rotation_note("T_robot_from_scan", &rows)
+            .unwrap()
+            .contains("re-orthonormalised"));
+        assert!(rotation_note("T", &iso_to_rows(&t)).is_none());
+        // A typo in one element: its size and the element in the message.
+        let mut typo = iso_to_rows(&t);
+        typo[1][2] += 0.3;
+        let m = iso_from_rows(&typo).err().unwrap().to_string();
+        assert!(
+            m.contains("row 2, column 3") && m.contains("differs"),
+            "{m}"
+        );
+        let mut flip = iso_to_rows(&t);
+        for r in flip.iter_mut().take(3) {
+            r[0] = -r[0];
+        }
+        assert!(iso_from_rows(&flip)
+            .err()
+            .unwrap()
+            .to_string()
+            .contains("reflection"));
     }
 
     #[test]

@@ -7,9 +7,13 @@
 //! [`RunFolder::commit`], and stale ones (a killed process's) are removed by
 //! the next run.
 //!
-//! An output folder that holds files deburr did not write is refused, never
-//! replaced: the swap would delete them.
+//! Whose the folder's files are is decided before any work
+//! ([`super::folder_check`]): the user's (any file the manifest does not list
+//! with its size and SHA-256) are carried into the new set by hard links,
+//! byte for byte; a user's file where deburr would write one refuses the run.
 
+use super::folder_check::{check, Checked};
+use super::hash::sha256_file;
 use crate::planner::core::error::{Error, Result};
 use crate::planner::core::progress::Progress;
 use std::path::{Path, PathBuf};
@@ -17,33 +21,12 @@ use std::path::{Path, PathBuf};
 /// The manifest every run folder holds.
 pub const MANIFEST: &str = "run.json";
 
-/// File names deburr writes into an output folder (its manifest lists the
-/// rest). A folder holding anything else was not written by deburr.
-fn is_deburr_name(name: &str) -> bool {
-    const KNOWN: [&str; 15] = [
-        MANIFEST,
-        "trajectory.csv",
-        "report.json",
-        "export_gate.json",
-        "inputs.json",
-        "prep.json",
-        "rigid.json",
-        "segment.json",
-        "deform.json",
-        "variants.json",
-        "plan_report.json",
-        "burr_points.ply",
-        "burr_score.csv",
-        "displacement.csv",
-        "checks.json",
-    ];
-    KNOWN.contains(&name) || (name.starts_with("program") && name.ends_with(".mod"))
-}
-
 /// A run's output folder being written. Files go into [`RunFolder::path`];
 /// [`RunFolder::commit`] swaps the set in.
 pub struct RunFolder {
+    /// The folder as the user named it (messages), and the one it is.
     dir: PathBuf,
+    real: PathBuf,
     stage: PathBuf,
     run_id: String,
     files: Vec<String>,
@@ -85,61 +68,19 @@ fn remove_stale_stages(dir: &Path) {
     }
 }
 
-/// Checks that `dir` can become a run folder: absent, empty, or a folder
-/// deburr wrote (only its file names). Done before any work, so a bad
-/// output folder is named at once.
+/// Checks that `dir` can become a run folder, before any work: see
+/// [`super::folder_check::check`]; and that the run can stage its files
+/// beside it.
 pub fn check_output_folder(dir: &Path) -> Result<()> {
-    let meta = match std::fs::symlink_metadata(dir) {
-        Ok(m) => m,
-        Err(e)
-            if matches!(
-                e.kind(),
-                std::io::ErrorKind::NotFound | std::io::ErrorKind::NotADirectory
-            ) =>
-        {
-            let (parent, _) = stage_prefix(dir);
-            if parent.exists() && !parent.is_dir() {
-                return Err(Error::invalid(format!(
-                    "output folder {}: {} is not a folder",
-                    dir.display(),
-                    parent.display()
-                )));
-            }
-            return check_writable(dir);
-        }
-        Err(e) => return Err(Error::io(dir, e)),
-    };
-    if !meta.is_dir() {
-        return Err(Error::invalid(format!(
-            "output folder {} exists and is not a folder",
-            dir.display()
-        )));
-    }
-    let rd = std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?;
-    let mut foreign: Vec<String> = rd
-        .flatten()
-        .map(|e| e.file_name().to_string_lossy().into_owned())
-        // Hidden entries too (a `.git`): the swap would delete them.
-        .filter(|n| !is_deburr_name(n))
-        .collect();
-    foreign.sort();
-    if foreign.is_empty() {
-        return check_writable(dir);
-    }
-    let shown: Vec<&str> = foreign.iter().take(5).map(|s| s.as_str()).collect();
-    Err(Error::invalid(format!(
-        "output folder {} holds files deburr did not write ({}{}): a run replaces its whole output folder, so give a new or empty folder",
-        dir.display(),
-        shown.join(", "),
-        if foreign.len() > 5 { ", ..." } else { "" }
-    )))
+    let c = check(dir)?;
+    check_writable(dir, &c.real)
 }
 
 /// Whether the run can write where it stages its files (beside `dir`, in
 /// its nearest existing ancestor): a probe file made and removed there, so
 /// an unwritable place is found before any work, not after the whole run.
-fn check_writable(dir: &Path) -> Result<()> {
-    let (mut parent, name) = stage_prefix(dir);
+fn check_writable(dir: &Path, real: &Path) -> Result<()> {
+    let (mut parent, name) = stage_prefix(real);
     while !parent.exists() {
         match parent.parent().filter(|p| !p.as_os_str().is_empty()) {
             Some(p) => parent = p.to_path_buf(),
@@ -186,17 +127,21 @@ impl RunFolder {
     /// writes and the commit stop with [`Error::Cancelled`] once `progress`
     /// is cancelled (Ctrl-C in the CLI).
     pub fn begin(dir: &Path, run_id: &str, progress: &Progress) -> Result<Self> {
-        check_output_folder(dir)?;
-        remove_stale_stages(dir);
-        let (parent, prefix) = stage_prefix(dir);
+        let c = check(dir)?;
+        check_writable(dir, &c.real)?;
+        let real = c.real.clone();
+        remove_stale_stages(&real);
+        let (parent, prefix) = stage_prefix(&real);
         std::fs::create_dir_all(&parent).map_err(|e| Error::io(&parent, e))?;
         let stage = parent.join(format!("{prefix}{}", std::process::id()));
         if stage.exists() {
             std::fs::remove_dir_all(&stage).map_err(|e| Error::io(&stage, e))?;
         }
         std::fs::create_dir(&stage).map_err(|e| Error::io(&stage, e))?;
+        keep_probe(dir, &c, &stage)?;
         Ok(RunFolder {
             dir: dir.to_path_buf(),
+            real,
             stage,
             run_id: run_id.to_string(),
             files: Vec::new(),
@@ -256,9 +201,8 @@ impl RunFolder {
     pub fn commit(mut self, summary: serde_json::Value) -> Result<()> {
         let mut files = Vec::new();
         for f in &self.files {
-            let p = self.stage.join(f);
-            let bytes = std::fs::metadata(&p).map_err(|e| Error::io(&p, e))?.len();
-            files.push(serde_json::json!({"name": f, "bytes": bytes}));
+            let (bytes, sha) = sha256_file(&self.stage.join(f))?;
+            files.push(serde_json::json!({"name": f, "bytes": bytes, "sha256": sha}));
         }
         let mut m = serde_json::json!({
             "run_id": self.run_id,
@@ -273,9 +217,19 @@ impl RunFolder {
         super::write_atomic(&self.stage.join(MANIFEST), |w| w.write_all(text.as_bytes()))?;
         self.progress.check()?;
         // The folder may have changed since begin (another program wrote
-        // into it): check again right before the swap.
-        check_output_folder(&self.dir)?;
-        swap_in(&self.stage, &self.dir)?;
+        // into it): check again right before the swap, and carry the
+        // user's entries into the new set.
+        let c = check(&self.dir)?;
+        if c.exists {
+            for name in &c.keep {
+                link_tree(&self.real.join(name), &self.stage.join(name))?;
+            }
+            let perm = std::fs::metadata(&self.real)
+                .map_err(|e| Error::io(&self.real, e))?
+                .permissions();
+            let _ = std::fs::set_permissions(&self.stage, perm);
+        }
+        swap_in(&self.stage, &self.real)?;
         self.committed = true;
         // The stage now holds the previous run's set (or nothing).
         let _ = std::fs::remove_dir_all(&self.stage);
@@ -289,6 +243,76 @@ impl Drop for RunFolder {
             let _ = std::fs::remove_dir_all(&self.stage);
         }
     }
+}
+
+/// Whether the user's entries of the folder can be carried into the new
+/// set: one of their files hard-linked into the stage and removed again
+/// (a file system without hard links refuses the run before any work).
+fn keep_probe(dir: &Path, c: &Checked, stage: &Path) -> Result<()> {
+    let Some(file) = c.keep.iter().find_map(|k| first_file(&c.real.join(k))) else {
+        return Ok(());
+    };
+    let probe = stage.join(".keep-probe");
+    match std::fs::hard_link(&file, &probe) {
+        Ok(()) => {
+            let _ = std::fs::remove_file(&probe);
+            Ok(())
+        }
+        Err(e) => Err(Error::invalid(format!(
+            "output folder {} holds files of yours ({}) that a run would have to carry into its new folder, and this file system cannot link them ({e}): give a new or empty folder",
+            dir.display(),
+            c.keep.join(", ")
+        ))),
+    }
+}
+
+/// The first regular file at or below `p`.
+fn first_file(p: &Path) -> Option<PathBuf> {
+    let m = std::fs::symlink_metadata(p).ok()?;
+    if m.is_file() {
+        return Some(p.to_path_buf());
+    }
+    if m.is_dir() {
+        for e in std::fs::read_dir(p).ok()?.flatten() {
+            if let Some(f) = first_file(&e.path()) {
+                return Some(f);
+            }
+        }
+    }
+    None
+}
+
+/// Recreates `from` at `to` with hard links to its files (folders made,
+/// symbolic links copied as links), so the files stay byte for byte
+/// whatever happens to `from`'s folder.
+fn link_tree(from: &Path, to: &Path) -> Result<()> {
+    let m = std::fs::symlink_metadata(from).map_err(|e| Error::io(from, e))?;
+    if m.is_dir() {
+        std::fs::create_dir(to).map_err(|e| Error::io(to, e))?;
+        for e in std::fs::read_dir(from)
+            .map_err(|e| Error::io(from, e))?
+            .flatten()
+        {
+            link_tree(&e.path(), &to.join(e.file_name()))?;
+        }
+        let _ = std::fs::set_permissions(to, m.permissions());
+        Ok(())
+    } else if m.file_type().is_symlink() {
+        let target = std::fs::read_link(from).map_err(|e| Error::io(from, e))?;
+        symlink(&target, to).map_err(|e| Error::io(to, e))
+    } else {
+        std::fs::hard_link(from, to).map_err(|e| Error::io(to, e))
+    }
+}
+
+#[cfg(unix)]
+fn symlink(target: &Path, at: &Path) -> std::io::Result<()> {
+    std::os::unix::fs::symlink(target, at)
+}
+
+#[cfg(not(unix))]
+fn symlink(_target: &Path, _at: &Path) -> std::io::Result<()> {
+    Err(std::io::Error::other("symbolic links are not kept here"))
 }
 
 /// Puts `stage` at `dir`; afterwards `stage` holds what `dir` held (or
@@ -409,25 +433,158 @@ mod tests {
         assert_eq!(names(root.path()), ["out"]);
     }
 
+    /// A finished run of `names` into `dir`.
+    fn run(dir: &Path, id: &str, names: &[&str]) -> Result<()> {
+        let mut f = RunFolder::begin(dir, id, &Progress::none())?;
+        for n in names {
+            f.write(n, id.as_bytes())?;
+        }
+        f.commit(serde_json::json!({}))
+    }
+
     #[test]
-    fn a_folder_with_other_files_is_refused_and_kept() {
+    fn the_users_files_survive_a_run_byte_for_byte() {
+        // Before: any name deburr might write (program_*.mod, checks.json)
+        // and every hidden entry were deleted by the next run.
+        let root = tempfile::tempdir().unwrap();
+        let dir = root.path().join("out");
+        run(&dir, "run-a", &["program.mod", "report.json"]).unwrap();
+        std::fs::write(dir.join("program_hand_edited.mod"), b"MODULE mine").unwrap();
+        std::fs::write(dir.join("checks.json"), b"{\"mine\": 1}").unwrap();
+        std::fs::create_dir_all(dir.join(".git/objects")).unwrap();
+        std::fs::write(dir.join(".git/objects/ab"), b"blob").unwrap();
+        std::fs::write(dir.join("notes.txt"), b"keep").unwrap();
+        run(&dir, "run-b", &["program.mod", "trajectory.csv"]).unwrap();
+        assert_eq!(
+            names(&dir),
+            [
+                ".git",
+                "checks.json",
+                "notes.txt",
+                "program.mod",
+                "program_hand_edited.mod",
+                "run.json",
+                "trajectory.csv"
+            ]
+        );
+        assert_eq!(
+            std::fs::read(dir.join("program_hand_edited.mod")).unwrap(),
+            b"MODULE mine"
+        );
+        assert_eq!(
+            std::fs::read(dir.join("checks.json")).unwrap(),
+            b"{\"mine\": 1}"
+        );
+        assert_eq!(std::fs::read(dir.join(".git/objects/ab")).unwrap(), b"blob");
+        assert_eq!(std::fs::read(dir.join("program.mod")).unwrap(), b"run-b");
+        // The manifest lists the run's files only, each with its hash.
+        let m: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(dir.join("run.json")).unwrap()).unwrap();
+        let listed: Vec<&str> = m["files"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|f| f["name"].as_str().unwrap())
+            .collect();
+        assert_eq!(listed, ["program.mod", "trajectory.csv"]);
+        assert_eq!(m["files"][0]["sha256"].as_str().unwrap().len(), 64);
+        assert_eq!(names(root.path()), ["out"]);
+    }
+
+    #[test]
+    fn a_file_deburr_would_overwrite_is_refused_before_any_work() {
+        // A folder holding only a hand-written program.mod: before, it was
+        // overwritten (the name looked like deburr's).
         let root = tempfile::tempdir().unwrap();
         let dir = root.path().join("mine");
         std::fs::create_dir(&dir).unwrap();
-        std::fs::write(dir.join("notes.txt"), b"keep").unwrap();
-        let e = RunFolder::begin(&dir, "x", &Progress::none())
-            .err()
-            .unwrap()
-            .to_string();
+        std::fs::write(dir.join("program.mod"), b"MODULE by hand").unwrap();
+        let e = check_output_folder(&dir).err().unwrap().to_string();
         assert!(
-            e.contains("notes.txt") && e.contains("did not write"),
+            e.contains("program.mod") && e.contains("did not write") && e.contains("mine"),
             "{e}"
         );
-        assert_eq!(std::fs::read(dir.join("notes.txt")).unwrap(), b"keep");
+        assert!(RunFolder::begin(&dir, "x", &Progress::none()).is_err());
+        assert_eq!(
+            std::fs::read(dir.join("program.mod")).unwrap(),
+            b"MODULE by hand"
+        );
+        // deburr's own file, edited after the run: the user's now.
+        let out = root.path().join("out");
+        run(&out, "run-a", &["program.mod"]).unwrap();
+        std::fs::write(out.join("program.mod"), b"run-A").unwrap();
+        let e = check_output_folder(&out).err().unwrap().to_string();
+        assert!(
+            e.contains("program.mod") && e.contains("changed since"),
+            "{e}"
+        );
         let file = root.path().join("a-file");
         std::fs::write(&file, b"").unwrap();
         let e = check_output_folder(&file).err().unwrap().to_string();
         assert!(e.contains("not a folder"), "{e}");
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_read_only_folder_is_refused_and_left_as_it_was() {
+        // Before: replaced by a writable folder (the swap bypassed its mode).
+        use std::os::unix::fs::PermissionsExt;
+        let root = tempfile::tempdir().unwrap();
+        let dir = root.path().join("out");
+        run(&dir, "run-a", &["program.mod"]).unwrap();
+        std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o555)).unwrap();
+        let e = RunFolder::begin(&dir, "run-b", &Progress::none())
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains("read-only") && e.contains("out"), "{e}");
+        let mode = std::fs::metadata(&dir).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode, 0o555);
+        assert_eq!(std::fs::read(dir.join("program.mod")).unwrap(), b"run-a");
+        std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o755)).unwrap();
+        assert_eq!(names(root.path()), ["out"]);
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_link_to_a_folder_with_or_without_a_slash_receives_the_run() {
+        // Before: "out/" (a link, as tab completion gives it) failed after
+        // the whole run with "Not a directory".
+        let root = tempfile::tempdir().unwrap();
+        let real = root.path().join("real");
+        std::fs::create_dir(&real).unwrap();
+        let link = root.path().join("link");
+        std::os::unix::fs::symlink(&real, &link).unwrap();
+        let slashed = PathBuf::from(format!("{}/", link.display()));
+        run(&slashed, "run-a", &["program.mod"]).unwrap();
+        run(&link, "run-b", &["program.mod"]).unwrap();
+        assert!(std::fs::symlink_metadata(&link)
+            .unwrap()
+            .file_type()
+            .is_symlink());
+        assert_eq!(std::fs::read(real.join("program.mod")).unwrap(), b"run-b");
+        assert_eq!(names(root.path()), ["link", "real"]);
+        // A loop of links is named as one, not as a missing folder.
+        let (a, b) = (root.path().join("a"), root.path().join("b"));
+        std::os::unix::fs::symlink(&b, &a).unwrap();
+        std::os::unix::fs::symlink(&a, &b).unwrap();
+        let e = check_output_folder(&a).err().unwrap().to_string();
+        assert!(e.contains("loop of symbolic links"), "{e}");
+    }
+
+    #[test]
+    fn the_folder_the_process_is_in_is_refused_before_any_work() {
+        // `--out .` and `--out ./`: before, both failed after the whole run
+        // (the staging folder made inside the output folder). Checked on
+        // the process's own folder without changing it (tests share it).
+        let cwd = std::env::current_dir().unwrap();
+        for given in [PathBuf::from("."), PathBuf::from("./"), cwd.clone()] {
+            let e = check_output_folder(&given).err().unwrap().to_string();
+            assert!(e.contains("the folder this runs in"), "{given:?}: {e}");
+        }
+        if let Some(parent) = cwd.parent() {
+            assert!(check_output_folder(parent).is_err());
+        }
     }
 
     #[test]

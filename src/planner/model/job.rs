@@ -99,6 +99,47 @@ impl Job {
         Ok(job)
     }
 
+    /// A scan listed twice (the same file, or another file of the same
+    /// content) would double its points and change every default derived
+    /// from their spacing: refused, both entries named. Contents are
+    /// compared by SHA-256 among files of equal size only.
+    fn no_duplicate_scans(&self) -> Result<()> {
+        let key = |p: &Path| p.canonicalize().unwrap_or_else(|_| p.to_path_buf());
+        let sizes: Vec<Option<u64>> = self
+            .scans
+            .iter()
+            .map(|s| std::fs::metadata(&s.path).ok().map(|m| m.len()))
+            .collect();
+        let mut hashes: Vec<Option<String>> = vec![None; self.scans.len()];
+        for j in 0..self.scans.len() {
+            for i in 0..j {
+                let (a, b) = (&self.scans[i].path, &self.scans[j].path);
+                let same_file = key(a) == key(b);
+                let same_content = !same_file && sizes[i].is_some() && sizes[i] == sizes[j] && {
+                    for k in [i, j] {
+                        if hashes[k].is_none() {
+                            hashes[k] = crate::planner::io::sha256_file(&self.scans[k].path)
+                                .ok()
+                                .map(|h| h.1);
+                        }
+                    }
+                    hashes[i].is_some() && hashes[i] == hashes[j]
+                };
+                if same_file || same_content {
+                    return Err(Error::invalid(format!(
+                        "[[scans]] entries {} ({}) and {} ({}) are {}: a scan listed twice doubles its points; list each scan once",
+                        i + 1,
+                        a.display(),
+                        j + 1,
+                        b.display(),
+                        if same_file { "the same file" } else { "files of the same content" }
+                    )));
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// Checks what can be checked without loading the inputs.
     pub fn validate(&self) -> Result<()> {
         if !self.cad.path.is_file() {
@@ -131,6 +172,7 @@ impl Job {
         }
         iso_from_rows(&self.t_robot_from_scan)
             .map_err(|e| Error::invalid(format!("T_robot_from_scan: {e}")))?;
+        self.no_duplicate_scans()?;
         // Picks are clicks: a few to a few dozen (10^6 took minutes to fit).
         if self.burr_plane_points.len() > MAX_PICKS {
             return Err(Error::invalid(format!(
@@ -297,5 +339,38 @@ mod save_tests {
             PathBuf::from("../../b/cad.ply")
         );
         assert_eq!(absolute(Path::new("/a/./b/../c")), PathBuf::from("/a/c"));
+    }
+
+    #[test]
+    fn a_scan_listed_twice_is_refused_with_both_entries_named() {
+        // Before: accepted silently (the points doubled, the spacing and
+        // every default derived from it changed).
+        let d = tempfile::tempdir().unwrap();
+        std::fs::write(d.path().join("cad.ply"), b"x").unwrap();
+        std::fs::write(d.path().join("scan.ply"), b"the scan").unwrap();
+        std::fs::write(d.path().join("copy.ply"), b"the scan").unwrap();
+        std::fs::write(d.path().join("other.ply"), b"another!").unwrap();
+        let job = |scans: &[&str]| {
+            let mut t =
+                String::from("seed = 1\nburr_plane_points = []\n[cad]\npath = \"cad.ply\"\n");
+            for s in scans {
+                t.push_str(&format!("[[scans]]\npath = \"{s}\"\n"));
+            }
+            t.push_str("[tolerances]\nprofile_mm = 0.5\n");
+            let p = d.path().join("j.deburr.toml");
+            std::fs::write(&p, t).unwrap();
+            Job::load(&p)
+        };
+        let e = job(&["scan.ply", "other.ply", "./scan.ply"])
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(
+            e.contains("entries 1") && e.contains("and 3") && e.contains("the same file"),
+            "{e}"
+        );
+        let e = job(&["scan.ply", "copy.ply"]).err().unwrap().to_string();
+        assert!(e.contains("copy.ply") && e.contains("same content"), "{e}");
+        assert!(job(&["scan.ply", "other.ply"]).is_ok());
     }
 }

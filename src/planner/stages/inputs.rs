@@ -4,7 +4,7 @@
 use crate::planner::core::error::{Error, Result};
 use crate::planner::core::progress::{Progress, Stage};
 use crate::planner::geometry::cloud::PointCloud;
-use crate::planner::geometry::math::{iso_from_rows, Plane, Point3};
+use crate::planner::geometry::math::{iso_from_rows, rotation_note, Plane, Point3};
 use crate::planner::geometry::mesh::TriMesh;
 use crate::planner::io::{self, Loaded};
 use crate::planner::model::job::Job;
@@ -92,6 +92,13 @@ pub fn run_inputs(job: &Job, progress: &Progress) -> Result<Inputs> {
             l.data.views = None;
         }
         let t = robot_from_scan * iso_from_rows(&s.t_scan_from_view)?;
+        // A matrix taken after re-orthonormalising is noted with its error.
+        l.notes
+            .extend(rotation_note("T_scan_from_view", &s.t_scan_from_view));
+        if k == 0 {
+            l.notes
+                .extend(rotation_note("T_robot_from_scan", &job.t_robot_from_scan));
+        }
         l.data.transform(&t);
         // View indices unique across files: a file's own views follow the
         // views of the files before it.

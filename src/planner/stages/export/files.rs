@@ -196,7 +196,9 @@ pub fn write_outputs(
             folder.write(&m.file_name, with_run_id(&m.text, &id).as_bytes())?;
             files.push(m.file_name.clone());
         }
-        let csv = trajectory_csv(i, e) + &format!("# run {id}\n");
+        // Plain RFC 4180 (one header line, no comment): the run id and the
+        // file's hash are in the manifest.
+        let csv = trajectory_csv(i, e);
         folder.write("trajectory.csv", csv.as_bytes())?;
         files.push("trajectory.csv".to_string());
     }
