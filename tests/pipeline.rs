@@ -542,3 +542,35 @@ fn mistakes_are_named_before_the_work() {
         "{e}"
     );
 }
+
+/// A program is made from one known version of its inputs (issue 36): each
+/// file is pinned (size, SHA-256, modification time) as it is read, and a
+/// file rewritten in place afterwards is caught by `check_unchanged`, named.
+/// Before, nothing recorded which content was used.
+#[test]
+fn an_input_rewritten_after_it_was_read_is_caught() {
+    let dir = tempfile::tempdir().unwrap();
+    let job = Job::load(&make_case(dir.path())).unwrap();
+    let inputs = deburr::planner::stages::inputs::run_inputs(&job, &Progress::none()).unwrap();
+    let scan = &inputs.scan_files[0];
+    let (bytes, sha) = deburr::planner::io::sha256_file(&job.scans[0].path).unwrap();
+    assert_eq!((scan.pin.bytes, &scan.pin.sha256), (bytes, &sha));
+    assert!(scan
+        .pin
+        .modified_utc
+        .as_deref()
+        .is_some_and(|t| t.ends_with('Z')));
+    inputs.check_unchanged().unwrap();
+    // Rewritten in place, one 16 KB block changed, same size.
+    let mut data = std::fs::read(&job.scans[0].path).unwrap();
+    let (mid, n) = (data.len() / 2, data.len());
+    for b in &mut data[mid..(mid + 16384).min(n)] {
+        *b = b.wrapping_add(1);
+    }
+    std::fs::write(&job.scans[0].path, &data).unwrap();
+    let e = inputs.check_unchanged().err().unwrap().to_string();
+    assert!(
+        e.contains("changed while it was being planned") && e.contains(&scan.path),
+        "{e}"
+    );
+}

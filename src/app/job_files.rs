@@ -88,6 +88,10 @@ impl DeburrApp {
             return Err("no plan yet".into());
         };
         use crate::planner::io::{run_id, RunFolder};
+        plan.export_input()
+            .inputs
+            .check_unchanged()
+            .map_err(|e| e.to_string())?;
         let id = run_id(&self.doc.job_path.display().to_string());
         let progress = crate::planner::core::Progress::none();
         let mut folder = RunFolder::begin(dir, &id, &progress).map_err(|e| e.to_string())?;

@@ -87,9 +87,19 @@ pub fn plan(job_path: &Path, out: &Path, force: bool) -> Result<PlanOutcome> {
         .collect();
     folder.write_json("plan_report.json", &serde_json::json!({ "stages": rep }))?;
     let passed = outcome == PlanOutcome::Written;
+    // The inputs as they were read, or the run is refused: a program is
+    // made from one known version of its inputs.
+    let inputs = match pipeline.inputs() {
+        Some(i) => {
+            i.check_unchanged()?;
+            crate::planner::stages::export::files::input_pins(i)
+        }
+        None => serde_json::Value::Null,
+    };
     folder
         .commit(serde_json::json!({
             "job": job_path.display().to_string(),
+            "inputs": inputs,
             "passed": passed,
             "forced": outcome == PlanOutcome::Forced,
             "outcome": format!("{outcome:?}").to_lowercase(),

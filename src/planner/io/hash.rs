@@ -2,6 +2,7 @@
 //! file to the run that wrote it, in the run's manifest.
 
 use crate::planner::core::error::{Error, Result};
+use serde::Serialize;
 use sha2::{Digest, Sha256};
 use std::io::Read;
 use std::path::Path;
@@ -21,6 +22,34 @@ pub fn sha256_file(path: &Path) -> Result<(u64, String)> {
         len += n as u64;
     }
     Ok((len, hex(&h.finalize())))
+}
+
+/// An input file as it was when the run read it: its size, SHA-256 and
+/// modification time (UTC). Recorded in the run's files, and compared
+/// with the file after the plan (a file changed meanwhile refuses it).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FilePin {
+    pub bytes: u64,
+    pub sha256: String,
+    pub modified_utc: Option<String>,
+}
+
+/// The file at `path` pinned now.
+pub fn pin(path: &Path) -> Result<FilePin> {
+    let modified_utc = std::fs::metadata(path)
+        .and_then(|m| m.modified())
+        .ok()
+        .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
+        .map(|d| {
+            let (day, time) = crate::planner::core::time::utc(d.as_secs());
+            format!("{day}T{time}Z")
+        });
+    let (bytes, sha256) = sha256_file(path)?;
+    Ok(FilePin {
+        bytes,
+        sha256,
+        modified_utc,
+    })
 }
 
 fn hex(bytes: &[u8]) -> String {

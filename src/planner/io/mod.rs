@@ -29,7 +29,7 @@ pub use file::{FileInfo, Loaded, Raw};
 pub use folder::{check_output_folder, run_id, RunFolder, MANIFEST};
 pub use folder_check::{is_deburr_name, resolve as resolve_output_folder};
 pub use format::{detect_format, detect_format_noted, sniff, Format};
-pub use hash::sha256_file;
+pub use hash::{pin, sha256_file, FilePin};
 pub use load::{cloud_from_bytes, info, load_cloud, load_mesh, mesh_from_bytes, parse_raw};
 pub use stream::{
     info_streamed, load_cloud_streamed, stream_cloud_from, MAX_CELLS, STREAM_ABOVE_POINTS,

@@ -39,10 +39,13 @@ pub struct FileSummary {
     pub units_note: String,
     pub count: usize,
     pub notes: Vec<String>,
+    /// The file as it was read (size, SHA-256, modification time).
+    #[serde(flatten)]
+    pub pin: io::FilePin,
 }
 
 impl FileSummary {
-    fn of<T>(l: &Loaded<T>, count: usize) -> Self {
+    fn of<T>(l: &Loaded<T>, count: usize, pin: io::FilePin) -> Self {
         FileSummary {
             path: l.path.display().to_string(),
             format: l.format.name().into(),
@@ -50,7 +53,33 @@ impl FileSummary {
             units_note: l.units_note.clone(),
             count,
             notes: l.notes.clone(),
+            pin,
         }
+    }
+}
+
+impl Inputs {
+    /// Checks that every input file is still as it was read (its SHA-256):
+    /// a program is made from one known version of its inputs. A file
+    /// changed while it was planned refuses the run, named.
+    pub fn check_unchanged(&self) -> Result<()> {
+        let files = std::iter::once(("CAD", &self.cad_file))
+            .chain(self.scan_files.iter().map(|f| ("scan", f)));
+        for (kind, f) in files {
+            let now = io::sha256_file(std::path::Path::new(&f.path)).map(|h| h.1);
+            if now.as_ref().ok() != Some(&f.pin.sha256) {
+                let now = match now {
+                    Ok(h) => format!("sha256 {}… now", &h[..12]),
+                    Err(e) => format!("now unreadable: {e}"),
+                };
+                return Err(Error::invalid(format!(
+                    "the {kind} {} changed while it was being planned (sha256 {}… when read, {now}): nothing was written; plan again from the file as it is",
+                    f.path,
+                    &f.pin.sha256[..12]
+                )));
+            }
+        }
+        Ok(())
     }
 }
 
@@ -58,6 +87,8 @@ impl FileSummary {
 /// and fits the burr plane to the picks.
 pub fn run_inputs(job: &Job, progress: &Progress) -> Result<Inputs> {
     progress.report(Stage::Inputs, 0.0, "loading CAD");
+    // Each file is pinned (hashed) as it is read.
+    let cad_pin = io::pin(&job.cad.path)?;
     let cad = io::load_mesh(&job.cad.path, job.cad.units)?;
     let bbox = cad.data.aabb();
     job.tolerances.validate(bbox.as_ref()).map_err(|e| {
@@ -73,6 +104,7 @@ pub fn run_inputs(job: &Job, progress: &Progress) -> Result<Inputs> {
             0.2 + 0.7 * k as f64 / job.scans.len() as f64,
             &format!("loading scan {}", s.path.display()),
         );
+        let scan_pin = io::pin(&s.path)?;
         // A scan too large to hold is streamed into a fine voxel grid.
         let mut l =
             match io::load_cloud_streamed(&s.path, s.units, io::STREAM_ABOVE_POINTS, progress)? {
@@ -114,13 +146,13 @@ pub fn run_inputs(job: &Job, progress: &Progress) -> Result<Inputs> {
             vs.iter_mut().for_each(|v| *v += offset);
         }
         l.data.viewpoints.iter_mut().for_each(|(v, _)| *v += offset);
-        scan_files.push(FileSummary::of(&l, l.data.len()));
+        scan_files.push(FileSummary::of(&l, l.data.len(), scan_pin));
         scan.append(&l.data);
     }
     let (burr_plane, rms) = picked_plane(job)?;
     progress.report(Stage::Inputs, 1.0, "inputs loaded");
     Ok(Inputs {
-        cad_file: FileSummary::of(&cad, cad.data.vertices.len()),
+        cad_file: FileSummary::of(&cad, cad.data.vertices.len(), cad_pin),
         cad: cad.data,
         scan,
         scan_files,

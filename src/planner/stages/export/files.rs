@@ -61,6 +61,24 @@ pub fn wall_line(w: &crate::planner::algorithms::wall::WallRefinement) -> String
     )
 }
 
+/// Every input file as the run read it: path, size, SHA-256, modification
+/// time (report.json and run.json).
+pub fn input_pins(inputs: &crate::planner::stages::inputs::Inputs) -> serde_json::Value {
+    let files = std::iter::once(&inputs.cad_file).chain(&inputs.scan_files);
+    serde_json::Value::Array(
+        files
+            .map(|f| {
+                serde_json::json!({
+                    "path": f.path,
+                    "bytes": f.pin.bytes,
+                    "sha256": f.pin.sha256,
+                    "modified_utc": f.pin.modified_utc,
+                })
+            })
+            .collect(),
+    )
+}
+
 /// `trajectory.csv`: one row per target, part frame, and the contact point
 /// in the robot frame.
 pub fn trajectory_csv(input: &ExportInput, e: &ExportOutput) -> String {
@@ -114,6 +132,7 @@ pub fn report_json(i: &ExportInput, e: &ExportOutput) -> serde_json::Value {
             "cad": i.inputs.cad_file.path,
             "scans": i.inputs.scan_files.iter().map(|f| &f.path).collect::<Vec<_>>(),
         },
+        "inputs": input_pins(i.inputs),
         "tool": path.params,
         "heights_params": h.params,
         "feed_params": f.params,

@@ -19,12 +19,14 @@ fn header(i: &ExportInput, e: &ExportOutput, date: &str) -> Vec<String> {
         format!("generated: {date}"),
         format!("method: {}", format!("{:?}", path.method).to_lowercase()),
         format!("CAD: {} ({})", inputs.cad_file.path, inputs.cad_file.units),
+        format!("CAD sha256: {}", inputs.cad_file.pin.sha256),
     ];
     for s in &inputs.scan_files {
         l.push(format!(
             "scan: {} ({}, {} points)",
             s.path, s.units, s.count
         ));
+        l.push(format!("scan sha256: {}", s.pin.sha256));
     }
     let t = &inputs.tolerances;
     for d in &t.dimensions {
