@@ -26,6 +26,7 @@ pub const MANIFEST: &str = "run.json";
 pub struct RunFolder {
     /// The folder as the user named it (messages), and the one it is.
     dir: PathBuf,
+    _lock: super::FolderLock,
     real: PathBuf,
     stage: PathBuf,
     run_id: String,
@@ -63,6 +64,49 @@ fn remove_stale_stages(dir: &Path) {
             .parse::<u32>()
             .is_ok_and(|p| p == std::process::id() || Path::new(&format!("/proc/{p}")).exists());
         if !alive || !Path::new("/proc").exists() {
+            let _ = std::fs::remove_dir_all(e.path());
+        }
+    }
+}
+
+/// Where a swap without an atomic exchange (network and FAT file
+/// systems) puts the previous set for a moment: `.NAME.deburr-old-PID`, a
+/// name only deburr makes.
+fn old_path(dir: &Path, pid: u32) -> PathBuf {
+    let (parent, _) = stage_prefix(dir);
+    let name = dir
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "out".into());
+    parent.join(format!(".{name}.deburr-old-{pid}"))
+}
+
+/// The recovery step of a swap cut short: a previous set that a killed
+/// process had moved aside is put back where the output folder is missing
+/// (killed between the two renames), else removed (the new set is in).
+fn recover_previous(dir: &Path) {
+    let (parent, _) = stage_prefix(dir);
+    let prefix = old_path(dir, 0)
+        .file_name()
+        .map(|n| n.to_string_lossy().trim_end_matches('0').to_string())
+        .unwrap_or_default();
+    let Ok(rd) = std::fs::read_dir(&parent) else {
+        return;
+    };
+    for e in rd.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let Some(pid) = name
+            .strip_prefix(&prefix)
+            .and_then(|p| p.parse::<u32>().ok())
+        else {
+            continue;
+        };
+        if pid == std::process::id() || Path::new(&format!("/proc/{pid}")).exists() {
+            continue;
+        }
+        if !dir.exists() {
+            let _ = std::fs::rename(e.path(), dir);
+        } else {
             let _ = std::fs::remove_dir_all(e.path());
         }
     }
@@ -127,10 +171,12 @@ impl RunFolder {
     /// writes and the commit stop with [`Error::Cancelled`] once `progress`
     /// is cancelled (Ctrl-C in the CLI).
     pub fn begin(dir: &Path, run_id: &str, progress: &Progress) -> Result<Self> {
+        let lock = super::lock_output_folder(dir)?;
         let c = check(dir)?;
         check_writable(dir, &c.real)?;
         let real = c.real.clone();
         remove_stale_stages(&real);
+        recover_previous(&real);
         let (parent, prefix) = stage_prefix(&real);
         std::fs::create_dir_all(&parent).map_err(|e| Error::io(&parent, e))?;
         let stage = parent.join(format!("{prefix}{}", std::process::id()));
@@ -141,6 +187,7 @@ impl RunFolder {
         keep_probe(dir, &c, &stage)?;
         Ok(RunFolder {
             dir: dir.to_path_buf(),
+            _lock: lock,
             real,
             stage,
             run_id: run_id.to_string(),
@@ -229,7 +276,7 @@ impl RunFolder {
                 .permissions();
             let _ = std::fs::set_permissions(&self.stage, perm);
         }
-        swap_in(&self.stage, &self.real)?;
+        swap_in(&self.stage, &self.real, exchange)?;
         self.committed = true;
         // The stage now holds the previous run's set (or nothing).
         let _ = std::fs::remove_dir_all(&self.stage);
@@ -317,15 +364,21 @@ fn symlink(_target: &Path, _at: &Path) -> std::io::Result<()> {
 
 /// Puts `stage` at `dir`; afterwards `stage` holds what `dir` held (or
 /// does not exist).
-fn swap_in(stage: &Path, dir: &Path) -> Result<()> {
+fn swap_in(
+    stage: &Path,
+    dir: &Path,
+    exchange: fn(&Path, &Path) -> std::io::Result<()>,
+) -> Result<()> {
     if !dir.exists() {
         return std::fs::rename(stage, dir).map_err(|e| Error::io(dir, e));
     }
     if exchange(stage, dir).is_ok() {
         return Ok(());
     }
-    // No atomic exchange here: move the old set aside, then the new one in.
-    let old = stage.with_extension("old");
+    // No atomic exchange here: move the old set aside (under a name only
+    // deburr makes, restored by the next run if this one is killed before
+    // the new set is in), then the new one in.
+    let old = old_path(dir, std::process::id());
     let _ = std::fs::remove_dir_all(&old);
     std::fs::rename(dir, &old).map_err(|e| Error::io(dir, e))?;
     if let Err(e) = std::fs::rename(stage, dir) {
@@ -585,6 +638,38 @@ mod tests {
         if let Some(parent) = cwd.parent() {
             assert!(check_output_folder(parent).is_err());
         }
+    }
+
+    #[test]
+    fn a_swap_cut_short_on_a_file_system_without_exchange_is_recovered() {
+        // Before: a kill between the two renames left the previous run in a
+        // hidden `.NAME.old` the next run did not restore, and a later run
+        // deleted any folder of the user's of that name.
+        let root = tempfile::tempdir().unwrap();
+        let dir = root.path().join("out");
+        run(&dir, "run-a", &["program.mod"]).unwrap();
+        std::fs::create_dir(root.path().join(".out.old")).unwrap();
+        std::fs::write(root.path().join(".out.old/mine"), b"user's").unwrap();
+        // The fallback swap (no exchange) leaves one set and nothing beside.
+        let mut f = RunFolder::begin(&dir, "run-b", &Progress::none()).unwrap();
+        f.write("program.mod", b"run-b").unwrap();
+        let no_exchange: fn(&Path, &Path) -> std::io::Result<()> =
+            |_, _| Err(std::io::Error::other("no exchange"));
+        swap_in(&f.stage, &f.real, no_exchange).unwrap();
+        f.committed = true;
+        drop(f);
+        assert_eq!(std::fs::read(dir.join("program.mod")).unwrap(), b"run-b");
+        // Killed between the renames (pid 0 never runs): the next run puts
+        // the previous set back before it starts.
+        std::fs::rename(&dir, root.path().join(".out.deburr-old-0")).unwrap();
+        let f = RunFolder::begin(&dir, "run-c", &Progress::none()).unwrap();
+        assert_eq!(std::fs::read(dir.join("program.mod")).unwrap(), b"run-b");
+        drop(f);
+        assert_eq!(names(root.path()), [".out.old", "out"]);
+        assert_eq!(
+            std::fs::read(root.path().join(".out.old/mine")).unwrap(),
+            b"user's"
+        );
     }
 
     #[test]
