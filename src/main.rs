@@ -92,7 +92,18 @@ fn main() -> ExitCode {
         Ok(false) => ExitCode::from(2),
         Err(e) => {
             eprintln!("error: {e:#}");
-            ExitCode::FAILURE
+            // Ctrl-C (or SIGTERM) ends as an interrupted command does.
+            let cancelled = e.chain().any(|c| {
+                matches!(
+                    c.downcast_ref::<deburr::planner::core::error::Error>(),
+                    Some(deburr::planner::core::error::Error::Cancelled)
+                )
+            });
+            if cancelled {
+                ExitCode::from(130)
+            } else {
+                ExitCode::FAILURE
+            }
         }
     }
 }

@@ -565,3 +565,38 @@ fn register_real_lidar_scans_at_defaults() {
         assert!(within >= 0.9, "{scan}: {:.1} % within 5 mm", within * 100.0);
     }
 }
+
+/// One Ctrl-C ends `plan` as an interrupted command (exit 130), with one
+/// message whenever it comes, and leaves no output folder (issue 36: it
+/// exited 1, saying "cancelled" or "interrupted" depending on timing).
+#[cfg(unix)]
+#[test]
+fn ctrl_c_exits_130_and_leaves_the_folder_unchanged() {
+    let dir = tempfile::tempdir().unwrap();
+    for delay_ms in [1000u64, 4000] {
+        let out = dir.path().join(format!("out{delay_ms}"));
+        let child = deburr()
+            .arg("plan")
+            .arg("--out")
+            .arg(&out)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(delay_ms));
+        // SAFETY: kill(2) on our own child's pid, with a valid signal.
+        unsafe {
+            libc::kill(child.id() as i32, libc::SIGINT);
+        }
+        let o = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(130), "{delay_ms} ms: {err}");
+        assert!(
+            err.contains("interrupted: the output folder") && err.contains(&*out.to_string_lossy()),
+            "{delay_ms} ms: {err}"
+        );
+        assert!(!out.exists());
+    }
+    let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().flatten().collect();
+    assert!(left.is_empty(), "{left:?}");
+}

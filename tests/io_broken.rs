@@ -785,3 +785,21 @@ fn check_streamed(p: &Path, n: usize, nan: usize) {
         .to_string();
     assert!(e.contains("cut.") && e.contains("truncated"), "{e}");
 }
+
+/// UTF-16 text (what some Windows tools save) is named as such, whatever
+/// the file is called (issue 36: it got "no ply magic" or "truncated
+/// binary STL").
+#[test]
+fn utf16_text_is_named_as_utf16() {
+    let d = tempfile::tempdir().unwrap();
+    let text = "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\nend_header\n1 2 3\n";
+    let le: Vec<u8> = text.encode_utf16().flat_map(|u| u.to_le_bytes()).collect();
+    let be: Vec<u8> = text.encode_utf16().flat_map(|u| u.to_be_bytes()).collect();
+    let with_bom: Vec<u8> = [0xFF, 0xFE].into_iter().chain(le.iter().copied()).collect();
+    for (name, bytes) in [("a.ply", &le), ("b.stl", &be), ("c.xyz", &with_bom)] {
+        let p = d.path().join(name);
+        std::fs::write(&p, bytes).unwrap();
+        let e = io::load_cloud(&p, Units::Mm).err().unwrap().to_string();
+        assert!(e.contains("UTF-16") && e.contains(name), "{name}: {e}");
+    }
+}

@@ -5,7 +5,7 @@ use crate::planner::core::progress::Stage;
 use crate::planner::io;
 use crate::planner::model::job::Job;
 use crate::planner::pipeline::{check_params, Pipeline, StageStatus};
-use anyhow::{Context, Result};
+use anyhow::Result;
 use std::path::Path;
 
 /// How a plan ended.
@@ -56,9 +56,7 @@ pub fn plan(job_path: &Path, out: &Path, force: bool) -> Result<PlanOutcome> {
     });
     let report = pipeline.run(&job, Stage::Export, &progress);
     bar.finish_and_clear();
-    progress
-        .check()
-        .context("interrupted: the output folder is unchanged")?;
+    progress.check().map_err(|e| folder_error(e.into(), out))?;
     let run_id = io::run_id(&format!("{}", job_path.display()));
     let mut folder = io::RunFolder::begin(out, &run_id, &progress)?;
     let mut complete = true;
@@ -74,14 +72,14 @@ pub fn plan(job_path: &Path, out: &Path, force: bool) -> Result<PlanOutcome> {
         };
         println!("{:>8}  {line}", stage.name());
     }
-    write_stage_files(&mut folder, &pipeline)?;
+    write_stage_files(&mut folder, &pipeline).map_err(|e| folder_error(e, out))?;
     let mut outcome = if complete {
         PlanOutcome::Written
     } else {
         PlanOutcome::Failed
     };
     if let Some(plan) = pipeline.plan() {
-        outcome = write_export(&mut folder, &plan, force)?;
+        outcome = write_export(&mut folder, &plan, force).map_err(|e| folder_error(e, out))?;
     }
     let rep: Vec<_> = report
         .iter()
@@ -106,9 +104,47 @@ pub fn plan(job_path: &Path, out: &Path, force: bool) -> Result<PlanOutcome> {
             "forced": outcome == PlanOutcome::Forced,
             "outcome": format!("{outcome:?}").to_lowercase(),
         }))
-        .context("interrupted: the output folder is unchanged")?;
+        .map_err(|e| folder_error(e.into(), out))?;
     println!("wrote {} (run {run_id})", out.display());
     Ok(outcome)
+}
+
+/// An error writing the run's files, said of the output folder (not of the
+/// hidden staging folder the files go to first): a full disk names `out`.
+/// A cancelled run (Ctrl-C, at any moment) says one thing.
+fn folder_error(e: anyhow::Error, out: &Path) -> anyhow::Error {
+    let cancelled = e.chain().any(|c| {
+        matches!(
+            c.downcast_ref::<crate::planner::core::error::Error>(),
+            Some(crate::planner::core::error::Error::Cancelled)
+        )
+    });
+    if cancelled {
+        return e.context(format!(
+            "interrupted: the output folder {} is unchanged",
+            out.display()
+        ));
+    }
+    let text = format!("{e:#}");
+    if text.contains(".deburr-stage-") {
+        let why = e
+            .chain()
+            .find_map(
+                |c| match c.downcast_ref::<crate::planner::core::error::Error>() {
+                    Some(crate::planner::core::error::Error::Io { err, .. }) => {
+                        Some(err.to_string())
+                    }
+                    _ => c.downcast_ref::<std::io::Error>().map(|io| io.to_string()),
+                },
+            )
+            .unwrap_or(text);
+        anyhow::anyhow!(
+            "writing the run into output folder {}: {why}; the folder is unchanged",
+            out.display()
+        )
+    } else {
+        e
+    }
 }
 
 /// Every stage's own files: inputs, prep, rigid, segment, deform.

@@ -1,6 +1,6 @@
 //! File formats, told by extension and magic bytes.
 
-use crate::planner::core::error::{Error, Result};
+use crate::planner::core::error::{Error, Location, Result};
 use std::path::Path;
 
 /// File formats deburr reads.
@@ -51,6 +51,13 @@ pub fn sniff(head: &[u8]) -> Option<Format> {
 /// unambiguous ([`sniff`]), else its extension, else any other magic; and
 /// a note when the content and the name disagree.
 pub fn detect_format_noted(path: &Path, head: &[u8]) -> Result<(Format, Option<String>)> {
+    if let Some(order) = utf16(head) {
+        return Err(Error::parse(
+            path,
+            Location::File,
+            format!("the file is UTF-16 text ({order}); text files are read as UTF-8 or ASCII: save it as UTF-8"),
+        ));
+    }
     let named = detect_format(path, b"");
     match (sniff(head), named) {
         (Some(f), Ok(n)) if f != n => Ok((
@@ -66,6 +73,29 @@ pub fn detect_format_noted(path: &Path, head: &[u8]) -> Result<(Format, Option<S
         (None, Ok(n)) => Ok((n, None)),
         (None, Err(_)) => detect_format(path, head).map(|f| (f, None)),
     }
+}
+
+/// Whether a file's first bytes are UTF-16 text (a byte-order mark, or
+/// ASCII characters each with a zero byte beside it), and which order.
+fn utf16(head: &[u8]) -> Option<&'static str> {
+    if head.starts_with(b"\xFF\xFE") {
+        return Some("little-endian, with a byte-order mark");
+    }
+    if head.starts_with(b"\xFE\xFF") {
+        return Some("big-endian, with a byte-order mark");
+    }
+    let pairs: Vec<&[u8]> = head.chunks_exact(2).take(16).collect();
+    if pairs.len() < 4 {
+        return None;
+    }
+    let text = |b: u8| b.is_ascii_graphic() || b == b' ' || b == b'\n' || b == b'\r' || b == b'\t';
+    if pairs.iter().all(|p| text(p[0]) && p[1] == 0) {
+        return Some("little-endian");
+    }
+    if pairs.iter().all(|p| p[0] == 0 && text(p[1])) {
+        return Some("big-endian");
+    }
+    None
 }
 
 /// Picks the format from the extension, else from the first bytes.
