@@ -87,12 +87,17 @@ fn main() -> ExitCode {
             open_app(args.job.unwrap_or_else(cli::demo_job), files)
         }
     };
+    exit_code(res)
+}
+
+/// The process's exit status: 0 done, 2 incomplete, 130 interrupted
+/// (Ctrl-C or SIGTERM, as a shell reports it), 1 any other error.
+fn exit_code(res: anyhow::Result<bool>) -> ExitCode {
     match res {
         Ok(true) => ExitCode::SUCCESS,
         Ok(false) => ExitCode::from(2),
         Err(e) => {
             eprintln!("error: {e:#}");
-            // Ctrl-C (or SIGTERM) ends as an interrupted command does.
             let cancelled = e.chain().any(|c| {
                 matches!(
                     c.downcast_ref::<deburr::planner::core::error::Error>(),

@@ -165,6 +165,16 @@ struct Source {
     code: String,
 }
 
+/// A source file made up for a test of the check itself.
+fn fake(rel: &str, code: &str) -> Source {
+    Source {
+        unit: unit_of(rel),
+        module: module_of(rel),
+        code: code_of(code),
+        rel: rel.into(),
+    }
+}
+
 fn sources() -> Vec<Source> {
     common::source_texts()
         .into_iter()
@@ -449,12 +459,7 @@ fn no_import_cycle_among_app_files() {
 fn the_check_sees_an_app_cycle_through_a_reexport() {
     // A panel that imports `DeburrApp` through `app/mod.rs`'s re-export,
     // and the app's file that imports the panel: a cycle.
-    let file = |rel: &str, code: &str| Source {
-        unit: unit_of(rel),
-        module: module_of(rel),
-        code: code_of(code),
-        rel: rel.into(),
-    };
+    let file = fake;
     let files = vec![
         file(
             "app/mod.rs",
@@ -524,12 +529,7 @@ fn planner_mod_rs_files_only_declare() {
 fn the_check_sees_an_upward_import() {
     // A geometry file that imports a stage, a stage that imports a later
     // stage, and two modules that import each other: all three found.
-    let file = |rel: &str, code: &str| Source {
-        unit: unit_of(rel),
-        module: module_of(rel),
-        code: code_of(code),
-        rel: rel.into(),
-    };
+    let file = fake;
     let files = vec![
         file(
             "planner/geometry/cloud.rs",
@@ -561,12 +561,7 @@ fn the_check_follows_super_paths() {
     // Two io files that import each other through `super::` (the
     // `io::load` <-> `io::stream` cycle this check once missed), and a
     // stage that reaches a later stage through `super::`.
-    let file = |rel: &str, code: &str| Source {
-        unit: unit_of(rel),
-        module: module_of(rel),
-        code: code_of(code),
-        rel: rel.into(),
-    };
+    let file = fake;
     let files = vec![
         file("planner/io/mod.rs", "mod load;\nmod stream;\n"),
         file(

@@ -29,10 +29,55 @@ pub struct PathDialog {
     pub path: String,
 }
 
+/// What a [`PathDialog`] window says and does.
+struct PathWindow<'a> {
+    title: &'a str,
+    label: &'a str,
+    id: &'a str,
+    /// A Browse… button: the native dialog's title and whether it saves.
+    browse: Option<(&'a str, bool)>,
+    button: &'a str,
+}
+
 impl PathDialog {
     pub fn show(&mut self, path: &std::path::Path) {
         self.path = path.display().to_string();
         self.open = true;
+    }
+
+    /// The window; the path when its button is clicked (or Enter pressed
+    /// in the field).
+    fn ui(&mut self, ctx: &egui::Context, w: PathWindow) -> Option<PathBuf> {
+        if !self.open {
+            return None;
+        }
+        let (mut open, mut go) = (true, false);
+        egui::Window::new(w.title).open(&mut open).show(ctx, |ui| {
+            ui.horizontal(|ui| {
+                let l = ui.label(w.label);
+                let r = ui
+                    .add(
+                        egui::TextEdit::singleline(&mut self.path)
+                            .desired_width(360.0)
+                            .id_salt(w.id),
+                    )
+                    .labelled_by(l.id);
+                // Enter in the field does what the button does.
+                go |= r.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter));
+                if let Some((title, save)) = w.browse {
+                    if ui.button("Browse…").clicked() {
+                        if let Some(p) = pick_file(title, &["toml"], save) {
+                            self.path = p.display().to_string();
+                        }
+                    }
+                }
+            });
+            go |= ui.button(w.button).clicked();
+        });
+        if !open {
+            self.open = false;
+        }
+        go.then(|| PathBuf::from(self.path.trim()))
     }
 }
 
@@ -42,37 +87,14 @@ pub struct SaveAsDialog(pub PathDialog);
 
 impl SaveAsDialog {
     pub fn ui(&mut self, ctx: &egui::Context) -> Vec<Action> {
-        let d = &mut self.0;
-        let mut out = Vec::new();
-        if !d.open {
-            return out;
-        }
-        let mut open = true;
-        egui::Window::new("Save job as")
-            .open(&mut open)
-            .show(ctx, |ui| {
-                ui.horizontal(|ui| {
-                    let l = ui.label("Job file");
-                    ui.add(
-                        egui::TextEdit::singleline(&mut d.path)
-                            .desired_width(360.0)
-                            .id_salt("save as path"),
-                    )
-                    .labelled_by(l.id);
-                    if ui.button("Browse…").clicked() {
-                        if let Some(p) = pick_file("Save job as", &["toml"], true) {
-                            d.path = p.display().to_string();
-                        }
-                    }
-                });
-                if ui.button("Save").clicked() {
-                    out.push(Action::SaveAs(PathBuf::from(d.path.trim())));
-                }
-            });
-        if !open {
-            d.open = false;
-        }
-        out
+        let w = PathWindow {
+            title: "Save job as",
+            label: "Job file",
+            id: "save as path",
+            browse: Some(("Save job as", true)),
+            button: "Save",
+        };
+        self.0.ui(ctx, w).map(Action::SaveAs).into_iter().collect()
     }
 }
 
@@ -82,36 +104,18 @@ pub struct OpenDialog(pub PathDialog);
 
 impl OpenDialog {
     pub fn ui(&mut self, ctx: &egui::Context) -> Vec<Action> {
-        let d = &mut self.0;
-        let mut out = Vec::new();
-        if !d.open {
-            return out;
-        }
-        let mut open = true;
-        egui::Window::new("Open job")
-            .open(&mut open)
-            .show(ctx, |ui| {
-                let mut enter = false;
-                ui.horizontal(|ui| {
-                    let l = ui.label("Job file to open");
-                    let r = ui
-                        .add(
-                            egui::TextEdit::singleline(&mut d.path)
-                                .desired_width(360.0)
-                                .id_salt("open path"),
-                        )
-                        .labelled_by(l.id);
-                    // Enter in the field opens, as the button does.
-                    enter = r.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter));
-                });
-                if ui.button("Open").clicked() || enter {
-                    out.push(Action::OpenPath(PathBuf::from(d.path.trim())));
-                }
-            });
-        if !open {
-            d.open = false;
-        }
-        out
+        let w = PathWindow {
+            title: "Open job",
+            label: "Job file to open",
+            id: "open path",
+            browse: None,
+            button: "Open",
+        };
+        self.0
+            .ui(ctx, w)
+            .map(Action::OpenPath)
+            .into_iter()
+            .collect()
     }
 }
 

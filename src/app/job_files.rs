@@ -103,7 +103,11 @@ impl DeburrApp {
             )
             .map_err(|e| e.to_string())?;
         folder
-            .commit(serde_json::json!({"passed": w.program, "written_by_app": true}))
+            .commit(serde_json::json!({
+                "passed": w.program,
+                "written_by_app": true,
+                "inputs": crate::planner::stages::export::files::input_pins(plan.export_input().inputs),
+            }))
             .map_err(|e| e.to_string())?;
         if w.program {
             Ok(format!(

@@ -279,22 +279,21 @@ pub fn iso_from_rows(rows: &[[f64; 4]; 4]) -> Result<Iso3> {
         )));
     }
     if err > ROTATION_TOLERANCE {
-        let nearest = nalgebra::Rotation3::from_matrix(&r).into_inner();
-        let (mut at, mut worst) = ((0, 0), -1.0);
-        for i in 0..3 {
-            for j in 0..3 {
-                let d = (r[(i, j)] - nearest[(i, j)]).abs();
-                if d > worst {
-                    (at, worst) = ((i, j), d);
-                }
-            }
-        }
+        // The element that looks wrong: in the row and the column whose
+        // length is farthest from 1 (no iteration: a block far from any
+        // rotation sends nalgebra's nearest-rotation search into a loop).
+        let off = |v: f64| (v - 1.0).abs();
+        let row = (0..3)
+            .max_by(|&a, &b| off(r.row(a).norm()).total_cmp(&off(r.row(b).norm())))
+            .unwrap_or(0);
+        let col = (0..3)
+            .max_by(|&a, &b| off(r.column(a).norm()).total_cmp(&off(r.column(b).norm())))
+            .unwrap_or(0);
         return Err(Error::invalid(format!(
-            "transform's 3x3 block is not a rotation: RᵀR differs from the identity by {err:.1e} (up to {ROTATION_TOLERANCE:.0e} is taken and re-orthonormalised); row {}, column {} ({}) looks wrong, the nearest rotation has {:.6} there",
-            at.0 + 1,
-            at.1 + 1,
-            r[at],
-            nearest[at]
+            "transform's 3x3 block is not a rotation: RᵀR differs from the identity by {err:.1e} (up to {ROTATION_TOLERANCE:.0e} is taken and re-orthonormalised); row {}, column {} ({}) looks wrong: that row and that column are the farthest from unit length",
+            row + 1,
+            col + 1,
+            r[(row, col)]
         )));
     }
     if rows[3] != [0.0, 0.0, 0.0, 1.0] {
