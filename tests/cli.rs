@@ -600,3 +600,67 @@ fn ctrl_c_exits_130_and_leaves_the_folder_unchanged() {
     let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().flatten().collect();
     assert!(left.is_empty(), "{left:?}");
 }
+
+/// A mount point as the output folder (a USB stick, a share, a container
+/// volume) receives the run in place, file by file, and keeps the user's
+/// files; a read-only mount is refused before any work. Before (issue 36):
+/// the run printed "wrote program.mod…" and then failed with "Device or
+/// resource busy"; later it was refused as a mount point. Runs where a
+/// private mount namespace can be made (`unshare -rm`).
+#[cfg(target_os = "linux")]
+#[test]
+fn a_mount_point_receives_the_run_in_place() {
+    let dir = tempfile::tempdir().unwrap();
+    let (d, r) = (dir.path().join("usb"), dir.path().join("ro"));
+    std::fs::create_dir(&d).unwrap();
+    std::fs::create_dir(&r).unwrap();
+    let script = r#"set -e
+mount -t tmpfs tmpfs "$D"
+echo mine > "$D/notes.txt"; mkdir "$D/.git"; echo ref > "$D/.git/HEAD"
+"$BIN" plan --out "$D" > /dev/null
+sha256sum "$D/program.mod" > "$T/first"
+"$BIN" plan --out "$D" > /dev/null
+echo "listing: $(ls -A "$D" | tr '\n' ' ')"
+echo "notes: $(cat "$D/notes.txt") $(cat "$D/.git/HEAD")"
+mount -t tmpfs -o ro tmpfs "$R"
+if "$BIN" plan --out "$R" 2> "$T/err"; then echo "ro: accepted"; fi
+echo "ro: $(cat "$T/err")"
+echo "ro listing: $(ls -A "$R" | tr '\n' ' ')"
+"#;
+    let probe = Command::new("unshare").args(["-rm", "true"]).status();
+    if !probe.is_ok_and(|s| s.success()) {
+        eprintln!("skipped: no private mount namespace here (unshare -rm)");
+        return;
+    }
+    let o = Command::new("unshare")
+        .args(["-rm", "sh", "-c", script])
+        .env("BIN", env!("CARGO_BIN_EXE_deburr"))
+        .env("D", &d)
+        .env("R", &r)
+        .env("T", dir.path())
+        .output()
+        .unwrap();
+    let out = String::from_utf8_lossy(&o.stdout);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{out}\n{err}");
+    let listing = out.lines().find(|l| l.starts_with("listing:")).unwrap();
+    for name in [
+        "program.mod",
+        "run.json",
+        "report.json",
+        "notes.txt",
+        ".git",
+    ] {
+        assert!(listing.split(' ').any(|n| n == name), "{listing}");
+    }
+    assert!(!listing.contains(".deburr-"), "{listing}");
+    assert!(out.contains("notes: mine ref"), "{out}");
+    assert!(
+        out.contains("ro: error: output folder") && out.contains("read-only file system"),
+        "{out}"
+    );
+    assert!(
+        out.contains("ro listing: \n") || out.ends_with("ro listing: \n"),
+        "{out}"
+    );
+}

@@ -41,8 +41,8 @@ pub fn plan(job_path: &Path, out: &Path, force: bool) -> Result<PlanOutcome> {
         anyhow::bail!("{}: {m} (stage {})", job_path.display(), stage.name());
     }
     // One run at a time into a folder: locked before any work, for the run.
-    let _lock = io::lock_output_folder(out)?;
     io::check_output_folder(out)?;
+    let _lock = io::lock_output_folder(out)?;
     let mut pipeline = Pipeline::new();
     let (bar, progress) = bar_progress();
     let stop = progress.clone();

@@ -11,6 +11,9 @@
 //! ([`super::folder_check`]): the user's (any file the manifest does not list
 //! with its size and SHA-256) are carried into the new set by hard links,
 //! byte for byte; a user's file where deburr would write one refuses the run.
+//!
+//! A folder that cannot be swapped as a whole (a mount point) is written in
+//! place instead, file by file under a journal: [`super::folder_in_place`].
 
 use super::folder_check::{check, Checked};
 use super::hash::sha256_file;
@@ -29,6 +32,8 @@ pub struct RunFolder {
     _lock: super::FolderLock,
     real: PathBuf,
     stage: PathBuf,
+    /// Written in place, file by file (a mount point).
+    in_place: bool,
     run_id: String,
     files: Vec<String>,
     progress: Progress,
@@ -117,14 +122,18 @@ fn recover_previous(dir: &Path) {
 /// beside it.
 pub fn check_output_folder(dir: &Path) -> Result<()> {
     let c = check(dir)?;
-    check_writable(dir, &c.real)
+    check_writable(dir, &c)
 }
 
 /// Whether the run can write where it stages its files (beside `dir`, in
-/// its nearest existing ancestor): a probe file made and removed there, so
-/// an unwritable place is found before any work, not after the whole run.
-fn check_writable(dir: &Path, real: &Path) -> Result<()> {
-    let (mut parent, name) = stage_prefix(real);
+/// its nearest existing ancestor; inside it when it is written in place):
+/// a probe file made and removed there, so an unwritable place (a
+/// read-only file system) is found before any work, not after the whole run.
+fn check_writable(dir: &Path, c: &Checked) -> Result<()> {
+    let (mut parent, mut name) = stage_prefix(&c.real);
+    if c.in_place {
+        (parent, name) = (c.real.clone(), ".deburr-".into());
+    }
     while !parent.exists() {
         match parent.parent().filter(|p| !p.as_os_str().is_empty()) {
             Some(p) => parent = p.to_path_buf(),
@@ -144,6 +153,11 @@ fn check_writable(dir: &Path, real: &Path) -> Result<()> {
             let _ = std::fs::remove_file(&probe);
             Ok(())
         }
+        Err(e) if e.raw_os_error() == Some(libc::EROFS) => Err(Error::invalid(format!(
+            "output folder {} is on a read-only file system ({}): nothing was written; remount it writable or give another folder",
+            dir.display(),
+            parent.display()
+        ))),
         Err(e) => Err(Error::invalid(format!(
             "output folder {}: cannot write in {} ({e})",
             dir.display(),
@@ -171,25 +185,34 @@ impl RunFolder {
     /// writes and the commit stop with [`Error::Cancelled`] once `progress`
     /// is cancelled (Ctrl-C in the CLI).
     pub fn begin(dir: &Path, run_id: &str, progress: &Progress) -> Result<Self> {
+        check_writable(dir, &check(dir)?)?;
         let lock = super::lock_output_folder(dir)?;
+        // Checked again under the lock: another run may have just ended.
         let c = check(dir)?;
-        check_writable(dir, &c.real)?;
         let real = c.real.clone();
-        remove_stale_stages(&real);
-        recover_previous(&real);
-        let (parent, prefix) = stage_prefix(&real);
-        std::fs::create_dir_all(&parent).map_err(|e| Error::io(&parent, e))?;
-        let stage = parent.join(format!("{prefix}{}", std::process::id()));
+        let stage = if c.in_place {
+            super::folder_in_place::recover(&real);
+            super::folder_in_place::working(&real, "stage", std::process::id())
+        } else {
+            remove_stale_stages(&real);
+            recover_previous(&real);
+            let (parent, prefix) = stage_prefix(&real);
+            std::fs::create_dir_all(&parent).map_err(|e| Error::io(&parent, e))?;
+            parent.join(format!("{prefix}{}", std::process::id()))
+        };
         if stage.exists() {
             std::fs::remove_dir_all(&stage).map_err(|e| Error::io(&stage, e))?;
         }
         std::fs::create_dir(&stage).map_err(|e| Error::io(&stage, e))?;
-        keep_probe(dir, &c, &stage)?;
+        if !c.in_place {
+            keep_probe(dir, &c, &stage)?;
+        }
         Ok(RunFolder {
             dir: dir.to_path_buf(),
             _lock: lock,
             real,
             stage,
+            in_place: c.in_place,
             run_id: run_id.to_string(),
             files: Vec::new(),
             progress: progress.clone(),
@@ -267,6 +290,12 @@ impl RunFolder {
         // into it): check again right before the swap, and carry the
         // user's entries into the new set.
         let c = check(&self.dir)?;
+        if self.in_place {
+            // The user's files stay where they are; deburr's move in.
+            super::folder_in_place::commit(&self.stage, &self.real)?;
+            self.committed = true;
+            return Ok(());
+        }
         if c.exists {
             for name in &c.keep {
                 link_tree(&self.real.join(name), &self.stage.join(name))?;

@@ -50,6 +50,10 @@ pub struct Checked {
     /// The user's entries in it (files and folders deburr did not write),
     /// carried into the new run folder.
     pub keep: Vec<String>,
+    /// Whether the run is written in place, file by file
+    /// ([`super::folder_in_place`]): the folder is a mount point and cannot
+    /// be swapped as a whole.
+    pub in_place: bool,
 }
 
 /// The folder `dir` names, resolved once: a trailing slash and `.` parts
@@ -156,27 +160,32 @@ fn is_ours(dir: &Path, name: &str, manifest: &BTreeMap<String, (u64, Option<Stri
 
 /// Checks the folder `dir` (given as the user typed it) for a run, before
 /// any work: resolved, not the folder the process is in, not a file, not
-/// read-only, not a mount point; its entries sorted into deburr's and the
+/// read-only; its entries sorted into deburr's and the
 /// user's, the user's refused where deburr would overwrite them.
 pub fn check(dir: &Path) -> Result<Checked> {
     let given = dir.display().to_string();
     let real = resolve(dir)?;
-    if let Ok(cwd) = std::env::current_dir().and_then(|c| c.canonicalize()) {
-        if cwd.starts_with(&real) {
-            return Err(Error::invalid(format!(
-                "output folder {given} is the folder this runs in (or holds it): a run replaces its output folder as a whole; give a folder inside it, e.g. --out {}",
-                Path::new(&given).join("plan").display()
-            )));
+    let refuse_cwd = || -> Result<()> {
+        if let Ok(cwd) = std::env::current_dir().and_then(|c| c.canonicalize()) {
+            if cwd.starts_with(&real) {
+                return Err(Error::invalid(format!(
+                    "output folder {given} is the folder this runs in (or holds it): a run replaces its output folder as a whole; give a folder inside it, e.g. --out {}",
+                    Path::new(&given).join("plan").display()
+                )));
+            }
         }
-    }
+        Ok(())
+    };
     let meta = match std::fs::metadata(&real) {
         Ok(m) => m,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            refuse_cwd()?;
             return Ok(Checked {
                 real,
                 exists: false,
                 keep: Vec::new(),
-            })
+                in_place: false,
+            });
         }
         Err(e) if e.kind() == std::io::ErrorKind::NotADirectory => {
             return Err(Error::invalid(format!(
@@ -190,7 +199,12 @@ pub fn check(dir: &Path) -> Result<Checked> {
             "output folder {given} exists and is not a folder"
         )));
     }
-    refuse_special(&given, &real, &meta)?;
+    refuse_read_only(&given, &meta)?;
+    // A mount point is written in place, so it may hold the process.
+    let in_place = super::folder_in_place::is_mount_point(&real);
+    if !in_place {
+        refuse_cwd()?;
+    }
     let manifest = listed(&real);
     let has_manifest = manifest.is_some();
     let manifest = manifest.unwrap_or_default();
@@ -207,7 +221,7 @@ pub fn check(dir: &Path) -> Result<Checked> {
         } else {
             is_ours(&real, &n, &manifest)
         };
-        if ours {
+        if ours || (in_place && super::folder_in_place::is_working_name(&n)) {
             continue;
         }
         if is_deburr_name(&n) {
@@ -230,14 +244,15 @@ pub fn check(dir: &Path) -> Result<Checked> {
         real,
         exists: true,
         keep,
+        in_place,
     })
 }
 
-/// A read-only folder or file system, and a mount point, are refused: the
-/// run would replace a folder its owner protected, or could not swap it.
+/// A read-only folder is refused: the run would replace a folder its owner
+/// protected. (A read-only file system fails the write probe.)
 #[cfg(unix)]
-fn refuse_special(given: &str, real: &Path, meta: &std::fs::Metadata) -> Result<()> {
-    use std::os::unix::fs::{MetadataExt, PermissionsExt};
+fn refuse_read_only(given: &str, meta: &std::fs::Metadata) -> Result<()> {
+    use std::os::unix::fs::PermissionsExt;
     let mode = meta.permissions().mode();
     if mode & 0o200 == 0 {
         return Err(Error::invalid(format!(
@@ -245,23 +260,14 @@ fn refuse_special(given: &str, real: &Path, meta: &std::fs::Metadata) -> Result<
             mode & 0o7777
         )));
     }
-    if let Some(parent) = real.parent() {
-        let pm = std::fs::metadata(parent).map_err(|e| Error::io(parent, e))?;
-        if pm.dev() != meta.dev() {
-            return Err(Error::invalid(format!(
-                "output folder {given} is a mount point (another file system than {}): a run replaces its output folder as a whole, which a mount point cannot be; give a folder inside it",
-                parent.display()
-            )));
-        }
-    }
     Ok(())
 }
 
 #[cfg(not(unix))]
-fn refuse_special(_given: &str, _real: &Path, meta: &std::fs::Metadata) -> Result<()> {
+fn refuse_read_only(given: &str, meta: &std::fs::Metadata) -> Result<()> {
     if meta.permissions().readonly() {
         return Err(Error::invalid(format!(
-            "output folder {_given} is read-only: nothing was replaced"
+            "output folder {given} is read-only: nothing was replaced"
         )));
     }
     Ok(())

@@ -1,5 +1,6 @@
 //! One run at a time per output folder: a lock file beside the folder
-//! (`.NAME.deburr-lock`, holding the process id), taken before any work
+//! (`.NAME.deburr-lock`, holding the process id; inside a mount point,
+//! `.deburr-lock`), taken before any work
 //! and removed when the run ends. A second plan into a locked folder is
 //! refused at once, naming the process that holds it; a lock left by a
 //! process that no longer runs is taken over.
@@ -19,6 +20,11 @@ pub struct FolderLock {
 }
 
 fn lock_path(real: &Path) -> PathBuf {
+    // A mount point's parent may not be writable (`/media`): its lock is
+    // inside it, under a working name.
+    if super::folder_in_place::is_mount_point(real) {
+        return real.join(".deburr-lock");
+    }
     let name = real
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
