@@ -22,7 +22,7 @@ use crate::planner::core::progress::Progress;
 use std::path::{Path, PathBuf};
 
 /// The manifest every run folder holds.
-pub const MANIFEST: &str = "run.json";
+pub use super::folder_names::MANIFEST;
 
 /// A run's output folder being written. Files go into [`RunFolder::path`];
 /// [`RunFolder::commit`] swaps the set in.

@@ -7,37 +7,11 @@
 //! run folder untouched, unless deburr would write a file of that name:
 //! then the run is refused, naming the files.
 
-use super::folder::MANIFEST;
+use super::folder_names::{is_deburr_name, is_mount_point, is_working_name, MANIFEST};
 use super::hash::sha256_file;
 use crate::planner::core::error::{Error, Result};
 use std::collections::BTreeMap;
 use std::path::{Component, Path, PathBuf};
-
-/// File names a run writes into its output folder: the manifest, the
-/// plan's files and each stage's report, `program.mod` and
-/// `program_N.mod`.
-pub fn is_deburr_name(name: &str) -> bool {
-    const KNOWN: [&str; 13] = [
-        MANIFEST,
-        "trajectory.csv",
-        "report.json",
-        "inputs.json",
-        "prep.json",
-        "rigid.json",
-        "segment.json",
-        "deform.json",
-        "variants.json",
-        "plan_report.json",
-        "burr_points.ply",
-        "burr_score.csv",
-        "displacement.csv",
-    ];
-    let numbered = name
-        .strip_prefix("program_")
-        .and_then(|r| r.strip_suffix(".mod"))
-        .is_some_and(|n| !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit()));
-    KNOWN.contains(&name) || name == "program.mod" || numbered
-}
 
 /// An output folder as checked: where the run goes and what of the
 /// user's it keeps.
@@ -201,7 +175,7 @@ pub fn check(dir: &Path) -> Result<Checked> {
     }
     refuse_read_only(&given, &meta)?;
     // A mount point is written in place, so it may hold the process.
-    let in_place = super::folder_in_place::is_mount_point(&real);
+    let in_place = is_mount_point(&real);
     if !in_place {
         refuse_cwd()?;
     }
@@ -221,7 +195,7 @@ pub fn check(dir: &Path) -> Result<Checked> {
         } else {
             is_ours(&real, &n, &manifest)
         };
-        if ours || (in_place && super::folder_in_place::is_working_name(&n)) {
+        if ours || (in_place && is_working_name(&n)) {
             continue;
         }
         if is_deburr_name(&n) {

@@ -14,41 +14,9 @@
 //! The user's files in the folder are never moved; names starting with
 //! `.deburr-` are deburr's working names (see [`is_working_name`]).
 
-use super::folder::MANIFEST;
+use super::folder_names::{is_deburr_name, is_working_name, MANIFEST, WORKING};
 use crate::planner::core::error::{Error, Result};
 use std::path::{Path, PathBuf};
-
-/// The prefix of every working name deburr makes inside a folder it
-/// writes in place.
-const WORKING: &str = ".deburr-";
-
-/// Whether `name` is one of deburr's working names inside an in-place run
-/// folder (its stage, its commit journal, the previous set, its lock).
-pub fn is_working_name(name: &str) -> bool {
-    name.starts_with(WORKING)
-}
-
-/// Whether `real` (an existing folder) is a mount point: another file
-/// system than its parent's, or the root.
-#[cfg(unix)]
-pub fn is_mount_point(real: &Path) -> bool {
-    use std::os::unix::fs::MetadataExt;
-    let Ok(m) = std::fs::metadata(real) else {
-        return false;
-    };
-    if !m.is_dir() {
-        return false;
-    }
-    match real.parent() {
-        Some(p) => std::fs::metadata(p).is_ok_and(|pm| pm.dev() != m.dev()),
-        None => true,
-    }
-}
-
-#[cfg(not(unix))]
-pub fn is_mount_point(_real: &Path) -> bool {
-    false
-}
 
 /// The working folder `what` (`stage`, `commit`, `old`) of process `pid`.
 pub fn working(real: &Path, what: &str, pid: u32) -> PathBuf {
@@ -68,7 +36,7 @@ fn manifest_files(dir: &Path) -> Vec<String> {
         .map(|a| {
             a.iter()
                 .filter_map(|f| f["name"].as_str().map(str::to_string))
-                .filter(|n| super::is_deburr_name(n) && n != MANIFEST)
+                .filter(|n| is_deburr_name(n) && n != MANIFEST)
                 .collect()
         })
         .unwrap_or_default()

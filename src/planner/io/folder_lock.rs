@@ -22,7 +22,7 @@ pub struct FolderLock {
 fn lock_path(real: &Path) -> PathBuf {
     // A mount point's parent may not be writable (`/media`): its lock is
     // inside it, under a working name.
-    if super::folder_in_place::is_mount_point(real) {
+    if super::folder_names::is_mount_point(real) {
         return real.join(".deburr-lock");
     }
     let name = real
