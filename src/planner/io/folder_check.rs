@@ -65,6 +65,17 @@ pub fn resolve(dir: &Path) -> Result<PathBuf> {
                 Error::io(&clean, e)
             }
         }),
+        Err(e) if e.raw_os_error() == Some(libc::ENOTDIR) => {
+            // A part of the path on the way is a file.
+            let file = clean
+                .ancestors()
+                .skip(1)
+                .find(|a| a.is_file())
+                .map_or_else(|| "a part of it".into(), |a| a.display().to_string());
+            Err(Error::invalid(format!(
+                "output folder {given} is not a folder: {file} on its way is a file"
+            )))
+        }
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
             // A new folder: its nearest existing ancestor resolved.
             let mut base = clean.clone();
