@@ -4,35 +4,30 @@
 //! centroid of its points, their mean normal and the first point's view),
 //! so memory follows the part's surface, not the point count. The voxel is
 //! well under any voxel the prep stage uses (default 1 mm), so what the
-//! planner sees is what it would have made of the whole file. More than
-//! [`MAX_CELLS`] cells (a scan of far more than a part) is refused with
-//! the estimate. PCL's all-NaN "no return" points are dropped and counted,
+//! planner sees is what it would have made of the whole file. A grid that
+//! would pass [`MEMORY_BUDGET_BYTES`] (a scan of far more than a part) is
+//! refused on the way, with what it holds ([`super::stream_grid`]). PCL's all-NaN "no return" points are dropped and counted,
 //! as the whole PCD reader does. Ascii files and compressed PCD are read
 //! whole.
 
 use super::file::{regular_file_len, FileInfo, Loaded};
 use super::pcd::{record_layout, RecordLayout};
 use super::ply::{vertex_layout, VertexLayout};
-use super::{guess_units, Format, Units};
+use super::stream_grid::{Grid, Record, DECODE_RUN};
+pub use super::stream_grid::{MEMORY_BUDGET_BYTES, STREAM_VOXEL_MM};
+use super::{Format, Units};
 use crate::planner::core::error::{Error, Location, Result};
 use crate::planner::core::progress::{Progress, Stage};
 use crate::planner::geometry::cloud::PointCloud;
-use crate::planner::geometry::math::{Aabb, Point3, Vec3};
-use std::collections::HashMap;
+use crate::planner::geometry::math::Point3;
 use std::io::{Read, Seek, SeekFrom};
 use std::path::Path;
 
 /// Binary PLY and PCD scans with more points than this are streamed.
 pub const STREAM_ABOVE_POINTS: u64 = 10_000_000;
-/// The voxel a streamed scan is averaged into, mm.
-pub const STREAM_VOXEL_MM: f64 = 0.2;
-/// At most this many cells (about 100 bytes each, 3 GB).
-pub const MAX_CELLS: usize = 30_000_000;
 const CHUNK_POINTS: usize = 1 << 20;
 const HEAD_BYTES: usize = 1 << 20;
-
-/// One record: its point, its normal and its view where the file has them.
-type Record = ([f64; 3], Option<[f64; 3]>, Option<u32>);
+const READ_BUFFER: usize = 1 << 22;
 
 /// The fixed-size records of a streamable file.
 enum Layout {
@@ -93,14 +88,6 @@ impl Layout {
     }
 }
 
-#[derive(Clone, Copy)]
-struct Cell {
-    sum: [f64; 3],
-    normal: [f32; 3],
-    count: u32,
-    view: u32,
-}
-
 /// A scan read in chunks into the voxel grid when it is a binary PLY of
 /// more than `above` vertices; `None` when it is not (read it whole).
 /// Units as [`super::load_cloud`] takes them (a guess from the first
@@ -126,8 +113,34 @@ pub fn stream_cloud_from<R: Read + Seek>(
     above: u64,
     progress: &Progress,
 ) -> Result<Option<Loaded<PointCloud>>> {
-    match stream(path, f, len, units, above, true, progress)? {
-        Some((grid, layout)) => grid.finish(path, &layout).map(Some),
+    stream_cloud_within(path, f, (len, above), units, MEMORY_BUDGET_BYTES, progress)
+}
+
+/// [`stream_cloud_from`] with a memory budget of `budget` bytes.
+pub fn stream_cloud_within<R: Read + Seek>(
+    path: &Path,
+    f: R,
+    (len, above): (u64, u64),
+    units: Units,
+    budget: u64,
+    progress: &Progress,
+) -> Result<Option<Loaded<PointCloud>>> {
+    match stream(path, f, (len, above), units, Some(budget), progress)? {
+        Some((grid, layout)) => {
+            let (count, _, _) = layout.shape();
+            let mut l = grid.finish(
+                path,
+                layout.format(),
+                layout.has_normals(),
+                layout.viewpoints(),
+            )?;
+            let streamed = format!(
+                "streamed: {count} points read in chunks of {CHUNK_POINTS} into {} cells of {STREAM_VOXEL_MM} mm (the scan is their centroids)",
+                l.data.len()
+            );
+            l.notes.insert(0, streamed);
+            Ok(Some(l))
+        }
         None => Ok(None),
     }
 }
@@ -138,7 +151,7 @@ pub fn stream_cloud_from<R: Read + Seek>(
 pub fn info_streamed(path: &Path, units: Units, above: u64) -> Result<Option<FileInfo>> {
     let len = regular_file_len(path)?;
     let f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
-    let Some((g, layout)) = stream(path, f, len, units, above, false, &Progress::none())? else {
+    let Some((g, layout)) = stream(path, f, (len, above), units, None, &Progress::none())? else {
         return Ok(None);
     };
     let (count, _, _) = layout.shape();
@@ -177,14 +190,14 @@ pub fn info_streamed(path: &Path, units: Units, above: u64) -> Result<Option<Fil
 }
 
 /// Reads every record of a streamable file into a [`Grid`] (its cells
-/// only where `keep_cells`); `None` where the file is not one to stream.
+/// only where a memory `budget` is given); `None` where the file is not
+/// one to stream.
 fn stream<R: Read + Seek>(
     path: &Path,
     mut f: R,
-    len: u64,
+    (len, above): (u64, u64),
     units: Units,
-    above: u64,
-    keep_cells: bool,
+    budget: Option<u64>,
     progress: &Progress,
 ) -> Result<Option<(Grid, Layout)>> {
     let Some(layout) = open(path, &mut f, len, above)? else {
@@ -193,34 +206,30 @@ fn stream<R: Read + Seek>(
     let (count, body, record) = layout.shape();
     f.seek(SeekFrom::Start(body))
         .map_err(|e| Error::io(path, e))?;
-    let mut reader = std::io::BufReader::with_capacity(1 << 22, f);
-    let mut buf = vec![0u8; CHUNK_POINTS.min(count as usize) * record];
-    let mut grid = Grid {
-        cells: HashMap::new(),
-        keep_cells,
-        scale: units.to_mm(),
-        units,
-        note: String::new(),
-        dropped: 0,
-        lo: [f64::INFINITY; 3],
-        hi: [f64::NEG_INFINITY; 3],
-    };
+    let mut reader = std::io::BufReader::with_capacity(READ_BUFFER, f);
+    let chunk = CHUNK_POINTS.min(count as usize);
+    let mut buf = vec![0u8; chunk * record];
+    let run = DECODE_RUN.min(chunk);
+    let mut recs: Vec<Option<Record>> = Vec::with_capacity(run);
+    let buffers = (buf.len() + run * std::mem::size_of::<Option<Record>>() + READ_BUFFER) as u64;
+    let mut grid = Grid::new(units, budget.is_some(), buffers, budget.unwrap_or(u64::MAX));
     let mut done = 0u64;
     while done < count {
         progress.check()?;
         let n = ((count - done) as usize).min(CHUNK_POINTS);
         let bytes = &mut buf[..n * record];
         reader.read_exact(bytes).map_err(|e| Error::io(path, e))?;
-        grid.add(path, &layout, bytes, done)?;
-        done += n as u64;
-        if grid.cells.len() > MAX_CELLS {
-            return Err(Error::invalid(format!(
-                "scan {}: after {done} of {count} points its {STREAM_VOXEL_MM} mm cells already number {}, over {MAX_CELLS} (about {:.1} GB): the scan covers far more than a part; crop it to the part and its fixture",
-                path.display(),
-                grid.cells.len(),
-                grid.cells.len() as f64 * 100.0 / 1e9
-            )));
+        if done == 0 {
+            let pts = bytes.chunks_exact(record).filter_map(|r| layout.decode(r));
+            grid.guess_units(pts.map(|r| Point3::new(r.0[0], r.0[1], r.0[2])));
         }
+        for (i, part) in bytes.chunks(run * record).enumerate() {
+            recs.clear();
+            recs.extend(part.chunks_exact(record).map(|r| layout.decode(r)));
+            let first = done + (i * run) as u64;
+            grid.add(path, &recs, (body, record), (first, count), progress)?;
+        }
+        done += n as u64;
         progress.report(
             Stage::Inputs,
             0.1 + 0.8 * done as f64 / count as f64,
@@ -261,147 +270,4 @@ fn open<R: Read>(path: &Path, f: &mut R, len: u64, above: u64) -> Result<Option<
         ));
     }
     Ok(Some(layout))
-}
-
-/// The voxel grid being filled, and the unit (guessed from the first chunk
-/// for `Auto`).
-struct Grid {
-    cells: HashMap<[i64; 3], Cell>,
-    keep_cells: bool,
-    scale: Option<f64>,
-    units: Units,
-    note: String,
-    dropped: u64,
-    /// The box of the points in mm.
-    lo: [f64; 3],
-    hi: [f64; 3],
-}
-
-impl Grid {
-    /// How the unit was chosen.
-    fn note_or_given(&self) -> String {
-        if self.note.is_empty() {
-            format!("{} as given", self.units)
-        } else {
-            self.note.clone()
-        }
-    }
-
-    /// One chunk of records, the first being record `done`.
-    fn add(&mut self, path: &Path, layout: &Layout, bytes: &[u8], done: u64) -> Result<()> {
-        let (_, body, record) = layout.shape();
-        let recs: Vec<_> = bytes
-            .chunks_exact(record)
-            .map(|r| layout.decode(r))
-            .collect();
-        if self.scale.is_none() {
-            // Auto: the unit of the first chunk's box.
-            let pts: Vec<Point3> = recs
-                .iter()
-                .flatten()
-                .map(|r| Point3::new(r.0[0], r.0[1], r.0[2]))
-                .collect();
-            let (u, n) = guess_units(Aabb::from_points(&pts).as_ref());
-            (self.units, self.note) = (u, format!("{n} (from the first chunk)"));
-            self.scale = u.to_mm();
-        }
-        let s = self.scale.unwrap_or(1.0);
-        for (k, r) in recs.iter().enumerate() {
-            let Some((p, nrm, view)) = r else {
-                self.dropped += 1;
-                continue;
-            };
-            let q = [p[0] * s, p[1] * s, p[2] * s];
-            if !q.iter().all(|c| c.is_finite()) {
-                let i = done + k as u64;
-                return Err(Error::parse(
-                    path,
-                    Location::Byte(body + i * record as u64),
-                    format!(
-                        "point {i} has a non-finite coordinate in mm ({}, {}, {})",
-                        q[0], q[1], q[2]
-                    ),
-                ));
-            }
-            for ((lo, hi), c) in self.lo.iter_mut().zip(&mut self.hi).zip(q) {
-                *lo = lo.min(c);
-                *hi = hi.max(c);
-            }
-            if !self.keep_cells {
-                continue;
-            }
-            let key = q.map(|c| (c / STREAM_VOXEL_MM).floor() as i64);
-            let c = self.cells.entry(key).or_insert(Cell {
-                sum: [0.0; 3],
-                normal: [0.0; 3],
-                count: 0,
-                view: view.unwrap_or(0),
-            });
-            for (s, x) in c.sum.iter_mut().zip(q) {
-                *s += x;
-            }
-            if let Some(nn) = nrm {
-                for (s, x) in c.normal.iter_mut().zip(nn) {
-                    *s += *x as f32;
-                }
-            }
-            c.count += 1;
-        }
-        Ok(())
-    }
-
-    /// The cloud of the cells' centroids, in key order (the same on every
-    /// run).
-    fn finish(self, path: &Path, layout: &Layout) -> Result<Loaded<PointCloud>> {
-        let mut keys: Vec<[i64; 3]> = self.cells.keys().copied().collect();
-        keys.sort_unstable();
-        let mut cloud = PointCloud::default();
-        let has_n = layout.has_normals();
-        let mut normals = Vec::with_capacity(if has_n { keys.len() } else { 0 });
-        let mut views = Vec::with_capacity(keys.len());
-        for k in &keys {
-            let c = &self.cells[k];
-            let m = c.count as f64;
-            cloud
-                .points
-                .push(Point3::new(c.sum[0] / m, c.sum[1] / m, c.sum[2] / m));
-            if has_n {
-                let n = Vec3::new(c.normal[0] as f64, c.normal[1] as f64, c.normal[2] as f64);
-                normals.push(n.try_normalize(0.0).unwrap_or_else(Vec3::zeros));
-            }
-            views.push(c.view);
-        }
-        if cloud.is_empty() {
-            return Err(Error::parse(
-                path,
-                Location::File,
-                format!("file holds no points ({} no-return points)", self.dropped),
-            ));
-        }
-        cloud.normals = has_n.then_some(normals);
-        cloud.views = Some(views);
-        let s = self.scale.unwrap_or(1.0);
-        cloud.viewpoints = layout
-            .viewpoints()
-            .into_iter()
-            .map(|(i, p)| (i, Point3::from(p.coords * s)))
-            .collect();
-        let note = self.note_or_given();
-        let (count, _, _) = layout.shape();
-        let mut notes = vec![format!(
-            "streamed: {count} points read in chunks of {CHUNK_POINTS} into {} cells of {STREAM_VOXEL_MM} mm (the scan is their centroids)",
-            cloud.len()
-        )];
-        if self.dropped > 0 {
-            notes.push(format!("dropped {} invalid (NaN) points", self.dropped));
-        }
-        Ok(Loaded {
-            data: cloud,
-            path: path.to_path_buf(),
-            format: layout.format(),
-            units: self.units,
-            units_note: note,
-            notes,
-        })
-    }
 }
