@@ -549,3 +549,56 @@ fn bad_files_are_named_in_dialogs() {
     assert!(m.contains("junk.ply"), "{m}");
     assert!(h.query_all_by_label_contains("junk.ply").next().is_some());
 }
+
+/// A scan written over on disk after it was loaded is named in a banner
+/// with a Reload button; Reload reads it again and the banner goes (issue
+/// 36: nothing said the view and the plan were of a file that was no
+/// longer there).
+#[test]
+fn a_scan_changed_on_disk_is_offered_for_reload() {
+    if !app::gpu_available() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let p = SynthParams {
+        part: PartKind::Cover,
+        seed: 5,
+        scan_spacing_mm: 1.5,
+        ..Default::default()
+    };
+    let case = synth::generate(&p, &Progress::none()).unwrap();
+    synth::write_case(&case, dir.path(), "w").unwrap();
+    let job = dir.path().join("w.deburr.toml");
+    let mut h = app::app_on(job.clone(), [1300.0, 1000.0], None);
+    let planned = |a: &DeburrApp| !a.run.running && a.results.plan.is_some();
+    wait(&mut h, "the plan", 600, planned);
+    h.run_steps(3);
+    assert!(h.state().panels.watch.changed.is_empty());
+    assert!(h.query_by_label("Reload").is_none());
+    // The scan rewritten (here: its modification time moved on).
+    let scan = h.state().results.inputs.as_ref().unwrap().scan_files[0]
+        .path
+        .clone();
+    let later = std::time::SystemTime::now() + std::time::Duration::from_secs(30);
+    std::fs::File::options()
+        .write(true)
+        .open(&scan)
+        .unwrap()
+        .set_modified(later)
+        .unwrap();
+    wait(&mut h, "the changed-file banner", 60, |a| {
+        !a.panels.watch.changed.is_empty()
+    });
+    assert_eq!(h.state().panels.watch.changed, [scan]);
+    assert!(h
+        .query_by_label_contains("changed on disk since it was loaded")
+        .is_some());
+    h.get_by_label("Reload").click();
+    h.run_steps(2);
+    assert!(h.state().run.running, "Reload re-runs the plan");
+    wait(&mut h, "the plan of the file as it is", 600, planned);
+    wait(&mut h, "the banner gone", 60, |a| {
+        a.panels.watch.changed.is_empty()
+    });
+    assert!(h.query_by_label("Reload").is_none());
+}

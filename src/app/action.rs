@@ -55,6 +55,8 @@ pub enum Action {
     DismissError,
     /// The arm's layer is out of date (shown or hidden).
     UpdateArm,
+    /// Read the input files again (one changed on disk) and re-run.
+    ReloadInputs,
 }
 
 /// What the layer list changes of a layer.

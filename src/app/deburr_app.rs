@@ -128,6 +128,16 @@ impl DeburrApp {
         self.send(job, false);
     }
 
+    /// Reads the input files again (one changed on disk) and re-runs all.
+    pub fn reload_inputs(&mut self) {
+        let Some(job) = self.doc.job.clone() else {
+            return;
+        };
+        self.panels.watch.changed.clear();
+        self.run.mark_stale(Stage::Inputs);
+        self.send(job, false);
+    }
+
     /// Cancels the running request and sends `job` as the newest one.
     pub(super) fn send(&mut self, job: Job, compare: bool) {
         self.run.send(job, compare, &self.ctx);
@@ -251,6 +261,7 @@ impl DeburrApp {
             Msg::Status(g, st) => self.on_status(g, st),
             Msg::Done(g) => self.on_done(g),
             Msg::Inputs(i) => self.on_inputs(i),
+            Msg::InputPins(i) => self.on_input_pins(i),
             Msg::Prep(points, normals, voxel_mm) => self.on_prep(points, normals, voxel_mm),
             Msg::Rigid {
                 t_robot_from_part,
@@ -422,6 +433,9 @@ impl DeburrApp {
 impl eframe::App for DeburrApp {
     fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
         self.poll();
+        let now = ui.ctx().input(|i| i.time);
+        let inputs = self.results.inputs.as_deref();
+        self.panels.watch.tick(ui.ctx(), now, inputs);
         if let Some(i) = self.panels.robot.tick(ui.ctx(), self.results.plan.as_ref()) {
             self.set_highlight(Some(i));
         }
@@ -448,6 +462,7 @@ impl eframe::App for DeburrApp {
                 egui::ScrollArea::vertical()
                     .id_salt("pipeline scroll")
                     .show(ui, |ui| {
+                        actions.extend(self.panels.watch.ui(ui));
                         actions.extend(self.panels.pipeline.ui(ui, &shared!(self)));
                     });
             });

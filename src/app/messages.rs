@@ -111,6 +111,16 @@ impl DeburrApp {
         }
     }
 
+    /// The loaded inputs' pins brought up to date (their content is the
+    /// same: the views and results stay).
+    pub(super) fn on_input_pins(&mut self, i: Arc<Inputs>) {
+        if let Some(cur) = &self.results.inputs {
+            if !Arc::ptr_eq(cur, &i) {
+                self.results.inputs = Some(i);
+            }
+        }
+    }
+
     pub(super) fn on_prep(&mut self, points: Vec<Point3>, normals: Vec<Vec3>, voxel_mm: f64) {
         self.view
             .set_layer(scene::normals_layer(&points, &normals, voxel_mm));

@@ -5,6 +5,7 @@ use super::action::{Action, Shared};
 use super::align_dialog::AlignDialog;
 use super::compare_window::CompareWindow;
 use super::export_dialog::ExportDialog;
+use super::file_watch::FileWatch;
 use super::job_dialogs::{self, OpenDialog, SaveAsDialog};
 use super::menu::MenuBar;
 use super::new_job::NewJobForm;
@@ -28,6 +29,8 @@ pub struct Panels {
     pub align: AlignDialog,
     /// The New job window's form, while it is open.
     pub new_job: Option<NewJobForm>,
+    /// The input files watched on disk.
+    pub watch: FileWatch,
 }
 
 impl Panels {

@@ -74,6 +74,7 @@ impl DeburrApp {
             }
             Action::DismissError => self.view.error = None,
             Action::UpdateArm => self.update_arm(),
+            Action::ReloadInputs => self.reload_inputs(),
         }
     }
 

@@ -59,6 +59,9 @@ pub enum Msg {
     /// The run of this generation is over (whatever its outcome).
     Done(u64),
     Inputs(Arc<Inputs>),
+    /// The same inputs (same content) with their files' pins as they are
+    /// now: a file touched on disk but not changed.
+    InputPins(Arc<Inputs>),
     /// The prepared scan's points and normals (robot frame), voxel size.
     Prep(Vec<Point3>, Vec<Vec3>, f64),
     Rigid {
@@ -158,6 +161,11 @@ pub fn run(pipe: &mut Pipeline, req: &Request, sent: &mut Sent, send: &dyn Fn(Ms
         }
         let key = pipe.key(stage);
         if key == sent[k] {
+            if stage == Stage::Inputs {
+                if let Some(i) = pipe.inputs() {
+                    send(Msg::InputPins(i.clone()));
+                }
+            }
             continue;
         }
         sent[k] = key;

@@ -34,16 +34,30 @@ pub struct FilePin {
     pub modified_utc: Option<String>,
 }
 
+/// The modification time of `meta`, UTC to the second.
+pub fn modified_utc(meta: &std::fs::Metadata) -> Option<String> {
+    let d = meta
+        .modified()
+        .ok()?
+        .duration_since(std::time::UNIX_EPOCH)
+        .ok()?;
+    let (day, time) = crate::planner::core::time::utc(d.as_secs());
+    Some(format!("{day}T{time}Z"))
+}
+
+impl FilePin {
+    /// Whether the file at `path` still looks as pinned: its size and
+    /// modification time, read without reading the file (what the app
+    /// checks every few seconds; the plan compares the SHA-256).
+    pub fn looks_unchanged(&self, path: &Path) -> bool {
+        std::fs::metadata(path)
+            .is_ok_and(|m| m.len() == self.bytes && modified_utc(&m) == self.modified_utc)
+    }
+}
+
 /// The file at `path` pinned now.
 pub fn pin(path: &Path) -> Result<FilePin> {
-    let modified_utc = std::fs::metadata(path)
-        .and_then(|m| m.modified())
-        .ok()
-        .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
-        .map(|d| {
-            let (day, time) = crate::planner::core::time::utc(d.as_secs());
-            format!("{day}T{time}Z")
-        });
+    let modified_utc = std::fs::metadata(path).ok().and_then(|m| modified_utc(&m));
     let (bytes, sha256) = sha256_file(path)?;
     Ok(FilePin {
         bytes,

@@ -196,7 +196,13 @@ impl Pipeline {
     ) -> Option<(u64, Arc<Inputs>)> {
         let key = inputs_key_cached(job, &mut self.files);
         let slot = &mut self.slots[Stage::Inputs.index()];
-        let (key, inputs) = step(slot, key, out, || run_inputs(job, progress))?;
+        let (key, mut inputs) = step(slot, key, out, || run_inputs(job, progress))?;
+        // A file touched but not changed (same content, the key): its pin
+        // takes the new time, so the app does not go on calling it changed.
+        if let Some(i) = inputs.with_times_now() {
+            inputs = Arc::new(i);
+            *slot = Some((key, Output::Inputs(inputs.clone())));
+        }
         if inputs.picks == job.picks() {
             return Some((key, inputs));
         }

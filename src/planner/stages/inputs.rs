@@ -59,6 +59,36 @@ impl FileSummary {
 }
 
 impl Inputs {
+    /// The input files that no longer look as they were read (size or
+    /// modification time), by path: the app offers to reload them.
+    pub fn changed_on_disk(&self) -> Vec<String> {
+        std::iter::once(&self.cad_file)
+            .chain(&self.scan_files)
+            .filter(|f| !f.pin.looks_unchanged(std::path::Path::new(&f.path)))
+            .map(|f| f.path.clone())
+            .collect()
+    }
+
+    /// The same inputs with their files' modification times as they are
+    /// now, where a file was touched but not changed (its content hash,
+    /// the stage's key, is the same): `None` when every time still holds.
+    pub fn with_times_now(&self) -> Option<Inputs> {
+        let now = |f: &FileSummary| {
+            std::fs::metadata(&f.path)
+                .ok()
+                .and_then(|m| io::modified_utc(&m))
+        };
+        let files = std::iter::once(&self.cad_file).chain(&self.scan_files);
+        if files.into_iter().all(|f| now(f) == f.pin.modified_utc) {
+            return None;
+        }
+        let mut i = self.clone();
+        for f in std::iter::once(&mut i.cad_file).chain(&mut i.scan_files) {
+            f.pin.modified_utc = now(f);
+        }
+        Some(i)
+    }
+
     /// Checks that every input file is still as it was read (its SHA-256):
     /// a program is made from one known version of its inputs. A file
     /// changed while it was planned refuses the run, named.
