@@ -602,3 +602,92 @@ fn a_scan_changed_on_disk_is_offered_for_reload() {
     });
     assert!(h.query_by_label("Reload").is_none());
 }
+
+/// Issue 37: picks that leave the plane's tilt open (three along one side
+/// of the part) make the segmentation wait, shown grey with what it waits
+/// for, never red "failed"; the picks panel asks for a pick across the
+/// part. Two picks on the far side fix the plane: the plan comes, its plane
+/// that of the generator's picks.
+#[test]
+fn picks_along_one_side_wait_for_a_pick_across_the_part() {
+    use deburr::app::state::StageState;
+    use deburr::planner::core::progress::Stage;
+    use deburr::planner::geometry::math::Point3;
+    if !app::gpu_available() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let p = SynthParams {
+        part: PartKind::Cover,
+        seed: 5,
+        scan_spacing_mm: 1.5,
+        ..Default::default()
+    };
+    let mut case = synth::generate(&p, &Progress::none()).unwrap();
+    let full: Vec<Point3> = case.job.picks();
+    let (true_plane, _) = case.job.burr_plane().unwrap();
+    // The two picks farthest apart, and one between them 3 mm to the side
+    // (in the plane): nearly one line.
+    let (mut a, mut b) = (0, 1);
+    for i in 0..full.len() {
+        for j in i + 1..full.len() {
+            if (full[i] - full[j]).norm() > (full[a] - full[b]).norm() {
+                (a, b) = (i, j);
+            }
+        }
+    }
+    let along = (full[b] - full[a]).normalize();
+    let side = true_plane.normal.cross(&along).normalize();
+    let mid = full[a] + (full[b] - full[a]) * 0.5 + side * 3.0;
+    case.job.burr_plane_points = [full[a], full[b], mid]
+        .iter()
+        .map(|q| [q.x, q.y, q.z])
+        .collect();
+    synth::write_case(&case, dir.path(), "arc").unwrap();
+    let mut h = app::app_on(dir.path().join("arc.deburr.toml"), [1300.0, 1000.0], None);
+    let segment = |a: &DeburrApp| {
+        a.run
+            .stages
+            .iter()
+            .find(|s| s.0 == Stage::Segment)
+            .map(|s| s.1.clone())
+    };
+    wait(&mut h, "the segmentation waiting", 600, |a| {
+        !a.run.running && matches!(segment(a), Some(StageState::NeedsInput(_)))
+    });
+    let Some(StageState::NeedsInput(m)) = segment(h.state()) else {
+        unreachable!()
+    };
+    assert!(m.contains("across the part"), "{m}");
+    assert!(h.query_by_label_contains("failed").is_none(), "nothing red");
+    assert!(h
+        .query_by_label_contains("waiting: the picks lie nearly along one line")
+        .is_some());
+    assert!(h
+        .query_by_label_contains("Waiting for a pick across the part")
+        .is_some());
+    assert!(h.state().results.plan.is_none());
+    // Picks on the far side of the line.
+    let far: Vec<Point3> = {
+        let mut v: Vec<(f64, Point3)> = full
+            .iter()
+            .map(|q| ((q - full[a]).dot(&side).abs(), *q))
+            .collect();
+        v.sort_by(|x, y| y.0.total_cmp(&x.0));
+        v.iter().take(2).map(|x| x.1).collect()
+    };
+    for q in far {
+        h.state_mut()
+            .handle(deburr::app::viewport::Event::AddPick(q));
+    }
+    wait(&mut h, "the plan", 600, |a| {
+        !a.run.running && a.results.plan.is_some()
+    });
+    let f = match &h.state().doc.plane {
+        Some(Ok(f)) => f.clone(),
+        other => panic!("no plane: {other:?}"),
+    };
+    assert!(f.spread.fixes_tilt(), "{:?}", f.spread);
+    let tilt = f.plane.normal.angle(&true_plane.normal).to_degrees();
+    assert!(tilt < 1.0, "the plane is off the generator's by {tilt} deg");
+}

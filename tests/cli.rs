@@ -664,3 +664,68 @@ echo "ro listing: $(ls -A "$R" | tr '\n' ' ')"
         "{out}"
     );
 }
+
+/// Issue 37: five picks on a 54 deg arc at the foot of the weld case's pipe
+/// (radius 44.45 mm, on the plate's top at z = 24.9 mm) leave the plane's
+/// tilt about their chord open; `deburr plan` refuses them before any file
+/// is read, saying to pick across the part, and writes nothing. The same
+/// five picks spread over 96 deg pass that check.
+#[test]
+fn picks_on_a_short_arc_are_refused_before_any_work() {
+    let d = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/cad_scan_pairs");
+    let dir = tempfile::tempdir().unwrap();
+    let arc = |deg: f64| -> String {
+        let pts: Vec<String> = (0..5)
+            .map(|k| {
+                let a = (200.0 + deg * (k as f64 / 4.0 - 0.5)).to_radians();
+                format!(
+                    "[{:.3}, {:.3}, 24.9]",
+                    57.2 + 44.45 * a.cos(),
+                    57.2 + 44.45 * a.sin()
+                )
+            })
+            .collect();
+        format!("[{}]", pts.join(", "))
+    };
+    let job = |deg: f64| {
+        let p = dir.path().join(format!("weld{deg}.deburr.toml"));
+        std::fs::write(
+            &p,
+            format!(
+                "seed = 1\nmethod = \"tcnicp\"\nburr_plane_points = {}\n\n[cad]\npath = {:?}\nunits = \"m\"\n\n[[scans]]\npath = {:?}\nunits = \"m\"\n\n[tolerances]\nprofile_mm = 0.5\n",
+                arc(deg),
+                d.join("weld_shape1/shape1_cad.ply"),
+                d.join("weld_shape1/shape1_0deg_filtered_scan.pcd"),
+            ),
+        )
+        .unwrap();
+        p
+    };
+    let out = dir.path().join("out");
+    let t0 = std::time::Instant::now();
+    let r = deburr()
+        .arg("plan")
+        .arg(job(54.0))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&r.stderr);
+    assert!(!r.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("nearly along one line") && stderr.contains("pick one more point"),
+        "{stderr}"
+    );
+    assert!(!out.exists(), "nothing written");
+    eprintln!("refused in {:.3} s: {stderr}", t0.elapsed().as_secs_f64());
+    // The wide arc gets past the check (whatever the plan then finds).
+    let r = deburr()
+        .arg("plan")
+        .arg(job(96.0))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&r.stderr);
+    assert!(!stderr.contains("nearly along one line"), "{stderr}");
+}

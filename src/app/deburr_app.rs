@@ -335,9 +335,9 @@ impl DeburrApp {
 
     /// Refits the burr plane from the picks and rebuilds its layers.
     pub fn refit_plane(&mut self) {
-        let picks_layer = scene::picks_layer(&self.doc.picks);
-        self.view.set_layer(picks_layer);
         let Some(i) = self.results.inputs.clone() else {
+            self.view
+                .set_layer(scene::picks_layer(&self.doc.picks, &[]));
             return;
         };
         let scan = self
@@ -345,9 +345,22 @@ impl DeburrApp {
             .scan_tree
             .as_ref()
             .map(|t| (&i.scan.points[..], &**t));
-        let fit = fit_burr_plane(&self.doc.picks, scan, &PlaneFitParams::default());
+        let params = PlaneFitParams::default();
+        let fit = fit_burr_plane(&self.doc.picks, scan, &params);
+        // Picks off the plane by more than the picks' tolerance, marked.
+        let off: Vec<bool> = match &fit {
+            Ok(f) => f
+                .pick_residuals_mm
+                .iter()
+                .map(|d| d.abs() > params.pick_distance_mm)
+                .collect(),
+            Err(_) => Vec::new(),
+        };
         self.view
-            .remove_layers(|l| l.key == "burr.plane" || l.key == "burr.normal");
+            .set_layer(scene::picks_layer(&self.doc.picks, &off));
+        self.view.remove_layers(|l| {
+            l.key == "burr.plane" || l.key == "burr.normal" || l.key == "burr.section"
+        });
         if let Ok(f) = &fit {
             let bb = i.scan.aabb();
             let (c, half) = bb.map_or((Point3::origin(), 100.0), |b| {
@@ -355,6 +368,14 @@ impl DeburrApp {
             });
             for l in scene::plane_layers(f, c, half) {
                 self.view.set_layer(l);
+            }
+            // The section the plane cuts through the located CAD, before
+            // the path stage runs.
+            if let Some(t) = self.results.t_robot_from_part {
+                let part_plane = f.plane.transformed(&t.inverse());
+                let lines = i.cad.section(&part_plane);
+                self.view
+                    .set_layer(scene::section_preview_layer(&lines, &t));
             }
         }
         self.doc.plane = Some(fit.map_err(|e| e.to_string()));

@@ -46,6 +46,7 @@ impl DeburrApp {
                 StageStatus::Ran { seconds } => StageState::Ran(seconds),
                 StageStatus::Cached => StageState::Cached,
                 StageStatus::Failed { message } => StageState::Failed(message),
+                StageStatus::Waiting { message } => StageState::NeedsInput(message),
                 StageStatus::Skipped => StageState::Skipped,
             };
             // A cached stage keeps the time it took when it ran.
@@ -156,6 +157,8 @@ impl DeburrApp {
         self.results.registration = Some((fitness, rmse_mm));
         self.results.rigid_history = history;
         self.results.t_robot_from_part = Some(t_robot_from_part);
+        // The plane's section through the CAD, now that the CAD is placed.
+        self.refit_plane();
     }
 
     pub(super) fn on_segment(&mut self, seg: Arc<SegmentOutput>, b: Vec<f32>, label: Vec<u32>) {

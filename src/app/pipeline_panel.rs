@@ -35,6 +35,7 @@ pub fn state_text(st: &StageState) -> (String, egui::Color32) {
         StageState::Ran(s) => (format!("up to date ({s:.2} s)"), OK),
         StageState::Cached => ("up to date (cached)".into(), OK),
         StageState::Failed(m) => (format!("failed: {m}"), BAD),
+        StageState::NeedsInput(m) => (format!("waiting: {m}"), egui::Color32::GRAY),
         StageState::Skipped => ("not reached".into(), egui::Color32::GRAY),
     }
 }

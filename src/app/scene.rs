@@ -210,17 +210,62 @@ pub fn add_distance_mode(
 }
 
 /// Pick markers (drawn large) and the burr plane with its normal.
-pub fn picks_layer(picks: &[Point3]) -> Layer {
+/// The picks as markers: yellow, or red where `off[k]` (a pick farther
+/// from the fitted plane than the picks' tolerance).
+pub fn picks_layer(picks: &[Point3], off: &[bool]) -> Layer {
+    const PICK: [u8; 3] = [250, 215, 40];
+    const OFF: [u8; 3] = [230, 60, 60];
+    let mode = if off.iter().any(|&o| o) {
+        let c = (0..picks.len())
+            .map(|k| if off.get(k) == Some(&true) { OFF } else { PICK })
+            .collect();
+        ColourMode {
+            name: "on / off the plane".into(),
+            colours: Colours::PerElement(c),
+            legend: Legend::Categories(vec![
+                (PICK, "on the plane".into()),
+                (OFF, "off the plane (over the picks' tolerance)".into()),
+            ]),
+            readout: None,
+        }
+    } else {
+        ColourMode::uniform("yellow", PICK)
+    };
     let mut l = Layer::new(
         "picks",
         "Burr-plane picks",
         Geometry::Points {
             positions: picks.iter().map(f3).collect(),
         },
-        vec![ColourMode::uniform("yellow", [250, 215, 40])],
+        vec![mode],
     );
     l.point_scale = 3.0;
     l
+}
+
+/// The section the burr plane cuts through the located CAD (part-frame
+/// polylines placed by `t`), drawn before the path stage runs.
+pub fn section_preview_layer(
+    lines: &[crate::planner::geometry::mesh::Polyline],
+    t: &Iso3,
+) -> Layer {
+    let mut segments = Vec::new();
+    for pl in lines {
+        let pts: Vec<[f32; 3]> = pl.points.iter().map(|p| f3(&(t * p))).collect();
+        segments.extend(pts.windows(2).map(|w| [w[0], w[1]]));
+        if pl.closed && pts.len() > 2 {
+            segments.push([pts[pts.len() - 1], pts[0]]);
+        }
+    }
+    Layer::new(
+        "burr.section",
+        "Plane-CAD section (preview)",
+        Geometry::Lines {
+            segments,
+            width_px: 2.0,
+        },
+        vec![ColourMode::uniform("cyan", [60, 220, 230])],
+    )
 }
 
 /// The fitted plane as a translucent square over the scan's extent, and

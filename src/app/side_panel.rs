@@ -5,7 +5,8 @@
 
 use super::action::{Action, LayerStyle, Shared};
 use super::commands::{self, Command};
-use super::style::WARN;
+use super::style::{BAD, WARN};
+use crate::planner::algorithms::burr_plane::PlaneFitParams;
 use crate::render::layers::Legend;
 use eframe::egui;
 
@@ -46,20 +47,21 @@ impl SidePanel {
         ui.label("Ctrl+click the scan to add a pick; drag a marker to move it.");
         for (k, p) in s.doc.picks.iter().enumerate() {
             ui.horizontal(|ui| {
-                let res = match &s.doc.plane {
-                    Some(Ok(f)) => format!(
-                        "  {:+.2} mm",
-                        f.pick_residuals_mm.get(k).copied().unwrap_or(0.0)
-                    ),
-                    _ => String::new(),
+                let tol = PlaneFitParams::default().pick_distance_mm;
+                let (res, off) = match &s.doc.plane {
+                    Some(Ok(f)) => {
+                        let d = f.pick_residuals_mm.get(k).copied().unwrap_or(0.0);
+                        (format!("  {d:+.2} mm"), d.abs() > tol)
+                    }
+                    _ => (String::new(), false),
                 };
-                ui.label(format!(
-                    "{}: ({:.1}, {:.1}, {:.1}){res}",
-                    k + 1,
-                    p.x,
-                    p.y,
-                    p.z
-                ));
+                let text = format!("{}: ({:.1}, {:.1}, {:.1}){res}", k + 1, p.x, p.y, p.z);
+                if off {
+                    ui.colored_label(BAD, format!("{text} off"))
+                        .on_hover_text(format!("farther than {tol} mm (the picks' tolerance) from the plane: move or delete it"));
+                } else {
+                    ui.label(text);
+                }
                 if ui
                     .small_button("delete")
                     .on_hover_text("delete this pick")
@@ -73,14 +75,24 @@ impl SidePanel {
             Some(Ok(f)) => {
                 let n = f.plane.normal;
                 ui.label(format!(
-                    "normal ({:.4}, {:.4}, {:.4}), RMS {:.3} mm over {} picks + {} scan points",
+                    "normal ({:.4}, {:.4}, {:.4}); pick RMS {:.3} mm over {} picks (the fit also used {} scan points that agree with them)",
                     n.x,
                     n.y,
                     n.z,
-                    f.rms_mm,
+                    f.pick_rms_mm,
                     f.pick_inliers.iter().filter(|&&b| b).count(),
                     f.scan_points
                 ));
+                let sp = &f.spread;
+                ui.label(format!(
+                    "spread {:.0} mm along the line through the picks, {:.0} mm across it: tilt fixed to {:.1} deg",
+                    2.0 * sp.along_mm,
+                    2.0 * sp.across_mm,
+                    sp.tilt_deg
+                ));
+                if let Some(m) = sp.problem() {
+                    ui.colored_label(WARN, format!("Waiting for a pick across the part: {m}"));
+                }
             }
             Some(Err(e)) => {
                 ui.colored_label(WARN, e);

@@ -426,6 +426,9 @@ pub enum StageState {
     Ran(f64),
     Cached,
     Failed(String),
+    /// Waits for the operator (picks, a pick across the part): grey, with
+    /// what it waits for; not a failure.
+    NeedsInput(String),
     /// Not reached (an earlier stage failed).
     Skipped,
 }

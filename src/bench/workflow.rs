@@ -91,7 +91,7 @@ impl Worker {
                 for (s, status) in st {
                     match status {
                         StageStatus::Ran { .. } => ran.borrow_mut().push(s.name().to_string()),
-                        StageStatus::Failed { message } => {
+                        StageStatus::Failed { message } | StageStatus::Waiting { message } => {
                             *failed.borrow_mut() = Some(format!("{} failed: {message}", s.name()))
                         }
                         _ => {}

@@ -35,10 +35,13 @@ pub fn plan(job_path: &Path, out: &Path, force: bool) -> Result<PlanOutcome> {
             job_path.display()
         );
     }
-    // Before any work: a parameter out of range and a bad output folder
-    // are named at once.
+    // Before any work: a parameter out of range, picks that leave the
+    // plane's tilt open and a bad output folder are named at once.
     if let Err((stage, m)) = check_params(&job) {
         anyhow::bail!("{}: {m} (stage {})", job_path.display(), stage.name());
+    }
+    if let Some(m) = picks_problem(&job) {
+        anyhow::bail!("{}: burr_plane_points: {m}", job_path.display());
     }
     // One run at a time into a folder: locked before any work, for the run.
     io::check_output_folder(out)?;
@@ -67,6 +70,10 @@ pub fn plan(job_path: &Path, out: &Path, force: bool) -> Result<PlanOutcome> {
             StageStatus::Failed { message } => {
                 complete = false;
                 format!("FAILED: {message}")
+            }
+            StageStatus::Waiting { message } => {
+                complete = false;
+                format!("WAITING: {message}")
             }
             StageStatus::Skipped => "skipped".into(),
         };
@@ -390,4 +397,19 @@ fn write_deform(
         }
     }
     Ok(())
+}
+
+/// What is wrong with the job's picks before any file is read: they leave
+/// the burr plane's tilt open (a short arc, nearly one line), as the
+/// segmentation would find after the registration.
+fn picks_problem(job: &Job) -> Option<String> {
+    use crate::planner::algorithms::burr_plane::{fit_burr_plane, PlaneFitParams};
+    let params = PlaneFitParams {
+        max_lever_mm: job.params.segment.band_half_width_mm,
+        ..Default::default()
+    };
+    match fit_burr_plane(&job.picks(), None, &params) {
+        Ok(f) => f.spread.problem(),
+        Err(e) => Some(e.to_string()),
+    }
 }

@@ -4,7 +4,7 @@ use super::common::*;
 use crate::planner::core::progress::Stage;
 use crate::planner::io;
 use crate::planner::model::job::Job;
-use crate::planner::pipeline::{Pipeline, StageStatus};
+use crate::planner::pipeline::Pipeline;
 use anyhow::Result;
 use std::path::Path;
 
@@ -19,7 +19,7 @@ pub fn variants_cmd(job_path: &Path, json: Option<&Path>) -> Result<bool> {
     bar.finish_and_clear();
     let (Some(inputs), Some(seg)) = (pipeline.inputs(), pipeline.segment()) else {
         for (stage, st) in &report {
-            if let StageStatus::Failed { message } = st {
+            if let Some(message) = st.stopped() {
                 anyhow::bail!("{} stage failed: {message}", stage.name());
             }
         }

@@ -20,6 +20,14 @@ pub struct PlaneFitParams {
     pub refine_distance_mm: f64,
     /// The normal is turned to point along this side (robot +Z by default).
     pub up: [f64; 3],
+    /// How far along the plane's normal a click may land from the parting
+    /// line, mm (half the inlier distance): what the picks' tilt is judged
+    /// with ([`PickSpread`]).
+    pub pick_accuracy_mm: f64,
+    /// The most the tilt the picks leave open may move the plane at the
+    /// ends of their span, mm (the segmentation band's half-width: a plane
+    /// off by more misses the flash there).
+    pub max_lever_mm: f64,
 }
 
 impl Default for PlaneFitParams {
@@ -29,6 +37,8 @@ impl Default for PlaneFitParams {
             refine_radius_mm: 4.0,
             refine_distance_mm: 0.5,
             up: [0.0, 0.0, 1.0],
+            pick_accuracy_mm: 0.5,
+            max_lever_mm: 3.0,
         }
     }
 }
@@ -45,6 +55,102 @@ pub struct BurrPlaneFit {
     pub rms_mm: f64,
     /// Scan points used in the refinement.
     pub scan_points: usize,
+    /// RMS distance of the picks RANSAC kept to the plane, mm: the pick
+    /// RMS the panel shows and the export gate checks.
+    pub pick_rms_mm: f64,
+    /// How well the kept picks fix the plane's tilt.
+    pub spread: PickSpread,
+}
+
+/// How the picks lie in their plane, and how well they fix its tilt. Picks
+/// along a line (a short arc, one straight edge) leave the tilt about that
+/// line open: with each pick off by `accuracy_mm`, the plane may turn by
+/// `tilt_deg` about it, which moves the plane by `lever_mm` at the ends of
+/// the picks' span.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PickSpread {
+    /// Half the picks' span along the line through them, mm.
+    pub along_mm: f64,
+    /// Half the range of their distances across that line (in the plane), mm.
+    pub across_mm: f64,
+    /// The accuracy the tilt is judged with, mm.
+    pub accuracy_mm: f64,
+    pub tilt_deg: f64,
+    pub lever_mm: f64,
+    /// The limit `lever_mm` is held to, mm.
+    pub max_lever_mm: f64,
+}
+
+impl PickSpread {
+    /// The spread of `picks` in `plane`.
+    pub fn of(picks: &[Point3], plane: &Plane, p: &PlaneFitParams) -> PickSpread {
+        let n = plane.normal.into_inner();
+        let c = picks.iter().fold(Vec3::zeros(), |a, q| a + q.coords) / picks.len().max(1) as f64;
+        // The in-plane direction of the largest spread.
+        let (u0, v0) = crate::planner::geometry::math::plane_basis(&n);
+        let (mut suu, mut suv, mut svv) = (0.0, 0.0, 0.0);
+        for q in picks {
+            let d = q.coords - c;
+            let (a, b) = (d.dot(&u0), d.dot(&v0));
+            (suu, suv, svv) = (suu + a * a, suv + a * b, svv + b * b);
+        }
+        let angle = 0.5 * (2.0 * suv).atan2(suu - svv);
+        let u = u0 * angle.cos() + v0 * angle.sin();
+        let v = n.cross(&u);
+        let half_range = |dir: &Vec3| {
+            let (lo, hi) = picks
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), q| {
+                    let t = (q.coords - c).dot(dir);
+                    (lo.min(t), hi.max(t))
+                });
+            if lo.is_finite() {
+                0.5 * (hi - lo)
+            } else {
+                0.0
+            }
+        };
+        let (along_mm, across_mm) = (half_range(&u), half_range(&v));
+        let accuracy_mm = p.pick_accuracy_mm.max(0.0);
+        let tilt = if across_mm > 0.0 {
+            (accuracy_mm / across_mm).atan()
+        } else {
+            std::f64::consts::FRAC_PI_2
+        };
+        PickSpread {
+            along_mm,
+            across_mm,
+            accuracy_mm,
+            tilt_deg: tilt.to_degrees(),
+            lever_mm: if across_mm > 0.0 {
+                accuracy_mm * along_mm / across_mm
+            } else {
+                f64::INFINITY
+            },
+            max_lever_mm: p.max_lever_mm,
+        }
+    }
+
+    /// Whether the picks fix the tilt well enough.
+    pub fn fixes_tilt(&self) -> bool {
+        self.lever_mm <= self.max_lever_mm
+    }
+
+    /// What is wrong and what to do, where the picks do not fix the tilt.
+    pub fn problem(&self) -> Option<String> {
+        if self.fixes_tilt() {
+            return None;
+        }
+        Some(format!(
+            "the picks lie nearly along one line ({:.1} mm along it, only {:.1} mm across it): a pick off by {} mm could tilt the plane by {:.1} deg about that line and move it {:.1} mm at the picks' ends (at most {} mm, the band's half-width); pick one more point on the parting line across the part, far from the line through the others",
+            2.0 * self.along_mm,
+            2.0 * self.across_mm,
+            self.accuracy_mm,
+            self.tilt_deg,
+            self.lever_mm,
+            self.max_lever_mm,
+        ))
+    }
 }
 
 /// Fits the burr plane. Fewer than 3 picks, (nearly) collinear picks, or
@@ -65,7 +171,7 @@ pub fn fit_burr_plane(
     let tol = p.pick_distance_mm.max(1e-9);
     let best = best_triple(picks, extent, tol);
     let Some((k, _, pl)) = best else {
-        return Err(Error::invalid(
+        return Err(Error::waiting(
             "the picked points are (nearly) collinear: they do not define a plane; pick points spread around the part's parting line",
         ));
     };
@@ -92,10 +198,18 @@ pub fn fit_burr_plane(
     };
     // Refinement on the scan near the picks (twice: the second pass with
     // the refined plane).
+    // The scan joins only where it agrees with the picks: a refined plane
+    // that moves a kept pick farther than the inlier distance (scan points
+    // of a wall beside picks that leave the tilt open) is not used.
     let mut scan_points = 0;
     if let (Some(scan), true) = (scan, p.refine_radius_mm > 0.0) {
         if let Some((f, near, all)) = refine_on_scan(plane, &inlier_picks, scan, p) {
-            (plane, scan_points, used) = (f, near, all);
+            let agrees = inlier_picks
+                .iter()
+                .all(|q| f.signed_distance(q).abs() <= tol);
+            if agrees {
+                (plane, scan_points, used) = (f, near, all);
+            }
         }
     }
     if plane.normal.dot(&up) < 0.0 {
@@ -107,7 +221,16 @@ pub fn fit_burr_plane(
         .sum::<f64>()
         / used.len().max(1) as f64)
         .sqrt();
+    let pick_rms_mm = (inlier_picks
+        .iter()
+        .map(|q| plane.signed_distance(q).powi(2))
+        .sum::<f64>()
+        / inlier_picks.len().max(1) as f64)
+        .sqrt();
+    let spread = PickSpread::of(&inlier_picks, &plane, p);
     Ok(BurrPlaneFit {
+        pick_rms_mm,
+        spread,
         pick_residuals_mm: picks.iter().map(|q| plane.signed_distance(q)).collect(),
         pick_inliers: inliers,
         rms_mm,
@@ -121,7 +244,7 @@ pub fn fit_burr_plane(
 fn check_picks(picks: &[Point3]) -> Result<f64> {
     let n = picks.len();
     if n < 3 {
-        return Err(Error::invalid(format!(
+        return Err(Error::waiting(format!(
             "the burr plane needs at least 3 picked points on the parting line, there {} {n} (Ctrl+click them on the scan in the app; burr_plane_points in the job file)",
             if n == 1 { "is" } else { "are" }
         )));
@@ -140,7 +263,7 @@ fn check_picks(picks: &[Point3]) -> Result<f64> {
         .flat_map(|a| picks.iter().map(move |b| (a - b).norm()))
         .fold(0.0, f64::max);
     if extent < 1e-6 {
-        return Err(Error::invalid(
+        return Err(Error::waiting(
             "the picked points coincide: pick points spread along the parting line",
         ));
     }
@@ -282,6 +405,60 @@ mod tests {
             "refined {ang} deg vs picks only {ang_picks} deg"
         );
         assert!(f.plane.signed_distance(&Point3::from(normal * 120.0)).abs() < 0.02);
+    }
+
+    /// Picks on an arc of the foot of a pipe (radius 44.45 mm, the weld
+    /// case's) standing on a plate at z = 0, with 0.3 mm of click noise; the
+    /// scan has the plate and the pipe's wall.
+    fn pipe_foot(r: &mut Rng, arc_deg: f64, n: usize) -> (Vec<Point3>, Vec<Point3>) {
+        let rad = 44.45;
+        let picks = (0..n)
+            .map(|k| {
+                let a = (arc_deg * (k as f64 / (n - 1) as f64 - 0.5)).to_radians();
+                Point3::new(rad * a.cos(), rad * a.sin(), r.normal() * 0.3)
+            })
+            .collect();
+        let mut scan = Vec::new();
+        for _ in 0..30_000 {
+            let (x, y) = (r.range(-80.0, 80.0), r.range(-80.0, 80.0));
+            if x.hypot(y) > rad {
+                scan.push(Point3::new(x, y, r.normal() * 0.05));
+            }
+            let a = r.range(0.0, std::f64::consts::TAU);
+            scan.push(Point3::new(
+                rad * a.cos(),
+                rad * a.sin(),
+                r.range(0.0, 60.0),
+            ));
+        }
+        (picks, scan)
+    }
+
+    #[test]
+    fn picks_on_a_short_arc_leave_the_tilt_open_until_one_is_picked_across() {
+        let p = PlaneFitParams::default();
+        let mut r = Rng::new(11);
+        // A 54 deg arc: the tilt about the chord is open (issue 37: the
+        // wall's points turned such a plane vertical).
+        let (mut picks, scan) = pipe_foot(&mut r, 54.0, 5);
+        let tree = KdTree::new(&scan);
+        let f = fit_burr_plane(&picks, Some((&scan, &tree)), &p).unwrap();
+        let m = f.spread.problem().expect("a 54 deg arc is refused");
+        assert!(m.contains("across the part"), "{m}");
+        assert!(f.spread.lever_mm > p.max_lever_mm, "{:?}", f.spread);
+        // One more pick on the far side of the pipe: the plane is fixed,
+        // and it is the plate's.
+        picks.push(Point3::new(-44.45, 0.0, 0.1));
+        let f = fit_burr_plane(&picks, Some((&scan, &tree)), &p).unwrap();
+        assert!(f.spread.problem().is_none(), "{:?}", f.spread);
+        let tilt = f.plane.normal.angle(&Vec3::z()).to_degrees();
+        assert!(tilt < 0.5, "tilt {tilt} deg");
+        assert!(f.pick_residuals_mm.iter().all(|d| d.abs() < 1.0));
+        // A 96 deg arc fixes it on its own.
+        let (picks, _) = pipe_foot(&mut r, 96.0, 5);
+        let f = fit_burr_plane(&picks, Some((&scan, &tree)), &p).unwrap();
+        assert!(f.spread.fixes_tilt(), "{:?}", f.spread);
+        assert!(f.plane.normal.angle(&Vec3::z()).to_degrees() < 2.0);
     }
 
     #[test]

@@ -7,7 +7,7 @@
 use crate::planner::algorithms::burr_plane::{fit_burr_plane, BurrPlaneFit, PlaneFitParams};
 use crate::planner::algorithms::nicp::Template;
 use crate::planner::algorithms::prepared::Prepared;
-use crate::planner::core::error::Result;
+use crate::planner::core::error::{Error, Result};
 use crate::planner::geometry::cloud::PointCloud;
 use crate::planner::geometry::math::{Iso3, Plane, Point3, Vec3};
 use crate::planner::geometry::mesh::TriMesh;
@@ -98,6 +98,7 @@ pub fn part_scan(
     template_spacing_mm: f64,
     graph_k: usize,
     seed: u64,
+    band_half_width_mm: f64,
 ) -> Result<PartScan> {
     let t_part_from_robot = located.t_robot_from_part.inverse();
     let scan = stitched_part_scan(located.scan, located.corrections, &t_part_from_robot);
@@ -114,9 +115,13 @@ pub fn part_scan(
         Some((&scan.points, &tree)),
         &PlaneFitParams {
             up: [up.x, up.y, up.z],
+            max_lever_mm: band_half_width_mm,
             ..Default::default()
         },
     )?;
+    if let Some(m) = plane.spread.problem() {
+        return Err(Error::waiting(m));
+    }
     let prepared: Vec<Point3> = located
         .prepared
         .cloud

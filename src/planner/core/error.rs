@@ -48,6 +48,11 @@ pub enum Error {
     /// A job file that is malformed or refers to something missing.
     #[error("job {}: {msg}", path.display())]
     Job { path: PathBuf, msg: String },
+    /// The job is not complete yet: a stage waits for something only the
+    /// operator can give (picks, or a pick across the part). Not a failure:
+    /// the app shows it as waiting, the CLI refuses the plan with it.
+    #[error("{0}")]
+    Waiting(String),
     /// The user (or the GUI) asked a long computation to stop.
     #[error("cancelled")]
     Cancelled,
@@ -71,5 +76,8 @@ impl Error {
     }
     pub fn invalid(msg: impl Into<String>) -> Self {
         Error::Invalid(msg.into())
+    }
+    pub fn waiting(msg: impl Into<String>) -> Self {
+        Error::Waiting(msg.into())
     }
 }

@@ -194,7 +194,7 @@ pub fn run_case(
     for (s, r) in &st {
         match r {
             StageStatus::Ran { seconds } => stage_seconds.push((s.name().into(), *seconds)),
-            StageStatus::Failed { message } => {
+            StageStatus::Failed { message } | StageStatus::Waiting { message } => {
                 return Err(Error::invalid(format!(
                     "{} seed {seed}: {} failed: {message}",
                     src.name,

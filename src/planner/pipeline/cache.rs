@@ -42,6 +42,31 @@ pub enum StageStatus {
     },
     /// Not reached because an earlier stage stopped.
     Skipped,
+    /// Waits for the operator (picks, a pick across the part): not a
+    /// failure, but nothing after it runs.
+    Waiting {
+        message: String,
+    },
+}
+
+impl StageStatus {
+    /// A stage stopped by `e`: waiting where `e` asks the operator for
+    /// something, failed otherwise.
+    pub fn of_error(e: &Error) -> StageStatus {
+        let message = e.to_string();
+        match e {
+            Error::Waiting(_) => StageStatus::Waiting { message },
+            _ => StageStatus::Failed { message },
+        }
+    }
+
+    /// The message of a stage that stopped (failed or waiting).
+    pub fn stopped(&self) -> Option<&str> {
+        match self {
+            StageStatus::Failed { message } | StageStatus::Waiting { message } => Some(message),
+            _ => None,
+        }
+    }
 }
 
 /// Runs the stages and keeps each output under its key.
@@ -62,8 +87,7 @@ fn step<O: StageOutput>(
 ) -> Option<(u64, Arc<O>)> {
     let failed = |slot: &mut Slot, out: &mut Vec<_>, e: Error| {
         *slot = None;
-        let message = e.to_string();
-        out.push((O::STAGE, StageStatus::Failed { message }));
+        out.push((O::STAGE, StageStatus::of_error(&e)));
         None
     };
     let key = match key {
@@ -218,8 +242,7 @@ impl Pipeline {
             }
             Err(e) => {
                 out.pop();
-                let message = e.to_string();
-                out.push((Stage::Inputs, StageStatus::Failed { message }));
+                out.push((Stage::Inputs, StageStatus::of_error(&e)));
                 None
             }
         }

@@ -115,6 +115,7 @@ pub fn base(l: &Located, sp: &BaseParams, progress: &Progress) -> Result<Segment
         sp.template_spacing_mm,
         sp.graph_k,
         sp.seed,
+        sp.band_half_width_mm,
     )?);
     let mut warnings = Vec::new();
     let pl = &ps.plane.plane;

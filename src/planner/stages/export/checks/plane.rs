@@ -13,15 +13,18 @@ pub fn burr_plane(i: &ExportInput, cp: &CheckParams) -> Vec<Check> {
     } else {
         seg.burr_indices.len() as f64 / band as f64
     };
+    // The picks' RMS about the plane the segmentation fitted (what the
+    // app's picks panel shows).
+    let rms = seg.part.plane.pick_rms_mm;
     let mut out = vec![Check::new(
         "burr_plane.picks",
         "RMS of the picks about their plane",
-        i.inputs.burr_plane_rms_mm,
+        rms,
         "<=",
         cp.max_pick_rms_mm,
         "mm",
     )
-    .detail(if i.inputs.burr_plane_rms_mm > cp.max_pick_rms_mm {
+    .detail(if rms > cp.max_pick_rms_mm {
         "the picked points do not lie on one plane: pick them on the parting line"
     } else {
         ""
