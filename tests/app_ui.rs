@@ -691,3 +691,66 @@ fn picks_along_one_side_wait_for_a_pick_across_the_part() {
     let tilt = f.plane.normal.angle(&true_plane.normal).to_degrees();
     assert!(tilt < 1.0, "the plane is off the generator's by {tilt} deg");
 }
+
+/// Issue 37: a Recent entry whose file was deleted. Gone at start: taken
+/// off the list, and the menu says how many. Deleted while the app runs and
+/// then chosen: the message says it no longer exists and was taken off the
+/// list, in words (no "os error 2"), and the job that is open stays open
+/// with its status (not "failed").
+#[test]
+fn recent_drops_a_deleted_job_file_and_says_so() {
+    use deburr::app::action::Action;
+    use deburr::app::state::UiSettings;
+    if !app::gpu_available() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let p = SynthParams {
+        part: PartKind::Cover,
+        seed: 5,
+        scan_spacing_mm: 1.5,
+        ..Default::default()
+    };
+    let case = synth::generate(&p, &Progress::none()).unwrap();
+    synth::write_case(&case, dir.path(), "a").unwrap();
+    synth::write_case(&case, dir.path(), "b").unwrap();
+    let (a, b) = (
+        dir.path().join("a.deburr.toml"),
+        dir.path().join("b.deburr.toml"),
+    );
+    let gone = dir.path().join("gone.deburr.toml");
+    let config = dir.path().join("config");
+    std::fs::create_dir(&config).unwrap();
+    let s = UiSettings {
+        recent: vec![b.clone(), gone.clone()],
+        show_plots: true,
+        point_px: 0.0,
+    };
+    std::fs::write(config.join("ui.json"), serde_json::to_string(&s).unwrap()).unwrap();
+    let mut h = app::app_on(a.clone(), [1300.0, 1000.0], Some(config));
+    wait(&mut h, "the plan", 600, |x| {
+        !x.run.running && x.results.plan.is_some()
+    });
+    assert_eq!(h.state().view.recent_dropped, [gone]);
+    assert!(!h
+        .state()
+        .view
+        .settings
+        .recent
+        .contains(&dir.path().join("gone.deburr.toml")));
+    // b deleted while the app runs, then chosen from Recent.
+    std::fs::remove_file(&b).unwrap();
+    let status = h.state().run.status.clone();
+    h.state_mut().apply(Action::OpenJob(b.clone()));
+    h.run_steps(2);
+    let e = h.state().view.error.clone().unwrap_or_default();
+    assert!(
+        e.contains("no longer exists") && e.contains("taken off the Recent list"),
+        "{e}"
+    );
+    assert!(!e.contains("os error"), "{e}");
+    assert!(!h.state().view.settings.recent.contains(&b));
+    assert_eq!(h.state().doc.job_path, a, "the open job stays open");
+    assert_eq!(h.state().run.status, status);
+    assert!(h.state().results.plan.is_some());
+}

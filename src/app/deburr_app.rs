@@ -48,7 +48,7 @@ impl DeburrApp {
         }
         let (tx, rx) = channel();
         let req_tx = worker::spawn(tx.clone(), cc.egui_ctx.clone());
-        let settings: UiSettings = config_dir
+        let mut settings: UiSettings = config_dir
             .as_ref()
             .and_then(|d| std::fs::read_to_string(d.join("ui.json")).ok())
             .and_then(|t| serde_json::from_str(&t).ok())
@@ -56,6 +56,10 @@ impl DeburrApp {
                 show_plots: true,
                 ..Default::default()
             });
+        let (kept, recent_dropped) = std::mem::take(&mut settings.recent)
+            .into_iter()
+            .partition(|p: &std::path::PathBuf| p.exists());
+        settings.recent = kept;
         let mut viewport = Viewport::default();
         if settings.point_px > 0.0 {
             viewport.point_px = settings.point_px;
@@ -97,6 +101,7 @@ impl DeburrApp {
                 error: None,
                 highlight: None,
                 settings,
+                recent_dropped,
                 config_dir,
                 title: String::new(),
                 known: Vec::new(),

@@ -37,8 +37,22 @@ impl DeburrApp {
                 self.submit();
             }
             Err(e) => {
-                self.view.error = Some(e.to_string());
-                self.run.status = "failed".into();
+                // A file gone from the disk leaves the Recent list, saying so.
+                let gone = !path.exists();
+                let mut m = e.to_string();
+                if gone && self.view.settings.recent.iter().any(|r| r == path) {
+                    self.view.settings.recent.retain(|r| r != path);
+                    self.view.save_settings();
+                    m = format!(
+                        "the job file {} no longer exists; it was taken off the Recent list",
+                        path.display()
+                    );
+                }
+                self.view.error = Some(m);
+                // The job open before (if any) is still loaded and fine.
+                if self.doc.job.is_none() {
+                    self.run.status = "no job open".into();
+                }
             }
         }
     }

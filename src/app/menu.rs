@@ -31,8 +31,33 @@ impl MenuBar {
                     if s.view.settings.recent.is_empty() {
                         ui.label("(none yet)");
                     }
+                    if !s.view.recent_dropped.is_empty() {
+                        let n = s.view.recent_dropped.len();
+                        ui.label(
+                            egui::RichText::new(format!(
+                                "{n} job file{} no longer there, taken off the list",
+                                if n == 1 { "" } else { "s" }
+                            ))
+                            .small(),
+                        )
+                        .on_hover_text(
+                            s.view
+                                .recent_dropped
+                                .iter()
+                                .map(|p| p.display().to_string())
+                                .collect::<Vec<_>>()
+                                .join("\n"),
+                        );
+                    }
                     for p in &s.view.settings.recent {
-                        if ui.button(p.display().to_string()).clicked() {
+                        let there = p.exists();
+                        let text = if there {
+                            p.display().to_string()
+                        } else {
+                            format!("{} (no longer there)", p.display())
+                        };
+                        let b = ui.add_enabled(there, egui::Button::new(text));
+                        if b.clicked() {
                             out.push(Action::OpenJob(p.clone()));
                             ui.close();
                         }

@@ -92,6 +92,9 @@ pub struct ViewState {
     /// A place along the path highlighted from a plot (target index).
     pub highlight: Option<usize>,
     pub settings: UiSettings,
+    /// Recent job files found gone when the app started (taken off the
+    /// list; the Recent menu says so).
+    pub recent_dropped: Vec<PathBuf>,
     pub(super) config_dir: Option<PathBuf>,
     pub(super) title: String,
     /// Every layer key this job has shown, in list order, with its

@@ -30,7 +30,7 @@ pub enum Error {
     /// The operating system's error is in the message, not chained as a
     /// source: `{:#}` printed it twice ("No such file or directory (os error
     /// 2): No such file or directory (os error 2)").
-    #[error("{}: {err}", path.display())]
+    #[error("{}: {}", path.display(), human_io(err))]
     Io { path: PathBuf, err: std::io::Error },
     /// A file whose content is malformed, truncated or inconsistent.
     #[error("{}: {at}: {msg}", path.display())]
@@ -59,6 +59,29 @@ pub enum Error {
 }
 
 pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// An operating-system error in words for people: the common kinds said
+/// plainly, the system's own text after them (without its "os error N").
+pub fn human_io(e: &std::io::Error) -> String {
+    use std::io::ErrorKind as K;
+    let system = e.to_string();
+    let system = match system.find(" (os error") {
+        Some(i) => system[..i].to_string(),
+        None => system,
+    };
+    let plain = match e.kind() {
+        K::NotFound => "there is no such file or folder (it may have been moved or deleted)",
+        K::PermissionDenied => "permission denied: this user may not read or write it",
+        K::AlreadyExists => "something of that name is already there",
+        K::StorageFull => "the disk is full",
+        K::ReadOnlyFilesystem => "it is on a read-only file system",
+        K::NotADirectory => "a part of the path is a file, not a folder",
+        K::IsADirectory => "it is a folder, not a file",
+        K::ResourceBusy => "it is busy (in use by the system, a mount point?)",
+        _ => return system,
+    };
+    format!("{plain} ({system})")
+}
 
 impl Error {
     pub fn parse(path: impl Into<PathBuf>, at: Location, msg: impl Into<String>) -> Self {
