@@ -754,3 +754,45 @@ fn recent_drops_a_deleted_job_file_and_says_so() {
     assert_eq!(h.state().run.status, status);
     assert!(h.state().results.plan.is_some());
 }
+
+/// Issue 37: `deburr --cad F --scan S` opens the New job window with the
+/// files and no job behind it: no demo loaded, nothing runs, no layers,
+/// while the form is filled in.
+#[test]
+fn a_new_job_from_files_loads_no_demo_behind_it() {
+    if !app::gpu_available() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let p = SynthParams {
+        part: PartKind::Cover,
+        seed: 5,
+        scan_spacing_mm: 1.5,
+        ..Default::default()
+    };
+    let case = synth::generate(&p, &Progress::none()).unwrap();
+    synth::write_case(&case, dir.path(), "n").unwrap();
+    let job = deburr::planner::model::job::Job::load(&dir.path().join("n.deburr.toml")).unwrap();
+    let files = vec![job.cad.path.clone(), job.scans[0].path.clone()];
+    // (The New job window's unit boxes and tolerance fields have no
+    // accessible names yet: kittest's check of them is off here.)
+    let mut h = Harness::builder()
+        .with_size([1280.0, 800.0])
+        .with_accessibility_check(false)
+        .wgpu()
+        .build_eframe(move |cc| DeburrApp::with_files(cc, &files, None));
+    h.run_steps(10);
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    h.run_steps(5);
+    let a = h.state();
+    assert!(a.doc.job.is_none(), "no job loaded");
+    assert!(!a.run.running, "nothing runs");
+    assert!(a.view.layers.is_empty(), "no demo layers");
+    assert!(a.results.inputs.is_none());
+    let form = a.panels.new_job.as_ref().expect("the New job window");
+    assert_eq!(form.cad, job.cad.path.display().to_string());
+    assert!(form
+        .scans
+        .contains(&job.scans[0].path.display().to_string()));
+    assert!(h.query_all_by_label_contains("New job").next().is_some());
+}

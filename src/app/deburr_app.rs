@@ -42,6 +42,31 @@ impl DeburrApp {
         job_path: PathBuf,
         config_dir: Option<PathBuf>,
     ) -> Self {
+        let mut app = Self::empty(cc, job_path.clone(), config_dir);
+        app.open_job(&job_path);
+        app
+    }
+
+    /// The app with a new job of `files` (a mesh, scans) in the New job
+    /// window and no job loaded behind it (`deburr --cad F --scan S`):
+    /// nothing of the demo shows or runs while the form is filled in.
+    pub fn with_files(
+        cc: &eframe::CreationContext<'_>,
+        files: &[PathBuf],
+        config_dir: Option<PathBuf>,
+    ) -> Self {
+        let mut app = Self::empty(cc, PathBuf::new(), config_dir);
+        app.run.status = "no job open: fill in the New job window".into();
+        app.open_files(files);
+        app
+    }
+
+    /// The app with no job open.
+    fn empty(
+        cc: &eframe::CreationContext<'_>,
+        job_path: PathBuf,
+        config_dir: Option<PathBuf>,
+    ) -> Self {
         if let Some(rs) = cc.wgpu_render_state.as_ref() {
             let r = crate::render::gpu::SceneRenderer::new(&rs.device, Some(rs.target_format));
             rs.renderer.write().callback_resources.insert(r);
@@ -64,7 +89,7 @@ impl DeburrApp {
         if settings.point_px > 0.0 {
             viewport.point_px = settings.point_px;
         }
-        let mut app = DeburrApp {
+        DeburrApp {
             doc: state::Document {
                 job_path: job_path.clone(),
                 job: None,
@@ -108,9 +133,7 @@ impl DeburrApp {
             },
             panels: Panels::default(),
             ctx: cc.egui_ctx.clone(),
-        };
-        app.open_job(&job_path);
-        app
+        }
     }
 
     /// Sends the edited job to the background run (cancelling the running
@@ -540,10 +563,11 @@ pub fn run(job_path: PathBuf, files: Vec<PathBuf>) -> anyhow::Result<()> {
         "deburr",
         options,
         Box::new(move |cc| {
-            let mut app = DeburrApp::new(cc, job_path);
-            if !files.is_empty() {
-                app.open_files(&files);
-            }
+            let app = if files.is_empty() {
+                DeburrApp::new(cc, job_path)
+            } else {
+                DeburrApp::with_files(cc, &files, default_config_dir())
+            };
             Ok(Box::new(app))
         }),
     )
