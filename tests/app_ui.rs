@@ -16,6 +16,17 @@ use egui_kittest::kittest::Queryable;
 use egui_kittest::Harness;
 use glam::Vec3;
 
+/// The generated cover part (1.5 mm scan spacing) of `seed`.
+fn cover(seed: u64) -> synth::SynthCase {
+    let p = SynthParams {
+        part: PartKind::Cover,
+        seed,
+        scan_spacing_mm: 1.5,
+        ..Default::default()
+    };
+    synth::generate(&p, &Progress::none()).unwrap()
+}
+
 #[test]
 fn app_toggles_layers_and_picks_a_scan_point() {
     if !app::gpu_available() {
@@ -560,13 +571,7 @@ fn a_scan_changed_on_disk_is_offered_for_reload() {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
-    let p = SynthParams {
-        part: PartKind::Cover,
-        seed: 5,
-        scan_spacing_mm: 1.5,
-        ..Default::default()
-    };
-    let case = synth::generate(&p, &Progress::none()).unwrap();
+    let case = cover(5);
     synth::write_case(&case, dir.path(), "w").unwrap();
     let job = dir.path().join("w.deburr.toml");
     let mut h = app::app_on(job.clone(), [1300.0, 1000.0], None);
@@ -617,13 +622,7 @@ fn picks_along_one_side_wait_for_a_pick_across_the_part() {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
-    let p = SynthParams {
-        part: PartKind::Cover,
-        seed: 5,
-        scan_spacing_mm: 1.5,
-        ..Default::default()
-    };
-    let mut case = synth::generate(&p, &Progress::none()).unwrap();
+    let mut case = cover(5);
     let full: Vec<Point3> = case.job.picks();
     let (true_plane, _) = case.job.burr_plane().unwrap();
     // The two picks farthest apart, and one between them 3 mm to the side
@@ -705,13 +704,7 @@ fn recent_drops_a_deleted_job_file_and_says_so() {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
-    let p = SynthParams {
-        part: PartKind::Cover,
-        seed: 5,
-        scan_spacing_mm: 1.5,
-        ..Default::default()
-    };
-    let case = synth::generate(&p, &Progress::none()).unwrap();
+    let case = cover(5);
     synth::write_case(&case, dir.path(), "a").unwrap();
     synth::write_case(&case, dir.path(), "b").unwrap();
     let (a, b) = (
@@ -764,13 +757,7 @@ fn a_new_job_from_files_loads_no_demo_behind_it() {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
-    let p = SynthParams {
-        part: PartKind::Cover,
-        seed: 5,
-        scan_spacing_mm: 1.5,
-        ..Default::default()
-    };
-    let case = synth::generate(&p, &Progress::none()).unwrap();
+    let case = cover(5);
     synth::write_case(&case, dir.path(), "n").unwrap();
     let job = deburr::planner::model::job::Job::load(&dir.path().join("n.deburr.toml")).unwrap();
     let files = vec![job.cad.path.clone(), job.scans[0].path.clone()];

@@ -491,7 +491,7 @@ fn a_new_job_from_a_cad_and_a_scan_file_to_an_exported_program() {
         .find(|s| s.0 == deburr::planner::core::progress::Stage::Segment)
         .map(|s| s.1.clone());
     assert!(
-        matches!(&seg, Some(StageState::Failed(m)) if m.contains("at least 3")),
+        matches!(&seg, Some(StageState::NeedsInput(m)) if m.contains("at least 3")),
         "{seg:?}"
     );
     // The picks, as Ctrl+clicks on the scan send them.

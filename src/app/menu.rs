@@ -27,42 +27,7 @@ impl MenuBar {
                         out.push(Action::Command(c));
                     }
                 }
-                ui.menu_button("Recent", |ui| {
-                    if s.view.settings.recent.is_empty() {
-                        ui.label("(none yet)");
-                    }
-                    if !s.view.recent_dropped.is_empty() {
-                        let n = s.view.recent_dropped.len();
-                        ui.label(
-                            egui::RichText::new(format!(
-                                "{n} job file{} no longer there, taken off the list",
-                                if n == 1 { "" } else { "s" }
-                            ))
-                            .small(),
-                        )
-                        .on_hover_text(
-                            s.view
-                                .recent_dropped
-                                .iter()
-                                .map(|p| p.display().to_string())
-                                .collect::<Vec<_>>()
-                                .join("\n"),
-                        );
-                    }
-                    for p in &s.view.settings.recent {
-                        let there = p.exists();
-                        let text = if there {
-                            p.display().to_string()
-                        } else {
-                            format!("{} (no longer there)", p.display())
-                        };
-                        let b = ui.add_enabled(there, egui::Button::new(text));
-                        if b.clicked() {
-                            out.push(Action::OpenJob(p.clone()));
-                            ui.close();
-                        }
-                    }
-                });
+                ui.menu_button("Recent", |ui| recent_menu(ui, s, &mut out));
                 ui.separator();
                 if commands::menu_item(ui, Command::Export, has_plan) {
                     out.push(Action::Command(Command::Export));
@@ -112,5 +77,44 @@ impl MenuBar {
             }
         });
         out
+    }
+}
+
+/// The Recent menu: the job files opened last; those gone from the disk
+/// disabled and marked, and how many were taken off the list at start.
+fn recent_menu(ui: &mut egui::Ui, s: &Shared, out: &mut Vec<Action>) {
+    if s.view.settings.recent.is_empty() {
+        ui.label("(none yet)");
+    }
+    if !s.view.recent_dropped.is_empty() {
+        let n = s.view.recent_dropped.len();
+        ui.label(
+            egui::RichText::new(format!(
+                "{n} job file{} no longer there, taken off the list",
+                if n == 1 { "" } else { "s" }
+            ))
+            .small(),
+        )
+        .on_hover_text(
+            s.view
+                .recent_dropped
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join("\n"),
+        );
+    }
+    for p in &s.view.settings.recent {
+        let there = p.exists();
+        let text = if there {
+            p.display().to_string()
+        } else {
+            format!("{} (no longer there)", p.display())
+        };
+        let b = ui.add_enabled(there, egui::Button::new(text));
+        if b.clicked() {
+            out.push(Action::OpenJob(p.clone()));
+            ui.close();
+        }
     }
 }

@@ -79,10 +79,13 @@ impl DeburrApp {
                 .run
                 .stages
                 .iter()
-                .find(|s| matches!(s.1, StageState::Failed(_)))
+                .find(|s| matches!(s.1, StageState::Failed(_) | StageState::NeedsInput(_)))
             {
                 Some((stage, StageState::Failed(m))) => {
                     format!("{} failed: {m}", stage.name())
+                }
+                Some((stage, StageState::NeedsInput(m))) => {
+                    format!("{} waiting for you: {m}", stage.name())
                 }
                 _ => "ready".into(),
             };

@@ -76,6 +76,7 @@ fn stage_section(
     // the panel (and move the 3D view under the cursor); it goes below.
     let short = match st {
         StageState::Failed(_) => "failed".to_string(),
+        StageState::NeedsInput(_) => "waiting for you".to_string(),
         _ => text,
     };
     let header = egui::RichText::new(format!("{}  —  {short}", stage_title(stage))).color(colour);
@@ -93,8 +94,21 @@ fn stage_section(
                 stage_params(ui, stage, job);
             }
         });
-    if let StageState::Failed(m) = st {
-        ui.add(egui::Label::new(egui::RichText::new(m).color(BAD).small()).wrap());
+    match st {
+        StageState::Failed(m) => {
+            ui.add(egui::Label::new(egui::RichText::new(m).color(BAD).small()).wrap());
+        }
+        StageState::NeedsInput(m) => {
+            ui.add(
+                egui::Label::new(
+                    egui::RichText::new(format!("waiting: {m}"))
+                        .color(egui::Color32::GRAY)
+                        .small(),
+                )
+                .wrap(),
+            );
+        }
+        _ => {}
     }
 }
 

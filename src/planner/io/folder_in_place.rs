@@ -129,15 +129,7 @@ pub fn recover(real: &Path) {
 mod tests {
     use super::*;
 
-    fn names(dir: &Path) -> Vec<String> {
-        let mut v: Vec<String> = std::fs::read_dir(dir)
-            .unwrap()
-            .flatten()
-            .map(|e| e.file_name().to_string_lossy().into_owned())
-            .collect();
-        v.sort();
-        v
-    }
+    use super::super::folder_names::listing as names;
 
     fn manifest(dir: &Path, id: &str, files: &[&str]) {
         let f: Vec<_> = files

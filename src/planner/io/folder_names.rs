@@ -65,3 +65,15 @@ pub fn is_mount_point(real: &Path) -> bool {
 pub fn is_mount_point(_real: &Path) -> bool {
     false
 }
+
+/// The names in `dir`, sorted (the folder tests' view of a folder).
+#[cfg(test)]
+pub fn listing(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
