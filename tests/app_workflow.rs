@@ -513,7 +513,7 @@ fn a_new_job_from_a_cad_and_a_scan_file_to_an_exported_program() {
         .results
         .path_summary
         .iter()
-        .any(|l| l.contains(&format!("Cycle time {cycle:.1} s"))));
+        .any(|l| l.contains(&format!("Path time {cycle:.1} s"))));
     h.state_mut().compare_methods();
     wait(&mut h, "the comparison", 600, |a| {
         idle(a) && a.results.comparison.is_some()

@@ -51,6 +51,20 @@ fn the_flange_default_passes_and_the_tool_never_cuts_into_the_real_part() {
         let failed = failed_checks(&mut pl, &job);
         assert!(failed.is_empty(), "seed {seed}: {failed:?}");
         let plan = pl.plan().unwrap();
+        if seed == 1 {
+            // The README counts the gate's checks as the gate does.
+            let n = pl.export().unwrap().gate.checks.len();
+            let readme = std::fs::read_to_string(
+                std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("README.md"),
+            )
+            .unwrap();
+            assert!(
+                readme.contains(&format!("{n} plan checks"))
+                    && readme.contains(&format!("its {n} checks"))
+                    && !readme.contains(&format!("{} plan checks", n - 1)),
+                "the README must count {n} plan checks"
+            );
+        }
         let fit = metrics::tool_against_real(
             &plan.path,
             &c.truth,

@@ -34,7 +34,7 @@ impl CompareWindow {
                 };
                 let truth = rows.iter().any(|r| r.trajectory.is_some());
                 egui::Grid::new("compare grid").striped(true).show(ui, |ui| {
-                    for h in ["method", "gate", "point-cloud RMSE", "path length", "cycle time", "saving"] {
+                    for h in ["method", "gate", "point-cloud RMSE", "path length", "path time", "saving"] {
                         ui.strong(h);
                     }
                     if truth {

@@ -84,7 +84,7 @@ impl RobotPanel {
         };
         let c = &plan.export.cell;
         ui.label(format!(
-            "{}: program {:.1} s (path {:.1} s, home, approach and retract {:.1} s)",
+            "{}: program time {:.1} s (path time {:.1} s + home, approach and retract {:.1} s)",
             c.arm, c.cycle_time_s, c.path_time_s, c.frame_time_s
         ));
         if !c.checked {

@@ -18,7 +18,7 @@ pub fn summary_lines(i: &ExportInput, e: &ExportOutput) -> Vec<String> {
             e.gate.targets, path.length_mm, h.max_height_mm, h.mean_height_mm
         ),
         format!(
-            "Cycle time {:.1} s adaptive vs {:.1} s at {:.2} mm/s constant: {:.1} % less",
+            "Path time {:.1} s at the adaptive feeds vs {:.1} s at {:.2} mm/s constant: {:.1} % less",
             e.program_cycle_time_s,
             s.constant_cycle_time_s,
             s.constant_feed_mm_s,
