@@ -97,8 +97,17 @@ fn path_plots(ui: &mut egui::Ui, s: &Shared) -> Option<usize> {
     ];
     ui.columns(2, |cols| {
         for (k, (name, unit, values)) in plots.into_iter().enumerate() {
+            // The y range from 0 to a little over the largest value (a flat
+            // feed line got -100..100 from the automatic bounds).
+            let top = values
+                .iter()
+                .copied()
+                .filter(|v| v.is_finite())
+                .fold(0.0, f64::max);
             let r = Plot::new(("path plot", k))
                 .height(h)
+                .include_y(0.0)
+                .include_y(if top > 0.0 { top * 1.1 } else { 1.0 })
                 .link_axis(link, [true, false])
                 .link_cursor(link, [true, false])
                 .x_axis_label("arc length along the path, mm")
