@@ -783,3 +783,52 @@ fn a_new_job_from_files_loads_no_demo_behind_it() {
         .contains(&job.scans[0].path.display().to_string()));
     assert!(h.query_all_by_label_contains("New job").next().is_some());
 }
+
+/// Issue 37: the arm out of the way. After a plan the arm's layer is there
+/// (with its entry in the layer list) but hidden and translucent; Fit
+/// frames the part; "Fit cell" shows the arm and frames both, from farther.
+#[test]
+fn the_arm_is_hidden_in_the_part_view_and_fit_cell_shows_it() {
+    if !app::gpu_available() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    synth::write_case(&cover(5), dir.path(), "arm").unwrap();
+    let mut h = app::app_on(dir.path().join("arm.deburr.toml"), [1280.0, 800.0], None);
+    wait(&mut h, "the plan and its arm", 600, |a| {
+        !a.run.running
+            && a.results.plan.is_some()
+            && a.view.layers.iter().any(|l| l.key == "robot.arm")
+    });
+    let arm = |a: &DeburrApp| {
+        a.view
+            .layers
+            .iter()
+            .find(|l| l.key == "robot.arm")
+            .cloned()
+            .unwrap()
+    };
+    let l = arm(h.state());
+    assert!(!l.visible && l.opacity < 1.0, "hidden and translucent");
+    assert!(
+        h.query_by_label_contains("Robot: ").is_some(),
+        "its entry in the list"
+    );
+    h.get_by_label("Fit").scroll_to_me();
+    h.run_steps(2);
+    h.get_by_label("Fit").click();
+    h.run_steps(2);
+    let part_distance = h.state().view.viewport.camera.distance;
+    h.get_by_label("Fit cell").click();
+    h.run_steps(2);
+    assert!(arm(h.state()).visible, "Fit cell shows the arm");
+    let cell_distance = h.state().view.viewport.camera.distance;
+    assert!(
+        cell_distance > 2.0 * part_distance,
+        "the cell framed from {cell_distance} mm, the part from {part_distance} mm"
+    );
+    // Fit frames the part again, the arm shown or not.
+    h.get_by_label("Fit").click();
+    h.run_steps(2);
+    assert!((h.state().view.viewport.camera.distance - part_distance).abs() < 1e-3 * part_distance);
+}

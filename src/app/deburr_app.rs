@@ -463,13 +463,25 @@ impl DeburrApp {
         }
     }
 
+    /// Shows the arm and frames it with the part.
+    pub fn fit_cell(&mut self) {
+        self.view.remember();
+        if let Some(l) = self.view.layer_mut("robot.arm") {
+            l.visible = true;
+        }
+        self.view.remember();
+        self.view.viewport.fit_all(&self.view.layers);
+    }
+
     /// The side panel: the status and the layers, the view's controls,
     /// the picks and the robot.
     fn side_panel(&mut self, ui: &mut egui::Ui) -> Vec<Action> {
         let mut out = self.panels.side.top(ui, &shared!(self));
         ui.separator();
         ui.strong("View");
-        self.view.viewport.controls(ui, &self.view.layers);
+        if self.view.viewport.controls(ui, &self.view.layers) {
+            self.fit_cell();
+        }
         ui.separator();
         let s = shared!(self);
         out.extend(self.panels.side.picks(ui, &s));

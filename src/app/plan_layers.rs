@@ -399,5 +399,9 @@ pub fn arm_layer(
         .unwrap_or_else(|_| Iso3::identity());
     l.model = mat4(&base);
     l.pickable = false;
+    // Out of the way in the part's views: hidden until asked for ("Fit
+    // cell" or its checkbox), translucent when shown.
+    l.visible = false;
+    l.opacity = 0.5;
     l
 }

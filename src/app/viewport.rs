@@ -123,7 +123,18 @@ fn to_point(v: Vec3) -> Point3 {
 }
 
 impl Viewport {
+    /// Frames the part: every visible layer but the arm's.
     pub fn fit(&mut self, layers: &[Layer]) {
+        let part: Vec<Layer> = layers
+            .iter()
+            .filter(|l| l.visible && !l.key.starts_with("robot."))
+            .cloned()
+            .collect();
+        self.fit_all(if part.is_empty() { layers } else { &part });
+    }
+
+    /// Frames every visible layer (the arm and the part: "Fit cell").
+    pub fn fit_all(&mut self, layers: &[Layer]) {
         if let Some((c, r)) = scene_bounds(layers) {
             self.camera.fit(c, r);
             self.fitted = true;
@@ -144,15 +155,22 @@ impl Viewport {
         self.camera.distance = distance_mm.max(1.0);
     }
 
-    pub fn controls(&mut self, ui: &mut egui::Ui, layers: &[Layer]) {
+    /// The view's buttons and sliders; true when "Fit cell" was clicked
+    /// (the caller shows the arm, then frames it with the part).
+    pub fn controls(&mut self, ui: &mut egui::Ui, layers: &[Layer]) -> bool {
+        let mut cell = false;
         ui.horizontal_wrapped(|ui| {
             if ui
                 .button("Fit")
-                .on_hover_text("frame all visible layers")
+                .on_hover_text("frame the part (every visible layer but the arm)")
                 .clicked()
             {
                 self.fit(layers);
             }
+            cell = ui
+                .button("Fit cell")
+                .on_hover_text("show the arm and frame it with the part")
+                .clicked();
             for (label, v) in [
                 ("Top", ViewPreset::Top),
                 ("Front", ViewPreset::Front),
@@ -178,6 +196,7 @@ impl Viewport {
             egui::RichText::new("left-drag orbit · right/middle-drag pan · wheel zoom at cursor · double-click sets the pivot")
                 .small(),
         );
+        cell
     }
 
     /// Draws the view and handles its input.
