@@ -503,9 +503,11 @@ impl Viewport {
         } else {
             " at the pivot"
         };
+        // Right-aligned over the bar's right end: centred, a label wider
+        // than the bar ran past the view's edge ("50 mm at the piv").
         painter.text(
-            (left + right.to_vec2()) * 0.5 - egui::vec2(0.0, 7.0),
-            egui::Align2::CENTER_BOTTOM,
+            right - egui::vec2(0.0, 7.0),
+            egui::Align2::RIGHT_BOTTOM,
             format!("{label}{depth}"),
             egui::FontId::proportional(13.0),
             col,
