@@ -45,3 +45,16 @@ pub fn app_on(
         .wgpu()
         .build_eframe(move |cc| DeburrApp::with_config(cc, job.clone(), config_dir.clone()))
 }
+
+/// The generated cover part (1.5 mm scan spacing) of `seed`.
+#[allow(dead_code)]
+pub fn cover(seed: u64) -> deburr::planner::synth::SynthCase {
+    let p = deburr::planner::synth::SynthParams {
+        part: deburr::planner::synth::PartKind::Cover,
+        seed,
+        scan_spacing_mm: 1.5,
+        ..Default::default()
+    };
+    deburr::planner::synth::generate(&p, &deburr::planner::core::progress::Progress::none())
+        .unwrap()
+}
