@@ -237,3 +237,93 @@ fn the_arm_is_hidden_in_the_part_view_and_fit_cell_shows_it() {
     h.run_steps(2);
     assert!((h.state().view.viewport.camera.distance - part_distance).abs() < 1e-3 * part_distance);
 }
+
+/// Issue 37: a check limit changed in the app (the export stage's "check
+/// limits") refuses the plan; the Export window's "Write anyway…" asks
+/// first, listing every failure; Cancel writes nothing; confirmed, the
+/// program is written as `deburr plan --force` writes it, the failures at
+/// its top and the changed limit in its header, and report.json says forced.
+#[test]
+fn a_refused_plan_is_written_only_after_a_confirmation_listing_its_failures() {
+    if !app::gpu_available() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    // The 1.5 mm scan shows no wall beside some of the flash (as in
+    // app_workflow): that limit raised in the job, so the plan passes.
+    let mut case = cover(5);
+    case.job.params.checks.max_contact_to_scan_mm = 25.0;
+    synth::write_case(&case, dir.path(), "force").unwrap();
+    let mut h = app::app_on(dir.path().join("force.deburr.toml"), [1280.0, 800.0], None);
+    let idle = |a: &DeburrApp| !a.run.running && a.results.plan.is_some();
+    wait(&mut h, "the first plan", 600, idle);
+    let g = &h.state().results.plan.as_ref().unwrap().export.gate;
+    assert!(g.passed, "{}", g.describe(10));
+    h.get_by_label_contains("Export gate  —").click_accesskit();
+    h.run_steps(2);
+    h.get_by_label("check limits").click_accesskit();
+    h.run_steps(2);
+    h.get_by_role_and_label(eframe::egui::accesskit::Role::Slider, "max inlier RMSE")
+        .set_value_accesskit(0.0);
+    h.run_steps(2);
+    wait(&mut h, "the re-run with the changed limit", 600, |a| {
+        idle(a) && !a.results.plan.as_ref().unwrap().export.gate.passed
+    });
+    assert!(h.query_by_label_contains("2 limit(s) changed").is_some());
+    let failed: Vec<String> = {
+        let g = &h.state().results.plan.as_ref().unwrap().export.gate;
+        g.failed_checks().map(|c| c.id.clone()).collect()
+    };
+    assert!(!failed.is_empty());
+    let out = dir.path().join("forced");
+    h.state_mut()
+        .panels
+        .export
+        .show(&dir.path().join("force.deburr.toml"));
+    h.state_mut().panels.export.dir = out.display().to_string();
+    h.run_steps(2);
+    h.get_by_label("Write anyway…").click();
+    h.run_steps(2);
+    assert!(h.query_by_label("Write a refused program?").is_some());
+    for id in &failed {
+        assert!(
+            h.query_by_label_contains(&format!("FAILED [FAIL] {id}"))
+                .is_some(),
+            "{id} is listed"
+        );
+    }
+    h.get_by_label("Cancel").click();
+    h.run_steps(2);
+    assert!(h.query_by_label("Write a refused program?").is_none());
+    assert!(!out.join("program.mod").exists(), "Cancel writes nothing");
+    h.get_by_label("Write anyway…").click();
+    h.run_steps(2);
+    h.get_by_label("Write the refused program").click();
+    h.run_steps(2);
+    let msg = h.state().panels.export.message.clone();
+    assert!(
+        matches!(&msg, Some(Ok(m)) if m.starts_with("FORCED")),
+        "{msg:?}"
+    );
+    let program = std::fs::read_to_string(out.join("program.mod")).unwrap();
+    let head: Vec<&str> = program.lines().take(3).collect();
+    assert!(
+        head.iter().any(|l| l.contains("WARNING: FORCED")),
+        "{head:?}"
+    );
+    assert!(program.contains("check limit CHANGED: max_inlier_rmse_mm = 0.0 (default 1.5)"));
+    for id in &failed {
+        assert!(
+            program.contains(&format!("FAILED [FAIL] {id}")),
+            "{id} at the top"
+        );
+    }
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["forced"], true);
+    let changed = report["gate"]["changed_limits"].as_array().unwrap();
+    assert_eq!(changed.len(), 2, "{changed:?}");
+    assert!(changed
+        .iter()
+        .any(|c| c.as_str().unwrap().starts_with("max_inlier_rmse_mm = 0.0")));
+}

@@ -293,7 +293,7 @@ fn operator_workflow_tune_pick_export_save_reload() {
         let c = &h.state().results.plan.as_ref().unwrap().export.cell;
         assert!(c.failure.is_none() && !c.target_joints.is_empty());
     }
-    h.get_by_label("Joints along the path").click();
+    h.get_by_label("Joints").click();
     h.run_steps(2);
     h.get_by_label("Play").click_accesskit();
     h.run_steps(30);
@@ -525,7 +525,7 @@ fn a_new_job_from_a_cad_and_a_scan_file_to_an_exported_program() {
         .unwrap();
     assert_eq!(row.cycle_time_s, cycle);
     let out = dir.path().join("export");
-    let msg = h.state_mut().export_to(&out);
+    let msg = h.state_mut().export_to(&out, false);
     assert!(msg.is_ok(), "{msg:?}");
     rapidcheck(&out.join("program.mod"));
     // Saved, the job is what the CLI plans.

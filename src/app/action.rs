@@ -47,6 +47,9 @@ pub enum Action {
     SaveAs(PathBuf),
     /// Write the plan's files into this folder.
     Export(PathBuf),
+    /// Write them although the gate refused the plan (confirmed): the
+    /// program carries the failures at its top, as `--force` writes it.
+    ExportForced(PathBuf),
     /// Move the moving view by the alignment's fit.
     ApplyAlignment(Alignment),
     /// The New job window wrote this job file: open it.

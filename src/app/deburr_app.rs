@@ -530,7 +530,7 @@ impl eframe::App for DeburrApp {
         egui::Panel::left("side").exact_size(330.0).show(ui, |ui| {
             egui::ScrollArea::vertical().show(ui, |ui| actions.extend(self.side_panel(ui)));
         });
-        if self.view.settings.show_plots && self.results.plan.is_some() {
+        if self.view.settings.show_plots {
             egui::Panel::bottom("plots")
                 .resizable(true)
                 .default_size(280.0)

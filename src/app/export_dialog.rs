@@ -1,6 +1,9 @@
 //! The Export window: the plan's summary, the gate's verdict with every
 //! check and finding (a click shows it in 3D), the export folder and
-//! "Write files", and a preview of the RAPID module(s).
+//! "Write files", and a preview of the RAPID module(s). A refused plan can
+//! be written anyway after a confirmation that lists every failure, as
+//! `deburr plan --force` writes it (the failures at the program's top). The
+//! window fits the app's window and scrolls inside.
 
 use super::action::{Action, Shared};
 use super::style::{BAD, MARGINAL, OK};
@@ -22,6 +25,8 @@ pub struct ExportDialog {
     /// The export folder of this job (empty: `plan/` beside the job file).
     pub dir: String,
     pub message: Option<Result<String, String>>,
+    /// "Write anyway" was clicked: the confirmation is open.
+    pub confirm_force: bool,
 }
 
 impl ExportDialog {
@@ -34,6 +39,7 @@ impl ExportDialog {
                 .unwrap_or_default();
         }
         self.message = None;
+        self.confirm_force = false;
         self.open = true;
     }
 
@@ -43,34 +49,93 @@ impl ExportDialog {
             return out;
         }
         let mut open = true;
+        let room = ctx.content_rect().size() - egui::vec2(40.0, 80.0);
         egui::Window::new("Export program")
             .open(&mut open)
-            .default_size([640.0, 560.0])
+            .default_size([640.0_f32.min(room.x), 560.0_f32.min(room.y)])
+            .max_height(room.y.max(200.0))
             .show(ctx, |ui| {
-                let Some(plan) = &s.results.plan else {
-                    ui.label("No plan yet: the pipeline has not reached the export stage.");
-                    return;
-                };
-                for l in plan.summary_lines() {
-                    ui.label(l);
-                }
-                ui.separator();
-                if let Some(i) = gate_section(ui, &plan.export.gate) {
-                    out.push(Action::LookAt(i));
-                }
-                ui.separator();
-                out.extend(self.folder(ui));
-                ui.separator();
-                rapid_preview(ui, plan);
+                egui::ScrollArea::vertical()
+                    .id_salt("export window")
+                    .show(ui, |ui| {
+                        let Some(plan) = &s.results.plan else {
+                            ui.label("No plan yet: the pipeline has not reached the export stage.");
+                            return;
+                        };
+                        for l in plan.summary_lines() {
+                            ui.add(egui::Label::new(l).wrap());
+                        }
+                        ui.separator();
+                        if let Some(i) = gate_section(ui, &plan.export.gate) {
+                            out.push(Action::LookAt(i));
+                        }
+                        ui.separator();
+                        out.extend(self.folder(ui, plan.export.gate.passed));
+                        ui.separator();
+                        rapid_preview(ui, plan);
+                    });
             });
         if !open {
             self.open = false;
+            self.confirm_force = false;
+        }
+        if self.confirm_force {
+            if let Some(plan) = &s.results.plan {
+                out.extend(self.force_confirmation(ctx, &plan.export.gate));
+            }
         }
         out
     }
 
-    /// The export folder, "Write files" and what the last write said.
-    fn folder(&mut self, ui: &mut egui::Ui) -> Option<Action> {
+    /// The confirmation of a forced write: every failure, then "Write the
+    /// refused program" or "Cancel".
+    fn force_confirmation(
+        &mut self,
+        ctx: &egui::Context,
+        gate: &crate::planner::stages::export::Gate,
+    ) -> Option<Action> {
+        let mut act = None;
+        let room = ctx.content_rect().size() - egui::vec2(80.0, 160.0);
+        egui::Modal::new(egui::Id::unique("force export")).show(ctx, |ui| {
+            ui.set_max_width(room.x.clamp(300.0, 620.0));
+            ui.heading("Write a refused program?");
+            ui.add(
+                egui::Label::new(
+                    "The export gate refused this plan. The program would be written with every failure below as a comment at its top, as deburr plan --force writes it. Run it only after you have checked each of them on the part.",
+                )
+                .wrap(),
+            );
+            egui::ScrollArea::vertical()
+                .id_salt("force failures")
+                .max_height((room.y - 120.0).max(120.0))
+                .show(ui, |ui| {
+                    for c in gate.failed_checks() {
+                        ui.add(egui::Label::new(egui::RichText::new(format!("FAILED {}", c.line())).color(BAD)).wrap());
+                    }
+                    for f in &gate.findings {
+                        ui.add(egui::Label::new(egui::RichText::new(format!(
+                            "FAILED target {} (s = {:.1} mm): {}: {}",
+                            f.index + 1, f.s_mm, f.check, f.message
+                        )).color(BAD)).wrap());
+                    }
+                });
+            ui.separator();
+            ui.horizontal(|ui| {
+                if ui.button("Write the refused program").clicked() {
+                    act = Some(Action::ExportForced(PathBuf::from(self.dir.trim())));
+                    self.confirm_force = false;
+                }
+                if ui.button("Cancel").clicked() {
+                    self.confirm_force = false;
+                }
+            });
+        });
+        act
+    }
+
+    /// The export folder, "Write files" (and "Write anyway…" for a refused
+    /// plan) and what the last write said.
+    fn folder(&mut self, ui: &mut egui::Ui, passed: bool) -> Option<Action> {
         ui.horizontal(|ui| {
             let l = ui.label("Folder");
             ui.add(
@@ -88,15 +153,28 @@ impl ExportDialog {
                 }
             }
         });
+        let has_dir = !self.dir.trim().is_empty();
         let write = ui
-            .add_enabled(
-                !self.dir.trim().is_empty(),
-                egui::Button::new("Write files"),
-            )
-            .on_hover_text(
-                "write the RAPID module(s), trajectory.csv and report.json (each file atomically)",
-            )
-            .clicked();
+            .horizontal(|ui| {
+                let w = ui
+                    .add_enabled(has_dir, egui::Button::new("Write files"))
+                    .on_hover_text(if passed {
+                        "write the RAPID module(s), trajectory.csv and report.json (each file atomically)"
+                    } else {
+                        "the plan was refused: only report.json is written, with every reason"
+                    })
+                    .clicked();
+                if !passed
+                    && ui
+                        .add_enabled(has_dir, egui::Button::new("Write anyway…"))
+                        .on_hover_text("write the refused program, its failures at its top (deburr plan --force); asks first")
+                        .clicked()
+                {
+                    self.confirm_force = true;
+                }
+                w
+            })
+            .inner;
         match &self.message {
             Some(Ok(m)) => {
                 ui.colored_label(OK, m);

@@ -96,8 +96,10 @@ impl DeburrApp {
     }
 
     /// Writes the plan's files into `dir` as one run (as `deburr plan`
-    /// does): refused plans write only report.json, with every reason.
-    pub fn export_to(&mut self, dir: &Path) -> Result<String, String> {
+    /// does): refused plans write only report.json, with every reason,
+    /// unless `force` (confirmed by the operator), which writes the program
+    /// with every failure at its top, as `deburr plan --force` does.
+    pub fn export_to(&mut self, dir: &Path, force: bool) -> Result<String, String> {
         let Some(plan) = self.results.plan.clone() else {
             return Err("no plan yet".into());
         };
@@ -113,17 +115,24 @@ impl DeburrApp {
             .write_outputs(
                 &mut folder,
                 &crate::planner::stages::export::rapid::today_utc(),
-                false,
+                force,
             )
             .map_err(|e| e.to_string())?;
         folder
             .commit(serde_json::json!({
-                "passed": w.program,
+                "passed": w.program && !w.forced,
+                "forced": w.forced,
                 "written_by_app": true,
                 "inputs": crate::planner::stages::export::files::input_pins(plan.export_input().inputs),
             }))
             .map_err(|e| e.to_string())?;
-        if w.program {
+        if w.forced {
+            Ok(format!(
+                "FORCED: wrote {} in {} (run {id}) although the gate refused the plan; every failure is at the program's top",
+                w.files.join(", "),
+                dir.display()
+            ))
+        } else if w.program {
             Ok(format!(
                 "wrote {} in {} (run {id})",
                 w.files.join(", "),

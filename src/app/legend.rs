@@ -1,5 +1,7 @@
 //! The 3D view's legend: a scalar colour map's bar with its ticks and unit,
-//! or the category swatches, drawn over the view's right side.
+//! or the category swatches, drawn small and translucent in the view's
+//! top-left corner (the axes are top-right, the scale bar bottom-right; the
+//! part sits in the middle).
 
 use crate::render::layers::{Layer, Legend};
 use eframe::egui;
@@ -38,7 +40,7 @@ pub fn view_legend(layers: &[Layer]) -> Option<(String, &Legend)> {
 }
 
 /// The colour bar (ticks, unit) or the category swatches, in the view's
-/// right edge under the axes.
+/// top-left corner.
 pub fn colour_bar(painter: &egui::Painter, rect: egui::Rect, title: &str, legend: &Legend) {
     match legend {
         Legend::None => {}
@@ -54,16 +56,19 @@ pub fn colour_bar(painter: &egui::Painter, rect: egui::Rect, title: &str, legend
     }
 }
 
-const LEGEND_FONT: f32 = 13.0;
+const LEGEND_FONT: f32 = 12.0;
 const LEGEND_TEXT: u8 = 230;
-const LEGEND_BG: [u8; 4] = [20, 22, 26, 200];
+const LEGEND_BG: [u8; 4] = [20, 22, 26, 150];
+/// The legend's inset from the view's top-left corner, points.
+const INSET: egui::Vec2 = egui::vec2(10.0, 10.0);
 
 fn legend_bg() -> egui::Color32 {
     let [r, g, b, a] = LEGEND_BG;
     egui::Color32::from_rgba_unmultiplied(r, g, b, a)
 }
 
-/// A scalar colour map's bar with its title and ticks, at the view's right.
+/// A scalar colour map's bar with its title and ticks, top left: as
+/// small as its labels allow (12 px wide, at most 160 px tall).
 fn scalar_bar(
     painter: &egui::Painter,
     rect: egui::Rect,
@@ -74,23 +79,20 @@ fn scalar_bar(
     let font = egui::FontId::proportional(LEGEND_FONT);
     let text = egui::Color32::from_gray(LEGEND_TEXT);
     let galley = painter.layout_no_wrap(title.to_string(), font.clone(), text);
-    let h = (rect.height() * 0.4).clamp(80.0, 260.0);
-    let right = rect.right() - 14.0;
-    let top = rect.top() + 108.0;
+    let h = (rect.height() * 0.3).clamp(60.0, 160.0);
+    let origin = rect.left_top() + INSET;
+    let (left, top) = (origin.x + 6.0, origin.y + 4.0);
     let bar = egui::Rect::from_min_size(
-        egui::pos2(right - 58.0, top + galley.size().y + 8.0),
-        egui::vec2(16.0, h),
+        egui::pos2(left, top + galley.size().y + 6.0),
+        egui::vec2(12.0, h),
     );
-    let left = (right - galley.size().x).min(bar.left()) - 8.0;
+    let right = (left + galley.size().x).max(bar.right() + 48.0);
     painter.rect_filled(
-        egui::Rect::from_min_max(
-            egui::pos2(left, top - 6.0),
-            egui::pos2(right + 8.0, bar.bottom() + 10.0),
-        ),
+        egui::Rect::from_min_max(origin, egui::pos2(right + 6.0, bar.bottom() + 8.0)),
         4.0,
         legend_bg(),
     );
-    painter.galley(egui::pos2(right - galley.size().x, top), galley, text);
+    painter.galley(egui::pos2(left, top), galley, text);
     let n = 64;
     for k in 0..n {
         let t = (k as f32 + 0.5) / n as f32;
@@ -133,32 +135,35 @@ fn scalar_bar(
     }
 }
 
-/// A categories legend: a swatch and a name per category, under its title.
+/// A categories legend: a swatch and a name per category, under its title,
+/// top left, as wide as its longest line.
 fn categories(painter: &egui::Painter, rect: egui::Rect, title: &str, c: &[([u8; 3], String)]) {
     let font = egui::FontId::proportional(LEGEND_FONT);
     let text = egui::Color32::from_gray(LEGEND_TEXT);
-    let top = rect.right_top() + egui::vec2(-16.0, 110.0);
+    let row = 16.0;
+    let width = |t: &str| {
+        painter
+            .layout_no_wrap(t.to_string(), font.clone(), text)
+            .size()
+            .x
+    };
+    let w = c
+        .iter()
+        .map(|(_, n)| width(n) + 18.0)
+        .fold(width(title), f32::max)
+        + 12.0;
+    let origin = rect.left_top() + INSET;
     let rows = c.len() as f32 + 1.0;
-    let w = 220.0;
     painter.rect_filled(
-        egui::Rect::from_min_size(
-            top - egui::vec2(w, 4.0),
-            egui::vec2(w + 8.0, 20.0 * rows + 8.0),
-        ),
+        egui::Rect::from_min_size(origin, egui::vec2(w, row * rows + 8.0)),
         4.0,
         legend_bg(),
     );
-    painter.text(
-        top - egui::vec2(w - 6.0, 0.0),
-        egui::Align2::LEFT_TOP,
-        title,
-        font.clone(),
-        text,
-    );
+    let top = origin + egui::vec2(6.0, 4.0);
+    painter.text(top, egui::Align2::LEFT_TOP, title, font.clone(), text);
     for (k, (col, name)) in c.iter().enumerate() {
-        let y = top.y + 20.0 * (k as f32 + 1.0);
-        let sw =
-            egui::Rect::from_min_size(egui::pos2(top.x - w + 6.0, y + 2.0), egui::vec2(14.0, 14.0));
+        let y = top.y + row * (k as f32 + 1.0);
+        let sw = egui::Rect::from_min_size(egui::pos2(top.x, y + 2.0), egui::vec2(12.0, 12.0));
         painter.rect_filled(sw, 2.0, egui::Color32::from_rgb(col[0], col[1], col[2]));
         painter.text(
             egui::pos2(sw.right() + 6.0, y),

@@ -13,6 +13,7 @@
 
 pub mod action;
 mod align_dialog;
+mod checks_ui;
 pub mod commands;
 mod compare_window;
 mod deburr_app;
@@ -36,6 +37,7 @@ mod side_panel;
 pub mod state;
 mod style;
 pub mod viewport;
+pub mod widgets;
 pub mod worker;
 
 pub use deburr_app::{run, DeburrApp};

@@ -4,71 +4,12 @@
 //! whether the operator changed something (the app then re-runs from that
 //! stage).
 
+use super::widgets::{flag, text};
+pub use super::widgets::{int, num};
 use crate::planner::model::method::Method;
 use crate::planner::model::params::*;
 use crate::planner::model::params::{Cost, VariantParams};
 use eframe::egui;
-use std::ops::RangeInclusive;
-
-/// A real-valued parameter: slider over `range` (typing beyond it is
-/// allowed), unit suffix, tooltip.
-pub fn num(
-    ui: &mut egui::Ui,
-    v: &mut f64,
-    label: &str,
-    unit: &str,
-    range: RangeInclusive<f64>,
-    tip: &str,
-) -> bool {
-    let logarithmic = *range.start() > 0.0 && *range.end() / *range.start() >= 100.0;
-    let suffix = if unit.is_empty() {
-        String::new()
-    } else {
-        format!(" {unit}")
-    };
-    ui.add(
-        egui::Slider::new(v, range)
-            .text(label)
-            .suffix(suffix)
-            .logarithmic(logarithmic)
-            .clamping(egui::SliderClamping::Never),
-    )
-    .on_hover_text(tip)
-    .changed()
-}
-
-/// An integer parameter.
-pub fn int(
-    ui: &mut egui::Ui,
-    v: &mut usize,
-    label: &str,
-    range: RangeInclusive<usize>,
-    tip: &str,
-) -> bool {
-    ui.add(
-        egui::Slider::new(v, range)
-            .text(label)
-            .clamping(egui::SliderClamping::Never),
-    )
-    .on_hover_text(tip)
-    .changed()
-}
-
-fn flag(ui: &mut egui::Ui, v: &mut bool, label: &str, tip: &str) -> bool {
-    ui.checkbox(v, label).on_hover_text(tip).changed()
-}
-
-fn text(ui: &mut egui::Ui, v: &mut String, label: &str, tip: &str) -> bool {
-    ui.horizontal(|ui| {
-        let c = ui
-            .add(egui::TextEdit::singleline(v).desired_width(110.0))
-            .on_hover_text(tip)
-            .changed();
-        ui.label(label);
-        c
-    })
-    .inner
-}
 
 pub fn prep(ui: &mut egui::Ui, p: &mut PrepParams) -> bool {
     let mut c = false;

@@ -154,6 +154,9 @@ fn stage_params(ui: &mut egui::Ui, stage: Stage, job: &mut Job) {
         }
         Stage::Export => {
             params_ui::export(ui, &mut p.export);
+            egui::CollapsingHeader::new("check limits")
+                .id_salt("check limits")
+                .show(ui, |ui| super::checks_ui::checks(ui, &mut p.checks));
             egui::CollapsingHeader::new("robot")
                 .id_salt("robot params")
                 .show(ui, |ui| params_ui::robot(ui, &mut job.robot));

@@ -5,7 +5,15 @@
 
 use super::action::{Action, Shared};
 use eframe::egui;
-use egui_plot::{Bar, BarChart, HLine, Legend, Line, Plot, PlotPoints, VLine};
+use egui_plot::{AxisHints, Bar, BarChart, HLine, Legend, Line, Plot, PlotPoints, VLine};
+
+/// An x axis with its title and tick labels at least 32 px apart (egui_plot's
+/// 60 px left a 300 px wide plot of a 485 mm path with only "0").
+fn x_axis(label: &str) -> Vec<AxisHints<'static>> {
+    vec![AxisHints::new_x()
+        .label(label.to_string())
+        .label_spacing(32.0..=48.0)]
+}
 
 /// Which plot the bottom panel shows.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -44,21 +52,34 @@ impl Plots {
     pub fn ui(&mut self, ui: &mut egui::Ui, s: &Shared) -> Vec<Action> {
         let r = s.results;
         let tab = &mut self.tab;
-        ui.horizontal(|ui| {
-            ui.selectable_value(tab, PlotTab::Path, "Burr height and feed along the path");
+        if r.plan.is_none() {
+            // The strip stays while there is no plan (it appearing with the
+            // first plan made the view jump).
+            ui.weak("The plots of the path (burr height, feed, joints), the registration and the error appear here when the plan is made.");
+            return Vec::new();
+        }
+        // Short tabs that wrap: a row wider than the strip widened the
+        // panel and cut off the right-hand plot at 1280 x 800.
+        ui.horizontal_wrapped(|ui| {
+            ui.selectable_value(tab, PlotTab::Path, "Height & feed")
+                .on_hover_text("Burr height and feed rate along the path (Zhou 2025 Fig. 7f)");
             let has_joints = r
                 .plan
                 .as_ref()
                 .is_some_and(|p| !p.export.cell.target_joints.is_empty());
             if has_joints {
-                ui.selectable_value(tab, PlotTab::Joints, "Joints along the path");
+                ui.selectable_value(tab, PlotTab::Joints, "Joints")
+                    .on_hover_text("The arm's six joints along the path, with their limits");
             }
             if r.variants.is_some() {
-                ui.selectable_value(tab, PlotTab::Variants, "Variant ranking");
+                ui.selectable_value(tab, PlotTab::Variants, "Variants")
+                    .on_hover_text("The tolerance variants ranked by their score");
             }
-            ui.selectable_value(tab, PlotTab::Convergence, "Registration convergence");
+            ui.selectable_value(tab, PlotTab::Convergence, "Registration")
+                .on_hover_text("The final local registration's convergence");
             if r.trajectory_errors.is_some() {
-                ui.selectable_value(tab, PlotTab::Error, "Trajectory error");
+                ui.selectable_value(tab, PlotTab::Error, "Trajectory error")
+                    .on_hover_text("The planned contact points against the true contour");
             }
         });
         let picked = match self.tab {
@@ -110,7 +131,7 @@ fn path_plots(ui: &mut egui::Ui, s: &Shared) -> Option<usize> {
                 .include_y(if top > 0.0 { top * 1.1 } else { 1.0 })
                 .link_axis(link, [true, false])
                 .link_cursor(link, [true, false])
-                .x_axis_label("arc length along the path, mm")
+                .custom_x_axes(x_axis("arc length along the path, mm"))
                 .y_axis_label(format!("{name}, {unit}"))
                 .allow_scroll(false)
                 .show(&mut cols[k], |p| {
@@ -157,6 +178,7 @@ fn joint_plots(ui: &mut egui::Ui, s: &Shared) -> Option<usize> {
                     .height(h)
                     .link_axis(link, [true, false])
                     .link_cursor(link, [true, false])
+                    .custom_x_axes(x_axis("arc length, mm"))
                     .y_axis_label(format!("A{}, ° ({lo}..{hi})", k + 1))
                     .allow_scroll(false)
                     .show(ui, |p| {
@@ -191,7 +213,7 @@ fn variant_plot(ui: &mut egui::Ui, s: &Shared) -> Option<usize> {
         .map(|(k, s)| Bar::new((k + 1) as f64, s.score_mm).name(s.variant.label()))
         .collect();
     let r = Plot::new("variants plot")
-        .x_axis_label("rank (1 = chosen)")
+        .custom_x_axes(x_axis("rank (1 = chosen)"))
         .y_axis_label("score, mm")
         .allow_scroll(false)
         .show(ui, |p| p.bar_chart(BarChart::new("score", bars).width(0.7)));
@@ -207,7 +229,7 @@ fn convergence_plot(ui: &mut egui::Ui, s: &Shared) {
     }
     Plot::new("convergence plot")
         .legend(Legend::default())
-        .x_axis_label("iteration of the final local fit")
+        .custom_x_axes(x_axis("iteration of the final local fit"))
         .y_axis_label("inlier RMSE, mm / fitness")
         .allow_scroll(false)
         .show(ui, |p| {
@@ -244,9 +266,9 @@ fn error_plot(ui: &mut egui::Ui, s: &Shared) {
         .map(|(k, &c)| Bar::new((k as f64 + 0.5) * w, c as f64).width(w * 0.9))
         .collect();
     Plot::new("error plot")
-        .x_axis_label(format!(
+        .custom_x_axes(x_axis(&format!(
             "distance of the planned contact point to the true contour, mm (RMSE {rmse:.3} mm)"
-        ))
+        )))
         .y_axis_label("targets")
         .allow_scroll(false)
         .show(ui, |p| p.bar_chart(BarChart::new("trajectory error", bars)));

@@ -51,7 +51,11 @@ impl DeburrApp {
                 Err(e) => self.view.error = Some(format!("saving {}: {e}", p.display())),
             },
             Action::Export(dir) => {
-                self.panels.export.message = Some(self.export_to(&dir));
+                self.panels.export.message = Some(self.export_to(&dir, false));
+                self.view.save_settings();
+            }
+            Action::ExportForced(dir) => {
+                self.panels.export.message = Some(self.export_to(&dir, true));
                 self.view.save_settings();
             }
             Action::ApplyAlignment(a) => match self.apply_alignment(&a) {

@@ -71,6 +71,26 @@ pub struct ExportStageParams {
     pub robot: RobotCell,
 }
 
+/// Every check limit that differs from its default, as
+/// `name = value (default d)`: the program's header and report.json record
+/// them (a limit moved to let a plan through is on the record).
+pub fn changed_limits(c: &CheckParams) -> Vec<String> {
+    let (now, default) = (
+        serde_json::to_value(c).unwrap_or_default(),
+        serde_json::to_value(CheckParams::default()).unwrap_or_default(),
+    );
+    let (Some(now), Some(default)) = (now.as_object(), default.as_object()) else {
+        return Vec::new();
+    };
+    now.iter()
+        .filter(|(k, v)| default.get(*k) != Some(v))
+        .map(|(k, v)| {
+            let d = default.get(k).map_or("?".to_string(), |d| d.to_string());
+            format!("{k} = {v} (default {d})")
+        })
+        .collect()
+}
+
 /// The export stage: checks the plan and fixes the program's feeds.
 pub fn run(
     input: &ExportInput,
@@ -84,6 +104,7 @@ pub fn run(
     let t0 = std::time::Instant::now();
     progress.report(Stage::Export, 0.0, "checking every target and the plan");
     let mut g = gate(input, p, fp, &sp.checks)?;
+    g.changed_limits = changed_limits(&sp.checks);
     let f = input.feed;
     let program_feed_mm_s: Vec<f64> = f
         .feed_mm_s

@@ -40,6 +40,12 @@ pub fn summary_lines(i: &ExportInput, e: &ExportOutput) -> Vec<String> {
     for c in e.gate.checks.iter().filter(|c| c.verdict != Verdict::Pass) {
         v.push(c.line());
     }
+    if !e.gate.changed_limits.is_empty() {
+        v.push(format!(
+            "Check limits changed from their defaults: {}",
+            e.gate.changed_limits.join("; ")
+        ));
+    }
     if path.params.wall_refine_max_mm > 0.0 {
         v.push(wall_line(&path.wall));
     }

@@ -36,6 +36,9 @@ pub struct Gate {
     pub checks: Vec<Check>,
     /// Where the gate was told not to look (`check_admissible = false`).
     pub disabled: Vec<String>,
+    /// The check limits changed from their defaults (`name = value
+    /// (default d)`), recorded in the header and report.json.
+    pub changed_limits: Vec<String>,
 }
 
 impl Gate {
@@ -138,6 +141,7 @@ pub fn gate(
         max_step_mm: max_step,
         checks,
         disabled,
+        changed_limits: Vec::new(),
     })
 }
 

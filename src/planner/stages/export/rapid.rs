@@ -109,6 +109,9 @@ fn gate_lines(i: &ExportInput, e: &ExportOutput, mut l: Vec<String>) -> Vec<Stri
     for d in &g.disabled {
         l.push(format!("gate DISABLED: {d}"));
     }
+    for c in &g.changed_limits {
+        l.push(format!("check limit CHANGED: {c}"));
+    }
     for u in &path.unreachable {
         l.push(format!(
             "tool cannot reach s = {:.1}..{:.1} mm ({:.1} mm, {:.1} mm wide, up to {:.2} mm left): bridged",
