@@ -123,6 +123,7 @@ fn recent_drops_a_deleted_job_file_and_says_so() {
         recent: vec![b.clone(), gone.clone()],
         show_plots: true,
         point_px: 0.0,
+        ..UiSettings::default()
     };
     std::fs::write(config.join("ui.json"), serde_json::to_string(&s).unwrap()).unwrap();
     let mut h = app::app_on(a.clone(), [1300.0, 1000.0], Some(config));
@@ -155,7 +156,9 @@ fn recent_drops_a_deleted_job_file_and_says_so() {
 
 /// Issue 37: `deburr --cad F --scan S` opens the New job window with the
 /// files and no job behind it: no demo loaded, nothing runs, no layers,
-/// while the form is filled in.
+/// while the form is filled in. The job file goes in the folder the last
+/// job was saved in (never beside the CAD without asking), and the folder
+/// chosen is the next job's default. Every field has an accessible name.
 #[test]
 fn a_new_job_from_files_loads_no_demo_behind_it() {
     if !app::gpu_available() {
@@ -163,16 +166,24 @@ fn a_new_job_from_files_loads_no_demo_behind_it() {
     }
     let dir = tempfile::tempdir().unwrap();
     let case = cover(5);
-    synth::write_case(&case, dir.path(), "n").unwrap();
-    let job = deburr::planner::model::job::Job::load(&dir.path().join("n.deburr.toml")).unwrap();
+    let data = dir.path().join("data");
+    synth::write_case(&case, &data, "n").unwrap();
+    let job = deburr::planner::model::job::Job::load(&data.join("n.deburr.toml")).unwrap();
     let files = vec![job.cad.path.clone(), job.scans[0].path.clone()];
-    // (The New job window's unit boxes and tolerance fields have no
-    // accessible names yet: kittest's check of them is off here.)
+    // The settings name the folder the last job was saved in.
+    let (config, projects) = (dir.path().join("config"), dir.path().join("projects"));
+    std::fs::create_dir_all(&config).unwrap();
+    std::fs::create_dir_all(&projects).unwrap();
+    std::fs::write(
+        config.join("ui.json"),
+        serde_json::json!({ "last_job_folder": projects }).to_string(),
+    )
+    .unwrap();
+    let cfg = Some(config.clone());
     let mut h = Harness::builder()
         .with_size([1280.0, 800.0])
-        .with_accessibility_check(false)
         .wgpu()
-        .build_eframe(move |cc| DeburrApp::with_files(cc, &files, None));
+        .build_eframe(move |cc| DeburrApp::with_files(cc, &files, cfg.clone()));
     h.run_steps(10);
     std::thread::sleep(std::time::Duration::from_millis(500));
     h.run_steps(5);
@@ -187,6 +198,56 @@ fn a_new_job_from_files_loads_no_demo_behind_it() {
         .scans
         .contains(&job.scans[0].path.display().to_string()));
     assert!(h.query_all_by_label_contains("New job").next().is_some());
+    // The Save dialog's defaults: the job file in the last folder used,
+    // not beside the CAD; "Save as…" is there.
+    let stem = job
+        .cad
+        .path
+        .file_stem()
+        .unwrap()
+        .to_string_lossy()
+        .to_string();
+    let expected = projects.join(format!("{stem}.deburr.toml"));
+    assert_eq!(form.job_path, expected.display().to_string());
+    assert!(h.query_by_label("Save as…").is_some());
+    assert!(
+        h.query_by_label("into the data folder").is_none(),
+        "not asked"
+    );
+    // Into the data folder: asked (the line and the box), not written.
+    let beside = data.join("beside.deburr.toml");
+    h.state_mut().panels.new_job.as_mut().unwrap().job_path = beside.display().to_string();
+    h.run_steps(2);
+    assert!(h.query_by_label("into the data folder").is_some());
+    h.get_by_label("Create job").click();
+    h.run_steps(2);
+    assert!(!beside.exists());
+    // Back to the projects folder (in a new subfolder): written there,
+    // opened, and remembered for the next new job.
+    let sub = projects.join("lot 7");
+    let chosen = sub.join("part.deburr.toml");
+    h.state_mut().panels.new_job.as_mut().unwrap().job_path = chosen.display().to_string();
+    h.run_steps(2);
+    h.get_by_label("Create job").click();
+    h.run_steps(3);
+    assert!(
+        chosen.is_file(),
+        "{:?}",
+        h.state().panels.new_job.as_ref().map(|f| &f.message)
+    );
+    assert_eq!(h.state().doc.job_path, chosen);
+    let ui: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(config.join("ui.json")).unwrap()).unwrap();
+    assert_eq!(ui["last_job_folder"], serde_json::json!(sub));
+    h.state_mut().open_files(&[job.cad.path.clone()]);
+    h.run_steps(2);
+    let next = h.state().panels.new_job.as_ref().unwrap().job_path.clone();
+    assert_eq!(
+        next,
+        sub.join(format!("{stem}.deburr.toml"))
+            .display()
+            .to_string()
+    );
 }
 
 /// Issue 37: the arm out of the way. After a plan the arm's layer is there

@@ -396,7 +396,8 @@ fn operator_workflow_tune_pick_export_save_reload() {
 
 /// A new user's first job (issue 23): a CAD mesh and a scan file dropped on
 /// the window fill the New job form (units guessed and shown, a tolerance
-/// table from the CAD's size, the job file beside the CAD); the drawing's
+/// table from the CAD's size, the job file in the projects folder; put
+/// beside the CAD, it is written only once the operator agrees); the drawing's
 /// tolerances come from a file, "Create job" writes the job and opens it;
 /// without picks the segment stage says what is missing; picks on the
 /// parting line give a plan, exported and passing the RAPID grammar check,
@@ -445,8 +446,17 @@ fn a_new_job_from_a_cad_and_a_scan_file_to_an_exported_program() {
             info.units_note
         );
         assert_eq!(f.tolerances.dimensions.len(), 3);
-        assert!(f.job_path.ends_with("cad.deburr.toml"), "{}", f.job_path);
+        // Not beside the CAD: in the projects folder.
+        assert!(
+            f.job_path.ends_with("deburr-projects/cad.deburr.toml"),
+            "{}",
+            f.job_path
+        );
     }
+    // The job file here, among the data: asked first.
+    let job_path = mine.join("cad.deburr.toml");
+    h.state_mut().panels.new_job.as_mut().unwrap().job_path = job_path.display().to_string();
+    h.run_steps(2);
     // The units guess is on screen.
     assert!(h.query_all_by_label_contains("guessed mm").next().is_some());
     // The drawing's tolerances from their file, typed into its field.
@@ -466,7 +476,19 @@ fn a_new_job_from_a_cad_and_a_scan_file_to_an_exported_program() {
     );
     h.get_by_label("Create job").click();
     h.run_steps(2);
-    let job_path = mine.join("cad.deburr.toml");
+    {
+        let m = h.state().panels.new_job.as_ref().unwrap().message.clone();
+        assert!(
+            m.as_deref()
+                .is_some_and(|m| m.contains("in the folder of the input")),
+            "{m:?}"
+        );
+        assert!(!job_path.exists(), "not written without asking");
+    }
+    h.get_by_label("into the data folder").click();
+    h.run_steps(1);
+    h.get_by_label("Create job").click();
+    h.run_steps(2);
     assert!(
         job_path.is_file(),
         "{:?}",

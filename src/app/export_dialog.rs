@@ -10,13 +10,6 @@ use super::style::{BAD, MARGINAL, OK};
 use eframe::egui;
 use std::path::PathBuf;
 
-fn pick_folder(title: &str) -> Option<PathBuf> {
-    if std::env::var_os("DEBURR_NO_NATIVE_DIALOGS").is_some() {
-        return None;
-    }
-    rfd::FileDialog::new().set_title(title).pick_folder()
-}
-
 /// The Export window's state: open or not, the folder typed, and what the
 /// last write said.
 #[derive(Default)]
@@ -147,8 +140,12 @@ impl ExportDialog {
             .on_hover_text(
                 "program.mod (and program_N.mod), trajectory.csv and report.json are written here",
             );
+            super::file_pick::path_end(ui, &self.dir, 360.0);
             if ui.button("Browse…").clicked() {
-                if let Some(d) = pick_folder("Export folder") {
+                if let Some(d) = super::file_pick::folder(
+                    "Export folder",
+                    Some(std::path::Path::new(self.dir.trim())),
+                ) {
                     self.dir = d.display().to_string();
                 }
             }

@@ -1,26 +1,11 @@
 //! The job's windows: Open, Save as, New job, and the error dialog.
 
 use super::action::{Action, Shared};
+use super::file_pick::{self, JOBS};
 use super::new_job::NewJobForm;
 use super::style::ERROR_TEXT;
 use eframe::egui;
 use std::path::PathBuf;
-
-/// A native file dialog (XDG desktop portal); `None` when cancelled or
-/// when the desktop has no portal (the windows also take a typed path).
-pub fn pick_file(title: &str, ext: &[&str], save: bool) -> Option<PathBuf> {
-    if std::env::var_os("DEBURR_NO_NATIVE_DIALOGS").is_some() {
-        return None;
-    }
-    let d = rfd::FileDialog::new()
-        .set_title(title)
-        .add_filter("deburr job", ext);
-    if save {
-        d.save_file()
-    } else {
-        d.pick_file()
-    }
-}
 
 /// A window with one path field: open or not, and the path typed.
 #[derive(Default)]
@@ -62,11 +47,24 @@ impl PathDialog {
                             .id_salt(w.id),
                     )
                     .labelled_by(l.id);
+                file_pick::path_end(ui, &self.path, 360.0);
                 // Enter in the field does what the button does.
                 go |= r.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter));
                 if let Some((title, save)) = w.browse {
                     if ui.button("Browse…").clicked() {
-                        if let Some(p) = pick_file(title, &["toml"], save) {
+                        let typed = std::path::Path::new(self.path.trim());
+                        let (dir, name) = (
+                            typed.parent(),
+                            typed
+                                .file_name()
+                                .map_or("job.deburr.toml".into(), |n| n.to_string_lossy()),
+                        );
+                        let p = if save {
+                            file_pick::save_file(title, &[JOBS], dir, &name)
+                        } else {
+                            file_pick::open_file(title, &[JOBS], dir)
+                        };
+                        if let Some(p) = p {
                             self.path = p.display().to_string();
                         }
                     }

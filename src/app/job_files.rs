@@ -76,7 +76,10 @@ impl DeburrApp {
             let data: Vec<PathBuf> = data.into_iter().cloned().collect();
             match self.panels.new_job.as_mut() {
                 Some(f) => f.add_files(&data),
-                None => self.panels.new_job = Some(new_job::NewJobForm::with_files(&data)),
+                None => {
+                    let f = new_job::NewJobForm::with_files(&data, self.view.projects_dir());
+                    self.panels.new_job = Some(f);
+                }
             }
         }
     }
@@ -91,7 +94,7 @@ impl DeburrApp {
         self.view.save_view(path)?;
         self.doc.job_path = path.to_path_buf();
         self.doc.saved_job = self.doc.job.clone();
-        self.view.remember_recent(path);
+        self.view.remember_saved(path);
         Ok(())
     }
 

@@ -18,6 +18,7 @@ pub mod commands;
 mod compare_window;
 mod deburr_app;
 mod export_dialog;
+mod file_pick;
 mod file_watch;
 mod job_dialogs;
 mod job_files;

@@ -6,6 +6,7 @@
 //! a job file the CLI runs unchanged. The burr-plane picks are then clicked
 //! in the view (Ctrl+click on the scan).
 
+use super::file_pick::{self, CLOUDS, JOBS, MESHES};
 use crate::planner::geometry::math::{iso_from_rows, Aabb, Point3};
 use crate::planner::io::{self, FileInfo, Units};
 use crate::planner::model::job::{identity_rows, InputFile, Job, ScanInput};
@@ -67,9 +68,15 @@ pub struct NewJobForm {
     /// either changes).
     tolerances_for: Option<(String, Units)>,
     pub tolerances_file: String,
-    /// Where the job file goes (default: beside the CAD).
+    /// Where the job file goes (default: the projects folder, never
+    /// beside the CAD: data folders may be read-only or shared).
     pub job_path: String,
     pub overwrite: bool,
+    /// The folder the job file goes in by default: the last one a job was
+    /// saved in, else `~/deburr-projects`.
+    pub projects_dir: PathBuf,
+    /// The operator agreed to put the job file among the input data.
+    pub into_data_folder: bool,
     pub message: Option<String>,
 }
 
@@ -89,6 +96,8 @@ impl Default for NewJobForm {
             tolerances_file: String::new(),
             job_path: String::new(),
             overwrite: false,
+            projects_dir: file_pick::projects_dir(None),
+            into_data_folder: false,
             message: None,
         }
     }
@@ -127,11 +136,19 @@ pub fn parse_transform(text: &str) -> Result<[[f64; 4]; 4], String> {
 }
 
 impl NewJobForm {
+    /// An empty form whose job file goes in `projects_dir` by default.
+    pub fn new(projects_dir: PathBuf) -> Self {
+        NewJobForm {
+            projects_dir,
+            ..NewJobForm::default()
+        }
+    }
+
     /// A form with these files filled in (meshes as the CAD, the first
     /// one; clouds as scans); files that cannot be read are named in the
     /// message.
-    pub fn with_files(files: &[PathBuf]) -> Self {
-        let mut f = NewJobForm::default();
+    pub fn with_files(files: &[PathBuf], projects_dir: PathBuf) -> Self {
+        let mut f = NewJobForm::new(projects_dir);
         f.add_files(files);
         f
     }
@@ -172,10 +189,12 @@ impl NewJobForm {
             if let Ok(i) = &info {
                 self.tolerances = ToleranceSpec::general(&bbox(i, self.cad_factor(i)));
                 if self.job_path.trim().is_empty() {
-                    let p = Path::new(&cad);
-                    let stem = p.file_stem().map_or("part".into(), |s| s.to_string_lossy());
-                    self.job_path = p
-                        .with_file_name(format!("{stem}.deburr.toml"))
+                    let stem = Path::new(&cad)
+                        .file_stem()
+                        .map_or("part".into(), |s| s.to_string_lossy());
+                    self.job_path = self
+                        .projects_dir
+                        .join(format!("{stem}.deburr.toml"))
                         .display()
                         .to_string();
                 }
@@ -284,6 +303,15 @@ impl NewJobForm {
                 job_path.display()
             ));
         }
+        if let Some(f) = self.data_folder() {
+            if !self.into_data_folder {
+                return Err(format!(
+                    "{} is in the folder of the input {}: choose another folder (Save as…), or tick \"into the data folder\"",
+                    job_path.display(),
+                    f.display()
+                ));
+            }
+        }
         let job = Job::from_files(
             InputFile {
                 path: PathBuf::from(cad),
@@ -305,11 +333,87 @@ impl NewJobForm {
         Ok((job, job_path))
     }
 
-    /// Builds the job and writes it (paths relative to the job file).
+    /// The input whose folder the job file would go in, if any.
+    fn data_folder(&self) -> Option<PathBuf> {
+        let mut inputs: Vec<PathBuf> = self.scan_paths().into_iter().map(PathBuf::from).collect();
+        if !self.cad.trim().is_empty() {
+            inputs.insert(0, PathBuf::from(self.cad.trim()));
+        }
+        let dir = Path::new(self.job_path.trim()).parent()?;
+        let dir = if dir.as_os_str().is_empty() {
+            Path::new(".")
+        } else {
+            dir
+        };
+        file_pick::data_folder_of(dir, &inputs).cloned()
+    }
+
+    /// Builds the job and writes it (paths relative to the job file),
+    /// making its folder where it is new (the projects folder, the first
+    /// time).
     pub fn create(&self) -> Result<PathBuf, String> {
         let (job, path) = self.build()?;
+        if let Some(d) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(d).map_err(|e| {
+                format!(
+                    "{}: {}",
+                    d.display(),
+                    crate::planner::core::error::human_io(&e)
+                )
+            })?;
+        }
         job.save_as(&path).map_err(|e| e.to_string())?;
         Ok(path)
+    }
+
+    /// The job file row: the path (its end shown when long), "Save as…"
+    /// (a dialog in the projects folder), "overwrite", and the question
+    /// when the path is among the input data. True on Enter.
+    fn job_file_row(&mut self, ui: &mut egui::Ui) -> bool {
+        let mut enter = false;
+        ui.horizontal(|ui| {
+            let l = ui.label("Job file");
+            let r = ui
+                .add(
+                    egui::TextEdit::singleline(&mut self.job_path)
+                        .desired_width(360.0)
+                        .id_salt("new job path"),
+                )
+                .labelled_by(l.id);
+            enter = r.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter));
+            if ui
+                .button("Save as…")
+                .on_hover_text("choose where the job file goes (default: the projects folder)")
+                .clicked()
+            {
+                let typed = Path::new(self.job_path.trim());
+                let dir = typed
+                    .parent()
+                    .filter(|d| d.is_dir())
+                    .unwrap_or(&self.projects_dir);
+                let name = typed
+                    .file_name()
+                    .map_or("part.deburr.toml".into(), |n| n.to_string_lossy());
+                if let Some(p) =
+                    file_pick::save_file("Save the new job as", &[JOBS], Some(dir), &name)
+                {
+                    self.job_path = p.display().to_string();
+                }
+            }
+            ui.checkbox(&mut self.overwrite, "overwrite");
+        });
+        file_pick::path_end(ui, &self.job_path, 360.0);
+        if let Some(f) = self.data_folder() {
+            ui.colored_label(
+                super::style::MARGINAL,
+                format!(
+                    "This folder holds the input {}: a job file there sits among the data (which may be read-only or shared).",
+                    f.display()
+                ),
+            );
+            ui.checkbox(&mut self.into_data_folder, "into the data folder");
+        }
+        enter
     }
 
     /// The input files (CAD, scans, the scanner-to-robot transform) with
@@ -330,9 +434,21 @@ impl NewJobForm {
                     )
                     .labelled_by(l.id)
                     .lost_focus();
+                if ui
+                    .button("Browse…")
+                    .on_hover_text("choose the CAD mesh")
+                    .clicked()
+                {
+                    let dir = Path::new(self.cad.trim()).parent().map(Path::to_path_buf);
+                    if let Some(p) = file_pick::open_file("CAD mesh", &[MESHES], dir.as_deref()) {
+                        self.cad = p.display().to_string();
+                        changed = true;
+                    }
+                }
                 ui.end_row();
                 ui.label("");
                 ui.horizontal(|ui| {
+                    file_pick::path_end(ui, &self.cad, 420.0);
                     changed |= units_combo(ui, "cad units", &mut self.cad_units);
                     match &self.cad_info {
                         Some(Ok(i)) => {
@@ -364,6 +480,25 @@ impl NewJobForm {
                     )
                     .labelled_by(l.id)
                     .lost_focus();
+                if ui
+                    .button("Add…")
+                    .on_hover_text("add scan file(s)")
+                    .clicked()
+                {
+                    let dir = self
+                        .scan_paths()
+                        .last()
+                        .or(Some(&self.cad))
+                        .and_then(|p| Path::new(p.trim()).parent().map(Path::to_path_buf));
+                    let picked = file_pick::open_files("Scan file(s)", &[CLOUDS], dir.as_deref());
+                    for p in picked {
+                        if !self.scans.trim().is_empty() {
+                            self.scans.push('\n');
+                        }
+                        self.scans.push_str(&p.display().to_string());
+                        changed = true;
+                    }
+                }
                 ui.end_row();
                 ui.label("");
                 ui.vertical(|ui| {
@@ -431,19 +566,7 @@ impl NewJobForm {
             self.message = self.load_tolerances_file().err();
         }
         ui.separator();
-        let mut create = false;
-        ui.horizontal(|ui| {
-            let l = ui.label("Job file");
-            let r = ui
-                .add(
-                    egui::TextEdit::singleline(&mut self.job_path)
-                        .desired_width(360.0)
-                        .id_salt("new job path"),
-                )
-                .labelled_by(l.id);
-            create |= r.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter));
-            ui.checkbox(&mut self.overwrite, "overwrite");
-        });
+        let mut create = self.job_file_row(ui);
         create |= ui
             .button("Create job")
             .on_hover_text("write the job file and open it; then Ctrl+click at least 3 points on the parting line")
@@ -458,7 +581,8 @@ impl NewJobForm {
     }
 }
 
-/// A labelled path field with its "Load" button; true when pressed.
+/// A labelled path field with its "Browse…" (the file is then loaded) and
+/// "Load" buttons; true when one loads.
 fn file_field(ui: &mut egui::Ui, label: &str, path: &mut String, hint: &str) -> bool {
     ui.horizontal(|ui| {
         let l = ui.label(label);
@@ -469,7 +593,19 @@ fn file_field(ui: &mut egui::Ui, label: &str, path: &mut String, hint: &str) -> 
                 .id_salt(label),
         )
         .labelled_by(l.id);
-        ui.button("Load").clicked()
+        let mut load = false;
+        if ui
+            .button("Browse…")
+            .on_hover_text(format!("choose the {}", label.to_lowercase()))
+            .clicked()
+        {
+            let dir = Path::new(path.trim()).parent().map(Path::to_path_buf);
+            if let Some(p) = file_pick::open_file(label, &[], dir.as_deref()) {
+                *path = p.display().to_string();
+                load = true;
+            }
+        }
+        load | ui.button("Load").clicked()
     })
     .inner
 }
@@ -486,8 +622,8 @@ fn bbox(i: &FileInfo, factor: f64) -> Aabb {
 /// The units of a file (auto: guessed from its size); true when changed.
 fn units_combo(ui: &mut egui::Ui, id: &str, u: &mut Units) -> bool {
     let before = *u;
-    egui::ComboBox::from_id_salt(id)
-        .selected_text(format!("units: {}", u.name()))
+    egui::ComboBox::new(id, "units")
+        .selected_text(u.name())
         .show_ui(ui, |ui| {
             for v in [Units::Auto, Units::Mm, Units::M, Units::In] {
                 ui.selectable_value(u, v, v.name());
@@ -512,23 +648,41 @@ pub fn tolerance_table(ui: &mut egui::Ui, t: &mut ToleranceSpec) {
                 ui.label(egui::RichText::new(h).small());
             }
             ui.end_row();
+            // Each field named for a screen reader (and kittest's check):
+            // "<dimension> lower, mm" and so on.
             for d in &mut t.dimensions {
                 ui.label(&d.name);
                 ui.label(format!("{:.3}", d.nominal_mm));
-                ui.add(
-                    egui::DragValue::new(&mut d.lower_mm)
-                        .speed(0.01)
-                        .max_decimals(3),
+                let name = d.name.clone();
+                let named = |r: egui::Response, what: &str| {
+                    let n = format!("{name} {what}");
+                    r.widget_info(|| {
+                        egui::WidgetInfo::labeled(egui::accesskit::Role::SpinButton, true, &n)
+                    });
+                };
+                named(
+                    ui.add(
+                        egui::DragValue::new(&mut d.lower_mm)
+                            .speed(0.01)
+                            .max_decimals(3),
+                    ),
+                    "lower, mm",
                 );
-                ui.add(
-                    egui::DragValue::new(&mut d.upper_mm)
-                        .speed(0.01)
-                        .max_decimals(3),
+                named(
+                    ui.add(
+                        egui::DragValue::new(&mut d.upper_mm)
+                            .speed(0.01)
+                            .max_decimals(3),
+                    ),
+                    "upper, mm",
                 );
-                ui.add(egui::DragValue::new(&mut d.levels).range(2..=15));
+                named(
+                    ui.add(egui::DragValue::new(&mut d.levels).range(2..=15)),
+                    "variant levels",
+                );
                 ui.end_row();
             }
-            ui.label("profile");
+            let l = ui.label("profile");
             ui.label("");
             ui.label("");
             ui.add(
@@ -536,7 +690,8 @@ pub fn tolerance_table(ui: &mut egui::Ui, t: &mut ToleranceSpec) {
                     .speed(0.01)
                     .range(0.0..=50.0)
                     .max_decimals(3),
-            );
+            )
+            .labelled_by(l.id);
             ui.end_row();
         });
 }

@@ -6,7 +6,7 @@ use super::action::Action;
 use super::commands::Command;
 use super::deburr_app::DeburrApp;
 use super::state::Alignment;
-use super::{job_dialogs, new_job, viewport};
+use super::{new_job, viewport};
 use crate::planner::geometry::math::Point3;
 use std::path::Path;
 
@@ -74,6 +74,7 @@ impl DeburrApp {
                         path.display()
                     );
                     self.panels.new_job = None;
+                    self.view.remember_saved(&path);
                 }
             }
             Action::DismissError => self.view.error = None,
@@ -99,11 +100,16 @@ impl DeburrApp {
         match c {
             Command::NewJob => {
                 if self.panels.new_job.is_none() {
-                    self.panels.new_job = Some(new_job::NewJobForm::default());
+                    self.panels.new_job = Some(new_job::NewJobForm::new(self.view.projects_dir()));
                 }
             }
             Command::OpenJob => {
-                if let Some(p) = job_dialogs::pick_file("Open job", &["toml"], false) {
+                let dir = self.doc.job_path.parent().map(Path::to_path_buf);
+                if let Some(p) = super::file_pick::open_file(
+                    "Open job",
+                    &[super::file_pick::JOBS],
+                    dir.as_deref(),
+                ) {
                     self.open_path(&p);
                 } else {
                     self.panels.open.0.show(&self.doc.job_path);

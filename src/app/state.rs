@@ -406,6 +406,18 @@ impl ViewState {
         }
     }
 
+    /// The folder a new job goes in by default.
+    pub(super) fn projects_dir(&self) -> PathBuf {
+        super::file_pick::projects_dir(self.settings.last_job_folder.as_deref())
+    }
+
+    /// Remembers the folder a job was saved in (with [`Self::remember_recent`]).
+    pub(super) fn remember_saved(&mut self, path: &Path) {
+        let p = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
+        self.settings.last_job_folder = p.parent().map(Path::to_path_buf);
+        self.remember_recent(path);
+    }
+
     /// Puts `path` first in the recent jobs (at most 8).
     pub(super) fn remember_recent(&mut self, path: &Path) {
         let p = path.canonicalize().unwrap_or_else(|_| path.to_path_buf());
@@ -441,6 +453,9 @@ pub enum StageState {
 #[serde(default)]
 pub struct UiSettings {
     pub recent: Vec<PathBuf>,
+    /// The folder the last job was saved in (Save as, New job): where the
+    /// next new job goes by default.
+    pub last_job_folder: Option<PathBuf>,
     pub show_plots: bool,
     pub point_px: f32,
 }
