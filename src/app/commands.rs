@@ -16,6 +16,7 @@ pub enum Command {
     Export,
     Compare,
     FitView,
+    FitCell,
     TogglePlots,
     AlignViews,
 }
@@ -98,7 +99,13 @@ pub const COMMANDS: &[CommandInfo] = &[
         command: Command::FitView,
         label: "Fit view",
         shortcut: sc(Modifiers::NONE, Key::F),
-        tip: "frame all visible layers",
+        tip: "frame the part (every visible layer but the arm)",
+    },
+    CommandInfo {
+        command: Command::FitCell,
+        label: "Fit cell",
+        shortcut: sc(Modifiers::SHIFT, Key::F),
+        tip: "show the arm and frame it with the part",
     },
     CommandInfo {
         command: Command::TogglePlots,

@@ -54,7 +54,7 @@ impl MenuBar {
                 }
             });
             ui.menu_button("View", |ui| {
-                for c in [Command::FitView, Command::TogglePlots] {
+                for c in [Command::FitView, Command::FitCell, Command::TogglePlots] {
                     if commands::menu_item(ui, c, true) {
                         out.push(Action::Command(c));
                     }

@@ -416,6 +416,71 @@ impl NewJobForm {
         enter
     }
 
+    /// The CAD's path with its Browse button; true when it changed.
+    fn cad_field(&mut self, ui: &mut egui::Ui, label: egui::Id) -> bool {
+        let mut changed = false;
+        ui.horizontal(|ui| {
+            changed |= ui
+                .add(
+                    egui::TextEdit::singleline(&mut self.cad)
+                        .desired_width(420.0)
+                        .hint_text("/path/to/part.stl")
+                        .id_salt("new cad"),
+                )
+                .labelled_by(label)
+                .lost_focus();
+            if ui
+                .button("Browse…")
+                .on_hover_text("choose the CAD mesh")
+                .clicked()
+            {
+                let dir = Path::new(self.cad.trim()).parent().map(Path::to_path_buf);
+                if let Some(p) = file_pick::open_file("CAD mesh", &[MESHES], dir.as_deref()) {
+                    self.cad = p.display().to_string();
+                    changed = true;
+                }
+            }
+        });
+        changed
+    }
+
+    /// The scans' paths with their Add button; true when they changed.
+    fn scans_field(&mut self, ui: &mut egui::Ui, label: egui::Id) -> bool {
+        let mut changed = false;
+        ui.horizontal(|ui| {
+            changed |= ui
+                .add(
+                    egui::TextEdit::multiline(&mut self.scans)
+                        .desired_width(420.0)
+                        .desired_rows(2)
+                        .hint_text("/path/to/scan.ply")
+                        .id_salt("new scans"),
+                )
+                .labelled_by(label)
+                .lost_focus();
+            if ui
+                .button("Add…")
+                .on_hover_text("add scan file(s)")
+                .clicked()
+            {
+                let dir = self
+                    .scan_paths()
+                    .last()
+                    .or(Some(&self.cad))
+                    .and_then(|p| Path::new(p.trim()).parent().map(Path::to_path_buf));
+                let picked = file_pick::open_files("Scan file(s)", &[CLOUDS], dir.as_deref());
+                for p in picked {
+                    if !self.scans.trim().is_empty() {
+                        self.scans.push('\n');
+                    }
+                    self.scans.push_str(&p.display().to_string());
+                    changed = true;
+                }
+            }
+        });
+        changed
+    }
+
     /// The input files (CAD, scans, the scanner-to-robot transform) with
     /// what each holds; true when a path or its units changed.
     fn files_grid(&mut self, ui: &mut egui::Ui) -> bool {
@@ -425,26 +490,7 @@ impl NewJobForm {
             .spacing([8.0, 6.0])
             .show(ui, |ui| {
                 let l = ui.label("CAD mesh");
-                changed |= ui
-                    .add(
-                        egui::TextEdit::singleline(&mut self.cad)
-                            .desired_width(420.0)
-                            .hint_text("/path/to/part.stl")
-                            .id_salt("new cad"),
-                    )
-                    .labelled_by(l.id)
-                    .lost_focus();
-                if ui
-                    .button("Browse…")
-                    .on_hover_text("choose the CAD mesh")
-                    .clicked()
-                {
-                    let dir = Path::new(self.cad.trim()).parent().map(Path::to_path_buf);
-                    if let Some(p) = file_pick::open_file("CAD mesh", &[MESHES], dir.as_deref()) {
-                        self.cad = p.display().to_string();
-                        changed = true;
-                    }
-                }
+                changed |= self.cad_field(ui, l.id);
                 ui.end_row();
                 ui.label("");
                 ui.horizontal(|ui| {
@@ -470,35 +516,7 @@ impl NewJobForm {
                 });
                 ui.end_row();
                 let l = ui.label("Scan file(s)\none per line");
-                changed |= ui
-                    .add(
-                        egui::TextEdit::multiline(&mut self.scans)
-                            .desired_width(420.0)
-                            .desired_rows(2)
-                            .hint_text("/path/to/scan.ply")
-                            .id_salt("new scans"),
-                    )
-                    .labelled_by(l.id)
-                    .lost_focus();
-                if ui
-                    .button("Add…")
-                    .on_hover_text("add scan file(s)")
-                    .clicked()
-                {
-                    let dir = self
-                        .scan_paths()
-                        .last()
-                        .or(Some(&self.cad))
-                        .and_then(|p| Path::new(p.trim()).parent().map(Path::to_path_buf));
-                    let picked = file_pick::open_files("Scan file(s)", &[CLOUDS], dir.as_deref());
-                    for p in picked {
-                        if !self.scans.trim().is_empty() {
-                            self.scans.push('\n');
-                        }
-                        self.scans.push_str(&p.display().to_string());
-                        changed = true;
-                    }
-                }
+                changed |= self.scans_field(ui, l.id);
                 ui.end_row();
                 ui.label("");
                 ui.vertical(|ui| {

@@ -86,7 +86,15 @@ fn stage_section(
         .default_open(open_by_default)
         .show(ui, |ui| {
             if let StageState::Running(f, m) = st {
-                ui.add(egui::ProgressBar::new(*f as f32).show_percentage());
+                // As wide as the panel's text, never past its edge.
+                let w = ui
+                    .available_width()
+                    .min(ui.clip_rect().right() - ui.cursor().left() - 8.0);
+                ui.add(
+                    egui::ProgressBar::new(*f as f32)
+                        .show_percentage()
+                        .desired_width(w.max(40.0)),
+                );
                 ui.label(egui::RichText::new(m).small());
             }
             stage_results(ui, s, stage, out);

@@ -130,6 +130,7 @@ impl DeburrApp {
             Command::Export => self.panels.export.show(&self.doc.job_path),
             Command::Compare => self.compare_methods(),
             Command::FitView => self.view.viewport.fit(&self.view.layers),
+            Command::FitCell => self.fit_cell(),
             Command::TogglePlots => {
                 self.view.settings.show_plots = !self.view.settings.show_plots;
                 self.view.save_settings();

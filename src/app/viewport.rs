@@ -162,14 +162,14 @@ impl Viewport {
         ui.horizontal_wrapped(|ui| {
             if ui
                 .button("Fit")
-                .on_hover_text("frame the part (every visible layer but the arm)")
+                .on_hover_text("frame the part (every visible layer but the arm) (F)")
                 .clicked()
             {
                 self.fit(layers);
             }
             cell = ui
                 .button("Fit cell")
-                .on_hover_text("show the arm and frame it with the part")
+                .on_hover_text("show the arm and frame it with the part (Shift+F)")
                 .clicked();
             for (label, v) in [
                 ("Top", ViewPreset::Top),
@@ -445,7 +445,10 @@ impl Viewport {
         if let Some((l, legend)) = view_legend(layers) {
             legend::colour_bar(&painter, rect, &l, legend);
         }
-        self.scale_bar(&painter, rect);
+        // Nothing loaded (a new job being filled in): no scale to show.
+        if layers.iter().any(|l| l.visible) {
+            self.scale_bar(&painter, rect);
+        }
         for (k, s) in markers {
             let p = rect.min + egui::vec2(s.x, s.y);
             let col = if self.drag_pick == Some(*k) {

@@ -92,3 +92,18 @@ pub fn text(ui: &mut egui::Ui, v: &mut String, label: &str, tip: &str) -> bool {
     })
     .inner
 }
+
+#[cfg(test)]
+mod tests {
+    use super::fine_step;
+
+    #[test]
+    fn a_shift_drag_moves_a_tenth_of_a_plain_one() {
+        // A 100 px rail over 0..=2.5: a plain 16 px drag moves 0.4, Shift 0.04.
+        let v = fine_step(0.8, 16.0, 100.0, 0.0, 2.5, false);
+        assert!((v - 0.84).abs() < 1e-9, "{v}");
+        // Logarithmic 0.01..=100: 100 px is four decades, so 25 px Shift is a tenth of one.
+        let v = fine_step(1.0, 25.0, 100.0, 0.01, 100.0, true);
+        assert!((v - 10f64.powf(0.1)).abs() < 1e-9, "{v}");
+    }
+}

@@ -146,3 +146,26 @@ pub fn run(
         seconds: t0.elapsed().as_secs_f64(),
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_changed_check_limit_is_named_with_its_default() {
+        assert!(changed_limits(&CheckParams::default()).is_empty());
+        let c = CheckParams {
+            max_inlier_rmse_mm: 0.25,
+            require_converged: true,
+            ..CheckParams::default()
+        };
+        let v = changed_limits(&c);
+        assert_eq!(
+            v,
+            vec![
+                "max_inlier_rmse_mm = 0.25 (default 1.5)".to_string(),
+                "require_converged = true (default false)".to_string(),
+            ]
+        );
+    }
+}
