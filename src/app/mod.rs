@@ -26,6 +26,7 @@ mod legend;
 mod menu;
 mod messages;
 pub mod new_job;
+mod new_job_fields;
 pub mod panels;
 pub mod params_ui;
 mod pipeline_panel;
