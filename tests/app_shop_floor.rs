@@ -239,7 +239,8 @@ fn a_new_job_from_files_loads_no_demo_behind_it() {
     let ui: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(config.join("ui.json")).unwrap()).unwrap();
     assert_eq!(ui["last_job_folder"], serde_json::json!(sub));
-    h.state_mut().open_files(&[job.cad.path.clone()]);
+    h.state_mut()
+        .open_files(std::slice::from_ref(&job.cad.path));
     h.run_steps(2);
     let next = h.state().panels.new_job.as_ref().unwrap().job_path.clone();
     assert_eq!(

@@ -150,12 +150,17 @@ pub fn new_job_window(ctx: &egui::Context, form: &mut Option<NewJobForm>) -> Vec
     };
     let mut open = true;
     let mut create = false;
+    // Taller than the window (many scans, many dimensions): it scrolls.
+    let room = ctx.content_rect().height() - 80.0;
     egui::Window::new("New job")
         .open(&mut open)
         .default_width(640.0)
+        .max_height(room.max(200.0))
         .show(ctx, |ui| {
-            ui.label("Your CAD mesh and scan file(s) (or drop them on the window); the picks on the parting line come after, Ctrl+click on the scan.");
-            create = f.ui(ui);
+            egui::ScrollArea::vertical().id_salt("new job scroll").show(ui, |ui| {
+                ui.label("Your CAD mesh and scan file(s) (or drop them on the window); the picks on the parting line come after, Ctrl+click on the scan.");
+                create = f.ui(ui);
+            });
         });
     let mut out = Vec::new();
     if create {
