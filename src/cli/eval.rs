@@ -62,6 +62,7 @@ pub fn eval_cmd(
             "why": why,
         })).collect::<Vec<_>>()),
         "corpus_table": corpus_table,
+        "outcomes": outcomes(&cases),
         "seconds": t0.elapsed().as_secs_f64(),
     });
     let text = serde_json::to_string_pretty(&json)?;
@@ -82,6 +83,10 @@ pub fn eval_cmd(
         println!("\ncorpus, one row per part:");
         print!("{t}");
     }
+    println!("\neach plan against the truth (wrong: RMSE > 0.5 mm, tool > 0.5 mm into the real part, or < 90 % of the reachable contour covered):");
+    for l in crate::planner::eval::verdict::count_lines(&cases) {
+        println!("  {l}");
+    }
     for f in &failures {
         println!("failed: {f}");
     }
@@ -92,6 +97,32 @@ pub fn eval_cmd(
         t0.elapsed().as_secs_f64()
     );
     Ok(failures.is_empty() && !cases.is_empty())
+}
+
+/// Every case's plan per method against the truth and the gate, with why
+/// it is wrong where it is.
+fn outcomes(cases: &[CaseResult]) -> serde_json::Value {
+    use crate::planner::eval::verdict;
+    cases
+        .iter()
+        .map(|c| {
+            let m: serde_json::Map<String, serde_json::Value> = c
+                .methods
+                .iter()
+                .map(|m| {
+                    (
+                        m.method.clone(),
+                        serde_json::json!({
+                            "outcome": verdict::outcome(c, m),
+                            "wrong_because": verdict::wrong_because(c, m),
+                            "reachable_coverage": verdict::reachable_coverage(c, m),
+                        }),
+                    )
+                })
+                .collect();
+            serde_json::json!({ "part": c.part, "seed": c.seed, "methods": m })
+        })
+        .collect()
 }
 
 /// The parts a run evaluates: the corpus file's, or the generated families

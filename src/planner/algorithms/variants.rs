@@ -11,6 +11,7 @@
 //! orthogonal directions compose (their stretches commute).
 
 use crate::planner::algorithms::registration::{align, Kernel, LocalParams, Source, Target};
+use crate::planner::algorithms::section;
 
 use crate::planner::core::error::{Error, Result};
 use crate::planner::core::progress::{Progress, Task};
@@ -93,17 +94,13 @@ pub struct Influence {
     pub varied: bool,
 }
 
-/// The longest section loop of `mesh` by `plane`, resampled: the rule
-/// the variants' influence has always used. The path's rule
-/// (`section::contour`: coplanar faces handled, the loop of largest area)
-/// differs on parts with several loops; moving the influence onto it
-/// changes the variants' outputs, so it waits for a change allowed to
-/// change them (issue 35 kept every output byte-identical).
+/// The contact contour of `mesh` by `plane`, resampled, by the path's own
+/// rule ([`section::contour`]: coplanar faces handled, the loop of largest
+/// area), so a dimension's influence is measured on the contour the path
+/// follows (before issue 38 the variants took the longest loop).
 fn contour(mesh: &TriMesh, plane: &Plane, spacing: f64) -> Vec<Point3> {
-    mesh.section(plane)
-        .into_iter()
-        .max_by(|a, b| a.length().total_cmp(&b.length()))
-        .map(|l| l.resample(spacing).points)
+    section::contour(mesh, plane, spacing)
+        .map(|c| c.0)
         .unwrap_or_default()
 }
 

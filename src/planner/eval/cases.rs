@@ -21,7 +21,7 @@ use crate::planner::synth::{self, PartKind, SynthParams};
 use serde::Serialize;
 
 /// One method on one case.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Default, Serialize)]
 pub struct MethodMetrics {
     pub method: String,
     pub trajectory_rmse_mm: f64,
@@ -78,7 +78,7 @@ pub struct MethodMetrics {
 }
 
 /// One generated case.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Default, Serialize)]
 pub struct CaseResult {
     pub part: String,
     pub seed: u64,

@@ -102,9 +102,9 @@ pub fn table(parts: &[(CaseSource, String)], cases: &[CaseResult], failures: &[S
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "| part | cases | pose error, mm / ° | TC-NICP RMSE, mm | rigid RMSE, mm | TC-NICP covered within 0.5 mm, % | passed (rigid nicp tcnicp variants hybrid) | TC-NICP refused by |"
+        "| part | cases | pose error, mm / ° | TC-NICP RMSE, mm | rigid RMSE, mm | TC-NICP covered within 0.5 mm, % | passed (rigid nicp tcnicp variants hybrid) | TC-NICP right+passed / right refused / wrong refused / wrong exported | TC-NICP refused by |"
     );
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
     for (src, _) in parts {
         let cs: Vec<&CaseResult> = cases.iter().filter(|c| c.part == src.name).collect();
         let failed = failures
@@ -140,9 +140,10 @@ pub fn table(parts: &[(CaseSource, String)], cases: &[CaseResult], failures: &[S
                 }
             }
         }
+        let n = super::verdict::counts(&cs, "tcnicp");
         let _ = writeln!(
             s,
-            "| {} | {}{} | {:.2} / {:.2} | {:.3} | {:.3} | {:.1} | {} | {} |",
+            "| {} | {}{} | {:.2} / {:.2} | {:.3} | {:.3} | {:.1} | {} | {} / {} / {} / {} | {} |",
             src.name,
             cs.len(),
             if failed > 0 {
@@ -156,6 +157,10 @@ pub fn table(parts: &[(CaseSource, String)], cases: &[CaseResult], failures: &[S
             rmse("rigid"),
             100.0 * mean(&|c| c.get("tcnicp").map(|x| x.coverage)),
             passed.join(" "),
+            n[0],
+            n[1],
+            n[2],
+            n[3],
             if refused.is_empty() {
                 "-".to_string()
             } else {

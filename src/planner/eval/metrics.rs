@@ -15,7 +15,7 @@ use serde::Serialize;
 
 /// Precision and recall of a burr segmentation against the generator's
 /// flash points.
-#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, Serialize, PartialEq)]
 pub struct Segmentation {
     pub true_positives: usize,
     pub predicted: usize,
@@ -195,7 +195,7 @@ pub fn burr_height_error(
 
 /// What the tool does to the real part (the generator's `real` mesh, flash
 /// not included): the TCP path and the file's body against it.
-#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, Serialize, PartialEq)]
 pub struct ToolFit {
     /// Proper self-crossings of the TCP path seen along the tool axis.
     pub tcp_crossings: usize,
