@@ -70,7 +70,7 @@ pub fn reachable_coverage(c: &CaseResult, m: &MethodMetrics) -> f64 {
 /// Why a plan is wrong (empty: it is right).
 pub fn wrong_because(c: &CaseResult, m: &MethodMetrics) -> Vec<String> {
     let mut why = Vec::new();
-    if !(m.trajectory_rmse_mm <= MAX_RMSE_MM) {
+    if m.trajectory_rmse_mm.is_nan() || m.trajectory_rmse_mm > MAX_RMSE_MM {
         why.push(format!(
             "trajectory RMSE {:.3} mm > {MAX_RMSE_MM} mm",
             m.trajectory_rmse_mm
@@ -83,7 +83,7 @@ pub fn wrong_because(c: &CaseResult, m: &MethodMetrics) -> Vec<String> {
         ));
     }
     let cov = reachable_coverage(c, m);
-    if !(cov >= MIN_REACHABLE_COVERAGE) {
+    if cov.is_nan() || cov < MIN_REACHABLE_COVERAGE {
         why.push(format!(
             "{:.0} % of the reachable contour covered < {:.0} %",
             100.0 * cov,

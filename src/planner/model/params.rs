@@ -538,6 +538,13 @@ pub struct CheckParams {
     /// rival.
     pub min_pose_share: f64,
     pub min_pose_margin: f64,
+    /// Localisation: along a motion the scan does not fix (the seen CAD
+    /// surface's point-to-plane information under 1 % of the strongest
+    /// direction's), the contact contour moves across its walls at most
+    /// this over the part's size (bounding-box diagonal), mm. A path that
+    /// does not depend on the motion (a cylinder's wall under a turn about
+    /// its axis) passes.
+    pub max_unfixed_path_mm: f64,
     /// Burr plane: RMS of the picks about their plane at most this, mm.
     pub max_pick_rms_mm: f64,
     /// Burr plane: share of the band's points labelled burr at least this
@@ -585,6 +592,7 @@ impl Default for CheckParams {
             coverage_slack_mm: 2.0,
             min_pose_share: 0.75,
             min_pose_margin: 0.005,
+            max_unfixed_path_mm: 0.5,
             max_pick_rms_mm: 1.0,
             min_burr_share: 0.05,
             max_section_length_change: 0.1,
@@ -621,6 +629,7 @@ impl CheckParams {
         let mm = [
             ("max_inlier_rmse_mm", self.max_inlier_rmse_mm),
             ("coverage_slack_mm", self.coverage_slack_mm),
+            ("max_unfixed_path_mm", self.max_unfixed_path_mm),
             ("max_pick_rms_mm", self.max_pick_rms_mm),
             ("section_slack_mm", self.section_slack_mm),
             ("max_contact_to_scan_mm", self.max_contact_to_scan_mm),

@@ -2,10 +2,12 @@
 //! registration starts ([`candidates`]), its schedule and the best fit over
 //! the starts ([`local`]), how well a pose explains the scan ([`score`]),
 //! the poses the part could be confused with ([`alternatives`]) and the
-//! decision between the pose and its rivals ([`decide`]).
+//! decision between the pose and its rivals ([`decide`]), and the motions
+//! the scan does not fix ([`fixing`]).
 
 pub mod alternatives;
 pub mod candidates;
 pub mod decide;
+pub mod fixing;
 pub mod local;
 pub mod score;

@@ -70,6 +70,7 @@ pub fn localisation(i: &ExportInput, cp: &CheckParams) -> Vec<Check> {
     out.push(c);
     out.push(coverage(i, cp));
     out.push(pose_margin(i, cp));
+    out.push(super::fixing::fixed(i, cp));
     out
 }
 

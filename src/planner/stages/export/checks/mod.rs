@@ -7,6 +7,7 @@
 mod all;
 pub mod check;
 mod deformation;
+mod fixing;
 mod limits;
 mod localisation;
 mod path;
