@@ -152,12 +152,14 @@ pub fn new_job_window(ctx: &egui::Context, form: &mut Option<NewJobForm>) -> Vec
     let mut create = false;
     // Taller than the window (many scans, many dimensions): it scrolls.
     let room = ctx.content_rect().height() - 80.0;
+    // Sized to its content (a resizable window with a scroll area opens at
+    // egui's default height and hid "Create job"), at most the window's.
     egui::Window::new("New job")
         .open(&mut open)
         .default_width(640.0)
-        .max_height(room.max(200.0))
+        .resizable(false)
         .show(ctx, |ui| {
-            egui::ScrollArea::vertical().id_salt("new job scroll").show(ui, |ui| {
+            egui::ScrollArea::vertical().id_salt("new job scroll").max_height(room.max(200.0)).min_scrolled_height(room.max(200.0)).show(ui, |ui| {
                 ui.label("Your CAD mesh and scan file(s) (or drop them on the window); the picks on the parting line come after, Ctrl+click on the scan.");
                 create = f.ui(ui);
             });
