@@ -128,13 +128,28 @@ fn on_scanned_wall(i: &ExportInput, cp: &CheckParams) -> Option<Check> {
         limit,
         "mm",
     );
+    // The typical distance where the wall is seen (a plan off the real
+    // wall by a millimetre can keep its largest under the limit; issue 38
+    // measures this before it judges anything).
+    let mut seen: Vec<f64> = d.iter().copied().filter(|x| *x < cap).collect();
+    seen.sort_by(f64::total_cmp);
+    let typical = if seen.is_empty() {
+        "no contact point sees the wall".to_string()
+    } else {
+        format!(
+            "median {:.3} mm over the {} of {} contact points that see the wall",
+            seen[seen.len() / 2],
+            seen.len(),
+            d.len()
+        )
+    };
     Some(if c.failed() {
         c.detail(format!(
-            "{} contact point(s) have no scan point of the part's wall beside them (within {slab} mm along the axis): the path is off the part, or the scan does not show the wall there (too sparse, hidden by the flash)",
+            "{} contact point(s) have no scan point of the part's wall beside them (within {slab} mm along the axis): the path is off the part, or the scan does not show the wall there (too sparse, hidden by the flash); {typical}",
             bad.len()
         ))
         .targets(bad)
     } else {
-        c
+        c.detail(typical)
     })
 }
