@@ -44,7 +44,7 @@ const ROWS: [Row; 19] = [
 /// The limits' editor; returns whether one changed. A changed limit shows
 /// its default in amber; "Defaults" puts every limit back.
 pub fn checks(ui: &mut egui::Ui, c: &mut CheckParams) -> bool {
-    let d = CheckParams::default();
+    let mut d = CheckParams::default();
     let mut changed = false;
     let n = crate::planner::stages::export::changed_limits(c).len();
     ui.horizontal_wrapped(|ui| {
@@ -60,13 +60,13 @@ pub fn checks(ui: &mut egui::Ui, c: &mut CheckParams) -> bool {
                 .on_hover_text("put every check limit back to its default")
                 .clicked()
             {
-                *c = d.clone();
+                *c = CheckParams::default();
                 changed = true;
             }
         }
     });
     for (field, label, unit, range, tip) in ROWS {
-        let default = *field(&mut d.clone());
+        let default = *field(&mut d);
         let v = field(c);
         changed |= num(ui, v, label, unit, range, tip);
         if (*v - default).abs() > 1e-12 {

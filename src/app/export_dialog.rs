@@ -106,10 +106,8 @@ impl ExportDialog {
                         ui.add(egui::Label::new(egui::RichText::new(format!("FAILED {}", c.line())).color(BAD)).wrap());
                     }
                     for f in &gate.findings {
-                        ui.add(egui::Label::new(egui::RichText::new(format!(
-                            "FAILED target {} (s = {:.1} mm): {}: {}",
-                            f.index + 1, f.s_mm, f.check, f.message
-                        )).color(BAD)).wrap());
+                        let t = egui::RichText::new(format!("FAILED {}", f.line())).color(BAD);
+                        ui.add(egui::Label::new(t).wrap());
                     }
                 });
             ui.separator();
@@ -228,13 +226,7 @@ fn gate_section(ui: &mut egui::Ui, gate: &crate::planner::stages::export::Gate) 
                 }
             }
             for f in &gate.findings {
-                let t = format!(
-                    "target {} (s = {:.1} mm): {}: {}",
-                    f.index + 1,
-                    f.s_mm,
-                    f.check,
-                    f.message
-                );
+                let t = f.line();
                 if ui.link(t).clicked() {
                     jump = Some(f.index);
                 }

@@ -118,16 +118,10 @@ pub fn path_end(ui: &mut egui::Ui, text: &str, width: f32) {
     if w <= width - 8.0 {
         return;
     }
-    let p = Path::new(text.trim());
-    let tail: Vec<String> = p
-        .components()
-        .rev()
-        .take(2)
-        .map(|c| c.as_os_str().to_string_lossy().into_owned())
-        .collect();
-    let tail: Vec<&str> = tail.iter().rev().map(String::as_str).collect();
+    let parts: Vec<_> = Path::new(text.trim()).components().collect();
+    let tail = PathBuf::from_iter(&parts[parts.len().saturating_sub(2)..]);
     ui.label(
-        egui::RichText::new(format!("…/{}", tail.join("/")))
+        egui::RichText::new(format!("…/{}", tail.display()))
             .weak()
             .small(),
     )

@@ -23,6 +23,20 @@ pub struct Finding {
     pub at: [f64; 3],
 }
 
+impl Finding {
+    /// `target N (s = S mm): check: message`, as the program's header, the
+    /// app's lists and the confirmation of a forced write show it.
+    pub fn line(&self) -> String {
+        format!(
+            "target {} (s = {:.1} mm): {}: {}",
+            self.index + 1,
+            self.s_mm,
+            self.check,
+            self.message
+        )
+    }
+}
+
 /// The gate's verdict.
 #[derive(Debug, Clone, Serialize)]
 pub struct Gate {

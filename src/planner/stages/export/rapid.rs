@@ -127,13 +127,7 @@ fn gate_lines(i: &ExportInput, e: &ExportOutput, mut l: Vec<String>) -> Vec<Stri
             front.push(format!("FAILED {}", c.line()));
         }
         for f in g.findings.iter().take(50) {
-            front.push(format!(
-                "FAILED target {} (s = {:.1} mm): {}: {}",
-                f.index + 1,
-                f.s_mm,
-                f.check,
-                f.message
-            ));
+            front.push(format!("FAILED {}", f.line()));
         }
         front.extend(l);
         return front;

@@ -10,19 +10,21 @@ use crate::planner::stages::export::checks::check::{Check, Verdict};
 use crate::planner::stages::export::ExportInput;
 use parry3d_f64::query::PointQueryWithLocation;
 
-pub fn fixed(i: &ExportInput, cp: &CheckParams) -> Check {
+/// `is_seen`: which template nodes the scan sees (as the coverage reads them).
+pub fn fixed(i: &ExportInput, cp: &CheckParams, is_seen: &[bool]) -> Check {
     let ps = &i.segment.part;
-    let spec = &i.inputs.tolerances;
-    // The CAD surface the scan sees: template nodes with a scan point
-    // within what the tolerances allow there plus the coverage slack.
+    // The CAD surface the scan sees.
     let t = &ps.template;
     let (mut seen, mut normals) = (Vec::new(), Vec::new());
-    for (x, n) in t.nodes.iter().zip(&t.normals) {
-        let reach = spec.admissible(x).reach_mm() + cp.coverage_slack_mm;
-        if ps.tree.nearest_within(x, reach).is_some() {
-            seen.push(*x);
-            normals.push(*n);
-        }
+    for ((x, n), _) in t
+        .nodes
+        .iter()
+        .zip(&t.normals)
+        .zip(is_seen)
+        .filter(|(_, s)| **s)
+    {
+        seen.push(*x);
+        normals.push(*n);
     }
     let size = i.inputs.cad.aabb().map_or(0.0, |b| (b.max - b.min).norm());
     let path = i.path;

@@ -68,10 +68,27 @@ pub fn localisation(i: &ExportInput, cp: &CheckParams) -> Vec<Check> {
         );
     }
     out.push(c);
-    out.push(coverage(i, cp));
+    let seen = seen_nodes(i, cp);
+    out.push(coverage(i, cp, &seen));
     out.push(pose_margin(i, cp));
-    out.push(super::fixing::fixed(i, cp));
+    out.push(super::fixing::fixed(i, cp, &seen));
     out
+}
+
+/// Which template nodes the scan sees: a scan point within what the
+/// tolerances allow there plus the coverage slack (the coverage and the
+/// motions the scan fixes read the same nodes).
+fn seen_nodes(i: &ExportInput, cp: &CheckParams) -> Vec<bool> {
+    let ps = &i.segment.part;
+    let spec = &i.inputs.tolerances;
+    ps.template
+        .nodes
+        .iter()
+        .map(|x| {
+            let reach = spec.admissible(x).reach_mm() + cp.coverage_slack_mm;
+            ps.tree.nearest_within(x, reach).is_some()
+        })
+        .collect()
 }
 
 /// The located pose against its strongest rival (the best distinct
@@ -125,9 +142,8 @@ fn pose_margin(i: &ExportInput, cp: &CheckParams) -> Check {
 }
 
 /// Share of the CAD's scan-facing surface that has scan points near it.
-fn coverage(i: &ExportInput, cp: &CheckParams) -> Check {
+fn coverage(i: &ExportInput, cp: &CheckParams, seen: &[bool]) -> Check {
     let ps = &i.segment.part;
-    let spec = &i.inputs.tolerances;
     // Sensors (part frame), one per distinct position; else robot +Z.
     let mut sensors: Vec<Point3> = Vec::new();
     if let Some(s) = &ps.sensors {
@@ -143,7 +159,7 @@ fn coverage(i: &ExportInput, cp: &CheckParams) -> Check {
     let up = ps.t_part_from_robot.rotation * Vec3::z();
     let t = &ps.template;
     let (mut facing, mut near) = (0usize, 0usize);
-    for (x, n) in t.nodes.iter().zip(&t.normals) {
+    for ((x, n), seen) in t.nodes.iter().zip(&t.normals).zip(seen) {
         let faces = if sensors.is_empty() {
             n.dot(&up) > 0.3
         } else {
@@ -156,8 +172,7 @@ fn coverage(i: &ExportInput, cp: &CheckParams) -> Check {
             continue;
         }
         facing += 1;
-        let reach = spec.admissible(x).reach_mm() + cp.coverage_slack_mm;
-        if ps.tree.nearest_within(x, reach).is_some() {
+        if *seen {
             near += 1;
         }
     }
