@@ -147,3 +147,43 @@ fn own_shapes_are_located_or_refused_and_no_wrong_plan_passes() {
         }
     }
 }
+
+/// ADIS 16480 (near-symmetric; a recess in its outline the file cannot
+/// enter along its axis), seed 1 at the corpus's 0.5 mm spacing (at 1 mm
+/// the deformed fits' 29 to 13 points do not decide), merged: the rigid stage cannot
+/// tell the pose from its 180° turn, so both are deformed within the
+/// tolerances and compared again (`localise::deformed`); the located pose
+/// is right, and the decision must say so. The recess is bridged, not
+/// entered: TC-NICP's plan keeps the tool out of the real part.
+#[test]
+fn a_near_symmetric_part_is_decided_after_the_deformation() {
+    let parts = corpus::load(&corpus_file()).unwrap();
+    let (src, _) = parts.iter().find(|(s, _)| s.name == "adis16480").unwrap();
+    let c = cases::Condition {
+        scan_spacing_mm: 0.5,
+        merged: true,
+        ..Default::default()
+    };
+    let r = cases::run_case(src, 1, &c, &Progress::none()).unwrap();
+    eprintln!(
+        "adis16480: pose {:.3} mm {:.3}°",
+        r.pose_error_mm, r.pose_error_deg
+    );
+    assert!(r.pose_error_mm < 0.5 && r.pose_error_deg < 0.5);
+    let m = r.methods.iter().find(|m| m.method == "tcnicp").unwrap();
+    let margin = m
+        .checks
+        .iter()
+        .find(|c| c.id == "localisation.pose_margin")
+        .unwrap();
+    eprintln!("  {}: {}", margin.value, margin.detail);
+    assert!(
+        margin.detail.contains("deformed within the tolerances"),
+        "{}",
+        margin.detail
+    );
+    assert!(!margin.failed(), "{}", margin.detail);
+    assert!(m.tool.max_penetration_mm <= 0.5, "{:?}", m.tool);
+    assert!(m.trajectory_rmse_mm < 0.5, "{}", m.trajectory_rmse_mm);
+    assert!(m.gate_passed, "refused by {:?}", failed_checks(m));
+}

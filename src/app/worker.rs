@@ -202,6 +202,11 @@ fn compare(pipe: &Pipeline, req: &Request, send: &dyn Fn(Msg)) {
             &DeformInput {
                 inputs,
                 segment: seg,
+                rigid: Some(rigid.as_ref()),
+                scatter_mm: pipe
+                    .prep()
+                    .and_then(|p| p.sampling)
+                    .map_or(0.0, |s| s.noise_mm),
             },
             &p.deform,
             &p.variants,

@@ -44,20 +44,20 @@ fn hits(
     tcp: &[Point3],
     axis: &Vec3,
     tool: Cylinder,
-    spacing_mm: f64,
     extra_length: &(dyn Fn(usize) -> f64 + Sync),
     radial: bool,
 ) -> Vec<(usize, f64)> {
     let fp = Footprints::new(tcp, axis);
     let a = fp.axis;
-    let k = ((2.0 * tool.radius_mm / spacing_mm.max(1e-3)).ceil() as usize + 4).min(64);
     let r = tool.radius_mm;
     points
         .par_iter()
         .flat_map_iter(|p| {
             let flat = p - a * a.dot(&p.coords);
+            // Every tip within the radius (dense round a corner), and a
+            // quick miss for a point far from the path.
             fp.tree
-                .knn(&flat, k)
+                .radius(&flat, r)
                 .into_iter()
                 .filter(|nb| nb.dist < r)
                 .filter_map(|nb| {
@@ -87,7 +87,6 @@ pub fn penetration(
     tcp: &[Point3],
     axis: &Vec3,
     tool: Cylinder,
-    spacing_mm: f64,
     extra_length: &(dyn Fn(usize) -> f64 + Sync),
 ) -> (Vec<f64>, Vec<usize>) {
     let n = tcp.len();
@@ -96,7 +95,7 @@ pub fn penetration(
     if n == 0 {
         return (depth, count);
     }
-    for (i, d) in hits(points, tcp, axis, tool, spacing_mm, extra_length, false) {
+    for (i, d) in hits(points, tcp, axis, tool, extra_length, false) {
         depth[i] = depth[i].max(d);
         count[i] += 1;
     }
@@ -112,7 +111,6 @@ pub fn penetration_kth(
     tcp: &[Point3],
     axis: &Vec3,
     tool: Cylinder,
-    spacing_mm: f64,
     extra_length: &(dyn Fn(usize) -> f64 + Sync),
     k: usize,
 ) -> Vec<f64> {
@@ -122,7 +120,7 @@ pub fn penetration_kth(
     }
     // The k deepest per target, kept sorted (deepest first).
     let mut top: Vec<Vec<f64>> = vec![Vec::new(); n];
-    for (i, d) in hits(points, tcp, axis, tool, spacing_mm, extra_length, false) {
+    for (i, d) in hits(points, tcp, axis, tool, extra_length, false) {
         let t = &mut top[i];
         let at = t.partition_point(|x| *x >= d);
         if at < k {
@@ -135,31 +133,42 @@ pub fn penetration_kth(
         .collect()
 }
 
+/// What stepping the tips out gave: how many moved, the largest move (mm),
+/// and the tips no step along their outward direction clears (an overhang
+/// above the plane, a wall across a narrow recess): the tool cannot get to
+/// their contact points from its axis.
+#[derive(Debug, Clone, Default)]
+pub struct Cleared {
+    pub moved: usize,
+    pub max_step_mm: f64,
+    /// Per tip, how far it stepped, mm.
+    pub step_mm: Vec<f64>,
+    pub blocked: Vec<bool>,
+}
+
 /// Moves each tip out along its `outward` direction (across the axis)
 /// until no point of `points` lies inside its cylinder (of `radius`,
 /// reaching from the tip up the axis without end) by more than `tol_mm`,
 /// measured across the axis. A few rounds (a move off one wall can meet
-/// another). Returns how many tips moved and the largest move, mm.
+/// another); a tip still inside after them, or stepped out farther than
+/// the radius, is blocked.
 pub fn push_clear(
     points: &[Point3],
     tcp: &mut [Point3],
     outward: &[Vec3],
     axis: &Vec3,
     radius: f64,
-    spacing_mm: f64,
     tol_mm: f64,
-) -> (usize, f64) {
+) -> Cleared {
+    const ROUNDS: usize = 4;
     let n = tcp.len();
     let mut total = vec![0.0f64; n];
-    for _ in 0..4 {
-        let body = Cylinder {
-            radius_mm: radius,
-            length_mm: f64::INFINITY,
-        };
-        let hits = hits(points, tcp, axis, body, spacing_mm, &|_| 0.0, true);
-        let mut over = vec![0.0f64; n];
-        for (i, d) in hits {
-            over[i] = over[i].max(d);
+    let mut blocked = vec![false; n];
+    for round in 0..=ROUNDS {
+        let over = radial_overlap(points, tcp, axis, radius);
+        if round == ROUNDS {
+            blocked = over.iter().map(|o| *o > tol_mm).collect();
+            break;
         }
         let mut any = false;
         for i in 0..n {
@@ -176,8 +185,71 @@ pub fn push_clear(
             break;
         }
     }
-    let moved = total.iter().filter(|t| **t > 0.0).count();
-    (moved, total.iter().copied().fold(0.0, f64::max))
+    // Stepped out farther than the radius, the tool no longer touches its
+    // contact point (and may have gone through a thin wall): it bridges it.
+    for (b, t) in blocked.iter_mut().zip(&total) {
+        *b |= *t > radius;
+    }
+    Cleared {
+        moved: total.iter().filter(|t| **t > 0.0).count(),
+        max_step_mm: total.iter().copied().fold(0.0, f64::max),
+        step_mm: total,
+        blocked,
+    }
+}
+
+/// Per tip, how far the deepest of `points` lies inside its cylinder of
+/// `radius` from the tip up the axis without end, across the axis (0 where
+/// none does), mm.
+pub fn radial_overlap(points: &[Point3], tcp: &[Point3], axis: &Vec3, radius: f64) -> Vec<f64> {
+    let body = Cylinder {
+        radius_mm: radius,
+        length_mm: f64::INFINITY,
+    };
+    let mut over = vec![0.0f64; tcp.len()];
+    for (i, d) in hits(points, tcp, axis, body, &|_| 0.0, true) {
+        over[i] = over[i].max(d);
+    }
+    over
+}
+
+/// The TCP path as the robot moves it, for measuring the body along the
+/// moves and not only at the targets: every target, and between targets
+/// farther apart than `gap_mm` (a bridge over a span the tool cannot
+/// reach) points every `gap_mm` on the straight move; each with the target
+/// its move starts from.
+pub fn along_moves(tcp: &[Point3], closed: bool, gap_mm: f64) -> (Vec<Point3>, Vec<usize>) {
+    let n = tcp.len();
+    let gap = gap_mm.max(0.05);
+    let (mut pts, mut owner) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    for i in 0..n {
+        pts.push(tcp[i]);
+        owner.push(i);
+        let j = if i + 1 < n {
+            i + 1
+        } else if closed && n > 1 {
+            0
+        } else {
+            continue;
+        };
+        let d = tcp[j] - tcp[i];
+        let k = (d.norm() / gap).ceil() as usize;
+        for m in 1..k {
+            pts.push(tcp[i] + d * (m as f64 / k as f64));
+            owner.push(i);
+        }
+    }
+    (pts, owner)
+}
+
+/// Per target, the largest of `depth` over the points of its move
+/// (`owner`, from [`along_moves`]).
+pub fn per_target(depth: &[f64], owner: &[usize], n: usize) -> Vec<f64> {
+    let mut out = vec![0.0f64; n];
+    for (d, &i) in depth.iter().zip(owner) {
+        out[i] = out[i].max(*d);
+    }
+    out
 }
 
 /// Points on the triangles of `mesh` that come within `reach` of the TCPs'
@@ -359,15 +431,15 @@ const BODY_TOLERANCE_MM: f64 = 0.02;
 
 /// Steps each TCP out along its normal until the file's cylinder (radius
 /// `radius_mm`), from the tip up through the part's whole height, clears the
-/// mesh. Returns how many moved and the largest step, mm.
+/// mesh ([`Cleared`]; the tips it cannot clear, or steps out farther than
+/// the radius, blocked).
 pub fn clear_body(
     mesh: &TriMesh,
     tcp: &mut [Point3],
     normal: &[Vec3],
     a: &Vec3,
     radius_mm: f64,
-    spacing_mm: f64,
-) -> (usize, f64) {
+) -> Cleared {
     let top = mesh
         .vertices
         .iter()
@@ -378,15 +450,19 @@ pub fn clear_body(
         .map(|q| a.dot(&q.coords))
         .fold(f64::INFINITY, f64::min);
     let samples = sample_for_tool(mesh, tcp, a, radius_mm, (low, top), PLAN_SAMPLING);
-    push_clear(
-        &samples,
-        tcp,
-        normal,
-        a,
-        radius_mm,
-        spacing_mm,
-        BODY_TOLERANCE_MM,
-    )
+    let mut c = push_clear(&samples, tcp, normal, a, radius_mm, BODY_TOLERANCE_MM);
+    if c.moved > 0 {
+        // A tip stepped far may have left the mesh sampled about the first
+        // tips: the moved ones measured again about where they are now.
+        let moved: Vec<usize> = (0..tcp.len()).filter(|&i| c.step_mm[i] > 0.0).collect();
+        let tips: Vec<Point3> = moved.iter().map(|&i| tcp[i]).collect();
+        let again = sample_for_tool(mesh, &tips, a, radius_mm, (low, top), PLAN_SAMPLING);
+        let over = radial_overlap(&again, &tips, a, radius_mm);
+        for (&i, o) in moved.iter().zip(over) {
+            c.blocked[i] |= o > BODY_TOLERANCE_MM;
+        }
+    }
+    c
 }
 
 #[cfg(test)]
@@ -408,17 +484,64 @@ mod tests {
             length_mm: 20.0,
         };
         let tcp = [Point3::new(2.5, 0.0, 1.0), Point3::new(3.2, 0.0, 1.0)];
-        let (d, c) = penetration(&wall, &tcp, &Vec3::z(), tool, 1.0, &|_| 0.0);
+        let (d, c) = penetration(&wall, &tcp, &Vec3::z(), tool, &|_| 0.0);
         assert!((d[0] - 0.5).abs() < 1e-3, "{d:?}");
         assert!(c[0] > 0);
         assert_eq!(d[1], 0.0);
         // Below the tip: nothing enters from under the flat end.
         let tcp = [Point3::new(2.5, 0.0, 11.0)];
-        let (d, _) = penetration(&wall, &tcp, &Vec3::z(), tool, 1.0, &|_| 0.0);
+        let (d, _) = penetration(&wall, &tcp, &Vec3::z(), tool, &|_| 0.0);
         assert_eq!(d[0], 0.0);
         // A longer swept body (an approach from above) reaches it.
         let tcp = [Point3::new(2.5, 0.0, -25.0)];
-        let (d, _) = penetration(&wall, &tcp, &Vec3::z(), tool, 1.0, &|_| 10.0);
+        let (d, _) = penetration(&wall, &tcp, &Vec3::z(), tool, &|_| 10.0);
         assert!((d[0] - 0.5).abs() < 1e-3, "{d:?}");
+    }
+
+    #[test]
+    fn a_tip_in_a_recess_narrower_than_the_file_is_blocked() {
+        // Two walls x = 0 and x = 5 (a 5 mm slot), the axis +z; a 3 mm
+        // file on the wall x = 0 steps out along +x into the far wall.
+        let mut walls = Vec::new();
+        for x in [0.0, 5.0] {
+            for j in -30..=30 {
+                for k in 0..=50 {
+                    walls.push(Point3::new(x, j as f64 * 0.1, k as f64 * 0.2));
+                }
+            }
+        }
+        // A tip on a plain wall beside it (x = -20) for contrast.
+        for j in -30..=30 {
+            for k in 0..=50 {
+                walls.push(Point3::new(-20.0, j as f64 * 0.1, k as f64 * 0.2));
+            }
+        }
+        let mut tcp = [Point3::new(2.5, 0.0, 1.0), Point3::new(-21.0, 0.0, 1.0)];
+        let out = [Vec3::x(), -Vec3::x()];
+        let c = push_clear(&walls, &mut tcp, &out, &Vec3::z(), 3.0, 0.02);
+        assert!(c.blocked[0], "the slot's tip is not blocked");
+        assert!(!c.blocked[1]);
+        assert!((c.step_mm[1] - 2.01).abs() < 0.02, "{:?}", c.step_mm);
+    }
+
+    #[test]
+    fn a_long_move_is_measured_along_its_length() {
+        let tcp = [
+            Point3::new(0.0, 0.0, 0.0),
+            Point3::new(10.0, 0.0, 0.0),
+            Point3::new(10.5, 0.0, 0.0),
+        ];
+        let (pts, owner) = along_moves(&tcp, false, 1.0);
+        assert_eq!(pts.len(), 3 + 9);
+        assert_eq!(owner.iter().filter(|o| **o == 0).count(), 10);
+        assert!(pts.iter().any(|p| (p.x - 5.0).abs() < 1e-9));
+        let depth: Vec<f64> = pts
+            .iter()
+            .map(|p| if (p.x - 5.0).abs() < 1e-9 { 1.5 } else { 0.0 })
+            .collect();
+        assert_eq!(per_target(&depth, &owner, 3), vec![1.5, 0.0, 0.0]);
+        // Closed: the move back to the start as well.
+        let (pts, _) = along_moves(&tcp, true, 1.0);
+        assert_eq!(pts.len(), 3 + 9 + 10);
     }
 }

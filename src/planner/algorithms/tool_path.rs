@@ -37,6 +37,133 @@ pub struct ToolPath {
     pub contour_s_mm: Vec<f64>,
 }
 
+/// How far a straight move between two targets may cut inside the tool's
+/// offset curve (round a convex corner the TCP runs on an arc of the
+/// radius, and the robot moves straight from target to target), mm.
+pub const CHORD_TOLERANCE_MM: f64 = 0.01;
+
+/// The targets' arrays, kept in step.
+struct Targets {
+    contact: Contact,
+    nominal_n: Vec<Vec3>,
+    tcp_raw: Vec<Point3>,
+    tcp: Vec<Point3>,
+}
+
+impl Targets {
+    /// Adds targets on the moves whose middle comes closer than the radius
+    /// to the contour by more than `tol_mm` (round a convex corner): each
+    /// such move split so its chord stays within `tol_mm` of the arc, the
+    /// new targets pushed out to the radius and their contact point, normal
+    /// and displacement interpolated.
+    fn densify_arcs(
+        &mut self,
+        (frame, grid, plane): (&PlaneFrame, &offset::SegmentGrid, &Plane),
+        closed: bool,
+        r: f64,
+        tol_mm: f64,
+    ) {
+        let n = self.tcp.len();
+        let moves = if closed { n } else { n.saturating_sub(1) };
+        let max_chord = (8.0 * r * tol_mm).sqrt();
+        let mut splits = vec![0usize; n];
+        for (i, split) in splits.iter_mut().enumerate().take(moves) {
+            let (a, b) = (self.tcp[i], self.tcp[(i + 1) % n]);
+            let mid = frame.uv(&Point3::from((a.coords + b.coords) / 2.0));
+            if r - offset::distance(grid, mid, r) > tol_mm {
+                *split = ((a - b).norm() / max_chord).ceil() as usize;
+            }
+        }
+        if splits.iter().all(|k| *k <= 1) {
+            return;
+        }
+        let c = &self.contact;
+        let mut out = Targets {
+            contact: Contact {
+                nominal: Vec::new(),
+                displacement: Vec::new(),
+                contact: Vec::new(),
+                normal: Vec::new(),
+                wall: c.wall,
+                s_mm: Vec::new(),
+                length_mm: c.length_mm,
+            },
+            nominal_n: Vec::new(),
+            tcp_raw: Vec::new(),
+            tcp: Vec::new(),
+        };
+        let lerp = |a: &Point3, b: &Point3, t: f64| a + (b - a) * t;
+        let unit = |a: &Vec3, b: &Vec3, t: f64| (a + (b - a) * t).normalize();
+        for (i, split) in splits.iter().enumerate() {
+            let j = (i + 1) % n;
+            let k = (*split).max(1);
+            for m in 0..k {
+                let t = m as f64 / k as f64;
+                let o = &mut out.contact;
+                o.nominal.push(lerp(&c.nominal[i], &c.nominal[j], t));
+                o.displacement
+                    .push(c.displacement[i] + (c.displacement[j] - c.displacement[i]) * t);
+                o.contact.push(lerp(&c.contact[i], &c.contact[j], t));
+                o.normal.push(unit(&c.normal[i], &c.normal[j], t));
+                let ds = (c.s_mm[j] - c.s_mm[i]).max(0.0);
+                o.s_mm.push(c.s_mm[i] + ds * t);
+                out.nominal_n
+                    .push(unit(&self.nominal_n[i], &self.nominal_n[j], t));
+                out.tcp_raw
+                    .push(lerp(&self.tcp_raw[i], &self.tcp_raw[j], t));
+                let q = lerp(&self.tcp[i], &self.tcp[j], t);
+                let mut uv = [frame.uv(&q)];
+                offset::push_out(&mut uv, grid, r);
+                out.tcp.push(frame.at(uv[0], plane.signed_distance(&q)));
+            }
+        }
+        *self = out;
+    }
+}
+
+impl ToolPath {
+    /// Takes out the targets whose tool body cannot get to the contour
+    /// (`blocked`, from the body clearance: an overhang above the plane, a
+    /// recess narrower than the file along the axis) and lists each run of
+    /// them as a span the tool bridges, like the offset's loops.
+    pub fn drop_blocked(&mut self, blocked: &[bool], plane: &Plane, closed: bool, p: &PathParams) {
+        if !blocked.iter().any(|b| *b) || blocked.len() != self.tcp.len() {
+            return;
+        }
+        let keep: Vec<bool> = blocked.iter().map(|b| !b).collect();
+        if keep.iter().filter(|k| **k).count() < 3 {
+            return;
+        }
+        let frame = PlaneFrame::new(plane);
+        let c = &self.contact;
+        let contour2: Vec<P2> = c.contact.iter().map(|q| frame.uv(q)).collect();
+        let tcp2: Vec<P2> = self.tcp.iter().map(|q| frame.uv(q)).collect();
+        let spans = unreachable_spans(&keep, &contour2, &tcp2, &c.s_mm, closed, p);
+        // The offset's own spans inside a blocked one are part of it.
+        self.unreachable.retain(|u| {
+            !spans
+                .iter()
+                .any(|b| b.contains(u.from_s_mm) && b.contains(u.to_s_mm))
+        });
+        self.unreachable.extend(spans);
+        self.unreachable
+            .sort_by(|a, b| a.from_s_mm.total_cmp(&b.from_s_mm));
+        let k = |v: &[Vec3]| offset::kept(v, &keep);
+        self.contact = Contact {
+            nominal: offset::kept(&c.nominal, &keep),
+            displacement: k(&c.displacement),
+            contact: offset::kept(&c.contact, &keep),
+            normal: k(&c.normal),
+            wall: c.wall,
+            s_mm: offset::kept(&c.s_mm, &keep),
+            length_mm: c.length_mm,
+        };
+        self.nominal_n = k(&self.nominal_n);
+        self.tcp_raw = offset::kept(&self.tcp_raw, &keep);
+        self.tcp = offset::kept(&self.tcp, &keep);
+    }
+}
+
 pub fn tool_path(
     plane: &Plane,
     nominal_n: &[Vec3],
@@ -89,11 +216,19 @@ pub fn tool_path(
         .zip(&tcp2)
         .map(|(q, uv)| frame.at(*uv, plane.signed_distance(q)))
         .collect();
-    Ok(ToolPath {
-        nominal_n: offset::kept(nominal_n, &keep),
+    let mut t = Targets {
         contact: kept,
+        nominal_n: offset::kept(nominal_n, &keep),
         tcp_raw,
         tcp,
+    };
+    let corner = (&frame, &grid, plane);
+    t.densify_arcs(corner, closed, p.tool_radius_mm, CHORD_TOLERANCE_MM);
+    Ok(ToolPath {
+        nominal_n: t.nominal_n,
+        contact: t.contact,
+        tcp_raw: t.tcp_raw,
+        tcp: t.tcp,
         smoothing: SmoothingReport {
             lambda: sm.lambda,
             max_dev_mm: sm.max_dev_mm,
@@ -104,4 +239,108 @@ pub fn tool_path(
         contour: c.contact,
         contour_s_mm: c.s_mm,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::planner::algorithms::wall::WallRefinement;
+
+    /// A 20 x 20 mm square at z = 0, counter-clockwise, at 1 mm, with its
+    /// outward normals (the corners' diagonal).
+    fn square() -> Contact {
+        let corners = [[0.0, 0.0], [20.0, 0.0], [20.0, 20.0], [0.0, 20.0]];
+        let (mut contact, mut normal) = (Vec::new(), Vec::new());
+        for k in 0..4 {
+            let (a, b) = (corners[k], corners[(k + 1) % 4]);
+            let out = Vec3::new(b[1] - a[1], a[0] - b[0], 0.0).normalize();
+            let prev = normal.last().copied().unwrap_or(Vec3::new(-1.0, 0.0, 0.0));
+            for i in 0..20 {
+                let t = i as f64 / 20.0;
+                contact.push(Point3::new(
+                    a[0] + (b[0] - a[0]) * t,
+                    a[1] + (b[1] - a[1]) * t,
+                    0.0,
+                ));
+                normal.push(if i == 0 {
+                    (out + prev).normalize()
+                } else {
+                    out
+                });
+            }
+        }
+        let n = contact.len();
+        Contact {
+            nominal: contact.clone(),
+            displacement: vec![Vec3::zeros(); n],
+            s_mm: (0..n).map(|i| i as f64).collect(),
+            contact,
+            normal,
+            wall: WallRefinement::default(),
+            length_mm: n as f64,
+        }
+    }
+
+    /// Distance from `p` (z ignored) to the square's outline.
+    fn to_square(p: &Point3) -> f64 {
+        let dx = (p.x - 20.0).max(-p.x).max(0.0);
+        let dy = (p.y - 20.0).max(-p.y).max(0.0);
+        (dx * dx + dy * dy).sqrt()
+    }
+
+    #[test]
+    fn straight_moves_round_a_convex_corner_stay_out_to_the_radius() {
+        let plane = Plane::from_point_normal(&Point3::origin(), &Vec3::z()).unwrap();
+        let c = square();
+        let n_in = c.contact.len();
+        let nominal_n = c.normal.clone();
+        let p = PathParams::default();
+        let t = tool_path(&plane, &nominal_n, c, true, &p).unwrap();
+        assert!(t.tcp.len() > n_in, "no targets added round the corners");
+        let n = t.tcp.len();
+        assert_eq!(t.contact.contact.len(), n);
+        assert_eq!(t.contact.s_mm.len(), n);
+        let mut worst = f64::INFINITY;
+        for i in 0..n {
+            let (a, b) = (t.tcp[i], t.tcp[(i + 1) % n]);
+            for k in 0..=10 {
+                let q = a + (b - a) * (k as f64 / 10.0);
+                worst = worst.min(to_square(&q));
+            }
+        }
+        // Without the added targets a move across a corner's arc cuts
+        // 0.2 mm inside the radius.
+        assert!(
+            worst > p.tool_radius_mm - CHORD_TOLERANCE_MM - 0.005,
+            "a move comes {worst:.3} mm from the square"
+        );
+    }
+
+    #[test]
+    fn blocked_targets_go_and_their_run_is_a_bridged_span() {
+        let plane = Plane::from_point_normal(&Point3::origin(), &Vec3::z()).unwrap();
+        let c = square();
+        let nominal_n = c.normal.clone();
+        let p = PathParams::default();
+        let mut t = tool_path(&plane, &nominal_n, c, true, &p).unwrap();
+        let n = t.tcp.len();
+        let spans_before = t.unreachable.len();
+        // The targets whose contact points lie on the bottom edge's middle.
+        let blocked: Vec<bool> = t
+            .contact
+            .contact
+            .iter()
+            .map(|q| q.y.abs() < 1e-9 && q.x > 5.5 && q.x < 14.5)
+            .collect();
+        let gone = blocked.iter().filter(|b| **b).count();
+        assert!(gone >= 9);
+        t.drop_blocked(&blocked, &plane, true, &p);
+        assert_eq!(t.tcp.len(), n - gone);
+        assert_eq!(t.contact.normal.len(), n - gone);
+        assert_eq!(t.nominal_n.len(), n - gone);
+        assert_eq!(t.unreachable.len(), spans_before + 1);
+        let u = t.unreachable.iter().find(|u| u.contains(10.0)).unwrap();
+        assert!(u.from_s_mm > 5.0 && u.to_s_mm < 15.0, "{u:?}");
+        assert_eq!(u.targets_removed, gone);
+    }
 }

@@ -230,16 +230,19 @@ pub fn tool_against_real(
         radius_mm: p.tool_radius_mm,
         length_mm: tool_length_mm,
     };
-    let range = clearance::body_heights(&tcp, &axis, tool_length_mm, 0.0);
+    // The body along the moves (a bridge is one long straight move).
+    let (moves, owner) = clearance::along_moves(&tcp, path.closed, p.spacing_mm);
+    let range = clearance::body_heights(&moves, &axis, tool_length_mm, 0.0);
     let samples = clearance::sample_for_tool(
         real,
-        &tcp,
+        &moves,
         &axis,
         p.tool_radius_mm,
         range,
         clearance::TRUTH_SAMPLING,
     );
-    let (depth, _) = clearance::penetration(&samples, &tcp, &axis, tool, p.spacing_mm, &|_| 0.0);
+    let (depth, _) = clearance::penetration(&samples, &moves, &axis, tool, &|_| 0.0);
+    let depth = clearance::per_target(&depth, &owner, tcp.len());
     let tree = KdTree::new(&samples);
     let steps = (p.contact_height_mm / 0.25).ceil().max(1.0) as usize;
     let mut overlap: Vec<f64> = tcp

@@ -186,7 +186,7 @@ impl RunRow for SegmentRow {
 pub struct DeformRow;
 impl Row for DeformRow {
     const STAGE: Stage = Stage::Deform;
-    const READS: &'static [Stage] = &[Stage::Inputs, Stage::Segment];
+    const READS: &'static [Stage] = &[Stage::Inputs, Stage::Prep, Stage::Rigid, Stage::Segment];
     type Params = (DeformParams, VariantParams, Method, u64);
     fn params(job: &Job) -> Self::Params {
         let p = &job.params;
@@ -201,9 +201,12 @@ impl RunRow for DeformRow {
         _: &mut StageCache,
         pr: &Progress,
     ) -> Result<DeformOutput> {
+        let prep: &PrepOutput = o.get()?;
         let input = DeformInput {
             inputs: o.get()?,
             segment: o.get()?,
+            rigid: Some(o.get::<RigidOutput>()?.as_ref()),
+            scatter_mm: prep.sampling.map_or(0.0, |s| s.noise_mm),
         };
         deform::run(&input, &p.0, &p.1, p.2, p.3, pr)
     }

@@ -3,6 +3,8 @@
 //! can switch), the rigid baseline (no displacement), and the job's method
 //! selected for the stages after it.
 
+use crate::planner::algorithms::localise::decide;
+use crate::planner::algorithms::localise::deformed::{self, DeformedEvidence};
 use crate::planner::algorithms::mesh_fit::{pointcloud_rmse, pointcloud_rmse_to};
 use crate::planner::algorithms::nicp::{Deformation, Field, Target};
 use crate::planner::algorithms::variants::VariantOutput;
@@ -17,6 +19,7 @@ use crate::planner::model::params::DeformParams;
 use crate::planner::model::params::VariantParams;
 use crate::planner::model::tolerance::ToleranceSpec;
 use crate::planner::stages::inputs::Inputs;
+use crate::planner::stages::rigid::RigidOutput;
 use crate::planner::stages::segment::SegmentOutput;
 use serde::Serialize;
 use std::sync::Arc;
@@ -53,6 +56,9 @@ pub struct DeformOutput {
     pub variants: Option<VariantOutput>,
     /// The job's method: what the path stage uses.
     pub selected: Method,
+    /// The pose against its rival after each was deformed within the
+    /// tolerances: only where the rigid stage's evidence was not clear.
+    pub pose_deformed: Option<DeformedEvidence>,
     pub warnings: Vec<String>,
 }
 
@@ -70,6 +76,7 @@ impl DeformOutput {
             methods: self.methods.clone(),
             variants: self.variants.clone(),
             selected: m,
+            pose_deformed: self.pose_deformed.clone(),
             warnings: self.warnings.clone(),
         }
     }
@@ -85,6 +92,11 @@ const NICP_WARM_MAX_MOVE_MM: f64 = 0.5;
 pub struct DeformInput<'a> {
     pub inputs: &'a Inputs,
     pub segment: &'a SegmentOutput,
+    /// The located pose and its rival (where the rigid stage could not
+    /// tell them apart, they are compared again after the deformation).
+    pub rigid: Option<&'a RigidOutput>,
+    /// The scan's measured scatter, mm (the cap of that comparison).
+    pub scatter_mm: f64,
 }
 
 /// What every fit of the stage shares.
@@ -215,13 +227,60 @@ pub fn run(
         methods.extend(more);
         variants = Some(v);
     }
+    let pose_deformed = pose_after_deformation(input, &fits, &methods)?;
     progress.report(Stage::Deform, 1.0, "done");
     Ok(DeformOutput {
         methods,
         variants,
         selected: method,
+        pose_deformed,
         warnings,
     })
+}
+
+/// Where the rigid stage could not tell the pose from its strongest rival,
+/// the two again, each deformed by TC-NICP within the tolerances, on the
+/// non-burr points ([`deformed::compare`]).
+fn pose_after_deformation(
+    input: &DeformInput,
+    fits: &Fits,
+    methods: &[MethodResult],
+) -> Result<Option<DeformedEvidence>> {
+    let Some(e) = input.rigid.and_then(|r| r.pose_evidence.as_ref()) else {
+        return Ok(None);
+    };
+    let Some(tc) = methods.iter().find(|m| m.method == Method::Tcnicp) else {
+        return Ok(None);
+    };
+    if decide::clear(e) {
+        return Ok(None);
+    }
+    fits.progress.report(
+        Stage::Deform,
+        0.95,
+        "the pose against its rival, both deformed",
+    );
+    let seg = fits.seg;
+    let located = deformed::Located {
+        template: &seg.part.template,
+        cad: fits.cad,
+        points: &seg.data_points,
+        normals: &seg.data_normals,
+        mesh: &tc.mesh,
+    };
+    // Located part frame -> robot -> the rival's part frame.
+    let m = e.rival_pose * seg.part.t_part_from_robot.inverse();
+    let cap = deformed::cap_mm(input.scatter_mm);
+    deformed::compare(
+        &located,
+        &e.rival,
+        &m,
+        fits.spec,
+        fits.p,
+        cap,
+        fits.progress,
+    )
+    .map(Some)
 }
 
 /// The rigid baseline, plain NICP (to `target`) and TC-NICP (to

@@ -128,6 +128,32 @@ impl PathOutput {
             })
             .collect()
     }
+    /// Whether the move from target `i` to target `j` (the next one) bridges
+    /// a span the tool cannot reach: the span lies on the contour between
+    /// the two targets' contact points.
+    pub fn bridges(&self, i: usize, j: usize) -> bool {
+        let (Some(&si), Some(&sj)) = (self.s_mm.get(i), self.s_mm.get(j)) else {
+            return false;
+        };
+        let total = self.contour_length_mm();
+        // Arc length from target i's contact point, along the contour.
+        let ahead = |s: f64| (s - si).rem_euclid(total.max(1e-9));
+        let to_j = ahead(sj);
+        self.unreachable.iter().any(|u| {
+            ahead(u.from_s_mm) > 0.0
+                && ahead(u.to_s_mm) < to_j
+                && ahead(u.from_s_mm) <= ahead(u.to_s_mm)
+        })
+    }
+    /// The whole contact contour's length, mm (closing segment included for
+    /// a loop).
+    fn contour_length_mm(&self) -> f64 {
+        let last = self.contour_s_mm.last().copied().unwrap_or(0.0);
+        match (self.closed, self.contour.first(), self.contour.last()) {
+            (true, Some(a), Some(b)) => last + (a - b).norm(),
+            _ => last,
+        }
+    }
     /// The tool's axis, pointing from the tip toward the spindle.
     pub fn axis(&self) -> Vec3 {
         self.plane.normal.into_inner()
@@ -249,18 +275,18 @@ pub fn run(input: &PathInput, p: &PathParams, progress: &Progress) -> Result<Pat
     // The whole body, not only the section: where the adapted wall leans
     // out above the plane, the tool steps out until its cylinder clears it.
     progress.report(Stage::Path, 0.85, "clearing the tool body");
-    let c = &tool.contact;
-    let body_clearance = clearance::clear_body(
+    let cleared = clearance::clear_body(
         &m.mesh,
         &mut tool.tcp,
-        &c.normal,
+        &tool.contact.normal,
         &a,
         p.tool_radius_mm,
-        p.spacing_mm,
     );
+    tool.drop_blocked(&cleared.blocked, &plane, closed, p);
+    let body_clearance = (cleared.moved, cleared.max_step_mm);
     warnings.extend(unreachable_warning(&tool.unreachable, p));
     let nominal_loop = nominal_loop(input, &plane, p);
-    let orientation = orient::tool_orientations(&a, c.contact.len());
+    let orientation = orient::tool_orientations(&a, tool.tcp.len());
     progress.report(Stage::Path, 1.0, "done");
     let c = tool.contact;
     Ok(PathOutput {

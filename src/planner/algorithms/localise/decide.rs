@@ -21,8 +21,16 @@ pub const EVIDENCE_POINTS: usize = 20_000;
 /// An alternative replaces the located pose when it explains at least this
 /// share of the points the two dispute, and this share of the whole
 /// subsample more than the located pose (the plan checks' defaults).
-const SWITCH_SHARE: f64 = 0.75;
-const SWITCH_NET: f64 = 0.005;
+pub const SWITCH_SHARE: f64 = 0.75;
+pub const SWITCH_NET: f64 = 0.005;
+
+/// Whether the evidence tells the pose from its rival clearly (either way),
+/// by the switch's standard.
+pub fn clear(e: &PoseEvidence) -> bool {
+    let (share, net) = (e.share(), e.net());
+    (share >= SWITCH_SHARE && net >= SWITCH_NET)
+        || (share <= 1.0 - SWITCH_SHARE && -net >= SWITCH_NET)
+}
 
 /// What the registration and its rivals give: the passes the pose comes
 /// from, the alternative it switched to (if any) and its fitness on the

@@ -8,6 +8,7 @@
 pub mod alternatives;
 pub mod candidates;
 pub mod decide;
+pub mod deformed;
 pub mod fixing;
 pub mod local;
 pub mod score;

@@ -219,7 +219,9 @@ impl Sweep<'_> {
         if let Some(j) = next {
             let step = (path.tcp[j] - t).norm();
             self.max_step = self.max_step.max(step);
-            if step > p.max_step_mm {
+            // A bridge over a span the tool cannot reach is a long move by
+            // design (the tool body is measured along it).
+            if step > p.max_step_mm && !path.bridges(i, j) {
                 self.push(
                     i,
                     "step",

@@ -97,9 +97,15 @@ fn seen_nodes(i: &ExportInput, cp: &CheckParams) -> Vec<bool> {
 /// points more than the rival's.
 fn pose_margin(i: &ExportInput, cp: &CheckParams) -> Check {
     let rg = i.rigid;
+    let after = i.deform.pose_deformed.as_ref();
     // No distinct alternative: the CAD is symmetric under every turn tried,
-    // and every such pose plans the same.
-    let share = rg.pose_evidence.as_ref().map_or(1.0, |e| e.share());
+    // and every such pose plans the same. Where the rigid evidence was not
+    // clear, the deformed fits' decides.
+    let share = match (after, &rg.pose_evidence) {
+        (Some(d), _) => d.share(),
+        (None, Some(e)) => e.share(),
+        (None, None) => 1.0,
+    };
     let mut c = Check::new(
         "localisation.pose_margin",
         "share of the scan points disputed between the pose and its strongest turned-over or near-symmetric rival that the pose explains",
@@ -114,23 +120,41 @@ fn pose_margin(i: &ExportInput, cp: &CheckParams) -> Check {
             "the registration's own pose was replaced by one the scan prefers ({s} from it); "
         );
     }
+    let net = after
+        .map(|d| d.net())
+        .or(rg.pose_evidence.as_ref().map(|e| e.net()));
+    if net.is_some_and(|n| n < cp.min_pose_margin) && !c.failed() {
+        c.verdict = Verdict::Fail;
+    }
     match &rg.pose_evidence {
         Some(e) => {
-            let thin = e.net() < cp.min_pose_margin;
-            if thin && !c.failed() {
-                c.verdict = Verdict::Fail;
-            }
             detail += &format!(
-                "of {} scan points, {} are explained by the pose and not by {}, {} the other way ({:.1} % of the points more for the pose; at least {:.1} % needed)",
+                "of {} scan points, {} are explained by the pose and not by {}, {} the other way ({:.1} % of the points more for the pose)",
                 e.points,
                 e.pose_only,
                 e.rival,
                 e.rival_only,
                 100.0 * e.net(),
-                100.0 * cp.min_pose_margin
             );
+            if let Some(d) = after {
+                detail += &format!(
+                    "; not clear, so both were deformed within the tolerances: of {} non-burr points, {} lie within {:.2} mm of the pose's fit and not of the rival's, {} the other way ({:.1} % more for the pose; RMS {:.3} against {:.3} mm)",
+                    d.points,
+                    d.pose_only,
+                    d.cap_mm,
+                    d.rival_only,
+                    100.0 * d.net(),
+                    d.pose_rmse_mm,
+                    d.rival_rmse_mm
+                );
+            }
+            detail += &format!("; at least {:.1} % needed", 100.0 * cp.min_pose_margin);
             if c.failed() {
-                detail += ": the pose is ambiguous (a near-symmetric part, or turned over); check the part's orientation";
+                detail += if after.is_some_and(|d| d.net() <= -cp.min_pose_margin) {
+                    ": the rival fits the scan better than the pose: the part is likely turned (near-symmetric, or turned over); check its orientation"
+                } else {
+                    ": the pose is ambiguous (a near-symmetric part, or turned over); check the part's orientation"
+                };
             }
         }
         None => detail += "every turn tried leaves the CAD on itself: its poses plan the same",

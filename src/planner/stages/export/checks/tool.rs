@@ -24,33 +24,38 @@ pub fn tool(i: &ExportInput, ep: &ExportParams, cp: &CheckParams) -> Vec<Check> 
         length_mm: ep.tool_length_mm,
     };
     let n = path.tcp.len();
+    // The body along the moves, not only at the targets: a bridge over a
+    // span the tool cannot reach is a long straight move.
+    let (moves, owner) = clearance::along_moves(&path.tcp, path.closed, p.spacing_mm);
+    let last = owner.iter().position(|&o| o + 1 == n).unwrap_or(0);
     let extra = |k: usize| {
         // The approach ends at the first target, the retract starts at the last.
-        if k == 0 || k + 1 == n {
+        if k == 0 || k == last {
             ep.approach_mm
         } else {
             0.0
         }
     };
-    let range = clearance::body_heights(&path.tcp, &a, ep.tool_length_mm, ep.approach_mm);
+    let range = clearance::body_heights(&moves, &a, ep.tool_length_mm, ep.approach_mm);
     let cad = clearance::sample_for_tool(
         &m.mesh,
-        &path.tcp,
+        &moves,
         &a,
         p.tool_radius_mm,
         range,
         clearance::PLAN_SAMPLING,
     );
-    let (d_cad, _) = clearance::penetration(&cad, &path.tcp, &a, body, p.spacing_mm, &extra);
+    let (d_cad, _) = clearance::penetration(&cad, &moves, &a, body, &extra);
     let d_scan = clearance::penetration_kth(
         &i.segment.data_points,
-        &path.tcp,
+        &moves,
         &a,
         body,
-        p.spacing_mm,
         &extra,
         SCAN_POINTS_INSIDE,
     );
+    let d_cad = clearance::per_target(&d_cad, &owner, n);
+    let d_scan = clearance::per_target(&d_scan, &owner, n);
     let mut out = Vec::new();
     for (id, what, d, limit, src) in [
         (
