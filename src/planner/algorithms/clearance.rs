@@ -134,9 +134,10 @@ pub fn penetration_kth(
 }
 
 /// What stepping the tips out gave: how many moved, the largest move (mm),
-/// and the tips no step along their outward direction clears (an overhang
-/// above the plane, a wall across a narrow recess): the tool cannot get to
-/// their contact points from its axis.
+/// the tips no step along their outward direction clears (a wall across a
+/// recess under an overhang: the tool cannot get to them at all), and the
+/// tips cleared only farther out than the radius (an overhang above the
+/// plane: the tool passes there without touching its contact point).
 #[derive(Debug, Clone, Default)]
 pub struct Cleared {
     pub moved: usize,
@@ -144,14 +145,15 @@ pub struct Cleared {
     /// Per tip, how far it stepped, mm.
     pub step_mm: Vec<f64>,
     pub blocked: Vec<bool>,
+    pub off_contact: Vec<bool>,
 }
 
 /// Moves each tip out along its `outward` direction (across the axis)
 /// until no point of `points` lies inside its cylinder (of `radius`,
 /// reaching from the tip up the axis without end) by more than `tol_mm`,
 /// measured across the axis. A few rounds (a move off one wall can meet
-/// another); a tip still inside after them, or stepped out farther than
-/// the radius, is blocked.
+/// another); a tip still inside after them is blocked, one stepped out
+/// farther than the radius is off its contact point.
 pub fn push_clear(
     points: &[Point3],
     tcp: &mut [Point3],
@@ -185,16 +187,17 @@ pub fn push_clear(
             break;
         }
     }
-    // Stepped out farther than the radius, the tool no longer touches its
-    // contact point (and may have gone through a thin wall): it bridges it.
-    for (b, t) in blocked.iter_mut().zip(&total) {
-        *b |= *t > radius;
-    }
+    let off_contact = total
+        .iter()
+        .zip(&blocked)
+        .map(|(t, b)| !b && *t > radius)
+        .collect();
     Cleared {
         moved: total.iter().filter(|t| **t > 0.0).count(),
         max_step_mm: total.iter().copied().fold(0.0, f64::max),
         step_mm: total,
         blocked,
+        off_contact,
     }
 }
 
@@ -431,14 +434,14 @@ const BODY_TOLERANCE_MM: f64 = 0.02;
 
 /// Steps each TCP out along its normal until the file's cylinder (radius
 /// `radius_mm`), from the tip up through the part's whole height, clears the
-/// mesh ([`Cleared`]; the tips it cannot clear, or steps out farther than
-/// the radius, blocked).
+/// mesh ([`Cleared`]).
 pub fn clear_body(
     mesh: &TriMesh,
     tcp: &mut [Point3],
     normal: &[Vec3],
     a: &Vec3,
     radius_mm: f64,
+    closed: bool,
 ) -> Cleared {
     let top = mesh
         .vertices
@@ -459,10 +462,51 @@ pub fn clear_body(
         let again = sample_for_tool(mesh, &tips, a, radius_mm, (low, top), PLAN_SAMPLING);
         let over = radial_overlap(&again, &tips, a, radius_mm);
         for (&i, o) in moved.iter().zip(over) {
-            c.blocked[i] |= o > BODY_TOLERANCE_MM;
+            if o > BODY_TOLERANCE_MM {
+                c.blocked[i] = true;
+                c.off_contact[i] = false;
+            }
         }
     }
+    clear_moves(&samples, tcp, normal, a, radius_mm, closed, &c.blocked);
     c
+}
+
+/// The straight moves between the tips clear as well as the tips: where a
+/// move's middle enters the body (the tips stepped out by different
+/// amounts, a wall leaning between them), both ends step out by that much.
+/// A few rounds; blocked tips (dropped later) are left.
+fn clear_moves(
+    samples: &[Point3],
+    tcp: &mut [Point3],
+    normal: &[Vec3],
+    a: &Vec3,
+    radius_mm: f64,
+    closed: bool,
+    blocked: &[bool],
+) {
+    let n = tcp.len();
+    let moves = if closed { n } else { n.saturating_sub(1) };
+    for _ in 0..3 {
+        let mids: Vec<Point3> = (0..moves)
+            .map(|i| Point3::from((tcp[i].coords + tcp[(i + 1) % n].coords) / 2.0))
+            .collect();
+        let over = radial_overlap(samples, &mids, a, radius_mm);
+        let mut any = false;
+        for (i, o) in over.iter().enumerate() {
+            if *o > BODY_TOLERANCE_MM {
+                for k in [i, (i + 1) % n] {
+                    if !blocked[k] {
+                        tcp[k] += normal[k] * (o + 0.5 * BODY_TOLERANCE_MM);
+                    }
+                }
+                any = true;
+            }
+        }
+        if !any {
+            break;
+        }
+    }
 }
 
 #[cfg(test)]
@@ -500,28 +544,46 @@ mod tests {
 
     #[test]
     fn a_tip_in_a_recess_narrower_than_the_file_is_blocked() {
-        // Two walls x = 0 and x = 5 (a 5 mm slot), the axis +z; a 3 mm
-        // file on the wall x = 0 steps out along +x into the far wall.
-        let mut walls = Vec::new();
+        // A 5 mm slot between two solids (walls x = 0 and x = 5, their tops
+        // at z = 10), the axis +z; a 3 mm file on the wall x = 0 steps out
+        // along +x, into the far wall and through it, where the far solid's
+        // top crosses its body.
+        let mut pts = Vec::new();
         for x in [0.0, 5.0] {
             for j in -30..=30 {
                 for k in 0..=50 {
-                    walls.push(Point3::new(x, j as f64 * 0.1, k as f64 * 0.2));
+                    pts.push(Point3::new(x, j as f64 * 0.1, k as f64 * 0.2));
                 }
             }
         }
-        // A tip on a plain wall beside it (x = -20) for contrast.
-        for j in -30..=30 {
-            for k in 0..=50 {
-                walls.push(Point3::new(-20.0, j as f64 * 0.1, k as f64 * 0.2));
+        for i in 0..=150 {
+            for j in -30..=30 {
+                pts.push(Point3::new(5.0 + i as f64 * 0.2, j as f64 * 0.1, 10.0));
             }
         }
-        let mut tcp = [Point3::new(2.5, 0.0, 1.0), Point3::new(-21.0, 0.0, 1.0)];
-        let out = [Vec3::x(), -Vec3::x()];
-        let c = push_clear(&walls, &mut tcp, &out, &Vec3::z(), 3.0, 0.02);
-        assert!(c.blocked[0], "the slot's tip is not blocked");
-        assert!(!c.blocked[1]);
+        // A tip on a plain wall (x = -20) for contrast, and one 3 mm off a
+        // wall x = -35 under an overhang to x = -28 (a sheet at z = 10).
+        for j in -30..=30 {
+            for k in 0..=50 {
+                pts.push(Point3::new(-20.0, j as f64 * 0.1, k as f64 * 0.2));
+            }
+            for i in 0..=60 {
+                pts.push(Point3::new(-40.0 + i as f64 * 0.2, j as f64 * 0.1, 10.0));
+            }
+        }
+        let mut tcp = [
+            Point3::new(2.5, 0.0, 1.0),
+            Point3::new(-21.0, 0.0, 1.0),
+            Point3::new(-32.0, 0.0, 1.0),
+        ];
+        let out = [Vec3::x(), -Vec3::x(), Vec3::x()];
+        let c = push_clear(&pts, &mut tcp, &out, &Vec3::z(), 3.0, 0.02);
+        assert!(c.blocked[0], "the slot's tip is not blocked: {c:?}");
+        assert!(!c.blocked[1] && !c.off_contact[1]);
         assert!((c.step_mm[1] - 2.01).abs() < 0.02, "{:?}", c.step_mm);
+        // Under the overhang: cleared only past its edge, 7 mm out.
+        assert!(!c.blocked[2] && c.off_contact[2], "{c:?}");
+        assert!(tcp[2].x > -28.0 + 2.95, "{:?}", tcp[2]);
     }
 
     #[test]

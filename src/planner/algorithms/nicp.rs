@@ -119,6 +119,24 @@ impl Deformation {
             history: Vec::new(),
         }
     }
+
+    /// A displacement given per node (the tolerance variants' stretch),
+    /// reported as `method`, its admissible sets held about `datum`.
+    pub fn given(
+        t: &Template,
+        displacement: Vec<Vec3>,
+        method: &str,
+        datum: crate::planner::geometry::math::Iso3,
+    ) -> Self {
+        let mut d = Deformation::zero(t);
+        let norms: Vec<f64> = displacement.iter().map(|v| v.norm()).collect();
+        d.report.method = method.into();
+        d.report.max_displacement_mm = norms.iter().copied().fold(0.0, f64::max);
+        d.report.mean_displacement_mm = norms.iter().sum::<f64>() / norms.len().max(1) as f64;
+        d.displacement = displacement;
+        d.datum = datum;
+        d
+    }
 }
 
 /// A node's data term `D_i = a n nᵀ + m I` (point-to-plane weight `a`

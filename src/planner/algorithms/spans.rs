@@ -108,3 +108,82 @@ pub fn unreachable_spans(
     }
     spans
 }
+
+/// The runs of targets the tool passes without touching their contact
+/// points (`off`: stepped out beyond the radius to clear an overhang above
+/// the plane), as spans of the contour: the tool is there, the contour is
+/// not cut, as deep as the largest step beyond the radius.
+pub fn off_contact_spans(
+    off: &[bool],
+    contact: &[P2],
+    tcp: &[P2],
+    s_mm: &[f64],
+    closed: bool,
+    p: &PathParams,
+) -> Vec<UnreachableSpan> {
+    let n = off.len();
+    let d = |a: P2, b: P2| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt();
+    // Start the walk at a target in contact, so a run never wraps round it.
+    let Some(first_on) = off.iter().position(|o| !o) else {
+        return Vec::new();
+    };
+    let mut spans = Vec::new();
+    let mut k = 0;
+    while k < n {
+        let i = (first_on + k) % n;
+        if !off[i] || (!closed && i < first_on) {
+            k += 1;
+            continue;
+        }
+        let mut len = 0;
+        while len < n && off[(i + len) % n] && (closed || i + len < n) {
+            len += 1;
+        }
+        let end = (i + len - 1) % n;
+        let (before, after) = ((i + n - 1) % n, (end + 1) % n);
+        let uncut = (0..len)
+            .map(|j| d(contact[(i + j) % n], tcp[(i + j) % n]) - p.tool_radius_mm)
+            .fold(0.0, f64::max);
+        spans.push(UnreachableSpan {
+            from_s_mm: s_mm[i],
+            to_s_mm: s_mm[end],
+            length_mm: (s_mm[end] - s_mm[i]).abs() + p.spacing_mm,
+            width_mm: d(contact[before], contact[after]),
+            uncut_depth_mm: uncut.max(0.0),
+            targets_removed: 0,
+        });
+        k += len;
+    }
+    spans
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_run_passed_off_the_wall_is_one_span_as_deep_as_its_largest_step() {
+        // A straight contour y = 0 at 1 mm, the tool 3 mm out, stepped 8 mm
+        // out over targets 4..=6 (an overhang), and the last one too.
+        let n = 12;
+        let contact: Vec<P2> = (0..n).map(|i| [i as f64, 0.0]).collect();
+        let mut tcp: Vec<P2> = (0..n).map(|i| [i as f64, 3.0]).collect();
+        let mut off = vec![false; n];
+        for i in [4, 5, 6, 11] {
+            off[i] = true;
+            tcp[i][1] = if i == 5 { 11.0 } else { 9.0 };
+        }
+        let s: Vec<f64> = (0..n).map(|i| i as f64).collect();
+        let p = PathParams::default();
+        let spans = off_contact_spans(&off, &contact, &tcp, &s, false, &p);
+        assert_eq!(spans.len(), 2, "{spans:?}");
+        assert_eq!((spans[0].from_s_mm, spans[0].to_s_mm), (4.0, 6.0));
+        assert!((spans[0].uncut_depth_mm - 8.0).abs() < 1e-12);
+        assert_eq!(spans[0].targets_removed, 0);
+        assert_eq!((spans[1].from_s_mm, spans[1].to_s_mm), (11.0, 11.0));
+        // Closed, the last run is the same span (it does not wrap: target
+        // 0 is on the wall).
+        let spans = off_contact_spans(&off, &contact, &tcp, &s, true, &p);
+        assert_eq!(spans.len(), 2);
+    }
+}

@@ -6,7 +6,7 @@
 
 use crate::planner::algorithms::adapt::Contact;
 use crate::planner::algorithms::offset::{self, PlaneFrame, P2};
-use crate::planner::algorithms::spans::{unreachable_spans, UnreachableSpan};
+use crate::planner::algorithms::spans::{off_contact_spans, unreachable_spans, UnreachableSpan};
 use crate::planner::algorithms::spline;
 use crate::planner::core::error::{Error, Result};
 use crate::planner::geometry::math::{Plane, Point3, Vec3};
@@ -109,8 +109,11 @@ impl Targets {
                 o.s_mm.push(c.s_mm[i] + ds * t);
                 out.nominal_n
                     .push(unit(&self.nominal_n[i], &self.nominal_n[j], t));
-                out.tcp_raw
-                    .push(lerp(&self.tcp_raw[i], &self.tcp_raw[j], t));
+                // The raw TCP as for every target: r out from its contact
+                // point along its normal, at the same lift.
+                let lift = self.tcp_raw[i] - c.contact[i] - c.normal[i] * r;
+                let (q, nn) = (o.contact[o.contact.len() - 1], o.normal[o.normal.len() - 1]);
+                out.tcp_raw.push(q + nn * r + lift);
                 let q = lerp(&self.tcp[i], &self.tcp[j], t);
                 let mut uv = [frame.uv(&q)];
                 offset::push_out(&mut uv, grid, r);
@@ -122,6 +125,22 @@ impl Targets {
 }
 
 impl ToolPath {
+    /// Lists the runs of targets the tool passes off their contact points
+    /// (`off`, from the body clearance) as spans it does not cut.
+    pub fn mark_off_contact(&mut self, off: &[bool], plane: &Plane, closed: bool, p: &PathParams) {
+        if !off.iter().any(|o| *o) || off.len() != self.tcp.len() {
+            return;
+        }
+        let frame = PlaneFrame::new(plane);
+        let c = &self.contact;
+        let contact2: Vec<P2> = c.contact.iter().map(|q| frame.uv(q)).collect();
+        let tcp2: Vec<P2> = self.tcp.iter().map(|q| frame.uv(q)).collect();
+        let spans = off_contact_spans(off, &contact2, &tcp2, &c.s_mm, closed, p);
+        self.unreachable.extend(spans);
+        self.unreachable
+            .sort_by(|a, b| a.from_s_mm.total_cmp(&b.from_s_mm));
+    }
+
     /// Takes out the targets whose tool body cannot get to the contour
     /// (`blocked`, from the body clearance: an overhang above the plane, a
     /// recess narrower than the file along the axis) and lists each run of

@@ -76,6 +76,20 @@ impl Variant {
             m.triangles.clone(),
         )
     }
+    /// What the tolerances leave after this variant (the hybrid method's
+    /// residual spec): each varied dimension within half a level step of
+    /// the chosen level, the others and the profile as drawn.
+    pub fn residual_spec(&self, spec: &ToleranceSpec) -> ToleranceSpec {
+        let mut residual = spec.clone();
+        for dim in &mut residual.dimensions {
+            if self.levels.iter().any(|l| l.0 == dim.name) {
+                let h = (dim.upper_mm - dim.lower_mm) / (dim.levels.max(2) - 1) as f64;
+                dim.lower_mm = -0.5 * h;
+                dim.upper_mm = 0.5 * h;
+            }
+        }
+        residual
+    }
     pub fn label(&self) -> String {
         self.levels
             .iter()

@@ -210,6 +210,85 @@ pub struct ToolFit {
     /// Contour length the tool cannot reach (the path's unreachable
     /// spans), mm.
     pub uncut_length_mm: f64,
+    /// On the truth, not on what the path reports: the share of the true
+    /// contour's points a file of the plan's radius along the true plane's
+    /// normal can touch (placed on the point's true outward normal, its
+    /// body overlaps the real part by at most 0.5 mm: stepped out by that,
+    /// it still touches), and the share of those the plan's tool comes
+    /// within 0.5 mm of (its side, along the moves).
+    pub truth_reachable: f64,
+    pub reachable_touched: f64,
+}
+
+/// How near the tool's side must come to a true contour point to cut it,
+/// mm; a file placed on the point that overlaps the real part (a wall
+/// leaning out above or below the plane) steps out by the overlap, so the
+/// point is reachable where that overlap is within this too.
+const TOUCH_MM: f64 = 0.5;
+
+/// The true contour's points the tool can touch, and the share of those
+/// the plan's moves (`moves`, real part frame) come within [`TOUCH_MM`] of.
+fn truth_reach(
+    truth: &GroundTruth,
+    real: &TriMesh,
+    t_true: &Iso3,
+    moves: &[Point3],
+    p: &crate::planner::model::params::PathParams,
+) -> (f64, f64) {
+    use crate::planner::algorithms::clearance;
+    let inv = t_true.inverse();
+    // The true plane's normal in the real part's frame: the file's axis.
+    let axis = &(inv.rotation * Vec3::from(truth.burr_plane_normal_robot));
+    let lift = p.axial_offset_mm - 0.5 * p.contact_height_mm;
+    let r = p.tool_radius_mm;
+    let pts: Vec<Point3> = truth
+        .contour_robot
+        .iter()
+        .map(|q| inv * Point3::new(q[0], q[1], q[2]))
+        .collect();
+    if pts.is_empty() || pts.len() != truth.contour_normal_part.len() {
+        return (f64::NAN, f64::NAN);
+    }
+    let tips: Vec<Point3> = pts
+        .iter()
+        .zip(&truth.contour_normal_part)
+        .map(|(q, n)| q + Vec3::from(*n) * r + axis * lift)
+        .collect();
+    let range = clearance::body_heights(&tips, axis, f64::INFINITY, 0.0);
+    let top = real
+        .vertices
+        .iter()
+        .map(|v| axis.dot(&v.coords))
+        .fold(f64::NEG_INFINITY, f64::max);
+    let samples = clearance::sample_for_tool(
+        real,
+        &tips,
+        axis,
+        r,
+        (range.0, top),
+        clearance::TRUTH_SAMPLING,
+    );
+    let over = clearance::radial_overlap(&samples, &tips, axis, r);
+    let reach: Vec<bool> = over.iter().map(|o| *o <= TOUCH_MM).collect();
+    let flat = |q: &Point3| q - axis * axis.dot(&q.coords);
+    let tree = KdTree::new(&moves.iter().map(flat).collect::<Vec<_>>());
+    let touched = pts
+        .iter()
+        .zip(&reach)
+        .filter(|(q, ok)| {
+            **ok && tree
+                .nearest(&flat(q))
+                .is_some_and(|nb| nb.dist <= r + TOUCH_MM)
+        })
+        .count();
+    let n_reach = reach.iter().filter(|b| **b).count();
+    let share = n_reach as f64 / pts.len() as f64;
+    let covered = if n_reach == 0 {
+        1.0
+    } else {
+        touched as f64 / n_reach as f64
+    };
+    (share, covered)
 }
 
 /// The plan's tool against the real part.
@@ -258,11 +337,14 @@ pub fn tool_against_real(
         })
         .collect();
     overlap.sort_by(f64::total_cmp);
+    let (truth_reachable, reachable_touched) = truth_reach(truth, real, &t_true, &moves, p);
     ToolFit {
         tcp_crossings: clearance::self_crossings(&tcp, path.closed, &axis),
         max_penetration_mm: depth.iter().copied().fold(0.0, f64::max),
         targets_over_half_mm: depth.iter().filter(|d| **d > 0.5).count(),
         median_overlap_mm: overlap.get(overlap.len() / 2).copied().unwrap_or(f64::NAN),
         uncut_length_mm: path.unreachable.iter().map(|u| u.length_mm).sum(),
+        truth_reachable,
+        reachable_touched,
     }
 }

@@ -54,10 +54,17 @@ fn true_length_mm(c: &CaseResult) -> f64 {
         .sum()
 }
 
-/// The share of the contour the tool can reach that the plan covers
-/// within 0.5 mm (the contour less the spans the path reports the tool
-/// cannot enter), at most 1.
+/// The share of the contour the tool can reach that the plan's tool
+/// touches within 0.5 mm. Measured on the truth where the evaluation did
+/// ([`ToolFit::reachable_touched`](super::metrics::ToolFit): where a file
+/// placed on the true contour clears the real part, and where the plan's
+/// moves come that near); else the planned contour's coverage over the
+/// contour less the spans the path reports it cannot enter (the path's own
+/// word), at most 1.
 pub fn reachable_coverage(c: &CaseResult, m: &MethodMetrics) -> f64 {
+    if m.tool.truth_reachable > 0.0 && m.tool.reachable_touched.is_finite() {
+        return m.tool.reachable_touched;
+    }
     let len = true_length_mm(c);
     let reachable = if len > 0.0 {
         (1.0 - m.tool.uncut_length_mm / len).clamp(1e-9, 1.0)
@@ -179,6 +186,14 @@ mod tests {
         let why = wrong_because(&c, &c.methods[0]);
         assert_eq!(why.len(), 1);
         assert!(why[0].contains("85 % of the reachable contour"), "{why:?}");
+        // Measured on the truth, the path's own spans do not count: a plan
+        // that reports half its contour unreachable, where the truth says
+        // the tool could touch it all and it touched 60 %, is wrong.
+        let mut c = case(0.1, 0.0, 1.0, 150.0, true);
+        c.methods[0].tool.truth_reachable = 1.0;
+        c.methods[0].tool.reachable_touched = 0.6;
+        assert!((reachable_coverage(&c, &c.methods[0]) - 0.6).abs() < 1e-12);
+        assert_eq!(o(&c), Outcome::WrongExported);
         let all = [
             case(0.1, 0.0, 1.0, 0.0, true),
             case(0.7, 0.0, 1.0, 0.0, false),

@@ -3,7 +3,6 @@
 //! can switch), the rigid baseline (no displacement), and the job's method
 //! selected for the stages after it.
 
-use crate::planner::algorithms::localise::decide;
 use crate::planner::algorithms::localise::deformed::{self, DeformedEvidence};
 use crate::planner::algorithms::mesh_fit::{pointcloud_rmse, pointcloud_rmse_to};
 use crate::planner::algorithms::nicp::{Deformation, Field, Target};
@@ -227,7 +226,23 @@ pub fn run(
         methods.extend(more);
         variants = Some(v);
     }
-    let pose_deformed = pose_after_deformation(input, &fits, &methods)?;
+    let pose_deformed = match methods.iter().find(|m| m.method == Method::Tcnicp) {
+        Some(tc) => deformed::after_deformation(
+            input.rigid.and_then(|r| r.pose_evidence.as_ref()),
+            &seg.part.t_part_from_robot,
+            &deformed::Located {
+                template: &seg.part.template,
+                cad: fits.cad,
+                points: &seg.data_points,
+                normals: &seg.data_normals,
+                mesh: &tc.mesh,
+            },
+            (spec, p),
+            input.scatter_mm,
+            progress,
+        )?,
+        None => None,
+    };
     progress.report(Stage::Deform, 1.0, "done");
     Ok(DeformOutput {
         methods,
@@ -236,51 +251,6 @@ pub fn run(
         pose_deformed,
         warnings,
     })
-}
-
-/// Where the rigid stage could not tell the pose from its strongest rival,
-/// the two again, each deformed by TC-NICP within the tolerances, on the
-/// non-burr points ([`deformed::compare`]).
-fn pose_after_deformation(
-    input: &DeformInput,
-    fits: &Fits,
-    methods: &[MethodResult],
-) -> Result<Option<DeformedEvidence>> {
-    let Some(e) = input.rigid.and_then(|r| r.pose_evidence.as_ref()) else {
-        return Ok(None);
-    };
-    let Some(tc) = methods.iter().find(|m| m.method == Method::Tcnicp) else {
-        return Ok(None);
-    };
-    if decide::clear(e) {
-        return Ok(None);
-    }
-    fits.progress.report(
-        Stage::Deform,
-        0.95,
-        "the pose against its rival, both deformed",
-    );
-    let seg = fits.seg;
-    let located = deformed::Located {
-        template: &seg.part.template,
-        cad: fits.cad,
-        points: &seg.data_points,
-        normals: &seg.data_normals,
-        mesh: &tc.mesh,
-    };
-    // Located part frame -> robot -> the rival's part frame.
-    let m = e.rival_pose * seg.part.t_part_from_robot.inverse();
-    let cap = deformed::cap_mm(input.scatter_mm);
-    deformed::compare(
-        &located,
-        &e.rival,
-        &m,
-        fits.spec,
-        fits.p,
-        cap,
-        fits.progress,
-    )
-    .map(Some)
 }
 
 /// The rigid baseline, plain NICP (to `target`) and TC-NICP (to
@@ -368,16 +338,10 @@ fn variants_and_hybrid(
     let model = |x: &Point3| t_inv * best.variant.apply(x);
     let nodes = &ps.template.nodes;
     let disp: Vec<Vec3> = nodes.iter().map(|x| model(x) - x).collect();
-    let mut d = Deformation::zero(&ps.template);
-    d.displacement = disp.clone();
-    d.report.method = "variants".into();
     // The variant's displacement about its own placement is its stretch,
     // which the tolerances allow by construction: that placement is the
     // datum the admissible sets hold about.
-    d.datum = t_inv;
-    d.report.max_displacement_mm = disp.iter().map(|v| v.norm()).fold(0.0, f64::max);
-    d.report.mean_displacement_mm =
-        disp.iter().map(|v| v.norm()).sum::<f64>() / disp.len().max(1) as f64;
+    let mut d = Deformation::given(&ps.template, disp.clone(), "variants", t_inv);
     d.report.seconds = v.seconds;
     let field = Field::new(nodes, &disp, p.field_k)?;
     let mesh = TriMesh::new(
@@ -388,16 +352,7 @@ fn variants_and_hybrid(
     let mut methods = vec![fits.result(Method::Variants, d, field, mesh, fit)];
     if hybrid {
         progress.report(Stage::Deform, 0.9, "hybrid: TC-NICP from the best variant");
-        // What is left after the variant: each varied dimension within
-        // half a level step of the chosen level, the profile as drawn.
-        let mut residual = spec.clone();
-        for dim in &mut residual.dimensions {
-            if best.variant.levels.iter().any(|l| l.0 == dim.name) {
-                let h = (dim.upper_mm - dim.lower_mm) / (dim.levels.max(2) - 1) as f64;
-                dim.lower_mm = -0.5 * h;
-                dim.upper_mm = 0.5 * h;
-            }
-        }
+        let residual = best.variant.residual_spec(spec);
         // The base is the variant's stretch alone (its pose is the
         // rigid part the projection refits).
         let base: Vec<Vec3> = nodes.iter().map(|x| best.variant.apply(x) - x).collect();

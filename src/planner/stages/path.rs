@@ -128,9 +128,10 @@ impl PathOutput {
             })
             .collect()
     }
-    /// Whether the move from target `i` to target `j` (the next one) bridges
-    /// a span the tool cannot reach: the span lies on the contour between
-    /// the two targets' contact points.
+    /// Whether the move from target `i` to target `j` (the next one) runs
+    /// over a span the tool does not cut: the span lies on the contour
+    /// between the two targets' contact points, or holds either of them
+    /// (the tool passes off the wall there).
     pub fn bridges(&self, i: usize, j: usize) -> bool {
         let (Some(&si), Some(&sj)) = (self.s_mm.get(i), self.s_mm.get(j)) else {
             return false;
@@ -140,9 +141,9 @@ impl PathOutput {
         let ahead = |s: f64| (s - si).rem_euclid(total.max(1e-9));
         let to_j = ahead(sj);
         self.unreachable.iter().any(|u| {
-            ahead(u.from_s_mm) > 0.0
-                && ahead(u.to_s_mm) < to_j
-                && ahead(u.from_s_mm) <= ahead(u.to_s_mm)
+            u.contains(si)
+                || u.contains(sj)
+                || (ahead(u.from_s_mm) > 0.0 && ahead(u.from_s_mm) < to_j)
         })
     }
     /// The whole contact contour's length, mm (closing segment included for
@@ -281,7 +282,10 @@ pub fn run(input: &PathInput, p: &PathParams, progress: &Progress) -> Result<Pat
         &tool.contact.normal,
         &a,
         p.tool_radius_mm,
+        closed,
     );
+    // Passed off their contact points (under an overhang): listed, kept.
+    tool.mark_off_contact(&cleared.off_contact, &plane, closed, p);
     tool.drop_blocked(&cleared.blocked, &plane, closed, p);
     let body_clearance = (cleared.moved, cleared.max_step_mm);
     warnings.extend(unreachable_warning(&tool.unreachable, p));

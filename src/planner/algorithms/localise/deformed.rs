@@ -10,9 +10,11 @@
 //! cannot bend a chamfer into a fillet, or a pin across the part, within
 //! the tolerances.
 
+use crate::planner::algorithms::localise::decide;
+use crate::planner::algorithms::localise::score::{disputed_net, disputed_share, PoseEvidence};
 use crate::planner::algorithms::nicp::{self, Field, Target, Template};
 use crate::planner::core::error::Result;
-use crate::planner::core::progress::Progress;
+use crate::planner::core::progress::{Progress, Stage};
 use crate::planner::geometry::math::{Iso3, Point3, Vec3};
 use crate::planner::geometry::mesh::TriMesh;
 use crate::planner::geometry::spatial::KdTree;
@@ -41,16 +43,11 @@ impl DeformedEvidence {
     /// Share of the disputed points the pose explains (0.5 when none is
     /// disputed).
     pub fn share(&self) -> f64 {
-        let d = self.pose_only + self.rival_only;
-        if d == 0 {
-            0.5
-        } else {
-            self.pose_only as f64 / d as f64
-        }
+        disputed_share(self.pose_only, self.rival_only)
     }
     /// How much more of the points the pose explains than the rival.
     pub fn net(&self) -> f64 {
-        (self.pose_only as f64 - self.rival_only as f64) / self.points.max(1) as f64
+        disputed_net(self.pose_only, self.rival_only, self.points)
     }
 }
 
@@ -135,4 +132,28 @@ pub fn compare(
         pose_rmse_mm: rms(&a),
         rival_rmse_mm: rms(&b),
     })
+}
+
+/// Where the rigid stage's `evidence` does not tell the pose from its
+/// strongest rival clearly ([`decide::clear`]), the two compared after the
+/// deformation ([`compare`]; `t_part_from_robot`: the located pose).
+pub fn after_deformation(
+    evidence: Option<&PoseEvidence>,
+    t_part_from_robot: &Iso3,
+    located: &Located,
+    (spec, p): (&ToleranceSpec, &DeformParams),
+    scatter_mm: f64,
+    progress: &Progress,
+) -> Result<Option<DeformedEvidence>> {
+    let Some(e) = evidence.filter(|e| !decide::clear(e)) else {
+        return Ok(None);
+    };
+    progress.report(
+        Stage::Deform,
+        0.95,
+        "the pose against its rival, both deformed",
+    );
+    // Located part frame -> robot -> the rival's part frame.
+    let m = e.rival_pose * t_part_from_robot.inverse();
+    compare(located, &e.rival, &m, spec, p, cap_mm(scatter_mm), progress).map(Some)
 }

@@ -27,18 +27,28 @@ impl PoseEvidence {
     /// Share of the disputed points the pose explains (0.5 when none is
     /// disputed: nothing tells the two apart).
     pub fn share(&self) -> f64 {
-        let d = self.pose_only + self.rival_only;
-        if d == 0 {
-            0.5
-        } else {
-            self.pose_only as f64 / d as f64
-        }
+        disputed_share(self.pose_only, self.rival_only)
     }
 
     /// How much more of the subsample the pose explains than the rival.
     pub fn net(&self) -> f64 {
-        (self.pose_only as f64 - self.rival_only as f64) / self.points.max(1) as f64
+        disputed_net(self.pose_only, self.rival_only, self.points)
     }
+}
+
+/// Of the points two poses dispute (`pose_only` the one explains, the
+/// other not; `rival_only` the reverse), the share the pose explains (0.5
+/// when none is disputed).
+pub fn disputed_share(pose_only: usize, rival_only: usize) -> f64 {
+    match pose_only + rival_only {
+        0 => 0.5,
+        d => pose_only as f64 / d as f64,
+    }
+}
+
+/// How much more of all `points` the pose explains than its rival.
+pub fn disputed_net(pose_only: usize, rival_only: usize, points: usize) -> f64 {
+    (pose_only as f64 - rival_only as f64) / points.max(1) as f64
 }
 
 /// Scores a pose by the share of a scan subsample it explains.

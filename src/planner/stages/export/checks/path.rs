@@ -103,10 +103,19 @@ fn on_scanned_wall(i: &ExportInput, cp: &CheckParams) -> Option<Check> {
     let slab = 8.0;
     let limit = cp.max_contact_to_scan_mm;
     let cap = limit + slab + 10.0;
-    let d: Vec<f64> = path
-        .contact
+    // A contact point in a span the tool does not cut (bridged, or passed
+    // off the wall under an overhang) is not followed: its wall need not
+    // be seen.
+    let followed = |k: usize| {
+        path.s_mm
+            .get(k)
+            .is_none_or(|s| !path.unreachable.iter().any(|u| u.contains(*s)))
+    };
+    let ks: Vec<usize> = (0..path.contact.len()).filter(|&k| followed(k)).collect();
+    let d: Vec<f64> = ks
         .iter()
-        .map(|c| {
+        .map(|&k| {
+            let c = &path.contact[k];
             tree.knn(c, 96)
                 .into_iter()
                 .filter(|nb| nb.dist < cap)
@@ -119,7 +128,10 @@ fn on_scanned_wall(i: &ExportInput, cp: &CheckParams) -> Option<Check> {
         })
         .collect();
     let worst = d.iter().copied().fold(0.0, f64::max);
-    let bad: Vec<usize> = (0..d.len()).filter(|&k| d[k] > limit).collect();
+    let bad: Vec<usize> = (0..d.len())
+        .filter(|&j| d[j] > limit)
+        .map(|j| ks[j])
+        .collect();
     let c = Check::new(
         "path.on_scanned_wall",
         "largest distance across the tool axis from a contact point to the scanned wall",
@@ -137,7 +149,7 @@ fn on_scanned_wall(i: &ExportInput, cp: &CheckParams) -> Option<Check> {
         "no contact point sees the wall".to_string()
     } else {
         format!(
-            "median {:.3} mm over the {} of {} contact points that see the wall",
+            "median {:.3} mm over the {} of {} followed contact points that see the wall",
             seen[seen.len() / 2],
             seen.len(),
             d.len()
