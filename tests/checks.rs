@@ -65,10 +65,12 @@ fn the_flange_default_passes_and_the_tool_never_cuts_into_the_real_part() {
                 "the README must count {n} plan checks"
             );
         }
+        let reach = metrics::TruthReach::new(&c.truth, &c.real, &plan.path.params);
         let fit = metrics::tool_against_real(
             &plan.path,
             &c.truth,
             &c.real,
+            &reach,
             plan.export.params.tool_length_mm,
         );
         assert_eq!(

@@ -38,6 +38,33 @@ impl UnreachableSpan {
     }
 }
 
+/// The runs of positions `0..n` where `on` holds, as (start, length),
+/// walked from the first position where it does not (so a run never wraps
+/// round the start of the walk; none when it holds everywhere). With
+/// `closed` false no run starts before that position; a run at the end
+/// continues past it into the start only with `wrap`.
+fn runs(n: usize, on: impl Fn(usize) -> bool, closed: bool, wrap: bool) -> Vec<(usize, usize)> {
+    let Some(first_off) = (0..n).position(|i| !on(i)) else {
+        return Vec::new();
+    };
+    let mut out = Vec::new();
+    let mut k = 0;
+    while k < n {
+        let i = (first_off + k) % n;
+        if !on(i) || (!closed && i < first_off) {
+            k += 1;
+            continue;
+        }
+        let mut len = 0;
+        while len < n && on((i + len) % n) && (wrap || i + len < n) {
+            len += 1;
+        }
+        out.push((i, len));
+        k += len;
+    }
+    out
+}
+
 /// The runs of targets the loop removal took out, as spans of the contour:
 /// where, how long, how wide the tool bridges, how deep the wall it does not
 /// reach lies.
@@ -50,9 +77,9 @@ pub fn unreachable_spans(
     p: &PathParams,
 ) -> Vec<UnreachableSpan> {
     let n = keep.len();
-    let Some(first_kept) = keep.iter().position(|k| *k) else {
+    if !keep.iter().any(|k| *k) {
         return Vec::new();
-    };
+    }
     // The kept TCP points as a polyline, to measure how far the removed
     // contour points are from the tool's reach.
     let kept = offset::kept(raw, keep);
@@ -65,20 +92,7 @@ pub fn unreachable_spans(
             0.0
         };
     let mut spans = Vec::new();
-    let mut k = 0;
-    while k < n {
-        // Walk from the first kept point, so a run never wraps around the
-        // start of the walk.
-        let i = (first_kept + k) % n;
-        if keep[i] || (!closed && i < first_kept) {
-            k += 1;
-            continue;
-        }
-        let start = i;
-        let mut len = 0;
-        while len < n && !keep[(start + len) % n] {
-            len += 1;
-        }
+    for (start, len) in runs(n, |i| !keep[i], closed, true) {
         let end = (start + len - 1) % n;
         let before = (start + n - 1) % n;
         let after = (end + 1) % n;
@@ -104,7 +118,6 @@ pub fn unreachable_spans(
             uncut_depth_mm: uncut,
             targets_removed: len,
         });
-        k += len;
     }
     spans
 }
@@ -123,22 +136,8 @@ pub fn off_contact_spans(
 ) -> Vec<UnreachableSpan> {
     let n = off.len();
     let d = |a: P2, b: P2| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt();
-    // Start the walk at a target in contact, so a run never wraps round it.
-    let Some(first_on) = off.iter().position(|o| !o) else {
-        return Vec::new();
-    };
     let mut spans = Vec::new();
-    let mut k = 0;
-    while k < n {
-        let i = (first_on + k) % n;
-        if !off[i] || (!closed && i < first_on) {
-            k += 1;
-            continue;
-        }
-        let mut len = 0;
-        while len < n && off[(i + len) % n] && (closed || i + len < n) {
-            len += 1;
-        }
+    for (i, len) in runs(n, |i| off[i], closed, closed) {
         let end = (i + len - 1) % n;
         let (before, after) = ((i + n - 1) % n, (end + 1) % n);
         let uncut = (0..len)
@@ -152,7 +151,6 @@ pub fn off_contact_spans(
             uncut_depth_mm: uncut.max(0.0),
             targets_removed: 0,
         });
-        k += len;
     }
     spans
 }

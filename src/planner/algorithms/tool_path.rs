@@ -125,17 +125,21 @@ impl Targets {
 }
 
 impl ToolPath {
+    /// The contact points and the TCPs in the plane's (u, v).
+    fn in_plane(&self, plane: &Plane) -> (Vec<P2>, Vec<P2>) {
+        let frame = PlaneFrame::new(plane);
+        let uv = |v: &[Point3]| v.iter().map(|q| frame.uv(q)).collect::<Vec<P2>>();
+        (uv(&self.contact.contact), uv(&self.tcp))
+    }
+
     /// Lists the runs of targets the tool passes off their contact points
     /// (`off`, from the body clearance) as spans it does not cut.
     pub fn mark_off_contact(&mut self, off: &[bool], plane: &Plane, closed: bool, p: &PathParams) {
         if !off.iter().any(|o| *o) || off.len() != self.tcp.len() {
             return;
         }
-        let frame = PlaneFrame::new(plane);
-        let c = &self.contact;
-        let contact2: Vec<P2> = c.contact.iter().map(|q| frame.uv(q)).collect();
-        let tcp2: Vec<P2> = self.tcp.iter().map(|q| frame.uv(q)).collect();
-        let spans = off_contact_spans(off, &contact2, &tcp2, &c.s_mm, closed, p);
+        let (contact2, tcp2) = self.in_plane(plane);
+        let spans = off_contact_spans(off, &contact2, &tcp2, &self.contact.s_mm, closed, p);
         self.unreachable.extend(spans);
         self.unreachable
             .sort_by(|a, b| a.from_s_mm.total_cmp(&b.from_s_mm));
@@ -153,10 +157,8 @@ impl ToolPath {
         if keep.iter().filter(|k| **k).count() < 3 {
             return;
         }
-        let frame = PlaneFrame::new(plane);
+        let (contour2, tcp2) = self.in_plane(plane);
         let c = &self.contact;
-        let contour2: Vec<P2> = c.contact.iter().map(|q| frame.uv(q)).collect();
-        let tcp2: Vec<P2> = self.tcp.iter().map(|q| frame.uv(q)).collect();
         let spans = unreachable_spans(&keep, &contour2, &tcp2, &c.s_mm, closed, p);
         // The offset's own spans inside a blocked one are part of it.
         self.unreachable.retain(|u| {

@@ -216,12 +216,13 @@ pub fn run_case(
     let uv =
         |q: &crate::planner::geometry::math::Point3| ((q - plane_o).dot(&u), (q - plane_o).dot(&v));
     let mut methods = Vec::new();
+    let reach = metrics::TruthReach::new(truth, &case.real, &job.params.path);
     for m in Method::ALL {
         progress.check()?;
         let Some(mr) = d.get(m) else { continue };
         let plan =
             crate::planner::pipeline::plan_method(inputs, rigid, segment, d, m, &job, progress)?;
-        methods.push(method_metrics(m, mr, &plan, &case, &uv));
+        methods.push(method_metrics(m, mr, &plan, &case, &reach, &uv));
     }
     let seg = metrics::segmentation(&segment.burr_indices, truth);
     let t_true = crate::planner::geometry::math::iso_from_rows(&truth.t_robot_from_part)?;
@@ -279,6 +280,7 @@ fn method_metrics(
     mr: &MethodResult,
     plan: &Plan,
     case: &synth::SynthCase,
+    reach: &metrics::TruthReach,
     uv: &dyn Fn(&crate::planner::geometry::math::Point3) -> (f64, f64),
 ) -> MethodMetrics {
     let truth = &case.truth;
@@ -312,7 +314,7 @@ fn method_metrics(
         gate_passed: e.gate.passed,
         max_admissible_excess_mm: e.gate.max_admissible_excess_mm,
         targets: path.contact.len(),
-        tool: metrics::tool_against_real(path, truth, &case.real, e.params.tool_length_mm),
+        tool: metrics::tool_against_real(path, truth, &case.real, reach, e.params.tool_length_mm),
         checks: e.gate.checks.clone(),
         deform_s: mr.deformation.report.seconds,
         path_s: path.seconds,

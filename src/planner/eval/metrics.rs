@@ -226,69 +226,92 @@ pub struct ToolFit {
 /// point is reachable where that overlap is within this too.
 const TOUCH_MM: f64 = 0.5;
 
-/// The true contour's points the tool can touch, and the share of those
-/// the plan's moves (`moves`, real part frame) come within [`TOUCH_MM`] of.
-fn truth_reach(
-    truth: &GroundTruth,
-    real: &TriMesh,
-    t_true: &Iso3,
-    moves: &[Point3],
-    p: &crate::planner::model::params::PathParams,
-) -> (f64, f64) {
-    use crate::planner::algorithms::clearance;
-    let inv = t_true.inverse();
-    // The true plane's normal in the real part's frame: the file's axis.
-    let axis = &(inv.rotation * Vec3::from(truth.burr_plane_normal_robot));
-    let lift = p.axial_offset_mm - 0.5 * p.contact_height_mm;
-    let r = p.tool_radius_mm;
-    let pts: Vec<Point3> = truth
-        .contour_robot
-        .iter()
-        .map(|q| inv * Point3::new(q[0], q[1], q[2]))
-        .collect();
-    if pts.is_empty() || pts.len() != truth.contour_normal_part.len() {
-        return (f64::NAN, f64::NAN);
+/// Which true contour points a file along the true plane's normal can
+/// touch: measured once per case (it does not depend on the plan), read
+/// by every method's [`tool_against_real`].
+pub struct TruthReach {
+    /// The true contour, real part frame.
+    pts: Vec<Point3>,
+    reach: Vec<bool>,
+    /// The true plane's normal in the real part's frame: the file's axis.
+    axis: Vec3,
+    radius_mm: f64,
+}
+
+impl TruthReach {
+    /// For a file of the path parameters' radius and contact band.
+    pub fn new(
+        truth: &GroundTruth,
+        real: &TriMesh,
+        p: &crate::planner::model::params::PathParams,
+    ) -> TruthReach {
+        use crate::planner::algorithms::clearance;
+        let t_true = iso_from_rows(&truth.t_robot_from_part).unwrap_or_else(|_| Iso3::identity());
+        let inv = t_true.inverse();
+        let axis = inv.rotation * Vec3::from(truth.burr_plane_normal_robot);
+        let lift = p.axial_offset_mm - 0.5 * p.contact_height_mm;
+        let r = p.tool_radius_mm;
+        let mut pts: Vec<Point3> = truth
+            .contour_robot
+            .iter()
+            .map(|q| inv * Point3::new(q[0], q[1], q[2]))
+            .collect();
+        if pts.len() != truth.contour_normal_part.len() {
+            pts.clear();
+        }
+        let tips: Vec<Point3> = pts
+            .iter()
+            .zip(&truth.contour_normal_part)
+            .map(|(q, n)| q + Vec3::from(*n) * r + axis * lift)
+            .collect();
+        let range = clearance::body_heights(&tips, &axis, f64::INFINITY, 0.0);
+        let top = real
+            .vertices
+            .iter()
+            .map(|v| axis.dot(&v.coords))
+            .fold(f64::NEG_INFINITY, f64::max);
+        let samples = clearance::sample_for_tool(
+            real,
+            &tips,
+            &axis,
+            r,
+            (range.0, top),
+            clearance::TRUTH_SAMPLING,
+        );
+        let over = clearance::radial_overlap(&samples, &tips, &axis, r);
+        TruthReach {
+            reach: over.iter().map(|o| *o <= TOUCH_MM).collect(),
+            pts,
+            axis,
+            radius_mm: r,
+        }
     }
-    let tips: Vec<Point3> = pts
-        .iter()
-        .zip(&truth.contour_normal_part)
-        .map(|(q, n)| q + Vec3::from(*n) * r + axis * lift)
-        .collect();
-    let range = clearance::body_heights(&tips, axis, f64::INFINITY, 0.0);
-    let top = real
-        .vertices
-        .iter()
-        .map(|v| axis.dot(&v.coords))
-        .fold(f64::NEG_INFINITY, f64::max);
-    let samples = clearance::sample_for_tool(
-        real,
-        &tips,
-        axis,
-        r,
-        (range.0, top),
-        clearance::TRUTH_SAMPLING,
-    );
-    let over = clearance::radial_overlap(&samples, &tips, axis, r);
-    let reach: Vec<bool> = over.iter().map(|o| *o <= TOUCH_MM).collect();
-    let flat = |q: &Point3| q - axis * axis.dot(&q.coords);
-    let tree = KdTree::new(&moves.iter().map(flat).collect::<Vec<_>>());
-    let touched = pts
-        .iter()
-        .zip(&reach)
-        .filter(|(q, ok)| {
-            **ok && tree
-                .nearest(&flat(q))
-                .is_some_and(|nb| nb.dist <= r + TOUCH_MM)
-        })
-        .count();
-    let n_reach = reach.iter().filter(|b| **b).count();
-    let share = n_reach as f64 / pts.len() as f64;
-    let covered = if n_reach == 0 {
-        1.0
-    } else {
-        touched as f64 / n_reach as f64
-    };
-    (share, covered)
+
+    /// The share of the true contour the file can touch, and the share of
+    /// that the plan's moves (`moves`, real part frame) come within
+    /// [`TOUCH_MM`] of (NaN, NaN without a true contour).
+    fn touched(&self, moves: &[Point3]) -> (f64, f64) {
+        if self.pts.is_empty() {
+            return (f64::NAN, f64::NAN);
+        }
+        let (a, r) = (&self.axis, self.radius_mm);
+        let flat = |q: &Point3| q - a * a.dot(&q.coords);
+        let tree = KdTree::new(&moves.iter().map(flat).collect::<Vec<_>>());
+        let touched = (self.pts.iter().zip(&self.reach))
+            .filter(|(q, ok)| {
+                **ok && tree
+                    .nearest(&flat(q))
+                    .is_some_and(|nb| nb.dist <= r + TOUCH_MM)
+            })
+            .count();
+        let n_reach = self.reach.iter().filter(|b| **b).count();
+        let covered = if n_reach == 0 {
+            1.0
+        } else {
+            touched as f64 / n_reach as f64
+        };
+        (n_reach as f64 / self.pts.len() as f64, covered)
+    }
 }
 
 /// The plan's tool against the real part.
@@ -296,6 +319,7 @@ pub fn tool_against_real(
     path: &PathOutput,
     truth: &GroundTruth,
     real: &TriMesh,
+    reach: &TruthReach,
     tool_length_mm: f64,
 ) -> ToolFit {
     use crate::planner::algorithms::clearance::{self, Cylinder};
@@ -337,7 +361,7 @@ pub fn tool_against_real(
         })
         .collect();
     overlap.sort_by(f64::total_cmp);
-    let (truth_reachable, reachable_touched) = truth_reach(truth, real, &t_true, &moves, p);
+    let (truth_reachable, reachable_touched) = reach.touched(&moves);
     ToolFit {
         tcp_crossings: clearance::self_crossings(&tcp, path.closed, &axis),
         max_penetration_mm: depth.iter().copied().fold(0.0, f64::max),

@@ -128,6 +128,11 @@ impl PathOutput {
             })
             .collect()
     }
+    /// Whether arc length `s_mm` of the contour lies in a span the tool does
+    /// not cut (bridged, or passed off the wall).
+    pub fn uncut_at(&self, s_mm: f64) -> bool {
+        self.unreachable.iter().any(|u| u.contains(s_mm))
+    }
     /// Whether the move from target `i` to target `j` (the next one) runs
     /// over a span the tool does not cut: the span lies on the contour
     /// between the two targets' contact points, or holds either of them

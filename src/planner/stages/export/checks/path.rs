@@ -54,7 +54,7 @@ fn follows_section(i: &ExportInput, cp: &CheckParams) -> Option<Check> {
             .map(|(k, _)| k);
         nearest
             .and_then(|k| path.contour_s_mm.get(k))
-            .is_some_and(|s| path.unreachable.iter().any(|u| u.contains(*s)))
+            .is_some_and(|s| path.uncut_at(*s))
     };
     for (q, p3) in nom.iter().zip(&nl.points) {
         let bound = spec.admissible(p3).reach_mm() + cp.section_slack_mm;
@@ -106,11 +106,7 @@ fn on_scanned_wall(i: &ExportInput, cp: &CheckParams) -> Option<Check> {
     // A contact point in a span the tool does not cut (bridged, or passed
     // off the wall under an overhang) is not followed: its wall need not
     // be seen.
-    let followed = |k: usize| {
-        path.s_mm
-            .get(k)
-            .is_none_or(|s| !path.unreachable.iter().any(|u| u.contains(*s)))
-    };
+    let followed = |k: usize| path.s_mm.get(k).is_none_or(|s| !path.uncut_at(*s));
     let ks: Vec<usize> = (0..path.contact.len()).filter(|&k| followed(k)).collect();
     let d: Vec<f64> = ks
         .iter()
