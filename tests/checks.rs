@@ -298,6 +298,7 @@ fn trefoil_turned(wider_mm: f64) -> (Vec<String>, (String, String), (f64, f64)) 
     let shape = PartShape {
         mirrored: false,
         hole: None,
+        draft_deg: 0.0,
         outline,
         center: [0.0, 0.0],
         parting_z: 6.0,

@@ -197,7 +197,12 @@ fn plan_and_check(name: &str, job: &mut Job, truth: &GroundTruth, tmp: &Path) ->
         let moved = path.pushed_out.1 + path.body_clearance.1;
         assert!(
             (path.tcp[i] - path.tcp_raw[i]).norm()
-                <= path.params.smoothing_max_dev_mm + moved + 1e-9
+                <= path.params.smoothing_max_dev_mm + moved + 1e-9,
+            "{name}: target {i} of {n} moved {:.4} mm from its raw TCP (smoothing {} + pushed out {:.4} + body {:.4})",
+            (path.tcp[i] - path.tcp_raw[i]).norm(),
+            path.params.smoothing_max_dev_mm,
+            path.pushed_out.1,
+            path.body_clearance.1
         );
     }
 

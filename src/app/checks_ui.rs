@@ -19,7 +19,7 @@ type Row = (
     &'static str,
 );
 
-const ROWS: [Row; 19] = [
+const ROWS: [Row; 21] = [
     (|c| &mut c.min_fitness, "min fitness", "", 0.0..=1.0, "Localisation: the final registration's share of scan points with a CAD correspondence, at least this."),
     (|c| &mut c.max_inlier_rmse_mm, "max inlier RMSE", "mm", 0.0..=5.0, "Localisation: the final registration's inlier RMSE, at most this."),
     (|c| &mut c.min_coverage, "min coverage", "", 0.0..=1.0, "Localisation: share of the CAD's scan-facing surface with a scan point near it, at least this."),
@@ -32,6 +32,8 @@ const ROWS: [Row; 19] = [
     (|c| &mut c.max_section_length_change, "max section length change", "", 0.0..=1.0, "Burr plane: the contact contour's length within this share of the nominal section's."),
     (|c| &mut c.section_slack_mm, "section slack", "mm", 0.0..=5.0, "Path: every contact point within the tolerances plus this of the nominal section."),
     (|c| &mut c.max_contact_to_scan_mm, "max contact to scan", "mm", 0.0..=10.0, "Path: every contact point within this of the scanned wall beside the flash."),
+    (|c| &mut c.max_wall_gap_mm, "max wall gap", "mm", 0.0..=5.0, "Path: a contact point is at the scanned wall when the wall beside the flash lies within this of it."),
+    (|c| &mut c.max_off_wall_share, "max share off wall", "", 0.0..=1.0, "Path: of the contact points that see the wall, at most this share farther than the gap from it."),
     (|c| &mut c.max_tool_into_cad_mm, "max tool into CAD", "mm", 0.0..=1.0, "Tool: the file's body enters the adapted CAD at most this."),
     (|c| &mut c.max_tool_into_scan_mm, "max tool into scan", "mm", 0.0..=5.0, "Tool: the file's body enters the scanned part at most this."),
     (|c| &mut c.max_share_at_bound, "max share at bound", "", 0.0..=1.0, "Deformation (TC-NICP): share of template nodes at their tolerance bound, at most this."),

@@ -33,6 +33,9 @@ pub struct BurrFeatures {
     pub matched: Vec<bool>,
     /// Whether the normals were oriented (see [`crate::planner::model::params::SegmentParams`]).
     pub oriented: bool,
+    /// The outward normal of the CAD face matched (zero where unmatched):
+    /// which way is out of the part at each band point.
+    pub cad_normal: Vec<Vec3>,
 }
 
 impl BurrFeatures {
@@ -120,6 +123,7 @@ pub fn features(
             f_normal: vec![0.0; band.len()],
             matched: vec![false; band.len()],
             oriented,
+            cad_normal: vec![Vec3::zeros(); band.len()],
         });
     }
     let near = TriMesh::new(
@@ -128,7 +132,7 @@ pub fn features(
     );
     let cad_query = near.to_parry()?;
     let face_normals = near.face_normals();
-    let per: Vec<(f64, f64, bool)> = band
+    let per: Vec<(f64, f64, bool, Vec3)> = band
         .par_iter()
         .zip(normals)
         .with_min_len(256)
@@ -153,9 +157,9 @@ pub fn features(
                     } else {
                         1.0 - d.abs()
                     };
-                    ((proj.point - p).norm(), f_normal, true)
+                    ((proj.point - p).norm(), f_normal, true, nq)
                 }
-                None => (f64::INFINITY, 0.0, false),
+                None => (f64::INFINITY, 0.0, false, Vec3::zeros()),
             }
         })
         .collect();
@@ -165,5 +169,6 @@ pub fn features(
         f_normal: per.iter().map(|x| x.1).collect(),
         matched: per.iter().map(|x| x.2).collect(),
         oriented,
+        cad_normal: per.iter().map(|x| x.3).collect(),
     })
 }

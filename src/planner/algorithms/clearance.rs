@@ -468,14 +468,31 @@ pub fn clear_body(
             }
         }
     }
-    clear_moves(&samples, tcp, normal, a, radius_mm, closed, &c.blocked);
+    let blocked = c.blocked.clone();
+    clear_moves(
+        &samples,
+        tcp,
+        normal,
+        a,
+        radius_mm,
+        closed,
+        &blocked,
+        &mut c.step_mm,
+    );
+    for (i, s) in c.step_mm.iter().enumerate() {
+        c.off_contact[i] |= !c.blocked[i] && *s > radius_mm;
+    }
+    c.moved = c.step_mm.iter().filter(|s| **s > 0.0).count();
+    c.max_step_mm = c.step_mm.iter().copied().fold(0.0, f64::max);
     c
 }
 
 /// The straight moves between the tips clear as well as the tips: where a
 /// move's middle enters the body (the tips stepped out by different
 /// amounts, a wall leaning between them), both ends step out by that much.
-/// A few rounds; blocked tips (dropped later) are left.
+/// A few rounds; blocked tips (dropped later) are left. Each step is added
+/// to the tip's `step_mm`.
+#[allow(clippy::too_many_arguments)]
 fn clear_moves(
     samples: &[Point3],
     tcp: &mut [Point3],
@@ -484,6 +501,7 @@ fn clear_moves(
     radius_mm: f64,
     closed: bool,
     blocked: &[bool],
+    step_mm: &mut [f64],
 ) {
     let n = tcp.len();
     let moves = if closed { n } else { n.saturating_sub(1) };
@@ -497,7 +515,9 @@ fn clear_moves(
             if *o > BODY_TOLERANCE_MM {
                 for k in [i, (i + 1) % n] {
                     if !blocked[k] {
-                        tcp[k] += normal[k] * (o + 0.5 * BODY_TOLERANCE_MM);
+                        let step = o + 0.5 * BODY_TOLERANCE_MM;
+                        tcp[k] += normal[k] * step;
+                        step_mm[k] += step;
                     }
                 }
                 any = true;

@@ -8,6 +8,7 @@
 //! Imports core, geometry, io and model; never a stage or the pipeline.
 
 pub mod adapt;
+pub mod beyond_wall;
 pub mod burr_features;
 pub mod burr_grid;
 pub mod burr_plane;

@@ -5,6 +5,7 @@
 //! band's normals placed), and one round's TC-NICP fit of the template to
 //! the non-burr data, giving the deformed CAD the next round compares with.
 
+use crate::planner::algorithms::beyond_wall;
 use crate::planner::algorithms::burr_features::{self, BurrFeatures};
 use crate::planner::algorithms::nicp::{self, Deformation, Field};
 use crate::planner::algorithms::part_scan::PartScan;
@@ -13,7 +14,7 @@ use crate::planner::core::error::{Error, Result};
 use crate::planner::core::progress::{Progress, Stage};
 use crate::planner::geometry::math::{Point3, Vec3};
 use crate::planner::geometry::mesh::TriMesh;
-use crate::planner::geometry::spatial::KdTree;
+use crate::planner::geometry::spatial::{KdTree, Sampling};
 use crate::planner::model::params::{DeformParams, SegmentParams};
 use crate::planner::model::tolerance::ToleranceSpec;
 use serde::Serialize;
@@ -148,6 +149,9 @@ pub struct SegmentBase {
     /// The band's features against the nominal CAD (round 1).
     pub nominal: BurrFeatures,
     pub oriented: bool,
+    /// The scan's measured sampling (how far flash must stand beyond the
+    /// wall beside it to be told from the wall's own scatter).
+    pub sampling: Option<Sampling>,
     pub warnings: Vec<String>,
 }
 
@@ -175,7 +179,27 @@ pub fn label(
             b.oriented,
         )?,
     };
-    let mask = f.mask(sp.w1, sp.w2, sp.b_thr);
+    let mut mask = f.mask(sp.w1, sp.w2, sp.b_thr);
+    // The flash's end face that B keeps as part: beyond the wall beside it.
+    let (spacing, scatter) = b
+        .sampling
+        .map_or((0.0, 0.0), |s| (s.spacing_mm, s.noise_mm));
+    let band = beyond_wall::Band {
+        points: scan_pts,
+        band: &b.band,
+        normals: band_normals,
+        cad_normals: &f.cad_normal,
+        burr: &mask,
+    };
+    let beyond = beyond_wall::beyond_wall(
+        &band,
+        &ps.plane.plane,
+        beyond_wall::margin_mm(scatter),
+        beyond_wall::along_mm(spacing),
+    );
+    for (m, x) in mask.iter_mut().zip(beyond) {
+        *m |= x;
+    }
     let burr_indices: Vec<usize> = b
         .band
         .iter()

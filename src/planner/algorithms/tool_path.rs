@@ -55,14 +55,15 @@ impl Targets {
     /// to the contour by more than `tol_mm` (round a convex corner): each
     /// such move split so its chord stays within `tol_mm` of the arc, the
     /// new targets pushed out to the radius and their contact point, normal
-    /// and displacement interpolated.
+    /// and displacement interpolated. Returns how many were added and the
+    /// largest distance of one from its raw TCP, mm.
     fn densify_arcs(
         &mut self,
         (frame, grid, plane): (&PlaneFrame, &offset::SegmentGrid, &Plane),
         closed: bool,
         r: f64,
         tol_mm: f64,
-    ) {
+    ) -> (usize, f64) {
         let n = self.tcp.len();
         let moves = if closed { n } else { n.saturating_sub(1) };
         let max_chord = (8.0 * r * tol_mm).sqrt();
@@ -75,7 +76,7 @@ impl Targets {
             }
         }
         if splits.iter().all(|k| *k <= 1) {
-            return;
+            return (0, 0.0);
         }
         let c = &self.contact;
         let mut out = Targets {
@@ -92,6 +93,7 @@ impl Targets {
             tcp_raw: Vec::new(),
             tcp: Vec::new(),
         };
+        let (mut added, mut largest) = (0usize, 0.0f64);
         let lerp = |a: &Point3, b: &Point3, t: f64| a + (b - a) * t;
         let unit = |a: &Vec3, b: &Vec3, t: f64| (a + (b - a) * t).normalize();
         for (i, split) in splits.iter().enumerate() {
@@ -118,9 +120,15 @@ impl Targets {
                 let mut uv = [frame.uv(&q)];
                 offset::push_out(&mut uv, grid, r);
                 out.tcp.push(frame.at(uv[0], plane.signed_distance(&q)));
+                if m > 0 {
+                    added += 1;
+                    let k = out.tcp.len() - 1;
+                    largest = largest.max((out.tcp[k] - out.tcp_raw[k]).norm());
+                }
             }
         }
         *self = out;
+        (added, largest)
     }
 }
 
@@ -244,7 +252,11 @@ pub fn tool_path(
         tcp,
     };
     let corner = (&frame, &grid, plane);
-    t.densify_arcs(corner, closed, p.tool_radius_mm, CHORD_TOLERANCE_MM);
+    // The targets added round convex corners lie on the radius, each as
+    // far from its raw TCP (r out from its interpolated contact point) as
+    // it was moved: counted with the targets pushed out.
+    let (added, moved) = t.densify_arcs(corner, closed, p.tool_radius_mm, CHORD_TOLERANCE_MM);
+    let pushed_out = (pushed_out.0 + added, pushed_out.1.max(moved));
     Ok(ToolPath {
         nominal_n: t.nominal_n,
         contact: t.contact,

@@ -13,7 +13,7 @@ use serde::Serialize;
 
 /// Wall points are taken this far from the plane along the axis, mm: from
 /// the inner height (clear of the flash's root) to the outer one.
-const INNER_MM: f64 = 1.5;
+pub const INNER_MM: f64 = 1.5;
 const OUTER_MM: f64 = 6.0;
 /// ... within this of the contact point along the contour, mm.
 const ALONG_MM: f64 = 2.0;
@@ -21,7 +21,7 @@ const ALONG_MM: f64 = 2.0;
 const MIN_POINTS: usize = 5;
 /// A point is on a wall when its normal is within this of perpendicular
 /// to the axis (|n·a| below it).
-const WALL_COS: f64 = 0.3;
+pub const WALL_COS: f64 = 0.3;
 /// ... and its normal within about 37° of the contact's outward normal.
 const FACING_COS: f64 = 0.8;
 /// Neighbours searched per contact point.
@@ -75,30 +75,101 @@ pub fn offsets(
     contact
         .iter()
         .zip(normal)
-        .map(|(c, n)| {
-            let t = axis.cross(n);
-            let (mut up, mut down) = (Vec::new(), Vec::new());
-            for nb in tree.knn(c, K) {
-                let v = wall[nb.index] - c;
-                let (h, along, off) = (v.dot(axis), v.dot(&t), v.dot(n));
-                let facing = wall_normals
-                    .get(nb.index)
-                    .is_none_or(|m| m.dot(n) >= FACING_COS);
-                if !facing || along.abs() > ALONG_MM || off.abs() > across {
-                    continue;
-                }
-                if (INNER_MM..=OUTER_MM).contains(&h) {
-                    up.push(off);
-                } else if (-OUTER_MM..=-INNER_MM).contains(&h) {
-                    down.push(off);
-                }
-            }
-            match (median(&mut up), median(&mut down)) {
+        .map(
+            |(c, n)| match windows(&tree, wall, wall_normals, c, n, axis, across, ALONG_MM) {
                 (Some(a), Some(b)) => Some(0.5 * (a + b)),
                 (a, b) => a.or(b),
-            }
-        })
+            },
+        )
         .collect()
+}
+
+/// The wall's median offset along `n` from `c` in the window above the
+/// flash and the one below (`INNER_MM..OUTER_MM` from `c` along `axis`,
+/// within `along_mm` of it along the wall and `across` across it; `None`
+/// where a window has too few points): wall points (`tree` indexes `wall`)
+/// facing the way `n` does.
+#[allow(clippy::too_many_arguments)]
+pub fn windows(
+    tree: &KdTree,
+    wall: &[Point3],
+    wall_normals: &[Vec3],
+    c: &Point3,
+    n: &Vec3,
+    axis: &Vec3,
+    across: f64,
+    along_mm: f64,
+) -> (Option<f64>, Option<f64>) {
+    let t = axis.cross(n);
+    let (mut up, mut down) = (Vec::new(), Vec::new());
+    for nb in tree.knn(c, K) {
+        let v = wall[nb.index] - c;
+        let (h, along) = (v.dot(axis), v.dot(&t));
+        // The wall point's own normal laid in the plane: how far `c` must
+        // move along `n` to reach the wall's tangent line there. Round a
+        // convex corner or along a curved wall the offset along `n` alone
+        // reads the wall in by the point's distance along it (a corner's
+        // faces 2 mm either side: 0.5-0.8 mm).
+        let m = wall_normals
+            .get(nb.index)
+            .and_then(|m| (m - axis * m.dot(axis)).try_normalize(1e-9))
+            .unwrap_or(*n);
+        let cos = m.dot(n);
+        if cos < FACING_COS || along.abs() > along_mm {
+            continue;
+        }
+        let off = v.dot(&m) / cos;
+        if off.abs() > across {
+            continue;
+        }
+        if (INNER_MM..=OUTER_MM).contains(&h) {
+            up.push((h, off));
+        } else if (-OUTER_MM..=-INNER_MM).contains(&h) {
+            down.push((-h, off));
+        }
+    }
+    (at_plane(&mut up), at_plane(&mut down))
+}
+
+/// A window's wall offset carried to the plane: `(height off the plane,
+/// offset)` pairs split at their middle height, the median offset of each
+/// half, and the line through them at height 0, where that line leans no
+/// more than a drafted wall does (a mould's walls lean away from the
+/// parting line, so a window's median alone reads them a few tenths of a
+/// millimetre in); a wall that bends more than that (a fillet, a step)
+/// gives the lower half's median. `None` with too few points.
+fn at_plane(v: &mut [(f64, f64)]) -> Option<f64> {
+    if v.len() < MIN_POINTS {
+        return None;
+    }
+    v.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let (lo, hi) = v.split_at_mut(v.len() / 2);
+    let med = |w: &mut [(f64, f64)]| {
+        let mut h: Vec<f64> = w.iter().map(|x| x.0).collect();
+        let mut o: Vec<f64> = w.iter().map(|x| x.1).collect();
+        (median_any(&mut h), median_any(&mut o))
+    };
+    let ((h0, o0), (h1, o1)) = (med(lo), med(hi));
+    if h1 - h0 < MIN_SPAN_MM {
+        return Some(o0);
+    }
+    let slope = (o1 - o0) / (h1 - h0);
+    Some(if slope.abs() <= MAX_DRAFT_DEG.to_radians().tan() {
+        o0 - slope * h0
+    } else {
+        o0
+    })
+}
+
+/// The steepest wall lean carried to the plane, degrees, and the least
+/// height between the halves' middles that measures a lean, mm.
+const MAX_DRAFT_DEG: f64 = 10.0;
+const MIN_SPAN_MM: f64 = 1.0;
+
+/// The median of at least one value.
+fn median_any(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
 }
 
 fn median(v: &mut [f64]) -> Option<f64> {
@@ -107,6 +178,31 @@ fn median(v: &mut [f64]) -> Option<f64> {
     }
     v.sort_by(f64::total_cmp);
     Some(v[v.len() / 2])
+}
+
+/// Each offset median-filtered over its neighbours along the contour
+/// (`FILTER_HALF` each side, `closed` wrapping; `None` where the window
+/// has too few offsets).
+pub fn filtered(offsets: &[Option<f64>], closed: bool) -> Vec<Option<f64>> {
+    let n = offsets.len();
+    (0..n)
+        .map(|k| {
+            let mut win: Vec<f64> = (0..=2 * FILTER_HALF)
+                .filter_map(|j| {
+                    let i = k as isize + j as isize - FILTER_HALF as isize;
+                    let i = if closed {
+                        i.rem_euclid(n as isize) as usize
+                    } else if (0..n as isize).contains(&i) {
+                        i as usize
+                    } else {
+                        return None;
+                    };
+                    offsets[i]
+                })
+                .collect();
+            median(&mut win)
+        })
+        .collect()
 }
 
 /// Moves each contact point out by its median-filtered offset (neighbours
@@ -129,21 +225,8 @@ pub fn refine(
         ..Default::default()
     };
     let mut moves = Vec::new();
-    for k in 0..n {
-        let mut win: Vec<f64> = (0..=2 * FILTER_HALF)
-            .filter_map(|j| {
-                let i = k as isize + j as isize - FILTER_HALF as isize;
-                let i = if closed {
-                    i.rem_euclid(n as isize) as usize
-                } else if (0..n as isize).contains(&i) {
-                    i as usize
-                } else {
-                    return None;
-                };
-                offsets[i]
-            })
-            .collect();
-        let Some(d) = median(&mut win) else {
+    for (k, d) in filtered(offsets, closed).into_iter().enumerate() {
+        let Some(d) = d else {
             continue;
         };
         let m = d.clamp(0.0, max_mm);
@@ -228,5 +311,41 @@ mod tests {
         let r = refine(&mut c2, &normal, &off, false, 0.1);
         assert!((c2[5].x - 10.1).abs() < 1e-9);
         assert!(r.bounded > 0);
+    }
+
+    /// A mould's wall drafted 5° away from the parting line both ways
+    /// (x = 10 - tan 5° |z|), seen above the flash only: carried to the
+    /// plane it is where the contact is (a window's median alone read it
+    /// 0.33 mm in). A wall that bends more (a fillet 2 mm over the plane)
+    /// reads the lower half's median.
+    #[test]
+    fn a_drafted_wall_is_carried_to_the_plane() {
+        let axis = Vec3::z();
+        let t = 5f64.to_radians().tan();
+        let mut wall = Vec::new();
+        for i in 0..40 {
+            for j in 6..=24 {
+                let z = j as f64 * 0.25;
+                wall.push(Point3::new(10.0 - t * z, i as f64 * 0.5, z));
+            }
+        }
+        let contact: Vec<Point3> = (5..15).map(|i| Point3::new(10.0, i as f64, 0.0)).collect();
+        let normal = vec![Vec3::x(); contact.len()];
+        let wn = vec![Vec3::x(); wall.len()];
+        let off = offsets(&wall, &wn, &contact, &normal, &axis, 0.5);
+        for o in &off {
+            let o = o.unwrap();
+            assert!(o.abs() < 0.02, "{o}");
+        }
+        // Bending: vertical to 3 mm, then 45° in.
+        let bent: Vec<Point3> = wall
+            .iter()
+            .map(|p| Point3::new(10.0 - (p.z - 3.0).max(0.0), p.y, p.z))
+            .collect();
+        let off = offsets(&bent, &wn, &contact, &normal, &axis, 0.5);
+        for o in &off {
+            let o = o.unwrap();
+            assert!(o.abs() < 0.02, "{o}");
+        }
     }
 }

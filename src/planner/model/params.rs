@@ -562,6 +562,17 @@ pub struct CheckParams {
     /// wall above or below the flash), mm. A sparse scan (1.5-2 mm) may not
     /// show the wall there: it is refused, or this raised knowingly.
     pub max_contact_to_scan_mm: f64,
+    /// Path: the scanned wall beside the flash (its median offset above and
+    /// below each followed contact point, median-filtered along the
+    /// contour, as the path's refinement measures it) lies nowhere more
+    /// than `max_wall_gap_mm` farther out than the contact (the file would
+    /// cut into the part), and more than that gap from at most
+    /// `max_off_wall_share` of the contact points that see it. The evaluation's own standard: a plan
+    /// is wrong where its tool enters the real part by more than 0.5 mm, or
+    /// comes within 0.5 mm of less than 90 % of the true contour it can
+    /// reach.
+    pub max_wall_gap_mm: f64,
+    pub max_off_wall_share: f64,
     /// Tool: the file's body (radius, `tool_length_mm`) at any target or on
     /// the approach and retract enters the adapted CAD at most this, mm.
     pub max_tool_into_cad_mm: f64,
@@ -598,6 +609,8 @@ impl Default for CheckParams {
             max_section_length_change: 0.1,
             section_slack_mm: 1.0,
             max_contact_to_scan_mm: 2.0,
+            max_wall_gap_mm: 0.5,
+            max_off_wall_share: 0.1,
             max_tool_into_cad_mm: 0.05,
             max_tool_into_scan_mm: 1.0,
             max_share_at_bound: 0.1,
@@ -620,6 +633,7 @@ impl CheckParams {
             ("min_burr_share", self.min_burr_share),
             ("max_section_length_change", self.max_section_length_change),
             ("max_share_at_bound", self.max_share_at_bound),
+            ("max_off_wall_share", self.max_off_wall_share),
         ];
         for (n, v) in shares {
             if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
@@ -633,6 +647,7 @@ impl CheckParams {
             ("max_pick_rms_mm", self.max_pick_rms_mm),
             ("section_slack_mm", self.section_slack_mm),
             ("max_contact_to_scan_mm", self.max_contact_to_scan_mm),
+            ("max_wall_gap_mm", self.max_wall_gap_mm),
             ("max_tool_into_cad_mm", self.max_tool_into_cad_mm),
             ("max_tool_into_scan_mm", self.max_tool_into_scan_mm),
             ("max_feed_mm_s", self.max_feed_mm_s),

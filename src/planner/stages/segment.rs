@@ -160,6 +160,7 @@ pub fn base(l: &Located, sp: &BaseParams, progress: &Progress) -> Result<Segment
         normals,
         nominal,
         oriented,
+        sampling: l.prep.sampling,
         warnings,
     })
 }

@@ -9,6 +9,7 @@
 //! Zhou 2025 Fig. 7); a multi-view scan by ray casting with noise and
 //! per-view stitching error, in the robot frame; the ground truth; a job file.
 
+mod draft;
 mod flash;
 mod generate;
 mod params;

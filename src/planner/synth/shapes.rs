@@ -44,6 +44,15 @@ pub enum PartKind {
     Cross,
     /// Plate with an off-centre through-hole across the parting plane.
     Holed,
+    /// Molded housing, 120 x 80 x 36 mm, one corner chamfered (its pose),
+    /// parted at z = 12: the walls drafted 1°, 3° or 5° away from the
+    /// parting line both ways, as a two-part mould draws them.
+    Housing1,
+    Housing3,
+    Housing5,
+    /// Round boss, 60 mm across and 30 mm high with a key flat, parted at
+    /// z = 10, its wall drafted 3°.
+    Boss,
 }
 
 impl PartKind {
@@ -56,6 +65,10 @@ impl PartKind {
             PartKind::Ledge => "ledge",
             PartKind::Cross => "cross",
             PartKind::Holed => "holed",
+            PartKind::Housing1 => "housing1",
+            PartKind::Housing3 => "housing3",
+            PartKind::Housing5 => "housing5",
+            PartKind::Boss => "boss",
         }
     }
 }
@@ -75,6 +88,8 @@ pub struct PartShape {
     /// A through-hole: the outline scaled by this factor (0..1) about the
     /// centre.
     pub hole: Option<f64>,
+    /// The wall's draft away from the parting plane, degrees (0: upright).
+    pub draft_deg: f64,
 }
 
 impl PartShape {
@@ -92,6 +107,7 @@ impl PartShape {
             parting_z,
             mirrored: false,
             hole: None,
+            draft_deg: 0.0,
         }
     }
 }
@@ -220,6 +236,50 @@ pub fn shape(kind: PartKind) -> PartShape {
         PartKind::Ledge => ledge(),
         PartKind::Cross => cross(),
         PartKind::Holed => holed(),
+        PartKind::Housing1 => housing(1.0),
+        PartKind::Housing3 => housing(3.0),
+        PartKind::Housing5 => housing(5.0),
+        PartKind::Boss => boss(),
+    }
+}
+
+/// The drafted housing.
+fn housing(draft_deg: f64) -> PartShape {
+    let corners = [
+        ([-60.0, -40.0], Corner::Fillet(10.0)),
+        ([60.0, -40.0], Corner::Fillet(10.0)),
+        ([60.0, 40.0], Corner::Chamfer(14.0)),
+        ([-60.0, 40.0], Corner::Fillet(10.0)),
+    ];
+    PartShape {
+        outline: treated_polygon(&corners),
+        center: [0.0, 0.0],
+        parting_z: 12.0,
+        mirrored: false,
+        hole: None,
+        draft_deg,
+        top: Box::new(|_, _, d| 36.0 - fillet_drop(4.0, d)),
+    }
+}
+
+/// The drafted boss: a circle of radius 30 with a flat 27 mm from the
+/// centre.
+fn boss() -> PartShape {
+    let outline = (0..360)
+        .map(|k| {
+            let t = (k as f64).to_radians();
+            let (x, y) = (30.0 * t.cos(), 30.0 * t.sin());
+            [x.min(27.0), if x > 27.0 { 27.0 * t.tan() } else { y }]
+        })
+        .collect();
+    PartShape {
+        outline,
+        center: [0.0, 0.0],
+        parting_z: 10.0,
+        mirrored: false,
+        hole: None,
+        draft_deg: 3.0,
+        top: Box::new(|_, _, d| 30.0 - fillet_drop(3.0, d)),
     }
 }
 
@@ -238,6 +298,7 @@ fn cover() -> PartShape {
         parting_z: 12.0,
         mirrored: false,
         hole: None,
+        draft_deg: 0.0,
         top: Box::new(|x, y, d| {
             // Curved top (dome), a 5 mm edge fillet, a boss and a slot.
             let dome = 40.0 - 6.0 * ((x / 75.0).powi(2) + (y / 50.0).powi(2));
@@ -272,6 +333,7 @@ fn flange() -> PartShape {
         parting_z: 8.0,
         mirrored: false,
         hole: None,
+        draft_deg: 0.0,
         top: Box::new(|x, y, d| {
             let boss_r = ((x - 95.0).powi(2) + (y - 20.0).powi(2)).sqrt();
             let boss = 8.0 * (1.0 - smoothstep(6.0, 7.5, boss_r));
@@ -294,6 +356,7 @@ fn extrusion() -> PartShape {
         parting_z: 15.0,
         mirrored: true,
         hole: None,
+        draft_deg: 0.0,
         top: Box::new(|_, _, d| 15.0 - fillet_drop(3.0, d)),
     }
 }
@@ -319,6 +382,7 @@ fn trilobe() -> PartShape {
         parting_z: 5.0,
         mirrored: false,
         hole: None,
+        draft_deg: 0.0,
         top: Box::new(move |x, y, d| {
             let boss_r = ((x - bx).powi(2) + (y - by).powi(2)).sqrt();
             14.0 - fillet_drop(2.0, d) + 3.0 * (1.0 - smoothstep(4.5, 5.5, boss_r))
@@ -340,6 +404,7 @@ fn ledge() -> PartShape {
         parting_z: 9.95,
         mirrored: false,
         hole: None,
+        draft_deg: 0.0,
         // The ledge face is exactly z = 10 within 12 mm of the edge.
         top: Box::new(|_, _, d| 10.0 + 14.0 * smoothstep(12.0, 14.0, d)),
     }
@@ -370,6 +435,7 @@ fn cross() -> PartShape {
         parting_z: 6.0,
         mirrored: false,
         hole: None,
+        draft_deg: 0.0,
         top: Box::new(|_, _, d| 18.0 - fillet_drop(2.0, d)),
     }
 }
@@ -389,6 +455,7 @@ fn holed() -> PartShape {
         parting_z: 4.0,
         mirrored: false,
         hole: Some(0.3),
+        draft_deg: 0.0,
         top: Box::new(|_, _, d| 12.0 - fillet_drop(1.5, d)),
     }
 }
@@ -567,6 +634,7 @@ pub fn build_mesh(s: &PartShape, edge_mm: f64) -> Result<TriMesh> {
     let inner0 = s
         .hole
         .map(|_| wall(&mut v, &mut tris, m, edge_mm, ring_base(0), true));
+    super::draft::apply_draft(&mut v, &s.outline, s.center, s.parting_z, s.draft_deg);
     let mesh = if s.mirrored {
         mirrored(v, tris)
     } else {
@@ -616,6 +684,9 @@ mod tests {
             (PartKind::Ledge, [110.0, 80.0, 24.0], 1),
             (PartKind::Cross, [120.0, 120.0, 18.0], 1),
             (PartKind::Holed, [100.0, 70.0, 12.0], 2),
+            (PartKind::Housing1, [120.0, 80.0, 36.0], 1),
+            (PartKind::Housing5, [120.0, 80.0, 36.0], 1),
+            (PartKind::Boss, [57.0, 60.0, 30.0], 1),
         ] {
             let s = shape(kind);
             let m = build_mesh(&s, 2.0).unwrap();

@@ -3,6 +3,7 @@
 //! wall beside the flash.
 
 use crate::planner::algorithms::offset::{self, P2};
+use crate::planner::algorithms::wall;
 use crate::planner::geometry::math::{plane_basis, Point3};
 use crate::planner::geometry::spatial::KdTree;
 use crate::planner::model::params::CheckParams;
@@ -12,6 +13,7 @@ use crate::planner::stages::export::ExportInput;
 pub fn path_on_part(i: &ExportInput, cp: &CheckParams) -> Vec<Check> {
     let mut out: Vec<Check> = follows_section(i, cp).into_iter().collect();
     out.extend(on_scanned_wall(i, cp));
+    out.extend(at_scanned_wall(i, cp));
     out
 }
 
@@ -160,4 +162,103 @@ fn on_scanned_wall(i: &ExportInput, cp: &CheckParams) -> Option<Check> {
     } else {
         c.detail(typical)
     })
+}
+
+/// The file's side at the followed contact points against the wall the
+/// scan shows beside the flash: the median offset of the wall points above and below each along
+/// its outward normal (positive: the wall lies farther out), median-filtered
+/// along the contour, as the path's refinement measures it. Two checks:
+/// the wall lies at most `max_wall_gap_mm` farther out anywhere (farther,
+/// the file cuts into the part), and of the contact points that see the
+/// wall at most `max_off_wall_share` are farther than that gap (farther in, the
+/// file passes the flash's root by). None without scan points or where no
+/// followed contact point sees the wall (the check above refuses that).
+fn at_scanned_wall(i: &ExportInput, cp: &CheckParams) -> Vec<Check> {
+    let (path, seg) = (i.path, i.segment);
+    let a = path.axis();
+    let (pts, nrm) = wall::wall_points(&seg.data_points, &seg.data_normals, &a);
+    // Where the file's side meets the plane: the TCP brought to its
+    // contact point's height and back by the radius (the body clearance
+    // may have stepped the tool out from its contact point).
+    let r = path.params.tool_radius_mm;
+    let side: Vec<Point3> = path
+        .contact
+        .iter()
+        .zip(&path.tcp)
+        .zip(&path.normal)
+        .map(|((c, t), n)| t - a * (t - c).dot(&a) - n * r)
+        .collect();
+    let raw = wall::offsets(
+        &pts,
+        &nrm,
+        &side,
+        &path.normal,
+        &a,
+        cp.max_contact_to_scan_mm,
+    );
+    let off = wall::filtered(&raw, path.closed);
+    let followed = |k: usize| path.s_mm.get(k).is_none_or(|s| !path.uncut_at(*s));
+    let seen: Vec<(usize, f64)> = off
+        .iter()
+        .enumerate()
+        .filter(|(k, _)| followed(*k))
+        .filter_map(|(k, o)| o.map(|o| (k, o)))
+        .collect();
+    if seen.is_empty() {
+        return Vec::new();
+    }
+    let gap = cp.max_wall_gap_mm;
+    let mut abs: Vec<f64> = seen.iter().map(|(_, o)| o.abs()).collect();
+    abs.sort_by(f64::total_cmp);
+    let median = abs[abs.len() / 2];
+    let of = seen.len();
+    // Farther out.
+    let out_bad: Vec<usize> = seen
+        .iter()
+        .filter(|(_, o)| *o > gap)
+        .map(|(k, _)| *k)
+        .collect();
+    let worst_out = seen.iter().map(|(_, o)| *o).fold(0.0, f64::max);
+    let into = Check::new(
+        "path.into_scanned_wall",
+        "largest distance the scanned wall beside the flash lies farther out than a contact point (the file cuts into the part by as much)",
+        worst_out,
+        "<=",
+        gap,
+        "mm",
+    );
+    let words = format!(
+        "{} of {of} contact point(s) that see the wall have it more than {gap} mm farther out; median offset {median:.3} mm either way",
+        out_bad.len()
+    );
+    let into = if into.failed() {
+        into.detail(words).targets(out_bad)
+    } else {
+        into.detail(words)
+    };
+    // Farther in, or out: off the wall.
+    let bad: Vec<usize> = seen
+        .iter()
+        .filter(|(_, o)| o.abs() > gap)
+        .map(|(k, _)| *k)
+        .collect();
+    let worst_in = seen.iter().map(|(_, o)| -*o).fold(0.0, f64::max);
+    let at = Check::new(
+        "path.at_scanned_wall",
+        "share of the followed contact points that see the scanned wall where the file's side is more than the gap off it",
+        bad.len() as f64 / of as f64,
+        "<=",
+        cp.max_off_wall_share,
+        "",
+    );
+    let words = format!(
+        "{} of {of} contact point(s) that see the wall are more than {gap} mm off it (the wall up to {worst_in:.2} mm farther in: the file passes the flash's root by there); median {median:.3} mm",
+        bad.len()
+    );
+    let at = if at.failed() {
+        at.detail(words).targets(bad)
+    } else {
+        at.detail(words)
+    };
+    vec![into, at]
 }
