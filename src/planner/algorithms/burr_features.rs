@@ -20,6 +20,26 @@ pub fn band(points: &[Point3], plane: &Plane, half_width_mm: f64) -> Vec<u32> {
         .collect()
 }
 
+/// The warning for an empty band (`None` where it has points): how far the
+/// nearest scan point lies from the plane.
+pub fn empty_band(
+    band: &[u32],
+    points: &[Point3],
+    plane: &Plane,
+    half_width_mm: f64,
+) -> Option<String> {
+    if !band.is_empty() {
+        return None;
+    }
+    let nearest = points
+        .iter()
+        .map(|p| plane.signed_distance(p).abs())
+        .fold(f64::INFINITY, f64::min);
+    Some(format!(
+        "no scan points within ±{half_width_mm} mm of the burr plane (the nearest is {nearest:.1} mm from it): no burr found; check the picked points"
+    ))
+}
+
 /// The features of the band points (Zhou 2025 eq. 1-2).
 #[derive(Debug, Clone, Default)]
 pub struct BurrFeatures {

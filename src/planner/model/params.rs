@@ -562,15 +562,17 @@ pub struct CheckParams {
     /// wall above or below the flash), mm. A sparse scan (1.5-2 mm) may not
     /// show the wall there: it is refused, or this raised knowingly.
     pub max_contact_to_scan_mm: f64,
-    /// Path: the scanned wall beside the flash (its median offset above and
-    /// below each followed contact point, median-filtered along the
-    /// contour, as the path's refinement measures it) lies nowhere more
-    /// than `max_wall_gap_mm` farther out than the contact (the file would
-    /// cut into the part), and more than that gap from at most
-    /// `max_off_wall_share` of the contact points that see it. The evaluation's own standard: a plan
-    /// is wrong where its tool enters the real part by more than 0.5 mm, or
-    /// comes within 0.5 mm of less than 90 % of the true contour it can
-    /// reach.
+    /// Path: the scanned wall beside the flash, against the file's side at
+    /// each followed target (the wall's median offset above and below,
+    /// median-filtered along the contour, as the path's refinement measures
+    /// it). It lies nowhere more than `max_wall_gap_mm` farther out (the
+    /// file would cut into the part), and more than that gap from at most
+    /// `max_off_wall_share` of the targets that see it. The gap is compared
+    /// less the measurement's uncertainty, twice the scan's measured
+    /// scatter (ISO 14253-1's rule for showing conformance). The defaults
+    /// are the evaluation's own standard: a plan is wrong where its tool
+    /// enters the real part by more than 0.5 mm, or comes within 0.5 mm of
+    /// less than 90 % of the true contour it can reach.
     pub max_wall_gap_mm: f64,
     pub max_off_wall_share: f64,
     /// Tool: the file's body (radius, `tool_length_mm`) at any target or on

@@ -16,6 +16,7 @@ use crate::planner::core::error::{Error, Result};
 use crate::planner::core::progress::{Progress, Stage};
 use crate::planner::geometry::math::{Plane, Point3, Vec3};
 use crate::planner::geometry::mesh::TriMesh;
+use crate::planner::geometry::spatial::Sampling;
 use crate::planner::model::params::{DeformParams, SegmentParams};
 use crate::planner::stages::inputs::Inputs;
 use crate::planner::stages::prep::PrepOutput;
@@ -67,6 +68,8 @@ pub struct SegmentOutput {
     /// scan with a template deformed to the placed points, and TC-NICP and
     /// the hybrid deform to them.
     pub view_fit: Option<Arc<ViewFit>>,
+    /// The scan's measured sampling (the prep stage's), where measured.
+    pub sampling: Option<Sampling>,
     pub warnings: Vec<String>,
     pub seconds: f64,
 }
@@ -117,21 +120,12 @@ pub fn base(l: &Located, sp: &BaseParams, progress: &Progress) -> Result<Segment
         sp.seed,
         sp.band_half_width_mm,
     )?);
-    let mut warnings = Vec::new();
     let pl = &ps.plane.plane;
     let band = burr_features::band(&ps.scan.points, pl, sp.band_half_width_mm);
-    if band.is_empty() {
-        let nearest = ps
-            .scan
-            .points
-            .iter()
-            .map(|p| pl.signed_distance(p).abs())
-            .fold(f64::INFINITY, f64::min);
-        warnings.push(format!(
-            "no scan points within ±{} mm of the burr plane (the nearest is {nearest:.1} mm from it): no burr found; check the picked points",
-            sp.band_half_width_mm
-        ));
-    }
+    let warnings: Vec<String> =
+        burr_features::empty_band(&band, &ps.scan.points, pl, sp.band_half_width_mm)
+            .into_iter()
+            .collect();
     progress.check()?;
     let centre = ps.scan.aabb().map_or_else(Point3::origin, |b| b.center());
     let normals = burr_features::band_normals(
@@ -356,6 +350,7 @@ fn output(
         data_normals,
         data_views,
         view_fit: r.placed.map(|p| p.fit),
+        sampling: b.sampling,
         warnings,
         seconds: t0.elapsed().as_secs_f64(),
     })

@@ -207,7 +207,13 @@ fn at_scanned_wall(i: &ExportInput, cp: &CheckParams) -> Vec<Check> {
     if seen.is_empty() {
         return Vec::new();
     }
-    let gap = cp.max_wall_gap_mm;
+    // Conformance shown only with the measurement's own uncertainty to
+    // spare (ISO 14253-1's decision rule): the gap less twice the scan's
+    // measured scatter (overlapping views misplaced by their stitching
+    // widen it too).
+    let u = 2.0 * seg.sampling.map_or(0.0, |s| s.noise_mm);
+    let spec = cp.max_wall_gap_mm;
+    let gap = (spec - u).max(0.0);
     let mut abs: Vec<f64> = seen.iter().map(|(_, o)| o.abs()).collect();
     abs.sort_by(f64::total_cmp);
     let median = abs[abs.len() / 2];
@@ -221,14 +227,15 @@ fn at_scanned_wall(i: &ExportInput, cp: &CheckParams) -> Vec<Check> {
     let worst_out = seen.iter().map(|(_, o)| *o).fold(0.0, f64::max);
     let into = Check::new(
         "path.into_scanned_wall",
-        "largest distance the scanned wall beside the flash lies farther out than a contact point (the file cuts into the part by as much)",
+        "largest distance the scanned wall beside the flash lies farther out than the file's side (it cuts into the part by as much), against the gap less the scan's uncertainty",
         worst_out,
         "<=",
         gap,
         "mm",
     );
+    let within = format!("{spec} mm less the scan's uncertainty {u:.2} mm (2 x its scatter)");
     let words = format!(
-        "{} of {of} contact point(s) that see the wall have it more than {gap} mm farther out; median offset {median:.3} mm either way",
+        "{} of {of} contact point(s) that see the wall have it more than {within} farther out; median offset {median:.3} mm either way",
         out_bad.len()
     );
     let into = if into.failed() {
@@ -252,7 +259,7 @@ fn at_scanned_wall(i: &ExportInput, cp: &CheckParams) -> Vec<Check> {
         "",
     );
     let words = format!(
-        "{} of {of} contact point(s) that see the wall are more than {gap} mm off it (the wall up to {worst_in:.2} mm farther in: the file passes the flash's root by there); median {median:.3} mm",
+        "{} of {of} contact point(s) that see the wall are more than {within} off it (the wall up to {worst_in:.2} mm farther in: the file passes the flash's root by there); median {median:.3} mm",
         bad.len()
     );
     let at = if at.failed() {
