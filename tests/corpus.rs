@@ -15,6 +15,24 @@ fn failed_checks(m: &cases::MethodMetrics) -> Vec<&str> {
         .collect()
 }
 
+/// A corpus part's case at `seed`, one merged scan at 0.5 mm (the corpus
+/// goals' conditions).
+fn merged_half_mm(name: &str, seed: u64) -> cases::CaseResult {
+    let parts = corpus::load(&corpus_file()).unwrap();
+    let (src, _) = parts.iter().find(|(s, _)| s.name == name).unwrap();
+    let c = cases::Condition {
+        scan_spacing_mm: 0.5,
+        merged: true,
+        ..Default::default()
+    };
+    cases::run_case(src, seed, &c, &Progress::none()).unwrap()
+}
+
+/// One method's metrics in a case.
+fn method<'a>(r: &'a cases::CaseResult, name: &str) -> &'a cases::MethodMetrics {
+    r.methods.iter().find(|m| m.method == name).unwrap()
+}
+
 fn corpus_file() -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("corpus/corpus.toml")
 }
@@ -164,20 +182,13 @@ fn own_shapes_are_located_or_refused_and_no_wrong_plan_passes() {
 #[test]
 fn a_near_symmetric_part_is_compared_after_the_deformation() {
     use deburr::planner::eval::verdict::{outcome, Outcome};
-    let parts = corpus::load(&corpus_file()).unwrap();
-    let (src, _) = parts.iter().find(|(s, _)| s.name == "adis16480").unwrap();
-    let c = cases::Condition {
-        scan_spacing_mm: 0.5,
-        merged: true,
-        ..Default::default()
-    };
-    let r = cases::run_case(src, 1, &c, &Progress::none()).unwrap();
+    let r = merged_half_mm("adis16480", 1);
     eprintln!(
         "adis16480: pose {:.3} mm {:.3}°",
         r.pose_error_mm, r.pose_error_deg
     );
     assert!(r.pose_error_mm < 0.5 && r.pose_error_deg < 0.5);
-    let m = r.methods.iter().find(|m| m.method == "tcnicp").unwrap();
+    let m = method(&r, "tcnicp");
     let margin = m
         .checks
         .iter()
@@ -209,15 +220,8 @@ fn a_near_symmetric_part_is_compared_after_the_deformation() {
 #[test]
 fn flash_end_faces_are_flash_and_a_plan_off_the_wall_is_refused() {
     use deburr::planner::eval::verdict::{outcome, Outcome};
-    let parts = corpus::load(&corpus_file()).unwrap();
-    let (src, _) = parts.iter().find(|(s, _)| s.name == "trilobe").unwrap();
-    let c = cases::Condition {
-        scan_spacing_mm: 0.5,
-        merged: true,
-        ..Default::default()
-    };
-    let r = cases::run_case(src, 1, &c, &Progress::none()).unwrap();
-    let get = |name: &str| r.methods.iter().find(|m| m.method == name).unwrap();
+    let r = merged_half_mm("trilobe", 1);
+    let get = |name: &str| method(&r, name);
     let tc = get("tcnicp");
     eprintln!(
         "trilobe tcnicp: {:.3} mm, {:?}",
@@ -247,15 +251,8 @@ fn flash_end_faces_are_flash_and_a_plan_off_the_wall_is_refused() {
 #[test]
 fn a_drafted_housing_plans_right_and_the_rigid_baseline_is_refused() {
     use deburr::planner::eval::verdict::{outcome, Outcome};
-    let parts = corpus::load(&corpus_file()).unwrap();
-    let (src, _) = parts.iter().find(|(s, _)| s.name == "housing5").unwrap();
-    let c = cases::Condition {
-        scan_spacing_mm: 0.5,
-        merged: true,
-        ..Default::default()
-    };
-    let r = cases::run_case(src, 1, &c, &Progress::none()).unwrap();
-    let get = |name: &str| r.methods.iter().find(|m| m.method == name).unwrap();
+    let r = merged_half_mm("housing5", 1);
+    let get = |name: &str| method(&r, name);
     for name in ["tcnicp", "hybrid"] {
         let m = get(name);
         eprintln!("housing5 {name}: {:.3} mm", m.trajectory_rmse_mm);

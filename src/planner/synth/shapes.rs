@@ -3,7 +3,8 @@
 //! the planner was built around (cover, flange) and five shapes that test
 //! what it was not built around (issue 22): a featureless extrusion parted at
 //! mid-height, a near-symmetric part, a plane beside a parallel face, a
-//! narrow notch with concave corners, and a through-hole.
+//! narrow notch with concave corners, and a through-hole; and (issue 38)
+//! a housing drafted 1°, 3° or 5° and a drafted boss (`super::draft`).
 //!
 //! Each part is a prism over a star-shaped outline with a height-field top:
 //! the outline is sampled along its arc length, rings scaled toward a centre
