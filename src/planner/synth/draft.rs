@@ -23,26 +23,8 @@ pub fn apply_draft(
         return;
     }
     let o = outline;
-    let n = o.len();
     for p in v.iter_mut() {
-        let (mut best, mut q) = (f64::INFINITY, [p.x, p.y]);
-        for i in 0..n {
-            let (a, b) = (o[i], o[(i + 1) % n]);
-            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-            let l2 = dx * dx + dy * dy;
-            let u = if l2 > 0.0 {
-                (((p.x - a[0]) * dx + (p.y - a[1]) * dy) / l2).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
-            let c = [a[0] + u * dx, a[1] + u * dy];
-            let d2 = (c[0] - p.x).powi(2) + (c[1] - p.y).powi(2);
-            if d2 < best {
-                best = d2;
-                q = c;
-            }
-        }
-        let d = best.sqrt();
+        let (q, d) = super::outline::nearest_on_outline(o, p.x, p.y);
         let w = (1.0 - d / FADE_MM).max(0.0);
         if w == 0.0 {
             continue;

@@ -12,6 +12,7 @@
 mod draft;
 mod flash;
 mod generate;
+mod outline;
 mod params;
 mod scanner;
 pub mod shapes;
