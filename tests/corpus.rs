@@ -271,3 +271,48 @@ fn a_drafted_housing_plans_right_and_the_rigid_baseline_is_refused() {
         failed_checks(rigid)
     );
 }
+
+#[test]
+fn a_span_the_tool_bridges_is_not_judged_as_followed_and_the_scan_limit_has_its_uncertainty() {
+    use deburr::planner::eval::verdict::{outcome, Outcome};
+    // Octagonal pocket, seed 3: the plane cuts a groove along one side that
+    // the 3 mm file cannot enter, so the path bridges it (161 mm).
+    let r = merged_half_mm("octagonal_pocket", 3);
+    let tc = method(&r, "tcnicp");
+    eprintln!(
+        "octagonal tcnicp: {:.3} mm over all, {:.3} mm followed, uncut {:.1} mm, {:?}",
+        tc.trajectory_rmse_mm,
+        tc.trajectory_followed_rmse_mm,
+        tc.tool.uncut_length_mm,
+        outcome(&r, tc)
+    );
+    assert!(
+        tc.tool.uncut_length_mm > 100.0,
+        "{}",
+        tc.tool.uncut_length_mm
+    );
+    // The contour it does not follow is off; what it follows is right.
+    assert!(tc.trajectory_rmse_mm > tc.trajectory_followed_rmse_mm);
+    assert!(tc.trajectory_followed_rmse_mm < 0.5);
+    assert_eq!(
+        outcome(&r, tc),
+        Outcome::RightPassed,
+        "{:?}",
+        failed_checks(tc)
+    );
+    // The variants' tool enters the real part 0.6 mm where the bridge ends;
+    // the scan shows 0.45 mm of it, over 0.5 mm less the scan's
+    // uncertainty: refused, where a 1 mm limit exported it.
+    let v = method(&r, "variants");
+    assert!(
+        v.tool.max_penetration_mm > 0.5,
+        "{}",
+        v.tool.max_penetration_mm
+    );
+    assert_eq!(outcome(&r, v), Outcome::WrongRefused);
+    assert!(
+        failed_checks(v).contains(&"tool.into_scan"),
+        "{:?}",
+        failed_checks(v)
+    );
+}

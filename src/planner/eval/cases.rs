@@ -26,6 +26,9 @@ pub struct MethodMetrics {
     pub method: String,
     pub trajectory_rmse_mm: f64,
     pub trajectory_max_mm: f64,
+    /// The trajectory RMSE over the contact points the tool follows (the
+    /// spans it bridges left out: the judge reads this), mm.
+    pub trajectory_followed_rmse_mm: f64,
     /// Out-of-plane and in-plane parts of the trajectory error (RMS), mm.
     pub trajectory_out_of_plane_rmse_mm: f64,
     pub trajectory_in_plane_rmse_mm: f64,
@@ -300,6 +303,7 @@ fn method_metrics(
         method: m.name().into(),
         trajectory_rmse_mm: te.rmse_mm,
         trajectory_max_mm: te.max_mm,
+        trajectory_followed_rmse_mm: te.followed_rmse_mm,
         trajectory_out_of_plane_rmse_mm: rms(&te.out_of_plane_mm),
         trajectory_in_plane_rmse_mm: rms(&te.in_plane_mm),
         trajectory_in_plane_mean_mm: te.in_plane_mm.iter().sum::<f64>()

@@ -100,6 +100,11 @@ fn to_closed_polyline(p: &Point3, c: &[Point3], tree: &KdTree) -> f64 {
 pub struct TrajectoryError {
     pub rmse_mm: f64,
     pub max_mm: f64,
+    /// The RMSE over the contact points the tool follows: not those in a
+    /// span it bridges or passes off the wall (the path reports those
+    /// spans uncut and follows no contour there; what they leave is the
+    /// coverage's business), mm; NaN where it follows none.
+    pub followed_rmse_mm: f64,
     /// Share of the true contour's points within `coverage_mm` of the
     /// planned contour (a plan that skips part of the edge scores low).
     pub coverage: f64,
@@ -148,8 +153,17 @@ pub fn trajectory_error(path: &PathOutput, truth: &GroundTruth) -> TrajectoryErr
         .filter(|p| to_closed_polyline(p, &planned, &ptree) <= coverage_mm)
         .count();
     let n = errors.len().max(1) as f64;
+    let followed: Vec<f64> = (errors.iter().enumerate())
+        .filter(|(k, _)| path.s_mm.get(*k).is_none_or(|s| !path.uncut_at(*s)))
+        .map(|(_, e)| e * e)
+        .collect();
     TrajectoryError {
         rmse_mm: (errors.iter().map(|e| e * e).sum::<f64>() / n).sqrt(),
+        followed_rmse_mm: if followed.is_empty() {
+            f64::NAN
+        } else {
+            (followed.iter().sum::<f64>() / followed.len() as f64).sqrt()
+        },
         max_mm: errors.iter().copied().fold(0.0, f64::max),
         coverage: covered as f64 / true_pts.len().max(1) as f64,
         coverage_mm,

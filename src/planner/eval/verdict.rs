@@ -1,8 +1,10 @@
 //! Each method's plan on a case judged against the truth, and against what
 //! the gate decided: right and passed, right but refused (a false
 //! refusal), wrong and refused, wrong and exported (the error that
-//! matters). "Wrong" (issue 38): a trajectory RMSE over 0.5 mm, the tool
-//! more than 0.5 mm into the real part, or less than 90 % of the contour the
+//! matters). "Wrong" (issue 38): a trajectory RMSE over 0.5 mm (over the
+//! contact points the tool follows: a span it bridges follows no contour,
+//! and what it leaves there is the coverage's business), the tool more
+//! than 0.5 mm into the real part, or less than 90 % of the contour the
 //! tool can reach covered within 0.5 mm.
 
 use super::cases::{CaseResult, MethodMetrics};
@@ -77,10 +79,10 @@ pub fn reachable_coverage(c: &CaseResult, m: &MethodMetrics) -> f64 {
 /// Why a plan is wrong (empty: it is right).
 pub fn wrong_because(c: &CaseResult, m: &MethodMetrics) -> Vec<String> {
     let mut why = Vec::new();
-    if m.trajectory_rmse_mm.is_nan() || m.trajectory_rmse_mm > MAX_RMSE_MM {
+    let rmse = m.trajectory_followed_rmse_mm;
+    if rmse.is_nan() || rmse > MAX_RMSE_MM {
         why.push(format!(
-            "trajectory RMSE {:.3} mm > {MAX_RMSE_MM} mm",
-            m.trajectory_rmse_mm
+            "trajectory RMSE {rmse:.3} mm > {MAX_RMSE_MM} mm (over the contact points the tool follows)"
         ));
     }
     if m.tool.max_penetration_mm > MAX_INTO_REAL_MM {
@@ -152,6 +154,7 @@ mod tests {
         let mut m = MethodMetrics {
             method: "tcnicp".into(),
             trajectory_rmse_mm: rmse,
+            trajectory_followed_rmse_mm: rmse,
             coverage,
             gate_passed: passed,
             ..Default::default()
@@ -193,6 +196,14 @@ mod tests {
         c.methods[0].tool.truth_reachable = 1.0;
         c.methods[0].tool.reachable_touched = 0.6;
         assert!((reachable_coverage(&c, &c.methods[0]) - 0.6).abs() < 1e-12);
+        assert_eq!(o(&c), Outcome::WrongExported);
+        // The contact points in a span the tool bridges are not what it
+        // follows: far off there (RMSE 0.9 over all) and right elsewhere,
+        // with the truth's reachable contour touched, the plan is right.
+        let mut c = case(0.9, 0.0, 1.0, 160.0, true);
+        c.methods[0].trajectory_followed_rmse_mm = 0.2;
+        assert_eq!(o(&c), Outcome::RightPassed);
+        c.methods[0].trajectory_followed_rmse_mm = 0.6;
         assert_eq!(o(&c), Outcome::WrongExported);
         let all = [
             case(0.1, 0.0, 1.0, 0.0, true),

@@ -580,8 +580,10 @@ pub struct CheckParams {
     pub max_tool_into_cad_mm: f64,
     /// Tool: ... enters the scanned part at most this, mm, measured at each
     /// target's fifth-deepest non-burr point (stray points and a fringe of
-    /// unlabelled flash are not the part). The scan carries noise and the
-    /// contact error, so this is looser.
+    /// unlabelled flash are not the part), and compared less the scan's
+    /// uncertainty (twice its measured scatter), as the wall checks are.
+    /// The default is the evaluation's own standard: a plan whose tool
+    /// enters the real part by more than 0.5 mm is wrong.
     pub max_tool_into_scan_mm: f64,
     /// Deformation (TC-NICP): share of template nodes at their tolerance
     /// bound at most this.
@@ -614,7 +616,7 @@ impl Default for CheckParams {
             max_wall_gap_mm: 0.5,
             max_off_wall_share: 0.1,
             max_tool_into_cad_mm: 0.05,
-            max_tool_into_scan_mm: 1.0,
+            max_tool_into_scan_mm: 0.5,
             max_share_at_bound: 0.1,
             max_feed_mm_s: 100.0,
             max_tool_length_mm: 500.0,

@@ -2,7 +2,17 @@
 //! less than 10 % of the threshold to spare) or fail, with the targets it
 //! concerns.
 
+use crate::planner::stages::segment::SegmentOutput;
 use serde::Serialize;
+
+/// What a measurement on the scan may be off by: twice the scan's measured
+/// scatter (overlapping views misplaced by their stitching widen it too),
+/// mm. A check that reads the scan against a limit shows conformance only
+/// with this to spare (ISO 14253-1's decision rule), so its limit is the
+/// spec less this.
+pub(crate) fn scan_uncertainty_mm(seg: &SegmentOutput) -> f64 {
+    2.0 * seg.sampling.map_or(0.0, |s| s.noise_mm)
+}
 
 /// A check's verdict.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]

@@ -7,7 +7,7 @@ use crate::planner::algorithms::wall;
 use crate::planner::geometry::math::{plane_basis, Point3};
 use crate::planner::geometry::spatial::KdTree;
 use crate::planner::model::params::CheckParams;
-use crate::planner::stages::export::checks::check::{Check, Verdict};
+use crate::planner::stages::export::checks::check::{scan_uncertainty_mm, Check, Verdict};
 use crate::planner::stages::export::ExportInput;
 
 pub fn path_on_part(i: &ExportInput, cp: &CheckParams) -> Vec<Check> {
@@ -208,10 +208,8 @@ fn at_scanned_wall(i: &ExportInput, cp: &CheckParams) -> Vec<Check> {
         return Vec::new();
     }
     // Conformance shown only with the measurement's own uncertainty to
-    // spare (ISO 14253-1's decision rule): the gap less twice the scan's
-    // measured scatter (overlapping views misplaced by their stitching
-    // widen it too).
-    let u = 2.0 * seg.sampling.map_or(0.0, |s| s.noise_mm);
+    // spare.
+    let u = scan_uncertainty_mm(seg);
     let spec = cp.max_wall_gap_mm;
     let gap = (spec - u).max(0.0);
     let mut abs: Vec<f64> = seen.iter().map(|(_, o)| o.abs()).collect();

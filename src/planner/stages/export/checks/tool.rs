@@ -3,7 +3,7 @@
 
 use crate::planner::algorithms::clearance::{self, Cylinder};
 use crate::planner::model::params::{CheckParams, ExportParams};
-use crate::planner::stages::export::checks::check::Check;
+use crate::planner::stages::export::checks::check::{scan_uncertainty_mm, Check};
 use crate::planner::stages::export::ExportInput;
 
 /// A target's tool enters the scanned part as deep as its this-deepest
@@ -56,6 +56,9 @@ pub fn tool(i: &ExportInput, ep: &ExportParams, cp: &CheckParams) -> Vec<Check> 
     );
     let d_cad = clearance::per_target(&d_cad, &owner, n);
     let d_scan = clearance::per_target(&d_scan, &owner, n);
+    // Read on the scan: the limit less the scan's uncertainty.
+    let u = scan_uncertainty_mm(i.segment);
+    let scan_limit = (cp.max_tool_into_scan_mm - u).max(0.0);
     let mut out = Vec::new();
     for (id, what, d, limit, src) in [
         (
@@ -67,27 +70,38 @@ pub fn tool(i: &ExportInput, ep: &ExportParams, cp: &CheckParams) -> Vec<Check> 
         ),
         (
             "tool.into_scan",
-            "deepest the tool body enters the scanned part (its fifth-deepest non-burr point)",
+            "deepest the tool body enters the scanned part (its fifth-deepest non-burr point), against the limit less the scan's uncertainty",
             &d_scan,
-            cp.max_tool_into_scan_mm,
+            scan_limit,
             "scanned part",
         ),
     ] {
         let worst = d.iter().copied().fold(0.0, f64::max);
         let bad: Vec<usize> = (0..n).filter(|&k| d[k] > limit).collect();
         let c = Check::new(id, what, worst, "<=", limit, "mm");
+        let limit_words = if id == "tool.into_scan" {
+            format!(
+                "the limit is {} mm less the scan's uncertainty {u:.2} mm (2 x its scatter)",
+                cp.max_tool_into_scan_mm
+            )
+        } else {
+            String::new()
+        };
         out.push(if c.failed() {
             let first = bad.first().copied().unwrap_or(0);
-            c.detail(format!(
+            let mut words = format!(
                 "the {:.1} mm tool would cut into the {src} at {} target(s) (deepest {worst:.2} mm; first at target {}, s = {:.1} mm)",
                 p.tool_radius_mm,
                 bad.len(),
                 first + 1,
                 path.s_mm.get(first).copied().unwrap_or(0.0)
-            ))
-            .targets(bad)
+            );
+            if !limit_words.is_empty() {
+                words = format!("{words}; {limit_words}");
+            }
+            c.detail(words).targets(bad)
         } else {
-            c
+            c.detail(limit_words)
         });
     }
     out
