@@ -106,14 +106,17 @@ fn operator_workflow_tune_pick_export_save_reload() {
     }
 
     // B_thr: the mask recolours in the same frame; the re-run follows.
+    // (+0.3: at +0.6 the flash left unlabelled has the tool 0.46 mm into
+    // the scanned part at one target with these picks, and the gate
+    // refuses the export, as it should.)
     let burr0 = burr_in_mask(h.state());
     let b_thr0 = h.state().doc.job.as_ref().unwrap().params.segment.b_thr;
     h.get_by_role_and_label(Role::Slider, "B_thr")
-        .set_value_accesskit(b_thr0 + 0.6);
+        .set_value_accesskit(b_thr0 + 0.3);
     h.run_steps(1);
     {
         let a = h.state();
-        assert!((a.doc.job.as_ref().unwrap().params.segment.b_thr - (b_thr0 + 0.6)).abs() < 1e-9);
+        assert!((a.doc.job.as_ref().unwrap().params.segment.b_thr - (b_thr0 + 0.3)).abs() < 1e-9);
         let burr1 = burr_in_mask(a);
         assert!(
             burr1 < burr0,
@@ -146,7 +149,7 @@ fn operator_workflow_tune_pick_export_save_reload() {
     h.get_by_label("Redo").click();
     h.run_steps(2);
     assert!(
-        (h.state().doc.job.as_ref().unwrap().params.segment.b_thr - (b_thr0 + 0.6)).abs() < 1e-9
+        (h.state().doc.job.as_ref().unwrap().params.segment.b_thr - (b_thr0 + 0.3)).abs() < 1e-9
     );
     wait(&mut h, "the re-run after redo", 600, idle);
 

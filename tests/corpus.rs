@@ -316,3 +316,32 @@ fn a_span_the_tool_bridges_is_not_judged_as_followed_and_the_scan_limit_has_its_
         failed_checks(v)
     );
 }
+
+#[test]
+fn a_wall_seen_at_a_grazing_angle_is_read_as_the_part() {
+    use deburr::planner::eval::verdict::{outcome, Outcome};
+    // Weld shape 1, seed 2: the base's wall above the flash is seen at a
+    // grazing angle, sparser than the faces; the outlier removal took it
+    // out and `path.on_scanned_wall` found no wall beside two targets. It
+    // is spared now (no sparser than its neighbours) and read.
+    let r = merged_half_mm("weld_shape1", 2);
+    let tc = method(&r, "tcnicp");
+    let on_wall = tc
+        .checks
+        .iter()
+        .find(|c| c.id == "path.on_scanned_wall")
+        .unwrap();
+    eprintln!(
+        "weld shape 1 s2 tcnicp: {:.3} mm, on_scanned_wall {:.3} mm, {:?}",
+        tc.trajectory_rmse_mm,
+        on_wall.value,
+        outcome(&r, tc)
+    );
+    assert!(on_wall.value < 1.0, "{}", on_wall.value);
+    assert_eq!(
+        outcome(&r, tc),
+        Outcome::RightPassed,
+        "{:?}",
+        failed_checks(tc)
+    );
+}

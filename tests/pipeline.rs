@@ -52,13 +52,14 @@ fn cache_reruns_only_what_changed() {
             .all(|(_, s)| matches!(s, StageStatus::Ran { .. })),
         "{r1:?}"
     );
-    // A 2 mm scan does not show the wall beside every contact point (the
-    // flash hides it near the plane): the gate refuses for that, and for
-    // nothing else.
+    // A 2 mm scan shows the wall beside every contact point once the
+    // sparse wall the outlier removal would take out is read (it was
+    // refused by `path.on_scanned_wall` before): the gate passes, and the
+    // plan is right against the truth (checked below).
     let gate = &pl.export().unwrap().gate;
     let failed: Vec<&str> = gate.failed_checks().map(|c| c.id.as_str()).collect();
     assert!(
-        gate.findings.is_empty() && failed == ["path.on_scanned_wall"],
+        gate.findings.is_empty() && failed.is_empty() && gate.passed,
         "{}",
         gate.describe(10)
     );
@@ -69,6 +70,13 @@ fn cache_reruns_only_what_changed() {
     let truth: deburr::planner::synth::GroundTruth =
         serde_json::from_slice(&std::fs::read(dir.path().join("ground_truth.json")).unwrap())
             .unwrap();
+    let te = deburr::planner::eval::metrics::trajectory_error(pl.path().unwrap(), &truth);
+    assert!(
+        te.followed_rmse_mm < 0.5 && te.coverage > 0.9,
+        "{} mm, {} covered",
+        te.followed_rmse_mm,
+        te.coverage
+    );
     let truth = deburr::planner::geometry::math::iso_from_rows(&truth.t_robot_from_part).unwrap();
     let located = pl.rigid().unwrap().t_robot_from_part;
     let e = truth.inverse() * located;

@@ -122,21 +122,23 @@ pub fn part_scan(
     if let Some(m) = plane.spread.problem() {
         return Err(Error::waiting(m));
     }
-    let prepared: Vec<Point3> = located
-        .prepared
-        .cloud
-        .points
-        .iter()
+    // The registration's cloud and the sparse surface its outlier removal
+    // took out (walls seen at a grazing angle): the part's walls are read
+    // on both.
+    let (kept, spared) = (&located.prepared.cloud, &located.prepared.spared);
+    let prepared: Vec<Point3> = (kept.points.iter().chain(&spared.points))
         .map(|p| t_part_from_robot * p)
         .collect();
-    let prepared_normals: Vec<Vec3> = located
-        .prepared
-        .frames
-        .normals
-        .iter()
+    let spared_normals = spared.normals.as_deref().unwrap_or(&[]);
+    let prepared_normals: Vec<Vec3> = (located.prepared.frames.normals.iter())
+        .chain(spared_normals)
         .map(|n| t_part_from_robot.rotation * n)
         .collect();
-    let prepared_views = located.prepared.cloud.views.clone();
+    let prepared_views = match (&kept.views, &spared.views) {
+        (Some(a), Some(b)) => Some(a.iter().chain(b).copied().collect()),
+        (Some(a), None) if spared.is_empty() => Some(a.clone()),
+        _ => None,
+    };
     let template = Template::from_mesh(located.cad, template_spacing_mm, graph_k, seed)?;
     let cad_query = located.cad.to_parry()?;
     Ok(PartScan {

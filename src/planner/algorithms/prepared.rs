@@ -6,7 +6,7 @@ use crate::planner::core::error::Result;
 use crate::planner::geometry::cloud::PointCloud;
 use crate::planner::geometry::knn_grid::KnnGrid;
 use crate::planner::geometry::normals::{local_frames, LocalFrames, Orientation};
-use crate::planner::geometry::outliers::statistical_outliers;
+use crate::planner::geometry::outliers::outliers_and_spared;
 use crate::planner::geometry::spatial::KdTree;
 use crate::planner::geometry::voxel::voxel_downsample;
 use nalgebra::Matrix3;
@@ -18,6 +18,13 @@ pub struct Prepared {
     pub frames: LocalFrames,
     /// Points in, after voxel downsampling, after outlier removal.
     pub counts: [usize; 3],
+    /// The voxel points the outlier removal took out that are no sparser
+    /// than the surface around them (a wall seen at a grazing angle), with
+    /// their normals and views. Not registered on (the paper's cleaning
+    /// stands for the registration); read as part of the scanned surface by
+    /// what looks for the part's walls (the segmentation's non-burr data,
+    /// the checks on the scanned wall).
+    pub spared: PointCloud,
 }
 
 impl Prepared {
@@ -43,7 +50,8 @@ impl Prepared {
     }
 }
 
-/// Voxel downsampling, outlier removal, normals and covariances.
+/// Voxel downsampling, outlier removal (sparing the sparse surface of a
+/// wall seen at a grazing angle), normals and covariances.
 pub fn prepare(
     cloud: &PointCloud,
     voxel_mm: f64,
@@ -54,22 +62,66 @@ pub fn prepare(
 ) -> Result<Prepared> {
     let down = voxel_downsample(cloud, voxel_mm)?;
     let n_down = down.len();
-    let kept = if outlier_k > 0 && down.len() > outlier_k {
-        statistical_outliers(&down, outlier_k, outlier_std)?
+    let (kept, spared) = if outlier_k > 0 && down.len() > outlier_k {
+        outliers_and_spared(&down, outlier_k, outlier_std)?
     } else {
-        (0..down.len()).collect()
+        ((0..down.len()).collect(), Vec::new())
     };
     let mut c = down.select(&kept);
     // Toward the sensors where every view's is known, else `orient`.
     let sensors = c.point_viewpoints();
-    let orient = sensors.as_deref().map_or(orient, Orientation::TowardEach);
-    let frames = local_frames(&c.points, normal_k, orient)?;
+    let orient_kept = sensors.as_deref().map_or(orient, Orientation::TowardEach);
+    let frames = local_frames(&c.points, normal_k, orient_kept)?;
     c.normals = Some(frames.normals.clone());
+    let spared = spared_with_normals(&down, &c, &spared, voxel_mm, normal_k, orient)?;
     Ok(Prepared {
         counts: [cloud.len(), n_down, c.len()],
         cloud: c,
         frames,
+        spared,
     })
+}
+
+/// The spared points of `down` with their normals, each from its
+/// neighbours among the spared and the kept points (`kept`) near them; the
+/// kept points' own frames are left as they are.
+fn spared_with_normals(
+    down: &PointCloud,
+    kept: &PointCloud,
+    spared: &[usize],
+    voxel_mm: f64,
+    normal_k: usize,
+    orient: Orientation<'_>,
+) -> Result<PointCloud> {
+    if spared.is_empty() {
+        return Ok(PointCloud::default());
+    }
+    let s = down.select(spared);
+    let st = KdTree::new(&s.points);
+    // The kept points within reach of a spared point's neighbourhood.
+    let reach = 3.0 * voxel_mm.max(1e-3);
+    let near: Vec<usize> = (0..kept.len())
+        .filter(|&i| st.nearest_within(&kept.points[i], reach).is_some())
+        .collect();
+    let mut both = s.clone();
+    let extra = kept.select(&near);
+    both.points.extend_from_slice(&extra.points);
+    both.views = match (&s.views, &extra.views) {
+        (Some(a), Some(b)) => Some(a.iter().chain(b).copied().collect()),
+        _ => None,
+    };
+    both.normals = None;
+    both.colors = None;
+    let sensors = both.point_viewpoints();
+    let orient = sensors.as_deref().map_or(orient, Orientation::TowardEach);
+    let frames = local_frames(
+        &both.points,
+        normal_k.min(both.len().saturating_sub(1)).max(3),
+        orient,
+    )?;
+    let mut out = s;
+    out.normals = Some(frames.normals[..out.len()].to_vec());
+    Ok(out)
 }
 
 /// A reference cloud on a mesh: area-uniform samples at `spacing_mm` with the
@@ -88,6 +140,7 @@ pub fn mesh_reference(
     let n = c.len();
     Ok(Prepared {
         counts: [n, n, n],
+        spared: PointCloud::default(),
         frames: LocalFrames {
             normals,
             covariances,

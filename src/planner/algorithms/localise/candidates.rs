@@ -51,6 +51,7 @@ pub fn largest_view(scan: &Prepared) -> Option<Prepared> {
             degenerate: 0,
         },
         counts: [n, n, n],
+        spared: Default::default(),
     })
 }
 
