@@ -729,3 +729,61 @@ fn picks_on_a_short_arc_are_refused_before_any_work() {
     let stderr = String::from_utf8_lossy(&r.stderr);
     assert!(!stderr.contains("nearly along one line"), "{stderr}");
 }
+
+/// Issue 38, item 5: the real lidar scan of weld shape 1 (one view, 1.18 mm
+/// scatter) with picks around the pipe's foot. Its uncertainty (twice the
+/// scatter) is more than the 0.5 mm the tool's depth into the scan and the
+/// file's side against the scanned wall must be shown within, so no plan on
+/// it can be shown to conform: the refusal says so, true of that scan, and
+/// names the scatter a scan would need.
+#[test]
+fn a_lidar_scan_too_coarse_to_show_the_tool_clear_is_refused_for_that() {
+    let d = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/data/cad_scan_pairs/weld_shape1");
+    let dir = tempfile::tempdir().unwrap();
+    let job = dir.path().join("lidar.deburr.toml");
+    std::fs::write(
+        &job,
+        format!(
+            r#"seed = 1
+method = "tcnicp"
+burr_plane_points = [[17.953, 78.068, 24.9], [12.858, 60.301, 24.9], [15.431, 41.997, 24.9], [25.225, 26.322, 24.9], [40.549, 15.987, 24.9]]
+
+[cad]
+path = "{}"
+units = "m"
+
+[[scans]]
+path = "{}"
+units = "m"
+
+[tolerances]
+profile_mm = 0.5
+"#,
+            d.join("shape1_cad.ply").display(),
+            d.join("shape1_0deg_filtered_scan.pcd").display()
+        ),
+    )
+    .unwrap();
+    let out_dir = dir.path().join("run");
+    let out = deburr()
+        .arg("plan")
+        .arg(&job)
+        .arg("--out")
+        .arg(&out_dir)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(3), "{stderr}");
+    assert!(!out_dir.join("program.mod").exists());
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out_dir.join("report.json")).unwrap()).unwrap();
+    let checks = report["gate"]["checks"].as_array().unwrap();
+    let into_scan = checks.iter().find(|c| c["id"] == "tool.into_scan").unwrap();
+    assert_eq!(into_scan["verdict"], "fail");
+    let detail = into_scan["detail"].as_str().unwrap();
+    assert!(
+        detail.contains("this scan cannot show it") && detail.contains("scatter is under 0.25 mm"),
+        "{detail}"
+    );
+}

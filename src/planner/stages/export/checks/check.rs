@@ -14,6 +14,18 @@ pub(crate) fn scan_uncertainty_mm(seg: &SegmentOutput) -> f64 {
     2.0 * seg.sampling.map_or(0.0, |s| s.noise_mm)
 }
 
+/// Where the scan's uncertainty `u_mm` leaves nothing of a limit `spec_mm`
+/// read on it: the cause, true of that scan, in words (None where it leaves
+/// some). No plan on such a scan can be shown to conform; a finer one can.
+pub(crate) fn scan_cannot_show(spec_mm: f64, u_mm: f64) -> Option<String> {
+    (u_mm >= spec_mm).then(|| {
+        format!(
+            "this scan cannot show it: its uncertainty {u_mm:.2} mm (twice its measured scatter) is not less than the {spec_mm} mm to be shown; a scan whose scatter is under {:.2} mm could",
+            spec_mm / 2.0
+        )
+    })
+}
+
 /// A check's verdict.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]

@@ -7,7 +7,9 @@ use crate::planner::algorithms::wall;
 use crate::planner::geometry::math::{plane_basis, Point3};
 use crate::planner::geometry::spatial::KdTree;
 use crate::planner::model::params::CheckParams;
-use crate::planner::stages::export::checks::check::{scan_uncertainty_mm, Check, Verdict};
+use crate::planner::stages::export::checks::check::{
+    scan_cannot_show, scan_uncertainty_mm, Check, Verdict,
+};
 use crate::planner::stages::export::ExportInput;
 
 pub fn path_on_part(i: &ExportInput, cp: &CheckParams) -> Vec<Check> {
@@ -232,8 +234,9 @@ fn at_scanned_wall(i: &ExportInput, cp: &CheckParams) -> Vec<Check> {
         "mm",
     );
     let within = format!("{spec} mm less the scan's uncertainty {u:.2} mm (2 x its scatter)");
+    let cannot = scan_cannot_show(spec, u).map_or(String::new(), |c| format!("{c}; "));
     let words = format!(
-        "{} of {of} contact point(s) that see the wall have it more than {within} farther out; median offset {median:.3} mm either way",
+        "{cannot}{} of {of} contact point(s) that see the wall have it more than {within} farther out; median offset {median:.3} mm either way",
         out_bad.len()
     );
     let into = if into.failed() {
@@ -257,7 +260,7 @@ fn at_scanned_wall(i: &ExportInput, cp: &CheckParams) -> Vec<Check> {
         "",
     );
     let words = format!(
-        "{} of {of} contact point(s) that see the wall are more than {within} off it (the wall up to {worst_in:.2} mm farther in: the file passes the flash's root by there); median {median:.3} mm",
+        "{cannot}{} of {of} contact point(s) that see the wall are more than {within} off it (the wall up to {worst_in:.2} mm farther in: the file passes the flash's root by there); median {median:.3} mm",
         bad.len()
     );
     let at = if at.failed() {

@@ -3,7 +3,7 @@
 
 use crate::planner::algorithms::clearance::{self, Cylinder};
 use crate::planner::model::params::{CheckParams, ExportParams};
-use crate::planner::stages::export::checks::check::{scan_uncertainty_mm, Check};
+use crate::planner::stages::export::checks::check::{scan_cannot_show, scan_uncertainty_mm, Check};
 use crate::planner::stages::export::ExportInput;
 
 /// A target's tool enters the scanned part as deep as its this-deepest
@@ -80,10 +80,13 @@ pub fn tool(i: &ExportInput, ep: &ExportParams, cp: &CheckParams) -> Vec<Check> 
         let bad: Vec<usize> = (0..n).filter(|&k| d[k] > limit).collect();
         let c = Check::new(id, what, worst, "<=", limit, "mm");
         let limit_words = if id == "tool.into_scan" {
-            format!(
-                "the limit is {} mm less the scan's uncertainty {u:.2} mm (2 x its scatter)",
-                cp.max_tool_into_scan_mm
-            )
+            match scan_cannot_show(cp.max_tool_into_scan_mm, u) {
+                Some(cause) => cause,
+                None => format!(
+                    "the limit is {} mm less the scan's uncertainty {u:.2} mm (2 x its scatter)",
+                    cp.max_tool_into_scan_mm
+                ),
+            }
         } else {
             String::new()
         };
