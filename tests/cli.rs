@@ -786,4 +786,47 @@ profile_mm = 0.5
         detail.contains("this scan cannot show it") && detail.contains("scatter is under 0.25 mm"),
         "{detail}"
     );
+    // The inlier RMSE reads the scatter in quadrature with its 1.5 mm (the
+    // right pose read 1.54 mm against a flat 1.5 mm).
+    let check = |report: &serde_json::Value, id: &str| -> serde_json::Value {
+        report["gate"]["checks"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|c| c["id"] == id)
+            .unwrap()
+            .clone()
+    };
+    let rmse = check(&report, "localisation.rmse");
+    assert_ne!(rmse["verdict"], "fail", "{rmse}");
+    assert!(rmse["limit"].as_f64().unwrap() > 1.8, "{rmse}");
+    // The PCD's default VIEWPOINT says nothing, so the coverage took the
+    // robot's +Z as the view and says so; given the sensor (the scan's
+    // origin), the faces it sees and the part does not hide are covered.
+    let coverage = check(&report, "localisation.coverage");
+    assert!(
+        coverage["detail"]
+            .as_str()
+            .unwrap()
+            .contains("no sensor position is known"),
+        "{coverage}"
+    );
+    let text = std::fs::read_to_string(&job).unwrap().replace(
+        "shape1_0deg_filtered_scan.pcd\"\nunits = \"m\"\n",
+        "shape1_0deg_filtered_scan.pcd\"\nunits = \"m\"\nviewpoint_mm = [0.0, 0.0, 0.0]\n",
+    );
+    assert!(text.contains("viewpoint_mm"));
+    std::fs::write(&job, text).unwrap();
+    let out = deburr()
+        .arg("plan")
+        .arg(&job)
+        .arg("--out")
+        .arg(&out_dir)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(3));
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out_dir.join("report.json")).unwrap()).unwrap();
+    let coverage = check(&report, "localisation.coverage");
+    assert_ne!(coverage["verdict"], "fail", "{coverage}");
 }

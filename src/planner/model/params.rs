@@ -515,15 +515,18 @@ pub struct CheckParams {
     /// Localisation: the final registration's fitness (share of prepared
     /// scan points with a CAD correspondence) at least this.
     pub min_fitness: f64,
-    /// ... its inlier RMSE at most this, mm.
+    /// ... its inlier RMSE at most this and the scan's measured scatter in
+    /// quadrature, mm (the scatter is in every right fit's residual).
     pub max_inlier_rmse_mm: f64,
     /// ... and it converged (false: a registration that stopped at its
     /// iteration limit is a warning, the other checks judge the pose).
     pub require_converged: bool,
     /// Localisation: share of the CAD's scan-facing surface (template
-    /// nodes whose normal faces a sensor, or robot +Z without sensors) with
-    /// a scan point within what the tolerances allow there plus
-    /// `coverage_slack_mm`, at least this.
+    /// nodes whose normal faces a sensor and that the part does not hide
+    /// from it, or that face robot +Z without sensors) with a scan point
+    /// within what the tolerances allow there plus `coverage_slack_mm` plus
+    /// the scan's resolution (half its grid diagonal and twice its
+    /// scatter), at least this.
     pub min_coverage: f64,
     pub coverage_slack_mm: f64,
     /// Localisation against the poses it could be confused with (the CAD

@@ -6,6 +6,7 @@ use crate::planner::geometry::math::{Point3, Vec3};
 use crate::planner::model::params::CheckParams;
 use crate::planner::stages::export::checks::check::{Check, Verdict};
 use crate::planner::stages::export::ExportInput;
+use parry3d_f64::query::{Ray, RayCast};
 
 pub fn localisation(i: &ExportInput, cp: &CheckParams) -> Vec<Check> {
     let mut out = Vec::new();
@@ -38,14 +39,24 @@ pub fn localisation(i: &ExportInput, cp: &CheckParams) -> Vec<Check> {
             ""
         }),
     );
-    out.push(Check::new(
-        "localisation.rmse",
-        "inlier RMSE of the located CAD",
-        r.inlier_rmse_mm,
-        "<=",
-        cp.max_inlier_rmse_mm,
-        "mm",
-    ));
+    // The scan's own scatter adds to the misfit the limit allows, in
+    // quadrature: a right pose on a 1.2 mm lidar scan reads its scatter.
+    let scatter = i.segment.sampling.map_or(0.0, |s| s.noise_mm);
+    let rmse_limit = cp.max_inlier_rmse_mm.hypot(scatter);
+    out.push(
+        Check::new(
+            "localisation.rmse",
+            "inlier RMSE of the located CAD",
+            r.inlier_rmse_mm,
+            "<=",
+            rmse_limit,
+            "mm",
+        )
+        .detail(format!(
+            "the limit is {} mm and the scan's measured scatter {scatter:.2} mm in quadrature",
+            cp.max_inlier_rmse_mm
+        )),
+    );
     let mut c = Check::new(
         "localisation.converged",
         "registration converged",
@@ -68,24 +79,30 @@ pub fn localisation(i: &ExportInput, cp: &CheckParams) -> Vec<Check> {
         );
     }
     out.push(c);
-    let seen = seen_nodes(i, cp);
-    out.push(coverage(i, cp, &seen));
+    // The coverage allows for the scan's resolution; what fixes the pose
+    // is read on the nodes the scan sees within the slack alone.
+    let resolution = i.segment.sampling.map_or(0.0, |s| {
+        s.spacing_mm * std::f64::consts::FRAC_1_SQRT_2 + 2.0 * s.noise_mm
+    });
+    out.push(coverage(i, cp, &seen_nodes(i, cp, resolution)));
     out.push(pose_margin(i, cp));
-    out.push(super::fixing::fixed(i, cp, &seen));
+    out.push(super::fixing::fixed(i, cp, &seen_nodes(i, cp, 0.0)));
     out
 }
 
 /// Which template nodes the scan sees: a scan point within what the
-/// tolerances allow there plus the coverage slack (the coverage and the
-/// motions the scan fixes read the same nodes).
-fn seen_nodes(i: &ExportInput, cp: &CheckParams) -> Vec<bool> {
+/// tolerances allow there plus the coverage slack plus `resolution` (the
+/// scan's, for the coverage: on a surface it sees, a node lies up to half a
+/// grid diagonal from the nearest sample across it, and twice the scatter
+/// along it; none for the motions the scan fixes).
+fn seen_nodes(i: &ExportInput, cp: &CheckParams, resolution: f64) -> Vec<bool> {
     let ps = &i.segment.part;
     let spec = &i.inputs.tolerances;
     ps.template
         .nodes
         .iter()
         .map(|x| {
-            let reach = spec.admissible(x).reach_mm() + cp.coverage_slack_mm;
+            let reach = spec.admissible(x).reach_mm() + cp.coverage_slack_mm + resolution;
             ps.tree.nearest_within(x, reach).is_some()
         })
         .collect()
@@ -165,7 +182,12 @@ fn pose_margin(i: &ExportInput, cp: &CheckParams) -> Check {
     c.detail(detail)
 }
 
-/// Share of the CAD's scan-facing surface that has scan points near it.
+/// A node's line of sight to a sensor starts this far out along its normal,
+/// clear of its own face, mm.
+const SIGHT_LIFT_MM: f64 = 0.5;
+
+/// Share of the CAD's scan-facing surface (facing a sensor, and not hidden
+/// from it by the part itself) that has scan points near it.
 fn coverage(i: &ExportInput, cp: &CheckParams, seen: &[bool]) -> Check {
     let ps = &i.segment.part;
     // Sensors (part frame), one per distinct position; else robot +Z.
@@ -184,12 +206,22 @@ fn coverage(i: &ExportInput, cp: &CheckParams, seen: &[bool]) -> Check {
     let t = &ps.template;
     let (mut facing, mut near) = (0usize, 0usize);
     for ((x, n), seen) in t.nodes.iter().zip(&t.normals).zip(seen) {
+        // Facing a sensor and in its sight: a face the part itself hides
+        // from every view (behind a boss, under an overhang) cannot have
+        // scan points, on a one-view scan least of all.
         let faces = if sensors.is_empty() {
             n.dot(&up) > 0.3
         } else {
             sensors.iter().any(|s| {
                 let d = s - x;
-                d.norm() > 1e-9 && n.dot(&d) / d.norm() > 0.3
+                let dist = d.norm();
+                if dist <= 1e-9 || n.dot(&d) / dist <= 0.3 {
+                    return false;
+                }
+                let ray = Ray::new(x + n * SIGHT_LIFT_MM, d / dist);
+                ps.cad_query
+                    .cast_local_ray(&ray, dist - SIGHT_LIFT_MM, true)
+                    .is_none()
             })
         };
         if !faces {
@@ -213,9 +245,14 @@ fn coverage(i: &ExportInput, cp: &CheckParams, seen: &[bool]) -> Check {
         cp.min_coverage,
         "",
     );
+    let unknown = if sensors.is_empty() {
+        "; no sensor position is known for the scan (a PCD's default VIEWPOINT says nothing), so the faces toward the robot's +Z were taken as scan-facing: give the scan's viewpoint_mm in the job"
+    } else {
+        ""
+    };
     if c.failed() {
         c.detail(format!(
-            "{near} of {facing} scan-facing template nodes have a scan point within what the tolerances allow: the scan is of another object, too sparse, or the part is located wrong"
+            "{near} of {facing} scan-facing template nodes have a scan point within what the tolerances allow: the scan is of another object, too sparse, or the part is located wrong{unknown}"
         ))
     } else {
         c
