@@ -21,9 +21,9 @@ type Row = (
 
 const ROWS: [Row; 21] = [
     (|c| &mut c.min_fitness, "min fitness", "", 0.0..=1.0, "Localisation: the final registration's share of scan points with a CAD correspondence, at least this."),
-    (|c| &mut c.max_inlier_rmse_mm, "max inlier RMSE", "mm", 0.0..=5.0, "Localisation: the final registration's inlier RMSE, at most this."),
-    (|c| &mut c.min_coverage, "min coverage", "", 0.0..=1.0, "Localisation: share of the CAD's scan-facing surface with a scan point near it, at least this."),
-    (|c| &mut c.coverage_slack_mm, "coverage slack", "mm", 0.0..=10.0, "Localisation: a scan point counts for coverage within the tolerances plus this."),
+    (|c| &mut c.max_inlier_rmse_mm, "max inlier RMSE", "mm", 0.0..=5.0, "Localisation: the final registration's inlier RMSE, at most this and the scan's scatter in quadrature."),
+    (|c| &mut c.min_coverage, "min coverage", "", 0.0..=1.0, "Localisation: share of the CAD's surface a sensor sees (facing it, not hidden by the part) with a scan point near it, at least this."),
+    (|c| &mut c.coverage_slack_mm, "coverage slack", "mm", 0.0..=10.0, "Localisation: a scan point counts for coverage within the tolerances plus this plus the scan's resolution."),
     (|c| &mut c.min_pose_share, "min pose share", "", 0.0..=1.0, "Localisation: of the points the pose and its strongest rival dispute, the pose explains at least this share."),
     (|c| &mut c.min_pose_margin, "min pose margin", "", 0.0..=0.2, "Localisation: the pose explains at least this share of all points more than its rival."),
     (|c| &mut c.max_unfixed_path_mm, "max unfixed path shift", "mm", 0.0..=10.0, "Localisation: along a motion the scan does not fix, the contact contour moves across its walls at most this over the part's size."),
