@@ -766,28 +766,20 @@ profile_mm = 0.5
     )
     .unwrap();
     let out_dir = dir.path().join("run");
-    let out = deburr()
-        .arg("plan")
-        .arg(&job)
-        .arg("--out")
-        .arg(&out_dir)
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(3), "{stderr}");
-    assert!(!out_dir.join("program.mod").exists());
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out_dir.join("report.json")).unwrap()).unwrap();
-    let checks = report["gate"]["checks"].as_array().unwrap();
-    let into_scan = checks.iter().find(|c| c["id"] == "tool.into_scan").unwrap();
-    assert_eq!(into_scan["verdict"], "fail");
-    let detail = into_scan["detail"].as_str().unwrap();
-    assert!(
-        detail.contains("this scan cannot show it") && detail.contains("scatter is under 0.25 mm"),
-        "{detail}"
-    );
-    // The inlier RMSE reads the scatter in quadrature with its 1.5 mm (the
-    // right pose read 1.54 mm against a flat 1.5 mm).
+    // Plans the job: refused (exit 3, no program), its report.
+    let plan = || -> serde_json::Value {
+        let out = deburr()
+            .arg("plan")
+            .arg(&job)
+            .arg("--out")
+            .arg(&out_dir)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(3), "{stderr}");
+        assert!(!out_dir.join("program.mod").exists());
+        serde_json::from_slice(&std::fs::read(out_dir.join("report.json")).unwrap()).unwrap()
+    };
     let check = |report: &serde_json::Value, id: &str| -> serde_json::Value {
         report["gate"]["checks"]
             .as_array()
@@ -797,6 +789,16 @@ profile_mm = 0.5
             .unwrap()
             .clone()
     };
+    let report = plan();
+    let into_scan = check(&report, "tool.into_scan");
+    assert_eq!(into_scan["verdict"], "fail");
+    let detail = into_scan["detail"].as_str().unwrap();
+    assert!(
+        detail.contains("this scan cannot show it") && detail.contains("scatter is under 0.25 mm"),
+        "{detail}"
+    );
+    // The inlier RMSE reads the scatter in quadrature with its 1.5 mm (the
+    // right pose read 1.54 mm against a flat 1.5 mm).
     let rmse = check(&report, "localisation.rmse");
     assert_ne!(rmse["verdict"], "fail", "{rmse}");
     assert!(rmse["limit"].as_f64().unwrap() > 1.8, "{rmse}");
@@ -817,16 +819,7 @@ profile_mm = 0.5
     );
     assert!(text.contains("viewpoint_mm"));
     std::fs::write(&job, text).unwrap();
-    let out = deburr()
-        .arg("plan")
-        .arg(&job)
-        .arg("--out")
-        .arg(&out_dir)
-        .output()
-        .unwrap();
-    assert_eq!(out.status.code(), Some(3));
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out_dir.join("report.json")).unwrap()).unwrap();
+    let report = plan();
     let coverage = check(&report, "localisation.coverage");
     assert_ne!(coverage["verdict"], "fail", "{coverage}");
 }
