@@ -432,6 +432,13 @@ pub fn sample_for_tool(
 /// gate allows 0.05 by default).
 const BODY_TOLERANCE_MM: f64 = 0.02;
 
+/// How finely the moves between the tips are sampled when they are cleared,
+/// mm: a wall point between two samples is missed by at most `g² / (8 r)`,
+/// kept to half the tolerance (0.49 mm for the 3 mm file).
+fn move_sample_mm(radius_mm: f64) -> f64 {
+    (4.0 * radius_mm * BODY_TOLERANCE_MM).sqrt().min(0.5)
+}
+
 /// Steps each TCP out along its normal until the file's cylinder (radius
 /// `radius_mm`), from the tip up through the part's whole height, clears the
 /// mesh ([`Cleared`]).
@@ -503,22 +510,35 @@ fn clear_moves(
     blocked: &[bool],
     step_mm: &mut [f64],
 ) {
-    let n = tcp.len();
-    let moves = if closed { n } else { n.saturating_sub(1) };
-    for _ in 0..3 {
-        let mids: Vec<Point3> = (0..moves)
-            .map(|i| Point3::from((tcp[i].coords + tcp[(i + 1) % n].coords) / 2.0))
-            .collect();
-        let over = radial_overlap(samples, &mids, a, radius_mm);
+    // The moves the robot makes: between the tips that stay (the blocked
+    // ones are dropped later, and their neighbours then move straight
+    // from one to the other).
+    let kept: Vec<usize> = (0..tcp.len()).filter(|&i| !blocked[i]).collect();
+    let n = kept.len();
+    if n < 2 {
+        return;
+    }
+    for _ in 0..8 {
+        // Every move sampled along its length (a long one, round an
+        // overhang's corner or over a dropped span, can cut into the part
+        // between its ends and its middle), the deepest overlap on each.
+        let tips: Vec<Point3> = kept.iter().map(|&i| tcp[i]).collect();
+        let (pts, owner) = along_moves(&tips, closed, move_sample_mm(radius_mm));
+        let over_pts = radial_overlap(samples, &pts, a, radius_mm);
+        let mut over = vec![0.0f64; n];
+        for (k, o) in over_pts.iter().enumerate() {
+            // The tips themselves were cleared: only the points between.
+            if pts[k] != tips[owner[k]] {
+                over[owner[k]] = over[owner[k]].max(*o);
+            }
+        }
         let mut any = false;
-        for (i, o) in over.iter().enumerate() {
+        for (m, o) in over.iter().enumerate() {
             if *o > BODY_TOLERANCE_MM {
-                for k in [i, (i + 1) % n] {
-                    if !blocked[k] {
-                        let step = o + 0.5 * BODY_TOLERANCE_MM;
-                        tcp[k] += normal[k] * step;
-                        step_mm[k] += step;
-                    }
+                for k in [kept[m], kept[(m + 1) % n]] {
+                    let step = o + 0.5 * BODY_TOLERANCE_MM;
+                    tcp[k] += normal[k] * step;
+                    step_mm[k] += step;
                 }
                 any = true;
             }
@@ -604,6 +624,47 @@ mod tests {
         // Under the overhang: cleared only past its edge, 7 mm out.
         assert!(!c.blocked[2] && c.off_contact[2], "{c:?}");
         assert!(tcp[2].x > -28.0 + 2.95, "{:?}", tcp[2]);
+    }
+
+    #[test]
+    fn a_move_over_a_dropped_tip_is_cleared_along_its_length() {
+        // A block's corner (walls x = 0 for y < 0 and y = 0 for x < 0, 10 mm
+        // high), a 1 mm file round it: the tips either side clear, the one
+        // at the corner blocked (it is dropped, and the robot moves straight
+        // from one neighbour to the other, across the corner).
+        let mut pts = Vec::new();
+        for i in 0..=100 {
+            for k in 0..=20 {
+                let (t, z) = (-10.0 + i as f64 * 0.1, k as f64 * 0.5);
+                pts.push(Point3::new(0.0, t, z));
+                pts.push(Point3::new(t, 0.0, z));
+            }
+        }
+        let mut tcp = [
+            Point3::new(1.0, -3.0, 1.0),
+            Point3::new(0.0, 0.0, 1.0),
+            Point3::new(-3.0, 1.0, 1.0),
+        ];
+        let normal = [Vec3::x(), Vec3::x(), Vec3::y()];
+        let blocked = [false, true, false];
+        let mut step = [0.0; 3];
+        let (a, r) = (Vec3::z(), 1.0);
+        clear_moves(&pts, &mut tcp, &normal, &a, r, false, &blocked, &mut step);
+        let mv = [tcp[0], tcp[2]];
+        let (along, _) = along_moves(&mv, false, 0.1);
+        let worst = radial_overlap(&pts, &along, &a, r)
+            .into_iter()
+            .fold(0.0, f64::max);
+        assert!(worst <= BODY_TOLERANCE_MM, "{worst} mm into the corner");
+        // Each neighbour stepped out along its own normal, the dropped one
+        // left where it was; the line clears the corner by the radius only
+        // with 2 + √2 mm out each (the steps are equal by symmetry).
+        assert!(
+            step[0] > 3.3 && (step[0] - step[2]).abs() < 1e-9,
+            "{step:?}"
+        );
+        assert_eq!(step[1], 0.0);
+        assert_eq!(tcp[1], Point3::new(0.0, 0.0, 1.0));
     }
 
     #[test]
