@@ -177,9 +177,11 @@ fn limits_and_a_far_off_burr_plane_are_refused() {
     assert!(!f.is_empty(), "B_thr 3.5 passed");
     eprintln!("B_thr 3.5: {f:?}");
     // The plane 0.05 mm below the flange's top face, parallel to it (7.95
-    // mm above the parting line): the face counts as on the plane and its
-    // outer edge is the contour, where there is no flash and the tool
-    // would cut the part. Refused by more than the missing flash.
+    // mm above the parting line): the section is the face's outer edge,
+    // where there is no flash. Cut where the plane lies in the part's
+    // best-fit placement, the section is that edge and not a cut across
+    // the face (the located pose's small tilt crossed it); the plan is
+    // refused for what is true of it, the missing flash.
     let mut j = job.clone();
     for p in &mut j.burr_plane_points {
         let q = Point3::from(*p) + n * 7.95;
@@ -188,7 +190,7 @@ fn limits_and_a_far_off_burr_plane_are_refused() {
     let f = failed_checks(&mut pl, &j);
     eprintln!("plane 0.05 mm from a parallel face: {f:?}");
     assert!(
-        f.iter().any(|c| c != "burr_plane.flash"),
+        f.iter().any(|c| c == "burr_plane.flash"),
         "plane 0.05 mm from a parallel face: {f:?}"
     );
 }

@@ -40,7 +40,7 @@ const ROWS: [Row; 21] = [
     (|c| &mut c.max_feed_mm_s, "max feed", "mm/s", 1.0..=500.0, "Absolute limit: the fastest feed."),
     (|c| &mut c.max_tool_length_mm, "max tool length", "mm", 10.0..=1000.0, "Absolute limit: the tool length."),
     (|c| &mut c.max_approach_mm, "max approach", "mm", 1.0..=1000.0, "Absolute limit: the approach distance."),
-    (|c| &mut c.max_workobject_distance_mm, "max work object distance", "mm", 100.0..=10000.0, "Absolute limit: the work object's distance from the robot base."),
+    (|c| &mut c.max_workobject_distance_mm, "max path distance", "mm", 100.0..=10000.0, "Absolute limit: the path's farthest point from the robot base (the work object's origin may lie far off, where the CAD was drawn)."),
 ];
 
 /// The limits' editor; returns whether one changed. A changed limit shows

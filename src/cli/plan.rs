@@ -218,12 +218,28 @@ fn write_stage_files(folder: &mut io::RunFolder, pipeline: &Pipeline) -> Result<
             })),
             "history": last.map(|r| &r.history),
             "timings_s": rigid.timings,
+            "stretch": rigid.stretch,
         });
         folder.write_json("rigid.json", &v)?;
         if let Some(r) = last {
             println!(
                 "located the part: fitness {:.3}, inlier RMSE {:.3} mm, {} iterations",
                 r.fitness, r.inlier_rmse_mm, r.iterations
+            );
+        }
+        if let Some(s) = &rigid.stretch {
+            let strains: Vec<String> = s
+                .strain_pct
+                .iter()
+                .map(|(n, v)| format!("{n} {v:+.2} %"))
+                .collect();
+            println!(
+                "located it centred on its size: {} (RMS {:.3} -> {:.3} mm; the pose moved {:.2} mm, turned {:.3} deg)",
+                strains.join(", "),
+                s.rigid_rms_mm,
+                s.stretched_rms_mm,
+                s.moved_mm,
+                s.turned_deg
             );
         }
     }
@@ -306,14 +322,20 @@ fn write_segment(
         }
         Ok(())
     })?;
-    let pl = ps.plane_robot();
+    // The plane the later stages use: refined on the flash's flat faces
+    // (the fit to the picks and the scan is `fitted_*`).
+    let fitted = ps.plane_robot();
+    let pl = seg.plane.transformed(&ps.t_part_from_robot.inverse());
     let v = serde_json::json!({
         "burr_points": seg.burr_indices.len(),
         "band_points": f.band.len(),
         "normal_feature": if f.oriented { "oriented: 1 - n_p·n_q" } else { "unoriented: 1 - |n_p·n_q|" },
         "burr_plane_normal_robot": [pl.normal.x, pl.normal.y, pl.normal.z],
         "burr_plane_offset_mm": pl.offset,
+        "fitted_plane_normal_robot": [fitted.normal.x, fitted.normal.y, fitted.normal.z],
+        "fitted_plane_offset_mm": fitted.offset,
         "burr_plane_rms_mm": ps.plane.rms_mm,
+        "plane_refinement": seg.plane_refinement,
         "rounds": seg.rounds,
         "warnings": seg.warnings,
         "seconds": seg.seconds,

@@ -3,7 +3,7 @@
 //! contour and its normals by.
 
 use crate::planner::core::error::{Error, Result};
-use crate::planner::geometry::math::{Point3, Vec3};
+use crate::planner::geometry::math::{kabsch, Iso3, Point3, Vec3};
 use crate::planner::geometry::mesh::TriMesh;
 use crate::planner::geometry::spatial::KdTree;
 use nalgebra::Matrix3;
@@ -105,6 +105,20 @@ impl Field {
             Some(inv) => (inv.transpose() * n).try_normalize(1e-12).unwrap_or(*n),
             None => *n,
         }
+    }
+
+    /// The rigid motion the field carries (the least-squares rigid fit of
+    /// the nodes to the nodes moved, each node one weight: they sample the
+    /// CAD uniformly). The tolerances bound the shape about it (the datum
+    /// frame), as the TC-NICP projection does.
+    pub fn rigid_part(&self) -> Result<Iso3> {
+        let moved: Vec<Point3> = self
+            .nodes
+            .iter()
+            .zip(&self.displacement)
+            .map(|(x, v)| x + v)
+            .collect();
+        kabsch(&self.nodes, &moved, None)
     }
 
     /// The mesh with every vertex moved by the field.

@@ -89,8 +89,10 @@ pub struct CaseResult {
     pub stitch_mm: f64,
     pub deform_pct: f64,
     pub tall_share: f64,
-    /// The located pose against the truth: translation (mm) and rotation
-    /// (degrees) of the difference.
+    /// The located pose against the truth: how far it puts the CAD's box
+    /// centre from where the truth does (mm; the difference's translation
+    /// itself is measured at the CAD's origin, which may lie metres from
+    /// the part), and the difference's rotation (degrees).
     pub pose_error_mm: f64,
     pub pose_error_deg: f64,
     pub methods: Vec<MethodMetrics>,
@@ -230,9 +232,13 @@ pub fn run_case(
     let seg = metrics::segmentation(&segment.burr_indices, truth);
     let t_true = crate::planner::geometry::math::iso_from_rows(&truth.t_robot_from_part)?;
     let pose_err = t_true.inverse() * rigid.t_robot_from_part;
+    let centre = inputs
+        .cad
+        .aabb()
+        .map_or_else(Default::default, |b| nalgebra::center(&b.min, &b.max));
     Ok(CaseResult {
         part: src.name.clone(),
-        pose_error_mm: pose_err.translation.vector.norm(),
+        pose_error_mm: (pose_err * centre - centre).norm(),
         pose_error_deg: pose_err.rotation.angle().to_degrees(),
         seed,
         noise_mm: c.noise_mm,

@@ -592,7 +592,7 @@ pub struct CheckParams {
     /// bound at most this.
     pub max_share_at_bound: f64,
     /// Absolute limits: the fastest feed, mm/s; the tool length, the
-    /// approach distance and the work object's distance from the robot
+    /// approach distance and the path's farthest point from the robot
     /// base, mm.
     pub max_feed_mm_s: f64,
     pub max_tool_length_mm: f64,

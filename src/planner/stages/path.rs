@@ -223,20 +223,30 @@ fn unreachable_warning(unreachable: &[UnreachableSpan], p: &PathParams) -> Optio
 }
 
 /// The nominal CAD's outer loop by the plane, for the plan checks.
-fn nominal_loop(input: &PathInput, plane: &Plane, p: &PathParams) -> Option<SectionLoop> {
+fn nominal_loop(
+    input: &PathInput,
+    plane: &Plane,
+    datum: &Iso3,
+    p: &PathParams,
+) -> Option<SectionLoop> {
     let a = plane.normal.into_inner();
-    section::contour(&input.inputs.cad, plane, p.spacing_mm)
-        .ok()
-        .map(|(pts, _, closed, _)| SectionLoop {
-            closed,
-            length_mm: polyline_length(&pts, closed),
-            area_mm2: if closed {
-                signed_area(&pts, &a).abs()
-            } else {
-                0.0
-            },
-            points: pts,
-        })
+    section::contour(
+        &input.inputs.cad,
+        &plane.transformed(&datum.inverse()),
+        p.spacing_mm,
+    )
+    .ok()
+    .map(|(pts, _, closed, _)| (pts.iter().map(|q| datum * q).collect::<Vec<_>>(), closed))
+    .map(|(pts, closed)| SectionLoop {
+        closed,
+        length_mm: polyline_length(&pts, closed),
+        area_mm2: if closed {
+            signed_area(&pts, &a).abs()
+        } else {
+            0.0
+        },
+        points: pts,
+    })
 }
 
 /// The path stage: the nominal cut, the contact contour on the real part,
@@ -256,10 +266,15 @@ pub fn run(input: &PathInput, p: &PathParams, progress: &Progress) -> Result<Pat
     let a = plane.normal.into_inner();
     let mut warnings = Vec::new();
     let start = (input.inputs.picks.first()).map(|p0| input.segment.part.t_part_from_robot * p0);
+    // The nominal is cut where the plane lies in the part's best-fit
+    // placement (the deformation's rigid part: the located pose carries the
+    // registration's error, a tilt that would cut the CAD elsewhere).
+    let datum = m.field.rigid_part().unwrap_or_else(|_| Iso3::identity());
+    let datum_plane = plane.transformed(&datum.inverse());
     let cut = section::cut_nominal(
         &input.inputs.cad,
-        &plane,
-        start,
+        &datum_plane,
+        start.map(|q| datum.inverse() * q),
         p.spacing_mm,
         &mut warnings,
     )?;
@@ -294,7 +309,7 @@ pub fn run(input: &PathInput, p: &PathParams, progress: &Progress) -> Result<Pat
     tool.drop_blocked(&cleared.blocked, &plane, closed, p);
     let body_clearance = (cleared.moved, cleared.max_step_mm);
     warnings.extend(unreachable_warning(&tool.unreachable, p));
-    let nominal_loop = nominal_loop(input, &plane, p);
+    let nominal_loop = nominal_loop(input, &plane, &datum, p);
     let orientation = orient::tool_orientations(&a, tool.tcp.len());
     progress.report(Stage::Path, 1.0, "done");
     let c = tool.contact;

@@ -12,7 +12,7 @@ use crate::planner::core::error::{Error, Result};
 use crate::planner::core::progress::{Progress, Task};
 use crate::planner::core::rng::Rng;
 use crate::planner::geometry::cloud::PointCloud;
-use crate::planner::geometry::math::{iso_to_rows, kabsch, Iso3, Plane, Point3, Vec3};
+use crate::planner::geometry::math::{iso_to_rows, kabsch, Aabb, Iso3, Plane, Point3, Vec3};
 use crate::planner::geometry::mesh::{Polyline, TriMesh};
 use crate::planner::geometry::spatial::KdTree;
 use crate::planner::io::{self, Units};
@@ -20,7 +20,7 @@ use crate::planner::model::job::{identity_rows, InputFile, Job, ScanInput};
 use crate::planner::model::method::Method;
 use crate::planner::model::params::Params;
 use crate::planner::model::tolerance::{Dimension, ToleranceSpec};
-use nalgebra::UnitQuaternion;
+use nalgebra::{Translation3, UnitQuaternion};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -353,8 +353,11 @@ fn parting(nominal: &TriMesh, nominal_plane: &Plane, real: &RealPart) -> Result<
 
 /// Pose in the robot cell: on a table in front of the robot, any yaw, a
 /// slight tilt from the fixture.
-fn cell_pose(rng: &mut Rng) -> Iso3 {
-    Iso3::from_parts(
+fn cell_pose(bb: &Aabb, rng: &mut Rng) -> Iso3 {
+    // The part's box centre, not its CAD origin, goes to the work spot: a
+    // CAD drawn far from its origin (42400, 6 m) is still put on the table.
+    let centre = Translation3::from(-nalgebra::center(&bb.min, &bb.max).coords);
+    let cell = Iso3::from_parts(
         Vec3::new(
             rng.range(650.0, 850.0),
             rng.range(-150.0, 150.0),
@@ -366,7 +369,8 @@ fn cell_pose(rng: &mut Rng) -> Iso3 {
             rng.range(-0.03, 0.03),
             rng.range(-std::f64::consts::PI, std::f64::consts::PI),
         ),
-    )
+    );
+    cell * centre
 }
 
 /// Clicks on the real parting line, evenly spaced from a random start,
@@ -436,7 +440,7 @@ pub fn generate(p: &SynthParams, progress: &Progress) -> Result<SynthCase> {
     let mut reach = flash_profile(&s, length, p, &mut rng);
     limit_to_free_distance(&contour, &normals, &mut reach, &pn);
     let flash = flash_mesh(&contour, &normals, &reach, &pn, p.flash_thickness_mm);
-    let t_robot_from_part = cell_pose(&mut rng);
+    let t_robot_from_part = cell_pose(&bb, &mut rng);
 
     progress.check()?;
     let up = nominal_plane.normal.into_inner();
@@ -552,4 +556,25 @@ pub fn write_case(case: &SynthCase, dir: &Path, name: &str) -> Result<()> {
         w.write_all(gt.as_bytes())
     })?;
     case.job.save(&dir.join(format!("{name}.deburr.toml")))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_part_drawn_far_from_its_origin_is_put_on_the_table() {
+        // 42400-IDGH's box: 3.1-3.4 m, 2.1-2.3 m, 5.6-5.8 m from the CAD's
+        // origin. Its centre lands where a part drawn about its origin does.
+        let far = Aabb {
+            min: Point3::new(3108.4, 2051.9, 5601.8),
+            max: Point3::new(3414.8, 2342.8, 5751.3),
+        };
+        for seed in 0..20 {
+            let t = cell_pose(&far, &mut Rng::new(seed));
+            let c = t * nalgebra::center(&far.min, &far.max);
+            assert!((640.0..860.0).contains(&c.x), "{c:?}");
+            assert!(c.y.abs() < 160.0 && (90.0..260.0).contains(&c.z), "{c:?}");
+        }
+    }
 }

@@ -2,8 +2,9 @@
 //! registration starts ([`candidates`]), its schedule and the best fit over
 //! the starts ([`local`]), how well a pose explains the scan ([`score`]),
 //! the poses the part could be confused with ([`alternatives`]) and the
-//! decision between the pose and its rivals ([`decide`]), and the motions
-//! the scan does not fix ([`fixing`]).
+//! decision between the pose and its rivals ([`decide`]), the motions
+//! the scan does not fix ([`fixing`]), and the pose of a part that is not
+//! its nominal size ([`stretch`]).
 
 pub mod alternatives;
 pub mod candidates;
@@ -12,3 +13,4 @@ pub mod deformed;
 pub mod fixing;
 pub mod local;
 pub mod score;
+pub mod stretch;

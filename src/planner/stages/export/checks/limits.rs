@@ -7,7 +7,19 @@ use crate::planner::stages::export::ExportInput;
 
 pub fn limits(i: &ExportInput, ep: &ExportParams, cp: &CheckParams) -> Vec<Check> {
     let fastest = i.feed.feed_mm_s.iter().copied().fold(0.0, f64::max);
-    let wobj = i.path.t_robot_from_part.translation.vector.norm();
+    // The path's farthest point from the base, not the work object's
+    // origin: a CAD drawn far from its own origin puts the frame's origin
+    // metres away from a part that lies on the table.
+    let t = &i.path.t_robot_from_part;
+    let wobj = if i.path.tcp.is_empty() {
+        t.translation.vector.norm()
+    } else {
+        i.path
+            .tcp
+            .iter()
+            .map(|p| (t * p).coords.norm())
+            .fold(0.0, f64::max)
+    };
     vec![
         Check::new(
             "limits.feed",
@@ -35,7 +47,7 @@ pub fn limits(i: &ExportInput, ep: &ExportParams, cp: &CheckParams) -> Vec<Check
         ),
         Check::new(
             "limits.work_object",
-            "work object's distance from the robot base",
+            "the path's farthest point from the robot base",
             wobj,
             "<=",
             cp.max_workobject_distance_mm,

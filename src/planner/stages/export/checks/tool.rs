@@ -10,6 +10,31 @@ use crate::planner::stages::export::ExportInput;
 /// non-burr point: single stray points are not the part.
 const SCAN_POINTS_INSIDE: usize = 5;
 
+/// Where the failing targets lie on the bridges over contour the tool
+/// cannot reach, how many and how much of the contour that is: a notch
+/// tighter than the file, or walls that overhang the contour on the tool's
+/// side of the plane (42400's corpus plane, whose walls flare out above
+/// it, 778 of 859 mm).
+fn on_bridges(path: &crate::planner::stages::path::PathOutput, bad: &[usize]) -> Option<String> {
+    let r = path.params.tool_radius_mm;
+    let on = bad
+        .iter()
+        .filter(|&&k| {
+            let s = path.s_mm.get(k).copied().unwrap_or(f64::NAN);
+            path.unreachable
+                .iter()
+                .any(|u| s >= u.from_s_mm - r && s <= u.to_s_mm + r)
+        })
+        .count();
+    let total = path.contour_s_mm.last().copied().unwrap_or(0.0);
+    let bridged: f64 = path.unreachable.iter().map(|u| u.length_mm).sum();
+    (on > 0).then(|| {
+        format!(
+            "{on} of them on the bridges over the contour the tool cannot reach ({bridged:.0} of {total:.0} mm): a notch tighter than the file, or a wall that overhangs the contour on the tool's side of the plane"
+        )
+    })
+}
+
 /// The file's body against the adapted CAD and the scanned part, at every
 /// target and along the approach and retract.
 pub fn tool(i: &ExportInput, ep: &ExportParams, cp: &CheckParams) -> Vec<Check> {
@@ -99,6 +124,9 @@ pub fn tool(i: &ExportInput, ep: &ExportParams, cp: &CheckParams) -> Vec<Check> 
                 first + 1,
                 path.s_mm.get(first).copied().unwrap_or(0.0)
             );
+            if let Some(b) = on_bridges(path, &bad) {
+                words = format!("{words}; {b}");
+            }
             if !limit_words.is_empty() {
                 words = format!("{words}; {limit_words}");
             }
