@@ -218,28 +218,12 @@ fn write_stage_files(folder: &mut io::RunFolder, pipeline: &Pipeline) -> Result<
             })),
             "history": last.map(|r| &r.history),
             "timings_s": rigid.timings,
-            "stretch": rigid.stretch,
         });
         folder.write_json("rigid.json", &v)?;
         if let Some(r) = last {
             println!(
                 "located the part: fitness {:.3}, inlier RMSE {:.3} mm, {} iterations",
                 r.fitness, r.inlier_rmse_mm, r.iterations
-            );
-        }
-        if let Some(s) = &rigid.stretch {
-            let strains: Vec<String> = s
-                .strain_pct
-                .iter()
-                .map(|(n, v)| format!("{n} {v:+.2} %"))
-                .collect();
-            println!(
-                "located it centred on its size: {} (RMS {:.3} -> {:.3} mm; the pose moved {:.2} mm, turned {:.3} deg)",
-                strains.join(", "),
-                s.rigid_rms_mm,
-                s.stretched_rms_mm,
-                s.moved_mm,
-                s.turned_deg
             );
         }
     }

@@ -114,10 +114,9 @@ impl RunRow for PrepRow {
 pub struct RigidRow;
 impl Row for RigidRow {
     const STAGE: Stage = Stage::Rigid;
-    const READS: &'static [Stage] = &[Stage::Inputs, Stage::Prep];
+    const READS: &'static [Stage] = &[Stage::Prep];
     /// The rigid parameters, the job's voxel (the lengths follow the scan's
-    /// sampling: prep's voxel over the job's) and the seed; the tolerances
-    /// are the inputs'.
+    /// sampling: prep's voxel over the job's) and the seed.
     type Params = (RigidParams, f64, u64);
     fn params(job: &Job) -> Self::Params {
         let p = &job.params;
@@ -132,11 +131,9 @@ impl RunRow for RigidRow {
         _: &mut StageCache,
         pr: &Progress,
     ) -> Result<RigidOutput> {
-        let (inputs, prep) = (o.get::<Inputs>()?, o.get::<PrepOutput>()?);
+        let prep = o.get::<PrepOutput>()?;
         let rp = p.0.scaled(prep.scale(p.1));
-        let mut out = rigid::run(&prep.scan, &prep.cad, prep.voxel_mm, &rp, p.2, pr)?;
-        rigid::centre_on_tolerances(&mut out, &prep.scan, &prep.cad, &inputs.tolerances, &rp)?;
-        Ok(out)
+        rigid::run(&prep.scan, &prep.cad, prep.voxel_mm, &rp, p.2, pr)
     }
 }
 

@@ -12,7 +12,6 @@ use crate::planner::algorithms::localise::candidates::{self, VIEW_FALLBACK_FITNE
 use crate::planner::algorithms::localise::decide::{self, EVIDENCE_POINTS};
 use crate::planner::algorithms::localise::local::{self, BestFit};
 use crate::planner::algorithms::localise::score::Scorer;
-use crate::planner::algorithms::localise::stretch::{self, StretchFit};
 use crate::planner::algorithms::prepared::Prepared;
 use crate::planner::algorithms::registration::{
     LocalParams, RegistrationResult, Target, TARGET_GRID_K,
@@ -23,7 +22,6 @@ use crate::planner::geometry::knn_grid::KnnGrid;
 use crate::planner::geometry::math::Iso3;
 use crate::planner::geometry::spatial::KdTree;
 use crate::planner::model::params::RigidParams;
-use crate::planner::model::tolerance::ToleranceSpec;
 use serde::Serialize;
 
 pub use crate::planner::algorithms::localise::alternatives::AlternativePose;
@@ -53,9 +51,6 @@ pub struct RigidOutput {
     /// The alternative that replaced the registration's own result, when
     /// one fitted better.
     pub switched_to: Option<String>,
-    /// The pose fitted with the part's size within its tolerances, which
-    /// replaced the rigid one ([`centre_on_tolerances`]).
-    pub stretch: Option<StretchFit>,
 }
 
 impl RigidOutput {
@@ -161,34 +156,7 @@ pub fn run(
         pose_evidence,
         alternatives: alt.alternatives,
         switched_to: d.switched_to,
-        stretch: None,
     })
-}
-
-/// The located pose refitted with one strain per toleranced dimension, each
-/// within its tolerance, and replaced by the stretched CAD's best-fit
-/// placement ([`stretch::refine`]): a part that is long within its drawing
-/// is located centred, not slid to the end the scan shows best.
-pub fn centre_on_tolerances(
-    out: &mut RigidOutput,
-    scan: &Prepared,
-    cad: &Prepared,
-    spec: &ToleranceSpec,
-    p: &RigidParams,
-) -> Result<()> {
-    let sp = stretch::StretchParams {
-        max_correspondence_mm: p.max_correspondence_mm,
-        tukey_mm: p.tukey_mm,
-        max_normal_angle_deg: p.max_normal_angle_deg,
-    };
-    let t = out.t_robot_from_part.inverse();
-    let scan_pts = (&scan.cloud.points[..], &scan.frames.normals[..]);
-    let cad_pts = (&cad.cloud.points[..], &cad.frames.normals[..]);
-    if let Some((pose, fit)) = stretch::refine(scan_pts, cad_pts, &t, spec, &sp)? {
-        out.t_robot_from_part = pose.inverse();
-        out.stretch = Some(fit);
-    }
-    Ok(())
 }
 
 /// What the starts of the local registration are made from.

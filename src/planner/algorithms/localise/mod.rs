@@ -2,9 +2,8 @@
 //! registration starts ([`candidates`]), its schedule and the best fit over
 //! the starts ([`local`]), how well a pose explains the scan ([`score`]),
 //! the poses the part could be confused with ([`alternatives`]) and the
-//! decision between the pose and its rivals ([`decide`]), the motions
-//! the scan does not fix ([`fixing`]), and the pose of a part that is not
-//! its nominal size ([`stretch`]).
+//! decision between the pose and its rivals ([`decide`]), and the motions
+//! the scan does not fix ([`fixing`]).
 
 pub mod alternatives;
 pub mod candidates;
@@ -13,4 +12,3 @@ pub mod deformed;
 pub mod fixing;
 pub mod local;
 pub mod score;
-pub mod stretch;
