@@ -520,9 +520,15 @@ fn synth_from_a_cad_file_and_its_errors() {
 #[test]
 fn ctrl_c_exits_130_and_leaves_the_folder_unchanged() {
     let dir = tempfile::tempdir().unwrap();
-    for delay_ms in [1000u64, 4000] {
-        let out = dir.path().join(format!("out{delay_ms}"));
-        let child = deburr()
+    // Early (the inputs read) and in the middle (the part located): at a
+    // stage's line, not after a fixed delay, which a fast machine outruns
+    // (the demo plans in 2 s).
+    for after in ["inputs  done", "rigid  done"] {
+        use std::io::{BufRead, Read};
+        let out = dir
+            .path()
+            .join(format!("out_{}", after.split(' ').next().unwrap()));
+        let mut child = deburr()
             .arg("plan")
             .arg("--out")
             .arg(&out)
@@ -530,17 +536,24 @@ fn ctrl_c_exits_130_and_leaves_the_folder_unchanged() {
             .stderr(std::process::Stdio::piped())
             .spawn()
             .unwrap();
-        std::thread::sleep(std::time::Duration::from_millis(delay_ms));
+        let mut stdout = std::io::BufReader::new(child.stdout.take().unwrap());
+        let mut line = String::new();
+        while stdout.read_line(&mut line).unwrap() > 0 && !line.contains(after) {
+            line.clear();
+        }
+        assert!(line.contains(after), "no '{after}' line");
         // SAFETY: kill(2) on our own child's pid, with a valid signal.
         unsafe {
             libc::kill(child.id() as i32, libc::SIGINT);
         }
+        let mut rest = String::new();
+        stdout.read_to_string(&mut rest).unwrap();
         let o = child.wait_with_output().unwrap();
         let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(130), "{delay_ms} ms: {err}");
+        assert_eq!(o.status.code(), Some(130), "after '{after}': {err}");
         assert!(
             err.contains("interrupted: the output folder") && err.contains(&*out.to_string_lossy()),
-            "{delay_ms} ms: {err}"
+            "after '{after}': {err}"
         );
         assert!(!out.exists());
     }
