@@ -324,6 +324,32 @@ pub struct NominalCut {
     pub others: Vec<SectionLoop>,
 }
 
+/// Why a plane cuts nothing: how far it passes the located CAD and on
+/// which side, so the operator knows whether to look at the picks or at the
+/// pose.
+fn misses(cad: &TriMesh, plane: &Plane) -> String {
+    let d: Vec<f64> = cad
+        .vertices
+        .iter()
+        .map(|v| plane.signed_distance(v))
+        .collect();
+    let (lo, hi) = d
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
+            (lo.min(*x), hi.max(*x))
+        });
+    let gap = if lo > 0.0 {
+        format!(": it passes {lo:.2} mm below the located CAD (every CAD point lies above it, along the plane's normal)")
+    } else if hi < 0.0 {
+        format!(": it passes {:.2} mm above the located CAD (every CAD point lies below it, along the plane's normal)", -hi)
+    } else {
+        String::new()
+    };
+    format!(
+        "path: the burr plane does not cut the CAD{gap}; the picked points must lie on the parting line, and the part must be located right (its pose on a near-symmetric or a wrongly located part can put the plane beside it)"
+    )
+}
+
 pub fn cut_nominal(
     cad: &TriMesh,
     plane: &Plane,
@@ -334,9 +360,7 @@ pub fn cut_nominal(
     let a = plane.normal.into_inner();
     let chains = section(cad, cad, plane);
     if chains.is_empty() {
-        return Err(Error::invalid(
-            "path: the burr plane does not cut the CAD (check the picked points: they must lie on the parting line)",
-        ));
+        return Err(Error::invalid(misses(cad, plane)));
     }
     let (chain, others, open_only) = pick_path(chains, &a)?;
     if open_only {
@@ -412,6 +436,29 @@ mod tests {
         assert_eq!(s.adapted.len(), 4);
         assert_eq!(s.adapted[0], Point3::new(40.0, 30.0, 0.0));
         assert_eq!(s.adapted[1], Point3::new(0.0, 30.0, 0.0));
+    }
+
+    #[test]
+    fn a_plane_beside_the_cad_says_how_far_and_on_which_side() {
+        let m = flange(40.0, 20.0, 10.0, 5.0, 3.0);
+        let mut w = Vec::new();
+        // 2.5 mm under the plate's underside (z = -3), normal up.
+        let pl = Plane::from_point_normal(&Point3::new(0.0, 0.0, -5.5), &Vec3::z()).unwrap();
+        let e = cut_nominal(&m, &pl, None, 1.0, &mut w)
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(
+            e.contains("does not cut the CAD: it passes 2.50 mm below"),
+            "{e}"
+        );
+        // 1.5 mm over the box's top (z = 10).
+        let pl = Plane::from_point_normal(&Point3::new(0.0, 0.0, 11.5), &Vec3::z()).unwrap();
+        let e = cut_nominal(&m, &pl, None, 1.0, &mut w)
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains("it passes 1.50 mm above"), "{e}");
     }
 
     /// A box `[0,w]x[0,d]x[0,h]` standing on a wider plate
