@@ -153,7 +153,7 @@ impl PathOutput {
     }
     /// The whole contact contour's length, mm (closing segment included for
     /// a loop).
-    fn contour_length_mm(&self) -> f64 {
+    pub fn contour_length_mm(&self) -> f64 {
         let last = self.contour_s_mm.last().copied().unwrap_or(0.0);
         match (self.closed, self.contour.first(), self.contour.last()) {
             (true, Some(a), Some(b)) => last + (a - b).norm(),

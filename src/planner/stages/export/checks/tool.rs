@@ -16,17 +16,22 @@ const SCAN_POINTS_INSIDE: usize = 5;
 /// side of the plane (42400's corpus plane, whose walls flare out above
 /// it, 778 of 859 mm).
 fn on_bridges(path: &crate::planner::stages::path::PathOutput, bad: &[usize]) -> Option<String> {
-    let r = path.params.tool_radius_mm;
+    let n = path.tcp.len();
+    // On a bridge: the move into the target or out of it runs over one (a
+    // loop's last target moves on to its first).
+    let step = |k: usize| (k + 1 < n || path.closed).then(|| (k + 1) % n);
     let on = bad
         .iter()
         .filter(|&&k| {
-            let s = path.s_mm.get(k).copied().unwrap_or(f64::NAN);
-            path.unreachable
-                .iter()
-                .any(|u| s >= u.from_s_mm - r && s <= u.to_s_mm + r)
+            let into = if k > 0 {
+                Some(k - 1)
+            } else {
+                path.closed.then(|| n - 1)
+            };
+            into.is_some_and(|i| path.bridges(i, k)) || step(k).is_some_and(|j| path.bridges(k, j))
         })
         .count();
-    let total = path.contour_s_mm.last().copied().unwrap_or(0.0);
+    let total = path.contour_length_mm();
     let bridged: f64 = path.unreachable.iter().map(|u| u.length_mm).sum();
     (on > 0).then(|| {
         format!(
