@@ -216,6 +216,23 @@ pub fn radial_overlap(points: &[Point3], tcp: &[Point3], axis: &Vec3, radius: f6
     over
 }
 
+/// Which of `points` lie within `reach` of the TCPs' footprints, measured
+/// across the axis.
+pub fn near_path(points: &[Point3], tcp: &[Point3], axis: &Vec3, reach: f64) -> Vec<bool> {
+    if tcp.is_empty() {
+        return vec![false; points.len()];
+    }
+    let fp = Footprints::new(tcp, axis);
+    let a = fp.axis;
+    points
+        .par_iter()
+        .map(|p| {
+            let flat = p - a * a.dot(&p.coords);
+            fp.tree.nearest_within(&flat, reach).is_some()
+        })
+        .collect()
+}
+
 /// The TCP path as the robot moves it, for measuring the body along the
 /// moves and not only at the targets: every target, and between targets
 /// farther apart than `gap_mm` (a bridge over a span the tool cannot
@@ -266,17 +283,51 @@ pub fn sample_near_path(
     h_range: (f64, f64),
     spacing_mm: f64,
 ) -> Vec<Point3> {
+    sample_near_path_with(mesh, tcp, axis, reach, h_range, spacing_mm, &|p, _| p)
+}
+
+/// [`sample_near_path`] with each point's triangle normal (unit, outward
+/// for a consistently wound mesh; zero for a degenerate triangle).
+pub fn sample_near_path_normals(
+    mesh: &TriMesh,
+    tcp: &[Point3],
+    axis: &Vec3,
+    reach: f64,
+    h_range: (f64, f64),
+    spacing_mm: f64,
+) -> Vec<(Point3, Vec3)> {
+    sample_near_path_with(mesh, tcp, axis, reach, h_range, spacing_mm, &|p, n| (p, n))
+}
+
+fn sample_near_path_with<T: Send>(
+    mesh: &TriMesh,
+    tcp: &[Point3],
+    axis: &Vec3,
+    reach: f64,
+    h_range: (f64, f64),
+    spacing_mm: f64,
+    emit: &(dyn Fn(Point3, Vec3) -> T + Sync),
+) -> Vec<T> {
     if tcp.is_empty() {
         return Vec::new();
     }
     let fp = Footprints::new(tcp, axis);
     let a = fp.axis;
     let s = spacing_mm.max(0.02);
+    // Pieces are split down to no larger than the reach or the heights'
+    // window (a sliver fanned across a wall is dropped where it leaves
+    // them), and no smaller than 4 samples across.
+    let piece = (16.0 * s).min(reach.min(h_range.1 - h_range.0).max(4.0 * s));
+    // Near the path across the axis, and within the heights along it.
     let near = |c: &Point3, rad: f64| {
-        let flat = c - a * a.dot(&c.coords);
-        fp.tree
-            .nearest(&flat)
-            .is_some_and(|nb| nb.dist < reach + rad)
+        let h = a.dot(&c.coords);
+        let flat = c - a * h;
+        h + rad >= h_range.0
+            && h - rad <= h_range.1
+            && fp
+                .tree
+                .nearest(&flat)
+                .is_some_and(|nb| nb.dist < reach + rad)
     };
     mesh.triangles
         .par_iter()
@@ -286,9 +337,13 @@ pub fn sample_near_path(
             let h = tri.map(|q| a.dot(&q.coords));
             let (lo, hi) = (h[0].min(h[1]).min(h[2]), h[0].max(h[1]).max(h[2]));
             if hi >= h_range.0 && lo <= h_range.1 {
-                sample_triangle(tri, s, &near, &mut out, 0);
+                sample_triangle(tri, (s, piece), &near, &mut out, 0);
             }
-            out
+            let n = (tri[1] - tri[0])
+                .cross(&(tri[2] - tri[0]))
+                .try_normalize(1e-12)
+                .unwrap_or_else(Vec3::zeros);
+            out.into_iter().map(move |p| emit(p, n))
         })
         .collect()
 }
@@ -298,7 +353,7 @@ pub fn sample_near_path(
 /// the path dropped.
 fn sample_triangle(
     t: [Point3; 3],
-    s: f64,
+    (s, piece): (f64, f64),
     near: &dyn Fn(&Point3, f64) -> bool,
     out: &mut Vec<Point3>,
     depth: usize,
@@ -320,11 +375,11 @@ fn sample_triangle(
     let area2 = (b1 - b0).cross(&(apex - b0)).norm();
     let height = area2 / longest.max(1e-12);
     let sliver = 4.0 * height < longest;
-    if longest > 16.0 * s && depth < 48 {
+    if longest > piece && depth < 48 {
         if sliver {
             let m = Point3::from((b0.coords + b1.coords) / 2.0);
-            sample_triangle([b0, m, apex], s, near, out, depth + 1);
-            sample_triangle([m, b1, apex], s, near, out, depth + 1);
+            sample_triangle([b0, m, apex], (s, piece), near, out, depth + 1);
+            sample_triangle([m, b1, apex], (s, piece), near, out, depth + 1);
             return;
         }
         let (m01, m12, m20) = (
@@ -338,7 +393,7 @@ fn sample_triangle(
             [m20, m12, p2],
             [m01, m12, m20],
         ] {
-            sample_triangle(q, s, near, out, depth + 1);
+            sample_triangle(q, (s, piece), near, out, depth + 1);
         }
         return;
     }
@@ -346,12 +401,14 @@ fn sample_triangle(
         // Rows from the longest edge to the apex, `s` apart both ways.
         let n1 = ((longest / s).ceil() as usize).max(1);
         let n2 = ((height / s).ceil() as usize).max(1);
+        // Each row as long as the sliver is there, `s` apart along it (the
+        // last row is the apex alone).
         for j in 0..=n2 {
             let v = j as f64 / n2 as f64;
-            for i in 0..=n1 {
-                let u = i as f64 / n1 as f64;
-                let base = b0 + (b1 - b0) * u;
-                out.push(base + (apex - base) * v);
+            let (r0, r1) = (b0 + (apex - b0) * v, b1 + (apex - b1) * v);
+            let m = ((n1 as f64 * (1.0 - v)).ceil() as usize).max(1);
+            for i in 0..=m {
+                out.push(r0 + (r1 - r0) * (i as f64 / m as f64));
             }
         }
         return;
@@ -552,6 +609,52 @@ fn clear_moves(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A wall x = 0 (y in [-20, 20], z in [0, 40]) meshed as a fan of
+    /// 40 slivers from one corner, as CAD exports mesh flat faces: sampled
+    /// near a path at x = 3 for the heights 10-12 mm, every point of the
+    /// wall there has a sample within the spacing, and the samples stay
+    /// near those heights (pieces that leave them dropped).
+    #[test]
+    fn a_fan_of_slivers_is_sampled_within_the_heights_only() {
+        let mut mesh = TriMesh {
+            vertices: vec![Point3::new(0.0, -20.0, 0.0)],
+            triangles: Vec::new(),
+        };
+        // The far edges: up the side y = 20, then along the top z = 40.
+        for k in 0..=40 {
+            let t = k as f64 * 2.0;
+            let p = if t <= 40.0 {
+                Point3::new(0.0, 20.0, t)
+            } else {
+                Point3::new(0.0, 20.0 - (t - 40.0), 40.0)
+            };
+            mesh.vertices.push(p);
+        }
+        for k in 1..=40u32 {
+            mesh.triangles.push([0, k, k + 1]);
+        }
+        let tcp: Vec<Point3> = (-15..=15)
+            .map(|y| Point3::new(3.0, y as f64, 11.0))
+            .collect();
+        let s = 0.4;
+        let pts = sample_near_path(&mesh, &tcp, &Vec3::z(), 4.0, (10.0, 12.0), s);
+        assert!(!pts.is_empty());
+        let tree = KdTree::new(&pts);
+        for j in -150..=150 {
+            for k in 0..=20 {
+                let q = Point3::new(0.0, j as f64 * 0.1, 10.0 + k as f64 * 0.1);
+                let d = tree.nearest(&q).map_or(f64::INFINITY, |nb| nb.dist);
+                assert!(d <= s, "{q}: nearest sample {d:.2} mm away");
+            }
+        }
+        // Within the heights but for pieces that straddle them (at most
+        // the reach, 4 mm, beyond).
+        assert!(pts.iter().all(|p| p.z > 10.0 - 4.0 && p.z < 12.0 + 4.0));
+        // Not the whole wall's worth: under 40 samples per mm² of the band.
+        let band = 30.0 * 10.0;
+        assert!((pts.len() as f64) < 40.0 * band, "{} samples", pts.len());
+    }
 
     #[test]
     fn a_tool_against_a_wall_enters_by_its_overlap() {

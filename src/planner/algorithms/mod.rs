@@ -27,6 +27,7 @@ pub mod prepared;
 pub mod reach;
 pub mod registration;
 pub mod rounds;
+pub mod scan_wall;
 pub mod section;
 pub mod spans;
 pub mod spline;

@@ -14,16 +14,16 @@ use serde::Serialize;
 /// Wall points are taken this far from the plane along the axis, mm: from
 /// the inner height (clear of the flash's root) to the outer one.
 pub const INNER_MM: f64 = 1.5;
-const OUTER_MM: f64 = 6.0;
+pub const OUTER_MM: f64 = 6.0;
 /// ... within this of the contact point along the contour, mm.
-const ALONG_MM: f64 = 2.0;
+pub const ALONG_MM: f64 = 2.0;
 /// A window needs this many points to give a median.
 const MIN_POINTS: usize = 5;
 /// A point is on a wall when its normal is within this of perpendicular
 /// to the axis (|n·a| below it).
 pub const WALL_COS: f64 = 0.3;
 /// ... and its normal within about 37° of the contact's outward normal.
-const FACING_COS: f64 = 0.8;
+pub const FACING_COS: f64 = 0.8;
 /// Neighbours searched per contact point.
 const K: usize = 300;
 /// The offsets are median-filtered over this many targets each side.

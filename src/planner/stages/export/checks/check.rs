@@ -2,6 +2,7 @@
 //! less than 10 % of the threshold to spare) or fail, with the targets it
 //! concerns.
 
+use crate::planner::geometry::math::Point3;
 use crate::planner::stages::segment::SegmentOutput;
 use serde::Serialize;
 
@@ -124,4 +125,32 @@ impl Check {
         }
         s
     }
+}
+
+/// The scan's non-burr points at full resolution (part frame, the views
+/// placed where they were) clear of the flash's root (the fringe the
+/// labelling leaves lies in the plane, beside the wall): the prepared
+/// voxels are a millimetre apart, too coarse to say where a wall lies near
+/// a corner.
+pub fn wall_scan(seg: &crate::planner::stages::segment::SegmentOutput) -> Vec<Point3> {
+    let scan = &seg.part.scan;
+    let mut burr = seg.burr_indices.iter().copied().peekable();
+    let place = |k: usize, q: &Point3| match (&seg.view_fit, &scan.views) {
+        (Some(f), Some(v)) => f.correction(v[k]) * q,
+        _ => *q,
+    };
+    scan.points
+        .iter()
+        .enumerate()
+        .filter(|(k, _)| {
+            while burr.peek().is_some_and(|b| b < k) {
+                burr.next();
+            }
+            burr.peek() != Some(k)
+        })
+        .map(|(k, q)| place(k, q))
+        .filter(|q| {
+            seg.plane.signed_distance(q).abs() >= crate::planner::algorithms::wall::INNER_MM
+        })
+        .collect()
 }

@@ -2,8 +2,13 @@
 //! target and along the approach and retract.
 
 use crate::planner::algorithms::clearance::{self, Cylinder};
+use crate::planner::algorithms::scan_wall;
+use crate::planner::geometry::math::Point3;
+use crate::planner::geometry::mesh::TriMesh;
 use crate::planner::model::params::{CheckParams, ExportParams};
-use crate::planner::stages::export::checks::check::{scan_cannot_show, scan_uncertainty_mm, Check};
+use crate::planner::stages::export::checks::check::{
+    self, scan_cannot_show, scan_uncertainty_mm, Check,
+};
 use crate::planner::stages::export::ExportInput;
 
 /// A target's tool enters the scanned part as deep as its this-deepest
@@ -38,6 +43,45 @@ fn on_bridges(path: &crate::planner::stages::path::PathOutput, bad: &[usize]) ->
             "{on} of them on the bridges over the contour the tool cannot reach ({bridged:.0} of {total:.0} mm): a notch tighter than the file, or a wall that overhangs the contour on the tool's side of the plane"
         )
     })
+}
+
+/// The scanned wall near the moves read through the adapted CAD `mesh`
+/// ([`scan_wall`]), over the body's heights `range`.
+fn wall_through_cad(
+    i: &ExportInput,
+    mesh: &TriMesh,
+    moves: &[Point3],
+    range: (f64, f64),
+) -> Vec<Point3> {
+    let a = i.path.axis();
+    let r = i.path.params.tool_radius_mm;
+    // A sample moves at most `ASSIGN_MM` along each of two faces; the scan
+    // points pooled for it lie within `POOL_MM` of it.
+    let move_max = 2.0 * scan_wall::ASSIGN_MM;
+    let reach = r + move_max + scan_wall::POOL_MM;
+    let faces =
+        clearance::sample_near_path_normals(mesh, moves, &a, reach, range, scan_wall::SPACING_MM);
+    let faces = scan_wall::thin(faces, scan_wall::SPACING_MM / 2.0);
+    let at: Vec<Point3> = faces.iter().map(|f| f.0).collect();
+    // Only what can come inside the tool is moved.
+    let wanted = clearance::near_path(&at, moves, &a, r + move_max);
+    let mut near = check::wall_scan(i.segment);
+    let keep = clearance::near_path(&near, moves, &a, reach);
+    let mut k = keep.iter();
+    near.retain(|_| *k.next().unwrap_or(&false));
+    scan_wall::shifted_samples(&faces, &wanted, &scan_wall::beside(&faces, &near))
+}
+
+/// What `tool.into_scan`'s limit is made of, and what the scan's points
+/// alone read (`points_mm`).
+fn scan_limit_words(max_mm: f64, u: f64, points_mm: f64) -> String {
+    let limit = match scan_cannot_show(max_mm, u) {
+        Some(cause) => cause,
+        None => format!(
+            "the limit is {max_mm} mm less the scan's uncertainty {u:.2} mm (2 x its scatter)"
+        ),
+    };
+    format!("{limit}; the scan's points alone read {points_mm:.2} mm")
 }
 
 /// The file's body against the adapted CAD and the scanned part, at every
@@ -76,16 +120,21 @@ pub fn tool(i: &ExportInput, ep: &ExportParams, cp: &CheckParams) -> Vec<Check> 
         clearance::PLAN_SAMPLING,
     );
     let (d_cad, _) = clearance::penetration(&cad, &moves, &a, body, &extra);
-    let d_scan = clearance::penetration_kth(
-        &i.segment.data_points,
-        &moves,
-        &a,
-        body,
-        &extra,
-        SCAN_POINTS_INSIDE,
-    );
+    let kth = |pts: &[Point3]| {
+        let d = clearance::penetration_kth(pts, &moves, &a, body, &extra, SCAN_POINTS_INSIDE);
+        clearance::per_target(&d, &owner, n)
+    };
+    // The scan's points, and its wall read through the adapted CAD (the
+    // corners its points sample too sparsely): the deeper of the two.
+    let d_points = kth(&i.segment.data_points);
+    let d_wall = kth(&wall_through_cad(i, &m.mesh, &moves, range));
     let d_cad = clearance::per_target(&d_cad, &owner, n);
-    let d_scan = clearance::per_target(&d_scan, &owner, n);
+    let d_scan: Vec<f64> = d_points
+        .iter()
+        .zip(&d_wall)
+        .map(|(a, b)| a.max(*b))
+        .collect();
+    let points_worst = d_points.iter().copied().fold(0.0, f64::max);
     // Read on the scan: the limit less the scan's uncertainty.
     let u = scan_uncertainty_mm(i.segment);
     let scan_limit = (cp.max_tool_into_scan_mm - u).max(0.0);
@@ -100,7 +149,7 @@ pub fn tool(i: &ExportInput, ep: &ExportParams, cp: &CheckParams) -> Vec<Check> 
         ),
         (
             "tool.into_scan",
-            "deepest the tool body enters the scanned part (its fifth-deepest non-burr point), against the limit less the scan's uncertainty",
+            "deepest the tool body enters the scanned part (its fifth-deepest non-burr point, or its wall read through the adapted CAD where that is deeper: a corner the scan samples too sparsely), against the limit less the scan's uncertainty",
             &d_scan,
             scan_limit,
             "scanned part",
@@ -110,13 +159,7 @@ pub fn tool(i: &ExportInput, ep: &ExportParams, cp: &CheckParams) -> Vec<Check> 
         let bad: Vec<usize> = (0..n).filter(|&k| d[k] > limit).collect();
         let c = Check::new(id, what, worst, "<=", limit, "mm");
         let limit_words = if id == "tool.into_scan" {
-            match scan_cannot_show(cp.max_tool_into_scan_mm, u) {
-                Some(cause) => cause,
-                None => format!(
-                    "the limit is {} mm less the scan's uncertainty {u:.2} mm (2 x its scatter)",
-                    cp.max_tool_into_scan_mm
-                ),
-            }
+            scan_limit_words(cp.max_tool_into_scan_mm, u, points_worst)
         } else {
             String::new()
         };
