@@ -19,6 +19,7 @@ pub mod global;
 pub mod kinematics;
 pub mod localise;
 pub mod mesh_fit;
+pub mod mesh_sampling;
 pub mod nicp;
 pub mod offset;
 pub mod orient;

@@ -259,7 +259,7 @@ impl TruthReach {
         real: &TriMesh,
         p: &crate::planner::model::params::PathParams,
     ) -> TruthReach {
-        use crate::planner::algorithms::clearance;
+        use crate::planner::algorithms::{clearance, mesh_sampling};
         let t_true = iso_from_rows(&truth.t_robot_from_part).unwrap_or_else(|_| Iso3::identity());
         let inv = t_true.inverse();
         let axis = inv.rotation * Vec3::from(truth.burr_plane_normal_robot);
@@ -284,13 +284,13 @@ impl TruthReach {
             .iter()
             .map(|v| axis.dot(&v.coords))
             .fold(f64::NEG_INFINITY, f64::max);
-        let samples = clearance::sample_for_tool(
+        let samples = mesh_sampling::sample_for_tool(
             real,
             &tips,
             &axis,
             r,
             (range.0, top),
-            clearance::TRUTH_SAMPLING,
+            mesh_sampling::TRUTH_SAMPLING,
         );
         let over = clearance::radial_overlap(&samples, &tips, &axis, r);
         TruthReach {
@@ -337,6 +337,7 @@ pub fn tool_against_real(
     tool_length_mm: f64,
 ) -> ToolFit {
     use crate::planner::algorithms::clearance::{self, Cylinder};
+    use crate::planner::algorithms::mesh_sampling;
     let t_true = iso_from_rows(&truth.t_robot_from_part).unwrap_or_else(|_| Iso3::identity());
     // Plan's part frame -> robot -> the real part's frame.
     let t = t_true.inverse() * path.t_robot_from_part;
@@ -350,13 +351,13 @@ pub fn tool_against_real(
     // The body along the moves (a bridge is one long straight move).
     let (moves, owner) = clearance::along_moves(&tcp, path.closed, p.spacing_mm);
     let range = clearance::body_heights(&moves, &axis, tool_length_mm, 0.0);
-    let samples = clearance::sample_for_tool(
+    let samples = mesh_sampling::sample_for_tool(
         real,
         &moves,
         &axis,
         p.tool_radius_mm,
         range,
-        clearance::TRUTH_SAMPLING,
+        mesh_sampling::TRUTH_SAMPLING,
     );
     let (depth, _) = clearance::penetration(&samples, &moves, &axis, tool, &|_| 0.0);
     let depth = clearance::per_target(&depth, &owner, tcp.len());

@@ -2,7 +2,7 @@
 //! less than 10 % of the threshold to spare) or fail, with the targets it
 //! concerns.
 
-use crate::planner::geometry::math::Point3;
+use crate::planner::geometry::math::{Point3, Vec3};
 use crate::planner::stages::segment::SegmentOutput;
 use serde::Serialize;
 
@@ -127,12 +127,23 @@ impl Check {
     }
 }
 
+/// The scan's non-burr points at full resolution clear of the flash's
+/// root ([`wall_scan`]) within `reach` of the footprints of `tcp` across
+/// `axis`.
+pub fn wall_scan_near(seg: &SegmentOutput, tcp: &[Point3], axis: &Vec3, reach: f64) -> Vec<Point3> {
+    let mut near = wall_scan(seg);
+    let keep = crate::planner::algorithms::mesh_sampling::near_path(&near, tcp, axis, reach);
+    let mut k = keep.iter();
+    near.retain(|_| *k.next().unwrap_or(&false));
+    near
+}
+
 /// The scan's non-burr points at full resolution (part frame, the views
 /// placed where they were) clear of the flash's root (the fringe the
 /// labelling leaves lies in the plane, beside the wall): the prepared
 /// voxels are a millimetre apart, too coarse to say where a wall lies near
 /// a corner.
-pub fn wall_scan(seg: &crate::planner::stages::segment::SegmentOutput) -> Vec<Point3> {
+pub fn wall_scan(seg: &SegmentOutput) -> Vec<Point3> {
     let scan = &seg.part.scan;
     let mut burr = seg.burr_indices.iter().copied().peekable();
     let place = |k: usize, q: &Point3| match (&seg.view_fit, &scan.views) {

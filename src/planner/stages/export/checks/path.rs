@@ -3,7 +3,7 @@
 //! wall beside the flash.
 
 use crate::planner::algorithms::offset::{self, P2};
-use crate::planner::algorithms::{clearance, scan_wall, wall};
+use crate::planner::algorithms::{mesh_sampling, scan_wall, wall};
 use crate::planner::geometry::math::{plane_basis, Point3};
 use crate::planner::geometry::mesh::TriMesh;
 use crate::planner::geometry::spatial::KdTree;
@@ -186,16 +186,13 @@ fn through_cad(i: &ExportInput, mesh: &TriMesh, side: &[Point3], max_mm: f64) ->
     );
     let s = scan_wall::SPACING_MM;
     let faces =
-        clearance::sample_near_path_normals(mesh, side, &a, reach, (lo - band, hi + band), s);
+        mesh_sampling::sample_near_path_normals(mesh, side, &a, reach, (lo - band, hi + band), s);
     let faces = scan_wall::thin(faces, s / 2.0);
     let pb = scan_wall::PLANE_BAND_MM;
     let at_plane =
-        clearance::sample_near_path_normals(mesh, side, &a, reach, (lo - pb, hi + pb), s / 4.0);
+        mesh_sampling::sample_near_path_normals(mesh, side, &a, reach, (lo - pb, hi + pb), s / 4.0);
     let at_plane = scan_wall::thin(at_plane, s / 8.0);
-    let mut near = check::wall_scan(i.segment);
-    let keep = clearance::near_path(&near, side, &a, reach);
-    let mut k = keep.iter();
-    near.retain(|_| *k.next().unwrap_or(&false));
+    let near = check::wall_scan_near(i.segment, side, &a, reach);
     let assigned = scan_wall::beside(&faces, &near);
     scan_wall::wall_offsets(&at_plane, &assigned, side, &i.path.normal, &a, across)
 }

@@ -2,6 +2,7 @@
 //! target and along the approach and retract.
 
 use crate::planner::algorithms::clearance::{self, Cylinder};
+use crate::planner::algorithms::mesh_sampling;
 use crate::planner::algorithms::scan_wall;
 use crate::planner::geometry::math::Point3;
 use crate::planner::geometry::mesh::TriMesh;
@@ -59,16 +60,19 @@ fn wall_through_cad(
     // points pooled for it lie within `POOL_MM` of it.
     let move_max = 2.0 * scan_wall::ASSIGN_MM;
     let reach = r + move_max + scan_wall::POOL_MM;
-    let faces =
-        clearance::sample_near_path_normals(mesh, moves, &a, reach, range, scan_wall::SPACING_MM);
+    let faces = mesh_sampling::sample_near_path_normals(
+        mesh,
+        moves,
+        &a,
+        reach,
+        range,
+        scan_wall::SPACING_MM,
+    );
     let faces = scan_wall::thin(faces, scan_wall::SPACING_MM / 2.0);
     let at: Vec<Point3> = faces.iter().map(|f| f.0).collect();
     // Only what can come inside the tool is moved.
-    let wanted = clearance::near_path(&at, moves, &a, r + move_max);
-    let mut near = check::wall_scan(i.segment);
-    let keep = clearance::near_path(&near, moves, &a, reach);
-    let mut k = keep.iter();
-    near.retain(|_| *k.next().unwrap_or(&false));
+    let wanted = mesh_sampling::near_path(&at, moves, &a, r + move_max);
+    let near = check::wall_scan_near(i.segment, moves, &a, reach);
     scan_wall::shifted_samples(&faces, &wanted, &scan_wall::beside(&faces, &near))
 }
 
@@ -111,13 +115,13 @@ pub fn tool(i: &ExportInput, ep: &ExportParams, cp: &CheckParams) -> Vec<Check> 
         }
     };
     let range = clearance::body_heights(&moves, &a, ep.tool_length_mm, ep.approach_mm);
-    let cad = clearance::sample_for_tool(
+    let cad = mesh_sampling::sample_for_tool(
         &m.mesh,
         &moves,
         &a,
         p.tool_radius_mm,
         range,
-        clearance::PLAN_SAMPLING,
+        mesh_sampling::PLAN_SAMPLING,
     );
     let (d_cad, _) = clearance::penetration(&cad, &moves, &a, body, &extra);
     let kth = |pts: &[Point3]| {
