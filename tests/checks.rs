@@ -381,3 +381,66 @@ fn a_near_symmetric_mix_up_is_refused_or_corrected() {
     assert!(margin.1.contains("replaced"), "{margin:?}");
     assert!(err.0 < 1.0 && err.1 < 1.0, "pose {err:?} off");
 }
+
+/// A plane on a step (issue 38): the ledge parted 0.05 mm *above* its
+/// face, so the mould splits at the raised block's foot and the flash lies
+/// on the ledge face. The CAD alone takes the larger outline, the ledge's
+/// outer edge: a path 12 mm off the flash, which every other check passed
+/// (the edge is a clean, seen wall) and the corpus exported. The flash
+/// moves the path to the foot, and the gate reads it outside the path.
+#[test]
+fn a_plane_on_a_step_follows_the_outline_the_flash_grows_from() {
+    let dir = tempfile::tempdir().unwrap();
+    // The corpus's conditions (one merged scan).
+    let p = SynthParams {
+        part: PartKind::LedgeAbove,
+        seed: 1,
+        merged: true,
+        ..Default::default()
+    };
+    let c = synth::generate(&p, &Progress::none()).unwrap();
+    synth::write_case(&c, dir.path(), "case").unwrap();
+    let job = Job::load(&dir.path().join("case.deburr.toml")).unwrap();
+    let mut pl = Pipeline::new();
+    let _ = failed_checks(&mut pl, &job);
+    let path = pl.path().expect("the path stage ran");
+    let step = path.step.as_ref().expect("a face of the CAD at the plane");
+    assert!(step.by_flash, "{step:?}");
+    assert!(
+        path.warnings
+            .iter()
+            .any(|w| w.contains("the flash's, not the largest")),
+        "{:?}",
+        path.warnings
+    );
+    // Each contact point against the true contour (part frame).
+    let truth: Vec<Point3> = c
+        .truth
+        .contour_part
+        .iter()
+        .map(|p| Point3::new(p[0], p[1], p[2]))
+        .collect();
+    let mut d: Vec<f64> = path
+        .contact
+        .iter()
+        .map(|q| {
+            truth
+                .iter()
+                .map(|t| (t - q).norm())
+                .fold(f64::INFINITY, f64::min)
+        })
+        .collect();
+    d.sort_by(f64::total_cmp);
+    assert!(
+        d[d.len() / 2] < 1.0,
+        "median {:.2} mm from the true contour",
+        d[d.len() / 2]
+    );
+    let gate = &pl.export().unwrap().gate;
+    let outline = gate
+        .checks
+        .iter()
+        .find(|k| k.id == "burr_plane.outline")
+        .unwrap();
+    assert!(outline.value > 0.9, "{outline:?}");
+}

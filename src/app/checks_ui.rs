@@ -19,7 +19,7 @@ type Row = (
     &'static str,
 );
 
-const ROWS: [Row; 21] = [
+const ROWS: [Row; 22] = [
     (|c| &mut c.min_fitness, "min fitness", "", 0.0..=1.0, "Localisation: the final registration's share of scan points with a CAD correspondence, at least this."),
     (|c| &mut c.max_inlier_rmse_mm, "max inlier RMSE", "mm", 0.0..=5.0, "Localisation: the final registration's inlier RMSE, at most this and the scan's scatter in quadrature."),
     (|c| &mut c.min_coverage, "min coverage", "", 0.0..=1.0, "Localisation: share of the CAD's surface a sensor sees (facing it, not hidden by the part) with a scan point near it, at least this."),
@@ -29,6 +29,7 @@ const ROWS: [Row; 21] = [
     (|c| &mut c.max_unfixed_path_mm, "max unfixed path shift", "mm", 0.0..=10.0, "Localisation: along a motion the scan does not fix, the contact contour moves across its walls at most this over the part's size."),
     (|c| &mut c.max_pick_rms_mm, "max pick RMS", "mm", 0.0..=5.0, "Burr plane: the picks' RMS about their plane, at most this."),
     (|c| &mut c.min_burr_share, "min burr share", "", 0.0..=1.0, "Burr plane: share of the band's points labelled burr, at least this (a plane off the parting line cuts no flash)."),
+    (|c| &mut c.min_flash_outside, "min flash outside", "", 0.0..=1.0, "Burr plane: share of the flash near the plane (but for the holes') outside the contact contour, at least this (a path along another outline than the one the flash grows from has it inside)."),
     (|c| &mut c.max_section_length_change, "max section length change", "", 0.0..=1.0, "Burr plane: the contact contour's length within this share of the nominal section's."),
     (|c| &mut c.section_slack_mm, "section slack", "mm", 0.0..=5.0, "Path: every contact point within the tolerances plus this of the nominal section."),
     (|c| &mut c.max_contact_to_scan_mm, "max contact to scan", "mm", 0.0..=10.0, "Path: every contact point within this of the scanned wall beside the flash."),

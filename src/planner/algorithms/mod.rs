@@ -32,6 +32,7 @@ pub mod scan_wall;
 pub mod section;
 pub mod spans;
 pub mod spline;
+pub mod step_outline;
 pub mod template;
 pub mod tool_path;
 pub mod variants;

@@ -7,6 +7,7 @@
 //! about the plane normal, started at a given point and resampled by arc
 //! length; the other pieces are listed.
 
+use crate::planner::algorithms::step_outline::{self, StepChoice};
 use crate::planner::core::error::{Error, Result};
 use crate::planner::geometry::math::{Plane, Point3, Vec3};
 use crate::planner::geometry::mesh::{SectionChain, TriMesh};
@@ -108,34 +109,67 @@ fn outer_area(cs: &[Chain], n: &Vec3) -> f64 {
 /// with the largest outer loop kept (its points then lie up to the band off
 /// the plane; the adaptation slides them along the wall onto it).
 pub fn section(adapted: &TriMesh, nominal: &TriMesh, plane: &Plane) -> Vec<Chain> {
+    section_by_flash(adapted, nominal, plane, &[]).0
+}
+
+/// [`section`], where a face lies in the plane, choosing the candidate the
+/// scan's `flash` (part frame) grows from
+/// ([`step_outline`](crate::planner::algorithms::step_outline)); the
+/// choice, where there was one.
+pub fn section_by_flash(
+    adapted: &TriMesh,
+    nominal: &TriMesh,
+    plane: &Plane,
+    flash: &[Point3],
+) -> (Vec<Chain>, Option<StepChoice>) {
     let exact = section_at(adapted, nominal, plane);
-    let n = plane.normal.into_inner();
-    let face_n = adapted.face_normals();
-    let cos = 2f64.to_radians().cos();
-    let near_face = adapted.triangles.iter().zip(&face_n).any(|(t, fnrm)| {
-        fnrm.dot(&n).abs() >= cos
-            && t.iter().all(|&v| {
-                plane.signed_distance(&adapted.vertices[v as usize]).abs() <= COPLANAR_BAND_MM
-            })
-    });
-    if !near_face {
-        return exact;
-    }
-    let mut best = exact;
-    let mut best_area = outer_area(&best, &n);
+    let Some(face) = face_plane(adapted, plane) else {
+        return (exact, None);
+    };
+    // Cut beside the face's own plane, not the fitted one shifted: the
+    // fitted plane is off the CAD's face by the picks' and the pose's tilt
+    // (0.2-0.3° is 0.4-0.6 mm across a 110 mm ledge), and tilted across
+    // the face its sections mix the outlines on either side.
+    let m = face.normal.into_inner();
+    let mut candidates = vec![(0.0, exact)];
     for side in [-1.0, 1.0] {
-        let origin = plane.project(&Point3::origin()) + n * (side * 1.01 * COPLANAR_BAND_MM);
-        let Ok(shifted) = Plane::from_point_normal(&origin, &n) else {
-            continue;
-        };
-        let cs = section_at(adapted, nominal, &shifted);
-        let area = outer_area(&cs, &n);
-        if area > best_area {
-            best = cs;
-            best_area = area;
+        let offset = side * 1.01 * COPLANAR_BAND_MM;
+        if let Ok(shifted) = Plane::from_point_normal(&(face.origin() + m * offset), &m) {
+            candidates.push((offset, section_at(adapted, nominal, &shifted)));
         }
     }
-    best
+    let choice = step_outline::choose(&candidates, plane, flash);
+    let chains = candidates.swap_remove(choice.chosen).1;
+    (chains, Some(choice))
+}
+
+/// The plane of the faces of `mesh` parallel to `plane` (within 2°) with
+/// every vertex within [`COPLANAR_BAND_MM`] of it: their area-weighted
+/// centroid and normal, turned to `plane`'s side. None without such faces.
+fn face_plane(mesh: &TriMesh, plane: &Plane) -> Option<Plane> {
+    let n = plane.normal.into_inner();
+    let cos = 2f64.to_radians().cos();
+    let (mut c, mut m, mut area) = (Vec3::zeros(), Vec3::zeros(), 0.0);
+    for t in &mesh.triangles {
+        let [a, b, d] = t.map(|v| mesh.vertices[v as usize]);
+        let cross = (b - a).cross(&(d - a));
+        let w = 0.5 * cross.norm();
+        let Some(fnrm) = cross.try_normalize(1e-12) else {
+            continue;
+        };
+        let near = [a, b, d]
+            .iter()
+            .all(|q| plane.signed_distance(q).abs() <= COPLANAR_BAND_MM);
+        if near && fnrm.dot(&n).abs() >= cos {
+            c += (a.coords + b.coords + d.coords) * (w / 3.0);
+            m += fnrm * (w * fnrm.dot(&n).signum());
+            area += w;
+        }
+    }
+    if area <= 0.0 {
+        return None;
+    }
+    Plane::from_point_normal(&Point3::from(c / area), &m.try_normalize(1e-12)?).ok()
 }
 
 /// [`section`] at exactly `plane`.
@@ -300,8 +334,19 @@ pub type Contour = (Vec<Point3>, Vec<Vec3>, bool, Vec<SectionLoop>);
 /// their outward wall normals in the plane; and the other loops. The same
 /// rules as the stage (coplanar faces, largest loop).
 pub fn contour(mesh: &TriMesh, plane: &Plane, spacing_mm: f64) -> Result<Contour> {
+    contour_by_flash(mesh, plane, spacing_mm, &[])
+}
+
+/// [`contour`], a step at the plane decided by the scan's `flash` (part
+/// frame, [`section_by_flash`]).
+pub fn contour_by_flash(
+    mesh: &TriMesh,
+    plane: &Plane,
+    spacing_mm: f64,
+    flash: &[Point3],
+) -> Result<Contour> {
     let a = plane.normal.into_inner();
-    let chains = section(mesh, mesh, plane);
+    let chains = section_by_flash(mesh, mesh, plane, flash).0;
     if chains.is_empty() {
         return Err(Error::invalid("the plane does not cut the mesh"));
     }
@@ -322,6 +367,9 @@ pub struct NominalCut {
     pub nominal_n: Vec<Vec3>,
     pub closed: bool,
     pub others: Vec<SectionLoop>,
+    /// Where a face lies in the plane: the candidate outlines and which
+    /// one the flash grows from.
+    pub step: Option<StepChoice>,
 }
 
 /// Why a plane cuts nothing: how far it passes the located CAD and on
@@ -355,10 +403,12 @@ pub fn cut_nominal(
     plane: &Plane,
     start: Option<Point3>,
     spacing_mm: f64,
+    flash: &[Point3],
     warnings: &mut Vec<String>,
 ) -> Result<NominalCut> {
     let a = plane.normal.into_inner();
-    let chains = section(cad, cad, plane);
+    let (chains, step) = section_by_flash(cad, cad, plane, flash);
+    warnings.extend(step.as_ref().and_then(StepChoice::note));
     if chains.is_empty() {
         return Err(Error::invalid(misses(cad, plane)));
     }
@@ -386,6 +436,7 @@ pub fn cut_nominal(
         nominal_n,
         closed,
         others,
+        step,
     })
 }
 
@@ -444,7 +495,7 @@ mod tests {
         let mut w = Vec::new();
         // 2.5 mm under the plate's underside (z = -3), normal up.
         let pl = Plane::from_point_normal(&Point3::new(0.0, 0.0, -5.5), &Vec3::z()).unwrap();
-        let e = cut_nominal(&m, &pl, None, 1.0, &mut w)
+        let e = cut_nominal(&m, &pl, None, 1.0, &[], &mut w)
             .err()
             .unwrap()
             .to_string();
@@ -454,7 +505,7 @@ mod tests {
         );
         // 1.5 mm over the box's top (z = 10).
         let pl = Plane::from_point_normal(&Point3::new(0.0, 0.0, 11.5), &Vec3::z()).unwrap();
-        let e = cut_nominal(&m, &pl, None, 1.0, &mut w)
+        let e = cut_nominal(&m, &pl, None, 1.0, &[], &mut w)
             .err()
             .unwrap()
             .to_string();

@@ -553,6 +553,11 @@ pub struct CheckParams {
     /// Burr plane: share of the band's points labelled burr at least this
     /// (a plane off the parting line cuts no flash).
     pub min_burr_share: f64,
+    /// Burr plane: of the flash near the plane (the burr points within
+    /// 2 mm of it, but for those in or beside a hole's loop), at least this
+    /// share lies outside the contact contour or within 2 mm inside it: the
+    /// flash grows out from the outline the path follows.
+    pub min_flash_outside: f64,
     /// Burr plane: the contact contour is closed and its length within this
     /// share of the nominal CAD's section by the same plane.
     pub max_section_length_change: f64,
@@ -613,6 +618,7 @@ impl Default for CheckParams {
             max_unfixed_path_mm: 0.5,
             max_pick_rms_mm: 1.0,
             min_burr_share: 0.05,
+            min_flash_outside: 0.5,
             max_section_length_change: 0.1,
             section_slack_mm: 1.0,
             max_contact_to_scan_mm: 2.0,
@@ -638,6 +644,7 @@ impl CheckParams {
             ("min_pose_share", self.min_pose_share),
             ("min_pose_margin", self.min_pose_margin),
             ("min_burr_share", self.min_burr_share),
+            ("min_flash_outside", self.min_flash_outside),
             ("max_section_length_change", self.max_section_length_change),
             ("max_share_at_bound", self.max_share_at_bound),
             ("max_off_wall_share", self.max_off_wall_share),

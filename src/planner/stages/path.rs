@@ -42,6 +42,7 @@
 //! smoothing), [`clearance`] (the tool body) and [`orient`].
 
 use crate::planner::algorithms::section::{self, polyline_length, signed_area};
+use crate::planner::algorithms::step_outline::StepChoice;
 use crate::planner::algorithms::wall::WallRefinement;
 use crate::planner::algorithms::{adapt, clearance, orient, tool_path};
 use crate::planner::core::error::{Error, Result};
@@ -104,6 +105,10 @@ pub struct PathOutput {
     /// The nominal CAD's section by the same plane: its outer loop, as the
     /// path stage picks it (for the plan checks).
     pub nominal_loop: Option<SectionLoop>,
+    /// Where a face of the CAD lies in the plane: the candidate outlines
+    /// and the one the flash grows from
+    /// ([`step_outline`](crate::planner::algorithms::step_outline)).
+    pub step: Option<StepChoice>,
     pub length_mm: f64,
     pub warnings: Vec<String>,
     pub seconds: f64,
@@ -227,13 +232,15 @@ fn nominal_loop(
     input: &PathInput,
     plane: &Plane,
     datum: &Iso3,
+    flash: &[Point3],
     p: &PathParams,
 ) -> Option<SectionLoop> {
     let a = plane.normal.into_inner();
-    section::contour(
+    section::contour_by_flash(
         &input.inputs.cad,
         &plane.transformed(&datum.inverse()),
         p.spacing_mm,
+        flash,
     )
     .ok()
     .map(|(pts, _, closed, _)| (pts.iter().map(|q| datum * q).collect::<Vec<_>>(), closed))
@@ -247,6 +254,16 @@ fn nominal_loop(
         },
         points: pts,
     })
+}
+
+/// The scan's burr points (the flash) moved by `t` (part frame to the
+/// nominal's placement), where a step at the plane is decided by them.
+fn flash_points(seg: &SegmentOutput, t: &Iso3) -> Vec<Point3> {
+    seg.burr_indices
+        .iter()
+        .filter_map(|&k| seg.part.scan.points.get(k))
+        .map(|q| t * q)
+        .collect()
 }
 
 /// The path stage: the nominal cut, the contact contour on the real part,
@@ -271,11 +288,13 @@ pub fn run(input: &PathInput, p: &PathParams, progress: &Progress) -> Result<Pat
     // registration's error, a tilt that would cut the CAD elsewhere).
     let datum = m.field.rigid_part().unwrap_or_else(|_| Iso3::identity());
     let datum_plane = plane.transformed(&datum.inverse());
+    let flash = flash_points(input.segment, &datum.inverse());
     let cut = section::cut_nominal(
         &input.inputs.cad,
         &datum_plane,
         start.map(|q| datum.inverse() * q),
         p.spacing_mm,
+        &flash,
         &mut warnings,
     )?;
     let closed = cut.closed;
@@ -309,7 +328,7 @@ pub fn run(input: &PathInput, p: &PathParams, progress: &Progress) -> Result<Pat
     tool.drop_blocked(&cleared.blocked, &plane, closed, p);
     let body_clearance = (cleared.moved, cleared.max_step_mm);
     warnings.extend(unreachable_warning(&tool.unreachable, p));
-    let nominal_loop = nominal_loop(input, &plane, &datum, p);
+    let nominal_loop = nominal_loop(input, &plane, &datum, &flash, p);
     let orientation = orient::tool_orientations(&a, tool.tcp.len());
     progress.report(Stage::Path, 1.0, "done");
     let c = tool.contact;
@@ -337,6 +356,7 @@ pub fn run(input: &PathInput, p: &PathParams, progress: &Progress) -> Result<Pat
         wall: c.wall,
         body_clearance,
         nominal_loop,
+        step: cut.step,
         length_mm: c.length_mm,
         warnings,
         seconds: t0.elapsed().as_secs_f64(),

@@ -42,6 +42,12 @@ pub enum PartKind {
     /// Plate with a 10 mm ledge round a raised block: the parting plane lies
     /// 0.05 mm below the ledge face, which is parallel to it.
     Ledge,
+    /// The same plate and ledge, the parting plane 0.05 mm *above* the
+    /// ledge face: the mould splits at the raised block's foot, and the
+    /// flash lies on the ledge face, inside the ledge's outer edge.
+    #[serde(rename = "ledge_above")]
+    #[value(name = "ledge_above")]
+    LedgeAbove,
     /// Cross of four 40 mm arms: four concave corners (two sharp, two 3 mm
     /// fillets) and a narrow V notch (6 mm mouth, 12 mm deep) in one arm.
     Cross,
@@ -66,6 +72,7 @@ impl PartKind {
             PartKind::Extrusion => "extrusion",
             PartKind::Trilobe => "trilobe",
             PartKind::Ledge => "ledge",
+            PartKind::LedgeAbove => "ledge_above",
             PartKind::Cross => "cross",
             PartKind::Holed => "holed",
             PartKind::Housing1 => "housing1",
@@ -137,6 +144,10 @@ pub fn shape(kind: PartKind) -> PartShape {
         PartKind::Extrusion => extrusion(),
         PartKind::Trilobe => trilobe(),
         PartKind::Ledge => ledge(),
+        PartKind::LedgeAbove => PartShape {
+            parting_z: 10.05,
+            ..ledge()
+        },
         PartKind::Cross => cross(),
         PartKind::Holed => holed(),
         PartKind::Housing1 => housing(1.0),
@@ -585,6 +596,7 @@ mod tests {
             (PartKind::Extrusion, [120.0, 60.0, 30.0], 1),
             (PartKind::Trilobe, [88.0, 91.05, 17.0], 1),
             (PartKind::Ledge, [110.0, 80.0, 24.0], 1),
+            (PartKind::LedgeAbove, [110.0, 80.0, 24.0], 1),
             (PartKind::Cross, [120.0, 120.0, 18.0], 1),
             (PartKind::Holed, [100.0, 70.0, 12.0], 2),
             (PartKind::Housing1, [120.0, 80.0, 36.0], 1),

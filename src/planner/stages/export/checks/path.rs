@@ -3,7 +3,7 @@
 //! wall beside the flash.
 
 use crate::planner::algorithms::offset::{self, P2};
-use crate::planner::algorithms::{mesh_sampling, scan_wall, wall};
+use crate::planner::algorithms::{mesh_sampling, scan_wall, section, step_outline, wall};
 use crate::planner::geometry::math::{plane_basis, Point3};
 use crate::planner::geometry::mesh::TriMesh;
 use crate::planner::geometry::spatial::KdTree;
@@ -103,11 +103,16 @@ fn on_scanned_wall(i: &ExportInput, cp: &CheckParams) -> Option<Check> {
     if seg.data_points.is_empty() {
         return None;
     }
-    let tree = KdTree::new(&seg.data_points);
     let a = path.axis();
     let slab = 8.0;
     let limit = cp.max_contact_to_scan_mm;
     let cap = limit + slab + 10.0;
+    // The prepared points clear of the flash, and the wall at full
+    // resolution: the voxels (1 mm) and the margin they keep from the burr
+    // points leave a sparsely sampled wall unread that the scan shows.
+    let mut pts = seg.data_points.clone();
+    pts.extend(check::wall_scan_near(seg, &path.contact, &a, limit + 1.0));
+    let tree = KdTree::new(&pts);
     // A contact point in a span the tool does not cut (bridged, or passed
     // off the wall under an overhang) is not followed: its wall need not
     // be seen.
@@ -121,7 +126,7 @@ fn on_scanned_wall(i: &ExportInput, cp: &CheckParams) -> Option<Check> {
                 .into_iter()
                 .filter(|nb| nb.dist < cap)
                 .filter_map(|nb| {
-                    let v = seg.data_points[nb.index] - c;
+                    let v = pts[nb.index] - c;
                     let h = v.dot(&a);
                     (h.abs() <= slab).then(|| (v - a * h).norm())
                 })
@@ -158,13 +163,37 @@ fn on_scanned_wall(i: &ExportInput, cp: &CheckParams) -> Option<Check> {
     };
     Some(if c.failed() {
         c.detail(format!(
-            "{} contact point(s) have no scan point of the part's wall beside them (within {slab} mm along the axis): the path is off the part, or the scan does not show the wall there (too sparse, hidden by the flash); {typical}",
-            bad.len()
+            "{} contact point(s) have no scan point of the part's wall beside them (within {slab} mm along the axis): the path is off the part, or the scan does not show the wall there (too sparse, hidden by the flash){}; {typical}",
+            bad.len(),
+            step_note(i, &bad)
         ))
         .targets(bad)
     } else {
         c.detail(typical)
     })
+}
+
+/// Where contact points in `bad` lie beside a face of the nominal CAD in
+/// the plane (a step, [`step_outline::beside_step`]): the part steps in
+/// there, so the only wall beside the flash stands on the face's far side,
+/// under the flash the views look past. Empty where none does.
+fn step_note(i: &ExportInput, bad: &[usize]) -> String {
+    let at: Vec<Point3> = bad
+        .iter()
+        .filter_map(|&k| i.path.nominal.get(k).copied())
+        .collect();
+    let Some((n, toward)) = step_outline::beside_step(&i.inputs.cad, &i.path.plane, &at) else {
+        return String::new();
+    };
+    let (face, wall) = if toward {
+        ("toward the spindle", "below the plane")
+    } else {
+        ("away from the spindle", "above the plane")
+    };
+    format!(
+        "; {n} of them beside a face of the CAD in the plane (within {:.1} mm, facing {face}): the part steps in there, so the only wall beside the flash is {wall}, under the flash: a view from {wall} would show it",
+        section::COPLANAR_BAND_MM
+    )
 }
 
 /// The scanned wall's offset from the file's side points `side` read

@@ -1,6 +1,8 @@
 //! The burr plane's checks: the picks against the fitted plane and the plane
 //! against the flash.
 
+use crate::planner::algorithms::step_outline;
+use crate::planner::geometry::math::Point3;
 use crate::planner::model::params::CheckParams;
 use crate::planner::stages::export::checks::check::Check;
 use crate::planner::stages::export::ExportInput;
@@ -71,5 +73,45 @@ pub fn burr_plane(i: &ExportInput, cp: &CheckParams) -> Vec<Check> {
         );
     }
     out.push(c);
+    out.extend(flash_outline(i, cp));
     out
+}
+
+/// The flash against the outline the path follows: a flash grows out from
+/// the outline the mould splits at, so most of it near the plane (but for
+/// a hole's) lies outside the contact contour. A path along another
+/// outline (the larger one of a step at the plane, with the flash lying on
+/// the step's face inside it) has it inside. None for an open path or a
+/// scan with no flash near the plane.
+fn flash_outline(i: &ExportInput, cp: &CheckParams) -> Option<Check> {
+    let (path, seg) = (i.path, i.segment);
+    if !path.closed || path.contour.len() < 3 {
+        return None;
+    }
+    let holes: Vec<&[Point3]> = (path.others.iter())
+        .filter(|l| l.closed)
+        .map(|l| l.points.as_slice())
+        .collect();
+    let burr: Vec<Point3> = (seg.burr_indices.iter())
+        .filter_map(|&k| seg.part.scan.points.get(k).copied())
+        .collect();
+    let (share, n) = step_outline::flash_outside_path(&path.contour, &path.plane, &holes, &burr)?;
+    let c = Check::new(
+        "burr_plane.outline",
+        "share of the flash near the plane (but for the holes') outside the contact contour",
+        share,
+        ">=",
+        cp.min_flash_outside,
+        "",
+    );
+    Some(if c.failed() {
+        c.detail(format!(
+            "{:.0} % of the {} flash points lie more than {:.1} mm inside the contour: the path follows another outline than the one the flash grows from (a face of the CAD at the plane, a step: the flash lies on it)",
+            100.0 * (1.0 - share),
+            n,
+            step_outline::ROOT_MM
+        ))
+    } else {
+        c
+    })
 }
