@@ -12,6 +12,7 @@ pub mod beyond_wall;
 pub mod burr_features;
 pub mod burr_grid;
 pub mod burr_plane;
+pub mod chain;
 pub mod clearance;
 pub mod field;
 pub mod flash_plane;

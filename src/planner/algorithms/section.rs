@@ -2,11 +2,15 @@
 //! §2.1.3): the plane cuts the *nominal* CAD, chained into loops
 //! ([`TriMesh::section_chains`]); a plane that contains CAD faces, or lies
 //! within [`COPLANAR_BAND_MM`] of faces parallel to it, is cut just beyond
-//! them and the larger outer loop kept (the outer boundary of the coplanar
-//! region). The loop of largest area is the deburring path, counter-clockwise
+//! them, on the faces' own plane, and the larger outer loop kept (the outer
+//! boundary of the coplanar region) unless the scan's flash grows from the
+//! other ([`step_outline`]). The loop of largest area is the deburring path, counter-clockwise
 //! about the plane normal, started at a given point and resampled by arc
 //! length; the other pieces are listed.
 
+pub use crate::planner::algorithms::chain::{
+    polyline_length, resample, signed_area, Chain, COPLANAR_BAND_MM,
+};
 use crate::planner::algorithms::step_outline::{self, StepChoice};
 use crate::planner::core::error::{Error, Result};
 use crate::planner::geometry::math::{Plane, Point3, Vec3};
@@ -22,38 +26,6 @@ pub struct SectionLoop {
     pub area_mm2: f64,
     #[serde(skip)]
     pub points: Vec<Point3>,
-}
-
-/// Signed area of a loop about `n` (positive when counter-clockwise).
-pub fn signed_area(points: &[Point3], n: &Vec3) -> f64 {
-    let m = points.len();
-    if m < 3 {
-        return 0.0;
-    }
-    let c = points.iter().fold(Vec3::zeros(), |a, p| a + p.coords) / m as f64;
-    0.5 * (0..m)
-        .map(|i| {
-            (points[i].coords - c)
-                .cross(&(points[(i + 1) % m].coords - c))
-                .dot(n)
-        })
-        .sum::<f64>()
-}
-
-pub fn polyline_length(points: &[Point3], closed: bool) -> f64 {
-    let open: f64 = points.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
-    match (closed, points.first(), points.last()) {
-        (true, Some(a), Some(b)) => open + (a - b).norm(),
-        _ => open,
-    }
-}
-
-/// One chain of crossings as (adapted point, nominal point, nominal normal).
-pub struct Chain {
-    pub closed: bool,
-    pub adapted: Vec<Point3>,
-    pub nominal: Vec<Point3>,
-    pub normal: Vec<Vec3>,
 }
 
 fn chains_of(
@@ -86,14 +58,6 @@ fn chains_of(
         .collect()
 }
 
-/// A face parallel to the plane (within 2°) that lies within this much of
-/// it is taken as on it: the plane is fitted to the scan and the part is
-/// off its nominal dimensions, so which side of a face this close the
-/// real parting plane lies is not known (issue 22: a ledge face 0.05 mm
-/// above the plane, cut on the wrong side, gave the raised block's outline
-/// 6 mm inside the flash), mm.
-pub const COPLANAR_BAND_MM: f64 = 0.5;
-
 /// The largest closed loop's area of a section, mm².
 fn outer_area(cs: &[Chain], n: &Vec3) -> f64 {
     cs.iter()
@@ -105,9 +69,10 @@ fn outer_area(cs: &[Chain], n: &Vec3) -> f64 {
 /// Every piece of the section of `adapted` (same topology as `nominal`) by
 /// `plane`, with the coplanar-face rule of the module docs, widened to the
 /// faces within [`COPLANAR_BAND_MM`] of the plane: where one lies that close,
-/// the section just beyond the band on either side is cut too and the one
-/// with the largest outer loop kept (its points then lie up to the band off
-/// the plane; the adaptation slides them along the wall onto it).
+/// the sections just beyond the band on either side of the faces' own plane
+/// are cut too and the one with the largest outer loop kept (its points
+/// then lie up to the band off the plane; the adaptation slides them along
+/// the wall onto it).
 pub fn section(adapted: &TriMesh, nominal: &TriMesh, plane: &Plane) -> Vec<Chain> {
     section_by_flash(adapted, nominal, plane, &[]).0
 }
@@ -216,8 +181,6 @@ fn section_at(adapted: &TriMesh, nominal: &TriMesh, plane: &Plane) -> Vec<Chain>
     }
 }
 
-/// Arc-length resampling of a chain at (nearly) `spacing_mm`, interpolating
-/// the nominal points and normals with the same parameter.
 /// A closed chain started at its point nearest `q` (on the adapted
 /// polyline; the nominal points and normals interpolated alike).
 pub fn start_near(c: Chain, q: &Point3) -> Chain {
@@ -259,26 +222,6 @@ pub fn start_near(c: Chain, q: &Point3) -> Chain {
         nominal,
         normal,
     }
-}
-
-pub fn resample(c: &Chain, spacing_mm: f64) -> (Vec<Point3>, Vec<Vec3>) {
-    let mut a = c.adapted.clone();
-    let mut x = c.nominal.clone();
-    let mut nn = c.normal.clone();
-    if c.closed {
-        a.push(a[0]);
-        x.push(x[0]);
-        nn.push(nn[0]);
-    }
-    let stations = crate::planner::geometry::mesh::arc_length_stations(&a, c.closed, spacing_mm);
-    let mut px = Vec::with_capacity(stations.len());
-    let mut pn = Vec::with_capacity(stations.len());
-    for (j, t) in stations {
-        px.push(x[j] + (x[j + 1] - x[j]) * t);
-        let n = nn[j] * (1.0 - t) + nn[j + 1] * t;
-        pn.push(n.try_normalize(1e-12).unwrap_or(nn[j]));
-    }
-    (px, pn)
 }
 
 /// The deburring path among the section's pieces: the closed loop of

@@ -1,5 +1,5 @@
 //! A burr plane on a step (issue 38). Where a face of the CAD parallel to
-//! the plane lies within [`section::COPLANAR_BAND_MM`] of it, the sections
+//! the plane lies within [`chain::COPLANAR_BAND_MM`] of it, the sections
 //! just below and just above that face are different outlines: the ledge's
 //! outer edge below its face, the raised block's foot above it. Which one
 //! the mould splits at, and the flash grows from, the CAD cannot say: the
@@ -14,8 +14,8 @@
 //! plane. The larger outline stays the path (the outer boundary of the
 //! coplanar region) unless it does not carry the flash and another does.
 
+use crate::planner::algorithms::chain::{self, Chain};
 use crate::planner::algorithms::offset::{self, PlaneFrame, P2};
-use crate::planner::algorithms::section::{self, Chain};
 use crate::planner::geometry::math::{Plane, Point3, Vec3};
 use crate::planner::geometry::mesh::TriMesh;
 use crate::planner::geometry::spatial::KdTree;
@@ -102,7 +102,7 @@ impl StepChoice {
         };
         Some(format!(
             "the burr plane lies within {:.1} mm of a face of the CAD parallel to it (a step): the path follows the outline {} ({:.0} % of it with flash at its root, {:.0} % of the flash outside it, {:.0} mm²), {why}; the other outline(s): {}",
-            section::COPLANAR_BAND_MM,
+            chain::COPLANAR_BAND_MM,
             at(c.offset_mm),
             100.0 * c.flash_share,
             100.0 * c.outside_share,
@@ -117,7 +117,7 @@ impl StepChoice {
 /// from `plane`).
 pub fn flash_share(chain: &Chain, plane: &Plane, flash: &KdTree, pts: &[Point3]) -> f64 {
     let a = plane.normal.into_inner();
-    let (p, nn) = section::resample(chain, 1.0);
+    let (p, nn) = chain::resample(chain, 1.0);
     if p.is_empty() {
         return 0.0;
     }
@@ -210,7 +210,7 @@ pub const BESIDE_STEP_MM: f64 = 1.0;
 
 /// How many of `points` lie within [`BESIDE_STEP_MM`] of a face of `cad`
 /// in `plane` (parallel to it within 2°, every vertex within
-/// [`section::COPLANAR_BAND_MM`]), and whether those faces look along the
+/// [`chain::COPLANAR_BAND_MM`]), and whether those faces look along the
 /// plane's normal (their summed normals); None where none does.
 pub fn beside_step(cad: &TriMesh, plane: &Plane, points: &[Point3]) -> Option<(usize, bool)> {
     use parry3d_f64::query::PointQuery;
@@ -220,7 +220,7 @@ pub fn beside_step(cad: &TriMesh, plane: &Plane, points: &[Point3]) -> Option<(u
     let (mut faces, mut toward) = (Vec::new(), 0.0);
     for (t, n) in cad.triangles.iter().zip(&normals) {
         let near = t.iter().all(|&v| {
-            plane.signed_distance(&cad.vertices[v as usize]).abs() <= section::COPLANAR_BAND_MM
+            plane.signed_distance(&cad.vertices[v as usize]).abs() <= chain::COPLANAR_BAND_MM
         });
         if near && n.dot(&a).abs() >= cos {
             faces.push(*t);
@@ -306,12 +306,13 @@ fn inside(poly: &[P2], q: P2) -> bool {
 }
 
 fn loop_area(c: &Chain, a: &Vec3) -> f64 {
-    section::signed_area(&c.adapted, a).abs()
+    chain::signed_area(&c.adapted, a).abs()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::planner::algorithms::section;
     use crate::planner::geometry::math::Vec3;
     use crate::planner::synth::shapes::{build_mesh, shape, PartKind};
 
