@@ -95,15 +95,28 @@ pub fn section_by_flash(
     // fitted plane is off the CAD's face by the picks' and the pose's tilt
     // (0.2-0.3° is 0.4-0.6 mm across a 110 mm ledge), and tilted across
     // the face its sections mix the outlines on either side.
-    let m = face.normal.into_inner();
+    // Where the fitted plane leaves the band about the face across the
+    // part (tilted more than the band over its extent: a face near one
+    // end only), the step is not at the plane everywhere: the fitted plane
+    // itself is shifted, as before.
+    let off_face = (exact.iter().flat_map(|c| &c.adapted))
+        .map(|q| face.signed_distance(q).abs())
+        .fold(0.0, f64::max);
+    let base = if off_face <= COPLANAR_BAND_MM {
+        face
+    } else {
+        *plane
+    };
+    let m = base.normal.into_inner();
     let mut candidates = vec![(0.0, exact)];
     for side in [-1.0, 1.0] {
         let offset = side * 1.01 * COPLANAR_BAND_MM;
-        if let Ok(shifted) = Plane::from_point_normal(&(face.origin() + m * offset), &m) {
+        if let Ok(shifted) = Plane::from_point_normal(&(base.origin() + m * offset), &m) {
             candidates.push((offset, section_at(adapted, nominal, &shifted)));
         }
     }
-    let choice = step_outline::choose(&candidates, plane, flash);
+    let mut choice = step_outline::choose(&candidates, plane, flash);
+    choice.on_face = off_face <= COPLANAR_BAND_MM;
     let chains = candidates.swap_remove(choice.chosen).1;
     (chains, Some(choice))
 }

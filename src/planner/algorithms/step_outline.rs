@@ -66,6 +66,9 @@ pub struct StepChoice {
     /// The flash decided it (the largest outline does not carry it and
     /// the chosen one does); otherwise the largest outline was kept.
     pub by_flash: bool,
+    /// The offsets are from the face's own plane (the fitted plane within
+    /// the band of it across the part), not from the fitted plane.
+    pub on_face: bool,
 }
 
 impl StepChoice {
@@ -78,7 +81,12 @@ impl StepChoice {
                 "at the plane".to_string()
             } else {
                 let side = if o > 0.0 { "above" } else { "below" };
-                format!("{:.2} mm {side} the face", o.abs())
+                let from = if self.on_face {
+                    "the face"
+                } else {
+                    "the plane"
+                };
+                format!("{:.2} mm {side} {from}", o.abs())
             }
         };
         let others: Vec<String> = (self.candidates.iter().enumerate())
@@ -185,6 +193,7 @@ pub fn choose(candidates: &[(f64, Vec<Chain>)], plane: &Plane, flash: &[Point3])
         candidates: scored,
         chosen,
         by_flash,
+        on_face: false,
     }
 }
 
@@ -467,5 +476,26 @@ mod tests {
         let (n, toward) = beside_step(&mesh, &plane_at(9.95), &edge).unwrap();
         assert!(n == edge.len() && toward, "{n} of {}", edge.len());
         assert!(beside_step(&mesh, &plane_at(5.0), &edge).is_none());
+    }
+
+    /// The outlines are cut beside the face's own plane where the fitted
+    /// plane stays within the band of it across the part (tilted 0.2°, 0.2
+    /// mm over the ledge's half-length), and beside the fitted plane where
+    /// it leaves the band (tilted 1°: a face near one end only).
+    #[test]
+    fn the_face_plane_is_used_only_where_the_fitted_plane_stays_near_it() {
+        let mesh = build_mesh(&shape(PartKind::Ledge), 2.0).unwrap();
+        let tilted = |deg: f64| {
+            let t = deg.to_radians();
+            Plane::from_point_normal(
+                &Point3::new(0.0, 0.0, 9.95),
+                &Vec3::new(t.sin(), 0.0, t.cos()),
+            )
+            .unwrap()
+        };
+        let (_, c) = section::section_by_flash(&mesh, &mesh, &tilted(0.2), &[]);
+        assert!(c.unwrap().on_face);
+        let (_, c) = section::section_by_flash(&mesh, &mesh, &tilted(1.0), &[]);
+        assert!(!c.unwrap().on_face);
     }
 }

@@ -42,12 +42,6 @@ pub enum PartKind {
     /// Plate with a 10 mm ledge round a raised block: the parting plane lies
     /// 0.05 mm below the ledge face, which is parallel to it.
     Ledge,
-    /// The same plate and ledge, the parting plane 0.05 mm *above* the
-    /// ledge face: the mould splits at the raised block's foot, and the
-    /// flash lies on the ledge face, inside the ledge's outer edge.
-    #[serde(rename = "ledge_above")]
-    #[value(name = "ledge_above")]
-    LedgeAbove,
     /// Cross of four 40 mm arms: four concave corners (two sharp, two 3 mm
     /// fillets) and a narrow V notch (6 mm mouth, 12 mm deep) in one arm.
     Cross,
@@ -62,6 +56,13 @@ pub enum PartKind {
     /// Round boss, 60 mm across and 30 mm high with a key flat, parted at
     /// z = 10, its wall drafted 3°.
     Boss,
+    /// The ledge's plate and ledge, the parting plane 0.05 mm *above* the
+    /// ledge face: the mould splits at the raised block's foot, and the
+    /// flash lies on the ledge face, inside the ledge's outer edge.
+    #[serde(rename = "ledge_above")]
+    #[value(name = "ledge_above")]
+    // Last: the generator's random stream is keyed by the kind's index.
+    LedgeAbove,
 }
 
 impl PartKind {
