@@ -109,10 +109,14 @@ fn on_scanned_wall(i: &ExportInput, cp: &CheckParams) -> Option<Check> {
     let cap = limit + slab + 10.0;
     // The prepared points clear of the flash, and the wall at full
     // resolution: the voxels (1 mm) and the margin they keep from the burr
-    // points leave a sparsely sampled wall unread that the scan shows.
-    let mut pts = seg.data_points.clone();
-    pts.extend(check::wall_scan_near(seg, &path.contact, &a, limit + 1.0));
-    let tree = KdTree::new(&pts);
+    // points leave a sparsely sampled wall unread that the scan shows. Each
+    // read on its own, the nearer kept (more points never read farther).
+    let wall = check::wall_scan_near(seg, &path.contact, &a, limit + 1.0);
+    let sets: Vec<(KdTree, &[Point3])> = [seg.data_points.as_slice(), wall.as_slice()]
+        .into_iter()
+        .filter(|p| !p.is_empty())
+        .map(|p| (KdTree::new(p), p))
+        .collect();
     // A contact point in a span the tool does not cut (bridged, or passed
     // off the wall under an overhang) is not followed: its wall need not
     // be seen.
@@ -122,13 +126,15 @@ fn on_scanned_wall(i: &ExportInput, cp: &CheckParams) -> Option<Check> {
         .iter()
         .map(|&k| {
             let c = &path.contact[k];
-            tree.knn(c, 96)
-                .into_iter()
-                .filter(|nb| nb.dist < cap)
-                .filter_map(|nb| {
-                    let v = pts[nb.index] - c;
-                    let h = v.dot(&a);
-                    (h.abs() <= slab).then(|| (v - a * h).norm())
+            (sets.iter())
+                .flat_map(|(tree, pts)| {
+                    (tree.knn(c, 96).into_iter())
+                        .filter(|nb| nb.dist < cap)
+                        .filter_map(|nb| {
+                            let v = pts[nb.index] - c;
+                            let h = v.dot(&a);
+                            (h.abs() <= slab).then(|| (v - a * h).norm())
+                        })
                 })
                 .fold(cap, f64::min)
         })
