@@ -65,7 +65,8 @@ fn register_real_lidar_scans_at_defaults() {
 /// scatter) is more than the 0.5 mm the tool's depth into the scan and the
 /// file's side against the scanned wall must be shown within, so no plan on
 /// it can be shown to conform: the refusal says so, true of that scan, and
-/// names the scatter a scan would need.
+/// names the scatter a scan would need. Every other refusal names its own
+/// cause too.
 #[test]
 fn a_lidar_scan_too_coarse_to_show_the_tool_clear_is_refused_for_that() {
     let d = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -152,4 +153,58 @@ profile_mm = 0.5
     let report = plan();
     let coverage = check(&report, "localisation.coverage");
     assert_ne!(coverage["verdict"], "fail", "{coverage}");
+    // Each other refusal names a cause true of this job. The picks lie
+    // 3.4 mm above the pipe's foot in the located part and 0.9° off its base
+    // plate's face: where the plate comes within 3 mm of the plane, the
+    // file's end (the 6 mm contact band centred on the plane) would cut the
+    // plate. The path stage finds that face and says how far to lift.
+    let detail = |report: &serde_json::Value, id: &str| -> String {
+        check(report, id)["detail"].as_str().unwrap().to_string()
+    };
+    let into_cad = detail(&report, "tool.into_cad");
+    assert!(
+        into_cad.contains("would cut a face of the part under the plane"),
+        "{into_cad}"
+    );
+    let lift: f64 = into_cad
+        .split("(axial_offset_mm ")
+        .nth(1)
+        .and_then(|t| t.split(')').next())
+        .and_then(|t| t.parse().ok())
+        .unwrap_or_else(|| panic!("no axial offset named: {into_cad}"));
+    assert!((1.0..3.0).contains(&lift), "{into_cad}");
+    // The deformation's bound (the 0.5 mm profile) is less than the scan's
+    // uncertainty: it cannot show the part within its tolerances.
+    let at_bound = detail(&report, "deformation.at_bound");
+    assert!(
+        at_bound.contains("this scan cannot show whether the part is within its tolerances"),
+        "{at_bound}"
+    );
+    // The arm at the scan's origin (the job has no cell): every target
+    // within the wrist singularity's margin, counted.
+    let robot = detail(&report, "robot.configuration");
+    assert!(
+        robot.contains("within the wrist singularity's margin"),
+        "{robot}"
+    );
+    // The pipe's wall at the plane, behind the bracket's walls from this
+    // view, is not in the scan: the nearest points beside some contact
+    // points lie on other surfaces.
+    let wall = detail(&report, "path.on_scanned_wall");
+    assert!(wall.contains("lies on another surface"), "{wall}");
+    // Lifted as it says, the file's end clears the plate: what the tool
+    // cannot reach is the notch where the pipe touches the bracket.
+    let text = std::fs::read_to_string(&job).unwrap().replace(
+        "[tolerances]",
+        &format!("[params.path]\naxial_offset_mm = {lift}\n\n[tolerances]"),
+    );
+    std::fs::write(&job, text).unwrap();
+    let report = plan();
+    let spans = report["unreachable_spans"].as_array().unwrap();
+    assert!(
+        spans.iter().all(|u| u.get("floor_lift_mm").is_none()),
+        "{spans:?}"
+    );
+    let into_cad = detail(&report, "tool.into_cad");
+    assert!(!into_cad.contains("under the plane"), "{into_cad}");
 }

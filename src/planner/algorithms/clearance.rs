@@ -18,10 +18,10 @@ pub struct Cylinder {
     pub length_mm: f64,
 }
 
-/// Every (target, depth) of a point of `points` inside a target's tool
-/// body (`extra_length`: per target, how much longer the swept body is).
-/// The depth is the shortest way out, or with `radial` the way out across
-/// the axis alone (how far the tool must step aside).
+/// Every (target, depth, height above the tip) of a point of `points`
+/// inside a target's tool body (`extra_length`: per target, how much longer
+/// the swept body is). The depth is the shortest way out, or with `radial`
+/// the way out across the axis alone (how far the tool must step aside).
 fn hits(
     points: &[Point3],
     tcp: &[Point3],
@@ -29,7 +29,7 @@ fn hits(
     tool: Cylinder,
     extra_length: &(dyn Fn(usize) -> f64 + Sync),
     radial: bool,
-) -> Vec<(usize, f64)> {
+) -> Vec<(usize, f64, f64)> {
     let fp = Footprints::new(tcp, axis);
     let a = fp.axis;
     let r = tool.radius_mm;
@@ -53,7 +53,7 @@ fn hits(
                     } else {
                         across.min(h).min(len - h)
                     };
-                    (h > 0.0 && h < len).then_some((i, d))
+                    (h > 0.0 && h < len).then_some((i, d, h))
                 })
                 .collect::<Vec<_>>()
         })
@@ -78,7 +78,7 @@ pub fn penetration(
     if n == 0 {
         return (depth, count);
     }
-    for (i, d) in hits(points, tcp, axis, tool, extra_length, false) {
+    for (i, d, _) in hits(points, tcp, axis, tool, extra_length, false) {
         depth[i] = depth[i].max(d);
         count[i] += 1;
     }
@@ -103,7 +103,7 @@ pub fn penetration_kth(
     }
     // The k deepest per target, kept sorted (deepest first).
     let mut top: Vec<Vec<f64>> = vec![Vec::new(); n];
-    for (i, d) in hits(points, tcp, axis, tool, extra_length, false) {
+    for (i, d, _) in hits(points, tcp, axis, tool, extra_length, false) {
         let t = &mut top[i];
         let at = t.partition_point(|x| *x >= d);
         if at < k {
@@ -129,6 +129,10 @@ pub struct Cleared {
     pub step_mm: Vec<f64>,
     pub blocked: Vec<bool>,
     pub off_contact: Vec<bool>,
+    /// Per tip, where it is blocked by a face under the plane that the
+    /// file's end reaches: how far above the end that face's highest point
+    /// inside the file lies (the file raised that much clears it), mm.
+    pub floor_mm: Vec<Option<f64>>,
 }
 
 /// Moves each tip out along its `outward` direction (across the axis)
@@ -181,6 +185,7 @@ pub fn push_clear(
         step_mm: total,
         blocked,
         off_contact,
+        floor_mm: vec![None; n],
     }
 }
 
@@ -193,10 +198,35 @@ pub fn radial_overlap(points: &[Point3], tcp: &[Point3], axis: &Vec3, radius: f6
         length_mm: f64::INFINITY,
     };
     let mut over = vec![0.0f64; tcp.len()];
-    for (i, d) in hits(points, tcp, axis, body, &|_| 0.0, true) {
+    for (i, d, _) in hits(points, tcp, axis, body, &|_| 0.0, true) {
         over[i] = over[i].max(d);
     }
     over
+}
+
+/// Per tip, how high above it along the axis the highest of `points` lies
+/// that is inside its cylinder of `radius` by more than `tol_mm` across the
+/// axis (None where none is): what stops a tip that no step aside clears.
+/// Lower than the plane, it is a face under the contour that the file's
+/// end reaches (its contact band goes down into it), not a wall beside it.
+pub fn highest_inside(
+    points: &[Point3],
+    tips: &[Point3],
+    axis: &Vec3,
+    radius: f64,
+    tol_mm: f64,
+) -> Vec<Option<f64>> {
+    let body = Cylinder {
+        radius_mm: radius,
+        length_mm: f64::INFINITY,
+    };
+    let mut top: Vec<Option<f64>> = vec![None; tips.len()];
+    for (i, d, h) in hits(points, tips, axis, body, &|_| 0.0, true) {
+        if d > tol_mm {
+            top[i] = Some(top[i].map_or(h, |t: f64| t.max(h)));
+        }
+    }
+    top
 }
 
 /// The TCP path as the robot moves it, for measuring the body along the
@@ -271,7 +301,9 @@ fn move_sample_mm(radius_mm: f64) -> f64 {
 
 /// Steps each TCP out along its normal until the file's cylinder (radius
 /// `radius_mm`), from the tip up through the part's whole height, clears the
-/// mesh ([`Cleared`]).
+/// mesh ([`Cleared`]). The plane lies `plane_above_tip_mm` above the tips:
+/// a blocked tip whose obstruction lies wholly below it is stopped by a face
+/// under the contour ([`Cleared::floor_mm`]).
 pub fn clear_body(
     mesh: &TriMesh,
     tcp: &mut [Point3],
@@ -279,6 +311,7 @@ pub fn clear_body(
     a: &Vec3,
     radius_mm: f64,
     closed: bool,
+    plane_above_tip_mm: f64,
 ) -> Cleared {
     let top = mesh
         .vertices
@@ -290,6 +323,7 @@ pub fn clear_body(
         .map(|q| a.dot(&q.coords))
         .fold(f64::INFINITY, f64::min);
     let samples = sample_for_tool(mesh, tcp, a, radius_mm, (low, top), PLAN_SAMPLING);
+    let start = tcp.to_vec();
     let mut c = push_clear(&samples, tcp, normal, a, radius_mm, BODY_TOLERANCE_MM);
     if c.moved > 0 {
         // A tip stepped far may have left the mesh sampled about the first
@@ -303,6 +337,16 @@ pub fn clear_body(
                 c.blocked[i] = true;
                 c.off_contact[i] = false;
             }
+        }
+    }
+    // What stops a blocked tip, read where it started (stepped aside in
+    // vain off a face under it, it ends in whatever wall lies beyond).
+    let stuck: Vec<usize> = (0..tcp.len()).filter(|&i| c.blocked[i]).collect();
+    if !stuck.is_empty() {
+        let tips: Vec<Point3> = stuck.iter().map(|&i| start[i]).collect();
+        let highest = highest_inside(&samples, &tips, a, radius_mm, BODY_TOLERANCE_MM);
+        for (&i, h) in stuck.iter().zip(highest) {
+            c.floor_mm[i] = h.filter(|h| *h < plane_above_tip_mm);
         }
     }
     let blocked = c.blocked.clone();
@@ -516,5 +560,58 @@ mod tests {
         // Closed: the move back to the start as well.
         let (pts, _) = along_moves(&tcp, true, 1.0);
         assert_eq!(pts.len(), 3 + 9 + 10);
+    }
+
+    /// An axis-aligned box from `lo` to `hi`.
+    fn block(lo: [f64; 3], hi: [f64; 3]) -> TriMesh {
+        let mut m = crate::planner::geometry::mesh::tests::cube(1.0);
+        for v in &mut m.vertices {
+            for k in 0..3 {
+                v[k] = lo[k] + v[k] * (hi[k] - lo[k]);
+            }
+        }
+        m
+    }
+
+    #[test]
+    fn a_tip_stopped_by_a_face_under_the_plane_is_told_from_one_in_a_notch() {
+        // A shelf (top z = 0) with a 20 mm block on it; beside the block's
+        // face x = 10 a second block from x = 14 (a 4 mm notch) over y > 2.
+        let mut m = block([-40.0, -40.0, -10.0], [40.0, 40.0, 0.0]);
+        m.append(&block([-10.0, -10.0, 0.0], [10.0, 10.0, 20.0]));
+        m.append(&block([14.0, 2.0, 0.0], [30.0, 30.0, 20.0]));
+        // The file 3 mm off the face x = 10 (y = -9..-5) and in the notch
+        // (y = 4..8).
+        let tips = |z: f64| -> Vec<Point3> {
+            let mut t: Vec<Point3> = (0..3)
+                .map(|j| Point3::new(13.0, -9.0 + 2.0 * j as f64, z))
+                .collect();
+            t.extend((0..3).map(|j| Point3::new(12.0, 4.0 + 2.0 * j as f64, z)));
+            t
+        };
+        let normals = vec![Vec3::x(); 6];
+        // Plane at z = 2.5, the 6 mm band's end 3 mm under it: 0.5 mm into
+        // the shelf. Stepping aside cannot clear a floor.
+        let mut tcp = tips(-0.5);
+        let c = clear_body(&m, &mut tcp, &normals, &Vec3::z(), 3.0, false, 3.0);
+        for k in 0..3 {
+            assert!(c.blocked[k], "tip {k}: {c:?}");
+            let lift = c.floor_mm[k].expect("a floor");
+            assert!((lift - 0.5).abs() < 0.05, "tip {k}: {lift}");
+        }
+        // In the notch the walls rise past the plane: not a floor.
+        for k in 3..6 {
+            assert!(c.blocked[k], "tip {k}: {c:?}");
+            assert_eq!(c.floor_mm[k], None, "tip {k}");
+        }
+        // The plane at z = 5: the band's end 2 mm above the shelf, the face
+        // x = 10 clear; the notch still blocked, and by no floor.
+        let mut tcp = tips(2.0);
+        let c = clear_body(&m, &mut tcp, &normals, &Vec3::z(), 3.0, false, 3.0);
+        assert!((0..3).all(|k| !c.blocked[k]), "{c:?}");
+        assert!(
+            (3..6).all(|k| c.blocked[k] && c.floor_mm[k].is_none()),
+            "{c:?}"
+        );
     }
 }

@@ -42,6 +42,16 @@ pub enum ReachFault {
 }
 
 impl ReachFault {
+    /// Its kind, in a few words (to count the targets of each).
+    pub fn kind_words(&self) -> String {
+        match self {
+            ReachFault::Unreachable => "out of reach".into(),
+            ReachFault::JointLimit { axis, .. } => format!("A{axis} past its limit"),
+            ReachFault::Singular { what, .. } => format!("within the {what} singularity's margin"),
+            ReachFault::Flip { .. } => "a flip".into(),
+        }
+    }
+
     /// In words.
     pub fn describe(&self) -> String {
         match self {

@@ -36,6 +36,8 @@ pub struct CellOutput {
     /// Targets no configuration takes on its own (out of reach, past a
     /// limit or singular in every configuration), path index.
     pub faulty_targets: Vec<usize>,
+    /// How many of them for each kind of fault (the first met at each).
+    pub faulty_kinds: Vec<(String, usize)>,
     /// The chosen configuration's `cfx` and margins.
     pub cfx: Option<i32>,
     pub min_wrist_deg: f64,

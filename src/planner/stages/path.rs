@@ -219,11 +219,34 @@ fn unreachable_warning(unreachable: &[UnreachableSpan], p: &PathParams) -> Optio
         .map(|u| u.uncut_depth_mm)
         .fold(0.0, f64::max);
     Some(format!(
-        "the {:.1} mm tool cannot reach {} span(s) of the contour ({:.1} mm in all, up to {:.2} mm deep): it bridges them",
+        "the {:.1} mm tool cannot reach {} span(s) of the contour ({:.1} mm in all, up to {:.2} mm deep): it bridges them{}",
         p.tool_radius_mm,
         unreachable.len(),
         unreachable.iter().map(|u| u.length_mm).sum::<f64>(),
-        worst
+        worst,
+        floor_words(unreachable, p).map(|w| format!("; {w}")).unwrap_or_default()
+    ))
+}
+
+/// Where spans are stopped by a face under the plane that the file's end
+/// reaches ([`UnreachableSpan::floor_lift_mm`]): how much of the contour,
+/// how far below the plane the file reaches, and how far it must rise.
+pub fn floor_words(unreachable: &[UnreachableSpan], p: &PathParams) -> Option<String> {
+    let floor: Vec<&UnreachableSpan> = unreachable
+        .iter()
+        .filter(|u| u.floor_lift_mm.is_some())
+        .collect();
+    let lift = floor
+        .iter()
+        .filter_map(|u| u.floor_lift_mm)
+        .fold(None, |m: Option<f64>, l| Some(m.map_or(l, |m| m.max(l))))?;
+    let reach = 0.5 * p.contact_height_mm - p.axial_offset_mm;
+    Some(format!(
+        "over {:.0} mm of it the file's end, {reach:.1} mm below the plane (half its {:.1} mm contact height less the axial offset), would cut a face of the part under the plane, up to {lift:.2} mm above the end: the contact band raised by {:.1} mm (axial_offset_mm {:.1}) clears it",
+        floor.iter().map(|u| u.floor_length_mm).sum::<f64>(),
+        p.contact_height_mm,
+        lift + 0.1,
+        p.axial_offset_mm + lift + 0.1,
     ))
 }
 
@@ -322,10 +345,11 @@ pub fn run(input: &PathInput, p: &PathParams, progress: &Progress) -> Result<Pat
         &a,
         p.tool_radius_mm,
         closed,
+        0.5 * p.contact_height_mm - p.axial_offset_mm,
     );
     // Passed off their contact points (under an overhang): listed, kept.
     tool.mark_off_contact(&cleared.off_contact, &plane, closed, p);
-    tool.drop_blocked(&cleared.blocked, &plane, closed, p);
+    tool.drop_blocked(&cleared.blocked, &cleared.floor_mm, &plane, closed, p);
     let body_clearance = (cleared.moved, cleared.max_step_mm);
     warnings.extend(unreachable_warning(&tool.unreachable, p));
     let nominal_loop = nominal_loop(input, &plane, &datum, &flash, p);

@@ -81,6 +81,7 @@ pub fn run(
         station_joints: Vec::new(),
         failure: None,
         faulty_targets: Vec::new(),
+        faulty_kinds: Vec::new(),
         cfx: None,
         min_wrist_deg: f64::NAN,
         min_elbow_deg: f64::NAN,
@@ -96,10 +97,11 @@ pub fn run(
     };
     let r = reach::plan(cell, &flange);
     for (ci, f) in r.pose_faults.iter().enumerate() {
-        if let (Some(_), Some(k)) = (f, label[ci]) {
+        if let (Some(f), Some(k)) = (f, label[ci]) {
             if let Ok(t) = seq[k] {
                 if !out.faulty_targets.contains(&t) {
                     out.faulty_targets.push(t);
+                    count_kind(&mut out.faulty_kinds, f.kind_words());
                 }
             }
         }
@@ -130,8 +132,26 @@ pub fn run(
         out.station_conf = [[0; 4]; 6];
         out.failure = None;
         out.faulty_targets.clear();
+        out.faulty_kinds.clear();
     }
     Ok(out)
+}
+
+/// " (110 within the wrist singularity's margin, 6 out of reach)".
+fn kinds_words(kinds: &[(String, usize)]) -> String {
+    if kinds.is_empty() {
+        return String::new();
+    }
+    let w: Vec<String> = kinds.iter().map(|(k, n)| format!("{n} {k}")).collect();
+    format!(" ({})", w.join(", "))
+}
+
+fn count_kind(kinds: &mut Vec<(String, usize)>, kind: String) {
+    match kinds.iter_mut().find(|(k, _)| *k == kind) {
+        Some((_, n)) => *n += 1,
+        None => kinds.push((kind, 1)),
+    }
+    kinds.sort_by_key(|k| std::cmp::Reverse(k.1));
 }
 
 /// The chain of TCP poses (robot world frame) the program goes through:
@@ -276,10 +296,11 @@ pub fn check(c: &CellOutput, cell: &RobotCell) -> Option<Check> {
     ch = match &c.failure {
         Some(f) => ch
             .detail(format!(
-                "{} ({}); {} target(s) no configuration takes at all",
+                "{} ({}); {} target(s) no configuration takes at all{}",
                 f.line(),
                 c.arm,
-                c.faulty_targets.len()
+                c.faulty_targets.len(),
+                kinds_words(&c.faulty_kinds)
             ))
             .targets(f.target.into_iter().chain(c.faulty_targets.iter().copied())),
         None => ch.detail(format!(

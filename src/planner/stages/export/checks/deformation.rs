@@ -1,7 +1,8 @@
 //! The deformation's checks: nodes held at their admissible bounds.
 
+use crate::planner::geometry::math::Point3;
 use crate::planner::model::params::CheckParams;
-use crate::planner::stages::export::checks::check::Check;
+use crate::planner::stages::export::checks::check::{scan_cannot_show, scan_uncertainty_mm, Check};
 use crate::planner::stages::export::ExportInput;
 
 pub fn deformation(i: &ExportInput, cp: &CheckParams) -> Vec<Check> {
@@ -31,8 +32,56 @@ pub fn deformation(i: &ExportInput, cp: &CheckParams) -> Vec<Check> {
         "",
     );
     vec![if c.failed() {
-        c.detail("the data pulls many nodes beyond what the tolerances allow: flash left in the data (B_thr too high?), a wrong pose, or a part out of tolerance")
+        c.detail(causes(i, at))
     } else {
         c
     }]
+}
+
+/// What holds the nodes at their bounds, as far as the plan shows it: the
+/// flash (most of them beside the burr plane), the scan's own noise (its
+/// uncertainty as large as the bounds), else the pose or the part.
+fn causes(i: &ExportInput, at: &[bool]) -> String {
+    let seg = i.segment;
+    let nodes = &seg.part.template.nodes;
+    let held: Vec<&Point3> = (nodes.iter().zip(at))
+        .filter(|(_, b)| **b)
+        .map(|(q, _)| q)
+        .collect();
+    let generic = "the data pulls many nodes beyond what the tolerances allow: flash left in the data (B_thr too high?), a wrong pose, or a part out of tolerance";
+    if held.is_empty() {
+        return generic.to_string();
+    }
+    // Beside the plane: within the half-height of the file's contact band.
+    let band = 0.5 * i.path.params.contact_height_mm;
+    let beside = held
+        .iter()
+        .filter(|q| seg.plane.signed_distance(q).abs() <= band)
+        .count();
+    let mut reach: Vec<f64> = held
+        .iter()
+        .map(|q| i.inputs.tolerances.admissible(q).reach_mm())
+        .collect();
+    reach.sort_by(f64::total_cmp);
+    let bound = reach[reach.len() / 2];
+    let mut words = vec![format!(
+        "{} of the {} held lie within {band:.1} mm of the burr plane{}",
+        beside,
+        held.len(),
+        if 2 * beside > held.len() {
+            ": flash left in the data (B_thr too high?)"
+        } else {
+            ""
+        }
+    )];
+    let u = scan_uncertainty_mm(seg);
+    if scan_cannot_show(bound, u).is_some() {
+        words.push(format!(
+            "their bound is {bound:.2} mm (the median) and the scan's uncertainty {u:.2} mm (twice its measured scatter): its noise alone can hold nodes at such a bound, so this scan cannot show whether the part is within its tolerances; a scan whose scatter is under {:.2} mm could",
+            bound / 2.0
+        ));
+    } else if 2 * beside <= held.len() {
+        words.push("elsewhere: a wrong pose, or a part out of tolerance".to_string());
+    }
+    words.join("; ")
 }

@@ -13,6 +13,7 @@ mod localisation;
 mod path;
 mod plane;
 mod tool;
+mod unseen;
 
 pub use all::evaluate;
 pub use check::{Check, Verdict};

@@ -3,7 +3,7 @@
 //! wall beside the flash.
 
 use crate::planner::algorithms::offset::{self, P2};
-use crate::planner::algorithms::{mesh_sampling, scan_wall, section, step_outline, wall};
+use crate::planner::algorithms::{mesh_sampling, scan_wall, wall};
 use crate::planner::geometry::math::{plane_basis, Point3};
 use crate::planner::geometry::mesh::TriMesh;
 use crate::planner::geometry::spatial::KdTree;
@@ -11,6 +11,7 @@ use crate::planner::model::params::CheckParams;
 use crate::planner::stages::export::checks::check::{
     self, scan_cannot_show, scan_uncertainty_mm, Check, Verdict,
 };
+use crate::planner::stages::export::checks::unseen;
 use crate::planner::stages::export::ExportInput;
 
 pub fn path_on_part(i: &ExportInput, cp: &CheckParams) -> Vec<Check> {
@@ -122,7 +123,8 @@ fn on_scanned_wall(i: &ExportInput, cp: &CheckParams) -> Option<Check> {
     // be seen.
     let followed = |k: usize| path.s_mm.get(k).is_none_or(|s| !path.uncut_at(*s));
     let ks: Vec<usize> = (0..path.contact.len()).filter(|&k| followed(k)).collect();
-    let d: Vec<f64> = ks
+    // Per followed contact point, the nearest across the axis and where.
+    let near: Vec<(f64, Option<Point3>)> = ks
         .iter()
         .map(|&k| {
             let c = &path.contact[k];
@@ -133,12 +135,13 @@ fn on_scanned_wall(i: &ExportInput, cp: &CheckParams) -> Option<Check> {
                         .filter_map(|nb| {
                             let v = pts[nb.index] - c;
                             let h = v.dot(&a);
-                            (h.abs() <= slab).then(|| (v - a * h).norm())
+                            (h.abs() <= slab).then(|| ((v - a * h).norm(), Some(pts[nb.index])))
                         })
                 })
-                .fold(cap, f64::min)
+                .fold((cap, None), |m, x| if x.0 < m.0 { x } else { m })
         })
         .collect();
+    let d: Vec<f64> = near.iter().map(|n| n.0).collect();
     let worst = d.iter().copied().fold(0.0, f64::max);
     let bad: Vec<usize> = (0..d.len())
         .filter(|&j| d[j] > limit)
@@ -167,39 +170,22 @@ fn on_scanned_wall(i: &ExportInput, cp: &CheckParams) -> Option<Check> {
             d.len()
         )
     };
+    let elsewhere = if c.failed() {
+        unseen::elsewhere_note(i, &near, &ks, limit)
+    } else {
+        String::new()
+    };
     Some(if c.failed() {
         c.detail(format!(
-            "{} contact point(s) have no scan point of the part's wall beside them (within {slab} mm along the axis): the path is off the part, or the scan does not show the wall there (too sparse, hidden by the flash){}; {typical}",
+            "{} contact point(s) have no scan point of the part's wall beside them (within {slab} mm along the axis): the path is off the part, or the scan does not show the wall there (too sparse, hidden by the flash){}{}; {typical}",
             bad.len(),
-            step_note(i, &bad)
+            unseen::step_note(i, &bad),
+            elsewhere
         ))
         .targets(bad)
     } else {
         c.detail(typical)
     })
-}
-
-/// Where contact points in `bad` lie beside a face of the nominal CAD in
-/// the plane (a step, [`step_outline::beside_step`]): the part steps in
-/// there, so the only wall beside the flash stands on the face's far side,
-/// under the flash the views look past. Empty where none does.
-fn step_note(i: &ExportInput, bad: &[usize]) -> String {
-    let at: Vec<Point3> = bad
-        .iter()
-        .filter_map(|&k| i.path.nominal.get(k).copied())
-        .collect();
-    let Some((n, toward)) = step_outline::beside_step(&i.inputs.cad, &i.path.plane, &at) else {
-        return String::new();
-    };
-    let (face, wall) = if toward {
-        ("toward the spindle", "below the plane")
-    } else {
-        ("away from the spindle", "above the plane")
-    };
-    format!(
-        "; {n} of them beside a face of the CAD in the plane (within {:.1} mm, facing {face}): the part steps in there, so the only wall beside the flash is {wall}, under the flash: a view from {wall} would show it",
-        section::COPLANAR_BAND_MM
-    )
 }
 
 /// The scanned wall's offset from the file's side points `side` read
