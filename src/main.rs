@@ -46,6 +46,9 @@ fn main() -> ExitCode {
                 Err(e) => Err(e),
             }
         }
+        Some(Command::Remedy { job, n, report }) => {
+            cli::remedy_cmd(&job, n, report.as_deref()).map(|_| true)
+        }
         Some(Command::Eval {
             part,
             corpus,

@@ -157,22 +157,30 @@ profile_mm = 0.5
     // 3.4 mm above the pipe's foot in the located part and 0.9° off its base
     // plate's face: where the plate comes within 3 mm of the plane, the
     // file's end (the 6 mm contact band centred on the plane) would cut the
-    // plate. The path stage finds that face and says how far to lift.
+    // plate. The path stage finds that face under the plane and raises the
+    // band over it, and says so.
     let detail = |report: &serde_json::Value, id: &str| -> String {
         check(report, id)["detail"].as_str().unwrap().to_string()
     };
+    let warnings: Vec<String> = report["warnings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|w| w.as_str().map(str::to_string))
+        .collect();
+    let rose = warnings
+        .iter()
+        .find_map(|w| w.strip_prefix("the file's contact band rose "))
+        .unwrap_or_else(|| panic!("no rise over the plate: {warnings:?}"));
+    let lift: f64 = rose.split(' ').next().unwrap().parse().unwrap();
+    assert!((1.0..3.0).contains(&lift), "{rose}");
+    // What the tool cannot reach then is the notch where the pipe touches
+    // the bracket's walls (0.05 mm apart in the CAD).
     let into_cad = detail(&report, "tool.into_cad");
     assert!(
-        into_cad.contains("would cut a face of the part under the plane"),
+        into_cad.contains("a notch tighter than the file"),
         "{into_cad}"
     );
-    let lift: f64 = into_cad
-        .split("(axial_offset_mm ")
-        .nth(1)
-        .and_then(|t| t.split(')').next())
-        .and_then(|t| t.parse().ok())
-        .unwrap_or_else(|| panic!("no axial offset named: {into_cad}"));
-    assert!((1.0..3.0).contains(&lift), "{into_cad}");
     // The deformation's bound (the 0.5 mm profile) is less than the scan's
     // uncertainty: it cannot show the part within its tolerances.
     let at_bound = detail(&report, "deformation.at_bound");
@@ -192,19 +200,4 @@ profile_mm = 0.5
     // points lie on other surfaces.
     let wall = detail(&report, "path.on_scanned_wall");
     assert!(wall.contains("lies on another surface"), "{wall}");
-    // Lifted as it says, the file's end clears the plate: what the tool
-    // cannot reach is the notch where the pipe touches the bracket.
-    let text = std::fs::read_to_string(&job).unwrap().replace(
-        "[tolerances]",
-        &format!("[params.path]\naxial_offset_mm = {lift}\n\n[tolerances]"),
-    );
-    std::fs::write(&job, text).unwrap();
-    let report = plan();
-    let spans = report["unreachable_spans"].as_array().unwrap();
-    assert!(
-        spans.iter().all(|u| u.get("floor_lift_mm").is_none()),
-        "{spans:?}"
-    );
-    let into_cad = detail(&report, "tool.into_cad");
-    assert!(!into_cad.contains("under the plane"), "{into_cad}");
 }

@@ -100,6 +100,19 @@ pub enum Command {
         #[arg(long)]
         force: bool,
     },
+    /// The ways forward from a refused plan: lists them (no N), or applies
+    /// remedy N to the job file (the file as it was kept beside it as
+    /// JOB.bak). Read from a run's report.json with --report, else the job
+    /// is planned again in memory to list them.
+    Remedy {
+        /// The job file.
+        job: PathBuf,
+        /// The remedy to apply, as listed (1-based); none: list them.
+        n: Option<usize>,
+        /// A run's report.json to read the remedies from.
+        #[arg(long)]
+        report: Option<PathBuf>,
+    },
     /// Every method (rigid, nicp, tcnicp, variants, hybrid) through the
     /// whole pipeline on generated parts, against their ground truth.
     Eval {

@@ -8,6 +8,7 @@ mod eval;
 mod info;
 mod plan;
 mod register;
+mod remedy;
 mod synth;
 mod variants;
 
@@ -18,5 +19,6 @@ pub use eval::eval_cmd;
 pub use info::info;
 pub use plan::{plan, PlanOutcome};
 pub use register::register_cmd;
+pub use remedy::remedy_cmd;
 pub use synth::synth_cmd;
 pub use variants::variants_cmd;

@@ -368,6 +368,79 @@ pub fn clear_body(
     c
 }
 
+/// How far the file rises to clear a face under the plane whose highest
+/// point inside it lies `need` above its end: a little more, never past
+/// its end reaching the plane.
+fn lift_for(need: f64, plane_above_tip_mm: f64) -> f64 {
+    (need + 2.0 * BODY_TOLERANCE_MM).min(plane_above_tip_mm)
+}
+
+/// The rise [`clear_body_over_floor`] gives tips that stand in `points`
+/// by `over` across the axis ([`radial_overlap`]) without stepping aside:
+/// where what is inside a tip lies wholly under the plane (a face its end
+/// reaches), the largest such rise; 0 where none.
+pub fn floor_lift(
+    points: &[Point3],
+    tips: &[Point3],
+    over: &[f64],
+    axis: &Vec3,
+    radius: f64,
+    plane_above_tip_mm: f64,
+) -> f64 {
+    let stuck: Vec<Point3> = (tips.iter().zip(over))
+        .filter(|(_, o)| **o > BODY_TOLERANCE_MM)
+        .map(|(t, _)| *t)
+        .collect();
+    highest_inside(points, &stuck, axis, radius, BODY_TOLERANCE_MM)
+        .into_iter()
+        .flatten()
+        .filter(|h| *h < plane_above_tip_mm)
+        .reduce(f64::max)
+        .map_or(0.0, |need| lift_for(need, plane_above_tip_mm))
+}
+
+/// [`clear_body`], and where a face under the plane stops the file's end
+/// (its contact band reaches down into it, [`Cleared::floor_mm`]), the
+/// whole path raised once along the axis by the largest such lift, never
+/// past the band's end reaching the plane, and cleared again: the file
+/// cannot go into the part, and rides over the face instead. The tips
+/// `tcp` and their unsmoothed `raw` are raised with it. Returns what the
+/// clearing gave and the lift (0 when none was needed), mm.
+#[allow(clippy::too_many_arguments)]
+pub fn clear_body_over_floor(
+    mesh: &TriMesh,
+    tcp: &mut [Point3],
+    raw: &mut [Point3],
+    normal: &[Vec3],
+    a: &Vec3,
+    radius_mm: f64,
+    closed: bool,
+    plane_above_tip_mm: f64,
+) -> (Cleared, f64) {
+    let start = tcp.to_vec();
+    let c = clear_body(mesh, tcp, normal, a, radius_mm, closed, plane_above_tip_mm);
+    let Some(need) = c.floor_mm.iter().flatten().copied().reduce(f64::max) else {
+        return (c, 0.0);
+    };
+    let lift = lift_for(need, plane_above_tip_mm);
+    for (t, s) in tcp.iter_mut().zip(&start) {
+        *t = s + a * lift;
+    }
+    for q in raw.iter_mut() {
+        *q += a * lift;
+    }
+    let again = clear_body(
+        mesh,
+        tcp,
+        normal,
+        a,
+        radius_mm,
+        closed,
+        plane_above_tip_mm - lift,
+    );
+    (again, lift)
+}
+
 /// The straight moves between the tips clear as well as the tips: where a
 /// move's middle enters the body (the tips stepped out by different
 /// amounts, a wall leaning between them), both ends step out by that much.
@@ -612,6 +685,63 @@ mod tests {
         assert!(
             (3..6).all(|k| c.blocked[k] && c.floor_mm[k].is_none()),
             "{c:?}"
+        );
+        // Over the floor the whole path rises just past the shelf (its
+        // unsmoothed tips with it), and the face x = 10 is followed.
+        let (mut tcp, mut raw) = (tips(-0.5), tips(-0.5));
+        let (c, lift) = clear_body_over_floor(
+            &m,
+            &mut tcp,
+            &mut raw,
+            &normals,
+            &Vec3::z(),
+            3.0,
+            false,
+            3.0,
+        );
+        assert!((lift - 0.54).abs() < 0.05, "{lift}");
+        assert!(
+            (0..3).all(|k| !c.blocked[k] && (tcp[k].z - (lift - 0.5)).abs() < 1e-9),
+            "{c:?}"
+        );
+        assert!((raw[0].z - (lift - 0.5)).abs() < 1e-9);
+        assert!((3..6).all(|k| c.blocked[k]), "{c:?}");
+        // Never past the band's end reaching the plane: a shelf 0.2 mm
+        // under a plane 3 mm above the tips takes 2.84 mm, one 0.01 mm
+        // under it the whole 3 mm.
+        let (mut tcp, mut raw) = (tips(-2.8), tips(-2.8));
+        let (_, lift) = clear_body_over_floor(
+            &m,
+            &mut tcp,
+            &mut raw,
+            &normals,
+            &Vec3::z(),
+            3.0,
+            false,
+            3.0,
+        );
+        assert!((lift - 2.84).abs() < 0.05, "{lift}");
+        let (mut tcp, mut raw) = (tips(-2.99), tips(-2.99));
+        let (_, lift) = clear_body_over_floor(
+            &m,
+            &mut tcp,
+            &mut raw,
+            &normals,
+            &Vec3::z(),
+            3.0,
+            false,
+            3.0,
+        );
+        assert_eq!(lift, 3.0);
+        // The judge's rule is the same: the rise the stuck tips need.
+        let t = tips(-0.5);
+        let pts = sample_for_tool(&m, &t, &Vec3::z(), 3.0, (-0.5, 20.0), PLAN_SAMPLING);
+        let over = radial_overlap(&pts, &t, &Vec3::z(), 3.0);
+        let raise = floor_lift(&pts, &t[..3], &over[..3], &Vec3::z(), 3.0, 3.0);
+        assert!((raise - 0.54).abs() < 0.05, "{raise}");
+        assert_eq!(
+            floor_lift(&pts, &t[3..], &over[3..], &Vec3::z(), 3.0, 3.0),
+            0.0
         );
     }
 }

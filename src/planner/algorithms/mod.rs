@@ -25,6 +25,7 @@ pub mod nicp;
 pub mod offset;
 pub mod orient;
 pub mod part_scan;
+pub mod placement;
 pub mod prepared;
 pub mod reach;
 pub mod registration;

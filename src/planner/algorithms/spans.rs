@@ -24,18 +24,6 @@ pub struct UnreachableSpan {
     pub uncut_depth_mm: f64,
     /// Targets of the raw offset taken out.
     pub targets_removed: usize,
-    /// Where what stops the tool at some of the span's targets is a face
-    /// under the plane that the file's end reaches (its contact band goes
-    /// down into it): how far the file must rise to clear it there, mm
-    /// (the largest), and over how much of the span's contour, mm.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub floor_lift_mm: Option<f64>,
-    #[serde(skip_serializing_if = "is_zero")]
-    pub floor_length_mm: f64,
-}
-
-fn is_zero(x: &f64) -> bool {
-    *x == 0.0
 }
 
 impl UnreachableSpan {
@@ -129,8 +117,6 @@ pub fn unreachable_spans(
             width_mm: ((ca[0] - cb[0]).powi(2) + (ca[1] - cb[1]).powi(2)).sqrt(),
             uncut_depth_mm: uncut,
             targets_removed: len,
-            floor_lift_mm: None,
-            floor_length_mm: 0.0,
         });
     }
     spans
@@ -164,8 +150,6 @@ pub fn off_contact_spans(
             width_mm: d(contact[before], contact[after]),
             uncut_depth_mm: uncut.max(0.0),
             targets_removed: 0,
-            floor_lift_mm: None,
-            floor_length_mm: 0.0,
         });
     }
     spans

@@ -155,17 +155,9 @@ impl ToolPath {
 
     /// Takes out the targets whose tool body cannot get to the contour
     /// (`blocked`, from the body clearance: an overhang above the plane, a
-    /// recess narrower than the file along the axis, a face under the plane
-    /// the file's end reaches, `floor`) and lists each run of them as a span
-    /// the tool bridges, like the offset's loops.
-    pub fn drop_blocked(
-        &mut self,
-        blocked: &[bool],
-        floor: &[Option<f64>],
-        plane: &Plane,
-        closed: bool,
-        p: &PathParams,
-    ) {
+    /// recess narrower than the file along the axis) and lists each run of
+    /// them as a span the tool bridges, like the offset's loops.
+    pub fn drop_blocked(&mut self, blocked: &[bool], plane: &Plane, closed: bool, p: &PathParams) {
         if !blocked.iter().any(|b| *b) || blocked.len() != self.tcp.len() {
             return;
         }
@@ -175,16 +167,7 @@ impl ToolPath {
         }
         let (contour2, tcp2) = self.in_plane(plane);
         let c = &self.contact;
-        let mut spans = unreachable_spans(&keep, &contour2, &tcp2, &c.s_mm, closed, p);
-        for u in &mut spans {
-            // The span's targets a face under the plane stops.
-            let lifts: Vec<f64> = (0..blocked.len())
-                .filter(|&k| blocked[k] && c.s_mm.get(k).is_some_and(|s| u.contains(*s)))
-                .filter_map(|k| floor.get(k).copied().flatten())
-                .collect();
-            u.floor_length_mm = (lifts.len() as f64 * p.spacing_mm).min(u.length_mm);
-            u.floor_lift_mm = lifts.into_iter().reduce(f64::max);
-        }
+        let spans = unreachable_spans(&keep, &contour2, &tcp2, &c.s_mm, closed, p);
         // The offset's own spans inside a blocked one are part of it.
         self.unreachable.retain(|u| {
             !spans
@@ -386,20 +369,7 @@ mod tests {
         assert!(gone >= 9);
         // A face under the plane stops all but one of them: the span is not
         // put down to it.
-        // A face under the plane stops three of them: the span says so,
-        // over their length.
-        let first = blocked.iter().position(|b| *b).unwrap();
-        let mut floor: Vec<Option<f64>> = vec![None; n];
-        let mut once = tool_path(&plane, &nominal_n, square(), true, &p).unwrap();
-        (floor[first], floor[first + 1], floor[first + 2]) = (Some(1.2), Some(1.6), Some(0.4));
-        once.drop_blocked(&blocked, &floor, &plane, true, &p);
-        let u = once.unreachable.iter().find(|u| u.contains(10.0)).unwrap();
-        assert_eq!(u.floor_lift_mm, Some(1.6), "{u:?}");
-        assert!(
-            (u.floor_length_mm - 3.0 * p.spacing_mm).abs() < 1e-9,
-            "{u:?}"
-        );
-        t.drop_blocked(&blocked, &vec![None; n], &plane, true, &p);
+        t.drop_blocked(&blocked, &plane, true, &p);
         assert_eq!(t.tcp.len(), n - gone);
         assert_eq!(t.contact.normal.len(), n - gone);
         assert_eq!(t.nominal_n.len(), n - gone);
@@ -407,6 +377,5 @@ mod tests {
         let u = t.unreachable.iter().find(|u| u.contains(10.0)).unwrap();
         assert!(u.from_s_mm > 5.0 && u.to_s_mm < 15.0, "{u:?}");
         assert_eq!(u.targets_removed, gone);
-        assert_eq!((u.floor_lift_mm, u.floor_length_mm), (None, 0.0), "{u:?}");
     }
 }

@@ -273,26 +273,37 @@ impl TruthReach {
         if pts.len() != truth.contour_normal_part.len() {
             pts.clear();
         }
-        let tips: Vec<Point3> = pts
+        let mut tips: Vec<Point3> = pts
             .iter()
             .zip(&truth.contour_normal_part)
             .map(|(q, n)| q + Vec3::from(*n) * r + axis * lift)
             .collect();
-        let range = clearance::body_heights(&tips, &axis, f64::INFINITY, 0.0);
         let top = real
             .vertices
             .iter()
             .map(|v| axis.dot(&v.coords))
             .fold(f64::NEG_INFINITY, f64::max);
-        let samples = mesh_sampling::sample_for_tool(
-            real,
-            &tips,
-            &axis,
-            r,
-            (range.0, top),
-            mesh_sampling::TRUTH_SAMPLING,
-        );
-        let over = clearance::radial_overlap(&samples, &tips, &axis, r);
+        let overlap = |tips: &[Point3]| {
+            let range = clearance::body_heights(tips, &axis, f64::INFINITY, 0.0);
+            let samples = mesh_sampling::sample_for_tool(
+                real,
+                tips,
+                &axis,
+                r,
+                (range.0, top),
+                mesh_sampling::TRUTH_SAMPLING,
+            );
+            let over = clearance::radial_overlap(&samples, tips, &axis, r);
+            (samples, over)
+        };
+        let (samples, mut over) = overlap(&tips);
+        // The file rides over a face of the real part under the plane, as
+        // the planner's does ([`clearance::clear_body_over_floor`]).
+        let raise = clearance::floor_lift(&samples, &tips, &over, &axis, r, -lift);
+        if raise > 0.0 {
+            tips.iter_mut().for_each(|t| *t += axis * raise);
+            over = overlap(&tips).1;
+        }
         TruthReach {
             reach: over.iter().map(|o| *o <= TOUCH_MM).collect(),
             pts,

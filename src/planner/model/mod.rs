@@ -7,6 +7,7 @@ pub mod job;
 pub mod method;
 pub mod params;
 pub mod ranges;
+pub mod remedy;
 pub mod robot;
 pub mod tolerance;
 

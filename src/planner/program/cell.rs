@@ -38,6 +38,10 @@ pub struct CellOutput {
     pub faulty_targets: Vec<usize>,
     /// How many of them for each kind of fault (the first met at each).
     pub faulty_kinds: Vec<(String, usize)>,
+    /// Where refused: the base position that takes the whole program in
+    /// one configuration with the widest margins, if one does.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub placement: Option<crate::planner::algorithms::placement::Placement>,
     /// The chosen configuration's `cfx` and margins.
     pub cfx: Option<i32>,
     pub min_wrist_deg: f64,

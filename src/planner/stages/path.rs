@@ -219,35 +219,23 @@ fn unreachable_warning(unreachable: &[UnreachableSpan], p: &PathParams) -> Optio
         .map(|u| u.uncut_depth_mm)
         .fold(0.0, f64::max);
     Some(format!(
-        "the {:.1} mm tool cannot reach {} span(s) of the contour ({:.1} mm in all, up to {:.2} mm deep): it bridges them{}",
+        "the {:.1} mm tool cannot reach {} span(s) of the contour ({:.1} mm in all, up to {:.2} mm deep): it bridges them",
         p.tool_radius_mm,
         unreachable.len(),
         unreachable.iter().map(|u| u.length_mm).sum::<f64>(),
-        worst,
-        floor_words(unreachable, p).map(|w| format!("; {w}")).unwrap_or_default()
+        worst
     ))
 }
 
-/// Where spans are stopped by a face under the plane that the file's end
-/// reaches ([`UnreachableSpan::floor_lift_mm`]): how much of the contour,
-/// how far below the plane the file reaches, and how far it must rise.
-pub fn floor_words(unreachable: &[UnreachableSpan], p: &PathParams) -> Option<String> {
-    let floor: Vec<&UnreachableSpan> = unreachable
-        .iter()
-        .filter(|u| u.floor_lift_mm.is_some())
-        .collect();
-    let lift = floor
-        .iter()
-        .filter_map(|u| u.floor_lift_mm)
-        .fold(None, |m: Option<f64>, l| Some(m.map_or(l, |m| m.max(l))))?;
-    let reach = 0.5 * p.contact_height_mm - p.axial_offset_mm;
-    Some(format!(
-        "over {:.0} mm of it the file's end, {reach:.1} mm below the plane (half its {:.1} mm contact height less the axial offset), would cut a face of the part under the plane, up to {lift:.2} mm above the end: the contact band raised by {:.1} mm (axial_offset_mm {:.1}) clears it",
-        floor.iter().map(|u| u.floor_length_mm).sum::<f64>(),
-        p.contact_height_mm,
-        lift + 0.1,
-        p.axial_offset_mm + lift + 0.1,
-    ))
+/// The contact band raised over a face under the plane, in words.
+fn lift_warning(lift: f64, p: &PathParams) -> Option<String> {
+    (lift > 0.0).then(|| {
+        format!(
+            "the file's contact band rose {lift:.2} mm (axial offset {:.2} mm): its end would have cut a face of the part under the plane; it now reaches {:.2} mm below the plane",
+            p.axial_offset_mm,
+            0.5 * p.contact_height_mm - p.axial_offset_mm
+        )
+    })
 }
 
 /// The nominal CAD's outer loop by the plane, for the plan checks.
@@ -338,18 +326,25 @@ pub fn run(input: &PathInput, p: &PathParams, progress: &Progress) -> Result<Pat
     // The whole body, not only the section: where the adapted wall leans
     // out above the plane, the tool steps out until its cylinder clears it.
     progress.report(Stage::Path, 0.85, "clearing the tool body");
-    let cleared = clearance::clear_body(
+    let (cleared, lift) = clearance::clear_body_over_floor(
         &m.mesh,
         &mut tool.tcp,
+        &mut tool.tcp_raw,
         &tool.contact.normal,
         &a,
         p.tool_radius_mm,
         closed,
         0.5 * p.contact_height_mm - p.axial_offset_mm,
     );
+    // Over a face under the plane the band rose: the path's own offset.
+    let p = &PathParams {
+        axial_offset_mm: p.axial_offset_mm + lift,
+        ..p.clone()
+    };
+    warnings.extend(lift_warning(lift, p));
     // Passed off their contact points (under an overhang): listed, kept.
     tool.mark_off_contact(&cleared.off_contact, &plane, closed, p);
-    tool.drop_blocked(&cleared.blocked, &cleared.floor_mm, &plane, closed, p);
+    tool.drop_blocked(&cleared.blocked, &plane, closed, p);
     let body_clearance = (cleared.moved, cleared.max_step_mm);
     warnings.extend(unreachable_warning(&tool.unreachable, p));
     let nominal_loop = nominal_loop(input, &plane, &datum, &flash, p);

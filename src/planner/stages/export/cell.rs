@@ -5,6 +5,7 @@
 //! ([`reach`]), each target's `confdata`, and the cycle time with the
 //! frame's moves and the arm's speed and acceleration limits.
 
+use crate::planner::algorithms::placement;
 use crate::planner::algorithms::reach::{self, JointPath, ReachFault};
 use crate::planner::geometry::math::{iso_from_rows, Iso3, Point3, Vec3};
 use crate::planner::model::params::{ExportParams, FeedParams};
@@ -82,6 +83,7 @@ pub fn run(
         failure: None,
         faulty_targets: Vec::new(),
         faulty_kinds: Vec::new(),
+        placement: None,
         cfx: None,
         min_wrist_deg: f64::NAN,
         min_elbow_deg: f64::NAN,
@@ -110,6 +112,8 @@ pub fn run(
         Ok(jp) => Some(jp),
         Err(f) => {
             out.failure = Some(failure_at(path, &seq, &label, f.index, f.fault));
+            // Where the base could stand instead.
+            out.placement = placement::search(cell, &poses, p.tool_length_mm);
             None
         }
     };
@@ -133,8 +137,37 @@ pub fn run(
         out.failure = None;
         out.faulty_targets.clear();
         out.faulty_kinds.clear();
+        out.placement = None;
     }
     Ok(out)
+}
+
+/// The refused check's way forward: the base where the placement search
+/// found the whole program taken in one configuration, or, where none was,
+/// what the operator can change.
+fn placement_remedy(ch: Check, c: &CellOutput, cell: &RobotCell) -> Check {
+    use crate::planner::model::remedy::Action;
+    match &c.placement {
+        Some(pl) => {
+            let q = pl.position();
+            ch.remedy(
+                Action::MoveBase {
+                    t_world_from_base: pl.t_world_from_base,
+                },
+                format!(
+                    "move the arm's base to ({:.0}, {:.0}, {:.0}) mm in the robot world frame, {:.0} mm from where it stands: the whole program then takes one configuration, |A5| >= {:.1}° (limit {}°), elbow >= {:.1}°, joint limits >= {:.1}° away ({} of {} placements round the part tried take it)",
+                    q.x, q.y, q.z, pl.moved_mm, pl.min_wrist_deg, cell.min_wrist_deg, pl.min_elbow_deg, pl.min_limit_margin_deg, pl.feasible, pl.tried
+                ),
+            )
+        }
+        None => ch.remedy(
+            Action::Operator,
+            format!(
+                "no base position on the floor round the part, at the base's height and turn, takes the whole program in one configuration: raise or turn the part, or mount the {} otherwise",
+                c.arm
+            ),
+        ),
+    }
 }
 
 /// " (110 within the wrist singularity's margin, 6 out of reach)".
@@ -294,8 +327,8 @@ pub fn check(c: &CellOutput, cell: &RobotCell) -> Option<Check> {
         "poses",
     );
     ch = match &c.failure {
-        Some(f) => ch
-            .detail(format!(
+        Some(f) => placement_remedy(
+            ch.detail(format!(
                 "{} ({}); {} target(s) no configuration takes at all{}",
                 f.line(),
                 c.arm,
@@ -303,6 +336,9 @@ pub fn check(c: &CellOutput, cell: &RobotCell) -> Option<Check> {
                 kinds_words(&c.faulty_kinds)
             ))
             .targets(f.target.into_iter().chain(c.faulty_targets.iter().copied())),
+            c,
+            cell,
+        ),
         None => ch.detail(format!(
             "{}: cfx {}, |A5| >= {:.1}° (limit {}°), elbow >= {:.1}° (limit {}°), wrist centre >= {:.0} mm from axis 1, joint limits >= {:.1}° away",
             c.arm,

@@ -40,6 +40,19 @@ pub fn summary_lines(i: &ExportInput, e: &ExportOutput) -> Vec<String> {
     for c in e.gate.checks.iter().filter(|c| c.verdict != Verdict::Pass) {
         v.push(c.line());
     }
+    for (k, r) in e.gate.remedies().into_iter().enumerate() {
+        let how = if r.changes_job() {
+            format!(" (deburr remedy JOB {} applies it)", k + 1)
+        } else {
+            String::new()
+        };
+        v.push(format!(
+            "Remedy {} for {}: {}{how}",
+            k + 1,
+            r.check,
+            r.words
+        ));
+    }
     if !e.gate.changed_limits.is_empty() {
         v.push(format!(
             "Check limits changed from their defaults: {}",
@@ -154,6 +167,7 @@ pub fn report_json(i: &ExportInput, e: &ExportOutput) -> serde_json::Value {
         "passed": e.gate.passed,
         "gate": e.gate,
         "unreachable_spans": path.unreachable,
+        "remedies": e.gate.remedies(),
         "wall_refinement": path.wall,
         "wall_limited_heights": h.wall_limited.iter().filter(|w| **w).count(),
         "fit": fit,

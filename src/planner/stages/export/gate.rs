@@ -61,6 +61,15 @@ impl Gate {
         self.checks.iter().filter(|c| c.failed())
     }
 
+    /// The remedies of the checks that did not pass, in the checks' order:
+    /// remedy N is the N-th (`deburr remedy JOB N`).
+    pub fn remedies(&self) -> Vec<&crate::planner::model::remedy::Remedy> {
+        (self.checks.iter())
+            .filter(|c| c.verdict != crate::planner::stages::export::checks::check::Verdict::Pass)
+            .flat_map(|c| &c.remedies)
+            .collect()
+    }
+
     /// The findings as lines for a terminal or a dialog (at most `limit`).
     pub fn describe(&self, limit: usize) -> String {
         let failed: Vec<&Check> = self.failed_checks().collect();

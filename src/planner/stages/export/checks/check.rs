@@ -3,6 +3,7 @@
 //! concerns.
 
 use crate::planner::geometry::math::{Point3, Vec3};
+use crate::planner::model::remedy::{Action, Remedy};
 use crate::planner::stages::segment::SegmentOutput;
 use serde::Serialize;
 
@@ -25,6 +26,24 @@ pub(crate) fn scan_cannot_show(spec_mm: f64, u_mm: f64) -> Option<String> {
             spec_mm / 2.0
         )
     })
+}
+
+/// Where the scan's uncertainty leaves nothing of `spec_mm` to show a
+/// failed check `c` by ([`scan_cannot_show`]): the operator's remedy, a
+/// finer scan.
+pub(crate) fn rescan_remedy(c: Check, seg: &SegmentOutput, spec_mm: f64) -> Check {
+    let u = scan_uncertainty_mm(seg);
+    if !c.failed() || scan_cannot_show(spec_mm, u).is_none() {
+        return c;
+    }
+    c.remedy(
+        Action::Operator,
+        format!(
+            "scan the part again with a scatter under {:.2} mm (this scan's is {:.2} mm): twice it must be less than the {spec_mm} mm the check reads",
+            spec_mm / 2.0,
+            u / 2.0
+        ),
+    )
 }
 
 /// A check's verdict.
@@ -54,6 +73,9 @@ pub struct Check {
     pub detail: String,
     /// Targets (0-based, path order) it concerns, at most 200.
     pub targets: Vec<usize>,
+    /// The ways forward where it fails ([`Remedy`]).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub remedies: Vec<Remedy>,
 }
 
 impl Check {
@@ -92,6 +114,7 @@ impl Check {
             verdict,
             detail: String::new(),
             targets: Vec::new(),
+            remedies: Vec::new(),
         }
     }
 
@@ -102,6 +125,16 @@ impl Check {
 
     pub(crate) fn targets(mut self, t: impl IntoIterator<Item = usize>) -> Check {
         self.targets = t.into_iter().take(200).collect();
+        self
+    }
+
+    /// A way forward, for the operator or a change to the job.
+    pub(crate) fn remedy(mut self, action: Action, words: impl Into<String>) -> Check {
+        self.remedies.push(Remedy {
+            check: self.id.clone(),
+            action,
+            words: words.into(),
+        });
         self
     }
 

@@ -2,7 +2,9 @@
 
 use crate::planner::geometry::math::Point3;
 use crate::planner::model::params::CheckParams;
-use crate::planner::stages::export::checks::check::{scan_cannot_show, scan_uncertainty_mm, Check};
+use crate::planner::stages::export::checks::check::{
+    rescan_remedy, scan_cannot_show, scan_uncertainty_mm, Check,
+};
 use crate::planner::stages::export::ExportInput;
 
 pub fn deformation(i: &ExportInput, cp: &CheckParams) -> Vec<Check> {
@@ -32,10 +34,25 @@ pub fn deformation(i: &ExportInput, cp: &CheckParams) -> Vec<Check> {
         "",
     );
     vec![if c.failed() {
-        c.detail(causes(i, at))
+        let bound = held_bound(i, at);
+        rescan_remedy(c.detail(causes(i, at)), i.segment, bound)
     } else {
         c
     }]
+}
+
+/// The median bound of the nodes held at it, mm (infinite where none is).
+fn held_bound(i: &ExportInput, at: &[bool]) -> f64 {
+    let nodes = &i.segment.part.template.nodes;
+    let mut reach: Vec<f64> = (nodes.iter().zip(at))
+        .filter(|(_, b)| **b)
+        .map(|(q, _)| i.inputs.tolerances.admissible(q).reach_mm())
+        .collect();
+    if reach.is_empty() {
+        return f64::INFINITY;
+    }
+    reach.sort_by(f64::total_cmp);
+    reach[reach.len() / 2]
 }
 
 /// What holds the nodes at their bounds, as far as the plan shows it: the
@@ -58,12 +75,7 @@ fn causes(i: &ExportInput, at: &[bool]) -> String {
         .iter()
         .filter(|q| seg.plane.signed_distance(q).abs() <= band)
         .count();
-    let mut reach: Vec<f64> = held
-        .iter()
-        .map(|q| i.inputs.tolerances.admissible(q).reach_mm())
-        .collect();
-    reach.sort_by(f64::total_cmp);
-    let bound = reach[reach.len() / 2];
+    let bound = held_bound(i, at);
     let mut words = vec![format!(
         "{} of the {} held lie within {band:.1} mm of the burr plane{}",
         beside,

@@ -8,8 +8,9 @@ use crate::planner::geometry::math::{plane_basis, Point3};
 use crate::planner::geometry::mesh::TriMesh;
 use crate::planner::geometry::spatial::KdTree;
 use crate::planner::model::params::CheckParams;
+use crate::planner::model::remedy::Action;
 use crate::planner::stages::export::checks::check::{
-    self, scan_cannot_show, scan_uncertainty_mm, Check, Verdict,
+    self, rescan_remedy, scan_cannot_show, scan_uncertainty_mm, Check, Verdict,
 };
 use crate::planner::stages::export::checks::unseen;
 use crate::planner::stages::export::ExportInput;
@@ -183,6 +184,10 @@ fn on_scanned_wall(i: &ExportInput, cp: &CheckParams) -> Option<Check> {
             elsewhere
         ))
         .targets(bad)
+        .remedy(
+            Action::Operator,
+            "add a view that sees the part's wall at the plane beside the contact points the check lists (its targets): a view from beside the wall, clear of the flash",
+        )
     } else {
         c.detail(typical)
     })
@@ -322,9 +327,9 @@ fn at_scanned_wall(i: &ExportInput, cp: &CheckParams) -> Vec<Check> {
         bad.len()
     );
     let at = if at.failed() {
-        at.detail(words).targets(bad)
+        rescan_remedy(at.detail(words).targets(bad), seg, spec)
     } else {
         at.detail(words)
     };
-    vec![into, at]
+    vec![rescan_remedy(into, seg, spec), at]
 }

@@ -8,10 +8,9 @@ use crate::planner::geometry::math::Point3;
 use crate::planner::geometry::mesh::TriMesh;
 use crate::planner::model::params::{CheckParams, ExportParams};
 use crate::planner::stages::export::checks::check::{
-    self, scan_cannot_show, scan_uncertainty_mm, Check,
+    self, rescan_remedy, scan_cannot_show, scan_uncertainty_mm, Check,
 };
 use crate::planner::stages::export::ExportInput;
-use crate::planner::stages::path::floor_words;
 
 /// A target's tool enters the scanned part as deep as its this-deepest
 /// non-burr point: single stray points are not the part.
@@ -40,19 +39,9 @@ fn on_bridges(path: &crate::planner::stages::path::PathOutput, bad: &[usize]) ->
         .count();
     let total = path.contour_length_mm();
     let bridged: f64 = path.unreachable.iter().map(|u| u.length_mm).sum();
-    let other: f64 = (path.unreachable.iter())
-        .map(|u| u.length_mm - u.floor_length_mm)
-        .sum();
-    // What stops the tool there: a face under the plane its end reaches
-    // (the path stage found it), else a notch or an overhang.
-    let cause = match floor_words(&path.unreachable, &path.params) {
-        Some(f) if other > 0.5 => format!("{f}; elsewhere a notch tighter than the file, or a wall that overhangs the contour on the tool's side of the plane"),
-        Some(f) => f,
-        None => "a notch tighter than the file, or a wall that overhangs the contour on the tool's side of the plane".to_string(),
-    };
     (on > 0).then(|| {
         format!(
-            "{on} of them on the bridges over the contour the tool cannot reach ({bridged:.0} of {total:.0} mm): {cause}"
+            "{on} of them on the bridges over the contour the tool cannot reach ({bridged:.0} of {total:.0} mm): a notch tighter than the file, or a wall that overhangs the contour on the tool's side of the plane"
         )
     })
 }
@@ -193,7 +182,12 @@ pub fn tool(i: &ExportInput, ep: &ExportParams, cp: &CheckParams) -> Vec<Check> 
             if !limit_words.is_empty() {
                 words = format!("{words}; {limit_words}");
             }
-            c.detail(words).targets(bad)
+            let c = c.detail(words).targets(bad);
+            if id == "tool.into_scan" {
+                rescan_remedy(c, i.segment, cp.max_tool_into_scan_mm)
+            } else {
+                c
+            }
         } else {
             c.detail(limit_words)
         });

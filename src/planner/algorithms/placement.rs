@@ -1,0 +1,137 @@
+//! Where the arm's base should stand for a program: a search over base
+//! positions on the floor round the program's poses (the base's height and
+//! turn kept), each scored by whether the whole chain of poses takes one
+//! configuration ([`reach::plan`]) and by its smallest margin from the
+//! singularities and joint limits. Screened on a subsample of the chain,
+//! the few best checked on all of it.
+
+use crate::planner::algorithms::reach::{self, JointPath};
+use crate::planner::geometry::math::{Iso3, Point3, Vec3};
+use crate::planner::model::robot::RobotCell;
+use rayon::prelude::*;
+use serde::Serialize;
+
+/// Margins above this many degrees count alike: past it the nearest
+/// placement wins.
+const MARGIN_CAP_DEG: f64 = 15.0;
+/// Poses of the chain the screen reads at most.
+const SCREEN_POSES: usize = 48;
+/// Placements the screen passes to the full check.
+const FINALISTS: usize = 12;
+/// Rings and bearings of the search round the program's centre.
+const RINGS: usize = 26;
+const BEARINGS: usize = 36;
+
+/// A placement found.
+#[derive(Debug, Clone, Serialize)]
+pub struct Placement {
+    /// The base where it stands now and where it would (robot world
+    /// frame, row-major 4x4, mm).
+    #[serde(rename = "T_world_from_base")]
+    pub t_world_from_base: [[f64; 4]; 4],
+    /// How far the base moves, mm.
+    pub moved_mm: f64,
+    /// The smallest |A5|, elbow angle (degrees), wrist centre from axis 1
+    /// (mm) and joint-limit margin (degrees) along the whole chain.
+    pub min_wrist_deg: f64,
+    pub min_elbow_deg: f64,
+    pub min_shoulder_mm: f64,
+    pub min_limit_margin_deg: f64,
+    /// Placements tried, and how many of them took the whole chain.
+    pub tried: usize,
+    pub feasible: usize,
+}
+
+/// The smallest margin of a joint path from the cell's singularity limits
+/// and the joint limits, degrees.
+fn margin(cell: &RobotCell, p: &JointPath) -> f64 {
+    (p.min_wrist_deg - cell.min_wrist_deg)
+        .min(p.min_elbow_deg - cell.min_elbow_deg)
+        .min(p.min_limit_margin_deg)
+}
+
+/// The chain `world` (TCP poses, robot world frame) planned with the base
+/// at `base`: its joint path, if one configuration takes it.
+fn plan_at(
+    cell: &RobotCell,
+    base: &Iso3,
+    world: &[Iso3],
+    tool_length_mm: f64,
+) -> Option<JointPath> {
+    let inv = base.inverse();
+    let flange: Vec<Iso3> = world
+        .iter()
+        .map(|t| reach::flange_in_base(&inv, t, tool_length_mm))
+        .collect();
+    reach::plan(cell, &flange).path.ok()
+}
+
+/// The best base position for the chain of TCP poses `world` (robot world
+/// frame): among the placements on rings round the poses' centre (the
+/// base's height and turn as `cell` has them) where one configuration takes
+/// every pose, the widest margin (counted alike past
+/// [`MARGIN_CAP_DEG`]), then the shortest move. None where none does.
+pub fn search(cell: &RobotCell, world: &[Iso3], tool_length_mm: f64) -> Option<Placement> {
+    if world.is_empty() {
+        return None;
+    }
+    let now = crate::planner::geometry::math::iso_from_rows(&cell.t_world_from_base).ok()?;
+    let arm = cell.model.data();
+    let reach_mm = arm.a1 + arm.c2 + arm.c3 + arm.c4;
+    let centre = world
+        .iter()
+        .fold(Vec3::zeros(), |s, t| s + t.translation.vector)
+        / world.len() as f64;
+    let step = (world.len() / SCREEN_POSES).max(1);
+    let screen: Vec<Iso3> = world.iter().step_by(step).copied().collect();
+    let candidates: Vec<Iso3> = (0..RINGS)
+        .flat_map(|i| (0..BEARINGS).map(move |j| (i, j)))
+        .map(|(i, j)| {
+            let d = reach_mm * (0.2 + 0.8 * i as f64 / (RINGS - 1) as f64);
+            let th = std::f64::consts::TAU * j as f64 / BEARINGS as f64;
+            let mut t = now;
+            t.translation.vector.x = centre.x - d * th.cos();
+            t.translation.vector.y = centre.y - d * th.sin();
+            t
+        })
+        .collect();
+    let moved = |t: &Iso3| (t.translation.vector - now.translation.vector).norm();
+    let score = |m: f64, t: &Iso3| (m.min(MARGIN_CAP_DEG), -moved(t));
+    let better = |a: &(f64, f64), b: &(f64, f64)| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1));
+    let mut screened: Vec<(Iso3, (f64, f64))> = candidates
+        .par_iter()
+        .filter_map(|t| {
+            let p = plan_at(cell, t, &screen, tool_length_mm)?;
+            Some((*t, score(margin(cell, &p), t)))
+        })
+        .collect();
+    screened.sort_by(|a, b| better(&b.1, &a.1));
+    let feasible = screened.len();
+    let best = screened
+        .par_iter()
+        .take(FINALISTS)
+        .filter_map(|(t, _)| {
+            let p = plan_at(cell, t, world, tool_length_mm)?;
+            Some((*t, score(margin(cell, &p), t), p))
+        })
+        .max_by(|a, b| better(&a.1, &b.1))?;
+    let (t, _, p) = best;
+    Some(Placement {
+        t_world_from_base: crate::planner::geometry::math::iso_to_rows(&t),
+        moved_mm: moved(&t),
+        min_wrist_deg: p.min_wrist_deg,
+        min_elbow_deg: p.min_elbow_deg,
+        min_shoulder_mm: p.min_shoulder_mm,
+        min_limit_margin_deg: p.min_limit_margin_deg,
+        tried: candidates.len(),
+        feasible,
+    })
+}
+
+impl Placement {
+    /// Where the base stands, mm.
+    pub fn position(&self) -> Point3 {
+        let r = &self.t_world_from_base;
+        Point3::new(r[0][3], r[1][3], r[2][3])
+    }
+}
