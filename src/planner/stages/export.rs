@@ -125,7 +125,7 @@ pub fn run(
     };
     progress.report(Stage::Export, 0.6, "the arm: reach and configuration");
     let c = cell::run(input, p, fp, &sp.robot, &program_feed_mm_s)?;
-    match cell::check(&c, &sp.robot) {
+    match checks::robot::robot(&c, &sp.robot) {
         Some(ch) => {
             g.passed &= !ch.failed();
             g.checks.push(ch);

@@ -227,15 +227,21 @@ fn unreachable_warning(unreachable: &[UnreachableSpan], p: &PathParams) -> Optio
     ))
 }
 
-/// The contact band raised over a face under the plane, in words.
-fn lift_warning(lift: f64, p: &PathParams) -> Option<String> {
-    (lift > 0.0).then(|| {
-        format!(
+/// The path's own parameters with the contact band raised `lift` over a
+/// face under the plane, and a warning that says so.
+fn raised(p: &PathParams, lift: f64, warnings: &mut Vec<String>) -> PathParams {
+    let p = PathParams {
+        axial_offset_mm: p.axial_offset_mm + lift,
+        ..p.clone()
+    };
+    if lift > 0.0 {
+        warnings.push(format!(
             "the file's contact band rose {lift:.2} mm (axial offset {:.2} mm): its end would have cut a face of the part under the plane; it now reaches {:.2} mm below the plane",
             p.axial_offset_mm,
             0.5 * p.contact_height_mm - p.axial_offset_mm
-        )
-    })
+        ));
+    }
+    p
 }
 
 /// The nominal CAD's outer loop by the plane, for the plan checks.
@@ -336,12 +342,7 @@ pub fn run(input: &PathInput, p: &PathParams, progress: &Progress) -> Result<Pat
         closed,
         0.5 * p.contact_height_mm - p.axial_offset_mm,
     );
-    // Over a face under the plane the band rose: the path's own offset.
-    let p = &PathParams {
-        axial_offset_mm: p.axial_offset_mm + lift,
-        ..p.clone()
-    };
-    warnings.extend(lift_warning(lift, p));
+    let p = &raised(p, lift, &mut warnings);
     // Passed off their contact points (under an overhang): listed, kept.
     tool.mark_off_contact(&cleared.off_contact, &plane, closed, p);
     tool.drop_blocked(&cleared.blocked, &plane, closed, p);

@@ -11,7 +11,6 @@ use crate::planner::geometry::math::{iso_from_rows, Iso3, Point3, Vec3};
 use crate::planner::model::params::{ExportParams, FeedParams};
 use crate::planner::model::robot::RobotCell;
 use crate::planner::program::timing::{frame_time, joint_speed_excess};
-use crate::planner::stages::export::checks::Check;
 use crate::planner::stages::export::ExportInput;
 use nalgebra::{Translation3, UnitQuaternion};
 
@@ -140,43 +139,6 @@ pub fn run(
         out.placement = None;
     }
     Ok(out)
-}
-
-/// The refused check's way forward: the base where the placement search
-/// found the whole program taken in one configuration, or, where none was,
-/// what the operator can change.
-fn placement_remedy(ch: Check, c: &CellOutput, cell: &RobotCell) -> Check {
-    use crate::planner::model::remedy::Action;
-    match &c.placement {
-        Some(pl) => {
-            let q = pl.position();
-            ch.remedy(
-                Action::MoveBase {
-                    t_world_from_base: pl.t_world_from_base,
-                },
-                format!(
-                    "move the arm's base to ({:.0}, {:.0}, {:.0}) mm in the robot world frame, {:.0} mm from where it stands: the whole program then takes one configuration, |A5| >= {:.1}° (limit {}°), elbow >= {:.1}°, joint limits >= {:.1}° away ({} of {} placements round the part tried take it)",
-                    q.x, q.y, q.z, pl.moved_mm, pl.min_wrist_deg, cell.min_wrist_deg, pl.min_elbow_deg, pl.min_limit_margin_deg, pl.feasible, pl.tried
-                ),
-            )
-        }
-        None => ch.remedy(
-            Action::Operator,
-            format!(
-                "no base position on the floor round the part, at the base's height and turn, takes the whole program in one configuration: raise or turn the part, or mount the {} otherwise",
-                c.arm
-            ),
-        ),
-    }
-}
-
-/// " (110 within the wrist singularity's margin, 6 out of reach)".
-fn kinds_words(kinds: &[(String, usize)]) -> String {
-    if kinds.is_empty() {
-        return String::new();
-    }
-    let w: Vec<String> = kinds.iter().map(|(k, n)| format!("{n} {k}")).collect();
-    format!(" ({})", w.join(", "))
 }
 
 fn count_kind(kinds: &mut Vec<(String, usize)>, kind: String) {
@@ -309,47 +271,4 @@ fn frame_first(f: &ProgramFrame) -> usize {
 
 fn world_pose(t_robot_from_part: Iso3, p: Point3, q: UnitQuaternion<f64>) -> Iso3 {
     t_robot_from_part * Iso3::from_parts(Translation3::from(p.coords), q)
-}
-
-/// The gate's check of the cell: every pose of the program taken in one
-/// configuration.
-pub fn check(c: &CellOutput, cell: &RobotCell) -> Option<Check> {
-    if !c.checked {
-        return None;
-    }
-    let failed = c.failure.is_some() as usize as f64;
-    let mut ch = Check::new(
-        "robot.configuration",
-        "poses the arm cannot take in one configuration (reach, joint limits, singularities, flips)",
-        failed,
-        "<=",
-        0.0,
-        "poses",
-    );
-    ch = match &c.failure {
-        Some(f) => placement_remedy(
-            ch.detail(format!(
-                "{} ({}); {} target(s) no configuration takes at all{}",
-                f.line(),
-                c.arm,
-                c.faulty_targets.len(),
-                kinds_words(&c.faulty_kinds)
-            ))
-            .targets(f.target.into_iter().chain(c.faulty_targets.iter().copied())),
-            c,
-            cell,
-        ),
-        None => ch.detail(format!(
-            "{}: cfx {}, |A5| >= {:.1}° (limit {}°), elbow >= {:.1}° (limit {}°), wrist centre >= {:.0} mm from axis 1, joint limits >= {:.1}° away",
-            c.arm,
-            c.cfx.unwrap_or(0),
-            c.min_wrist_deg,
-            cell.min_wrist_deg,
-            c.min_elbow_deg,
-            cell.min_elbow_deg,
-            c.min_shoulder_mm,
-            c.min_limit_margin_deg
-        )),
-    };
-    Some(ch)
 }

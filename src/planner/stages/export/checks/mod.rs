@@ -12,6 +12,7 @@ mod limits;
 mod localisation;
 mod path;
 mod plane;
+pub mod robot;
 mod tool;
 mod unseen;
 

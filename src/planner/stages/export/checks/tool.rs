@@ -88,6 +88,16 @@ fn scan_limit_words(max_mm: f64, u: f64, points_mm: f64) -> String {
     format!("{limit}; the scan's points alone read {points_mm:.2} mm")
 }
 
+/// `tool.into_scan` failed where the scan cannot show its limit: a finer
+/// scan is the way forward.
+fn finer(c: Check, i: &ExportInput, cp: &CheckParams) -> Check {
+    if c.id == "tool.into_scan" {
+        rescan_remedy(c, i.segment, cp.max_tool_into_scan_mm)
+    } else {
+        c
+    }
+}
+
 /// The file's body against the adapted CAD and the scanned part, at every
 /// target and along the approach and retract.
 pub fn tool(i: &ExportInput, ep: &ExportParams, cp: &CheckParams) -> Vec<Check> {
@@ -182,12 +192,7 @@ pub fn tool(i: &ExportInput, ep: &ExportParams, cp: &CheckParams) -> Vec<Check> 
             if !limit_words.is_empty() {
                 words = format!("{words}; {limit_words}");
             }
-            let c = c.detail(words).targets(bad);
-            if id == "tool.into_scan" {
-                rescan_remedy(c, i.segment, cp.max_tool_into_scan_mm)
-            } else {
-                c
-            }
+            finer(c.detail(words).targets(bad), i, cp)
         } else {
             c.detail(limit_words)
         });
