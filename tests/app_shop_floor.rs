@@ -389,3 +389,48 @@ fn a_refused_plan_is_written_only_after_a_confirmation_listing_its_failures() {
         .iter()
         .any(|c| c.as_str().unwrap().starts_with("max_inlier_rmse_mm = 0.0")));
 }
+
+/// Issue 39, item 1: a plan refused because the arm cannot take the part
+/// (its base 0.4 m behind the part's centre) shows its placement remedy in
+/// the Export window; "Apply 1" moves the base in the job and plans again,
+/// which passes; Undo takes the base back.
+#[test]
+fn a_placement_remedy_is_applied_by_its_button_and_undone() {
+    if !app::gpu_available() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let mut case = cover(5);
+    case.job.params.checks.max_contact_to_scan_mm = 25.0;
+    let c = &case.truth.contour_robot;
+    let mean = |k: usize| c.iter().map(|p| p[k]).sum::<f64>() / c.len() as f64;
+    case.job.robot.t_world_from_base[0][3] = mean(0) - 400.0;
+    case.job.robot.t_world_from_base[1][3] = mean(1);
+    let before = case.job.robot.t_world_from_base;
+    synth::write_case(&case, dir.path(), "reach").unwrap();
+    let job = dir.path().join("reach.deburr.toml");
+    let mut h = app::app_on(job.clone(), [1280.0, 800.0], None);
+    let idle = |a: &DeburrApp| !a.run.running && a.results.plan.is_some();
+    wait(&mut h, "the first plan", 600, idle);
+    let g = &h.state().results.plan.as_ref().unwrap().export.gate;
+    let failed: Vec<String> = g.failed_checks().map(|c| c.id.clone()).collect();
+    assert_eq!(failed, ["robot.configuration"], "{}", g.describe(10));
+    h.state_mut().panels.export.show(&job);
+    h.run_steps(2);
+    assert!(h.query_by_label("Ways forward").is_some());
+    h.get_by_label("Apply 1").click();
+    h.run_steps(2);
+    wait(&mut h, "the plan with the base moved", 600, |a| {
+        idle(a) && a.results.plan.as_ref().unwrap().export.gate.passed
+    });
+    let moved = h.state().doc.job.as_ref().unwrap().robot.t_world_from_base;
+    assert_ne!(moved, before);
+    let cell = &h.state().results.plan.as_ref().unwrap().export.cell;
+    assert!(cell.min_wrist_deg >= 10.0, "|A5| >= {}", cell.min_wrist_deg);
+    h.state_mut().undo();
+    h.run_steps(2);
+    assert_eq!(
+        h.state().doc.job.as_ref().unwrap().robot.t_world_from_base,
+        before
+    );
+}

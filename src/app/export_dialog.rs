@@ -62,6 +62,7 @@ impl ExportDialog {
                         if let Some(i) = gate_section(ui, &plan.export.gate) {
                             out.push(Action::LookAt(i));
                         }
+                        out.extend(remedies_section(ui, &plan.export.gate, s.doc.job.as_ref()));
                         ui.separator();
                         out.extend(self.folder(ui, plan.export.gate.passed));
                         ui.separator();
@@ -233,6 +234,44 @@ fn gate_section(ui: &mut egui::Ui, gate: &crate::planner::stages::export::Gate) 
             }
         });
     jump
+}
+
+/// The ways forward from a refusal, numbered as `deburr remedy JOB N`
+/// takes them: each that changes the job with an "Apply N" button (the
+/// job changed as it says and planned again; Undo takes it back), the
+/// operator's in words.
+fn remedies_section(
+    ui: &mut egui::Ui,
+    gate: &crate::planner::stages::export::Gate,
+    job: Option<&crate::planner::model::job::Job>,
+) -> Option<Action> {
+    let list = gate.remedies();
+    if list.is_empty() {
+        return None;
+    }
+    ui.separator();
+    ui.strong("Ways forward");
+    let mut out = None;
+    for (k, r) in list.iter().enumerate() {
+        ui.horizontal_wrapped(|ui| {
+            if r.changes_job() {
+                let b = ui
+                    .button(format!("Apply {}", k + 1))
+                    .on_hover_text("change the job as it says and plan again (Undo takes it back)");
+                if b.clicked() {
+                    if let Some(mut j) = job.cloned() {
+                        if r.apply(&mut j).is_ok() {
+                            out = Some(Action::EditJob(Box::new(j)));
+                        }
+                    }
+                }
+            } else {
+                ui.label(format!("{}.", k + 1));
+            }
+            ui.add(egui::Label::new(format!("[{}] {}", r.check, r.words)).wrap());
+        });
+    }
+    out
 }
 
 /// The RAPID module(s) the plan would write, the first 400 lines of each.
