@@ -200,4 +200,31 @@ profile_mm = 0.5
     // points lie on other surfaces.
     let wall = detail(&report, "path.on_scanned_wall");
     assert!(wall.contains("lies on another surface"), "{wall}");
+    // Each has its way forward: a view of the pipe's foot (a place from
+    // which the CAD hides none of some of those walls), a finer scan, and
+    // the arm's base placed where one configuration takes the program.
+    let remedies = report["remedies"].as_array().unwrap();
+    let words = |id: &str| -> Vec<String> {
+        (remedies.iter())
+            .filter(|r| r["check"] == id)
+            .map(|r| r["words"].as_str().unwrap().to_string())
+            .collect()
+    };
+    assert!(
+        words("path.on_scanned_wall")
+            .iter()
+            .any(|w| w.starts_with("add a view from")),
+        "{remedies:?}"
+    );
+    assert!(
+        words("tool.into_scan")
+            .iter()
+            .any(|w| w.contains("scatter under 0.25 mm")),
+        "{remedies:?}"
+    );
+    let base = remedies
+        .iter()
+        .find(|r| r["check"] == "robot.configuration")
+        .unwrap_or_else(|| panic!("no placement: {remedies:?}"));
+    assert_eq!(base["kind"], "move_base");
 }

@@ -183,11 +183,14 @@ fn on_scanned_wall(i: &ExportInput, cp: &CheckParams) -> Option<Check> {
             unseen::step_note(i, &bad),
             elsewhere
         ))
-        .targets(bad)
         .remedy(
             Action::Operator,
-            "add a view that sees the part's wall at the plane beside the contact points the check lists (its targets): a view from beside the wall, clear of the flash",
+            match unseen::missing_view(i, &bad) {
+                Some(v) => format!("add {v}"),
+                None => "add a view that sees the part's wall at the plane beside the contact points the check lists (its targets): no view round them sees it past the CAD".to_string(),
+            },
         )
+        .targets(bad)
     } else {
         c.detail(typical)
     })

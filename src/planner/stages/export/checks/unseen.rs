@@ -3,7 +3,7 @@
 //! flash), or the nearest scan points on another surface.
 
 use crate::planner::algorithms::{section, step_outline};
-use crate::planner::geometry::math::Point3;
+use crate::planner::geometry::math::{Point3, Vec3};
 use crate::planner::geometry::spatial::KdTree;
 use crate::planner::stages::export::ExportInput;
 use std::f64::consts::FRAC_1_SQRT_2;
@@ -56,4 +56,85 @@ pub(super) fn step_note(i: &ExportInput, bad: &[usize]) -> String {
         "; {n} of them beside a face of the CAD in the plane (within {:.1} mm, facing {face}): the part steps in there, so the only wall beside the flash is {wall}, under the flash: a view from {wall} would show it",
         section::COPLANAR_BAND_MM
     )
+}
+
+/// A view that would see the wall where the contact points `bad` see none
+/// (part frame, from the path's outward normals): among directions round
+/// their mean outward normal (its turn ±30°, from 60° below the plane to
+/// 60° above it), the one from which the nominal CAD hides the fewest of
+/// its wall points 3 mm above and below each (the CAD within 1.5 mm of
+/// there), 400 mm off their centre. In
+/// words, in the robot frame, with how many it sees; None where none is
+/// seen from any.
+pub(super) fn missing_view(i: &ExportInput, bad: &[usize]) -> Option<String> {
+    use parry3d_f64::query::{PointQuery, Ray, RayCast};
+    const STANDOFF_MM: f64 = 400.0;
+    const SIDE_MM: f64 = 3.0;
+    const ON_WALL_MM: f64 = 1.5;
+    let path = i.path;
+    let a = path.axis();
+    let pts: Vec<(Point3, Vec3)> = (bad.iter())
+        .filter_map(|&k| Some((*path.contact.get(k)?, *path.normal.get(k)?)))
+        .collect();
+    if pts.is_empty() {
+        return None;
+    }
+    let centre = pts.iter().fold(Vec3::zeros(), |s, (p, _)| s + p.coords) / pts.len() as f64;
+    let out = pts.iter().fold(Vec3::zeros(), |s, (_, n)| s + n);
+    let out = (out - a * out.dot(&a)).try_normalize(1e-9)?;
+    let side = a.cross(&out);
+    let cad = &i.segment.part.cad_query;
+    // The CAD's wall 3 mm above and below each (none where the CAD has no
+    // wall there: a step's face ends at the plane).
+    let walls: Vec<(Vec<Point3>, Vec3)> = (pts.iter())
+        .map(|(p, n)| {
+            let on: Vec<Point3> = [SIDE_MM, -SIDE_MM]
+                .iter()
+                .map(|h| p + a * *h)
+                .map(|q| (q, cad.project_local_point(&q, true).point))
+                .filter(|(q, w)| (w - q).norm() <= ON_WALL_MM)
+                .map(|(_, w)| w)
+                .collect();
+            (on, *n)
+        })
+        .collect();
+    let seen_from = |v: &Point3| -> usize {
+        (walls.iter())
+            .filter(|(on, n)| {
+                on.iter().any(|w| {
+                    let d = v - w;
+                    let dist = d.norm();
+                    n.dot(&d) > 0.2 * dist
+                        && cad
+                            .cast_local_ray(&Ray::new(w + n * 0.5, d / dist), dist, true)
+                            .is_none()
+                })
+            })
+            .count()
+    };
+    let mut best: Option<(usize, Point3, f64)> = None;
+    for turn in [0.0f64, -30.0, 30.0] {
+        // Off the plane first: a view along it looks at the flash's edge.
+        for elev in [20.0f64, -20.0, 40.0, -40.0, 60.0, -60.0, 0.0] {
+            let (t, e) = (turn.to_radians(), elev.to_radians());
+            let dir = (out * t.cos() + side * t.sin()) * e.cos() + a * e.sin();
+            let v = Point3::from(centre + dir * STANDOFF_MM);
+            let n = seen_from(&v);
+            if best.as_ref().is_none_or(|b| n > b.0) {
+                best = Some((n, v, elev));
+            }
+        }
+    }
+    let (n, v, elev) = best.filter(|b| b.0 > 0)?;
+    let to_robot = path.t_robot_from_part;
+    let (v, c) = (to_robot * v, to_robot * Point3::from(centre));
+    let (where_, e) = if elev < 0.0 {
+        ("below", -elev)
+    } else {
+        ("above", elev)
+    };
+    Some(format!(
+        "a view from ({:.0}, {:.0}, {:.0}) mm in the robot frame toward ({:.0}, {:.0}, {:.0}), {e:.0}° {where_} the plane: from there the wall 3 mm above or below {n} of these {} contact points is in sight past the CAD",
+        v.x, v.y, v.z, c.x, c.y, c.z, pts.len()
+    ))
 }
