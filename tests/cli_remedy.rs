@@ -51,6 +51,17 @@ fn job_in_front(part: &str, dir: &Path, front_mm: f64) -> std::path::PathBuf {
     job
 }
 
+/// `deburr plan JOB --out DIR`.
+fn plan(job: &Path, out: &Path) -> Output {
+    deburr()
+        .arg("plan")
+        .arg(job)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
 fn rapidcheck(f: &Path) {
     let out = Command::new("python3")
         .args(["-m", "rapidchecker"])
@@ -75,13 +86,7 @@ fn a_part_too_close_to_the_arm_gets_a_base_placement_that_plans() {
         let dir = tempfile::tempdir().unwrap();
         let job = job_in_front(part, dir.path(), front_mm);
         let run = dir.path().join("run");
-        let out = deburr()
-            .arg("plan")
-            .arg(&job)
-            .arg("--out")
-            .arg(&run)
-            .output()
-            .unwrap();
+        let out = plan(&job, &run);
         let said = text(&out);
         assert_eq!(out.status.code(), Some(3), "{part}: {said}");
         let r = report(&run);
@@ -129,13 +134,7 @@ fn a_part_too_close_to_the_arm_gets_a_base_placement_that_plans() {
             text(&none)
         );
         let run2 = dir.path().join("run2");
-        let out = deburr()
-            .arg("plan")
-            .arg(&job)
-            .arg("--out")
-            .arg(&run2)
-            .output()
-            .unwrap();
+        let out = plan(&job, &run2);
         assert_eq!(
             out.status.code(),
             Some(0),

@@ -686,19 +686,24 @@ mod tests {
             (3..6).all(|k| c.blocked[k] && c.floor_mm[k].is_none()),
             "{c:?}"
         );
+        // The tips at height `z` raised over the floor and cleared.
+        let over_floor = |z: f64| {
+            let (mut tcp, mut raw) = (tips(z), tips(z));
+            let (c, lift) = clear_body_over_floor(
+                &m,
+                &mut tcp,
+                &mut raw,
+                &normals,
+                &Vec3::z(),
+                3.0,
+                false,
+                3.0,
+            );
+            (tcp, raw, c, lift)
+        };
         // Over the floor the whole path rises just past the shelf (its
         // unsmoothed tips with it), and the face x = 10 is followed.
-        let (mut tcp, mut raw) = (tips(-0.5), tips(-0.5));
-        let (c, lift) = clear_body_over_floor(
-            &m,
-            &mut tcp,
-            &mut raw,
-            &normals,
-            &Vec3::z(),
-            3.0,
-            false,
-            3.0,
-        );
+        let (tcp, raw, c, lift) = over_floor(-0.5);
         assert!((lift - 0.54).abs() < 0.05, "{lift}");
         assert!(
             (0..3).all(|k| !c.blocked[k] && (tcp[k].z - (lift - 0.5)).abs() < 1e-9),
@@ -709,29 +714,9 @@ mod tests {
         // Never past the band's end reaching the plane: a shelf 0.2 mm
         // under a plane 3 mm above the tips takes 2.84 mm, one 0.01 mm
         // under it the whole 3 mm.
-        let (mut tcp, mut raw) = (tips(-2.8), tips(-2.8));
-        let (_, lift) = clear_body_over_floor(
-            &m,
-            &mut tcp,
-            &mut raw,
-            &normals,
-            &Vec3::z(),
-            3.0,
-            false,
-            3.0,
-        );
+        let (_, _, _, lift) = over_floor(-2.8);
         assert!((lift - 2.84).abs() < 0.05, "{lift}");
-        let (mut tcp, mut raw) = (tips(-2.99), tips(-2.99));
-        let (_, lift) = clear_body_over_floor(
-            &m,
-            &mut tcp,
-            &mut raw,
-            &normals,
-            &Vec3::z(),
-            3.0,
-            false,
-            3.0,
-        );
+        let (_, _, _, lift) = over_floor(-2.99);
         assert_eq!(lift, 3.0);
         // The judge's rule is the same: the rise the stuck tips need.
         let t = tips(-0.5);

@@ -91,16 +91,6 @@ fn set_param(params: &Params, key: &str, value: f64) -> Result<Params> {
     serde_json::from_value(v).map_err(|e| bad(&e.to_string()))
 }
 
-/// Every remedy of `checks` in order, numbered from 1 as the CLI prints
-/// them and `deburr remedy JOB N` takes them.
-pub fn numbered<'a>(remedies: impl IntoIterator<Item = &'a Remedy>) -> Vec<(usize, &'a Remedy)> {
-    remedies
-        .into_iter()
-        .enumerate()
-        .map(|(i, r)| (i + 1, r))
-        .collect()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
