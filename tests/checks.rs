@@ -277,11 +277,28 @@ fn pose_margin(pl: &Pipeline) -> (String, String) {
 /// sit on the wrong ones): the failed checks, the pose-margin check and the
 /// located pose's error (mm, degrees).
 fn trefoil_turned(wider_mm: f64) -> (Vec<String>, (String, String), (f64, f64)) {
+    let dir = tempfile::tempdir().unwrap();
+    let (j, turn) = trefoil_job(wider_mm, dir.path());
+    let mut pl = Pipeline::new();
+    let f = failed_checks(&mut pl, &j);
+    (f, pose_margin(&pl), pose_error(&pl, &turn))
+}
+
+/// The located pose's error against the true turn (mm, degrees).
+fn pose_error(pl: &Pipeline, turn: &deburr::planner::geometry::math::Iso3) -> (f64, f64) {
+    let err = turn.inverse() * pl.rigid().unwrap().t_robot_from_part;
+    (
+        err.translation.vector.norm(),
+        err.rotation.angle().to_degrees(),
+    )
+}
+
+/// The trefoil's job in `dir` (local registration only) and its true turn.
+fn trefoil_job(wider_mm: f64, dir: &Path) -> (Job, deburr::planner::geometry::math::Iso3) {
     use deburr::planner::geometry::cloud::PointCloud;
     use deburr::planner::geometry::math::Iso3;
     use deburr::planner::synth::shapes::{build_mesh, PartShape};
-    let dir = tempfile::tempdir().unwrap();
-    let (_, job_path) = case(PartKind::Flange, 3, dir.path());
+    let (_, job_path) = case(PartKind::Flange, 3, dir);
     let job = Job::load(&job_path).unwrap();
     let n = 180;
     let outline: Vec<[f64; 2]> = (0..n)
@@ -317,7 +334,7 @@ fn trefoil_turned(wider_mm: f64) -> (Vec<String>, (String, String), (f64, f64)) 
         }),
     };
     let cad = build_mesh(&shape, 2.0).unwrap();
-    let cad_path = dir.path().join("trefoil.stl");
+    let cad_path = dir.join("trefoil.stl");
     io::write_mesh_stl(&cad_path, &cad).unwrap();
     // The scanner and robot frames are one (the synth job's identity).
     let turn = Iso3::rotation(Vec3::z() * 120f64.to_radians());
@@ -329,7 +346,7 @@ fn trefoil_turned(wider_mm: f64) -> (Vec<String>, (String, String), (f64, f64)) 
             .map(|p| turn * p)
             .collect(),
     );
-    let scan_path = dir.path().join("trefoil_scan.ply");
+    let scan_path = dir.join("trefoil_scan.ply");
     io::write_cloud_ply(&scan_path, &scan).unwrap();
     let mut j = job.clone();
     j.cad.path = cad_path;
@@ -344,17 +361,59 @@ fn trefoil_turned(wider_mm: f64) -> (Vec<String>, (String, String), (f64, f64)) 
         })
         .collect();
     j.params.rigid.global = false;
+    (j, turn)
+}
+
+/// Issue 39, choosing a pose: the trefoil whose pose the scan leaves
+/// ambiguous (a boss 1.5 mm wider than its twins) is refused with a remedy
+/// for each pose; the one the truth stands for, applied to the job, plans
+/// on the true pose and the check says the operator chose it; the other
+/// plans on the pose it names. A name no pose has is refused, naming those
+/// there are.
+#[test]
+fn an_ambiguous_pose_is_settled_by_the_operators_choice_stored_in_the_job() {
+    use deburr::planner::model::remedy::Action;
+    let dir = tempfile::tempdir().unwrap();
+    let (j, turn) = trefoil_job(1.5, dir.path());
     let mut pl = Pipeline::new();
     let f = failed_checks(&mut pl, &j);
-    let err = turn.inverse() * pl.rigid().unwrap().t_robot_from_part;
-    (
-        f,
-        pose_margin(&pl),
-        (
-            err.translation.vector.norm(),
-            err.rotation.angle().to_degrees(),
-        ),
-    )
+    assert!(f.iter().any(|c| c == "localisation.pose_margin"), "{f:?}");
+    let gate = &pl.export().unwrap().gate;
+    let choices: Vec<_> = (gate.checks.iter())
+        .find(|c| c.id == "localisation.pose_margin")
+        .unwrap()
+        .remedies
+        .iter()
+        .filter(|r| matches!(r.action, Action::ChoosePose { .. }))
+        .cloned()
+        .collect();
+    assert_eq!(choices.len(), 2, "{choices:?}");
+    let mut errors = Vec::new();
+    for r in &choices {
+        let mut chosen = j.clone();
+        r.apply(&mut chosen).unwrap();
+        let Action::ChoosePose { pose } = &r.action else {
+            unreachable!()
+        };
+        assert_eq!(&chosen.params.rigid.choose_pose, pose);
+        let mut pl = Pipeline::new();
+        let f = failed_checks(&mut pl, &chosen);
+        assert!(!f.iter().any(|c| c == "localisation.pose_margin"), "{f:?}");
+        let m = pose_margin(&pl);
+        assert!(m.1.contains("chosen by the operator"), "{m:?}");
+        errors.push(pose_error(&pl, &turn));
+    }
+    // One choice is the truth, the other 120° off it.
+    errors.sort_by(|a, b| a.1.total_cmp(&b.1));
+    assert!(errors[0].0 < 1.0 && errors[0].1 < 1.0, "{errors:?}");
+    assert!(errors[1].1 > 60.0, "{errors:?}");
+    let mut bad = j.clone();
+    bad.params.rigid.choose_pose = "upside down".into();
+    let f = failed_checks(&mut Pipeline::new(), &bad);
+    assert!(
+        f.len() == 1 && f[0].contains("stage rigid failed") && f[0].contains("\"located\""),
+        "{f:?}"
+    );
 }
 
 /// A near-symmetric part located 120° off: with a boss 1.5 mm wider than

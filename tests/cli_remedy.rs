@@ -6,20 +6,12 @@
 //! beside it), and the job then plans in one configuration with margin to
 //! spare, its program through the RAPID grammar check.
 
+#[path = "common/cli.rs"]
+mod cli;
+use cli::{deburr, rapidcheck, report, text};
+
 use std::path::Path;
-use std::process::{Command, Output};
-
-fn deburr() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_deburr"))
-}
-
-fn text(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stdout).to_string() + &String::from_utf8_lossy(&o.stderr)
-}
-
-fn report(dir: &Path) -> serde_json::Value {
-    serde_json::from_slice(&std::fs::read(dir.join("report.json")).unwrap()).unwrap()
-}
+use std::process::Output;
 
 /// A generated part's job with the arm's base put `front_mm` behind the
 /// part's centre along the robot's x (the part then lies that far in front
@@ -60,24 +52,6 @@ fn plan(job: &Path, out: &Path) -> Output {
         .arg(out)
         .output()
         .unwrap()
-}
-
-fn rapidcheck(f: &Path) {
-    let out = Command::new("python3")
-        .args(["-m", "rapidchecker"])
-        .arg(f)
-        .output()
-        .expect("python3 is needed for the RAPID grammar check");
-    let t = text(&out);
-    assert!(
-        !t.contains("No module named rapidchecker"),
-        "pip install rapidchecker"
-    );
-    assert!(
-        out.status.success(),
-        "{} fails the RAPID grammar check:\n{t}",
-        f.display()
-    );
 }
 
 #[test]

@@ -455,7 +455,23 @@ pub fn export(ui: &mut egui::Ui, p: &mut ExportParams) -> bool {
         "tool length",
         "mm",
         10.0..=500.0,
-        "TCP along the flange's z axis.",
+        "TCP along the tool's axis (the flange's z unless the tool is tilted).",
+    );
+    c |= num(
+        ui,
+        &mut p.tool_tilt_deg,
+        "tool tilt",
+        "°",
+        0.0..=90.0,
+        "The tool's axis tilted from the flange's z about its y (an angled spindle).",
+    );
+    c |= num(
+        ui,
+        &mut p.tool_roll_deg,
+        "tool roll",
+        "± °",
+        0.0..=180.0,
+        "The program may turn the tool about its own axis by up to this either way, continuously, to keep one arm configuration away from the singularities and joint limits (0: never).",
     );
     c |= num(
         ui,

@@ -365,21 +365,21 @@ fn push_box(a: &Point3, b: &Point3, half: f64, pos: &mut Vec<[f32; 3]>, nor: &mu
 pub fn arm_layer(
     cell: &crate::planner::model::robot::RobotCell,
     j: &crate::planner::algorithms::kinematics::Joints,
-    tool_length_mm: f64,
+    flange_from_tcp: &crate::planner::geometry::math::Iso3,
     refused: bool,
 ) -> Layer {
     use crate::planner::algorithms::kinematics::{forward, link_points};
     let arm = cell.model.data();
     let p = link_points(&arm, j);
-    let tip = forward(&arm, j) * Point3::new(0.0, 0.0, tool_length_mm);
-    // Widths in proportion to the arm (the IRB 2600's upper arm 700 mm).
-    let s = arm.c2 / 700.0;
+    let tip = forward(&arm, j) * flange_from_tcp * Point3::origin();
+    // The links as the collision check sees them (their radii).
+    let r = arm.link_radii_mm();
     let (mut pos, mut nor) = (Vec::new(), Vec::new());
-    let base_top = Point3::new(0.0, 0.0, arm.c1 * 0.45);
-    push_box(&p[0], &base_top, 160.0 * s, &mut pos, &mut nor);
-    push_box(&base_top, &p[1], 110.0 * s, &mut pos, &mut nor);
-    for (k, half) in [(1, 90.0), (2, 70.0), (3, 60.0), (4, 50.0), (5, 35.0)] {
-        push_box(&p[k], &p[k + 1], half * s, &mut pos, &mut nor);
+    let base_top = Point3::new(0.0, 0.0, arm.c1 * 0.5);
+    push_box(&p[0], &base_top, r[0], &mut pos, &mut nor);
+    push_box(&base_top, &p[1], r[1], &mut pos, &mut nor);
+    for k in 1..6 {
+        push_box(&p[k], &p[k + 1], r[k + 1], &mut pos, &mut nor);
     }
     push_box(&p[6], &tip, 18.0, &mut pos, &mut nor);
     let rgb = if refused { FAILED_RGB } else { [215, 215, 220] };

@@ -33,7 +33,10 @@ impl RobotPanel {
         Some(plan_layers::arm_layer(
             &c.robot,
             &c.target_joints[i],
-            plan.export.params.tool_length_mm,
+            &crate::planner::algorithms::reach::tool_mount(
+                plan.export.params.tool_length_mm,
+                plan.export.params.tool_tilt_deg,
+            ),
             false,
         ))
     }

@@ -18,6 +18,8 @@ const MARGIN_CAP_DEG: f64 = 15.0;
 const SCREEN_POSES: usize = 48;
 /// Placements the screen passes to the full check.
 const FINALISTS: usize = 12;
+/// Rounds of finalists checked at most, where the arm meets the cell.
+const MAX_ROUNDS: usize = 8;
 /// Rings and bearings of the search round the program's centre.
 const RINGS: usize = 26;
 const BEARINGS: usize = 36;
@@ -42,26 +44,18 @@ pub struct Placement {
     pub feasible: usize,
 }
 
-/// The smallest margin of a joint path from the cell's singularity limits
-/// and the joint limits, degrees.
-fn margin(cell: &RobotCell, p: &JointPath) -> f64 {
-    (p.min_wrist_deg - cell.min_wrist_deg)
-        .min(p.min_elbow_deg - cell.min_elbow_deg)
-        .min(p.min_limit_margin_deg)
-}
-
 /// The chain `world` (TCP poses, robot world frame) planned with the base
 /// at `base`: its joint path, if one configuration takes it.
 fn plan_at(
     cell: &RobotCell,
     base: &Iso3,
     world: &[Iso3],
-    tool_length_mm: f64,
+    flange_from_tcp: &Iso3,
 ) -> Option<JointPath> {
     let inv = base.inverse();
     let flange: Vec<Iso3> = world
         .iter()
-        .map(|t| reach::flange_in_base(&inv, t, tool_length_mm))
+        .map(|t| reach::flange_in_base(&inv, t, flange_from_tcp))
         .collect();
     reach::plan(cell, &flange).path.ok()
 }
@@ -69,9 +63,15 @@ fn plan_at(
 /// The best base position for the chain of TCP poses `world` (robot world
 /// frame): among the placements on rings round the poses' centre (the
 /// base's height and turn as `cell` has them) where one configuration takes
-/// every pose, the widest margin (counted alike past
-/// [`MARGIN_CAP_DEG`]), then the shortest move. None where none does.
-pub fn search(cell: &RobotCell, world: &[Iso3], tool_length_mm: f64) -> Option<Placement> {
+/// every pose and `clear` says the arm keeps clear of the cell, the widest
+/// margin (counted alike past [`MARGIN_CAP_DEG`]), then the shortest move.
+/// None where none does.
+pub fn search(
+    cell: &RobotCell,
+    world: &[Iso3],
+    flange_from_tcp: &Iso3,
+    clear: &(dyn Fn(&Iso3, &JointPath) -> bool + Sync),
+) -> Option<Placement> {
     if world.is_empty() {
         return None;
     }
@@ -101,20 +101,26 @@ pub fn search(cell: &RobotCell, world: &[Iso3], tool_length_mm: f64) -> Option<P
     let mut screened: Vec<(Iso3, (f64, f64))> = candidates
         .par_iter()
         .filter_map(|t| {
-            let p = plan_at(cell, t, &screen, tool_length_mm)?;
-            Some((*t, score(margin(cell, &p), t)))
+            let p = plan_at(cell, t, &screen, flange_from_tcp)?;
+            Some((*t, score(reach::margin(cell, &p), t)))
         })
         .collect();
     screened.sort_by(|a, b| better(&b.1, &a.1));
     let feasible = screened.len();
+    // The finalists in turn, FINALISTS at a time, until one takes the whole
+    // chain clear of the cell.
     let best = screened
-        .par_iter()
-        .take(FINALISTS)
-        .filter_map(|(t, _)| {
-            let p = plan_at(cell, t, world, tool_length_mm)?;
-            Some((*t, score(margin(cell, &p), t), p))
-        })
-        .max_by(|a, b| better(&a.1, &b.1))?;
+        .chunks(FINALISTS)
+        .take(MAX_ROUNDS)
+        .find_map(|round| {
+            round
+                .par_iter()
+                .filter_map(|(t, _)| {
+                    let p = plan_at(cell, t, world, flange_from_tcp)?;
+                    clear(t, &p).then(|| (*t, score(reach::margin(cell, &p), t), p))
+                })
+                .max_by(|a, b| better(&a.1, &b.1))
+        })?;
     let (t, _, p) = best;
     Some(Placement {
         t_world_from_base: crate::planner::geometry::math::iso_to_rows(&t),

@@ -11,7 +11,7 @@
 use crate::planner::algorithms::kinematics::{
     inverse_branches, robconf, singularity_distances, wrap, Joints, SingularityDistances,
 };
-use crate::planner::geometry::math::Iso3;
+use crate::planner::geometry::math::{Iso3, Vec3};
 use crate::planner::model::robot::{ArmData, RobotCell};
 use serde::Serialize;
 
@@ -96,10 +96,30 @@ pub struct JointPath {
     pub min_limit_margin_deg: f64,
 }
 
+/// The tool's frame on the flange (`tframe`): its axis tilted from the
+/// flange's z about the flange's y by `tilt_deg`, its TCP `length_mm`
+/// along that axis.
+pub fn tool_mount(length_mm: f64, tilt_deg: f64) -> Iso3 {
+    let r = nalgebra::UnitQuaternion::from_axis_angle(&Vec3::y_axis(), tilt_deg.to_radians());
+    Iso3::from_parts((r * Vec3::new(0.0, 0.0, length_mm)).into(), r)
+}
+
 /// The flange pose in the arm's base frame for a TCP pose `t_world_tcp`
-/// of a tool `tool_length_mm` along the flange's z.
-pub fn flange_in_base(t_base_from_world: &Iso3, t_world_tcp: &Iso3, tool_length_mm: f64) -> Iso3 {
-    t_base_from_world * t_world_tcp * Iso3::translation(0.0, 0.0, -tool_length_mm)
+/// of a tool mounted at `flange_from_tcp` ([`tool_mount`]).
+pub fn flange_in_base(
+    t_base_from_world: &Iso3,
+    t_world_tcp: &Iso3,
+    flange_from_tcp: &Iso3,
+) -> Iso3 {
+    t_base_from_world * t_world_tcp * flange_from_tcp.inverse()
+}
+
+/// The smallest margin of a joint path from the cell's singularity limits
+/// and the joint limits, degrees.
+pub fn margin(cell: &RobotCell, p: &JointPath) -> f64 {
+    (p.min_wrist_deg - cell.min_wrist_deg)
+        .min(p.min_elbow_deg - cell.min_elbow_deg)
+        .min(p.min_limit_margin_deg)
 }
 
 /// Follows branch `b` along `poses` (flange poses, base frame).
@@ -124,6 +144,18 @@ fn follow(
             }
             for k in 0..6 {
                 let d = (j[k] - prev[k]).abs();
+                // A1, A2, A3 or A5 across ±180°: the joint would go past its
+                // limit, no turn of the arm.
+                let across = wrap(j[k] - prev[k]);
+                if d > max_step && across.abs() <= max_step {
+                    let (lo, hi) = arm.limits_deg[k];
+                    return fail(ReachFault::JointLimit {
+                        axis: k + 1,
+                        deg: (prev[k] + across).to_degrees(),
+                        lo,
+                        hi,
+                    });
+                }
                 if d > max_step {
                     return fail(ReachFault::Flip {
                         axis: k + 1,
@@ -296,10 +328,7 @@ pub fn plan(cell: &RobotCell, poses: &[Iso3]) -> Reach {
     // The home's configuration first, then the widest margin.
     let score = |p: &JointPath| {
         let same = p.conf.first().is_some_and(|c| c[3] == home_conf);
-        let m = (p.min_wrist_deg - cell.min_wrist_deg)
-            .min(p.min_elbow_deg - cell.min_elbow_deg)
-            .min(p.min_limit_margin_deg);
-        (same, m)
+        (same, margin(cell, p))
     };
     let best = ok.max_by(|a, b| {
         let (sa, ma) = score(a);

@@ -7,7 +7,7 @@ use crate::planner::geometry::math::{iso_from_rows, Iso3, Plane, Point3};
 use crate::planner::io::Units;
 use crate::planner::model::method::Method;
 use crate::planner::model::params::Params;
-use crate::planner::model::robot::RobotCell;
+use crate::planner::model::robot::{CellSetup, RobotCell};
 use crate::planner::model::tolerance::ToleranceSpec;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -71,6 +71,9 @@ pub struct Job {
     /// The arm, its base and home ([`RobotCell`]).
     #[serde(default)]
     pub robot: RobotCell,
+    /// What the arm must keep clear of ([`CellSetup`]).
+    #[serde(default)]
+    pub cell: CellSetup,
     #[serde(default)]
     pub params: Params,
 }
@@ -216,6 +219,7 @@ impl Job {
             scans,
             tolerances,
             robot: RobotCell::default(),
+            cell: CellSetup::default(),
             params: Params::default(),
         }
     }

@@ -137,6 +137,11 @@ pub struct RigidParams {
     /// RANSAC runs per scale, each with its own seed (job seed + k): more
     /// candidates for the local stage on near-symmetric parts.
     pub ransac_restarts: usize,
+    /// The operator's choice where the pose is ambiguous (the
+    /// `localisation.pose_margin` remedies): `located` (the registration's
+    /// own pose) or a rival's name as the report gives it ("turned 180°
+    /// about z"); empty: the planner decides.
+    pub choose_pose: String,
 }
 impl Default for RigidParams {
     fn default() -> Self {
@@ -155,6 +160,7 @@ impl Default for RigidParams {
             ransac_max_iterations: 100_000,
             global_scales: vec![1.0],
             ransac_restarts: 1,
+            choose_pose: String::new(),
         }
     }
 }
@@ -394,6 +400,15 @@ pub struct ExportParams {
     /// mass (kg) with its centre of gravity halfway along.
     pub tool_length_mm: f64,
     pub tool_mass_kg: f64,
+    /// The tool's axis tilted from the flange's z about the flange's y by
+    /// this, degrees (an angled spindle; 0: the file along the flange's z).
+    /// The TCP lies `tool_length_mm` along the tilted axis.
+    pub tool_tilt_deg: f64,
+    /// The tool may turn about its own axis by up to this either way,
+    /// degrees, continuously along the program, where that keeps one arm
+    /// configuration with wider margins (0: never). The roll goes into the
+    /// program's orientations.
+    pub tool_roll_deg: f64,
     /// Approach and retract points this far above the first and last
     /// points along the tool axis, mm, reached at this speed, mm/s.
     pub approach_mm: f64,
@@ -441,6 +456,8 @@ impl Default for ExportParams {
             work_object: "wobjPart".into(),
             tool_length_mm: 150.0,
             tool_mass_kg: 1.0,
+            tool_tilt_deg: 0.0,
+            tool_roll_deg: 180.0,
             approach_mm: 20.0,
             approach_speed_mm_s: 50.0,
             zone: "z0".into(),

@@ -22,6 +22,9 @@ pub enum Action {
         #[serde(rename = "T_world_from_base")]
         t_world_from_base: [[f64; 4]; 4],
     },
+    /// The pose chosen where the scan leaves it ambiguous
+    /// (`[params.rigid] choose_pose`: `located` or a rival's name).
+    ChoosePose { pose: String },
     /// For the operator: no change to the job does it.
     Operator,
 }
@@ -53,6 +56,9 @@ impl Remedy {
                 crate::planner::geometry::math::iso_from_rows(t_world_from_base)
                     .map_err(|e| Error::invalid(format!("remedy: the base pose: {e}")))?;
                 job.robot.t_world_from_base = *t_world_from_base;
+            }
+            Action::ChoosePose { pose } => {
+                job.params.rigid.choose_pose = pose.clone();
             }
             Action::Operator => {
                 return Err(Error::invalid(format!(

@@ -204,3 +204,106 @@ impl RobotCell {
         Ok(())
     }
 }
+
+impl ArmData {
+    /// The links' radii for the collision check and the viewer, mm: the
+    /// base (axis 1 to half the shoulder's height), the column (to axis 1's
+    /// top), the shoulder to axis 2, the upper arm, the elbow's offset, the
+    /// forearm and the wrist (the IRB 2600's outline from ABB's product
+    /// drawing, rounded up, scaled with the upper arm for the others).
+    pub fn link_radii_mm(&self) -> [f64; 7] {
+        let s = self.c2 / 700.0;
+        [160.0, 110.0, 90.0, 90.0, 70.0, 60.0, 50.0].map(|r| r * s)
+    }
+}
+
+/// A fixture solid: a box in the robot world frame, mm.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FixtureBox {
+    /// Its name in the messages ("post", "clamp 2").
+    pub name: String,
+    pub min_mm: [f64; 3],
+    pub max_mm: [f64; 3],
+}
+
+/// The cell round the arm (`[cell]`): what the arm's links, the spindle
+/// and the tool holder must keep clear of along the whole program.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CellSetup {
+    /// Check the arm against the part's CAD, the table and the fixture (a
+    /// meeting refuses the plan).
+    pub check_collision: bool,
+    /// The table's top (robot world frame z), mm; none: no table (only the
+    /// job can say where it is: a part may stand on it or on a fixture).
+    pub table_z_mm: Option<f64>,
+    /// Fixture solids (`[[cell.fixture]]`).
+    pub fixture: Vec<FixtureBox>,
+    /// Nothing of the arm within this of anything, mm.
+    pub clearance_mm: f64,
+    /// The spindle and tool holder: a cylinder of this radius from the
+    /// flange along the tool's axis to `tool_stickout_mm` short of the TCP
+    /// (the file's free length, which the tool checks cover), mm; none:
+    /// the whole tool is free length, as the tool checks see it (no holder
+    /// below the flange).
+    pub spindle_radius_mm: f64,
+    pub tool_stickout_mm: Option<f64>,
+}
+
+impl Default for CellSetup {
+    fn default() -> Self {
+        CellSetup {
+            check_collision: true,
+            table_z_mm: None,
+            fixture: Vec::new(),
+            clearance_mm: 5.0,
+            spindle_radius_mm: 30.0,
+            tool_stickout_mm: None,
+        }
+    }
+}
+
+impl CellSetup {
+    /// The file's free length below the holder, mm (the whole tool where
+    /// the job gives none).
+    pub fn stickout_mm(&self, tool_length_mm: f64) -> f64 {
+        self.tool_stickout_mm.unwrap_or(tool_length_mm)
+    }
+
+    /// Checks the cell's numbers.
+    pub fn validate(&self, tool_length_mm: f64) -> std::result::Result<(), String> {
+        for (w, v) in [
+            ("clearance_mm", self.clearance_mm),
+            ("spindle_radius_mm", self.spindle_radius_mm),
+            ("tool_stickout_mm", self.stickout_mm(tool_length_mm)),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!("cell: {w} = {v} must be >= 0"));
+            }
+        }
+        if self.stickout_mm(tool_length_mm) > tool_length_mm {
+            return Err(format!(
+                "cell: tool_stickout_mm = {} is longer than the tool ({tool_length_mm} mm)",
+                self.stickout_mm(tool_length_mm)
+            ));
+        }
+        if let Some(z) = self.table_z_mm {
+            if !z.is_finite() {
+                return Err("cell: table_z_mm must be a number".into());
+            }
+        }
+        for f in &self.fixture {
+            let ok = (0..3).all(|k| {
+                f.min_mm[k].is_finite() && f.max_mm[k].is_finite() && f.min_mm[k] < f.max_mm[k]
+            });
+            if !ok {
+                return Err(format!(
+                    "cell: fixture `{}`: min_mm must be below max_mm on every axis",
+                    f.name
+                ));
+            }
+        }
+        Ok(())
+    }
+}

@@ -301,6 +301,7 @@ impl Row for ExportRow {
             feed: p.feed.clone(),
             checks: p.checks.clone(),
             robot: job.robot.clone(),
+            cell: job.cell.clone(),
         }
     }
 }

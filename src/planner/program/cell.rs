@@ -42,6 +42,15 @@ pub struct CellOutput {
     /// one configuration with the widest margins, if one does.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub placement: Option<crate::planner::algorithms::placement::Placement>,
+    /// The tool's roll about its own axis at each target (path index),
+    /// degrees, where the roll search widened the margins (empty: none;
+    /// the frame points' in `frame.station_roll_deg`).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub target_roll_deg: Vec<f64>,
+    /// Whether the arm was checked against its cell, and where it meets it
+    /// (the closest meeting).
+    pub collision_checked: bool,
+    pub collision: Option<crate::planner::program::collide::Collision>,
     /// The chosen configuration's `cfx` and margins.
     pub cfx: Option<i32>,
     pub min_wrist_deg: f64,
@@ -54,6 +63,78 @@ pub struct CellOutput {
     pub path_time_s: f64,
     pub frame_time_s: f64,
     pub cycle_time_s: f64,
+}
+
+impl CellOutput {
+    /// Nothing planned yet: the cell, the frame, `n` targets, the path's
+    /// time at its feeds.
+    pub fn new(cell: &RobotCell, frame: ProgramFrame, n: usize, path_time_s: f64) -> CellOutput {
+        CellOutput {
+            arm: cell.model.data().name.to_string(),
+            robot: cell.clone(),
+            frame,
+            checked: cell.check,
+            home_deg: cell.home_deg,
+            target_joints: Vec::new(),
+            target_conf: vec![[0; 4]; n],
+            station_conf: [[0; 4]; 6],
+            station_joints: Vec::new(),
+            failure: None,
+            faulty_targets: Vec::new(),
+            faulty_kinds: Vec::new(),
+            placement: None,
+            target_roll_deg: Vec::new(),
+            collision_checked: false,
+            collision: None,
+            cfx: None,
+            min_wrist_deg: f64::NAN,
+            min_elbow_deg: f64::NAN,
+            min_shoulder_mm: f64::NAN,
+            min_limit_margin_deg: f64::NAN,
+            path_time_s,
+            frame_time_s: 0.0,
+            cycle_time_s: 0.0,
+        }
+    }
+
+    /// Target `i`'s tool orientation `q` with its roll.
+    pub fn target_orientation(
+        &self,
+        i: usize,
+        q: &nalgebra::UnitQuaternion<f64>,
+    ) -> nalgebra::UnitQuaternion<f64> {
+        let d = self.target_roll_deg.get(i).copied().unwrap_or(0.0);
+        crate::planner::program::frame::rolled(q, d)
+    }
+
+    /// The rolls found (degrees, one per point of `seq`: the frame's
+    /// sequence), into each target (path index) and frame point.
+    pub fn take_rolls(&mut self, rolls: &[f64], seq: &[Result<usize, usize>]) {
+        if rolls.is_empty() {
+            return;
+        }
+        let mut t = vec![0.0; self.target_conf.len()];
+        for (k, e) in seq.iter().enumerate() {
+            match e {
+                Ok(i) => t[*i] = rolls[k],
+                Err(s) => self.frame.station_roll_deg[*s] = rolls[k],
+            }
+        }
+        self.target_roll_deg = t;
+    }
+
+    /// The range of the tool's roll over the targets and frame points,
+    /// degrees (none where nothing is rolled).
+    pub fn roll_range(&self) -> Option<(f64, f64)> {
+        let all = self
+            .target_roll_deg
+            .iter()
+            .chain(&self.frame.station_roll_deg);
+        let (lo, hi) = all.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), r| {
+            (a.min(*r), b.max(*r))
+        });
+        (!self.target_roll_deg.is_empty()).then_some((lo, hi))
+    }
 }
 
 /// A refused pose.

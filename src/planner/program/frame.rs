@@ -29,6 +29,17 @@ pub struct ProgramFrame {
     pub stations: [Point3; 6],
     /// The tool's orientation at the frame points (the first target's).
     pub orientation: UnitQuaternion<f64>,
+    /// The tool's roll about its own axis at each frame point, degrees
+    /// (the cell's roll search; 0: none).
+    pub station_roll_deg: [f64; 6],
+}
+
+/// `q` turned by `deg` about its own z (the tool's axis).
+pub fn rolled(q: &UnitQuaternion<f64>, deg: f64) -> UnitQuaternion<f64> {
+    if deg == 0.0 {
+        return *q;
+    }
+    q * UnitQuaternion::from_axis_angle(&Vec3::z_axis(), deg.to_radians())
 }
 
 impl ProgramFrame {
@@ -79,7 +90,13 @@ impl ProgramFrame {
                 retract + axis * p.safe_height_mm,
             ],
             orientation: orientation[start],
+            station_roll_deg: [0.0; 6],
         }
+    }
+
+    /// The tool's orientation at frame point `k`, its roll applied.
+    pub fn station_orientation(&self, k: usize) -> UnitQuaternion<f64> {
+        rolled(&self.orientation, self.station_roll_deg[k])
     }
 
     /// Where the moves go, in order, with what each point is: a frame

@@ -50,6 +50,15 @@ fn pose(p: &Point3, q: &UnitQuaternion<f64>) -> String {
     )
 }
 
+/// A quaternion as `tooldata` writes it: `1, 0, 0, 0` for none.
+fn quat_text(q: &UnitQuaternion<f64>) -> String {
+    if q.angle() == 0.0 {
+        return "1, 0, 0, 0".into();
+    }
+    let q = rapid_quat(q);
+    format!("{:.8}, {:.8}, {:.8}, {:.8}", q[0], q[1], q[2], q[3])
+}
+
 fn robtarget(p: &Point3, q: &UnitQuaternion<f64>, c: &[i32; 4]) -> String {
     let q = rapid_quat(q);
     format!(
@@ -280,13 +289,22 @@ fn write_data(s: &mut String, l: &Layout) {
     for h in &prog.header {
         comment(s, "  ", h);
     }
-    let tl = p.tool_length_mm;
+    // The tool frame on the flange: its axis tilted about the flange's y.
+    let m = crate::planner::algorithms::reach::tool_mount(p.tool_length_mm, p.tool_tilt_deg);
+    let (t, c) = (m.translation.vector, m.translation.vector * 0.5);
+    let q = m.rotation;
     let _ = writeln!(
         s,
-        "  PERS tooldata {} := [TRUE, [[0.000, 0.000, {tl:.3}], [1, 0, 0, 0]], [{:.3}, [0.000, 0.000, {:.3}], [1, 0, 0, 0], 0, 0, 0]];",
+        "  PERS tooldata {} := [TRUE, [[{:.3}, {:.3}, {:.3}], [{}]], [{:.3}, [{:.3}, {:.3}, {:.3}], [1, 0, 0, 0], 0, 0, 0]];",
         p.tool_name,
+        t.x,
+        t.y,
+        t.z,
+        quat_text(&q),
         p.tool_mass_kg,
-        0.5 * tl
+        c.x,
+        c.y,
+        c.z
     );
     let t = prog.wobj;
     let _ = writeln!(
@@ -320,12 +338,15 @@ fn write_data(s: &mut String, l: &Layout) {
             v % 10
         );
     }
-    let q0 = prog.frame.orientation;
     for (k, name) in STATIONS.iter().enumerate() {
         let _ = writeln!(
             s,
             "  CONST robtarget {name} := {};",
-            robtarget(&prog.frame.stations[k], &q0, &l.station_conf(k))
+            robtarget(
+                &prog.frame.stations[k],
+                &prog.frame.station_orientation(k),
+                &l.station_conf(k)
+            )
         );
     }
 }

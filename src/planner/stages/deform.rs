@@ -228,7 +228,7 @@ pub fn run(
     }
     let pose_deformed = match methods.iter().find(|m| m.method == Method::Tcnicp) {
         Some(tc) => deformed::after_deformation(
-            input.rigid.and_then(|r| r.pose_evidence.as_ref()),
+            input.rigid.and_then(RigidOutput::evidence_to_weigh),
             &seg.part.t_part_from_robot,
             &deformed::Located {
                 template: &seg.part.template,

@@ -14,7 +14,7 @@ pub mod validate;
 use crate::planner::core::error::{Error, Result};
 use crate::planner::core::progress::{Progress, Stage};
 use crate::planner::model::params::{CheckParams, ExportParams, FeedParams};
-use crate::planner::model::robot::RobotCell;
+use crate::planner::model::robot::{CellSetup, RobotCell};
 use crate::planner::stages::deform::DeformOutput;
 use crate::planner::stages::feed::FeedOutput;
 use crate::planner::stages::heights::HeightOutput;
@@ -69,6 +69,7 @@ pub struct ExportStageParams {
     pub feed: FeedParams,
     pub checks: CheckParams,
     pub robot: RobotCell,
+    pub cell: CellSetup,
 }
 
 /// Every check limit that differs from its default, as
@@ -101,6 +102,9 @@ pub fn run(
     validate(p)?;
     sp.checks.validate().map_err(Error::invalid)?;
     sp.robot.validate().map_err(Error::invalid)?;
+    sp.cell
+        .validate(sp.export.tool_length_mm)
+        .map_err(Error::invalid)?;
     let t0 = std::time::Instant::now();
     progress.report(Stage::Export, 0.0, "checking every target and the plan");
     let mut g = gate(input, p, fp, &sp.checks)?;
@@ -124,7 +128,7 @@ pub fn run(
         0.0
     };
     progress.report(Stage::Export, 0.6, "the arm: reach and configuration");
-    let c = cell::run(input, p, fp, &sp.robot, &program_feed_mm_s)?;
+    let c = cell::run(input, p, fp, &sp.robot, &sp.cell, &program_feed_mm_s)?;
     match checks::robot::robot(&c, &sp.robot) {
         Some(ch) => {
             g.passed &= !ch.failed();
@@ -134,6 +138,16 @@ pub fn run(
             "robot (robot.check = false): reach, joint limits, singularities and configuration of the {} are not checked; the program moves with ConfL \\Off and confdata [0, 0, 0, 0]",
             c.arm
         )),
+    }
+    match checks::robot::collision(&c, &sp.robot, &sp.cell) {
+        Some(ch) => {
+            g.passed &= !ch.failed();
+            g.checks.push(ch);
+        }
+        None if c.target_joints.is_empty() => {}
+        None => g.disabled.push(
+            "robot.collision (cell.check_collision = false): the arm, the spindle and the tool holder are not checked against the part, the table and the fixture".into(),
+        ),
     }
     progress.report(Stage::Export, 1.0, "done");
     Ok(ExportOutput {

@@ -51,6 +51,9 @@ pub struct RigidOutput {
     /// The alternative that replaced the registration's own result, when
     /// one fitted better.
     pub switched_to: Option<String>,
+    /// The operator's choice of pose (`params.rigid.choose_pose`), where
+    /// one was made.
+    pub chosen: Option<String>,
 }
 
 impl RigidOutput {
@@ -59,6 +62,14 @@ impl RigidOutput {
     pub fn runner_up(&self) -> Option<&AlternativePose> {
         alternatives::others(&self.alternatives, self.switched_to.as_ref())
             .max_by(|a, b| a.fitness.total_cmp(&b.fitness))
+    }
+
+    /// The pose evidence the deform stage weighs again: none where the
+    /// operator chose the pose.
+    pub fn evidence_to_weigh(&self) -> Option<&PoseEvidence> {
+        self.pose_evidence
+            .as_ref()
+            .filter(|_| self.chosen.is_none())
     }
 
     /// The final local pass.
@@ -133,7 +144,16 @@ pub fn run(
     let dense = Scorer::new(scan, EVIDENCE_POINTS, voxel_mm);
     let normals = &cad.frames.normals;
     let d = decide::switch(
-        &source, &target, normals, &schedule, &alt, &dense, &located, passes, progress,
+        &source,
+        &target,
+        normals,
+        &schedule,
+        &alt,
+        &dense,
+        &located,
+        passes,
+        &p.choose_pose,
+        progress,
     )?;
     timings.push(("alternatives".to_string(), t2.elapsed().as_secs_f64()));
     let t_part_from_robot = d.passes.last().map_or(inits[0], |r| r.t_target_from_source);
@@ -156,6 +176,7 @@ pub fn run(
         pose_evidence,
         alternatives: alt.alternatives,
         switched_to: d.switched_to,
+        chosen: (!p.choose_pose.is_empty()).then(|| p.choose_pose.clone()),
     })
 }
 

@@ -413,6 +413,7 @@ fn case_job(p: &SynthParams, picks: Vec<[f64; 3]>, spec: &ToleranceSpec) -> Job 
         }],
         tolerances: spec.clone(),
         robot: Default::default(),
+        cell: Default::default(),
         params: Params::default(),
     }
 }

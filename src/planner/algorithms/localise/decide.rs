@@ -12,7 +12,7 @@ use crate::planner::algorithms::localise::alternatives::{others, Alternatives};
 use crate::planner::algorithms::localise::local::align_schedule;
 use crate::planner::algorithms::localise::score::{PoseEvidence, Scorer};
 use crate::planner::algorithms::registration::{LocalParams, RegistrationResult, Source, Target};
-use crate::planner::core::error::Result;
+use crate::planner::core::error::{Error, Result};
 use crate::planner::core::progress::Progress;
 use crate::planner::geometry::math::{Iso3, Vec3};
 
@@ -35,6 +35,10 @@ pub fn clear(e: &PoseEvidence) -> bool {
 /// What the registration and its rivals give: the passes the pose comes
 /// from, the alternative it switched to (if any) and its fitness on the
 /// alternatives' footing.
+/// The operator's choice of the registration's own pose
+/// (`params.rigid.choose_pose`).
+pub const LOCATED: &str = "located";
+
 pub struct Decision {
     pub passes: Vec<RegistrationResult>,
     pub switched_to: Option<String>,
@@ -44,6 +48,9 @@ pub struct Decision {
 /// The registration's own pose (`located`, from `passes`), or the best
 /// distinct alternative when it fits better as turned and, refined on the
 /// whole scan, wins the disputed points of `dense` clearly.
+///
+/// `choose`: the operator's choice ([`LOCATED`] or an alternative's label;
+/// empty: decide), taken as it is.
 #[allow(clippy::too_many_arguments)]
 pub fn switch(
     source: &Source,
@@ -54,6 +61,7 @@ pub fn switch(
     dense: &Scorer,
     located: &Iso3,
     passes: Vec<RegistrationResult>,
+    choose: &str,
     progress: &Progress,
 ) -> Result<Decision> {
     let mut d = Decision {
@@ -61,6 +69,30 @@ pub fn switch(
         switched_to: None,
         pose_fitness: alt.located_fitness,
     };
+    if choose == LOCATED {
+        return Ok(d);
+    }
+    if !choose.is_empty() {
+        let Some(a) = alt.alternatives.iter().find(|a| a.label == choose) else {
+            let names: Vec<String> = std::iter::once(LOCATED.to_string())
+                .chain(alt.alternatives.iter().map(|a| a.label.clone()))
+                .map(|l| format!("\"{l}\""))
+                .collect();
+            return Err(Error::invalid(format!(
+                "params.rigid.choose_pose = \"{choose}\": no pose of that name; this scan's are {}",
+                names.join(", ")
+            )));
+        };
+        let refined = align_schedule(source, target, &a.pose, schedule, progress)?;
+        if let Some(last) = refined.last() {
+            d.switched_to = Some(a.label.clone());
+            d.pose_fitness = alt
+                .scorer
+                .explained(target, cad_normals, &last.t_target_from_source);
+            d.passes = refined;
+        }
+        return Ok(d);
+    }
     let best_alt = alt
         .alternatives
         .iter()

@@ -5,21 +5,19 @@
 //! ([`reach`]), each target's `confdata`, and the cycle time with the
 //! frame's moves and the arm's speed and acceleration limits.
 
+use crate::planner::algorithms::kinematics::Joints;
 use crate::planner::algorithms::placement;
-use crate::planner::algorithms::reach::{self, JointPath, ReachFault};
-use crate::planner::geometry::math::{iso_from_rows, Iso3, Point3, Vec3};
+use crate::planner::algorithms::reach::{JointPath, ReachFault};
+use crate::planner::geometry::math::{iso_from_rows, Iso3, Vec3};
 use crate::planner::model::params::{ExportParams, FeedParams};
-use crate::planner::model::robot::RobotCell;
+use crate::planner::model::robot::{CellSetup, RobotCell};
+use crate::planner::program::chain::{place, Points};
+use crate::planner::program::collide::{self, Collision, Sweep};
 use crate::planner::program::timing::{frame_time, joint_speed_excess};
 use crate::planner::stages::export::ExportInput;
-use nalgebra::{Translation3, UnitQuaternion};
 
 pub use crate::planner::program::cell::{flange_world, CellFailure, CellOutput};
 pub use crate::planner::program::frame::{ProgramFrame, STATIONS};
-
-/// Moves between poses are checked every this many mm (a linear move's
-/// poses in between must be taken too).
-const CHECK_STEP_MM: f64 = 5.0;
 
 /// The outward direction at each target: from its contact point to its
 /// tool centre point.
@@ -46,6 +44,7 @@ pub fn run(
     p: &ExportParams,
     fp: &FeedParams,
     cell: &RobotCell,
+    setup: &CellSetup,
     program_feed_mm_s: &[f64],
 ) -> crate::planner::core::error::Result<CellOutput> {
     let path = i.path;
@@ -63,69 +62,68 @@ pub fn run(
     let t_world_from_base = iso_from_rows(&cell.t_world_from_base)?;
     let base_from_world = t_world_from_base.inverse();
     let seq = frame.sequence(path.closed);
-    let (poses, label) = chain(path, &frame, &seq);
-    let flange: Vec<Iso3> = poses
-        .iter()
-        .map(|t| reach::flange_in_base(&base_from_world, t, p.tool_length_mm))
-        .collect();
-    let home_deg = cell.home_deg;
-    let mut out = CellOutput {
-        arm: arm.name.to_string(),
-        robot: cell.clone(),
-        frame,
-        checked: cell.check,
-        home_deg,
-        target_joints: Vec::new(),
-        target_conf: vec![[0; 4]; n],
-        station_conf: [[0; 4]; 6],
-        station_joints: Vec::new(),
-        failure: None,
-        faulty_targets: Vec::new(),
-        faulty_kinds: Vec::new(),
-        placement: None,
-        cfx: None,
-        min_wrist_deg: f64::NAN,
-        min_elbow_deg: f64::NAN,
-        min_shoulder_mm: f64::NAN,
-        min_limit_margin_deg: f64::NAN,
-        path_time_s: crate::planner::stages::feed::cycle_time(
-            program_feed_mm_s,
-            &path.segment_lengths(),
-            path.closed,
-        ),
-        frame_time_s: 0.0,
-        cycle_time_s: 0.0,
-    };
-    let r = reach::plan(cell, &flange);
-    for (ci, f) in r.pose_faults.iter().enumerate() {
-        if let (Some(f), Some(k)) = (f, label[ci]) {
-            if let Ok(t) = seq[k] {
-                if !out.faulty_targets.contains(&t) {
-                    out.faulty_targets.push(t);
-                    count_kind(&mut out.faulty_kinds, f.kind_words());
-                }
-            }
-        }
+    let planned = Points {
+        tcp: &path.tcp,
+        orientation: &path.orientation,
+        t_robot_from_part: path.t_robot_from_part,
+        closed: path.closed,
+        frame: &frame,
+        seq: &seq,
     }
+    .plan(cell, p, &base_from_world);
+    let (poses, label) = (&planned.poses, &planned.label);
+    let path_time_s = crate::planner::stages::feed::cycle_time(
+        program_feed_mm_s,
+        &path.segment_lengths(),
+        path.closed,
+    );
+    let mut out = CellOutput::new(cell, frame.clone(), n, path_time_s);
+    let r = planned.reach;
+    count_faults(&mut out, &r.pose_faults, label, &seq);
+    let obstacles = (cell.check && setup.check_collision)
+        .then(|| collide::obstacles(setup, &i.inputs.cad, &path.t_robot_from_part));
+    let home = cell.home_deg.map(f64::to_radians);
+    let sweep_at = |base: &Iso3, joints: &[Joints], arm_only: bool| -> Option<Collision> {
+        let sweep = Sweep {
+            arm: &arm,
+            home,
+            joints,
+            label,
+            seq: &seq,
+            s_mm: &path.s_mm,
+            flange_from_tcp: &planned.mount,
+            setup,
+        };
+        sweep.run(base, obstacles.as_ref()?, arm_only)
+    };
+    out.collision_checked = obstacles.is_some();
     let jp: Option<JointPath> = match r.path {
-        Ok(jp) => Some(jp),
+        Ok(jp) => {
+            out.collision = sweep_at(&t_world_from_base, &jp.joints, false);
+            Some(jp)
+        }
         Err(f) => {
-            out.failure = Some(failure_at(path, &seq, &label, f.index, f.fault));
-            // Where the base could stand instead.
-            out.placement = placement::search(cell, &poses, p.tool_length_mm);
+            out.failure = Some(failure_at(path, &seq, label, f.index, f.fault));
             None
         }
     };
+    if out.failure.is_some() || out.collision.as_ref().is_some_and(Collision::by_arm) {
+        // Where the base could stand instead, the arm clear of the cell
+        // (what follows the tool meets the same wherever it stands).
+        let clear = |base: &Iso3, jp: &JointPath| sweep_at(base, &jp.joints, true).is_none();
+        out.placement = placement::search(cell, poses, &planned.mount, &clear);
+    }
     if let Some(jp) = &jp {
-        take_joints(&mut out, jp, &label, &seq, path.closed);
+        take_joints(&mut out, jp, label, &seq, path.closed);
+        out.take_rolls(&planned.roll_deg, &seq);
         // The path's moves at least as long as the joints' speeds allow.
         out.path_time_s += joint_speed_excess(
             &arm.max_speed_deg_s,
             &jp.joints,
-            &label,
+            label,
             &seq,
             program_feed_mm_s,
-            &poses,
+            poses,
         );
     }
     out.frame_time_s = frame_time(&out, p, fp, cell, &path.tcp, program_feed_mm_s, path.closed);
@@ -141,46 +139,31 @@ pub fn run(
     Ok(out)
 }
 
+/// The targets no configuration takes on its own, counted by their kind.
+fn count_faults(
+    out: &mut CellOutput,
+    faults: &[Option<ReachFault>],
+    label: &[Option<usize>],
+    seq: &[Result<usize, usize>],
+) {
+    for (ci, f) in faults.iter().enumerate() {
+        if let (Some(f), Some(k)) = (f, label[ci]) {
+            if let Ok(t) = seq[k] {
+                if !out.faulty_targets.contains(&t) {
+                    out.faulty_targets.push(t);
+                    count_kind(&mut out.faulty_kinds, f.kind_words());
+                }
+            }
+        }
+    }
+}
+
 fn count_kind(kinds: &mut Vec<(String, usize)>, kind: String) {
     match kinds.iter_mut().find(|(k, _)| *k == kind) {
         Some((_, n)) => *n += 1,
         None => kinds.push((kind, 1)),
     }
     kinds.sort_by_key(|k| std::cmp::Reverse(k.1));
-}
-
-/// The chain of TCP poses (robot world frame) the program goes through:
-/// every move's end, and poses every 5 mm between; each labelled with its
-/// place in `seq` (none for the poses between).
-fn chain(
-    path: &crate::planner::stages::path::PathOutput,
-    frame: &ProgramFrame,
-    seq: &[Result<usize, usize>],
-) -> (Vec<Iso3>, Vec<Option<usize>>) {
-    let at = |e: &Result<usize, usize>| -> (Point3, UnitQuaternion<f64>) {
-        match e {
-            Ok(k) => (path.tcp[*k], path.orientation[*k]),
-            Err(k) => (frame.stations[*k], frame.orientation),
-        }
-    };
-    let mut poses: Vec<Iso3> = Vec::new();
-    let mut label: Vec<Option<usize>> = Vec::new();
-    for (k, e) in seq.iter().enumerate() {
-        let (p1, q1) = at(e);
-        if k > 0 {
-            let (p0, q0) = at(&seq[k - 1]);
-            let steps = ((p1 - p0).norm() / CHECK_STEP_MM).ceil() as usize;
-            for s in 1..steps {
-                let t = s as f64 / steps as f64;
-                let q = q0.slerp(&q1, t);
-                poses.push(world_pose(path.t_robot_from_part, p0 + (p1 - p0) * t, q));
-                label.push(None);
-            }
-        }
-        poses.push(world_pose(path.t_robot_from_part, p1, q1));
-        label.push(Some(k));
-    }
-    (poses, label)
 }
 
 /// The refused pose `chain_index` named: the target (index, arc length) or
@@ -192,33 +175,8 @@ fn failure_at(
     chain_index: usize,
     fault: ReachFault,
 ) -> CellFailure {
-    let k = label[chain_index..]
-        .iter()
-        .flatten()
-        .next()
-        .copied()
-        .unwrap_or(seq.len() - 1);
-    let way = if label[chain_index].is_none() {
-        "on the way to "
-    } else {
-        ""
-    };
-    match seq[k] {
-        Ok(t) => CellFailure {
-            target: Some(t),
-            at: format!(
-                "{way}target {} (s = {:.1} mm)",
-                t + 1,
-                path.s_mm.get(t).copied().unwrap_or(0.0)
-            ),
-            fault,
-        },
-        Err(s) => CellFailure {
-            target: None,
-            at: format!("{way}{}", STATIONS[s]),
-            fault,
-        },
-    }
+    let (target, at) = place(&path.s_mm, seq, label, chain_index);
+    CellFailure { target, at, fault }
 }
 
 /// The joints, `confdata` and margins of the configuration found, into
@@ -267,8 +225,4 @@ fn take_joints(
 
 fn frame_first(f: &ProgramFrame) -> usize {
     f.order[0]
-}
-
-fn world_pose(t_robot_from_part: Iso3, p: Point3, q: UnitQuaternion<f64>) -> Iso3 {
-    t_robot_from_part * Iso3::from_parts(Translation3::from(p.coords), q)
 }

@@ -111,7 +111,7 @@ pub fn trajectory_csv(input: &ExportInput, e: &ExportOutput) -> String {
             &path.contact[i],
             &path.normal[i],
             &path.tcp[i],
-            &path.orientation[i],
+            &cell.target_orientation(i, &path.orientation[i]),
         );
         let r = path.contact_robot(i);
         let _ = writeln!(

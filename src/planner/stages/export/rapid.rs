@@ -38,9 +38,23 @@ fn header(i: &ExportInput, e: &ExportOutput, date: &str) -> Vec<String> {
     l.push(format!("profile tolerance: {:.3} mm", t.profile_mm));
     let pp = &path.params;
     l.push(format!(
-        "tool: rotary file radius {:.2} mm, contact height {:.2} mm, axial offset {:.2} mm; tooldata TCP {:.1} mm along flange z",
-        pp.tool_radius_mm, pp.contact_height_mm, pp.axial_offset_mm, e.params.tool_length_mm
+        "tool: rotary file radius {:.2} mm, contact height {:.2} mm, axial offset {:.2} mm; tooldata TCP {:.1} mm along {}",
+        pp.tool_radius_mm,
+        pp.contact_height_mm,
+        pp.axial_offset_mm,
+        e.params.tool_length_mm,
+        if e.params.tool_tilt_deg == 0.0 {
+            "flange z".to_string()
+        } else {
+            format!("its axis, tilted {:.1}° from flange z about flange y", e.params.tool_tilt_deg)
+        }
     ));
+    if let Some((lo, hi)) = e.cell.roll_range() {
+        l.push(format!(
+            "tool roll about its own axis: {lo:.0}..{hi:.0}° (the roll search, for one configuration with |A5| >= {:.1}°, limit ±{:.0}°)",
+            e.cell.min_wrist_deg, e.params.tool_roll_deg
+        ));
+    }
     l.push(format!(
         "path: {} targets at {:.2} mm, contour {:.1} mm, {}; TCP smoothing max {:.3} mm",
         path.tcp.len(),
@@ -197,8 +211,9 @@ impl Program {
             targets: path
                 .tcp
                 .iter()
-                .copied()
-                .zip(path.orientation.iter().copied())
+                .zip(&path.orientation)
+                .enumerate()
+                .map(|(k, (t, q))| (*t, c.target_orientation(k, q)))
                 .collect(),
             feed_mm_s: e.program_feed_mm_s.clone(),
         })

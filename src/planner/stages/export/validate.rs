@@ -61,6 +61,16 @@ pub fn validate(p: &ExportParams) -> Result<()> {
             )));
         }
     }
+    for (w, v, hi) in [
+        ("tool_tilt_deg", p.tool_tilt_deg, 90.0),
+        ("tool_roll_deg", p.tool_roll_deg, 180.0),
+    ] {
+        if !(v.is_finite() && (0.0..=hi).contains(&v)) {
+            return Err(Error::invalid(format!(
+                "export parameters: {w} = {v} must be within 0..{hi}°"
+            )));
+        }
+    }
     for (w, v) in [("acc_pct", p.acc_pct), ("acc_ramp_pct", p.acc_ramp_pct)] {
         if !(v.is_finite() && (1.0..=100.0).contains(&v)) {
             return Err(Error::invalid(format!(

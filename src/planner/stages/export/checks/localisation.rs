@@ -176,10 +176,52 @@ fn pose_margin(i: &ExportInput, cp: &CheckParams) -> Check {
         }
         None => detail += "every turn tried leaves the CAD on itself: its poses plan the same",
     }
+    if let Some(chosen) = &rg.chosen {
+        // The operator's word settles what the scan leaves open.
+        c.verdict = Verdict::Pass;
+        return c.detail(format!(
+            "the pose chosen by the operator (params.rigid.choose_pose = \"{chosen}\"); {detail}"
+        ));
+    }
     if rg.switched_to.is_some() && c.verdict == Verdict::Pass {
         c.verdict = Verdict::Marginal;
     }
-    c.detail(detail)
+    let c = c.detail(detail);
+    if c.verdict == Verdict::Pass {
+        return c;
+    }
+    choose_remedies(c, rg)
+}
+
+/// The pose check's ways forward: the operator chooses the pose the plan
+/// took, or its rival (the one the evidence names), each stored in the job.
+fn choose_remedies(c: Check, rg: &crate::planner::stages::rigid::RigidOutput) -> Check {
+    use crate::planner::algorithms::localise::decide::LOCATED;
+    use crate::planner::model::remedy::Action;
+    let Some(e) = &rg.pose_evidence else {
+        return c;
+    };
+    // The plan's pose by its name, and the rival's (the registration's own
+    // pose is "located").
+    let own = rg.switched_to.clone().unwrap_or_else(|| LOCATED.into());
+    let rival = if rg.alternatives.iter().any(|a| a.label == e.rival) {
+        e.rival.clone()
+    } else {
+        LOCATED.into()
+    };
+    let words = |name: &str, only: usize| {
+        if name == LOCATED {
+            format!("the part lies as the registration located it ({only} disputed scan points are explained by it alone): choose that pose")
+        } else {
+            format!("the part lies {name} from where the registration located it ({only} disputed scan points are explained by it alone): choose that pose")
+        }
+    };
+    let (w1, w2) = (words(&own, e.pose_only), words(&rival, e.rival_only));
+    let c = c.remedy(Action::ChoosePose { pose: own.clone() }, w1);
+    if rival == own {
+        return c;
+    }
+    c.remedy(Action::ChoosePose { pose: rival }, w2)
 }
 
 /// A node's line of sight to a sensor starts this far out along its normal,

@@ -2,7 +2,7 @@
 //! one configuration, the targets no configuration takes counted by their
 //! fault, and the way forward where it fails (a base placement found).
 
-use crate::planner::model::robot::RobotCell;
+use crate::planner::model::robot::{CellSetup, RobotCell};
 use crate::planner::program::cell::CellOutput;
 use crate::planner::stages::export::checks::check::Check;
 
@@ -35,7 +35,7 @@ pub fn robot(c: &CellOutput, cell: &RobotCell) -> Option<Check> {
             cell,
         ),
         None => ch.detail(format!(
-            "{}: cfx {}, |A5| >= {:.1}° (limit {}°), elbow >= {:.1}° (limit {}°), wrist centre >= {:.0} mm from axis 1, joint limits >= {:.1}° away",
+            "{}: cfx {}, |A5| >= {:.1}° (limit {}°), elbow >= {:.1}° (limit {}°), wrist centre >= {:.0} mm from axis 1, joint limits >= {:.1}° away{}",
             c.arm,
             c.cfx.unwrap_or(0),
             c.min_wrist_deg,
@@ -43,10 +43,87 @@ pub fn robot(c: &CellOutput, cell: &RobotCell) -> Option<Check> {
             c.min_elbow_deg,
             cell.min_elbow_deg,
             c.min_shoulder_mm,
-            c.min_limit_margin_deg
+            c.min_limit_margin_deg,
+            match c.roll_range() {
+                Some((lo, hi)) => format!("; the tool rolled {lo:.0}..{hi:.0}° about its axis"),
+                None => String::new(),
+            }
         )),
     };
     Some(ch)
+}
+
+/// The gate's check of the arm against its cell: no link, nor the spindle
+/// and tool holder, within the clearance of the part, the table or the
+/// fixture anywhere along the program (home and back included). Only where
+/// one configuration takes the program (else there are no joints to check).
+pub fn collision(c: &CellOutput, cell: &RobotCell, setup: &CellSetup) -> Option<Check> {
+    if !c.collision_checked || c.target_joints.is_empty() {
+        return None;
+    }
+    let met = c.collision.as_ref().map_or(0, |m| m.poses) as f64;
+    let ch = Check::new(
+        "robot.collision",
+        "poses where the arm, the spindle or the tool holder meets the part, the table or the fixture",
+        met,
+        "<=",
+        0.0,
+        "poses",
+    );
+    Some(match &c.collision {
+        Some(m) => {
+            let ch = ch
+                .detail(format!(
+                    "{}: {} ({} of {} poses checked, {} target(s))",
+                    m.at,
+                    m.meeting.describe(setup.clearance_mm),
+                    m.poses,
+                    m.checked,
+                    m.targets.len()
+                ))
+                .targets(m.targets.iter().copied());
+            if m.meeting.follows_tool {
+                tool_remedy(ch, &m.meeting.link, setup)
+            } else {
+                placement_remedy(ch, c, cell)
+            }
+        }
+        None => ch.detail(format!(
+            "the {}'s links and {} clear of the part, {}{} by {} mm",
+            c.arm,
+            match setup.tool_stickout_mm {
+                Some(l) => format!(
+                    "the spindle and holder (radius {} mm, down to {l} mm above the TCP)",
+                    setup.spindle_radius_mm
+                ),
+                None => "the flange (the whole tool free length, as the tool checks see it)".into(),
+            },
+            if setup.table_z_mm.is_some() {
+                "the table, "
+            } else {
+                ""
+            },
+            if setup.fixture.is_empty() {
+                "no fixture".to_string()
+            } else {
+                format!("{} fixture solid(s)", setup.fixture.len())
+            },
+            setup.clearance_mm
+        )),
+    })
+}
+
+/// The way forward where what follows the tool (the wrist, the spindle and
+/// holder) meets the cell: no placement of the base moves it.
+fn tool_remedy(ch: Check, link: &str, setup: &CellSetup) -> Check {
+    use crate::planner::model::remedy::Action;
+    ch.remedy(
+        Action::Operator,
+        format!(
+            "the {link} follows the tool wherever the arm stands: a longer tool or file (`tool_length_mm`, `[cell] tool_stickout_mm`), a slimmer holder (`spindle_radius_mm` {} mm), the tool tilted (`tool_tilt_deg`), or the part held clear of the table",
+            setup.spindle_radius_mm
+        ),
+    )
 }
 
 /// The refused check's way forward: the base where the placement search
@@ -62,7 +139,7 @@ fn placement_remedy(ch: Check, c: &CellOutput, cell: &RobotCell) -> Check {
                     t_world_from_base: pl.t_world_from_base,
                 },
                 format!(
-                    "move the arm's base to ({:.0}, {:.0}, {:.0}) mm in the robot world frame, {:.0} mm from where it stands: the whole program then takes one configuration, |A5| >= {:.1}° (limit {}°), elbow >= {:.1}°, joint limits >= {:.1}° away ({} of {} placements round the part tried take it)",
+                    "move the arm's base to ({:.0}, {:.0}, {:.0}) mm in the robot world frame, {:.0} mm from where it stands: the whole program then takes one configuration clear of the cell, |A5| >= {:.1}° (limit {}°), elbow >= {:.1}°, joint limits >= {:.1}° away ({} of {} placements round the part tried take it)",
                     q.x, q.y, q.z, pl.moved_mm, pl.min_wrist_deg, cell.min_wrist_deg, pl.min_elbow_deg, pl.min_limit_margin_deg, pl.feasible, pl.tried
                 ),
             )
@@ -70,7 +147,7 @@ fn placement_remedy(ch: Check, c: &CellOutput, cell: &RobotCell) -> Check {
         None => ch.remedy(
             Action::Operator,
             format!(
-                "no base position on the floor round the part, at the base's height and turn, takes the whole program in one configuration: raise or turn the part, or mount the {} otherwise",
+                "no base position on the floor round the part, at the base's height and turn, takes the whole program in one configuration clear of the part, the table and the fixture: raise or turn the part, move the fixture, or mount the {} otherwise",
                 c.arm
             ),
         ),

@@ -1,0 +1,109 @@
+//! Issue 39, arm collision: the cover plans clear of its cell (the part, a
+//! table at its lowest point); a fixture post put where the forearm passes
+//! at the middle of the program refuses it by `robot.collision`, naming the
+//! forearm, the post and the target, with a remedy that moves the base;
+//! applied, the program plans clear of the post.
+
+#[path = "common/cli.rs"]
+mod cli;
+use cli::{deburr, report, text};
+
+use deburr::planner::algorithms::kinematics::link_points;
+use deburr::planner::model::robot::RobotModel;
+use std::path::Path;
+use std::process::Output;
+
+fn plan(job: &Path, out: &Path) -> Output {
+    deburr()
+        .arg("plan")
+        .arg(job)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
+fn check<'a>(r: &'a serde_json::Value, id: &str) -> &'a serde_json::Value {
+    (r["gate"]["checks"].as_array().unwrap().iter())
+        .find(|c| c["id"] == id)
+        .unwrap_or_else(|| panic!("no {id} check"))
+}
+
+#[test]
+fn a_fixture_post_in_the_forearms_way_is_named_and_the_base_moves_clear_of_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = deburr()
+        .args([
+            "synth", "--part", "cover", "--seed", "1", "--merged", "--out",
+        ])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", text(&out));
+    let job = dir.path().join("cover.deburr.toml");
+    let clear = dir.path().join("clear");
+    let out = plan(&job, &clear);
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out));
+    let r = report(&clear);
+    assert_eq!(check(&r, "robot.collision")["verdict"], "pass");
+    // A post by the forearm's upper end at the program's middle target (the
+    // base at the world's origin; the forearm comes down steeply to the
+    // part, so its lower half is over the part whichever way the arm
+    // stands).
+    let order = r["robot"]["frame"]["order"].as_array().unwrap();
+    let mid = order[order.len() / 2].as_u64().unwrap() as usize;
+    let j: Vec<f64> = (r["robot"]["target_joints"][mid].as_array().unwrap().iter())
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    let p = link_points(
+        &RobotModel::default().data(),
+        &[j[0], j[1], j[2], j[3], j[4], j[5]],
+    );
+    let m = p[4].coords + (p[5].coords - p[4].coords) * 0.15;
+    let post = format!(
+        "fixture = [{{ name = \"post\", min_mm = [{}, {}, {}], max_mm = [{}, {}, {}] }}]",
+        m.x - 30.0,
+        m.y - 30.0,
+        m.z - 300.0,
+        m.x + 30.0,
+        m.y + 30.0,
+        m.z + 20.0
+    );
+    let s = std::fs::read_to_string(&job).unwrap();
+    assert!(s.contains("fixture = []"));
+    std::fs::write(&job, s.replace("fixture = []", &post)).unwrap();
+
+    let hit = dir.path().join("hit");
+    let out = plan(&job, &hit);
+    let said = text(&out);
+    assert_eq!(out.status.code(), Some(3), "{said}");
+    let r = report(&hit);
+    let c = check(&r, "robot.collision");
+    assert_eq!(c["verdict"], "fail", "{c}");
+    let detail = c["detail"].as_str().unwrap();
+    assert!(
+        detail.contains("the forearm") && detail.contains("fixture `post`"),
+        "{detail}"
+    );
+    assert!(detail.contains("target "), "{detail}");
+    let remedies = r["remedies"].as_array().unwrap();
+    assert_eq!(remedies[0]["check"], "robot.collision", "{remedies:?}");
+    assert_eq!(remedies[0]["kind"], "move_base", "{remedies:?}");
+
+    let apply = deburr().arg("remedy").arg(&job).arg("1").output().unwrap();
+    assert!(apply.status.success(), "{}", text(&apply));
+    let moved = dir.path().join("moved");
+    let out = plan(&job, &moved);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "after the remedy: {}",
+        text(&out)
+    );
+    let r = report(&moved);
+    assert_eq!(check(&r, "robot.collision")["verdict"], "pass");
+    assert_eq!(
+        r["robot"]["robot"]["T_world_from_base"],
+        remedies[0]["T_world_from_base"]
+    );
+}
