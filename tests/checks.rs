@@ -416,6 +416,77 @@ fn an_ambiguous_pose_is_settled_by_the_operators_choice_stored_in_the_job() {
     );
 }
 
+/// Issue 39, align by point pairs: the trefoil the scan leaves ambiguous,
+/// aligned by four pairs clicked 1 mm off (the CAD's points and the same
+/// points on the scan, stored in the job and read back from its file): the
+/// plan takes the pose the pairs show, the check names the pairs, and pairs
+/// that show the 120°-turned pose give that one. Pairs on one line are
+/// refused before any stage works, naming the key.
+#[test]
+fn point_pairs_clicked_on_the_cad_and_the_scan_settle_the_pose() {
+    use deburr::planner::geometry::math::Iso3;
+    use deburr::planner::model::params::PointPair;
+    let dir = tempfile::tempdir().unwrap();
+    let (j, turn) = trefoil_job(1.5, dir.path());
+    let cad = [
+        [0.0, 25.0, 20.0],
+        [-21.65, -12.5, 20.0],
+        [45.0, 0.0, 6.0],
+        [0.0, -45.0, 6.0],
+    ];
+    let pairs = |t: &Iso3| -> Vec<PointPair> {
+        (cad.iter().enumerate())
+            .map(|(k, c)| {
+                let s = t * Point3::new(c[0], c[1], c[2]);
+                let e = if k % 2 == 0 { 0.7 } else { -0.7 };
+                PointPair {
+                    cad: *c,
+                    scan: [s.x + e, s.y + e, s.z],
+                }
+            })
+            .collect()
+    };
+    let other = turn * Iso3::rotation(Vec3::z() * 120f64.to_radians());
+    let mut errors = Vec::new();
+    for t in [turn, other] {
+        let mut aligned = j.clone();
+        aligned.params.rigid.point_pairs = pairs(&t);
+        let path = dir.path().join("aligned.deburr.toml");
+        aligned.save_as(&path).unwrap();
+        let aligned = Job::load(&path).unwrap();
+        assert_eq!(aligned.params.rigid.point_pairs.len(), 4);
+        let mut pl = Pipeline::new();
+        let f = failed_checks(&mut pl, &aligned);
+        assert!(
+            !f.iter()
+                .any(|c| c.contains("pose_margin") || c.contains("stage")),
+            "{f:?}"
+        );
+        let m = pose_margin(&pl);
+        assert!(m.1.contains("aligned by 4 point pairs"), "{m:?}");
+        let fit = pl.rigid().unwrap().point_pairs.unwrap();
+        assert!(
+            fit.clicked_rms_mm < 1.5 && fit.refined_rms_mm < 2.0,
+            "{fit:?}"
+        );
+        errors.push(pose_error(&pl, &turn));
+    }
+    assert!(errors[0].0 < 1.0 && errors[0].1 < 1.0, "{errors:?}");
+    assert!(errors[1].1 > 60.0, "{errors:?}");
+    let mut line = j.clone();
+    line.params.rigid.point_pairs = (0..4)
+        .map(|k| PointPair {
+            cad: [10.0 * k as f64, 0.0, 6.0],
+            scan: [10.0 * k as f64, 0.0, 6.0],
+        })
+        .collect();
+    let f = failed_checks(&mut Pipeline::new(), &line);
+    assert!(
+        f.len() == 1 && f[0].contains("point_pairs") && f[0].contains("collinear"),
+        "{f:?}"
+    );
+}
+
 /// A near-symmetric part located 120° off: with a boss 1.5 mm wider than
 /// its twins the plan is refused as ambiguous or the true pose replaces the
 /// located one (never the wrong pose passed); 3 mm wider, the scan clearly

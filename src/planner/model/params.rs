@@ -142,7 +142,23 @@ pub struct RigidParams {
     /// own pose) or a rival's name as the report gives it ("turned 180°
     /// about z"); empty: the planner decides.
     pub choose_pose: String,
+    /// The operator's alignment by point pairs, for a part nothing else
+    /// localises: three or more points clicked on the CAD (part frame) and
+    /// the same points on the scan (robot frame), in order. Given, the pose
+    /// starts from their rigid fit and is refined by the local registration
+    /// alone (no global search), and the pose is the operator's.
+    pub point_pairs: Vec<PointPair>,
 }
+
+/// One pair of corresponding points: on the CAD (part frame, mm) and on the
+/// scan (robot frame, mm).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PointPair {
+    pub cad: [f64; 3],
+    pub scan: [f64; 3],
+}
+
 impl Default for RigidParams {
     fn default() -> Self {
         RigidParams {
@@ -161,6 +177,7 @@ impl Default for RigidParams {
             global_scales: vec![1.0],
             ransac_restarts: 1,
             choose_pose: String::new(),
+            point_pairs: Vec::new(),
         }
     }
 }

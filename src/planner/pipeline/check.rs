@@ -17,6 +17,8 @@ pub fn check_params(job: &Job) -> std::result::Result<(), (Stage, String)> {
     let p = &job.params;
     ranges::check(p)?;
     let at = |stage: Stage| move |e: Error| (stage, e.to_string());
+    crate::planner::algorithms::localise::pairs::validate(&p.rigid.point_pairs)
+        .map_err(at(Stage::Rigid))?;
     crate::planner::stages::path::validate(&p.path).map_err(at(Stage::Path))?;
     crate::planner::stages::heights::validate(&p.heights).map_err(at(Stage::Heights))?;
     crate::planner::stages::feed::validate(&p.feed).map_err(at(Stage::Feed))?;

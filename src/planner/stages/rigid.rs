@@ -11,6 +11,7 @@ use crate::planner::algorithms::localise::alternatives::{self, ALTERNATIVE_POINT
 use crate::planner::algorithms::localise::candidates::{self, VIEW_FALLBACK_FITNESS};
 use crate::planner::algorithms::localise::decide::{self, EVIDENCE_POINTS};
 use crate::planner::algorithms::localise::local::{self, BestFit};
+use crate::planner::algorithms::localise::pairs::{self, PairFit};
 use crate::planner::algorithms::localise::score::Scorer;
 use crate::planner::algorithms::prepared::Prepared;
 use crate::planner::algorithms::registration::{
@@ -52,8 +53,11 @@ pub struct RigidOutput {
     /// one fitted better.
     pub switched_to: Option<String>,
     /// The operator's choice of pose (`params.rigid.choose_pose`), where
-    /// one was made.
+    /// one was made, or the alignment by point pairs.
     pub chosen: Option<String>,
+    /// Where the operator aligned the part by point pairs: the pairs' fit
+    /// as clicked and under the refined pose.
+    pub point_pairs: Option<PairFit>,
 }
 
 impl RigidOutput {
@@ -95,7 +99,14 @@ pub fn run(
         seed,
         ..Default::default()
     };
-    let (global, inits) = if p.global {
+    // The operator's point pairs, where given, are the one start.
+    let clicked = (!p.point_pairs.is_empty())
+        .then(|| pairs::start(&p.point_pairs))
+        .transpose()?;
+    let (global, inits) = if let Some((start, _)) = clicked {
+        timings.push(("point pairs".to_string(), t0.elapsed().as_secs_f64()));
+        (None, vec![start])
+    } else if p.global {
         let (g, inits) = candidates::global_candidates(scan, cad, p, &rp, progress)?;
         timings.push(("global".to_string(), t0.elapsed().as_secs_f64()));
         (Some(g), inits)
@@ -112,7 +123,7 @@ pub fn run(
     let mut best = BestFit::new(&source, &target, &schedule, progress);
     best.try_from(&inits)?;
     let scorer = Scorer::new(scan, ALTERNATIVE_POINTS, voxel_mm);
-    if p.global {
+    if p.global && clicked.is_none() {
         let starts = Starts {
             scan,
             cad,
@@ -143,20 +154,23 @@ pub fn run(
     )?;
     let dense = Scorer::new(scan, EVIDENCE_POINTS, voxel_mm);
     let normals = &cad.frames.normals;
+    let choose = if clicked.is_some() {
+        decide::LOCATED
+    } else {
+        &p.choose_pose
+    };
     let d = decide::switch(
-        &source,
-        &target,
-        normals,
-        &schedule,
-        &alt,
-        &dense,
-        &located,
-        passes,
-        &p.choose_pose,
-        progress,
+        &source, &target, normals, &schedule, &alt, &dense, &located, passes, choose, progress,
     )?;
     timings.push(("alternatives".to_string(), t2.elapsed().as_secs_f64()));
     let t_part_from_robot = d.passes.last().map_or(inits[0], |r| r.t_target_from_source);
+    let point_pairs = clicked
+        .map(|(_, rms)| pairs::kept(&p.point_pairs, rms, &t_part_from_robot))
+        .transpose()?;
+    let chosen = match point_pairs {
+        Some(f) => Some(format!("aligned by {} point pairs", f.pairs)),
+        None => (!p.choose_pose.is_empty()).then(|| p.choose_pose.clone()),
+    };
     let (pose_margin, pose_evidence) = decide::verdict(
         &target,
         normals,
@@ -176,7 +190,8 @@ pub fn run(
         pose_evidence,
         alternatives: alt.alternatives,
         switched_to: d.switched_to,
-        chosen: (!p.choose_pose.is_empty()).then(|| p.choose_pose.clone()),
+        chosen,
+        point_pairs,
     })
 }
 

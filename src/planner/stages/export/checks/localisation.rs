@@ -179,9 +179,14 @@ fn pose_margin(i: &ExportInput, cp: &CheckParams) -> Check {
     if let Some(chosen) = &rg.chosen {
         // The operator's word settles what the scan leaves open.
         c.verdict = Verdict::Pass;
-        return c.detail(format!(
-            "the pose chosen by the operator (params.rigid.choose_pose = \"{chosen}\"); {detail}"
-        ));
+        let how = match &rg.point_pairs {
+            Some(f) => format!(
+                "{chosen}: params.rigid.point_pairs, RMS {:.2} mm as clicked, {:.2} mm refined",
+                f.clicked_rms_mm, f.refined_rms_mm
+            ),
+            None => format!("params.rigid.choose_pose = \"{chosen}\""),
+        };
+        return c.detail(format!("the pose chosen by the operator ({how}); {detail}"));
     }
     if rg.switched_to.is_some() && c.verdict == Verdict::Pass {
         c.verdict = Verdict::Marginal;
