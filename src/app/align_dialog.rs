@@ -19,6 +19,14 @@ impl AlignDialog {
         let Some(a) = self.alignment.as_mut() else {
             return out;
         };
+        if a.cad {
+            let (apply, open) = cad_window(ctx, s, a);
+            out.extend(apply);
+            if !open {
+                self.alignment = None;
+            }
+            return out;
+        }
         let files: Vec<String> = s
             .results
             .inputs
@@ -84,4 +92,72 @@ impl AlignDialog {
         }
         out
     }
+}
+
+/// The CAD-to-scan window (`[params.rigid] point_pairs`): a point on the
+/// CAD, then the same point on the scan, three pairs or more. What it asks
+/// for (an action) and whether it stays open.
+fn cad_window(
+    ctx: &egui::Context,
+    s: &Shared,
+    a: &mut crate::app::state::Alignment,
+) -> (Option<Action>, bool) {
+    let in_job = s
+        .doc
+        .job
+        .as_ref()
+        .map_or(0, |j| j.params.rigid.point_pairs.len());
+    let mut open = true;
+    let mut out = None;
+    egui::Window::new("Align CAD to scan by point pairs")
+        .open(&mut open)
+        .default_width(480.0)
+        .show(ctx, |ui| {
+            ui.label("For a part nothing else localises. Ctrl+click a point on the CAD (the nominal CAD is drawn in its own frame), then the same point on the scan; 3 or more pairs, spread over the part. Apply stores them in the job; the pose starts from their fit and the registration refines it.");
+            let next = if a.fixed_points.len() <= a.moving_points.len() {
+                "next: a point on the CAD"
+            } else {
+                "next: the same point on the scan"
+            };
+            ui.label(format!(
+                "{} point(s) on the CAD, {} on the scan — {next}",
+                a.fixed_points.len(),
+                a.moving_points.len()
+            ));
+            if a.fixed_points.len() == a.moving_points.len() {
+                match align_pairs(&a.moving_points, &a.fixed_points) {
+                    Ok((_, rms)) => {
+                        ui.label(format!(
+                            "fit RMS {rms:.2} mm over {} pairs (the CAD is nominal: the real part differs by its tolerances)",
+                            a.fixed_points.len()
+                        ));
+                    }
+                    Err(e) => {
+                        ui.colored_label(WARN, e.replace("fixed view", "CAD").replace("moving one", "scan"));
+                    }
+                }
+            }
+            if let Some(m) = &a.message {
+                ui.colored_label(WARN, m);
+            }
+            if in_job > 0 {
+                ui.label(format!("the job holds {in_job} pair(s): the pose starts from them"));
+            }
+            ui.horizontal(|ui| {
+                if ui.button("Clear").clicked() {
+                    a.fixed_points.clear();
+                    a.moving_points.clear();
+                }
+                if ui.button("Apply").clicked() {
+                    out = Some(Action::ApplyAlignment(a.clone()));
+                }
+                if in_job > 0 && ui.button("Remove the job's pairs").clicked() {
+                    out = Some(Action::ApplyAlignment(crate::app::state::Alignment {
+                        cad: true,
+                        ..Default::default()
+                    }));
+                }
+            });
+        });
+    (out, open)
 }

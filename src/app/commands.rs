@@ -19,6 +19,7 @@ pub enum Command {
     FitCell,
     TogglePlots,
     AlignViews,
+    AlignCad,
 }
 
 pub struct CommandInfo {
@@ -118,6 +119,12 @@ pub const COMMANDS: &[CommandInfo] = &[
         label: "Align views manually…",
         shortcut: sc(Modifiers::COMMAND, Key::L),
         tip: "pick 3 or more corresponding points in two views to give stitching its start",
+    },
+    CommandInfo {
+        command: Command::AlignCad,
+        label: "Align CAD to scan by point pairs…",
+        shortcut: sc(CMD_SHIFT, Key::L),
+        tip: "pick 3 or more points on the CAD and the same points on the scan: the pose starts from them, for a part nothing else localises",
     },
 ];
 

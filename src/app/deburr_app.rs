@@ -539,6 +539,10 @@ impl eframe::App for DeburrApp {
                     actions.extend(self.panels.plots.ui(ui, &shared!(self)));
                 });
         }
+        // An alignment by point pairs waits for its CAD point: a Ctrl+click
+        // takes the CAD then.
+        self.view.viewport.want_cad_pick = (self.panels.align.alignment.as_ref())
+            .is_some_and(|a| a.cad && a.fixed_points.len() <= a.moving_points.len());
         egui::CentralPanel::default().show(ui, |ui| {
             let ev = self.view.viewport.show(ui, frame, &self.view.layers);
             if let Some(e) = ev {

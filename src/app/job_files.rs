@@ -158,6 +158,13 @@ impl DeburrApp {
     /// Moves the moving scan file by the rigid fit of its picked points to
     /// the fixed file's (robot frame), written into its `T_scan_from_view`.
     pub fn apply_alignment(&mut self, a: &Alignment) -> Result<(), String> {
+        if a.cad {
+            // No points: the job's pairs removed.
+            if !a.fixed_points.is_empty() || !a.moving_points.is_empty() {
+                align_pairs(&a.moving_points, &a.fixed_points)?;
+            }
+            return self.set_point_pairs(a);
+        }
         let (m, _) = align_pairs(&a.moving_points, &a.fixed_points)?;
         let Some(job) = self.doc.job.as_mut() else {
             return Err("no job loaded".into());
@@ -171,6 +178,27 @@ impl DeburrApp {
         let t_sv = iso_from_rows(&s.t_scan_from_view).map_err(|e| e.to_string())?;
         // robot = R_rs · T_sv · x; moved: M · R_rs · T_sv · x = R_rs · T_sv' · x.
         s.t_scan_from_view = iso_to_rows(&(r_rs.inverse() * m * r_rs * t_sv));
+        self.doc.last_undo_push = None;
+        self.edited(before);
+        Ok(())
+    }
+
+    /// The CAD aligned to the scan by the picked pairs: the job's
+    /// `[params.rigid] point_pairs` (CAD in the part frame, scan in the
+    /// robot frame), or none when `a` has no points (the pairs removed).
+    pub fn set_point_pairs(&mut self, a: &Alignment) -> Result<(), String> {
+        use crate::planner::model::params::PointPair;
+        let Some(job) = self.doc.job.as_mut() else {
+            return Err("no job loaded".into());
+        };
+        let before = job.clone();
+        let xyz = |p: &crate::planner::geometry::math::Point3| [p.x, p.y, p.z];
+        job.params.rigid.point_pairs = (a.fixed_points.iter().zip(&a.moving_points))
+            .map(|(c, s)| PointPair {
+                cad: xyz(c),
+                scan: xyz(s),
+            })
+            .collect();
         self.doc.last_undo_push = None;
         self.edited(before);
         Ok(())

@@ -46,6 +46,7 @@ impl MenuBar {
                     (Command::Cancel, s.run.running),
                     (Command::Compare, s.results.segment.is_some()),
                     (Command::AlignViews, s.results.inputs.is_some()),
+                    (Command::AlignCad, s.results.inputs.is_some()),
                 ];
                 for (c, enabled) in items {
                     if commands::menu_item(ui, c, enabled) {

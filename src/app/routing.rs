@@ -143,6 +143,12 @@ impl DeburrApp {
                     ..Default::default()
                 });
             }
+            Command::AlignCad => {
+                self.panels.align.alignment = Some(Alignment {
+                    cad: true,
+                    ..Default::default()
+                });
+            }
         }
     }
 
@@ -166,7 +172,22 @@ impl DeburrApp {
     /// What the viewport asked for (a pick added or moved).
     pub fn handle(&mut self, e: viewport::Event) {
         match e {
+            viewport::Event::AddCadPick(p) => {
+                if let Some(a) = self.panels.align.alignment.as_mut().filter(|a| a.cad) {
+                    a.message = None;
+                    a.fixed_points.push(p);
+                }
+            }
             viewport::Event::AddPick(p) => {
+                if let Some(a) = self.panels.align.alignment.as_mut().filter(|a| a.cad) {
+                    a.message = None;
+                    if a.fixed_points.len() > a.moving_points.len() {
+                        a.moving_points.push(p);
+                    } else {
+                        a.message = Some("pick the point on the CAD first (Ctrl+click the CAD), then the same point on the scan".into());
+                    }
+                    return;
+                }
                 if self.panels.align.alignment.is_some() {
                     let file = self.scan_file_of(&p);
                     if let Some(a) = &mut self.panels.align.alignment {

@@ -473,6 +473,10 @@ pub fn default_config_dir() -> Option<PathBuf> {
 /// corresponding points picked on each.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Alignment {
+    /// The CAD aligned to the scan (`[params.rigid] point_pairs`): the
+    /// fixed points are on the CAD (part frame), the moving ones on the
+    /// scan; else two views.
+    pub cad: bool,
     /// Scan file indices: the fixed one and the one moved onto it.
     pub fixed: usize,
     pub moving: usize,

@@ -15,6 +15,9 @@ use glam::{Vec2, Vec3};
 #[derive(Debug, Clone, PartialEq)]
 pub enum Event {
     AddPick(Point3),
+    /// A point Ctrl+clicked on the CAD (part frame), where the viewport was
+    /// asked for one ([`Viewport::want_cad_pick`]).
+    AddCadPick(Point3),
     MovePick(usize, Point3),
 }
 
@@ -48,6 +51,9 @@ pub struct Viewport {
     moving_until: f64,
     /// Whether the last frame drew the level of detail (the camera moving).
     pub drew_lod: bool,
+    /// A Ctrl+click picks the CAD (a mesh layer `cad.*`) rather than the
+    /// scan: the next point of an alignment by point pairs.
+    pub want_cad_pick: bool,
     /// Points of the point layers the last frame drew.
     pub drawn_points: u64,
 }
@@ -72,6 +78,7 @@ impl Default for Viewport {
             moving_until: f64::NEG_INFINITY,
             drew_lod: false,
             drawn_points: 0,
+            want_cad_pick: false,
         }
     }
 }
@@ -116,6 +123,34 @@ pub fn pick_meshes(
             Some((l.name.clone(), w))
         })
         .min_by(|a, b| (a.1 - eye).length().total_cmp(&(b.1 - eye).length()))
+}
+
+/// The nearest hit of the cursor's ray on a visible CAD layer (`cad.*`),
+/// in the part frame (the layer's placement undone).
+pub fn pick_cad(
+    meshes: &[(
+        String,
+        std::sync::Arc<parry3d_f64::shape::TriMesh>,
+        nalgebra::Isometry3<f64>,
+    )],
+    layers: &[Layer],
+    cam: &Camera,
+    size: Vec2,
+    at: Vec2,
+) -> Option<Point3> {
+    let eye = cam.eye();
+    let eye = Point3::new(eye.x as f64, eye.y as f64, eye.z as f64);
+    meshes
+        .iter()
+        .filter(|(key, _, _)| key.starts_with("cad."))
+        .filter_map(|(key, m, iso)| {
+            layers.iter().find(|l| &l.key == key && l.visible)?;
+            let h = crate::render::pick::pick_mesh(m, iso, cam, size, at)?;
+            let w = Point3::new(h[0], h[1], h[2]);
+            Some(((w - eye).norm(), iso.inverse() * w))
+        })
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+        .map(|(_, p)| p)
 }
 
 fn to_point(v: Vec3) -> Point3 {
@@ -311,8 +346,11 @@ impl Viewport {
             }
         } else if resp.clicked() && ui.input(|i| i.modifiers.command || i.modifiers.ctrl) {
             if let Some(pos) = resp.interact_pointer_pos() {
-                if let Some((_, _, w)) = pick_scan(layers, &self.camera, size, self.local(pos), 8.0)
-                {
+                let at = self.local(pos);
+                if self.want_cad_pick {
+                    event = pick_cad(&self.meshes, layers, &self.camera, size, at)
+                        .map(Event::AddCadPick);
+                } else if let Some((_, _, w)) = pick_scan(layers, &self.camera, size, at, 8.0) {
                     event = Some(Event::AddPick(to_point(w)));
                 }
             }

@@ -24,21 +24,20 @@ pub fn localisation(i: &ExportInput, cp: &CheckParams) -> Vec<Check> {
         );
         return out;
     };
-    out.push(
-        Check::new(
-            "localisation.fitness",
-            "share of scan points the located CAD explains",
-            r.fitness,
-            ">=",
-            cp.min_fitness,
-            "",
-        )
-        .detail(if r.fitness < cp.min_fitness {
-            "the CAD explains too little of the scan: another object, a wrong pose (turned over, a near-symmetric copy) or too few points; check the scan and the pose"
-        } else {
-            ""
-        }),
+    let fit = Check::new(
+        "localisation.fitness",
+        "share of scan points the located CAD explains",
+        r.fitness,
+        ">=",
+        cp.min_fitness,
+        "",
     );
+    out.push(if r.fitness < cp.min_fitness {
+        let fit = fit.detail("the CAD explains too little of the scan: another object, a wrong pose (turned over, a near-symmetric copy) or too few points; check the scan and the pose");
+        align_by_pairs(fit, i.rigid)
+    } else {
+        fit
+    });
     // The scan's own scatter adds to the misfit the limit allows, in
     // quadrature: a right pose on a 1.2 mm lidar scan reads its scatter.
     let scatter = i.segment.sampling.map_or(0.0, |s| s.noise_mm);
@@ -224,9 +223,21 @@ fn choose_remedies(c: Check, rg: &crate::planner::stages::rigid::RigidOutput) ->
     let (w1, w2) = (words(&own, e.pose_only), words(&rival, e.rival_only));
     let c = c.remedy(Action::ChoosePose { pose: own.clone() }, w1);
     if rival == own {
+        return align_by_pairs(c, rg);
+    }
+    align_by_pairs(c.remedy(Action::ChoosePose { pose: rival }, w2), rg)
+}
+
+/// The way forward where no pose the planner found is right: the operator
+/// aligns the part by point pairs (unless the pose already came from them).
+fn align_by_pairs(c: Check, rg: &crate::planner::stages::rigid::RigidOutput) -> Check {
+    if rg.point_pairs.is_some() {
         return c;
     }
-    c.remedy(Action::ChoosePose { pose: rival }, w2)
+    c.remedy(
+        crate::planner::model::remedy::Action::Operator,
+        "align the part by point pairs: three or more points clicked on the CAD and the same points on the scan (Run → Align CAD to scan by point pairs…, or [[params.rigid.point_pairs]] in the job), refined by the registration",
+    )
 }
 
 /// A node's line of sight to a sensor starts this far out along its normal,
