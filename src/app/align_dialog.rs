@@ -113,7 +113,7 @@ fn cad_window(
         .open(&mut open)
         .default_width(480.0)
         .show(ctx, |ui| {
-            ui.label("For a part nothing else localises. Ctrl+click a point on the CAD (the nominal CAD is drawn in its own frame), then the same point on the scan; 3 or more pairs, spread over the part. Apply stores them in the job; the pose starts from their fit and the registration refines it.");
+            ui.label("For a part nothing else localises. Ctrl+click a point on the CAD (where the registration placed it, or the nominal CAD in its own frame), then the same point on the scan; 3 or more pairs, spread over the part. Apply stores them in the job; the pose starts from their fit and the registration refines it.");
             let next = if a.fixed_points.len() <= a.moving_points.len() {
                 "next: a point on the CAD"
             } else {

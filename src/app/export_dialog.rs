@@ -55,6 +55,9 @@ impl ExportDialog {
                             ui.label("No plan yet: the pipeline has not reached the export stage.");
                             return;
                         };
+                        // A refusal's ways forward first, where they are seen
+                        // without scrolling; the plan and its checks below.
+                        out.extend(remedies_section(ui, &plan.export.gate, s.doc.job.as_ref()));
                         for l in plan.summary_lines() {
                             ui.add(egui::Label::new(l).wrap());
                         }
@@ -62,7 +65,6 @@ impl ExportDialog {
                         if let Some(i) = gate_section(ui, &plan.export.gate) {
                             out.push(Action::LookAt(i));
                         }
-                        out.extend(remedies_section(ui, &plan.export.gate, s.doc.job.as_ref()));
                         ui.separator();
                         out.extend(self.folder(ui, plan.export.gate.passed));
                         ui.separator();
@@ -249,7 +251,6 @@ fn remedies_section(
     if list.is_empty() {
         return None;
     }
-    ui.separator();
     ui.strong("Ways forward");
     let mut out = None;
     for (k, r) in list.iter().enumerate() {
@@ -271,6 +272,7 @@ fn remedies_section(
             ui.add(egui::Label::new(format!("[{}] {}", r.check, r.words)).wrap());
         });
     }
+    ui.separator();
     out
 }
 

@@ -3,6 +3,7 @@
 
 mod common;
 mod deform;
+mod placement;
 mod register;
 #[cfg(feature = "gui")]
 mod render;
@@ -12,6 +13,7 @@ mod workflow;
 
 pub use common::Row;
 pub use deform::deform;
+pub use placement::{placement, PlacementRow};
 pub use register::register;
 #[cfg(feature = "gui")]
 pub use render::{render, LOD_POINTS};

@@ -196,6 +196,19 @@ pub enum BenchWhat {
         #[arg(long)]
         json: Option<PathBuf>,
     },
+    /// The placement search (issue 39): the export stage on a job (default:
+    /// the demo) with the arm's base in place and moved 400 mm behind the
+    /// program, the search at 7x9 to 52x72 rings x bearings.
+    Placement {
+        #[arg(long, default_value_t = 3)]
+        reps: usize,
+        /// Job file (default: the bundled demo part).
+        #[arg(long = "on")]
+        on: Option<PathBuf>,
+        /// Write the rows as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
     /// The app's edit-to-result latency on a job (default: the demo): after
     /// a change of B_thr, w1, w2, the safety factor or the feed table, the
     /// time to recolour the burr mask (from the last features) and to

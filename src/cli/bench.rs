@@ -51,6 +51,15 @@ pub fn bench_cmd(what: &BenchWhat) -> Result<()> {
             }
             Ok(())
         }
+        BenchWhat::Placement { reps, on, json } => {
+            let job = on.clone().unwrap_or_else(super::common::demo_job);
+            let rows = crate::bench::placement(&job, *reps)?;
+            if let Some(j) = json {
+                let text = serde_json::to_string_pretty(&rows)?;
+                io::write_atomic(j, |w| w.write_all(text.as_bytes()))?;
+            }
+            Ok(())
+        }
         #[cfg(feature = "gui")]
         BenchWhat::Workflow { reps, on, json } => {
             let job = on.clone().unwrap_or_else(super::common::demo_job);

@@ -20,9 +20,6 @@ const SCREEN_POSES: usize = 48;
 const FINALISTS: usize = 12;
 /// Rounds of finalists checked at most, where the arm meets the cell.
 const MAX_ROUNDS: usize = 8;
-/// Rings and bearings of the search round the program's centre.
-const RINGS: usize = 26;
-const BEARINGS: usize = 36;
 
 /// A placement found.
 #[derive(Debug, Clone, Serialize)]
@@ -65,13 +62,16 @@ fn plan_at(
 /// base's height and turn as `cell` has them) where one configuration takes
 /// every pose and `clear` says the arm keeps clear of the cell, the widest
 /// margin (counted alike past [`MARGIN_CAP_DEG`]), then the shortest move.
-/// None where none does.
+/// `grid`: rings (a fifth of the arm's reach out to all of it) and bearings
+/// per ring. None where none does.
 pub fn search(
     cell: &RobotCell,
     world: &[Iso3],
     flange_from_tcp: &Iso3,
     clear: &(dyn Fn(&Iso3, &JointPath) -> bool + Sync),
+    grid: (usize, usize),
 ) -> Option<Placement> {
+    let (rings, bearings) = (grid.0.max(2), grid.1.max(1));
     if world.is_empty() {
         return None;
     }
@@ -84,11 +84,11 @@ pub fn search(
         / world.len() as f64;
     let step = (world.len() / SCREEN_POSES).max(1);
     let screen: Vec<Iso3> = world.iter().step_by(step).copied().collect();
-    let candidates: Vec<Iso3> = (0..RINGS)
-        .flat_map(|i| (0..BEARINGS).map(move |j| (i, j)))
+    let candidates: Vec<Iso3> = (0..rings)
+        .flat_map(|i| (0..bearings).map(move |j| (i, j)))
         .map(|(i, j)| {
-            let d = reach_mm * (0.2 + 0.8 * i as f64 / (RINGS - 1) as f64);
-            let th = std::f64::consts::TAU * j as f64 / BEARINGS as f64;
+            let d = reach_mm * (0.2 + 0.8 * i as f64 / (rings - 1) as f64);
+            let th = std::f64::consts::TAU * j as f64 / bearings as f64;
             let mut t = now;
             t.translation.vector.x = centre.x - d * th.cos();
             t.translation.vector.y = centre.y - d * th.sin();

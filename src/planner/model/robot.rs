@@ -249,6 +249,10 @@ pub struct CellSetup {
     /// below the flange).
     pub spindle_radius_mm: f64,
     pub tool_stickout_mm: Option<f64>,
+    /// The placement search's grid round the program: rings (from a fifth
+    /// of the arm's reach out to all of it) and bearings per ring.
+    pub placement_rings: usize,
+    pub placement_bearings: usize,
 }
 
 impl Default for CellSetup {
@@ -260,6 +264,8 @@ impl Default for CellSetup {
             clearance_mm: 5.0,
             spindle_radius_mm: 30.0,
             tool_stickout_mm: None,
+            placement_rings: 26,
+            placement_bearings: 36,
         }
     }
 }
@@ -286,6 +292,14 @@ impl CellSetup {
             return Err(format!(
                 "cell: tool_stickout_mm = {} is longer than the tool ({tool_length_mm} mm)",
                 self.stickout_mm(tool_length_mm)
+            ));
+        }
+        if !(2..=200).contains(&self.placement_rings)
+            || !(4..=720).contains(&self.placement_bearings)
+        {
+            return Err(format!(
+                "cell: placement_rings = {} must be 2 to 200 and placement_bearings = {} 4 to 720",
+                self.placement_rings, self.placement_bearings
             ));
         }
         if let Some(z) = self.table_z_mm {

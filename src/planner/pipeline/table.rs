@@ -295,14 +295,7 @@ impl Row for ExportRow {
     /// checks' thresholds and the robot cell.
     type Params = ExportStageParams;
     fn params(job: &Job) -> Self::Params {
-        let p = &job.params;
-        ExportStageParams {
-            export: p.export.clone(),
-            feed: p.feed.clone(),
-            checks: p.checks.clone(),
-            robot: job.robot.clone(),
-            cell: job.cell.clone(),
-        }
+        ExportStageParams::of(job)
     }
 }
 impl RunRow for ExportRow {

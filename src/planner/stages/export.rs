@@ -72,6 +72,20 @@ pub struct ExportStageParams {
     pub cell: CellSetup,
 }
 
+impl ExportStageParams {
+    /// What the export stage reads of `job`.
+    pub fn of(job: &crate::planner::model::job::Job) -> Self {
+        let p = &job.params;
+        ExportStageParams {
+            export: p.export.clone(),
+            feed: p.feed.clone(),
+            checks: p.checks.clone(),
+            robot: job.robot.clone(),
+            cell: job.cell.clone(),
+        }
+    }
+}
+
 /// Every check limit that differs from its default, as
 /// `name = value (default d)`: the program's header and report.json record
 /// them (a limit moved to let a plan through is on the record).

@@ -111,7 +111,8 @@ pub fn run(
         // Where the base could stand instead, the arm clear of the cell
         // (what follows the tool meets the same wherever it stands).
         let clear = |base: &Iso3, jp: &JointPath| sweep_at(base, &jp.joints, true).is_none();
-        out.placement = placement::search(cell, poses, &planned.mount, &clear);
+        let grid = (setup.placement_rings, setup.placement_bearings);
+        out.placement = placement::search(cell, poses, &planned.mount, &clear, grid);
     }
     if let Some(jp) = &jp {
         take_joints(&mut out, jp, label, &seq, path.closed);

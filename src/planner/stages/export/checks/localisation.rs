@@ -236,7 +236,7 @@ fn align_by_pairs(c: Check, rg: &crate::planner::stages::rigid::RigidOutput) -> 
     }
     c.remedy(
         crate::planner::model::remedy::Action::Operator,
-        "align the part by point pairs: three or more points clicked on the CAD and the same points on the scan (Run → Align CAD to scan by point pairs…, or [[params.rigid.point_pairs]] in the job), refined by the registration",
+        "align the part by point pairs: three or more points clicked on the CAD and the same points on the scan (the menu Run, Align CAD to scan by point pairs…; or [[params.rigid.point_pairs]] in the job), refined by the registration",
     )
 }
 

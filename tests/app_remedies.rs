@@ -1,0 +1,233 @@
+//! Issue 39 in the app, in egui_kittest's headless harness with the wgpu
+//! renderer: a pose the scan leaves ambiguous chosen by its remedy's
+//! button, and the part aligned by point pairs Ctrl+clicked on the CAD and
+//! on the scan.
+#![cfg(feature = "gui")]
+
+#[path = "common/app.rs"]
+mod app;
+#[path = "common/trefoil.rs"]
+mod trefoil;
+use app::wait;
+
+use deburr::app::action::Action;
+use deburr::app::commands::Command;
+use deburr::app::DeburrApp;
+use deburr::planner::geometry::math::{Iso3, Point3};
+use deburr::planner::model::remedy::Action as Remedy;
+use eframe::egui;
+use egui_kittest::kittest::Queryable;
+use egui_kittest::Harness;
+
+fn idle(a: &DeburrApp) -> bool {
+    !a.run.running && a.results.plan.is_some()
+}
+
+/// The pose check's verdict and detail in the app's last plan.
+fn pose_check(h: &Harness<DeburrApp>) -> (bool, String) {
+    let g = &h.state().results.plan.as_ref().unwrap().export.gate;
+    let c = g
+        .checks
+        .iter()
+        .find(|c| c.id == "localisation.pose_margin")
+        .unwrap();
+    (c.failed(), c.detail.clone())
+}
+
+/// The located pose against the true one: (mm, degrees).
+fn pose_error(h: &Harness<DeburrApp>, truth: &Iso3) -> (f64, f64) {
+    let t = h
+        .state()
+        .results
+        .plan
+        .as_ref()
+        .unwrap()
+        .rigid
+        .t_robot_from_part;
+    let e = truth.inverse() * t;
+    (e.translation.vector.norm(), e.rotation.angle().to_degrees())
+}
+
+/// Ctrl+click at the screen position of world point `p`.
+fn ctrl_click(h: &mut Harness<DeburrApp>, p: &Point3) {
+    let (cam, rect, size) = {
+        let v = &h.state().view.viewport;
+        (v.camera, v.rect, v.size)
+    };
+    let (s, _) = cam
+        .project(glam::Vec3::new(p.x as f32, p.y as f32, p.z as f32), size)
+        .expect("the point is in view");
+    let pos = rect.min + egui::vec2(s.x, s.y);
+    let ctrl = egui::Modifiers {
+        ctrl: true,
+        command: true,
+        ..Default::default()
+    };
+    h.hover_at(pos);
+    h.step();
+    for pressed in [true, false] {
+        h.event_modifiers(
+            egui::Event::PointerButton {
+                pos,
+                button: egui::PointerButton::Primary,
+                pressed,
+                modifiers: ctrl,
+            },
+            ctrl,
+        );
+        h.step();
+    }
+    h.run_steps(2);
+}
+
+/// The trefoil (one boss 1.5 mm wider than its twins) is refused as
+/// ambiguous; the Export window's first remedy chooses a pose, stored in
+/// the job, and the plan says the operator chose it; Undo takes it back.
+/// Then Run → Align CAD to scan: the three boss tops Ctrl+clicked on the
+/// CAD and the same three on the scan, applied, plan on the true pose.
+#[test]
+fn a_pose_is_chosen_by_its_button_and_aligned_by_clicked_pairs() {
+    if !app::gpu_available() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let (j, turn) = trefoil::trefoil_job(1.5, dir.path());
+    let job = dir.path().join("trefoil.deburr.toml");
+    j.save_as(&job).unwrap();
+    let mut h = app::app_on(job.clone(), [1280.0, 800.0], None);
+    h.state_mut().view.settings.show_plots = false;
+    wait(&mut h, "the first plan", 600, idle);
+    assert!(pose_check(&h).0, "{:?}", pose_check(&h));
+    let first = h
+        .state()
+        .results
+        .plan
+        .as_ref()
+        .unwrap()
+        .export
+        .gate
+        .remedies();
+    let Some(Remedy::ChoosePose { pose }) = first.first().map(|r| r.action.clone()) else {
+        panic!("remedy 1 chooses no pose: {first:?}");
+    };
+    h.state_mut().panels.export.show(&job);
+    h.run_steps(2);
+    h.get_by_label("Apply 1").click();
+    h.run_steps(2);
+    wait(&mut h, "the plan on the chosen pose", 600, |a| {
+        idle(a)
+            && !a
+                .results
+                .plan
+                .as_ref()
+                .unwrap()
+                .export
+                .gate
+                .failed_checks()
+                .any(|c| c.id == "localisation.pose_margin")
+    });
+    let stored = h
+        .state()
+        .doc
+        .job
+        .as_ref()
+        .unwrap()
+        .params
+        .rigid
+        .choose_pose
+        .clone();
+    assert_eq!(stored, pose);
+    assert!(
+        pose_check(&h).1.contains("chosen by the operator"),
+        "{:?}",
+        pose_check(&h)
+    );
+    h.state_mut().undo();
+    h.run_steps(2);
+    assert!(h
+        .state()
+        .doc
+        .job
+        .as_ref()
+        .unwrap()
+        .params
+        .rigid
+        .choose_pose
+        .is_empty());
+    wait(&mut h, "the plan after Undo", 600, idle);
+    h.state_mut().panels.export = Default::default();
+
+    // The boss tops, on the CAD (part frame) and on the scan.
+    h.state_mut().apply(Action::Command(Command::AlignCad));
+    h.run_steps(2);
+    assert!(h
+        .query_by_label("Align CAD to scan by point pairs")
+        .is_some());
+    let tops: Vec<Point3> = [90.0f64, 210.0, 330.0]
+        .iter()
+        .map(|d| {
+            let a = d.to_radians();
+            Point3::new(25.0 * a.cos(), 25.0 * a.sin(), 20.0)
+        })
+        .collect();
+    // From above, where the boss tops are in sight.
+    // (Zoomed out so the scan's 0.8 mm spacing is under the picker's 2 px
+    // cells: nearer, a point seen through the gaps can be taken.)
+    let cam = &mut h.state_mut().view.viewport.camera;
+    cam.preset(deburr::render::camera::ViewPreset::Top);
+    cam.distance *= 3.0;
+    h.run_steps(2);
+    // The CAD where the registration placed it (wherever that is).
+    let placed = (h.state().view.viewport.meshes.iter())
+        .find(|m| m.0 == "cad.placed")
+        .expect("the placed CAD can be picked")
+        .2;
+    for c in &tops {
+        ctrl_click(&mut h, &(placed * c));
+        ctrl_click(&mut h, &(turn * c));
+    }
+    let a = h.state().panels.align.alignment.clone().unwrap();
+    assert_eq!(
+        (a.fixed_points.len(), a.moving_points.len()),
+        (3, 3),
+        "{a:?}"
+    );
+    for (got, c) in a.fixed_points.iter().zip(&tops) {
+        assert!((got - c).norm() < 4.0, "CAD pick {got} for {c}");
+    }
+    for (got, c) in a.moving_points.iter().zip(&tops) {
+        assert!(
+            (got - turn * c).norm() < 4.0,
+            "scan pick {got} for {}",
+            turn * c
+        );
+    }
+    h.get_by_label("Apply").click();
+    h.run_steps(2);
+    assert_eq!(
+        h.state()
+            .doc
+            .job
+            .as_ref()
+            .unwrap()
+            .params
+            .rigid
+            .point_pairs
+            .len(),
+        3
+    );
+    wait(&mut h, "the plan from the pairs", 600, |a| {
+        idle(a) && a.results.plan.as_ref().unwrap().rigid.point_pairs.is_some()
+    });
+    eprintln!(
+        "pairs: {:?}",
+        h.state().results.plan.as_ref().unwrap().rigid.point_pairs
+    );
+    let (failed, detail) = pose_check(&h);
+    assert!(
+        !failed && detail.contains("aligned by 3 point pairs"),
+        "{detail}"
+    );
+    let e = pose_error(&h, &turn);
+    assert!(e.0 < 1.0 && e.1 < 1.0, "{e:?}");
+}
