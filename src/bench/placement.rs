@@ -12,9 +12,10 @@ use anyhow::{Context, Result};
 use serde::Serialize;
 use std::path::Path;
 
-/// How far behind the program's centre the base is put, mm: close enough
-/// that the arm cannot take the whole contour in one configuration.
-const BEHIND_MM: f64 = 400.0;
+/// How far behind the program's centre the base is put, mm, in turn: the
+/// first where the arm cannot take the whole program (the search runs) is
+/// timed. 0: the base under the part.
+const BEHIND_MM: [f64; 5] = [400.0, 250.0, 150.0, 50.0, 0.0];
 
 /// Grids timed: (rings, bearings); the job's default is (26, 36).
 const GRIDS: [(usize, usize); 4] = [(7, 9), (13, 18), (26, 36), (52, 72)];
@@ -72,7 +73,8 @@ fn row(case: &str, sp: &ExportStageParams, t: &Timing, out: &export::ExportOutpu
 
 /// `deburr bench placement`: the job planned once, then its export stage
 /// timed `reps` times with the base in place and with the base moved
-/// [`BEHIND_MM`] behind the program at each of [`GRIDS`].
+/// behind the program (the first of [`BEHIND_MM`] the arm cannot take) at
+/// each of [`GRIDS`].
 pub fn placement(job_path: &Path, reps: usize) -> Result<Vec<PlacementRow>> {
     let job = Job::load(job_path).with_context(|| format!("loading {}", job_path.display()))?;
     let mut pl = Pipeline::new();
@@ -121,8 +123,20 @@ pub fn placement(job_path: &Path, reps: usize) -> Result<Vec<PlacementRow>> {
         .fold(nalgebra::Vector3::zeros(), |s, p| s + p.coords)
         / n;
     let mut moved = sp.clone();
-    moved.robot.t_world_from_base[0][3] = centre.x - BEHIND_MM;
-    moved.robot.t_world_from_base[1][3] = centre.y;
+    let searched = |sp: &ExportStageParams| {
+        run(sp).is_ok_and(|o| o.cell.failure.is_some() || o.cell.placement.is_some())
+    };
+    let behind = BEHIND_MM.into_iter().find(|d| {
+        moved.robot.t_world_from_base[0][3] = centre.x - d;
+        moved.robot.t_world_from_base[1][3] = centre.y;
+        searched(&moved)
+    });
+    let Some(behind) = behind else {
+        anyhow::bail!(
+            "the arm takes the program from every base position tried: no search to time"
+        );
+    };
+    println!("# the base {behind} mm behind the program's centre: the search runs");
     for (rings, bearings) in GRIDS {
         moved.cell.placement_rings = rings;
         moved.cell.placement_bearings = bearings;
@@ -132,9 +146,6 @@ pub fn placement(job_path: &Path, reps: usize) -> Result<Vec<PlacementRow>> {
             .unwrap()
             .as_ref()
             .map_err(|e| anyhow::anyhow!("{e}"))?;
-        if out.cell.placement.is_none() && out.gate.passed {
-            println!("# the base {BEHIND_MM} mm behind the program plans as it is: no search ran");
-        }
         rows.push(row("base moved", &moved, &t, out));
     }
     Ok(rows)
