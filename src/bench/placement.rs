@@ -71,6 +71,16 @@ fn row(case: &str, sp: &ExportStageParams, t: &Timing, out: &export::ExportOutpu
     r
 }
 
+/// The last timed call's output.
+fn last(
+    outs: &[crate::planner::core::error::Result<export::ExportOutput>],
+) -> Result<&export::ExportOutput> {
+    outs.last()
+        .context("no timed call")?
+        .as_ref()
+        .map_err(|e| anyhow::anyhow!("{e}"))
+}
+
 /// `deburr bench placement`: the job planned once, then its export stage
 /// timed `reps` times with the base in place and with the base moved
 /// behind the program (the first of [`BEHIND_MM`] the arm cannot take) at
@@ -106,15 +116,7 @@ pub fn placement(job_path: &Path, reps: usize) -> Result<Vec<PlacementRow>> {
     let run = |sp: &ExportStageParams| export::run(&input, sp, &Progress::none());
     let mut rows = Vec::new();
     let (t, outs) = timed(reps, |_| run(&sp));
-    rows.push(row(
-        "base in place",
-        &sp,
-        &t,
-        outs.last()
-            .unwrap()
-            .as_ref()
-            .map_err(|e| anyhow::anyhow!("{e}"))?,
-    ));
+    rows.push(row("base in place", &sp, &t, last(&outs)?));
     let n = plan.path.tcp.len().max(1) as f64;
     let centre = plan
         .path
@@ -141,11 +143,7 @@ pub fn placement(job_path: &Path, reps: usize) -> Result<Vec<PlacementRow>> {
         moved.cell.placement_rings = rings;
         moved.cell.placement_bearings = bearings;
         let (t, outs) = timed(reps, |_| run(&moved));
-        let out = outs
-            .last()
-            .unwrap()
-            .as_ref()
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        let out = last(&outs)?;
         rows.push(row("base moved", &moved, &t, out));
     }
     Ok(rows)
