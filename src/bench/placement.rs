@@ -14,8 +14,9 @@ use std::path::Path;
 
 /// How far behind the program's centre the base is put, mm, in turn: the
 /// first where the arm cannot take the whole program (the search runs) is
-/// timed. 0: the base under the part.
-const BEHIND_MM: [f64; 5] = [400.0, 250.0, 150.0, 50.0, 0.0];
+/// timed (an IRB 2600 takes the demo from under the part and from 400 mm
+/// behind it; 2-3 m is out of its reach).
+const BEHIND_MM: [f64; 5] = [400.0, 1000.0, 1500.0, 2000.0, 3000.0];
 
 /// Grids timed: (rings, bearings); the job's default is (26, 36).
 const GRIDS: [(usize, usize); 4] = [(7, 9), (13, 18), (26, 36), (52, 72)];
