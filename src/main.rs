@@ -46,9 +46,12 @@ fn main() -> ExitCode {
                 Err(e) => Err(e),
             }
         }
-        Some(Command::Remedy { job, n, report }) => {
-            cli::remedy_cmd(&job, n, report.as_deref()).map(|_| true)
-        }
+        Some(Command::Remedy {
+            job,
+            n,
+            report,
+            scan,
+        }) => cli::remedy_cmd(&job, n, report.as_deref(), scan.as_deref()).map(|_| true),
         Some(Command::Eval {
             part,
             corpus,

@@ -231,3 +231,58 @@ fn a_pose_is_chosen_by_its_button_and_aligned_by_clicked_pairs() {
     let e = pose_error(&h, &turn);
     assert!(e.0 < 1.0 && e.1 < 1.0, "{e:?}");
 }
+
+/// Issue 39, item 5 in the app: a view remedy's scan (the button opens the
+/// native file dialog, which the harness cannot click, so its action is
+/// sent as the dialog's answer would send it) is added to the job as one
+/// more view, its viewpoint the remedy's eye; the plan runs on every
+/// file, and Undo takes the file out again.
+#[test]
+fn a_scan_from_the_suggested_view_is_added_and_undone() {
+    use deburr::planner::geometry::cloud::PointCloud;
+    use deburr::planner::model::remedy::Remedy as R;
+    if !app::gpu_available() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let case = app::cover(5);
+    deburr::planner::synth::write_case(&case, dir.path(), "views").unwrap();
+    let job = dir.path().join("views.deburr.toml");
+    // Another view of the same part: every third point of its scan.
+    let pts: Vec<Point3> = case.scan.points.iter().step_by(3).copied().collect();
+    let extra = dir.path().join("view_more.ply");
+    deburr::planner::io::write_cloud_ply(&extra, &PointCloud::from_points(pts)).unwrap();
+    let mut h = app::app_on(job.clone(), [1280.0, 800.0], None);
+    h.state_mut().view.settings.show_plots = false;
+    wait(&mut h, "the first plan", 600, idle);
+    let files = |h: &Harness<DeburrApp>| h.state().doc.job.as_ref().unwrap().scans.len();
+    let n = files(&h);
+    let r = R {
+        check: "path.on_scanned_wall".into(),
+        action: Remedy::AddView {
+            eye_mm: [400.0, 0.0, 300.0],
+            look_at_mm: [0.0, 0.0, 10.0],
+            spacing_mm: 1.5,
+        },
+        words: "add a view from there".into(),
+    };
+    h.state_mut()
+        .apply(Action::AddScan(Box::new(r), extra.clone()));
+    h.run_steps(2);
+    assert_eq!(files(&h), n + 1);
+    wait(&mut h, "the plan with the added view", 600, |a| {
+        idle(a)
+            && a.results
+                .inputs
+                .as_ref()
+                .is_some_and(|i| i.scan_files.len() == n + 1)
+    });
+    let vp = h.state().doc.job.as_ref().unwrap().scans[n].viewpoint_mm;
+    assert!(
+        vp.is_some(),
+        "the added view's viewpoint is the remedy's eye"
+    );
+    h.state_mut().undo();
+    h.run_steps(2);
+    assert_eq!(files(&h), n);
+}

@@ -227,4 +227,46 @@ profile_mm = 0.5
         .find(|r| r["check"] == "robot.configuration")
         .unwrap_or_else(|| panic!("no placement: {remedies:?}"));
     assert_eq!(base["kind"], "move_base");
+    // The view is machine-readable (issue 39, item 5): the scanner's eye and
+    // where it looks, robot frame. `deburr remedy` without the new file
+    // says to give it; with it (here the same part's 90° view), the job
+    // gains the view, its viewpoint the remedy's eye.
+    let (n, view) = (remedies.iter().enumerate())
+        .find(|(_, r)| r["kind"] == "add_view")
+        .unwrap_or_else(|| panic!("no view remedy: {remedies:?}"));
+    let eye: Vec<f64> = (view["eye_mm"].as_array().unwrap().iter())
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert_eq!(eye.len(), 3, "{view:?}");
+    assert!(view["spacing_mm"].as_f64().unwrap() > 1.0, "{view:?}");
+    let report_path = out_dir.join("report.json");
+    let remedy = |extra: &[&std::ffi::OsStr]| {
+        deburr()
+            .arg("remedy")
+            .arg(&job)
+            .arg((n + 1).to_string())
+            .arg("--report")
+            .arg(&report_path)
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let bare = remedy(&[]);
+    let said = String::from_utf8_lossy(&bare.stderr);
+    assert!(!bare.status.success() && said.contains("--scan"), "{said}");
+    let second = d.join("shape1_90deg_filtered_scan.pcd");
+    let added = remedy(&["--scan".as_ref(), second.as_os_str()]);
+    let said = String::from_utf8_lossy(&added.stderr);
+    assert!(added.status.success(), "{said}");
+    let j = deburr::planner::model::job::Job::load(&job).unwrap();
+    assert_eq!(j.scans.len(), 2);
+    assert_eq!(
+        j.scans[1].path.canonicalize().unwrap(),
+        second.canonicalize().unwrap()
+    );
+    let vp = j.scans[1].viewpoint_mm.unwrap();
+    assert!(
+        (0..3).all(|k| (vp[k] - eye[k]).abs() < 1e-6),
+        "{vp:?} {eye:?}"
+    );
 }

@@ -31,6 +31,9 @@ pub enum Action {
     OpenPath(PathBuf),
     /// The job as the parameter fields left it (one edit, for undo).
     EditJob(Box<Job>),
+    /// A scan file added to the job as a view remedy asks (the file
+    /// scanned from the remedy's view).
+    AddScan(Box<crate::planner::model::remedy::Remedy>, PathBuf),
     /// Show the tolerance variant of this rank (0-based).
     SelectVariant(usize),
     /// Show this method's deformation layers.

@@ -266,6 +266,20 @@ fn remedies_section(
                         }
                     }
                 }
+            } else if r.needs_scan() {
+                let b = ui
+                    .button(format!("Add a scan {}", k + 1))
+                    .on_hover_text("the file scanned from this view (drawn as a frustum in the 3D view): added to the job as one more view, and planned again (Undo takes it back)");
+                if b.clicked() {
+                    let dir = job.and_then(|j| j.scans.first()).and_then(|s| s.path.parent().map(|p| p.to_path_buf()));
+                    if let Some(p) = super::file_pick::open_file(
+                        "Scan from the suggested view",
+                        &[super::file_pick::CLOUDS],
+                        dir.as_deref(),
+                    ) {
+                        out = Some(Action::AddScan(Box::new((*r).clone()), p));
+                    }
+                }
             } else {
                 ui.label(format!("{}.", k + 1));
             }

@@ -183,6 +183,23 @@ impl DeburrApp {
         Ok(())
     }
 
+    /// The scan `path` added to the job as the view remedy `r` asks
+    /// (undoable), and the job planned again.
+    pub fn add_scan(
+        &mut self,
+        r: &crate::planner::model::remedy::Remedy,
+        path: &std::path::Path,
+    ) -> Result<(), String> {
+        let Some(job) = self.doc.job.as_mut() else {
+            return Err("no job loaded".into());
+        };
+        let before = job.clone();
+        r.add_scan(job, path).map_err(|e| e.to_string())?;
+        self.doc.last_undo_push = None;
+        self.edited(before);
+        Ok(())
+    }
+
     /// The CAD aligned to the scan by the picked pairs: the job's
     /// `[params.rigid] point_pairs` (CAD in the part frame, scan in the
     /// robot frame), or none when `a` has no points (the pairs removed).

@@ -4,7 +4,7 @@
 //! chosen in a plot, the methods compared, and the arm.
 
 use super::scene::{f3, mat4, mesh_geometry};
-use crate::planner::geometry::math::{Iso3, Point3};
+use crate::planner::geometry::math::{Iso3, Point3, Vec3};
 use crate::render::colormap::Colormap;
 use crate::render::layers::{ColourMode, Geometry, Layer};
 
@@ -155,6 +155,7 @@ pub fn check_layers(plan: &crate::planner::pipeline::Plan) -> Vec<Layer> {
         checked_targets_layer(plan),
         rival_pose_layer(plan),
         bridged_layer(&plan.path),
+        suggested_views_layer(plan),
     ]
     .into_iter()
     .flatten()
@@ -279,6 +280,54 @@ fn bridged_layer(path: &crate::planner::stages::path::PathOutput) -> Option<Laye
     );
     l.model = mat4(&path.t_robot_from_part);
     Some(l)
+}
+
+/// The views the remedies suggest, each as a frustum from the scanner's eye
+/// to a square round where it looks (a 40° field), robot frame.
+fn suggested_views_layer(plan: &crate::planner::pipeline::Plan) -> Option<Layer> {
+    use crate::planner::model::remedy::Action;
+    let mut segments = Vec::new();
+    for r in plan.export.gate.remedies() {
+        let Action::AddView {
+            eye_mm, look_at_mm, ..
+        } = &r.action
+        else {
+            continue;
+        };
+        let (e, c) = (Vec3::from(*eye_mm), Vec3::from(*look_at_mm));
+        let d = c - e;
+        let half = d.norm() * (20f64).to_radians().tan();
+        let Some(f) = d.try_normalize(1e-9) else {
+            continue;
+        };
+        let u = if f.z.abs() < 0.9 {
+            Vec3::z()
+        } else {
+            Vec3::x()
+        };
+        let (s, u) = (f.cross(&u).normalize(), f.cross(&f.cross(&u)).normalize());
+        let corners: Vec<Point3> = [(1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0)]
+            .iter()
+            .map(|(a, b)| Point3::from(c + (s * *a + u * *b) * half))
+            .collect();
+        for k in 0..4 {
+            segments.push([f3(&Point3::from(e)), f3(&corners[k])]);
+            segments.push([f3(&corners[k]), f3(&corners[(k + 1) % 4])]);
+        }
+    }
+    if segments.is_empty() {
+        return None;
+    }
+    let n = segments.len() / 8;
+    Some(Layer::new(
+        "checks.views",
+        &format!("Suggested view(s) to scan ({n})"),
+        Geometry::Lines {
+            segments,
+            width_px: 2.0,
+        },
+        vec![ColourMode::uniform("cyan", [60, 200, 230])],
+    ))
 }
 
 /// A marker at a place along the path (robot frame), from a plot click.

@@ -58,6 +58,11 @@ impl DeburrApp {
                 self.panels.export.message = Some(self.export_to(&dir, true));
                 self.view.save_settings();
             }
+            Action::AddScan(r, path) => {
+                if let Err(e) = self.add_scan(&r, &path) {
+                    self.panels.export.message = Some(Err(e));
+                }
+            }
             Action::ApplyAlignment(a) => match self.apply_alignment(&a) {
                 Ok(()) => self.panels.align.alignment = None,
                 Err(e) => {

@@ -112,6 +112,10 @@ pub enum Command {
         /// A run's report.json to read the remedies from.
         #[arg(long)]
         report: Option<PathBuf>,
+        /// The new scan a view remedy asks for (scanned from its view, in
+        /// the scanner frame): added to the job as one more view.
+        #[arg(long)]
+        scan: Option<PathBuf>,
     },
     /// Every method (rigid, nicp, tcnicp, variants, hybrid) through the
     /// whole pipeline on generated parts, against their ground truth.

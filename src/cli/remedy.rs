@@ -51,8 +51,14 @@ fn backup_path(job: &Path) -> PathBuf {
         .unwrap_or(first)
 }
 
-/// Lists the remedies (`n` None) or applies remedy `n` (1-based).
-pub fn remedy_cmd(job_path: &Path, n: Option<usize>, report: Option<&Path>) -> Result<()> {
+/// Lists the remedies (`n` None) or applies remedy `n` (1-based); a view
+/// remedy adds `scan`, the file scanned from its view.
+pub fn remedy_cmd(
+    job_path: &Path,
+    n: Option<usize>,
+    report: Option<&Path>,
+    scan: Option<&Path>,
+) -> Result<()> {
     let mut job = Job::load(job_path)?;
     let list = remedies(job_path, &job, report)?;
     if list.is_empty() {
@@ -66,6 +72,8 @@ pub fn remedy_cmd(job_path: &Path, n: Option<usize>, report: Option<&Path>) -> R
         for (k, r) in list.iter().enumerate() {
             let how = if r.changes_job() {
                 "applies to the job"
+            } else if r.needs_scan() {
+                "scan from there, then --scan FILE adds it"
             } else {
                 "for the operator"
             };
@@ -81,8 +89,20 @@ pub fn remedy_cmd(job_path: &Path, n: Option<usize>, report: Option<&Path>) -> R
             list.len()
         );
     };
-    r.apply(&mut job)
-        .with_context(|| format!("{}: remedy {n}", job_path.display()))?;
+    match scan {
+        Some(s) if r.needs_scan() => {
+            anyhow::ensure!(s.is_file(), "{}: no such scan file", s.display());
+            let s = std::path::absolute(s).with_context(|| s.display().to_string())?;
+            r.add_scan(&mut job, &s)
+        }
+        Some(s) => Err(crate::planner::core::error::Error::invalid(format!(
+            "remedy {n} asks for no scan ({}): leave out --scan {}",
+            r.words,
+            s.display()
+        ))),
+        None => r.apply(&mut job),
+    }
+    .with_context(|| format!("{}: remedy {n}", job_path.display()))?;
     let backup = backup_path(job_path);
     std::fs::copy(job_path, &backup).with_context(|| {
         format!(

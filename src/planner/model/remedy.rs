@@ -25,6 +25,16 @@ pub enum Action {
     /// The pose chosen where the scan leaves it ambiguous
     /// (`[params.rigid] choose_pose`: `located` or a rival's name).
     ChoosePose { pose: String },
+    /// A view the scan lacks: the scanner at `eye_mm` looking at
+    /// `look_at_mm` (robot frame, mm), sampling at `spacing_mm` or finer.
+    /// The operator scans it; the file is then added to the job
+    /// ([`Remedy::add_scan`]: `deburr remedy JOB N --scan FILE`, the app's
+    /// "Add a scan").
+    AddView {
+        eye_mm: [f64; 3],
+        look_at_mm: [f64; 3],
+        spacing_mm: f64,
+    },
     /// For the operator: no change to the job does it.
     Operator,
 }
@@ -42,7 +52,42 @@ pub struct Remedy {
 impl Remedy {
     /// Whether it changes the job (else it is for the operator).
     pub fn changes_job(&self) -> bool {
-        !matches!(self.action, Action::Operator)
+        !matches!(self.action, Action::Operator | Action::AddView { .. })
+    }
+
+    /// Whether it asks for a new scan file ([`Remedy::add_scan`]).
+    pub fn needs_scan(&self) -> bool {
+        matches!(self.action, Action::AddView { .. })
+    }
+
+    /// The new scan `path` (scanned from the remedy's view, in the scanner
+    /// frame, units as the job's first scan) added to `job` as one more
+    /// view, its viewpoint the remedy's eye. A remedy that asks for no
+    /// scan is an error naming it.
+    pub fn add_scan(&self, job: &mut Job, path: &std::path::Path) -> Result<()> {
+        let Action::AddView { eye_mm, .. } = &self.action else {
+            return Err(Error::invalid(format!(
+                "remedy for {} asks for no scan: {}",
+                self.check, self.words
+            )));
+        };
+        if job.scans.iter().any(|s| s.path == path) {
+            return Err(Error::invalid(format!(
+                "{}: the job has this scan already",
+                path.display()
+            )));
+        }
+        let robot_from_scan = crate::planner::geometry::math::iso_from_rows(&job.t_robot_from_scan)
+            .map_err(|e| Error::invalid(format!("T_robot_from_scan: {e}")))?;
+        let eye = robot_from_scan.inverse()
+            * crate::planner::geometry::math::Point3::new(eye_mm[0], eye_mm[1], eye_mm[2]);
+        job.scans.push(crate::planner::model::job::ScanInput {
+            path: path.to_path_buf(),
+            units: job.scans.first().map(|s| s.units).unwrap_or_default(),
+            t_scan_from_view: crate::planner::model::job::identity_rows(),
+            viewpoint_mm: Some([eye.x, eye.y, eye.z]),
+        });
+        Ok(())
     }
 
     /// Makes the change to `job`. A remedy for the operator, or a key no
@@ -59,6 +104,12 @@ impl Remedy {
             }
             Action::ChoosePose { pose } => {
                 job.params.rigid.choose_pose = pose.clone();
+            }
+            Action::AddView { .. } => {
+                return Err(Error::invalid(format!(
+                    "remedy for {} asks for a new scan from its view: scan the part from there and give the file (deburr remedy JOB N --scan FILE; the app's Add a scan): {}",
+                    self.check, self.words
+                )))
             }
             Action::Operator => {
                 return Err(Error::invalid(format!(
@@ -139,5 +190,59 @@ mod tests {
             words: "scan again".into(),
         };
         assert!(!op.changes_job() && r.changes_job());
+    }
+
+    /// A view remedy adds the file scanned from it, its viewpoint the
+    /// remedy's eye in the scanner frame; without a file, or for a remedy
+    /// that asks for none, the job is unchanged and the error says why.
+    #[test]
+    fn a_view_remedy_adds_the_scan_taken_from_it() {
+        let text = r#"
+[cad]
+path = "cad.ply"
+[[scans]]
+path = "scan.ply"
+units = "m"
+[tolerances]
+profile_mm = 0.5
+"#;
+        let mut job: Job = toml::from_str(text).unwrap();
+        // The scanner 100 mm along the robot's x.
+        job.t_robot_from_scan[0][3] = 100.0;
+        let r = Remedy {
+            check: "path.on_scanned_wall".into(),
+            action: Action::AddView {
+                eye_mm: [500.0, 20.0, 300.0],
+                look_at_mm: [0.0, 0.0, 10.0],
+                spacing_mm: 0.4,
+            },
+            words: "add a view from there".into(),
+        };
+        assert!(r.needs_scan() && !r.changes_job());
+        let before = job.clone();
+        let e = r.apply(&mut job).unwrap_err().to_string();
+        assert!(e.contains("--scan") && job == before, "{e}");
+        r.add_scan(&mut job, std::path::Path::new("view2.ply"))
+            .unwrap();
+        assert_eq!(job.scans.len(), 2);
+        let s = &job.scans[1];
+        assert_eq!(s.units, crate::planner::io::units::Units::M);
+        assert_eq!(s.viewpoint_mm, Some([400.0, 20.0, 300.0]));
+        let e = r
+            .add_scan(&mut job, std::path::Path::new("view2.ply"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("already"), "{e}");
+        let op = Remedy {
+            action: Action::Operator,
+            ..r.clone()
+        };
+        assert!(op
+            .add_scan(&mut job, std::path::Path::new("v3.ply"))
+            .is_err());
+        assert_eq!(job.scans.len(), 2);
+        let j = serde_json::to_value(&r).unwrap();
+        assert_eq!(j["kind"], "add_view");
+        assert_eq!(serde_json::from_value::<Remedy>(j).unwrap(), r);
     }
 }

@@ -99,20 +99,15 @@ pub fn run(
         seed,
         ..Default::default()
     };
-    // The operator's point pairs, where given, are the one start.
-    let clicked = (!p.point_pairs.is_empty())
-        .then(|| pairs::start(&p.point_pairs))
-        .transpose()?;
-    let (global, inits) = if let Some((start, _)) = clicked {
-        timings.push(("point pairs".to_string(), t0.elapsed().as_secs_f64()));
-        (None, vec![start])
-    } else if p.global {
-        let (g, inits) = candidates::global_candidates(scan, cad, p, &rp, progress)?;
-        timings.push(("global".to_string(), t0.elapsed().as_secs_f64()));
-        (Some(g), inits)
-    } else {
-        (None, vec![candidates::centroid_alignment(scan, cad)])
-    };
+    let (global, inits, clicked) = first_starts(scan, cad, p, &rp, progress)?;
+    if global.is_some() || clicked.is_some() {
+        let what = if clicked.is_some() {
+            "point pairs"
+        } else {
+            "global"
+        };
+        timings.push((what.to_string(), t0.elapsed().as_secs_f64()));
+    }
     let t1 = std::time::Instant::now();
     let tree = KdTree::new(&cad.cloud.points);
     // One grid for every candidate and pass.
@@ -154,23 +149,13 @@ pub fn run(
     )?;
     let dense = Scorer::new(scan, EVIDENCE_POINTS, voxel_mm);
     let normals = &cad.frames.normals;
-    let choose = if clicked.is_some() {
-        decide::LOCATED
-    } else {
-        &p.choose_pose
-    };
+    let choose = clicked.map_or(p.choose_pose.as_str(), |_| decide::LOCATED);
     let d = decide::switch(
         &source, &target, normals, &schedule, &alt, &dense, &located, passes, choose, progress,
     )?;
     timings.push(("alternatives".to_string(), t2.elapsed().as_secs_f64()));
     let t_part_from_robot = d.passes.last().map_or(inits[0], |r| r.t_target_from_source);
-    let point_pairs = clicked
-        .map(|(_, rms)| pairs::kept(&p.point_pairs, rms, &t_part_from_robot))
-        .transpose()?;
-    let chosen = match point_pairs {
-        Some(f) => Some(format!("aligned by {} point pairs", f.pairs)),
-        None => (!p.choose_pose.is_empty()).then(|| p.choose_pose.clone()),
-    };
+    let (point_pairs, chosen) = operators_word(p, clicked, &t_part_from_robot)?;
     let (pose_margin, pose_evidence) = decide::verdict(
         &target,
         normals,
@@ -193,6 +178,45 @@ pub fn run(
         chosen,
         point_pairs,
     })
+}
+
+/// The operator's word on the pose: the pairs kept by the refined pose
+/// (an error where it wandered from them), and the choice's name.
+fn operators_word(
+    p: &RigidParams,
+    clicked: Option<(Iso3, f64)>,
+    t_part_from_robot: &Iso3,
+) -> Result<(Option<PairFit>, Option<String>)> {
+    let fit = clicked
+        .map(|(_, rms)| pairs::kept(&p.point_pairs, rms, t_part_from_robot))
+        .transpose()?;
+    let chosen = match fit {
+        Some(f) => Some(format!("aligned by {} point pairs", f.pairs)),
+        None => (!p.choose_pose.is_empty()).then(|| p.choose_pose.clone()),
+    };
+    Ok((fit, chosen))
+}
+
+/// The local registration's first starts: the operator's point pairs'
+/// fit where the job gives pairs (the one start; with the pairs' own RMS),
+/// else the global candidates, else the centroids' alignment.
+#[allow(clippy::type_complexity)]
+fn first_starts(
+    scan: &Prepared,
+    cad: &Prepared,
+    p: &RigidParams,
+    rp: &RansacParams,
+    progress: &Progress,
+) -> Result<(Option<GlobalResult>, Vec<Iso3>, Option<(Iso3, f64)>)> {
+    if !p.point_pairs.is_empty() {
+        let (start, rms) = pairs::start(&p.point_pairs)?;
+        return Ok((None, vec![start], Some((start, rms))));
+    }
+    if p.global {
+        let (g, inits) = candidates::global_candidates(scan, cad, p, rp, progress)?;
+        return Ok((Some(g), inits, None));
+    }
+    Ok((None, vec![candidates::centroid_alignment(scan, cad)], None))
 }
 
 /// What the starts of the local registration are made from.

@@ -129,6 +129,11 @@ impl Check {
     }
 
     /// A way forward, for the operator or a change to the job.
+    /// [`Check::remedy`] from a pair.
+    pub(crate) fn remedy_of(self, (action, words): (Action, String)) -> Check {
+        self.remedy(action, words)
+    }
+
     pub(crate) fn remedy(mut self, action: Action, words: impl Into<String>) -> Check {
         self.remedies.push(Remedy {
             check: self.id.clone(),

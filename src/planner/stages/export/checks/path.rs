@@ -183,13 +183,10 @@ fn on_scanned_wall(i: &ExportInput, cp: &CheckParams) -> Option<Check> {
             unseen::step_note(i, &bad),
             elsewhere
         ))
-        .remedy(
-            Action::Operator,
-            match unseen::missing_view(i, &bad) {
-                Some(v) => format!("add {v}"),
-                None => "add a view that sees the part's wall at the plane beside the contact points the check lists (its targets): no view round them sees it past the CAD".to_string(),
-            },
-        )
+        .remedy_of(match unseen::missing_view(i, &bad) {
+            Some(v) => v.remedy(),
+            None => (Action::Operator, "add a view that sees the part's wall at the plane beside the contact points the check lists (its targets): no view round them sees it past the CAD".to_string()),
+        })
         .targets(bad)
     } else {
         c.detail(typical)

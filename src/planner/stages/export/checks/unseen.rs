@@ -63,10 +63,9 @@ pub(super) fn step_note(i: &ExportInput, bad: &[usize]) -> String {
 /// their mean outward normal (its turn ±30°, from 60° below the plane to
 /// 60° above it), the one from which the nominal CAD hides the fewest of
 /// its wall points 3 mm above and below each (the CAD within 1.5 mm of
-/// there), 400 mm off their centre. In
-/// words, in the robot frame, with how many it sees; None where none is
-/// seen from any.
-pub(super) fn missing_view(i: &ExportInput, bad: &[usize]) -> Option<String> {
+/// there), 400 mm off their centre. In the robot frame, with how many it
+/// sees; None where none is seen from any.
+pub(super) fn missing_view(i: &ExportInput, bad: &[usize]) -> Option<View> {
     use parry3d_f64::query::{PointQuery, Ray, RayCast};
     const STANDOFF_MM: f64 = 400.0;
     const SIDE_MM: f64 = 3.0;
@@ -128,13 +127,52 @@ pub(super) fn missing_view(i: &ExportInput, bad: &[usize]) -> Option<String> {
     let (n, v, elev) = best.filter(|b| b.0 > 0)?;
     let to_robot = path.t_robot_from_part;
     let (v, c) = (to_robot * v, to_robot * Point3::from(centre));
-    let (where_, e) = if elev < 0.0 {
-        ("below", -elev)
-    } else {
-        ("above", elev)
-    };
-    Some(format!(
-        "a view from ({:.0}, {:.0}, {:.0}) mm in the robot frame toward ({:.0}, {:.0}, {:.0}), {e:.0}° {where_} the plane: from there the wall 3 mm above or below {n} of these {} contact points is in sight past the CAD",
-        v.x, v.y, v.z, c.x, c.y, c.z, pts.len()
-    ))
+    Some(View {
+        eye: v,
+        look_at: c,
+        elevation_deg: elev,
+        seen: n,
+        of: pts.len(),
+        spacing_mm: i.segment.sampling.map_or(f64::NAN, |s| s.spacing_mm),
+    })
+}
+
+/// A scanner pose that would see what the scan lacks (robot frame, mm).
+pub(super) struct View {
+    pub eye: Point3,
+    pub look_at: Point3,
+    /// Above (+) or below (-) the burr plane, degrees.
+    pub elevation_deg: f64,
+    /// Contact points whose wall it sees, of those that see none.
+    pub seen: usize,
+    pub of: usize,
+    /// The present scan's measured spacing, mm: the new view needs as fine.
+    pub spacing_mm: f64,
+}
+
+impl View {
+    /// The remedy: machine-readable, and in words.
+    pub fn remedy(&self) -> (crate::planner::model::remedy::Action, String) {
+        let (v, c, e) = (self.eye, self.look_at, self.elevation_deg);
+        let (where_, e) = if e < 0.0 { ("below", -e) } else { ("above", e) };
+        let spacing = if self.spacing_mm.is_finite() {
+            format!(
+                ", at {:.2} mm spacing or finer (this scan's)",
+                self.spacing_mm
+            )
+        } else {
+            String::new()
+        };
+        (
+            crate::planner::model::remedy::Action::AddView {
+                eye_mm: [v.x, v.y, v.z],
+                look_at_mm: [c.x, c.y, c.z],
+                spacing_mm: self.spacing_mm,
+            },
+            format!(
+                "add a view from ({:.0}, {:.0}, {:.0}) mm in the robot frame toward ({:.0}, {:.0}, {:.0}), {e:.0}° {where_} the plane{spacing}: from there the wall 3 mm above or below {} of these {} contact points is in sight past the CAD",
+                v.x, v.y, v.z, c.x, c.y, c.z, self.seen, self.of
+            ),
+        )
+    }
 }
