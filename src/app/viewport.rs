@@ -100,57 +100,59 @@ pub fn pick_scan<'a>(
     pick_point(positions, &l.model, cam, size, at, radius_px).map(|p| (l, p.index, p.world))
 }
 
+/// The meshes the cursor can hit, by layer key, with their placement.
+type PickMeshes = [(
+    String,
+    std::sync::Arc<parry3d_f64::shape::TriMesh>,
+    nalgebra::Isometry3<f64>,
+)];
+
+/// The nearest hit of the cursor's ray on a visible mesh layer whose key
+/// `keep` takes: (layer name, world point, the mesh's placement).
+fn nearest_mesh_hit<'a>(
+    meshes: &'a PickMeshes,
+    layers: &[Layer],
+    cam: &Camera,
+    (size, at): (Vec2, Vec2),
+    keep: impl Fn(&str) -> bool,
+) -> Option<(String, Point3, &'a nalgebra::Isometry3<f64>)> {
+    let e = cam.eye();
+    let eye = Point3::new(e.x as f64, e.y as f64, e.z as f64);
+    meshes
+        .iter()
+        .filter(|(key, _, _)| keep(key))
+        .filter_map(|(key, m, iso)| {
+            let l = layers.iter().find(|l| &l.key == key && l.visible)?;
+            let h = crate::render::pick::pick_mesh(m, iso, cam, size, at)?;
+            Some((l.name.clone(), Point3::new(h[0], h[1], h[2]), iso))
+        })
+        .min_by(|a, b| (a.1 - eye).norm().total_cmp(&(b.1 - eye).norm()))
+}
+
 /// The nearest hit of the cursor's ray on a visible mesh layer: (layer
 /// name, world point).
 pub fn pick_meshes(
-    meshes: &[(
-        String,
-        std::sync::Arc<parry3d_f64::shape::TriMesh>,
-        nalgebra::Isometry3<f64>,
-    )],
+    meshes: &PickMeshes,
     layers: &[Layer],
     cam: &Camera,
     size: Vec2,
     at: Vec2,
 ) -> Option<(String, Vec3)> {
-    let eye = cam.eye();
-    meshes
-        .iter()
-        .filter_map(|(key, m, iso)| {
-            let l = layers.iter().find(|l| &l.key == key && l.visible)?;
-            let h = crate::render::pick::pick_mesh(m, iso, cam, size, at)?;
-            let w = Vec3::new(h[0] as f32, h[1] as f32, h[2] as f32);
-            Some((l.name.clone(), w))
-        })
-        .min_by(|a, b| (a.1 - eye).length().total_cmp(&(b.1 - eye).length()))
+    let (name, w, _) = nearest_mesh_hit(meshes, layers, cam, (size, at), |_| true)?;
+    Some((name, Vec3::new(w.x as f32, w.y as f32, w.z as f32)))
 }
 
 /// The nearest hit of the cursor's ray on a visible CAD layer (`cad.*`),
 /// in the part frame (the layer's placement undone).
 pub fn pick_cad(
-    meshes: &[(
-        String,
-        std::sync::Arc<parry3d_f64::shape::TriMesh>,
-        nalgebra::Isometry3<f64>,
-    )],
+    meshes: &PickMeshes,
     layers: &[Layer],
     cam: &Camera,
     size: Vec2,
     at: Vec2,
 ) -> Option<Point3> {
-    let eye = cam.eye();
-    let eye = Point3::new(eye.x as f64, eye.y as f64, eye.z as f64);
-    meshes
-        .iter()
-        .filter(|(key, _, _)| key.starts_with("cad."))
-        .filter_map(|(key, m, iso)| {
-            layers.iter().find(|l| &l.key == key && l.visible)?;
-            let h = crate::render::pick::pick_mesh(m, iso, cam, size, at)?;
-            let w = Point3::new(h[0], h[1], h[2]);
-            Some(((w - eye).norm(), iso.inverse() * w))
-        })
-        .min_by(|a, b| a.0.total_cmp(&b.0))
-        .map(|(_, p)| p)
+    let (_, w, iso) = nearest_mesh_hit(meshes, layers, cam, (size, at), |k| k.starts_with("cad."))?;
+    Some(iso.inverse() * w)
 }
 
 fn to_point(v: Vec3) -> Point3 {

@@ -198,6 +198,7 @@ mod tests {
     #[test]
     fn a_view_remedy_adds_the_scan_taken_from_it() {
         let text = r#"
+burr_plane_points = [[0, 0, 5], [10, 0, 5], [0, 10, 5]]
 [cad]
 path = "cad.ply"
 [[scans]]
@@ -226,7 +227,7 @@ profile_mm = 0.5
             .unwrap();
         assert_eq!(job.scans.len(), 2);
         let s = &job.scans[1];
-        assert_eq!(s.units, crate::planner::io::units::Units::M);
+        assert_eq!(s.units, crate::planner::io::Units::M);
         assert_eq!(s.viewpoint_mm, Some([400.0, 20.0, 300.0]));
         let e = r
             .add_scan(&mut job, std::path::Path::new("view2.ply"))
