@@ -8,19 +8,23 @@
 mod app;
 #[path = "common/trefoil.rs"]
 mod trefoil;
-use app::wait;
+use app::{ctrl_click, wait};
 
 use deburr::app::action::Action;
 use deburr::app::commands::Command;
 use deburr::app::DeburrApp;
 use deburr::planner::geometry::math::{Iso3, Point3};
 use deburr::planner::model::remedy::Action as Remedy;
-use eframe::egui;
 use egui_kittest::kittest::Queryable;
 use egui_kittest::Harness;
 
 fn idle(a: &DeburrApp) -> bool {
     !a.run.running && a.results.plan.is_some()
+}
+
+/// The app's job.
+fn job_of<'a>(h: &'a Harness<'_, DeburrApp>) -> &'a deburr::planner::model::job::Job {
+    h.state().doc.job.as_ref().unwrap()
 }
 
 /// The pose check's verdict and detail in the app's last plan.
@@ -46,38 +50,6 @@ fn pose_error(h: &Harness<DeburrApp>, truth: &Iso3) -> (f64, f64) {
         .t_robot_from_part;
     let e = truth.inverse() * t;
     (e.translation.vector.norm(), e.rotation.angle().to_degrees())
-}
-
-/// Ctrl+click at the screen position of world point `p`.
-fn ctrl_click(h: &mut Harness<DeburrApp>, p: &Point3) {
-    let (cam, rect, size) = {
-        let v = &h.state().view.viewport;
-        (v.camera, v.rect, v.size)
-    };
-    let (s, _) = cam
-        .project(glam::Vec3::new(p.x as f32, p.y as f32, p.z as f32), size)
-        .expect("the point is in view");
-    let pos = rect.min + egui::vec2(s.x, s.y);
-    let ctrl = egui::Modifiers {
-        ctrl: true,
-        command: true,
-        ..Default::default()
-    };
-    h.hover_at(pos);
-    h.step();
-    for pressed in [true, false] {
-        h.event_modifiers(
-            egui::Event::PointerButton {
-                pos,
-                button: egui::PointerButton::Primary,
-                pressed,
-                modifiers: ctrl,
-            },
-            ctrl,
-        );
-        h.step();
-    }
-    h.run_steps(2);
 }
 
 /// The trefoil (one boss 1.5 mm wider than its twins) is refused as
@@ -126,16 +98,7 @@ fn a_pose_is_chosen_by_its_button_and_aligned_by_clicked_pairs() {
                 .failed_checks()
                 .any(|c| c.id == "localisation.pose_margin")
     });
-    let stored = h
-        .state()
-        .doc
-        .job
-        .as_ref()
-        .unwrap()
-        .params
-        .rigid
-        .choose_pose
-        .clone();
+    let stored = job_of(&h).params.rigid.choose_pose.clone();
     assert_eq!(stored, pose);
     assert!(
         pose_check(&h).1.contains("chosen by the operator"),
@@ -144,16 +107,7 @@ fn a_pose_is_chosen_by_its_button_and_aligned_by_clicked_pairs() {
     );
     h.state_mut().undo();
     h.run_steps(2);
-    assert!(h
-        .state()
-        .doc
-        .job
-        .as_ref()
-        .unwrap()
-        .params
-        .rigid
-        .choose_pose
-        .is_empty());
+    assert!(job_of(&h).params.rigid.choose_pose.is_empty());
     wait(&mut h, "the plan after Undo", 600, idle);
     h.state_mut().panels.export = Default::default();
 
@@ -183,8 +137,10 @@ fn a_pose_is_chosen_by_its_button_and_aligned_by_clicked_pairs() {
         .expect("the placed CAD can be picked")
         .2;
     for c in &tops {
-        ctrl_click(&mut h, &(placed * c));
-        ctrl_click(&mut h, &(turn * c));
+        for p in [placed * c, turn * c] {
+            ctrl_click(&mut h, &p);
+            h.run_steps(2);
+        }
     }
     let a = h.state().panels.align.alignment.clone().unwrap();
     assert_eq!(
@@ -204,18 +160,7 @@ fn a_pose_is_chosen_by_its_button_and_aligned_by_clicked_pairs() {
     }
     h.get_by_label("Apply").click();
     h.run_steps(2);
-    assert_eq!(
-        h.state()
-            .doc
-            .job
-            .as_ref()
-            .unwrap()
-            .params
-            .rigid
-            .point_pairs
-            .len(),
-        3
-    );
+    assert_eq!(job_of(&h).params.rigid.point_pairs.len(), 3);
     wait(&mut h, "the plan from the pairs", 600, |a| {
         idle(a) && a.results.plan.as_ref().unwrap().rigid.point_pairs.is_some()
     });
@@ -255,7 +200,7 @@ fn a_scan_from_the_suggested_view_is_added_and_undone() {
     let mut h = app::app_on(job.clone(), [1280.0, 800.0], None);
     h.state_mut().view.settings.show_plots = false;
     wait(&mut h, "the first plan", 600, idle);
-    let files = |h: &Harness<DeburrApp>| h.state().doc.job.as_ref().unwrap().scans.len();
+    let files = |h: &Harness<DeburrApp>| job_of(h).scans.len();
     let n = files(&h);
     let r = R {
         check: "path.on_scanned_wall".into(),
@@ -277,7 +222,7 @@ fn a_scan_from_the_suggested_view_is_added_and_undone() {
                 .as_ref()
                 .is_some_and(|i| i.scan_files.len() == n + 1)
     });
-    let vp = h.state().doc.job.as_ref().unwrap().scans[n].viewpoint_mm;
+    let vp = job_of(&h).scans[n].viewpoint_mm;
     assert!(
         vp.is_some(),
         "the added view's viewpoint is the remedy's eye"

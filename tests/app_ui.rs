@@ -83,33 +83,7 @@ fn app_toggles_layers_and_picks_a_scan_point() {
         .max_by(|a, b| a.z.total_cmp(&b.z))
         .copied()
         .unwrap();
-    let (cam, rect, size) = {
-        let v = &h.state().view.viewport;
-        (v.camera, v.rect, v.size)
-    };
-    let (s, _) = cam
-        .project(Vec3::new(top.x as f32, top.y as f32, top.z as f32), size)
-        .expect("the top point is in view");
-    let pos = rect.min + egui::vec2(s.x, s.y);
-    let ctrl = egui::Modifiers {
-        ctrl: true,
-        command: true,
-        ..Default::default()
-    };
-    h.hover_at(pos);
-    h.step();
-    for pressed in [true, false] {
-        h.event_modifiers(
-            egui::Event::PointerButton {
-                pos,
-                button: egui::PointerButton::Primary,
-                pressed,
-                modifiers: ctrl,
-            },
-            ctrl,
-        );
-        h.step();
-    }
+    app::ctrl_click(&mut h, &top);
     h.run_steps(2);
     let app = h.state();
     assert_eq!(app.doc.picks.len(), n_picks + 1, "the click added a pick");

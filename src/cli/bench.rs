@@ -18,11 +18,7 @@ pub fn bench_cmd(what: &BenchWhat) -> Result<()> {
                 .or_else(|| std::env::var_os("BENCH_DATA").map(PathBuf::from))
                 .unwrap_or_else(|| std::env::temp_dir().join("deburr-bench"));
             let rows = crate::bench::register(&dir, *reps, scans)?;
-            if let Some(j) = json {
-                let text = serde_json::to_string_pretty(&rows)?;
-                io::write_atomic(j, |w| w.write_all(text.as_bytes()))?;
-            }
-            Ok(())
+            write_rows(json.as_deref(), &rows)
         }
         BenchWhat::Deform { data, reps, json } => {
             let dir = data
@@ -37,38 +33,22 @@ pub fn bench_cmd(what: &BenchWhat) -> Result<()> {
                 );
             }
             let rows = crate::bench::deform(have.then_some(dir.as_path()), *reps)?;
-            if let Some(j) = json {
-                let text = serde_json::to_string_pretty(&rows)?;
-                io::write_atomic(j, |w| w.write_all(text.as_bytes()))?;
-            }
-            Ok(())
+            write_rows(json.as_deref(), &rows)
         }
         BenchWhat::Variants { reps, json } => {
             let rows = crate::bench::variants(*reps)?;
-            if let Some(j) = json {
-                let text = serde_json::to_string_pretty(&rows)?;
-                io::write_atomic(j, |w| w.write_all(text.as_bytes()))?;
-            }
-            Ok(())
+            write_rows(json.as_deref(), &rows)
         }
         BenchWhat::Placement { reps, on, json } => {
             let job = on.clone().unwrap_or_else(super::common::demo_job);
             let rows = crate::bench::placement(&job, *reps)?;
-            if let Some(j) = json {
-                let text = serde_json::to_string_pretty(&rows)?;
-                io::write_atomic(j, |w| w.write_all(text.as_bytes()))?;
-            }
-            Ok(())
+            write_rows(json.as_deref(), &rows)
         }
         #[cfg(feature = "gui")]
         BenchWhat::Workflow { reps, on, json } => {
             let job = on.clone().unwrap_or_else(super::common::demo_job);
             let rows = crate::bench::workflow(&job, *reps)?;
-            if let Some(j) = json {
-                let text = serde_json::to_string_pretty(&rows)?;
-                io::write_atomic(j, |w| w.write_all(text.as_bytes()))?;
-            }
-            Ok(())
+            write_rows(json.as_deref(), &rows)
         }
         #[cfg(feature = "gui")]
         BenchWhat::Render {
@@ -79,4 +59,13 @@ pub fn bench_cmd(what: &BenchWhat) -> Result<()> {
             lod_points,
         } => crate::bench::render(points, [*width, *height], *frames, *lod_points),
     }
+}
+
+/// The benchmark's rows as JSON at `json`, where asked for.
+fn write_rows(json: Option<&std::path::Path>, rows: &impl serde::Serialize) -> Result<()> {
+    if let Some(j) = json {
+        let text = serde_json::to_string_pretty(rows)?;
+        io::write_atomic(j, |w| w.write_all(text.as_bytes()))?;
+    }
+    Ok(())
 }

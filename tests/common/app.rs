@@ -58,3 +58,37 @@ pub fn cover(seed: u64) -> deburr::planner::synth::SynthCase {
     deburr::planner::synth::generate(&p, &deburr::planner::core::progress::Progress::none())
         .unwrap()
 }
+
+/// A Ctrl+click (a pick) at the screen position of world point `p`: the
+/// pointer moved there, pressed and released, a frame each.
+#[allow(dead_code)]
+pub fn ctrl_click(h: &mut Harness<DeburrApp>, p: &deburr::planner::geometry::math::Point3) {
+    use eframe::egui;
+    let (cam, rect, size) = {
+        let v = &h.state().view.viewport;
+        (v.camera, v.rect, v.size)
+    };
+    let (s, _) = cam
+        .project(glam::Vec3::new(p.x as f32, p.y as f32, p.z as f32), size)
+        .expect("the point is in view");
+    let pos = rect.min + egui::vec2(s.x, s.y);
+    let ctrl = egui::Modifiers {
+        ctrl: true,
+        command: true,
+        ..Default::default()
+    };
+    h.hover_at(pos);
+    h.step();
+    for pressed in [true, false] {
+        h.event_modifiers(
+            egui::Event::PointerButton {
+                pos,
+                button: egui::PointerButton::Primary,
+                pressed,
+                modifiers: ctrl,
+            },
+            ctrl,
+        );
+        h.step();
+    }
+}
