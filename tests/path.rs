@@ -487,6 +487,7 @@ fn program_around(
         frame,
         home_deg: [0.0, 0.0, 0.0, 0.0, 30.0, 0.0],
         conf: Some((vec![[-1, 0, 1, 0]; n], [[-1, 0, 0, 0]; 6])),
+        passes: Vec::new(),
     }
 }
 

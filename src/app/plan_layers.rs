@@ -72,8 +72,33 @@ pub fn path_layers(plan: &crate::planner::pipeline::Plan) -> Vec<Layer> {
         tool_axes_layer(path),
         burr_grid_layer(h, model),
     ];
+    out.extend(passes_layer(path));
     out.extend(check_layers(plan));
     out
+}
+
+/// The smaller tools' passes' TCP paths (none without passes).
+fn passes_layer(path: &crate::planner::stages::path::PathOutput) -> Option<Layer> {
+    let segments: Vec<[[f32; 3]; 2]> = (path.passes.iter())
+        .flat_map(|p| p.tcp.windows(2).map(|w| [f3(&w[0]), f3(&w[1])]))
+        .collect();
+    if segments.is_empty() {
+        return None;
+    }
+    let names: Vec<String> = (path.passes.iter())
+        .map(|p| format!("{} r {:.2} mm", p.tool.name, p.tool.radius_mm))
+        .collect();
+    let mut l = Layer::new(
+        "path.passes",
+        &format!("Smaller tools' passes ({})", names.join(", ")),
+        Geometry::Lines {
+            segments,
+            width_px: 3.0,
+        },
+        vec![ColourMode::uniform("magenta", [230, 50, 200])],
+    );
+    l.model = mat4(&path.t_robot_from_part);
+    Some(l)
 }
 
 /// Tool axes every ~10 mm: 15 mm from the tip toward the spindle (hidden).

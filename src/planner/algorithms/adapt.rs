@@ -145,6 +145,7 @@ pub fn outward_normals(
 /// points and normals the wall is refined on): the nominal points slid along their
 /// walls (`nominal`), their displacement, the contact points refined on the
 /// scanned wall, their outward normals and arc length.
+#[derive(Clone)]
 pub struct Contact {
     pub nominal: Vec<Point3>,
     pub displacement: Vec<Vec3>,

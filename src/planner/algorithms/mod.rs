@@ -26,6 +26,7 @@ pub mod nicp;
 pub mod offset;
 pub mod orient;
 pub mod part_scan;
+pub mod passes;
 pub mod placement;
 pub mod prepared;
 pub mod reach;

@@ -38,6 +38,25 @@ impl UnreachableSpan {
     }
 }
 
+/// The path's words on the spans a tool of `radius_mm` bridges (none
+/// without spans).
+pub fn warning(unreachable: &[UnreachableSpan], radius_mm: f64) -> Option<String> {
+    if unreachable.is_empty() {
+        return None;
+    }
+    let worst = unreachable
+        .iter()
+        .map(|u| u.uncut_depth_mm)
+        .fold(0.0, f64::max);
+    Some(format!(
+        "the {:.1} mm tool cannot reach {} span(s) of the contour ({:.1} mm in all, up to {:.2} mm deep): it bridges them",
+        radius_mm,
+        unreachable.len(),
+        unreachable.iter().map(|u| u.length_mm).sum::<f64>(),
+        worst
+    ))
+}
+
 /// The runs of positions `0..n` where `on` holds, as (start, length),
 /// walked from the first position where it does not (so a run never wraps
 /// round the start of the walk; none when it holds everywhere). With

@@ -7,9 +7,10 @@
 use crate::planner::algorithms::adapt::Contact;
 use crate::planner::algorithms::offset::{self, PlaneFrame, P2};
 use crate::planner::algorithms::spans::{off_contact_spans, unreachable_spans, UnreachableSpan};
-use crate::planner::algorithms::spline;
+use crate::planner::algorithms::{clearance, spline};
 use crate::planner::core::error::{Error, Result};
 use crate::planner::geometry::math::{Plane, Point3, Vec3};
+use crate::planner::geometry::mesh::TriMesh;
 use crate::planner::model::params::PathParams;
 use serde::Serialize;
 
@@ -138,6 +139,35 @@ impl ToolPath {
         let frame = PlaneFrame::new(plane);
         let uv = |v: &[Point3]| v.iter().map(|q| frame.uv(q)).collect::<Vec<P2>>();
         (uv(&self.contact.contact), uv(&self.tcp))
+    }
+
+    /// The file's whole body (tip to the part's top) stepped clear of
+    /// `mesh` ([`clearance::clear_body_over_floor`]: raised over a face
+    /// under the plane where one stops its end); the targets passed off
+    /// their contact points listed, those it cannot get to dropped and
+    /// bridged. Returns the clearing and the rise, mm.
+    pub fn clear_body(
+        &mut self,
+        mesh: &TriMesh,
+        plane: &Plane,
+        closed: bool,
+        p: &PathParams,
+    ) -> (clearance::Cleared, f64) {
+        let a = plane.normal.into_inner();
+        let (cleared, lift) = clearance::clear_body_over_floor(
+            mesh,
+            &mut self.tcp,
+            &mut self.tcp_raw,
+            &self.contact.normal,
+            &a,
+            p.tool_radius_mm,
+            closed,
+            0.5 * p.contact_height_mm - p.axial_offset_mm,
+        );
+        // Passed off their contact points (under an overhang): listed, kept.
+        self.mark_off_contact(&cleared.off_contact, plane, closed, p);
+        self.drop_blocked(&cleared.blocked, plane, closed, p);
+        (cleared, lift)
     }
 
     /// Lists the runs of targets the tool passes off their contact points

@@ -339,6 +339,100 @@ impl TruthReach {
     }
 }
 
+/// How deep a tool body along `tcp` (real part frame) enters the real
+/// part at each target, along its moves; the part's samples and the moves.
+fn body_depth(
+    real: &TriMesh,
+    tcp: &[Point3],
+    axis: &Vec3,
+    tool: crate::planner::algorithms::clearance::Cylinder,
+    closed: bool,
+    spacing_mm: f64,
+) -> (Vec<f64>, Vec<Point3>, Vec<Point3>) {
+    use crate::planner::algorithms::{clearance, mesh_sampling};
+    // The body along the moves (a bridge is one long straight move).
+    let (moves, owner) = clearance::along_moves(tcp, closed, spacing_mm);
+    let range = clearance::body_heights(&moves, axis, tool.length_mm, 0.0);
+    let samples = mesh_sampling::sample_for_tool(
+        real,
+        &moves,
+        axis,
+        tool.radius_mm,
+        range,
+        mesh_sampling::TRUTH_SAMPLING,
+    );
+    let (depth, _) = clearance::penetration(&samples, &moves, axis, tool, &|_| 0.0);
+    (
+        clearance::per_target(&depth, &owner, tcp.len()),
+        samples,
+        moves,
+    )
+}
+
+/// A smaller tool's pass against the truth.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct PassFit {
+    pub tool: String,
+    pub targets: usize,
+    /// Its contact points against the true contour, mm.
+    pub contact_rmse_mm: f64,
+    pub contact_max_mm: f64,
+    /// The same in the true plane (each contact point projected onto it:
+    /// the error across the wall, the plane's own error left out), mm.
+    pub in_plane_max_mm: f64,
+    /// The deepest its body enters the real part, mm.
+    pub max_penetration_mm: f64,
+    /// What it leaves in its span, by the plan's own measure, mm.
+    pub residual_depth_mm: f64,
+}
+
+/// Each smaller tool's pass against the real part and the true contour.
+pub fn passes_against_real(path: &PathOutput, truth: &GroundTruth, real: &TriMesh) -> Vec<PassFit> {
+    use crate::planner::algorithms::clearance::Cylinder;
+    let t_true = iso_from_rows(&truth.t_robot_from_part).unwrap_or_else(|_| Iso3::identity());
+    let t = t_true.inverse() * path.t_robot_from_part;
+    let axis = t.rotation * path.axis();
+    let true_pts: Vec<Point3> = (truth.contour_robot.iter())
+        .map(|p| Point3::new(p[0], p[1], p[2]))
+        .collect();
+    let tree = KdTree::new(&true_pts);
+    (path.passes.iter())
+        .map(|ps| {
+            let tcp: Vec<Point3> = ps.tcp.iter().map(|q| t * q).collect();
+            let tool = Cylinder {
+                radius_mm: ps.tool.radius_mm,
+                length_mm: ps.tool.length_mm,
+            };
+            let (depth, _, _) = body_depth(real, &tcp, &axis, tool, false, path.params.spacing_mm);
+            let at: Vec<Point3> = ps
+                .contact
+                .iter()
+                .map(|q| path.t_robot_from_part * q)
+                .collect();
+            let e: Vec<f64> = (at.iter())
+                .map(|q| to_closed_polyline(q, &true_pts, &tree))
+                .collect();
+            let (n, o) = (
+                Vec3::from(truth.burr_plane_normal_robot),
+                Point3::from(truth.burr_plane_point_robot),
+            );
+            let in_plane = (at.iter())
+                .map(|q| to_closed_polyline(&(q - n * (q - o).dot(&n)), &true_pts, &tree))
+                .fold(0.0, f64::max);
+            PassFit {
+                tool: ps.tool.name.clone(),
+                targets: ps.tcp.len(),
+                contact_rmse_mm: (e.iter().map(|x| x * x).sum::<f64>() / e.len().max(1) as f64)
+                    .sqrt(),
+                contact_max_mm: e.iter().copied().fold(0.0, f64::max),
+                in_plane_max_mm: in_plane,
+                max_penetration_mm: depth.iter().copied().fold(0.0, f64::max),
+                residual_depth_mm: ps.residual_depth_mm(),
+            }
+        })
+        .collect()
+}
+
 /// The plan's tool against the real part.
 pub fn tool_against_real(
     path: &PathOutput,
@@ -348,7 +442,6 @@ pub fn tool_against_real(
     tool_length_mm: f64,
 ) -> ToolFit {
     use crate::planner::algorithms::clearance::{self, Cylinder};
-    use crate::planner::algorithms::mesh_sampling;
     let t_true = iso_from_rows(&truth.t_robot_from_part).unwrap_or_else(|_| Iso3::identity());
     // Plan's part frame -> robot -> the real part's frame.
     let t = t_true.inverse() * path.t_robot_from_part;
@@ -359,19 +452,7 @@ pub fn tool_against_real(
         radius_mm: p.tool_radius_mm,
         length_mm: tool_length_mm,
     };
-    // The body along the moves (a bridge is one long straight move).
-    let (moves, owner) = clearance::along_moves(&tcp, path.closed, p.spacing_mm);
-    let range = clearance::body_heights(&moves, &axis, tool_length_mm, 0.0);
-    let samples = mesh_sampling::sample_for_tool(
-        real,
-        &moves,
-        &axis,
-        p.tool_radius_mm,
-        range,
-        mesh_sampling::TRUTH_SAMPLING,
-    );
-    let (depth, _) = clearance::penetration(&samples, &moves, &axis, tool, &|_| 0.0);
-    let depth = clearance::per_target(&depth, &owner, tcp.len());
+    let (depth, samples, moves) = body_depth(real, &tcp, &axis, tool, path.closed, p.spacing_mm);
     let tree = KdTree::new(&samples);
     let steps = (p.contact_height_mm / 0.25).ceil().max(1.0) as usize;
     let mut overlap: Vec<f64> = tcp
@@ -393,7 +474,7 @@ pub fn tool_against_real(
         max_penetration_mm: depth.iter().copied().fold(0.0, f64::max),
         targets_over_half_mm: depth.iter().filter(|d| **d > 0.5).count(),
         median_overlap_mm: overlap.get(overlap.len() / 2).copied().unwrap_or(f64::NAN),
-        uncut_length_mm: path.unreachable.iter().map(|u| u.length_mm).sum(),
+        uncut_length_mm: path.uncut_spans().iter().map(|u| u.length_mm).sum(),
         truth_reachable,
         reachable_touched,
     }

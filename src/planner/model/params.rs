@@ -332,6 +332,82 @@ pub struct PathParams {
     /// residual of the adapted CAD, not a registration error: larger gaps
     /// are left for the checks to see.
     pub wall_refine_max_mm: f64,
+    /// Smaller files the program may change to (`[[params.path.tools]]`):
+    /// a span of the contour the first file cannot enter (a notch, a
+    /// concave corner tighter than it) is cut by a separate pass of the
+    /// listed tool that leaves the least there, after a tool change.
+    /// Empty: one tool, the spans bridged and reported.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub tools: Vec<SmallTool>,
+}
+
+/// A smaller rotary file for the spans the first cannot enter.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SmallTool {
+    /// Its `tooldata`'s name (a RAPID identifier, <= 32 characters).
+    pub name: String,
+    /// The file's radius and effective contact height, mm.
+    pub radius_mm: f64,
+    pub contact_height_mm: f64,
+    /// Its TCP along the flange's z, mm (tilted as the first tool is).
+    pub length_mm: f64,
+    /// Its depth -> max-feed table, mm -> mm/s (empty: the first tool's);
+    /// the safety factor and the clamp are the first tool's.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub table_mm_mm_s: Vec<[f64; 2]>,
+}
+impl Default for SmallTool {
+    fn default() -> Self {
+        SmallTool {
+            name: "tFile2".into(),
+            radius_mm: 1.5,
+            contact_height_mm: 4.0,
+            length_mm: 150.0,
+            table_mm_mm_s: Vec::new(),
+        }
+    }
+}
+
+impl SmallTool {
+    /// What is wrong with it, if anything, for a first tool of radius
+    /// `first_radius_mm`.
+    pub fn problem(&self, first_radius_mm: f64) -> Option<String> {
+        let ok_id = !self.name.is_empty()
+            && self.name.len() <= 32
+            && self.name.starts_with(|c: char| c.is_ascii_alphabetic())
+            && self
+                .name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_');
+        if !ok_id {
+            return Some(format!(
+                "name {:?} is not a RAPID identifier (a letter, then letters, digits or _, at most 32)",
+                self.name
+            ));
+        }
+        let fin = [self.radius_mm, self.contact_height_mm, self.length_mm];
+        if !fin.iter().all(|v| v.is_finite() && *v > 0.0) {
+            return Some(
+                "radius_mm, contact_height_mm and length_mm must be finite and > 0".into(),
+            );
+        }
+        if self.radius_mm >= first_radius_mm {
+            return Some(format!(
+                "radius {} mm is not smaller than the first tool's {} mm",
+                self.radius_mm, first_radius_mm
+            ));
+        }
+        let t = &self.table_mm_mm_s;
+        let rising = t.windows(2).all(|w| w[1][0] > w[0][0]);
+        let finite = t.iter().flatten().all(|v| v.is_finite() && *v > 0.0);
+        if !rising || !finite {
+            return Some(
+                "table_mm_mm_s needs positive depths in increasing order and positive feeds".into(),
+            );
+        }
+        None
+    }
 }
 impl Default for PathParams {
     fn default() -> Self {
@@ -342,6 +418,7 @@ impl Default for PathParams {
             axial_offset_mm: 0.0,
             smoothing_max_dev_mm: 0.05,
             wall_refine_max_mm: 0.5,
+            tools: Vec::new(),
         }
     }
 }
@@ -439,6 +516,12 @@ pub struct ExportParams {
     /// Compliance pressure analog output (empty: none) and its value.
     pub pressure_signal: String,
     pub pressure_value: f64,
+    /// The change to a smaller tool's pass (`params.path.tools`) and back:
+    /// a digital output set to ask for it (empty: the program writes on
+    /// the FlexPendant and stops until the operator presses Start), and
+    /// the digital input it then waits for (empty: none).
+    pub tool_change_signal: String,
+    pub tool_change_done_signal: String,
     /// Gate: largest TCP step between neighbouring targets, mm.
     pub max_step_mm: f64,
     /// Gate: check every contact point against the admissible set of its
@@ -482,6 +565,8 @@ impl Default for ExportParams {
             spindle_ramp_s: 2.0,
             pressure_signal: String::new(),
             pressure_value: 0.0,
+            tool_change_signal: String::new(),
+            tool_change_done_signal: String::new(),
             max_step_mm: 5.0,
             check_admissible: true,
             admissible_slack_mm: 0.05,

@@ -23,6 +23,15 @@ pub fn check_params(job: &Job) -> std::result::Result<(), (Stage, String)> {
     crate::planner::stages::heights::validate(&p.heights).map_err(at(Stage::Heights))?;
     crate::planner::stages::feed::validate(&p.feed).map_err(at(Stage::Feed))?;
     crate::planner::stages::export::validate(&p.export).map_err(at(Stage::Export))?;
+    if let Some(t) = p.path.tools.iter().find(|t| t.name == p.export.tool_name) {
+        return Err((
+            Stage::Path,
+            format!(
+                "path parameters: tools: {} is the first tool's name (params.export.tool_name): give the smaller tool its own",
+                t.name
+            ),
+        ));
+    }
     p.checks
         .validate()
         .map_err(|m| (Stage::Export, format!("params.{m}")))?;

@@ -10,5 +10,7 @@ pub mod cell;
 pub mod chain;
 pub mod collide;
 pub mod frame;
+pub mod passes;
 pub mod rapid;
+pub mod rapid_text;
 pub mod timing;

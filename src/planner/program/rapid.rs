@@ -31,6 +31,9 @@ use crate::planner::core::error::{Error, Result};
 use crate::planner::geometry::math::{Iso3, Point3};
 use crate::planner::model::params::ExportParams;
 use crate::planner::program::frame::{ProgramFrame, STATIONS};
+pub use crate::planner::program::passes::PassProgram;
+pub use crate::planner::program::rapid_text::{comment, rapid_quat, Confdata};
+use crate::planner::program::rapid_text::{pose, quat_text, robtarget, speed_name, tenths};
 use nalgebra::UnitQuaternion;
 use std::fmt::Write as _;
 
@@ -40,50 +43,6 @@ pub struct ModuleText {
     pub file_name: String,
     pub module_name: String,
     pub text: String,
-}
-
-fn pose(p: &Point3, q: &UnitQuaternion<f64>) -> String {
-    let q = rapid_quat(q);
-    format!(
-        "[[{:.3}, {:.3}, {:.3}], [{:.8}, {:.8}, {:.8}, {:.8}]]",
-        p.x, p.y, p.z, q[0], q[1], q[2], q[3]
-    )
-}
-
-/// A quaternion as `tooldata` writes it: `1, 0, 0, 0` for none.
-fn quat_text(q: &UnitQuaternion<f64>) -> String {
-    if q.angle() == 0.0 {
-        return "1, 0, 0, 0".into();
-    }
-    let q = rapid_quat(q);
-    format!("{:.8}, {:.8}, {:.8}, {:.8}", q[0], q[1], q[2], q[3])
-}
-
-fn robtarget(p: &Point3, q: &UnitQuaternion<f64>, c: &[i32; 4]) -> String {
-    let q = rapid_quat(q);
-    format!(
-        "[[{:.3}, {:.3}, {:.3}], [{:.8}, {:.8}, {:.8}, {:.8}], [{}, {}, {}, {}], [9E9, 9E9, 9E9, 9E9, 9E9, 9E9]]",
-        p.x, p.y, p.z, q[0], q[1], q[2], q[3], c[0], c[1], c[2], c[3]
-    )
-}
-
-/// The speeddata name of a feed in tenths of mm/s.
-fn speed_name(tenths: u32) -> String {
-    format!("vF{tenths:04}")
-}
-
-fn tenths(v: f64) -> u32 {
-    (v * 10.0 + 1e-6).floor().max(1.0) as u32
-}
-
-/// A comment line, cut to keep lines within 250 characters.
-pub fn comment(out: &mut String, indent: &str, text: &str) {
-    let mut t: String = text.chars().filter(|c| *c != '\n' && *c != '\r').collect();
-    let room = 240 - indent.len();
-    if t.chars().count() > room {
-        t = t.chars().take(room - 3).collect::<String>() + "...";
-    }
-    let _ = writeln!(out, "{indent}! {}", t.trim_end());
 }
 
 /// What the RAPID text is made from: a checked plan, decoupled from the
@@ -106,11 +65,10 @@ pub struct Program {
     /// Each target's and frame point's `confdata` (`ConfJ \On`, `ConfL
     /// \On`); `None`: not checked, `[0, 0, 0, 0]` and `\Off`.
     pub conf: Option<Confdata>,
+    /// The smaller tools' passes after the path, each after a tool change
+    /// (pass 2, 3, …; empty: one tool).
+    pub passes: Vec<PassProgram>,
 }
-
-/// Each target's `confdata` (path index) and each frame point's
-/// ([`STATIONS`]).
-pub type Confdata = (Vec<[i32; 4]>, [[i32; 4]; 6]);
 
 /// The program's modules.
 /// What the modules of one program share.
@@ -143,6 +101,23 @@ pub fn render_program(prog: &Program) -> Result<Vec<ModuleText>> {
     }
     let speeds: Vec<u32> = prog.feed_mm_s.iter().map(|&v| tenths(v)).collect();
     let mut distinct = speeds.clone();
+    for ps in &prog.passes {
+        if ps.targets.len() < 2 || ps.feed_mm_s.len() != ps.targets.len() {
+            return Err(Error::invalid(format!(
+                "export: the {} pass needs at least 2 targets with one feed each, got {} and {}",
+                ps.tool_name,
+                ps.targets.len(),
+                ps.feed_mm_s.len()
+            )));
+        }
+        if ps.tool_name == p.tool_name {
+            return Err(Error::invalid(format!(
+                "export: the pass's tool is named {} like the first tool: give it its own name",
+                ps.tool_name
+            )));
+        }
+        distinct.extend(ps.feed_mm_s.iter().map(|&v| tenths(v)));
+    }
     distinct.sort_unstable();
     distinct.dedup();
     if prog.frame.order.len() != n || prog.conf.as_ref().is_some_and(|c| c.0.len() != n) {
@@ -209,10 +184,18 @@ fn module_text(l: &Layout, mi: usize, count: usize, routines: &[usize]) -> Resul
         }
     }
     if mi == 0 {
+        for (k, ps) in prog.passes.iter().enumerate() {
+            ps.write_targets(&mut s, k + 2);
+        }
         write_main(&mut s, l);
     }
     for &k in routines {
         write_routine(&mut s, l, k);
+    }
+    if mi == 0 {
+        for (k, ps) in prog.passes.iter().enumerate() {
+            ps.write_routine(&mut s, k + 2, &l.wobj);
+        }
     }
     let _ = writeln!(s, "ENDMODULE");
     let lines = s.lines().count();
@@ -246,7 +229,8 @@ fn pack_routines(l: &Layout) -> Result<Vec<Vec<usize>>> {
     let (p, chunks) = (&l.prog.params, &l.chunks);
     let routine_lines = |c: &(usize, usize)| 2 * (c.1 - c.0) + 4;
     // Module 1's fixed part: header, data, main; the others a few lines.
-    let fixed1 = l.prog.header.len() + 16 + l.distinct.len() + 30 + chunks.len();
+    let passes: usize = l.prog.passes.iter().map(PassProgram::lines).sum();
+    let fixed1 = l.prog.header.len() + 16 + l.distinct.len() + 30 + chunks.len() + passes;
     let fixed_k = 6;
     let mut modules: Vec<Vec<usize>> = vec![Vec::new()];
     let mut lines = fixed1;
@@ -289,23 +273,14 @@ fn write_data(s: &mut String, l: &Layout) {
     for h in &prog.header {
         comment(s, "  ", h);
     }
-    // The tool frame on the flange: its axis tilted about the flange's y.
-    let m = crate::planner::algorithms::reach::tool_mount(p.tool_length_mm, p.tool_tilt_deg);
-    let (t, c) = (m.translation.vector, m.translation.vector * 0.5);
-    let q = m.rotation;
-    let _ = writeln!(
-        s,
-        "  PERS tooldata {} := [TRUE, [[{:.3}, {:.3}, {:.3}], [{}]], [{:.3}, [{:.3}, {:.3}, {:.3}], [1, 0, 0, 0], 0, 0, 0]];",
-        p.tool_name,
-        t.x,
-        t.y,
-        t.z,
-        quat_text(&q),
-        p.tool_mass_kg,
-        c.x,
-        c.y,
-        c.z
-    );
+    tooldata(s, &p.tool_name, p.tool_length_mm, p);
+    let mut named = vec![p.tool_name.clone()];
+    for ps in &prog.passes {
+        if !named.contains(&ps.tool_name) {
+            tooldata(s, &ps.tool_name, ps.tool_length_mm, p);
+            named.push(ps.tool_name.clone());
+        }
+    }
     let t = prog.wobj;
     let _ = writeln!(
         s,
@@ -351,6 +326,25 @@ fn write_data(s: &mut String, l: &Layout) {
     }
 }
 
+/// A tool's `tooldata`: its TCP `length_mm` along its axis, tilted about
+/// the flange's y as the job says, the first tool's mass at half the length.
+fn tooldata(s: &mut String, name: &str, length_mm: f64, p: &ExportParams) {
+    let m = crate::planner::algorithms::reach::tool_mount(length_mm, p.tool_tilt_deg);
+    let (t, c) = (m.translation.vector, m.translation.vector * 0.5);
+    let _ = writeln!(
+        s,
+        "  PERS tooldata {name} := [TRUE, [[{:.3}, {:.3}, {:.3}], [{}]], [{:.3}, [{:.3}, {:.3}, {:.3}], [1, 0, 0, 0], 0, 0, 0]];",
+        t.x,
+        t.y,
+        t.z,
+        quat_text(&m.rotation),
+        p.tool_mass_kg,
+        c.x,
+        c.y,
+        c.z
+    );
+}
+
 /// `main`: home, the safe point, spindle and pressure on, the approach
 /// and the lead-in, the routines, back to the start on a closed path, the
 /// lead-out and the retract, off, the safe point, home.
@@ -379,17 +373,8 @@ fn write_main(s: &mut String, l: &Layout) {
             "    ",
             "WARNING: no spindle signal configured (params.export.spindle_signal): the spindle is never switched",
         );
-    } else {
-        let _ = writeln!(s, "    SetDO {}, 1;", p.spindle_signal);
-        let _ = writeln!(s, "    WaitTime {:.2};", p.spindle_ramp_s);
     }
-    if !p.pressure_signal.is_empty() {
-        let _ = writeln!(
-            s,
-            "    SetAO {}, {:.4};",
-            p.pressure_signal, p.pressure_value
-        );
-    }
+    crate::planner::program::passes::spindle(s, p, true);
     let _ = writeln!(s, "    MoveL pApproach, vTravel, z1, {tool} {wobj};");
     let _ = writeln!(s, "    MoveL pLeadIn, vApproach, fine, {tool} {wobj};");
     for k in 0..l.chunks.len() {
@@ -412,14 +397,16 @@ fn write_main(s: &mut String, l: &Layout) {
         speed_name(speeds[end])
     );
     let _ = writeln!(s, "    MoveL pRetract, vApproach, z1, {tool} {wobj};");
-    if !p.pressure_signal.is_empty() {
-        let _ = writeln!(s, "    SetAO {}, 0;", p.pressure_signal);
-    }
-    if !p.spindle_signal.is_empty() {
-        let _ = writeln!(s, "    SetDO {}, 0;", p.spindle_signal);
-    }
+    crate::planner::program::passes::spindle(s, p, false);
     let _ = writeln!(s, "    MoveJ pSafeOut, vTravel, z10, {tool} {wobj};");
     let _ = writeln!(s, "    MoveAbsJ jHome\\NoEOffs, vTravel, fine, {tool};");
+    for (k, ps) in prog.passes.iter().enumerate() {
+        ps.write_main(s, k + 2, p, wobj);
+    }
+    if !prog.passes.is_empty() {
+        let ask = format!("deburr: mount {tool} again for the next part");
+        crate::planner::program::passes::tool_change(s, p, &ask);
+    }
     let _ = writeln!(s, "  ENDPROC");
 }
 
@@ -447,9 +434,4 @@ fn write_routine(s: &mut String, l: &Layout, k: usize) {
         );
     }
     let _ = writeln!(s, "  ENDPROC");
-}
-
-/// A unit quaternion as RAPID orders it: q1 = w, then x, y, z.
-pub fn rapid_quat(q: &UnitQuaternion<f64>) -> [f64; 4] {
-    [q.w, q.i, q.j, q.k]
 }

@@ -8,6 +8,7 @@ pub mod cell;
 pub mod checks;
 pub mod files;
 pub mod gate;
+pub mod passes;
 pub mod rapid;
 pub mod validate;
 
@@ -44,6 +45,8 @@ pub struct ExportOutput {
     /// The arm: the program's frame, each target's joints and `confdata`,
     /// the whole program's predicted time.
     pub cell: cell::CellOutput,
+    /// The arm on each smaller tool's pass (the path's `passes`).
+    pub pass_cells: Vec<passes::PassCell>,
     pub seconds: f64,
 }
 
@@ -163,6 +166,13 @@ pub fn run(
             "robot.collision (cell.check_collision = false): the arm, the spindle and the tool holder are not checked against the part, the table and the fixture".into(),
         ),
     }
+    let pass_cells = passes::run(input, p, &sp.robot, &sp.cell, &f.pass_feed_mm_s)?;
+    if let Some(ch) = checks::robot::passes(&pass_cells, &sp.robot) {
+        g.passed &= !ch.failed();
+        g.checks.push(ch);
+    }
+    let program_cycle_time_s =
+        program_cycle_time_s + pass_cells.iter().map(|c| c.time_s).sum::<f64>();
     progress.report(Stage::Export, 1.0, "done");
     Ok(ExportOutput {
         gate: g,
@@ -171,6 +181,7 @@ pub fn run(
         program_cycle_time_s,
         program_saving_pct,
         cell: c,
+        pass_cells,
         seconds: t0.elapsed().as_secs_f64(),
     })
 }

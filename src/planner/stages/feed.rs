@@ -28,6 +28,25 @@ pub struct FeedOutput {
     /// The feed at each path point, mm/s.
     pub feed_mm_s: Vec<f64>,
     pub summary: FeedSummary,
+    /// The feed at each target of each smaller tool's pass (the path's
+    /// `passes`), mm/s, and the passes' time at it, s.
+    pub pass_feed_mm_s: Vec<Vec<f64>>,
+    pub pass_time_s: f64,
+}
+
+/// A smaller tool's feed in its pass: its table's slowest (the first
+/// tool's table where it lists none) times alpha, clamped. A pass cuts a
+/// notch or a concave corner, where the flash runs into another wall and
+/// its height is not measured (the heights stage gives such targets the
+/// table's slowest too).
+pub fn pass_feed(tool: &crate::planner::model::params::SmallTool, p: &FeedParams) -> f64 {
+    let table = if tool.table_mm_mm_s.is_empty() {
+        &p.table_mm_mm_s
+    } else {
+        &tool.table_mm_mm_s
+    };
+    let slowest = table.iter().map(|e| e[1]).fold(f64::INFINITY, f64::min);
+    (p.safety_factor * slowest).clamp(p.min_feed_mm_s, p.max_feed_mm_s)
 }
 
 /// Cycle times and the saving.
@@ -194,12 +213,20 @@ pub fn run(input: &FeedInput, p: &FeedParams, progress: &Progress) -> Result<Fee
         accel_limited_points: limited,
         seconds: t0.elapsed().as_secs_f64(),
     };
+    let pass_feed_mm_s: Vec<Vec<f64>> = (path.passes.iter())
+        .map(|ps| vec![pass_feed(&ps.tool, p); ps.tcp.len()])
+        .collect();
+    let pass_time_s = (path.passes.iter().zip(&pass_feed_mm_s))
+        .map(|(ps, f)| cycle_time(f, &ps.segment_lengths(), false))
+        .sum();
     progress.report(Stage::Feed, 1.0, "done");
     Ok(FeedOutput {
         params: p.clone(),
         table_feed_mm_s,
         feed_mm_s: feed,
         summary,
+        pass_feed_mm_s,
+        pass_time_s,
     })
 }
 

@@ -44,7 +44,7 @@
 use crate::planner::algorithms::section::{self, polyline_length, signed_area};
 use crate::planner::algorithms::step_outline::StepChoice;
 use crate::planner::algorithms::wall::WallRefinement;
-use crate::planner::algorithms::{adapt, clearance, orient, tool_path};
+use crate::planner::algorithms::{adapt, orient, passes, spans, tool_path};
 use crate::planner::core::error::{Error, Result};
 use crate::planner::core::progress::{Progress, Stage};
 use crate::planner::geometry::math::{Iso3, Plane, Point3, Vec3};
@@ -55,6 +55,7 @@ use crate::planner::stages::inputs::Inputs;
 use crate::planner::stages::segment::SegmentOutput;
 use nalgebra::UnitQuaternion;
 
+pub use crate::planner::algorithms::passes::ToolPass;
 pub use crate::planner::algorithms::section::SectionLoop;
 pub use crate::planner::algorithms::spans::UnreachableSpan;
 pub use crate::planner::algorithms::tool_path::SmoothingReport;
@@ -94,6 +95,9 @@ pub struct PathOutput {
     pub contour_s_mm: Vec<f64>,
     /// Where the tool bridges the contour.
     pub unreachable: Vec<UnreachableSpan>,
+    /// The smaller tools' passes over spans the first cannot enter, in
+    /// the order of the contour (`params.tools`; empty: none).
+    pub passes: Vec<ToolPass>,
     /// The contact contour's refinement on the scanned wall.
     pub wall: WallRefinement,
     /// Targets moved back out to the tool radius after smoothing (how many,
@@ -133,8 +137,13 @@ impl PathOutput {
             })
             .collect()
     }
-    /// Whether arc length `s_mm` of the contour lies in a span the tool does
-    /// not cut (bridged, or passed off the wall).
+    /// What no tool cuts: the first tool's spans no pass covers and what
+    /// each pass leaves in its span.
+    pub fn uncut_spans(&self) -> Vec<UnreachableSpan> {
+        passes::uncut(&self.unreachable, &self.passes)
+    }
+    /// Whether arc length `s_mm` of the contour lies in a span the first
+    /// tool does not cut (bridged, or passed off the wall).
     pub fn uncut_at(&self, s_mm: f64) -> bool {
         self.unreachable.iter().any(|u| u.contains(s_mm))
     }
@@ -196,6 +205,11 @@ pub fn validate(p: &PathParams) -> Result<()> {
     if p.smoothing_max_dev_mm < 0.0 || p.wall_refine_max_mm < 0.0 {
         return bad("smoothing_max_dev_mm and wall_refine_max_mm must be >= 0");
     }
+    for (k, t) in p.tools.iter().enumerate() {
+        if let Some(m) = t.problem(p.tool_radius_mm) {
+            return bad(&format!("tools[{k}] ({}): {m}", t.name));
+        }
+    }
     Ok(())
 }
 
@@ -207,24 +221,6 @@ pub struct PathInput<'a> {
     pub inputs: &'a Inputs,
     pub segment: &'a SegmentOutput,
     pub deform: &'a DeformOutput,
-}
-
-/// The warning for the spans the tool bridges.
-fn unreachable_warning(unreachable: &[UnreachableSpan], p: &PathParams) -> Option<String> {
-    if unreachable.is_empty() {
-        return None;
-    }
-    let worst = unreachable
-        .iter()
-        .map(|u| u.uncut_depth_mm)
-        .fold(0.0, f64::max);
-    Some(format!(
-        "the {:.1} mm tool cannot reach {} span(s) of the contour ({:.1} mm in all, up to {:.2} mm deep): it bridges them",
-        p.tool_radius_mm,
-        unreachable.len(),
-        unreachable.iter().map(|u| u.length_mm).sum::<f64>(),
-        worst
-    ))
 }
 
 /// The path's own parameters with the contact band raised `lift` over a
@@ -328,26 +324,24 @@ pub fn run(input: &PathInput, p: &PathParams, progress: &Progress) -> Result<Pat
     );
     progress.check()?;
     progress.report(Stage::Path, 0.7, "tool centre points and smoothing");
+    let whole = (!p.tools.is_empty()).then(|| contact.clone());
     let mut tool = tool_path::tool_path(&plane, &cut.nominal_n, contact, closed, p)?;
     // The whole body, not only the section: where the adapted wall leans
     // out above the plane, the tool steps out until its cylinder clears it.
     progress.report(Stage::Path, 0.85, "clearing the tool body");
-    let (cleared, lift) = clearance::clear_body_over_floor(
-        &m.mesh,
-        &mut tool.tcp,
-        &mut tool.tcp_raw,
-        &tool.contact.normal,
-        &a,
-        p.tool_radius_mm,
-        closed,
-        0.5 * p.contact_height_mm - p.axial_offset_mm,
-    );
+    let (cleared, lift) = tool.clear_body(&m.mesh, &plane, closed, p);
     let p = &raised(p, lift, &mut warnings);
-    // Passed off their contact points (under an overhang): listed, kept.
-    tool.mark_off_contact(&cleared.off_contact, &plane, closed, p);
-    tool.drop_blocked(&cleared.blocked, &plane, closed, p);
     let body_clearance = (cleared.moved, cleared.max_step_mm);
-    warnings.extend(unreachable_warning(&tool.unreachable, p));
+    warnings.extend(spans::warning(&tool.unreachable, p.tool_radius_mm));
+    if whole.is_some() {
+        progress.report(Stage::Path, 0.9, "the smaller tools' passes");
+    }
+    let passes = (whole.as_ref())
+        .map(|c| {
+            let on = passes::Contour::new(&plane, c, &cut.nominal_n, closed, p, &m.mesh);
+            on.passes(&tool.unreachable, &mut warnings)
+        })
+        .unwrap_or_default();
     let nominal_loop = nominal_loop(input, &plane, &datum, &flash, p);
     let orientation = orient::tool_orientations(&a, tool.tcp.len());
     progress.report(Stage::Path, 1.0, "done");
@@ -372,6 +366,7 @@ pub fn run(input: &PathInput, p: &PathParams, progress: &Progress) -> Result<Pat
         contour: tool.contour,
         contour_s_mm: tool.contour_s_mm,
         unreachable: tool.unreachable,
+        passes,
         pushed_out: tool.pushed_out,
         wall: c.wall,
         body_clearance,

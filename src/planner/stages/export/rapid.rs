@@ -6,7 +6,9 @@
 use crate::planner::core::error::{Error, Result};
 use crate::planner::stages::export::{ExportInput, ExportOutput};
 
-pub use crate::planner::program::rapid::{render_program, Confdata, ModuleText, Program};
+pub use crate::planner::program::rapid::{
+    render_program, Confdata, ModuleText, PassProgram, Program,
+};
 
 /// The header lines (without the comment marks).
 fn header(i: &ExportInput, e: &ExportOutput, date: &str) -> Vec<String> {
@@ -132,6 +134,14 @@ fn gate_lines(i: &ExportInput, e: &ExportOutput, mut l: Vec<String>) -> Vec<Stri
             u.from_s_mm, u.to_s_mm, u.length_mm, u.width_mm, u.uncut_depth_mm
         ));
     }
+    for (k, (ps, pc)) in path.passes.iter().zip(&e.pass_cells).enumerate() {
+        l.push(format!(
+            "pass {}: {}; predicted {:.1} s plus the tool change",
+            k + 2,
+            pass_words(ps),
+            pc.time_s
+        ));
+    }
     if !g.passed {
         let mut front = vec![
             "WARNING: FORCED. The export gate REFUSED this plan; it was written with --force."
@@ -216,8 +226,53 @@ impl Program {
                 .map(|(k, (t, q))| (*t, c.target_orientation(k, q)))
                 .collect(),
             feed_mm_s: e.program_feed_mm_s.clone(),
+            passes: pass_programs(i, e),
         })
     }
+}
+
+/// The smaller tools' passes as the program moves them: each target's
+/// orientation with its roll, the feeds rounded down to 0.1 mm/s as the
+/// path's are.
+fn pass_programs(i: &ExportInput, e: &ExportOutput) -> Vec<PassProgram> {
+    let feeds = &i.feed.pass_feed_mm_s;
+    (i.path.passes.iter().zip(&e.pass_cells).zip(feeds))
+        .map(|((ps, pc), f)| PassProgram {
+            tool_name: ps.tool.name.clone(),
+            radius_mm: ps.tool.radius_mm,
+            tool_length_mm: ps.tool.length_mm,
+            what: pass_words(ps),
+            targets: (ps.tcp.iter().zip(&ps.orientation).enumerate())
+                .map(|(k, (t, q))| {
+                    let roll = pc.target_roll_deg.get(k).copied().unwrap_or(0.0);
+                    (*t, crate::planner::program::frame::rolled(q, roll))
+                })
+                .collect(),
+            feed_mm_s: f
+                .iter()
+                .map(|v| ((v * 10.0 + 1e-9).floor() / 10.0).max(0.1))
+                .collect(),
+            frame: pc.frame.clone(),
+            conf: e
+                .cell
+                .checked
+                .then(|| (pc.target_conf.clone(), pc.station_conf)),
+        })
+        .collect()
+}
+
+/// What a pass cuts, in words.
+fn pass_words(ps: &crate::planner::stages::path::ToolPass) -> String {
+    format!(
+        "{} (radius {:.2} mm) over s = {:.1}..{:.1} mm, which the first tool cannot enter ({} targets; {:.2} mm left of {:.2} mm)",
+        ps.tool.name,
+        ps.tool.radius_mm,
+        ps.span.from_s_mm,
+        ps.span.to_s_mm,
+        ps.tcp.len(),
+        ps.residual_depth_mm(),
+        ps.span.uncut_depth_mm
+    )
 }
 
 /// The modules of a plan the gate passed (see [`Program::from_export`]).

@@ -32,6 +32,8 @@ pub fn validate(p: &ExportParams) -> Result<()> {
     for (w, s) in [
         ("spindle_signal", &p.spindle_signal),
         ("pressure_signal", &p.pressure_signal),
+        ("tool_change_signal", &p.tool_change_signal),
+        ("tool_change_done_signal", &p.tool_change_done_signal),
     ] {
         if !s.is_empty() {
             check_identifier(w, s)?;

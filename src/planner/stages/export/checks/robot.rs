@@ -53,6 +53,51 @@ pub fn robot(c: &CellOutput, cell: &RobotCell) -> Option<Check> {
     Some(ch)
 }
 
+/// The gate's check of the smaller tools' passes: each taken by the arm in
+/// one configuration with its own tool, clear of the cell.
+pub fn passes(
+    passes: &[crate::planner::stages::export::passes::PassCell],
+    cell: &RobotCell,
+) -> Option<Check> {
+    if passes.is_empty() || !cell.check {
+        return None;
+    }
+    let bad: Vec<String> = (passes.iter().enumerate())
+        .filter_map(|(k, p)| {
+            let what = match (&p.failure, &p.collision) {
+                (Some(f), _) => f.clone(),
+                (None, Some(c)) => format!(
+                    "{} meets {} at {}",
+                    c.meeting.link, c.meeting.obstacle, c.at
+                ),
+                (None, None) => return None,
+            };
+            Some(format!("pass {} ({}): {what}", k + 2, p.tool))
+        })
+        .collect();
+    let ch = Check::new(
+        "robot.passes",
+        "smaller tools' passes the arm cannot take in one configuration, or where it meets the cell",
+        bad.len() as f64,
+        "<=",
+        0.0,
+        "passes",
+    );
+    Some(if bad.is_empty() {
+        let wrist = passes
+            .iter()
+            .map(|p| p.min_wrist_deg)
+            .fold(f64::INFINITY, f64::min);
+        ch.detail(format!(
+            "{} pass(es), each in one configuration with its own tool, |A5| >= {wrist:.1}° (limit {}°), clear of the cell",
+            passes.len(),
+            cell.min_wrist_deg
+        ))
+    } else {
+        ch.detail(bad.join("; "))
+    })
+}
+
 /// The gate's check of the arm against its cell: no link, nor the spindle
 /// and tool holder, within the clearance of the part, the table or the
 /// fixture anywhere along the program (home and back included). Only where

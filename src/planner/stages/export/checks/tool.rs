@@ -53,9 +53,9 @@ fn wall_through_cad(
     mesh: &TriMesh,
     moves: &[Point3],
     range: (f64, f64),
+    r: f64,
 ) -> Vec<Point3> {
     let a = i.path.axis();
-    let r = i.path.params.tool_radius_mm;
     // A sample moves at most `ASSIGN_MM` along each of two faces; the scan
     // points pooled for it lie within `POOL_MM` of it.
     let move_max = 2.0 * scan_wall::ASSIGN_MM;
@@ -98,23 +98,31 @@ fn finer(c: Check, i: &ExportInput, cp: &CheckParams) -> Check {
     }
 }
 
-/// The file's body against the adapted CAD and the scanned part, at every
-/// target and along the approach and retract.
-pub fn tool(i: &ExportInput, ep: &ExportParams, cp: &CheckParams) -> Vec<Check> {
+/// One tool's targets: its TCPs, whether they close, its body, and where
+/// its approach and retract end and start (the first and last targets).
+struct Moves<'a> {
+    tcp: &'a [Point3],
+    closed: bool,
+    body: Cylinder,
+}
+
+/// How deep one tool's body enters the adapted CAD and the scanned part at
+/// each of its targets, along its moves, approach and retract; and the
+/// scan's points alone, deepest.
+struct Depths {
+    cad: Vec<f64>,
+    scan: Vec<f64>,
+    points_worst: f64,
+}
+
+fn depths(i: &ExportInput, mesh: &TriMesh, t: &Moves, ep: &ExportParams) -> Depths {
     let path = i.path;
-    let Some(m) = i.deform.chosen() else {
-        return Vec::new();
-    };
     let a = path.axis();
-    let p = &path.params;
-    let body = Cylinder {
-        radius_mm: p.tool_radius_mm,
-        length_mm: ep.tool_length_mm,
-    };
-    let n = path.tcp.len();
+    let (r, body) = (t.body.radius_mm, t.body);
+    let n = t.tcp.len();
     // The body along the moves, not only at the targets: a bridge over a
     // span the tool cannot reach is a long straight move.
-    let (moves, owner) = clearance::along_moves(&path.tcp, path.closed, p.spacing_mm);
+    let (moves, owner) = clearance::along_moves(t.tcp, t.closed, path.params.spacing_mm);
     let last = owner.iter().position(|&o| o + 1 == n).unwrap_or(0);
     let extra = |k: usize| {
         // The approach ends at the first target, the retract starts at the last.
@@ -124,15 +132,9 @@ pub fn tool(i: &ExportInput, ep: &ExportParams, cp: &CheckParams) -> Vec<Check> 
             0.0
         }
     };
-    let range = clearance::body_heights(&moves, &a, ep.tool_length_mm, ep.approach_mm);
-    let cad = mesh_sampling::sample_for_tool(
-        &m.mesh,
-        &moves,
-        &a,
-        p.tool_radius_mm,
-        range,
-        mesh_sampling::PLAN_SAMPLING,
-    );
+    let range = clearance::body_heights(&moves, &a, body.length_mm, ep.approach_mm);
+    let cad =
+        mesh_sampling::sample_for_tool(mesh, &moves, &a, r, range, mesh_sampling::PLAN_SAMPLING);
     let (d_cad, _) = clearance::penetration(&cad, &moves, &a, body, &extra);
     let kth = |pts: &[Point3]| {
         let d = clearance::penetration_kth(pts, &moves, &a, body, &extra, SCAN_POINTS_INSIDE);
@@ -141,23 +143,87 @@ pub fn tool(i: &ExportInput, ep: &ExportParams, cp: &CheckParams) -> Vec<Check> 
     // The scan's points, and its wall read through the adapted CAD (the
     // corners its points sample too sparsely): the deeper of the two.
     let d_points = kth(&i.segment.data_points);
-    let d_wall = kth(&wall_through_cad(i, &m.mesh, &moves, range));
-    let d_cad = clearance::per_target(&d_cad, &owner, n);
-    let d_scan: Vec<f64> = d_points
-        .iter()
-        .zip(&d_wall)
-        .map(|(a, b)| a.max(*b))
+    let d_wall = kth(&wall_through_cad(i, mesh, &moves, range, r));
+    Depths {
+        cad: clearance::per_target(&d_cad, &owner, n),
+        scan: d_points
+            .iter()
+            .zip(&d_wall)
+            .map(|(a, b)| a.max(*b))
+            .collect(),
+        points_worst: d_points.iter().copied().fold(0.0, f64::max),
+    }
+}
+
+/// Where a smaller tool's pass would cut into the part: its name, how
+/// many targets, the deepest, the first.
+fn pass_words(i: &ExportInput, d: &[Vec<f64>], limit: f64, src: &str) -> Vec<String> {
+    (i.path.passes.iter().zip(d))
+        .filter_map(|(ps, d)| {
+            let bad: Vec<usize> = (0..d.len()).filter(|&k| d[k] > limit).collect();
+            let first = *bad.first()?;
+            Some(format!(
+                "the {} pass ({:.2} mm tool) would cut into the {src} at {} of its target(s) (deepest {:.2} mm; first at its target {}, s = {:.1} mm)",
+                ps.tool.name,
+                ps.tool.radius_mm,
+                bad.len(),
+                d.iter().copied().fold(0.0, f64::max),
+                first + 1,
+                ps.s_mm.get(first).copied().unwrap_or(0.0)
+            ))
+        })
+        .collect()
+}
+
+/// The file's body against the adapted CAD and the scanned part, at every
+/// target and along the approach and retract; the smaller tools' passes
+/// too, each with its own body.
+pub fn tool(i: &ExportInput, ep: &ExportParams, cp: &CheckParams) -> Vec<Check> {
+    let path = i.path;
+    let Some(m) = i.deform.chosen() else {
+        return Vec::new();
+    };
+    let p = &path.params;
+    let main = Moves {
+        tcp: &path.tcp,
+        closed: path.closed,
+        body: Cylinder {
+            radius_mm: p.tool_radius_mm,
+            length_mm: ep.tool_length_mm,
+        },
+    };
+    let n = path.tcp.len();
+    let Depths {
+        cad: d_cad,
+        scan: d_scan,
+        points_worst,
+    } = depths(i, &m.mesh, &main, ep);
+    let passes: Vec<Depths> = (path.passes.iter())
+        .map(|ps| {
+            let t = Moves {
+                tcp: &ps.tcp,
+                closed: false,
+                body: Cylinder {
+                    radius_mm: ps.tool.radius_mm,
+                    length_mm: ps.tool.length_mm,
+                },
+            };
+            depths(i, &m.mesh, &t, ep)
+        })
         .collect();
-    let points_worst = d_points.iter().copied().fold(0.0, f64::max);
+    let points_worst = (passes.iter()).fold(points_worst, |w, d| w.max(d.points_worst));
+    let pass_cad: Vec<Vec<f64>> = passes.iter().map(|d| d.cad.clone()).collect();
+    let pass_scan: Vec<Vec<f64>> = passes.into_iter().map(|d| d.scan).collect();
     // Read on the scan: the limit less the scan's uncertainty.
     let u = scan_uncertainty_mm(i.segment);
     let scan_limit = (cp.max_tool_into_scan_mm - u).max(0.0);
     let mut out = Vec::new();
-    for (id, what, d, limit, src) in [
+    for (id, what, d, pd, limit, src) in [
         (
             "tool.into_cad",
             "deepest the tool body enters the adapted CAD",
             &d_cad,
+            &pass_cad,
             cp.max_tool_into_cad_mm,
             "adapted CAD",
         ),
@@ -165,11 +231,12 @@ pub fn tool(i: &ExportInput, ep: &ExportParams, cp: &CheckParams) -> Vec<Check> 
             "tool.into_scan",
             "deepest the tool body enters the scanned part (its fifth-deepest non-burr point, or its wall read through the adapted CAD where that is deeper: a corner the scan samples too sparsely), against the limit less the scan's uncertainty",
             &d_scan,
+            &pass_scan,
             scan_limit,
             "scanned part",
         ),
     ] {
-        let worst = d.iter().copied().fold(0.0, f64::max);
+        let worst = d.iter().chain(pd.iter().flatten()).copied().fold(0.0, f64::max);
         let bad: Vec<usize> = (0..n).filter(|&k| d[k] > limit).collect();
         let c = Check::new(id, what, worst, "<=", limit, "mm");
         let limit_words = if id == "tool.into_scan" {
@@ -178,14 +245,19 @@ pub fn tool(i: &ExportInput, ep: &ExportParams, cp: &CheckParams) -> Vec<Check> 
             String::new()
         };
         out.push(if c.failed() {
-            let first = bad.first().copied().unwrap_or(0);
-            let mut words = format!(
-                "the {:.1} mm tool would cut into the {src} at {} target(s) (deepest {worst:.2} mm; first at target {}, s = {:.1} mm)",
-                p.tool_radius_mm,
-                bad.len(),
-                first + 1,
-                path.s_mm.get(first).copied().unwrap_or(0.0)
-            );
+            let mut parts = Vec::new();
+            if let Some(&first) = bad.first() {
+                let deepest = d.iter().copied().fold(0.0, f64::max);
+                parts.push(format!(
+                    "the {:.1} mm tool would cut into the {src} at {} target(s) (deepest {deepest:.2} mm; first at target {}, s = {:.1} mm)",
+                    p.tool_radius_mm,
+                    bad.len(),
+                    first + 1,
+                    path.s_mm.get(first).copied().unwrap_or(0.0)
+                ));
+            }
+            parts.extend(pass_words(i, pd, limit, src));
+            let mut words = parts.join("; ");
             if let Some(b) = on_bridges(path, &bad) {
                 words = format!("{words}; {b}");
             }
