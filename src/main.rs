@@ -62,6 +62,7 @@ fn main() -> ExitCode {
             stitch_mm,
             no_stitch_refine,
             no_place_views,
+            remedies,
             deform_pct,
             scan_spacing_mm,
             sweep_seeds,
@@ -74,6 +75,7 @@ fn main() -> ExitCode {
                 scan_spacing_mm,
                 stitch_refine: !no_stitch_refine,
                 place_views: !no_place_views,
+                remedies,
                 merged,
                 ..Default::default()
             };

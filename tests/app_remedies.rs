@@ -231,3 +231,70 @@ fn a_scan_from_the_suggested_view_is_added_and_undone() {
     h.run_steps(2);
     assert_eq!(files(&h), n);
 }
+
+/// The reach map (issue 39, item 3): the cover with the arm's base 0.4 m
+/// behind it is refused for reach; Robot → Reach map draws the floor
+/// round the program coloured by the worst margin, names the best cell,
+/// and "Move the base there" stores it in the job (undoable) and plans
+/// again, which passes. With DEBURR_SHOTS set, screenshots at 1280 x 800
+/// and 1920 x 1080 go there.
+#[test]
+fn the_reach_map_is_drawn_and_moves_the_base_to_its_best_cell() {
+    if !app::gpu_available() {
+        return;
+    }
+    for size in [[1280.0, 800.0], [1920.0, 1080.0]] {
+        let dir = tempfile::tempdir().unwrap();
+        let mut case = app::cover(5);
+        case.job.params.checks.max_contact_to_scan_mm = 25.0;
+        let c = &case.truth.contour_robot;
+        let mean = |k: usize| c.iter().map(|p| p[k]).sum::<f64>() / c.len() as f64;
+        case.job.robot.t_world_from_base[0][3] = mean(0) - 400.0;
+        case.job.robot.t_world_from_base[1][3] = mean(1);
+        let before = case.job.robot.t_world_from_base;
+        deburr::planner::synth::write_case(&case, dir.path(), "reach").unwrap();
+        let job = dir.path().join("reach.deburr.toml");
+        let mut h = app::app_on(job.clone(), size, None);
+        wait(&mut h, "the first plan", 600, idle);
+        assert!(!h.state().results.plan.as_ref().unwrap().export.gate.passed);
+        // The Robot section lies below the side panel's fold: clicked
+        // through accesskit (a user scrolls down to it).
+        h.get_by_label("Reach map").click_accesskit();
+        h.run_steps(3);
+        let layer = h
+            .state()
+            .view
+            .layers
+            .iter()
+            .find(|l| l.key == "robot.reach_map");
+        let name = layer
+            .map(|l| l.name.clone())
+            .expect("the reach map's layer");
+        assert!(name.starts_with("Reach map ("), "{name}");
+        let (_, m) = h.state().panels.robot.reach.clone().unwrap();
+        let best = *m.best().expect("a cell that takes the program");
+
+        assert!(m.cells.iter().any(|c| c.margin_deg.is_none()));
+        if let Ok(d) = std::env::var("DEBURR_SHOTS") {
+            h.state_mut().fit_cell();
+            for _ in 0..30 {
+                h.get_by_label("Move the base there").scroll_down();
+                h.run_steps(1);
+            }
+            h.run_steps(3);
+            let img = h.render().unwrap();
+            img.save(std::path::Path::new(&d).join(format!("reach_map_{}.png", size[0])))
+                .unwrap();
+        }
+        h.get_by_label("Move the base there").click_accesskit();
+        h.run_steps(2);
+        wait(&mut h, "the plan with the base moved", 600, |a| {
+            idle(a) && a.results.plan.as_ref().unwrap().export.gate.passed
+        });
+        let moved = job_of(&h).robot.t_world_from_base;
+        assert_eq!([moved[0][3], moved[1][3]], [best.x_mm, best.y_mm]);
+        h.state_mut().undo();
+        h.run_steps(2);
+        assert_eq!(job_of(&h).robot.t_world_from_base, before);
+    }
+}

@@ -29,19 +29,45 @@ fn check<'a>(r: &'a serde_json::Value, id: &str) -> &'a serde_json::Value {
         .unwrap_or_else(|| panic!("no {id} check"))
 }
 
-#[test]
-fn a_fixture_post_in_the_forearms_way_is_named_and_the_base_moves_clear_of_it() {
-    let dir = tempfile::tempdir().unwrap();
+/// A box `lo`..`hi` as a closed mesh, outward normals.
+fn box_mesh(lo: [f64; 3], hi: [f64; 3]) -> deburr::planner::geometry::mesh::TriMesh {
+    use deburr::planner::geometry::math::Point3;
+    let v: Vec<Point3> = (0..8)
+        .map(|k| {
+            let c = |b: usize, a: usize| if k & (1 << b) == 0 { lo[a] } else { hi[a] };
+            Point3::new(c(0, 0), c(1, 1), c(2, 2))
+        })
+        .collect();
+    let t = vec![
+        [0, 2, 3],
+        [0, 3, 1],
+        [4, 5, 7],
+        [4, 7, 6],
+        [0, 1, 5],
+        [0, 5, 4],
+        [2, 6, 7],
+        [2, 7, 3],
+        [0, 4, 6],
+        [0, 6, 2],
+        [1, 3, 7],
+        [1, 7, 5],
+    ];
+    deburr::planner::geometry::mesh::TriMesh::new(v, t)
+}
+
+/// The cover's job in `dir`, planned clear, and the post by the forearm at
+/// its middle target: its corners.
+fn cover_and_post(dir: &Path) -> (std::path::PathBuf, [f64; 3], [f64; 3]) {
     let out = deburr()
         .args([
             "synth", "--part", "cover", "--seed", "1", "--merged", "--out",
         ])
-        .arg(dir.path())
+        .arg(dir)
         .output()
         .unwrap();
     assert!(out.status.success(), "{}", text(&out));
-    let job = dir.path().join("cover.deburr.toml");
-    let clear = dir.path().join("clear");
+    let job = dir.join("cover.deburr.toml");
+    let clear = dir.join("clear");
     let out = plan(&job, &clear);
     assert_eq!(out.status.code(), Some(0), "{}", text(&out));
     let r = report(&clear);
@@ -60,14 +86,18 @@ fn a_fixture_post_in_the_forearms_way_is_named_and_the_base_moves_clear_of_it() 
         &[j[0], j[1], j[2], j[3], j[4], j[5]],
     );
     let m = p[4].coords + (p[5].coords - p[4].coords) * 0.15;
+    let lo = [m.x - 30.0, m.y - 30.0, m.z - 300.0];
+    let hi = [m.x + 30.0, m.y + 30.0, m.z + 20.0];
+    (job, lo, hi)
+}
+
+#[test]
+fn a_fixture_post_in_the_forearms_way_is_named_and_the_base_moves_clear_of_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let (job, lo, hi) = cover_and_post(dir.path());
     let post = format!(
         "fixture = [{{ name = \"post\", min_mm = [{}, {}, {}], max_mm = [{}, {}, {}] }}]",
-        m.x - 30.0,
-        m.y - 30.0,
-        m.z - 300.0,
-        m.x + 30.0,
-        m.y + 30.0,
-        m.z + 20.0
+        lo[0], lo[1], lo[2], hi[0], hi[1], hi[2]
     );
     let s = std::fs::read_to_string(&job).unwrap();
     assert!(s.contains("fixture = []"));
@@ -106,4 +136,37 @@ fn a_fixture_post_in_the_forearms_way_is_named_and_the_base_moves_clear_of_it() 
         r["robot"]["robot"]["T_world_from_base"],
         remedies[0]["T_world_from_base"]
     );
+}
+
+/// The same post as a mesh file (`[cell] fixture_mesh`, an STL in the
+/// robot world frame): the plan is refused naming the forearm and the file.
+#[test]
+fn a_fixture_mesh_file_in_the_forearms_way_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let (job, lo, hi) = cover_and_post(dir.path());
+    deburr::planner::io::write_mesh_stl(&dir.path().join("post.stl"), &box_mesh(lo, hi)).unwrap();
+    let s = std::fs::read_to_string(&job).unwrap();
+    assert!(s.contains("fixture = []"));
+    std::fs::write(
+        &job,
+        s.replace("fixture = []", "fixture = []\nfixture_mesh = \"post.stl\""),
+    )
+    .unwrap();
+    let hit = dir.path().join("hit");
+    let out = plan(&job, &hit);
+    let said = text(&out);
+    assert_eq!(out.status.code(), Some(3), "{said}");
+    let r = report(&hit);
+    let c = check(&r, "robot.collision");
+    assert_eq!(c["verdict"], "fail", "{c}");
+    let detail = c["detail"].as_str().unwrap();
+    assert!(
+        detail.contains("the forearm") && detail.contains("fixture mesh `post.stl`"),
+        "{detail}"
+    );
+    // A file that is not there is an error naming it, before any stage.
+    std::fs::remove_file(dir.path().join("post.stl")).unwrap();
+    let out = plan(&job, &dir.path().join("gone"));
+    assert_ne!(out.status.code(), Some(0));
+    assert!(text(&out).contains("post.stl"), "{}", text(&out));
 }

@@ -452,13 +452,12 @@ macro_rules! shared {
 impl DeburrApp {
     /// The arm layer at the highlighted target (else the playback's).
     pub(super) fn update_arm(&mut self) {
-        self.view.remove_layers(|l| l.key == "robot.arm");
-        let arm = self
-            .results
-            .plan
-            .as_ref()
-            .and_then(|plan| self.panels.robot.arm_layer(plan, self.view.highlight));
-        if let Some(l) = arm {
+        self.view
+            .remove_layers(|l| l.key == "robot.arm" || l.key == "robot.reach_map");
+        let plan = self.results.plan.as_ref();
+        let arm = plan.and_then(|plan| self.panels.robot.arm_layer(plan, self.view.highlight));
+        let reach = plan.and_then(|plan| self.panels.robot.reach_layer(plan));
+        for l in arm.into_iter().chain(reach) {
             self.view.set_layer(l);
         }
     }

@@ -77,6 +77,62 @@ pub fn path_layers(plan: &crate::planner::pipeline::Plan) -> Vec<Layer> {
     out
 }
 
+/// A reach map over the floor (robot world frame): each cell where some
+/// configuration takes a pose of the program, coloured by the worst margin
+/// where one configuration takes all of it (-1°: none does), or by the
+/// share of the poses reachable.
+pub fn reach_map_layer(m: &crate::planner::algorithms::placement::ReachMap) -> Option<Layer> {
+    let cells: Vec<_> = m.cells.iter().filter(|c| c.reachable > 0.0).collect();
+    if cells.is_empty() {
+        return None;
+    }
+    let ij: Vec<(i32, i32)> = cells.iter().map(|c| (c.i, c.j)).collect();
+    let half = 0.5 * m.cell_mm;
+    let o = glam::Vec3::new(
+        (m.origin_mm[0] - half) as f32,
+        (m.origin_mm[1] - half) as f32,
+        m.z_mm as f32,
+    );
+    let geom =
+        crate::render::layers::grid_cells(o, glam::Vec3::X, glam::Vec3::Y, m.cell_mm as f32, &ij);
+    let per = |f: &dyn Fn(&crate::planner::algorithms::placement::ReachCell) -> f32| -> Vec<f32> {
+        cells
+            .iter()
+            .flat_map(|c| std::iter::repeat_n(f(c), 6))
+            .collect()
+    };
+    let margin = per(&|c| c.margin_deg.map_or(-1.0, |d| d.clamp(0.0, 30.0) as f32));
+    let share = per(&|c| (100.0 * c.reachable) as f32);
+    let one = cells.iter().filter(|c| c.margin_deg.is_some()).count();
+    let mut l = Layer::new(
+        "robot.reach_map",
+        &format!(
+            "Reach map ({one} of {} floor cells of {:.0} mm take the program in one configuration)",
+            cells.len(),
+            m.cell_mm
+        ),
+        geom,
+        vec![
+            ColourMode::scalar(
+                "worst margin",
+                margin,
+                "°",
+                Colormap::Turbo,
+                Some([-1.0, 15.0]),
+            ),
+            ColourMode::scalar(
+                "poses reachable",
+                share,
+                "%",
+                Colormap::Viridis,
+                Some([0.0, 100.0]),
+            ),
+        ],
+    );
+    l.opacity = 0.6;
+    Some(l)
+}
+
 /// The smaller tools' passes' TCP paths (none without passes).
 fn passes_layer(path: &crate::planner::stages::path::PathOutput) -> Option<Layer> {
     let segments: Vec<[[f32; 3]; 2]> = (path.passes.iter())

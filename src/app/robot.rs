@@ -15,6 +15,16 @@ use eframe::egui;
 #[derive(Default)]
 pub struct RobotPanel {
     pub playback: Playback,
+    /// The reach map asked for, and the plan's export it was made of.
+    pub reach: Option<(usize, crate::planner::algorithms::placement::ReachMap)>,
+}
+
+/// The reach map's cell, mm.
+const REACH_CELL_MM: f64 = 100.0;
+
+/// Which plan's export a reach map was made of.
+fn plan_key(plan: &Plan) -> usize {
+    std::sync::Arc::as_ptr(&plan.export) as usize
 }
 
 impl RobotPanel {
@@ -78,6 +88,80 @@ impl RobotPanel {
         Some(order[pb.pos])
     }
 
+    /// The reach map's layer, if one was made of this plan.
+    pub fn reach_layer(&self, plan: &Plan) -> Option<Layer> {
+        let (k, m) = self.reach.as_ref()?;
+        (*k == plan_key(plan)).then(|| plan_layers::reach_map_layer(m))?
+    }
+
+    /// The reach map's controls: make it, and move the base to its best
+    /// cell (an edit of the job, undoable).
+    fn reach_ui(&mut self, ui: &mut egui::Ui, s: &Shared, plan: &Plan) -> Vec<Action> {
+        let mut out = Vec::new();
+        let key = plan_key(plan);
+        if ui
+            .button("Reach map")
+            .on_hover_text("where the arm's base could stand: the floor round the program in 100 mm cells, each coloured by the worst margin from the singularities and joint limits where one configuration takes the whole program")
+            .clicked()
+        {
+            let c = &plan.export.cell;
+            let m = crate::planner::stages::export::cell::reach_map(
+                &plan.export_input(),
+                &plan.export,
+                &c.robot,
+                REACH_CELL_MM,
+            );
+            self.reach = m.map(|m| (key, m));
+            out.push(Action::UpdateArm);
+        }
+        let Some((k, m)) = &self.reach else {
+            return out;
+        };
+        if *k != key {
+            ui.label("The reach map is of an earlier plan: make it again.");
+            return out;
+        }
+        let one = m.cells.iter().filter(|c| c.margin_deg.is_some()).count();
+        match m.best() {
+            Some(b) => {
+                let moved = (b.x_mm - m.base_mm[0]).hypot(b.y_mm - m.base_mm[1]);
+                ui.add(
+                    egui::Label::new(format!(
+                        "Reach map: {one} floor cells take the program in one configuration; the nearest with the widest margin ({:.1}°) is x {:.0}, y {:.0} mm, {moved:.0} mm from the base",
+                        b.margin_deg.unwrap_or(0.0),
+                        b.x_mm,
+                        b.y_mm
+                    ))
+                    .wrap(),
+                );
+                if ui
+                    .button("Move the base there")
+                    .on_hover_text(
+                        "set robot.T_world_from_base to that cell (undoable) and plan again",
+                    )
+                    .clicked()
+                {
+                    if let Some(job) = s.doc.job.as_ref() {
+                        let mut j = job.clone();
+                        j.robot.t_world_from_base[0][3] = b.x_mm;
+                        j.robot.t_world_from_base[1][3] = b.y_mm;
+                        out.push(Action::EditJob(Box::new(j)));
+                    }
+                }
+            }
+            None => {
+                ui.colored_label(
+                    BAD,
+                    format!(
+                        "Reach map: none of its {} cells takes the program in one configuration",
+                        m.cells.len()
+                    ),
+                );
+            }
+        }
+        out
+    }
+
     /// The side panel's robot section.
     pub fn ui(&mut self, ui: &mut egui::Ui, s: &Shared) -> Vec<Action> {
         ui.strong("Robot");
@@ -121,9 +205,14 @@ impl RobotPanel {
                 ),
             );
         }
+        let mut out = if c.checked {
+            self.reach_ui(ui, s, plan)
+        } else {
+            Vec::new()
+        };
         let order = &c.frame.order;
         if c.target_joints.is_empty() || order.is_empty() {
-            return Vec::new();
+            return out;
         }
         let n = order.len();
         let before = self.playback.clone();
@@ -164,11 +253,10 @@ impl RobotPanel {
             .small(),
         );
         if pb.pos != before.pos {
-            vec![Action::Highlight(Some(i))]
+            out.push(Action::Highlight(Some(i)));
         } else if pb.show_arm != before.show_arm {
-            vec![Action::UpdateArm]
-        } else {
-            Vec::new()
+            out.push(Action::UpdateArm);
         }
+        out
     }
 }

@@ -149,6 +149,10 @@ pub enum Command {
         /// placing the views on the tolerance model first (ablation).
         #[arg(long)]
         no_place_views: bool,
+        /// Also apply a refused TC-NICP plan's remedies as an operator
+        /// would (the truth choosing between poses): the row tcnicp+1.
+        #[arg(long)]
+        remedies: bool,
         /// Largest dimensional error of the real parts, %.
         #[arg(long, default_value_t = 3.0)]
         deform_pct: f64,

@@ -118,9 +118,9 @@ impl Meeting {
 
 /// What the arm must keep clear of.
 pub struct Obstacles {
-    /// The part's CAD (part frame), where the part lies, and the CAD's
-    /// bounds (part frame).
-    pub part: Option<(TriMesh, Iso3, (Vec3, Vec3))>,
+    /// Meshes: the part's CAD where the part lies, a fixture mesh; each
+    /// with its name, its pose in the world and its own bounds.
+    pub meshes: Vec<MeshObstacle>,
     /// The table's top, world z, mm.
     pub table_z_mm: Option<f64>,
     /// Fixture boxes: name, centre pose, half extents.
@@ -128,10 +128,56 @@ pub struct Obstacles {
     pub clearance_mm: f64,
 }
 
+/// A mesh the arm keeps clear of.
+pub struct MeshObstacle {
+    /// "the part", "fixture mesh `name`".
+    pub name: String,
+    pub mesh: TriMesh,
+    pub world_from_mesh: Iso3,
+    /// Its bounds, in its own frame.
+    pub bounds: (Vec3, Vec3),
+}
+
+impl MeshObstacle {
+    pub fn new(name: &str, mesh: TriMesh, world_from_mesh: Iso3) -> MeshObstacle {
+        let bounds = mesh.vertices().iter().fold(
+            (Vec3::repeat(f64::INFINITY), Vec3::repeat(f64::NEG_INFINITY)),
+            |(lo, hi), v| (lo.inf(&v.coords), hi.sup(&v.coords)),
+        );
+        MeshObstacle {
+            name: name.into(),
+            mesh,
+            world_from_mesh,
+            bounds,
+        }
+    }
+
+    /// The distance of capsule `a`-`b` (radius `r`, world frame) from the
+    /// mesh where it comes within `clearance` of it (else none).
+    fn gap(&self, a: &Point3, b: &Point3, r: f64, clearance: f64) -> Option<f64> {
+        // Far from the mesh's box: clear. Else the capsule grown by the
+        // clearance tested first (cheaper than the distance).
+        let inv = self.world_from_mesh.inverse();
+        let (a, b) = (inv * a, inv * b);
+        let reach = r + clearance;
+        let lo = a.coords.inf(&b.coords).add_scalar(-reach);
+        let hi = a.coords.sup(&b.coords).add_scalar(reach);
+        if (0..3).any(|k| lo[k] > self.bounds.1[k] || hi[k] < self.bounds.0[k]) {
+            return None;
+        }
+        let id = Iso3::identity();
+        let grown = Capsule::new(a, b, reach);
+        if !parry3d_f64::query::intersection_test(&id, &grown, &id, &self.mesh).unwrap_or(true) {
+            return None;
+        }
+        parry3d_f64::query::distance(&id, &Capsule::new(a, b, r), &id, &self.mesh).ok()
+    }
+}
+
 impl Obstacles {
-    /// From the job's cell and the located part (`part`: its CAD in the
-    /// part frame, `world_from_part`).
-    pub fn new(setup: &CellSetup, part: Option<(TriMesh, Iso3)>) -> Obstacles {
+    /// From the job's cell and its meshes (the located part's CAD, a
+    /// fixture mesh: [`MeshObstacle`]).
+    pub fn new(setup: &CellSetup, meshes: Vec<MeshObstacle>) -> Obstacles {
         let table_z_mm = setup.table_z_mm.filter(|z| z.is_finite());
         let fixture = setup
             .fixture
@@ -146,15 +192,8 @@ impl Obstacles {
                 )
             })
             .collect();
-        let part = part.map(|(m, t)| {
-            let (lo, hi) = m.vertices().iter().fold(
-                (Vec3::repeat(f64::INFINITY), Vec3::repeat(f64::NEG_INFINITY)),
-                |(lo, hi), v| (lo.inf(&v.coords), hi.sup(&v.coords)),
-            );
-            (m, t, (lo, hi))
-        });
         Obstacles {
-            part,
+            meshes,
             table_z_mm,
             fixture,
             clearance_mm: setup.clearance_mm,
@@ -199,27 +238,9 @@ impl Obstacles {
                     take(s.link, format!("fixture `{name}`"), c.dist);
                 }
             }
-            if let Some((mesh, world_from_part, bounds)) = &self.part {
-                // Far from the part's box: clear. Else the capsule grown by
-                // the clearance tested first (cheaper than the distance).
-                let part_from_world = world_from_part.inverse();
-                let (a, b) = (part_from_world * s.a, part_from_world * s.b);
-                let reach = s.radius_mm + self.clearance_mm;
-                let lo = a.coords.inf(&b.coords).add_scalar(-reach);
-                let hi = a.coords.sup(&b.coords).add_scalar(reach);
-                let apart = (0..3).any(|k| lo[k] > bounds.1[k] || hi[k] < bounds.0[k]);
-                if apart {
-                    continue;
-                }
-                let grown = Capsule::new(a, b, reach);
-                let id = Iso3::identity();
-                if !parry3d_f64::query::intersection_test(&id, &grown, &id, mesh).unwrap_or(true) {
-                    continue;
-                }
-                if let Ok(d) =
-                    parry3d_f64::query::distance(&id, &Capsule::new(a, b, s.radius_mm), &id, mesh)
-                {
-                    take(s.link, "the part".into(), d);
+            for m in &self.meshes {
+                if let Some(d) = m.gap(&s.a, &s.b, s.radius_mm, self.clearance_mm) {
+                    take(s.link, m.name.clone(), d);
                 }
             }
         }
@@ -245,7 +266,7 @@ mod tests {
         let j = [0.0, 0.3, 0.2, 0.0, 0.8, 0.0];
         let solids = arm_solids(&arm, &Iso3::identity(), &j, &mount, &setup);
         assert_eq!(solids.len(), 8);
-        let clear = Obstacles::new(&setup, None);
+        let clear = Obstacles::new(&setup, Vec::new());
         assert!(clear.meeting(&solids).is_none());
         // A post through the forearm's middle.
         let p = link_points(&arm, &j);
@@ -259,7 +280,7 @@ mod tests {
             fixture: vec![post],
             ..setup.clone()
         };
-        let m = Obstacles::new(&with_post, None)
+        let m = Obstacles::new(&with_post, Vec::new())
             .meeting(&solids)
             .expect("the post meets the forearm");
         assert_eq!(m.link, "forearm");
@@ -270,7 +291,7 @@ mod tests {
             table_z_mm: Some(p[5].z),
             ..CellSetup::default()
         };
-        let m = Obstacles::new(&high, None).meeting(&solids).unwrap();
+        let m = Obstacles::new(&high, Vec::new()).meeting(&solids).unwrap();
         assert_eq!(m.obstacle, "the table");
         assert!(!["base", "column"].contains(&m.link.as_str()));
     }

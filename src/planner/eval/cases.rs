@@ -54,6 +54,9 @@ pub struct MethodMetrics {
     pub tool: metrics::ToolFit,
     /// The export gate's plan checks (value, limit, verdict).
     pub checks: Vec<crate::planner::stages::export::Check>,
+    /// The remedy applied (the row `tcnicp+1` only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub remedy: Option<String>,
     /// Seconds: the method's own deformation (0 for rigid) and the path,
     /// heights, feed and export stages.
     pub deform_s: f64,
@@ -129,6 +132,9 @@ pub struct Condition {
     pub place_views: bool,
     /// The scan as one file without views (most scanners' export).
     pub merged: bool,
+    /// A refused TC-NICP plan's remedies applied as an operator would
+    /// ([`super::remedies`]): the row `tcnicp+1`.
+    pub remedies: bool,
 }
 
 impl Default for Condition {
@@ -143,6 +149,7 @@ impl Default for Condition {
             stitch_refine: true,
             place_views: true,
             merged: false,
+            remedies: false,
         }
     }
 }
@@ -209,9 +216,12 @@ pub fn run_case(
             _ => {}
         }
     }
-    let (Some(inputs), Some(rigid), Some(segment), Some(d)) =
-        (pl.inputs(), pl.rigid(), pl.segment(), pl.deform())
-    else {
+    let (Some(inputs), Some(rigid), Some(segment), Some(d)) = (
+        pl.inputs().cloned(),
+        pl.rigid().cloned(),
+        pl.segment().cloned(),
+        pl.deform().cloned(),
+    ) else {
         return Err(Error::invalid("eval: the deform stage gave nothing"));
     };
     let truth = &case.truth;
@@ -225,9 +235,16 @@ pub fn run_case(
     for m in Method::ALL {
         progress.check()?;
         let Some(mr) = d.get(m) else { continue };
-        let plan =
-            crate::planner::pipeline::plan_method(inputs, rigid, segment, d, m, &job, progress)?;
+        let plan = crate::planner::pipeline::plan_method(
+            &inputs, &rigid, &segment, &d, m, &job, progress,
+        )?;
         methods.push(method_metrics(m, mr, &plan, &case, &reach, &uv));
+    }
+    if c.remedies {
+        let at = (&case, dir.0.as_path());
+        methods.extend(after_one(
+            &job, &methods, &mut pl, at, &reach, &uv, progress,
+        )?);
     }
     let seg = metrics::segmentation(&segment.burr_indices, truth);
     let t_true = crate::planner::geometry::math::iso_from_rows(&truth.t_robot_from_part)?;
@@ -248,16 +265,51 @@ pub fn run_case(
         methods,
         stage_seconds,
         segmentation: seg,
-        true_contour_uv: truth
-            .contour_robot
-            .iter()
-            .map(|q| {
-                uv(&crate::planner::geometry::math::Point3::new(
-                    q[0], q[1], q[2],
-                ))
-            })
+        true_contour_uv: (truth.contour_robot.iter())
+            .map(|q| uv(&(*q).into()))
             .collect(),
     })
+}
+
+/// The TC-NICP plan after one remedy (`tcnicp+1`, [`super::remedies`]):
+/// the plan at defaults where it passed or nothing could be tried, else
+/// the plan after the remedy applied, named in `remedy`.
+fn after_one(
+    job: &Job,
+    methods: &[MethodMetrics],
+    pl: &mut Pipeline,
+    (case, dir): (&synth::SynthCase, &std::path::Path),
+    reach: &metrics::TruthReach,
+    uv: &dyn Fn(&crate::planner::geometry::math::Point3) -> (f64, f64),
+    progress: &Progress,
+) -> Result<Option<MethodMetrics>> {
+    let Some(tc) = methods.iter().find(|m| m.method == Method::Tcnicp.name()) else {
+        return Ok(None);
+    };
+    let same = || {
+        let mut m = tc.clone();
+        m.method = super::remedies::AFTER_ONE.into();
+        Some(m)
+    };
+    if tc.gate_passed {
+        return Ok(same());
+    }
+    let remedies: Vec<_> = (tc.checks.iter())
+        .filter(|c| c.verdict != crate::planner::stages::export::Verdict::Pass)
+        .flat_map(|c| c.remedies.iter().cloned())
+        .collect();
+    let Some((what, plan)) =
+        super::remedies::after_one_remedy(job, &remedies, pl, (case, dir), progress)?
+    else {
+        return Ok(same());
+    };
+    let Some(mr) = plan.deform.get(Method::Tcnicp) else {
+        return Ok(same());
+    };
+    let mut m = method_metrics(Method::Tcnicp, mr, &plan, case, reach, uv);
+    m.method = super::remedies::AFTER_ONE.into();
+    m.remedy = Some(what);
+    Ok(Some(m))
 }
 
 /// The generator's parameters of a case: the part and the condition's scan
@@ -326,6 +378,7 @@ fn method_metrics(
         targets: path.contact.len(),
         tool: metrics::tool_against_real(path, truth, &case.real, reach, e.params.tool_length_mm),
         checks: e.gate.checks.clone(),
+        remedy: None,
         deform_s: mr.deformation.report.seconds,
         path_s: path.seconds,
         heights_s: h.seconds,

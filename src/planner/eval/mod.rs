@@ -4,5 +4,6 @@
 pub mod cases;
 pub mod corpus;
 pub mod metrics;
+pub mod remedies;
 pub mod report;
 pub mod verdict;

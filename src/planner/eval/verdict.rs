@@ -128,13 +128,16 @@ pub fn counts(cases: &[&CaseResult], method: &str) -> [usize; 4] {
 /// The four counts of every method, a line each (`eval --corpus` prints them).
 pub fn count_lines(cases: &[CaseResult]) -> Vec<String> {
     let all: Vec<&CaseResult> = cases.iter().collect();
-    crate::planner::model::method::Method::ALL
-        .iter()
+    let names = (crate::planner::model::method::Method::ALL.iter())
+        .map(|m| m.name())
+        .chain(std::iter::once(super::remedies::AFTER_ONE))
+        .filter(|m| all.iter().any(|c| c.get(m).is_some()));
+    names
         .map(|m| {
-            let n = counts(&all, m.name());
+            let n = counts(&all, m);
             format!(
                 "{:<9} right and passed {:>3}, right but refused {:>3}, wrong and refused {:>3}, wrong and exported {:>3} (of {})",
-                m.name(),
+                m,
                 n[0],
                 n[1],
                 n[2],

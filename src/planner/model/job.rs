@@ -95,6 +95,9 @@ impl Job {
         for s in &mut job.scans {
             s.path = base.join(&s.path);
         }
+        if let Some(f) = &mut job.cell.fixture_mesh {
+            *f = base.join(&*f);
+        }
         job.validate().map_err(|e| Error::Job {
             path: path.to_path_buf(),
             msg: e.to_string(),
@@ -287,6 +290,9 @@ impl Job {
         j.cad.path = relative_to(&absolute(&j.cad.path), &dir);
         for s in &mut j.scans {
             s.path = relative_to(&absolute(&s.path), &dir);
+        }
+        if let Some(f) = &mut j.cell.fixture_mesh {
+            *f = relative_to(&absolute(f), &dir);
         }
         j.save(path)
     }

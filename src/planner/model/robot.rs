@@ -240,6 +240,10 @@ pub struct CellSetup {
     pub table_z_mm: Option<f64>,
     /// Fixture solids (`[[cell.fixture]]`).
     pub fixture: Vec<FixtureBox>,
+    /// A fixture as a mesh file (STL, OBJ or PLY, robot world frame, mm;
+    /// relative to the job file), checked as the part's CAD is.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fixture_mesh: Option<std::path::PathBuf>,
     /// Nothing of the arm within this of anything, mm.
     pub clearance_mm: f64,
     /// The spindle and tool holder: a cylinder of this radius from the
@@ -261,6 +265,7 @@ impl Default for CellSetup {
             check_collision: true,
             table_z_mm: None,
             fixture: Vec::new(),
+            fixture_mesh: None,
             clearance_mm: 5.0,
             spindle_radius_mm: 30.0,
             tool_stickout_mm: None,

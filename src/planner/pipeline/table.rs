@@ -81,7 +81,16 @@ pub struct InputsRow;
 impl Row for InputsRow {
     const STAGE: Stage = Stage::Inputs;
     const READS: &'static [Stage] = &[];
-    type Params = (InputFile, Vec<ScanInput>, [[f64; 4]; 4], ToleranceSpec, u64);
+    /// The files (the CAD, the scans, the cell's fixture mesh), where the
+    /// scans lie, the tolerances, the seed.
+    type Params = (
+        InputFile,
+        Vec<ScanInput>,
+        [[f64; 4]; 4],
+        ToleranceSpec,
+        u64,
+        Option<std::path::PathBuf>,
+    );
     fn params(job: &Job) -> Self::Params {
         let (cad, scans) = (job.cad.clone(), job.scans.clone());
         (
@@ -90,6 +99,7 @@ impl Row for InputsRow {
             job.t_robot_from_scan,
             job.tolerances.clone(),
             job.seed,
+            job.cell.fixture_mesh.clone(),
         )
     }
 }

@@ -2,7 +2,7 @@
 //! pose of the chain in the configuration found, and the joint moves from
 //! home to the first frame point and from the last back home.
 
-use crate::planner::algorithms::collision::{self, Meeting, Obstacles};
+use crate::planner::algorithms::collision::{self, Meeting, MeshObstacle, Obstacles};
 use crate::planner::algorithms::kinematics::Joints;
 use crate::planner::geometry::math::Iso3;
 use crate::planner::model::robot::{ArmData, CellSetup};
@@ -119,12 +119,24 @@ impl Sweep<'_> {
 
 /// The cell's obstacles for a part whose CAD (part frame) lies at
 /// `world_from_part`: the part itself, the table where the job sets it,
-/// and the fixture.
+/// the fixture boxes and the fixture mesh (`fixture`, world frame).
 pub fn obstacles(
     setup: &CellSetup,
     cad: &crate::planner::geometry::mesh::TriMesh,
     world_from_part: &Iso3,
+    fixture: Option<&crate::planner::geometry::mesh::TriMesh>,
 ) -> Obstacles {
-    let part = cad.to_parry().ok().map(|m| (m, *world_from_part));
-    Obstacles::new(setup, part)
+    let mut meshes = Vec::new();
+    if let Ok(m) = cad.to_parry() {
+        meshes.push(MeshObstacle::new("the part", m, *world_from_part));
+    }
+    if let Some(m) = fixture.and_then(|f| f.to_parry().ok()) {
+        let name = (setup.fixture_mesh.as_ref())
+            .and_then(|p| p.file_name())
+            .map_or("fixture mesh".to_string(), |n| {
+                format!("fixture mesh `{}`", n.to_string_lossy())
+            });
+        meshes.push(MeshObstacle::new(&name, m, Iso3::identity()));
+    }
+    Obstacles::new(setup, meshes)
 }

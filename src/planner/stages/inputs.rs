@@ -28,6 +28,9 @@ pub struct Inputs {
     pub burr_plane: Option<Plane>,
     pub burr_plane_rms_mm: f64,
     pub tolerances: ToleranceSpec,
+    /// The cell's fixture mesh (`[cell] fixture_mesh`, robot world frame,
+    /// mm) and how it was read.
+    pub fixture: Option<(TriMesh, FileSummary)>,
 }
 
 /// How one input file was read.
@@ -180,6 +183,16 @@ pub fn run_inputs(job: &Job, progress: &Progress) -> Result<Inputs> {
         scan.append(&l.data);
     }
     let (burr_plane, rms) = picked_plane(job)?;
+    let fixture = match &job.cell.fixture_mesh {
+        Some(f) => {
+            let pin = io::pin(f)?;
+            let m = io::load_mesh(f, io::Units::Mm)
+                .map_err(|e| Error::invalid(format!("[cell] fixture_mesh: {e}")))?;
+            let summary = FileSummary::of(&m, m.data.vertices.len(), pin);
+            Some((m.data, summary))
+        }
+        None => None,
+    };
     progress.report(Stage::Inputs, 1.0, "inputs loaded");
     Ok(Inputs {
         cad_file: FileSummary::of(&cad, cad.data.vertices.len(), cad_pin),
@@ -190,6 +203,7 @@ pub fn run_inputs(job: &Job, progress: &Progress) -> Result<Inputs> {
         burr_plane,
         burr_plane_rms_mm: rms,
         tolerances: job.tolerances.clone(),
+        fixture,
     })
 }
 

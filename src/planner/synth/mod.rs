@@ -19,4 +19,5 @@ pub mod shapes;
 
 pub use generate::{generate, part_spec, write_case, GroundTruth, SynthCase};
 pub use params::{CadPart, SynthParams};
+pub use scanner::scan_from;
 pub use shapes::PartKind;

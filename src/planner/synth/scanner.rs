@@ -169,3 +169,55 @@ impl View {
             .collect()
     }
 }
+
+/// The real part and its flash (`real`, `flash`, part frame, placed at
+/// `t_robot_from_part`) scanned from one more view: the scanner at `eye`
+/// looking at `look_at` (robot frame, mm), a 40° field sampled `spacing_mm`
+/// apart where it looks, with `p`'s noise and no stitching error. The
+/// points in the robot frame (what a remedy's suggested view, scanned,
+/// would give).
+pub fn scan_from(
+    real: &TriMesh,
+    flash: &TriMesh,
+    t_robot_from_part: &Iso3,
+    (eye, look_at): (Point3, Point3),
+    spacing_mm: f64,
+    p: &SynthParams,
+) -> Result<PointCloud> {
+    let inv = t_robot_from_part.inverse();
+    let (cam, at) = (inv * eye, inv * look_at);
+    let dist = (at - cam).norm();
+    if !(dist > 1.0 && spacing_mm > 0.0 && spacing_mm.is_finite()) {
+        return Err(crate::planner::core::error::Error::invalid(
+            "synth: a view needs its eye away from where it looks and a spacing > 0",
+        ));
+    }
+    let f = (at - cam) / dist;
+    let side = if f.z.abs() < 0.9 {
+        Vec3::z()
+    } else {
+        Vec3::x()
+    };
+    let r = f.cross(&side).normalize();
+    let u = r.cross(&f);
+    let step = spacing_mm / dist;
+    let npx = (20f64.to_radians() / step).ceil().min(2000.0) as i64;
+    let view = View {
+        cam,
+        f,
+        r,
+        u,
+        npx,
+        step,
+        dist,
+    };
+    let rows = view.cast(&real.to_parry()?, &flash.to_parry()?, p, 0x7E);
+    Ok(PointCloud {
+        points: rows
+            .into_iter()
+            .flatten()
+            .map(|(q, _)| t_robot_from_part * q)
+            .collect(),
+        ..Default::default()
+    })
+}

@@ -80,8 +80,7 @@ pub fn run(
     let mut out = CellOutput::new(cell, frame.clone(), n, path_time_s);
     let r = planned.reach;
     count_faults(&mut out, &r.pose_faults, label, &seq);
-    let obstacles = (cell.check && setup.check_collision)
-        .then(|| collide::obstacles(setup, &i.inputs.cad, &path.t_robot_from_part));
+    let obstacles = obstacles(i, cell, setup);
     let home = cell.home_deg.map(f64::to_radians);
     let sweep_at = |base: &Iso3, joints: &[Joints], arm_only: bool| -> Option<Collision> {
         let sweep = Sweep {
@@ -138,6 +137,52 @@ pub fn run(
         out.placement = None;
     }
     Ok(out)
+}
+
+/// What the arm keeps clear of (where the job checks collisions): the
+/// located part, the table, the fixture boxes and mesh.
+pub fn obstacles(
+    i: &ExportInput,
+    cell: &RobotCell,
+    setup: &CellSetup,
+) -> Option<crate::planner::algorithms::collision::Obstacles> {
+    let fixture = i.inputs.fixture.as_ref().map(|f| &f.0);
+    let t = &i.path.t_robot_from_part;
+    (cell.check && setup.check_collision)
+        .then(|| collide::obstacles(setup, &i.inputs.cad, t, fixture))
+}
+
+/// The reach map of a plan's program (its chain of poses as the cell
+/// checked it, rolls included) over the floor round it, with the arm of
+/// `cell` ([`placement::reach_map`]); `cell_mm` the map's cell.
+pub fn reach_map(
+    i: &ExportInput,
+    e: &crate::planner::stages::export::ExportOutput,
+    cell: &RobotCell,
+    cell_mm: f64,
+) -> Option<placement::ReachMap> {
+    let (path, c) = (i.path, &e.cell);
+    let seq = c.frame.sequence(path.closed);
+    let roll: Vec<f64> = (seq.iter())
+        .map(|k| match k {
+            Ok(t) => c.target_roll_deg.get(*t).copied().unwrap_or(0.0),
+            Err(s) => c.frame.station_roll_deg[*s],
+        })
+        .collect();
+    let points = Points {
+        tcp: &path.tcp,
+        orientation: &path.orientation,
+        t_robot_from_part: path.t_robot_from_part,
+        closed: path.closed,
+        frame: &c.frame,
+        seq: &seq,
+    };
+    let (poses, _) = points.chain(&roll);
+    let mount = crate::planner::algorithms::reach::tool_mount(
+        e.params.tool_length_mm,
+        e.params.tool_tilt_deg,
+    );
+    placement::reach_map(cell, &poses, &mount, cell_mm)
 }
 
 /// The targets no configuration takes on its own, counted by their kind.

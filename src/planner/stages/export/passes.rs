@@ -9,8 +9,9 @@ use crate::planner::geometry::math::{iso_from_rows, Vec3};
 use crate::planner::model::params::ExportParams;
 use crate::planner::model::robot::{CellSetup, RobotCell};
 use crate::planner::program::chain::{place, Points};
-use crate::planner::program::collide::{self, Collision, Sweep};
+use crate::planner::program::collide::{Collision, Sweep};
 use crate::planner::program::frame::ProgramFrame;
+use crate::planner::stages::export::cell::obstacles;
 use crate::planner::stages::export::ExportInput;
 use crate::planner::stages::path::ToolPass;
 use serde::Serialize;
@@ -56,8 +57,7 @@ pub fn run(
     let base = iso_from_rows(&cell.t_world_from_base)?;
     let base_from_world = base.inverse();
     let arm = cell.model.data();
-    let obstacles = (cell.check && setup.check_collision)
-        .then(|| collide::obstacles(setup, &i.inputs.cad, &path.t_robot_from_part));
+    let obstacles = obstacles(i, cell, setup);
     let mut out = Vec::new();
     for (ps, feed) in path.passes.iter().zip(feeds) {
         let pp = pass_params(p, ps);

@@ -1,0 +1,214 @@
+//! The way forward measured (issue 39): a refused TC-NICP plan's remedies
+//! applied as an operator would, each in turn, until one gives a plan the
+//! gate passes (the app's Apply, a look at the verdict, Undo and the next).
+//! The truth stands in for the operator where a choice is needed: between
+//! the poses the refusal offers, the one nearest the true pose; where only
+//! the operator's alignment by point pairs is offered, four pairs clicked
+//! 0.5 mm off the true points; a view to scan, scanned by the generator
+//! from the remedy's eye at its spacing. The row `tcnicp+1` of the eval is that
+//! plan: the one at defaults where it passed, else the one after the remedy.
+
+use crate::planner::core::error::Result;
+use crate::planner::core::progress::{Progress, Stage};
+use crate::planner::geometry::math::{iso_from_rows, Iso3, Point3};
+use crate::planner::model::job::Job;
+use crate::planner::model::method::Method;
+use crate::planner::model::params::PointPair;
+use crate::planner::model::remedy::{Action, Remedy};
+use crate::planner::pipeline::{Pipeline, Plan};
+use crate::planner::synth::SynthCase;
+use std::path::Path;
+
+/// The eval's name for the plan after one remedy.
+pub const AFTER_ONE: &str = "tcnicp+1";
+/// Remedies tried at most, in the order the refusal lists them.
+const MAX_TRIES: usize = 4;
+/// How far off the true points the simulated operator clicks, mm.
+const CLICK_MM: f64 = 0.5;
+
+/// The jobs an operator would try, in order: each remedy that changes the
+/// job applied (of the pose choices, only the one the truth picks), then
+/// the alignment by point pairs where it is offered; with what each is.
+fn candidates(job: &Job, remedies: &[Remedy], case: &SynthCase, dir: &Path) -> Vec<(String, Job)> {
+    let mut out = Vec::new();
+    let mut pairs_offered = false;
+    for (k, r) in remedies.iter().enumerate() {
+        match &r.action {
+            Action::ChoosePose { .. } => {}
+            Action::AddView { .. } => {
+                if let Some(j) =
+                    scanned_view(job, r, case, &dir.join(format!("view_{}.ply", k + 1)))
+                {
+                    out.push((
+                        format!("{}: {} (scanned by the generator)", r.check, r.words),
+                        j,
+                    ));
+                }
+            }
+            Action::Operator if r.words.contains("point pairs") => pairs_offered = true,
+            _ if r.changes_job() => {
+                let mut j = job.clone();
+                if r.apply(&mut j).is_ok() {
+                    out.push((format!("{}: {}", r.check, r.words), j));
+                }
+            }
+            _ => {}
+        }
+    }
+    let poses: Vec<&Remedy> = remedies
+        .iter()
+        .filter(|r| matches!(r.action, Action::ChoosePose { .. }))
+        .collect();
+    // The pose choices first (the refusal is about the pose): the truth
+    // picks one of them ([`after_one_remedy`]).
+    let mut first: Vec<(String, Job)> = Vec::new();
+    for r in poses {
+        let mut j = job.clone();
+        if r.apply(&mut j).is_ok() {
+            first.push((format!("{}: {}", r.check, r.words), j));
+        }
+    }
+    first.extend(out);
+    out = first;
+    if pairs_offered {
+        if let Some(j) = aligned_by_pairs(job, case) {
+            out.push((
+                "align the part by four point pairs (clicked 0.5 mm off)".into(),
+                j,
+            ));
+        }
+    }
+    out
+}
+
+/// The job with the view remedy `r` asks for scanned by the generator
+/// (the real part and its flash, at the case's noise) and added as one
+/// more scan, written to `path`; none where the view sees nothing.
+fn scanned_view(job: &Job, r: &Remedy, case: &SynthCase, path: &Path) -> Option<Job> {
+    let Action::AddView {
+        eye_mm,
+        look_at_mm,
+        spacing_mm,
+    } = &r.action
+    else {
+        return None;
+    };
+    let t = iso_from_rows(&case.truth.t_robot_from_part).ok()?;
+    let view = (Point3::from(*eye_mm), Point3::from(*look_at_mm));
+    let p = &case.truth.params;
+    let mut cloud =
+        crate::planner::synth::scan_from(&case.real, &case.flash, &t, view, *spacing_mm, p).ok()?;
+    if cloud.points.len() < 100 {
+        return None;
+    }
+    // The file in the scanner's frame, as a scanner writes it.
+    let scan_from_robot = iso_from_rows(&job.t_robot_from_scan).ok()?.inverse();
+    cloud
+        .points
+        .iter_mut()
+        .for_each(|q| *q = scan_from_robot * *q);
+    crate::planner::io::write_cloud_ply(path, &cloud).ok()?;
+    let mut j = job.clone();
+    r.add_scan(&mut j, path).ok()?;
+    Some(j)
+}
+
+/// The job with four point pairs an operator clicks: the CAD's extreme
+/// vertices along x and y, their true places in the robot frame, each
+/// click 0.5 mm off (alternating directions).
+fn aligned_by_pairs(job: &Job, case: &SynthCase) -> Option<Job> {
+    let t = iso_from_rows(&case.truth.t_robot_from_part).ok()?;
+    let v = &case.nominal.vertices;
+    let pick =
+        |key: &dyn Fn(&Point3) -> f64| v.iter().copied().max_by(|a, b| key(a).total_cmp(&key(b)));
+    let pts: Vec<Point3> = [
+        pick(&|p| p.x + 0.3 * p.y),
+        pick(&|p| -p.x + 0.3 * p.y),
+        pick(&|p| p.y - 0.3 * p.x),
+        pick(&|p| -p.y - 0.3 * p.x),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
+    let off = [
+        nalgebra::Vector3::new(1.0, 0.0, 0.0),
+        nalgebra::Vector3::new(0.0, 1.0, 0.0),
+        nalgebra::Vector3::new(-1.0, 0.0, 0.0),
+        nalgebra::Vector3::new(0.0, 0.0, 1.0),
+    ];
+    let mut j = job.clone();
+    j.params.rigid.point_pairs = (pts.iter().zip(off))
+        .map(|(p, o)| {
+            let q = t * p + o * CLICK_MM;
+            PointPair {
+                cad: [p.x, p.y, p.z],
+                scan: [q.x, q.y, q.z],
+            }
+        })
+        .collect();
+    j.params.rigid.choose_pose = String::new();
+    Some(j)
+}
+
+/// How far a pose lies from the truth at the CAD's centre, mm.
+fn pose_error_mm(t_robot_from_part: &Iso3, case: &SynthCase) -> f64 {
+    let Ok(t) = iso_from_rows(&case.truth.t_robot_from_part) else {
+        return f64::INFINITY;
+    };
+    let c = case
+        .nominal
+        .aabb()
+        .map_or_else(Point3::origin, |b| nalgebra::center(&b.min, &b.max));
+    let e: Iso3 = t.inverse() * t_robot_from_part;
+    (e * c - c).norm()
+}
+
+/// The plan after one remedy of a refused TC-NICP plan (`remedies`: its
+/// gate's), run on `pl` (its stages reused up to the first the remedy
+/// changes): the first that passes the gate, with what was applied; of the
+/// pose choices the truth picks one. None where nothing could be tried.
+pub fn after_one_remedy(
+    job: &Job,
+    remedies: &[Remedy],
+    pl: &mut Pipeline,
+    (case, dir): (&SynthCase, &Path),
+    progress: &Progress,
+) -> Result<Option<(String, Plan)>> {
+    let mut job = job.clone();
+    job.method = Method::Tcnicp;
+    let mut tries = candidates(&job, remedies, case, dir);
+    // Of the pose choices, the one whose plan lies nearest the truth.
+    let is_choice = |w: &str| w.contains("choose that pose");
+    let mut best: Option<(f64, usize)> = None;
+    for (k, (w, j)) in tries.iter().enumerate() {
+        if !is_choice(w) {
+            continue;
+        }
+        pl.run(j, Stage::Rigid, progress);
+        if let Some(rg) = pl.rigid() {
+            let err = pose_error_mm(&rg.t_robot_from_part, case);
+            if best.is_none_or(|b| err < b.0) {
+                best = Some((err, k));
+            }
+        }
+    }
+    let keep = best.map(|b| b.1);
+    let mut k = 0;
+    tries.retain(|(w, _)| {
+        let mine = Some(k) == keep;
+        k += 1;
+        !is_choice(w) || mine
+    });
+    let mut last: Option<(String, Plan)> = None;
+    for (what, j) in tries.into_iter().take(MAX_TRIES) {
+        progress.check()?;
+        pl.run(&j, Stage::Export, progress);
+        let Some(plan) = pl.plan() else { continue };
+        let passed = plan.export.gate.passed;
+        last = Some((what, plan));
+        if passed {
+            break;
+        }
+    }
+    Ok(last)
+}
