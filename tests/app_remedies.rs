@@ -245,15 +245,7 @@ fn the_reach_map_is_drawn_and_moves_the_base_to_its_best_cell() {
     }
     for size in [[1280.0, 800.0], [1920.0, 1080.0]] {
         let dir = tempfile::tempdir().unwrap();
-        let mut case = app::cover(5);
-        case.job.params.checks.max_contact_to_scan_mm = 25.0;
-        let c = &case.truth.contour_robot;
-        let mean = |k: usize| c.iter().map(|p| p[k]).sum::<f64>() / c.len() as f64;
-        case.job.robot.t_world_from_base[0][3] = mean(0) - 400.0;
-        case.job.robot.t_world_from_base[1][3] = mean(1);
-        let before = case.job.robot.t_world_from_base;
-        deburr::planner::synth::write_case(&case, dir.path(), "reach").unwrap();
-        let job = dir.path().join("reach.deburr.toml");
+        let (job, before) = app::cover_in_front(dir.path(), "reach", 400.0);
         let mut h = app::app_on(job.clone(), size, None);
         wait(&mut h, "the first plan", 600, idle);
         assert!(!h.state().results.plan.as_ref().unwrap().export.gate.passed);

@@ -400,15 +400,7 @@ fn a_placement_remedy_is_applied_by_its_button_and_undone() {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
-    let mut case = cover(5);
-    case.job.params.checks.max_contact_to_scan_mm = 25.0;
-    let c = &case.truth.contour_robot;
-    let mean = |k: usize| c.iter().map(|p| p[k]).sum::<f64>() / c.len() as f64;
-    case.job.robot.t_world_from_base[0][3] = mean(0) - 400.0;
-    case.job.robot.t_world_from_base[1][3] = mean(1);
-    let before = case.job.robot.t_world_from_base;
-    synth::write_case(&case, dir.path(), "reach").unwrap();
-    let job = dir.path().join("reach.deburr.toml");
+    let (job, before) = app::cover_in_front(dir.path(), "reach", 400.0);
     let mut h = app::app_on(job.clone(), [1280.0, 800.0], None);
     let idle = |a: &DeburrApp| !a.run.running && a.results.plan.is_some();
     wait(&mut h, "the first plan", 600, idle);

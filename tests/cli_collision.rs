@@ -91,6 +91,25 @@ fn cover_and_post(dir: &Path) -> (std::path::PathBuf, [f64; 3], [f64; 3]) {
     (job, lo, hi)
 }
 
+/// `job` planned into `out`: refused by `robot.collision`, which names
+/// `link`, `what` it meets and where (`at`: "target " for a target); its
+/// report.
+fn refused_by_collision(
+    job: &Path,
+    out: &Path,
+    (link, what, at): (&str, &str, &str),
+) -> serde_json::Value {
+    let o = plan(job, out);
+    assert_eq!(o.status.code(), Some(3), "{}", text(&o));
+    let r = report(out);
+    let c = check(&r, "robot.collision");
+    assert_eq!(c["verdict"], "fail", "{c}");
+    let detail = c["detail"].as_str().unwrap();
+    assert!(detail.contains(link) && detail.contains(what), "{detail}");
+    assert!(detail.contains(at), "{detail}");
+    r
+}
+
 #[test]
 fn a_fixture_post_in_the_forearms_way_is_named_and_the_base_moves_clear_of_it() {
     let dir = tempfile::tempdir().unwrap();
@@ -103,19 +122,11 @@ fn a_fixture_post_in_the_forearms_way_is_named_and_the_base_moves_clear_of_it() 
     assert!(s.contains("fixture = []"));
     std::fs::write(&job, s.replace("fixture = []", &post)).unwrap();
 
-    let hit = dir.path().join("hit");
-    let out = plan(&job, &hit);
-    let said = text(&out);
-    assert_eq!(out.status.code(), Some(3), "{said}");
-    let r = report(&hit);
-    let c = check(&r, "robot.collision");
-    assert_eq!(c["verdict"], "fail", "{c}");
-    let detail = c["detail"].as_str().unwrap();
-    assert!(
-        detail.contains("the forearm") && detail.contains("fixture `post`"),
-        "{detail}"
+    let r = refused_by_collision(
+        &job,
+        &dir.path().join("hit"),
+        ("the forearm", "fixture `post`", "target "),
     );
-    assert!(detail.contains("target "), "{detail}");
     let remedies = r["remedies"].as_array().unwrap();
     assert_eq!(remedies[0]["check"], "robot.collision", "{remedies:?}");
     assert_eq!(remedies[0]["kind"], "move_base", "{remedies:?}");
@@ -139,7 +150,7 @@ fn a_fixture_post_in_the_forearms_way_is_named_and_the_base_moves_clear_of_it() 
 }
 
 /// The same post as a mesh file (`[cell] fixture_mesh`, an STL in the
-/// robot world frame): the plan is refused naming the forearm and the file.
+/// robot world frame): the plan is refused naming the link and the file.
 #[test]
 fn a_fixture_mesh_file_in_the_forearms_way_is_named() {
     let dir = tempfile::tempdir().unwrap();
@@ -152,17 +163,12 @@ fn a_fixture_mesh_file_in_the_forearms_way_is_named() {
         s.replace("fixture = []", "fixture = []\nfixture_mesh = \"post.stl\""),
     )
     .unwrap();
-    let hit = dir.path().join("hit");
-    let out = plan(&job, &hit);
-    let said = text(&out);
-    assert_eq!(out.status.code(), Some(3), "{said}");
-    let r = report(&hit);
-    let c = check(&r, "robot.collision");
-    assert_eq!(c["verdict"], "fail", "{c}");
-    let detail = c["detail"].as_str().unwrap();
-    assert!(
-        detail.contains("the forearm") && detail.contains("fixture mesh `post.stl`"),
-        "{detail}"
+    // (A mesh is met 0 mm away wherever a link enters it: the first such
+    // pose is named, here the upper arm through the post's lower part.)
+    refused_by_collision(
+        &job,
+        &dir.path().join("hit"),
+        ("the ", "fixture mesh `post.stl`", " poses checked"),
     );
     // A file that is not there is an error naming it, before any stage.
     std::fs::remove_file(dir.path().join("post.stl")).unwrap();

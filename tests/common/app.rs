@@ -92,3 +92,25 @@ pub fn ctrl_click(h: &mut Harness<DeburrApp>, p: &deburr::planner::geometry::mat
         h.step();
     }
 }
+
+/// The cover (seed 5) written to `dir` as `name`, the arm's base `front_mm`
+/// behind its contour's centre along x (too close for the arm to take
+/// it); the job file and the base as it stands.
+#[allow(dead_code)]
+pub fn cover_in_front(
+    dir: &std::path::Path,
+    name: &str,
+    front_mm: f64,
+) -> (std::path::PathBuf, [[f64; 4]; 4]) {
+    let mut case = cover(5);
+    case.job.params.checks.max_contact_to_scan_mm = 25.0;
+    let c = &case.truth.contour_robot;
+    let mean = |k: usize| c.iter().map(|p| p[k]).sum::<f64>() / c.len() as f64;
+    case.job.robot.t_world_from_base[0][3] = mean(0) - front_mm;
+    case.job.robot.t_world_from_base[1][3] = mean(1);
+    deburr::planner::synth::write_case(&case, dir, name).unwrap();
+    (
+        dir.join(format!("{name}.deburr.toml")),
+        case.job.robot.t_world_from_base,
+    )
+}

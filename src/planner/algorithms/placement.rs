@@ -57,6 +57,20 @@ fn plan_at(
     reach::plan(cell, &flange).path.ok()
 }
 
+/// What a search round a chain of TCP poses `world` starts from: the base
+/// where it stands, the arm's reach, the poses' centre and the screen's
+/// subsample of the chain (at most [`SCREEN_POSES`]).
+fn around(cell: &RobotCell, world: &[Iso3]) -> Option<(Iso3, f64, Vec3, Vec<Iso3>)> {
+    let now = crate::planner::geometry::math::iso_from_rows(&cell.t_world_from_base).ok()?;
+    let arm = cell.model.data();
+    let reach_mm = arm.a1 + arm.c2 + arm.c3 + arm.c4;
+    let centre = (world.iter()).fold(Vec3::zeros(), |s, t| s + t.translation.vector)
+        / world.len().max(1) as f64;
+    let step = (world.len() / SCREEN_POSES).max(1);
+    let screen: Vec<Iso3> = world.iter().step_by(step).copied().collect();
+    Some((now, reach_mm, centre, screen))
+}
+
 /// The best base position for the chain of TCP poses `world` (robot world
 /// frame): among the placements on rings round the poses' centre (the
 /// base's height and turn as `cell` has them) where one configuration takes
@@ -75,15 +89,7 @@ pub fn search(
     if world.is_empty() {
         return None;
     }
-    let now = crate::planner::geometry::math::iso_from_rows(&cell.t_world_from_base).ok()?;
-    let arm = cell.model.data();
-    let reach_mm = arm.a1 + arm.c2 + arm.c3 + arm.c4;
-    let centre = world
-        .iter()
-        .fold(Vec3::zeros(), |s, t| s + t.translation.vector)
-        / world.len() as f64;
-    let step = (world.len() / SCREEN_POSES).max(1);
-    let screen: Vec<Iso3> = world.iter().step_by(step).copied().collect();
+    let (now, reach_mm, centre, screen) = around(cell, world)?;
     let candidates: Vec<Iso3> = (0..rings)
         .flat_map(|i| (0..bearings).map(move |j| (i, j)))
         .map(|(i, j)| {
@@ -202,15 +208,7 @@ pub fn reach_map(
     if world.is_empty() || !(cell_mm.is_finite() && cell_mm > 1.0) {
         return None;
     }
-    let now = crate::planner::geometry::math::iso_from_rows(&cell.t_world_from_base).ok()?;
-    let arm = cell.model.data();
-    let reach_mm = arm.a1 + arm.c2 + arm.c3 + arm.c4;
-    let centre = world
-        .iter()
-        .fold(Vec3::zeros(), |s, t| s + t.translation.vector)
-        / world.len() as f64;
-    let step = (world.len() / SCREEN_POSES).max(1);
-    let screen: Vec<Iso3> = world.iter().step_by(step).copied().collect();
+    let (now, reach_mm, centre, screen) = around(cell, world)?;
     let half = (reach_mm / cell_mm).ceil() as i32;
     let origin = [
         centre.x - half as f64 * cell_mm,

@@ -91,9 +91,13 @@ impl Sweep<'_> {
                 obstacles.meeting(&solids).map(|m| (*i, m))
             })
             .collect();
+        // The closest meeting; of equals (a mesh met is 0 mm away wherever
+        // the solid enters it) a pose of the program before the moves home.
         let (i, m) = met
             .iter()
-            .min_by(|a, b| a.1.gap_mm.total_cmp(&b.1.gap_mm))?
+            .min_by(|a, b| {
+                (a.1.gap_mm.total_cmp(&b.1.gap_mm)).then(a.0.is_none().cmp(&b.0.is_none()))
+            })?
             .clone();
         let (target, at) = match i {
             Some(i) => place(self.s_mm, self.seq, self.label, i),
