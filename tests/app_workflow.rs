@@ -166,11 +166,6 @@ fn operator_workflow_tune_pick_export_save_reload() {
         h.run_steps(2);
     }
     assert!(h.state().doc.picks.is_empty());
-    let ctrl = egui::Modifiers {
-        ctrl: true,
-        command: true,
-        ..Default::default()
-    };
     let n = deburr::planner::geometry::math::Vec3::from(case.truth.burr_plane_normal_robot);
     let o = deburr::planner::geometry::math::Point3::from(case.truth.burr_plane_point_robot);
     let on_plane: Vec<deburr::planner::geometry::math::Point3> = case
@@ -208,28 +203,7 @@ fn operator_workflow_tune_pick_export_save_reload() {
     };
     let targets = [by(&|p| p.x), by(&|p| -p.x), by(&|p| p.y + 0.1 * p.x)];
     for q in targets.iter() {
-        let (cam, rect, size) = {
-            let v = &h.state().view.viewport;
-            (v.camera, v.rect, v.size)
-        };
-        let (s, _) = cam
-            .project(Vec3::new(q.x as f32, q.y as f32, q.z as f32), size)
-            .expect("the pick is in view");
-        let pos = rect.min + egui::vec2(s.x, s.y);
-        h.hover_at(pos);
-        h.step();
-        for pressed in [true, false] {
-            h.event_modifiers(
-                egui::Event::PointerButton {
-                    pos,
-                    button: egui::PointerButton::Primary,
-                    pressed,
-                    modifiers: ctrl,
-                },
-                ctrl,
-            );
-            h.step();
-        }
+        app::ctrl_click(&mut h, q);
     }
     h.run_steps(2);
     {

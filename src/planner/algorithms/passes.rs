@@ -56,10 +56,6 @@ impl ToolPass {
             .map(|u| u.uncut_depth_mm)
             .fold(0.0, f64::max)
     }
-    /// Length of the pass's TCP path, mm.
-    pub fn length_mm(&self) -> f64 {
-        self.tcp.windows(2).map(|w| (w[1] - w[0]).norm()).sum()
-    }
     /// Length from each target to the next (the last 0), mm.
     pub fn segment_lengths(&self) -> Vec<f64> {
         let n = self.tcp.len();

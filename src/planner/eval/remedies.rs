@@ -26,15 +26,29 @@ const MAX_TRIES: usize = 4;
 /// How far off the true points the simulated operator clicks, mm.
 const CLICK_MM: f64 = 0.5;
 
-/// The jobs an operator would try, in order: each remedy that changes the
-/// job applied (of the pose choices, only the one the truth picks), then
-/// the alignment by point pairs where it is offered; with what each is.
-fn candidates(job: &Job, remedies: &[Remedy], case: &SynthCase, dir: &Path) -> Vec<(String, Job)> {
-    let mut out = Vec::new();
+/// A job with a remedy applied, and what the remedy is.
+type Try = (String, Job);
+
+/// The jobs an operator would try: the pose choices (the truth picks one
+/// of them, [`after_one_remedy`]); then, in order, each other remedy that
+/// changes the job applied, a suggested view scanned, and the alignment by
+/// point pairs where it is offered.
+fn candidates(
+    job: &Job,
+    remedies: &[Remedy],
+    case: &SynthCase,
+    dir: &Path,
+) -> (Vec<Try>, Vec<Try>) {
+    let (mut choices, mut out) = (Vec::new(), Vec::new());
     let mut pairs_offered = false;
     for (k, r) in remedies.iter().enumerate() {
         match &r.action {
-            Action::ChoosePose { .. } => {}
+            Action::ChoosePose { .. } => {
+                let mut j = job.clone();
+                if r.apply(&mut j).is_ok() {
+                    choices.push((format!("{}: {}", r.check, r.words), j));
+                }
+            }
             Action::AddView { .. } => {
                 if let Some(j) =
                     scanned_view(job, r, case, &dir.join(format!("view_{}.ply", k + 1)))
@@ -55,21 +69,6 @@ fn candidates(job: &Job, remedies: &[Remedy], case: &SynthCase, dir: &Path) -> V
             _ => {}
         }
     }
-    let poses: Vec<&Remedy> = remedies
-        .iter()
-        .filter(|r| matches!(r.action, Action::ChoosePose { .. }))
-        .collect();
-    // The pose choices first (the refusal is about the pose): the truth
-    // picks one of them ([`after_one_remedy`]).
-    let mut first: Vec<(String, Job)> = Vec::new();
-    for r in poses {
-        let mut j = job.clone();
-        if r.apply(&mut j).is_ok() {
-            first.push((format!("{}: {}", r.check, r.words), j));
-        }
-    }
-    first.extend(out);
-    out = first;
     if pairs_offered {
         if let Some(j) = aligned_by_pairs(job, case) {
             out.push((
@@ -78,7 +77,7 @@ fn candidates(job: &Job, remedies: &[Remedy], case: &SynthCase, dir: &Path) -> V
             ));
         }
     }
-    out
+    (choices, out)
 }
 
 /// The job with the view remedy `r` asks for scanned by the generator
@@ -176,31 +175,24 @@ pub fn after_one_remedy(
 ) -> Result<Option<(String, Plan)>> {
     let mut job = job.clone();
     job.method = Method::Tcnicp;
-    let mut tries = candidates(&job, remedies, case, dir);
-    // Of the pose choices, the one whose plan lies nearest the truth.
-    let is_choice = |w: &str| w.contains("choose that pose");
-    let mut best: Option<(f64, usize)> = None;
-    for (k, (w, j)) in tries.iter().enumerate() {
-        if !is_choice(w) {
-            continue;
-        }
-        pl.run(j, Stage::Rigid, progress);
-        if let Some(rg) = pl.rigid() {
-            let err = pose_error_mm(&rg.t_robot_from_part, case);
-            if best.is_none_or(|b| err < b.0) {
-                best = Some((err, k));
-            }
+    let (choices, others) = candidates(&job, remedies, case, dir);
+    // Of the pose choices, the plan that lies nearest the truth: one try.
+    let mut chosen: Option<(f64, String, Plan)> = None;
+    for (what, j) in choices {
+        progress.check()?;
+        pl.run(&j, Stage::Export, progress);
+        let Some(plan) = pl.plan() else { continue };
+        let err = pose_error_mm(&plan.rigid.t_robot_from_part, case);
+        if chosen.as_ref().is_none_or(|c| err < c.0) {
+            chosen = Some((err, what, plan));
         }
     }
-    let keep = best.map(|b| b.1);
-    let mut k = 0;
-    tries.retain(|(w, _)| {
-        let mine = Some(k) == keep;
-        k += 1;
-        !is_choice(w) || mine
-    });
-    let mut last: Option<(String, Plan)> = None;
-    for (what, j) in tries.into_iter().take(MAX_TRIES) {
+    let mut last = chosen.map(|(_, what, plan)| (what, plan));
+    if last.as_ref().is_some_and(|l| l.1.export.gate.passed) {
+        return Ok(last);
+    }
+    let room = MAX_TRIES - usize::from(last.is_some());
+    for (what, j) in others.into_iter().take(room) {
         progress.check()?;
         pl.run(&j, Stage::Export, progress);
         let Some(plan) = pl.plan() else { continue };

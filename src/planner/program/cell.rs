@@ -110,17 +110,10 @@ impl CellOutput {
     /// The rolls found (degrees, one per point of `seq`: the frame's
     /// sequence), into each target (path index) and frame point.
     pub fn take_rolls(&mut self, rolls: &[f64], seq: &[Result<usize, usize>]) {
-        if rolls.is_empty() {
-            return;
+        let n = self.target_conf.len();
+        if let Some(t) = split_rolls(rolls, seq, n, &mut self.frame.station_roll_deg) {
+            self.target_roll_deg = t;
         }
-        let mut t = vec![0.0; self.target_conf.len()];
-        for (k, e) in seq.iter().enumerate() {
-            match e {
-                Ok(i) => t[*i] = rolls[k],
-                Err(s) => self.frame.station_roll_deg[*s] = rolls[k],
-            }
-        }
-        self.target_roll_deg = t;
     }
 
     /// The range of the tool's roll over the targets and frame points,
@@ -135,6 +128,28 @@ impl CellOutput {
         });
         (!self.target_roll_deg.is_empty()).then_some((lo, hi))
     }
+}
+
+/// The rolls found (degrees, one per point of `seq`: a frame's sequence)
+/// split into each of `n` targets' (path index; returned) and each frame
+/// point's (into `station_roll_deg`); none where there are no rolls.
+pub fn split_rolls(
+    rolls: &[f64],
+    seq: &[Result<usize, usize>],
+    n: usize,
+    station_roll_deg: &mut [f64; 6],
+) -> Option<Vec<f64>> {
+    if rolls.is_empty() {
+        return None;
+    }
+    let mut t = vec![0.0; n];
+    for (k, e) in seq.iter().enumerate() {
+        match e {
+            Ok(i) => t[*i] = rolls[k],
+            Err(s) => station_roll_deg[*s] = rolls[k],
+        }
+    }
+    Some(t)
 }
 
 /// A refused pose.

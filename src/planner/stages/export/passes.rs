@@ -8,6 +8,7 @@
 use crate::planner::geometry::math::{iso_from_rows, Vec3};
 use crate::planner::model::params::ExportParams;
 use crate::planner::model::robot::{CellSetup, RobotCell};
+use crate::planner::program::cell::split_rolls;
 use crate::planner::program::chain::{place, Points};
 use crate::planner::program::collide::{Collision, Sweep};
 use crate::planner::program::frame::ProgramFrame;
@@ -54,6 +55,9 @@ pub fn run(
     feeds: &[Vec<f64>],
 ) -> crate::planner::core::error::Result<Vec<PassCell>> {
     let path = i.path;
+    if path.passes.is_empty() {
+        return Ok(Vec::new());
+    }
     let base = iso_from_rows(&cell.t_world_from_base)?;
     let base_from_world = base.inverse();
     let arm = cell.model.data();
@@ -123,27 +127,13 @@ pub fn run(
                     pc.failure = Some(format!("{at}: {}", f.fault.describe()));
                 }
             }
-            take_rolls(&mut pc, &planned.roll_deg, &seq);
+            let n = pc.target_conf.len();
+            let rolls = split_rolls(&planned.roll_deg, &seq, n, &mut pc.frame.station_roll_deg);
+            pc.target_roll_deg = rolls.unwrap_or_default();
         }
         out.push(pc);
     }
     Ok(out)
-}
-
-/// The rolls found (one per point of the sequence) into the pass's targets
-/// and frame points.
-fn take_rolls(pc: &mut PassCell, rolls: &[f64], seq: &[Result<usize, usize>]) {
-    if rolls.is_empty() {
-        return;
-    }
-    let mut t = vec![0.0; pc.target_conf.len()];
-    for (k, e) in seq.iter().enumerate() {
-        match e {
-            Ok(i) => t[*i] = rolls[k],
-            Err(s) => pc.frame.station_roll_deg[*s] = rolls[k],
-        }
-    }
-    pc.target_roll_deg = t;
 }
 
 /// The pass at its feeds, and its frame's straight moves at the approach

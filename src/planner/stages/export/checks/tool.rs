@@ -212,8 +212,8 @@ pub fn tool(i: &ExportInput, ep: &ExportParams, cp: &CheckParams) -> Vec<Check> 
         })
         .collect();
     let points_worst = (passes.iter()).fold(points_worst, |w, d| w.max(d.points_worst));
-    let pass_cad: Vec<Vec<f64>> = passes.iter().map(|d| d.cad.clone()).collect();
-    let pass_scan: Vec<Vec<f64>> = passes.into_iter().map(|d| d.scan).collect();
+    let (pass_cad, pass_scan): (Vec<Vec<f64>>, Vec<Vec<f64>>) =
+        passes.into_iter().map(|d| (d.cad, d.scan)).unzip();
     // Read on the scan: the limit less the scan's uncertainty.
     let u = scan_uncertainty_mm(i.segment);
     let scan_limit = (cp.max_tool_into_scan_mm - u).max(0.0);
