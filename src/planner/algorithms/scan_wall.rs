@@ -11,8 +11,11 @@
 //! A sample with fewer than [`SUPPORT`] scan points beside it gives no
 //! reading (the scan does not show its wall).
 
-use crate::planner::algorithms::wall;
-use crate::planner::geometry::math::{Point3, Vec3};
+use crate::planner::algorithms::views::ViewFit;
+use crate::planner::algorithms::{mesh_sampling, wall};
+use crate::planner::geometry::cloud::PointCloud;
+use crate::planner::geometry::math::{Plane, Point3, Vec3};
+use crate::planner::geometry::mesh::TriMesh;
 use crate::planner::geometry::spatial::KdTree;
 use rayon::prelude::*;
 
@@ -143,6 +146,135 @@ fn median(v: &mut [f64]) -> Option<f64> {
 /// along the axis, and this close to the point along the wall, mm.
 pub const PLANE_BAND_MM: f64 = 0.5;
 const CAD_ALONG_MM: f64 = 1.0;
+/// CAD samples this close in height off the plane read alike, mm (the
+/// samples lie a tenth of a millimetre apart).
+const HEIGHT_STEP_MM: f64 = 0.1;
+
+/// The CAD's wall at the plane beside `c` (outward normal `n`): its
+/// tangent line's offset along `n`, read at the samples of `at_plane`
+/// (`tree` indexes them) nearest the plane's height (a round or a draft
+/// beside the plane reads farther out a little above or below it), the
+/// nearest of those within `across`; None where the CAD has no wall facing
+/// `n` there.
+fn cad_at_plane(
+    tree: &KdTree,
+    at_plane: &[(Point3, Vec3)],
+    c: &Point3,
+    n: &Vec3,
+    axis: &Vec3,
+    across: f64,
+) -> Option<f64> {
+    let t = axis.cross(n);
+    let height = |h: f64| (h.abs() / HEIGHT_STEP_MM).floor();
+    tree.radius(c, across + CAD_ALONG_MM)
+        .into_iter()
+        .filter_map(|nb| {
+            let (p, m) = at_plane[nb.index];
+            let v = p - c;
+            // The sample's normal laid in the plane: a round at the plane
+            // faces up and out, its tangent line in the plane still the
+            // wall's (a face parallel to the plane has none).
+            let m = in_plane(&m, axis)?;
+            let cos = m.dot(n);
+            let ok = cos > wall::FACING_COS
+                && v.dot(axis).abs() <= PLANE_BAND_MM
+                && v.dot(&t).abs() <= CAD_ALONG_MM;
+            ok.then(|| (height(v.dot(axis)), v.dot(&m) / cos))
+        })
+        .filter(|(_, o)| o.abs() <= across)
+        .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.abs().total_cmp(&b.1.abs())))
+        .map(|x| x.1)
+}
+
+/// The CAD's wall beside `c` bends between the plane and the windows the
+/// wall is read in (`wall::INNER_MM..wall::OUTER_MM` off it): its facing
+/// samples (`faces`, `tree` indexing them) there lie more than
+/// [`BEND_MM`] off its line at the plane (`cad`) along `n`, in either
+/// window. A straight-wall reading of the scan there would read the bend.
+fn bends(
+    tree: &KdTree,
+    faces: &[(Point3, Vec3)],
+    c: &Point3,
+    n: &Vec3,
+    axis: &Vec3,
+    cad: f64,
+    across: f64,
+) -> bool {
+    let t = axis.cross(n);
+    let (inner, outer) = (wall::INNER_MM, wall::OUTER_MM);
+    let reach = (outer * outer + wall::ALONG_MM * wall::ALONG_MM + across * across).sqrt();
+    let (mut up, mut down) = (Vec::new(), Vec::new());
+    for nb in tree.radius(c, reach) {
+        let (p, m) = faces[nb.index];
+        let Some(m) = in_plane(&m, axis) else {
+            continue;
+        };
+        let v = p - c;
+        let (h, along, cos) = (v.dot(axis), v.dot(&t), m.dot(n));
+        if cos <= wall::FACING_COS || along.abs() > wall::ALONG_MM {
+            continue;
+        }
+        let off = v.dot(n);
+        if off.abs() > across {
+            continue;
+        }
+        if (inner..=outer).contains(&h) {
+            up.push(off);
+        } else if (-outer..=-inner).contains(&h) {
+            down.push(off);
+        }
+    }
+    [up, down].iter_mut().any(|w| {
+        w.sort_by(f64::total_cmp);
+        w.get(w.len() / 2)
+            .is_some_and(|o| (o - cad).abs() > BEND_MM)
+    })
+}
+
+/// `m` laid in the plane across `axis` and made unit; None for a normal
+/// within [`FLAT_COS`] of the axis (a face parallel to the plane).
+fn in_plane(m: &Vec3, axis: &Vec3) -> Option<Vec3> {
+    if m.dot(axis).abs() > FLAT_COS {
+        return None;
+    }
+    (m - axis * m.dot(axis)).try_normalize(1e-9)
+}
+
+/// A normal this close to the axis (cosine, about 18°) is a face's
+/// parallel to the plane, not a wall's.
+const FLAT_COS: f64 = 0.95;
+
+/// A CAD wall this far off its line at the plane in a reading window
+/// bends there, mm.
+const BEND_MM: f64 = 0.1;
+
+/// Where the scan's own wall points may stand in for a reading through
+/// the CAD beside each of `side`: where the CAD has no wall facing its
+/// normal at the plane, or has one that runs straight through the
+/// reading windows ([`bends`]).
+fn straight(
+    faces: &[(Point3, Vec3)],
+    at_plane: &[(Point3, Vec3)],
+    side: &[Point3],
+    normal: &[Vec3],
+    axis: &Vec3,
+    across: f64,
+) -> Vec<bool> {
+    if at_plane.is_empty() {
+        return vec![true; side.len()];
+    }
+    let plane_tree = KdTree::new(&at_plane.iter().map(|s| s.0).collect::<Vec<_>>());
+    let face_tree = KdTree::new(&faces.iter().map(|s| s.0).collect::<Vec<_>>());
+    side.par_iter()
+        .zip(normal)
+        .map(
+            |(c, n)| match cad_at_plane(&plane_tree, at_plane, c, n, axis, across) {
+                None => true,
+                Some(cad) => !bends(&face_tree, faces, c, n, axis, cad, across),
+            },
+        )
+        .collect()
+}
 
 /// The scanned wall's offset from each of `side` (points on the plane,
 /// with outward in-plane normals `normal`) along its normal, read through
@@ -176,21 +308,7 @@ pub fn wall_offsets(
         .zip(normal)
         .map(|(c, n)| {
             let t = axis.cross(n);
-            // The CAD's wall at the plane: its tangent line's offset.
-            let cad = cad_tree
-                .radius(c, across + CAD_ALONG_MM)
-                .into_iter()
-                .filter_map(|nb| {
-                    let (p, m) = at_plane[nb.index];
-                    let v = p - c;
-                    let cos = m.dot(n);
-                    let ok = cos > wall::FACING_COS
-                        && v.dot(axis).abs() <= PLANE_BAND_MM
-                        && v.dot(&t).abs() <= CAD_ALONG_MM;
-                    ok.then(|| v.dot(&m) / cos)
-                })
-                .filter(|o| o.abs() <= across)
-                .min_by(|a, b| a.abs().total_cmp(&b.abs()))?;
+            let cad = cad_at_plane(&cad_tree, at_plane, c, n, axis, across)?;
             let (mut up, mut down) = (Vec::new(), Vec::new());
             for nb in scan_tree.radius(c, reach) {
                 let b = &assigned[nb.index];
@@ -213,6 +331,118 @@ pub fn wall_offsets(
             Some(cad + scan)
         })
         .collect()
+}
+
+/// The scan's points not labelled burr (`burr`: sorted indices into
+/// `scan`) at full resolution, each view placed where `view_fit` put it,
+/// and clear of the flash's root (at least [`wall::INNER_MM`] off `plane`:
+/// the fringe the labelling leaves lies in the plane, beside the wall):
+/// prepared voxels are a millimetre apart, too coarse to say where a wall
+/// lies near a corner.
+pub fn wall_scan(
+    scan: &PointCloud,
+    burr: &[usize],
+    view_fit: Option<&ViewFit>,
+    plane: &Plane,
+) -> Vec<Point3> {
+    let mut burr = burr.iter().copied().peekable();
+    let place = |k: usize, q: &Point3| match (view_fit, &scan.views) {
+        (Some(f), Some(v)) => f.correction(v[k]) * q,
+        _ => *q,
+    };
+    scan.points
+        .iter()
+        .enumerate()
+        .filter(|(k, _)| {
+            while burr.peek().is_some_and(|b| b < k) {
+                burr.next();
+            }
+            burr.peek() != Some(k)
+        })
+        .map(|(k, q)| place(k, q))
+        .filter(|q| plane.signed_distance(q).abs() >= wall::INNER_MM)
+        .collect()
+}
+
+/// The scanned wall's offset from `side` (points on the plane, outward
+/// in-plane normals `normal`) read through the CAD `mesh`
+/// ([`wall_offsets`]): the scan's points `near` the path at full
+/// resolution beside the CAD's own corners, bends, rounds and draft, the
+/// CAD sampled round the path. `max_mm`: the largest offset wanted (the
+/// CAD's wall is looked for within 1.5 mm more). Beside each, whether the
+/// scan's own wall may stand in where this reads none ([`straight`]).
+pub fn read_through(
+    mesh: &TriMesh,
+    near: &[Point3],
+    side: &[Point3],
+    normal: &[Vec3],
+    a: &Vec3,
+    max_mm: f64,
+) -> (Vec<Option<f64>>, Vec<bool>) {
+    let across = max_mm + 1.5;
+    let h: Vec<f64> = side.iter().map(|q| a.dot(&q.coords)).collect();
+    let lo = h.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = h.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let (reach, band) = (across + wall::ALONG_MM, wall::OUTER_MM + ASSIGN_MM);
+    let s = SPACING_MM;
+    let faces =
+        mesh_sampling::sample_near_path_normals(mesh, side, a, reach, (lo - band, hi + band), s);
+    let faces = thin(faces, s / 2.0);
+    let pb = PLANE_BAND_MM;
+    let at_plane =
+        mesh_sampling::sample_near_path_normals(mesh, side, a, reach, (lo - pb, hi + pb), s / 4.0);
+    let at_plane = thin(at_plane, s / 8.0);
+    let assigned = beside(&faces, near);
+    let read = wall_offsets(&at_plane, &assigned, side, normal, a, across);
+    let straight = straight(&faces, &at_plane, side, normal, a, across);
+    (read, straight)
+}
+
+/// The scan's wall points near `side` within `reach` ([`mesh_sampling::near_path`]).
+pub fn near(points: &[Point3], side: &[Point3], a: &Vec3, reach: f64) -> Vec<Point3> {
+    let keep = mesh_sampling::near_path(points, side, a, reach);
+    points
+        .iter()
+        .zip(keep)
+        .filter_map(|(p, k)| k.then_some(*p))
+        .collect()
+}
+
+/// What the scanned wall is read from: the CAD it is read through, the
+/// full-resolution scan clear of the flash ([`wall_scan`]), and the
+/// non-burr prepared points with their normals (the scan's own wall, where
+/// the CAD has none beside it).
+pub struct WallSources<'a> {
+    pub cad: &'a TriMesh,
+    pub scan: &'a [Point3],
+    pub points: &'a [Point3],
+    pub normals: &'a [Vec3],
+}
+
+impl WallSources<'_> {
+    /// The scanned wall's offset from each of `side` (outward in-plane
+    /// normals `normal`, axis `a`): read through the CAD where it has the
+    /// wall beside the scan ([`read_through`]), else on the scan's own
+    /// wall points, their tangent lines ([`wall::offsets`]), where the
+    /// CAD's wall does not bend between the plane and the windows (a
+    /// straight-wall reading there reads the bend: a round under a face
+    /// at the plane, 0.3-0.5 mm out).
+    pub fn offsets(
+        &self,
+        side: &[Point3],
+        normal: &[Vec3],
+        a: &Vec3,
+        max_mm: f64,
+    ) -> Vec<Option<f64>> {
+        let reach = max_mm + 1.5 + wall::ALONG_MM;
+        let near = near(self.scan, side, a, reach);
+        let (pts, nrm) = wall::wall_points(self.points, self.normals, a);
+        let own = wall::offsets(&pts, &nrm, side, normal, a, max_mm);
+        let (cad, straight) = read_through(self.cad, &near, side, normal, a, max_mm);
+        (cad.into_iter().zip(own).zip(straight))
+            .map(|((c, o), s)| c.or(o.filter(|_| s)))
+            .collect()
+    }
 }
 
 /// `samples` thinned to one per cell of `cell` mm and facing (the octant
@@ -405,5 +635,69 @@ mod tests {
         for (q, p) in moved.iter().zip(own_at) {
             assert!((q - (p + own * 0.3)).norm() < 0.01, "{p} moved to {q}");
         }
+    }
+
+    /// A wall straight through the plane lets the scan's own wall points
+    /// stand in; one that rounds into a face 0.15 mm over the plane (a
+    /// 0.8 mm round: at the plane its cut lies 0.35 mm in from the wall
+    /// below) does not, and its wall at the plane is read on the round, not
+    /// where the round meets the wall.
+    #[test]
+    fn a_round_at_the_plane_is_no_straight_wall() {
+        let r = 0.8;
+        let top = 0.15;
+        // (x, z, normal) of a plate's edge: the wall x = 10 up to the
+        // round, the round (centre x = 10 - r, z = top - r) up to the top.
+        let rounded = |z: f64| -> (f64, Vec3) {
+            let zc = top - r;
+            if z <= zc {
+                (10.0, Vec3::x())
+            } else {
+                let s = ((z - zc) / r).min(1.0);
+                let c = (1.0 - s * s).sqrt();
+                (10.0 - r + r * c, Vec3::new(c, 0.0, s))
+            }
+        };
+        let mut faces = Vec::new();
+        let mut at_plane = Vec::new();
+        for i in 0..=100 {
+            let y = i as f64 * 0.2;
+            for j in 0..=340 {
+                let z = -6.5 + j as f64 * 0.02;
+                if z > top {
+                    break;
+                }
+                let (x, n) = rounded(z);
+                faces.push((Point3::new(x, y, z), n));
+                if z.abs() <= PLANE_BAND_MM {
+                    at_plane.push((Point3::new(x, y, z), n));
+                }
+            }
+        }
+        let (x0, _) = rounded(0.0);
+        assert!((10.0 - x0 - 0.35).abs() < 0.05, "{x0}");
+        let side: Vec<Point3> = (5..=15).map(|y| Point3::new(x0, y as f64, 0.0)).collect();
+        let normals = vec![Vec3::x(); side.len()];
+        let a = Vec3::z();
+        let tree = KdTree::new(&at_plane.iter().map(|s| s.0).collect::<Vec<_>>());
+        for c in &side {
+            let cad = cad_at_plane(&tree, &at_plane, c, &Vec3::x(), &a, 2.0).expect("the round");
+            assert!(cad.abs() < 0.05, "read on the round at the plane: {cad}");
+        }
+        assert!(straight(&faces, &at_plane, &side, &normals, &a, 2.0)
+            .iter()
+            .all(|s| !s));
+        // The same plate's wall without the round: straight.
+        let flat: Vec<(Point3, Vec3)> = (faces.iter())
+            .map(|(p, _)| (Point3::new(10.0, p.y, p.z), Vec3::x()))
+            .collect();
+        let flat_plane: Vec<(Point3, Vec3)> = (flat.iter())
+            .filter(|(p, _)| p.z.abs() <= PLANE_BAND_MM)
+            .copied()
+            .collect();
+        let on_wall: Vec<Point3> = side.iter().map(|p| Point3::new(10.0, p.y, 0.0)).collect();
+        assert!(straight(&flat, &flat_plane, &on_wall, &normals, &a, 2.0)
+            .iter()
+            .all(|s| *s));
     }
 }

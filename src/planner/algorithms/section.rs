@@ -88,7 +88,7 @@ pub fn section_by_flash(
     flash: &[Point3],
 ) -> (Vec<Chain>, Option<StepChoice>) {
     let exact = section_at(adapted, nominal, plane);
-    let Some(face) = face_plane(adapted, plane) else {
+    let Some((face, centroid)) = face_plane(adapted, plane) else {
         return (exact, None);
     };
     // Cut beside the face's own plane, not the fitted one shifted: the
@@ -102,29 +102,86 @@ pub fn section_by_flash(
     let off_face = (exact.iter().flat_map(|c| &c.adapted))
         .map(|q| face.signed_distance(q).abs())
         .fold(0.0, f64::max);
-    let base = if off_face <= COPLANAR_BAND_MM {
-        face
-    } else {
-        *plane
-    };
+    let on_face = off_face <= COPLANAR_BAND_MM;
+    let base = if on_face { face } else { *plane };
     let m = base.normal.into_inner();
+    // The plane's own side of the face stands for itself: where the exact
+    // cut lies wholly on that side, it is that side's outline as the plane
+    // cuts it (on a wall that rounds or leans into the face, the outline the
+    // flash grows from, not the one a band away); where it meets or crosses
+    // the face (tilted across it), that side is cut parallel to the face at
+    // the plane's height over the face's centroid. The other side is cut
+    // just beyond the band: the real face may lie anywhere within it.
+    let near = on_face
+        .then(|| plane_side(&exact, &face, &centroid, plane))
+        .flatten();
     let mut candidates = vec![(0.0, exact)];
     for side in [-1.0, 1.0] {
-        let offset = side * 1.01 * COPLANAR_BAND_MM;
+        let offset = match near {
+            Some(n) if n.side == side && n.wholly => continue,
+            Some(n) if n.side == side => n.height_mm,
+            _ => side * 1.01 * COPLANAR_BAND_MM,
+        };
         if let Ok(shifted) = Plane::from_point_normal(&(base.origin() + m * offset), &m) {
             candidates.push((offset, section_at(adapted, nominal, &shifted)));
         }
     }
+    // A cut that crosses the face mixes the outlines either side of it: it
+    // is no candidate where a cut parallel to the face stands for its side.
+    if near.is_some_and(|n| !n.wholly) && candidates.len() > 1 {
+        candidates.remove(0);
+    }
     let mut choice = step_outline::choose(&candidates, plane, flash);
-    choice.on_face = off_face <= COPLANAR_BAND_MM;
+    choice.on_face = on_face;
     let chains = candidates.swap_remove(choice.chosen).1;
     (chains, Some(choice))
 }
 
+/// A cut's points this far off a face's plane lie on one side of it, and
+/// a plane this far over a face is not on it, mm.
+const OFF_FACE_MM: f64 = 1e-3;
+
+/// Where a plane lies against a face in it.
+#[derive(Debug, Clone, Copy)]
+struct PlaneSide {
+    /// -1 below the face (along its normal), 1 above.
+    side: f64,
+    /// The plane's height over the face at the face's centroid, mm.
+    height_mm: f64,
+    /// Every point of the plane's exact cut lies on that side.
+    wholly: bool,
+}
+
+/// The side of `face` that `plane` lies on (at the face's centroid) and
+/// whether its exact `cut` stays there; None where the plane passes
+/// through the face's `centroid`.
+fn plane_side(cut: &[Chain], face: &Plane, centroid: &Point3, plane: &Plane) -> Option<PlaneSide> {
+    let m = face.normal.into_inner();
+    let along = plane.normal.dot(&m);
+    if along.abs() < 1e-6 {
+        return None;
+    }
+    let height_mm = -plane.signed_distance(centroid) / along;
+    if height_mm.abs() <= OFF_FACE_MM {
+        return None;
+    }
+    let side = height_mm.signum();
+    let wholly = cut
+        .iter()
+        .flat_map(|c| &c.adapted)
+        .all(|q| side * face.signed_distance(q) > OFF_FACE_MM);
+    Some(PlaneSide {
+        side,
+        height_mm,
+        wholly,
+    })
+}
+
 /// The plane of the faces of `mesh` parallel to `plane` (within 2°) with
 /// every vertex within [`COPLANAR_BAND_MM`] of it: their area-weighted
-/// centroid and normal, turned to `plane`'s side. None without such faces.
-fn face_plane(mesh: &TriMesh, plane: &Plane) -> Option<Plane> {
+/// plane (through their centroid, its normal turned to `plane`'s side) and
+/// that centroid. None without such faces.
+fn face_plane(mesh: &TriMesh, plane: &Plane) -> Option<(Plane, Point3)> {
     let n = plane.normal.into_inner();
     let cos = 2f64.to_radians().cos();
     let (mut c, mut m, mut area) = (Vec3::zeros(), Vec3::zeros(), 0.0);
@@ -147,7 +204,9 @@ fn face_plane(mesh: &TriMesh, plane: &Plane) -> Option<Plane> {
     if area <= 0.0 {
         return None;
     }
-    Plane::from_point_normal(&Point3::from(c / area), &m.try_normalize(1e-12)?).ok()
+    let centroid = Point3::from(c / area);
+    let face = Plane::from_point_normal(&centroid, &m.try_normalize(1e-12)?).ok()?;
+    Some((face, centroid))
 }
 
 /// [`section`] at exactly `plane`.
@@ -550,5 +609,54 @@ mod tests {
         let (pts, _, closed, _) = contour(&m, &pl, 2.0).unwrap();
         assert!(closed);
         assert!((polyline_length(&pts, true) - 120.0).abs() < 1e-6);
+    }
+
+    /// The idler riser (a real CAD): its base plate's top face at z = 6.35
+    /// with a 0.79 mm round at its edge, the riser standing on it. A plane
+    /// 0.05 mm under the face cuts the round: that cut is the path, not
+    /// the one a band under the face (0.3 mm farther out on average, nearer
+    /// where the round meets the plate's wall). Tilted 0.3° across the face (over it at one
+    /// corner), the plane's side is cut parallel to the face at the plane's
+    /// height over the face's centroid.
+    #[test]
+    fn a_plane_under_a_rounded_face_keeps_its_own_cut() {
+        let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("../shared/data/cad/trimesh_idler_riser.STL");
+        let Ok(cad) = crate::planner::io::load_mesh(&path, crate::planner::io::Units::In) else {
+            panic!("{} does not load", path.display());
+        };
+        let cad = cad.data;
+        let z = Vec3::z();
+        let flat = |h: f64| Plane::from_point_normal(&Point3::new(0.0, 0.0, h), &z).unwrap();
+        let at = |h: f64| outer_area(&section_at(&cad, &cad, &flat(h)), &z);
+        let (cut, choice) = section_by_flash(&cad, &cad, &flat(6.30), &[]);
+        let choice = choice.expect("a face in the plane");
+        assert!(
+            (outer_area(&cut, &z) - at(6.30)).abs() < 1.0,
+            "{} vs the cut at 6.30 {} (a band under the face: {}); {choice:?}",
+            outer_area(&cut, &z),
+            at(6.30),
+            at(6.35 - 0.505)
+        );
+        assert!(
+            at(6.35 - 0.505) > at(6.30) + 50.0,
+            "the round widens the plate: {} {}",
+            at(6.35 - 0.505),
+            at(6.30)
+        );
+        // Tilted about the centroid of the face, 0.15 mm under it there.
+        let (_, centroid) = face_plane(&cad, &flat(6.30)).unwrap();
+        let t = 0.3f64.to_radians();
+        let n = Vec3::new(t.sin() * 0.7, t.sin() * 0.7, 1.0).normalize();
+        let tilted = Plane::from_point_normal(&(centroid - z * 0.15), &n).unwrap();
+        let over = (cad.vertices.iter())
+            .filter(|v| (v.z - 6.35).abs() < 1e-6)
+            .any(|v| tilted.signed_distance(v) < 0.0);
+        assert!(over, "the tilted plane passes over the face somewhere");
+        let (cut, choice) = section_by_flash(&cad, &cad, &tilted, &[]);
+        let c = choice.unwrap();
+        let chosen = &c.candidates[c.chosen];
+        assert!((chosen.offset_mm + 0.15).abs() < 0.01, "{c:?}");
+        assert!((outer_area(&cut, &z) - at(6.20)).abs() < 2.0, "{c:?}");
     }
 }

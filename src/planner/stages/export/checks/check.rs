@@ -2,6 +2,7 @@
 //! less than 10 % of the threshold to spare) or fail, with the targets it
 //! concerns.
 
+use crate::planner::algorithms::scan_wall;
 use crate::planner::geometry::math::{Point3, Vec3};
 use crate::planner::model::remedy::{Action, Remedy};
 use crate::planner::stages::segment::SegmentOutput;
@@ -169,37 +170,16 @@ impl Check {
 /// root ([`wall_scan`]) within `reach` of the footprints of `tcp` across
 /// `axis`.
 pub fn wall_scan_near(seg: &SegmentOutput, tcp: &[Point3], axis: &Vec3, reach: f64) -> Vec<Point3> {
-    let mut near = wall_scan(seg);
-    let keep = crate::planner::algorithms::mesh_sampling::near_path(&near, tcp, axis, reach);
-    let mut k = keep.iter();
-    near.retain(|_| *k.next().unwrap_or(&false));
-    near
+    scan_wall::near(&wall_scan(seg), tcp, axis, reach)
 }
 
-/// The scan's non-burr points at full resolution (part frame, the views
-/// placed where they were) clear of the flash's root (the fringe the
-/// labelling leaves lies in the plane, beside the wall): the prepared
-/// voxels are a millimetre apart, too coarse to say where a wall lies near
-/// a corner.
+/// The scan's non-burr points at full resolution clear of the flash's root
+/// ([`scan_wall::wall_scan`]).
 pub fn wall_scan(seg: &SegmentOutput) -> Vec<Point3> {
-    let scan = &seg.part.scan;
-    let mut burr = seg.burr_indices.iter().copied().peekable();
-    let place = |k: usize, q: &Point3| match (&seg.view_fit, &scan.views) {
-        (Some(f), Some(v)) => f.correction(v[k]) * q,
-        _ => *q,
-    };
-    scan.points
-        .iter()
-        .enumerate()
-        .filter(|(k, _)| {
-            while burr.peek().is_some_and(|b| b < k) {
-                burr.next();
-            }
-            burr.peek() != Some(k)
-        })
-        .map(|(k, q)| place(k, q))
-        .filter(|q| {
-            seg.plane.signed_distance(q).abs() >= crate::planner::algorithms::wall::INNER_MM
-        })
-        .collect()
+    scan_wall::wall_scan(
+        &seg.part.scan,
+        &seg.burr_indices,
+        seg.view_fit.as_deref(),
+        &seg.plane,
+    )
 }

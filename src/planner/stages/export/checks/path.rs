@@ -3,9 +3,8 @@
 //! wall beside the flash.
 
 use crate::planner::algorithms::offset::{self, P2};
-use crate::planner::algorithms::{mesh_sampling, scan_wall, wall};
+use crate::planner::algorithms::{scan_wall, wall};
 use crate::planner::geometry::math::{plane_basis, Point3};
-use crate::planner::geometry::mesh::TriMesh;
 use crate::planner::geometry::spatial::KdTree;
 use crate::planner::model::params::CheckParams;
 use crate::planner::model::remedy::Action;
@@ -193,48 +192,24 @@ fn on_scanned_wall(i: &ExportInput, cp: &CheckParams) -> Option<Check> {
     })
 }
 
-/// The scanned wall's offset from the file's side points `side` read
-/// through the CAD `mesh` ([`scan_wall::wall_offsets`]): the scan's full
-/// resolution beside the CAD's own corners, bends and draft. The nominal
-/// CAD, not the adapted one: at the flash the adapted model has no data to
-/// fit and follows its regularisation (T-LESS 5 seed 1: it reads the wall
-/// 0.07 mm out at the median and up to 0.26 mm against the truth, and the
-/// nominal -0.05 / 0.09 mm); the nominal's shape is independent of the fit.
-fn through_cad(i: &ExportInput, mesh: &TriMesh, side: &[Point3], max_mm: f64) -> Vec<Option<f64>> {
-    let a = i.path.axis();
-    let across = max_mm + 1.5;
-    let h: Vec<f64> = side.iter().map(|q| a.dot(&q.coords)).collect();
-    let lo = h.iter().copied().fold(f64::INFINITY, f64::min);
-    let hi = h.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let (reach, band) = (
-        across + wall::ALONG_MM,
-        wall::OUTER_MM + scan_wall::ASSIGN_MM,
-    );
-    let s = scan_wall::SPACING_MM;
-    let faces =
-        mesh_sampling::sample_near_path_normals(mesh, side, &a, reach, (lo - band, hi + band), s);
-    let faces = scan_wall::thin(faces, s / 2.0);
-    let pb = scan_wall::PLANE_BAND_MM;
-    let at_plane =
-        mesh_sampling::sample_near_path_normals(mesh, side, &a, reach, (lo - pb, hi + pb), s / 4.0);
-    let at_plane = scan_wall::thin(at_plane, s / 8.0);
-    let near = check::wall_scan_near(i.segment, side, &a, reach);
-    let assigned = scan_wall::beside(&faces, &near);
-    scan_wall::wall_offsets(&at_plane, &assigned, side, &i.path.normal, &a, across)
-}
-
 /// The scanned wall's offset from each of the file's side points: read
 /// through the nominal CAD where it has the wall beside the scan, else on
-/// the scan's own wall points (their tangent lines).
+/// the scan's own wall points (their tangent lines). The nominal CAD, not
+/// the adapted one: at the flash the adapted model has no data to fit and
+/// follows its regularisation (T-LESS 5 seed 1: it reads the wall 0.07 mm
+/// out at the median and up to 0.26 mm against the truth, and the nominal
+/// -0.05 / 0.09 mm); the nominal's shape is independent of the fit. The
+/// path stage's refinement reads the wall the same way.
 fn side_offsets(i: &ExportInput, side: &[Point3], max_mm: f64) -> Vec<Option<f64>> {
-    let (seg, a) = (i.segment, i.path.axis());
-    let (pts, nrm) = wall::wall_points(&seg.data_points, &seg.data_normals, &a);
-    let own = wall::offsets(&pts, &nrm, side, &i.path.normal, &a, max_mm);
-    through_cad(i, &i.inputs.cad, side, max_mm)
-        .into_iter()
-        .zip(own)
-        .map(|(c, o)| c.or(o))
-        .collect()
+    let seg = i.segment;
+    let scan = check::wall_scan(seg);
+    let sources = scan_wall::WallSources {
+        cad: &i.inputs.cad,
+        scan: &scan,
+        points: &seg.data_points,
+        normals: &seg.data_normals,
+    };
+    sources.offsets(side, &i.path.normal, &i.path.axis(), max_mm)
 }
 
 /// The file's side at the followed contact points against the wall the
