@@ -242,6 +242,30 @@ pub fn refine(
     out
 }
 
+/// The contact contour refined on the scanned wall beside the flash: the
+/// burr-free scan points (`points`, `normals`) the template was fitted to,
+/// each contact point moved out at most `max_mm` along its normal
+/// (nothing moved when `max_mm` is 0 or the scan is empty).
+pub fn refine_on_scan(
+    points: &[Point3],
+    normals: &[Vec3],
+    contact: &mut [Point3],
+    normal: &[Vec3],
+    a: &Vec3,
+    closed: bool,
+    max_mm: f64,
+) -> WallRefinement {
+    if max_mm <= 0.0 || points.is_empty() {
+        return WallRefinement {
+            of: contact.len(),
+            ..Default::default()
+        };
+    }
+    let (pts, nrm) = wall_points(points, normals, a);
+    let off = offsets(&pts, &nrm, contact, normal, a, max_mm);
+    refine(contact, normal, &off, closed, max_mm)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
