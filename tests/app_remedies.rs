@@ -263,6 +263,12 @@ fn the_reach_map_is_drawn_and_moves_the_base_to_its_best_cell() {
             .map(|l| l.name.clone())
             .expect("the reach map's layer");
         assert!(name.starts_with("Reach map ("), "{name}");
+        // Its long name wraps inside the side panel (330 px) rather than
+        // widening it and cutting every line below at the panel's edge.
+        let right = h.get_by_label(&name).rect().right();
+        assert!(right <= 332.0, "the layer's name runs to x = {right}");
+        let line = h.get_by_label_contains("Reach map: ").rect().right();
+        assert!(line <= 332.0, "the reach map's line runs to x = {line}");
         let (_, m) = h.state().panels.robot.reach.clone().unwrap();
         let best = *m.best().expect("a cell that takes the program");
 

@@ -108,9 +108,9 @@ fn layers_section(ui: &mut egui::Ui, s: &Shared, out: &mut Vec<Action>) {
     ui.strong("Layers");
     for l in &s.view.layers {
         let mut st = LayerStyle::of(l);
-        ui.horizontal(|ui| {
-            ui.checkbox(&mut st.visible, &l.name);
-        });
+        // In the panel's own (vertical) layout, so a long name wraps at the
+        // panel's edge instead of widening every row below it.
+        ui.checkbox(&mut st.visible, &l.name);
         if l.visible && l.modes.len() > 1 {
             egui::ComboBox::from_id_salt(format!("mode {}", l.key))
                 .selected_text(l.modes[l.active_mode].name.clone())
