@@ -5,6 +5,7 @@
 //! the contact contour refined on the scanned wall ([`contact_contour`]).
 
 use crate::planner::algorithms::nicp::Field;
+use crate::planner::algorithms::scan_wall::WallSources;
 use crate::planner::algorithms::section::{polyline_length, NominalCut};
 use crate::planner::algorithms::wall::{self, WallRefinement};
 use crate::planner::geometry::math::{Plane, Point3, Vec3};
@@ -160,7 +161,7 @@ pub fn contact_contour(
     field: &Field,
     plane: &Plane,
     cut: &NominalCut,
-    scan: (&[Point3], &[Vec3]),
+    scan: &WallSources,
     p: &PathParams,
     warnings: &mut Vec<String>,
 ) -> Contact {
@@ -168,15 +169,16 @@ pub fn contact_contour(
     let (nominal, displacement, mut contact, carried) =
         adapt(field, plane, &cut.nominal, &cut.nominal_n, closed);
     let normal = outward_normals(&contact, carried, closed, &a, p.spacing_mm, warnings);
-    let wall = wall::refine_on_scan(
-        scan.0,
-        scan.1,
-        &mut contact,
-        &normal,
-        &a,
-        closed,
-        p.wall_refine_max_mm,
-    );
+    let max = p.wall_refine_max_mm;
+    let wall = if max > 0.0 && !scan.points.is_empty() {
+        let off = scan.refinement_offsets(&contact, &normal, &a, max);
+        wall::refine(&mut contact, &normal, &off, closed, max)
+    } else {
+        WallRefinement {
+            of: contact.len(),
+            ..Default::default()
+        }
+    };
     if wall.of > 0 && wall.measured * 2 < wall.of && p.wall_refine_max_mm > 0.0 {
         warnings.push(format!(
             "the scan shows the wall beside only {} of {} contact points: the rest follow the adapted CAD alone",

@@ -187,10 +187,12 @@ fn cad_at_plane(
 }
 
 /// The CAD's wall beside `c` bends between the plane and the windows the
-/// wall is read in (`wall::INNER_MM..wall::OUTER_MM` off it): its facing
-/// samples (`faces`, `tree` indexing them) there lie more than
-/// [`BEND_MM`] off its line at the plane (`cad`) along `n`, in either
-/// window. A straight-wall reading of the scan there would read the bend.
+/// wall is read in (`wall::INNER_MM..wall::OUTER_MM` off it): the line
+/// through its facing samples (`faces`, `tree` indexing them) in either
+/// window, carried to the plane ([`wall::line_at_plane`]: a wall of any
+/// lean, a mould's draft, is straight), passes more than [`BEND_MM`] off
+/// its wall at the plane (`cad`) along `n`. A straight-wall reading of the
+/// scan there would read the bend.
 fn bends(
     tree: &KdTree,
     faces: &[(Point3, Vec3)],
@@ -219,16 +221,14 @@ fn bends(
             continue;
         }
         if (inner..=outer).contains(&h) {
-            up.push(off);
+            up.push((h, off));
         } else if (-outer..=-inner).contains(&h) {
-            down.push(off);
+            down.push((-h, off));
         }
     }
-    [up, down].iter_mut().any(|w| {
-        w.sort_by(f64::total_cmp);
-        w.get(w.len() / 2)
-            .is_some_and(|o| (o - cad).abs() > BEND_MM)
-    })
+    [up, down]
+        .iter_mut()
+        .any(|w| wall::line_at_plane(w).is_some_and(|o| (o - cad).abs() > BEND_MM))
 }
 
 /// `m` laid in the plane across `axis` and made unit; None for a normal
@@ -441,6 +441,32 @@ impl WallSources<'_> {
         let (cad, straight) = read_through(self.cad, &near, side, normal, a, max_mm);
         (cad.into_iter().zip(own).zip(straight))
             .map(|((c, o), s)| c.or(o.filter(|_| s)))
+            .collect()
+    }
+
+    /// The path stage's reading: the scan's own wall points where the
+    /// CAD's wall runs straight through the windows (the reading the
+    /// contour's refinement was built on, never pressing the file into
+    /// the wall), and through the CAD where it bends ([`read_through`]:
+    /// a round or a step beside the plane, where a straight-wall reading
+    /// reads the wall below the round as the wall at the plane).
+    pub fn refinement_offsets(
+        &self,
+        side: &[Point3],
+        normal: &[Vec3],
+        a: &Vec3,
+        max_mm: f64,
+    ) -> Vec<Option<f64>> {
+        let (pts, nrm) = wall::wall_points(self.points, self.normals, a);
+        let own = wall::offsets(&pts, &nrm, side, normal, a, max_mm);
+        if self.scan.is_empty() {
+            return own;
+        }
+        let reach = max_mm + 1.5 + wall::ALONG_MM;
+        let near = near(self.scan, side, a, reach);
+        let (cad, straight) = read_through(self.cad, &near, side, normal, a, max_mm);
+        (cad.into_iter().zip(own).zip(straight))
+            .map(|((c, o), s)| if s { o } else { c })
             .collect()
     }
 }

@@ -161,6 +161,29 @@ fn at_plane(v: &mut [(f64, f64)]) -> Option<f64> {
     })
 }
 
+/// A window's `(height off the plane, offset)` pairs carried to the plane
+/// along a straight wall of any lean: the line through its halves' medians
+/// at height 0 ([`at_plane`] without its draft limit); None with too few
+/// pairs, or where the halves' middles lie too close in height to give a
+/// lean (then the lower half's median).
+pub fn line_at_plane(v: &mut [(f64, f64)]) -> Option<f64> {
+    if v.len() < MIN_POINTS {
+        return None;
+    }
+    v.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let (lo, hi) = v.split_at_mut(v.len() / 2);
+    let med = |w: &mut [(f64, f64)]| {
+        let mut h: Vec<f64> = w.iter().map(|x| x.0).collect();
+        let mut o: Vec<f64> = w.iter().map(|x| x.1).collect();
+        (median_any(&mut h), median_any(&mut o))
+    };
+    let ((h0, o0), (h1, o1)) = (med(lo), med(hi));
+    if h1 - h0 < MIN_SPAN_MM {
+        return Some(o0);
+    }
+    Some(o0 - (o1 - o0) / (h1 - h0) * h0)
+}
+
 /// The steepest wall lean carried to the plane, degrees, and the least
 /// height between the halves' middles that measures a lean, mm.
 const MAX_DRAFT_DEG: f64 = 10.0;
@@ -240,30 +263,6 @@ pub fn refine(
     out.max_abs_mm = moves.iter().map(|m| m.abs()).fold(0.0, f64::max);
     out.median_mm = median(&mut moves).unwrap_or(0.0);
     out
-}
-
-/// The contact contour refined on the scanned wall beside the flash: the
-/// burr-free scan points (`points`, `normals`) the template was fitted to,
-/// each contact point moved out at most `max_mm` along its normal
-/// (nothing moved when `max_mm` is 0 or the scan is empty).
-pub fn refine_on_scan(
-    points: &[Point3],
-    normals: &[Vec3],
-    contact: &mut [Point3],
-    normal: &[Vec3],
-    a: &Vec3,
-    closed: bool,
-    max_mm: f64,
-) -> WallRefinement {
-    if max_mm <= 0.0 || points.is_empty() {
-        return WallRefinement {
-            of: contact.len(),
-            ..Default::default()
-        };
-    }
-    let (pts, nrm) = wall_points(points, normals, a);
-    let off = offsets(&pts, &nrm, contact, normal, a, max_mm);
-    refine(contact, normal, &off, closed, max_mm)
 }
 
 #[cfg(test)]

@@ -44,7 +44,7 @@
 use crate::planner::algorithms::section::{self, polyline_length, signed_area};
 use crate::planner::algorithms::step_outline::StepChoice;
 use crate::planner::algorithms::wall::WallRefinement;
-use crate::planner::algorithms::{adapt, orient, passes, spans, tool_path};
+use crate::planner::algorithms::{adapt, orient, passes, scan_wall, spans, tool_path};
 use crate::planner::core::error::{Error, Result};
 use crate::planner::core::progress::{Progress, Stage};
 use crate::planner::geometry::math::{Iso3, Plane, Point3, Vec3};
@@ -314,14 +314,19 @@ pub fn run(input: &PathInput, p: &PathParams, progress: &Progress) -> Result<Pat
     progress.check()?;
     progress.report(Stage::Path, 0.4, "adapting the contour");
     let seg = input.segment;
-    let contact = adapt::contact_contour(
-        &m.field,
-        &plane,
-        &cut,
-        (&seg.data_points, &seg.data_normals),
-        p,
-        &mut warnings,
+    let wall_scan = scan_wall::wall_scan(
+        &seg.part.scan,
+        &seg.burr_indices,
+        seg.view_fit.as_deref(),
+        &seg.plane,
     );
+    let sources = scan_wall::WallSources {
+        cad: &input.inputs.cad,
+        scan: &wall_scan,
+        points: &seg.data_points,
+        normals: &seg.data_normals,
+    };
+    let contact = adapt::contact_contour(&m.field, &plane, &cut, &sources, p, &mut warnings);
     progress.check()?;
     progress.report(Stage::Path, 0.7, "tool centre points and smoothing");
     let whole = (!p.tools.is_empty()).then(|| contact.clone());
