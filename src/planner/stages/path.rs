@@ -279,6 +279,17 @@ fn flash_points(seg: &SegmentOutput, t: &Iso3) -> Vec<Point3> {
         .collect()
 }
 
+/// The scan's wall at full resolution clear of the flash, for the
+/// contour's refinement where the CAD's wall bends.
+fn wall_scan(seg: &SegmentOutput) -> Vec<Point3> {
+    scan_wall::wall_scan(
+        &seg.part.scan,
+        &seg.burr_indices,
+        seg.view_fit.as_deref(),
+        &seg.plane,
+    )
+}
+
 /// The path stage: the nominal cut, the contact contour on the real part,
 /// the tool's path, its body cleared, its orientations.
 pub fn run(input: &PathInput, p: &PathParams, progress: &Progress) -> Result<PathOutput> {
@@ -314,12 +325,7 @@ pub fn run(input: &PathInput, p: &PathParams, progress: &Progress) -> Result<Pat
     progress.check()?;
     progress.report(Stage::Path, 0.4, "adapting the contour");
     let seg = input.segment;
-    let wall_scan = scan_wall::wall_scan(
-        &seg.part.scan,
-        &seg.burr_indices,
-        seg.view_fit.as_deref(),
-        &seg.plane,
-    );
+    let wall_scan = wall_scan(seg);
     let sources = scan_wall::WallSources {
         cad: &input.inputs.cad,
         scan: &wall_scan,
