@@ -139,17 +139,7 @@ pub fn windows(
 /// millimetre in); a wall that bends more than that (a fillet, a step)
 /// gives the lower half's median. `None` with too few points.
 fn at_plane(v: &mut [(f64, f64)]) -> Option<f64> {
-    if v.len() < MIN_POINTS {
-        return None;
-    }
-    v.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let (lo, hi) = v.split_at_mut(v.len() / 2);
-    let med = |w: &mut [(f64, f64)]| {
-        let mut h: Vec<f64> = w.iter().map(|x| x.0).collect();
-        let mut o: Vec<f64> = w.iter().map(|x| x.1).collect();
-        (median_any(&mut h), median_any(&mut o))
-    };
-    let ((h0, o0), (h1, o1)) = (med(lo), med(hi));
+    let ((h0, o0), (h1, o1)) = halves(v)?;
     if h1 - h0 < MIN_SPAN_MM {
         return Some(o0);
     }
@@ -161,12 +151,9 @@ fn at_plane(v: &mut [(f64, f64)]) -> Option<f64> {
     })
 }
 
-/// A window's `(height off the plane, offset)` pairs carried to the plane
-/// along a straight wall of any lean: the line through its halves' medians
-/// at height 0 ([`at_plane`] without its draft limit); None with too few
-/// pairs, or where the halves' middles lie too close in height to give a
-/// lean (then the lower half's median).
-pub fn line_at_plane(v: &mut [(f64, f64)]) -> Option<f64> {
+/// `v` split at its middle height, each half's median height and offset;
+/// None with fewer than `MIN_POINTS` pairs.
+fn halves(v: &mut [(f64, f64)]) -> Option<((f64, f64), (f64, f64))> {
     if v.len() < MIN_POINTS {
         return None;
     }
@@ -178,6 +165,16 @@ pub fn line_at_plane(v: &mut [(f64, f64)]) -> Option<f64> {
         (median_any(&mut h), median_any(&mut o))
     };
     let ((h0, o0), (h1, o1)) = (med(lo), med(hi));
+    Some(((h0, o0), (h1, o1)))
+}
+
+/// A window's `(height off the plane, offset)` pairs carried to the plane
+/// along a straight wall of any lean: the line through its halves' medians
+/// at height 0 ([`at_plane`] without its draft limit); None with too few
+/// pairs, or where the halves' middles lie too close in height to give a
+/// lean (then the lower half's median).
+pub fn line_at_plane(v: &mut [(f64, f64)]) -> Option<f64> {
+    let ((h0, o0), (h1, o1)) = halves(v)?;
     if h1 - h0 < MIN_SPAN_MM {
         return Some(o0);
     }
