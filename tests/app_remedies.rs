@@ -181,7 +181,8 @@ fn a_pose_is_chosen_by_its_button_and_aligned_by_clicked_pairs() {
 /// native file dialog, which the harness cannot click, so its action is
 /// sent as the dialog's answer would send it) is added to the job as one
 /// more view, its viewpoint the remedy's eye; the plan runs on every
-/// file, and Undo takes the file out again.
+/// file, and Undo takes the file out again. A rescan's file replaces them
+/// all, and Undo brings them back.
 #[test]
 fn a_scan_from_the_suggested_view_is_added_and_undone() {
     use deburr::planner::geometry::cloud::PointCloud;
@@ -227,6 +228,31 @@ fn a_scan_from_the_suggested_view_is_added_and_undone() {
         vp.is_some(),
         "the added view's viewpoint is the remedy's eye"
     );
+    h.state_mut().undo();
+    h.run_steps(2);
+    assert_eq!(files(&h), n);
+    // A finer scan ("Replace the scan") replaces every file, and is planned;
+    // Undo brings the old ones back.
+    let finer = R {
+        check: "tool.into_scan".into(),
+        action: Remedy::Rescan {
+            scatter_mm: 0.04,
+            now_mm: 0.07,
+        },
+        words: "scan the part again".into(),
+    };
+    h.state_mut()
+        .apply(Action::AddScan(Box::new(finer), extra.clone()));
+    h.run_steps(2);
+    assert_eq!(files(&h), 1);
+    assert_eq!(job_of(&h).scans[0].path, extra);
+    wait(&mut h, "the plan on the finer scan", 600, |a| {
+        idle(a)
+            && a.results
+                .inputs
+                .as_ref()
+                .is_some_and(|i| i.scan_files.len() == 1)
+    });
     h.state_mut().undo();
     h.run_steps(2);
     assert_eq!(files(&h), n);

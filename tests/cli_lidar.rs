@@ -269,4 +269,33 @@ profile_mm = 0.5
         (0..3).all(|k| (vp[k] - eye[k]).abs() < 1e-6),
         "{vp:?} {eye:?}"
     );
+    // The finer scan is machine-readable too: its scatter, and this scan's.
+    // Given the new file, it replaces the job's scans (here a copy of the
+    // first, standing for the part scanned again).
+    let (n, rescan) = (remedies.iter().enumerate())
+        .find(|(_, r)| r["kind"] == "rescan" && r["check"] == "tool.into_scan")
+        .unwrap_or_else(|| panic!("no rescan remedy: {remedies:?}"));
+    assert_eq!(rescan["scatter_mm"].as_f64(), Some(0.25), "{rescan:?}");
+    assert!(rescan["now_mm"].as_f64().unwrap() > 1.0, "{rescan:?}");
+    let again = dir.path().join("rescanned.pcd");
+    std::fs::copy(d.join("shape1_0deg_filtered_scan.pcd"), &again).unwrap();
+    let replaced = deburr()
+        .arg("remedy")
+        .arg(&job)
+        .arg((n + 1).to_string())
+        .arg("--report")
+        .arg(&report_path)
+        .arg("--scan")
+        .arg(&again)
+        .output()
+        .unwrap();
+    let said = String::from_utf8_lossy(&replaced.stderr);
+    assert!(replaced.status.success(), "{said}");
+    let j = deburr::planner::model::job::Job::load(&job).unwrap();
+    assert_eq!(j.scans.len(), 1);
+    assert_eq!(
+        j.scans[0].path.canonicalize().unwrap(),
+        again.canonicalize().unwrap()
+    );
+    assert_eq!(j.scans[0].units, deburr::planner::io::Units::M);
 }

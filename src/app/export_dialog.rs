@@ -267,13 +267,17 @@ fn remedies_section(
                     }
                 }
             } else if r.needs_scan() {
-                let b = ui
-                    .button(format!("Add a scan {}", k + 1))
-                    .on_hover_text("the file scanned from this view (drawn as a frustum in the 3D view): added to the job as one more view, and planned again (Undo takes it back)");
+                let rescan = matches!(r.action, crate::planner::model::remedy::Action::Rescan { .. });
+                let (label, hover, title) = if rescan {
+                    ("Replace the scan", "the part scanned again with the scatter it names: the file replaces the job's scans, and the job is planned again (Undo takes it back)", "The part scanned again")
+                } else {
+                    ("Add a scan", "the file scanned from this view (drawn as a frustum in the 3D view): added to the job as one more view, and planned again (Undo takes it back)", "Scan from the suggested view")
+                };
+                let b = ui.button(format!("{label} {}", k + 1)).on_hover_text(hover);
                 if b.clicked() {
                     let dir = job.and_then(|j| j.scans.first()).and_then(|s| s.path.parent().map(|p| p.to_path_buf()));
                     if let Some(p) = super::file_pick::open_file(
-                        "Scan from the suggested view",
+                        title,
                         &[super::file_pick::CLOUDS],
                         dir.as_deref(),
                     ) {

@@ -112,8 +112,9 @@ pub enum Command {
         /// A run's report.json to read the remedies from.
         #[arg(long)]
         report: Option<PathBuf>,
-        /// The new scan a view remedy asks for (scanned from its view, in
-        /// the scanner frame): added to the job as one more view.
+        /// The new scan a view or rescan remedy asks for (in the scanner
+        /// frame): a view's is added to the job as one more view, a
+        /// rescan's replaces the job's scans.
         #[arg(long)]
         scan: Option<PathBuf>,
     },

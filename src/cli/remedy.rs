@@ -52,7 +52,8 @@ fn backup_path(job: &Path) -> PathBuf {
 }
 
 /// Lists the remedies (`n` None) or applies remedy `n` (1-based); a view
-/// remedy adds `scan`, the file scanned from its view.
+/// remedy adds `scan`, the file scanned from its view; a rescan replaces
+/// the job's scans with it.
 pub fn remedy_cmd(
     job_path: &Path,
     n: Option<usize>,
@@ -72,6 +73,11 @@ pub fn remedy_cmd(
         for (k, r) in list.iter().enumerate() {
             let how = if r.changes_job() {
                 "applies to the job"
+            } else if matches!(
+                r.action,
+                crate::planner::model::remedy::Action::Rescan { .. }
+            ) {
+                "scan the part again, then --scan FILE replaces the job's scans"
             } else if r.needs_scan() {
                 "scan from there, then --scan FILE adds it"
             } else {

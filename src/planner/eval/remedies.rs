@@ -5,7 +5,8 @@
 //! the poses the refusal offers, the one nearest the true pose; where only
 //! the operator's alignment by point pairs is offered, four pairs clicked
 //! 0.5 mm off the true points; a view to scan, scanned by the generator
-//! from the remedy's eye at its spacing. The row `tcnicp+1` of the eval is that
+//! from the remedy's eye at its spacing; a finer scan, the case generated
+//! again with its scanner's errors scaled down to the scatter asked for. The row `tcnicp+1` of the eval is that
 //! plan: the one at defaults where it passed, else the one after the remedy.
 
 use crate::planner::core::error::Result;
@@ -25,6 +26,9 @@ pub const AFTER_ONE: &str = "tcnicp+1";
 const MAX_TRIES: usize = 4;
 /// How far off the true points the simulated operator clicks, mm.
 const CLICK_MM: f64 = 0.5;
+/// How far under the scatter a rescan remedy asks for the simulated
+/// scanner aims (its measured scatter is not exactly its noise).
+const RESCAN_SPARE: f64 = 0.9;
 
 /// A job with a remedy applied, and what the remedy is.
 type Try = (String, Job);
@@ -40,7 +44,7 @@ fn candidates(
     dir: &Path,
 ) -> (Vec<Try>, Vec<Try>) {
     let (mut choices, mut out) = (Vec::new(), Vec::new());
-    let mut pairs_offered = false;
+    let (mut pairs_offered, mut rescanned) = (false, false);
     for (k, r) in remedies.iter().enumerate() {
         match &r.action {
             Action::ChoosePose { .. } => {
@@ -55,6 +59,24 @@ fn candidates(
                 {
                     out.push((
                         format!("{}: {} (scanned by the generator)", r.check, r.words),
+                        j,
+                    ));
+                }
+            }
+            // One scan for all: the finest any rescan remedy asks for.
+            Action::Rescan { .. } if !rescanned => {
+                rescanned = true;
+                let finest = remedies
+                    .iter()
+                    .filter(|q| matches!(q.action, Action::Rescan { .. }))
+                    .min_by(|a, b| scatter_of(a).total_cmp(&scatter_of(b)))
+                    .unwrap_or(r);
+                if let Some(j) = rescanned_job(job, finest, case, &dir.join("rescan.ply")) {
+                    out.push((
+                        format!(
+                            "{}: {} (scanned by the generator)",
+                            finest.check, finest.words
+                        ),
                         j,
                     ));
                 }
@@ -101,6 +123,44 @@ fn scanned_view(job: &Job, r: &Remedy, case: &SynthCase, path: &Path) -> Option<
         return None;
     }
     // The file in the scanner's frame, as a scanner writes it.
+    let scan_from_robot = iso_from_rows(&job.t_robot_from_scan).ok()?.inverse();
+    cloud
+        .points
+        .iter_mut()
+        .for_each(|q| *q = scan_from_robot * *q);
+    crate::planner::io::write_cloud_ply(path, &cloud).ok()?;
+    let mut j = job.clone();
+    r.add_scan(&mut j, path).ok()?;
+    Some(j)
+}
+
+/// The scatter a rescan remedy asks for (infinite for any other).
+fn scatter_of(r: &Remedy) -> f64 {
+    match r.action {
+        Action::Rescan { scatter_mm, .. } => scatter_mm,
+        _ => f64::INFINITY,
+    }
+}
+
+/// The job with the part scanned again as the rescan remedy `r` asks: the
+/// case generated anew with its scanner's noise and stitching errors
+/// scaled by 0.9 x the scatter asked for over the scan's measured one (the
+/// same part, flash, pose and picks; a scanner that much finer), written
+/// to `path` and replacing the job's scans; none where `r` is no rescan.
+fn rescanned_job(job: &Job, r: &Remedy, case: &SynthCase, path: &Path) -> Option<Job> {
+    let Action::Rescan { scatter_mm, now_mm } = r.action else {
+        return None;
+    };
+    if now_mm <= 0.0 {
+        return None;
+    }
+    let k = RESCAN_SPARE * scatter_mm / now_mm;
+    let mut p = case.truth.params.clone();
+    p.noise_mm *= k;
+    p.stitch_mm *= k;
+    p.stitch_deg *= k;
+    let again = crate::planner::synth::generate(&p, &Progress::default()).ok()?;
+    let mut cloud = again.scan;
     let scan_from_robot = iso_from_rows(&job.t_robot_from_scan).ok()?.inverse();
     cloud
         .points

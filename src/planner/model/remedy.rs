@@ -35,6 +35,12 @@ pub enum Action {
         look_at_mm: [f64; 3],
         spacing_mm: f64,
     },
+    /// The part scanned again with a measured scatter under `scatter_mm`
+    /// (the scan's is `now_mm`): where the scan's own uncertainty, not the
+    /// plan, keeps a check from showing conformance. The new file replaces
+    /// the job's scans ([`Remedy::add_scan`]: `deburr remedy JOB N --scan
+    /// FILE`, the app's "Replace the scan").
+    Rescan { scatter_mm: f64, now_mm: f64 },
     /// For the operator: no change to the job does it.
     Operator,
 }
@@ -52,41 +58,53 @@ pub struct Remedy {
 impl Remedy {
     /// Whether it changes the job (else it is for the operator).
     pub fn changes_job(&self) -> bool {
-        !matches!(self.action, Action::Operator | Action::AddView { .. })
+        !matches!(
+            self.action,
+            Action::Operator | Action::AddView { .. } | Action::Rescan { .. }
+        )
     }
 
     /// Whether it asks for a new scan file ([`Remedy::add_scan`]).
     pub fn needs_scan(&self) -> bool {
-        matches!(self.action, Action::AddView { .. })
+        matches!(self.action, Action::AddView { .. } | Action::Rescan { .. })
     }
 
-    /// The new scan `path` (scanned from the remedy's view, in the scanner
-    /// frame, units as the job's first scan) added to `job` as one more
-    /// view, its viewpoint the remedy's eye. A remedy that asks for no
-    /// scan is an error naming it.
+    /// The new scan `path` the remedy asks for added to `job`: for a view
+    /// (scanned from the remedy's view, in the scanner frame, units as the
+    /// job's first scan) as one more view, its viewpoint the remedy's eye;
+    /// for a rescan as the job's only scan, replacing the others. A remedy
+    /// that asks for no scan is an error naming it.
     pub fn add_scan(&self, job: &mut Job, path: &std::path::Path) -> Result<()> {
-        let Action::AddView { eye_mm, .. } = &self.action else {
-            return Err(Error::invalid(format!(
-                "remedy for {} asks for no scan: {}",
-                self.check, self.words
-            )));
-        };
         if job.scans.iter().any(|s| s.path == path) {
             return Err(Error::invalid(format!(
                 "{}: the job has this scan already",
                 path.display()
             )));
         }
-        let robot_from_scan = crate::planner::geometry::math::iso_from_rows(&job.t_robot_from_scan)
-            .map_err(|e| Error::invalid(format!("T_robot_from_scan: {e}")))?;
-        let eye = robot_from_scan.inverse()
-            * crate::planner::geometry::math::Point3::new(eye_mm[0], eye_mm[1], eye_mm[2]);
-        job.scans.push(crate::planner::model::job::ScanInput {
+        let scan = |viewpoint_mm| crate::planner::model::job::ScanInput {
             path: path.to_path_buf(),
             units: job.scans.first().map(|s| s.units).unwrap_or_default(),
             t_scan_from_view: crate::planner::model::job::identity_rows(),
-            viewpoint_mm: Some([eye.x, eye.y, eye.z]),
-        });
+            viewpoint_mm,
+        };
+        match &self.action {
+            Action::AddView { eye_mm, .. } => {
+                let robot_from_scan =
+                    crate::planner::geometry::math::iso_from_rows(&job.t_robot_from_scan)
+                        .map_err(|e| Error::invalid(format!("T_robot_from_scan: {e}")))?;
+                let eye = robot_from_scan.inverse()
+                    * crate::planner::geometry::math::Point3::new(eye_mm[0], eye_mm[1], eye_mm[2]);
+                let s = scan(Some([eye.x, eye.y, eye.z]));
+                job.scans.push(s);
+            }
+            Action::Rescan { .. } => job.scans = vec![scan(None)],
+            _ => {
+                return Err(Error::invalid(format!(
+                    "remedy for {} asks for no scan: {}",
+                    self.check, self.words
+                )))
+            }
+        }
         Ok(())
     }
 
@@ -108,6 +126,12 @@ impl Remedy {
             Action::AddView { .. } => {
                 return Err(Error::invalid(format!(
                     "remedy for {} asks for a new scan from its view: scan the part from there and give the file (deburr remedy JOB N --scan FILE; the app's Add a scan): {}",
+                    self.check, self.words
+                )))
+            }
+            Action::Rescan { .. } => {
+                return Err(Error::invalid(format!(
+                    "remedy for {} asks for the part scanned again: give the new file (deburr remedy JOB N --scan FILE; the app's Replace the scan): {}",
                     self.check, self.words
                 )))
             }
@@ -245,5 +269,33 @@ profile_mm = 0.5
         let j = serde_json::to_value(&r).unwrap();
         assert_eq!(j["kind"], "add_view");
         assert_eq!(serde_json::from_value::<Remedy>(j).unwrap(), r);
+        // A rescan replaces every scan with the new file, in the first
+        // scan's units, and asks for a file the job does not have.
+        let re = Remedy {
+            check: "tool.into_scan".into(),
+            action: Action::Rescan {
+                scatter_mm: 0.06,
+                now_mm: 0.08,
+            },
+            words: "scan again".into(),
+        };
+        assert!(re.needs_scan() && !re.changes_job());
+        let e = re.apply(&mut job).unwrap_err().to_string();
+        assert!(e.contains("--scan") && e.contains("scanned again"), "{e}");
+        let e = re
+            .add_scan(&mut job, std::path::Path::new("view2.ply"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("already") && job.scans.len() == 2, "{e}");
+        re.add_scan(&mut job, std::path::Path::new("finer.ply"))
+            .unwrap();
+        assert_eq!(job.scans.len(), 1);
+        assert_eq!(job.scans[0].path, std::path::Path::new("finer.ply"));
+        assert_eq!(job.scans[0].units, crate::planner::io::Units::M);
+        assert_eq!(job.scans[0].viewpoint_mm, None);
+        let j = serde_json::to_value(&re).unwrap();
+        assert_eq!(j["kind"], "rescan");
+        assert_eq!(j["scatter_mm"], 0.06);
+        assert_eq!(serde_json::from_value::<Remedy>(j).unwrap(), re);
     }
 }

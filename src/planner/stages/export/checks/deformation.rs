@@ -35,7 +35,7 @@ pub fn deformation(i: &ExportInput, cp: &CheckParams) -> Vec<Check> {
     );
     vec![if c.failed() {
         let bound = held_bound(i, at);
-        rescan_remedy(c.detail(causes(i, at)), i.segment, bound)
+        rescan_remedy(c.detail(causes(i, at)), i.segment, bound, bound)
     } else {
         c
     }]

@@ -9,7 +9,7 @@ use crate::planner::geometry::spatial::KdTree;
 use crate::planner::model::params::CheckParams;
 use crate::planner::model::remedy::Action;
 use crate::planner::stages::export::checks::check::{
-    self, rescan_remedy, scan_cannot_show, scan_uncertainty_mm, Check, Verdict,
+    self, rescan_remedy, scan_cannot_show, scan_uncertainty_mm, share_passes_with, Check, Verdict,
 };
 use crate::planner::stages::export::checks::unseen;
 use crate::planner::stages::export::ExportInput;
@@ -301,10 +301,11 @@ fn at_scanned_wall(i: &ExportInput, cp: &CheckParams) -> Vec<Check> {
         "{cannot}{} of {of} contact point(s) that see the wall are more than {within} off it (the wall up to {worst_in:.2} mm farther in: the file passes the flash's root by there); median {median:.3} mm",
         bad.len()
     );
+    let at_passes_with = share_passes_with(&abs, cp.max_off_wall_share, spec);
     let at = if at.failed() {
-        rescan_remedy(at.detail(words).targets(bad), seg, spec)
+        rescan_remedy(at.detail(words).targets(bad), seg, spec, at_passes_with)
     } else {
         at.detail(words)
     };
-    vec![rescan_remedy(into, seg, spec), at]
+    vec![rescan_remedy(into, seg, spec, spec - worst_out), at]
 }

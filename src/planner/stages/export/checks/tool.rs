@@ -88,11 +88,12 @@ fn scan_limit_words(max_mm: f64, u: f64, points_mm: f64) -> String {
     format!("{limit}; the scan's points alone read {points_mm:.2} mm")
 }
 
-/// `tool.into_scan` failed where the scan cannot show its limit: a finer
-/// scan is the way forward.
+/// `tool.into_scan` failed where the scan's uncertainty, not the depth it
+/// read, takes it over its limit: a finer scan is the way forward.
 fn finer(c: Check, i: &ExportInput, cp: &CheckParams) -> Check {
     if c.id == "tool.into_scan" {
-        rescan_remedy(c, i.segment, cp.max_tool_into_scan_mm)
+        let passes_with = cp.max_tool_into_scan_mm - c.value;
+        rescan_remedy(c, i.segment, cp.max_tool_into_scan_mm, passes_with)
     } else {
         c
     }
