@@ -61,6 +61,8 @@ fn bench_peer_case(data: &Path, reps: usize) -> Result<Vec<Row>> {
         points: &d.points,
         normals: &nrm,
         tree: &tree,
+        uncertainty_mm: 2.0
+            * crate::planner::geometry::spatial::sampling(&d.points).map_or(0.0, |s| s.noise_mm),
     };
     // TC-NICP's spec: the length along x at ±3.5 % (the data is 3 %
     // long), 0.5 mm profile.

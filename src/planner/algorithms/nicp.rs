@@ -39,11 +39,32 @@ pub use crate::planner::algorithms::field::Field;
 pub use crate::planner::algorithms::template::Template;
 
 /// What the scan offers as correspondences: points and normals in the part
-/// frame, and a tree over the points.
+/// frame, a tree over the points, and what they may be off by.
 pub struct Target<'a> {
     pub points: &'a [Point3],
     pub normals: &'a [Vec3],
     pub tree: &'a KdTree,
+    /// The data's measurement uncertainty, mm (twice the scan's measured
+    /// scatter). TC-NICP takes a point as a node's match only where a part
+    /// within its tolerances could put the node's surface there, within
+    /// this ([`admissible_match`]).
+    pub uncertainty_mm: f64,
+}
+
+impl<'a> Target<'a> {
+    pub fn new(
+        points: &'a [Point3],
+        normals: &'a [Vec3],
+        tree: &'a KdTree,
+        uncertainty_mm: f64,
+    ) -> Self {
+        Target {
+            points,
+            normals,
+            tree,
+            uncertainty_mm,
+        }
+    }
 }
 
 /// One correspondence/solve round.
@@ -251,6 +272,8 @@ pub fn deform_to(
         points,
         normals,
         tree: &tree,
+        uncertainty_mm: 2.0
+            * crate::planner::geometry::spatial::sampling(points).map_or(0.0, |s| s.noise_mm),
     };
     fit(template, &target, dp, bounds, None, progress)
 }
@@ -373,7 +396,14 @@ fn iterate(
 ) -> Result<DeformIter> {
     let n = template.len();
     let eps = 1e-6 * p.alpha;
-    let (d, rhs, k, sq) = data_terms(template, target, &st.v, p);
+    let gate = nb.admissible.as_deref();
+    let DataTerms {
+        d,
+        rhs,
+        k,
+        sq,
+        beyond,
+    } = data_terms(template, target, &st.v, p, gate, &st.correction);
     if k == 0 {
         return Err(Error::invalid(format!(
             "non-rigid registration: no template node has a scan point within {} mm and {}° (is the part located?)",
@@ -386,6 +416,10 @@ fn iterate(
     if let Some(adm) = &nb.admissible {
         let res = nb.residual.as_ref().map(|(r, b)| (&r[..], *b));
         (st.correction, projected) = project(template, &mut st.v, adm, res, &mut st.at_bound)?;
+        // A node whose data asks for more than its set allows is held at
+        // its bound as much as one the projection clipped: the data there
+        // is beyond what the tolerances explain.
+        (st.at_bound.iter_mut().zip(&beyond)).for_each(|(a, b)| *a |= *b);
     }
     let (change, change_sq) =
         st.v.iter()
@@ -518,58 +552,151 @@ fn check_fit(target: &Target, p: &DeformParams) -> Result<()> {
     Ok(())
 }
 
+/// How far the match of the template node at `x` to scan point `c` with
+/// normal `nc` lies outside what the tolerances allow the node (`adm`, its
+/// displacement's set about the datum frame `datum`), mm (0 within): a
+/// point-to-plane match fixes only the displacement along the normal, so
+/// that is read against the set's range along it ([`Admissible::along`]).
+pub fn match_excess(
+    adm: &Admissible,
+    datum: &crate::planner::geometry::math::Iso3,
+    x: &Point3,
+    (c, nc): (&Point3, &Vec3),
+) -> f64 {
+    let n = datum.rotation.inverse() * nc;
+    let r = n.dot(&(datum.inverse_transform_point(c) - x));
+    let (lo, hi) = adm.along(&n);
+    (lo - r).max(r - hi).max(0.0)
+}
+
+/// Whether scan point `c` (normal `nc`) can be the surface of the template
+/// node at `x`: the displacement along the normal it asks for lies within
+/// what the tolerances allow the node, or outside by no more than the
+/// measurement's uncertainty ([`match_excess`]). A point farther out
+/// belongs to another surface (a neighbouring wall seen where this one is
+/// hidden, a flash's end face): matched, it would pull the node, and the
+/// wall round it, toward what no part within its tolerances could be; the
+/// bounds would then only clip it at their edge.
+pub fn admissible_match(
+    adm: &Admissible,
+    datum: &crate::planner::geometry::math::Iso3,
+    x: &Point3,
+    c: (&Point3, &Vec3),
+    uncertainty_mm: f64,
+) -> bool {
+    match_excess(adm, datum, x, c) <= uncertainty_mm
+}
+
 /// Each deformed node's data term from its closest scan point (none where
-/// there is none within the limit, the normals disagree, or the point lies
-/// off to the side), the right-hand side, how many nodes have one and their
-/// squared point-to-plane residuals' sum.
+/// there is none within the limit, the normals disagree, the point lies
+/// off to the side, or, for TC-NICP (`gate`: the nodes' admissible sets),
+/// no part within its tolerances could put the node there), the right-hand side, how many nodes have one and their squared
+/// point-to-plane residuals' sum.
 fn data_terms(
     template: &Template,
     target: &Target,
     v: &[Vec3],
     p: &DeformParams,
-) -> (Vec<DataTerm>, Vec<Vec3>, usize, f64) {
+    gate: Option<&[Admissible]>,
+    datum: &crate::planner::geometry::math::Iso3,
+) -> DataTerms {
     let n = template.len();
     let cos_max = p.max_normal_angle_deg.to_radians().cos();
     let mu = p.point_to_point.clamp(0.0, 1.0);
-    let corr: Vec<Option<(DataTerm, Vec3, f64)>> = (0..n)
+    // Each node's closest point, where it can take one at all.
+    let found: Vec<Option<(Point3, Vec3)>> = (0..n)
         .into_par_iter()
         .with_min_len(256)
         .map(|i| {
             let y = template.nodes[i] + v[i];
             let nb = target.tree.nearest_within(&y, p.max_correspondence_mm)?;
-            let c = target.points[nb.index];
-            let nc = target.normals[nb.index];
-            if nc.dot(&template.normals[i]) < cos_max {
-                return None;
-            }
+            let (c, nc) = (target.points[nb.index], target.normals[nb.index]);
             // A closest point off to the side, not under the node: the node
             // lies beyond the edge of the scanned area (occluded, or out of
             // view), where it would be dragged toward the data's rim.
             let off = c - y;
-            if (off - nc * nc.dot(&off)).norm() > p.max_tangential_mm {
-                return None;
-            }
-            let dm = DataTerm {
-                n: nc,
-                a: p.alpha * (1.0 - mu),
-                m: p.alpha * mu,
-            };
-            let r = nc.dot(&(c - y));
-            Some((dm, dm.apply(&(c - template.nodes[i])), r * r))
+            let aside = (off - nc * nc.dot(&off)).norm() > p.max_tangential_mm;
+            (nc.dot(&template.normals[i]) >= cos_max && !aside).then_some((c, nc))
         })
         .collect();
-    let mut d = vec![DataTerm::default(); n];
-    let mut rhs = vec![Vec3::zeros(); n];
-    let (mut k, mut sq) = (0usize, 0.0);
-    for (i, c) in corr.into_iter().enumerate() {
-        if let Some((dm, b, r2)) = c {
-            d[i] = dm;
-            rhs[i] = b;
-            k += 1;
-            sq += r2;
+    // TC-NICP: the tolerances bound the shape about the part's placement,
+    // so the matches are read about a rigid fit of their own (the located
+    // pose's error is no deformation): from the deformed nodes' datum,
+    // refitted on the matches weighted by how far each lies outside its
+    // node's set (a smooth weight, so matches just either side of the edge
+    // count alike and a symmetric excess stays balanced).
+    let datum = gate.map(|adm| {
+        let mut t = *datum;
+        let s = target.uncertainty_mm.max(MIN_EXCESS_SCALE_MM);
+        let at: Vec<usize> = (0..n).filter(|i| found[*i].is_some()).collect();
+        let x: Vec<Point3> = at.iter().map(|&i| template.nodes[i]).collect();
+        let c: Vec<(Point3, Vec3)> = at.iter().filter_map(|&i| found[i]).collect();
+        let cp: Vec<Point3> = c.iter().map(|(p, _)| *p).collect();
+        for _ in 0..DATUM_REFITS {
+            let w: Vec<f64> = (at.iter().zip(&x).zip(&c))
+                .map(|((&i, x), (p, q))| {
+                    let e = match_excess(&adm[i], &t, x, (p, q)) / s;
+                    1.0 / (1.0 + e * e)
+                })
+                .collect();
+            match crate::planner::geometry::math::kabsch(&x, &cp, Some(&w)) {
+                Ok(next) => t = next,
+                Err(_) => break,
+            }
         }
+        (adm, t)
+    });
+    let mut out = DataTerms {
+        d: vec![DataTerm::default(); n],
+        rhs: vec![Vec3::zeros(); n],
+        k: 0,
+        sq: 0.0,
+        beyond: vec![false; n],
+    };
+    for (i, f) in found.into_iter().enumerate() {
+        let Some((c, nc)) = f else { continue };
+        if let Some((adm, t)) = &datum {
+            if !admissible_match(
+                &adm[i],
+                t,
+                &template.nodes[i],
+                (&c, &nc),
+                target.uncertainty_mm,
+            ) {
+                out.beyond[i] = true;
+                continue;
+            }
+        }
+        let dm = DataTerm {
+            n: nc,
+            a: p.alpha * (1.0 - mu),
+            m: p.alpha * mu,
+        };
+        let r = nc.dot(&(c - (template.nodes[i] + v[i])));
+        out.d[i] = dm;
+        out.rhs[i] = dm.apply(&(c - template.nodes[i]));
+        out.k += 1;
+        out.sq += r * r;
     }
-    (d, rhs, k, sq)
+    out
+}
+
+/// How often TC-NICP refits the datum its matches are read about.
+const DATUM_REFITS: usize = 3;
+/// The least scale of the datum's weights, mm (a scan of no measured
+/// scatter still reads its matches this finely).
+const MIN_EXCESS_SCALE_MM: f64 = 0.05;
+
+/// The data terms of one iteration: per node its term and right-hand side,
+/// how many nodes have one and their squared point-to-plane residuals' sum,
+/// and the nodes whose closest point asks for more than the tolerances
+/// allow.
+struct DataTerms {
+    d: Vec<DataTerm>,
+    rhs: Vec<Vec3>,
+    k: usize,
+    sq: f64,
+    beyond: Vec<bool>,
 }
 
 /// The tolerances bound the part's shape about its best-fit placement (the
@@ -673,6 +800,7 @@ mod tests {
             points: &pts,
             normals: &nrm,
             tree: &tree,
+            uncertainty_mm: 0.0,
         };
         let p = DeformParams::default();
         let free = register(&t, &target, &p, None, None, &Progress::none()).unwrap();
@@ -690,7 +818,9 @@ mod tests {
         assert_eq!(free.report.projected_nodes, 0);
         // TC-NICP with a 0.4 mm uniform tau: every node within 0.4 mm of
         // the best-fit rigid motion (nearly the identity: the stretch is
-        // symmetric), and the end nodes at their bound.
+        // symmetric), and the end nodes, whose data lies 0.6 mm beyond what
+        // the tolerances allow, held at their bound: flagged, and not
+        // pulled past it.
         let spec = ToleranceSpec::uniform(0.4);
         let tc = register(&t, &target, &p, Some(&spec), None, &Progress::none()).unwrap();
         assert!(tc.datum.translation.vector.norm() < 0.05 && tc.datum.rotation.angle() < 1e-3);
@@ -704,6 +834,78 @@ mod tests {
             .position(|x| (x.x - 50.0).abs() < 1e-6 && x.y.abs() < 20.0 && x.z.abs() < 10.0)
             .unwrap();
         assert!(tc.at_bound[end], "an end node is at its bound");
-        assert!((tc.displacement[end].x - 0.4).abs() < 0.05);
+        assert!(
+            tc.displacement[end].x <= 0.4 + 1e-9,
+            "{}",
+            tc.displacement[end]
+        );
+    }
+
+    /// A face the scan does not show, and another surface 3 mm beyond it
+    /// that it does (an outer wall seen where a recessed one is hidden):
+    /// the part is the nominal box, so every node's true displacement is
+    /// zero. Plain NICP matches the face's nodes to the other surface and
+    /// drags them, and the walls round them, out; TC-NICP takes no match
+    /// that no part within its tolerances could give, flags those nodes as
+    /// held at their bound and leaves the box where it is.
+    #[test]
+    fn tc_nicp_takes_no_match_beyond_what_the_tolerances_allow() {
+        let half = Vec3::new(50.0, 30.0, 20.0);
+        let t = Template::from_mesh(&scaled_cube(half), 4.0, 8, 1).unwrap();
+        let (mut pts, mut nrm) = box_points(half, 1.0);
+        // The face x = +50 hidden; a surface at x = +53 over its middle.
+        (pts, nrm) = pts
+            .into_iter()
+            .zip(nrm)
+            .filter(|(p, _)| p.x < 50.0 - 1e-6)
+            .unzip();
+        for j in -20..=20 {
+            for k in -12..=12 {
+                pts.push(Point3::new(53.0, j as f64, k as f64));
+                nrm.push(Vec3::x());
+            }
+        }
+        let tree = KdTree::new(&pts);
+        let target = Target {
+            points: &pts,
+            normals: &nrm,
+            tree: &tree,
+            uncertainty_mm: 0.1,
+        };
+        let p = DeformParams::default();
+        // The shape's error: each node's displacement across its face (a
+        // slide along a flat face changes no surface).
+        let worst = |d: &Deformation| {
+            (d.displacement.iter().zip(&t.normals))
+                .map(|(v, n)| v.dot(n).abs())
+                .fold(0.0, f64::max)
+        };
+        let free = register(&t, &target, &p, None, None, &Progress::none()).unwrap();
+        assert!(worst(&free) > 2.0, "NICP: {}", worst(&free));
+        let spec = ToleranceSpec::uniform(0.5);
+        let tc = register(&t, &target, &p, Some(&spec), None, &Progress::none()).unwrap();
+        // Measured 0.15 mm (NICP 2.95 mm); taking the matches and
+        // clipping the nodes at their bound instead, as before the rule,
+        // moved the box 1.84 mm.
+        assert!(worst(&tc) < 0.2, "TC-NICP moved a node {} mm", worst(&tc));
+        let face = t
+            .nodes
+            .iter()
+            .position(|x| (x.x - 50.0).abs() < 1e-6 && x.y.abs() < 10.0 && x.z.abs() < 8.0)
+            .unwrap();
+        assert!(
+            tc.at_bound[face],
+            "the hidden face's node is held at its bound"
+        );
+        // Within the set (and its uncertainty) a match is taken.
+        let adm = spec.admissible(&t.nodes[face]);
+        let x = t.nodes[face];
+        let id = crate::planner::geometry::math::Iso3::identity();
+        let along = |d: Vec3| admissible_match(&adm, &id, &x, (&(x + d), &Vec3::x()), 0.1);
+        assert!(along(Vec3::new(0.55, 0.0, 0.0)) && along(Vec3::new(-0.55, 0.0, 0.0)));
+        assert!(!along(Vec3::new(0.7, 0.0, 0.0)) && !along(Vec3::new(-0.7, 0.0, 0.0)));
+        // Only the normal's part counts: a point off to the side is the
+        // scan's sampling, not a displacement.
+        assert!(along(Vec3::new(0.3, 1.2, 0.0)));
     }
 }

@@ -102,7 +102,7 @@ pub fn place_scan_views(
 }
 
 /// One round's TC-NICP of the template to the non-burr data (`points,
-/// normals, prepared indices`; placed with their views where the views
+/// normals, prepared indices`, their uncertainty beside the tolerances; placed with their views where the views
 /// were placed), continued from `init`: the deformation and the deformed CAD
 /// the next round compares with. From round 2 on the points differ from
 /// the round before's by the band points whose label changed, so the fit
@@ -110,7 +110,7 @@ pub fn place_scan_views(
 #[allow(clippy::too_many_arguments)]
 pub fn round_fit(
     cad: &TriMesh,
-    tolerances: &ToleranceSpec,
+    (tolerances, uncertainty_mm): (&ToleranceSpec, f64),
     ps: &PartScan,
     (dpts, dnrm, didx): (Vec<Point3>, Vec<Vec3>, Vec<usize>),
     placed: Option<&PlacedScan>,
@@ -128,6 +128,7 @@ pub fn round_fit(
         points: &fpts,
         normals: &fnrm,
         tree: &tree,
+        uncertainty_mm,
     };
     let spec = Some(tolerances);
     let d = nicp::fit(&ps.template, &target, dp, spec, init, progress)?;

@@ -71,6 +71,20 @@ impl Admissible {
         boxed + r
     }
 
+    /// The least and the largest `d·n` over the set's displacements `d`
+    /// (its support along `n` and against it), mm: the range a
+    /// point-to-plane match along normal `n` can take within the set.
+    pub fn along(&self, n: &Vec3) -> (f64, f64) {
+        let (mut lo, mut hi) = (0.0, 0.0);
+        for (a, l, h) in &self.axes {
+            let c = a.dot(n);
+            lo += (l * c).min(h * c);
+            hi += (l * c).max(h * c);
+        }
+        let r = self.profile_mm * n.norm();
+        (lo - r, hi + r)
+    }
+
     /// How far `d` lies outside the set (0 when inside), mm.
     pub fn excess(&self, d: &Vec3) -> f64 {
         (d - self.project(d)).norm()

@@ -186,11 +186,8 @@ pub fn run(
     progress.report(Stage::Deform, 0.0, "NICP and TC-NICP");
     // One index over the data for every fit of this stage.
     let tree = KdTree::new(&seg.data_points);
-    let target = Target {
-        points: &seg.data_points,
-        normals: &seg.data_normals,
-        tree: &tree,
-    };
+    let u = 2.0 * input.scatter_mm;
+    let target = Target::new(&seg.data_points, &seg.data_normals, &tree, u);
     // TC-NICP and the hybrid deform to the views placed on the tolerance
     // model (plain NICP, the baseline, to the scan as it is).
     let view_fit = seg.view_fit.as_ref().map(|f| (**f).clone());
@@ -201,16 +198,8 @@ pub fn run(
         .map(|(f, views)| f.place(&seg.data_points, &seg.data_normals, views.iter().copied()));
     let placed_tree = placed.as_ref().map(|(pts, _)| KdTree::new(pts));
     let tc_target = match (&placed, &placed_tree) {
-        (Some((pts, nrm)), Some(tree)) => Target {
-            points: pts,
-            normals: nrm,
-            tree,
-        },
-        _ => Target {
-            points: &seg.data_points,
-            normals: &seg.data_normals,
-            tree: &tree,
-        },
+        (Some((pts, nrm)), Some(tree)) => Target::new(pts, nrm, tree, u),
+        _ => Target::new(&seg.data_points, &seg.data_normals, &tree, u),
     };
     let mut methods = rigid_nicp_tcnicp(&fits, &target, &tc_target, &view_fit)?;
     let mut variants = None;
@@ -236,6 +225,7 @@ pub fn run(
                 points: &seg.data_points,
                 normals: &seg.data_normals,
                 mesh: &tc.mesh,
+                uncertainty_mm: u,
             },
             (spec, p),
             input.scatter_mm,

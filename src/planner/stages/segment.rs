@@ -268,7 +268,11 @@ fn run_rounds(
             });
         }
         let init = template_deformation.as_ref().map(|d| &d.displacement[..]);
-        let (cad, spec) = (&l.inputs.cad, &l.inputs.tolerances);
+        let cad = &l.inputs.cad;
+        let spec = (
+            &l.inputs.tolerances,
+            2.0 * b.sampling.map_or(0.0, |s| s.noise_mm),
+        );
         let (d, m) = rounds::round_fit(cad, spec, ps, data, placed.as_ref(), init, dp, progress)?;
         projected |= d.history.iter().any(|h| h.projected > 0);
         mesh = Some(m);

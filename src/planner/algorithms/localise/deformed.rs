@@ -82,6 +82,8 @@ pub struct Located<'a> {
     pub points: &'a [Point3],
     pub normals: &'a [Vec3],
     pub mesh: &'a TriMesh,
+    /// The points' measurement uncertainty, mm ([`Target::uncertainty_mm`]).
+    pub uncertainty_mm: f64,
 }
 
 /// The rival (`part_from_located`: the located part frame into the rival's)
@@ -105,6 +107,7 @@ pub fn compare(
         points: &pts,
         normals: &nrm,
         tree: &tree,
+        uncertainty_mm: l.uncertainty_mm,
     };
     let d = nicp::fit(l.template, &target, p, Some(spec), None, progress)?;
     let field = Field::new(&l.template.nodes, &d.displacement, p.field_k)?;
