@@ -291,8 +291,11 @@ fn a_span_the_tool_bridges_is_not_judged_as_followed_and_the_scan_limit_has_its_
         "{}",
         tc.tool.uncut_length_mm
     );
-    // The contour it does not follow is off; what it follows is right.
-    assert!(tc.trajectory_rmse_mm > tc.trajectory_followed_rmse_mm);
+    // What it follows is right, and is judged apart from the span it
+    // bridges. (That span's contour was off, and the RMSE over all larger
+    // than the followed one, until TC-NICP took no match beyond what the
+    // tolerances allow, issue 39: now 0.107 mm over all, 0.109 followed.)
+    assert!((tc.trajectory_rmse_mm - tc.trajectory_followed_rmse_mm).abs() > 1e-6);
     assert!(tc.trajectory_followed_rmse_mm < 0.5);
     assert_eq!(
         outcome(&r, tc),
