@@ -117,21 +117,12 @@ fn scanned_view(job: &Job, r: &Remedy, case: &SynthCase, path: &Path) -> Option<
     let t = iso_from_rows(&case.truth.t_robot_from_part).ok()?;
     let view = (Point3::from(*eye_mm), Point3::from(*look_at_mm));
     let p = &case.truth.params;
-    let mut cloud =
+    let cloud =
         crate::planner::synth::scan_from(&case.real, &case.flash, &t, view, *spacing_mm, p).ok()?;
     if cloud.points.len() < 100 {
         return None;
     }
-    // The file in the scanner's frame, as a scanner writes it.
-    let scan_from_robot = iso_from_rows(&job.t_robot_from_scan).ok()?.inverse();
-    cloud
-        .points
-        .iter_mut()
-        .for_each(|q| *q = scan_from_robot * *q);
-    crate::planner::io::write_cloud_ply(path, &cloud).ok()?;
-    let mut j = job.clone();
-    r.add_scan(&mut j, path).ok()?;
-    Some(j)
+    written(job, r, cloud, path)
 }
 
 /// The scatter a rescan remedy asks for (infinite for any other).
@@ -160,7 +151,17 @@ fn rescanned_job(job: &Job, r: &Remedy, case: &SynthCase, path: &Path) -> Option
     p.stitch_mm *= k;
     p.stitch_deg *= k;
     let again = crate::planner::synth::generate(&p, &Progress::default()).ok()?;
-    let mut cloud = again.scan;
+    written(job, r, again.scan, path)
+}
+
+/// The job with `cloud` (robot frame) written to `path` in the scanner's
+/// frame, as a scanner writes it, and given to the job as remedy `r` asks.
+fn written(
+    job: &Job,
+    r: &Remedy,
+    mut cloud: crate::planner::geometry::cloud::PointCloud,
+    path: &Path,
+) -> Option<Job> {
     let scan_from_robot = iso_from_rows(&job.t_robot_from_scan).ok()?.inverse();
     cloud
         .points
@@ -209,17 +210,28 @@ fn aligned_by_pairs(job: &Job, case: &SynthCase) -> Option<Job> {
     Some(j)
 }
 
-/// How far a pose lies from the truth at the CAD's centre, mm.
+/// How far a pose lies from the truth, mm: the farthest any corner of the
+/// CAD's bounding box is moved (at the centre alone, a turn about an axis
+/// through it, the rival of a near-symmetric part, would read as no error).
 fn pose_error_mm(t_robot_from_part: &Iso3, case: &SynthCase) -> f64 {
-    let Ok(t) = iso_from_rows(&case.truth.t_robot_from_part) else {
+    let (Ok(t), Some(b)) = (
+        iso_from_rows(&case.truth.t_robot_from_part),
+        case.nominal.aabb(),
+    ) else {
         return f64::INFINITY;
     };
-    let c = case
-        .nominal
-        .aabb()
-        .map_or_else(Point3::origin, |b| nalgebra::center(&b.min, &b.max));
     let e: Iso3 = t.inverse() * t_robot_from_part;
-    (e * c - c).norm()
+    (0..8)
+        .map(|k| {
+            let pick = |bit: usize, lo: f64, hi: f64| if k & bit == 0 { lo } else { hi };
+            let c = Point3::new(
+                pick(1, b.min.x, b.max.x),
+                pick(2, b.min.y, b.max.y),
+                pick(4, b.min.z, b.max.z),
+            );
+            (e * c - c).norm()
+        })
+        .fold(0.0, f64::max)
 }
 
 /// The plan after one remedy of a refused TC-NICP plan (`remedies`: its
