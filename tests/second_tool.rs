@@ -72,6 +72,7 @@ fn the_flanges_v_notch_is_cut_by_a_smaller_tools_pass() {
         );
         assert!(f.contact_rmse_mm <= 0.3, "seed {seed}: {f:?}");
         assert!(f.in_plane_max_mm <= 0.3, "seed {seed}: {f:?}");
+        assert!(f.contact_max_mm <= 0.3, "seed {seed}: {f:?}");
         assert!(f.max_penetration_mm <= 0.05, "seed {seed}: {f:?}");
         // The feed: the small tool's table's slowest times alpha.
         let fd = &plan.feed.pass_feed_mm_s[0];
