@@ -4,6 +4,7 @@
 mod common;
 mod deform;
 mod placement;
+mod plan;
 mod register;
 #[cfg(feature = "gui")]
 mod render;
@@ -14,6 +15,7 @@ mod workflow;
 pub use common::Row;
 pub use deform::deform;
 pub use placement::{placement, PlacementRow};
+pub use plan::{cover_1m, plan, PlanRow, COVER_1M_SPACING_MM};
 pub use register::register;
 #[cfg(feature = "gui")]
 pub use render::{render, LOD_POINTS};

@@ -205,6 +205,24 @@ pub enum BenchWhat {
         #[arg(long)]
         json: Option<PathBuf>,
     },
+    /// The whole plan as `deburr plan JOB --out DIR --force` runs it, a
+    /// process per run: the demo (or --on JOB) and the cover scanned with
+    /// about 1M points, one warm-up then `reps` runs, with each stage's
+    /// median and the peak memory.
+    Plan {
+        #[arg(long, default_value_t = 5)]
+        reps: usize,
+        /// Job file (default: the bundled demo part).
+        #[arg(long = "on")]
+        on: Option<PathBuf>,
+        /// Time this deburr executable's `plan` instead of this one's (an
+        /// older build, to compare on the same machine).
+        #[arg(long)]
+        exe: Option<PathBuf>,
+        /// Write the rows as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
     /// The placement search (issue 39): the export stage on a job (default:
     /// the demo) with the arm's base in place and moved 400 mm behind the
     /// program, the search at 7x9 to 52x72 rings x bearings.

@@ -39,6 +39,16 @@ pub fn bench_cmd(what: &BenchWhat) -> Result<()> {
             let rows = crate::bench::variants(*reps)?;
             write_rows(json.as_deref(), &rows)
         }
+        BenchWhat::Plan {
+            reps,
+            on,
+            exe,
+            json,
+        } => {
+            let job = on.clone().unwrap_or_else(super::common::demo_job);
+            let rows = crate::bench::plan(&job, exe.as_deref(), *reps)?;
+            write_rows(json.as_deref(), &rows)
+        }
         BenchWhat::Placement { reps, on, json } => {
             let job = on.clone().unwrap_or_else(super::common::demo_job);
             let rows = crate::bench::placement(&job, *reps)?;
