@@ -66,6 +66,7 @@ fn main() -> ExitCode {
             deform_pct,
             scan_spacing_mm,
             sweep_seeds,
+            jobs,
             out,
         }) => {
             let cond = deburr::planner::eval::cases::Condition {
@@ -87,6 +88,7 @@ fn main() -> ExitCode {
                 first_seed,
                 cond,
                 sweep_seeds,
+                jobs,
                 &out,
             )
         }

@@ -164,6 +164,11 @@ pub enum Command {
         /// cover, with this many seeds per value (0: no sweeps).
         #[arg(long, default_value_t = 1)]
         sweep_seeds: u64,
+        /// Cases planned at once (default: one per core). Each case is
+        /// independent, so the results are the same for any number; memory
+        /// grows with it (a corpus case needs up to about 1.5 GB).
+        #[arg(long)]
+        jobs: Option<usize>,
         #[arg(long)]
         out: PathBuf,
     },

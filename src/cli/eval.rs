@@ -17,6 +17,7 @@ pub fn eval_cmd(
     first_seed: u64,
     cond: Condition,
     sweep_seeds: u64,
+    jobs: Option<usize>,
     out: &Path,
 ) -> Result<bool> {
     let parts = case_sources(part, corpus)?;
@@ -26,7 +27,10 @@ pub fn eval_cmd(
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let t0 = std::time::Instant::now();
     let progress = Progress::none();
-    let (cases, failures) = run_cases(&parts, first_seed, seeds, &cond, &progress);
+    let jobs = jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .max(1);
+    let (cases, failures) = run_cases(&parts, first_seed, seeds, &cond, jobs, &progress)?;
     let sweeps = if sweep_seeds > 0 {
         let seeds: Vec<u64> = (first_seed..first_seed + sweep_seeds).collect();
         cases::sweeps(PartKind::Cover, &seeds, &cond, &progress, &|m| {
@@ -140,38 +144,61 @@ fn case_sources(part: &str, corpus: Option<&Path>) -> Result<Vec<(CaseSource, St
     })
 }
 
-/// Every part at every seed, with progress on stderr: the cases that ran
-/// and what failed.
+/// Every part at every seed, `jobs` cases at once, with progress on
+/// stderr: the cases that ran and what failed, in the parts' and seeds'
+/// order whatever the number of jobs.
 fn run_cases(
     parts: &[(CaseSource, String)],
     first_seed: u64,
     seeds: u64,
     cond: &Condition,
+    jobs: usize,
     progress: &Progress,
-) -> (Vec<CaseResult>, Vec<String>) {
-    let mut cases = Vec::new();
-    let mut failures = Vec::new();
+) -> Result<(Vec<CaseResult>, Vec<String>)> {
+    use rayon::prelude::*;
     let total = parts.len() as u64 * seeds;
-    for (k, (p, _)) in parts.iter().enumerate() {
-        for s in 0..seeds {
-            let seed = first_seed + s;
-            let n = k as u64 * seeds + s + 1;
-            eprintln!("[{n}/{total}] {} seed {seed}", p.name);
-            match cases::run_case(p, seed, cond, progress) {
-                Ok(c) => {
-                    let tc = c.get("tcnicp").map_or(f64::NAN, |m| m.trajectory_rmse_mm);
-                    let rg = c.get("rigid").map_or(f64::NAN, |m| m.trajectory_rmse_mm);
-                    eprintln!("        trajectory RMSE: TC-NICP {tc:.3} mm, rigid {rg:.3} mm");
-                    cases.push(c);
-                }
-                Err(e) => {
-                    eprintln!("        FAILED: {e}");
-                    failures.push(format!("{} seed {seed}: {e}", p.name));
-                }
+    let todo: Vec<(u64, &CaseSource, u64)> = parts
+        .iter()
+        .enumerate()
+        .flat_map(|(k, (p, _))| {
+            (0..seeds).map(move |s| (k as u64 * seeds + s + 1, p, first_seed + s))
+        })
+        .collect();
+    let one = |&(n, p, seed): &(u64, &CaseSource, u64)| {
+        eprintln!("[{n}/{total}] {} seed {seed}", p.name);
+        let r = cases::run_case(p, seed, cond, progress);
+        match &r {
+            Ok(c) => {
+                let tc = c.get("tcnicp").map_or(f64::NAN, |m| m.trajectory_rmse_mm);
+                let rg = c.get("rigid").map_or(f64::NAN, |m| m.trajectory_rmse_mm);
+                eprintln!(
+                    "[{n}/{total}] {} seed {seed}: trajectory RMSE: TC-NICP {tc:.3} mm, rigid {rg:.3} mm",
+                    p.name
+                );
             }
+            Err(e) => eprintln!("[{n}/{total}] {} seed {seed}: FAILED: {e}", p.name),
+        }
+        r.map_err(|e| format!("{} seed {seed}: {e}", p.name))
+    };
+    let results: Vec<_> = if jobs == 1 {
+        todo.iter().map(one).collect()
+    } else {
+        // A pool of its own: `jobs` cases at once, each case's own parallel
+        // work on the same threads.
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(jobs)
+            .build()
+            .context("starting the evaluation's threads")?;
+        pool.install(|| todo.par_iter().with_max_len(1).map(one).collect())
+    };
+    let (mut cases, mut failures) = (Vec::new(), Vec::new());
+    for r in results {
+        match r {
+            Ok(c) => cases.push(c),
+            Err(f) => failures.push(f),
         }
     }
-    (cases, failures)
+    Ok((cases, failures))
 }
 
 /// The report's title: the parts, seeds and condition.

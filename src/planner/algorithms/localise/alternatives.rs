@@ -8,6 +8,7 @@ use crate::planner::algorithms::registration::{align, LocalParams, Target};
 use crate::planner::core::error::Result;
 use crate::planner::core::progress::Progress;
 use crate::planner::geometry::math::{principal_frame, Iso3, Point3, Vec3};
+use rayon::prelude::*;
 use serde::Serialize;
 
 /// A pose the part could be confused with: the located CAD turned by
@@ -36,6 +37,9 @@ pub const MOVED_VOXELS: f64 = 1.25;
 
 /// The alternatives are scored on at most this many scan points.
 pub const ALTERNATIVE_POINTS: usize = 2500;
+
+/// The turns tried about each principal axis, degrees.
+const TURNS_DEG: [f64; 5] = [90.0, 120.0, 180.0, 240.0, 270.0];
 
 /// How many of the distinct alternatives (the best-fitting as turned) are
 /// registered locally before scoring.
@@ -92,14 +96,18 @@ pub fn alternatives(
     let refined = align(&source, target, located, &lp, progress)?;
     let located_fitness = explained(&refined.t_target_from_source).max(explained(located));
     let (c, axes) = principal_axes(&cad.cloud.points);
-    let mut out = Vec::new();
     let sample_stride = cad.cloud.len().div_ceil(6000).max(1);
-    for (k, axis) in axes.iter().enumerate() {
-        for deg in [90.0f64, 120.0, 180.0, 240.0, 270.0] {
+    // Every turn scored on its own (both cores), kept in order.
+    let turns: Vec<(usize, f64)> = (0..axes.len())
+        .flat_map(|k| TURNS_DEG.iter().map(move |d| (k, *d)))
+        .collect();
+    let mut out: Vec<AlternativePose> = turns
+        .par_iter()
+        .map(|&(k, deg)| {
             progress.check()?;
             let r = Iso3::from_parts(
                 nalgebra::Translation3::from(c.coords),
-                nalgebra::UnitQuaternion::from_axis_angle(axis, deg.to_radians()),
+                nalgebra::UnitQuaternion::from_axis_angle(&axes[k], deg.to_radians()),
             ) * Iso3::from_parts(
                 nalgebra::Translation3::from(-c.coords),
                 nalgebra::UnitQuaternion::identity(),
@@ -118,22 +126,25 @@ pub fn alternatives(
             // The located scan turned about the CAD's centroid (the turns
             // come in inverse pairs, so turning the CAD instead is the same set).
             let init = r.inverse() * located;
-            out.push(AlternativePose {
+            Ok(AlternativePose {
                 label: format!("{deg:.0}° about principal axis {}", k + 1),
                 fitness: explained(&init),
                 inlier_rmse_mm: f64::NAN,
                 moved_share: moved as f64 / all.max(1) as f64,
                 pose: init,
-            });
-        }
-    }
+            })
+        })
+        .collect::<Result<_>>()?;
     // The distinct ones that fit best as turned are registered and scored
     // like the located pose.
     let mut order: Vec<usize> = (0..out.len()).filter(|&i| out[i].distinct()).collect();
     order.sort_by(|&a, &b| out[b].fitness.total_cmp(&out[a].fitness));
-    for &i in order.iter().take(REFINED_ALTERNATIVES) {
-        progress.check()?;
-        let res = align(&source, target, &out[i].pose, &lp, progress)?;
+    let top: Vec<usize> = order.into_iter().take(REFINED_ALTERNATIVES).collect();
+    let refined: Vec<_> = top
+        .par_iter()
+        .map(|&i| align(&source, target, &out[i].pose, &lp, progress))
+        .collect::<Result<_>>()?;
+    for (&i, res) in top.iter().zip(refined) {
         out[i].fitness = out[i].fitness.max(explained(&res.t_target_from_source));
         out[i].inlier_rmse_mm = res.inlier_rmse_mm;
         out[i].pose = res.t_target_from_source;

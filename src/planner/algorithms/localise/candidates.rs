@@ -150,14 +150,19 @@ pub fn principal_axes_candidate(
     voxel_mm: f64,
     progress: &Progress,
 ) -> Result<Option<Iso3>> {
+    use rayon::prelude::*;
     let quick = LocalParams {
         max_iterations: coarse.max_iterations.min(15),
         ..coarse.clone()
     };
     let mut screened: Option<RegistrationResult> = None;
-    for init in global::principal_alignments(&scan.cloud.points, &cad.cloud.points) {
-        progress.check()?;
-        let r = align(sub, target, &init, &quick, progress)?;
+    // Each alignment screened on its own (both cores), then taken in order.
+    let runs: Vec<RegistrationResult> =
+        global::principal_alignments(&scan.cloud.points, &cad.cloud.points)
+            .par_iter()
+            .map(|init| align(sub, target, init, &quick, progress))
+            .collect::<Result<_>>()?;
+    for r in runs {
         let better = screened.as_ref().is_none_or(|b| {
             better_score((r.fitness, r.inlier_rmse_mm), (b.fitness, b.inlier_rmse_mm))
         });

@@ -90,12 +90,20 @@ impl<'a> BestFit<'a> {
         }
     }
 
-    /// Runs the schedule from each of `inits`, keeping the best.
+    /// Runs the schedule from each of `inits`, keeping the best: the
+    /// starts refined side by side (both cores; each independent of the
+    /// others), then taken in order, so the choice is the one made one
+    /// start after another.
     pub fn try_from(&mut self, inits: &[Iso3]) -> Result<()> {
+        use rayon::prelude::*;
         let score = RegistrationResult::score;
-        for init in inits {
-            let passes =
-                align_schedule(self.source, self.target, init, self.schedule, self.progress)?;
+        let runs: Vec<Vec<RegistrationResult>> = inits
+            .par_iter()
+            .map(|init| {
+                align_schedule(self.source, self.target, init, self.schedule, self.progress)
+            })
+            .collect::<Result<_>>()?;
+        for passes in runs {
             let better = self
                 .passes
                 .as_ref()

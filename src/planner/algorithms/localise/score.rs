@@ -6,6 +6,7 @@
 use crate::planner::algorithms::prepared::Prepared;
 use crate::planner::algorithms::registration::{Source, Target};
 use crate::planner::geometry::math::{Iso3, Point3, Vec3};
+use rayon::prelude::*;
 use serde::Serialize;
 
 /// What the scan says between the pose and its strongest rival: of the
@@ -112,17 +113,20 @@ impl Scorer {
         rival: &Iso3,
         label: &str,
     ) -> PoseEvidence {
-        let (mut pose_only, mut rival_only) = (0, 0);
-        for k in 0..self.points.len() {
-            match (
-                self.hit(target, cad_normals, pose, k),
-                self.hit(target, cad_normals, rival, k),
-            ) {
-                (true, false) => pose_only += 1,
-                (false, true) => rival_only += 1,
-                _ => {}
-            }
-        }
+        // Counts: the same on any number of cores.
+        let (pose_only, rival_only) = (0..self.points.len())
+            .into_par_iter()
+            .map(|k| {
+                match (
+                    self.hit(target, cad_normals, pose, k),
+                    self.hit(target, cad_normals, rival, k),
+                ) {
+                    (true, false) => (1usize, 0usize),
+                    (false, true) => (0, 1),
+                    _ => (0, 0),
+                }
+            })
+            .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
         PoseEvidence {
             rival: label.to_string(),
             points: self.points.len(),
@@ -136,6 +140,7 @@ impl Scorer {
     /// normal agrees (where the CAD has normals).
     pub fn explained(&self, target: &Target, cad_normals: &[Vec3], pose: &Iso3) -> f64 {
         let hit = (0..self.points.len())
+            .into_par_iter()
             .filter(|&k| self.hit(target, cad_normals, pose, k))
             .count();
         hit as f64 / self.points.len().max(1) as f64

@@ -10,14 +10,20 @@ use crate::planner::stages::export::checks::path::path_on_part;
 use crate::planner::stages::export::checks::plane::burr_plane;
 use crate::planner::stages::export::checks::tool::tool;
 use crate::planner::stages::export::ExportInput;
+use rayon::prelude::*;
 
-/// Every check of the plan.
+/// Every check of the plan: the families on both cores (each reads the
+/// plan alone), in this order.
 pub fn evaluate(i: &ExportInput, ep: &ExportParams, cp: &CheckParams) -> Result<Vec<Check>> {
-    let mut out = localisation(i, cp);
-    out.extend(burr_plane(i, cp));
-    out.extend(path_on_part(i, cp));
-    out.extend(tool(i, ep, cp));
-    out.extend(deformation(i, cp));
-    out.extend(limits(i, ep, cp));
-    Ok(out)
+    type Family<'a> = &'a (dyn Fn() -> Vec<Check> + Sync);
+    let families: [Family; 6] = [
+        &|| localisation(i, cp),
+        &|| burr_plane(i, cp),
+        &|| path_on_part(i, cp),
+        &|| tool(i, ep, cp),
+        &|| deformation(i, cp),
+        &|| limits(i, ep, cp),
+    ];
+    let parts: Vec<Vec<Check>> = families.par_iter().map(|f| f()).collect();
+    Ok(parts.concat())
 }
