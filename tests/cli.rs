@@ -383,6 +383,8 @@ fn eval_smoke_run_and_ordering_on_fixed_seeds() {
             "0",
             "--scan-spacing-mm",
             "1",
+            "--jobs",
+            "2",
             "--out",
         ])
         .arg(dir.path())
@@ -429,6 +431,45 @@ fn eval_smoke_run_and_ordering_on_fixed_seeds() {
     assert!(v["summary"]["tcnicp"]["trajectory_rmse_mm"]["mean"].is_number());
     let html = std::fs::read_to_string(dir.path().join("report.html")).unwrap();
     assert!(html.contains("<svg") && html.contains("Fig. 9"));
+    // Two cases at once (above) and one after the other: the same results
+    // in the same order, but for the seconds each took.
+    let one = tempfile::tempdir().unwrap();
+    let serial = deburr()
+        .args([
+            "eval",
+            "--part",
+            "cover",
+            "--seeds",
+            "2",
+            "--sweep-seeds",
+            "0",
+        ])
+        .args(["--scan-spacing-mm", "1", "--jobs", "1", "--out"])
+        .arg(one.path())
+        .output()
+        .unwrap();
+    assert!(serial.status.success());
+    let w: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(one.path().join("eval.json")).unwrap()).unwrap();
+    assert_eq!(untimed(&v["cases"]), untimed(&w["cases"]));
+    assert_eq!(v["outcomes"], w["outcomes"]);
+}
+
+/// A JSON value with every timing (a key ending in `_s` or `seconds`, but
+/// the cycle times) taken out.
+fn untimed(v: &serde_json::Value) -> serde_json::Value {
+    match v {
+        serde_json::Value::Object(m) => serde_json::Value::Object(
+            m.iter()
+                .filter(|(k, _)| {
+                    k.contains("cycle_time") || !(k.ends_with("_s") || k.contains("seconds"))
+                })
+                .map(|(k, x)| (k.clone(), untimed(x)))
+                .collect(),
+        ),
+        serde_json::Value::Array(a) => serde_json::Value::Array(a.iter().map(untimed).collect()),
+        x => x.clone(),
+    }
 }
 
 /// `deburr synth --cad`: a real CAD file in inches to a case and a job

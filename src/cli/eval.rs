@@ -155,7 +155,6 @@ fn run_cases(
     jobs: usize,
     progress: &Progress,
 ) -> Result<(Vec<CaseResult>, Vec<String>)> {
-    use rayon::prelude::*;
     let total = parts.len() as u64 * seeds;
     let todo: Vec<(u64, &CaseSource, u64)> = parts
         .iter()
@@ -180,17 +179,34 @@ fn run_cases(
         }
         r.map_err(|e| format!("{} seed {seed}: {e}", p.name))
     };
-    let results: Vec<_> = if jobs == 1 {
-        todo.iter().map(one).collect()
-    } else {
-        // A pool of its own: `jobs` cases at once, each case's own parallel
-        // work on the same threads.
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(jobs)
-            .build()
-            .context("starting the evaluation's threads")?;
-        pool.install(|| todo.par_iter().with_max_len(1).map(one).collect())
-    };
+    // `jobs` workers take the cases in order, each the next one left (a
+    // long case does not hold the others back); the cases' own parallel
+    // work shares the one thread pool.
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let slots: Vec<std::sync::Mutex<Option<_>>> =
+        todo.iter().map(|_| std::sync::Mutex::new(None)).collect();
+    std::thread::scope(|s| {
+        for _ in 0..jobs.min(todo.len()) {
+            s.spawn(|| loop {
+                let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                let Some(job) = todo.get(k) else { break };
+                let r = one(job);
+                if let Ok(mut slot) = slots[k].lock() {
+                    *slot = Some(r);
+                }
+            });
+        }
+    });
+    let results: Vec<_> = slots
+        .into_iter()
+        .map(|m| {
+            m.into_inner()
+                .ok()
+                .flatten()
+                .ok_or("a case's worker stopped".to_string())
+        })
+        .collect::<std::result::Result<_, _>>()
+        .map_err(|e: String| anyhow::anyhow!(e))?;
     let (mut cases, mut failures) = (Vec::new(), Vec::new());
     for r in results {
         match r {

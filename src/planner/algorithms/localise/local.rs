@@ -130,3 +130,87 @@ impl<'a> BestFit<'a> {
             .is_none_or(|b| RegistrationResult::score(b).0 < fitness)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::planner::geometry::math::{Point3, Vec3};
+    use crate::planner::geometry::mesh::TriMesh;
+    use crate::planner::geometry::normals::{local_frames, Orientation};
+    use crate::planner::geometry::spatial::KdTree;
+    use crate::planner::model::params::Cost;
+    use crate::planner::synth::shapes;
+
+    /// The starts refined side by side choose exactly what refining them
+    /// one after another chose: the same passes, bit for bit, from the
+    /// same start.
+    #[test]
+    fn starts_refined_side_by_side_choose_as_one_after_another() {
+        let m: TriMesh = shapes::build_mesh(&shapes::shape(shapes::PartKind::Cover), 3.0).unwrap();
+        let tp = m.sample_uniform(6000, 1).unwrap().points;
+        let tree = KdTree::new(&tp);
+        let tf = local_frames(&tp, 15, Orientation::AwayFrom(Point3::new(0.0, 0.0, 15.0))).unwrap();
+        let truth = Iso3::new(Vec3::new(3.0, -2.0, 1.5), Vec3::new(0.02, -0.03, 0.05));
+        let sp: Vec<Point3> = m.sample_uniform(3000, 2).unwrap().points;
+        let moved: Vec<Point3> = sp.iter().map(|p| truth.inverse() * p).collect();
+        let sf = local_frames(&moved, 15, Orientation::AwayFrom(Point3::origin())).unwrap();
+        let target = Target {
+            points: &tp,
+            tree: &tree,
+            grid: None,
+            normals: Some(&tf.normals),
+            covariances: Some(&tf.covariances),
+        };
+        let source = Source {
+            points: &moved,
+            normals: Some(&sf.normals),
+            covariances: Some(&sf.covariances),
+        };
+        let lp = LocalParams {
+            cost: Cost::Plane,
+            max_correspondence_mm: 10.0,
+            max_iterations: 30,
+            ..Default::default()
+        };
+        let schedule = [
+            lp.clone(),
+            LocalParams {
+                max_correspondence_mm: 3.0,
+                ..lp
+            },
+        ];
+        // Starts near the truth and far from it (another basin).
+        let inits = [
+            Iso3::identity(),
+            Iso3::new(Vec3::new(1.0, 0.5, 0.0), Vec3::new(0.0, 0.0, 0.03)),
+            Iso3::new(Vec3::new(-1.0, 0.0, 0.5), Vec3::new(0.01, 0.0, 0.0)),
+            Iso3::new(Vec3::new(0.0, 0.0, 0.0), Vec3::new(0.0, 0.0, 3.1)),
+        ];
+        let none = Progress::none();
+        let mut best = BestFit::new(&source, &target, &schedule, &none);
+        best.try_from(&inits).unwrap();
+        let chosen = best.passes.unwrap();
+        // One start after another, as before.
+        let mut serial: Option<Vec<RegistrationResult>> = None;
+        for init in &inits {
+            let passes = align_schedule(&source, &target, init, &schedule, &none).unwrap();
+            let score = RegistrationResult::score;
+            if serial
+                .as_ref()
+                .is_none_or(|b| better_score(score(&passes), score(b)))
+            {
+                serial = Some(passes);
+            }
+        }
+        let serial = serial.unwrap();
+        assert_eq!(chosen.len(), serial.len());
+        for (a, b) in chosen.iter().zip(&serial) {
+            assert_eq!(a.t_target_from_source, b.t_target_from_source);
+            assert_eq!(a.fitness, b.fitness);
+            assert_eq!(a.iterations, b.iterations);
+        }
+        // And it is the truth, found from the near starts.
+        let err = chosen.last().unwrap().t_target_from_source * truth.inverse();
+        assert!(err.rotation.angle().to_degrees() < 0.1, "{err:?}");
+    }
+}
