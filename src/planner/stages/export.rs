@@ -124,6 +124,8 @@ pub fn run(
         .map_err(Error::invalid)?;
     let t0 = std::time::Instant::now();
     progress.report(Stage::Export, 0.0, "checking every target and the plan");
+    let mut g = gate(input, p, fp, &sp.checks)?;
+    g.changed_limits = changed_limits(&sp.checks);
     let f = input.feed;
     let program_feed_mm_s: Vec<f64> = f
         .feed_mm_s
@@ -142,13 +144,8 @@ pub fn run(
     } else {
         0.0
     };
-    // The checks and the arm read the plan alone: both at once.
-    let (g, c) = rayon::join(
-        || gate(input, p, fp, &sp.checks),
-        || cell::run(input, p, fp, &sp.robot, &sp.cell, &program_feed_mm_s),
-    );
-    let (mut g, c) = (g?, c?);
-    g.changed_limits = changed_limits(&sp.checks);
+    progress.report(Stage::Export, 0.6, "the arm: reach and configuration");
+    let c = cell::run(input, p, fp, &sp.robot, &sp.cell, &program_feed_mm_s)?;
     match checks::robot::robot(&c, &sp.robot) {
         Some(ch) => {
             g.passed &= !ch.failed();

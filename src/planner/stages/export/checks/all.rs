@@ -10,20 +10,14 @@ use crate::planner::stages::export::checks::path::path_on_part;
 use crate::planner::stages::export::checks::plane::burr_plane;
 use crate::planner::stages::export::checks::tool::tool;
 use crate::planner::stages::export::ExportInput;
-use rayon::prelude::*;
 
-/// Every check of the plan: the families on both cores (each reads the
-/// plan alone), in this order.
+/// Every check of the plan.
 pub fn evaluate(i: &ExportInput, ep: &ExportParams, cp: &CheckParams) -> Result<Vec<Check>> {
-    type Family<'a> = &'a (dyn Fn() -> Vec<Check> + Sync);
-    let families: [Family; 6] = [
-        &|| localisation(i, cp),
-        &|| burr_plane(i, cp),
-        &|| path_on_part(i, cp),
-        &|| tool(i, ep, cp),
-        &|| deformation(i, cp),
-        &|| limits(i, ep, cp),
-    ];
-    let parts: Vec<Vec<Check>> = families.par_iter().map(|f| f()).collect();
-    Ok(parts.concat())
+    let mut out = localisation(i, cp);
+    out.extend(burr_plane(i, cp));
+    out.extend(path_on_part(i, cp));
+    out.extend(tool(i, ep, cp));
+    out.extend(deformation(i, cp));
+    out.extend(limits(i, ep, cp));
+    Ok(out)
 }
