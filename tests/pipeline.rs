@@ -7,6 +7,23 @@ use deburr::planner::pipeline::{first_changed_stage, Pipeline, StageStatus};
 use deburr::planner::synth::{self, PartKind, SynthParams};
 use std::path::{Path, PathBuf};
 
+/// The pipeline's export checks against the export stage run afresh on
+/// the same outputs and job.
+fn same_checks_as_fresh(pl: &Pipeline, job: &Job) {
+    use deburr::planner::stages::export::{self, ExportStageParams};
+    let plan = pl.plan().unwrap();
+    let fresh = export::run(
+        &plan.export_input(),
+        &ExportStageParams::of(job),
+        &Progress::none(),
+    )
+    .unwrap();
+    let json =
+        |c: &[deburr::planner::stages::export::checks::Check]| serde_json::to_string(c).unwrap();
+    assert_eq!(json(&plan.export.gate.checks), json(&fresh.gate.checks));
+    assert_eq!(plan.export.gate.passed, fresh.gate.passed);
+}
+
 fn make_case(dir: &Path) -> PathBuf {
     let p = SynthParams {
         part: PartKind::Cover,
@@ -120,6 +137,13 @@ fn cache_reruns_only_what_changed() {
         matches!(r[8], (Stage::Export, StageStatus::Ran { .. })),
         "{r:?}"
     );
+    // The export's checks that do not read the feeds were kept across the
+    // feed edit: they are what a fresh export stage makes; a check limit's
+    // edit makes them again.
+    same_checks_as_fresh(&pl, &job);
+    job.params.checks.max_tool_into_cad_mm = 0.01;
+    pl.run(&job, Stage::Export, &Progress::none());
+    same_checks_as_fresh(&pl, &job);
     job.params.heights.cell_mm = 0.5;
     let r = pl.run(&job, Stage::Export, &Progress::none());
     assert_eq!(r[5], (Stage::Path, StageStatus::Cached));

@@ -115,6 +115,17 @@ impl Outputs {
             .ok_or_else(|| Error::invalid(format!("no {:?} output to read", O::STAGE)))
     }
 
+    /// The keys of the stages read, but `but`'s, in the row's order (what a
+    /// part of the reader's work that does not read `but` is keyed by).
+    pub fn keys_but(&self, but: Stage) -> Vec<u64> {
+        let reads = self.reader.map_or(&[][..], |(_, r)| r);
+        reads
+            .iter()
+            .filter(|s| **s != but)
+            .filter_map(|s| self.slots[s.index()].as_ref().map(|(k, _)| *k))
+            .collect()
+    }
+
     /// The keys of the stages read, in the row's order (what the reader's
     /// key is made from).
     pub fn keys(&self) -> Vec<u64> {

@@ -18,6 +18,7 @@ use crate::planner::model::params::{
 use crate::planner::model::tolerance::ToleranceSpec;
 use crate::planner::pipeline::outputs::{Outputs, StageOutput};
 use crate::planner::stages::deform::{self, DeformInput, DeformOutput};
+use crate::planner::stages::export::checks::{self, Check};
 use crate::planner::stages::export::{self, ExportInput, ExportOutput, ExportStageParams};
 use crate::planner::stages::feed::{self, FeedInput, FeedOutput};
 use crate::planner::stages::heights::{self, HeightInput, HeightOutput};
@@ -55,10 +56,16 @@ pub trait RunRow: Row {
 /// What a stage keeps between runs besides its output: the segment
 /// stage's criterion-independent part ([`SegmentBase`], keyed by the
 /// located scan, the picks and [`BaseParams`]), so a `w1` / `w2` / `B_thr`
-/// edit re-runs only the segmentation rounds.
+/// edit re-runs only the segmentation rounds; the export stage's checks
+/// that do not read the feeds.
 #[derive(Default)]
 pub struct StageCache {
     segment_base: Option<(u64, Arc<SegmentBase>)>,
+    /// The export stage's plan checks that do not read the feeds
+    /// ([`checks::feed_free`]), keyed by every output it reads but the
+    /// feed's and its export and check parameters: a feed edit re-runs the
+    /// feed-bound checks, the targets' sweep and the arm only.
+    export_free: Option<(u64, Arc<Vec<Check>>)>,
 }
 
 /// The key of a stage: the keys of the outputs it reads and its parameters.
@@ -313,7 +320,7 @@ impl RunRow for ExportRow {
     fn run(
         o: &Outputs,
         p: &Self::Params,
-        _: &mut StageCache,
+        c: &mut StageCache,
         pr: &Progress,
     ) -> Result<ExportOutput> {
         let input = ExportInput {
@@ -325,7 +332,17 @@ impl RunRow for ExportRow {
             heights: o.get()?,
             feed: o.get()?,
         };
-        export::run(&input, p, pr)
+        let free_key = key_of(&o.keys_but(Stage::Feed), &(&p.export, &p.checks))?;
+        let free = match &c.export_free {
+            Some((k, f)) if *k == free_key => f.as_ref().clone(),
+            _ => {
+                c.export_free = None;
+                let f = checks::feed_free(&input, &p.export, &p.checks);
+                c.export_free = Some((free_key, Arc::new(f.clone())));
+                f
+            }
+        };
+        export::run_with(&input, p, free, pr)
     }
 }
 

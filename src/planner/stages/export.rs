@@ -115,6 +115,19 @@ pub fn run(
     sp: &ExportStageParams,
     progress: &Progress,
 ) -> Result<ExportOutput> {
+    let free = checks::feed_free(input, &sp.export, &sp.checks);
+    run_with(input, sp, free, progress)
+}
+
+/// [`run`] with the plan checks that do not read the feeds already made
+/// (`free`: [`checks::feed_free`]'s for this plan, the stage's export and
+/// check parameters): the pipeline keeps them across a feed edit.
+pub fn run_with(
+    input: &ExportInput,
+    sp: &ExportStageParams,
+    free: Vec<checks::Check>,
+    progress: &Progress,
+) -> Result<ExportOutput> {
     let (p, fp) = (&sp.export, &sp.feed);
     validate(p)?;
     sp.checks.validate().map_err(Error::invalid)?;
@@ -124,7 +137,7 @@ pub fn run(
         .map_err(Error::invalid)?;
     let t0 = std::time::Instant::now();
     progress.report(Stage::Export, 0.0, "checking every target and the plan");
-    let mut g = gate(input, p, fp, &sp.checks)?;
+    let mut g = gate::gate_with(input, p, fp, &sp.checks, free)?;
     g.changed_limits = changed_limits(&sp.checks);
     let f = input.feed;
     let program_feed_mm_s: Vec<f64> = f

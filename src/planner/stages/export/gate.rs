@@ -129,6 +129,20 @@ pub fn gate(
     fp: &FeedParams,
     cp: &CheckParams,
 ) -> Result<Gate> {
+    let free = checks::feed_free(input, p, cp);
+    gate_with(input, p, fp, cp, free)
+}
+
+/// [`gate`] with the checks that do not read the feeds already made
+/// (`free`: [`checks::feed_free`]'s, for this plan and these
+/// parameters).
+pub fn gate_with(
+    input: &ExportInput,
+    p: &ExportParams,
+    fp: &FeedParams,
+    cp: &CheckParams,
+    free: Vec<Check>,
+) -> Result<Gate> {
     let n = input.path.tcp.len();
     let table_max = fp.table_mm_mm_s.iter().map(|e| e[1]).fold(0.0, f64::max) * fp.safety_factor;
     let mut sweep = Sweep {
@@ -151,7 +165,8 @@ pub fn gate(
         max_step,
         ..
     } = sweep;
-    let checks = checks::evaluate(input, p, cp)?;
+    let mut checks = free;
+    checks.extend(checks::feed_bound(input, p, cp));
     let mut disabled = Vec::new();
     if !p.check_admissible {
         disabled.push("admissible (check_admissible = false): contact points are not checked against the tolerances".into());

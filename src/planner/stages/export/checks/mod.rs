@@ -16,5 +16,5 @@ pub mod robot;
 mod tool;
 mod unseen;
 
-pub use all::evaluate;
+pub use all::{evaluate, feed_bound, feed_free};
 pub use check::{Check, Verdict};
