@@ -372,24 +372,7 @@ fn register_writes_the_transform_in_input_units() {
 #[test]
 fn eval_smoke_run_and_ordering_on_fixed_seeds() {
     let dir = tempfile::tempdir().unwrap();
-    let out = deburr()
-        .args([
-            "eval",
-            "--part",
-            "cover",
-            "--seeds",
-            "2",
-            "--sweep-seeds",
-            "0",
-            "--scan-spacing-mm",
-            "1",
-            "--jobs",
-            "2",
-            "--out",
-        ])
-        .arg(dir.path())
-        .output()
-        .unwrap();
+    let out = eval_two_covers(dir.path(), 2);
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(
         out.status.success(),
@@ -434,7 +417,18 @@ fn eval_smoke_run_and_ordering_on_fixed_seeds() {
     // Two cases at once (above) and one after the other: the same results
     // in the same order, but for the seconds each took.
     let one = tempfile::tempdir().unwrap();
-    let serial = deburr()
+    let serial = eval_two_covers(one.path(), 1);
+    assert!(serial.status.success());
+    let w: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(one.path().join("eval.json")).unwrap()).unwrap();
+    assert_eq!(untimed(&v["cases"]), untimed(&w["cases"]));
+    assert_eq!(v["outcomes"], w["outcomes"]);
+}
+
+/// `deburr eval` on two cover seeds, coarse scans, no sweeps, `jobs` cases
+/// at once, into `out`.
+fn eval_two_covers(out: &std::path::Path, jobs: usize) -> std::process::Output {
+    deburr()
         .args([
             "eval",
             "--part",
@@ -444,15 +438,16 @@ fn eval_smoke_run_and_ordering_on_fixed_seeds() {
             "--sweep-seeds",
             "0",
         ])
-        .args(["--scan-spacing-mm", "1", "--jobs", "1", "--out"])
-        .arg(one.path())
+        .args([
+            "--scan-spacing-mm",
+            "1",
+            "--jobs",
+            &jobs.to_string(),
+            "--out",
+        ])
+        .arg(out)
         .output()
-        .unwrap();
-    assert!(serial.status.success());
-    let w: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(one.path().join("eval.json")).unwrap()).unwrap();
-    assert_eq!(untimed(&v["cases"]), untimed(&w["cases"]));
-    assert_eq!(v["outcomes"], w["outcomes"]);
+        .unwrap()
 }
 
 /// A JSON value with every timing (a key ending in `_s` or `seconds`, but
