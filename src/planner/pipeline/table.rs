@@ -332,6 +332,7 @@ impl RunRow for ExportRow {
             heights: o.get()?,
             feed: o.get()?,
         };
+        export::check_params(p)?;
         let free_key = key_of(&o.keys_but(Stage::Feed), &(&p.export, &p.checks))?;
         let free = match &c.export_free {
             Some((k, f)) if *k == free_key => f.as_ref().clone(),

@@ -115,8 +115,20 @@ pub fn run(
     sp: &ExportStageParams,
     progress: &Progress,
 ) -> Result<ExportOutput> {
+    check_params(sp)?;
     let free = checks::feed_free(input, &sp.export, &sp.checks);
     run_with(input, sp, free, progress)
+}
+
+/// The stage's parameters, checked before any work.
+pub fn check_params(sp: &ExportStageParams) -> Result<()> {
+    validate(&sp.export)?;
+    sp.checks.validate().map_err(Error::invalid)?;
+    sp.robot.validate().map_err(Error::invalid)?;
+    sp.cell
+        .validate(sp.export.tool_length_mm)
+        .map_err(Error::invalid)?;
+    Ok(())
 }
 
 /// [`run`] with the plan checks that do not read the feeds already made
@@ -129,12 +141,7 @@ pub fn run_with(
     progress: &Progress,
 ) -> Result<ExportOutput> {
     let (p, fp) = (&sp.export, &sp.feed);
-    validate(p)?;
-    sp.checks.validate().map_err(Error::invalid)?;
-    sp.robot.validate().map_err(Error::invalid)?;
-    sp.cell
-        .validate(sp.export.tool_length_mm)
-        .map_err(Error::invalid)?;
+    check_params(sp)?;
     let t0 = std::time::Instant::now();
     progress.report(Stage::Export, 0.0, "checking every target and the plan");
     let mut g = gate::gate_with(input, p, fp, &sp.checks, free)?;
