@@ -46,8 +46,11 @@ fn run_once(exe: &Path, job: &Path, out: &Path) -> Result<(f64, f64, i32, String
         .arg("--out")
         .arg(out)
         .arg("--force")
-        .stdout(Stdio::from(file))
-        .stderr(Stdio::null())
+        .stdout(Stdio::from(
+            file.try_clone()
+                .with_context(|| format!("opening {}", log.display()))?,
+        ))
+        .stderr(Stdio::from(file))
         .spawn()
         .with_context(|| format!("starting {}", exe.display()))?;
     let (code, peak_kb) = wait_with_rusage(child)?;
