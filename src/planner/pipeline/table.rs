@@ -65,7 +65,7 @@ pub struct StageCache {
     /// ([`checks::feed_free`]), keyed by every output it reads but the
     /// feed's and its export and check parameters: a feed edit re-runs the
     /// feed-bound checks, the targets' sweep and the arm only.
-    export_free: Option<(u64, Arc<Vec<Check>>)>,
+    export_free: Option<(u64, Vec<Check>)>,
 }
 
 /// The key of a stage: the keys of the outputs it reads and its parameters.
@@ -335,11 +335,11 @@ impl RunRow for ExportRow {
         export::check_params(p)?;
         let free_key = key_of(&o.keys_but(Stage::Feed), &(&p.export, &p.checks))?;
         let free = match &c.export_free {
-            Some((k, f)) if *k == free_key => f.as_ref().clone(),
+            Some((k, f)) if *k == free_key => f.clone(),
             _ => {
                 c.export_free = None;
                 let f = checks::feed_free(&input, &p.export, &p.checks);
-                c.export_free = Some((free_key, Arc::new(f.clone())));
+                c.export_free = Some((free_key, f.clone()));
                 f
             }
         };
